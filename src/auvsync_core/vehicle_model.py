@@ -33,6 +33,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields
 
+from .ops import SCALAR
+
 
 @dataclass(frozen=True)
 class VehicleParameters:
@@ -172,11 +174,15 @@ def accelerations(u: float, v: float, r: float, F: float, Gamma: float, p: Vehic
     return u_dot, v_dot, r_dot
 
 
-def state_derivative(state, F: float, Gamma: float, p: VehicleParameters):
-    """Time derivative of the state (x, y, psi, u, v, r): eqs. (1) and (3)."""
+def state_derivative(state, F: float, Gamma: float, p: VehicleParameters, ops=SCALAR):
+    """Time derivative of the state (x, y, psi, u, v, r): eqs. (1) and (3).
+
+    Works on floats, or on numpy arrays (one element per vehicle) with
+    ``ops=array_ops()``.
+    """
     _, _, psi, u, v, r = state
-    c = math.cos(psi)
-    s = math.sin(psi)
+    c = ops.cos(psi)
+    s = ops.sin(psi)
     u_dot, v_dot, r_dot = accelerations(u, v, r, F, Gamma, p)
     return (u * c - v * s, u * s + v * c, r, u_dot, v_dot, r_dot)
 

@@ -1,0 +1,220 @@
+"""Build the FMUs with pythonfmu and finish their model descriptions.
+
+Each FMU bundles its own copy of the pure math (``auvsync_core``), the
+declaration helper (``fmu_support``) and its own package, all inside one
+package whose name carries the FMU's name and a hash of the bundled sources
+(``auvsync_vehicle_<hash>``).  The slave script is named after that package
+too.  Two FMUs therefore never share a module name in one Python host, and a
+changed FMU never picks up another's code.
+
+pythonfmu writes neither units nor min/max nor output dependencies; the
+declarations of each slave (:class:`fmu_support.declare.Var`) are turned into
+``UnitDefinitions``, ``unit``/``min``/``max`` attributes, ``Outputs``
+dependencies and ``InitialUnknowns`` here, after pythonfmu has written the
+archive.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib
+import os
+import re
+import subprocess
+import sys
+import tempfile
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+from xml.etree import ElementTree as ET
+
+from . import PROJECT_VERSION
+
+SRC = Path(__file__).resolve().parent.parent / "src"
+_BUNDLED = {"auvsync_core": "core", "fmu_support": "support"}
+
+
+@dataclass(frozen=True)
+class FmuSpec:
+    """What one FMU is built from."""
+
+    #: file name stem of the FMU and modelIdentifier (the slave class name)
+    model_identifier: str
+    #: package under src/ that holds the slave module
+    package: str
+    #: short name used in the bundled package's name
+    short: str
+    #: default experiment written into the model description
+    stop_time: float = 60.0
+    step_size: float = 0.01
+
+
+VEHICLE = FmuSpec("AuvsyncVehicle", "vehicle_fmu", "vehicle")
+CONTROLLER = FmuSpec("AuvsyncController", "controller_fmu", "controller")
+SPECS = {"vehicle": VEHICLE, "controller": CONTROLLER}
+
+
+class BuildError(RuntimeError):
+    """An FMU could not be built."""
+
+
+def _source_files(package_dir: Path):
+    return sorted(p for p in package_dir.rglob("*.py") if "__pycache__" not in p.parts)
+
+
+def _bundle_tag(spec: FmuSpec) -> str:
+    digest = hashlib.sha256(PROJECT_VERSION.encode())
+    for package in (*_BUNDLED, spec.package):
+        for path in _source_files(SRC / package):
+            digest.update(str(path.relative_to(SRC)).encode())
+            digest.update(path.read_bytes())
+    return f"auvsync_{spec.short}_{digest.hexdigest()[:10]}"
+
+
+def _rewrite_imports(text: str, tag: str, package: str) -> str:
+    names = {**{k: f"{tag}.{v}" for k, v in _BUNDLED.items()}, package: f"{tag}.fmu"}
+    pattern = re.compile(r"^(\s*)(from|import)\s+(" + "|".join(map(re.escape, names)) + r")\b", re.MULTILINE)
+    return pattern.sub(lambda m: f"{m.group(1)}{m.group(2)} {names[m.group(3)]}", text)
+
+
+def _stage(spec: FmuSpec, stage: Path) -> tuple[Path, Path, str]:
+    tag = _bundle_tag(spec)
+    bundle = stage / tag
+    bundle.mkdir()
+    (bundle / "__init__.py").write_text(f'"""Bundled code of the {spec.model_identifier} FMU (auvsync {PROJECT_VERSION})."""\n')
+    for package, sub in (*_BUNDLED.items(), (spec.package, "fmu")):
+        for path in _source_files(SRC / package):
+            if sub == "fmu" and path.name == "slave.py":
+                continue  # becomes the slave script itself, below
+            target = bundle / sub / path.relative_to(SRC / package)
+            target.parent.mkdir(parents=True, exist_ok=True)
+            target.write_text(_rewrite_imports(path.read_text(), tag, spec.package))
+    script = stage / f"{tag}_slave.py"
+    script.write_text(_rewrite_imports((SRC / spec.package / "slave.py").read_text(), tag, spec.package))
+    return script, bundle, tag
+
+
+def _declarations(spec: FmuSpec):
+    module = importlib.import_module(f"{spec.package}.slave")
+    return module.VARIABLES, module
+
+
+def _fmt(value: float) -> str:
+    return f"{value:.16g}"
+
+
+def finish_model_description(xml_text: bytes, variables, spec: FmuSpec) -> bytes:
+    """Add units, min/max, dependencies, initial unknowns and a default experiment."""
+    from fmu_support.declare import UNITS
+
+    root = ET.fromstring(xml_text)
+    by_name = {v.name: v for v in variables}
+    scalars = root.find("ModelVariables").findall("ScalarVariable")
+    index = {sv.get("name"): i + 1 for i, sv in enumerate(scalars)}
+    used_units = []
+    for sv in scalars:
+        var = by_name[sv.get("name")]
+        typed = sv[0]
+        if var.kind == "Real":
+            typed.set("unit", var.unit)
+            if var.unit not in used_units:
+                used_units.append(var.unit)
+        if var.min is not None:
+            typed.set("min", _fmt(var.min) if var.kind == "Real" else str(int(var.min)))
+        if var.max is not None:
+            typed.set("max", _fmt(var.max) if var.kind == "Real" else str(int(var.max)))
+
+    units = ET.Element("UnitDefinitions")
+    for name in used_units:
+        unit = ET.SubElement(units, "Unit", name=name)
+        ET.SubElement(unit, "BaseUnit", {k: str(v) for k, v in UNITS[name].items()})
+    children = list(root)
+    cosim_at = next(i for i, c in enumerate(children) if c.tag == "CoSimulation")
+    root.insert(cosim_at + 1, units)
+
+    if root.find("DefaultExperiment") is None:
+        experiment = ET.Element(
+            "DefaultExperiment", startTime="0", stopTime=_fmt(spec.stop_time), stepSize=_fmt(spec.step_size)
+        )
+        variables_at = next(i for i, c in enumerate(list(root)) if c.tag == "ModelVariables")
+        root.insert(variables_at, experiment)
+
+    structure = root.find("ModelStructure")
+    outputs = structure.find("Outputs")
+    initial = ET.Element("InitialUnknowns")
+    if outputs is not None:
+        for unknown in outputs.findall("Unknown"):
+            i = int(unknown.get("index"))
+            var = by_name[scalars[i - 1].get("name")]
+            deps = [index[name] for name in var.depends_on]
+            unknown.set("dependencies", " ".join(str(d) for d in sorted(deps)))
+            ET.SubElement(initial, "Unknown", index=str(i))
+    if len(initial):
+        structure.append(initial)
+    ET.indent(root)
+    return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8")
+
+
+def _documentation(spec: FmuSpec, module, variables) -> str:
+    from html import escape
+
+    rows = "\n".join(
+        f"<tr><td>{escape(v.name)}</td><td>{v.causality}</td><td>{escape(v.unit)}</td>"
+        f"<td>{escape(str(v.start)) if v.causality != 'output' else ''}</td><td>{escape(v.description)}</td></tr>"
+        for v in variables
+    )
+    return (
+        "<!DOCTYPE html>\n<html><head><meta charset='utf-8'>"
+        f"<title>{spec.model_identifier}</title></head><body>\n"
+        f"<h1>{spec.model_identifier} (auvsync {PROJECT_VERSION})</h1>\n"
+        f"<pre>{escape(module.__doc__ or '')}</pre>\n"
+        "<p>Source of the equations: X. Xiang, C. Liu, L. Lapierre, B. Jouvencel, "
+        "Synchronized path following control of multiple homogenous underactuated AUVs, "
+        "J. Syst. Sci. Complex. 25 (2012).</p>\n"
+        "<table border='1'><tr><th>variable</th><th>causality</th><th>unit</th><th>start</th><th>description</th></tr>\n"
+        f"{rows}\n</table></body></html>\n"
+    )
+
+
+def build_fmu(spec: FmuSpec, out_dir: Path) -> Path:
+    """Build one FMU into ``out_dir``; returns the path of the .fmu file."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    variables, module = _declarations(spec)
+    with tempfile.TemporaryDirectory(prefix="auvsync_build_") as tmp:
+        tmp = Path(tmp)
+        stage = tmp / "stage"
+        stage.mkdir()
+        script, bundle, tag = _stage(spec, stage)
+        doc = tmp / "documentation"
+        doc.mkdir()
+        (doc / "index.html").write_text(_documentation(spec, module, variables))
+        raw = tmp / "raw"
+        cmd = [
+            sys.executable, "-m", "pythonfmu", "build", "-f", str(script), "-d", str(raw),
+            "--doc", str(doc), "--no-external-tool", "--handle-state", "--serialize-state", str(bundle),
+        ]
+        env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
+        done = subprocess.run(cmd, cwd=stage, capture_output=True, text=True, env=env)
+        if done.returncode != 0:
+            raise BuildError(f"pythonfmu failed to build {spec.model_identifier}:\n{done.stderr.strip()}")
+        built = raw / f"{spec.model_identifier}.fmu"
+        if not built.exists():
+            raise BuildError(f"pythonfmu did not write {built.name} (found {sorted(p.name for p in raw.iterdir())})")
+        target = out_dir / built.name
+        partial = target.with_suffix(".fmu.part")
+        with zipfile.ZipFile(built) as src, zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as dst:
+            for item in src.infolist():
+                data = src.read(item)
+                if item.filename == "modelDescription.xml":
+                    data = finish_model_description(data, variables, spec)
+                dst.writestr(item, data)
+        os.replace(partial, target)
+    return target
+
+
+def build_all(out_dir: Path, names=None) -> list[Path]:
+    """Build the named FMUs (default: all) into ``out_dir``."""
+    names = list(SPECS) if names is None else list(names)
+    return [build_fmu(SPECS[name], out_dir) for name in names]
+

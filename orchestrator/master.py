@@ -1,0 +1,439 @@
+"""A fixed-step co-simulation master on ``fmpy.fmi2.FMU2Slave``.
+
+The system is data: instances (an FMU file, parameter values), connections
+``source_instance.output -> target_instance.input`` and fixed input values.
+Before the first step every input must be connected or fixed and every
+connection must name an existing output and input; a violation is a
+:class:`SystemError_` naming the variable.
+
+Master algorithms (fixed communication step h, time t_k = t_0 + k h):
+
+* ``gauss-seidel``: at each communication point the inputs are resolved in
+  dependency order - a connection is applied only after every connection
+  feeding the inputs its source output depends on (the ``dependencies`` of
+  the model descriptions' ``Outputs``) - and then every FMU steps.  A sampled
+  controller thus acts on the vehicle state at t_k and the vehicle integrates
+  that command over [t_k, t_k+1]: no step delay.  An algebraic loop is an error.
+* ``jacobi``: every FMU steps with inputs taken from the outputs as they were
+  at the end of the previous step (all outputs are read before any input is
+  set), so every connection carries a delay of one step.
+
+Both start with the same initialisation: parameters set, initialisation
+mode entered, inputs resolved in dependency order, initialisation mode left,
+inputs resolved again.  Results are recorded at t_0 and after every step,
+once the inputs of that communication point are set, so that a row holds
+every recorded output at the same t_k.
+
+The hot loop moves values with the FMUs' ctypes entry points and
+preallocated buffers (no Python float per value).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+import time as _time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2True
+
+MASTERS = ("gauss-seidel", "jacobi")
+
+
+class SystemError_(ValueError):
+    """The wired system is inconsistent (unconnected input, missing variable, loop)."""
+
+
+class CoSimulationError(RuntimeError):
+    """An FMU reported an error during the run; ``partial`` holds what was computed."""
+
+    def __init__(self, message, partial=None):
+        super().__init__(message)
+        self.partial = partial
+
+
+@dataclass(frozen=True)
+class Instance:
+    """One FMU instance of the system."""
+
+    name: str
+    fmu: Path
+    parameters: dict = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Connection:
+    """``source`` output feeds ``target`` input, both as ``instance.variable``."""
+
+    source: str
+    target: str
+
+
+@dataclass
+class Results:
+    """Recorded outputs: ``time`` [s] and one column per ``instance.variable``."""
+
+    names: list
+    time: np.ndarray
+    values: np.ndarray
+    wall_time_s: float = 0.0
+    fmu_time_s: float = 0.0
+    steps: int = 0
+
+    def column(self, name: str) -> np.ndarray:
+        return self.values[:, self.names.index(name)]
+
+    def truncated(self, rows: int) -> "Results":
+        return Results(self.names, self.time[:rows].copy(), self.values[:rows].copy(), self.wall_time_s, self.fmu_time_s, max(rows - 1, 0))
+
+
+def _split(ref: str, what: str):
+    if ref.count(".") != 1:
+        raise SystemError_(f"{what} {ref!r} must be written instance.variable")
+    return tuple(ref.split("."))
+
+
+class _Loaded:
+    """An instantiated FMU with its variable table."""
+
+    def __init__(self, instance: Instance, unzip_dir: str, md):
+        self.name = instance.name
+        self.md = md
+        self.vars = {v.name: v for v in md.modelVariables}
+        self.messages: list = []
+
+        def log(env, instance_name, status, category, message):
+            self.messages.append(message.decode("utf-8", "replace") if message else "")
+
+        self._logger = fmi2CallbackLoggerTYPE(log)
+        self._callbacks = fmi2CallbackFunctions()
+        self._callbacks.logger = self._logger
+        self.fmu = FMU2Slave(
+            guid=md.guid,
+            unzipDirectory=unzip_dir,
+            modelIdentifier=md.coSimulation.modelIdentifier,
+            instanceName=instance.name,
+        )
+        self.deps = {}
+        for unknown in md.outputs:
+            deps = unknown.dependencies
+            self.deps[unknown.variable.name] = None if deps is None else {d.name for d in deps}
+        f = self.fmu._functions
+        self.c_get = f["fmi2GetReal"]
+        self.c_set = f["fmi2SetReal"]
+        self.c_step = f["fmi2DoStep"]
+
+    def fail(self, what: str, status=None) -> str:
+        detail = "; ".join(m for m in self.messages if m) or "no message from the FMU"
+        self.messages.clear()
+        return f"FMU instance {self.name!r} ({self.md.modelName}): {what} failed: {detail}"
+
+    def variable(self, var: str, ref: str):
+        try:
+            return self.vars[var]
+        except KeyError:
+            raise SystemError_(f"{ref}: {self.md.modelName} has no variable {var!r}") from None
+
+
+class _Transfer:
+    """Values of some outputs of one instance copied to inputs of another."""
+
+    def __init__(self, src: _Loaded, src_vrs, dst: _Loaded, dst_vrs):
+        n = len(src_vrs)
+        self.src, self.dst, self.n = src, dst, n
+        self.src_vr = (ctypes.c_uint * n)(*src_vrs)
+        self.dst_vr = (ctypes.c_uint * n)(*dst_vrs)
+        self.buf = (ctypes.c_double * n)()
+
+    def read(self):
+        if self.src.c_get(self.src.fmu.component, self.src_vr, self.n, self.buf) > 1:
+            raise CoSimulationError(self.src.fail("fmi2GetReal"))
+
+    def write(self):
+        if self.dst.c_set(self.dst.fmu.component, self.dst_vr, self.n, self.buf) > 1:
+            raise CoSimulationError(self.dst.fail("fmi2SetReal"))
+
+
+class CoSimulation:
+    """A wired system of FMU instances, ready to run."""
+
+    def __init__(self, instances, connections, fixed_inputs=None, record=None):
+        self.instances = list(instances)
+        self.connections = list(connections)
+        self.fixed_inputs = dict(fixed_inputs or {})
+        self.record = record
+        names = [i.name for i in self.instances]
+        duplicates = {n for n in names if names.count(n) > 1}
+        if duplicates:
+            raise SystemError_(f"instance names must be unique, repeated: {sorted(duplicates)}")
+        for inst in self.instances:
+            if "." in inst.name:
+                raise SystemError_(f"instance name {inst.name!r} must not contain '.'")
+        self._descriptions = {}
+        for inst in self.instances:
+            key = str(Path(inst.fmu).resolve())
+            if key not in self._descriptions:
+                if not Path(key).exists():
+                    raise SystemError_(f"instance {inst.name!r}: FMU file {inst.fmu} does not exist")
+                self._descriptions[key] = read_model_description(key)
+        self._check()
+
+    # --- static checks ------------------------------------------------------
+    def _md(self, inst: Instance):
+        return self._descriptions[str(Path(inst.fmu).resolve())]
+
+    def _check(self) -> None:
+        by_name = {i.name: i for i in self.instances}
+        variables = {i.name: {v.name: v for v in self._md(i).modelVariables} for i in self.instances}
+
+        def lookup(ref: str, what: str, causality: str):
+            inst, var = _split(ref, what)
+            if inst not in by_name:
+                raise SystemError_(f"{what} {ref!r}: no instance named {inst!r} (instances: {sorted(by_name)})")
+            v = variables[inst].get(var)
+            if v is None:
+                raise SystemError_(f"{what} {ref!r}: {self._md(by_name[inst]).modelName} has no variable {var!r}")
+            if v.causality != causality:
+                raise SystemError_(f"{what} {ref!r} is a {v.causality}, not an {causality}")
+            if v.type != "Real":
+                raise SystemError_(f"{what} {ref!r} is of type {v.type}; only Real signals can be connected")
+            return inst, var
+
+        fed = {}
+        for c in self.connections:
+            lookup(c.source, "connection source", "output")
+            lookup(c.target, "connection target", "input")
+            if c.target in fed:
+                raise SystemError_(f"input {c.target!r} is connected twice (from {fed[c.target]!r} and {c.source!r})")
+            fed[c.target] = c.source
+        for ref in self.fixed_inputs:
+            lookup(ref, "fixed input", "input")
+            if ref in fed:
+                raise SystemError_(f"input {ref!r} is both connected (from {fed[ref]!r}) and fixed")
+        for inst in self.instances:
+            for v in self._md(inst).modelVariables:
+                ref = f"{inst.name}.{v.name}"
+                if v.causality == "input" and ref not in fed and ref not in self.fixed_inputs:
+                    raise SystemError_(f"input {ref!r} is not connected and has no fixed value")
+            for pname in inst.parameters:
+                v = variables[inst.name].get(pname)
+                if v is None:
+                    raise SystemError_(f"instance {inst.name!r}: {self._md(inst).modelName} has no parameter {pname!r}")
+                if v.causality != "parameter":
+                    raise SystemError_(f"instance {inst.name!r}: {pname!r} is a {v.causality}, not a parameter")
+        if self.record is not None:
+            for ref in self.record:
+                lookup(ref, "recorded variable", "output")
+        self._order = self._dependency_order()
+
+    def _dependency_order(self):
+        """Connections sorted so that each is applied after those its source depends on."""
+        deps = {}
+        for inst in self.instances:
+            md = self._md(inst)
+            for unknown in md.outputs:
+                d = unknown.dependencies
+                deps[(inst.name, unknown.variable.name)] = (
+                    None if d is None else {x.name for x in d if x.causality == "input"}
+                )
+        conns = self.connections
+        feeding = {}  # (instance, input) -> connection index
+        for i, c in enumerate(conns):
+            feeding[_split(c.target, "target")] = i
+        before = {i: set() for i in range(len(conns))}
+        for i, c in enumerate(conns):
+            inst, var = _split(c.source, "source")
+            needed = deps.get((inst, var))
+            inputs = (
+                [k for k in feeding if k[0] == inst] if needed is None else [(inst, n) for n in needed]
+            )
+            for key in inputs:
+                if key in feeding:
+                    before[i].add(feeding[key])
+        order, done, visiting = [], set(), []
+
+        def visit(i):
+            if i in done:
+                return
+            if i in visiting:
+                cycle = visiting[visiting.index(i):] + [i]
+                raise SystemError_(
+                    "algebraic loop through " + " -> ".join(f"{conns[j].source}->{conns[j].target}" for j in cycle)
+                )
+            visiting.append(i)
+            for j in sorted(before[i]):
+                visit(j)
+            visiting.pop()
+            done.add(i)
+            order.append(i)
+
+        for i in range(len(conns)):
+            visit(i)
+        return [conns[i] for i in order]
+
+    # --- run ----------------------------------------------------------------
+    def run(self, stop_time: float, step_size: float, master: str = "gauss-seidel", start_time: float = 0.0, progress=None) -> Results:
+        if master not in MASTERS:
+            raise ValueError(f"master must be one of {MASTERS}, got {master!r}")
+        if not (step_size > 0.0 and math.isfinite(step_size)):
+            raise ValueError(f"step size must be a positive number, got {step_size!r}")
+        if not (stop_time > start_time and math.isfinite(stop_time)):
+            raise ValueError(f"stop time must be a finite number after the start time {start_time}, got {stop_time!r}")
+        n_steps = int(round((stop_time - start_time) / step_size))
+        if abs(start_time + n_steps * step_size - stop_time) > 1e-9 * max(1.0, abs(stop_time)):
+            raise ValueError(f"stop time {stop_time} is not a whole number of steps of {step_size} from {start_time}")
+        wall0 = _time.perf_counter()
+        loaded = self._instantiate()
+        rows = 0
+        try:
+            self._initialise(loaded, start_time, stop_time)
+            transfers = self._transfers(loaded, self._order)
+            jacobi_transfers = self._transfers(loaded, self.connections)
+            rec_names, recorders = self._recorders(loaded)
+            values = np.empty((n_steps + 1, len(rec_names)))
+            times = start_time + step_size * np.arange(n_steps + 1)
+            for t in transfers:
+                t.read()
+                t.write()
+            self._record(recorders, values[0])
+            rows = 1
+            steppers = [(x, x.c_step, x.fmu.component) for x in loaded]
+            fmu_time = 0.0
+            perf = _time.perf_counter
+            for k in range(n_steps):
+                t_k = float(times[k])
+                t0 = perf()
+                for x, step, comp in steppers:
+                    if step(comp, t_k, step_size, fmi2True) > 1:
+                        raise CoSimulationError(x.fail(f"doStep at t = {t_k:g} s"))
+                fmu_time += perf() - t0
+                if master == "gauss-seidel":
+                    for t in transfers:
+                        t.read()
+                        t.write()
+                else:
+                    for t in jacobi_transfers:
+                        t.read()
+                    for t in jacobi_transfers:
+                        t.write()
+                self._record(recorders, values[k + 1])
+                rows = k + 2
+                if progress is not None:
+                    progress(k + 1, n_steps)
+            self._terminate(loaded)
+        except CoSimulationError as err:
+            partial = None
+            if rows:
+                partial = Results(rec_names, times[:rows].copy(), values[:rows].copy(), _time.perf_counter() - wall0, 0.0, rows - 1)
+            self._free(loaded)
+            raise CoSimulationError(str(err), partial) from None
+        except BaseException:
+            self._free(loaded)
+            raise
+        self._free(loaded)
+        return Results(rec_names, times, values, _time.perf_counter() - wall0, fmu_time, n_steps)
+
+    def _instantiate(self):
+        unzipped = {}
+        loaded = []
+        try:
+            for inst in self.instances:
+                key = str(Path(inst.fmu).resolve())
+                if key not in unzipped:
+                    unzipped[key] = extract(key)
+                x = _Loaded(inst, unzipped[key], self._descriptions[key])
+                try:
+                    x.fmu.instantiate(callbacks=x._callbacks, loggingOn=True)
+                except Exception:
+                    raise CoSimulationError(x.fail("instantiate")) from None
+                loaded.append(x)
+        except BaseException:
+            self._free(loaded)
+            raise
+        return loaded
+
+    def _initialise(self, loaded, start_time, stop_time):
+        by_name = {x.name: x for x in loaded}
+        for inst in self.instances:
+            x = by_name[inst.name]
+            reals, ints = [], []
+            for pname, value in inst.parameters.items():
+                v = x.vars[pname]
+                (ints if v.type in ("Integer", "Enumeration") else reals).append((v.valueReference, value))
+            self._call(x, "set parameters", lambda: (
+                reals and x.fmu.setReal([vr for vr, _ in reals], [float(val) for _, val in reals]),
+                ints and x.fmu.setInteger([vr for vr, _ in ints], [int(val) for _, val in ints]),
+            ))
+            self._call(x, "setupExperiment", lambda: x.fmu.setupExperiment(startTime=start_time, stopTime=stop_time))
+            self._call(x, "enterInitializationMode", x.fmu.enterInitializationMode)
+        for ref, value in self.fixed_inputs.items():
+            inst, var = _split(ref, "fixed input")
+            x = by_name[inst]
+            self._call(x, f"set {ref}", lambda: x.fmu.setReal([x.vars[var].valueReference], [float(value)]))
+        for t in self._transfers(loaded, self._order):
+            t.read()
+            t.write()
+        for x in loaded:
+            self._call(x, "exitInitializationMode", x.fmu.exitInitializationMode)
+
+    @staticmethod
+    def _call(x: _Loaded, what: str, fn):
+        try:
+            fn()
+        except Exception:
+            raise CoSimulationError(x.fail(what)) from None
+
+    def _transfers(self, loaded, connections):
+        by_name = {x.name: x for x in loaded}
+        groups = []
+        for c in connections:
+            si, sv = _split(c.source, "source")
+            ti, tv = _split(c.target, "target")
+            if groups and groups[-1][0] == si and groups[-1][2] == ti:
+                groups[-1][1].append(by_name[si].vars[sv].valueReference)
+                groups[-1][3].append(by_name[ti].vars[tv].valueReference)
+            else:
+                groups.append((si, [by_name[si].vars[sv].valueReference], ti, [by_name[ti].vars[tv].valueReference]))
+        return [_Transfer(by_name[si], svr, by_name[ti], tvr) for si, svr, ti, tvr in groups]
+
+    def _recorders(self, loaded):
+        names, recorders = [], []
+        wanted = None if self.record is None else list(self.record)
+        for x in loaded:
+            outs = [v for v in x.md.modelVariables if v.causality == "output" and v.type == "Real"]
+            if wanted is not None:
+                outs = [v for v in outs if f"{x.name}.{v.name}" in wanted]
+            if not outs:
+                continue
+            vrs = (ctypes.c_uint * len(outs))(*[v.valueReference for v in outs])
+            buf = (ctypes.c_double * len(outs))()
+            start = len(names)
+            names.extend(f"{x.name}.{v.name}" for v in outs)
+            recorders.append((x, vrs, len(outs), buf, start, np.frombuffer(buf, dtype=np.float64)))
+        return names, recorders
+
+    @staticmethod
+    def _record(recorders, row):
+        for x, vrs, n, buf, start, view in recorders:
+            if x.c_get(x.fmu.component, vrs, n, buf) > 1:
+                raise CoSimulationError(x.fail("fmi2GetReal"))
+            row[start:start + n] = view
+
+    @staticmethod
+    def _terminate(loaded):
+        for x in loaded:
+            try:
+                x.fmu.terminate()
+            except Exception:
+                raise CoSimulationError(x.fail("terminate")) from None
+
+    @staticmethod
+    def _free(loaded):
+        for x in loaded:
+            try:
+                x.fmu.freeInstance()
+            except Exception:
+                pass

@@ -1,0 +1,284 @@
+"""Scenarios: TOML files parsed into typed, validated objects.
+
+A scenario names its experiment, the vehicle model, the controller gains and
+the vehicles (initial state, path, desired speed).  Built-in scenarios are
+TOML files in ``orchestrator/scenarios/`` and are loaded by name.  Every
+error names the field it is about (``vehicles[0].path.R: must be > 0``) and
+is raised as :class:`ScenarioError`; unknown fields are errors too, with a
+suggestion when a known field is close.  Nothing in a scenario is evaluated
+as code.  The format is documented in the README.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import tomllib
+from dataclasses import dataclass, replace
+from importlib import resources
+from pathlib import Path
+
+from auvsync_core.control import Gains
+from auvsync_core.paths import Circle, Line, Offset, Polynomial
+from auvsync_core.vehicle_model import PARAMETER_SETS, VehicleParameters
+
+MASTERS = ("gauss-seidel", "jacobi")
+
+
+class ScenarioError(ValueError):
+    """A scenario is invalid; the message names the field."""
+
+
+class _Table:
+    """A TOML table being read, which knows where it is and what was read."""
+
+    def __init__(self, data, where: str):
+        if not isinstance(data, dict):
+            raise ScenarioError(f"{where or 'scenario'}: must be a table, got {type(data).__name__}")
+        self.data = data
+        self.where = where
+        self.read = set()
+
+    def _path(self, key) -> str:
+        return f"{self.where}.{key}" if self.where else key
+
+    def has(self, key) -> bool:
+        return key in self.data
+
+    def raw(self, key, default=...):
+        if key not in self.data:
+            if default is ...:
+                raise ScenarioError(f"{self._path(key)}: missing")
+            return default
+        self.read.add(key)
+        return self.data[key]
+
+    def number(self, key, default=..., positive=False, nonnegative=False) -> float:
+        value = self.raw(key, default)
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ScenarioError(f"{self._path(key)}: must be a number, got {value!r}")
+        value = float(value)
+        if not math.isfinite(value):
+            raise ScenarioError(f"{self._path(key)}: must be finite, got {value!r}")
+        if positive and not value > 0.0:
+            raise ScenarioError(f"{self._path(key)}: must be > 0, got {value!r}")
+        if nonnegative and value < 0.0:
+            raise ScenarioError(f"{self._path(key)}: must be >= 0, got {value!r}")
+        return value
+
+    def integer(self, key, default=..., choices=None) -> int:
+        value = self.raw(key, default)
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ScenarioError(f"{self._path(key)}: must be an integer, got {value!r}")
+        if choices is not None and value not in choices:
+            raise ScenarioError(f"{self._path(key)}: must be one of {list(choices)}, got {value!r}")
+        return value
+
+    def string(self, key, default=..., choices=None) -> str:
+        value = self.raw(key, default)
+        if not isinstance(value, str):
+            raise ScenarioError(f"{self._path(key)}: must be a string, got {value!r}")
+        if choices is not None and value not in choices:
+            hint = difflib.get_close_matches(value, list(choices), n=1)
+            extra = f" (did you mean {hint[0]!r}?)" if hint else ""
+            raise ScenarioError(f"{self._path(key)}: unknown value {value!r}{extra}; expected one of {list(choices)}")
+        return value
+
+    def numbers(self, key, default=..., length=None) -> tuple:
+        value = self.raw(key, default)
+        if not isinstance(value, list):
+            raise ScenarioError(f"{self._path(key)}: must be a list of numbers, got {value!r}")
+        if length is not None and len(value) != length:
+            raise ScenarioError(f"{self._path(key)}: must have {length} entries, got {len(value)}")
+        out = []
+        for i, item in enumerate(value):
+            if isinstance(item, bool) or not isinstance(item, (int, float)) or not math.isfinite(float(item)):
+                raise ScenarioError(f"{self._path(key)}[{i}]: must be a finite number, got {item!r}")
+            out.append(float(item))
+        return tuple(out)
+
+    def table(self, key, default=...) -> "_Table":
+        value = self.raw(key, default)
+        return _Table(value, self._path(key))
+
+    def tables(self, key) -> list:
+        value = self.raw(key)
+        if not isinstance(value, list) or not value:
+            raise ScenarioError(f"{self._path(key)}: must be a non-empty array of tables ([[{key}]])")
+        return [_Table(v, f"{self._path(key)}[{i}]") for i, v in enumerate(value)]
+
+    def done(self, also_allowed=()) -> None:
+        """Every key must have been read: the rest are unknown (often misspelt) fields."""
+        for key in self.data:
+            if key not in self.read and key not in also_allowed:
+                known = sorted(self.read | set(also_allowed))
+                hint = difflib.get_close_matches(key, known, n=1)
+                extra = f" (did you mean {hint[0]!r}?)" if hint else ""
+                raise ScenarioError(f"{self._path(key)}: unknown field{extra}")
+
+
+@dataclass(frozen=True)
+class Experiment:
+    stop_time: float
+    step_size: float
+    master: str = "gauss-seidel"
+
+
+@dataclass(frozen=True)
+class VehicleSpec:
+    """One vehicle: initial state, path, initial virtual target and desired speed."""
+
+    name: str
+    x0: float
+    y0: float
+    psi0: float
+    u0: float
+    v0: float
+    r0: float
+    path: object
+    lambda0: float
+    #: constant desired surge speed [m/s] (used when there is no synchronisation)
+    u_d: float
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    experiment: Experiment
+    vehicle: VehicleParameters
+    gains: Gains
+    vehicles: tuple
+    description: str = ""
+    source: str = ""
+
+
+_PATH_FIELDS = {
+    "line": ("x0", "y0", "chi"),
+    "circle": ("x_c", "y_c", "R", "direction", "theta0"),
+    "polynomial": ("a", "b"),
+}
+
+
+def _path(t: _Table):
+    kind = t.string("type", choices=tuple(_PATH_FIELDS))
+    try:
+        if kind == "line":
+            base = Line(t.number("x0", 0.0), t.number("y0", 0.0), t.number("chi", 0.0))
+        elif kind == "circle":
+            R = t.number("R", positive=True)
+            base = Circle(t.number("x_c", 0.0), t.number("y_c", 0.0), R, t.integer("direction", 1, choices=(1, -1)), t.number("theta0", 0.0))
+        else:
+            a = t.numbers("a")
+            b = t.numbers("b")
+            if len(a) > 5 or len(b) > 5:
+                raise ScenarioError(f"{t.where}: a and b take at most 5 coefficients each (the controller FMU's polynomial)")
+            base = Polynomial(a, b)
+        offset = t.number("offset", 0.0)
+        path = Offset(base, offset) if offset != 0.0 else base
+    except ValueError as err:
+        if isinstance(err, ScenarioError):
+            raise
+        raise ScenarioError(f"{t.where}: {err}") from None
+    t.done()
+    return path
+
+
+def _vehicle_model(t: _Table) -> VehicleParameters:
+    name = t.string("parameter_set", "REMUS100_PRESTERO2001", choices=tuple(PARAMETER_SETS))
+    params = PARAMETER_SETS[name]
+    if t.has("coefficients"):
+        c = t.table("coefficients")
+        allowed = params.coefficients()
+        updates = {}
+        for key in list(c.data):
+            if key not in allowed:
+                hint = difflib.get_close_matches(key, list(allowed), n=1)
+                extra = f" (did you mean {hint[0]!r}?)" if hint else ""
+                raise ScenarioError(f"{c.where}.{key}: unknown coefficient{extra}")
+            updates[key] = c.number(key)
+        try:
+            params = replace(params, name=f"{name}+overrides", **updates)
+        except ValueError as err:
+            raise ScenarioError(f"{c.where}: {err}") from None
+    t.done()
+    return params
+
+
+def _gains(t: _Table) -> Gains:
+    defaults = Gains()
+    values = {}
+    for name in ("k0", "k1", "k2", "k3", "k4"):
+        values[name] = t.number(name, getattr(defaults, name), positive=True)
+    t.done()
+    return Gains(**values)
+
+
+def parse_scenario(data: dict, name: str, source: str = "") -> Scenario:
+    """Validate a scenario given as a TOML document (a dict)."""
+    top = _Table(data, "")
+    description = top.string("description", "")
+    e = top.table("experiment")
+    experiment = Experiment(
+        stop_time=e.number("stop_time", positive=True),
+        step_size=e.number("step_size", 0.01, positive=True),
+        master=e.string("master", "gauss-seidel", choices=MASTERS),
+    )
+    e.done()
+    vehicle = _vehicle_model(top.table("vehicle_model", {}))
+    gains = _gains(top.table("gains", {}))
+    vehicles = []
+    for v in top.tables("vehicles"):
+        name_v = v.string("name", f"auv{len(vehicles) + 1}")
+        if not name_v.isidentifier():
+            raise ScenarioError(f"{v.where}.name: must be an identifier (letters, digits, _), got {name_v!r}")
+        spec = VehicleSpec(
+            name=name_v,
+            x0=v.number("x0"),
+            y0=v.number("y0"),
+            psi0=v.number("psi0"),
+            u0=v.number("u0"),
+            v0=v.number("v0", 0.0),
+            r0=v.number("r0", 0.0),
+            path=_path(v.table("path")),
+            lambda0=v.number("lambda0", 0.0),
+            u_d=v.number("u_d", 1.0, positive=True),
+        )
+        if spec.u0 * spec.u0 + spec.v0 * spec.v0 <= 0.0:
+            raise ScenarioError(f"{v.where}: u0 and v0 are both zero; the controller needs a moving vehicle (v_t > 0)")
+        vehicles.append(spec)
+        v.done()
+    names = [v.name for v in vehicles]
+    repeated = sorted({n for n in names if names.count(n) > 1})
+    if repeated:
+        raise ScenarioError(f"vehicles: names must be unique, repeated: {repeated}")
+    top.done()
+    return Scenario(name, experiment, vehicle, gains, tuple(vehicles), description, source)
+
+
+def builtin_names() -> list:
+    folder = resources.files("orchestrator") / "scenarios"
+    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
+
+
+def load_scenario(name_or_path: str) -> Scenario:
+    """Load a built-in scenario by name, or a TOML file by path."""
+    path = Path(name_or_path)
+    if name_or_path in builtin_names():
+        text = (resources.files("orchestrator") / "scenarios" / f"{name_or_path}.toml").read_text()
+        source = f"built-in:{name_or_path}"
+        name = name_or_path
+    elif path.suffix == ".toml" or path.exists():
+        if not path.is_file():
+            raise ScenarioError(f"scenario file {name_or_path} does not exist")
+        text = path.read_text()
+        source = str(path)
+        name = path.stem
+    else:
+        hint = difflib.get_close_matches(name_or_path, builtin_names(), n=1)
+        extra = f" (did you mean {hint[0]!r}?)" if hint else ""
+        raise ScenarioError(f"scenario {name_or_path!r}: no built-in scenario of that name{extra} and no such file; built-in: {builtin_names()}")
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise ScenarioError(f"{source}: not valid TOML: {err}") from None
+    return parse_scenario(data, name, source)

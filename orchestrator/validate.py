@@ -1,0 +1,39 @@
+"""Validation of built FMUs: fmpy's validator plus the project's own checks."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from fmpy import read_model_description
+from fmpy.validation import validate_fmu
+
+
+def extra_problems(fmu: Path) -> list:
+    """Checks fmpy does not make: every variable has a description, every Real a unit."""
+    md = read_model_description(str(fmu))
+    problems = []
+    units = {u.name for u in md.unitDefinitions}
+    for v in md.modelVariables:
+        if not v.description:
+            problems.append(f"variable {v.name!r} has no description")
+        if v.type == "Real":
+            if not v.unit:
+                problems.append(f"variable {v.name!r} has no unit")
+            elif v.unit not in units:
+                problems.append(f"variable {v.name!r} has unit {v.unit!r} that is not in UnitDefinitions")
+    if not md.coSimulation or not md.coSimulation.canGetAndSetFMUstate:
+        problems.append("canGetAndSetFMUstate is not true")
+    return problems
+
+
+def validate_dir(folder: Path) -> dict:
+    """{fmu path: [problems]} for every .fmu in ``folder``."""
+    report = {}
+    for fmu in sorted(Path(folder).glob("*.fmu")):
+        problems = list(validate_fmu(str(fmu)))
+        try:
+            problems += extra_problems(fmu)
+        except Exception as err:  # a broken archive is a problem to report, not a crash
+            problems.append(f"cannot read the model description: {err}")
+        report[fmu] = problems
+    return report

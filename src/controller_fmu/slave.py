@@ -1,0 +1,166 @@
+"""Path-following controller FMU: eqs. (4)-(18) of Xiang et al. (2012).
+
+A sampled-data controller.  Its outputs are computed from the inputs set at
+a communication point (the vehicle's state there, the desired speed and its
+derivative) and from the virtual target's parameter lambda at that point;
+they are held over the following step (direct feedthrough, evaluated when an
+output is first read after new inputs, or at the start of ``doStep``).
+``doStep`` then advances the virtual target by one explicit Euler step,
+lambda += h lambda', s += h s', with the rates of that sample.
+
+The law, its sign conventions and how r_d' is obtained are documented in
+:mod:`auvsync_core.control`; the path parameters in
+:mod:`controller_fmu.path_parameters`.
+"""
+
+from __future__ import annotations
+
+from auvsync_core.control import Gains, control_law
+from auvsync_core.vehicle_model import REMUS100_PRESTERO2001, VehicleParameters
+from controller_fmu.path_parameters import N_POLY, path_from_parameters
+from fmu_support.declare import Var, register
+from pythonfmu import Fmi2Slave
+
+_P = REMUS100_PRESTERO2001
+_G = Gains()
+
+#: Model coefficients the law uses (same names and defaults as the vehicle FMU).
+COEFFICIENTS = (
+    Var("m", "parameter", "kg", "mass m (default REMUS 100, Prestero 2001)", _P.m, min=0.0),
+    Var("I_z", "parameter", "kg.m2", "moment of inertia about the vertical axis I_z", _P.I_z, min=0.0),
+    Var("X_udot", "parameter", "kg", "surge added mass derivative X_udot", _P.X_udot),
+    Var("Y_vdot", "parameter", "kg", "sway added mass derivative Y_vdot", _P.Y_vdot),
+    Var("N_rdot", "parameter", "kg.m2", "yaw added inertia derivative N_rdot", _P.N_rdot),
+    Var("X_uabsu", "parameter", "kg/m", "quadratic surge drag X_u|u|", _P.X_uabsu),
+    Var("X_vv", "parameter", "kg/m", "sway-speed-squared surge term X_vv", _P.X_vv),
+    Var("Y_uv", "parameter", "kg/m", "sway force from body and fin lift Y_uv", _P.Y_uv),
+    Var("Y_vabsv", "parameter", "kg/m", "quadratic cross-flow sway drag Y_v|v|", _P.Y_vabsv),
+    Var("Y_ur", "parameter", "kg/rad", "added-mass cross term and fin lift in sway Y_ur", _P.Y_ur),
+    Var("N_uv", "parameter", "kg", "Munk moment and fin lift in yaw N_uv", _P.N_uv),
+    Var("N_vabsv", "parameter", "kg", "quadratic cross-flow yaw moment N_v|v|", _P.N_vabsv),
+    Var("N_ur", "parameter", "kg.m/rad", "speed-proportional yaw damping N_ur", _P.N_ur),
+    Var("N_rabsr", "parameter", "kg.m2/rad2", "quadratic yaw damping N_r|r|", _P.N_rabsr),
+    Var("length", "parameter", "m", "vehicle length l (look-ahead Delta = 2l - l sat(k0|c_c|))", _P.length, min=0.0),
+)
+
+GAINS = (
+    Var("k0", "parameter", "m", "curvature gain of the look-ahead distance, eq. (5)", _G.k0, min=0.0),
+    Var("k1", "parameter", "1/s", "virtual-target gain, eq. (7)", _G.k1, min=0.0),
+    Var("k2", "parameter", "1/s", "heading-error gain, eq. (7)", _G.k2, min=0.0),
+    Var("k3", "parameter", "1/s", "yaw-rate error gain, eq. (13)", _G.k3, min=0.0),
+    Var("k4", "parameter", "1/s", "surge-speed gain, eq. (18)", _G.k4, min=0.0),
+)
+
+PATH = (
+    Var("path_type", "parameter", "1", "path geometry: 0 line, 1 circle, 2 polynomial", 0, kind="Integer", min=0, max=2),
+    Var("path_offset", "parameter", "m", "lateral offset of the path, positive to the left of its direction", 0.0),
+    Var("line_x0", "parameter", "m", "line: x of the point at lambda = 0", 0.0),
+    Var("line_y0", "parameter", "m", "line: y of the point at lambda = 0", 0.0),
+    Var("line_chi", "parameter", "rad", "line: direction angle from the x axis", 0.0),
+    Var("circle_x_c", "parameter", "m", "circle: x of the centre", 0.0),
+    Var("circle_y_c", "parameter", "m", "circle: y of the centre", 0.0),
+    Var("circle_R", "parameter", "m", "circle: radius", 10.0, min=0.0),
+    Var("circle_direction", "parameter", "1", "circle: +1 counter-clockwise, -1 clockwise", 1, kind="Integer", min=-1, max=1),
+    Var("circle_theta0", "parameter", "rad", "circle: polar angle about the centre of the point at lambda = 0", 0.0),
+) + tuple(
+    Var(f"poly_{axis}{i}", "parameter", "m", f"polynomial: coefficient {axis}_{i} of lambda^{i - 1} in {'x' if axis == 'a' else 'y'}(lambda)", 0.0)
+    for axis in ("a", "b")
+    for i in range(1, N_POLY + 1)
+)
+
+STATE_INPUTS = ("x", "y", "psi", "u", "v", "r")
+SPEED_INPUTS = ("u_d", "u_d_dot")
+ALL_INPUTS = STATE_INPUTS + SPEED_INPUTS
+
+VARIABLES = COEFFICIENTS + GAINS + PATH + (
+    Var("lambda0", "parameter", "1", "initial path parameter of the virtual target", 0.0),
+    Var("s0", "parameter", "m", "initial arc-length coordinate of the virtual target", 0.0),
+    Var("x", "input", "m", "vehicle x position"),
+    Var("y", "input", "m", "vehicle y position"),
+    Var("psi", "input", "rad", "vehicle yaw angle"),
+    Var("u", "input", "m/s", "vehicle surge speed", 1.0),
+    Var("v", "input", "m/s", "vehicle sway speed"),
+    Var("r", "input", "rad/s", "vehicle yaw rate"),
+    Var("u_d", "input", "m/s", "desired surge speed", 1.0),
+    Var("u_d_dot", "input", "m/s2", "time derivative of the desired surge speed"),
+    Var("F", "output", "N", "surge force command, eq. (18)", depends_on=("u", "v", "u_d", "u_d_dot")),
+    Var("Gamma", "output", "N.m", "yaw torque command, eq. (15)", depends_on=ALL_INPUTS),
+    Var("lam", "output", "1", "path parameter lambda of the virtual target at the sample", depends_on=()),
+    Var("s", "output", "m", "arc-length coordinate of the virtual target at the sample", depends_on=()),
+    Var("s_dot", "output", "m/s", "virtual target speed along the path, eq. (10)", depends_on=STATE_INPUTS),
+    Var("s_e", "output", "m", "along-track error in the Serret-Frenet frame", depends_on=STATE_INPUTS),
+    Var("y_e", "output", "m", "cross-track error (positive left of the path)", depends_on=STATE_INPUTS),
+    Var("psi_e", "output", "rad", "heading error psi + beta - psi_F, wrapped to [-pi, pi]", depends_on=STATE_INPUTS),
+    Var("delta", "output", "rad", "guidance angle, eq. (4)", depends_on=STATE_INPUTS),
+    Var("r_d", "output", "rad/s", "yaw-rate reference, eq. (11)", depends_on=ALL_INPUTS),
+)
+
+_OUTPUT_FIELDS = ("F", "Gamma", "s_dot", "s_e", "y_e", "psi_e", "delta", "r_d")
+
+
+class AuvsyncController(Fmi2Slave):
+    """Path-following controller with helmsman LOS guidance (Xiang et al. 2012, Section 2)."""
+
+    author = "auvsync developers"
+    description = "Lyapunov/backstepping path-following controller for an underactuated AUV"
+    license = "MIT"
+    version = "0.1.0"
+    lazy_outputs = True
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self._dirty = True
+        self._lam = 0.0
+        self._s = 0.0
+        self._lam_dot = 0.0
+        self._path = None
+        self._params = None
+        self._gains = None
+        register(self, VARIABLES)
+
+    def _configure(self):
+        self._params = VehicleParameters(name="fmu", **{v.name: getattr(self, v.name) for v in COEFFICIENTS})
+        self._gains = Gains(**{v.name: getattr(self, v.name) for v in GAINS})
+        self._path = path_from_parameters({v.name: getattr(self, v.name) for v in PATH})
+
+    def exit_initialization_mode(self):
+        self._configure()
+        self._lam = float(self.lambda0)
+        self._s = float(self.s0)
+        self._dirty = True
+        self._refresh()
+
+    def _refresh(self):
+        if self._path is None:  # not initialised yet: outputs keep their start values
+            return
+        if self.u * self.u + self.v * self.v <= 0.0:
+            raise ValueError("controller: the vehicle's total speed is zero; the path-following law needs v_t > 0")
+        out = control_law(
+            self.x, self.y, self.psi, self.u, self.v, self.r,
+            self._path.at(self._lam), self.u_d, self.u_d_dot, 0.0, self._params, self._gains,
+        )
+        for name in _OUTPUT_FIELDS:
+            setattr(self, name, getattr(out, name))
+        self.lam = self._lam
+        self.s = self._s
+        self._lam_dot = out.lam_dot
+        self._dirty = False
+
+    def do_step(self, current_time, step_size):
+        if self._dirty:
+            self._refresh()
+        self._lam += step_size * self._lam_dot
+        self._s += step_size * self.s_dot
+        return True
+
+    _INTERNAL = ("_lam", "_s", "_lam_dot", "_dirty")
+
+    def _get_fmu_state(self):
+        state = super()._get_fmu_state()
+        for name in self._INTERNAL:
+            state[name] = getattr(self, name)
+        return state
+
+    def _set_fmu_state(self, state):
+        super()._set_fmu_state(state)  # restores the internals last (they follow the variables)
+        self._configure()
