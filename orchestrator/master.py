@@ -80,8 +80,13 @@ class Results:
     time: np.ndarray
     values: np.ndarray
     wall_time_s: float = 0.0
+    #: time inside the FMUs' doStep calls [s]
     fmu_time_s: float = 0.0
     steps: int = 0
+    #: time in getReal/setReal of connections (includes the controllers'
+    #: on-demand evaluation of their outputs) and of recording [s]
+    transfer_time_s: float = 0.0
+    record_time_s: float = 0.0
 
     def column(self, name: str) -> np.ndarray:
         return self.values[:, self.names.index(name)]
@@ -301,7 +306,7 @@ class CoSimulation:
             self._record(recorders, values[0])
             rows = 1
             steppers = [(x, x.c_step, x.fmu.component) for x in loaded]
-            fmu_time = 0.0
+            fmu_time = transfer_time = record_time = 0.0
             perf = _time.perf_counter
             for k in range(n_steps):
                 t_k = float(times[k])
@@ -309,7 +314,8 @@ class CoSimulation:
                 for x, step, comp in steppers:
                     if step(comp, t_k, step_size, fmi2True) > 1:
                         raise CoSimulationError(x.fail(f"doStep at t = {t_k:g} s"))
-                fmu_time += perf() - t0
+                t1 = perf()
+                fmu_time += t1 - t0
                 if master == "gauss-seidel":
                     for t in transfers:
                         t.read()
@@ -319,7 +325,10 @@ class CoSimulation:
                         t.read()
                     for t in jacobi_transfers:
                         t.write()
+                t2 = perf()
+                transfer_time += t2 - t1
                 self._record(recorders, values[k + 1])
+                record_time += perf() - t2
                 rows = k + 2
                 if progress is not None:
                     progress(k + 1, n_steps)
@@ -334,7 +343,7 @@ class CoSimulation:
             self._free(loaded)
             raise
         self._free(loaded)
-        return Results(rec_names, times, values, _time.perf_counter() - wall0, fmu_time, n_steps)
+        return Results(rec_names, times, values, _time.perf_counter() - wall0, fmu_time, n_steps, transfer_time, record_time)
 
     def _instantiate(self):
         unzipped = {}

@@ -38,6 +38,7 @@ class _Table:
         self.data = data
         self.where = where
         self.read = set()
+        self.known = set()
 
     def _path(self, key) -> str:
         return f"{self.where}.{key}" if self.where else key
@@ -46,6 +47,7 @@ class _Table:
         return key in self.data
 
     def raw(self, key, default=...):
+        self.known.add(key)
         if key not in self.data:
             if default is ...:
                 raise ScenarioError(f"{self._path(key)}: missing")
@@ -111,7 +113,7 @@ class _Table:
         """Every key must have been read: the rest are unknown (often misspelt) fields."""
         for key in self.data:
             if key not in self.read and key not in also_allowed:
-                known = sorted(self.read | set(also_allowed))
+                known = sorted(self.known | set(also_allowed))
                 hint = difflib.get_close_matches(key, known, n=1)
                 extra = f" (did you mean {hint[0]!r}?)" if hint else ""
                 raise ScenarioError(f"{self._path(key)}: unknown field{extra}")
