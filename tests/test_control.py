@@ -16,10 +16,10 @@ G = Gains()
 CASE2 = Polynomial()
 
 
-def closed_loop(path, u_d):
+def closed_loop(path, u_d, total=False):
     def rhs(t, z):
         x, y, psi, u, v, r, lam = z
-        o = control_law(x, y, psi, u, v, r, path.at(lam), u_d, 0.0, 0.0, P, G)
+        o = control_law(x, y, psi, u, v, r, path.at(lam), u_d, 0.0, 0.0, P, G, track_total_speed=total)
         return list(state_derivative((x, y, psi, u, v, r), o.F, o.Gamma, P)) + [o.lam_dot]
 
     return rhs
@@ -51,15 +51,16 @@ PATHS = {
 }
 
 
+@pytest.mark.parametrize("total", [False, True], ids=["surge", "total-speed"])
 @pytest.mark.parametrize("name", list(PATHS))
-def test_r_d_dot_and_V2_rate_match_derivatives_along_the_trajectory(name):
+def test_r_d_dot_and_V2_rate_match_derivatives_along_the_trajectory(name, total):
     """r_d' is analytic; a sign or chain-rule slip would show against central differences."""
     path, z0 = PATHS[name]
-    sol = solve_ivp(closed_loop(path, 1.5), (0, 15), z0, method="DOP853", rtol=1e-12, atol=1e-12, dense_output=True)
+    sol = solve_ivp(closed_loop(path, 1.5, total), (0, 15), z0, method="DOP853", rtol=1e-12, atol=1e-12, dense_output=True)
 
     def at(t):
         z = sol.sol(t)
-        return control_law(*z[:6], path.at(z[6]), 1.5, 0.0, 0.0, P, G), z[5]
+        return control_law(*z[:6], path.at(z[6]), 1.5, 0.0, 0.0, P, G, track_total_speed=total), z[5]
 
     h = 1e-4
     for t in np.linspace(0.3, 14.7, 25):
@@ -71,6 +72,9 @@ def test_r_d_dot_and_V2_rate_match_derivatives_along_the_trajectory(name):
         v_fd = (lyapunov_V2(op, rp) - lyapunov_V2(om, rm)) / (2 * h)
         assert lyapunov_V2_rate(o, r, G) == pytest.approx(v_fd, rel=1e-5, abs=1e-6)
         assert lyapunov_V2_rate(o, r, G) <= 0.0
+    if total:  # the total speed, not the surge speed, reaches u_d
+        z = sol.sol(15.0)
+        assert math.hypot(z[3], z[4]) == pytest.approx(1.5, abs=1e-3)
 
 
 def test_yaw_acceleration_solves_the_backstepping_equation():

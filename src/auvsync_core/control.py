@@ -44,6 +44,16 @@ where the curvature of a path changes sign while y_e != 0.
 
 The desired speed's second derivative u_d'' is an argument; a controller
 that is only given u_d and u_d' passes 0.
+
+Speed reference.  Eq. (18) drives the surge speed u to u_d.  Vehicles that
+turn at different rates (Case 1's concentric circles) then move along their
+paths at slightly different multiples of u_d (v_t = sqrt(u^2 + v^2) > u),
+and the consensus of Section 3 settles with a residual L S != 0.  With
+``track_total_speed`` the law instead tracks the surge reference
+u_ref = sqrt(u_d^2 - v^2), so that v_t -> u_d: the paper's remark for
+heterogeneous vehicles (Section 3.2) applied to paths of different
+curvature.  u_ref is floored at u_d / 2; its derivatives enter r_d' exactly
+(then B = m_ur u (u + v^2 / u_ref) / (m_v v_t^2)).
 """
 
 from __future__ import annotations
@@ -126,11 +136,14 @@ def control_law(
     p: VehicleParameters,
     gains: Gains,
     ops=SCALAR,
+    track_total_speed: bool = False,
 ) -> ControlOutput:
     """Forces and virtual-target motion for one vehicle (see the module docstring).
 
     ``point`` is the path geometry at the virtual target's parameter.
     Arguments are floats, or numpy arrays with ``ops=array_ops()``.
+    With ``track_total_speed`` the desired speed is a total speed v_t (see
+    the module docstring); otherwise it is the surge speed u of eq. (18).
     """
     k0, k1, k2, k3, k4 = gains.k0, gains.k1, gains.k2, gains.k3, gains.k4
     m_u, m_v, m_r, m_ur = p.m_u, p.m_v, p.m_r, p.m_ur
@@ -146,9 +159,17 @@ def control_law(
     d_u = -(p.X_uabsu * u * abs_u + p.X_vv * v * v)
     d_v = -(p.Y_uv * u * v + p.Y_vabsv * v * abs_v)
     d_r = -(p.N_uv * u * v + p.N_vabsv * v * abs_v + p.N_ur * u * r + p.N_rabsr * r * ops.fabs(r))
-    u_dot = u_d_dot - k4 * (u - u_d)  # imposed by eq. (18)
-    F = m_u * u_dot + d_u
     v_dot = -(m_ur * u * r + d_v) / m_v
+    if track_total_speed:
+        # surge reference that gives the total speed u_d with the current sway
+        q = u_d * u_d - v * v
+        u_ref = ops.sqrt(ops.where(q > 0.25 * u_d * u_d, q, 0.25 * u_d * u_d))
+        u_ref_dot = (u_d * u_d_dot - v * v_dot) / u_ref
+    else:
+        u_ref = u_d
+        u_ref_dot = u_d_dot
+    u_dot = u_ref_dot - k4 * (u - u_ref)  # imposed by eq. (18)
+    F = m_u * u_dot + d_u
     beta_dot = (u * v_dot - v * u_dot) / v_t2
     v_t_dot = (u * u_dot + v * v_dot) / v_t
 
@@ -205,11 +226,18 @@ def control_law(
     e_psi_dot = psi_e_dot - delta_dot
     mid_dot = 0.5 * (psi_e_dot + delta_dot)
     S_dot = -ops.sin(mid) * mid_dot * sinc + cos_mid * dsinc * 0.5 * e_psi_dot
-    u_ddot = u_d_ddot - k4 * (u_dot - u_d_dot)
-    # v'' with r' = 0; the r' term is carried by B below (eq. (17)).
+    # v'' and u'' with r' = 0, and their sensitivities to r' (eq. (17)).
     d_v_dot = -(p.Y_uv * (u_dot * v + u * v_dot) + 2.0 * p.Y_vabsv * abs_v * v_dot)
     v_ddot_0 = -(m_ur * u_dot * r + d_v_dot) / m_v
-    beta_ddot_0 = (u * v_ddot_0 - v * u_ddot) / v_t2 - 2.0 * v_t_dot / v_t * beta_dot
+    dv_ddot_dr = -m_ur * u / m_v
+    if track_total_speed:
+        u_ref_ddot_0 = (u_d_dot * u_d_dot + u_d * u_d_ddot - v_dot * v_dot - v * v_ddot_0 - u_ref_dot * u_ref_dot) / u_ref
+        du_ddot_dr = -v * dv_ddot_dr / u_ref
+    else:
+        u_ref_ddot_0 = u_d_ddot
+        du_ddot_dr = 0.0
+    u_ddot_0 = u_ref_ddot_0 - k4 * (u_dot - u_ref_dot)
+    beta_ddot_0 = (u * v_ddot_0 - v * u_ddot_0) / v_t2 - 2.0 * v_t_dot / v_t * beta_dot
     A = (
         delta_ddot
         - (y_e_dot * v_t * S + y_e * v_t_dot * S + y_e * v_t * S_dot)
@@ -218,7 +246,7 @@ def control_law(
         + c_dot * s_dot
         + c_c * s_ddot
     )
-    B = m_ur * u * u / (m_v * v_t2)
+    B = -(u * dv_ddot_dr - v * du_ddot_dr) / v_t2
 
     # --- backstepping torque, eqs. (13)/(15) ------------------------------
     e_r = r - r_d
