@@ -47,11 +47,20 @@ class FmuSpec:
     #: default experiment written into the model description
     stop_time: float = 60.0
     step_size: float = 0.01
+    #: fleet size for FMUs whose interface depends on it (the sync FMU)
+    n_vehicles: int | None = None
 
 
 VEHICLE = FmuSpec("AuvsyncVehicle", "vehicle_fmu", "vehicle")
 CONTROLLER = FmuSpec("AuvsyncController", "controller_fmu", "controller")
 SPECS = {"vehicle": VEHICLE, "controller": CONTROLLER}
+
+
+def sync_spec(n: int) -> FmuSpec:
+    """The synchronisation FMU for a fleet of n vehicles."""
+    if not isinstance(n, int) or n < 2:
+        raise ValueError(f"the synchronisation FMU needs at least 2 vehicles, got {n!r}")
+    return FmuSpec(f"AuvsyncSync{n}", "sync_fmu", f"sync{n}", n_vehicles=n)
 
 
 class BuildError(RuntimeError):
@@ -63,7 +72,7 @@ def _source_files(package_dir: Path):
 
 
 def _bundle_tag(spec: FmuSpec) -> str:
-    digest = hashlib.sha256(PROJECT_VERSION.encode())
+    digest = hashlib.sha256(f"{PROJECT_VERSION} {spec.model_identifier}".encode())
     for package in (*_BUNDLED, spec.package):
         for path in _source_files(SRC / package):
             digest.update(str(path.relative_to(SRC)).encode())
@@ -89,13 +98,21 @@ def _stage(spec: FmuSpec, stage: Path) -> tuple[Path, Path, str]:
             target = bundle / sub / path.relative_to(SRC / package)
             target.parent.mkdir(parents=True, exist_ok=True)
             target.write_text(_rewrite_imports(path.read_text(), tag, spec.package))
+    text = _rewrite_imports((SRC / spec.package / "slave.py").read_text(), tag, spec.package)
+    if spec.n_vehicles is not None:
+        text, n_sub = re.subn(r"^N_VEHICLES = \d+", f"N_VEHICLES = {spec.n_vehicles}", text, count=1, flags=re.MULTILINE)
+        text, c_sub = re.subn(r"^class AuvsyncSync\(", f"class {spec.model_identifier}(", text, count=1, flags=re.MULTILINE)
+        if n_sub != 1 or c_sub != 1:
+            raise BuildError(f"{spec.package}/slave.py lacks the N_VEHICLES line or the AuvsyncSync class")
     script = stage / f"{tag}_slave.py"
-    script.write_text(_rewrite_imports((SRC / spec.package / "slave.py").read_text(), tag, spec.package))
+    script.write_text(text)
     return script, bundle, tag
 
 
 def _declarations(spec: FmuSpec):
     module = importlib.import_module(f"{spec.package}.slave")
+    if spec.n_vehicles is not None:
+        return module.variables(spec.n_vehicles), module
     return module.VARIABLES, module
 
 
@@ -213,8 +230,18 @@ def build_fmu(spec: FmuSpec, out_dir: Path) -> Path:
     return target
 
 
-def build_all(out_dir: Path, names=None) -> list[Path]:
-    """Build the named FMUs (default: all) into ``out_dir``."""
-    names = list(SPECS) if names is None else list(names)
-    return [build_fmu(SPECS[name], out_dir) for name in names]
+def is_current(spec: FmuSpec, fmu: Path) -> bool:
+    """True when ``fmu`` exists and was built from the current sources of ``spec``."""
+    try:
+        with zipfile.ZipFile(fmu) as z:
+            slave = z.read("resources/slavemodule.txt").decode().strip()
+    except (OSError, KeyError, zipfile.BadZipFile):
+        return False
+    return slave == f"{_bundle_tag(spec)}_slave"
+
+
+def build_all(out_dir: Path, fleet_sizes=()) -> list[Path]:
+    """Build the vehicle and controller FMUs and the sync FMU for each fleet size."""
+    specs = list(SPECS.values()) + [sync_spec(n) for n in fleet_sizes]
+    return [build_fmu(spec, out_dir) for spec in specs]
 

@@ -20,7 +20,9 @@ Master algorithms (fixed communication step h, time t_k = t_0 + k h):
 
 Both start with the same initialisation: parameters set, initialisation
 mode entered, inputs resolved in dependency order, initialisation mode left,
-inputs resolved again.  Results are recorded at t_0 and after every step,
+inputs resolved again.  Inputs driven by known functions of time
+(``signals``, e.g. a formation schedule) are set at every t_k before the
+connections, in both masters.  Results are recorded at t_0 and after every step,
 once the inputs of that communication point are set, so that a row holds
 every recorded output at the same t_k.
 
@@ -165,10 +167,12 @@ class _Transfer:
 class CoSimulation:
     """A wired system of FMU instances, ready to run."""
 
-    def __init__(self, instances, connections, fixed_inputs=None, record=None):
+    def __init__(self, instances, connections, fixed_inputs=None, record=None, signals=None):
+        """``signals``: list of (input refs, f) with f(t) -> one value per ref, set at every t_k."""
         self.instances = list(instances)
         self.connections = list(connections)
         self.fixed_inputs = dict(fixed_inputs or {})
+        self.signals = [(list(refs), fn) for refs, fn in (signals or [])]
         self.record = record
         names = [i.name for i in self.instances]
         duplicates = {n for n in names if names.count(n) > 1}
@@ -218,10 +222,17 @@ class CoSimulation:
             lookup(ref, "fixed input", "input")
             if ref in fed:
                 raise SystemError_(f"input {ref!r} is both connected (from {fed[ref]!r}) and fixed")
+            fed[ref] = "a fixed value"
+        for refs, _ in self.signals:
+            for ref in refs:
+                lookup(ref, "signal input", "input")
+                if ref in fed:
+                    raise SystemError_(f"input {ref!r} is driven twice (signal and {fed[ref]!r})")
+                fed[ref] = "a signal"
         for inst in self.instances:
             for v in self._md(inst).modelVariables:
                 ref = f"{inst.name}.{v.name}"
-                if v.causality == "input" and ref not in fed and ref not in self.fixed_inputs:
+                if v.causality == "input" and ref not in fed:
                     raise SystemError_(f"input {ref!r} is not connected and has no fixed value")
             for pname in inst.parameters:
                 v = variables[inst.name].get(pname)
@@ -277,7 +288,18 @@ class CoSimulation:
 
         for i in range(len(conns)):
             visit(i)
-        return [conns[i] for i in order]
+        # Level of a connection: 0 when nothing must precede it, else one more
+        # than the deepest connection it waits for.  Connections of one level
+        # are independent, so they are grouped by (source, target) instance
+        # pair: one getReal and one setReal per pair and level.
+        level = {}
+        for i in order:
+            level[i] = 1 + max((level[j] for j in before[i]), default=-1)
+        pair = {i: (_split(conns[i].source, "source")[0], _split(conns[i].target, "target")[0]) for i in order}
+        first_seen = {}
+        for i in order:
+            first_seen.setdefault((level[i], pair[i]), len(first_seen))
+        return [conns[i] for i in sorted(order, key=lambda i: (level[i], first_seen[(level[i], pair[i])]))]
 
     # --- run ----------------------------------------------------------------
     def run(self, stop_time: float, step_size: float, master: str = "gauss-seidel", start_time: float = 0.0, progress=None) -> Results:
@@ -297,6 +319,7 @@ class CoSimulation:
             self._initialise(loaded, start_time, stop_time)
             transfers = self._transfers(loaded, self._order)
             jacobi_transfers = self._transfers(loaded, self.connections)
+            signals = self._signal_writers(loaded)
             rec_names, recorders = self._recorders(loaded)
             values = np.empty((n_steps + 1, len(rec_names)))
             times = start_time + step_size * np.arange(n_steps + 1)
@@ -316,6 +339,8 @@ class CoSimulation:
                         raise CoSimulationError(x.fail(f"doStep at t = {t_k:g} s"))
                 t1 = perf()
                 fmu_time += t1 - t0
+                for write_signal in signals:
+                    write_signal(float(times[k + 1]))
                 if master == "gauss-seidel":
                     for t in transfers:
                         t.read()
@@ -382,6 +407,8 @@ class CoSimulation:
             inst, var = _split(ref, "fixed input")
             x = by_name[inst]
             self._call(x, f"set {ref}", lambda: x.fmu.setReal([x.vars[var].valueReference], [float(value)]))
+        for write_signal in self._signal_writers(loaded):
+            write_signal(start_time)
         for t in self._transfers(loaded, self._order):
             t.read()
             t.write()
@@ -407,6 +434,31 @@ class CoSimulation:
             else:
                 groups.append((si, [by_name[si].vars[sv].valueReference], ti, [by_name[ti].vars[tv].valueReference]))
         return [_Transfer(by_name[si], svr, by_name[ti], tvr) for si, svr, ti, tvr in groups]
+
+    def _signal_writers(self, loaded):
+        by_name = {x.name: x for x in loaded}
+        writers = []
+        for refs, fn in self.signals:
+            groups = {}
+            for pos, ref in enumerate(refs):
+                inst, var = _split(ref, "signal input")
+                groups.setdefault(inst, []).append((pos, by_name[inst].vars[var].valueReference))
+            for inst, items in groups.items():
+                x = by_name[inst]
+                n = len(items)
+                vrs = (ctypes.c_uint * n)(*[vr for _, vr in items])
+                buf = (ctypes.c_double * n)()
+                positions = [pos for pos, _ in items]
+
+                def write(t, x=x, vrs=vrs, buf=buf, n=n, positions=positions, fn=fn):
+                    values = fn(t)
+                    for i, pos in enumerate(positions):
+                        buf[i] = values[pos]
+                    if x.c_set(x.fmu.component, vrs, n, buf) > 1:
+                        raise CoSimulationError(x.fail("fmi2SetReal of a signal"))
+
+                writers.append(write)
+        return writers
 
     def _recorders(self, loaded):
         names, recorders = [], []

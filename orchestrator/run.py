@@ -22,6 +22,7 @@ from controller_fmu.path_parameters import parameters_from_path
 from . import build
 from .master import CoSimulation, CoSimulationError, Connection, Instance, Results
 from .reference import simulate
+from .scenario import formation_offsets
 
 ENGINES = ("cosim", "reference")
 STATE = ("x", "y", "psi", "u", "v", "r")
@@ -35,15 +36,22 @@ class RunSettings:
     step_size: float | None = None
 
 
-def fmu_paths(fmu_dir: Path, build_missing: bool = True) -> dict:
-    """Paths of the built FMUs in ``fmu_dir``, building any that are missing."""
+def fmu_paths(fmu_dir: Path, n_vehicles: int | None = None, build_missing: bool = True) -> dict:
+    """Paths of the built FMUs in ``fmu_dir`` (and the sync FMU for a fleet).
+
+    An FMU that is missing, or was built from other sources than the current
+    ones, is built first.
+    """
     fmu_dir = Path(fmu_dir)
+    specs = dict(build.SPECS)
+    if n_vehicles is not None:
+        specs["sync"] = build.sync_spec(n_vehicles)
     paths = {}
-    for key, spec in build.SPECS.items():
+    for key, spec in specs.items():
         path = fmu_dir / f"{spec.model_identifier}.fmu"
-        if not path.exists():
+        if not build.is_current(spec, path):
             if not build_missing:
-                raise FileNotFoundError(f"{path} is missing; run `auvsync build --out {fmu_dir}`")
+                raise FileNotFoundError(f"{path} is missing or out of date; run `auvsync build --out {fmu_dir}`")
             build.build_fmu(spec, fmu_dir)
         paths[key] = path
     return paths
@@ -55,6 +63,20 @@ def controller_parameters(scenario, spec) -> dict:
     values.update(parameters_from_path(spec.path))
     values["lambda0"] = spec.lambda0
     values["s0"] = 0.0
+    values["xi0"] = spec.xi0
+    values["speed_mode"] = 1 if scenario.speed_reference == "total" else 0
+    return values
+
+
+def sync_parameters(scenario) -> dict:
+    n = len(scenario.vehicles)
+    values = {}
+    for i, (spec, band) in enumerate(zip(scenario.vehicles, scenario.sync.bands), start=1):
+        values.update({f"rho_{i}": spec.rho, f"u_min_{i}": band.u_min, f"u_max_{i}": band.u_max})
+    weights = {(a + 1, b + 1): w for a, b, w in scenario.sync.graph.weights}
+    for i in range(1, n + 1):
+        for j in range(i + 1, n + 1):
+            values[f"a_{i}_{j}"] = weights.get((i, j), 0.0)
     return values
 
 
@@ -64,34 +86,113 @@ def vehicle_parameters(scenario, spec) -> dict:
     return values
 
 
+SYNC = "sync"
+
+
 def system(scenario, fmus: dict):
-    """Instances, connections and fixed inputs of the wired single-vehicle loops."""
-    instances, connections, fixed = [], [], {}
-    for spec in scenario.vehicles:
+    """Instances, connections, fixed inputs and time signals of the wired system.
+
+    Per vehicle: a controller ``<name>_ctrl`` and a vehicle ``<name>``.  A
+    fleet adds one sync instance ``sync``: controller i's xi, xi_dot,
+    path_ratio, path_ratio_dot feed its inputs xi_i, ...; its u_d_i and
+    u_d_dot_i feed controller i; the formation offsets are signals of time.
+    Without a sync block each controller gets its constant u_d.
+    """
+    instances, connections, fixed, signals = [], [], {}, []
+    for i, spec in enumerate(scenario.vehicles, start=1):
         veh, ctrl = spec.name, f"{spec.name}_ctrl"
         instances.append(Instance(ctrl, fmus["controller"], controller_parameters(scenario, spec)))
         instances.append(Instance(veh, fmus["vehicle"], vehicle_parameters(scenario, spec)))
         connections += [Connection(f"{veh}.{name}", f"{ctrl}.{name}") for name in STATE]
         connections += [Connection(f"{ctrl}.F", f"{veh}.F"), Connection(f"{ctrl}.Gamma", f"{veh}.Gamma")]
-        fixed[f"{ctrl}.u_d"] = spec.u_d
-        fixed[f"{ctrl}.u_d_dot"] = 0.0
-    return instances, connections, fixed
+        if scenario.fleet:
+            connections += [
+                Connection(f"{ctrl}.xi", f"{SYNC}.xi_{i}"),
+                Connection(f"{ctrl}.xi_dot", f"{SYNC}.xi_dot_{i}"),
+                Connection(f"{ctrl}.path_ratio", f"{SYNC}.ratio_{i}"),
+                Connection(f"{ctrl}.path_ratio_dot", f"{SYNC}.ratio_dot_{i}"),
+                Connection(f"{SYNC}.u_d_{i}", f"{ctrl}.u_d"),
+                Connection(f"{SYNC}.u_d_dot_{i}", f"{ctrl}.u_d_dot"),
+            ]
+        else:
+            fixed[f"{ctrl}.u_d"] = spec.u_d
+            fixed[f"{ctrl}.u_d_dot"] = 0.0
+    if scenario.fleet:
+        n = len(scenario.vehicles)
+        instances.append(Instance(SYNC, fmus["sync"], sync_parameters(scenario)))
+        refs = [f"{SYNC}.offset_{i}" for i in range(1, n + 1)] + [f"{SYNC}.offset_dot_{i}" for i in range(1, n + 1)]
+        signals.append((refs, formation_offsets(scenario)))
+    return instances, connections, fixed, signals
 
 
 def run_cosim(scenario, fmu_dir, master, stop_time, step_size, progress=None) -> Results:
-    fmus = fmu_paths(fmu_dir)
-    instances, connections, fixed = system(scenario, fmus)
-    sim = CoSimulation(instances, connections, fixed)
+    fmus = fmu_paths(fmu_dir, len(scenario.vehicles) if scenario.fleet else None)
+    instances, connections, fixed, signals = system(scenario, fmus)
+    sim = CoSimulation(instances, connections, fixed, signals=signals)
     return sim.run(stop_time, step_size, master, progress=progress)
 
 
 def desired_speeds(results: Results, scenario) -> np.ndarray:
     """u_d of every vehicle at every recorded time, shape (T, N)."""
     cols = []
-    for spec in scenario.vehicles:
-        name = f"{spec.name}_ctrl.u_d"
-        cols.append(results.column(name) if name in results.names else np.full(results.time.shape, spec.u_d))
+    for i, spec in enumerate(scenario.vehicles, start=1):
+        if scenario.fleet:
+            cols.append(results.column(f"{SYNC}.u_d_{i}"))
+        else:
+            cols.append(np.full(results.time.shape, spec.u_d))
     return np.column_stack(cols)
+
+
+def _offsets_over_time(results: Results, scenario) -> np.ndarray:
+    n = len(scenario.vehicles)
+    f = formation_offsets(scenario)
+    return np.array([f(float(t))[:n] for t in results.time])
+
+
+def sync_errors(results: Results, scenario) -> np.ndarray:
+    """max_ij |(s_hat_i - o_i) - (s_hat_j - o_j)| at every recorded time (virtual targets)."""
+    n = len(scenario.vehicles)
+    s_hat = np.column_stack([results.column(f"{SYNC}.s_hat_{i}") for i in range(1, n + 1)])
+    e = s_hat - _offsets_over_time(results, scenario)
+    return e.max(axis=1) - e.min(axis=1)
+
+
+def along_path_positions(results: Results, scenario) -> np.ndarray:
+    """Base-curve arc length of each vehicle's projection, xi + s_e / ratio [m], shape (T, N)."""
+    cols = []
+    for v in scenario.vehicles:
+        c = f"{v.name}_ctrl."
+        cols.append(results.column(c + "xi") + results.column(c + "s_e") / results.column(c + "path_ratio"))
+    return np.column_stack(cols)
+
+
+def formation_errors(results: Results, scenario) -> np.ndarray:
+    """Largest deviation of the along-path inter-vehicle offsets from the commanded ones [m], per time."""
+    rho = np.array([v.rho for v in scenario.vehicles])
+    e = along_path_positions(results, scenario) - rho * _offsets_over_time(results, scenario)
+    return e.max(axis=1) - e.min(axis=1)
+
+
+def formation_phases(results: Results, scenario) -> list:
+    phases = scenario.sync.schedule
+    errors = formation_errors(results, scenario)
+    t_stop = float(results.time[-1])
+    out = []
+    for k, ph in enumerate(phases):
+        t_end = phases[k + 1].t_start if k + 1 < len(phases) else t_stop
+        t_end = min(t_end, t_stop)
+        if ph.t_start > t_stop:
+            break
+        row = int(np.argmin(np.abs(results.time - t_end)))
+        if results.time[row] > t_end + 1e-9 and row > 0:
+            row -= 1
+        out.append({
+            "t_start": ph.t_start,
+            "t_end": t_end,
+            "offsets": list(ph.offsets),
+            "formation_error_abs_max": float(errors[row]),
+        })
+    return out
 
 
 def summarise(results: Results, scenario, settings: RunSettings, stop_time, step_size, master) -> dict:
@@ -131,6 +232,11 @@ def summarise(results: Results, scenario, settings: RunSettings, stop_time, step
             "wall_time_s": "s",
         },
     }
+    if scenario.fleet:
+        summary["final"]["sync_error_abs_max"] = float(sync_errors(results, scenario)[last])
+        summary["units"]["sync_error_abs_max"] = "normalised coordinate xi/rho (rad for rho = R on circles, m for rho = 1 m)"
+        if scenario.sync.schedule:
+            summary["phases"] = formation_phases(results, scenario)
     if settings.engine == "cosim":
         summary["fmu_step_time_s"] = results.fmu_time_s
     else:
@@ -182,7 +288,7 @@ def run_scenario(scenario, settings: RunSettings, out_dir: Path, fmu_dir: Path, 
                 write_results(err.partial, out_dir)
             raise
     elif settings.engine == "reference":
-        results = simulate(scenario, stop_time, step_size)
+        results = simulate(scenario, stop_time, step_size, progress=progress)
     else:
         raise ValueError(f"engine must be one of {ENGINES}, got {settings.engine!r}")
     write_results(results, out_dir)

@@ -18,7 +18,9 @@ from dataclasses import dataclass, replace
 from importlib import resources
 from pathlib import Path
 
+from auvsync_core.consensus import Graph, GraphError, SpeedBand, check_bands
 from auvsync_core.control import Gains
+from auvsync_core.formation import Phase, check_schedule, offsets_at
 from auvsync_core.paths import Circle, Line, Offset, Polynomial
 from auvsync_core.vehicle_model import PARAMETER_SETS, VehicleParameters
 
@@ -141,6 +143,25 @@ class VehicleSpec:
     lambda0: float
     #: constant desired surge speed [m/s] (used when there is no synchronisation)
     u_d: float
+    #: synchronisation only: normalisation length rho [m], normalised speed
+    #: band [1/s] and constant formation offset (units of xi / rho)
+    rho: float = 1.0
+    speed_band: tuple | None = None
+    formation_offset: float = 0.0
+
+    @property
+    def xi0(self) -> float:
+        """Arc length of the base curve from lambda = 0 to lambda0 [m] (the synchronised coordinate)."""
+        return base_arc_length(self.path, self.lambda0)
+
+
+@dataclass(frozen=True)
+class SyncSpec:
+    """The consensus block: graph, bands per vehicle, optional formation schedule."""
+
+    graph: Graph
+    bands: tuple
+    schedule: tuple = ()
 
 
 @dataclass(frozen=True)
@@ -152,6 +173,13 @@ class Scenario:
     vehicles: tuple
     description: str = ""
     source: str = ""
+    #: "surge" (u -> u_d, eq. (18)) or "total" (v_t -> u_d)
+    speed_reference: str = "surge"
+    sync: SyncSpec | None = None
+
+    @property
+    def fleet(self) -> bool:
+        return self.sync is not None
 
 
 _PATH_FIELDS = {
@@ -244,6 +272,9 @@ def parse_scenario(data: dict, name: str, source: str = "") -> Scenario:
             path=_path(v.table("path")),
             lambda0=v.number("lambda0", 0.0),
             u_d=v.number("u_d", 1.0, positive=True),
+            rho=v.number("rho", 1.0, positive=True),
+            speed_band=v.numbers("speed_band", None, length=2) if v.has("speed_band") else None,
+            formation_offset=v.number("formation_offset", 0.0),
         )
         if spec.u0 * spec.u0 + spec.v0 * spec.v0 <= 0.0:
             raise ScenarioError(f"{v.where}: u0 and v0 are both zero; the controller needs a moving vehicle (v_t > 0)")
@@ -253,8 +284,76 @@ def parse_scenario(data: dict, name: str, source: str = "") -> Scenario:
     repeated = sorted({n for n in names if names.count(n) > 1})
     if repeated:
         raise ScenarioError(f"vehicles: names must be unique, repeated: {repeated}")
+    c = top.table("controller", {})
+    speed_reference = c.string("speed_reference", "surge", choices=("surge", "total"))
+    c.done()
+    sync = _sync(top.table("sync"), vehicles, top) if top.has("sync") else None
+    if sync is None:
+        for k, v in enumerate(vehicles):
+            if v.speed_band is not None:
+                raise ScenarioError(f"vehicles[{k}].speed_band: only used with a [sync] table, and there is none")
+        if top.has("formation"):
+            raise ScenarioError("formation: a formation schedule needs a [sync] table")
     top.done()
-    return Scenario(name, experiment, vehicle, gains, tuple(vehicles), description, source)
+    return Scenario(name, experiment, vehicle, gains, tuple(vehicles), description, source, speed_reference, sync)
+
+
+def _sync(t: _Table, vehicles, top: _Table) -> SyncSpec:
+    n = len(vehicles)
+    if n < 2:
+        raise ScenarioError(f"{t.where}: synchronisation needs at least 2 vehicles, got {n}")
+    if t.has("edges") == t.has("adjacency"):
+        raise ScenarioError(f"{t.where}: give the graph as exactly one of 'edges' (list of [i, j]) or 'adjacency' (N x N matrix)")
+    try:
+        if t.has("edges"):
+            where = f"{t.where}.edges"
+            edges = t.raw("edges")
+            if not isinstance(edges, list) or not all(isinstance(e, list) and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in e) for e in edges):
+                raise ScenarioError(f"{where}: must be a list of [i, j] pairs of vehicle numbers 1..{n}")
+            for k, e in enumerate(edges):
+                if len(e) >= 2 and any(float(x) != int(x) for x in e[:2]):
+                    raise ScenarioError(f"{where}[{k}]: vehicle numbers must be integers, got {e!r}")
+            graph = Graph.from_edges(n, [tuple(int(x) if i < 2 else float(x) for i, x in enumerate(e)) for e in edges])
+        else:
+            where = f"{t.where}.adjacency"
+            matrix = t.raw("adjacency")
+            if not isinstance(matrix, list) or not all(isinstance(row, list) for row in matrix):
+                raise ScenarioError(f"{where}: must be a list of rows")
+            if len(matrix) != n:
+                raise ScenarioError(f"{where}: a {len(matrix)} x {len(matrix)} matrix for {n} vehicles; the vehicle count must match the graph")
+            for i, row in enumerate(matrix):
+                for j, a in enumerate(row):
+                    if isinstance(a, bool) or not isinstance(a, (int, float)) or not math.isfinite(float(a)):
+                        raise ScenarioError(f"{where}[{i}][{j}]: must be a finite number, got {a!r}")
+            graph = Graph.from_adjacency(matrix)
+        graph.check_connected()
+    except GraphError as err:
+        raise ScenarioError(f"{where}: {err}") from None
+    bands = []
+    for k, v in enumerate(vehicles):
+        if v.speed_band is None:
+            raise ScenarioError(f"vehicles[{k}].speed_band: missing ([u_min, u_max] of the normalised speed, 1/s)")
+        band = SpeedBand(*v.speed_band)
+        if not band.u_min < band.u_max:
+            raise ScenarioError(f"vehicles[{k}].speed_band: needs u_min < u_max, got {list(v.speed_band)}")
+        bands.append(band)
+    try:
+        check_bands(bands)
+    except ValueError as err:
+        raise ScenarioError(f"vehicles[*].speed_band: {err}") from None
+    t.done()
+    schedule = ()
+    if top.has("formation"):
+        phases = []
+        for ph in top.tables("formation"):
+            phases.append(Phase(ph.number("t_start", nonnegative=True), ph.numbers("offsets", length=n), ph.number("transition", 0.0, nonnegative=True)))
+            ph.done()
+        try:
+            check_schedule(phases, n)
+        except ValueError as err:
+            raise ScenarioError(f"formation: {err}") from None
+        schedule = tuple(phases)
+    return SyncSpec(graph, tuple(bands), schedule)
 
 
 def builtin_names() -> list:
@@ -284,3 +383,25 @@ def load_scenario(name_or_path: str) -> Scenario:
     except tomllib.TOMLDecodeError as err:
         raise ScenarioError(f"{source}: not valid TOML: {err}") from None
     return parse_scenario(data, name, source)
+
+
+def formation_offsets(scenario):
+    """f(t) -> offsets followed by their rates, one per vehicle (constant or scheduled)."""
+    if scenario.sync.schedule:
+        phases = scenario.sync.schedule
+        return lambda t: sum(offsets_at(t, phases), [])
+    constant = [v.formation_offset for v in scenario.vehicles] + [0.0] * len(scenario.vehicles)
+    return lambda t: constant
+
+
+def base_arc_length(path, lam: float) -> float:
+    """Arc length of a path's base curve (the path itself unless it is an offset) from 0 to lam [m]."""
+    base = path
+    while isinstance(base, Offset):
+        base = base.base
+    if isinstance(base, (Line, Circle)):
+        return float(lam)
+    from scipy.integrate import quad
+
+    value, _ = quad(lambda l: base.at(l).sigma, 0.0, lam, epsabs=1e-12, epsrel=1e-12, limit=200)
+    return float(value)

@@ -103,10 +103,13 @@ def test_clean_subprocess_run_matches_in_process_class(fmu_dir, tmp_path, which)
     assert max(abs(a - b) for a, b in zip(result["rows"][0], result["rows"][-1])) > 0.1
 
 
-def _open(fmu_path, name):
+def _open(fmu_path, name, params):
     md = read_model_description(str(fmu_path))
     fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(fmu_path)), modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
     fmu.instantiate()
+    var = {v.name: v for v in md.modelVariables}
+    for k, value in params.items():
+        (fmu.setInteger if var[k].type == "Integer" else fmu.setReal)([var[k].valueReference], [value])
     return fmu, {v.name: v.valueReference for v in md.modelVariables}
 
 
@@ -118,11 +121,9 @@ def test_state_save_restore_reproduces_a_continued_closed_loop_run(fmu_dir, seri
 
     sc = load_scenario("polynomial")
     spec = sc.vehicles[0]
-    ctrl, cvr = _open(fmu_dir / "AuvsyncController.fmu", "c")
-    veh, vvr = _open(fmu_dir / "AuvsyncVehicle.fmu", "v")
-    for fmu, vr, params in ((ctrl, cvr, controller_parameters(sc, spec)), (veh, vvr, vehicle_parameters(sc, spec))):
-        for k, v in params.items():
-            (fmu.setInteger if k in ("path_type", "circle_direction") else fmu.setReal)([vr[k]], [v])
+    ctrl, cvr = _open(fmu_dir / "AuvsyncController.fmu", "c", controller_parameters(sc, spec))
+    veh, vvr = _open(fmu_dir / "AuvsyncVehicle.fmu", "v", vehicle_parameters(sc, spec))
+    for fmu in (ctrl, veh):
         fmu.setupExperiment(startTime=0.0)
         fmu.enterInitializationMode()
     state = ["x", "y", "psi", "u", "v", "r"]

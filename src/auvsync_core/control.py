@@ -100,6 +100,9 @@ class ControlOutput(NamedTuple):
     Gamma: float  #: yaw torque [N m]
     s_dot: float  #: virtual target speed along the path s' [m/s]
     lam_dot: float  #: rate of the path parameter lambda' = s' / sigma [1/s]
+    xi_dot: float  #: rate of the base-curve arc length xi' = s' / ratio [m/s]
+    ratio: float  #: ds/dxi at the virtual target [1]
+    ratio_dot: float  #: its time derivative [1/s]
     s_ddot: float  #: virtual target acceleration s'' [m/s^2]
     s_e: float  #: along-track error [m]
     y_e: float  #: cross-track error [m]
@@ -120,6 +123,23 @@ def _sinc_and_derivative(h, ops):
     sinc = ops.where(small, 1.0 - h2 / 6.0, ops.sin(h_safe) / h_safe)
     dsinc = ops.where(small, -h / 3.0 + h * h2 / 30.0, (h_safe * ops.cos(h_safe) - ops.sin(h_safe)) / (h_safe * h_safe))
     return sinc, dsinc
+
+
+def _frenet(x, y, psi, beta, point: PathPoint, ops):
+    """(s_e, y_e, psi_e, cos psi_e, sin psi_e) of the vehicle in the frame at ``point``."""
+    cF = ops.cos(point.psi_F)
+    sF = ops.sin(point.psi_F)
+    dx = x - point.x
+    dy = y - point.y
+    psi_e_raw = psi + beta - point.psi_F
+    psi_e = ops.atan2(ops.sin(psi_e_raw), ops.cos(psi_e_raw))
+    return dx * cF + dy * sF, -dx * sF + dy * cF, psi_e, ops.cos(psi_e), ops.sin(psi_e)
+
+
+def virtual_target_speed(x, y, psi, u, v, point: PathPoint, gains: Gains, ops=SCALAR):
+    """s' of eq. (10) alone: what the synchronisation needs before u_d is known."""
+    s_e, _, _, cos_e, _ = _frenet(x, y, psi, ops.atan2(v, u), point, ops)
+    return gains.k1 * s_e + ops.sqrt(u * u + v * v) * cos_e
 
 
 def control_law(
@@ -173,20 +193,11 @@ def control_law(
     beta_dot = (u * v_dot - v * u_dot) / v_t2
     v_t_dot = (u * u_dot + v * v_dot) / v_t
 
-    # --- Serret-Frenet errors ---------------------------------------------
-    cF = ops.cos(point.psi_F)
-    sF = ops.sin(point.psi_F)
-    dx = x - point.x
-    dy = y - point.y
-    s_e = dx * cF + dy * sF
-    y_e = -dx * sF + dy * cF
-    psi_e_raw = psi + beta - point.psi_F
-    psi_e = ops.atan2(ops.sin(psi_e_raw), ops.cos(psi_e_raw))
-    cos_e = ops.cos(psi_e)
-    sin_e = ops.sin(psi_e)
-
-    # --- virtual target, eq. (10), and error rates, eq. (2) ---------------
+    # --- Serret-Frenet errors and the virtual target, eq. (10) ------------
+    s_e, y_e, psi_e, cos_e, sin_e = _frenet(x, y, psi, beta, point, ops)
     s_dot = k1 * s_e + v_t * cos_e
+
+    # --- error rates, eq. (2) ---------------------------------------------
     psi_e_dot = r + beta_dot - c_c * s_dot
     s_e_dot = -s_dot * (1.0 - c_c * y_e) + v_t * cos_e
     y_e_dot = -c_c * s_dot * s_e + v_t * sin_e
@@ -259,6 +270,9 @@ def control_law(
         Gamma=Gamma,
         s_dot=s_dot,
         lam_dot=s_dot / point.sigma,
+        xi_dot=s_dot / point.ratio,
+        ratio=point.ratio,
+        ratio_dot=point.ratio_rate * s_dot / point.ratio,
         s_ddot=s_ddot,
         s_e=s_e,
         y_e=y_e,

@@ -13,7 +13,11 @@ curves.  At a parameter value every path returns a :class:`PathPoint`:
                     counter-clockwise (to the left of its direction);
 * ``g_c``           dc_c/ds [1/m^2], the paper's g_c;
 * ``h_c``           d^2 c_c/ds^2 [1/m^3] (needed for the derivative of the
-                    yaw-rate reference).
+                    yaw-rate reference);
+* ``ratio``         ds/dxi, the path's arc length per arc length xi of its
+                    base curve (1 unless the path is a lateral offset; the
+                    synchronisation acts on xi, see :mod:`auvsync_core.consensus`);
+* ``ratio_rate``    d(ratio)/dxi [1/m].
 
 {F} has its first axis along the tangent and its second axis 90 degrees to
 the left (the normal N), so a point p + y_e N lies at cross-track y_e > 0 on
@@ -53,6 +57,8 @@ class PathPoint(NamedTuple):
     c_c: float
     g_c: float
     h_c: float
+    ratio: float
+    ratio_rate: float
 
 
 def _check_finite(kind: str, **values: float) -> None:
@@ -79,7 +85,7 @@ class Line:
         c = ops.cos(self.chi)
         s = ops.sin(self.chi)
         zero = 0.0 * lam
-        return PathPoint(self.x0 + lam * c, self.y0 + lam * s, self.chi + zero, 1.0 + zero, zero, zero, zero)
+        return PathPoint(self.x0 + lam * c, self.y0 + lam * s, self.chi + zero, 1.0 + zero, zero, zero, zero, 1.0 + zero, zero)
 
 
 @dataclass(frozen=True)
@@ -120,6 +126,8 @@ class Circle:
             1.0 + zero,
             self.direction / self.R + zero,
             zero,
+            zero,
+            1.0 + zero,
             zero,
         )
 
@@ -183,7 +191,7 @@ class Polynomial:
         g_c = dc_dlam / sigma
         # d/ds (dc/dlam / sigma) = (d2c/dlam2 / sigma - dc/dlam sigma' / sigma^2) / sigma
         h_c = (d2c_dlam2 - dc_dlam * P / sigma2) / sigma2
-        return PathPoint(x0, y0, ops.atan2(y1, x1), sigma, c_c, g_c, h_c)
+        return PathPoint(x0, y0, ops.atan2(y1, x1), sigma, c_c, g_c, h_c, 1.0 + 0.0 * lam, 0.0 * lam)
 
 
 @dataclass(frozen=True)
@@ -224,6 +232,8 @@ class Offset:
             b.c_c / k,
             b.g_c / (k2 * k),
             b.h_c / (k2 * k2) + 3.0 * d * b.g_c * b.g_c / (k2 * k2 * k),
+            k * b.ratio,
+            -d * b.g_c * b.ratio * b.ratio + k * b.ratio_rate,
         )
 
 

@@ -6,7 +6,7 @@ derivative) and from the virtual target's parameter lambda at that point;
 they are held over the following step (direct feedthrough, evaluated when an
 output is first read after new inputs, or at the start of ``doStep``).
 ``doStep`` then advances the virtual target by one explicit Euler step,
-lambda += h lambda', s += h s', with the rates of that sample.
+lambda += h lambda', s += h s', xi += h xi', with the rates of that sample.
 
 The law, its sign conventions and how r_d' is obtained are documented in
 :mod:`auvsync_core.control`; the path parameters in
@@ -75,6 +75,8 @@ ALL_INPUTS = STATE_INPUTS + SPEED_INPUTS
 VARIABLES = COEFFICIENTS + GAINS + PATH + (
     Var("lambda0", "parameter", "1", "initial path parameter of the virtual target", 0.0),
     Var("s0", "parameter", "m", "initial arc-length coordinate of the virtual target", 0.0),
+    Var("xi0", "parameter", "m", "initial base-curve arc length xi of the virtual target (synchronisation coordinate)", 0.0),
+    Var("speed_mode", "parameter", "1", "0: surge speed u tracks u_d (eq. (18)); 1: total speed v_t tracks u_d", 0, kind="Integer", min=0, max=1),
     Var("x", "input", "m", "vehicle x position"),
     Var("y", "input", "m", "vehicle y position"),
     Var("psi", "input", "rad", "vehicle yaw angle"),
@@ -88,6 +90,10 @@ VARIABLES = COEFFICIENTS + GAINS + PATH + (
     Var("lam", "output", "1", "path parameter lambda of the virtual target at the sample", depends_on=()),
     Var("s", "output", "m", "arc-length coordinate of the virtual target at the sample", depends_on=()),
     Var("s_dot", "output", "m/s", "virtual target speed along the path, eq. (10)", depends_on=STATE_INPUTS),
+    Var("xi", "output", "m", "arc length of the base curve at the virtual target (synchronisation coordinate)", depends_on=()),
+    Var("xi_dot", "output", "m/s", "rate of xi", depends_on=STATE_INPUTS),
+    Var("path_ratio", "output", "1", "ds/dxi at the virtual target (1 unless the path is a lateral offset)", depends_on=()),
+    Var("path_ratio_dot", "output", "1/s", "rate of path_ratio", depends_on=STATE_INPUTS),
     Var("s_e", "output", "m", "along-track error in the Serret-Frenet frame", depends_on=STATE_INPUTS),
     Var("y_e", "output", "m", "cross-track error (positive left of the path)", depends_on=STATE_INPUTS),
     Var("psi_e", "output", "rad", "heading error psi + beta - psi_F, wrapped to [-pi, pi]", depends_on=STATE_INPUTS),
@@ -95,7 +101,7 @@ VARIABLES = COEFFICIENTS + GAINS + PATH + (
     Var("r_d", "output", "rad/s", "yaw-rate reference, eq. (11)", depends_on=ALL_INPUTS),
 )
 
-_OUTPUT_FIELDS = ("F", "Gamma", "s_dot", "s_e", "y_e", "psi_e", "delta", "r_d")
+_OUTPUT_FIELDS = ("F", "Gamma", "s_dot", "xi_dot", "s_e", "y_e", "psi_e", "delta", "r_d")
 
 
 class AuvsyncController(Fmi2Slave):
@@ -112,6 +118,7 @@ class AuvsyncController(Fmi2Slave):
         self._dirty = True
         self._lam = 0.0
         self._s = 0.0
+        self._xi = 0.0
         self._lam_dot = 0.0
         self._path = None
         self._params = None
@@ -123,26 +130,40 @@ class AuvsyncController(Fmi2Slave):
         self._gains = Gains(**{v.name: getattr(self, v.name) for v in GAINS})
         self._path = path_from_parameters({v.name: getattr(self, v.name) for v in PATH})
 
+    def enter_initialization_mode(self):
+        self._start()
+
     def exit_initialization_mode(self):
+        # parameters may have changed during initialisation mode; outputs are
+        # evaluated when first read (or at the first doStep)
+        self._start()
+
+    def _start(self):
         self._configure()
         self._lam = float(self.lambda0)
         self._s = float(self.s0)
+        self._xi = float(self.xi0)
         self._dirty = True
-        self._refresh()
 
     def _refresh(self):
         if self._path is None:  # not initialised yet: outputs keep their start values
             return
         if self.u * self.u + self.v * self.v <= 0.0:
             raise ValueError("controller: the vehicle's total speed is zero; the path-following law needs v_t > 0")
+        if self.speed_mode == 1 and not self.u_d > 0.0:
+            raise ValueError(f"controller: speed_mode 1 (total speed) needs u_d > 0, got u_d = {self.u_d!r}")
         out = control_law(
             self.x, self.y, self.psi, self.u, self.v, self.r,
             self._path.at(self._lam), self.u_d, self.u_d_dot, 0.0, self._params, self._gains,
+            track_total_speed=self.speed_mode == 1,
         )
         for name in _OUTPUT_FIELDS:
             setattr(self, name, getattr(out, name))
         self.lam = self._lam
         self.s = self._s
+        self.xi = self._xi
+        self.path_ratio = out.ratio
+        self.path_ratio_dot = out.ratio_dot
         self._lam_dot = out.lam_dot
         self._dirty = False
 
@@ -151,9 +172,10 @@ class AuvsyncController(Fmi2Slave):
             self._refresh()
         self._lam += step_size * self._lam_dot
         self._s += step_size * self.s_dot
+        self._xi += step_size * self.xi_dot
         return True
 
-    _INTERNAL = ("_lam", "_s", "_lam_dot", "_dirty")
+    _INTERNAL = ("_lam", "_s", "_xi", "_lam_dot", "_dirty")
 
     def _get_fmu_state(self):
         state = super()._get_fmu_state()
