@@ -1,9 +1,10 @@
 """Command-line interface: parses arguments and delegates.
 
-    auvsync build [--out DIR]
+    auvsync build [--out DIR] [--vehicles N ...]
     auvsync validate [DIR]
     auvsync run SCENARIO [--out DIR] [--stop-time T] [--step H]
                 [--master gauss-seidel|jacobi] [--engine cosim|reference]
+                [--plot] [--quiet]
     auvsync scenarios
 
 Exit codes: 0 success, 1 a run or a validation found problems, 2 bad input
@@ -25,6 +26,8 @@ def _parser() -> argparse.ArgumentParser:
 
     b = sub.add_parser("build", help="build the FMUs")
     b.add_argument("--out", type=Path, default=DEFAULT_FMU_DIR, help="output folder (default: fmus/ of the repository)")
+    b.add_argument("--vehicles", type=int, nargs="*", default=[], metavar="N",
+                   help="also build the synchronisation FMU for fleets of N vehicles (N >= 2)")
 
     v = sub.add_parser("validate", help="validate built FMUs with fmpy's validator")
     v.add_argument("dir", nargs="?", type=Path, default=DEFAULT_FMU_DIR, help="folder of .fmu files")
@@ -37,9 +40,44 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--master", choices=("gauss-seidel", "jacobi"), default=None)
     r.add_argument("--engine", choices=("cosim", "reference"), default="cosim")
     r.add_argument("--fmus", type=Path, default=DEFAULT_FMU_DIR, help="folder of built FMUs (built when missing)")
+    r.add_argument("--plot", action="store_true", help="also write PNG figures into the output folder")
+    r.add_argument("--quiet", action="store_true", help="no progress bar")
 
     sub.add_parser("scenarios", help="list the built-in scenarios")
     return p
+
+
+class ProgressBar:
+    """A one-line progress bar on stderr, shown only once a run has taken more than 2 s."""
+
+    def __init__(self, stream, delay: float = 2.0, width: int = 40):
+        import time
+
+        self.stream = stream
+        self.delay = delay
+        self.width = width
+        self.clock = time.perf_counter
+        self.start = self.clock()
+        self.last = 0.0
+        self.shown = False
+
+    def __call__(self, done, total):
+        now = self.clock()
+        if now - self.start < self.delay or now - self.last < 0.2:
+            return
+        self.last = now
+        frac = min(max(done / total, 0.0), 1.0) if total else 1.0
+        filled = int(frac * self.width)
+        eta = (now - self.start) * (1 - frac) / frac if frac > 0 else float("nan")
+        self.stream.write(f"\r[{'#' * filled}{'.' * (self.width - filled)}] {100 * frac:5.1f} %  eta {eta:5.0f} s")
+        self.stream.flush()
+        self.shown = True
+
+    def close(self):
+        if self.shown:
+            self.stream.write("\n")
+            self.stream.flush()
+            self.shown = False
 
 
 def _error(message: str) -> int:
@@ -57,8 +95,11 @@ def main(argv=None) -> int:
     if args.command == "build":
         from .build import BuildError, build_all
 
+        bad = [n for n in args.vehicles if n < 2]
+        if bad:
+            return _error(f"--vehicles: a fleet needs at least 2 vehicles, got {bad}")
         try:
-            for path in build_all(args.out):
+            for path in build_all(args.out, args.vehicles):
                 print(path)
         except BuildError as err:
             print(f"auvsync: {err}", file=sys.stderr)
@@ -101,15 +142,20 @@ def main(argv=None) -> int:
         except ScenarioError as err:
             return _error(str(err))
         settings = RunSettings(args.engine, args.master, args.stop_time, args.step)
+        bar = None if args.quiet else ProgressBar(sys.stderr)
         try:
-            _, summary = run_scenario(scenario, settings, args.out, args.fmus)
+            results, summary = run_scenario(scenario, settings, args.out, args.fmus, progress=bar)
         except (SystemError_, ValueError) as err:
             return _error(str(err))
         except CoSimulationError as err:
+            if bar is not None:
+                bar.close()
             print(f"auvsync: run failed: {err}", file=sys.stderr)
             if err.partial is not None:
                 print(f"auvsync: results up to t = {err.partial.time[-1]:g} s written to {args.out / 'results.csv'}", file=sys.stderr)
             return 1
+        if bar is not None:
+            bar.close()
         final = summary["final"]
         print(
             f"{scenario.name} [{summary['engine']}"
@@ -118,7 +164,17 @@ def main(argv=None) -> int:
             f"final |y_e| {final['cross_track_abs_max']:.2e} m, |s_e| {final['along_track_abs_max']:.2e} m, "
             f"|psi_e| {final['heading_error_abs_max']:.2e} rad; u = {', '.join(f'{x:.4f}' for x in final['u'])} m/s"
         )
+        if "sync_error_abs_max" in final:
+            print(f"final synchronisation error {final['sync_error_abs_max']:.2e} (normalised units); u_d = "
+                  + ", ".join(f"{x:.4f}" for x in final["u_d"]) + " m/s")
+        for ph in summary.get("phases", []):
+            print(f"  formation phase {ph['t_start']:g}-{ph['t_end']:g} s: error {ph['formation_error_abs_max']:.2e} m")
         print(f"results: {args.out / 'results.csv'}, {args.out / 'summary.json'}")
+        if args.plot:
+            from .plots import plot_run
+
+            for path in plot_run(results, scenario, args.out):
+                print(f"figure: {path}")
         return 0
     return _error(f"unknown command {args.command}")  # pragma: no cover
 

@@ -355,7 +355,7 @@ class CoSimulation:
                 self._record(recorders, values[k + 1])
                 record_time += perf() - t2
                 rows = k + 2
-                if progress is not None:
+                if progress is not None and (k & 63) == 0:
                     progress(k + 1, n_steps)
             self._terminate(loaded)
         except CoSimulationError as err:

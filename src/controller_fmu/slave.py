@@ -5,6 +5,8 @@ a communication point (the vehicle's state there, the desired speed and its
 derivative) and from the virtual target's parameter lambda at that point;
 they are held over the following step (direct feedthrough, evaluated when an
 output is first read after new inputs, or at the start of ``doStep``).
+Outputs of the virtual target alone (lam, s, xi, path_ratio) have no
+feedthrough and are updated at the end of every step.
 ``doStep`` then advances the virtual target by one explicit Euler step,
 lambda += h lambda', s += h s', xi += h xi', with the rates of that sample.
 
@@ -143,6 +145,7 @@ class AuvsyncController(Fmi2Slave):
         self._lam = float(self.lambda0)
         self._s = float(self.s0)
         self._xi = float(self.xi0)
+        self._publish_state()
         self._dirty = True
 
     def _refresh(self):
@@ -159,10 +162,7 @@ class AuvsyncController(Fmi2Slave):
         )
         for name in _OUTPUT_FIELDS:
             setattr(self, name, getattr(out, name))
-        self.lam = self._lam
-        self.s = self._s
-        self.xi = self._xi
-        self.path_ratio = out.ratio
+        self._publish_state()
         self.path_ratio_dot = out.ratio_dot
         self._lam_dot = out.lam_dot
         self._dirty = False
@@ -173,7 +173,15 @@ class AuvsyncController(Fmi2Slave):
         self._lam += step_size * self._lam_dot
         self._s += step_size * self.s_dot
         self._xi += step_size * self.xi_dot
+        self._publish_state()
         return True
+
+    def _publish_state(self):
+        """Outputs that depend on the virtual target only are valid right after a step."""
+        self.lam = self._lam
+        self.s = self._s
+        self.xi = self._xi
+        self.path_ratio = self._path.at(self._lam).ratio
 
     _INTERNAL = ("_lam", "_s", "_xi", "_lam_dot", "_dirty")
 

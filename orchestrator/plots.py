@@ -1,0 +1,185 @@
+"""Figures of a run, after the paper's Figs. 3-8 (PNG, matplotlib's Agg backend).
+
+* ``trajectories.png``   paths and vehicle tracks, with the fleet's shape at a
+                         few instants (Figs. 3, 7)
+* ``coordinates.png``    normalised path coordinates s_hat_i (Fig. 3)
+* ``speeds.png``         surge speeds u_i and desired speeds u_d_i (Figs. 4, 8)
+* ``sync_errors.png``    pairwise errors s_ij and u_ij, linear and logarithmic (Figs. 5, 6)
+* ``tracking_errors.png`` along- and cross-track errors s_e, y_e (Fig. 8)
+* ``distances.png``      inter-vehicle distances (Fig. 8)
+
+Single-vehicle runs get the trajectory, speed and tracking-error figures.
+"""
+
+from __future__ import annotations
+
+import itertools
+from pathlib import Path
+
+import numpy as np
+
+from .run import SYNC, _offsets_over_time, desired_speeds
+
+
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _phase_lines(ax, scenario):
+    if scenario.fleet and scenario.sync.schedule:
+        for ph in scenario.sync.schedule[1:]:
+            ax.axvline(ph.t_start, color="0.6", lw=0.8, ls=":")
+
+
+def _path_points(spec, lam0, lam1, n=800):
+    from auvsync_core.ops import array_ops
+
+    lam = np.linspace(lam0, lam1, n)
+    p = spec.path.at(lam, array_ops())
+    return p.x, p.y
+
+
+def plot_run(results, scenario, out_dir: Path, coordinate_unit: str = "") -> list:
+    """Write the figures into ``out_dir``; returns their paths."""
+    plt = _pyplot()
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    t = results.time
+    vehicles = scenario.vehicles
+    names = [v.name for v in vehicles]
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    written = []
+
+    def save(fig, name):
+        path = out_dir / name
+        fig.tight_layout()
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        written.append(path)
+
+    # --- trajectories ------------------------------------------------------
+    fig, ax = plt.subplots(figsize=(7.5, 6.5))
+    for k, v in enumerate(vehicles):
+        lam = results.column(f"{v.name}_ctrl.lam")
+        px, py = _path_points(v, min(lam.min(), v.lambda0), lam.max())
+        ax.plot(px, py, color="0.55", lw=1.0, ls="--", label="paths" if k == 0 else None)
+        ax.plot(results.column(f"{v.name}.x"), results.column(f"{v.name}.y"), color=colours[k % len(colours)], lw=1.4, label=v.name)
+        ax.plot(v.x0, v.y0, "o", color=colours[k % len(colours)], ms=5)
+    if len(vehicles) > 1:
+        for frac in np.linspace(0.2, 1.0, 5):
+            row = min(int(frac * (len(t) - 1)), len(t) - 1)
+            xs = [results.column(f"{n}.x")[row] for n in names]
+            ys = [results.column(f"{n}.y")[row] for n in names]
+            ax.plot(xs, ys, "k-", lw=0.7, alpha=0.6)
+            ax.plot(xs, ys, "k.", ms=4)
+            ax.annotate(f"{t[row]:.0f} s", (xs[0], ys[0]), fontsize=7, xytext=(3, 3), textcoords="offset points")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title(f"{scenario.name}: trajectories (dots: starts; black: fleet at instants)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8, loc="best")
+    save(fig, "trajectories.png")
+
+    # --- speeds ------------------------------------------------------------
+    u_d = desired_speeds(results, scenario)
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    for k, n in enumerate(names):
+        c = colours[k % len(colours)]
+        ax.plot(t, results.column(f"{n}.u"), color=c, lw=1.3, label=f"u {n}")
+        ax.plot(t, u_d[:, k], color=c, lw=1.0, ls="--", label=f"u_d {n}")
+    _phase_lines(ax, scenario)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("speed [m/s]")
+    ax.set_title("surge speeds u (solid) and desired speeds u_d (dashed)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=7, ncol=2)
+    save(fig, "speeds.png")
+
+    # --- tracking errors ---------------------------------------------------
+    fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    for k, n in enumerate(names):
+        c = colours[k % len(colours)]
+        axes[0].plot(t, results.column(f"{n}_ctrl.s_e"), color=c, lw=1.2, label=n)
+        axes[1].plot(t, results.column(f"{n}_ctrl.y_e"), color=c, lw=1.2, label=n)
+    axes[0].set_ylabel("along-track s_e [m]")
+    axes[1].set_ylabel("cross-track y_e [m]")
+    axes[1].set_xlabel("time [s]")
+    axes[0].set_title("path-following errors in the Serret-Frenet frame")
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+        _phase_lines(ax, scenario)
+    axes[0].legend(fontsize=8)
+    save(fig, "tracking_errors.png")
+
+    if not scenario.fleet:
+        return written
+
+    n_v = len(vehicles)
+    s_hat = np.column_stack([results.column(f"{SYNC}.s_hat_{i}") for i in range(1, n_v + 1)])
+    offsets = _offsets_over_time(results, scenario)
+    unit = coordinate_unit or "xi/rho"
+
+    # --- normalised coordinates --------------------------------------------
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    for k, n in enumerate(names):
+        ax.plot(t, s_hat[:, k], color=colours[k % len(colours)], lw=1.3, label=f"{n}")
+    _phase_lines(ax, scenario)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel(f"normalised coordinate s_hat [{unit}]")
+    ax.set_title("normalised path coordinates of the virtual targets")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    save(fig, "coordinates.png")
+
+    # --- pairwise synchronisation errors -----------------------------------
+    rho = np.array([v.rho for v in vehicles])
+    ratio = np.column_stack([results.column(f"{n}_ctrl.path_ratio") for n in names])
+    v_t = np.column_stack([results.column(f"{n}.v_t") for n in names])
+    u_hat = v_t / (rho * ratio)  # normalised speed along the path
+    e = s_hat - offsets
+    pairs = list(itertools.combinations(range(n_v), 2))
+    show = pairs if len(pairs) <= 10 else pairs[:10]
+    fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
+    for k, (i, j) in enumerate(show):
+        c = colours[k % len(colours)]
+        label = f"{i + 1}{j + 1}"
+        s_ij = e[:, i] - e[:, j]
+        u_ij = u_hat[:, i] - u_hat[:, j]
+        axes[0, 0].plot(t, s_ij, color=c, lw=1.1, label=f"s_{label}")
+        axes[0, 1].semilogy(t, np.abs(s_ij) + 1e-16, color=c, lw=1.0)
+        axes[1, 0].plot(t, u_ij, color=c, lw=1.1, label=f"u_{label}")
+        axes[1, 1].semilogy(t, np.abs(u_ij) + 1e-16, color=c, lw=1.0)
+    axes[0, 0].set_ylabel(f"s_ij = (s_hat_i - o_i) - (s_hat_j - o_j) [{unit}]")
+    axes[0, 1].set_ylabel(f"|s_ij| [{unit}]")
+    axes[1, 0].set_ylabel("u_ij = v_t,i/(rho_i k_i) - v_t,j/(rho_j k_j) [1/s]")
+    axes[1, 1].set_ylabel("|u_ij| [1/s]")
+    for ax in axes.ravel():
+        ax.grid(True, alpha=0.3)
+        _phase_lines(ax, scenario)
+    for ax in axes[1]:
+        ax.set_xlabel("time [s]")
+    axes[0, 0].legend(fontsize=7, ncol=2)
+    axes[1, 0].legend(fontsize=7, ncol=2)
+    fig.suptitle("normalised synchronisation errors" + (f" (first {len(show)} of {len(pairs)} pairs)" if len(show) < len(pairs) else ""))
+    save(fig, "sync_errors.png")
+
+    # --- inter-vehicle distances -------------------------------------------
+    fig, ax = plt.subplots(figsize=(8, 4.5))
+    for k, (i, j) in enumerate(show):
+        d = np.hypot(results.column(f"{names[i]}.x") - results.column(f"{names[j]}.x"),
+                     results.column(f"{names[i]}.y") - results.column(f"{names[j]}.y"))
+        ax.plot(t, d, color=colours[k % len(colours)], lw=1.2, label=f"{names[i]}-{names[j]}")
+    _phase_lines(ax, scenario)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("distance [m]")
+    ax.set_title("inter-vehicle distances" + (" (dotted: formation changes)" if scenario.sync.schedule else ""))
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    save(fig, "distances.png")
+    return written
