@@ -103,6 +103,18 @@ def _split(ref: str, what: str):
     return tuple(ref.split("."))
 
 
+_EXTRACTED: dict = {}
+
+
+def _extract(fmu: str) -> str:
+    """Unzip an FMU once per process and file version, so its binary is loaded once."""
+    st = Path(fmu).stat()
+    key = (fmu, st.st_mtime_ns, st.st_size)
+    if key not in _EXTRACTED:
+        _EXTRACTED[key] = extract(fmu)
+    return _EXTRACTED[key]
+
+
 class _Loaded:
     """An instantiated FMU with its variable table."""
 
@@ -377,7 +389,7 @@ class CoSimulation:
             for inst in self.instances:
                 key = str(Path(inst.fmu).resolve())
                 if key not in unzipped:
-                    unzipped[key] = extract(key)
+                    unzipped[key] = _extract(key)
                 x = _Loaded(inst, unzipped[key], self._descriptions[key])
                 try:
                     x.fmu.instantiate(callbacks=x._callbacks, loggingOn=True)
@@ -397,16 +409,16 @@ class CoSimulation:
             for pname, value in inst.parameters.items():
                 v = x.vars[pname]
                 (ints if v.type in ("Integer", "Enumeration") else reals).append((v.valueReference, value))
-            self._call(x, "set parameters", lambda: (
-                reals and x.fmu.setReal([vr for vr, _ in reals], [float(val) for _, val in reals]),
-                ints and x.fmu.setInteger([vr for vr, _ in ints], [int(val) for _, val in ints]),
-            ))
-            self._call(x, "setupExperiment", lambda: x.fmu.setupExperiment(startTime=start_time, stopTime=stop_time))
+            if reals:
+                self._call(x, "set parameters", x.fmu.setReal, [vr for vr, _ in reals], [float(val) for _, val in reals])
+            if ints:
+                self._call(x, "set parameters", x.fmu.setInteger, [vr for vr, _ in ints], [int(val) for _, val in ints])
+            self._call(x, "setupExperiment", x.fmu.setupExperiment, None, start_time, stop_time)
             self._call(x, "enterInitializationMode", x.fmu.enterInitializationMode)
         for ref, value in self.fixed_inputs.items():
             inst, var = _split(ref, "fixed input")
             x = by_name[inst]
-            self._call(x, f"set {ref}", lambda: x.fmu.setReal([x.vars[var].valueReference], [float(value)]))
+            self._call(x, f"set {ref}", x.fmu.setReal, [x.vars[var].valueReference], [float(value)])
         for write_signal in self._signal_writers(loaded):
             write_signal(start_time)
         for t in self._transfers(loaded, self._order):
@@ -416,9 +428,9 @@ class CoSimulation:
             self._call(x, "exitInitializationMode", x.fmu.exitInitializationMode)
 
     @staticmethod
-    def _call(x: _Loaded, what: str, fn):
+    def _call(x: _Loaded, what: str, fn, *args):
         try:
-            fn()
+            fn(*args)
         except Exception:
             raise CoSimulationError(x.fail(what)) from None
 
@@ -493,8 +505,13 @@ class CoSimulation:
 
     @staticmethod
     def _free(loaded):
+        # fmi2FreeInstance only: fmpy's freeInstance() also unloads the shared
+        # library, and unloading a pythonfmu binary inside a Python process
+        # corrupts the heap now and then (seen here as "corrupted
+        # double-linked list" at exit).  The libraries stay loaded, once per
+        # extracted FMU (see _extract).
         for x in loaded:
             try:
-                x.fmu.freeInstance()
+                x.fmu.fmi2FreeInstance(x.fmu.component)
             except Exception:
                 pass

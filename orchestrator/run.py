@@ -20,12 +20,13 @@ import numpy as np
 from controller_fmu.path_parameters import parameters_from_path
 
 from . import build
-from .master import CoSimulation, CoSimulationError, Connection, Instance, Results
+from .master import Connection, CoSimulation, CoSimulationError, Instance, Results
 from .reference import simulate
 from .scenario import formation_offsets
 
 ENGINES = ("cosim", "reference")
 STATE = ("x", "y", "psi", "u", "v", "r")
+COMMANDS = ("F", "Gamma", "F_dot", "Gamma_dot")
 
 
 @dataclass(frozen=True)
@@ -104,7 +105,7 @@ def system(scenario, fmus: dict):
         instances.append(Instance(ctrl, fmus["controller"], controller_parameters(scenario, spec)))
         instances.append(Instance(veh, fmus["vehicle"], vehicle_parameters(scenario, spec)))
         connections += [Connection(f"{veh}.{name}", f"{ctrl}.{name}") for name in STATE]
-        connections += [Connection(f"{ctrl}.F", f"{veh}.F"), Connection(f"{ctrl}.Gamma", f"{veh}.Gamma")]
+        connections += [Connection(f"{ctrl}.{name}", f"{veh}.{name}") for name in COMMANDS]
         if scenario.fleet:
             connections += [
                 Connection(f"{ctrl}.xi", f"{SYNC}.xi_{i}"),

@@ -47,7 +47,7 @@ def drive(spec):
         fmu.doStep(k * h, h)
     rows.append(fmu.getReal(out_vrs))
     fmu.terminate()
-    fmu.freeInstance()
+    fmu.fmi2FreeInstance(fmu.component)
     return rows
 
 

@@ -11,10 +11,10 @@ import pytest
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
+from auvsync_core.paths import Polynomial
 from controller_fmu.path_parameters import parameters_from_path
 from controller_fmu.slave import AuvsyncController
 from orchestrator.validate import validate_dir
-from auvsync_core.paths import Polynomial
 from vehicle_fmu.slave import AuvsyncVehicle
 
 HERE = Path(__file__).parent
@@ -157,7 +157,7 @@ def test_state_save_restore_reproduces_a_continued_closed_loop_run(fmu_dir, seri
     assert abs(first[-1][6] - first[0][6]) > 1.0
     for f in (ctrl, veh):
         f.terminate()
-        f.freeInstance()
+        f.fmi2FreeInstance(f.component)
 
 
 def test_module_names_are_unique_per_fmu(fmu_dir):

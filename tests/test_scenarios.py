@@ -2,6 +2,7 @@
 
 import json
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -72,8 +73,30 @@ def test_cosimulation_converges_to_the_reference(name, fmu_dir, references):
         diffs[h] = d.max()
     assert diffs[0.01] < 0.02
     assert diffs[0.04] > diffs[0.02] > diffs[0.01]
+    # first-order hold of the commands and Adams-Bashforth for the virtual target:
+    # second order in h (a zero-order hold, or Euler for the target, gives 1)
     order = math.log2(diffs[0.02] / diffs[0.01])
-    assert 0.8 < order < 1.3  # sampled-data (zero-order hold) controller: first order in h
+    assert 1.7 < order < 2.6, diffs
+
+
+def test_zero_order_hold_is_first_order(fmu_dir, references):
+    """Leaving F_dot, Gamma_dot unconnected (command_hold = 0) falls back to a zero-order hold."""
+    from orchestrator import run as run_mod
+    from orchestrator.master import CoSimulation
+
+    sc = load_scenario("circle")
+    fmus = run_mod.fmu_paths(fmu_dir)
+    diffs = {}
+    for h in (0.02, 0.01):
+        instances, connections, fixed, _ = run_mod.system(sc, fmus)
+        instances = [replace(i, parameters={**i.parameters, "command_hold": 0}) if i.name.endswith("_ctrl") else i for i in instances]
+        connections = [c for c in connections if not c.source.endswith("_dot")]
+        fixed.update({"auv1.F_dot": 0.0, "auv1.Gamma_dot": 0.0})
+        res = CoSimulation(instances, connections, fixed).run(80.0, h)
+        k = int(round(h / 0.01))
+        ref = references["circle"]
+        diffs[h] = np.hypot(res.column("auv1.x") - ref.column("auv1.x")[::k], res.column("auv1.y") - ref.column("auv1.y")[::k]).max()
+    assert 0.8 < math.log2(diffs[0.02] / diffs[0.01]) < 1.4, diffs
 
 
 @pytest.mark.parametrize("name", SINGLE)

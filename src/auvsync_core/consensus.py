@@ -205,8 +205,10 @@ def speed_command(xi, xi_dot, ratio, ratio_dot, offsets, offsets_dot, rho, bands
     return u_d, u_d_dot, s_hat
 
 
-def lyapunov_VS(s_hat_minus_offsets, L) -> float:
-    """V_S of eq. (19) on the offset-corrected normalised coordinates: e^T L e / 2."""
-    e = s_hat_minus_offsets
-    n = len(e)
-    return 0.5 * sum(e[i] * L[i][j] * e[j] for i in range(n) for j in range(n))
+def lyapunov_VS(e, graph: Graph) -> float:
+    """V_S of eq. (19) on offset-corrected normalised coordinates e: e^T L e / 2.
+
+    Evaluated as sum over links of a_ij (e_i - e_j)^2 / 2 (Lemma 1 of the
+    paper), which does not lose digits when all e_i grow together.
+    """
+    return 0.5 * sum(w * (e[i] - e[j]) ** 2 for i, j, w in graph.weights)

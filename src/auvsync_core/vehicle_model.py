@@ -205,10 +205,30 @@ def integrate_held_inputs(state, F: float, Gamma: float, p: VehicleParameters, h
 
     The step is split into ceil(h / max_substep) equal RK4 sub-steps.
     """
+    return integrate_linear_inputs(state, F, 0.0, Gamma, 0.0, p, h, max_substep)
+
+
+def integrate_linear_inputs(state, F, F_dot, Gamma, Gamma_dot, p: VehicleParameters, h: float, max_substep: float):
+    """Advance the state over a step h with inputs F + F_dot tau, Gamma + Gamma_dot tau (tau in [0, h]).
+
+    ceil(h / max_substep) equal RK4 sub-steps, each evaluating the inputs at
+    its stage times, so the integration stays fourth order in the sub-step.
+    With F_dot = Gamma_dot = 0 this is a zero-order hold.
+    """
     if h <= 0.0:
         return tuple(state)
     n = max(1, math.ceil(h / max_substep - 1e-9))
     dt = h / n
-    for _ in range(n):
-        state = rk4_step(state, F, Gamma, p, dt)
+    half = 0.5 * dt
+    h6 = dt / 6.0
+    for i in range(n):
+        tau = i * dt
+        F0, G0 = F + F_dot * tau, Gamma + Gamma_dot * tau
+        Fm, Gm = F0 + F_dot * half, G0 + Gamma_dot * half
+        F1, G1 = F0 + F_dot * dt, G0 + Gamma_dot * dt
+        k1 = state_derivative(state, F0, G0, p)
+        k2 = state_derivative(tuple(x + half * k for x, k in zip(state, k1)), Fm, Gm, p)
+        k3 = state_derivative(tuple(x + half * k for x, k in zip(state, k2)), Fm, Gm, p)
+        k4 = state_derivative(tuple(x + dt * k for x, k in zip(state, k3)), F1, G1, p)
+        state = tuple(x + h6 * (a + 2.0 * b + 2.0 * c + d) for x, a, b, c, d in zip(state, k1, k2, k3, k4))
     return state

@@ -7,8 +7,17 @@ they are held over the following step (direct feedthrough, evaluated when an
 output is first read after new inputs, or at the start of ``doStep``).
 Outputs of the virtual target alone (lam, s, xi, path_ratio) have no
 feedthrough and are updated at the end of every step.
-``doStep`` then advances the virtual target by one explicit Euler step,
-lambda += h lambda', s += h s', xi += h xi', with the rates of that sample.
+
+Command hold.  A zero-order hold of F and Gamma makes the co-simulation
+first order in h, with a large constant in the fast turns at the start of a
+run.  With ``command_hold = 1`` (default) the controller also outputs the
+slopes of F and Gamma between the last two samples, F_dot = (F_k - F_k-1)/h,
+and a vehicle FMU that takes them ramps its inputs over the step (a
+predictive first-order hold); connect F_dot and Gamma_dot to get it, or
+leave them unconnected for a zero-order hold.
+``doStep`` then advances the virtual target (lambda, s and xi) with the
+rates of that sample and of the previous one (two-step Adams-Bashforth;
+explicit Euler on the first step).
 
 The law, its sign conventions and how r_d' is obtained are documented in
 :mod:`auvsync_core.control`; the path parameters in
@@ -17,11 +26,12 @@ The law, its sign conventions and how r_d' is obtained are documented in
 
 from __future__ import annotations
 
+from pythonfmu import Fmi2Slave
+
 from auvsync_core.control import Gains, control_law
 from auvsync_core.vehicle_model import REMUS100_PRESTERO2001, VehicleParameters
 from controller_fmu.path_parameters import N_POLY, path_from_parameters
 from fmu_support.declare import Var, register
-from pythonfmu import Fmi2Slave
 
 _P = REMUS100_PRESTERO2001
 _G = Gains()
@@ -78,6 +88,7 @@ VARIABLES = COEFFICIENTS + GAINS + PATH + (
     Var("lambda0", "parameter", "1", "initial path parameter of the virtual target", 0.0),
     Var("s0", "parameter", "m", "initial arc-length coordinate of the virtual target", 0.0),
     Var("xi0", "parameter", "m", "initial base-curve arc length xi of the virtual target (synchronisation coordinate)", 0.0),
+    Var("command_hold", "parameter", "1", "1: F_dot, Gamma_dot carry the slope of the last two samples (first-order hold); 0: zero", 1, kind="Integer", min=0, max=1),
     Var("speed_mode", "parameter", "1", "0: surge speed u tracks u_d (eq. (18)); 1: total speed v_t tracks u_d", 0, kind="Integer", min=0, max=1),
     Var("x", "input", "m", "vehicle x position"),
     Var("y", "input", "m", "vehicle y position"),
@@ -89,6 +100,8 @@ VARIABLES = COEFFICIENTS + GAINS + PATH + (
     Var("u_d_dot", "input", "m/s2", "time derivative of the desired surge speed"),
     Var("F", "output", "N", "surge force command, eq. (18)", depends_on=("u", "v", "u_d", "u_d_dot")),
     Var("Gamma", "output", "N.m", "yaw torque command, eq. (15)", depends_on=ALL_INPUTS),
+    Var("F_dot", "output", "N/s", "slope of F from the previous sample, for a first-order hold", depends_on=("u", "v", "u_d", "u_d_dot")),
+    Var("Gamma_dot", "output", "N.m/s", "slope of Gamma from the previous sample, for a first-order hold", depends_on=ALL_INPUTS),
     Var("lam", "output", "1", "path parameter lambda of the virtual target at the sample", depends_on=()),
     Var("s", "output", "m", "arc-length coordinate of the virtual target at the sample", depends_on=()),
     Var("s_dot", "output", "m/s", "virtual target speed along the path, eq. (10)", depends_on=STATE_INPUTS),
@@ -122,6 +135,10 @@ class AuvsyncController(Fmi2Slave):
         self._s = 0.0
         self._xi = 0.0
         self._lam_dot = 0.0
+        self._F_prev = 0.0
+        self._Gamma_prev = 0.0
+        self._rates_prev = (0.0, 0.0, 0.0)
+        self._h_prev = 0.0
         self._path = None
         self._params = None
         self._gains = None
@@ -146,6 +163,7 @@ class AuvsyncController(Fmi2Slave):
         self._s = float(self.s0)
         self._xi = float(self.xi0)
         self._publish_state()
+        self._h_prev = 0.0
         self._dirty = True
 
     def _refresh(self):
@@ -164,15 +182,32 @@ class AuvsyncController(Fmi2Slave):
             setattr(self, name, getattr(out, name))
         self._publish_state()
         self.path_ratio_dot = out.ratio_dot
+        if self.command_hold == 1 and self._h_prev > 0.0:
+            self.F_dot = (out.F - self._F_prev) / self._h_prev
+            self.Gamma_dot = (out.Gamma - self._Gamma_prev) / self._h_prev
+        else:
+            self.F_dot = 0.0
+            self.Gamma_dot = 0.0
         self._lam_dot = out.lam_dot
         self._dirty = False
 
     def do_step(self, current_time, step_size):
         if self._dirty:
             self._refresh()
-        self._lam += step_size * self._lam_dot
-        self._s += step_size * self.s_dot
-        self._xi += step_size * self.xi_dot
+        h, h_prev = step_size, self._h_prev
+        rates = (self._lam_dot, self.s_dot, self.xi_dot)
+        if h_prev > 0.0:
+            # two-step Adams-Bashforth for a variable step: second order in h
+            a = 1.0 + 0.5 * h / h_prev
+            b = -0.5 * h / h_prev
+            increments = [h * (a * r + b * q) for r, q in zip(rates, self._rates_prev)]
+        else:
+            increments = [h * r for r in rates]
+        self._lam += increments[0]
+        self._s += increments[1]
+        self._xi += increments[2]
+        self._rates_prev = rates
+        self._F_prev, self._Gamma_prev, self._h_prev = self.F, self.Gamma, h
         self._publish_state()
         return True
 
@@ -183,7 +218,7 @@ class AuvsyncController(Fmi2Slave):
         self.xi = self._xi
         self.path_ratio = self._path.at(self._lam).ratio
 
-    _INTERNAL = ("_lam", "_s", "_xi", "_lam_dot", "_dirty")
+    _INTERNAL = ("_lam", "_s", "_xi", "_lam_dot", "_F_prev", "_Gamma_prev", "_h_prev", "_rates_prev", "_dirty")
 
     def _get_fmu_state(self):
         state = super()._get_fmu_state()

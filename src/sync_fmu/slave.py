@@ -21,9 +21,10 @@ from __future__ import annotations
 
 import math
 
+from pythonfmu import Fmi2Slave
+
 from auvsync_core.consensus import Graph, SpeedBand, check_bands, laplacian_apply, speed_command
 from fmu_support.declare import Var, register
-from pythonfmu import Fmi2Slave
 
 N_VEHICLES = 4  # replaced by the build for each fleet size
 

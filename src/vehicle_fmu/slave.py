@@ -1,7 +1,8 @@
 """Vehicle plant FMU: the underactuated AUV of eqs. (1) and (3).
 
 Inputs are the surge force F and the yaw torque Gamma, held over each
-communication step; the state (x, y, psi, u, v, r) is integrated across the
+communication step, or ramped with the optional rate inputs F_dot and
+Gamma_dot (a first-order hold: F(t) = F + F_dot (t - t_k)); the state (x, y, psi, u, v, r) is integrated across the
 step with classical RK4, in ceil(h / max_substep) equal sub-steps.  The model
 and its sign conventions are in :mod:`auvsync_core.vehicle_model`.
 """
@@ -10,9 +11,10 @@ from __future__ import annotations
 
 import math
 
-from auvsync_core.vehicle_model import REMUS100_PRESTERO2001, VehicleParameters, integrate_held_inputs
-from fmu_support.declare import Var, register
 from pythonfmu import Fmi2Slave
+
+from auvsync_core.vehicle_model import REMUS100_PRESTERO2001, VehicleParameters, integrate_linear_inputs
+from fmu_support.declare import Var, register
 
 _P = REMUS100_PRESTERO2001
 
@@ -47,6 +49,8 @@ VARIABLES = COEFFICIENTS + (
     Var("max_substep", "parameter", "s", "largest RK4 sub-step inside one communication step", 0.01, min=0.0),
     Var("F", "input", "N", "surge force from the thrusters (held over the step)", 0.0),
     Var("Gamma", "input", "N.m", "yaw torque from the thrusters (held over the step)", 0.0),
+    Var("F_dot", "input", "N/s", "rate of F over the step: F(t) = F + F_dot (t - t_k); 0 holds F", 0.0),
+    Var("Gamma_dot", "input", "N.m/s", "rate of Gamma over the step; 0 holds Gamma", 0.0),
     Var("x", "output", "m", "x position in the inertial frame"),
     Var("y", "output", "m", "y position in the inertial frame"),
     Var("psi", "output", "rad", "yaw angle psi (not wrapped)"),
@@ -92,7 +96,9 @@ class AuvsyncVehicle(Fmi2Slave):
 
     def do_step(self, current_time, step_size):
         state = (self.x, self.y, self.psi, self.u, self.v, self.r)
-        state = integrate_held_inputs(state, self.F, self.Gamma, self._params, step_size, self.max_substep)
+        state = integrate_linear_inputs(
+            state, self.F, self.F_dot, self.Gamma, self.Gamma_dot, self._params, step_size, self.max_substep
+        )
         self.x, self.y, self.psi, self.u, self.v, self.r = state
         self._update_derived()
         return True

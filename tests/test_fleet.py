@@ -1,0 +1,155 @@
+"""The paper's Case 1 and Case 2 in both engines, fleet checks and bad fleet scenarios."""
+
+import json
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from auvsync_core.consensus import Graph, SpeedBand, lyapunov_VS
+from auvsync_core.paths import Line
+from orchestrator.cli import main
+from orchestrator.run import RunSettings, along_path_positions, run_cosim, run_scenario
+from orchestrator.scenario import Experiment, Scenario, SyncSpec, VehicleSpec, load_scenario
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory, fmu_dir):
+    out = {}
+    for name in ("case1", "case2"):
+        sc = load_scenario(name)
+        for engine in ("cosim", "reference"):
+            folder = tmp_path_factory.mktemp(f"{name}_{engine}")
+            out[(name, engine)] = (sc, *run_scenario(sc, RunSettings(engine=engine), folder, fmu_dir), folder)
+    return out
+
+
+@pytest.mark.parametrize("engine", ["cosim", "reference"])
+def test_case1_reaches_the_papers_final_state(runs, engine):
+    _, _, summary, folder = runs[("case1", engine)]
+    f = summary["final"]
+    assert f["u"] == pytest.approx([1.0, 2.0, 3.0, 4.0], rel=0.01)
+    assert f["u_d"] == pytest.approx([1.0, 2.0, 3.0, 4.0], rel=1e-3)
+    assert f["sync_error_abs_max"] < 1e-3
+    assert f["cross_track_abs_max"] < 0.01
+    assert json.loads((folder / "summary.json").read_text())["final"]["sync_error_abs_max"] == f["sync_error_abs_max"]
+
+
+@pytest.mark.parametrize("engine", ["cosim", "reference"])
+def test_case2_formation_phases(runs, engine):
+    sc, _, summary, _ = runs[("case2", engine)]
+    f = summary["final"]
+    assert all(abs(u - 1.0) < 0.01 for u in f["u"])
+    assert f["cross_track_abs_max"] < 0.01
+    phases = summary["phases"]
+    assert [p["t_start"] for p in phases] == [0.0, 100.0, 200.0]
+    assert [p["t_end"] for p in phases] == [100.0, 200.0, 300.0]
+    assert all(p["formation_error_abs_max"] < 0.05 for p in phases)
+
+
+def test_case2_formations_are_really_different(runs):
+    """Triangle: the tip 5 m ahead along the path; in-line: abreast (a check that cannot pass by standing still)."""
+    sc, res, _, _ = runs[("case2", "cosim")]
+    pos = along_path_positions(res, sc)
+    row = {t: int(round(t / sc.experiment.step_size)) for t in (95.0, 195.0, 295.0)}
+    for t, lead in ((95.0, 5.0), (195.0, 0.0), (295.0, 5.0)):
+        k = row[t]
+        assert pos[k, 0] - pos[k, 1] == pytest.approx(lead, abs=0.05)
+        assert pos[k, 0] - pos[k, 2] == pytest.approx(lead, abs=0.05)
+        d12 = math.hypot(res.column("auv1.x")[k] - res.column("auv2.x")[k], res.column("auv1.y")[k] - res.column("auv2.y")[k])
+        assert d12 > 3.9  # the lateral spacing of 4 m is kept
+
+
+def test_case1_cosimulation_matches_the_fleet_reference(runs):
+    _, cos, _, _ = runs[("case1", "cosim")]
+    _, ref, _, _ = runs[("case1", "reference")]
+    worst = 0.0
+    for i in range(1, 5):
+        d = np.hypot(cos.column(f"auv{i}.x") - ref.column(f"auv{i}.x"), cos.column(f"auv{i}.y") - ref.column(f"auv{i}.y"))
+        worst = max(worst, d.max())
+    assert worst < 0.05
+
+
+def test_VS_does_not_increase_once_every_vehicle_is_on_its_path(runs):
+    sc, ref, _, _ = runs[("case1", "reference")]
+    names = [v.name for v in sc.vehicles]
+    on_path = np.all(
+        [(np.abs(ref.column(f"{n}_ctrl.y_e")) < 1e-4) & (np.abs(ref.column(f"{n}_ctrl.s_e")) < 1e-4) & (np.abs(ref.column(f"{n}_ctrl.psi_e")) < 1e-4) for n in names],
+        axis=0,
+    )
+    start = int(np.argmax(on_path))
+    assert on_path[start:].all() and ref.time[start] < 100.0
+    s_hat = np.column_stack([ref.column(f"sync.s_hat_{i}") for i in range(1, 5)])
+    V = np.array([lyapunov_VS(row, sc.sync.graph) for row in s_hat[start:]])
+    assert np.diff(V).max() <= 1e-12 * V.max()
+    assert V[-1] < 1e-4 * V[0]
+
+
+def ring_fleet(n: int, stop_time: float) -> Scenario:
+    """n vehicles on parallel lines 6 m apart, slightly out of step, on a ring graph."""
+    base = load_scenario("line")
+    vehicles = tuple(
+        VehicleSpec(name=f"v{i + 1}", x0=0.3 * (i % 5), y0=6.0 * i + 1.0, psi0=0.2, u0=1.0, v0=0.0, r0=0.0,
+                    path=Line(0.0, 6.0 * i, 0.0), lambda0=0.0, u_d=1.0, rho=1.0, speed_band=(0.5, 1.5))
+        for i in range(n)
+    )
+    sync = SyncSpec(Graph.ring(n), tuple(SpeedBand(0.5, 1.5) for _ in range(n)))
+    return replace(base, name=f"ring{n}", vehicles=vehicles, sync=sync, speed_reference="total",
+                   experiment=Experiment(stop_time, 0.01))
+
+
+def test_32_vehicles_on_a_ring_cosimulate(fmu_dir):
+    sc = ring_fleet(32, 3.0)
+    res = run_cosim(sc, fmu_dir, "gauss-seidel", 3.0, 0.01)
+    assert res.values.shape[0] == 301 and np.isfinite(res.values).all()
+    # every vehicle turned towards its line and the speed commands stay in the band
+    for i in range(1, 33):
+        assert abs(res.column(f"v{i}_ctrl.y_e")[-1]) < 0.8
+        assert 0.5 <= res.column(f"sync.u_d_{i}")[-1] <= 1.5
+
+
+def _write_variant(tmp_path, name, old, new):
+    from importlib import resources
+
+    text = (resources.files("orchestrator") / "scenarios" / f"{name}.toml").read_text()
+    assert old in text, old
+    path = tmp_path / "bad.toml"
+    path.write_text(text.replace(old, new, 1))
+    return path
+
+
+BAD_FLEET = {
+    "disconnected graph": ("case1", "edges = [[1, 2], [2, 3], [2, 4], [3, 4]]", "edges = [[1, 2], [3, 4]]",
+                           "not connected; its components are [[1, 2], [3, 4]]"),
+    "asymmetric adjacency": ("case1", "edges = [[1, 2], [2, 3], [2, 4], [3, 4]]",
+                             "adjacency = [[0, 1, 0, 0], [1, 0, 1, 1], [0, 1, 0, 1], [0, 0, 1, 0]]", "not symmetric"),
+    "u_min >= u_max": ("case2", "speed_band = [0.5, 1.5]   # m/s", "speed_band = [1.5, 0.5]   # m/s",
+                       "vehicles[0].speed_band: needs u_min < u_max"),
+    "bands break eq. (20)": ("case2", "speed_band = [0.5, 1.5]   # m/s", "speed_band = [0.6, 1.5]   # m/s", "eq. (20)"),
+    "count mismatch (adjacency)": ("case1", "edges = [[1, 2], [2, 3], [2, 4], [3, 4]]",
+                                   "adjacency = [[0, 1, 0], [1, 0, 1], [0, 1, 0]]", "the vehicle count must match the graph"),
+    "count mismatch (edges)": ("case2", "edges = [[1, 2], [2, 3]]", "edges = [[1, 2], [2, 3], [3, 4]]", "names vertex 4, but vertices are 1..3"),
+    "missing band": ("case2", "speed_band = [0.5, 1.5]   # m/s", "# no band", "vehicles[0].speed_band: missing"),
+}
+
+
+@pytest.mark.parametrize("case", list(BAD_FLEET))
+def test_bad_fleet_scenarios_exit_2(case, tmp_path, capsys):
+    name, old, new, expected = BAD_FLEET[case]
+    path = _write_variant(tmp_path, name, old, new)
+    assert main(["run", str(path), "--out", str(tmp_path / "out"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert expected in err, err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
+def test_plots_are_written(runs, tmp_path):
+    from orchestrator.plots import plot_run
+
+    for name in ("case1", "case2"):
+        sc, res, _, _ = runs[(name, "cosim")]
+        files = plot_run(res, sc, tmp_path / name)
+        assert {f.name for f in files} == {"trajectories.png", "coordinates.png", "speeds.png", "sync_errors.png",
+                                           "tracking_errors.png", "distances.png"}
+        assert all(f.stat().st_size > 20_000 for f in files)
