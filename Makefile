@@ -16,10 +16,10 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 fmus: venv
-	$(BIN)/auvsync build --out fmus
+	$(BIN)/auvsync build --out fmus --vehicles 3 4
 
 demo: fmus
-	$(BIN)/auvsync run circle --out out/demo
+	$(BIN)/auvsync run case1 --out out/demo --plot
 
 test: fmus
 	$(BIN)/python -m pytest

@@ -22,7 +22,7 @@ sys.path[:0] = [str(ROOT / "src"), str(ROOT)]
 
 from orchestrator.reference import simulate  # noqa: E402
 from orchestrator.run import fmu_paths, run_cosim  # noqa: E402
-from orchestrator.scenario import load_scenario  # noqa: E402
+from orchestrator.scenario import load_scenario, ring_fleet  # noqa: E402
 
 
 def single_vehicle(steps: int, repeats: int = 3) -> None:
@@ -74,11 +74,41 @@ def _bodies(sc, h, n=5000):
     print(f"  plain-Python bodies: vehicle RK4 step {veh * 1e6:.1f} us, control law {ctrl * 1e6:.1f} us")
 
 
+def fleet(sizes, horizon: float) -> None:
+    """Ring fleets: wall time per simulated second and the split of the per-FMU-step cost."""
+    h = 0.01
+    fmu_dir = ROOT / "fmus"
+    print(f"\nring fleets, {horizon:g} s simulated at h = {h} s (co-simulation) / rtol 1e-10 (reference)")
+    print(f"{'N':>4} {'FMUs':>5} {'cosim s/sim-s':>14} {'ref s/sim-s':>12} {'doStep us':>10} {'get/set us':>11} {'record us':>10} {'master us':>10}")
+    for n in sizes:
+        sc = ring_fleet(n, horizon, h)
+        fmu_paths(fmu_dir, n)
+        res = run_cosim(sc, fmu_dir, "gauss-seidel", horizon, h)
+        t0 = time.perf_counter()
+        simulate(sc, horizon, h)
+        ref = time.perf_counter() - t0
+        n_fmu = 2 * n + 1
+        fmu_steps = n_fmu * res.steps
+        loop = res.fmu_time_s + res.transfer_time_s + res.record_time_s
+        master = res.loop_time_s - loop
+        print(f"{n:>4} {n_fmu:>5} {res.loop_time_s / horizon:>14.3f} {ref / horizon:>12.3f} "
+              f"{res.fmu_time_s / fmu_steps * 1e6:>10.1f} {res.transfer_time_s / fmu_steps * 1e6:>11.1f} "
+              f"{res.record_time_s / fmu_steps * 1e6:>10.1f} {master / fmu_steps * 1e6:>10.1f}")
+    print("  cosim s/sim-s: time of the stepping loop (without instantiation) per simulated second")
+    print("  per FMU-step: inside doStep; get/set of connections (pythonfmu and the FMUs' on-demand")
+    print("  evaluation of their outputs); recording; master bookkeeping (Python loop) - each divided")
+    print("  by (number of FMUs x steps)")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--steps", type=int, default=10_000)
+    ap.add_argument("--fleet", type=int, nargs="*", default=[4, 16, 64])
+    ap.add_argument("--horizon", type=float, default=5.0, help="simulated seconds for the fleet runs")
     args = ap.parse_args()
     single_vehicle(args.steps)
+    if args.fleet:
+        fleet(args.fleet, args.horizon)
 
 
 if __name__ == "__main__":

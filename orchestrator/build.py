@@ -20,6 +20,7 @@ import hashlib
 import importlib
 import os
 import re
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -77,6 +78,7 @@ def _bundle_tag(spec: FmuSpec) -> str:
         for path in _source_files(SRC / package):
             digest.update(str(path.relative_to(SRC)).encode())
             digest.update(path.read_bytes())
+    digest.update((SRC / "fmu_shim" / "auvsync_shim.c").read_bytes())
     return f"auvsync_{spec.short}_{digest.hexdigest()[:10]}"
 
 
@@ -220,14 +222,66 @@ def build_fmu(spec: FmuSpec, out_dir: Path) -> Path:
             raise BuildError(f"pythonfmu did not write {built.name} (found {sorted(p.name for p in raw.iterdir())})")
         target = out_dir / built.name
         partial = target.with_suffix(".fmu.part")
+        linux_binary = f"binaries/linux64/{spec.model_identifier}.so"
+        shim = _compile_shim(tmp)
         with zipfile.ZipFile(built) as src, zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as dst:
             for item in src.infolist():
                 data = src.read(item)
                 if item.filename == "modelDescription.xml":
                     data = finish_model_description(data, variables, spec)
+                if item.filename == linux_binary:
+                    # pythonfmu's binary moves aside; the shim takes its name (see src/fmu_shim)
+                    dst.writestr(_entry(f"binaries/linux64/{spec.model_identifier}_pythonfmu.so", 0o755), data)
+                    dst.writestr(_entry(linux_binary, 0o755), shim.read_bytes())
+                    dst.writestr(_entry(f"binaries/linux64/{spec.model_identifier}.shim.cfg", 0o644), _shim_config())
+                    continue
                 dst.writestr(item, data)
         os.replace(partial, target)
     return target
+
+
+SHIM_SOURCE = SRC / "fmu_shim" / "auvsync_shim.c"
+
+
+def _python_library() -> tuple[str, str]:
+    """(soname, full path) of the libpython of the interpreter that builds the FMUs."""
+    import sysconfig
+
+    soname = sysconfig.get_config_var("INSTSONAME") or f"libpython{sys.version_info.major}.{sys.version_info.minor}.so.1.0"
+    if not soname.endswith(".so") and ".so." not in soname:
+        soname = f"libpython{sys.version_info.major}.{sys.version_info.minor}.so.1.0"
+    libdir = sysconfig.get_config_var("LIBDIR") or ""
+    return soname, os.path.join(libdir, soname)
+
+
+def _shim_config() -> str:
+    _, path = _python_library()
+    return (
+        "# written by the auvsync build: the Python the FMU's code runs in when its host is not Python\n"
+        "# (override with AUVSYNC_FMU_PYTHON=/path/to/python3)\n"
+        f"executable={sys.executable}\nlibpython={path}\n"
+    )
+
+
+def _compile_shim(tmp: Path) -> Path:
+    cc = os.environ.get("CC", "cc")
+    if shutil.which(cc) is None:
+        raise BuildError(f"a C compiler ({cc}) is needed to build the FMUs' loader shim (apt-get install gcc)")
+    soname, _ = _python_library()
+    out = tmp / "shim.so"
+    cmd = [cc, "-shared", "-fPIC", "-O2", "-fvisibility=hidden", f'-DAUVSYNC_SHIM_SONAME="{soname}"',
+           "-o", str(out), str(SHIM_SOURCE), "-ldl", "-lpthread"]
+    done = subprocess.run(cmd, capture_output=True, text=True)
+    if done.returncode != 0:
+        raise BuildError(f"compiling {SHIM_SOURCE.name} failed:\n{done.stderr.strip()}")
+    return out
+
+
+def _entry(name: str, mode: int) -> zipfile.ZipInfo:
+    info = zipfile.ZipInfo(name, date_time=(2026, 1, 1, 0, 0, 0))
+    info.compress_type = zipfile.ZIP_DEFLATED
+    info.external_attr = (0o100000 | mode) << 16  # a regular file with these permissions
+    return info
 
 
 def is_current(spec: FmuSpec, fmu: Path) -> bool:

@@ -89,6 +89,8 @@ class Results:
     #: on-demand evaluation of their outputs) and of recording [s]
     transfer_time_s: float = 0.0
     record_time_s: float = 0.0
+    #: time of the stepping loop alone (no instantiation or initialisation) [s]
+    loop_time_s: float = 0.0
 
     def column(self, name: str) -> np.ndarray:
         return self.values[:, self.names.index(name)]
@@ -343,6 +345,7 @@ class CoSimulation:
             steppers = [(x, x.c_step, x.fmu.component) for x in loaded]
             fmu_time = transfer_time = record_time = 0.0
             perf = _time.perf_counter
+            loop0 = perf()
             for k in range(n_steps):
                 t_k = float(times[k])
                 t0 = perf()
@@ -369,6 +372,7 @@ class CoSimulation:
                 rows = k + 2
                 if progress is not None and (k & 63) == 0:
                     progress(k + 1, n_steps)
+            loop_time = perf() - loop0
             self._terminate(loaded)
         except CoSimulationError as err:
             partial = None
@@ -380,7 +384,7 @@ class CoSimulation:
             self._free(loaded)
             raise
         self._free(loaded)
-        return Results(rec_names, times, values, _time.perf_counter() - wall0, fmu_time, n_steps, transfer_time, record_time)
+        return Results(rec_names, times, values, _time.perf_counter() - wall0, fmu_time, n_steps, transfer_time, record_time, loop_time)
 
     def _instantiate(self):
         unzipped = {}

@@ -405,3 +405,21 @@ def base_arc_length(path, lam: float) -> float:
 
     value, _ = quad(lambda l: base.at(l).sigma, 0.0, lam, epsabs=1e-12, epsrel=1e-12, limit=200)
     return float(value)
+
+
+def ring_fleet(n: int, stop_time: float, step_size: float = 0.01) -> Scenario:
+    """A generated fleet for scaling runs: n vehicles on parallel lines 6 m apart, ring graph.
+
+    Each vehicle starts 1 m left of its line, slightly out of step with its
+    neighbours, heading 0.2 rad off the line at 1 m/s; speed band [0.5, 1.5] m/s.
+    """
+    if n < 2:
+        raise ScenarioError(f"a ring fleet needs at least 2 vehicles, got {n}")
+    vehicles = tuple(
+        VehicleSpec(name=f"v{i + 1}", x0=0.3 * (i % 5), y0=6.0 * i + 1.0, psi0=0.2, u0=1.0, v0=0.0, r0=0.0,
+                    path=Line(0.0, 6.0 * i, 0.0), lambda0=0.0, u_d=1.0, rho=1.0, speed_band=(0.5, 1.5))
+        for i in range(n)
+    )
+    sync = SyncSpec(Graph.ring(n), tuple(SpeedBand(0.5, 1.5) for _ in range(n)))
+    return Scenario(f"ring{n}", Experiment(stop_time, step_size), PARAMETER_SETS["REMUS100_PRESTERO2001"], Gains(),
+                    vehicles, f"{n} vehicles on parallel lines, ring graph", "generated", "total", sync)

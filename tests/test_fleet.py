@@ -2,16 +2,13 @@
 
 import json
 import math
-from dataclasses import replace
-
 import numpy as np
 import pytest
 
-from auvsync_core.consensus import Graph, SpeedBand, lyapunov_VS
-from auvsync_core.paths import Line
+from auvsync_core.consensus import lyapunov_VS
 from orchestrator.cli import main
 from orchestrator.run import RunSettings, along_path_positions, run_cosim, run_scenario
-from orchestrator.scenario import Experiment, Scenario, SyncSpec, VehicleSpec, load_scenario
+from orchestrator.scenario import load_scenario, ring_fleet
 
 
 @pytest.fixture(scope="module")
@@ -84,19 +81,6 @@ def test_VS_does_not_increase_once_every_vehicle_is_on_its_path(runs):
     V = np.array([lyapunov_VS(row, sc.sync.graph) for row in s_hat[start:]])
     assert np.diff(V).max() <= 1e-12 * V.max()
     assert V[-1] < 1e-4 * V[0]
-
-
-def ring_fleet(n: int, stop_time: float) -> Scenario:
-    """n vehicles on parallel lines 6 m apart, slightly out of step, on a ring graph."""
-    base = load_scenario("line")
-    vehicles = tuple(
-        VehicleSpec(name=f"v{i + 1}", x0=0.3 * (i % 5), y0=6.0 * i + 1.0, psi0=0.2, u0=1.0, v0=0.0, r0=0.0,
-                    path=Line(0.0, 6.0 * i, 0.0), lambda0=0.0, u_d=1.0, rho=1.0, speed_band=(0.5, 1.5))
-        for i in range(n)
-    )
-    sync = SyncSpec(Graph.ring(n), tuple(SpeedBand(0.5, 1.5) for _ in range(n)))
-    return replace(base, name=f"ring{n}", vehicles=vehicles, sync=sync, speed_reference="total",
-                   experiment=Experiment(stop_time, 0.01))
 
 
 def test_32_vehicles_on_a_ring_cosimulate(fmu_dir):

@@ -1,0 +1,125 @@
+"""The FMUs in a host that is not Python: our C host (dlopen RTLD_NOW | RTLD_LOCAL, no LD_PRELOAD)."""
+
+import math
+import os
+import shutil
+import subprocess
+import sys
+import zipfile
+from pathlib import Path
+
+import pytest
+from fmpy import read_model_description
+
+from tests.drive_fmu import drive
+from tests.test_fmus import controller_spec, vehicle_spec
+
+HERE = Path(__file__).parent
+pytestmark = pytest.mark.skipif(shutil.which("cc") is None and shutil.which("gcc") is None, reason="needs a C compiler")
+
+
+@pytest.fixture(scope="module")
+def host(tmp_path_factory):
+    out = tmp_path_factory.mktemp("host") / "fmi2_host"
+    cc = shutil.which("cc") or shutil.which("gcc")
+    subprocess.run([cc, "-O1", "-o", str(out), str(HERE / "c_host" / "fmi2_host.c"), "-ldl"], check=True)
+    return out
+
+
+@pytest.fixture(scope="module")
+def bare_python(tmp_path_factory):
+    """A Python with nothing installed: a venv of the base interpreter, no site packages, no pip."""
+    folder = tmp_path_factory.mktemp("barepy") / "venv"
+    base = getattr(sys, "_base_executable", sys.executable)
+    subprocess.run([base, "-m", "venv", "--without-pip", str(folder)], check=True)
+    python = folder / "bin" / "python"
+    for module in ("numpy", "scipy", "fmpy"):
+        probe = subprocess.run([str(python), "-c", f"import {module}"], capture_output=True)
+        assert probe.returncode != 0, f"the bare Python should not have {module}"
+    return python
+
+
+def host_env(python):
+    env = {k: v for k, v in os.environ.items() if k not in ("LD_PRELOAD", "PYTHONPATH", "PYTHONHOME", "LD_LIBRARY_PATH")}
+    env["PATH"] = "/usr/bin:/bin"  # no venv or pyenv python3 on the search path
+    if python is not None:
+        env["AUVSYNC_FMU_PYTHON"] = str(python)
+    return env
+
+
+def unzip(fmu, folder):
+    with zipfile.ZipFile(fmu) as z:
+        z.extractall(folder)
+    return folder
+
+
+def sync_spec(fmu_dir, n_steps=80):
+    inputs = []
+    for k in range(n_steps):
+        t = 0.05 * k
+        row = {}
+        for i in range(1, 4):
+            row[f"xi_{i}"] = (1.0 + 0.1 * i) * t + 0.3 * i
+            row[f"xi_dot_{i}"] = 1.0 + 0.1 * i
+            row[f"ratio_{i}"] = 1.0 + 0.05 * i * math.sin(t)
+            row[f"ratio_dot_{i}"] = 0.05 * i * math.cos(t)
+            row[f"offset_{i}"] = 5.0 if i == 1 else 0.0
+            row[f"offset_dot_{i}"] = 0.0
+        inputs.append(row)
+    names = [f"u_d_{i}" for i in range(1, 4)] + [f"u_d_dot_{i}" for i in range(1, 4)] + [f"s_hat_{i}" for i in range(1, 4)]
+    return {"fmu": str(fmu_dir / "AuvsyncSync3.fmu"), "parameters": {}, "inputs": inputs, "outputs": names, "step": 0.05}
+
+
+def run_host(host, fmu_path, spec, tmp_path, instances, delta, python):
+    md = read_model_description(str(fmu_path))
+    var = {v.name: v for v in md.modelVariables}
+    inputs = list(spec["inputs"][0])
+    lines = [f"instances {instances}", f"step {spec['step']!r}", f"delta {delta!r}"]
+    for name, value in spec["parameters"].items():
+        kind = "integer" if var[name].type == "Integer" else "real"
+        lines.append(f"{kind} {var[name].valueReference} {value!r}")
+    lines.append(f"inputs {len(inputs)} " + " ".join(str(var[n].valueReference) for n in inputs))
+    lines.append(f"outputs {len(spec['outputs'])} " + " ".join(str(var[n].valueReference) for n in spec["outputs"]))
+    for row in spec["inputs"]:
+        lines.append("row " + " ".join(repr(float(row[n])) for n in inputs))
+    spec_file = tmp_path / "host.spec"
+    spec_file.write_text("\n".join(lines) + "\n")
+    folder = unzip(fmu_path, tmp_path / "unzipped")
+    done = subprocess.run([str(host), str(folder), str(spec_file)], capture_output=True, text=True, env=host_env(python), timeout=300)
+    assert done.returncode == 0, done.stderr[-3000:]
+    rows = {}
+    for line in done.stdout.splitlines():
+        k, i, *values = line.split()
+        rows.setdefault(int(k), []).append([float(v) for v in values])
+    return rows
+
+
+CASES = {
+    "vehicle": (vehicle_spec, "AuvsyncVehicle.fmu", 3, 2.0),
+    "controller": (controller_spec, "AuvsyncController.fmu", 2, 0.01),
+    "sync": (sync_spec, "AuvsyncSync3.fmu", 1, 0.0),
+}
+
+
+@pytest.mark.parametrize("which", list(CASES))
+def test_c_host_matches_fmpy_with_a_bare_python(which, host, bare_python, fmu_dir, tmp_path):
+    make, name, instances, delta = CASES[which]
+    spec = make(fmu_dir)
+    rows = run_host(host, fmu_dir / name, spec, tmp_path, instances, delta, bare_python)
+    assert sorted(rows) == list(range(instances))
+    for k in range(instances):
+        shifted = dict(spec, inputs=[{n: v + k * delta for n, v in row.items()} for row in spec["inputs"]])
+        expected = drive(shifted)
+        assert len(rows[k]) == len(expected) == len(spec["inputs"]) + 1
+        worst = max(abs(a - b) for ra, rb in zip(rows[k], expected) for a, b in zip(ra, rb))
+        assert worst <= 1e-12, (which, k, worst)
+    if instances > 1:  # the instances are independent: different inputs, different outputs
+        assert max(abs(a - b) for a, b in zip(rows[0][-1], rows[1][-1])) > 1e-3
+
+
+def test_c_host_finds_the_build_python_without_any_setting(host, fmu_dir, tmp_path):
+    """No AUVSYNC_FMU_PYTHON, no python3 of ours on PATH: the shim's build-time record is enough."""
+    spec = vehicle_spec(fmu_dir)
+    rows = run_host(host, fmu_dir / "AuvsyncVehicle.fmu", spec, tmp_path, 1, 0.0, None)
+    expected = drive(spec)
+    assert max(abs(a - b) for ra, rb in zip(rows[0], expected) for a, b in zip(ra, rb)) <= 1e-12
