@@ -5,7 +5,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: venv fmus demo test lint bench clean
+.PHONY: venv fmus demo test lint bench clean system-deps
 
 venv: $(STAMP)
 
@@ -15,13 +15,20 @@ $(STAMP): pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[test]'
 	touch $(STAMP)
 
+# ecospy (a test host) needs Intel TBB's runtime; as root, install it when it is missing
+system-deps:
+	@if ldconfig -p 2>/dev/null | grep -q 'libtbb.so.12'; then :; \
+	elif [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+		apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libtbb12 >/dev/null; \
+	else echo "warning: libtbb12 is missing and cannot be installed here (not root); the ecospy tests will fail" >&2; fi
+
 fmus: venv
 	$(BIN)/auvsync build --out fmus --vehicles 3 4
 
 demo: fmus
 	$(BIN)/auvsync run case1 --out out/demo --plot
 
-test: fmus
+test: system-deps fmus
 	$(BIN)/python -m pytest
 
 lint: venv

@@ -6,6 +6,8 @@
                 [--master gauss-seidel|jacobi] [--engine cosim|reference]
                 [--plot] [--quiet]
     auvsync scenarios
+    auvsync export-ssp SCENARIO OUT.ssp
+    auvsync export-osp SCENARIO DIR
 
 Exit codes: 0 success, 1 a run or a validation found problems, 2 bad input
 (unknown scenario, invalid field, bad option).
@@ -44,6 +46,16 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--quiet", action="store_true", help="no progress bar")
 
     sub.add_parser("scenarios", help="list the built-in scenarios")
+
+    e = sub.add_parser("export-ssp", help="write an SSP 1.0 archive of a scenario's wired system")
+    e.add_argument("scenario")
+    e.add_argument("out", type=Path, help="the .ssp file to write")
+    e.add_argument("--fmus", type=Path, default=DEFAULT_FMU_DIR, help="folder of built FMUs (built when missing)")
+
+    o = sub.add_parser("export-osp", help="write the FMUs and an OspSystemStructure.xml (libcosim) into a folder")
+    o.add_argument("scenario")
+    o.add_argument("out", type=Path, help="the folder to write")
+    o.add_argument("--fmus", type=Path, default=DEFAULT_FMU_DIR, help="folder of built FMUs (built when missing)")
     return p
 
 
@@ -127,6 +139,18 @@ def main(argv=None) -> int:
 
         for name in builtin_names():
             print(f"{name}: {load_scenario(name).description}")
+        return 0
+
+    if args.command in ("export-ssp", "export-osp"):
+        from .export import ExportError, export_osp, export_ssp
+        from .scenario import ScenarioError, load_scenario
+
+        try:
+            scenario = load_scenario(args.scenario)
+            path = (export_ssp if args.command == "export-ssp" else export_osp)(scenario, args.out, args.fmus)
+        except (ScenarioError, ExportError) as err:
+            return _error(str(err))
+        print(path)
         return 0
 
     if args.command == "run":

@@ -27,6 +27,7 @@ The law, its sign conventions and how r_d' is obtained are documented in
 from __future__ import annotations
 
 from pythonfmu import Fmi2Slave
+from pythonfmu.enums import Fmi2Status
 
 from auvsync_core.control import Gains, control_law
 from auvsync_core.vehicle_model import REMUS100_PRESTERO2001, VehicleParameters
@@ -170,13 +171,16 @@ class AuvsyncController(Fmi2Slave):
         if self._path is None:  # not initialised yet: outputs keep their start values
             return
         if self.u * self.u + self.v * self.v <= 0.0:
-            raise ValueError("controller: the vehicle's total speed is zero; the path-following law needs v_t > 0")
-        if self.speed_mode == 1 and not self.u_d > 0.0:
-            raise ValueError(f"controller: speed_mode 1 (total speed) needs u_d > 0, got u_d = {self.u_d!r}")
+            # The law needs v_t > 0 (beta is undefined at rest).  A master that
+            # starts its connections at zero (fmpy.ssp does) shows a vehicle at
+            # rest for one step: command nothing and say so, rather than fail.
+            self._hold_still("the vehicle's total speed is zero; the law needs v_t > 0: commands set to zero")
+            return
+        total = self.speed_mode == 1 and self.u_d > 0.0  # a total speed of zero is no reference
         out = control_law(
             self.x, self.y, self.psi, self.u, self.v, self.r,
             self._path.at(self._lam), self.u_d, self.u_d_dot, 0.0, self._params, self._gains,
-            track_total_speed=self.speed_mode == 1,
+            track_total_speed=total,
         )
         for name in _OUTPUT_FIELDS:
             setattr(self, name, getattr(out, name))
@@ -189,6 +193,15 @@ class AuvsyncController(Fmi2Slave):
             self.F_dot = 0.0
             self.Gamma_dot = 0.0
         self._lam_dot = out.lam_dot
+        self._dirty = False
+
+    def _hold_still(self, why):
+        self.log(f"{self.instance_name}: {why}", Fmi2Status.warning)
+        for name in _OUTPUT_FIELDS:
+            setattr(self, name, 0.0)
+        self.F_dot = self.Gamma_dot = self.path_ratio_dot = 0.0
+        self._lam_dot = 0.0
+        self._publish_state()
         self._dirty = False
 
     def do_step(self, current_time, step_size):

@@ -1,0 +1,153 @@
+"""Third-party hosts run our exports: fmpy.ssp and ecospy (SSP 1.0), libcosimpy (OSP)."""
+
+import math
+import zipfile
+
+import numpy as np
+import pytest
+
+from orchestrator.export import PARAMETER_SET, export_osp, export_ssp, validate_ssd
+from orchestrator.master import CoSimulation
+from orchestrator.run import fmu_paths, system
+from orchestrator.scenario import load_scenario
+
+CASE1_SPEEDS = [1.0, 2.0, 3.0, 4.0]
+RADII = [5.0, 10.0, 15.0, 20.0]
+
+
+@pytest.fixture(scope="module")
+def case1():
+    return load_scenario("case1")
+
+
+@pytest.fixture(scope="module")
+def ssp(case1, fmu_dir, tmp_path_factory):
+    return export_ssp(case1, tmp_path_factory.mktemp("ssp") / "case1.ssp", fmu_dir)
+
+
+@pytest.fixture(scope="module")
+def osp(case1, fmu_dir, tmp_path_factory):
+    return export_osp(case1, tmp_path_factory.mktemp("osp") / "case1", fmu_dir).parent
+
+
+def cross_track(x, y, i):
+    """Distance of vehicle i from its circle (centre (0, 10), radius R_i), from its position alone."""
+    return abs(math.hypot(x, y - 10.0) - RADII[i])
+
+
+def test_ssp_archive_is_complete_and_valid(ssp, case1, fmu_dir):
+    from fmpy.ssp.ssd import read_ssd
+
+    with zipfile.ZipFile(ssp) as z:
+        names = set(z.namelist())
+        xml = z.read("SystemStructure.ssd")
+    assert {"SystemStructure.ssd", "resources/AuvsyncVehicle.fmu", "resources/AuvsyncController.fmu", "resources/AuvsyncSync4.fmu"} <= names
+    assert validate_ssd(xml) == []
+    ssd = read_ssd(str(ssp), validate=True)  # fmpy validates against the SSP 1.0 schema too
+    comps = {c.name: c for c in ssd.system.elements}
+    assert len(comps) == 9 and "sync" in comps
+    _, connections, _, _ = system(case1, fmu_paths(fmu_dir, 4))
+    assert len(ssd.system.connections) == len(connections)
+    params = {p.name: p.value for b in comps["auv4_ctrl"].parameterBindings for s in b.parameterValues for p in s.parameters}
+    assert float(params["circle_R"]) == 20.0 and int(params["speed_mode"]) == 1 and float(params["k3"]) == case1.gains.k3
+    assert {s.name for b in comps["sync"].parameterBindings for s in b.parameterValues} == {PARAMETER_SET}
+
+
+def test_broken_ssd_is_caught_by_the_schema():
+    bad = b'<?xml version="1.0"?><ssd:SystemStructureDescription xmlns:ssd="http://ssp-standard.org/SSP1/SystemStructureDescription" name="x"/>'
+    assert validate_ssd(bad)
+
+
+def test_fmpy_ssp_runs_case1(ssp, case1):
+    from fmpy.ssp.simulation import simulate_ssp
+    from fmpy.ssp.ssd import read_ssd
+
+    class Parameter:
+        def __init__(self, name, value):
+            self.name, self.value = name, value
+
+    class ParameterSet:
+        parameters = []
+
+    # fmpy.ssp applies one parameter set, with names prefixed by the component: the SSD's own bindings
+    ssd = read_ssd(str(ssp))
+    ParameterSet.parameters = [
+        Parameter(f"{c.name}.{p.name}", p.value) for c in ssd.system.elements for b in c.parameterBindings for s in b.parameterValues for p in s.parameters
+    ]
+    T = case1.experiment.stop_time
+    res = simulate_ssp(str(ssp), stop_time=T, step_size=case1.experiment.step_size, parameter_set=ParameterSet)
+    for i in range(4):
+        u = res[f"auv{i + 1}_vehicle.u"][-1]
+        assert u == pytest.approx(CASE1_SPEEDS[i], rel=0.01)
+        assert cross_track(res[f"auv{i + 1}_vehicle.x"][-1], res[f"auv{i + 1}_vehicle.y"][-1], i) < 0.01
+
+
+def test_ecospy_runs_case1(ssp, case1):
+    from ecospy import EcosSimulation
+
+    with EcosSimulation(step_size=case1.experiment.step_size, ssp_path=str(ssp)) as sim:
+        sim.init(parameter_set=PARAMETER_SET)
+        assert sim.get_real("auv4_ctrl::circle_R") == 20.0  # the SSP's parameters are applied
+        sim.step_until(case1.experiment.stop_time)
+        for i in range(4):
+            v, c = f"auv{i + 1}_vehicle", f"auv{i + 1}_ctrl"
+            assert sim.get_real(f"{v}::u") == pytest.approx(CASE1_SPEEDS[i], rel=0.01)
+            assert abs(sim.get_real(f"{c}::y_e")) < 0.01
+            assert cross_track(sim.get_real(f"{v}::x"), sim.get_real(f"{v}::y"), i) < 0.01
+        sim.terminate()
+
+
+def test_ecospy_first_step_matches_our_jacobi_with_single_pass_initialisation(ssp, case1, fmu_dir):
+    """Same first step to round-off; afterwards ecos drifts by about 1e-6 m per step (see the README)."""
+    from ecospy import EcosSimulation
+
+    instances, connections, fixed, signals = system(case1, fmu_paths(fmu_dir, 4))
+    ours = CoSimulation(instances, connections, fixed, signals=signals).run(0.05, 0.01, "jacobi", initialisation="single-pass")
+    with EcosSimulation(step_size=0.01, ssp_path=str(ssp)) as sim:
+        sim.init(parameter_set=PARAMETER_SET)
+        sim.step()
+        d = max(math.hypot(sim.get_real(f"auv{i}_vehicle::x") - ours.column(f"auv{i}.x")[1],
+                           sim.get_real(f"auv{i}_vehicle::y") - ours.column(f"auv{i}.y")[1]) for i in range(1, 5))
+        sim.terminate()
+    assert d < 1e-12
+
+
+def _libcosim(osp):
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+
+    log_output_level(CosimLogLevel.ERROR)
+    ex = CosimExecution.from_osp_config_file(str(osp))
+    obs = CosimObserver.create_last_value()
+    ex.add_observer(obs)
+    index = {(s.name.decode() if isinstance(s.name, bytes) else s.name): s.index for s in ex.slave_infos()}
+    refs = {}
+    for name, idx in index.items():
+        for v in ex.slave_variables(idx):
+            refs[(name, v.name.decode() if isinstance(v.name, bytes) else v.name)] = v.reference
+
+    def get(inst, var):
+        return obs.last_real_values(index[inst], [refs[(inst, var)]])[0]
+
+    return ex, get
+
+
+def test_libcosim_runs_case1_and_matches_our_jacobi(osp, case1, fmu_dir):
+    ex, get = _libcosim(osp)
+    h = case1.experiment.step_size
+    instances, connections, fixed, signals = system(case1, fmu_paths(fmu_dir, 4))
+    ours = CoSimulation(instances, connections, fixed, signals=signals).run(5.0, h, "jacobi")
+    worst = 0.0
+    for k in range(1, 501):  # the same algorithm, step and initialisation: the same trajectory
+        ex.step()
+        worst = max(worst, max(math.hypot(get(f"auv{i}_vehicle", "x") - ours.column(f"auv{i}.x")[k],
+                                          get(f"auv{i}_vehicle", "y") - ours.column(f"auv{i}.y")[k]) for i in range(1, 5)))
+    assert worst < 1e-6
+    assert ex.simulate_until(int(round(case1.experiment.stop_time * 1e9)))
+    for i in range(4):
+        v, c = f"auv{i + 1}_vehicle", f"auv{i + 1}_ctrl"
+        assert get(v, "u") == pytest.approx(CASE1_SPEEDS[i], rel=0.01)
+        assert abs(get(c, "y_e")) < 0.01
+        assert cross_track(get(v, "x"), get(v, "y"), i) < 0.01
+    assert np.isfinite(worst)
