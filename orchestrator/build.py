@@ -50,10 +50,12 @@ class FmuSpec:
     step_size: float = 0.01
     #: fleet size for FMUs whose interface depends on it (the sync FMU)
     n_vehicles: int | None = None
+    #: modules of auvsync_core whose docstrings (equations, sources) go into the documentation page
+    doc_modules: tuple = ()
 
 
-VEHICLE = FmuSpec("AuvsyncVehicle", "vehicle_fmu", "vehicle")
-CONTROLLER = FmuSpec("AuvsyncController", "controller_fmu", "controller")
+VEHICLE = FmuSpec("AuvsyncVehicle", "vehicle_fmu", "vehicle", doc_modules=("vehicle_model",))
+CONTROLLER = FmuSpec("AuvsyncController", "controller_fmu", "controller", doc_modules=("control", "paths", "vehicle_model"))
 SPECS = {"vehicle": VEHICLE, "controller": CONTROLLER}
 
 
@@ -61,7 +63,7 @@ def sync_spec(n: int) -> FmuSpec:
     """The synchronisation FMU for a fleet of n vehicles."""
     if not isinstance(n, int) or n < 2:
         raise ValueError(f"the synchronisation FMU needs at least 2 vehicles, got {n!r}")
-    return FmuSpec(f"AuvsyncSync{n}", "sync_fmu", f"sync{n}", n_vehicles=n)
+    return FmuSpec(f"AuvsyncSync{n}", "sync_fmu", f"sync{n}", n_vehicles=n, doc_modules=("consensus",))
 
 
 class BuildError(RuntimeError):
@@ -178,19 +180,31 @@ def _documentation(spec: FmuSpec, module, variables) -> str:
     from html import escape
 
     rows = "\n".join(
-        f"<tr><td>{escape(v.name)}</td><td>{v.causality}</td><td>{escape(v.unit)}</td>"
-        f"<td>{escape(str(v.start)) if v.causality != 'output' else ''}</td><td>{escape(v.description)}</td></tr>"
+        f"<tr><td><code>{escape(v.name)}</code></td><td>{v.causality}</td><td>{escape(v.unit)}</td>"
+        f"<td>{escape(str(v.start)) if v.causality != 'output' else ''}</td>"
+        f"<td>{'' if v.min is None else v.min}</td><td>{'' if v.max is None else v.max}</td><td>{escape(v.description)}</td></tr>"
         for v in variables
     )
+    sections = [f"<h2>This FMU</h2>\n<pre>{escape(module.__doc__ or '')}</pre>"]
+    for name in spec.doc_modules:
+        doc = importlib.import_module(f"auvsync_core.{name}").__doc__ or ""
+        sections.append(f"<h2>Equations: <code>{name}</code></h2>\n<pre>{escape(doc)}</pre>")
     return (
         "<!DOCTYPE html>\n<html><head><meta charset='utf-8'>"
         f"<title>{spec.model_identifier}</title></head><body>\n"
         f"<h1>{spec.model_identifier} (auvsync {PROJECT_VERSION})</h1>\n"
-        f"<pre>{escape(module.__doc__ or '')}</pre>\n"
-        "<p>Source of the equations: X. Xiang, C. Liu, L. Lapierre, B. Jouvencel, "
-        "Synchronized path following control of multiple homogenous underactuated AUVs, "
-        "J. Syst. Sci. Complex. 25 (2012).</p>\n"
-        "<table border='1'><tr><th>variable</th><th>causality</th><th>unit</th><th>start</th><th>description</th></tr>\n"
+        "<p>FMI 2.0 co-simulation FMU of the auvsync project, built with pythonfmu 0.7.0.  Equation numbers "
+        "refer to X. Xiang, C. Liu, L. Lapierre, B. Jouvencel, <i>Synchronized path following control of "
+        "multiple homogenous underactuated AUVs</i>, J. Syst. Sci. Complex. 25 (2012).  The default vehicle "
+        "coefficients are REMUS 100's from T. Prestero, MSc thesis, MIT/WHOI 2001.</p>\n"
+        "<p>Runtime: the model is Python code that imports only the standard library and the code bundled "
+        "in <code>resources/</code>; it runs in the host's interpreter (Python hosts) or in a CPython "
+        "runtime loaded by the FMU's binary (other hosts: set <code>AUVSYNC_FMU_PYTHON</code> to a "
+        "python3 of the same minor version as at build time).  No other tool is needed "
+        "(<code>needsExecutionTool=false</code>).</p>\n"
+        + "\n".join(sections)
+        + "\n<h2>Variables</h2>\n<table border='1'><tr><th>variable</th><th>causality</th><th>unit</th><th>start</th>"
+        "<th>min</th><th>max</th><th>description</th></tr>\n"
         f"{rows}\n</table></body></html>\n"
     )
 

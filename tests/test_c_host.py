@@ -123,3 +123,16 @@ def test_c_host_finds_the_build_python_without_any_setting(host, fmu_dir, tmp_pa
     rows = run_host(host, fmu_dir / "AuvsyncVehicle.fmu", spec, tmp_path, 1, 0.0, None)
     expected = drive(spec)
     assert max(abs(a - b) for ra, rb in zip(rows[0], expected) for a, b in zip(ra, rb)) <= 1e-12
+
+
+DEBIAN_PYTHON = Path("/usr/bin/python3.11")
+
+
+@pytest.mark.skipif(not (DEBIAN_PYTHON.exists() and Path("/usr/lib/x86_64-linux-gnu/libpython3.11.so.1.0").exists()),
+                    reason="needs Debian's python3.11 with its shared library")
+def test_c_host_with_the_system_python(host, fmu_dir, tmp_path):
+    """Another CPython 3.11 build (Debian's) as the embedded interpreter, chosen by AUVSYNC_FMU_PYTHON."""
+    spec = controller_spec(fmu_dir)
+    rows = run_host(host, fmu_dir / "AuvsyncController.fmu", spec, tmp_path, 1, 0.0, DEBIAN_PYTHON)
+    expected = drive(spec)
+    assert max(abs(a - b) for ra, rb in zip(rows[0], expected) for a, b in zip(ra, rb)) <= 1e-12

@@ -172,7 +172,14 @@ def test_module_names_are_unique_per_fmu(fmu_dir):
     assert not tops["AuvsyncVehicle"] & tops["AuvsyncController"]
 
 
-def test_documentation_is_bundled(fmu_dir):
-    with zipfile.ZipFile(fmu_dir / "AuvsyncController.fmu") as z:
+@pytest.mark.parametrize("name, equation", [("AuvsyncVehicle", "m_u = m - X_udot"), ("AuvsyncController", "eq. (15)"), ("AuvsyncSync3", "eq. (21)")])
+def test_documentation_and_metadata(fmu_dir, name, equation):
+    with zipfile.ZipFile(fmu_dir / f"{name}.fmu") as z:
         page = z.read("documentation/index.html").decode()
-    assert "psi_e" in page and "eq. (15)" in page
+    md = read_model_description(str(fmu_dir / f"{name}.fmu"))
+    assert equation in page and "Prestero" in page and "Xiang" in page
+    for v in md.modelVariables:
+        assert f"<code>{v.name}</code>" in page
+    assert md.author and md.version == "0.1.0" and md.license == "MIT" and md.copyright
+    assert md.defaultExperiment is not None and md.defaultExperiment.stepSize == "0.01"
+    assert md.coSimulation.needsExecutionTool is False

@@ -108,12 +108,13 @@ VARIABLES = COEFFICIENTS + GAINS + PATH + (
     Var("s_dot", "output", "m/s", "virtual target speed along the path, eq. (10)", depends_on=STATE_INPUTS),
     Var("xi", "output", "m", "arc length of the base curve at the virtual target (synchronisation coordinate)", depends_on=()),
     Var("xi_dot", "output", "m/s", "rate of xi", depends_on=STATE_INPUTS),
-    Var("path_ratio", "output", "1", "ds/dxi at the virtual target (1 unless the path is a lateral offset)", depends_on=()),
+    Var("path_ratio", "output", "1", "ds/dxi at the virtual target (1 unless the path is a lateral offset)", min=0.0, depends_on=()),
     Var("path_ratio_dot", "output", "1/s", "rate of path_ratio", depends_on=STATE_INPUTS),
     Var("s_e", "output", "m", "along-track error in the Serret-Frenet frame", depends_on=STATE_INPUTS),
     Var("y_e", "output", "m", "cross-track error (positive left of the path)", depends_on=STATE_INPUTS),
-    Var("psi_e", "output", "rad", "heading error psi + beta - psi_F, wrapped to [-pi, pi]", depends_on=STATE_INPUTS),
-    Var("delta", "output", "rad", "guidance angle, eq. (4)", depends_on=STATE_INPUTS),
+    Var("psi_e", "output", "rad", "heading error psi + beta - psi_F, wrapped to [-pi, pi]", min=-3.141592653589793, max=3.141592653589793,
+        depends_on=STATE_INPUTS),
+    Var("delta", "output", "rad", "guidance angle, eq. (4)", min=-1.5707963267948966, max=1.5707963267948966, depends_on=STATE_INPUTS),
     Var("r_d", "output", "rad/s", "yaw-rate reference, eq. (11)", depends_on=ALL_INPUTS),
 )
 
@@ -126,6 +127,7 @@ class AuvsyncController(Fmi2Slave):
     author = "auvsync developers"
     description = "Lyapunov/backstepping path-following controller for an underactuated AUV"
     license = "MIT"
+    copyright = "Copyright (c) 2026 auvsync developers"
     version = "0.1.0"
     lazy_outputs = True
 

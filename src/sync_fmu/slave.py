@@ -62,7 +62,7 @@ def variables(n: int):
     for i in range(1, n + 1):
         u_d_deps = tuple(f"xi_{j}" for j in range(1, n + 1)) + tuple(f"offset_{j}" for j in range(1, n + 1)) + (f"ratio_{i}",)
         out += [
-            Var(f"u_d_{i}", "output", "m/s", f"desired speed of vehicle {i} along its own path, eq. (21)", depends_on=u_d_deps),
+            Var(f"u_d_{i}", "output", "m/s", f"desired speed of vehicle {i} along its own path, eq. (21)", min=0.0, depends_on=u_d_deps),
             Var(f"u_d_dot_{i}", "output", "m/s2", f"time derivative of u_d_{i}", depends_on=every),
             Var(f"s_hat_{i}", "output", "1", f"normalised coordinate xi_{i} / rho_{i}", depends_on=(f"xi_{i}",)),
         ]
@@ -78,6 +78,7 @@ class AuvsyncSync(Fmi2Slave):
     author = "auvsync developers"
     description = "Laplacian consensus on normalised path coordinates for a fleet of AUVs"
     license = "MIT"
+    copyright = "Copyright (c) 2026 auvsync developers"
     version = "0.1.0"
     lazy_outputs = True
 

@@ -68,6 +68,7 @@ class AuvsyncVehicle(Fmi2Slave):
     author = "auvsync developers"
     description = "Underactuated AUV plant, horizontal plane, REMUS 100 coefficients by default"
     license = "MIT"
+    copyright = "Copyright (c) 2026 auvsync developers"
     version = "0.1.0"
 
     def __init__(self, **kwargs):
