@@ -51,6 +51,13 @@ def _fmt(value) -> str:
     return repr(float(value))
 
 
+def _typed_value(parent, ns: str, fmi_type: str, value) -> None:
+    if fmi_type == "Integer":
+        ET.SubElement(parent, f"{ns}Integer", value=str(int(value)))
+    else:
+        ET.SubElement(parent, f"{ns}Real", value=_fmt(value))
+
+
 def _wired(scenario, fmu_dir):
     fmus = fmu_paths(fmu_dir, len(scenario.vehicles) if scenario.fleet else None)
     instances, connections, fixed, signals = system(scenario, fmus)
@@ -126,11 +133,7 @@ def _ssd(scenario, instances, connections, types, starts, signal_inputs, sources
             pset = ET.SubElement(pvalues, f"{v}ParameterSet", version="1.0", name=PARAMETER_SET)
             params = ET.SubElement(pset, f"{v}Parameters")
             for name, value in values.items():
-                p = ET.SubElement(params, f"{v}Parameter", name=name)
-                if types[inst.name][name].type == "Integer":
-                    ET.SubElement(p, f"{v}Integer", value=str(int(value)))
-                else:
-                    ET.SubElement(p, f"{v}Real", value=_fmt(value))
+                _typed_value(ET.SubElement(params, f"{v}Parameter", name=name), v, types[inst.name][name].type, value)
     links = ET.SubElement(sys_el, f"{d}Connections")
     for ref in signal_inputs:
         inst, var = ref.split(".")
@@ -199,11 +202,7 @@ def export_osp(scenario, out_dir: Path, fmu_dir: Path) -> Path:
         sim = ET.SubElement(sims, f"{o}Simulator", name=inst.name, source=Path(inst.fmu).name, stepSize=_fmt(exp.step_size))
         init = ET.SubElement(sim, f"{o}InitialValues")
         for name, value in starts[inst.name].items():
-            iv = ET.SubElement(init, f"{o}InitialValue", variable=name)
-            if types[inst.name][name].type == "Integer":
-                ET.SubElement(iv, f"{o}Integer", value=str(int(value)))
-            else:
-                ET.SubElement(iv, f"{o}Real", value=_fmt(value))
+            _typed_value(ET.SubElement(init, f"{o}InitialValue", variable=name), o, types[inst.name][name].type, value)
     links = ET.SubElement(root, f"{o}Connections")
     for conn in connections:
         si, sv = conn.source.split(".")

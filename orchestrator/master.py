@@ -179,6 +179,21 @@ class _Transfer:
             raise CoSimulationError(self.dst.fail("fmi2SetReal"))
 
 
+def _in_order(transfers) -> None:
+    """Each transfer reads its sources after the ones before it have written (dependency order)."""
+    for t in transfers:
+        t.read()
+        t.write()
+
+
+def _all_at_once(transfers) -> None:
+    """Every source is read before any input is set (Jacobi)."""
+    for t in transfers:
+        t.read()
+    for t in transfers:
+        t.write()
+
+
 class CoSimulation:
     """A wired system of FMU instances, ready to run."""
 
@@ -350,14 +365,9 @@ class CoSimulation:
             values = np.empty((n_steps + 1, len(rec_names)))
             times = start_time + step_size * np.arange(n_steps + 1)
             if initialisation == "resolve":
-                for t in transfers:
-                    t.read()
-                    t.write()
+                _in_order(transfers)
             else:
-                for t in jacobi_transfers:
-                    t.read()
-                for t in jacobi_transfers:
-                    t.write()
+                _all_at_once(jacobi_transfers)
             self._record(recorders, values[0])
             rows = 1
             steppers = [(x, x.c_step, x.fmu.component) for x in loaded]
@@ -375,14 +385,9 @@ class CoSimulation:
                 for write_signal in signals:
                     write_signal(float(times[k + 1]))
                 if master == "gauss-seidel":
-                    for t in transfers:
-                        t.read()
-                        t.write()
+                    _in_order(transfers)
                 else:
-                    for t in jacobi_transfers:
-                        t.read()
-                    for t in jacobi_transfers:
-                        t.write()
+                    _all_at_once(jacobi_transfers)
                 t2 = perf()
                 transfer_time += t2 - t1
                 self._record(recorders, values[k + 1])
@@ -444,9 +449,7 @@ class CoSimulation:
         for write_signal in self._signal_writers(loaded):
             write_signal(start_time)
         if exchange:
-            for t in self._transfers(loaded, self._order):
-                t.read()
-                t.write()
+            _in_order(self._transfers(loaded, self._order))
         for x in loaded:
             self._call(x, "exitInitializationMode", x.fmu.exitInitializationMode)
 

@@ -1,6 +1,5 @@
 """The FMUs in a host that is not Python: our C host (dlopen RTLD_NOW | RTLD_LOCAL, no LD_PRELOAD)."""
 
-import math
 import os
 import shutil
 import subprocess
@@ -12,7 +11,7 @@ import pytest
 from fmpy import read_model_description
 
 from tests.drive_fmu import drive
-from tests.test_fmus import controller_spec, vehicle_spec
+from tests.test_fmus import controller_spec, sync_spec, vehicle_spec
 
 HERE = Path(__file__).parent
 pytestmark = pytest.mark.skipif(shutil.which("cc") is None and shutil.which("gcc") is None, reason="needs a C compiler")
@@ -53,23 +52,6 @@ def unzip(fmu, folder):
     return folder
 
 
-def sync_spec(fmu_dir, n_steps=80):
-    inputs = []
-    for k in range(n_steps):
-        t = 0.05 * k
-        row = {}
-        for i in range(1, 4):
-            row[f"xi_{i}"] = (1.0 + 0.1 * i) * t + 0.3 * i
-            row[f"xi_dot_{i}"] = 1.0 + 0.1 * i
-            row[f"ratio_{i}"] = 1.0 + 0.05 * i * math.sin(t)
-            row[f"ratio_dot_{i}"] = 0.05 * i * math.cos(t)
-            row[f"offset_{i}"] = 5.0 if i == 1 else 0.0
-            row[f"offset_dot_{i}"] = 0.0
-        inputs.append(row)
-    names = [f"u_d_{i}" for i in range(1, 4)] + [f"u_d_dot_{i}" for i in range(1, 4)] + [f"s_hat_{i}" for i in range(1, 4)]
-    return {"fmu": str(fmu_dir / "AuvsyncSync3.fmu"), "parameters": {}, "inputs": inputs, "outputs": names, "step": 0.05}
-
-
 def run_host(host, fmu_path, spec, tmp_path, instances, delta, python):
     md = read_model_description(str(fmu_path))
     var = {v.name: v for v in md.modelVariables}
@@ -97,7 +79,7 @@ def run_host(host, fmu_path, spec, tmp_path, instances, delta, python):
 CASES = {
     "vehicle": (vehicle_spec, "AuvsyncVehicle.fmu", 3, 2.0),
     "controller": (controller_spec, "AuvsyncController.fmu", 2, 0.01),
-    "sync": (sync_spec, "AuvsyncSync3.fmu", 1, 0.0),
+    "sync": (lambda d: sync_spec(d, 3), "AuvsyncSync3.fmu", 1, 0.0),
 }
 
 

@@ -15,6 +15,7 @@ from auvsync_core.paths import Polynomial
 from controller_fmu.path_parameters import parameters_from_path
 from controller_fmu.slave import AuvsyncController
 from orchestrator.validate import validate_dir
+from sync_fmu.slave import AuvsyncSync
 from vehicle_fmu.slave import AuvsyncVehicle
 
 HERE = Path(__file__).parent
@@ -38,6 +39,23 @@ def controller_spec(fmu_dir):
                        "v": 0.02, "r": 0.05 * math.cos(t), "u_d": 1.0, "u_d_dot": 0.0})
     return {"fmu": str(fmu_dir / "AuvsyncController.fmu"), "parameters": params, "inputs": inputs,
             "outputs": ["F", "Gamma", "lam", "s", "s_dot", "s_e", "y_e", "psi_e", "delta", "r_d"], "step": STEP}
+
+
+def sync_spec(fmu_dir, n=4, n_steps=80):
+    inputs = []
+    for k in range(n_steps):
+        t = 0.05 * k
+        row = {}
+        for i in range(1, n + 1):
+            row[f"xi_{i}"] = (1.0 + 0.1 * i) * t + 0.3 * i
+            row[f"xi_dot_{i}"] = 1.0 + 0.1 * i
+            row[f"ratio_{i}"] = 1.0 + 0.05 * i * math.sin(t)
+            row[f"ratio_dot_{i}"] = 0.05 * i * math.cos(t)
+            row[f"offset_{i}"] = 5.0 if i == 1 else 0.0
+            row[f"offset_dot_{i}"] = 0.0
+        inputs.append(row)
+    names = [f"{k}_{i}" for k in ("u_d", "u_d_dot", "s_hat") for i in range(1, n + 1)]
+    return {"fmu": str(fmu_dir / f"AuvsyncSync{n}.fmu"), "parameters": {}, "inputs": inputs, "outputs": names, "step": 0.05}
 
 
 def in_process(cls, spec):
@@ -64,11 +82,11 @@ def test_validator_reports_no_problem(fmu_dir):
     assert all(problems == [] for problems in report.values()), report
 
 
-@pytest.mark.parametrize("name", ["AuvsyncVehicle", "AuvsyncController"])
+@pytest.mark.parametrize("name", ["AuvsyncVehicle", "AuvsyncController", "AuvsyncSync3", "AuvsyncSync4"])
 def test_every_variable_has_unit_and_description(fmu_dir, name):
     md = read_model_description(str(fmu_dir / f"{name}.fmu"))
     units = {u.name for u in md.unitDefinitions}
-    assert "m" in units and "rad" in units
+    assert "m" in units and "m/s" in units
     for v in md.modelVariables:
         assert v.description, v.name
         if v.type == "Real":
@@ -85,18 +103,18 @@ def test_output_dependencies_describe_feedthrough(fmu_dir):
     assert deps["s"] == set() and "u_d" not in deps["s_dot"] and "u_d" in deps["F"]
 
 
-@pytest.mark.parametrize("which", ["vehicle", "controller"])
+@pytest.mark.parametrize("which", ["vehicle", "controller", "sync"])
 def test_clean_subprocess_run_matches_in_process_class(fmu_dir, tmp_path, which):
-    spec = vehicle_spec(fmu_dir) if which == "vehicle" else controller_spec(fmu_dir)
-    cls = AuvsyncVehicle if which == "vehicle" else AuvsyncController
+    spec = {"vehicle": vehicle_spec, "controller": controller_spec, "sync": sync_spec}[which](fmu_dir)
+    cls = {"vehicle": AuvsyncVehicle, "controller": AuvsyncController, "sync": AuvsyncSync}[which]
     spec_file = tmp_path / "spec.json"
     spec_file.write_text(json.dumps(spec))
     done = subprocess.run([sys.executable, "-I", str(HERE / "drive_fmu.py"), str(spec_file)], capture_output=True, text=True, cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     result = json.loads(done.stdout)
-    assert result["modules"] == [] or all(m.startswith("auvsync_" + which) for m in result["modules"])
+    assert all(m.startswith("auvsync_" + which) for m in result["modules"])
     expected = in_process(cls, spec)
-    assert len(result["rows"]) == N + 1
+    assert len(result["rows"]) == len(spec["inputs"]) + 1
     worst = max(abs(a - b) for ra, rb in zip(result["rows"], expected) for a, b in zip(ra, rb))
     assert worst <= 1e-12
     # the run did something: the outputs move
@@ -183,3 +201,27 @@ def test_documentation_and_metadata(fmu_dir, name, equation):
     assert md.author and md.version == "0.1.0" and md.license == "MIT" and md.copyright
     assert md.defaultExperiment is not None and md.defaultExperiment.stepSize == "0.01"
     assert md.coSimulation.needsExecutionTool is False
+
+
+def test_sync_fmu_state_restores_its_outputs(fmu_dir):
+    spec = sync_spec(fmu_dir, 3)
+    sync, vr = _open(fmu_dir / "AuvsyncSync3.fmu", "s", {})
+    sync.setupExperiment(startTime=0.0)
+    sync.enterInitializationMode()
+    sync.exitInitializationMode()
+    outs = [vr[n] for n in spec["outputs"]]
+    ins = list(spec["inputs"][0])
+
+    def apply(row):
+        sync.setReal([vr[n] for n in ins], [row[n] for n in ins])
+        return sync.getReal(outs)
+
+    first = apply(spec["inputs"][10])
+    saved = sync.serializeFMUstate(sync.getFMUstate())
+    sync.doStep(0.0, 0.05)
+    other = apply(spec["inputs"][60])
+    assert max(abs(a - b) for a, b in zip(first, other)) > 1e-3
+    sync.setFMUstate(sync.deSerializeFMUstate(saved))
+    assert sync.getReal(outs) == first
+    sync.terminate()
+    sync.fmi2FreeInstance(sync.component)

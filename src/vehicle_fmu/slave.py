@@ -13,29 +13,9 @@ import math
 
 from pythonfmu import Fmi2Slave
 
-from auvsync_core.vehicle_model import REMUS100_PRESTERO2001, VehicleParameters, integrate_linear_inputs
+from auvsync_core.vehicle_model import integrate_linear_inputs
+from fmu_support.coefficients import COEFFICIENTS, parameters_of
 from fmu_support.declare import Var, register
-
-_P = REMUS100_PRESTERO2001
-
-#: Model coefficients as FMU parameters (defaults: REMUS 100, Prestero 2001).
-COEFFICIENTS = (
-    Var("m", "parameter", "kg", "mass m (default REMUS 100, Prestero 2001)", _P.m, min=0.0),
-    Var("I_z", "parameter", "kg.m2", "moment of inertia about the vertical axis I_z", _P.I_z, min=0.0),
-    Var("X_udot", "parameter", "kg", "surge added mass derivative X_udot", _P.X_udot),
-    Var("Y_vdot", "parameter", "kg", "sway added mass derivative Y_vdot", _P.Y_vdot),
-    Var("N_rdot", "parameter", "kg.m2", "yaw added inertia derivative N_rdot", _P.N_rdot),
-    Var("X_uabsu", "parameter", "kg/m", "quadratic surge drag X_u|u|", _P.X_uabsu),
-    Var("X_vv", "parameter", "kg/m", "sway-speed-squared surge term X_vv", _P.X_vv),
-    Var("Y_uv", "parameter", "kg/m", "sway force from body and fin lift Y_uv", _P.Y_uv),
-    Var("Y_vabsv", "parameter", "kg/m", "quadratic cross-flow sway drag Y_v|v|", _P.Y_vabsv),
-    Var("Y_ur", "parameter", "kg/rad", "added-mass cross term and fin lift in sway Y_ur", _P.Y_ur),
-    Var("N_uv", "parameter", "kg", "Munk moment and fin lift in yaw N_uv", _P.N_uv),
-    Var("N_vabsv", "parameter", "kg", "quadratic cross-flow yaw moment N_v|v|", _P.N_vabsv),
-    Var("N_ur", "parameter", "kg.m/rad", "speed-proportional yaw damping N_ur", _P.N_ur),
-    Var("N_rabsr", "parameter", "kg.m2/rad2", "quadratic yaw damping N_r|r|", _P.N_rabsr),
-    Var("length", "parameter", "m", "vehicle length l", _P.length, min=0.0),
-)
 
 STATE = ("x", "y", "psi", "u", "v", "r")
 
@@ -111,4 +91,4 @@ class AuvsyncVehicle(Fmi2Slave):
         self._params = self._parameters()
 
     def _parameters(self):
-        return VehicleParameters(name="fmu", **{v.name: getattr(self, v.name) for v in COEFFICIENTS})
+        return parameters_of(self)
