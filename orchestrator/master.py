@@ -236,7 +236,7 @@ class CoSimulation:
             if v is None:
                 raise SystemError_(f"{what} {ref!r}: {self._md(by_name[inst]).modelName} has no variable {var!r}")
             if v.causality != causality:
-                raise SystemError_(f"{what} {ref!r} is a {v.causality}, not an {causality}")
+                raise SystemError_(f"{what} {ref!r} is {v.causality}, not {causality}")
             if v.type != "Real":
                 raise SystemError_(f"{what} {ref!r} is of type {v.type}; only Real signals can be connected")
             return inst, var
@@ -269,7 +269,7 @@ class CoSimulation:
                 if v is None:
                     raise SystemError_(f"instance {inst.name!r}: {self._md(inst).modelName} has no parameter {pname!r}")
                 if v.causality != "parameter":
-                    raise SystemError_(f"instance {inst.name!r}: {pname!r} is a {v.causality}, not a parameter")
+                    raise SystemError_(f"instance {inst.name!r}: {pname!r} is {v.causality}, not a parameter")
         if self.record is not None:
             for ref in self.record:
                 lookup(ref, "recorded variable", "output")
