@@ -44,6 +44,18 @@ def _path_points(spec, lam0, lam1, n=800):
     return p.x, p.y
 
 
+def _coordinate_unit(scenario) -> str:
+    """rad for circles normalised by their radius, m for rho = 1 m, xi/rho otherwise."""
+    from auvsync_core.paths import Circle
+
+    vs = scenario.vehicles
+    if all(isinstance(v.path, Circle) and v.rho == v.path.R for v in vs):
+        return "rad"
+    if all(v.rho == 1.0 for v in vs):
+        return "m"
+    return "xi/rho"
+
+
 def plot_run(results, scenario, out_dir: Path, coordinate_unit: str = "") -> list:
     """Write the figures into ``out_dir``; returns their paths."""
     plt = _pyplot()
@@ -102,19 +114,28 @@ def plot_run(results, scenario, out_dir: Path, coordinate_unit: str = "") -> lis
     save(fig, "speeds.png")
 
     # --- tracking errors ---------------------------------------------------
-    fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
-    for k, n in enumerate(names):
-        c = colours[k % len(colours)]
-        axes[0].plot(t, results.column(f"{n}_ctrl.s_e"), color=c, lw=1.2, label=n)
-        axes[1].plot(t, results.column(f"{n}_ctrl.y_e"), color=c, lw=1.2, label=n)
-    axes[0].set_ylabel("along-track s_e [m]")
-    axes[1].set_ylabel("cross-track y_e [m]")
-    axes[1].set_xlabel("time [s]")
-    axes[0].set_title("path-following errors in the Serret-Frenet frame")
-    for ax in axes:
+    errors = {v: np.column_stack([results.column(f"{n}_ctrl.{v}") for n in names]) for v in ("s_e", "y_e")}
+    worst = np.maximum(np.abs(errors["s_e"]).max(axis=1), np.abs(errors["y_e"]).max(axis=1))
+    settled = np.nonzero(worst > 0.01 * worst.max())[0]
+    t_focus = min(t[-1], max(3.0 * t[settled[-1]] if settled.size else t[-1], 1.0))
+    fig, axes = plt.subplots(2, 2, figsize=(11, 6.5))
+    for row, (var, label) in enumerate((("s_e", "along-track s_e [m]"), ("y_e", "cross-track y_e [m]"))):
+        for k, n in enumerate(names):
+            c = colours[k % len(colours)]
+            axes[row, 0].plot(t, errors[var][:, k], color=c, lw=1.2, label=n)
+            axes[row, 1].semilogy(t, np.abs(errors[var][:, k]) + 1e-16, color=c, lw=1.0)
+        axes[row, 0].set_xlim(0.0, t_focus)
+        axes[row, 0].set_ylabel(label)
+        axes[row, 1].set_ylabel(f"|{var}| [m]")
+    for ax in axes.ravel():
         ax.grid(True, alpha=0.3)
         _phase_lines(ax, scenario)
-    axes[0].legend(fontsize=8)
+    for ax in axes[1]:
+        ax.set_xlabel("time [s]")
+    axes[0, 0].set_title(f"first {t_focus:.0f} s")
+    axes[0, 1].set_title("whole run, logarithmic")
+    axes[0, 0].legend(fontsize=8)
+    fig.suptitle("path-following errors in the Serret-Frenet frame")
     save(fig, "tracking_errors.png")
 
     if not scenario.fleet:
@@ -123,18 +144,24 @@ def plot_run(results, scenario, out_dir: Path, coordinate_unit: str = "") -> lis
     n_v = len(vehicles)
     s_hat = np.column_stack([results.column(f"{SYNC}.s_hat_{i}") for i in range(1, n_v + 1)])
     offsets = _offsets_over_time(results, scenario)
-    unit = coordinate_unit or "xi/rho"
+    unit = coordinate_unit or _coordinate_unit(scenario)
 
     # --- normalised coordinates --------------------------------------------
-    fig, ax = plt.subplots(figsize=(8, 4.5))
+    fig, axes = plt.subplots(2, 1, figsize=(8, 6.5), sharex=True)
+    e_all = s_hat - offsets
+    mean = e_all.mean(axis=1)
     for k, n in enumerate(names):
-        ax.plot(t, s_hat[:, k], color=colours[k % len(colours)], lw=1.3, label=f"{n}")
-    _phase_lines(ax, scenario)
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel(f"normalised coordinate s_hat [{unit}]")
-    ax.set_title("normalised path coordinates of the virtual targets")
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
+        c = colours[k % len(colours)]
+        axes[0].plot(t, s_hat[:, k], color=c, lw=1.3, label=f"{n}")
+        axes[1].plot(t, e_all[:, k] - mean, color=c, lw=1.3, label=f"{n}")
+    for ax in axes:
+        _phase_lines(ax, scenario)
+        ax.grid(True, alpha=0.3)
+    axes[0].set_ylabel(f"s_hat [{unit}]")
+    axes[1].set_ylabel(f"(s_hat_i - o_i) - fleet mean [{unit}]")
+    axes[1].set_xlabel("time [s]")
+    axes[0].set_title("normalised path coordinates of the virtual targets, and their spread")
+    axes[0].legend(fontsize=8)
     save(fig, "coordinates.png")
 
     # --- pairwise synchronisation errors -----------------------------------
@@ -157,8 +184,9 @@ def plot_run(results, scenario, out_dir: Path, coordinate_unit: str = "") -> lis
         axes[1, 1].semilogy(t, np.abs(u_ij) + 1e-16, color=c, lw=1.0)
     axes[0, 0].set_ylabel(f"s_ij = (s_hat_i - o_i) - (s_hat_j - o_j) [{unit}]")
     axes[0, 1].set_ylabel(f"|s_ij| [{unit}]")
-    axes[1, 0].set_ylabel("u_ij = v_t,i/(rho_i k_i) - v_t,j/(rho_j k_j) [1/s]")
-    axes[1, 1].set_ylabel("|u_ij| [1/s]")
+    speed_unit = {"rad": "rad/s", "m": "m/s"}.get(unit, "1/s")
+    axes[1, 0].set_ylabel(f"u_ij = v_t,i/(rho_i k_i) - v_t,j/(rho_j k_j) [{speed_unit}]")
+    axes[1, 1].set_ylabel(f"|u_ij| [{speed_unit}]")
     for ax in axes.ravel():
         ax.grid(True, alpha=0.3)
         _phase_lines(ax, scenario)
