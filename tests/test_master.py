@@ -4,7 +4,7 @@ import re
 
 import pytest
 
-from orchestrator.master import CoSimulation, Connection, Instance, SystemError_
+from orchestrator.master import Connection, CoSimulation, Instance, SystemError_
 from orchestrator.run import fmu_paths, system
 from orchestrator.scenario import load_scenario
 
