@@ -43,7 +43,6 @@ from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2True
 
 MASTERS = ("gauss-seidel", "jacobi")
-INITIALISATIONS = ("resolve", "single-pass")
 
 
 class SystemError_(ValueError):
@@ -92,6 +91,8 @@ class Results:
     record_time_s: float = 0.0
     #: time of the stepping loop alone (no instantiation or initialisation) [s]
     loop_time_s: float = 0.0
+    #: reference simulator only: evaluations of the right-hand side
+    rhs_evaluations: int = 0
 
     def column(self, name: str) -> np.ndarray:
         return self.values[:, self.names.index(name)]
@@ -332,20 +333,9 @@ class CoSimulation:
         return [conns[i] for i in sorted(order, key=lambda i: (level[i], first_seen[(level[i], pair[i])]))]
 
     # --- run ----------------------------------------------------------------
-    def run(self, stop_time: float, step_size: float, master: str = "gauss-seidel", start_time: float = 0.0, progress=None,
-            initialisation: str = "resolve") -> Results:
-        """Run from ``start_time`` to ``stop_time``.
-
-        ``initialisation``: "resolve" (default) exchanges the inputs in
-        dependency order during and after initialisation mode; "single-pass"
-        only reads every output once after initialisation mode and sets every
-        input from those values (what simple fixed-step masters do), for
-        comparisons with such hosts.
-        """
+    def run(self, stop_time: float, step_size: float, master: str = "gauss-seidel", start_time: float = 0.0, progress=None) -> Results:
         if master not in MASTERS:
             raise ValueError(f"master must be one of {MASTERS}, got {master!r}")
-        if initialisation not in INITIALISATIONS:
-            raise ValueError(f"initialisation must be one of {INITIALISATIONS}, got {initialisation!r}")
         if not (step_size > 0.0 and math.isfinite(step_size)):
             raise ValueError(f"step size must be a positive number, got {step_size!r}")
         if not (stop_time > start_time and math.isfinite(stop_time)):
@@ -357,17 +347,14 @@ class CoSimulation:
         loaded = self._instantiate()
         rows = 0
         try:
-            self._initialise(loaded, start_time, stop_time, exchange=initialisation == "resolve")
+            self._initialise(loaded, start_time, stop_time)
             transfers = self._transfers(loaded, self._order)
             jacobi_transfers = self._transfers(loaded, self.connections)
             signals = self._signal_writers(loaded)
             rec_names, recorders = self._recorders(loaded)
             values = np.empty((n_steps + 1, len(rec_names)))
             times = start_time + step_size * np.arange(n_steps + 1)
-            if initialisation == "resolve":
-                _in_order(transfers)
-            else:
-                _all_at_once(jacobi_transfers)
+            _in_order(transfers)
             self._record(recorders, values[0])
             rows = 1
             steppers = [(x, x.c_step, x.fmu.component) for x in loaded]
@@ -428,7 +415,7 @@ class CoSimulation:
             raise
         return loaded
 
-    def _initialise(self, loaded, start_time, stop_time, exchange=True):
+    def _initialise(self, loaded, start_time, stop_time):
         by_name = {x.name: x for x in loaded}
         for inst in self.instances:
             x = by_name[inst.name]
@@ -448,8 +435,7 @@ class CoSimulation:
             self._call(x, f"set {ref}", x.fmu.setReal, [x.vars[var].valueReference], [float(value)])
         for write_signal in self._signal_writers(loaded):
             write_signal(start_time)
-        if exchange:
-            _in_order(self._transfers(loaded, self._order))
+        _in_order(self._transfers(loaded, self._order))
         for x in loaded:
             self._call(x, "exitInitializationMode", x.fmu.exitInitializationMode)
 

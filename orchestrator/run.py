@@ -241,7 +241,7 @@ def summarise(results: Results, scenario, settings: RunSettings, stop_time, step
     if settings.engine == "cosim":
         summary["fmu_step_time_s"] = results.fmu_time_s
     else:
-        summary["rhs_evaluations"] = int(getattr(results, "rhs_evaluations", 0))
+        summary["rhs_evaluations"] = results.rhs_evaluations
     return summary
 
 

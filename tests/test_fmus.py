@@ -225,3 +225,24 @@ def test_sync_fmu_state_restores_its_outputs(fmu_dir):
     assert sync.getReal(outs) == first
     sync.terminate()
     sync.fmi2FreeInstance(sync.component)
+
+
+def test_parameters_set_during_initialisation_mode_are_honoured(fmu_dir):
+    """FMI 2.0 lets a host set fixed parameters in initialisation mode (ecos does): outputs follow them."""
+    veh, vvr = _open(fmu_dir / "AuvsyncVehicle.fmu", "v", {})
+    veh.setupExperiment(startTime=0.0)
+    veh.enterInitializationMode()
+    veh.setReal([vvr["x0"], vvr["u0"]], [7.0, 1.5])
+    assert veh.getReal([vvr["x"], vvr["u"]]) == [7.0, 1.5]
+    veh.exitInitializationMode()
+    assert veh.getReal([vvr["x"], vvr["u"]]) == [7.0, 1.5]
+    ctrl, cvr = _open(fmu_dir / "AuvsyncController.fmu", "c", {})
+    ctrl.setupExperiment(startTime=0.0)
+    ctrl.enterInitializationMode()
+    ctrl.setReal([cvr["line_y0"], cvr["y"]], [3.0, 5.0])  # the path moves: the vehicle is 2 m left of it
+    assert ctrl.getReal([cvr["y_e"]]) == [2.0]
+    ctrl.exitInitializationMode()
+    assert ctrl.getReal([cvr["y_e"]]) == [2.0]
+    for f in (veh, ctrl):
+        f.terminate()
+        f.fmi2FreeInstance(f.component)

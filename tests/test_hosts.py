@@ -97,19 +97,21 @@ def test_ecospy_runs_case1(ssp, case1):
         sim.terminate()
 
 
-def test_ecospy_first_step_matches_our_jacobi_with_single_pass_initialisation(ssp, case1, fmu_dir):
-    """Same first step to round-off; afterwards ecos drifts by about 1e-6 m per step (see the README)."""
+def test_ecospy_matches_our_jacobi_master(ssp, case1, fmu_dir):
+    """ecos initialises by iterating the connections and steps like our Jacobi master: the same trajectory."""
     from ecospy import EcosSimulation
 
     instances, connections, fixed, signals = system(case1, fmu_paths(fmu_dir, 4))
-    ours = CoSimulation(instances, connections, fixed, signals=signals).run(0.05, 0.01, "jacobi", initialisation="single-pass")
+    ours = CoSimulation(instances, connections, fixed, signals=signals).run(5.0, 0.01, "jacobi")
+    worst = 0.0
     with EcosSimulation(step_size=0.01, ssp_path=str(ssp)) as sim:
         sim.init(parameter_set=PARAMETER_SET)
-        sim.step()
-        d = max(math.hypot(sim.get_real(f"auv{i}_vehicle::x") - ours.column(f"auv{i}.x")[1],
-                           sim.get_real(f"auv{i}_vehicle::y") - ours.column(f"auv{i}.y")[1]) for i in range(1, 5))
+        for k in range(1, 501):
+            sim.step()
+            worst = max(worst, max(math.hypot(sim.get_real(f"auv{i}_vehicle::x") - ours.column(f"auv{i}.x")[k],
+                                              sim.get_real(f"auv{i}_vehicle::y") - ours.column(f"auv{i}.y")[k]) for i in range(1, 5)))
         sim.terminate()
-    assert d < 1e-12
+    assert worst < 1e-6
 
 
 def _libcosim(osp):

@@ -63,7 +63,7 @@ from dataclasses import dataclass, fields
 from typing import NamedTuple
 
 from .ops import SCALAR
-from .paths import PathPoint
+from .paths import PathPoint, frenet_errors, wrap_angle
 from .vehicle_model import VehicleParameters
 
 _SMALL_ANGLE = 1e-4
@@ -127,13 +127,9 @@ def _sinc_and_derivative(h, ops):
 
 def _frenet(x, y, psi, beta, point: PathPoint, ops):
     """(s_e, y_e, psi_e, cos psi_e, sin psi_e) of the vehicle in the frame at ``point``."""
-    cF = ops.cos(point.psi_F)
-    sF = ops.sin(point.psi_F)
-    dx = x - point.x
-    dy = y - point.y
-    psi_e_raw = psi + beta - point.psi_F
-    psi_e = ops.atan2(ops.sin(psi_e_raw), ops.cos(psi_e_raw))
-    return dx * cF + dy * sF, -dx * sF + dy * cF, psi_e, ops.cos(psi_e), ops.sin(psi_e)
+    s_e, y_e = frenet_errors(x, y, point, ops)
+    psi_e = wrap_angle(psi + beta - point.psi_F, ops)
+    return s_e, y_e, psi_e, ops.cos(psi_e), ops.sin(psi_e)
 
 
 def virtual_target_speed(x, y, psi, u, v, point: PathPoint, gains: Gains, ops=SCALAR):

@@ -115,6 +115,8 @@ class AuvsyncController(Fmi2Slave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self._dirty = True
+        self._stale = True
+        self._in_init = False
         self._lam = 0.0
         self._s = 0.0
         self._xi = 0.0
@@ -134,14 +136,16 @@ class AuvsyncController(Fmi2Slave):
         self._path = path_from_parameters({v.name: getattr(self, v.name) for v in PATH})
 
     def enter_initialization_mode(self):
+        self._in_init = True
         self._start()
 
     def exit_initialization_mode(self):
-        # parameters may have changed during initialisation mode; outputs are
-        # evaluated when first read (or at the first doStep)
+        # outputs are evaluated when first read (or at the first doStep)
+        self._in_init = False
         self._start()
 
     def _start(self):
+        self._stale = False
         self._configure()
         self._lam = float(self.lambda0)
         self._s = float(self.s0)
@@ -151,6 +155,8 @@ class AuvsyncController(Fmi2Slave):
         self._dirty = True
 
     def _refresh(self):
+        if self._stale and self._in_init:  # parameters set during initialisation mode
+            self._start()
         if self._path is None:  # not initialised yet: outputs keep their start values
             return
         if self.u * self.u + self.v * self.v <= 0.0:

@@ -73,8 +73,12 @@ def register(slave, variables) -> None:
 
     Each variable is an attribute of the slave with the variable's name,
     created with its start value when the slave does not already hold one.
-    Outputs that appear in ``lazy_outputs`` of the slave are read through
-    ``slave._refresh()`` first (direct feedthrough, evaluated on demand).
+    A slave with ``lazy_outputs = True`` computes its outputs on demand:
+    setting an input or a parameter sets ``slave._dirty`` (a parameter also
+    ``slave._stale``), and reading an output while ``_dirty`` calls
+    ``slave._refresh()`` first.  Hosts may set parameters during
+    initialisation mode (FMI 2.0 allows it for fixed parameters), so a slave
+    rebuilds what it derives from them when it finds ``_stale``.
     """
     lazy = getattr(slave, "lazy_outputs", False)
     for var in variables:
@@ -94,8 +98,8 @@ def register(slave, variables) -> None:
         setter = None
         if var.causality == "output" and lazy:
             getter = _lazy_getter(slave, var.name)
-        if var.causality == "input" and lazy:
-            setter = _dirty_setter(slave, var.name, var.kind)
+        if lazy and var.causality in ("input", "parameter"):
+            setter = _dirty_setter(slave, var.name, var.kind, stale=var.causality == "parameter")
         elif var.kind == "Integer":
             setter = _int_setter(slave, var.name)
         slave.register_variable(
@@ -120,10 +124,12 @@ def _lazy_getter(slave, name):
     return get
 
 
-def _dirty_setter(slave, name, kind):
+def _dirty_setter(slave, name, kind, stale=False):
     def set_(value):
         setattr(slave, name, int(value) if kind == "Integer" else value)
         slave._dirty = True
+        if stale:  # a parameter: what is derived from the parameters is rebuilt on demand
+            slave._stale = True
 
     return set_
 

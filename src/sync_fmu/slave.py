@@ -85,11 +85,12 @@ class AuvsyncSync(Fmi2Slave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self._dirty = True
+        self._stale = True
         self._neighbours = None
         self._bands = None
         register(self, VARIABLES)
 
-    def _configure(self):
+    def _configure_graph(self):
         n = N_VEHICLES
         weights = []
         for i in range(1, n + 1):
@@ -117,10 +118,16 @@ class AuvsyncSync(Fmi2Slave):
         self._configure()
         self._dirty = True
 
+    def _configure(self):
+        self._stale = False
+        self._configure_graph()
+
     def _inputs(self, name):
         return [getattr(self, f"{name}_{i}") for i in range(1, N_VEHICLES + 1)]
 
     def _refresh(self):
+        if self._stale and self._neighbours is not None:  # parameters set during initialisation mode
+            self._configure()
         if self._neighbours is None:  # not initialised yet
             return
         neighbours = self._neighbours

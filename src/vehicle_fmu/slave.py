@@ -51,18 +51,32 @@ class AuvsyncVehicle(Fmi2Slave):
     copyright = "Copyright (c) 2026 auvsync developers"
     version = "0.1.0"
 
+    lazy_outputs = True
+
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
+        self._dirty = False
+        self._stale = True
+        self._in_init = False
         register(self, VARIABLES)
         self._params = None
 
     def enter_initialization_mode(self):
+        self._in_init = True
         self._start_state()
 
     def exit_initialization_mode(self):
+        self._in_init = False
         self._start_state()
 
+    def _refresh(self):
+        # outputs are the state; only parameters set during initialisation mode change them
+        if self._stale and self._in_init:
+            self._start_state()
+        self._dirty = False
+
     def _start_state(self):
+        self._stale = False
         self._params = self._parameters()
         if not self.max_substep > 0.0:
             raise ValueError(f"max_substep must be > 0, got {self.max_substep!r}")
