@@ -153,3 +153,34 @@ def test_libcosim_runs_case1_and_matches_our_jacobi(osp, case1, fmu_dir):
         assert abs(get(c, "y_e")) < 0.01
         assert cross_track(get(v, "x"), get(v, "y"), i) < 0.01
     assert np.isfinite(worst)
+
+
+def test_fmpy_ssp_drives_case2s_formation_schedule_through_system_inputs(case1, fmu_dir, tmp_path):
+    """A scheduled formation becomes inputs of the SSP system; fmpy.ssp drives them and the fleet follows."""
+    from fmpy.ssp.simulation import simulate_ssp
+    from fmpy.ssp.ssd import read_ssd
+
+    from orchestrator.scenario import formation_offsets
+
+    sc = load_scenario("case2")
+    path = export_ssp(sc, tmp_path / "case2.ssp", fmu_dir)
+    ssd = read_ssd(str(path))
+    names = [c.name for c in ssd.system.connectors]
+    assert names == [f"offset_{i}" for i in (1, 2, 3)] + [f"offset_dot_{i}" for i in (1, 2, 3)]
+
+    class Parameter:
+        def __init__(self, name, value):
+            self.name, self.value = name, value
+
+    class ParameterSet:
+        parameters = [Parameter(f"{c.name}.{p.name}", p.value) for c in ssd.system.elements for b in c.parameterBindings
+                      for s in b.parameterValues for p in s.parameters]
+
+    schedule = formation_offsets(sc)
+    inputs = {name: (lambda t, k=k: schedule(t)[k]) for k, name in enumerate(names)}
+    res = simulate_ssp(str(path), stop_time=sc.experiment.stop_time, step_size=0.01, parameter_set=ParameterSet, input=inputs)
+    for t, lead in ((95.0, 5.0), (195.0, 0.0), (295.0, 5.0)):
+        k = int(round(t / 0.01))
+        xi = [res[f"auv{i}_ctrl.xi"][k] for i in (1, 2, 3)]
+        assert xi[0] - xi[1] == pytest.approx(lead, abs=0.05) and xi[0] - xi[2] == pytest.approx(lead, abs=0.05)
+    assert all(abs(res[f"auv{i}_vehicle.u"][-1] - 1.0) < 0.01 for i in (1, 2, 3))
