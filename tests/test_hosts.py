@@ -155,7 +155,7 @@ def test_libcosim_runs_case1_and_matches_our_jacobi(osp, case1, fmu_dir):
     assert np.isfinite(worst)
 
 
-def test_fmpy_ssp_drives_case2s_formation_schedule_through_system_inputs(case1, fmu_dir, tmp_path):
+def test_fmpy_ssp_drives_case2s_formation_schedule_through_system_inputs(fmu_dir, tmp_path):
     """A scheduled formation becomes inputs of the SSP system; fmpy.ssp drives them and the fleet follows."""
     from fmpy.ssp.simulation import simulate_ssp
     from fmpy.ssp.ssd import read_ssd
