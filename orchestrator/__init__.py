@@ -1,3 +1,5 @@
 """auvsync orchestrator: builds the FMUs, runs co-simulations and the reference simulator."""
 
-PROJECT_VERSION = "0.1.0"
+from fmu_support.metadata import VERSION as PROJECT_VERSION
+
+__all__ = ["PROJECT_VERSION"]

@@ -33,6 +33,7 @@ from auvsync_core.control import Gains, control_law
 from controller_fmu.path_parameters import N_POLY, path_from_parameters
 from fmu_support.coefficients import COEFFICIENTS, parameters_of
 from fmu_support.declare import Var, register
+from fmu_support.metadata import AuvsyncMetadata
 
 _G = Gains()
 
@@ -102,14 +103,10 @@ VARIABLES = COEFFICIENTS + GAINS + PATH + (
 _OUTPUT_FIELDS = ("F", "Gamma", "s_dot", "xi_dot", "s_e", "y_e", "psi_e", "delta", "r_d")
 
 
-class AuvsyncController(Fmi2Slave):
+class AuvsyncController(AuvsyncMetadata, Fmi2Slave):
     """Path-following controller with helmsman LOS guidance (Xiang et al. 2012, Section 2)."""
 
-    author = "auvsync developers"
     description = "Lyapunov/backstepping path-following controller for an underactuated AUV"
-    license = "MIT"
-    copyright = "Copyright (c) 2026 auvsync developers"
-    version = "0.1.0"
     lazy_outputs = True
 
     def __init__(self, **kwargs):

@@ -25,6 +25,7 @@ from pythonfmu import Fmi2Slave
 
 from auvsync_core.consensus import Graph, SpeedBand, check_bands, laplacian_apply, speed_command
 from fmu_support.declare import Var, register
+from fmu_support.metadata import AuvsyncMetadata
 
 N_VEHICLES = 4  # replaced by the build for each fleet size
 
@@ -72,14 +73,10 @@ def variables(n: int):
 VARIABLES = variables(N_VEHICLES)
 
 
-class AuvsyncSync(Fmi2Slave):
+class AuvsyncSync(AuvsyncMetadata, Fmi2Slave):
     """Decentralised speed adaptation on a communication graph (Xiang et al. 2012, Section 3)."""
 
-    author = "auvsync developers"
     description = "Laplacian consensus on normalised path coordinates for a fleet of AUVs"
-    license = "MIT"
-    copyright = "Copyright (c) 2026 auvsync developers"
-    version = "0.1.0"
     lazy_outputs = True
 
     def __init__(self, **kwargs):

@@ -16,6 +16,7 @@ from pythonfmu import Fmi2Slave
 from auvsync_core.vehicle_model import integrate_linear_inputs
 from fmu_support.coefficients import COEFFICIENTS, parameters_of
 from fmu_support.declare import Var, register
+from fmu_support.metadata import AuvsyncMetadata
 
 STATE = ("x", "y", "psi", "u", "v", "r")
 
@@ -42,14 +43,10 @@ VARIABLES = COEFFICIENTS + (
 )
 
 
-class AuvsyncVehicle(Fmi2Slave):
+class AuvsyncVehicle(AuvsyncMetadata, Fmi2Slave):
     """Underactuated AUV in the horizontal plane (Xiang et al. 2012, eqs. (1), (3))."""
 
-    author = "auvsync developers"
     description = "Underactuated AUV plant, horizontal plane, REMUS 100 coefficients by default"
-    license = "MIT"
-    copyright = "Copyright (c) 2026 auvsync developers"
-    version = "0.1.0"
 
     lazy_outputs = True
 
