@@ -97,9 +97,6 @@ class Results:
     def column(self, name: str) -> np.ndarray:
         return self.values[:, self.names.index(name)]
 
-    def truncated(self, rows: int) -> "Results":
-        return Results(self.names, self.time[:rows].copy(), self.values[:rows].copy(), self.wall_time_s, self.fmu_time_s, max(rows - 1, 0))
-
 
 def _split(ref: str, what: str):
     if ref.count(".") != 1:
@@ -149,16 +146,10 @@ class _Loaded:
         self.c_set = f["fmi2SetReal"]
         self.c_step = f["fmi2DoStep"]
 
-    def fail(self, what: str, status=None) -> str:
+    def fail(self, what: str) -> str:
         detail = "; ".join(m for m in self.messages if m) or "no message from the FMU"
         self.messages.clear()
         return f"FMU instance {self.name!r} ({self.md.modelName}): {what} failed: {detail}"
-
-    def variable(self, var: str, ref: str):
-        try:
-            return self.vars[var]
-        except KeyError:
-            raise SystemError_(f"{ref}: {self.md.modelName} has no variable {var!r}") from None
 
 
 class _Transfer:

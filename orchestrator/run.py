@@ -37,7 +37,7 @@ class RunSettings:
     step_size: float | None = None
 
 
-def fmu_paths(fmu_dir: Path, n_vehicles: int | None = None, build_missing: bool = True) -> dict:
+def fmu_paths(fmu_dir: Path, n_vehicles: int | None = None) -> dict:
     """Paths of the built FMUs in ``fmu_dir`` (and the sync FMU for a fleet).
 
     An FMU that is missing, or was built from other sources than the current
@@ -51,8 +51,6 @@ def fmu_paths(fmu_dir: Path, n_vehicles: int | None = None, build_missing: bool 
     for key, spec in specs.items():
         path = fmu_dir / f"{spec.model_identifier}.fmu"
         if not build.is_current(spec, path):
-            if not build_missing:
-                raise FileNotFoundError(f"{path} is missing or out of date; run `auvsync build --out {fmu_dir}`")
             build.build_fmu(spec, fmu_dir)
         paths[key] = path
     return paths

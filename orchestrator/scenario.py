@@ -111,11 +111,11 @@ class _Table:
             raise ScenarioError(f"{self._path(key)}: must be a non-empty array of tables ([[{key}]])")
         return [_Table(v, f"{self._path(key)}[{i}]") for i, v in enumerate(value)]
 
-    def done(self, also_allowed=()) -> None:
+    def done(self) -> None:
         """Every key must have been read: the rest are unknown (often misspelt) fields."""
         for key in self.data:
-            if key not in self.read and key not in also_allowed:
-                known = sorted(self.known | set(also_allowed))
+            if key not in self.read:
+                known = sorted(self.known)
                 hint = difflib.get_close_matches(key, known, n=1)
                 extra = f" (did you mean {hint[0]!r}?)" if hint else ""
                 raise ScenarioError(f"{self._path(key)}: unknown field{extra}")

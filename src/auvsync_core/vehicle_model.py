@@ -187,19 +187,6 @@ def state_derivative(state, F: float, Gamma: float, p: VehicleParameters, ops=SC
     return (u * c - v * s, u * s + v * c, r, u_dot, v_dot, r_dot)
 
 
-def rk4_step(state, F: float, Gamma: float, p: VehicleParameters, h: float):
-    """One classical Runge-Kutta step of length h [s] with F, Gamma held."""
-    k1 = state_derivative(state, F, Gamma, p)
-    s2 = tuple(x + 0.5 * h * k for x, k in zip(state, k1))
-    k2 = state_derivative(s2, F, Gamma, p)
-    s3 = tuple(x + 0.5 * h * k for x, k in zip(state, k2))
-    k3 = state_derivative(s3, F, Gamma, p)
-    s4 = tuple(x + h * k for x, k in zip(state, k3))
-    k4 = state_derivative(s4, F, Gamma, p)
-    h6 = h / 6.0
-    return tuple(x + h6 * (a + 2.0 * b + 2.0 * c + d) for x, a, b, c, d in zip(state, k1, k2, k3, k4))
-
-
 def integrate_held_inputs(state, F: float, Gamma: float, p: VehicleParameters, h: float, max_substep: float):
     """Advance the state over a communication step h with inputs held.
 

@@ -87,7 +87,8 @@ class AuvsyncSync(AuvsyncMetadata, Fmi2Slave):
         self._bands = None
         register(self, VARIABLES)
 
-    def _configure_graph(self):
+    def _configure(self):
+        self._stale = False
         n = N_VEHICLES
         weights = []
         for i in range(1, n + 1):
@@ -114,10 +115,6 @@ class AuvsyncSync(AuvsyncMetadata, Fmi2Slave):
     def exit_initialization_mode(self):
         self._configure()
         self._dirty = True
-
-    def _configure(self):
-        self._stale = False
-        self._configure_graph()
 
     def _inputs(self, name):
         return [getattr(self, f"{name}_{i}") for i in range(1, N_VEHICLES + 1)]
