@@ -167,8 +167,9 @@ def finish_model_description(xml_text: bytes, variables, spec: FmuSpec) -> bytes
         for unknown in outputs.findall("Unknown"):
             i = int(unknown.get("index"))
             var = by_name[scalars[i - 1].get("name")]
-            deps = [index[name] for name in var.depends_on]
-            unknown.set("dependencies", " ".join(str(d) for d in sorted(deps)))
+            if var.depends_on is not None:  # None: every input (FMI 2.0: no attribute)
+                deps = [index[name] for name in var.depends_on]
+                unknown.set("dependencies", " ".join(str(d) for d in sorted(deps)))
             ET.SubElement(initial, "Unknown", index=str(i))
     if len(initial):
         structure.append(initial)
@@ -249,6 +250,7 @@ def build_fmu(spec: FmuSpec, out_dir: Path) -> Path:
                     dst.writestr(_entry(linux_binary, 0o755), shim.read_bytes())
                     dst.writestr(_entry(f"binaries/linux64/{spec.model_identifier}.shim.cfg", 0o644), _shim_config())
                     continue
+                item.compress_type = zipfile.ZIP_DEFLATED  # pythonfmu stores; the model description of a large fleet compresses 10x
                 dst.writestr(item, data)
         os.replace(partial, target)
     return target

@@ -281,13 +281,14 @@ class CoSimulation:
         feeding = {}  # (instance, input) -> connection index
         for i, c in enumerate(conns):
             feeding[_split(c.target, "target")] = i
+        fed_inputs = {}  # instance -> its connected inputs
+        for key in feeding:
+            fed_inputs.setdefault(key[0], []).append(key)
         before = {i: set() for i in range(len(conns))}
         for i, c in enumerate(conns):
             inst, var = _split(c.source, "source")
             needed = deps.get((inst, var))
-            inputs = (
-                [k for k in feeding if k[0] == inst] if needed is None else [(inst, n) for n in needed]
-            )
+            inputs = fed_inputs.get(inst, []) if needed is None else [(inst, n) for n in needed]
             for key in inputs:
                 if key in feeding:
                     before[i].add(feeding[key])
@@ -410,14 +411,17 @@ class CoSimulation:
         by_name = {x.name: x for x in loaded}
         for inst in self.instances:
             x = by_name[inst.name]
-            reals, ints = [], []
+            reals, ints, strings = [], [], []
             for pname, value in inst.parameters.items():
                 v = x.vars[pname]
-                (ints if v.type in ("Integer", "Enumeration") else reals).append((v.valueReference, value))
+                kind = ints if v.type in ("Integer", "Enumeration") else strings if v.type == "String" else reals
+                kind.append((v.valueReference, value))
             if reals:
                 self._call(x, "set parameters", x.fmu.setReal, [vr for vr, _ in reals], [float(val) for _, val in reals])
             if ints:
                 self._call(x, "set parameters", x.fmu.setInteger, [vr for vr, _ in ints], [int(val) for _, val in ints])
+            if strings:
+                self._call(x, "set parameters", x.fmu.setString, [vr for vr, _ in strings], [str(val) for _, val in strings])
             self._call(x, "setupExperiment", x.fmu.setupExperiment, None, start_time, stop_time)
             self._call(x, "enterInitializationMode", x.fmu.enterInitializationMode)
         for ref, value in self.fixed_inputs.items():

@@ -11,14 +11,16 @@ State vector: [x, y, psi, u, v, r, lambda, s, xi], each a block of N values.
 
 from __future__ import annotations
 
+import math
 import time as _time
 from dataclasses import fields
 
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from auvsync_core.consensus import laplacian_apply, speed_command
+from auvsync_core.consensus import laplacian_apply, speed_command, speed_from_coupling
 from auvsync_core.control import control_law, virtual_target_speed
+from auvsync_core.network import NEVER, Network
 from auvsync_core.ops import array_ops
 from auvsync_core.paths import Offset, PathPoint
 from auvsync_core.vehicle_model import state_derivative
@@ -94,12 +96,18 @@ class ClosedLoop:
         self.progress = progress
         self.stop_time = stop_time
         self._last_report = -1.0
+        self.network = None
         if scenario.fleet:
             sync = scenario.sync
             self.neighbours = sync.graph.neighbours()
             self.bands = sync.bands
             self.rho = [v.rho for v in scenario.vehicles]
             self.offsets = formation_offsets(scenario)
+            net = scenario.network
+            if net is not None and not (net.mac == "ideal" and all(lk.t_on == 0.0 and lk.t_off >= NEVER for lk in net.links)):
+                # packets, or a graph that switches: the law runs on what each vehicle knows (see simulate)
+                self.network = Network(net, self.n, self.rho, 0.0)
+                self.t_graph = 0.0
 
     def initial_state(self):
         v = self.scenario.vehicles
@@ -129,10 +137,16 @@ class ClosedLoop:
         def cols(a):
             return [a[..., i] for i in range(n)]
 
-        u_d, u_d_dot, s_hat = speed_command(
-            cols(xi), cols(xi_dot), cols(point.ratio), cols(ratio_dot), off, off_dot,
-            self.rho, self.bands, lambda e: laplacian_apply(self.neighbours, e), atan=np.arctan,
-        )
+        if self.network is None:
+            u_d, u_d_dot, s_hat = speed_command(
+                cols(xi), cols(xi_dot), cols(point.ratio), cols(ratio_dot), off, off_dot,
+                self.rho, self.bands, lambda e: laplacian_apply(self.neighbours, e), atan=np.arctan,
+            )
+        else:
+            tt = t if t.ndim == 0 else t.ravel()
+            Le, Le_dot = self.network.coupling(tt, cols(xi), cols(xi_dot), off, off_dot, t_graph=self.t_graph)
+            u_d, u_d_dot = speed_from_coupling(Le, Le_dot, cols(point.ratio), cols(ratio_dot), self.rho, self.bands, atan=np.arctan)
+            s_hat = [xi[..., i] / self.rho[i] for i in range(n)]
         return np.stack(u_d, axis=-1), np.stack(u_d_dot, axis=-1), np.stack(s_hat, axis=-1)
 
     def outputs(self, t, z):
@@ -158,11 +172,16 @@ def simulate(scenario, stop_time, step_size, rtol=1e-10, atol=1e-10, progress=No
     loop = ClosedLoop(scenario, progress, stop_time)
     n_steps = int(round(stop_time / step_size))
     times = step_size * np.arange(n_steps + 1)
-    sol = solve_ivp(loop, (0.0, times[-1]), loop.initial_state(), method="DOP853", t_eval=times, rtol=rtol, atol=atol)
-    if sol.status != 0:
-        raise RuntimeError(f"reference integration failed at t = {sol.t[-1] if sol.t.size else 0.0:g} s: {sol.message}")
-    Z = sol.y.T  # (T, 9N)
-    out, (x, y, psi, u, v, r, lam, s, xi), (u_d, u_d_dot, s_hat) = loop.outputs(times[:, None], Z)
+    counters = None
+    if loop.network is None:
+        sol = solve_ivp(loop, (0.0, times[-1]), loop.initial_state(), method="DOP853", t_eval=times, rtol=rtol, atol=atol)
+        if sol.status != 0:
+            raise RuntimeError(f"reference integration failed at t = {sol.t[-1] if sol.t.size else 0.0:g} s: {sol.message}")
+        Z = sol.y.T  # (T, 9N)
+        out, (x, y, psi, u, v, r, lam, s, xi), (u_d, u_d_dot, s_hat) = loop.outputs(times[:, None], Z)
+    else:
+        Z, (u_d, u_d_dot, s_hat), counters, events = _simulate_networked(loop, times, step_size, rtol, atol)
+        out, (x, y, psi, u, v, r, lam, s, xi), _ = loop.outputs(times[:, None], Z)
     vehicle = {"x": x, "y": y, "psi": psi, "u": u, "v": v, "r": r, "v_t": out.v_t, "beta": out.beta}
     ctrl = {name: getattr(out, name) for name in CONTROLLER_OUTPUTS if hasattr(out, name)}
     ctrl.update(lam=lam, s=s, xi=xi, path_ratio=out.ratio, path_ratio_dot=out.ratio_dot)
@@ -175,11 +194,72 @@ def simulate(scenario, stop_time, step_size, rtol=1e-10, atol=1e-10, progress=No
             names.append(f"{spec.name}_ctrl.{name}")
             columns.append(ctrl[name][:, i])
     if scenario.fleet:
-        for label, arr in (("u_d", u_d), ("u_d_dot", u_d_dot), ("s_hat", s_hat)):
-            for i in range(len(scenario.vehicles)):
+        n = len(scenario.vehicles)
+        if counters is None:
+            counters = {k: np.zeros((len(times), n)) for k in NETWORK_OUTPUTS}
+        for label, arr in (("u_d", u_d), ("u_d_dot", u_d_dot), ("s_hat", s_hat), *counters.items()):
+            for i in range(n):
                 names.append(f"sync.{label}_{i + 1}")
                 columns.append(arr[:, i])
     values = np.column_stack(columns)
     res = Results(names, times, values, _time.perf_counter() - wall0, 0.0, n_steps)
     res.rhs_evaluations = loop.evaluations
+    if loop.network is not None:
+        res.network_events = events
     return res
+
+
+#: the sync FMU's network outputs per vehicle, recorded by the reference too
+NETWORK_OUTPUTS = ("tx", "rx", "lost", "age")
+
+
+def _simulate_networked(loop, times, h, rtol, atol):
+    """Integrate between network events; at each event time deliver, record, then transmit.
+
+    Events fall on the communication grid as in the sync FMU: a broadcast due
+    between two points starts at the next one, a packet arriving between two
+    points takes effect at the next one.  Returns the states (T, 9N), the
+    sync outputs, the network counters and the event list.
+    """
+    net = loop.network
+    n, T = loop.n, len(times)
+    Z = np.empty((T, 9 * n))
+    u_d, u_d_dot, s_hat = (np.empty((T, n)) for _ in range(3))
+    counters = {k: np.empty((T, n)) for k in NETWORK_OUTPUTS}
+    events = []
+
+    def at_point(k, z):
+        """Row k: packets due take effect, outputs are recorded, broadcasts due start."""
+        t = float(times[k])
+        net.deliver(t)
+        loop.t_graph = t
+        Z[k] = z
+        _, (x, y, psi, u, v, r, lam, s, xi), (ud, udd, sh) = loop.outputs(t, z)
+        u_d[k], u_d_dot[k], s_hat[k] = ud, udd, sh
+        counters["tx"][k], counters["rx"][k], counters["lost"][k] = net.tx, net.rx, net.lost
+        counters["age"][k] = net.age(t)
+        point = loop.paths.at(lam)
+        xi_dot = virtual_target_speed(x, y, psi, u, v, point, loop.gains, OPS) / point.ratio
+        net.transmit(t, list(xi), list(xi_dot), list(x), list(y))
+        events.extend(net.drain())
+
+    k = 0
+    at_point(0, loop.initial_state())
+    while k < T - 1:
+        tau = net.next_event(float(times[k]))
+        k_next = min(T - 1, max(k + 1, int(math.ceil(tau / h - 1e-6))))
+        sol = solve_ivp(loop, (times[k], times[k_next]), Z[k], method="DOP853", t_eval=times[k + 1:k_next + 1], rtol=rtol, atol=atol)
+        if sol.status != 0:
+            raise RuntimeError(f"reference integration failed at t = {sol.t[-1] if sol.t.size else times[k]:g} s: {sol.message}")
+        inner = sol.y.T
+        if k_next - k > 1:  # points inside the segment: knowledge unchanged
+            rows = slice(k + 1, k_next)
+            Z[rows] = inner[:-1]
+            _, _, (ud, udd, sh) = loop.outputs(times[rows, None], inner[:-1])
+            u_d[rows], u_d_dot[rows], s_hat[rows] = ud, udd, sh
+            for key, value in (("tx", net.tx), ("rx", net.rx), ("lost", net.lost)):
+                counters[key][rows] = value
+            counters["age"][rows] = np.array([net.age(float(t)) for t in times[rows]])
+        at_point(k_next, inner[-1])
+        k = k_next
+    return Z, (u_d, u_d_dot, s_hat), counters, events

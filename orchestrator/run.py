@@ -18,8 +18,9 @@ from pathlib import Path
 import numpy as np
 
 from controller_fmu.path_parameters import parameters_from_path
+from sync_fmu.slave import link_capacity
 
-from . import build
+from . import build, network_summary, network_table
 from .master import Connection, CoSimulation, CoSimulationError, Instance, Results
 from .reference import simulate
 from .scenario import formation_offsets
@@ -68,14 +69,12 @@ def controller_parameters(scenario, spec) -> dict:
 
 
 def sync_parameters(scenario) -> dict:
+    """The sync FMU's parameters: bands, normalisation lengths, the edge list and the network."""
     n = len(scenario.vehicles)
     values = {}
     for i, (spec, band) in enumerate(zip(scenario.vehicles, scenario.sync.bands), start=1):
         values.update({f"rho_{i}": spec.rho, f"u_min_{i}": band.u_min, f"u_max_{i}": band.u_max})
-    weights = {(a + 1, b + 1): w for a, b, w in scenario.sync.graph.weights}
-    for i in range(1, n + 1):
-        for j in range(i + 1, n + 1):
-            values[f"a_{i}_{j}"] = weights.get((i, j), 0.0)
+    values.update(network_table.fmu_parameters(scenario.network, n, link_capacity(n)))
     return values
 
 
@@ -110,6 +109,8 @@ def system(scenario, fmus: dict):
                 Connection(f"{ctrl}.xi_dot", f"{SYNC}.xi_dot_{i}"),
                 Connection(f"{ctrl}.path_ratio", f"{SYNC}.ratio_{i}"),
                 Connection(f"{ctrl}.path_ratio_dot", f"{SYNC}.ratio_dot_{i}"),
+                Connection(f"{veh}.x", f"{SYNC}.x_{i}"),
+                Connection(f"{veh}.y", f"{SYNC}.y_{i}"),
                 Connection(f"{SYNC}.u_d_{i}", f"{ctrl}.u_d"),
                 Connection(f"{SYNC}.u_d_dot_{i}", f"{ctrl}.u_d_dot"),
             ]
@@ -124,11 +125,22 @@ def system(scenario, fmus: dict):
     return instances, connections, fixed, signals
 
 
-def run_cosim(scenario, fmu_dir, master, stop_time, step_size, progress=None) -> Results:
+def is_networked(scenario) -> bool:
+    """A fleet whose vehicles exchange packets (not the paper's ideal network)."""
+    return scenario.fleet and scenario.network is not None and scenario.network.mac != "ideal"
+
+
+def run_cosim(scenario, fmu_dir, master, stop_time, step_size, progress=None, event_log=None) -> Results:
+    """Co-simulate; ``event_log``: a file for the sync FMU's packet events (read back into ``network_events``)."""
     fmus = fmu_paths(fmu_dir, len(scenario.vehicles) if scenario.fleet else None)
     instances, connections, fixed, signals = system(scenario, fmus)
+    if event_log is not None and is_networked(scenario):
+        instances = [Instance(i.name, i.fmu, {**i.parameters, "event_log": str(event_log)}) if i.name == SYNC else i for i in instances]
     sim = CoSimulation(instances, connections, fixed, signals=signals)
-    return sim.run(stop_time, step_size, master, progress=progress)
+    results = sim.run(stop_time, step_size, master, progress=progress)
+    if event_log is not None and is_networked(scenario):
+        results.network_events = network_summary.read_event_log(event_log)
+    return results
 
 
 def desired_speeds(results: Results, scenario) -> np.ndarray:
@@ -232,8 +244,15 @@ def summarise(results: Results, scenario, settings: RunSettings, stop_time, step
         },
     }
     if scenario.fleet:
-        summary["final"]["sync_error_abs_max"] = float(sync_errors(results, scenario)[last])
+        errors = sync_errors(results, scenario)
+        summary["final"]["sync_error_abs_max"] = float(errors[last])
+        summary["final"].update(network_summary.sync_metrics(results.time, errors))
         summary["units"]["sync_error_abs_max"] = "normalised coordinate xi/rho (rad for rho = R on circles, m for rho = 1 m)"
+        summary["units"]["sync_error_rms_tail"] = summary["units"]["sync_error_abs_max"]
+        summary["units"]["sync_settling_time_s"] = "s"
+        summary["consensus"] = network_summary.consensus_diagnostics(scenario)
+        if is_networked(scenario):
+            summary["network"] = network_summary.network_block(results, scenario, getattr(results, "network_events", None))
         if scenario.sync.schedule:
             summary["phases"] = formation_phases(results, scenario)
     if settings.engine == "cosim":
@@ -281,7 +300,8 @@ def run_scenario(scenario, settings: RunSettings, out_dir: Path, fmu_dir: Path, 
     out_dir = Path(out_dir)
     if settings.engine == "cosim":
         try:
-            results = run_cosim(scenario, fmu_dir, master, stop_time, step_size, progress)
+            out_dir.mkdir(parents=True, exist_ok=True)
+            results = run_cosim(scenario, fmu_dir, master, stop_time, step_size, progress, event_log=out_dir / "network_events.csv")
         except CoSimulationError as err:
             if err.partial is not None and err.partial.steps >= 0 and len(err.partial.time):
                 write_results(err.partial, out_dir)

@@ -21,8 +21,11 @@ from pathlib import Path
 from auvsync_core.consensus import Graph, GraphError, SpeedBand, check_bands
 from auvsync_core.control import Gains
 from auvsync_core.formation import Phase, check_schedule, offsets_at
+from auvsync_core.network import NetworkConfig, links_from_edges
 from auvsync_core.paths import Circle, Line, Offset, Polynomial
 from auvsync_core.vehicle_model import PARAMETER_SETS, VehicleParameters
+
+from .network_table import parse_network
 
 MASTERS = ("gauss-seidel", "jacobi")
 
@@ -176,6 +179,8 @@ class Scenario:
     #: "surge" (u -> u_d, eq. (18)) or "total" (v_t -> u_d)
     speed_reference: str = "surge"
     sync: SyncSpec | None = None
+    #: the fleet's network (:mod:`orchestrator.network_table`); "ideal" when the scenario has no [network]
+    network: NetworkConfig | None = None
 
     @property
     def fleet(self) -> bool:
@@ -287,7 +292,15 @@ def parse_scenario(data: dict, name: str, source: str = "") -> Scenario:
     c = top.table("controller", {})
     speed_reference = c.string("speed_reference", "surge", choices=("surge", "total"))
     c.done()
-    sync = _sync(top.table("sync"), vehicles, top) if top.has("sync") else None
+    network_data = top.data.get("network")
+    topology = isinstance(network_data, dict) and "topology" in network_data
+    sync = _sync(top.table("sync"), vehicles, top, topology) if top.has("sync") else None
+    network = None
+    if sync is not None:
+        network, union = parse_network(top.table("network", {}), len(vehicles), sync.graph, ScenarioError)
+        sync = replace(sync, graph=union)
+    elif top.has("network"):
+        raise ScenarioError("network: a network needs a fleet with a [sync] table")
     if sync is None:
         for k, v in enumerate(vehicles):
             if v.speed_band is not None:
@@ -295,17 +308,22 @@ def parse_scenario(data: dict, name: str, source: str = "") -> Scenario:
         if top.has("formation"):
             raise ScenarioError("formation: a formation schedule needs a [sync] table")
     top.done()
-    return Scenario(name, experiment, vehicle, gains, tuple(vehicles), description, source, speed_reference, sync)
+    return Scenario(name, experiment, vehicle, gains, tuple(vehicles), description, source, speed_reference, sync, network)
 
 
-def _sync(t: _Table, vehicles, top: _Table) -> SyncSpec:
+def _sync(t: _Table, vehicles, top: _Table, topology: bool = False) -> SyncSpec:
     n = len(vehicles)
     if n < 2:
         raise ScenarioError(f"{t.where}: synchronisation needs at least 2 vehicles, got {n}")
-    if t.has("edges") == t.has("adjacency"):
+    graph = None
+    if topology and not (t.has("edges") or t.has("adjacency")):
+        pass  # the graph is the schedule of [[network.topology]]
+    elif t.has("edges") == t.has("adjacency"):
         raise ScenarioError(f"{t.where}: give the graph as exactly one of 'edges' (list of [i, j]) or 'adjacency' (N x N matrix)")
     try:
-        if t.has("edges"):
+        if graph is None and topology and not (t.has("edges") or t.has("adjacency")):
+            pass
+        elif t.has("edges"):
             where = f"{t.where}.edges"
             edges = t.raw("edges")
             if not isinstance(edges, list) or not all(isinstance(e, list) and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in e) for e in edges):
@@ -326,7 +344,8 @@ def _sync(t: _Table, vehicles, top: _Table) -> SyncSpec:
                     if isinstance(a, bool) or not isinstance(a, (int, float)) or not math.isfinite(float(a)):
                         raise ScenarioError(f"{where}[{i}][{j}]: must be a finite number, got {a!r}")
             graph = Graph.from_adjacency(matrix)
-        graph.check_connected()
+        if graph is not None:
+            graph.check_connected()
     except GraphError as err:
         raise ScenarioError(f"{where}: {err}") from None
     bands = []
@@ -420,6 +439,8 @@ def ring_fleet(n: int, stop_time: float, step_size: float = 0.01) -> Scenario:
                     path=Line(0.0, 6.0 * i, 0.0), lambda0=0.0, u_d=1.0, rho=1.0, speed_band=(0.5, 1.5))
         for i in range(n)
     )
-    sync = SyncSpec(Graph.ring(n), tuple(SpeedBand(0.5, 1.5) for _ in range(n)))
+    graph = Graph.ring(n)
+    sync = SyncSpec(graph, tuple(SpeedBand(0.5, 1.5) for _ in range(n)))
+    network = NetworkConfig(links=links_from_edges((i + 1, j + 1, w) for i, j, w in graph.weights))
     return Scenario(f"ring{n}", Experiment(stop_time, step_size), PARAMETER_SETS["REMUS100_PRESTERO2001"], Gains(),
-                    vehicles, f"{n} vehicles on parallel lines, ring graph", "generated", "total", sync)
+                    vehicles, f"{n} vehicles on parallel lines, ring graph", "generated", "total", sync, network)

@@ -192,8 +192,17 @@ def speed_command(xi, xi_dot, ratio, ratio_dot, offsets, offsets_dot, rho, bands
     s_hat = [xi[i] / rho[i] for i in range(n)]
     e = [s_hat[i] - offsets[i] for i in range(n)]
     e_dot = [xi_dot[i] / rho[i] - offsets_dot[i] for i in range(n)]
-    Le = L_apply(e)
-    Le_dot = L_apply(e_dot)
+    u_d, u_d_dot = speed_from_coupling(L_apply(e), L_apply(e_dot), ratio, ratio_dot, rho, bands, atan)
+    return u_d, u_d_dot, s_hat
+
+
+def speed_from_coupling(Le, Le_dot, ratio, ratio_dot, rho, bands, atan=math.atan):
+    """Eq. (21) given each vehicle's coupling term (L e)_i and its rate.
+
+    On an ideal network (L e)_i uses the neighbours' exact coordinates; over a
+    real one each vehicle forms it from what it has received
+    (:meth:`auvsync_core.network.Network.coupling`).  Returns (u_d, u_d_dot).
+    """
     u_d, u_d_dot = [], []
     for i, b in enumerate(bands):
         gain = (b.u_max - b.u_min) / (2.0 * math.pi)
@@ -202,7 +211,12 @@ def speed_command(xi, xi_dot, ratio, ratio_dot, offsets, offsets_dot, rho, bands
         scale = rho[i] * ratio[i]
         u_d.append(scale * u_hat)
         u_d_dot.append(rho[i] * (ratio_dot[i] * u_hat + ratio[i] * u_hat_dot))
-    return u_d, u_d_dot, s_hat
+    return u_d, u_d_dot
+
+
+def linear_gain(bands) -> float:
+    """The law's gain linearised at agreement, k = max_i (u_max_i - u_min_i) / (2 pi) [1/s per unit of L e]."""
+    return max((b.u_max - b.u_min) / (2.0 * math.pi) for b in bands)
 
 
 def lyapunov_VS(e, graph: Graph) -> float:

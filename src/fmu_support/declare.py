@@ -14,7 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Optional
 
-from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Variability, Integer, Real
+from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Variability, Integer, Real, String
 
 
 @dataclass(frozen=True)
@@ -28,13 +28,14 @@ class Var:
     unit: str
     description: str
     start: float = 0.0
-    #: "Real" or "Integer"
+    #: "Real", "Integer" or "String" (parameters only)
     kind: str = "Real"
     min: Optional[float] = None
     max: Optional[float] = None
     #: outputs only: names of the inputs the output depends on directly
-    #: (direct feedthrough); () for an output computed from internal state only
-    depends_on: tuple = ()
+    #: (direct feedthrough); () for an output computed from internal state only;
+    #: None for "every input" (the model description then omits the attribute)
+    depends_on: tuple | None = ()
 
 
 #: SI base-unit exponents of every unit the FMUs use (FMI 2 BaseUnit attributes).
@@ -61,6 +62,9 @@ UNITS: dict = {
     "kg.m2/rad2": {"kg": 1, "m": 2, "rad": -2},
 }
 
+#: kind -> (pythonfmu class, Python type of the value)
+_KINDS = {"Real": (Real, float), "Integer": (Integer, int), "String": (String, str)}
+
 _CAUSALITY = {
     "parameter": Fmi2Causality.parameter,
     "input": Fmi2Causality.input,
@@ -84,9 +88,11 @@ def register(slave, variables) -> None:
     for var in variables:
         if var.unit not in UNITS:
             raise ValueError(f"variable {var.name}: unknown unit {var.unit!r}")
+        if var.kind == "String" and var.causality != "parameter":
+            raise ValueError(f"variable {var.name}: String variables can only be parameters")
         if not hasattr(slave, var.name):
-            setattr(slave, var.name, int(var.start) if var.kind == "Integer" else float(var.start))
-        cls = Integer if var.kind == "Integer" else Real
+            setattr(slave, var.name, _KINDS[var.kind][1](var.start))
+        cls = _KINDS[var.kind][0]
         causality = _CAUSALITY[var.causality]
         if var.causality == "parameter":
             variability = Fmi2Variability.fixed

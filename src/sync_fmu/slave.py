@@ -1,29 +1,45 @@
-"""Synchronisation FMU: decentralised speed adaptation, eqs. (19)-(21) of Xiang et al. (2012).
+"""Synchronisation FMU: decentralised speed adaptation, eqs. (19)-(21) of Xiang et al. (2012), over a network.
 
 One instance serves a fleet of N vehicles; N is fixed in the model
 description, so each N is its own FMU (``auvsync build --vehicles N`` builds
 ``AuvsyncSync<N>.fmu``).  Inputs per vehicle i: the base-curve arc length
 xi_i of its virtual target and its rate, the path ratio ds_i/dxi_i and its
-rate (all four from the vehicle's controller) and the formation offset o_i
-with its rate (inputs, so that any tool can drive formation changes).
+rate (all four from the vehicle's controller), the formation offset o_i with
+its rate (inputs, so that any tool can drive formation changes) and the
+vehicle's position x_i, y_i (the acoustic range between vehicles).
 Outputs: the desired speed u_d_i along vehicle i's own path and its
-derivative, and the normalised coordinate s_hat_i = xi_i / rho_i.
+derivative, the normalised coordinate s_hat_i = xi_i / rho_i, and the
+network's counters: broadcasts sent by i (tx_i), packets i received (rx_i)
+and lost towards i (lost_i), and the age of i's oldest neighbour
+information (age_i).
 
-Parameters: the graph as symmetric adjacency weights a_i_j (i < j, 0 for no
-link), per-vehicle normalisation lengths rho_i and normalised speed bands
-[u_min_i, u_max_i] with a common midpoint (eq. (20)).  The graph must be
-connected.  Outputs are a direct function of the inputs (no state), computed
-on demand when read after new inputs.  The law is in
-:mod:`auvsync_core.consensus`.
+Parameters, all O(N) in number:
+
+* per vehicle: normalisation length rho_i, normalised speed band
+  [u_min_i, u_max_i] with a common midpoint (eq. (20)), broadcast phase phase_i;
+* the graph as an edge list of capacity 4 N: link_k_i, link_k_j (1-based
+  vehicle numbers, 0 = unused entry), weight link_k_w and the window
+  [link_k_t_on, link_k_t_off) in which the link is usable, repeated every
+  topology_period when that is > 0 (a switching topology or link outages);
+  a ring by default;
+* the network of :mod:`auvsync_core.network` (mac, packet, propagation,
+  loss, estimator, event trigger); mac = 0 ("ideal") is the paper's exact,
+  continuous exchange;
+* event_log: a file to which every packet event is appended as CSV
+  (empty: none).
+
+With mac = 0 the outputs are a direct function of the inputs; otherwise
+vehicle i's command is computed from its own inputs and the packets it has
+received (the FMU's state: packets in flight, what each vehicle knows, the
+random generators), which do_step advances.
 """
 
 from __future__ import annotations
 
-import math
-
 from pythonfmu import Fmi2Slave
 
-from auvsync_core.consensus import Graph, SpeedBand, check_bands, laplacian_apply, speed_command
+from auvsync_core.consensus import SpeedBand, check_bands, speed_from_coupling
+from auvsync_core.network import ESTIMATORS, LOSS_MODELS, MACS, NEVER, Link, Loss, Network, NetworkConfig, Trigger
 from fmu_support.declare import Var, register
 from fmu_support.metadata import AuvsyncMetadata
 
@@ -36,7 +52,55 @@ INPUT_KINDS = (
     ("ratio_dot", "1/s", "rate of ratio_{i}"),
     ("offset", "1", "formation offset of vehicle {i} in normalised coordinate units (xi / rho)"),
     ("offset_dot", "1/s", "rate of offset_{i}"),
+    ("x", "m", "north position of vehicle {i} (acoustic range)"),
+    ("y", "m", "east position of vehicle {i} (acoustic range)"),
 )
+
+#: the network's scalar parameters: (name, kind, unit, start, description)
+NETWORK_PARAMETERS = (
+    ("mac", "Integer", "1", 0, "medium access: " + ", ".join(f"{k} = {m}" for k, m in enumerate(MACS))),
+    ("period", "Real", "s", 5.0, "period of periodic broadcasts"),
+    ("slot", "Real", "s", 5.0, "TDMA slot length (a cycle is N slots, in vehicle order)"),
+    ("guard", "Real", "s", 1.0, "TDMA guard time left at the end of every slot"),
+    ("payload_bytes", "Integer", "1", 32, "packet length [bytes]"),
+    ("bit_rate", "Real", "1/s", 80.0, "modem bit rate [bit/s]"),
+    ("bits", "Integer", "1", 0, "quantisation of xi and xi_dot in packets [bits] (0: none)"),
+    ("xi_range", "Real", "m", 65536.0, "quantisation range of xi: +-xi_range"),
+    ("xi_dot_range", "Real", "m/s", 8.0, "quantisation range of xi_dot: +-xi_dot_range"),
+    ("sound_speed", "Real", "m/s", 1500.0, "speed of sound"),
+    ("extra_delay", "Real", "s", 0.0, "latency added to every packet (processing, relaying)"),
+    ("loss_model", "Integer", "1", 0, "packet loss: " + ", ".join(f"{k} = {m}" for k, m in enumerate(LOSS_MODELS))),
+    ("loss_p", "Real", "1", 0.0, "Bernoulli loss probability"),
+    ("loss_p_gb", "Real", "1", 0.0, "Gilbert-Elliott: probability good -> bad per packet"),
+    ("loss_p_bg", "Real", "1", 1.0, "Gilbert-Elliott: probability bad -> good per packet"),
+    ("loss_good", "Real", "1", 0.0, "Gilbert-Elliott: loss probability in the good state"),
+    ("loss_bad", "Real", "1", 1.0, "Gilbert-Elliott: loss probability in the bad state"),
+    ("loss_range_max", "Real", "m", 2000.0, "range model: range beyond which every packet is lost"),
+    ("loss_p_at_range_max", "Real", "1", 1.0, "range model: loss probability at loss_range_max"),
+    ("seed", "Integer", "1", 0, "seed of the links' loss generators"),
+    ("estimator", "Integer", "1", 1, "neighbour estimate: " + ", ".join(f"{k} = {m}" for k, m in enumerate(ESTIMATORS))),
+    ("trigger", "Integer", "1", 0, "1: event-triggered broadcasting (send only when the neighbours' estimate is off)"),
+    ("trigger_c0", "Real", "1", 0.0, "trigger threshold c0 + c1 exp(-alpha t), in normalised units"),
+    ("trigger_c1", "Real", "1", 0.0, "trigger threshold: c1"),
+    ("trigger_alpha", "Real", "1/s", 0.0, "trigger threshold: alpha"),
+    ("topology_period", "Real", "s", 0.0, "the link windows repeat with this period (0: never)"),
+)
+
+OUTPUT_COUNTERS = (
+    ("tx", "broadcasts sent by vehicle {i}"),
+    ("rx", "packets vehicle {i} received"),
+    ("lost", "packets lost on their way to vehicle {i}"),
+)
+
+
+def link_capacity(n: int) -> int:
+    """Entries of the edge list of the FMU for n vehicles (a complete graph up to n = 9)."""
+    return 4 * n
+
+
+def default_links(n: int) -> list:
+    """The ring the FMU starts with: (i, j) pairs, 1-based."""
+    return [(1, 2)] if n == 2 else [(i, i % n + 1) for i in range(1, n + 1)]
 
 
 def variables(n: int):
@@ -47,26 +111,36 @@ def variables(n: int):
             Var(f"rho_{i}", "parameter", "m", f"normalisation length of vehicle {i}: s_hat_{i} = xi_{i} / rho_{i}", 1.0, min=0.0),
             Var(f"u_min_{i}", "parameter", "1/s", f"lower bound of vehicle {i}'s normalised speed (m/s when rho = 1 m)", 0.5, min=0.0),
             Var(f"u_max_{i}", "parameter", "1/s", f"upper bound of vehicle {i}'s normalised speed (m/s when rho = 1 m)", 1.5, min=0.0),
+            Var(f"phase_{i}", "parameter", "s", f"phase of vehicle {i}'s periodic broadcasts (< 0: staggered, (i - 1) period / N)", -1.0),
         ]
-    for i in range(1, n + 1):
-        for j in range(i + 1, n + 1):
-            ring = j == i + 1 or (i == 1 and j == n and n > 2)
-            out.append(Var(f"a_{i}_{j}", "parameter", "1", f"adjacency weight of the link between vehicles {i} and {j} (0: none)", 1.0 if ring else 0.0, min=0.0))
-    inputs = []
+    ring = default_links(n)
+    for k in range(1, link_capacity(n) + 1):
+        i, j = ring[k - 1] if k <= len(ring) else (0, 0)
+        out += [
+            Var(f"link_{k}_i", "parameter", "1", f"edge list entry {k}: first vehicle (1..N; 0: entry unused)", i, kind="Integer", min=0, max=n),
+            Var(f"link_{k}_j", "parameter", "1", f"edge list entry {k}: second vehicle (1..N)", j, kind="Integer", min=0, max=n),
+            Var(f"link_{k}_w", "parameter", "1", f"edge list entry {k}: weight a_ij > 0", 1.0, min=0.0),
+            Var(f"link_{k}_t_on", "parameter", "s", f"edge list entry {k}: usable from this time on", 0.0),
+            Var(f"link_{k}_t_off", "parameter", "s", f"edge list entry {k}: usable until this time ({NEVER:g}: always)", NEVER),
+        ]
+    for name, kind, unit, start, text in NETWORK_PARAMETERS:
+        out.append(Var(name, "parameter", unit, text, start, kind=kind))
+    out.append(Var("event_log", "parameter", "1", "file to which packet events are appended as CSV (empty: none)", "", kind="String"))
     for kind in INPUT_KINDS:
         name, unit, text = kind[:3]
         start = kind[3] if len(kind) > 3 else 0.0
         for i in range(1, n + 1):
-            inputs.append(f"{name}_{i}")
             out.append(Var(f"{name}_{i}", "input", unit, text.format(i=i), start))
-    every = tuple(inputs)
     for i in range(1, n + 1):
-        u_d_deps = tuple(f"xi_{j}" for j in range(1, n + 1)) + tuple(f"offset_{j}" for j in range(1, n + 1)) + (f"ratio_{i}",)
         out += [
-            Var(f"u_d_{i}", "output", "m/s", f"desired speed of vehicle {i} along its own path, eq. (21)", min=0.0, depends_on=u_d_deps),
-            Var(f"u_d_dot_{i}", "output", "m/s2", f"time derivative of u_d_{i}", depends_on=every),
+            # depends_on=None: on an ideal network u_d_i depends on every neighbour's inputs, and the
+            # graph is a parameter, so no narrower set can be declared (FMI 2: no attribute = all inputs)
+            Var(f"u_d_{i}", "output", "m/s", f"desired speed of vehicle {i} along its own path, eq. (21)", min=0.0, depends_on=None),
+            Var(f"u_d_dot_{i}", "output", "m/s2", f"time derivative of u_d_{i}", depends_on=None),
             Var(f"s_hat_{i}", "output", "1", f"normalised coordinate xi_{i} / rho_{i}", depends_on=(f"xi_{i}",)),
         ]
+        out += [Var(f"{name}_{i}", "output", "1", text.format(i=i)) for name, text in OUTPUT_COUNTERS]
+        out.append(Var(f"age_{i}", "output", "s", f"age of vehicle {i}'s oldest neighbour information (0 on an ideal network)"))
     return tuple(out)
 
 
@@ -76,76 +150,164 @@ VARIABLES = variables(N_VEHICLES)
 class AuvsyncSync(AuvsyncMetadata, Fmi2Slave):
     """Decentralised speed adaptation on a communication graph (Xiang et al. 2012, Section 3)."""
 
-    description = "Laplacian consensus on normalised path coordinates for a fleet of AUVs"
+    description = "Laplacian consensus on normalised path coordinates for a fleet of AUVs, over an acoustic network"
     lazy_outputs = True
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self._dirty = True
         self._stale = True
-        self._neighbours = None
+        self._network = None
         self._bands = None
+        self._t = 0.0
+        self._t0 = 0.0
+        self._delivered_at = None
+        self._log_path = ""
         register(self, VARIABLES)
+
+    # --- parameters -> network -------------------------------------------------
+    def _config(self) -> NetworkConfig:
+        n = N_VEHICLES
+        g = self.__getattribute__
+        links = []
+        for k in range(1, link_capacity(n) + 1):
+            i, j = int(g(f"link_{k}_i")), int(g(f"link_{k}_j"))
+            if i == 0 and j == 0:
+                continue
+            if not (1 <= i <= n and 1 <= j <= n) or i == j:
+                raise ValueError(f"link_{k}_i, link_{k}_j = {i}, {j}: an edge joins two different vehicles of 1..{n}")
+            links.append(Link(min(i, j) - 1, max(i, j) - 1, float(g(f"link_{k}_w")), float(g(f"link_{k}_t_on")), float(g(f"link_{k}_t_off"))))
+        links.sort(key=lambda lk: (lk.i, lk.j, lk.t_on))
+        phases = [float(g(f"phase_{i}")) for i in range(1, n + 1)]
+
+        def choice(name, options):
+            k = int(g(name))
+            if not 0 <= k < len(options):
+                raise ValueError(f"{name} = {k}: must be one of " + ", ".join(f"{v} ({o})" for v, o in enumerate(options)))
+            return options[k]
+
+        trigger = None
+        if int(g("trigger")):
+            trigger = Trigger(float(g("trigger_c0")), float(g("trigger_c1")), float(g("trigger_alpha")))
+        return NetworkConfig(
+            mac=choice("mac", MACS),
+            period=float(g("period")),
+            phases=None if all(p < 0.0 for p in phases) else tuple(phases),
+            slot=float(g("slot")),
+            guard=float(g("guard")),
+            payload_bytes=int(g("payload_bytes")),
+            bit_rate=float(g("bit_rate")),
+            bits=int(g("bits")),
+            xi_range=float(g("xi_range")),
+            xi_dot_range=float(g("xi_dot_range")),
+            sound_speed=float(g("sound_speed")),
+            extra_delay=float(g("extra_delay")),
+            loss=Loss(choice("loss_model", LOSS_MODELS), float(g("loss_p")), float(g("loss_p_gb")), float(g("loss_p_bg")),
+                      float(g("loss_good")), float(g("loss_bad")), float(g("loss_range_max")), float(g("loss_p_at_range_max"))),
+            seed=int(g("seed")),
+            estimator=choice("estimator", ESTIMATORS),
+            trigger=trigger,
+            links=tuple(links),
+            topology_period=float(g("topology_period")),
+        )
 
     def _configure(self):
         self._stale = False
         n = N_VEHICLES
-        weights = []
-        for i in range(1, n + 1):
-            for j in range(i + 1, n + 1):
-                w = float(getattr(self, f"a_{i}_{j}"))
-                if w < 0.0 or not math.isfinite(w):
-                    raise ValueError(f"a_{i}_{j} = {w!r}: adjacency weights must be finite and >= 0")
-                if w > 0.0:
-                    weights.append((i, j, w))
-        graph = Graph.from_edges(n, weights)
-        graph.check_connected()
-        self._neighbours = graph.neighbours()
         self._bands = [SpeedBand(float(getattr(self, f"u_min_{i}")), float(getattr(self, f"u_max_{i}"))) for i in range(1, n + 1)]
         check_bands(self._bands)
         self._rho = [float(getattr(self, f"rho_{i}")) for i in range(1, n + 1)]
         for i, rho in enumerate(self._rho):
             if not rho > 0.0:
                 raise ValueError(f"rho_{i + 1} = {rho!r}: normalisation lengths must be > 0")
+        state = None if self._network is None else self._network.get_state()
+        self._network = Network(self._config(), n, self._rho, self._t0)
+        if state is not None and self._delivered_at is not None:  # parameters reset mid-run (state restore): keep what evolved
+            self._network.set_state(state)
+        self._log_path = str(self.event_log)
+
+    def setup_experiment(self, start_time, stop_time, tolerance):
+        self._t0 = self._t = float(start_time)
 
     def enter_initialization_mode(self):
         self._configure()
         self._dirty = True
 
     def exit_initialization_mode(self):
+        self._network = None
         self._configure()
+        if self._log_path:
+            with open(self._log_path, "w") as f:
+                f.write("time,event,sender,receiver,stamp\n")
         self._dirty = True
 
+    # --- stepping ------------------------------------------------------------------
     def _inputs(self, name):
         return [getattr(self, f"{name}_{i}") for i in range(1, N_VEHICLES + 1)]
 
     def _refresh(self):
-        if self._stale and self._neighbours is not None:  # parameters set during initialisation mode
+        if self._stale and self._network is not None:  # parameters set during initialisation mode
             self._configure()
-        if self._neighbours is None:  # not initialised yet
+        if self._network is None:  # not initialised yet
             return
-        neighbours = self._neighbours
-        u_d, u_d_dot, s_hat = speed_command(
-            self._inputs("xi"), self._inputs("xi_dot"), self._inputs("ratio"), self._inputs("ratio_dot"),
-            self._inputs("offset"), self._inputs("offset_dot"), self._rho, self._bands,
-            lambda x: laplacian_apply(neighbours, x),
-        )
+        net = self._network
+        t = self._t
+        if self._delivered_at != t:
+            net.deliver(t)
+            self._delivered_at = t
+        xi, xi_dot = self._inputs("xi"), self._inputs("xi_dot")
+        Le, Le_dot = net.coupling(t, xi, xi_dot, self._inputs("offset"), self._inputs("offset_dot"))
+        u_d, u_d_dot = speed_from_coupling(Le, Le_dot, self._inputs("ratio"), self._inputs("ratio_dot"), self._rho, self._bands)
+        age = net.age(t)
         for i in range(N_VEHICLES):
-            setattr(self, f"u_d_{i + 1}", u_d[i])
-            setattr(self, f"u_d_dot_{i + 1}", u_d_dot[i])
-            setattr(self, f"s_hat_{i + 1}", s_hat[i])
+            k = i + 1
+            setattr(self, f"u_d_{k}", u_d[i])
+            setattr(self, f"u_d_dot_{k}", u_d_dot[i])
+            setattr(self, f"s_hat_{k}", xi[i] / self._rho[i])
+            setattr(self, f"tx_{k}", float(net.tx[i]))
+            setattr(self, f"rx_{k}", float(net.rx[i]))
+            setattr(self, f"lost_{k}", float(net.lost[i]))
+            setattr(self, f"age_{k}", age[i])
         self._dirty = False
 
     def do_step(self, current_time, step_size):
-        if self._dirty:
+        self._t = float(current_time)
+        if self._dirty or self._delivered_at != self._t:
             self._refresh()
+        net = self._network
+        net.transmit(self._t, self._inputs("xi"), self._inputs("xi_dot"), self._inputs("x"), self._inputs("y"))
+        self._write_events()
+        self._t = float(current_time) + float(step_size)
+        self._dirty = True
         return True
 
+    def _write_events(self):
+        events = self._network.drain()
+        if events and self._log_path:
+            with open(self._log_path, "a") as f:
+                f.writelines(f"{t!r},{kind},{s + 1},{r + 1 if r >= 0 else ''},{stamp!r}\n" for t, kind, s, r, stamp in events)
+
+    def terminate(self):
+        if self._network is not None:
+            self._write_events()
+
+    # --- FMU state -----------------------------------------------------------------
     def _get_fmu_state(self):
         state = super()._get_fmu_state()
         state["_dirty"] = self._dirty
+        state["_t"] = self._t
+        state["_t0"] = self._t0
+        state["_delivered_at"] = self._delivered_at
+        state["_network"] = None if self._network is None else self._network.get_state()
         return state
 
     def _set_fmu_state(self, state):
         super()._set_fmu_state(state)
+        self._t = float(state["_t"])
+        self._t0 = float(state["_t0"])
+        self._network = None
         self._configure()
+        if state["_network"] is not None:
+            self._network.set_state(state["_network"])
+        self._delivered_at = state["_delivered_at"]
+        self._dirty = True
