@@ -191,6 +191,16 @@ def main(argv=None) -> int:
         if "sync_error_abs_max" in final:
             print(f"final synchronisation error {final['sync_error_abs_max']:.2e} (normalised units); u_d = "
                   + ", ".join(f"{x:.4f}" for x in final["u_d"]) + " m/s")
+        if "consensus" in summary:
+            c = summary["consensus"]
+            print(f"graph: lambda_2 {c['lambda_2']:.3g}, lambda_max {c['lambda_max']:.3g}; linearised gain k {c['gain']:.3g} 1/s; "
+                  f"linear-consensus bounds: delay tau* = {c['delay_max_s']:.3g} s, sampling T* = {c['sampling_max_s']:.3g} s")
+        if "network" in summary:
+            net = summary["network"]
+            ratio = "n/a" if net["delivery_ratio"] is None else f"{net['delivery_ratio']:.3f}"
+            print(f"network ({net['mac']}): {net['transmissions_total']} broadcasts, delivery ratio {ratio}, "
+                  f"age of information mean {net['age_mean_s']:.3g} s, max {net['age_max_s']:.3g} s; "
+                  f"sync error tail RMS {final['sync_error_rms_tail']:.2e}, settled at {final['sync_settling_time_s']:g} s")
         for ph in summary.get("phases", []):
             print(f"  formation phase {ph['t_start']:g}-{ph['t_end']:g} s: error {ph['formation_error_abs_max']:.2e} m")
         print(f"results: {args.out / 'results.csv'}, {args.out / 'summary.json'}")

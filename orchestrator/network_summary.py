@@ -46,6 +46,15 @@ def read_event_log(path: Path) -> list:
     return out
 
 
+def write_event_log(events, path: Path) -> Path:
+    """The same CSV as the sync FMU's ``event_log`` (vehicles 1-based)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "w") as f:
+        f.write("time,event,sender,receiver,stamp\n")
+        f.writelines(f"{t!r},{kind},{s + 1},{r + 1 if r >= 0 else ''},{stamp!r}\n" for t, kind, s, r, stamp in events)
+    return path
+
+
 def network_block(results, scenario, events=None) -> dict:
     """The ``network`` block of the summary; ``events`` adds per-link counts."""
     n = len(scenario.vehicles)

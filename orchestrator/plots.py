@@ -7,6 +7,7 @@
 * ``sync_errors.png``    pairwise errors s_ij and u_ij, linear and logarithmic (Figs. 5, 6)
 * ``tracking_errors.png`` along- and cross-track errors s_e, y_e (Fig. 8)
 * ``distances.png``      inter-vehicle distances (Fig. 8)
+* ``network_*.png``      over an acoustic network: see :mod:`orchestrator.network_plots`
 
 Single-vehicle runs get the trajectory, speed and tracking-error figures.
 """
@@ -210,4 +211,10 @@ def plot_run(results, scenario, out_dir: Path, coordinate_unit: str = "") -> lis
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
     save(fig, "distances.png")
+    from .run import is_networked
+
+    if is_networked(scenario):
+        from .network_plots import plot_network
+
+        written += plot_network(results, scenario, out_dir, plt)
     return written

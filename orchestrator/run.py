@@ -308,6 +308,8 @@ def run_scenario(scenario, settings: RunSettings, out_dir: Path, fmu_dir: Path, 
             raise
     elif settings.engine == "reference":
         results = simulate(scenario, stop_time, step_size, progress=progress)
+        if is_networked(scenario):
+            network_summary.write_event_log(results.network_events, out_dir / "network_events.csv")
     else:
         raise ValueError(f"engine must be one of {ENGINES}, got {settings.engine!r}")
     write_results(results, out_dir)

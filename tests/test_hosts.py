@@ -184,3 +184,33 @@ def test_fmpy_ssp_drives_case2s_formation_schedule_through_system_inputs(fmu_dir
         xi = [res[f"auv{i}_ctrl.xi"][k] for i in (1, 2, 3)]
         assert xi[0] - xi[1] == pytest.approx(lead, abs=0.05) and xi[0] - xi[2] == pytest.approx(lead, abs=0.05)
     assert all(abs(res[f"auv{i}_vehicle.u"][-1] - 1.0) < 0.01 for i in (1, 2, 3))
+
+
+def test_the_network_lives_in_the_fmu_ecos_and_libcosim_run_it_as_we_do(fmu_dir, tmp_path):
+    """case1_acoustic exported: ecos (SSP) and libcosim (OSP) exchange and lose the same packets as our Jacobi master."""
+    from ecospy import EcosSimulation
+
+    sc = load_scenario("case1_acoustic")
+    ssp_path = export_ssp(sc, tmp_path / "acoustic.ssp", fmu_dir)
+    osp_path = export_osp(sc, tmp_path / "acoustic_osp", fmu_dir).parent
+    instances, connections, fixed, signals = system(sc, fmu_paths(fmu_dir, 4))
+    T = 45.0
+    steps = int(round(T / 0.01))
+    ours = CoSimulation(instances, connections, fixed, signals=signals).run(T, 0.01, "jacobi")
+    counters = [f"{k}_{i}" for k in ("tx", "rx", "lost") for i in range(1, 5)]
+    assert sum(ours.column(f"sync.rx_{i}")[-1] for i in range(1, 5)) >= 10
+    worst = 0.0
+    with EcosSimulation(step_size=0.01, ssp_path=str(ssp_path)) as sim:
+        sim.init(parameter_set=PARAMETER_SET)
+        assert sim.get_integer("sync::mac") == 2 and sim.get_real("sync::loss_p") == 0.2
+        for k in range(1, steps + 1):
+            sim.step()
+            if k % 50 == 0 or k == steps:
+                worst = max(worst, max(abs(sim.get_real(f"auv{i}_vehicle::x") - ours.column(f"auv{i}.x")[k]) for i in range(1, 5)))
+        assert [sim.get_real(f"sync::{c}") for c in counters] == [ours.column(f"sync.{c}")[-1] for c in counters]
+        sim.terminate()
+    assert worst < 1e-6
+    ex, get = _libcosim(osp_path)
+    assert ex.simulate_until(int(round(T * 1e9)))
+    assert [get("sync", c) for c in counters] == [ours.column(f"sync.{c}")[-1] for c in counters]
+    assert max(abs(get(f"auv{i}_vehicle", "x") - ours.column(f"auv{i}.x")[-1]) for i in range(1, 5)) < 1e-6
