@@ -32,6 +32,7 @@ preallocated buffers (no Python float per value).
 
 from __future__ import annotations
 
+import copy
 import ctypes
 import math
 import time as _time
@@ -119,10 +120,10 @@ def _extract(fmu: str) -> str:
 class _Loaded:
     """An instantiated FMU with its variable table."""
 
-    def __init__(self, instance: Instance, unzip_dir: str, md):
+    def __init__(self, instance: Instance, unzip_dir: str, md, prototype=None):
         self.name = instance.name
         self.md = md
-        self.vars = {v.name: v for v in md.modelVariables}
+        self.vars = prototype.vars if prototype is not None else {v.name: v for v in md.modelVariables}
         self.messages: list = []
 
         def log(env, instance_name, status, category, message):
@@ -131,16 +132,19 @@ class _Loaded:
         self._logger = fmi2CallbackLoggerTYPE(log)
         self._callbacks = fmi2CallbackFunctions()
         self._callbacks.logger = self._logger
-        self.fmu = FMU2Slave(
-            guid=md.guid,
-            unzipDirectory=unzip_dir,
-            modelIdentifier=md.coSimulation.modelIdentifier,
-            instanceName=instance.name,
-        )
-        self.deps = {}
-        for unknown in md.outputs:
-            deps = unknown.dependencies
-            self.deps[unknown.variable.name] = None if deps is None else {d.name for d in deps}
+        if prototype is None:
+            self.fmu = FMU2Slave(
+                guid=md.guid,
+                unzipDirectory=unzip_dir,
+                modelIdentifier=md.coSimulation.modelIdentifier,
+                instanceName=instance.name,
+            )
+        else:
+            # fmpy loads the library's function table per object (with inspect: ~5 ms); the table
+            # takes the component as an argument, so the instances of one FMU share it
+            self.fmu = copy.copy(prototype.fmu)
+            self.fmu.instanceName = instance.name
+            self.fmu.component = None
         f = self.fmu._functions
         self.c_get = f["fmi2GetReal"]
         self.c_set = f["fmi2SetReal"]
@@ -284,26 +288,35 @@ class CoSimulation:
         fed_inputs = {}  # instance -> its connected inputs
         for key in feeding:
             fed_inputs.setdefault(key[0], []).append(key)
+        # An output that depends on every input of its instance (no dependency list) waits
+        # for one shared node per instance, which waits for every connection feeding it:
+        # O(connections) edges instead of O(connections^2) for a large sync FMU.
         before = {i: set() for i in range(len(conns))}
         for i, c in enumerate(conns):
             inst, var = _split(c.source, "source")
             needed = deps.get((inst, var))
-            inputs = fed_inputs.get(inst, []) if needed is None else [(inst, n) for n in needed]
-            for key in inputs:
+            if needed is None:
+                node = ("every input of", inst)
+                if node not in before:
+                    before[node] = {feeding[key] for key in fed_inputs.get(inst, [])}
+                before[i].add(node)
+                continue
+            for key in [(inst, n) for n in needed]:
                 if key in feeding:
                     before[i].add(feeding[key])
         order, done, visiting = [], set(), []
+
+        def describe(i):
+            return f"{conns[i].source}->{conns[i].target}" if isinstance(i, int) else f"(every input of {i[1]})"
 
         def visit(i):
             if i in done:
                 return
             if i in visiting:
                 cycle = visiting[visiting.index(i):] + [i]
-                raise SystemError_(
-                    "algebraic loop through " + " -> ".join(f"{conns[j].source}->{conns[j].target}" for j in cycle)
-                )
+                raise SystemError_("algebraic loop through " + " -> ".join(describe(j) for j in cycle))
             visiting.append(i)
-            for j in sorted(before[i]):
+            for j in sorted(before[i], key=lambda j: (not isinstance(j, int), j if isinstance(j, int) else 0, str(j))):
                 visit(j)
             visiting.pop()
             done.add(i)
@@ -317,7 +330,9 @@ class CoSimulation:
         # pair: one getReal and one setReal per pair and level.
         level = {}
         for i in order:
-            level[i] = 1 + max((level[j] for j in before[i]), default=-1)
+            deepest = max((level[j] for j in before[i]), default=-1)
+            level[i] = deepest if not isinstance(i, int) else 1 + deepest
+        order = [i for i in order if isinstance(i, int)]
         pair = {i: (_split(conns[i].source, "source")[0], _split(conns[i].target, "target")[0]) for i in order}
         first_seen = {}
         for i in order:
@@ -390,13 +405,15 @@ class CoSimulation:
 
     def _instantiate(self):
         unzipped = {}
+        first = {}  # FMU file -> its first loaded instance
         loaded = []
         try:
             for inst in self.instances:
                 key = str(Path(inst.fmu).resolve())
                 if key not in unzipped:
                     unzipped[key] = _extract(key)
-                x = _Loaded(inst, unzipped[key], self._descriptions[key])
+                x = _Loaded(inst, unzipped[key], self._descriptions[key], first.get(key))
+                first.setdefault(key, x)
                 try:
                     x.fmu.instantiate(callbacks=x._callbacks, loggingOn=True)
                 except Exception:

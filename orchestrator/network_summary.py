@@ -91,6 +91,17 @@ def network_block(results, scenario, events=None) -> dict:
             else:
                 entry["lost"] += 1
                 reasons[kind] = reasons.get(kind, 0) + 1
+        t = results.time
+        for (sender, receiver), entry in links.items():
+            # age of what the receiver knows of the sender, on the recorded grid: a sawtooth that
+            # drops to the packet's age at each delivery (until the first one: the time since the start)
+            got = sorted((ta, stamp) for ta, kind, s_, r_, stamp in events if kind == "delivered" and (s_, r_) == (sender, receiver))
+            arrival = np.array([g[0] for g in got])
+            newest = np.maximum.accumulate(np.array([g[1] for g in got])) if got else np.array([])
+            k = np.searchsorted(arrival, t + 1e-9, side="right") - 1
+            age = np.where(k >= 0, t - newest[np.maximum(k, 0)] if got else 0.0, t - t[0])
+            entry["age_mean_s"] = float(age.mean())
+            entry["age_max_s"] = float(age.max())
         block["links"] = [links[k] for k in sorted(links)]
         block["lost_by_reason"] = dict(sorted(reasons.items()))
     return block

@@ -238,6 +238,9 @@ def _simulate_networked(loop, times, h, rtol, atol):
         u_d[k], u_d_dot[k], s_hat[k] = ud, udd, sh
         counters["tx"][k], counters["rx"][k], counters["lost"][k] = net.tx, net.rx, net.lost
         counters["age"][k] = net.age(t)
+        if k == T - 1:  # the stop time: like the FMU, which takes no step from there
+            events.extend(net.drain())
+            return
         point = loop.paths.at(lam)
         xi_dot = virtual_target_speed(x, y, psi, u, v, point, loop.gains, OPS) / point.ratio
         net.transmit(t, list(xi), list(xi_dot), list(x), list(y))

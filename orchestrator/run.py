@@ -22,7 +22,6 @@ from sync_fmu.slave import link_capacity
 
 from . import build, network_summary, network_table
 from .master import Connection, CoSimulation, CoSimulationError, Instance, Results
-from .reference import simulate
 from .scenario import formation_offsets
 
 ENGINES = ("cosim", "reference")
@@ -307,6 +306,8 @@ def run_scenario(scenario, settings: RunSettings, out_dir: Path, fmu_dir: Path, 
                 write_results(err.partial, out_dir)
             raise
     elif settings.engine == "reference":
+        from .reference import simulate  # scipy: imported only when asked for (it costs a second or two)
+
         results = simulate(scenario, stop_time, step_size, progress=progress)
         if is_networked(scenario):
             network_summary.write_event_log(results.network_events, out_dir / "network_events.csv")

@@ -385,3 +385,27 @@ def test_built_sync_fmu_state_holds_packets_in_flight_and_matches_the_class(fmu_
     rows = _drive_rows(lambda row: slave.set_real([vr[n] for n in row], list(row.values())), lambda: slave.get_real([vr[n] for n in _outputs()]),
                        slave.do_step, 0.0, 40.0)
     assert rows == before + after
+
+
+def test_summary_and_event_log_agree_in_both_engines(tmp_path, fmu_dir, capsys):
+    from orchestrator.cli import main
+
+    sc_name = "case1_acoustic"
+    blocks = {}
+    for engine in ("cosim", "reference"):
+        out = tmp_path / engine
+        assert main(["run", sc_name, "--engine", engine, "--stop-time", "45", "--out", str(out), "--fmus", str(fmu_dir), "--quiet"]) == 0
+        printed = capsys.readouterr().out
+        assert "lambda_2 1, lambda_max 4" in printed and "tau* = 24.7 s" in printed and "broadcasts, delivery ratio" in printed
+        s = json.loads((out / "summary.json").read_text())
+        net = s["network"]
+        log = (out / "network_events.csv").read_text().splitlines()
+        assert log[0] == "time,event,sender,receiver,stamp"
+        kinds = [line.split(",")[1] for line in log[1:]]
+        assert kinds.count("sent") == net["transmissions_total"] == sum(net["transmissions"]) == 9  # TDMA cycle 20 s: 3 + 2 + 2 + 2 slots in [0, 45)
+        assert kinds.count("delivered") == net["delivered"] == sum(lk["delivered"] for lk in net["links"])
+        assert len(kinds) - kinds.count("sent") - kinds.count("delivered") == net["lost"] == sum(net["lost_by_reason"].values())
+        assert 0.0 < net["age_mean_s"] < net["age_max_s"] < 45.0
+        assert s["final"]["sync_settling_time_s"] > 0 and s["final"]["sync_error_rms_tail"] > 0
+        blocks[engine] = net
+    assert blocks["cosim"] == blocks["reference"]
