@@ -186,7 +186,7 @@ def test_case1_acoustic_converges(fmu_dir):
     lost = sum(res.column(f"sync.lost_{i}")[-1] for i in range(1, 5))
     rx = sum(res.column(f"sync.rx_{i}")[-1] for i in range(1, 5))
     assert 0.1 < lost / (lost + rx) < 0.3  # 20 % Bernoulli loss
-    assert _tx_total(res) == 4 * 23  # TDMA: one broadcast per vehicle every 20 s, in [0, 450)
+    assert _tx_total(res) == 23 + 23 + 22 + 22  # TDMA: vehicle i sends at 5 (i - 1) + 20 m s, in [0, 450)
 
 
 def test_prediction_removes_the_steady_error_of_a_delay(fmu_dir):
