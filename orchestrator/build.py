@@ -55,7 +55,7 @@ class FmuSpec:
 
 
 VEHICLE = FmuSpec("AuvsyncVehicle", "vehicle_fmu", "vehicle", doc_modules=("vehicle_model",))
-CONTROLLER = FmuSpec("AuvsyncController", "controller_fmu", "controller", doc_modules=("control", "paths", "vehicle_model"))
+CONTROLLER = FmuSpec("AuvsyncController", "controller_fmu", "controller", doc_modules=("control", "paths", "survey_paths", "vehicle_model"))
 SPECS = {"vehicle": VEHICLE, "controller": CONTROLLER}
 
 

@@ -193,6 +193,11 @@ def main(argv=None) -> int:
                   + ", ".join(f"{x:.4f}" for x in final["u_d"]) + " m/s")
         for ph in summary.get("phases", []):
             print(f"  formation phase {ph['t_start']:g}-{ph['t_end']:g} s: error {ph['formation_error_abs_max']:.2e} m")
+        if "min_separation_m" in final:
+            print(f"closest approach {final['min_separation_m']:.3f} m ({' and '.join(final['min_separation_pair'])}, "
+                  f"t = {final['min_separation_time_s']:g} s)")
+        for warning in summary.get("warnings", []):
+            print(f"auvsync: warning: {warning}", file=sys.stderr)
         print(f"results: {args.out / 'results.csv'}, {args.out / 'summary.json'}")
         if args.plot:
             from .plots import plot_run

@@ -54,6 +54,8 @@ def _fmt(value) -> str:
 def _typed_value(parent, ns: str, fmi_type: str, value) -> None:
     if fmi_type == "Integer":
         ET.SubElement(parent, f"{ns}Integer", value=str(int(value)))
+    elif fmi_type == "String":
+        ET.SubElement(parent, f"{ns}String", value=str(value))
     else:
         ET.SubElement(parent, f"{ns}Real", value=_fmt(value))
 

@@ -410,10 +410,13 @@ class CoSimulation:
         by_name = {x.name: x for x in loaded}
         for inst in self.instances:
             x = by_name[inst.name]
-            reals, ints = [], []
+            reals, ints, strings = [], [], []
             for pname, value in inst.parameters.items():
                 v = x.vars[pname]
-                (ints if v.type in ("Integer", "Enumeration") else reals).append((v.valueReference, value))
+                kind = ints if v.type in ("Integer", "Enumeration") else strings if v.type == "String" else reals
+                kind.append((v.valueReference, value))
+            if strings:
+                self._call(x, "set parameters", x.fmu.setString, [vr for vr, _ in strings], [str(val) for _, val in strings])
             if reals:
                 self._call(x, "set parameters", x.fmu.setReal, [vr for vr, _ in reals], [float(val) for _, val in reals])
             if ints:

@@ -6,7 +6,8 @@
 * ``speeds.png``         surge speeds u_i and desired speeds u_d_i (Figs. 4, 8)
 * ``sync_errors.png``    pairwise errors s_ij and u_ij, linear and logarithmic (Figs. 5, 6)
 * ``tracking_errors.png`` along- and cross-track errors s_e, y_e (Fig. 8)
-* ``distances.png``      inter-vehicle distances (Fig. 8)
+* ``distances.png``      inter-vehicle distances (Fig. 8), the closest approach and
+                         ``[sync] safety_distance``
 
 Single-vehicle runs get the trajectory, speed and tracking-error figures.
 """
@@ -198,12 +199,22 @@ def plot_run(results, scenario, out_dir: Path, coordinate_unit: str = "") -> lis
     save(fig, "sync_errors.png")
 
     # --- inter-vehicle distances -------------------------------------------
+    from .separation import pairwise_distances
+
     fig, ax = plt.subplots(figsize=(8, 4.5))
+    all_pairs, D = pairwise_distances(results, scenario)
     for k, (i, j) in enumerate(show):
-        d = np.hypot(results.column(f"{names[i]}.x") - results.column(f"{names[j]}.x"),
-                     results.column(f"{names[i]}.y") - results.column(f"{names[j]}.y"))
-        ax.plot(t, d, color=colours[k % len(colours)], lw=1.2, label=f"{names[i]}-{names[j]}")
+        ax.plot(t, D[:, all_pairs.index((i, j))], color=colours[k % len(colours)], lw=1.2, label=f"{names[i]}-{names[j]}")
+    if len(show) < len(all_pairs):
+        ax.plot(t, D.min(axis=1), color="k", lw=0.9, ls="-.", label="closest pair")
+    row, k_min = np.unravel_index(int(np.argmin(D)), D.shape)
+    ax.plot(t[row], D[row, k_min], "kv", ms=7, label=f"closest approach {D[row, k_min]:.2f} m")
+    safety = scenario.sync.safety_distance
+    if safety is not None:
+        ax.axhline(safety, color="r", lw=1.2, ls="--", label=f"safety distance {safety:g} m")
+        ax.fill_between(t, 0.0, safety, color="r", alpha=0.08)
     _phase_lines(ax, scenario)
+    ax.set_ylim(bottom=0.0)
     ax.set_xlabel("time [s]")
     ax.set_ylabel("distance [m]")
     ax.set_title("inter-vehicle distances" + (" (dotted: formation changes)" if scenario.sync.schedule else ""))

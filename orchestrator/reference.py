@@ -27,6 +27,8 @@ from .master import Results
 from .scenario import formation_offsets
 
 OPS = array_ops()
+#: largest integration step [s] when a path's curvature jumps (waypoints, lawnmower)
+PIECEWISE_MAX_STEP = 0.5
 VEHICLE_OUTPUTS = ("x", "y", "psi", "u", "v", "r", "v_t", "beta")
 CONTROLLER_OUTPUTS = (
     "F", "Gamma", "lam", "s", "s_dot", "xi", "xi_dot", "path_ratio", "path_ratio_dot", "s_e", "y_e", "psi_e", "delta", "r_d",
@@ -39,6 +41,19 @@ def _signature(path):
     if hasattr(path, "a"):
         return (path.kind, len(path.a), len(path.b))
     return (path.kind,)
+
+
+def _batchable(path) -> bool:
+    """False for paths whose geometry lives in per-path tables (see :mod:`auvsync_core.survey_paths`)."""
+    while isinstance(path, Offset):
+        path = path.base
+    return getattr(path, "batchable", True)
+
+
+def _curvature_jumps(path) -> bool:
+    while isinstance(path, Offset):
+        path = path.base
+    return getattr(path, "curvature_jumps", False)
 
 
 def _stacked(paths):
@@ -62,10 +77,15 @@ class PathBatch:
 
     def __init__(self, paths):
         groups = {}
+        alone = {}
         for i, p in enumerate(paths):
-            groups.setdefault(_signature(p), []).append(i)
+            if _batchable(p):
+                groups.setdefault(_signature(p), []).append(i)
+            else:  # piecewise survey paths: each evaluates its own tables on an array of lambda
+                alone[i] = p
         self.n = len(paths)
         self.groups = [(np.array(idx), _stacked([paths[i] for i in idx])) for idx in groups.values()]
+        self.groups += [(np.array([i]), p) for i, p in alone.items()]
 
     def at(self, lam) -> PathPoint:
         """``lam`` has shape (..., N); every field of the result has the same shape."""
@@ -158,7 +178,11 @@ def simulate(scenario, stop_time, step_size, rtol=1e-10, atol=1e-10, progress=No
     loop = ClosedLoop(scenario, progress, stop_time)
     n_steps = int(round(stop_time / step_size))
     times = step_size * np.arange(n_steps + 1)
-    sol = solve_ivp(loop, (0.0, times[-1]), loop.initial_state(), method="DOP853", t_eval=times, rtol=rtol, atol=atol)
+    # A piecewise survey path has curvature jumps; steps sized on its smooth legs
+    # would leap over them and overflow in the rejected trial stages, so cap them.
+    max_step = PIECEWISE_MAX_STEP if any(_curvature_jumps(v.path) for v in scenario.vehicles) else np.inf
+    sol = solve_ivp(loop, (0.0, times[-1]), loop.initial_state(), method="DOP853", t_eval=times, rtol=rtol, atol=atol,
+                    max_step=max_step)
     if sol.status != 0:
         raise RuntimeError(f"reference integration failed at t = {sol.t[-1] if sol.t.size else 0.0:g} s: {sol.message}")
     Z = sol.y.T  # (T, 9N)

@@ -23,6 +23,7 @@ from . import build
 from .master import Connection, CoSimulation, CoSimulationError, Instance, Results
 from .reference import simulate
 from .scenario import formation_offsets
+from .separation import closest_approach, safety_warnings
 
 ENGINES = ("cosim", "reference")
 STATE = ("x", "y", "psi", "u", "v", "r")
@@ -236,11 +237,24 @@ def summarise(results: Results, scenario, settings: RunSettings, stop_time, step
         summary["units"]["sync_error_abs_max"] = "normalised coordinate xi/rho (rad for rho = R on circles, m for rho = 1 m)"
         if scenario.sync.schedule:
             summary["phases"] = formation_phases(results, scenario)
+    _add_separation(summary, results, scenario)
     if settings.engine == "cosim":
         summary["fmu_step_time_s"] = results.fmu_time_s
     else:
         summary["rhs_evaluations"] = results.rhs_evaluations
     return summary
+
+
+def _add_separation(summary: dict, results: Results, scenario) -> None:
+    """final.min_separation_m (time, pair) for two or more vehicles; warnings below [sync] safety_distance."""
+    closest = closest_approach(results, scenario)
+    if closest is None:
+        return
+    summary["final"].update(closest)
+    summary["units"].update(min_separation_m="m", min_separation_time_s="s")
+    if scenario.sync is not None and scenario.sync.safety_distance is not None:
+        summary["safety_distance_m"] = scenario.sync.safety_distance
+    summary["warnings"] = safety_warnings(results, scenario)
 
 
 def write_results(results: Results, out_dir: Path) -> Path:

@@ -24,6 +24,9 @@ from auvsync_core.formation import Phase, check_schedule, offsets_at
 from auvsync_core.paths import Circle, Line, Offset, Polynomial
 from auvsync_core.vehicle_model import PARAMETER_SETS, VehicleParameters
 
+from .survey_scenario import SURVEY_PATHS as _SURVEY_PATHS
+from .survey_scenario import survey_path
+
 MASTERS = ("gauss-seidel", "jacobi")
 
 
@@ -162,6 +165,8 @@ class SyncSpec:
     graph: Graph
     bands: tuple
     schedule: tuple = ()
+    #: distance [m] below which two vehicles are reported as too close (None: no check)
+    safety_distance: float | None = None
 
 
 @dataclass(frozen=True)
@@ -186,6 +191,10 @@ _PATH_FIELDS = {
     "line": ("x0", "y0", "chi"),
     "circle": ("x_c", "y_c", "R", "direction", "theta0"),
     "polynomial": ("a", "b"),
+    "waypoints": ("points", "turn_radius"),
+    "lawnmower": ("x0", "y0", "heading", "lanes", "lane_spacing", "lane_length", "turn_radius", "side"),
+    "spline": ("points",),
+    "lissajous": ("x_c", "y_c", "A", "B", "a", "b", "phase"),
 }
 
 
@@ -197,6 +206,8 @@ def _path(t: _Table):
         elif kind == "circle":
             R = t.number("R", positive=True)
             base = Circle(t.number("x_c", 0.0), t.number("y_c", 0.0), R, t.integer("direction", 1, choices=(1, -1)), t.number("theta0", 0.0))
+        elif kind in _SURVEY_PATHS:
+            base = survey_path(t, kind)
         else:
             a = t.numbers("a")
             b = t.numbers("b")
@@ -341,6 +352,7 @@ def _sync(t: _Table, vehicles, top: _Table) -> SyncSpec:
         check_bands(bands)
     except ValueError as err:
         raise ScenarioError(f"vehicles[*].speed_band: {err}") from None
+    safety = t.number("safety_distance", positive=True) if t.has("safety_distance") else None
     t.done()
     schedule = ()
     if top.has("formation"):
@@ -353,7 +365,7 @@ def _sync(t: _Table, vehicles, top: _Table) -> SyncSpec:
         except ValueError as err:
             raise ScenarioError(f"formation: {err}") from None
         schedule = tuple(phases)
-    return SyncSpec(graph, tuple(bands), schedule)
+    return SyncSpec(graph, tuple(bands), schedule, safety)
 
 
 def builtin_names() -> list:
@@ -399,7 +411,7 @@ def base_arc_length(path, lam: float) -> float:
     base = path
     while isinstance(base, Offset):
         base = base.base
-    if isinstance(base, (Line, Circle)):
+    if isinstance(base, (Line, Circle)) or base.kind == "waypoints":  # arc-length parameterised
         return float(lam)
     from scipy.integrate import quad
 

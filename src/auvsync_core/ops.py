@@ -13,6 +13,7 @@ a branch, so callers keep both alternatives finite.
 
 from __future__ import annotations
 
+import bisect
 import math
 from types import SimpleNamespace
 
@@ -23,6 +24,16 @@ def _where(condition, if_true, if_false):
 
 def _clip(value, lower, upper):
     return lower if value < lower else (upper if value > upper else value)
+
+
+def _segment(breaks, value):
+    """Index i of the last break <= value, clamped to 0 .. len(breaks) - 1 (the piece of a piecewise path)."""
+    i = bisect.bisect_right(breaks, value) - 1
+    return 0 if i < 0 else i
+
+
+def _take(table, index):
+    return table[index]
 
 
 def _sign(value):
@@ -40,6 +51,8 @@ SCALAR = SimpleNamespace(
     where=_where,
     clip=_clip,
     sign=_sign,
+    segment=_segment,
+    take=_take,
     pi=math.pi,
 )
 
@@ -58,5 +71,7 @@ def array_ops():
         where=np.where,
         clip=np.clip,
         sign=np.sign,
+        segment=lambda breaks, value: np.clip(np.searchsorted(breaks, value, side="right") - 1, 0, len(breaks) - 1),
+        take=lambda table, index: np.asarray(table, dtype=float)[index],
         pi=math.pi,
     )

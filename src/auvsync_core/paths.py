@@ -171,27 +171,41 @@ class Polynomial:
             raise ValueError("polynomial path: a and b are constant, the curve is a single point")
 
     def at(self, lam, ops=SCALAR) -> PathPoint:
-        x0, x1, x2, x3, x4 = _poly_derivatives(self.a, lam, 4)
-        y0, y1, y2, y3, y4 = _poly_derivatives(self.b, lam, 4)
-        sigma2 = x1 * x1 + y1 * y1
-        sigma = ops.sqrt(sigma2)
-        # Curvature numerator N = x' y'' - y' x'' and its lambda-derivatives;
-        # P = x' x'' + y' y'' = sigma sigma'.
-        N = x1 * y2 - y1 * x2
-        N1 = x1 * y3 - y1 * x3
-        N2 = x1 * y4 - y1 * x4 + x2 * y3 - y2 * x3
-        P = x1 * x2 + y1 * y2
-        P1 = x2 * x2 + y2 * y2 + x1 * x3 + y1 * y3
-        s3 = sigma2 * sigma
-        s5 = s3 * sigma2
-        s7 = s5 * sigma2
-        c_c = N / s3
-        dc_dlam = N1 / s3 - 3.0 * N * P / s5
-        d2c_dlam2 = N2 / s3 - 6.0 * N1 * P / s5 - 3.0 * N * P1 / s5 + 15.0 * N * P * P / s7
-        g_c = dc_dlam / sigma
-        # d/ds (dc/dlam / sigma) = (d2c/dlam2 / sigma - dc/dlam sigma' / sigma^2) / sigma
-        h_c = (d2c_dlam2 - dc_dlam * P / sigma2) / sigma2
-        return PathPoint(x0, y0, ops.atan2(y1, x1), sigma, c_c, g_c, h_c, 1.0 + 0.0 * lam, 0.0 * lam)
+        return geometry_from_derivatives(_poly_derivatives(self.a, lam, 4), _poly_derivatives(self.b, lam, 4), ops)
+
+
+def geometry_from_derivatives(xd, yd, ops=SCALAR) -> PathPoint:
+    """Geometry of a regular curve from x(lambda), y(lambda) and their first four lambda-derivatives.
+
+    ``xd`` and ``yd`` are (x, x', x'', x''', x''''); sigma = |p'|, c_c = (x' y'' - y' x'') / sigma^3
+    and g_c, h_c its first two arc-length derivatives.
+    """
+    x0, x1, x2, x3, x4 = xd
+    y0, y1, y2, y3, y4 = yd
+    sigma2 = x1 * x1 + y1 * y1
+    sigma = ops.sqrt(sigma2)
+    # Curvature numerator N = x' y'' - y' x'' and its lambda-derivatives;
+    # P = x' x'' + y' y'' = sigma sigma'.
+    N = x1 * y2 - y1 * x2
+    N1 = x1 * y3 - y1 * x3
+    N2 = x1 * y4 - y1 * x4 + x2 * y3 - y2 * x3
+    P = x1 * x2 + y1 * y2
+    P1 = x2 * x2 + y2 * y2 + x1 * x3 + y1 * y3
+    s3 = sigma2 * sigma
+    s5 = s3 * sigma2
+    s7 = s5 * sigma2
+    c_c = N / s3
+    dc_dlam = N1 / s3 - 3.0 * N * P / s5
+    d2c_dlam2 = N2 / s3 - 6.0 * N1 * P / s5 - 3.0 * N * P1 / s5 + 15.0 * N * P * P / s7
+    g_c = dc_dlam / sigma
+    # d/ds (dc/dlam / sigma) = (d2c/dlam2 / sigma - dc/dlam sigma' / sigma^2) / sigma
+    h_c = (d2c_dlam2 - dc_dlam * P / sigma2) / sigma2
+    zero = 0.0 * sigma
+    return PathPoint(x0, y0, ops.atan2(y1, x1), sigma, c_c, g_c, h_c, 1.0 + zero, zero)
+
+
+#: public name of the polynomial evaluator (value and derivatives), for other path families
+poly_derivatives = _poly_derivatives
 
 
 @dataclass(frozen=True)
@@ -214,6 +228,9 @@ class Offset:
             raise ValueError(
                 f"offset path: lateral offset d = {self.d!r} m puts the curve through or past the circle's centre (R = {self.base.R!r} m)"
             )
+        check = getattr(self.base, "check_offset", None)  # survey paths know where their offsets stop being curves
+        if check is not None:
+            check(self.d)
 
     @property
     def period(self):

@@ -47,7 +47,8 @@ GAINS = (
 )
 
 PATH = (
-    Var("path_type", "parameter", "1", "path geometry: 0 line, 1 circle, 2 polynomial", 0, kind="Integer", min=0, max=2),
+    Var("path_type", "parameter", "1", "path geometry: 0 line, 1 circle, 2 polynomial, 3 waypoints, 4 spline, 5 lissajous", 0,
+        kind="Integer", min=0, max=5),
     Var("path_offset", "parameter", "m", "lateral offset of the path, positive to the left of its direction", 0.0),
     Var("line_x0", "parameter", "m", "line: x of the point at lambda = 0", 0.0),
     Var("line_y0", "parameter", "m", "line: y of the point at lambda = 0", 0.0),
@@ -61,6 +62,16 @@ PATH = (
     Var(f"poly_{axis}{i}", "parameter", "m", f"polynomial: coefficient {axis}_{i} of lambda^{i - 1} in {'x' if axis == 'a' else 'y'}(lambda)", 0.0)
     for axis in ("a", "b")
     for i in range(1, N_POLY + 1)
+) + (
+    Var("path_points", "parameter", "1", "waypoints and spline: the points as text 'x0 y0; x1 y1; ...' [m]", "0 0; 100 0", kind="String"),
+    Var("path_turn_radius", "parameter", "m", "waypoints: radius of the arcs joining the legs", 5.0, min=0.0),
+    Var("liss_x_c", "parameter", "m", "lissajous: x of the centre", 0.0),
+    Var("liss_y_c", "parameter", "m", "lissajous: y of the centre", 0.0),
+    Var("liss_A", "parameter", "m", "lissajous: amplitude in x, x = x_c + A sin(a lambda + phase)", 40.0, min=0.0),
+    Var("liss_B", "parameter", "m", "lissajous: amplitude in y, y = y_c + B sin(b lambda)", 20.0, min=0.0),
+    Var("liss_a", "parameter", "1", "lissajous: integer frequency a of x", 1, kind="Integer", min=1),
+    Var("liss_b", "parameter", "1", "lissajous: integer frequency b of y (a = 1, b = 2: figure eight)", 2, kind="Integer", min=1),
+    Var("liss_phase", "parameter", "rad", "lissajous: phase of x", 0.0),
 )
 
 STATE_INPUTS = ("x", "y", "psi", "u", "v", "r")

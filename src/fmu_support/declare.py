@@ -14,7 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Optional
 
-from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Variability, Integer, Real
+from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Variability, Integer, Real, String
 
 
 @dataclass(frozen=True)
@@ -28,7 +28,7 @@ class Var:
     unit: str
     description: str
     start: float = 0.0
-    #: "Real" or "Integer"
+    #: "Real", "Integer" or "String" (String: parameters only, ``start`` is the text)
     kind: str = "Real"
     min: Optional[float] = None
     max: Optional[float] = None
@@ -84,9 +84,11 @@ def register(slave, variables) -> None:
     for var in variables:
         if var.unit not in UNITS:
             raise ValueError(f"variable {var.name}: unknown unit {var.unit!r}")
+        if var.kind == "String" and var.causality != "parameter":
+            raise ValueError(f"variable {var.name}: String variables are parameters only")
         if not hasattr(slave, var.name):
-            setattr(slave, var.name, int(var.start) if var.kind == "Integer" else float(var.start))
-        cls = Integer if var.kind == "Integer" else Real
+            setattr(slave, var.name, _typed_start(var))
+        cls = {"Integer": Integer, "String": String}.get(var.kind, Real)
         causality = _CAUSALITY[var.causality]
         if var.causality == "parameter":
             variability = Fmi2Variability.fixed
@@ -102,9 +104,11 @@ def register(slave, variables) -> None:
             setter = _dirty_setter(slave, var.name, var.kind, stale=var.causality == "parameter")
         elif var.kind == "Integer":
             setter = _int_setter(slave, var.name)
+        extra = {"start": str(var.start)} if var.kind == "String" else {}
         slave.register_variable(
             cls(
                 var.name,
+                **extra,
                 causality=causality,
                 description=var.description,
                 variability=variability,
@@ -113,6 +117,14 @@ def register(slave, variables) -> None:
                 setter=setter,
             )
         )
+
+
+def _typed_start(var: Var):
+    if var.kind == "Integer":
+        return int(var.start)
+    if var.kind == "String":
+        return str(var.start)
+    return float(var.start)
 
 
 def _lazy_getter(slave, name):
