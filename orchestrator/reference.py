@@ -38,7 +38,7 @@ CONTROLLER_OUTPUTS = (
 def _signature(path):
     if isinstance(path, Offset):
         return ("offset",) + _signature(path.base)
-    if hasattr(path, "a"):
+    if path.kind == "polynomial":
         return (path.kind, len(path.a), len(path.b))
     return (path.kind,)
 

@@ -76,4 +76,6 @@ def survey_path(t, kind: str):
         field = _field_of(message, ("turn_radius", "lane_spacing", "lane_length", "lanes", "points", "a", "b", "A", "B"))
         if field is None:
             raise ScenarioError(f"{t.where}: {message}") from None
+        if message.startswith(f"{field} must"):  # "a must be ..." -> "path.a: must be ..."
+            message = message[len(field) + 1:]
         raise _error(t.where, field, message) from None

@@ -32,6 +32,8 @@ def drive(spec):
     for name, value in spec.get("parameters", {}).items():
         if types[name] == "Integer":
             fmu.setInteger([vr[name]], [int(value)])
+        elif types[name] == "String":
+            fmu.setString([vr[name]], [value])
         else:
             fmu.setReal([vr[name]], [float(value)])
     fmu.setupExperiment(startTime=0.0)
