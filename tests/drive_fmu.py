@@ -58,3 +58,12 @@ if __name__ == "__main__":
     with open(sys.argv[1]) as f:
         spec = json.load(f)
     json.dump({"rows": drive(spec), "modules": sorted(m for m in sys.modules if m.startswith("auvsync"))}, sys.stdout)
+    sys.stdout.flush()
+    # Leave without running the C exit handlers: pythonfmu 0.7.0's library destroys its
+    # static PyState (a std::shared_ptr, via __cxa_atexit) and then, in its
+    # __attribute__((destructor)) onLibraryUnload, assigns to it again - a use after free
+    # (valgrind: "Invalid read ... in finalizePythonInterpreter") that aborts the process
+    # ("corrupted double-linked list") depending on the heap layout, after the run is done.
+    import os
+
+    os._exit(0)

@@ -1,0 +1,75 @@
+"""Survey paths (not a test): prints how the law tracks each built-in survey scenario.
+
+    python benchmarks/survey.py [--scenario NAME ...]
+
+For each scenario it runs the co-simulation and the reference once over the
+scenario's stop time and prints: the largest |y_e| on the straight pieces
+(c_c = 0) and on the curved pieces after the first 10 s (the vehicles start
+off their paths), the steady |y_e| over the last 20 s, the largest position
+gap between the two engines, the final synchronisation error, the closest
+approach, the largest |Gamma| step between samples (the curvature jumps of a
+waypoint path make Gamma jump) and both wall times.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path[:0] = [str(ROOT / "src"), str(ROOT)]
+
+from auvsync_core.ops import array_ops  # noqa: E402
+from orchestrator.reference import simulate  # noqa: E402
+from orchestrator.run import fmu_paths, run_cosim, sync_errors  # noqa: E402
+from orchestrator.scenario import load_scenario  # noqa: E402
+from orchestrator.separation import closest_approach  # noqa: E402
+
+SCENARIOS = ("survey_lawnmower", "survey_waypoints", "survey_spline", "survey_lissajous")
+SETTLED = 10.0  # s
+
+
+def report(name: str, fmu_dir: Path) -> None:
+    sc = load_scenario(name)
+    T, h = sc.experiment.stop_time, sc.experiment.step_size
+    cos = run_cosim(sc, fmu_dir, "gauss-seidel", T, h)
+    ref = simulate(sc, T, h)
+    t = cos.time
+    ops = array_ops()
+    for v in sc.vehicles:
+        lam = cos.column(f"{v.name}_ctrl.lam")
+        straight = v.path.at(lam, ops).c_c == 0.0
+        y_e = np.abs(cos.column(f"{v.name}_ctrl.y_e"))
+        late = t >= SETTLED
+        legs = y_e[straight & late].max() if (straight & late).any() else float("nan")
+        curves = y_e[~straight & late].max() if (~straight & late).any() else float("nan")
+        gap = np.hypot(cos.column(f"{v.name}.x") - ref.column(f"{v.name}.x"), cos.column(f"{v.name}.y") - ref.column(f"{v.name}.y")).max()
+        dG = np.abs(np.diff(cos.column(f"{v.name}_ctrl.Gamma")))[t[1:] >= SETTLED].max()
+        print(f"{name:18s} {v.name}: |y_e| max straight {legs:.4f} m, curved {curves:.4f} m, last 20 s {y_e[t >= T - 20].max():.2e} m; "
+              f"cosim-ref {gap:.2e} m; max |dGamma| per step {dG:.3g} N m")
+    extra = []
+    if sc.fleet:
+        extra.append(f"final sync error {sync_errors(cos, sc)[-1]:.2e}, max after {SETTLED:g} s {sync_errors(cos, sc)[t >= SETTLED].max():.3f}")
+    closest = closest_approach(cos, sc)
+    if closest:
+        extra.append(f"closest approach {closest['min_separation_m']:.3f} m at {closest['min_separation_time_s']:.2f} s")
+    extra.append(f"wall: cosim {cos.wall_time_s:.2f} s, reference {ref.wall_time_s:.2f} s for {T:g} s")
+    print(f"{name:18s} " + "; ".join(extra))
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--scenario", action="append", choices=SCENARIOS)
+    args = parser.parse_args()
+    fmu_dir = ROOT / "fmus"
+    fmu_paths(fmu_dir)
+    for name in args.scenario or SCENARIOS:
+        report(name, fmu_dir)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
