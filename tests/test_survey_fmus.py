@@ -162,3 +162,41 @@ def test_ssp_and_osp_exports_carry_the_points_as_string_parameters(fmu_dir, tmp_
     assert f'<ssv:String value="{expected}"' in text
     osp = export_osp(sc, tmp_path / "osp", fmu_dir).read_text()
     assert f'<String value="{expected}"' in osp
+
+
+def test_ecos_and_libcosim_set_the_string_parameters_and_fly_the_lawnmower(fmu_dir, tmp_path):
+    """Third-party C++ masters read path_points from the SSP/OSP exports: the same turn as our Jacobi master."""
+    from ecospy import EcosSimulation
+
+    from orchestrator.export import PARAMETER_SET, export_osp, export_ssp
+    from orchestrator.master import CoSimulation
+    from orchestrator.run import fmu_paths, system
+    from orchestrator.scenario import load_scenario
+    from tests.test_hosts import _libcosim
+
+    sc = load_scenario("survey_lawnmower")
+    instances, connections, fixed, signals = system(sc, fmu_paths(fmu_dir, 2))
+    steps = 4500  # 45 s: into the first U-turn
+    ours = CoSimulation(instances, connections, fixed, signals=signals).run(steps * 0.01, 0.01, "jacobi")
+
+    def gap(get, k):
+        return max(math.hypot(get(f"auv{i}_vehicle", "x") - ours.column(f"auv{i}.x")[k],
+                              get(f"auv{i}_vehicle", "y") - ours.column(f"auv{i}.y")[k]) for i in (1, 2))
+
+    ssp = export_ssp(sc, tmp_path / "mower.ssp", fmu_dir)
+    worst = 0.0
+    with EcosSimulation(step_size=0.01, ssp_path=str(ssp)) as sim:
+        sim.init(parameter_set=PARAMETER_SET)
+        for k in range(1, steps + 1):
+            sim.step()
+            worst = max(worst, gap(lambda inst, var: sim.get_real(f"{inst}::{var}"), k))
+        y_ecos = sim.get_real("auv1_vehicle::y")
+        sim.terminate()
+    assert worst < 1e-6
+    assert y_ecos > 4.0  # turning towards the second lane: the waypoints, not the default path, were set
+    ex, get = _libcosim(export_osp(sc, tmp_path / "osp", fmu_dir).parent)
+    worst = 0.0
+    for k in range(1, steps + 1):
+        ex.step()
+        worst = max(worst, gap(get, k))
+    assert worst < 1e-6 and get("auv1_vehicle", "y") > 4.0
