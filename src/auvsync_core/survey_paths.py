@@ -368,6 +368,13 @@ class Spline:
     def check_offset(self, d: float) -> None:
         _check_offset(self, d, self.knots[0], self.knots[-1], 40 * (len(self.points) - 1))
 
+    def velocity(self, lam: float) -> tuple:
+        """(x', y') at lambda (floats)."""
+        starts, cx, cy = self._tables
+        i = SCALAR.segment(starts, lam)
+        u = lam - starts[i]
+        return poly_derivatives([c[i] for c in cx], u, 1)[1], poly_derivatives([c[i] for c in cy], u, 1)[1]
+
     def at(self, lam, ops=SCALAR) -> PathPoint:
         starts, cx, cy = self._tables
         i = ops.segment(starts, lam)
@@ -407,6 +414,10 @@ class Lissajous:
     def check_offset(self, d: float) -> None:
         _check_offset(self, d, 0.0, 2.0 * math.pi, 400 * max(self.a, self.b))
 
+    def velocity(self, lam: float) -> tuple:
+        """(x', y') at lambda (floats) [m/rad]."""
+        return self.a * self.A * math.cos(self.a * lam + self.phase), self.b * self.B * math.cos(self.b * lam)
+
     def at(self, lam, ops=SCALAR) -> PathPoint:
         wa, wb = self.a, self.b
         ta = wa * lam + self.phase
@@ -423,22 +434,11 @@ def _samples(lo: float, hi: float, n: int):
 
 
 def _check_regular(path, lo: float, hi: float, n: int, kind: str) -> None:
-    scale = max(abs(path.at(lo).sigma), 1e-300)
+    """Refuse a curve whose velocity p'(lambda) vanishes (a cusp: no tangent, infinite curvature) on a sampled grid."""
+    scale = max(math.hypot(*path.velocity(lo)), 1e-300)
     for lam in _samples(lo, hi, n):
-        sigma = math.hypot(*_tangent(path, lam))
-        if sigma <= 1e-6 * scale:
+        if math.hypot(*path.velocity(lam)) <= 1e-6 * scale:
             raise ValueError(f"{kind} path: the curve has a cusp (p'(lambda) = 0) near lambda = {lam:.6g}; the law needs a regular path")
-
-
-def _tangent(path, lam):
-    if isinstance(path, Lissajous):
-        return path.a * path.A * math.cos(path.a * lam + path.phase), path.b * path.B * math.cos(path.b * lam)
-    starts, cx, cy = path._tables
-    import bisect
-
-    i = min(max(bisect.bisect_right(starts, lam) - 1, 0), len(starts) - 1)
-    u = lam - starts[i]
-    return poly_derivatives([c[i] for c in cx], u, 1)[1], poly_derivatives([c[i] for c in cy], u, 1)[1]
 
 
 def _check_offset(path, d: float, lo: float, hi: float, n: int) -> None:
