@@ -253,32 +253,37 @@ def lawnmower(x0: float = 0.0, y0: float = 0.0, heading: float = 0.0, lanes: int
 
 
 def _solve_banded(rows, rhs, band: int) -> list:
-    """Solve A z = rhs by Gaussian elimination with partial pivoting, A given as dense rows with |i - j| <= band."""
+    """Solve A z = rhs by Gaussian elimination with partial pivoting; A as sparse rows {column: value}, |i - j| <= band.
+
+    Row exchanges within the band make the fill-in reach at most 2 band right of the diagonal,
+    so the cost is O(n band^2).
+    """
     n = len(rhs)
-    a = [list(r) for r in rows]
+    a = [dict(r) for r in rows]
     b = list(rhs)
     for k in range(n):
         last = min(n, k + band + 1)
-        p = max(range(k, last), key=lambda i: abs(a[i][k]))
-        if abs(a[p][k]) < 1e-300:
+        p = max(range(k, last), key=lambda i: abs(a[i].get(k, 0.0)))
+        pivot = a[p].get(k, 0.0)
+        if abs(pivot) < 1e-300:
             raise ValueError("spline path: the interpolation system is singular (points too few or degenerate)")
         if p != k:
             a[k], a[p] = a[p], a[k]
             b[k], b[p] = b[p], b[k]
-        right = min(n, k + 2 * band + 1)  # fill-in of partial pivoting stays within 2 band
-        pivot = a[k][k]
+        row_k = a[k]
         for i in range(k + 1, last):
-            f = a[i][k] / pivot
+            f = a[i].get(k, 0.0) / pivot
             if f != 0.0:
-                row_i, row_k = a[i], a[k]
-                for j in range(k, right):
-                    row_i[j] -= f * row_k[j]
+                row_i = a[i]
+                for j, value in row_k.items():
+                    if j >= k:
+                        row_i[j] = row_i.get(j, 0.0) - f * value
                 b[i] -= f * b[k]
     z = [0.0] * n
     for k in range(n - 1, -1, -1):
-        right = min(n, k + 2 * band + 1)
-        acc = b[k] - sum(a[k][j] * z[j] for j in range(k + 1, right))
-        z[k] = acc / a[k][k]
+        row = a[k]
+        acc = b[k] - sum(value * z[j] for j, value in row.items() if j > k)
+        z[k] = acc / row[k]
     return z
 
 
@@ -302,33 +307,45 @@ def _third_fourth(c, u):
 
 
 def _quintic_axis(knots, values) -> list:
-    """Per-segment coefficients of the natural C^4 quintic spline of one coordinate."""
+    """Per-segment coefficients of the natural C^4 quintic spline of one coordinate.
+
+    Unknowns z = (D_0, E_0, D_1, E_1, ...), the slope and second derivative at each knot.
+    Equations: p''' = p'''' = 0 at both ends and continuity of p''' and p'''' at every
+    interior knot.  Each equation is affine in the unknowns of at most three neighbouring
+    knots; its coefficients are read off by evaluating it at local unit vectors.
+    """
     n = len(knots)
     h = [knots[i + 1] - knots[i] for i in range(n - 1)]
 
     def segment(i, z):
         return _hermite5(values[i], values[i + 1], z[2 * i], z[2 * i + 1], z[2 * i + 2], z[2 * i + 3], h[i])
 
-    def residuals(z):
-        out = list(_third_fourth(segment(0, z), 0.0))
-        for i in range(1, n - 1):
-            left = _third_fourth(segment(i - 1, z), h[i - 1])
-            right = _third_fourth(segment(i, z), 0.0)
-            out += [left[0] - right[0], left[1] - right[1]]
-        out += list(_third_fourth(segment(n - 2, z), h[n - 2]))
-        return out
+    def equations(i, z):  # the two equations that belong to knot i
+        if i == 0:
+            return _third_fourth(segment(0, z), 0.0)
+        if i == n - 1:
+            return _third_fourth(segment(n - 2, z), h[n - 2])
+        left = _third_fourth(segment(i - 1, z), h[i - 1])
+        right = _third_fourth(segment(i, z), 0.0)
+        return left[0] - right[0], left[1] - right[1]
 
-    # The residuals are affine in z = (D_0, E_0, D_1, E_1, ...): read off the matrix column by column.
     size = 2 * n
-    r0 = residuals([0.0] * size)
-    rows = [[0.0] * size for _ in range(size)]
-    for j in range(size):
-        e = [0.0] * size
-        e[j] = 1.0
-        col = residuals(e)
-        for i in range(size):
-            rows[i][j] = col[i] - r0[i]
-    z = _solve_banded(rows, [-r for r in r0], band=5)
+    rows, rhs = [], []
+    z = [0.0] * size
+    for i in range(n):
+        columns = range(2 * max(i - 1, 0), 2 * min(i + 1, n - 1) + 2)
+        r0 = equations(i, z)
+        pair = [{}, {}]
+        for j in columns:
+            z[j] = 1.0
+            r = equations(i, z)
+            z[j] = 0.0
+            for m in (0, 1):
+                if r[m] != r0[m]:
+                    pair[m][j] = r[m] - r0[m]
+        rows += pair
+        rhs += [-r0[0], -r0[1]]
+    z = _solve_banded(rows, rhs, band=5)
     return [segment(i, z) for i in range(n - 1)]
 
 
