@@ -177,3 +177,75 @@ def test_fmu_parameters_round_trip(path):
 def test_invalid_survey_paths(bad, match):
     with pytest.raises(ValueError, match=match):
         bad()
+
+
+def _random_waypoints(rng):
+    """A random polyline with turns of 20-150 degrees and the largest radius every leg holds, times 0.9."""
+    heading, x, y = rng.uniform(-math.pi, math.pi), rng.uniform(-50, 50), rng.uniform(-50, 50)
+    points = [(x, y)]
+    for _ in range(rng.randint(1, 7)):
+        length = rng.uniform(5.0, 60.0)
+        x, y = x + length * math.cos(heading), y + length * math.sin(heading)
+        points.append((x, y))
+        heading += rng.choice((-1, 1)) * math.radians(rng.uniform(20.0, 150.0))
+    legs = [math.dist(points[k], points[k + 1]) for k in range(len(points) - 1)]
+    turns = [0.0] + [abs(wrap_angle(math.atan2(points[k + 1][1] - points[k][1], points[k + 1][0] - points[k][0])
+                                    - math.atan2(points[k][1] - points[k - 1][1], points[k][0] - points[k - 1][0])))
+                     for k in range(1, len(points) - 1)] + [0.0]
+    holds = [L / (math.tan(turns[k] / 2) + math.tan(turns[k + 1] / 2)) for k, L in enumerate(legs) if turns[k] + turns[k + 1] > 0]
+    return Waypoints(tuple(points), 0.9 * min(holds + [20.0]))
+
+
+def test_random_waypoint_paths_are_g1_and_pass_near_every_corner():
+    import random
+
+    rng = random.Random(20261214)
+    for _ in range(40):
+        path = _random_waypoints(rng)
+        R = path.turn_radius
+        starts = path._tables[0]
+        for s in starts[1:]:  # continuous position and unwrapped tangent angle at every joint
+            a, b = path.at(s - 1e-9), path.at(s + 1e-9)
+            assert math.hypot(a.x - b.x, a.y - b.y) < 1e-7 and abs(a.psi_F - b.psi_F) < 1e-7
+        lam = np.linspace(-5.0, path.length + 5.0, 4000)
+        p = path.at(lam, array_ops())
+        # the middle of corner k's arc lies on the corner's bisector, R (1/cos(theta/2) - 1) from the corner
+        pts = np.array(path.points)
+        arcs = [(s0, s1) for s0, s1, c in zip(starts, list(starts[1:]) + [math.inf], path._tables[4]) if c != 0.0]
+        assert len(arcs) == len(pts) - 2
+        for k, (s0, s1) in enumerate(arcs, start=1):
+            d_in, d_out = pts[k] - pts[k - 1], pts[k + 1] - pts[k]
+            theta = abs(wrap_angle(math.atan2(d_out[1], d_out[0]) - math.atan2(d_in[1], d_in[0])))
+            assert s1 - s0 == pytest.approx(R * theta, rel=1e-12)
+            mid = path.at(0.5 * (s0 + s1))
+            assert math.hypot(mid.x - pts[k][0], mid.y - pts[k][1]) == pytest.approx(R * (1 / math.cos(theta / 2) - 1), rel=1e-9, abs=1e-9)
+        # the end is reached at the last point, and lambda is arc length
+        end = path.at(path.length)
+        assert math.hypot(end.x - pts[-1][0], end.y - pts[-1][1]) < 1e-8
+        steps = np.hypot(np.diff(p.x), np.diff(p.y))
+        assert steps.sum() == pytest.approx(lam[-1] - lam[0], rel=1e-5)
+
+
+def test_random_splines_interpolate_and_are_c4():
+    import random
+
+    rng = random.Random(7)
+    for _ in range(25):
+        n = rng.randint(3, 14)
+        x, y, heading, pts = 0.0, 0.0, 0.0, [(0.0, 0.0)]
+        for _ in range(n - 1):
+            heading += rng.uniform(-1.0, 1.0)
+            step = rng.uniform(5.0, 25.0)
+            x, y = x + step * math.cos(heading), y + step * math.sin(heading)
+            pts.append((x, y))
+        path = Spline(tuple(pts))
+        for (px, py), knot in zip(pts, path.knots):
+            p = path.at(knot)
+            assert math.hypot(p.x - px, p.y - py) < 1e-9
+        grid = np.linspace(path.knots[0], path.knots[-1], 2000)
+        geo = path.at(grid, array_ops())
+        scale = {f: np.abs(getattr(geo, f)).max() + 1e-12 for f in ("c_c", "g_c", "h_c")}
+        for knot in path.knots[1:-1]:
+            a, b = path.at(knot - 1e-7), path.at(knot + 1e-7)
+            for f in ("c_c", "g_c", "h_c"):
+                assert abs(getattr(a, f) - getattr(b, f)) < 1e-5 * scale[f], (n, knot, f)
