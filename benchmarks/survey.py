@@ -1,6 +1,6 @@
 """Survey paths (not a test): prints how the law tracks each built-in survey scenario.
 
-    python benchmarks/survey.py [--scenario NAME ...]
+    python benchmarks/survey.py [--scenario NAME ...] [--radius-sweep]
 
 For each scenario it runs the co-simulation and the reference once over the
 scenario's stop time and prints: the largest |y_e| on the straight pieces
@@ -8,13 +8,16 @@ scenario's stop time and prints: the largest |y_e| on the straight pieces
 off their paths), the steady |y_e| over the last 20 s, the largest position
 gap between the two engines, the final synchronisation error, the closest
 approach, the largest |Gamma| step between samples (the curvature jumps of a
-waypoint path make Gamma jump) and both wall times.
+waypoint path make Gamma jump) and both wall times.  ``--radius-sweep``
+instead flies ``survey_waypoints`` with turn radii of 2-15 m at 1 and 1.5 m/s
+and prints the largest |y_e| on its legs and arcs and the largest |Gamma|.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +26,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path[:0] = [str(ROOT / "src"), str(ROOT)]
 
 from auvsync_core.ops import array_ops  # noqa: E402
+from auvsync_core.survey_paths import Waypoints  # noqa: E402
 from orchestrator.reference import simulate  # noqa: E402
 from orchestrator.run import fmu_paths, run_cosim, sync_errors  # noqa: E402
 from orchestrator.scenario import load_scenario  # noqa: E402
@@ -60,12 +64,34 @@ def report(name: str, fmu_dir: Path) -> None:
     print(f"{name:18s} " + "; ".join(extra))
 
 
+def radius_sweep(fmu_dir: Path) -> None:
+    sc = load_scenario("survey_waypoints")
+    v = sc.vehicles[0]
+    ops = array_ops()
+    for R in (2.0, 4.0, 6.0, 10.0, 15.0):
+        for u_d in (1.0, 1.5):
+            path = Waypoints(v.path.points, R)
+            run = replace(sc, vehicles=(replace(v, path=path, u_d=u_d),))
+            res = run_cosim(run, fmu_dir, "gauss-seidel", round(190.0 / u_d), 0.01)
+            t = res.time
+            late = t >= SETTLED
+            straight = path.at(res.column("auv1_ctrl.lam"), ops).c_c == 0.0
+            y_e = np.abs(res.column("auv1_ctrl.y_e"))
+            gamma = np.abs(res.column("auv1_ctrl.Gamma"))[late].max()
+            print(f"turn_radius {R:4.1f} m, u_d {u_d} m/s: |y_e| max on legs {y_e[straight & late].max():.4f} m, "
+                  f"on arcs {y_e[~straight & late].max():.4f} m; |Gamma| max {gamma:.1f} N m")
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--scenario", action="append", choices=SCENARIOS)
+    parser.add_argument("--radius-sweep", action="store_true", help="survey_waypoints at several turn radii and speeds")
     args = parser.parse_args()
     fmu_dir = ROOT / "fmus"
     fmu_paths(fmu_dir)
+    if args.radius_sweep:
+        radius_sweep(fmu_dir)
+        return 0
     for name in args.scenario or SCENARIOS:
         report(name, fmu_dir)
     return 0
