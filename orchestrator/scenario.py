@@ -365,7 +365,7 @@ def _sync(t: _Table, vehicles, top: _Table) -> SyncSpec:
         except ValueError as err:
             raise ScenarioError(f"formation: {err}") from None
         schedule = tuple(phases)
-    return SyncSpec(graph, tuple(bands), schedule, safety)
+    return SyncSpec(graph, tuple(bands), schedule, safety_distance=safety)
 
 
 def builtin_names() -> list:
