@@ -29,6 +29,8 @@ from .master import Results
 from .scenario import formation_offsets
 
 OPS = array_ops()
+#: largest integration step [s] when a path's curvature jumps (waypoints, lawnmower)
+PIECEWISE_MAX_STEP = 0.5
 VEHICLE_OUTPUTS = ("x", "y", "psi", "u", "v", "r", "v_t", "beta")
 CONTROLLER_OUTPUTS = (
     "F", "Gamma", "lam", "s", "s_dot", "xi", "xi_dot", "path_ratio", "path_ratio_dot", "s_e", "y_e", "psi_e", "delta", "r_d",
@@ -38,9 +40,22 @@ CONTROLLER_OUTPUTS = (
 def _signature(path):
     if isinstance(path, Offset):
         return ("offset",) + _signature(path.base)
-    if hasattr(path, "a"):
+    if path.kind == "polynomial":
         return (path.kind, len(path.a), len(path.b))
     return (path.kind,)
+
+
+def _batchable(path) -> bool:
+    """False for paths whose geometry lives in per-path tables (see :mod:`auvsync_core.survey_paths`)."""
+    while isinstance(path, Offset):
+        path = path.base
+    return getattr(path, "batchable", True)
+
+
+def _curvature_jumps(path) -> bool:
+    while isinstance(path, Offset):
+        path = path.base
+    return getattr(path, "curvature_jumps", False)
 
 
 def _stacked(paths):
@@ -64,10 +79,15 @@ class PathBatch:
 
     def __init__(self, paths):
         groups = {}
+        alone = {}
         for i, p in enumerate(paths):
-            groups.setdefault(_signature(p), []).append(i)
+            if _batchable(p):
+                groups.setdefault(_signature(p), []).append(i)
+            else:  # piecewise survey paths: each evaluates its own tables on an array of lambda
+                alone[i] = p
         self.n = len(paths)
         self.groups = [(np.array(idx), _stacked([paths[i] for i in idx])) for idx in groups.values()]
+        self.groups += [(np.array([i]), p) for i, p in alone.items()]
 
     def at(self, lam) -> PathPoint:
         """``lam`` has shape (..., N); every field of the result has the same shape."""
@@ -173,14 +193,18 @@ def simulate(scenario, stop_time, step_size, rtol=1e-10, atol=1e-10, progress=No
     n_steps = int(round(stop_time / step_size))
     times = step_size * np.arange(n_steps + 1)
     counters = None
+    # A piecewise survey path has curvature jumps; steps sized on its smooth legs
+    # would leap over them and overflow in the rejected trial stages, so cap them.
+    max_step = PIECEWISE_MAX_STEP if any(_curvature_jumps(v.path) for v in scenario.vehicles) else np.inf
     if loop.network is None:
-        sol = solve_ivp(loop, (0.0, times[-1]), loop.initial_state(), method="DOP853", t_eval=times, rtol=rtol, atol=atol)
+        sol = solve_ivp(loop, (0.0, times[-1]), loop.initial_state(), method="DOP853", t_eval=times, rtol=rtol, atol=atol,
+                        max_step=max_step)
         if sol.status != 0:
             raise RuntimeError(f"reference integration failed at t = {sol.t[-1] if sol.t.size else 0.0:g} s: {sol.message}")
         Z = sol.y.T  # (T, 9N)
         out, (x, y, psi, u, v, r, lam, s, xi), (u_d, u_d_dot, s_hat) = loop.outputs(times[:, None], Z)
     else:
-        Z, (u_d, u_d_dot, s_hat), counters, events = _simulate_networked(loop, times, step_size, rtol, atol)
+        Z, (u_d, u_d_dot, s_hat), counters, events = _simulate_networked(loop, times, step_size, rtol, atol, max_step)
         out, (x, y, psi, u, v, r, lam, s, xi), _ = loop.outputs(times[:, None], Z)
     vehicle = {"x": x, "y": y, "psi": psi, "u": u, "v": v, "r": r, "v_t": out.v_t, "beta": out.beta}
     ctrl = {name: getattr(out, name) for name in CONTROLLER_OUTPUTS if hasattr(out, name)}
@@ -213,7 +237,7 @@ def simulate(scenario, stop_time, step_size, rtol=1e-10, atol=1e-10, progress=No
 NETWORK_OUTPUTS = ("tx", "rx", "lost", "age")
 
 
-def _simulate_networked(loop, times, h, rtol, atol):
+def _simulate_networked(loop, times, h, rtol, atol, max_step=np.inf):
     """Integrate between network events; at each event time deliver, record, then transmit.
 
     Events fall on the communication grid as in the sync FMU: a broadcast due
@@ -251,7 +275,8 @@ def _simulate_networked(loop, times, h, rtol, atol):
     while k < T - 1:
         tau = net.next_event(float(times[k]))
         k_next = min(T - 1, max(k + 1, int(math.ceil(tau / h - 1e-6))))
-        sol = solve_ivp(loop, (times[k], times[k_next]), Z[k], method="DOP853", t_eval=times[k + 1:k_next + 1], rtol=rtol, atol=atol)
+        sol = solve_ivp(loop, (times[k], times[k_next]), Z[k], method="DOP853", t_eval=times[k + 1:k_next + 1], rtol=rtol, atol=atol,
+                        max_step=max_step)
         if sol.status != 0:
             raise RuntimeError(f"reference integration failed at t = {sol.t[-1] if sol.t.size else times[k]:g} s: {sol.message}")
         inner = sol.y.T

@@ -26,6 +26,8 @@ from auvsync_core.paths import Circle, Line, Offset, Polynomial
 from auvsync_core.vehicle_model import PARAMETER_SETS, VehicleParameters
 
 from .network_table import parse_network
+from .survey_scenario import SURVEY_PATHS as _SURVEY_PATHS
+from .survey_scenario import survey_path
 
 MASTERS = ("gauss-seidel", "jacobi")
 
@@ -165,6 +167,8 @@ class SyncSpec:
     graph: Graph
     bands: tuple
     schedule: tuple = ()
+    #: distance [m] below which two vehicles are reported as too close (None: no check)
+    safety_distance: float | None = None
 
 
 @dataclass(frozen=True)
@@ -191,6 +195,10 @@ _PATH_FIELDS = {
     "line": ("x0", "y0", "chi"),
     "circle": ("x_c", "y_c", "R", "direction", "theta0"),
     "polynomial": ("a", "b"),
+    "waypoints": ("points", "turn_radius"),
+    "lawnmower": ("x0", "y0", "heading", "lanes", "lane_spacing", "lane_length", "turn_radius", "side"),
+    "spline": ("points",),
+    "lissajous": ("x_c", "y_c", "A", "B", "a", "b", "phase"),
 }
 
 
@@ -202,6 +210,8 @@ def _path(t: _Table):
         elif kind == "circle":
             R = t.number("R", positive=True)
             base = Circle(t.number("x_c", 0.0), t.number("y_c", 0.0), R, t.integer("direction", 1, choices=(1, -1)), t.number("theta0", 0.0))
+        elif kind in _SURVEY_PATHS:
+            base = survey_path(t, kind)
         else:
             a = t.numbers("a")
             b = t.numbers("b")
@@ -360,6 +370,7 @@ def _sync(t: _Table, vehicles, top: _Table, topology: bool = False) -> SyncSpec:
         check_bands(bands)
     except ValueError as err:
         raise ScenarioError(f"vehicles[*].speed_band: {err}") from None
+    safety = t.number("safety_distance", positive=True) if t.has("safety_distance") else None
     t.done()
     schedule = ()
     if top.has("formation"):
@@ -372,7 +383,7 @@ def _sync(t: _Table, vehicles, top: _Table, topology: bool = False) -> SyncSpec:
         except ValueError as err:
             raise ScenarioError(f"formation: {err}") from None
         schedule = tuple(phases)
-    return SyncSpec(graph, tuple(bands), schedule)
+    return SyncSpec(graph, tuple(bands), schedule, safety_distance=safety)
 
 
 def builtin_names() -> list:
@@ -418,7 +429,7 @@ def base_arc_length(path, lam: float) -> float:
     base = path
     while isinstance(base, Offset):
         base = base.base
-    if isinstance(base, (Line, Circle)):
+    if isinstance(base, (Line, Circle)) or base.kind == "waypoints":  # arc-length parameterised
         return float(lam)
     from scipy.integrate import quad
 

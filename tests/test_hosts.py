@@ -114,44 +114,43 @@ def test_ecospy_matches_our_jacobi_master(ssp, case1, fmu_dir):
     assert worst < 1e-6
 
 
-def _libcosim(osp):
-    from libcosimpy.CosimExecution import CosimExecution
-    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
-    from libcosimpy.CosimObserver import CosimObserver
+def _libcosim(osp, variables, record_steps=0, until=None):
+    """libcosim runs the OSP structure in a process of its own (see tests/libcosim_run.py).
 
-    log_output_level(CosimLogLevel.ERROR)
-    ex = CosimExecution.from_osp_config_file(str(osp))
-    obs = CosimObserver.create_last_value()
-    ex.add_observer(obs)
-    index = {(s.name.decode() if isinstance(s.name, bytes) else s.name): s.index for s in ex.slave_infos()}
-    refs = {}
-    for name, idx in index.items():
-        for v in ex.slave_variables(idx):
-            refs[(name, v.name.decode() if isinstance(v.name, bytes) else v.name)] = v.reference
+    Returns (rows at steps 1..record_steps, values at ``until``), each a dict {(instance, variable): value}.
+    """
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
 
-    def get(inst, var):
-        return obs.last_real_values(index[inst], [refs[(inst, var)]])[0]
-
-    return ex, get
+    cmd = [sys.executable, str(Path(__file__).with_name("libcosim_run.py")), str(osp), json.dumps(variables), "--record-steps", str(record_steps)]
+    if until is not None:
+        cmd += ["--until", repr(until)]
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=900)
+    assert done.returncode == 0, done.stderr[-2000:]
+    out = json.loads(done.stdout)
+    keys = [tuple(v) for v in variables]
+    rows = [dict(zip(keys, row)) for row in out["steps"]]
+    return rows, (dict(zip(keys, out["final"])) if out["final"] is not None else None)
 
 
 def test_libcosim_runs_case1_and_matches_our_jacobi(osp, case1, fmu_dir):
-    ex, get = _libcosim(osp)
     h = case1.experiment.step_size
     instances, connections, fixed, signals = system(case1, fmu_paths(fmu_dir, 4))
     ours = CoSimulation(instances, connections, fixed, signals=signals).run(5.0, h, "jacobi")
+    variables = [[f"auv{i}_vehicle", v] for i in range(1, 5) for v in ("x", "y", "u")] + [[f"auv{i}_ctrl", "y_e"] for i in range(1, 5)]
+    rows, final = _libcosim(osp, variables, record_steps=500, until=case1.experiment.stop_time)
     worst = 0.0
-    for k in range(1, 501):  # the same algorithm, step and initialisation: the same trajectory
-        ex.step()
-        worst = max(worst, max(math.hypot(get(f"auv{i}_vehicle", "x") - ours.column(f"auv{i}.x")[k],
-                                          get(f"auv{i}_vehicle", "y") - ours.column(f"auv{i}.y")[k]) for i in range(1, 5)))
+    for k, row in enumerate(rows, start=1):  # the same algorithm, step and initialisation: the same trajectory
+        worst = max(worst, max(math.hypot(row[(f"auv{i}_vehicle", "x")] - ours.column(f"auv{i}.x")[k],
+                                          row[(f"auv{i}_vehicle", "y")] - ours.column(f"auv{i}.y")[k]) for i in range(1, 5)))
     assert worst < 1e-6
-    assert ex.simulate_until(int(round(case1.experiment.stop_time * 1e9)))
     for i in range(4):
         v, c = f"auv{i + 1}_vehicle", f"auv{i + 1}_ctrl"
-        assert get(v, "u") == pytest.approx(CASE1_SPEEDS[i], rel=0.01)
-        assert abs(get(c, "y_e")) < 0.01
-        assert cross_track(get(v, "x"), get(v, "y"), i) < 0.01
+        assert final[(v, "u")] == pytest.approx(CASE1_SPEEDS[i], rel=0.01)
+        assert abs(final[(c, "y_e")]) < 0.01
+        assert cross_track(final[(v, "x")], final[(v, "y")], i) < 0.01
     assert np.isfinite(worst)
 
 
@@ -210,7 +209,6 @@ def test_the_network_lives_in_the_fmu_ecos_and_libcosim_run_it_as_we_do(fmu_dir,
         assert [sim.get_real(f"sync::{c}") for c in counters] == [ours.column(f"sync.{c}")[-1] for c in counters]
         sim.terminate()
     assert worst < 1e-6
-    ex, get = _libcosim(osp_path)
-    assert ex.simulate_until(int(round(T * 1e9)))
-    assert [get("sync", c) for c in counters] == [ours.column(f"sync.{c}")[-1] for c in counters]
-    assert max(abs(get(f"auv{i}_vehicle", "x") - ours.column(f"auv{i}.x")[-1]) for i in range(1, 5)) < 1e-6
+    _, final = _libcosim(osp_path, [["sync", c] for c in counters] + [[f"auv{i}_vehicle", "x"] for i in range(1, 5)], until=T)
+    assert [final[("sync", c)] for c in counters] == [ours.column(f"sync.{c}")[-1] for c in counters]
+    assert max(abs(final[(f"auv{i}_vehicle", "x")] - ours.column(f"auv{i}.x")[-1]) for i in range(1, 5)) < 1e-6

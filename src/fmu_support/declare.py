@@ -108,9 +108,11 @@ def register(slave, variables) -> None:
             setter = _dirty_setter(slave, var.name, var.kind, stale=var.causality == "parameter")
         elif var.kind == "Integer":
             setter = _int_setter(slave, var.name)
+        extra = {"start": str(var.start)} if var.kind == "String" else {}
         slave.register_variable(
             cls(
                 var.name,
+                **extra,
                 causality=causality,
                 description=var.description,
                 variability=variability,
