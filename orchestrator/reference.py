@@ -6,7 +6,14 @@ for a fleet, the speed consensus are integrated together with
 pure math as the FMUs (:mod:`auvsync_core`), vectorised over vehicles with
 numpy, so the co-simulation can be checked against it.
 
-State vector: [x, y, psi, u, v, r, lambda, s, xi], each a block of N values.
+State vector: [x, y, psi, u_r, v_r, r, lambda, s, xi], each a block of N
+values (u_r, v_r through the water: u, v over ground in still water), then,
+when the actuators have lags, [F_a, Gamma_a], and when the controllers
+estimate the current, [p_hat_x, p_hat_y, V_hat_x, V_hat_y].  The current,
+the actuator limits and the estimator are the same pure functions the FMUs
+call (:mod:`auvsync_core.current`, :mod:`auvsync_core.vehicle_model`,
+:func:`auvsync_core.control.current_estimator_rates`); the estimator runs
+in continuous time from the vehicle's initial position.
 """
 
 from __future__ import annotations
@@ -18,16 +25,18 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from auvsync_core.consensus import laplacian_apply, speed_command
-from auvsync_core.control import control_law, virtual_target_speed
+from auvsync_core.control import control_law, current_estimator_rates, virtual_target_speed
+from auvsync_core.current import CurrentField, body_components
 from auvsync_core.ops import array_ops
 from auvsync_core.paths import Offset, PathPoint
-from auvsync_core.vehicle_model import state_derivative
+from auvsync_core.vehicle_model import VehicleParameters, relative_state_derivative, state_derivative
 
 from .master import Results
-from .scenario import formation_offsets
+from .scenario import formation_offsets, vehicle_limits, vehicle_params
 
 OPS = array_ops()
 VEHICLE_OUTPUTS = ("x", "y", "psi", "u", "v", "r", "v_t", "beta")
+SEA_OUTPUTS = ("u_r", "v_r", "Vc_x", "Vc_y", "F_applied", "Gamma_applied")
 CONTROLLER_OUTPUTS = (
     "F", "Gamma", "lam", "s", "s_dot", "xi", "xi_dot", "path_ratio", "path_ratio_dot", "s_e", "y_e", "psi_e", "delta", "r_d",
 )
@@ -86,7 +95,21 @@ class ClosedLoop:
         self.scenario = scenario
         self.n = len(scenario.vehicles)
         self.paths = PathBatch([v.path for v in scenario.vehicles])
-        self.params = scenario.vehicle
+        own = [vehicle_params(scenario, v) for v in scenario.vehicles]
+        self.params = scenario.vehicle if all(p is scenario.vehicle for p in own) else _stacked_parameters(own)
+        lims = [vehicle_limits(scenario, v) for v in scenario.vehicles]
+        self.limited = any(lim.name != "none" for lim in lims)
+        if self.limited:
+            self.F_min, self.F_max, self.G_max, self.tau_F, self.tau_G = (
+                np.array([getattr(lim, k) for lim in lims], dtype=float)
+                for k in ("F_min", "F_max", "Gamma_max", "tau_F", "tau_Gamma")
+            )
+        self.lags = self.limited and bool(np.any(self.tau_F > 0.0) or np.any(self.tau_G > 0.0))
+        c = scenario.current
+        self.current = None if c is None or c.still else CurrentField(c)
+        self.compensation = scenario.current_compensation
+        self.estimate = self.compensation == "estimate"
+        self.blocks = 9 + (2 if self.lags else 0) + (4 if self.estimate else 0)
         self.gains = scenario.gains
         self.total = scenario.speed_reference == "total"
         self.u_d_const = np.array([v.u_d for v in scenario.vehicles])
@@ -105,7 +128,32 @@ class ClosedLoop:
         v = self.scenario.vehicles
         cols = [[getattr(x, name) for x in v] for name in ("x0", "y0", "psi0", "u0", "v0", "r0", "lambda0")]
         cols += [[0.0] * self.n, [x.xi0 for x in v]]
+        if self.lags:
+            F0, G0 = self.saturate(np.zeros(self.n), np.zeros(self.n))
+            cols += [F0, G0]
+        if self.estimate:
+            cols += [[x.x0 for x in v], [x.y0 for x in v], [0.0] * self.n, [0.0] * self.n]
         return np.concatenate([np.array(c, dtype=float) for c in cols])
+
+    def saturate(self, F, G):
+        return np.clip(F, self.F_min, self.F_max), np.clip(G, -self.G_max, self.G_max)
+
+    def current_at(self, t, x, y):
+        """(V_cx, V_cy) at every vehicle (shape like x); t a scalar or an array broadcastable to x."""
+        t = np.asarray(t, dtype=float)
+        if t.ndim == 0:
+            return self.current.velocity(float(t), x, y)
+        tt = np.broadcast_to(t, np.shape(x))
+        Vx, Vy = np.empty(np.shape(x)), np.empty(np.shape(x))
+        for idx in np.ndindex(tt.shape):
+            Vx[idx], Vy[idx] = self.current.velocity(float(tt[idx]), float(x[idx]), float(y[idx]))
+        return Vx, Vy
+
+    def applied(self, F, G, F_a, G_a):
+        F_s, G_s = self.saturate(F, G)
+        if not self.lags:
+            return F_s, G_s
+        return np.where(self.tau_F > 0.0, F_a, F_s), np.where(self.tau_G > 0.0, G_a, G_s)
 
     def speeds(self, t, x, y, psi, u, v, point, xi):
         """Desired speed, its derivative and s_hat for every vehicle (shape like the states)."""
@@ -136,10 +184,27 @@ class ClosedLoop:
         return np.stack(u_d, axis=-1), np.stack(u_d_dot, axis=-1), np.stack(s_hat, axis=-1)
 
     def outputs(self, t, z):
-        x, y, psi, u, v, r, lam, s, xi = np.split(z, 9, axis=-1)
+        blocks = np.split(z, self.blocks, axis=-1)
+        x, y, psi, u_r, v_r, r, lam, s, xi = blocks[:9]
+        if self.current is None:
+            u, v = u_r, v_r
+            Vc = None
+        else:
+            Vc = self.current_at(t, x, y)
+            u_c, v_c = body_components(Vc[0], Vc[1], psi, OPS)
+            u, v = u_r + u_c, v_r + v_c
         point = self.paths.at(lam)
         u_d, u_d_dot, s_hat = self.speeds(t, x, y, psi, u, v, point, xi)
-        out = control_law(x, y, psi, u, v, r, point, u_d, u_d_dot, 0.0, self.params, self.gains, OPS, self.total)
+        if self.compensation == "feedforward":
+            known = (0.0, 0.0) if Vc is None else Vc
+        elif self.estimate:
+            known = tuple(blocks[-2:])
+        else:
+            known = None
+        out = control_law(x, y, psi, u, v, r, point, u_d, u_d_dot, 0.0, self.params, self.gains, OPS, self.total,
+                          current=known)
+        sea = {"u_r": u_r, "v_r": v_r, "Vc": Vc, "known": known, "blocks": blocks}
+        self.sea = sea
         return out, (x, y, psi, u, v, r, lam, s, xi), (u_d, u_d_dot, s_hat)
 
     def __call__(self, t, z):
@@ -148,8 +213,52 @@ class ClosedLoop:
             self._last_report = t
             self.progress(t, self.stop_time)
         out, (x, y, psi, u, v, r, lam, s, xi), _ = self.outputs(t, z)
-        dx, dy, dpsi, du, dv, dr = state_derivative((x, y, psi, u, v, r), out.F, out.Gamma, self.params, OPS)
-        return np.concatenate([dx, dy, dpsi, du, dv, dr, out.lam_dot, out.s_dot, out.xi_dot])
+        if self.current is None and not self.limited and not self.estimate:
+            dx, dy, dpsi, du, dv, dr = state_derivative((x, y, psi, u, v, r), out.F, out.Gamma, self.params, OPS)
+            return np.concatenate([dx, dy, dpsi, du, dv, dr, out.lam_dot, out.s_dot, out.xi_dot])
+        sea = self.sea
+        blocks = sea["blocks"]
+        F, G = out.F, out.Gamma
+        extra = []
+        if self.limited:
+            F_a, G_a = (blocks[9], blocks[10]) if self.lags else (None, None)
+            F, G = self.applied(out.F, out.Gamma, F_a, G_a)
+            if self.lags:
+                F_s, G_s = self.saturate(out.F, out.Gamma)
+                extra += [np.where(self.tau_F > 0.0, (F_s - F_a) / np.where(self.tau_F > 0.0, self.tau_F, 1.0), 0.0),
+                          np.where(self.tau_G > 0.0, (G_s - G_a) / np.where(self.tau_G > 0.0, self.tau_G, 1.0), 0.0)]
+        Vx, Vy = (0.0, 0.0) if sea["Vc"] is None else sea["Vc"]
+        d = relative_state_derivative((x, y, psi, sea["u_r"], sea["v_r"], r), F, G, self.params, Vx, Vy, OPS)
+        if self.estimate:
+            p_hat_x, p_hat_y, V_hat_x, V_hat_y = blocks[-4:]
+            k_p, k_c = self.scenario.estimator_gains
+            extra += list(current_estimator_rates(x, y, psi, sea["u_r"], sea["v_r"], p_hat_x, p_hat_y, V_hat_x, V_hat_y,
+                                                  k_p, k_c, OPS))
+        return np.concatenate(list(d) + [out.lam_dot, out.s_dot, out.xi_dot] + extra)
+
+    def sea_outputs(self, out):
+        """The vehicle's u_r, v_r, Vc_x, Vc_y, F_applied, Gamma_applied after :meth:`outputs`."""
+        sea = self.sea
+        shape = np.shape(sea["u_r"])
+        Vx, Vy = (np.zeros(shape), np.zeros(shape)) if sea["Vc"] is None else sea["Vc"]
+        if self.limited:
+            F_a, G_a = (sea["blocks"][9], sea["blocks"][10]) if self.lags else (None, None)
+            F, G = self.applied(out.F, out.Gamma, F_a, G_a)
+        else:
+            F, G = out.F, out.Gamma
+        known = sea["known"]
+        Kx, Ky = (np.zeros(shape), np.zeros(shape)) if known is None else np.broadcast_arrays(known[0], known[1], sea["u_r"])[:2]
+        return {"u_r": sea["u_r"], "v_r": sea["v_r"], "Vc_x": Vx, "Vc_y": Vy, "F_applied": F, "Gamma_applied": G,
+                "Vc_hat_x": Kx, "Vc_hat_y": Ky}
+
+
+def _stacked_parameters(params):
+    """One parameter object whose coefficients are arrays over the vehicles (a heterogeneous fleet)."""
+    obj = object.__new__(VehicleParameters)
+    for f in fields(VehicleParameters):
+        values = [getattr(p, f.name) for p in params]
+        object.__setattr__(obj, f.name, "fleet" if f.name == "name" else np.array(values, dtype=float))
+    return obj
 
 
 def simulate(scenario, stop_time, step_size, rtol=1e-10, atol=1e-10, progress=None) -> Results:
@@ -161,17 +270,20 @@ def simulate(scenario, stop_time, step_size, rtol=1e-10, atol=1e-10, progress=No
     sol = solve_ivp(loop, (0.0, times[-1]), loop.initial_state(), method="DOP853", t_eval=times, rtol=rtol, atol=atol)
     if sol.status != 0:
         raise RuntimeError(f"reference integration failed at t = {sol.t[-1] if sol.t.size else 0.0:g} s: {sol.message}")
-    Z = sol.y.T  # (T, 9N)
+    Z = sol.y.T  # (T, blocks N)
     out, (x, y, psi, u, v, r, lam, s, xi), (u_d, u_d_dot, s_hat) = loop.outputs(times[:, None], Z)
     vehicle = {"x": x, "y": y, "psi": psi, "u": u, "v": v, "r": r, "v_t": out.v_t, "beta": out.beta}
     ctrl = {name: getattr(out, name) for name in CONTROLLER_OUTPUTS if hasattr(out, name)}
+    sea = loop.sea_outputs(out)
+    vehicle.update({k: sea[k] for k in SEA_OUTPUTS})
+    ctrl.update(Vc_hat_x=sea["Vc_hat_x"], Vc_hat_y=sea["Vc_hat_y"])
     ctrl.update(lam=lam, s=s, xi=xi, path_ratio=out.ratio, path_ratio_dot=out.ratio_dot)
     names, columns = [], []
     for i, spec in enumerate(scenario.vehicles):
-        for name in VEHICLE_OUTPUTS:
+        for name in VEHICLE_OUTPUTS + SEA_OUTPUTS:
             names.append(f"{spec.name}.{name}")
             columns.append(vehicle[name][:, i])
-        for name in CONTROLLER_OUTPUTS:
+        for name in CONTROLLER_OUTPUTS + ("Vc_hat_x", "Vc_hat_y"):
             names.append(f"{spec.name}_ctrl.{name}")
             columns.append(ctrl[name][:, i])
     if scenario.fleet:

@@ -19,7 +19,7 @@ import numpy as np
 
 from controller_fmu.path_parameters import parameters_from_path
 
-from . import build
+from . import build, sea
 from .master import Connection, CoSimulation, CoSimulationError, Instance, Results
 from .reference import simulate
 from .scenario import formation_offsets
@@ -57,7 +57,7 @@ def fmu_paths(fmu_dir: Path, n_vehicles: int | None = None) -> dict:
 
 
 def controller_parameters(scenario, spec) -> dict:
-    values = dict(scenario.vehicle.coefficients())
+    values = sea.controller_parameters(scenario, spec)
     values.update({k: getattr(scenario.gains, k) for k in ("k0", "k1", "k2", "k3", "k4")})
     values.update(parameters_from_path(spec.path))
     values["lambda0"] = spec.lambda0
@@ -80,7 +80,7 @@ def sync_parameters(scenario) -> dict:
 
 
 def vehicle_parameters(scenario, spec) -> dict:
-    values = dict(scenario.vehicle.coefficients())
+    values = sea.vehicle_parameters(scenario, spec)
     values.update(x0=spec.x0, y0=spec.y0, psi0=spec.psi0, u0=spec.u0, v0=spec.v0, r0=spec.r0)
     return values
 
@@ -104,6 +104,8 @@ def system(scenario, fmus: dict):
         instances.append(Instance(veh, fmus["vehicle"], vehicle_parameters(scenario, spec)))
         connections += [Connection(f"{veh}.{name}", f"{ctrl}.{name}") for name in STATE]
         connections += [Connection(f"{ctrl}.{name}", f"{veh}.{name}") for name in COMMANDS]
+        connections += [Connection(f"{veh}.{a}", f"{ctrl}.{b}") for a, b in sea.CONNECTIONS]
+        fixed.update({f"{veh}.{name}": value for name, value in sea.FIXED_VEHICLE_INPUTS.items()})
         if scenario.fleet:
             connections += [
                 Connection(f"{ctrl}.xi", f"{SYNC}.xi_{i}"),
@@ -236,6 +238,9 @@ def summarise(results: Results, scenario, settings: RunSettings, stop_time, step
         summary["units"]["sync_error_abs_max"] = "normalised coordinate xi/rho (rad for rho = R on circles, m for rho = 1 m)"
         if scenario.sync.schedule:
             summary["phases"] = formation_phases(results, scenario)
+    sea_figures = sea.summary(results, scenario)
+    if sea_figures:
+        summary["sea"] = sea_figures
     if settings.engine == "cosim":
         summary["fmu_step_time_s"] = results.fmu_time_s
     else:

@@ -20,9 +20,11 @@ from pathlib import Path
 
 from auvsync_core.consensus import Graph, GraphError, SpeedBand, check_bands
 from auvsync_core.control import Gains
+from auvsync_core.current import MODELS as CURRENT_MODELS
+from auvsync_core.current import CurrentModel
 from auvsync_core.formation import Phase, check_schedule, offsets_at
 from auvsync_core.paths import Circle, Line, Offset, Polynomial
-from auvsync_core.vehicle_model import PARAMETER_SETS, VehicleParameters
+from auvsync_core.vehicle_model import LIMIT_PRESETS, NO_LIMITS, PARAMETER_SETS, ActuatorLimits, VehicleParameters
 
 MASTERS = ("gauss-seidel", "jacobi")
 
@@ -148,6 +150,9 @@ class VehicleSpec:
     rho: float = 1.0
     speed_band: tuple | None = None
     formation_offset: float = 0.0
+    #: [vehicles.model]: this vehicle's own coefficients and limits (None: the scenario's)
+    model: VehicleParameters | None = None
+    limits: ActuatorLimits | None = None
 
     @property
     def xi0(self) -> float:
@@ -176,6 +181,14 @@ class Scenario:
     #: "surge" (u -> u_d, eq. (18)) or "total" (v_t -> u_d)
     speed_reference: str = "surge"
     sync: SyncSpec | None = None
+    #: [environment.current] (None: still water)
+    current: CurrentModel | None = None
+    #: [controller] current_compensation: "none", "feedforward" or "estimate"
+    current_compensation: str = "none"
+    #: [controller] estimator_k_p [1/s], estimator_k_c [1/s^2]
+    estimator_gains: tuple = (0.4, 0.04)
+    #: [vehicle_model.limits] (NO_LIMITS: ideal actuators)
+    limits: ActuatorLimits = NO_LIMITS
 
     @property
     def fleet(self) -> bool:
@@ -217,21 +230,24 @@ def _vehicle_model(t: _Table) -> VehicleParameters:
     name = t.string("parameter_set", "REMUS100_PRESTERO2001", choices=tuple(PARAMETER_SETS))
     params = PARAMETER_SETS[name]
     if t.has("coefficients"):
-        c = t.table("coefficients")
-        allowed = params.coefficients()
-        updates = {}
-        for key in list(c.data):
-            if key not in allowed:
-                hint = difflib.get_close_matches(key, list(allowed), n=1)
-                extra = f" (did you mean {hint[0]!r}?)" if hint else ""
-                raise ScenarioError(f"{c.where}.{key}: unknown coefficient{extra}")
-            updates[key] = c.number(key)
-        try:
-            params = replace(params, name=f"{name}+overrides", **updates)
-        except ValueError as err:
-            raise ScenarioError(f"{c.where}: {err}") from None
+        params = _coefficients(t.table("coefficients"), params, name)
     t.done()
     return params
+
+
+def _coefficients(c: _Table, params: VehicleParameters, name: str) -> VehicleParameters:
+    allowed = params.coefficients()
+    updates = {}
+    for key in list(c.data):
+        if key not in allowed:
+            hint = difflib.get_close_matches(key, list(allowed), n=1)
+            extra = f" (did you mean {hint[0]!r}?)" if hint else ""
+            raise ScenarioError(f"{c.where}.{key}: unknown coefficient{extra}")
+        updates[key] = c.number(key)
+    try:
+        return replace(params, name=f"{name}+overrides", **updates)
+    except ValueError as err:
+        raise ScenarioError(f"{c.where}: {err}") from None
 
 
 def _gains(t: _Table) -> Gains:
@@ -254,7 +270,9 @@ def parse_scenario(data: dict, name: str, source: str = "") -> Scenario:
         master=e.string("master", "gauss-seidel", choices=MASTERS),
     )
     e.done()
-    vehicle = _vehicle_model(top.table("vehicle_model", {}))
+    vm = top.table("vehicle_model", {})
+    limits = _limits(vm.table("limits"), NO_LIMITS) if vm.has("limits") else NO_LIMITS
+    vehicle = _vehicle_model(vm)
     gains = _gains(top.table("gains", {}))
     vehicles = []
     for v in top.tables("vehicles"):
@@ -276,6 +294,9 @@ def parse_scenario(data: dict, name: str, source: str = "") -> Scenario:
             speed_band=v.numbers("speed_band", None, length=2) if v.has("speed_band") else None,
             formation_offset=v.number("formation_offset", 0.0),
         )
+        if v.has("model"):
+            model, own_limits = _vehicle_override(v.table("model"), vehicle, limits)
+            spec = replace(spec, model=model, limits=own_limits)
         if spec.u0 * spec.u0 + spec.v0 * spec.v0 <= 0.0:
             raise ScenarioError(f"{v.where}: u0 and v0 are both zero; the controller needs a moving vehicle (v_t > 0)")
         vehicles.append(spec)
@@ -286,7 +307,10 @@ def parse_scenario(data: dict, name: str, source: str = "") -> Scenario:
         raise ScenarioError(f"vehicles: names must be unique, repeated: {repeated}")
     c = top.table("controller", {})
     speed_reference = c.string("speed_reference", "surge", choices=("surge", "total"))
+    compensation = c.string("current_compensation", "none", choices=COMPENSATIONS)
+    estimator_gains = (c.number("estimator_k_p", 0.4, positive=True), c.number("estimator_k_c", 0.04, positive=True))
     c.done()
+    current = _environment(top.table("environment")) if top.has("environment") else None
     sync = _sync(top.table("sync"), vehicles, top) if top.has("sync") else None
     if sync is None:
         for k, v in enumerate(vehicles):
@@ -295,7 +319,108 @@ def parse_scenario(data: dict, name: str, source: str = "") -> Scenario:
         if top.has("formation"):
             raise ScenarioError("formation: a formation schedule needs a [sync] table")
     top.done()
-    return Scenario(name, experiment, vehicle, gains, tuple(vehicles), description, source, speed_reference, sync)
+    return Scenario(name, experiment, vehicle, gains, tuple(vehicles), description, source, speed_reference, sync,
+                    current, compensation, estimator_gains, limits)
+
+
+# --- the sea and the vehicles as they are (issue 8) ---------------------------
+
+COMPENSATIONS = ("none", "feedforward", "estimate")
+_LIMIT_FIELDS = ("F_min", "F_max", "Gamma_max", "tau_F", "tau_Gamma")
+_GAUSS_MARKOV_FIELDS = ("mu", "sigma", "speed_min", "speed_max", "seed", "dt")
+
+
+def _limits(t: _Table, base: ActuatorLimits) -> ActuatorLimits:
+    """[...limits]: a preset and/or values (on top of ``base``); F_min may be negative (reverse thrust)."""
+    if t.has("preset"):
+        start = LIMIT_PRESETS[t.string("preset", choices=tuple(LIMIT_PRESETS))]
+    else:
+        start = base
+        if not any(t.has(k) for k in _LIMIT_FIELDS):
+            raise ScenarioError(f"{t.where}: give a preset ({list(LIMIT_PRESETS)}) or at least one of {list(_LIMIT_FIELDS)}")
+    values = {}
+    for key in _LIMIT_FIELDS:
+        if t.has(key):
+            if key == "F_min":
+                values[key] = t.number(key)
+            elif key in ("F_max", "Gamma_max"):
+                values[key] = t.number(key, positive=True)
+            else:
+                values[key] = t.number(key, nonnegative=True)
+        else:
+            t.known.add(key)
+    t.done()
+    F_min = values.get("F_min", start.F_min)
+    F_max = values.get("F_max", start.F_max)
+    if not F_min < F_max:
+        raise ScenarioError(f"{t.where}.F_min: must be < F_max = {F_max!r}, got {F_min!r}")
+    name = start.name if not values else f"{start.name or 'custom'}+overrides"
+    return replace(start, name=name, **values)
+
+
+def _vehicle_override(t: _Table, params: VehicleParameters, limits: ActuatorLimits):
+    """[vehicles.model]: parameter_set, coefficients and limits of one vehicle, on top of the scenario's."""
+    if t.has("parameter_set"):
+        name = t.string("parameter_set", choices=tuple(PARAMETER_SETS))
+        params = PARAMETER_SETS[name]
+    else:
+        name = params.name
+    if t.has("coefficients"):
+        params = _coefficients(t.table("coefficients"), params, name)
+    if t.has("limits"):
+        limits = _limits(t.table("limits"), limits)
+    t.done()
+    return params, limits
+
+
+def _environment(t: _Table) -> CurrentModel | None:
+    t.known.add("current")
+    current = _current(t.table("current")) if t.has("current") else None
+    t.done()
+    return current
+
+
+def _current(t: _Table) -> CurrentModel:
+    model = t.string("model", "constant", choices=CURRENT_MODELS)
+    values = {
+        "model": model,
+        "speed": t.number("speed", nonnegative=True),
+        "direction": t.number("direction", 0.0),
+        "shear": t.number("shear", 0.0),
+        "shear_direction": t.number("shear_direction", 0.0),
+    }
+    if model == "gauss_markov":
+        values.update(
+            mu=t.number("mu", positive=True),
+            sigma=t.number("sigma", nonnegative=True),
+            speed_min=t.number("speed_min", 0.0, nonnegative=True),
+            speed_max=t.number("speed_max", positive=True),
+            seed=t.integer("seed", 0),
+            dt=t.number("dt", 1.0, positive=True),
+        )
+        if not values["speed_min"] <= values["speed"]:
+            raise ScenarioError(f"{t.where}.speed_min: must be <= speed = {values['speed']!r}, got {values['speed_min']!r}")
+        if not values["speed"] <= values["speed_max"]:
+            raise ScenarioError(f"{t.where}.speed_max: must be >= speed = {values['speed']!r}, got {values['speed_max']!r}")
+    else:
+        for key in _GAUSS_MARKOV_FIELDS:
+            if t.has(key):
+                raise ScenarioError(f"{t.where}.{key}: only used with model = \"gauss_markov\"")
+    t.done()
+    try:
+        return CurrentModel(**values)
+    except ValueError as err:
+        raise ScenarioError(f"{t.where}: {err}") from None
+
+
+def vehicle_params(scenario: Scenario, spec: VehicleSpec) -> VehicleParameters:
+    """The coefficients of one vehicle (its own [vehicles.model], else the scenario's)."""
+    return spec.model if spec.model is not None else scenario.vehicle
+
+
+def vehicle_limits(scenario: Scenario, spec: VehicleSpec) -> ActuatorLimits:
+    """The actuator limits of one vehicle (its own, else the scenario's)."""
+    return spec.limits if spec.limits is not None else scenario.limits
 
 
 def _sync(t: _Table, vehicles, top: _Table) -> SyncSpec:

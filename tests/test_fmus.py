@@ -97,7 +97,11 @@ def test_every_variable_has_unit_and_description(fmu_dir, name):
 
 def test_output_dependencies_describe_feedthrough(fmu_dir):
     veh = read_model_description(str(fmu_dir / "AuvsyncVehicle.fmu"))
-    assert all(u.dependencies == [] for u in veh.outputs)  # states only: no direct feedthrough
+    veh_deps = {u.variable.name: {d.name for d in u.dependencies} for u in veh.outputs}
+    # states: no direct feedthrough; over-ground speeds and the current follow the current inputs
+    assert all(veh_deps[name] == set() for name in ("x", "y", "psi", "r", "u_r", "v_r"))
+    assert veh_deps["u"] == {"current_x", "current_y"} and veh_deps["Vc_x"] == {"current_x"}
+    assert veh_deps["F_applied"] == {"F"} and veh_deps["Gamma_applied"] == {"Gamma"}
     ctrl = read_model_description(str(fmu_dir / "AuvsyncController.fmu"))
     deps = {u.variable.name: {d.name for d in u.dependencies} for u in ctrl.outputs}
     assert deps["s"] == set() and "u_d" not in deps["s_dot"] and "u_d" in deps["F"]

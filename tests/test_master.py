@@ -56,7 +56,7 @@ def test_algebraic_loop_is_an_error(fmu_dir):
     """Two controllers whose feedthrough outputs feed each other's inputs."""
     paths = fmu_paths(fmu_dir)
     instances = [Instance("a", paths["controller"]), Instance("b", paths["controller"])]
-    names = ("x", "y", "psi", "u", "v", "r", "u_d", "u_d_dot")
+    names = ("x", "y", "psi", "u", "v", "r", "u_d", "u_d_dot", "current_x", "current_y", "u_r", "v_r")
     connections = [Connection("a.Gamma", "b.x"), Connection("b.Gamma", "a.x")]
     fixed = {f"{i}.{n}": 1.0 for i in "ab" for n in names if n != "x"}
     with pytest.raises(SystemError_, match="algebraic loop through"):

@@ -54,6 +54,23 @@ u_ref = sqrt(u_d^2 - v^2), so that v_t -> u_d: the paper's remark for
 heterogeneous vehicles (Section 3.2) applied to paths of different
 curvature.  u_ref is floored at u_d / 2; its derivatives enter r_d' exactly
 (then B = m_ur u (u + v^2 / u_ref) / (m_v v_t^2)).
+
+Current
+-------
+The errors (s_e, y_e, psi_e) and eq. (10) are kinematic: with u, v the
+velocity over ground (body frame) and psi + beta the course over ground,
+they hold in a current unchanged.  What a current breaks is the model the
+law differentiates along: the damping acts on the water-relative velocity
+nu_r = nu - nu_c (:mod:`auvsync_core.vehicle_model`).  Given a current
+(V_cx, V_cy) (``current=``), the law evaluates d_u, d_v, d_r at nu_r and
+adds the rates of the body-frame current, u_c' = r v_c and v_c' = -r u_c
+(exact for a constant current), to u', v' and v''; the surge force then
+asks u_r' = u' - r v_c.  With the current known exactly, eq. (14) holds again;
+v'' gains -u_c r', so B = u (m_ur u_r / m_v + u_c) / v_t^2 in surge mode,
+which stays below 1 while u_r > 0 (a vehicle that makes way through the
+water).  Without ``current`` the law is the paper's, and a current leaves a
+steady cross-track error.  :func:`current_estimator_rates` gives an
+estimate of the current to use instead of a known one.
 """
 
 from __future__ import annotations
@@ -62,6 +79,7 @@ import math
 from dataclasses import dataclass, fields
 from typing import NamedTuple
 
+from .current import body_components
 from .ops import SCALAR
 from .paths import PathPoint, frenet_errors, wrap_angle
 from .vehicle_model import VehicleParameters
@@ -153,6 +171,7 @@ def control_law(
     gains: Gains,
     ops=SCALAR,
     track_total_speed: bool = False,
+    current=None,
 ) -> ControlOutput:
     """Forces and virtual-target motion for one vehicle (see the module docstring).
 
@@ -160,6 +179,8 @@ def control_law(
     Arguments are floats, or numpy arrays with ``ops=array_ops()``.
     With ``track_total_speed`` the desired speed is a total speed v_t (see
     the module docstring); otherwise it is the surge speed u of eq. (18).
+    ``current``: None (the paper's still water), or the current (V_cx, V_cy)
+    [m/s, inertial] the law compensates (see "Current" in the module docstring).
     """
     k0, k1, k2, k3, k4 = gains.k0, gains.k1, gains.k2, gains.k3, gains.k4
     m_u, m_v, m_r, m_ur = p.m_u, p.m_v, p.m_r, p.m_ur
@@ -170,12 +191,20 @@ def control_law(
     v_t2 = u * u + v * v
     v_t = ops.sqrt(v_t2)
     beta = ops.atan2(v, u)
-    abs_u = ops.fabs(u)
-    abs_v = ops.fabs(v)
-    d_u = -(p.X_uabsu * u * abs_u + p.X_vv * v * v)
-    d_v = -(p.Y_uv * u * v + p.Y_vabsv * v * abs_v)
-    d_r = -(p.N_uv * u * v + p.N_vabsv * v * abs_v + p.N_ur * u * r + p.N_rabsr * r * ops.fabs(r))
-    v_dot = -(m_ur * u * r + d_v) / m_v
+    if current is None:
+        u_c = v_c = 0.0
+        u_r, v_r = u, v
+    else:
+        u_c, v_c = body_components(current[0], current[1], psi, ops)
+        u_r, v_r = u - u_c, v - v_c
+    abs_u = ops.fabs(u_r)
+    abs_v = ops.fabs(v_r)
+    d_u = -(p.X_uabsu * u_r * abs_u + p.X_vv * v_r * v_r)
+    d_v = -(p.Y_uv * u_r * v_r + p.Y_vabsv * v_r * abs_v)
+    d_r = -(p.N_uv * u_r * v_r + p.N_vabsv * v_r * abs_v + p.N_ur * u_r * r + p.N_rabsr * r * ops.fabs(r))
+    # over ground: v' = v_r' + v_c' with v_c' = -r u_c for a constant current
+    v_r_dot = -(m_ur * u_r * r + d_v) / m_v
+    v_dot = v_r_dot - r * u_c
     if track_total_speed:
         # surge reference that gives the total speed u_d with the current sway
         q = u_d * u_d - v * v
@@ -185,7 +214,8 @@ def control_law(
         u_ref = u_d
         u_ref_dot = u_d_dot
     u_dot = u_ref_dot - k4 * (u - u_ref)  # imposed by eq. (18)
-    F = m_u * u_dot + d_u
+    u_r_dot = u_dot - r * v_c  # u_c' = r v_c for a constant current
+    F = m_u * u_r_dot + d_u
     beta_dot = (u * v_dot - v * u_dot) / v_t2
     v_t_dot = (u * u_dot + v * v_dot) / v_t
 
@@ -234,9 +264,10 @@ def control_law(
     mid_dot = 0.5 * (psi_e_dot + delta_dot)
     S_dot = -ops.sin(mid) * mid_dot * sinc + cos_mid * dsinc * 0.5 * e_psi_dot
     # v'' and u'' with r' = 0, and their sensitivities to r' (eq. (17)).
-    d_v_dot = -(p.Y_uv * (u_dot * v + u * v_dot) + 2.0 * p.Y_vabsv * abs_v * v_dot)
-    v_ddot_0 = -(m_ur * u_dot * r + d_v_dot) / m_v
-    dv_ddot_dr = -m_ur * u / m_v
+    d_v_dot = -(p.Y_uv * (u_r_dot * v_r + u_r * v_r_dot) + 2.0 * p.Y_vabsv * abs_v * v_r_dot)
+    # v'' = v_r'' - r' u_c - r u_c', u_c' = r v_c
+    v_ddot_0 = -(m_ur * u_r_dot * r + d_v_dot) / m_v - r * r * v_c
+    dv_ddot_dr = -m_ur * u_r / m_v - u_c
     if track_total_speed:
         u_ref_ddot_0 = (u_d_dot * u_d_dot + u_d * u_d_ddot - v_dot * v_dot - v * v_ddot_0 - u_ref_dot * u_ref_dot) / u_ref
         du_ddot_dr = -v * dv_ddot_dr / u_ref
@@ -298,4 +329,32 @@ def lyapunov_V2_rate(out: ControlOutput, r, gains: Gains) -> float:
         + gains.k2 * e_psi * e_psi
         + out.v_t * out.y_e * out.y_e / math.sqrt(out.y_e * out.y_e + out.Delta * out.Delta)
         + gains.k3 * e_r * e_r
+    )
+
+
+def current_estimator_rates(x, y, psi, u_r, v_r, p_hat_x, p_hat_y, V_hat_x, V_hat_y, k_p, k_c, ops=SCALAR):
+    """Rates of a constant-current estimator from position fixes and the water-relative velocity.
+
+    The complementary observer used in IST/DSOR's sea-trial code (see
+    ``shared/SCIENCE.md`` section 5; also Aguiar & Pascoal, "Dynamic
+    positioning and way-point tracking of underactuated AUVs in the presence
+    of ocean currents", Int. J. Control 80(7), 2007), here with the measured
+    sway velocity through the water as well:
+
+        p_hat' = R(psi) [u_r, v_r]^T + V_hat + k_p (p - p_hat),
+        V_hat' = k_c (p - p_hat).
+
+    For a constant current the error (p - p_hat, V - V_hat) obeys
+    e'' + k_p e' + k_c e = 0: it converges for k_p, k_c > 0, critically
+    damped at k_p = 2 sqrt(k_c).  Returns (p_hat_x', p_hat_y', V_hat_x', V_hat_y').
+    """
+    c = ops.cos(psi)
+    s = ops.sin(psi)
+    ex = x - p_hat_x
+    ey = y - p_hat_y
+    return (
+        u_r * c - v_r * s + V_hat_x + k_p * ex,
+        u_r * s + v_r * c + V_hat_y + k_p * ey,
+        k_c * ex,
+        k_c * ey,
     )

@@ -219,3 +219,154 @@ def integrate_linear_inputs(state, F, F_dot, Gamma, Gamma_dot, p: VehicleParamet
         k4 = state_derivative(tuple(x + dt * k for x, k in zip(state, k3)), F1, G1, p)
         state = tuple(x + h6 * (a + 2.0 * b + 2.0 * c + d) for x, a, b, c, d in zip(state, k1, k2, k3, k4))
     return state
+
+
+# --- the sea and the actuators (issue 8) --------------------------------------
+#
+# Current.  With a current V_c (inertial, see :mod:`auvsync_core.current`) the
+# hydrodynamic terms act on the velocity relative to the water,
+# nu_r = nu - nu_c, and the kinematics on the velocity over ground, nu
+# (Fossen, Handbook of Marine Craft Hydrodynamics and Motion Control, 2011,
+# Sec. 10.3: for an irrotational current the rigid-body terms can be written
+# in nu_r as well, so eq. (3) holds with (u, v) replaced by (u_r, v_r)).
+# The plant integrates the water-relative state (x, y, psi, u_r, v_r, r):
+#
+#     x' = u_r cos psi - v_r sin psi + V_cx,  y' = u_r sin psi + v_r cos psi + V_cy,
+#     (u_r', v_r', r') = accelerations(u_r, v_r, r, F, Gamma)  (eq. (3) in nu_r),
+#
+# and reports u = u_r + u_c, v = v_r + v_c.  A slowly varying current's own
+# rate nu_c' is neglected in the dynamics (the usual model).  In still water
+# every added term is an exact +0.0, so results are identical to eq. (3).
+#
+# Actuators.  The commanded force and torque are saturated, F in
+# [F_min, F_max], |Gamma| <= Gamma_max, and pass first-order lags
+# tau_F F_a' = sat(F) - F_a, tau_Gamma Gamma_a' = sat(Gamma) - Gamma_a
+# (tau = 0: no lag, F_a = sat(F)).  The lag states are clipped to the limits
+# after every RK4 sub-step (a no-op up to rounding: the lag of a bounded
+# input stays in its bounds).
+
+
+@dataclass(frozen=True)
+class ActuatorLimits:
+    """Saturation and first-order lags of the surge force and the yaw torque."""
+
+    #: least and largest surge force [N]
+    F_min: float = -math.inf
+    F_max: float = math.inf
+    #: largest yaw torque magnitude [N m]
+    Gamma_max: float = math.inf
+    #: time constants of the thrust and torque lags [s] (0: no lag)
+    tau_F: float = 0.0
+    tau_Gamma: float = 0.0
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        for name in ("F_min", "F_max", "Gamma_max", "tau_F", "tau_Gamma"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or math.isnan(value):
+                raise ValueError(f"limit {name} must be a number, got {value!r}")
+        if not self.F_min < self.F_max:
+            raise ValueError(f"limits need F_min < F_max, got F_min = {self.F_min!r}, F_max = {self.F_max!r}")
+        if not self.F_max > 0.0:
+            raise ValueError(f"limit F_max must be > 0 (the vehicle must be able to move forward), got {self.F_max!r}")
+        if not self.Gamma_max > 0.0:
+            raise ValueError(f"limit Gamma_max must be > 0, got {self.Gamma_max!r}")
+        for name in ("tau_F", "tau_Gamma"):
+            if not 0.0 <= getattr(self, name) < math.inf:
+                raise ValueError(f"limit {name} must be >= 0 and finite, got {getattr(self, name)!r}")
+
+    def saturate(self, F, Gamma):
+        """(sat(F), sat(Gamma))."""
+        F = self.F_min if F < self.F_min else (self.F_max if F > self.F_max else F)
+        G = -self.Gamma_max if Gamma < -self.Gamma_max else (self.Gamma_max if Gamma > self.Gamma_max else Gamma)
+        return F, G
+
+
+#: No saturation, no lag: the paper's actuators.
+NO_LIMITS = ActuatorLimits(name="none")
+
+#: REMUS 100.  Sources disagree by 2-7x (``shared/SCIENCE.md`` section 5);
+#: these values are chosen to be consistent with the Prestero (2001)
+#: coefficients the plant uses:
+#: * F_max = 8.6 N: the net thrust that holds the vendor's top speed of about
+#:   2.3 m/s against Prestero's drag X_u|u| = -1.62 kg/m (1.62 * 2.3^2).
+#:   Fossen's REMUS 100 model gives a gross thrust of about 74 N at 1.5 m/s
+#:   (116 N at bollard) against its own, larger resistance: not comparable.
+#: * F_min = 0 N: the propeller is run forward only (CHOICE; Prestero's
+#:   thrust law T = 6.279e-4 n|n| would allow reverse thrust).
+#: * Gamma_max = 3.6 N m: Prestero's rudder coefficient N_uu_delta_r =
+#:   -6.15 kg/rad at 1.5 m/s and 15 deg rudder.  Fossen's model gives 1.6 N m
+#:   at 1.5 m/s (4.5 N m at 2.5 m/s).  A fin's moment grows with u^2; a fixed
+#:   bound is the value at the cruise speed 1.5 m/s.
+#: * tau_F = 1 s (propeller) and tau_Gamma = 0.1 s (rudder): Fossen's model.
+REMUS100_LIMITS = ActuatorLimits(F_min=0.0, F_max=8.6, Gamma_max=3.6, tau_F=1.0, tau_Gamma=0.1, name="REMUS100")
+
+#: Limit presets selectable by name.
+LIMIT_PRESETS: dict[str, ActuatorLimits] = {"REMUS100": REMUS100_LIMITS}
+
+
+def relative_state_derivative(state, F, Gamma, p: VehicleParameters, V_cx, V_cy, ops=SCALAR):
+    """Derivative of the water-relative state (x, y, psi, u_r, v_r, r) in a current (V_cx, V_cy)."""
+    _, _, psi, u_r, v_r, r = state
+    c = ops.cos(psi)
+    s = ops.sin(psi)
+    u_dot, v_dot, r_dot = accelerations(u_r, v_r, r, F, Gamma, p)
+    return (u_r * c - v_r * s + V_cx, u_r * s + v_r * c + V_cy, r, u_dot, v_dot, r_dot)
+
+
+def lag_rates(F_a, Gamma_a, F_cmd, Gamma_cmd, limits: ActuatorLimits):
+    """(F_a', Gamma_a') of the actuator lags (0 for a lag of time constant 0)."""
+    F_s, G_s = limits.saturate(F_cmd, Gamma_cmd)
+    dF = (F_s - F_a) / limits.tau_F if limits.tau_F > 0.0 else 0.0
+    dG = (G_s - Gamma_a) / limits.tau_Gamma if limits.tau_Gamma > 0.0 else 0.0
+    return dF, dG
+
+
+def applied_forces(F_a, Gamma_a, F_cmd, Gamma_cmd, limits: ActuatorLimits):
+    """What acts on the hull: the lag state, or the saturated command where there is no lag."""
+    F_s, G_s = limits.saturate(F_cmd, Gamma_cmd)
+    return (F_a if limits.tau_F > 0.0 else F_s), (Gamma_a if limits.tau_Gamma > 0.0 else G_s)
+
+
+def integrate_plant(state, t0, F, F_dot, Gamma, Gamma_dot, p: VehicleParameters, h, max_substep,
+                    limits: ActuatorLimits = NO_LIMITS, current=None):
+    """Advance the plant (x, y, psi, u_r, v_r, r, F_a, Gamma_a) over [t0, t0 + h].
+
+    Commands F + F_dot tau, Gamma + Gamma_dot tau (tau in [0, h]) as in
+    :func:`integrate_linear_inputs`; ``current(t, x, y) -> (V_cx, V_cy)``
+    (None: still water).  RK4 in ceil(h / max_substep) equal sub-steps, with
+    the current and the commands evaluated at the stage times and positions.
+    """
+    if h <= 0.0:
+        return tuple(state)
+    n = max(1, math.ceil(h / max_substep - 1e-9))
+    dt = h / n
+    half = 0.5 * dt
+    h6 = dt / 6.0
+
+    lags = limits.tau_F > 0.0 or limits.tau_Gamma > 0.0
+
+    def deriv(z, t, Fc, Gc):
+        F_app, G_app = applied_forces(z[6], z[7], Fc, Gc, limits)
+        V_cx, V_cy = (0.0, 0.0) if current is None else current(t, z[0], z[1])
+        d = relative_state_derivative(z[:6], F_app, G_app, p, V_cx, V_cy)
+        return d + lag_rates(z[6], z[7], Fc, Gc, limits)
+
+    z = tuple(state)
+    for i in range(n):
+        tau = i * dt
+        t = t0 + tau
+        # the commands at the stage times, computed as integrate_linear_inputs does
+        F0, G0 = F + F_dot * tau, Gamma + Gamma_dot * tau
+        Fm, Gm = F0 + F_dot * half, G0 + Gamma_dot * half
+        F1, G1 = F0 + F_dot * dt, G0 + Gamma_dot * dt
+        k1 = deriv(z, t, F0, G0)
+        k2 = deriv(tuple(x + half * k for x, k in zip(z, k1)), t + half, Fm, Gm)
+        k3 = deriv(tuple(x + half * k for x, k in zip(z, k2)), t + half, Fm, Gm)
+        k4 = deriv(tuple(x + dt * k for x, k in zip(z, k3)), t + dt, F1, G1)
+        z = tuple(x + h6 * (a + 2.0 * b + 2.0 * c + d) for x, a, b, c, d in zip(z, k1, k2, k3, k4))
+        if lags:
+            F_a = min(max(z[6], limits.F_min), limits.F_max)
+            G_a = min(max(z[7], -limits.Gamma_max), limits.Gamma_max)
+            z = z[:6] + (F_a, G_a)
+    return z

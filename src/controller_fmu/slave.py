@@ -19,6 +19,18 @@ leave them unconnected for a zero-order hold.
 rates of that sample and of the previous one (two-step Adams-Bashforth;
 explicit Euler on the first step).
 
+Current compensation (``current_compensation``): 0 none (the paper's law,
+still water assumed); 1 feedforward of a known current, the inputs
+``current_x``, ``current_y`` [m/s, inertial] (connect the vehicle's
+``Vc_x``, ``Vc_y``, or any tool's current); 2 estimate: the current is
+estimated from the position (x, y) and the velocity through the water
+(inputs ``u_r``, ``v_r``, e.g. a DVL water track) by the observer of
+:func:`auvsync_core.control.current_estimator_rates` (gains
+``estimator_k_p``, ``estimator_k_c``), whose states are integrated with the
+virtual target and are part of the FMU state.  The observer starts at the
+first sampled position with a zero current.  ``Vc_hat_x``, ``Vc_hat_y``
+output the current the law compensates.
+
 The law, its sign conventions and how r_d' is obtained are documented in
 :mod:`auvsync_core.control`; the path parameters in
 :mod:`controller_fmu.path_parameters`.
@@ -29,7 +41,7 @@ from __future__ import annotations
 from pythonfmu import Fmi2Slave
 from pythonfmu.enums import Fmi2Status
 
-from auvsync_core.control import Gains, control_law
+from auvsync_core.control import Gains, control_law, current_estimator_rates
 from controller_fmu.path_parameters import N_POLY, path_from_parameters
 from fmu_support.coefficients import COEFFICIENTS, parameters_of
 from fmu_support.declare import Var, register
@@ -65,7 +77,9 @@ PATH = (
 
 STATE_INPUTS = ("x", "y", "psi", "u", "v", "r")
 SPEED_INPUTS = ("u_d", "u_d_dot")
-ALL_INPUTS = STATE_INPUTS + SPEED_INPUTS
+CURRENT_INPUTS = ("current_x", "current_y")
+ALL_INPUTS = STATE_INPUTS + SPEED_INPUTS + CURRENT_INPUTS
+COMPENSATIONS = ("none", "feedforward", "estimate")
 
 VARIABLES = COEFFICIENTS + GAINS + PATH + (
     Var("lambda0", "parameter", "1", "initial path parameter of the virtual target", 0.0),
@@ -81,9 +95,22 @@ VARIABLES = COEFFICIENTS + GAINS + PATH + (
     Var("r", "input", "rad/s", "vehicle yaw rate"),
     Var("u_d", "input", "m/s", "desired surge speed", 1.0),
     Var("u_d_dot", "input", "m/s2", "time derivative of the desired surge speed"),
-    Var("F", "output", "N", "surge force command, eq. (18)", depends_on=("u", "v", "u_d", "u_d_dot")),
+    Var("current_compensation", "parameter", "1", "current compensation: 0 none, 1 feedforward of current_x/y, 2 estimate", 0,
+        kind="Integer", min=0, max=2),
+    Var("estimator_k_p", "parameter", "1/s", "current estimator: position gain k_p", 0.4, min=0.0),
+    Var("estimator_k_c", "parameter", "1/s2", "current estimator: current gain k_c", 0.04, min=0.0),
+    Var("current_x", "input", "m/s", "known current, x component (inertial frame), for feedforward"),
+    Var("current_y", "input", "m/s", "known current, y component (inertial frame), for feedforward"),
+    Var("u_r", "input", "m/s", "vehicle surge speed through the water (for the current estimator)", 1.0),
+    Var("v_r", "input", "m/s", "vehicle sway speed through the water (for the current estimator)"),
+    Var("Vc_hat_x", "output", "m/s", "current the law compensates, x component (0 without compensation)",
+        depends_on=CURRENT_INPUTS),
+    Var("Vc_hat_y", "output", "m/s", "current the law compensates, y component (0 without compensation)",
+        depends_on=CURRENT_INPUTS),
+    Var("F", "output", "N", "surge force command, eq. (18)", depends_on=("psi", "u", "v", "r", "u_d", "u_d_dot") + CURRENT_INPUTS),
     Var("Gamma", "output", "N.m", "yaw torque command, eq. (15)", depends_on=ALL_INPUTS),
-    Var("F_dot", "output", "N/s", "slope of F from the previous sample, for a first-order hold", depends_on=("u", "v", "u_d", "u_d_dot")),
+    Var("F_dot", "output", "N/s", "slope of F from the previous sample, for a first-order hold",
+        depends_on=("psi", "u", "v", "r", "u_d", "u_d_dot") + CURRENT_INPUTS),
     Var("Gamma_dot", "output", "N.m/s", "slope of Gamma from the previous sample, for a first-order hold", depends_on=ALL_INPUTS),
     Var("lam", "output", "1", "path parameter lambda of the virtual target at the sample", depends_on=()),
     Var("s", "output", "m", "arc-length coordinate of the virtual target at the sample", depends_on=()),
@@ -120,7 +147,10 @@ class AuvsyncController(AuvsyncMetadata, Fmi2Slave):
         self._lam_dot = 0.0
         self._F_prev = 0.0
         self._Gamma_prev = 0.0
-        self._rates_prev = (0.0, 0.0, 0.0)
+        self._rates_prev = (0.0,) * 7
+        self._est = [0.0, 0.0, 0.0, 0.0]  # p_hat_x, p_hat_y, V_hat_x, V_hat_y
+        self._est_rates = (0.0, 0.0, 0.0, 0.0)
+        self._est_started = False
         self._h_prev = 0.0
         self._path = None
         self._params = None
@@ -149,7 +179,28 @@ class AuvsyncController(AuvsyncMetadata, Fmi2Slave):
         self._xi = float(self.xi0)
         self._publish_state()
         self._h_prev = 0.0
+        self._est = [0.0, 0.0, 0.0, 0.0]
+        self._est_rates = (0.0, 0.0, 0.0, 0.0)
+        self._est_started = False
         self._dirty = True
+
+    def _compensated_current(self):
+        """The current the law is given (None for the paper's law)."""
+        mode = self.current_compensation
+        if mode == 1:
+            self.Vc_hat_x, self.Vc_hat_y = self.current_x, self.current_y
+            return (self.current_x, self.current_y)
+        if mode == 2:
+            # the observer starts at the position of the first step (inputs may
+            # not be set yet when an output is first read during initialisation)
+            est = self._est if self._est_started else [self.x, self.y, 0.0, 0.0]
+            self.Vc_hat_x, self.Vc_hat_y = est[2], est[3]
+            self._est_rates = current_estimator_rates(
+                self.x, self.y, self.psi, self.u_r, self.v_r, *est, self.estimator_k_p, self.estimator_k_c
+            )
+            return (est[2], est[3])
+        self.Vc_hat_x = self.Vc_hat_y = 0.0
+        return None
 
     def _refresh(self):
         if self._stale and self._in_init:  # parameters set during initialisation mode
@@ -166,7 +217,7 @@ class AuvsyncController(AuvsyncMetadata, Fmi2Slave):
         out = control_law(
             self.x, self.y, self.psi, self.u, self.v, self.r,
             self._path.at(self._lam), self.u_d, self.u_d_dot, 0.0, self._params, self._gains,
-            track_total_speed=total,
+            track_total_speed=total, current=self._compensated_current(),
         )
         for name in _OUTPUT_FIELDS:
             setattr(self, name, getattr(out, name))
@@ -187,6 +238,7 @@ class AuvsyncController(AuvsyncMetadata, Fmi2Slave):
             setattr(self, name, 0.0)
         self.F_dot = self.Gamma_dot = self.path_ratio_dot = 0.0
         self._lam_dot = 0.0
+        self._est_rates = (0.0, 0.0, 0.0, 0.0)
         self._publish_state()
         self._dirty = False
 
@@ -194,7 +246,7 @@ class AuvsyncController(AuvsyncMetadata, Fmi2Slave):
         if self._dirty:
             self._refresh()
         h, h_prev = step_size, self._h_prev
-        rates = (self._lam_dot, self.s_dot, self.xi_dot)
+        rates = (self._lam_dot, self.s_dot, self.xi_dot) + tuple(self._est_rates)
         if h_prev > 0.0:
             # two-step Adams-Bashforth for a variable step: second order in h
             a = 1.0 + 0.5 * h / h_prev
@@ -205,6 +257,11 @@ class AuvsyncController(AuvsyncMetadata, Fmi2Slave):
         self._lam += increments[0]
         self._s += increments[1]
         self._xi += increments[2]
+        if self.current_compensation == 2:
+            if not self._est_started:
+                self._est = [self.x, self.y, 0.0, 0.0]
+                self._est_started = True
+            self._est = [e + d for e, d in zip(self._est, increments[3:])]
         self._rates_prev = rates
         self._F_prev, self._Gamma_prev, self._h_prev = self.F, self.Gamma, h
         self._publish_state()
@@ -217,7 +274,8 @@ class AuvsyncController(AuvsyncMetadata, Fmi2Slave):
         self.xi = self._xi
         self.path_ratio = self._path.at(self._lam).ratio
 
-    _INTERNAL = ("_lam", "_s", "_xi", "_lam_dot", "_F_prev", "_Gamma_prev", "_h_prev", "_rates_prev", "_dirty")
+    _INTERNAL = ("_lam", "_s", "_xi", "_lam_dot", "_F_prev", "_Gamma_prev", "_h_prev", "_rates_prev",
+                 "_est", "_est_rates", "_est_started", "_dirty")
 
     def _get_fmu_state(self):
         state = super()._get_fmu_state()

@@ -1,0 +1,100 @@
+"""The sea and the actuators in a wired system: FMU parameters, connections and summary figures.
+
+What :mod:`orchestrator.run` adds for issue 8, kept here so that the run
+module stays small:
+
+* the vehicle FMU's current and actuator-limit parameters
+  (:mod:`vehicle_fmu.slave`) from ``[environment.current]`` and
+  ``[vehicle_model.limits]`` / ``[vehicles.model.limits]``;
+* the controller FMU's ``current_compensation`` and estimator gains;
+* the connections vehicle -> controller of the water-relative velocity
+  (``u_r``, ``v_r``: what the current estimator needs) and of the current at
+  the vehicle (``Vc_x``, ``Vc_y`` -> ``current_x``, ``current_y``: the known
+  current that ``feedforward`` compensates);
+* the vehicle's own inputs ``current_x``, ``current_y`` fixed at 0 (the model
+  is in the vehicle's parameters; another tool may drive these inputs);
+* figures of the run: the current's speed range and the largest applied
+  force and torque against the limits.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from auvsync_core.current import MODELS
+
+from .scenario import COMPENSATIONS, vehicle_limits, vehicle_params
+
+#: vehicle output -> controller input
+CONNECTIONS = (("u_r", "u_r"), ("v_r", "v_r"), ("Vc_x", "current_x"), ("Vc_y", "current_y"))
+#: vehicle inputs held at these values (the current model lives in the vehicle's parameters)
+FIXED_VEHICLE_INPUTS = {"current_x": 0.0, "current_y": 0.0}
+
+
+def vehicle_parameters(scenario, spec) -> dict:
+    """Coefficients, current model and actuator limits of one vehicle FMU."""
+    values = dict(vehicle_params(scenario, spec).coefficients())
+    c = scenario.current
+    if c is not None and not c.still:
+        values.update(
+            current_model=1 + MODELS.index(c.model),
+            current_speed=c.speed,
+            current_direction=c.direction,
+            current_shear=c.shear,
+            current_shear_direction=c.shear_direction,
+        )
+        if c.model == "gauss_markov":
+            values.update(current_mu=c.mu, current_sigma=c.sigma, current_speed_min=c.speed_min,
+                          current_speed_max=c.speed_max, current_seed=c.seed, current_dt=c.dt)
+    lim = vehicle_limits(scenario, spec)
+    if lim.name != "none":
+        values.update(actuator_limits=1, tau_F=lim.tau_F, tau_Gamma=lim.tau_Gamma)
+        # FMI has no infinite start value: an unlimited side is a very large bound
+        for key in ("F_min", "F_max", "Gamma_max"):
+            value = getattr(lim, key)
+            values[key] = value if math.isfinite(value) else math.copysign(1.0e12, value)
+    return values
+
+
+def controller_parameters(scenario, spec) -> dict:
+    """Coefficients of the vehicle the controller drives, and its current compensation."""
+    values = dict(vehicle_params(scenario, spec).coefficients())
+    values["current_compensation"] = COMPENSATIONS.index(scenario.current_compensation)
+    values["estimator_k_p"], values["estimator_k_c"] = scenario.estimator_gains
+    return values
+
+
+def summary(results, scenario) -> dict:
+    """Current speed range, and the applied forces against the limits, over the whole run.
+
+    ``command_beyond_limits_fraction``: share of the samples at which the
+    controller asked for more than the actuators give (F or Gamma outside
+    the limits), i.e. the law ran in saturation.
+    """
+    out = {}
+    names = [v.name for v in scenario.vehicles]
+    if scenario.current is not None and f"{names[0]}.Vc_x" in results.names:
+        speeds = np.concatenate([np.hypot(results.column(f"{n}.Vc_x"), results.column(f"{n}.Vc_y")) for n in names])
+        out["current_speed_min"] = float(speeds.min())
+        out["current_speed_max"] = float(speeds.max())
+    limited = [vehicle_limits(scenario, spec) for spec in scenario.vehicles]
+    if any(lim.name != "none" for lim in limited) and f"{names[0]}.F_applied" in results.names:
+        rows = []
+        for spec, lim in zip(scenario.vehicles, limited):
+            F = results.column(f"{spec.name}.F_applied")
+            G = results.column(f"{spec.name}.Gamma_applied")
+            F_cmd = results.column(f"{spec.name}_ctrl.F")
+            G_cmd = results.column(f"{spec.name}_ctrl.Gamma")
+            beyond = (F_cmd > lim.F_max) | (F_cmd < lim.F_min) | (np.abs(G_cmd) > lim.Gamma_max)
+            rows.append({
+                "vehicle": spec.name,
+                "limits": lim.name,
+                "F_applied_min": float(F.min()),
+                "F_applied_max": float(F.max()),
+                "Gamma_applied_abs_max": float(np.abs(G).max()),
+                "command_beyond_limits_fraction": float(np.mean(beyond)),
+            })
+        out["actuators"] = rows
+    return out

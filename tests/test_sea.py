@@ -1,0 +1,299 @@
+"""Issue 8: ocean current, compensation, actuator limits, heterogeneous fleets.
+
+Golden files (tests/data/golden_*.csv) were written by tests/data/make_golden.py
+with the still-water, unlimited code before any of this existed.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from auvsync_core.control import Gains, control_law, current_estimator_rates
+from auvsync_core.current import CurrentField, CurrentModel, body_components
+from auvsync_core.paths import Line
+from auvsync_core.vehicle_model import (
+    NO_LIMITS,
+    REMUS100_LIMITS,
+    REMUS100_PRESTERO2001,
+    ActuatorLimits,
+    integrate_linear_inputs,
+    integrate_plant,
+)
+from orchestrator.cli import main
+from orchestrator.reference import simulate
+from orchestrator.run import run_cosim, sync_errors
+from orchestrator.scenario import builtin_names, parse_scenario
+
+DATA = Path(__file__).parent / "data"
+CROSS = 0.5 * math.pi  # a current towards +y: across the line along x
+P = REMUS100_PRESTERO2001
+
+
+def builtin(name: str) -> dict:
+    return tomllib.loads((resources.files("orchestrator") / "scenarios" / f"{name}.toml").read_text())
+
+
+def with_current(name, compensation, speed=0.2, direction=CROSS, stop=None, **current):
+    d = builtin(name)
+    d["environment"] = {"current": {"speed": speed, "direction": direction, **current}}
+    d.setdefault("controller", {})["current_compensation"] = compensation
+    if stop is not None:
+        d["experiment"]["stop_time"] = stop
+    return parse_scenario(d, name)
+
+
+def golden(name, engine):
+    path = DATA / f"golden_{name}_{engine}.csv"
+    header = path.read_text().split("\n", 1)[0].split(",")
+    return header, np.loadtxt(path, delimiter=",", skiprows=1)
+
+
+def worst_against_golden(results, name, engine):
+    header, values = golden(name, engine)
+    assert np.allclose(results.time[::10], values[:, 0], atol=1e-12, rtol=0)
+    return max(float(np.max(np.abs(results.column(h)[::10] - values[:, k]))) for k, h in enumerate(header) if k > 0)
+
+
+# --- still water and ideal actuators: exactly as before ------------------------------
+
+
+@pytest.mark.parametrize("name", builtin_names())
+def test_still_water_and_no_limits_are_identical_to_before(name, fmu_dir):
+    """Every built-in scenario, both engines, as written and with an explicit zero current fed forward."""
+    plain = parse_scenario(builtin(name), name)
+    zero = with_current(name, "feedforward", speed=0.0)
+    for sc in (plain, zero):
+        assert worst_against_golden(run_cosim(sc, fmu_dir, "gauss-seidel", 2.0, 0.01), name, "cosim") <= 1e-12
+        assert worst_against_golden(simulate(sc, 2.0, 0.01), name, "reference") <= 1e-12
+
+
+def test_plant_integrator_in_still_water_is_eq3_exactly():
+    state = (1.0, -2.0, 0.3, 1.2, 0.1, 0.05)
+    old = integrate_linear_inputs(state, 5.0, 3.0, 0.4, -2.0, P, 0.01, 0.0025)
+    zero = integrate_plant(state + (0.0, 0.0), 0.0, 5.0, 3.0, 0.4, -2.0, P, 0.01, 0.0025, NO_LIMITS, lambda t, x, y: (0.0, 0.0))
+    assert max(abs(a - b) for a, b in zip(old, zero)) <= 1e-12
+    # and a current does move the vehicle: by V_c h
+    moved = integrate_plant(state + (0.0, 0.0), 0.0, 5.0, 3.0, 0.4, -2.0, P, 0.01, 0.0025, NO_LIMITS, lambda t, x, y: (0.0, 0.3))
+    assert moved[1] - old[1] == pytest.approx(0.003, rel=1e-9)
+    assert moved[3:6] == pytest.approx(old[3:6], abs=1e-15)  # the water-relative dynamics do not see a uniform current
+
+
+# --- the law in a current -----------------------------------------------------------
+
+
+def test_feedforward_law_makes_the_model_exact_in_a_constant_current():
+    """With the known current the law's predicted ground accelerations equal the plant's."""
+    V = (0.15, -0.2)
+    x, y, psi, u, v, r = 1.0, 2.0, 0.4, 1.3, 0.12, 0.07
+    out = control_law(x, y, psi, u, v, r, Line(0.0, 0.0, 0.0).at(3.0), 1.5, 0.0, 0.0, P, Gains(), current=V)
+    u_c, v_c = body_components(V[0], V[1], psi)
+    from auvsync_core.vehicle_model import accelerations
+
+    u_r_dot, v_r_dot, r_dot = accelerations(u - u_c, v - v_c, r, out.F, out.Gamma, P)
+    # ground rates: u' = u_r' + r v_c, v' = v_r' - r u_c; the law imposes u' = -k4 (u - u_d)
+    assert u_r_dot + r * v_c == pytest.approx(-1.0 * (u - 1.5), abs=1e-12)
+    still = control_law(x, y, psi, u, v, r, Line(0.0, 0.0, 0.0).at(3.0), 1.5, 0.0, 0.0, P, Gains())
+    assert abs(still.F - out.F) > 0.1 and abs(still.Gamma - out.Gamma) > 0.01
+
+
+def test_current_estimator_converges_to_a_constant_current():
+    V = (0.1, 0.25)
+    x = y = 0.0
+    est = [0.0, 0.0, 0.0, 0.0]
+    h = 0.01
+    for k in range(int(200 / h)):
+        psi = 0.3 + 0.5 * math.sin(0.05 * k * h)
+        u_r, v_r = 1.2, 0.05
+        rates = current_estimator_rates(x, y, psi, u_r, v_r, *est, 0.4, 0.04)
+        x += h * (u_r * math.cos(psi) - v_r * math.sin(psi) + V[0])
+        y += h * (u_r * math.sin(psi) + v_r * math.cos(psi) + V[1])
+        est = [e + h * d for e, d in zip(est, rates)]
+    assert abs(est[2] - V[0]) < 1e-6 and abs(est[3] - V[1]) < 1e-6
+
+
+def steady_cross_track(results, tail):
+    m = results.time >= results.time[-1] - tail
+    return float(np.max(np.abs(results.column("auv1_ctrl.y_e")[m])))
+
+
+@pytest.mark.parametrize("name,stop,tail", [("line", 80.0, 20.0), ("circle", 200.0, 70.0)])
+def test_cross_current_with_compensation(name, stop, tail, fmu_dir):
+    """0.2 m/s across the line (towards +y; on the circle it turns through every relative angle)."""
+    none = run_cosim(with_current(name, "none", stop=stop), fmu_dir, "gauss-seidel", stop, 0.01)
+    # the paper's law leaves an error of order a metre (measured: line 1.36 m; circle 0.1-3.6 m, no steady state)
+    assert steady_cross_track(none, tail) > 0.3
+    for compensation in ("feedforward", "estimate"):
+        res = run_cosim(with_current(name, compensation, stop=stop), fmu_dir, "gauss-seidel", stop, 0.01)
+        assert steady_cross_track(res, tail) < 0.01, compensation
+        # the current the law compensates is the true one (estimated or known)
+        assert res.column("auv1_ctrl.Vc_hat_y")[-1] == pytest.approx(0.2, abs=1e-3)
+        assert abs(res.column("auv1_ctrl.Vc_hat_x")[-1]) < 1e-3
+        # the vehicle does drift: over ground it differs from through the water
+        assert np.max(np.abs(res.column("auv1.v") - res.column("auv1.v_r"))) > 0.1
+
+
+def test_cosimulation_in_a_current_matches_the_reference(fmu_dir):
+    sc = with_current("line", "estimate", stop=40.0, direction=2.0)
+    ref = simulate(sc, 40.0, 0.01)
+    cos = run_cosim(sc, fmu_dir, "gauss-seidel", 40.0, 0.01)
+    d = np.hypot(ref.column("auv1.x") - cos.column("auv1.x"), ref.column("auv1.y") - cos.column("auv1.y"))
+    assert d.max() < 0.05
+    assert np.max(np.abs(ref.column("auv1_ctrl.Vc_hat_x") - cos.column("auv1_ctrl.Vc_hat_x"))) < 5e-3
+    assert np.max(np.abs(ref.column("auv1.Vc_y") - cos.column("auv1.Vc_y"))) <= 1e-12
+
+
+# --- Gauss-Markov current ------------------------------------------------------------
+
+GM = dict(model="gauss_markov", mu=0.05, sigma=0.05, speed_min=0.1, speed_max=0.3, seed=7, dt=0.5)
+
+
+def test_gauss_markov_is_deterministic_bounded_and_mean_reverting():
+    m = CurrentModel(speed=0.2, direction=1.0, **GM)
+    a, b = CurrentField(m), CurrentField(m)
+    times = np.arange(0.0, 4000.0, 0.25)
+    va = np.array([a.speed_at(t) for t in times])
+    vb = np.array([b.speed_at(t) for t in reversed(times)])[::-1]  # another order of evaluation
+    assert np.array_equal(va, vb)
+    assert va.min() >= 0.1 and va.max() <= 0.3
+    assert va.max() - va.min() > 0.1  # it does vary, over most of its band
+    assert abs(va.mean() - 0.2) < 0.02  # about its mean, not decaying towards 0
+    other = CurrentField(CurrentModel(speed=0.2, direction=1.0, **{**GM, "seed": 8}))
+    assert np.max(np.abs(va - np.array([other.speed_at(t) for t in times]))) > 0.05
+    # the cache state restores exactly
+    c = CurrentField(m)
+    c.set_state(a.state())
+    assert c.speed_at(3999.0) == a.speed_at(3999.0)
+
+
+def test_gauss_markov_run_same_seed_identical_and_within_bounds(fmu_dir):
+    sc = with_current("line", "estimate", stop=60.0, **GM)
+    first = run_cosim(sc, fmu_dir, "gauss-seidel", 60.0, 0.01)
+    again = run_cosim(sc, fmu_dir, "gauss-seidel", 60.0, 0.01)
+    assert np.array_equal(first.values, again.values)
+    speed = np.hypot(first.column("auv1.Vc_x"), first.column("auv1.Vc_y"))
+    assert speed.min() >= 0.1 - 1e-15 and speed.max() <= 0.3 + 1e-15
+    assert speed.max() - speed.min() > 0.02
+    ref = simulate(sc, 60.0, 0.01)
+    assert np.max(np.abs(ref.column("auv1.Vc_y") - first.column("auv1.Vc_y"))) <= 1e-12
+    d = np.hypot(ref.column("auv1.x") - first.column("auv1.x"), ref.column("auv1.y") - first.column("auv1.y"))
+    assert d.max() < 0.05
+
+
+# --- actuator limits ----------------------------------------------------------------
+
+
+def test_limits_saturate_and_lag():
+    lim = ActuatorLimits(F_min=-1.0, F_max=5.0, Gamma_max=2.0, tau_F=1.0, tau_Gamma=0.1)
+    state = (0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0)
+    z = integrate_plant(state, 0.0, 100.0, 0.0, -100.0, 0.0, P, 1.0, 0.01, lim)
+    # a step of a saturated command through a first-order lag: 5 (1 - e^-1) after tau_F
+    assert z[6] == pytest.approx(5.0 * (1.0 - math.exp(-1.0)), rel=1e-8)
+    assert z[7] == pytest.approx(-2.0, rel=1e-4)
+    ideal = integrate_plant(state, 0.0, 100.0, 0.0, -100.0, 0.0, P, 1.0, 0.01)
+    assert ideal[3] - z[3] > 1.0  # the saturated vehicle accelerates far less
+
+
+def test_case1_with_remus100_limits_respects_them_on_every_sample(fmu_dir):
+    d = builtin("case1")
+    d["vehicle_model"]["limits"] = {"preset": "REMUS100"}
+    sc = parse_scenario(d, "case1")
+    res = run_cosim(sc, fmu_dir, "gauss-seidel", 60.0, 0.01)
+    lim = REMUS100_LIMITS
+    for v in sc.vehicles:
+        F = res.column(f"{v.name}.F_applied")
+        G = res.column(f"{v.name}.Gamma_applied")
+        assert F.min() >= lim.F_min and F.max() <= lim.F_max
+        assert np.abs(G).max() <= lim.Gamma_max
+        # the law asks for far more than the limits: the saturation was active
+        assert np.abs(res.column(f"{v.name}_ctrl.Gamma")).max() > 10 * lim.Gamma_max
+    # the two outer vehicles cannot reach their 3 and 4 m/s: top speed sqrt(8.6 / 1.62) = 2.30 m/s
+    u_top = math.sqrt(lim.F_max / -P.X_uabsu)
+    assert res.column("auv4.u_r").max() <= u_top + 1e-6
+
+
+# --- heterogeneous fleet ------------------------------------------------------------
+
+
+def test_case1_with_one_vehicle_30_percent_heavier_converges(fmu_dir):
+    d = builtin("case1")
+    d["vehicles"][1]["model"] = {"coefficients": {"m": 1.3 * P.m, "I_z": 1.3 * P.I_z}}
+    sc = parse_scenario(d, "case1")
+    assert sc.speed_reference == "total"
+    assert sc.vehicles[1].model.m == pytest.approx(1.3 * P.m) and sc.vehicles[0].model is None
+    res = run_cosim(sc, fmu_dir, "gauss-seidel", 300.0, 0.01)
+    assert sync_errors(res, sc)[-1] < 1e-2
+    # the heavier vehicle really is heavier: it needs another force at the same speed
+    ref = simulate(sc, 20.0, 0.01)
+    plain = simulate(parse_scenario(builtin("case1"), "case1"), 20.0, 0.01)
+    assert np.max(np.abs(ref.column("auv2_ctrl.F") - plain.column("auv2_ctrl.F"))) > 1.0
+    assert np.max(np.abs(ref.column("auv1_ctrl.F") - plain.column("auv1_ctrl.F"))) < 1e-6
+    n = len(ref.time)
+    assert np.max(np.abs(ref.column("auv2.x")[: n] - res.column("auv2.x")[: n])) < 0.05
+
+
+# --- bad input ----------------------------------------------------------------------
+
+BAD = [
+    ("[vehicle_model.limits]\nGamma_max = -1.0", "vehicle_model.limits.Gamma_max: must be > 0"),
+    ("[vehicle_model.limits]\ntau_F = -0.5", "vehicle_model.limits.tau_F: must be >= 0"),
+    ("[vehicle_model.limits]\nF_min = 5.0\nF_max = 2.0", "vehicle_model.limits.F_min: must be < F_max"),
+    ('[vehicle_model.limits]\npreset = "REMUS600"', "vehicle_model.limits.preset: unknown value"),
+    ("[vehicle_model.limits]\nGamma_mx = 3.0", "vehicle_model.limits: give a preset"),
+    ('[vehicle_model.limits]\npreset = "REMUS100"\nGamma_mx = 3.0', "vehicle_model.limits.Gamma_mx: unknown field (did you mean 'Gamma_max'?)"),
+    ("[vehicles.model.limits]\nF_max = -8.0", "vehicles[0].model.limits.F_max: must be > 0"),
+    ("[vehicles.model.coefficients]\nmass = 30.0", "vehicles[0].model.coefficients.mass: unknown coefficient"),
+    ("[vehicles.model.coefficients]\nm = -30.0", "vehicles[0].model.coefficients: vehicle parameter m must be > 0"),
+    ("[environment.current]\nspeed = -0.2", "environment.current.speed: must be >= 0"),
+    ("[environment.current]\nspeed = 0.2\nmu = 0.1", "environment.current.mu: only used with model"),
+    ('[environment.current]\nspeed = 0.2\nmodel = "gauss_markov"\nmu = 0.1\nsigma = 0.1\nspeed_max = 0.1',
+     "environment.current.speed_max: must be >= speed"),
+    ('[environment.current]\nspeed = 0.2\nmodel = "gauss_markov"\nmu = 0.0\nsigma = 0.1\nspeed_max = 0.5',
+     "environment.current.mu: must be > 0"),
+    ('[environment.current]\nspeed = 0.2\nmodel = "gauss_markov"\nmu = 0.1\nsigma = 0.1\nspeed_max = 0.5\nseed = 1.5',
+     "environment.current.seed: must be an integer"),
+    ("[environment.curent]\nspeed = 0.2", "environment.curent: unknown field (did you mean 'current'?)"),
+    ('[controller]\ncurrent_compensation = "integral"', "controller.current_compensation: unknown value"),
+    ("[controller]\nestimator_k_c = 0.0", "controller.estimator_k_c: must be > 0"),
+]
+
+
+@pytest.mark.parametrize("extra,message", BAD)
+def test_bad_sea_input_exits_2_naming_the_field(extra, message, tmp_path, capsys):
+    text = (resources.files("orchestrator") / "scenarios" / "circle.toml").read_text()
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text + "\n" + extra + "\n")
+    code = main(["run", str(bad), "--out", str(tmp_path / "out"), "--engine", "reference"])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert message in err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
+def test_sea_tables_parse(tmp_path, capsys):
+    text = (resources.files("orchestrator") / "scenarios" / "circle.toml").read_text()
+    good = tmp_path / "good.toml"
+    good.write_text(text + """
+[vehicle_model.limits]
+preset = "REMUS100"
+Gamma_max = 5.0
+[controller]
+current_compensation = "estimate"
+[environment.current]
+speed = 0.2
+model = "gauss_markov"
+mu = 0.02
+sigma = 0.01
+speed_max = 0.4
+seed = 3
+[vehicles.model.coefficients]
+m = 35.0
+""")
+    sc = parse_scenario(tomllib.loads(good.read_text()), "good")
+    assert sc.limits.Gamma_max == 5.0 and sc.limits.F_max == REMUS100_LIMITS.F_max
+    assert sc.current.seed == 3 and sc.current_compensation == "estimate" and sc.vehicles[0].model.m == 35.0
