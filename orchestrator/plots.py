@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import sea
 from .run import SYNC, _offsets_over_time, desired_speeds
 
 
@@ -90,6 +91,7 @@ def plot_run(results, scenario, out_dir: Path, coordinate_unit: str = "") -> lis
             ax.plot(xs, ys, "k-", lw=0.7, alpha=0.6)
             ax.plot(xs, ys, "k.", ms=4)
             ax.annotate(f"{t[row]:.0f} s", (xs[0], ys[0]), fontsize=7, xytext=(3, 3), textcoords="offset points")
+    sea.draw_current(ax, results, scenario)
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")

@@ -98,3 +98,20 @@ def summary(results, scenario) -> dict:
             })
         out["actuators"] = rows
     return out
+
+
+def draw_current(ax, results, scenario, arrows_per_vehicle: int = 12) -> None:
+    """Arrows of the current at the vehicles, at instants along their tracks (trajectory figure)."""
+    if scenario.current is None or scenario.current.still:
+        return
+    names = [v.name for v in scenario.vehicles]
+    if f"{names[0]}.Vc_x" not in results.names:
+        return
+    rows = np.linspace(0, len(results.time) - 1, arrows_per_vehicle).astype(int)
+    xs = np.concatenate([results.column(f"{n}.x")[rows] for n in names])
+    ys = np.concatenate([results.column(f"{n}.y")[rows] for n in names])
+    us = np.concatenate([results.column(f"{n}.Vc_x")[rows] for n in names])
+    vs = np.concatenate([results.column(f"{n}.Vc_y")[rows] for n in names])
+    peak = float(np.max(np.hypot(us, vs)))
+    ax.quiver(xs, ys, us, vs, color="tab:cyan", alpha=0.8, width=0.004, zorder=3,
+              label=f"current (largest {peak:.2f} m/s)")

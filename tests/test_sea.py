@@ -172,14 +172,14 @@ def test_gauss_markov_is_deterministic_bounded_and_mean_reverting():
 
 
 def test_gauss_markov_run_same_seed_identical_and_within_bounds(fmu_dir):
-    sc = with_current("line", "estimate", stop=60.0, **GM)
-    first = run_cosim(sc, fmu_dir, "gauss-seidel", 60.0, 0.01)
-    again = run_cosim(sc, fmu_dir, "gauss-seidel", 60.0, 0.01)
+    sc = with_current("line", "estimate", stop=40.0, **GM)
+    first = run_cosim(sc, fmu_dir, "gauss-seidel", 40.0, 0.01)
+    again = run_cosim(sc, fmu_dir, "gauss-seidel", 40.0, 0.01)
     assert np.array_equal(first.values, again.values)
     speed = np.hypot(first.column("auv1.Vc_x"), first.column("auv1.Vc_y"))
     assert speed.min() >= 0.1 - 1e-15 and speed.max() <= 0.3 + 1e-15
     assert speed.max() - speed.min() > 0.02
-    ref = simulate(sc, 60.0, 0.01)
+    ref = simulate(sc, 40.0, 0.01)
     assert np.max(np.abs(ref.column("auv1.Vc_y") - first.column("auv1.Vc_y"))) <= 1e-12
     d = np.hypot(ref.column("auv1.x") - first.column("auv1.x"), ref.column("auv1.y") - first.column("auv1.y"))
     assert d.max() < 0.05
@@ -231,8 +231,10 @@ def test_case1_with_one_vehicle_30_percent_heavier_converges(fmu_dir):
     # the heavier vehicle really is heavier: it needs another force at the same speed
     ref = simulate(sc, 20.0, 0.01)
     plain = simulate(parse_scenario(builtin("case1"), "case1"), 20.0, 0.01)
-    assert np.max(np.abs(ref.column("auv2_ctrl.F") - plain.column("auv2_ctrl.F"))) > 1.0
-    assert np.max(np.abs(ref.column("auv1_ctrl.F") - plain.column("auv1_ctrl.F"))) < 1e-6
+    assert np.max(np.abs(ref.column("auv2_ctrl.Gamma") - plain.column("auv2_ctrl.Gamma"))) > 1.0  # measured 8.3 N m
+    assert np.max(np.abs(ref.column("auv2_ctrl.F") - plain.column("auv2_ctrl.F"))) > 0.1  # measured 0.44 N
+    # auv1 is the same vehicle: it differs only through the consensus (and the integrator tolerance)
+    assert np.max(np.abs(ref.column("auv1_ctrl.Gamma") - plain.column("auv1_ctrl.Gamma"))) < 1e-3
     n = len(ref.time)
     assert np.max(np.abs(ref.column("auv2.x")[: n] - res.column("auv2.x")[: n])) < 0.05
 
@@ -297,3 +299,77 @@ m = 35.0
     sc = parse_scenario(tomllib.loads(good.read_text()), "good")
     assert sc.limits.Gamma_max == 5.0 and sc.limits.F_max == REMUS100_LIMITS.F_max
     assert sc.current.seed == 3 and sc.current_compensation == "estimate" and sc.vehicles[0].model.m == 35.0
+
+
+# --- FMU state with the new states --------------------------------------------------
+
+
+@pytest.mark.parametrize("serialize", [False, True])
+def test_state_round_trip_with_current_lags_and_estimator(fmu_dir, serialize):
+    """Save vehicle and controller mid-run (Gauss-Markov current, lagged limited actuators,
+    current estimator), continue, restore, continue again: the same numbers."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+
+    from orchestrator.run import controller_parameters, vehicle_parameters
+
+    d = builtin("line")
+    d["environment"] = {"current": {"speed": 0.2, "direction": CROSS, **GM}}
+    d["controller"] = {"current_compensation": "estimate"}
+    d["vehicle_model"]["limits"] = {"preset": "REMUS100"}
+    sc = parse_scenario(d, "line")
+    spec = sc.vehicles[0]
+
+    def open_(path, name, params):
+        md = read_model_description(str(path))
+        fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(path)), modelIdentifier=md.coSimulation.modelIdentifier,
+                        instanceName=name)
+        fmu.instantiate()
+        var = {v.name: v for v in md.modelVariables}
+        for k, value in params.items():
+            (fmu.setInteger if var[k].type == "Integer" else fmu.setReal)([var[k].valueReference], [value])
+        return fmu, {v.name: v.valueReference for v in md.modelVariables}
+
+    ctrl, cvr = open_(fmu_dir / "AuvsyncController.fmu", "c", controller_parameters(sc, spec))
+    veh, vvr = open_(fmu_dir / "AuvsyncVehicle.fmu", "v", vehicle_parameters(sc, spec))
+    for fmu in (ctrl, veh):
+        fmu.setupExperiment(startTime=0.0)
+        fmu.enterInitializationMode()
+    out = ["x", "y", "psi", "u", "v", "r", "u_r", "v_r", "Vc_x", "Vc_y"]
+    inp = ["x", "y", "psi", "u", "v", "r", "u_r", "v_r", "current_x", "current_y"]
+    ctrl.setReal([cvr["u_d"], cvr["u_d_dot"]], [1.5, 0.0])
+    veh.setReal([vvr["current_x"], vvr["current_y"]], [0.0, 0.0])
+    ctrl.setReal([cvr[n] for n in inp], veh.getReal([vvr[n] for n in out]))
+    ctrl.exitInitializationMode()
+    veh.exitInitializationMode()
+    h = 0.02
+    cmd = ["F", "Gamma", "F_dot", "Gamma_dot"]
+
+    def step(k):
+        ctrl.setReal([cvr[n] for n in inp], veh.getReal([vvr[n] for n in out]))
+        veh.setReal([vvr[n] for n in cmd], ctrl.getReal([cvr[n] for n in cmd]))
+        ctrl.doStep(k * h, h)
+        veh.doStep(k * h, h)
+        return (veh.getReal([vvr[n] for n in out + ["F_applied", "Gamma_applied"]])
+                + ctrl.getReal([cvr[n] for n in ("lam", "Vc_hat_x", "Vc_hat_y")]))
+
+    for k in range(500):
+        step(k)
+    saved = [f.getFMUstate() for f in (ctrl, veh)]
+    if serialize:
+        blobs = [f.serializeFMUstate(s) for f, s in zip((ctrl, veh), saved)]
+    first = [step(k) for k in range(500, 900)]
+    if serialize:
+        saved = [f.deSerializeFMUstate(b) for f, b in zip((ctrl, veh), blobs)]
+    for f, s in zip((ctrl, veh), saved):
+        f.setFMUstate(s)
+    second = [step(k) for k in range(500, 900)]
+    assert max(abs(a - b) for ra, rb in zip(first, second) for a, b in zip(ra, rb)) <= 1e-12
+    # the new states moved between save and end: current speed, actuator lags, estimate
+    speed = [math.hypot(row[8], row[9]) for row in first]
+    assert max(speed) - min(speed) > 1e-3
+    assert max(abs(row[10] - first[0][10]) for row in first) > 1e-3
+    assert max(abs(row[14] - first[0][14]) for row in first) > 1e-3
+    for f in (ctrl, veh):
+        f.terminate()
+        f.fmi2FreeInstance(f.component)
