@@ -71,6 +71,18 @@ which stays below 1 while u_r > 0 (a vehicle that makes way through the
 water).  Without ``current`` the law is the paper's, and a current leaves a
 steady cross-track error.  :func:`current_estimator_rates` gives an
 estimate of the current to use instead of a known one.
+
+Actuator limits
+---------------
+The saturation and lags of F and Gamma are in the plant
+(:class:`auvsync_core.vehicle_model.ActuatorLimits`), where the actuators
+are.  The law is a static state feedback with no integrator acting on its
+commands, so nothing winds up; the current estimator integrates measured
+positions and water-relative velocities, not commands.  In saturation eq. (14)
+no longer holds; the virtual target's k1 s_e term slows the target for a
+vehicle that falls behind, and the law resumes its Lyapunov decrease once the
+commands are inside the limits again.  A desired speed above the top speed
+sqrt(F_max / -X_u|u|) cannot be reached by any law.
 """
 
 from __future__ import annotations
