@@ -373,3 +373,44 @@ def test_state_round_trip_with_current_lags_and_estimator(fmu_dir, serialize):
     for f in (ctrl, veh):
         f.terminate()
         f.fmi2FreeInstance(f.component)
+
+
+# --- summary and figure -------------------------------------------------------------
+
+
+def test_summary_and_trajectory_figure_show_the_sea(fmu_dir, tmp_path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.quiver import Quiver
+
+    from orchestrator import sea
+    from orchestrator.plots import plot_run
+    from orchestrator.run import RunSettings, run_scenario
+
+    d = builtin("line")
+    d["environment"] = {"current": {"speed": 0.2, "direction": CROSS}}
+    d["vehicle_model"]["limits"] = {"preset": "REMUS100"}
+    sc = parse_scenario(d, "line")
+    res, summary = run_scenario(sc, RunSettings(stop_time=10.0), tmp_path / "out", fmu_dir)
+    s = summary["sea"]
+    assert s["current_speed_min"] == pytest.approx(0.2, abs=1e-12) and s["current_speed_max"] == pytest.approx(0.2, abs=1e-12)
+    act = s["actuators"][0]
+    assert act["limits"] == "REMUS100" and 0.0 <= act["F_applied_min"] and act["F_applied_max"] <= 8.6
+    assert act["Gamma_applied_abs_max"] <= 3.6 and act["command_beyond_limits_fraction"] > 0.05
+    assert (tmp_path / "out" / "summary.json").exists()
+    assert any(p.name == "trajectories.png" for p in plot_run(res, sc, tmp_path / "fig"))
+    fig, ax = plt.subplots()
+    sea.draw_current(ax, res, sc)
+    quivers = [c for c in ax.collections if isinstance(c, Quiver)]
+    assert len(quivers) == 1 and np.allclose(quivers[0].V, 0.2) and np.allclose(quivers[0].U, 0.0, atol=1e-12)
+    plt.close(fig)
+    # still water: no arrows, no sea block
+    still = parse_scenario(builtin("line"), "line")
+    res2, summary2 = run_scenario(still, RunSettings(stop_time=2.0), tmp_path / "out2", fmu_dir)
+    assert "sea" not in summary2
+    fig, ax = plt.subplots()
+    sea.draw_current(ax, res2, still)
+    assert not ax.collections
+    plt.close(fig)
