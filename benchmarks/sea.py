@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from orchestrator.master import CoSimulationError
 from orchestrator.run import run_cosim, sync_errors
 from orchestrator.scenario import parse_scenario
 
@@ -61,11 +62,15 @@ def table_cross_track():
     for name, stop, tail, speed, direction, extra in cases:
         row = []
         for comp in ("none", "feedforward", "estimate"):
-            r = current_run(name, stop, comp, speed, direction, **extra)
+            try:
+                r = current_run(name, stop, comp, speed, direction, **extra)
+            except CoSimulationError as err:
+                row.append(f"diverges at {err.partial.time[-1]:.1f} s")
+                continue
             m = r.time >= stop - tail
-            row.append(float(np.max(np.abs(r.column("auv1_ctrl.y_e")[m]))))
+            row.append(f"{float(np.max(np.abs(r.column('auv1_ctrl.y_e')[m]))):.2e}")
         label = f"{speed:g}" + (" Gauss-Markov [0.1, 0.3]" if extra else "")
-        print(f"| {name} | {label} | {math.degrees(direction):.0f} | " + " | ".join(f"{v:.2e}" for v in row) + " |", flush=True)
+        print(f"| {name} | {label} | {math.degrees(direction):.0f} | " + " | ".join(row) + " |", flush=True)
 
 
 def case1(limits=False, band=None, heavy=None, stop=450.0):

@@ -429,3 +429,26 @@ def test_cosimulation_with_limits_and_a_current_matches_the_reference(fmu_dir):
     assert np.max(np.hypot(ref.column("auv1.x") - cos.column("auv1.x"), ref.column("auv1.y") - cos.column("auv1.y"))) < 1e-3
     assert np.max(np.abs(ref.column("auv1.Gamma_applied") - cos.column("auv1.Gamma_applied"))) < 0.05
     assert np.mean(np.abs(cos.column("auv1_ctrl.Gamma")) > 3.6) > 0.3  # the torque limit was active for long
+
+
+def test_a_diverging_loop_is_an_error_not_nan(fmu_dir):
+    """The paper's law in a 0.5 m/s cross-current goes unstable (measured: at 8.7 s); the vehicle says so."""
+    from orchestrator.master import CoSimulationError
+
+    with pytest.raises(CoSimulationError, match="auv1.*state is no longer finite") as err:
+        run_cosim(with_current("line", "none", speed=0.5, stop=80.0), fmu_dir, "gauss-seidel", 80.0, 0.01)
+    assert 1.0 < err.value.partial.time[-1] < 80.0
+
+
+def test_per_vehicle_limits_apply_to_that_vehicle_only(fmu_dir):
+    d = builtin("case1")
+    d["vehicles"][0]["model"] = {"limits": {"Gamma_max": 3.6, "tau_Gamma": 0.1}}
+    sc = parse_scenario(d, "case1")
+    cos = run_cosim(sc, fmu_dir, "gauss-seidel", 5.0, 0.01)
+    ref = simulate(sc, 5.0, 0.01)
+    for res in (cos, ref):
+        assert np.abs(res.column("auv1.Gamma_applied")).max() <= 3.6
+        assert np.abs(res.column("auv2.Gamma_applied")).max() > 30.0  # unlimited
+        assert np.array_equal(res.column("auv2.Gamma_applied"), res.column("auv2_ctrl.Gamma"))
+    d = np.hypot(ref.column("auv1.x") - cos.column("auv1.x"), ref.column("auv1.y") - cos.column("auv1.y"))
+    assert d.max() < 1e-3

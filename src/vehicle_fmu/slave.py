@@ -27,6 +27,7 @@ from __future__ import annotations
 import math
 
 from pythonfmu import Fmi2Slave
+from pythonfmu.enums import Fmi2Status
 
 from auvsync_core.current import MODELS, CurrentField, CurrentModel, body_components
 from auvsync_core.vehicle_model import NO_LIMITS, ActuatorLimits, applied_forces, integrate_linear_inputs, integrate_plant
@@ -185,6 +186,11 @@ class AuvsyncVehicle(AuvsyncMetadata, Fmi2Slave):
             )
             self.x, self.y, self.psi, self.u_r, self.v_r, self.r, self._F_a, self._G_a = state
         self._t = current_time + step_size
+        if not all(math.isfinite(z) for z in (self.x, self.y, self.psi, self.u_r, self.v_r, self.r)):
+            # e.g. a sampled loop gone unstable (the paper's law in a strong current, h too large)
+            self.log(f"{self.instance_name}: the state is no longer finite at t = {self._t:g} s "
+                     f"(r = {self.r!r}, commands F = {self.F!r}, Gamma = {self.Gamma!r})", Fmi2Status.error)
+            return False
         self._update_derived()
         return True
 
