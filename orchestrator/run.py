@@ -241,6 +241,7 @@ def summarise(results: Results, scenario, settings: RunSettings, stop_time, step
     sea_figures = sea.summary(results, scenario)
     if sea_figures:
         summary["sea"] = sea_figures
+        summary["units"].update(sea.UNITS)
     if settings.engine == "cosim":
         summary["fmu_step_time_s"] = results.fmu_time_s
     else:

@@ -66,6 +66,17 @@ def controller_parameters(scenario, spec) -> dict:
     return values
 
 
+#: units of the figures in ``summary.json``'s ``sea`` block
+UNITS = {
+    "current_speed_min": "m/s",
+    "current_speed_max": "m/s",
+    "F_applied_min": "N",
+    "F_applied_max": "N",
+    "Gamma_applied_abs_max": "N m",
+    "command_beyond_limits_fraction": "1",
+}
+
+
 def summary(results, scenario) -> dict:
     """Current speed range, and the applied forces against the limits, over the whole run.
 
