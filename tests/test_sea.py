@@ -452,3 +452,17 @@ def test_per_vehicle_limits_apply_to_that_vehicle_only(fmu_dir):
         assert np.array_equal(res.column("auv2.Gamma_applied"), res.column("auv2_ctrl.Gamma"))
     d = np.hypot(ref.column("auv1.x") - cos.column("auv1.x"), ref.column("auv1.y") - cos.column("auv1.y"))
     assert d.max() < 1e-3
+
+
+def test_linear_shear_in_both_engines(fmu_dir):
+    f = CurrentField(CurrentModel(speed=0.2, direction=0.0, shear=0.01, shear_direction=CROSS))
+    assert f.velocity(0.0, 3.0, 10.0) == pytest.approx((0.3, 0.0), abs=1e-15)  # 0.2 + 0.01 * 10 m along +y
+    assert f.velocity(5.0, -7.0, -5.0) == pytest.approx((0.15, 0.0), abs=1e-15)
+    sc = with_current("line", "feedforward", speed=0.2, direction=0.0, stop=20.0, shear=0.01, shear_direction=CROSS)
+    cos = run_cosim(sc, fmu_dir, "gauss-seidel", 20.0, 0.01)
+    ref = simulate(sc, 20.0, 0.01)
+    # the current follows the vehicle's y: 0.2 + 0.01 y along x
+    assert np.allclose(cos.column("auv1.Vc_x"), 0.2 + 0.01 * cos.column("auv1.y"), atol=1e-12, rtol=0)
+    assert np.ptp(cos.column("auv1.Vc_x")) > 0.03
+    d = np.hypot(ref.column("auv1.x") - cos.column("auv1.x"), ref.column("auv1.y") - cos.column("auv1.y"))
+    assert d.max() < 0.05
