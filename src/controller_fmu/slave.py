@@ -246,7 +246,9 @@ class AuvsyncController(AuvsyncMetadata, Fmi2Slave):
         if self._dirty:
             self._refresh()
         h, h_prev = step_size, self._h_prev
-        rates = (self._lam_dot, self.s_dot, self.xi_dot) + tuple(self._est_rates)
+        rates = (self._lam_dot, self.s_dot, self.xi_dot)
+        if self.current_compensation == 2:
+            rates += tuple(self._est_rates)
         if h_prev > 0.0:
             # two-step Adams-Bashforth for a variable step: second order in h
             a = 1.0 + 0.5 * h / h_prev

@@ -124,7 +124,11 @@ class AuvsyncVehicle(AuvsyncMetadata, Fmi2Slave):
         # outputs are the state; only parameters set during initialisation mode change them
         if self._stale and self._in_init:
             self._start_state()
-        self._update_derived()  # u, v follow the current inputs, the applied forces the commands
+        if self._field is None and self.current_x == self.Vc_x and self.current_y == self.Vc_y:
+            # no current model and the current inputs unchanged: only the commands may have moved
+            self.F_applied, self.Gamma_applied = applied_forces(self._F_a, self._G_a, self.F, self.Gamma, self._limits)
+        else:
+            self._update_derived()  # u, v follow the current inputs
         self._dirty = False
 
     def _start_state(self):
@@ -163,8 +167,11 @@ class AuvsyncVehicle(AuvsyncMetadata, Fmi2Slave):
 
     def _update_derived(self):
         self.Vc_x, self.Vc_y = self._current(self._t, self.x, self.y)
-        u_c, v_c = body_components(self.Vc_x, self.Vc_y, self.psi)
-        u, v = self.u_r + u_c, self.v_r + v_c
+        if self.Vc_x == 0.0 and self.Vc_y == 0.0:
+            u, v = self.u_r, self.v_r  # still water: over ground is through the water
+        else:
+            u_c, v_c = body_components(self.Vc_x, self.Vc_y, self.psi)
+            u, v = self.u_r + u_c, self.v_r + v_c
         self.u, self.v = u, v
         self.v_t = (u * u + v * v) ** 0.5
         self.beta = math.atan2(v, u)
