@@ -6,8 +6,8 @@ Prints two tables (run from the repository root after ``make fmus``):
    h = 0.01 s): the largest |y_e| over the last ``tail`` seconds (line:
    80 s run, last 20 s; circle R = 10 m: 200 s run, last 70 s, about one lap);
 2. case1 (four vehicles, concentric circles) ideal, with the REMUS100 limits,
-   with the limits and a speed band the vehicles can fly, and with one vehicle
-   30 % heavier: settling times and final errors.
+   with the limits and a speed band the vehicles can fly, with one vehicle
+   30 % heavier, and in a 0.2 m/s current: settling times and final errors.
 
 Figures, not asserts: the bounds that matter are tested in tests/test_sea.py.
 Usage: python benchmarks/sea.py [--quick]   (--quick: table 1 only)
@@ -73,9 +73,12 @@ def table_cross_track():
         print(f"| {name} | {label} | {math.degrees(direction):.0f} | " + " | ".join(row) + " |", flush=True)
 
 
-def case1(limits=False, band=None, heavy=None, stop=450.0):
+def case1(limits=False, band=None, heavy=None, stop=450.0, current=None, compensation="none"):
     d = builtin("case1")
     d["experiment"]["stop_time"] = stop
+    if current:
+        d["environment"] = {"current": {"speed": current, "direction": CROSS}}
+        d["controller"]["current_compensation"] = compensation
     if limits:
         d["vehicle_model"]["limits"] = {"preset": "REMUS100"}
     if band:
@@ -101,6 +104,8 @@ def table_case1():
         ("REMUS100 limits, band [0.05, 0.1] rad/s, 900 s", case1(limits=True, band=[0.05, 0.1], stop=900.0)),
         ("ideal, band [0.05, 0.1] rad/s", case1(band=[0.05, 0.1])),
         ("auv2 30 % heavier (m, I_z)", case1(heavy=2)),
+        ("0.2 m/s current towards +y, no compensation", case1(current=0.2)),
+        ("0.2 m/s current towards +y, estimate", case1(current=0.2, compensation="estimate")),
     ]
     print("| case1 | sync < 1e-2 after [s] | max abs y_e < 0.05 m after [s] | final sync error "
           "| final max abs y_e [m] | final max abs s_e [m] | final u [m/s] | wall [s] |")
@@ -108,7 +113,11 @@ def table_case1():
     for label, sc in rows:
         stop = sc.experiment.stop_time
         w = time.perf_counter()
-        r = run_cosim(sc, FMUS, "gauss-seidel", stop, 0.01)
+        try:
+            r = run_cosim(sc, FMUS, "gauss-seidel", stop, 0.01)
+        except CoSimulationError as err:
+            print(f"| {label} | diverges at {err.partial.time[-1]:.1f} s | | | | | | |", flush=True)
+            continue
         wall = time.perf_counter() - w
         e = sync_errors(r, sc)
         ye = np.max(np.abs(np.column_stack([r.column(f"{v.name}_ctrl.y_e") for v in sc.vehicles])), axis=1)
