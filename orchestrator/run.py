@@ -20,7 +20,7 @@ import numpy as np
 from controller_fmu.path_parameters import parameters_from_path
 from sync_fmu.slave import link_capacity
 
-from . import build, network_summary, network_table
+from . import build, network_summary, network_table, sea
 from .master import Connection, CoSimulation, CoSimulationError, Instance, Results
 from .scenario import formation_offsets
 from .separation import closest_approach, safety_warnings
@@ -58,7 +58,7 @@ def fmu_paths(fmu_dir: Path, n_vehicles: int | None = None) -> dict:
 
 
 def controller_parameters(scenario, spec) -> dict:
-    values = dict(scenario.vehicle.coefficients())
+    values = sea.controller_parameters(scenario, spec)
     values.update({k: getattr(scenario.gains, k) for k in ("k0", "k1", "k2", "k3", "k4")})
     values.update(parameters_from_path(spec.path))
     values["lambda0"] = spec.lambda0
@@ -79,7 +79,7 @@ def sync_parameters(scenario) -> dict:
 
 
 def vehicle_parameters(scenario, spec) -> dict:
-    values = dict(scenario.vehicle.coefficients())
+    values = sea.vehicle_parameters(scenario, spec)
     values.update(x0=spec.x0, y0=spec.y0, psi0=spec.psi0, u0=spec.u0, v0=spec.v0, r0=spec.r0)
     return values
 
@@ -103,6 +103,8 @@ def system(scenario, fmus: dict):
         instances.append(Instance(veh, fmus["vehicle"], vehicle_parameters(scenario, spec)))
         connections += [Connection(f"{veh}.{name}", f"{ctrl}.{name}") for name in STATE]
         connections += [Connection(f"{ctrl}.{name}", f"{veh}.{name}") for name in COMMANDS]
+        connections += [Connection(f"{veh}.{a}", f"{ctrl}.{b}") for a, b in sea.CONNECTIONS]
+        fixed.update({f"{veh}.{name}": value for name, value in sea.FIXED_VEHICLE_INPUTS.items()})
         if scenario.fleet:
             connections += [
                 Connection(f"{ctrl}.xi", f"{SYNC}.xi_{i}"),
@@ -256,6 +258,10 @@ def summarise(results: Results, scenario, settings: RunSettings, stop_time, step
         if scenario.sync.schedule:
             summary["phases"] = formation_phases(results, scenario)
     _add_separation(summary, results, scenario)
+    sea_figures = sea.summary(results, scenario)
+    if sea_figures:
+        summary["sea"] = sea_figures
+        summary["units"].update(sea.UNITS)
     if settings.engine == "cosim":
         summary["fmu_step_time_s"] = results.fmu_time_s
     else:
