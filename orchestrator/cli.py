@@ -8,6 +8,9 @@
     auvsync scenarios
     auvsync export-ssp SCENARIO OUT.ssp
     auvsync export-osp SCENARIO DIR
+    auvsync campaign run SPEC.toml [--out DIR] [--workers N] [--scheduler ADDRESS] [--fresh]
+    auvsync campaign status DIR
+    auvsync campaign report DIR
 
 Exit codes: 0 success, 1 a run or a validation found problems, 2 bad input
 (unknown scenario, invalid field, bad option).
@@ -56,6 +59,10 @@ def _parser() -> argparse.ArgumentParser:
     o.add_argument("scenario")
     o.add_argument("out", type=Path, help="the folder to write")
     o.add_argument("--fmus", type=Path, default=DEFAULT_FMU_DIR, help="folder of built FMUs (built when missing)")
+
+    from .campaign.commands import add_parser as add_campaign_parser
+
+    add_campaign_parser(sub, DEFAULT_FMU_DIR)
     return p
 
 
@@ -133,6 +140,11 @@ def main(argv=None) -> int:
                 print(f"  - {problem}")
             bad += len(problems)
         return 0 if bad == 0 else 1
+
+    if args.command == "campaign":
+        from .campaign.commands import main as campaign_main
+
+        return campaign_main(args)
 
     if args.command == "scenarios":
         from .scenario import builtin_names, load_scenario

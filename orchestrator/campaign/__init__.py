@@ -1,0 +1,1 @@
+"""Campaigns: many runs of one scenario on Dask (see the README)."""

@@ -1,0 +1,70 @@
+"""One campaign run's process: ``python -m orchestrator.campaign.child [options] -- RUN-ARGS``.
+
+It limits its own address space (``RLIMIT_AS``), asks the kernel to kill it
+when the worker that started it dies (``PR_SET_PDEATHSIG``, Linux), then
+hands ``RUN-ARGS`` to ``auvsync run``.  The limit is set here, first thing
+in the fresh process, rather than in a ``preexec_fn``: Dask workers run
+tasks in threads, and ``preexec_fn`` is unsafe in a threaded parent (see the
+``subprocess`` documentation).
+
+``--test-hook crash`` (a real SIGSEGV: a read at address 0) and
+``--test-hook hang`` exist only for the tests of the campaign's isolation.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import sys
+
+
+def _limit_memory(mb: int) -> None:
+    import resource
+
+    limit = mb * 1024 * 1024
+    resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
+
+
+def _die_with_parent() -> None:
+    if not sys.platform.startswith("linux"):
+        return
+    import ctypes
+
+    PR_SET_PDEATHSIG = 1  # <linux/prctl.h>
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+    except (OSError, AttributeError):
+        return
+    if os.getppid() == 1:  # the parent died before the call
+        os._exit(1)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m orchestrator.campaign.child")
+    p.add_argument("--memory-mb", type=int, default=0, help="address-space limit [MiB]; 0: none")
+    p.add_argument("--test-hook", choices=("crash", "hang"), default=None, help="TEST ONLY: segfault or hang instead of running")
+    p.add_argument("run_args", nargs=argparse.REMAINDER)
+    args = p.parse_args(argv)
+    if args.memory_mb:
+        _limit_memory(args.memory_mb)
+    _die_with_parent()
+    if args.test_hook == "crash":
+        import ctypes
+        import faulthandler
+
+        faulthandler.disable()
+        ctypes.string_at(0)  # SIGSEGV
+    elif args.test_hook == "hang":
+        import time
+
+        while True:
+            time.sleep(3600)
+    run_args = args.run_args[1:] if args.run_args[:1] == ["--"] else args.run_args
+    from ..cli import main as cli_main
+
+    return cli_main(["run", *run_args])
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,119 @@
+"""Run one campaign run in a fresh child process and turn whatever happens into its record.
+
+This is what a Dask worker executes.  The child (:mod:`.child`) runs
+``auvsync run`` on the run's scenario, written as TOML into a scratch
+folder; the child's ``summary.json`` gives the metrics.  Every outcome is a
+record, never an exception:
+
+=========== ==============================================================
+status      meaning
+=========== ==============================================================
+``ok``      exit 0, every metric read from ``summary.json``
+``failed``  a non-zero exit (the error is the end of the child's stderr),
+            or a metric missing from ``summary.json``
+``crashed`` the child was killed by a signal (``signal`` names it)
+``timeout`` still running after ``timeout_s``: its process group is killed
+=========== ==============================================================
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from datetime import datetime, timezone
+from pathlib import Path
+
+from .paths import PathError, get_path
+from .toml_write import dumps
+
+#: lines of the child's stderr kept in a failed run's record
+STDERR_LINES = 20
+
+
+def _now() -> str:
+    return datetime.now(timezone.utc).isoformat(timespec="milliseconds")
+
+
+def read_metrics(summary: dict, names) -> dict:
+    """{name: float} from a summary; raises ValueError naming a metric that is absent or not a number."""
+    out = {}
+    for name in names:
+        try:
+            value = get_path(summary, name)
+        except PathError as err:
+            raise ValueError(f"metric {name}: {err}") from None
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            if value is None:
+                value = math.nan  # summary.json writes non-finite numbers as null
+            else:
+                raise ValueError(f"metric {name}: not a number in summary.json (got {value!r}); index lists, e.g. final.u[0]")
+        out[name] = float(value)
+    return out
+
+
+def _kill_group(proc: subprocess.Popen) -> None:
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)
+    except (ProcessLookupError, PermissionError):
+        pass
+
+
+def execute_run(task: dict) -> dict:
+    """Run ``task`` (a dict made by :func:`.runner.task_for`) and return its record (a dict)."""
+    record = {k: task[k] for k in ("index", "run_id", "point", "repetition", "seed", "parameters")}
+    record.update(status=None, error=None, returncode=None, signal=None, metrics={}, summary=None,
+                  host=socket.gethostname(), started_at=_now())
+    scratch = Path(tempfile.mkdtemp(prefix=f"auvsync-{task['run_id']}-"))
+    start = time.perf_counter()
+    try:
+        scenario_file = scratch / f"{task['scenario_name']}.toml"
+        scenario_file.write_text(dumps(task["scenario"]))
+        cmd = [sys.executable, "-m", "orchestrator.campaign.child", "--memory-mb", str(task["memory_mb"])]
+        if task.get("test_hook"):
+            cmd += ["--test-hook", task["test_hook"]]
+        cmd += ["--", str(scenario_file), "--out", str(scratch / "out"), "--fmus", str(task["fmu_dir"]),
+                "--engine", task["engine"], "--quiet"]
+        env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1", MPLBACKEND="Agg")
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=scratch, env=env,
+                                start_new_session=True, text=True)
+        try:
+            _, stderr = proc.communicate(timeout=task["timeout_s"])
+        except subprocess.TimeoutExpired:
+            _kill_group(proc)
+            _, stderr = proc.communicate()
+            record.update(status="timeout", error=f"killed after the timeout of {task['timeout_s']:g} s")
+        finally:
+            if proc.poll() is None:  # interrupted (the worker is shutting down): leave nothing behind
+                _kill_group(proc)
+                proc.wait()
+        record["returncode"] = proc.returncode
+        tail = "\n".join(stderr.strip().splitlines()[-STDERR_LINES:])
+        if record["status"] is None:
+            if proc.returncode < 0:
+                sig = signal.Signals(-proc.returncode)
+                record.update(status="crashed", signal=sig.name, error=f"killed by signal {sig.name} ({-proc.returncode})"
+                              + (f"; stderr: {tail}" if tail else ""))
+            elif proc.returncode != 0:
+                record.update(status="failed", error=tail or f"exit code {proc.returncode}")
+            else:
+                summary_path = scratch / "out" / "summary.json"
+                try:
+                    summary = json.loads(summary_path.read_text())
+                    record["summary"] = summary
+                    record["metrics"] = read_metrics(summary, task["metrics"])
+                    record["status"] = "ok"
+                except (OSError, ValueError) as err:
+                    record.update(status="failed", error=str(err))
+    finally:
+        record["elapsed_s"] = time.perf_counter() - start
+        record["finished_at"] = _now()
+        shutil.rmtree(scratch, ignore_errors=True)
+    return record

@@ -1,0 +1,162 @@
+"""Compact a campaign folder's records into results.parquet, failures.csv, summary.md and figures.
+
+``results.parquet`` has one row per run of the design (a run without a
+record yet has status ``pending``): ``run_id``, ``index``, ``point``,
+``repetition``, ``seed``, ``status``, ``error``, ``signal``, ``returncode``,
+``elapsed_s`` (the run's process, wall clock), ``host``, then one column per
+parameter (named by its dotted path) and one per metric (named as in
+``[metrics] names``; null unless the run is ``ok``).  pandas reads it with
+``pandas.read_parquet``.  ``figures/<metric>.png`` plots each metric against
+each parameter (ok runs).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import re
+import statistics
+from pathlib import Path
+
+from .records import STATUSES, CampaignDir
+
+BASE_COLUMNS = ("run_id", "index", "point", "repetition", "seed", "status", "error", "signal", "returncode", "elapsed_s", "host")
+
+
+def table(folder) -> tuple:
+    """(columns: dict name -> list, parameter names, metric names) of a campaign folder."""
+    store = CampaignDir(folder)
+    manifest = store.manifest()
+    records = store.records()
+    params, metrics = manifest["parameters"], manifest["metrics"]
+    clash = sorted(set(params) & (set(metrics) | set(BASE_COLUMNS)))
+    if clash:
+        raise ValueError(f"parameter names clash with metric or record columns: {clash}")
+    cols = {name: [] for name in BASE_COLUMNS + tuple(params) + tuple(metrics)}
+    for run in store.design():
+        rec = records.get(run["run_id"], {})
+        status = rec.get("status", "pending")
+        for name in BASE_COLUMNS:
+            cols[name].append(run[name] if name in run else rec.get(name, status if name == "status" else None))
+        for p in params:
+            cols[p].append(run["parameters"][p])
+        for m in metrics:
+            value = rec.get("metrics", {}).get(m) if status == "ok" else None
+            cols[m].append(value)
+    return cols, params, metrics
+
+
+def _write_parquet(cols: dict, path: Path) -> None:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    arrays = {}
+    for name, values in cols.items():
+        if name in ("elapsed_s",) or (values and all(isinstance(v, (int, float)) and not isinstance(v, bool) or v is None for v in values)
+                                      and any(isinstance(v, float) for v in values)):
+            arrays[name] = pa.array([None if v is None else float(v) for v in values], type=pa.float64())
+        else:
+            arrays[name] = pa.array(values)
+    pq.write_table(pa.table(arrays), path)
+
+
+def _write_failures(cols: dict, params, path: Path) -> int:
+    n = 0
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(["run_id", "status", "signal", "returncode", "elapsed_s", "parameters", "error"])
+        for i, status in enumerate(cols["status"]):
+            if status in ("ok", "pending"):
+                continue
+            n += 1
+            error = " | ".join(str(cols["error"][i] or "").splitlines())
+            w.writerow([cols["run_id"][i], status, cols["signal"][i] or "", cols["returncode"][i], cols["elapsed_s"][i],
+                        json.dumps({p: cols[p][i] for p in params}), error])
+    return n
+
+
+def _fmt(x) -> str:
+    return "-" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.4g}" if isinstance(x, float) else str(x)
+
+
+def _summary_md(folder: Path, manifest: dict, cols: dict, params, metrics) -> str:
+    counts = {s: cols["status"].count(s) for s in STATUSES + ("pending",)}
+    ok = [i for i, s in enumerate(cols["status"]) if s == "ok"]
+    lines = [f"# Campaign {folder.name}", "",
+             f"Scenario `{manifest['scenario_name']}`, engine {manifest['engine']}, design {manifest['method']}: "
+             f"{manifest['n_points']} points x {manifest['repetitions']} repetitions = {manifest['n_runs']} runs, seed {manifest['seed']}.",
+             f"Spec: `{manifest.get('spec_source')}`, hash `{manifest['spec_hash'][:12]}`.", "",
+             "| status | runs |", "|---|---|"]
+    lines += [f"| {s} | {n} |" for s, n in counts.items() if n]
+    lines += ["", "## Metrics (ok runs)", "", "| metric | n | min | median | max |", "|---|---|---|---|---|"]
+    for m in metrics:
+        values = [cols[m][i] for i in ok if cols[m][i] is not None and math.isfinite(cols[m][i])]
+        if values:
+            lines.append(f"| `{m}` | {len(values)} | {_fmt(min(values))} | {_fmt(statistics.median(values))} | {_fmt(max(values))} |")
+        else:
+            lines.append(f"| `{m}` | 0 | - | - | - |")
+    kinds = manifest.get("parameter_kinds", {})
+    for p in params:
+        levels = sorted({cols[p][i] for i in ok}, key=lambda v: (isinstance(v, str), v))
+        if kinds.get(p) != "values" or not 1 < len(levels) <= 20:
+            continue  # distributions: see the figures
+        lines += ["", f"## Mean of each metric by `{p}`", "", "| " + " | ".join([f"`{p}`"] + [f"`{m}`" for m in metrics]) + " |",
+                  "|" + "---|" * (len(metrics) + 1)]
+        for level in levels:
+            row = [_fmt(level)]
+            for m in metrics:
+                values = [cols[m][i] for i in ok if cols[p][i] == level and cols[m][i] is not None]
+                row.append(_fmt(statistics.fmean(values)) if values else "-")
+            lines.append("| " + " | ".join(row) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _safe(name: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", name).strip("_")
+
+
+def _figures(folder: Path, cols: dict, params, metrics) -> list:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out_dir = folder / "figures"
+    out_dir.mkdir(exist_ok=True)
+    ok = [i for i, s in enumerate(cols["status"]) if s == "ok"]
+    paths = []
+    if not params or not ok:
+        return paths
+    for m in metrics:
+        fig, axes = plt.subplots(1, len(params), figsize=(4.0 * len(params), 3.4), squeeze=False)
+        for ax, p in zip(axes[0], params):
+            xs = [cols[p][i] for i in ok]
+            ys = [cols[m][i] for i in ok]
+            if any(isinstance(x, (str, bool)) for x in xs):
+                levels = sorted({str(x) for x in xs})
+                ax.set_xticks(range(len(levels)), levels)
+                xs = [levels.index(str(x)) for x in xs]
+            ax.plot(xs, [math.nan if y is None else y for y in ys], "o", alpha=0.7, ms=4)
+            ax.set_xlabel(p)
+            ax.set_ylabel(m)
+            ax.grid(True, alpha=0.3)
+        fig.suptitle(f"{m} against each parameter ({len(ok)} ok runs)")
+        fig.tight_layout()
+        path = out_dir / f"{_safe(m)}.png"
+        fig.savefig(path, dpi=90)
+        plt.close(fig)
+        paths.append(path)
+    return paths
+
+
+def write_report(folder) -> list:
+    """Write the report files into ``folder``; returns their paths."""
+    folder = Path(folder)
+    manifest = CampaignDir(folder).manifest()
+    cols, params, metrics = table(folder)
+    paths = [folder / "results.parquet", folder / "failures.csv", folder / "summary.md"]
+    _write_parquet(cols, paths[0])
+    _write_failures(cols, params, paths[1])
+    paths[2].write_text(_summary_md(folder, manifest, cols, params, metrics))
+    return paths + _figures(folder, cols, params, metrics)

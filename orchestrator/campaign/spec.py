@@ -1,0 +1,283 @@
+"""Campaign specifications: a TOML file parsed into a frozen :class:`CampaignSpec`.
+
+::
+
+    [campaign]
+    scenario = "case1"        # built-in name, or a scenario file (relative to the spec's folder)
+    stop_time = 60.0          # optional: experiment.stop_time / step_size / master of every run
+    engine = "cosim"          # or "reference"
+    repetitions = 2           # runs per design point, each with its own child seed
+    seed = 1                  # root of numpy's SeedSequence (design draws and run seeds)
+    timeout_s = 300           # wall-clock limit of one run [s]
+    memory_mb = 4096          # address-space limit of one run's process [MiB]
+    [design]
+    method = "grid"           # grid | random | lhs | sobol
+    n = 64                    # points, for random / lhs / sobol (sobol: a power of 2)
+    [parameters]              # dotted path into the scenario's data = values or distribution
+    "gains.k1" = [0.5, 1.0, 2.0]                       # values
+    "vehicles[*].u0" = { range = [1.0, 3.0], num = 3 } # num evenly spaced values
+    "vehicles[0].x0" = { uniform = [-2.0, 2.0] }       # also loguniform = [a, b], normal = [mean, sd]
+    [metrics]
+    names = ["final.sync_error_abs_max", "wall_time_s"] # dotted paths into each run's summary.json
+
+Every error is a :class:`CampaignError` naming the entry (``design.n: ...``,
+``parameters."gains.k1": ...``).  The test-only fields ``test_crash_runs``
+and ``test_hang_runs`` (run indices) make those runs' child processes
+segfault or hang; they exist to test the isolation and are empty by default.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+from .paths import PathError, parse_path
+
+METHODS = ("grid", "random", "lhs", "sobol")
+ENGINES = ("cosim", "reference")
+MASTERS = ("gauss-seidel", "jacobi")
+DISTRIBUTIONS = ("uniform", "loguniform", "normal")
+DEFAULT_METRICS = ("final.cross_track_abs_max", "final.along_track_abs_max", "final.heading_error_abs_max", "wall_time_s")
+FLEET_METRICS = ("final.sync_error_abs_max",)
+
+_CAMPAIGN_KEYS = ("scenario", "stop_time", "step_size", "master", "engine", "repetitions", "seed", "timeout_s", "memory_mb",
+                  "test_crash_runs", "test_hang_runs")
+
+
+class CampaignError(ValueError):
+    """A campaign spec (or one of its design points) is invalid; the message names the entry."""
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One varied scenario field: a dotted path and its values or distribution.
+
+    ``kind`` is ``"values"`` (a list, or a range's evenly spaced levels:
+    ``values`` holds them) or a distribution (``uniform`` and ``loguniform``
+    on [a, b], ``normal`` with mean a and standard deviation b).
+    """
+
+    path: str
+    kind: str
+    values: tuple = ()
+    a: float = 0.0
+    b: float = 0.0
+
+    @property
+    def discrete(self) -> bool:
+        return self.kind == "values"
+
+    def from_unit(self, u: float):
+        """The value at quantile ``u`` in [0, 1) (the inverse CDF; values are equally likely)."""
+        if self.kind == "values":
+            return self.values[min(int(u * len(self.values)), len(self.values) - 1)]
+        if self.kind == "uniform":
+            return self.a + u * (self.b - self.a)
+        if self.kind == "loguniform":
+            return math.exp(math.log(self.a) + u * (math.log(self.b) - math.log(self.a)))
+        from statistics import NormalDist
+
+        return NormalDist(self.a, self.b).inv_cdf(min(max(u, 1e-12), 1.0 - 1e-12))
+
+
+@dataclass(frozen=True)
+class CampaignSpec:
+    scenario: str
+    parameters: tuple
+    metrics: tuple
+    method: str = "grid"
+    n: int | None = None
+    repetitions: int = 1
+    seed: int = 0
+    timeout_s: float = 300.0
+    memory_mb: int = 4096
+    engine: str = "cosim"
+    #: experiment overrides applied to every run (None: the scenario's own)
+    stop_time: float | None = None
+    step_size: float | None = None
+    master: str | None = None
+    test_crash_runs: tuple = ()
+    test_hang_runs: tuple = ()
+    #: the TOML document as read, and where it came from (for the manifest and the change check)
+    data: dict | None = None
+    source: str = ""
+
+
+def _unknown(where: str, keys, known) -> None:
+    for key in keys:
+        if key not in known:
+            hint = difflib.get_close_matches(key, list(known), n=1)
+            extra = f" (did you mean {hint[0]!r}?)" if hint else ""
+            raise CampaignError(f"{where}{key}: unknown field{extra}; expected one of {list(known)}")
+
+
+def _number(where, value, positive=False) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(float(value)):
+        raise CampaignError(f"{where}: must be a finite number, got {value!r}")
+    if positive and not value > 0:
+        raise CampaignError(f"{where}: must be > 0, got {value!r}")
+    return float(value)
+
+
+def _integer(where, value, minimum=None) -> int:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise CampaignError(f"{where}: must be an integer, got {value!r}")
+    if minimum is not None and value < minimum:
+        raise CampaignError(f"{where}: must be >= {minimum}, got {value!r}")
+    return value
+
+
+def _choice(where, value, choices) -> str:
+    if value not in choices:
+        raise CampaignError(f"{where}: unknown value {value!r}; expected one of {list(choices)}")
+    return value
+
+
+def parse_parameter(path: str, entry) -> Parameter:
+    where = f'parameters."{path}"'
+    try:
+        parse_path(path)
+    except PathError as err:
+        raise CampaignError(f"{where}: {err}") from None
+    if isinstance(entry, list):
+        if not entry:
+            raise CampaignError(f"{where}: an empty list of values gives an empty design")
+        kinds = {"number" if isinstance(v, (int, float)) and not isinstance(v, bool) else type(v).__name__ for v in entry}
+        if len(kinds) != 1 or kinds.pop() not in ("number", "str", "bool"):
+            raise CampaignError(f"{where}: values must be all numbers, all strings or all booleans, got {entry!r}")
+        for i, v in enumerate(entry):
+            if isinstance(v, float) and not math.isfinite(v):
+                raise CampaignError(f"{where}[{i}]: must be finite, got {v!r}")
+        return Parameter(path, "values", tuple(entry))
+    if not isinstance(entry, dict):
+        raise CampaignError(f"{where}: must be a list of values or a table (range / uniform / loguniform / normal), got {entry!r}")
+    kinds = [k for k in ("range",) + DISTRIBUTIONS if k in entry]
+    if len(kinds) != 1:
+        raise CampaignError(f"{where}: give exactly one of range = [a, b] (with num), uniform, loguniform or normal; got {sorted(entry)}")
+    kind = kinds[0]
+    _unknown(f"{where}.", entry, ("range", "num") if kind == "range" else (kind,))
+    pair = entry[kind]
+    if not isinstance(pair, list) or len(pair) != 2:
+        raise CampaignError(f"{where}.{kind}: must be a list of two numbers, got {pair!r}")
+    a, b = (_number(f"{where}.{kind}[{i}]", x) for i, x in enumerate(pair))
+    if kind == "range":
+        if "num" not in entry:
+            raise CampaignError(f"{where}.num: missing (how many evenly spaced values in the range)")
+        num = _integer(f"{where}.num", entry["num"])
+        if num < 1:
+            raise CampaignError(f"{where}.num: must be >= 1 (0 gives an empty design), got {num}")
+        if num > 1 and not a < b:
+            raise CampaignError(f"{where}.range: needs a < b, got {pair!r}")
+        levels = (a,) if num == 1 else tuple(a + (b - a) * k / (num - 1) for k in range(num))
+        return Parameter(path, "values", levels)
+    if kind == "normal":
+        if not b > 0:
+            raise CampaignError(f"{where}.normal: [mean, standard deviation] needs a standard deviation > 0, got {pair!r}")
+    elif not a < b:
+        raise CampaignError(f"{where}.{kind}: [low, high] needs low < high, got {pair!r}")
+    if kind == "loguniform" and not a > 0:
+        raise CampaignError(f"{where}.loguniform: [low, high] needs low > 0, got {pair!r}")
+    return Parameter(path, kind, (), a, b)
+
+
+def parse_spec(data: dict, base_dir: Path = Path("."), source: str = "") -> CampaignSpec:
+    """Validate a campaign spec given as a TOML document (a dict)."""
+    if not isinstance(data, dict):
+        raise CampaignError("spec: must be a TOML document")
+    _unknown("", data, ("campaign", "design", "parameters", "metrics"))
+    c = data.get("campaign")
+    if not isinstance(c, dict):
+        raise CampaignError("campaign: missing ([campaign] table with at least scenario = ...)")
+    _unknown("campaign.", c, _CAMPAIGN_KEYS)
+    if "scenario" not in c:
+        raise CampaignError("campaign.scenario: missing (a built-in scenario name or a scenario file)")
+    scenario = c["scenario"]
+    if not isinstance(scenario, str) or not scenario:
+        raise CampaignError(f"campaign.scenario: must be a non-empty string, got {scenario!r}")
+    from ..scenario import builtin_names
+
+    if scenario not in builtin_names():
+        path = Path(scenario)
+        path = path if path.is_absolute() else Path(base_dir) / path
+        if not path.is_file():
+            raise CampaignError(f"campaign.scenario: {scenario!r} is neither a built-in scenario {builtin_names()} nor a file")
+        scenario = str(path.resolve())
+    kw = {}
+    for key in ("stop_time", "step_size", "timeout_s"):
+        if key in c:
+            kw[key] = _number(f"campaign.{key}", c[key], positive=True)
+    if "master" in c:
+        kw["master"] = _choice("campaign.master", c["master"], MASTERS)
+    if "engine" in c:
+        kw["engine"] = _choice("campaign.engine", c["engine"], ENGINES)
+    if "repetitions" in c:
+        kw["repetitions"] = _integer("campaign.repetitions", c["repetitions"], minimum=1)
+    if "seed" in c:
+        kw["seed"] = _integer("campaign.seed", c["seed"], minimum=0)
+    if "memory_mb" in c:
+        kw["memory_mb"] = _integer("campaign.memory_mb", c["memory_mb"], minimum=64)
+    for key in ("test_crash_runs", "test_hang_runs"):
+        if key in c:
+            runs = c[key]
+            if not isinstance(runs, list):
+                raise CampaignError(f"campaign.{key}: must be a list of run indices, got {runs!r}")
+            kw[key] = tuple(_integer(f"campaign.{key}[{i}]", r, minimum=0) for i, r in enumerate(runs))
+
+    d = data.get("design", {})
+    if not isinstance(d, dict):
+        raise CampaignError(f"design: must be a table, got {d!r}")
+    _unknown("design.", d, ("method", "n"))
+    method = _choice("design.method", d.get("method", "grid"), METHODS)
+    n = None
+    if method == "grid":
+        if "n" in d:
+            raise CampaignError("design.n: a grid's size is the product of its parameters' value counts; n is for random / lhs / sobol")
+    else:
+        if "n" not in d:
+            raise CampaignError(f"design.n: missing (the number of {method} design points)")
+        n = _integer("design.n", d["n"])
+        if n < 1:
+            raise CampaignError(f"design.n: must be >= 1 (0 gives an empty design), got {n}")
+        if method == "sobol" and n & (n - 1):
+            raise CampaignError(f"design.n: a Sobol design needs a power of 2 (keeps its balance), got {n}")
+
+    p = data.get("parameters", {})
+    if not isinstance(p, dict):
+        raise CampaignError(f"parameters: must be a table of \"dotted.path\" = values, got {p!r}")
+    parameters = tuple(parse_parameter(path, entry) for path, entry in p.items())
+    if method == "grid" and parameters and not any(q.discrete for q in parameters):
+        raise CampaignError("parameters: a grid needs at least one list or range; distributions alone need method = random, lhs or sobol")
+
+    m = data.get("metrics", {})
+    if not isinstance(m, dict):
+        raise CampaignError(f"metrics: must be a table, got {m!r}")
+    _unknown("metrics.", m, ("names",))
+    names = m.get("names")
+    if names is None:
+        metrics = None
+    else:
+        if not isinstance(names, list) or not names or not all(isinstance(x, str) for x in names):
+            raise CampaignError(f"metrics.names: must be a non-empty list of dotted paths into summary.json, got {names!r}")
+        for i, name in enumerate(names):
+            try:
+                parse_path(name)
+            except PathError as err:
+                raise CampaignError(f"metrics.names[{i}]: {err}") from None
+        if len(set(names)) != len(names):
+            raise CampaignError(f"metrics.names: repeated names in {names!r}")
+        metrics = tuple(names)
+    return CampaignSpec(scenario=scenario, parameters=parameters, metrics=metrics, method=method, n=n, data=data, source=source, **kw)
+
+
+def load_spec(path) -> CampaignSpec:
+    path = Path(path)
+    if not path.is_file():
+        raise CampaignError(f"{path}: no such campaign spec")
+    try:
+        data = tomllib.loads(path.read_text())
+    except tomllib.TOMLDecodeError as err:
+        raise CampaignError(f"{path}: not valid TOML: {err}") from None
+    return parse_spec(data, path.parent, str(path.resolve()))
