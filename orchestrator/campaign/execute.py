@@ -10,7 +10,8 @@ status      meaning
 =========== ==============================================================
 ``ok``      exit 0, every metric read from ``summary.json``
 ``failed``  a non-zero exit (the error is the end of the child's stderr),
-            or a metric missing from ``summary.json``
+            a metric missing from ``summary.json``, or FMUs that are not
+            the campaign's (then no child is started)
 ``crashed`` the child was killed by a signal (``signal`` names it)
 ``timeout`` still running after ``timeout_s``: its process group is killed
 =========== ==============================================================
@@ -59,6 +60,27 @@ def read_metrics(summary: dict, names) -> dict:
     return out
 
 
+def check_fmus(fmu_dir, expected: dict, fleet_size: int | None) -> str | None:
+    """Why the FMUs in ``fmu_dir`` are not the campaign's (None when they are).
+
+    Checked before each child starts: a child that found an FMU missing or
+    stale would build it, racing the other runs that load the same file.
+    """
+    from ..build import SPECS, is_current, sync_spec
+    from .records import file_sha256
+
+    specs = list(SPECS.values()) + ([sync_spec(fleet_size)] if fleet_size else [])
+    for spec in specs:
+        path = Path(fmu_dir) / f"{spec.model_identifier}.fmu"
+        if not path.is_file():
+            return f"{path}: missing (the campaign started with it)"
+        if expected.get(path.name) != file_sha256(path):
+            return f"{path}: changed since the campaign started (its sha256 differs from manifest.json)"
+        if not is_current(spec, path):
+            return f"{path}: older than the FMU sources (they changed during the campaign); rebuild and start a --fresh campaign"
+    return None
+
+
 def _kill_group(proc: subprocess.Popen) -> None:
     try:
         os.killpg(proc.pid, signal.SIGKILL)
@@ -74,6 +96,10 @@ def execute_run(task: dict) -> dict:
     scratch = Path(tempfile.mkdtemp(prefix=f"auvsync-{task['run_id']}-"))
     start = time.perf_counter()
     try:
+        problem = check_fmus(task["fmu_dir"], task["fmus"], task["fleet_size"]) if task["engine"] == "cosim" else None
+        if problem:
+            record.update(status="failed", error=problem)
+            return record
         scenario_file = scratch / f"{task['scenario_name']}.toml"
         scenario_file.write_text(dumps(task["scenario"]))
         cmd = [sys.executable, "-m", "orchestrator.campaign.child", "--memory-mb", str(task["memory_mb"])]

@@ -9,6 +9,7 @@ a scenario's data when a campaign sets a parameter, and a run's
 
 from __future__ import annotations
 
+import difflib
 import re
 
 _NAME = re.compile(r"[A-Za-z0-9_-]+")
@@ -66,7 +67,7 @@ def set_path(data: dict, text: str, value) -> list:
         last = k == len(steps) - 1
         if isinstance(step, str):
             if not isinstance(node, dict):
-                raise PathError(f"{text!r}: {format_path(where) or 'the scenario'} is not a table, so it has no field {step!r}")
+                raise PathError(f"{format_path(where) or 'the scenario'} is not a table, so it has no field {step!r}")
             if last:
                 node[step] = value
                 done.append(format_path(where + (step,)))
@@ -75,18 +76,20 @@ def set_path(data: dict, text: str, value) -> list:
                 if isinstance(steps[k + 1], str):
                     node[step] = {}
                 else:
-                    raise PathError(f"{text!r}: {format_path(where + (step,))} does not exist, so it cannot be indexed")
+                    hint = difflib.get_close_matches(step, [k for k in node if isinstance(k, str)], n=1)
+                    extra = f" (did you mean {hint[0]!r}?)" if hint else ""
+                    raise PathError(f"{format_path(where + (step,))} does not exist{extra}, so it cannot be indexed")
             walk(node[step], k + 1, where + (step,))
             return
         if not isinstance(node, list):
-            raise PathError(f"{text!r}: {format_path(where)} is not a list, so it cannot be indexed")
+            raise PathError(f"{format_path(where)} is not a list, so it cannot be indexed")
         if step == ALL:
             if not node:
-                raise PathError(f"{text!r}: {format_path(where)} is an empty list")
+                raise PathError(f"{format_path(where)} is an empty list")
             targets = range(len(node))
         else:
             if step >= len(node):
-                raise PathError(f"{text!r}: index {step} is out of range; {format_path(where)} has {len(node)} entries")
+                raise PathError(f"index {step} is out of range; {format_path(where)} has {len(node)} entries")
             targets = (step,)
         for i in targets:
             if last:
@@ -110,14 +113,14 @@ def get_path(data, text: str):
         if isinstance(step, str):
             if not isinstance(node, dict) or step not in node:
                 keys = sorted(node) if isinstance(node, dict) else []
-                raise PathError(f"{text!r}: {format_path(where + (step,))} is absent" + (f" (present: {keys})" if keys else ""))
+                raise PathError(f"{format_path(where + (step,))} is absent" + (f" (present: {keys})" if keys else ""))
             return walk(node[step], k + 1, where + (step,))
         if not isinstance(node, list):
-            raise PathError(f"{text!r}: {format_path(where)} is not a list")
+            raise PathError(f"{format_path(where)} is not a list")
         if step == ALL:
             return [walk(item, k + 1, where + (i,)) for i, item in enumerate(node)]
         if step >= len(node):
-            raise PathError(f"{text!r}: index {step} is out of range; {format_path(where)} has {len(node)} entries")
+            raise PathError(f"index {step} is out of range; {format_path(where)} has {len(node)} entries")
         return walk(node[step], k + 1, where + (step,))
 
     return walk(data, 0, ())

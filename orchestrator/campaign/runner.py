@@ -52,7 +52,8 @@ def fmu_hashes(plan, fmu_dir: Path) -> dict:
     return {Path(p).name: file_sha256(p) for p in paths.values()}
 
 
-def task_for(plan, run, fmu_dir: Path) -> dict:
+def task_for(plan, run, fmu_dir: Path, fmus: dict | None = None) -> dict:
+    """What a worker needs for one run (plain data); ``fmus``: file name -> sha256 (default: hashed here)."""
     spec = plan.spec
     hook = "crash" if run.index in spec.test_crash_runs else "hang" if run.index in spec.test_hang_runs else None
     return {
@@ -60,6 +61,7 @@ def task_for(plan, run, fmu_dir: Path) -> dict:
         "parameters": run.parameters, "scenario": run.scenario, "scenario_name": plan.scenario_name,
         "fmu_dir": str(Path(fmu_dir).resolve()), "engine": spec.engine, "timeout_s": spec.timeout_s,
         "memory_mb": spec.memory_mb, "metrics": list(plan.metrics), "test_hook": hook,
+        "fmus": fmus if fmus is not None else fmu_hashes(plan, fmu_dir), "fleet_size": plan.n_vehicles if plan.fleet else None,
     }
 
 
@@ -86,7 +88,8 @@ def run_campaign(plan, out_dir, fmu_dir, workers: int | None = None, scheduler: 
 
     events = events or Events()
     store = CampaignDir(out_dir)
-    store.prepare(plan, fmu_hashes(plan, fmu_dir), fresh=fresh)
+    hashes = fmu_hashes(plan, fmu_dir)
+    store.prepare(plan, hashes, fresh=fresh)
     finished = store.finished()
     pending = [r for r in plan.runs if r.run_id not in finished]
     outcome = Outcome(total=len(plan.runs), skipped=len(plan.runs) - len(pending))
@@ -115,7 +118,7 @@ def run_campaign(plan, out_dir, fmu_dir, workers: int | None = None, scheduler: 
         from .execute import execute_run
 
         for run in pending:
-            task = task_for(plan, run, fmu_dir)
+            task = task_for(plan, run, fmu_dir, hashes)
             fut = client.submit(execute_run, task, key=f"auvsync-{run.run_id}-{uuid.uuid4().hex[:8]}", pure=False, retries=0)
             tasks[fut.key] = task
             futures.append(fut)

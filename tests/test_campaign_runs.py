@@ -1,0 +1,238 @@
+"""Campaigns that run: a 2-worker LocalCluster, a real scheduler + 2 workers, crashes, hangs, resume.
+
+Short horizons (case1 to t = 5 s, about 1 s of wall time per run with the
+process start) keep the file to about a minute and a half.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+import tomllib
+from importlib import resources
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from orchestrator.campaign.execute import execute_run
+from orchestrator.campaign.records import CampaignDir
+from orchestrator.campaign.toml_write import dumps
+from orchestrator.cli import main
+
+K1 = [0.5, 1.0, 2.0, 4.0]
+U0 = [1.0, 1.5, 2.0, 3.0]
+PHYSICS = ["final.sync_error_abs_max", "final.cross_track_abs_max", "final.heading_error_abs_max"]
+GRID = f"""
+[campaign]
+scenario = "case1"
+stop_time = 5.0
+seed = 11
+timeout_s = 120
+[design]
+method = "grid"
+[parameters]
+"gains.k1" = {K1}
+"vehicles[*].u0" = {{ range = [1.0, 3.0], num = 4 }}
+"vehicles[0].x0" = {{ uniform = [-1.0, 1.0] }}
+[metrics]
+names = {json.dumps(PHYSICS + ["wall_time_s"])}
+"""
+
+
+def _write(tmp, name, text) -> Path:
+    path = Path(tmp) / name
+    path.write_text(text)
+    return path
+
+
+@pytest.fixture(scope="module")
+def grid_campaign(tmp_path_factory, fmu_dir):
+    """The 16-run grid on a 2-worker LocalCluster, reported."""
+    tmp = tmp_path_factory.mktemp("campaign")
+    spec = _write(tmp, "grid.toml", GRID)
+    out = tmp / "local"
+    assert main(["campaign", "run", str(spec), "--out", str(out), "--workers", "2", "--fmus", str(fmu_dir), "--quiet"]) == 0
+    assert main(["campaign", "report", str(out)]) == 0
+    return spec, out, pd.read_parquet(out / "results.parquet")
+
+
+def test_grid_on_a_local_cluster_gives_one_row_per_run_equal_to_auvsync_run(grid_campaign, fmu_dir, tmp_path):
+    spec, out, df = grid_campaign
+    assert len(df) == 16 and list(df["status"]) == ["ok"] * 16
+    assert sorted(zip(df["gains.k1"], df["vehicles[*].u0"].round(12))) == sorted((k, round(u, 12)) for k in K1 for u in (1.0, 5 / 3, 7 / 3, 3.0))
+    assert df["vehicles[0].x0"].between(-1.0, 1.0).all() and df["vehicles[0].x0"].nunique() == 16
+    assert df["final.sync_error_abs_max"].between(1e-3, 1.0).all()  # 5 s into case1: far from settled, finite
+    # every point alone, through `auvsync run` on a scenario file made here from case1's own TOML
+    base = tomllib.loads((resources.files("orchestrator") / "scenarios" / "case1.toml").read_text())
+    procs = []
+    for row in df.to_dict("records"):
+        data = json.loads(json.dumps(base))
+        data["experiment"]["stop_time"] = 5.0
+        data["gains"]["k1"] = float(row["gains.k1"])
+        for v in data["vehicles"]:
+            v["u0"] = float(row["vehicles[*].u0"])
+        data["vehicles"][0]["x0"] = float(row["vehicles[0].x0"])
+        alone = tmp_path / row["run_id"]
+        alone.mkdir()
+        scenario = _write(alone, "point.toml", dumps(data))
+        procs.append((row["run_id"], alone, subprocess.Popen(
+            [sys.executable, "-m", "orchestrator", "run", str(scenario), "--out", str(alone), "--fmus", str(fmu_dir), "--quiet"],
+            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)))
+        if len(procs) % 2 == 0:
+            for _, _, p in procs[-2:]:
+                p.wait(timeout=120)
+    for run_id, alone, p in procs:
+        assert p.wait(timeout=120) == 0, p.stderr.read()
+        summary = json.loads((alone / "summary.json").read_text())
+        row = df[df.run_id == run_id].iloc[0]
+        for name in PHYSICS:
+            key = name.split(".", 1)[1]
+            assert row[name] == summary["final"][key], (run_id, name)
+
+
+def test_a_real_scheduler_and_two_workers_give_identical_metrics(grid_campaign, fmu_dir, tmp_path):
+    spec, _, local = grid_campaign
+    dask_cli = Path(sys.executable).parent / "dask"
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    address = f"tcp://127.0.0.1:{port}"
+    procs = [subprocess.Popen([str(dask_cli), "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
+    try:
+        from dask.distributed import Client
+
+        deadline = time.monotonic() + 60
+        while True:
+            try:
+                with socket.create_connection(("127.0.0.1", port), timeout=1):
+                    break
+            except OSError:
+                if time.monotonic() > deadline or procs[0].poll() is not None:
+                    pytest.fail("the dask scheduler did not start")
+                time.sleep(0.2)
+        for _ in range(2):
+            procs.append(subprocess.Popen([str(dask_cli), "worker", address, "--nthreads", "1", "--nworkers", "1",
+                                           "--no-dashboard", "--host", "127.0.0.1"],
+                                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
+        with Client(address, timeout="30s") as client:
+            client.wait_for_workers(2, timeout=60)
+            assert len(client.scheduler_info()["workers"]) == 2
+        out = tmp_path / "cluster"
+        assert main(["campaign", "run", str(spec), "--out", str(out), "--scheduler", address, "--fmus", str(fmu_dir), "--quiet"]) == 0
+        assert main(["campaign", "report", str(out)]) == 0
+    finally:
+        for p in reversed(procs):
+            p.terminate()
+        for p in procs:
+            try:
+                p.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+    remote = pd.read_parquet(out / "results.parquet")
+    assert list(remote["status"]) == ["ok"] * 16
+    cols = ["run_id", "seed", "gains.k1", "vehicles[*].u0", "vehicles[0].x0"] + PHYSICS
+    pd.testing.assert_frame_equal(remote[cols], local[cols], check_exact=True)
+
+
+def test_a_crash_and_a_hang_are_records_and_every_other_run_completes(fmu_dir, tmp_path):
+    spec = _write(tmp_path, "faulty.toml", GRID.replace("timeout_s = 120", "timeout_s = 8\ntest_crash_runs = [1]\ntest_hang_runs = [2]")
+                  .replace('"vehicles[*].u0" = { range = [1.0, 3.0], num = 4 }\n', "").replace('"vehicles[0].x0" = { uniform = [-1.0, 1.0] }\n', ""))
+    out = tmp_path / "faulty"
+    start = time.monotonic()
+    assert main(["campaign", "run", str(spec), "--out", str(out), "--workers", "2", "--fmus", str(fmu_dir), "--quiet"]) == 0
+    took = time.monotonic() - start
+    records = CampaignDir(out).records()
+    assert [records[f"r{i:06d}"]["status"] for i in range(4)] == ["ok", "crashed", "timeout", "ok"]
+    crashed, hung = records["r000001"], records["r000002"]
+    assert crashed["signal"] == "SIGSEGV" and crashed["returncode"] == -signal.SIGSEGV
+    assert 8.0 <= hung["elapsed_s"] < 8.0 + 10.0 and hung["returncode"] == -signal.SIGKILL
+    assert took < 60  # the hang cost its timeout, not the campaign
+    assert all(records[r]["metrics"]["final.sync_error_abs_max"] > 0 for r in ("r000000", "r000003"))
+    assert main(["campaign", "report", str(out)]) == 0
+    failures = pd.read_csv(out / "failures.csv")
+    assert list(failures["run_id"]) == ["r000001", "r000002"] and list(failures["status"]) == ["crashed", "timeout"]
+    df = pd.read_parquet(out / "results.parquet")
+    assert df["final.sync_error_abs_max"].isna().tolist() == [False, True, True, False]
+
+
+def test_the_memory_limit_applies_to_the_child(fmu_dir):
+    from orchestrator.campaign.design import make_plan
+    from orchestrator.campaign.runner import task_for
+    from orchestrator.campaign.spec import parse_spec
+
+    plan = make_plan(parse_spec({"campaign": {"scenario": "line", "stop_time": 2.0}}))
+    task = task_for(plan, plan.runs[0], fmu_dir)
+    assert execute_run(task)["status"] == "ok"
+    starved = execute_run(dict(task, memory_mb=120))  # too little address space to import numpy and fmpy
+    assert starved["status"] == "failed" and ("MemoryError" in starved["error"] or "map" in starved["error"]), starved["error"]
+
+
+def test_interrupt_and_resume_runs_every_run_exactly_once(fmu_dir, tmp_path):
+    spec = _write(tmp_path, "resume.toml", GRID.replace('"vehicles[*].u0" = { range = [1.0, 3.0], num = 4 }', '"vehicles[*].u0" = [1.0, 3.0]'))
+    out = tmp_path / "resume"
+    cmd = [sys.executable, "-m", "orchestrator", "campaign", "run", str(spec), "--out", str(out), "--workers", "1",
+           "--fmus", str(fmu_dir), "--quiet"]
+    first = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    records = out / "records"
+    deadline = time.monotonic() + 120
+    while not (records.is_dir() and len(list(records.glob("r*.json"))) >= 3):
+        assert first.poll() is None and time.monotonic() < deadline, first.communicate()
+        time.sleep(0.05)
+    first.send_signal(signal.SIGINT)
+    _, err = first.communicate(timeout=60)
+    assert first.returncode == 130, err
+    assert "resume" in err
+    before = {p.name: p.read_bytes() for p in records.glob("r*.json")}
+    assert 3 <= len(before) < 8
+    assert not list(records.glob(".*.tmp"))  # no half-written record
+    again = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert again.returncode == 0, again.stderr
+    assert f"8 runs, {len(before)} skipped (done before), {8 - len(before)} run: ok {8 - len(before)}" in again.stdout
+    after = {p.name: p.read_bytes() for p in records.glob("r*.json")}
+    assert sorted(after) == [f"r{i:06d}.json" for i in range(8)]
+    assert all(after[name] == data for name, data in before.items())  # the first part was not run again
+    # a third time runs nothing; a changed spec is refused; --fresh starts over
+    assert main(["campaign", "run", str(spec), "--out", str(out), "--fmus", str(fmu_dir), "--quiet"]) == 0
+    assert {p.name: p.read_bytes() for p in records.glob("r*.json")} == after
+    changed = _write(tmp_path, "resume.toml", spec.read_text().replace("seed = 11", "seed = 12"))
+    assert main(["campaign", "run", str(changed), "--out", str(out), "--fmus", str(fmu_dir), "--quiet"]) == 2
+    assert main(["campaign", "run", str(changed), "--out", str(out), "--fmus", str(fmu_dir), "--quiet", "--workers", "2", "--fresh"]) == 0
+    redone = {p.name: json.loads(p.read_text()) for p in records.glob("r*.json")}
+    assert len(redone) == 8 and all(r["seed"] != json.loads(after[name])["seed"] for name, r in redone.items())
+    status = subprocess.run([sys.executable, "-m", "orchestrator", "campaign", "status", str(out)], capture_output=True, text=True)
+    assert "8 of 8 runs done, 0 pending; ok 8, failed 0" in status.stdout
+    assert os.path.getsize(out / "manifest.json") > 0
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert set(manifest["fmus"]) == {"AuvsyncVehicle.fmu", "AuvsyncController.fmu", "AuvsyncSync4.fmu"}
+    assert all(len(h) == 64 for h in manifest["fmus"].values()) and manifest["versions"]["dask"]
+
+
+def test_runs_refuse_fmus_that_are_not_the_campaigns_instead_of_building_them(fmu_dir, tmp_path):
+    import shutil
+
+    from orchestrator.campaign.design import make_plan
+    from orchestrator.campaign.runner import task_for
+    from orchestrator.campaign.spec import parse_spec
+
+    own = tmp_path / "fmus"
+    shutil.copytree(fmu_dir, own)
+    plan = make_plan(parse_spec({"campaign": {"scenario": "case1", "stop_time": 1.0}}))
+    task = task_for(plan, plan.runs[0], own)
+    assert set(task["fmus"]) == {"AuvsyncVehicle.fmu", "AuvsyncController.fmu", "AuvsyncSync4.fmu"}
+    with open(own / "AuvsyncSync4.fmu", "ab") as f:
+        f.write(b"\0")
+    record = execute_run(task)
+    assert record["status"] == "failed" and "AuvsyncSync4.fmu: changed since the campaign started" in record["error"]
+    (own / "AuvsyncVehicle.fmu").unlink()
+    record = execute_run(task)
+    assert record["status"] == "failed" and "AuvsyncVehicle.fmu: missing" in record["error"]
+    assert not (own / "AuvsyncVehicle.fmu").exists()  # and nothing was built
+    assert record["returncode"] is None  # no child was started
