@@ -236,3 +236,25 @@ def test_runs_refuse_fmus_that_are_not_the_campaigns_instead_of_building_them(fm
     assert record["status"] == "failed" and "AuvsyncVehicle.fmu: missing" in record["error"]
     assert not (own / "AuvsyncVehicle.fmu").exists()  # and nothing was built
     assert record["returncode"] is None  # no child was started
+
+
+def test_a_lost_worker_is_retried_and_its_run_completes(fmu_dir, tmp_path):
+    import tempfile
+
+    from orchestrator.campaign.design import make_plan
+    from orchestrator.campaign.spec import load_spec
+
+    only_k1 = (GRID.replace('"vehicles[*].u0" = { range = [1.0, 3.0], num = 4 }\n', "")
+               .replace('"vehicles[0].x0" = { uniform = [-1.0, 1.0] }\n', "").replace("seed = 11", f"seed = {os.getpid()}"))
+    spec = _write(tmp_path, "lost.toml", only_k1.replace("timeout_s = 120", "timeout_s = 120\ntest_lost_worker_runs = [1]"))
+    marker = Path(tempfile.gettempdir()) / f"auvsync-test-lost-{make_plan(load_spec(spec)).spec_hash[:16]}-r000001"
+    marker.unlink(missing_ok=True)
+    out = tmp_path / "lost"
+    try:
+        assert main(["campaign", "run", str(spec), "--out", str(out), "--workers", "2", "--fmus", str(fmu_dir), "--quiet"]) == 0
+        assert marker.exists()  # the first attempt of run 1 killed its worker
+    finally:
+        marker.unlink(missing_ok=True)
+    records = CampaignDir(out).records()
+    assert [records[f"r{i:06d}"]["status"] for i in range(4)] == ["ok"] * 4
+    assert records["r000001"]["metrics"]["final.sync_error_abs_max"] > 0

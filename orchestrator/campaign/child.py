@@ -7,8 +7,9 @@ in the fresh process, rather than in a ``preexec_fn``: Dask workers run
 tasks in threads, and ``preexec_fn`` is unsafe in a threaded parent (see the
 ``subprocess`` documentation).
 
-``--test-hook crash`` (a real SIGSEGV: a read at address 0) and
-``--test-hook hang`` exist only for the tests of the campaign's isolation.
+``--test-hook crash`` (a real SIGSEGV: a read at address 0), ``--test-hook
+hang`` and ``--test-hook kill-worker`` (SIGKILL to the worker process that
+started it) exist only for the tests of the campaign's isolation.
 """
 
 from __future__ import annotations
@@ -43,7 +44,7 @@ def _die_with_parent() -> None:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m orchestrator.campaign.child")
     p.add_argument("--memory-mb", type=int, default=0, help="address-space limit [MiB]; 0: none")
-    p.add_argument("--test-hook", choices=("crash", "hang"), default=None, help="TEST ONLY: segfault or hang instead of running")
+    p.add_argument("--test-hook", choices=("crash", "hang", "kill-worker"), default=None, help="TEST ONLY: segfault or hang instead of running")
     p.add_argument("run_args", nargs=argparse.REMAINDER)
     args = p.parse_args(argv)
     if args.memory_mb:
@@ -55,7 +56,9 @@ def main(argv=None) -> int:
 
         faulthandler.disable()
         ctypes.string_at(0)  # SIGSEGV
-    elif args.test_hook == "hang":
+    elif args.test_hook == "kill-worker":
+        os.kill(os.getppid(), signal.SIGKILL)
+    if args.test_hook in ("hang", "kill-worker"):
         import time
 
         while True:

@@ -189,7 +189,7 @@ def make_plan(spec: CampaignSpec) -> Plan:
                 except ScenarioError as err:
                     raise CampaignError(f"{_point_text(k, values)}, repetition {rep}: {err}") from None
             runs.append(Run(index, f"r{index:06d}", k, rep, seeds[index], dict(values), run_data))
-    for key in ("test_crash_runs", "test_hang_runs"):
+    for key in ("test_crash_runs", "test_hang_runs", "test_lost_worker_runs"):
         for i, r in enumerate(getattr(spec, key)):
             if r >= n_runs:
                 raise CampaignError(f"campaign.{key}[{i}]: run {r} does not exist; the campaign has {n_runs} runs")

@@ -103,8 +103,13 @@ def execute_run(task: dict) -> dict:
         scenario_file = scratch / f"{task['scenario_name']}.toml"
         scenario_file.write_text(dumps(task["scenario"]))
         cmd = [sys.executable, "-m", "orchestrator.campaign.child", "--memory-mb", str(task["memory_mb"])]
-        if task.get("test_hook"):
-            cmd += ["--test-hook", task["test_hook"]]
+        hook = task.get("test_hook")
+        if hook == "lose-worker-once":  # TEST ONLY: the first attempt kills its worker, a retry runs normally
+            marker = Path(tempfile.gettempdir()) / f"auvsync-test-lost-{task['campaign']}-{task['run_id']}"
+            hook = None if marker.exists() else "kill-worker"
+            marker.touch()
+        if hook:
+            cmd += ["--test-hook", hook]
         cmd += ["--", str(scenario_file), "--out", str(scratch / "out"), "--fmus", str(task["fmu_dir"]),
                 "--engine", task["engine"], "--quiet"]
         env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1", MPLBACKEND="Agg")

@@ -55,12 +55,14 @@ def fmu_hashes(plan, fmu_dir: Path) -> dict:
 def task_for(plan, run, fmu_dir: Path, fmus: dict | None = None) -> dict:
     """What a worker needs for one run (plain data); ``fmus``: file name -> sha256 (default: hashed here)."""
     spec = plan.spec
-    hook = "crash" if run.index in spec.test_crash_runs else "hang" if run.index in spec.test_hang_runs else None
+    hooks = {"crash": spec.test_crash_runs, "hang": spec.test_hang_runs, "lose-worker-once": spec.test_lost_worker_runs}
+    hook = next((name for name, runs in hooks.items() if run.index in runs), None)
     return {
         "index": run.index, "run_id": run.run_id, "point": run.point, "repetition": run.repetition, "seed": run.seed,
         "parameters": run.parameters, "scenario": run.scenario, "scenario_name": plan.scenario_name,
         "fmu_dir": str(Path(fmu_dir).resolve()), "engine": spec.engine, "timeout_s": spec.timeout_s,
         "memory_mb": spec.memory_mb, "metrics": list(plan.metrics), "test_hook": hook,
+        "campaign": plan.spec_hash[:16],
         "fmus": fmus if fmus is not None else fmu_hashes(plan, fmu_dir), "fleet_size": plan.n_vehicles if plan.fleet else None,
     }
 

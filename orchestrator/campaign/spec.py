@@ -21,9 +21,10 @@
     names = ["final.sync_error_abs_max", "wall_time_s"] # dotted paths into each run's summary.json
 
 Every error is a :class:`CampaignError` naming the entry (``design.n: ...``,
-``parameters."gains.k1": ...``).  The test-only fields ``test_crash_runs``
-and ``test_hang_runs`` (run indices) make those runs' child processes
-segfault or hang; they exist to test the isolation and are empty by default.
+``parameters."gains.k1": ...``).  The test-only fields ``test_crash_runs``,
+``test_hang_runs`` and ``test_lost_worker_runs`` (run indices) make those
+runs' child processes segfault, hang, or kill their worker on the first
+attempt; they exist to test the isolation and are empty by default.
 """
 
 from __future__ import annotations
@@ -44,7 +45,7 @@ DEFAULT_METRICS = ("final.cross_track_abs_max", "final.along_track_abs_max", "fi
 FLEET_METRICS = ("final.sync_error_abs_max",)
 
 _CAMPAIGN_KEYS = ("scenario", "stop_time", "step_size", "master", "engine", "repetitions", "seed", "timeout_s", "memory_mb",
-                  "test_crash_runs", "test_hang_runs")
+                  "test_crash_runs", "test_hang_runs", "test_lost_worker_runs")
 
 
 class CampaignError(ValueError):
@@ -101,6 +102,7 @@ class CampaignSpec:
     master: str | None = None
     test_crash_runs: tuple = ()
     test_hang_runs: tuple = ()
+    test_lost_worker_runs: tuple = ()
     #: the TOML document as read, and where it came from (for the manifest and the change check)
     data: dict | None = None
     source: str = ""
@@ -219,7 +221,7 @@ def parse_spec(data: dict, base_dir: Path = Path("."), source: str = "") -> Camp
         kw["seed"] = _integer("campaign.seed", c["seed"], minimum=0)
     if "memory_mb" in c:
         kw["memory_mb"] = _integer("campaign.memory_mb", c["memory_mb"], minimum=64)
-    for key in ("test_crash_runs", "test_hang_runs"):
+    for key in ("test_crash_runs", "test_hang_runs", "test_lost_worker_runs"):
         if key in c:
             runs = c[key]
             if not isinstance(runs, list):
