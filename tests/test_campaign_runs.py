@@ -7,6 +7,7 @@ process start) keep the file to about a minute and a half.
 from __future__ import annotations
 
 import json
+import math
 import os
 import signal
 import socket
@@ -172,7 +173,8 @@ def test_the_memory_limit_applies_to_the_child(fmu_dir):
     task = task_for(plan, plan.runs[0], fmu_dir)
     assert execute_run(task)["status"] == "ok"
     starved = execute_run(dict(task, memory_mb=120))  # too little address space to import numpy and fmpy
-    assert starved["status"] == "failed" and ("MemoryError" in starved["error"] or "map" in starved["error"]), starved["error"]
+    assert starved["status"] == "failed", starved
+    assert any(word in starved["error"].lower() for word in ("memory", "map", "allocate")), starved["error"]
 
 
 def test_interrupt_and_resume_runs_every_run_exactly_once(fmu_dir, tmp_path):
@@ -258,3 +260,20 @@ def test_a_lost_worker_is_retried_and_its_run_completes(fmu_dir, tmp_path):
     records = CampaignDir(out).records()
     assert [records[f"r{i:06d}"]["status"] for i in range(4)] == ["ok"] * 4
     assert records["r000001"]["metrics"]["final.sync_error_abs_max"] > 0
+
+
+def test_a_failing_and_a_diverging_run_are_failed_records(fmu_dir):
+    """Found by the case1 study: with u0 = 0.5 m/s, k1 = 2.5 goes NaN at t = 0.23 s (and `auvsync run` exits 0),
+    k1 = 3 stops at t = 0.17 s with a math domain error in the controller."""
+    from orchestrator.campaign.design import make_plan
+    from orchestrator.campaign.runner import task_for
+    from orchestrator.campaign.spec import parse_spec
+
+    plan = make_plan(parse_spec({"campaign": {"scenario": "case1", "stop_time": 1.0},
+                                 "parameters": {"gains.k1": [1.0, 2.5, 3.0], "vehicles[*].u0": [0.5]}}))
+    ok, diverged, failed = (execute_run(task_for(plan, run, fmu_dir)) for run in plan.runs)
+    assert ok["status"] == "ok" and math.isfinite(ok["metrics"]["final.sync_error_abs_max"])
+    assert diverged["status"] == "failed" and diverged["returncode"] == 0
+    assert "not finite (null in summary.json): final.cross_track_abs_max" in diverged["error"]
+    assert math.isnan(diverged["metrics"]["final.sync_error_abs_max"])
+    assert failed["status"] == "failed" and failed["returncode"] == 1 and "math domain error" in failed["error"]

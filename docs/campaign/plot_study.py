@@ -25,15 +25,14 @@ def main(folder: Path, out: Path) -> None:
         for u0, group in ok.groupby("vehicles[*].u0"):
             group = group.sort_values("gains.k1")
             ax.semilogy(group["gains.k1"], group[metric], "o-", label=f"u0 = {u0:g} m/s")
-        failed = df[df.status != "ok"]
-        for k1 in sorted(set(failed["gains.k1"])):
-            ax.axvline(k1, color="0.6", ls=":", lw=1)
         ax.set_xlabel("k1 [1/s]")
         ax.set_ylabel(label)
         ax.grid(True, which="both", alpha=0.3)
     axes[0].legend(fontsize=8)
-    n_bad = int((df.status != "ok").sum())
-    fig.suptitle(f"case1 at t = 60 s: {len(ok)} runs ok" + (f", {n_bad} failed (dotted: their k1)" if n_bad else ""), fontsize=10)
+    bad = df[df.status != "ok"]
+    failed = "; ".join(f"k1 = {k:g}, u0 = {u:g}" for k, u in zip(bad["gains.k1"], bad["vehicles[*].u0"]))
+    stop = pd.read_json(folder / "manifest.json", typ="series")["spec"]["campaign"]["stop_time"]
+    fig.suptitle(f"case1 at t = {stop:g} s: {len(ok)} runs ok" + (f"; failed: {failed}" if failed else ""), fontsize=9)
     fig.tight_layout()
     fig.savefig(out, dpi=80)
 

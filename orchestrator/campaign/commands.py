@@ -88,6 +88,11 @@ def _run(args) -> int:
 
     if args.workers is not None and args.workers < 1:
         return _error(f"--workers must be >= 1, got {args.workers}")
+    try:
+        import dask.distributed  # noqa: F401
+        import tqdm  # noqa: F401
+    except ImportError as err:
+        return _error(f"campaigns need the extra auvsync[campaign] (pip install -e '.[campaign]'): {err}")
     plan = make_plan(load_spec(args.spec))
     out = args.out or Path("out") / f"campaign-{args.spec.stem}"
     try:

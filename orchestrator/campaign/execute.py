@@ -10,7 +10,8 @@ status      meaning
 =========== ==============================================================
 ``ok``      exit 0, every metric read from ``summary.json``
 ``failed``  a non-zero exit (the error is the end of the child's stderr),
-            a metric missing from ``summary.json``, or FMUs that are not
+            a metric missing from ``summary.json`` or not finite (null: the
+            run diverged; the record keeps it as NaN), or FMUs that are not
             the campaign's (then no child is started)
 ``crashed`` the child was killed by a signal (``signal`` names it)
 ``timeout`` still running after ``timeout_s``: its process group is killed
@@ -140,7 +141,11 @@ def execute_run(task: dict) -> dict:
                     summary = json.loads(summary_path.read_text())
                     record["summary"] = summary
                     record["metrics"] = read_metrics(summary, task["metrics"])
-                    record["status"] = "ok"
+                    bad = [k for k, v in record["metrics"].items() if not math.isfinite(v)]
+                    if bad:  # `auvsync run` exits 0 with null (NaN) final values when the states diverge
+                        record.update(status="failed", error=f"exit 0 but not finite (null in summary.json): {', '.join(bad)}; the run diverged")
+                    else:
+                        record["status"] = "ok"
                 except (OSError, ValueError) as err:
                     record.update(status="failed", error=str(err))
     finally:
