@@ -4,7 +4,7 @@
     auvsync validate [DIR]
     auvsync run SCENARIO [--out DIR] [--stop-time T] [--step H]
                 [--master gauss-seidel|jacobi] [--engine cosim|reference]
-                [--plot] [--quiet]
+                [--plot] [--quiet] [--no-results-csv]
     auvsync scenarios
     auvsync export-ssp SCENARIO OUT.ssp
     auvsync export-osp SCENARIO DIR
@@ -47,6 +47,7 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--fmus", type=Path, default=DEFAULT_FMU_DIR, help="folder of built FMUs (built when missing)")
     r.add_argument("--plot", action="store_true", help="also write PNG figures into the output folder")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.add_argument("--no-results-csv", action="store_true", help="write only summary.json (no results.csv)")
 
     sub.add_parser("scenarios", help="list the built-in scenarios")
 
@@ -180,14 +181,14 @@ def main(argv=None) -> int:
         settings = RunSettings(args.engine, args.master, args.stop_time, args.step)
         bar = None if args.quiet else ProgressBar(sys.stderr)
         try:
-            results, summary = run_scenario(scenario, settings, args.out, args.fmus, progress=bar)
+            results, summary = run_scenario(scenario, settings, args.out, args.fmus, progress=bar, results_csv=not args.no_results_csv)
         except (SystemError_, ValueError) as err:
             return _error(str(err))
         except CoSimulationError as err:
             if bar is not None:
                 bar.close()
             print(f"auvsync: run failed: {err}", file=sys.stderr)
-            if err.partial is not None:
+            if err.partial is not None and not args.no_results_csv:
                 print(f"auvsync: results up to t = {err.partial.time[-1]:g} s written to {args.out / 'results.csv'}", file=sys.stderr)
             return 1
         if bar is not None:
@@ -205,7 +206,7 @@ def main(argv=None) -> int:
                   + ", ".join(f"{x:.4f}" for x in final["u_d"]) + " m/s")
         for ph in summary.get("phases", []):
             print(f"  formation phase {ph['t_start']:g}-{ph['t_end']:g} s: error {ph['formation_error_abs_max']:.2e} m")
-        print(f"results: {args.out / 'results.csv'}, {args.out / 'summary.json'}")
+        print(f"results: {'' if args.no_results_csv else str(args.out / 'results.csv') + ', '}{args.out / 'summary.json'}")
         if args.plot:
             from .plots import plot_run
 

@@ -268,11 +268,12 @@ def write_summary(summary: dict, out_dir: Path) -> Path:
     return path
 
 
-def run_scenario(scenario, settings: RunSettings, out_dir: Path, fmu_dir: Path, progress=None):
+def run_scenario(scenario, settings: RunSettings, out_dir: Path, fmu_dir: Path, progress=None, results_csv: bool = True):
     """Run, write both files, return (results, summary).
 
     If the co-simulation fails part-way, what was computed is written first
-    and the error is raised again.
+    and the error is raised again.  ``results_csv=False`` writes only
+    ``summary.json`` (campaigns: a 450 s case1 makes a ~100 MB results.csv).
     """
     exp = scenario.experiment
     stop_time = settings.stop_time if settings.stop_time is not None else exp.stop_time
@@ -283,14 +284,15 @@ def run_scenario(scenario, settings: RunSettings, out_dir: Path, fmu_dir: Path, 
         try:
             results = run_cosim(scenario, fmu_dir, master, stop_time, step_size, progress)
         except CoSimulationError as err:
-            if err.partial is not None and err.partial.steps >= 0 and len(err.partial.time):
+            if results_csv and err.partial is not None and err.partial.steps >= 0 and len(err.partial.time):
                 write_results(err.partial, out_dir)
             raise
     elif settings.engine == "reference":
         results = simulate(scenario, stop_time, step_size, progress=progress)
     else:
         raise ValueError(f"engine must be one of {ENGINES}, got {settings.engine!r}")
-    write_results(results, out_dir)
+    if results_csv:
+        write_results(results, out_dir)
     summary = summarise(results, scenario, settings, stop_time, step_size, master)
     write_summary(summary, out_dir)
     return results, summary

@@ -277,3 +277,12 @@ def test_a_failing_and_a_diverging_run_are_failed_records(fmu_dir):
     assert "not finite (null in summary.json): final.cross_track_abs_max" in diverged["error"]
     assert math.isnan(diverged["metrics"]["final.sync_error_abs_max"])
     assert failed["status"] == "failed" and failed["returncode"] == 1 and "math domain error" in failed["error"]
+
+
+def test_run_without_results_csv_writes_the_same_summary(fmu_dir, tmp_path):
+    common = ["run", "line", "--stop-time", "2", "--fmus", str(fmu_dir), "--quiet"]
+    assert main(common + ["--out", str(tmp_path / "with")]) == 0
+    assert main(common + ["--out", str(tmp_path / "without"), "--no-results-csv"]) == 0
+    assert (tmp_path / "with" / "results.csv").is_file() and not (tmp_path / "without" / "results.csv").exists()
+    a, b = (json.loads((tmp_path / d / "summary.json").read_text()) for d in ("with", "without"))
+    assert a["final"] == b["final"] and a["steps"] == b["steps"] == 200

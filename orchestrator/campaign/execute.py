@@ -112,7 +112,7 @@ def execute_run(task: dict) -> dict:
         if hook:
             cmd += ["--test-hook", hook]
         cmd += ["--", str(scenario_file), "--out", str(scratch / "out"), "--fmus", str(task["fmu_dir"]),
-                "--engine", task["engine"], "--quiet"]
+                "--engine", task["engine"], "--quiet", "--no-results-csv"]
         env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1", MPLBACKEND="Agg")
         proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=scratch, env=env,
                                 start_new_session=True, text=True)
