@@ -215,3 +215,20 @@ def test_a_spec_without_parameters_is_repetitions_of_the_scenario():
     assert plan.metrics[-1] == "wall_time_s"  # no fleet: no sync error among the defaults
     assert json.dumps([r.scenario for r in plan.runs])  # plain data, ready to send to a worker
     assert np.all([r.parameters == {} for r in plan.runs])
+
+
+def test_the_scheduler_address_comes_from_the_option_then_dasks_config(monkeypatch):
+    import dask
+
+    from orchestrator.campaign.runner import scheduler_address
+
+    monkeypatch.setenv("DASK_SCHEDULER_ADDRESS", "tcp://10.0.0.1:8786")
+    dask.config.refresh()  # what `import dask` does with DASK_* variables
+    try:
+        assert scheduler_address(None) == "tcp://10.0.0.1:8786"
+        assert scheduler_address("tcp://127.0.0.1:9999") == "tcp://127.0.0.1:9999"
+        monkeypatch.delenv("DASK_SCHEDULER_ADDRESS")
+        dask.config.refresh()
+        assert scheduler_address(None) is None
+    finally:
+        dask.config.refresh()

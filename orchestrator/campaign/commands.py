@@ -100,6 +100,9 @@ def _run(args) -> int:
                                events=_Bar(args.quiet))
     except OSError as err:  # an unreachable scheduler
         return _error(f"--scheduler: cannot reach the Dask scheduler: {err}")
+    except KeyboardInterrupt:  # before the runs started (while the cluster was starting)
+        print("campaign: interrupted before any run finished; run the same command again to resume", file=sys.stderr)
+        return 130
     counts = ", ".join(f"{k} {v}" for k, v in sorted(outcome.counts.items())) or "nothing run"
     if outcome.interrupted:
         print(f"campaign: interrupted after {outcome.ran} runs ({counts}); run the same command again to resume", file=sys.stderr)

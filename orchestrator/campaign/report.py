@@ -20,6 +20,7 @@ import statistics
 from pathlib import Path
 
 from .records import STATUSES, CampaignDir
+from .spec import CampaignError
 
 BASE_COLUMNS = ("run_id", "index", "point", "repetition", "seed", "status", "error", "signal", "returncode", "elapsed_s", "host")
 
@@ -32,7 +33,7 @@ def table(folder) -> tuple:
     params, metrics = manifest["parameters"], manifest["metrics"]
     clash = sorted(set(params) & (set(metrics) | set(BASE_COLUMNS)))
     if clash:
-        raise ValueError(f"parameter names clash with metric or record columns: {clash}")
+        raise CampaignError(f"metrics.names: the parameters {clash} have the names of metrics or record columns; results.parquet needs distinct columns")
     cols = {name: [] for name in BASE_COLUMNS + tuple(params) + tuple(metrics)}
     for run in store.design():
         rec = records.get(run["run_id"], {})
