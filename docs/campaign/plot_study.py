@@ -28,12 +28,13 @@ def main(folder: Path, out: Path) -> None:
         ax.set_xlabel("k1 [1/s]")
         ax.set_ylabel(label)
         ax.grid(True, which="both", alpha=0.3)
-    axes[0].legend(fontsize=8)
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=len(labels), fontsize=8)
     bad = df[df.status != "ok"]
     failed = "; ".join(f"k1 = {k:g}, u0 = {u:g}" for k, u in zip(bad["gains.k1"], bad["vehicles[*].u0"]))
     stop = pd.read_json(folder / "manifest.json", typ="series")["spec"]["campaign"]["stop_time"]
     fig.suptitle(f"case1 at t = {stop:g} s: {len(ok)} runs ok" + (f"; failed: {failed}" if failed else ""), fontsize=9)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.07, 1, 1))
     fig.savefig(out, dpi=80)
 
 

@@ -1,1 +1,16 @@
-"""Campaigns: many runs of one scenario on Dask (see the README)."""
+"""Campaigns: many runs of one scenario on Dask distributed (``auvsync campaign``).
+
+One module per concern:
+
+* :mod:`.spec`      the TOML spec -> :class:`~.spec.CampaignSpec` (errors name the entry)
+* :mod:`.paths`     dotted paths into scenario and summary data (``vehicles[*].u0``)
+* :mod:`.design`    design points, run seeds (numpy SeedSequence), validation of every run
+* :mod:`.execute`   one run in a fresh child process -> its record (what a worker executes)
+* :mod:`.child`     the child process: memory limit, then ``auvsync run``
+* :mod:`.runner`    LocalCluster or a scheduler address; submission; records as runs finish
+* :mod:`.records`   the campaign folder: manifest, design, atomic records, resume
+* :mod:`.report`    results.parquet, failures.csv, summary.md, figures
+* :mod:`.commands`  the ``campaign`` subcommands of the CLI
+
+The format and use are documented in the README ("Campaigns: many runs on Dask").
+"""
