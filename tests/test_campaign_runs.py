@@ -24,7 +24,6 @@ import pytest
 from orchestrator.campaign.execute import execute_run
 from orchestrator.campaign.records import CampaignDir
 from orchestrator.campaign.toml_write import dumps
-from orchestrator.cli import main
 
 K1 = [0.5, 1.0, 2.0, 4.0]
 U0 = [1.0, 1.5, 2.0, 3.0]
@@ -46,6 +45,13 @@ names = {json.dumps(PHYSICS + ["wall_time_s"])}
 """
 
 
+def cli(argv) -> int:
+    """``auvsync ARGV`` in its own process (the FMUs and Dask's threads stay out of the test process); its exit code."""
+    done = subprocess.run([sys.executable, "-m", "orchestrator", *argv], capture_output=True, text=True, timeout=900)
+    print(done.stdout, done.stderr)  # shown by pytest when the test fails
+    return done.returncode
+
+
 def _write(tmp, name, text) -> Path:
     path = Path(tmp) / name
     path.write_text(text)
@@ -58,8 +64,8 @@ def grid_campaign(tmp_path_factory, fmu_dir):
     tmp = tmp_path_factory.mktemp("campaign")
     spec = _write(tmp, "grid.toml", GRID)
     out = tmp / "local"
-    assert main(["campaign", "run", str(spec), "--out", str(out), "--workers", "2", "--fmus", str(fmu_dir), "--quiet"]) == 0
-    assert main(["campaign", "report", str(out)]) == 0
+    assert cli(["campaign", "run", str(spec), "--out", str(out), "--workers", "2", "--fmus", str(fmu_dir), "--quiet"]) == 0
+    assert cli(["campaign", "report", str(out)]) == 0
     return spec, out, pd.read_parquet(out / "results.parquet")
 
 
@@ -107,8 +113,6 @@ def test_a_real_scheduler_and_two_workers_give_identical_metrics(grid_campaign, 
     procs = [subprocess.Popen([str(dask_cli), "scheduler", "--host", "127.0.0.1", "--port", str(port), "--no-dashboard"],
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)]
     try:
-        from dask.distributed import Client
-
         deadline = time.monotonic() + 60
         while True:
             try:
@@ -122,12 +126,12 @@ def test_a_real_scheduler_and_two_workers_give_identical_metrics(grid_campaign, 
             procs.append(subprocess.Popen([str(dask_cli), "worker", address, "--nthreads", "1", "--nworkers", "1",
                                            "--no-dashboard", "--host", "127.0.0.1"],
                                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL))
-        with Client(address, timeout="30s") as client:
-            client.wait_for_workers(2, timeout=60)
-            assert len(client.scheduler_info()["workers"]) == 2
+        wait = ("import sys; from dask.distributed import Client; c = Client(sys.argv[1], timeout='30s'); "
+                "c.wait_for_workers(2, timeout=60); print(len(c.scheduler_info()['workers'])); c.close()")
+        assert subprocess.run([sys.executable, "-c", wait, address], capture_output=True, text=True, timeout=120).stdout.strip() == "2"
         out = tmp_path / "cluster"
-        assert main(["campaign", "run", str(spec), "--out", str(out), "--scheduler", address, "--fmus", str(fmu_dir), "--quiet"]) == 0
-        assert main(["campaign", "report", str(out)]) == 0
+        assert cli(["campaign", "run", str(spec), "--out", str(out), "--scheduler", address, "--fmus", str(fmu_dir), "--quiet"]) == 0
+        assert cli(["campaign", "report", str(out)]) == 0
     finally:
         for p in reversed(procs):
             p.terminate()
@@ -141,6 +145,7 @@ def test_a_real_scheduler_and_two_workers_give_identical_metrics(grid_campaign, 
     assert list(remote["status"]) == ["ok"] * 16
     cols = ["run_id", "seed", "gains.k1", "vehicles[*].u0", "vehicles[0].x0"] + PHYSICS
     pd.testing.assert_frame_equal(remote[cols], local[cols], check_exact=True)
+    assert remote["worker"].nunique() == 2 and remote["worker"].str.startswith("tcp://127.0.0.1:").all()  # both workers ran some
 
 
 def test_a_crash_and_a_hang_are_records_and_every_other_run_completes(fmu_dir, tmp_path):
@@ -148,7 +153,7 @@ def test_a_crash_and_a_hang_are_records_and_every_other_run_completes(fmu_dir, t
                   .replace('"vehicles[*].u0" = { range = [1.0, 3.0], num = 4 }\n', "").replace('"vehicles[0].x0" = { uniform = [-1.0, 1.0] }\n', ""))
     out = tmp_path / "faulty"
     start = time.monotonic()
-    assert main(["campaign", "run", str(spec), "--out", str(out), "--workers", "2", "--fmus", str(fmu_dir), "--quiet"]) == 0
+    assert cli(["campaign", "run", str(spec), "--out", str(out), "--workers", "2", "--fmus", str(fmu_dir), "--quiet"]) == 0
     took = time.monotonic() - start
     records = CampaignDir(out).records()
     assert [records[f"r{i:06d}"]["status"] for i in range(4)] == ["ok", "crashed", "timeout", "ok"]
@@ -157,7 +162,7 @@ def test_a_crash_and_a_hang_are_records_and_every_other_run_completes(fmu_dir, t
     assert 8.0 <= hung["elapsed_s"] < 8.0 + 10.0 and hung["returncode"] == -signal.SIGKILL
     assert took < 60  # the hang cost its timeout, not the campaign
     assert all(records[r]["metrics"]["final.sync_error_abs_max"] > 0 for r in ("r000000", "r000003"))
-    assert main(["campaign", "report", str(out)]) == 0
+    assert cli(["campaign", "report", str(out)]) == 0
     failures = pd.read_csv(out / "failures.csv")
     assert list(failures["run_id"]) == ["r000001", "r000002"] and list(failures["status"]) == ["crashed", "timeout"]
     df = pd.read_parquet(out / "results.parquet")
@@ -202,11 +207,11 @@ def test_interrupt_and_resume_runs_every_run_exactly_once(fmu_dir, tmp_path):
     assert sorted(after) == [f"r{i:06d}.json" for i in range(8)]
     assert all(after[name] == data for name, data in before.items())  # the first part was not run again
     # a third time runs nothing; a changed spec is refused; --fresh starts over
-    assert main(["campaign", "run", str(spec), "--out", str(out), "--fmus", str(fmu_dir), "--quiet"]) == 0
+    assert cli(["campaign", "run", str(spec), "--out", str(out), "--fmus", str(fmu_dir), "--quiet"]) == 0
     assert {p.name: p.read_bytes() for p in records.glob("r*.json")} == after
     changed = _write(tmp_path, "resume.toml", spec.read_text().replace("seed = 11", "seed = 12"))
-    assert main(["campaign", "run", str(changed), "--out", str(out), "--fmus", str(fmu_dir), "--quiet"]) == 2
-    assert main(["campaign", "run", str(changed), "--out", str(out), "--fmus", str(fmu_dir), "--quiet", "--workers", "2", "--fresh"]) == 0
+    assert cli(["campaign", "run", str(changed), "--out", str(out), "--fmus", str(fmu_dir), "--quiet"]) == 2
+    assert cli(["campaign", "run", str(changed), "--out", str(out), "--fmus", str(fmu_dir), "--quiet", "--workers", "2", "--fresh"]) == 0
     redone = {p.name: json.loads(p.read_text()) for p in records.glob("r*.json")}
     assert len(redone) == 8 and all(r["seed"] != json.loads(after[name])["seed"] for name, r in redone.items())
     status = subprocess.run([sys.executable, "-m", "orchestrator", "campaign", "status", str(out)], capture_output=True, text=True)
@@ -253,7 +258,7 @@ def test_a_lost_worker_is_retried_and_its_run_completes(fmu_dir, tmp_path):
     marker.unlink(missing_ok=True)
     out = tmp_path / "lost"
     try:
-        assert main(["campaign", "run", str(spec), "--out", str(out), "--workers", "2", "--fmus", str(fmu_dir), "--quiet"]) == 0
+        assert cli(["campaign", "run", str(spec), "--out", str(out), "--workers", "2", "--fmus", str(fmu_dir), "--quiet"]) == 0
         assert marker.exists()  # the first attempt of run 1 killed its worker
     finally:
         marker.unlink(missing_ok=True)
@@ -281,8 +286,8 @@ def test_a_failing_and_a_diverging_run_are_failed_records(fmu_dir):
 
 def test_run_without_results_csv_writes_the_same_summary(fmu_dir, tmp_path):
     common = ["run", "line", "--stop-time", "2", "--fmus", str(fmu_dir), "--quiet"]
-    assert main(common + ["--out", str(tmp_path / "with")]) == 0
-    assert main(common + ["--out", str(tmp_path / "without"), "--no-results-csv"]) == 0
+    assert cli(common + ["--out", str(tmp_path / "with")]) == 0
+    assert cli(common + ["--out", str(tmp_path / "without"), "--no-results-csv"]) == 0
     assert (tmp_path / "with" / "results.csv").is_file() and not (tmp_path / "without" / "results.csv").exists()
     a, b = (json.loads((tmp_path / d / "summary.json").read_text()) for d in ("with", "without"))
     assert a["final"] == b["final"] and a["steps"] == b["steps"] == 200

@@ -44,6 +44,15 @@ def _now() -> str:
     return datetime.now(timezone.utc).isoformat(timespec="milliseconds")
 
 
+def _worker_address() -> str | None:
+    try:
+        from distributed import get_worker
+
+        return get_worker().address
+    except (ImportError, ValueError):  # not in a Dask worker
+        return None
+
+
 def read_metrics(summary: dict, names) -> dict:
     """{name: float} from a summary; raises ValueError naming a metric that is absent or not a number."""
     out = {}
@@ -93,7 +102,7 @@ def execute_run(task: dict) -> dict:
     """Run ``task`` (a dict made by :func:`.runner.task_for`) and return its record (a dict)."""
     record = {k: task[k] for k in ("index", "run_id", "point", "repetition", "seed", "parameters")}
     record.update(status=None, error=None, returncode=None, signal=None, metrics={}, summary=None,
-                  host=socket.gethostname(), started_at=_now())
+                  host=socket.gethostname(), worker=_worker_address(), started_at=_now())
     scratch = Path(tempfile.mkdtemp(prefix=f"auvsync-{task['run_id']}-"))
     start = time.perf_counter()
     try:

@@ -3,7 +3,7 @@
 ``results.parquet`` has one row per run of the design (a run without a
 record yet has status ``pending``): ``run_id``, ``index``, ``point``,
 ``repetition``, ``seed``, ``status``, ``error``, ``signal``, ``returncode``,
-``elapsed_s`` (the run's process, wall clock), ``host``, then one column per
+``elapsed_s`` (the run's process, wall clock), ``host``, ``worker`` (its Dask address), then one column per
 parameter (named by its dotted path) and one per metric (named as in
 ``[metrics] names``; null unless the run is ``ok``).  pandas reads it with
 ``pandas.read_parquet``.  ``figures/<metric>.png`` plots each metric against
@@ -22,7 +22,7 @@ from pathlib import Path
 from .records import STATUSES, CampaignDir
 from .spec import CampaignError
 
-BASE_COLUMNS = ("run_id", "index", "point", "repetition", "seed", "status", "error", "signal", "returncode", "elapsed_s", "host")
+BASE_COLUMNS = ("run_id", "index", "point", "repetition", "seed", "status", "error", "signal", "returncode", "elapsed_s", "host", "worker")
 
 
 def table(folder) -> tuple:
