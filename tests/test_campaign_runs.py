@@ -257,6 +257,7 @@ def test_a_lost_worker_is_retried_and_its_run_completes(fmu_dir, tmp_path):
     marker = Path(tempfile.gettempdir()) / f"auvsync-test-lost-{make_plan(load_spec(spec)).spec_hash[:16]}-r000001"
     marker.unlink(missing_ok=True)
     out = tmp_path / "lost"
+    scratch_before = set(Path(tempfile.gettempdir()).glob("auvsync-campaign-*"))
     try:
         assert cli(["campaign", "run", str(spec), "--out", str(out), "--workers", "2", "--fmus", str(fmu_dir), "--quiet"]) == 0
         assert marker.exists()  # the first attempt of run 1 killed its worker
@@ -265,6 +266,7 @@ def test_a_lost_worker_is_retried_and_its_run_completes(fmu_dir, tmp_path):
     records = CampaignDir(out).records()
     assert [records[f"r{i:06d}"]["status"] for i in range(4)] == ["ok"] * 4
     assert records["r000001"]["metrics"]["final.sync_error_abs_max"] > 0
+    assert set(Path(tempfile.gettempdir()).glob("auvsync-campaign-*")) <= scratch_before  # the killed worker's scratch is gone too
 
 
 def test_a_failing_and_a_diverging_run_are_failed_records(fmu_dir):

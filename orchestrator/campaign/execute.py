@@ -103,7 +103,8 @@ def execute_run(task: dict) -> dict:
     record = {k: task[k] for k in ("index", "run_id", "point", "repetition", "seed", "parameters")}
     record.update(status=None, error=None, returncode=None, signal=None, metrics={}, summary=None,
                   host=socket.gethostname(), worker=_worker_address(), started_at=_now())
-    scratch = Path(tempfile.mkdtemp(prefix=f"auvsync-{task['run_id']}-"))
+    root = task.get("scratch_root")
+    scratch = Path(tempfile.mkdtemp(prefix=f"auvsync-{task['run_id']}-", dir=root if root and Path(root).is_dir() else None))
     start = time.perf_counter()
     try:
         problem = check_fmus(task["fmu_dir"], task["fmus"], task["fleet_size"]) if task["engine"] == "cosim" else None

@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import logging
 import os
+import shutil
+import tempfile
 import uuid
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
@@ -102,6 +104,8 @@ def run_campaign(plan, out_dir, fmu_dir, workers: int | None = None, scheduler: 
     address = scheduler_address(scheduler)
     cluster = None
     futures = []
+    # a LocalCluster's runs share one scratch folder, removed at the end (with what a killed worker left there)
+    scratch_root = None if address else tempfile.mkdtemp(prefix="auvsync-campaign-")
     try:
         if address:
             client = Client(address, timeout="30s")
@@ -120,7 +124,7 @@ def run_campaign(plan, out_dir, fmu_dir, workers: int | None = None, scheduler: 
         from .execute import execute_run
 
         for run in pending:
-            task = task_for(plan, run, fmu_dir, hashes)
+            task = dict(task_for(plan, run, fmu_dir, hashes), scratch_root=scratch_root)
             fut = client.submit(execute_run, task, key=f"auvsync-{run.run_id}-{uuid.uuid4().hex[:8]}", pure=False, retries=0)
             tasks[fut.key] = task
             futures.append(fut)
@@ -149,5 +153,7 @@ def run_campaign(plan, out_dir, fmu_dir, workers: int | None = None, scheduler: 
     finally:
         if cluster is not None:
             cluster.close()
+        if scratch_root is not None:
+            shutil.rmtree(scratch_root, ignore_errors=True)
         events.closed()
     return outcome
