@@ -45,9 +45,10 @@ names = {json.dumps(PHYSICS + ["wall_time_s"])}
 """
 
 
-def cli(argv) -> int:
+def cli(argv, env=None) -> int:
     """``auvsync ARGV`` in its own process (the FMUs and Dask's threads stay out of the test process); its exit code."""
-    done = subprocess.run([sys.executable, "-m", "orchestrator", *argv], capture_output=True, text=True, timeout=900)
+    done = subprocess.run([sys.executable, "-m", "orchestrator", *argv], capture_output=True, text=True, timeout=900,
+                          env=None if env is None else dict(os.environ, **env))
     print(done.stdout, done.stderr)  # shown by pytest when the test fails
     return done.returncode
 
@@ -293,3 +294,29 @@ def test_run_without_results_csv_writes_the_same_summary(fmu_dir, tmp_path):
     assert (tmp_path / "with" / "results.csv").is_file() and not (tmp_path / "without" / "results.csv").exists()
     a, b = (json.loads((tmp_path / d / "summary.json").read_text()) for d in ("with", "without"))
     assert a["final"] == b["final"] and a["steps"] == b["steps"] == 200
+
+
+def test_a_run_whose_worker_dask_gives_up_on_is_lost_and_runs_again_on_resume(fmu_dir, tmp_path):
+    import tempfile
+
+    from orchestrator.campaign.design import make_plan
+    from orchestrator.campaign.spec import load_spec
+
+    only_k1 = (GRID.replace('"vehicles[*].u0" = { range = [1.0, 3.0], num = 4 }\n', "")
+               .replace('"vehicles[0].x0" = { uniform = [-1.0, 1.0] }\n', "").replace("seed = 11", f"seed = {os.getpid() + 1}"))
+    spec = _write(tmp_path, "lost.toml", only_k1.replace("timeout_s = 120", "timeout_s = 120\ntest_lost_worker_runs = [2]"))
+    marker = Path(tempfile.gettempdir()) / f"auvsync-test-lost-{make_plan(load_spec(spec)).spec_hash[:16]}-r000002"
+    marker.unlink(missing_ok=True)
+    out = tmp_path / "lost"
+    args = ["campaign", "run", str(spec), "--out", str(out), "--workers", "2", "--fmus", str(fmu_dir), "--quiet"]
+    try:
+        # no retries: the scheduler gives up on a task at its first lost worker
+        assert cli(args, env={"DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES": "0"}) == 1
+        records = CampaignDir(out).records()
+        assert [records[f"r{i:06d}"]["status"] for i in range(4)] == ["ok", "ok", "lost", "ok"]
+        assert "worker lost" in records["r000002"]["error"]
+        assert cli(args) == 0  # `lost` is not final: the resume runs it again (now without the hook's kill)
+    finally:
+        marker.unlink(missing_ok=True)
+    records = CampaignDir(out).records()
+    assert [records[f"r{i:06d}"]["status"] for i in range(4)] == ["ok"] * 4
