@@ -76,7 +76,9 @@ def test_grid_on_a_local_cluster_gives_one_row_per_run_equal_to_auvsync_run(grid
     assert sorted(zip(df["gains.k1"], df["vehicles[*].u0"].round(12))) == sorted((k, round(u, 12)) for k in K1 for u in (1.0, 5 / 3, 7 / 3, 3.0))
     assert df["vehicles[0].x0"].between(-1.0, 1.0).all() and df["vehicles[0].x0"].nunique() == 16
     assert df["final.sync_error_abs_max"].between(1e-3, 1.0).all()  # 5 s into case1: far from settled, finite
-    # every point alone, through `auvsync run` on a scenario file made here from case1's own TOML
+    # every point alone, through `auvsync run` on a scenario file made here from case1's own TOML.  It runs
+    # under the campaign's child entry point (the same `auvsync run`, then os._exit): a plain `auvsync run`
+    # aborts at interpreter exit now and then after a complete run ("corrupted double-linked list").
     base = tomllib.loads((resources.files("orchestrator") / "scenarios" / "case1.toml").read_text())
     procs = []
     for row in df.to_dict("records"):
@@ -90,7 +92,7 @@ def test_grid_on_a_local_cluster_gives_one_row_per_run_equal_to_auvsync_run(grid
         alone.mkdir()
         scenario = _write(alone, "point.toml", dumps(data))
         procs.append((row["run_id"], alone, subprocess.Popen(
-            [sys.executable, "-m", "orchestrator", "run", str(scenario), "--out", str(alone), "--fmus", str(fmu_dir), "--quiet"],
+            [sys.executable, "-m", "orchestrator.campaign.child", "--", str(scenario), "--out", str(alone), "--fmus", str(fmu_dir), "--quiet"],
             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)))
         if len(procs) % 2 == 0:
             for _, _, p in procs[-2:]:
@@ -288,9 +290,9 @@ def test_a_failing_and_a_diverging_run_are_failed_records(fmu_dir):
 
 
 def test_run_without_results_csv_writes_the_same_summary(fmu_dir, tmp_path):
-    common = ["run", "line", "--stop-time", "2", "--fmus", str(fmu_dir), "--quiet"]
-    assert cli(common + ["--out", str(tmp_path / "with")]) == 0
-    assert cli(common + ["--out", str(tmp_path / "without"), "--no-results-csv"]) == 0
+    common = [sys.executable, "-m", "orchestrator.campaign.child", "--", "line", "--stop-time", "2", "--fmus", str(fmu_dir), "--quiet"]
+    assert subprocess.run(common + ["--out", str(tmp_path / "with")], timeout=300).returncode == 0
+    assert subprocess.run(common + ["--out", str(tmp_path / "without"), "--no-results-csv"], timeout=300).returncode == 0
     assert (tmp_path / "with" / "results.csv").is_file() and not (tmp_path / "without" / "results.csv").exists()
     a, b = (json.loads((tmp_path / d / "summary.json").read_text()) for d in ("with", "without"))
     assert a["final"] == b["final"] and a["steps"] == b["steps"] == 200
