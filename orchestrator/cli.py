@@ -4,10 +4,13 @@
     auvsync validate [DIR]
     auvsync run SCENARIO [--out DIR] [--stop-time T] [--step H]
                 [--master gauss-seidel|jacobi] [--engine cosim|reference]
-                [--plot] [--quiet]
+                [--plot] [--quiet] [--no-results-csv]
     auvsync scenarios
     auvsync export-ssp SCENARIO OUT.ssp
     auvsync export-osp SCENARIO DIR
+    auvsync campaign run SPEC.toml [--out DIR] [--workers N] [--scheduler ADDRESS] [--fresh]
+    auvsync campaign status DIR
+    auvsync campaign report DIR
 
 Exit codes: 0 success, 1 a run or a validation found problems, 2 bad input
 (unknown scenario, invalid field, bad option).
@@ -44,6 +47,7 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--fmus", type=Path, default=DEFAULT_FMU_DIR, help="folder of built FMUs (built when missing)")
     r.add_argument("--plot", action="store_true", help="also write PNG figures into the output folder")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.add_argument("--no-results-csv", action="store_true", help="write only summary.json (no results.csv)")
 
     sub.add_parser("scenarios", help="list the built-in scenarios")
 
@@ -56,6 +60,10 @@ def _parser() -> argparse.ArgumentParser:
     o.add_argument("scenario")
     o.add_argument("out", type=Path, help="the folder to write")
     o.add_argument("--fmus", type=Path, default=DEFAULT_FMU_DIR, help="folder of built FMUs (built when missing)")
+
+    from .campaign.commands import add_parser as add_campaign_parser
+
+    add_campaign_parser(sub, DEFAULT_FMU_DIR)
     return p
 
 
@@ -134,6 +142,11 @@ def main(argv=None) -> int:
             bad += len(problems)
         return 0 if bad == 0 else 1
 
+    if args.command == "campaign":
+        from .campaign.commands import main as campaign_main
+
+        return campaign_main(args)
+
     if args.command == "scenarios":
         from .scenario import builtin_names, load_scenario
 
@@ -168,14 +181,14 @@ def main(argv=None) -> int:
         settings = RunSettings(args.engine, args.master, args.stop_time, args.step)
         bar = None if args.quiet else ProgressBar(sys.stderr)
         try:
-            results, summary = run_scenario(scenario, settings, args.out, args.fmus, progress=bar)
+            results, summary = run_scenario(scenario, settings, args.out, args.fmus, progress=bar, results_csv=not args.no_results_csv)
         except (SystemError_, ValueError) as err:
             return _error(str(err))
         except CoSimulationError as err:
             if bar is not None:
                 bar.close()
             print(f"auvsync: run failed: {err}", file=sys.stderr)
-            if err.partial is not None:
+            if err.partial is not None and not args.no_results_csv:
                 print(f"auvsync: results up to t = {err.partial.time[-1]:g} s written to {args.out / 'results.csv'}", file=sys.stderr)
             return 1
         if bar is not None:
@@ -208,7 +221,7 @@ def main(argv=None) -> int:
                   f"t = {final['min_separation_time_s']:g} s)")
         for warning in summary.get("warnings", []):
             print(f"auvsync: warning: {warning}", file=sys.stderr)
-        print(f"results: {args.out / 'results.csv'}, {args.out / 'summary.json'}")
+        print(f"results: {'' if args.no_results_csv else str(args.out / 'results.csv') + ', '}{args.out / 'summary.json'}")
         if args.plot:
             from .plots import plot_run
 

@@ -1,0 +1,165 @@
+"""Run one campaign run in a fresh child process and turn whatever happens into its record.
+
+This is what a Dask worker executes.  The child (:mod:`.child`) runs
+``auvsync run`` on the run's scenario, written as TOML into a scratch
+folder; the child's ``summary.json`` gives the metrics.  Every outcome is a
+record, never an exception:
+
+=========== ==============================================================
+status      meaning
+=========== ==============================================================
+``ok``      exit 0, every metric read from ``summary.json``
+``failed``  a non-zero exit (the error is the end of the child's stderr),
+            a metric missing from ``summary.json`` or not finite (null: the
+            run diverged; the record keeps it as NaN), or FMUs that are not
+            the campaign's (then no child is started)
+``crashed`` the child was killed by a signal (``signal`` names it)
+``timeout`` still running after ``timeout_s``: its process group is killed
+=========== ==============================================================
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import tempfile
+import time
+from datetime import datetime, timezone
+from pathlib import Path
+
+from .paths import PathError, get_path
+from .toml_write import dumps
+
+#: lines of the child's stderr kept in a failed run's record
+STDERR_LINES = 20
+
+
+def _now() -> str:
+    return datetime.now(timezone.utc).isoformat(timespec="milliseconds")
+
+
+def _worker_address() -> str | None:
+    try:
+        from distributed import get_worker
+
+        return get_worker().address
+    except (ImportError, ValueError):  # not in a Dask worker
+        return None
+
+
+def read_metrics(summary: dict, names) -> dict:
+    """{name: float} from a summary; raises ValueError naming a metric that is absent or not a number."""
+    out = {}
+    for name in names:
+        try:
+            value = get_path(summary, name)
+        except PathError as err:
+            raise ValueError(f"metric {name}: {err}") from None
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            if value is None:
+                value = math.nan  # summary.json writes non-finite numbers as null
+            else:
+                raise ValueError(f"metric {name}: not a number in summary.json (got {value!r}); index lists, e.g. final.u[0]")
+        out[name] = float(value)
+    return out
+
+
+def check_fmus(fmu_dir, expected: dict, fleet_size: int | None) -> str | None:
+    """Why the FMUs in ``fmu_dir`` are not the campaign's (None when they are).
+
+    Checked before each child starts: a child that found an FMU missing or
+    stale would build it, racing the other runs that load the same file.
+    """
+    from ..build import SPECS, is_current, sync_spec
+    from .records import file_sha256
+
+    specs = list(SPECS.values()) + ([sync_spec(fleet_size)] if fleet_size else [])
+    for spec in specs:
+        path = Path(fmu_dir) / f"{spec.model_identifier}.fmu"
+        if not path.is_file():
+            return f"{path}: missing (the campaign started with it)"
+        if expected.get(path.name) != file_sha256(path):
+            return f"{path}: changed since the campaign started (its sha256 differs from manifest.json)"
+        if not is_current(spec, path):
+            return f"{path}: older than the FMU sources (they changed during the campaign); rebuild and start a --fresh campaign"
+    return None
+
+
+def _kill_group(proc: subprocess.Popen) -> None:
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)
+    except (ProcessLookupError, PermissionError):
+        pass
+
+
+def execute_run(task: dict) -> dict:
+    """Run ``task`` (a dict made by :func:`.runner.task_for`) and return its record (a dict)."""
+    record = {k: task[k] for k in ("index", "run_id", "point", "repetition", "seed", "parameters")}
+    record.update(status=None, error=None, returncode=None, signal=None, metrics={}, summary=None,
+                  host=socket.gethostname(), worker=_worker_address(), started_at=_now())
+    root = task.get("scratch_root")
+    scratch = Path(tempfile.mkdtemp(prefix=f"auvsync-{task['run_id']}-", dir=root if root and Path(root).is_dir() else None))
+    start = time.perf_counter()
+    try:
+        problem = check_fmus(task["fmu_dir"], task["fmus"], task["fleet_size"]) if task["engine"] == "cosim" else None
+        if problem:
+            record.update(status="failed", error=problem)
+            return record
+        scenario_file = scratch / f"{task['scenario_name']}.toml"
+        scenario_file.write_text(dumps(task["scenario"]))
+        cmd = [sys.executable, "-m", "orchestrator.campaign.child", "--memory-mb", str(task["memory_mb"])]
+        hook = task.get("test_hook")
+        if hook == "lose-worker-once":  # TEST ONLY: the first attempt kills its worker, a retry runs normally
+            marker = Path(tempfile.gettempdir()) / f"auvsync-test-lost-{task['campaign']}-{task['run_id']}"
+            hook = None if marker.exists() else "kill-worker"
+            marker.touch()
+        if hook:
+            cmd += ["--test-hook", hook]
+        cmd += ["--", str(scenario_file), "--out", str(scratch / "out"), "--fmus", str(task["fmu_dir"]),
+                "--engine", task["engine"], "--quiet", "--no-results-csv"]
+        env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1", MPLBACKEND="Agg")
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=scratch, env=env,
+                                start_new_session=True, text=True)
+        try:
+            _, stderr = proc.communicate(timeout=task["timeout_s"])
+        except subprocess.TimeoutExpired:
+            _kill_group(proc)
+            _, stderr = proc.communicate()
+            record.update(status="timeout", error=f"killed after the timeout of {task['timeout_s']:g} s")
+        finally:
+            if proc.poll() is None:  # interrupted (the worker is shutting down): leave nothing behind
+                _kill_group(proc)
+                proc.wait()
+        record["returncode"] = proc.returncode
+        tail = "\n".join(stderr.strip().splitlines()[-STDERR_LINES:])
+        if record["status"] is None:
+            if proc.returncode < 0:
+                sig = signal.Signals(-proc.returncode)
+                record.update(status="crashed", signal=sig.name, error=f"killed by signal {sig.name} ({-proc.returncode})"
+                              + (f"; stderr: {tail}" if tail else ""))
+            elif proc.returncode != 0:
+                record.update(status="failed", error=tail or f"exit code {proc.returncode}")
+            else:
+                summary_path = scratch / "out" / "summary.json"
+                try:
+                    summary = json.loads(summary_path.read_text())
+                    record["summary"] = summary
+                    record["metrics"] = read_metrics(summary, task["metrics"])
+                    bad = [k for k, v in record["metrics"].items() if not math.isfinite(v)]
+                    if bad:  # `auvsync run` exits 0 with null (NaN) final values when the states diverge
+                        record.update(status="failed", error=f"exit 0 but not finite (null in summary.json): {', '.join(bad)}; the run diverged")
+                    else:
+                        record["status"] = "ok"
+                except (OSError, ValueError) as err:
+                    record.update(status="failed", error=str(err))
+    finally:
+        record["elapsed_s"] = time.perf_counter() - start
+        record["finished_at"] = _now()
+        shutil.rmtree(scratch, ignore_errors=True)
+    return record
