@@ -182,7 +182,9 @@ def test_the_memory_limit_applies_to_the_child(fmu_dir):
     assert execute_run(task)["status"] == "ok"
     starved = execute_run(dict(task, memory_mb=120))  # too little address space to import numpy and fmpy
     assert starved["status"] == "failed", starved
-    assert any(word in starved["error"].lower() for word in ("memory", "map", "allocate")), starved["error"]
+    # the limit shows as a failed allocation: MemoryError, a failed mmap, or EAGAIN from a thread stack that cannot be mapped
+    words = ("memory", "map", "allocate", "resource temporarily unavailable")
+    assert any(word in starved["error"].lower() for word in words), starved["error"]
 
 
 def test_interrupt_and_resume_runs_every_run_exactly_once(fmu_dir, tmp_path):
@@ -273,8 +275,11 @@ def test_a_lost_worker_is_retried_and_its_run_completes(fmu_dir, tmp_path):
 
 
 def test_a_failing_and_a_diverging_run_are_failed_records(fmu_dir):
-    """Found by the case1 study: with u0 = 0.5 m/s, k1 = 2.5 goes NaN at t = 0.23 s (and `auvsync run` exits 0),
-    k1 = 3 stops at t = 0.17 s with a math domain error in the controller."""
+    """Found by the case1 study: with u0 = 0.5 m/s, k1 = 2.5 diverges at t = 0.23 s and k1 = 3 at t = 0.17 s.
+
+    The vehicle FMU now stops a run whose state is no longer finite, naming the
+    instance and the time (before, the first exited 0 with NaN metrics and the
+    second failed with a bare math domain error)."""
     from orchestrator.campaign.design import make_plan
     from orchestrator.campaign.runner import task_for
     from orchestrator.campaign.spec import parse_spec
@@ -283,10 +288,9 @@ def test_a_failing_and_a_diverging_run_are_failed_records(fmu_dir):
                                  "parameters": {"gains.k1": [1.0, 2.5, 3.0], "vehicles[*].u0": [0.5]}}))
     ok, diverged, failed = (execute_run(task_for(plan, run, fmu_dir)) for run in plan.runs)
     assert ok["status"] == "ok" and math.isfinite(ok["metrics"]["final.sync_error_abs_max"])
-    assert diverged["status"] == "failed" and diverged["returncode"] == 0
-    assert "not finite (null in summary.json): final.cross_track_abs_max" in diverged["error"]
-    assert math.isnan(diverged["metrics"]["final.sync_error_abs_max"])
-    assert failed["status"] == "failed" and failed["returncode"] == 1 and "math domain error" in failed["error"]
+    for record, t in ((diverged, "0.2"), (failed, "0.1")):
+        assert record["status"] == "failed" and record["returncode"] == 1, record
+        assert "'auv1'" in record["error"] and "finite" in record["error"] and f"t = {t}" in record["error"], record["error"]
 
 
 def test_run_without_results_csv_writes_the_same_summary(fmu_dir, tmp_path):
