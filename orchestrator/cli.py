@@ -4,13 +4,15 @@
     auvsync validate [DIR]
     auvsync run SCENARIO [--out DIR] [--stop-time T] [--step H]
                 [--master gauss-seidel|jacobi] [--engine cosim|reference]
-                [--plot] [--quiet]
+                [--plot] [--quiet] [--fmu-timeout S]
+    auvsync check SCENARIO
     auvsync scenarios
     auvsync export-ssp SCENARIO OUT.ssp
     auvsync export-osp SCENARIO DIR
 
 Exit codes: 0 success, 1 a run or a validation found problems, 2 bad input
-(unknown scenario, invalid field, bad option).
+(unknown scenario, invalid field, bad option), 130 / 143 a run stopped by
+SIGINT (Ctrl-C) / SIGTERM (results so far written).
 """
 
 from __future__ import annotations
@@ -44,6 +46,11 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--fmus", type=Path, default=DEFAULT_FMU_DIR, help="folder of built FMUs (built when missing)")
     r.add_argument("--plot", action="store_true", help="also write PNG figures into the output folder")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
+    r.add_argument("--fmu-timeout", type=float, default=600.0, metavar="S",
+                   help="end the run when one FMU call takes longer than S seconds (default 600; 0: no watchdog)")
+
+    c = sub.add_parser("check", help="validate a scenario (built-in name or TOML file) without running it")
+    c.add_argument("scenario")
 
     sub.add_parser("scenarios", help="list the built-in scenarios")
 
@@ -134,6 +141,17 @@ def main(argv=None) -> int:
             bad += len(problems)
         return 0 if bad == 0 else 1
 
+    if args.command == "check":
+        from .scenario import ScenarioError, load_scenario
+
+        try:
+            scenario = load_scenario(args.scenario)
+        except ScenarioError as err:
+            return _error(str(err))
+        kind = f"a fleet of {len(scenario.vehicles)} vehicles" if scenario.fleet else f"{len(scenario.vehicles)} vehicle(s) without synchronisation"
+        print(f"{scenario.source}: valid; {kind}, {scenario.experiment.stop_time:g} s in steps of {scenario.experiment.step_size:g} s")
+        return 0
+
     if args.command == "scenarios":
         from .scenario import builtin_names, load_scenario
 
@@ -154,6 +172,7 @@ def main(argv=None) -> int:
         return 0
 
     if args.command == "run":
+        from .faults import RunInterrupted
         from .master import CoSimulationError, SystemError_
         from .run import RunSettings, run_scenario
         from .scenario import ScenarioError, load_scenario
@@ -161,11 +180,13 @@ def main(argv=None) -> int:
         for flag, value in (("--stop-time", args.stop_time), ("--step", args.step)):
             if value is not None and not (value > 0 and value < float("inf")):
                 return _error(f"{flag} must be a positive finite number, got {value}")
+        if not (args.fmu_timeout >= 0 and args.fmu_timeout < float("inf")):
+            return _error(f"--fmu-timeout must be a finite number of seconds >= 0 (0: no watchdog), got {args.fmu_timeout}")
         try:
             scenario = load_scenario(args.scenario)
         except ScenarioError as err:
             return _error(str(err))
-        settings = RunSettings(args.engine, args.master, args.stop_time, args.step)
+        settings = RunSettings(args.engine, args.master, args.stop_time, args.step, args.fmu_timeout or None)
         bar = None if args.quiet else ProgressBar(sys.stderr)
         try:
             results, summary = run_scenario(scenario, settings, args.out, args.fmus, progress=bar)
@@ -177,7 +198,16 @@ def main(argv=None) -> int:
             print(f"auvsync: run failed: {err}", file=sys.stderr)
             if err.partial is not None:
                 print(f"auvsync: results up to t = {err.partial.time[-1]:g} s written to {args.out / 'results.csv'}", file=sys.stderr)
+            print(f"auvsync: summary (status: failed) written to {args.out / 'summary.json'}", file=sys.stderr)
             return 1
+        except RunInterrupted as err:
+            if bar is not None:
+                bar.close()
+            print(f"auvsync: run {err}", file=sys.stderr)
+            if err.partial is not None:
+                print(f"auvsync: results up to t = {err.partial.time[-1]:g} s written to {args.out / 'results.csv'}", file=sys.stderr)
+            print(f"auvsync: summary (status: interrupted) written to {args.out / 'summary.json'}", file=sys.stderr)
+            return err.exit_code
         if bar is not None:
             bar.close()
         final = summary["final"]

@@ -28,6 +28,14 @@ every recorded output at the same t_k.
 
 The hot loop moves values with the FMUs' ctypes entry points and
 preallocated buffers (no Python float per value).
+
+When things go wrong (see :mod:`orchestrator.faults`): a failing FMU call is
+a :class:`CoSimulationError` naming the instance, the call and the time; every
+recorded row is checked right after it is written (:class:`DivergenceCheck`);
+SIGINT/SIGTERM end the run at the end of the current step
+(:mod:`orchestrator.interrupts`, :class:`RunInterrupted`); a call that
+outlives ``fmu_timeout`` is ended by :mod:`orchestrator.watchdog`.  Each
+carries the results recorded so far.
 """
 
 from __future__ import annotations
@@ -39,22 +47,24 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from fmpy import extract, read_model_description
+from fmpy import read_model_description
+from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2True
 
+from .archive import extract_fmu
+from .faults import ABSURD, FMI2_STATUS, CoSimulationError, DivergenceCheck, DivergenceError, FmuTimeoutError, RunInterrupted, growth_hint
+from .interrupts import ForcedStop, stop_on_signals
+from .watchdog import FmuTimeout, Watchdog
+
 MASTERS = ("gauss-seidel", "jacobi")
+FMI2_STATUS_FATAL = 4
+
+#: Most communication steps of one run (the results are held in memory: 1e8 rows of a few columns is already gigabytes).
+MAX_STEPS = 100_000_000
 
 
 class SystemError_(ValueError):
     """The wired system is inconsistent (unconnected input, missing variable, loop)."""
-
-
-class CoSimulationError(RuntimeError):
-    """An FMU reported an error during the run; ``partial`` holds what was computed."""
-
-    def __init__(self, message, partial=None):
-        super().__init__(message)
-        self.partial = partial
 
 
 @dataclass(frozen=True)
@@ -112,7 +122,7 @@ def _extract(fmu: str) -> str:
     st = Path(fmu).stat()
     key = (fmu, st.st_mtime_ns, st.st_size)
     if key not in _EXTRACTED:
-        _EXTRACTED[key] = extract(fmu)
+        _EXTRACTED[key] = extract_fmu(fmu)
     return _EXTRACTED[key]
 
 
@@ -124,6 +134,8 @@ class _Loaded:
         self.md = md
         self.vars = {v.name: v for v in md.modelVariables}
         self.messages: list = []
+        #: the FMU returned fmi2Fatal: no function of any of its instances may be called again (FMI 2.0, 2.1.3)
+        self.fatal = False
 
         def log(env, instance_name, status, category, message):
             self.messages.append(message.decode("utf-8", "replace") if message else "")
@@ -146,10 +158,20 @@ class _Loaded:
         self.c_set = f["fmi2SetReal"]
         self.c_step = f["fmi2DoStep"]
 
-    def fail(self, what: str) -> str:
+    def fail(self, what: str, status=None) -> str:
         detail = "; ".join(m for m in self.messages if m) or "no message from the FMU"
         self.messages.clear()
-        return f"FMU instance {self.name!r} ({self.md.modelName}): {what} failed: {detail}"
+        returned = f" ({FMI2_STATUS.get(status, status)})" if status is not None else ""
+        return f"FMU instance {self.name!r} ({self.md.modelName}): {what} failed{returned}: {detail}"
+
+    def error(self, what: str, status=None, variable=None) -> CoSimulationError:
+        if status == FMI2_STATUS_FATAL:
+            self.fatal = True
+        return CoSimulationError(self.fail(what, status), instance=self.name, variable=variable)
+
+    def names_of(self, vrs) -> str:
+        by_vr = {v.valueReference: v.name for v in self.md.modelVariables}
+        return ", ".join(by_vr.get(vr, str(vr)) for vr in vrs)
 
 
 class _Transfer:
@@ -163,12 +185,16 @@ class _Transfer:
         self.buf = (ctypes.c_double * n)()
 
     def read(self):
-        if self.src.c_get(self.src.fmu.component, self.src_vr, self.n, self.buf) > 1:
-            raise CoSimulationError(self.src.fail("fmi2GetReal"))
+        status = self.src.c_get(self.src.fmu.component, self.src_vr, self.n, self.buf)
+        if status > 1:
+            names = self.src.names_of(self.src_vr)
+            raise self.src.error(f"fmi2GetReal of {names}", status, names if self.n == 1 else None)
 
     def write(self):
-        if self.dst.c_set(self.dst.fmu.component, self.dst_vr, self.n, self.buf) > 1:
-            raise CoSimulationError(self.dst.fail("fmi2SetReal"))
+        status = self.dst.c_set(self.dst.fmu.component, self.dst_vr, self.n, self.buf)
+        if status > 1:
+            names = self.dst.names_of(self.dst_vr)
+            raise self.dst.error(f"fmi2SetReal of {names}", status, names if self.n == 1 else None)
 
 
 def _in_order(transfers) -> None:
@@ -324,7 +350,15 @@ class CoSimulation:
         return [conns[i] for i in sorted(order, key=lambda i: (level[i], first_seen[(level[i], pair[i])]))]
 
     # --- run ----------------------------------------------------------------
-    def run(self, stop_time: float, step_size: float, master: str = "gauss-seidel", start_time: float = 0.0, progress=None) -> Results:
+    def run(self, stop_time: float, step_size: float, master: str = "gauss-seidel", start_time: float = 0.0, progress=None,
+            fmu_timeout: float | None = None, on_abandon=None, divergence_limit: float = ABSURD) -> Results:
+        """Run to ``stop_time``; see the module docstring for what is raised when things go wrong.
+
+        ``fmu_timeout`` [s]: end an FMU call that takes longer (None: no watchdog);
+        ``on_abandon(error)``: called (from the watchdog's thread) before the process
+        ends when a hung call cannot be interrupted; ``divergence_limit``: the
+        largest magnitude a recorded output may take.
+        """
         if master not in MASTERS:
             raise ValueError(f"master must be one of {MASTERS}, got {master!r}")
         if not (step_size > 0.0 and math.isfinite(step_size)):
@@ -334,10 +368,47 @@ class CoSimulation:
         n_steps = int(round((stop_time - start_time) / step_size))
         if abs(start_time + n_steps * step_size - stop_time) > 1e-9 * max(1.0, abs(stop_time)):
             raise ValueError(f"stop time {stop_time} is not a whole number of steps of {step_size} from {start_time}")
+        if n_steps > MAX_STEPS:
+            raise ValueError(f"{n_steps:.3g} steps of {step_size:g} s to t = {stop_time:g} s: more than {MAX_STEPS:.0e}; use a larger step size")
+        with stop_on_signals() as stop:
+            if fmu_timeout is None:
+                return self._run(stop_time, step_size, master, start_time, progress, stop, None, divergence_limit, n_steps)
+            watchdog = Watchdog(fmu_timeout, self._timeout_error, on_abandon)
+            self._watchdog = watchdog
+            with watchdog:
+                return self._run(stop_time, step_size, master, start_time, progress, stop, watchdog, divergence_limit, n_steps)
+
+    def _timeout_error(self, slot, waited):
+        """The error for a hung call (called by the watchdog's thread); partial results from the rows recorded so far."""
+        what, k = slot
+        state = self._live
+        t = float(state["times"][max(k, 0)]) if state.get("times") is not None else None
+        call = f"FMU instance {what.name!r} ({what.md.modelName}): {state.get('call', 'a call')}" if isinstance(what, _Loaded) else (what or "an FMU call")
+        at = f" at t = {t:g} s" if t is not None else ""
+        err = FmuTimeoutError(
+            f"{call}{at} did not return within --fmu-timeout {self._watchdog.timeout:g} s (waited {waited:.1f} s); the run was ended",
+            instance=what.name if isinstance(what, _Loaded) else None, time=t,
+        )
+        rows = state.get("rows", 0)
+        if rows and state.get("values") is not None:
+            err.partial = Results(state["names"], state["times"][:rows].copy(), state["values"][:rows].copy(), 0.0, 0.0, rows - 1)
+        return err
+
+    def _run(self, stop_time, step_size, master, start_time, progress, stop, watchdog, divergence_limit, n_steps) -> Results:
         wall0 = _time.perf_counter()
-        loaded = self._instantiate()
+        slot = self._slot = watchdog.slot if watchdog is not None else [None, -1]
+        live = self._live = {"rows": 0, "times": None, "values": None, "names": [], "call": "instantiate"}
         rows = 0
+        rec_names, values, times = [], None, None
+        phase_t = start_time
         try:
+            slot[0] = "instantiation of the FMUs"
+            loaded = self._instantiate()
+        except (FmuTimeout, ForcedStop):
+            raise self._stopped(stop, watchdog, None, start_time, "") from None
+        try:
+            live["call"] = "initialisation"
+            slot[0] = "initialisation of the FMUs"
             self._initialise(loaded, start_time, stop_time)
             transfers = self._transfers(loaded, self._order)
             jacobi_transfers = self._transfers(loaded, self.connections)
@@ -345,23 +416,34 @@ class CoSimulation:
             rec_names, recorders = self._recorders(loaded)
             values = np.empty((n_steps + 1, len(rec_names)))
             times = start_time + step_size * np.arange(n_steps + 1)
+            live.update(times=times, values=values, names=rec_names)
             _in_order(transfers)
             self._record(recorders, values[0])
-            rows = 1
+            rows = live["rows"] = 1
+            check = DivergenceCheck(rec_names, values, times, step_size, divergence_limit)
+            check(0)
+            live["call"] = "doStep"
             steppers = [(x, x.c_step, x.fmu.component) for x in loaded]
             fmu_time = transfer_time = record_time = 0.0
             perf = _time.perf_counter
             loop0 = perf()
             for k in range(n_steps):
-                t_k = float(times[k])
+                if stop.signum is not None:
+                    break
+                t_k = phase_t = float(times[k])
+                slot[1] = k
                 t0 = perf()
                 for x, step, comp in steppers:
-                    if step(comp, t_k, step_size, fmi2True) > 1:
-                        raise CoSimulationError(x.fail(f"doStep at t = {t_k:g} s"))
+                    slot[0] = x
+                    status = step(comp, t_k, step_size, fmi2True)
+                    if status > 1:
+                        raise x.error(f"doStep at t = {t_k:g} s", status)
                 t1 = perf()
                 fmu_time += t1 - t0
+                phase_t = float(times[k + 1])
+                slot[0] = "the exchange of values between the FMUs (fmi2GetReal/fmi2SetReal)"
                 for write_signal in signals:
-                    write_signal(float(times[k + 1]))
+                    write_signal(phase_t)
                 if master == "gauss-seidel":
                     _in_order(transfers)
                 else:
@@ -369,24 +451,50 @@ class CoSimulation:
                 t2 = perf()
                 transfer_time += t2 - t1
                 self._record(recorders, values[k + 1])
+                rows = live["rows"] = k + 2
+                check(k + 1)
                 record_time += perf() - t2
-                rows = k + 2
                 if progress is not None and (k & 63) == 0:
                     progress(k + 1, n_steps)
             loop_time = perf() - loop0
+            if stop.signum is not None:
+                raise RunInterrupted(stop.signum, self._partial(rec_names, times, values, rows, wall0), float(times[rows - 1]))
+            slot[0] = "terminate"
             self._terminate(loaded)
         except CoSimulationError as err:
-            partial = None
-            if rows:
-                partial = Results(rec_names, times[:rows].copy(), values[:rows].copy(), _time.perf_counter() - wall0, 0.0, rows - 1)
             self._free(loaded)
-            raise CoSimulationError(str(err), partial) from None
+            if stop.signum is not None or (watchdog is not None and watchdog.fired is not None):
+                raise self._stopped(stop, watchdog, self._partial(rec_names, times, values, rows, wall0), phase_t, str(err)) from None
+            if err.time is None:
+                err.time = phase_t
+                err.args = (f"{err} (at t = {phase_t:g} s)",)
+            if not isinstance(err, DivergenceError) and rows:
+                err.args = (str(err) + growth_hint(rec_names, values, times, rows, step_size),)
+            err.partial = self._partial(rec_names, times, values, rows, wall0)
+            raise err from None
+        except (FmuTimeout, ForcedStop):
+            self._free(loaded)
+            raise self._stopped(stop, watchdog, self._partial(rec_names, times, values, rows, wall0), phase_t, "") from None
         except BaseException:
             self._free(loaded)
             raise
         self._free(loaded)
         return Results(rec_names, times, values, _time.perf_counter() - wall0, fmu_time, n_steps, transfer_time, record_time, loop_time)
 
+    @staticmethod
+    def _partial(names, times, values, rows, wall0):
+        if not rows:
+            return None
+        return Results(names, times[:rows].copy(), values[:rows].copy(), _time.perf_counter() - wall0, 0.0, rows - 1)
+
+    @staticmethod
+    def _stopped(stop, watchdog, partial, t, detail):
+        """The exception for a run ended by a signal or by the watchdog (whatever the FMU made of it)."""
+        if stop.signum is not None:
+            return RunInterrupted(stop.signum, partial, float(partial.time[-1]) if partial is not None else None)
+        err = watchdog.fired if watchdog is not None and watchdog.fired is not None else FmuTimeoutError(f"an FMU call timed out at t = {t:g} s")
+        err.partial = partial
+        return err
     def _instantiate(self):
         unzipped = {}
         loaded = []
@@ -396,10 +504,12 @@ class CoSimulation:
                 if key not in unzipped:
                     unzipped[key] = _extract(key)
                 x = _Loaded(inst, unzipped[key], self._descriptions[key])
+                self._live["call"] = "instantiate"
+                self._slot[0] = x
                 try:
                     x.fmu.instantiate(callbacks=x._callbacks, loggingOn=True)
                 except Exception:
-                    raise CoSimulationError(x.fail("instantiate")) from None
+                    raise x.error("instantiate") from None
                 loaded.append(x)
         except BaseException:
             self._free(loaded)
@@ -430,12 +540,15 @@ class CoSimulation:
         for x in loaded:
             self._call(x, "exitInitializationMode", x.fmu.exitInitializationMode)
 
-    @staticmethod
-    def _call(x: _Loaded, what: str, fn, *args):
+    def _call(self, x: _Loaded, what: str, fn, *args):
+        self._live["call"] = what
+        self._slot[0] = x
         try:
             fn(*args)
+        except FMICallException as err:
+            raise x.error(what, err.status) from None
         except Exception:
-            raise CoSimulationError(x.fail(what)) from None
+            raise x.error(what) from None
 
     def _transfers(self, loaded, connections):
         by_name = {x.name: x for x in loaded}
@@ -469,8 +582,9 @@ class CoSimulation:
                     values = fn(t)
                     for i, pos in enumerate(positions):
                         buf[i] = values[pos]
-                    if x.c_set(x.fmu.component, vrs, n, buf) > 1:
-                        raise CoSimulationError(x.fail("fmi2SetReal of a signal"))
+                    status = x.c_set(x.fmu.component, vrs, n, buf)
+                    if status > 1:
+                        raise x.error(f"fmi2SetReal of the signal inputs {x.names_of(vrs)}", status)
 
                 writers.append(write)
         return writers
@@ -494,8 +608,9 @@ class CoSimulation:
     @staticmethod
     def _record(recorders, row):
         for x, vrs, n, buf, start, view in recorders:
-            if x.c_get(x.fmu.component, vrs, n, buf) > 1:
-                raise CoSimulationError(x.fail("fmi2GetReal"))
+            status = x.c_get(x.fmu.component, vrs, n, buf)
+            if status > 1:
+                raise x.error(f"fmi2GetReal of the recorded outputs {x.names_of(vrs)}", status)
             row[start:start + n] = view
 
     @staticmethod
@@ -503,8 +618,10 @@ class CoSimulation:
         for x in loaded:
             try:
                 x.fmu.terminate()
+            except FMICallException as err:
+                raise x.error("terminate", err.status) from None
             except Exception:
-                raise CoSimulationError(x.fail("terminate")) from None
+                raise x.error("terminate") from None
 
     @staticmethod
     def _free(loaded):
@@ -513,7 +630,14 @@ class CoSimulation:
         # corrupts the heap now and then (seen here as "corrupted
         # double-linked list" at exit).  The libraries stay loaded, once per
         # extracted FMU (see _extract).
+        # After fmi2Fatal no function of any instance of that FMU may be called
+        # (FMI 2.0, section 2.1.3); pythonfmu 0.7 indeed corrupts the heap when
+        # an instance whose Python code raised is freed (a segmentation fault
+        # at the next garbage collection): those instances are left alone.
+        fatal = {x.md.guid for x in loaded if x.fatal}
         for x in loaded:
+            if x.md.guid in fatal:
+                continue
             try:
                 x.fmu.fmi2FreeInstance(x.fmu.component)
             except Exception:

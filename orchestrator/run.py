@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -20,6 +21,7 @@ import numpy as np
 from controller_fmu.path_parameters import parameters_from_path
 
 from . import build
+from .faults import RunInterrupted, signal_name
 from .master import Connection, CoSimulation, CoSimulationError, Instance, Results
 from .reference import simulate
 from .scenario import formation_offsets
@@ -35,6 +37,8 @@ class RunSettings:
     master: str | None = None
     stop_time: float | None = None
     step_size: float | None = None
+    #: end an FMU call that takes longer than this [s] (None: no watchdog)
+    fmu_timeout: float | None = None
 
 
 def fmu_paths(fmu_dir: Path, n_vehicles: int | None = None) -> dict:
@@ -124,11 +128,11 @@ def system(scenario, fmus: dict):
     return instances, connections, fixed, signals
 
 
-def run_cosim(scenario, fmu_dir, master, stop_time, step_size, progress=None) -> Results:
+def run_cosim(scenario, fmu_dir, master, stop_time, step_size, progress=None, fmu_timeout=None, on_abandon=None) -> Results:
     fmus = fmu_paths(fmu_dir, len(scenario.vehicles) if scenario.fleet else None)
     instances, connections, fixed, signals = system(scenario, fmus)
     sim = CoSimulation(instances, connections, fixed, signals=signals)
-    return sim.run(stop_time, step_size, master, progress=progress)
+    return sim.run(stop_time, step_size, master, progress=progress, fmu_timeout=fmu_timeout, on_abandon=on_abandon)
 
 
 def desired_speeds(results: Results, scenario) -> np.ndarray:
@@ -204,6 +208,7 @@ def summarise(results: Results, scenario, settings: RunSettings, stop_time, step
         return max(abs(float(results.column(f"{n}_ctrl.{var}")[last])) for n in names)
 
     summary = {
+        "status": "completed",
         "scenario": scenario.name,
         "source": scenario.source,
         "engine": settings.engine,
@@ -280,11 +285,21 @@ def run_scenario(scenario, settings: RunSettings, out_dir: Path, fmu_dir: Path, 
     master = settings.master or exp.master
     out_dir = Path(out_dir)
     if settings.engine == "cosim":
+        def keep(err, status):
+            write_stopped(err, status, scenario, settings, stop_time, step_size, master, out_dir)
+
+        def abandon(err):  # the watchdog's last resort: the process ends right after this
+            keep(err, "failed")
+            sys.stderr.write(f"auvsync: run failed: {err}\nauvsync: results so far and summary.json written to {out_dir}\n")
+            sys.stderr.flush()
+
         try:
-            results = run_cosim(scenario, fmu_dir, master, stop_time, step_size, progress)
+            results = run_cosim(scenario, fmu_dir, master, stop_time, step_size, progress, settings.fmu_timeout, abandon)
         except CoSimulationError as err:
-            if err.partial is not None and err.partial.steps >= 0 and len(err.partial.time):
-                write_results(err.partial, out_dir)
+            keep(err, "failed")
+            raise
+        except RunInterrupted as err:
+            keep(err, "interrupted")
             raise
     elif settings.engine == "reference":
         results = simulate(scenario, stop_time, step_size, progress=progress)
@@ -294,3 +309,37 @@ def run_scenario(scenario, settings: RunSettings, out_dir: Path, fmu_dir: Path, 
     summary = summarise(results, scenario, settings, stop_time, step_size, master)
     write_summary(summary, out_dir)
     return results, summary
+
+
+def write_stopped(err, status, scenario, settings, stop_time, step_size, master, out_dir: Path) -> None:
+    """Write what a failed or interrupted run computed: ``results.csv`` (when a row was recorded) and ``summary.json``.
+
+    The summary has ``status`` ("failed" or "interrupted"), the time reached, and
+    for a failure ``error`` (kind, message, instance, variable, time); for an
+    interrupt ``signal``.  The figures of a completed run's summary follow when
+    they can be computed from the partial results.
+    """
+    partial = err.partial
+    summary = {}
+    if partial is not None and len(partial.time):
+        write_results(partial, out_dir)
+        try:
+            summary = summarise(partial, scenario, settings, stop_time, step_size, master)
+        except (ValueError, IndexError, ZeroDivisionError, FloatingPointError) as why:
+            summary = {"summary_error": f"the figures of the partial results could not be computed: {why}"}
+    summary.update({
+        "status": status,
+        "scenario": scenario.name,
+        "source": scenario.source,
+        "engine": settings.engine,
+        "master": master,
+        "requested_stop_time": stop_time,
+        "step_size": step_size,
+        "time_reached": float(partial.time[-1]) if partial is not None and len(partial.time) else None,
+        "rows": int(len(partial.time)) if partial is not None else 0,
+    })
+    if status == "interrupted":
+        summary["signal"] = signal_name(err.signum)
+    else:
+        summary["error"] = err.details()
+    write_summary(summary, out_dir)

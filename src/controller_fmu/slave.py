@@ -26,6 +26,8 @@ The law, its sign conventions and how r_d' is obtained are documented in
 
 from __future__ import annotations
 
+import math
+
 from pythonfmu import Fmi2Slave
 from pythonfmu.enums import Fmi2Status
 
@@ -33,6 +35,7 @@ from auvsync_core.control import Gains, control_law
 from controller_fmu.path_parameters import N_POLY, path_from_parameters
 from fmu_support.coefficients import COEFFICIENTS, parameters_of
 from fmu_support.declare import Var, register
+from fmu_support.diagnose import ModelError, explain
 from fmu_support.metadata import AuvsyncMetadata
 
 _G = Gains()
@@ -122,6 +125,7 @@ class AuvsyncController(AuvsyncMetadata, Fmi2Slave):
         self._Gamma_prev = 0.0
         self._rates_prev = (0.0, 0.0, 0.0)
         self._h_prev = 0.0
+        self._t = 0.0  # time of the current sample [s] (for messages)
         self._path = None
         self._params = None
         self._gains = None
@@ -163,11 +167,17 @@ class AuvsyncController(AuvsyncMetadata, Fmi2Slave):
             self._hold_still("the vehicle's total speed is zero; the law needs v_t > 0: commands set to zero")
             return
         total = self.speed_mode == 1 and self.u_d > 0.0  # a total speed of zero is no reference
-        out = control_law(
-            self.x, self.y, self.psi, self.u, self.v, self.r,
-            self._path.at(self._lam), self.u_d, self.u_d_dot, 0.0, self._params, self._gains,
-            track_total_speed=total,
-        )
+        try:
+            out = control_law(
+                self.x, self.y, self.psi, self.u, self.v, self.r,
+                self._path.at(self._lam), self.u_d, self.u_d_dot, 0.0, self._params, self._gains,
+                track_total_speed=total,
+            )
+            finite = math.isfinite(out.F + out.Gamma + out.lam_dot)
+        except (ArithmeticError, ValueError) as err:
+            raise ModelError(self._explain("the control law", err)) from None
+        if not finite:
+            raise ModelError(self._explain(f"the control law (non-finite result: F = {out.F}, Gamma = {out.Gamma}, lambda_dot = {out.lam_dot})"))
         for name in _OUTPUT_FIELDS:
             setattr(self, name, getattr(out, name))
         self._publish_state()
@@ -207,8 +217,14 @@ class AuvsyncController(AuvsyncMetadata, Fmi2Slave):
         self._xi += increments[2]
         self._rates_prev = rates
         self._F_prev, self._Gamma_prev, self._h_prev = self.F, self.Gamma, h
+        self._t = current_time + h
         self._publish_state()
         return True
+
+    def _explain(self, what, cause=None):
+        """Which input made the control law fail (the inputs of this sample and the virtual target)."""
+        quantities = [(n, getattr(self, n)) for n in ALL_INPUTS] + [("lambda", self._lam), ("s", self._s)]
+        return explain(self.instance_name, what, self._t, quantities, cause)
 
     def _publish_state(self):
         """Outputs that depend on the virtual target only are valid right after a step."""
@@ -217,7 +233,7 @@ class AuvsyncController(AuvsyncMetadata, Fmi2Slave):
         self.xi = self._xi
         self.path_ratio = self._path.at(self._lam).ratio
 
-    _INTERNAL = ("_lam", "_s", "_xi", "_lam_dot", "_F_prev", "_Gamma_prev", "_h_prev", "_rates_prev", "_dirty")
+    _INTERNAL = ("_lam", "_s", "_xi", "_lam_dot", "_F_prev", "_Gamma_prev", "_h_prev", "_rates_prev", "_dirty", "_t")
 
     def _get_fmu_state(self):
         state = super()._get_fmu_state()

@@ -16,6 +16,7 @@ from pythonfmu import Fmi2Slave
 from auvsync_core.vehicle_model import integrate_linear_inputs
 from fmu_support.coefficients import COEFFICIENTS, parameters_of
 from fmu_support.declare import Var, register
+from fmu_support.diagnose import ModelError, explain
 from fmu_support.metadata import AuvsyncMetadata
 
 STATE = ("x", "y", "psi", "u", "v", "r")
@@ -87,13 +88,24 @@ class AuvsyncVehicle(AuvsyncMetadata, Fmi2Slave):
         self.beta = math.atan2(v, u)
 
     def do_step(self, current_time, step_size):
-        state = (self.x, self.y, self.psi, self.u, self.v, self.r)
-        state = integrate_linear_inputs(
-            state, self.F, self.F_dot, self.Gamma, self.Gamma_dot, self._params, step_size, self.max_substep
-        )
+        start = (self.x, self.y, self.psi, self.u, self.v, self.r)
+        try:
+            state = integrate_linear_inputs(
+                start, self.F, self.F_dot, self.Gamma, self.Gamma_dot, self._params, step_size, self.max_substep
+            )
+            finite = math.isfinite(state[0] + state[1] + state[2] + state[3] + state[4] + state[5])
+        except (ArithmeticError, ValueError) as err:
+            raise ModelError(self._explain("integrating the state", current_time, step_size, start, err)) from None
+        if not finite:
+            raise ModelError(self._explain("integrating the state (it became non-finite)", current_time, step_size, state))
         self.x, self.y, self.psi, self.u, self.v, self.r = state
         self._update_derived()
         return True
+
+    def _explain(self, what, t, h, state, cause=None):
+        """Which quantity made a step fail: the state (at the start, or as computed) and the inputs."""
+        quantities = list(zip(STATE, state)) + [("F", self.F), ("Gamma", self.Gamma), ("F_dot", self.F_dot), ("Gamma_dot", self.Gamma_dot)]
+        return explain(self.instance_name, f"{what} over [{t:g}, {t + h:g}] s", t, quantities, cause)
 
     def _set_fmu_state(self, state):
         # Every state is a registered variable; the parameter object is

@@ -1,0 +1,44 @@
+"""Run ``auvsync`` with the fault-injection FMU added to the scenario's system (tests only).
+
+    python tests/faulty/run_with_fault.py FAULTY.fmu FAULT FAULT_TIME -- run SCENARIO [options]
+
+adds an instance ``saboteur`` of FAULTY.fmu (parameters ``fault`` = the index
+of FAULT in the slave's FAULTS, ``fault_time``) to what
+:func:`orchestrator.run.system` wires, then calls :func:`orchestrator.cli.main`
+with the arguments after ``--``.  Its outputs are recorded like any other.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+FAULTS = ("none", "error", "fatal", "raise", "nan", "hang", "hang_native", "raise_get", "inf_growth")
+
+
+def add_saboteur(fmu: Path, fault: str, fault_time: float):
+    from orchestrator import run
+    from orchestrator.master import Instance
+
+    wired = run.system
+
+    def system(scenario, fmus):
+        instances, connections, fixed, signals = wired(scenario, fmus)
+        saboteur = Instance("saboteur", Path(fmu), {"fault": FAULTS.index(fault), "fault_time": float(fault_time)})
+        return instances + [saboteur], connections, fixed, signals
+
+    run.system = system
+    return wired
+
+
+def main(argv) -> int:
+    split = argv.index("--")
+    fmu, fault, fault_time = argv[:split]
+    add_saboteur(Path(fmu), fault, float(fault_time))
+    from orchestrator.cli import main as cli_main
+
+    return cli_main(argv[split + 1:])
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))

@@ -1,0 +1,278 @@
+"""Injected faults, divergence, interrupts: the run reports where and when, and keeps what it computed.
+
+The fault-injection FMU (``tests/faulty/auvsync_test_faulty.py``, built here
+with pythonfmu) is added as an instance ``saboteur`` to the ``line`` scenario
+(one vehicle and its controller); its output ``y`` is the time, so each row
+of the partial results can be checked.  Each fault is injected at t = 1 s of
+a 2 s run with h = 0.01 s.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from orchestrator import cli
+from orchestrator.faults import DivergenceCheck, DivergenceError, RunInterrupted
+from orchestrator.interrupts import stop_on_signals
+from orchestrator.master import CoSimulation, CoSimulationError, Instance
+
+HERE = Path(__file__).resolve().parent
+FAULTY = HERE / "faulty"
+ROOT = HERE.parent
+sys.path.insert(0, str(FAULTY))
+import run_with_fault  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def faulty_fmu(tmp_path_factory):
+    out = tmp_path_factory.mktemp("faulty")
+    subprocess.run([sys.executable, "-m", "pythonfmu", "build", "-f", str(FAULTY / "auvsync_test_faulty.py"), "-d", str(out)],
+                   check=True, cwd=out, capture_output=True)
+    return out / "AuvsyncTestFaulty.fmu"
+
+
+def _results(out: Path):
+    data = np.genfromtxt(out / "results.csv", delimiter=",", names=True, deletechars="")
+    return data
+
+
+def _summary(out: Path) -> dict:
+    return json.loads((out / "summary.json").read_text())
+
+
+RUN = ["run", "line", "--stop-time", "2", "--step", "0.01", "--quiet"]
+
+#: fault -> (words the message must hold, rows kept: t = 0 .. 1 s)
+EXPECTED = {
+    "error": ("fmi2Discard", "injected fault: doStep refuses"),
+    "fatal": ("fmi2Fatal", "injected fault: fatal"),
+    "raise": ("fmi2Fatal", "float division by zero"),
+    "nan": ("saboteur: y became non-finite", "last finite value 0.99"),
+    "raise_get": ("fmi2Fatal", "y cannot be read"),
+    "inf_growth": ("saboteur: y reached 1e+100", "beyond 1e+09"),
+}
+
+
+@pytest.mark.parametrize("fault", list(EXPECTED))
+def test_injected_fault_is_reported_with_instance_and_time_and_results_are_kept(fault, faulty_fmu, fmu_dir, tmp_path, monkeypatch, capsys):
+    from orchestrator import run
+
+    monkeypatch.setattr(run, "system", run.system)  # restored after the test
+    run_with_fault.add_saboteur(faulty_fmu, fault, 1.0)
+    code = cli.main(RUN + ["--out", str(tmp_path), "--fmus", str(fmu_dir)])
+    err = capsys.readouterr().err
+    assert code == 1, err
+    first = err.splitlines()[0]
+    assert "saboteur" in first and "t = 1 s" in first, first
+    for words in EXPECTED[fault]:
+        assert words in first, first
+    data = _results(tmp_path)
+    # every row from t = 0 to the fault at t = 1 s, and no more (reading y fails at t = 1 s: that row is not there)
+    rows = 100 if fault == "raise_get" else 101
+    assert len(data) == rows and np.allclose(data["time"], 0.01 * np.arange(rows))
+    assert np.allclose(data["saboteur.y"][:100], data["time"][:100])  # the ramp y = t, untouched up to the fault
+    assert np.isfinite(data["auv1.x"]).all() and data["auv1.x"][-1] > 0.5  # the vehicle moved on for 1 s at ~1 m/s
+    summary = _summary(tmp_path)
+    assert summary["status"] == "failed"
+    assert summary["error"]["instance"] == "saboteur"
+    assert summary["error"]["time"] == pytest.approx(1.0)
+    assert summary["time_reached"] == pytest.approx(0.01 * (rows - 1)) and summary["rows"] == rows
+    if fault in ("nan", "inf_growth"):
+        assert summary["error"]["kind"] == "divergence" and summary["error"]["variable"] == "y"
+
+
+def test_hung_fmu_call_is_ended_by_the_watchdog(faulty_fmu, fmu_dir, tmp_path, monkeypatch, capsys):
+    from orchestrator import run
+
+    monkeypatch.setattr(run, "system", run.system)
+    run_with_fault.add_saboteur(faulty_fmu, "hang", 1.0)
+    t0 = time.monotonic()
+    code = cli.main(RUN + ["--out", str(tmp_path), "--fmus", str(fmu_dir), "--fmu-timeout", "1"])
+    took = time.monotonic() - t0
+    err = capsys.readouterr().err
+    assert code == 1, err
+    assert "FMU instance 'saboteur'" in err and "doStep at t = 1 s did not return within --fmu-timeout 1 s" in err
+    assert took < 30.0  # the hang is an hour long
+    data = _results(tmp_path)
+    assert len(data) == 101 and np.allclose(data["saboteur.y"], data["time"])
+    summary = _summary(tmp_path)
+    assert summary["status"] == "failed" and summary["error"]["kind"] == "timeout" and summary["error"]["instance"] == "saboteur"
+
+
+def test_native_hang_ends_the_process_after_writing_the_results(faulty_fmu, fmu_dir, tmp_path):
+    """A call blocked in C code that no signal interrupts: the watchdog writes the files and ends the process."""
+    cmd = [sys.executable, str(FAULTY / "run_with_fault.py"), str(faulty_fmu), "hang_native", "1.0", "--",
+           *RUN, "--out", str(tmp_path), "--fmus", str(fmu_dir), "--fmu-timeout", "1"]
+    t0 = time.monotonic()
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=120, cwd=ROOT)
+    took = time.monotonic() - t0
+    assert done.returncode == 1, done.stderr
+    assert "saboteur" in done.stderr and "t = 1 s" in done.stderr and "did not return" in done.stderr
+    assert took < 60.0
+    data = _results(tmp_path)
+    assert len(data) == 101 and np.allclose(data["saboteur.y"], data["time"])
+    summary = _summary(tmp_path)
+    assert summary["status"] == "failed" and summary["error"]["kind"] == "timeout"
+
+
+def _start_and_wait_for_progress(cmd, env=None):
+    """Start a run and return once its progress bar is on stderr (so it is stepping, not still loading)."""
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=ROOT, env=env)
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline:
+        ch = proc.stderr.read(1)
+        if ch == b"[" or not ch:
+            break
+    return proc
+
+
+@pytest.mark.parametrize("sig, code", [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_signal_stops_a_real_run_and_keeps_the_results(sig, code, fmu_dir, tmp_path):
+    cmd = [sys.executable, "-m", "orchestrator", "run", "case1", "--out", str(tmp_path), "--fmus", str(fmu_dir)]
+    proc = _start_and_wait_for_progress(cmd)
+    assert proc.poll() is None, proc.stderr.read().decode()
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=60)
+    err = err.decode()
+    assert proc.returncode == code, err
+    assert f"interrupted by {sig.name}" in err and "run failed" not in err and "Fatal py exception" not in err
+    data = _results(tmp_path)
+    summary = _summary(tmp_path)
+    assert summary["status"] == "interrupted" and summary["signal"] == sig.name
+    assert len(data) == summary["rows"] > 10
+    assert summary["time_reached"] == pytest.approx(data["time"][-1])
+    assert 0.0 < summary["time_reached"] < 450.0
+    assert np.isfinite(data["auv1.u"]).all()
+
+
+def test_interrupt_in_process_stops_at_the_step_and_carries_the_partial_results(fmu_dir):
+    """A signal during the run (here raised by the run's own progress callback) ends it at that step."""
+    fmus = {"vehicle": fmu_dir / "AuvsyncVehicle.fmu"}
+    sim = CoSimulation([Instance("veh", fmus["vehicle"])], [], {f"veh.{n}": 0.0 for n in ("F", "Gamma", "F_dot", "Gamma_dot")})
+
+    def progress(done, total):
+        if done > 100:
+            os.kill(os.getpid(), signal.SIGINT)
+
+    with pytest.raises(RunInterrupted) as info:
+        sim.run(10.0, 0.01, progress=progress)
+    err = info.value
+    assert err.exit_code == 130 and err.partial is not None
+    assert 100 < len(err.partial.time) < 300 and err.time == pytest.approx(err.partial.time[-1])
+    # the default handler is back: a SIGINT now raises KeyboardInterrupt again
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
+def test_second_signal_forces_the_stop():
+    with stop_on_signals() as stop:
+        os.kill(os.getpid(), signal.SIGTERM)
+        assert stop.signum == signal.SIGTERM
+        with pytest.raises(BaseException) as info:
+            os.kill(os.getpid(), signal.SIGTERM)
+        assert type(info.value).__name__ == "ForcedStop"
+
+
+def test_divergence_from_too_large_gains_names_the_quantity(fmu_dir, tmp_path, capsys):
+    """The issue's case: k3 = k4 = 5000 at h = 0.01 s."""
+    text = (ROOT / "orchestrator" / "scenarios" / "case1.toml").read_text()
+    text = text.replace("k3 = 2.0", "k3 = 5000.0").replace("k4 = 1.0", "k4 = 5000.0")
+    path = tmp_path / "diverge.toml"
+    path.write_text(text)
+    code = cli.main(["run", str(path), "--out", str(tmp_path / "out"), "--fmus", str(fmu_dir), "--stop-time", "1", "--quiet"])
+    err = capsys.readouterr().err
+    assert code == 1
+    first = err.splitlines()[0]
+    assert "auv1_ctrl: F reached" in first and "the step size (h = 0.01 s) may be too large for these gains" in first
+    assert "math domain error" not in first and "Fatal py exception" not in first
+    summary = _summary(tmp_path / "out")
+    assert summary["status"] == "failed" and summary["error"]["kind"] == "divergence"
+    assert summary["error"]["variable"] == "F" and summary["error"]["time"] == pytest.approx(0.01)
+
+
+def test_divergence_check_finds_the_culprit_and_its_last_finite_value():
+    names = ["a.p", "b.q", "b.r"]
+    values = np.array([[1.0, 2.0, 3.0], [1.0, 3.2e150, 3.0], [1.0, math.inf, 3.0]])
+    times = np.array([0.0, 0.01, 0.02])
+    check = DivergenceCheck(names, values, times, 0.01, limit=1e200)
+    check(0)
+    check(1)  # 3.2e150 is below this limit (its square overflows the fast bound: the scan clears it)
+    with pytest.raises(DivergenceError, match=r"b: q became non-finite \(inf\) at t = 0.02 s \(last finite value 3.2e\+150 at t = 0.01 s\)"):
+        check(2)
+    # many large values whose squares add up past the bound are no divergence
+    wide = np.full((1, 400), 0.9e9)
+    DivergenceCheck([f"x.v{i}" for i in range(400)], wide, np.zeros(1), 0.01)(0)
+    with pytest.raises(DivergenceError, match="x: v7 reached 2e"):
+        wide[0, 7] = 2e9
+        DivergenceCheck([f"x.v{i}" for i in range(400)], wide, np.zeros(1), 0.01)(0)
+
+
+def test_vehicle_slave_names_the_non_finite_quantity():
+    from pythonfmu.fmi2slave import Fmi2Slave  # noqa: F401  (the slave classes need pythonfmu)
+
+    from vehicle_fmu.slave import AuvsyncVehicle
+
+    slave = AuvsyncVehicle(instance_name="auv9")
+    slave.enter_initialization_mode()
+    slave.exit_initialization_mode()
+    slave.do_step(0.0, 0.01)
+    slave.psi = math.inf
+    with pytest.raises(ValueError, match=r"auv9: integrating the state over \[0.01, 0.02\] s at t = 0.01 s failed; non-finite: psi = inf"):
+        slave.do_step(0.01, 0.01)
+    slave.psi = 0.0
+    slave.F = 1e300
+    with pytest.raises(ValueError, match=r"non-finite:.*largest: F = 1e\+300.*diverged"):
+        slave.do_step(0.01, 0.01)
+
+
+def test_controller_slave_names_the_non_finite_input():
+    from controller_fmu.slave import AuvsyncController
+
+    slave = AuvsyncController(instance_name="auv9_ctrl")
+    slave.enter_initialization_mode()
+    slave.exit_initialization_mode()
+    slave.u = math.nan
+    slave._dirty = True
+    with pytest.raises(ValueError, match=r"auv9_ctrl: the control law .*non-finite: u = nan"):
+        slave.do_step(0.0, 0.01)
+
+
+def test_failure_before_any_row_still_writes_a_summary(fmu_dir, tmp_path):
+    """An FMU that fails while initialising: no results, but a summary that says why."""
+    from orchestrator.run import RunSettings, run_scenario
+    from orchestrator.scenario import load_scenario
+
+    broken = tmp_path / "fmus"
+    broken.mkdir()
+    for f in fmu_dir.iterdir():
+        (broken / f.name).write_bytes(f.read_bytes())
+    scenario = load_scenario("line")
+    from orchestrator import run
+
+    real = run.vehicle_parameters
+
+    def bad(scenario, spec):
+        values = real(scenario, spec)
+        values["max_substep"] = -1.0  # the vehicle refuses it when initialising
+        return values
+
+    run.vehicle_parameters = bad
+    try:
+        with pytest.raises(CoSimulationError, match="max_substep must be > 0") as info:
+            run_scenario(scenario, RunSettings(stop_time=0.1), tmp_path / "out", broken)
+        sim_fail = info.value
+    finally:
+        run.vehicle_parameters = real
+    assert sim_fail.partial is None and sim_fail.instance == "auv1"
+    summary = _summary(tmp_path / "out")
+    assert summary["status"] == "failed" and summary["rows"] == 0 and summary["time_reached"] is None
+    assert not (tmp_path / "out" / "results.csv").exists()
