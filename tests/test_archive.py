@@ -1,0 +1,147 @@
+"""Untrusted archives: nothing is written outside the extraction folder, and bad archives are clear errors."""
+
+from __future__ import annotations
+
+import stat
+import zipfile
+from pathlib import Path
+
+import pytest
+
+from orchestrator import cli
+from orchestrator.archive import ArchiveError, check_archive, extract_fmu, safe_extract
+from orchestrator.master import CoSimulation, Instance
+
+
+def _zip(path: Path, members) -> Path:
+    """members: (name, data) or (ZipInfo, data)."""
+    with zipfile.ZipFile(path, "w", zipfile.ZIP_DEFLATED) as z:
+        for name, data in members:
+            z.writestr(name, data)
+    return path
+
+
+def _listing(root: Path) -> set:
+    return {str(p.relative_to(root)) for p in root.rglob("*")}
+
+
+@pytest.mark.parametrize("name, why", [
+    ("../evil", "climbs out"),
+    ("resources/../../evil", "climbs out"),
+    ("/tmp/auvsync_evil_absolute", "absolute path"),
+    ("C:/evil", "absolute path"),
+    ("..\\evil", "backslash"),
+])
+def test_member_paths_out_of_the_folder_are_refused_and_nothing_is_written(tmp_path, name, why):
+    archive = _zip(tmp_path / "bad.fmu", [("modelDescription.xml", b"<x/>"), (name, b"owned")])
+    dest = tmp_path / "box" / "dest"
+    before = _listing(tmp_path)
+    with pytest.raises(ArchiveError, match=why) as err:
+        safe_extract(archive, dest)
+    assert repr(name) in str(err.value) and "bad.fmu" in str(err.value)
+    assert _listing(tmp_path) - before <= {"box", "box/dest"}  # at most the (empty) folder
+    assert not dest.exists() or not any(dest.iterdir())
+    assert not Path("/tmp/auvsync_evil_absolute").exists()
+    assert not (tmp_path / "evil").exists() and not (tmp_path / "box" / "evil").exists()
+
+
+def test_symlink_member_is_refused(tmp_path):
+    link = zipfile.ZipInfo("resources/link")
+    link.external_attr = (stat.S_IFLNK | 0o777) << 16
+    archive = _zip(tmp_path / "link.fmu", [("modelDescription.xml", b"<x/>"), (link, "/etc/passwd")])
+    with pytest.raises(ArchiveError, match="symbolic link"):
+        safe_extract(archive, tmp_path / "dest")
+    assert not (tmp_path / "dest" / "resources").exists()
+
+
+def test_size_limit_counts_what_is_decompressed(tmp_path):
+    archive = _zip(tmp_path / "bomb.fmu", [("modelDescription.xml", b"<x/>"), ("resources/zeros", b"\0" * 5_000_000)])
+    assert archive.stat().st_size < 50_000  # compresses > 100:1
+    with pytest.raises(ArchiveError, match="more than the limit of 1000000"):
+        check_archive(archive, max_bytes=1_000_000)
+    # headers that lie (10 bytes) are caught while decompressing: the limit counts real bytes, and the CRC fails
+    with zipfile.ZipFile(archive) as z:
+        info = z.getinfo("resources/zeros")
+        central = z.start_dir
+    data = bytearray(archive.read_bytes())
+    local = info.header_offset
+    assert data[local:local + 4] == b"PK\x03\x04"
+    data[local + 22:local + 26] = (10).to_bytes(4, "little")
+    entry = data.find(b"PK\x01\x02", central)
+    while data[entry + 46:entry + 46 + len("resources/zeros")] != b"resources/zeros":
+        entry = data.find(b"PK\x01\x02", entry + 4)
+    data[entry + 24:entry + 28] = (10).to_bytes(4, "little")
+    archive.write_bytes(bytes(data))
+    assert check_archive(archive, max_bytes=1_000_000)  # the headers alone look harmless
+    with pytest.raises(ArchiveError, match="corrupt"):
+        safe_extract(archive, tmp_path / "dest", max_bytes=1_000_000)
+    assert sum(p.stat().st_size for p in (tmp_path / "dest").rglob("*") if p.is_file()) <= 1_000_000
+
+
+@pytest.mark.parametrize("content, why", [
+    (b"", "not a zip archive"),
+    (b"PK\x03\x04 this is not really a zip file", "not a zip archive"),
+    (bytes(range(256)) * 40, "not a zip archive"),
+])
+def test_corrupt_or_foreign_files_are_clear_errors(tmp_path, content, why):
+    path = tmp_path / "broken.fmu"
+    path.write_bytes(content)
+    with pytest.raises(ArchiveError, match=why):
+        safe_extract(path, tmp_path / "dest")
+
+
+def test_corrupt_member_data_is_a_clear_error(tmp_path):
+    archive = _zip(tmp_path / "crc.fmu", [("modelDescription.xml", b"<x/>" * 1000), ("resources/data", b"abc" * 10000)])
+    data = bytearray(archive.read_bytes())
+    at = data.find(b"resources/data") + len("resources/data") + 20  # inside the compressed data of that member
+    data[at:at + 8] = b"\xff" * 8
+    archive.write_bytes(bytes(data))
+    with pytest.raises(ArchiveError, match="corrupt"):
+        safe_extract(archive, tmp_path / "dest")
+
+
+def test_duplicate_and_case_colliding_members_are_refused(tmp_path):
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # zipfile warns about the duplicate name
+        archive = _zip(tmp_path / "dup.fmu", [("a/B.txt", b"1"), ("a/b.txt", b"2")])
+    with pytest.raises(ArchiveError, match="land on the same path"):
+        safe_extract(archive, tmp_path / "dest")
+
+
+def test_extraction_needs_an_empty_folder(tmp_path):
+    archive = _zip(tmp_path / "ok.fmu", [("modelDescription.xml", b"<x/>")])
+    dest = tmp_path / "dest"
+    dest.mkdir()
+    (dest / "already").write_text("here")
+    with pytest.raises(ArchiveError, match="not empty"):
+        safe_extract(archive, dest)
+
+
+def test_a_real_fmu_extracts_and_runs(fmu_dir, tmp_path):
+    folder = Path(extract_fmu(fmu_dir / "AuvsyncVehicle.fmu"))
+    with zipfile.ZipFile(fmu_dir / "AuvsyncVehicle.fmu") as z:
+        names = {i.filename for i in z.infolist() if not i.is_dir()}
+    assert {str(p.relative_to(folder)) for p in folder.rglob("*") if p.is_file()} == names
+    binary = folder / "binaries" / "linux64" / "AuvsyncVehicle.so"
+    assert binary.stat().st_mode & 0o111  # still executable
+    fixed = {f"v.{n}": 0.0 for n in ("F", "Gamma", "F_dot", "Gamma_dot")}
+    res = CoSimulation([Instance("v", fmu_dir / "AuvsyncVehicle.fmu", {"u0": 1.0})], [], fixed).run(1.0, 0.1)
+    assert 0.5 < res.column("v.x")[-1] < 1.0  # coasting from 1 m/s against drag
+
+
+def test_master_and_cli_refuse_an_unsafe_fmu(fmu_dir, tmp_path, capsys):
+    """An FMU with a '../' member is refused before anything is extracted: exit 2 from ``auvsync run``."""
+    evil = tmp_path / "fmus"
+    evil.mkdir()
+    for f in fmu_dir.iterdir():
+        (evil / f.name).write_bytes(f.read_bytes())
+    with zipfile.ZipFile(evil / "AuvsyncVehicle.fmu", "a") as z:
+        z.writestr("../../auvsync_evil_from_fmu", b"owned")
+    # keep it "current" so that the run does not rebuild it
+    code = cli.main(["run", "line", "--stop-time", "0.1", "--quiet", "--out", str(tmp_path / "out"), "--fmus", str(evil)])
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert "AuvsyncVehicle.fmu" in err and "climbs out" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "auvsync_evil_from_fmu").exists() and not Path("/tmp/auvsync_evil_from_fmu").exists()
