@@ -21,6 +21,7 @@ Instance names are ours except that vehicles are called ``<name>_vehicle``
 
 from __future__ import annotations
 
+import re
 import shutil
 import zipfile
 from dataclasses import replace
@@ -102,7 +103,7 @@ def _ssd(scenario, instances, connections, types, starts, signal_inputs, sources
     d, c, v = f"{{{SSD_NS}}}", f"{{{SSC_NS}}}", f"{{{SSV_NS}}}"
     root = ET.Element(f"{d}SystemStructureDescription", version="1.0", name=scenario.name,
                       generationTool="auvsync")
-    sys_el = ET.SubElement(root, f"{d}System", name=scenario.name, description=scenario.description or scenario.name)
+    sys_el = ET.SubElement(root, f"{d}System", name=_xml_text(scenario.name), description=_xml_text(scenario.description or scenario.name))
     connected = {}
     for conn in connections:
         for ref, kind in ((conn.source, "output"), (conn.target, "input")):
@@ -146,6 +147,14 @@ def _ssd(scenario, instances, connections, types, starts, signal_inputs, sources
     ET.SubElement(root, f"{d}DefaultExperiment", startTime="0.0", stopTime=_fmt(exp.stop_time))
     ET.indent(root)
     return root
+
+
+_NOT_XML = re.compile("[\x00-\x08\x0b\x0c\x0e-\x1f\ufffe\uffff]")
+
+
+def _xml_text(text: str) -> str:
+    """Free text (a scenario's description or file name) with the characters XML 1.0 cannot hold replaced by U+FFFD."""
+    return _NOT_XML.sub("\ufffd", text)
 
 
 def validate_ssd(xml_bytes: bytes) -> list:

@@ -31,12 +31,32 @@ class ScenarioError(ValueError):
     """A scenario is invalid; the message names the field."""
 
 
+#: Largest scenario file read [bytes]: the biggest fleets are a few hundred kB.
+MAX_SCENARIO_BYTES = 16 * 1024 * 1024
+
+
+def _show(value) -> str:
+    """A value for an error message: its repr, shortened (a field may hold a huge number or string)."""
+    try:
+        text = repr(value)
+    except ValueError:  # an integer too long to print (Python's int_max_str_digits)
+        return "an integer of more than 4300 digits"
+    return text if len(text) <= 60 else f"{text[:40]}... ({len(text)} characters)"
+
+
+def _as_float(value, where: str) -> float:
+    try:
+        return float(value)
+    except OverflowError:
+        raise ScenarioError(f"{where}: must be a finite number, got an integer too large for a float ({_show(value)})") from None
+
+
 class _Table:
     """A TOML table being read, which knows where it is and what was read."""
 
     def __init__(self, data, where: str):
         if not isinstance(data, dict):
-            raise ScenarioError(f"{where or 'scenario'}: must be a table, got {type(data).__name__}")
+            raise ScenarioError(f"{where or 'scenario'}: must be a table, got {type(data).__name__} {_show(data)}")
         self.data = data
         self.where = where
         self.read = set()
@@ -60,8 +80,8 @@ class _Table:
     def number(self, key, default=..., positive=False, nonnegative=False) -> float:
         value = self.raw(key, default)
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ScenarioError(f"{self._path(key)}: must be a number, got {value!r}")
-        value = float(value)
+            raise ScenarioError(f"{self._path(key)}: must be a number, got {_show(value)}")
+        value = _as_float(value, self._path(key))
         if not math.isfinite(value):
             raise ScenarioError(f"{self._path(key)}: must be finite, got {value!r}")
         if positive and not value > 0.0:
@@ -73,31 +93,31 @@ class _Table:
     def integer(self, key, default=..., choices=None) -> int:
         value = self.raw(key, default)
         if isinstance(value, bool) or not isinstance(value, int):
-            raise ScenarioError(f"{self._path(key)}: must be an integer, got {value!r}")
+            raise ScenarioError(f"{self._path(key)}: must be an integer, got {_show(value)}")
         if choices is not None and value not in choices:
-            raise ScenarioError(f"{self._path(key)}: must be one of {list(choices)}, got {value!r}")
+            raise ScenarioError(f"{self._path(key)}: must be one of {list(choices)}, got {_show(value)}")
         return value
 
     def string(self, key, default=..., choices=None) -> str:
         value = self.raw(key, default)
         if not isinstance(value, str):
-            raise ScenarioError(f"{self._path(key)}: must be a string, got {value!r}")
+            raise ScenarioError(f"{self._path(key)}: must be a string, got {_show(value)}")
         if choices is not None and value not in choices:
-            hint = difflib.get_close_matches(value, list(choices), n=1)
+            hint = difflib.get_close_matches(value, list(choices), n=1) if len(value) < 100 else []
             extra = f" (did you mean {hint[0]!r}?)" if hint else ""
-            raise ScenarioError(f"{self._path(key)}: unknown value {value!r}{extra}; expected one of {list(choices)}")
+            raise ScenarioError(f"{self._path(key)}: unknown value {_show(value)}{extra}; expected one of {list(choices)}")
         return value
 
     def numbers(self, key, default=..., length=None) -> tuple:
         value = self.raw(key, default)
         if not isinstance(value, list):
-            raise ScenarioError(f"{self._path(key)}: must be a list of numbers, got {value!r}")
+            raise ScenarioError(f"{self._path(key)}: must be a list of numbers, got {_show(value)}")
         if length is not None and len(value) != length:
             raise ScenarioError(f"{self._path(key)}: must have {length} entries, got {len(value)}")
         out = []
         for i, item in enumerate(value):
-            if isinstance(item, bool) or not isinstance(item, (int, float)) or not math.isfinite(float(item)):
-                raise ScenarioError(f"{self._path(key)}[{i}]: must be a finite number, got {item!r}")
+            if isinstance(item, bool) or not isinstance(item, (int, float)) or not math.isfinite(_as_float(item, f"{self._path(key)}[{i}]")):
+                raise ScenarioError(f"{self._path(key)}[{i}]: must be a finite number, got {_show(item)}")
             out.append(float(item))
         return tuple(out)
 
@@ -116,9 +136,9 @@ class _Table:
         for key in self.data:
             if key not in self.read:
                 known = sorted(self.known)
-                hint = difflib.get_close_matches(key, known, n=1)
+                hint = difflib.get_close_matches(key, known, n=1) if len(key) < 100 else []
                 extra = f" (did you mean {hint[0]!r}?)" if hint else ""
-                raise ScenarioError(f"{self._path(key)}: unknown field{extra}")
+                raise ScenarioError(f"{self._path(key if len(key) <= 60 else key[:40] + '...')}: unknown field{extra}")
 
 
 @dataclass(frozen=True)
@@ -311,8 +331,10 @@ def _sync(t: _Table, vehicles, top: _Table) -> SyncSpec:
             if not isinstance(edges, list) or not all(isinstance(e, list) and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in e) for e in edges):
                 raise ScenarioError(f"{where}: must be a list of [i, j] pairs of vehicle numbers 1..{n}")
             for k, e in enumerate(edges):
-                if len(e) >= 2 and any(float(x) != int(x) for x in e[:2]):
-                    raise ScenarioError(f"{where}[{k}]: vehicle numbers must be integers, got {e!r}")
+                if len(e) >= 2 and not all(isinstance(x, int) or (math.isfinite(x) and x.is_integer()) for x in e[:2]):
+                    raise ScenarioError(f"{where}[{k}]: vehicle numbers must be integers, got {_show(e)}")
+                if len(e) > 2 and not math.isfinite(_as_float(e[2], f"{where}[{k}][2]")):
+                    raise ScenarioError(f"{where}[{k}][2]: the weight must be a finite number, got {_show(e[2])}")
             graph = Graph.from_edges(n, [tuple(int(x) if i < 2 else float(x) for i, x in enumerate(e)) for e in edges])
         else:
             where = f"{t.where}.adjacency"
@@ -369,9 +391,7 @@ def load_scenario(name_or_path: str) -> Scenario:
         source = f"built-in:{name_or_path}"
         name = name_or_path
     elif path.suffix == ".toml" or path.exists():
-        if not path.is_file():
-            raise ScenarioError(f"scenario file {name_or_path} does not exist")
-        text = path.read_text()
+        text = _read_scenario_file(path)
         source = str(path)
         name = path.stem
     else:
@@ -380,9 +400,32 @@ def load_scenario(name_or_path: str) -> Scenario:
         raise ScenarioError(f"scenario {name_or_path!r}: no built-in scenario of that name{extra} and no such file; built-in: {builtin_names()}")
     try:
         data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        raise ScenarioError(f"{source}: not valid TOML: {err}") from None
+    except ValueError as err:  # TOMLDecodeError, or an integer of more than 4300 digits
+        raise ScenarioError(f"{source}: not valid TOML: {' '.join(str(err).split())}") from None
+    except RecursionError:
+        raise ScenarioError(f"{source}: not valid TOML for a scenario: nested too deeply") from None
     return parse_scenario(data, name, source)
+
+
+def _read_scenario_file(path: Path) -> str:
+    """The text of a scenario file, or a ScenarioError saying what the file is not."""
+    if path.is_dir():
+        raise ScenarioError(f"scenario file {path} is a folder, not a file")
+    if not path.is_file():
+        raise ScenarioError(f"scenario file {path} does not exist" if not path.exists() else f"scenario file {path} is not a regular file")
+    try:
+        size = path.stat().st_size
+        if size > MAX_SCENARIO_BYTES:
+            raise ScenarioError(f"scenario file {path}: {size} bytes, too large for a scenario (at most {MAX_SCENARIO_BYTES})")
+        data = path.read_bytes()
+    except OSError as err:
+        raise ScenarioError(f"scenario file {path} cannot be read: {err.strerror or err}") from None
+    if b"\x00" in data:
+        raise ScenarioError(f"{path}: a binary file (it holds NUL bytes), not a TOML scenario")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise ScenarioError(f"{path}: not UTF-8 text (byte 0x{data[err.start]:02x} at offset {err.start}), so not a TOML scenario") from None
 
 
 def formation_offsets(scenario):
