@@ -200,6 +200,11 @@ def main(argv=None) -> int:
                 print(f"auvsync: results up to t = {err.partial.time[-1]:g} s written to {args.out / 'results.csv'}", file=sys.stderr)
             print(f"auvsync: summary (status: failed) written to {args.out / 'summary.json'}", file=sys.stderr)
             return 1
+        except KeyboardInterrupt:  # before the co-simulation took over the signals (building, loading), or the reference engine
+            if bar is not None:
+                bar.close()
+            print("auvsync: interrupted (SIGINT) outside the co-simulation's steps; no results written", file=sys.stderr)
+            return 130
         except RunInterrupted as err:
             if bar is not None:
                 bar.close()
