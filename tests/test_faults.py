@@ -16,6 +16,7 @@ import signal
 import subprocess
 import sys
 import time
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -41,6 +42,21 @@ def faulty_fmu(tmp_path_factory):
     return out / "AuvsyncTestFaulty.fmu"
 
 
+@pytest.fixture(scope="module")
+def faulty_c_fmu(tmp_path_factory):
+    """The C test FMU (tests/faulty/c): genuine fmi2Error and fmi2Fatal statuses, and a hang in native code."""
+    out = tmp_path_factory.mktemp("faulty_c")
+    binary = out / "binaries" / "linux64" / "AuvsyncTestFaultyC.so"
+    binary.parent.mkdir(parents=True)
+    subprocess.run(["cc", "-shared", "-fPIC", "-O1", "-fvisibility=hidden", "-o", str(binary), str(FAULTY / "c" / "auvsync_test_faulty_c.c")],
+                   check=True, capture_output=True)
+    fmu = out / "AuvsyncTestFaultyC.fmu"
+    with zipfile.ZipFile(fmu, "w") as z:
+        z.write(FAULTY / "c" / "modelDescription.xml", "modelDescription.xml")
+        z.write(binary, "binaries/linux64/AuvsyncTestFaultyC.so")
+    return fmu
+
+
 def _results(out: Path):
     data = np.genfromtxt(out / "results.csv", delimiter=",", names=True, deletechars="")
     return data
@@ -63,22 +79,33 @@ EXPECTED = {
 }
 
 
-@pytest.mark.parametrize("fault", list(EXPECTED))
-def test_injected_fault_is_reported_with_instance_and_time_and_results_are_kept(fault, faulty_fmu, fmu_dir, tmp_path, monkeypatch, capsys):
+#: the C FMU's faults: genuine fmi2Error / fmi2Fatal statuses
+EXPECTED_C = {
+    "error": ("fmi2Error", "injected fault: doStep returns fmi2Error"),
+    "fatal": ("fmi2Fatal", "injected fault: doStep returns fmi2Fatal"),
+    "get_error": ("fmi2GetReal of the recorded outputs y failed (fmi2Error)", "y cannot be read"),
+    "nan": ("saboteur: y became non-finite", "last finite value 0.99"),
+}
+CASES = [("py", f) for f in EXPECTED] + [("c", f) for f in EXPECTED_C]
+
+
+@pytest.mark.parametrize("lang, fault", CASES, ids=[f"{lang}-{f}" for lang, f in CASES])
+def test_injected_fault_is_reported_with_instance_and_time_and_results_are_kept(lang, fault, faulty_fmu, faulty_c_fmu, fmu_dir, tmp_path,
+                                                                                monkeypatch, capsys):
     from orchestrator import run
 
     monkeypatch.setattr(run, "system", run.system)  # restored after the test
-    run_with_fault.add_saboteur(faulty_fmu, fault, 1.0)
+    run_with_fault.add_saboteur(faulty_fmu if lang == "py" else faulty_c_fmu, fault, 1.0)
     code = cli.main(RUN + ["--out", str(tmp_path), "--fmus", str(fmu_dir)])
     err = capsys.readouterr().err
     assert code == 1, err
     first = err.splitlines()[0]
     assert "saboteur" in first and "t = 1 s" in first, first
-    for words in EXPECTED[fault]:
+    for words in (EXPECTED if lang == "py" else EXPECTED_C)[fault]:
         assert words in first, first
     data = _results(tmp_path)
     # every row from t = 0 to the fault at t = 1 s, and no more (reading y fails at t = 1 s: that row is not there)
-    rows = 100 if fault == "raise_get" else 101
+    rows = 100 if fault in ("raise_get", "get_error") else 101
     assert len(data) == rows and np.allclose(data["time"], 0.01 * np.arange(rows))
     assert np.allclose(data["saboteur.y"][:100], data["time"][:100])  # the ramp y = t, untouched up to the fault
     assert np.isfinite(data["auv1.x"]).all() and data["auv1.x"][-1] > 0.5  # the vehicle moved on for 1 s at ~1 m/s
@@ -109,9 +136,11 @@ def test_hung_fmu_call_is_ended_by_the_watchdog(faulty_fmu, fmu_dir, tmp_path, m
     assert summary["status"] == "failed" and summary["error"]["kind"] == "timeout" and summary["error"]["instance"] == "saboteur"
 
 
-def test_native_hang_ends_the_process_after_writing_the_results(faulty_fmu, fmu_dir, tmp_path):
+@pytest.mark.parametrize("lang", ["py", "c"])
+def test_native_hang_ends_the_process_after_writing_the_results(lang, faulty_fmu, faulty_c_fmu, fmu_dir, tmp_path):
     """A call blocked in C code that no signal interrupts: the watchdog writes the files and ends the process."""
-    cmd = [sys.executable, str(FAULTY / "run_with_fault.py"), str(faulty_fmu), "hang_native", "1.0", "--",
+    fmu = faulty_fmu if lang == "py" else faulty_c_fmu
+    cmd = [sys.executable, str(FAULTY / "run_with_fault.py"), str(fmu), "hang_native", "1.0", "--",
            *RUN, "--out", str(tmp_path), "--fmus", str(fmu_dir), "--fmu-timeout", "1"]
     t0 = time.monotonic()
     done = subprocess.run(cmd, capture_output=True, text=True, timeout=120, cwd=ROOT)

@@ -3,7 +3,7 @@
     python tests/faulty/run_with_fault.py FAULTY.fmu FAULT FAULT_TIME -- run SCENARIO [options]
 
 adds an instance ``saboteur`` of FAULTY.fmu (parameters ``fault`` = the index
-of FAULT in the slave's FAULTS, ``fault_time``) to what
+of FAULT in the FMU's list of faults, ``fault_time``) to what
 :func:`orchestrator.run.system` wires, then calls :func:`orchestrator.cli.main`
 with the arguments after ``--``.  Its outputs are recorded like any other.
 """
@@ -13,7 +13,9 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+#: the values of the ``fault`` parameter of the Python test FMU (auvsync_test_faulty.py) and of the C one (c/)
 FAULTS = ("none", "error", "fatal", "raise", "nan", "hang", "hang_native", "raise_get", "inf_growth")
+C_FAULTS = ("none", "error", "fatal", "get_error", "nan", "hang_native")
 
 
 def add_saboteur(fmu: Path, fault: str, fault_time: float):
@@ -24,7 +26,8 @@ def add_saboteur(fmu: Path, fault: str, fault_time: float):
 
     def system(scenario, fmus):
         instances, connections, fixed, signals = wired(scenario, fmus)
-        saboteur = Instance("saboteur", Path(fmu), {"fault": FAULTS.index(fault), "fault_time": float(fault_time)})
+        faults = C_FAULTS if Path(fmu).stem.endswith("C") else FAULTS
+        saboteur = Instance("saboteur", Path(fmu), {"fault": faults.index(fault), "fault_time": float(fault_time)})
         return instances + [saboteur], connections, fixed, signals
 
     run.system = system
