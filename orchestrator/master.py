@@ -51,7 +51,7 @@ from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2True
 
-from .archive import extract_fmu
+from .archive import check_archive, extract_fmu
 from .faults import ABSURD, FMI2_STATUS, CoSimulationError, DivergenceCheck, DivergenceError, FmuTimeoutError, RunInterrupted, growth_hint
 from .interrupts import ForcedStop, stop_on_signals
 from .watchdog import FmuTimeout, Watchdog
@@ -235,7 +235,11 @@ class CoSimulation:
             if key not in self._descriptions:
                 if not Path(key).exists():
                     raise SystemError_(f"instance {inst.name!r}: FMU file {inst.fmu} does not exist")
-                self._descriptions[key] = read_model_description(key)
+                check_archive(key)  # a corrupt or unsafe archive is an ArchiveError before anything reads it
+                try:
+                    self._descriptions[key] = read_model_description(key)
+                except Exception as err:  # fmpy and lxml raise many kinds; all mean the same here
+                    raise SystemError_(f"instance {inst.name!r}: {inst.fmu}: its modelDescription.xml cannot be read: {' '.join(str(err).split())}") from None
         self._check()
 
     # --- static checks ------------------------------------------------------
@@ -406,6 +410,10 @@ class CoSimulation:
             loaded = self._instantiate()
         except (FmuTimeout, ForcedStop):
             raise self._stopped(stop, watchdog, None, start_time, "") from None
+        except CoSimulationError:
+            if stop.signum is not None or (watchdog is not None and watchdog.fired is not None):
+                raise self._stopped(stop, watchdog, None, start_time, "") from None
+            raise
         try:
             live["call"] = "initialisation"
             slot[0] = "initialisation of the FMUs"

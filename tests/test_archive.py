@@ -145,3 +145,18 @@ def test_master_and_cli_refuse_an_unsafe_fmu(fmu_dir, tmp_path, capsys):
     assert code == 2, err
     assert "AuvsyncVehicle.fmu" in err and "climbs out" in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "auvsync_evil_from_fmu").exists() and not Path("/tmp/auvsync_evil_from_fmu").exists()
+
+
+def test_corrupt_fmu_given_to_the_master_is_a_clear_error(tmp_path):
+    from orchestrator.master import SystemError_
+
+    bad = tmp_path / "Bad.fmu"
+    bad.write_bytes(b"PK\x03\x04" + bytes(200))
+    with pytest.raises(ArchiveError, match="Bad.fmu: not a zip archive"):
+        CoSimulation([Instance("b", bad)], [])
+    no_xml = _zip(tmp_path / "NoXml.fmu", [("resources/x", b"1")])
+    with pytest.raises(SystemError_, match="instance 'b': .*NoXml.fmu: its modelDescription.xml cannot be read"):
+        CoSimulation([Instance("b", no_xml)], [])
+    broken_xml = _zip(tmp_path / "BrokenXml.fmu", [("modelDescription.xml", b"<fmiModelDescription fmiVersion='2.0'")])
+    with pytest.raises(SystemError_, match="BrokenXml.fmu: its modelDescription.xml cannot be read"):
+        CoSimulation([Instance("b", broken_xml)], [])
