@@ -186,6 +186,13 @@ def main(argv=None) -> int:
             scenario = load_scenario(args.scenario)
         except ScenarioError as err:
             return _error(str(err))
+        for flag, folder in (("--out", args.out), ("--fmus", args.fmus)):
+            if folder.exists() and not folder.is_dir():
+                return _error(f"{flag} {folder}: not a folder")
+        try:  # before the run, so that its results have somewhere to go
+            args.out.mkdir(parents=True, exist_ok=True)
+        except OSError as err:
+            return _error(f"--out {args.out}: the folder cannot be created ({err.strerror or err})")
         settings = RunSettings(args.engine, args.master, args.stop_time, args.step, args.fmu_timeout or None)
         bar = None if args.quiet else ProgressBar(sys.stderr)
         try:
@@ -199,6 +206,11 @@ def main(argv=None) -> int:
             if err.partial is not None:
                 print(f"auvsync: results up to t = {err.partial.time[-1]:g} s written to {args.out / 'results.csv'}", file=sys.stderr)
             print(f"auvsync: summary (status: failed) written to {args.out / 'summary.json'}", file=sys.stderr)
+            return 1
+        except OSError as err:  # writing the results or building an FMU (disk full, permissions)
+            if bar is not None:
+                bar.close()
+            print(f"auvsync: run failed: {err.filename or ''}: {err.strerror or err}", file=sys.stderr)
             return 1
         except KeyboardInterrupt:  # before the co-simulation took over the signals (building, loading), or the reference engine
             if bar is not None:

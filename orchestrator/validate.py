@@ -7,6 +7,8 @@ from pathlib import Path
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
+from .archive import ArchiveError, check_archive
+
 
 def extra_problems(fmu: Path) -> list:
     """Checks fmpy does not make: every variable has a description, every Real a unit."""
@@ -30,6 +32,11 @@ def validate_dir(folder: Path) -> dict:
     """{fmu path: [problems]} for every .fmu in ``folder``."""
     report = {}
     for fmu in sorted(Path(folder).glob("*.fmu")):
+        try:
+            check_archive(fmu)
+        except ArchiveError as err:  # not a zip, corrupt, or unsafe: fmpy's validator would raise
+            report[fmu] = [str(err)]
+            continue
         problems = list(validate_fmu(str(fmu)))
         try:
             problems += extra_problems(fmu)
