@@ -99,6 +99,12 @@ class ProgressBar:
             self.shown = False
 
 
+def _os_error(err: OSError) -> str:
+    """'<file>: <reason>' of a failed file operation (an output folder that is a file, no permission, disk full)."""
+    where = err.filename if err.filename is not None else "a file"
+    return f"{where}: {err.strerror or err}"
+
+
 def _error(message: str) -> int:
     print(f"auvsync: error: {message}", file=sys.stderr)
     return 2
@@ -123,6 +129,8 @@ def main(argv=None) -> int:
         except BuildError as err:
             print(f"auvsync: {err}", file=sys.stderr)
             return 1
+        except OSError as err:
+            return _error(_os_error(err))
         return 0
 
     if args.command == "validate":
@@ -168,6 +176,8 @@ def main(argv=None) -> int:
             path = (export_ssp if args.command == "export-ssp" else export_osp)(scenario, args.out, args.fmus)
         except (ScenarioError, ExportError) as err:
             return _error(str(err))
+        except OSError as err:
+            return _error(_os_error(err))
         print(path)
         return 0
 
@@ -210,7 +220,7 @@ def main(argv=None) -> int:
         except OSError as err:  # writing the results or building an FMU (disk full, permissions)
             if bar is not None:
                 bar.close()
-            print(f"auvsync: run failed: {err.filename or ''}: {err.strerror or err}", file=sys.stderr)
+            print(f"auvsync: run failed: {_os_error(err)}", file=sys.stderr)
             return 1
         except KeyboardInterrupt:  # before the co-simulation took over the signals (building, loading), or the reference engine
             if bar is not None:

@@ -43,3 +43,13 @@ def test_check_reports_what_a_scenario_is(capsys):
     assert cli.main(["check", "no_such_scenario_xyz"]) == 2
     assert cli.main(["check", "/"]) == 2
     assert "is a folder, not a file" in capsys.readouterr().err
+
+
+def test_build_and_export_into_a_file_are_clear_errors(tmp_path, capsys, fmu_dir):
+    a_file = tmp_path / "file"
+    a_file.write_text("x")
+    for argv in (["build", "--out", str(a_file)], ["export-osp", "line", str(a_file), "--fmus", str(fmu_dir)],
+                 ["export-ssp", "line", str(a_file / "x.ssp"), "--fmus", str(fmu_dir)]):
+        assert cli.main(argv) == 2, argv
+        err = capsys.readouterr().err
+        assert err.startswith(f"auvsync: error: {a_file}") and len(err.strip().splitlines()) == 1, err
