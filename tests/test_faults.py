@@ -305,3 +305,26 @@ def test_failure_before_any_row_still_writes_a_summary(fmu_dir, tmp_path):
     summary = _summary(tmp_path / "out")
     assert summary["status"] == "failed" and summary["rows"] == 0 and summary["time_reached"] is None
     assert not (tmp_path / "out" / "results.csv").exists()
+
+
+def test_second_interrupt_ends_a_hung_call_as_an_interrupt(faulty_fmu):
+    """No watchdog: the first SIGINT waits for the step, the second ends the hung call; the run is 'interrupted', not failed."""
+    import threading
+
+    sim = CoSimulation([Instance("hung", faulty_fmu, {"fault": run_with_fault.FAULTS.index("hang"), "fault_time": 0.5})], [])
+
+    def interrupt_twice():
+        time.sleep(1.0)
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(0.5)
+        os.kill(os.getpid(), signal.SIGINT)
+
+    threading.Thread(target=interrupt_twice, daemon=True).start()
+    t0 = time.monotonic()
+    with pytest.raises(RunInterrupted) as info:
+        sim.run(2.0, 0.01)
+    assert time.monotonic() - t0 < 30.0
+    err = info.value
+    assert err.signum == signal.SIGINT and err.exit_code == 130
+    assert len(err.partial.time) == 51 and err.partial.time[-1] == pytest.approx(0.5)  # every row before the hang
+    assert np.allclose(err.partial.column("hung.y"), err.partial.time)
