@@ -5,9 +5,10 @@
 1. The divergence check per recorded row (the ``case1`` row: 77 outputs),
    fast path, against the simplest full check ``np.isfinite(row).all()`` plus
    a max of the magnitudes.
-2. The loop time per step of ``case1`` (4 vehicles, 9 FMU instances) without
-   and with the watchdog (``--fmu-timeout``); the divergence check and the
-   interrupt flag are always on.
+2. The loop time per step of ``circle`` (1 vehicle, 2 FMU instances) and
+   ``case1`` (4 vehicles, 9 instances) with the checks as shipped, with the
+   watchdog too (``--fmu-timeout``), and with the divergence check switched
+   off; the interrupt flag and the watchdog's slot are always there.
 3. The watchdog's answer to a hung call: the time from the hang to the
    end of the run, for ``--fmu-timeout`` 0.5 s and 1 s (the test FMU of
    ``tests/faulty`` sleeping in Python).
@@ -50,15 +51,25 @@ def check_cost(columns: int = 77, repeats: int = 200_000) -> None:
 
 
 def loop_cost(steps: int, repeats: int = 3) -> None:
-    sc = load_scenario("case1")
+    """Runs interleaved (A B A B ...), so that the machine's load hits every variant alike."""
+    import orchestrator.faults as faults
+
     h = 0.01
     fmu_dir = ROOT / "fmus"
     fmu_paths(fmu_dir, 4)
-    for timeout in (None, 600.0):
-        runs = [run_cosim(sc, fmu_dir, "gauss-seidel", steps * h, h, fmu_timeout=timeout) for _ in range(repeats)]
-        per_step = statistics.median(r.loop_time_s for r in runs) / steps
-        print(f"case1, {steps} steps, watchdog {'off' if timeout is None else f'on ({timeout:g} s)'}: "
-              f"{per_step * 1e6:.1f} us per step (median of {repeats})")
+    checked = faults.DivergenceCheck.__call__
+    variants = {"checks on, no watchdog": (None, checked), "checks on, watchdog on": (600.0, checked),
+                "divergence check off": (None, lambda self, row: None)}
+    for name in ("circle", "case1"):
+        sc = load_scenario(name)
+        times = {v: [] for v in variants}
+        for _ in range(repeats):
+            for variant, (timeout, call) in variants.items():
+                faults.DivergenceCheck.__call__ = call
+                times[variant].append(run_cosim(sc, fmu_dir, "gauss-seidel", steps * h, h, fmu_timeout=timeout).loop_time_s / steps)
+        faults.DivergenceCheck.__call__ = checked
+        print(f"{name}, {steps} steps, loop time per step (median of {repeats}): "
+              + "; ".join(f"{v} {statistics.median(t) * 1e6:.1f} us" for v, t in times.items()))
 
 
 def watchdog_latency() -> None:
