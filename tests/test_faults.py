@@ -328,3 +328,21 @@ def test_second_interrupt_ends_a_hung_call_as_an_interrupt(faulty_fmu):
     assert err.signum == signal.SIGINT and err.exit_code == 130
     assert len(err.partial.time) == 51 and err.partial.time[-1] == pytest.approx(0.5)  # every row before the hang
     assert np.allclose(err.partial.column("hung.y"), err.partial.time)
+
+
+def test_sync_slave_names_the_non_finite_input():
+    from sync_fmu.slave import AuvsyncSync
+
+    slave = AuvsyncSync(instance_name="sync")
+    for i in range(1, 5):
+        setattr(slave, f"rho_{i}", 1.0)
+        setattr(slave, f"u_min_{i}", 0.5)
+        setattr(slave, f"u_max_{i}", 1.5)
+    slave.a_1_2 = slave.a_2_3 = slave.a_3_4 = 1.0
+    slave.enter_initialization_mode()
+    slave.exit_initialization_mode()
+    slave.do_step(0.0, 0.01)
+    slave.xi_3 = math.nan
+    slave._dirty = True
+    with pytest.raises(ValueError, match=r"sync: the consensus speed command .*at t = 0.01 s failed; non-finite: xi_3 = nan"):
+        slave.do_step(0.01, 0.01)

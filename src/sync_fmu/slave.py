@@ -25,6 +25,7 @@ from pythonfmu import Fmi2Slave
 
 from auvsync_core.consensus import Graph, SpeedBand, check_bands, laplacian_apply, speed_command
 from fmu_support.declare import Var, register
+from fmu_support.diagnose import ModelError, explain
 from fmu_support.metadata import AuvsyncMetadata
 
 N_VEHICLES = 4  # replaced by the build for each fleet size
@@ -85,6 +86,7 @@ class AuvsyncSync(AuvsyncMetadata, Fmi2Slave):
         self._stale = True
         self._neighbours = None
         self._bands = None
+        self._t = 0.0  # time of the current inputs [s] (for messages)
         register(self, VARIABLES)
 
     def _configure(self):
@@ -125,11 +127,17 @@ class AuvsyncSync(AuvsyncMetadata, Fmi2Slave):
         if self._neighbours is None:  # not initialised yet
             return
         neighbours = self._neighbours
-        u_d, u_d_dot, s_hat = speed_command(
-            self._inputs("xi"), self._inputs("xi_dot"), self._inputs("ratio"), self._inputs("ratio_dot"),
-            self._inputs("offset"), self._inputs("offset_dot"), self._rho, self._bands,
-            lambda x: laplacian_apply(neighbours, x),
-        )
+        try:
+            u_d, u_d_dot, s_hat = speed_command(
+                self._inputs("xi"), self._inputs("xi_dot"), self._inputs("ratio"), self._inputs("ratio_dot"),
+                self._inputs("offset"), self._inputs("offset_dot"), self._rho, self._bands,
+                lambda x: laplacian_apply(neighbours, x),
+            )
+            finite = math.isfinite(sum(u_d) + sum(u_d_dot))
+        except (ArithmeticError, ValueError) as err:
+            raise ModelError(self._explain("the consensus speed command", err)) from None
+        if not finite:
+            raise ModelError(self._explain(f"the consensus speed command (non-finite result: u_d = {u_d}, u_d_dot = {u_d_dot})"))
         for i in range(N_VEHICLES):
             setattr(self, f"u_d_{i + 1}", u_d[i])
             setattr(self, f"u_d_dot_{i + 1}", u_d_dot[i])
@@ -139,7 +147,13 @@ class AuvsyncSync(AuvsyncMetadata, Fmi2Slave):
     def do_step(self, current_time, step_size):
         if self._dirty:
             self._refresh()
+        self._t = current_time + step_size
         return True
+
+    def _explain(self, what, cause=None):
+        """Which input made the speed command fail (every input of every vehicle)."""
+        quantities = [(f"{kind[0]}_{i}", getattr(self, f"{kind[0]}_{i}")) for kind in INPUT_KINDS for i in range(1, N_VEHICLES + 1)]
+        return explain(self.instance_name, what, self._t, quantities, cause)
 
     def _get_fmu_state(self):
         state = super()._get_fmu_state()
