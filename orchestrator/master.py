@@ -126,6 +126,21 @@ def _extract(fmu: str) -> str:
     return _EXTRACTED[key]
 
 
+def _python_fmu_on_main_thread():
+    """The instance name of the pythonfmu slave whose code the main thread is running, or None."""
+    import sys
+    import threading
+
+    frame = sys._current_frames().get(threading.main_thread().ident)
+    while frame is not None:
+        slave = frame.f_locals.get("self")
+        name = getattr(slave, "instance_name", None)
+        if isinstance(name, str) and hasattr(slave, "do_step"):
+            return name
+        frame = frame.f_back
+    return None
+
+
 class _Loaded:
     """An instantiated FMU with its variable table."""
 
@@ -386,8 +401,14 @@ class CoSimulation:
         """The error for a hung call (called by the watchdog's thread); partial results from the rows recorded so far."""
         what, k = slot
         state = self._live
-        t = float(state["times"][max(k, 0)]) if state.get("times") is not None else None
-        call = f"FMU instance {what.name!r} ({what.md.modelName}): {state.get('call', 'a call')}" if isinstance(what, _Loaded) else (what or "an FMU call")
+        exchanging = isinstance(what, str) and "exchange" in what
+        if not isinstance(what, _Loaded):  # between FMU calls of ours: a Python FMU's frame on the main thread says which one
+            name = _python_fmu_on_main_thread()
+            what = next((x for x in self._loaded_now if x.name == name), what)
+        times = state.get("times")
+        t = float(times[min(max(k, 0) + (1 if exchanging else 0), len(times) - 1)]) if times is not None else None
+        doing = "fmi2GetReal/fmi2SetReal (the exchange of values)" if exchanging else state.get("call", "a call")
+        call = f"FMU instance {what.name!r} ({what.md.modelName}): {doing}" if isinstance(what, _Loaded) else (what or "an FMU call")
         at = f" at t = {t:g} s" if t is not None else ""
         err = FmuTimeoutError(
             f"{call}{at} did not return within --fmu-timeout {self._watchdog.timeout:g} s (waited {waited:.1f} s); the run was ended",
@@ -397,6 +418,8 @@ class CoSimulation:
         if rows and state.get("values") is not None:
             err.partial = Results(state["names"], state["times"][:rows].copy(), state["values"][:rows].copy(), 0.0, 0.0, rows - 1)
         return err
+
+    _loaded_now: list = []
 
     def _run(self, stop_time, step_size, master, start_time, progress, stop, watchdog, divergence_limit, n_steps) -> Results:
         wall0 = _time.perf_counter()
@@ -415,6 +438,7 @@ class CoSimulation:
                 raise self._stopped(stop, watchdog, None, start_time, "") from None
             raise
         try:
+            self._loaded_now = loaded
             live["call"] = "initialisation"
             slot[0] = "initialisation of the FMUs"
             self._initialise(loaded, start_time, stop_time)

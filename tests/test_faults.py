@@ -346,3 +346,13 @@ def test_sync_slave_names_the_non_finite_input():
     slave._dirty = True
     with pytest.raises(ValueError, match=r"sync: the consensus speed command .*at t = 0.01 s failed; non-finite: xi_3 = nan"):
         slave.do_step(0.01, 0.01)
+
+
+def test_watchdog_names_the_python_fmu_hung_while_values_are_exchanged(faulty_fmu):
+    sim = CoSimulation([Instance("hungget", faulty_fmu, {"fault": run_with_fault.FAULTS.index("hang_get"), "fault_time": 0.5})], [])
+    with pytest.raises(CoSimulationError) as info:
+        sim.run(2.0, 0.01, fmu_timeout=0.5)
+    err = info.value
+    assert type(err).__name__ == "FmuTimeoutError" and err.instance == "hungget" and err.time == pytest.approx(0.5)
+    assert "FMU instance 'hungget' (AuvsyncTestFaulty): fmi2GetReal/fmi2SetReal (the exchange of values) at t = 0.5 s did not return" in str(err)
+    assert len(err.partial.time) == 50 and err.partial.time[-1] == pytest.approx(0.49)

@@ -17,6 +17,7 @@ Faults (all off with fault = 0):
 6 ``hang_native`` doStep blocks in C code that no signal interrupts (a pthread mutex locked twice)
 7 ``raise_get``   reading y raises once the time is reached (fmi2GetReal fails)
 8 ``inf_growth``  y jumps to 1e100 at fault_time and grows by a factor 1e100 per step until it overflows
+9 ``hang_get``    reading y sleeps hang_s seconds once the time is reached (fmi2GetReal hangs)
 """
 
 import ctypes
@@ -26,7 +27,7 @@ import time
 from pythonfmu import Fmi2Causality, Fmi2Slave, Fmi2Variability, Integer, Real
 from pythonfmu.enums import Fmi2Status
 
-FAULTS = ("none", "error", "fatal", "raise", "nan", "hang", "hang_native", "raise_get", "inf_growth")
+FAULTS = ("none", "error", "fatal", "raise", "nan", "hang", "hang_native", "raise_get", "inf_growth", "hang_get")
 
 
 class AuvsyncTestFaulty(Fmi2Slave):
@@ -47,6 +48,8 @@ class AuvsyncTestFaulty(Fmi2Slave):
     def _get_y(self):
         if FAULTS[self.fault] == "raise_get" and self._t >= self.fault_time - 1e-9:
             raise RuntimeError(f"y cannot be read at t = {self._t:g} s (injected fault)")
+        if FAULTS[self.fault] == "hang_get" and self._t >= self.fault_time - 1e-9:
+            time.sleep(self.hang_s)
         return self._y
 
     def do_step(self, current_time, step_size):

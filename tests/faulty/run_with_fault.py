@@ -14,7 +14,7 @@ import sys
 from pathlib import Path
 
 #: the values of the ``fault`` parameter of the Python test FMU (auvsync_test_faulty.py) and of the C one (c/)
-FAULTS = ("none", "error", "fatal", "raise", "nan", "hang", "hang_native", "raise_get", "inf_growth")
+FAULTS = ("none", "error", "fatal", "raise", "nan", "hang", "hang_native", "raise_get", "inf_growth", "hang_get")
 C_FAULTS = ("none", "error", "fatal", "get_error", "nan", "hang_native")
 
 
