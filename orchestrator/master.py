@@ -179,10 +179,11 @@ class _Loaded:
         returned = f" ({FMI2_STATUS.get(status, status)})" if status is not None else ""
         return f"FMU instance {self.name!r} ({self.md.modelName}): {what} failed{returned}: {detail}"
 
-    def error(self, what: str, status=None, variable=None) -> CoSimulationError:
+    def error(self, what: str, status=None, variable=None, time=None) -> CoSimulationError:
+        """The error of a failed call; with ``time`` when ``what`` already says when (it is not appended again)."""
         if status == FMI2_STATUS_FATAL:
             self.fatal = True
-        return CoSimulationError(self.fail(what, status), instance=self.name, variable=variable)
+        return CoSimulationError(self.fail(what, status), instance=self.name, variable=variable, time=time)
 
     def names_of(self, vrs) -> str:
         by_vr = {v.valueReference: v.name for v in self.md.modelVariables}
@@ -469,7 +470,7 @@ class CoSimulation:
                     slot[0] = x
                     status = step(comp, t_k, step_size, fmi2True)
                     if status > 1:
-                        raise x.error(f"doStep at t = {t_k:g} s", status)
+                        raise x.error(f"doStep at t = {t_k:g} s", status, time=t_k)
                 t1 = perf()
                 fmu_time += t1 - t0
                 phase_t = float(times[k + 1])

@@ -72,7 +72,10 @@ class _Table:
         self.known.add(key)
         if key not in self.data:
             if default is ...:
-                raise ScenarioError(f"{self._path(key)}: missing")
+                near = [k for k in self.data if isinstance(k, str) and len(k) < 100 and k not in self.known]
+                hint = difflib.get_close_matches(key, near, n=1)
+                extra = f" (there is an unknown field {hint[0]!r}: misspelt?)" if hint else ""
+                raise ScenarioError(f"{self._path(key)}: missing{extra}")
             return default
         self.read.add(key)
         return self.data[key]

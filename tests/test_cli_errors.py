@@ -53,3 +53,10 @@ def test_build_and_export_into_a_file_are_clear_errors(tmp_path, capsys, fmu_dir
         assert cli.main(argv) == 2, argv
         err = capsys.readouterr().err
         assert err.startswith(f"auvsync: error: {a_file}") and len(err.strip().splitlines()) == 1, err
+
+
+def test_a_missing_field_points_at_its_misspelling(tmp_path, capsys):
+    path = tmp_path / "typo.toml"
+    path.write_text("[experiment]\nstop_tme = 1\n")
+    assert cli.main(["check", str(path)]) == 2
+    assert "experiment.stop_time: missing (there is an unknown field 'stop_tme': misspelt?)" in capsys.readouterr().err

@@ -103,6 +103,8 @@ def test_injected_fault_is_reported_with_instance_and_time_and_results_are_kept(
     assert "saboteur" in first and "t = 1 s" in first, first
     for words in (EXPECTED if lang == "py" else EXPECTED_C)[fault]:
         assert words in first, first
+    if "doStep" in first:
+        assert "(at t = 1 s)" not in first, first  # the time is said once
     data = _results(tmp_path)
     # every row from t = 0 to the fault at t = 1 s, and no more (reading y fails at t = 1 s: that row is not there)
     rows = 100 if fault in ("raise_get", "get_error") else 101

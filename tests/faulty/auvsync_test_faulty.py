@@ -60,7 +60,7 @@ class AuvsyncTestFaulty(Fmi2Slave):
             return False
         if due and kind == "fatal":
             self.log(f"injected fault: fatal at t = {current_time:g} s", Fmi2Status.fatal)
-            raise SystemError(f"injected fatal fault at t = {current_time:g} s")
+            raise RuntimeError(f"injected fatal fault at t = {current_time:g} s")
         if due and kind == "raise":
             return self.y_rate / 0.0
         if due and kind == "hang":
