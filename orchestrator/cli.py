@@ -222,10 +222,10 @@ def main(argv=None) -> int:
                 bar.close()
             print(f"auvsync: run failed: {_os_error(err)}", file=sys.stderr)
             return 1
-        except KeyboardInterrupt:  # before the co-simulation took over the signals (building, loading), or the reference engine
+        except KeyboardInterrupt:  # before the run took over the signals (building, loading FMUs)
             if bar is not None:
                 bar.close()
-            print("auvsync: interrupted (SIGINT) outside the co-simulation's steps; no results written", file=sys.stderr)
+            print("auvsync: interrupted (SIGINT) before the run started; no results written", file=sys.stderr)
             return 130
         except RunInterrupted as err:
             if bar is not None:

@@ -152,15 +152,46 @@ class ClosedLoop:
         return np.concatenate([dx, dy, dpsi, du, dv, dr, out.lam_dot, out.s_dot, out.xi_dot])
 
 
-def simulate(scenario, stop_time, step_size, rtol=1e-10, atol=1e-10, progress=None) -> Results:
-    """Integrate the closed loop and sample it on the co-simulation's time grid."""
+class _Interrupted:
+    """A terminal event of solve_ivp that fires at the end of the integrator step in which a stop signal arrived.
+
+    Continuous in t once the signal is seen (t - t_seen), so that solve_ivp's root finding brackets it.
+    """
+
+    terminal = True
+    direction = 1.0
+
+    def __init__(self, stop):
+        self.stop = stop
+        self.t_seen = None
+
+    def __call__(self, t, z):
+        if self.stop.signum is None:
+            return -1.0
+        if self.t_seen is None:
+            self.t_seen = t
+        return t - self.t_seen
+
+
+def simulate(scenario, stop_time, step_size, rtol=1e-10, atol=1e-10, progress=None, stop=None) -> Results:
+    """Integrate the closed loop and sample it on the co-simulation's time grid.
+
+    ``stop``: an :class:`orchestrator.interrupts.StopRequest`; when it records a
+    signal the integration ends and :class:`~orchestrator.faults.RunInterrupted`
+    carries the samples up to then.
+    """
     wall0 = _time.perf_counter()
     loop = ClosedLoop(scenario, progress, stop_time)
     n_steps = int(round(stop_time / step_size))
     times = step_size * np.arange(n_steps + 1)
-    sol = solve_ivp(loop, (0.0, times[-1]), loop.initial_state(), method="DOP853", t_eval=times, rtol=rtol, atol=atol)
-    if sol.status != 0:
+    events = None if stop is None else [_Interrupted(stop)]
+    sol = solve_ivp(loop, (0.0, times[-1]), loop.initial_state(), method="DOP853", t_eval=times, rtol=rtol, atol=atol, events=events)
+    interrupted = sol.status == 1 and stop is not None and stop.signum is not None
+    if sol.status != 0 and not interrupted:
         raise RuntimeError(f"reference integration failed at t = {sol.t[-1] if sol.t.size else 0.0:g} s: {sol.message}")
+    if interrupted:
+        times = times[:sol.t.size]
+        n_steps = times.size - 1
     Z = sol.y.T  # (T, 9N)
     out, (x, y, psi, u, v, r, lam, s, xi), (u_d, u_d_dot, s_hat) = loop.outputs(times[:, None], Z)
     vehicle = {"x": x, "y": y, "psi": psi, "u": u, "v": v, "r": r, "v_t": out.v_t, "beta": out.beta}
@@ -182,4 +213,8 @@ def simulate(scenario, stop_time, step_size, rtol=1e-10, atol=1e-10, progress=No
     values = np.column_stack(columns)
     res = Results(names, times, values, _time.perf_counter() - wall0, 0.0, n_steps)
     res.rhs_evaluations = loop.evaluations
+    if interrupted:
+        from .faults import RunInterrupted
+
+        raise RunInterrupted(stop.signum, res if times.size else None, float(times[-1]) if times.size else None)
     return res

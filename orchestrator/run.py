@@ -22,6 +22,7 @@ from controller_fmu.path_parameters import parameters_from_path
 
 from . import build
 from .faults import RunInterrupted, signal_name
+from .interrupts import stop_on_signals
 from .master import Connection, CoSimulation, CoSimulationError, Instance, Results
 from .reference import simulate
 from .scenario import formation_offsets
@@ -302,7 +303,12 @@ def run_scenario(scenario, settings: RunSettings, out_dir: Path, fmu_dir: Path, 
             keep(err, "interrupted")
             raise
     elif settings.engine == "reference":
-        results = simulate(scenario, stop_time, step_size, progress=progress)
+        try:
+            with stop_on_signals() as stop:
+                results = simulate(scenario, stop_time, step_size, progress=progress, stop=stop)
+        except RunInterrupted as err:
+            write_stopped(err, "interrupted", scenario, settings, stop_time, step_size, master, out_dir)
+            raise
     else:
         raise ValueError(f"engine must be one of {ENGINES}, got {settings.engine!r}")
     write_results(results, out_dir)
@@ -332,7 +338,7 @@ def write_stopped(err, status, scenario, settings, stop_time, step_size, master,
         "scenario": scenario.name,
         "source": scenario.source,
         "engine": settings.engine,
-        "master": master,
+        "master": master if settings.engine == "cosim" else None,
         "requested_stop_time": stop_time,
         "step_size": step_size,
         "time_reached": float(partial.time[-1]) if partial is not None and len(partial.time) else None,
