@@ -4,7 +4,8 @@
     auvsync validate [DIR]
     auvsync run SCENARIO [--out DIR] [--stop-time T] [--step H]
                 [--master gauss-seidel|jacobi] [--engine cosim|reference]
-                [--plot] [--quiet] [--no-results-csv]
+                [--plot] [--quiet] [--no-results-csv] [--fmu-timeout S]
+    auvsync check SCENARIO
     auvsync scenarios
     auvsync export-ssp SCENARIO OUT.ssp
     auvsync export-osp SCENARIO DIR
@@ -13,7 +14,8 @@
     auvsync campaign report DIR
 
 Exit codes: 0 success, 1 a run or a validation found problems, 2 bad input
-(unknown scenario, invalid field, bad option).
+(unknown scenario, invalid field, bad option), 130 / 143 a run stopped by
+SIGINT (Ctrl-C) / SIGTERM (results so far written).
 """
 
 from __future__ import annotations
@@ -48,6 +50,11 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--plot", action="store_true", help="also write PNG figures into the output folder")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.add_argument("--no-results-csv", action="store_true", help="write only summary.json (no results.csv)")
+    r.add_argument("--fmu-timeout", type=float, default=600.0, metavar="S",
+                   help="end the run when one FMU call takes longer than S seconds (default 600; 0: no watchdog)")
+
+    c = sub.add_parser("check", help="validate a scenario (built-in name or TOML file) without running it")
+    c.add_argument("scenario")
 
     sub.add_parser("scenarios", help="list the built-in scenarios")
 
@@ -100,6 +107,12 @@ class ProgressBar:
             self.shown = False
 
 
+def _os_error(err: OSError) -> str:
+    """'<file>: <reason>' of a failed file operation (an output folder that is a file, no permission, disk full)."""
+    where = err.filename if err.filename is not None else "a file"
+    return f"{where}: {err.strerror or err}"
+
+
 def _error(message: str) -> int:
     print(f"auvsync: error: {message}", file=sys.stderr)
     return 2
@@ -124,6 +137,8 @@ def main(argv=None) -> int:
         except BuildError as err:
             print(f"auvsync: {err}", file=sys.stderr)
             return 1
+        except OSError as err:
+            return _error(_os_error(err))
         return 0
 
     if args.command == "validate":
@@ -147,6 +162,17 @@ def main(argv=None) -> int:
 
         return campaign_main(args)
 
+    if args.command == "check":
+        from .scenario import ScenarioError, load_scenario
+
+        try:
+            scenario = load_scenario(args.scenario)
+        except ScenarioError as err:
+            return _error(str(err))
+        kind = f"a fleet of {len(scenario.vehicles)} vehicles" if scenario.fleet else f"{len(scenario.vehicles)} vehicle(s) without synchronisation"
+        print(f"{scenario.source}: valid; {kind}, {scenario.experiment.stop_time:g} s in steps of {scenario.experiment.step_size:g} s")
+        return 0
+
     if args.command == "scenarios":
         from .scenario import builtin_names, load_scenario
 
@@ -163,10 +189,13 @@ def main(argv=None) -> int:
             path = (export_ssp if args.command == "export-ssp" else export_osp)(scenario, args.out, args.fmus)
         except (ScenarioError, ExportError) as err:
             return _error(str(err))
+        except OSError as err:
+            return _error(_os_error(err))
         print(path)
         return 0
 
     if args.command == "run":
+        from .faults import RunInterrupted
         from .master import CoSimulationError, SystemError_
         from .run import RunSettings, run_scenario
         from .scenario import ScenarioError, load_scenario
@@ -174,11 +203,20 @@ def main(argv=None) -> int:
         for flag, value in (("--stop-time", args.stop_time), ("--step", args.step)):
             if value is not None and not (value > 0 and value < float("inf")):
                 return _error(f"{flag} must be a positive finite number, got {value}")
+        if not (args.fmu_timeout >= 0 and args.fmu_timeout < float("inf")):
+            return _error(f"--fmu-timeout must be a finite number of seconds >= 0 (0: no watchdog), got {args.fmu_timeout}")
         try:
             scenario = load_scenario(args.scenario)
         except ScenarioError as err:
             return _error(str(err))
-        settings = RunSettings(args.engine, args.master, args.stop_time, args.step)
+        for flag, folder in (("--out", args.out), ("--fmus", args.fmus)):
+            if folder.exists() and not folder.is_dir():
+                return _error(f"{flag} {folder}: not a folder")
+        try:  # before the run, so that its results have somewhere to go
+            args.out.mkdir(parents=True, exist_ok=True)
+        except OSError as err:
+            return _error(f"--out {args.out}: the folder cannot be created ({err.strerror or err})")
+        settings = RunSettings(args.engine, args.master, args.stop_time, args.step, args.fmu_timeout or None)
         bar = None if args.quiet else ProgressBar(sys.stderr)
         try:
             results, summary = run_scenario(scenario, settings, args.out, args.fmus, progress=bar, results_csv=not args.no_results_csv)
@@ -190,7 +228,26 @@ def main(argv=None) -> int:
             print(f"auvsync: run failed: {err}", file=sys.stderr)
             if err.partial is not None and not args.no_results_csv:
                 print(f"auvsync: results up to t = {err.partial.time[-1]:g} s written to {args.out / 'results.csv'}", file=sys.stderr)
+            print(f"auvsync: summary (status: failed) written to {args.out / 'summary.json'}", file=sys.stderr)
             return 1
+        except OSError as err:  # writing the results or building an FMU (disk full, permissions)
+            if bar is not None:
+                bar.close()
+            print(f"auvsync: run failed: {_os_error(err)}", file=sys.stderr)
+            return 1
+        except KeyboardInterrupt:  # before the run took over the signals (building, loading FMUs)
+            if bar is not None:
+                bar.close()
+            print("auvsync: interrupted (SIGINT) before the run started; no results written", file=sys.stderr)
+            return 130
+        except RunInterrupted as err:
+            if bar is not None:
+                bar.close()
+            print(f"auvsync: run {err}", file=sys.stderr)
+            if err.partial is not None:
+                print(f"auvsync: results up to t = {err.partial.time[-1]:g} s written to {args.out / 'results.csv'}", file=sys.stderr)
+            print(f"auvsync: summary (status: interrupted) written to {args.out / 'summary.json'}", file=sys.stderr)
+            return err.exit_code
         if bar is not None:
             bar.close()
         final = summary["final"]

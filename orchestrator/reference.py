@@ -295,25 +295,62 @@ def _stacked_parameters(params):
     return obj
 
 
-def simulate(scenario, stop_time, step_size, rtol=1e-10, atol=1e-10, progress=None) -> Results:
-    """Integrate the closed loop and sample it on the co-simulation's time grid."""
+class _Interrupted:
+    """A terminal event of solve_ivp that fires at the end of the integrator step in which a stop signal arrived.
+
+    Continuous in t once the signal is seen (t - t_seen), so that solve_ivp's root finding brackets it.
+    """
+
+    terminal = True
+    direction = 1.0
+
+    def __init__(self, stop):
+        self.stop = stop
+        self.t_seen = None
+
+    def __call__(self, t, z):
+        if self.stop.signum is None:
+            return -1.0
+        if self.t_seen is None:
+            self.t_seen = t
+        return t - self.t_seen
+
+
+def simulate(scenario, stop_time, step_size, rtol=1e-10, atol=1e-10, progress=None, stop=None) -> Results:
+    """Integrate the closed loop and sample it on the co-simulation's time grid.
+
+    ``stop``: an :class:`orchestrator.interrupts.StopRequest`; when it records a
+    signal the integration ends and :class:`~orchestrator.faults.RunInterrupted`
+    carries the samples up to then.
+    """
     wall0 = _time.perf_counter()
     loop = ClosedLoop(scenario, progress, stop_time)
     n_steps = int(round(stop_time / step_size))
     times = step_size * np.arange(n_steps + 1)
     counters = None
+    interrupted = False
     # A piecewise survey path has curvature jumps; steps sized on its smooth legs
     # would leap over them and overflow in the rejected trial stages, so cap them.
     max_step = PIECEWISE_MAX_STEP if any(_curvature_jumps(v.path) for v in scenario.vehicles) else np.inf
     if loop.network is None:
+        stop_events = None if stop is None else [_Interrupted(stop)]
         sol = solve_ivp(loop, (0.0, times[-1]), loop.initial_state(), method="DOP853", t_eval=times, rtol=rtol, atol=atol,
-                        max_step=max_step)
-        if sol.status != 0:
+                        max_step=max_step, events=stop_events)
+        interrupted = sol.status == 1 and stop is not None and stop.signum is not None
+        if sol.status != 0 and not interrupted:
             raise RuntimeError(f"reference integration failed at t = {sol.t[-1] if sol.t.size else 0.0:g} s: {sol.message}")
+        if interrupted:
+            times = times[:sol.t.size]
+            n_steps = times.size - 1
         Z = sol.y.T  # (T, blocks N)
         out, (x, y, psi, u, v, r, lam, s, xi), (u_d, u_d_dot, s_hat) = loop.outputs(times[:, None], Z)
     else:
-        Z, (u_d, u_d_dot, s_hat), counters, events = _simulate_networked(loop, times, step_size, rtol, atol, max_step)
+        Z, (u_d, u_d_dot, s_hat), counters, events, rows = _simulate_networked(loop, times, step_size, rtol, atol, max_step, stop)
+        if rows < len(times):  # a stop signal between two network events
+            interrupted = True
+            times, Z, u_d, u_d_dot, s_hat = times[:rows], Z[:rows], u_d[:rows], u_d_dot[:rows], s_hat[:rows]
+            counters = {k: v[:rows] for k, v in counters.items()}
+            n_steps = rows - 1
         out, (x, y, psi, u, v, r, lam, s, xi), _ = loop.outputs(times[:, None], Z)
     vehicle = {"x": x, "y": y, "psi": psi, "u": u, "v": v, "r": r, "v_t": out.v_t, "beta": out.beta}
     ctrl = {name: getattr(out, name) for name in CONTROLLER_OUTPUTS if hasattr(out, name)}
@@ -342,6 +379,10 @@ def simulate(scenario, stop_time, step_size, rtol=1e-10, atol=1e-10, progress=No
     res.rhs_evaluations = loop.evaluations
     if loop.network is not None:
         res.network_events = events
+    if interrupted:
+        from .faults import RunInterrupted
+
+        raise RunInterrupted(stop.signum, res if times.size else None, float(times[-1]) if times.size else None)
     return res
 
 
@@ -349,13 +390,14 @@ def simulate(scenario, stop_time, step_size, rtol=1e-10, atol=1e-10, progress=No
 NETWORK_OUTPUTS = ("tx", "rx", "lost", "age")
 
 
-def _simulate_networked(loop, times, h, rtol, atol, max_step=np.inf):
+def _simulate_networked(loop, times, h, rtol, atol, max_step=np.inf, stop=None):
     """Integrate between network events; at each event time deliver, record, then transmit.
 
     Events fall on the communication grid as in the sync FMU: a broadcast due
     between two points starts at the next one, a packet arriving between two
-    points takes effect at the next one.  Returns the states (T, 9N), the
-    sync outputs, the network counters and the event list.
+    points takes effect at the next one.  Returns the states (T, blocks N), the
+    sync outputs, the network counters, the event list and the number of rows
+    computed (fewer than T when ``stop`` records a signal).
     """
     net = loop.network
     n, T = loop.n, len(times)
@@ -402,4 +444,6 @@ def _simulate_networked(loop, times, h, rtol, atol, max_step=np.inf):
             counters["age"][rows] = np.array([net.age(float(t)) for t in times[rows]])
         at_point(k_next, inner[-1])
         k = k_next
-    return Z, (u_d, u_d_dot, s_hat), counters, events
+        if stop is not None and stop.signum is not None:
+            break
+    return Z, (u_d, u_d_dot, s_hat), counters, events, k + 1

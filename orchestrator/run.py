@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -21,6 +22,8 @@ from controller_fmu.path_parameters import parameters_from_path
 from sync_fmu.slave import link_capacity
 
 from . import build, network_summary, network_table, sea
+from .faults import RunInterrupted, signal_name
+from .interrupts import stop_on_signals
 from .master import Connection, CoSimulation, CoSimulationError, Instance, Results
 from .scenario import formation_offsets
 from .separation import closest_approach, safety_warnings
@@ -36,6 +39,8 @@ class RunSettings:
     master: str | None = None
     stop_time: float | None = None
     step_size: float | None = None
+    #: end an FMU call that takes longer than this [s] (None: no watchdog)
+    fmu_timeout: float | None = None
 
 
 def fmu_paths(fmu_dir: Path, n_vehicles: int | None = None) -> dict:
@@ -132,14 +137,15 @@ def is_networked(scenario) -> bool:
     return scenario.fleet and scenario.network is not None and scenario.network.mac != "ideal"
 
 
-def run_cosim(scenario, fmu_dir, master, stop_time, step_size, progress=None, event_log=None) -> Results:
+def run_cosim(scenario, fmu_dir, master, stop_time, step_size, progress=None, fmu_timeout=None, on_abandon=None,
+              event_log=None) -> Results:
     """Co-simulate; ``event_log``: a file for the sync FMU's packet events (read back into ``network_events``)."""
     fmus = fmu_paths(fmu_dir, len(scenario.vehicles) if scenario.fleet else None)
     instances, connections, fixed, signals = system(scenario, fmus)
     if event_log is not None and is_networked(scenario):
         instances = [Instance(i.name, i.fmu, {**i.parameters, "event_log": str(event_log)}) if i.name == SYNC else i for i in instances]
     sim = CoSimulation(instances, connections, fixed, signals=signals)
-    results = sim.run(stop_time, step_size, master, progress=progress)
+    results = sim.run(stop_time, step_size, master, progress=progress, fmu_timeout=fmu_timeout, on_abandon=on_abandon)
     if event_log is not None and is_networked(scenario):
         results.network_events = network_summary.read_event_log(event_log)
     return results
@@ -218,6 +224,7 @@ def summarise(results: Results, scenario, settings: RunSettings, stop_time, step
         return max(abs(float(results.column(f"{n}_ctrl.{var}")[last])) for n in names)
 
     summary = {
+        "status": "completed",
         "scenario": scenario.name,
         "source": scenario.source,
         "engine": settings.engine,
@@ -319,17 +326,33 @@ def run_scenario(scenario, settings: RunSettings, out_dir: Path, fmu_dir: Path, 
     master = settings.master or exp.master
     out_dir = Path(out_dir)
     if settings.engine == "cosim":
+        def keep(err, status):
+            write_stopped(err, status, scenario, settings, stop_time, step_size, master, out_dir)
+
+        def abandon(err):  # the watchdog's last resort: the process ends right after this
+            keep(err, "failed")
+            sys.stderr.write(f"auvsync: run failed: {err}\nauvsync: results so far and summary.json written to {out_dir}\n")
+            sys.stderr.flush()
+
         try:
             out_dir.mkdir(parents=True, exist_ok=True)
-            results = run_cosim(scenario, fmu_dir, master, stop_time, step_size, progress, event_log=out_dir / "network_events.csv")
+            results = run_cosim(scenario, fmu_dir, master, stop_time, step_size, progress, settings.fmu_timeout, abandon,
+                                event_log=out_dir / "network_events.csv")
         except CoSimulationError as err:
-            if results_csv and err.partial is not None and err.partial.steps >= 0 and len(err.partial.time):
-                write_results(err.partial, out_dir)
+            keep(err, "failed")
+            raise
+        except RunInterrupted as err:
+            keep(err, "interrupted")
             raise
     elif settings.engine == "reference":
         from .reference import simulate  # scipy: imported only when asked for (it costs a second or two)
 
-        results = simulate(scenario, stop_time, step_size, progress=progress)
+        try:
+            with stop_on_signals() as stop:
+                results = simulate(scenario, stop_time, step_size, progress=progress, stop=stop)
+        except RunInterrupted as err:
+            write_stopped(err, "interrupted", scenario, settings, stop_time, step_size, master, out_dir)
+            raise
         if is_networked(scenario):
             network_summary.write_event_log(results.network_events, out_dir / "network_events.csv")
     else:
@@ -339,3 +362,37 @@ def run_scenario(scenario, settings: RunSettings, out_dir: Path, fmu_dir: Path, 
     summary = summarise(results, scenario, settings, stop_time, step_size, master)
     write_summary(summary, out_dir)
     return results, summary
+
+
+def write_stopped(err, status, scenario, settings, stop_time, step_size, master, out_dir: Path) -> None:
+    """Write what a failed or interrupted run computed: ``results.csv`` (when a row was recorded) and ``summary.json``.
+
+    The summary has ``status`` ("failed" or "interrupted"), the time reached, and
+    for a failure ``error`` (kind, message, instance, variable, time); for an
+    interrupt ``signal``.  The figures of a completed run's summary follow when
+    they can be computed from the partial results.
+    """
+    partial = err.partial
+    summary = {}
+    if partial is not None and len(partial.time):
+        write_results(partial, out_dir)
+        try:
+            summary = summarise(partial, scenario, settings, stop_time, step_size, master)
+        except (ValueError, IndexError, ZeroDivisionError, FloatingPointError) as why:
+            summary = {"summary_error": f"the figures of the partial results could not be computed: {why}"}
+    summary.update({
+        "status": status,
+        "scenario": scenario.name,
+        "source": scenario.source,
+        "engine": settings.engine,
+        "master": master if settings.engine == "cosim" else None,
+        "requested_stop_time": stop_time,
+        "step_size": step_size,
+        "time_reached": float(partial.time[-1]) if partial is not None and len(partial.time) else None,
+        "rows": int(len(partial.time)) if partial is not None else 0,
+    })
+    if status == "interrupted":
+        summary["signal"] = signal_name(err.signum)
+    else:
+        summary["error"] = err.details()
+    write_summary(summary, out_dir)

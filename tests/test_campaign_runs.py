@@ -182,8 +182,8 @@ def test_the_memory_limit_applies_to_the_child(fmu_dir):
     assert execute_run(task)["status"] == "ok"
     starved = execute_run(dict(task, memory_mb=120))  # too little address space to import numpy and fmpy
     assert starved["status"] == "failed", starved
-    # the limit shows as a failed allocation: MemoryError, a failed mmap, or EAGAIN from a thread stack that cannot be mapped
-    words = ("memory", "map", "allocate", "resource temporarily unavailable")
+    # the limit shows as a failed allocation: MemoryError, a failed mmap, or a thread (the watchdog's) whose stack cannot be mapped
+    words = ("memory", "map", "allocate", "resource temporarily unavailable", "can't start new thread")
     assert any(word in starved["error"].lower() for word in words), starved["error"]
 
 
@@ -277,9 +277,9 @@ def test_a_lost_worker_is_retried_and_its_run_completes(fmu_dir, tmp_path):
 def test_a_failing_and_a_diverging_run_are_failed_records(fmu_dir):
     """Found by the case1 study: with u0 = 0.5 m/s, k1 = 2.5 diverges at t = 0.23 s and k1 = 3 at t = 0.17 s.
 
-    The vehicle FMU now stops a run whose state is no longer finite, naming the
-    instance and the time (before, the first exited 0 with NaN metrics and the
-    second failed with a bare math domain error)."""
+    The master's divergence check (or the FMUs) now stops such a run, naming the
+    instance, the quantity and the time (before, the first exited 0 with NaN
+    metrics and the second failed with a bare math domain error)."""
     from orchestrator.campaign.design import make_plan
     from orchestrator.campaign.runner import task_for
     from orchestrator.campaign.spec import parse_spec
@@ -290,7 +290,8 @@ def test_a_failing_and_a_diverging_run_are_failed_records(fmu_dir):
     assert ok["status"] == "ok" and math.isfinite(ok["metrics"]["final.sync_error_abs_max"])
     for record, t in ((diverged, "0.2"), (failed, "0.1")):
         assert record["status"] == "failed" and record["returncode"] == 1, record
-        assert "'auv1'" in record["error"] and "finite" in record["error"] and f"t = {t}" in record["error"], record["error"]
+        error = record["error"]
+        assert "auv1" in error and ("diverged" in error or "finite" in error) and f"t = {t}" in error, error
 
 
 def test_run_without_results_csv_writes_the_same_summary(fmu_dir, tmp_path):

@@ -435,7 +435,8 @@ def test_a_diverging_loop_is_an_error_not_nan(fmu_dir):
     """The paper's law in a 0.5 m/s cross-current goes unstable (measured: at 8.7 s); the vehicle says so."""
     from orchestrator.master import CoSimulationError
 
-    with pytest.raises(CoSimulationError, match="auv1.*state is no longer finite") as err:
+    # the master's divergence check names the first output to blow up (auv1_ctrl's torque, at 8.71 s)
+    with pytest.raises(CoSimulationError, match=r"auv1(_ctrl)?: \w+ (reached|became non-finite).* at t = 8\.\d+ s") as err:
         run_cosim(with_current("line", "none", speed=0.5, stop=80.0), fmu_dir, "gauss-seidel", 80.0, 0.01)
     assert 1.0 < err.value.partial.time[-1] < 80.0
 

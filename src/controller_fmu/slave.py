@@ -38,6 +38,8 @@ The law, its sign conventions and how r_d' is obtained are documented in
 
 from __future__ import annotations
 
+import math
+
 from pythonfmu import Fmi2Slave
 from pythonfmu.enums import Fmi2Status
 
@@ -45,6 +47,7 @@ from auvsync_core.control import Gains, control_law, current_estimator_rates
 from controller_fmu.path_parameters import N_POLY, path_from_parameters
 from fmu_support.coefficients import COEFFICIENTS, parameters_of
 from fmu_support.declare import Var, register
+from fmu_support.diagnose import ModelError, explain
 from fmu_support.metadata import AuvsyncMetadata
 
 _G = Gains()
@@ -163,6 +166,7 @@ class AuvsyncController(AuvsyncMetadata, Fmi2Slave):
         self._est_rates = (0.0, 0.0, 0.0, 0.0)
         self._est_started = False
         self._h_prev = 0.0
+        self._t = 0.0  # time of the current sample [s] (for messages)
         self._path = None
         self._params = None
         self._gains = None
@@ -225,11 +229,17 @@ class AuvsyncController(AuvsyncMetadata, Fmi2Slave):
             self._hold_still("the vehicle's total speed is zero; the law needs v_t > 0: commands set to zero")
             return
         total = self.speed_mode == 1 and self.u_d > 0.0  # a total speed of zero is no reference
-        out = control_law(
-            self.x, self.y, self.psi, self.u, self.v, self.r,
-            self._path.at(self._lam), self.u_d, self.u_d_dot, 0.0, self._params, self._gains,
-            track_total_speed=total, current=self._compensated_current(),
-        )
+        try:
+            out = control_law(
+                self.x, self.y, self.psi, self.u, self.v, self.r,
+                self._path.at(self._lam), self.u_d, self.u_d_dot, 0.0, self._params, self._gains,
+                track_total_speed=total, current=self._compensated_current(),
+            )
+            finite = math.isfinite(out.F + out.Gamma + out.lam_dot)
+        except (ArithmeticError, ValueError) as err:
+            raise ModelError(self._explain("the control law", err)) from None
+        if not finite:
+            raise ModelError(self._explain(f"the control law (non-finite result: F = {out.F}, Gamma = {out.Gamma}, lambda_dot = {out.lam_dot})"))
         for name in _OUTPUT_FIELDS:
             setattr(self, name, getattr(out, name))
         self._publish_state()
@@ -277,8 +287,14 @@ class AuvsyncController(AuvsyncMetadata, Fmi2Slave):
             self._est = [e + d for e, d in zip(self._est, increments[3:])]
         self._rates_prev = rates
         self._F_prev, self._Gamma_prev, self._h_prev = self.F, self.Gamma, h
+        self._t = current_time + h
         self._publish_state()
         return True
+
+    def _explain(self, what, cause=None):
+        """Which input made the control law fail (the inputs of this sample and the virtual target)."""
+        quantities = [(n, getattr(self, n)) for n in ALL_INPUTS] + [("lambda", self._lam), ("s", self._s)]
+        return explain(self.instance_name, what, self._t, quantities, cause)
 
     def _publish_state(self):
         """Outputs that depend on the virtual target only are valid right after a step."""
@@ -288,7 +304,7 @@ class AuvsyncController(AuvsyncMetadata, Fmi2Slave):
         self.path_ratio = self._path.at(self._lam).ratio
 
     _INTERNAL = ("_lam", "_s", "_xi", "_lam_dot", "_F_prev", "_Gamma_prev", "_h_prev", "_rates_prev",
-                 "_est", "_est_rates", "_est_started", "_dirty")
+                 "_est", "_est_rates", "_est_started", "_dirty", "_t")
 
     def _get_fmu_state(self):
         state = super()._get_fmu_state()

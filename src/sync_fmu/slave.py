@@ -36,11 +36,14 @@ random generators), which do_step advances.
 
 from __future__ import annotations
 
+import math
+
 from pythonfmu import Fmi2Slave
 
 from auvsync_core.consensus import SpeedBand, check_bands, speed_from_coupling
 from auvsync_core.network import ESTIMATORS, LOSS_MODELS, MACS, NEVER, Link, Loss, Network, NetworkConfig, Trigger
 from fmu_support.declare import Var, register
+from fmu_support.diagnose import ModelError, explain
 from fmu_support.metadata import AuvsyncMetadata
 
 N_VEHICLES = 4  # replaced by the build for each fleet size
@@ -256,8 +259,14 @@ class AuvsyncSync(AuvsyncMetadata, Fmi2Slave):
             net.deliver(t)
             self._delivered_at = t
         xi, xi_dot = self._inputs("xi"), self._inputs("xi_dot")
-        Le, Le_dot = net.coupling(t, xi, xi_dot, self._inputs("offset"), self._inputs("offset_dot"))
-        u_d, u_d_dot = speed_from_coupling(Le, Le_dot, self._inputs("ratio"), self._inputs("ratio_dot"), self._rho, self._bands)
+        try:
+            Le, Le_dot = net.coupling(t, xi, xi_dot, self._inputs("offset"), self._inputs("offset_dot"))
+            u_d, u_d_dot = speed_from_coupling(Le, Le_dot, self._inputs("ratio"), self._inputs("ratio_dot"), self._rho, self._bands)
+            finite = math.isfinite(sum(u_d) + sum(u_d_dot))
+        except (ArithmeticError, ValueError) as err:
+            raise ModelError(self._explain("the consensus speed command", err)) from None
+        if not finite:
+            raise ModelError(self._explain(f"the consensus speed command (non-finite result: u_d = {u_d}, u_d_dot = {u_d_dot})"))
         age = net.age(t)
         for i in range(N_VEHICLES):
             k = i + 1
@@ -286,6 +295,11 @@ class AuvsyncSync(AuvsyncMetadata, Fmi2Slave):
         if events and self._log_path:
             with open(self._log_path, "a") as f:
                 f.writelines(f"{t!r},{kind},{s + 1},{r + 1 if r >= 0 else ''},{stamp!r}\n" for t, kind, s, r, stamp in events)
+
+    def _explain(self, what, cause=None):
+        """Which input made the speed command fail (every input of every vehicle)."""
+        quantities = [(f"{kind[0]}_{i}", getattr(self, f"{kind[0]}_{i}")) for kind in INPUT_KINDS for i in range(1, N_VEHICLES + 1)]
+        return explain(self.instance_name, what, self._t, quantities, cause)
 
     def terminate(self):
         if self._network is not None:

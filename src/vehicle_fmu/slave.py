@@ -27,15 +27,15 @@ from __future__ import annotations
 import math
 
 from pythonfmu import Fmi2Slave
-from pythonfmu.enums import Fmi2Status
 
 from auvsync_core.current import MODELS, CurrentField, CurrentModel, body_components
 from auvsync_core.vehicle_model import NO_LIMITS, ActuatorLimits, applied_forces, integrate_linear_inputs, integrate_plant
 from fmu_support.coefficients import COEFFICIENTS, parameters_of
 from fmu_support.declare import Var, register
+from fmu_support.diagnose import ModelError, explain
 from fmu_support.metadata import AuvsyncMetadata
 
-STATE = ("x", "y", "psi", "u", "v", "r")
+STATE = ("x", "y", "psi", "u_r", "v_r", "r")  # the integrated state (velocities through the water)
 
 VARIABLES = COEFFICIENTS + (
     Var("x0", "parameter", "m", "initial x position in the inertial frame", 0.0),
@@ -178,28 +178,35 @@ class AuvsyncVehicle(AuvsyncMetadata, Fmi2Slave):
         self.F_applied, self.Gamma_applied = applied_forces(self._F_a, self._G_a, self.F, self.Gamma, self._limits)
 
     def do_step(self, current_time, step_size):
-        if self._field is None and self.current_x == 0.0 and self.current_y == 0.0 and self._limits is NO_LIMITS:
-            # still water, ideal actuators: eq. (3) as it always was
-            state = (self.x, self.y, self.psi, self.u_r, self.v_r, self.r)
-            state = integrate_linear_inputs(
-                state, self.F, self.F_dot, self.Gamma, self.Gamma_dot, self._params, step_size, self.max_substep
-            )
-            self.x, self.y, self.psi, self.u_r, self.v_r, self.r = state
-        else:
-            state = (self.x, self.y, self.psi, self.u_r, self.v_r, self.r, self._F_a, self._G_a)
-            state = integrate_plant(
-                state, current_time, self.F, self.F_dot, self.Gamma, self.Gamma_dot, self._params, step_size,
-                self.max_substep, self._limits, self._current,
-            )
-            self.x, self.y, self.psi, self.u_r, self.v_r, self.r, self._F_a, self._G_a = state
-        self._t = current_time + step_size
-        if not all(math.isfinite(z) for z in (self.x, self.y, self.psi, self.u_r, self.v_r, self.r)):
+        still = self._field is None and self.current_x == 0.0 and self.current_y == 0.0 and self._limits is NO_LIMITS
+        start = (self.x, self.y, self.psi, self.u_r, self.v_r, self.r)
+        try:
+            if still:  # still water, ideal actuators: eq. (3) as it always was
+                state = integrate_linear_inputs(
+                    start, self.F, self.F_dot, self.Gamma, self.Gamma_dot, self._params, step_size, self.max_substep
+                )
+            else:
+                state = integrate_plant(
+                    start + (self._F_a, self._G_a), current_time, self.F, self.F_dot, self.Gamma, self.Gamma_dot, self._params,
+                    step_size, self.max_substep, self._limits, self._current,
+                )
+            finite = math.isfinite(state[0] + state[1] + state[2] + state[3] + state[4] + state[5])
+        except (ArithmeticError, ValueError) as err:
+            raise ModelError(self._explain("integrating the state", current_time, step_size, start, err)) from None
+        if not finite:
             # e.g. a sampled loop gone unstable (the paper's law in a strong current, h too large)
-            self.log(f"{self.instance_name}: the state is no longer finite at t = {self._t:g} s "
-                     f"(r = {self.r!r}, commands F = {self.F!r}, Gamma = {self.Gamma!r})", Fmi2Status.error)
-            return False
+            raise ModelError(self._explain("integrating the state (it became non-finite)", current_time, step_size, state[:6]))
+        self.x, self.y, self.psi, self.u_r, self.v_r, self.r = state[:6]
+        if not still:
+            self._F_a, self._G_a = state[6], state[7]
+        self._t = current_time + step_size
         self._update_derived()
         return True
+
+    def _explain(self, what, t, h, state, cause=None):
+        """Which quantity made a step fail: the state (at the start, or as computed) and the inputs."""
+        quantities = list(zip(STATE, state)) + [("F", self.F), ("Gamma", self.Gamma), ("F_dot", self.F_dot), ("Gamma_dot", self.Gamma_dot)]
+        return explain(self.instance_name, f"{what} over [{t:g}, {t + h:g}] s", t, quantities, cause)
 
     _INTERNAL = ("_F_a", "_G_a", "_t")
 
