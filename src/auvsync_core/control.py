@@ -138,6 +138,34 @@ def virtual_target_speed(x, y, psi, u, v, point: PathPoint, gains: Gains, ops=SC
     return gains.k1 * s_e + ops.sqrt(u * u + v * v) * cos_e
 
 
+class Guidance(NamedTuple):
+    """The part of the law that does not depend on the desired speed."""
+
+    s_e: float  #: along-track error [m]
+    y_e: float  #: cross-track error [m]
+    psi_e: float  #: heading error psi_W - psi_F [rad]
+    delta: float  #: guidance angle, eq. (4) [rad]
+    s_dot: float  #: virtual target speed along the path s', eq. (10) [m/s]
+    xi_dot: float  #: rate of the base-curve arc length xi' = s' / ratio [m/s]
+    ratio_dot: float  #: time derivative of ds/dxi at the virtual target [1/s]
+
+
+def guidance(x, y, psi, u, v, point: PathPoint, p: VehicleParameters, gains: Gains, ops=SCALAR) -> Guidance:
+    """Serret-Frenet errors, guidance angle (eqs. (4)-(5)) and virtual-target rates (eq. (10)).
+
+    The same arithmetic, in the same order, as :func:`control_law`, so the
+    values are equal to its fields bit for bit: what a synchronisation layer
+    reads before the desired speed is known, without evaluating the whole law.
+    """
+    v_t = ops.sqrt(u * u + v * v)
+    s_e, y_e, psi_e, cos_e, _ = _frenet(x, y, psi, ops.atan2(v, u), point, ops)
+    s_dot = gains.k1 * s_e + v_t * cos_e
+    l = p.length
+    Delta = 2.0 * l - l * ops.clip(gains.k0 * ops.fabs(point.c_c), 0.0, 1.0)
+    delta = ops.atan(-y_e / Delta)
+    return Guidance(s_e, y_e, psi_e, delta, s_dot, s_dot / point.ratio, point.ratio_rate * s_dot / point.ratio)
+
+
 def control_law(
     x,
     y,

@@ -29,7 +29,7 @@ from __future__ import annotations
 from pythonfmu import Fmi2Slave
 from pythonfmu.enums import Fmi2Status
 
-from auvsync_core.control import Gains, control_law
+from auvsync_core.control import Gains, control_law, guidance
 from controller_fmu.path_parameters import N_POLY, path_from_parameters
 from fmu_support.coefficients import COEFFICIENTS, parameters_of
 from fmu_support.declare import Var, register
@@ -102,12 +102,18 @@ VARIABLES = COEFFICIENTS + GAINS + PATH + (
 
 _OUTPUT_FIELDS = ("F", "Gamma", "s_dot", "xi_dot", "s_e", "y_e", "psi_e", "delta", "r_d")
 
+#: Outputs that do not depend on u_d: what the synchronisation reads before
+#: it sends u_d back.  Read alone they cost only the guidance part of the law
+#: (``_refresh_light``), so a fleet step evaluates the whole law once.
+LIGHT_OUTPUTS = ("lam", "s", "xi", "path_ratio", "s_dot", "xi_dot", "path_ratio_dot", "s_e", "y_e", "psi_e", "delta")
+
 
 class AuvsyncController(AuvsyncMetadata, Fmi2Slave):
     """Path-following controller with helmsman LOS guidance (Xiang et al. 2012, Section 2)."""
 
     description = "Lyapunov/backstepping path-following controller for an underactuated AUV"
     lazy_outputs = True
+    light_outputs = LIGHT_OUTPUTS
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
@@ -131,6 +137,15 @@ class AuvsyncController(AuvsyncMetadata, Fmi2Slave):
         self._params = parameters_of(self)
         self._gains = Gains(**{v.name: getattr(self, v.name) for v in GAINS})
         self._path = path_from_parameters({v.name: getattr(self, v.name) for v in PATH})
+        self._point_cache = (None, None)
+
+    def _target_point(self):
+        """The path at the virtual target, evaluated once per value of lambda."""
+        lam, point = self._point_cache
+        if lam != self._lam or point is None:
+            point = self._path.at(self._lam)
+            self._point_cache = (self._lam, point)
+        return point
 
     def enter_initialization_mode(self):
         self._in_init = True
@@ -165,7 +180,7 @@ class AuvsyncController(AuvsyncMetadata, Fmi2Slave):
         total = self.speed_mode == 1 and self.u_d > 0.0  # a total speed of zero is no reference
         out = control_law(
             self.x, self.y, self.psi, self.u, self.v, self.r,
-            self._path.at(self._lam), self.u_d, self.u_d_dot, 0.0, self._params, self._gains,
+            self._target_point(), self.u_d, self.u_d_dot, 0.0, self._params, self._gains,
             track_total_speed=total,
         )
         for name in _OUTPUT_FIELDS:
@@ -180,6 +195,15 @@ class AuvsyncController(AuvsyncMetadata, Fmi2Slave):
             self.Gamma_dot = 0.0
         self._lam_dot = out.lam_dot
         self._dirty = False
+
+    def _refresh_light(self):
+        """The outputs of :data:`LIGHT_OUTPUTS` for the current state inputs; the commands stay stale."""
+        if (self._stale and self._in_init) or self._path is None or self.u * self.u + self.v * self.v <= 0.0:
+            self._refresh()  # (re)start, not initialised, or at rest: the full refresh handles it
+            return
+        g = guidance(self.x, self.y, self.psi, self.u, self.v, self._target_point(), self._params, self._gains)
+        self.s_e, self.y_e, self.psi_e, self.delta, self.s_dot, self.xi_dot, self.path_ratio_dot = g
+        # lam, s, xi and path_ratio were published at the end of the last step
 
     def _hold_still(self, why):
         self.log(f"{self.instance_name}: {why}", Fmi2Status.warning)
@@ -215,7 +239,7 @@ class AuvsyncController(AuvsyncMetadata, Fmi2Slave):
         self.lam = self._lam
         self.s = self._s
         self.xi = self._xi
-        self.path_ratio = self._path.at(self._lam).ratio
+        self.path_ratio = self._target_point().ratio
 
     _INTERNAL = ("_lam", "_s", "_xi", "_lam_dot", "_F_prev", "_Gamma_prev", "_h_prev", "_rates_prev", "_dirty")
 

@@ -12,6 +12,7 @@ This module is bundled into every FMU under a name unique to that FMU.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from operator import attrgetter
 from typing import Optional
 
 from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Variability, Integer, Real
@@ -79,6 +80,15 @@ def register(slave, variables) -> None:
     ``slave._refresh()`` first.  Hosts may set parameters during
     initialisation mode (FMI 2.0 allows it for fixed parameters), so a slave
     rebuilds what it derives from them when it finds ``_stale``.
+    A lazy slave may also name, in ``light_outputs``, outputs that a cheaper
+    ``_refresh_light()`` computes: a read of only those outputs (and of
+    inputs or parameters) calls it instead of ``_refresh()``; it must leave
+    ``_dirty`` set while the other outputs are stale.
+
+    The vectorised FMI calls (``get_real``, ``set_real``, ``get_integer``,
+    ``set_integer``) of the slave are replaced by :class:`FastAccess`, which
+    moves values through tables built here from the same declarations; the
+    per-variable getters and setters stay registered for the FMU state.
     """
     lazy = getattr(slave, "lazy_outputs", False)
     for var in variables:
@@ -113,6 +123,7 @@ def register(slave, variables) -> None:
                 setter=setter,
             )
         )
+    FastAccess(slave, variables).install()
 
 
 def _lazy_getter(slave, name):
@@ -139,3 +150,136 @@ def _int_setter(slave, name):
         setattr(slave, name, int(value))
 
     return set_
+
+
+#: Largest number of distinct value-reference lists whose plans are kept per
+#: slave and call kind (a master asks for the same few lists at every step).
+_PLAN_CACHE = 256
+
+
+class FastAccess:
+    """The slave's vectorised FMI calls, moved through precomputed tables.
+
+    pythonfmu's ``Fmi2Slave.get_real`` looks every value reference up in its
+    variable table, checks its type and calls one Python getter per value
+    (and ``set_real`` one setter per value).  Here each distinct list of
+    value references a host passes is turned once into a *plan* - an
+    ``operator.attrgetter`` of the attribute names for a get; the names and
+    the lazy-output flags for a set - and later calls with the same list
+    run the plan: one refresh of stale outputs at most, then the values move
+    in C (``attrgetter``, ``dict.update``), with no Python call per value.
+
+    Semantics are those of :func:`register`'s getters and setters: a get
+    refreshes a lazy slave's outputs only when it reads an output while
+    ``_dirty``; setting an input sets ``_dirty``, a parameter also
+    ``_stale``; Integer variables hold ints.  A value reference of another
+    type, or an unknown one, raises the ``TypeError``/``KeyError`` pythonfmu
+    raises.  Attributes are written into the instance ``__dict__``, so a
+    variable must be a plain attribute (not a property): checked here.
+    """
+
+    def __init__(self, slave, variables):
+        self.slave = slave
+        self.lazy = getattr(slave, "lazy_outputs", False)
+        light = frozenset(getattr(slave, "light_outputs", ()))
+        cls = type(slave)
+        self.kind = {}
+        self.name = {}
+        self.role = {}
+        for vr, var in slave.vars.items():
+            self.name[vr] = var.local_name
+            self.kind[vr] = "Integer" if isinstance(var, Integer) else "Real" if isinstance(var, Real) else "other"
+        declared = {v.name: v for v in variables}
+        for vr, name in self.name.items():
+            if isinstance(getattr(cls, name, None), property):
+                raise TypeError(f"variable {name}: a property cannot be moved through FastAccess's tables")
+            var = declared.get(name)
+            if var is None:
+                self.role[vr] = "other"  # registered outside the declarations: plain attribute
+            elif var.causality == "output":
+                self.role[vr] = "light" if name in light else "output"
+            else:
+                self.role[vr] = var.causality
+        self.plans = {"Real": ({}, {}), "Integer": ({}, {})}
+
+    def install(self) -> None:
+        """Bind the fast calls on the instance (the C wrapper looks them up there)."""
+        s = self.slave
+        s.get_real = self.getter("Real")
+        s.set_real = self.setter("Real")
+        s.get_integer = self.getter("Integer")
+        s.set_integer = self.setter("Integer")
+
+    # --- plans ----------------------------------------------------------------
+    def _check(self, vrs, kind):
+        for vr in vrs:
+            if self.kind[vr] != kind:  # KeyError for an unknown value reference, as pythonfmu
+                raise TypeError(f"Variable with valueReference={vr} is not of type {kind}!")
+
+    def _get_plan(self, vrs, kind):
+        self._check(vrs, kind)
+        names = [self.name[vr] for vr in vrs]
+        roles = {self.role[vr] for vr in vrs}
+        refresh = None
+        if self.lazy and "output" in roles:
+            refresh = self.slave._refresh
+        elif self.lazy and "light" in roles:
+            refresh = self.slave._refresh_light
+        # Integer variables hold ints (their setters convert), so neither kind
+        # needs a conversion on the way out.
+        if not names:
+            return refresh, None, 0
+        return refresh, attrgetter(*names), len(names)
+
+    def _set_plan(self, vrs, kind):
+        self._check(vrs, kind)
+        names = tuple(self.name[vr] for vr in vrs)
+        roles = {self.role[vr] for vr in vrs}
+        dirty = self.lazy and bool(roles & {"input", "parameter"})
+        stale = self.lazy and "parameter" in roles
+        return names, dirty, stale
+
+    # --- the calls -------------------------------------------------------------
+    def getter(self, kind):
+        plans = self.plans[kind][0]
+        slave = self.slave
+        make = self._get_plan
+
+        def get(vrs):
+            key = tuple(vrs)
+            plan = plans.get(key)
+            if plan is None:
+                plan = make(key, kind)
+                if len(plans) < _PLAN_CACHE:
+                    plans[key] = plan
+            refresh, fetch, n = plan
+            if refresh is not None and slave._dirty:
+                refresh()
+            if n > 1:
+                return list(fetch(slave))
+            return [fetch(slave)] if n else []
+
+        return get
+
+    def setter(self, kind):
+        plans = self.plans[kind][1]
+        slave = self.slave
+        make = self._set_plan
+        store = slave.__dict__
+        convert = float if kind == "Real" else int
+
+        def set_(vrs, values):
+            key = tuple(vrs)
+            plan = plans.get(key)
+            if plan is None:
+                plan = make(key, kind)
+                if len(plans) < _PLAN_CACHE:
+                    plans[key] = plan
+            names, dirty, stale = plan
+            store.update(zip(names, map(convert, values)))
+            if dirty:
+                slave._dirty = True
+                if stale:
+                    slave._stale = True
+
+        return set_
