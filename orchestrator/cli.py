@@ -4,6 +4,7 @@
     auvsync validate [DIR]
     auvsync run SCENARIO [--out DIR] [--stop-time T] [--step H]
                 [--master gauss-seidel|jacobi] [--engine cosim|reference]
+                [--output-interval T] [--format parquet|csv]
                 [--plot] [--quiet]
     auvsync scenarios
     auvsync export-ssp SCENARIO OUT.ssp
@@ -36,12 +37,16 @@ def _parser() -> argparse.ArgumentParser:
 
     r = sub.add_parser("run", help="run a built-in scenario (by name) or a TOML scenario file")
     r.add_argument("scenario")
-    r.add_argument("--out", type=Path, default=Path("out"), help="folder for results.csv and summary.json (default: out/)")
+    r.add_argument("--out", type=Path, default=Path("out"), help="folder for the results and summary.json (default: out/)")
     r.add_argument("--stop-time", type=float, default=None, help="override the scenario's stop time [s]")
     r.add_argument("--step", type=float, default=None, help="override the communication step [s]")
     r.add_argument("--master", choices=("gauss-seidel", "jacobi"), default=None)
     r.add_argument("--engine", choices=("cosim", "reference"), default="cosim")
     r.add_argument("--fmus", type=Path, default=DEFAULT_FMU_DIR, help="folder of built FMUs (built when missing)")
+    r.add_argument("--output-interval", type=float, default=None, metavar="T",
+                   help="record every T seconds of simulated time, a multiple of the step (default: every step)")
+    r.add_argument("--format", choices=("parquet", "csv"), default="parquet",
+                   help="results file: results.parquet/ (default) or results.csv; load either with orchestrator.results.load_results")
     r.add_argument("--plot", action="store_true", help="also write PNG figures into the output folder")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
 
@@ -158,14 +163,14 @@ def main(argv=None) -> int:
         from .run import RunSettings, run_scenario
         from .scenario import ScenarioError, load_scenario
 
-        for flag, value in (("--stop-time", args.stop_time), ("--step", args.step)):
+        for flag, value in (("--stop-time", args.stop_time), ("--step", args.step), ("--output-interval", args.output_interval)):
             if value is not None and not (value > 0 and value < float("inf")):
                 return _error(f"{flag} must be a positive finite number, got {value}")
         try:
             scenario = load_scenario(args.scenario)
         except ScenarioError as err:
             return _error(str(err))
-        settings = RunSettings(args.engine, args.master, args.stop_time, args.step)
+        settings = RunSettings(args.engine, args.master, args.stop_time, args.step, args.output_interval, args.format)
         bar = None if args.quiet else ProgressBar(sys.stderr)
         try:
             results, summary = run_scenario(scenario, settings, args.out, args.fmus, progress=bar)
@@ -176,7 +181,9 @@ def main(argv=None) -> int:
                 bar.close()
             print(f"auvsync: run failed: {err}", file=sys.stderr)
             if err.partial is not None:
-                print(f"auvsync: results up to t = {err.partial.time[-1]:g} s written to {args.out / 'results.csv'}", file=sys.stderr)
+                from .results import results_path
+
+                print(f"auvsync: results up to t = {err.partial.time[-1]:g} s written to {results_path(args.out)}", file=sys.stderr)
             return 1
         if bar is not None:
             bar.close()
@@ -193,7 +200,7 @@ def main(argv=None) -> int:
                   + ", ".join(f"{x:.4f}" for x in final["u_d"]) + " m/s")
         for ph in summary.get("phases", []):
             print(f"  formation phase {ph['t_start']:g}-{ph['t_end']:g} s: error {ph['formation_error_abs_max']:.2e} m")
-        print(f"results: {args.out / 'results.csv'}, {args.out / 'summary.json'}")
+        print(f"results: {results.path}, {args.out / 'summary.json'}")
         if args.plot:
             from .plots import plot_run
 

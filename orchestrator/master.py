@@ -42,6 +42,8 @@ import numpy as np
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2True
 
+from .results import MemorySink
+
 MASTERS = ("gauss-seidel", "jacobi")
 
 
@@ -80,6 +82,7 @@ class Results:
 
     names: list
     time: np.ndarray
+    #: shape (len(time), len(names)); None when the rows went to a sink (see CoSimulation.run)
     values: np.ndarray
     wall_time_s: float = 0.0
     #: time inside the FMUs' doStep calls [s]
@@ -324,7 +327,16 @@ class CoSimulation:
         return [conns[i] for i in sorted(order, key=lambda i: (level[i], first_seen[(level[i], pair[i])]))]
 
     # --- run ----------------------------------------------------------------
-    def run(self, stop_time: float, step_size: float, master: str = "gauss-seidel", start_time: float = 0.0, progress=None) -> Results:
+    def run(self, stop_time: float, step_size: float, master: str = "gauss-seidel", start_time: float = 0.0, progress=None,
+            sink=None) -> Results:
+        """Run from ``start_time`` to ``stop_time`` with communication step ``step_size``.
+
+        Without a ``sink`` every row is kept in memory and returned in the
+        Results.  With one (see :mod:`orchestrator.results`), the rows go to
+        it: only the communication points it asks for are read and handed
+        over, and the returned Results carry the times of those rows, no
+        values (``values`` is None) and the timings.
+        """
         if master not in MASTERS:
             raise ValueError(f"master must be one of {MASTERS}, got {master!r}")
         if not (step_size > 0.0 and math.isfinite(step_size)):
@@ -343,10 +355,16 @@ class CoSimulation:
             jacobi_transfers = self._transfers(loaded, self.connections)
             signals = self._signal_writers(loaded)
             rec_names, recorders = self._recorders(loaded)
-            values = np.empty((n_steps + 1, len(rec_names)))
             times = start_time + step_size * np.arange(n_steps + 1)
+            out = sink if sink is not None else MemorySink()
+            wanted = out.open(rec_names, times)
+            record_at = np.ones(n_steps + 1, dtype=bool) if wanted is None else np.isin(np.arange(n_steps + 1), wanted)
+            recorded = np.flatnonzero(record_at)
+            row = np.empty(len(rec_names))
             _in_order(transfers)
-            self._record(recorders, values[0])
+            if record_at[0]:
+                self._record(recorders, row)
+                out.write(0, float(times[0]), row)
             rows = 1
             steppers = [(x, x.c_step, x.fmu.component) for x in loaded]
             fmu_time = transfer_time = record_time = 0.0
@@ -368,8 +386,10 @@ class CoSimulation:
                     _all_at_once(jacobi_transfers)
                 t2 = perf()
                 transfer_time += t2 - t1
-                self._record(recorders, values[k + 1])
-                record_time += perf() - t2
+                if record_at[k + 1]:
+                    self._record(recorders, row)
+                    out.write(k + 1, float(times[k + 1]), row)
+                    record_time += perf() - t2
                 rows = k + 2
                 if progress is not None and (k & 63) == 0:
                     progress(k + 1, n_steps)
@@ -378,14 +398,23 @@ class CoSimulation:
         except CoSimulationError as err:
             partial = None
             if rows:
-                partial = Results(rec_names, times[:rows].copy(), values[:rows].copy(), _time.perf_counter() - wall0, 0.0, rows - 1)
+                partial = Results(rec_names, *self._kept(out, sink, recorded, times, rows), _time.perf_counter() - wall0, 0.0, rows - 1)
             self._free(loaded)
             raise CoSimulationError(str(err), partial) from None
         except BaseException:
             self._free(loaded)
             raise
         self._free(loaded)
-        return Results(rec_names, times, values, _time.perf_counter() - wall0, fmu_time, n_steps, transfer_time, record_time, loop_time)
+        kept_times, kept_values = self._kept(out, sink, recorded, times, n_steps + 1)
+        return Results(rec_names, kept_times, kept_values, _time.perf_counter() - wall0, fmu_time, n_steps, transfer_time, record_time,
+                       loop_time)
+
+    @staticmethod
+    def _kept(out, sink, recorded, times, rows):
+        """(times, values) of the rows recorded among the first ``rows`` communication points."""
+        if sink is None:
+            return out.kept()
+        return times[recorded[recorded < rows]], None
 
     def _instantiate(self):
         unzipped = {}

@@ -57,7 +57,16 @@ def _coordinate_unit(scenario) -> str:
 
 
 def plot_run(results, scenario, out_dir: Path, coordinate_unit: str = "") -> list:
-    """Write the figures into ``out_dir``; returns their paths."""
+    """Write the figures into ``out_dir``; returns their paths.
+
+    ``results``: a run's folder (read with :func:`orchestrator.results.load_results`,
+    only the columns drawn), or anything with ``time`` and ``column(name)``
+    (in-memory Results, a RunView).
+    """
+    if isinstance(results, (str, Path)):
+        from .results import RunView
+
+        results = RunView(results)
     plt = _pyplot()
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)

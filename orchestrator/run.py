@@ -1,4 +1,10 @@
-"""Run a scenario with either engine and write ``results.csv`` and ``summary.json``.
+"""Run a scenario with either engine and write its results and ``summary.json``.
+
+Results are streamed to the output folder while the run goes
+(:mod:`orchestrator.results`: ``results.parquet/`` by default, ``results.csv``
+on request), every ``output_interval`` seconds of simulated time; the
+summary is computed from the communication points it needs at full rate
+(the last one and the end of each formation phase), kept in memory.
 
 * ``cosim``: the built FMUs wired by :mod:`orchestrator.master` - one vehicle
   FMU and one controller FMU per vehicle.
@@ -22,6 +28,7 @@ from controller_fmu.path_parameters import parameters_from_path
 from . import build
 from .master import Connection, CoSimulation, CoSimulationError, Instance, Results
 from .reference import simulate
+from .results import MemorySink, ResultWriter, RunView, Tee, output_every
 from .scenario import formation_offsets
 
 ENGINES = ("cosim", "reference")
@@ -35,6 +42,10 @@ class RunSettings:
     master: str | None = None
     stop_time: float | None = None
     step_size: float | None = None
+    #: simulated seconds between recorded rows (None: every communication point)
+    output_interval: float | None = None
+    #: "parquet" or "csv" (orchestrator.results.FORMATS)
+    format: str = "parquet"
 
 
 def fmu_paths(fmu_dir: Path, n_vehicles: int | None = None) -> dict:
@@ -124,11 +135,12 @@ def system(scenario, fmus: dict):
     return instances, connections, fixed, signals
 
 
-def run_cosim(scenario, fmu_dir, master, stop_time, step_size, progress=None) -> Results:
+def run_cosim(scenario, fmu_dir, master, stop_time, step_size, progress=None, sink=None) -> Results:
+    """The co-simulation of ``scenario``; rows to ``sink`` if given (see CoSimulation.run), else in memory."""
     fmus = fmu_paths(fmu_dir, len(scenario.vehicles) if scenario.fleet else None)
     instances, connections, fixed, signals = system(scenario, fmus)
     sim = CoSimulation(instances, connections, fixed, signals=signals)
-    return sim.run(stop_time, step_size, master, progress=progress)
+    return sim.run(stop_time, step_size, master, progress=progress, sink=sink)
 
 
 def desired_speeds(results: Results, scenario) -> np.ndarray:
@@ -182,9 +194,7 @@ def formation_phases(results: Results, scenario) -> list:
         t_end = min(t_end, t_stop)
         if ph.t_start > t_stop:
             break
-        row = int(np.argmin(np.abs(results.time - t_end)))
-        if results.time[row] > t_end + 1e-9 and row > 0:
-            row -= 1
+        row = _row_at(results.time, t_end)
         out.append({
             "t_start": ph.t_start,
             "t_end": t_end,
@@ -192,6 +202,24 @@ def formation_phases(results: Results, scenario) -> list:
             "formation_error_abs_max": float(errors[row]),
         })
     return out
+
+
+def _row_at(times, t) -> int:
+    """The last row at or before t (to 1e-9 s; the first row if t is before it)."""
+    return max(int(np.searchsorted(times, t + 1e-9, side="right")) - 1, 0)
+
+
+def summary_steps(scenario, times) -> np.ndarray:
+    """The communication points :func:`summarise` reads: the last one and the end of each formation phase.
+
+    Recorded at full rate whatever the output interval, so the summary of a
+    run does not depend on it.
+    """
+    steps = {len(times) - 1}
+    if scenario.fleet and scenario.sync.schedule:
+        for ph in scenario.sync.schedule[1:]:  # a phase ends where the next starts; the last one at the stop time
+            steps.add(_row_at(times, min(ph.t_start, float(times[-1]))))
+    return np.array(sorted(steps))
 
 
 def summarise(results: Results, scenario, settings: RunSettings, stop_time, step_size, master) -> dict:
@@ -269,28 +297,41 @@ def write_summary(summary: dict, out_dir: Path) -> Path:
 
 
 def run_scenario(scenario, settings: RunSettings, out_dir: Path, fmu_dir: Path, progress=None):
-    """Run, write both files, return (results, summary).
+    """Run, stream the results into ``out_dir``, write the summary; return (results, summary).
 
-    If the co-simulation fails part-way, what was computed is written first
-    and the error is raised again.
+    ``results`` is a :class:`orchestrator.results.RunView` of what was
+    written (columns load on demand).  If the co-simulation fails part-way,
+    the rows computed so far are on disk and the error is raised again, its
+    ``partial`` holding the times written.
     """
     exp = scenario.experiment
     stop_time = settings.stop_time if settings.stop_time is not None else exp.stop_time
     step_size = settings.step_size if settings.step_size is not None else exp.step_size
     master = settings.master or exp.master
     out_dir = Path(out_dir)
-    if settings.engine == "cosim":
-        try:
-            results = run_cosim(scenario, fmu_dir, master, stop_time, step_size, progress)
-        except CoSimulationError as err:
-            if err.partial is not None and err.partial.steps >= 0 and len(err.partial.time):
-                write_results(err.partial, out_dir)
-            raise
-    elif settings.engine == "reference":
-        results = simulate(scenario, stop_time, step_size, progress=progress)
-    else:
+    if settings.engine not in ENGINES:
         raise ValueError(f"engine must be one of {ENGINES}, got {settings.engine!r}")
-    write_results(results, out_dir)
-    summary = summarise(results, scenario, settings, stop_time, step_size, master)
+    writer = ResultWriter(out_dir, settings.format, output_every(settings.output_interval, step_size))
+    if settings.engine == "cosim":
+        at_full_rate = MemorySink(lambda times: summary_steps(scenario, times))
+        with writer:
+            try:
+                run = run_cosim(scenario, fmu_dir, master, stop_time, step_size, progress, sink=Tee(writer, at_full_rate))
+            except CoSimulationError as err:
+                writer.close()
+                partial = None
+                if writer.rows_written:
+                    partial = Results(writer.names, np.array([writer.last_time]), None, steps=err.partial.steps if err.partial else 0)
+                raise CoSimulationError(str(err), partial) from None
+        t, v = at_full_rate.kept()
+        for_summary = Results(at_full_rate.names, t, v, run.wall_time_s, run.fmu_time_s, run.steps, run.transfer_time_s,
+                              run.record_time_s, run.loop_time_s)
+    else:
+        for_summary = simulate(scenario, stop_time, step_size, progress=progress)
+        with writer:
+            rows = writer.open(for_summary.names, for_summary.time)
+            for k in rows:
+                writer.write(int(k), float(for_summary.time[k]), for_summary.values[k])
+    summary = summarise(for_summary, scenario, settings, stop_time, step_size, master)
     write_summary(summary, out_dir)
-    return results, summary
+    return RunView(out_dir), summary

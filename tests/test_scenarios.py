@@ -10,6 +10,7 @@ import pytest
 from auvsync_core.ops import array_ops
 from orchestrator.cli import main
 from orchestrator.reference import simulate
+from orchestrator.results import load_results
 from orchestrator.run import RunSettings, run_cosim, run_scenario
 from orchestrator.scenario import load_scenario
 
@@ -39,7 +40,7 @@ def test_builtin_scenario_converges(name, engine, fmu_dir, tmp_path):
     for key in ("scenario", "engine", "master", "n_vehicles", "stop_time", "step_size", "wall_time_s", "final"):
         assert key in on_disk
     assert on_disk["stop_time"] == pytest.approx(sc.experiment.stop_time)
-    header = (tmp_path / "results.csv").read_text().splitlines()[0].split(",")
+    header = list(load_results(tmp_path).columns)
     assert header[:3] == ["time", "auv1_ctrl.F", "auv1_ctrl.Gamma"] or "auv1.x" in header
     # the start really is 5 m off the path (at its closest point) with a heading error of at least pi/4
     v = sc.vehicles[0]
@@ -150,5 +151,4 @@ def test_cli_run_writes_results(tmp_path, fmu_dir, capsys):
     assert code == 0
     s = json.loads((tmp_path / "summary.json").read_text())
     assert s["master"] == "jacobi" and s["step_size"] == 0.02 and s["stop_time"] == pytest.approx(2.0)
-    rows = (tmp_path / "results.csv").read_text().splitlines()
-    assert len(rows) == 1 + 101
+    assert len(load_results(tmp_path)) == 101
