@@ -1,115 +1,310 @@
-"""Benchmark (not a test): prints wall times of the co-simulation and the reference.
+"""Benchmark (not a test): the figures of issue 10's table, for this tree and optionally another one.
 
-    python benchmarks/bench.py [--steps N]
+    python benchmarks/bench.py [--before DIR] [--quick] [--sizes 4 16 64 128 256] [--horizon 2]
 
-Single vehicle: N steps (default 10,000) at h = 0.01 s of the built-in
-``circle`` scenario.  It reports the co-simulation wall time, the reference
-simulator's wall time, the time spent inside the FMUs' doStep calls versus
-the rest of the master (input/output transfers, recording, loop), and, for
-comparison, the cost of the slave bodies called directly in Python.
+Every figure is measured in a fresh subprocess (so peak memory is the
+measurement's own), with the tree's own sources and FMUs: ``--before DIR``
+runs the same measurements on another checkout (e.g. a worktree of the
+commit before the change) and prints both columns and their ratio.
+
+Figures (ring fleets of ``orchestrator.scenario.ring_fleet``, h = 0.01 s,
+Gauss-Seidel):
+
+* cost per FMU-step: wall time of the stepping loop / (FMUs x steps), per N;
+* set-up: wall time from ``run_cosim`` to the first step (model
+  descriptions, instantiation, initialisation; FMUs already built) and the
+  size of ``AuvsyncSync<N>.fmu``;
+* one vehicle (``circle``) and ``case1``: co-simulation time per step against
+  the plain-Python cost of the same FMU bodies called directly (vehicle RK4
+  with ramped inputs, the control law, the consensus speed command), and the
+  ratio; with results recorded at every step, and (this tree) every 0.1 s;
+* case1's results: rows x columns, size on disk, peak RSS of the run;
+* 450 s of 64 vehicles with ``--output-interval 0.1``: peak RSS, results on
+  disk (``--quick`` skips it, and runs shorter horizons).
+
+Single runs on a shared machine: treat differences under ~20 % as noise.
 """
 
 from __future__ import annotations
 
 import argparse
-import statistics
+import json
+import os
+import resource
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path[:0] = [str(ROOT / "src"), str(ROOT)]
-
-from orchestrator.reference import simulate  # noqa: E402
-from orchestrator.run import fmu_paths, run_cosim  # noqa: E402
-from orchestrator.scenario import load_scenario, ring_fleet  # noqa: E402
+HERE = Path(__file__).resolve()
+THIS_ROOT = HERE.parent.parent
 
 
-def single_vehicle(steps: int, repeats: int = 3) -> None:
-    sc = load_scenario("circle")
-    h = 0.01
-    T = steps * h
-    fmu_dir = ROOT / "fmus"
-    fmu_paths(fmu_dir)
-    cos = [run_cosim(sc, fmu_dir, "gauss-seidel", T, h) for _ in range(repeats)]
-    wall = statistics.median(r.wall_time_s for r in cos)
-    inside = statistics.median(r.fmu_time_s for r in cos)
-    transfer = statistics.median(r.transfer_time_s for r in cos)
-    record = statistics.median(r.record_time_s for r in cos)
-    refs = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        simulate(sc, T, h)
-        refs.append(time.perf_counter() - t0)
-    ref = statistics.median(refs)
-    fmu_steps = 2 * steps
-    print(f"single vehicle, {steps} steps of h = {h} s ({T:g} s simulated), median of {repeats}")
-    print(f"  co-simulation wall time       {wall:8.3f} s   ({wall / T * 1e3:.2f} ms per simulated s)")
-    print(f"  reference (solve_ivp) wall    {ref:8.3f} s   (ratio cosim/reference {wall / ref:.2f})")
-    loop = inside + transfer + record
-    print(f"  inside FMU doStep             {inside:8.3f} s   ({inside / fmu_steps * 1e6:.1f} us per FMU-step)")
-    print(f"  get/set of connections        {transfer:8.3f} s   ({transfer / fmu_steps * 1e6:.1f} us per FMU-step;"
-          " includes the controller's on-demand evaluation of the law)")
-    print(f"  recording (getReal)           {record:8.3f} s   ({record / fmu_steps * 1e6:.1f} us per FMU-step)")
-    print(f"  rest of the master            {wall - loop:8.3f} s   (instantiation, initialisation, loop overhead)")
-    _bodies(sc, h)
+# --- measurements (run in a subprocess with the tree under test first on sys.path) ---------
+def _setup(root: Path):
+    sys.path[:0] = [str(root / "src"), str(root)]
 
 
-def _bodies(sc, h, n=5000):
-    """The Python bodies of the slaves, called directly (no FMI layer)."""
+def _peak_rss_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def _has_sink(run_cosim) -> bool:
+    import inspect
+
+    return "sink" in inspect.signature(run_cosim).parameters
+
+
+def m_fleet(root, n, horizon):
+    """Cost per FMU-step and set-up time of a ring fleet of n vehicles."""
+    from orchestrator import build
+    from orchestrator.run import fmu_paths, run_cosim
+    from orchestrator.scenario import ring_fleet
+
+    fmu_dir = root / "fmus"
+    t0 = time.perf_counter()
+    paths = fmu_paths(fmu_dir, n)
+    built = time.perf_counter() - t0
+    sc = ring_fleet(n, horizon, 0.01)
+    t0 = time.perf_counter()
+    res = run_cosim(sc, fmu_dir, "gauss-seidel", horizon, 0.01)
+    total = time.perf_counter() - t0
+    n_fmu = 2 * n + 1
+    out = {
+        "n": n,
+        "fmu_step_us": res.loop_time_s / (n_fmu * res.steps) * 1e6,
+        "setup_s": total - res.loop_time_s,
+        "sync_fmu_mb": paths["sync"].stat().st_size / 1e6,
+        "build_or_check_s": built,
+        "peak_rss_mb": _peak_rss_mb(),
+    }
+    del build
+    return out
+
+
+def _bodies_us(sc, repeats=3000):
+    """Plain-Python cost of one step of the scenario's FMU bodies (no FMI layer) [us]."""
     from auvsync_core.control import control_law
-    from auvsync_core.vehicle_model import integrate_held_inputs
+    from auvsync_core.vehicle_model import integrate_linear_inputs
 
-    v = sc.vehicles[0]
-    state = (v.x0, v.y0, v.psi0, v.u0, v.v0, v.r0)
-    point = v.path.at(v.lambda0)
-    t0 = time.perf_counter()
-    for _ in range(n):
-        integrate_held_inputs(state, 10.0, 1.0, sc.vehicle, h, 0.01)
-    veh = (time.perf_counter() - t0) / n
-    t0 = time.perf_counter()
-    for _ in range(n):
-        control_law(*state, point, 1.0, 0.0, 0.0, sc.vehicle, sc.gains)
-    ctrl = (time.perf_counter() - t0) / n
-    print(f"  plain-Python bodies: vehicle RK4 step {veh * 1e6:.1f} us, control law {ctrl * 1e6:.1f} us")
-
-
-def fleet(sizes, horizon: float) -> None:
-    """Ring fleets: wall time per simulated second and the split of the per-FMU-step cost."""
-    h = 0.01
-    fmu_dir = ROOT / "fmus"
-    print(f"\nring fleets, {horizon:g} s simulated at h = {h} s (co-simulation) / rtol 1e-10 (reference)")
-    print(f"{'N':>4} {'FMUs':>5} {'cosim s/sim-s':>14} {'ref s/sim-s':>12} {'doStep us':>10} {'get/set us':>11} {'record us':>10} {'master us':>10}")
-    for n in sizes:
-        sc = ring_fleet(n, horizon, h)
-        fmu_paths(fmu_dir, n)
-        res = run_cosim(sc, fmu_dir, "gauss-seidel", horizon, h)
+    per = 0.0
+    for v in sc.vehicles:
+        state = (v.x0, v.y0, v.psi0, v.u0, v.v0, v.r0)
+        point = v.path.at(v.lambda0)
         t0 = time.perf_counter()
-        simulate(sc, horizon, h)
-        ref = time.perf_counter() - t0
-        n_fmu = 2 * n + 1
-        fmu_steps = n_fmu * res.steps
-        loop = res.fmu_time_s + res.transfer_time_s + res.record_time_s
-        master = res.loop_time_s - loop
-        print(f"{n:>4} {n_fmu:>5} {res.loop_time_s / horizon:>14.3f} {ref / horizon:>12.3f} "
-              f"{res.fmu_time_s / fmu_steps * 1e6:>10.1f} {res.transfer_time_s / fmu_steps * 1e6:>11.1f} "
-              f"{res.record_time_s / fmu_steps * 1e6:>10.1f} {master / fmu_steps * 1e6:>10.1f}")
-    print("  cosim s/sim-s: time of the stepping loop (without instantiation) per simulated second")
-    print("  per FMU-step: inside doStep; get/set of connections (pythonfmu and the FMUs' on-demand")
-    print("  evaluation of their outputs); recording; master bookkeeping (Python loop) - each divided")
-    print("  by (number of FMUs x steps)")
+        for _ in range(repeats):
+            integrate_linear_inputs(state, 10.0, 0.5, 1.0, -0.2, sc.vehicle, 0.01, 0.01)
+            control_law(*state, point, 1.0, 0.0, 0.0, sc.vehicle, sc.gains)
+            point = v.path.at(v.lambda0)  # the controller's step evaluates its path at the new lambda
+        per += (time.perf_counter() - t0) / repeats
+    if sc.fleet:
+        per += _consensus_us(sc, repeats)
+    return per * 1e6
+
+
+def _consensus_us(sc, repeats):
+    from auvsync_core import consensus
+
+    n = len(sc.vehicles)
+    graph = sc.sync.graph
+    neighbours = graph.neighbours()
+    bands = list(sc.sync.bands)
+    rho = [v.rho for v in sc.vehicles]
+    xi = [0.1 * i for i in range(n)]
+    ones = [1.0] * n
+    zeros = [0.0] * n
+    t0 = time.perf_counter()
+    for _ in range(repeats):
+        consensus.speed_command(xi, ones, ones, zeros, zeros, zeros, rho, bands, lambda x: consensus.laplacian_apply(neighbours, x))
+    return (time.perf_counter() - t0) / repeats
+
+
+def m_ratio(root, name, horizon):
+    """Co-simulation per step against the bodies' plain-Python cost, for a built-in scenario."""
+    from orchestrator.run import fmu_paths, run_cosim
+    from orchestrator.scenario import load_scenario
+
+    sc = load_scenario(name)
+    fmu_dir = root / "fmus"
+    fmu_paths(fmu_dir, len(sc.vehicles) if sc.fleet else None)
+    res = run_cosim(sc, fmu_dir, "gauss-seidel", horizon, 0.01)
+    out = {"name": name, "cosim_us": res.loop_time_s / res.steps * 1e6, "bodies_us": _bodies_us(sc),
+           "record_us": res.record_time_s / res.steps * 1e6}
+    if _has_sink(run_cosim):
+        from orchestrator.results import ResultWriter
+
+        with tempfile.TemporaryDirectory() as tmp, ResultWriter(tmp, "parquet", 10) as writer:
+            sparse = run_cosim(sc, fmu_dir, "gauss-seidel", horizon, 0.01, sink=writer)
+        out["cosim_sparse_us"] = sparse.loop_time_s / sparse.steps * 1e6
+    return out
+
+
+def _dir_size(path: Path) -> int:
+    if path.is_file():
+        return path.stat().st_size
+    return sum(p.stat().st_size for p in path.rglob("*") if p.is_file())
+
+
+def m_run(root, name, stop_time, interval):
+    """A whole `run` through the CLI: results on disk and peak RSS."""
+    from orchestrator.cli import main
+
+    with tempfile.TemporaryDirectory() as tmp:
+        args = ["run", name, "--out", tmp, "--quiet"]
+        if stop_time is not None:
+            args += ["--stop-time", str(stop_time)]
+        if interval is not None:
+            args += ["--output-interval", str(interval)]
+        t0 = time.perf_counter()
+        with open(os.devnull, "w") as null:
+            saved, sys.stdout = sys.stdout, null
+            try:
+                code = main(args)
+            finally:
+                sys.stdout = saved
+        wall = time.perf_counter() - t0
+        if code != 0:
+            raise RuntimeError(f"auvsync {' '.join(args)} exited {code}")
+        files = [p for p in Path(tmp).iterdir() if p.name.startswith("results")]
+        size = sum(_dir_size(p) for p in files)
+        rows = cols = None
+        try:
+            from orchestrator.results import RunView
+
+            view = RunView(tmp)
+            rows, cols = len(view.time), len(view.names) + 1
+        except ImportError:  # a tree without orchestrator.results: CSV
+            with open(files[0]) as f:
+                cols = len(f.readline().split(","))
+                rows = sum(1 for _ in f)
+    return {"name": name, "results_mb": size / 1e6, "rows": rows, "columns": cols, "peak_rss_mb": _peak_rss_mb(),
+            "wall_s": wall, "file": files[0].name}
+
+
+def m_fleet_run(root, n, stop_time, interval):
+    """run_scenario (what `auvsync run` calls) of a ring fleet: results on disk and peak RSS."""
+    from orchestrator.results import RunView
+    from orchestrator.run import RunSettings, fmu_paths, run_scenario
+    from orchestrator.scenario import ring_fleet
+
+    sc = ring_fleet(n, stop_time, 0.01)
+    fmu_paths(root / "fmus", n)
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        run_scenario(sc, RunSettings(stop_time=stop_time, output_interval=interval), Path(tmp), root / "fmus")
+        wall = time.perf_counter() - t0
+        view = RunView(tmp)
+        size = _dir_size(view.path)
+        return {"name": sc.name, "results_mb": size / 1e6, "rows": len(view.time), "columns": len(view.names) + 1,
+                "peak_rss_mb": _peak_rss_mb(), "wall_s": wall, "file": view.path.name}
+
+
+MEASURES = {"fleet": m_fleet, "ratio": m_ratio, "run": m_run, "fleet_run": m_fleet_run}
+
+
+def _worker(argv) -> None:
+    what, root, args = argv[0], Path(argv[1]), json.loads(argv[2])
+    _setup(root)
+    print(json.dumps(MEASURES[what](root, *args)))
+
+
+# --- driver ------------------------------------------------------------------------------------
+def measure(root: Path, what: str, *args):
+    cmd = [sys.executable, str(HERE), "--worker", what, str(root), json.dumps(args)]
+    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=str(root))
+    if proc.returncode != 0:
+        tail = (proc.stderr.strip().splitlines() or ["?"])[-1]
+        return {"error": tail}
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def _fmt(x, spec):
+    return "n/a" if x is None else format(x, spec)
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--steps", type=int, default=10_000)
-    ap.add_argument("--fleet", type=int, nargs="*", default=[4, 16, 64])
-    ap.add_argument("--horizon", type=float, default=5.0, help="simulated seconds for the fleet runs")
+    ap.add_argument("--before", type=Path, default=None, help="another checkout to measure too (the 'before' column)")
+    ap.add_argument("--sizes", type=int, nargs="*", default=[4, 16, 64, 128, 256])
+    ap.add_argument("--horizon", type=float, default=2.0, help="simulated seconds of each fleet run")
+    ap.add_argument("--quick", action="store_true", help="skip the 450 s runs of case1 and of 64 vehicles")
     args = ap.parse_args()
-    single_vehicle(args.steps)
-    if args.fleet:
-        fleet(args.fleet, args.horizon)
+    trees = [("after", THIS_ROOT)] + ([("before", args.before.resolve())] if args.before else [])
+    cols = [name for name, _ in trees]
+
+    def row(label, values, spec, unit=""):
+        cells = [_fmt(v, spec) for v in values]
+        ratio = ""
+        if len(values) == 2 and values[0] and values[1]:
+            ratio = f"  (after/before {values[0] / values[1]:.2f})"
+        print(f"  {label:<44}" + "".join(f"{c:>12}" for c in cells) + f" {unit}{ratio}")
+
+    print(f"auvsync benchmark: {' / '.join(f'{n} = {r}' for n, r in trees)}; {os.cpu_count()} cores; load average "
+          f"{os.getloadavg()[0]:.1f}")
+    print(f"  {'':<44}" + "".join(f"{c:>12}" for c in cols))
+
+    print(f"ring fleets, {args.horizon:g} s at h = 0.01 s, Gauss-Seidel")
+    fleet = {name: {n: measure(root, "fleet", n, args.horizon) for n in args.sizes} for name, root in trees}
+    for n in args.sizes:
+        row(f"N = {n:<3} cost per FMU-step", [fleet[c][n].get("fmu_step_us") for c in cols], ".1f", "us")
+    for n in args.sizes:
+        row(f"N = {n:<3} run_cosim to the first step", [fleet[c][n].get("setup_s") for c in cols], ".2f", "s")
+    for n in args.sizes:
+        row(f"N = {n:<3} AuvsyncSync{n}.fmu", [fleet[c][n].get("sync_fmu_mb") for c in cols], ".2f", "MB")
+    for c in cols:
+        errs = {n: r["error"] for n, r in fleet[c].items() if "error" in r}
+        if errs:
+            print(f"  ({c}: failed {errs})")
+    for c in cols:
+        ok = [n for n in args.sizes if "fmu_step_us" in fleet[c][n]]
+        if len(ok) >= 2:
+            a, b = fleet[c][ok[0]]["fmu_step_us"], fleet[c][ok[-1]]["fmu_step_us"]
+            print(f"  {c}: cost per FMU-step at N = {ok[-1]} is {b / a:.2f}x N = {ok[0]} (done when within 1.25x)")
+
+    print("co-simulation against the FMU bodies called directly in Python (per communication step)")
+    horizons = {"circle": 100.0, "case1": 30.0}
+    for name, horizon in horizons.items():
+        r = {c: measure(root, "ratio", name, horizon) for c, root in trees}
+        row(f"{name}: co-simulation (every step recorded)", [r[c].get("cosim_us") for c in cols], ".1f", "us")
+        row(f"{name}:   of which recording", [r[c].get("record_us") for c in cols], ".1f", "us")
+        row(f"{name}: co-simulation (recorded every 0.1 s)", [r[c].get("cosim_sparse_us") for c in cols], ".1f", "us")
+        row(f"{name}: FMU bodies in plain Python", [r[c].get("bodies_us") for c in cols], ".1f", "us")
+        row(f"{name}: ratio, every step recorded", [_div(r[c].get("cosim_us"), r[c].get("bodies_us")) for c in cols], ".2f", "x")
+        row(f"{name}: ratio, recorded every 0.1 s", [_div(r[c].get("cosim_sparse_us"), r[c].get("bodies_us")) for c in cols], ".2f", "x")
+        for c in cols:
+            if "error" in r[c]:
+                print(f"  ({c}: failed {r[c]['error']})")
+
+    if args.quick:
+        return
+    print("whole runs through `auvsync run` (results on disk, peak RSS of the process)")
+    r = {c: measure(root, "run", "case1", None, None) for c, root in trees}
+    _run_rows(row, r, cols, "case1, 450 s, every step")
+    if "after" in cols:
+        r = {"after": measure(THIS_ROOT, "fleet_run", 64, 450.0, 0.1)}
+        if args.before:
+            r["before"] = {"error": "not run: the old master keeps all 45,001 rows x 1,729 columns in memory (0.6 GB) and has no --output-interval"}
+        _run_rows(row, r, cols, "64 vehicles, 450 s, every 0.1 s")
+
+
+def _run_rows(row, r, cols, label):
+    row(f"{label}: results on disk", [r[c].get("results_mb") for c in cols], ".1f", "MB")
+    row(f"{label}: rows", [r[c].get("rows") for c in cols], "d")
+    row(f"{label}: columns", [r[c].get("columns") for c in cols], "d")
+    row(f"{label}: peak RSS", [r[c].get("peak_rss_mb") for c in cols], ".0f", "MB")
+    row(f"{label}: wall time", [r[c].get("wall_s") for c in cols], ".1f", "s")
+    for c in cols:
+        if "error" in r[c]:
+            print(f"  ({c}: {r[c]['error']})")
+
+
+def _div(a, b):
+    return None if a is None or not b else a / b
 
 
 if __name__ == "__main__":
-    main()
+    if len(sys.argv) > 1 and sys.argv[1] == "--worker":
+        _worker(sys.argv[2:])
+    else:
+        main()
