@@ -174,6 +174,44 @@ class _Transfer:
             raise CoSimulationError(self.dst.fail("fmi2SetReal"))
 
 
+class _Staged:
+    """Several (source, target) blocks of one level moved with one get (scatter) or one set (gather)."""
+
+    def __init__(self, blocks, gather: bool):
+        self.gather = gather
+        m = sum(len(b[1]) for b in blocks)
+        self.buf = (ctypes.c_double * m)()
+        views, offset = [], 0
+        for src, src_vrs, dst, dst_vrs in blocks:
+            n = len(src_vrs)
+            view = (ctypes.c_double * n).from_buffer(self.buf, 8 * offset)
+            views.append((src, (ctypes.c_uint * n)(*src_vrs), dst, (ctypes.c_uint * n)(*dst_vrs), n, view))
+            offset += n
+        self.blocks = views
+        self.m = m
+        one = blocks[0][2] if gather else blocks[0][0]  # the common target (gather) or source (scatter)
+        self.one = one
+        key = 3 if gather else 1
+        self.one_vr = (ctypes.c_uint * m)(*[vr for b in blocks for vr in b[key]])
+
+    def read(self):
+        if self.gather:
+            for src, src_vr, _, _, n, view in self.blocks:
+                if src.c_get(src.fmu.component, src_vr, n, view) > 1:
+                    raise CoSimulationError(src.fail("fmi2GetReal"))
+        elif self.one.c_get(self.one.fmu.component, self.one_vr, self.m, self.buf) > 1:
+            raise CoSimulationError(self.one.fail("fmi2GetReal"))
+
+    def write(self):
+        if self.gather:
+            if self.one.c_set(self.one.fmu.component, self.one_vr, self.m, self.buf) > 1:
+                raise CoSimulationError(self.one.fail("fmi2SetReal"))
+            return
+        for _, _, dst, dst_vr, n, view in self.blocks:
+            if dst.c_set(dst.fmu.component, dst_vr, n, view) > 1:
+                raise CoSimulationError(dst.fail("fmi2SetReal"))
+
+
 def _in_order(transfers) -> None:
     """Each transfer reads its sources after the ones before it have written (dependency order)."""
     for t in transfers:
@@ -324,7 +362,9 @@ class CoSimulation:
         first_seen = {}
         for i in order:
             first_seen.setdefault((level[i], pair[i]), len(first_seen))
-        return [conns[i] for i in sorted(order, key=lambda i: (level[i], first_seen[(level[i], pair[i])]))]
+        ordered = sorted(order, key=lambda i: (level[i], first_seen[(level[i], pair[i])]))
+        self._levels = [level[i] for i in ordered]
+        return [conns[i] for i in ordered]
 
     # --- run ----------------------------------------------------------------
     def run(self, stop_time: float, step_size: float, master: str = "gauss-seidel", start_time: float = 0.0, progress=None,
@@ -351,7 +391,7 @@ class CoSimulation:
         rows = 0
         try:
             self._initialise(loaded, start_time, stop_time)
-            transfers = self._transfers(loaded, self._order)
+            transfers = self._staged_transfers(loaded)
             jacobi_transfers = self._transfers(loaded, self.connections)
             signals = self._signal_writers(loaded)
             rec_names, recorders = self._recorders(loaded)
@@ -455,7 +495,7 @@ class CoSimulation:
             self._call(x, f"set {ref}", x.fmu.setReal, [x.vars[var].valueReference], [float(value)])
         for write_signal in self._signal_writers(loaded):
             write_signal(start_time)
-        _in_order(self._transfers(loaded, self._order))
+        _in_order(self._staged_transfers(loaded))
         for x in loaded:
             self._call(x, "exitInitializationMode", x.fmu.exitInitializationMode)
 
@@ -478,6 +518,60 @@ class CoSimulation:
             else:
                 groups.append((si, [by_name[si].vars[sv].valueReference], ti, [by_name[ti].vars[tv].valueReference]))
         return [_Transfer(by_name[si], svr, by_name[ti], tvr) for si, svr, ti, tvr in groups]
+
+    def _staged_transfers(self, loaded):
+        """The dependency-ordered transfers, with fewer FMI calls where a level allows it.
+
+        Connections of one level are independent (no read of a level
+        depends on a write of the same level), so within a level the inputs
+        of one target fed by several sources that feed nothing else there
+        are set in one fmi2SetReal (a gather: e.g. every controller's xi into
+        the sync FMU), and the outputs of one source read by several targets
+        fed by nothing else there are got in one fmi2GetReal (a scatter: the
+        sync FMU's u_d to every controller).  Other connections move per
+        (source, target) pair, as :meth:`_transfers` does.
+        """
+        by_name = {x.name: x for x in loaded}
+        stages = []
+        k = 0
+        order, levels = self._order, self._levels
+        while k < len(order):
+            j = k
+            while j < len(order) and levels[j] == levels[k]:
+                j += 1
+            stages += self._level_stages(by_name, order[k:j])
+            k = j
+        return stages
+
+    @staticmethod
+    def _level_stages(by_name, conns):
+        ends = [(_split(c.source, "source"), _split(c.target, "target")) for c in conns]
+        targets_of, sources_of = {}, {}
+        for (si, _), (ti, _) in ends:
+            targets_of.setdefault(si, set()).add(ti)
+            sources_of.setdefault(ti, set()).add(si)
+        stages, done = [], set()
+        for (si, _), (ti, _) in ends:
+            if (si, ti) in done:
+                continue
+            gather = [s for s in sorted(sources_of[ti]) if targets_of[s] == {ti}]
+            scatter = [t for t in sorted(targets_of[si]) if sources_of[t] == {si}]
+            if len(gather) > 1 and si in gather:
+                pairs = [(s, ti) for s in gather]
+            elif len(scatter) > 1 and ti in scatter:
+                pairs = [(si, t) for t in scatter]
+            else:
+                pairs = [(si, ti)]
+            blocks = []
+            for a, b in pairs:
+                items = [(sv, tv) for (s_, sv), (t_, tv) in ends if s_ == a and t_ == b]
+                blocks.append((by_name[a], [by_name[a].vars[sv].valueReference for sv, _ in items],
+                               by_name[b], [by_name[b].vars[tv].valueReference for _, tv in items]))
+                done.add((a, b))
+            stages.append(_Transfer(*blocks[0]) if len(blocks) == 1 else _Staged(blocks, gather=len(gather) > 1 and si in gather))
+        # Gathers first: a many-input FMU (the sync) gets all of this level's
+        # inputs before any of its outputs is read here, so it refreshes once.
+        return sorted(stages, key=lambda st: not (isinstance(st, _Staged) and st.gather))
 
     def _signal_writers(self, loaded):
         by_name = {x.name: x for x in loaded}

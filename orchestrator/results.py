@@ -119,13 +119,14 @@ class ResultWriter:
     """Streams every ``every``-th row (and the last) to ``out_dir`` as Parquet or CSV.
 
     Rows are buffered and written per batch - when about ``batch_bytes`` of
-    rows are waiting or ``flush_seconds`` have passed since the last write -
+    rows are waiting or ``flush_seconds`` have passed since the last write
+    (a Parquet part per batch) -
     so memory stays bounded whatever the run's length, and a run that dies
     loses at most the current batch (none when it fails with an exception:
     :meth:`close`, or leaving the ``with`` block, writes it).
     """
 
-    def __init__(self, out_dir, fmt: str = "parquet", every: int = 1, batch_bytes: int = 8 << 20, flush_seconds: float = 10.0):
+    def __init__(self, out_dir, fmt: str = "parquet", every: int = 1, batch_bytes: int = 16 << 20, flush_seconds: float = 60.0):
         if fmt not in FORMATS:
             raise ValueError(f"--format must be one of {FORMATS}, got {fmt!r}")
         if not (isinstance(every, int) and every >= 1):
@@ -212,7 +213,10 @@ class ResultWriter:
         final = self.path / f"part-{self._parts:05d}.parquet"
         partial = final.with_suffix(".tmp")
         # written aside, then renamed: a part file is complete or absent
-        pq.write_table(table, partial, compression="zstd", use_byte_stream_split=True, use_dictionary=False, write_statistics=False)
+        # Every part costs ~0.2 MB of metadata for 1,700 columns (hence large
+        # batches); all columns are float64, so no Arrow schema is stored.
+        pq.write_table(table, partial, compression="zstd", use_byte_stream_split=True, use_dictionary=False, write_statistics=False,
+                       store_schema=False)
         partial.rename(final)
         self._parts += 1
 

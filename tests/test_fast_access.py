@@ -3,6 +3,7 @@
 import math
 import random
 
+import numpy as np
 import pytest
 from pythonfmu import Fmi2Slave
 
@@ -168,3 +169,27 @@ def test_state_round_trip_is_exact_with_the_fast_calls():
     s._set_fmu_state(saved)
     s.set_real(state_vrs, [11.0, 2.5, 0.4, 1.1, 0.0, 0.02])
     assert s.get_real(outs) == after
+
+
+def test_staged_transfers_give_the_same_run_with_fewer_calls(fmu_dir, monkeypatch):
+    """One set into the sync FMU for all controllers, one get of its u_d for all: same numbers, bit for bit."""
+    from orchestrator.master import CoSimulation
+    from orchestrator.run import fmu_paths, run_cosim, system
+    from orchestrator.scenario import ring_fleet
+
+    n = 6
+    sc = ring_fleet(n, 1.0)
+    staged = run_cosim(sc, fmu_dir, "gauss-seidel", 1.0, 0.01)
+    sim = CoSimulation(*system(sc, fmu_paths(fmu_dir, n))[:3], signals=system(sc, fmu_paths(fmu_dir, n))[3])
+    loaded = sim._instantiate()
+    try:
+        n_staged = len(sim._staged_transfers(loaded))
+        n_pairs = len(sim._transfers(loaded, sim._order))
+    finally:
+        sim._free(loaded)
+    # per vehicle: state, xi & ratio, their rates, u_d, u_d_dot, commands; the four sync links staged: 4 calls
+    assert n_pairs == 6 * n and n_staged == 2 * n + 4
+    monkeypatch.setattr(CoSimulation, "_staged_transfers", lambda self, loaded: self._transfers(loaded, self._order))
+    pairwise = run_cosim(sc, fmu_dir, "gauss-seidel", 1.0, 0.01)
+    assert staged.names == pairwise.names
+    assert np.array_equal(staged.values, pairwise.values)
