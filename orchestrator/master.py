@@ -588,12 +588,17 @@ class CoSimulation:
                 buf = (ctypes.c_double * n)()
                 positions = [pos for pos, _ in items]
 
-                def write(t, x=x, vrs=vrs, buf=buf, n=n, positions=positions, fn=fn):
+                last = [None]  # the values set last: an input holds its value until set again
+
+                def write(t, x=x, vrs=vrs, buf=buf, n=n, positions=positions, fn=fn, last=last):
                     values = fn(t)
-                    for i, pos in enumerate(positions):
-                        buf[i] = values[pos]
+                    picked = [values[pos] for pos in positions]
+                    if picked == last[0]:
+                        return
+                    buf[:] = picked
                     if x.c_set(x.fmu.component, vrs, n, buf) > 1:
                         raise CoSimulationError(x.fail("fmi2SetReal of a signal"))
+                    last[0] = picked
 
                 writers.append(write)
         return writers
