@@ -301,8 +301,8 @@ def run_scenario(scenario, settings: RunSettings, out_dir: Path, fmu_dir: Path, 
 
     ``results`` is a :class:`orchestrator.results.RunView` of what was
     written (columns load on demand).  If the co-simulation fails part-way,
-    the rows computed so far are on disk and the error is raised again, its
-    ``partial`` holding the times written.
+    the rows computed so far are on disk and the error is raised again; its
+    ``partial`` holds the time of the last row written (None if none was).
     """
     exp = scenario.experiment
     stop_time = settings.stop_time if settings.stop_time is not None else exp.stop_time

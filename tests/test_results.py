@@ -147,3 +147,29 @@ def test_cli_output_interval_and_format(fmu_dir, tmp_path, capsys):
     err = capsys.readouterr().err
     assert "--output-interval 0.025 s must be a whole multiple of the step 0.01 s" in err and "Traceback" not in err
     assert main(args + ["--output-interval", "0"]) == 2
+
+
+def test_a_failed_run_keeps_its_rows_and_says_so(fmu_dir, tmp_path, capsys, monkeypatch):
+    """An FMU error at t = 2.5 s (simulated here by a sink): exit 1, rows 0..250 on disk, the message names t."""
+    import orchestrator.run as run_module
+    from orchestrator.master import CoSimulationError
+
+    class Fails:
+        def open(self, names, times):
+            return None
+
+        def write(self, k, t, row):
+            if k == 250:
+                raise CoSimulationError("FMU instance 'auv1' (AuvsyncVehicle): doStep at t = 2.5 s failed: test")
+
+    real = run_module.run_cosim
+    monkeypatch.setattr(run_module, "run_cosim", lambda *a, sink=None, **kw: real(*a, sink=Tee(sink, Fails()), **kw))
+    out = tmp_path / "o"
+    code = main(["run", "circle", "--out", str(out), "--stop-time", "5", "--fmus", str(fmu_dir), "--quiet", "--format", "csv"])
+    assert code == 1
+    err = capsys.readouterr().err
+    assert "doStep at t = 2.5 s failed" in err
+    assert f"results up to t = 2.5 s written to {out / 'results.csv'}" in err
+    df = load_results(out)
+    assert len(df) == 251 and df["time"].iloc[-1] == pytest.approx(2.5)
+    assert not (out / "summary.json").exists()
