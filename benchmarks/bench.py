@@ -206,17 +206,22 @@ MEASURES = {"fleet": m_fleet, "ratio": m_ratio, "run": m_run, "fleet_run": m_fle
 def _worker(argv) -> None:
     what, root, args = argv[0], Path(argv[1]), json.loads(argv[2])
     _setup(root)
-    print(json.dumps(MEASURES[what](root, *args)))
+    print(json.dumps(MEASURES[what](root, *args)), flush=True)
+    # Leave without finalising the interpreter: with hundreds of pythonfmu
+    # instances loaded, the exit itself now and then aborts ("corrupted
+    # double-linked list", see CoSimulation._free) after the figures are out.
+    os._exit(0)
 
 
 # --- driver ------------------------------------------------------------------------------------
 def measure(root: Path, what: str, *args):
     cmd = [sys.executable, str(HERE), "--worker", what, str(root), json.dumps(args)]
     proc = subprocess.run(cmd, capture_output=True, text=True, cwd=str(root))
-    if proc.returncode != 0:
+    lines = [line for line in proc.stdout.splitlines() if line.startswith("{")]
+    if proc.returncode != 0 and not lines:
         tail = (proc.stderr.strip().splitlines() or ["?"])[-1]
-        return {"error": tail}
-    return json.loads(proc.stdout.strip().splitlines()[-1])
+        return {"error": f"exit {proc.returncode}: {tail}"}
+    return json.loads(lines[-1])
 
 
 def _fmt(x, spec):

@@ -546,12 +546,13 @@ class CoSimulation:
     @staticmethod
     def _level_stages(by_name, conns):
         ends = [(_split(c.source, "source"), _split(c.target, "target")) for c in conns]
-        targets_of, sources_of = {}, {}
-        for (si, _), (ti, _) in ends:
+        targets_of, sources_of, by_pair = {}, {}, {}
+        for (si, sv), (ti, tv) in ends:
             targets_of.setdefault(si, set()).add(ti)
             sources_of.setdefault(ti, set()).add(si)
+            by_pair.setdefault((si, ti), []).append((sv, tv))
         stages, done = [], set()
-        for (si, _), (ti, _) in ends:
+        for si, ti in by_pair:
             if (si, ti) in done:
                 continue
             gather = [s for s in sorted(sources_of[ti]) if targets_of[s] == {ti}]
@@ -564,7 +565,7 @@ class CoSimulation:
                 pairs = [(si, ti)]
             blocks = []
             for a, b in pairs:
-                items = [(sv, tv) for (s_, sv), (t_, tv) in ends if s_ == a and t_ == b]
+                items = by_pair[(a, b)]
                 blocks.append((by_name[a], [by_name[a].vars[sv].valueReference for sv, _ in items],
                                by_name[b], [by_name[b].vars[tv].valueReference for _, tv in items]))
                 done.add((a, b))
