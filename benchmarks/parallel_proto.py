@@ -5,7 +5,9 @@
 pythonfmu runs every FMU instance of a process on that process's GIL, so
 parallel stepping needs processes.  Here the vehicles (vehicle + controller
 FMU pairs) are dealt round-robin to ``--jobs`` worker processes; the
-synchronisation FMU stays in the coordinating process.  The values that
+synchronisation FMU stays in the coordinating process.  (With ``share``, the coordinator
+also steps one worker's share, so that ``--jobs`` processes run in all.)
+The values that
 cross processes - xi, xi_dot, path_ratio, path_ratio_dot of each controller
 and u_d, u_d_dot of each vehicle - live in one shared-memory array.  One
 communication step, in the serial master's order (so results are the same):
@@ -47,6 +49,7 @@ from orchestrator.run import SYNC, fmu_paths, run_cosim, system  # noqa: E402
 from orchestrator.scenario import ring_fleet  # noqa: E402
 
 H = 0.01
+CPU: list = []  # CPU seconds of each process's stepping loop, per parallel run (coordinator first)
 UP = ("xi", "xi_dot", "path_ratio", "path_ratio_dot")  # controller -> sync
 DOWN = ("u_d", "u_d_dot")  # sync -> controller
 
@@ -196,49 +199,79 @@ def _worker_main(n, vehicles, steps, shm_name, barrier, results):
     w.exit_init()
     exchange()
     barrier.wait()  # ready
+    cpu = time.process_time()
     for k in range(steps):
         w.step(k * H)
         exchange()
-    results.put(w.positions())
+    results.put((time.process_time() - cpu, w.positions()))
     shm = None  # release the view before closing the block
     shm_block.close()
 
 
-def parallel(n, jobs, steps):
+def parallel(n, jobs, steps, share=False):
+    """Loop time and final positions; ``share``: the coordinator also steps one worker's share of vehicles."""
     ctx = mp.get_context("spawn")
     block = shared_memory.SharedMemory(create=True, size=n * 6 * 8)
     shm = np.ndarray((n, 6), dtype=np.float64, buffer=block.buf)
-    barrier = ctx.Barrier(jobs + 1)
+    spawned = range(1, jobs) if share else range(jobs)
+    barrier = ctx.Barrier(len(spawned) + 1)
     results = ctx.Queue()
-    procs = [ctx.Process(target=_worker_main, args=(n, list(range(j, n, jobs)), steps, block.name, barrier, results)) for j in range(jobs)]
+    procs = [ctx.Process(target=_worker_main, args=(n, list(range(j, n, jobs)), steps, block.name, barrier, results)) for j in spawned]
     for p in procs:
         p.start()
     c = _Coordinator(n)
     c.start(steps * H)
+    own = _Worker(n, list(range(0, n, jobs))) if share else None
+    if own is not None:
+        own.start(steps * H)
 
     def exchange(t):
+        if own is not None:
+            own.send_up(shm)
         barrier.wait()  # workers have written xi...
         c.exchange(shm, t)
         barrier.wait()
+        if own is not None:
+            own.take_down(shm)
 
     exchange(0.0)
     c.exit_init()
+    if own is not None:
+        own.exit_init()
     exchange(0.0)
     barrier.wait()  # every process is ready: the clock starts
-    t0 = time.perf_counter()
+    t0, cpu0 = time.perf_counter(), time.process_time()
     for k in range(steps):
         c.step(k * H)
+        if own is not None:
+            own.step(k * H)
         exchange((k + 1) * H)
     loop = time.perf_counter() - t0
-    positions = {}
+    cpus = [time.process_time() - cpu0]
+    positions = own.positions() if own is not None else {}
     for _ in procs:
-        positions.update(results.get())
+        cpu, pos = results.get()
+        cpus.append(cpu)
+        positions.update(pos)
+    CPU.append(cpus)
     for p in procs:
         p.join()
     shm = None  # release the view before closing the block
     block.close()
     block.unlink()
     return loop, positions
+
+
+class _CpuClock(MemorySink):
+    """Keeps its rows and the process's CPU time when each arrives (row 0 comes just before the loop)."""
+
+    def __init__(self, steps):
+        super().__init__(steps)
+        self.cpu = []
+
+    def write(self, k, t, row):
+        self.cpu.append(time.process_time())
+        super().write(k, t, row)
 
 
 def main():
@@ -251,24 +284,35 @@ def main():
     n, steps = args.vehicles, int(round(args.horizon / H))
     fmu_paths(ROOT / "fmus", n)
     print(f"{n} vehicles ({2 * n + 1} FMUs), {steps} steps of {H} s; {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f}")
-    serial_times, parallel_times = [], []
+    serial_times, parallel_times, shared_times = [], [], []
+    serial_cpu = []
     for _ in range(args.repeats):
-        sink = MemorySink([steps])
+        sink = _CpuClock([0, steps])
         sc = ring_fleet(n, steps * H, H)
         res = run_cosim(sc, ROOT / "fmus", "gauss-seidel", steps * H, H, sink=sink)
         serial_times.append(res.loop_time_s)
-        _, last = sink.kept()
+        serial_cpu.append(sink.cpu[-1] - sink.cpu[0])
+        last = sink.kept()[1][-1:]
         loop, pos = parallel(n, args.jobs, steps)
         parallel_times.append(loop)
+        loop, pos_shared = parallel(n, args.jobs, steps, share=True)
+        shared_times.append(loop)
     names = sink.names
     worst = 0.0
-    for i, (x, y) in pos.items():
-        worst = max(worst, abs(x - last[0, names.index(f"v{i + 1}.x")]), abs(y - last[0, names.index(f"v{i + 1}.y")]))
-    s, p = min(serial_times), min(parallel_times)
-    print(f"  serial master (run_cosim), stepping loop: {', '.join(f'{t:.2f}' for t in serial_times)} s")
-    print(f"  parallel, {args.jobs} worker processes:      {', '.join(f'{t:.2f}' for t in parallel_times)} s")
-    print(f"  speed-up (best of each): {s / p:.2f}x   (build --jobs only at >= 1.6x)")
-    print(f"  largest difference of the final positions: {worst:.3g} m")
+    for got in (pos, pos_shared):
+        assert len(got) == n
+        for i, (x, y) in got.items():
+            worst = max(worst, abs(x - last[0, names.index(f"v{i + 1}.x")]), abs(y - last[0, names.index(f"v{i + 1}.y")]))
+    s, p, q = min(serial_times), min(parallel_times), min(shared_times)
+    print(f"  serial master (run_cosim), stepping loop:         {', '.join(f'{t:.2f}' for t in serial_times)} s")
+    print(f"  parallel, {args.jobs} worker processes + coordinator:  {', '.join(f'{t:.2f}' for t in parallel_times)} s")
+    print(f"  parallel, coordinator + {args.jobs - 1} worker process(es):  {', '.join(f'{t:.2f}' for t in shared_times)} s")
+    print(f"  speed-up (best of each): {s / p:.2f}x and {s / q:.2f}x   (build --jobs only at >= 1.6x)")
+    print(f"  largest difference of the final positions from the serial master: {worst:.3g} m")
+    print(f"  CPU seconds of the serial loop: {', '.join(f'{c:.2f}' for c in serial_cpu)}")
+    print("  CPU seconds of each process's loop (coordinator first), per parallel run: "
+          + "; ".join(", ".join(f"{c:.2f}" for c in run) for run in CPU))
+    print("  (a loop's wall time above its processes' CPU time is time spent waiting for a core or at a barrier)")
 
 
 if __name__ == "__main__":
