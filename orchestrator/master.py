@@ -22,9 +22,10 @@ Both start with the same initialisation: parameters set, initialisation
 mode entered, inputs resolved in dependency order, initialisation mode left,
 inputs resolved again.  Inputs driven by known functions of time
 (``signals``, e.g. a formation schedule) are set at every t_k before the
-connections, in both masters.  Results are recorded at t_0 and after every step,
-once the inputs of that communication point are set, so that a row holds
-every recorded output at the same t_k.
+connections, in both masters.  Results are recorded at t_0 and after every step
+(or at the communication points a results sink asks for, see
+:mod:`orchestrator.results`), once the inputs of that communication point
+are set, so that a row holds every recorded output at the same t_k.
 
 The hot loop moves values with the FMUs' ctypes entry points and
 preallocated buffers (no Python float per value).

@@ -272,6 +272,7 @@ def summarise(results: Results, scenario, settings: RunSettings, stop_time, step
 
 
 def write_results(results: Results, out_dir: Path) -> Path:
+    """All rows of in-memory Results as ``results.csv`` (run_scenario streams instead: orchestrator.results)."""
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / "results.csv"
     data = np.column_stack([results.time, results.values])
