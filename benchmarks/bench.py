@@ -99,7 +99,11 @@ def _bodies_us(sc, repeats=3000):
             point = v.path.at(v.lambda0)  # the controller's step evaluates its path at the new lambda
         per += (time.perf_counter() - t0) / repeats
     if sc.fleet:
-        per += _consensus_us(sc, repeats)
+        try:
+            per += _consensus_us(sc, repeats)
+        except (AttributeError, TypeError) as err:  # another consensus API (e.g. a later sync FMU): say so
+            print(f"consensus body not measured: {err!r}", file=sys.stderr)
+            return None
     return per * 1e6
 
 
