@@ -34,6 +34,7 @@ preallocated buffers (no Python float per value).
 from __future__ import annotations
 
 import ctypes
+import gc
 import math
 import time as _time
 from dataclasses import dataclass, field
@@ -120,6 +121,29 @@ def _extract(fmu: str) -> str:
     return _EXTRACTED[key]
 
 
+#: fmpy's ctypes prototypes of the FMI functions, per shared library (see FMU2SharedPrototypes)
+_FUNCTIONS: dict = {}
+
+
+class FMU2SharedPrototypes(FMU2Slave):
+    """fmpy's FMU2Slave, with the FMI function prototypes built once per shared library.
+
+    ``FMU2Slave.__init__`` inspects the signature of every fmi2 method to set
+    the ctypes prototypes of the library's functions - about 5 ms per
+    instance, 2.5 s for the 513 FMUs of a 256-vehicle fleet.  The prototypes
+    depend on the library only (the library is loaded once per process and
+    extracted FMU, see _extract), so instances of one FMU share them.  (fmpy
+    picks the FMI version from the class name: it must start with "FMU2".)
+    """
+
+    def _loadFunctions(self) -> None:
+        key = self.dll._name
+        if key not in _FUNCTIONS:
+            super()._loadFunctions()
+            _FUNCTIONS[key] = self._functions
+        self._functions = _FUNCTIONS[key]
+
+
 class _Loaded:
     """An instantiated FMU with its variable table."""
 
@@ -135,7 +159,7 @@ class _Loaded:
         self._logger = fmi2CallbackLoggerTYPE(log)
         self._callbacks = fmi2CallbackFunctions()
         self._callbacks.logger = self._logger
-        self.fmu = FMU2Slave(
+        self.fmu = FMU2SharedPrototypes(
             guid=md.guid,
             unzipDirectory=unzip_dir,
             modelIdentifier=md.coSimulation.modelIdentifier,
@@ -458,6 +482,29 @@ class CoSimulation:
         return times[recorded[recorded < rows]], None
 
     def _instantiate(self):
+        """Instantiate every FMU, with Python's cyclic garbage collector held off.
+
+        Each pythonfmu instance creates a few hundred Python objects (its
+        variables, getters, setters), and the collector's full passes over
+        them made instantiation quadratic in the fleet size (6.2 s against
+        2.5 s for 513 FMUs).  The objects of the instances are then frozen
+        (``gc.freeze``: left out of later passes, which also spares the
+        stepping loop) until :meth:`_free`; not when someone else froze
+        objects before (their freeze is theirs to undo).
+        """
+        enabled = gc.isenabled()
+        gc.disable()
+        try:
+            loaded = self._instantiate_all()
+            self._froze = gc.get_freeze_count() == 0
+            if self._froze:
+                gc.freeze()
+            return loaded
+        finally:
+            if enabled:
+                gc.enable()
+
+    def _instantiate_all(self):
         unzipped = {}
         loaded = []
         try:
@@ -636,8 +683,7 @@ class CoSimulation:
             except Exception:
                 raise CoSimulationError(x.fail("terminate")) from None
 
-    @staticmethod
-    def _free(loaded):
+    def _free(self, loaded):
         # fmi2FreeInstance only: fmpy's freeInstance() also unloads the shared
         # library, and unloading a pythonfmu binary inside a Python process
         # corrupts the heap now and then (seen here as "corrupted
@@ -648,3 +694,6 @@ class CoSimulation:
                 x.fmu.fmi2FreeInstance(x.fmu.component)
             except Exception:
                 pass
+        if getattr(self, "_froze", False):  # see _instantiate
+            self._froze = False
+            gc.unfreeze()

@@ -193,3 +193,26 @@ def test_staged_transfers_give_the_same_run_with_fewer_calls(fmu_dir, monkeypatc
     pairwise = run_cosim(sc, fmu_dir, "gauss-seidel", 1.0, 0.01)
     assert staged.names == pairwise.names
     assert np.array_equal(staged.values, pairwise.values)
+
+
+def test_instantiation_leaves_the_garbage_collector_as_it_found_it(fmu_dir):
+    import gc
+
+    from orchestrator import master
+    from orchestrator.run import run_cosim
+    from orchestrator.scenario import load_scenario, ring_fleet
+
+    assert gc.isenabled() and gc.get_freeze_count() == 0
+    res = run_cosim(ring_fleet(3, 0.5), fmu_dir, "gauss-seidel", 0.5, 0.01)
+    assert res.values.shape[0] == 51
+    assert gc.isenabled() and gc.get_freeze_count() == 0  # frozen during the run, unfrozen by _free
+    gc.disable()
+    try:
+        run_cosim(load_scenario("circle"), fmu_dir, "gauss-seidel", 0.2, 0.01)
+        assert not gc.isenabled()
+    finally:
+        gc.enable()
+    # the FMI prototypes are built once per shared library, not per instance
+    libraries = [k for k in master._FUNCTIONS if "Auvsync" in k]
+    assert libraries and all(len(master._FUNCTIONS[k]) > 30 for k in libraries)
+    assert len(master._FUNCTIONS) <= len(master._EXTRACTED)  # one per extracted FMU, however many instances
