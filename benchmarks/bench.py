@@ -22,7 +22,9 @@ Gauss-Seidel):
 * 450 s of 64 vehicles with ``--output-interval 0.1``: peak RSS, results on
   disk (``--quick`` skips it, and runs shorter horizons).
 
-Single runs on a shared machine: treat differences under ~20 % as noise.
+The co-simulation and body figures are the best of three (bodies: of 15)
+interleaved runs, the other figures single runs: on a shared machine treat
+differences under ~20 % as noise.
 """
 
 from __future__ import annotations
@@ -83,8 +85,13 @@ def m_fleet(root, n, horizon):
     return out
 
 
-def _bodies_us(sc, repeats=3000):
-    """Plain-Python cost of one step of the scenario's FMU bodies (no FMI layer) [us]."""
+def _bodies_us(sc, repeats=2000, best_of=5):
+    """Plain-Python cost of one step of the scenario's FMU bodies (no FMI layer) [us], best of ``best_of``."""
+    runs = [_bodies_once(sc, repeats) for _ in range(best_of)]
+    return None if None in runs else min(runs)
+
+
+def _bodies_once(sc, repeats):
     from auvsync_core.control import control_law
     from auvsync_core.vehicle_model import integrate_linear_inputs
 
@@ -132,15 +139,22 @@ def m_ratio(root, name, horizon):
     sc = load_scenario(name)
     fmu_dir = root / "fmus"
     fmu_paths(fmu_dir, len(sc.vehicles) if sc.fleet else None)
-    res = run_cosim(sc, fmu_dir, "gauss-seidel", horizon, 0.01)
-    out = {"name": name, "cosim_us": res.loop_time_s / res.steps * 1e6, "bodies_us": _bodies_us(sc),
-           "record_us": res.record_time_s / res.steps * 1e6}
-    if _has_sink(run_cosim):
-        from orchestrator.results import ResultWriter
+    # best of three, interleaved with the bodies' measurement: the least disturbed figures of a shared machine
+    full, sparse, bodies = [], [], []
+    for _ in range(3):
+        res = run_cosim(sc, fmu_dir, "gauss-seidel", horizon, 0.01)
+        full.append((res.loop_time_s / res.steps * 1e6, res.record_time_s / res.steps * 1e6))
+        if _has_sink(run_cosim):
+            from orchestrator.results import ResultWriter
 
-        with tempfile.TemporaryDirectory() as tmp, ResultWriter(tmp, "parquet", 10) as writer:
-            sparse = run_cosim(sc, fmu_dir, "gauss-seidel", horizon, 0.01, sink=writer)
-        out["cosim_sparse_us"] = sparse.loop_time_s / sparse.steps * 1e6
+            with tempfile.TemporaryDirectory() as tmp, ResultWriter(tmp, "parquet", 10) as writer:
+                res = run_cosim(sc, fmu_dir, "gauss-seidel", horizon, 0.01, sink=writer)
+            sparse.append(res.loop_time_s / res.steps * 1e6)
+        bodies.append(_bodies_us(sc))
+    best = min(full)
+    out = {"name": name, "cosim_us": best[0], "record_us": best[1], "bodies_us": None if None in bodies else min(bodies)}
+    if sparse:
+        out["cosim_sparse_us"] = min(sparse)
     return out
 
 

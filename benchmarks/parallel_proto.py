@@ -262,6 +262,26 @@ def parallel(n, jobs, steps, share=False):
     return loop, positions
 
 
+def _burn(n):
+    x = 0
+    for i in range(n):
+        x += i * i
+    return x
+
+
+def calibration(jobs, n=4_000_000):
+    """Speed-up of ``jobs`` processes that only burn CPU: what the machine offers right now (1.0: one free core)."""
+    t0 = time.perf_counter()
+    _burn(n)
+    serial_s = time.perf_counter() - t0
+    with mp.get_context("spawn").Pool(jobs) as pool:
+        pool.map(_burn, [10] * jobs)  # started
+        t0 = time.perf_counter()
+        pool.map(_burn, [n] * jobs)
+        parallel_s = time.perf_counter() - t0
+    return jobs * serial_s / parallel_s
+
+
 class _CpuClock(MemorySink):
     """Keeps its rows and the process's CPU time when each arrives (row 0 comes just before the loop)."""
 
@@ -310,6 +330,8 @@ def main():
     print(f"  speed-up (best of each): {s / p:.2f}x and {s / q:.2f}x   (build --jobs only at >= 1.6x)")
     print(f"  largest difference of the final positions from the serial master: {worst:.3g} m")
     print(f"  CPU seconds of the serial loop: {', '.join(f'{c:.2f}' for c in serial_cpu)}")
+    print(f"  calibration: {args.jobs} processes that only burn CPU run {calibration(args.jobs):.2f}x faster than one"
+          " (the parallelism the machine offers now)")
     print("  CPU seconds of each process's loop (coordinator first), per parallel run: "
           + "; ".join(", ".join(f"{c:.2f}" for c in run) for run in CPU))
     print("  (a loop's wall time above its processes' CPU time is time spent waiting for a core or at a barrier)")
