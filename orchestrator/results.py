@@ -211,8 +211,9 @@ class ResultWriter:
         columns = [pa.array(self._times[:n])] + [pa.array(self._buf[:n, j]) for j in range(len(self.names))]
         table = pa.Table.from_arrays(columns, schema=self._schema)
         final = self.path / f"part-{self._parts:05d}.parquet"
-        partial = final.with_suffix(".tmp")
-        # written aside, then renamed: a part file is complete or absent
+        partial = self.path / f".{final.name}.tmp"
+        # written aside (a dot file: Parquet dataset readers skip it), then
+        # renamed: a part file is complete or absent
         # Every part costs ~0.2 MB of metadata for 1,700 columns (hence large
         # batches); all columns are float64, so no Arrow schema is stored.
         pq.write_table(table, partial, compression="zstd", use_byte_stream_split=True, use_dictionary=False, write_statistics=False,

@@ -31,6 +31,11 @@ def test_streamed_rows_equal_the_in_memory_run_bit_for_bit(fmt, fmu_dir, in_memo
     assert np.array_equal(df[in_memory.names].to_numpy(), in_memory.values)
     if fmt == "parquet":
         assert len(list((tmp_path / "results.parquet").glob("part-*.parquet"))) > 1
+        # the folder is an ordinary Parquet dataset for other tools too
+        import pandas as pd
+
+        other = pd.read_parquet(tmp_path / "results.parquet")
+        assert np.array_equal(np.sort(other["time"].to_numpy()), in_memory.time)
 
 
 def test_output_interval_keeps_every_kth_row_and_the_last(fmu_dir, in_memory, tmp_path):
