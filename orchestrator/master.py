@@ -199,6 +199,14 @@ class _Transfer:
             raise CoSimulationError(self.dst.fail("fmi2SetReal"))
 
 
+class _PairLoop(Exception):
+    """Grouping the connections of an instance pair would make the pair wait for itself."""
+
+
+def _pair(c: Connection):
+    return _split(c.source, "source")[0], _split(c.target, "target")[0]
+
+
 class _Staged:
     """Several (source, target) blocks of one level moved with one get (scatter) or one set (gather)."""
 
@@ -389,6 +397,7 @@ class CoSimulation:
             first_seen.setdefault((level[i], pair[i]), len(first_seen))
         ordered = sorted(order, key=lambda i: (level[i], first_seen[(level[i], pair[i])]))
         self._levels = [level[i] for i in ordered]
+        self._before = before
         return [conns[i] for i in ordered]
 
     # --- run ----------------------------------------------------------------
@@ -583,6 +592,11 @@ class CoSimulation:
         stages = []
         k = 0
         order, levels = self._order, self._levels
+        pair_level = self._pair_levels()
+        if pair_level is not None:  # every connection of an instance pair at one level: fewer, larger calls
+            key = {id(c): pair_level[_pair(c)] for c in order}
+            order = sorted(order, key=lambda c: key[id(c)])
+            levels = [key[id(c)] for c in order]
         while k < len(order):
             j = k
             while j < len(order) and levels[j] == levels[k]:
@@ -590,6 +604,38 @@ class CoSimulation:
             stages += self._level_stages(by_name, order[k:j])
             k = j
         return stages
+
+    def _pair_levels(self):
+        """Levels of (source, target) instance pairs, each pair's connections moved together; None if that makes a loop.
+
+        A connection may be applied later in the step than its own level
+        (e.g. a controller's xi, which depends on nothing, together with its
+        rate xi_dot, which waits for the vehicle state): what it reads does
+        not change meanwhile, since its source output depends on none of
+        the inputs set in between.  When grouping a pair would make it wait
+        for itself, the per-connection levels stay.
+        """
+        deps = {}
+        for i, needs in self._before.items():
+            g = _pair(self.connections[i])
+            deps.setdefault(g, set()).update(_pair(self.connections[j]) for j in needs)
+        level, visiting = {}, set()
+
+        def visit(g):
+            if g not in level:
+                if g in visiting:
+                    raise _PairLoop
+                visiting.add(g)
+                level[g] = 1 + max((visit(h) for h in deps.get(g, ())), default=-1)
+                visiting.discard(g)
+            return level[g]
+
+        try:
+            for c in self.connections:
+                visit(_pair(c))
+        except _PairLoop:
+            return None
+        return level
 
     @staticmethod
     def _level_stages(by_name, conns):

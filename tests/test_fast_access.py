@@ -187,8 +187,9 @@ def test_staged_transfers_give_the_same_run_with_fewer_calls(fmu_dir, monkeypatc
         n_pairs = len(sim._transfers(loaded, sim._order))
     finally:
         sim._free(loaded)
-    # per vehicle: state, xi & ratio, their rates, u_d, u_d_dot, commands; the four sync links staged: 4 calls
-    assert n_pairs == 6 * n and n_staged == 2 * n + 4
+    # per vehicle: state, xi & ratio, their rates, u_d, u_d_dot, commands (6 pairs); staged: state and commands
+    # per vehicle, one set of every controller's xi... into the sync, one get of its u_d... for all
+    assert n_pairs == 6 * n and n_staged == 2 * n + 2
     monkeypatch.setattr(CoSimulation, "_staged_transfers", lambda self, loaded: self._transfers(loaded, self._order))
     pairwise = run_cosim(sc, fmu_dir, "gauss-seidel", 1.0, 0.01)
     assert staged.names == pairwise.names
@@ -216,3 +217,15 @@ def test_instantiation_leaves_the_garbage_collector_as_it_found_it(fmu_dir):
     libraries = [k for k in master._FUNCTIONS if "Auvsync" in k]
     assert libraries and all(len(master._FUNCTIONS[k]) > 30 for k in libraries)
     assert len(master._FUNCTIONS) <= len(master._EXTRACTED)  # one per extracted FMU, however many instances
+
+
+def test_pair_grouping_falls_back_when_it_would_make_a_loop():
+    """A -> B carries a (no dependency) and b (waits for B -> A, which waits for a): not one group."""
+    from orchestrator.master import Connection, CoSimulation
+
+    sim = object.__new__(CoSimulation)
+    sim.connections = [Connection("A.a", "B.a_in"), Connection("B.c", "A.c_in"), Connection("A.b", "B.b_in")]
+    sim._before = {0: set(), 1: {0}, 2: {1}}
+    assert sim._pair_levels() is None
+    sim._before = {0: set(), 1: set(), 2: {1}}  # b waits for B -> A only: A -> B after it
+    assert sim._pair_levels() == {("B", "A"): 0, ("A", "B"): 1}
