@@ -4,7 +4,7 @@
     auvsync validate [DIR]
     auvsync run SCENARIO [--out DIR] [--stop-time T] [--step H]
                 [--master gauss-seidel|jacobi] [--engine cosim|reference]
-                [--output-interval T] [--format parquet|csv]
+                [--output-interval T] [--format parquet|csv] [--jobs N]
                 [--plot] [--quiet]
     auvsync scenarios
     auvsync export-ssp SCENARIO OUT.ssp
@@ -47,6 +47,8 @@ def _parser() -> argparse.ArgumentParser:
                    help="record every T seconds of simulated time, a multiple of the step (default: every step)")
     r.add_argument("--format", choices=("parquet", "csv"), default="parquet",
                    help="results file: results.parquet/ (default) or results.csv; load either with orchestrator.results.load_results")
+    r.add_argument("--jobs", type=int, default=1, metavar="N",
+                   help="co-simulate a fleet in N processes (gauss-seidel; same results; default 1)")
     r.add_argument("--plot", action="store_true", help="also write PNG figures into the output folder")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
 
@@ -170,7 +172,7 @@ def main(argv=None) -> int:
             scenario = load_scenario(args.scenario)
         except ScenarioError as err:
             return _error(str(err))
-        settings = RunSettings(args.engine, args.master, args.stop_time, args.step, args.output_interval, args.format)
+        settings = RunSettings(args.engine, args.master, args.stop_time, args.step, args.output_interval, args.format, args.jobs)
         bar = None if args.quiet else ProgressBar(sys.stderr)
         try:
             results, summary = run_scenario(scenario, settings, args.out, args.fmus, progress=bar)

@@ -46,6 +46,8 @@ class RunSettings:
     output_interval: float | None = None
     #: "parquet" or "csv" (orchestrator.results.FORMATS)
     format: str = "parquet"
+    #: processes of the co-simulation (orchestrator.parallel); 1: this process only
+    jobs: int = 1
 
 
 def fmu_paths(fmu_dir: Path, n_vehicles: int | None = None) -> dict:
@@ -135,9 +137,19 @@ def system(scenario, fmus: dict):
     return instances, connections, fixed, signals
 
 
-def run_cosim(scenario, fmu_dir, master, stop_time, step_size, progress=None, sink=None) -> Results:
-    """The co-simulation of ``scenario``; rows to ``sink`` if given (see CoSimulation.run), else in memory."""
+def run_cosim(scenario, fmu_dir, master, stop_time, step_size, progress=None, sink=None, jobs=1) -> Results:
+    """The co-simulation of ``scenario``; rows to ``sink`` if given (see CoSimulation.run), else in memory.
+
+    ``jobs`` > 1: the fleet's vehicles spread over that many processes
+    (:mod:`orchestrator.parallel`; Gauss-Seidel only), with the same results.
+    """
     fmus = fmu_paths(fmu_dir, len(scenario.vehicles) if scenario.fleet else None)
+    if jobs != 1:
+        from .parallel import run_parallel
+
+        if master != "gauss-seidel":
+            raise ValueError(f"--jobs runs the gauss-seidel master only, not {master!r}")
+        return run_parallel(scenario, fmus, stop_time, step_size, jobs, progress=progress, sink=sink)
     instances, connections, fixed, signals = system(scenario, fmus)
     sim = CoSimulation(instances, connections, fixed, signals=signals)
     return sim.run(stop_time, step_size, master, progress=progress, sink=sink)
@@ -317,7 +329,8 @@ def run_scenario(scenario, settings: RunSettings, out_dir: Path, fmu_dir: Path, 
         at_full_rate = MemorySink(lambda times: summary_steps(scenario, times))
         with writer:
             try:
-                run = run_cosim(scenario, fmu_dir, master, stop_time, step_size, progress, sink=Tee(writer, at_full_rate))
+                run = run_cosim(scenario, fmu_dir, master, stop_time, step_size, progress, sink=Tee(writer, at_full_rate),
+                                jobs=settings.jobs)
             except CoSimulationError as err:
                 writer.close()
                 partial = None
