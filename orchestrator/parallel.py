@@ -19,8 +19,10 @@ serial master's bit for bit:
    -> shared memory (the coordinator hands the row to the sink after the
    next step's first barrier).
 
-Measured with ``benchmarks/parallel_proto.py`` (64 vehicles, 2 cores, idle
-machine): 1.64x with two processes.  A worker's failure aborts the barrier
+Measured (64 vehicles, 300 steps, idle 2-core machine, ``--jobs 2``): the
+stepping loop takes 0.37 s against 0.63 s in one process (1.7x); spawning
+the worker costs about a second, and on a machine whose cores are busy the
+parallel run is slower than the serial one.  A worker's failure aborts the barrier
 and its message is raised here as a :class:`CoSimulationError`; so is an
 interrupt, after which the workers are stopped.
 """
@@ -116,7 +118,8 @@ class _Share:
                 x = self.by_name[inst]
                 sim._call(x, f"set {ref}", x.fmu.setReal, [x.vars[var].valueReference], [float(value)])
         self.signals = sim._signal_writers(self.loaded)
-        local = sim._transfers(self.loaded, sim._order)
+        # The links to the sync FMU go through the shared-memory exchange, also for the coordinator's own vehicles.
+        local = [t for t in sim._transfers(self.loaded, sim._order) if SYNC not in (t.src.name, t.dst.name)]
         self.before = [t for t in local if t.dst.name.endswith("_ctrl")]
         self.after = [t for t in local if not t.dst.name.endswith("_ctrl")]
         names = [self.scenario.vehicles[i].name for i in self.vehicles]
