@@ -1,4 +1,4 @@
-"""Prototype (not a feature): a process-parallel Gauss-Seidel master for ring fleets, measured against the serial one.
+"""Prototype of the process-parallel Gauss-Seidel master, measured against the serial one and the real one (--jobs).
 
     python benchmarks/parallel_proto.py [--vehicles 64] [--jobs 2] [--horizon 3]
 
@@ -329,6 +329,17 @@ def main():
     print(f"  parallel, coordinator + {args.jobs - 1} worker process(es):  {', '.join(f'{t:.2f}' for t in shared_times)} s")
     print(f"  speed-up (best of each): {s / p:.2f}x and {s / q:.2f}x   (build --jobs only at >= 1.6x)")
     print(f"  largest difference of the final positions from the serial master: {worst:.3g} m")
+    master_times = []
+    for _ in range(args.repeats):
+        sink = MemorySink([steps])
+        res = run_cosim(ring_fleet(n, steps * H, H), ROOT / "fmus", "gauss-seidel", steps * H, H, sink=sink, jobs=args.jobs)
+        master_times.append(res.loop_time_s)
+        for i in range(n):
+            for axis in ("x", "y"):
+                col = names.index(f"v{i + 1}.{axis}")
+                worst = max(worst, abs(sink.kept()[1][-1, col] - last[0, col]))
+    print(f"  orchestrator.parallel (auvsync run --jobs {args.jobs}): {', '.join(f'{t:.2f}' for t in master_times)} s"
+          f"   speed-up {s / min(master_times):.2f}x; largest difference so far {worst:.3g} m")
     print(f"  CPU seconds of the serial loop: {', '.join(f'{c:.2f}' for c in serial_cpu)}")
     print(f"  calibration: {args.jobs} processes that only burn CPU run {calibration(args.jobs):.2f}x faster than one"
           " (the parallelism the machine offers now)")
