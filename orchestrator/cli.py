@@ -5,6 +5,7 @@
     auvsync run SCENARIO [--out DIR] [--stop-time T] [--step H]
                 [--master gauss-seidel|jacobi] [--engine cosim|reference]
                 [--plot] [--quiet] [--no-results-csv] [--fmu-timeout S]
+                [--output-interval T] [--format parquet|csv] [--jobs N]
     auvsync check SCENARIO
     auvsync scenarios
     auvsync export-ssp SCENARIO OUT.ssp
@@ -41,15 +42,21 @@ def _parser() -> argparse.ArgumentParser:
 
     r = sub.add_parser("run", help="run a built-in scenario (by name) or a TOML scenario file")
     r.add_argument("scenario")
-    r.add_argument("--out", type=Path, default=Path("out"), help="folder for results.csv and summary.json (default: out/)")
+    r.add_argument("--out", type=Path, default=Path("out"), help="folder for the results and summary.json (default: out/)")
     r.add_argument("--stop-time", type=float, default=None, help="override the scenario's stop time [s]")
     r.add_argument("--step", type=float, default=None, help="override the communication step [s]")
     r.add_argument("--master", choices=("gauss-seidel", "jacobi"), default=None)
     r.add_argument("--engine", choices=("cosim", "reference"), default="cosim")
     r.add_argument("--fmus", type=Path, default=DEFAULT_FMU_DIR, help="folder of built FMUs (built when missing)")
+    r.add_argument("--output-interval", type=float, default=None, metavar="T",
+                   help="record every T seconds of simulated time, a multiple of the step (default: every step)")
+    r.add_argument("--format", choices=("parquet", "csv"), default="parquet",
+                   help="results file: results.parquet/ (default) or results.csv; load either with orchestrator.results.load_results")
+    r.add_argument("--jobs", type=int, default=1, metavar="N",
+                   help="co-simulate a fleet in N processes (gauss-seidel; same results; default 1)")
     r.add_argument("--plot", action="store_true", help="also write PNG figures into the output folder")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
-    r.add_argument("--no-results-csv", action="store_true", help="write only summary.json (no results.csv)")
+    r.add_argument("--no-results-csv", action="store_true", help="write only summary.json (no results file)")
     r.add_argument("--fmu-timeout", type=float, default=600.0, metavar="S",
                    help="end the run when one FMU call takes longer than S seconds (default 600; 0: no watchdog)")
 
@@ -200,7 +207,7 @@ def main(argv=None) -> int:
         from .run import RunSettings, run_scenario
         from .scenario import ScenarioError, load_scenario
 
-        for flag, value in (("--stop-time", args.stop_time), ("--step", args.step)):
+        for flag, value in (("--stop-time", args.stop_time), ("--step", args.step), ("--output-interval", args.output_interval)):
             if value is not None and not (value > 0 and value < float("inf")):
                 return _error(f"{flag} must be a positive finite number, got {value}")
         if not (args.fmu_timeout >= 0 and args.fmu_timeout < float("inf")):
@@ -216,7 +223,8 @@ def main(argv=None) -> int:
             args.out.mkdir(parents=True, exist_ok=True)
         except OSError as err:
             return _error(f"--out {args.out}: the folder cannot be created ({err.strerror or err})")
-        settings = RunSettings(args.engine, args.master, args.stop_time, args.step, args.fmu_timeout or None)
+        settings = RunSettings(args.engine, args.master, args.stop_time, args.step, fmu_timeout=args.fmu_timeout or None,
+                               output_interval=args.output_interval, format=args.format, jobs=args.jobs)
         bar = None if args.quiet else ProgressBar(sys.stderr)
         try:
             results, summary = run_scenario(scenario, settings, args.out, args.fmus, progress=bar, results_csv=not args.no_results_csv)
@@ -226,8 +234,10 @@ def main(argv=None) -> int:
             if bar is not None:
                 bar.close()
             print(f"auvsync: run failed: {err}", file=sys.stderr)
-            if err.partial is not None and not args.no_results_csv:
-                print(f"auvsync: results up to t = {err.partial.time[-1]:g} s written to {args.out / 'results.csv'}", file=sys.stderr)
+            if err.partial is not None and len(err.partial.time) and not args.no_results_csv:
+                from .results import results_path
+
+                print(f"auvsync: results up to t = {err.partial.time[-1]:g} s written to {results_path(args.out)}", file=sys.stderr)
             print(f"auvsync: summary (status: failed) written to {args.out / 'summary.json'}", file=sys.stderr)
             return 1
         except OSError as err:  # writing the results or building an FMU (disk full, permissions)
@@ -244,8 +254,10 @@ def main(argv=None) -> int:
             if bar is not None:
                 bar.close()
             print(f"auvsync: run {err}", file=sys.stderr)
-            if err.partial is not None:
-                print(f"auvsync: results up to t = {err.partial.time[-1]:g} s written to {args.out / 'results.csv'}", file=sys.stderr)
+            if err.partial is not None and len(err.partial.time) and not args.no_results_csv:
+                from .results import results_path
+
+                print(f"auvsync: results up to t = {err.partial.time[-1]:g} s written to {results_path(args.out)}", file=sys.stderr)
             print(f"auvsync: summary (status: interrupted) written to {args.out / 'summary.json'}", file=sys.stderr)
             return err.exit_code
         if bar is not None:
@@ -278,7 +290,7 @@ def main(argv=None) -> int:
                   f"t = {final['min_separation_time_s']:g} s)")
         for warning in summary.get("warnings", []):
             print(f"auvsync: warning: {warning}", file=sys.stderr)
-        print(f"results: {'' if args.no_results_csv else str(args.out / 'results.csv') + ', '}{args.out / 'summary.json'}")
+        print(f"results: {'' if args.no_results_csv else str(results.path) + ', '}{args.out / 'summary.json'}")
         if args.plot:
             from .plots import plot_run
 

@@ -97,43 +97,59 @@ def _split(ref: str):
 
 
 class DivergenceCheck:
-    """Stops a run at the first recorded row holding a non-finite or absurd value."""
+    """Stops a run at the first recorded row holding a non-finite or absurd value.
 
-    def __init__(self, names, values: np.ndarray, times: np.ndarray, step_size: float, limit: float = ABSURD):
+    Rows arrive one at a time (the results may be streamed to disk, not kept):
+    the check remembers, per column, the last finite value and its time, and
+    the first and the latest row for :meth:`growth_hint`.
+    """
+
+    def __init__(self, names, step_size: float, limit: float = ABSURD):
         if not limit > 0.0:
             raise ValueError(f"divergence limit must be > 0, got {limit!r}")
         self.names = list(names)
-        self.values = values
-        self.times = times
         self.step_size = step_size
         self.limit = float(limit)
         self._limit2 = self.limit * self.limit
+        n = len(self.names)
+        self.first = None
+        self.t_first = None
+        self.last = np.full(n, np.nan)
+        self.t_last = None
+        self._finite = np.full(n, np.nan)  # last finite value of each column
+        self._t_finite = np.full(n, np.nan)
 
-    def __call__(self, row: int) -> None:
-        """Check ``values[row]``; raise :class:`DivergenceError` (without partial results) when it fails."""
-        r = self.values[row]
-        if float(r @ r) < self._limit2:  # False for NaN and inf too
+    def __call__(self, t: float, row: np.ndarray) -> None:
+        """Check a row recorded at time t; raise :class:`DivergenceError` (without partial results) when it fails."""
+        if self.first is None:
+            self.first, self.t_first = row.copy(), t
+        if float(row @ row) < self._limit2:  # False for NaN and inf too
+            self._remember(t, row)
             return
-        self._diagnose(row)
+        self._diagnose(t, row)
+        self._remember(t, row)
 
-    def _diagnose(self, row: int) -> None:
-        r = self.values[row]
+    def _remember(self, t, row):
+        ok = np.isfinite(row)
+        self._finite[ok] = row[ok]
+        self._t_finite[ok] = t
+        self.last[:] = row
+        self.t_last = t
+
+    def _diagnose(self, t: float, r: np.ndarray) -> None:
         bad = [j for j in range(len(self.names)) if not (abs(r[j]) <= self.limit)]
         if not bad:  # many large values whose squares add up past the bound: none is absurd on its own
             return
         # the first one that went bad (non-finite before merely large)
         j = next((j for j in bad if not math.isfinite(r[j])), bad[0])
         inst, var = _split(self.names[j])
-        t = float(self.times[row])
-        column = self.values[:row, j]
-        finite = np.flatnonzero(np.isfinite(column))
         if math.isfinite(r[j]):
             what = f"reached {r[j]:.3g} at t = {t:g} s, beyond {self.limit:.0e} (an absurd value: the run has diverged)"
         else:
             what = f"became non-finite ({r[j]}) at t = {t:g} s"
-        if finite.size:
-            last = int(finite[-1])
-            was = f"{'previous' if math.isfinite(r[j]) else 'last finite'} value {column[last]:.3g} at t = {float(self.times[last]):g} s"
+        if math.isfinite(self._t_finite[j]):
+            was = (f"{'previous' if math.isfinite(r[j]) else 'last finite'} value {self._finite[j]:.3g} "
+                   f"at t = {float(self._t_finite[j]):g} s")
         else:
             was = "it was never finite"
         message = (
@@ -145,20 +161,20 @@ class DivergenceCheck:
             message += f"; also out of range at that time: {', '.join(others[:5])}" + (" ..." if len(others) > 5 else "")
         raise DivergenceError(message, instance=inst, variable=var, time=t)
 
+    def growth_hint(self) -> str:
+        """When an FMU fails after its outputs blew up, say which output grew (empty string otherwise)."""
+        if self.first is None or self.t_last is None or self.t_last == self.t_first or not len(self.names):
+            return ""
+        first, last = self.first, self.last
+        with np.errstate(all="ignore"):
+            ratio = np.abs(last) / np.maximum(1.0, np.abs(first))
+        ratio = np.where(np.isfinite(ratio), ratio, np.inf)
+        j = int(np.argmax(ratio))
+        if not ratio[j] > 1e6:
+            return ""
+        inst, var = _split(self.names[j])
+        return (
+            f" (before that, {inst}: {var} had grown to {last[j]:.3g} at t = {self.t_last:g} s from {first[j]:.3g} at t = {self.t_first:g} s: "
+            f"the run was diverging; the step size (h = {self.step_size:g} s) may be too large for these gains)"
+        )
 
-def growth_hint(names, values: np.ndarray, times: np.ndarray, rows: int, step_size: float) -> str:
-    """When an FMU fails after its outputs blew up, say which output grew (empty string otherwise)."""
-    if rows < 2 or not len(names):
-        return ""
-    first, last = values[0], values[rows - 1]
-    with np.errstate(all="ignore"):
-        ratio = np.abs(last) / np.maximum(1.0, np.abs(first))
-    ratio = np.where(np.isfinite(ratio), ratio, np.inf)
-    j = int(np.argmax(ratio))
-    if not ratio[j] > 1e6:
-        return ""
-    inst, var = _split(names[j])
-    return (
-        f" (before that, {inst}: {var} had grown to {last[j]:.3g} at t = {float(times[rows - 1]):g} s from {first[j]:.3g} at t = {float(times[0]):g} s: "
-        f"the run was diverging; the step size (h = {step_size:g} s) may be too large for these gains)"
-    )

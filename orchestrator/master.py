@@ -22,9 +22,10 @@ Both start with the same initialisation: parameters set, initialisation
 mode entered, inputs resolved in dependency order, initialisation mode left,
 inputs resolved again.  Inputs driven by known functions of time
 (``signals``, e.g. a formation schedule) are set at every t_k before the
-connections, in both masters.  Results are recorded at t_0 and after every step,
-once the inputs of that communication point are set, so that a row holds
-every recorded output at the same t_k.
+connections, in both masters.  Results are recorded at t_0 and after every step
+(or at the communication points a results sink asks for, see
+:mod:`orchestrator.results`), once the inputs of that communication point
+are set, so that a row holds every recorded output at the same t_k.
 
 The hot loop moves values with the FMUs' ctypes entry points and
 preallocated buffers (no Python float per value).
@@ -40,8 +41,8 @@ carries the results recorded so far.
 
 from __future__ import annotations
 
-import copy
 import ctypes
+import gc
 import math
 import time as _time
 from dataclasses import dataclass, field
@@ -53,8 +54,9 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2True
 
 from .archive import check_archive, extract_fmu
-from .faults import ABSURD, FMI2_STATUS, CoSimulationError, DivergenceCheck, DivergenceError, FmuTimeoutError, RunInterrupted, growth_hint
+from .faults import ABSURD, FMI2_STATUS, CoSimulationError, DivergenceCheck, DivergenceError, FmuTimeoutError, RunInterrupted
 from .interrupts import ForcedStop, stop_on_signals
+from .results import MemorySink
 from .watchdog import FmuTimeout, Watchdog
 
 MASTERS = ("gauss-seidel", "jacobi")
@@ -91,6 +93,7 @@ class Results:
 
     names: list
     time: np.ndarray
+    #: shape (len(time), len(names)); None when the rows went to a sink (see CoSimulation.run)
     values: np.ndarray
     wall_time_s: float = 0.0
     #: time inside the FMUs' doStep calls [s]
@@ -142,6 +145,29 @@ def _python_fmu_on_main_thread():
     return None
 
 
+#: fmpy's ctypes prototypes of the FMI functions, per shared library (see FMU2SharedPrototypes)
+_FUNCTIONS: dict = {}
+
+
+class FMU2SharedPrototypes(FMU2Slave):
+    """fmpy's FMU2Slave, with the FMI function prototypes built once per shared library.
+
+    ``FMU2Slave.__init__`` inspects the signature of every fmi2 method to set
+    the ctypes prototypes of the library's functions - about 5 ms per
+    instance, 2.5 s for the 513 FMUs of a 256-vehicle fleet.  The prototypes
+    depend on the library only (the library is loaded once per process and
+    extracted FMU, see _extract), so instances of one FMU share them.  (fmpy
+    picks the FMI version from the class name: it must start with "FMU2".)
+    """
+
+    def _loadFunctions(self) -> None:
+        key = self.dll._name
+        if key not in _FUNCTIONS:
+            super()._loadFunctions()
+            _FUNCTIONS[key] = self._functions
+        self._functions = _FUNCTIONS[key]
+
+
 class _Loaded:
     """An instantiated FMU with its variable table."""
 
@@ -159,19 +185,12 @@ class _Loaded:
         self._logger = fmi2CallbackLoggerTYPE(log)
         self._callbacks = fmi2CallbackFunctions()
         self._callbacks.logger = self._logger
-        if prototype is None:
-            self.fmu = FMU2Slave(
-                guid=md.guid,
-                unzipDirectory=unzip_dir,
-                modelIdentifier=md.coSimulation.modelIdentifier,
-                instanceName=instance.name,
-            )
-        else:
-            # fmpy loads the library's function table per object (with inspect: ~5 ms); the table
-            # takes the component as an argument, so the instances of one FMU share it
-            self.fmu = copy.copy(prototype.fmu)
-            self.fmu.instanceName = instance.name
-            self.fmu.component = None
+        self.fmu = FMU2SharedPrototypes(
+            guid=md.guid,
+            unzipDirectory=unzip_dir,
+            modelIdentifier=md.coSimulation.modelIdentifier,
+            instanceName=instance.name,
+        )
         f = self.fmu._functions
         self.c_get = f["fmi2GetReal"]
         self.c_set = f["fmi2SetReal"]
@@ -215,6 +234,52 @@ class _Transfer:
         if status > 1:
             names = self.dst.names_of(self.dst_vr)
             raise self.dst.error(f"fmi2SetReal of {names}", status, names if self.n == 1 else None)
+
+
+class _PairLoop(Exception):
+    """Grouping the connections of an instance pair would make the pair wait for itself."""
+
+
+def _pair(c: Connection):
+    return _split(c.source, "source")[0], _split(c.target, "target")[0]
+
+
+class _Staged:
+    """Several (source, target) blocks of one level moved with one get (scatter) or one set (gather)."""
+
+    def __init__(self, blocks, gather: bool):
+        self.gather = gather
+        m = sum(len(b[1]) for b in blocks)
+        self.buf = (ctypes.c_double * m)()
+        views, offset = [], 0
+        for src, src_vrs, dst, dst_vrs in blocks:
+            n = len(src_vrs)
+            view = (ctypes.c_double * n).from_buffer(self.buf, 8 * offset)
+            views.append((src, (ctypes.c_uint * n)(*src_vrs), dst, (ctypes.c_uint * n)(*dst_vrs), n, view))
+            offset += n
+        self.blocks = views
+        self.m = m
+        one = blocks[0][2] if gather else blocks[0][0]  # the common target (gather) or source (scatter)
+        self.one = one
+        key = 3 if gather else 1
+        self.one_vr = (ctypes.c_uint * m)(*[vr for b in blocks for vr in b[key]])
+
+    def read(self):
+        if self.gather:
+            for src, src_vr, _, _, n, view in self.blocks:
+                if src.c_get(src.fmu.component, src_vr, n, view) > 1:
+                    raise CoSimulationError(src.fail("fmi2GetReal"))
+        elif self.one.c_get(self.one.fmu.component, self.one_vr, self.m, self.buf) > 1:
+            raise CoSimulationError(self.one.fail("fmi2GetReal"))
+
+    def write(self):
+        if self.gather:
+            if self.one.c_set(self.one.fmu.component, self.one_vr, self.m, self.buf) > 1:
+                raise CoSimulationError(self.one.fail("fmi2SetReal"))
+            return
+        for _, _, dst, dst_vr, n, view in self.blocks:
+            if dst.c_set(dst.fmu.component, dst_vr, n, view) > 1:
+                raise CoSimulationError(dst.fail("fmi2SetReal"))
 
 
 def _in_order(transfers) -> None:
@@ -383,17 +448,27 @@ class CoSimulation:
         first_seen = {}
         for i in order:
             first_seen.setdefault((level[i], pair[i]), len(first_seen))
-        return [conns[i] for i in sorted(order, key=lambda i: (level[i], first_seen[(level[i], pair[i])]))]
+        ordered = sorted(order, key=lambda i: (level[i], first_seen[(level[i], pair[i])]))
+        self._levels = [level[i] for i in ordered]
+        self._before = before
+        return [conns[i] for i in ordered]
 
     # --- run ----------------------------------------------------------------
     def run(self, stop_time: float, step_size: float, master: str = "gauss-seidel", start_time: float = 0.0, progress=None,
-            fmu_timeout: float | None = None, on_abandon=None, divergence_limit: float = ABSURD) -> Results:
-        """Run to ``stop_time``; see the module docstring for what is raised when things go wrong.
+            fmu_timeout: float | None = None, on_abandon=None, divergence_limit: float = ABSURD, sink=None) -> Results:
+        """Run from ``start_time`` to ``stop_time`` with communication step ``step_size``.
 
+        See the module docstring for what is raised when things go wrong.
         ``fmu_timeout`` [s]: end an FMU call that takes longer (None: no watchdog);
         ``on_abandon(error)``: called (from the watchdog's thread) before the process
         ends when a hung call cannot be interrupted; ``divergence_limit``: the
         largest magnitude a recorded output may take.
+
+        Without a ``sink`` every row is kept in memory and returned in the
+        Results.  With one (see :mod:`orchestrator.results`), the rows go to
+        it: only the communication points it asks for are read, checked and
+        handed over, and the returned Results carry the times of those rows,
+        no values (``values`` is None) and the timings.
         """
         if master not in MASTERS:
             raise ValueError(f"master must be one of {MASTERS}, got {master!r}")
@@ -408,11 +483,11 @@ class CoSimulation:
             raise ValueError(f"{n_steps:.3g} steps of {step_size:g} s to t = {stop_time:g} s: more than {MAX_STEPS:.0e}; use a larger step size")
         with stop_on_signals() as stop:
             if fmu_timeout is None:
-                return self._run(stop_time, step_size, master, start_time, progress, stop, None, divergence_limit, n_steps)
+                return self._run(stop_time, step_size, master, start_time, progress, stop, None, divergence_limit, n_steps, sink)
             watchdog = Watchdog(fmu_timeout, self._timeout_error, on_abandon)
             self._watchdog = watchdog
             with watchdog:
-                return self._run(stop_time, step_size, master, start_time, progress, stop, watchdog, divergence_limit, n_steps)
+                return self._run(stop_time, step_size, master, start_time, progress, stop, watchdog, divergence_limit, n_steps, sink)
 
     def _timeout_error(self, slot, waited):
         """The error for a hung call (called by the watchdog's thread); partial results from the rows recorded so far."""
@@ -432,18 +507,19 @@ class CoSimulation:
             instance=what.name if isinstance(what, _Loaded) else None, time=t,
         )
         rows = state.get("rows", 0)
-        if rows and state.get("values") is not None:
-            err.partial = Results(state["names"], state["times"][:rows].copy(), state["values"][:rows].copy(), 0.0, 0.0, rows - 1)
+        if rows and state.get("partial") is not None:
+            err.partial = state["partial"](rows)
         return err
 
     _loaded_now: list = []
 
-    def _run(self, stop_time, step_size, master, start_time, progress, stop, watchdog, divergence_limit, n_steps) -> Results:
+    def _run(self, stop_time, step_size, master, start_time, progress, stop, watchdog, divergence_limit, n_steps, sink) -> Results:
         wall0 = _time.perf_counter()
         slot = self._slot = watchdog.slot if watchdog is not None else [None, -1]
-        live = self._live = {"rows": 0, "times": None, "values": None, "names": [], "call": "instantiate"}
+        live = self._live = {"rows": 0, "times": None, "partial": None, "call": "instantiate"}
         rows = 0
-        rec_names, values, times = [], None, None
+        rec_names, times = [], None
+        out, recorded, check = None, None, None
         phase_t = start_time
         try:
             slot[0] = "instantiation of the FMUs"
@@ -459,18 +535,25 @@ class CoSimulation:
             live["call"] = "initialisation"
             slot[0] = "initialisation of the FMUs"
             self._initialise(loaded, start_time, stop_time)
-            transfers = self._transfers(loaded, self._order)
+            transfers = self._staged_transfers(loaded)
             jacobi_transfers = self._transfers(loaded, self.connections)
             signals = self._signal_writers(loaded)
             rec_names, recorders = self._recorders(loaded)
-            values = np.empty((n_steps + 1, len(rec_names)))
             times = start_time + step_size * np.arange(n_steps + 1)
-            live.update(times=times, values=values, names=rec_names)
+            out = sink if sink is not None else MemorySink()
+            wanted = out.open(rec_names, times)
+            record_at = np.ones(n_steps + 1, dtype=bool) if wanted is None else np.isin(np.arange(n_steps + 1), wanted)
+            recorded = np.flatnonzero(record_at)
+            row = np.empty(len(rec_names))
+            check = DivergenceCheck(rec_names, step_size, divergence_limit)
+            live.update(times=times, partial=lambda rows: self._partial(out, sink, recorded, times, rows, rec_names, wall0))
             _in_order(transfers)
-            self._record(recorders, values[0])
+            if record_at[0]:
+                self._record(recorders, row)
+                out.write(0, float(times[0]), row)
             rows = live["rows"] = 1
-            check = DivergenceCheck(rec_names, values, times, step_size, divergence_limit)
-            check(0)
+            if record_at[0]:
+                check(float(times[0]), row)
             live["call"] = "doStep"
             steppers = [(x, x.c_step, x.fmu.component) for x in loaded]
             fmu_time = transfer_time = record_time = 0.0
@@ -499,42 +582,56 @@ class CoSimulation:
                     _all_at_once(jacobi_transfers)
                 t2 = perf()
                 transfer_time += t2 - t1
-                self._record(recorders, values[k + 1])
+                if record_at[k + 1]:
+                    self._record(recorders, row)
+                    out.write(k + 1, float(times[k + 1]), row)
+                    rows = live["rows"] = k + 2
+                    check(float(times[k + 1]), row)
+                    record_time += perf() - t2
                 rows = live["rows"] = k + 2
-                check(k + 1)
-                record_time += perf() - t2
                 if progress is not None and (k & 63) == 0:
                     progress(k + 1, n_steps)
             loop_time = perf() - loop0
             if stop.signum is not None:
-                raise RunInterrupted(stop.signum, self._partial(rec_names, times, values, rows, wall0), float(times[rows - 1]))
+                raise RunInterrupted(stop.signum, self._partial(out, sink, recorded, times, rows, rec_names, wall0), float(times[rows - 1]))
             slot[0] = "terminate"
             self._terminate(loaded)
         except CoSimulationError as err:
             self._free(loaded)
             if stop.signum is not None or (watchdog is not None and watchdog.fired is not None):
-                raise self._stopped(stop, watchdog, self._partial(rec_names, times, values, rows, wall0), phase_t, str(err)) from None
+                raise self._stopped(stop, watchdog, self._partial(out, sink, recorded, times, rows, rec_names, wall0), phase_t, str(err)) from None
             if err.time is None:
                 err.time = phase_t
                 err.args = (f"{err} (at t = {phase_t:g} s)",)
-            if not isinstance(err, DivergenceError) and rows:
-                err.args = (str(err) + growth_hint(rec_names, values, times, rows, step_size),)
-            err.partial = self._partial(rec_names, times, values, rows, wall0)
+            if not isinstance(err, DivergenceError) and check is not None:
+                err.args = (str(err) + check.growth_hint(),)
+            err.partial = self._partial(out, sink, recorded, times, rows, rec_names, wall0)
             raise err from None
         except (FmuTimeout, ForcedStop):
             self._free(loaded)
-            raise self._stopped(stop, watchdog, self._partial(rec_names, times, values, rows, wall0), phase_t, "") from None
+            raise self._stopped(stop, watchdog, self._partial(out, sink, recorded, times, rows, rec_names, wall0), phase_t, "") from None
         except BaseException:
             self._free(loaded)
             raise
         self._free(loaded)
-        return Results(rec_names, times, values, _time.perf_counter() - wall0, fmu_time, n_steps, transfer_time, record_time, loop_time)
+        kept_times, kept_values = self._kept(out, sink, recorded, times, n_steps + 1)
+        return Results(rec_names, kept_times, kept_values, _time.perf_counter() - wall0, fmu_time, n_steps, transfer_time, record_time,
+                       loop_time)
 
     @staticmethod
-    def _partial(names, times, values, rows, wall0):
-        if not rows:
+    def _kept(out, sink, recorded, times, rows):
+        """(times, values) of the rows recorded among the first ``rows`` communication points."""
+        if sink is None:
+            return out.kept()
+        return times[recorded[recorded < rows]], None
+
+    @classmethod
+    def _partial(cls, out, sink, recorded, times, rows, names, wall0):
+        """The rows recorded among the first ``rows`` communication points (with a sink: their times only)."""
+        if not rows or out is None:
             return None
-        return Results(names, times[:rows].copy(), values[:rows].copy(), _time.perf_counter() - wall0, 0.0, rows - 1)
+        kept_times, kept_values = cls._kept(out, sink, recorded, times, rows)
+        return Results(names, kept_times.copy(), None if kept_values is None else kept_values.copy(), _time.perf_counter() - wall0, 0.0, rows - 1)
 
     @staticmethod
     def _stopped(stop, watchdog, partial, t, detail):
@@ -545,6 +642,29 @@ class CoSimulation:
         err.partial = partial
         return err
     def _instantiate(self):
+        """Instantiate every FMU, with Python's cyclic garbage collector held off.
+
+        Each pythonfmu instance creates a few hundred Python objects (its
+        variables, getters, setters), and the collector's full passes over
+        them made instantiation quadratic in the fleet size (6.2 s against
+        2.5 s for 513 FMUs).  The objects of the instances are then frozen
+        (``gc.freeze``: left out of later passes, which also spares the
+        stepping loop) until :meth:`_free`; not when someone else froze
+        objects before (their freeze is theirs to undo).
+        """
+        enabled = gc.isenabled()
+        gc.disable()
+        try:
+            loaded = self._instantiate_all()
+            self._froze = gc.get_freeze_count() == 0
+            if self._froze:
+                gc.freeze()
+            return loaded
+        finally:
+            if enabled:
+                gc.enable()
+
+    def _instantiate_all(self):
         unzipped = {}
         first = {}  # FMU file -> its first loaded instance
         loaded = []
@@ -590,7 +710,7 @@ class CoSimulation:
             self._call(x, f"set {ref}", x.fmu.setReal, [x.vars[var].valueReference], [float(value)])
         for write_signal in self._signal_writers(loaded):
             write_signal(start_time)
-        _in_order(self._transfers(loaded, self._order))
+        _in_order(self._staged_transfers(loaded))
         for x in loaded:
             self._call(x, "exitInitializationMode", x.fmu.exitInitializationMode)
 
@@ -617,6 +737,103 @@ class CoSimulation:
                 groups.append((si, [by_name[si].vars[sv].valueReference], ti, [by_name[ti].vars[tv].valueReference]))
         return [_Transfer(by_name[si], svr, by_name[ti], tvr) for si, svr, ti, tvr in groups]
 
+    def _staged_transfers(self, loaded):
+        """The dependency-ordered transfers, with fewer FMI calls where a level allows it.
+
+        Connections of one level are independent (no read of a level
+        depends on a write of the same level), so within a level the inputs
+        of one target fed by several sources that feed nothing else there
+        are set in one fmi2SetReal (a gather: e.g. every controller's xi into
+        the sync FMU), and the outputs of one source read by several targets
+        fed by nothing else there are got in one fmi2GetReal (a scatter: the
+        sync FMU's u_d to every controller).  Other connections move per
+        (source, target) pair, as :meth:`_transfers` does.
+        """
+        by_name = {x.name: x for x in loaded}
+        stages = []
+        k = 0
+        order, levels = self._order, self._levels
+        pair_level = self._pair_levels()
+        if pair_level is not None:  # every connection of an instance pair at one level: fewer, larger calls
+            key = {id(c): pair_level[_pair(c)] for c in order}
+            order = sorted(order, key=lambda c: key[id(c)])
+            levels = [key[id(c)] for c in order]
+        while k < len(order):
+            j = k
+            while j < len(order) and levels[j] == levels[k]:
+                j += 1
+            stages += self._level_stages(by_name, order[k:j])
+            k = j
+        return stages
+
+    def _pair_levels(self):
+        """Levels of (source, target) instance pairs, each pair's connections moved together; None if that makes a loop.
+
+        A connection may be applied later in the step than its own level
+        (e.g. a controller's xi, which depends on nothing, together with its
+        rate xi_dot, which waits for the vehicle state): what it reads does
+        not change meanwhile, since its source output depends on none of
+        the inputs set in between.  When grouping a pair would make it wait
+        for itself, the per-connection levels stay.
+        """
+        deps = {}
+        for i, needs in self._before.items():
+            if not isinstance(i, int):  # the shared "every input of an instance" node: expanded below
+                continue
+            real = set()
+            for j in needs:
+                real |= self._before[j] if not isinstance(j, int) else {j}
+            g = _pair(self.connections[i])
+            deps.setdefault(g, set()).update(_pair(self.connections[j]) for j in real)
+        level, visiting = {}, set()
+
+        def visit(g):
+            if g not in level:
+                if g in visiting:
+                    raise _PairLoop
+                visiting.add(g)
+                level[g] = 1 + max((visit(h) for h in deps.get(g, ())), default=-1)
+                visiting.discard(g)
+            return level[g]
+
+        try:
+            for c in self.connections:
+                visit(_pair(c))
+        except _PairLoop:
+            return None
+        return level
+
+    @staticmethod
+    def _level_stages(by_name, conns):
+        ends = [(_split(c.source, "source"), _split(c.target, "target")) for c in conns]
+        targets_of, sources_of, by_pair = {}, {}, {}
+        for (si, sv), (ti, tv) in ends:
+            targets_of.setdefault(si, set()).add(ti)
+            sources_of.setdefault(ti, set()).add(si)
+            by_pair.setdefault((si, ti), []).append((sv, tv))
+        stages, done = [], set()
+        for si, ti in by_pair:
+            if (si, ti) in done:
+                continue
+            gather = [s for s in sorted(sources_of[ti]) if targets_of[s] == {ti}]
+            scatter = [t for t in sorted(targets_of[si]) if sources_of[t] == {si}]
+            if len(gather) > 1 and si in gather:
+                pairs = [(s, ti) for s in gather]
+            elif len(scatter) > 1 and ti in scatter:
+                pairs = [(si, t) for t in scatter]
+            else:
+                pairs = [(si, ti)]
+            blocks = []
+            for a, b in pairs:
+                items = by_pair[(a, b)]
+                blocks.append((by_name[a], [by_name[a].vars[sv].valueReference for sv, _ in items],
+                               by_name[b], [by_name[b].vars[tv].valueReference for _, tv in items]))
+                done.add((a, b))
+            stages.append(_Transfer(*blocks[0]) if len(blocks) == 1 else _Staged(blocks, gather=len(gather) > 1 and si in gather))
+        # Gathers first: a many-input FMU (the sync) gets all of this level's
+        # inputs before any of its outputs is read here, so it refreshes once.
+        return sorted(stages, key=lambda st: not (isinstance(st, _Staged) and st.gather))
+
     def _signal_writers(self, loaded):
         by_name = {x.name: x for x in loaded}
         writers = []
@@ -632,13 +849,18 @@ class CoSimulation:
                 buf = (ctypes.c_double * n)()
                 positions = [pos for pos, _ in items]
 
-                def write(t, x=x, vrs=vrs, buf=buf, n=n, positions=positions, fn=fn):
+                last = [None]  # the values set last: an input holds its value until set again
+
+                def write(t, x=x, vrs=vrs, buf=buf, n=n, positions=positions, fn=fn, last=last):
                     values = fn(t)
-                    for i, pos in enumerate(positions):
-                        buf[i] = values[pos]
+                    picked = [values[pos] for pos in positions]
+                    if picked == last[0]:
+                        return
+                    buf[:] = picked
                     status = x.c_set(x.fmu.component, vrs, n, buf)
                     if status > 1:
                         raise x.error(f"fmi2SetReal of the signal inputs {x.names_of(vrs)}", status)
+                    last[0] = picked
 
                 writers.append(write)
         return writers
@@ -677,8 +899,7 @@ class CoSimulation:
             except Exception:
                 raise x.error("terminate") from None
 
-    @staticmethod
-    def _free(loaded):
+    def _free(self, loaded):
         # fmi2FreeInstance only: fmpy's freeInstance() also unloads the shared
         # library, and unloading a pythonfmu binary inside a Python process
         # corrupts the heap now and then (seen here as "corrupted
@@ -696,3 +917,6 @@ class CoSimulation:
                 x.fmu.fmi2FreeInstance(x.fmu.component)
             except Exception:
                 pass
+        if getattr(self, "_froze", False):  # see _instantiate
+            self._froze = False
+            gc.unfreeze()

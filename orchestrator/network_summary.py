@@ -55,15 +55,19 @@ def write_event_log(events, path: Path) -> Path:
     return path
 
 
-def network_block(results, scenario, events=None) -> dict:
-    """The ``network`` block of the summary; ``events`` adds per-link counts."""
+def network_block(results, series, scenario, events=None) -> dict:
+    """The ``network`` block of the summary; ``events`` adds per-link counts.
+
+    Counts from the last row of ``results`` (the stop time), the age of
+    information over the recorded rows ``series``.
+    """
     n = len(scenario.vehicles)
     col = results.column
     last = -1
     tx = [int(col(f"sync.tx_{i}")[last]) for i in range(1, n + 1)]
     rx = sum(int(col(f"sync.rx_{i}")[last]) for i in range(1, n + 1))
     lost = sum(int(col(f"sync.lost_{i}")[last]) for i in range(1, n + 1))
-    age = np.column_stack([col(f"sync.age_{i}") for i in range(1, n + 1)])
+    age = np.column_stack([series.column(f"sync.age_{i}") for i in range(1, n + 1)])
     net = scenario.network
     block = {
         "mac": net.mac,
@@ -91,7 +95,7 @@ def network_block(results, scenario, events=None) -> dict:
             else:
                 entry["lost"] += 1
                 reasons[kind] = reasons.get(kind, 0) + 1
-        t = results.time
+        t = series.time
         for (sender, receiver), entry in links.items():
             # age of what the receiver knows of the sender, on the recorded grid: a sawtooth that
             # drops to the packet's age at each delivery (until the first one: the time since the start)

@@ -1,4 +1,10 @@
-"""Run a scenario with either engine and write ``results.csv`` and ``summary.json``.
+"""Run a scenario with either engine and write its results and ``summary.json``.
+
+Results are streamed to the output folder while the run goes
+(:mod:`orchestrator.results`: ``results.parquet/`` by default, ``results.csv``
+on request), every ``output_interval`` seconds of simulated time; the
+summary is computed from the communication points it needs at full rate
+(the last one and the end of each formation phase), kept in memory.
 
 * ``cosim``: the built FMUs wired by :mod:`orchestrator.master` - one vehicle
   FMU and one controller FMU per vehicle.
@@ -25,6 +31,7 @@ from . import build, network_summary, network_table, sea
 from .faults import RunInterrupted, signal_name
 from .interrupts import stop_on_signals
 from .master import Connection, CoSimulation, CoSimulationError, Instance, Results
+from .results import MemorySink, ResultWriter, RunView, Tee, output_every, output_steps
 from .scenario import formation_offsets
 from .separation import closest_approach, safety_warnings
 
@@ -41,6 +48,12 @@ class RunSettings:
     step_size: float | None = None
     #: end an FMU call that takes longer than this [s] (None: no watchdog)
     fmu_timeout: float | None = None
+    #: simulated seconds between recorded rows (None: every communication point)
+    output_interval: float | None = None
+    #: "parquet" or "csv" (orchestrator.results.FORMATS)
+    format: str = "parquet"
+    #: processes of the co-simulation (orchestrator.parallel); 1: this process only
+    jobs: int = 1
 
 
 def fmu_paths(fmu_dir: Path, n_vehicles: int | None = None) -> dict:
@@ -138,14 +151,26 @@ def is_networked(scenario) -> bool:
 
 
 def run_cosim(scenario, fmu_dir, master, stop_time, step_size, progress=None, fmu_timeout=None, on_abandon=None,
-              event_log=None) -> Results:
-    """Co-simulate; ``event_log``: a file for the sync FMU's packet events (read back into ``network_events``)."""
+              event_log=None, sink=None, jobs=1) -> Results:
+    """The co-simulation of ``scenario``; rows to ``sink`` if given (see CoSimulation.run), else in memory.
+
+    ``event_log``: a file for the sync FMU's packet events (read back into
+    ``network_events``).  ``jobs`` > 1: the fleet's vehicles spread over that
+    many processes (:mod:`orchestrator.parallel`; Gauss-Seidel only), with
+    the same results.
+    """
     fmus = fmu_paths(fmu_dir, len(scenario.vehicles) if scenario.fleet else None)
+    if jobs != 1:
+        from .parallel import run_parallel
+
+        if master != "gauss-seidel":
+            raise ValueError(f"--jobs runs the gauss-seidel master only, not {master!r}")
+        return run_parallel(scenario, fmus, stop_time, step_size, jobs, progress=progress, sink=sink)
     instances, connections, fixed, signals = system(scenario, fmus)
     if event_log is not None and is_networked(scenario):
         instances = [Instance(i.name, i.fmu, {**i.parameters, "event_log": str(event_log)}) if i.name == SYNC else i for i in instances]
     sim = CoSimulation(instances, connections, fixed, signals=signals)
-    results = sim.run(stop_time, step_size, master, progress=progress, fmu_timeout=fmu_timeout, on_abandon=on_abandon)
+    results = sim.run(stop_time, step_size, master, progress=progress, fmu_timeout=fmu_timeout, on_abandon=on_abandon, sink=sink)
     if event_log is not None and is_networked(scenario):
         results.network_events = network_summary.read_event_log(event_log)
     return results
@@ -202,9 +227,7 @@ def formation_phases(results: Results, scenario) -> list:
         t_end = min(t_end, t_stop)
         if ph.t_start > t_stop:
             break
-        row = int(np.argmin(np.abs(results.time - t_end)))
-        if results.time[row] > t_end + 1e-9 and row > 0:
-            row -= 1
+        row = _row_at(results.time, t_end)
         out.append({
             "t_start": ph.t_start,
             "t_end": t_end,
@@ -214,7 +237,28 @@ def formation_phases(results: Results, scenario) -> list:
     return out
 
 
-def summarise(results: Results, scenario, settings: RunSettings, stop_time, step_size, master) -> dict:
+def _row_at(times, t) -> int:
+    """The last row at or before t (to 1e-9 s; the first row if t is before it)."""
+    return max(int(np.searchsorted(times, t + 1e-9, side="right")) - 1, 0)
+
+
+def summary_steps(scenario, times) -> np.ndarray:
+    """The communication points :func:`summarise` reads: the last one and the end of each formation phase.
+
+    Recorded at full rate whatever the output interval, so the summary of a
+    run does not depend on it.
+    """
+    steps = {len(times) - 1}
+    if scenario.fleet and scenario.sync.schedule:
+        for ph in scenario.sync.schedule[1:]:  # a phase ends where the next starts; the last one at the stop time
+            steps.add(_row_at(times, min(ph.t_start, float(times[-1]))))
+    return np.array(sorted(steps))
+
+
+def summarise(results: Results, scenario, settings: RunSettings, stop_time, step_size, master, series=None) -> dict:
+    """The summary of a run: final values and phases from ``results`` (its last row is the stop time);
+    figures over time from ``series``, the recorded rows (``results`` itself when None)."""
+    series = results if series is None else series
     last = -1
     names = [v.name for v in scenario.vehicles]
     u = [float(results.column(f"{n}.u")[last]) for n in names]
@@ -253,26 +297,25 @@ def summarise(results: Results, scenario, settings: RunSettings, stop_time, step
         },
     }
     if scenario.fleet:
-        errors = sync_errors(results, scenario)
-        summary["final"]["sync_error_abs_max"] = float(errors[last])
-        summary["final"].update(network_summary.sync_metrics(results.time, errors))
+        summary["final"]["sync_error_abs_max"] = float(sync_errors(results, scenario)[last])
+        summary["final"].update(network_summary.sync_metrics(series.time, sync_errors(series, scenario)))
         summary["units"]["sync_error_abs_max"] = "normalised coordinate xi/rho (rad for rho = R on circles, m for rho = 1 m)"
         summary["units"]["sync_error_rms_tail"] = summary["units"]["sync_error_abs_max"]
         summary["units"]["sync_settling_time_s"] = "s"
         summary["consensus"] = network_summary.consensus_diagnostics(scenario)
         if is_networked(scenario):
-            summary["network"] = network_summary.network_block(results, scenario, getattr(results, "network_events", None))
+            summary["network"] = network_summary.network_block(results, series, scenario, getattr(results, "network_events", None))
         if scenario.sync.schedule:
             summary["phases"] = formation_phases(results, scenario)
-    _add_separation(summary, results, scenario)
-    sea_figures = sea.summary(results, scenario)
+    _add_separation(summary, series, scenario)
+    sea_figures = sea.summary(series, scenario)
     if sea_figures:
         summary["sea"] = sea_figures
         summary["units"].update(sea.UNITS)
     if settings.engine == "cosim":
-        summary["fmu_step_time_s"] = results.fmu_time_s
+        summary["fmu_step_time_s"] = getattr(results, "fmu_time_s", None)
     else:
-        summary["rhs_evaluations"] = results.rhs_evaluations
+        summary["rhs_evaluations"] = getattr(results, "rhs_evaluations", None)
     return summary
 
 
@@ -289,6 +332,7 @@ def _add_separation(summary: dict, results: Results, scenario) -> None:
 
 
 def write_results(results: Results, out_dir: Path) -> Path:
+    """All rows of in-memory Results as ``results.csv`` (run_scenario streams instead: orchestrator.results)."""
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / "results.csv"
     data = np.column_stack([results.time, results.values])
@@ -314,20 +358,60 @@ def write_summary(summary: dict, out_dir: Path) -> Path:
 
 
 def run_scenario(scenario, settings: RunSettings, out_dir: Path, fmu_dir: Path, progress=None, results_csv: bool = True):
-    """Run, write both files, return (results, summary).
+    """Run, stream the results into ``out_dir``, write the summary; return (results, summary).
 
-    If the co-simulation fails part-way, what was computed is written first
-    and the error is raised again.  ``results_csv=False`` writes only
-    ``summary.json`` (campaigns: a 450 s case1 makes a ~100 MB results.csv).
+    ``results`` is a :class:`orchestrator.results.RunView` of what was written
+    (columns load on demand), or the rows in memory with ``results_csv=False``
+    (campaigns: only ``summary.json`` is written).  If the run fails or is
+    interrupted part-way, the rows computed so far are on disk, ``summary.json``
+    says so (:func:`write_stopped`) and the error is raised again.
+
+    The summary's final values and formation phases are read at full rate;
+    its figures over time (tail RMS and settling of the synchronisation
+    error, age of information, separation, actuator use) are taken on the
+    recorded rows (every ``--output-interval``).
     """
     exp = scenario.experiment
     stop_time = settings.stop_time if settings.stop_time is not None else exp.stop_time
     step_size = settings.step_size if settings.step_size is not None else exp.step_size
     master = settings.master or exp.master
     out_dir = Path(out_dir)
+    if settings.engine not in ENGINES:
+        raise ValueError(f"engine must be one of {ENGINES}, got {settings.engine!r}")
+    every = output_every(settings.output_interval, step_size)
+    writer = ResultWriter(out_dir, settings.format, every) if results_csv else None
+    in_memory = None if results_csv else MemorySink(lambda times: output_steps(len(times) - 1, every))
+    series_sink = writer if writer is not None else in_memory
+    out_dir.mkdir(parents=True, exist_ok=True)
+
+    def series():
+        """The recorded rows: from disk (closing the writer first) or from memory."""
+        if writer is not None:
+            writer.close()
+            return RunView(out_dir) if writer.rows_written else None
+        if not in_memory.rows:
+            return None
+        t, v = in_memory.kept()
+        return Results(in_memory.names, t, v)
+
+    def keep(err, status):
+        write_stopped(err, status, scenario, settings, stop_time, step_size, master, out_dir, series())
+
+    try:
+        for_summary = _run_engine(scenario, settings, fmu_dir, progress, stop_time, step_size, master, out_dir, series_sink, keep)
+    finally:
+        if writer is not None:
+            writer.close()
+    view = series()
+    summary = summarise(for_summary, scenario, settings, stop_time, step_size, master, series=view)
+    write_summary(summary, out_dir)
+    return (view if writer is not None else for_summary), summary
+
+
+def _run_engine(scenario, settings, fmu_dir, progress, stop_time, step_size, master, out_dir, series_sink, keep):
+    """Run with the chosen engine, the recorded rows to ``series_sink``; the Results the summary reads at full rate."""
     if settings.engine == "cosim":
-        def keep(err, status):
-            write_stopped(err, status, scenario, settings, stop_time, step_size, master, out_dir)
+        at_full_rate = MemorySink(lambda times: summary_steps(scenario, times))
 
         def abandon(err):  # the watchdog's last resort: the process ends right after this
             keep(err, "failed")
@@ -335,50 +419,59 @@ def run_scenario(scenario, settings: RunSettings, out_dir: Path, fmu_dir: Path, 
             sys.stderr.flush()
 
         try:
-            out_dir.mkdir(parents=True, exist_ok=True)
-            results = run_cosim(scenario, fmu_dir, master, stop_time, step_size, progress, settings.fmu_timeout, abandon,
-                                event_log=out_dir / "network_events.csv")
+            run = run_cosim(scenario, fmu_dir, master, stop_time, step_size, progress, settings.fmu_timeout, abandon,
+                            event_log=out_dir / "network_events.csv", sink=Tee(series_sink, at_full_rate), jobs=settings.jobs)
         except CoSimulationError as err:
             keep(err, "failed")
             raise
         except RunInterrupted as err:
             keep(err, "interrupted")
             raise
-    elif settings.engine == "reference":
+        t, v = at_full_rate.kept()
+        for_summary = Results(at_full_rate.names, t, v, run.wall_time_s, run.fmu_time_s, run.steps, run.transfer_time_s,
+                              run.record_time_s, run.loop_time_s)
+        if hasattr(run, "network_events"):
+            for_summary.network_events = run.network_events
+    else:
         from .reference import simulate  # scipy: imported only when asked for (it costs a second or two)
 
         try:
             with stop_on_signals() as stop:
-                results = simulate(scenario, stop_time, step_size, progress=progress, stop=stop)
+                for_summary = simulate(scenario, stop_time, step_size, progress=progress, stop=stop)
         except RunInterrupted as err:
-            write_stopped(err, "interrupted", scenario, settings, stop_time, step_size, master, out_dir)
+            if err.partial is not None:
+                _write_rows(series_sink, err.partial)
+            keep(err, "interrupted")
             raise
+        _write_rows(series_sink, for_summary)
         if is_networked(scenario):
-            network_summary.write_event_log(results.network_events, out_dir / "network_events.csv")
-    else:
-        raise ValueError(f"engine must be one of {ENGINES}, got {settings.engine!r}")
-    if results_csv:
-        write_results(results, out_dir)
-    summary = summarise(results, scenario, settings, stop_time, step_size, master)
-    write_summary(summary, out_dir)
-    return results, summary
+            network_summary.write_event_log(for_summary.network_events, out_dir / "network_events.csv")
+    return for_summary
 
 
-def write_stopped(err, status, scenario, settings, stop_time, step_size, master, out_dir: Path) -> None:
-    """Write what a failed or interrupted run computed: ``results.csv`` (when a row was recorded) and ``summary.json``.
+def _write_rows(sink, results: Results) -> None:
+    """In-memory Results (the reference engine's) through a sink, the rows it wants."""
+    rows = sink.open(results.names, results.time)
+    for k in (range(len(results.time)) if rows is None else rows):
+        sink.write(int(k), float(results.time[k]), results.values[k])
+    if hasattr(sink, "close"):
+        sink.close()
 
-    The summary has ``status`` ("failed" or "interrupted"), the time reached, and
-    for a failure ``error`` (kind, message, instance, variable, time); for an
-    interrupt ``signal``.  The figures of a completed run's summary follow when
-    they can be computed from the partial results.
+
+def write_stopped(err, status, scenario, settings, stop_time, step_size, master, out_dir: Path, series=None) -> None:
+    """``summary.json`` of a failed or interrupted run (its rows are written already: ``series`` views them).
+
+    The summary has ``status`` ("failed" or "interrupted"), the time reached,
+    the rows kept, and for a failure ``error`` (kind, message, instance,
+    variable, time); for an interrupt ``signal``.  The figures of a completed
+    run's summary follow when they can be computed from the rows kept.
     """
-    partial = err.partial
     summary = {}
-    if partial is not None and len(partial.time):
-        write_results(partial, out_dir)
+    rows = 0 if series is None else len(series.time)
+    if rows:
         try:
-            summary = summarise(partial, scenario, settings, stop_time, step_size, master)
-        except (ValueError, IndexError, ZeroDivisionError, FloatingPointError) as why:
+            summary = summarise(series, scenario, settings, stop_time, step_size, master, series=series)
+        except (ValueError, IndexError, KeyError, ZeroDivisionError, FloatingPointError, AttributeError) as why:
             summary = {"summary_error": f"the figures of the partial results could not be computed: {why}"}
     summary.update({
         "status": status,
@@ -388,8 +481,8 @@ def write_stopped(err, status, scenario, settings, stop_time, step_size, master,
         "master": master if settings.engine == "cosim" else None,
         "requested_stop_time": stop_time,
         "step_size": step_size,
-        "time_reached": float(partial.time[-1]) if partial is not None and len(partial.time) else None,
-        "rows": int(len(partial.time)) if partial is not None else 0,
+        "time_reached": float(series.time[-1]) if rows else None,
+        "rows": int(rows),
     })
     if status == "interrupted":
         summary["signal"] = signal_name(err.signum)
