@@ -37,10 +37,11 @@ from orchestrator.scenario import load_scenario  # noqa: E402
 
 def check_cost(columns: int = 77, repeats: int = 200_000) -> None:
     values = np.random.default_rng(1).normal(size=(2, columns))
-    check = DivergenceCheck([f"a.v{i}" for i in range(columns)], values, np.zeros(2), 0.01)
+    check = DivergenceCheck([f"a.v{i}" for i in range(columns)], 0.01)
+    row = values[1]
     t0 = time.perf_counter()
     for _ in range(repeats):
-        check(1)
+        check(0.01, row)
     fast = (time.perf_counter() - t0) / repeats
     row = values[1]
     t0 = time.perf_counter()
@@ -59,7 +60,7 @@ def loop_cost(steps: int, repeats: int = 3) -> None:
     fmu_paths(fmu_dir, 4)
     checked = faults.DivergenceCheck.__call__
     variants = {"checks on, no watchdog": (None, checked), "checks on, watchdog on": (600.0, checked),
-                "divergence check off": (None, lambda self, row: None)}
+                "divergence check off": (None, lambda self, t, row: None)}
     for name in ("circle", "case1"):
         sc = load_scenario(name)
         times = {v: [] for v in variants}

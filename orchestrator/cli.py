@@ -22,6 +22,7 @@ SIGINT (Ctrl-C) / SIGTERM (results so far written).
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -300,5 +301,21 @@ def main(argv=None) -> int:
     return _error(f"unknown command {args.command}")  # pragma: no cover
 
 
+def entry() -> None:
+    """The ``auvsync`` command: :func:`main`, then leave without the interpreter's teardown.
+
+    pythonfmu 0.7.0 does not survive that teardown reliably once its FMUs ran
+    in this process: "corrupted double-linked list" (SIGABRT) or a
+    segmentation fault in the final garbage collection, after every result
+    was written (2 of 30 case1 runs here).  Everything the command writes is
+    closed by the time :func:`main` returns, so the process ends there with
+    its exit code.
+    """
+    code = main()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
+
+
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    entry()

@@ -307,6 +307,9 @@ class CoSimulation:
         self.fixed_inputs = dict(fixed_inputs or {})
         self.signals = [(list(refs), fn) for refs, fn in (signals or [])]
         self.record = record
+        # what the run is doing, for the watchdog's messages (set again by each run)
+        self._live = {"rows": 0, "times": None, "partial": None, "call": "instantiate"}
+        self._slot = [None, -1]
         names = [i.name for i in self.instances]
         duplicates = {n for n in names if names.count(n) > 1}
         if duplicates:

@@ -395,7 +395,10 @@ def run_scenario(scenario, settings: RunSettings, out_dir: Path, fmu_dir: Path, 
         return Results(in_memory.names, t, v)
 
     def keep(err, status):
-        write_stopped(err, status, scenario, settings, stop_time, step_size, master, out_dir, series())
+        view = series()
+        write_stopped(err, status, scenario, settings, stop_time, step_size, master, out_dir, view)
+        # what the error says was kept: the rows on disk (or in memory)
+        err.partial = None if view is None else Results(view.names, np.asarray(view.time), None, steps=len(view.time) - 1)
 
     try:
         for_summary = _run_engine(scenario, settings, fmu_dir, progress, stop_time, step_size, master, out_dir, series_sink, keep)

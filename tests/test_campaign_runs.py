@@ -298,7 +298,8 @@ def test_run_without_results_csv_writes_the_same_summary(fmu_dir, tmp_path):
     common = [sys.executable, "-m", "orchestrator.campaign.child", "--", "line", "--stop-time", "2", "--fmus", str(fmu_dir), "--quiet"]
     assert subprocess.run(common + ["--out", str(tmp_path / "with")], timeout=300).returncode == 0
     assert subprocess.run(common + ["--out", str(tmp_path / "without"), "--no-results-csv"], timeout=300).returncode == 0
-    assert (tmp_path / "with" / "results.csv").is_file() and not (tmp_path / "without" / "results.csv").exists()
+    written = [p.name for p in (tmp_path / "with").iterdir()]
+    assert "results.parquet" in written and sorted(p.name for p in (tmp_path / "without").iterdir()) == ["summary.json"]
     a, b = (json.loads((tmp_path / d / "summary.json").read_text()) for d in ("with", "without"))
     assert a["final"] == b["final"] and a["steps"] == b["steps"] == 200
 

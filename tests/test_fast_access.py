@@ -187,9 +187,11 @@ def test_staged_transfers_give_the_same_run_with_fewer_calls(fmu_dir, monkeypatc
         n_pairs = len(sim._transfers(loaded, sim._order))
     finally:
         sim._free(loaded)
-    # per vehicle: state, xi & ratio, their rates, u_d, u_d_dot, commands (6 pairs); staged: state and commands
-    # per vehicle, one set of every controller's xi... into the sync, one get of its u_d... for all
-    assert n_pairs == 6 * n and n_staged == 2 * n + 2
+    # per vehicle: state, xi & ratio, their rates, u_d, u_d_dot, commands, x & y into the sync (6 pairs);
+    # staged: per vehicle its state, its commands and its position into the sync (the acoustic ranges; the
+    # vehicle feeds its controller too, so it is no gather), one set of every controller's xi... into the
+    # sync, one get of its u_d... for all
+    assert n_pairs == 6 * n and n_staged == 3 * n + 2
     monkeypatch.setattr(CoSimulation, "_staged_transfers", lambda self, loaded: self._transfers(loaded, self._order))
     pairwise = run_cosim(sc, fmu_dir, "gauss-seidel", 1.0, 0.01)
     assert staged.names == pairwise.names

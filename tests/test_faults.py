@@ -58,8 +58,10 @@ def faulty_c_fmu(tmp_path_factory):
 
 
 def _results(out: Path):
-    data = np.genfromtxt(out / "results.csv", delimiter=",", names=True, deletechars="")
-    return data
+    """The run's rows, whichever format it wrote (orchestrator.results.load_results)."""
+    from orchestrator.results import load_results
+
+    return load_results(out).to_records(index=False)
 
 
 def _summary(out: Path) -> dict:
@@ -232,19 +234,23 @@ def test_divergence_from_too_large_gains_names_the_quantity(fmu_dir, tmp_path, c
 
 def test_divergence_check_finds_the_culprit_and_its_last_finite_value():
     names = ["a.p", "b.q", "b.r"]
-    values = np.array([[1.0, 2.0, 3.0], [1.0, 3.2e150, 3.0], [1.0, math.inf, 3.0]])
-    times = np.array([0.0, 0.01, 0.02])
-    check = DivergenceCheck(names, values, times, 0.01, limit=1e200)
-    check(0)
-    check(1)  # 3.2e150 is below this limit (its square overflows the fast bound: the scan clears it)
+    rows = np.array([[1.0, 2.0, 3.0], [1.0, 3.2e150, 3.0], [1.0, math.inf, 3.0]])
+    check = DivergenceCheck(names, 0.01, limit=1e200)
+    check(0.0, rows[0])
+    check(0.01, rows[1])  # 3.2e150 is below this limit (its square overflows the fast bound: the scan clears it)
     with pytest.raises(DivergenceError, match=r"b: q became non-finite \(inf\) at t = 0.02 s \(last finite value 3.2e\+150 at t = 0.01 s\)"):
-        check(2)
+        check(0.02, rows[2])
     # many large values whose squares add up past the bound are no divergence
-    wide = np.full((1, 400), 0.9e9)
-    DivergenceCheck([f"x.v{i}" for i in range(400)], wide, np.zeros(1), 0.01)(0)
+    wide = np.full(400, 0.9e9)
+    DivergenceCheck([f"x.v{i}" for i in range(400)], 0.01)(0.0, wide)
     with pytest.raises(DivergenceError, match="x: v7 reached 2e"):
-        wide[0, 7] = 2e9
-        DivergenceCheck([f"x.v{i}" for i in range(400)], wide, np.zeros(1), 0.01)(0)
+        wide[7] = 2e9
+        DivergenceCheck([f"x.v{i}" for i in range(400)], 0.01)(0.0, wide)
+    # what an FMU failure after a blow-up is told: the output that grew, from the first row to the last
+    grow = DivergenceCheck(["a.p", "a.q"], 0.01)
+    grow(0.0, np.array([1.0, 1.0]))
+    grow(0.5, np.array([1.0, 5e8]))
+    assert "a: q had grown to 5e+08 at t = 0.5 s from 1 at t = 0 s" in grow.growth_hint()
 
 
 def test_vehicle_slave_names_the_non_finite_quantity():
@@ -306,7 +312,7 @@ def test_failure_before_any_row_still_writes_a_summary(fmu_dir, tmp_path):
     assert sim_fail.partial is None and sim_fail.instance == "auv1"
     summary = _summary(tmp_path / "out")
     assert summary["status"] == "failed" and summary["rows"] == 0 and summary["time_reached"] is None
-    assert not (tmp_path / "out" / "results.csv").exists()
+    assert not (tmp_path / "out" / "results.csv").exists() and not (tmp_path / "out" / "results.parquet").exists()
 
 
 def test_second_interrupt_ends_a_hung_call_as_an_interrupt(faulty_fmu):

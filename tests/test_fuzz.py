@@ -111,13 +111,18 @@ EVIL = st.one_of(
 
 
 def _locations(doc, prefix=()):
-    """Every (container, key) in the document."""
+    """Every (container, key) in the document, depth first (without recursion: a "deep" mutation nests 200 levels)."""
     out = []
-    items = doc.items() if isinstance(doc, dict) else enumerate(doc)
-    for k, v in items:
-        out.append((doc, k, prefix + (k,)))
-        if isinstance(v, (dict, list)):
-            out.extend(_locations(v, prefix + (k,)))
+    stack = [(doc, prefix)]
+    while stack:
+        container, where = stack.pop()
+        items = list(container.items() if isinstance(container, dict) else enumerate(container))
+        children = []
+        for k, v in items:
+            out.append((container, k, where + (k,)))
+            if isinstance(v, (dict, list)):
+                children.append((v, where + (k,)))
+        stack.extend(reversed(children))
     return out
 
 

@@ -69,7 +69,13 @@ def test_summary_is_computed_at_full_rate_whatever_the_interval(fmu_dir, tmp_pat
     assert 100.0 not in set(view.time)
     assert sparse["phases"] == full["phases"] and len(full["phases"]) == 2
     assert sparse["phases"][0]["t_end"] == 100.0
-    assert sparse["final"] == full["final"]
+    # final values are read at full rate; the figures over time are taken on the recorded rows (README)
+    over_time = {"sync_error_rms_tail", "sync_settling_time_s", "min_separation_m", "min_separation_time_s", "min_separation_pair"}
+    assert {k: v for k, v in sparse["final"].items() if k not in over_time} == {k: v for k, v in full["final"].items() if k not in over_time}
+    assert over_time <= set(sparse["final"])
+    _, fine = run_scenario(sc, RunSettings(stop_time=120.0, output_interval=0.1), tmp_path / "fine", fmu_dir)
+    assert fine["final"]["sync_error_rms_tail"] == pytest.approx(full["final"]["sync_error_rms_tail"], rel=0.02)
+    assert fine["final"]["min_separation_m"] == pytest.approx(full["final"]["min_separation_m"], abs=0.05)
     # and the phase-end error is the one at t = 100 s in the full-rate results
     assert json.loads((tmp_path / "sparse" / "summary.json").read_text())["phases"] == full["phases"]
     assert (tmp_path / "sparse" / "results.csv").exists() and not (tmp_path / "sparse" / "results.parquet").exists()
@@ -177,4 +183,5 @@ def test_a_failed_run_keeps_its_rows_and_says_so(fmu_dir, tmp_path, capsys, monk
     assert f"results up to t = 2.5 s written to {out / 'results.csv'}" in err
     df = load_results(out)
     assert len(df) == 251 and df["time"].iloc[-1] == pytest.approx(2.5)
-    assert not (out / "summary.json").exists()
+    summary = json.loads((out / "summary.json").read_text())  # the failure is said there too (issue 11)
+    assert summary["status"] == "failed" and summary["rows"] == 251 and summary["time_reached"] == pytest.approx(2.5)

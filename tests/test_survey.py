@@ -121,8 +121,10 @@ def test_closest_approach_and_safety_warning(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "auvsync: warning: auv1 and auv2 came closer than the safety distance 6.5 m" in err
     summary = json.loads((out / "summary.json").read_text())
-    data = np.genfromtxt(out / "results.csv", delimiter=",", names=True)
-    d = np.hypot(data["auv1x"] - data["auv2x"], data["auv1y"] - data["auv2y"])
+    from orchestrator.results import load_results
+
+    data = load_results(out).to_records(index=False)
+    d = np.hypot(data["auv1.x"] - data["auv2.x"], data["auv1.y"] - data["auv2.y"])
     assert summary["final"]["min_separation_m"] == pytest.approx(d.min(), abs=1e-9)
     assert summary["final"]["min_separation_time_s"] == pytest.approx(data["time"][np.argmin(d)])
     assert summary["final"]["min_separation_pair"] == ["auv1", "auv2"]
