@@ -15,12 +15,25 @@ import itertools
 import numpy as np
 
 
-def pairwise_distances(results, scenario):
-    """(pairs, D): the index pairs (i, j), i < j, and D[t, k] = distance of pair k at recorded time t [m]."""
+def _positions(results, scenario):
     names = [v.name for v in scenario.vehicles]
     xs = np.column_stack([results.column(f"{n}.x") for n in names])
     ys = np.column_stack([results.column(f"{n}.y") for n in names])
-    pairs = list(itertools.combinations(range(len(names)), 2))
+    return names, xs, ys
+
+
+def _pair_blocks(xs, ys):
+    """For each vehicle i, (i, js, D) with D[t, k] the distance to vehicle js[k] > i: O(T N) memory at a time, not O(T N^2)."""
+    n = xs.shape[1]
+    for i in range(n - 1):
+        js = np.arange(i + 1, n)
+        yield i, js, np.hypot(xs[:, js] - xs[:, i:i + 1], ys[:, js] - ys[:, i:i + 1])
+
+
+def pairwise_distances(results, scenario):
+    """(pairs, D): the index pairs (i, j), i < j, and D[t, k] = distance of pair k at recorded time t [m] (all in memory)."""
+    _, xs, ys = _positions(results, scenario)
+    pairs = list(itertools.combinations(range(xs.shape[1]), 2))
     if not pairs:
         return pairs, np.zeros((len(results.time), 0))
     i, j = np.array(pairs).T
@@ -29,14 +42,16 @@ def pairwise_distances(results, scenario):
 
 def closest_approach(results, scenario) -> dict | None:
     """The smallest distance between any two vehicles over the run, when and between whom (None for one vehicle)."""
-    pairs, D = pairwise_distances(results, scenario)
-    if not pairs:
+    names, xs, ys = _positions(results, scenario)
+    best = None
+    for i, js, D in _pair_blocks(xs, ys):
+        row, k = np.unravel_index(int(np.argmin(D)), D.shape)
+        if best is None or D[row, k] < best[0]:
+            best = (float(D[row, k]), int(row), i, int(js[k]))
+    if best is None:
         return None
-    row, k = np.unravel_index(int(np.argmin(D)), D.shape)
-    names = [v.name for v in scenario.vehicles]
-    i, j = pairs[k]
-    return {"min_separation_m": float(D[row, k]), "min_separation_time_s": float(results.time[row]),
-            "min_separation_pair": [names[i], names[j]]}
+    d, row, i, j = best
+    return {"min_separation_m": d, "min_separation_time_s": float(results.time[row]), "min_separation_pair": [names[i], names[j]]}
 
 
 def safety_warnings(results, scenario) -> list:
@@ -44,19 +59,19 @@ def safety_warnings(results, scenario) -> list:
     limit = scenario.sync.safety_distance if scenario.sync is not None else None
     if limit is None:
         return []
-    pairs, D = pairwise_distances(results, scenario)
-    names = [v.name for v in scenario.vehicles]
+    names, xs, ys = _positions(results, scenario)
     t = results.time
     dt = np.diff(t, append=t[-1]) if len(t) > 1 else np.zeros(1)
     out = []
-    for k, (i, j) in enumerate(pairs):
-        close = D[:, k] < limit
-        if not close.any():
-            continue
-        first = int(np.argmax(close))
-        worst = int(np.argmin(D[:, k]))
-        out.append(
-            f"{names[i]} and {names[j]} came closer than the safety distance {limit:g} m: first at t = {t[first]:.2f} s, "
-            f"for {float(dt[close].sum()):.2f} s in all, closest {D[worst, k]:.3f} m at t = {t[worst]:.2f} s"
-        )
+    for i, js, D in _pair_blocks(xs, ys):
+        for k, j in enumerate(js):
+            close = D[:, k] < limit
+            if not close.any():
+                continue
+            first = int(np.argmax(close))
+            worst = int(np.argmin(D[:, k]))
+            out.append(
+                f"{names[i]} and {names[j]} came closer than the safety distance {limit:g} m: first at t = {t[first]:.2f} s, "
+                f"for {float(dt[close].sum()):.2f} s in all, closest {D[worst, k]:.3f} m at t = {t[worst]:.2f} s"
+            )
     return out
