@@ -780,14 +780,19 @@ class CoSimulation:
         for itself, the per-connection levels stay.
         """
         deps = {}
+        shared = {}  # the pairs behind each shared "every input of an instance" node, computed once
         for i, needs in self._before.items():
-            if not isinstance(i, int):  # the shared "every input of an instance" node: expanded below
+            if not isinstance(i, int):
                 continue
-            real = set()
-            for j in needs:
-                real |= self._before[j] if not isinstance(j, int) else {j}
             g = _pair(self.connections[i])
-            deps.setdefault(g, set()).update(_pair(self.connections[j]) for j in real)
+            into = deps.setdefault(g, set())
+            for j in needs:
+                if isinstance(j, int):
+                    into.add(_pair(self.connections[j]))
+                else:
+                    if j not in shared:
+                        shared[j] = {_pair(self.connections[m]) for m in self._before[j]}
+                    into |= shared[j]
         level, visiting = {}, set()
 
         def visit(g):
