@@ -277,8 +277,6 @@ def test_switching_topology_whose_union_is_connected_synchronises(fmu_dir):
     ({"slots": 5.0}, r"network\.slots: unknown field \(did you mean 'slot'\?\)"),
 ])
 def test_bad_network_tables_exit_2_naming_the_field(network, field, tmp_path, capsys):
-    import tomllib  # noqa: F401  (the file below is TOML)
-
     from orchestrator.cli import main
 
     sync = {} if "topology" in network else {"edges": [[1, 2], [2, 3]]}
@@ -292,29 +290,10 @@ def test_bad_network_tables_exit_2_naming_the_field(network, field, tmp_path, ca
     assert not (tmp_path / "out").exists()
 
 
-def _toml(data, prefix=""):
-    """A small TOML writer for the test scenarios (tables, arrays of tables, numbers, strings, lists)."""
-    def value(v):
-        if isinstance(v, str):
-            return json.dumps(v)
-        if isinstance(v, list):
-            return "[" + ", ".join(value(x) for x in v) + "]"
-        return repr(v)
+def _toml(data):
+    import tomli_w
 
-    lines, tables = [], []
-    for k, v in data.items():
-        if isinstance(v, dict):
-            tables.append((k, v, False))
-        elif isinstance(v, list) and v and isinstance(v[0], dict):
-            tables.append((k, v, True))
-        else:
-            lines.append(f'"{k}" = {value(v)}')
-    for k, v, array in tables:
-        name = f"{prefix}{k}"
-        for item in (v if array else [v]):
-            lines.append(f"[[{name}]]" if array else f"[{name}]")
-            lines.append(_toml(item, name + "."))
-    return "\n".join(lines) + "\n"
+    return tomli_w.dumps(data)
 
 
 NET_PARAMS = {"mac": 2, "slot": 2.0, "guard": 0.5, "payload_bytes": 8, "bit_rate": 80.0, "loss_model": 2, "loss_p_gb": 0.3,
