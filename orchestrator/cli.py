@@ -126,6 +126,19 @@ def _error(message: str) -> int:
     return 2
 
 
+def _stopped(err, status: str, headline: str, code: int, args, bar) -> int:
+    """Say how a run ended early and what it kept (the rows written, summary.json); returns the exit code."""
+    if bar is not None:
+        bar.close()
+    print(f"auvsync: {headline}", file=sys.stderr)
+    if err.partial is not None and len(err.partial.time) and not args.no_results_csv:
+        from .results import results_path
+
+        print(f"auvsync: results up to t = {err.partial.time[-1]:g} s written to {results_path(args.out)}", file=sys.stderr)
+    print(f"auvsync: summary (status: {status}) written to {args.out / 'summary.json'}", file=sys.stderr)
+    return code
+
+
 def main(argv=None) -> int:
     parser = _parser()
     try:
@@ -232,15 +245,7 @@ def main(argv=None) -> int:
         except (SystemError_, ValueError) as err:
             return _error(str(err))
         except CoSimulationError as err:
-            if bar is not None:
-                bar.close()
-            print(f"auvsync: run failed: {err}", file=sys.stderr)
-            if err.partial is not None and len(err.partial.time) and not args.no_results_csv:
-                from .results import results_path
-
-                print(f"auvsync: results up to t = {err.partial.time[-1]:g} s written to {results_path(args.out)}", file=sys.stderr)
-            print(f"auvsync: summary (status: failed) written to {args.out / 'summary.json'}", file=sys.stderr)
-            return 1
+            return _stopped(err, "failed", f"run failed: {err}", 1, args, bar)
         except OSError as err:  # writing the results or building an FMU (disk full, permissions)
             if bar is not None:
                 bar.close()
@@ -252,15 +257,7 @@ def main(argv=None) -> int:
             print("auvsync: interrupted (SIGINT) before the run started; no results written", file=sys.stderr)
             return 130
         except RunInterrupted as err:
-            if bar is not None:
-                bar.close()
-            print(f"auvsync: run {err}", file=sys.stderr)
-            if err.partial is not None and len(err.partial.time) and not args.no_results_csv:
-                from .results import results_path
-
-                print(f"auvsync: results up to t = {err.partial.time[-1]:g} s written to {results_path(args.out)}", file=sys.stderr)
-            print(f"auvsync: summary (status: interrupted) written to {args.out / 'summary.json'}", file=sys.stderr)
-            return err.exit_code
+            return _stopped(err, "interrupted", f"run {err}", err.exit_code, args, bar)
         if bar is not None:
             bar.close()
         final = summary["final"]
