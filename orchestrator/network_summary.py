@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from auvsync_core.consensus import linear_gain
+from auvsync_core.network import EVENT_LOG_HEADER, event_log_lines
 
 from .network_table import consensus_bounds
 
@@ -50,8 +51,8 @@ def write_event_log(events, path: Path) -> Path:
     """The same CSV as the sync FMU's ``event_log`` (vehicles 1-based)."""
     path.parent.mkdir(parents=True, exist_ok=True)
     with open(path, "w") as f:
-        f.write("time,event,sender,receiver,stamp\n")
-        f.writelines(f"{t!r},{kind},{s + 1},{r + 1 if r >= 0 else ''},{stamp!r}\n" for t, kind, s, r, stamp in events)
+        f.write(EVENT_LOG_HEADER)
+        f.writelines(event_log_lines(events))
     return path
 
 

@@ -10,23 +10,8 @@ from __future__ import annotations
 
 import math
 
-from auvsync_core.consensus import Graph, GraphError
+from auvsync_core.consensus import Graph
 from auvsync_core.network import ESTIMATORS, LOSS_MODELS, MACS, NEVER, Link, Loss, NetworkConfig, NetworkError, Trigger, links_from_edges
-
-
-def _edges(t, key, n, error):
-    """A list of [i, j] or [i, j, w] with 1-based vehicle numbers, checked."""
-    where = t._path(key)
-    edges = t.raw(key)
-    if not isinstance(edges, list) or not all(isinstance(e, list) and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in e) for e in edges):
-        raise error(f"{where}: must be a list of [i, j] (or [i, j, weight]) pairs of vehicle numbers 1..{n}")
-    for k, e in enumerate(edges):
-        if len(e) >= 2 and any(float(x) != int(x) for x in e[:2]):
-            raise error(f"{where}[{k}]: vehicle numbers must be integers, got {e!r}")
-    try:
-        return Graph.from_edges(n, [tuple(int(x) if i < 2 else float(x) for i, x in enumerate(e)) for e in edges])
-    except GraphError as err:
-        raise error(f"{where}: {err}") from None
 
 
 def parse_network(t, n: int, graph: Graph | None, error) -> tuple:
@@ -93,9 +78,11 @@ def parse_network(t, n: int, graph: Graph | None, error) -> tuple:
 def _schedule(t, n, period, error):
     """Links with windows from ``[[network.topology]]`` (each phase holds until the next one)."""
     phases = []
+    from .scenario import _edge_graph  # the same edge list as [sync] edges (scenario imports this module)
+
     for ph in t.tables("topology"):
         t_start = ph.number("t_start", nonnegative=True)
-        graph = _edges(ph, "edges", n, error)
+        graph = _edge_graph(ph, "edges", n)
         ph.done()
         if phases and t_start <= phases[-1][0]:
             raise error(f"{ph.where}.t_start: phases must start in increasing order, got {t_start:g} after {phases[-1][0]:g}")

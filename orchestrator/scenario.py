@@ -469,29 +469,37 @@ def vehicle_limits(scenario: Scenario, spec: VehicleSpec) -> ActuatorLimits:
     return spec.limits if spec.limits is not None else scenario.limits
 
 
+def _edge_graph(t: _Table, key: str, n: int) -> Graph:
+    """``t.key``: a list of [i, j] or [i, j, weight] with vehicle numbers 1..n, as a Graph (every error names the field)."""
+    where = t._path(key)
+    edges = t.raw(key)
+    if not isinstance(edges, list) or not all(isinstance(e, list) and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in e) for e in edges):
+        raise ScenarioError(f"{where}: must be a list of [i, j] pairs of vehicle numbers 1..{n}")
+    for k, e in enumerate(edges):
+        if len(e) >= 2 and not all(isinstance(x, int) or (math.isfinite(x) and x.is_integer()) for x in e[:2]):
+            raise ScenarioError(f"{where}[{k}]: vehicle numbers must be integers, got {_show(e)}")
+        if len(e) > 2 and not math.isfinite(_as_float(e[2], f"{where}[{k}][2]")):
+            raise ScenarioError(f"{where}[{k}][2]: the weight must be a finite number, got {_show(e[2])}")
+    try:
+        return Graph.from_edges(n, [tuple(int(x) if i < 2 else float(x) for i, x in enumerate(e)) for e in edges])
+    except GraphError as err:
+        raise ScenarioError(f"{where}: {err}") from None
+
+
 def _sync(t: _Table, vehicles, top: _Table, topology: bool = False) -> SyncSpec:
     n = len(vehicles)
     if n < 2:
         raise ScenarioError(f"{t.where}: synchronisation needs at least 2 vehicles, got {n}")
     graph = None
-    if topology and not (t.has("edges") or t.has("adjacency")):
-        pass  # the graph is the schedule of [[network.topology]]
-    elif t.has("edges") == t.has("adjacency"):
+    from_topology = topology and not (t.has("edges") or t.has("adjacency"))  # the graph is [[network.topology]]'s
+    if not from_topology and t.has("edges") == t.has("adjacency"):
         raise ScenarioError(f"{t.where}: give the graph as exactly one of 'edges' (list of [i, j]) or 'adjacency' (N x N matrix)")
     try:
-        if graph is None and topology and not (t.has("edges") or t.has("adjacency")):
+        if from_topology:
             pass
         elif t.has("edges"):
             where = f"{t.where}.edges"
-            edges = t.raw("edges")
-            if not isinstance(edges, list) or not all(isinstance(e, list) and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in e) for e in edges):
-                raise ScenarioError(f"{where}: must be a list of [i, j] pairs of vehicle numbers 1..{n}")
-            for k, e in enumerate(edges):
-                if len(e) >= 2 and not all(isinstance(x, int) or (math.isfinite(x) and x.is_integer()) for x in e[:2]):
-                    raise ScenarioError(f"{where}[{k}]: vehicle numbers must be integers, got {_show(e)}")
-                if len(e) > 2 and not math.isfinite(_as_float(e[2], f"{where}[{k}][2]")):
-                    raise ScenarioError(f"{where}[{k}][2]: the weight must be a finite number, got {_show(e[2])}")
-            graph = Graph.from_edges(n, [tuple(int(x) if i < 2 else float(x) for i, x in enumerate(e)) for e in edges])
+            graph = _edge_graph(t, "edges", n)
         else:
             where = f"{t.where}.adjacency"
             matrix = t.raw("adjacency")

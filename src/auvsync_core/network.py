@@ -72,6 +72,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from .consensus import Graph
+
 MACS = ("ideal", "periodic", "tdma")
 LOSS_MODELS = ("none", "bernoulli", "gilbert_elliott", "range")
 ESTIMATORS = ("hold", "predict")
@@ -230,26 +232,9 @@ def check_connectivity(n: int, links, topology_period: float) -> None:
         last = max([lk.t_on for lk in links] + [lk.t_off for lk in links if lk.t_off < NEVER] + [0.0])
         usable = [lk for lk in links if lk.t_on <= last < lk.t_off]
         what = f"the graph from the last switch (t = {last:g} s) on"
-    parts = _components(n, [(lk.i, lk.j) for lk in usable])
+    parts = Graph(n, tuple((lk.i, lk.j, lk.w) for lk in usable)).components()
     if len(parts) > 1:
         raise NetworkError(f"topology: {what} is not connected; its components are {parts}")
-
-
-def _components(n, pairs):
-    parent = list(range(n))
-
-    def root(v):
-        while parent[v] != v:
-            parent[v] = parent[parent[v]]
-            v = parent[v]
-        return v
-
-    for i, j in pairs:
-        parent[root(i)] = root(j)
-    groups = {}
-    for v in range(n):
-        groups.setdefault(root(v), []).append(v + 1)
-    return sorted(groups.values())
 
 
 def _splitmix(state: int):
@@ -527,6 +512,15 @@ class Network:
     def drain(self) -> list:
         events, self.events = self.events, []
         return events
+
+
+#: the packet event log (the sync FMU's ``event_log``, the reference's ``network_events.csv``)
+EVENT_LOG_HEADER = "time,event,sender,receiver,stamp\n"
+
+
+def event_log_lines(events):
+    """CSV lines of events (t, kind, sender, receiver, stamp), vehicles 1-based (no receiver for a broadcast)."""
+    return (f"{t!r},{kind},{s + 1},{r + 1 if r >= 0 else ''},{stamp!r}\n" for t, kind, s, r, stamp in events)
 
 
 def links_from_edges(edges) -> tuple:

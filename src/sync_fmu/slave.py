@@ -41,7 +41,19 @@ import math
 from pythonfmu import Fmi2Slave
 
 from auvsync_core.consensus import SpeedBand, check_bands, speed_from_coupling
-from auvsync_core.network import ESTIMATORS, LOSS_MODELS, MACS, NEVER, Link, Loss, Network, NetworkConfig, Trigger
+from auvsync_core.network import (
+    ESTIMATORS,
+    EVENT_LOG_HEADER,
+    LOSS_MODELS,
+    MACS,
+    NEVER,
+    Link,
+    Loss,
+    Network,
+    NetworkConfig,
+    Trigger,
+    event_log_lines,
+)
 from fmu_support.declare import Var, register
 from fmu_support.diagnose import ModelError, explain
 from fmu_support.metadata import AuvsyncMetadata
@@ -241,7 +253,7 @@ class AuvsyncSync(AuvsyncMetadata, Fmi2Slave):
         self._configure()
         if self._log_path:
             with open(self._log_path, "w") as f:
-                f.write("time,event,sender,receiver,stamp\n")
+                f.write(EVENT_LOG_HEADER)
         self._dirty = True
 
     # --- stepping ------------------------------------------------------------------
@@ -294,7 +306,7 @@ class AuvsyncSync(AuvsyncMetadata, Fmi2Slave):
         events = self._network.drain()
         if events and self._log_path:
             with open(self._log_path, "a") as f:
-                f.writelines(f"{t!r},{kind},{s + 1},{r + 1 if r >= 0 else ''},{stamp!r}\n" for t, kind, s, r, stamp in events)
+                f.writelines(event_log_lines(events))
 
     def _explain(self, what, cause=None):
         """Which input made the speed command fail (every input of every vehicle)."""
