@@ -100,8 +100,10 @@ class DivergenceCheck:
     """Stops a run at the first recorded row holding a non-finite or absurd value.
 
     Rows arrive one at a time (the results may be streamed to disk, not kept):
-    the check remembers, per column, the last finite value and its time, and
-    the first and the latest row for :meth:`growth_hint`.
+    the check remembers the first and the latest row that passed, for the
+    message and :meth:`growth_hint`.  A row that passes is finite in every
+    column (a non-finite value fails it), so the latest one holds each
+    column's last finite value.
     """
 
     def __init__(self, names, step_size: float, limit: float = ABSURD):
@@ -116,8 +118,6 @@ class DivergenceCheck:
         self.t_first = None
         self.last = np.full(n, np.nan)
         self.t_last = None
-        self._finite = np.full(n, np.nan)  # last finite value of each column
-        self._t_finite = np.full(n, np.nan)
 
     def __call__(self, t: float, row: np.ndarray) -> None:
         """Check a row recorded at time t; raise :class:`DivergenceError` (without partial results) when it fails."""
@@ -130,10 +130,7 @@ class DivergenceCheck:
         self._remember(t, row)
 
     def _remember(self, t, row):
-        ok = np.isfinite(row)
-        self._finite[ok] = row[ok]
-        self._t_finite[ok] = t
-        self.last[:] = row
+        np.copyto(self.last, row)
         self.t_last = t
 
     def _diagnose(self, t: float, r: np.ndarray) -> None:
@@ -147,9 +144,9 @@ class DivergenceCheck:
             what = f"reached {r[j]:.3g} at t = {t:g} s, beyond {self.limit:.0e} (an absurd value: the run has diverged)"
         else:
             what = f"became non-finite ({r[j]}) at t = {t:g} s"
-        if math.isfinite(self._t_finite[j]):
-            was = (f"{'previous' if math.isfinite(r[j]) else 'last finite'} value {self._finite[j]:.3g} "
-                   f"at t = {float(self._t_finite[j]):g} s")
+        if self.t_last is not None:
+            was = (f"{'previous' if math.isfinite(r[j]) else 'last finite'} value {self.last[j]:.3g} "
+                   f"at t = {self.t_last:g} s")
         else:
             was = "it was never finite"
         message = (

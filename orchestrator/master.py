@@ -42,6 +42,7 @@ carries the results recorded so far.
 from __future__ import annotations
 
 import ctypes
+import functools
 import gc
 import math
 import time as _time
@@ -235,6 +236,34 @@ class _Transfer:
             names = self.dst.names_of(self.dst_vr)
             raise self.dst.error(f"fmi2SetReal of {names}", status, names if self.n == 1 else None)
 
+    def reads(self):
+        """The get as a ready call (an FMI function with its arguments bound) and what to raise on its status."""
+        return [_Ready(self.src, "fmi2GetReal of", self.src.c_get, self.src_vr, self.n, self.buf)]
+
+    def writes(self):
+        return [_Ready(self.dst, "fmi2SetReal of", self.dst.c_set, self.dst_vr, self.n, self.buf)]
+
+
+class _Ready:
+    """One FMI value call with every argument bound: ``call()`` runs it in C, no Python frame per call."""
+
+    __slots__ = ("call", "x", "what", "vrs", "n")
+
+    def __init__(self, x: _Loaded, what: str, fn, vrs, n, buf):
+        self.call = functools.partial(fn, x.fmu.component, vrs, n, buf)
+        self.x, self.what, self.vrs, self.n = x, what, vrs, n
+
+    def error(self, status) -> CoSimulationError:
+        names = self.x.names_of(self.vrs)
+        return self.x.error(f"{self.what} {names}", status, names if self.n == 1 else None)
+
+
+def _run_calls(ready) -> None:
+    for r in ready:
+        status = r.call()
+        if status > 1:
+            raise r.error(status)
+
 
 class _PairLoop(Exception):
     """Grouping the connections of an instance pair would make the pair wait for itself."""
@@ -281,20 +310,25 @@ class _Staged:
             if dst.c_set(dst.fmu.component, dst_vr, n, view) > 1:
                 raise CoSimulationError(dst.fail("fmi2SetReal"))
 
+    def reads(self):
+        if self.gather:
+            return [_Ready(src, "fmi2GetReal of", src.c_get, src_vr, n, view) for src, src_vr, _, _, n, view in self.blocks]
+        return [_Ready(self.one, "fmi2GetReal of", self.one.c_get, self.one_vr, self.m, self.buf)]
 
-def _in_order(transfers) -> None:
-    """Each transfer reads its sources after the ones before it have written (dependency order)."""
-    for t in transfers:
-        t.read()
-        t.write()
+    def writes(self):
+        if self.gather:
+            return [_Ready(self.one, "fmi2SetReal of", self.one.c_set, self.one_vr, self.m, self.buf)]
+        return [_Ready(dst, "fmi2SetReal of", dst.c_set, dst_vr, n, view) for _, _, dst, dst_vr, n, view in self.blocks]
 
 
-def _all_at_once(transfers) -> None:
-    """Every source is read before any input is set (Jacobi)."""
-    for t in transfers:
-        t.read()
-    for t in transfers:
-        t.write()
+def _in_order(transfers) -> list:
+    """The calls of the transfers with each read after the writes before it (dependency order)."""
+    return [r for t in transfers for r in t.reads() + t.writes()]
+
+
+def _all_at_once(transfers) -> list:
+    """The calls of the transfers with every source read before any input is set (Jacobi)."""
+    return [r for t in transfers for r in t.reads()] + [r for t in transfers for r in t.writes()]
 
 
 class CoSimulation:
@@ -538,58 +572,62 @@ class CoSimulation:
             live["call"] = "initialisation"
             slot[0] = "initialisation of the FMUs"
             self._initialise(loaded, start_time, stop_time)
-            transfers = self._staged_transfers(loaded)
-            jacobi_transfers = self._transfers(loaded, self.connections)
+            transfers = _in_order(self._staged_transfers(loaded))
+            exchange = transfers if master == "gauss-seidel" else _all_at_once(self._transfers(loaded, self.connections))
             signals = self._signal_writers(loaded)
-            rec_names, recorders = self._recorders(loaded)
+            rec_names, row, recorders = self._recorders(loaded)
             times = start_time + step_size * np.arange(n_steps + 1)
             out = sink if sink is not None else MemorySink()
             wanted = out.open(rec_names, times)
             record_at = np.ones(n_steps + 1, dtype=bool) if wanted is None else np.isin(np.arange(n_steps + 1), wanted)
             recorded = np.flatnonzero(record_at)
-            row = np.empty(len(rec_names))
             check = DivergenceCheck(rec_names, step_size, divergence_limit)
             live.update(times=times, partial=lambda rows: self._partial(out, sink, recorded, times, rows, rec_names, wall0))
-            _in_order(transfers)
+            _run_calls(transfers)
             if record_at[0]:
-                self._record(recorders, row)
+                _run_calls(recorders)
                 out.write(0, float(times[0]), row)
             rows = live["rows"] = 1
             if record_at[0]:
                 check(float(times[0]), row)
             live["call"] = "doStep"
-            steppers = [(x, x.c_step, x.fmu.component) for x in loaded]
+            steppers = [(x, functools.partial(x.c_step, x.fmu.component)) for x in loaded]
             fmu_time = transfer_time = record_time = 0.0
             perf = _time.perf_counter
+            t_list, record_list = times.tolist(), record_at.tolist()
+            exchanging = "the exchange of values between the FMUs (fmi2GetReal/fmi2SetReal)"
             loop0 = perf()
             for k in range(n_steps):
                 if stop.signum is not None:
                     break
-                t_k = phase_t = float(times[k])
+                t_k = phase_t = t_list[k]
                 slot[1] = k
                 t0 = perf()
-                for x, step, comp in steppers:
+                for x, step in steppers:
                     slot[0] = x
-                    status = step(comp, t_k, step_size, fmi2True)
+                    status = step(t_k, step_size, fmi2True)
                     if status > 1:
                         raise x.error(f"doStep at t = {t_k:g} s", status, time=t_k)
                 t1 = perf()
                 fmu_time += t1 - t0
-                phase_t = float(times[k + 1])
-                slot[0] = "the exchange of values between the FMUs (fmi2GetReal/fmi2SetReal)"
+                phase_t = t_list[k + 1]
+                slot[0] = exchanging
                 for write_signal in signals:
                     write_signal(phase_t)
-                if master == "gauss-seidel":
-                    _in_order(transfers)
-                else:
-                    _all_at_once(jacobi_transfers)
+                for r in exchange:
+                    status = r.call()
+                    if status > 1:
+                        raise r.error(status)
                 t2 = perf()
                 transfer_time += t2 - t1
-                if record_at[k + 1]:
-                    self._record(recorders, row)
-                    out.write(k + 1, float(times[k + 1]), row)
+                if record_list[k + 1]:
+                    for r in recorders:
+                        status = r.call()
+                        if status > 1:
+                            raise r.error(status)
+                    out.write(k + 1, phase_t, row)
                     rows = live["rows"] = k + 2
-                    check(float(times[k + 1]), row)
+                    check(phase_t, row)
                     record_time += perf() - t2
                 rows = live["rows"] = k + 2
                 if progress is not None and (k & 63) == 0:
@@ -713,7 +751,7 @@ class CoSimulation:
             self._call(x, f"set {ref}", x.fmu.setReal, [x.vars[var].valueReference], [float(value)])
         for write_signal in self._signal_writers(loaded):
             write_signal(start_time)
-        _in_order(self._staged_transfers(loaded))
+        _run_calls(_in_order(self._staged_transfers(loaded)))
         for x in loaded:
             self._call(x, "exitInitializationMode", x.fmu.exitInitializationMode)
 
@@ -874,28 +912,24 @@ class CoSimulation:
         return writers
 
     def _recorders(self, loaded):
-        names, recorders = [], []
-        wanted = None if self.record is None else list(self.record)
+        """The recorded outputs: their names, a row buffer, and one fmi2GetReal per instance that writes into that row."""
+        names, outs_of = [], []
+        wanted = None if self.record is None else set(self.record)
         for x in loaded:
             outs = [v for v in x.md.modelVariables if v.causality == "output" and v.type == "Real"]
             if wanted is not None:
                 outs = [v for v in outs if f"{x.name}.{v.name}" in wanted]
-            if not outs:
-                continue
-            vrs = (ctypes.c_uint * len(outs))(*[v.valueReference for v in outs])
-            buf = (ctypes.c_double * len(outs))()
-            start = len(names)
-            names.extend(f"{x.name}.{v.name}" for v in outs)
-            recorders.append((x, vrs, len(outs), buf, start, np.frombuffer(buf, dtype=np.float64)))
-        return names, recorders
-
-    @staticmethod
-    def _record(recorders, row):
-        for x, vrs, n, buf, start, view in recorders:
-            status = x.c_get(x.fmu.component, vrs, n, buf)
-            if status > 1:
-                raise x.error(f"fmi2GetReal of the recorded outputs {x.names_of(vrs)}", status)
-            row[start:start + n] = view
+            if outs:
+                outs_of.append((x, outs, len(names)))
+                names.extend(f"{x.name}.{v.name}" for v in outs)
+        row = np.empty(len(names))
+        recorders = []
+        for x, outs, start in outs_of:
+            n = len(outs)
+            vrs = (ctypes.c_uint * n)(*[v.valueReference for v in outs])
+            into = (ctypes.c_double * n).from_buffer(row, 8 * start)  # the FMU writes into the row
+            recorders.append(_Ready(x, "fmi2GetReal of the recorded outputs", x.c_get, vrs, n, into))
+        return names, row, recorders
 
     @staticmethod
     def _terminate(loaded):
