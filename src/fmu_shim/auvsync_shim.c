@@ -32,6 +32,14 @@
  * The inner binary is never unloaded (pythonfmu finalises Python when it is).
  * AUVSYNC_SHIM_DEBUG=1 prints every decision to stderr.
  *
+ * Fast path.  Each instance the shim returns wraps pythonfmu's component.  A
+ * slave built on fmu_support.declare offers a table of its Real inputs and
+ * outputs (fmu_support/shared.py: the layout, the handshake and the rules);
+ * with it fmi2SetReal of inputs and fmi2GetReal of current values are
+ * served here in C, and fmi2DoStep and the evaluation of stale outputs call
+ * two Python methods directly instead of going through pythonfmu.  Anything
+ * else, or anything the Python side hands back, is forwarded to pythonfmu.
+ *
  * Build: cc -shared -fPIC -O2 -fvisibility=hidden -DAUVSYNC_SHIM_SONAME='"libpython3.11.so.1.0"'
  *        -o <id>.so auvsync_shim.c -ldl -lpthread
  */
@@ -42,9 +50,11 @@
 #include <pthread.h>
 #include <signal.h>
 #include <stdarg.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <strings.h>
 #include <fcntl.h>
 #include <sys/file.h>
 #include <sys/stat.h>
@@ -163,18 +173,21 @@ static int libpython_from_exe(const char *exe, char *out, size_t n)
 }
 
 /* ---- fmi2 functions returning fmi2Status: name, parameters, arguments ---- */
+#define FMI2_FAST_FUNCS(X) \
+    X(fmi2Reset, (Comp c), (c)) \
+    X(fmi2GetReal, (Comp c, const VR vr[], size_t n, double v[]), (c, vr, n, v)) \
+    X(fmi2SetReal, (Comp c, const VR vr[], size_t n, const double v[]), (c, vr, n, v)) \
+    X(fmi2DoStep, (Comp c, double t, double h, FmiBool noPrior), (c, t, h, noPrior))
+
 #define FMI2_STATUS_FUNCS(X) \
     X(fmi2SetDebugLogging, (Comp c, FmiBool on, size_t n, const FmiStr cat[]), (c, on, n, cat)) \
     X(fmi2SetupExperiment, (Comp c, FmiBool tolDef, double tol, double t0, FmiBool stopDef, double t1), (c, tolDef, tol, t0, stopDef, t1)) \
     X(fmi2EnterInitializationMode, (Comp c), (c)) \
     X(fmi2ExitInitializationMode, (Comp c), (c)) \
     X(fmi2Terminate, (Comp c), (c)) \
-    X(fmi2Reset, (Comp c), (c)) \
-    X(fmi2GetReal, (Comp c, const VR vr[], size_t n, double v[]), (c, vr, n, v)) \
     X(fmi2GetInteger, (Comp c, const VR vr[], size_t n, int v[]), (c, vr, n, v)) \
     X(fmi2GetBoolean, (Comp c, const VR vr[], size_t n, FmiBool v[]), (c, vr, n, v)) \
     X(fmi2GetString, (Comp c, const VR vr[], size_t n, FmiStr v[]), (c, vr, n, v)) \
-    X(fmi2SetReal, (Comp c, const VR vr[], size_t n, const double v[]), (c, vr, n, v)) \
     X(fmi2SetInteger, (Comp c, const VR vr[], size_t n, const int v[]), (c, vr, n, v)) \
     X(fmi2SetBoolean, (Comp c, const VR vr[], size_t n, const FmiBool v[]), (c, vr, n, v)) \
     X(fmi2SetString, (Comp c, const VR vr[], size_t n, const FmiStr v[]), (c, vr, n, v)) \
@@ -187,7 +200,6 @@ static int libpython_from_exe(const char *exe, char *out, size_t n)
     X(fmi2GetDirectionalDerivative, (Comp c, const VR u[], size_t nu, const VR k[], size_t nk, const double dk[], double du[]), (c, u, nu, k, nk, dk, du)) \
     X(fmi2SetRealInputDerivatives, (Comp c, const VR vr[], size_t n, const int order[], const double v[]), (c, vr, n, order, v)) \
     X(fmi2GetRealOutputDerivatives, (Comp c, const VR vr[], size_t n, const int order[], double v[]), (c, vr, n, order, v)) \
-    X(fmi2DoStep, (Comp c, double t, double h, FmiBool noPrior), (c, t, h, noPrior)) \
     X(fmi2CancelStep, (Comp c), (c)) \
     X(fmi2GetStatus, (Comp c, const StatusKind k, Status *v), (c, k, v)) \
     X(fmi2GetRealStatus, (Comp c, const StatusKind k, double *v), (c, k, v)) \
@@ -197,6 +209,7 @@ static int libpython_from_exe(const char *exe, char *out, size_t n)
 
 #define DECL_PTR(name, params, args) typedef Status(*name##_t) params; static name##_t p_##name;
 FMI2_STATUS_FUNCS(DECL_PTR)
+FMI2_FAST_FUNCS(DECL_PTR)
 typedef Comp (*fmi2Instantiate_t)(FmiStr, FmiType, FmiStr, FmiStr, const Callbacks *, FmiBool, FmiBool);
 typedef void (*fmi2FreeInstance_t)(Comp);
 static fmi2Instantiate_t p_fmi2Instantiate;
@@ -224,6 +237,270 @@ static void exe_from_loaded_libpython(void)
             return;
         }
     }
+}
+
+/* ---- the fast path: what a Python slave offers (fmu_support/shared.py) ---- */
+enum { K_SLOW = 0, K_INPUT = 1, K_LIGHT = 3, K_OUTPUT = 4 };
+enum { R_DONE = 0, R_DRAIN = 1, R_SLOW = 2 };
+
+typedef void *PyObj;
+
+typedef struct {
+    PyObj slave;              /* borrowed: pythonfmu's instance keeps it alive */
+    const unsigned char *kind;/* per value reference (the slave's _fast_kinds bytes) */
+    PyObj *names;             /* per value reference: attribute name (items of _fast_names) */
+    size_t n_vr;
+    PyObj refresh, refresh_light, step; /* items of _fast_calls */
+    PyObj queue;              /* the slave's log_queue list */
+} Fast;
+
+typedef struct {
+    Comp inner;               /* pythonfmu's component */
+    Fast fast;
+    int has_fast;             /* 0: every call goes to pythonfmu */
+    char *name;
+} Wrap;
+
+#define INNER(c) ((c) ? ((Wrap *)(c))->inner : NULL)
+
+/* the Python C API functions the fast path calls (libpython is global by then) */
+static int (*py_is_init)(void);
+static int (*py_gil_ensure)(void);
+static void (*py_gil_release)(int);
+static PyObj (*py_sys_get)(const char *);
+static int (*py_sys_set)(const char *, PyObj);
+static PyObj (*py_getattr)(PyObj, PyObj);
+static PyObj (*py_getattr_s)(PyObj, const char *);
+static int (*py_setattr)(PyObj, PyObj, PyObj);
+static int (*py_setattr_s)(PyObj, const char *, PyObj);
+static double (*py_float_as)(PyObj);
+static PyObj (*py_float_from)(double);
+static long (*py_long_as_long)(PyObj);
+static unsigned long long (*py_long_as_ull)(PyObj);
+static PyObj (*py_call0)(PyObj);
+static PyObj (*py_call_args)(PyObj, ...);
+static int (*py_is_true)(PyObj);
+static long (*py_size)(PyObj);
+static char *(*py_bytes_str)(PyObj);
+static long (*py_bytes_size)(PyObj);
+static PyObj (*py_tuple_item)(PyObj, long);
+static long (*py_tuple_size)(PyObj);
+static const char *(*py_utf8)(PyObj);
+static void (*py_decref)(PyObj);
+static PyObj (*py_err_occurred)(void);
+static void (*py_err_clear)(void);
+static PyObj py_true;
+static int g_fast_ok;
+
+static void resolve_python_api(void)
+{
+    const char *env = getenv("AUVSYNC_FMU_FAST");
+    if (env && (!strcmp(env, "0") || !strcasecmp(env, "no") || !strcasecmp(env, "off") || !strcasecmp(env, "false"))) {
+        dbg("AUVSYNC_FMU_FAST=%s: fast path off", env);
+        return;
+    }
+#define PYSYM(var, sym) *(void **)(&var) = dlsym(RTLD_DEFAULT, sym); if (!var) { dbg("no %s: fast path off", sym); return; }
+    PYSYM(py_is_init, "Py_IsInitialized")
+    PYSYM(py_gil_ensure, "PyGILState_Ensure")
+    PYSYM(py_gil_release, "PyGILState_Release")
+    PYSYM(py_sys_get, "PySys_GetObject")
+    PYSYM(py_sys_set, "PySys_SetObject")
+    PYSYM(py_getattr, "PyObject_GetAttr")
+    PYSYM(py_getattr_s, "PyObject_GetAttrString")
+    PYSYM(py_setattr, "PyObject_SetAttr")
+    PYSYM(py_setattr_s, "PyObject_SetAttrString")
+    PYSYM(py_float_as, "PyFloat_AsDouble")
+    PYSYM(py_float_from, "PyFloat_FromDouble")
+    PYSYM(py_long_as_long, "PyLong_AsLong")
+    PYSYM(py_long_as_ull, "PyLong_AsUnsignedLongLong")
+    PYSYM(py_call0, "PyObject_CallNoArgs")
+    PYSYM(py_call_args, "PyObject_CallFunctionObjArgs")
+    PYSYM(py_is_true, "PyObject_IsTrue")
+    PYSYM(py_size, "PyObject_Size")
+    PYSYM(py_bytes_str, "PyBytes_AsString")
+    PYSYM(py_bytes_size, "PyBytes_Size")
+    PYSYM(py_tuple_item, "PyTuple_GetItem")
+    PYSYM(py_tuple_size, "PyTuple_Size")
+    PYSYM(py_utf8, "PyUnicode_AsUTF8")
+    PYSYM(py_decref, "Py_DecRef")
+    PYSYM(py_err_occurred, "PyErr_Occurred")
+    PYSYM(py_err_clear, "PyErr_Clear")
+    PYSYM(py_true, "_Py_TrueStruct")
+#undef PYSYM
+    g_fast_ok = 1;
+}
+
+static const char OFFER[] = "_auvsync_fast_offer";
+
+/* forget an offer no shim took (a slave built in-process, or under another host) */
+static void clear_offer(void)
+{
+    int g;
+    if (!g_fast_ok || !py_is_init()) return;
+    g = py_gil_ensure();
+    if (py_sys_get(OFFER)) py_sys_set(OFFER, NULL);
+    py_err_clear();
+    py_gil_release(g);
+}
+
+/* a borrowed attribute of the slave (the slave keeps it: a new reference is dropped at once) */
+static PyObj borrowed_attr(PyObj o, const char *name)
+{
+    PyObj a = py_getattr_s(o, name);
+    if (a) py_decref(a);
+    return a;
+}
+
+/* take the slave pythonfmu just constructed for `name`, if it offered itself (GIL held) */
+static int take_offer_locked(Fast *f, const char *name)
+{
+    PyObj o = py_sys_get(OFFER), kinds, names, calls, iname, owner; /* o: borrowed from sys */
+    const char *s;
+    long n, i;
+    if (!o) return 0;
+    iname = borrowed_attr(o, "instance_name");
+    s = iname ? py_utf8(iname) : NULL;
+    if (!s || !name || strcmp(s, name) != 0) return 0;
+    owner = borrowed_attr(o, "_fast_owner");
+    if (!owner || py_long_as_ull(owner) != (unsigned long long)pthread_self()) return 0;
+    kinds = borrowed_attr(o, "_fast_kinds");
+    names = borrowed_attr(o, "_fast_names");
+    calls = borrowed_attr(o, "_fast_calls");
+    f->queue = borrowed_attr(o, "log_queue");
+    if (!kinds || !names || !calls || !f->queue || py_err_occurred()) return 0;
+    n = py_bytes_size(kinds);
+    if (n < 0 || py_tuple_size(names) != n || py_tuple_size(calls) != 3) return 0;
+    f->kind = (const unsigned char *)py_bytes_str(kinds);
+    f->names = calloc(n ? (size_t)n : 1, sizeof *f->names);
+    if (!f->kind || !f->names) return 0;
+    for (i = 0; i < n; i++) {
+        f->names[i] = py_tuple_item(names, i);
+        if (f->kind[i] != K_SLOW && (!f->names[i] || !py_utf8(f->names[i]))) return 0;
+    }
+    f->n_vr = (size_t)n;
+    f->refresh = py_tuple_item(calls, 0);
+    f->refresh_light = py_tuple_item(calls, 1);
+    f->step = py_tuple_item(calls, 2);
+    if (!f->refresh || !f->refresh_light || !f->step) return 0;
+    f->slave = o;
+    return 1;
+}
+
+static int take_offer(Fast *f, const char *name)
+{
+    int g, ok;
+    memset(f, 0, sizeof *f);
+    if (!g_fast_ok || !py_is_init()) return 0;
+    g = py_gil_ensure();
+    ok = take_offer_locked(f, name);
+    if (py_sys_get(OFFER)) py_sys_set(OFFER, NULL);
+    py_err_clear();
+    py_gil_release(g);
+    if (!ok) {
+        free(f->names);
+        memset(f, 0, sizeof *f);
+    }
+    dbg("instance %s: fast path %s", name ? name : "?", ok ? "on" : "off");
+    return ok;
+}
+
+static void drop_fast(Wrap *w)
+{
+    w->has_fast = 0;
+    free(w->fast.names);
+    memset(&w->fast, 0, sizeof w->fast);
+}
+
+/* an empty fmi2GetReal through pythonfmu: it hands the slave's log messages to the host */
+static void drain(Wrap *w)
+{
+    VR vr = 0;
+    double v = 0.0;
+    if (p_fmi2GetReal) p_fmi2GetReal(w->inner, &vr, 0, &v);
+}
+
+static int is_dirty(Fast *f)
+{
+    PyObj d = py_getattr_s(f->slave, "_dirty");
+    int r = d ? py_is_true(d) : -1;
+    if (d) py_decref(d);
+    return r;
+}
+
+/* 1: served; 0: take pythonfmu's path (nothing was changed that it would not change too) */
+static int fast_get(Wrap *w, const VR vr[], size_t n, double v[])
+{
+    Fast *f = &w->fast;
+    int full = 0, light = 0, ok = 1, drained = 0, g;
+    size_t i;
+    if (!w->has_fast || (n && (!vr || !v))) return 0;
+    for (i = 0; i < n; i++) {
+        unsigned char k;
+        if (vr[i] >= f->n_vr || (k = f->kind[vr[i]]) == K_SLOW) return 0;
+        full |= k == K_OUTPUT;
+        light |= k == K_LIGHT;
+    }
+    g = py_gil_ensure();
+    if (py_size(f->queue) != 0) ok = 0; /* messages waiting: pythonfmu delivers them */
+    if (ok && (full || light)) {
+        int d = is_dirty(f);
+        if (d < 0) ok = 0;
+        else if (d) { /* as the slave's lazy getters: evaluate the outputs once */
+            PyObj r = py_call0(full ? f->refresh : f->refresh_light);
+            if (r) py_decref(r);
+            else ok = 0; /* pythonfmu's get evaluates again, raises and reports it */
+            if (ok && py_size(f->queue) != 0) drained = 1;
+        }
+    }
+    for (i = 0; ok && i < n; i++) {
+        PyObj a = py_getattr(f->slave, f->names[vr[i]]);
+        if (!a) { ok = 0; break; }
+        v[i] = py_float_as(a);
+        py_decref(a);
+    }
+    if (py_err_occurred()) { py_err_clear(); ok = 0; }
+    py_gil_release(g);
+    if (ok && drained) drain(w);
+    return ok;
+}
+
+static int fast_set(Wrap *w, const VR vr[], size_t n, const double v[])
+{
+    Fast *f = &w->fast;
+    int ok = 1, g;
+    size_t i;
+    if (!w->has_fast || (n && (!vr || !v))) return 0;
+    for (i = 0; i < n; i++)
+        if (vr[i] >= f->n_vr || f->kind[vr[i]] != K_INPUT) return 0;
+    g = py_gil_ensure();
+    for (i = 0; i < n && ok; i++) {
+        PyObj x = py_float_from(v[i]);
+        if (!x || py_setattr(f->slave, f->names[vr[i]], x) != 0) ok = 0;
+        if (x) py_decref(x);
+    }
+    /* as the slave's own setters: a set input makes the outputs stale */
+    if (ok && py_setattr_s(f->slave, "_dirty", py_true) != 0) ok = 0;
+    if (py_err_occurred()) { py_err_clear(); ok = 0; }
+    py_gil_release(g);
+    return ok; /* on failure pythonfmu's set writes every value again */
+}
+
+/* R_* of the slave's _fast_step, or -1 when the call itself failed */
+static int fast_step(Wrap *w, double t, double h)
+{
+    Fast *f = &w->fast;
+    int g = py_gil_ensure(), r = -1;
+    PyObj a = py_float_from(t), b = py_float_from(h), res = NULL;
+    if (a && b) res = py_call_args(f->step, a, b, NULL);
+    if (a) py_decref(a);
+    if (b) py_decref(b);
+    if (res) {
+        r = (int)py_long_as_long(res);
+        py_decref(res);
+    }
+    if (py_err_occurred()) { py_err_clear(); r = -1; }
+    py_gil_release(g);
+    return r;
 }
 
 typedef int (*IntVoidFn)(void);
@@ -315,6 +592,8 @@ static void load_once(void)
     }
 #define RESOLVE(name, params, args) p_##name = (name##_t)dlsym(g_inner, #name);
     FMI2_STATUS_FUNCS(RESOLVE)
+    FMI2_FAST_FUNCS(RESOLVE)
+    resolve_python_api();
     p_fmi2Instantiate = (fmi2Instantiate_t)dlsym(g_inner, "fmi2Instantiate");
     p_fmi2FreeInstance = (fmi2FreeInstance_t)dlsym(g_inner, "fmi2FreeInstance");
     if (!p_fmi2Instantiate) snprintf(g_err, sizeof g_err, "auvsync-shim: no fmi2Instantiate in %s", inner);
@@ -351,8 +630,8 @@ static void global_unlock(int fd)
     if (fd >= 0) { flock(fd, LOCK_UN); close(fd); }
 }
 
-EXPORT Comp fmi2Instantiate(FmiStr name, FmiType type, FmiStr guid, FmiStr res,
-                            const Callbacks *cb, FmiBool visible, FmiBool logging)
+static Comp instantiate(FmiStr name, FmiType type, FmiStr guid, FmiStr res,
+                        const Callbacks *cb, FmiBool visible, FmiBool logging)
 {
     static const int sigs[] = { SIGINT, SIGPIPE, SIGXFSZ };
     struct sigaction saved[3];
@@ -360,12 +639,6 @@ EXPORT Comp fmi2Instantiate(FmiStr name, FmiType type, FmiStr guid, FmiStr res,
     Comp c;
     int fd;
 
-    ensure_loaded();
-    if (!p_fmi2Instantiate) {
-        fprintf(stderr, "%s\n", g_err);
-        if (cb && cb->logger) cb->logger(cb->componentEnvironment, name, ST_FATAL, "logStatusFatal", "%s", g_err);
-        return NULL;
-    }
     is_init = (IntVoidFn)dlsym(RTLD_DEFAULT, "Py_IsInitialized");
     if (!is_init || is_init()) return p_fmi2Instantiate(name, type, guid, res, cb, visible, logging);
 
@@ -387,16 +660,94 @@ EXPORT Comp fmi2Instantiate(FmiStr name, FmiType type, FmiStr guid, FmiStr res,
     return c;
 }
 
+EXPORT Comp fmi2Instantiate(FmiStr name, FmiType type, FmiStr guid, FmiStr res,
+                            const Callbacks *cb, FmiBool visible, FmiBool logging)
+{
+    Wrap *w;
+    Comp c;
+
+    ensure_loaded();
+    if (!p_fmi2Instantiate) {
+        fprintf(stderr, "%s\n", g_err);
+        if (cb && cb->logger) cb->logger(cb->componentEnvironment, name, ST_FATAL, "logStatusFatal", "%s", g_err);
+        return NULL;
+    }
+    w = calloc(1, sizeof *w);
+    if (!w) return NULL;
+    w->name = strdup(name ? name : "");
+    clear_offer();
+    c = instantiate(name, type, guid, res, cb, visible, logging);
+    if (!c) {
+        free(w->name);
+        free(w);
+        return NULL;
+    }
+    w->inner = c;
+    w->has_fast = take_offer(&w->fast, name);
+    return w;
+}
+
 EXPORT void fmi2FreeInstance(Comp c)
 {
+    Wrap *w = c;
     ensure_loaded();
-    if (p_fmi2FreeInstance) p_fmi2FreeInstance(c);
+    if (!w) return;
+    drop_fast(w);
+    if (p_fmi2FreeInstance) p_fmi2FreeInstance(w->inner);
+    free(w->name);
+    free(w);
+}
+
+EXPORT Status fmi2Reset(Comp c)
+{
+    Wrap *w = c;
+    Status st;
+    ensure_loaded();
+    if (!p_fmi2Reset) return ST_ERROR;
+    if (!w) return p_fmi2Reset(NULL);
+    drop_fast(w); /* pythonfmu replaces the slave object: what it offered goes with the old one */
+    clear_offer();
+    st = p_fmi2Reset(w->inner);
+    w->has_fast = take_offer(&w->fast, w->name);
+    return st;
+}
+
+EXPORT Status fmi2GetReal(Comp c, const VR vr[], size_t n, double v[])
+{
+    ensure_loaded();
+    if (!p_fmi2GetReal) return ST_ERROR;
+    if (c && fast_get((Wrap *)c, vr, n, v)) return 0;
+    return p_fmi2GetReal(INNER(c), vr, n, v);
+}
+
+EXPORT Status fmi2SetReal(Comp c, const VR vr[], size_t n, const double v[])
+{
+    ensure_loaded();
+    if (!p_fmi2SetReal) return ST_ERROR;
+    if (c && fast_set((Wrap *)c, vr, n, v)) return 0;
+    return p_fmi2SetReal(INNER(c), vr, n, v);
+}
+
+EXPORT Status fmi2DoStep(Comp c, double t, double h, FmiBool noPrior)
+{
+    Wrap *w = c;
+    ensure_loaded();
+    if (!p_fmi2DoStep) return ST_ERROR;
+    if (w && w->has_fast) {
+        int r = fast_step(w, t, h);
+        if (r == R_DONE) return 0;
+        if (r == R_DRAIN) { drain(w); return 0; }
+        if (r < 0) return ST_ERROR; /* cannot happen: step() catches everything; never step twice */
+        /* R_SLOW: pythonfmu's doStep takes it (a pending exception is raised there) */
+    }
+    return p_fmi2DoStep(INNER(c), t, h, noPrior);
 }
 
 #define DEFINE_FWD(name, params, args)                                       \
     EXPORT Status name params                                                \
     {                                                                        \
         ensure_loaded();                                                     \
+        c = INNER(c);                                                        \
         return p_##name ? p_##name args : ST_ERROR;                          \
     }
 FMI2_STATUS_FUNCS(DEFINE_FWD)

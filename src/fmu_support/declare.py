@@ -17,6 +17,8 @@ from typing import Optional
 
 from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Variability, Integer, Real, String
 
+from fmu_support.shared import enabled_by_environment, offer
+
 
 @dataclass(frozen=True)
 class Var:
@@ -94,6 +96,9 @@ def register(slave, variables) -> None:
     ``set_integer``) of the slave are replaced by :class:`FastAccess`, which
     moves values through tables built here from the same declarations; the
     per-variable getters and setters stay registered for the FMU state.
+    A lazy slave constructed inside an FMU (pythonfmu passes ``resources``)
+    is offered to the loader shim (:func:`fmu_support.shared.offer`), which
+    then moves its Real inputs and outputs without pythonfmu's wrapper.
     """
     lazy = getattr(slave, "lazy_outputs", False)
     for var in variables:
@@ -132,7 +137,10 @@ def register(slave, variables) -> None:
                 setter=setter,
             )
         )
-    FastAccess(slave, variables).install()
+    access = FastAccess(slave, variables)
+    access.install()
+    if lazy and getattr(slave, "resources", None) and enabled_by_environment():
+        offer(slave, access)  # inside an FMU: the loader shim may serve Real values without pythonfmu's wrapper
 
 
 def _lazy_getter(slave, name):

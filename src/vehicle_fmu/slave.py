@@ -201,6 +201,7 @@ class AuvsyncVehicle(AuvsyncMetadata, Fmi2Slave):
             self._F_a, self._G_a = state[6], state[7]
         self._t = current_time + step_size
         self._update_derived()
+        self._dirty = False  # every output is now that of the new state and the inputs held
         return True
 
     def _explain(self, what, t, h, state, cause=None):
