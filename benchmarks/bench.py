@@ -15,9 +15,16 @@ Gauss-Seidel):
   descriptions, instantiation, initialisation; FMUs already built) and the
   size of ``AuvsyncSync<N>.fmu``;
 * one vehicle (``circle``) and ``case1``: co-simulation time per step against
-  the plain-Python cost of the same FMU bodies called directly (vehicle RK4
-  with ramped inputs, the control law, the consensus speed command), and the
-  ratio; with results recorded at every step, and (this tree) every 0.1 s;
+  two plain-Python costs, and the ratios; with results recorded at every
+  step, and (this tree) every 0.1 s:
+
+  - the FMU bodies' math kernels called directly (vehicle RK4 with ramped
+    inputs, the control law, the consensus speed command): what the FMUs
+    compute at the least, without the rest of their Python (derived
+    outputs, the virtual target's integration, the network layer);
+  - the FMU classes called directly: the very slave objects of the run,
+    stepped on in this process through their own ``do_step``, ``get_real``
+    and ``set_real`` in the master's order, without FMI (this tree only);
 * case1's results: rows x columns, size on disk, peak RSS of the run;
 * 450 s of 64 vehicles with ``--output-interval 0.1``: peak RSS, results on
   disk (``--quick`` skips it, and runs shorter horizons).
@@ -131,8 +138,68 @@ def _consensus_us(sc, repeats):
     return (time.perf_counter() - t0) / repeats
 
 
+def _classes_us(master, steps=2000):
+    """Run a co-simulation's FMU classes in plain Python: the same calls, in the master's order, no FMI.
+
+    Installed as ``CoSimulation._free`` for one run: before the instances go,
+    their Python slave objects (alive in this process: pythonfmu runs them in
+    this interpreter) are stepped ``steps`` more times through their own
+    ``do_step``, ``get_real`` and ``set_real``, each transfer and each
+    recorded row as the master moves it.  Returns the figure in a list.
+    """
+    import gc
+
+    import pythonfmu
+
+    original = master.CoSimulation._free
+    staged = master.CoSimulation._staged_transfers
+    seen, out = {}, []
+
+    def keep(self, loaded):
+        seen["stages"] = staged(self, loaded)
+        return seen["stages"]
+
+    def free(self, loaded):
+        try:
+            frozen = gc.get_freeze_count()
+            gc.unfreeze()  # the master froze the instances' objects out of gc.get_objects()
+            slaves = {o.instance_name: o for o in gc.get_objects() if isinstance(o, pythonfmu.Fmi2Slave)}
+            if frozen:
+                gc.freeze()
+            plan = []
+            for st in seen["stages"]:
+                blocks = [(st.src, st.src_vr, st.dst, st.dst_vr)] if isinstance(st, master._Transfer) else [b[:4] for b in st.blocks]
+                plan += [(slaves[a.name], list(av), slaves[b.name], list(bv)) for a, av, b, bv in blocks]
+            _, row, recorders = self._recorders(loaded)
+            rec = [(slaves[r.x.name], list(r.vrs)) for r in recorders]
+            steppers = [slaves[x.name] for x in loaded]
+            t, h = 1000.0, 0.01
+            t0 = time.perf_counter()
+            for _ in range(steps):
+                for o in steppers:
+                    o.do_step(t, h)
+                for src, svr, dst, dvr in plan:
+                    dst.set_real(dvr, src.get_real(svr))
+                i = 0
+                for o, vrs in rec:
+                    v = o.get_real(vrs)
+                    row[i:i + len(v)] = v
+                    i += len(v)
+                t += h
+            out.append((time.perf_counter() - t0) / steps * 1e6)
+        finally:
+            master.CoSimulation._free = original
+            master.CoSimulation._staged_transfers = staged
+        return original(self, loaded)
+
+    master.CoSimulation._staged_transfers = keep
+    master.CoSimulation._free = free
+    return out
+
+
 def m_ratio(root, name, horizon):
     """Co-simulation per step against the bodies' plain-Python cost, for a built-in scenario."""
+    from orchestrator import master
     from orchestrator.run import fmu_paths, run_cosim
     from orchestrator.scenario import load_scenario
 
@@ -140,9 +207,12 @@ def m_ratio(root, name, horizon):
     fmu_dir = root / "fmus"
     fmu_paths(fmu_dir, len(sc.vehicles) if sc.fleet else None)
     # best of three, interleaved with the bodies' measurement: the least disturbed figures of a shared machine
-    full, sparse, bodies = [], [], []
+    full, sparse, bodies, classes = [], [], [], []
     for _ in range(3):
+        probe = _classes_us(master) if hasattr(master, "_Ready") else None  # (an older master lacks what it reads)
         res = run_cosim(sc, fmu_dir, "gauss-seidel", horizon, 0.01)
+        if probe:
+            classes.append(probe[0])
         full.append((res.loop_time_s / res.steps * 1e6, res.record_time_s / res.steps * 1e6))
         if _has_sink(run_cosim):
             from orchestrator.results import ResultWriter
@@ -152,7 +222,8 @@ def m_ratio(root, name, horizon):
             sparse.append(res.loop_time_s / res.steps * 1e6)
         bodies.append(_bodies_us(sc))
     best = min(full)
-    out = {"name": name, "cosim_us": best[0], "record_us": best[1], "bodies_us": None if None in bodies else min(bodies)}
+    out = {"name": name, "cosim_us": best[0], "record_us": best[1], "bodies_us": None if None in bodies else min(bodies),
+           "classes_us": min(classes) if classes else None}
     if sparse:
         out["cosim_sparse_us"] = min(sparse)
     return out
@@ -295,6 +366,8 @@ def main() -> None:
         row(f"{name}: FMU bodies in plain Python", [r[c].get("bodies_us") for c in cols], ".1f", "us")
         row(f"{name}: ratio, every step recorded", [_div(r[c].get("cosim_us"), r[c].get("bodies_us")) for c in cols], ".2f", "x")
         row(f"{name}: ratio, recorded every 0.1 s", [_div(r[c].get("cosim_sparse_us"), r[c].get("bodies_us")) for c in cols], ".2f", "x")
+        row(f"{name}: FMU classes called in plain Python", [r[c].get("classes_us") for c in cols], ".1f", "us")
+        row(f"{name}: ratio to the classes, every step", [_div(r[c].get("cosim_us"), r[c].get("classes_us")) for c in cols], ".2f", "x")
         for c in cols:
             if "error" in r[c]:
                 print(f"  ({c}: failed {r[c]['error']})")
