@@ -129,6 +129,24 @@ class DivergenceCheck:
         self._diagnose(t, row)
         self._remember(t, row)
 
+    def rows(self, ts, block):
+        """Check a block of rows at times ``ts`` in order: None, or (index, error) of the first that fails."""
+        if not len(block):
+            return None
+        if self.first is None:
+            self.first, self.t_first = block[0].copy(), float(ts[0])
+        squares = np.einsum("ij,ij->i", block, block)
+        for j in np.flatnonzero(~(squares < self._limit2)):  # NaN and inf are not < either
+            j = int(j)
+            if j > 0:
+                self._remember(float(ts[j - 1]), block[j - 1])
+            try:
+                self._diagnose(float(ts[j]), block[j])
+            except DivergenceError as err:
+                return j, err
+        self._remember(float(ts[-1]), block[-1])
+        return None
+
     def _remember(self, t, row):
         np.copyto(self.last, row)
         self.t_last = t

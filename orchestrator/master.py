@@ -54,6 +54,7 @@ from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2True
 
+from . import native
 from .archive import check_archive, extract_fmu
 from .faults import ABSURD, FMI2_STATUS, CoSimulationError, DivergenceCheck, DivergenceError, FmuTimeoutError, RunInterrupted
 from .interrupts import ForcedStop, stop_on_signals
@@ -247,11 +248,13 @@ class _Transfer:
 class _Ready:
     """One FMI value call with every argument bound: ``call()`` runs it in C, no Python frame per call."""
 
-    __slots__ = ("call", "x", "what", "vrs", "n")
+    __slots__ = ("call", "x", "what", "fn", "comp", "vrs", "n", "buf", "sets")
 
     def __init__(self, x: _Loaded, what: str, fn, vrs, n, buf):
         self.call = functools.partial(fn, x.fmu.component, vrs, n, buf)
         self.x, self.what, self.vrs, self.n = x, what, vrs, n
+        self.fn, self.comp, self.buf = fn, x.fmu.component, buf  # for orchestrator.native
+        self.sets = fn is x.c_set
 
     def error(self, status) -> CoSimulationError:
         names = self.x.names_of(self.vrs)
@@ -263,6 +266,34 @@ def _run_calls(ready) -> None:
         status = r.call()
         if status > 1:
             raise r.error(status)
+
+
+class _SignalWriter:
+    """Inputs of one instance driven by a function of time, set at each communication point where their values change."""
+
+    def __init__(self, x: _Loaded, vrs, positions, fn):
+        self.x, self.positions, self.fn = x, positions, fn
+        self.n = len(vrs)
+        self.vrs = (ctypes.c_uint * self.n)(*vrs)
+        self.buf = (ctypes.c_double * self.n)()
+        self.last = None  # the values set last: an input holds its value until set again
+
+    def picked(self, t: float) -> list:
+        values = self.fn(t)
+        return [values[pos] for pos in self.positions]
+
+    def __call__(self, t: float) -> None:
+        picked = self.picked(t)
+        if picked == self.last:
+            return
+        self.buf[:] = picked
+        status = self.x.c_set(self.x.fmu.component, self.vrs, self.n, self.buf)
+        if status > 1:
+            raise self.error(status)
+        self.last = picked
+
+    def error(self, status) -> CoSimulationError:
+        return self.x.error(f"fmi2SetReal of the signal inputs {self.x.names_of(self.vrs)}", status)
 
 
 class _PairLoop(Exception):
@@ -596,8 +627,39 @@ class CoSimulation:
             perf = _time.perf_counter
             t_list, record_list = times.tolist(), record_at.tolist()
             exchanging = "the exchange of values between the FMUs (fmi2GetReal/fmi2SetReal)"
+            # the same calls from C, for blocks of steps (no watchdog slot or Python signal between calls there)
+            c_loop = None
+            if watchdog is None and n_steps > 0 and (fn := native.load()) is not None:
+                c_loop = native.CLoop(fn, [(x.c_step, x.fmu.component) for x in loaded], signals, exchange, recorders, row, times,
+                                      record_at.astype(np.uint8))
             loop0 = perf()
-            for k in range(n_steps):
+            k = 0
+            while c_loop is not None and k < n_steps:
+                if stop.signum is not None:
+                    break
+                k_end, n_rows, (failed, index, status) = c_loop.run(k, min(n_steps, k + c_loop.block_rows), step_size)
+                if n_rows:
+                    steps_done = c_loop.row_steps[:n_rows]
+                    try:
+                        self._block_out(out, check, steps_done, times[steps_done], c_loop.rows[:n_rows], live)
+                    finally:
+                        rows = live["rows"]
+                rows = live["rows"] = k_end + 1
+                if failed == native.FAILED_STEP:
+                    x = loaded[index]
+                    t_k = phase_t = float(times[k_end])
+                    raise x.error(f"doStep at t = {t_k:g} s", status, time=t_k)
+                if failed != native.FAILED_NONE:
+                    phase_t = float(times[k_end + 1])
+                    calls = {native.FAILED_SIGNAL: signals, native.FAILED_EXCHANGE: exchange, native.FAILED_RECORD: recorders}[failed]
+                    raise calls[index].error(status)
+                if progress is not None:
+                    progress(k_end, n_steps)
+                k = k_end
+                phase_t = float(times[k])
+            if c_loop is not None:
+                fmu_time, transfer_time, record_time = c_loop.spent
+            for k in range(n_steps if c_loop is None else 0):
                 if stop.signum is not None:
                     break
                 t_k = phase_t = t_list[k]
@@ -658,6 +720,22 @@ class CoSimulation:
         kept_times, kept_values = self._kept(out, sink, recorded, times, n_steps + 1)
         return Results(rec_names, kept_times, kept_values, _time.perf_counter() - wall0, fmu_time, n_steps, transfer_time, record_time,
                        loop_time)
+
+    @staticmethod
+    def _block_out(out, check, steps, ts, block, live):
+        """Rows a block of the C loop recorded: to the sink and through the check, as the Python loop passes them."""
+        bad = check.rows(ts, block)
+        m = len(ts) if bad is None else bad[0] + 1  # a diverged row is written, then reported
+        write_block = getattr(out, "write_block", None)
+        if write_block is not None:
+            write_block(steps[:m], ts[:m], block[:m])
+        else:
+            for j in range(m):
+                out.write(int(steps[j]), float(ts[j]), block[j])
+                live["rows"] = int(steps[j]) + 1
+        live["rows"] = int(steps[m - 1]) + 1
+        if bad is not None:
+            raise bad[1]
 
     @staticmethod
     def _kept(out, sink, recorded, times, rows):
@@ -889,26 +967,7 @@ class CoSimulation:
                 inst, var = _split(ref, "signal input")
                 groups.setdefault(inst, []).append((pos, by_name[inst].vars[var].valueReference))
             for inst, items in groups.items():
-                x = by_name[inst]
-                n = len(items)
-                vrs = (ctypes.c_uint * n)(*[vr for _, vr in items])
-                buf = (ctypes.c_double * n)()
-                positions = [pos for pos, _ in items]
-
-                last = [None]  # the values set last: an input holds its value until set again
-
-                def write(t, x=x, vrs=vrs, buf=buf, n=n, positions=positions, fn=fn, last=last):
-                    values = fn(t)
-                    picked = [values[pos] for pos in positions]
-                    if picked == last[0]:
-                        return
-                    buf[:] = picked
-                    status = x.c_set(x.fmu.component, vrs, n, buf)
-                    if status > 1:
-                        raise x.error(f"fmi2SetReal of the signal inputs {x.names_of(vrs)}", status)
-                    last[0] = picked
-
-                writers.append(write)
+                writers.append(_SignalWriter(by_name[inst], [vr for _, vr in items], [pos for pos, _ in items], fn))
         return writers
 
     def _recorders(self, loaded):

@@ -86,6 +86,12 @@ class MemorySink:
         self.values[self.rows] = row
         self.rows += 1
 
+    def write_block(self, ks, ts, rows):
+        m = len(ts)
+        self.time[self.rows:self.rows + m] = ts
+        self.values[self.rows:self.rows + m] = rows
+        self.rows += m
+
     def kept(self):
         """(time, values) of the rows written so far."""
         return self.time[: self.rows], self.values[: self.rows]
@@ -113,6 +119,19 @@ class Tee:
         for s, mask in zip(self.sinks, self._masks):
             if mask[k]:
                 s.write(k, t, row)
+
+    def write_block(self, ks, ts, rows):
+        """Rows of a block; row by row (every sink gets row k before any gets row k + 1) unless all sinks take blocks."""
+        if not all(hasattr(s, "write_block") for s in self.sinks):
+            for j in range(len(ts)):
+                self.write(int(ks[j]), float(ts[j]), rows[j])
+            return
+        for s, mask in zip(self.sinks, self._masks):
+            pick = mask[ks]
+            if pick.all():
+                s.write_block(ks, ts, rows)
+            elif pick.any():
+                s.write_block(ks[pick], ts[pick], rows[pick])
 
 
 class ResultWriter:
@@ -185,6 +204,20 @@ class ResultWriter:
         self._buf[self._n] = row
         self._n += 1
         if self._n == len(self._times) or _time.monotonic() - self._last_flush > self.flush_seconds:
+            self.flush()
+
+    def write_block(self, ks, ts, rows):
+        """Rows ``rows`` at times ``ts`` (steps ``ks``), as many ``write`` calls would."""
+        done, m = 0, len(ts)
+        while done < m:
+            take = min(m - done, len(self._times) - self._n)
+            self._times[self._n:self._n + take] = ts[done:done + take]
+            self._buf[self._n:self._n + take] = rows[done:done + take]
+            self._n += take
+            done += take
+            if self._n == len(self._times):
+                self.flush()
+        if _time.monotonic() - self._last_flush > self.flush_seconds:
             self.flush()
 
     # --- batches -------------------------------------------------------------------

@@ -88,15 +88,20 @@ EXPECTED_C = {
     "get_error": ("fmi2GetReal of the recorded outputs y failed (fmi2Error)", "y cannot be read"),
     "nan": ("saboteur: y became non-finite", "last finite value 0.99"),
 }
-CASES = [("py", f) for f in EXPECTED] + [("c", f) for f in EXPECTED_C]
+CASES = [("py", f, loop) for f in EXPECTED for loop in ("c-loop", "python-loop")] + [("c", f, "c-loop") for f in EXPECTED_C]
 
 
-@pytest.mark.parametrize("lang, fault", CASES, ids=[f"{lang}-{f}" for lang, f in CASES])
-def test_injected_fault_is_reported_with_instance_and_time_and_results_are_kept(lang, fault, faulty_fmu, faulty_c_fmu, fmu_dir, tmp_path,
-                                                                                monkeypatch, capsys):
-    from orchestrator import run
+@pytest.mark.parametrize("lang, fault, loop", CASES, ids=[f"{lang}-{f}-{loop}" for lang, f, loop in CASES])
+def test_injected_fault_is_reported_with_instance_and_time_and_results_are_kept(lang, fault, loop, faulty_fmu, faulty_c_fmu, fmu_dir,
+                                                                                tmp_path, monkeypatch, capsys):
+    """With the master's C stepping loop (orchestrator.native) and with its Python loop: the same report and rows."""
+    from orchestrator import native, run
 
     monkeypatch.setattr(run, "system", run.system)  # restored after the test
+    if loop == "python-loop":
+        monkeypatch.setattr(native, "_loaded", {"fn": None})
+    else:
+        assert native.load() is not None, native.why_not()
     run_with_fault.add_saboteur(faulty_fmu if lang == "py" else faulty_c_fmu, fault, 1.0)
     code = cli.main(RUN + ["--out", str(tmp_path), "--fmus", str(fmu_dir)])
     err = capsys.readouterr().err

@@ -1,0 +1,202 @@
+"""The master's stepping loop in C (``stepper.c``): built on first use, loaded with ctypes.
+
+A communication step of the Python loop costs a ctypes call per FMI call
+(about 0.4 us each, 52 per step for case1) plus the loop's own bytecode.
+:class:`CLoop` hands the same calls, prepared once, to ``stepper.c``,
+which makes them for a block of steps and returns.  The calls, their order
+and their arguments are those of the Python loop, so the results are the
+same bit for bit (``tests/test_native.py``).
+
+The library is compiled with the C compiler the FMUs' build uses (``CC``,
+else ``cc``) into ``$AUVSYNC_CACHE`` (default ``$XDG_CACHE_HOME/auvsync``,
+else ``~/.cache/auvsync``; a folder of the temporary directory if that is
+not writable), named by the hash of its source, and written atomically, so
+concurrent runs share one build.  Without a compiler, or with
+``AUVSYNC_C_LOOP=0``, :func:`load` returns None and the master keeps its
+Python loop.
+
+It is loaded as a ``ctypes.PyDLL``: the loop holds the GIL, so the Python
+FMUs it calls (pythonfmu, the loader shim) take it without a hand-over;
+their Python code still runs signal handlers.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+SOURCE = Path(__file__).with_name("stepper.c")
+
+FAILED_NONE, FAILED_STEP, FAILED_EXCHANGE, FAILED_RECORD, FAILED_SIGNAL = 0, 1, 2, 3, 4
+
+_loaded: dict = {}
+
+
+class Op(ctypes.Structure):
+    _fields_ = [("fn", ctypes.c_void_p), ("comp", ctypes.c_void_p), ("vrs", ctypes.c_void_p), ("n", ctypes.c_size_t),
+                ("buf", ctypes.c_void_p), ("set", ctypes.c_int), ("pad", ctypes.c_int), ("stride", ctypes.c_long),
+                ("mask", ctypes.c_void_p)]
+
+
+class Step(ctypes.Structure):
+    _fields_ = [("fn", ctypes.c_void_p), ("comp", ctypes.c_void_p)]
+
+
+def enabled_by_environment() -> bool:
+    return os.environ.get("AUVSYNC_C_LOOP", "1").lower() not in ("0", "no", "off", "false")
+
+
+def cache_dir() -> Path:
+    if os.environ.get("AUVSYNC_CACHE"):
+        return Path(os.environ["AUVSYNC_CACHE"])
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(base) / "auvsync"
+
+
+def _build(target: Path) -> None:
+    cc = os.environ.get("CC", "cc")
+    if shutil.which(cc) is None:
+        raise OSError(f"no C compiler ({cc})")
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=".stepper-", suffix=".so", dir=target.parent)
+    os.close(fd)
+    try:
+        done = subprocess.run([cc, "-shared", "-fPIC", "-O2", "-fvisibility=hidden", "-o", tmp, str(SOURCE)],
+                              capture_output=True, text=True)
+        if done.returncode != 0:
+            raise OSError(f"compiling {SOURCE.name} failed: {done.stderr.strip()[-500:]}")
+        os.replace(tmp, target)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def _built(name: str) -> Path:
+    """The library in the cache (built there if missing), else in a folder of the temporary directory."""
+    errors = []
+    for folder in (cache_dir(), Path(tempfile.gettempdir()) / f"auvsync-{os.getuid()}"):
+        target = folder / name
+        if target.exists():
+            return target
+        try:
+            _build(target)
+            return target
+        except OSError as err:
+            errors.append(f"{folder}: {err}")
+    raise OSError("; ".join(errors))
+
+
+def load():
+    """The ``auvsync_run_steps`` function, or None (see :func:`why_not`)."""
+    if "fn" in _loaded:
+        return _loaded["fn"]
+    fn = None
+    if not enabled_by_environment():
+        _loaded["why"] = "AUVSYNC_C_LOOP=0"
+    else:
+        digest = hashlib.sha256(SOURCE.read_bytes()).hexdigest()[:12]
+        try:
+            lib = ctypes.PyDLL(str(_built(f"stepper-{digest}.so")))
+            fn = lib.auvsync_run_steps
+            p = ctypes.POINTER
+            fn.argtypes = [p(Step), ctypes.c_int, p(Op), ctypes.c_int, p(Op), ctypes.c_int, p(Op), ctypes.c_int,
+                           ctypes.c_void_p, ctypes.c_void_p, ctypes.c_long, ctypes.c_long, ctypes.c_double,
+                           ctypes.c_void_p, ctypes.c_long, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_long, p(ctypes.c_long),
+                           p(ctypes.c_long), p(ctypes.c_double)]
+            fn.restype = ctypes.c_long
+        except OSError as err:
+            _loaded["why"] = str(err)
+            fn = None
+    _loaded["fn"] = fn
+    return fn
+
+
+def why_not() -> str | None:
+    """Why :func:`load` returned None (None if it did not, or was not called)."""
+    return _loaded.get("why")
+
+
+def _address(obj) -> int:
+    return ctypes.cast(obj, ctypes.c_void_p).value
+
+
+class CLoop:
+    """The prepared calls of one run's step, and the blocks of rows they fill.
+
+    ``steppers``: (fmi2DoStep, component) per instance in order; ``signals``:
+    the master's signal writers (inputs that are functions of time, set where
+    their values change); ``exchange`` and ``record``: the master's ready
+    calls (``orchestrator.master._Ready``: function, component, value
+    references, count, buffer, and whether it sets); ``row``: the numpy row
+    the record calls write into.
+    """
+
+    def __init__(self, fn, steppers, signals, exchange, record, row, times, record_at, block: int = 256):
+        import numpy as np
+
+        self.fn = fn
+        self.block_rows = block
+        self.steps = (Step * max(len(steppers), 1))(*[Step(_address(f), c) for f, c in steppers])
+        self.n_steps = len(steppers)
+        self.signals = signals
+        self.signal_values = [np.zeros((block, w.n)) for w in signals]
+        self.signal_mask = [np.zeros(block, dtype=np.uint8) for w in signals]
+        self.signal = (Op * max(len(signals), 1))(*[
+            Op(_address(w.x.c_set), w.x.fmu.component, ctypes.addressof(w.vrs), w.n, values.ctypes.data, 1, 0, w.n, mask.ctypes.data)
+            for w, values, mask in zip(signals, self.signal_values, self.signal_mask)])
+        self.exchange = self._ops(exchange)
+        self.n_exchange = len(exchange)
+        self.record = self._ops(record)
+        self.n_record = len(record)
+        self.row = row
+        self.times = times
+        self.record_at = record_at
+        self.rows = np.zeros((block, len(row)))
+        self.row_steps = np.zeros(block, dtype=np.int64)
+        self.n_rows = ctypes.c_long(0)
+        self.failed = (ctypes.c_long * 3)()
+        self.spent = (ctypes.c_double * 3)()
+
+    @staticmethod
+    def _ops(ready):
+        return (Op * max(len(ready), 1))(*[Op(_address(r.fn), r.comp, ctypes.addressof(r.vrs), r.n, ctypes.addressof(r.buf),
+                                              1 if r.sets else 0, 0, 0, None) for r in ready])
+
+    def _signals(self, k0, k1):
+        """Each signal's values at the end of steps k0 .. k1-1, and where they change; their last values after each step."""
+        lasts = []
+        for w, values, mask in zip(self.signals, self.signal_values, self.signal_mask):
+            last, after = w.last, []
+            for j, k in enumerate(range(k0, k1)):
+                picked = w.picked(float(self.times[k + 1]))
+                if picked == last:
+                    mask[j] = 0
+                else:
+                    mask[j] = 1
+                    values[j] = picked
+                    last = picked
+                after.append(last)
+            lasts.append(after)
+        return lasts
+
+    def run(self, k0: int, k1: int, h: float):
+        """Steps k0 .. k1-1 at most: (first step not completed, rows filled, (phase, index, status) of a failed call)."""
+        k1 = min(k1, k0 + self.block_rows)
+        lasts = self._signals(k0, k1)
+        k = self.fn(self.steps, self.n_steps, self.signal, len(self.signals), self.exchange, self.n_exchange, self.record, self.n_record,
+                    self.times.ctypes.data, self.record_at.ctypes.data, k0, k1, h,
+                    self.row.ctypes.data, len(self.row), self.rows.ctypes.data, self.row_steps.ctypes.data, self.block_rows,
+                    ctypes.byref(self.n_rows), self.failed, self.spent)
+        failed = tuple(self.failed)
+        # the last step whose signal inputs were set: k - 1, or k itself when its exchange or row failed
+        applied = k - 1 if failed[0] in (FAILED_NONE, FAILED_STEP, FAILED_SIGNAL) else k
+        if applied >= k0:
+            for w, after in zip(self.signals, lasts):
+                w.last = after[applied - k0]
+        return int(k), int(self.n_rows.value), failed
+
