@@ -37,6 +37,7 @@ random generators), which do_step advances.
 from __future__ import annotations
 
 import math
+from operator import attrgetter
 
 from pythonfmu import Fmi2Slave
 
@@ -179,6 +180,11 @@ class AuvsyncSync(AuvsyncMetadata, Fmi2Slave):
         self._delivered_at = None
         self._log_path = ""
         register(self, VARIABLES)
+        n = N_VEHICLES
+        # one getter per input kind and the output names per kind, built once (no name formatted per step)
+        self._input_of = {kind[0]: attrgetter(*[f"{kind[0]}_{i}" for i in range(1, n + 1)]) for kind in INPUT_KINDS}
+        self._output_names = {name: [f"{name}_{i}" for i in range(1, n + 1)]
+                              for name in ("u_d", "u_d_dot", "s_hat", "age") + tuple(c[0] for c in OUTPUT_COUNTERS)}
 
     # --- parameters -> network -------------------------------------------------
     def _config(self) -> NetworkConfig:
@@ -258,7 +264,7 @@ class AuvsyncSync(AuvsyncMetadata, Fmi2Slave):
 
     # --- stepping ------------------------------------------------------------------
     def _inputs(self, name):
-        return [getattr(self, f"{name}_{i}") for i in range(1, N_VEHICLES + 1)]
+        return list(self._input_of[name](self))
 
     def _refresh(self):
         if self._stale and self._network is not None:  # parameters set during initialisation mode
@@ -279,16 +285,14 @@ class AuvsyncSync(AuvsyncMetadata, Fmi2Slave):
             raise ModelError(self._explain("the consensus speed command", err)) from None
         if not finite:
             raise ModelError(self._explain(f"the consensus speed command (non-finite result: u_d = {u_d}, u_d_dot = {u_d_dot})"))
-        age = net.age(t)
-        for i in range(N_VEHICLES):
-            k = i + 1
-            setattr(self, f"u_d_{k}", u_d[i])
-            setattr(self, f"u_d_dot_{k}", u_d_dot[i])
-            setattr(self, f"s_hat_{k}", xi[i] / self._rho[i])
-            setattr(self, f"tx_{k}", float(net.tx[i]))
-            setattr(self, f"rx_{k}", float(net.rx[i]))
-            setattr(self, f"lost_{k}", float(net.lost[i]))
-            setattr(self, f"age_{k}", age[i])
+        names, d = self._output_names, self.__dict__
+        d.update(zip(names["u_d"], u_d))
+        d.update(zip(names["u_d_dot"], u_d_dot))
+        d.update(zip(names["s_hat"], [a / b for a, b in zip(xi, self._rho)]))
+        d.update(zip(names["tx"], map(float, net.tx)))
+        d.update(zip(names["rx"], map(float, net.rx)))
+        d.update(zip(names["lost"], map(float, net.lost)))
+        d.update(zip(names["age"], net.age(t)))
         self._dirty = False
 
     def do_step(self, current_time, step_size):
