@@ -303,9 +303,9 @@ def _worker(argv) -> None:
 
 
 # --- driver ------------------------------------------------------------------------------------
-def measure(root: Path, what: str, *args):
+def measure(root: Path, what: str, *args, env=None):
     cmd = [sys.executable, str(HERE), "--worker", what, str(root), json.dumps(args)]
-    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=str(root))
+    proc = subprocess.run(cmd, capture_output=True, text=True, cwd=str(root), env=None if env is None else {**os.environ, **env})
     lines = [line for line in proc.stdout.splitlines() if line.startswith("{")]
     if proc.returncode != 0 and not lines:
         tail = (proc.stderr.strip().splitlines() or ["?"])[-1]
@@ -368,6 +368,11 @@ def main() -> None:
         row(f"{name}: ratio, recorded every 0.1 s", [_div(r[c].get("cosim_sparse_us"), r[c].get("bodies_us")) for c in cols], ".2f", "x")
         row(f"{name}: FMU classes called in plain Python", [r[c].get("classes_us") for c in cols], ".1f", "us")
         row(f"{name}: ratio to the classes, every step", [_div(r[c].get("cosim_us"), r[c].get("classes_us")) for c in cols], ".2f", "x")
+        if "after" in cols:  # what the C stepping loop and the shim's fast path each bring (this tree only)
+            for label, env in (("Python loop", {"AUVSYNC_C_LOOP": "0"}), ("Python loop, no fast path", {"AUVSYNC_C_LOOP": "0", "AUVSYNC_FMU_FAST": "0"})):
+                alt = measure(THIS_ROOT, "ratio", name, horizon, env=env)
+                print(f"  {name + ': co-simulation, ' + label:<44}{_fmt(alt.get('cosim_us'), '.1f'):>12} us"
+                      f"  ({_fmt(_div(alt.get('cosim_us'), r['after'].get('bodies_us')), '.2f')}x the bodies)")
         for c in cols:
             if "error" in r[c]:
                 print(f"  ({c}: failed {r[c]['error']})")
