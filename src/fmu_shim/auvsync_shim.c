@@ -247,6 +247,7 @@ typedef void *PyObj;
 
 typedef struct {
     PyObj slave;              /* borrowed: pythonfmu's instance keeps it alive */
+    PyObj dict;               /* its __dict__ (borrowed): the variables are plain instance attributes */
     const unsigned char *kind;/* per value reference (the slave's _fast_kinds bytes) */
     PyObj *names;             /* per value reference: attribute name (items of _fast_names) */
     size_t n_vr;
@@ -269,10 +270,10 @@ static int (*py_gil_ensure)(void);
 static void (*py_gil_release)(int);
 static PyObj (*py_sys_get)(const char *);
 static int (*py_sys_set)(const char *, PyObj);
-static PyObj (*py_getattr)(PyObj, PyObj);
+static PyObj (*py_dict_get)(PyObj, PyObj);
+static int (*py_dict_set)(PyObj, PyObj, PyObj);
+static PyObj (*py_intern)(const char *);
 static PyObj (*py_getattr_s)(PyObj, const char *);
-static int (*py_setattr)(PyObj, PyObj, PyObj);
-static int (*py_setattr_s)(PyObj, const char *, PyObj);
 static double (*py_float_as)(PyObj);
 static PyObj (*py_float_from)(double);
 static long (*py_long_as_long)(PyObj);
@@ -290,6 +291,7 @@ static void (*py_decref)(PyObj);
 static PyObj (*py_err_occurred)(void);
 static void (*py_err_clear)(void);
 static PyObj py_true;
+static PyObj s_dirty; /* "_dirty", interned once (a reference kept for the process) */
 static int g_fast_ok;
 
 static void resolve_python_api(void)
@@ -305,10 +307,10 @@ static void resolve_python_api(void)
     PYSYM(py_gil_release, "PyGILState_Release")
     PYSYM(py_sys_get, "PySys_GetObject")
     PYSYM(py_sys_set, "PySys_SetObject")
-    PYSYM(py_getattr, "PyObject_GetAttr")
+    PYSYM(py_dict_get, "PyDict_GetItem")
+    PYSYM(py_dict_set, "PyDict_SetItem")
+    PYSYM(py_intern, "PyUnicode_InternFromString")
     PYSYM(py_getattr_s, "PyObject_GetAttrString")
-    PYSYM(py_setattr, "PyObject_SetAttr")
-    PYSYM(py_setattr_s, "PyObject_SetAttrString")
     PYSYM(py_float_as, "PyFloat_AsDouble")
     PYSYM(py_float_from, "PyFloat_FromDouble")
     PYSYM(py_long_as_long, "PyLong_AsLong")
@@ -378,6 +380,9 @@ static int take_offer_locked(Fast *f, const char *name)
         if (f->kind[i] != K_SLOW && (!f->names[i] || !py_utf8(f->names[i]))) return 0;
     }
     f->n_vr = (size_t)n;
+    f->dict = borrowed_attr(o, "__dict__");
+    if (!s_dirty) s_dirty = py_intern("_dirty");
+    if (!f->dict || !s_dirty) return 0;
     f->refresh = py_tuple_item(calls, 0);
     f->refresh_light = py_tuple_item(calls, 1);
     f->step = py_tuple_item(calls, 2);
@@ -421,10 +426,9 @@ static void drain(Wrap *w)
 
 static int is_dirty(Fast *f)
 {
-    PyObj d = py_getattr_s(f->slave, "_dirty");
-    int r = d ? py_is_true(d) : -1;
-    if (d) py_decref(d);
-    return r;
+    PyObj d = py_dict_get(f->dict, s_dirty); /* borrowed */
+    if (!d) return -1;
+    return d == py_true ? 1 : py_is_true(d);
 }
 
 /* 1: served; 0: take pythonfmu's path (nothing was changed that it would not change too) */
@@ -453,10 +457,9 @@ static int fast_get(Wrap *w, const VR vr[], size_t n, double v[])
         }
     }
     for (i = 0; ok && i < n; i++) {
-        PyObj a = py_getattr(f->slave, f->names[vr[i]]);
+        PyObj a = py_dict_get(f->dict, f->names[vr[i]]); /* borrowed; NULL if not an instance attribute */
         if (!a) { ok = 0; break; }
         v[i] = py_float_as(a);
-        py_decref(a);
     }
     if (py_err_occurred()) { py_err_clear(); ok = 0; }
     py_gil_release(g);
@@ -475,11 +478,11 @@ static int fast_set(Wrap *w, const VR vr[], size_t n, const double v[])
     g = py_gil_ensure();
     for (i = 0; i < n && ok; i++) {
         PyObj x = py_float_from(v[i]);
-        if (!x || py_setattr(f->slave, f->names[vr[i]], x) != 0) ok = 0;
+        if (!x || py_dict_set(f->dict, f->names[vr[i]], x) != 0) ok = 0;
         if (x) py_decref(x);
     }
     /* as the slave's own setters: a set input makes the outputs stale */
-    if (ok && py_setattr_s(f->slave, "_dirty", py_true) != 0) ok = 0;
+    if (ok && py_dict_set(f->dict, s_dirty, py_true) != 0) ok = 0;
     if (py_err_occurred()) { py_err_clear(); ok = 0; }
     py_gil_release(g);
     return ok; /* on failure pythonfmu's set writes every value again */

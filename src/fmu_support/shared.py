@@ -16,12 +16,13 @@ binary.  A slave whose variables come from
 
 With them the shim serves, holding the GIL but calling no Python function:
 
-* ``fmi2SetReal`` of inputs: each value set as the attribute, then
+* ``fmi2SetReal`` of inputs: each value put in the instance ``__dict__``, then
   ``_dirty = True`` - what the slave's own setters do;
 * ``fmi2GetReal`` of inputs and outputs: ``_refresh()`` (or
   ``_refresh_light()`` when only light outputs are read) first if the slave
   is ``_dirty`` and an output is read - what its lazy getters do - then
-  each attribute read;
+  each value read from the instance ``__dict__`` (where
+  :class:`~fmu_support.declare.FastAccess` keeps the variables too);
 * ``fmi2DoStep``: ``_fast_step(t, h)``.
 
 So the slave's attributes stay the one truth; nothing is mirrored.
