@@ -180,15 +180,25 @@ class Guidance(NamedTuple):
     ratio_dot: float  #: time derivative of ds/dxi at the virtual target [1/s]
 
 
-def guidance(x, y, psi, u, v, point: PathPoint, p: VehicleParameters, gains: Gains, ops=SCALAR) -> Guidance:
+def frame(x, y, psi, u, v, point: PathPoint, ops=SCALAR) -> tuple:
+    """(v_t, beta, s_e, y_e, psi_e, cos psi_e, sin psi_e): the vehicle seen from the frame at ``point``.
+
+    What :func:`guidance` and :func:`control_law` both start from; a caller
+    that evaluated it for these arguments may hand it to both (``frame_``).
+    """
+    beta = ops.atan2(v, u)
+    return (ops.sqrt(u * u + v * v), beta) + _frenet(x, y, psi, beta, point, ops)
+
+
+def guidance(x, y, psi, u, v, point: PathPoint, p: VehicleParameters, gains: Gains, ops=SCALAR, frame_=None) -> Guidance:
     """Serret-Frenet errors, guidance angle (eqs. (4)-(5)) and virtual-target rates (eq. (10)).
 
     The same arithmetic, in the same order, as :func:`control_law`, so the
     values are equal to its fields bit for bit: what a synchronisation layer
     reads before the desired speed is known, without evaluating the whole law.
+    ``frame_``: :func:`frame` of the same arguments, if already evaluated.
     """
-    v_t = ops.sqrt(u * u + v * v)
-    s_e, y_e, psi_e, cos_e, _ = _frenet(x, y, psi, ops.atan2(v, u), point, ops)
+    v_t, _, s_e, y_e, psi_e, cos_e, _ = frame(x, y, psi, u, v, point, ops) if frame_ is None else frame_
     s_dot = gains.k1 * s_e + v_t * cos_e
     l = p.length
     Delta = 2.0 * l - l * ops.clip(gains.k0 * ops.fabs(point.c_c), 0.0, 1.0)
@@ -212,6 +222,7 @@ def control_law(
     ops=SCALAR,
     track_total_speed: bool = False,
     current=None,
+    frame_=None,
 ) -> ControlOutput:
     """Forces and virtual-target motion for one vehicle (see the module docstring).
 
@@ -221,6 +232,8 @@ def control_law(
     the module docstring); otherwise it is the surge speed u of eq. (18).
     ``current``: None (the paper's still water), or the current (V_cx, V_cy)
     [m/s, inertial] the law compensates (see "Current" in the module docstring).
+    ``frame_``: :func:`frame` of the same x, y, psi, u, v and point, if
+    already evaluated (by :func:`guidance`): it is not evaluated again.
     """
     k0, k1, k2, k3, k4 = gains.k0, gains.k1, gains.k2, gains.k3, gains.k4
     m_u, m_v, m_r, m_ur = p.m_u, p.m_v, p.m_r, p.m_ur
@@ -229,8 +242,9 @@ def control_law(
 
     # --- vehicle speeds and accelerations from the model -----------------
     v_t2 = u * u + v * v
-    v_t = ops.sqrt(v_t2)
-    beta = ops.atan2(v, u)
+    if frame_ is None:
+        frame_ = frame(x, y, psi, u, v, point, ops)
+    v_t, beta, s_e, y_e, psi_e, cos_e, sin_e = frame_
     if current is None:
         u_c = v_c = 0.0
         u_r, v_r = u, v
@@ -260,7 +274,6 @@ def control_law(
     v_t_dot = (u * u_dot + v * v_dot) / v_t
 
     # --- Serret-Frenet errors and the virtual target, eq. (10) ------------
-    s_e, y_e, psi_e, cos_e, sin_e = _frenet(x, y, psi, beta, point, ops)
     s_dot = k1 * s_e + v_t * cos_e
 
     # --- error rates, eq. (2) ---------------------------------------------

@@ -39,11 +39,12 @@ The law, its sign conventions and how r_d' is obtained are documented in
 from __future__ import annotations
 
 import math
+from operator import attrgetter
 
 from pythonfmu import Fmi2Slave
 from pythonfmu.enums import Fmi2Status
 
-from auvsync_core.control import Gains, control_law, current_estimator_rates, guidance
+from auvsync_core.control import Gains, control_law, current_estimator_rates, frame, guidance
 from controller_fmu.path_parameters import N_POLY, path_from_parameters
 from fmu_support.coefficients import COEFFICIENTS, parameters_of
 from fmu_support.declare import Var, register
@@ -142,6 +143,7 @@ VARIABLES = COEFFICIENTS + GAINS + PATH + (
 )
 
 _OUTPUT_FIELDS = ("F", "Gamma", "s_dot", "xi_dot", "s_e", "y_e", "psi_e", "delta", "r_d")
+_output_fields = attrgetter(*_OUTPUT_FIELDS)
 
 #: Outputs that do not depend on u_d: what the synchronisation reads before
 #: it sends u_d back.  Read alone they cost only the guidance part of the law
@@ -174,6 +176,7 @@ class AuvsyncController(AuvsyncMetadata, Fmi2Slave):
         self._h_prev = 0.0
         self._t = 0.0  # time of the current sample [s] (for messages)
         self._path = None
+        self._frame = None
         self._params = None
         self._gains = None
         register(self, VARIABLES)
@@ -183,6 +186,7 @@ class AuvsyncController(AuvsyncMetadata, Fmi2Slave):
         self._gains = Gains(**{v.name: getattr(self, v.name) for v in GAINS})
         self._path = path_from_parameters({v.name: getattr(self, v.name) for v in PATH})
         self._point_cache = (None, None)
+        self._frame = None  # (x, y, psi, u, v, lambda, frame) of the last guidance, for the law to reuse
 
     def _target_point(self):
         """The path at the virtual target, evaluated once per value of lambda."""
@@ -244,20 +248,21 @@ class AuvsyncController(AuvsyncMetadata, Fmi2Slave):
             self._hold_still("the vehicle's total speed is zero; the law needs v_t > 0: commands set to zero")
             return
         total = self.speed_mode == 1 and self.u_d > 0.0  # a total speed of zero is no reference
+        cached = self._frame  # the guidance of these inputs was evaluated (light outputs read first): not again
+        same = cached is not None and cached[:6] == (self.x, self.y, self.psi, self.u, self.v, self._lam)
         try:
             out = control_law(
                 self.x, self.y, self.psi, self.u, self.v, self.r,
                 self._target_point(), self.u_d, self.u_d_dot, 0.0, self._params, self._gains,
-                track_total_speed=total, current=self._compensated_current(),
+                track_total_speed=total, current=self._compensated_current(), frame_=cached[6] if same else None,
             )
             finite = math.isfinite(out.F + out.Gamma + out.lam_dot)
         except (ArithmeticError, ValueError) as err:
             raise ModelError(self._explain("the control law", err)) from None
         if not finite:
             raise ModelError(self._explain(f"the control law (non-finite result: F = {out.F}, Gamma = {out.Gamma}, lambda_dot = {out.lam_dot})"))
-        for name in _OUTPUT_FIELDS:
-            setattr(self, name, getattr(out, name))
-        self._publish_state()
+        self.__dict__.update(zip(_OUTPUT_FIELDS, _output_fields(out)))
+        # (lam, s, xi and path_ratio are those _start or the last step published: the law does not move them)
         self.path_ratio_dot = out.ratio_dot
         if self.command_hold == 1 and self._h_prev > 0.0:
             self.F_dot = (out.F - self._F_prev) / self._h_prev
@@ -273,7 +278,10 @@ class AuvsyncController(AuvsyncMetadata, Fmi2Slave):
         if (self._stale and self._in_init) or self._path is None or self.u * self.u + self.v * self.v <= 0.0:
             self._refresh()  # (re)start, not initialised, or at rest: the full refresh handles it
             return
-        g = guidance(self.x, self.y, self.psi, self.u, self.v, self._target_point(), self._params, self._gains)
+        point = self._target_point()
+        fr = frame(self.x, self.y, self.psi, self.u, self.v, point)
+        g = guidance(self.x, self.y, self.psi, self.u, self.v, point, self._params, self._gains, frame_=fr)
+        self._frame = (self.x, self.y, self.psi, self.u, self.v, self._lam, fr)
         self.s_e, self.y_e, self.psi_e, self.delta, self.s_dot, self.xi_dot, self.path_ratio_dot = g
         # lam, s, xi and path_ratio were published at the end of the last step
 
@@ -292,19 +300,28 @@ class AuvsyncController(AuvsyncMetadata, Fmi2Slave):
             self._refresh()
         h, h_prev = step_size, self._h_prev
         rates = (self._lam_dot, self.s_dot, self.xi_dot)
-        if self.current_compensation == 2:
+        estimating = self.current_compensation == 2
+        if estimating:
             rates += tuple(self._est_rates)
-        if h_prev > 0.0:
-            # two-step Adams-Bashforth for a variable step: second order in h
+        if h_prev > 0.0 and not estimating:
+            # two-step Adams-Bashforth for a variable step: second order in h (the loop below, unrolled)
             a = 1.0 + 0.5 * h / h_prev
             b = -0.5 * h / h_prev
-            increments = [h * (a * r + b * q) for r, q in zip(rates, self._rates_prev)]
+            q = self._rates_prev
+            self._lam += h * (a * rates[0] + b * q[0])
+            self._s += h * (a * rates[1] + b * q[1])
+            self._xi += h * (a * rates[2] + b * q[2])
         else:
-            increments = [h * r for r in rates]
-        self._lam += increments[0]
-        self._s += increments[1]
-        self._xi += increments[2]
-        if self.current_compensation == 2:
+            if h_prev > 0.0:
+                a = 1.0 + 0.5 * h / h_prev
+                b = -0.5 * h / h_prev
+                increments = [h * (a * r + b * q) for r, q in zip(rates, self._rates_prev)]
+            else:
+                increments = [h * r for r in rates]
+            self._lam += increments[0]
+            self._s += increments[1]
+            self._xi += increments[2]
+        if estimating:
             if not self._est_started:
                 self._est = [self.x, self.y, 0.0, 0.0]
                 self._est_started = True
@@ -339,3 +356,4 @@ class AuvsyncController(AuvsyncMetadata, Fmi2Slave):
     def _set_fmu_state(self, state):
         super()._set_fmu_state(state)  # restores the internals last (they follow the variables)
         self._configure()
+        self._publish_state()  # the outputs of the restored virtual target
