@@ -43,6 +43,7 @@ from pythonfmu import Fmi2Slave
 
 from auvsync_core.consensus import SpeedBand, check_bands, speed_from_coupling
 from auvsync_core.network import (
+    EPS,
     ESTIMATORS,
     EVENT_LOG_HEADER,
     LOSS_MODELS,
@@ -264,7 +265,8 @@ class AuvsyncSync(AuvsyncMetadata, Fmi2Slave):
 
     # --- stepping ------------------------------------------------------------------
     def _inputs(self, name):
-        return list(self._input_of[name](self))
+        """The input ``name`` of every vehicle, as a tuple."""
+        return self._input_of[name](self)
 
     def _refresh(self):
         if self._stale and self._network is not None:  # parameters set during initialisation mode
@@ -289,19 +291,23 @@ class AuvsyncSync(AuvsyncMetadata, Fmi2Slave):
         d.update(zip(names["u_d"], u_d))
         d.update(zip(names["u_d_dot"], u_d_dot))
         d.update(zip(names["s_hat"], [a / b for a, b in zip(xi, self._rho)]))
-        d.update(zip(names["tx"], map(float, net.tx)))
-        d.update(zip(names["rx"], map(float, net.rx)))
-        d.update(zip(names["lost"], map(float, net.lost)))
-        d.update(zip(names["age"], net.age(t)))
+        if not net.ideal:  # (on an ideal network they keep their start values: no packet, age 0)
+            d.update(zip(names["tx"], map(float, net.tx)))
+            d.update(zip(names["rx"], map(float, net.rx)))
+            d.update(zip(names["lost"], map(float, net.lost)))
+            d.update(zip(names["age"], net.age(t)))
         self._dirty = False
 
     def do_step(self, current_time, step_size):
         self._t = float(current_time)
-        if self._dirty or self._delivered_at != self._t:
+        # delivered at this point already (the master's times and ours may differ in the last bit: the
+        # network's event times carry a tolerance EPS far above that), and no input set since: no refresh
+        if self._dirty or self._delivered_at is None or abs(self._delivered_at - self._t) > 0.01 * EPS:
             self._refresh()
         net = self._network
-        net.transmit(self._t, self._inputs("xi"), self._inputs("xi_dot"), self._inputs("x"), self._inputs("y"))
-        self._write_events()
+        if not net.ideal:  # (an ideal network sends nothing and logs no event)
+            net.transmit(self._t, self._inputs("xi"), self._inputs("xi_dot"), self._inputs("x"), self._inputs("y"))
+            self._write_events()
         self._t = float(current_time) + float(step_size)
         self._dirty = True
         return True
