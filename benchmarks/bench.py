@@ -369,9 +369,10 @@ def main() -> None:
         row(f"{name}: FMU classes called in plain Python", [r[c].get("classes_us") for c in cols], ".1f", "us")
         row(f"{name}: ratio to the classes, every step", [_div(r[c].get("cosim_us"), r[c].get("classes_us")) for c in cols], ".2f", "x")
         if "after" in cols:  # what the C stepping loop and the shim's fast path each bring (this tree only)
-            for label, env in (("Python loop", {"AUVSYNC_C_LOOP": "0"}), ("Python loop, no fast path", {"AUVSYNC_C_LOOP": "0", "AUVSYNC_FMU_FAST": "0"})):
+            for label, env in (("co-sim., Python loop", {"AUVSYNC_C_LOOP": "0"}),
+                               ("co-sim., Python loop, no shim fast path", {"AUVSYNC_C_LOOP": "0", "AUVSYNC_FMU_FAST": "0"})):
                 alt = measure(THIS_ROOT, "ratio", name, horizon, env=env)
-                print(f"  {name + ': co-simulation, ' + label:<44}{_fmt(alt.get('cosim_us'), '.1f'):>12} us"
+                print(f"  {name + ': ' + label:<44}{_fmt(alt.get('cosim_us'), '.1f'):>12} us"
                       f"  ({_fmt(_div(alt.get('cosim_us'), r['after'].get('bodies_us')), '.2f')}x the bodies)")
         for c in cols:
             if "error" in r[c]:

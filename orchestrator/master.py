@@ -28,12 +28,17 @@ connections, in both masters.  Results are recorded at t_0 and after every step
 are set, so that a row holds every recorded output at the same t_k.
 
 The hot loop moves values with the FMUs' ctypes entry points and
-preallocated buffers (no Python float per value).
+preallocated buffers (no Python float per value); each FMI call of a step
+is prepared once (:class:`_Ready`).  The prepared calls run from C, for
+blocks of steps (:mod:`orchestrator.native`), or from Python when no C
+compiler is found or the watchdog must mark each call: the same calls in
+the same order either way.
 
 When things go wrong (see :mod:`orchestrator.faults`): a failing FMU call is
 a :class:`CoSimulationError` naming the instance, the call and the time; every
-recorded row is checked right after it is written (:class:`DivergenceCheck`);
-SIGINT/SIGTERM end the run at the end of the current step
+recorded row is checked, in order, once it is written (:class:`DivergenceCheck`);
+SIGINT/SIGTERM end the run at the end of the current step (in the C loop,
+of the current block of steps: about 50 ms of them)
 (:mod:`orchestrator.interrupts`, :class:`RunInterrupted`); a call that
 outlives ``fmu_timeout`` is ended by :mod:`orchestrator.watchdog`.  Each
 carries the results recorded so far.
@@ -62,6 +67,9 @@ from .results import MemorySink
 from .watchdog import FmuTimeout, Watchdog
 
 MASTERS = ("gauss-seidel", "jacobi")
+
+#: wall time of one call of the C stepping loop [s]: it checks for SIGINT/SIGTERM (and reports progress) between calls
+BLOCK_SECONDS = 0.05
 FMI2_STATUS_FATAL = 4
 
 #: Most communication steps of one run (the results are held in memory: 1e8 rows of a few columns is already gigabytes).
@@ -634,10 +642,14 @@ class CoSimulation:
                                       record_at.astype(np.uint8))
             loop0 = perf()
             k = 0
+            block = 8  # steps per C call, adapted so that a call lasts about BLOCK_SECONDS (the latency of Ctrl-C)
             while c_loop is not None and k < n_steps:
                 if stop.signum is not None:
                     break
-                k_end, n_rows, (failed, index, status) = c_loop.run(k, min(n_steps, k + c_loop.block_rows), step_size)
+                b0 = perf()
+                k_end, n_rows, (failed, index, status) = c_loop.run(k, min(n_steps, k + block), step_size)
+                took = perf() - b0
+                block = max(1, min(c_loop.block_rows, int(block * BLOCK_SECONDS / took) if took > 0.0 else c_loop.block_rows))
                 if n_rows:
                     steps_done = c_loop.row_steps[:n_rows]
                     try:
