@@ -332,6 +332,8 @@ def run_parallel(scenario, fmus, stop_time, step_size, jobs, start_time=0.0, pro
         raise
     finally:
         for p in procs:
+            if p.pid is None:  # never started (a failed start is the error being raised)
+                continue
             p.join(timeout=30.0)
             if p.is_alive():
                 p.terminate()
