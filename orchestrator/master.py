@@ -304,6 +304,23 @@ class _SignalWriter:
         return self.x.error(f"fmi2SetReal of the signal inputs {self.x.names_of(self.vrs)}", status)
 
 
+class _CallMark:
+    """The watchdog's slot ``[instance or phase, step]`` read from the marks the C loop writes before each call."""
+
+    def __init__(self, mark, loaded, exchanging: str):
+        self.mark, self.loaded, self.exchanging = mark, loaded, exchanging
+
+    def __len__(self) -> int:
+        return 2
+
+    def __getitem__(self, i):
+        if i == 0:
+            return self.loaded[self.mark[2]] if self.mark[1] == native.FAILED_STEP else self.exchanging
+        if i == 1:
+            return self.mark[0]
+        raise IndexError(i)
+
+
 class _PairLoop(Exception):
     """Grouping the connections of an instance pair would make the pair wait for itself."""
 
@@ -582,10 +599,33 @@ class CoSimulation:
             f"{call}{at} did not return within --fmu-timeout {self._watchdog.timeout:g} s (waited {waited:.1f} s); the run was ended",
             instance=what.name if isinstance(what, _Loaded) else None, time=t,
         )
+        if state.get("pending") is not None:  # rows the C loop recorded in the block it is stuck in
+            state["pending"]()
         rows = state.get("rows", 0)
         if rows and state.get("partial") is not None:
             err.partial = state["partial"](rows)
         return err
+
+    @staticmethod
+    def _take_rows(c_loop, out, times, live) -> None:
+        """From the watchdog's thread, while the main thread hangs in the C loop: its rows so far, to the sink."""
+        if not c_loop.lock.acquire(timeout=1.0):  # the main thread hangs while handing rows on: they are its
+            return
+        try:
+            n = c_loop.n_rows.value
+            if n:
+                steps = c_loop.row_steps[:n].copy()
+                block = c_loop.rows[:n].copy()
+                write_block = getattr(out, "write_block", None)
+                if write_block is not None:
+                    write_block(steps, times[steps], block)
+                else:
+                    for j in range(n):
+                        out.write(int(steps[j]), float(times[steps[j]]), block[j])
+                live["rows"] = int(steps[-1]) + 1
+                c_loop.n_rows.value = 0
+        finally:
+            c_loop.lock.release()
 
     _loaded_now: list = []
 
@@ -635,11 +675,14 @@ class CoSimulation:
             perf = _time.perf_counter
             t_list, record_list = times.tolist(), record_at.tolist()
             exchanging = "the exchange of values between the FMUs (fmi2GetReal/fmi2SetReal)"
-            # the same calls from C, for blocks of steps (no watchdog slot or Python signal between calls there)
+            # the same calls from C, for blocks of steps
             c_loop = None
-            if watchdog is None and n_steps > 0 and (fn := native.load()) is not None:
+            if n_steps > 0 and (fn := native.load(release_gil=watchdog is not None)) is not None:
                 c_loop = native.CLoop(fn, [(x.c_step, x.fmu.component) for x in loaded], signals, exchange, recorders, row, times,
                                       record_at.astype(np.uint8))
+                if watchdog is not None:  # it samples the C loop's marks instead of this list
+                    watchdog.slot = _CallMark(c_loop.mark, loaded, exchanging)
+                    live["pending"] = lambda: self._take_rows(c_loop, out, times, live)
             loop0 = perf()
             k = 0
             block = 8  # steps per C call, adapted so that a call lasts about BLOCK_SECONDS (the latency of Ctrl-C)
@@ -650,12 +693,15 @@ class CoSimulation:
                 k_end, n_rows, (failed, index, status) = c_loop.run(k, min(n_steps, k + block), step_size)
                 took = perf() - b0
                 block = max(1, min(c_loop.block_rows, int(block * BLOCK_SECONDS / took) if took > 0.0 else c_loop.block_rows))
-                if n_rows:
-                    steps_done = c_loop.row_steps[:n_rows]
-                    try:
-                        self._block_out(out, check, steps_done, times[steps_done], c_loop.rows[:n_rows], live)
-                    finally:
-                        rows = live["rows"]
+                with c_loop.lock:
+                    n_rows = c_loop.n_rows.value  # (less than the loop counted if a watchdog took some: it is ending the run)
+                    if n_rows:
+                        steps_done = c_loop.row_steps[:n_rows]
+                        try:
+                            self._block_out(out, check, steps_done, times[steps_done], c_loop.rows[:n_rows], live)
+                        finally:
+                            c_loop.n_rows.value = 0
+                            rows = live["rows"]
                 rows = live["rows"] = k_end + 1
                 if failed == native.FAILED_STEP:
                     x = loaded[index]
@@ -671,6 +717,8 @@ class CoSimulation:
                 phase_t = float(times[k])
             if c_loop is not None:
                 fmu_time, transfer_time, record_time = c_loop.spent
+                if watchdog is not None:
+                    watchdog.slot = slot
             for k in range(n_steps if c_loop is None else 0):
                 if stop.signum is not None:
                     break
@@ -712,6 +760,7 @@ class CoSimulation:
             slot[0] = "terminate"
             self._terminate(loaded)
         except CoSimulationError as err:
+            rows = live["rows"]  # (the C loop's watchdog may have handed on rows since)
             self._free(loaded)
             if stop.signum is not None or (watchdog is not None and watchdog.fired is not None):
                 raise self._stopped(stop, watchdog, self._partial(out, sink, recorded, times, rows, rec_names, wall0), phase_t, str(err)) from None
@@ -723,6 +772,7 @@ class CoSimulation:
             err.partial = self._partial(out, sink, recorded, times, rows, rec_names, wall0)
             raise err from None
         except (FmuTimeout, ForcedStop):
+            rows = live["rows"]
             self._free(loaded)
             raise self._stopped(stop, watchdog, self._partial(out, sink, recorded, times, rows, rec_names, wall0), phase_t, "") from None
         except BaseException:

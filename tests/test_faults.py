@@ -127,10 +127,14 @@ def test_injected_fault_is_reported_with_instance_and_time_and_results_are_kept(
         assert summary["error"]["kind"] == "divergence" and summary["error"]["variable"] == "y"
 
 
-def test_hung_fmu_call_is_ended_by_the_watchdog(faulty_fmu, fmu_dir, tmp_path, monkeypatch, capsys):
-    from orchestrator import run
+@pytest.mark.parametrize("loop", ["c-loop", "python-loop"])
+def test_hung_fmu_call_is_ended_by_the_watchdog(loop, faulty_fmu, fmu_dir, tmp_path, monkeypatch, capsys):
+    """The watchdog samples the C loop's marks (orchestrator.master._CallMark), or the Python loop's slot."""
+    from orchestrator import native, run
 
     monkeypatch.setattr(run, "system", run.system)
+    if loop == "python-loop":
+        monkeypatch.setattr(native, "_loaded", {"fn": None})
     run_with_fault.add_saboteur(faulty_fmu, "hang", 1.0)
     t0 = time.monotonic()
     code = cli.main(RUN + ["--out", str(tmp_path), "--fmus", str(fmu_dir), "--fmu-timeout", "1"])
@@ -145,14 +149,15 @@ def test_hung_fmu_call_is_ended_by_the_watchdog(faulty_fmu, fmu_dir, tmp_path, m
     assert summary["status"] == "failed" and summary["error"]["kind"] == "timeout" and summary["error"]["instance"] == "saboteur"
 
 
-@pytest.mark.parametrize("lang", ["py", "c"])
-def test_native_hang_ends_the_process_after_writing_the_results(lang, faulty_fmu, faulty_c_fmu, fmu_dir, tmp_path):
-    """A call blocked in C code that no signal interrupts: the watchdog writes the files and ends the process."""
+@pytest.mark.parametrize("lang, loop", [("py", "1"), ("c", "1"), ("py", "0")], ids=["py-c-loop", "c-c-loop", "py-python-loop"])
+def test_native_hang_ends_the_process_after_writing_the_results(lang, loop, faulty_fmu, faulty_c_fmu, fmu_dir, tmp_path):
+    """A call blocked in C code that no signal interrupts: the watchdog writes the files (with the C loop, the rows
+    of the block it hangs in too) and ends the process."""
     fmu = faulty_fmu if lang == "py" else faulty_c_fmu
     cmd = [sys.executable, str(FAULTY / "run_with_fault.py"), str(fmu), "hang_native", "1.0", "--",
            *RUN, "--out", str(tmp_path), "--fmus", str(fmu_dir), "--fmu-timeout", "1"]
     t0 = time.monotonic()
-    done = subprocess.run(cmd, capture_output=True, text=True, timeout=120, cwd=ROOT)
+    done = subprocess.run(cmd, capture_output=True, text=True, timeout=120, cwd=ROOT, env={**os.environ, "AUVSYNC_C_LOOP": loop})
     took = time.monotonic() - t0
     assert done.returncode == 1, done.stderr
     assert "saboteur" in done.stderr and "t = 1 s" in done.stderr and "did not return" in done.stderr

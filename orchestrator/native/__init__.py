@@ -17,7 +17,10 @@ Python loop.
 
 It is loaded as a ``ctypes.PyDLL``: the loop holds the GIL, so the Python
 FMUs it calls (pythonfmu, the loader shim) take it without a hand-over;
-their Python code still runs signal handlers.
+their Python code still runs signal handlers.  Under the watchdog
+(``--fmu-timeout``) it is called through ``ctypes.CDLL`` instead, which
+releases the GIL, and writes before each call which one it makes
+(:attr:`CLoop.mark`), which the watchdog samples.
 """
 
 from __future__ import annotations
@@ -28,6 +31,7 @@ import os
 import shutil
 import subprocess
 import tempfile
+import threading
 from pathlib import Path
 
 SOURCE = Path(__file__).with_name("stepper.c")
@@ -91,28 +95,37 @@ def _built(name: str) -> Path:
     raise OSError("; ".join(errors))
 
 
-def load():
-    """The ``auvsync_run_steps`` function, or None (see :func:`why_not`)."""
-    if "fn" in _loaded:
-        return _loaded["fn"]
+def load(release_gil: bool = False):
+    """The ``auvsync_run_steps`` function, or None (see :func:`why_not`).
+
+    ``release_gil``: the variant that lets other Python threads run during
+    the call (a watchdog must sample the marks while the loop runs; each
+    Python FMU then takes the GIL per call, which costs a little).
+    """
+    key = "fn_released" if release_gil else "fn"
+    if key in _loaded:
+        return _loaded[key]
     fn = None
     if not enabled_by_environment():
         _loaded["why"] = "AUVSYNC_C_LOOP=0"
+    elif _loaded.get("fn", False) is None:  # the library could not be had (or a test switched it off)
+        fn = None
     else:
         digest = hashlib.sha256(SOURCE.read_bytes()).hexdigest()[:12]
         try:
-            lib = ctypes.PyDLL(str(_built(f"stepper-{digest}.so")))
+            path = str(_built(f"stepper-{digest}.so"))
+            lib = ctypes.CDLL(path) if release_gil else ctypes.PyDLL(path)
             fn = lib.auvsync_run_steps
             p = ctypes.POINTER
             fn.argtypes = [p(Step), ctypes.c_int, p(Op), ctypes.c_int, p(Op), ctypes.c_int, p(Op), ctypes.c_int,
                            ctypes.c_void_p, ctypes.c_void_p, ctypes.c_long, ctypes.c_long, ctypes.c_double,
                            ctypes.c_void_p, ctypes.c_long, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_long, p(ctypes.c_long),
-                           p(ctypes.c_long), p(ctypes.c_double)]
+                           p(ctypes.c_long), p(ctypes.c_double), p(ctypes.c_long)]
             fn.restype = ctypes.c_long
         except OSError as err:
             _loaded["why"] = str(err)
             fn = None
-    _loaded["fn"] = fn
+    _loaded[key] = fn
     return fn
 
 
@@ -161,6 +174,10 @@ class CLoop:
         self.n_rows = ctypes.c_long(0)
         self.failed = (ctypes.c_long * 3)()
         self.spent = (ctypes.c_double * 3)()
+        #: step, phase (FAILED_STEP, ...) and index of the call being made, written before each call
+        self.mark = (ctypes.c_long * 3)(-1, FAILED_NONE, 0)
+        #: held while rows of a block are handed on (by the master, or a watchdog's :meth:`take_rows`)
+        self.lock = threading.Lock()
 
     @staticmethod
     def _ops(ready):
@@ -188,10 +205,11 @@ class CLoop:
         """Steps k0 .. k1-1 at most: (first step not completed, rows filled, (phase, index, status) of a failed call)."""
         k1 = min(k1, k0 + self.block_rows)
         lasts = self._signals(k0, k1)
+        self.n_rows.value = 0
         k = self.fn(self.steps, self.n_steps, self.signal, len(self.signals), self.exchange, self.n_exchange, self.record, self.n_record,
                     self.times.ctypes.data, self.record_at.ctypes.data, k0, k1, h,
                     self.row.ctypes.data, len(self.row), self.rows.ctypes.data, self.row_steps.ctypes.data, self.block_rows,
-                    ctypes.byref(self.n_rows), self.failed, self.spent)
+                    ctypes.byref(self.n_rows), self.failed, self.spent, self.mark)
         failed = tuple(self.failed)
         # the last step whose signal inputs were set: k - 1, or k itself when its exchange or row failed
         applied = k - 1 if failed[0] in (FAILED_NONE, FAILED_STEP, FAILED_SIGNAL) else k

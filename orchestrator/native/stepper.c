@@ -47,13 +47,15 @@ static double now(void)
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
 
-static int run_ops(const Op *ops, int n, long j, long *failed, int phase)
+static int run_ops(const Op *ops, int n, long j, long *failed, int phase, volatile long *mark)
 {
     for (int i = 0; i < n; i++) {
         const Op *o = &ops[i];
         double *buf = o->buf + j * o->stride;
         int st;
         if (o->mask && !o->mask[j]) continue;
+        mark[1] = phase;
+        mark[2] = i;
         st = o->set ? ((SetFn)o->fn)(o->comp, o->vrs, o->n, buf) : ((GetFn)o->fn)(o->comp, o->vrs, o->n, buf);
         if (st > 1) {
             failed[0] = phase;
@@ -72,21 +74,26 @@ static int run_ops(const Op *ops, int n, long j, long *failed, int phase)
  * Returns the number of the first step not completed: k1, or earlier when a
  * call failed (failed[0..2] = phase, index of the call, its status; step k's
  * doStep failed, or its exchange or row) or the block of rows_cap rows is full.
- * *n_rows: rows copied; spent[0..2] += seconds in the doSteps, the exchange, the record calls. */
+ * *n_rows: rows copied (counted on from its value at the call, and kept up to date after each row); spent[0..2] += seconds in the doSteps, the exchange, the record calls.
+ * Before each call mark[0..2] = step, phase, index of the call: a watchdog thread reads them. */
 __attribute__((visibility("default")))
 long auvsync_run_steps(const Step *steps, int n_steps, const Op *signal, int n_signal, const Op *exchange, int n_exchange,
                        const Op *record, int n_record,
                        const double *times, const unsigned char *record_at, long k0, long k1, double h,
-                       const double *row, long row_len, double *rows, long *row_steps, long rows_cap, long *n_rows,
-                       long *failed, double *spent)
+                       const double *row, long row_len, double *rows, long *row_steps, long rows_cap, volatile long *n_rows,
+                       long *failed, double *spent, volatile long *mark)
 {
-    long k, r = 0;
+    long k, r;
     double t0 = now(), t1, t2;
     failed[0] = FAILED_NONE;
     for (k = k0; k < k1; k++) {
         double t = times[k];
+        mark[0] = k;
         for (int i = 0; i < n_steps; i++) {
-            int st = ((StepFn)steps[i].fn)(steps[i].comp, t, h, 1);
+            int st;
+            mark[1] = FAILED_STEP;
+            mark[2] = i;
+            st = ((StepFn)steps[i].fn)(steps[i].comp, t, h, 1);
             if (st > 1) {
                 failed[0] = FAILED_STEP;
                 failed[1] = i;
@@ -96,25 +103,25 @@ long auvsync_run_steps(const Step *steps, int n_steps, const Op *signal, int n_s
         }
         t1 = now();
         spent[0] += t1 - t0;
-        if (!run_ops(signal, n_signal, k - k0, failed, FAILED_SIGNAL)) goto out;
-        if (!run_ops(exchange, n_exchange, 0, failed, FAILED_EXCHANGE)) goto out;
+        if (!run_ops(signal, n_signal, k - k0, failed, FAILED_SIGNAL, mark)) goto out;
+        if (!run_ops(exchange, n_exchange, 0, failed, FAILED_EXCHANGE, mark)) goto out;
         t2 = now();
         spent[1] += t2 - t1;
         t0 = t2;
         if (record_at[k + 1]) {
-            if (!run_ops(record, n_record, 0, failed, FAILED_RECORD)) goto out;
+            if (!run_ops(record, n_record, 0, failed, FAILED_RECORD, mark)) goto out;
+            r = *n_rows; /* (a watchdog thread may have taken the rows so far: see master._CallMark) */
             memcpy(rows + (size_t)r * (size_t)row_len, row, (size_t)row_len * sizeof(double));
             row_steps[r] = k + 1;
-            r++;
+            *n_rows = r + 1;
             t0 = now();
             spent[2] += t0 - t2;
-            if (r == rows_cap) {
+            if (r + 1 == rows_cap) {
                 k++;
                 break;
             }
         }
     }
 out:
-    *n_rows = r;
     return k;
 }

@@ -451,8 +451,8 @@ static int fast_get(Wrap *w, const VR vr[], size_t n, double v[])
         if (d < 0) ok = 0;
         else if (d) { /* as the slave's lazy getters: evaluate the outputs once */
             PyObj r = py_call0(full ? f->refresh : f->refresh_light);
+            if (!r || py_long_as_long(r) != R_DONE) ok = 0; /* it raised: pythonfmu's get raises it again and reports it */
             if (r) py_decref(r);
-            else ok = 0; /* pythonfmu's get evaluates again, raises and reports it */
             if (ok && py_size(f->queue) != 0) drained = 1;
         }
     }

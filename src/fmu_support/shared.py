@@ -11,8 +11,8 @@ binary.  A slave whose variables come from
   input, ``LIGHT`` / ``OUTPUT`` for a Real output (see ``light_outputs``
   in :func:`~fmu_support.declare.register`), 0 for everything else;
 * ``_fast_names``: the attribute name of each value reference (None for 0);
-* ``_fast_calls``: ``(_refresh, _refresh_light, _fast_step)``, the last a
-  ``do_step(t, h)`` that reports instead of raising.
+* ``_fast_calls``: ``_refresh``, ``_refresh_light`` and ``do_step(t, h)``,
+  each wrapped to answer ``DONE`` or ``TAKE_SLOW_PATH`` instead of raising.
 
 With them the shim serves, holding the GIL but calling no Python function:
 
@@ -29,10 +29,10 @@ So the slave's attributes stay the one truth; nothing is mirrored.
 Whatever is not in the tables (parameters, Integer and String variables,
 any call during initialisation mode...), and every call after which the
 slave has a log message waiting or raised, goes through pythonfmu: a
-refresh that raised is simply evaluated again there (it raises again, and
-pythonfmu reports it); a step that raised or returned False is kept and
-handed to pythonfmu's ``do_step`` call, which raises or returns it, so no
-step is taken twice.  ``AUVSYNC_FMU_FAST=0`` in the environment turns the
+refresh that raised, or a step that raised or returned False, is kept and
+handed to pythonfmu's ``get_real`` or ``do_step`` call, which raises or
+returns it (so no step is taken twice, and the watchdog's FmuTimeout is
+not lost).  ``AUVSYNC_FMU_FAST=0`` in the environment turns the
 shim's side off (every call then takes pythonfmu's path).
 
 The handshake: the constructor puts the slave in ``sys._auvsync_fast_offer``;
@@ -104,7 +104,26 @@ def offer(slave, access) -> None:
             return result
         return do_step(current_time, step_size)
 
+    def reporting(refresh):
+        def fast_refresh():
+            try:
+                refresh()
+            except BaseException as err:  # pythonfmu's get raises it, and reports it
+                pending.append((err, None))
+                return TAKE_SLOW_PATH
+            return DONE
+
+        return fast_refresh
+
+    get_real = slave.get_real
+
+    def slow_get_real(vrs):
+        if pending:
+            raise pending.pop()[0]
+        return get_real(vrs)
+
     # without light outputs there are no LIGHT kinds, and the second entry is never called
-    slave._fast_calls = (slave._refresh, getattr(slave, "_refresh_light", slave._refresh), fast_step)
+    slave._fast_calls = (reporting(slave._refresh), reporting(getattr(slave, "_refresh_light", slave._refresh)), fast_step)
     slave.do_step = slow_step  # what pythonfmu calls
+    slave.get_real = slow_get_real
     sys._auvsync_fast_offer = slave
