@@ -233,18 +233,6 @@ class _Transfer:
         self.dst_vr = (ctypes.c_uint * n)(*dst_vrs)
         self.buf = (ctypes.c_double * n)()
 
-    def read(self):
-        status = self.src.c_get(self.src.fmu.component, self.src_vr, self.n, self.buf)
-        if status > 1:
-            names = self.src.names_of(self.src_vr)
-            raise self.src.error(f"fmi2GetReal of {names}", status, names if self.n == 1 else None)
-
-    def write(self):
-        status = self.dst.c_set(self.dst.fmu.component, self.dst_vr, self.n, self.buf)
-        if status > 1:
-            names = self.dst.names_of(self.dst_vr)
-            raise self.dst.error(f"fmi2SetReal of {names}", status, names if self.n == 1 else None)
-
     def reads(self):
         """The get as a ready call (an FMI function with its arguments bound) and what to raise on its status."""
         return [_Ready(self.src, "fmi2GetReal of", self.src.c_get, self.src_vr, self.n, self.buf)]
@@ -348,23 +336,6 @@ class _Staged:
         self.one = one
         key = 3 if gather else 1
         self.one_vr = (ctypes.c_uint * m)(*[vr for b in blocks for vr in b[key]])
-
-    def read(self):
-        if self.gather:
-            for src, src_vr, _, _, n, view in self.blocks:
-                if src.c_get(src.fmu.component, src_vr, n, view) > 1:
-                    raise CoSimulationError(src.fail("fmi2GetReal"))
-        elif self.one.c_get(self.one.fmu.component, self.one_vr, self.m, self.buf) > 1:
-            raise CoSimulationError(self.one.fail("fmi2GetReal"))
-
-    def write(self):
-        if self.gather:
-            if self.one.c_set(self.one.fmu.component, self.one_vr, self.m, self.buf) > 1:
-                raise CoSimulationError(self.one.fail("fmi2SetReal"))
-            return
-        for _, _, dst, dst_vr, n, view in self.blocks:
-            if dst.c_set(dst.fmu.component, dst_vr, n, view) > 1:
-                raise CoSimulationError(dst.fail("fmi2SetReal"))
 
     def reads(self):
         if self.gather:
@@ -614,15 +585,8 @@ class CoSimulation:
         try:
             n = c_loop.n_rows.value
             if n:
-                steps = c_loop.row_steps[:n].copy()
-                block = c_loop.rows[:n].copy()
-                write_block = getattr(out, "write_block", None)
-                if write_block is not None:
-                    write_block(steps, times[steps], block)
-                else:
-                    for j in range(n):
-                        out.write(int(steps[j]), float(times[steps[j]]), block[j])
-                live["rows"] = int(steps[-1]) + 1
+                steps = c_loop.row_steps[:n]
+                CoSimulation._hand_on(out, steps, times[steps], c_loop.rows[:n], live)
                 c_loop.n_rows.value = 0
         finally:
             c_loop.lock.release()
@@ -690,11 +654,11 @@ class CoSimulation:
                 if stop.signum is not None:
                     break
                 b0 = perf()
-                k_end, n_rows, (failed, index, status) = c_loop.run(k, min(n_steps, k + block), step_size)
+                k_end, (failed, index, status) = c_loop.run(k, min(n_steps, k + block), step_size)
                 took = perf() - b0
                 block = max(1, min(c_loop.block_rows, int(block * BLOCK_SECONDS / took) if took > 0.0 else c_loop.block_rows))
                 with c_loop.lock:
-                    n_rows = c_loop.n_rows.value  # (less than the loop counted if a watchdog took some: it is ending the run)
+                    n_rows = c_loop.n_rows.value  # (fewer than the loop recorded if the watchdog took some: it is ending the run)
                     if n_rows:
                         steps_done = c_loop.row_steps[:n_rows]
                         try:
@@ -736,17 +700,11 @@ class CoSimulation:
                 slot[0] = exchanging
                 for write_signal in signals:
                     write_signal(phase_t)
-                for r in exchange:
-                    status = r.call()
-                    if status > 1:
-                        raise r.error(status)
+                _run_calls(exchange)
                 t2 = perf()
                 transfer_time += t2 - t1
                 if record_list[k + 1]:
-                    for r in recorders:
-                        status = r.call()
-                        if status > 1:
-                            raise r.error(status)
+                    _run_calls(recorders)
                     out.write(k + 1, phase_t, row)
                     rows = live["rows"] = k + 2
                     check(phase_t, row)
@@ -788,16 +746,21 @@ class CoSimulation:
         """Rows a block of the C loop recorded: to the sink and through the check, as the Python loop passes them."""
         bad = check.rows(ts, block)
         m = len(ts) if bad is None else bad[0] + 1  # a diverged row is written, then reported
-        write_block = getattr(out, "write_block", None)
-        if write_block is not None:
-            write_block(steps[:m], ts[:m], block[:m])
-        else:
-            for j in range(m):
-                out.write(int(steps[j]), float(ts[j]), block[j])
-                live["rows"] = int(steps[j]) + 1
-        live["rows"] = int(steps[m - 1]) + 1
+        CoSimulation._hand_on(out, steps[:m], ts[:m], block[:m], live)
         if bad is not None:
             raise bad[1]
+
+    @staticmethod
+    def _hand_on(out, steps, ts, block, live):
+        """Rows to the sink (as a block if it takes blocks), and ``live["rows"]`` past the last one it got."""
+        write_block = getattr(out, "write_block", None)
+        if write_block is not None:
+            write_block(steps, ts, block)
+        else:
+            for j in range(len(ts)):
+                out.write(int(steps[j]), float(ts[j]), block[j])
+                live["rows"] = int(steps[j]) + 1
+        live["rows"] = int(steps[-1]) + 1
 
     @staticmethod
     def _kept(out, sink, recorded, times, rows):

@@ -42,7 +42,7 @@ from multiprocessing import shared_memory
 import numpy as np
 from fmpy.fmi2 import fmi2True
 
-from .master import CoSimulation, CoSimulationError, Results
+from .master import CoSimulation, CoSimulationError, Results, _in_order, _run_calls
 from .results import MemorySink
 
 UP = ("xi", "xi_dot", "path_ratio", "path_ratio_dot")  # controller -> sync
@@ -120,8 +120,8 @@ class _Share:
         self.signals = sim._signal_writers(self.loaded)
         # The links to the sync FMU go through the shared-memory exchange, also for the coordinator's own vehicles.
         local = [t for t in sim._transfers(self.loaded, sim._order) if SYNC not in (t.src.name, t.dst.name)]
-        self.before = [t for t in local if t.dst.name.endswith("_ctrl")]
-        self.after = [t for t in local if not t.dst.name.endswith("_ctrl")]
+        self.before = _in_order([t for t in local if t.dst.name.endswith("_ctrl")])
+        self.after = _in_order([t for t in local if not t.dst.name.endswith("_ctrl")])
         names = [self.scenario.vehicles[i].name for i in self.vehicles]
         self.up = [(i, self.by_name[f"{v}_ctrl"], *_buffers(self.by_name[f"{v}_ctrl"], UP)) for i, v in zip(self.vehicles, names)]
         self.down = [(i, self.by_name[f"{v}_ctrl"], *_buffers(self.by_name[f"{v}_ctrl"], DOWN)) for i, v in zip(self.vehicles, names)]
@@ -142,9 +142,7 @@ class _Share:
                 raise CoSimulationError(x.fail(f"doStep at t = {t:g} s"))
 
     def send_up(self, exchange):
-        for t in self.before:
-            t.read()
-            t.write()
+        _run_calls(self.before)
         for i, x, vrs, n, buf, view in self.up:
             if x.c_get(x.fmu.component, vrs, n, buf) > 1:
                 raise CoSimulationError(x.fail("fmi2GetReal"))
@@ -155,9 +153,7 @@ class _Share:
             view[:] = exchange[i, 4:6]
             if x.c_set(x.fmu.component, vrs, n, buf) > 1:
                 raise CoSimulationError(x.fail("fmi2SetReal"))
-        for t in self.after:
-            t.read()
-            t.write()
+        _run_calls(self.after)
 
     def record(self, row):
         for x, vrs, n, buf, view, cols in self.recorders:

@@ -34,6 +34,8 @@ import tempfile
 import threading
 from pathlib import Path
 
+import numpy as np
+
 SOURCE = Path(__file__).with_name("stepper.c")
 
 FAILED_NONE, FAILED_STEP, FAILED_EXCHANGE, FAILED_RECORD, FAILED_SIGNAL = 0, 1, 2, 3, 4
@@ -150,8 +152,6 @@ class CLoop:
     """
 
     def __init__(self, fn, steppers, signals, exchange, record, row, times, record_at, block: int = 256):
-        import numpy as np
-
         self.fn = fn
         self.block_rows = block
         self.steps = (Step * max(len(steppers), 1))(*[Step(_address(f), c) for f, c in steppers])
@@ -171,12 +171,13 @@ class CLoop:
         self.record_at = record_at
         self.rows = np.zeros((block, len(row)))
         self.row_steps = np.zeros(block, dtype=np.int64)
+        #: rows of the block so far (the C loop counts on from it; whoever hands the rows on sets it back to 0)
         self.n_rows = ctypes.c_long(0)
         self.failed = (ctypes.c_long * 3)()
         self.spent = (ctypes.c_double * 3)()
         #: step, phase (FAILED_STEP, ...) and index of the call being made, written before each call
         self.mark = (ctypes.c_long * 3)(-1, FAILED_NONE, 0)
-        #: held while rows of a block are handed on (by the master, or a watchdog's :meth:`take_rows`)
+        #: held while the rows of a block are handed on (by the master, or from the watchdog's thread: master._take_rows)
         self.lock = threading.Lock()
 
     @staticmethod
@@ -202,10 +203,9 @@ class CLoop:
         return lasts
 
     def run(self, k0: int, k1: int, h: float):
-        """Steps k0 .. k1-1 at most: (first step not completed, rows filled, (phase, index, status) of a failed call)."""
+        """Steps k0 .. k1-1 at most: (first step not completed, (phase, index, status) of a failed call); rows in :attr:`n_rows`."""
         k1 = min(k1, k0 + self.block_rows)
         lasts = self._signals(k0, k1)
-        self.n_rows.value = 0
         k = self.fn(self.steps, self.n_steps, self.signal, len(self.signals), self.exchange, self.n_exchange, self.record, self.n_record,
                     self.times.ctypes.data, self.record_at.ctypes.data, k0, k1, h,
                     self.row.ctypes.data, len(self.row), self.rows.ctypes.data, self.row_steps.ctypes.data, self.block_rows,
@@ -216,5 +216,5 @@ class CLoop:
         if applied >= k0:
             for w, after in zip(self.signals, lasts):
                 w.last = after[applied - k0]
-        return int(k), int(self.n_rows.value), failed
+        return int(k), failed
 
