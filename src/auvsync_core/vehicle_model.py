@@ -324,6 +324,8 @@ def lag_rates(F_a, Gamma_a, F_cmd, Gamma_cmd, limits: ActuatorLimits):
 
 def applied_forces(F_a, Gamma_a, F_cmd, Gamma_cmd, limits: ActuatorLimits):
     """What acts on the hull: the lag state, or the saturated command where there is no lag."""
+    if limits is NO_LIMITS:  # (what the lines below give then: the commands themselves)
+        return F_cmd, Gamma_cmd
     F_s, G_s = limits.saturate(F_cmd, Gamma_cmd)
     return (F_a if limits.tau_F > 0.0 else F_s), (Gamma_a if limits.tau_Gamma > 0.0 else G_s)
 

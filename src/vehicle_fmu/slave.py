@@ -126,7 +126,7 @@ class AuvsyncVehicle(AuvsyncMetadata, Fmi2Slave):
             self._start_state()
         if self._field is None and self.current_x == self.Vc_x and self.current_y == self.Vc_y:
             # no current model and the current inputs unchanged: only the commands may have moved
-            self._apply_forces()
+            self.F_applied, self.Gamma_applied = applied_forces(self._F_a, self._G_a, self.F, self.Gamma, self._limits)
         else:
             self._update_derived()  # u, v follow the current inputs
         self._dirty = False
@@ -175,13 +175,7 @@ class AuvsyncVehicle(AuvsyncMetadata, Fmi2Slave):
         self.u, self.v = u, v
         self.v_t = (u * u + v * v) ** 0.5
         self.beta = math.atan2(v, u)
-        self._apply_forces()
-
-    def _apply_forces(self):
-        if self._limits is NO_LIMITS:  # what applied_forces gives without limits: the commands themselves
-            self.F_applied, self.Gamma_applied = self.F, self.Gamma
-        else:
-            self.F_applied, self.Gamma_applied = applied_forces(self._F_a, self._G_a, self.F, self.Gamma, self._limits)
+        self.F_applied, self.Gamma_applied = applied_forces(self._F_a, self._G_a, self.F, self.Gamma, self._limits)
 
     def do_step(self, current_time, step_size):
         still = self._field is None and self.current_x == 0.0 and self.current_y == 0.0 and self._limits is NO_LIMITS
