@@ -303,29 +303,21 @@ class AuvsyncController(AuvsyncMetadata, Fmi2Slave):
         estimating = self.current_compensation == 2
         if estimating:
             rates += tuple(self._est_rates)
-        if h_prev > 0.0 and not estimating:
-            # two-step Adams-Bashforth for a variable step: second order in h (the loop below, unrolled)
+        if h_prev > 0.0:
+            # two-step Adams-Bashforth for a variable step: second order in h
             a = 1.0 + 0.5 * h / h_prev
             b = -0.5 * h / h_prev
             q = self._rates_prev
-            self._lam += h * (a * rates[0] + b * q[0])
-            self._s += h * (a * rates[1] + b * q[1])
-            self._xi += h * (a * rates[2] + b * q[2])
-        else:
-            if h_prev > 0.0:
-                a = 1.0 + 0.5 * h / h_prev
-                b = -0.5 * h / h_prev
-                increments = [h * (a * r + b * q) for r, q in zip(rates, self._rates_prev)]
-            else:
-                increments = [h * r for r in rates]
-            self._lam += increments[0]
-            self._s += increments[1]
-            self._xi += increments[2]
+        else:  # explicit Euler on the first step
+            a, b, q = 1.0, 0.0, (0.0,) * len(rates)
+        self._lam += h * (a * rates[0] + b * q[0])
+        self._s += h * (a * rates[1] + b * q[1])
+        self._xi += h * (a * rates[2] + b * q[2])
         if estimating:
             if not self._est_started:
                 self._est = [self.x, self.y, 0.0, 0.0]
                 self._est_started = True
-            self._est = [e + d for e, d in zip(self._est, increments[3:])]
+            self._est = [e + h * (a * r + b * p) for e, r, p in zip(self._est, rates[3:], q[3:])]
         self._rates_prev = rates
         self._F_prev, self._Gamma_prev, self._h_prev = self.F, self.Gamma, h
         self._t = current_time + h
