@@ -258,18 +258,11 @@ class FastAccess:
 
     # --- the calls -------------------------------------------------------------
     def getter(self, kind):
-        plans = self.plans[kind][0]
+        plan_of = _plan_lookup(self.plans[kind][0], self._get_plan, kind)
         slave = self.slave
-        make = self._get_plan
 
         def get(vrs):
-            key = tuple(vrs)
-            plan = plans.get(key)
-            if plan is None:
-                plan = make(key, kind)
-                if len(plans) < _PLAN_CACHE:
-                    plans[key] = plan
-            refresh, fetch, n = plan
+            refresh, fetch, n = plan_of(vrs)
             if refresh is not None and slave._dirty:
                 refresh()
             if n > 1:
@@ -279,20 +272,13 @@ class FastAccess:
         return get
 
     def setter(self, kind):
-        plans = self.plans[kind][1]
+        plan_of = _plan_lookup(self.plans[kind][1], self._set_plan, kind)
         slave = self.slave
-        make = self._set_plan
         store = slave.__dict__
         convert = float if kind == "Real" else int
 
         def set_(vrs, values):
-            key = tuple(vrs)
-            plan = plans.get(key)
-            if plan is None:
-                plan = make(key, kind)
-                if len(plans) < _PLAN_CACHE:
-                    plans[key] = plan
-            names, dirty, stale = plan
+            names, dirty, stale = plan_of(vrs)
             store.update(zip(names, map(convert, values)))
             if dirty:
                 slave._dirty = True
@@ -300,3 +286,18 @@ class FastAccess:
                     slave._stale = True
 
         return set_
+
+
+def _plan_lookup(plans: dict, make, kind):
+    """``plan_of(vrs)``: the plan of a list of value references, made once and kept (up to _PLAN_CACHE lists)."""
+
+    def plan_of(vrs):
+        key = tuple(vrs)
+        plan = plans.get(key)
+        if plan is None:
+            plan = make(key, kind)
+            if len(plans) < _PLAN_CACHE:
+                plans[key] = plan
+        return plan
+
+    return plan_of
