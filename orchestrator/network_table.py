@@ -10,8 +10,12 @@ from __future__ import annotations
 
 import math
 
+from auvsync_core import SEED_MAX
 from auvsync_core.consensus import Graph
 from auvsync_core.network import ESTIMATORS, LOSS_MODELS, MACS, NEVER, Link, Loss, NetworkConfig, NetworkError, Trigger, links_from_edges
+
+#: the bounds of every seed field of a scenario (the FMUs hold seeds in 32-bit FMI Integers)
+SEED_RANGE = {"minimum": 0, "maximum": SEED_MAX, "why": " (the FMUs hold seeds in a 32-bit FMI Integer)"}
 
 
 def parse_network(t, n: int, graph: Graph | None, error) -> tuple:
@@ -28,14 +32,14 @@ def parse_network(t, n: int, graph: Graph | None, error) -> tuple:
         phases=phases,
         slot=t.number("slot", 5.0, positive=True),
         guard=t.number("guard", 1.0, nonnegative=True),
-        payload_bytes=t.integer("payload_bytes", 32),
+        payload_bytes=t.integer("payload_bytes", 32, minimum=1, maximum=SEED_MAX, why=" (a 32-bit FMI Integer)"),
         bit_rate=t.number("bit_rate", 80.0, positive=True),
         bits=t.integer("bits", 0),
         xi_range=t.number("xi_range", 65536.0, positive=True),
         xi_dot_range=t.number("xi_dot_range", 8.0, positive=True),
         sound_speed=t.number("sound_speed", 1500.0, positive=True),
         extra_delay=t.number("extra_delay", 0.0, nonnegative=True),
-        seed=t.integer("seed", 0),
+        seed=t.integer("seed", 0, **SEED_RANGE),
         estimator=t.string("estimator", "predict", choices=ESTIMATORS),
         topology_period=t.number("topology_period", 0.0, nonnegative=True),
     )

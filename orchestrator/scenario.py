@@ -27,7 +27,7 @@ from auvsync_core.network import NetworkConfig, links_from_edges
 from auvsync_core.paths import Circle, Line, Offset, Polynomial
 from auvsync_core.vehicle_model import LIMIT_PRESETS, NO_LIMITS, PARAMETER_SETS, ActuatorLimits, VehicleParameters
 
-from .network_table import parse_network
+from .network_table import SEED_RANGE, parse_network
 from .survey_scenario import SURVEY_PATHS as _SURVEY_PATHS
 from .survey_scenario import survey_path
 
@@ -40,6 +40,22 @@ class ScenarioError(ValueError):
 
 #: Largest scenario file read [bytes]: the biggest fleets are a few hundred kB.
 MAX_SCENARIO_BYTES = 16 * 1024 * 1024
+
+
+def did_you_mean(word, choices) -> str:
+    """" (did you mean 'x'?)" for the closest of ``choices`` to a misspelt ``word``, or "".
+
+    A close match (difflib's ratio >= 0.6) is named alone; failing that, the
+    few names at ratio >= 0.4 (``kk`` -> ``k0`` ... ``k4``), since a short key
+    has no close match by that ratio.
+    """
+    if not isinstance(word, str) or len(word) >= 100:
+        return ""
+    names = [c for c in choices if isinstance(c, str)]
+    near = difflib.get_close_matches(word, names, n=1) or sorted(difflib.get_close_matches(word, names, n=5, cutoff=0.4))
+    if not near:
+        return ""
+    return f" (did you mean {near[0]!r}?)" if len(near) == 1 else " (did you mean one of " + ", ".join(map(repr, near)) + "?)"
 
 
 def _show(value) -> str:
@@ -100,10 +116,14 @@ class _Table:
             raise ScenarioError(f"{self._path(key)}: must be >= 0, got {value!r}")
         return value
 
-    def integer(self, key, default=..., choices=None) -> int:
+    def integer(self, key, default=..., choices=None, minimum=None, maximum=None, why="") -> int:
         value = self.raw(key, default)
         if isinstance(value, bool) or not isinstance(value, int):
             raise ScenarioError(f"{self._path(key)}: must be an integer, got {_show(value)}")
+        if (minimum is not None and value < minimum) or (maximum is not None and value > maximum):
+            span = f"in {minimum}..{maximum}" if minimum is not None and maximum is not None else (
+                f">= {minimum}" if minimum is not None else f"<= {maximum}")
+            raise ScenarioError(f"{self._path(key)}: must be an integer {span}{why}, got {_show(value)}")
         if choices is not None and value not in choices:
             raise ScenarioError(f"{self._path(key)}: must be one of {list(choices)}, got {_show(value)}")
         return value
@@ -113,9 +133,7 @@ class _Table:
         if not isinstance(value, str):
             raise ScenarioError(f"{self._path(key)}: must be a string, got {_show(value)}")
         if choices is not None and value not in choices:
-            hint = difflib.get_close_matches(value, list(choices), n=1) if len(value) < 100 else []
-            extra = f" (did you mean {hint[0]!r}?)" if hint else ""
-            raise ScenarioError(f"{self._path(key)}: unknown value {_show(value)}{extra}; expected one of {list(choices)}")
+            raise ScenarioError(f"{self._path(key)}: unknown value {_show(value)}{did_you_mean(value, choices)}; expected one of {list(choices)}")
         return value
 
     def numbers(self, key, default=..., length=None) -> tuple:
@@ -145,9 +163,7 @@ class _Table:
         """Every key must have been read: the rest are unknown (often misspelt) fields."""
         for key in self.data:
             if key not in self.read:
-                known = sorted(self.known)
-                hint = difflib.get_close_matches(key, known, n=1) if len(key) < 100 else []
-                extra = f" (did you mean {hint[0]!r}?)" if hint else ""
+                extra = did_you_mean(key, sorted(self.known))
                 raise ScenarioError(f"{self._path(key if len(key) <= 60 else key[:40] + '...')}: unknown field{extra}")
 
 
@@ -278,9 +294,7 @@ def _coefficients(c: _Table, params: VehicleParameters, name: str) -> VehiclePar
     updates = {}
     for key in list(c.data):
         if key not in allowed:
-            hint = difflib.get_close_matches(key, list(allowed), n=1)
-            extra = f" (did you mean {hint[0]!r}?)" if hint else ""
-            raise ScenarioError(f"{c.where}.{key}: unknown coefficient{extra}")
+            raise ScenarioError(f"{c.where}.{key}: unknown coefficient{did_you_mean(key, allowed)}")
         updates[key] = c.number(key)
     try:
         return replace(params, name=f"{name}+overrides", **updates)
@@ -441,7 +455,7 @@ def _current(t: _Table) -> CurrentModel:
             sigma=t.number("sigma", nonnegative=True),
             speed_min=t.number("speed_min", 0.0, nonnegative=True),
             speed_max=t.number("speed_max", positive=True),
-            seed=t.integer("seed", 0),
+            seed=t.integer("seed", 0, **SEED_RANGE),
             dt=t.number("dt", 1.0, positive=True),
         )
         if not values["speed_min"] <= values["speed"]:
@@ -561,8 +575,7 @@ def load_scenario(name_or_path: str) -> Scenario:
         source = str(path)
         name = path.stem
     else:
-        hint = difflib.get_close_matches(name_or_path, builtin_names(), n=1)
-        extra = f" (did you mean {hint[0]!r}?)" if hint else ""
+        extra = did_you_mean(name_or_path, builtin_names())
         raise ScenarioError(f"scenario {name_or_path!r}: no built-in scenario of that name{extra} and no such file; built-in: {builtin_names()}")
     try:
         data = tomllib.loads(text)

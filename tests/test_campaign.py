@@ -134,7 +134,7 @@ def test_seeds_go_only_into_seed_tables_the_scenario_has():
     data["environment"] = {"current": {"speed": 0.2}}
     assert apply_seeds(data, 12345) == ["network.seed", "environment.current.seed"]
     s1, s2 = data["network"]["seed"], data["environment"]["current"]["seed"]
-    assert s1 != s2 and all(isinstance(s, int) and 0 <= s < 2**32 for s in (s1, s2))
+    assert s1 != s2 and all(isinstance(s, int) and 0 <= s < 2**31 for s in (s1, s2))  # an FMU Integer holds them
     again = copy.deepcopy(data)
     apply_seeds(again, 12345)
     assert again == data  # a function of the run's seed only

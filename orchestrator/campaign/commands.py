@@ -1,8 +1,9 @@
 """``auvsync campaign run | status | report``: the argument parsing of the campaign group and its delegation.
 
 Exit codes as for the other commands: 0 success (every run recorded,
-whatever its status), 1 some runs could not be run (lost workers, task
-errors), 2 bad input (the message names the spec entry), 130 interrupted
+whatever its status: a failed run is a result of the study; a closing
+warning on stderr says how many runs did not end ok, with the first error),
+1 some runs could not be run (lost workers, task errors), 2 bad input (the message names the spec entry), 130 interrupted
 (resume with the same command).
 """
 
@@ -36,6 +37,7 @@ class _Bar:
         self.quiet = quiet
         self.bar = None
         self.failed = 0
+        self.first_failure = None  # the first record that is not ok, for the closing line
 
     def started(self, outcome, pending):
         where = outcome.scheduler or "no cluster needed"
@@ -51,6 +53,8 @@ class _Bar:
     def finished(self, record):
         if record["status"] != "ok":
             self.failed += 1
+            if self.first_failure is None:
+                self.first_failure = record
         if self.bar is not None:
             self.bar.update(1)
             self.bar.set_postfix(failed=self.failed)
@@ -95,9 +99,10 @@ def _run(args) -> int:
         return _error(f"campaigns need the extra auvsync[campaign] (pip install -e '.[campaign]'): {err}")
     plan = make_plan(load_spec(args.spec))
     out = args.out or Path("out") / f"campaign-{args.spec.stem}"
+    events = _Bar(args.quiet)
     try:
         outcome = run_campaign(plan, out, args.fmus, workers=args.workers, scheduler=args.scheduler, fresh=args.fresh,
-                               events=_Bar(args.quiet))
+                               events=events)
     except OSError as err:  # an unreachable scheduler
         return _error(f"--scheduler: cannot reach the Dask scheduler: {err}")
     except KeyboardInterrupt:  # before the runs started (while the cluster was starting)
@@ -108,7 +113,27 @@ def _run(args) -> int:
         print(f"campaign: interrupted after {outcome.ran} runs ({counts}); run the same command again to resume", file=sys.stderr)
         return 130
     print(f"campaign {out}: {outcome.total} runs, {outcome.skipped} skipped (done before), {outcome.ran} run: {counts}")
+    _say_failures(out, events)
     return 1 if outcome.counts.get("lost") or outcome.counts.get("error") else 0
+
+
+def _say_failures(out: Path, events: _Bar) -> None:
+    """The closing warning when runs of the campaign (this time or before) did not end ok: how many, and the first error."""
+    from .records import STATUSES, CampaignDir
+
+    st = CampaignDir(out).status()
+    bad = {s: st[s] for s in STATUSES if s != "ok" and st[s]}
+    if not bad:
+        return
+    n_bad = sum(bad.values())
+    print(f"auvsync: warning: {n_bad} of {st['total']} runs did not end ok ("
+          + ", ".join(f"{s} {n}" for s, n in bad.items()) + f"); `auvsync campaign report {out}` lists them in failures.csv",
+          file=sys.stderr)
+    first = events.first_failure
+    if first is not None:
+        lines = (first.get("error") or "").strip().splitlines()
+        said = [x for x in lines if x.startswith(("auvsync: run failed", "auvsync: error"))]  # what `auvsync run` said
+        print(f"auvsync: first: {first['run_id']} ({first['status']}): {(said or lines or ['no message'])[0]}", file=sys.stderr)
 
 
 def _status(args) -> int:

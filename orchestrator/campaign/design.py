@@ -8,7 +8,8 @@
 * **Seeds.**  One numpy ``SeedSequence(seed)`` is the root; its first child
   drives the design draws, its second spawns one child per run.  A run's
   ``seed`` is its child's first 32-bit word; the scenario's random parts get
-  seeds derived from it through :data:`SEED_FIELDS`.
+  seeds derived from it through :data:`SEED_FIELDS` (:func:`field_seed`:
+  31 bits, the range an FMU's Integer holds).
 * **Validation.**  Every run's scenario data is checked by
   :func:`orchestrator.scenario.parse_scenario` before anything runs; a
   failure names the parameter (unknown path) or the design point (a value
@@ -35,8 +36,9 @@ from .spec import DEFAULT_METRICS, FLEET_METRICS, CampaignError, CampaignSpec
 #: Where a run's seed goes in the scenario: (table, key).  A seed is set only
 #: when the scenario has that table (a scenario without packet losses or a
 #: current has nothing random to seed), and never over a value the campaign's
-#: parameters set.  Field k gets SeedSequence([run seed, k])'s first 32-bit
-#: word, so the streams of different fields are independent.
+#: parameters set.  Field k gets :func:`field_seed` (run seed, k), so the
+#: streams of different fields are independent.  These are every seed field a
+#: scenario has (``orchestrator.network_table.SEED_RANGE`` bounds them).
 SEED_FIELDS = (
     ("network", "seed"),               # packet losses / delays of the communication network
     ("environment.current", "seed"),   # stochastic ocean current
@@ -132,6 +134,12 @@ def _table(data: dict, dotted: str):
     return node
 
 
+def field_seed(run_seed: int, k: int) -> int:
+    """The seed of field k of :data:`SEED_FIELDS` for a run: SeedSequence([run seed, k])'s first
+    32-bit word without its top bit, in 0..SEED_MAX (an FMU holds a seed in a 32-bit signed Integer)."""
+    return int(np.random.SeedSequence([run_seed, k]).generate_state(1, np.uint32)[0]) >> 1
+
+
 def apply_seeds(data: dict, run_seed: int, fixed_paths=()) -> list:
     """Set the seed fields present in ``data`` from ``run_seed``; returns the fields set."""
     done = []
@@ -139,7 +147,7 @@ def apply_seeds(data: dict, run_seed: int, fixed_paths=()) -> list:
         node = _table(data, table)
         if node is None or f"{table}.{key}" in fixed_paths:
             continue
-        node[key] = int(np.random.SeedSequence([run_seed, k]).generate_state(1, np.uint32)[0])
+        node[key] = field_seed(run_seed, k)
         done.append(f"{table}.{key}")
     return done
 

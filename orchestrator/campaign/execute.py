@@ -8,10 +8,13 @@ record, never an exception:
 =========== ==============================================================
 status      meaning
 =========== ==============================================================
-``ok``      exit 0, every metric read from ``summary.json``
+``ok``      exit 0, every metric read from ``summary.json``; a metric that is
+            null there (undefined for this run, e.g. ``network.delivery_ratio``
+            before any packet arrived) is kept as null and named in the
+            record's ``missing_metrics`` (a run that diverged does not exit 0:
+            the master's divergence check fails it)
 ``failed``  a non-zero exit (the error is the end of the child's stderr),
-            a metric missing from ``summary.json`` or not finite (null: the
-            run diverged; the record keeps it as NaN), or FMUs that are not
+            a metric path absent from ``summary.json``, or FMUs that are not
             the campaign's (then no child is started)
 ``crashed`` the child was killed by a signal (``signal`` names it)
 ``timeout`` still running after ``timeout_s``: its process group is killed
@@ -21,7 +24,6 @@ status      meaning
 from __future__ import annotations
 
 import json
-import math
 import os
 import shutil
 import signal
@@ -54,18 +56,19 @@ def _worker_address() -> str | None:
 
 
 def read_metrics(summary: dict, names) -> dict:
-    """{name: float} from a summary; raises ValueError naming a metric that is absent or not a number."""
+    """{name: float or None} from a summary (None: null there, the metric is undefined for the run);
+    raises ValueError naming a metric that is absent or not a number."""
     out = {}
     for name in names:
         try:
             value = get_path(summary, name)
         except PathError as err:
             raise ValueError(f"metric {name}: {err}") from None
+        if value is None:  # summary.json writes an undefined (or non-finite) figure as null
+            out[name] = None
+            continue
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            if value is None:
-                value = math.nan  # summary.json writes non-finite numbers as null
-            else:
-                raise ValueError(f"metric {name}: not a number in summary.json (got {value!r}); index lists, e.g. final.u[0]")
+            raise ValueError(f"metric {name}: not a number in summary.json (got {value!r}); index lists, e.g. final.u[0]")
         out[name] = float(value)
     return out
 
@@ -101,7 +104,7 @@ def _kill_group(proc: subprocess.Popen) -> None:
 def execute_run(task: dict) -> dict:
     """Run ``task`` (a dict made by :func:`.runner.task_for`) and return its record (a dict)."""
     record = {k: task[k] for k in ("index", "run_id", "point", "repetition", "seed", "parameters")}
-    record.update(status=None, error=None, returncode=None, signal=None, metrics={}, summary=None,
+    record.update(status=None, error=None, returncode=None, signal=None, metrics={}, missing_metrics=[], summary=None,
                   host=socket.gethostname(), worker=_worker_address(), started_at=_now())
     root = task.get("scratch_root")
     scratch = Path(tempfile.mkdtemp(prefix=f"auvsync-{task['run_id']}-", dir=root if root and Path(root).is_dir() else None))
@@ -151,11 +154,8 @@ def execute_run(task: dict) -> dict:
                     summary = json.loads(summary_path.read_text())
                     record["summary"] = summary
                     record["metrics"] = read_metrics(summary, task["metrics"])
-                    bad = [k for k, v in record["metrics"].items() if not math.isfinite(v)]
-                    if bad:  # `auvsync run` exits 0 with null (NaN) final values when the states diverge
-                        record.update(status="failed", error=f"exit 0 but not finite (null in summary.json): {', '.join(bad)}; the run diverged")
-                    else:
-                        record["status"] = "ok"
+                    record["missing_metrics"] = [k for k, v in record["metrics"].items() if v is None]
+                    record["status"] = "ok"
                 except (OSError, ValueError) as err:
                     record.update(status="failed", error=str(err))
     finally:

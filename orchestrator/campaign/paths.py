@@ -9,8 +9,9 @@ a scenario's data when a campaign sets a parameter, and a run's
 
 from __future__ import annotations
 
-import difflib
 import re
+
+from ..scenario import did_you_mean
 
 _NAME = re.compile(r"[A-Za-z0-9_-]+")
 _INDEX = re.compile(r"\[(\*|[0-9]+)\]")
@@ -76,8 +77,7 @@ def set_path(data: dict, text: str, value) -> list:
                 if isinstance(steps[k + 1], str):
                     node[step] = {}
                 else:
-                    hint = difflib.get_close_matches(step, [k for k in node if isinstance(k, str)], n=1)
-                    extra = f" (did you mean {hint[0]!r}?)" if hint else ""
+                    extra = did_you_mean(step, node)
                     raise PathError(f"{format_path(where + (step,))} does not exist{extra}, so it cannot be indexed")
             walk(node[step], k + 1, where + (step,))
             return

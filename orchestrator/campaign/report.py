@@ -90,13 +90,19 @@ def _summary_md(folder: Path, manifest: dict, cols: dict, params, metrics) -> st
              f"Spec: `{manifest.get('spec_source')}`, hash `{manifest['spec_hash'][:12]}`.", "",
              "| status | runs |", "|---|---|"]
     lines += [f"| {s} | {n} |" for s, n in counts.items() if n]
-    lines += ["", "## Metrics (ok runs)", "", "| metric | n | min | median | max |", "|---|---|---|---|---|"]
+    not_ok = manifest["n_runs"] - counts["ok"] - counts["pending"]
+    if not_ok:
+        lines += ["", f"**{not_ok} of {manifest['n_runs']} runs did not end ok** (see `failures.csv`)."]
+    lines += ["", "## Metrics (ok runs)", "", "missing: null in the run's summary.json (undefined for that run, "
+              "e.g. a delivery ratio before any packet arrived).", "",
+              "| metric | n | missing | min | median | max |", "|---|---|---|---|---|---|"]
     for m in metrics:
         values = [cols[m][i] for i in ok if cols[m][i] is not None and math.isfinite(cols[m][i])]
+        missing = len(ok) - len(values)
         if values:
-            lines.append(f"| `{m}` | {len(values)} | {_fmt(min(values))} | {_fmt(statistics.median(values))} | {_fmt(max(values))} |")
+            lines.append(f"| `{m}` | {len(values)} | {missing} | {_fmt(min(values))} | {_fmt(statistics.median(values))} | {_fmt(max(values))} |")
         else:
-            lines.append(f"| `{m}` | 0 | - | - | - |")
+            lines.append(f"| `{m}` | 0 | {missing} | - | - | - |")
     kinds = manifest.get("parameter_kinds", {})
     for p in params:
         levels = sorted({cols[p][i] for i in ok}, key=lambda v: (isinstance(v, str), v))

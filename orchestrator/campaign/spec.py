@@ -29,12 +29,12 @@ attempt; they exist to test the isolation and are empty by default.
 
 from __future__ import annotations
 
-import difflib
 import math
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
+from ..scenario import did_you_mean
 from .paths import PathError, parse_path
 
 METHODS = ("grid", "random", "lhs", "sobol")
@@ -111,9 +111,7 @@ class CampaignSpec:
 def _unknown(where: str, keys, known) -> None:
     for key in keys:
         if key not in known:
-            hint = difflib.get_close_matches(key, list(known), n=1)
-            extra = f" (did you mean {hint[0]!r}?)" if hint else ""
-            raise CampaignError(f"{where}{key}: unknown field{extra}; expected one of {list(known)}")
+            raise CampaignError(f"{where}{key}: unknown field{did_you_mean(key, known)}; expected one of {list(known)}")
 
 
 def _number(where, value, positive=False) -> float:

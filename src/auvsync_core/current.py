@@ -43,6 +43,8 @@ import math
 import random
 from dataclasses import dataclass
 
+from . import SEED_MAX
+
 MODELS = ("constant", "gauss_markov")
 
 
@@ -78,8 +80,8 @@ class CurrentModel:
                 raise ValueError(f"current {name} must be a finite number, got {value!r}")
         if self.model not in MODELS:
             raise ValueError(f"current model must be one of {list(MODELS)}, got {self.model!r}")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int):
-            raise ValueError(f"current seed must be an integer, got {self.seed!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or not 0 <= self.seed <= SEED_MAX:
+            raise ValueError(f"current seed must be an integer in 0..{SEED_MAX} (the vehicle FMU holds it in a 32-bit FMI Integer), got {self.seed!r}")
         if self.model == "gauss_markov":
             if not self.mu > 0.0:
                 raise ValueError(f"current mu must be > 0, got {self.mu!r}")

@@ -72,6 +72,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from . import SEED_MAX
 from .consensus import Graph
 
 MACS = ("ideal", "periodic", "tdma")
@@ -183,12 +184,12 @@ class NetworkConfig:
             v = getattr(self, name)
             if not (v >= 0.0 and math.isfinite(v)):
                 raise NetworkError(f"{name}: must be finite and >= 0, got {v!r}")
-        if not (isinstance(self.payload_bytes, int) and self.payload_bytes >= 1):
-            raise NetworkError(f"payload_bytes: must be an integer >= 1, got {self.payload_bytes!r}")
+        if not (isinstance(self.payload_bytes, int) and 1 <= self.payload_bytes <= SEED_MAX):
+            raise NetworkError(f"payload_bytes: must be an integer in 1..{SEED_MAX} (a 32-bit FMI Integer), got {self.payload_bytes!r}")
         if not (isinstance(self.bits, int) and 0 <= self.bits <= 52):
             raise NetworkError(f"bits: must be an integer in 0..52 (0: no quantisation), got {self.bits!r}")
-        if not isinstance(self.seed, int) or self.seed < 0:
-            raise NetworkError(f"seed: must be an integer >= 0, got {self.seed!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or not 0 <= self.seed <= SEED_MAX:
+            raise NetworkError(f"seed: must be an integer in 0..{SEED_MAX} (the sync FMU holds it in a 32-bit FMI Integer), got {self.seed!r}")
         self.loss.check()
         if self.trigger is not None:
             self.trigger.check()
