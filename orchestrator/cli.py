@@ -27,6 +27,8 @@ import sys
 from pathlib import Path
 
 DEFAULT_FMU_DIR = Path(__file__).resolve().parent.parent / "fmus"
+#: --fmu-timeout when not given [s]
+DEFAULT_FMU_TIMEOUT = 600.0
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -46,20 +48,20 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--out", type=Path, default=Path("out"), help="folder for the results and summary.json (default: out/)")
     r.add_argument("--stop-time", type=float, default=None, help="override the scenario's stop time [s]")
     r.add_argument("--step", type=float, default=None, help="override the communication step [s]")
-    r.add_argument("--master", choices=("gauss-seidel", "jacobi"), default=None)
+    r.add_argument("--master", choices=("gauss-seidel", "jacobi"), default=None, help="co-simulation master (cosim only; default: the scenario's)")
     r.add_argument("--engine", choices=("cosim", "reference"), default="cosim")
-    r.add_argument("--fmus", type=Path, default=DEFAULT_FMU_DIR, help="folder of built FMUs (built when missing)")
+    r.add_argument("--fmus", type=Path, default=None, help="folder of built FMUs, built when missing (cosim only; default: fmus/ of the repository)")
     r.add_argument("--output-interval", type=float, default=None, metavar="T",
                    help="record every T seconds of simulated time, a multiple of the step (default: every step)")
-    r.add_argument("--format", choices=("parquet", "csv"), default="parquet",
+    r.add_argument("--format", choices=("parquet", "csv"), default=None,
                    help="results file: results.parquet/ (default) or results.csv; load either with orchestrator.results.load_results")
-    r.add_argument("--jobs", type=int, default=1, metavar="N",
-                   help="co-simulate a fleet in N processes (gauss-seidel; same results; default 1)")
+    r.add_argument("--jobs", type=int, default=None, metavar="N",
+                   help="co-simulate a fleet in N processes (cosim, gauss-seidel; the same results; default 1)")
     r.add_argument("--plot", action="store_true", help="also write PNG figures into the output folder")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
     r.add_argument("--no-results-csv", action="store_true", help="write only summary.json (no results file)")
-    r.add_argument("--fmu-timeout", type=float, default=600.0, metavar="S",
-                   help="end the run when one FMU call takes longer than S seconds (default 600; 0: no watchdog)")
+    r.add_argument("--fmu-timeout", type=float, default=None, metavar="S",
+                   help=f"end the run when one FMU call takes longer than S seconds (cosim only; default {DEFAULT_FMU_TIMEOUT:g}; 0: no watchdog)")
 
     c = sub.add_parser("check", help="validate a scenario (built-in name or TOML file) without running it")
     c.add_argument("scenario")
@@ -137,6 +139,27 @@ def _stopped(err, status: str, headline: str, code: int, args, bar) -> int:
         print(f"auvsync: results up to t = {err.partial.time[-1]:g} s written to {results_path(args.out)}", file=sys.stderr)
     print(f"auvsync: summary (status: {status}) written to {args.out / 'summary.json'}", file=sys.stderr)
     return code
+
+
+def refused_run_options(args) -> str | None:
+    """Why the options given to ``auvsync run`` cannot all be honoured (None when they can): one line naming the option.
+
+    The rule: an option is honoured or refused, never ignored.  ``args`` holds
+    None for an option that was not given.
+    """
+    if args.engine == "reference":
+        why = "the reference engine integrates the closed loop as one ODE in this process, without FMUs"
+        for flag, given in (("--master", args.master is not None), ("--jobs", args.jobs is not None and args.jobs != 1),
+                            ("--fmu-timeout", args.fmu_timeout is not None), ("--fmus", args.fmus is not None)):
+            if given:
+                return f"{flag} is for --engine cosim: {why}"
+    if args.jobs is not None and args.jobs != 1 and (args.master or "gauss-seidel") != "gauss-seidel":
+        return f"--jobs runs the gauss-seidel master only, not --master {args.master}"
+    if args.no_results_csv:
+        for flag, given in (("--format", args.format is not None), ("--plot", args.plot)):
+            if given:
+                return f"{flag} needs the results file, which --no-results-csv leaves out"
+    return None
 
 
 def main(argv=None) -> int:
@@ -224,8 +247,13 @@ def main(argv=None) -> int:
         for flag, value in (("--stop-time", args.stop_time), ("--step", args.step), ("--output-interval", args.output_interval)):
             if value is not None and not (value > 0 and value < float("inf")):
                 return _error(f"{flag} must be a positive finite number, got {value}")
-        if not (args.fmu_timeout >= 0 and args.fmu_timeout < float("inf")):
+        if args.fmu_timeout is not None and not (args.fmu_timeout >= 0 and args.fmu_timeout < float("inf")):
             return _error(f"--fmu-timeout must be a finite number of seconds >= 0 (0: no watchdog), got {args.fmu_timeout}")
+        refused = refused_run_options(args)
+        if refused:
+            return _error(refused)
+        fmu_timeout = DEFAULT_FMU_TIMEOUT if args.fmu_timeout is None else args.fmu_timeout
+        args.fmus = DEFAULT_FMU_DIR if args.fmus is None else args.fmus
         try:
             scenario = load_scenario(args.scenario)
         except ScenarioError as err:
@@ -237,8 +265,9 @@ def main(argv=None) -> int:
             args.out.mkdir(parents=True, exist_ok=True)
         except OSError as err:
             return _error(f"--out {args.out}: the folder cannot be created ({err.strerror or err})")
-        settings = RunSettings(args.engine, args.master, args.stop_time, args.step, fmu_timeout=args.fmu_timeout or None,
-                               output_interval=args.output_interval, format=args.format, jobs=args.jobs)
+        settings = RunSettings(args.engine, args.master, args.stop_time, args.step,
+                               fmu_timeout=(fmu_timeout or None) if args.engine == "cosim" else None,
+                               output_interval=args.output_interval, format=args.format or "parquet", jobs=1 if args.jobs is None else args.jobs)
         bar = None if args.quiet else ProgressBar(sys.stderr)
         try:
             results, summary = run_scenario(scenario, settings, args.out, args.fmus, progress=bar, results_csv=not args.no_results_csv)

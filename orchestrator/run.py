@@ -105,7 +105,7 @@ def vehicle_parameters(scenario, spec) -> dict:
 SYNC = "sync"
 
 
-def system(scenario, fmus: dict):
+def system(scenario, fmus: dict, event_log=None):
     """Instances, connections, fixed inputs and time signals of the wired system.
 
     Per vehicle: a controller ``<name>_ctrl`` and a vehicle ``<name>``.  A
@@ -113,6 +113,8 @@ def system(scenario, fmus: dict):
     path_ratio, path_ratio_dot feed its inputs xi_i, ...; its u_d_i and
     u_d_dot_i feed controller i; the formation offsets are signals of time.
     Without a sync block each controller gets its constant u_d.
+    ``event_log``: a file the sync FMU of a networked fleet writes its packet
+    events to (its ``event_log`` parameter).
     """
     instances, connections, fixed, signals = [], [], {}, []
     for i, spec in enumerate(scenario.vehicles, start=1):
@@ -139,7 +141,10 @@ def system(scenario, fmus: dict):
             fixed[f"{ctrl}.u_d_dot"] = 0.0
     if scenario.fleet:
         n = len(scenario.vehicles)
-        instances.append(Instance(SYNC, fmus["sync"], sync_parameters(scenario)))
+        parameters = sync_parameters(scenario)
+        if event_log is not None and is_networked(scenario):
+            parameters["event_log"] = str(event_log)
+        instances.append(Instance(SYNC, fmus["sync"], parameters))
         refs = [f"{SYNC}.offset_{i}" for i in range(1, n + 1)] + [f"{SYNC}.offset_dot_{i}" for i in range(1, n + 1)]
         signals.append((refs, formation_offsets(scenario)))
     return instances, connections, fixed, signals
@@ -157,20 +162,20 @@ def run_cosim(scenario, fmu_dir, master, stop_time, step_size, progress=None, fm
     ``event_log``: a file for the sync FMU's packet events (read back into
     ``network_events``).  ``jobs`` > 1: the fleet's vehicles spread over that
     many processes (:mod:`orchestrator.parallel`; Gauss-Seidel only), with
-    the same results.
+    the same results, event log included.
     """
+    if jobs != 1 and master != "gauss-seidel":
+        raise ValueError(f"--jobs runs the gauss-seidel master only, not {master!r}")
     fmus = fmu_paths(fmu_dir, len(scenario.vehicles) if scenario.fleet else None)
     if jobs != 1:
         from .parallel import run_parallel
 
-        if master != "gauss-seidel":
-            raise ValueError(f"--jobs runs the gauss-seidel master only, not {master!r}")
-        return run_parallel(scenario, fmus, stop_time, step_size, jobs, progress=progress, sink=sink)
-    instances, connections, fixed, signals = system(scenario, fmus)
-    if event_log is not None and is_networked(scenario):
-        instances = [Instance(i.name, i.fmu, {**i.parameters, "event_log": str(event_log)}) if i.name == SYNC else i for i in instances]
-    sim = CoSimulation(instances, connections, fixed, signals=signals)
-    results = sim.run(stop_time, step_size, master, progress=progress, fmu_timeout=fmu_timeout, on_abandon=on_abandon, sink=sink)
+        results = run_parallel(scenario, fmus, stop_time, step_size, jobs, progress=progress, sink=sink, event_log=event_log,
+                               fmu_timeout=fmu_timeout, on_abandon=on_abandon)
+    else:
+        instances, connections, fixed, signals = system(scenario, fmus, event_log)
+        sim = CoSimulation(instances, connections, fixed, signals=signals)
+        results = sim.run(stop_time, step_size, master, progress=progress, fmu_timeout=fmu_timeout, on_abandon=on_abandon, sink=sink)
     if event_log is not None and is_networked(scenario):
         results.network_events = network_summary.read_event_log(event_log)
     return results
@@ -378,6 +383,10 @@ def run_scenario(scenario, settings: RunSettings, out_dir: Path, fmu_dir: Path, 
     out_dir = Path(out_dir)
     if settings.engine not in ENGINES:
         raise ValueError(f"engine must be one of {ENGINES}, got {settings.engine!r}")
+    if settings.engine == "reference":  # honoured or refused, never ignored (the CLI refuses the options first)
+        for name, given in (("master", settings.master is not None), ("jobs", settings.jobs != 1), ("fmu_timeout", settings.fmu_timeout is not None)):
+            if given:
+                raise ValueError(f"{name} is for the cosim engine: the reference engine integrates the closed loop as one ODE, without FMUs")
     every = output_every(settings.output_interval, step_size)
     writer = ResultWriter(out_dir, settings.format, every) if results_csv else None
     in_memory = None if results_csv else MemorySink(lambda times: output_steps(len(times) - 1, every))

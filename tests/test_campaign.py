@@ -179,6 +179,7 @@ BAD_SPECS = [
     ('[design]\nmethod = "grdi"\n[parameters]\n"gains.k1" = [1.0]', "design.method: unknown value 'grdi'"),
     ('[parameters]\n"gains.k1" = {uniform = [1.0, 2.0]}', "a grid needs at least one list or range"),
     ('[metrics]\nnames = ["final..x"]', r"metrics.names\[0\]"),
+    ('engine = "reference"\nmaster = "jacobi"', r"campaign.master: the reference engine integrates the closed loop as one ODE; it has no co-simulation master"),
 ]
 
 

@@ -88,6 +88,14 @@ def test_campaign_field_seeds_are_in_range_and_distinct_for_many_runs():
     assert net[0] == field_seed(plan.runs[0].seed, 0) != field_seed(plan.runs[0].seed, 1)
 
 
+def test_a_campaign_parameter_setting_a_seed_beyond_the_fmu_integer_is_refused_before_any_run():
+    from orchestrator.campaign.spec import CampaignError
+
+    spec = parse_spec({"campaign": {"scenario": "case1_acoustic"}, "parameters": {"network.seed": [1, 2**31]}})
+    with pytest.raises(CampaignError, match=rf"^design point 1 \(network.seed = 2147483648\): network.seed: must be an integer in 0..{SEED_MAX} "):
+        make_plan(spec)
+
+
 # --- campaigns that run -----------------------------------------------------------------------------------------------------
 
 def _run_campaign(tmp_path, fmu_dir, text: str):

@@ -60,3 +60,46 @@ def test_a_missing_field_points_at_its_misspelling(tmp_path, capsys):
     path.write_text("[experiment]\nstop_tme = 1\n")
     assert cli.main(["check", str(path)]) == 2
     assert "experiment.stop_time: missing (there is an unknown field 'stop_tme': misspelt?)" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("extra, words", [
+    (["--engine", "reference", "--jobs", "2"], "--jobs is for --engine cosim"),
+    (["--engine", "reference", "--master", "jacobi"], "--master is for --engine cosim"),
+    (["--engine", "reference", "--master", "gauss-seidel"], "--master is for --engine cosim"),
+    (["--engine", "reference", "--fmu-timeout", "5"], "--fmu-timeout is for --engine cosim"),
+    (["--engine", "reference", "--fmus", "fmus"], "--fmus is for --engine cosim"),
+    (["--jobs", "2", "--master", "jacobi"], "--jobs runs the gauss-seidel master only, not --master jacobi"),
+    (["--no-results-csv", "--format", "csv"], "--format needs the results file, which --no-results-csv leaves out"),
+    (["--no-results-csv", "--plot"], "--plot needs the results file, which --no-results-csv leaves out"),
+])
+def test_an_option_that_cannot_be_honoured_is_refused_not_ignored(extra, words, tmp_path, capsys):
+    """One rule for every option of `run`: honoured, or refused with exit 2 and one line naming it (before anything runs)."""
+    out = tmp_path / "out"
+    code = cli.main(["run", "case2", "--quiet", "--stop-time", "1", "--out", str(out), *extra])
+    err = capsys.readouterr().err
+    assert code == 2 and err.startswith(f"auvsync: error: {words}"), err
+    assert len(err.strip().splitlines()) == 1 and not out.exists()
+
+
+@pytest.mark.parametrize("extra", [
+    ["--engine", "reference", "--output-interval", "0.5", "--format", "csv", "--step", "0.05"],
+    ["--engine", "reference", "--jobs", "1"],
+    ["--engine", "cosim", "--master", "jacobi", "--fmu-timeout", "0", "--output-interval", "0.5"],
+    ["--no-results-csv", "--output-interval", "0.5"],
+])
+def test_options_that_can_be_honoured_are(extra, tmp_path, capsys, fmu_dir):
+    import json
+
+    out = tmp_path / "out"
+    fmus = [] if "reference" in extra else ["--fmus", str(fmu_dir)]
+    assert cli.main(["run", "line", "--quiet", "--stop-time", "1", "--out", str(out), *fmus, *extra]) == 0, capsys.readouterr().err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["engine"] == (extra[1] if extra[0] == "--engine" else "cosim")
+    if "--step" in extra:
+        assert summary["step_size"] == 0.05 and summary["steps"] == 20
+    if "--format" in extra:
+        import pandas as pd
+
+        assert len(pd.read_csv(out / "results.csv")) == 3  # t = 0, 0.5, 1
+    if "jacobi" in extra:
+        assert summary["master"] == "jacobi"

@@ -66,7 +66,7 @@ def test_a_failing_worker_is_reported_by_the_coordinator(fmu_dir):
     (["circle", "--jobs", "2"], "--jobs needs a fleet scenario"),
     (["case2", "--jobs", "4"], "--jobs must be a whole number from 2 to the number of vehicles (3), got 4"),
     (["case2", "--jobs", "0"], "--jobs must be a whole number from 2"),
-    (["case2", "--jobs", "2", "--master", "jacobi"], "--jobs runs the gauss-seidel master only"),
+    (["case2", "--jobs", "2", "--master", "jacobi"], "--jobs runs the gauss-seidel master only, not --master jacobi"),
 ])
 def test_bad_jobs_exit_2(args, message, fmu_dir, tmp_path, capsys):
     assert main(["run", *args, "--out", str(tmp_path), "--stop-time", "1", "--fmus", str(fmu_dir), "--quiet"]) == 2
@@ -96,3 +96,91 @@ def test_an_interrupt_stops_the_workers_and_keeps_the_rows(fmu_dir, tmp_path):
     assert multiprocessing.active_children() == []
     df = load_results(tmp_path)
     assert len(df) == 151 and np.array_equal(df[serial.names].to_numpy(), serial.values[:151])
+
+
+def _networked(tmp_path, **network):
+    """case1_acoustic with a faster modem (0.08 s packets, 1 s TDMA cycles) and other [network] values: many packets in 5 s."""
+    import tomllib
+    from importlib import resources
+
+    from orchestrator.campaign.toml_write import dumps
+
+    data = tomllib.loads((resources.files("orchestrator") / "scenarios" / "case1_acoustic.toml").read_text())
+    data["network"].update(bit_rate=3200.0, slot=0.25, guard=0.1, **network)
+    path = tmp_path / "net.toml"
+    path.write_text(dumps(data))
+    return path
+
+
+@pytest.mark.parametrize("network", [
+    {},  # Bernoulli losses, p = 0.2
+    {"mac": "periodic", "period": 0.5, "loss": {"model": "range", "range_max": 8.0, "p_at_range_max": 1.0}},  # losses by range
+], ids=["bernoulli", "range"])
+def test_jobs_on_a_networked_fleet_equals_the_serial_run_with_its_event_log(network, fmu_dir, tmp_path):
+    """Found: --jobs never gave the sync FMU the vehicles' positions (propagation delays, range losses), so deliveries
+    shifted a step from t = 3.2 s on case1_acoustic; and it wrote no network_events.csv nor the per-link summary."""
+    import pandas as pd
+
+    scenario = _networked(tmp_path, **network)
+    common = ["run", str(scenario), "--stop-time", "5", "--fmus", str(fmu_dir), "--quiet", "--format", "csv"]
+    assert main(common + ["--out", str(tmp_path / "one")]) == 0
+    assert main(common + ["--out", str(tmp_path / "two"), "--jobs", "2"]) == 0
+    one, two = (tmp_path / d for d in ("one", "two"))
+    assert (one / "results.csv").read_bytes() == (two / "results.csv").read_bytes()  # bit for bit (written with %.17g)
+    assert (one / "network_events.csv").read_bytes() == (two / "network_events.csv").read_bytes()
+    events = pd.read_csv(two / "network_events.csv")
+    kinds = events["event"].value_counts().to_dict()
+    assert kinds.get("delivered", 0) >= 20 and sum(v for k, v in kinds.items() if k.startswith("lost")) >= 3, kinds
+    s1, s2 = (json.loads((d / "summary.json").read_text()) for d in (one, two))
+    assert s2["network"]["links"] and s2["network"] == s1["network"] and s2["final"] == s1["final"]
+    assert s2["network"]["delivered"] == kinds["delivered"]
+
+
+def test_jobs_honours_the_divergence_check_and_names_the_quantity(fmu_dir, tmp_path, capsys):
+    """k1 = 3 with u0 = 0.5 m/s diverges at t = 0.15 s (see test_campaign_runs); under --jobs too the run stops there, exit 1."""
+    import tomllib
+    from importlib import resources
+
+    from orchestrator.campaign.toml_write import dumps
+
+    data = tomllib.loads((resources.files("orchestrator") / "scenarios" / "case1_acoustic.toml").read_text())
+    data["gains"]["k1"] = 3.0
+    for v in data["vehicles"]:
+        v["u0"] = 0.5
+    path = tmp_path / "diverges.toml"
+    path.write_text(dumps(data))
+    common = ["run", str(path), "--stop-time", "1", "--fmus", str(fmu_dir), "--quiet", "--format", "csv"]
+    assert main(common + ["--out", str(tmp_path / "one")]) == 1
+    serial = capsys.readouterr().err
+    assert main(common + ["--out", str(tmp_path / "two"), "--jobs", "2"]) == 1
+    parallel = capsys.readouterr().err
+    assert "auv1_ctrl: Gamma reached" in parallel and "t = 0.15 s" in parallel
+    s1, s2 = (json.loads((tmp_path / d / "summary.json").read_text()) for d in ("one", "two"))
+    assert s2["status"] == "failed" and s2["error"]["kind"] == "divergence" == s1["error"]["kind"]
+    assert s2["time_reached"] == s1["time_reached"] == 0.15 and s2["rows"] == s1["rows"] == 16
+    assert (tmp_path / "one" / "results.csv").read_bytes() == (tmp_path / "two" / "results.csv").read_bytes()
+    assert serial.splitlines()[0] == parallel.splitlines()[0]
+
+
+def test_jobs_honours_the_fmu_timeout(fmu_dir, tmp_path):
+    """A worker's FMU call that hangs ends the run after --fmu-timeout, with the rows so far, instead of waiting forever."""
+    import time
+
+    from orchestrator.faults import FmuTimeoutError
+    from orchestrator.parallel import run_parallel
+    from orchestrator.run import fmu_paths
+
+    sc = load_scenario("case2")
+    fmus = fmu_paths(fmu_dir, 3)
+
+    class Stall:  # the sink blocks the coordinator at row 50, as a hung FMU call would
+        def open(self, names, times):
+            return None
+
+        def write(self, k, t, row):
+            if k == 50:
+                time.sleep(30.0)
+
+    with pytest.raises(FmuTimeoutError, match=r"--jobs 2: the communication step at t = 0\.5\d* s did not end within --fmu-timeout 1 s") as caught:
+        run_parallel(sc, fmus, 2.0, 0.01, 2, sink=Stall(), fmu_timeout=1.0)
+    assert caught.value.partial is not None and len(caught.value.partial.time) == 50

@@ -124,8 +124,9 @@ def execute_run(task: dict) -> dict:
             marker.touch()
         if hook:
             cmd += ["--test-hook", hook]
-        cmd += ["--", str(scenario_file), "--out", str(scratch / "out"), "--fmus", str(task["fmu_dir"]),
-                "--engine", task["engine"], "--quiet", "--no-results-csv"]
+        cmd += ["--", str(scenario_file), "--out", str(scratch / "out"), "--engine", task["engine"], "--quiet", "--no-results-csv"]
+        if task["engine"] == "cosim":  # (the reference engine uses no FMUs, and `run` refuses --fmus with it)
+            cmd += ["--fmus", str(task["fmu_dir"])]
         env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1", MPLBACKEND="Agg")
         proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=scratch, env=env,
                                 start_new_session=True, text=True)

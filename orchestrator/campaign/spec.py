@@ -213,6 +213,9 @@ def parse_spec(data: dict, base_dir: Path = Path("."), source: str = "") -> Camp
         kw["master"] = _choice("campaign.master", c["master"], MASTERS)
     if "engine" in c:
         kw["engine"] = _choice("campaign.engine", c["engine"], ENGINES)
+    if kw.get("engine") == "reference" and "master" in kw:  # honoured or refused, never ignored
+        raise CampaignError('campaign.master: the reference engine integrates the closed loop as one ODE; it has no co-simulation '
+                            'master (drop campaign.master, or use engine = "cosim")')
     if "repetitions" in c:
         kw["repetitions"] = _integer("campaign.repetitions", c["repetitions"], minimum=1)
     if "seed" in c:
