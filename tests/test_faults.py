@@ -181,7 +181,8 @@ def _start_and_wait_for_progress(cmd, env=None):
 
 @pytest.mark.parametrize("sig, code, engine", [(signal.SIGINT, 130, "cosim"), (signal.SIGTERM, 143, "cosim"), (signal.SIGINT, 130, "reference")])
 def test_signal_stops_a_real_run_and_keeps_the_results(sig, code, engine, fmu_dir, tmp_path):
-    cmd = [sys.executable, "-m", "orchestrator", "run", "case1", "--out", str(tmp_path), "--fmus", str(fmu_dir), "--engine", engine]
+    cmd = [sys.executable, "-m", "orchestrator", "run", "case1", "--out", str(tmp_path), "--engine", engine]
+    cmd += ["--fmus", str(fmu_dir)] if engine == "cosim" else []  # (run refuses --fmus with the reference engine)
     proc = _start_and_wait_for_progress(cmd)
     assert proc.poll() is None, proc.stderr.read().decode()
     proc.send_signal(sig)

@@ -373,7 +373,8 @@ def test_summary_and_event_log_agree_in_both_engines(tmp_path, fmu_dir, capsys):
     blocks = {}
     for engine in ("cosim", "reference"):
         out = tmp_path / engine
-        assert main(["run", sc_name, "--engine", engine, "--stop-time", "45", "--out", str(out), "--fmus", str(fmu_dir), "--quiet"]) == 0
+        fmus = ["--fmus", str(fmu_dir)] if engine == "cosim" else []  # (run refuses --fmus with the reference engine)
+        assert main(["run", sc_name, "--engine", engine, "--stop-time", "45", "--out", str(out), *fmus, "--quiet"]) == 0
         printed = capsys.readouterr().out
         assert "lambda_2 1, lambda_max 4" in printed and "tau* = 24.7 s" in printed and "broadcasts, delivery ratio" in printed
         s = json.loads((out / "summary.json").read_text())
