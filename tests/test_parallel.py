@@ -184,3 +184,25 @@ def test_jobs_honours_the_fmu_timeout(fmu_dir, tmp_path):
     with pytest.raises(FmuTimeoutError, match=r"--jobs 2: the communication step at t = 0\.5\d* s did not end within --fmu-timeout 1 s") as caught:
         run_parallel(sc, fmus, 2.0, 0.01, 2, sink=Stall(), fmu_timeout=1.0)
     assert caught.value.partial is not None and len(caught.value.partial.time) == 50
+
+
+def test_a_signal_ends_a_jobs_run_at_a_step_with_the_results_so_far(fmu_dir, tmp_path):
+    """SIGTERM under --jobs: exit 143 and summary.json "interrupted", as in one process (before, the coordinator's
+    KeyboardInterrupt was reported as "interrupted before the run started; no results written")."""
+    import signal
+    import sys
+
+    from tests.test_faults import _results, _start_and_wait_for_progress, _summary
+
+    cmd = [sys.executable, "-m", "orchestrator", "run", "case1", "--out", str(tmp_path), "--fmus", str(fmu_dir), "--jobs", "2"]
+    proc = _start_and_wait_for_progress(cmd)
+    assert proc.poll() is None, proc.stderr.read().decode()
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    err = err.decode()
+    assert proc.returncode == 143, err
+    assert "interrupted by SIGTERM at t = " in err and "before the run started" not in err
+    summary = _summary(tmp_path)
+    data = _results(tmp_path)
+    assert summary["status"] == "interrupted" and summary["signal"] == "SIGTERM"
+    assert len(data) == summary["rows"] > 10 and summary["time_reached"] == pytest.approx(data["time"][-1])
