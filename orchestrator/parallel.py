@@ -99,9 +99,10 @@ class _Share:
     """One process's FMUs: its local transfers and its part of the shared-memory exchange."""
 
     def __init__(self, scenario, fmus, vehicles, with_sync, event_log=None):
-        from .run import system
+        from .run import system, with_event_log
 
-        instances, connections, fixed, signals = system(scenario, fmus, event_log if with_sync else None)
+        instances, connections, fixed, signals = system(scenario, fmus)
+        instances = with_event_log(instances, scenario, event_log if with_sync else None)
         names = set()
         for i in vehicles:
             v = scenario.vehicles[i].name

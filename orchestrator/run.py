@@ -105,7 +105,7 @@ def vehicle_parameters(scenario, spec) -> dict:
 SYNC = "sync"
 
 
-def system(scenario, fmus: dict, event_log=None):
+def system(scenario, fmus: dict):
     """Instances, connections, fixed inputs and time signals of the wired system.
 
     Per vehicle: a controller ``<name>_ctrl`` and a vehicle ``<name>``.  A
@@ -113,8 +113,6 @@ def system(scenario, fmus: dict, event_log=None):
     path_ratio, path_ratio_dot feed its inputs xi_i, ...; its u_d_i and
     u_d_dot_i feed controller i; the formation offsets are signals of time.
     Without a sync block each controller gets its constant u_d.
-    ``event_log``: a file the sync FMU of a networked fleet writes its packet
-    events to (its ``event_log`` parameter).
     """
     instances, connections, fixed, signals = [], [], {}, []
     for i, spec in enumerate(scenario.vehicles, start=1):
@@ -141,13 +139,17 @@ def system(scenario, fmus: dict, event_log=None):
             fixed[f"{ctrl}.u_d_dot"] = 0.0
     if scenario.fleet:
         n = len(scenario.vehicles)
-        parameters = sync_parameters(scenario)
-        if event_log is not None and is_networked(scenario):
-            parameters["event_log"] = str(event_log)
-        instances.append(Instance(SYNC, fmus["sync"], parameters))
+        instances.append(Instance(SYNC, fmus["sync"], sync_parameters(scenario)))
         refs = [f"{SYNC}.offset_{i}" for i in range(1, n + 1)] + [f"{SYNC}.offset_dot_{i}" for i in range(1, n + 1)]
         signals.append((refs, formation_offsets(scenario)))
     return instances, connections, fixed, signals
+
+
+def with_event_log(instances, scenario, event_log) -> list:
+    """The instances of :func:`system`, the sync FMU of a networked fleet told to write its packet events to ``event_log``."""
+    if event_log is None or not is_networked(scenario):
+        return list(instances)
+    return [Instance(i.name, i.fmu, {**i.parameters, "event_log": str(event_log)}) if i.name == SYNC else i for i in instances]
 
 
 def is_networked(scenario) -> bool:
@@ -173,8 +175,8 @@ def run_cosim(scenario, fmu_dir, master, stop_time, step_size, progress=None, fm
         results = run_parallel(scenario, fmus, stop_time, step_size, jobs, progress=progress, sink=sink, event_log=event_log,
                                fmu_timeout=fmu_timeout, on_abandon=on_abandon)
     else:
-        instances, connections, fixed, signals = system(scenario, fmus, event_log)
-        sim = CoSimulation(instances, connections, fixed, signals=signals)
+        instances, connections, fixed, signals = system(scenario, fmus)
+        sim = CoSimulation(with_event_log(instances, scenario, event_log), connections, fixed, signals=signals)
         results = sim.run(stop_time, step_size, master, progress=progress, fmu_timeout=fmu_timeout, on_abandon=on_abandon, sink=sink)
     if event_log is not None and is_networked(scenario):
         results.network_events = network_summary.read_event_log(event_log)
