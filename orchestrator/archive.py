@@ -28,12 +28,12 @@ trust.
 from __future__ import annotations
 
 import os
-import shutil
 import stat
-import tempfile
 import zipfile
 import zlib
 from pathlib import Path, PurePosixPath
+
+from . import tempdirs
 
 #: Largest total uncompressed size of one archive [bytes].  Our FMUs are ~0.3 MB;
 #: an FMU with a bundled runtime can be a few hundred MB.
@@ -137,11 +137,15 @@ def safe_extract(path, dest, max_bytes: int = MAX_BYTES, max_members: int = MAX_
 
 
 def extract_fmu(path) -> str:
-    """Extract an FMU into a new temporary folder (safely); returns the folder, as fmpy's ``extract`` does."""
-    folder = tempfile.mkdtemp(prefix="auvsync_fmu_")
+    """Extract an FMU into a new temporary folder (safely); returns the folder, as fmpy's ``extract`` does.
+
+    The folder (``auvsync_fmu_*``) belongs to this process: it is removed when the process ends
+    (:mod:`orchestrator.tempdirs`), not before, since the FMU's binary is loaded from it.
+    """
+    folder = tempdirs.make("auvsync_fmu_")
     try:
         safe_extract(path, folder)
     except BaseException:
-        shutil.rmtree(folder, ignore_errors=True)
+        tempdirs.forget(folder)
         raise
     return folder

@@ -22,7 +22,6 @@ SIGINT (Ctrl-C) / SIGTERM (results so far written).
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from pathlib import Path
 
@@ -306,12 +305,12 @@ def entry() -> None:
     segmentation fault in the final garbage collection, after every result
     was written (2 of 30 case1 runs here).  Everything the command writes is
     closed by the time :func:`main` returns, so the process ends there with
-    its exit code.
+    its exit code, once the run's extracted FMUs are removed
+    (:func:`orchestrator.tempdirs.leave`).
     """
-    code = main()
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(code)
+    from .tempdirs import leave
+
+    leave(main())
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -33,7 +33,6 @@ import ctypes
 import multiprocessing as mp
 import os
 import queue
-import shutil
 import signal
 import threading
 import time as _time
@@ -42,6 +41,7 @@ from multiprocessing import shared_memory
 import numpy as np
 from fmpy.fmi2 import fmi2True
 
+from . import tempdirs
 from .master import CoSimulation, CoSimulationError, Results, _in_order, _run_calls
 from .results import MemorySink
 
@@ -225,19 +225,12 @@ def _worker(scenario, fmus, vehicles, times, record_at, columns, names, barrier,
         exchange = row = None
         for b in blocks:
             b.close()
-        for folder in _extracted_folders():  # this process's copies of the FMUs
-            shutil.rmtree(folder, ignore_errors=True)
+        tempdirs.remove_all()  # this process's copies of the FMUs
         errors.close()
         errors.join_thread()  # the message (if any) is out
         # Leave without finalising the interpreter: pythonfmu's binaries stay
         # loaded, and a finalisation with them loaded aborts now and then.
         os._exit(0)
-
-
-def _extracted_folders():
-    from . import master
-
-    return list(master._EXTRACTED.values())
 
 
 def run_parallel(scenario, fmus, stop_time, step_size, jobs, start_time=0.0, progress=None, sink=None) -> Results:

@@ -18,7 +18,8 @@ What works, measured with the hanging test FMU (``tests/faulty``):
 3. A call blocked in native code that no signal interrupts never runs the
    handler.  After a grace period the watchdog gives up on the main thread:
    it hands the error (with the partial results) to ``on_abandon`` - the
-   run writes its files there - and ends the process with ``os._exit(1)``.
+   run writes its files there - removes the process's temporary folders
+   (:mod:`orchestrator.tempdirs`) and ends the process with ``os._exit(1)``.
 4. Native code that holds the GIL starves every Python thread, this one
    too; ``faulthandler.dump_traceback_later``, re-armed by the watchdog
    while the run makes progress, then ends the process from C after
@@ -36,6 +37,8 @@ import signal
 import sys
 import threading
 import time
+
+from . import tempdirs
 
 
 class FmuTimeout(BaseException):
@@ -108,6 +111,7 @@ class Watchdog:
                 try:
                     self.on_abandon(self.fired)
                 finally:
+                    tempdirs.remove_all()  # the extracted FMUs (the hung call's binary stays mapped)
                     os._exit(1)
             return
 

@@ -30,10 +30,8 @@ def pytest_sessionfinish(session, exitstatus):
 
 @pytest.hookimpl(trylast=True)
 def pytest_unconfigure(config):
-    import os
-    import sys
 
     if "code" in _EXIT_STATUS and not hasattr(config, "workerinput"):
-        sys.stdout.flush()
-        sys.stderr.flush()
-        os._exit(_EXIT_STATUS["code"])
+        from orchestrator.tempdirs import leave
+
+        leave(_EXIT_STATUS["code"])  # with the FMUs the tests extracted

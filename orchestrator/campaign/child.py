@@ -3,7 +3,7 @@
 It limits its own address space (``RLIMIT_AS``), asks the kernel to kill it
 when the worker that started it dies (``PR_SET_PDEATHSIG``, Linux), then
 hands ``RUN-ARGS`` to ``auvsync run``; it ends with ``os._exit`` (see the
-end of this file).  The limit is set here, first thing
+end of this file), once its extracted FMUs are removed.  The limit is set here, first thing
 in the fresh process, rather than in a ``preexec_fn``: Dask workers run
 tasks in threads, and ``preexec_fn`` is unsafe in a threaded parent (see the
 ``subprocess`` documentation).
@@ -71,10 +71,10 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    code = main()
+    from ..tempdirs import leave
+
     # Leave without the interpreter's teardown: with FMU libraries loaded it corrupts the heap
     # now and then ("corrupted double-linked list", SIGABRT after a complete run: about 1 exit
-    # in 15 of `auvsync run case1` here).  Every file of the run is written and closed by now.
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(code)
+    # in 15 of `auvsync run case1` here).  Every file of the run is written and closed by now;
+    # the extracted FMUs are removed on the way out.
+    leave(main())

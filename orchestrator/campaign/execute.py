@@ -16,6 +16,9 @@ status      meaning
 ``crashed`` the child was killed by a signal (``signal`` names it)
 ``timeout`` still running after ``timeout_s``: its process group is killed
 =========== ==============================================================
+
+The child's ``TMPDIR`` is its scratch folder, removed when the run ends, so
+nothing it unpacks outlives it, whichever way it ends.
 """
 
 from __future__ import annotations
@@ -123,7 +126,9 @@ def execute_run(task: dict) -> dict:
             cmd += ["--test-hook", hook]
         cmd += ["--", str(scenario_file), "--out", str(scratch / "out"), "--fmus", str(task["fmu_dir"]),
                 "--engine", task["engine"], "--quiet", "--no-results-csv"]
-        env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1", MPLBACKEND="Agg")
+        # TMPDIR: what the child unzips (its FMUs) or builds lands in the scratch folder, removed below even when it was killed
+        env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1", MPLBACKEND="Agg",
+                   TMPDIR=str(scratch))
         proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=scratch, env=env,
                                 start_new_session=True, text=True)
         try:
