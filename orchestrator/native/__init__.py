@@ -9,11 +9,23 @@ same bit for bit (``tests/test_native.py``).
 
 The library is compiled with the C compiler the FMUs' build uses (``CC``,
 else ``cc``) into ``$AUVSYNC_CACHE`` (default ``$XDG_CACHE_HOME/auvsync``,
-else ``~/.cache/auvsync``; a folder of the temporary directory if that is
-not writable), named by the hash of its source, and written atomically, so
-concurrent runs share one build.  Without a compiler, or with
-``AUVSYNC_C_LOOP=0``, :func:`load` returns None and the master keeps its
-Python loop.
+else ``~/.cache/auvsync``), named by a hash of its source, the compiler
+(its path and ``--version`` output), the flags and the platform, and
+written atomically, so concurrent runs share one build.  A shared library
+is code: only one this user built is loaded.
+
+- The cache folder must be this user's, not a symbolic link, and not
+  writable by group or others (``lstat``); so must the library and its
+  sidecar ``stepper-<key>.so.sha256``, which holds the sha256 of the file as
+  built.  The file is hashed and compared before each load; a file that
+  fails a check is rebuilt (replaced atomically), never loaded.
+- A cache that cannot be used (not writable, refused by a check) gives way
+  to a private folder of this process (``mkdtemp``, mode 0700), built into
+  anew and removed when the process ends (:mod:`orchestrator.tempdirs`).
+  :func:`cache_problem` says why.
+
+Without a compiler, or with ``AUVSYNC_C_LOOP=0``, :func:`load` returns None
+and the master keeps its Python loop.
 
 It is loaded as a ``ctypes.PyDLL``: the loop holds the GIL, so the Python
 FMUs it calls (pythonfmu, the loader shim) take it without a hand-over;
@@ -28,13 +40,18 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import os
+import platform
 import shutil
+import stat
 import subprocess
+import sys
 import tempfile
 import threading
 from pathlib import Path
 
 import numpy as np
+
+from .. import tempdirs
 
 SOURCE = Path(__file__).with_name("stepper.c")
 
@@ -64,37 +81,112 @@ def cache_dir() -> Path:
     return Path(base) / "auvsync"
 
 
-def _build(target: Path) -> None:
+#: how the library is compiled (part of its key)
+FLAGS = ("-shared", "-fPIC", "-O2", "-fvisibility=hidden")
+
+
+def _compiler() -> tuple:
+    """(full path of the C compiler, what its ``--version`` says); OSError without one."""
     cc = os.environ.get("CC", "cc")
-    if shutil.which(cc) is None:
+    path = shutil.which(cc)
+    if path is None:
         raise OSError(f"no C compiler ({cc})")
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=".stepper-", suffix=".so", dir=target.parent)
-    os.close(fd)
     try:
-        done = subprocess.run([cc, "-shared", "-fPIC", "-O2", "-fvisibility=hidden", "-o", tmp, str(SOURCE)],
-                              capture_output=True, text=True)
-        if done.returncode != 0:
-            raise OSError(f"compiling {SOURCE.name} failed: {done.stderr.strip()[-500:]}")
-        os.replace(tmp, target)
+        done = subprocess.run([path, "--version"], capture_output=True, text=True, timeout=60)
+    except subprocess.TimeoutExpired:
+        raise OSError(f"the C compiler {path} did not answer --version") from None
+    return os.path.realpath(path), done.stdout + done.stderr
+
+
+def library_name(compiler=None) -> str:
+    """``stepper-<key>.so``: the key hashes the source, the compiler (path, version), the flags and the platform."""
+    path, version = compiler or _compiler()
+    h = hashlib.sha256(SOURCE.read_bytes())
+    for part in (path, version, " ".join(FLAGS), sys.platform, platform.machine(), " ".join(platform.libc_ver())):
+        h.update(b"\0" + part.encode())
+    return f"stepper-{h.hexdigest()[:16]}.so"
+
+
+def untrusted(path: Path, folder: bool = False) -> str | None:
+    """Why ``path`` is not safe to build into or load from (None if it is): ``lstat`` - its type, owner, mode."""
+    st = os.lstat(path)
+    if stat.S_ISLNK(st.st_mode):
+        return f"{path}: a symbolic link"
+    if not (stat.S_ISDIR(st.st_mode) if folder else stat.S_ISREG(st.st_mode)):
+        return f"{path}: not a {'folder' if folder else 'regular file'}"
+    if st.st_uid != os.geteuid():
+        return f"{path}: owned by uid {st.st_uid}, not by this user (uid {os.geteuid()})"
+    if st.st_mode & (stat.S_IWGRP | stat.S_IWOTH):
+        return f"{path}: writable by group or others (mode {stat.S_IMODE(st.st_mode):o})"
+    return None
+
+
+def _sidecar(lib: Path) -> Path:
+    return lib.with_name(lib.name + ".sha256")
+
+
+def _verified(lib: Path) -> bool:
+    """Whether ``lib`` is the file we built: ours by :func:`untrusted`, with its sidecar's sha256."""
+    side = _sidecar(lib)
+    try:
+        if untrusted(lib) or untrusted(side):
+            return False
+        expected = side.read_text().strip()
+        return hashlib.sha256(lib.read_bytes()).hexdigest() == expected
+    except OSError:
+        return False
+
+
+def _build(lib: Path, compiler_path: str) -> None:
+    """Compile into a temporary file beside ``lib``, write the sidecar (its sha256), then rename the library into place."""
+    fd, tmp = tempfile.mkstemp(prefix=".stepper-", suffix=".so", dir=lib.parent)
+    os.close(fd)
+    fd, side = tempfile.mkstemp(prefix=".stepper-", suffix=".sha256", dir=lib.parent)
+    try:
+        with os.fdopen(fd, "w") as f:
+            done = subprocess.run([compiler_path, *FLAGS, "-o", tmp, str(SOURCE)], capture_output=True, text=True)
+            if done.returncode != 0:
+                raise OSError(f"compiling {SOURCE.name} failed: {done.stderr.strip()[-500:]}")
+            f.write(hashlib.sha256(Path(tmp).read_bytes()).hexdigest() + "\n")
+        os.replace(side, _sidecar(lib))
+        os.replace(tmp, lib)
     finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+        for leftover in (tmp, side):
+            if os.path.exists(leftover):
+                os.unlink(leftover)
 
 
-def _built(name: str) -> Path:
-    """The library in the cache (built there if missing), else in a folder of the temporary directory."""
-    errors = []
-    for folder in (cache_dir(), Path(tempfile.gettempdir()) / f"auvsync-{os.getuid()}"):
-        target = folder / name
-        if target.exists():
-            return target
-        try:
-            _build(target)
-            return target
-        except OSError as err:
-            errors.append(f"{folder}: {err}")
-    raise OSError("; ".join(errors))
+def _usable_cache() -> Path:
+    """The cache folder, made (mode 0700) if missing; OSError naming why it cannot be used."""
+    folder = cache_dir()
+    folder.mkdir(mode=0o700, parents=True, exist_ok=True)
+    problem = untrusted(folder, folder=True)
+    if problem:
+        raise OSError(problem)
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise OSError(f"{folder}: not writable")
+    return folder
+
+
+def _built() -> Path:
+    """A library we built and verified: in the cache (built there if missing or not verified), else in a private folder."""
+    compiler = _compiler()
+    name = library_name(compiler)
+    try:
+        lib = _usable_cache() / name
+        if not _verified(lib):
+            _build(lib, compiler[0])
+        if _verified(lib):
+            return lib
+        raise OSError(f"{lib}: changed right after it was built")
+    except OSError as err:
+        _loaded["cache"] = str(err)
+    private = Path(tempdirs.make("auvsync-native-"))
+    lib = private / name
+    _build(lib, compiler[0])
+    if not _verified(lib):
+        raise OSError(f"{lib}: the private build does not verify")
+    return lib
 
 
 def load(release_gil: bool = False):
@@ -113,9 +205,10 @@ def load(release_gil: bool = False):
     elif _loaded.get("fn", False) is None:  # the library could not be had (or a test switched it off)
         fn = None
     else:
-        digest = hashlib.sha256(SOURCE.read_bytes()).hexdigest()[:12]
         try:
-            path = str(_built(f"stepper-{digest}.so"))
+            if "path" not in _loaded:
+                _loaded["path"] = str(_built())
+            path = _loaded["path"]
             lib = ctypes.CDLL(path) if release_gil else ctypes.PyDLL(path)
             fn = lib.auvsync_run_steps
             p = ctypes.POINTER
@@ -134,6 +227,16 @@ def load(release_gil: bool = False):
 def why_not() -> str | None:
     """Why :func:`load` returned None (None if it did not, or was not called)."""
     return _loaded.get("why")
+
+
+def library_path() -> str | None:
+    """The file :func:`load` loaded (None if none)."""
+    return _loaded.get("path")
+
+
+def cache_problem() -> str | None:
+    """Why :func:`load` did not use the cache but a private folder (None if it used the cache, or was not called)."""
+    return _loaded.get("cache")
 
 
 def _address(obj) -> int:
