@@ -25,6 +25,8 @@ from orchestrator.campaign.execute import execute_run
 from orchestrator.campaign.records import CampaignDir
 from orchestrator.campaign.toml_write import dumps
 
+from .test_campaign_security import stop_processes
+
 K1 = [0.5, 1.0, 2.0, 4.0]
 U0 = [1.0, 1.5, 2.0, 3.0]
 PHYSICS = ["final.sync_error_abs_max", "final.cross_track_abs_max", "final.heading_error_abs_max"]
@@ -136,14 +138,7 @@ def test_a_real_scheduler_and_two_workers_give_identical_metrics(grid_campaign, 
         assert cli(["campaign", "run", str(spec), "--out", str(out), "--scheduler", address, "--fmus", str(fmu_dir), "--quiet"]) == 0
         assert cli(["campaign", "report", str(out)]) == 0
     finally:
-        for p in reversed(procs):
-            p.terminate()
-        for p in procs:
-            try:
-                p.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait()
+        stop_processes(procs)
     remote = pd.read_parquet(out / "results.parquet")
     assert list(remote["status"]) == ["ok"] * 16
     cols = ["run_id", "seed", "gains.k1", "vehicles[*].u0", "vehicles[0].x0"] + PHYSICS

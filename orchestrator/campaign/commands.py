@@ -19,7 +19,16 @@ def add_parser(sub, default_fmu_dir: Path) -> None:
     r.add_argument("spec", type=Path, help="campaign spec (TOML)")
     r.add_argument("--out", type=Path, default=None, help="campaign folder (default: out/campaign-<spec name>)")
     r.add_argument("--workers", type=int, default=None, help="LocalCluster workers (default: the number of cores)")
-    r.add_argument("--scheduler", default=None, help="address of a running Dask scheduler (default: DASK_SCHEDULER_ADDRESS, else a LocalCluster)")
+    r.add_argument("--scheduler", default=None,
+                   help="address of a running Dask scheduler you trust: it can run code here and on its workers "
+                        "(default: DASK_SCHEDULER_ADDRESS, else a LocalCluster on 127.0.0.1)")
+    r.add_argument("--dashboard-address", default=None, metavar="HOST:PORT",
+                   help="where the LocalCluster's dashboard listens (default 127.0.0.1:0, a free port on this machine only; "
+                        ":PORT listens on every interface, unauthenticated)")
+    r.add_argument("--no-dashboard", action="store_true", help="no dashboard for the LocalCluster")
+    r.add_argument("--tls-ca-file", type=Path, default=None, help="CA certificate (PEM) of a tls:// scheduler")
+    r.add_argument("--tls-cert", type=Path, default=None, help="this client's certificate (PEM) for a tls:// scheduler")
+    r.add_argument("--tls-key", type=Path, default=None, help="this client's private key (PEM; default: in --tls-cert)")
     r.add_argument("--fresh", action="store_true", help="discard the folder's records and start over")
     r.add_argument("--fmus", type=Path, default=default_fmu_dir, help="folder of built FMUs (built when missing)")
     r.add_argument("--quiet", action="store_true", help="no progress bar")
@@ -41,7 +50,12 @@ class _Bar:
         where = outcome.scheduler or "no cluster needed"
         print(f"campaign: {outcome.total} runs, {outcome.skipped} already done, {pending} to run; scheduler {where}", file=sys.stderr)
         if outcome.dashboard:
-            print(f"campaign: Dask dashboard {outcome.dashboard}", file=sys.stderr)
+            where = ""
+            if outcome.dashboard_listens:
+                everywhere = any(a.startswith(("0.0.0.0:", "[::]:")) for a in outcome.dashboard_listens)
+                where = (f" (listening on {', '.join(outcome.dashboard_listens)}"
+                         + (": every interface, without authentication)" if everywhere else ")"))
+            print(f"campaign: Dask dashboard {outcome.dashboard}{where}", file=sys.stderr)
         if pending and not self.quiet:
             from tqdm import tqdm
 
@@ -81,9 +95,54 @@ def main(args) -> int:
     return _error(f"unknown campaign command {args.campaign_command}")  # pragma: no cover
 
 
+def _dashboard(args) -> str | None:
+    """The LocalCluster's dashboard address from --dashboard-address / --no-dashboard; ValueError naming what is wrong."""
+    from .runner import DASHBOARD
+
+    if args.no_dashboard:
+        if args.dashboard_address is not None:
+            raise ValueError("--dashboard-address and --no-dashboard contradict each other")
+        return None
+    if args.dashboard_address is None:
+        return DASHBOARD
+    host, sep, port = args.dashboard_address.rpartition(":")
+    if not sep or not port.isdigit() or int(port) > 65535 or " " in host or "/" in host:
+        raise ValueError(f"--dashboard-address: expected HOST:PORT or :PORT with a port 0-65535 (e.g. 127.0.0.1:8787), "
+                         f"got {args.dashboard_address!r}")
+    return args.dashboard_address
+
+
+def _security(args, address: str | None):
+    """The client's distributed.Security from --tls-*, or None (Dask's configuration); ValueError naming what is wrong."""
+    from .runner import tls_security
+
+    given = {flag: path for flag, path in (("--tls-ca-file", args.tls_ca_file), ("--tls-cert", args.tls_cert),
+                                           ("--tls-key", args.tls_key)) if path is not None}
+    if not given:
+        import dask
+
+        if address and address.startswith("tls://") and not (dask.config.get("distributed.comm.tls.ca-file", None)
+                                                              and dask.config.get("distributed.comm.tls.client.cert", None)):
+            raise ValueError(f"the scheduler {address} needs --tls-ca-file and --tls-cert (or Dask's configuration "
+                             "distributed.comm.tls.ca-file and distributed.comm.tls.client.cert)")
+        return None
+    if not address:
+        raise ValueError(f"{', '.join(given)}: for a tls:// scheduler (--scheduler or DASK_SCHEDULER_ADDRESS); "
+                         "the LocalCluster listens on 127.0.0.1 only")
+    if not address.startswith("tls://"):
+        raise ValueError(f"{', '.join(given)}: the scheduler address {address} is not tls://")
+    for flag in ("--tls-ca-file", "--tls-cert"):
+        if flag not in given:
+            raise ValueError(f"{flag} is needed with {', '.join(given)}")
+    for flag, path in given.items():
+        if not path.is_file():
+            raise ValueError(f"{flag} {path}: no such file")
+    return tls_security(args.tls_ca_file, args.tls_cert, args.tls_key)
+
+
 def _run(args) -> int:
     from .design import make_plan
-    from .runner import run_campaign
+    from .runner import is_plain_remote, run_campaign, scheduler_address
     from .spec import load_spec
 
     if args.workers is not None and args.workers < 1:
@@ -93,12 +152,25 @@ def _run(args) -> int:
         import tqdm  # noqa: F401
     except ImportError as err:
         return _error(f"campaigns need the extra auvsync[campaign] (pip install -e '.[campaign]'): {err}")
+    address = scheduler_address(args.scheduler)
+    try:
+        dashboard = _dashboard(args)
+        if address and (args.dashboard_address is not None or args.no_dashboard):
+            raise ValueError(f"--dashboard-address and --no-dashboard are for the LocalCluster; the scheduler {address} has its own "
+                             "(dask scheduler --dashboard-address / --no-dashboard)")
+        security = _security(args, address)
+    except ValueError as err:
+        return _error(str(err))
     plan = make_plan(load_spec(args.spec))
     out = args.out or Path("out") / f"campaign-{args.spec.stem}"
+    if address and is_plain_remote(address):
+        print(f"campaign: warning: the scheduler {address} is reached over plain TCP, neither encrypted nor authenticated: "
+              "whoever controls it runs code on its workers and in this process; use tls:// or an SSH tunnel "
+              "(README, Campaigns on a cluster)", file=sys.stderr)
     try:
         outcome = run_campaign(plan, out, args.fmus, workers=args.workers, scheduler=args.scheduler, fresh=args.fresh,
-                               events=_Bar(args.quiet))
-    except OSError as err:  # an unreachable scheduler
+                               events=_Bar(args.quiet), dashboard_address=dashboard, security=security)
+    except OSError as err:  # an unreachable scheduler, or one that refused our certificate
         return _error(f"--scheduler: cannot reach the Dask scheduler: {err}")
     except KeyboardInterrupt:  # before the runs started (while the cluster was starting)
         print("campaign: interrupted before any run finished; run the same command again to resume", file=sys.stderr)

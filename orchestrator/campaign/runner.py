@@ -6,7 +6,15 @@ processes is started (N = the machine's cores by default) and closed at the
 end; with one, the runs go to that cluster (its workers need this package
 installed and the FMU folder at the same path, e.g. on a shared file
 system).  Each task is :func:`.execute.execute_run`, which never raises for
-a failed run.  A task whose worker dies is resubmitted by Dask's scheduler
+a failed run.
+
+A LocalCluster listens on 127.0.0.1 only: its scheduler, workers, nannies
+and dashboard (the dashboard on a free port unless ``dashboard_address``
+says otherwise; None: no dashboard).  A running scheduler is trusted with
+everything: whoever controls it runs code in the workers and in this
+client.  Reach one you do not run on this machine over ``tls://`` with a
+certificate (``security``: a ``distributed.Security``; by default Dask's
+``distributed.comm.tls.*`` configuration) or through an SSH tunnel.  A task whose worker dies is resubmitted by Dask's scheduler
 (``distributed.scheduler.allowed-failures``, 3 by default) and recorded as
 ``lost`` after that; nothing else is retried.
 """
@@ -33,6 +41,8 @@ class Outcome:
     counts: dict = field(default_factory=dict)
     interrupted: bool = False
     dashboard: str | None = None
+    #: the addresses the LocalCluster's dashboard is bound to, read from its sockets ("host:port")
+    dashboard_listens: list = field(default_factory=list)
     scheduler: str | None = None
 
 
@@ -77,6 +87,48 @@ def _infrastructure_record(task: dict, status: str, error: str) -> dict:
     return record
 
 
+#: where a LocalCluster listens: this machine only
+LOOPBACK = "127.0.0.1"
+#: a LocalCluster's dashboard by default: this machine only, a free port
+DASHBOARD = f"{LOOPBACK}:0"
+
+
+def tls_security(ca_file: str, cert: str, key: str | None = None):
+    """The ``distributed.Security`` of a client that talks to a ``tls://`` scheduler with this CA, certificate and key."""
+    from distributed import Security
+
+    return Security(tls_ca_file=str(ca_file), tls_client_cert=str(cert), tls_client_key=None if key is None else str(key),
+                    require_encryption=True)
+
+
+def is_plain_remote(address: str) -> bool:
+    """Whether ``address`` is a scheduler on another machine reached over plain TCP (neither encrypted nor authenticated)."""
+    import ipaddress
+
+    from distributed.comm.addressing import parse_address, parse_host_port
+
+    scheme, location = parse_address(address, strict=False)
+    if scheme != "tcp":  # tls://, or a transport that does not leave the machine (inproc://)
+        return False
+    host = parse_host_port(location, 0)[0] if location else ""
+    if host == "localhost":
+        return False
+    try:
+        return not ipaddress.ip_address(host).is_loopback
+    except ValueError:  # a host name
+        return True
+
+
+def _listening(scheduler) -> list:
+    """``host:port`` of every socket the (in-process) scheduler's dashboard is bound to."""
+    from distributed.comm.utils import get_tcp_server_addresses
+
+    server = getattr(scheduler, "http_server", None)
+    if server is None:
+        return []
+    return [f"[{a[0]}]:{a[1]}" if ":" in a[0] else f"{a[0]}:{a[1]}" for a in get_tcp_server_addresses(server)]
+
+
 def scheduler_address(explicit: str | None) -> str | None:
     if explicit:
         return explicit
@@ -86,8 +138,14 @@ def scheduler_address(explicit: str | None) -> str | None:
 
 
 def run_campaign(plan, out_dir, fmu_dir, workers: int | None = None, scheduler: str | None = None,
-                 fresh: bool = False, events: Events | None = None) -> Outcome:
-    """Run every pending run of ``plan`` into ``out_dir``; returns the counts (Ctrl-C: ``interrupted``)."""
+                 fresh: bool = False, events: Events | None = None, dashboard_address: str | None = DASHBOARD,
+                 security=None) -> Outcome:
+    """Run every pending run of ``plan`` into ``out_dir``; returns the counts (Ctrl-C: ``interrupted``).
+
+    ``dashboard_address``: where a LocalCluster's dashboard listens (None: none); ``security``: a
+    ``distributed.Security`` for the connection to ``scheduler`` (None: Dask's configuration).
+    """
+    import dask
     from dask.distributed import Client, KilledWorker, LocalCluster, as_completed
 
     events = events or Events()
@@ -108,14 +166,21 @@ def run_campaign(plan, out_dir, fmu_dir, workers: int | None = None, scheduler: 
     scratch_root = None if address else tempfile.mkdtemp(prefix="auvsync-campaign-")
     try:
         if address:
-            client = Client(address, timeout="30s")
+            client = Client(address, timeout="30s", security=security)
         else:
             n = workers or os.cpu_count() or 1
-            cluster = LocalCluster(n_workers=min(n, len(pending)), threads_per_worker=1, processes=True,
-                                   dashboard_address=":0", silence_logs=logging.ERROR)
+            # without a dashboard the scheduler still starts its HTTP server (/info, /health...): no pages, a free loopback port
+            quiet = dashboard_address is None
+            with dask.config.set({"distributed.scheduler.http.routes": []} if quiet else {}):
+                cluster = LocalCluster(n_workers=min(n, len(pending)), threads_per_worker=1, processes=True, host=LOOPBACK,
+                                       dashboard_address=dashboard_address, worker_dashboard_address=None,
+                                       scheduler_kwargs={"dashboard": False, "dashboard_address": DASHBOARD} if quiet else None,
+                                       silence_logs=logging.ERROR)
             client = Client(cluster)
+            if not quiet:
+                outcome.dashboard_listens = _listening(cluster.scheduler)
         try:
-            outcome.dashboard = client.dashboard_link
+            outcome.dashboard = (client.dashboard_link or None) if address or outcome.dashboard_listens else None
         except Exception:  # no dashboard (bokeh missing)
             outcome.dashboard = None
         outcome.scheduler = client.scheduler.address
