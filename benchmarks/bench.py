@@ -298,7 +298,14 @@ def _worker(argv) -> None:
     print(json.dumps(MEASURES[what](root, *args)), flush=True)
     # Leave without finalising the interpreter: with hundreds of pythonfmu
     # instances loaded, the exit itself now and then aborts ("corrupted
-    # double-linked list", see CoSimulation._free) after the figures are out.
+    # double-linked list", see CoSimulation._free) after the figures are out;
+    # with the extracted FMUs removed (a --before checkout may predate orchestrator.tempdirs).
+    try:
+        from orchestrator.tempdirs import remove_all
+    except ImportError:
+        pass
+    else:
+        remove_all()
     os._exit(0)
 
 
