@@ -11,6 +11,7 @@
     auvsync export-ssp SCENARIO OUT.ssp
     auvsync export-osp SCENARIO DIR
     auvsync campaign run SPEC.toml [--out DIR] [--workers N] [--scheduler ADDRESS] [--fresh]
+                [--dashboard-address HOST:PORT | --no-dashboard] [--tls-ca-file CA --tls-cert CERT [--tls-key KEY]]
     auvsync campaign status DIR
     auvsync campaign report DIR
 

@@ -118,8 +118,9 @@ def test_a_killed_campaign_child_leaves_nothing_either(fmu_dir, tmp_path, monkey
             time.sleep(0.05)
         seen = _extracted(scratch)
         assert all(Path(p).parent.name.startswith(f"auvsync-{task['run_id']}-") for p in seen), seen  # in the run's scratch
-        for child in psutil.Process().children():
-            child.send_signal(signal.SIGKILL)
+        children = [c for c in psutil.Process().children() if "orchestrator.campaign.child" in " ".join(c.cmdline())]
+        assert len(children) == 1, children  # the run's child (not, say, multiprocessing's resource tracker)
+        children[0].send_signal(signal.SIGKILL)
     finally:
         worker.join(timeout=120)
     assert records and records[0]["status"] == "crashed" and records[0]["signal"] == "SIGKILL", records
