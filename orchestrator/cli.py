@@ -11,6 +11,7 @@
     auvsync export-ssp SCENARIO OUT.ssp
     auvsync export-osp SCENARIO DIR
     auvsync campaign run SPEC.toml [--out DIR] [--workers N] [--scheduler ADDRESS] [--fresh]
+                [--dashboard-address HOST:PORT | --no-dashboard] [--tls-ca-file CA --tls-cert CERT [--tls-key KEY]]
     auvsync campaign status DIR
     auvsync campaign report DIR
 
@@ -22,7 +23,6 @@ SIGINT (Ctrl-C) / SIGTERM (results so far written).
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 from pathlib import Path
 
@@ -335,12 +335,12 @@ def entry() -> None:
     segmentation fault in the final garbage collection, after every result
     was written (2 of 30 case1 runs here).  Everything the command writes is
     closed by the time :func:`main` returns, so the process ends there with
-    its exit code.
+    its exit code, once the run's extracted FMUs are removed
+    (:func:`orchestrator.tempdirs.leave`).
     """
-    code = main()
-    sys.stdout.flush()
-    sys.stderr.flush()
-    os._exit(code)
+    from .tempdirs import leave
+
+    leave(main())
 
 
 if __name__ == "__main__":  # pragma: no cover
