@@ -30,6 +30,7 @@ from pathlib import Path
 from xml.etree import ElementTree as ET
 
 from . import PROJECT_VERSION
+from .atomic import atomic_path
 
 SRC = Path(__file__).resolve().parent.parent / "src"
 _BUNDLED = {"auvsync_core": "core", "fmu_support": "support"}
@@ -236,10 +237,11 @@ def build_fmu(spec: FmuSpec, out_dir: Path) -> Path:
         if not built.exists():
             raise BuildError(f"pythonfmu did not write {built.name} (found {sorted(p.name for p in raw.iterdir())})")
         target = out_dir / built.name
-        partial = target.with_suffix(".fmu.part")
         linux_binary = f"binaries/linux64/{spec.model_identifier}.so"
         shim = _compile_shim(tmp)
-        with zipfile.ZipFile(built) as src, zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as dst:
+        # a temporary name of its own beside the target, renamed when whole: two builds into one fmus/ (a job array)
+        # do not write into each other's file, and a loader never sees half an FMU
+        with atomic_path(target) as partial, zipfile.ZipFile(built) as src, zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as dst:
             for item in src.infolist():
                 data = src.read(item)
                 if item.filename == "modelDescription.xml":
@@ -252,7 +254,6 @@ def build_fmu(spec: FmuSpec, out_dir: Path) -> Path:
                     continue
                 item.compress_type = zipfile.ZIP_DEFLATED  # pythonfmu stores; the model description of a large fleet compresses 10x
                 dst.writestr(item, data)
-        os.replace(partial, target)
     return target
 
 

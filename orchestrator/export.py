@@ -30,6 +30,7 @@ from xml.etree import ElementTree as ET
 
 from fmpy import read_model_description
 
+from .atomic import atomic_path
 from .master import Connection
 from .run import fmu_paths, system
 
@@ -187,12 +188,10 @@ def export_ssp(scenario, out_path: Path, fmu_dir: Path) -> Path:
     if problems:
         raise ExportError("the generated SystemStructure.ssd does not validate: " + "; ".join(problems[:5]))
     out_path.parent.mkdir(parents=True, exist_ok=True)
-    partial = out_path.with_suffix(".ssp.part")
-    with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as z:
+    with atomic_path(out_path) as partial, zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as z:  # whole or not at all
         z.writestr("SystemStructure.ssd", xml)
         for fmu in sorted({Path(inst.fmu) for inst in instances}):
             z.write(fmu, f"resources/{fmu.name}")
-    partial.replace(out_path)
     return out_path
 
 

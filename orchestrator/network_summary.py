@@ -19,6 +19,7 @@ import numpy as np
 from auvsync_core.consensus import linear_gain
 from auvsync_core.network import EVENT_LOG_HEADER, event_log_lines
 
+from .atomic import write_text_atomic
 from .network_table import consensus_bounds
 
 #: the synchronisation error counted as settled below this [normalised units]
@@ -50,10 +51,7 @@ def read_event_log(path: Path) -> list:
 def write_event_log(events, path: Path) -> Path:
     """The same CSV as the sync FMU's ``event_log`` (vehicles 1-based)."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    with open(path, "w") as f:
-        f.write(EVENT_LOG_HEADER)
-        f.writelines(event_log_lines(events))
-    return path
+    return write_text_atomic(path, EVENT_LOG_HEADER + "".join(event_log_lines(events)))
 
 
 def network_block(results, series, scenario, events=None) -> dict:

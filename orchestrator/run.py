@@ -16,7 +16,6 @@ Both write the same columns (``<vehicle>.<output>`` for the plant,
 
 from __future__ import annotations
 
-import json
 import math
 import sys
 from dataclasses import dataclass
@@ -28,6 +27,7 @@ from controller_fmu.path_parameters import parameters_from_path
 from sync_fmu.slave import link_capacity
 
 from . import build, network_summary, network_table, sea
+from .atomic import commit, temporary_path, write_json_atomic
 from .faults import RunInterrupted, signal_name
 from .interrupts import stop_on_signals
 from .master import Connection, CoSimulation, CoSimulationError, Instance, Results
@@ -167,12 +167,31 @@ def run_cosim(scenario, fmu_dir, master, stop_time, step_size, progress=None, fm
             raise ValueError(f"--jobs runs the gauss-seidel master only, not {master!r}")
         return run_parallel(scenario, fmus, stop_time, step_size, jobs, progress=progress, sink=sink)
     instances, connections, fixed, signals = system(scenario, fmus)
-    if event_log is not None and is_networked(scenario):
-        instances = [Instance(i.name, i.fmu, {**i.parameters, "event_log": str(event_log)}) if i.name == SYNC else i for i in instances]
-    sim = CoSimulation(instances, connections, fixed, signals=signals)
-    results = sim.run(stop_time, step_size, master, progress=progress, fmu_timeout=fmu_timeout, on_abandon=on_abandon, sink=sink)
-    if event_log is not None and is_networked(scenario):
-        results.network_events = network_summary.read_event_log(event_log)
+    if event_log is None or not is_networked(scenario):
+        sim = CoSimulation(instances, connections, fixed, signals=signals)
+        return sim.run(stop_time, step_size, master, progress=progress, fmu_timeout=fmu_timeout, on_abandon=on_abandon, sink=sink)
+    # the sync FMU appends to a temporary file beside the log, renamed to it when the run ends (however it ends:
+    # the events up to a failure are kept, as the rows are); a reader never sees a log still being written
+    partial = temporary_path(event_log)
+    instances = [Instance(i.name, i.fmu, {**i.parameters, "event_log": str(partial)}) if i.name == SYNC else i for i in instances]
+
+    def finish_log():  # (empty: the sync FMU was never initialised, there is no log)
+        if partial.exists() and partial.stat().st_size:
+            commit(partial, event_log)
+        else:
+            partial.unlink(missing_ok=True)
+
+    def abandon(err):  # the watchdog's last resort: the process ends right after this
+        finish_log()
+        on_abandon(err)
+
+    try:
+        sim = CoSimulation(instances, connections, fixed, signals=signals)
+        results = sim.run(stop_time, step_size, master, progress=progress, fmu_timeout=fmu_timeout,
+                          on_abandon=None if on_abandon is None else abandon, sink=sink)
+    finally:
+        finish_log()
+    results.network_events = network_summary.read_event_log(event_log)
     return results
 
 
@@ -353,8 +372,7 @@ def write_summary(summary: dict, out_dir: Path) -> Path:
             return [clean(v) for v in x]
         return x
 
-    path.write_text(json.dumps(clean(summary), indent=2) + "\n")
-    return path
+    return write_json_atomic(path, clean(summary), indent=2)  # a crash or a reader never sees half a summary
 
 
 def run_scenario(scenario, settings: RunSettings, out_dir: Path, fmu_dir: Path, progress=None, results_csv: bool = True):

@@ -79,6 +79,18 @@ def test_toml_writer_keeps_floats_exact_and_quotes_odd_keys():
     assert math.copysign(1.0, again["a"]["z"]) == -1.0 and isinstance(again["a"]["n"], int)
 
 
+def test_toml_writer_writes_characters_beyond_the_bmp_and_escapes_what_toml_needs():
+    """An emoji broke every campaign run: JSON's surrogate-pair escapes (\\ud83d\\udc1f) are not valid TOML (issue 19)."""
+    text = "AUV \U0001F41F in \u00e9t\u00e9, \U0001D6FC\u2192\U0010FFFF; \"q\" \\ \x00\x1f\x7f\t\n end"
+    data = {"description": text, "vehicles": [{"name": "\U0001F6A4"}], "t": {"\U0001F41F key": 1}}
+    written = dumps(data)
+    assert "\U0001F41F" in written and "\\ud83d" not in written.lower()  # the character itself, as UTF-8
+    assert tomllib.loads(written) == data
+    scenario = tomllib.loads((resources.files("orchestrator") / "scenarios" / "line.toml").read_text())
+    scenario["description"] = text
+    assert parse_scenario(tomllib.loads(dumps(scenario)), "line").description == text
+
+
 # --- specs and designs --------------------------------------------------------------------------------------------------
 
 def test_grid_design_is_the_product_times_repetitions_with_one_seed_per_run():
@@ -204,7 +216,8 @@ def test_bad_specs_exit_2_naming_the_entry_before_any_run(body, message, tmp_pat
     ({"scenario": "case1", "engine": "fast"}, "campaign.engine: unknown value 'fast'"),
     ({"scenario": "case1", "test_crash_runs": [99]}, r"campaign.test_crash_runs\[0\]: run 99 does not exist"),
 ])
-def test_bad_campaign_tables_name_the_field(campaign, message):
+def test_bad_campaign_tables_name_the_field(campaign, message, monkeypatch, tmp_path):
+    monkeypatch.setenv("AUVSYNC_TEST_HOOKS", str(tmp_path))  # (the test-only fields are read)
     with pytest.raises(CampaignError, match=message):
         make_plan(parse_spec({"campaign": campaign, "parameters": {"gains.k1": [1.0]}}))
 
@@ -232,3 +245,107 @@ def test_the_scheduler_address_comes_from_the_option_then_dasks_config(monkeypat
         assert scheduler_address(None) is None
     finally:
         dask.config.refresh()
+
+
+# --- the campaign folder: --fresh deletes only what a campaign wrote (issue 19) -----------------------------------------
+
+def _snapshot(root) -> dict:
+    """Every file under ``root`` (relative path -> bytes)."""
+    from pathlib import Path
+
+    return {str(p.relative_to(root)): p.read_bytes() for p in Path(root).rglob("*") if p.is_file()}
+
+
+def _someone_elses_folder(folder):
+    """What a user keeps in a folder of their own: files with the names a campaign writes, and others."""
+    (folder / "figures").mkdir(parents=True)
+    (folder / "figures" / "final.sync_error_abs_max.png").write_bytes(b"\x89PNG my own figure")
+    (folder / "summary.md").write_text("# my notes\n")
+    (folder / "records").mkdir()
+    (folder / "records" / "lab-notebook.txt").write_text("day 1: calibrated the DVL\n")
+    (folder / "records" / "r000000.json").write_text('{"my": "record"}\n')
+    (folder / "design.json").write_text("{}\n")
+
+
+@pytest.mark.parametrize("manifest", [None, '{"name": "my-package", "version": "1.0.0"}\n', "not json at all"])
+def test_fresh_refuses_a_folder_that_is_not_a_campaigns_and_deletes_nothing(manifest, tmp_path, fmu_dir, capsys):
+    folder = tmp_path / "mine"
+    _someone_elses_folder(folder)
+    if manifest is not None:
+        (folder / "manifest.json").write_text(manifest)
+    before = _snapshot(folder)
+    spec_file = tmp_path / "spec.toml"
+    spec_file.write_text('[campaign]\nscenario = "line"\nstop_time = 1.0\n')
+    for fresh in (["--fresh"], []):
+        code = main(["campaign", "run", str(spec_file), "--out", str(folder), "--fmus", str(fmu_dir), "--quiet", *fresh])
+        err = capsys.readouterr().err
+        assert code == 2, err  # with --fresh or without: a campaign neither clears nor writes into someone's folder
+        assert err.count("auvsync: error:") == 1 and f"{folder}: not a campaign folder" in err and "nothing was deleted" in err, err
+        assert _snapshot(folder) == before  # nothing deleted, nothing changed, nothing added
+    assert "records/lab-notebook.txt" in before and "figures/final.sync_error_abs_max.png" in before
+
+
+def test_fresh_on_a_campaign_deletes_only_the_campaigns_files(tmp_path):
+    from orchestrator.campaign.records import CampaignDir
+    from orchestrator.campaign.report import write_report
+
+    plan = make_plan(spec({"gains.k1": [1.0, 2.0]}, engine="reference"))
+    store = CampaignDir(tmp_path / "c")
+    store.prepare(plan, {"AuvsyncVehicle.fmu": "0" * 64})
+    for k, run in enumerate(plan.runs):
+        store.write_record({"run_id": run.run_id, "status": "ok", "metrics": {m: 0.1 * (k + 1) for m in plan.metrics}})
+    ours = {p.name for p in write_report(store.path)}
+    assert {"results.parquet", "failures.csv", "summary.md", "final.sync_error_abs_max.png"} <= ours
+    (store.records_dir / ".r000001.json.k2j4x9.tmp").write_text("half a record of a killed campaign")
+    theirs = {"records/lab-notebook.txt": b"notes", "records/notes.json": b"{}", "records/r1.json.bak": b"old",
+              "figures/my-plot.png": b"png", "lab-notebook.txt": b"more notes", "extra/r000000.json": b"{}"}
+    for name, data in theirs.items():
+        (store.path / name).parent.mkdir(exist_ok=True)
+        (store.path / name).write_bytes(data)
+    before = _snapshot(store.path)
+    assert {"records/r000000.json", "records/r000001.json", "manifest.json", "design.json"} <= set(before)
+
+    other = make_plan(spec({"gains.k1": [3.0]}, engine="reference"))  # another spec: --fresh starts over
+    store.prepare(other, {"AuvsyncVehicle.fmu": "1" * 64}, fresh=True)
+    after = _snapshot(store.path)
+    assert {name: after.get(name) for name in theirs} == theirs  # every file of someone else's is there, unchanged
+    assert set(after) == set(theirs) | {"manifest.json", "design.json"}  # and of ours only the new campaign's
+    assert json.loads(after["manifest.json"])["spec_hash"] == other.spec_hash and store.records() == {}
+    # with every file of ours gone, the campaign's folders go too (only when empty)
+    for name in theirs:
+        (store.path / name).unlink()
+    store.clear()
+    assert sorted(p.name for p in store.path.iterdir()) == ["extra"]
+
+
+# --- test hooks: out of reach of a spec in a normal run (issue 19) ------------------------------------------------------
+
+@pytest.mark.parametrize("field", ["test_crash_runs", "test_hang_runs", "test_lost_worker_runs"])
+def test_a_spec_cannot_switch_on_a_test_hook(field, tmp_path, monkeypatch, capsys):
+    monkeypatch.delenv("AUVSYNC_TEST_HOOKS", raising=False)
+    path = tmp_path / "hook.toml"
+    path.write_text(f'[campaign]\nscenario = "case1"\nstop_time = 5.0\n{field} = [0]\n')
+    out = tmp_path / "out"
+    assert main(["campaign", "run", str(path), "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert f"auvsync: error: campaign.{field}: a test-only field, refused" in err and "AUVSYNC_TEST_HOOKS" in err, err
+    assert not out.exists()
+    monkeypatch.setenv("AUVSYNC_TEST_HOOKS", str(tmp_path / "no such folder"))  # set, but to no folder: still refused
+    with pytest.raises(CampaignError, match=f"campaign.{field}: a test-only field"):
+        parse_spec({"campaign": {"scenario": "case1", field: [0]}})
+    monkeypatch.setenv("AUVSYNC_TEST_HOOKS", str(tmp_path))
+    assert getattr(parse_spec({"campaign": {"scenario": "case1", field: [0]}}), field) == (0,)
+
+
+def test_a_worker_of_a_normal_run_refuses_a_task_with_a_test_hook(tmp_path, monkeypatch):
+    from orchestrator.campaign.execute import execute_run
+    from orchestrator.campaign.runner import task_for
+
+    monkeypatch.setenv("AUVSYNC_TEST_HOOKS", str(tmp_path))
+    plan = make_plan(parse_spec({"campaign": {"scenario": "line", "engine": "reference", "test_lost_worker_runs": [0]}}))
+    task = task_for(plan, plan.runs[0], tmp_path, fmus={})
+    assert task["test_hook"] == "lose-worker-once"
+    monkeypatch.delenv("AUVSYNC_TEST_HOOKS")  # a worker without the tests' variable
+    record = execute_run(task)
+    assert record["status"] == "failed" and "test hook 'lose-worker-once' refused" in record["error"]
+    assert record["returncode"] is None and list(tmp_path.iterdir()) == []  # no child started, no marker written

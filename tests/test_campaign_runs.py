@@ -151,12 +151,28 @@ def test_a_real_scheduler_and_two_workers_give_identical_metrics(grid_campaign, 
     assert remote["worker"].nunique() == 2 and remote["worker"].str.startswith("tcp://127.0.0.1:").all()  # both workers ran some
 
 
+def _hooks(tmp_path) -> dict:
+    """The environment that enables the spec's test-only fields, with a private folder for their markers."""
+    folder = tmp_path / "hooks"
+    folder.mkdir()
+    return {"AUVSYNC_TEST_HOOKS": str(folder)}
+
+
+def _spec_hash(spec: Path, hooks: dict) -> str:
+    from orchestrator.campaign.design import make_plan
+    from orchestrator.campaign.spec import load_spec
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("AUVSYNC_TEST_HOOKS", hooks["AUVSYNC_TEST_HOOKS"])
+        return make_plan(load_spec(spec)).spec_hash
+
+
 def test_a_crash_and_a_hang_are_records_and_every_other_run_completes(fmu_dir, tmp_path):
     spec = _write(tmp_path, "faulty.toml", GRID.replace("timeout_s = 120", "timeout_s = 8\ntest_crash_runs = [1]\ntest_hang_runs = [2]")
                   .replace('"vehicles[*].u0" = { range = [1.0, 3.0], num = 4 }\n', "").replace('"vehicles[0].x0" = { uniform = [-1.0, 1.0] }\n', ""))
     out = tmp_path / "faulty"
     start = time.monotonic()
-    assert cli(["campaign", "run", str(spec), "--out", str(out), "--workers", "2", "--fmus", str(fmu_dir), "--quiet"]) == 0
+    assert cli(["campaign", "run", str(spec), "--out", str(out), "--workers", "2", "--fmus", str(fmu_dir), "--quiet"], env=_hooks(tmp_path)) == 0
     took = time.monotonic() - start
     records = CampaignDir(out).records()
     assert [records[f"r{i:06d}"]["status"] for i in range(4)] == ["ok", "crashed", "timeout", "ok"]
@@ -253,21 +269,15 @@ def test_runs_refuse_fmus_that_are_not_the_campaigns_instead_of_building_them(fm
 def test_a_lost_worker_is_retried_and_its_run_completes(fmu_dir, tmp_path):
     import tempfile
 
-    from orchestrator.campaign.design import make_plan
-    from orchestrator.campaign.spec import load_spec
-
     only_k1 = (GRID.replace('"vehicles[*].u0" = { range = [1.0, 3.0], num = 4 }\n', "")
                .replace('"vehicles[0].x0" = { uniform = [-1.0, 1.0] }\n', "").replace("seed = 11", f"seed = {os.getpid()}"))
     spec = _write(tmp_path, "lost.toml", only_k1.replace("timeout_s = 120", "timeout_s = 120\ntest_lost_worker_runs = [1]"))
-    marker = Path(tempfile.gettempdir()) / f"auvsync-test-lost-{make_plan(load_spec(spec)).spec_hash[:16]}-r000001"
-    marker.unlink(missing_ok=True)
+    hooks = _hooks(tmp_path)
+    marker = tmp_path / "hooks" / f"lost-{_spec_hash(spec, hooks)[:16]}-r000001"
     out = tmp_path / "lost"
     scratch_before = set(Path(tempfile.gettempdir()).glob("auvsync-campaign-*"))
-    try:
-        assert cli(["campaign", "run", str(spec), "--out", str(out), "--workers", "2", "--fmus", str(fmu_dir), "--quiet"]) == 0
-        assert marker.exists()  # the first attempt of run 1 killed its worker
-    finally:
-        marker.unlink(missing_ok=True)
+    assert cli(["campaign", "run", str(spec), "--out", str(out), "--workers", "2", "--fmus", str(fmu_dir), "--quiet"], env=hooks) == 0
+    assert marker.exists()  # the first attempt of run 1 killed its worker (the marker is in the tests' private folder)
     records = CampaignDir(out).records()
     assert [records[f"r{i:06d}"]["status"] for i in range(4)] == ["ok"] * 4
     assert records["r000001"]["metrics"]["final.sync_error_abs_max"] > 0
@@ -305,26 +315,34 @@ def test_run_without_results_csv_writes_the_same_summary(fmu_dir, tmp_path):
 
 
 def test_a_run_whose_worker_dask_gives_up_on_is_lost_and_runs_again_on_resume(fmu_dir, tmp_path):
-    import tempfile
-
-    from orchestrator.campaign.design import make_plan
-    from orchestrator.campaign.spec import load_spec
-
     only_k1 = (GRID.replace('"vehicles[*].u0" = { range = [1.0, 3.0], num = 4 }\n', "")
                .replace('"vehicles[0].x0" = { uniform = [-1.0, 1.0] }\n', "").replace("seed = 11", f"seed = {os.getpid() + 1}"))
     spec = _write(tmp_path, "lost.toml", only_k1.replace("timeout_s = 120", "timeout_s = 120\ntest_lost_worker_runs = [2]"))
-    marker = Path(tempfile.gettempdir()) / f"auvsync-test-lost-{make_plan(load_spec(spec)).spec_hash[:16]}-r000002"
-    marker.unlink(missing_ok=True)
+    hooks = _hooks(tmp_path)
     out = tmp_path / "lost"
     args = ["campaign", "run", str(spec), "--out", str(out), "--workers", "2", "--fmus", str(fmu_dir), "--quiet"]
-    try:
-        # no retries: the scheduler gives up on a task at its first lost worker
-        assert cli(args, env={"DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES": "0"}) == 1
-        records = CampaignDir(out).records()
-        assert [records[f"r{i:06d}"]["status"] for i in range(4)] == ["ok", "ok", "lost", "ok"]
-        assert "worker lost" in records["r000002"]["error"]
-        assert cli(args) == 0  # `lost` is not final: the resume runs it again (now without the hook's kill)
-    finally:
-        marker.unlink(missing_ok=True)
+    # no retries: the scheduler gives up on a task at its first lost worker
+    assert cli(args, env={**hooks, "DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES": "0"}) == 1
+    records = CampaignDir(out).records()
+    assert [records[f"r{i:06d}"]["status"] for i in range(4)] == ["ok", "ok", "lost", "ok"]
+    assert "worker lost" in records["r000002"]["error"]
+    assert [p.name for p in (tmp_path / "hooks").iterdir()] == [f"lost-{_spec_hash(spec, hooks)[:16]}-r000002"]
+    assert cli(args, env=hooks) == 0  # `lost` is not final: the resume runs it again (now without the hook's kill)
     records = CampaignDir(out).records()
     assert [records[f"r{i:06d}"]["status"] for i in range(4)] == ["ok"] * 4
+
+
+def test_a_scenario_with_an_emoji_runs_in_a_campaign(fmu_dir, tmp_path):
+    """Each run's scenario is written back as TOML; an emoji in it used to fail every run (JSON escapes, issue 19)."""
+    text = (resources.files("orchestrator") / "scenarios" / "line.toml").read_text()
+    description = "straight line \U0001F41F\U0001F6A4, \u00e9t\u00e9"
+    scenario = _write(tmp_path, "emoji.toml", f"description = {json.dumps(description, ensure_ascii=False)}\n"
+                      + "\n".join(line for line in text.splitlines() if not line.startswith("description")) + "\n")
+    assert tomllib.loads(scenario.read_text(encoding="utf-8"))["description"] == description
+    spec = _write(tmp_path, "emoji-campaign.toml", '[campaign]\nscenario = "emoji.toml"\nstop_time = 2.0\ntimeout_s = 120\n'
+                  '[parameters]\n"gains.k1" = [1.0, 2.0]\n[metrics]\nnames = ["final.cross_track_abs_max"]\n')
+    out = tmp_path / "emoji"
+    assert cli(["campaign", "run", str(spec), "--out", str(out), "--workers", "1", "--fmus", str(fmu_dir), "--quiet"]) == 0
+    records = CampaignDir(out).records()
+    assert [records[f"r{i:06d}"]["status"] for i in range(2)] == ["ok", "ok"], records
+    assert all(math.isfinite(r["metrics"]["final.cross_track_abs_max"]) for r in records.values())

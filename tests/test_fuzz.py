@@ -9,7 +9,8 @@ at the byte level: flipped, inserted and dropped bytes, random binary, bad
 UTF-8, truncation.  Each file goes through ``auvsync check`` in-process
 (``orchestrator.cli.main``); a share of them through ``export-ssp`` and,
 with horizons of a few steps, ``auvsync run``; a handful through a real
-``auvsync`` subprocess.
+``auvsync`` subprocess.  The TOML writer of the campaigns (each run's
+scenario file) must give back what ``tomllib`` read, emoji included.
 
 Every rejection must name its field - the path before the first ': ' must
 lead into the document (``vehicles[2].path.R``; its last part may be the
@@ -325,6 +326,42 @@ def test_run_fuzzed_scenarios_for_a_few_steps(doc, steps, tmp_path_factory, fmu_
     _judge(code, out, err, data, allowed=(0, 1, 2))
     if code == 1:
         assert "run failed" in err and (path.parent / "out" / "summary.json").exists()
+
+
+BEYOND_BMP = st.characters(min_codepoint=0x10000, max_codepoint=0x10FFFF, exclude_categories=("Cs",))
+
+
+def _same(a, b) -> bool:
+    """Equal documents, a NaN equal to a NaN (what a round trip through TOML keeps)."""
+    if isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b):
+        return True
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(_same(a[k], b[k]) for k in a)
+    if isinstance(a, list) and isinstance(b, list):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b))
+    return type(a) is type(b) and a == b
+
+
+@settings(max_examples=max(1, int(150 * SCALE)), **COMMON)
+@given(doc=st.one_of(mutated(), documents()), text=st.text(min_size=1, max_size=12),
+       emoji=st.text(alphabet=BEYOND_BMP, min_size=1, max_size=4))
+def test_the_campaign_writer_round_trips_what_tomllib_reads(doc, text, emoji):
+    """Each campaign run's scenario is written back as TOML (orchestrator.campaign.toml_write) and read by the run.
+
+    Whatever ``tomllib`` read from a scenario file must come back the same,
+    characters beyond the Basic Multilingual Plane (emoji) included: written
+    as JSON escapes they are surrogate pairs, not valid TOML, and every run
+    of such a campaign failed (issue 19).
+    """
+    from orchestrator.campaign.toml_write import dumps
+
+    doc = tomllib.loads(_toml(doc).decode())  # what a scenario file gives the campaign
+    doc["description"] = text[: len(text) // 2] + emoji + text[len(text) // 2:]
+    if isinstance(doc.get("vehicles"), list) and doc["vehicles"] and isinstance(doc["vehicles"][0], dict):
+        doc["vehicles"][0][emoji] = emoji  # in a key too (the scenario rejects it by name; the writer must keep it)
+    written = dumps(doc)
+    assert _same(tomllib.loads(written), doc), written
+    event("description beyond the BMP")
 
 
 SUBPROCESS_CASES = [

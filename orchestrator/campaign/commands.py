@@ -90,6 +90,7 @@ def _run(args) -> int:
         return _error(f"--workers must be >= 1, got {args.workers}")
     try:
         import dask.distributed  # noqa: F401
+        import tomli_w  # noqa: F401
         import tqdm  # noqa: F401
     except ImportError as err:
         return _error(f"campaigns need the extra auvsync[campaign] (pip install -e '.[campaign]'): {err}")

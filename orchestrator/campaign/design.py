@@ -30,7 +30,7 @@ import numpy as np
 
 from ..scenario import ScenarioError, builtin_names, parse_scenario
 from .paths import PathError, set_path
-from .spec import DEFAULT_METRICS, FLEET_METRICS, CampaignError, CampaignSpec
+from .spec import DEFAULT_METRICS, FLEET_METRICS, TEST_FIELDS, CampaignError, CampaignSpec
 
 #: Where a run's seed goes in the scenario: (table, key).  A seed is set only
 #: when the scenario has that table (a scenario without packet losses or a
@@ -189,7 +189,7 @@ def make_plan(spec: CampaignSpec) -> Plan:
                 except ScenarioError as err:
                     raise CampaignError(f"{_point_text(k, values)}, repetition {rep}: {err}") from None
             runs.append(Run(index, f"r{index:06d}", k, rep, seeds[index], dict(values), run_data))
-    for key in ("test_crash_runs", "test_hang_runs", "test_lost_worker_runs"):
+    for key in TEST_FIELDS:
         for i, r in enumerate(getattr(spec, key)):
             if r >= n_runs:
                 raise CampaignError(f"campaign.{key}[{i}]: run {r} does not exist; the campaign has {n_runs} runs")

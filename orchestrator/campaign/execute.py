@@ -34,6 +34,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 
 from .paths import PathError, get_path
+from .spec import TEST_HOOKS_ENV, hook_folder
 from .toml_write import dumps
 
 #: lines of the child's stderr kept in a failed run's record
@@ -115,8 +116,12 @@ def execute_run(task: dict) -> dict:
         scenario_file.write_text(dumps(task["scenario"]))
         cmd = [sys.executable, "-m", "orchestrator.campaign.child", "--memory-mb", str(task["memory_mb"])]
         hook = task.get("test_hook")
+        hooks = hook_folder() if hook else None
+        if hook and hooks is None:  # a task that asks for a test hook on a worker of a normal run
+            record.update(status="failed", error=f"test hook {hook!r} refused: {TEST_HOOKS_ENV} names no folder on this worker")
+            return record
         if hook == "lose-worker-once":  # TEST ONLY: the first attempt kills its worker, a retry runs normally
-            marker = Path(tempfile.gettempdir()) / f"auvsync-test-lost-{task['campaign']}-{task['run_id']}"
+            marker = hooks / f"lost-{task['campaign']}-{task['run_id']}"
             hook = None if marker.exists() else "kill-worker"
             marker.touch()
         if hook:

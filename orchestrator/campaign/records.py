@@ -17,15 +17,14 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import platform
-import shutil
-import tempfile
+import re
 from collections import Counter
 from datetime import datetime, timezone
 from importlib import metadata
 from pathlib import Path
 
+from ..atomic import write_json_atomic
 from .spec import CampaignError
 
 FINAL = ("ok", "failed", "crashed", "timeout")
@@ -33,21 +32,9 @@ STATUSES = FINAL + ("lost", "error")
 PACKAGES = ("auvsync", "fmpy", "pythonfmu", "numpy", "scipy", "dask", "distributed", "pyarrow", "pandas")
 #: files `report` writes; `--fresh` removes them with the records
 REPORT_FILES = ("results.parquet", "failures.csv", "summary.md")
-
-
-def write_json_atomic(path: Path, data) -> None:
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w") as f:
-            json.dump(data, f, indent=1, allow_nan=True)
-            f.write("\n")
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+#: a record's file name (the run ids are r000000, r000001, ...) and a temporary one of ours (atomic.py)
+_RECORD = re.compile(r"r[0-9]{6,}\.json\Z")
+_TEMPORARY = re.compile(r"\.(.+)\.[^.]+\.tmp\Z")
 
 
 def file_sha256(path: Path) -> str:
@@ -86,19 +73,55 @@ class CampaignDir:
     def design(self) -> list:
         return json.loads(self.design_path.read_text())
 
-    def clear(self) -> None:
-        """Remove what a campaign wrote here (records, manifest, design, report), nothing else."""
-        if self.records_dir.is_dir():
-            shutil.rmtree(self.records_dir)
-        for name in ("manifest.json", "design.json") + REPORT_FILES:
-            (self.path / name).unlink(missing_ok=True)
+    def ours(self) -> bool:
+        """True when manifest.json is one a campaign wrote (format 1, with a spec hash), not a file of that name."""
+        try:
+            manifest = self.manifest()
+        except (OSError, ValueError):  # unreadable, or not JSON
+            return False
+        return isinstance(manifest, dict) and manifest.get("format") == 1 and isinstance(manifest.get("spec_hash"), str)
+
+    def clear(self) -> list:
+        """Remove what a campaign wrote here, nothing else; returns the paths removed.
+
+        Only in a folder with our manifest (else :class:`CampaignError`, and
+        nothing is removed).  Removed: the manifest, the design, the report
+        files, the figures of the manifest's metrics, and in ``records/`` the
+        record files (``r<index>.json``) and temporary files of ours; a
+        folder (``records/``, ``figures/``) only if that leaves it empty.  A
+        file of anyone else's stays, wherever it is.
+        """
+        if not self.ours():
+            raise CampaignError(f"{self.path}: not a campaign folder (no manifest.json of ours); --fresh deletes only "
+                                "what a campaign wrote, so it refuses here and deletes nothing; choose another --out")
+        metrics = self.manifest().get("metrics") or []
         figures = self.path / "figures"
-        if figures.is_dir():
-            shutil.rmtree(figures)
+        names = {self.path / n for n in ("design.json",) + REPORT_FILES}
+        if _real_folder(figures):
+            names |= {figures / figure_name(m) for m in metrics if isinstance(m, str)}
+        if _real_folder(self.records_dir):
+            names |= {p for p in self.records_dir.iterdir() if _ours_in_records(p.name)}
+        removed = []
+        for path in sorted(names) + [self.manifest_path]:  # the manifest last: a clear cut short can be run again
+            if path.is_file() and not path.is_symlink():
+                path.unlink()
+                removed.append(path)
+        for folder in (self.records_dir, figures):
+            try:
+                folder.rmdir()  # only when empty
+            except OSError:
+                pass
+        return removed
 
     def prepare(self, plan, fmu_hashes: dict, fresh: bool = False) -> None:
         """Start a campaign here, or check that the one here is the same (spec and FMUs)."""
-        if fresh:
+        if self.path.exists() and not self.path.is_dir():
+            raise CampaignError(f"{self.path}: is a file, not a folder; choose another --out")
+        if self.path.is_dir() and not self.ours() and any(self.path.iterdir()):
+            raise CampaignError(f"{self.path}: not a campaign folder (no manifest.json of ours) and not empty: a campaign "
+                                "starts in a new or empty folder, or resumes its own (--fresh deletes only what a campaign "
+                                "wrote, so nothing was deleted here); choose another --out")
+        if fresh and self.exists():
             self.clear()
         if self.exists():
             old = self.manifest()
@@ -147,10 +170,10 @@ class CampaignDir:
         return path
 
     def records(self) -> dict:
-        """run_id -> record, for every record file (temporary files are ignored)."""
+        """run_id -> record, for every record file (temporary and other files are ignored)."""
         out = {}
         if self.records_dir.is_dir():
-            for path in sorted(self.records_dir.glob("r*.json")):
+            for path in sorted(p for p in self.records_dir.iterdir() if _RECORD.match(p.name)):
                 record = json.loads(path.read_text())
                 out[record["run_id"]] = record
         return out
@@ -165,3 +188,19 @@ class CampaignDir:
         done = sum(counts[s] for s in FINAL)
         return {"total": manifest["n_runs"], "done": done, "pending": manifest["n_runs"] - done,
                 **{s: counts[s] for s in STATUSES}, "spec_source": manifest.get("spec_source"), "scenario": manifest.get("scenario_name")}
+
+
+def figure_name(metric: str) -> str:
+    """The file in ``figures/`` that the report plots ``metric`` into."""
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", metric).strip("_") + ".png"
+
+
+def _ours_in_records(name: str) -> bool:
+    """A record file, or a temporary one of ours (``.r000003.json.<random>.tmp``) left by a killed campaign."""
+    tmp = _TEMPORARY.match(name)
+    return bool(_RECORD.match(tmp.group(1) if tmp else name))
+
+
+def _real_folder(path: Path) -> bool:
+    """A folder, not a symbolic link to one (clear never deletes through a link)."""
+    return path.is_dir() and not path.is_symlink()

@@ -15,11 +15,11 @@ from __future__ import annotations
 import csv
 import json
 import math
-import re
 import statistics
 from pathlib import Path
 
-from .records import STATUSES, CampaignDir
+from ..atomic import atomic_path, write_text_atomic
+from .records import STATUSES, CampaignDir, figure_name
 from .spec import CampaignError
 
 BASE_COLUMNS = ("run_id", "index", "point", "repetition", "seed", "status", "error", "signal", "returncode", "elapsed_s", "host", "worker")
@@ -113,10 +113,6 @@ def _summary_md(folder: Path, manifest: dict, cols: dict, params, metrics) -> st
     return "\n".join(lines) + "\n"
 
 
-def _safe(name: str) -> str:
-    return re.sub(r"[^A-Za-z0-9_.-]+", "_", name).strip("_")
-
-
 def _figures(folder: Path, cols: dict, params, metrics) -> list:
     import matplotlib
 
@@ -144,7 +140,7 @@ def _figures(folder: Path, cols: dict, params, metrics) -> list:
             ax.grid(True, alpha=0.3)
         fig.suptitle(f"{m} against each parameter ({len(ok)} ok runs)")
         fig.tight_layout()
-        path = out_dir / f"{_safe(m)}.png"
+        path = out_dir / figure_name(m)
         fig.savefig(path, dpi=90)
         plt.close(fig)
         paths.append(path)
@@ -157,7 +153,10 @@ def write_report(folder) -> list:
     manifest = CampaignDir(folder).manifest()
     cols, params, metrics = table(folder)
     paths = [folder / "results.parquet", folder / "failures.csv", folder / "summary.md"]
-    _write_parquet(cols, paths[0])
-    _write_failures(cols, params, paths[1])
-    paths[2].write_text(_summary_md(folder, manifest, cols, params, metrics))
+    # each written whole or not at all (a neighbour reading them, a report cut short)
+    with atomic_path(paths[0]) as tmp:
+        _write_parquet(cols, tmp)
+    with atomic_path(paths[1]) as tmp:
+        _write_failures(cols, params, tmp)
+    write_text_atomic(paths[2], _summary_md(folder, manifest, cols, params, metrics))
     return paths + _figures(folder, cols, params, metrics)

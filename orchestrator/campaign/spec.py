@@ -24,13 +24,17 @@ Every error is a :class:`CampaignError` naming the entry (``design.n: ...``,
 ``parameters."gains.k1": ...``).  The test-only fields ``test_crash_runs``,
 ``test_hang_runs`` and ``test_lost_worker_runs`` (run indices) make those
 runs' child processes segfault, hang, or kill their worker on the first
-attempt; they exist to test the isolation and are empty by default.
+attempt; they exist to test the isolation and are empty by default.  They
+are refused unless the environment variable ``AUVSYNC_TEST_HOOKS`` names a
+folder (the tests set it to a private temporary one, which also holds the
+lost-worker markers): a spec alone cannot switch them on.
 """
 
 from __future__ import annotations
 
 import difflib
 import math
+import os
 import tomllib
 from dataclasses import dataclass
 from pathlib import Path
@@ -44,8 +48,12 @@ DISTRIBUTIONS = ("uniform", "loguniform", "normal")
 DEFAULT_METRICS = ("final.cross_track_abs_max", "final.along_track_abs_max", "final.heading_error_abs_max", "wall_time_s")
 FLEET_METRICS = ("final.sync_error_abs_max",)
 
-_CAMPAIGN_KEYS = ("scenario", "stop_time", "step_size", "master", "engine", "repetitions", "seed", "timeout_s", "memory_mb",
-                  "test_crash_runs", "test_hang_runs", "test_lost_worker_runs")
+#: the environment variable that enables the test-only fields; its value is a private folder for their markers
+TEST_HOOKS_ENV = "AUVSYNC_TEST_HOOKS"
+TEST_FIELDS = ("test_crash_runs", "test_hang_runs", "test_lost_worker_runs")
+
+_CAMPAIGN_KEYS = ("scenario", "stop_time", "step_size", "master", "engine", "repetitions", "seed", "timeout_s",
+                  "memory_mb") + TEST_FIELDS
 
 
 class CampaignError(ValueError):
@@ -221,8 +229,11 @@ def parse_spec(data: dict, base_dir: Path = Path("."), source: str = "") -> Camp
         kw["seed"] = _integer("campaign.seed", c["seed"], minimum=0)
     if "memory_mb" in c:
         kw["memory_mb"] = _integer("campaign.memory_mb", c["memory_mb"], minimum=64)
-    for key in ("test_crash_runs", "test_hang_runs", "test_lost_worker_runs"):
+    for key in TEST_FIELDS:
         if key in c:
+            if not hook_folder():
+                raise CampaignError(f"campaign.{key}: a test-only field, refused outside the test suite (which enables it "
+                                    f"with the environment variable {TEST_HOOKS_ENV}); remove it from the spec")
             runs = c[key]
             if not isinstance(runs, list):
                 raise CampaignError(f"campaign.{key}: must be a list of run indices, got {runs!r}")
@@ -283,3 +294,9 @@ def load_spec(path) -> CampaignSpec:
     except tomllib.TOMLDecodeError as err:
         raise CampaignError(f"{path}: not valid TOML: {err}") from None
     return parse_spec(data, path.parent, str(path.resolve()))
+
+
+def hook_folder() -> Path | None:
+    """The folder named by ``AUVSYNC_TEST_HOOKS`` when it is one (the test hooks are on), else None."""
+    value = os.environ.get(TEST_HOOKS_ENV)
+    return Path(value) if value and Path(value).is_dir() else None

@@ -1,0 +1,175 @@
+"""Files a crash or a neighbour cannot damage (issue 19): whole or not at all, unique temporary names, the umask's mode.
+
+Every file a reader may open while we write it (summary.json, network_events.csv,
+the campaign's records, manifest and report, the FMUs and SSP archives) goes
+through orchestrator.atomic: a temporary file of its own beside the target,
+renamed over it when whole.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import stat
+import zipfile
+from contextlib import contextmanager
+from pathlib import Path
+
+import pytest
+
+from orchestrator import atomic
+
+
+@contextmanager
+def _umask(mask):
+    old = os.umask(mask)
+    try:
+        yield
+    finally:
+        os.umask(old)
+
+
+def _mode(path) -> int:
+    return stat.S_IMODE(os.stat(path).st_mode)
+
+
+def _renames(monkeypatch) -> list:
+    """Record every os.replace (source, target) from here on (and still do it)."""
+    seen = []
+    real = os.replace
+
+    def replace(src, dst, *args, **kwargs):
+        seen.append((Path(src), Path(dst)))
+        return real(src, dst, *args, **kwargs)
+
+    monkeypatch.setattr(os, "replace", replace)
+    return seen
+
+
+def _renamed_into(seen, path: Path) -> bool:
+    """``path`` was written by a rename from a hidden temporary file of its own folder."""
+    return any(dst == path and src.parent == path.parent and src.name.startswith(f".{path.name}.") and src.name.endswith(".tmp")
+               for src, dst in seen)
+
+
+def test_a_write_cut_short_leaves_the_old_file_and_no_temporary_file(tmp_path, monkeypatch):
+    target = tmp_path / "summary.json"
+    atomic.write_json_atomic(target, {"status": "old"})
+
+    def disk_full(fd):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(os, "fsync", disk_full)  # the new content is written to the temporary file, then this fails
+    with pytest.raises(OSError, match="No space left"):
+        atomic.write_json_atomic(target, {"status": "new", "data": list(range(10_000))})
+    with pytest.raises(OSError, match="No space left"):
+        atomic.write_text_atomic(tmp_path / "summary.md", "never written")
+    assert json.loads(target.read_text()) == {"status": "old"}
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["summary.json"]  # no half-written or temporary file
+
+
+@pytest.mark.parametrize("mask, mode", [(0o022, 0o644), (0o027, 0o640), (0o002, 0o664), (0o077, 0o600)])
+def test_files_get_the_mode_of_the_umask_not_mkstemps_0600(mask, mode, tmp_path):
+    with _umask(mask):
+        assert atomic.umask() == mask and os.umask(mask) == mask  # read without changing it
+        path = atomic.write_text_atomic(tmp_path / "f.csv", "a,b\n")
+        with atomic.atomic_path(tmp_path / "g.zip") as tmp:
+            assert _mode(tmp) == 0o600  # (mkstemp's)
+            tmp.write_bytes(b"zip")
+    assert _mode(path) == _mode(tmp_path / "g.zip") == mode
+
+
+def test_two_writers_of_one_file_get_temporary_files_of_their_own(tmp_path):
+    target = tmp_path / "AuvsyncVehicle.fmu"
+    with atomic.atomic_path(target) as first, atomic.atomic_path(target) as second:
+        assert first != second and first.parent == second.parent == tmp_path
+        first.write_bytes(b"first")
+        second.write_bytes(b"second")
+    assert target.read_bytes() == b"first"  # the last rename wins, with a whole file
+    assert [p.name for p in tmp_path.iterdir()] == [target.name]
+
+
+def test_campaign_records_manifest_and_report_are_renamed_into_place_group_readable(tmp_path, monkeypatch):
+    from orchestrator.campaign.design import make_plan
+    from orchestrator.campaign.records import CampaignDir
+    from orchestrator.campaign.report import write_report
+    from orchestrator.campaign.spec import parse_spec
+
+    plan = make_plan(parse_spec({"campaign": {"scenario": "line", "engine": "reference"}, "parameters": {"gains.k1": [1.0, 2.0]}}))
+    seen = _renames(monkeypatch)
+    with _umask(0o022):
+        store = CampaignDir(tmp_path / "c")
+        store.prepare(plan, {})
+        record = store.write_record({"run_id": "r000000", "status": "failed", "error": "x", "metrics": {}})
+        written = [store.manifest_path, store.design_path, record] + [p for p in write_report(store.path) if p.suffix != ".png"]
+    assert [p.name for p in written] == ["manifest.json", "design.json", "r000000.json", "results.parquet", "failures.csv", "summary.md"]
+    for path in written:
+        assert _renamed_into(seen, path), path
+        assert _mode(path) == 0o644, (path, oct(_mode(path)))  # a group (and others) can read them, as the umask says
+    assert not [p for p in store.path.rglob(".*.tmp")]
+
+
+def test_a_run_renames_its_summary_and_its_event_log_into_place(tmp_path, fmu_dir, monkeypatch, capsys):
+    from orchestrator.cli import main
+
+    seen = _renames(monkeypatch)
+    for engine in ("cosim", "reference"):
+        out = tmp_path / engine
+        with _umask(0o022):
+            assert main(["run", "case1_acoustic", "--engine", engine, "--stop-time", "12", "--out", str(out), "--fmus", str(fmu_dir),
+                         "--quiet", "--no-results-csv"]) == 0
+        for name in ("summary.json", "network_events.csv"):
+            assert _renamed_into(seen, out / name), (engine, name, seen)
+            assert _mode(out / name) == 0o644
+        log = (out / "network_events.csv").read_text().splitlines()
+        sent = sum(line.split(",")[1] == "sent" for line in log[1:])
+        assert log[0] == "time,event,sender,receiver,stamp" and sent == 3  # (the TDMA slots in [0, 12))
+        assert json.loads((out / "summary.json").read_text())["network"]["transmissions_total"] == sent
+        assert sorted(p.name for p in out.iterdir()) == ["network_events.csv", "summary.json"]  # no temporary file left
+    capsys.readouterr()
+
+
+def test_two_exports_into_one_archive_do_not_write_into_each_others_file(tmp_path, fmu_dir, monkeypatch):
+    """Two runs of a job array exporting (or building) into one folder at once: before, both wrote `<name>.ssp.part`."""
+    from orchestrator import export
+    from orchestrator.scenario import load_scenario
+
+    scenario = load_scenario("case1")
+    target = tmp_path / "case1.ssp"
+    real = zipfile.ZipFile.write
+    calls = []
+
+    def write(self, *args, **kwargs):  # the first export, half-way, lets a second one run to the end
+        calls.append(args[0])
+        if len(calls) == 1:
+            export.export_ssp(scenario, target, fmu_dir)
+        return real(self, *args, **kwargs)
+
+    monkeypatch.setattr(zipfile.ZipFile, "write", write)
+    assert export.export_ssp(scenario, target, fmu_dir) == target
+    with zipfile.ZipFile(target) as z:
+        assert z.testzip() is None
+        assert sorted(z.namelist()) == ["SystemStructure.ssd", "resources/AuvsyncController.fmu", "resources/AuvsyncSync4.fmu",
+                                        "resources/AuvsyncVehicle.fmu"]
+    assert [p.name for p in tmp_path.iterdir()] == ["case1.ssp"]
+
+
+def test_two_builds_into_one_fmus_folder_do_not_write_into_each_others_file(tmp_path, monkeypatch):
+    from orchestrator import build
+
+    spec = build.SPECS["controller"]
+    real = build._entry
+    calls = []
+
+    def entry(name, mode):  # the first build, half-way through writing its archive, lets a second one build to the end
+        calls.append(name)
+        if len(calls) == 1:
+            build.build_fmu(spec, tmp_path)
+        return real(name, mode)
+
+    monkeypatch.setattr(build, "_entry", entry)
+    fmu = build.build_fmu(spec, tmp_path)
+    assert len(calls) >= 2 and [p.name for p in tmp_path.iterdir()] == [fmu.name]  # one whole FMU, no temporary file
+    with zipfile.ZipFile(fmu) as z:
+        assert z.testzip() is None and f"binaries/linux64/{spec.model_identifier}.shim.cfg" in z.namelist()
+    assert build.is_current(spec, fmu)
