@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from orchestrator import cli
-from orchestrator.archive import ArchiveError, check_archive, extract_fmu, safe_extract
+from orchestrator.archive import MAX_BYTES, ArchiveError, check_archive, extract_fmu, safe_extract
 from orchestrator.master import CoSimulation, Instance
 
 
@@ -108,6 +108,95 @@ def test_duplicate_and_case_colliding_members_are_refused(tmp_path):
         archive = _zip(tmp_path / "dup.fmu", [("a/B.txt", b"1"), ("a/b.txt", b"2")])
     with pytest.raises(ArchiveError, match="land on the same path"):
         safe_extract(archive, tmp_path / "dest")
+
+
+@pytest.mark.parametrize("members, why", [
+    (["a/b", "a//b"], "'a/b' and 'a//b' land on the same path"),
+    (["a/b", "a/./b"], "'a/b' and 'a/./b' land on the same path"),
+    (["./c", "c"], "'./c' and 'c' land on the same path"),
+    (["resources/A.txt", "RESOURCES/a.TXT"], "land on the same path"),
+    (["d", "d/e"], "member 'd' is a file, but member 'd/e' needs a folder there"),
+    (["d/e", "d"], "member 'd' is a file, but member 'd/e' needs a folder there"),
+    (["x/D", "x/d/e/f"], "member 'x/D' is a file, but member 'x/d/e/f' needs a folder there"),
+    (["./", "m"], "names the extraction folder itself"),
+])
+def test_members_that_collide_are_refused_before_anything_is_written(tmp_path, members, why):
+    """Before, `a//b` and a file `d` beside `d/e` passed the check and failed half-way through the extraction ("written twice")."""
+    archive = _zip(tmp_path / "clash.fmu", [("modelDescription.xml", b"<x/>")] + [(name, b"data") for name in members])
+    with pytest.raises(ArchiveError, match=why):
+        check_archive(archive)
+    dest = tmp_path / "dest"
+    with pytest.raises(ArchiveError, match=why):
+        safe_extract(archive, dest)
+    assert not dest.exists()  # refused before the folder was even made
+
+
+def test_a_folder_member_and_files_in_it_are_fine(tmp_path):
+    archive = _zip(tmp_path / "ok.fmu", [("resources/", b""), ("resources/a.txt", b"1"), ("resources/sub/b.txt", b"2")])
+    dest = safe_extract(archive, tmp_path / "dest")
+    assert (dest / "resources" / "sub" / "b.txt").read_bytes() == b"2"
+
+
+def _bomb(path: Path, size: int) -> Path:
+    """An FMU-looking archive with one member of ``size`` zero bytes (deflate: about 1030:1)."""
+    return _zip(path, [("modelDescription.xml", b"<x/>"), ("resources/zeros", b"\0" * size)])
+
+
+def test_a_member_that_expands_more_than_the_ratio_limit_is_refused(tmp_path, monkeypatch):
+    """The issue's 306 KB member expanding to 300 MB (1028:1) passed the 2 GiB limit; here at 1/15 of the scale."""
+    monkeypatch.delenv("AUVSYNC_ARCHIVE_MAX_RATIO", raising=False)
+    monkeypatch.delenv("AUVSYNC_ARCHIVE_MAX_MB", raising=False)
+    archive = _bomb(tmp_path / "bomb.fmu", 20_000_000)
+    with zipfile.ZipFile(archive) as z:
+        info = z.getinfo("resources/zeros")
+    assert 900 < info.file_size / info.compress_size < 1100 and info.file_size < MAX_BYTES  # within the size limit
+    with pytest.raises(ArchiveError, match=r"member 'resources/zeros' expands \d+ bytes to 20000000 \(\d+:1\), more than the limit of 100:1"):
+        safe_extract(archive, tmp_path / "dest")
+    assert not (tmp_path / "dest").exists()
+    # a small member may compress as well as it likes (it cannot fill a disk): 1 MiB is the grace
+    small = _bomb(tmp_path / "small.fmu", 1_000_000)
+    assert (safe_extract(small, tmp_path / "small") / "resources" / "zeros").stat().st_size == 1_000_000
+    # the limit is configurable, per call or for every extraction
+    assert safe_extract(archive, tmp_path / "allowed", max_ratio=2000).is_dir()
+    monkeypatch.setenv("AUVSYNC_ARCHIVE_MAX_RATIO", "2000")
+    assert check_archive(archive)
+    monkeypatch.setenv("AUVSYNC_ARCHIVE_MAX_RATIO", "lots")
+    with pytest.raises(ArchiveError, match="AUVSYNC_ARCHIVE_MAX_RATIO='lots': must be a number > 0"):
+        check_archive(archive)
+
+
+def test_the_whole_archive_may_not_expand_more_than_the_ratio_limit(tmp_path):
+    """Many members, each below the grace, together 80 MB from ~80 KB (as an archive of overlapping members would)."""
+    archive = _zip(tmp_path / "many.fmu", [(f"resources/z{i}", b"\0" * 1_000_000) for i in range(80)])
+    with pytest.raises(ArchiveError, match=r"bytes expand to 80000000 \(\d+:1\), more than the limit of 100:1"):
+        check_archive(archive)
+
+
+def test_the_ratio_is_counted_while_decompressing_too(tmp_path, monkeypatch):
+    """Should the header check be passed (here: skipped), the extraction stops at the limit by what it decompressed."""
+    import orchestrator.archive as arc
+
+    archive = _bomb(tmp_path / "bomb.fmu", 20_000_000)
+    infos = zipfile.ZipFile(archive).infolist()
+    monkeypatch.setattr(arc, "check_archive", lambda *args, **kwargs: infos)
+    with pytest.raises(ArchiveError, match="expands more than the limit of 100:1"):
+        safe_extract(archive, tmp_path / "dest")
+    written = sum(p.stat().st_size for p in (tmp_path / "dest").rglob("*") if p.is_file())
+    assert written <= 100 * archive.stat().st_size + (1 << 20)  # at most one chunk past the limit
+
+
+def test_the_default_size_limit_is_512_mib_and_configurable(tmp_path, monkeypatch):
+    import os
+
+    assert MAX_BYTES == 512 * 1024**2
+    archive = _zip(tmp_path / "big.fmu", [("resources/noise", os.urandom(2_000_000))])  # incompressible: ratio 1
+    assert check_archive(archive)
+    monkeypatch.setenv("AUVSYNC_ARCHIVE_MAX_MB", "1")
+    with pytest.raises(ArchiveError, match="2000000 bytes once uncompressed, more than the limit of 1048576"):
+        safe_extract(archive, tmp_path / "dest")
+    monkeypatch.setenv("AUVSYNC_ARCHIVE_MAX_MB", "-3")
+    with pytest.raises(ArchiveError, match="AUVSYNC_ARCHIVE_MAX_MB='-3': must be a number > 0"):
+        check_archive(archive)
 
 
 def test_extraction_needs_an_empty_folder(tmp_path):
