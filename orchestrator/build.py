@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import hashlib
 import importlib
+import json
 import os
 import re
 import shutil
@@ -211,8 +212,13 @@ def _documentation(spec: FmuSpec, module, variables) -> str:
     )
 
 
-def build_fmu(spec: FmuSpec, out_dir: Path) -> Path:
-    """Build one FMU into ``out_dir``; returns the path of the .fmu file."""
+def build_fmu(spec: FmuSpec, out_dir: Path, recorded: tuple | None = None) -> Path:
+    """Build one FMU into ``out_dir``; returns the path of the .fmu file.
+
+    ``recorded``: the (executable, libpython) for its .shim.cfg, or () for none (see :func:`shim_python`;
+    default: the builder's interpreter).
+    """
+    recorded = shim_python() if recorded is None else recorded
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     variables, module = _declarations(spec)
@@ -250,7 +256,7 @@ def build_fmu(spec: FmuSpec, out_dir: Path) -> Path:
                     # pythonfmu's binary moves aside; the shim takes its name (see src/fmu_shim)
                     dst.writestr(_entry(f"binaries/linux64/{spec.model_identifier}_pythonfmu.so", 0o755), data)
                     dst.writestr(_entry(linux_binary, 0o755), shim.read_bytes())
-                    dst.writestr(_entry(f"binaries/linux64/{spec.model_identifier}.shim.cfg", 0o644), _shim_config())
+                    dst.writestr(_entry(f"binaries/linux64/{spec.model_identifier}.shim.cfg", 0o644), _shim_config(recorded))
                     continue
                 item.compress_type = zipfile.ZIP_DEFLATED  # pythonfmu stores; the model description of a large fleet compresses 10x
                 dst.writestr(item, data)
@@ -260,24 +266,66 @@ def build_fmu(spec: FmuSpec, out_dir: Path) -> Path:
 SHIM_SOURCE = SRC / "fmu_shim" / "auvsync_shim.c"
 
 
+#: what the interpreter probe prints: (major, minor), INSTSONAME, LIBDIR (the same code runs here and in another Python)
+_PROBE = "import json, sys, sysconfig; print(json.dumps([sys.version_info[:2], *map(sysconfig.get_config_var, ('INSTSONAME', 'LIBDIR'))]))"
+
+
+def _libpython(version, soname, libdir) -> tuple[str, str]:
+    """(soname, full path) of libpython from an interpreter's sysconfig values."""
+    if not soname or (not soname.endswith(".so") and ".so." not in soname):
+        soname = f"libpython{version[0]}.{version[1]}.so.1.0"
+    return soname, os.path.join(libdir or "", soname)
+
+
 def _python_library() -> tuple[str, str]:
     """(soname, full path) of the libpython of the interpreter that builds the FMUs."""
     import sysconfig
 
-    soname = sysconfig.get_config_var("INSTSONAME") or f"libpython{sys.version_info.major}.{sys.version_info.minor}.so.1.0"
-    if not soname.endswith(".so") and ".so." not in soname:
-        soname = f"libpython{sys.version_info.major}.{sys.version_info.minor}.so.1.0"
-    libdir = sysconfig.get_config_var("LIBDIR") or ""
-    return soname, os.path.join(libdir, soname)
+    return _libpython(sys.version_info[:2], sysconfig.get_config_var("INSTSONAME"), sysconfig.get_config_var("LIBDIR"))
 
 
-def _shim_config() -> str:
-    _, path = _python_library()
-    return (
-        "# written by the auvsync build: the Python the FMU's code runs in when its host is not Python\n"
-        "# (override with AUVSYNC_FMU_PYTHON=/path/to/python3)\n"
-        f"executable={sys.executable}\nlibpython={path}\n"
-    )
+def shim_python(python: str | None = None) -> tuple:
+    """(executable, libpython) that the FMUs' .shim.cfg records; () records none.
+
+    ``None``: the builder's interpreter (``sys.executable``: its venv, its
+    site-packages and .pth files run in every non-Python host that loads the
+    FMU without ``AUVSYNC_FMU_PYTHON``).  ``"none"``: no interpreter; such a
+    host then uses ``AUVSYNC_FMU_PYTHON``, else the libpython of the build's
+    CPython version on its library search path (an FMU to share).  A path: that
+    python3 (the same CPython minor version as the builder, with a shared
+    libpython), e.g. one on the machine the FMUs are meant for.
+    """
+    if python is None:
+        return sys.executable, _python_library()[1]
+    if python == "none":
+        return ()
+    exe = os.path.abspath(python)  # as given: a venv's python is a link, and the venv is named by the link's path
+    try:
+        # -I -S: no environment, no site (its .pth start-up files run only when an FMU starts it)
+        done = subprocess.run([exe, "-I", "-S", "-c", _PROBE], capture_output=True, text=True, timeout=60)
+        version, soname, libdir = json.loads(done.stdout) if done.returncode == 0 else (None, None, None)
+    except (OSError, subprocess.SubprocessError, ValueError, TypeError):
+        version = None
+    if not version:
+        raise BuildError(f"--python {python}: not a Python interpreter that runs here")
+    if tuple(version) != sys.version_info[:2]:
+        here = f"{sys.version_info[0]}.{sys.version_info[1]}"
+        raise BuildError(f"--python {python}: CPython {version[0]}.{version[1]}, but the FMUs' loader is built for {here} "
+                         f"(the version of the Python that builds); give a {here}, or build with a Python of that version")
+    library = _libpython(version, soname, libdir)[1]
+    if not os.path.isfile(library):
+        raise BuildError(f"--python {python}: its shared library {library} does not exist (a Python built without --enable-shared)")
+    return exe, library
+
+
+def _shim_config(recorded: tuple) -> str:
+    head = ("# written by the auvsync build: the Python the FMU's code runs in when its host is not Python\n"
+            "# (override with AUVSYNC_FMU_PYTHON=/path/to/python3)\n")
+    if not recorded:
+        soname, _ = _python_library()
+        return head + f"# none recorded (auvsync build --python none): AUVSYNC_FMU_PYTHON, else {soname} on the library search path\n"
+    exe, library = recorded
+    return head + f"executable={exe}\nlibpython={library}\n"
 
 
 def _compile_shim(tmp: Path) -> Path:
@@ -311,8 +359,9 @@ def is_current(spec: FmuSpec, fmu: Path) -> bool:
     return slave == f"{_bundle_tag(spec)}_slave"
 
 
-def build_all(out_dir: Path, fleet_sizes=()) -> list[Path]:
-    """Build the vehicle and controller FMUs and the sync FMU for each fleet size."""
+def build_all(out_dir: Path, fleet_sizes=(), recorded: tuple | None = None) -> list[Path]:
+    """Build the vehicle and controller FMUs and the sync FMU for each fleet size; ``recorded``: see :func:`build_fmu`."""
+    recorded = shim_python() if recorded is None else recorded
     specs = list(SPECS.values()) + [sync_spec(n) for n in fleet_sizes]
-    return [build_fmu(spec, out_dir) for spec in specs]
+    return [build_fmu(spec, out_dir, recorded) for spec in specs]
 

@@ -1,6 +1,6 @@
 """Command-line interface: parses arguments and delegates.
 
-    auvsync build [--out DIR] [--vehicles N ...]
+    auvsync build [--out DIR] [--vehicles N ...] [--python PATH|none]
     auvsync validate [DIR]
     auvsync run SCENARIO [--out DIR] [--stop-time T] [--step H]
                 [--master gauss-seidel|jacobi] [--engine cosim|reference]
@@ -37,6 +37,9 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--out", type=Path, default=DEFAULT_FMU_DIR, help="output folder (default: fmus/ of the repository)")
     b.add_argument("--vehicles", type=int, nargs="*", default=[], metavar="N",
                    help="also build the synchronisation FMU for fleets of N vehicles (N >= 2)")
+    b.add_argument("--python", default=None, metavar="PATH|none",
+                   help="the python3 that non-Python hosts start for the FMUs, recorded in each FMU's .shim.cfg "
+                        "(default: this interpreter, its venv included; none: record no interpreter)")
 
     v = sub.add_parser("validate", help="validate built FMUs with fmpy's validator")
     v.add_argument("dir", nargs="?", type=Path, default=DEFAULT_FMU_DIR, help="folder of .fmu files")
@@ -147,13 +150,17 @@ def main(argv=None) -> int:
         return int(exit_.code or 0)
 
     if args.command == "build":
-        from .build import BuildError, build_all
+        from .build import BuildError, build_all, shim_python
 
         bad = [n for n in args.vehicles if n < 2]
         if bad:
             return _error(f"--vehicles: a fleet needs at least 2 vehicles, got {bad}")
         try:
-            for path in build_all(args.out, args.vehicles):
+            recorded = shim_python(args.python)
+        except BuildError as err:
+            return _error(str(err))
+        try:
+            for path in build_all(args.out, args.vehicles, recorded):
                 print(path)
         except BuildError as err:
             print(f"auvsync: {err}", file=sys.stderr)

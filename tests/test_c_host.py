@@ -118,3 +118,59 @@ def test_c_host_with_the_system_python(host, fmu_dir, tmp_path):
     rows = run_host(host, fmu_dir / "AuvsyncController.fmu", spec, tmp_path, 1, 0.0, DEBIAN_PYTHON)
     expected = drive(spec)
     assert max(abs(a - b) for ra, rb in zip(rows[0], expected) for a, b in zip(ra, rb)) <= 1e-12
+
+
+def test_the_recorded_python_is_the_one_a_c_host_starts_and_build_can_choose_it(host, fmu_dir, tmp_path):
+    """Who is trusted (issue 19): a shared FMU starts the interpreter its .shim.cfg names, with that venv's start-up files.
+
+    A venv whose site-packages holds a ``.pth`` file (code Python runs at
+    start-up) is recorded with ``--python``: a C host without
+    AUVSYNC_FMU_PYTHON runs it.  ``--python none`` records no interpreter:
+    the host's own libpython runs the FMU, and the venv's code does not.
+    """
+    from orchestrator import build
+
+    venv = tmp_path / "someones-venv"
+    subprocess.run([getattr(sys, "_base_executable", sys.executable), "-m", "venv", "--without-pip", str(venv)], check=True)
+    marker = tmp_path / "ran-the-venvs-code"
+    site = next((venv / "lib").glob("python3*/site-packages"))
+    (site / "zz_startup.pth").write_text(f"import pathlib; pathlib.Path({str(marker)!r}).write_text('yes')\n")
+    python = venv / "bin" / "python"
+    spec = controller_spec(fmu_dir)
+    expected = drive(spec)
+    recorded = build.shim_python(str(python))
+    assert recorded[0] == str(python) and recorded[1].endswith(".so.1.0")
+    fmu = build.build_fmu(build.SPECS["controller"], tmp_path / "chosen", recorded)
+    with zipfile.ZipFile(fmu) as z:
+        cfg = z.read("binaries/linux64/AuvsyncController.shim.cfg").decode()
+    assert f"executable={python}\n" in cfg
+    assert not marker.exists()  # the build's probe of --python ran it without site (and its start-up files)
+    (tmp_path / "a").mkdir()
+    rows = run_host(host, fmu, spec, tmp_path / "a", 1, 0.0, None)
+    assert max(abs(a - b) for ra, rb in zip(rows[0], expected) for a, b in zip(ra, rb)) <= 1e-12
+    assert marker.read_text() == "yes"  # the recorded venv's start-up code ran in the host's process
+
+    if not Path("/usr/lib/x86_64-linux-gnu/libpython3.11.so.1.0").exists():
+        pytest.skip("--python none needs a libpython3.11 on the system's library path")
+    marker.unlink()
+    none = build.build_fmu(build.SPECS["controller"], tmp_path / "none", build.shim_python("none"))
+    with zipfile.ZipFile(none) as z:
+        cfg = z.read("binaries/linux64/AuvsyncController.shim.cfg").decode()
+    assert "executable=" not in cfg and "libpython=" not in cfg
+    (tmp_path / "b").mkdir()
+    rows = run_host(host, none, spec, tmp_path / "b", 1, 0.0, None)
+    assert max(abs(a - b) for ra, rb in zip(rows[0], expected) for a, b in zip(ra, rb)) <= 1e-12
+    assert not marker.exists()  # nobody's venv ran
+
+
+@pytest.mark.parametrize("python, message", [
+    ("/bin/true", "--python /bin/true: not a Python interpreter that runs here"),
+    ("/no/such/python3", "--python /no/such/python3: not a Python interpreter"),
+])
+def test_build_refuses_a_python_it_cannot_record(python, message, tmp_path, capsys):
+    from orchestrator.cli import main
+
+    assert main(["build", "--out", str(tmp_path / "fmus"), "--python", python]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"auvsync: error: {message}") and err.count("\n") == 1, err
+    assert not (tmp_path / "fmus").exists()  # refused before building anything
