@@ -113,7 +113,7 @@ def execute_run(task: dict) -> dict:
             record.update(status="failed", error=problem)
             return record
         scenario_file = scratch / f"{task['scenario_name']}.toml"
-        scenario_file.write_text(dumps(task["scenario"]))
+        scenario_file.write_text(dumps(task["scenario"]), encoding="utf-8")  # (TOML is UTF-8, whatever the locale)
         cmd = [sys.executable, "-m", "orchestrator.campaign.child", "--memory-mb", str(task["memory_mb"])]
         hook = task.get("test_hook")
         hooks = hook_folder() if hook else None
