@@ -297,8 +297,10 @@ def test_fresh_on_a_campaign_deletes_only_the_campaigns_files(tmp_path):
     ours = {p.name for p in write_report(store.path)}
     assert {"results.parquet", "failures.csv", "summary.md", "final.sync_error_abs_max.png"} <= ours
     (store.records_dir / ".r000001.json.k2j4x9.tmp").write_text("half a record of a killed campaign")
+    (store.path / ".summary.md.5fz8q1.tmp").write_text("half a report")
     theirs = {"records/lab-notebook.txt": b"notes", "records/notes.json": b"{}", "records/r1.json.bak": b"old",
-              "figures/my-plot.png": b"png", "lab-notebook.txt": b"more notes", "extra/r000000.json": b"{}"}
+              "figures/my-plot.png": b"png", "lab-notebook.txt": b"more notes", "extra/r000000.json": b"{}",
+              ".summary.md.tmp": b"mine, not of the temporary form"}
     for name, data in theirs.items():
         (store.path / name).parent.mkdir(exist_ok=True)
         (store.path / name).write_bytes(data)

@@ -87,7 +87,8 @@ class CampaignDir:
         Only in a folder with our manifest (else :class:`CampaignError`, and
         nothing is removed).  Removed: the manifest, the design, the report
         files, the figures of the manifest's metrics, and in ``records/`` the
-        record files (``r<index>.json``) and temporary files of ours; a
+        record files (``r<index>.json``); the temporary files of ours beside
+        any of them (``.<name>.<random>.tmp``, left by a killed process); a
         folder (``records/``, ``figures/``) only if that leaves it empty.  A
         file of anyone else's stays, wherever it is.
         """
@@ -96,7 +97,9 @@ class CampaignDir:
                                 "what a campaign wrote, so it refuses here and deletes nothing; choose another --out")
         metrics = self.manifest().get("metrics") or []
         figures = self.path / "figures"
-        names = {self.path / n for n in ("design.json",) + REPORT_FILES}
+        top = ("manifest.json", "design.json") + REPORT_FILES
+        names = {self.path / n for n in top[1:]}
+        names |= {p for p in self.path.iterdir() if (tmp := _TEMPORARY.match(p.name)) and tmp.group(1) in top}  # left by a kill
         if _real_folder(figures):
             names |= {figures / figure_name(m) for m in metrics if isinstance(m, str)}
         if _real_folder(self.records_dir):
