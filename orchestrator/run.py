@@ -16,7 +16,6 @@ Both write the same columns (``<vehicle>.<output>`` for the plant,
 
 from __future__ import annotations
 
-import json
 import math
 import sys
 from dataclasses import dataclass
@@ -28,6 +27,7 @@ from controller_fmu.path_parameters import parameters_from_path
 from sync_fmu.slave import link_capacity
 
 from . import build, network_summary, network_table, sea
+from .atomic import commit, temporary_path, write_json_atomic
 from .faults import RunInterrupted, signal_name
 from .interrupts import stop_on_signals
 from .master import Connection, CoSimulation, CoSimulationError, Instance, Results
@@ -172,14 +172,36 @@ def run_cosim(scenario, fmu_dir, master, stop_time, step_size, progress=None, fm
     if jobs != 1:
         from .parallel import run_parallel
 
-        results = run_parallel(scenario, fmus, stop_time, step_size, jobs, progress=progress, sink=sink, event_log=event_log,
-                               fmu_timeout=fmu_timeout, on_abandon=on_abandon)
+        def run(log, abandon):
+            return run_parallel(scenario, fmus, stop_time, step_size, jobs, progress=progress, sink=sink, event_log=log,
+                                fmu_timeout=fmu_timeout, on_abandon=abandon)
     else:
         instances, connections, fixed, signals = system(scenario, fmus)
-        sim = CoSimulation(with_event_log(instances, scenario, event_log), connections, fixed, signals=signals)
-        results = sim.run(stop_time, step_size, master, progress=progress, fmu_timeout=fmu_timeout, on_abandon=on_abandon, sink=sink)
-    if event_log is not None and is_networked(scenario):
-        results.network_events = network_summary.read_event_log(event_log)
+
+        def run(log, abandon):
+            sim = CoSimulation(with_event_log(instances, scenario, log), connections, fixed, signals=signals)
+            return sim.run(stop_time, step_size, master, progress=progress, fmu_timeout=fmu_timeout, on_abandon=abandon, sink=sink)
+    if event_log is None or not is_networked(scenario):
+        return run(None, on_abandon)
+    # the sync FMU appends to a temporary file beside the log, renamed to it when the run ends (however it ends:
+    # the events up to a failure are kept, as the rows are); a reader never sees a log still being written
+    partial = temporary_path(event_log)
+
+    def finish_log():  # (empty: the sync FMU was never initialised, there is no log)
+        if partial.exists() and partial.stat().st_size:
+            commit(partial, event_log)
+        else:
+            partial.unlink(missing_ok=True)
+
+    def abandon(err):  # the watchdog's last resort: the process ends right after this
+        finish_log()
+        on_abandon(err)
+
+    try:
+        results = run(partial, None if on_abandon is None else abandon)
+    finally:
+        finish_log()
+    results.network_events = network_summary.read_event_log(event_log)
     return results
 
 
@@ -360,8 +382,7 @@ def write_summary(summary: dict, out_dir: Path) -> Path:
             return [clean(v) for v in x]
         return x
 
-    path.write_text(json.dumps(clean(summary), indent=2) + "\n")
-    return path
+    return write_json_atomic(path, clean(summary), indent=2)  # a crash or a reader never sees half a summary
 
 
 def run_scenario(scenario, settings: RunSettings, out_dir: Path, fmu_dir: Path, progress=None, results_csv: bool = True):
