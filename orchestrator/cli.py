@@ -290,12 +290,33 @@ def main(argv=None) -> int:
             print(f"auvsync: warning: {warning}", file=sys.stderr)
         print(f"results: {'' if args.no_results_csv else str(results.path) + ', '}{args.out / 'summary.json'}")
         if args.plot:
-            from .plots import plot_run
-
-            for path in plot_run(results, scenario, args.out):
-                print(f"figure: {path}")
+            _plot(args, scenario, settings, results)
         return 0
     return _error(f"unknown command {args.command}")  # pragma: no cover
+
+
+def _plot(args, scenario, settings, results) -> None:
+    """``run --plot``: the figures, with (over an acoustic network) one more run of the fleet over an ideal network."""
+    from .faults import RunInterrupted
+    from .master import CoSimulationError
+    from .plots import plot_run
+    from .run import ideal_network_run, is_networked
+
+    ideal = None
+    if is_networked(scenario):
+        bar = None
+        if not args.quiet:
+            print("auvsync: network_sync.png: the same fleet over an ideal network, for comparison (one more run)", file=sys.stderr)
+            bar = ProgressBar(sys.stderr)
+        try:
+            ideal = ideal_network_run(scenario, settings, args.fmus, progress=bar)
+        except (CoSimulationError, RunInterrupted) as err:
+            print(f"auvsync: warning: network_sync.png without the ideal network: its run stopped ({err})", file=sys.stderr)
+        finally:
+            if bar is not None:
+                bar.close()
+    for path in plot_run(results, scenario, args.out, ideal=ideal):
+        print(f"figure: {path}")
 
 
 def entry() -> None:

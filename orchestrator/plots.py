@@ -1,7 +1,7 @@
 """Figures of a run, after the paper's Figs. 3-8 (PNG, matplotlib's Agg backend).
 
-* ``trajectories.png``   paths and vehicle tracks, with the fleet's shape at a
-                         few instants (Figs. 3, 7)
+* ``trajectories.png``   paths (dashed, drawn over the tracks) and vehicle tracks,
+                         with the fleet's shape at a few instants (Figs. 3, 7)
 * ``coordinates.png``    normalised path coordinates s_hat_i (Fig. 3)
 * ``speeds.png``         surge speeds u_i and desired speeds u_d_i (Figs. 4, 8)
 * ``sync_errors.png``    pairwise errors s_ij and u_ij, linear and logarithmic (Figs. 5, 6)
@@ -11,6 +11,12 @@
 * ``network_*.png``      over an acoustic network: see :mod:`orchestrator.network_plots`
 
 Single-vehicle runs get the trajectory, speed and tracking-error figures.
+``speeds.png``, ``distances.png`` and ``tracking_errors.png`` show the
+path-following transient (:func:`transient_end`) in a panel of its own
+beside the whole run.
+
+:func:`figures` yields the figures unsaved (for tests and notebooks);
+:func:`plot_run` writes them.
 """
 
 from __future__ import annotations
@@ -22,6 +28,11 @@ import numpy as np
 
 from . import sea
 from .run import SYNC, _offsets_over_time, desired_speeds
+
+#: zorder of the vehicle tracks, and of the paths drawn over them
+TRACK_Z, PATH_Z = 2, 3
+#: gids of the two panels of a figure with a zoom on the transient
+ZOOM_GID, WHOLE_GID = "zoom", "whole run"
 
 
 def _pyplot():
@@ -59,85 +70,79 @@ def _coordinate_unit(scenario) -> str:
     return "xi/rho"
 
 
-def plot_run(results, scenario, out_dir: Path, coordinate_unit: str = "") -> list:
-    """Write the figures into ``out_dir``; returns their paths.
+def transient_end(results, scenario) -> float:
+    """End of the path-following transient [s]: 3 x the last time the worst |s_e| or |y_e| exceeds 1 % of its peak.
 
-    ``results``: a run's folder (read with :func:`orchestrator.results.load_results`,
-    only the columns drawn), or anything with ``time`` and ``column(name)``
-    (in-memory Results, a RunView).
+    At least 1 s after the start, at most the end of the run.
     """
-    if isinstance(results, (str, Path)):
-        from .results import RunView
+    t = results.time
+    names = [v.name for v in scenario.vehicles]
+    worst = np.zeros(len(t))
+    for n in names:
+        worst = np.maximum(worst, np.maximum(np.abs(results.column(f"{n}_ctrl.s_e")), np.abs(results.column(f"{n}_ctrl.y_e"))))
+    above = np.nonzero(worst > 0.01 * worst.max())[0]
+    end = t[0] + 3.0 * (t[above[-1]] - t[0]) if above.size else t[-1]
+    return float(min(t[-1], max(end, t[0] + 1.0)))
 
-        results = RunView(results)
+
+def _with_zoom(plt, t, t_focus, height=4.5):
+    """A figure with a panel zoomed on [t0, t_focus] beside the whole run, when the transient is short; its axes."""
+    t0, t1 = float(t[0]), float(t[-1])
+    if t_focus >= t0 + 0.5 * (t1 - t0):
+        fig, ax = plt.subplots(figsize=(8, height))
+        ax.set_gid(WHOLE_GID)
+        return fig, [ax]
+    fig, axes = plt.subplots(1, 2, figsize=(12, height), sharey=True, gridspec_kw={"width_ratios": [1, 2]})
+    axes[0].set_xlim(t0, t_focus)
+    axes[0].set_gid(ZOOM_GID)
+    axes[0].set_title(f"first {t_focus - t0:.3g} s", fontsize=9)
+    axes[1].set_xlim(t0, t1)
+    axes[1].set_gid(WHOLE_GID)
+    axes[1].axvspan(t0, t_focus, color="0.85", alpha=0.5, lw=0, zorder=0)
+    axes[1].set_title("whole run (shaded: the panel on the left)", fontsize=9)
+    return fig, list(axes)
+
+
+def figures(results, scenario, coordinate_unit: str = "", ideal=None, events=None):
+    """Yield (file name, Figure) of every figure of the run, unsaved (the caller closes them).
+
+    ``ideal``: the same fleet over an ideal network (overlaid on
+    ``network_sync.png``; None: not drawn); ``events``: the packet log (None:
+    from ``results`` or its run folder, see :func:`orchestrator.network_plots.read_events`).
+    """
     plt = _pyplot()
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     t = results.time
     vehicles = scenario.vehicles
     names = [v.name for v in vehicles]
     colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
-    written = []
-
-    def save(fig, name):
-        path = out_dir / name
-        fig.tight_layout()
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        written.append(path)
-
-    # --- trajectories ------------------------------------------------------
-    fig, ax = plt.subplots(figsize=(7.5, 6.5))
-    for k, v in enumerate(vehicles):
-        lam = results.column(f"{v.name}_ctrl.lam")
-        px, py = _path_points(v, min(lam.min(), v.lambda0), lam.max())
-        ax.plot(px, py, color="0.55", lw=1.0, ls="--", label="paths" if k == 0 else None)
-        ax.plot(results.column(f"{v.name}.x"), results.column(f"{v.name}.y"), color=colours[k % len(colours)], lw=1.4, label=v.name)
-        ax.plot(v.x0, v.y0, "o", color=colours[k % len(colours)], ms=5)
-    if len(vehicles) > 1:
-        for frac in np.linspace(0.2, 1.0, 5):
-            row = min(int(frac * (len(t) - 1)), len(t) - 1)
-            xs = [results.column(f"{n}.x")[row] for n in names]
-            ys = [results.column(f"{n}.y")[row] for n in names]
-            ax.plot(xs, ys, "k-", lw=0.7, alpha=0.6)
-            ax.plot(xs, ys, "k.", ms=4)
-            ax.annotate(f"{t[row]:.0f} s", (xs[0], ys[0]), fontsize=7, xytext=(3, 3), textcoords="offset points")
-    sea.draw_current(ax, results, scenario)
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.set_title(f"{scenario.name}: trajectories (dots: starts; black: fleet at instants)")
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8, loc="best")
-    save(fig, "trajectories.png")
+    t_focus = transient_end(results, scenario)
+    yield "trajectories.png", _trajectories(plt, results, scenario, colours)
 
     # --- speeds ------------------------------------------------------------
     u_d = desired_speeds(results, scenario)
-    fig, ax = plt.subplots(figsize=(8, 4.5))
-    for k, n in enumerate(names):
-        c = colours[k % len(colours)]
-        ax.plot(t, results.column(f"{n}.u"), color=c, lw=1.3, label=f"u {n}")
-        ax.plot(t, u_d[:, k], color=c, lw=1.0, ls="--", label=f"u_d {n}")
-    _phase_lines(ax, scenario)
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("speed [m/s]")
-    ax.set_title("surge speeds u (solid) and desired speeds u_d (dashed)")
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=7, ncol=2)
-    save(fig, "speeds.png")
+    fig, axes = _with_zoom(plt, t, t_focus)
+    for ax in axes:
+        for k, n in enumerate(names):
+            c = colours[k % len(colours)]
+            ax.plot(t, results.column(f"{n}.u"), color=c, lw=1.3, label=f"u {n}")
+            ax.plot(t, u_d[:, k], color=c, lw=1.0, ls="--", label=f"u_d {n}")
+        _phase_lines(ax, scenario)
+        ax.set_xlabel("time [s]")
+        ax.grid(True, alpha=0.3)
+    axes[0].set_ylabel("speed [m/s]")
+    axes[-1].legend(fontsize=7, ncol=1 if len(names) <= 8 else 2, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+    fig.suptitle(f"{scenario.name}: surge speeds u (solid) and desired speeds u_d (dashed)")
+    yield "speeds.png", fig
 
     # --- tracking errors ---------------------------------------------------
-    errors = {v: np.column_stack([results.column(f"{n}_ctrl.{v}") for n in names]) for v in ("s_e", "y_e")}
-    worst = np.maximum(np.abs(errors["s_e"]).max(axis=1), np.abs(errors["y_e"]).max(axis=1))
-    settled = np.nonzero(worst > 0.01 * worst.max())[0]
-    t_focus = min(t[-1], max(3.0 * t[settled[-1]] if settled.size else t[-1], 1.0))
     fig, axes = plt.subplots(2, 2, figsize=(11, 6.5))
     for row, (var, label) in enumerate((("s_e", "along-track s_e [m]"), ("y_e", "cross-track y_e [m]"))):
         for k, n in enumerate(names):
             c = colours[k % len(colours)]
-            axes[row, 0].plot(t, errors[var][:, k], color=c, lw=1.2, label=n)
-            axes[row, 1].semilogy(t, np.abs(errors[var][:, k]) + 1e-16, color=c, lw=1.0)
-        axes[row, 0].set_xlim(0.0, t_focus)
+            err = results.column(f"{n}_ctrl.{var}")
+            axes[row, 0].plot(t, err, color=c, lw=1.2, label=n)
+            axes[row, 1].semilogy(t, np.abs(err) + 1e-16, color=c, lw=1.0)
+        axes[row, 0].set_xlim(t[0], t_focus)
         axes[row, 0].set_ylabel(label)
         axes[row, 1].set_ylabel(f"|{var}| [m]")
     for ax in axes.ravel():
@@ -145,19 +150,72 @@ def plot_run(results, scenario, out_dir: Path, coordinate_unit: str = "") -> lis
         _phase_lines(ax, scenario)
     for ax in axes[1]:
         ax.set_xlabel("time [s]")
-    axes[0, 0].set_title(f"first {t_focus:.0f} s")
+    axes[0, 0].set_title(f"first {t_focus - t[0]:.3g} s")
     axes[0, 1].set_title("whole run, logarithmic")
     axes[0, 0].legend(fontsize=8)
-    fig.suptitle("path-following errors in the Serret-Frenet frame")
-    save(fig, "tracking_errors.png")
+    fig.suptitle(f"{scenario.name}: path-following errors in the Serret-Frenet frame")
+    yield "tracking_errors.png", fig
 
     if not scenario.fleet:
-        return written
+        return
+    yield from _fleet_figures(plt, results, scenario, colours, coordinate_unit or _coordinate_unit(scenario), t_focus)
+    from .run import is_networked
 
+    if is_networked(scenario):
+        from .network_plots import network_figures, read_events
+
+        yield from network_figures(plt, results, scenario, read_events(results) if events is None else events, ideal)
+
+
+def _trajectories(plt, results, scenario, colours):
+    t = results.time
+    vehicles = scenario.vehicles
+    fig, ax = plt.subplots(figsize=(7.5, 6.5))
+    for k, v in enumerate(vehicles):
+        c = colours[k % len(colours)]
+        track, = ax.plot(results.column(f"{v.name}.x"), results.column(f"{v.name}.y"), color=c, lw=2.0, label=v.name, zorder=TRACK_Z)
+        track.set_gid(f"track {v.name}")
+        ax.plot(v.x0, v.y0, "o", color=c, ms=6, mec="k", mew=0.6, zorder=PATH_Z + 1)
+    for k, v in enumerate(vehicles):
+        lam = results.column(f"{v.name}_ctrl.lam")
+        lam0, lam1 = min(lam.min(), v.lambda0), lam.max()
+        if v.path.period:  # a closed path: one lap (the dashes of laps drawn over each other would merge)
+            lam1 = min(lam1, lam0 + v.path.period)
+        px, py = _path_points(v, lam0, lam1)
+        # over the track, thin and dark: visible where the vehicle is on its path
+        path, = ax.plot(px, py, color="k", lw=0.8, ls=(0, (4, 3)), alpha=0.8, zorder=PATH_Z,
+                        label=("paths" if len(vehicles) > 1 else "path") if k == 0 else None)
+        path.set_gid(f"path {v.name}")
+    what = "trajectory" if len(vehicles) == 1 else "trajectories"
+    legend = f"dashed: {'path' if len(vehicles) == 1 else 'paths'}; {'dot: start' if len(vehicles) == 1 else 'dots: starts'}"
+    if len(vehicles) > 1:
+        instants = []
+        for frac in np.linspace(0.2, 1.0, 5):
+            row = min(int(frac * (len(t) - 1)), len(t) - 1)
+            xs = [results.column(f"{v.name}.x")[row] for v in vehicles]
+            ys = [results.column(f"{v.name}.y")[row] for v in vehicles]
+            ax.plot(xs, ys, "-", color="0.35", lw=0.7, zorder=PATH_Z + 1)
+            ax.plot(xs, ys, ".", color="0.1", ms=4, zorder=PATH_Z + 1)
+            ax.annotate(f"{t[row]:.0f} s", (xs[0], ys[0]), fontsize=7, xytext=(3, 3), textcoords="offset points")
+            instants.append(f"{t[row]:.0f}")
+        legend += f"; grey: the fleet at {', '.join(instants)} s"
+    sea.draw_current(ax, results, scenario)
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_title(f"{scenario.name}: {what}\n({legend})", fontsize=10)
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8, loc="best")
+    return fig
+
+
+def _fleet_figures(plt, results, scenario, colours, unit, t_focus):
+    t = results.time
+    vehicles = scenario.vehicles
+    names = [v.name for v in vehicles]
     n_v = len(vehicles)
     s_hat = np.column_stack([results.column(f"{SYNC}.s_hat_{i}") for i in range(1, n_v + 1)])
     offsets = _offsets_over_time(results, scenario)
-    unit = coordinate_unit or _coordinate_unit(scenario)
 
     # --- normalised coordinates --------------------------------------------
     fig, axes = plt.subplots(2, 1, figsize=(8, 6.5), sharex=True)
@@ -173,9 +231,9 @@ def plot_run(results, scenario, out_dir: Path, coordinate_unit: str = "") -> lis
     axes[0].set_ylabel(f"s_hat [{unit}]")
     axes[1].set_ylabel(f"(s_hat_i - o_i) - fleet mean [{unit}]")
     axes[1].set_xlabel("time [s]")
-    axes[0].set_title("normalised path coordinates of the virtual targets, and their spread")
+    axes[0].set_title(f"{scenario.name}: normalised path coordinates of the virtual targets, and their spread")
     axes[0].legend(fontsize=8)
-    save(fig, "coordinates.png")
+    yield "coordinates.png", fig
 
     # --- pairwise synchronisation errors -----------------------------------
     rho = np.array([v.rho for v in vehicles])
@@ -207,36 +265,61 @@ def plot_run(results, scenario, out_dir: Path, coordinate_unit: str = "") -> lis
         ax.set_xlabel("time [s]")
     axes[0, 0].legend(fontsize=7, ncol=2)
     axes[1, 0].legend(fontsize=7, ncol=2)
-    fig.suptitle("normalised synchronisation errors" + (f" (first {len(show)} of {len(pairs)} pairs)" if len(show) < len(pairs) else ""))
-    save(fig, "sync_errors.png")
+    fig.suptitle(f"{scenario.name}: normalised synchronisation errors"
+                 + (f" (first {len(show)} of {len(pairs)} pairs)" if len(show) < len(pairs) else ""))
+    yield "sync_errors.png", fig
 
     # --- inter-vehicle distances -------------------------------------------
     from .separation import pairwise_distances
 
-    fig, ax = plt.subplots(figsize=(8, 4.5))
     all_pairs, D = pairwise_distances(results, scenario)
-    for k, (i, j) in enumerate(show):
-        ax.plot(t, D[:, all_pairs.index((i, j))], color=colours[k % len(colours)], lw=1.2, label=f"{names[i]}-{names[j]}")
-    if len(show) < len(all_pairs):
-        ax.plot(t, D.min(axis=1), color="k", lw=0.9, ls="-.", label="closest pair")
     row, k_min = np.unravel_index(int(np.argmin(D)), D.shape)
-    ax.plot(t[row], D[row, k_min], "kv", ms=7, label=f"closest approach {D[row, k_min]:.2f} m")
     safety = scenario.sync.safety_distance
-    if safety is not None:
-        ax.axhline(safety, color="r", lw=1.2, ls="--", label=f"safety distance {safety:g} m")
-        ax.fill_between(t, 0.0, safety, color="r", alpha=0.08)
-    _phase_lines(ax, scenario)
-    ax.set_ylim(bottom=0.0)
-    ax.set_xlabel("time [s]")
-    ax.set_ylabel("distance [m]")
-    ax.set_title("inter-vehicle distances" + (" (dotted: formation changes)" if scenario.sync.schedule else ""))
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
-    save(fig, "distances.png")
-    from .run import is_networked
+    fig, axes = _with_zoom(plt, t, t_focus)
+    for ax in axes:
+        for k, (i, j) in enumerate(show):
+            ax.plot(t, D[:, all_pairs.index((i, j))], color=colours[k % len(colours)], lw=1.2, label=f"{names[i]}-{names[j]}")
+        if len(show) < len(all_pairs):
+            ax.plot(t, D.min(axis=1), color="k", lw=0.9, ls="-.", label="closest pair")
+        ax.plot(t[row], D[row, k_min], "kv", ms=7, label=f"closest approach {D[row, k_min]:.2f} m at {t[row]:.3g} s")
+        if safety is not None:
+            ax.axhline(safety, color="r", lw=1.2, ls="--", label=f"safety distance {safety:g} m")
+            ax.fill_between(t, 0.0, safety, color="r", alpha=0.08)
+        _phase_lines(ax, scenario)
+        ax.set_ylim(bottom=0.0)
+        ax.set_xlabel("time [s]")
+        ax.grid(True, alpha=0.3)
+    axes[0].set_ylabel("distance [m]")
+    axes[-1].legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+    fig.suptitle(f"{scenario.name}: inter-vehicle distances" + (" (dotted: formation changes)" if scenario.sync.schedule else ""))
+    yield "distances.png", fig
 
-    if is_networked(scenario):
-        from .network_plots import plot_network
 
-        written += plot_network(results, scenario, out_dir, plt)
+def plot_run(results, scenario, out_dir: Path, coordinate_unit: str = "", ideal=None, events=None) -> list:
+    """Write the figures into ``out_dir``; returns their paths.
+
+    ``results``: a run's folder (read with :func:`orchestrator.results.load_results`,
+    only the columns drawn), or anything with ``time`` and ``column(name)``
+    (in-memory Results, a RunView).  Over an acoustic network, ``ideal`` (the
+    same fleet over the ideal network: :func:`orchestrator.run.ideal_network_run`)
+    is overlaid on ``network_sync.png`` when given; the packets come from
+    ``events``, else from ``results.network_events`` or the run folder's
+    ``network_events.csv``.
+    """
+    if isinstance(results, (str, Path)):
+        from .results import RunView
+
+        results = RunView(results)
+    plt = _pyplot()
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    written = []
+    for name, fig in figures(results, scenario, coordinate_unit, ideal, events):
+        path = out_dir / name
+        try:
+            fig.tight_layout()
+            fig.savefig(path, dpi=110)
+        finally:
+            plt.close(fig)
+        written.append(path)
     return written

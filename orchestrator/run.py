@@ -357,6 +357,14 @@ def write_summary(summary: dict, out_dir: Path) -> Path:
     return path
 
 
+def horizon(scenario, settings: RunSettings) -> tuple:
+    """(stop time, step, master) of a run: the settings', else the scenario's ``[experiment]``."""
+    exp = scenario.experiment
+    stop_time = settings.stop_time if settings.stop_time is not None else exp.stop_time
+    step_size = settings.step_size if settings.step_size is not None else exp.step_size
+    return stop_time, step_size, settings.master or exp.master
+
+
 def run_scenario(scenario, settings: RunSettings, out_dir: Path, fmu_dir: Path, progress=None, results_csv: bool = True):
     """Run, stream the results into ``out_dir``, write the summary; return (results, summary).
 
@@ -371,10 +379,7 @@ def run_scenario(scenario, settings: RunSettings, out_dir: Path, fmu_dir: Path, 
     error, age of information, separation, actuator use) are taken on the
     recorded rows (every ``--output-interval``).
     """
-    exp = scenario.experiment
-    stop_time = settings.stop_time if settings.stop_time is not None else exp.stop_time
-    step_size = settings.step_size if settings.step_size is not None else exp.step_size
-    master = settings.master or exp.master
+    stop_time, step_size, master = horizon(scenario, settings)
     out_dir = Path(out_dir)
     if settings.engine not in ENGINES:
         raise ValueError(f"engine must be one of {ENGINES}, got {settings.engine!r}")
@@ -492,3 +497,32 @@ def write_stopped(err, status, scenario, settings, stop_time, step_size, master,
     else:
         summary["error"] = err.details()
     write_summary(summary, out_dir)
+
+
+def ideal_network_run(scenario, settings: RunSettings, fmu_dir: Path, progress=None) -> Results:
+    """The same fleet over the ideal network (``mac = "ideal"``, no trigger), for ``network_sync.png``'s overlay.
+
+    One more run of the same system as :func:`run_scenario` makes with
+    ``settings``: the same engine, master, stop time, step and ``jobs``; its
+    rows are kept in memory at the run's output interval, nothing is
+    written.  ``description`` says what it is, for a legend.
+    """
+    from dataclasses import replace
+
+    stop_time, step_size, master = horizon(scenario, settings)
+    ideal = replace(scenario, network=replace(scenario.network, mac="ideal", trigger=None))
+    every = output_every(settings.output_interval, step_size)
+    if settings.engine == "cosim":
+        sink = MemorySink(lambda times: output_steps(len(times) - 1, every))
+        run_cosim(ideal, fmu_dir, master, stop_time, step_size, progress, settings.fmu_timeout, sink=sink, jobs=settings.jobs)
+        res = Results(sink.names, *sink.kept())
+        res.description = f"ideal network (the same co-simulation, {master})"
+        return res
+    from .reference import simulate
+
+    with stop_on_signals() as stop:
+        full = simulate(ideal, stop_time, step_size, progress=progress, stop=stop)
+    keep = output_steps(len(full.time) - 1, every)
+    res = Results(full.names, full.time[keep], full.values[keep])
+    res.description = "ideal network (the reference engine)"
+    return res

@@ -1,0 +1,284 @@
+"""The figures as a reader sees them (orchestrator.plots, orchestrator.network_plots, sea.draw_current).
+
+Each test looks at the artists of the figures, not at the files: what is
+drawn, where, on top of what, and under which title.
+"""
+
+import csv
+import math
+import warnings
+from collections import Counter
+from dataclasses import replace
+from importlib import resources
+
+import matplotlib
+import numpy as np
+import pytest
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+from auvsync_core.network import Loss, Network  # noqa: E402
+from orchestrator import sea  # noqa: E402
+from orchestrator.cli import main  # noqa: E402
+from orchestrator.network_plots import MAX_LINK_ROWS, OUTCOME_GID, OUTCOMES, SENT_GID, timeline_figure  # noqa: E402
+from orchestrator.plots import PATH_Z, TRACK_Z, WHOLE_GID, ZOOM_GID, figures, transient_end  # noqa: E402
+from orchestrator.results import RunView  # noqa: E402
+from orchestrator.run import RunSettings, ideal_network_run, run_scenario, sync_errors  # noqa: E402
+from orchestrator.scenario import load_scenario, parse_scenario, ring_fleet  # noqa: E402
+
+
+def _texts(fig) -> list:
+    """Every title, suptitle, legend entry and free text of a figure."""
+    out = [t.get_text() for t in fig.texts]
+    for ax in fig.axes:
+        out += [ax.get_title(), ax.get_title("left"), ax.get_title("right")] + [t.get_text() for t in ax.texts]
+        if ax.get_legend() is not None:
+            out += [t.get_text() for t in ax.get_legend().get_texts()]
+    return [t for t in out if t]
+
+
+def _titled(fig) -> bool:
+    return bool(fig._suptitle is not None and fig._suptitle.get_text()) or any(ax.get_title() for ax in fig.axes)
+
+
+def _by_gid(fig, gid):
+    return [a for ax in fig.axes for a in ax.get_children() if a.get_gid() == gid]
+
+
+def _all_figures(*args, **kwargs) -> dict:
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a matplotlib warning (empty legend, layout) fails the test
+        return dict(figures(*args, **kwargs))
+
+
+def _close(figs):
+    for fig in figs.values():
+        plt.close(fig)
+
+
+# --- a networked run, end to end ----------------------------------------------------------------
+
+def _fast_acoustic(tmp_path):
+    """case1_acoustic with 1 s slots of 0.4 s packets and 40 % loss: ten broadcasts and some losses in 10 s."""
+    text = (resources.files("orchestrator") / "scenarios" / "case1_acoustic.toml").read_text()
+    for old, new in (("slot = 5.0", "slot = 1.0"), ("guard = 1.0", "guard = 0.3"), ("payload_bytes = 32", "payload_bytes = 4"),
+                     ("p = 0.2 ", "p = 0.4 ")):
+        assert old in text, old
+        text = text.replace(old, new, 1)
+    path = tmp_path / "fast_acoustic.toml"
+    path.write_text(text)
+    return path
+
+
+def _log(path):
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def test_run_plot_draws_every_packet_of_the_event_log_without_a_warning(fmu_dir, tmp_path, capsys):
+    scenario_file = _fast_acoustic(tmp_path)
+    out = tmp_path / "run"
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        code = main(["run", str(scenario_file), "--stop-time", "10", "--out", str(out), "--fmus", str(fmu_dir), "--quiet", "--plot"])
+    captured = capsys.readouterr()
+    assert code == 0, captured.err
+    assert [str(w.message) for w in caught] == []
+    assert "Warning" not in captured.err and "warning" not in captured.err, captured.err
+    assert "figure: " + str(out / "network_timeline.png") in captured.out
+
+    log = _log(out / "network_events.csv")
+    kinds = Counter(row["event"] for row in log)
+    assert kinds["sent"] == 10 and kinds["delivered"] >= 5 and kinds["lost_channel"] >= 2, kinds
+    scenario = load_scenario(str(scenario_file))
+    figs = _all_figures(RunView(out), scenario)  # the folder's view: the packets come from its event log
+    try:
+        timeline = figs["network_timeline.png"]
+        sent, = _by_gid(timeline, SENT_GID)
+        assert len(sent.get_paths()) == kinds["sent"]
+        starts = sorted(float(p.vertices[:, 0].min()) for p in sent.get_paths())
+        assert starts == pytest.approx(sorted(float(r["time"]) for r in log if r["event"] == "sent"), abs=1e-12)
+        for kind in OUTCOMES:
+            drawn = _by_gid(timeline, OUTCOME_GID + kind)
+            assert sum(len(a.get_offsets()) for a in drawn) == kinds.get(kind, 0), kind
+        ax = timeline.axes[0]
+        labels = [t.get_text() for t in ax.get_yticklabels()]
+        assert labels[:3] == ["auv1 sends", "  -> auv2", "auv2 sends"] and len(labels) == 4 + 8  # 4 senders, 8 directed links
+        assert f"{kinds['sent']} broadcasts" in ax.get_title() and "Bernoulli loss p = 0.4" in ax.get_title()
+        legend = [t.get_text() for t in ax.get_legend().get_texts()]
+        assert legend[0].startswith("broadcast (0.4 s on the air)") and f"delivered ({kinds['delivered']})" in legend
+
+        for name, fig in figs.items():
+            assert _titled(fig), name
+            assert not any("none loss" in t for t in _texts(fig)), name
+        sync = figs["network_sync.png"].axes[0]
+        # no overlay unless asked for: plotting alone never runs a simulation
+        assert len(sync.get_lines()) == 1 and "no ideal-network overlay" in sync.get_title()
+    finally:
+        _close(figs)
+
+
+def test_ideal_overlay_is_the_same_cosimulation_over_an_ideal_network(fmu_dir, tmp_path):
+    scenario = load_scenario("case1_acoustic")
+    settings = RunSettings(stop_time=6.0, output_interval=0.1)
+    ideal = ideal_network_run(scenario, settings, fmu_dir)
+    assert ideal.time[0] == 0.0 and ideal.time[-1] == pytest.approx(6.0, abs=1e-9) and len(ideal.time) == 61
+    assert "co-simulation, gauss-seidel" in ideal.description
+    # what the paper's exchange gives: the co-simulation of case1 (mac = "ideal" there), row for row
+    _, summary = run_scenario(load_scenario("case1"), replace(settings, stop_time=6.0), tmp_path / "case1", fmu_dir)
+    case1 = RunView(tmp_path / "case1")
+    assert np.array_equal(case1.time, ideal.time)
+    e_ideal, e_case1 = sync_errors(ideal, scenario), sync_errors(case1, scenario)
+    assert np.max(np.abs(e_ideal - e_case1)) < 1e-12
+    # and not the acoustic network: no packet has arrived at 1 s, so the two differ
+    run_scenario(scenario, settings, tmp_path / "acoustic", fmu_dir)
+    e_net = sync_errors(RunView(tmp_path / "acoustic"), scenario)
+    assert np.max(np.abs(e_net - e_ideal)) > 1e-3
+    figs = _all_figures(RunView(tmp_path / "acoustic"), scenario, ideal=ideal)
+    try:
+        ax = figs["network_sync.png"].axes[0]
+        lines = ax.get_lines()
+        assert len(lines) == 2 and np.array_equal(lines[1].get_xdata(), ideal.time)
+        assert [t.get_text() for t in ax.get_legend().get_texts()] == ["this run (tdma network)", ideal.description]
+    finally:
+        _close(figs)
+
+
+def test_timeline_has_one_row_per_sender_beyond_30_links():
+    """A ring of 16 (32 directed links): each broadcast one bar, split by the share of its receptions per outcome."""
+    sc = ring_fleet(16, 20.0)
+    net = replace(sc.network, mac="periodic", period=2.0, payload_bytes=8, bit_rate=640.0, loss=Loss("bernoulli", p=0.3), seed=3)
+    sc = replace(sc, network=net)
+    assert 2 * len(net.links) > MAX_LINK_ROWS
+    model = Network(net, 16, [1.0] * 16)
+    x = [v.x0 for v in sc.vehicles]
+    y = [v.y0 for v in sc.vehicles]
+    for k in range(2001):
+        model.deliver(0.01 * k)
+        model.transmit(0.01 * k, [0.0] * 16, [0.0] * 16, x, y)
+    events = model.drain()
+    kinds = Counter(e[1] for e in events)
+    assert kinds["sent"] > 100 and kinds["delivered"] > 50 and kinds["lost_channel"] > 10, kinds
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        fig = timeline_figure(plt, sc, events, (0.0, 20.0))
+    try:
+        assert [t.get_text() for t in fig.axes[0].get_yticklabels()] == [v.name for v in sc.vehicles]
+        sent, = _by_gid(fig, SENT_GID)
+        assert len(sent.get_paths()) == kinds["sent"]
+        # the share of each outcome: bar heights over the full bar height, summed over the packets
+        per_packet = {}
+        for _t, kind, s, _r, stamp in events:
+            if kind != "sent":
+                per_packet.setdefault((s, stamp), Counter())[kind] += 1
+        for kind in OUTCOMES:
+            expected = sum(c[kind] / sum(c.values()) for c in per_packet.values())
+            drawn = _by_gid(fig, OUTCOME_GID + kind)
+            heights = sum(float(np.ptp(p.vertices[:, 1])) for a in drawn for p in a.get_paths())
+            assert heights / 0.64 == pytest.approx(expected, abs=1e-9), kind
+        assert "one row per sender" in fig.axes[0].get_title()
+        assert fig.get_size_inches()[1] <= 30.0
+    finally:
+        plt.close(fig)
+
+
+# --- the other figures -------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def case1_run(fmu_dir, tmp_path_factory):
+    out = tmp_path_factory.mktemp("case1")
+    sc = load_scenario("case1")
+    run_scenario(sc, RunSettings(stop_time=40.0, output_interval=0.05), out, fmu_dir)
+    return sc, RunView(out)
+
+
+def test_paths_are_drawn_over_the_tracks(case1_run):
+    sc, res = case1_run
+    figs = _all_figures(res, sc)
+    try:
+        fig = figs["trajectories.png"]
+        for v in sc.vehicles:
+            track, = _by_gid(fig, f"track {v.name}")
+            path, = _by_gid(fig, f"path {v.name}")
+            assert path.get_zorder() > track.get_zorder() and (TRACK_Z, PATH_Z) == (track.get_zorder(), path.get_zorder())
+            assert path.get_linestyle() == "--" and path.get_linewidth() < track.get_linewidth()
+            # one lap of the circle, not the laps drawn over each other
+            arc = np.sum(np.hypot(np.diff(path.get_xdata()), np.diff(path.get_ydata())))
+            assert arc == pytest.approx(2 * math.pi * v.path.R, rel=2e-3)
+        title = fig.axes[0].get_title()
+        assert "dashed: paths" in title and "the fleet at" in title
+        assert [t.get_text() for t in fig.axes[0].get_legend().get_texts()][-1] == "paths"
+    finally:
+        _close(figs)
+
+
+def test_speeds_and_distances_have_a_panel_on_the_transient(case1_run):
+    sc, res = case1_run
+    t_end = transient_end(res, sc)
+    worst = np.max([np.maximum(np.abs(res.column(f"{v.name}_ctrl.s_e")), np.abs(res.column(f"{v.name}_ctrl.y_e")))
+                    for v in sc.vehicles], axis=0)
+    # the path-following transient of case1 is over by then (README: |y_e| < 0.05 m after 5 s), not yet at a third of it
+    assert 5.0 < t_end < 20.0
+    assert worst[res.time >= t_end / 3.0 + 0.05].max() <= 0.01 * worst.max() < worst[res.time < t_end / 3.0].max()
+    figs = _all_figures(res, sc)
+    try:
+        for name in ("speeds.png", "distances.png"):
+            fig = figs[name]
+            zoom = [ax for ax in fig.axes if ax.get_gid() == ZOOM_GID]
+            whole = [ax for ax in fig.axes if ax.get_gid() == WHOLE_GID]
+            assert len(zoom) == 1 and len(whole) == 1, name
+            assert zoom[0].get_xlim() == pytest.approx((0.0, t_end)), name
+            assert whole[0].get_xlim() == pytest.approx((0.0, 40.0)), name
+            assert len(zoom[0].get_lines()) >= len(sc.vehicles), name  # the curves are in the zoom too
+            assert _titled(fig), name
+        for name, fig in figs.items():
+            assert _titled(fig), name
+    finally:
+        _close(figs)
+
+
+def test_one_vehicle_trajectory_speaks_of_its_path_not_a_fleet(fmu_dir, tmp_path):
+    sc = load_scenario("circle")
+    res, _ = run_scenario(sc, RunSettings(stop_time=10.0), tmp_path / "circle", fmu_dir)
+    figs = _all_figures(res, sc)
+    try:
+        assert set(figs) == {"trajectories.png", "speeds.png", "tracking_errors.png"}
+        ax = figs["trajectories.png"].axes[0]
+        title = ax.get_title()
+        assert "trajectory" in title and "dashed: path; dot: start" in title
+        assert "fleet" not in title and "black" not in title and "trajectories" not in title
+        assert [t.get_text() for t in ax.get_legend().get_texts()] == ["auv1", "path"]
+    finally:
+        _close(figs)
+
+
+def test_current_arrows_stay_inside_the_axes(fmu_dir, tmp_path):
+    from matplotlib.quiver import Quiver
+
+    d = __import__("tomllib").loads((resources.files("orchestrator") / "scenarios" / "line.toml").read_text())
+    # along the line, with the vehicle: the last arrows point out of the track's end, the edge of the data
+    d["environment"] = {"current": {"speed": 0.2, "direction": 0.0}}
+    sc = parse_scenario(d, "line")
+    res, _ = run_scenario(sc, RunSettings(stop_time=20.0), tmp_path / "line", fmu_dir)
+    figs = _all_figures(res, sc)
+    try:
+        fig = figs["trajectories.png"]
+        fig.canvas.draw()  # the equal aspect and the arrows take their final shape here
+        ax = fig.axes[0]
+        q, = [c for c in ax.collections if isinstance(c, Quiver)]
+        offsets = q.get_offset_transform().transform(q.get_offsets())
+        tips = np.concatenate([q.get_transform().transform(p.vertices) + o for p, o in zip(q.get_paths(), offsets)])
+        box = ax.bbox
+        assert len(q.get_paths()) == 12
+        assert tips[:, 0].min() >= box.x0 - 0.5 and tips[:, 0].max() <= box.x1 + 0.5
+        assert tips[:, 1].min() >= box.y0 - 0.5 and tips[:, 1].max() <= box.y1 + 0.5
+        # and they are arrows a reader sees: the largest one spans a few percent of the axes
+        span = tips[:, 0].max() - offsets[:, 0].max()
+        assert span > 0.02 * box.width
+    finally:
+        _close(figs)
+    fig, ax = plt.subplots()
+    sea.draw_current(ax, res, replace(sc, current=None))
+    assert not ax.collections
+    plt.close(fig)
