@@ -31,6 +31,8 @@ from .run import SYNC, _offsets_over_time, desired_speeds
 
 #: zorder of the vehicle tracks, and of the paths drawn over them
 TRACK_Z, PATH_Z = 2, 3
+#: the tracking errors count as settled below this share of their peak (:func:`transient_end`)
+SETTLED = 0.05
 #: gids of the two panels of a figure with a zoom on the transient
 ZOOM_GID, WHOLE_GID = "zoom", "whole run"
 
@@ -71,18 +73,24 @@ def _coordinate_unit(scenario) -> str:
 
 
 def transient_end(results, scenario) -> float:
-    """End of the path-following transient [s]: 3 x the last time the worst |s_e| or |y_e| exceeds 1 % of its peak.
+    """End of the path-following transient [s]: 3 x the time the errors settle, from the start.
 
-    At least 1 s after the start, at most the end of the run.
+    They settle when the worst |s_e| or |y_e| of the fleet falls below
+    :data:`SETTLED` (5 %) of its peak and stays below for as long again (the
+    turns of a survey path later on do not count).  At least 1 s after the
+    start, at most the end of the run.
     """
     t = results.time
-    names = [v.name for v in scenario.vehicles]
+    t0 = t[0]
     worst = np.zeros(len(t))
-    for n in names:
-        worst = np.maximum(worst, np.maximum(np.abs(results.column(f"{n}_ctrl.s_e")), np.abs(results.column(f"{n}_ctrl.y_e"))))
-    above = np.nonzero(worst > 0.01 * worst.max())[0]
-    end = t[0] + 3.0 * (t[above[-1]] - t[0]) if above.size else t[-1]
-    return float(min(t[-1], max(end, t[0] + 1.0)))
+    for v in scenario.vehicles:
+        worst = np.maximum(worst, np.maximum(np.abs(results.column(f"{v.name}_ctrl.s_e")), np.abs(results.column(f"{v.name}_ctrl.y_e"))))
+    above = worst > SETTLED * worst.max()
+    # the first time above the threshold at or after each row (inf: never again)
+    next_above = np.minimum.accumulate(np.where(above, t, np.inf)[::-1])[::-1]
+    settled = np.nonzero(~above & (next_above > t0 + 2.0 * (t - t0)))[0]
+    end = t0 + 3.0 * (t[settled[0]] - t0) if settled.size else t[-1]
+    return float(min(t[-1], max(end, t0 + 1.0)))
 
 
 def _with_zoom(plt, t, t_focus, height=4.5):

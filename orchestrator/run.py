@@ -369,8 +369,8 @@ def run_scenario(scenario, settings: RunSettings, out_dir: Path, fmu_dir: Path, 
     """Run, stream the results into ``out_dir``, write the summary; return (results, summary).
 
     ``results`` is a :class:`orchestrator.results.RunView` of what was written
-    (columns load on demand), or the rows in memory with ``results_csv=False``
-    (campaigns: only ``summary.json`` is written).  If the run fails or is
+    (columns load on demand), or with ``results_csv=False`` (only
+    ``summary.json`` is written) the recorded rows, in memory.  If the run fails or is
     interrupted part-way, the rows computed so far are on disk, ``summary.json``
     says so (:func:`write_stopped`) and the error is raised again.
 
@@ -413,7 +413,9 @@ def run_scenario(scenario, settings: RunSettings, out_dir: Path, fmu_dir: Path, 
     view = series()
     summary = summarise(for_summary, scenario, settings, stop_time, step_size, master, series=view)
     write_summary(summary, out_dir)
-    return (view if writer is not None else for_summary), summary
+    if writer is None and view is not None and hasattr(for_summary, "network_events"):
+        view.network_events = for_summary.network_events  # the recorded rows in memory: their packets too (figures)
+    return view, summary
 
 
 def _run_engine(scenario, settings, fmu_dir, progress, stop_time, step_size, master, out_dir, series_sink, keep):

@@ -22,7 +22,7 @@ from auvsync_core.network import Loss, Network  # noqa: E402
 from orchestrator import sea  # noqa: E402
 from orchestrator.cli import main  # noqa: E402
 from orchestrator.network_plots import MAX_LINK_ROWS, OUTCOME_GID, OUTCOMES, SENT_GID, timeline_figure  # noqa: E402
-from orchestrator.plots import PATH_Z, TRACK_Z, WHOLE_GID, ZOOM_GID, figures, transient_end  # noqa: E402
+from orchestrator.plots import PATH_Z, SETTLED, TRACK_Z, WHOLE_GID, ZOOM_GID, figures, transient_end  # noqa: E402
 from orchestrator.results import RunView  # noqa: E402
 from orchestrator.run import RunSettings, ideal_network_run, run_scenario, sync_errors  # noqa: E402
 from orchestrator.scenario import load_scenario, parse_scenario, ring_fleet  # noqa: E402
@@ -145,6 +145,23 @@ def test_ideal_overlay_is_the_same_cosimulation_over_an_ideal_network(fmu_dir, t
         _close(figs)
 
 
+def test_without_a_results_file_the_figures_draw_the_recorded_rows_and_packets(fmu_dir, tmp_path):
+    """``run --no-results-csv --plot``: run_scenario hands back every recorded row and the packets, in memory."""
+    scenario = load_scenario(str(_fast_acoustic(tmp_path)))
+    res, _ = run_scenario(scenario, RunSettings(stop_time=4.0, output_interval=0.1), tmp_path / "out", fmu_dir, results_csv=False)
+    assert not (tmp_path / "out" / "results.parquet").exists()
+    assert len(res.time) == 41 and res.time[-1] == pytest.approx(4.0, abs=1e-9)
+    sent_in_log = sum(row["event"] == "sent" for row in _log(tmp_path / "out" / "network_events.csv"))
+    assert sent_in_log == 4 and sum(e[1] == "sent" for e in res.network_events) == sent_in_log
+    figs = _all_figures(res, scenario)
+    try:
+        sent, = _by_gid(figs["network_timeline.png"], SENT_GID)
+        assert len(sent.get_paths()) == sent_in_log
+        assert len(figs["speeds.png"].axes[-1].get_lines()[0].get_xdata()) == 41
+    finally:
+        _close(figs)
+
+
 def test_timeline_has_one_row_per_sender_beyond_30_links():
     """A ring of 16 (32 directed links): each broadcast one bar, split by the share of its receptions per outcome."""
     sc = ring_fleet(16, 20.0)
@@ -218,9 +235,10 @@ def test_speeds_and_distances_have_a_panel_on_the_transient(case1_run):
     t_end = transient_end(res, sc)
     worst = np.max([np.maximum(np.abs(res.column(f"{v.name}_ctrl.s_e")), np.abs(res.column(f"{v.name}_ctrl.y_e")))
                     for v in sc.vehicles], axis=0)
-    # the path-following transient of case1 is over by then (README: |y_e| < 0.05 m after 5 s), not yet at a third of it
+    # the path-following transient of case1 (README: |y_e| < 0.05 m after 5 s): settled at a third of t_end, not before
     assert 5.0 < t_end < 20.0
-    assert worst[res.time >= t_end / 3.0 + 0.05].max() <= 0.01 * worst.max() < worst[res.time < t_end / 3.0].max()
+    settled = (res.time >= t_end / 3.0 + 0.05) & (res.time <= 2.0 * t_end / 3.0)
+    assert worst[settled].max() <= SETTLED * worst.max() < worst[res.time < t_end / 3.0].max()
     figs = _all_figures(res, sc)
     try:
         for name in ("speeds.png", "distances.png"):
@@ -236,6 +254,32 @@ def test_speeds_and_distances_have_a_panel_on_the_transient(case1_run):
             assert _titled(fig), name
     finally:
         _close(figs)
+
+
+class _Errors:
+    """Tracking errors of one vehicle as a run's columns."""
+
+    def __init__(self, t, y_e):
+        self.time = t
+        self._cols = {"v1_ctrl.s_e": np.zeros_like(t), "v1_ctrl.y_e": y_e}
+
+    def column(self, name):
+        return self._cols[name]
+
+
+def test_the_transient_ends_when_the_errors_settle_not_at_the_last_turn():
+    sc = ring_fleet(2, 200.0)
+    sc = replace(sc, vehicles=sc.vehicles[:1])
+    t = np.arange(0.0, 200.0 + 1e-9, 0.01)
+    decay = 5.0 * np.exp(-t / 2.0)  # below 5 % of 5 m at 2 ln 20 = 5.99 s
+    turns = sum(0.4 * np.exp(-((t - c) / 2.0) ** 2) for c in (40.0, 80.0, 120.0, 160.0))  # 8 % bumps in the turns
+    assert transient_end(_Errors(t, decay + turns), sc) == pytest.approx(3 * 5.99, abs=0.05)
+    assert transient_end(_Errors(t, decay), sc) == pytest.approx(3 * 5.99, abs=0.05)
+    # a bump above the threshold before twice the settling time (8.6-9.4 s): settled only after it
+    bump = 0.4 * np.exp(-((t - 9.0) / 0.5) ** 2)
+    assert 3 * 9.3 < transient_end(_Errors(t, decay + bump), sc) < 3 * 9.5
+    # never settled: the whole run
+    assert transient_end(_Errors(t, 5.0 * np.ones_like(t) + np.sin(t)), sc) == 200.0
 
 
 def test_one_vehicle_trajectory_speaks_of_its_path_not_a_fleet(fmu_dir, tmp_path):
