@@ -32,6 +32,8 @@ OUTCOMES = {
 }
 #: more directed links than this: one row per sender instead of one per link
 MAX_LINK_ROWS = 30
+#: the narrowest bar drawn, as a share of the time axis
+MIN_BAR = 0.003
 #: gid of the collection of broadcast bars (one path per transmission) and prefix of the outcome collections
 SENT_GID = "packets sent"
 OUTCOME_GID = "packets "
@@ -142,12 +144,15 @@ def timeline_figure(plt, scenario, events, t_range):
     height = min(1.8 + 0.26 * len(labels), 30.0)
     fig, ax = plt.subplots(figsize=(11, height))
 
+    width = max(T, MIN_BAR * (t_range[1] - t_range[0]))  # a packet of a few ms stays visible
+
     def bar(t0, row, lo=-0.32, hi=0.32):
-        return [(t0, row + lo), (t0 + T, row + lo), (t0 + T, row + hi), (t0, row + hi)]
+        return [(t0, row + lo), (t0 + width, row + lo), (t0 + width, row + hi), (t0, row + hi)]
 
     if sent:
+        label = f"broadcast ({T:g} s on the air" + (f", drawn {width:.2g} s wide)" if width > T else ")")
         bars = PolyCollection([bar(tt, rows[s]) for tt, s in sent], facecolors="0.55" if per_link else "none",
-                              edgecolors="0.25", linewidths=0.6, label=f"broadcast ({T:g} s on the air)", zorder=2)
+                              edgecolors="0.25", linewidths=0.6, label=label, zorder=2)
         bars.set_gid(SENT_GID)
         ax.add_collection(bars)
     counts = {kind: 0 for kind in OUTCOMES}
@@ -192,7 +197,7 @@ def timeline_figure(plt, scenario, events, t_range):
     if not events:
         tally = "no packet was sent" if logged else "no packet event log in this run"
         ax.text(0.5, 0.5, tally, transform=ax.transAxes, ha="center", va="center", color="0.4")
-    layout = "" if per_link else f"; {len(links)} links: one row per sender, each bar split by what its receivers got"
+    layout = "" if per_link else f"\n{len(links)} links: one row per sender, each bar split by the outcomes at its receivers"
     ax.set_title(f"{scenario.name}: packets over the network\n{describe(scenario)}\n{tally}{layout}", fontsize=10)
     if per_link:
         for s in range(1, n):
