@@ -81,11 +81,13 @@ def test_run_plot_draws_every_packet_of_the_event_log_without_a_warning(fmu_dir,
     out = tmp_path / "run"
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        code = main(["run", str(scenario_file), "--stop-time", "10", "--out", str(out), "--fmus", str(fmu_dir), "--quiet", "--plot"])
+        code = main(["run", str(scenario_file), "--stop-time", "10", "--out", str(out), "--fmus", str(fmu_dir), "--plot"])
     captured = capsys.readouterr()
     assert code == 0, captured.err
     assert [str(w.message) for w in caught] == []
     assert "Warning" not in captured.err and "warning" not in captured.err, captured.err
+    # the overlay's run is said, not silent
+    assert "network_sync.png: the same fleet over an ideal network, for comparison (one more run)" in captured.err
     assert "figure: " + str(out / "network_timeline.png") in captured.out
 
     log = _log(out / "network_events.csv")
