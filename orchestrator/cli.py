@@ -6,7 +6,7 @@
                 [--master gauss-seidel|jacobi] [--engine cosim|reference]
                 [--plot] [--quiet] [--no-results-csv] [--fmu-timeout S]
                 [--output-interval T] [--format parquet|csv] [--jobs N]
-    auvsync check SCENARIO
+    auvsync check SCENARIO [--strict]
     auvsync scenarios
     auvsync export-ssp SCENARIO OUT.ssp
     auvsync export-osp SCENARIO DIR
@@ -61,8 +61,9 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--fmu-timeout", type=float, default=600.0, metavar="S",
                    help="end the run when one FMU call takes longer than S seconds (default 600; 0: no watchdog)")
 
-    c = sub.add_parser("check", help="validate a scenario (built-in name or TOML file) without running it")
+    c = sub.add_parser("check", help="validate a scenario (built-in name or TOML file) and print its pre-flight findings")
     c.add_argument("scenario")
+    c.add_argument("--strict", action="store_true", help="exit 1 when the pre-flight analysis finds a warning")
 
     sub.add_parser("scenarios", help="list the built-in scenarios")
 
@@ -190,9 +191,13 @@ def main(argv=None) -> int:
             scenario = load_scenario(args.scenario)
         except ScenarioError as err:
             return _error(str(err))
+        from .preflight import analyse, report_lines
+
         kind = f"a fleet of {len(scenario.vehicles)} vehicles" if scenario.fleet else f"{len(scenario.vehicles)} vehicle(s) without synchronisation"
         print(f"{scenario.source}: valid; {kind}, {scenario.experiment.stop_time:g} s in steps of {scenario.experiment.step_size:g} s")
-        return 0
+        findings = analyse(scenario)
+        print("\n".join(report_lines(findings)))
+        return 1 if args.strict and any(f.severity == "warning" for f in findings) else 0
 
     if args.command == "scenarios":
         from .scenario import builtin_names, load_scenario
@@ -239,9 +244,14 @@ def main(argv=None) -> int:
             return _error(f"--out {args.out}: the folder cannot be created ({err.strerror or err})")
         settings = RunSettings(args.engine, args.master, args.stop_time, args.step, fmu_timeout=args.fmu_timeout or None,
                                output_interval=args.output_interval, format=args.format, jobs=args.jobs)
+        from .preflight import analyse, report_lines
+
+        findings = analyse(scenario, args.stop_time)
+        print("\n".join(report_lines(findings)), flush=True)
         bar = None if args.quiet else ProgressBar(sys.stderr)
         try:
-            results, summary = run_scenario(scenario, settings, args.out, args.fmus, progress=bar, results_csv=not args.no_results_csv)
+            results, summary = run_scenario(scenario, settings, args.out, args.fmus, progress=bar, results_csv=not args.no_results_csv,
+                                            preflight=findings)
         except (SystemError_, ValueError) as err:
             return _error(str(err))
         except CoSimulationError as err:
@@ -287,7 +297,12 @@ def main(argv=None) -> int:
             print(f"closest approach {final['min_separation_m']:.3f} m ({' and '.join(final['min_separation_pair'])}, "
                   f"t = {final['min_separation_time_s']:g} s)")
         for warning in summary.get("warnings", []):
-            print(f"auvsync: warning: {warning}", file=sys.stderr)
+            if not warning.startswith("preflight"):  # those were printed before the run
+                print(f"auvsync: warning: {warning}", file=sys.stderr)
+        n_pre = sum(f.severity == "warning" for f in findings)
+        if n_pre:
+            print(f"auvsync: warning: the pre-flight analysis found {n_pre} warning(s) before this run (printed above; "
+                  "summary.json: preflight)", file=sys.stderr)
         print(f"results: {'' if args.no_results_csv else str(results.path) + ', '}{args.out / 'summary.json'}")
         if args.plot:
             from .plots import plot_run

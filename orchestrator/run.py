@@ -28,6 +28,7 @@ from controller_fmu.path_parameters import parameters_from_path
 from sync_fmu.slave import link_capacity
 
 from . import build, network_summary, network_table, sea
+from . import preflight as _preflight
 from .faults import RunInterrupted, signal_name
 from .interrupts import stop_on_signals
 from .master import Connection, CoSimulation, CoSimulationError, Instance, Results
@@ -255,9 +256,10 @@ def summary_steps(scenario, times) -> np.ndarray:
     return np.array(sorted(steps))
 
 
-def summarise(results: Results, scenario, settings: RunSettings, stop_time, step_size, master, series=None) -> dict:
+def summarise(results: Results, scenario, settings: RunSettings, stop_time, step_size, master, series=None, preflight=()) -> dict:
     """The summary of a run: final values and phases from ``results`` (its last row is the stop time);
-    figures over time from ``series``, the recorded rows (``results`` itself when None)."""
+    figures over time from ``series``, the recorded rows (``results`` itself when None); ``preflight``:
+    the findings of :func:`orchestrator.preflight.analyse`."""
     series = results if series is None else series
     last = -1
     names = [v.name for v in scenario.vehicles]
@@ -316,7 +318,14 @@ def summarise(results: Results, scenario, settings: RunSettings, stop_time, step
         summary["fmu_step_time_s"] = getattr(results, "fmu_time_s", None)
     else:
         summary["rhs_evaluations"] = getattr(results, "rhs_evaluations", None)
+    _add_preflight(summary, preflight)
     return summary
+
+
+def _add_preflight(summary: dict, findings) -> None:
+    """``preflight``: every finding; its warnings go first into ``warnings`` too."""
+    summary["preflight"] = [f.as_dict() for f in findings]
+    summary["warnings"] = _preflight.warnings(findings) + summary.get("warnings", [])
 
 
 def _add_separation(summary: dict, results: Results, scenario) -> None:
@@ -357,8 +366,12 @@ def write_summary(summary: dict, out_dir: Path) -> Path:
     return path
 
 
-def run_scenario(scenario, settings: RunSettings, out_dir: Path, fmu_dir: Path, progress=None, results_csv: bool = True):
+def run_scenario(scenario, settings: RunSettings, out_dir: Path, fmu_dir: Path, progress=None, results_csv: bool = True, preflight=None):
     """Run, stream the results into ``out_dir``, write the summary; return (results, summary).
+
+    ``preflight``: the findings of :func:`orchestrator.preflight.analyse` for
+    this run (computed here when None); the summary carries them, a failed
+    or interrupted run's too.
 
     ``results`` is a :class:`orchestrator.results.RunView` of what was written
     (columns load on demand), or the rows in memory with ``results_csv=False``
@@ -383,6 +396,7 @@ def run_scenario(scenario, settings: RunSettings, out_dir: Path, fmu_dir: Path, 
     in_memory = None if results_csv else MemorySink(lambda times: output_steps(len(times) - 1, every))
     series_sink = writer if writer is not None else in_memory
     out_dir.mkdir(parents=True, exist_ok=True)
+    findings = _preflight.analyse(scenario, stop_time) if preflight is None else list(preflight)
 
     def series():
         """The recorded rows: from disk (closing the writer first) or from memory."""
@@ -396,7 +410,7 @@ def run_scenario(scenario, settings: RunSettings, out_dir: Path, fmu_dir: Path, 
 
     def keep(err, status):
         view = series()
-        write_stopped(err, status, scenario, settings, stop_time, step_size, master, out_dir, view)
+        write_stopped(err, status, scenario, settings, stop_time, step_size, master, out_dir, view, findings)
         # what the error says was kept: the rows on disk (or in memory)
         err.partial = None if view is None else Results(view.names, np.asarray(view.time), None, steps=len(view.time) - 1)
 
@@ -406,7 +420,7 @@ def run_scenario(scenario, settings: RunSettings, out_dir: Path, fmu_dir: Path, 
         if writer is not None:
             writer.close()
     view = series()
-    summary = summarise(for_summary, scenario, settings, stop_time, step_size, master, series=view)
+    summary = summarise(for_summary, scenario, settings, stop_time, step_size, master, series=view, preflight=findings)
     write_summary(summary, out_dir)
     return (view if writer is not None else for_summary), summary
 
@@ -461,7 +475,7 @@ def _write_rows(sink, results: Results) -> None:
         sink.close()
 
 
-def write_stopped(err, status, scenario, settings, stop_time, step_size, master, out_dir: Path, series=None) -> None:
+def write_stopped(err, status, scenario, settings, stop_time, step_size, master, out_dir: Path, series=None, findings=()) -> None:
     """``summary.json`` of a failed or interrupted run (its rows are written already: ``series`` views them).
 
     The summary has ``status`` ("failed" or "interrupted"), the time reached,
@@ -473,9 +487,11 @@ def write_stopped(err, status, scenario, settings, stop_time, step_size, master,
     rows = 0 if series is None else len(series.time)
     if rows:
         try:
-            summary = summarise(series, scenario, settings, stop_time, step_size, master, series=series)
+            summary = summarise(series, scenario, settings, stop_time, step_size, master, series=series, preflight=findings)
         except (ValueError, IndexError, KeyError, ZeroDivisionError, FloatingPointError, AttributeError) as why:
             summary = {"summary_error": f"the figures of the partial results could not be computed: {why}"}
+    if "preflight" not in summary:
+        _add_preflight(summary, findings)
     summary.update({
         "status": status,
         "scenario": scenario.name,

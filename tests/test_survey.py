@@ -128,7 +128,11 @@ def test_closest_approach_and_safety_warning(tmp_path, capsys):
     assert summary["final"]["min_separation_m"] == pytest.approx(d.min(), abs=1e-9)
     assert summary["final"]["min_separation_time_s"] == pytest.approx(data["time"][np.argmin(d)])
     assert summary["final"]["min_separation_pair"] == ["auv1", "auv2"]
-    assert summary["safety_distance_m"] == 6.5 and len(summary["warnings"]) == 1
+    # one warning of the run itself; the pre-flight predicted it from the paths (6 m apart abreast) and its warning comes first
+    run_warnings = [w for w in summary["warnings"] if not w.startswith("preflight")]
+    assert summary["safety_distance_m"] == 6.5 and len(run_warnings) == 1
+    assert [f["kind"] for f in summary["preflight"]] == ["separation"] and summary["warnings"][0].startswith("preflight [separation]")
+    assert summary["preflight"][0]["numbers"]["distance_min_m"] == pytest.approx(6.0, abs=0.01)
     assert (out / "distances.png").stat().st_size > 10_000
     quiet = tmp_path / "quiet"
     assert main(["run", "survey_lissajous", "--engine", "reference", "--stop-time", "30", "--out", str(quiet), "--quiet"]) == 0

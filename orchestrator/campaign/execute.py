@@ -16,6 +16,10 @@ status      meaning
 ``crashed`` the child was killed by a signal (``signal`` names it)
 ``timeout`` still running after ``timeout_s``: its process group is killed
 =========== ==============================================================
+
+Every record also keeps ``preflight``: the run's pre-flight findings
+(:mod:`orchestrator.preflight`) from its ``summary.json``, whatever its
+status (None when the child wrote no summary).
 """
 
 from __future__ import annotations
@@ -91,6 +95,15 @@ def check_fmus(fmu_dir, expected: dict, fleet_size: int | None) -> str | None:
     return None
 
 
+def read_preflight(path: Path):
+    """The pre-flight findings of a run's summary.json (a failed or interrupted run writes them too); None without one."""
+    try:
+        findings = json.loads(Path(path).read_text()).get("preflight")
+    except (OSError, ValueError, AttributeError):
+        return None
+    return findings if isinstance(findings, list) else None
+
+
 def _kill_group(proc: subprocess.Popen) -> None:
     try:
         os.killpg(proc.pid, signal.SIGKILL)
@@ -101,7 +114,7 @@ def _kill_group(proc: subprocess.Popen) -> None:
 def execute_run(task: dict) -> dict:
     """Run ``task`` (a dict made by :func:`.runner.task_for`) and return its record (a dict)."""
     record = {k: task[k] for k in ("index", "run_id", "point", "repetition", "seed", "parameters")}
-    record.update(status=None, error=None, returncode=None, signal=None, metrics={}, summary=None,
+    record.update(status=None, error=None, returncode=None, signal=None, metrics={}, summary=None, preflight=None,
                   host=socket.gethostname(), worker=_worker_address(), started_at=_now())
     root = task.get("scratch_root")
     scratch = Path(tempfile.mkdtemp(prefix=f"auvsync-{task['run_id']}-", dir=root if root and Path(root).is_dir() else None))
@@ -137,6 +150,7 @@ def execute_run(task: dict) -> dict:
                 _kill_group(proc)
                 proc.wait()
         record["returncode"] = proc.returncode
+        record["preflight"] = read_preflight(scratch / "out" / "summary.json")
         tail = "\n".join(stderr.strip().splitlines()[-STDERR_LINES:])
         if record["status"] is None:
             if proc.returncode < 0:

@@ -72,7 +72,7 @@ def task_for(plan, run, fmu_dir: Path, fmus: dict | None = None) -> dict:
 def _infrastructure_record(task: dict, status: str, error: str) -> dict:
     now = datetime.now(timezone.utc).isoformat(timespec="milliseconds")
     record = {k: task[k] for k in ("index", "run_id", "point", "repetition", "seed", "parameters")}
-    record.update(status=status, error=error, returncode=None, signal=None, metrics={}, summary=None, host=None,
+    record.update(status=status, error=error, returncode=None, signal=None, metrics={}, summary=None, preflight=None, host=None,
                   worker=None, started_at=None, finished_at=now, elapsed_s=None)
     return record
 

@@ -1,0 +1,418 @@
+"""Pre-flight: what a scenario asks that its vehicles or its network cannot give, found before a run.
+
+``auvsync check`` prints these findings, ``run`` prints them at its start and
+``summary.json`` carries them as ``preflight`` (and the warnings among them
+in ``warnings``).  Each :class:`Finding` has a ``kind``, a ``severity``
+(``warning``: the run is expected to go wrong; ``info``: a figure worth
+knowing), the vehicles or links, the numbers, a message naming what and
+where, and a remedy.  Cheap by design: the paths are sampled, nothing is
+simulated beyond a one-dimensional speed envelope.
+
+The mission as planned
+    Every check reads the paths "flown as planned": in the synchronised
+    formation, where every vehicle's normalised coordinate is the common
+    c(t) = c_0 + u_hat_0 t plus its formation offset o_i(t) (c_0: the mean
+    of the vehicles' initial xi / rho - o; u_hat_0: the bands' common
+    midpoint), so vehicle i's virtual target is at base-curve arc length
+    xi_i = rho_i (c + o_i) and moves along its own path at
+    U_i = rho_i ratio_i (u_hat_0 + o_i').  Eq. (21) commands speeds inside
+    u_hat_0 +- (u_max - u_min) / 4 (atan stays within +-pi/2), so the
+    fastest command is U_i^top = rho_i ratio_i (u_hat_0 + (u_max - u_min)/4).
+    A vehicle without synchronisation moves along its path at u_d.
+    Samples are at most 0.25 m of path apart at the synchronised speed.
+
+Checks (see :mod:`orchestrator.preflight_network` for the network)
+    ``top_speed``    commanded speeds against u_top = sqrt(F_max / -X_u|u|)
+                     (:mod:`auvsync_core.steady_state`);
+    ``turn``         each sample's curvature (offsets included) against the
+                     steady turn the vehicle holds with |Gamma| <= Gamma_max at
+                     the commanded speed (the formula:
+                     :mod:`auvsync_core.steady_state`);
+    ``speed_change`` the along-path drift of a vehicle whose commanded speed
+                     changes faster than thrust and drag allow (F in
+                     [F_min, F_max]: with F_min = 0 only drag brakes);
+    ``guidance``     k0 |c_c| < 1 (eq. (5): sat() saturates beyond, and the
+                     look-ahead no longer shortens with the curvature);
+    ``separation``   paths of two vehicles that come closer than
+                     ``[sync] safety_distance`` (else the longer hull) in the
+                     planned formation.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from auvsync_core.ops import array_ops
+from auvsync_core.paths import Circle, Line, Offset
+from auvsync_core.steady_state import max_turn_curvature, max_turn_speed, steady_turn, top_speed
+
+from .scenario import formation_offsets, vehicle_limits, vehicle_params
+
+SEVERITIES = ("warning", "info")
+#: path spacing of the samples at the synchronised speed [m]
+SAMPLE_SPACING = 0.25
+#: most samples in time; fewer for large fleets (pairs x samples stays below PAIR_SAMPLES)
+MAX_SAMPLES = 20001
+PAIR_SAMPLES = 4_000_000
+
+
+@dataclass(frozen=True)
+class Finding:
+    """One thing the pre-flight found; ``numbers`` are SI (their keys say the unit)."""
+
+    kind: str
+    severity: str
+    message: str
+    remedy: str = ""
+    vehicles: tuple = ()
+    links: tuple = ()
+    numbers: dict = field(default_factory=dict)
+
+    def as_dict(self) -> dict:
+        return {"kind": self.kind, "severity": self.severity, "vehicles": list(self.vehicles),
+                "links": [list(link) for link in self.links], "numbers": dict(self.numbers),
+                "message": self.message, "remedy": self.remedy}
+
+    def text(self) -> str:
+        return f"{self.message}; {self.remedy}" if self.remedy else self.message
+
+
+def warnings(findings) -> list:
+    """The warnings as the one-line texts of ``summary.json``'s ``warnings``."""
+    return [f"preflight [{f.kind}]: {f.text()}" for f in findings if f.severity == "warning"]
+
+
+def report_lines(findings) -> list:
+    """Lines for the console: a count, then one line per finding."""
+    n_warn = sum(f.severity == "warning" for f in findings)
+    n_info = len(findings) - n_warn
+    if not findings:
+        return ["preflight: nothing found"]
+    lines = [f"preflight: {n_warn} warning(s), {n_info} note(s)"]
+    lines += [f"  {f.severity} [{f.kind}]: {f.text()}" for f in findings]
+    return lines
+
+
+# --- the mission as planned ------------------------------------------------------
+
+
+def _base(path):
+    while isinstance(path, Offset):
+        path = path.base
+    return path
+
+
+def _arc_parameterised(curve) -> bool:
+    return isinstance(curve, (Line, Circle)) or getattr(curve, "kind", "") == "waypoints"
+
+
+def _walk(curve, origin: float, length: float, direction: int, ops, step: float = 0.1):
+    """(lambdas, arc lengths from ``origin``) walking ``direction`` until ``length`` metres are covered."""
+    lam_end, arc_end = origin, 0.0
+    sig_end = sigma = float(curve.at(origin).sigma)
+    lams, arcs = [np.array([origin])], [np.array([0.0])]
+    for _ in range(4000):  # chunks of 256 steps of about ``step`` metres: far more than any mission
+        if arc_end >= length:
+            break
+        dlam = step / max(sigma, 1e-9)
+        lam = lam_end + direction * dlam * np.arange(1, 257)
+        sig = np.broadcast_to(np.asarray(curve.at(lam, ops).sigma, dtype=float), lam.shape)
+        arc = arc_end + np.cumsum(0.5 * (np.concatenate([[sig_end], sig[:-1]]) + sig) * dlam)
+        lams.append(lam)
+        arcs.append(arc)
+        lam_end, arc_end, sig_end = float(lam[-1]), float(arc[-1]), float(sig[-1])
+        sigma = float(sig.max())
+    return np.concatenate(lams), np.concatenate(arcs)
+
+
+def _parameter_at_arc(curve, origin: float, targets, ops):
+    """lambda at the arc lengths ``targets`` [m] along ``curve`` measured from lambda = ``origin``."""
+    targets = np.asarray(targets, dtype=float)
+    if _arc_parameterised(curve):
+        return origin + targets
+    lam_r, arc_r = _walk(curve, origin, max(float(targets.max()), 0.0) + 1.0, 1, ops)
+    lam_l, arc_l = _walk(curve, origin, max(-float(targets.min()), 0.0) + 1.0, -1, ops)
+    lams = np.concatenate([lam_l[::-1], lam_r[1:]])
+    arcs = np.concatenate([-arc_l[::-1], arc_r[1:]])
+    return np.interp(targets, arcs, lams)
+
+
+def _arc_to(curve, lam: float, ops) -> float:
+    """Arc length of ``curve`` from lambda = 0 to ``lam`` [m] (what the sync FMU calls xi0)."""
+    if _arc_parameterised(curve) or lam == 0.0:
+        return float(lam)
+    grid = np.linspace(0.0, lam, 4001)
+    sig = np.asarray(curve.at(grid, ops).sigma, dtype=float) * np.ones_like(grid)
+    return float(np.sum(0.5 * (sig[1:] + sig[:-1]) * np.diff(grid)))
+
+
+@dataclass
+class Mission:
+    """The scenario's paths sampled as planned (see the module docstring); arrays of shape (S, N) unless noted."""
+
+    names: list
+    t: np.ndarray  # (S,)
+    lam: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    c_c: np.ndarray  # signed curvature of each vehicle's own path [1/m]
+    ratio: np.ndarray  # ds/dxi
+    U: np.ndarray  # commanded speed along the own path, synchronised [m/s]
+    U_top: np.ndarray  # the fastest speed the law can command there [m/s]
+    #: per vehicle: normalised speed terms (u_hat_0, half-range (u_max - u_min)/4) [1/s]; None without sync
+    bands: list | None = None
+
+
+def plan(scenario, stop_time: float | None = None) -> Mission:
+    """Sample the mission of ``scenario`` over [0, stop_time] (the experiment's stop time by default)."""
+    ops = array_ops()
+    T = float(stop_time if stop_time is not None else scenario.experiment.stop_time)
+    vs = scenario.vehicles
+    n = len(vs)
+    if scenario.fleet:
+        bands = scenario.sync.bands
+        u0 = bands[0].mid
+        fast = max(v.rho * (u0 + (b.u_max - b.u_min) / 4.0) for v, b in zip(vs, bands))
+    else:
+        fast = max(v.u_d for v in vs)
+    pairs = max(n * (n - 1) // 2, 1)
+    S = int(min(MAX_SAMPLES, max(201, math.ceil(T * fast / SAMPLE_SPACING) + 1), max(201, PAIR_SAMPLES // pairs)))
+    t = np.linspace(0.0, T, S)
+    cols = {k: [] for k in ("lam", "x", "y", "c_c", "ratio", "U", "U_top")}
+    if scenario.fleet:
+        offsets = formation_offsets(scenario)
+        o = np.array([offsets(float(tk)) for tk in t])  # (S, 2N): offsets, then their rates
+        o, o_dot = o[:, :n], o[:, n:]
+        e0 = [_arc_to(_base(v.path), v.lambda0, ops) / v.rho - o[0, i] for i, v in enumerate(vs)]
+        c = float(np.mean(e0)) + u0 * t
+    for i, v in enumerate(vs):
+        if scenario.fleet:
+            xi = v.rho * (c + o[:, i])
+            lam = _parameter_at_arc(_base(v.path), 0.0, xi, ops)
+        else:
+            lam = _parameter_at_arc(v.path, v.lambda0, v.u_d * t, ops)
+        pt = v.path.at(lam, ops)
+        ones = np.ones_like(t)
+        ratio = np.asarray(pt.ratio, dtype=float) * ones
+        if scenario.fleet:
+            b = scenario.sync.bands[i]
+            U = v.rho * ratio * (u0 + o_dot[:, i])
+            U_top = v.rho * ratio * (u0 + (b.u_max - b.u_min) / 4.0 + o_dot[:, i])
+        else:
+            U = U_top = v.u_d * ones
+        for key, value in (("lam", lam), ("x", pt.x), ("y", pt.y), ("c_c", pt.c_c), ("ratio", ratio), ("U", U), ("U_top", U_top)):
+            cols[key].append(np.asarray(value, dtype=float) * ones)
+    stacked = {k: np.column_stack(v) for k, v in cols.items()}
+    band_terms = [(b.mid, (b.u_max - b.u_min) / 4.0) for b in scenario.sync.bands] if scenario.fleet else None
+    return Mission([v.name for v in vs], t, bands=band_terms, **stacked)
+
+
+# --- the vehicles ------------------------------------------------------------------
+
+
+def _speed_remedy(mission: Mission, i: int, spec, cap: float, what: str, ratio: float | None = None) -> str:
+    """How to keep vehicle i's commanded speed at or below ``cap`` [m/s] where its path ratio is ``ratio`` (default: its largest)."""
+    if mission.bands is None:
+        return f"lower u_d to at most {cap:.3g} m/s ({what})"
+    mid, _ = mission.bands[i]
+    scale = spec.rho * (float(np.max(mission.ratio[:, i])) if ratio is None else ratio)
+    cap_hat = cap / scale
+    if cap_hat > mid:  # the command mid + (u_max - u_min)/4 <= cap_hat
+        u_max = mid + 2.0 * (cap_hat - mid)
+        return (f"narrow {spec.name}'s speed band to at most [{2 * mid - u_max:.4g}, {u_max:.4g}] 1/s "
+                f"(the law then commands at most {cap:.3g} m/s, {what})")
+    return (f"lower the fleet's common band midpoint u_hat_0 = {mid:.4g} below {cap_hat:.4g} 1/s "
+            f"(= {cap:.3g} m/s / (rho {spec.rho:g} m x path ratio {scale / spec.rho:.3g}), {what})")
+
+
+def _speed_findings(scenario, mission: Mission) -> list:
+    out = []
+    for i, spec in enumerate(scenario.vehicles):
+        p, lim = vehicle_params(scenario, spec), vehicle_limits(scenario, spec)
+        u_top = top_speed(p, lim)
+        if not math.isfinite(u_top):
+            continue
+        U, U_top = float(np.max(mission.U[:, i])), float(np.max(mission.U_top[:, i]))
+        F_need = -p.X_uabsu * U * U
+        numbers = {"top_speed_m_s": u_top, "F_max_N": lim.F_max, "X_uabsu_kg_m": p.X_uabsu, "speed_m_s": U, "speed_command_max_m_s": U_top}
+        source = f"top speed {u_top:.3g} m/s (F_max {lim.F_max:g} N against X_u|u| = {p.X_uabsu:g} kg/m)"
+        if U > u_top * (1 + 1e-9):
+            what = "its synchronised speed" if scenario.fleet else "u_d"
+            out.append(Finding(
+                "top_speed", "warning",
+                f"{spec.name}: {what} along its path is {U:.3g} m/s, above its {source}: it cannot keep its place",
+                _speed_remedy(mission, i, spec, u_top, "its top speed") + f", or raise F_max to at least {F_need:.3g} N",
+                (spec.name,), numbers=numbers))
+        elif U_top > u_top * (1 + 1e-9):
+            out.append(Finding(
+                "top_speed", "warning",
+                f"{spec.name}: the speed band commands up to {U_top:.3g} m/s along its path while it catches up "
+                f"(synchronised {U:.3g} m/s), above its {source}: it cannot catch up as the law assumes",
+                _speed_remedy(mission, i, spec, u_top, "its top speed"), (spec.name,), numbers=numbers))
+    return out
+
+
+def _turn_findings(scenario, mission: Mission) -> list:
+    ops = array_ops()
+    total = scenario.speed_reference == "total"
+    out = []
+    for i, spec in enumerate(scenario.vehicles):
+        p, lim = vehicle_params(scenario, spec), vehicle_limits(scenario, spec)
+        if not math.isfinite(lim.Gamma_max):
+            continue
+        kappa = mission.c_c[:, i]
+        for label, U in (("synchronised", mission.U[:, i]), ("fastest commanded", mission.U_top[:, i])):
+            need = np.abs(steady_turn(p, kappa, U, total, ops).Gamma)
+            need = np.where(U <= top_speed(p, lim), need, 0.0)  # above the top speed: the top_speed finding says it
+            k = int(np.argmax(need))
+            if need[k] <= lim.Gamma_max:
+                continue
+            kap, speed = abs(float(kappa[k])), float(U[k])
+            U_hold = max_turn_speed(p, lim, kap, total)
+            k_hold = max_turn_curvature(p, lim, speed, total)
+            R_hold = 1.0 / k_hold if k_hold > 0 else math.inf
+            where = (f"near lambda = {mission.lam[k, i]:.4g} ((x, y) = ({mission.x[k, i]:.1f}, {mission.y[k, i]:.1f}) m, "
+                     f"t = {mission.t[k]:.0f} s as planned)")
+            cap = f"the {1 / kap:.3g} m turn holds up to {U_hold:.3g} m/s"
+            remedy = (_speed_remedy(mission, i, spec, U_hold, cap, float(mission.ratio[k, i])) if label != "synchronised" or mission.bands is None
+                      else f"slow the fleet so that {spec.name} turns at most at {U_hold:.3g} m/s there ({cap})")
+            remedy += f", or widen the turn to a radius of at least {R_hold:.3g} m, or raise Gamma_max to at least {need[k]:.3g} N m"
+            out.append(Finding(
+                "turn", "warning",
+                f"{spec.name}: its path turns at radius {1 / kap:.3g} m (curvature {kap:.3g} 1/m, offset included) {where}; "
+                f"a steady turn there at its {label} speed {speed:.3g} m/s needs |Gamma| = {need[k]:.3g} N m, above "
+                f"Gamma_max = {lim.Gamma_max:g} N m: it cannot hold the turn",
+                remedy, (spec.name,),
+                numbers={"curvature_1_m": kap, "radius_m": 1 / kap, "speed_m_s": speed, "Gamma_needed_N_m": float(need[k]),
+                         "Gamma_max_N_m": lim.Gamma_max, "speed_held_m_s": U_hold, "radius_held_m": R_hold,
+                         "lambda": float(mission.lam[k, i]), "t_planned_s": float(mission.t[k])}))
+            break  # the synchronised speed failing says it all
+    return out
+
+
+def speed_envelope(p, lim, t, U):
+    """The surge speed of a vehicle that follows the commanded speed U(t) as closely as F in [F_min, F_max] allows.
+
+    u' is bounded by (F + X_u|u| u|u|) / m_u for F = F_min and F_max (straight
+    runs, no lag); the speed moves towards U(t) at that bound and sticks to it
+    once reached.  Returns u at the times t.
+    """
+    u = np.empty_like(U)
+    u[0] = U[0]
+    dt = np.diff(t)
+    for k in range(len(t) - 1):
+        drag = p.X_uabsu * u[k] * abs(u[k]) / p.m_u
+        lo = u[k] + dt[k] * (lim.F_min / p.m_u + drag)
+        hi = u[k] + dt[k] * (lim.F_max / p.m_u + drag)
+        u[k + 1] = min(max(U[k + 1], lo), hi)
+    return u
+
+
+def _episode_drift(t, du):
+    """The integral of du over each stretch where du != 0 (restarting at 0 where the speed is on its command) [m]."""
+    out = np.zeros_like(du)
+    for k in range(1, len(t)):
+        out[k] = 0.0 if du[k] == 0.0 else out[k - 1] + 0.5 * (du[k] + du[k - 1]) * (t[k] - t[k - 1])
+    return out
+
+
+def _speed_change_findings(scenario, mission: Mission) -> list:
+    out = []
+    for i, spec in enumerate(scenario.vehicles):
+        p, lim = vehicle_params(scenario, spec), vehicle_limits(scenario, spec)
+        if not (math.isfinite(lim.F_min) or math.isfinite(lim.F_max)):
+            continue
+        U = mission.U[:, i]
+        if float(np.max(U)) > top_speed(p, lim):
+            continue  # the top_speed finding says it
+        u = speed_envelope(p, lim, mission.t, U)
+        drift = _episode_drift(mission.t, u - U)
+        k = int(np.argmax(np.abs(drift)))
+        if abs(drift[k]) <= p.length:
+            continue
+        j = int(np.argmax(np.abs(u - U)))
+        ahead = "ahead of" if drift[k] > 0 else "behind"
+        brake = "drag alone brakes it" if lim.F_min >= 0.0 else f"F_min = {lim.F_min:g} N"
+        out.append(Finding(
+            "speed_change", "warning",
+            f"{spec.name}: its commanded speed changes faster than F in [{lim.F_min:g}, {lim.F_max:g}] N allows ({brake}); "
+            f"at t = {mission.t[j]:.0f} s as planned it is commanded {U[j]:.3g} m/s but can only be at {u[j]:.3g} m/s, "
+            f"and it drifts up to {abs(drift[k]):.3g} m {ahead} its place in the formation before it is back on its "
+            f"command (t = {mission.t[k]:.0f} s; more than its hull length {p.length:g} m)",
+            "make the speed changes gentler (wider turns for vehicles on inner offsets, smaller offsets, a narrower band), "
+            "or allow reverse thrust (a negative F_min)", (spec.name,),
+            numbers={"drift_m": float(abs(drift[k])), "t_planned_s": float(mission.t[k]), "speed_commanded_m_s": float(U[j]),
+                     "speed_reachable_m_s": float(u[j]), "F_min_N": lim.F_min, "F_max_N": lim.F_max}))
+    return out
+
+
+def _guidance_findings(scenario, mission: Mission) -> list:
+    k0 = scenario.gains.k0
+    out = []
+    for i, spec in enumerate(scenario.vehicles):
+        c = np.abs(mission.c_c[:, i])
+        k = int(np.argmax(c))
+        if k0 * c[k] < 1.0:
+            continue
+        out.append(Finding(
+            "guidance", "warning",
+            f"{spec.name}: k0 |c_c| = {k0:g} m x {c[k]:.3g} 1/m = {k0 * c[k]:.3g} >= 1 near lambda = {mission.lam[k, i]:.4g} "
+            f"(radius {1 / c[k]:.3g} m): sat() of eq. (5) saturates and the look-ahead Delta stops shortening with the curvature",
+            f"lower [gains] k0 below 1 / max|c_c| = {1 / c[k]:.3g} m, or widen the turn", (spec.name,),
+            numbers={"k0_m": k0, "curvature_1_m": float(c[k]), "k0_curvature": float(k0 * c[k]), "lambda": float(mission.lam[k, i])}))
+    return out
+
+
+def _separation_findings(scenario, mission: Mission) -> list:
+    vs = scenario.vehicles
+    safety = scenario.sync.safety_distance if scenario.sync is not None else None
+    out = []
+    for i in range(len(vs) - 1):
+        js = np.arange(i + 1, len(vs))
+        D = np.hypot(mission.x[:, js] - mission.x[:, i:i + 1], mission.y[:, js] - mission.y[:, i:i + 1])
+        for col, j in enumerate(js):
+            limit = safety if safety is not None else max(vehicle_params(scenario, vs[i]).length, vehicle_params(scenario, vs[j]).length)
+            d = D[:, col]
+            k = int(np.argmin(d))
+            if d[k] >= limit:
+                continue
+            what = f"the safety distance {limit:g} m" if safety is not None else f"a hull length ({limit:g} m; no [sync] safety_distance)"
+            out.append(Finding(
+                "separation", "warning",
+                f"{vs[i].name} and {vs[j].name}: their paths, flown in the planned formation, come within {d[k]:.3g} m, closer than "
+                f"{what}, at t = {mission.t[k]:.0f} s as planned (near ({mission.x[k, i]:.1f}, {mission.y[k, i]:.1f}) m), "
+                f"for {float(np.mean(d < limit)) * 100:.0f} % of the mission",
+                "move the paths apart (offsets, formation offsets, start points) or lower [sync] safety_distance",
+                (vs[i].name, vs[j].name), links=((vs[i].name, vs[j].name),),
+                numbers={"distance_min_m": float(d[k]), "limit_m": limit, "t_planned_s": float(mission.t[k])}))
+    return out
+
+
+def analyse(scenario, stop_time: float | None = None) -> list:
+    """Every finding of the pre-flight analysis of ``scenario`` (a list of :class:`Finding`, warnings first)."""
+    from .preflight_network import network_findings
+
+    findings = []
+    with np.errstate(all="ignore"):  # a scenario at the edge of what paths allow gives non-finite samples: reported, not raised
+        try:
+            mission = plan(scenario, stop_time)
+        except _FAILURES as err:
+            return [_unchecked("the mission", err)]
+        for check in (network_findings, _speed_findings, _turn_findings, _speed_change_findings, _guidance_findings, _separation_findings):
+            try:
+                findings += check(scenario, mission)
+            except _FAILURES as err:
+                findings.append(_unchecked(check.__name__.strip("_").replace("_findings", ""), err))
+    return sorted(findings, key=lambda f: SEVERITIES.index(f.severity))
+
+
+#: what a check may raise on a scenario it cannot analyse (the scenario itself is valid: that was checked)
+_FAILURES = (ValueError, ArithmeticError, IndexError, np.linalg.LinAlgError)
+
+
+def _unchecked(what: str, err: Exception) -> Finding:
+    return Finding("unchecked", "warning", f"the pre-flight could not analyse {what}: {type(err).__name__}: {err}",
+                   "check the scenario by hand (and report the case: the analysis should handle it)")
