@@ -114,11 +114,11 @@ def _walk(curve, origin: float, length: float, direction: int, ops, step: float 
     lam_end, arc_end = origin, 0.0
     sig_end = sigma = float(curve.at(origin).sigma)
     lams, arcs = [np.array([origin])], [np.array([0.0])]
-    for _ in range(4000):  # chunks of 256 steps of about ``step`` metres: far more than any mission
+    for chunk in range(64):  # chunks of steps of about ``step`` metres, 256 at first, growing to 65536
         if arc_end >= length:
             break
         dlam = step / max(sigma, 1e-9)
-        lam = lam_end + direction * dlam * np.arange(1, 257)
+        lam = lam_end + direction * dlam * np.arange(1, 1 + (256 << min(chunk, 8)))
         sig = np.broadcast_to(np.asarray(curve.at(lam, ops).sigma, dtype=float), lam.shape)
         arc = arc_end + np.cumsum(0.5 * (np.concatenate([[sig_end], sig[:-1]]) + sig) * dlam)
         lams.append(lam)

@@ -260,3 +260,20 @@ def test_every_builtin_passes_check_strict(name, capsys):
         assert "warning [" not in out
     assert warnings(analyse(load_scenario(name))) == [] or name in DOCUMENTED
     assert report_lines([])[0] == "preflight: nothing found"
+
+
+def test_campaign_records_keep_each_runs_preflight(fmu_dir):
+    """TDMA slots of 9 s make a 36 s cycle, above case1's T* = 31.4 s: both runs' records say so, the one that diverges (k1 = 3) too."""
+    from orchestrator.campaign.design import make_plan
+    from orchestrator.campaign.execute import execute_run
+    from orchestrator.campaign.runner import task_for
+    from orchestrator.campaign.spec import parse_spec
+
+    plan_ = make_plan(parse_spec({"campaign": {"scenario": "case1_acoustic", "stop_time": 1.0},
+                                  "parameters": {"network.slot": [9.0], "gains.k1": [1.0, 3.0], "vehicles[*].u0": [0.5]}}))
+    ok, failed = (execute_run(task_for(plan_, run, fmu_dir)) for run in plan_.runs)
+    assert ok["status"] == "ok" and failed["status"] == "failed"
+    for record in (ok, failed):
+        (sampling,) = [f for f in record["preflight"] if f["severity"] == "warning"]
+        assert sampling["kind"] == "sampling" and sampling["numbers"]["refresh_interval_s"] == 36.0
+        assert sampling["numbers"]["T_star_s"] == pytest.approx(31.4, abs=0.05)
