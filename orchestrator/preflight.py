@@ -41,13 +41,14 @@ Checks (see :mod:`orchestrator.preflight_network` for the network)
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from auvsync_core.ops import array_ops
 from auvsync_core.paths import Circle, Line, Offset
 from auvsync_core.steady_state import max_turn_curvature, max_turn_speed, steady_turn, top_speed
+from auvsync_core.vehicle_model import NO_LIMITS, REMUS100_LIMITS
 
 from .scenario import formation_offsets, vehicle_limits, vehicle_params
 
@@ -229,7 +230,25 @@ def _speed_remedy(mission: Mission, i: int, spec, cap: float, what: str, ratio: 
 
 
 def _speed_findings(scenario, mission: Mission) -> list:
+    ideal = [spec.name for spec in scenario.vehicles if not math.isfinite(top_speed(vehicle_params(scenario, spec), vehicle_limits(scenario, spec)))
+             and not math.isfinite(vehicle_limits(scenario, spec).Gamma_max)]
     out = []
+    if ideal:
+        U, c = float(np.max(mission.U_top)), float(np.max(np.abs(mission.c_c)))
+        turns = f"tightest turn radius {1 / c:.3g} m" if c > 0 else "straight paths"
+        remus = ""
+        if scenario.limits is NO_LIMITS and all(vehicle_params(scenario, v).name.startswith("REMUS100") for v in scenario.vehicles):
+            limited = replace(scenario, limits=REMUS100_LIMITS)
+            found = sorted({f"{f.kind} {f.vehicles[0]}" for check in (_speed_findings, _turn_findings, _speed_change_findings)
+                            for f in check(limited, mission)
+                            if f.severity == "warning"})
+            remus = (f"; under [vehicle_model.limits] preset = \"REMUS100\" it would warn: {', '.join(found)}" if found
+                     else "; under [vehicle_model.limits] preset = \"REMUS100\" these checks pass")
+        out.append(Finding(
+            "actuators", "info",
+            f"{', '.join(ideal)}: ideal actuators (no [vehicle_model.limits]): speeds and turns are not checked against a top "
+            f"speed or Gamma_max (commanded speeds reach {U:.3g} m/s; {turns}){remus}",
+            "", tuple(ideal)))
     for i, spec in enumerate(scenario.vehicles):
         p, lim = vehicle_params(scenario, spec), vehicle_limits(scenario, spec)
         u_top = top_speed(p, lim)
@@ -277,8 +296,7 @@ def _turn_findings(scenario, mission: Mission) -> list:
             where = (f"near lambda = {mission.lam[k, i]:.4g} ((x, y) = ({mission.x[k, i]:.1f}, {mission.y[k, i]:.1f}) m, "
                      f"t = {mission.t[k]:.0f} s as planned)")
             cap = f"the {1 / kap:.3g} m turn holds up to {U_hold:.3g} m/s"
-            remedy = (_speed_remedy(mission, i, spec, U_hold, cap, float(mission.ratio[k, i])) if label != "synchronised" or mission.bands is None
-                      else f"slow the fleet so that {spec.name} turns at most at {U_hold:.3g} m/s there ({cap})")
+            remedy = _speed_remedy(mission, i, spec, U_hold, cap, float(mission.ratio[k, i]))
             remedy += f", or widen the turn to a radius of at least {R_hold:.3g} m, or raise Gamma_max to at least {need[k]:.3g} N m"
             out.append(Finding(
                 "turn", "warning",
@@ -300,23 +318,23 @@ def speed_envelope(p, lim, t, U):
     runs, no lag); the speed moves towards U(t) at that bound and sticks to it
     once reached.  Returns u at the times t.
     """
-    u = np.empty_like(U)
-    u[0] = U[0]
-    dt = np.diff(t)
-    for k in range(len(t) - 1):
-        drag = p.X_uabsu * u[k] * abs(u[k]) / p.m_u
-        lo = u[k] + dt[k] * (lim.F_min / p.m_u + drag)
-        hi = u[k] + dt[k] * (lim.F_max / p.m_u + drag)
-        u[k + 1] = min(max(U[k + 1], lo), hi)
-    return u
+    U_, dt = U.tolist(), np.diff(t).tolist()  # a sequential recurrence: plain floats are fastest
+    u = [U_[0]]
+    a_min, a_max, c = lim.F_min / p.m_u, lim.F_max / p.m_u, p.X_uabsu / p.m_u
+    for k, h in enumerate(dt):
+        uk = u[-1]
+        drag = c * uk * abs(uk)
+        u.append(min(max(U_[k + 1], uk + h * (a_min + drag)), uk + h * (a_max + drag)))
+    return np.array(u)
 
 
 def _episode_drift(t, du):
     """The integral of du over each stretch where du != 0 (restarting at 0 where the speed is on its command) [m]."""
-    out = np.zeros_like(du)
-    for k in range(1, len(t)):
-        out[k] = 0.0 if du[k] == 0.0 else out[k - 1] + 0.5 * (du[k] + du[k - 1]) * (t[k] - t[k - 1])
-    return out
+    d, tt = du.tolist(), t.tolist()
+    out = [0.0]
+    for k in range(1, len(tt)):
+        out.append(0.0 if d[k] == 0.0 else out[-1] + 0.5 * (d[k] + d[k - 1]) * (tt[k] - tt[k - 1]))
+    return np.array(out)
 
 
 def _speed_change_findings(scenario, mission: Mission) -> list:

@@ -19,6 +19,9 @@ and of the start positions:
   geometric for Bernoulli loss, E[K^2] / (2 E[K]) = (2 - q) / (2 q), and
   follows from the Gilbert-Elliott chain exactly).
 
+The graph is the union over a switching topology (every link that is ever
+up), which makes the collision check conservative there.
+
 Which bound applies (Olfati-Saber & Murray 2004, as the README's network
 section explains; ``tau*`` and ``T*`` are those ``run`` prints,
 :func:`orchestrator.network_table.consensus_bounds`):
@@ -26,7 +29,8 @@ section explains; ``tau*`` and ``T*`` are those ``run`` prints,
 * ``predict``: the neighbours' coordinates are extrapolated with their rates,
   so the age is compensated to first order and what remains is a sampled
   exchange: the refresh interval (and its mean under loss) against the
-  sampling bound T* = 2 / (k lambda_max).
+  sampling bound T* = 2 / (k lambda_max).  A delay above tau* is noted (the
+  extrapolation uses the sender's rate of the time it sent).
 * ``hold``: a held value is a delayed one: the mean age against the delay
   bound tau* = pi / (2 k lambda_max); and under the moving reference it lags
   by u_hat_0 x age, a bias in vehicle i's coupling of
@@ -221,6 +225,13 @@ def network_findings(scenario, mission) -> list:
                else f"period below {need:.3g} s")
             + (", or lower the loss" if P <= T_star else "") + ", or a sparser graph (smaller lambda_max)",
             tuple(names), links=(tuple(names[k] for k in worst),), numbers=numbers))
+    if cfg.estimator == "predict" and delay > tau_star:
+        findings.append(Finding(
+            "delay", "info",
+            f"network ({cfg.mac}, predict): a packet is {delay:.3g} s old when it arrives (packet {T:.3g} s + propagation + "
+            f"extra_delay {cfg.extra_delay:g} s), above the delay bound tau* = {tau_star:.3g} s; predict extrapolates over it "
+            "with the sender's rate of then, exact once the fleet moves at a steady speed, but not while speeds change",
+            "shorten the packet or extra_delay if the fleet is slow to settle", tuple(names), numbers=numbers))
     if cfg.estimator == "hold":
         findings += _hold_findings(scenario, cfg, names, nbrs, heard, tau_star, P, worst, age, numbers)
     return findings

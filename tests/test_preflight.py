@@ -176,6 +176,9 @@ def test_case1_with_remus_limits_asks_for_speeds_above_the_top_speed():
         assert f.numbers["top_speed_m_s"] == pytest.approx(2.304, abs=1e-3) and f.numbers["speed_m_s"] > 2.304
     assert "raise F_max to at least 25.9 N" in next(f for f in top if f.vehicles == ("auv4",)).remedy
     assert "auv4" not in _kinds(findings).get("turn", [])  # above its top speed: reported once, as top_speed
+    # the built-in case1 (ideal actuators) says as much in a note
+    (note,) = [f for f in analyse(load_scenario("case1")) if f.kind == "actuators"]
+    assert note.severity == "info" and "top_speed auv3, top_speed auv4" in note.message
 
 
 def test_periodic_packets_longer_than_the_stagger_must_collide():

@@ -111,7 +111,7 @@ def turn_holds(turn: SteadyTurn, limits: ActuatorLimits, ops=SCALAR):
     return (turn.F <= limits.F_max) & (turn.F >= limits.F_min) & (ops.fabs(turn.Gamma) <= limits.Gamma_max)
 
 
-def _first_failure(holds, hi: float, grid: int = 200) -> float:
+def _first_failure(holds, hi: float, grid: int = 48) -> float:
     """The smallest x in (0, hi] with holds(x) False (grid, then bisection of the first failing cell); inf if none."""
     prev = 0.0
     for i in range(1, grid + 1):
