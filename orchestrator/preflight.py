@@ -229,7 +229,8 @@ def _speed_remedy(mission: Mission, i: int, spec, cap: float, what: str, ratio: 
             f"(= {cap:.3g} m/s / (rho {spec.rho:g} m x path ratio {scale / spec.rho:.3g}), {what})")
 
 
-def _speed_findings(scenario, mission: Mission) -> list:
+def _actuator_note(scenario, mission: Mission) -> list:
+    """A note on vehicles with ideal actuators: what is not checked, and what the REMUS100 preset would say."""
     ideal = [spec.name for spec in scenario.vehicles if not math.isfinite(top_speed(vehicle_params(scenario, spec), vehicle_limits(scenario, spec)))
              and not math.isfinite(vehicle_limits(scenario, spec).Gamma_max)]
     out = []
@@ -249,6 +250,11 @@ def _speed_findings(scenario, mission: Mission) -> list:
             f"{', '.join(ideal)}: ideal actuators (no [vehicle_model.limits]): speeds and turns are not checked against a top "
             f"speed or Gamma_max (commanded speeds reach {U:.3g} m/s; {turns}){remus}",
             "", tuple(ideal)))
+    return out
+
+
+def _speed_findings(scenario, mission: Mission) -> list:
+    out = []
     for i, spec in enumerate(scenario.vehicles):
         p, lim = vehicle_params(scenario, spec), vehicle_limits(scenario, spec)
         u_top = top_speed(p, lim)
@@ -274,6 +280,12 @@ def _speed_findings(scenario, mission: Mission) -> list:
     return out
 
 
+def _turn_torque(p, kappa, U, total: bool, ops):
+    """|Gamma| of the steady turns at the samples, evaluated once per distinct (|kappa|, U) (arcs and lines repeat them)."""
+    unique, index = np.unique(np.column_stack([np.abs(kappa), U]), axis=0, return_inverse=True)
+    return np.abs(steady_turn(p, unique[:, 0], unique[:, 1], total, ops).Gamma)[index.ravel()]
+
+
 def _turn_findings(scenario, mission: Mission) -> list:
     ops = array_ops()
     total = scenario.speed_reference == "total"
@@ -284,7 +296,7 @@ def _turn_findings(scenario, mission: Mission) -> list:
             continue
         kappa = mission.c_c[:, i]
         for label, U in (("synchronised", mission.U[:, i]), ("fastest commanded", mission.U_top[:, i])):
-            need = np.abs(steady_turn(p, kappa, U, total, ops).Gamma)
+            need = _turn_torque(p, kappa, U, total, ops)
             need = np.where(U <= top_speed(p, lim), need, 0.0)  # above the top speed: the top_speed finding says it
             k = int(np.argmax(need))
             if need[k] <= lim.Gamma_max:
@@ -419,7 +431,7 @@ def analyse(scenario, stop_time: float | None = None) -> list:
             mission = plan(scenario, stop_time)
         except _FAILURES as err:
             return [_unchecked("the mission", err)]
-        for check in (network_findings, _speed_findings, _turn_findings, _speed_change_findings, _guidance_findings, _separation_findings):
+        for check in (network_findings, _actuator_note, _speed_findings, _turn_findings, _speed_change_findings, _guidance_findings, _separation_findings):
             try:
                 findings += check(scenario, mission)
             except _FAILURES as err:

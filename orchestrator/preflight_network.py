@@ -94,11 +94,20 @@ def _overlap(g, P: float, T: float):
     return (g < T) | (g > P - T)
 
 
-def _distances(scenario, mission):
-    """Distances [m], shape (S + 1, N, N): the start positions, then the planned formation."""
-    x = np.vstack([[v.x0 for v in scenario.vehicles], mission.x])
-    y = np.vstack([[v.y0 for v in scenario.vehicles], mission.y])
-    return np.hypot(x[:, :, None] - x[:, None, :], y[:, :, None] - y[:, None, :])
+class _Distances:
+    """Distances [m] of linked vehicles over the start positions, then the planned formation (S + 1 samples), on demand."""
+
+    def __init__(self, scenario, mission):
+        self.x = np.vstack([[v.x0 for v in scenario.vehicles], mission.x])
+        self.y = np.vstack([[v.y0 for v in scenario.vehicles], mission.y])
+        self._cache = {}
+
+    def __getitem__(self, pair):
+        key = tuple(sorted(pair))
+        if key not in self._cache:
+            i, j = key
+            self._cache[key] = np.hypot(self.x[:, i] - self.x[:, j], self.y[:, i] - self.y[:, j])
+        return self._cache[key]
 
 
 def network_findings(scenario, mission) -> list:
@@ -112,20 +121,22 @@ def network_findings(scenario, mission) -> list:
     tau_star, T_star, lam_max = bounds["delay_max_s"], bounds["sampling_max_s"], bounds["lambda_max"]
     P, phases = schedule(cfg, n)
     T = cfg.tx_duration
-    D = _distances(scenario, mission)
-    prop = D / cfg.sound_speed + cfg.extra_delay  # (S + 1, N, N): start of reception after the start of the broadcast
+    D = _Distances(scenario, mission)
     nbrs = graph.neighbours()
     directed = [(j, i) for i in range(n) for j, _ in nbrs[i]]  # sender j -> receiver i
-    hit = {link: np.zeros(D.shape[0], dtype=bool) for link in directed}
-    collide = {link: np.zeros(D.shape[0], dtype=bool) for link in directed}
+    # start of reception after the start of the broadcast [s], per link
+    prop = {link: D[link] / cfg.sound_speed + cfg.extra_delay for link in directed}
+    prop_max = max(float(a.max()) for a in prop.values())
+    hit = {link: np.zeros(len(D.x), dtype=bool) for link in directed}
+    collide = {link: np.zeros(len(D.x), dtype=bool) for link in directed}
     for j, i in directed:  # i is sending while j's packet reaches it
-        hit[(j, i)] |= _overlap(phases[i] - phases[j] - prop[:, j, i], P, T)
+        hit[(j, i)] |= _overlap(phases[i] - phases[j] - prop[(j, i)], P, T)
     for i in range(n):  # two packets overlap at receiver i
         senders = [j for j, _ in nbrs[i]]
         for a in range(len(senders)):
             for b in range(a + 1, len(senders)):
                 j, k = senders[a], senders[b]
-                both = _overlap(phases[k] + prop[:, k, i] - phases[j] - prop[:, j, i], P, T)
+                both = _overlap(phases[k] + prop[(k, i)] - phases[j] - prop[(j, i)], P, T)
                 collide[(j, i)] |= both
                 collide[(k, i)] |= both
     findings = []
@@ -136,14 +147,14 @@ def network_findings(scenario, mission) -> list:
         shown = ", ".join(f"{names[j]} -> {names[i]}" for j, i in lost_by_schedule[:8]) + (" ..." if len(lost_by_schedule) > 8 else "")
         why = ("overlap the receiver's own broadcast (half-duplex) or another packet at it (collision)")
         if cfg.mac == "tdma":
-            remedy = (f"make every slot hold packet + propagation + extra_delay: slot >= {T + float(prop.max()):.3g} s "
+            remedy = (f"make every slot hold packet + propagation + extra_delay: slot >= {T + prop_max:.3g} s "
                       f"(now {cfg.slot:g} s), or shorten the packet (payload_bytes, bit_rate)")
         else:
-            fit = stagger - float(prop.max())  # the longest packet that clears the next broadcast
+            fit = stagger - prop_max  # the longest packet that clears the next broadcast
             shorter = (f"a packet shorter than {fit:.3g} s (payload_bytes <= {math.floor(fit * cfg.bit_rate / 8.0)} at "
                        f"{cfg.bit_rate:g} bit/s, or bit_rate >= {8 * cfg.payload_bytes / fit:.3g} bit/s for {cfg.payload_bytes} B)"
                        if fit > 0 else "a shorter packet")
-            remedy = (f"{shorter}, or stagger the broadcasts by more than one packet: period >= {n * (T + float(prop.max())):.3g} s "
+            remedy = (f"{shorter}, or stagger the broadcasts by more than one packet: period >= {n * (T + prop_max):.3g} s "
                       f"for {n} evenly staggered vehicles (mind the sampling bound T* = {T_star:.3g} s), or explicit phases")
         findings.append(Finding(
             "collision", "warning",
@@ -159,7 +170,7 @@ def network_findings(scenario, mission) -> list:
     stats = {}
     for j, i in directed:
         free = ~(hit[(j, i)] | collide[(j, i)])
-        d = D[:, j, i]
+        d = D[(j, i)]
         if cfg.loss.model == "range":
             p = np.where(d > cfg.loss.range_max, 1.0, cfg.loss.p_at_range_max * (d / cfg.loss.range_max) ** 4)
             q = float(np.mean((1.0 - p) * free))
@@ -171,7 +182,7 @@ def network_findings(scenario, mission) -> list:
             exact = cfg.loss.model != "range" and bool(np.all(free))
             ratio = EK2 / (2.0 * EK) if exact else (2.0 - q) / (2.0 * q)
             interval = P * (EK if exact else 1.0 / q)
-            age = T + float(np.mean(prop[:, j, i])) + P * ratio
+            age = T + float(np.mean(prop[(j, i)])) + P * ratio
         stats[(j, i)] = (q, interval, age, float(d.min()), float(d.max()))
     certain = [link for link, s in stats.items() if s[0] <= 0.0 and link not in lost_by_schedule]
     if certain:
@@ -193,7 +204,7 @@ def network_findings(scenario, mission) -> list:
     worst = max(heard, key=lambda link: (heard[link][1], heard[link][2]))
     q, interval, age, _, d_max = heard[worst]
     link_text = f"{names[worst[0]]} -> {names[worst[1]]}"
-    delay = T + float(prop.max())
+    delay = T + prop_max
     width = max(b.u_max - b.u_min for b in scenario.sync.bands)
     numbers = {"refresh_interval_s": P, "packet_s": T, "delay_max_s": delay, "extra_delay_s": cfg.extra_delay,
                "delivery_worst": q, "interval_mean_worst_s": interval, "age_mean_worst_s": age,
@@ -202,7 +213,7 @@ def network_findings(scenario, mission) -> list:
     findings.append(Finding(
         "network", "info",
         f"network ({cfg.mac}, {cfg.estimator}): every vehicle broadcasts every {P:.3g} s ({schedule_text}); a packet takes {T:.3g} s "
-        f"+ at most {float(prop.max()) - cfg.extra_delay:.3g} s propagation + {cfg.extra_delay:g} s extra_delay; "
+        f"+ at most {prop_max - cfg.extra_delay:.3g} s propagation + {cfg.extra_delay:g} s extra_delay; "
         f"the worst link {link_text} delivers {100 * q:.0f} % (loss {cfg.loss.model}): a fresh value every {interval:.3g} s "
         f"on average, mean age {age:.3g} s.  Bounds (lambda_max {lam_max:.3g}, k {bounds['gain']:.3g} 1/s): "
         f"predict is held to the sampling bound T* = {T_star:.3g} s, hold to the delay bound tau* = {tau_star:.3g} s"

@@ -45,8 +45,8 @@ from typing import NamedTuple
 from .ops import SCALAR
 from .vehicle_model import ActuatorLimits, VehicleParameters
 
-#: bisection steps (the bracket shrinks by 2^-60: far below any printed digit)
-_STEPS = 60
+#: bisection steps (the bracket shrinks by 2^-48: far below any printed digit)
+_STEPS = 48
 
 
 class SteadyTurn(NamedTuple):
