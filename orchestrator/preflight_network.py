@@ -158,13 +158,25 @@ def network_findings(scenario, mission) -> list:
                       f"for {n} evenly staggered vehicles (mind the sampling bound T* = {T_star:.3g} s), or explicit phases")
         findings.append(Finding(
             "collision", "warning",
-            f"network ({cfg.mac}): with {cfg.payload_bytes} B at {cfg.bit_rate:g} bit/s every packet takes {T:.3g} s, longer than the "
-            f"{stagger:.3g} s between the {kind} of two vehicles: every packet on {len(lost_by_schedule)} of {len(directed)} links "
+            f"network ({cfg.mac}): with {cfg.payload_bytes} B at {cfg.bit_rate:g} bit/s every packet takes {T:.3g} s and arrives up to "
+            f"{prop_max:.3g} s later (propagation + extra_delay), more than the {stagger:.3g} s between the {kind} of two vehicles "
+            f"allow: every packet on {len(lost_by_schedule)} of {len(directed)} links "
             f"({shown}) must {why}" + (" whenever both send (event trigger)" if cfg.trigger is not None else ""),
             remedy, tuple(sorted({names[i] for link in lost_by_schedule for i in link})),
             links=tuple((names[j], names[i]) for j, i in lost_by_schedule),
             numbers={"packet_s": T, "stagger_s": stagger, "refresh_interval_s": P, "links_lost": len(lost_by_schedule),
                      "links": len(directed)}))
+    sometimes = {link: float(np.mean(hit[link] | collide[link])) for link in directed if link not in lost_by_schedule}
+    sometimes = {link: f for link, f in sometimes.items() if f > 0.0}
+    if sometimes:
+        worst_link = max(sometimes, key=sometimes.get)
+        findings.append(Finding(
+            "collision", "info",
+            f"network ({cfg.mac}): as the distances change, packets overlap the receiver's own broadcast or another packet on "
+            f"{len(sometimes)} link(s) for part of the mission (up to {100 * sometimes[worst_link]:.0f} % of it on "
+            f"{names[worst_link[0]]} -> {names[worst_link[1]]})",
+            "a shorter packet or a longer guard / stagger clears them", tuple(sorted({names[i] for link in sometimes for i in link})),
+            links=tuple((names[j], names[i]) for j, i in sometimes), numbers={"share_max": sometimes[worst_link]}))
     # delivery and age per link
     q0, EK, EK2 = loss_moments(cfg.loss) if cfg.loss.model != "range" else (1.0, 1.0, 1.0)
     stats = {}

@@ -200,7 +200,7 @@ def test_a_run_carries_its_preflight_in_summary_json(fmu_dir, tmp_path, capsys):
     assert printed.out.index("warning [collision]") < printed.out.index("preflight_d_periodic_overlap [cosim")  # before the run
     assert "the pre-flight analysis found 1 warning(s)" in printed.err
     summary = json.loads((out / "summary.json").read_text())
-    assert [f["kind"] for f in summary["preflight"]] == ["collision"]
+    assert [(f["kind"], f["severity"]) for f in summary["preflight"]] == [("collision", "warning"), ("actuators", "info")]
     assert summary["preflight"][0]["severity"] == "warning" and summary["preflight"][0]["remedy"]
     assert summary["warnings"][0].startswith("preflight [collision]")
     assert summary["network"]["delivery_ratio"] == 0.0  # what the finding said would happen

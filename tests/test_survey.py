@@ -131,7 +131,8 @@ def test_closest_approach_and_safety_warning(tmp_path, capsys):
     # one warning of the run itself; the pre-flight predicted it from the paths (6 m apart abreast) and its warning comes first
     run_warnings = [w for w in summary["warnings"] if not w.startswith("preflight")]
     assert summary["safety_distance_m"] == 6.5 and len(run_warnings) == 1
-    assert [f["kind"] for f in summary["preflight"]] == ["separation"] and summary["warnings"][0].startswith("preflight [separation]")
+    assert [f["kind"] for f in summary["preflight"] if f["severity"] == "warning"] == ["separation"]
+    assert summary["warnings"][0].startswith("preflight [separation]")
     assert summary["preflight"][0]["numbers"]["distance_min_m"] == pytest.approx(6.0, abs=0.01)
     assert (out / "distances.png").stat().st_size > 10_000
     quiet = tmp_path / "quiet"
