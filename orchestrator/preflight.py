@@ -19,9 +19,12 @@ The mission as planned
     u_hat_0 +- (u_max - u_min) / 4 (atan stays within +-pi/2), so the
     fastest command is U_i^top = rho_i ratio_i (u_hat_0 + (u_max - u_min)/4).
     A vehicle without synchronisation moves along its path at u_d.
-    Samples are at most 0.25 m of path apart at the synchronised speed.
+    Samples are about 0.25 m of path apart (``SAMPLE_SPACING``), fewer for
+    long missions and large fleets (``MAX_SAMPLES``, ``PAIR_SAMPLES``).
 
 Checks (see :mod:`orchestrator.preflight_network` for the network)
+    ``actuators``    a note on vehicles with ideal actuators (nothing to check
+                     against), with what the REMUS100 preset would find;
     ``top_speed``    commanded speeds against u_top = sqrt(F_max / -X_u|u|)
                      (:mod:`auvsync_core.steady_state`);
     ``turn``         each sample's curvature (offsets included) against the
@@ -36,6 +39,11 @@ Checks (see :mod:`orchestrator.preflight_network` for the network)
     ``separation``   paths of two vehicles that come closer than
                      ``[sync] safety_distance`` (else the longer hull) in the
                      planned formation.
+    ``unchecked``    a check that could not evaluate the scenario (a warning:
+                     nothing was verified there).
+
+Still water: a current's share of the speed through the water is not
+included in the speed checks.
 """
 
 from __future__ import annotations

@@ -280,3 +280,21 @@ def test_campaign_records_keep_each_runs_preflight(fmu_dir):
         (sampling,) = [f for f in record["preflight"] if f["severity"] == "warning"]
         assert sampling["kind"] == "sampling" and sampling["numbers"]["refresh_interval_s"] == 36.0
         assert sampling["numbers"]["T_star_s"] == pytest.approx(31.4, abs=0.05)
+
+
+@pytest.mark.parametrize("case", ["a", "b", "c", "d"])
+def test_check_strict_fails_on_each_case_of_the_issue(case, tmp_path, capsys):
+    from orchestrator.campaign.toml_write import dumps
+
+    if case == "c":
+        data = _builtin_data("case1")
+        data["vehicle_model"]["limits"] = {"preset": "REMUS100"}
+        path = tmp_path / "case1_remus_limits.toml"
+        path.write_text(dumps(data))
+        expected = "top_speed"
+    else:
+        path = next(DATA.glob(f"preflight_{case}_*.toml"))
+        expected = {"a": "sampling", "b": "turn", "d": "collision"}[case]
+    assert cli.main(["check", str(path)]) == 0  # valid: without --strict the findings are printed only
+    assert f"warning [{expected}]" in capsys.readouterr().out
+    assert cli.main(["check", str(path), "--strict"]) == 1
