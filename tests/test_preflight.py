@@ -265,7 +265,7 @@ def test_every_builtin_passes_check_strict(name, capsys):
     assert report_lines([])[0] == "preflight: nothing found"
 
 
-def test_campaign_records_keep_each_runs_preflight(fmu_dir):
+def test_campaign_records_keep_each_runs_preflight(fmu_dir, tmp_path):
     """TDMA slots of 9 s make a 36 s cycle, above case1's T* = 31.4 s: both runs' records say so, the one that diverges (k1 = 3) too."""
     from orchestrator.campaign.design import make_plan
     from orchestrator.campaign.execute import execute_run
@@ -280,6 +280,20 @@ def test_campaign_records_keep_each_runs_preflight(fmu_dir):
         (sampling,) = [f for f in record["preflight"] if f["severity"] == "warning"]
         assert sampling["kind"] == "sampling" and sampling["numbers"]["refresh_interval_s"] == 36.0
         assert sampling["numbers"]["T_star_s"] == pytest.approx(31.4, abs=0.05)
+    # and the report: a column of the warning kinds, a count in summary.md
+    import pandas as pd
+
+    from orchestrator.campaign.records import CampaignDir
+    from orchestrator.campaign.report import write_report
+    from orchestrator.campaign.runner import fmu_hashes
+
+    store = CampaignDir(tmp_path / "campaign")
+    store.prepare(plan_, fmu_hashes(plan_, fmu_dir))
+    for record in (ok, failed):
+        store.write_record(record)
+    write_report(store.path)
+    assert list(pd.read_parquet(store.path / "results.parquet")["preflight_warnings"]) == ["sampling", "sampling"]
+    assert "| sampling | 2 |" in (store.path / "summary.md").read_text()
 
 
 @pytest.mark.parametrize("case", ["a", "b", "c", "d"])

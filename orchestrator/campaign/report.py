@@ -3,9 +3,11 @@
 ``results.parquet`` has one row per run of the design (a run without a
 record yet has status ``pending``): ``run_id``, ``index``, ``point``,
 ``repetition``, ``seed``, ``status``, ``error``, ``signal``, ``returncode``,
-``elapsed_s`` (the run's process, wall clock), ``host``, ``worker`` (its Dask address), then one column per
+``elapsed_s`` (the run's process, wall clock), ``host``, ``worker`` (its Dask address),
+``preflight_warnings`` (the kinds of the run's pre-flight warnings, comma-separated; null without
+a record of them), then one column per
 parameter (named by its dotted path) and one per metric (named as in
-``[metrics] names``; null unless the run is ``ok``).  pandas reads it with
+``[metrics] names``; null unless the run is ``ok``).  ``summary.md`` counts the runs per pre-flight warning.  pandas reads it with
 ``pandas.read_parquet``.  ``figures/<metric>.png`` plots each metric against
 each parameter (ok runs).
 """
@@ -17,12 +19,22 @@ import json
 import math
 import re
 import statistics
+from collections import Counter
 from pathlib import Path
 
 from .records import STATUSES, CampaignDir
 from .spec import CampaignError
 
 BASE_COLUMNS = ("run_id", "index", "point", "repetition", "seed", "status", "error", "signal", "returncode", "elapsed_s", "host", "worker")
+PREFLIGHT = "preflight_warnings"
+
+
+def _preflight_kinds(record: dict):
+    """The kinds of a record's pre-flight warnings, comma-separated ("" for none; None when the record has no findings)."""
+    findings = record.get("preflight")
+    if not isinstance(findings, list):
+        return None
+    return ",".join(sorted({f.get("kind", "?") for f in findings if isinstance(f, dict) and f.get("severity") == "warning"}))
 
 
 def table(folder) -> tuple:
@@ -31,15 +43,16 @@ def table(folder) -> tuple:
     manifest = store.manifest()
     records = store.records()
     params, metrics = manifest["parameters"], manifest["metrics"]
-    clash = sorted(set(params) & (set(metrics) | set(BASE_COLUMNS)))
+    clash = sorted(set(params) & (set(metrics) | set(BASE_COLUMNS) | {PREFLIGHT}))
     if clash:
         raise CampaignError(f"metrics.names: the parameters {clash} have the names of metrics or record columns; results.parquet needs distinct columns")
-    cols = {name: [] for name in BASE_COLUMNS + tuple(params) + tuple(metrics)}
+    cols = {name: [] for name in BASE_COLUMNS + (PREFLIGHT,) + tuple(params) + tuple(metrics)}
     for run in store.design():
         rec = records.get(run["run_id"], {})
         status = rec.get("status", "pending")
         for name in BASE_COLUMNS:
             cols[name].append(run[name] if name in run else rec.get(name, status if name == "status" else None))
+        cols[PREFLIGHT].append(_preflight_kinds(rec))
         for p in params:
             cols[p].append(run["parameters"][p])
         for m in metrics:
@@ -90,6 +103,9 @@ def _summary_md(folder: Path, manifest: dict, cols: dict, params, metrics) -> st
              f"Spec: `{manifest.get('spec_source')}`, hash `{manifest['spec_hash'][:12]}`.", "",
              "| status | runs |", "|---|---|"]
     lines += [f"| {s} | {n} |" for s, n in counts.items() if n]
+    warned = Counter(k for value in cols[PREFLIGHT] if value for k in value.split(","))
+    if warned:
+        lines += ["", "## Pre-flight warnings", "", "| kind | runs |", "|---|---|"] + [f"| {k} | {n} |" for k, n in sorted(warned.items())]
     lines += ["", "## Metrics (ok runs)", "", "| metric | n | min | median | max |", "|---|---|---|---|---|"]
     for m in metrics:
         values = [cols[m][i] for i in ok if cols[m][i] is not None and math.isfinite(cols[m][i])]
