@@ -34,11 +34,17 @@ section explains; ``tau*`` and ``T*`` are those ``run`` prints,
 * ``hold``: a held value is a delayed one: the mean age against the delay
   bound tau* = pi / (2 k lambda_max); and under the moving reference it lags
   by u_hat_0 x age, a bias in vehicle i's coupling of
-  b_i = u_hat_0 sum_j a_ij age_ij.  At equilibrium every vehicle runs at the
-  same speed, so (linearised) k_i ((L delta)_i + b_i) is the same for all i:
-  L delta = C / k - b with C = sum b / sum (1 / k), and the steady
-  synchronisation error is max delta - min delta (normalised units; the
-  run's ``sync_error``), reported against the 1e-2 the run calls settled.
+  b_i = u_hat_0 sum_j a_ij age_ij (mean ages).  At equilibrium every vehicle
+  runs at the same speed, k_i atan((L delta)_i + b_i) equal for all i: with
+  equal band widths (L delta)_i + b_i is the same for all (exactly), else
+  k_i ((L delta)_i + b_i) is (linearised); so L delta = C / k - b with
+  C = sum b / sum (1 / k), and the steady synchronisation error is
+  max delta - min delta (normalised units; the run's ``sync_error``),
+  reported against the 1e-2 the run calls settled.  Where atan saturates
+  the law's gain there, k / (1 + y^2), is small, and the time scale
+  1 / (gain lambda_2) on which the error is approached is reported with it
+  (case1_acoustic with ``hold``: 3.6 rad, on about 2000 s; a 450 s run
+  ends at 1.4 rad, its last 90 s at an RMS of 1.3).
 """
 
 from __future__ import annotations
@@ -284,24 +290,32 @@ def _hold_findings(scenario, cfg, names, nbrs, heard, tau_star, P, worst, age, n
     bands = scenario.sync.bands
     u0 = bands[0].mid
     n = len(names)
-    b = np.zeros(n)
+    k = np.array([(band.u_max - band.u_min) / (2.0 * math.pi) for band in bands])
+    L = np.array(scenario.sync.graph.laplacian(), dtype=float)
+    b_mean = np.zeros(n)
     for i in range(n):
         for j, w in nbrs[i]:
             s = heard.get((j, i))
-            b[i] += w * u0 * (s[2] if s is not None else 0.0)
-    k = np.array([(band.u_max - band.u_min) / (2.0 * math.pi) for band in bands])
-    C = b.sum() / np.sum(1.0 / k)
-    L = np.array(scenario.sync.graph.laplacian(), dtype=float)
-    delta = np.linalg.pinv(L) @ (C / k - b)
+            b_mean[i] += w * u0 * (s[2] if s is not None else 0.0)
+    C = b_mean.sum() / np.sum(1.0 / k)
+    z = C / k - b_mean  # L delta at the equilibrium
+    delta = np.linalg.pinv(L) @ z
     error = float(delta.max() - delta.min())
+    # how fast: the law's gain at the coupling each vehicle then sees, y_i = z_i + b_i, is k_i atan'(y_i) = k_i / (1 + y_i^2)
+    slope = float(np.mean(k / (1.0 + (z + b_mean) ** 2)))
+    lam2 = float(np.linalg.eigvalsh(L)[1])
+    settle = 1.0 / (slope * lam2) if slope * lam2 > 0 else math.inf
     hi, lo = int(np.argmax(delta)), int(np.argmin(delta))
     severity = "warning" if error > SETTLED else "info"
     out.append(Finding(
         "hold_bias", severity,
-        f"network ({cfg.mac}, hold): held values lag the moving reference by u_hat_0 x age ({u0:.3g} 1/s x up to {age:.3g} s); "
+        f"network ({cfg.mac}, hold): held values lag the moving reference by u_hat_0 x age ({u0:.3g} 1/s x a mean age of up to {age:.3g} s); "
         f"with the vehicles' different neighbourhoods this leaves a steady synchronisation error of about {error:.3g} "
-        f"(normalised units, linearised; between {names[hi]} and {names[lo]})"
+        f"(normalised units, between {names[hi]} and {names[lo]}; the law's equilibrium under the mean ages, approached on a "
+        f"time scale of about {settle:.3g} s: the law's gain at the coupling the vehicles then see is {slope:.3g} 1/s)"
         + (f", above the {SETTLED:g} the run calls settled" if error > SETTLED else ""),
         "use estimator = \"predict\" (it removes this bias), or shorten the refresh interval", (names[hi], names[lo]),
-        numbers={"sync_error_expected": error, "u_hat_0_1_s": u0, "settled": SETTLED}))
+        numbers={"sync_error_expected": error, "time_scale_s": settle, "u_hat_0_1_s": u0,
+                 "settled": SETTLED}))
     return out
+
