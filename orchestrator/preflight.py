@@ -55,7 +55,7 @@ import numpy as np
 
 from auvsync_core.ops import array_ops
 from auvsync_core.paths import Circle, Line, Offset
-from auvsync_core.steady_state import max_turn_curvature, max_turn_speed, steady_turn, top_speed
+from auvsync_core.steady_state import coast_down_time, max_turn_curvature, max_turn_speed, steady_turn, top_speed
 from auvsync_core.vehicle_model import NO_LIMITS, REMUS100_LIMITS
 
 from .scenario import formation_offsets, vehicle_limits, vehicle_params
@@ -371,9 +371,14 @@ def _speed_change_findings(scenario, mission: Mission) -> list:
         k = int(np.argmax(np.abs(drift)))
         if abs(drift[k]) <= p.length:
             continue
-        j = int(np.argmax(np.abs(u - U)))
+        start = k
+        while start > 0 and drift[start - 1] != 0.0:
+            start -= 1
+        j = start + int(np.argmax(np.abs(u - U)[start:k + 1]))  # the largest speed error of that episode
         ahead = "ahead of" if drift[k] > 0 else "behind"
         brake = "drag alone brakes it" if lim.F_min >= 0.0 else f"F_min = {lim.F_min:g} N"
+        if lim.F_min == 0.0 and u[j] > U[j]:
+            brake += f": {coast_down_time(p, float(u[j]), float(U[j])):.3g} s to slow from {u[j]:.3g} to {U[j]:.3g} m/s"
         out.append(Finding(
             "speed_change", "warning",
             f"{spec.name}: its commanded speed changes faster than F in [{lim.F_min:g}, {lim.F_max:g}] N allows ({brake}); "
