@@ -31,6 +31,18 @@ section explains; ``tau*`` and ``T*`` are those ``run`` prints,
   exchange: the refresh interval (and its mean under loss) against the
   sampling bound T* = 2 / (k lambda_max).  A delay above tau* is noted (the
   extrapolation uses the sender's rate of the time it sent).
+
+Both bounds are for a law whose *every* state is delayed or sampled, the
+vehicle's own too; here a vehicle's own coordinate is exact, so they are
+conservative (case1_acoustic with 9 s slots, a 36 s cycle above T* = 31.4 s,
+settles at 343 s).  What decides the severity is :func:`linear_exchange`:
+the law linearised at agreement, simulated over this very exchange (the
+schedule's phases, each link's delay and delivery, the estimator) for 48
+refresh intervals.  A disagreement that does not shrink is a warning (the
+bounded law then oscillates: case (a) of issue 15 grows x2.4 per 24 s
+cycle, and its run ends at a sync error of 1.1); one that shrinks is a note
+with its time constant (case1_acoustic: x0.71 per 20 s cycle, 59 s; with
+12 s slots 192 s, and its 450 s run ends at 2e-2, still settling).
 * ``hold``: a held value is a delayed one: the mean age against the delay
   bound tau* = pi / (2 k lambda_max); and under the moving reference it lags
   by u_hat_0 x age, a bias in vehicle i's coupling of
@@ -228,41 +240,64 @@ def network_findings(scenario, mission) -> list:
                "delivery_worst": q, "interval_mean_worst_s": interval, "age_mean_worst_s": age,
                "tau_star_s": tau_star, "T_star_s": T_star, "lambda_2": bounds["lambda_2"], "lambda_max": lam_max, "gain_1_s": bounds["gain"]}
     schedule_text = f"cycle {n} x {cfg.slot:g} s" if cfg.mac == "tdma" else f"period {cfg.period:g} s"
+    # the linearised law over this very exchange: does it contract, and how fast?
+    k = np.array([(b.u_max - b.u_min) / (2.0 * math.pi) for b in scenario.sync.bands])
+    links = [(j, i, w) for i in range(n) for j, w in nbrs[i]]
+    delays = {link: T + float(np.mean(prop[link])) for link in directed}
+    delivery = {link: stats[link][0] for link in directed}
+    ge = cfg.loss if cfg.loss.model == "gilbert_elliott" and not lost_by_schedule and not sometimes else None
+    rho = linear_exchange(n, links, k, P, phases, delays, delivery, cfg.estimator, ge, cfg.seed)
+    tau_c = -P / math.log(rho) if 0.0 < rho < 1.0 else math.inf
+    numbers.update(contraction_per_interval=rho, time_constant_s=tau_c)
+    simulated = (f"the law linearised at agreement, simulated over this exchange ({_CYCLES} refresh intervals, the schedule, "
+                 f"delays and losses as above), "
+                 + (f"shrinks a disagreement x{rho:.3g} per interval (time constant {tau_c:.3g} s)" if rho < 1.0
+                    else f"grows a disagreement x{rho:.3g} per interval: it does not converge"))
     findings.append(Finding(
         "network", "info",
         f"network ({cfg.mac}, {cfg.estimator}): every vehicle broadcasts every {P:.3g} s ({schedule_text}); a packet takes {T:.3g} s "
         f"+ at most {prop_max - cfg.extra_delay:.3g} s propagation + {cfg.extra_delay:g} s extra_delay; "
         f"the worst link {link_text} delivers {100 * q:.0f} % (loss {cfg.loss.model}): a fresh value every {interval:.3g} s "
         f"on average, mean age {age:.3g} s.  Bounds (lambda_max {lam_max:.3g}, k {bounds['gain']:.3g} 1/s): "
-        f"predict is held to the sampling bound T* = {T_star:.3g} s, hold to the delay bound tau* = {tau_star:.3g} s"
+        f"predict is held to the sampling bound T* = {T_star:.3g} s, hold to the delay bound tau* = {tau_star:.3g} s; "
+        + (f"linearised over this exchange a disagreement shrinks x{rho:.3g} per interval (time constant {tau_c:.3g} s)"
+           if rho < 1.0 else f"linearised over this exchange a disagreement grows x{rho:.3g} per interval")
         + ("; the event trigger sends at most this often" if cfg.trigger is not None else ""),
         "", (), links=(tuple(names[k] for k in worst),), numbers=numbers))
     band_max = 4.0 * math.pi / (P * lam_max)
-    if cfg.estimator == "predict" and (P > T_star or interval > T_star):
-        certain_text = (f"the refresh interval {P:.3g} s ({schedule_text}) is above the sampling bound T* = {T_star:.3g} s"
-                        if P > T_star else
-                        f"under the loss model the worst link {link_text} gets a fresh value every {interval:.3g} s on average, "
-                        f"above the sampling bound T* = {T_star:.3g} s (the refresh interval itself is {P:.3g} s)")
-        need = T_star if P > T_star else T_star * q
-        findings.append(Finding(
-            "sampling", "warning",
-            f"network ({cfg.mac}, predict): {certain_text}; the sampled exchange leaves the linear regime and the fleet "
-            "is expected to oscillate rather than synchronise",
-            f"narrow the speed bands to a width u_max - u_min of at most {band_max * (q if P <= T_star else 1.0):.3g} 1/s "
-            f"(now {width:.3g} 1/s; m/s for rho = 1 m; T* = 4 pi / (width lambda_max)), or shorten the "
-            + (f"cycle below {need:.3g} s ({_slot_fit(cfg, need / len(names))})" if cfg.mac == "tdma"
-               else f"period below {need:.3g} s")
-            + (", or lower the loss" if P <= T_star else "") + ", or a sparser graph (smaller lambda_max)",
-            tuple(names), links=(tuple(names[k] for k in worst),), numbers=numbers))
-    if cfg.estimator == "predict" and delay > tau_star:
-        findings.append(Finding(
-            "delay", "info",
-            f"network ({cfg.mac}, predict): a packet is {delay:.3g} s old when it arrives (packet {T:.3g} s + propagation + "
-            f"extra_delay {cfg.extra_delay:g} s), above the delay bound tau* = {tau_star:.3g} s; predict extrapolates over it "
-            "with the sender's rate of then, exact once the fleet moves at a steady speed, but not while speeds change",
-            "shorten the packet or extra_delay if the fleet is slow to settle", tuple(names), numbers=numbers))
-    if cfg.estimator == "hold":
-        findings += _hold_findings(scenario, cfg, names, nbrs, heard, tau_star, P, worst, age, numbers)
+    need = T_star if P > T_star else T_star * q
+    remedy = (f"narrow the speed bands to a width u_max - u_min of at most {band_max * (q if P <= T_star else 1.0):.3g} 1/s "
+              f"(now {width:.3g} 1/s; m/s for rho = 1 m; then the interval is below T* = 4 pi / (width lambda_max)), or shorten the "
+              + (f"cycle below {need:.3g} s ({_slot_fit(cfg, need / len(names))})" if cfg.mac == "tdma" else f"period below {need:.3g} s")
+              + (", or lower the loss" if P <= T_star else "") + ", or a sparser graph (smaller lambda_max)")
+    if cfg.estimator == "predict":
+        above = P > T_star or interval > T_star
+        bound = (f"the refresh interval {P:.3g} s ({schedule_text}) is above the sampling bound T* = {T_star:.3g} s" if P > T_star else
+                 f"the worst link {link_text} gets a fresh value every {interval:.3g} s on average under the loss model, "
+                 f"{'above' if interval > T_star else 'below'} the sampling bound T* = {T_star:.3g} s (the refresh interval itself is {P:.3g} s)")
+        if rho >= 1.0 or above:
+            findings.append(Finding(
+                "sampling", "warning" if rho >= 1.0 else "info",
+                f"network ({cfg.mac}, predict): {bound}; {simulated}"
+                + ("; expect a bounded oscillation rather than synchronisation" if rho >= 1.0 else
+                   " (T* is the bound of a law whose own state is sampled too: conservative here)"),
+                remedy if rho >= 1.0 else "", tuple(names), links=(tuple(names[k] for k in worst),), numbers=numbers))
+        if delay > tau_star:
+            findings.append(Finding(
+                "delay", "info",
+                f"network ({cfg.mac}, predict): a packet is {delay:.3g} s old when it arrives (packet {T:.3g} s + propagation + "
+                f"extra_delay {cfg.extra_delay:g} s), above the delay bound tau* = {tau_star:.3g} s; predict extrapolates over it "
+                "with the sender's rate of then (exact at a steady speed, not while speeds change): included in the simulation above",
+                "", tuple(names), numbers=numbers))
+    else:
+        if rho >= 1.0 or age > tau_star:
+            findings.append(Finding(
+                "delay", "warning" if rho >= 1.0 else "info",
+                f"network ({cfg.mac}, hold): the worst link {link_text} holds values {age:.3g} s old on average, "
+                f"{'above' if age > tau_star else 'below'} the delay bound tau* = {tau_star:.3g} s; {simulated}",
+                ("use estimator = \"predict\", or " + remedy) if rho >= 1.0 else "", tuple(names),
+                links=(tuple(names[k] for k in worst),), numbers=numbers))
+        findings += _hold_findings(scenario, cfg, names, nbrs, heard, P, worst, age)
     return findings
 
 
@@ -275,17 +310,8 @@ def _slot_fit(cfg, slot: float) -> str:
             f"i.e. bit_rate >= {8 * cfg.payload_bytes / packet:.3g} bit/s for {cfg.payload_bytes} B")
 
 
-def _hold_findings(scenario, cfg, names, nbrs, heard, tau_star, P, worst, age, numbers) -> list:
+def _hold_findings(scenario, cfg, names, nbrs, heard, P, worst, age) -> list:
     out = []
-    link_text = f"{names[worst[0]]} -> {names[worst[1]]}"
-    if age > tau_star:
-        out.append(Finding(
-            "delay", "warning",
-            f"network ({cfg.mac}, hold): the worst link {link_text} holds values {age:.3g} s old on average, above the delay "
-            f"bound tau* = {tau_star:.3g} s",
-            "use estimator = \"predict\" (it compensates the age), or shorten the refresh interval "
-            f"({P:.3g} s now) so the mean age drops below {tau_star:.3g} s, or narrow the speed bands", tuple(names),
-            links=(tuple(names[k] for k in worst),), numbers=numbers))
     # the bias of held values under the moving reference
     bands = scenario.sync.bands
     u0 = bands[0].mid
@@ -319,3 +345,70 @@ def _hold_findings(scenario, cfg, names, nbrs, heard, tau_star, P, worst, age, n
                  "settled": SETTLED}))
     return out
 
+
+
+#: the linearised exchange is simulated over this many refresh intervals, at this many steps each
+_CYCLES, _PER_CYCLE = 48, 64
+
+
+def linear_exchange(n: int, links, k, P: float, phases, delays: dict, delivery: dict, estimator: str, loss=None, seed: int = 0):
+    """Contraction per refresh interval of the linearised law over this exchange (< 1: the fleet converges).
+
+    The deviations e from the common coordinate obey e_i' = -k_i sum_j a_ij (e_i - e_hat_ij), e_hat_ij being
+    what vehicle i holds of j: nothing until j's first packet arrives, then the newest delivered packet's
+    e_j (``hold``) or e_j + e_j' x age (``predict``).  Vehicle j broadcasts at phase_j + m P; the packet reaches
+    i ``delays[(j, i)]`` later, delivered with probability ``delivery[(j, i)]`` (Gilbert-Elliott ``loss``:
+    its chain's draws), seeded.  The moving reference cancels in the deviations (its bias under ``hold`` is
+    reported apart).  Euler steps of P / 64 from a zero-mean start; returns the ratio of the disagreement
+    |e - mean e| over one refresh interval, averaged over the second half of 48 intervals.
+    """
+    rng = np.random.default_rng(seed)
+    dt = P / _PER_CYCLE
+    steps = _CYCLES * _PER_CYCLE
+    t = np.arange(steps + 1) * dt
+    senders = np.array([j for j, _, _ in links])
+    receivers = np.array([i for _, i, _ in links])
+    weights = np.array([w for _, _, w in links])
+    source = np.full((len(links), steps + 1), -1)  # per link and step: the step at which the newest packet held was sent
+    for col, (j, i, _) in enumerate(links):
+        m = np.arange(int(math.ceil(steps / _PER_CYCLE)) + 2)
+        sent = phases[j] + m * P
+        if loss is not None and loss.model == "gilbert_elliott":
+            ok, bad = [], 0
+            for u, v in rng.random((len(m), 2)):
+                bad = (0 if u < loss.p_bg else 1) if bad else (1 if u < loss.p_gb else 0)
+                ok.append(v >= (loss.loss_bad if bad else loss.loss_good))
+            ok = np.array(ok)
+        else:
+            ok = rng.random(len(m)) < delivery[(j, i)]
+        if not ok.any():
+            continue  # never heard from: left out of the receiver's sum (source stays -1)
+        sent_step = np.ceil(sent[ok] / dt - 1e-9).astype(int)  # a broadcast starts at the next step, as in the FMU
+        arrive_step = np.ceil((sent_step * dt + delays[(j, i)]) / dt - 1e-9).astype(int)
+        newest = np.searchsorted(arrive_step, np.arange(steps + 1), side="right") - 1
+        source[col] = np.where(newest >= 0, sent_step[np.maximum(newest, 0)], -1)
+    e = rng.standard_normal(n)
+    e -= e.mean()
+    e /= np.linalg.norm(e)
+    hist = np.zeros((steps + 1, n))
+    rates = np.zeros((steps + 1, n))
+    predict = estimator == "predict"
+    known = source >= 0
+    idx = np.maximum(source, 0)
+    w_known = weights[:, None] * known  # 0 until the first packet arrives
+    age = t[None, :] - t[idx]
+    for s in range(steps + 1):
+        i_s = idx[:, s]
+        est = hist[i_s, senders]
+        if predict:
+            est = est + rates[i_s, senders] * age[:, s]
+        coupling = np.bincount(receivers, weights=w_known[:, s] * (e[receivers] - est), minlength=n)
+        rate = -k * coupling
+        hist[s], rates[s] = e, rate
+        if s < steps:
+            e = e + dt * rate
+    half = _CYCLES // 2
+    first, last = (float(np.linalg.norm(x - x.mean())) for x in (hist[half * _PER_CYCLE], hist[-1]))
+    if not (first > 0.0 and math.isfinite(last)):
+        return math.inf if not math.isfinite(last) else 0.0
+    return (last / first) ** (1.0 / (_CYCLES - half))

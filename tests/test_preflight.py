@@ -209,6 +209,30 @@ def test_a_run_carries_its_preflight_in_summary_json(fmu_dir, tmp_path, capsys):
 # --- the other checks --------------------------------------------------------------------
 
 
+def test_linearised_exchange_against_the_ideal_limit_and_the_runs():
+    """Fast exchange without delay: the consensus rate exp(-k lambda_2 P) per interval.  Case (a): growth (its run ends
+    at a sync error of 1.1 after 300 s); case1_acoustic, even with 9 s slots (a 36 s cycle above T* = 31.4 s): shrinks
+    (its runs settle at about 300 s and 343 s)."""
+    from auvsync_core.consensus import Graph
+    from orchestrator.preflight_network import linear_exchange
+
+    ring = Graph.ring(6)
+    links = [(j, i, w) for i in range(6) for j, w in ring.neighbours()[i]]
+    k = np.full(6, 0.127)
+    rho = linear_exchange(6, links, k, 0.5, np.arange(6) * 0.5 / 6, {(j, i): 0.0 for j, i, _ in links},
+                          {(j, i): 1.0 for j, i, _ in links}, "predict")
+    assert rho == pytest.approx(math.exp(-0.127 * 1.0 * 0.5), rel=2e-3)  # lambda_2 of a 6-ring is 1
+    (a,) = [f for f in analyse(load_scenario(str(DATA / "preflight_a_ring_tdma.toml"))) if f.kind == "sampling"]
+    assert a.severity == "warning" and a.numbers["contraction_per_interval"] > 1.5
+    data = _builtin_data("case1_acoustic")
+    (net,) = [f for f in analyse(parse_scenario(data, "c")) if f.kind == "network"]
+    assert 0.5 < net.numbers["contraction_per_interval"] < 0.9 and 40 < net.numbers["time_constant_s"] < 90
+    data["network"]["slot"] = 9.0
+    (slow,) = [f for f in analyse(parse_scenario(data, "c9")) if f.kind == "sampling"]
+    assert slow.severity == "info" and slow.numbers["refresh_interval_s"] == 36.0 > slow.numbers["T_star_s"]
+    assert slow.numbers["contraction_per_interval"] < 0.9
+
+
 def test_hold_bias_depends_on_the_neighbourhoods():
     data = _builtin_data("case1_acoustic")
     data["network"]["estimator"] = "hold"
@@ -266,20 +290,21 @@ def test_every_builtin_passes_check_strict(name, capsys):
 
 
 def test_campaign_records_keep_each_runs_preflight(fmu_dir, tmp_path):
-    """TDMA slots of 9 s make a 36 s cycle, above case1's T* = 31.4 s: both runs' records say so, the one that diverges (k1 = 3) too."""
+    """Periodic broadcasts every 5 s staggered by 1.25 s, with 3.2 s packets, must collide: both runs' records
+    say so, the one that diverges (k1 = 3) too."""
     from orchestrator.campaign.design import make_plan
     from orchestrator.campaign.execute import execute_run
     from orchestrator.campaign.runner import task_for
     from orchestrator.campaign.spec import parse_spec
 
     plan_ = make_plan(parse_spec({"campaign": {"scenario": "case1_acoustic", "stop_time": 1.0},
-                                  "parameters": {"network.slot": [9.0], "gains.k1": [1.0, 3.0], "vehicles[*].u0": [0.5]}}))
+                                  "parameters": {"network.mac": ["periodic"], "gains.k1": [1.0, 3.0], "vehicles[*].u0": [0.5]}}))
     ok, failed = (execute_run(task_for(plan_, run, fmu_dir)) for run in plan_.runs)
     assert ok["status"] == "ok" and failed["status"] == "failed"
     for record in (ok, failed):
-        (sampling,) = [f for f in record["preflight"] if f["severity"] == "warning"]
-        assert sampling["kind"] == "sampling" and sampling["numbers"]["refresh_interval_s"] == 36.0
-        assert sampling["numbers"]["T_star_s"] == pytest.approx(31.4, abs=0.05)
+        (collision,) = [f for f in record["preflight"] if f["severity"] == "warning"]
+        assert collision["kind"] == "collision" and collision["numbers"]["links_lost"] == collision["numbers"]["links"] == 8
+        assert collision["numbers"]["stagger_s"] == pytest.approx(1.25)
     # and the report: a column of the warning kinds, a count in summary.md
     import pandas as pd
 
@@ -292,8 +317,8 @@ def test_campaign_records_keep_each_runs_preflight(fmu_dir, tmp_path):
     for record in (ok, failed):
         store.write_record(record)
     write_report(store.path)
-    assert list(pd.read_parquet(store.path / "results.parquet")["preflight_warnings"]) == ["sampling", "sampling"]
-    assert "| sampling | 2 |" in (store.path / "summary.md").read_text()
+    assert list(pd.read_parquet(store.path / "results.parquet")["preflight_warnings"]) == ["collision", "collision"]
+    assert "| collision | 2 |" in (store.path / "summary.md").read_text()
 
 
 @pytest.mark.parametrize("case", ["a", "b", "c", "d"])
