@@ -290,8 +290,8 @@ def _speed_findings(scenario, mission: Mission) -> list:
 
 def _turn_torque(p, kappa, U, total: bool, ops):
     """|Gamma| of the steady turns at the samples, evaluated once per distinct (|kappa|, U) (arcs and lines repeat them)."""
-    unique, index = np.unique(np.column_stack([np.abs(kappa), U]), axis=0, return_inverse=True)
-    return np.abs(steady_turn(p, unique[:, 0], unique[:, 1], total, ops).Gamma)[index.ravel()]
+    unique, index = np.unique(np.abs(kappa) + 1j * U, return_inverse=True)
+    return np.abs(steady_turn(p, unique.real, unique.imag, total, ops).Gamma)[index.ravel()]
 
 
 def _turn_findings(scenario, mission: Mission) -> list:
@@ -303,6 +303,8 @@ def _turn_findings(scenario, mission: Mission) -> list:
         if not math.isfinite(lim.Gamma_max):
             continue
         kappa = mission.c_c[:, i]
+        if not np.any(kappa):
+            continue  # straight: no torque to hold
         for label, U in (("synchronised", mission.U[:, i]), ("fastest commanded", mission.U_top[:, i])):
             need = _turn_torque(p, kappa, U, total, ops)
             need = np.where(U <= top_speed(p, lim), need, 0.0)  # above the top speed: the top_speed finding says it
@@ -366,6 +368,8 @@ def _speed_change_findings(scenario, mission: Mission) -> list:
         U = mission.U[:, i]
         if float(np.max(U)) > top_speed(p, lim):
             continue  # the top_speed finding says it
+        if float(np.ptp(U)) == 0.0:
+            continue  # a constant command: the speed stays on it
         u = speed_envelope(p, lim, mission.t, U)
         drift = _episode_drift(mission.t, u - U)
         k = int(np.argmax(np.abs(drift)))
@@ -413,15 +417,17 @@ def _separation_findings(scenario, mission: Mission) -> list:
     vs = scenario.vehicles
     safety = scenario.sync.safety_distance if scenario.sync is not None else None
     out = []
+    lengths = [vehicle_params(scenario, v).length for v in vs]
     for i in range(len(vs) - 1):
+        D = np.hypot(mission.x[:, i + 1:] - mission.x[:, i:i + 1], mission.y[:, i + 1:] - mission.y[:, i:i + 1])
         js = np.arange(i + 1, len(vs))
-        D = np.hypot(mission.x[:, js] - mission.x[:, i:i + 1], mission.y[:, js] - mission.y[:, i:i + 1])
+        closest = D.min(axis=0)
         for col, j in enumerate(js):
-            limit = safety if safety is not None else max(vehicle_params(scenario, vs[i]).length, vehicle_params(scenario, vs[j]).length)
+            limit = safety if safety is not None else max(lengths[i], lengths[j])
+            if closest[col] >= limit:
+                continue
             d = D[:, col]
             k = int(np.argmin(d))
-            if d[k] >= limit:
-                continue
             what = f"the safety distance {limit:g} m" if safety is not None else f"a hull length ({limit:g} m; no [sync] safety_distance)"
             out.append(Finding(
                 "separation", "warning",
