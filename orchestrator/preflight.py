@@ -276,7 +276,8 @@ def _speed_findings(scenario, mission: Mission) -> list:
             what = "its synchronised speed" if scenario.fleet else "u_d"
             out.append(Finding(
                 "top_speed", "warning",
-                f"{spec.name}: {what} along its path is {U:.3g} m/s, above its {source}: it cannot keep its place",
+                f"{spec.name}: {what} along its path is {U:.3g} m/s, above its {source}: "
+                + ("it cannot keep its place" if scenario.fleet else "it cannot reach it"),
                 _speed_remedy(mission, i, spec, u_top, "its top speed") + f", or raise F_max to at least {F_need:.3g} N",
                 (spec.name,), numbers=numbers))
         elif U_top > u_top * (1 + 1e-9):
@@ -305,7 +306,8 @@ def _turn_findings(scenario, mission: Mission) -> list:
         kappa = mission.c_c[:, i]
         if not np.any(kappa):
             continue  # straight: no torque to hold
-        for label, U in (("synchronised", mission.U[:, i]), ("fastest commanded", mission.U_top[:, i])):
+        first = "synchronised" if scenario.fleet else "commanded (u_d)"
+        for label, U in ((first, mission.U[:, i]), ("fastest commanded", mission.U_top[:, i])):
             need = _turn_torque(p, kappa, U, total, ops)
             need = np.where(U <= top_speed(p, lim), need, 0.0)  # above the top speed: the top_speed finding says it
             k = int(np.argmax(need))
