@@ -831,23 +831,26 @@ class CoSimulation:
             raise
         return loaded
 
+    def _enter_initialisation(self, x, inst, start_time, stop_time):
+        """Set ``inst``'s parameters (Real, Integer/Enumeration, String) on the loaded ``x``; set up; enter initialisation."""
+        reals, ints, strings = [], [], []
+        for pname, value in inst.parameters.items():
+            v = x.vars[pname]
+            kind = ints if v.type in ("Integer", "Enumeration") else strings if v.type == "String" else reals
+            kind.append((v.valueReference, value))
+        if reals:
+            self._call(x, "set parameters", x.fmu.setReal, [vr for vr, _ in reals], [float(val) for _, val in reals])
+        if ints:
+            self._call(x, "set parameters", x.fmu.setInteger, [vr for vr, _ in ints], [int(val) for _, val in ints])
+        if strings:
+            self._call(x, "set parameters", x.fmu.setString, [vr for vr, _ in strings], [str(val) for _, val in strings])
+        self._call(x, "setupExperiment", x.fmu.setupExperiment, None, start_time, stop_time)
+        self._call(x, "enterInitializationMode", x.fmu.enterInitializationMode)
+
     def _initialise(self, loaded, start_time, stop_time):
         by_name = {x.name: x for x in loaded}
         for inst in self.instances:
-            x = by_name[inst.name]
-            reals, ints, strings = [], [], []
-            for pname, value in inst.parameters.items():
-                v = x.vars[pname]
-                kind = ints if v.type in ("Integer", "Enumeration") else strings if v.type == "String" else reals
-                kind.append((v.valueReference, value))
-            if reals:
-                self._call(x, "set parameters", x.fmu.setReal, [vr for vr, _ in reals], [float(val) for _, val in reals])
-            if ints:
-                self._call(x, "set parameters", x.fmu.setInteger, [vr for vr, _ in ints], [int(val) for _, val in ints])
-            if strings:
-                self._call(x, "set parameters", x.fmu.setString, [vr for vr, _ in strings], [str(val) for _, val in strings])
-            self._call(x, "setupExperiment", x.fmu.setupExperiment, None, start_time, stop_time)
-            self._call(x, "enterInitializationMode", x.fmu.enterInitializationMode)
+            self._enter_initialisation(by_name[inst.name], inst, start_time, stop_time)
         for ref, value in self.fixed_inputs.items():
             inst, var = _split(ref, "fixed input")
             x = by_name[inst]

@@ -103,15 +103,7 @@ class _Share:
         self.by_name = {x.name: x for x in self.loaded}
         by_inst = {i.name: i for i in sim.instances}
         for x in self.loaded:  # as CoSimulation._initialise
-            inst = by_inst[x.name]
-            reals = [(x.vars[p].valueReference, float(v)) for p, v in inst.parameters.items() if x.vars[p].type == "Real"]
-            ints = [(x.vars[p].valueReference, int(v)) for p, v in inst.parameters.items() if x.vars[p].type != "Real"]
-            if reals:
-                sim._call(x, "set parameters", x.fmu.setReal, [a for a, _ in reals], [b for _, b in reals])
-            if ints:
-                sim._call(x, "set parameters", x.fmu.setInteger, [a for a, _ in ints], [b for _, b in ints])
-            sim._call(x, "setupExperiment", x.fmu.setupExperiment, None, start_time, stop_time)
-            sim._call(x, "enterInitializationMode", x.fmu.enterInitializationMode)
+            sim._enter_initialisation(x, by_inst[x.name], start_time, stop_time)
         for ref, value in sim.fixed_inputs.items():
             if ref not in self.outside:
                 inst, var = ref.split(".")
