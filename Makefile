@@ -5,7 +5,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: venv fmus demo test lint bench clean system-deps
+.PHONY: venv fmus demo test seams-long lint bench clean system-deps
 
 venv: $(STAMP)
 
@@ -30,6 +30,10 @@ demo: fmus
 
 test: system-deps fmus
 	$(BIN)/python -m pytest
+
+# the seams test's long profile: every scenario to t = 30 s, a campaign on each (about 15 min)
+seams-long: system-deps fmus
+	AUVSYNC_SEAMS=long $(BIN)/python -m pytest tests/test_seams.py
 
 lint: venv
 	$(BIN)/ruff check src orchestrator tests benchmarks
