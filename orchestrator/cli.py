@@ -159,10 +159,8 @@ def refused_run_options(args) -> str | None:
                 return f"{flag} is for --engine cosim: {why}"
     if args.jobs is not None and args.jobs != 1 and (args.master or "gauss-seidel") != "gauss-seidel":
         return f"--jobs runs the gauss-seidel master only, not --master {args.master}"
-    if args.no_results_csv:
-        for flag, given in (("--format", args.format is not None), ("--plot", args.plot)):
-            if given:
-                return f"{flag} needs the results file, which --no-results-csv leaves out"
+    if args.no_results_csv and args.format is not None:  # (--plot draws the recorded rows, kept in memory)
+        return "--format needs the results file, which --no-results-csv leaves out"
     return None
 
 

@@ -116,7 +116,8 @@ def test_a_run_renames_its_summary_and_its_event_log_into_place(tmp_path, fmu_di
     for engine in ("cosim", "reference"):
         out = tmp_path / engine
         with _umask(0o022):
-            assert main(["run", "case1_acoustic", "--engine", engine, "--stop-time", "12", "--out", str(out), "--fmus", str(fmu_dir),
+            fmus = ["--fmus", str(fmu_dir)] if engine == "cosim" else []  # (run refuses --fmus with the reference engine)
+            assert main(["run", "case1_acoustic", "--engine", engine, "--stop-time", "12", "--out", str(out), *fmus,
                          "--quiet", "--no-results-csv"]) == 0
         for name in ("summary.json", "network_events.csv"):
             assert _renamed_into(seen, out / name), (engine, name, seen)

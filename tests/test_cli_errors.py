@@ -70,7 +70,6 @@ def test_a_missing_field_points_at_its_misspelling(tmp_path, capsys):
     (["--engine", "reference", "--fmus", "fmus"], "--fmus is for --engine cosim"),
     (["--jobs", "2", "--master", "jacobi"], "--jobs runs the gauss-seidel master only, not --master jacobi"),
     (["--no-results-csv", "--format", "csv"], "--format needs the results file, which --no-results-csv leaves out"),
-    (["--no-results-csv", "--plot"], "--plot needs the results file, which --no-results-csv leaves out"),
 ])
 def test_an_option_that_cannot_be_honoured_is_refused_not_ignored(extra, words, tmp_path, capsys):
     """One rule for every option of `run`: honoured, or refused with exit 2 and one line naming it (before anything runs)."""
@@ -86,6 +85,7 @@ def test_an_option_that_cannot_be_honoured_is_refused_not_ignored(extra, words, 
     ["--engine", "reference", "--jobs", "1"],
     ["--engine", "cosim", "--master", "jacobi", "--fmu-timeout", "0", "--output-interval", "0.5"],
     ["--no-results-csv", "--output-interval", "0.5"],
+    ["--no-results-csv", "--plot"],
 ])
 def test_options_that_can_be_honoured_are(extra, tmp_path, capsys, fmu_dir):
     import json
@@ -103,3 +103,6 @@ def test_options_that_can_be_honoured_are(extra, tmp_path, capsys, fmu_dir):
         assert len(pd.read_csv(out / "results.csv")) == 3  # t = 0, 0.5, 1
     if "jacobi" in extra:
         assert summary["master"] == "jacobi"
+    if "--plot" in extra:  # drawn from the rows kept in memory: no results file, every figure
+        assert not (out / "results.parquet").exists()
+        assert {"trajectories.png", "speeds.png", "tracking_errors.png"} <= {p.name for p in out.glob("*.png")}

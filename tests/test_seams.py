@@ -51,6 +51,10 @@ HORIZON = 30.0 if LONG else 3.0
 #: Jacobi 0.15 m (line: the controller's first command reaches the vehicle one step late) and 0.68 m
 #: (the fleet in a current with the estimator), first order in the step: 0.34 m at h/2, 0.18 m at h/4.
 REFERENCE_BOUND = 0.05 if LONG else 0.01
+#: In a current, the paper's law (and the estimator's, while its estimate converges) commands torques up to
+#: 3.4e3 N m in the first seconds (no actuator limits here): the engines then differ by 0.031 m at 3 s, and
+#: by 0.0073 m and 0.0018 m at h/2 and h/4 (second order in the step: the same solution, discretised).
+REFERENCE_BOUND_FOR = {"sea_acoustic_current": 0.5 if LONG else 0.1}
 JACOBI_BOUND = 4.0 if LONG else 1.5
 
 SEA_EXTRA = {
@@ -129,8 +133,9 @@ def runs(tmp_path_factory, fmu_dir):
 
             matplotlib.figure.Figure.savefig = savefig
             try:
+                fmus = [] if "reference" in flags else ["--fmus", str(fmu_dir)]  # (run refuses --fmus without FMUs)
                 code = main(["run", _scenario_arg(name, root), "--out", str(out), "--stop-time", str(HORIZON),
-                             "--fmus", str(fmu_dir), "--quiet", *flags])
+                             "--quiet", *fmus, *flags])
             finally:
                 matplotlib.figure.Figure.savefig = original
             done[key] = (out, code, figures)
@@ -201,7 +206,7 @@ def test_reference_engine_agrees_with_the_cosimulation(name, runs, tmp_path):
     assert code == 0
     assert _summary(out)["engine"] == "reference"
     gap = _max_position_gap(load_results(out), load_results(runs(name, "--plot")[0]))
-    assert gap < REFERENCE_BOUND, gap
+    assert gap < REFERENCE_BOUND_FOR.get(name, REFERENCE_BOUND), gap
     _assert_figures_hold_data(figures, _is_fleet(name, tmp_path))
 
 
