@@ -1,18 +1,19 @@
 # make demo : set everything up and run the default scenario
 # make test : set everything up and run the whole test suite
+# make test-portable : the golden and exactness tests again, with other CPU variants of libm, numpy SIMD and BLAS
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: venv fmus demo test lint bench clean system-deps
+.PHONY: venv fmus demo test test-portable lint bench clean system-deps
 
 venv: $(STAMP)
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[test,campaign]'
+	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[test,campaign]'
 	touch $(STAMP)
 
 # ecospy (a test host) needs Intel TBB's runtime; as root, install it when it is missing
@@ -30,6 +31,10 @@ demo: fmus
 
 test: system-deps fmus
 	$(BIN)/python -m pytest
+
+# as on another x86-64 machine: glibc's plain libm, numpy without its dispatched SIMD, generic BLAS kernels
+test-portable: system-deps fmus
+	$(BIN)/python tests/portable.py
 
 lint: venv
 	$(BIN)/ruff check src orchestrator tests benchmarks

@@ -83,6 +83,7 @@ CASES = {
 }
 
 
+@pytest.mark.golden
 @pytest.mark.parametrize("which", list(CASES))
 def test_c_host_matches_fmpy_with_a_bare_python(which, host, bare_python, fmu_dir, tmp_path):
     make, name, instances, delta = CASES[which]
@@ -99,6 +100,7 @@ def test_c_host_matches_fmpy_with_a_bare_python(which, host, bare_python, fmu_di
         assert max(abs(a - b) for a, b in zip(rows[0][-1], rows[1][-1])) > 1e-3
 
 
+@pytest.mark.golden
 def test_c_host_finds_the_build_python_without_any_setting(host, fmu_dir, tmp_path):
     """No AUVSYNC_FMU_PYTHON, no python3 of ours on PATH: the shim's build-time record is enough."""
     spec = vehicle_spec(fmu_dir)
@@ -112,6 +114,7 @@ DEBIAN_PYTHON = Path("/usr/bin/python3.11")
 
 @pytest.mark.skipif(not (DEBIAN_PYTHON.exists() and Path("/usr/lib/x86_64-linux-gnu/libpython3.11.so.1.0").exists()),
                     reason="needs Debian's python3.11 with its shared library")
+@pytest.mark.golden
 def test_c_host_with_the_system_python(host, fmu_dir, tmp_path):
     """Another CPython 3.11 build (Debian's) as the embedded interpreter, chosen by AUVSYNC_FMU_PYTHON."""
     spec = controller_spec(fmu_dir)

@@ -11,6 +11,7 @@ from auvsync_core.formation import Phase, check_schedule, offsets_at
 CASE1_EDGES = [(1, 2), (2, 3), (2, 4), (3, 4)]
 
 
+@pytest.mark.golden
 def test_case1_laplacian_is_the_papers():
     L = Graph.from_edges(4, CASE1_EDGES).laplacian()
     assert L == [[1, -1, 0, 0], [-1, 3, -1, -1], [0, -1, 2, -1], [0, -1, -1, 2]]
@@ -67,6 +68,7 @@ def _command(S, S_dot, off=None, off_dot=None, ratio=None, ratio_dot=None):
     return speed_command(S, S_dot, ratio, ratio_dot, off, off_dot, rho, bands, lambda x: laplacian_apply(nb, x))
 
 
+@pytest.mark.golden
 def test_agreement_gives_the_papers_speeds():
     # equal normalised coordinates: every vehicle at the midpoint 0.2 rad/s, i.e. u_d = 0.2 R = [1, 2, 3, 4] m/s
     u_d, u_d_dot, s_hat = _command([5.0, 10.0, 15.0, 20.0], [1.0, 2.0, 3.0, 4.0])

@@ -25,6 +25,7 @@ def closed_loop(path, u_d, total=False):
     return rhs
 
 
+@pytest.mark.golden
 @pytest.mark.parametrize("a", [0.0, 0.3, -2.0, 1e-9])
 def test_quotient_is_finite_and_correct_at_and_near_equal_angles(a):
     from auvsync_core.control import ControlOutput  # noqa: F401  (module imports)
@@ -77,6 +78,7 @@ def test_r_d_dot_and_V2_rate_match_derivatives_along_the_trajectory(name, total)
         assert math.hypot(z[3], z[4]) == pytest.approx(1.5, abs=1e-3)
 
 
+@pytest.mark.golden
 def test_yaw_acceleration_solves_the_backstepping_equation():
     """Gamma makes r' = r_d' - k3 (r - r_d) - (psi_e - delta), eq. (13), on the model."""
     path = CASE2
@@ -100,6 +102,7 @@ def test_helmsman_look_ahead():
     assert on_circle.Delta == pytest.approx(2 * l - l * G.k0 / 10.0)
 
 
+@pytest.mark.golden
 def test_signs_of_the_frenet_errors():
     """Left of the path is y_e > 0; ahead of the target is s_e > 0; psi_e wraps."""
     o = control_law(2.0, 3.0, math.pi - 0.1, 1.0, 0.0, 0.0, Line().at(0.0), 1, 0, 0, P, G)
@@ -120,6 +123,7 @@ def test_bow_dominant_vehicle_is_rejected():
         VehicleParameters(**{**P.coefficients(), "name": "bad", "Y_ur": -50.0})
 
 
+@pytest.mark.golden
 def test_array_and_scalar_laws_agree():
     from auvsync_core.ops import array_ops
 

@@ -37,6 +37,7 @@ def _started(cls):
     return s
 
 
+@pytest.mark.golden
 @pytest.mark.parametrize("cls", SLAVES, ids=lambda c: c.__name__)
 def test_gets_equal_pythonfmus_getters_for_every_variable(cls):
     fast, plain = _started(cls), _started(cls)
@@ -128,6 +129,7 @@ def test_a_fleet_step_evaluates_the_law_once(monkeypatch):
     assert len(calls) == 1
 
 
+@pytest.mark.golden
 def test_guidance_equals_the_law_bit_for_bit():
     rng = random.Random(11)
     p = REMUS100_PRESTERO2001
@@ -153,6 +155,7 @@ def test_light_outputs_depend_on_the_state_only():
         assert "u_d" not in deps[name] and "u_d_dot" not in deps[name], name
 
 
+@pytest.mark.golden
 def test_state_round_trip_is_exact_with_the_fast_calls():
     s = _started(AuvsyncController)
     vr = _vr(s)
@@ -171,6 +174,7 @@ def test_state_round_trip_is_exact_with_the_fast_calls():
     assert s.get_real(outs) == after
 
 
+@pytest.mark.golden
 def test_staged_transfers_give_the_same_run_with_fewer_calls(fmu_dir, monkeypatch):
     """One set into the sync FMU for all controllers, one get of its u_d for all: same numbers, bit for bit."""
     from orchestrator.master import CoSimulation

@@ -79,6 +79,7 @@ def _same(a, b):
     assert all(x == y or (math.isnan(x) and math.isnan(y)) for x, y in zip(a, b)), (a, b)
 
 
+@pytest.mark.golden
 def test_closed_loop_through_the_shim_equals_pythonfmus_path(fmu_dir, monkeypatch, capfd):
     """A vehicle and its controller stepped by hand: every get after every kind of call is equal."""
     veh_f, veh_s = _pair(fmu_dir / "AuvsyncVehicle.fmu", "veh", monkeypatch, capfd, {"u0": 1.2, "psi0": 0.3})
@@ -156,6 +157,7 @@ def test_reset_offers_the_new_slave_and_repeats_the_run(fmu_dir, monkeypatch, ca
     assert capfd.readouterr().err.count("instance again: fast path on") == 3  # instantiate, then each reset
 
 
+@pytest.mark.golden
 def test_whole_network_run_is_bit_identical_without_the_fast_path(fmu_dir, tmp_path):
     """case1_acoustic (TDMA, losses, the sync FMU) for 20 s in two processes: fast path on and off."""
     script = (

@@ -69,6 +69,7 @@ def test_case1_cosimulation_matches_the_fleet_reference(runs):
     assert worst < 0.05
 
 
+@pytest.mark.golden
 def test_VS_does_not_increase_once_every_vehicle_is_on_its_path(runs):
     sc, ref, _, _ = runs[("case1", "reference")]
     names = [v.name for v in sc.vehicles]

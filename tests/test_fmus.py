@@ -107,6 +107,7 @@ def test_output_dependencies_describe_feedthrough(fmu_dir):
     assert deps["s"] == set() and "u_d" not in deps["s_dot"] and "u_d" in deps["F"]
 
 
+@pytest.mark.golden
 @pytest.mark.parametrize("which", ["vehicle", "controller", "sync"])
 def test_clean_subprocess_run_matches_in_process_class(fmu_dir, tmp_path, which):
     spec = {"vehicle": vehicle_spec, "controller": controller_spec, "sync": sync_spec}[which](fmu_dir)
@@ -135,6 +136,7 @@ def _open(fmu_path, name, params):
     return fmu, {v.name: v.valueReference for v in md.modelVariables}
 
 
+@pytest.mark.golden
 @pytest.mark.parametrize("serialize", [False, True])
 def test_state_save_restore_reproduces_a_continued_closed_loop_run(fmu_dir, serialize):
     """Save both FMUs mid-run, continue, restore, continue again: the same numbers."""
@@ -207,6 +209,7 @@ def test_documentation_and_metadata(fmu_dir, name, equation):
     assert md.coSimulation.needsExecutionTool is False
 
 
+@pytest.mark.golden
 def test_sync_fmu_state_restores_its_outputs(fmu_dir):
     spec = sync_spec(fmu_dir, 3)
     sync, vr = _open(fmu_dir / "AuvsyncSync3.fmu", "s", {})

@@ -27,6 +27,7 @@ def test_the_c_loop_is_built_and_used(fmu_dir):
 
 @pytest.mark.parametrize("name, master", [("case1_acoustic", "gauss-seidel"), ("case2", "gauss-seidel"), ("case1", "jacobi"),
                                           ("circle", "gauss-seidel")])
+@pytest.mark.golden
 def test_c_loop_equals_the_python_loop_bit_for_bit(name, master, fmu_dir, monkeypatch):
     """A network with losses and TDMA, a formation schedule (signals of time), Jacobi: every recorded value equal."""
     fast = _run(name, fmu_dir, master)
@@ -38,6 +39,7 @@ def test_c_loop_equals_the_python_loop_bit_for_bit(name, master, fmu_dir, monkey
     assert np.array_equal(fast.values, slow.values)
 
 
+@pytest.mark.golden
 def test_c_loop_streams_sparse_rows_like_the_python_loop(fmu_dir, tmp_path, monkeypatch):
     """--output-interval through a Tee of a full-rate memory sink and a Parquet writer (rows in blocks)."""
     outs = []
@@ -55,6 +57,7 @@ def test_c_loop_streams_sparse_rows_like_the_python_loop(fmu_dir, tmp_path, monk
     assert df_c.equals(df_p)
 
 
+@pytest.mark.golden
 def test_a_run_that_diverges_ends_at_the_same_row_with_the_same_message(fmu_dir, monkeypatch):
     """case2 under Jacobi at h = 0.01 s diverges after about 1.2 s (the sampled loop of auv3 goes unstable)."""
     from orchestrator.faults import DivergenceError

@@ -15,6 +15,7 @@ from orchestrator.scenario import ScenarioError, load_scenario, parse_scenario
 BASELINE = Path(__file__).parent / "data" / "ideal_network_baseline.json"
 
 
+@pytest.mark.golden
 @pytest.mark.parametrize("name", ["case1", "case2"])
 def test_ideal_network_reproduces_the_paper_exchange(name, fmu_dir):
     """mac = "ideal" equals the co-simulation before the network existed (stored from commit ac9fc81)."""
@@ -25,6 +26,9 @@ def test_ideal_network_reproduces_the_paper_exchange(name, fmu_dir):
     rows = np.arange(0, len(res.time), 100)
     assert np.array_equal(res.time[rows], base["time"])
     worst = max(np.max(np.abs(res.column(c)[rows] - np.array(v)) / np.maximum(1.0, np.abs(v))) for c, v in base["columns"].items())
+    # Not bit for bit: the baseline was stored on another machine, and glibc's libm has FMA and plain
+    # variants of sin, cos, atan2 ... that differ in the last bit (see tests/test_sea.py).  With the other
+    # variant (make test-portable) this run moves by 2e-13 (case2) over its 3000 steps: 1e-12 holds.
     assert worst < 1e-12, worst
 
 
@@ -133,6 +137,7 @@ def test_bad_network_settings_name_the_setting():
         NetworkConfig(links=(Link(0, 1),)).check(3)
 
 
+@pytest.mark.golden
 def test_network_state_round_trip_is_exact():
     net, x, y = _line_net(mac="tdma", slot=5.0, loss=Loss("gilbert_elliott", p_gb=0.3, p_bg=0.3, loss_good=0.1, loss_bad=0.8), seed=4)
     _run(net, x, y, 31.7)
@@ -201,6 +206,7 @@ def test_prediction_removes_the_steady_error_of_a_delay(fmu_dir):
     assert tails["predict"] * 10 <= tails["hold"], tails
 
 
+@pytest.mark.golden
 def test_total_loss_leaves_every_vehicle_at_its_band_midpoint(fmu_dir):
     sc = load_scenario("case1_acoustic")
     sc = replace(sc, network=replace(sc.network, loss=Loss("bernoulli", p=1.0)))
@@ -212,6 +218,7 @@ def test_total_loss_leaves_every_vehicle_at_its_band_midpoint(fmu_dir):
         assert res.column(f"sync.rx_{i}")[-1] == 0 and res.column(f"sync.lost_{i}")[-1] > 0
 
 
+@pytest.mark.golden
 def test_same_seed_same_run_other_seed_other_losses(fmu_dir):
     sc = load_scenario("case1_acoustic")
     lossy = replace(sc, network=replace(sc.network, loss=Loss("bernoulli", p=0.5)))
@@ -222,6 +229,7 @@ def test_same_seed_same_run_other_seed_other_losses(fmu_dir):
     assert np.max(np.abs(runs[0].column("sync.u_d_2") - runs[2].column("sync.u_d_2"))) > 1e-6
 
 
+@pytest.mark.golden
 def test_cosim_matches_the_reference_over_tdma(fmu_dir):
     sc = load_scenario("case1_acoustic")
     sc = replace(sc, network=replace(sc.network, loss=Loss()))
@@ -318,6 +326,7 @@ def _outputs(n=4):
     return [f"{k}_{i}" for k in ("u_d", "u_d_dot", "s_hat", "tx", "rx", "lost", "age") for i in range(1, n + 1)]
 
 
+@pytest.mark.golden
 def test_built_sync_fmu_state_holds_packets_in_flight_and_matches_the_class(fmu_dir):
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Slave

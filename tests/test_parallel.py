@@ -13,6 +13,7 @@ from orchestrator.run import run_cosim
 from orchestrator.scenario import load_scenario, ring_fleet
 
 
+@pytest.mark.golden
 @pytest.mark.parametrize("jobs", [2, 3])
 def test_case2_in_processes_equals_the_serial_master(fmu_dir, jobs):
     """case2 has a formation schedule (time signals into the sync FMU) and three vehicles."""
@@ -25,6 +26,7 @@ def test_case2_in_processes_equals_the_serial_master(fmu_dir, jobs):
     assert np.ptp(serial.column("auv2.x")) > 1.0  # the vehicles really moved
 
 
+@pytest.mark.golden
 def test_a_ring_with_uneven_shares_streams_the_same_rows(fmu_dir, tmp_path):
     sc = ring_fleet(7, 2.0)
     serial = run_cosim(sc, fmu_dir, "gauss-seidel", 2.0, 0.01)
@@ -37,6 +39,7 @@ def test_a_ring_with_uneven_shares_streams_the_same_rows(fmu_dir, tmp_path):
     assert np.array_equal(df[serial.names].to_numpy(), serial.values[rows])
 
 
+@pytest.mark.golden
 def test_cli_jobs_gives_the_same_files(fmu_dir, tmp_path):
     common = ["run", "case2", "--stop-time", "3", "--fmus", str(fmu_dir), "--quiet", "--output-interval", "0.5"]
     assert main(common + ["--out", str(tmp_path / "one")]) == 0

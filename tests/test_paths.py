@@ -56,6 +56,7 @@ def test_polynomial_is_not_arc_length_parameterised():
     assert CASE2.at(20.0).sigma < 0.6
 
 
+@pytest.mark.golden
 def test_circle_directions_and_closure():
     ccw, cw = Circle(0, 0, 5.0, 1, 0.0), Circle(0, 0, 5.0, -1, 0.0)
     assert ccw.at(0.0).psi_F == pytest.approx(math.pi / 2)
@@ -68,6 +69,7 @@ def test_circle_directions_and_closure():
         assert b.psi_F - a.psi_F == pytest.approx(2 * math.pi * c.direction)
 
 
+@pytest.mark.golden
 def test_offset_is_parallel_at_distance():
     off = PATHS["poly_offset_left"]
     for lam in (5.0, 30.0, 70.0):
@@ -92,6 +94,7 @@ def test_invalid_paths(bad, match):
         bad()
 
 
+@pytest.mark.golden
 def test_array_evaluation_matches_scalar():
     from auvsync_core.ops import array_ops
 

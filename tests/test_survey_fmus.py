@@ -58,6 +58,7 @@ def _in_process(spec):
     return rows
 
 
+@pytest.mark.golden
 @pytest.mark.parametrize("name", list(PATHS))
 def test_built_controller_in_a_clean_subprocess_matches_the_class(fmu_dir, tmp_path, name):
     spec = _spec(fmu_dir, PATHS[name])
@@ -89,6 +90,7 @@ def _open(fmu_path, name, params):
     return fmu, {v.name: v.valueReference for v in md.modelVariables}
 
 
+@pytest.mark.golden
 @pytest.mark.parametrize("serialize", [False, True])
 def test_state_round_trip_with_a_survey_path_is_exact(fmu_dir, serialize):
     """Save the controller and vehicle mid-run on the lawnmower, continue, restore, continue: the same numbers."""

@@ -67,6 +67,7 @@ def test_waypoint_curvature_jumps_at_joints():
     assert abs(SQUARE.at(joint - 1e-7).c_c - SQUARE.at(joint + 1e-7).c_c) == pytest.approx(0.2)
 
 
+@pytest.mark.golden
 def test_waypoint_legs_and_arcs():
     p = SQUARE
     R = 5.0
@@ -103,6 +104,7 @@ def test_waypoint_geometry_matches_positions_away_from_joints(lam):
     assert p.g_c == 0.0 and p.h_c == 0.0
 
 
+@pytest.mark.golden
 def test_lawnmower_lanes():
     pts = MOWER.points
     assert len(pts) == 12
@@ -119,6 +121,7 @@ def test_lawnmower_lanes():
 
 @pytest.mark.parametrize("path", [SQUARE, MOWER, SPLINE, EIGHT, Offset(MOWER, 2.0), Offset(SPLINE, -2.0)],
                          ids=["waypoints", "lawnmower", "spline", "lissajous", "lawnmower_offset", "spline_offset"])
+@pytest.mark.golden
 def test_array_evaluation_matches_scalar(path):
     lam = np.array([-3.0, 0.0, 12.5, 25.0, 33.3, 101.0, 400.0]) * (0.01 if isinstance(path, Lissajous) else 1.0)
     arr = path.at(lam, array_ops())
@@ -127,6 +130,7 @@ def test_array_evaluation_matches_scalar(path):
         assert np.allclose([f[i] for f in arr], list(scalar), rtol=1e-13, atol=1e-13)
 
 
+@pytest.mark.golden
 def test_lissajous_is_a_closed_figure_eight():
     for lam in (0.3, 2.0, 4.4):
         a, b = EIGHT.at(lam), EIGHT.at(lam + 2 * math.pi)
@@ -140,6 +144,7 @@ def test_lissajous_is_a_closed_figure_eight():
     assert EIGHT.at(math.pi / 2).c_c * EIGHT.at(3 * math.pi / 2).c_c < 0.0
 
 
+@pytest.mark.golden
 def test_points_text_round_trip_is_exact():
     pts = ((0.1, -2.0 / 3.0), (1e-17, 123456.789), (math.pi, math.e))
     assert points_from_text(points_to_text(pts)) == pts

@@ -28,6 +28,7 @@ def test_rk4_is_fourth_order():
     assert errors[2] < 1e-8
 
 
+@pytest.mark.golden
 def test_substeps_cover_a_large_step_exactly():
     z_one = integrate_held_inputs(X0, 5.0, 0.5, P, 0.3, 0.01)  # 30 sub-steps
     z_many = X0
