@@ -115,6 +115,24 @@ class ProgressBar:
             self.shown = False
 
 
+def _progress_bar(quiet: bool):
+    """The run's progress bar on stderr; none with --quiet or when stderr is not a terminal (a log gets no \\r frames)."""
+    if quiet or not sys.stderr.isatty():
+        return None
+    return ProgressBar(sys.stderr)
+
+
+def _build_missing_fmus(fmu_dir: Path, scenario) -> None:
+    """Build the FMUs the scenario needs that are missing or out of date, saying so first (it takes seconds)."""
+    from .build import build_fmu
+    from .run import stale_fmus
+
+    for spec in stale_fmus(fmu_dir, len(scenario.vehicles) if scenario.fleet else None):
+        print(f"auvsync: building {spec.model_identifier}.fmu into {fmu_dir} (missing or built from other sources) ...",
+              file=sys.stderr, flush=True)
+        build_fmu(spec, fmu_dir)
+
+
 def _os_error(err: OSError) -> str:
     """'<file>: <reason>' of a failed file operation (an output folder that is a file, no permission, disk full)."""
     where = err.filename if err.filename is not None else "a file"
@@ -202,20 +220,26 @@ def main(argv=None) -> int:
         return 0
 
     if args.command in ("export-ssp", "export-osp"):
+        from .build import BuildError
         from .export import ExportError, export_osp, export_ssp
         from .scenario import ScenarioError, load_scenario
 
         try:
             scenario = load_scenario(args.scenario)
+            _build_missing_fmus(args.fmus, scenario)
             path = (export_ssp if args.command == "export-ssp" else export_osp)(scenario, args.out, args.fmus)
         except (ScenarioError, ExportError) as err:
             return _error(str(err))
+        except BuildError as err:
+            print(f"auvsync: {err}", file=sys.stderr)
+            return 1
         except OSError as err:
             return _error(_os_error(err))
         print(path)
         return 0
 
     if args.command == "run":
+        from .build import BuildError
         from .faults import RunInterrupted
         from .master import CoSimulationError, SystemError_
         from .run import RunSettings, run_scenario
@@ -239,13 +263,20 @@ def main(argv=None) -> int:
             return _error(f"--out {args.out}: the folder cannot be created ({err.strerror or err})")
         settings = RunSettings(args.engine, args.master, args.stop_time, args.step, fmu_timeout=args.fmu_timeout or None,
                                output_interval=args.output_interval, format=args.format, jobs=args.jobs)
-        bar = None if args.quiet else ProgressBar(sys.stderr)
+        bar = _progress_bar(args.quiet)
         try:
+            if args.engine == "cosim":
+                _build_missing_fmus(args.fmus, scenario)
             results, summary = run_scenario(scenario, settings, args.out, args.fmus, progress=bar, results_csv=not args.no_results_csv)
         except (SystemError_, ValueError) as err:
             return _error(str(err))
         except CoSimulationError as err:
             return _stopped(err, "failed", f"run failed: {err}", 1, args, bar)
+        except BuildError as err:
+            if bar is not None:
+                bar.close()
+            print(f"auvsync: {err}", file=sys.stderr)
+            return 1
         except OSError as err:  # writing the results or building an FMU (disk full, permissions)
             if bar is not None:
                 bar.close()
@@ -278,9 +309,10 @@ def main(argv=None) -> int:
         if "network" in summary:
             net = summary["network"]
             ratio = "n/a" if net["delivery_ratio"] is None else f"{net['delivery_ratio']:.3f}"
+            settled = "not settled" if final["sync_settling_time_s"] is None else f"settled at {final['sync_settling_time_s']:g} s"
             print(f"network ({net['mac']}): {net['transmissions_total']} broadcasts, delivery ratio {ratio}, "
                   f"age of information mean {net['age_mean_s']:.3g} s, max {net['age_max_s']:.3g} s; "
-                  f"sync error tail RMS {final['sync_error_rms_tail']:.2e}, settled at {final['sync_settling_time_s']:g} s")
+                  f"sync error tail RMS {final['sync_error_rms_tail']:.2e}, {settled}")
         for ph in summary.get("phases", []):
             print(f"  formation phase {ph['t_start']:g}-{ph['t_end']:g} s: error {ph['formation_error_abs_max']:.2e} m")
         if "min_separation_m" in final:

@@ -1,7 +1,8 @@
 """What a run's ``summary.json`` says about synchronisation and the network.
 
 * ``sync_metrics``: the tail RMS of the synchronisation error (last 20 % of
-  the run) and the settling time (the last time the error is above 1e-2).
+  the run) and the settling time (the last time the error is above 1e-2;
+  None when it is still above at the end: the error never settled).
 * ``network_block``: broadcasts per vehicle, delivery ratio, age of
   information and per-link counts, from the sync outputs ``tx_i``, ``rx_i``,
   ``lost_i``, ``age_i`` and the packet event log.
@@ -31,10 +32,13 @@ def sync_metrics(times: np.ndarray, errors: np.ndarray) -> dict:
     t_end = float(times[-1])
     tail = times >= times[0] + (1.0 - TAIL) * (t_end - times[0])
     above = np.nonzero(errors > SETTLED)[0]
-    return {
-        "sync_error_rms_tail": float(np.sqrt(np.mean(errors[tail] ** 2))),
-        "sync_settling_time_s": float(times[above[-1]]) if above.size else float(times[0]),
-    }
+    if not above.size:
+        settled = float(times[0])
+    elif above[-1] == len(times) - 1:  # still above at the last sample: it never settled
+        settled = None
+    else:
+        settled = float(times[above[-1]])
+    return {"sync_error_rms_tail": float(np.sqrt(np.mean(errors[tail] ** 2))), "sync_settling_time_s": settled}
 
 
 def read_event_log(path: Path) -> list:

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import json
 import math
+import shutil
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,11 +32,16 @@ from . import build, network_summary, network_table, sea
 from .faults import RunInterrupted, signal_name
 from .interrupts import stop_on_signals
 from .master import Connection, CoSimulation, CoSimulationError, Instance, Results
-from .results import MemorySink, ResultWriter, RunView, Tee, output_every, output_steps
+from .results import CSV_FILE, PARQUET_DIR, MemorySink, ResultWriter, RunView, Tee, output_every, output_steps
 from .scenario import formation_offsets
 from .separation import closest_approach, safety_warnings
 
 ENGINES = ("cosim", "reference")
+#: every file a run writes into its folder (results, summary, packet event log, the figures of --plot):
+#: cleared there before the next run, so that nothing of an earlier run passes for this one's; other files stay
+RUN_FILES = (PARQUET_DIR, CSV_FILE, "summary.json", "network_events.csv",
+             "trajectories.png", "coordinates.png", "speeds.png", "sync_errors.png", "tracking_errors.png", "distances.png",
+             "network_timeline.png", "network_age.png", "network_sync.png")
 STATE = ("x", "y", "psi", "u", "v", "r")
 COMMANDS = ("F", "Gamma", "F_dot", "Gamma_dot")
 
@@ -56,23 +62,41 @@ class RunSettings:
     jobs: int = 1
 
 
+def _fmu_specs(n_vehicles: int | None) -> dict:
+    specs = dict(build.SPECS)
+    if n_vehicles is not None:
+        specs["sync"] = build.sync_spec(n_vehicles)
+    return specs
+
+
+def stale_fmus(fmu_dir: Path, n_vehicles: int | None = None) -> list:
+    """The specs of the FMUs a run needs that are missing in ``fmu_dir`` or were built from other sources."""
+    fmu_dir = Path(fmu_dir)
+    return [spec for spec in _fmu_specs(n_vehicles).values() if not build.is_current(spec, fmu_dir / f"{spec.model_identifier}.fmu")]
+
+
 def fmu_paths(fmu_dir: Path, n_vehicles: int | None = None) -> dict:
     """Paths of the built FMUs in ``fmu_dir`` (and the sync FMU for a fleet).
 
     An FMU that is missing, or was built from other sources than the current
-    ones, is built first.
+    ones, is built first (:func:`stale_fmus` tells which, for a caller that
+    says so beforehand).
     """
     fmu_dir = Path(fmu_dir)
-    specs = dict(build.SPECS)
-    if n_vehicles is not None:
-        specs["sync"] = build.sync_spec(n_vehicles)
-    paths = {}
-    for key, spec in specs.items():
-        path = fmu_dir / f"{spec.model_identifier}.fmu"
-        if not build.is_current(spec, path):
-            build.build_fmu(spec, fmu_dir)
-        paths[key] = path
-    return paths
+    for spec in stale_fmus(fmu_dir, n_vehicles):
+        build.build_fmu(spec, fmu_dir)
+    return {key: fmu_dir / f"{spec.model_identifier}.fmu" for key, spec in _fmu_specs(n_vehicles).items()}
+
+
+def clear_run_files(out_dir: Path) -> None:
+    """Remove what an earlier run wrote into ``out_dir`` (:data:`RUN_FILES`); nothing else there."""
+    out_dir = Path(out_dir)
+    for name in RUN_FILES:
+        old = out_dir / name
+        if old.is_dir() and not old.is_symlink():
+            shutil.rmtree(old)
+        elif old.exists() or old.is_symlink():
+            old.unlink()
 
 
 def controller_parameters(scenario, spec) -> dict:
@@ -360,6 +384,8 @@ def write_summary(summary: dict, out_dir: Path) -> Path:
 def run_scenario(scenario, settings: RunSettings, out_dir: Path, fmu_dir: Path, progress=None, results_csv: bool = True):
     """Run, stream the results into ``out_dir``, write the summary; return (results, summary).
 
+    What an earlier run left in ``out_dir`` (:data:`RUN_FILES`) is removed first.
+
     ``results`` is a :class:`orchestrator.results.RunView` of what was written
     (columns load on demand), or the rows in memory with ``results_csv=False``
     (campaigns: only ``summary.json`` is written).  If the run fails or is
@@ -383,6 +409,7 @@ def run_scenario(scenario, settings: RunSettings, out_dir: Path, fmu_dir: Path, 
     in_memory = None if results_csv else MemorySink(lambda times: output_steps(len(times) - 1, every))
     series_sink = writer if writer is not None else in_memory
     out_dir.mkdir(parents=True, exist_ok=True)
+    clear_run_files(out_dir)
 
     def series():
         """The recorded rows: from disk (closing the writer first) or from memory."""

@@ -42,7 +42,7 @@ class _Bar:
         print(f"campaign: {outcome.total} runs, {outcome.skipped} already done, {pending} to run; scheduler {where}", file=sys.stderr)
         if outcome.dashboard:
             print(f"campaign: Dask dashboard {outcome.dashboard}", file=sys.stderr)
-        if pending and not self.quiet:
+        if pending and not self.quiet and sys.stderr.isatty():  # no \r frames in a log
             from tqdm import tqdm
 
             self.bar = tqdm(total=pending, unit="run", file=sys.stderr, dynamic_ncols=True, desc="runs")
