@@ -46,6 +46,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from common import tree_fmus  # noqa: E402  (benchmarks/ is on sys.path: this script's folder)
+
 HERE = Path(__file__).resolve()
 THIS_ROOT = HERE.parent.parent
 
@@ -71,7 +73,7 @@ def m_fleet(root, n, horizon):
     from orchestrator.run import fmu_paths, run_cosim
     from orchestrator.scenario import ring_fleet
 
-    fmu_dir = root / "fmus"
+    fmu_dir = tree_fmus(root)
     t0 = time.perf_counter()
     paths = fmu_paths(fmu_dir, n)
     built = time.perf_counter() - t0
@@ -204,7 +206,7 @@ def m_ratio(root, name, horizon):
     from orchestrator.scenario import load_scenario
 
     sc = load_scenario(name)
-    fmu_dir = root / "fmus"
+    fmu_dir = tree_fmus(root)
     fmu_paths(fmu_dir, len(sc.vehicles) if sc.fleet else None)
     # best of three, interleaved with the bodies' measurement: the least disturbed figures of a shared machine
     full, sparse, bodies, classes = [], [], [], []
@@ -240,7 +242,7 @@ def m_run(root, name, stop_time, interval):
     from orchestrator.cli import main
 
     with tempfile.TemporaryDirectory() as tmp:
-        args = ["run", name, "--out", tmp, "--quiet"]
+        args = ["run", name, "--out", tmp, "--quiet", "--fmus", str(tree_fmus(root))]
         if stop_time is not None:
             args += ["--stop-time", str(stop_time)]
         if interval is not None:
@@ -278,10 +280,10 @@ def m_fleet_run(root, n, stop_time, interval):
     from orchestrator.scenario import ring_fleet
 
     sc = ring_fleet(n, stop_time, 0.01)
-    fmu_paths(root / "fmus", n)
+    fmu_paths(tree_fmus(root), n)
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        run_scenario(sc, RunSettings(stop_time=stop_time, output_interval=interval), Path(tmp), root / "fmus")
+        run_scenario(sc, RunSettings(stop_time=stop_time, output_interval=interval), Path(tmp), tree_fmus(root))
         wall = time.perf_counter() - t0
         view = RunView(tmp)
         size = _dir_size(view.path)
@@ -318,7 +320,8 @@ def _fmt(x, spec):
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser()
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0],
+                                 epilog=f"FMUs are built per tree under {tree_fmus(THIS_ROOT).parent}, results in temporary folders.")
     ap.add_argument("--before", type=Path, default=None, help="another checkout to measure too (the 'before' column)")
     ap.add_argument("--sizes", type=int, nargs="*", default=[4, 16, 64, 128, 256])
     ap.add_argument("--horizon", type=float, default=2.0, help="simulated seconds of each fleet run")

@@ -25,6 +25,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from common import tree_fmus  # benchmarks/ (this script's folder) is on sys.path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path[:0] = [str(ROOT / "src"), str(ROOT)]
@@ -56,7 +57,7 @@ def loop_cost(steps: int, repeats: int = 3) -> None:
     import orchestrator.faults as faults
 
     h = 0.01
-    fmu_dir = ROOT / "fmus"
+    fmu_dir = tree_fmus(ROOT)
     fmu_paths(fmu_dir, 4)
     checked = faults.DivergenceCheck.__call__
     variants = {"checks on, no watchdog": (None, checked), "checks on, watchdog on": (600.0, checked),

@@ -20,6 +20,8 @@ import time
 from datetime import datetime
 from pathlib import Path
 
+from common import tree_fmus  # benchmarks/ (this script's folder) is on sys.path
+
 ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -54,7 +56,7 @@ def main(argv=None) -> int:
     p.add_argument("--runs", type=int, default=16)
     p.add_argument("--stop-time", type=float, default=30.0, help="case1 horizon per run [s]")
     p.add_argument("--workers", type=int, nargs="+", default=[1, 2])
-    p.add_argument("--fmus", type=Path, default=ROOT / "fmus")
+    p.add_argument("--fmus", type=Path, default=tree_fmus(ROOT), help="FMU folder, built when missing (default: %(default)s)")
     args = p.parse_args(argv)
     print(f"campaign throughput: {args.runs} runs of case1 to t = {args.stop_time:g} s, one child process per run; "
           f"{os.cpu_count()} cores")

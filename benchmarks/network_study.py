@@ -18,6 +18,8 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+from common import cache_dir, tree_fmus  # benchmarks/ (this script's folder) is on sys.path
+
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
@@ -51,7 +53,7 @@ def delay_variants(delays):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--stop-time", type=float, default=450.0)
-    ap.add_argument("--out", default="out/network_study")
+    ap.add_argument("--out", default=str(cache_dir("network_study")), help="folder of the runs and study.json (default: %(default)s)")
     ap.add_argument("--delays", type=float, nargs="*", default=[0.0, 2.0, 5.0, 10.0, 20.0, 40.0])
     args = ap.parse_args(argv)
     out = Path(args.out)
@@ -61,13 +63,14 @@ def main(argv=None) -> int:
     print(f"{'network':36s} {'final':>9s} {'tail RMS':>9s} {'settle s':>8s} {'tx':>5s} {'delivery':>8s} {'age mean':>8s} {'age max':>8s} {'wall s':>6s}")
     for label, sc in variants():
         t0 = time.perf_counter()
-        _, s = run_scenario(sc, settings, out / label.split()[0].lower(), ROOT / "fmus", None)
+        _, s = run_scenario(sc, settings, out / label.split()[0].lower(), tree_fmus(ROOT), None)
         f, net = s["final"], s.get("network", {})
         dr = net.get("delivery_ratio")
         row = dict(network=label, final=f["sync_error_abs_max"], tail=f["sync_error_rms_tail"], settle=f["sync_settling_time_s"],
                    tx=net.get("transmissions_total", 0), delivery=dr, age_mean=net.get("age_mean_s", 0.0), age_max=net.get("age_max_s", 0.0))
         rows.append(row)
-        print(f"{label:36s} {row['final']:9.2e} {row['tail']:9.2e} {row['settle']:8.1f} {row['tx']:5d} {dr if dr is not None else float('nan'):8.3f} "
+        settle = "never" if row["settle"] is None else f"{row['settle']:.1f}"
+        print(f"{label:36s} {row['final']:9.2e} {row['tail']:9.2e} {settle:>8s} {row['tx']:5d} {dr if dr is not None else float('nan'):8.3f} "
               f"{row['age_mean']:8.2f} {row['age_max']:8.2f} {time.perf_counter() - t0:6.1f}", flush=True)
     bounds = consensus_diagnostics(load_scenario("case1"))
     print(f"\nclassical bounds on case1's graph: lambda_2 = {bounds['lambda_2']:.3f}, lambda_max = {bounds['lambda_max']:.3f}, "
@@ -75,7 +78,7 @@ def main(argv=None) -> int:
     print("\nperiodic 1 s broadcasts with an extra delay: tail-RMS sync error [rad]")
     sweep = {}
     for estimator, d, sc in delay_variants(args.delays):
-        _, s = run_scenario(sc, settings, out / f"delay_{estimator}_{d:g}", ROOT / "fmus", None)
+        _, s = run_scenario(sc, settings, out / f"delay_{estimator}_{d:g}", tree_fmus(ROOT), None)
         sweep.setdefault(estimator, {})[d] = s["final"]["sync_error_rms_tail"]
         print(f"  {estimator:7s} delay {d:5.1f} s: tail RMS {s['final']['sync_error_rms_tail']:.2e}, final {s['final']['sync_error_abs_max']:.2e}", flush=True)
     (out / "study.json").write_text(json.dumps({"rows": rows, "bounds": bounds, "delay_sweep": sweep}, indent=2))

@@ -37,6 +37,8 @@ import time
 from multiprocessing import shared_memory
 from pathlib import Path
 
+from common import tree_fmus  # benchmarks/ (this script's folder) is on sys.path
+
 ROOT = Path(__file__).resolve().parent.parent
 sys.path[:0] = [str(ROOT / "src"), str(ROOT)]
 
@@ -77,7 +79,7 @@ class _Side:
 
     def __init__(self, n, names, vehicles):
         sc = ring_fleet(n, 1.0, H)
-        fmus = fmu_paths(ROOT / "fmus", n)
+        fmus = fmu_paths(tree_fmus(ROOT), n)
         instances, connections, fixed, signals = system(sc, fmus)
         inside, conns, own_fixed = _subsystem(instances, connections, fixed, names)
         own_signals = [(refs, fn) for refs, fn in signals if all(r.split(".")[0] in names for r in refs)]
@@ -295,21 +297,21 @@ class _CpuClock(MemorySink):
 
 
 def main():
-    ap = argparse.ArgumentParser()
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--vehicles", type=int, default=64)
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--horizon", type=float, default=3.0)
     ap.add_argument("--repeats", type=int, default=2)
     args = ap.parse_args()
     n, steps = args.vehicles, int(round(args.horizon / H))
-    fmu_paths(ROOT / "fmus", n)
+    fmu_paths(tree_fmus(ROOT), n)
     print(f"{n} vehicles ({2 * n + 1} FMUs), {steps} steps of {H} s; {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f}")
     serial_times, parallel_times, shared_times = [], [], []
     serial_cpu = []
     for _ in range(args.repeats):
         sink = _CpuClock([0, steps])
         sc = ring_fleet(n, steps * H, H)
-        res = run_cosim(sc, ROOT / "fmus", "gauss-seidel", steps * H, H, sink=sink)
+        res = run_cosim(sc, tree_fmus(ROOT), "gauss-seidel", steps * H, H, sink=sink)
         serial_times.append(res.loop_time_s)
         serial_cpu.append(sink.cpu[-1] - sink.cpu[0])
         last = sink.kept()[1][-1:]
@@ -332,7 +334,7 @@ def main():
     master_times = []
     for _ in range(args.repeats):
         sink = MemorySink([steps])
-        res = run_cosim(ring_fleet(n, steps * H, H), ROOT / "fmus", "gauss-seidel", steps * H, H, sink=sink, jobs=args.jobs)
+        res = run_cosim(ring_fleet(n, steps * H, H), tree_fmus(ROOT), "gauss-seidel", steps * H, H, sink=sink, jobs=args.jobs)
         master_times.append(res.loop_time_s)
         for i in range(n):
             for axis in ("x", "y"):

@@ -10,11 +10,12 @@ Prints two tables (run from the repository root after ``make fmus``):
    30 % heavier, and in a 0.2 m/s current: settling times and final errors.
 
 Figures, not asserts: the bounds that matter are tested in tests/test_sea.py.
-Usage: python benchmarks/sea.py [--quick]   (--quick: table 1 only)
+Usage: python benchmarks/sea.py [--quick]   (--quick: table 1 only; --help: the options)
 """
 
 from __future__ import annotations
 
+import argparse
 import math
 import sys
 import time
@@ -23,12 +24,16 @@ from importlib import resources
 from pathlib import Path
 
 import numpy as np
+from common import tree_fmus  # benchmarks/ (this script's folder) is on sys.path
 
-from orchestrator.master import CoSimulationError
-from orchestrator.run import run_cosim, sync_errors
-from orchestrator.scenario import parse_scenario
+ROOT = Path(__file__).resolve().parent.parent
+sys.path[:0] = [str(ROOT / "src"), str(ROOT)]
 
-FMUS = Path("fmus")
+from orchestrator.master import CoSimulationError  # noqa: E402
+from orchestrator.run import run_cosim, sync_errors  # noqa: E402
+from orchestrator.scenario import parse_scenario  # noqa: E402
+
+FMUS = tree_fmus(ROOT)
 CROSS = 0.5 * math.pi
 
 
@@ -127,8 +132,16 @@ def table_case1():
         print(f"| {label} | {settle} | {e[-1]:.2e} | {ye[-1]:.2e} | {se[-1]:.2e} | {u} | {wall:.0f} |", flush=True)
 
 
-if __name__ == "__main__":
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0], epilog=f"FMUs: {FMUS} (built when missing)")
+    p.add_argument("--quick", action="store_true", help="table 1 only (the cross-track errors in a current)")
+    args = p.parse_args(argv)
     table_cross_track()
-    if "--quick" not in sys.argv:
+    if not args.quick:
         print()
         table_case1()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -21,6 +21,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+from common import tree_fmus  # benchmarks/ (this script's folder) is on sys.path
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path[:0] = [str(ROOT / "src"), str(ROOT)]
@@ -87,7 +88,7 @@ def main() -> int:
     parser.add_argument("--scenario", action="append", choices=SCENARIOS)
     parser.add_argument("--radius-sweep", action="store_true", help="survey_waypoints at several turn radii and speeds")
     args = parser.parse_args()
-    fmu_dir = ROOT / "fmus"
+    fmu_dir = tree_fmus(ROOT)
     fmu_paths(fmu_dir)
     if args.radius_sweep:
         radius_sweep(fmu_dir)
