@@ -67,14 +67,16 @@ def scaled_gap(results, other, header, values):
 # glibc picks FMA or plain variants of sin, cos, atan2, exp ... at load time (each within
 # 1 ulp of the true value, so two variants differ by at most 2 ulp = 4.4e-16 of the result),
 # and numpy's OpenBLAS picks a dot kernel (Haswell, SkylakeX, ...) whose summation order
-# moves the last bits of the norm DOP853 controls its steps with.  `make test-portable`
+# moves the last bits of the norm DOP853 controls its steps with (this AVX-512 machine
+# reproduces the reference goldens bit for bit with OPENBLAS_CORETYPE=Haswell, and misses
+# them by up to 3.8e-7 with its own SkylakeX kernels).  `make test-portable`
 # runs these tests again with both switched to other variants.
 #
 # The co-simulation is fixed-step IEEE arithmetic: only libm's last bits can move it.  Its
 # 200 steps of 0.01 s make about 10 libm calls per vehicle and step; in this exponentially
 # stable closed loop a perturbation does not grow, so at most 200 x 10 x 4.4e-16 = 9e-13 of
 # a variable's scale accumulates: COSIM_LIBM_BOUND.  Measured with the other libm variant:
-# 3.4e-14 (case1).  A change of the model or the law moves these runs by 1e-6 or more.
+# 3.4e-14 (case1).
 COSIM_LIBM_BOUND = 1e-12
 #
 # The reference engine is adaptive: a last-bit change can accept a step one machine rejects,
@@ -84,6 +86,8 @@ COSIM_LIBM_BOUND = 1e-12
 # of the size of the global error of a run at the default tolerances here.  Measured, the
 # global errors of the same scenario on two machines differ by up to 4.3 times (case1_acoustic:
 # 44.7 units of rtol on the golden's machine, 10.4 here with the other libm and BLAS): factor 10.
+# Both bounds still catch a change of the law: k1 changed by one part in 10^8 moves case1 by 5e-8
+# (co-simulation) and 4e-8 (reference, against a bound of 2.2e-8) of the columns' scales.
 REFERENCE_ERROR_FACTOR = 10.0
 
 
