@@ -168,26 +168,55 @@ def test_native_hang_ends_the_process_after_writing_the_results(lang, loop, faul
     assert summary["status"] == "failed" and summary["error"]["kind"] == "timeout"
 
 
-def _start_and_wait_for_progress(cmd, env=None):
-    """Start a run and return once its progress bar is on stderr (so it is stepping, not still loading)."""
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=ROOT, env=env)
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline:
-        ch = proc.stderr.read(1)
-        if ch == b"[" or not ch:
-            break
-    return proc
+class _TerminalRun:
+    """A run whose stderr is a pseudo-terminal, where the progress bar is drawn (it is on a terminal only)."""
+
+    def __init__(self, cmd, env=None):
+        import pty
+
+        self.fd, tty = pty.openpty()
+        self.proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=tty, cwd=ROOT, env=env)
+        os.close(tty)
+        self.err = b""
+
+    def _read(self, wait=0.5) -> bool:
+        """Read what is there within ``wait`` s; False once the run closed its end."""
+        import select
+
+        if not select.select([self.fd], [], [], wait)[0]:
+            return True
+        try:
+            chunk = os.read(self.fd, 4096)
+        except OSError:  # EIO: the run closed its end
+            chunk = b""
+        self.err += chunk
+        return bool(chunk)
+
+    def wait_for_progress(self, timeout=120.0):
+        """Return once the bar is on stderr (so the run is stepping, not still loading), or the run ended."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline and b"\r[" not in self.err and self._read():
+            pass
+
+    def communicate(self, timeout=60.0) -> str:
+        """Wait for the end of the run, reading as it goes; all it wrote on stderr."""
+        deadline = time.monotonic() + timeout
+        while self._read() and time.monotonic() < deadline:
+            pass
+        self.proc.wait(timeout=max(deadline - time.monotonic(), 1.0))
+        os.close(self.fd)
+        return self.err.decode(errors="replace")
 
 
 @pytest.mark.parametrize("sig, code, engine", [(signal.SIGINT, 130, "cosim"), (signal.SIGTERM, 143, "cosim"), (signal.SIGINT, 130, "reference")])
 def test_signal_stops_a_real_run_and_keeps_the_results(sig, code, engine, fmu_dir, tmp_path):
     cmd = [sys.executable, "-m", "orchestrator", "run", "case1", "--out", str(tmp_path), "--fmus", str(fmu_dir), "--engine", engine]
-    proc = _start_and_wait_for_progress(cmd)
-    assert proc.poll() is None, proc.stderr.read().decode()
-    proc.send_signal(sig)
-    _, err = proc.communicate(timeout=60)
-    err = err.decode()
-    assert proc.returncode == code, err
+    run = _TerminalRun(cmd)
+    run.wait_for_progress()
+    assert run.proc.poll() is None, run.communicate()
+    run.proc.send_signal(sig)
+    err = run.communicate(timeout=60)
+    assert run.proc.returncode == code, err
     assert f"interrupted by {sig.name}" in err and "run failed" not in err and "Fatal py exception" not in err
     data = _results(tmp_path)
     summary = _summary(tmp_path)
