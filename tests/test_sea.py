@@ -85,7 +85,7 @@ COSIM_LIBM_BOUND = 1e-12
 # its distance from this code's (nearly) exact trajectory, a run 1000 times tighter, must be
 # of the size of the global error of a run at the default tolerances here.  Measured, the
 # global errors of the same scenario on two machines differ by up to 4.3 times (case1_acoustic:
-# 44.7 units of rtol on the golden's machine, 10.4 here with the other libm and BLAS): factor 10.
+# 44.7 units of rtol on the golden's machine, 10.4 to 19.9 here with either libm and BLAS): factor 10.
 # Both bounds still catch a change of the law: k1 changed by one part in 10^8 moves case1 by 5e-8
 # (co-simulation) and 4e-8 (reference, against a bound of 2.2e-8) of the columns' scales.
 REFERENCE_ERROR_FACTOR = 10.0
