@@ -58,7 +58,7 @@ class _Bar:
                 where = (f" (listening on {', '.join(outcome.dashboard_listens)}"
                          + (": every interface, without authentication)" if everywhere else ")"))
             print(f"campaign: Dask dashboard {outcome.dashboard}{where}", file=sys.stderr)
-        if pending and not self.quiet:
+        if pending and not self.quiet and sys.stderr.isatty():  # no \r frames in a log
             from tqdm import tqdm
 
             self.bar = tqdm(total=pending, unit="run", file=sys.stderr, dynamic_ncols=True, desc="runs")
