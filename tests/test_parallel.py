@@ -195,15 +195,15 @@ def test_a_signal_ends_a_jobs_run_at_a_step_with_the_results_so_far(fmu_dir, tmp
     import signal
     import sys
 
-    from tests.test_faults import _results, _start_and_wait_for_progress, _summary
+    from tests.test_faults import _results, _summary, _TerminalRun
 
     cmd = [sys.executable, "-m", "orchestrator", "run", "case1", "--out", str(tmp_path), "--fmus", str(fmu_dir), "--jobs", "2"]
-    proc = _start_and_wait_for_progress(cmd)
-    assert proc.poll() is None, proc.stderr.read().decode()
-    proc.send_signal(signal.SIGTERM)
-    _, err = proc.communicate(timeout=120)
-    err = err.decode()
-    assert proc.returncode == 143, err
+    run = _TerminalRun(cmd)  # (the bar, which says the run is stepping, is drawn on a terminal only)
+    run.wait_for_progress()
+    assert run.proc.poll() is None, run.communicate()
+    run.proc.send_signal(signal.SIGTERM)
+    err = run.communicate(timeout=120)
+    assert run.proc.returncode == 143, err
     assert "interrupted by SIGTERM at t = " in err and "before the run started" not in err
     summary = _summary(tmp_path)
     data = _results(tmp_path)
