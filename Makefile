@@ -1,11 +1,12 @@
 # make demo : set everything up and run the default scenario
 # make test : set everything up and run the whole test suite
+# make mutation : mutation score of the fast unit tests (mutmut; long, CPU heavy; not part of make test)
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: venv fmus demo test lint bench clean system-deps
+.PHONY: venv fmus demo test lint bench mutation clean system-deps
 
 venv: $(STAMP)
 
@@ -37,5 +38,12 @@ lint: venv
 bench: fmus
 	$(BIN)/python benchmarks/bench.py
 
+# mutmut over src/auvsync_core and src/sync_fmu against the fast unit tests ([tool.mutmut] in pyproject.toml);
+# prints the score and the surviving mutants; equivalent ones are listed in tests/mutation_equivalent.txt
+MUTATION_ARGS ?=
+mutation: venv
+	$(BIN)/python -c "import mutmut" 2>/dev/null || $(BIN)/python -m pip install --quiet -e '.[mutation]'
+	nice $(BIN)/python benchmarks/mutation.py $(MUTATION_ARGS)
+
 clean:
-	rm -rf out fmus/*.fmu
+	rm -rf out fmus/*.fmu mutants

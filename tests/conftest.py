@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 import pytest
 
 from orchestrator import build
@@ -12,6 +14,17 @@ def fmu_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("fmus")
     build.build_all(out, fleet_sizes=(3, 4))
     return out
+
+
+# AUVSYNC_FAST_TESTS=1 (set by `make mutation`): only the tests that build no FMU, the fast unit tests
+# that mutmut runs against every mutant.
+def pytest_collection_modifyitems(config, items):
+    if os.environ.get("AUVSYNC_FAST_TESTS") != "1":
+        return
+    slow = [item for item in items if "fmu_dir" in getattr(item, "fixturenames", ())]
+    if slow:
+        config.hook.pytest_deselected(items=slow)
+        items[:] = [item for item in items if item not in slow]
 
 
 # The test process loads many pythonfmu FMUs (and ecos, which holds some of them).
@@ -30,10 +43,10 @@ def pytest_sessionfinish(session, exitstatus):
 
 @pytest.hookimpl(trylast=True)
 def pytest_unconfigure(config):
-    import os
     import sys
 
-    if "code" in _EXIT_STATUS and not hasattr(config, "workerinput"):
+    # not under mutmut, which runs pytest inside its own process (and loads no FMU: AUVSYNC_FAST_TESTS)
+    if "code" in _EXIT_STATUS and not hasattr(config, "workerinput") and "MUTANT_UNDER_TEST" not in os.environ:
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(_EXIT_STATUS["code"])
