@@ -1,0 +1,320 @@
+"""Exact values and messages of auvsync_core's small functions (issue 20: survivors of `make mutation`).
+
+Each test pins a number or a message that a plausible wrong implementation would change: hand-computed
+values, closed forms that RK4 integrates exactly (polynomials of degree <= 3 in time), and the whole text
+of each error (the project's errors name what is wrong and where).
+"""
+
+from __future__ import annotations
+
+import math
+import re
+
+import numpy as np
+import pytest
+
+from auvsync_core.consensus import Graph, GraphError, SpeedBand, linear_gain
+from auvsync_core.control import Gains, guidance, virtual_target_speed
+from auvsync_core.current import CurrentField, CurrentModel, body_components
+from auvsync_core.formation import Phase, check_schedule, offsets_at
+from auvsync_core.network import Link, Network, NetworkConfig, event_log_lines
+from auvsync_core.ops import array_ops
+from auvsync_core.paths import Circle, Line
+from auvsync_core.survey_paths import Waypoints, lawnmower, lawnmower_points, points_from_text
+from auvsync_core.vehicle_model import (
+    NO_LIMITS,
+    REMUS100_PRESTERO2001,
+    ActuatorLimits,
+    integrate_plant,
+    state_derivative,
+)
+
+P = REMUS100_PRESTERO2001
+
+
+def raises(exc, text):
+    return pytest.raises(exc, match="^" + re.escape(text) + "$")
+
+
+# --- vehicle_model ----------------------------------------------------------------------------------------------
+
+def test_coefficients_are_every_numeric_field():
+    c = P.coefficients()
+    assert "name" not in c and len(c) == 15
+    assert c["m"] == 30.51 and c["N_rabsr"] == -94.0 and c["length"] == 1.33 and c["X_vv"] == 0.0
+
+
+@pytest.mark.parametrize("F, G, want", [
+    (10.0, 0.5, (6.0, 0.5)), (-3.0, -2.0, (-1.0, -1.5)), (2.5, 1.5, (2.5, 1.5)), (-1.0, 0.0, (-1.0, 0.0)), (0.3, -1.49, (0.3, -1.49)),
+])
+def test_saturate(F, G, want):
+    assert ActuatorLimits(F_min=-1.0, F_max=6.0, Gamma_max=1.5, name="t").saturate(F, G) == want
+
+
+def _rk4(f, z, h):
+    k1 = f(z)
+    k2 = f([a + 0.5 * h * b for a, b in zip(z, k1)])
+    k3 = f([a + 0.5 * h * b for a, b in zip(z, k2)])
+    k4 = f([a + h * b for a, b in zip(z, k3)])
+    return [a + h / 6.0 * (b + 2.0 * c + 2.0 * d + e) for a, b, c, d, e in zip(z, k1, k2, k3, k4)]
+
+
+def test_a_step_shorter_than_the_sub_step_is_one_rk4_step():
+    z = (1.0, 2.0, 0.4, 1.3, 0.05, 0.1, 0.0, 0.0)
+    want = _rk4(lambda s: state_derivative(s, 5.0, 0.3, P), list(z[:6]), 0.3)
+    got = integrate_plant(z, 0.0, 5.0, 0.0, 0.3, 0.0, P, 0.3, 0.3)
+    assert got[:6] == pytest.approx(want, rel=1e-15, abs=1e-15)
+    assert integrate_plant(z, 7.0, 5.0, 0.0, 0.3, 0.0, P, 0.0, 0.1) == z  # h = 0: nothing moves
+
+
+def test_a_time_varying_current_is_integrated_at_the_stage_times():
+    """At rest in the water, the vehicle drifts with V_c(t) = (a t + b t^2, c t^3): RK4 is exact for cubics."""
+    a, b, c = 0.3, -0.02, 0.001
+    z = (1.0, -1.0, 0.2, 0.0, 0.0, 0.0, 0.0, 0.0)
+    t0, h = 3.0, 2.0
+    got = integrate_plant(z, t0, 0.0, 0.0, 0.0, 0.0, P, h, h, current=lambda t, x, y: (a * t + b * t * t, c * t ** 3))
+    t1 = t0 + h
+    assert got[0] == pytest.approx(1.0 + a * (t1 ** 2 - t0 ** 2) / 2 + b * (t1 ** 3 - t0 ** 3) / 3, rel=1e-14)
+    assert got[1] == pytest.approx(-1.0 + c * (t1 ** 4 - t0 ** 4) / 4, rel=1e-13)  # quartic: RK4's error term, here 0 in x only
+    assert got[2:] == z[2:]
+
+
+def test_a_current_that_depends_on_position_is_evaluated_where_the_vehicle_is():
+    """V_c = k (-y, x) turns a vehicle at rest in the water about the origin at rate k."""
+    k = 0.05
+    z = (10.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    for i in range(100):
+        z = integrate_plant(z, 0.1 * i, 0.0, 0.0, 0.0, 0.0, P, 0.1, 0.1, current=lambda t, x, y: (-k * y, k * x))
+    assert (z[0], z[1]) == pytest.approx((10.0 * math.cos(0.5), 10.0 * math.sin(0.5)), abs=1e-9)
+
+
+def test_lag_states_stay_in_their_bounds_and_are_left_alone_without_a_lag():
+    # a lag much faster than the sub-step: RK4 alone is unstable there (amplification 291 per sub-step at
+    # h / tau = 10); the clip after every sub-step keeps the lag states inside the limits
+    for tau_F, tau_G in ((0.001, 0.0), (0.0, 0.001), (0.001, 0.001)):
+        fast = ActuatorLimits(F_min=0.0, F_max=6.0, Gamma_max=1.0, tau_F=tau_F, tau_Gamma=tau_G, name="fast")
+        z = (0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0)
+        for i in range(5):
+            z = integrate_plant(z, 0.01 * i, 10.0, 0.0, -5.0, 0.0, P, 0.01, 0.01, limits=fast)
+            assert 0.0 <= z[6] <= 6.0 and -1.0 <= z[7] <= 1.0, (tau_F, tau_G, i, z[6:])
+        assert z[6] == 0.0 if tau_F == 0.0 else True
+        assert z[7] == 0.0 if tau_G == 0.0 else True  # a channel without a lag keeps its (unused) lag state
+    # no lag: the lag states are not integrated, not clipped
+    nolag = ActuatorLimits(F_min=0.0, F_max=6.0, Gamma_max=1.0, name="nolag")
+    z = integrate_plant((0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 99.0, -99.0), 0.0, 3.0, 0.0, 0.5, 0.0, P, 0.1, 0.05, limits=nolag)
+    assert z[6:] == (99.0, -99.0)
+    ref = integrate_plant((0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0), 0.0, 3.0, 0.0, 0.5, 0.0, P, 0.1, 0.05, limits=NO_LIMITS)
+    assert z[:6] == ref[:6]  # and the commands act unchanged (inside the limits)
+
+
+# --- formation -------------------------------------------------------------------------------------------------
+
+def test_schedule_messages():
+    with raises(ValueError, "a formation schedule needs at least one phase"):
+        check_schedule((), 2)
+    with raises(ValueError, "formation phase 2: 3 offsets for 2 vehicles"):
+        check_schedule((Phase(0.0, (0.0, 1.0)), Phase(5.0, (0.0, 1.0, 2.0))), 2)
+    with raises(ValueError, "formation phase 2: transition must be >= 0, got -1.0"):
+        check_schedule((Phase(0.0, (0.0, 1.0)), Phase(5.0, (0.0, 1.0), -1.0)), 2)
+    with raises(ValueError, "formation phase 3: t_start 5.0 must be after phase 2's 5.0"):
+        check_schedule((Phase(0.0, (0.0, 1.0)), Phase(5.0, (0.0, 1.0)), Phase(5.0, (1.0, 1.0))), 2)
+    with raises(ValueError, "formation phase 2: its transition of 6.0 s overlaps the next phase"):
+        check_schedule((Phase(0.0, (0.0, 1.0)), Phase(5.0, (0.0, 1.0), 6.0), Phase(10.0, (1.0, 1.0))), 2)
+    # a transition that ends where the next phase starts is allowed; so is one on the first phase
+    check_schedule((Phase(0.0, (0.0, 1.0), 3.0), Phase(5.0, (0.0, 1.0), 5.0), Phase(10.0, (1.0, 1.0))), 2)
+
+
+def test_offsets_follow_the_phases_and_their_smooth_transitions():
+    phases = (Phase(0.0, (0.1, 0.2), 4.0), Phase(10.0, (0.3, 0.7), 0.5), Phase(20.0, (1.0, -1.0), 0.0), Phase(30.0, (2.0, 2.0), 4.0))
+    check_schedule(phases, 2)
+    assert offsets_at(1.0, phases) == ([0.1, 0.2], [0.0, 0.0])  # the first phase's transition has nothing to blend from
+    # halfway through phase 2's 0.5 s transition: the quintic blend is 1/2, its rate 30/16 / 0.5
+    off, rate = offsets_at(10.25, phases)
+    assert off == pytest.approx([0.2, 0.45], abs=1e-15) and rate == pytest.approx([0.2 * 3.75, 0.5 * 3.75], rel=1e-14)
+    assert offsets_at(10.5, phases) == ([0.3, 0.7], [0.0, 0.0])  # the end of the transition: the targets exactly
+    assert offsets_at(20.0, phases) == ([1.0, -1.0], [0.0, 0.0])  # a jump takes effect at its start
+    assert offsets_at(19.99, phases) == ([0.3, 0.7], [0.0, 0.0])
+    off, rate = offsets_at(31.0, phases)  # phase 4 blends from phase 3, not from an earlier one
+    tau = 0.25
+    blend = tau ** 3 * (10 - 15 * tau + 6 * tau * tau)
+    assert off == pytest.approx([1.0 + 1.0 * blend, -1.0 + 3.0 * blend], abs=1e-15)
+    assert rate == pytest.approx([1.0 * 30 * tau ** 2 * (1 - tau) ** 2 / 4, 3.0 * 30 * tau ** 2 * (1 - tau) ** 2 / 4], rel=1e-14)
+    assert offsets_at(40.0, phases) == ([2.0, 2.0], [0.0, 0.0])
+
+
+# --- current ---------------------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("psi", [0.0, 0.7, -2.0])
+def test_body_components_rotate_the_current_into_the_body_frame(psi):
+    Vx, Vy = 0.3, -0.2
+    u_c, v_c = body_components(Vx, Vy, psi)
+    # back to the inertial frame: R(psi) (u_c, v_c)
+    assert (u_c * math.cos(psi) - v_c * math.sin(psi), u_c * math.sin(psi) + v_c * math.cos(psi)) == pytest.approx((Vx, Vy), abs=1e-15)
+    assert u_c == pytest.approx(Vx * math.cos(psi) + Vy * math.sin(psi), abs=1e-16)
+    arr = body_components(np.array([Vx, Vx]), np.array([Vy, Vy]), np.array([psi, psi + 1.0]), ops=array_ops())
+    assert arr[0][0] == pytest.approx(u_c, abs=1e-15) and arr[1][0] == pytest.approx(v_c, abs=1e-15)
+    assert arr[0][1] == pytest.approx(body_components(Vx, Vy, psi + 1.0)[0], abs=1e-15)
+
+
+def test_a_sheared_current_grows_along_its_shear_direction():
+    f = CurrentField(CurrentModel(speed=0.2, direction=0.5, shear=0.01, shear_direction=1.2))
+    for x, y in ((0.0, 0.0), (10.0, 0.0), (3.0, -40.0)):
+        v = 0.2 + 0.01 * (x * math.cos(1.2) + y * math.sin(1.2))
+        assert f.velocity(5.0, x, y) == pytest.approx((v * math.cos(0.5), v * math.sin(0.5)), abs=1e-15)
+    assert f.velocity(5.0) == f.velocity(5.0, 0.0, 0.0) == pytest.approx((0.2 * math.cos(0.5), 0.2 * math.sin(0.5)), abs=1e-16)
+    still_shear = CurrentField(CurrentModel(speed=0.2, direction=0.5))
+    assert still_shear.velocity(1.0, 100.0, 100.0) == still_shear.velocity(1.0)
+
+
+# --- consensus -------------------------------------------------------------------------------------------------
+
+def test_adjacency_messages_and_weights():
+    with raises(GraphError, "adjacency row 2 has 1 entries, expected 2 (the matrix must be square)"):
+        Graph.from_adjacency([[0, 1], [1]])
+    with raises(GraphError, "adjacency[2][2] = 3: the diagonal must be zero (no self-loops)"):
+        Graph.from_adjacency([[0, 1], [1, 3]])
+    with raises(GraphError, "adjacency is not symmetric: a[2][3] = 1 but a[3][2] = 2 (links must be bidirectional)"):
+        Graph.from_adjacency([[0, 1, 0], [1, 0, 1], [0, 2, 0]])
+    with raises(GraphError, "adjacency[1][3] = -1 is negative"):
+        Graph.from_adjacency([[0, 1, -1], [1, 0, 1], [-1, 1, 0]])
+    g = Graph.from_adjacency([[0, 2, 0, 0.5], [2, 0, 1, 0], [0, 1, 0, 0], [0.5, 0, 0, 0]])
+    assert g.weights == ((0, 1, 2.0), (0, 3, 0.5), (1, 2, 1.0))
+
+
+def test_rings():
+    assert Graph.ring(1) == Graph(1, ())
+    assert Graph.ring(2).weights == ((0, 1, 1.0),)
+    assert Graph.ring(3).weights == ((0, 1, 1.0), (0, 2, 1.0), (1, 2, 1.0))
+    assert Graph.ring(5).weights == ((0, 1, 1.0), (0, 4, 1.0), (1, 2, 1.0), (2, 3, 1.0), (3, 4, 1.0))
+
+
+def test_linear_gain_is_the_widest_band_over_2_pi():
+    bands = [SpeedBand(0.15, 0.25), SpeedBand(0.1, 0.5), SpeedBand(0.2, 0.3)]
+    assert linear_gain(bands) == pytest.approx(0.4 / (2 * math.pi), rel=1e-15)
+
+
+# --- network ---------------------------------------------------------------------------------------------------
+
+def test_next_event_age_and_the_event_log():
+    links = (Link(0, 1), Link(1, 2), Link(0, 2, 1.0, 0.0, 6.0))
+    cfg = NetworkConfig(mac="periodic", period=4.0, payload_bytes=8, estimator="hold", links=links)
+    net = Network(cfg, 3, [1.0, 1.0, 1.0])
+    # staggered phases (i - 1) period / N: 0, 4/3, 8/3; and the switch of link 1-3 at 6
+    assert net.next_event(0.0) == pytest.approx(4.0 / 3.0, abs=1e-15)
+    assert net.age(2.0) == [2.0, 2.0, 2.0]  # nothing heard yet: the age is the time since the start
+    x, y = [0.0, 150.0, 300.0], [0.0, 0.0, 0.0]
+    net.transmit(0.0, [1.0, 2.0, 3.0], [0.1, 0.1, 0.1], x, y)
+    # vehicle 1's packet: 0.8 s on air, then 0.1 s (150 m) to vehicle 2 and 0.2 s (300 m) to vehicle 3
+    assert net.next_event(0.0) == pytest.approx(0.9, abs=1e-12)
+    assert net.next_event(0.95) == pytest.approx(1.0, abs=1e-12)
+    net.deliver(1.0)
+    assert net.age(1.2) == pytest.approx([1.2, 1.2, 1.2])  # each still misses one neighbour
+    net.transmit(4.0 / 3.0, [1.0, 2.0, 3.0], [0.1, 0.1, 0.1], x, y)
+    net.deliver(2.5)
+    assert net.next_event(2.5) == pytest.approx(8.0 / 3.0, abs=1e-12)
+    net.transmit(8.0 / 3.0, [1.0, 2.0, 3.0], [0.1, 0.1, 0.1], x, y)
+    net.deliver(4.0)
+    # the oldest neighbour information: vehicle 1 heard 2 at 4/3 and 3 at 8/3; 2 and 3 heard 1 at 0
+    assert net.age(4.0) == pytest.approx([4.0 - 4.0 / 3.0, 4.0, 4.0], abs=1e-12)
+    assert net.next_event(4.0) == pytest.approx(16.0 / 3.0, abs=1e-12)  # vehicle 1's next is at 4 itself: then 2's, at 16/3
+    lines = list(event_log_lines(net.drain()))
+    assert lines[0] == "0.0,sent,1,,0.0\n"
+    assert lines[1] == f"{0.8 + 150.0 / 1500.0!r},delivered,1,2,0.0\n"
+    assert sum(1 for s in lines if ",delivered," in s) == 6
+    # an ideal network: no ages, and only the topology's switches are events
+    ideal = Network(NetworkConfig(mac="ideal", links=links), 3, [1.0, 1.0, 1.0])
+    assert ideal.age(3.0) == [0.0, 0.0, 0.0]
+    assert ideal.next_event(1.0) == 6.0 and ideal.next_event(6.0) == 1e30
+
+
+def test_next_event_of_a_repeating_topology():
+    links = (Link(0, 1), Link(1, 2, 1.0, 2.0, 7.0))
+    net = Network(NetworkConfig(mac="ideal", links=links, topology_period=10.0), 3, [1.0, 1.0, 1.0])
+    assert [net.next_event(t) for t in (0.0, 2.0, 5.0, 7.0, 12.5, 18.0)] == [2.0, 7.0, 7.0, 10.0, 17.0, 20.0]
+    assert [len(n) for n in net.neighbours(13.0)] == [1, 2, 1] and [len(n) for n in net.neighbours(18.0)] == [1, 1, 0]
+
+
+# --- control ---------------------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("path", [Line(1.0, -2.0, 0.3), Circle(0.0, 10.0, 15.0, 1, 0.0)], ids=["line", "circle"])
+def test_virtual_target_speed_is_eq_10(path):
+    gains = Gains(k1=0.7)
+    x, y, psi, u, v = 3.0, 1.0, 0.5, 1.4, 0.1
+    point = path.at(2.5)
+    s_dot = virtual_target_speed(x, y, psi, u, v, point, gains)
+    assert s_dot == pytest.approx(guidance(x, y, psi, u, v, point, P, gains).s_dot, rel=1e-14)
+    if isinstance(path, Line):
+        # along-track error and heading error by hand: s_e = (p - p_F) . t, psi_e = psi + beta - chi
+        t = (math.cos(0.3), math.sin(0.3))
+        s_e = (x - point.x) * t[0] + (y - point.y) * t[1]
+        assert s_dot == pytest.approx(0.7 * s_e + math.hypot(u, v) * math.cos(psi + math.atan2(v, u) - 0.3), rel=1e-14)
+
+
+# --- survey paths ----------------------------------------------------------------------------------------------
+
+def test_lawnmower_corners():
+    c, s = math.cos(0.3), math.sin(0.3)
+    pts = lawnmower_points(1.0, 2.0, 0.3, 3, 20.0, 100.0, side=1)
+    n = (-s, c)
+    want = [(1.0, 2.0), (1.0 + 100 * c, 2.0 + 100 * s),
+            (1.0 + 20 * n[0] + 100 * c, 2.0 + 20 * n[1] + 100 * s), (1.0 + 20 * n[0], 2.0 + 20 * n[1]),
+            (1.0 + 40 * n[0], 2.0 + 40 * n[1]), (1.0 + 40 * n[0] + 100 * c, 2.0 + 40 * n[1] + 100 * s)]
+    assert np.allclose(pts, want, atol=1e-12, rtol=0)
+    right = lawnmower_points(1.0, 2.0, 0.3, 2, 20.0, 100.0, side=-1)
+    assert np.allclose(right[2], (1.0 + 20 * s + 100 * c, 2.0 - 20 * c + 100 * s), atol=1e-12, rtol=0)
+    path = lawnmower(1.0, 2.0, 0.3, 3, 20.0, 100.0, 5.0, 1)
+    assert path.points == pts and path.turn_radius == 5.0
+    d = lawnmower()
+    assert d.points == lawnmower_points(0.0, 0.0, 0.0, 4, 20.0, 100.0, 1) and d.turn_radius == 5.0
+    assert len(lawnmower(lanes=1).points) == 2 and lawnmower(side=-1).points[2] == pytest.approx((100.0, -20.0))
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"x0": math.nan}, "lawnmower path: x0 must be a finite number, got nan"),
+    ({"y0": math.inf}, "lawnmower path: y0 must be a finite number, got inf"),
+    ({"heading": math.nan}, "lawnmower path: heading must be a finite number, got nan"),
+    ({"lane_spacing": math.nan}, "lawnmower path: lane_spacing must be a finite number, got nan"),
+    ({"lane_length": math.inf}, "lawnmower path: lane_length must be a finite number, got inf"),
+    ({"turn_radius": math.nan}, "lawnmower path: turn_radius must be a finite number, got nan"),
+    ({"lanes": 0}, "lawnmower path: lanes must be an integer >= 1, got 0"),
+    ({"lanes": True}, "lawnmower path: lanes must be an integer >= 1, got True"),
+    ({"lanes": 2.0}, "lawnmower path: lanes must be an integer >= 1, got 2.0"),
+    ({"side": 0}, "lawnmower path: side must be 1 (next lane to the left) or -1 (to the right), got 0"),
+    ({"side": -2}, "lawnmower path: side must be 1 (next lane to the left) or -1 (to the right), got -2"),
+    ({"lane_spacing": 0.0}, "lawnmower path: lane_spacing must be > 0, got 0.0"),
+    ({"lane_length": 0.0}, "lawnmower path: lane_length must be > 0, got 0.0"),
+    ({"turn_radius": 0.0}, "lawnmower path: turn_radius must be > 0, got 0.0"),
+    ({"lanes": 2, "lane_spacing": 9.0}, "lawnmower path: turn_radius = 5.0 m needs lane_spacing >= 2 turn_radius = 10.0 m (got lane_spacing = 9.0 m)"),
+    ({"lanes": 3, "lane_length": 9.0}, "lawnmower path: turn_radius = 5.0 m needs lane_length >= 2 turn_radius = 10.0 m (got lane_length = 9.0 m)"),
+])
+def test_lawnmower_messages(kwargs, message):
+    with raises(ValueError, message):
+        lawnmower(**kwargs)
+
+
+def test_lawnmower_limits_that_hold():
+    lawnmower(lanes=1, lane_spacing=1.0)  # one lane turns nowhere: any spacing
+    lawnmower(lanes=2, lane_length=5.0, turn_radius=5.0, lane_spacing=10.0)  # two lanes: a lane holds one arc, not two
+    lawnmower(lanes=3, lane_length=10.0, turn_radius=5.0, lane_spacing=10.0)  # exactly 2 turn radii
+    lawnmower(lane_spacing=0.5, lanes=1, lane_length=0.5, turn_radius=0.5)
+
+
+def test_points_text_messages():
+    with raises(ValueError, "path_points: must be text 'x0 y0; x1 y1; ...', got 3"):
+        points_from_text(3)
+    with raises(ValueError, "path_points: point 1 must be two numbers 'x y', got '1'"):
+        points_from_text("0 0; 1")
+
+
+def test_waypoint_offset_message_and_the_point_at_a_joint():
+    w = Waypoints(((0.0, 0.0), (50.0, 0.0), (50.0, 50.0)), 5.0)
+    w.check_offset(4.9)
+    w.check_offset(-100.0)  # outside the turn: any distance
+    with raises(ValueError, "offset path: lateral offset d = 5.0 m reaches the centre of a turn of radius 5.0 m (needs |d| < turn_radius)"):
+        w.check_offset(5.0)
+    p = w.at(44.0)  # on the first leg (it ends at 45, where the arc of 5 m takes over): straight
+    assert (p.x, p.y, p.psi_F, p.c_c) == (44.0, 0.0, 0.0, 0.0)
+    assert p.sigma == 1.0 and p.ratio == 1.0 and p.g_c == 0.0 and p.ratio_rate == 0.0
+    q = w.at(45.0 + 5.0 * math.pi / 4)  # halfway round the quarter circle about (45, 5)
+    assert (q.x, q.y, q.psi_F, q.c_c) == pytest.approx((45.0 + 5.0 * math.sin(math.pi / 4), 5.0 - 5.0 * math.cos(math.pi / 4), math.pi / 4, 0.2),
+                                                      abs=1e-12)
