@@ -16,12 +16,19 @@ def fmu_dir(tmp_path_factory):
     return out
 
 
-# AUVSYNC_FAST_TESTS=1 (set by `make mutation`): only the tests that build no FMU, the fast unit tests
-# that mutmut runs against every mutant.
+# AUVSYNC_FAST_TESTS=1 (set by `make mutation`): only the fast unit tests that mutmut runs against every
+# mutant: the tests of these files that build no FMU.  (Listed here, not in [tool.mutmut]: a change of
+# mutmut's own test selection discards every result it has cached.)
+FAST_TEST_FILES = (
+    "test_vehicle_model.py", "test_control.py", "test_consensus.py", "test_network.py", "test_paths.py", "test_survey_paths.py",
+    "test_sea.py", "test_fast_access.py", "test_campaign.py", "test_oracles_plant.py", "test_oracles_network.py", "test_core_exact.py",
+)
+
+
 def pytest_collection_modifyitems(config, items):
     if os.environ.get("AUVSYNC_FAST_TESTS") != "1":
         return
-    slow = [item for item in items if "fmu_dir" in getattr(item, "fixturenames", ())]
+    slow = [item for item in items if "fmu_dir" in getattr(item, "fixturenames", ()) or item.path.name not in FAST_TEST_FILES]
     if slow:
         config.hook.pytest_deselected(items=slow)
         items[:] = [item for item in items if item not in slow]
