@@ -19,7 +19,7 @@ from auvsync_core.current import CurrentField, CurrentModel, body_components
 from auvsync_core.formation import Phase, check_schedule, offsets_at
 from auvsync_core.network import Link, Network, NetworkConfig, event_log_lines
 from auvsync_core.ops import array_ops
-from auvsync_core.paths import Circle, Line
+from auvsync_core.paths import Circle, Line, Offset, Polynomial
 from auvsync_core.survey_paths import Waypoints, lawnmower, lawnmower_points, points_from_text
 from auvsync_core.vehicle_model import (
     NO_LIMITS,
@@ -318,3 +318,37 @@ def test_waypoint_offset_message_and_the_point_at_a_joint():
     q = w.at(45.0 + 5.0 * math.pi / 4)  # halfway round the quarter circle about (45, 5)
     assert (q.x, q.y, q.psi_F, q.c_c) == pytest.approx((45.0 + 5.0 * math.sin(math.pi / 4), 5.0 - 5.0 * math.cos(math.pi / 4), math.pi / 4, 0.2),
                                                       abs=1e-12)
+
+
+def test_guidance_look_ahead_saturates_and_rates_go_to_the_base_curve():
+    gains = Gains(k0=2.0)
+    # a tight circle (k0 |c_c| = 2 > 1): the look-ahead Delta = 2 l - l sat(k0 |c_c|) bottoms out at l
+    tight = Circle(0.0, 0.0, 1.0, 1, 0.0)
+    point = tight.at(0.3)
+    g = guidance(1.5 * math.cos(0.3), 1.5 * math.sin(0.3), 0.3 + math.pi / 2, 1.0, 0.0, point, P, gains)
+    assert g.y_e == pytest.approx(-0.5, abs=1e-12)  # outside a counter-clockwise circle: to the right of the path
+    assert g.delta == pytest.approx(math.atan(0.5 / P.length), rel=1e-12)
+    # an offset 2 m inside a circle of 10 m: ds/dxi = 1 - d c_c = 0.8, so the base coordinate runs 1 / 0.8 faster
+    inner = Offset(Circle(0.0, 0.0, 10.0, 1, 0.0), 2.0)
+    q = inner.at(4.0)
+    assert q.ratio == pytest.approx(0.8, rel=1e-14)
+    g = guidance(8.5 * math.cos(0.4), 8.5 * math.sin(0.4), 0.4 + math.pi / 2, 1.2, 0.05, q, P, gains)
+    assert g.xi_dot == pytest.approx(g.s_dot / 0.8, rel=1e-14) and g.ratio_dot == 0.0
+    # on an offset of a curve of varying curvature the ratio changes: its rate follows s'
+    wavy = Offset(Polynomial(), 3.0)
+    r = wavy.at(10.0)
+    assert r.ratio_rate != 0.0 and r.ratio != 1.0
+    g = guidance(9.0, 6.0, 0.5, 1.0, 0.0, r, P, gains)
+    assert g.xi_dot == pytest.approx(g.s_dot / r.ratio, rel=1e-14)
+    assert g.ratio_dot == pytest.approx(r.ratio_rate * g.s_dot / r.ratio, rel=1e-14)
+
+
+def test_guidance_on_arrays_is_the_scalar_guidance_per_vehicle():
+    ops = array_ops()
+    path = Circle(0.0, 10.0, 15.0, 1, 0.0)
+    lam = np.array([1.0, 7.0])
+    xs, ys, psis, us, vs = (np.array(a) for a in ([3.0, -2.0], [-4.0, 1.0], [0.3, 1.2], [1.0, 1.5], [0.02, -0.03]))
+    g = guidance(xs, ys, psis, us, vs, path.at(lam, ops), P, Gains(), ops)
+    for k in range(2):
+        one = guidance(xs[k], ys[k], psis[k], us[k], vs[k], path.at(lam[k]), P, Gains())
+        assert [float(np.asarray(f)[k]) for f in g] == pytest.approx(list(one), rel=1e-13, abs=1e-13)
