@@ -125,15 +125,16 @@ def test_schedule_messages():
 
 
 def test_offsets_follow_the_phases_and_their_smooth_transitions():
-    phases = (Phase(0.0, (0.1, 0.2), 4.0), Phase(10.0, (0.3, 0.7), 0.5), Phase(20.0, (1.0, -1.0), 0.0), Phase(30.0, (2.0, 2.0), 4.0))
+    # (0.7 -> 0.1: 0.7 + (0.1 - 0.7) is not 0.1 in binary, so "the targets exactly" below is a real check)
+    phases = (Phase(0.0, (0.7, 0.2), 4.0), Phase(10.0, (0.1, 0.7), 0.5), Phase(20.0, (1.0, -1.0), 0.0), Phase(30.0, (2.0, 2.0), 4.0))
     check_schedule(phases, 2)
-    assert offsets_at(1.0, phases) == ([0.1, 0.2], [0.0, 0.0])  # the first phase's transition has nothing to blend from
+    assert offsets_at(1.0, phases) == ([0.7, 0.2], [0.0, 0.0])  # the first phase's transition has nothing to blend from
     # halfway through phase 2's 0.5 s transition: the quintic blend is 1/2, its rate 30/16 / 0.5
     off, rate = offsets_at(10.25, phases)
-    assert off == pytest.approx([0.2, 0.45], abs=1e-15) and rate == pytest.approx([0.2 * 3.75, 0.5 * 3.75], rel=1e-14)
-    assert offsets_at(10.5, phases) == ([0.3, 0.7], [0.0, 0.0])  # the end of the transition: the targets exactly
+    assert off == pytest.approx([0.4, 0.45], abs=1e-15) and rate == pytest.approx([-0.6 * 3.75, 0.5 * 3.75], rel=1e-14)
+    assert offsets_at(10.5, phases) == ([0.1, 0.7], [0.0, 0.0])  # the end of the transition: the targets exactly
     assert offsets_at(20.0, phases) == ([1.0, -1.0], [0.0, 0.0])  # a jump takes effect at its start
-    assert offsets_at(19.99, phases) == ([0.3, 0.7], [0.0, 0.0])
+    assert offsets_at(19.99, phases) == ([0.1, 0.7], [0.0, 0.0])
     off, rate = offsets_at(31.0, phases)  # phase 4 blends from phase 3, not from an earlier one
     tau = 0.25
     blend = tau ** 3 * (10 - 15 * tau + 6 * tau * tau)

@@ -157,3 +157,11 @@ def test_coupling_of_a_switched_graph_uses_the_links_of_that_time():
     assert net.coupling(6.0, xi_of(6.0), xi_dot_of(6.0), OFFSETS, OFFSETS_DOT)[0] == pytest.approx(list(without @ e), abs=1e-13)
     e = np.array(xi_of(10.0)) / RHO - OFFSETS
     assert net.coupling(10.0, xi_of(10.0), xi_dot_of(10.0), OFFSETS, OFFSETS_DOT)[0] == pytest.approx(list(laplacian(4, EDGES) @ e), abs=1e-13)
+    # the reference simulator's call: values over an array of times, the graph of one scalar time
+    ts = np.array([5.5, 6.0, 8.5])
+    xis = [np.array([xi_of(t)[k] for t in ts]) for k in range(4)]
+    xds = [np.array([xi_dot_of(t)[k] for t in ts]) for k in range(4)]
+    got, got_dot = net.coupling(ts, xis, xds, OFFSETS, OFFSETS_DOT, t_graph=6.0)
+    for m, t in enumerate(ts):
+        e = np.array(xi_of(t)) / RHO - OFFSETS
+        assert [g[m] for g in got] == pytest.approx(list(without @ e), abs=1e-13)
