@@ -22,6 +22,7 @@ def fmu_dir(tmp_path_factory):
 FAST_TEST_FILES = (
     "test_vehicle_model.py", "test_control.py", "test_consensus.py", "test_network.py", "test_paths.py", "test_survey_paths.py",
     "test_sea.py", "test_fast_access.py", "test_campaign.py", "test_oracles_plant.py", "test_oracles_network.py", "test_core_exact.py",
+    "test_oracles_sync.py",
 )
 
 
