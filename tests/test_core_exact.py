@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import re
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -17,10 +18,10 @@ from auvsync_core.consensus import Graph, GraphError, SpeedBand, linear_gain
 from auvsync_core.control import Gains, guidance, virtual_target_speed
 from auvsync_core.current import CurrentField, CurrentModel, body_components
 from auvsync_core.formation import Phase, check_schedule, offsets_at
-from auvsync_core.network import Link, Network, NetworkConfig, event_log_lines
+from auvsync_core.network import Link, Network, NetworkConfig, NetworkError, Trigger, event_log_lines
 from auvsync_core.ops import array_ops
 from auvsync_core.paths import Circle, Line, Offset, Polynomial
-from auvsync_core.survey_paths import Waypoints, lawnmower, lawnmower_points, points_from_text
+from auvsync_core.survey_paths import Lissajous, Spline, Waypoints, lawnmower, lawnmower_points, points_from_text
 from auvsync_core.vehicle_model import (
     NO_LIMITS,
     REMUS100_PRESTERO2001,
@@ -353,3 +354,128 @@ def test_guidance_on_arrays_is_the_scalar_guidance_per_vehicle():
     for k in range(2):
         one = guidance(xs[k], ys[k], psis[k], us[k], vs[k], path.at(lam[k]), P, Gains())
         assert [float(np.asarray(f)[k]) for f in g] == pytest.approx(list(one), rel=1e-13, abs=1e-13)
+
+
+# --- the messages of the constructors (each names the setting and the value) -------------------------------------
+
+BAD = [
+    (lambda: ActuatorLimits(F_max=True), "limit F_max must be a number, got True"),
+    (lambda: ActuatorLimits(tau_F=math.nan), "limit tau_F must be a number, got nan"),
+    (lambda: ActuatorLimits(F_min=2.0, F_max=2.0), "limits need F_min < F_max, got F_min = 2.0, F_max = 2.0"),
+    (lambda: ActuatorLimits(F_min=-2.0, F_max=0.0), "limit F_max must be > 0 (the vehicle must be able to move forward), got 0.0"),
+    (lambda: ActuatorLimits(F_min=-2.0, F_max=0.5, Gamma_max=0.5, tau_F=0.0), None),
+    (lambda: ActuatorLimits(Gamma_max=0.0), "limit Gamma_max must be > 0, got 0.0"),
+    (lambda: ActuatorLimits(tau_F=-0.1), "limit tau_F must be >= 0 and finite, got -0.1"),
+    (lambda: ActuatorLimits(tau_Gamma=math.inf), "limit tau_Gamma must be >= 0 and finite, got inf"),
+    (lambda: replace(P, m="x"), "vehicle parameter m must be a number, got 'x'"),
+    (lambda: replace(P, m=True), "vehicle parameter m must be a number, got True"),
+    (lambda: replace(P, length=0.0), "vehicle parameter length must be > 0, got 0.0"),
+    (lambda: replace(P, length=0.5, m=0.9, I_z=0.5, X_udot=-0.05, Y_vdot=-0.05, N_rdot=-0.05, Y_ur=0.5), None),
+    (lambda: replace(P, X_udot=30.51), "vehicle parameters give m_u = 0.0 <= 0 (check m/I_z and the added mass)"),
+    (lambda: replace(P, Y_vdot=30.51), "vehicle parameters give m_v = 0.0 <= 0 (check m/I_z and the added mass)"),
+    (lambda: replace(P, N_rdot=3.45), "vehicle parameters give m_r = 0.0 <= 0 (check m/I_z and the added mass)"),
+    (lambda: replace(P, Y_ur=-35.5), "vehicle parameters give m_ur = m - Y_ur = 66.01 >= m_v = m - Y_vdot = 66.01: "
+                                     "a bow-dominant vehicle is not supported by the torque law"),
+    (lambda: Line(x0=math.nan), "line path: x0 must be a finite number, got nan"),
+    (lambda: Line(y0=math.inf), "line path: y0 must be a finite number, got inf"),
+    (lambda: Line(chi=True), "line path: chi must be a finite number, got True"),
+    (lambda: Offset(Line(), math.nan), "offset path: d must be a finite number, got nan"),
+    (lambda: Offset(Circle(0.0, 0.0, 10.0, -1, 0.0), -10.0),
+     "offset path: lateral offset d = -10.0 m puts the curve through or past the circle's centre (R = 10.0 m)"),
+    (lambda: Offset(Circle(0.0, 0.0, 10.0, -1, 0.0), 9.0), None),
+    (lambda: Polynomial(a=(), b=(1.0,)), "polynomial path: a and b need at least one coefficient each"),
+    (lambda: Polynomial(a=(1.0,), b=()), "polynomial path: a and b need at least one coefficient each"),
+    (lambda: Polynomial(a=(0.0, math.nan), b=(0.0, 1.0)), "polynomial path: a[1] must be a finite number, got nan"),
+    (lambda: Polynomial(a=(0.0, 1.0), b=(0.0, math.inf)), "polynomial path: b[1] must be a finite number, got inf"),
+    (lambda: Polynomial(a=(1.0, 0.0), b=(2.0, 0.0)), "polynomial path: a and b are constant, the curve is a single point"),
+    (lambda: Polynomial(a=(1.0, 0.0), b=(2.0, 1.0)), None),
+    (lambda: Polynomial(a=(1.0, 1.0), b=(2.0, 0.0)), None),
+    (lambda: Polynomial(a=(1.0, 0.0, 1.0), b=(2.0, 0.0, 0.5)), None),
+    (lambda: Lissajous(x_c=math.nan), "lissajous path: x_c must be a finite number, got nan"),
+    (lambda: Lissajous(A=math.inf), "lissajous path: A must be a finite number, got inf"),
+    (lambda: Lissajous(B=math.inf), "lissajous path: B must be a finite number, got inf"),
+    (lambda: Lissajous(A=0.0), "lissajous path: A must be > 0, got 0.0"),
+    (lambda: Lissajous(B=-1.0), "lissajous path: B must be > 0, got -1.0"),
+    (lambda: Lissajous(A=0.5, B=0.5), None),
+    (lambda: Lissajous(a=True), "lissajous path: a must be an integer >= 1 (a closed figure), got True"),
+    (lambda: Lissajous(b=1.0), "lissajous path: b must be an integer >= 1 (a closed figure), got 1.0"),
+    (lambda: Spline(((0.0, 0.0), (1.0, math.nan), (2.0, 0.0))), "spline path: points[1][1] must be a finite number, got nan"),
+    (lambda: Spline(((0.0, 0.0), (1.0, 0.0))), "spline path: points needs at least 3 points, got 2"),
+    (lambda: Waypoints(((0.0, 0.0), (math.nan, 1.0))), "waypoints path: points[1][0] must be a finite number, got nan"),
+    (lambda: Waypoints(((0.0, 0.0), (10.0, 0.0)), math.nan), "waypoints path: turn_radius must be a finite number, got nan"),
+    (lambda: Waypoints(((0.0, 0.0), (10.0, 0.0)), 0.0), "waypoints path: turn_radius must be > 0, got 0.0"),
+    (lambda: Waypoints(((0.0, 0.0), (10.0, 0.0), (0.0, 0.0)), 1.0),
+     "waypoints path: points[1] reverses the direction (a 180 degree turn); no arc of turn_radius can join the legs"),
+    (lambda: Waypoints(((0.0, 0.0), (10.0, 0.0), (10.0, 10.0), (20.0, 10.0)), 6.0),
+     "waypoints path: turn_radius = 6.0 m is too large for the leg from points[1] to points[2]: it is 10 m long and its arcs need 12 m "
+     "(largest radius it holds: 5 m)"),
+    (lambda: Waypoints(((0.0, 0.0), (10.0, 0.0), (10.0, 10.0), (20.0, 10.0)), 5.0), None),
+    (lambda: Trigger(c0=-1.0, c1=1.0).check(), "trigger.c0: must be finite and >= 0, got -1.0"),
+    (lambda: Trigger(c0=1.0, c1=math.inf).check(), "trigger.c1: must be finite and >= 0, got inf"),
+    (lambda: Trigger(c0=1.0, alpha=math.nan).check(), "trigger.alpha: must be finite and >= 0, got nan"),
+    (lambda: Trigger().check(), "trigger: c0 + c1 must be > 0 (a zero threshold sends at every opportunity; leave the trigger out instead)"),
+    (lambda: Trigger(c0=0.0, c1=0.2).check(), None),
+]
+
+
+@pytest.mark.parametrize("make, message", BAD)
+def test_constructor_messages(make, message):
+    if message is None:
+        make()  # the edge that is still valid
+        return
+    with raises((ValueError, NetworkError), message):
+        make()
+
+
+def test_trigger_threshold_decays_from_c0_plus_c1_to_c0():
+    tr = Trigger(0.1, 0.5, 0.3)
+    assert tr.threshold(0.0) == pytest.approx(0.6, rel=1e-15)
+    assert tr.threshold(2.0) == pytest.approx(0.1 + 0.5 * math.exp(-0.6), rel=1e-15)
+
+
+@pytest.mark.parametrize("lam", [0.3, 1.7, 4.0])
+def test_lissajous_geometry_against_its_closed_form(lam):
+    liss = Lissajous(x_c=1.0, y_c=-2.0, A=40.0, B=20.0, a=3, b=2, phase=0.4)
+
+    def pos(t):
+        return 1.0 + 40.0 * math.sin(3 * t + 0.4), -2.0 + 20.0 * math.sin(2 * t)
+
+    def curvature(t):
+        x1, y1 = 120.0 * math.cos(3 * t + 0.4), 40.0 * math.cos(2 * t)
+        x2, y2 = -360.0 * math.sin(3 * t + 0.4), -80.0 * math.sin(2 * t)
+        return (x1 * y2 - y1 * x2) / math.hypot(x1, y1) ** 3, math.hypot(x1, y1)
+
+    p = liss.at(lam)
+    c, sigma = curvature(lam)
+    assert (p.x, p.y) == pytest.approx(pos(lam), abs=1e-12)
+    assert p.psi_F == pytest.approx(math.atan2(40.0 * math.cos(2 * lam), 120.0 * math.cos(3 * lam + 0.4)), abs=1e-14)
+    assert p.sigma == pytest.approx(sigma, rel=1e-14) and p.c_c == pytest.approx(c, rel=1e-12)
+    assert liss.velocity(lam) == pytest.approx((120.0 * math.cos(3 * lam + 0.4), 40.0 * math.cos(2 * lam)), rel=1e-14)
+    # g_c = dc/ds and h_c = d2c/ds2 by central differences of the closed-form curvature (error ~ 1e-10 at this step)
+    d = 1e-5
+    (cm, _), (cp, _) = curvature(lam - d), curvature(lam + d)
+    assert p.g_c == pytest.approx((cp - cm) / (2 * d) / sigma, rel=1e-6, abs=1e-12)
+    g = [liss.at(lam + k * d).g_c for k in (-1, 1)]
+    assert p.h_c == pytest.approx((g[1] - g[0]) / (2 * d) / sigma, rel=1e-6, abs=1e-12)
+
+
+def test_spline_velocity_is_the_derivative_of_its_points():
+    sp = Spline(((0.0, 0.0), (20.0, 5.0), (40.0, -3.0), (60.0, 10.0)))
+    for lam in (3.0, 25.0, sp.knots[-1] - 2.0):
+        d = 1e-4
+        a, b = sp.at(lam - d), sp.at(lam + d)
+        assert sp.velocity(lam) == pytest.approx(((b.x - a.x) / (2 * d), (b.y - a.y) / (2 * d)), rel=1e-7, abs=1e-9)
+    assert sp.points == ((0.0, 0.0), (20.0, 5.0), (40.0, -3.0), (60.0, 10.0))
+    for k, point in zip(sp.knots, sp.points):
+        q = sp.at(k)
+        assert (q.x, q.y) == pytest.approx(point, abs=1e-9)
+
+
+def test_waypoints_put_arcs_only_where_the_direction_turns():
+    w = Waypoints(((0.0, 0.0), (20.0, 0.0), (40.0, 0.0), (40.0, 30.0)), 5.0)  # a straight joint, then a left turn
+    assert w.points == ((0.0, 0.0), (20.0, 0.0), (40.0, 0.0), (40.0, 30.0))
+    assert w.at(20.0).c_c == 0.0 and w.at(30.0).c_c == 0.0 and w.at(36.0).c_c == pytest.approx(0.2)
+    end = w.length
+    assert end == pytest.approx(35.0 + 5.0 * math.pi / 2 + 25.0, rel=1e-14)
+    beyond = w.at(end + 10.0)  # past the last point the last leg goes on, straight
+    assert beyond.c_c == 0.0 and (beyond.x, beyond.y) == pytest.approx((40.0, 40.0), abs=1e-12)
