@@ -479,3 +479,23 @@ def test_waypoints_put_arcs_only_where_the_direction_turns():
     assert end == pytest.approx(35.0 + 5.0 * math.pi / 2 + 25.0, rel=1e-14)
     beyond = w.at(end + 10.0)  # past the last point the last leg goes on, straight
     assert beyond.c_c == 0.0 and (beyond.x, beyond.y) == pytest.approx((40.0, 40.0), abs=1e-12)
+
+
+def test_banded_solver_against_numpy():
+    from auvsync_core.survey_paths import _solve_banded
+
+    # band 2 with entries at the full band, a zero pivot that needs a row exchange, and a factor of exactly 1
+    A = np.array([[0.0, 2.0, 1.0, 0.0, 0.0],
+                  [1.0, 1.0, 0.0, 3.0, 0.0],
+                  [1.0, 0.5, 4.0, 1.0, 2.0],
+                  [0.0, 1.0, 1.0, 5.0, 1.0],
+                  [0.0, 0.0, 2.0, 1.0, 3.0]])
+    b = np.array([1.0, -2.0, 0.5, 3.0, 1.0])
+    rows = [{j: A[i, j] for j in range(5) if A[i, j] != 0.0} for i in range(5)]
+    assert _solve_banded(rows, list(b), band=2) == pytest.approx(list(np.linalg.solve(A, b)), rel=1e-13, abs=1e-14)
+    # rows whose leading entries are equal: the elimination factor is exactly 1
+    B = np.array([[1.0, 1.0, 0.0], [1.0, 2.0, 1.0], [0.0, 1.0, 3.0]])
+    rows = [{j: B[i, j] for j in range(3) if B[i, j] != 0.0} for i in range(3)]
+    assert _solve_banded(rows, [1.0, 2.0, 3.0], band=1) == pytest.approx(list(np.linalg.solve(B, [1.0, 2.0, 3.0])), rel=1e-14)
+    with raises(ValueError, "spline path: the interpolation system is singular (points too few or degenerate)"):
+        _solve_banded([{0: 1.0}, {0: 2.0}], [1.0, 1.0], band=1)  # column 1 empty
