@@ -499,3 +499,19 @@ def test_banded_solver_against_numpy():
     assert _solve_banded(rows, [1.0, 2.0, 3.0], band=1) == pytest.approx(list(np.linalg.solve(B, [1.0, 2.0, 3.0])), rel=1e-14)
     with raises(ValueError, "spline path: the interpolation system is singular (points too few or degenerate)"):
         _solve_banded([{0: 1.0}, {0: 2.0}], [1.0, 1.0], band=1)  # column 1 empty
+
+
+def test_paths_keep_their_points_and_coefficients_as_tuples_of_floats():
+    poly = Polynomial(a=[0.0, 1.0], b=[0, 0.5])
+    assert poly.a == (0.0, 1.0) and poly.b == (0, 0.5) and isinstance(poly.a, tuple) and isinstance(poly.b, tuple)
+    w = Waypoints([[0, 0], [10, 0]])
+    assert w.points == ((0.0, 0.0), (10.0, 0.0))
+    sp = Spline([[0, 0], [10, 2], [20, 0]])
+    assert sp.points == ((0.0, 0.0), (10.0, 2.0), (20.0, 0.0))
+    hash(poly), hash(w), hash(sp)  # frozen dataclasses of tuples: usable as keys
+
+
+def test_a_lissajous_figure_with_a_cusp_is_refused():
+    # a = b = 1, phase 0: x' = A cos(lambda) and y' = B cos(lambda) vanish together at pi/2
+    with raises(ValueError, "lissajous path: the curve has a cusp (p'(lambda) = 0) near lambda = 1.5708; the law needs a regular path"):
+        Lissajous(a=1, b=1, phase=0.0)
