@@ -18,7 +18,7 @@ from auvsync_core.consensus import Graph, GraphError, SpeedBand, linear_gain
 from auvsync_core.control import Gains, guidance, virtual_target_speed
 from auvsync_core.current import CurrentField, CurrentModel, body_components
 from auvsync_core.formation import Phase, check_schedule, offsets_at
-from auvsync_core.network import Link, Network, NetworkConfig, NetworkError, Trigger, event_log_lines
+from auvsync_core.network import Link, Loss, Network, NetworkConfig, NetworkError, Trigger, event_log_lines
 from auvsync_core.ops import array_ops
 from auvsync_core.paths import Circle, Line, Offset, Polynomial
 from auvsync_core.survey_paths import Lissajous, Spline, Waypoints, lawnmower, lawnmower_points, points_from_text
@@ -515,3 +515,192 @@ def test_a_lissajous_figure_with_a_cusp_is_refused():
     # a = b = 1, phase 0: x' = A cos(lambda) and y' = B cos(lambda) vanish together at pi/2
     with raises(ValueError, "lissajous path: the curve has a cusp (p'(lambda) = 0) near lambda = 1.5708; the law needs a regular path"):
         Lissajous(a=1, b=1, phase=0.0)
+
+
+# --- network internals ---------------------------------------------------------------------------------------------
+
+def test_splitmix_is_the_published_generator():
+    """SplitMix64 from state 0 (Steele, Lea, Flood 2014; Vigna's splitmix64.c): 0xe220a8397b1dcdaf, 0x6e789e6aa1b965f4, ..."""
+    from auvsync_core.network import _splitmix
+
+    state, outs = 0, []
+    for _ in range(3):
+        state, u = _splitmix(state)
+        outs.append(u)
+    assert outs == [(w >> 11) / 2.0 ** 53 for w in (0xE220A8397B1DCDAF, 0x6E789E6AA1B965F4, 0x06C45D188009454F)]
+    assert state == (3 * 0x9E3779B97F4A7C15) & ((1 << 64) - 1)
+
+
+#: the link seeds of seed 7, as the implementation gives them (pinned: changing them changes every recorded loss pattern)
+LINK_SEEDS = [4354693263165782623, 4354693264172673665, 4354693269602014623]
+
+
+def test_link_seeds_are_pinned():
+    """The loss draws of a seed must not change between versions (a campaign's recorded seeds reproduce its runs)."""
+    from auvsync_core.network import _link_seed
+
+    assert [_link_seed(7, s, r) for s, r in ((0, 1), (1, 0), (2, 3))] == LINK_SEEDS
+    assert _link_seed(0, 0, 1) != _link_seed(1, 0, 1)
+
+
+def test_quantise():
+    from auvsync_core.network import _quantise
+
+    assert _quantise(1.23456, 8.0, 4) == 1.0  # step 2 * 8 / 16 = 1
+    assert _quantise(1.6, 8.0, 4) == 2.0 and _quantise(-2.4, 8.0, 4) == -2.0
+    assert _quantise(100.0, 8.0, 4) == 8.0 and _quantise(-100.0, 8.0, 4) == -8.0
+    assert _quantise(0.3, 1.0, 3) == 0.25 and _quantise(0.3, 1.0, 0) == 0.3
+
+
+def _net3(**kw):
+    kw.setdefault("links", (Link(0, 1), Link(1, 2)))
+    kw.setdefault("estimator", "hold")
+    return Network(NetworkConfig(mac="periodic", period=4.0, payload_bytes=8, **kw), 3, [1.0, 1.0, 1.0])
+
+
+def test_arrivals_propagation_and_delivery_times():
+    net = _net3(phases=(0.0, 2.0, 3.0), extra_delay=0.25)
+    x, y = [30.0, 0.0, -60.0], [40.0, 0.0, 80.0]  # 50 m and 100 m from vehicle 2
+    net.transmit(0.0, [1.0, 2.0, 3.0], [0.0] * 3, x, y)
+    t_arr = 0.8 + 50.0 / 1500.0 + 0.25
+    assert [p[0] for p in net.flight] == [pytest.approx(t_arr, abs=1e-15)]
+    net.deliver(t_arr - 0.6)  # the reception has started, the packet has not arrived
+    assert net.rx == [0, 0, 0] and len(net.flight) == 1
+    net.deliver(t_arr - 0.5e-9)  # within EPS of the arrival: it counts as arrived
+    assert net.rx == [0, 1, 0] and net.flight == []
+    net.deliver(t_arr + 1.0)
+    assert net.rx == [0, 1, 0]  # delivered once
+    assert net.known[1] == {0: [0.0, 1.0, 0.0]}
+
+
+def test_half_duplex_collisions_and_channel_losses():
+    # vehicle 2 starts sending at 0.5 s while vehicle 1's packet (0 to 0.8 s on air, 50 m) reaches it: lost;
+    # and vehicle 2's own packet reaches vehicle 1 from 0.53 s, while vehicle 1 is still sending: lost too
+    net = _net3(phases=(0.0, 0.5, 3.0))
+    x, y = [50.0, 0.0, 1000.0], [0.0, 0.0, 0.0]
+    net.transmit(0.0, [1.0, 2.0, 3.0], [0.0] * 3, x, y)
+    net.transmit(0.5, [1.0, 2.0, 3.0], [0.0] * 3, x, y)
+    net.deliver(3.0)
+    kinds = sorted((e[1], e[2], e[3]) for e in net.drain() if e[1] != "sent")
+    assert kinds == [("delivered", 1, 2), ("lost_half_duplex", 0, 1), ("lost_half_duplex", 1, 0)]
+    # a far sender's packet still on its way does not collide with a near one that arrives before it starts
+    far = _net3(phases=(0.0, 2.0, 0.1), links=(Link(0, 1), Link(1, 2)))
+    x, y = [1500.0, 0.0, 15.0], [0.0, 0.0, 0.0]
+    far.transmit(0.0, [1.0, 2.0, 3.0], [0.0] * 3, x, y)  # reaches vehicle 2 from 1.0 to 1.8 s
+    far.transmit(0.1, [1.0, 2.0, 3.0], [0.0] * 3, x, y)  # vehicle 3's: from 0.11 to 0.91 s
+    far.deliver(2.0)
+    assert far.rx == [0, 2, 0] and far.lost == [0, 0, 0]
+    # the channel: Bernoulli p = 1 loses everything; the range model by distance
+    lossy = _net3(loss=Loss("bernoulli", p=1.0))
+    lossy.transmit(0.0, [1.0, 2.0, 3.0], [0.0] * 3, [0.0, 10.0, 20.0], [0.0] * 3)
+    lossy.deliver(2.0)
+    assert lossy.rx == [0, 0, 0] and lossy.lost == [0, 1, 0]
+    assert [e[1] for e in lossy.drain()] == ["sent", "lost_channel"]
+    ranged = _net3(loss=Loss("range", range_max=100.0, p_at_range_max=0.0), phases=(0.0, 1.0, 2.0))
+    x = [0.0, 50.0, 200.0]  # 1 -> 2 within range, 2 -> 3 beyond
+    for t in (0.0, 1.0):
+        ranged.transmit(t, [1.0, 2.0, 3.0], [0.0] * 3, x, [0.0] * 3)
+    ranged.deliver(3.0)
+    assert ranged.rx == [1, 1, 0] and ranged.lost == [0, 0, 1]
+
+
+def test_repeating_topology_windows_and_the_graph_cache():
+    links = (Link(0, 1), Link(1, 2, 1.0, 2.0, 7.0), Link(0, 2, 1.0, 0.0, 1.0))
+    net = Network(NetworkConfig(mac="ideal", links=links, topology_period=10.0), 3, [1.0, 1.0, 1.0])
+    sizes = [[len(n) for n in net.neighbours(t)] for t in (1.5, 2.0, 10.5, 13.0, 17.5)]
+    assert sizes == [[1, 1, 0], [1, 2, 1], [2, 1, 1], [1, 2, 1], [1, 1, 0]]
+    short = Network(NetworkConfig(mac="ideal", links=(Link(0, 1), Link(1, 2, 1.0, 0.0, 0.4)), topology_period=0.8), 3, [1.0] * 3)
+    assert [len(n[2]) for n in (short.neighbours(t) for t in (0.1, 0.5, 0.9, 1.3))] == [1, 0, 1, 0]
+
+
+def test_event_trigger_compares_normalised_errors_with_the_decaying_threshold():
+    # rho = 10 m: an estimate 0.3 m off is 0.03 in normalised units, below c0 = 0.05: no packet
+    cfg = NetworkConfig(mac="periodic", period=2.0, payload_bytes=8, estimator="predict", trigger=Trigger(0.05, 0.5, 1.0),
+                        links=(Link(0, 1),), phases=(0.0, 0.0))
+    net = Network(cfg, 2, [10.0, 10.0], t0=5.0)
+    x, y = [0.0, 10.0], [0.0, 0.0]
+    net.transmit(5.0, [0.0, 0.0], [1.0, 1.0], x, y)  # the first opportunity always sends
+    assert net.tx == [1, 1]
+    # at t = 7 the threshold is 0.05 + 0.5 e^-2 = 0.118 (time since t0); vehicle 1 is 0.3 m off, vehicle 2 1.5 m off
+    net.transmit(7.0, [2.3, 3.5], [1.0, 1.0], x, y)
+    assert net.tx == [1, 2]
+    net.transmit(9.0, [4.0 + 1.0, 5.5], [1.0, 1.0], x, y)  # at t = 9: 0.0683; vehicle 1 now 1.0 m off (0.1), vehicle 2 0
+    assert net.tx == [2, 2]
+
+
+def test_network_state_restores_into_a_fresh_network():
+    import json
+
+    def run(net, t0, t1):
+        x, y = [0.0, 100.0, 250.0], [0.0, 30.0, 0.0]
+        out = []
+        for k in range(int(round((t1 - t0) / 0.1))):
+            t = t0 + 0.1 * k
+            net.deliver(t)
+            net.transmit(t, [0.5 * t, 0.4 * t + 1.0, 0.45 * t - 1.0], [0.5, 0.4, 0.45], x, y)
+            out.append(tuple(net.coupling(t, [0.5 * t, 0.4 * t + 1.0, 0.45 * t - 1.0], [0.5, 0.4, 0.45], [0.0, 0.1, 0.2], [0.0] * 3)[0]))
+        return out, net.drain()
+
+    a = _net3(loss=Loss("gilbert_elliott", p_gb=0.3, p_bg=0.4, loss_good=0.1, loss_bad=0.7), seed=9, estimator="predict")
+    run(a, 0.0, 9.35)
+    state = json.loads(json.dumps(a.get_state()))
+    b = _net3(loss=Loss("gilbert_elliott", p_gb=0.3, p_bg=0.4, loss_good=0.1, loss_bad=0.7), seed=9, estimator="predict")
+    b.set_state(state)
+    assert (b.known, b.sent, b.flight, b.rng, b.bad, b.next_tx) == (a.known, a.sent, a.flight, a.rng, a.bad, a.next_tx)
+    assert run(a, 9.4, 20.0) == run(b, 9.4, 20.0)
+    fresh = _net3()
+    assert fresh.get_state()["sent"] == [None, None, None]
+    c = _net3()
+    c.set_state(json.loads(json.dumps(fresh.get_state())))
+    assert c.sent == [None, None, None]
+
+
+# --- ops, consensus, plant odds and ends -----------------------------------------------------------------------------
+
+def test_array_ops_match_the_scalar_ones():
+    ops = array_ops()
+    assert ops.pi == math.pi
+    breaks = [0.0, 1.0, 5.0]
+    assert list(ops.segment(breaks, np.array([-1.0, 0.0, 0.5, 1.0, 7.0]))) == [0, 0, 0, 1, 2]
+    taken = ops.take([1, 2, 3], np.array([2, 0]))
+    assert list(taken) == [3.0, 1.0] and taken.dtype == np.float64
+
+
+def test_lyapunov_VS_and_the_speed_command_on_arrays():
+    from auvsync_core.consensus import laplacian_apply, lyapunov_VS, speed_command
+
+    g = Graph.from_edges(3, [(1, 2, 2.0), (2, 3)])
+    e = [0.1, 0.4, -0.2]
+    L = np.array([[2.0, -2.0, 0.0], [-2.0, 3.0, -1.0], [0.0, -1.0, 1.0]])
+    assert lyapunov_VS(e, g) == pytest.approx(0.5 * np.array(e) @ L @ np.array(e), rel=1e-14)
+    bands = [SpeedBand(0.15, 0.25)] * 3
+    nb = g.neighbours()
+    xi = [np.array([1.0, 2.0]), np.array([3.0, 1.0]), np.array([0.5, 0.7])]
+    args = ([np.array([0.2, 0.3])] * 3, [1.0] * 3, [0.0] * 3, [0.0] * 3, [0.0] * 3, [5.0, 10.0, 15.0], bands)
+    u_d, u_d_dot, _ = speed_command(xi, *args, lambda v: laplacian_apply(nb, v), atan=np.arctan)
+    for m in range(2):
+        one, one_dot, _ = speed_command([x[m] for x in xi], [0.2 + 0.1 * m] * 3, *args[1:], lambda v: laplacian_apply(nb, v))
+        assert [float(u[m]) for u in u_d] == pytest.approx(one, rel=1e-14)
+
+
+def test_held_inputs_over_a_zero_step():
+    from auvsync_core.vehicle_model import integrate_held_inputs, integrate_linear_inputs
+
+    z = (1.0, 2.0, 0.3, 1.0, 0.1, 0.2)
+    assert integrate_linear_inputs(z, 5.0, 1.0, 0.3, 0.1, P, 0.0, 0.1) == z
+    assert integrate_held_inputs(list(z), 5.0, 0.3, P, 0.0, 0.1) == z
+
+
+def test_more_path_input_messages():
+    with raises(ValueError, "waypoints path: turn_radius must be a finite number, got True"):
+        Waypoints(((0.0, 0.0), (10.0, 0.0)), True)
+    with raises(ValueError, "lissajous path: x_c must be a finite number, got 'a'"):
+        Lissajous(x_c="a")
+    with raises(ValueError, "waypoints path: points must be a list of [x, y] pairs, got 5"):
+        Waypoints(5)
+    with raises(ValueError, "waypoints path: points[0] must be an [x, y] pair, got (0, 0, 0)"):
+        Waypoints(((0, 0, 0), (10.0, 0.0)))
+    with raises(ValueError, "waypoints path: points[2] repeats points[1] ([10.0, 5.0])"):
+        Waypoints(((0.0, 0.0), (10.0, 5.0), (10.0, 5.0), (20.0, 0.0)))
+    with raises(ValueError, "path_points: must be text 'x0 y0; x1 y1; ...', got None"):
+        points_from_text(None)
