@@ -154,7 +154,7 @@ def report(equivalent: dict) -> None:
         for name in survivors:
             print(f"  {describe(name, cache)}   [{name}, {SURVIVED.get(res[name], 'suspicious')}]")
     if stale:
-        print(f"\n{len(stale)} names in {EQUIVALENT.name} match no mutant (the code changed): {stale[:5]}")
+        print(f"\n{len(stale)} names in the equivalent list match no mutant (the code changed): {stale[:5]}")
 
 
 def run_mutmut(args: list) -> float:
@@ -175,8 +175,9 @@ def main() -> None:
     ap.add_argument("--rerun-survivors", action="store_true", help="test the current survivors again (e.g. after adding tests)")
     ap.add_argument("--max-children", type=int, default=2)
     ap.add_argument("--quiet", action="store_true", help="hide mutmut's progress line")
+    ap.add_argument("--equivalent", type=Path, default=EQUIVALENT, help="the list of equivalent mutants (default: %(default)s)")
     a = ap.parse_args()
-    equivalent = load_equivalent()
+    equivalent = load_equivalent(a.equivalent)
     if not a.report:
         extra = ["--max-children", str(a.max_children)]
         if a.rerun_survivors:
