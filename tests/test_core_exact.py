@@ -46,7 +46,7 @@ def test_coefficients_are_every_numeric_field():
 
 
 @pytest.mark.parametrize("F, G, want", [
-    (10.0, 0.5, (6.0, 0.5)), (-3.0, -2.0, (-1.0, -1.5)), (2.5, 1.5, (2.5, 1.5)), (-1.0, 0.0, (-1.0, 0.0)), (0.3, -1.49, (0.3, -1.49)),
+    (10.0, 0.5, (6.0, 0.5)), (-3.0, -2.0, (-1.0, -1.5)), (0.0, 3.0, (0.0, 1.5)), (2.5, 1.5, (2.5, 1.5)), (-1.0, 0.0, (-1.0, 0.0)), (0.3, -1.49, (0.3, -1.49)),
 ])
 def test_saturate(F, G, want):
     assert ActuatorLimits(F_min=-1.0, F_max=6.0, Gamma_max=1.5, name="t").saturate(F, G) == want
@@ -73,10 +73,11 @@ def test_a_time_varying_current_is_integrated_at_the_stage_times():
     a, b, c = 0.3, -0.02, 0.001
     z = (1.0, -1.0, 0.2, 0.0, 0.0, 0.0, 0.0, 0.0)
     t0, h = 3.0, 2.0
-    got = integrate_plant(z, t0, 0.0, 0.0, 0.0, 0.0, P, h, h, current=lambda t, x, y: (a * t + b * t * t, c * t ** 3))
+    got = integrate_plant(z, t0, 0.0, 0.0, 0.0, 0.0, P, h, h / 4, current=lambda t, x, y: (a * t + b * t * t, c * t ** 3))
     t1 = t0 + h
     assert got[0] == pytest.approx(1.0 + a * (t1 ** 2 - t0 ** 2) / 2 + b * (t1 ** 3 - t0 ** 3) / 3, rel=1e-14)
-    assert got[1] == pytest.approx(-1.0 + c * (t1 ** 4 - t0 ** 4) / 4, rel=1e-13)  # quartic: RK4's error term, here 0 in x only
+    # the quartic: RK4 with 4 sub-steps of 0.5 s errs by c h^5 / 2880 per sub-step in y
+    assert got[1] == pytest.approx(-1.0 + c * (t1 ** 4 - t0 ** 4) / 4, abs=1e-7)
     assert got[2:] == z[2:]
 
 
@@ -117,6 +118,8 @@ def test_schedule_messages():
         check_schedule((Phase(0.0, (0.0, 1.0)), Phase(5.0, (0.0, 1.0, 2.0))), 2)
     with raises(ValueError, "formation phase 2: transition must be >= 0, got -1.0"):
         check_schedule((Phase(0.0, (0.0, 1.0)), Phase(5.0, (0.0, 1.0), -1.0)), 2)
+    with raises(ValueError, "formation phase 2: t_start 0.0 must be after phase 1's 0.0"):
+        check_schedule((Phase(0.0, (0.0, 1.0)), Phase(0.0, (1.0, 1.0))), 2)
     with raises(ValueError, "formation phase 3: t_start 5.0 must be after phase 2's 5.0"):
         check_schedule((Phase(0.0, (0.0, 1.0)), Phase(5.0, (0.0, 1.0)), Phase(5.0, (1.0, 1.0))), 2)
     with raises(ValueError, "formation phase 2: its transition of 6.0 s overlaps the next phase"):
@@ -185,7 +188,7 @@ def test_adjacency_messages_and_weights():
 
 def test_rings():
     assert Graph.ring(1) == Graph(1, ())
-    assert Graph.ring(2).weights == ((0, 1, 1.0),)
+    assert Graph.ring(2) == Graph(2, ((0, 1, 1.0),))
     assert Graph.ring(3).weights == ((0, 1, 1.0), (0, 2, 1.0), (1, 2, 1.0))
     assert Graph.ring(5).weights == ((0, 1, 1.0), (0, 4, 1.0), (1, 2, 1.0), (2, 3, 1.0), (3, 4, 1.0))
 
@@ -264,8 +267,9 @@ def test_lawnmower_corners():
     assert np.allclose(pts, want, atol=1e-12, rtol=0)
     right = lawnmower_points(1.0, 2.0, 0.3, 2, 20.0, 100.0, side=-1)
     assert np.allclose(right[2], (1.0 + 20 * s + 100 * c, 2.0 - 20 * c + 100 * s), atol=1e-12, rtol=0)
-    path = lawnmower(1.0, 2.0, 0.3, 3, 20.0, 100.0, 5.0, 1)
-    assert path.points == pts and path.turn_radius == 5.0
+    path = lawnmower(1.0, 2.0, 0.3, 3, 20.0, 100.0, 3.0, 1)
+    assert path.points == pts and path.turn_radius == 3.0
+    assert lawnmower_points(1.0, 2.0, 0.3, 3, 20.0, 100.0) == pts  # side 1 by default
     d = lawnmower()
     assert d.points == lawnmower_points(0.0, 0.0, 0.0, 4, 20.0, 100.0, 1) and d.turn_radius == 5.0
     assert len(lawnmower(lanes=1).points) == 2 and lawnmower(side=-1).points[2] == pytest.approx((100.0, -20.0))
@@ -560,7 +564,7 @@ def _net3(**kw):
 
 def test_arrivals_propagation_and_delivery_times():
     net = _net3(phases=(0.0, 2.0, 3.0), extra_delay=0.25)
-    x, y = [30.0, 0.0, -60.0], [40.0, 0.0, 80.0]  # 50 m and 100 m from vehicle 2
+    x, y = [35.0, 5.0, -55.0], [47.0, 7.0, 87.0]  # 50 m and 100 m from vehicle 2
     net.transmit(0.0, [1.0, 2.0, 3.0], [0.0] * 3, x, y)
     t_arr = 0.8 + 50.0 / 1500.0 + 0.25
     assert [p[0] for p in net.flight] == [pytest.approx(t_arr, abs=1e-15)]
@@ -595,7 +599,10 @@ def test_half_duplex_collisions_and_channel_losses():
     lossy.transmit(0.0, [1.0, 2.0, 3.0], [0.0] * 3, [0.0, 10.0, 20.0], [0.0] * 3)
     lossy.deliver(2.0)
     assert lossy.rx == [0, 0, 0] and lossy.lost == [0, 1, 0]
-    assert [e[1] for e in lossy.drain()] == ["sent", "lost_channel"]
+    assert lossy.drain() == [(0.0, "sent", 0, -1, 0.0), (0.8 + 10.0 / 1500.0, "lost_channel", 0, 1, 0.0)]
+    lossy.transmit(4.0, [1.0, 2.0, 3.0], [0.0] * 3, [0.0, 10.0, 20.0], [0.0] * 3)
+    lossy.deliver(6.0)
+    assert lossy.lost == [1, 3, 1]
     ranged = _net3(loss=Loss("range", range_max=100.0, p_at_range_max=0.0), phases=(0.0, 1.0, 2.0))
     x = [0.0, 50.0, 200.0]  # 1 -> 2 within range, 2 -> 3 beyond
     for t in (0.0, 1.0):
@@ -621,8 +628,8 @@ def test_event_trigger_compares_normalised_errors_with_the_decaying_threshold():
     x, y = [0.0, 10.0], [0.0, 0.0]
     net.transmit(5.0, [0.0, 0.0], [1.0, 1.0], x, y)  # the first opportunity always sends
     assert net.tx == [1, 1]
-    # at t = 7 the threshold is 0.05 + 0.5 e^-2 = 0.118 (time since t0); vehicle 1 is 0.3 m off, vehicle 2 1.5 m off
-    net.transmit(7.0, [2.3, 3.5], [1.0, 1.0], x, y)
+    # at t = 7 the threshold is 0.05 + 0.5 e^-2 = 0.118 (time since t0); vehicle 1 is 1.0 m off (0.1), vehicle 2 1.5 m off
+    net.transmit(7.0, [3.0, 3.5], [1.0, 1.0], x, y)
     assert net.tx == [1, 2]
     net.transmit(9.0, [4.0 + 1.0, 5.5], [1.0, 1.0], x, y)  # at t = 9: 0.0683; vehicle 1 now 1.0 m off (0.1), vehicle 2 0
     assert net.tx == [2, 2]
@@ -642,12 +649,13 @@ def test_network_state_restores_into_a_fresh_network():
         return out, net.drain()
 
     a = _net3(loss=Loss("gilbert_elliott", p_gb=0.3, p_bg=0.4, loss_good=0.1, loss_bad=0.7), seed=9, estimator="predict")
-    run(a, 0.0, 9.35)
+    run(a, 0.0, 8.45)
+    assert a.flight and a.known[1]  # packets on their way and packets known are part of the state
     state = json.loads(json.dumps(a.get_state()))
     b = _net3(loss=Loss("gilbert_elliott", p_gb=0.3, p_bg=0.4, loss_good=0.1, loss_bad=0.7), seed=9, estimator="predict")
     b.set_state(state)
     assert (b.known, b.sent, b.flight, b.rng, b.bad, b.next_tx) == (a.known, a.sent, a.flight, a.rng, a.bad, a.next_tx)
-    assert run(a, 9.4, 20.0) == run(b, 9.4, 20.0)
+    assert run(a, 8.5, 20.0) == run(b, 8.5, 20.0)
     fresh = _net3()
     assert fresh.get_state()["sent"] == [None, None, None]
     c = _net3()
@@ -704,3 +712,165 @@ def test_more_path_input_messages():
         Waypoints(((0.0, 0.0), (10.0, 5.0), (10.0, 5.0), (20.0, 0.0)))
     with raises(ValueError, "path_points: must be text 'x0 y0; x1 y1; ...', got None"):
         points_from_text(None)
+
+
+# --- second round: what the first rerun left --------------------------------------------------------------------------
+
+def test_speed_band_messages():
+    from auvsync_core.consensus import check_bands
+
+    for bands, message in (
+        ([SpeedBand(0.1, 0.3), SpeedBand(0.1, math.inf)], "vehicle 2: speed band [0.1, inf] must be finite"),
+        ([SpeedBand(0.1, 0.3), SpeedBand(math.nan, 0.3)], "vehicle 2: speed band [nan, 0.3] must be finite"),
+        ([SpeedBand(0.1, 0.3), SpeedBand(0.2, 0.2)], "vehicle 2: speed band needs u_min < u_max, got [0.2, 0.2]"),
+        ([SpeedBand(0.1, 0.3), SpeedBand(0.0, 0.4)], "vehicle 2: speed band needs u_min > 0 (the controller needs a moving vehicle), got 0.0"),
+        ([SpeedBand(0.1, 0.3), SpeedBand(0.15, 0.3)],
+         "speed bands break eq. (20): their midpoints (u_min + u_max)/2 must be equal, got vehicle 1: 0.2, vehicle 2: 0.225"),
+    ):
+        with raises(ValueError, message):
+            check_bands(bands)
+    check_bands([SpeedBand(0.1, 0.3), SpeedBand(0.15, 0.25 + 1e-12)])  # within the relative tolerance 1e-9
+    with pytest.raises(ValueError, match="midpoints"):
+        check_bands([SpeedBand(100.0, 300.0), SpeedBand(150.0, 250.0 + 1e-5)])  # 5e-6 apart: above 1e-9 of 200
+
+
+def test_a_graph_in_two_parts_is_not_connected():
+    with raises(GraphError, "the communication graph is not connected; its components are [[1, 2], [3, 4]]"):
+        Graph.from_edges(4, [(1, 2), (3, 4)]).check_connected()
+    Graph.from_edges(3, [(1, 2), (2, 3)]).check_connected()
+
+
+def test_gauss_markov_current_is_the_documented_recursion():
+    import random
+
+    m = CurrentModel(speed=0.3, direction=0.2, model="gauss_markov", mu=0.05, sigma=0.04, speed_min=0.0, speed_max=1.0, seed=5, dt=2.0)
+    f = CurrentField(m)
+    a = math.exp(-0.05 * 2.0)
+    b = 0.04 * math.sqrt((1 - a * a) / (2 * 0.05))
+    v = [0.3]
+    for k in range(6):
+        n_k = random.Random(f"auvsync-current/5/{k}").gauss(0.0, 1.0)
+        v.append(min(max(0.3 + a * (v[-1] - 0.3) + b * n_k, 0.0), 1.0))
+    assert [f.grid_value(k) for k in range(7)] == pytest.approx(v, rel=1e-15)
+    # linear in between: V(t) at t = 1 (half of the first interval), 5 (2.5 intervals), 0
+    assert f.speed_at(1.0) == pytest.approx(0.5 * (v[0] + v[1]), rel=1e-15)
+    assert f.speed_at(5.0) == pytest.approx(v[2] + 0.5 * (v[3] - v[2]), rel=1e-15)
+    assert f.speed_at(0.0) == v[0] and f.speed_at(-3.0) == v[0]
+    vx, vy = f.velocity(5.0)
+    assert (vx, vy) == pytest.approx((f.speed_at(5.0) * math.cos(0.2), f.speed_at(5.0) * math.sin(0.2)), rel=1e-15)
+    # a state restored below the memo replays from 0 and gives the same values
+    g = CurrentField(m)
+    g.set_state(f.state())
+    assert g.grid_value(6) == v[6] and g.grid_value(2) == pytest.approx(v[2], rel=1e-15)
+    # a shear of exactly 1/s is applied too
+    sh = CurrentField(CurrentModel(speed=0.2, direction=0.0, shear=1.0, shear_direction=0.0))
+    assert sh.velocity(0.0, 0.5, 0.0) == pytest.approx((0.7, 0.0), abs=1e-15)
+
+
+def test_event_log_numbers_vehicles_from_one_and_links_from_edges():
+    lines = list(event_log_lines([(1.5, "delivered", 1, 0, 0.5), (2.0, "sent", 0, -1, 2.0), (3.0, "lost_channel", 2, 1, 2.0)]))
+    assert lines == ["1.5,delivered,2,1,0.5\n", "2.0,sent,1,,2.0\n", "3.0,lost_channel,3,2,2.0\n"]
+    from auvsync_core.network import links_from_edges
+
+    assert links_from_edges([(1, 2), (2, 3, 0.5), [4, 1, 2]]) == (Link(0, 1, 1.0), Link(1, 2, 0.5), Link(3, 0, 2.0))
+
+
+def test_age_counts_from_the_start_time_and_is_0_without_neighbours():
+    links = (Link(0, 1), Link(1, 2, 1.0, 0.0, 5.0), Link(1, 2, 1.0, 8.0))
+    net = Network(NetworkConfig(mac="periodic", period=4.0, payload_bytes=8, links=links), 3, [1.0] * 3, t0=2.0)
+    assert net.age(3.5) == [1.5, 1.5, 1.5]
+    assert net.age(6.0) == [4.0, 4.0, 0.0]  # vehicle 3 has no usable link at 6 s
+
+
+def test_packets_from_one_sender_keep_the_newest_and_in_flight_ones_stay():
+    # vehicle 1 far away sends at 0 (4500 m: 3 s on the way), then, moved next to vehicle 2, at 2 s: the newer arrives first
+    net = Network(NetworkConfig(mac="periodic", period=2.0, payload_bytes=1, estimator="hold", links=(Link(0, 1),), phases=(0.0, 0.5)),
+                  2, [1.0, 1.0])
+    net.transmit(0.0, [1.0, 0.0], [0.0, 0.0], [4500.0, 0.0], [0.0, 0.0])
+    net.transmit(0.5, [1.0, 0.0], [0.0, 0.0], [4500.0, 0.0], [0.0, 0.0])
+    net.deliver(1.0)
+    net.transmit(2.0, [2.0, 0.0], [0.0, 0.0], [0.0, 0.0], [0.0, 0.0])
+    net.deliver(3.5)
+    assert net.rx[1] == 2 and net.known[1][0] == [2.0, 2.0, 0.0]
+    # one packet due, another whose reception has begun: the second stays in flight
+    two = _net3(phases=(0.0, 1.0, 2.0))
+    two.transmit(0.0, [1.0, 2.0, 3.0], [0.0] * 3, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])  # 1 -> 2 at 0.8 s
+    two.transmit(1.0, [1.0, 2.0, 3.0], [0.0] * 3, [0.0, 0.0, 300.0], [0.0, 0.0, 0.0])  # 2 -> 1 at 1.8, 2 -> 3 at 2.0 s
+    two.deliver(1.9)
+    assert two.rx == [1, 1, 0] and [p[3] for p in two.flight] == [2]
+    two.deliver(2.0)
+    assert two.rx == [1, 1, 1]
+
+
+def test_repeating_topology_at_negative_times_and_period_starts():
+    links = (Link(0, 1), Link(1, 2, 1.0, 0.0, 1.0), Link(0, 2, 1.0, 6.0, 9.0))
+    net = Network(NetworkConfig(mac="ideal", links=links, topology_period=10.0), 3, [1.0] * 3)
+    assert [len(n[2]) for n in (net.neighbours(t) for t in (10.0, 20.5, -3.0, -9.5, -4.5, 5.0))] == [1, 1, 1, 1, 0, 0]
+    short = Network(NetworkConfig(mac="ideal", links=(Link(0, 1), Link(1, 2, 1.0, 0.2, 0.5)), topology_period=0.8), 3, [1.0] * 3)
+    assert [len(short.neighbours(t)[2]) for t in (-0.4, -0.2)] == [1, 0]
+
+
+def test_circle_messages():
+    for make, message in (
+        (lambda: Circle(x_c=math.nan), "circle path: x_c must be a finite number, got nan"),
+        (lambda: Circle(y_c=math.inf), "circle path: y_c must be a finite number, got inf"),
+        (lambda: Circle(R=math.inf), "circle path: R must be a finite number, got inf"),
+        (lambda: Circle(theta0=math.nan), "circle path: theta0 must be a finite number, got nan"),
+        (lambda: Circle(R=0.0), "circle path: R must be > 0, got 0.0"),
+        (lambda: Circle(direction=0), "circle path: direction must be 1 (counter-clockwise) or -1 (clockwise), got 0"),
+    ):
+        with raises(ValueError, message):
+            make()
+
+
+def test_offsets_past_the_centre_of_curvature_are_refused_by_the_sampled_check():
+    sp = Spline(((0.0, 0.0), (20.0, 10.0), (40.0, 0.0), (60.0, 10.0)))
+    c_max = max(abs(sp.at(lam).c_c) for lam in np.linspace(sp.knots[0], sp.knots[-1], 2001))
+    d = 1.5 / c_max  # d c_c = 1.5: between 1 and 2
+    side = 1.0 if max(sp.at(lam).c_c for lam in np.linspace(0, sp.knots[-1], 2001)) == c_max else -1.0
+    with pytest.raises(ValueError, match=r"^offset path: lateral offset d = .* m crosses the spline's centre of curvature \(largest d c_c = 1\.[45]"):
+        sp.check_offset(side * d)
+    sp.check_offset(side * 0.5 / c_max)
+    # a near-cusp far below the tolerance 1e-6 |p'(0)|: |p'| = 4e-6 at lambda = pi/2 (|p'(0)| = 44.7)
+    with pytest.raises(ValueError, match="cusp"):
+        Lissajous(A=40.0, B=20.0, a=1, b=1, phase=1e-7)
+
+
+def test_spline_ends_continue_as_quadratics_and_its_length_is_the_chord_length():
+    pts = ((0.0, 0.0), (30.0, 40.0), (60.0, 0.0))
+    sp = Spline(pts)
+    assert sp.length_parameter == sp.knots[-1] == 100.0 and sp.knots == (0.0, 50.0, 100.0)
+    for lam_end, step in ((0.0, -1.0), (100.0, 1.0)):
+        inside = sp.at(lam_end)
+        assert (sp.at(lam_end + 1e-9 * step).x, sp.at(lam_end + 1e-9 * step).y) == pytest.approx((inside.x, inside.y), abs=1e-7)
+        # beyond the end: quadratic (third differences vanish), tangent to the curve at the end
+        xs = [sp.at(lam_end + step * k).x for k in range(1, 5)]
+        assert xs[3] - 3 * xs[2] + 3 * xs[1] - xs[0] == pytest.approx(0.0, abs=1e-9)
+        assert sp.at(lam_end + 0.5 * step).psi_F == pytest.approx(inside.psi_F, abs=0.05)
+        assert sp.at(lam_end + 0.5 * step).c_c == pytest.approx(inside.c_c, rel=0.05, abs=1e-6)
+
+
+def test_waypoints_turn_of_one_radian_and_the_offset_limit_of_a_unit_turn():
+    w = Waypoints(((0.0, 0.0), (50.0, 0.0), (50.0 + 50.0 * math.cos(1.0), 50.0 * math.sin(1.0))), 5.0)
+    tangent = 5.0 * math.tan(0.5)
+    assert w.at(50.0 - tangent + 2.0).c_c == pytest.approx(0.2) and w.length == pytest.approx(100.0 - 2 * tangent + 5.0, rel=1e-14)
+    unit = Waypoints(((0.0, 0.0), (10.0, 0.0), (10.0, 10.0)), 1.0)  # a left turn of radius 1: c = 1 exactly
+    with raises(ValueError, "offset path: lateral offset d = 1.0 m reaches the centre of a turn of radius 1.0 m (needs |d| < turn_radius)"):
+        unit.check_offset(1.0)
+
+
+def test_thrust_and_torque_lags_with_different_states_against_an_independent_integration():
+    from scipy.integrate import solve_ivp
+
+    lim = ActuatorLimits(F_min=0.0, F_max=6.0, Gamma_max=1.0, tau_F=0.8, tau_Gamma=0.2, name="t")
+    z = (0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 2.0, 0.0)  # thrust lag at 2 N, torque lag at 0
+    for k in range(40):
+        z = integrate_plant(z, 0.05 * k, 10.0, 0.0, 0.0, 0.0, P, 0.05, 0.005, limits=lim)
+
+    def rhs(t, s):  # surge with the lagged thrust F_a' = (6 - F_a) / 0.8, no torque
+        u, F_a = s
+        return [(F_a + P.X_uabsu * u * abs(u)) / P.m_u, (6.0 - F_a) / 0.8]
+
+    ref = solve_ivp(rhs, (0.0, 2.0), [1.0, 2.0], method="DOP853", rtol=1e-12, atol=1e-12).y[:, -1]
+    assert z[3] == pytest.approx(ref[0], abs=1e-9) and z[6] == pytest.approx(ref[1], abs=1e-9)
+    assert z[5] == 0.0 and z[7] == 0.0

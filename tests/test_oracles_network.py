@@ -92,10 +92,12 @@ def run_network(config, t_end=14.0, h=0.1, check=None):
 
 
 @pytest.mark.parametrize("estimator", ["hold", "predict"])
-@pytest.mark.parametrize("mac", ["periodic", "tdma"])
+@pytest.mark.parametrize("mac", ["periodic", "tdma", "periodic-reversed"])
 def test_coupling_is_the_laplacian_of_what_was_received(mac, estimator):
-    config = NetworkConfig(mac=mac, period=4.0, slot=1.5, guard=0.5, payload_bytes=8, bit_rate=80.0, estimator=estimator,
-                           links=tuple(Link(i, j, w) for i, j, w in EDGES))
+    # (reversed: vehicle 4 speaks first, so vehicles hear their neighbours in the opposite order of their lists)
+    phases = (3.0, 2.0, 1.0, 0.0) if mac == "periodic-reversed" else None
+    config = NetworkConfig(mac=mac.split("-")[0], period=4.0, slot=1.5, guard=0.5, payload_bytes=8, bit_rate=80.0, estimator=estimator,
+                           links=tuple(Link(i, j, w) for i, j, w in EDGES), phases=phases)
     checked = []
 
     def check(net, t, known):
