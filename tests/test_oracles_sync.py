@@ -7,6 +7,7 @@ slave's default ring 1-2-3-4-1; over a TDMA network, the counters and ages again
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -146,3 +147,81 @@ def test_declared_interface():
     assert (v["u_d_1"].causality, v["u_d_1"].unit, v["u_d_1"].depends_on) == ("output", "m/s", None)
     assert v["s_hat_2"].depends_on == ("xi_2",) and v["age_3"].unit == "s" and v["lost_1"].causality == "output"
     assert (v["mac"].kind, v["mac"].start, v["estimator"].start, v["bit_rate"].start, v["event_log"].kind) == ("Integer", 0, 1, 80.0, "String")
+
+
+def test_every_network_parameter_reaches_the_network():
+    from auvsync_core.network import Link, Loss, NetworkConfig, Trigger
+
+    s = AuvsyncSync(instance_name="oracle")
+    vr = _vr(s)
+    reals = {"period": 3.0, "slot": 4.0, "guard": 0.5, "bit_rate": 100.0, "xi_range": 1000.0, "xi_dot_range": 4.0, "sound_speed": 1480.0,
+             "extra_delay": 0.1, "loss_p": 0.1, "loss_p_gb": 0.2, "loss_p_bg": 0.7, "loss_good": 0.05, "loss_bad": 0.9, "loss_range_max": 1500.0,
+             "loss_p_at_range_max": 0.8, "trigger_c0": 0.01, "trigger_c1": 0.02, "trigger_alpha": 0.03, "topology_period": 50.0,
+             "phase_1": 0.5, "phase_2": 1.0, "phase_3": 1.5, "phase_4": 2.0, "link_1_w": 2.0, "link_1_t_on": 1.0, "link_1_t_off": 40.0}
+    ints = {"mac": 1, "payload_bytes": 16, "bits": 10, "loss_model": 2, "seed": 42, "estimator": 0, "trigger": 1, "link_1_i": 2, "link_1_j": 1}
+    s.set_real([vr[k] for k in reals], list(reals.values()))
+    s.set_integer([vr[k] for k in ints], list(ints.values()))
+    links = (Link(0, 1, 2.0, 1.0, 40.0), Link(0, 3), Link(1, 2), Link(2, 3))
+    want = NetworkConfig(mac="periodic", period=3.0, phases=(0.5, 1.0, 1.5, 2.0), slot=4.0, guard=0.5, payload_bytes=16, bit_rate=100.0,
+                         bits=10, xi_range=1000.0, xi_dot_range=4.0, sound_speed=1480.0, extra_delay=0.1,
+                         loss=Loss("gilbert_elliott", 0.1, 0.2, 0.7, 0.05, 0.9, 1500.0, 0.8), seed=42, estimator="hold",
+                         trigger=Trigger(0.01, 0.02, 0.03), links=links, topology_period=50.0)
+    assert s._config() == want
+    s.set_integer([vr["trigger"], vr["link_4_i"], vr["link_4_j"]], [0, 0, 0])
+    s.set_real([vr["phase_2"]], [-1.0])
+    got = s._config()
+    assert got.trigger is None and got.links == links[:1] + links[2:] and got.phases == (0.5, -1.0, 1.5, 2.0)
+    s.set_real([vr[f"phase_{i}"] for i in range(1, N + 1)], [-1.0, -0.5, -2.0, -1.0])
+    assert s._config().phases is None  # all negative: staggered
+
+
+@pytest.mark.parametrize("setting, message", [
+    ({"link_5_i": 5, "link_5_j": 1}, "link_5_i, link_5_j = 5, 1: an edge joins two different vehicles of 1..4"),
+    ({"link_5_i": 3, "link_5_j": 3}, "link_5_i, link_5_j = 3, 3: an edge joins two different vehicles of 1..4"),
+    ({"link_5_i": 0, "link_5_j": 2}, "link_5_i, link_5_j = 0, 2: an edge joins two different vehicles of 1..4"),
+    ({"mac": 7}, "mac = 7: must be one of 0 (ideal), 1 (periodic), 2 (tdma)"),
+    ({"estimator": -1}, "estimator = -1: must be one of 0 (hold), 1 (predict)"),
+])
+def test_bad_sync_parameters_are_named(setting, message):
+    s = AuvsyncSync(instance_name="oracle")
+    vr = _vr(s)
+    s.set_integer([vr[k] for k in setting], list(setting.values()))
+    with pytest.raises(ValueError, match="^" + re.escape(message) + "$"):
+        s._config()
+
+
+def test_a_normalisation_length_of_zero_is_named():
+    s = AuvsyncSync(instance_name="oracle")
+    vr = _vr(s)
+    s.set_real([vr["rho_2"]], [0.0])
+    with pytest.raises(ValueError, match=re.escape("rho_2 = 0.0: normalisation lengths must be > 0")):
+        s._configure()
+
+
+def test_state_of_the_slave_restores_into_another_instance():
+    a, vr = _slave(mac=2, estimator=0)
+    x, y = [0.0, 100.0, 200.0, 300.0], [0.0, 0.0, 0.0, 0.0]
+
+    def steps(s, k0, k1):
+        out = []
+        for k in range(k0, k1):
+            t = 0.5 * k
+            _set_inputs(s, vr, xi=[r * 0.2 * t for r in RHO], xi_dot=[r * 0.2 for r in RHO], x=x, y=y)
+            out.append((_get(s, vr, "u_d"), _get(s, vr, "rx"), _get(s, vr, "age")))
+            s.do_step(t, 0.5)
+        return out
+
+    steps(a, 0, 15)  # to 7.5 s: packets in flight, some known
+    state = a._get_fmu_state()
+    b, _ = _slave(mac=2, estimator=0)
+    b._set_fmu_state(state)
+    assert steps(a, 15, 40) == steps(b, 15, 40)
+
+
+def test_a_non_finite_input_is_named_in_the_error():
+    from fmu_support.diagnose import ModelError
+
+    s, vr = _slave()
+    _set_inputs(s, vr, xi=[1.0, math.nan, 2.0, 3.0])
+    with pytest.raises(ModelError, match="xi_2"):
+        s.get_real([vr["u_d_1"]])
