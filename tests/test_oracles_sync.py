@@ -225,3 +225,48 @@ def test_a_non_finite_input_is_named_in_the_error():
     _set_inputs(s, vr, xi=[1.0, math.nan, 2.0, 3.0])
     with pytest.raises(ModelError, match="xi_2"):
         s.get_real([vr["u_d_1"]])
+
+
+def test_every_declared_variable_of_a_fleet_of_3():
+    """The interface of the module docstring, variable by variable (descriptions only checked to name their vehicle)."""
+    from sync_fmu.slave import INPUT_KINDS, NETWORK_PARAMETERS
+
+    n = 3
+    got = {v.name: v for v in variables(n)}
+    want = {}
+    for i in range(1, n + 1):
+        want[f"rho_{i}"] = ("parameter", "m", "Real", 1.0, 0.0, None)
+        want[f"u_min_{i}"] = ("parameter", "1/s", "Real", 0.5, 0.0, None)
+        want[f"u_max_{i}"] = ("parameter", "1/s", "Real", 1.5, 0.0, None)
+        want[f"phase_{i}"] = ("parameter", "s", "Real", -1.0, None, None)
+    ring = [(1, 2), (2, 3), (3, 1)]
+    for k in range(1, 4 * n + 1):
+        i, j = ring[k - 1] if k <= 3 else (0, 0)
+        want[f"link_{k}_i"] = ("parameter", "1", "Integer", i, 0, n)
+        want[f"link_{k}_j"] = ("parameter", "1", "Integer", j, 0, n)
+        want[f"link_{k}_w"] = ("parameter", "1", "Real", 1.0, 0.0, None)
+        want[f"link_{k}_t_on"] = ("parameter", "s", "Real", 0.0, None, None)
+        want[f"link_{k}_t_off"] = ("parameter", "s", "Real", 1e30, None, None)
+    for name, kind, unit, start, _ in NETWORK_PARAMETERS:
+        want[name] = ("parameter", unit, kind, start, None, None)
+    want["event_log"] = ("parameter", "1", "String", "", None, None)
+    for kind in INPUT_KINDS:
+        for i in range(1, n + 1):
+            want[f"{kind[0]}_{i}"] = ("input", kind[1], "Real", kind[3] if len(kind) > 3 else 0.0, None, None)
+    for i in range(1, n + 1):
+        want[f"u_d_{i}"] = ("output", "m/s", "Real", 0.0, 0.0, None)
+        want[f"u_d_dot_{i}"] = ("output", "m/s2", "Real", 0.0, None, None)
+        want[f"s_hat_{i}"] = ("output", "1", "Real", 0.0, None, None)
+        for c in ("tx", "rx", "lost"):
+            want[f"{c}_{i}"] = ("output", "1", "Real", 0.0, None, None)
+        want[f"age_{i}"] = ("output", "s", "Real", 0.0, None, None)
+    assert set(got) == set(want) and len(got) == len(variables(n))
+    for name, (causality, unit, kind, start, lo, hi) in want.items():
+        v = got[name]
+        assert (v.causality, v.unit, v.kind, v.start, v.min, v.max) == (causality, unit, kind, start, lo, hi), name
+        assert isinstance(v.description, str) and len(v.description) > 10, name
+    for i in range(1, n + 1):
+        assert got[f"u_d_{i}"].depends_on is None and got[f"u_d_dot_{i}"].depends_on is None
+        assert got[f"s_hat_{i}"].depends_on == (f"xi_{i}",) and got[f"age_{i}"].depends_on == () and got[f"tx_{i}"].depends_on == ()
+        for name in (f"rho_{i}", f"u_min_{i}", f"xi_{i}", f"u_d_{i}", f"age_{i}", f"lost_{i}"):
+            assert str(i) in got[name].description, name
