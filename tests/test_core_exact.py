@@ -874,3 +874,132 @@ def test_thrust_and_torque_lags_with_different_states_against_an_independent_int
     ref = solve_ivp(rhs, (0.0, 2.0), [1.0, 2.0], method="DOP853", rtol=1e-12, atol=1e-12).y[:, -1]
     assert z[3] == pytest.approx(ref[0], abs=1e-9) and z[6] == pytest.approx(ref[1], abs=1e-9)
     assert z[5] == 0.0 and z[7] == 0.0
+
+
+# --- third round: the validation of the network, graph, current and gains -------------------------------------------
+
+L3 = (Link(0, 1), Link(1, 2))
+BAD_SETTINGS = [
+    (lambda: Loss("x").check(), "loss.model: must be one of ['none', 'bernoulli', 'gilbert_elliott', 'range'], got 'x'"),
+    (lambda: Loss(p=1.5).check(), 'loss.p: a probability must lie in [0, 1], got 1.5'),
+    (lambda: Loss(range_max=0.0).check(), 'loss.range_max: must be a finite distance > 0 m, got 0.0'),
+    (lambda: Loss(range_max=math.inf).check(), 'loss.range_max: must be a finite distance > 0 m, got inf'),
+    (lambda: NetworkConfig(mac="x", links=L3).check(3), "mac: must be one of ['ideal', 'periodic', 'tdma'], got 'x'"),
+    (lambda: NetworkConfig(estimator="x", links=L3).check(3), "estimator: must be one of ['hold', 'predict'], got 'x'"),
+    (lambda: NetworkConfig(period=0.0, links=L3).check(3), 'period: must be finite and > 0, got 0.0'),
+    (lambda: NetworkConfig(period=math.inf, links=L3).check(3), 'period: must be finite and > 0, got inf'),
+    (lambda: NetworkConfig(guard=-1.0, links=L3).check(3), 'guard: must be finite and >= 0, got -1.0'),
+    (lambda: NetworkConfig(extra_delay=math.inf, links=L3).check(3), 'extra_delay: must be finite and >= 0, got inf'),
+    (lambda: NetworkConfig(payload_bytes=0, links=L3).check(3), 'payload_bytes: must be an integer >= 1, got 0'),
+    (lambda: NetworkConfig(payload_bytes=1.5, links=L3).check(3), 'payload_bytes: must be an integer >= 1, got 1.5'),
+    (lambda: NetworkConfig(bits=53, links=L3).check(3), 'bits: must be an integer in 0..52 (0: no quantisation), got 53'),
+    (lambda: NetworkConfig(bits=2.0, links=L3).check(3), 'bits: must be an integer in 0..52 (0: no quantisation), got 2.0'),
+    (lambda: NetworkConfig(seed=-1, links=L3).check(3), 'seed: must be an integer >= 0, got -1'),
+    (lambda: NetworkConfig(seed=1.0, links=L3).check(3), 'seed: must be an integer >= 0, got 1.0'),
+    (lambda: NetworkConfig(mac="periodic", period=0.7, payload_bytes=8, links=L3).check(3), 'period: 0.7 s is shorter than one packet (8 B at 80 bit/s take 0.8 s)'),
+    (lambda: NetworkConfig(mac="tdma", slot=1.0, guard=0.3, payload_bytes=8, links=L3).check(3),
+     'slot: 1 s cannot hold one packet (8 B at 80 bit/s take 0.8 s) plus the guard of 0.3 s'),
+    (lambda: NetworkConfig(mac="periodic", phases=(0.0, 1.0), links=L3).check(3), 'phases: one phase per vehicle, got 2 for 3 vehicles'),
+    (lambda: NetworkConfig(mac="periodic", period=5.0, phases=(0.0, 1.0, 5.0), links=L3).check(3), 'phases[2]: must lie in [0, period = 5) s, got 5.0'),
+    (lambda: NetworkConfig(links=(Link(0, 1), Link(1, 3))).check(3), 'links[1]: vehicles 2 and 4 must be two different vehicles of 1..3'),
+    (lambda: NetworkConfig(links=(Link(0, 1), Link(1, -1))).check(3), 'links[1]: vehicles 2 and 0 must be two different vehicles of 1..3'),
+    (lambda: NetworkConfig(links=(Link(0, 1), Link(3, 1))).check(3), 'links[1]: vehicles 4 and 2 must be two different vehicles of 1..3'),
+    (lambda: NetworkConfig(links=(Link(0, 1), Link(2, 2))).check(3), 'links[1]: vehicles 3 and 3 must be two different vehicles of 1..3'),
+    (lambda: NetworkConfig(links=(Link(0, 1), Link(1, 2, 0.0))).check(3), 'links[1]: weight must be finite and > 0, got 0.0'),
+    (lambda: NetworkConfig(links=(Link(0, 1), Link(1, 2, math.inf))).check(3), 'links[1]: weight must be finite and > 0, got inf'),
+    (lambda: NetworkConfig(links=(Link(0, 1), Link(1, 2, 1.0, 3.0, 3.0))).check(3), 'links[1]: t_off (3.0) must be after t_on (3.0)'),
+    (lambda: NetworkConfig(links=(Link(0, 1), Link(1, 2, 1.0, 0.0, 0.5))).check(3),
+     'topology: the graph from the last switch (t = 0.5 s) on is not connected; its components are [[1, 2], [3]]'),
+    (lambda: NetworkConfig(links=(Link(0, 1), Link(1, 2, 1.0, 0.0, 5.0))).check(3),
+     'topology: the graph from the last switch (t = 5 s) on is not connected; its components are [[1, 2], [3]]'),
+    (lambda: NetworkConfig(links=(Link(0, 1), Link(1, 2, 1.0, 10.0)), topology_period=10.0).check(3),
+     'topology: the union of the graphs over one topology period (10 s) is not connected; its components are [[1, 2], [3]]'),
+    (lambda: Graph.from_edges(0, []), 'the graph needs at least one vertex, got n = 0'),
+    (lambda: Graph.from_edges(2.0, []), 'the graph needs at least one vertex, got n = 2.0'),
+    (lambda: Graph.from_edges(3, [(1, 2), (1, 2, 3, 4)]), 'edge 2 ((1, 2, 3, 4)) must be [i, j] or [i, j, weight]'),
+    (lambda: Graph.from_edges(3, [(1, 2), (2, 4)]), 'edge 2 (2, 4) names vertex 4, but vertices are 1..3'),
+    (lambda: Graph.from_edges(3, [(1, 2), (3, 3)]), 'edge 2 (3, 3) is a self-loop'),
+    (lambda: Graph.from_edges(3, [(1, 2), (2, 3, 0.0)]), 'edge 2 (2, 3) has weight 0.0; weights must be finite and > 0'),
+    (lambda: Graph.from_edges(3, [(1, 2), (2, 3, math.inf)]), 'edge 2 (2, 3) has weight inf; weights must be finite and > 0'),
+    (lambda: Graph.from_edges(3, [(1, 2), (2, 3), (3, 2)]), 'edge (2, 3) is given twice'),
+    (lambda: CurrentModel(speed=math.nan), 'current speed must be a finite number, got nan'),
+    (lambda: CurrentModel(direction=True), 'current direction must be a finite number, got True'),
+    (lambda: CurrentModel(model="x"), "current model must be one of ['constant', 'gauss_markov'], got 'x'"),
+    (lambda: CurrentModel(seed=1.5), 'current seed must be an integer, got 1.5'),
+    (lambda: CurrentModel(seed=True), 'current seed must be an integer, got True'),
+    (lambda: CurrentModel(model="gauss_markov", mu=0.0), 'current mu must be > 0, got 0.0'),
+    (lambda: CurrentModel(model="gauss_markov", sigma=-0.1), 'current sigma must be >= 0, got -0.1'),
+    (lambda: CurrentModel(model="gauss_markov", dt=0.0), 'current dt must be > 0, got 0.0'),
+    (lambda: CurrentModel(model="gauss_markov", speed=0.5, speed_min=0.6), 'current needs 0 <= speed_min <= speed <= speed_max, got 0.6, 0.5, 1.0'),
+    (lambda: Gains(k1=math.nan), 'gain k1 must be a finite number, got nan'),
+    (lambda: Gains(k2=True), 'gain k2 must be a finite number, got True'),
+    (lambda: Gains(k3=0.0), 'gain k3 must be > 0, got 0.0'),
+]
+VALID_EDGES = [
+    lambda: Loss(range_max=0.5).check(),
+    lambda: NetworkConfig(mac="periodic", period=0.8, payload_bytes=8, links=L3).check(3),
+    lambda: NetworkConfig(mac="tdma", slot=1.1, guard=0.3, payload_bytes=8, links=L3).check(3),
+    lambda: NetworkConfig(payload_bytes=1, bits=52, seed=0, links=(Link(0, 1), Link(2, 0, 1e-9))).check(3),
+    lambda: NetworkConfig(mac="periodic", period=5.0, phases=(0.0, 2.5, 4.999), links=L3).check(3),
+    lambda: NetworkConfig(links=(Link(0, 1), Link(1, 2, 1.0, 3.0, 3.5), Link(1, 2, 1.0, 4.0))).check(3),
+    lambda: NetworkConfig(links=(Link(0, 1), Link(1, 2, 1.0, 0.0, 9.999)), topology_period=10.0).check(3),
+    lambda: Graph.from_edges(1, []),
+    lambda: CurrentModel(model="gauss_markov", speed=0.5, speed_min=0.5, speed_max=0.5, sigma=0.0, mu=1e-9, dt=1e-9),
+    lambda: CurrentModel(mu=0.0, sigma=-1.0, dt=0.0),  # the Gauss-Markov settings are not checked for a constant current
+    lambda: Gains(k3=1e-9),
+]
+
+
+@pytest.mark.parametrize("make, message", BAD_SETTINGS)
+def test_setting_messages(make, message):
+    with raises((ValueError, NetworkError, GraphError), message):
+        make()
+
+
+@pytest.mark.parametrize("make", VALID_EDGES)
+def test_valid_edges_of_the_settings(make):
+    make()
+
+
+def test_gilbert_elliott_starts_good_and_the_range_law_is_a_fourth_power():
+    def fly(net, t_end, x):
+        for k in range(int(round(t_end / 0.05))):
+            t = 0.05 * k
+            net.deliver(t)
+            net.transmit(t, [1.0, 2.0, 3.0], [0.0] * 3, x, [0.0] * 3)
+
+    def short(**kw):  # 1 B packets (0.1 s) every second, staggered by 1/3 s: nothing overlaps
+        return Network(NetworkConfig(mac="periodic", period=1.0, payload_bytes=1, links=(Link(0, 1), Link(1, 2)), **kw), 3, [1.0] * 3)
+
+    # never leaving the good state (p_gb = 0) with no loss there: every packet arrives, and the chain's state stays 0
+    ge = short(loss=Loss("gilbert_elliott", p_gb=0.0, p_bg=0.0, loss_good=0.0, loss_bad=1.0))
+    fly(ge, 20.0, [0.0, 10.0, 20.0])
+    assert ge.lost == [0, 0, 0] and sum(ge.rx) > 70 and set(ge.get_state()["bad"].values()) == {0}
+    # p(d) = (d / range_max)^4 at p_at_range_max = 1: at half the range 1/16 of about 4000 packets are lost (250 +- 16)
+    rng = short(loss=Loss("range", range_max=100.0, p_at_range_max=1.0), seed=3)
+    fly(rng, 2000.0, [0.0, 50.0, 100.0])
+    assert 3900 < rng.rx[1] + rng.lost[1] < 4100 and 200 < rng.lost[1] < 300
+
+
+def test_sign():
+    from auvsync_core.ops import SCALAR
+
+    assert [SCALAR.sign(v) for v in (2.5, -0.1, 0.0, -0.0, 1e-300)] == [1.0, -1.0, 0.0, 0.0, 1.0]
+    assert list(array_ops().sign(np.array([2.5, -0.1, 0.0]))) == [1.0, -1.0, 0.0]
+
+
+def test_nested_offsets_compose_their_ratios():
+    # 2 m then 1 m inside a circle of 10 m: the curve of radius 7, ds/dxi = 0.7 against the base circle
+    nested = Offset(Offset(Circle(0.0, 0.0, 10.0, 1, 0.0), 2.0), 1.0)
+    p = nested.at(3.0)
+    assert p.ratio == pytest.approx(0.7, rel=1e-14) and p.ratio_rate == 0.0 and p.c_c == pytest.approx(1.0 / 7.0, rel=1e-14)
+    # on a curve of varying curvature: ratio_rate = d(ratio)/dxi, xi the base curve's arc length
+    wavy = Offset(Offset(Polynomial(), 2.0), 1.5)
+    base = Polynomial()
+    for lam in (5.0, 20.0):
+        h = 1e-4
+        dr = (wavy.at(lam + h).ratio - wavy.at(lam - h).ratio) / (2 * h)
+        assert wavy.at(lam).ratio_rate == pytest.approx(dr / base.at(lam).sigma, rel=1e-6)
+    # a straight polynomial: no curvature, ratio 1
+    line = Polynomial(a=(1.0, 2.0), b=(0.0, 0.5)).at(3.0)
+    assert (line.c_c, line.g_c, line.h_c, line.ratio, line.ratio_rate) == (0.0, 0.0, 0.0, 1.0, 0.0)
