@@ -1003,3 +1003,17 @@ def test_nested_offsets_compose_their_ratios():
     # a straight polynomial: no curvature, ratio 1
     line = Polynomial(a=(1.0, 2.0), b=(0.0, 0.5)).at(3.0)
     assert (line.c_c, line.g_c, line.h_c, line.ratio, line.ratio_rate) == (0.0, 0.0, 0.0, 1.0, 0.0)
+
+
+def test_base_paths_have_unit_ratio_and_the_gilbert_elliott_state_is_0_or_1():
+    for point in (Line(1.0, 2.0, 0.3).at(4.0), Circle(0.0, 0.0, 10.0, -1, 0.2).at(4.0)):
+        assert point.ratio == 1.0 and point.ratio_rate == 0.0 and point.sigma == 1.0
+    ge = Network(NetworkConfig(mac="periodic", period=1.0, payload_bytes=1, links=(Link(0, 1),),
+                               loss=Loss("gilbert_elliott", p_gb=0.5, p_bg=0.5, loss_good=0.0, loss_bad=1.0)), 2, [1.0, 1.0])
+    seen = set()
+    for k in range(400):
+        t = 0.05 * k
+        ge.deliver(t)
+        ge.transmit(t, [1.0, 2.0], [0.0, 0.0], [0.0, 10.0], [0.0, 0.0])
+        seen |= set(ge.get_state()["bad"].values())
+    assert seen == {0, 1} and sum(ge.lost) > 0 and sum(ge.rx) > 0
