@@ -851,7 +851,9 @@ def test_spline_ends_continue_as_quadratics_and_its_length_is_the_chord_length()
 
 
 def test_waypoints_turn_of_one_radian_and_the_offset_limit_of_a_unit_turn():
-    w = Waypoints(((0.0, 0.0), (50.0, 0.0), (50.0 + 50.0 * math.cos(1.0), 50.0 * math.sin(1.0))), 5.0)
+    # (the joint at the origin keeps the legs' directions exact: atan2 gives 0 and exactly 1 rad)
+    w = Waypoints(((-50.0, 0.0), (0.0, 0.0), (50.0 * math.cos(1.0), 50.0 * math.sin(1.0))), 5.0)
+    assert w._tables[4] == (0.0, 0.2, 0.0)
     tangent = 5.0 * math.tan(0.5)
     assert w.at(50.0 - tangent + 2.0).c_c == pytest.approx(0.2) and w.length == pytest.approx(100.0 - 2 * tangent + 5.0, rel=1e-14)
     unit = Waypoints(((0.0, 0.0), (10.0, 0.0), (10.0, 10.0)), 1.0)  # a left turn of radius 1: c = 1 exactly
