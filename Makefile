@@ -1,12 +1,13 @@
 # make demo : set everything up and run the default scenario
 # make test : set everything up and run the whole test suite
 # make test-portable : the golden and exactness tests again, with other CPU variants of libm, numpy SIMD and BLAS
+# make mutation : mutation score of the fast unit tests (mutmut; long, CPU heavy; not part of make test)
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: venv fmus demo test test-portable seams-long lint bench clean system-deps
+.PHONY: venv fmus demo test test-portable seams-long lint bench mutation clean system-deps
 
 venv: $(STAMP)
 
@@ -46,5 +47,12 @@ lint: venv
 bench: fmus
 	$(BIN)/python benchmarks/bench.py
 
+# mutmut over src/auvsync_core and src/sync_fmu against the fast unit tests ([tool.mutmut] in pyproject.toml);
+# prints the score and the surviving mutants; equivalent ones are listed in tests/mutation_equivalent.txt
+MUTATION_ARGS ?=
+mutation: venv
+	$(BIN)/python -c "import mutmut" 2>/dev/null || $(BIN)/python -m pip install --quiet -c constraints.txt -e '.[mutation]'
+	nice $(BIN)/python benchmarks/mutation.py $(MUTATION_ARGS)
+
 clean:
-	rm -rf out fmus/*.fmu
+	rm -rf out fmus/*.fmu mutants
