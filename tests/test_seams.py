@@ -56,6 +56,9 @@ REFERENCE_BOUND = 0.05 if LONG else 0.01
 #: by 0.0073 m and 0.0018 m at h/2 and h/4 (second order in the step: the same solution, discretised).
 REFERENCE_BOUND_FOR = {"sea_acoustic_current": 0.5 if LONG else 0.1}
 JACOBI_BOUND = 4.0 if LONG else 1.5
+#: Jacobi in a current, at 30 s: 12.0 m, 4.5 m and 1.7 m at h, h/2 and h/4 (it converges; the torques of the
+#: law in a current make the one-step delay costly), where Gauss-Seidel is within 0.046 m of the reference.
+JACOBI_BOUND_FOR = {"sea_acoustic_current": 20.0 if LONG else 1.5}
 
 SEA_EXTRA = {
     # a networked fleet in a Gauss-Markov current, the law with the current estimator
@@ -226,7 +229,7 @@ def test_jacobi_is_a_one_step_delay_not_another_system(name, runs):
     if name in JACOBI_STEP:  # rows at the finer step: compare at the reference's times
         jac = jac.iloc[:: round(0.01 / float(JACOBI_STEP[name]))].reset_index(drop=True)
     gap = _max_position_gap(jac, ref)
-    assert 1e-9 < gap < JACOBI_BOUND, gap  # not Gauss-Seidel (a real delay), not another system
+    assert 1e-9 < gap < JACOBI_BOUND_FOR.get(name, JACOBI_BOUND), gap  # not Gauss-Seidel (a real delay), not another system
 
 
 def test_jacobi_at_too_large_a_step_fails_cleanly_naming_the_step(runs, capsys):
