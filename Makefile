@@ -37,7 +37,7 @@ test: system-deps fmus
 test-portable: system-deps fmus
 	$(BIN)/python tests/portable.py
 
-# the seams test's long profile: every scenario to t = 30 s, a campaign on each (about 15 min)
+# the seams test's long profile: every scenario to t = 30 s, a campaign on each (about 4 min here)
 seams-long: system-deps fmus
 	AUVSYNC_SEAMS=long $(BIN)/python -m pytest tests/test_seams.py
 
