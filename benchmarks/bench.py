@@ -69,8 +69,9 @@ def _has_sink(run_cosim) -> bool:
 
 def m_fleet(root, n, horizon):
     """Cost per FMU-step and set-up time of a ring fleet of n vehicles."""
-    from orchestrator import build
-    from orchestrator.run import fmu_paths, run_cosim
+    from orchestrator.fmus import build
+    from orchestrator.fmus.system import fmu_paths
+    from orchestrator.run import run_cosim
     from orchestrator.scenario import ring_fleet
 
     fmu_dir = tree_fmus(root)
@@ -201,8 +202,9 @@ def _classes_us(master, steps=2000):
 
 def m_ratio(root, name, horizon):
     """Co-simulation per step against the bodies' plain-Python cost, for a built-in scenario."""
-    from orchestrator import master
-    from orchestrator.run import fmu_paths, run_cosim
+    from orchestrator.cosim import master
+    from orchestrator.fmus.system import fmu_paths
+    from orchestrator.run import run_cosim
     from orchestrator.scenario import load_scenario
 
     sc = load_scenario(name)
@@ -217,7 +219,7 @@ def m_ratio(root, name, horizon):
             classes.append(probe[0])
         full.append((res.loop_time_s / res.steps * 1e6, res.record_time_s / res.steps * 1e6))
         if _has_sink(run_cosim):
-            from orchestrator.results import ResultWriter
+            from orchestrator.results.store import ResultWriter
 
             with tempfile.TemporaryDirectory() as tmp, ResultWriter(tmp, "parquet", 10) as writer:
                 res = run_cosim(sc, fmu_dir, "gauss-seidel", horizon, 0.01, sink=writer)
@@ -261,11 +263,11 @@ def m_run(root, name, stop_time, interval):
         size = sum(_dir_size(p) for p in files)
         rows = cols = None
         try:
-            from orchestrator.results import RunView
+            from orchestrator.results.store import RunView
 
             view = RunView(tmp)
             rows, cols = len(view.time), len(view.names) + 1
-        except ImportError:  # a tree without orchestrator.results: CSV
+        except ImportError:  # a tree without orchestrator.results.store: CSV
             with open(files[0]) as f:
                 cols = len(f.readline().split(","))
                 rows = sum(1 for _ in f)
@@ -275,8 +277,9 @@ def m_run(root, name, stop_time, interval):
 
 def m_fleet_run(root, n, stop_time, interval):
     """run_scenario (what `auvsync run` calls) of a ring fleet: results on disk and peak RSS."""
-    from orchestrator.results import RunView
-    from orchestrator.run import RunSettings, fmu_paths, run_scenario
+    from orchestrator.fmus.system import fmu_paths
+    from orchestrator.results.store import RunView
+    from orchestrator.run import RunSettings, run_scenario
     from orchestrator.scenario import ring_fleet
 
     sc = ring_fleet(n, stop_time, 0.01)
@@ -301,9 +304,9 @@ def _worker(argv) -> None:
     # Leave without finalising the interpreter: with hundreds of pythonfmu
     # instances loaded, the exit itself now and then aborts ("corrupted
     # double-linked list", see CoSimulation._free) after the figures are out;
-    # with the extracted FMUs removed (a --before checkout may predate orchestrator.tempdirs).
+    # with the extracted FMUs removed (a --before checkout may predate orchestrator.common.tempdirs).
     try:
-        from orchestrator.tempdirs import remove_all
+        from orchestrator.common.tempdirs import remove_all
     except ImportError:
         pass
     else:

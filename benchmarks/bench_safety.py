@@ -30,9 +30,10 @@ from common import tree_fmus  # benchmarks/ (this script's folder) is on sys.pat
 ROOT = Path(__file__).resolve().parent.parent
 sys.path[:0] = [str(ROOT / "src"), str(ROOT)]
 
-from orchestrator.faults import DivergenceCheck  # noqa: E402
-from orchestrator.master import CoSimulation, CoSimulationError, Instance  # noqa: E402
-from orchestrator.run import fmu_paths, run_cosim  # noqa: E402
+from orchestrator.common.errors import CoSimulationError, DivergenceCheck  # noqa: E402
+from orchestrator.cosim.master import CoSimulation  # noqa: E402
+from orchestrator.fmus.system import Instance, fmu_paths  # noqa: E402
+from orchestrator.run import run_cosim  # noqa: E402
 from orchestrator.scenario import load_scenario  # noqa: E402
 
 
@@ -54,7 +55,7 @@ def check_cost(columns: int = 77, repeats: int = 200_000) -> None:
 
 def loop_cost(steps: int, repeats: int = 3) -> None:
     """Runs interleaved (A B A B ...), so that the machine's load hits every variant alike."""
-    import orchestrator.faults as faults
+    import orchestrator.common.errors as faults
 
     h = 0.01
     fmu_dir = tree_fmus(ROOT)

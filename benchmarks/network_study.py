@@ -24,7 +24,7 @@ ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
 from auvsync_core.network import Loss  # noqa: E402
-from orchestrator.network_summary import consensus_diagnostics  # noqa: E402
+from orchestrator.results.network import consensus_diagnostics  # noqa: E402
 from orchestrator.run import RunSettings, run_scenario  # noqa: E402
 from orchestrator.scenario import load_scenario  # noqa: E402
 

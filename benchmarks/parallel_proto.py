@@ -45,9 +45,11 @@ sys.path[:0] = [str(ROOT / "src"), str(ROOT)]
 import numpy as np  # noqa: E402
 from fmpy.fmi2 import fmi2True  # noqa: E402
 
-from orchestrator.master import CoSimulation, CoSimulationError  # noqa: E402
-from orchestrator.results import MemorySink  # noqa: E402
-from orchestrator.run import SYNC, fmu_paths, run_cosim, system  # noqa: E402
+from orchestrator.common.errors import CoSimulationError  # noqa: E402
+from orchestrator.cosim.master import CoSimulation  # noqa: E402
+from orchestrator.fmus.system import SYNC, fmu_paths, system  # noqa: E402
+from orchestrator.results.store import MemorySink  # noqa: E402
+from orchestrator.run import run_cosim  # noqa: E402
 from orchestrator.scenario import ring_fleet  # noqa: E402
 
 H = 0.01
@@ -340,7 +342,7 @@ def main():
             for axis in ("x", "y"):
                 col = names.index(f"v{i + 1}.{axis}")
                 worst = max(worst, abs(sink.kept()[1][-1, col] - last[0, col]))
-    print(f"  orchestrator.parallel (auvsync run --jobs {args.jobs}): {', '.join(f'{t:.2f}' for t in master_times)} s"
+    print(f"  orchestrator.cosim.parallel (auvsync run --jobs {args.jobs}): {', '.join(f'{t:.2f}' for t in master_times)} s"
           f"   speed-up {s / min(master_times):.2f}x; largest difference so far {worst:.3g} m")
     print(f"  CPU seconds of the serial loop: {', '.join(f'{c:.2f}' for c in serial_cpu)}")
     print(f"  calibration: {args.jobs} processes that only burn CPU run {calibration(args.jobs):.2f}x faster than one"

@@ -29,8 +29,9 @@ from common import tree_fmus  # benchmarks/ (this script's folder) is on sys.pat
 ROOT = Path(__file__).resolve().parent.parent
 sys.path[:0] = [str(ROOT / "src"), str(ROOT)]
 
-from orchestrator.master import CoSimulationError  # noqa: E402
-from orchestrator.run import run_cosim, sync_errors  # noqa: E402
+from orchestrator.common.errors import CoSimulationError  # noqa: E402
+from orchestrator.results.summary import sync_errors  # noqa: E402
+from orchestrator.run import run_cosim  # noqa: E402
 from orchestrator.scenario import parse_scenario  # noqa: E402
 
 FMUS = tree_fmus(ROOT)
@@ -38,7 +39,7 @@ CROSS = 0.5 * math.pi
 
 
 def builtin(name):
-    return tomllib.loads((resources.files("orchestrator") / "scenarios" / f"{name}.toml").read_text())
+    return tomllib.loads((resources.files("orchestrator.scenario") / "builtin" / f"{name}.toml").read_text())
 
 
 def current_run(name, stop, compensation, speed, direction, **extra):

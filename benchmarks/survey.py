@@ -28,10 +28,12 @@ sys.path[:0] = [str(ROOT / "src"), str(ROOT)]
 
 from auvsync_core.ops import array_ops  # noqa: E402
 from auvsync_core.survey_paths import Waypoints  # noqa: E402
-from orchestrator.reference import simulate  # noqa: E402
-from orchestrator.run import fmu_paths, run_cosim, sync_errors  # noqa: E402
+from orchestrator.fmus.system import fmu_paths  # noqa: E402
+from orchestrator.reference.engine import simulate  # noqa: E402
+from orchestrator.results.separation import closest_approach  # noqa: E402
+from orchestrator.results.summary import sync_errors  # noqa: E402
+from orchestrator.run import run_cosim  # noqa: E402
 from orchestrator.scenario import load_scenario  # noqa: E402
-from orchestrator.separation import closest_approach  # noqa: E402
 
 SCENARIOS = ("survey_lawnmower", "survey_waypoints", "survey_spline", "survey_lissajous")
 SETTLED = 10.0  # s

@@ -130,8 +130,8 @@ def _progress_bar(quiet: bool):
 
 def _build_missing_fmus(fmu_dir: Path, scenario) -> None:
     """Build the FMUs the scenario needs that are missing or out of date, saying so first (it takes seconds)."""
-    from .build import build_fmu
-    from .run import stale_fmus
+    from .fmus.build import build_fmu
+    from .fmus.system import stale_fmus
 
     for spec in stale_fmus(fmu_dir, len(scenario.vehicles) if scenario.fleet else None):
         print(f"auvsync: building {spec.model_identifier}.fmu into {fmu_dir} (missing or built from other sources) ...",
@@ -156,7 +156,7 @@ def _stopped(err, status: str, headline: str, code: int, args, bar) -> int:
         bar.close()
     print(f"auvsync: {headline}", file=sys.stderr)
     if err.partial is not None and len(err.partial.time) and not args.no_results_csv:
-        from .results import results_path
+        from .results.store import results_path
 
         print(f"auvsync: results up to t = {err.partial.time[-1]:g} s written to {results_path(args.out)}", file=sys.stderr)
     print(f"auvsync: summary (status: {status}) written to {args.out / 'summary.json'}", file=sys.stderr)
@@ -190,7 +190,7 @@ def main(argv=None) -> int:
         return int(exit_.code or 0)
 
     if args.command == "build":
-        from .build import BuildError, build_all, shim_python
+        from .fmus.build import BuildError, build_all, shim_python
 
         bad = [n for n in args.vehicles if n < 2]
         if bad:
@@ -210,7 +210,7 @@ def main(argv=None) -> int:
         return 0
 
     if args.command == "validate":
-        from .validate import validate_dir
+        from .fmus.validate import validate_dir
 
         if not args.dir.is_dir():
             return _error(f"{args.dir} is not a folder")
@@ -237,7 +237,7 @@ def main(argv=None) -> int:
             scenario = load_scenario(args.scenario)
         except ScenarioError as err:
             return _error(str(err))
-        from .preflight import analyse, report_lines
+        from .scenario.preflight import analyse, report_lines
 
         kind = f"a fleet of {len(scenario.vehicles)} vehicles" if scenario.fleet else f"{len(scenario.vehicles)} vehicle(s) without synchronisation"
         print(f"{scenario.source}: valid; {kind}, {scenario.experiment.stop_time:g} s in steps of {scenario.experiment.step_size:g} s")
@@ -253,8 +253,8 @@ def main(argv=None) -> int:
         return 0
 
     if args.command in ("export-ssp", "export-osp"):
-        from .build import BuildError
-        from .export import ExportError, export_osp, export_ssp
+        from .fmus.build import BuildError
+        from .fmus.export import ExportError, export_osp, export_ssp
         from .scenario import ScenarioError, load_scenario
 
         try:
@@ -272,9 +272,9 @@ def main(argv=None) -> int:
         return 0
 
     if args.command == "run":
-        from .build import BuildError
-        from .faults import RunInterrupted
-        from .master import CoSimulationError, SystemError_
+        from .common.errors import RunInterrupted
+        from .cosim.master import CoSimulationError, SystemError_
+        from .fmus.build import BuildError
         from .run import RunSettings, run_scenario
         from .scenario import ScenarioError, load_scenario
 
@@ -302,7 +302,7 @@ def main(argv=None) -> int:
         settings = RunSettings(args.engine, args.master, args.stop_time, args.step,
                                fmu_timeout=(fmu_timeout or None) if args.engine == "cosim" else None,
                                output_interval=args.output_interval, format=args.format or "parquet", jobs=1 if args.jobs is None else args.jobs)
-        from .preflight import analyse, report_lines
+        from .scenario.preflight import analyse, report_lines
 
         findings = analyse(scenario, args.stop_time)
         print("\n".join(report_lines(findings)), flush=True)
@@ -378,10 +378,11 @@ def main(argv=None) -> int:
 
 def _plot(args, scenario, settings, results) -> None:
     """``run --plot``: the figures, with (over an acoustic network) one more run of the fleet over an ideal network."""
-    from .faults import RunInterrupted
-    from .master import CoSimulationError
-    from .plots import plot_run
-    from .run import ideal_network_run, is_networked
+    from .common.errors import RunInterrupted
+    from .cosim.master import CoSimulationError
+    from .results.figures.fleet import plot_run
+    from .run import ideal_network_run
+    from .scenario import is_networked
 
     ideal = None
     if is_networked(scenario):
@@ -410,7 +411,7 @@ def entry() -> None:
     its exit code, once the run's extracted FMUs are removed
     (:func:`orchestrator.tempdirs.leave`).
     """
-    from .tempdirs import leave
+    from .common.tempdirs import leave
 
     leave(main())
 

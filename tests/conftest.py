@@ -6,7 +6,7 @@ import os
 
 import pytest
 
-from orchestrator import build
+from orchestrator.fmus import build
 
 
 @pytest.fixture(scope="session")
@@ -53,6 +53,6 @@ def pytest_sessionfinish(session, exitstatus):
 def pytest_unconfigure(config):
     # not under mutmut, which runs pytest inside its own process (and loads no FMU: AUVSYNC_FAST_TESTS)
     if "code" in _EXIT_STATUS and not hasattr(config, "workerinput") and "MUTANT_UNDER_TEST" not in os.environ:
-        from orchestrator.tempdirs import leave
+        from orchestrator.common.tempdirs import leave
 
         leave(_EXIT_STATUS["code"])  # with the FMUs the tests extracted

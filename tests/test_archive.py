@@ -9,8 +9,9 @@ from pathlib import Path
 import pytest
 
 from orchestrator import cli
-from orchestrator.archive import MAX_BYTES, ArchiveError, check_archive, extract_fmu, safe_extract
-from orchestrator.master import CoSimulation, Instance
+from orchestrator.cosim.master import CoSimulation
+from orchestrator.fmus.archive import MAX_BYTES, ArchiveError, check_archive, extract_fmu, safe_extract
+from orchestrator.fmus.system import Instance
 
 
 def _zip(path: Path, members) -> Path:
@@ -174,7 +175,7 @@ def test_the_whole_archive_may_not_expand_more_than_the_ratio_limit(tmp_path):
 
 def test_the_ratio_is_counted_while_decompressing_too(tmp_path, monkeypatch):
     """Should the header check be passed (here: skipped), the extraction stops at the limit by what it decompressed."""
-    import orchestrator.archive as arc
+    import orchestrator.fmus.archive as arc
 
     archive = _bomb(tmp_path / "bomb.fmu", 20_000_000)
     infos = zipfile.ZipFile(archive).infolist()
@@ -237,7 +238,7 @@ def test_master_and_cli_refuse_an_unsafe_fmu(fmu_dir, tmp_path, capsys):
 
 
 def test_corrupt_fmu_given_to_the_master_is_a_clear_error(tmp_path):
-    from orchestrator.master import SystemError_
+    from orchestrator.cosim.master import SystemError_
 
     bad = tmp_path / "Bad.fmu"
     bad.write_bytes(b"PK\x03\x04" + bytes(200))

@@ -2,7 +2,7 @@
 
 Every file a reader may open while we write it (summary.json, network_events.csv,
 the campaign's records, manifest and report, the FMUs and SSP archives) goes
-through orchestrator.atomic: a temporary file of its own beside the target,
+through orchestrator.common.atomic: a temporary file of its own beside the target,
 renamed over it when whole.
 """
 
@@ -17,7 +17,7 @@ from pathlib import Path
 
 import pytest
 
-from orchestrator import atomic
+from orchestrator.common import atomic
 
 
 @contextmanager
@@ -132,7 +132,7 @@ def test_a_run_renames_its_summary_and_its_event_log_into_place(tmp_path, fmu_di
 
 def test_two_exports_into_one_archive_do_not_write_into_each_others_file(tmp_path, fmu_dir, monkeypatch):
     """Two runs of a job array exporting (or building) into one folder at once: before, both wrote `<name>.ssp.part`."""
-    from orchestrator import export
+    from orchestrator.fmus import export
     from orchestrator.scenario import load_scenario
 
     scenario = load_scenario("case1")
@@ -156,7 +156,7 @@ def test_two_exports_into_one_archive_do_not_write_into_each_others_file(tmp_pat
 
 
 def test_two_builds_into_one_fmus_folder_do_not_write_into_each_others_file(tmp_path, monkeypatch):
-    from orchestrator import build
+    from orchestrator.fmus import build
 
     spec = build.SPECS["controller"]
     real = build._entry

@@ -5,7 +5,9 @@ import sys
 
 import pytest
 
-from orchestrator.master import CoSimulation, CoSimulationError, Instance
+from orchestrator.common.errors import CoSimulationError
+from orchestrator.cosim.master import CoSimulation
+from orchestrator.fmus.system import Instance
 
 SLAVES = {
     "raises": ("ValueError('deliberately broken at instantiation')", '''

@@ -131,7 +131,7 @@ def test_the_recorded_python_is_the_one_a_c_host_starts_and_build_can_choose_it(
     AUVSYNC_FMU_PYTHON runs it.  ``--python none`` records no interpreter:
     the host's own libpython runs the FMU, and the venv's code does not.
     """
-    from orchestrator import build
+    from orchestrator.fmus import build
 
     venv = tmp_path / "someones-venv"
     subprocess.run([getattr(sys, "_base_executable", sys.executable), "-m", "venv", "--without-pip", str(venv)], check=True)

@@ -64,7 +64,7 @@ def test_malformed_paths_are_rejected(bad):
 
 @pytest.mark.parametrize("name", builtin_names())
 def test_toml_writer_round_trips_every_builtin_scenario(name):
-    text = (resources.files("orchestrator") / "scenarios" / f"{name}.toml").read_text()
+    text = (resources.files("orchestrator.scenario") / "builtin" / f"{name}.toml").read_text()
     data = tomllib.loads(text)
     again = tomllib.loads(dumps(data))
     assert again == data
@@ -86,7 +86,7 @@ def test_toml_writer_writes_characters_beyond_the_bmp_and_escapes_what_toml_need
     written = dumps(data)
     assert "\U0001F41F" in written and "\\ud83d" not in written.lower()  # the character itself, as UTF-8
     assert tomllib.loads(written) == data
-    scenario = tomllib.loads((resources.files("orchestrator") / "scenarios" / "line.toml").read_text())
+    scenario = tomllib.loads((resources.files("orchestrator.scenario") / "builtin" / "line.toml").read_text())
     scenario["description"] = text
     assert parse_scenario(tomllib.loads(dumps(scenario)), "line").description == text
 

@@ -81,7 +81,7 @@ def test_grid_on_a_local_cluster_gives_one_row_per_run_equal_to_auvsync_run(grid
     # every point alone, through `auvsync run` on a scenario file made here from case1's own TOML.  It runs
     # under the campaign's child entry point (the same `auvsync run`, then os._exit): a plain `auvsync run`
     # aborts at interpreter exit now and then after a complete run ("corrupted double-linked list").
-    base = tomllib.loads((resources.files("orchestrator") / "scenarios" / "case1.toml").read_text())
+    base = tomllib.loads((resources.files("orchestrator.scenario") / "builtin" / "case1.toml").read_text())
     procs = []
     for row in df.to_dict("records"):
         data = json.loads(json.dumps(base))
@@ -329,7 +329,7 @@ def test_a_run_whose_worker_dask_gives_up_on_is_lost_and_runs_again_on_resume(fm
 
 def test_a_scenario_with_an_emoji_runs_in_a_campaign(fmu_dir, tmp_path):
     """Each run's scenario is written back as TOML; an emoji in it used to fail every run (JSON escapes, issue 19)."""
-    text = (resources.files("orchestrator") / "scenarios" / "line.toml").read_text()
+    text = (resources.files("orchestrator.scenario") / "builtin" / "line.toml").read_text()
     description = "straight line \U0001F41F\U0001F6A4, \u00e9t\u00e9"
     scenario = _write(tmp_path, "emoji.toml", f"description = {json.dumps(description, ensure_ascii=False)}\n"
                       + "\n".join(line for line in text.splitlines() if not line.startswith("description")) + "\n")

@@ -37,7 +37,7 @@ def cli(argv) -> subprocess.CompletedProcess:
 
 
 def _builtin(name: str) -> dict:
-    return tomllib.loads((resources.files("orchestrator") / "scenarios" / f"{name}.toml").read_text())
+    return tomllib.loads((resources.files("orchestrator.scenario") / "builtin" / f"{name}.toml").read_text())
 
 
 # --- validation: a seed the FMUs cannot hold is refused, naming the field and the range ----------------------------------

@@ -177,8 +177,9 @@ def test_state_round_trip_is_exact_with_the_fast_calls():
 @pytest.mark.golden
 def test_staged_transfers_give_the_same_run_with_fewer_calls(fmu_dir, monkeypatch):
     """One set into the sync FMU for all controllers, one get of its u_d for all: same numbers, bit for bit."""
-    from orchestrator.master import CoSimulation
-    from orchestrator.run import fmu_paths, run_cosim, system
+    from orchestrator.cosim.master import CoSimulation
+    from orchestrator.fmus.system import fmu_paths, system
+    from orchestrator.run import run_cosim
     from orchestrator.scenario import ring_fleet
 
     n = 6
@@ -205,7 +206,7 @@ def test_staged_transfers_give_the_same_run_with_fewer_calls(fmu_dir, monkeypatc
 def test_instantiation_leaves_the_garbage_collector_as_it_found_it(fmu_dir):
     import gc
 
-    from orchestrator import master
+    from orchestrator.cosim import master
     from orchestrator.run import run_cosim
     from orchestrator.scenario import load_scenario, ring_fleet
 
@@ -227,7 +228,8 @@ def test_instantiation_leaves_the_garbage_collector_as_it_found_it(fmu_dir):
 
 def test_pair_grouping_falls_back_when_it_would_make_a_loop():
     """A -> B carries a (no dependency) and b (waits for B -> A, which waits for a): not one group."""
-    from orchestrator.master import Connection, CoSimulation
+    from orchestrator.cosim.master import CoSimulation
+    from orchestrator.fmus.system import Connection
 
     sim = object.__new__(CoSimulation)
     sim.connections = [Connection("A.a", "B.a_in"), Connection("B.c", "A.c_in"), Connection("A.b", "B.b_in")]

@@ -169,7 +169,7 @@ def test_whole_network_run_is_bit_identical_without_the_fast_path(fmu_dir, tmp_p
         "res = run_cosim(load_scenario('case1_acoustic'), Path(sys.argv[2]), 'gauss-seidel', 20.0, 0.01)\n"
         "np.save(sys.argv[3], res.values)\n"
         "print(json.dumps(res.names), flush=True)\n"
-        "from orchestrator.tempdirs import leave\n"
+        "from orchestrator.common.tempdirs import leave\n"
         "leave(0)\n"
     )
     out = {}

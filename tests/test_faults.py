@@ -23,9 +23,10 @@ import numpy as np
 import pytest
 
 from orchestrator import cli
-from orchestrator.faults import DivergenceCheck, DivergenceError, RunInterrupted
-from orchestrator.interrupts import stop_on_signals
-from orchestrator.master import CoSimulation, CoSimulationError, Instance
+from orchestrator.common.errors import CoSimulationError, DivergenceCheck, DivergenceError, RunInterrupted
+from orchestrator.common.interrupts import stop_on_signals
+from orchestrator.cosim.master import CoSimulation
+from orchestrator.fmus.system import Instance
 
 HERE = Path(__file__).resolve().parent
 FAULTY = HERE / "faulty"
@@ -58,8 +59,8 @@ def faulty_c_fmu(tmp_path_factory):
 
 
 def _results(out: Path):
-    """The run's rows, whichever format it wrote (orchestrator.results.load_results)."""
-    from orchestrator.results import load_results
+    """The run's rows, whichever format it wrote (orchestrator.results.store.load_results)."""
+    from orchestrator.results.store import load_results
 
     return load_results(out).to_records(index=False)
 
@@ -94,8 +95,9 @@ CASES = [("py", f, loop) for f in EXPECTED for loop in ("c-loop", "python-loop")
 @pytest.mark.parametrize("lang, fault, loop", CASES, ids=[f"{lang}-{f}-{loop}" for lang, f, loop in CASES])
 def test_injected_fault_is_reported_with_instance_and_time_and_results_are_kept(lang, fault, loop, faulty_fmu, faulty_c_fmu, fmu_dir,
                                                                                 tmp_path, monkeypatch, capsys):
-    """With the master's C stepping loop (orchestrator.native) and with its Python loop: the same report and rows."""
-    from orchestrator import native, run
+    """With the master's C stepping loop (orchestrator.cosim.native) and with its Python loop: the same report and rows."""
+    from orchestrator import run
+    from orchestrator.cosim import native
 
     monkeypatch.setattr(run, "system", run.system)  # restored after the test
     if loop == "python-loop":
@@ -129,8 +131,9 @@ def test_injected_fault_is_reported_with_instance_and_time_and_results_are_kept(
 
 @pytest.mark.parametrize("loop", ["c-loop", "python-loop"])
 def test_hung_fmu_call_is_ended_by_the_watchdog(loop, faulty_fmu, fmu_dir, tmp_path, monkeypatch, capsys):
-    """The watchdog samples the C loop's marks (orchestrator.master._CallMark), or the Python loop's slot."""
-    from orchestrator import native, run
+    """The watchdog samples the C loop's marks (orchestrator.cosim.master._CallMark), or the Python loop's slot."""
+    from orchestrator import run
+    from orchestrator.cosim import native
 
     monkeypatch.setattr(run, "system", run.system)
     if loop == "python-loop":
@@ -257,7 +260,7 @@ def test_second_signal_forces_the_stop():
 
 def test_divergence_from_too_large_gains_names_the_quantity(fmu_dir, tmp_path, capsys):
     """The issue's case: k3 = k4 = 5000 at h = 0.01 s."""
-    text = (ROOT / "orchestrator" / "scenarios" / "case1.toml").read_text()
+    text = (ROOT / "orchestrator" / "scenario" / "builtin" / "case1.toml").read_text()
     text = text.replace("k3 = 2.0", "k3 = 5000.0").replace("k4 = 1.0", "k4 = 5000.0")
     path = tmp_path / "diverge.toml"
     path.write_text(text)

@@ -14,7 +14,7 @@ from fmpy.fmi2 import FMU2Slave
 from auvsync_core.paths import Polynomial
 from controller_fmu.path_parameters import parameters_from_path
 from controller_fmu.slave import AuvsyncController
-from orchestrator.validate import validate_dir
+from orchestrator.fmus.validate import validate_dir
 from sync_fmu.slave import AuvsyncSync
 from vehicle_fmu.slave import AuvsyncVehicle
 
@@ -140,7 +140,7 @@ def _open(fmu_path, name, params):
 @pytest.mark.parametrize("serialize", [False, True])
 def test_state_save_restore_reproduces_a_continued_closed_loop_run(fmu_dir, serialize):
     """Save both FMUs mid-run, continue, restore, continue again: the same numbers."""
-    from orchestrator.run import controller_parameters, vehicle_parameters
+    from orchestrator.fmus.system import controller_parameters, vehicle_parameters
     from orchestrator.scenario import load_scenario
 
     sc = load_scenario("polynomial")

@@ -6,9 +6,9 @@ import zipfile
 import numpy as np
 import pytest
 
-from orchestrator.export import PARAMETER_SET, export_osp, export_ssp, validate_ssd
-from orchestrator.master import CoSimulation
-from orchestrator.run import fmu_paths, system
+from orchestrator.cosim.master import CoSimulation
+from orchestrator.fmus.export import PARAMETER_SET, export_osp, export_ssp, validate_ssd
+from orchestrator.fmus.system import fmu_paths, system
 from orchestrator.scenario import load_scenario
 
 CASE1_SPEEDS = [1.0, 2.0, 3.0, 4.0]

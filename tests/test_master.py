@@ -4,8 +4,8 @@ import re
 
 import pytest
 
-from orchestrator.master import Connection, CoSimulation, Instance, SystemError_
-from orchestrator.run import fmu_paths, system
+from orchestrator.cosim.master import CoSimulation, SystemError_
+from orchestrator.fmus.system import Connection, Instance, fmu_paths, system
 from orchestrator.scenario import load_scenario
 
 

@@ -1,4 +1,4 @@
-"""The master's C stepping loop (orchestrator/native) against its Python loop: the same calls, the same numbers.
+"""The master's C stepping loop (orchestrator/cosim/native) against its Python loop: the same calls, the same numbers.
 
 Failures in the loop (a doStep that fails, a get that fails, a diverging
 row, an interrupt) are tested with both loops in tests/test_faults.py.
@@ -9,8 +9,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from orchestrator import native
-from orchestrator.results import MemorySink, ResultWriter, Tee, load_results
+from orchestrator.cosim import native
+from orchestrator.results.store import MemorySink, ResultWriter, Tee, load_results
 from orchestrator.run import run_cosim
 from orchestrator.scenario import load_scenario
 
@@ -60,7 +60,7 @@ def test_c_loop_streams_sparse_rows_like_the_python_loop(fmu_dir, tmp_path, monk
 @pytest.mark.golden
 def test_a_run_that_diverges_ends_at_the_same_row_with_the_same_message(fmu_dir, monkeypatch):
     """case2 under Jacobi at h = 0.01 s diverges after about 1.2 s (the sampled loop of auv3 goes unstable)."""
-    from orchestrator.faults import DivergenceError
+    from orchestrator.common.errors import DivergenceError
 
     seen = []
     for loop in ("c", "python"):

@@ -1,4 +1,4 @@
-"""The C stepping loop's library is one this user built: never a file someone else planted (orchestrator.native).
+"""The C stepping loop's library is one this user built: never a file someone else planted (orchestrator.cosim.native).
 
 A planted library here has a constructor that writes a marker file when it
 is loaded (and the entry point's name), and a correct sha256 sidecar: an
@@ -21,7 +21,7 @@ from pathlib import Path
 
 import pytest
 
-from orchestrator import native
+from orchestrator.cosim import native
 
 NOBODY = 65534
 PLANTED_C = r"""

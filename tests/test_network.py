@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 
 from auvsync_core.network import Link, Loss, Network, NetworkConfig, NetworkError, Trigger
-from orchestrator.reference import simulate
-from orchestrator.run import run_cosim, sync_errors
+from orchestrator.reference.engine import simulate
+from orchestrator.results.summary import sync_errors
+from orchestrator.run import run_cosim
 from orchestrator.scenario import ScenarioError, load_scenario, parse_scenario
 
 BASELINE = Path(__file__).parent / "data" / "ideal_network_baseline.json"

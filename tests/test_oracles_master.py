@@ -23,7 +23,8 @@ import textwrap
 
 import pytest
 
-from orchestrator.master import Connection, CoSimulation, Instance
+from orchestrator.cosim.master import CoSimulation
+from orchestrator.fmus.system import Connection, Instance
 
 #: module names unique to this test (FMUs share sys.modules in one Python host: FMI-NOTES)
 SLAVES = {

@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from orchestrator.cli import main
-from orchestrator.master import CoSimulationError
-from orchestrator.results import ResultWriter, load_results
+from orchestrator.common.errors import CoSimulationError
+from orchestrator.results.store import ResultWriter, load_results
 from orchestrator.run import run_cosim
 from orchestrator.scenario import load_scenario, ring_fleet
 
@@ -80,7 +80,7 @@ def test_bad_jobs_exit_2(args, message, fmu_dir, tmp_path, capsys):
 def test_an_interrupt_stops_the_workers_and_keeps_the_rows(fmu_dir, tmp_path):
     import multiprocessing
 
-    from orchestrator.results import Tee
+    from orchestrator.results.store import Tee
 
     class Interrupt:
         def open(self, names, times):
@@ -108,7 +108,7 @@ def _networked(tmp_path, **network):
 
     from orchestrator.campaign.toml_write import dumps
 
-    data = tomllib.loads((resources.files("orchestrator") / "scenarios" / "case1_acoustic.toml").read_text())
+    data = tomllib.loads((resources.files("orchestrator.scenario") / "builtin" / "case1_acoustic.toml").read_text())
     data["network"].update(bit_rate=3200.0, slot=0.25, guard=0.1, **network)
     path = tmp_path / "net.toml"
     path.write_text(dumps(data))
@@ -146,7 +146,7 @@ def test_jobs_honours_the_divergence_check_and_names_the_quantity(fmu_dir, tmp_p
 
     from orchestrator.campaign.toml_write import dumps
 
-    data = tomllib.loads((resources.files("orchestrator") / "scenarios" / "case1_acoustic.toml").read_text())
+    data = tomllib.loads((resources.files("orchestrator.scenario") / "builtin" / "case1_acoustic.toml").read_text())
     data["gains"]["k1"] = 3.0
     for v in data["vehicles"]:
         v["u0"] = 0.5
@@ -169,9 +169,9 @@ def test_jobs_honours_the_fmu_timeout(fmu_dir, tmp_path):
     """A worker's FMU call that hangs ends the run after --fmu-timeout, with the rows so far, instead of waiting forever."""
     import time
 
-    from orchestrator.faults import FmuTimeoutError
-    from orchestrator.parallel import run_parallel
-    from orchestrator.run import fmu_paths
+    from orchestrator.common.errors import FmuTimeoutError
+    from orchestrator.cosim.parallel import run_parallel
+    from orchestrator.fmus.system import fmu_paths
 
     sc = load_scenario("case2")
     fmus = fmu_paths(fmu_dir, 3)

@@ -16,9 +16,9 @@ from auvsync_core.ops import array_ops
 from auvsync_core.steady_state import coast_down_time, max_turn_curvature, max_turn_speed, steady_turn, top_speed
 from auvsync_core.vehicle_model import NO_LIMITS, REMUS100_LIMITS, REMUS100_PRESTERO2001, accelerations, integrate_plant
 from orchestrator import cli
-from orchestrator.preflight import analyse, plan, report_lines, warnings
-from orchestrator.preflight_network import loss_moments
 from orchestrator.scenario import builtin_names, load_scenario, parse_scenario
+from orchestrator.scenario.preflight import analyse, plan, report_lines, warnings
+from orchestrator.scenario.preflight_network import loss_moments
 
 DATA = Path(__file__).parent / "data"
 P = REMUS100_PRESTERO2001
@@ -28,7 +28,7 @@ DOCUMENTED = {}
 
 
 def _builtin_data(name: str) -> dict:
-    return tomllib.loads((resources.files("orchestrator") / "scenarios" / f"{name}.toml").read_text())
+    return tomllib.loads((resources.files("orchestrator.scenario") / "builtin" / f"{name}.toml").read_text())
 
 
 def _kinds(findings, severity="warning") -> dict:
@@ -214,7 +214,7 @@ def test_linearised_exchange_against_the_ideal_limit_and_the_runs():
     at a sync error of 1.1 after 300 s); case1_acoustic, even with 9 s slots (a 36 s cycle above T* = 31.4 s): shrinks
     (its runs settle at about 300 s and 343 s)."""
     from auvsync_core.consensus import Graph
-    from orchestrator.preflight_network import linear_exchange
+    from orchestrator.scenario.preflight_network import linear_exchange
 
     ring = Graph.ring(6)
     links = [(j, i, w) for i in range(6) for j, w in ring.neighbours()[i]]

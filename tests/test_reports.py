@@ -16,8 +16,9 @@ import pytest
 
 from orchestrator import cli
 from orchestrator.cli import main
-from orchestrator.network_summary import SETTLED, sync_metrics
+from orchestrator.results.network import sync_metrics
 from orchestrator.run import RUN_FILES
+from orchestrator.scenario.preflight_network import SETTLED
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -30,7 +31,7 @@ def _write_toml(data: dict, path: Path) -> Path:
 
 
 def _builtin(name: str) -> dict:
-    return tomllib.loads((resources.files("orchestrator") / "scenarios" / f"{name}.toml").read_text())
+    return tomllib.loads((resources.files("orchestrator.scenario") / "builtin" / f"{name}.toml").read_text())
 
 
 # --- settling -----------------------------------------------------------------------------

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from orchestrator.cli import main
-from orchestrator.results import MemorySink, ResultWriter, RunView, Tee, load_results, output_every, output_steps
+from orchestrator.results.store import MemorySink, ResultWriter, RunView, Tee, load_results, output_every, output_steps
 from orchestrator.run import RunSettings, run_cosim, run_scenario
 from orchestrator.scenario import load_scenario
 
@@ -163,7 +163,7 @@ def test_cli_output_interval_and_format(fmu_dir, tmp_path, capsys):
 def test_a_failed_run_keeps_its_rows_and_says_so(fmu_dir, tmp_path, capsys, monkeypatch):
     """An FMU error at t = 2.5 s (simulated here by a sink): exit 1, rows 0..250 on disk, the message names t."""
     import orchestrator.run as run_module
-    from orchestrator.master import CoSimulationError
+    from orchestrator.common.errors import CoSimulationError
 
     class Fails:
         def open(self, names, times):

@@ -9,8 +9,8 @@ import pytest
 
 from auvsync_core.ops import array_ops
 from orchestrator.cli import main
-from orchestrator.reference import simulate
-from orchestrator.results import load_results
+from orchestrator.reference.engine import simulate
+from orchestrator.results.store import load_results
 from orchestrator.run import RunSettings, run_cosim, run_scenario
 from orchestrator.scenario import load_scenario
 
@@ -83,7 +83,7 @@ def test_cosimulation_converges_to_the_reference(name, fmu_dir, references):
 def test_zero_order_hold_is_first_order(fmu_dir, references):
     """Leaving F_dot, Gamma_dot unconnected (command_hold = 0) falls back to a zero-order hold."""
     from orchestrator import run as run_mod
-    from orchestrator.master import CoSimulation
+    from orchestrator.cosim.master import CoSimulation
 
     sc = load_scenario("circle")
     fmus = run_mod.fmu_paths(fmu_dir)
@@ -128,7 +128,7 @@ BAD = {
 def test_bad_scenarios_exit_2_with_one_message(case, tmp_path, capsys):
     from importlib import resources
 
-    text = (resources.files("orchestrator") / "scenarios" / "circle.toml").read_text()
+    text = (resources.files("orchestrator.scenario") / "builtin" / "circle.toml").read_text()
     old, new, expected = BAD[case]
     assert old in text
     bad = tmp_path / "bad.toml"

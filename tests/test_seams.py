@@ -40,7 +40,7 @@ import numpy as np
 import pytest
 
 from orchestrator.cli import main
-from orchestrator.results import load_results
+from orchestrator.results.store import load_results
 from orchestrator.scenario import builtin_names, load_scenario
 
 LONG = os.environ.get("AUVSYNC_SEAMS", "short") == "long"
@@ -86,7 +86,7 @@ CAMPAIGN_NAMES = NAMES if LONG else ["case1_acoustic", "sea_acoustic_current", "
 
 
 def _builtin_text(name: str) -> str:
-    return resources.files("orchestrator").joinpath("scenarios", f"{name}.toml").read_text(encoding="utf-8")
+    return resources.files("orchestrator.scenario").joinpath("builtin", f"{name}.toml").read_text(encoding="utf-8")
 
 
 def _scenario_arg(name: str, folder: Path) -> str:

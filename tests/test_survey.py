@@ -11,10 +11,11 @@ from auvsync_core.ops import array_ops
 from auvsync_core.paths import Offset
 from auvsync_core.survey_paths import Spline
 from orchestrator.cli import main
-from orchestrator.reference import simulate
-from orchestrator.run import RunSettings, along_path_positions, run_cosim, run_scenario, sync_errors
+from orchestrator.reference.engine import simulate
+from orchestrator.results.separation import closest_approach, pairwise_distances
+from orchestrator.results.summary import along_path_positions, sync_errors
+from orchestrator.run import RunSettings, run_cosim, run_scenario
 from orchestrator.scenario import load_scenario
-from orchestrator.separation import closest_approach, pairwise_distances
 
 
 def _base(path):
@@ -106,7 +107,7 @@ def test_lissajous_pair_cosimulation_matches_reference(fmu_dir):
 
 
 def _variant(tmp_path, name, old, new):
-    text = (resources.files("orchestrator") / "scenarios" / f"{name}.toml").read_text()
+    text = (resources.files("orchestrator.scenario") / "builtin" / f"{name}.toml").read_text()
     assert old in text, old
     path = tmp_path / f"{name}_variant.toml"
     path.write_text(text.replace(old, new, 1))
@@ -121,7 +122,7 @@ def test_closest_approach_and_safety_warning(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "auvsync: warning: auv1 and auv2 came closer than the safety distance 6.5 m" in err
     summary = json.loads((out / "summary.json").read_text())
-    from orchestrator.results import load_results
+    from orchestrator.results.store import load_results
 
     data = load_results(out).to_records(index=False)
     d = np.hypot(data["auv1.x"] - data["auv2.x"], data["auv1.y"] - data["auv2.y"])

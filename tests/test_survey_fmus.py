@@ -94,7 +94,7 @@ def _open(fmu_path, name, params):
 @pytest.mark.parametrize("serialize", [False, True])
 def test_state_round_trip_with_a_survey_path_is_exact(fmu_dir, serialize):
     """Save the controller and vehicle mid-run on the lawnmower, continue, restore, continue: the same numbers."""
-    from orchestrator.run import controller_parameters, vehicle_parameters
+    from orchestrator.fmus.system import controller_parameters, vehicle_parameters
     from orchestrator.scenario import load_scenario
 
     sc = load_scenario("survey_lawnmower")
@@ -139,8 +139,9 @@ def test_a_bad_points_string_fails_initialisation_naming_the_parameter(fmu_dir):
     """Another tool may set path_points to anything: the FMU refuses text that is not numbers, and says which."""
     from dataclasses import replace
 
-    from orchestrator.master import CoSimulation, CoSimulationError
-    from orchestrator.run import fmu_paths, system
+    from orchestrator.common.errors import CoSimulationError
+    from orchestrator.cosim.master import CoSimulation
+    from orchestrator.fmus.system import fmu_paths, system
     from orchestrator.scenario import load_scenario
 
     instances, connections, fixed, signals = system(load_scenario("survey_spline"), fmu_paths(fmu_dir))
@@ -151,7 +152,7 @@ def test_a_bad_points_string_fails_initialisation_naming_the_parameter(fmu_dir):
 
 
 def test_ssp_and_osp_exports_carry_the_points_as_string_parameters(fmu_dir, tmp_path):
-    from orchestrator.export import export_osp, export_ssp, validate_ssd
+    from orchestrator.fmus.export import export_osp, export_ssp, validate_ssd
     from orchestrator.scenario import load_scenario
 
     sc = load_scenario("survey_lawnmower")
@@ -170,9 +171,9 @@ def test_ecos_and_libcosim_set_the_string_parameters_and_fly_the_lawnmower(fmu_d
     """Third-party C++ masters read path_points from the SSP/OSP exports: the same turn as our Jacobi master."""
     from ecospy import EcosSimulation
 
-    from orchestrator.export import PARAMETER_SET, export_osp, export_ssp
-    from orchestrator.master import CoSimulation
-    from orchestrator.run import fmu_paths, system
+    from orchestrator.cosim.master import CoSimulation
+    from orchestrator.fmus.export import PARAMETER_SET, export_osp, export_ssp
+    from orchestrator.fmus.system import fmu_paths, system
     from orchestrator.scenario import load_scenario
     from tests.test_hosts import _libcosim
 

@@ -1,4 +1,4 @@
-"""No run leaves its extracted FMUs behind (``auvsync_fmu_*``), whichever way it ends (orchestrator.tempdirs).
+"""No run leaves its extracted FMUs behind (``auvsync_fmu_*``), whichever way it ends (orchestrator.common.tempdirs).
 
 Each case runs ``auvsync`` in its own process with ``TMPDIR`` pointed at a
 folder of the test, and counts what is left there.  The interrupted run
@@ -18,7 +18,7 @@ from pathlib import Path
 
 import pytest
 
-from orchestrator import tempdirs
+from orchestrator.common import tempdirs
 
 from .test_faults import FAULTY, RUN, faulty_c_fmu  # noqa: F401 - the C test FMU (its hang in native code)
 

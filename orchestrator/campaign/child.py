@@ -71,7 +71,7 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    from ..tempdirs import leave
+    from ..common.tempdirs import leave
 
     # Leave without the interpreter's teardown: with FMU libraries loaded it corrupts the heap
     # now and then ("corrupted double-linked list", SIGABRT after a complete run: about 1 exit

@@ -74,7 +74,7 @@ class Plan:
 def scenario_data(name_or_path: str) -> tuple:
     """(name, TOML data) of a built-in scenario or a scenario file."""
     if name_or_path in builtin_names():
-        text = (resources.files("orchestrator") / "scenarios" / f"{name_or_path}.toml").read_text()
+        text = (resources.files("orchestrator.scenario") / "builtin" / f"{name_or_path}.toml").read_text()
         name = name_or_path
     else:
         path = Path(name_or_path)

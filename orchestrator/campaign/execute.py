@@ -87,7 +87,7 @@ def check_fmus(fmu_dir, expected: dict, fleet_size: int | None) -> str | None:
     Checked before each child starts: a child that found an FMU missing or
     stale would build it, racing the other runs that load the same file.
     """
-    from ..build import SPECS, is_current, sync_spec
+    from ..fmus.build import SPECS, is_current, sync_spec
     from .records import file_sha256
 
     specs = list(SPECS.values()) + ([sync_spec(fleet_size)] if fleet_size else [])

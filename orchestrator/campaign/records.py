@@ -24,7 +24,7 @@ from datetime import datetime, timezone
 from importlib import metadata
 from pathlib import Path
 
-from ..atomic import write_json_atomic
+from ..common.atomic import write_json_atomic
 from .spec import CampaignError
 
 FINAL = ("ok", "failed", "crashed", "timeout")

@@ -21,7 +21,7 @@ import statistics
 from collections import Counter
 from pathlib import Path
 
-from ..atomic import atomic_path, write_text_atomic
+from ..common.atomic import atomic_path, write_text_atomic
 from .records import STATUSES, CampaignDir, figure_name
 from .spec import CampaignError
 

@@ -58,7 +58,7 @@ class Events:
 
 def fmu_hashes(plan, fmu_dir: Path) -> dict:
     """Build any FMU the plan needs that is missing or stale (once, here, not racing in the workers); hash them."""
-    from ..run import fmu_paths
+    from ..fmus.system import fmu_paths
 
     paths = fmu_paths(fmu_dir, plan.n_vehicles if plan.fleet else None)
     return {Path(p).name: file_sha256(p) for p in paths.values()}

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from orchestrator.reference import simulate
+from orchestrator.reference.engine import simulate
 from orchestrator.run import run_cosim
 from orchestrator.scenario import builtin_names, load_scenario
 

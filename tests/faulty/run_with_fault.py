@@ -20,7 +20,7 @@ C_FAULTS = ("none", "error", "fatal", "get_error", "nan", "hang_native")
 
 def add_saboteur(fmu: Path, fault: str, fault_time: float):
     from orchestrator import run
-    from orchestrator.master import Instance
+    from orchestrator.fmus.system import Instance
 
     wired = run.system
 

@@ -45,7 +45,7 @@ def read_events(results):
     From ``results.network_events``, else the ``network_events.csv`` of the
     run's folder (``results.out_dir``: a :class:`orchestrator.results.RunView`).
     """
-    from .network_summary import read_event_log
+    from ..network import read_event_log
 
     events = getattr(results, "network_events", None)
     if events is not None:
@@ -78,13 +78,14 @@ def describe(scenario) -> str:
 
 def network_figures(plt, results, scenario, events=None, ideal=None):
     """Yield (file name, Figure) of the network figures; ``events``: the packet log (None: not recorded)."""
-    from .run import SYNC, sync_errors
+    from ...fmus.system import SYNC
+    from ..summary import sync_errors
 
     t = results.time
     net = scenario.network
     yield "network_timeline.png", timeline_figure(plt, scenario, events, (float(t[0]), float(t[-1])))
 
-    from .network_summary import consensus_diagnostics
+    from ..network import consensus_diagnostics
 
     fig, ax = plt.subplots(figsize=(8, 4))
     for i, v in enumerate(scenario.vehicles, start=1):

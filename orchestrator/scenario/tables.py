@@ -2,7 +2,7 @@
 
 A scenario names its experiment, the vehicle model, the controller gains and
 the vehicles (initial state, path, desired speed).  Built-in scenarios are
-TOML files in ``orchestrator/scenarios/`` and are loaded by name.  Every
+TOML files in ``orchestrator/scenario/builtin/`` and are loaded by name.  Every
 error names the field it is about (``vehicles[0].path.R: must be > 0``) and
 is raised as :class:`ScenarioError`; unknown fields are errors too, with a
 suggestion when a known field is close.  Nothing in a scenario is evaluated
@@ -27,9 +27,9 @@ from auvsync_core.network import NetworkConfig, links_from_edges
 from auvsync_core.paths import Circle, Line, Offset, Polynomial
 from auvsync_core.vehicle_model import LIMIT_PRESETS, NO_LIMITS, PARAMETER_SETS, ActuatorLimits, VehicleParameters
 
-from .network_table import SEED_RANGE, parse_network
-from .survey_scenario import SURVEY_PATHS as _SURVEY_PATHS
-from .survey_scenario import survey_path
+from .network import SEED_RANGE, parse_network
+from .survey import SURVEY_PATHS as _SURVEY_PATHS
+from .survey import survey_path
 
 MASTERS = ("gauss-seidel", "jacobi")
 
@@ -559,7 +559,7 @@ def _sync(t: _Table, vehicles, top: _Table, topology: bool = False) -> SyncSpec:
 
 
 def builtin_names() -> list:
-    folder = resources.files("orchestrator") / "scenarios"
+    folder = resources.files("orchestrator.scenario") / "builtin"
     return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
 
 
@@ -567,7 +567,7 @@ def load_scenario(name_or_path: str) -> Scenario:
     """Load a built-in scenario by name, or a TOML file by path."""
     path = Path(name_or_path)
     if name_or_path in builtin_names():
-        text = (resources.files("orchestrator") / "scenarios" / f"{name_or_path}.toml").read_text()
+        text = (resources.files("orchestrator.scenario") / "builtin" / f"{name_or_path}.toml").read_text()
         source = f"built-in:{name_or_path}"
         name = name_or_path
     elif path.suffix == ".toml" or path.exists():
@@ -647,3 +647,8 @@ def ring_fleet(n: int, stop_time: float, step_size: float = 0.01) -> Scenario:
     network = NetworkConfig(links=links_from_edges((i + 1, j + 1, w) for i, j, w in graph.weights))
     return Scenario(f"ring{n}", Experiment(stop_time, step_size), PARAMETER_SETS["REMUS100_PRESTERO2001"], Gains(),
                     vehicles, f"{n} vehicles on parallel lines, ring graph", "generated", "total", sync, network)
+
+
+def is_networked(scenario) -> bool:
+    """A fleet whose vehicles exchange packets (not the paper's ideal network)."""
+    return scenario.fleet and scenario.network is not None and scenario.network.mac != "ideal"

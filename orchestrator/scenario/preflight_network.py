@@ -67,9 +67,11 @@ import numpy as np
 
 from auvsync_core.consensus import linear_gain
 
-from .network_summary import SETTLED
-from .network_table import consensus_bounds
+from .network import consensus_bounds
 from .preflight import Finding
+
+#: the synchronisation error counted as settled below this [normalised units]
+SETTLED = 1e-2
 
 
 def schedule(cfg, n: int) -> tuple:

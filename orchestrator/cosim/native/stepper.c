@@ -1,6 +1,6 @@
 /* stepper.c - the master's stepping loop in C, for blocks of communication steps.
  *
- * Part of auvsync (orchestrator/native/__init__.py builds and loads it).
+ * Part of auvsync (orchestrator/cosim/native/__init__.py builds and loads it).
  * The master in Python prepares, once per run, the calls of one step - the
  * fmi2DoStep of every instance in order, the fmi2SetReal of inputs driven by
  * functions of time (values evaluated in Python for the block), the

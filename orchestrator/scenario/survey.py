@@ -15,7 +15,7 @@ SURVEY_PATHS = ("waypoints", "lawnmower", "spline", "lissajous")
 
 
 def _error(where: str, field: str, message: str):
-    from .scenario import ScenarioError
+    from .tables import ScenarioError
 
     return ScenarioError(f"{where}.{field}: {message}")
 
@@ -68,7 +68,7 @@ def survey_path(t, kind: str):
             t.integer("a", 1), t.integer("b", 2), t.number("phase", 0.0),
         )
     except ValueError as err:
-        from .scenario import ScenarioError
+        from .tables import ScenarioError
 
         if isinstance(err, ScenarioError):
             raise

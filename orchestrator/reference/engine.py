@@ -33,8 +33,8 @@ from auvsync_core.ops import array_ops
 from auvsync_core.paths import Offset, PathPoint
 from auvsync_core.vehicle_model import VehicleParameters, relative_state_derivative, state_derivative
 
-from .master import Results
-from .scenario import formation_offsets, vehicle_limits, vehicle_params
+from ..results.store import Results
+from ..scenario import formation_offsets, vehicle_limits, vehicle_params
 
 OPS = array_ops()
 #: largest integration step [s] when a path's curvature jumps (waypoints, lawnmower)
@@ -380,7 +380,7 @@ def simulate(scenario, stop_time, step_size, rtol=1e-10, atol=1e-10, progress=No
     if loop.network is not None:
         res.network_events = events
     if interrupted:
-        from .faults import RunInterrupted
+        from ..common.errors import RunInterrupted
 
         raise RunInterrupted(stop.signum, res if times.size else None, float(times[-1]) if times.size else None)
     return res

@@ -82,7 +82,7 @@ def parse_network(t, n: int, graph: Graph | None, error) -> tuple:
 def _schedule(t, n, period, error):
     """Links with windows from ``[[network.topology]]`` (each phase holds until the next one)."""
     phases = []
-    from .scenario import _edge_graph  # the same edge list as [sync] edges (scenario imports this module)
+    from .tables import _edge_graph  # the same edge list as [sync] edges (scenario imports this module)
 
     for ph in t.tables("topology"):
         t_start = ph.number("t_start", nonnegative=True)
@@ -107,49 +107,6 @@ def _schedule(t, n, period, error):
     links = tuple(Link(i, j, w, on, off) for (i, j, w), spans in sorted(windows.items()) for on, off in spans)
     union = Graph.from_edges(n, sorted({(i + 1, j + 1, w) for i, j, w in windows}))
     return links, union
-
-
-def fmu_parameters(config: NetworkConfig, n: int, capacity: int) -> dict:
-    """The sync FMU's parameter values for this network (see :mod:`sync_fmu.slave`)."""
-    if len(config.links) > capacity:
-        raise ValueError(f"network: {len(config.links)} links (with their windows) exceed the sync FMU's edge list of {capacity} entries")
-    values = {
-        "mac": MACS.index(config.mac),
-        "period": config.period,
-        "slot": config.slot,
-        "guard": config.guard,
-        "payload_bytes": config.payload_bytes,
-        "bit_rate": config.bit_rate,
-        "bits": config.bits,
-        "xi_range": config.xi_range,
-        "xi_dot_range": config.xi_dot_range,
-        "sound_speed": config.sound_speed,
-        "extra_delay": config.extra_delay,
-        "loss_model": LOSS_MODELS.index(config.loss.model),
-        "loss_p": config.loss.p,
-        "loss_p_gb": config.loss.p_gb,
-        "loss_p_bg": config.loss.p_bg,
-        "loss_good": config.loss.loss_good,
-        "loss_bad": config.loss.loss_bad,
-        "loss_range_max": config.loss.range_max,
-        "loss_p_at_range_max": config.loss.p_at_range_max,
-        "seed": config.seed,
-        "estimator": ESTIMATORS.index(config.estimator),
-        "trigger": 0 if config.trigger is None else 1,
-        "topology_period": config.topology_period,
-    }
-    if config.trigger is not None:
-        values.update(trigger_c0=config.trigger.c0, trigger_c1=config.trigger.c1, trigger_alpha=config.trigger.alpha)
-    for i in range(1, n + 1):
-        values[f"phase_{i}"] = config.phases[i - 1] if config.phases is not None else -1.0
-    for k in range(1, capacity + 1):
-        if k <= len(config.links):
-            lk = config.links[k - 1]
-            values.update({f"link_{k}_i": lk.i + 1, f"link_{k}_j": lk.j + 1, f"link_{k}_w": lk.w,
-                           f"link_{k}_t_on": lk.t_on, f"link_{k}_t_off": lk.t_off})
-        else:
-            values.update({f"link_{k}_i": 0, f"link_{k}_j": 0})
-    return values
 
 
 def consensus_bounds(graph: Graph, gain: float) -> dict:

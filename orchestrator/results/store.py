@@ -33,6 +33,7 @@ from __future__ import annotations
 import math
 import shutil
 import time as _time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -355,3 +356,28 @@ class RunView:
     def values(self) -> np.ndarray:
         """Every column (loads them all)."""
         return np.column_stack([self.column(n) for n in self.names]) if self.names else np.empty((len(self.time), 0))
+
+
+@dataclass
+class Results:
+    """Recorded outputs: ``time`` [s] and one column per ``instance.variable``."""
+
+    names: list
+    time: np.ndarray
+    #: shape (len(time), len(names)); None when the rows went to a sink (see CoSimulation.run)
+    values: np.ndarray
+    wall_time_s: float = 0.0
+    #: time inside the FMUs' doStep calls [s]
+    fmu_time_s: float = 0.0
+    steps: int = 0
+    #: time in getReal/setReal of connections (includes the controllers'
+    #: on-demand evaluation of their outputs) and of recording [s]
+    transfer_time_s: float = 0.0
+    record_time_s: float = 0.0
+    #: time of the stepping loop alone (no instantiation or initialisation) [s]
+    loop_time_s: float = 0.0
+    #: reference simulator only: evaluations of the right-hand side
+    rhs_evaluations: int = 0
+
+    def column(self, name: str) -> np.ndarray:
+        return self.values[:, self.names.index(name)]

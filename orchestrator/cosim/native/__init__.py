@@ -51,7 +51,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import tempdirs
+from ...common import tempdirs
 
 SOURCE = Path(__file__).with_name("stepper.c")
 

@@ -47,11 +47,11 @@ from multiprocessing import shared_memory
 import numpy as np
 from fmpy.fmi2 import fmi2True
 
-from . import tempdirs
-from .faults import ABSURD, DivergenceCheck, DivergenceError, FmuTimeoutError, RunInterrupted
-from .interrupts import ForcedStop, stop_on_signals
-from .master import MAX_STEPS, CoSimulation, CoSimulationError, Results, _in_order, _run_calls
-from .results import MemorySink
+from ..common import tempdirs
+from ..common.errors import ABSURD, DivergenceCheck, DivergenceError, FmuTimeoutError, RunInterrupted
+from ..common.interrupts import ForcedStop, stop_on_signals
+from ..results.store import MemorySink, Results
+from .master import MAX_STEPS, CoSimulation, CoSimulationError, _in_order, _run_calls
 from .watchdog import FmuTimeout, Watchdog
 
 UP = ("xi", "xi_dot", "path_ratio", "path_ratio_dot")  # controller -> sync
@@ -99,7 +99,7 @@ class _Share:
     """One process's FMUs: its local transfers and its part of the shared-memory exchange."""
 
     def __init__(self, scenario, fmus, vehicles, with_sync, event_log=None):
-        from .run import system, with_event_log
+        from ..fmus.system import system, with_event_log
 
         instances, connections, fixed, signals = system(scenario, fmus)
         instances = with_event_log(instances, scenario, event_log if with_sync else None)
@@ -292,7 +292,7 @@ def run_parallel(scenario, fmus, stop_time, step_size, jobs, start_time=0.0, pro
     wall0 = _time.perf_counter()
     times = start_time + step_size * np.arange(n_steps + 1)
     coordinator = _Sync(scenario, fmus, list(range(0, n, jobs)), with_sync=True, event_log=event_log)
-    from .run import system
+    from ..fmus.system import system
 
     full = CoSimulation(*system(scenario, fmus)[:3], signals=system(scenario, fmus)[3])  # checks the whole system once
     columns = _record_names(full.instances, {i.name: full._md(i) for i in full.instances})

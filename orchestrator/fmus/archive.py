@@ -38,7 +38,7 @@ import zipfile
 import zlib
 from pathlib import Path, PurePosixPath
 
-from . import tempdirs
+from ..common import tempdirs
 
 #: Largest total uncompressed size of one archive [bytes]: 512 MiB.  Our FMUs are ~0.9 MB
 #: uncompressed; an FMU that bundles its own runtime is larger (numpy and scipy alone take

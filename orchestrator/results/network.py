@@ -20,11 +20,10 @@ import numpy as np
 from auvsync_core.consensus import linear_gain
 from auvsync_core.network import EVENT_LOG_HEADER, event_log_lines
 
-from .atomic import write_text_atomic
-from .network_table import consensus_bounds
+from ..common.atomic import write_text_atomic
+from ..scenario.network import consensus_bounds
+from ..scenario.preflight_network import SETTLED
 
-#: the synchronisation error counted as settled below this [normalised units]
-SETTLED = 1e-2
 #: the tail of the run over which the RMS error is taken
 TAIL = 0.2
 

@@ -30,9 +30,8 @@ from xml.etree import ElementTree as ET
 
 from fmpy import read_model_description
 
-from .atomic import atomic_path
-from .master import Connection
-from .run import fmu_paths, system
+from ..common.atomic import atomic_path
+from .system import Connection, fmu_paths, system
 
 SSD_NS = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC_NS = "http://ssp-standard.org/SSP1/SystemStructureCommon"
@@ -231,7 +230,7 @@ def export_osp(scenario, out_dir: Path, fmu_dir: Path) -> Path:
 
 
 def _write_schedule(scenario, path: Path, refs) -> None:
-    from .scenario import formation_offsets
+    from ..scenario import formation_offsets
 
     f = formation_offsets(scenario)
     exp = scenario.experiment

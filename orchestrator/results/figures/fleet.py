@@ -26,8 +26,9 @@ from pathlib import Path
 
 import numpy as np
 
-from . import sea
-from .run import SYNC, _offsets_over_time, desired_speeds
+from ...fmus.system import SYNC
+from .. import sea
+from ..summary import _offsets_over_time, desired_speeds
 
 #: zorder of the vehicle tracks, and of the paths drawn over them
 TRACK_Z, PATH_Z = 2, 3
@@ -167,10 +168,10 @@ def figures(results, scenario, coordinate_unit: str = "", ideal=None, events=Non
     if not scenario.fleet:
         return
     yield from _fleet_figures(plt, results, scenario, colours, coordinate_unit or _coordinate_unit(scenario), t_focus)
-    from .run import is_networked
+    from ...scenario import is_networked
 
     if is_networked(scenario):
-        from .network_plots import network_figures, read_events
+        from .network import network_figures, read_events
 
         yield from network_figures(plt, results, scenario, read_events(results) if events is None else events, ideal)
 
@@ -278,7 +279,7 @@ def _fleet_figures(plt, results, scenario, colours, unit, t_focus):
     yield "sync_errors.png", fig
 
     # --- inter-vehicle distances -------------------------------------------
-    from .separation import pairwise_distances
+    from ..separation import pairwise_distances
 
     all_pairs, D = pairwise_distances(results, scenario)
     row, k_min = np.unravel_index(int(np.argmin(D)), D.shape)
@@ -315,7 +316,7 @@ def plot_run(results, scenario, out_dir: Path, coordinate_unit: str = "", ideal=
     ``network_events.csv``.
     """
     if isinstance(results, (str, Path)):
-        from .results import RunView
+        from ..store import RunView
 
         results = RunView(results)
     plt = _pyplot()

@@ -51,7 +51,6 @@ import functools
 import gc
 import math
 import time as _time
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -59,11 +58,12 @@ from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2True
 
+from ..common.errors import ABSURD, FMI2_STATUS, CoSimulationError, DivergenceCheck, DivergenceError, FmuTimeoutError, RunInterrupted
+from ..common.interrupts import ForcedStop, stop_on_signals
+from ..fmus.archive import check_archive, extract_fmu
+from ..fmus.system import Connection, Instance
+from ..results.store import MemorySink, Results
 from . import native
-from .archive import check_archive, extract_fmu
-from .faults import ABSURD, FMI2_STATUS, CoSimulationError, DivergenceCheck, DivergenceError, FmuTimeoutError, RunInterrupted
-from .interrupts import ForcedStop, stop_on_signals
-from .results import MemorySink
 from .watchdog import FmuTimeout, Watchdog
 
 MASTERS = ("gauss-seidel", "jacobi")
@@ -78,48 +78,6 @@ MAX_STEPS = 100_000_000
 
 class SystemError_(ValueError):
     """The wired system is inconsistent (unconnected input, missing variable, loop)."""
-
-
-@dataclass(frozen=True)
-class Instance:
-    """One FMU instance of the system."""
-
-    name: str
-    fmu: Path
-    parameters: dict = field(default_factory=dict)
-
-
-@dataclass(frozen=True)
-class Connection:
-    """``source`` output feeds ``target`` input, both as ``instance.variable``."""
-
-    source: str
-    target: str
-
-
-@dataclass
-class Results:
-    """Recorded outputs: ``time`` [s] and one column per ``instance.variable``."""
-
-    names: list
-    time: np.ndarray
-    #: shape (len(time), len(names)); None when the rows went to a sink (see CoSimulation.run)
-    values: np.ndarray
-    wall_time_s: float = 0.0
-    #: time inside the FMUs' doStep calls [s]
-    fmu_time_s: float = 0.0
-    steps: int = 0
-    #: time in getReal/setReal of connections (includes the controllers'
-    #: on-demand evaluation of their outputs) and of recording [s]
-    transfer_time_s: float = 0.0
-    record_time_s: float = 0.0
-    #: time of the stepping loop alone (no instantiation or initialisation) [s]
-    loop_time_s: float = 0.0
-    #: reference simulator only: evaluations of the right-hand side
-    rhs_evaluations: int = 0
-
-    def column(self, name: str) -> np.ndarray:
-        return self.values[:, self.names.index(name)]
 
 
 def _split(ref: str, what: str):

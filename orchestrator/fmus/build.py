@@ -30,10 +30,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
-from . import PROJECT_VERSION
-from .atomic import atomic_path
+from .. import PROJECT_VERSION
+from ..common.atomic import atomic_path
 
-SRC = Path(__file__).resolve().parent.parent / "src"
+SRC = Path(__file__).resolve().parents[2] / "src"
 _BUNDLED = {"auvsync_core": "core", "fmu_support": "support"}
 
 

@@ -38,7 +38,7 @@ import sys
 import threading
 import time
 
-from . import tempdirs
+from ..common import tempdirs
 
 
 class FmuTimeout(BaseException):

@@ -1,0 +1,199 @@
+"""The wired system of a scenario: which FMU instances, with which parameters, connected how.
+
+:func:`system` turns a scenario into data a master runs (and an SSP/OSP file
+describes): :class:`Instance` (an FMU file and its parameter values),
+:class:`Connection` (``source_instance.output -> target_instance.input``),
+fixed input values and time signals.  :func:`fmu_paths` finds (and builds
+when missing or stale) the FMU files a scenario needs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from auvsync_core.network import ESTIMATORS, LOSS_MODELS, MACS, NetworkConfig
+from controller_fmu.path_parameters import parameters_from_path
+from sync_fmu.slave import link_capacity
+
+from ..scenario import formation_offsets, is_networked
+from . import build, sea
+
+STATE = ("x", "y", "psi", "u", "v", "r")
+
+
+
+COMMANDS = ("F", "Gamma", "F_dot", "Gamma_dot")
+
+
+
+def _fmu_specs(n_vehicles: int | None) -> dict:
+    specs = dict(build.SPECS)
+    if n_vehicles is not None:
+        specs["sync"] = build.sync_spec(n_vehicles)
+    return specs
+
+
+
+def stale_fmus(fmu_dir: Path, n_vehicles: int | None = None) -> list:
+    """The specs of the FMUs a run needs that are missing in ``fmu_dir`` or were built from other sources."""
+    fmu_dir = Path(fmu_dir)
+    return [spec for spec in _fmu_specs(n_vehicles).values() if not build.is_current(spec, fmu_dir / f"{spec.model_identifier}.fmu")]
+
+
+
+def fmu_paths(fmu_dir: Path, n_vehicles: int | None = None) -> dict:
+    """Paths of the built FMUs in ``fmu_dir`` (and the sync FMU for a fleet).
+
+    An FMU that is missing, or was built from other sources than the current
+    ones, is built first (:func:`stale_fmus` tells which, for a caller that
+    says so beforehand).
+    """
+    fmu_dir = Path(fmu_dir)
+    for spec in stale_fmus(fmu_dir, n_vehicles):
+        build.build_fmu(spec, fmu_dir)
+    return {key: fmu_dir / f"{spec.model_identifier}.fmu" for key, spec in _fmu_specs(n_vehicles).items()}
+
+
+
+def controller_parameters(scenario, spec) -> dict:
+    values = sea.controller_parameters(scenario, spec)
+    values.update({k: getattr(scenario.gains, k) for k in ("k0", "k1", "k2", "k3", "k4")})
+    values.update(parameters_from_path(spec.path))
+    values["lambda0"] = spec.lambda0
+    values["s0"] = 0.0
+    values["xi0"] = spec.xi0
+    values["speed_mode"] = 1 if scenario.speed_reference == "total" else 0
+    return values
+
+
+
+def sync_parameters(scenario) -> dict:
+    """The sync FMU's parameters: bands, normalisation lengths, the edge list and the network."""
+    n = len(scenario.vehicles)
+    values = {}
+    for i, (spec, band) in enumerate(zip(scenario.vehicles, scenario.sync.bands), start=1):
+        values.update({f"rho_{i}": spec.rho, f"u_min_{i}": band.u_min, f"u_max_{i}": band.u_max})
+    values.update(fmu_parameters(scenario.network, n, link_capacity(n)))
+    return values
+
+
+
+def vehicle_parameters(scenario, spec) -> dict:
+    values = sea.vehicle_parameters(scenario, spec)
+    values.update(x0=spec.x0, y0=spec.y0, psi0=spec.psi0, u0=spec.u0, v0=spec.v0, r0=spec.r0)
+    return values
+
+
+
+SYNC = "sync"
+
+
+
+def system(scenario, fmus: dict):
+    """Instances, connections, fixed inputs and time signals of the wired system.
+
+    Per vehicle: a controller ``<name>_ctrl`` and a vehicle ``<name>``.  A
+    fleet adds one sync instance ``sync``: controller i's xi, xi_dot,
+    path_ratio, path_ratio_dot feed its inputs xi_i, ...; its u_d_i and
+    u_d_dot_i feed controller i; the formation offsets are signals of time.
+    Without a sync block each controller gets its constant u_d.
+    """
+    instances, connections, fixed, signals = [], [], {}, []
+    for i, spec in enumerate(scenario.vehicles, start=1):
+        veh, ctrl = spec.name, f"{spec.name}_ctrl"
+        instances.append(Instance(ctrl, fmus["controller"], controller_parameters(scenario, spec)))
+        instances.append(Instance(veh, fmus["vehicle"], vehicle_parameters(scenario, spec)))
+        connections += [Connection(f"{veh}.{name}", f"{ctrl}.{name}") for name in STATE]
+        connections += [Connection(f"{ctrl}.{name}", f"{veh}.{name}") for name in COMMANDS]
+        connections += [Connection(f"{veh}.{a}", f"{ctrl}.{b}") for a, b in sea.CONNECTIONS]
+        fixed.update({f"{veh}.{name}": value for name, value in sea.FIXED_VEHICLE_INPUTS.items()})
+        if scenario.fleet:
+            connections += [
+                Connection(f"{ctrl}.xi", f"{SYNC}.xi_{i}"),
+                Connection(f"{ctrl}.xi_dot", f"{SYNC}.xi_dot_{i}"),
+                Connection(f"{ctrl}.path_ratio", f"{SYNC}.ratio_{i}"),
+                Connection(f"{ctrl}.path_ratio_dot", f"{SYNC}.ratio_dot_{i}"),
+                Connection(f"{veh}.x", f"{SYNC}.x_{i}"),
+                Connection(f"{veh}.y", f"{SYNC}.y_{i}"),
+                Connection(f"{SYNC}.u_d_{i}", f"{ctrl}.u_d"),
+                Connection(f"{SYNC}.u_d_dot_{i}", f"{ctrl}.u_d_dot"),
+            ]
+        else:
+            fixed[f"{ctrl}.u_d"] = spec.u_d
+            fixed[f"{ctrl}.u_d_dot"] = 0.0
+    if scenario.fleet:
+        n = len(scenario.vehicles)
+        instances.append(Instance(SYNC, fmus["sync"], sync_parameters(scenario)))
+        refs = [f"{SYNC}.offset_{i}" for i in range(1, n + 1)] + [f"{SYNC}.offset_dot_{i}" for i in range(1, n + 1)]
+        signals.append((refs, formation_offsets(scenario)))
+    return instances, connections, fixed, signals
+
+
+
+def with_event_log(instances, scenario, event_log) -> list:
+    """The instances of :func:`system`, the sync FMU of a networked fleet told to write its packet events to ``event_log``."""
+    if event_log is None or not is_networked(scenario):
+        return list(instances)
+    return [Instance(i.name, i.fmu, {**i.parameters, "event_log": str(event_log)}) if i.name == SYNC else i for i in instances]
+
+
+def fmu_parameters(config: NetworkConfig, n: int, capacity: int) -> dict:
+    """The sync FMU's parameter values for this network (see :mod:`sync_fmu.slave`)."""
+    if len(config.links) > capacity:
+        raise ValueError(f"network: {len(config.links)} links (with their windows) exceed the sync FMU's edge list of {capacity} entries")
+    values = {
+        "mac": MACS.index(config.mac),
+        "period": config.period,
+        "slot": config.slot,
+        "guard": config.guard,
+        "payload_bytes": config.payload_bytes,
+        "bit_rate": config.bit_rate,
+        "bits": config.bits,
+        "xi_range": config.xi_range,
+        "xi_dot_range": config.xi_dot_range,
+        "sound_speed": config.sound_speed,
+        "extra_delay": config.extra_delay,
+        "loss_model": LOSS_MODELS.index(config.loss.model),
+        "loss_p": config.loss.p,
+        "loss_p_gb": config.loss.p_gb,
+        "loss_p_bg": config.loss.p_bg,
+        "loss_good": config.loss.loss_good,
+        "loss_bad": config.loss.loss_bad,
+        "loss_range_max": config.loss.range_max,
+        "loss_p_at_range_max": config.loss.p_at_range_max,
+        "seed": config.seed,
+        "estimator": ESTIMATORS.index(config.estimator),
+        "trigger": 0 if config.trigger is None else 1,
+        "topology_period": config.topology_period,
+    }
+    if config.trigger is not None:
+        values.update(trigger_c0=config.trigger.c0, trigger_c1=config.trigger.c1, trigger_alpha=config.trigger.alpha)
+    for i in range(1, n + 1):
+        values[f"phase_{i}"] = config.phases[i - 1] if config.phases is not None else -1.0
+    for k in range(1, capacity + 1):
+        if k <= len(config.links):
+            lk = config.links[k - 1]
+            values.update({f"link_{k}_i": lk.i + 1, f"link_{k}_j": lk.j + 1, f"link_{k}_w": lk.w,
+                           f"link_{k}_t_on": lk.t_on, f"link_{k}_t_off": lk.t_off})
+        else:
+            values.update({f"link_{k}_i": 0, f"link_{k}_j": 0})
+    return values
+
+
+@dataclass(frozen=True)
+class Instance:
+    """One FMU instance of the system."""
+
+    name: str
+    fmu: Path
+    parameters: dict = field(default_factory=dict)
+
+
+
+@dataclass(frozen=True)
+class Connection:
+    """``source`` output feeds ``target`` input, both as ``instance.variable``."""
+
+    source: str
+    target: str
