@@ -336,22 +336,22 @@ def test_failure_before_any_row_still_writes_a_summary(fmu_dir, tmp_path):
     for f in fmu_dir.iterdir():
         (broken / f.name).write_bytes(f.read_bytes())
     scenario = load_scenario("line")
-    from orchestrator import run
+    from orchestrator.fmus import system
 
-    real = run.vehicle_parameters
+    real = system.vehicle_parameters
 
     def bad(scenario, spec):
         values = real(scenario, spec)
         values["max_substep"] = -1.0  # the vehicle refuses it when initialising
         return values
 
-    run.vehicle_parameters = bad
+    system.vehicle_parameters = bad
     try:
         with pytest.raises(CoSimulationError, match="max_substep must be > 0") as info:
             run_scenario(scenario, RunSettings(stop_time=0.1), tmp_path / "out", broken)
         sim_fail = info.value
     finally:
-        run.vehicle_parameters = real
+        system.vehicle_parameters = real
     assert sim_fail.partial is None and sim_fail.instance == "auv1"
     summary = _summary(tmp_path / "out")
     assert summary["status"] == "failed" and summary["rows"] == 0 and summary["time_reached"] is None
