@@ -1,13 +1,14 @@
 # make demo : set everything up and run the default scenario
 # make test : set everything up and run the whole test suite
 # make test-portable : the golden and exactness tests again, with other CPU variants of libm, numpy SIMD and BLAS
+# make house : module and function sizes, the import graph, and the breaches of the house rules (issue 17; fails on one)
 # make mutation : mutation score of the fast unit tests (mutmut; long, CPU heavy; not part of make test)
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: venv fmus demo test test-portable seams-long lint bench mutation clean system-deps
+.PHONY: venv fmus demo test test-portable seams-long lint house bench mutation clean system-deps
 
 venv: $(STAMP)
 
@@ -43,6 +44,10 @@ seams-long: system-deps fmus
 
 lint: venv
 	$(BIN)/ruff check src orchestrator tests benchmarks
+
+# the rules (sizes, floors of imports, package docstrings, pyproject's packages) are the table at the top of tests/house.py
+house: venv
+	$(BIN)/python tests/house.py
 
 bench: fmus
 	$(BIN)/python benchmarks/bench.py
