@@ -257,7 +257,7 @@ def _resolve(node: ast.Import | ast.ImportFrom, package: str, known: set[str]) -
         return targets, unresolved
     if node.level:
         base = package.split(".") if package else []
-        if node.level - 1 > len(base) or (node.level - 1 == len(base) and not node.module):
+        if node.level - 1 >= len(base):  # beyond the top-level package
             return [], ["." * node.level + (node.module or "")]
         base = base[: len(base) - (node.level - 1)]
         module = ".".join([*base, *(node.module.split(".") if node.module else [])])
@@ -472,7 +472,7 @@ def render(report: Report) -> str:
     floors = floor_table()
     out.append("\nImports between packages (floor: package -> floor: package, import statements):")
     for (a, b), n in report.package_graph().items():
-        out.append(f"  {floors.get(a, ('?',))[0]}: {a} -> {floors.get(b, ('?',))[0]}: {b}  ({n})")
+        out.append(f"  {floor_of(a, floors)[0]}: {a} -> {floor_of(b, floors)[0]}: {b}  ({n})")
     counts = report.kinds()
     if not report.breaches:
         out.append("\nNo breach.")

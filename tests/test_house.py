@@ -201,10 +201,12 @@ def test_a_folder_of_modules_without_init_and_a_stale_pyproject_entry_are_found(
     assert "orchestrator/gone/__init__.py does not exist" in [b for b in report.breaches if b.kind == "pyproject"][0].message
 
 
-def test_an_import_of_a_module_that_is_not_there_is_found(tmp_path):
-    report = measure(house(tmp_path, {"orchestrator/run.py": "def run():\n    from .cosim.gone import x\n    return x\n"}))
+@pytest.mark.parametrize("statement, named", [("from .cosim.gone import x", "orchestrator.cosim.gone"), ("from ..x import y", "..x"),
+                                             ("import orchestrator.cosim.gone", "orchestrator.cosim.gone")])
+def test_an_import_of_a_module_that_is_not_there_is_found(tmp_path, statement, named):
+    report = measure(house(tmp_path, {"orchestrator/run.py": f"def run():\n    {statement}\n"}))
     assert kinds(report) == {"unresolved": 1}
-    assert report.breaches[0].message == "orchestrator.run imports orchestrator.cosim.gone, which is no module here (function run)"
+    assert report.breaches[0].message == f"orchestrator.run imports {named}, which is no module here (function run)"
 
 
 @pytest.mark.parametrize("broken", [False, True])
