@@ -1,4 +1,4 @@
-"""Command-line interface: parses arguments and delegates.
+"""Command-line interface: parses arguments and delegates to one handler per subcommand.
 
     auvsync build [--out DIR] [--vehicles N ...] [--python PATH|none]
     auvsync validate [DIR]
@@ -18,6 +18,11 @@
 Exit codes: 0 success, 1 a run or a validation found problems, 2 bad input
 (unknown scenario, invalid field, bad option), 130 / 143 a run stopped by
 SIGINT (Ctrl-C) / SIGTERM (results so far written).
+
+A subcommand is its entry in :func:`_parser` and its handler in
+:data:`HANDLERS` (parsed arguments -> exit code); the handlers are
+:mod:`orchestrator.commands`' and, for ``campaign``,
+:mod:`orchestrator.campaign.commands`'.
 """
 
 from __future__ import annotations
@@ -26,9 +31,8 @@ import argparse
 import sys
 from pathlib import Path
 
-DEFAULT_FMU_DIR = Path(__file__).resolve().parent.parent / "fmus"
-#: --fmu-timeout when not given [s]
-DEFAULT_FMU_TIMEOUT = 600.0
+from . import commands
+from .commands import DEFAULT_FMU_DIR, DEFAULT_FMU_TIMEOUT
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -128,276 +132,41 @@ def _progress_bar(quiet: bool):
     return ProgressBar(sys.stderr)
 
 
-def _build_missing_fmus(fmu_dir: Path, scenario) -> None:
-    """Build the FMUs the scenario needs that are missing or out of date, saying so first (it takes seconds)."""
-    from .fmus.build import build_fmu
-    from .fmus.system import stale_fmus
-
-    for spec in stale_fmus(fmu_dir, len(scenario.vehicles) if scenario.fleet else None):
-        print(f"auvsync: building {spec.model_identifier}.fmu into {fmu_dir} (missing or built from other sources) ...",
-              file=sys.stderr, flush=True)
-        build_fmu(spec, fmu_dir)
+def _run(args) -> int:
+    """``auvsync run``, its progress bars drawn by :class:`ProgressBar` (looked up here when the run starts)."""
+    return commands.run(args, _progress_bar)
 
 
-def _os_error(err: OSError) -> str:
-    """'<file>: <reason>' of a failed file operation (an output folder that is a file, no permission, disk full)."""
-    where = err.filename if err.filename is not None else "a file"
-    return f"{where}: {err.strerror or err}"
+def _campaign(args) -> int:
+    from .campaign.commands import main as campaign_main
+
+    return campaign_main(args)
 
 
-def _error(message: str) -> int:
-    print(f"auvsync: error: {message}", file=sys.stderr)
-    return 2
-
-
-def _stopped(err, status: str, headline: str, code: int, args, bar) -> int:
-    """Say how a run ended early and what it kept (the rows written, summary.json); returns the exit code."""
-    if bar is not None:
-        bar.close()
-    print(f"auvsync: {headline}", file=sys.stderr)
-    if err.partial is not None and len(err.partial.time) and not args.no_results_csv:
-        from .results.store import results_path
-
-        print(f"auvsync: results up to t = {err.partial.time[-1]:g} s written to {results_path(args.out)}", file=sys.stderr)
-    print(f"auvsync: summary (status: {status}) written to {args.out / 'summary.json'}", file=sys.stderr)
-    return code
-
-
-def refused_run_options(args) -> str | None:
-    """Why the options given to ``auvsync run`` cannot all be honoured (None when they can): one line naming the option.
-
-    The rule: an option is honoured or refused, never ignored.  ``args`` holds
-    None for an option that was not given.
-    """
-    if args.engine == "reference":
-        why = "the reference engine integrates the closed loop as one ODE in this process, without FMUs"
-        for flag, given in (("--master", args.master is not None), ("--jobs", args.jobs is not None and args.jobs != 1),
-                            ("--fmu-timeout", args.fmu_timeout is not None), ("--fmus", args.fmus is not None)):
-            if given:
-                return f"{flag} is for --engine cosim: {why}"
-    if args.jobs is not None and args.jobs != 1 and (args.master or "gauss-seidel") != "gauss-seidel":
-        return f"--jobs runs the gauss-seidel master only, not --master {args.master}"
-    if args.no_results_csv and args.format is not None:  # (--plot draws the recorded rows, kept in memory)
-        return "--format needs the results file, which --no-results-csv leaves out"
-    return None
+#: the handler of each subcommand: its parsed arguments -> the exit code
+HANDLERS = {
+    "build": commands.build,
+    "validate": commands.validate,
+    "campaign": _campaign,
+    "check": commands.check,
+    "scenarios": commands.scenarios,
+    "export-ssp": commands.export,
+    "export-osp": commands.export,
+    "run": _run,
+}
 
 
 def main(argv=None) -> int:
+    """``auvsync`` with the arguments ``argv`` (default: the command line's); returns the exit code."""
     parser = _parser()
     try:
         args = parser.parse_args(argv)
     except SystemExit as exit_:
         return int(exit_.code or 0)
-
-    if args.command == "build":
-        from .fmus.build import BuildError, build_all, shim_python
-
-        bad = [n for n in args.vehicles if n < 2]
-        if bad:
-            return _error(f"--vehicles: a fleet needs at least 2 vehicles, got {bad}")
-        try:
-            recorded = shim_python(args.python)
-        except BuildError as err:
-            return _error(str(err))
-        try:
-            for path in build_all(args.out, args.vehicles, recorded):
-                print(path)
-        except BuildError as err:
-            print(f"auvsync: {err}", file=sys.stderr)
-            return 1
-        except OSError as err:
-            return _error(_os_error(err))
-        return 0
-
-    if args.command == "validate":
-        from .fmus.validate import validate_dir
-
-        if not args.dir.is_dir():
-            return _error(f"{args.dir} is not a folder")
-        report = validate_dir(args.dir)
-        if not report:
-            return _error(f"no .fmu files in {args.dir}")
-        bad = 0
-        for fmu, problems in report.items():
-            print(f"{fmu}: {'no problems' if not problems else f'{len(problems)} problem(s)'}")
-            for problem in problems:
-                print(f"  - {problem}")
-            bad += len(problems)
-        return 0 if bad == 0 else 1
-
-    if args.command == "campaign":
-        from .campaign.commands import main as campaign_main
-
-        return campaign_main(args)
-
-    if args.command == "check":
-        from .scenario import ScenarioError, load_scenario
-
-        try:
-            scenario = load_scenario(args.scenario)
-        except ScenarioError as err:
-            return _error(str(err))
-        from .scenario.preflight import analyse, report_lines
-
-        kind = f"a fleet of {len(scenario.vehicles)} vehicles" if scenario.fleet else f"{len(scenario.vehicles)} vehicle(s) without synchronisation"
-        print(f"{scenario.source}: valid; {kind}, {scenario.experiment.stop_time:g} s in steps of {scenario.experiment.step_size:g} s")
-        findings = analyse(scenario)
-        print("\n".join(report_lines(findings)))
-        return 1 if args.strict and any(f.severity == "warning" for f in findings) else 0
-
-    if args.command == "scenarios":
-        from .scenario import builtin_names, load_scenario
-
-        for name in builtin_names():
-            print(f"{name}: {load_scenario(name).description}")
-        return 0
-
-    if args.command in ("export-ssp", "export-osp"):
-        from .fmus.build import BuildError
-        from .fmus.export import ExportError, export_osp, export_ssp
-        from .scenario import ScenarioError, load_scenario
-
-        try:
-            scenario = load_scenario(args.scenario)
-            _build_missing_fmus(args.fmus, scenario)
-            path = (export_ssp if args.command == "export-ssp" else export_osp)(scenario, args.out, args.fmus)
-        except (ScenarioError, ExportError) as err:
-            return _error(str(err))
-        except BuildError as err:
-            print(f"auvsync: {err}", file=sys.stderr)
-            return 1
-        except OSError as err:
-            return _error(_os_error(err))
-        print(path)
-        return 0
-
-    if args.command == "run":
-        from .common.errors import RunInterrupted
-        from .cosim.master import CoSimulationError, SystemError_
-        from .fmus.build import BuildError
-        from .run import RunSettings, run_scenario
-        from .scenario import ScenarioError, load_scenario
-
-        for flag, value in (("--stop-time", args.stop_time), ("--step", args.step), ("--output-interval", args.output_interval)):
-            if value is not None and not (value > 0 and value < float("inf")):
-                return _error(f"{flag} must be a positive finite number, got {value}")
-        if args.fmu_timeout is not None and not (args.fmu_timeout >= 0 and args.fmu_timeout < float("inf")):
-            return _error(f"--fmu-timeout must be a finite number of seconds >= 0 (0: no watchdog), got {args.fmu_timeout}")
-        refused = refused_run_options(args)
-        if refused:
-            return _error(refused)
-        fmu_timeout = DEFAULT_FMU_TIMEOUT if args.fmu_timeout is None else args.fmu_timeout
-        args.fmus = DEFAULT_FMU_DIR if args.fmus is None else args.fmus
-        try:
-            scenario = load_scenario(args.scenario)
-        except ScenarioError as err:
-            return _error(str(err))
-        for flag, folder in (("--out", args.out), ("--fmus", args.fmus)):
-            if folder.exists() and not folder.is_dir():
-                return _error(f"{flag} {folder}: not a folder")
-        try:  # before the run, so that its results have somewhere to go
-            args.out.mkdir(parents=True, exist_ok=True)
-        except OSError as err:
-            return _error(f"--out {args.out}: the folder cannot be created ({err.strerror or err})")
-        settings = RunSettings(args.engine, args.master, args.stop_time, args.step,
-                               fmu_timeout=(fmu_timeout or None) if args.engine == "cosim" else None,
-                               output_interval=args.output_interval, format=args.format or "parquet", jobs=1 if args.jobs is None else args.jobs)
-        from .scenario.preflight import analyse, report_lines
-
-        findings = analyse(scenario, args.stop_time)
-        print("\n".join(report_lines(findings)), flush=True)
-        bar = _progress_bar(args.quiet)
-        try:
-            if args.engine == "cosim":
-                _build_missing_fmus(args.fmus, scenario)
-            results, summary = run_scenario(scenario, settings, args.out, args.fmus, progress=bar, results_csv=not args.no_results_csv,
-                                            preflight=findings)
-        except (SystemError_, ValueError) as err:
-            return _error(str(err))
-        except CoSimulationError as err:
-            return _stopped(err, "failed", f"run failed: {err}", 1, args, bar)
-        except BuildError as err:
-            if bar is not None:
-                bar.close()
-            print(f"auvsync: {err}", file=sys.stderr)
-            return 1
-        except OSError as err:  # writing the results or building an FMU (disk full, permissions)
-            if bar is not None:
-                bar.close()
-            print(f"auvsync: run failed: {_os_error(err)}", file=sys.stderr)
-            return 1
-        except KeyboardInterrupt:  # before the run took over the signals (building, loading FMUs)
-            if bar is not None:
-                bar.close()
-            print("auvsync: interrupted (SIGINT) before the run started; no results written", file=sys.stderr)
-            return 130
-        except RunInterrupted as err:
-            return _stopped(err, "interrupted", f"run {err}", err.exit_code, args, bar)
-        if bar is not None:
-            bar.close()
-        final = summary["final"]
-        print(
-            f"{scenario.name} [{summary['engine']}"
-            + (f", {summary['master']}" if summary["master"] else "")
-            + f"]: t = {summary['stop_time']:g} s, wall {summary['wall_time_s']:.2f} s; "
-            f"final |y_e| {final['cross_track_abs_max']:.2e} m, |s_e| {final['along_track_abs_max']:.2e} m, "
-            f"|psi_e| {final['heading_error_abs_max']:.2e} rad; u = {', '.join(f'{x:.4f}' for x in final['u'])} m/s"
-        )
-        if "sync_error_abs_max" in final:
-            print(f"final synchronisation error {final['sync_error_abs_max']:.2e} (normalised units); u_d = "
-                  + ", ".join(f"{x:.4f}" for x in final["u_d"]) + " m/s")
-        if "consensus" in summary:
-            c = summary["consensus"]
-            print(f"graph: lambda_2 {c['lambda_2']:.3g}, lambda_max {c['lambda_max']:.3g}; linearised gain k {c['gain']:.3g} 1/s; "
-                  f"linear-consensus bounds: delay tau* = {c['delay_max_s']:.3g} s, sampling T* = {c['sampling_max_s']:.3g} s")
-        if "network" in summary:
-            net = summary["network"]
-            ratio = "n/a" if net["delivery_ratio"] is None else f"{net['delivery_ratio']:.3f}"
-            settled = "not settled" if final["sync_settling_time_s"] is None else f"settled at {final['sync_settling_time_s']:g} s"
-            print(f"network ({net['mac']}): {net['transmissions_total']} broadcasts, delivery ratio {ratio}, "
-                  f"age of information mean {net['age_mean_s']:.3g} s, max {net['age_max_s']:.3g} s; "
-                  f"sync error tail RMS {final['sync_error_rms_tail']:.2e}, {settled}")
-        for ph in summary.get("phases", []):
-            print(f"  formation phase {ph['t_start']:g}-{ph['t_end']:g} s: error {ph['formation_error_abs_max']:.2e} m")
-        if "min_separation_m" in final:
-            print(f"closest approach {final['min_separation_m']:.3f} m ({' and '.join(final['min_separation_pair'])}, "
-                  f"t = {final['min_separation_time_s']:g} s)")
-        for warning in summary.get("warnings", []):
-            if not warning.startswith("preflight"):  # those were printed before the run
-                print(f"auvsync: warning: {warning}", file=sys.stderr)
-        n_pre = sum(f.severity == "warning" for f in findings)
-        if n_pre:
-            print(f"auvsync: warning: the pre-flight analysis found {n_pre} warning(s) before this run (printed above; "
-                  "summary.json: preflight)", file=sys.stderr)
-        print(f"results: {'' if args.no_results_csv else str(results.path) + ', '}{args.out / 'summary.json'}")
-        if args.plot:
-            _plot(args, scenario, settings, results)
-        return 0
-    return _error(f"unknown command {args.command}")  # pragma: no cover
-
-
-def _plot(args, scenario, settings, results) -> None:
-    """``run --plot``: the figures, with (over an acoustic network) one more run of the fleet over an ideal network."""
-    from .common.errors import RunInterrupted
-    from .cosim.master import CoSimulationError
-    from .results.figures.fleet import plot_run
-    from .run import ideal_network_run
-    from .scenario import is_networked
-
-    ideal = None
-    if is_networked(scenario):
-        if not args.quiet:
-            print("auvsync: network_sync.png: the same fleet over an ideal network, for comparison (one more run)", file=sys.stderr)
-        bar = _progress_bar(args.quiet)
-        try:
-            ideal = ideal_network_run(scenario, settings, args.fmus, progress=bar)
-        except (CoSimulationError, RunInterrupted) as err:
-            print(f"auvsync: warning: network_sync.png without the ideal network: its run stopped ({err})", file=sys.stderr)
-        finally:
-            if bar is not None:
-                bar.close()
-    for path in plot_run(results, scenario, args.out, ideal=ideal):
-        print(f"figure: {path}")
+    handler = HANDLERS.get(args.command)
+    if handler is None:  # pragma: no cover
+        return commands.error(f"unknown command {args.command}")
+    return handler(args)
 
 
 def entry() -> None:
@@ -409,7 +178,7 @@ def entry() -> None:
     was written (2 of 30 case1 runs here).  Everything the command writes is
     closed by the time :func:`main` returns, so the process ends there with
     its exit code, once the run's extracted FMUs are removed
-    (:func:`orchestrator.tempdirs.leave`).
+    (:func:`orchestrator.common.tempdirs.leave`).
     """
     from .common.tempdirs import leave
 
