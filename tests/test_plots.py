@@ -1,4 +1,4 @@
-"""The figures as a reader sees them (orchestrator.results.figures.fleet, orchestrator.results.figures.network, sea.draw_current).
+"""The figures as a reader sees them (orchestrator.results.figures.fleet, orchestrator.results.figures.network, orchestrator.results.figures.sea).
 
 Each test looks at the artists of the figures, not at the files: what is
 drawn, where, on top of what, and under which title.
@@ -20,7 +20,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 
 from auvsync_core.network import Loss, Network  # noqa: E402
 from orchestrator.cli import main  # noqa: E402
-from orchestrator.results import sea  # noqa: E402
+from orchestrator.results.figures import sea  # noqa: E402
 from orchestrator.results.figures.fleet import PATH_Z, SETTLED, TRACK_Z, WHOLE_GID, ZOOM_GID, figures, transient_end  # noqa: E402
 from orchestrator.results.figures.network import MAX_LINK_ROWS, OUTCOME_GID, OUTCOMES, SENT_GID, timeline_figure
 from orchestrator.results.store import RunView  # noqa: E402

@@ -144,6 +144,19 @@ def test_memory_sink_and_run_view(fmu_dir, in_memory, tmp_path):
         load_results(tmp_path / "empty")
 
 
+def test_the_load_api_is_the_packages_as_the_readme_and_run_help_say(fmu_dir, in_memory, tmp_path):
+    import orchestrator.results as api
+    from orchestrator.results import store
+
+    for name in ("load_results", "RunView", "ResultWriter", "MemorySink", "Tee", "Results"):
+        assert getattr(api, name) is getattr(store, name), name
+    with api.ResultWriter(tmp_path, "csv") as w:
+        run_cosim(load_scenario("circle"), fmu_dir, "gauss-seidel", 1.0, H, sink=w)
+    df = api.load_results(tmp_path, ["auv1.y"])
+    assert list(df.columns) == ["time", "auv1.y"] and len(df) == 101
+    assert np.array_equal(df["auv1.y"].to_numpy(), in_memory.column("auv1.y")[:101])
+
+
 def test_cli_output_interval_and_format(fmu_dir, tmp_path, capsys):
     out = tmp_path / "o"
     args = ["run", "circle", "--out", str(out), "--stop-time", "3", "--fmus", str(fmu_dir), "--quiet"]

@@ -431,7 +431,7 @@ def test_summary_and_trajectory_figure_show_the_sea(fmu_dir, tmp_path):
     import matplotlib.pyplot as plt
     from matplotlib.quiver import Quiver
 
-    from orchestrator.fmus import sea
+    from orchestrator.results.figures import sea
     from orchestrator.results.figures.fleet import plot_run
     from orchestrator.run import RunSettings, run_scenario
 

@@ -13,4 +13,10 @@ One module per concern:
 * :mod:`.commands`  the ``campaign`` subcommands of the CLI
 
 The format and use are documented in the README ("Campaigns: many runs on Dask").
+
+May import: every package of the orchestrator (rank 6, with the CLI).  It uses
+:mod:`orchestrator.common`, :mod:`orchestrator.scenario`, :mod:`orchestrator.fmus` and
+:mod:`orchestrator.cli` (:mod:`.child` runs ``auvsync run`` in its process); a run's results
+come back through its ``summary.json``, not through :mod:`orchestrator.results`.
+Nothing but the CLI imports this package.
 """

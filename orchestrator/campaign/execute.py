@@ -24,7 +24,7 @@ The child's ``TMPDIR`` is its scratch folder, removed when the run ends, so
 nothing it unpacks outlives it, whichever way it ends.
 
 Every record also keeps ``preflight``: the run's pre-flight findings
-(:mod:`orchestrator.preflight`) from its ``summary.json``, whatever its
+(:mod:`orchestrator.scenario.preflight`) from its ``summary.json``, whatever its
 status (None when the child wrote no summary).
 """
 

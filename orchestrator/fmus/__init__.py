@@ -1,9 +1,13 @@
 """The FMUs: build, validate, safe extraction, the wired system of a scenario, SSP/OSP export.
 
-* :mod:`.build`: the three FMUs built with pythonfmu from ``src/`` (and the loader shim);
+* :mod:`.build`: the FMUs built with pythonfmu from ``src/`` (and the loader shim), their
+  model descriptions finished, checks that a built FMU is current;
 * :mod:`.validate`, :mod:`.archive`: checks of an FMU file and its safe extraction;
 * :mod:`.system`, :mod:`.sea`: a scenario as FMU instances, parameters and connections;
 * :mod:`.export`: that system as an SSP or OSP file for other tools.
 
-May import: :mod:`orchestrator.common`, :mod:`orchestrator.scenario`.
+May import: :mod:`orchestrator` (its version), :mod:`orchestrator.common`,
+:mod:`orchestrator.scenario`; the FMUs' own sources (:mod:`auvsync_core`, :mod:`fmu_support`,
+:mod:`controller_fmu`, :mod:`sync_fmu`) and fmpy.  Never results, the co-simulation, the CLI
+or campaigns.
 """

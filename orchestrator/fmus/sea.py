@@ -13,7 +13,7 @@ What :func:`orchestrator.fmus.system.system` adds for the current and the actuat
 * the vehicle's own inputs ``current_x``, ``current_y`` fixed at 0 (the model
   is in the vehicle's parameters; another tool may drive these inputs).
 
-The figures of a run about the sea are :mod:`orchestrator.results.sea`'s.
+The sea in a run's summary is :mod:`orchestrator.results.sea`'s, in its figures :mod:`orchestrator.results.figures.sea`'s.
 """
 
 from __future__ import annotations

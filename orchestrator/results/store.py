@@ -16,7 +16,7 @@ and because every batch is a closed, self-contained file a run that is
 killed keeps every batch written before it - an HDF5 file being written
 when its process dies can be left unreadable as a whole.
 
-Writers are *sinks* of the master (:meth:`orchestrator.master.CoSimulation.run`):
+Writers are *sinks* of the master (:meth:`orchestrator.cosim.master.CoSimulation.run`):
 ``open(names, times)`` is called once before the first row and returns the
 step indices the sink wants (``None``: every one); ``write(k, t, row)`` is
 called for each of them with the row of recorded values at ``t = times[k]``
@@ -321,7 +321,7 @@ def load_results(out_dir, columns=None):
 
 
 class RunView:
-    """A run on disk seen like :class:`orchestrator.master.Results`: ``time``, ``names``, ``column(name)``.
+    """A run on disk seen like :class:`Results`: ``time``, ``names``, ``column(name)``.
 
     Columns are read when first asked for (Parquet) and kept, so plotting
     a large run holds only the columns drawn.

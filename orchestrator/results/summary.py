@@ -34,7 +34,8 @@ def desired_speeds(results: Results, scenario) -> np.ndarray:
 
 
 
-def _offsets_over_time(results: Results, scenario) -> np.ndarray:
+def offsets_over_time(results: Results, scenario) -> np.ndarray:
+    """The commanded along-path offsets o_i of the vehicles at every recorded time, shape (T, N)."""
     n = len(scenario.vehicles)
     f = formation_offsets(scenario)
     return np.array([f(float(t))[:n] for t in results.time])
@@ -45,7 +46,7 @@ def sync_errors(results: Results, scenario) -> np.ndarray:
     """max_ij |(s_hat_i - o_i) - (s_hat_j - o_j)| at every recorded time (virtual targets)."""
     n = len(scenario.vehicles)
     s_hat = np.column_stack([results.column(f"{SYNC}.s_hat_{i}") for i in range(1, n + 1)])
-    e = s_hat - _offsets_over_time(results, scenario)
+    e = s_hat - offsets_over_time(results, scenario)
     return e.max(axis=1) - e.min(axis=1)
 
 
@@ -63,7 +64,7 @@ def along_path_positions(results: Results, scenario) -> np.ndarray:
 def formation_errors(results: Results, scenario) -> np.ndarray:
     """Largest deviation of the along-path inter-vehicle offsets from the commanded ones [m], per time."""
     rho = np.array([v.rho for v in scenario.vehicles])
-    e = along_path_positions(results, scenario) - rho * _offsets_over_time(results, scenario)
+    e = along_path_positions(results, scenario) - rho * offsets_over_time(results, scenario)
     return e.max(axis=1) - e.min(axis=1)
 
 
@@ -112,7 +113,7 @@ def summary_steps(scenario, times) -> np.ndarray:
 def summarise(results: Results, scenario, settings, stop_time, step_size, master, series=None, preflight=()) -> dict:
     """The summary of a run: final values and phases from ``results`` (its last row is the stop time);
     figures over time from ``series``, the recorded rows (``results`` itself when None); ``preflight``:
-    the findings of :func:`orchestrator.preflight.analyse`."""
+    the findings of :func:`orchestrator.scenario.preflight.analyse`."""
     series = results if series is None else series
     last = -1
     names = [v.name for v in scenario.vehicles]
@@ -171,15 +172,19 @@ def summarise(results: Results, scenario, settings, stop_time, step_size, master
         summary["fmu_step_time_s"] = getattr(results, "fmu_time_s", None)
     else:
         summary["rhs_evaluations"] = getattr(results, "rhs_evaluations", None)
-    _add_preflight(summary, preflight)
+    add_preflight(summary, preflight)
     return summary
 
 
 
-def _add_preflight(summary: dict, findings) -> None:
+def add_preflight(summary: dict, findings) -> None:
     """``preflight``: every finding; its warnings go first into ``warnings`` too."""
     summary["preflight"] = [f.as_dict() for f in findings]
     summary["warnings"] = _preflight.warnings(findings) + summary.get("warnings", [])
+
+
+#: the name :mod:`orchestrator.run` imports until the merge of the re-housing points it at :func:`add_preflight`
+_add_preflight = add_preflight
 
 
 
@@ -197,7 +202,7 @@ def _add_separation(summary: dict, results: Results, scenario) -> None:
 
 
 def write_results(results: Results, out_dir: Path) -> Path:
-    """All rows of in-memory Results as ``results.csv`` (run_scenario streams instead: orchestrator.results)."""
+    """All rows of in-memory Results as ``results.csv`` (run_scenario streams instead: :mod:`orchestrator.results.store`)."""
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / "results.csv"
     data = np.column_stack([results.time, results.values])

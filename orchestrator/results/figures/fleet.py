@@ -8,7 +8,7 @@
 * ``tracking_errors.png`` along- and cross-track errors s_e, y_e (Fig. 8)
 * ``distances.png``      inter-vehicle distances (Fig. 8), the closest approach and
                          ``[sync] safety_distance``
-* ``network_*.png``      over an acoustic network: see :mod:`orchestrator.network_plots`
+* ``network_*.png``      over an acoustic network: see :mod:`orchestrator.results.figures.network`
 
 Single-vehicle runs get the trajectory, speed and tracking-error figures.
 ``speeds.png``, ``distances.png`` and ``tracking_errors.png`` show the
@@ -27,8 +27,8 @@ from pathlib import Path
 import numpy as np
 
 from ...fmus.system import SYNC
-from .. import sea
-from ..summary import _offsets_over_time, desired_speeds
+from ..summary import desired_speeds, offsets_over_time
+from .sea import draw_current
 
 #: zorder of the vehicle tracks, and of the paths drawn over them
 TRACK_Z, PATH_Z = 2, 3
@@ -117,53 +117,14 @@ def figures(results, scenario, coordinate_unit: str = "", ideal=None, events=Non
 
     ``ideal``: the same fleet over an ideal network (overlaid on
     ``network_sync.png``; None: not drawn); ``events``: the packet log (None:
-    from ``results`` or its run folder, see :func:`orchestrator.network_plots.read_events`).
+    from ``results`` or its run folder, see :func:`orchestrator.results.figures.network.read_events`).
     """
     plt = _pyplot()
-    t = results.time
-    vehicles = scenario.vehicles
-    names = [v.name for v in vehicles]
     colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     t_focus = transient_end(results, scenario)
     yield "trajectories.png", _trajectories(plt, results, scenario, colours)
-
-    # --- speeds ------------------------------------------------------------
-    u_d = desired_speeds(results, scenario)
-    fig, axes = _with_zoom(plt, t, t_focus)
-    for ax in axes:
-        for k, n in enumerate(names):
-            c = colours[k % len(colours)]
-            ax.plot(t, results.column(f"{n}.u"), color=c, lw=1.3, label=f"u {n}")
-            ax.plot(t, u_d[:, k], color=c, lw=1.0, ls="--", label=f"u_d {n}")
-        _phase_lines(ax, scenario)
-        ax.set_xlabel("time [s]")
-        ax.grid(True, alpha=0.3)
-    axes[0].set_ylabel("speed [m/s]")
-    axes[-1].legend(fontsize=7, ncol=1 if len(names) <= 8 else 2, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
-    fig.suptitle(f"{scenario.name}: surge speeds u (solid) and desired speeds u_d (dashed)")
-    yield "speeds.png", fig
-
-    # --- tracking errors ---------------------------------------------------
-    fig, axes = plt.subplots(2, 2, figsize=(11, 6.5))
-    for row, (var, label) in enumerate((("s_e", "along-track s_e [m]"), ("y_e", "cross-track y_e [m]"))):
-        for k, n in enumerate(names):
-            c = colours[k % len(colours)]
-            err = results.column(f"{n}_ctrl.{var}")
-            axes[row, 0].plot(t, err, color=c, lw=1.2, label=n)
-            axes[row, 1].semilogy(t, np.abs(err) + 1e-16, color=c, lw=1.0)
-        axes[row, 0].set_xlim(t[0], t_focus)
-        axes[row, 0].set_ylabel(label)
-        axes[row, 1].set_ylabel(f"|{var}| [m]")
-    for ax in axes.ravel():
-        ax.grid(True, alpha=0.3)
-        _phase_lines(ax, scenario)
-    for ax in axes[1]:
-        ax.set_xlabel("time [s]")
-    axes[0, 0].set_title(f"first {t_focus - t[0]:.3g} s")
-    axes[0, 1].set_title("whole run, logarithmic")
-    axes[0, 0].legend(fontsize=8)
-    fig.suptitle(f"{scenario.name}: path-following errors in the Serret-Frenet frame")
-    yield "tracking_errors.png", fig
+    yield "speeds.png", _speeds(plt, results, scenario, colours, t_focus)
+    yield "tracking_errors.png", _tracking_errors(plt, results, scenario, colours, t_focus)
 
     if not scenario.fleet:
         return
@@ -208,7 +169,7 @@ def _trajectories(plt, results, scenario, colours):
             ax.annotate(f"{t[row]:.0f} s", (xs[0], ys[0]), fontsize=7, xytext=(3, 3), textcoords="offset points")
             instants.append(f"{t[row]:.0f}")
         legend += f"; grey: the fleet at {', '.join(instants)} s"
-    sea.draw_current(ax, results, scenario)
+    draw_current(ax, results, scenario)
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
@@ -218,22 +179,72 @@ def _trajectories(plt, results, scenario, colours):
     return fig
 
 
-def _fleet_figures(plt, results, scenario, colours, unit, t_focus):
+def _speeds(plt, results, scenario, colours, t_focus):
+    """The surge speeds u and the desired speeds u_d, the transient beside the whole run."""
     t = results.time
-    vehicles = scenario.vehicles
-    names = [v.name for v in vehicles]
-    n_v = len(vehicles)
-    s_hat = np.column_stack([results.column(f"{SYNC}.s_hat_{i}") for i in range(1, n_v + 1)])
-    offsets = _offsets_over_time(results, scenario)
+    names = [v.name for v in scenario.vehicles]
+    u_d = desired_speeds(results, scenario)
+    fig, axes = _with_zoom(plt, t, t_focus)
+    for ax in axes:
+        for k, n in enumerate(names):
+            c = colours[k % len(colours)]
+            ax.plot(t, results.column(f"{n}.u"), color=c, lw=1.3, label=f"u {n}")
+            ax.plot(t, u_d[:, k], color=c, lw=1.0, ls="--", label=f"u_d {n}")
+        _phase_lines(ax, scenario)
+        ax.set_xlabel("time [s]")
+        ax.grid(True, alpha=0.3)
+    axes[0].set_ylabel("speed [m/s]")
+    axes[-1].legend(fontsize=7, ncol=1 if len(names) <= 8 else 2, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+    fig.suptitle(f"{scenario.name}: surge speeds u (solid) and desired speeds u_d (dashed)")
+    return fig
 
-    # --- normalised coordinates --------------------------------------------
+
+def _tracking_errors(plt, results, scenario, colours, t_focus):
+    """The along- and cross-track errors s_e, y_e: the transient, and the whole run on a logarithmic scale."""
+    t = results.time
+    fig, axes = plt.subplots(2, 2, figsize=(11, 6.5))
+    for row, (var, label) in enumerate((("s_e", "along-track s_e [m]"), ("y_e", "cross-track y_e [m]"))):
+        for k, n in enumerate(v.name for v in scenario.vehicles):
+            c = colours[k % len(colours)]
+            err = results.column(f"{n}_ctrl.{var}")
+            axes[row, 0].plot(t, err, color=c, lw=1.2, label=n)
+            axes[row, 1].semilogy(t, np.abs(err) + 1e-16, color=c, lw=1.0)
+        axes[row, 0].set_xlim(t[0], t_focus)
+        axes[row, 0].set_ylabel(label)
+        axes[row, 1].set_ylabel(f"|{var}| [m]")
+    for ax in axes.ravel():
+        ax.grid(True, alpha=0.3)
+        _phase_lines(ax, scenario)
+    for ax in axes[1]:
+        ax.set_xlabel("time [s]")
+    axes[0, 0].set_title(f"first {t_focus - t[0]:.3g} s")
+    axes[0, 1].set_title("whole run, logarithmic")
+    axes[0, 0].legend(fontsize=8)
+    fig.suptitle(f"{scenario.name}: path-following errors in the Serret-Frenet frame")
+    return fig
+
+
+def _fleet_figures(plt, results, scenario, colours, unit, t_focus):
+    """Yield the figures of a fleet: its path coordinates, its pairwise synchronisation errors, its distances."""
+    n_v = len(scenario.vehicles)
+    s_hat = np.column_stack([results.column(f"{SYNC}.s_hat_{i}") for i in range(1, n_v + 1)])
+    e = s_hat - offsets_over_time(results, scenario)
+    pairs = list(itertools.combinations(range(n_v), 2))
+    show = pairs if len(pairs) <= 10 else pairs[:10]
+    yield "coordinates.png", _coordinates(plt, results, scenario, colours, unit, s_hat, e)
+    yield "sync_errors.png", _sync_errors(plt, results, scenario, colours, unit, e, show, len(pairs))
+    yield "distances.png", _distances(plt, results, scenario, colours, t_focus, show)
+
+
+def _coordinates(plt, results, scenario, colours, unit, s_hat, e):
+    """The normalised path coordinates s_hat of the virtual targets, and their spread about the fleet's mean."""
+    t = results.time
     fig, axes = plt.subplots(2, 1, figsize=(8, 6.5), sharex=True)
-    e_all = s_hat - offsets
-    mean = e_all.mean(axis=1)
-    for k, n in enumerate(names):
+    mean = e.mean(axis=1)
+    for k, n in enumerate(v.name for v in scenario.vehicles):
         c = colours[k % len(colours)]
         axes[0].plot(t, s_hat[:, k], color=c, lw=1.3, label=f"{n}")
-        axes[1].plot(t, e_all[:, k] - mean, color=c, lw=1.3, label=f"{n}")
+        axes[1].plot(t, e[:, k] - mean, color=c, lw=1.3, label=f"{n}")
     for ax in axes:
         _phase_lines(ax, scenario)
         ax.grid(True, alpha=0.3)
@@ -242,16 +253,17 @@ def _fleet_figures(plt, results, scenario, colours, unit, t_focus):
     axes[1].set_xlabel("time [s]")
     axes[0].set_title(f"{scenario.name}: normalised path coordinates of the virtual targets, and their spread")
     axes[0].legend(fontsize=8)
-    yield "coordinates.png", fig
+    return fig
 
-    # --- pairwise synchronisation errors -----------------------------------
-    rho = np.array([v.rho for v in vehicles])
+
+def _sync_errors(plt, results, scenario, colours, unit, e, show, n_pairs):
+    """The pairwise errors s_ij and u_ij of the pairs ``show`` (of ``n_pairs``), linear and logarithmic."""
+    t = results.time
+    names = [v.name for v in scenario.vehicles]
+    rho = np.array([v.rho for v in scenario.vehicles])
     ratio = np.column_stack([results.column(f"{n}_ctrl.path_ratio") for n in names])
     v_t = np.column_stack([results.column(f"{n}.v_t") for n in names])
     u_hat = v_t / (rho * ratio)  # normalised speed along the path
-    e = s_hat - offsets
-    pairs = list(itertools.combinations(range(n_v), 2))
-    show = pairs if len(pairs) <= 10 else pairs[:10]
     fig, axes = plt.subplots(2, 2, figsize=(11, 7), sharex=True)
     for k, (i, j) in enumerate(show):
         c = colours[k % len(colours)]
@@ -275,12 +287,16 @@ def _fleet_figures(plt, results, scenario, colours, unit, t_focus):
     axes[0, 0].legend(fontsize=7, ncol=2)
     axes[1, 0].legend(fontsize=7, ncol=2)
     fig.suptitle(f"{scenario.name}: normalised synchronisation errors"
-                 + (f" (first {len(show)} of {len(pairs)} pairs)" if len(show) < len(pairs) else ""))
-    yield "sync_errors.png", fig
+                 + (f" (first {len(show)} of {n_pairs} pairs)" if len(show) < n_pairs else ""))
+    return fig
 
-    # --- inter-vehicle distances -------------------------------------------
+
+def _distances(plt, results, scenario, colours, t_focus, show):
+    """The distances of the pairs ``show``, the closest approach and ``[sync] safety_distance``."""
     from ..separation import pairwise_distances
 
+    t = results.time
+    names = [v.name for v in scenario.vehicles]
     all_pairs, D = pairwise_distances(results, scenario)
     row, k_min = np.unravel_index(int(np.argmin(D)), D.shape)
     safety = scenario.sync.safety_distance
@@ -301,7 +317,7 @@ def _fleet_figures(plt, results, scenario, colours, unit, t_focus):
     axes[0].set_ylabel("distance [m]")
     axes[-1].legend(fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
     fig.suptitle(f"{scenario.name}: inter-vehicle distances" + (" (dotted: formation changes)" if scenario.sync.schedule else ""))
-    yield "distances.png", fig
+    return fig
 
 
 def plot_run(results, scenario, out_dir: Path, coordinate_unit: str = "", ideal=None, events=None) -> list:

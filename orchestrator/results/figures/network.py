@@ -123,7 +123,6 @@ def timeline_figure(plt, scenario, events, t_range):
 
     net = scenario.network
     names = [v.name for v in scenario.vehicles]
-    n = len(names)
     T = net.tx_duration
     logged = events is not None
     events = events or []
@@ -131,28 +130,14 @@ def timeline_figure(plt, scenario, events, t_range):
     outcomes = [ev for ev in events if ev[1] != "sent"]
     links = sorted({(lk.i, lk.j) for lk in net.links} | {(lk.j, lk.i) for lk in net.links} | {(s, r) for _, _, s, r, _ in outcomes})
     per_link = len(links) <= MAX_LINK_ROWS
-    if per_link:
-        rows, labels = {}, []
-        for s in range(n):
-            rows[s] = len(labels)
-            labels.append(f"{names[s]} sends")
-            for link in (lk for lk in links if lk[0] == s):
-                rows[link] = len(labels)
-                labels.append(f"  -> {names[link[1]]}")
-    else:
-        rows = {s: s for s in range(n)}
-        labels = [names[s] for s in range(n)]
+    rows, labels = _timeline_rows(names, links, per_link)
     height = min(1.8 + 0.26 * len(labels), 30.0)
     fig, ax = plt.subplots(figsize=(11, height))
 
     width = max(T, MIN_BAR * (t_range[1] - t_range[0]))  # a packet of a few ms stays visible
-
-    def bar(t0, row, lo=-0.32, hi=0.32):
-        return [(t0, row + lo), (t0 + width, row + lo), (t0 + width, row + hi), (t0, row + hi)]
-
     if sent:
         label = f"broadcast ({T:g} s on the air" + (f", drawn {width:.2g} s wide)" if width > T else ")")
-        bars = PolyCollection([bar(tt, rows[s]) for tt, s in sent], facecolors="0.55" if per_link else "none",
+        bars = PolyCollection([_bar(tt, rows[s], width) for tt, s in sent], facecolors="0.55" if per_link else "none",
                               edgecolors="0.25", linewidths=0.6, label=label, zorder=2)
         bars.set_gid(SENT_GID)
         ax.add_collection(bars)
@@ -160,49 +145,85 @@ def timeline_figure(plt, scenario, events, t_range):
     for _t, kind, _s, _r, _st in outcomes:
         counts[kind] = counts.get(kind, 0) + 1
     if per_link:
-        for kind, (marker, colour, label) in OUTCOMES.items():
-            pts = [(ta, rows[(s, r)]) for ta, kd, s, r, _st in outcomes if kd == kind]
-            if pts:
-                art = ax.scatter([p[0] for p in pts], [p[1] for p in pts], marker=marker, s=22, color=colour,
-                                 label=f"{label} ({len(pts)})", zorder=3, linewidths=1.0)
-                art.set_gid(OUTCOME_GID + kind)
-    else:  # each broadcast's bar split by what became of it at its receivers
-        by_packet = {}
-        for _ta, kind, s, _r, stamp in outcomes:
-            by_packet.setdefault((s, stamp), {}).setdefault(kind, 0)
-            by_packet[(s, stamp)][kind] += 1
-        parts = {kind: [] for kind in OUTCOMES}
-        for (s, stamp), got in by_packet.items():
-            total, lo = sum(got.values()), -0.32
-            for kind in OUTCOMES:
-                if got.get(kind):
-                    hi = lo + 0.64 * got[kind] / total
-                    parts[kind].append(bar(stamp, rows[s], lo, hi))
-                    lo = hi
-        for kind, (_marker, colour, label) in OUTCOMES.items():
-            if parts[kind]:
-                art = PolyCollection(parts[kind], facecolors=colour, edgecolors="none", zorder=1,
-                                     label=f"share {label} ({counts[kind]} receptions)")
-                art.set_gid(OUTCOME_GID + kind)
-                ax.add_collection(art)
+        _draw_outcomes(ax, outcomes, rows)
+    else:
+        _draw_outcome_shares(ax, outcomes, rows, width, counts)
     ax.set_ylim(len(labels) - 0.5, -0.5)
     step = max(1, int(np.ceil(len(labels) / 60)))  # at most about 60 labels
     ax.set_yticks(range(0, len(labels), step), labels[::step], fontsize=8 if len(labels) <= 40 else 6)
     ax.set_xlim(*t_range)
     ax.set_xlabel("t [s]")
     ax.grid(axis="x", alpha=0.3)
-    received = sum(counts.values())
-    lost = received - counts["delivered"]
-    reasons = ", ".join(f"{k.removeprefix('lost_').replace('_', '-')} {c}" for k, c in counts.items() if k != "delivered" and c)
-    tally = f"{len(sent)} broadcasts, {received} receptions: {counts['delivered']} delivered, {lost} lost" + (f" ({reasons})" if lost else "")
+    tally = _tally(len(sent), counts)
     if not events:
         tally = "no packet was sent" if logged else "no packet event log in this run"
         ax.text(0.5, 0.5, tally, transform=ax.transAxes, ha="center", va="center", color="0.4")
     layout = "" if per_link else f"\n{len(links)} links: one row per sender, each bar split by the outcomes at its receivers"
     ax.set_title(f"{scenario.name}: packets over the network\n{describe(scenario)}\n{tally}{layout}", fontsize=10)
     if per_link:
-        for s in range(1, n):
+        for s in range(1, len(names)):
             ax.axhline(rows[s] - 0.5, color="0.7", lw=0.6)
     if ax.get_legend_handles_labels()[0]:
         ax.legend(loc="upper left", bbox_to_anchor=(1.0, 1.0), fontsize=8, frameon=False)
     return fig
+
+
+def _timeline_rows(names, links, per_link):
+    """The timeline's rows: sender or (sender, receiver) -> row, and the rows' labels."""
+    if not per_link:
+        return {s: s for s in range(len(names))}, list(names)
+    rows, labels = {}, []
+    for s in range(len(names)):
+        rows[s] = len(labels)
+        labels.append(f"{names[s]} sends")
+        for link in (lk for lk in links if lk[0] == s):
+            rows[link] = len(labels)
+            labels.append(f"  -> {names[link[1]]}")
+    return rows, labels
+
+
+def _bar(t0, row, width, lo=-0.32, hi=0.32):
+    """The corners of a packet's bar (or of a share of it, from ``lo`` to ``hi`` about the row)."""
+    return [(t0, row + lo), (t0 + width, row + lo), (t0 + width, row + hi), (t0, row + hi)]
+
+
+def _draw_outcomes(ax, outcomes, rows):
+    """One row per link: a marker at each reception, by what became of the packet."""
+    for kind, (marker, colour, label) in OUTCOMES.items():
+        pts = [(ta, rows[(s, r)]) for ta, kd, s, r, _st in outcomes if kd == kind]
+        if pts:
+            art = ax.scatter([p[0] for p in pts], [p[1] for p in pts], marker=marker, s=22, color=colour,
+                             label=f"{label} ({len(pts)})", zorder=3, linewidths=1.0)
+            art.set_gid(OUTCOME_GID + kind)
+
+
+def _draw_outcome_shares(ax, outcomes, rows, width, counts):
+    """One row per sender: each broadcast's bar split by what became of it at its receivers."""
+    from matplotlib.collections import PolyCollection
+
+    by_packet = {}
+    for _ta, kind, s, _r, stamp in outcomes:
+        by_packet.setdefault((s, stamp), {}).setdefault(kind, 0)
+        by_packet[(s, stamp)][kind] += 1
+    parts = {kind: [] for kind in OUTCOMES}
+    for (s, stamp), got in by_packet.items():
+        total, lo = sum(got.values()), -0.32
+        for kind in OUTCOMES:
+            if got.get(kind):
+                hi = lo + 0.64 * got[kind] / total
+                parts[kind].append(_bar(stamp, rows[s], width, lo, hi))
+                lo = hi
+    for kind, (_marker, colour, label) in OUTCOMES.items():
+        if parts[kind]:
+            art = PolyCollection(parts[kind], facecolors=colour, edgecolors="none", zorder=1,
+                                 label=f"share {label} ({counts[kind]} receptions)")
+            art.set_gid(OUTCOME_GID + kind)
+            ax.add_collection(art)
+
+
+def _tally(n_sent, counts) -> str:
+    """'12 broadcasts, 36 receptions: 30 delivered, 6 lost (channel 4, collision 2)'."""
+    received = sum(counts.values())
+    lost = received - counts["delivered"]
+    reasons = ", ".join(f"{k.removeprefix('lost_').replace('_', '-')} {c}" for k, c in counts.items() if k != "delivered" and c)
+    return f"{n_sent} broadcasts, {received} receptions: {counts['delivered']} delivered, {lost} lost" + (f" ({reasons})" if lost else "")
