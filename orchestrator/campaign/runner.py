@@ -145,8 +145,7 @@ def run_campaign(plan, out_dir, fmu_dir, workers: int | None = None, scheduler: 
     ``dashboard_address``: where a LocalCluster's dashboard listens (None: none); ``security``: a
     ``distributed.Security`` for the connection to ``scheduler`` (None: Dask's configuration).
     """
-    import dask
-    from dask.distributed import Client, KilledWorker, LocalCluster, as_completed
+    from dask.distributed import Client
 
     events = events or Events()
     store = CampaignDir(out_dir)
@@ -161,23 +160,15 @@ def run_campaign(plan, out_dir, fmu_dir, workers: int | None = None, scheduler: 
         return outcome
     address = scheduler_address(scheduler)
     cluster = None
-    futures = []
     # a LocalCluster's runs share one scratch folder, removed at the end (with what a killed worker left there)
     scratch_root = None if address else tempfile.mkdtemp(prefix="auvsync-campaign-")
     try:
         if address:
             client = Client(address, timeout="30s", security=security)
         else:
-            n = workers or os.cpu_count() or 1
-            # without a dashboard the scheduler still starts its HTTP server (/info, /health...): no pages, a free loopback port
-            quiet = dashboard_address is None
-            with dask.config.set({"distributed.scheduler.http.routes": []} if quiet else {}):
-                cluster = LocalCluster(n_workers=min(n, len(pending)), threads_per_worker=1, processes=True, host=LOOPBACK,
-                                       dashboard_address=dashboard_address, worker_dashboard_address=None,
-                                       scheduler_kwargs={"dashboard": False, "dashboard_address": DASHBOARD} if quiet else None,
-                                       silence_logs=logging.ERROR)
+            cluster = _local_cluster(workers, len(pending), dashboard_address)
             client = Client(cluster)
-            if not quiet:
+            if dashboard_address is not None:
                 outcome.dashboard_listens = _listening(cluster.scheduler)
         try:
             outcome.dashboard = (client.dashboard_link or None) if address or outcome.dashboard_listens else None
@@ -185,31 +176,9 @@ def run_campaign(plan, out_dir, fmu_dir, workers: int | None = None, scheduler: 
             outcome.dashboard = None
         outcome.scheduler = client.scheduler.address
         events.started(outcome, len(pending))
-        tasks = {}
-        from .execute import execute_run
-
-        for run in pending:
-            task = dict(task_for(plan, run, fmu_dir, hashes), scratch_root=scratch_root)
-            fut = client.submit(execute_run, task, key=f"auvsync-{run.run_id}-{uuid.uuid4().hex[:8]}", pure=False, retries=0)
-            tasks[fut.key] = task
-            futures.append(fut)
+        futures, tasks = _submit(client, plan, pending, fmu_dir, hashes, scratch_root)
         try:
-            for fut in as_completed(futures):
-                task = tasks[fut.key]
-                if fut.status == "error":
-                    exc = fut.exception()
-                    if isinstance(exc, KilledWorker):
-                        record = _infrastructure_record(task, "lost", f"worker lost while running (Dask gave up): {exc}")
-                    else:
-                        record = _infrastructure_record(task, "error", f"{type(exc).__name__}: {exc}")
-                elif fut.status == "cancelled":
-                    continue
-                else:
-                    record = fut.result()
-                store.write_record(record)
-                outcome.ran += 1
-                outcome.counts[record["status"]] = outcome.counts.get(record["status"], 0) + 1
-                events.finished(record)
+            _record_as_they_finish(futures, tasks, store, outcome, events)
         except KeyboardInterrupt:
             outcome.interrupted = True
             client.cancel(futures)
@@ -222,3 +191,53 @@ def run_campaign(plan, out_dir, fmu_dir, workers: int | None = None, scheduler: 
             shutil.rmtree(scratch_root, ignore_errors=True)
         events.closed()
     return outcome
+
+
+def _local_cluster(workers: int | None, n_pending: int, dashboard_address: str | None):
+    """A LocalCluster of single-threaded worker processes on the loopback (at most one per pending run)."""
+    import dask
+    from dask.distributed import LocalCluster
+
+    n = workers or os.cpu_count() or 1
+    # without a dashboard the scheduler still starts its HTTP server (/info, /health...): no pages, a free loopback port
+    quiet = dashboard_address is None
+    with dask.config.set({"distributed.scheduler.http.routes": []} if quiet else {}):
+        return LocalCluster(n_workers=min(n, n_pending), threads_per_worker=1, processes=True, host=LOOPBACK,
+                            dashboard_address=dashboard_address, worker_dashboard_address=None,
+                            scheduler_kwargs={"dashboard": False, "dashboard_address": DASHBOARD} if quiet else None,
+                            silence_logs=logging.ERROR)
+
+
+def _submit(client, plan, pending, fmu_dir, hashes: dict, scratch_root) -> tuple:
+    """Submit one task per pending run; returns their futures, and each future's key -> its task."""
+    from .execute import execute_run
+
+    futures, tasks = [], {}
+    for run in pending:
+        task = dict(task_for(plan, run, fmu_dir, hashes), scratch_root=scratch_root)
+        fut = client.submit(execute_run, task, key=f"auvsync-{run.run_id}-{uuid.uuid4().hex[:8]}", pure=False, retries=0)
+        tasks[fut.key] = task
+        futures.append(fut)
+    return futures, tasks
+
+
+def _record_as_they_finish(futures, tasks: dict, store: CampaignDir, outcome: Outcome, events: Events) -> None:
+    """Write each run's record as its future finishes (a task that raised or lost its worker: an infrastructure record)."""
+    from dask.distributed import KilledWorker, as_completed
+
+    for fut in as_completed(futures):
+        task = tasks[fut.key]
+        if fut.status == "error":
+            exc = fut.exception()
+            if isinstance(exc, KilledWorker):
+                record = _infrastructure_record(task, "lost", f"worker lost while running (Dask gave up): {exc}")
+            else:
+                record = _infrastructure_record(task, "error", f"{type(exc).__name__}: {exc}")
+        elif fut.status == "cancelled":
+            continue
+        else:
+            record = fut.result()
+        store.write_record(record)
+        outcome.ran += 1
+        outcome.counts[record["status"]] = outcome.counts.get(record["status"], 0) + 1
+        events.finished(record)

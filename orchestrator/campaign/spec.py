@@ -200,6 +200,16 @@ def parse_spec(data: dict, base_dir: Path = Path("."), source: str = "") -> Camp
     if not isinstance(c, dict):
         raise CampaignError("campaign: missing ([campaign] table with at least scenario = ...)")
     _unknown("campaign.", c, _CAMPAIGN_KEYS)
+    scenario = _scenario(c, base_dir)
+    kw = _campaign_fields(c)
+    method, n = _design(data.get("design", {}))
+    parameters = _parameters(data.get("parameters", {}), method)
+    metrics = _metrics(data.get("metrics", {}))
+    return CampaignSpec(scenario=scenario, parameters=parameters, metrics=metrics, method=method, n=n, data=data, source=source, **kw)
+
+
+def _scenario(c: dict, base_dir: Path) -> str:
+    """``campaign.scenario``: a built-in name as given, or a file's resolved path (relative to ``base_dir``)."""
     if "scenario" not in c:
         raise CampaignError("campaign.scenario: missing (a built-in scenario name or a scenario file)")
     scenario = c["scenario"]
@@ -213,6 +223,11 @@ def parse_spec(data: dict, base_dir: Path = Path("."), source: str = "") -> Camp
         if not path.is_file():
             raise CampaignError(f"campaign.scenario: {scenario!r} is neither a built-in scenario {builtin_names()} nor a file")
         scenario = str(path.resolve())
+    return scenario
+
+
+def _campaign_fields(c: dict) -> dict:
+    """The other fields of ``[campaign]`` that are given, checked: keyword arguments of :class:`CampaignSpec`."""
     kw = {}
     for key in ("stop_time", "step_size", "timeout_s"):
         if key in c:
@@ -239,51 +254,57 @@ def parse_spec(data: dict, base_dir: Path = Path("."), source: str = "") -> Camp
             if not isinstance(runs, list):
                 raise CampaignError(f"campaign.{key}: must be a list of run indices, got {runs!r}")
             kw[key] = tuple(_integer(f"campaign.{key}[{i}]", r, minimum=0) for i, r in enumerate(runs))
+    return kw
 
-    d = data.get("design", {})
+
+def _design(d) -> tuple:
+    """``[design]``: its method and, but for a grid, its number of points n (None for a grid)."""
     if not isinstance(d, dict):
         raise CampaignError(f"design: must be a table, got {d!r}")
     _unknown("design.", d, ("method", "n"))
     method = _choice("design.method", d.get("method", "grid"), METHODS)
-    n = None
     if method == "grid":
         if "n" in d:
             raise CampaignError("design.n: a grid's size is the product of its parameters' value counts; n is for random / lhs / sobol")
-    else:
-        if "n" not in d:
-            raise CampaignError(f"design.n: missing (the number of {method} design points)")
-        n = _integer("design.n", d["n"])
-        if n < 1:
-            raise CampaignError(f"design.n: must be >= 1 (0 gives an empty design), got {n}")
-        if method == "sobol" and n & (n - 1):
-            raise CampaignError(f"design.n: a Sobol design needs a power of 2 (keeps its balance), got {n}")
+        return method, None
+    if "n" not in d:
+        raise CampaignError(f"design.n: missing (the number of {method} design points)")
+    n = _integer("design.n", d["n"])
+    if n < 1:
+        raise CampaignError(f"design.n: must be >= 1 (0 gives an empty design), got {n}")
+    if method == "sobol" and n & (n - 1):
+        raise CampaignError(f"design.n: a Sobol design needs a power of 2 (keeps its balance), got {n}")
+    return method, n
 
-    p = data.get("parameters", {})
+
+def _parameters(p, method: str) -> tuple:
+    """``[parameters]``: one :class:`Parameter` per entry (a grid needs one with values)."""
     if not isinstance(p, dict):
         raise CampaignError(f"parameters: must be a table of \"dotted.path\" = values, got {p!r}")
     parameters = tuple(parse_parameter(path, entry) for path, entry in p.items())
     if method == "grid" and parameters and not any(q.discrete for q in parameters):
         raise CampaignError("parameters: a grid needs at least one list or range; distributions alone need method = random, lhs or sobol")
+    return parameters
 
-    m = data.get("metrics", {})
+
+def _metrics(m) -> tuple | None:
+    """``[metrics] names``: dotted paths into each run's ``summary.json`` (None: not given, the defaults)."""
     if not isinstance(m, dict):
         raise CampaignError(f"metrics: must be a table, got {m!r}")
     _unknown("metrics.", m, ("names",))
     names = m.get("names")
     if names is None:
-        metrics = None
-    else:
-        if not isinstance(names, list) or not names or not all(isinstance(x, str) for x in names):
-            raise CampaignError(f"metrics.names: must be a non-empty list of dotted paths into summary.json, got {names!r}")
-        for i, name in enumerate(names):
-            try:
-                parse_path(name)
-            except PathError as err:
-                raise CampaignError(f"metrics.names[{i}]: {err}") from None
-        if len(set(names)) != len(names):
-            raise CampaignError(f"metrics.names: repeated names in {names!r}")
-        metrics = tuple(names)
-    return CampaignSpec(scenario=scenario, parameters=parameters, metrics=metrics, method=method, n=n, data=data, source=source, **kw)
+        return None
+    if not isinstance(names, list) or not names or not all(isinstance(x, str) for x in names):
+        raise CampaignError(f"metrics.names: must be a non-empty list of dotted paths into summary.json, got {names!r}")
+    for i, name in enumerate(names):
+        try:
+            parse_path(name)
+        except PathError as err:
+            raise CampaignError(f"metrics.names[{i}]: {err}") from None
+    if len(set(names)) != len(names):
+        raise CampaignError(f"metrics.names: repeated names in {names!r}")
+    return tuple(names)
 
 
 def load_spec(path) -> CampaignSpec:
