@@ -6,6 +6,7 @@ One module per concern:
 * :mod:`.paths`     dotted paths into scenario and summary data (``vehicles[*].u0``)
 * :mod:`.design`    design points, run seeds (numpy SeedSequence), validation of every run
 * :mod:`.execute`   one run in a fresh child process -> its record (what a worker executes)
+* :mod:`.toml_write` each run's scenario data back to a TOML file (tomli-w)
 * :mod:`.child`     the child process: memory limit, then ``auvsync run``
 * :mod:`.runner`    LocalCluster or a scheduler address; submission; records as runs finish
 * :mod:`.records`   the campaign folder: manifest, design, atomic records, resume
