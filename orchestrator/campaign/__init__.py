@@ -6,6 +6,7 @@ One module per concern:
 * :mod:`.paths`     dotted paths into scenario and summary data (``vehicles[*].u0``)
 * :mod:`.design`    design points, run seeds (numpy SeedSequence), validation of every run
 * :mod:`.execute`   one run in a fresh child process -> its record (what a worker executes)
+* :mod:`.toml_write` each run's scenario data back to a TOML file (tomli-w)
 * :mod:`.child`     the child process: memory limit, then ``auvsync run``
 * :mod:`.runner`    LocalCluster or a scheduler address; submission; records as runs finish
 * :mod:`.records`   the campaign folder: manifest, design, atomic records, resume
@@ -13,4 +14,10 @@ One module per concern:
 * :mod:`.commands`  the ``campaign`` subcommands of the CLI
 
 The format and use are documented in the README ("Campaigns: many runs on Dask").
+
+May import: every package of the orchestrator (rank 6, with the CLI).  It uses
+:mod:`orchestrator.common`, :mod:`orchestrator.scenario`, :mod:`orchestrator.fmus` and
+:mod:`orchestrator.cli` (:mod:`.child` runs ``auvsync run`` in its process); a run's results
+come back through its ``summary.json``, not through :mod:`orchestrator.results`.
+Nothing but the CLI imports this package.
 """
