@@ -33,7 +33,7 @@ __attribute__((constructor)) static void planted(void) {
 }
 long auvsync_run_steps(void) { return -1; }
 """
-LOAD = ("import json; from orchestrator import native; fn = native.load(); "
+LOAD = ("import json; from orchestrator.cosim import native; fn = native.load(); "
         "print(json.dumps({'loaded': fn is not None, 'path': native.library_path(), 'cache': native.cache_problem(), "
         "'why': native.why_not()}))")
 
