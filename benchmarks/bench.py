@@ -67,16 +67,23 @@ def _has_sink(run_cosim) -> bool:
     return "sink" in inspect.signature(run_cosim).parameters
 
 
+def _fmu_paths():
+    """``fmu_paths`` of the tree under test: in ``orchestrator.fmus.system``, or in ``orchestrator.run`` before issue 17."""
+    try:
+        from orchestrator.fmus.system import fmu_paths
+    except ImportError:
+        from orchestrator.run import fmu_paths
+    return fmu_paths
+
+
 def m_fleet(root, n, horizon):
     """Cost per FMU-step and set-up time of a ring fleet of n vehicles."""
-    from orchestrator.fmus import build
-    from orchestrator.fmus.system import fmu_paths
     from orchestrator.run import run_cosim
     from orchestrator.scenario import ring_fleet
 
     fmu_dir = tree_fmus(root)
     t0 = time.perf_counter()
-    paths = fmu_paths(fmu_dir, n)
+    paths = _fmu_paths()(fmu_dir, n)
     built = time.perf_counter() - t0
     sc = ring_fleet(n, horizon, 0.01)
     t0 = time.perf_counter()
@@ -91,7 +98,6 @@ def m_fleet(root, n, horizon):
         "build_or_check_s": built,
         "peak_rss_mb": _peak_rss_mb(),
     }
-    del build
     return out
 
 
@@ -141,10 +147,24 @@ def _consensus_us(sc, repeats):
     return (time.perf_counter() - t0) / repeats
 
 
+def _hooks(master):
+    """(free, staged transfers, Transfer class, recorders(sim, loaded)) under their names in this tree's master.
+
+    Since the re-housing (issue 17) they are ``Execution.free``, ``Execution.staged_transfers``,
+    ``transfers.Transfer`` and ``observers.recording.recorders``; before, private members of ``master``.
+    """
+    if hasattr(master.CoSimulation, "staged_transfers"):
+        from orchestrator.cosim.observers.recording import recorders
+        from orchestrator.cosim.transfers import Transfer
+
+        return "free", "staged_transfers", Transfer, lambda sim, loaded: recorders(loaded, sim.record)
+    return "_free", "_staged_transfers", master._Transfer, lambda sim, loaded: sim._recorders(loaded)
+
+
 def _classes_us(master, steps=2000):
     """Run a co-simulation's FMU classes in plain Python: the same calls, in the master's order, no FMI.
 
-    Installed as ``CoSimulation._free`` for one run: before the instances go,
+    Installed as the master's ``free`` for one run: before the instances go,
     their Python slave objects (alive in this process: pythonfmu runs them in
     this interpreter) are stepped ``steps`` more times through their own
     ``do_step``, ``get_real`` and ``set_real``, each transfer and each
@@ -154,8 +174,9 @@ def _classes_us(master, steps=2000):
 
     import pythonfmu
 
-    original = master.CoSimulation._free
-    staged = master.CoSimulation._staged_transfers
+    free_name, staged_name, transfer_class, recorders_of = _hooks(master)
+    original = getattr(master.CoSimulation, free_name)
+    staged = getattr(master.CoSimulation, staged_name)
     seen, out = {}, []
 
     def keep(self, loaded):
@@ -171,9 +192,9 @@ def _classes_us(master, steps=2000):
                 gc.freeze()
             plan = []
             for st in seen["stages"]:
-                blocks = [(st.src, st.src_vr, st.dst, st.dst_vr)] if isinstance(st, master._Transfer) else [b[:4] for b in st.blocks]
+                blocks = [(st.src, st.src_vr, st.dst, st.dst_vr)] if isinstance(st, transfer_class) else [b[:4] for b in st.blocks]
                 plan += [(slaves[a.name], list(av), slaves[b.name], list(bv)) for a, av, b, bv in blocks]
-            _, row, recorders = self._recorders(loaded)
+            _, row, recorders = recorders_of(self, loaded)
             rec = [(slaves[r.x.name], list(r.vrs)) for r in recorders]
             steppers = [slaves[x.name] for x in loaded]
             t, h = 1000.0, 0.01
@@ -191,25 +212,27 @@ def _classes_us(master, steps=2000):
                 t += h
             out.append((time.perf_counter() - t0) / steps * 1e6)
         finally:
-            master.CoSimulation._free = original
-            master.CoSimulation._staged_transfers = staged
+            setattr(master.CoSimulation, free_name, original)
+            setattr(master.CoSimulation, staged_name, staged)
         return original(self, loaded)
 
-    master.CoSimulation._staged_transfers = keep
-    master.CoSimulation._free = free
+    setattr(master.CoSimulation, staged_name, keep)
+    setattr(master.CoSimulation, free_name, free)
     return out
 
 
 def m_ratio(root, name, horizon):
     """Co-simulation per step against the bodies' plain-Python cost, for a built-in scenario."""
-    from orchestrator.cosim import master
-    from orchestrator.fmus.system import fmu_paths
+    try:
+        from orchestrator.cosim import master
+    except ImportError:  # a --before tree from before the packages (issue 17)
+        from orchestrator import master
     from orchestrator.run import run_cosim
     from orchestrator.scenario import load_scenario
 
     sc = load_scenario(name)
     fmu_dir = tree_fmus(root)
-    fmu_paths(fmu_dir, len(sc.vehicles) if sc.fleet else None)
+    _fmu_paths()(fmu_dir, len(sc.vehicles) if sc.fleet else None)
     # best of three, interleaved with the bodies' measurement: the least disturbed figures of a shared machine
     full, sparse, bodies, classes = [], [], [], []
     for _ in range(3):
@@ -219,7 +242,10 @@ def m_ratio(root, name, horizon):
             classes.append(probe[0])
         full.append((res.loop_time_s / res.steps * 1e6, res.record_time_s / res.steps * 1e6))
         if _has_sink(run_cosim):
-            from orchestrator.results.store import ResultWriter
+            try:
+                from orchestrator.results.store import ResultWriter
+            except ImportError:  # before issue 17
+                from orchestrator.results import ResultWriter
 
             with tempfile.TemporaryDirectory() as tmp, ResultWriter(tmp, "parquet", 10) as writer:
                 res = run_cosim(sc, fmu_dir, "gauss-seidel", horizon, 0.01, sink=writer)
@@ -263,7 +289,10 @@ def m_run(root, name, stop_time, interval):
         size = sum(_dir_size(p) for p in files)
         rows = cols = None
         try:
-            from orchestrator.results.store import RunView
+            try:
+                from orchestrator.results.store import RunView
+            except ImportError:  # before issue 17
+                from orchestrator.results import RunView
 
             view = RunView(tmp)
             rows, cols = len(view.time), len(view.names) + 1
@@ -277,13 +306,15 @@ def m_run(root, name, stop_time, interval):
 
 def m_fleet_run(root, n, stop_time, interval):
     """run_scenario (what `auvsync run` calls) of a ring fleet: results on disk and peak RSS."""
-    from orchestrator.fmus.system import fmu_paths
-    from orchestrator.results.store import RunView
+    try:
+        from orchestrator.results.store import RunView
+    except ImportError:  # before issue 17
+        from orchestrator.results import RunView
     from orchestrator.run import RunSettings, run_scenario
     from orchestrator.scenario import ring_fleet
 
     sc = ring_fleet(n, stop_time, 0.01)
-    fmu_paths(tree_fmus(root), n)
+    _fmu_paths()(tree_fmus(root), n)
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
         run_scenario(sc, RunSettings(stop_time=stop_time, output_interval=interval), Path(tmp), tree_fmus(root))

@@ -30,8 +30,9 @@ from common import tree_fmus  # benchmarks/ (this script's folder) is on sys.pat
 ROOT = Path(__file__).resolve().parent.parent
 sys.path[:0] = [str(ROOT / "src"), str(ROOT)]
 
-from orchestrator.common.errors import CoSimulationError, DivergenceCheck  # noqa: E402
+from orchestrator.common.errors import CoSimulationError  # noqa: E402
 from orchestrator.cosim.master import CoSimulation  # noqa: E402
+from orchestrator.cosim.observers.divergence import DivergenceCheck  # noqa: E402
 from orchestrator.fmus.system import Instance, fmu_paths  # noqa: E402
 from orchestrator.run import run_cosim  # noqa: E402
 from orchestrator.scenario import load_scenario  # noqa: E402
@@ -55,7 +56,7 @@ def check_cost(columns: int = 77, repeats: int = 200_000) -> None:
 
 def loop_cost(steps: int, repeats: int = 3) -> None:
     """Runs interleaved (A B A B ...), so that the machine's load hits every variant alike."""
-    import orchestrator.common.errors as faults
+    import orchestrator.cosim.observers.divergence as faults
 
     h = 0.01
     fmu_dir = tree_fmus(ROOT)

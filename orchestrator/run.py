@@ -6,7 +6,7 @@ on request), every ``output_interval`` seconds of simulated time; the
 summary is computed from the communication points it needs at full rate
 (the last one and the end of each formation phase), kept in memory.
 
-* ``cosim``: the built FMUs wired by :mod:`orchestrator.master` - one vehicle
+* ``cosim``: the built FMUs wired by :mod:`orchestrator.cosim` - one vehicle
   FMU and one controller FMU per vehicle.
 * ``reference``: the same closed loop as one ODE (:mod:`orchestrator.reference`).
 
@@ -24,9 +24,9 @@ from pathlib import Path
 import numpy as np
 
 from .common.atomic import commit, temporary_path
-from .common.errors import RunInterrupted, signal_name
+from .common.errors import CoSimulationError, RunInterrupted, signal_name
 from .common.interrupts import stop_on_signals
-from .cosim.master import CoSimulation, CoSimulationError
+from .cosim.master import CoSimulation
 from .fmus.system import fmu_paths, system, with_event_log
 from .results import network as network_summary
 from .results.store import CSV_FILE, PARQUET_DIR, MemorySink, Results, ResultWriter, RunView, Tee, output_every, output_steps
@@ -54,7 +54,7 @@ class RunSettings:
     output_interval: float | None = None
     #: "parquet" or "csv" (orchestrator.results.FORMATS)
     format: str = "parquet"
-    #: processes of the co-simulation (orchestrator.parallel); 1: this process only
+    #: processes of the co-simulation (orchestrator.cosim.parallel); 1: this process only
     jobs: int = 1
 
 
@@ -75,7 +75,7 @@ def run_cosim(scenario, fmu_dir, master, stop_time, step_size, progress=None, fm
 
     ``event_log``: a file for the sync FMU's packet events (read back into
     ``network_events``).  ``jobs`` > 1: the fleet's vehicles spread over that
-    many processes (:mod:`orchestrator.parallel`; Gauss-Seidel only), with
+    many processes (:mod:`orchestrator.cosim.parallel`; Gauss-Seidel only), with
     the same results, event log included.
     """
     if jobs != 1 and master != "gauss-seidel":

@@ -186,18 +186,18 @@ def test_staged_transfers_give_the_same_run_with_fewer_calls(fmu_dir, monkeypatc
     sc = ring_fleet(n, 1.0)
     staged = run_cosim(sc, fmu_dir, "gauss-seidel", 1.0, 0.01)
     sim = CoSimulation(*system(sc, fmu_paths(fmu_dir, n))[:3], signals=system(sc, fmu_paths(fmu_dir, n))[3])
-    loaded = sim._instantiate()
+    loaded = sim.instantiate()
     try:
-        n_staged = len(sim._staged_transfers(loaded))
-        n_pairs = len(sim._transfers(loaded, sim._order))
+        n_staged = len(sim.staged_transfers(loaded))
+        n_pairs = len(sim.pairwise_transfers(loaded, sim.wiring.order))
     finally:
-        sim._free(loaded)
+        sim.free(loaded)
     # per vehicle: state, xi & ratio, their rates, u_d, u_d_dot, commands, x & y into the sync (6 pairs);
     # staged: per vehicle its state, its commands and its position into the sync (the acoustic ranges; the
     # vehicle feeds its controller too, so it is no gather), one set of every controller's xi... into the
     # sync, one get of its u_d... for all
     assert n_pairs == 6 * n and n_staged == 3 * n + 2
-    monkeypatch.setattr(CoSimulation, "_staged_transfers", lambda self, loaded: self._transfers(loaded, self._order))
+    monkeypatch.setattr(CoSimulation, "staged_transfers", lambda self, loaded: self.pairwise_transfers(loaded, self.wiring.order))
     pairwise = run_cosim(sc, fmu_dir, "gauss-seidel", 1.0, 0.01)
     assert staged.names == pairwise.names
     assert np.array_equal(staged.values, pairwise.values)
@@ -206,7 +206,7 @@ def test_staged_transfers_give_the_same_run_with_fewer_calls(fmu_dir, monkeypatc
 def test_instantiation_leaves_the_garbage_collector_as_it_found_it(fmu_dir):
     import gc
 
-    from orchestrator.cosim import master
+    from orchestrator.cosim import calls, execution
     from orchestrator.run import run_cosim
     from orchestrator.scenario import load_scenario, ring_fleet
 
@@ -221,19 +221,17 @@ def test_instantiation_leaves_the_garbage_collector_as_it_found_it(fmu_dir):
     finally:
         gc.enable()
     # the FMI prototypes are built once per shared library, not per instance
-    libraries = [k for k in master._FUNCTIONS if "Auvsync" in k]
-    assert libraries and all(len(master._FUNCTIONS[k]) > 30 for k in libraries)
-    assert len(master._FUNCTIONS) <= len(master._EXTRACTED)  # one per extracted FMU, however many instances
+    libraries = [k for k in calls._FUNCTIONS if "Auvsync" in k]
+    assert libraries and all(len(calls._FUNCTIONS[k]) > 30 for k in libraries)
+    assert len(calls._FUNCTIONS) <= len(execution._EXTRACTED)  # one per extracted FMU, however many instances
 
 
 def test_pair_grouping_falls_back_when_it_would_make_a_loop():
     """A -> B carries a (no dependency) and b (waits for B -> A, which waits for a): not one group."""
-    from orchestrator.cosim.master import CoSimulation
+    from orchestrator.cosim.wiring import pair_levels
     from orchestrator.fmus.system import Connection
 
-    sim = object.__new__(CoSimulation)
-    sim.connections = [Connection("A.a", "B.a_in"), Connection("B.c", "A.c_in"), Connection("A.b", "B.b_in")]
-    sim._before = {0: set(), 1: {0}, 2: {1}}
-    assert sim._pair_levels() is None
-    sim._before = {0: set(), 1: set(), 2: {1}}  # b waits for B -> A only: A -> B after it
-    assert sim._pair_levels() == {("B", "A"): 0, ("A", "B"): 1}
+    connections = [Connection("A.a", "B.a_in"), Connection("B.c", "A.c_in"), Connection("A.b", "B.b_in")]
+    assert pair_levels(connections, {0: set(), 1: {0}, 2: {1}}) is None
+    # b waits for B -> A only: A -> B after it
+    assert pair_levels(connections, {0: set(), 1: set(), 2: {1}}) == {("B", "A"): 0, ("A", "B"): 1}

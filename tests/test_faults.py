@@ -23,9 +23,10 @@ import numpy as np
 import pytest
 
 from orchestrator import cli
-from orchestrator.common.errors import CoSimulationError, DivergenceCheck, DivergenceError, RunInterrupted
+from orchestrator.common.errors import CoSimulationError, DivergenceError, RunInterrupted
 from orchestrator.common.interrupts import stop_on_signals
 from orchestrator.cosim.master import CoSimulation
+from orchestrator.cosim.observers.divergence import DivergenceCheck
 from orchestrator.fmus.system import Instance
 
 HERE = Path(__file__).resolve().parent
@@ -131,7 +132,7 @@ def test_injected_fault_is_reported_with_instance_and_time_and_results_are_kept(
 
 @pytest.mark.parametrize("loop", ["c-loop", "python-loop"])
 def test_hung_fmu_call_is_ended_by_the_watchdog(loop, faulty_fmu, fmu_dir, tmp_path, monkeypatch, capsys):
-    """The watchdog samples the C loop's marks (orchestrator.cosim.master._CallMark), or the Python loop's slot."""
+    """The watchdog samples the C loop's marks (orchestrator.cosim.calls.CallMark), or the Python loop's slot."""
     from orchestrator import run
     from orchestrator.cosim import native
 
@@ -336,7 +337,7 @@ def test_failure_before_any_row_still_writes_a_summary(fmu_dir, tmp_path):
     for f in fmu_dir.iterdir():
         (broken / f.name).write_bytes(f.read_bytes())
     scenario = load_scenario("line")
-    from orchestrator import run
+    from orchestrator.fmus import system as run  # where system() finds vehicle_parameters (orchestrator.run before issue 17)
 
     real = run.vehicle_parameters
 

@@ -1,10 +1,22 @@
-"""The co-simulation: the execution of a wired system by a master algorithm, on fmpy.
+"""The co-simulation: an execution of a wired system, stepped by a master algorithm, on fmpy (after libcosim's split).
 
-* :mod:`.master`: instances, wiring, dependency order, the Gauss-Seidel and Jacobi algorithms;
-* :mod:`.native`: the stepping loop in C;
+* the execution: :mod:`.execution` (instances: model descriptions, instantiation,
+  initialisation, terminate and free), :mod:`.wiring` (the checks of the wiring,
+  dependency order, levels and instance-pair levels), :mod:`.transfers` (the values
+  moved between instances, per pair or staged);
+* :mod:`.algorithms`: the master algorithms behind one interface (Gauss-Seidel,
+  Jacobi), :mod:`.stepping` (the fixed-step loop they share);
+* :mod:`.calls`: the prepared FMI calls, the shared ctypes prototypes, the call marks;
+  :mod:`.native`: the stepping loop in C;
+* :mod:`.observers`: result recording into sinks, the divergence check, progress;
+* :mod:`.manipulators`: the time signals (e.g. formation offsets);
+* :mod:`.master`: :class:`~.master.CoSimulation`, one run of an execution by an algorithm;
 * :mod:`.parallel`: the fleet spread over processes;
-* :mod:`.watchdog`: FMU calls that take too long.
+* :mod:`.watchdog` (FMU calls that take too long) and :mod:`.stopping` (a run ended
+  by a signal or by the watchdog).
 
 May import: :mod:`orchestrator.common`, :mod:`orchestrator.scenario`, :mod:`orchestrator.fmus`,
-:mod:`orchestrator.results` (its stores, not its figures).
+:mod:`orchestrator.results` (its stores and network event log, not its figures).  Never
+:mod:`orchestrator.run`, :mod:`orchestrator.results.figures`, :mod:`orchestrator.campaign`
+or :mod:`orchestrator.cli`.
 """

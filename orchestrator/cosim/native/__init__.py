@@ -21,7 +21,7 @@ is code: only one this user built is loaded.
   fails a check is rebuilt (replaced atomically), never loaded.
 - A cache that cannot be used (not writable, refused by a check) gives way
   to a private folder of this process (``mkdtemp``, mode 0700), built into
-  anew and removed when the process ends (:mod:`orchestrator.tempdirs`).
+  anew and removed when the process ends (:mod:`orchestrator.common.tempdirs`).
   :func:`cache_problem` says why.
 
 Without a compiler, or with ``AUVSYNC_C_LOOP=0``, :func:`load` returns None
@@ -33,6 +33,8 @@ their Python code still runs signal handlers.  Under the watchdog
 (``--fmu-timeout``) it is called through ``ctypes.CDLL`` instead, which
 releases the GIL, and writes before each call which one it makes
 (:attr:`CLoop.mark`), which the watchdog samples.
+
+May import: :mod:`orchestrator.common` (its temporary folders) only.
 """
 
 from __future__ import annotations
@@ -249,7 +251,7 @@ class CLoop:
     ``steppers``: (fmi2DoStep, component) per instance in order; ``signals``:
     the master's signal writers (inputs that are functions of time, set where
     their values change); ``exchange`` and ``record``: the master's ready
-    calls (``orchestrator.master._Ready``: function, component, value
+    calls (``orchestrator.cosim.calls.Ready``: function, component, value
     references, count, buffer, and whether it sets); ``row``: the numpy row
     the record calls write into.
     """
@@ -280,7 +282,7 @@ class CLoop:
         self.spent = (ctypes.c_double * 3)()
         #: step, phase (FAILED_STEP, ...) and index of the call being made, written before each call
         self.mark = (ctypes.c_long * 3)(-1, FAILED_NONE, 0)
-        #: held while the rows of a block are handed on (by the master, or from the watchdog's thread: master._take_rows)
+        #: held while the rows of a block are handed on (by the master, or from the watchdog's thread: Recording.take_rows)
         self.lock = threading.Lock()
 
     @staticmethod

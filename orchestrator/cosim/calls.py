@@ -1,0 +1,130 @@
+"""The prepared FMI calls: one loaded instance, one value call bound once, the C loop's call marks.
+
+The hot loop moves values with the FMUs' ctypes entry points and
+preallocated buffers (no Python float per value): each FMI call of a step
+is prepared once (:class:`Ready`), and runs from C for blocks of steps
+(:mod:`.native`) or from Python (:func:`run_calls`), the same calls in the
+same order either way.  fmpy's ctypes prototypes of the FMI functions are
+built once per shared library (:class:`FMU2SharedPrototypes`).
+"""
+
+from __future__ import annotations
+
+import functools
+
+from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+
+from ..common.errors import FMI2_STATUS, CoSimulationError
+from ..fmus.system import Instance
+from . import native
+
+FMI2_STATUS_FATAL = 4
+
+#: fmpy's ctypes prototypes of the FMI functions, per shared library (see FMU2SharedPrototypes)
+_FUNCTIONS: dict = {}
+
+
+class FMU2SharedPrototypes(FMU2Slave):
+    """fmpy's FMU2Slave, with the FMI function prototypes built once per shared library.
+
+    ``FMU2Slave.__init__`` inspects the signature of every fmi2 method to set
+    the ctypes prototypes of the library's functions - about 5 ms per
+    instance, 2.5 s for the 513 FMUs of a 256-vehicle fleet.  The prototypes
+    depend on the library only (the library is loaded once per process and
+    extracted FMU, see :func:`orchestrator.cosim.execution.extract`), so
+    instances of one FMU share them.  (fmpy picks the FMI version from the
+    class name: it must start with "FMU2".)
+    """
+
+    def _loadFunctions(self) -> None:
+        key = self.dll._name
+        if key not in _FUNCTIONS:
+            super()._loadFunctions()
+            _FUNCTIONS[key] = self._functions
+        self._functions = _FUNCTIONS[key]
+
+
+class Loaded:
+    """An instantiated FMU with its variable table."""
+
+    def __init__(self, instance: Instance, unzip_dir: str, md, prototype=None):
+        self.name = instance.name
+        self.md = md
+        self.vars = prototype.vars if prototype is not None else {v.name: v for v in md.modelVariables}
+        self.messages: list = []
+        #: the FMU returned fmi2Fatal: no function of any of its instances may be called again (FMI 2.0, 2.1.3)
+        self.fatal = False
+
+        def log(env, instance_name, status, category, message):
+            self.messages.append(message.decode("utf-8", "replace") if message else "")
+
+        self._logger = fmi2CallbackLoggerTYPE(log)
+        self._callbacks = fmi2CallbackFunctions()
+        self._callbacks.logger = self._logger
+        self.fmu = FMU2SharedPrototypes(
+            guid=md.guid,
+            unzipDirectory=unzip_dir,
+            modelIdentifier=md.coSimulation.modelIdentifier,
+            instanceName=instance.name,
+        )
+        f = self.fmu._functions
+        self.c_get = f["fmi2GetReal"]
+        self.c_set = f["fmi2SetReal"]
+        self.c_step = f["fmi2DoStep"]
+
+    def fail(self, what: str, status=None) -> str:
+        detail = "; ".join(m for m in self.messages if m) or "no message from the FMU"
+        self.messages.clear()
+        returned = f" ({FMI2_STATUS.get(status, status)})" if status is not None else ""
+        return f"FMU instance {self.name!r} ({self.md.modelName}): {what} failed{returned}: {detail}"
+
+    def error(self, what: str, status=None, variable=None, time=None) -> CoSimulationError:
+        """The error of a failed call; with ``time`` when ``what`` already says when (it is not appended again)."""
+        if status == FMI2_STATUS_FATAL:
+            self.fatal = True
+        return CoSimulationError(self.fail(what, status), instance=self.name, variable=variable, time=time)
+
+    def names_of(self, vrs) -> str:
+        by_vr = {v.valueReference: v.name for v in self.md.modelVariables}
+        return ", ".join(by_vr.get(vr, str(vr)) for vr in vrs)
+
+
+class Ready:
+    """One FMI value call with every argument bound: ``call()`` runs it in C, no Python frame per call."""
+
+    __slots__ = ("call", "x", "what", "fn", "comp", "vrs", "n", "buf", "sets")
+
+    def __init__(self, x: Loaded, what: str, fn, vrs, n, buf):
+        self.call = functools.partial(fn, x.fmu.component, vrs, n, buf)
+        self.x, self.what, self.vrs, self.n = x, what, vrs, n
+        self.fn, self.comp, self.buf = fn, x.fmu.component, buf  # for orchestrator.cosim.native
+        self.sets = fn is x.c_set
+
+    def error(self, status) -> CoSimulationError:
+        names = self.x.names_of(self.vrs)
+        return self.x.error(f"{self.what} {names}", status, names if self.n == 1 else None)
+
+
+def run_calls(ready) -> None:
+    """Make the prepared calls in order; the first that fails is raised as its :class:`CoSimulationError`."""
+    for r in ready:
+        status = r.call()
+        if status > 1:
+            raise r.error(status)
+
+
+class CallMark:
+    """The watchdog's slot ``[instance or phase, step]`` read from the marks the C loop writes before each call."""
+
+    def __init__(self, mark, loaded, exchanging: str):
+        self.mark, self.loaded, self.exchanging = mark, loaded, exchanging
+
+    def __len__(self) -> int:
+        return 2
+
+    def __getitem__(self, i):
+        if i == 0:
+            return self.loaded[self.mark[2]] if self.mark[1] == native.FAILED_STEP else self.exchanging
+        if i == 1:
+            return self.mark[0]
+        raise IndexError(i)

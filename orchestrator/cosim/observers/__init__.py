@@ -1,0 +1,8 @@
+"""Observers of a run: they watch the values and record them, and never change the run.
+
+* :mod:`.recording`: the recorded outputs read into a row and handed to the results sink;
+* :mod:`.divergence`: every recorded row checked, in order, once it is written;
+* :mod:`.progress`: how far the run is, for a callback.
+
+May import: :mod:`orchestrator.common`, :mod:`orchestrator.results` (its stores), :mod:`orchestrator.cosim.calls`.
+"""
