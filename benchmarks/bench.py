@@ -148,7 +148,7 @@ def _consensus_us(sc, repeats):
 
 
 def _hooks(master):
-    """(free, staged transfers, Transfer class, recorders(sim, loaded)) under their names in this tree's master.
+    """(free, staged transfers, Transfer class, recorders(sim, loaded)) under their names in this tree's master, or None.
 
     Since the re-housing (issue 17) they are ``Execution.free``, ``Execution.staged_transfers``,
     ``transfers.Transfer`` and ``observers.recording.recorders``; before, private members of ``master``.
@@ -158,7 +158,9 @@ def _hooks(master):
         from orchestrator.cosim.transfers import Transfer
 
         return "free", "staged_transfers", Transfer, lambda sim, loaded: recorders(loaded, sim.record)
-    return "_free", "_staged_transfers", master._Transfer, lambda sim, loaded: sim._recorders(loaded)
+    if hasattr(master, "_Ready"):
+        return "_free", "_staged_transfers", master._Transfer, lambda sim, loaded: sim._recorders(loaded)
+    return None  # an older master lacks what the probe reads
 
 
 def _classes_us(master, steps=2000):
@@ -236,7 +238,7 @@ def m_ratio(root, name, horizon):
     # best of three, interleaved with the bodies' measurement: the least disturbed figures of a shared machine
     full, sparse, bodies, classes = [], [], [], []
     for _ in range(3):
-        probe = _classes_us(master) if hasattr(master, "_Ready") else None  # (an older master lacks what it reads)
+        probe = _classes_us(master) if _hooks(master) is not None else None
         res = run_cosim(sc, fmu_dir, "gauss-seidel", horizon, 0.01)
         if probe:
             classes.append(probe[0])

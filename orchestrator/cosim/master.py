@@ -88,8 +88,8 @@ class CoSimulation(Execution):
         handed over, and the returned Results carry the times of those rows,
         no values (``values`` is None) and the timings.
         """
-        if master not in MASTERS:
-            raise ValueError(f"master must be one of {MASTERS}, got {master!r}")
+        if master not in ALGORITHMS:  # (the registry itself: an algorithm added to it is known at once)
+            raise ValueError(f"master must be one of {tuple(ALGORITHMS)}, got {master!r}")
         n_steps = n_steps_of(start_time, stop_time, step_size)
         algorithm = ALGORITHMS[master]()
         with stop_on_signals() as stop:
