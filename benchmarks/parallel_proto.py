@@ -46,6 +46,7 @@ import numpy as np  # noqa: E402
 from fmpy.fmi2 import fmi2True  # noqa: E402
 
 from orchestrator.common.errors import CoSimulationError  # noqa: E402
+from orchestrator.cosim.manipulators import signal_writers  # noqa: E402
 from orchestrator.cosim.master import CoSimulation  # noqa: E402
 from orchestrator.fmus.system import SYNC, fmu_paths, system  # noqa: E402
 from orchestrator.results.store import MemorySink  # noqa: E402
@@ -91,10 +92,10 @@ class _Side:
 
     def start(self, stop_time):
         sim = self.sim
-        self.loaded = sim._instantiate()
+        self.loaded = sim.instantiate()
         self.by_name = {x.name: x for x in self.loaded}
         by_inst = {i.name: i for i in sim.instances}
-        for x in self.loaded:  # parameters, setupExperiment, enterInitializationMode: as CoSimulation._initialise
+        for x in self.loaded:  # parameters, setupExperiment, enterInitializationMode: as Execution.initialise
             inst = by_inst[x.name]
             reals = [(x.vars[p].valueReference, float(v)) for p, v in inst.parameters.items() if x.vars[p].type == "Real"]
             ints = [(x.vars[p].valueReference, int(v)) for p, v in inst.parameters.items() if x.vars[p].type != "Real"]
@@ -108,10 +109,10 @@ class _Side:
             inst, var = ref.split(".")
             if (inst == SYNC) or var not in DOWN:
                 self.by_name[inst].fmu.setReal([self.by_name[inst].vars[var].valueReference], [float(value)])
-        self.signals = sim._signal_writers(self.loaded)
+        self.signals = signal_writers(self.loaded, sim.signals)
         for w in self.signals:
             w(0.0)
-        self.local = sim._transfers(self.loaded, sim._order)
+        self.local = sim.pairwise_transfers(self.loaded, sim.wiring.order)
         self.steppers = [(x.c_step, x.fmu.component) for x in self.loaded]
 
     def exit_init(self):
