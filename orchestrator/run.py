@@ -30,7 +30,7 @@ from .cosim.master import CoSimulation
 from .fmus.system import fmu_paths, system, with_event_log
 from .results import network as network_summary
 from .results.store import CSV_FILE, PARQUET_DIR, MemorySink, Results, ResultWriter, RunView, Tee, output_every, output_steps
-from .results.summary import _add_preflight, summarise, summary_steps, write_summary
+from .results.summary import add_preflight, summarise, summary_steps, write_summary
 from .scenario import is_networked
 from .scenario import preflight as _preflight
 
@@ -255,7 +255,7 @@ def write_stopped(err, status, scenario, settings, stop_time, step_size, master,
         except (ValueError, IndexError, KeyError, ZeroDivisionError, FloatingPointError, AttributeError) as why:
             summary = {"summary_error": f"the figures of the partial results could not be computed: {why}"}
     if "preflight" not in summary:
-        _add_preflight(summary, findings)
+        add_preflight(summary, findings)
     summary.update({
         "status": status,
         "scenario": scenario.name,

@@ -183,8 +183,6 @@ def add_preflight(summary: dict, findings) -> None:
     summary["warnings"] = _preflight.warnings(findings) + summary.get("warnings", [])
 
 
-#: the name :mod:`orchestrator.run` imports until the merge of the re-housing points it at :func:`add_preflight`
-_add_preflight = add_preflight
 
 
 
