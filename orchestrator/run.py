@@ -128,7 +128,7 @@ def horizon(scenario, settings: RunSettings) -> tuple:
 def run_scenario(scenario, settings: RunSettings, out_dir: Path, fmu_dir: Path, progress=None, results_csv: bool = True, preflight=None):
     """Run, stream the results into ``out_dir``, write the summary; return (results, summary).
 
-    ``preflight``: the findings of :func:`orchestrator.preflight.analyse` for
+    ``preflight``: the findings of :func:`orchestrator.scenario.preflight.analyse` for
     this run (computed here when None); the summary carries them, a failed
     or interrupted run's too.  What an earlier run left in ``out_dir``
     (:data:`RUN_FILES`) is removed first.

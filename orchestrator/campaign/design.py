@@ -38,7 +38,7 @@ from .spec import DEFAULT_METRICS, FLEET_METRICS, TEST_FIELDS, CampaignError, Ca
 #: current has nothing random to seed), and never over a value the campaign's
 #: parameters set.  Field k gets :func:`field_seed` (run seed, k), so the
 #: streams of different fields are independent.  These are every seed field a
-#: scenario has (``orchestrator.network_table.SEED_RANGE`` bounds them).
+#: scenario has (``orchestrator.scenario.network.SEED_RANGE`` bounds them).
 SEED_FIELDS = (
     ("network", "seed"),               # packet losses / delays of the communication network
     ("environment.current", "seed"),   # stochastic ocean current

@@ -2,7 +2,7 @@
 
 Each slave module lists its interface once, as a tuple of :class:`Var`.
 :func:`register` creates the pythonfmu variables from it; the build step
-(``orchestrator.build``) reads the same tuple to write what pythonfmu cannot:
+(``orchestrator.fmus.build``) reads the same tuple to write what pythonfmu cannot:
 units, min/max, output dependencies and initial unknowns in the model
 description.  No value reference is typed by hand anywhere.
 
