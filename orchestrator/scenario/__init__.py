@@ -1,30 +1,28 @@
 """The scenario: TOML files and built-ins, validated into typed objects, and checked before a run.
 
-* :mod:`.tables`: the scenario's tables read and validated (every error names its field);
-* :mod:`.network`, :mod:`.survey`: the ``[network]`` table and the survey path types;
-* :mod:`.preflight`, :mod:`.preflight_network`: what theory says of a scenario before it runs;
-* ``builtin/``: the built-in scenarios, loaded by name.
+* :mod:`.models`: the file's schema, pydantic v2 models, one per table (:func:`json_schema`);
+* :mod:`.errors`: :class:`ScenarioError` and pydantic's errors said in one line naming the field;
+* :mod:`.load`: :func:`parse_scenario`, :func:`load_scenario`, the built-ins (``builtin/``) by name;
+* :mod:`.build`: a validated file built into the dataclasses of :mod:`.spec` (what the rest of
+  auvsync sees: :class:`Scenario`, :class:`VehicleSpec`, ...);
+* :mod:`.network`: consensus bounds of a graph;
+* :mod:`.preflight` (+ ``preflight_*``): what theory says of a scenario before it runs.
 
-May import: :mod:`auvsync_core` and :mod:`orchestrator.common`. Knows nothing of FMUs,
+May import: :mod:`auvsync_core`, :mod:`orchestrator.common`. Knows nothing of FMUs,
 masters or results.
 """
 
-from .tables import (
-    COMPENSATIONS,
-    MASTERS,
-    MAX_SCENARIO_BYTES,
+from .errors import ScenarioError, did_you_mean
+from .load import MAX_SCENARIO_BYTES, builtin_names, load_scenario, parse_scenario
+from .models import COMPENSATIONS, MASTERS, json_schema
+from .spec import (
     Experiment,
     Scenario,
-    ScenarioError,
     SyncSpec,
     VehicleSpec,
     base_arc_length,
-    builtin_names,
-    did_you_mean,
     formation_offsets,
     is_networked,
-    load_scenario,
-    parse_scenario,
     ring_fleet,
     vehicle_limits,
     vehicle_params,
@@ -44,6 +42,7 @@ __all__ = [
     "did_you_mean",
     "formation_offsets",
     "is_networked",
+    "json_schema",
     "load_scenario",
     "parse_scenario",
     "ring_fleet",

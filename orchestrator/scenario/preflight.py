@@ -58,7 +58,7 @@ from auvsync_core.paths import Circle, Line, Offset
 from auvsync_core.steady_state import coast_down_time, max_turn_curvature, max_turn_speed, steady_turn, top_speed
 from auvsync_core.vehicle_model import NO_LIMITS, REMUS100_LIMITS
 
-from .tables import formation_offsets, vehicle_limits, vehicle_params
+from .spec import formation_offsets, vehicle_limits, vehicle_params
 
 SEVERITIES = ("warning", "info")
 #: path spacing of the samples at the synchronised speed [m]

@@ -1,0 +1,74 @@
+"""The top level of a scenario file and the rules that join its tables."""
+
+from __future__ import annotations
+
+from pydantic import Field, ValidationInfo, model_validator
+
+from auvsync_core.consensus import SpeedBand, check_bands
+from auvsync_core.formation import Phase, check_schedule
+
+from .base import Table, fail, tables
+from .network import NetworkTable
+from .scenario import Controller, Environment, Experiment, FormationPhase, GainsTable, Sync
+from .vehicle import Vehicle, VehicleModel
+
+
+class ScenarioFile(Table):
+    """A scenario: the experiment, the vehicle model, the controller, the vehicles, and for a fleet its sync and network."""
+
+    model_config = {**Table.model_config, "title": "auvsync scenario"}
+    description: str = Field("", description="free text")
+    experiment: Experiment = Field(description="the experiment: stop time, step size, master algorithm")
+    vehicle_model: VehicleModel = Field(VehicleModel(), description="the model of every vehicle (default: REMUS 100, ideal actuators)")
+    gains: GainsTable = Field(GainsTable(), description="the path-following controller's gains")
+    vehicles: tables(Vehicle, "vehicles") = Field(description="one table per vehicle ([[vehicles]])")
+    controller: Controller = Field(Controller(), description="the controller's speed reference and current compensation")
+    environment: Environment | None = Field(None, description="the sea: a current (default: still water)")
+    sync: Sync | None = Field(None, description="synchronisation of a fleet of at least 2 vehicles (eq. (21))")
+    formation: tables(FormationPhase, "formation") | None = Field(
+        None, description="a schedule of formation offsets ([[formation]]); needs [sync]")
+    network: NetworkTable | None = Field(None, description="the fleet's acoustic network (default: ideal); needs [sync]")
+
+    def names(self) -> list:
+        return [v.name or f"auv{k + 1}" for k, v in enumerate(self.vehicles)]
+
+    @model_validator(mode="after")
+    def _joined(self, info: ValidationInfo):
+        names = self.names()
+        repeated = sorted({n for n in names if names.count(n) > 1})
+        if repeated:
+            raise fail(f"names must be unique, repeated: {repeated}", at="vehicles")
+        if self.sync is not None:
+            self._bands()
+            self._graph_once()
+            if self.formation is not None:
+                phases = [Phase(p.t_start, tuple(p.offsets), p.transition) for p in self.formation]
+                try:
+                    check_schedule(phases, len(self.vehicles))
+                except ValueError as err:
+                    raise fail(f"formation: {err}") from None
+            return self
+        if self.network is not None:
+            raise fail("network: a network needs a fleet with a [sync] table")
+        for k, v in enumerate(self.vehicles):
+            if v.speed_band is not None:
+                raise fail(f"vehicles[{k}].speed_band: only used with a [sync] table, and there is none")
+        if self.formation is not None:
+            raise fail("formation: a formation schedule needs a [sync] table")
+        return self
+
+    def _bands(self) -> None:
+        for k, v in enumerate(self.vehicles):
+            if v.speed_band is None:
+                raise fail(f"vehicles[{k}].speed_band: missing ([u_min, u_max] of the normalised speed, 1/s)")
+            if not v.speed_band[0] < v.speed_band[1]:
+                raise fail(f"vehicles[{k}].speed_band: needs u_min < u_max, got {list(v.speed_band)}")
+        try:
+            check_bands([SpeedBand(*v.speed_band) for v in self.vehicles])
+        except ValueError as err:
+            raise fail(f"vehicles[*].speed_band: {err}") from None
+
+    def _graph_once(self) -> None:
+        topology = self.network is not None and self.network.topology is not None
+        if topology and (self.sync.edges is not None or self.sync.adjacency is not None):
+            raise fail("network.topology: the graph is given in [sync] already; give it in one place only")

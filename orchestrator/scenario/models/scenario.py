@@ -1,0 +1,161 @@
+"""The scenario file: ``[experiment]``, ``[gains]``, ``[controller]``, ``[environment.current]``,
+``[sync]``, ``[[formation]]`` and the top level (:class:`ScenarioFile`) with its cross-table rules.
+
+Validate with ``ScenarioFile.model_validate(data, context={"n": <vehicles>, "topology": <bool>})``
+(:func:`orchestrator.scenario.load.parse_scenario` does): the vehicle count sizes the graphs,
+phases and offsets.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Any, ClassVar, Literal
+
+from pydantic import Discriminator, Field, PlainValidator, Tag, ValidationInfo, WithJsonSchema, model_validator
+
+from auvsync_core.consensus import Graph, GraphError
+from auvsync_core.control import Gains as _Gains
+
+from .base import Seed, Table, fail, number, numbers
+from .network import Edges, _tag
+
+MASTERS = ("gauss-seidel", "jacobi")
+COMPENSATIONS = ("none", "feedforward", "estimate")
+
+
+class Experiment(Table):
+    """The experiment: how long, in which steps, with which master algorithm."""
+
+    stop_time: float = number("simulated duration [s], > 0", gt=0)
+    step_size: float = number("communication step [s], > 0", 0.01, gt=0)
+    master: Literal[MASTERS] = Field("gauss-seidel", description=f"co-simulation algorithm: one of {list(MASTERS)}")
+
+
+_G = _Gains()
+
+
+class GainsTable(Table):
+    """The path-following controller's gains, all > 0."""
+
+    k0: float = number("look-ahead curvature gain, eq. (5) [m], > 0", _G.k0, gt=0)
+    k1: float = number("virtual-target gain, eq. (7) [1/s], > 0", _G.k1, gt=0)
+    k2: float = number("heading gain, eq. (7) [1/s], > 0", _G.k2, gt=0)
+    k3: float = number("yaw-rate gain, eq. (13) [1/s], > 0", _G.k3, gt=0)
+    k4: float = number("surge-speed gain, eq. (18) [1/s], > 0", _G.k4, gt=0)
+
+
+class Controller(Table):
+    """What the controller regulates and how it treats a current."""
+
+    speed_reference: Literal["surge", "total"] = Field(
+        "surge", description='"surge": u -> u_d (eq. (18)); "total": the total speed v_t -> u_d')
+    current_compensation: Literal[COMPENSATIONS] = Field(
+        "none", description='"none" (the paper\'s law), "feedforward" (the current is known) or "estimate" (an estimator finds it)')
+    estimator_k_p: float = number("current estimator's proportional gain [1/s], > 0 (estimate only)", 0.4, gt=0)
+    estimator_k_c: float = number("current estimator's integral gain [1/s^2], > 0 (estimate only)", 0.04, gt=0)
+
+
+_GAUSS_MARKOV_FIELDS = ("mu", "sigma", "speed_min", "speed_max", "seed", "dt")
+
+
+class _Current(Table):
+    speed: float = number("current speed [m/s], >= 0 (the mean speed for gauss_markov)", ge=0)
+    direction: float = number("direction the current flows towards, from the x axis [rad]", 0.0)
+    shear: float = number("linear shear: the speed grows by shear m/s per metre along shear_direction [1/s]", 0.0)
+    shear_direction: float = number("direction along which the shear grows [rad]", 0.0)
+
+
+class ConstantCurrent(_Current):
+    TAG: ClassVar[str] = "constant"
+    EXTRA_RULES: ClassVar[dict] = {k: 'only used with model = "gauss_markov"' for k in _GAUSS_MARKOV_FIELDS}
+    model: Literal["constant"] = Field("constant", description="current model: constant in time")
+
+
+class GaussMarkovCurrent(_Current):
+    """A first-order Gauss-Markov speed V' + mu V = w (Fossen 2011, Sec. 8.3.1), clipped to [speed_min, speed_max]."""
+
+    TAG: ClassVar[str] = "gauss_markov"
+    model: Literal["gauss_markov"] = Field(description="current model: a first-order Gauss-Markov process (Fossen 2011, Sec. 8.3.1)")
+    mu: float = number("rate of the process, V' + mu V = w [1/s], > 0", gt=0)
+    sigma: float = number("noise intensity [m/s^(3/2)], >= 0; stationary std sigma / sqrt(2 mu) before clipping", ge=0)
+    speed_min: float = number("least speed of every sample [m/s], >= 0, <= speed", 0.0, ge=0)
+    speed_max: float = number("greatest speed of every sample [m/s], > 0, >= speed", gt=0)
+    seed: Seed = Field(0, description="seed of the process (an integer): same seed, same current")
+    dt: float = number("time grid of the process [s], > 0 (linear in between)", 1.0, gt=0)
+
+    @model_validator(mode="after")
+    def _speed_inside(self):
+        if not self.speed_min <= self.speed:
+            raise fail(f"must be <= speed = {self.speed!r}, got {self.speed_min!r}", at="speed_min")
+        if not self.speed <= self.speed_max:
+            raise fail(f"must be >= speed = {self.speed!r}, got {self.speed_max!r}", at="speed_max")
+        return self
+
+
+CurrentTable = Annotated[
+    Annotated[ConstantCurrent, Tag("constant")] | Annotated[GaussMarkovCurrent, Tag("gauss_markov")],
+    Discriminator(_tag("model", "constant")),
+]
+
+
+class Environment(Table):
+    """The sea the vehicles move in."""
+
+    current: CurrentTable | None = Field(None, description="a horizontal current in the inertial frame (default: still water)")
+
+
+def _adjacency(matrix: Any, info: ValidationInfo) -> Graph:
+    n = (info.context or {}).get("n", 0)
+    if not isinstance(matrix, list) or not all(isinstance(row, list) for row in matrix):
+        raise fail("must be a list of rows")
+    if len(matrix) != n:
+        raise fail(f"a {len(matrix)} x {len(matrix)} matrix for {n} vehicles; the vehicle count must match the graph")
+    for i, row in enumerate(matrix):
+        for j, a in enumerate(row):
+            if isinstance(a, bool) or not isinstance(a, (int, float)) or not math.isfinite(float(a)):
+                raise fail(f"must be a finite number, got {a!r}", at=[i, j])
+    try:
+        return Graph.from_adjacency(matrix)
+    except GraphError as err:
+        raise fail(str(err)) from None
+
+
+_MATRIX = {"type": "array", "items": {"type": "array", "items": {"type": "number", "minimum": 0}}}
+
+
+class Sync(Table):
+    """Synchronisation of the fleet (eq. (21)): the communication graph and a safety distance."""
+
+    edges: Edges = Field(None, description="undirected links [i, j] or [i, j, weight] between vehicle numbers 1..N")
+    adjacency: Annotated[Any, PlainValidator(_adjacency), WithJsonSchema(_MATRIX)] = Field(
+        None, description="or the graph as a symmetric N x N matrix of weights with a zero diagonal")
+    safety_distance: float | None = number("distance below which two vehicles are reported as too close [m], > 0", None, gt=0)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _a_fleet(cls, data, info: ValidationInfo):
+        n = (info.context or {}).get("n", 0)
+        if n < 2:
+            raise fail(f"synchronisation needs at least 2 vehicles, got {n}")
+        if isinstance(data, dict) and not (info.context or {}).get("topology") and ("edges" in data) == ("adjacency" in data):
+            raise fail("give the graph as exactly one of 'edges' (list of [i, j]) or 'adjacency' (N x N matrix)")
+        return data
+
+    @model_validator(mode="after")
+    def _connected(self):
+        for key in ("edges", "adjacency"):
+            graph = getattr(self, key)
+            if graph is not None:
+                try:
+                    graph.check_connected()
+                except GraphError as err:
+                    raise fail(str(err), at=key) from None
+        return self
+
+
+class FormationPhase(Table):
+    """One phase of the formation schedule."""
+
+    t_start: float = number("start of the phase [s], >= 0; the first phase starts at 0", ge=0)
+    offsets: numbers("n") = Field(description="formation offset of each vehicle, one per vehicle [units of xi / rho]")
+    transition: float = number("duration of the quintic blend from the previous offsets [s], >= 0", 0.0, ge=0)
