@@ -71,6 +71,8 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("--strict", action="store_true", help="exit 1 when the pre-flight analysis finds a warning")
 
     sub.add_parser("scenarios", help="list the built-in scenarios")
+    sc = sub.add_parser("schema", help="print the JSON Schema (draft 2020-12) of a scenario file, for editors")
+    sc.add_argument("--out", type=Path, help="write it to this file instead")
 
     e = sub.add_parser("export-ssp", help="write an SSP 1.0 archive of a scenario's wired system")
     e.add_argument("scenario")
@@ -250,6 +252,19 @@ def main(argv=None) -> int:
 
         for name in builtin_names():
             print(f"{name}: {load_scenario(name).description}")
+        return 0
+
+    if args.command == "schema":
+        import json
+
+        from .common.atomic import write_text_atomic
+        from .scenario import json_schema
+
+        text = json.dumps(json_schema(), indent=2) + "\n"
+        try:
+            write_text_atomic(args.out, text) if args.out is not None else sys.stdout.write(text)
+        except OSError as err:
+            return _error(_os_error(err))
         return 0
 
     if args.command in ("export-ssp", "export-osp"):
