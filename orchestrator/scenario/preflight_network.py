@@ -62,6 +62,7 @@ with its time constant (case1_acoustic: x0.71 per 20 s cycle, 59 s; with
 from __future__ import annotations
 
 import math
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -69,6 +70,7 @@ from auvsync_core.consensus import linear_gain
 
 from .network import consensus_bounds
 from .preflight import Finding
+from .preflight_linear import _CYCLES, linear_exchange
 
 #: the synchronisation error counted as settled below this [normalised units]
 SETTLED = 1e-2
@@ -131,8 +133,18 @@ class _Distances:
 
 
 def network_findings(scenario, mission) -> list:
+    """The network's findings: collisions, lost links, delivery and age, and the bounds of linear consensus."""
     if not (scenario.fleet and scenario.network is not None and scenario.network.mac != "ideal"):
         return []
+    x = _exchange(scenario, mission)
+    findings, lost_by_schedule, sometimes = _collision_findings(x)
+    stats = _link_stats(x)
+    findings += _link_loss_findings(x, stats, lost_by_schedule)
+    return findings + _exchange_findings(scenario, x, stats, lost_by_schedule, sometimes)
+
+
+def _exchange(scenario, mission) -> SimpleNamespace:
+    """Who hears whom, how late, and when a packet overlaps a broadcast (half-duplex) or another packet (collision)."""
     cfg = scenario.network
     names = [v.name for v in scenario.vehicles]
     n = len(names)
@@ -159,6 +171,22 @@ def network_findings(scenario, mission) -> list:
                 both = _overlap(phases[k] + prop[(k, i)] - phases[j] - prop[(j, i)], P, T)
                 collide[(j, i)] |= both
                 collide[(k, i)] |= both
+    values = locals()
+    return SimpleNamespace(**{k: values[k] for k in _EXCHANGE})
+
+
+_EXCHANGE = ("cfg", "names", "n", "graph", "bounds", "tau_star", "T_star", "lam_max", "P", "phases", "T", "D", "nbrs", "directed",
+             "prop", "prop_max", "hit", "collide")
+
+
+def _unpack(x) -> tuple:
+    return tuple(getattr(x, k) for k in _EXCHANGE)
+
+
+def _collision_findings(x) -> tuple:
+    """(findings, links lost by the schedule, {link: share of the mission lost}) of the overlaps."""
+    (cfg, names, n, graph, bounds, tau_star, T_star, lam_max, P, phases,
+     T, D, nbrs, directed, prop, prop_max, hit, collide) = _unpack(x)
     findings = []
     lost_by_schedule = [link for link in directed if np.all(hit[link] | collide[link])]
     if lost_by_schedule:
@@ -197,6 +225,13 @@ def network_findings(scenario, mission) -> list:
             f"{names[worst_link[0]]} -> {names[worst_link[1]]})",
             "a shorter packet or a longer guard / stagger clears them", tuple(sorted({names[i] for link in sometimes for i in link})),
             links=tuple((names[j], names[i]) for j, i in sometimes), numbers={"share_max": sometimes[worst_link]}))
+    return findings, lost_by_schedule, sometimes
+
+
+def _link_stats(x) -> dict:
+    """Per directed link: (delivery, mean refresh interval [s], mean age [s], least and greatest distance [m])."""
+    (cfg, names, n, graph, bounds, tau_star, T_star, lam_max, P, phases,
+     T, D, nbrs, directed, prop, prop_max, hit, collide) = _unpack(x)
     # delivery and age per link
     q0, EK, EK2 = loss_moments(cfg.loss) if cfg.loss.model != "range" else (1.0, 1.0, 1.0)
     stats = {}
@@ -216,6 +251,13 @@ def network_findings(scenario, mission) -> list:
             interval = P * (EK if exact else 1.0 / q)
             age = T + float(np.mean(prop[(j, i)])) + P * ratio
         stats[(j, i)] = (q, interval, age, float(d.min()), float(d.max()))
+    return stats
+
+
+def _link_loss_findings(x, stats, lost_by_schedule) -> list:
+    (cfg, names, n, graph, bounds, tau_star, T_star, lam_max, P, phases,
+     T, D, nbrs, directed, prop, prop_max, hit, collide) = _unpack(x)
+    findings = []
     certain = [link for link, s in stats.items() if s[0] <= 0.0 and link not in lost_by_schedule]
     if certain:
         shown = ", ".join(f"{names[j]} -> {names[i]} ({stats[(j, i)][3]:.0f}-{stats[(j, i)][4]:.0f} m)" for j, i in certain[:8])
@@ -230,6 +272,14 @@ def network_findings(scenario, mission) -> list:
             "a neighbour that is never heard from is left out of the receiver's sum",
             remedy, tuple(sorted({names[i] for link in certain for i in link})),
             links=tuple((names[j], names[i]) for j, i in certain), numbers={"links_lost": len(certain), "links": len(directed)}))
+    return findings
+
+
+def _exchange_findings(scenario, x, stats, lost_by_schedule, sometimes) -> list:
+    """The worst link's refresh and age against the sampling and delay bounds, and the linearised law over this exchange."""
+    (cfg, names, n, graph, bounds, tau_star, T_star, lam_max, P, phases,
+     T, D, nbrs, directed, prop, prop_max, hit, collide) = _unpack(x)
+    findings = []
     heard = {link: s for link, s in stats.items() if s[0] > 0.0}
     if not heard:
         return findings
@@ -350,67 +400,3 @@ def _hold_findings(scenario, cfg, names, nbrs, heard, P, worst, age) -> list:
 
 
 #: the linearised exchange is simulated over this many refresh intervals, at this many steps each
-_CYCLES, _PER_CYCLE = 48, 64
-
-
-def linear_exchange(n: int, links, k, P: float, phases, delays: dict, delivery: dict, estimator: str, loss=None, seed: int = 0):
-    """Contraction per refresh interval of the linearised law over this exchange (< 1: the fleet converges).
-
-    The deviations e from the common coordinate obey e_i' = -k_i sum_j a_ij (e_i - e_hat_ij), e_hat_ij being
-    what vehicle i holds of j: nothing until j's first packet arrives, then the newest delivered packet's
-    e_j (``hold``) or e_j + e_j' x age (``predict``).  Vehicle j broadcasts at phase_j + m P; the packet reaches
-    i ``delays[(j, i)]`` later, delivered with probability ``delivery[(j, i)]`` (Gilbert-Elliott ``loss``:
-    its chain's draws), seeded.  The moving reference cancels in the deviations (its bias under ``hold`` is
-    reported apart).  Euler steps of P / 64 from a zero-mean start; returns the ratio of the disagreement
-    |e - mean e| over one refresh interval, averaged over the second half of 48 intervals.
-    """
-    rng = np.random.default_rng(seed)
-    dt = P / _PER_CYCLE
-    steps = _CYCLES * _PER_CYCLE
-    t = np.arange(steps + 1) * dt
-    senders = np.array([j for j, _, _ in links])
-    receivers = np.array([i for _, i, _ in links])
-    weights = np.array([w for _, _, w in links])
-    source = np.full((len(links), steps + 1), -1)  # per link and step: the step at which the newest packet held was sent
-    for col, (j, i, _) in enumerate(links):
-        m = np.arange(int(math.ceil(steps / _PER_CYCLE)) + 2)
-        sent = phases[j] + m * P
-        if loss is not None and loss.model == "gilbert_elliott":
-            ok, bad = [], 0
-            for u, v in rng.random((len(m), 2)):
-                bad = (0 if u < loss.p_bg else 1) if bad else (1 if u < loss.p_gb else 0)
-                ok.append(v >= (loss.loss_bad if bad else loss.loss_good))
-            ok = np.array(ok)
-        else:
-            ok = rng.random(len(m)) < delivery[(j, i)]
-        if not ok.any():
-            continue  # never heard from: left out of the receiver's sum (source stays -1)
-        sent_step = np.ceil(sent[ok] / dt - 1e-9).astype(int)  # a broadcast starts at the next step, as in the FMU
-        arrive_step = np.ceil((sent_step * dt + delays[(j, i)]) / dt - 1e-9).astype(int)
-        newest = np.searchsorted(arrive_step, np.arange(steps + 1), side="right") - 1
-        source[col] = np.where(newest >= 0, sent_step[np.maximum(newest, 0)], -1)
-    e = rng.standard_normal(n)
-    e -= e.mean()
-    e /= np.linalg.norm(e)
-    hist = np.zeros((steps + 1, n))
-    rates = np.zeros((steps + 1, n))
-    predict = estimator == "predict"
-    known = source >= 0
-    idx = np.maximum(source, 0)
-    w_known = weights[:, None] * known  # 0 until the first packet arrives
-    age = t[None, :] - t[idx]
-    for s in range(steps + 1):
-        i_s = idx[:, s]
-        est = hist[i_s, senders]
-        if predict:
-            est = est + rates[i_s, senders] * age[:, s]
-        coupling = np.bincount(receivers, weights=w_known[:, s] * (e[receivers] - est), minlength=n)
-        rate = -k * coupling
-        hist[s], rates[s] = e, rate
-        if s < steps:
-            e = e + dt * rate
-    half = _CYCLES // 2
-    first, last = (float(np.linalg.norm(x - x.mean())) for x in (hist[half * _PER_CYCLE], hist[-1]))
-    if not (first > 0.0 and math.isfinite(last)):
-        return math.inf if not math.isfinite(last) else 0.0
-    return (last / first) ** (1.0 / (_CYCLES - half))
