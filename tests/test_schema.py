@@ -10,7 +10,7 @@ import pytest
 from jsonschema import Draft202012Validator
 
 from orchestrator.cli import main
-from orchestrator.scenario import ScenarioError, builtin_names, json_schema, load_scenario
+from orchestrator.scenario import ScenarioError, builtin_names, json_schema, load_scenario, parse_scenario
 
 
 @pytest.fixture(scope="module")
@@ -122,3 +122,27 @@ def test_bounds_are_in_the_schema():
     assert (p["minimum"], p["maximum"]) == (0, 1)
     assert _field(schema, "NetworkTable", "seed")["maximum"] == 2**31 - 1
     assert _field(schema, "CirclePath", "direction")["enum"] == [1, -1]
+
+
+# keys of another variant of a union (current model, loss model) are named as such, by the loader and the schema alike
+VARIANT_KEYS = [
+    ({"environment": {"current": {"speed": 0.2, "mu": 0.02}}}, 'environment.current.mu: only used with model = "gauss_markov"'),
+    ({"network": {"loss": {"p": 0.2}}}, 'network.loss.p: only used with model = "bernoulli"'),
+    ({"network": {"loss": {"model": "bernoulli", "p_gb": 0.2}}}, 'network.loss.p_gb: only used with model = "gilbert_elliott"'),
+    ({"network": {"loss": {"model": "radio"}}},
+     "network.loss.model: unknown value 'radio' (did you mean 'range'?); expected one of ['none', 'bernoulli', 'gilbert_elliott', 'range']"),
+    ({"environment": {"current": {"model": "gauss_markov", "speed": 0.2, "mu": 0.02, "sigma": 0.0, "speed_max": 0.1}}},
+     "environment.current.speed_max: must be >= speed = 0.2, got 0.1"),
+]
+
+
+@pytest.mark.parametrize(("change", "message"), VARIANT_KEYS)
+def test_keys_of_another_variant(validator, change, message):
+    data = tomllib.loads(_builtin("case1_acoustic"))
+    for table, value in change.items():
+        data[table] = {**data.get(table, {}), **value}
+    with pytest.raises(ScenarioError) as err:
+        parse_scenario(data, "x")
+    assert str(err.value) == message
+    if "speed_max" not in message:  # (speed_min <= speed <= speed_max is the loader's alone)
+        assert list(validator.iter_errors(data))

@@ -27,7 +27,7 @@ class Limits(Table):
     tau_Gamma: float | None = number("time constant of the yaw torque's first-order lag [s], >= 0 (0: no lag)", None, ge=0)
 
     @model_validator(mode="after")
-    def _something(self):
+    def _preset_or_values(self):
         if self.preset is None and all(getattr(self, k) is None for k in LIMIT_FIELDS):
             raise fail(f"give a preset ({list(LIMIT_PRESETS)}) or at least one of {list(LIMIT_FIELDS)}")
         return self
