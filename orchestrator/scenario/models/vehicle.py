@@ -26,11 +26,12 @@ class Limits(Table):
     tau_F: float | None = number("time constant of the surge force's first-order lag [s], >= 0 (0: no lag)", None, ge=0)
     tau_Gamma: float | None = number("time constant of the yaw torque's first-order lag [s], >= 0 (0: no lag)", None, ge=0)
 
-    @model_validator(mode="after")
-    def _preset_or_values(self):
-        if self.preset is None and all(getattr(self, k) is None for k in LIMIT_FIELDS):
+    @model_validator(mode="before")
+    @classmethod
+    def _preset_or_values(cls, data):
+        if isinstance(data, dict) and "preset" not in data and not any(k in data for k in LIMIT_FIELDS):
             raise fail(f"give a preset ({list(LIMIT_PRESETS)}) or at least one of {list(LIMIT_FIELDS)}")
-        return self
+        return data
 
     def given(self) -> dict:
         return {k: getattr(self, k) for k in LIMIT_FIELDS if getattr(self, k) is not None}
