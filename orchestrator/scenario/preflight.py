@@ -49,7 +49,7 @@ included in the speed checks.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 
 import numpy as np
 
@@ -57,47 +57,12 @@ from auvsync_core.ops import array_ops
 from auvsync_core.steady_state import coast_down_time, max_turn_curvature, max_turn_speed, steady_turn, top_speed
 from auvsync_core.vehicle_model import NO_LIMITS, REMUS100_LIMITS
 
+from .preflight_finding import SEVERITIES, Finding, report_lines, warnings
 from .preflight_mission import MAX_SAMPLES, PAIR_SAMPLES, SAMPLE_SPACING, Mission, plan
+from .preflight_network import network_findings
 from .spec import vehicle_limits, vehicle_params
 
-SEVERITIES = ("warning", "info")
 __all__ = ["MAX_SAMPLES", "PAIR_SAMPLES", "SAMPLE_SPACING", "SEVERITIES", "Finding", "Mission", "analyse", "plan", "report_lines", "warnings"]
-@dataclass(frozen=True)
-class Finding:
-    """One thing the pre-flight found; ``numbers`` are SI (their keys say the unit)."""
-
-    kind: str
-    severity: str
-    message: str
-    remedy: str = ""
-    vehicles: tuple = ()
-    links: tuple = ()
-    numbers: dict = field(default_factory=dict)
-
-    def as_dict(self) -> dict:
-        return {"kind": self.kind, "severity": self.severity, "vehicles": list(self.vehicles),
-                "links": [list(link) for link in self.links], "numbers": dict(self.numbers),
-                "message": self.message, "remedy": self.remedy}
-
-    def text(self) -> str:
-        return f"{self.message}; {self.remedy}" if self.remedy else self.message
-
-
-def warnings(findings) -> list:
-    """The warnings as the one-line texts of ``summary.json``'s ``warnings``."""
-    return [f"preflight [{f.kind}]: {f.text()}" for f in findings if f.severity == "warning"]
-
-
-def report_lines(findings) -> list:
-    """Lines for the console: a count, then one line per finding."""
-    n_warn = sum(f.severity == "warning" for f in findings)
-    n_info = len(findings) - n_warn
-    if not findings:
-        return ["preflight: nothing found"]
-    lines = [f"preflight: {n_warn} warning(s), {n_info} note(s)"]
-    lines += [f"  {f.severity} [{f.kind}]: {f.text()}" for f in findings]
-    return lines
-
 
 # --- the vehicles ------------------------------------------------------------------
 
@@ -324,7 +289,6 @@ def _separation_findings(scenario, mission: Mission) -> list:
 
 def analyse(scenario, stop_time: float | None = None) -> list:
     """Every finding of the pre-flight analysis of ``scenario`` (a list of :class:`Finding`, warnings first)."""
-    from .preflight_network import network_findings
 
     findings = []
     with np.errstate(all="ignore"):  # a scenario at the edge of what paths allow gives non-finite samples: reported, not raised

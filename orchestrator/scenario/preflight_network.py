@@ -69,7 +69,7 @@ import numpy as np
 from auvsync_core.consensus import linear_gain
 
 from .network import consensus_bounds
-from .preflight import Finding
+from .preflight_finding import Finding
 from .preflight_linear import _CYCLES, linear_exchange
 
 #: the synchronisation error counted as settled below this [normalised units]
