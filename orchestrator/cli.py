@@ -75,6 +75,8 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("--strict", action="store_true", help="exit 1 when the pre-flight analysis finds a warning")
 
     sub.add_parser("scenarios", help="list the built-in scenarios")
+    sc = sub.add_parser("schema", help="print the JSON Schema (draft 2020-12) of a scenario file, for editors")
+    sc.add_argument("--out", type=Path, help="write it to this file instead")
 
     e = sub.add_parser("export-ssp", help="write an SSP 1.0 archive of a scenario's wired system")
     e.add_argument("scenario")
@@ -150,6 +152,7 @@ HANDLERS = {
     "campaign": _campaign,
     "check": commands.check,
     "scenarios": commands.scenarios,
+    "schema": commands.schema,
     "export-ssp": commands.export,
     "export-osp": commands.export,
     "run": _run,

@@ -113,6 +113,21 @@ def scenarios(args) -> int:
     return 0
 
 
+def schema(args) -> int:
+    """``auvsync schema``: the JSON Schema (draft 2020-12) of a scenario file, to standard output or ``--out``."""
+    import json
+
+    from .common.atomic import write_text_atomic
+    from .scenario import json_schema
+
+    text = json.dumps(json_schema(), indent=2) + "\n"
+    try:
+        write_text_atomic(args.out, text) if args.out is not None else sys.stdout.write(text)
+    except OSError as err:
+        return error(_os_error(err))
+    return 0
+
+
 def export(args) -> int:
     """``auvsync export-ssp`` and ``export-osp``: the scenario's wired system for other tools (FMUs built when missing)."""
     from .fmus.build import BuildError
