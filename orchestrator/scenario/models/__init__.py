@@ -9,6 +9,9 @@
 
 Bounds are field constraints and every field has a description with its SI unit, so
 :func:`json_schema` is the file format's reference (editors, the docs' key reference).
+
+May import: pydantic, :mod:`auvsync_core`; nothing of the orchestrator
+(the models say what a file may hold, not what is done with it).
 """
 
 from __future__ import annotations
