@@ -62,7 +62,7 @@ with its time constant (case1_acoustic: x0.71 per 20 s cycle, 59 s; with
 from __future__ import annotations
 
 import math
-from types import SimpleNamespace
+from dataclasses import dataclass, fields
 
 import numpy as np
 
@@ -143,7 +143,31 @@ def network_findings(scenario, mission) -> list:
     return findings + _exchange_findings(scenario, x, stats, lost_by_schedule, sometimes)
 
 
-def _exchange(scenario, mission) -> SimpleNamespace:
+@dataclass(frozen=True)
+class _Exchange:
+    """What the findings of the packet exchange share: the schedule, the distances, who hears whom and when it fails."""
+
+    cfg: object  # the NetworkConfig
+    names: list
+    n: int
+    graph: object
+    bounds: dict  # consensus_bounds of the graph
+    tau_star: float  # delay bound [s]
+    T_star: float  # sampling bound [s]
+    lam_max: float
+    P: float  # broadcast period [s]
+    phases: object  # broadcast phase per vehicle [s]
+    T: float  # packet duration [s]
+    D: object  # distances over the mission
+    nbrs: list
+    directed: list  # (sender j, receiver i) per link
+    prop: dict  # propagation delay per link over the mission [s]
+    prop_max: float
+    hit: dict  # the receiver is sending while the packet arrives, per link and sample
+    collide: dict  # two packets overlap at the receiver, per link and sample
+
+
+def _exchange(scenario, mission) -> _Exchange:
     """Who hears whom, how late, and when a packet overlaps a broadcast (half-duplex) or another packet (collision)."""
     cfg = scenario.network
     names = [v.name for v in scenario.vehicles]
@@ -171,16 +195,13 @@ def _exchange(scenario, mission) -> SimpleNamespace:
                 both = _overlap(phases[k] + prop[(k, i)] - phases[j] - prop[(j, i)], P, T)
                 collide[(j, i)] |= both
                 collide[(k, i)] |= both
-    values = locals()
-    return SimpleNamespace(**{k: values[k] for k in _EXCHANGE})
+    return _Exchange(cfg, names, n, graph, bounds, tau_star, T_star, lam_max, P, phases, T, D, nbrs, directed, prop, prop_max,
+                     hit, collide)
 
 
-_EXCHANGE = ("cfg", "names", "n", "graph", "bounds", "tau_star", "T_star", "lam_max", "P", "phases", "T", "D", "nbrs", "directed",
-             "prop", "prop_max", "hit", "collide")
-
-
-def _unpack(x) -> tuple:
-    return tuple(getattr(x, k) for k in _EXCHANGE)
+def _unpack(x: _Exchange) -> tuple:
+    """The fields of ``x`` in their order (each findings function names the ones it reads)."""
+    return tuple(getattr(x, f.name) for f in fields(x))
 
 
 def _collision_findings(x) -> tuple:
