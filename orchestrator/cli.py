@@ -1,5 +1,6 @@
 """Command-line interface: parses arguments and delegates to one handler per subcommand.
 
+    auvsync [--version] COMMAND ...       (auvsync COMMAND --help: its options, units and defaults)
     auvsync build [--out DIR] [--vehicles N ...] [--python PATH|none]
     auvsync validate [DIR]
     auvsync run SCENARIO [--out DIR] [--stop-time T] [--step H]
@@ -7,7 +8,8 @@
                 [--plot] [--quiet] [--no-results-csv] [--fmu-timeout S]
                 [--output-interval T] [--format parquet|csv] [--jobs N]
     auvsync check SCENARIO [--strict]
-    auvsync scenarios
+    auvsync scenarios [--show NAME]
+    auvsync schema [--out FILE]
     auvsync export-ssp SCENARIO OUT.ssp
     auvsync export-osp SCENARIO DIR
     auvsync campaign run SPEC.toml [--out DIR] [--workers N] [--scheduler ADDRESS] [--fresh]
@@ -15,14 +17,13 @@
     auvsync campaign status DIR
     auvsync campaign report DIR
 
-Exit codes: 0 success, 1 a run or a validation found problems, 2 bad input
-(unknown scenario, invalid field, bad option), 130 / 143 a run stopped by
-SIGINT (Ctrl-C) / SIGTERM (results so far written).
+The exit codes are :data:`EXIT_CODES` (the epilog of ``auvsync --help``).
 
 A subcommand is its entry in :func:`_parser` and its handler in
 :data:`HANDLERS` (parsed arguments -> exit code); the handlers are
 :mod:`orchestrator.commands`' and, for ``campaign``,
-:mod:`orchestrator.campaign.commands`'.
+:mod:`orchestrator.campaign.commands`'.  Every argument has a help text
+(tests/test_cli_help.py walks the parser to hold that rule).
 """
 
 from __future__ import annotations
@@ -31,62 +32,178 @@ import argparse
 import sys
 from pathlib import Path
 
-from . import commands
+from . import PROJECT_VERSION, commands
 from .commands import DEFAULT_FMU_DIR, DEFAULT_FMU_TIMEOUT
 
+#: the epilog of ``auvsync --help``: what each exit code of every command means
+EXIT_CODES = """\
+exit codes:
+  0         success
+  1         a run failed (an FMU call failed, an output diverged, a call
+            outlived --fmu-timeout, the results could not be written); an FMU
+            build failed; validate found a problem; check --strict found a
+            pre-flight warning; a campaign could not run some of its runs
+  2         bad input: an unknown scenario, an invalid field, a bad option, an
+            unusable file or folder (one line on stderr names it)
+  130, 143  a run stopped by Ctrl-C (SIGINT) / SIGTERM: once it has started,
+            its results so far and summary.json are written; a campaign
+            stopped by Ctrl-C exits 130 and resumes with the same command
+"""
 
-def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="auvsync", description="FMI co-simulation of synchronised AUV path following")
-    sub = p.add_subparsers(dest="command", required=True)
+#: the epilog of ``auvsync run --help``
+RUN_EXIT_CODES = """\
+exit codes (and the "status" of summary.json):
+  0         the run reached its stop time ("completed")
+  1         the run failed ("failed": an FMU call failed, an output diverged,
+            or a call outlived --fmu-timeout; the results up to the last row
+            recorded are kept), an FMU could not be built, or the results
+            could not be written
+  2         bad input: an unknown scenario, an invalid field, a bad or refused
+            option, an unusable --out or --fmus (one line on stderr names it);
+            nothing is run
+  130, 143  stopped by Ctrl-C (SIGINT) / SIGTERM at the end of a step
+            ("interrupted"): the results so far and summary.json are written
+            (before the run started, while FMUs are built or loaded: 130,
+            nothing written)
+"""
 
-    b = sub.add_parser("build", help="build the FMUs")
-    b.add_argument("--out", type=Path, default=DEFAULT_FMU_DIR, help="output folder (default: fmus/ of the repository)")
+
+class _Formatter(argparse.RawDescriptionHelpFormatter):
+    """Descriptions and epilogs keep their lines; commands' and options' help is aligned past the longest command name.
+
+    (argparse measures the names of subcommands at a smaller indent than it
+    prints them, so a long one would put its help on the next line.)
+    """
+
+    def __init__(self, prog):
+        super().__init__(prog)
+        self._action_max_length = 4 + len("export-ssp")
+
+
+def _command(sub, name: str, help: str, description: str, **kwargs) -> argparse.ArgumentParser:
+    """A subcommand with its one-line help (in ``auvsync --help``) and its description (in ``auvsync NAME --help``)."""
+    return sub.add_parser(name, help=help, description=description, formatter_class=_Formatter, **kwargs)
+
+
+def _scenario_argument(p) -> None:
+    p.add_argument("scenario", metavar="SCENARIO",
+                   help="a built-in scenario's name (auvsync scenarios lists them) or the path of a scenario TOML file")
+
+
+def _fmus_option(p, default, when: str = "") -> None:
+    p.add_argument("--fmus", type=Path, default=default, metavar="DIR",
+                   help=f"folder of built FMUs, the missing or stale ones built into it first ({when}default: fmus/ of the "
+                        "repository)")
+
+
+def _build_parsers(sub) -> None:
+    b = _command(sub, "build", "build the FMUs (vehicle, controller, synchronisation)",
+                 "Build the vehicle and controller FMUs, and the synchronisation FMU of each\n"
+                 "fleet size given, into a folder; prints one path per line.  (auvsync run\n"
+                 "builds what a run needs by itself.)")
+    b.add_argument("--out", type=Path, default=DEFAULT_FMU_DIR, metavar="DIR",
+                   help="folder to write the FMUs into (default: fmus/ of the repository, %(default)s)")
     b.add_argument("--vehicles", type=int, nargs="*", default=[], metavar="N",
-                   help="also build the synchronisation FMU for fleets of N vehicles (N >= 2)")
+                   help="also build the synchronisation FMU for fleets of N vehicles, one per N (N >= 2; default: none)")
     b.add_argument("--python", default=None, metavar="PATH|none",
                    help="the python3 that non-Python hosts start for the FMUs, recorded in each FMU's .shim.cfg "
                         "(default: this interpreter, its venv included; none: record no interpreter)")
 
-    v = sub.add_parser("validate", help="validate built FMUs with fmpy's validator")
-    v.add_argument("dir", nargs="?", type=Path, default=DEFAULT_FMU_DIR, help="folder of .fmu files")
+    v = _command(sub, "validate", "check built FMUs with fmpy's validator",
+                 "Check every .fmu file of a folder with fmpy's validator and auvsync's unit\n"
+                 "and description checks; exit 1 when one has a problem.")
+    v.add_argument("dir", nargs="?", type=Path, default=DEFAULT_FMU_DIR, metavar="DIR",
+                   help="folder of .fmu files (default: fmus/ of the repository, %(default)s)")
 
-    r = sub.add_parser("run", help="run a built-in scenario (by name) or a TOML scenario file")
-    r.add_argument("scenario")
-    r.add_argument("--out", type=Path, default=Path("out"), help="folder for the results and summary.json (default: out/)")
-    r.add_argument("--stop-time", type=float, default=None, help="override the scenario's stop time [s]")
-    r.add_argument("--step", type=float, default=None, help="override the communication step [s]")
-    r.add_argument("--master", choices=("gauss-seidel", "jacobi"), default=None, help="co-simulation master (cosim only; default: the scenario's)")
-    r.add_argument("--engine", choices=("cosim", "reference"), default="cosim")
-    r.add_argument("--fmus", type=Path, default=None, help="folder of built FMUs, built when missing (cosim only; default: fmus/ of the repository)")
+
+def _run_parser(sub) -> None:
+    r = _command(sub, "run", "run a scenario (a built-in by name, or a TOML file)",
+                 "Run a scenario: print its pre-flight findings, co-simulate it (the FMUs\n"
+                 "built first when missing) or integrate it with the reference engine, then\n"
+                 "print what came out.  The results and summary.json go into --out, cleared\n"
+                 "first of what an earlier run wrote there (and nothing else).",
+                 epilog=RUN_EXIT_CODES)
+    _scenario_argument(r)
+    r.add_argument("--out", type=Path, default=Path("out"), metavar="DIR",
+                   help="folder for the results, summary.json and figures (default: %(default)s/)")
+    r.add_argument("--stop-time", type=float, default=None, metavar="T",
+                   help="simulated time to stop at [s] (default: the scenario's experiment.stop_time)")
+    r.add_argument("--step", type=float, default=None, metavar="H",
+                   help="communication step size [s] (default: the scenario's experiment.step_size)")
+    r.add_argument("--master", choices=("gauss-seidel", "jacobi"), default=None,
+                   help="co-simulation master: gauss-seidel resolves the inputs in dependency order (no delay), jacobi "
+                        "steps every FMU on the previous outputs (one step of delay); cosim only (default: the scenario's "
+                        "experiment.master, gauss-seidel unless it says otherwise)")
+    r.add_argument("--engine", choices=("cosim", "reference"), default="cosim",
+                   help="cosim: the FMUs run by auvsync's FMI master; reference: the same closed loop as one ODE "
+                        "(scipy's DOP853, no FMUs) (default: %(default)s)")
+    _fmus_option(r, None, "cosim only; ")
     r.add_argument("--output-interval", type=float, default=None, metavar="T",
-                   help="record every T seconds of simulated time, a multiple of the step (default: every step)")
+                   help="record every T seconds of simulated time [s], a multiple of the step (default: every step)")
     r.add_argument("--format", choices=("parquet", "csv"), default=None,
-                   help="results file: results.parquet/ (default) or results.csv; load either with orchestrator.results.load_results")
+                   help="results file: results.parquet/ (default) or results.csv; load either with "
+                        "orchestrator.results.load_results")
     r.add_argument("--jobs", type=int, default=None, metavar="N",
-                   help="co-simulate a fleet in N processes (cosim, gauss-seidel; the same results; default 1)")
-    r.add_argument("--plot", action="store_true", help="also write PNG figures into the output folder")
-    r.add_argument("--quiet", action="store_true", help="no progress bar")
-    r.add_argument("--no-results-csv", action="store_true", help="write only summary.json (no results file)")
+                   help="co-simulate a fleet in N processes, with the same results (cosim, gauss-seidel; default: 1)")
+    r.add_argument("--plot", action="store_true", help="also write PNG figures into --out (default: no figures)")
+    r.add_argument("--quiet", action="store_true",
+                   help="no progress bar (default: a bar on stderr when it is a terminal and the run takes over 2 s)")
+    r.add_argument("--no-results-csv", action="store_true",
+                   help="write only summary.json, no results file (default: the results file too)")
     r.add_argument("--fmu-timeout", type=float, default=None, metavar="S",
-                   help=f"end the run when one FMU call takes longer than S seconds (cosim only; default {DEFAULT_FMU_TIMEOUT:g}; 0: no watchdog)")
+                   help=f"end the run when one FMU call takes longer than S seconds [s] (cosim only; default: "
+                        f"{DEFAULT_FMU_TIMEOUT:g}; 0: no watchdog)")
 
-    c = sub.add_parser("check", help="validate a scenario (built-in name or TOML file) and print its pre-flight findings")
-    c.add_argument("scenario")
-    c.add_argument("--strict", action="store_true", help="exit 1 when the pre-flight analysis finds a warning")
 
-    sub.add_parser("scenarios", help="list the built-in scenarios")
-    sc = sub.add_parser("schema", help="print the JSON Schema (draft 2020-12) of a scenario file, for editors")
-    sc.add_argument("--out", type=Path, help="write it to this file instead")
+def _scenario_parsers(sub) -> None:
+    c = _command(sub, "check", "validate a scenario and print its pre-flight findings",
+                 "Validate a scenario (a built-in name or a TOML file) without running it,\n"
+                 "and print what the pre-flight analysis finds: steady speeds, network\n"
+                 "feasibility, warnings.")
+    _scenario_argument(c)
+    c.add_argument("--strict", action="store_true",
+                   help="exit 1 when the pre-flight analysis finds a warning (default: warnings exit 0)")
 
-    e = sub.add_parser("export-ssp", help="write an SSP 1.0 archive of a scenario's wired system")
-    e.add_argument("scenario")
-    e.add_argument("out", type=Path, help="the .ssp file to write")
-    e.add_argument("--fmus", type=Path, default=DEFAULT_FMU_DIR, help="folder of built FMUs (built when missing)")
+    s = _command(sub, "scenarios", "list the built-in scenarios, or print one's TOML",
+                 "List the built-in scenarios: name, vehicles, simulated time, typical wall\n"
+                 "time (measured by benchmarks/scenario_times.py) and description.  With\n"
+                 "--show, print one's TOML text, the start of a scenario of your own:\n"
+                 "  auvsync scenarios --show line > my.toml")
+    s.add_argument("--show", default=None, metavar="NAME",
+                   help="print the TOML text of the built-in scenario NAME, exactly as shipped (default: list them all)")
 
-    o = sub.add_parser("export-osp", help="write the FMUs and an OspSystemStructure.xml (libcosim) into a folder")
-    o.add_argument("scenario")
-    o.add_argument("out", type=Path, help="the folder to write")
-    o.add_argument("--fmus", type=Path, default=DEFAULT_FMU_DIR, help="folder of built FMUs (built when missing)")
+    j = _command(sub, "schema", "print the JSON Schema of a scenario file, for editors",
+                 "Print the JSON Schema (draft 2020-12) of a scenario file: every table and\n"
+                 "key with its type, bounds, default and description, for an editor's\n"
+                 "completion and checks.")
+    j.add_argument("--out", type=Path, default=None, metavar="FILE",
+                   help="write it to this file instead (default: standard output)")
+
+    for name, help, what, out_help in (
+        ("export-ssp", "write an SSP 1.0 archive of a scenario's wired system",
+         "an SSP 1.0 archive (.ssp: the FMUs, their parameters and connections)", "the .ssp file to write"),
+        ("export-osp", "write a libcosim system: the FMUs, OspSystemStructure.xml",
+         "a folder of the FMUs and an OspSystemStructure.xml, for libcosim", "the folder to write"),
+    ):
+        e = _command(sub, name, help, f"Write the wired system of a scenario (the FMUs built first when missing)\nas {what}.")
+        _scenario_argument(e)
+        e.add_argument("out", type=Path, metavar="OUT", help=out_help)
+        _fmus_option(e, DEFAULT_FMU_DIR)
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="auvsync", formatter_class=_Formatter, epilog=EXIT_CODES,
+        description="FMI co-simulation of fleets of underactuated AUVs following paths in\n"
+                    "synchronisation: vehicle, controller and consensus FMUs run by an FMI\n"
+                    "master, or the same closed loop integrated by a reference engine.\n"
+                    "auvsync COMMAND --help: a command's options, units and defaults.")
+    p.add_argument("--version", action="version", version=f"auvsync {PROJECT_VERSION}",
+                   help="print auvsync's version and exit")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND", title="commands")
+    _build_parsers(sub)
+    _run_parser(sub)
+    _scenario_parsers(sub)
 
     from .campaign.commands import add_parser as add_campaign_parser
 

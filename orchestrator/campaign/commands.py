@@ -1,10 +1,6 @@
 """``auvsync campaign run | status | report``: the argument parsing of the campaign group and its delegation.
 
-Exit codes as for the other commands: 0 success (every run recorded,
-whatever its status: a failed run is a result of the study; a closing
-warning on stderr says how many runs did not end ok, with the first error),
-1 some runs could not be run (lost workers, task errors), 2 bad input (the message names the spec entry), 130 interrupted
-(resume with the same command).
+Its exit codes are :data:`RUN_EXIT_CODES` (the epilog of ``auvsync campaign run --help``).
 """
 
 from __future__ import annotations
@@ -12,31 +8,69 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+#: the epilog of ``auvsync campaign run --help``
+RUN_EXIT_CODES = """\
+exit codes:
+  0    every run recorded, whatever its status (a failed run is a result of
+       the study; a closing warning on stderr says how many did not end ok)
+  1    some runs could not be run (lost workers, task errors)
+  2    bad input: a bad spec (the message names its entry) or option; nothing
+       is run
+  130  interrupted by Ctrl-C: run the same command again to resume
+"""
+
 
 def add_parser(sub, default_fmu_dir: Path) -> None:
-    c = sub.add_parser("campaign", help="many runs of one scenario on Dask: run, status, report")
-    csub = c.add_subparsers(dest="campaign_command", required=True)
-    r = csub.add_parser("run", help="run (or resume) a campaign spec")
-    r.add_argument("spec", type=Path, help="campaign spec (TOML)")
-    r.add_argument("--out", type=Path, default=None, help="campaign folder (default: out/campaign-<spec name>)")
-    r.add_argument("--workers", type=int, default=None, help="LocalCluster workers (default: the number of cores)")
-    r.add_argument("--scheduler", default=None,
+    """``auvsync campaign run | status | report`` on the subcommands ``sub`` of ``auvsync``; every argument has its help."""
+    import argparse
+
+    def command(parent, name, help, description, **kwargs):
+        return parent.add_parser(name, help=help, description=description, formatter_class=argparse.RawDescriptionHelpFormatter,
+                                 **kwargs)
+
+    c = command(sub, "campaign", "many runs of one scenario on Dask: run, status, report",
+                "A campaign runs one scenario many times over a design of its parameters\n"
+                "(a grid, random, LHS or Sobol points), each run in its own process, on a\n"
+                "Dask LocalCluster or a cluster, and reports the metrics of every run.")
+    csub = c.add_subparsers(dest="campaign_command", required=True, metavar="COMMAND", title="commands")
+    r = command(csub, "run", "run (or resume) a campaign spec",
+                "Run the runs of a campaign spec that its folder has not recorded yet (a\n"
+                "campaign stopped by Ctrl-C resumes with the same command).", epilog=RUN_EXIT_CODES)
+    r.add_argument("spec", type=Path, metavar="SPEC", help="the campaign spec (a TOML file)")
+    r.add_argument("--out", type=Path, default=None, metavar="DIR",
+                   help="campaign folder: its records, then its report (default: out/campaign-<spec name>)")
+    r.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="LocalCluster workers, one run each at a time (default: the number of cores, at most the "
+                        "runs to do)")
+    r.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="address of a running Dask scheduler you trust: it can run code here and on its workers "
                         "(default: DASK_SCHEDULER_ADDRESS, else a LocalCluster on 127.0.0.1)")
     r.add_argument("--dashboard-address", default=None, metavar="HOST:PORT",
                    help="where the LocalCluster's dashboard listens (default 127.0.0.1:0, a free port on this machine only; "
                         ":PORT listens on every interface, unauthenticated)")
-    r.add_argument("--no-dashboard", action="store_true", help="no dashboard for the LocalCluster")
-    r.add_argument("--tls-ca-file", type=Path, default=None, help="CA certificate (PEM) of a tls:// scheduler")
-    r.add_argument("--tls-cert", type=Path, default=None, help="this client's certificate (PEM) for a tls:// scheduler")
-    r.add_argument("--tls-key", type=Path, default=None, help="this client's private key (PEM; default: in --tls-cert)")
-    r.add_argument("--fresh", action="store_true", help="discard the folder's records and start over")
-    r.add_argument("--fmus", type=Path, default=default_fmu_dir, help="folder of built FMUs (built when missing)")
-    r.add_argument("--quiet", action="store_true", help="no progress bar")
-    s = csub.add_parser("status", help="runs done, failed and pending in a campaign folder")
-    s.add_argument("dir", type=Path)
-    p = csub.add_parser("report", help="results.parquet, failures.csv, summary.md and figures of a campaign folder")
-    p.add_argument("dir", type=Path)
+    r.add_argument("--no-dashboard", action="store_true", help="no dashboard for the LocalCluster (default: a dashboard)")
+    r.add_argument("--tls-ca-file", type=Path, default=None, metavar="CA",
+                   help="CA certificate (PEM) of a tls:// scheduler (default: Dask's configuration)")
+    r.add_argument("--tls-cert", type=Path, default=None, metavar="CERT",
+                   help="this client's certificate (PEM) for a tls:// scheduler (default: Dask's configuration)")
+    r.add_argument("--tls-key", type=Path, default=None, metavar="KEY",
+                   help="this client's private key (PEM; default: in --tls-cert)")
+    r.add_argument("--fresh", action="store_true",
+                   help="discard the folder's records and start over (default: resume, the runs recorded kept)")
+    r.add_argument("--fmus", type=Path, default=default_fmu_dir, metavar="DIR",
+                   help="folder of built FMUs, the missing or stale ones built into it first (default: fmus/ of the "
+                        "repository)")
+    r.add_argument("--quiet", action="store_true",
+                   help="no progress bar (default: a bar on stderr when it is a terminal)")
+    s = command(csub, "status", "runs done, failed and pending in a campaign folder",
+                "Count the runs of a campaign folder: done, pending, and each status\n"
+                "(ok, failed, timeout, ...).")
+    s.add_argument("dir", type=Path, metavar="DIR", help="the campaign folder (campaign run's --out)")
+    p = command(csub, "report", "results.parquet, failures.csv, summary.md and figures of a campaign folder",
+                "Write the report of a campaign folder into it: results.parquet (one row\n"
+                "per run: its parameters and metrics), failures.csv, summary.md and the\n"
+                "figures; prints one path per line.")
+    p.add_argument("dir", type=Path, metavar="DIR", help="the campaign folder (campaign run's --out)")
 
 
 class _Bar:
