@@ -104,13 +104,48 @@ def check(args) -> int:
     return 1 if args.strict and any(f.severity == "warning" for f in findings) else 0
 
 
-def scenarios(args) -> int:
-    """``auvsync scenarios``: every built-in scenario and its description."""
-    from .scenario import builtin_names, load_scenario
+#: the width of ``auvsync scenarios``' table [characters]
+TABLE_WIDTH = 100
 
-    for name in builtin_names():
-        print(f"{name}: {load_scenario(name).description}")
+
+def scenarios(args) -> int:
+    """``auvsync scenarios``: the table of the built-in scenarios; with ``--show NAME`` that one's TOML text, exactly."""
+    from .scenario import ScenarioError, builtin_text
+
+    if args.show is None:
+        print("\n".join(scenario_table()))
+        return 0
+    try:
+        text = builtin_text(args.show)
+    except ScenarioError as err:
+        return error(f"scenarios --show: {err}")
+    sys.stdout.write(text)
     return 0
+
+
+def scenario_table(width: int = TABLE_WIDTH) -> list[str]:
+    """The lines of ``auvsync scenarios``: per built-in, its name, vehicles, simulated and wall time [s], description (wrapped)."""
+    import textwrap
+
+    from .scenario import builtin_names, builtin_wall_times, load_scenario
+
+    walls = builtin_wall_times()
+    names = builtin_names()
+    head = ("name", "vehicles", "sim [s]", "wall [s]")
+    w_name = max(len(head[0]), *map(len, names))
+    columns = f"{{:<{w_name}}}  {{:>{len(head[1])}}}  {{:>{len(head[2])}}}  {{:>{len(head[3])}}}  "
+    indent = len(columns.format(*head))
+    lines = [columns.format(*head) + "description"]
+    for name in names:
+        scenario = load_scenario(name)
+        wall = f"{walls[name]:.1f}" if name in walls else "-"
+        text = textwrap.wrap(scenario.description, width - indent, break_on_hyphens=False) or [""]
+        lines.append(columns.format(name, len(scenario.vehicles), f"{scenario.experiment.stop_time:g}", wall) + text[0])
+        lines += [" " * indent + more for more in text[1:]]
+    legend = ("sim: the simulated time (experiment.stop_time).  wall: the typical wall time of `auvsync run NAME --quiet "
+              "--no-results-csv`, measured by benchmarks/scenario_times.py into orchestrator/scenario/wall_times.toml, "
+              "which names the machine (-: not measured).  `auvsync scenarios --show NAME` prints a scenario's TOML.")
+    return lines + [""] + textwrap.wrap(legend, width, break_on_hyphens=False)
 
 
 def schema(args) -> int:

@@ -2,6 +2,7 @@
 
 import json
 import math
+import re
 from importlib import resources
 
 import numpy as np
@@ -196,5 +197,5 @@ def test_survey_scenarios_are_built_in(capsys):
     listed = capsys.readouterr().out
     kinds = {"survey_lawnmower": "waypoints", "survey_waypoints": "waypoints", "survey_spline": "spline", "survey_lissajous": "lissajous"}
     for name, kind in kinds.items():
-        assert f"{name}: " in listed
+        assert re.search(rf"^{name} ", listed, re.M)  # a row of the table starts with its name
         assert all(_base(v.path).kind == kind for v in load_scenario(name).vehicles)

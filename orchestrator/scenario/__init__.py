@@ -2,7 +2,8 @@
 
 * :mod:`.models`: the file's schema, pydantic v2 models, one per table (:func:`json_schema`);
 * :mod:`.errors`: :class:`ScenarioError` and pydantic's errors said in one line naming the field;
-* :mod:`.load`: :func:`parse_scenario`, :func:`load_scenario`, the built-ins (``builtin/``) by name;
+* :mod:`.load`: :func:`parse_scenario`, :func:`load_scenario`, the built-ins (``builtin/``) by name
+  (:func:`builtin_text`: one's TOML text; :func:`builtin_wall_times`: how long each takes);
 * :mod:`.build`: a validated file built into the dataclasses of :mod:`.spec` (what the rest of
   auvsync sees: :class:`Scenario`, :class:`VehicleSpec`, ...);
 * :mod:`.network`: consensus bounds of a graph;
@@ -13,7 +14,7 @@ masters or results.
 """
 
 from .errors import ScenarioError, did_you_mean
-from .load import MAX_SCENARIO_BYTES, builtin_names, load_scenario, parse_scenario
+from .load import MAX_SCENARIO_BYTES, builtin_names, builtin_text, builtin_wall_times, load_scenario, parse_scenario
 from .models import COMPENSATIONS, MASTERS, json_schema
 from .spec import (
     Experiment,
@@ -39,6 +40,8 @@ __all__ = [
     "VehicleSpec",
     "base_arc_length",
     "builtin_names",
+    "builtin_text",
+    "builtin_wall_times",
     "did_you_mean",
     "formation_offsets",
     "is_networked",

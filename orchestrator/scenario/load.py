@@ -42,11 +42,37 @@ def builtin_names() -> list:
     return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
 
 
+def builtin_text(name: str) -> str:
+    """The TOML text of the built-in scenario ``name``, exactly as shipped; a ScenarioError (with a suggestion) for another name."""
+    names = builtin_names()
+    if name not in names:
+        raise ScenarioError(f"scenario {name!r}: no built-in scenario of that name{did_you_mean(name, names)}; built-in: {names}")
+    return (resources.files("orchestrator.scenario") / "builtin" / f"{name}.toml").read_text(encoding="utf-8")
+
+
+def builtin_wall_times() -> dict:
+    """The typical wall time [s] of each built-in scenario's ``auvsync run``, as measured into ``wall_times.toml``.
+
+    ``benchmarks/scenario_times.py`` measures them (its comment says when, how and on
+    how many CPUs); a scenario it did not measure, or a file that is missing or
+    unreadable, has no entry.
+    """
+    try:
+        data = tomllib.loads((resources.files("orchestrator.scenario") / "wall_times.toml").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return {}
+    times = data.get("wall_time_s")
+    if not isinstance(times, dict):
+        return {}
+    return {name: float(t) for name, t in times.items()
+            if isinstance(t, (int, float)) and not isinstance(t, bool) and t >= 0}
+
+
 def load_scenario(name_or_path: str) -> Scenario:
     """Load a built-in scenario by name, or a TOML file by path."""
     path = Path(name_or_path)
     if name_or_path in builtin_names():
-        text = (resources.files("orchestrator.scenario") / "builtin" / f"{name_or_path}.toml").read_text()
+        text = builtin_text(name_or_path)
         source = f"built-in:{name_or_path}"
         name = name_or_path
     elif path.suffix == ".toml" or path.exists():
