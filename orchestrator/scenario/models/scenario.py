@@ -112,7 +112,11 @@ def _adjacency(matrix: Any, info: ValidationInfo) -> Graph:
         raise fail(f"a {len(matrix)} x {len(matrix)} matrix for {n} vehicles; the vehicle count must match the graph")
     for i, row in enumerate(matrix):
         for j, a in enumerate(row):
-            if isinstance(a, bool) or not isinstance(a, (int, float)) or not math.isfinite(float(a)):
+            try:
+                finite = not isinstance(a, bool) and isinstance(a, (int, float)) and math.isfinite(float(a))
+            except OverflowError:  # an integer beyond the largest float
+                finite = False
+            if not finite:
                 raise fail(f"must be a finite number, got {a!r}", at=[i, j])
     try:
         return Graph.from_adjacency(matrix)
