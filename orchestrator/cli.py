@@ -29,6 +29,7 @@ A subcommand is its entry in :func:`_parser` and its handler in
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -299,10 +300,19 @@ def entry() -> None:
     closed by the time :func:`main` returns, so the process ends there with
     its exit code, once the run's extracted FMUs are removed
     (:func:`orchestrator.common.tempdirs.leave`).
+
+    A reader of standard output that leaves early (``auvsync scenarios | head``)
+    ends the command quietly with 141 (128 + SIGPIPE, as a shell reports it).
     """
     from .common.tempdirs import leave
 
-    leave(main())
+    try:
+        code = main()
+        sys.stdout.flush()  # here, so that a reader gone is seen whether or not the output filled the buffer
+    except BrokenPipeError:
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error when Python flushes stdout
+        code = 141
+    leave(code)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -157,3 +157,20 @@ def test_show_of_an_unknown_name_is_a_one_line_error(name, suggestion, capsys):
         assert "did you mean" not in err
     else:
         assert f"(did you mean {suggestion!r}?)" in err
+
+
+def test_a_reader_that_leaves_early_ends_the_command_quietly():
+    """``auvsync scenarios | head -1`` with head gone: no BrokenPipeError traceback, exit 141 (128 + SIGPIPE)."""
+    import os
+    import subprocess
+    import sys
+
+    read, write = os.pipe()
+    os.close(read)  # the reader has left before the first line
+    try:
+        done = subprocess.run([str(Path(sys.executable).with_name("auvsync")), "scenarios"], stdout=write, stderr=subprocess.PIPE,
+                              text=True, timeout=120)
+    finally:
+        os.close(write)
+    assert "Traceback" not in done.stderr and "BrokenPipe" not in done.stderr, done.stderr
+    assert done.returncode == 141, done.stderr
