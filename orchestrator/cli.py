@@ -208,7 +208,7 @@ def _parser() -> argparse.ArgumentParser:
 
     from .campaign.commands import add_parser as add_campaign_parser
 
-    add_campaign_parser(sub, DEFAULT_FMU_DIR)
+    add_campaign_parser(sub, DEFAULT_FMU_DIR, _command)
     return p
 
 

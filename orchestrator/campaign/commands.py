@@ -20,14 +20,12 @@ exit codes:
 """
 
 
-def add_parser(sub, default_fmu_dir: Path) -> None:
-    """``auvsync campaign run | status | report`` on the subcommands ``sub`` of ``auvsync``; every argument has its help."""
-    import argparse
+def add_parser(sub, default_fmu_dir: Path, command) -> None:
+    """``auvsync campaign run | status | report`` on the subcommands ``sub`` of ``auvsync``; every argument has its help.
 
-    def command(parent, name, help, description, **kwargs):
-        return parent.add_parser(name, help=help, description=description, formatter_class=argparse.RawDescriptionHelpFormatter,
-                                 **kwargs)
-
+    ``command(parent, name, help, description, **kwargs)``: the CLI's maker of a subcommand (its
+    formatter), passed in so that this package need not import :mod:`orchestrator.cli`.
+    """
     c = command(sub, "campaign", "many runs of one scenario on Dask: run, status, report",
                 "A campaign runs one scenario many times over a design of its parameters\n"
                 "(a grid, random, LHS or Sobol points), each run in its own process, on a\n"
