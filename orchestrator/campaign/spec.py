@@ -38,12 +38,11 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..scenario import did_you_mean
+from ..scenario import MASTERS, did_you_mean
 from .paths import PathError, parse_path
 
 METHODS = ("grid", "random", "lhs", "sobol")
 ENGINES = ("cosim", "reference")
-MASTERS = ("gauss-seidel", "jacobi")
 DISTRIBUTIONS = ("uniform", "loguniform", "normal")
 DEFAULT_METRICS = ("final.cross_track_abs_max", "final.along_track_abs_max", "final.heading_error_abs_max", "wall_time_s")
 FLEET_METRICS = ("final.sync_error_abs_max",)
