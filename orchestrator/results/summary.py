@@ -33,13 +33,11 @@ def desired_speeds(results: Results, scenario) -> np.ndarray:
     return np.column_stack(cols)
 
 
-
 def offsets_over_time(results: Results, scenario) -> np.ndarray:
     """The commanded along-path offsets o_i of the vehicles at every recorded time, shape (T, N)."""
     n = len(scenario.vehicles)
     f = formation_offsets(scenario)
     return np.array([f(float(t))[:n] for t in results.time])
-
 
 
 def sync_errors(results: Results, scenario) -> np.ndarray:
@@ -48,7 +46,6 @@ def sync_errors(results: Results, scenario) -> np.ndarray:
     s_hat = np.column_stack([results.column(f"{SYNC}.s_hat_{i}") for i in range(1, n + 1)])
     e = s_hat - offsets_over_time(results, scenario)
     return e.max(axis=1) - e.min(axis=1)
-
 
 
 def along_path_positions(results: Results, scenario) -> np.ndarray:
@@ -60,13 +57,11 @@ def along_path_positions(results: Results, scenario) -> np.ndarray:
     return np.column_stack(cols)
 
 
-
 def formation_errors(results: Results, scenario) -> np.ndarray:
     """Largest deviation of the along-path inter-vehicle offsets from the commanded ones [m], per time."""
     rho = np.array([v.rho for v in scenario.vehicles])
     e = along_path_positions(results, scenario) - rho * offsets_over_time(results, scenario)
     return e.max(axis=1) - e.min(axis=1)
-
 
 
 def formation_phases(results: Results, scenario) -> list:
@@ -89,11 +84,9 @@ def formation_phases(results: Results, scenario) -> list:
     return out
 
 
-
 def _row_at(times, t) -> int:
     """The last row at or before t (to 1e-9 s; the first row if t is before it)."""
     return max(int(np.searchsorted(times, t + 1e-9, side="right")) - 1, 0)
-
 
 
 def summary_steps(scenario, times) -> np.ndarray:
@@ -107,7 +100,6 @@ def summary_steps(scenario, times) -> np.ndarray:
         for ph in scenario.sync.schedule[1:]:  # a phase ends where the next starts; the last one at the stop time
             steps.add(_row_at(times, min(ph.t_start, float(times[-1]))))
     return np.array(sorted(steps))
-
 
 
 def summarise(results: Results, scenario, settings, stop_time, step_size, master, series=None, preflight=()) -> dict:
@@ -176,14 +168,10 @@ def summarise(results: Results, scenario, settings, stop_time, step_size, master
     return summary
 
 
-
 def add_preflight(summary: dict, findings) -> None:
     """``preflight``: every finding; its warnings go first into ``warnings`` too."""
     summary["preflight"] = [f.as_dict() for f in findings]
     summary["warnings"] = _preflight.warnings(findings) + summary.get("warnings", [])
-
-
-
 
 
 def _add_separation(summary: dict, results: Results, scenario) -> None:
@@ -196,17 +184,6 @@ def _add_separation(summary: dict, results: Results, scenario) -> None:
     if scenario.sync is not None and scenario.sync.safety_distance is not None:
         summary["safety_distance_m"] = scenario.sync.safety_distance
     summary["warnings"] = safety_warnings(results, scenario)
-
-
-
-def write_results(results: Results, out_dir: Path) -> Path:
-    """All rows of in-memory Results as ``results.csv`` (run_scenario streams instead: :mod:`orchestrator.results.store`)."""
-    out_dir.mkdir(parents=True, exist_ok=True)
-    path = out_dir / "results.csv"
-    data = np.column_stack([results.time, results.values])
-    np.savetxt(path, data, delimiter=",", header=",".join(["time"] + results.names), comments="", fmt="%.17g")
-    return path
-
 
 
 def write_summary(summary: dict, out_dir: Path) -> Path:
