@@ -105,9 +105,29 @@ def _desc(description: str, **extra) -> dict:
     return {"description": description, **extra}
 
 
-def number(description: str, default: Any = ..., **bounds) -> Any:
-    """A finite number (a TOML float or integer) with optional bounds gt/ge/le."""
-    return Field(default, description=description, **bounds)
+def number(description: str, default: Any = ..., *, unit: str, **bounds) -> Any:
+    """A finite number (a TOML float or integer) in ``unit`` with optional bounds gt/ge/le.
+
+    Every key carries its unit in its JSON Schema as ``"unit"`` (the docs' key reference reads it
+    there, and the description ends with it, :func:`with_unit`): an SI symbol ("m", "m/s", "1/s",
+    "rad"...), "1" for a dimensionless number (a probability, a count), "-" for what is no quantity
+    (a name, a choice, a table).
+    """
+    return Field(default, description=with_unit(description, unit), json_schema_extra={"unit": unit}, **bounds)
+
+
+#: units that are not written after a description: "-" (no quantity), "1" (dimensionless)
+UNITLESS = ("-", "1")
+
+
+def with_unit(description: str, unit: str) -> str:
+    """The description as the schema gives it: the text, then the unit in brackets (``"radius, > 0 [m]"``)."""
+    return description if unit in UNITLESS else f"{description} [{unit}]"
+
+
+def key(default: Any = ..., *, description: str, unit: str, **kwargs) -> Any:
+    """Any other key (a choice, an integer, a list, a table): its description and unit (as :func:`number`'s)."""
+    return Field(default, description=with_unit(description, unit), json_schema_extra={"unit": unit}, **kwargs)
 
 
 #: integer choices (direction, side): strict (a bool or 2.0 is no integer), and listed in the schema

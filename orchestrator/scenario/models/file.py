@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-from pydantic import Field, ValidationInfo, model_validator
+from pydantic import ValidationInfo, model_validator
 
 from auvsync_core.consensus import SpeedBand, check_bands
 from auvsync_core.formation import Phase, check_schedule
 
-from .base import Table, fail, tables
+from .base import Table, fail, key, tables
 from .network import NetworkTable
 from .scenario import Controller, Environment, Experiment, FormationPhase, GainsTable, Sync
 from .vehicle import Vehicle, VehicleModel
@@ -17,17 +17,17 @@ class ScenarioFile(Table):
     """A scenario: the experiment, the vehicle model, the controller, the vehicles, and for a fleet its sync and network."""
 
     model_config = {**Table.model_config, "title": "auvsync scenario"}
-    description: str = Field("", description="free text")
-    experiment: Experiment = Field(description="the experiment: stop time, step size, master algorithm")
-    vehicle_model: VehicleModel = Field(VehicleModel(), description="the model of every vehicle (default: REMUS 100, ideal actuators)")
-    gains: GainsTable = Field(GainsTable(), description="the path-following controller's gains")
-    vehicles: tables(Vehicle, "vehicles") = Field(description="one table per vehicle ([[vehicles]])")
-    controller: Controller = Field(Controller(), description="the controller's speed reference and current compensation")
-    environment: Environment | None = Field(None, description="the sea: a current (default: still water)")
-    sync: Sync | None = Field(None, description="synchronisation of a fleet of at least 2 vehicles (eq. (21))")
-    formation: tables(FormationPhase, "formation") | None = Field(
-        None, description="a schedule of formation offsets ([[formation]]); needs [sync]")
-    network: NetworkTable | None = Field(None, description="the fleet's acoustic network (default: ideal); needs [sync]")
+    description: str = key("", description="free text about the scenario", unit="-")
+    experiment: Experiment = key(description="the experiment: stop time, step size, master algorithm", unit="-")
+    vehicle_model: VehicleModel = key(VehicleModel(), description="the model of every vehicle (default: REMUS 100, ideal actuators)", unit="-")
+    gains: GainsTable = key(GainsTable(), description="the path-following controller's gains", unit="-")
+    vehicles: tables(Vehicle, "vehicles") = key(description="one table per vehicle ([[vehicles]])", unit="-")
+    controller: Controller = key(Controller(), description="the controller's speed reference and current compensation", unit="-")
+    environment: Environment | None = key(None, description="the sea: a current (default: still water)", unit="-")
+    sync: Sync | None = key(None, description="synchronisation of a fleet of at least 2 vehicles (eq. (21))", unit="-")
+    formation: tables(FormationPhase, "formation") | None = key(
+        None, description="a schedule of formation offsets ([[formation]]); needs [sync]", unit="-")
+    network: NetworkTable | None = key(None, description="the fleet's acoustic network (default: ideal); needs [sync]", unit="-")
 
     def names(self) -> list:
         return [v.name or f"auv{k + 1}" for k, v in enumerate(self.vehicles)]

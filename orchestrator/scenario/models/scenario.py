@@ -11,12 +11,12 @@ from __future__ import annotations
 import math
 from typing import Annotated, Any, ClassVar, Literal
 
-from pydantic import Discriminator, Field, PlainValidator, Tag, ValidationInfo, WithJsonSchema, model_validator
+from pydantic import Discriminator, PlainValidator, Tag, ValidationInfo, WithJsonSchema, model_validator
 
 from auvsync_core.consensus import Graph, GraphError
 from auvsync_core.control import Gains as _Gains
 
-from .base import Seed, Table, fail, number, numbers
+from .base import Seed, Table, fail, key, number, numbers
 from .network import Edges, _tag
 
 MASTERS = ("gauss-seidel", "jacobi")
@@ -26,9 +26,9 @@ COMPENSATIONS = ("none", "feedforward", "estimate")
 class Experiment(Table):
     """The experiment: how long, in which steps, with which master algorithm."""
 
-    stop_time: float = number("simulated duration [s], > 0", gt=0)
-    step_size: float = number("communication step [s], > 0", 0.01, gt=0)
-    master: Literal[MASTERS] = Field("gauss-seidel", description=f"co-simulation algorithm: one of {list(MASTERS)}")
+    stop_time: float = number("simulated duration, > 0", gt=0, unit="s")
+    step_size: float = number("communication step, > 0", 0.01, gt=0, unit="s")
+    master: Literal[MASTERS] = key("gauss-seidel", description=f"co-simulation algorithm: one of {list(MASTERS)}", unit="-")
 
 
 _G = _Gains()
@@ -37,51 +37,51 @@ _G = _Gains()
 class GainsTable(Table):
     """The path-following controller's gains, all > 0."""
 
-    k0: float = number("look-ahead curvature gain, eq. (5) [m], > 0", _G.k0, gt=0)
-    k1: float = number("virtual-target gain, eq. (7) [1/s], > 0", _G.k1, gt=0)
-    k2: float = number("heading gain, eq. (7) [1/s], > 0", _G.k2, gt=0)
-    k3: float = number("yaw-rate gain, eq. (13) [1/s], > 0", _G.k3, gt=0)
-    k4: float = number("surge-speed gain, eq. (18) [1/s], > 0", _G.k4, gt=0)
+    k0: float = number("look-ahead curvature gain, eq. (5), > 0", _G.k0, gt=0, unit="m")
+    k1: float = number("virtual-target gain, eq. (7), > 0", _G.k1, gt=0, unit="1/s")
+    k2: float = number("heading gain, eq. (7), > 0", _G.k2, gt=0, unit="1/s")
+    k3: float = number("yaw-rate gain, eq. (13), > 0", _G.k3, gt=0, unit="1/s")
+    k4: float = number("surge-speed gain, eq. (18), > 0", _G.k4, gt=0, unit="1/s")
 
 
 class Controller(Table):
     """What the controller regulates and how it treats a current."""
 
-    speed_reference: Literal["surge", "total"] = Field(
-        "surge", description='"surge": u -> u_d (eq. (18)); "total": the total speed v_t -> u_d')
-    current_compensation: Literal[COMPENSATIONS] = Field(
-        "none", description='"none" (the paper\'s law), "feedforward" (the current is known) or "estimate" (an estimator finds it)')
-    estimator_k_p: float = number("current estimator's proportional gain [1/s], > 0 (estimate only)", 0.4, gt=0)
-    estimator_k_c: float = number("current estimator's integral gain [1/s^2], > 0 (estimate only)", 0.04, gt=0)
+    speed_reference: Literal["surge", "total"] = key(
+        "surge", description='"surge": u -> u_d (eq. (18)); "total": the total speed v_t -> u_d', unit="-")
+    current_compensation: Literal[COMPENSATIONS] = key(
+        "none", description='"none" (the paper\'s law), "feedforward" (the current is known) or "estimate" (an estimator finds it)', unit="-")
+    estimator_k_p: float = number("current estimator's proportional gain, > 0 (estimate only)", 0.4, gt=0, unit="1/s")
+    estimator_k_c: float = number("current estimator's integral gain, > 0 (estimate only)", 0.04, gt=0, unit="1/s^2")
 
 
 _GAUSS_MARKOV_FIELDS = ("mu", "sigma", "speed_min", "speed_max", "seed", "dt")
 
 
 class _Current(Table):
-    speed: float = number("current speed [m/s], >= 0 (the mean speed for gauss_markov)", ge=0)
-    direction: float = number("direction the current flows towards, from the x axis [rad]", 0.0)
-    shear: float = number("linear shear: the speed grows by shear m/s per metre along shear_direction [1/s]", 0.0)
-    shear_direction: float = number("direction along which the shear grows [rad]", 0.0)
+    speed: float = number("current speed, >= 0 (the mean speed for gauss_markov)", ge=0, unit="m/s")
+    direction: float = number("direction the current flows towards, from the x axis", 0.0, unit="rad")
+    shear: float = number("linear shear: the speed grows by shear m/s per metre along shear_direction", 0.0, unit="1/s")
+    shear_direction: float = number("direction along which the shear grows", 0.0, unit="rad")
 
 
 class ConstantCurrent(_Current):
     TAG: ClassVar[str] = "constant"
     EXTRA_RULES: ClassVar[dict] = {k: 'only used with model = "gauss_markov"' for k in _GAUSS_MARKOV_FIELDS}
-    model: Literal["constant"] = Field("constant", description="current model: constant in time")
+    model: Literal["constant"] = key("constant", description="current model: constant in time", unit="-")
 
 
 class GaussMarkovCurrent(_Current):
     """A first-order Gauss-Markov speed V' + mu V = w (Fossen 2011, Sec. 8.3.1), clipped to [speed_min, speed_max]."""
 
     TAG: ClassVar[str] = "gauss_markov"
-    model: Literal["gauss_markov"] = Field(description="current model: a first-order Gauss-Markov process (Fossen 2011, Sec. 8.3.1)")
-    mu: float = number("rate of the process, V' + mu V = w [1/s], > 0", gt=0)
-    sigma: float = number("noise intensity [m/s^(3/2)], >= 0; stationary std sigma / sqrt(2 mu) before clipping", ge=0)
-    speed_min: float = number("least speed of every sample [m/s], >= 0, <= speed", 0.0, ge=0)
-    speed_max: float = number("greatest speed of every sample [m/s], > 0, >= speed", gt=0)
-    seed: Seed = Field(0, description="seed of the process (an integer): same seed, same current")
-    dt: float = number("time grid of the process [s], > 0 (linear in between)", 1.0, gt=0)
+    model: Literal["gauss_markov"] = key(description="current model: a first-order Gauss-Markov process (Fossen 2011, Sec. 8.3.1)", unit="-")
+    mu: float = number("rate of the process, V' + mu V = w, > 0", gt=0, unit="1/s")
+    sigma: float = number("noise intensity, >= 0; stationary std sigma / sqrt(2 mu) before clipping", ge=0, unit="m/s^(3/2)")
+    speed_min: float = number("least speed of every sample, >= 0, <= speed", 0.0, ge=0, unit="m/s")
+    speed_max: float = number("greatest speed of every sample, > 0, >= speed", gt=0, unit="m/s")
+    seed: Seed = key(0, description="seed of the process (an integer): same seed, same current", unit="1")
+    dt: float = number("time grid of the process, > 0 (linear in between)", 1.0, gt=0, unit="s")
 
     @model_validator(mode="after")
     def _speed_inside(self):
@@ -101,7 +101,7 @@ CurrentTable = Annotated[
 class Environment(Table):
     """The sea the vehicles move in."""
 
-    current: CurrentTable | None = Field(None, description="a horizontal current in the inertial frame (default: still water)")
+    current: CurrentTable | None = key(None, description="a horizontal current in the inertial frame (default: still water)", unit="-")
 
 
 def _adjacency(matrix: Any, info: ValidationInfo) -> Graph:
@@ -130,10 +130,10 @@ _MATRIX = {"type": "array", "items": {"type": "array", "items": {"type": "number
 class Sync(Table):
     """Synchronisation of the fleet (eq. (21)): the communication graph and a safety distance."""
 
-    edges: Edges = Field(None, description="undirected links [i, j] or [i, j, weight] between vehicle numbers 1..N")
-    adjacency: Annotated[Any, PlainValidator(_adjacency), WithJsonSchema(_MATRIX)] = Field(
-        None, description="or the graph as a symmetric N x N matrix of weights with a zero diagonal")
-    safety_distance: float | None = number("distance below which two vehicles are reported as too close [m], > 0", None, gt=0)
+    edges: Edges = key(None, description="undirected links [i, j] or [i, j, weight] between vehicle numbers 1..N (weights dimensionless)", unit="-")
+    adjacency: Annotated[Any, PlainValidator(_adjacency), WithJsonSchema(_MATRIX)] = key(
+        None, description="or the graph as a symmetric N x N matrix of weights with a zero diagonal (dimensionless)", unit="1")
+    safety_distance: float | None = number("distance below which two vehicles are reported as too close, > 0", None, gt=0, unit="m")
 
     @model_validator(mode="before")
     @classmethod
@@ -147,19 +147,19 @@ class Sync(Table):
 
     @model_validator(mode="after")
     def _connected(self):
-        for key in ("edges", "adjacency"):
-            graph = getattr(self, key)
+        for name in ("edges", "adjacency"):
+            graph = getattr(self, name)
             if graph is not None:
                 try:
                     graph.check_connected()
                 except GraphError as err:
-                    raise fail(str(err), at=key) from None
+                    raise fail(str(err), at=name) from None
         return self
 
 
 class FormationPhase(Table):
     """One phase of the formation schedule."""
 
-    t_start: float = number("start of the phase [s], >= 0; the first phase starts at 0", ge=0)
-    offsets: numbers("n") = Field(description="formation offset of each vehicle, one per vehicle [units of xi / rho]")
-    transition: float = number("duration of the quintic blend from the previous offsets [s], >= 0", 0.0, ge=0)
+    t_start: float = number("start of the phase, >= 0; the first phase starts at 0", ge=0, unit="s")
+    offsets: numbers("n") = key(description="formation offset of each vehicle, one per vehicle", unit="xi/rho")
+    transition: float = number("duration of the quintic blend from the previous offsets, >= 0", 0.0, ge=0, unit="s")
