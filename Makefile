@@ -2,20 +2,21 @@
 # make test : set everything up and run the whole test suite
 # make test-portable : the golden and exactness tests again, with other CPU variants of libm, numpy SIMD and BLAS
 # make house : module and function sizes, the import graph, and the breaches of the house rules (issue 17; fails on one)
+# make docs : the documentation site (MkDocs, Material theme) into site/, its reference generated from the code
 # make mutation : mutation score of the fast unit tests (mutmut; long, CPU heavy; not part of make test)
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: venv fmus demo test test-portable seams-long lint house bench mutation clean system-deps
+.PHONY: venv fmus demo test test-portable seams-long lint house docs bench mutation clean system-deps
 
 venv: $(STAMP)
 
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[test,campaign]'
+	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[test,campaign,docs]'
 	touch $(STAMP)
 
 # ecospy (a test host) needs Intel TBB's runtime; as root, install it when it is missing
@@ -48,6 +49,11 @@ lint: venv
 # the rules (sizes, floors of imports, package docstrings, pyproject's packages) are the table at the top of tests/house.py
 house: venv
 	$(BIN)/python tests/house.py
+
+# the site of docs/ with mkdocs.yml: guides, and the reference pages generated from the code (orchestrator/docgen);
+# strict: a broken link or a missing page fails it.  Open site/index.html; nothing is fetched from the web.
+docs: venv
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --site-dir site
 
 bench: fmus
 	$(BIN)/python benchmarks/bench.py
