@@ -7,8 +7,9 @@
 * :mod:`.scenario`: experiment, gains, controller, current (a union on ``model``), sync, formation;
 * :mod:`.file`: :class:`ScenarioFile`, the top level and the rules that join tables.
 
-Bounds are field constraints and every field has a description with its SI unit, so
-:func:`json_schema` is the file format's reference (editors, the docs' key reference).
+Bounds are field constraints and every field has a description and a unit (``"unit"`` in its
+schema, and at the end of its description: :func:`.base.number`), so :func:`json_schema` is the
+file format's reference (editors, and the docs' key reference, orchestrator/docgen).
 
 May import: pydantic, :mod:`auvsync_core`; nothing of the orchestrator
 (the models say what a file may hold, not what is done with it).
