@@ -63,13 +63,13 @@ def test_algebraic_loop_is_an_error(fmu_dir):
         CoSimulation(instances, connections, fixed)
 
 
-def test_readme_example_scenario_runs(tmp_path):
-    """The complete fleet example of the README is a valid scenario that converges."""
+def test_fleets_guide_example_scenario_runs(tmp_path):
+    """The complete fleet example of the fleets guide is a valid scenario that converges."""
     from pathlib import Path
 
     from orchestrator.run import RunSettings, run_scenario
 
-    text = (Path(__file__).parent.parent / "README.md").read_text()
+    text = (Path(__file__).parent.parent / "docs" / "guides" / "fleets.md").read_text()
     block = text.split("A complete example")[1].split("```toml\n")[1].split("```")[0]
     path = tmp_path / "example.toml"
     path.write_text(block)
