@@ -125,6 +125,21 @@ def test_readme_figure_is_checked_in_with_its_command():
     assert "`auvsync run case1 --out out/demo --plot`" in text
 
 
+def test_every_figure_of_the_docs_is_shown_with_the_command_that_made_it():
+    """Each PNG of docs/img/ is shown by a page, and the caption within a few lines names the `auvsync run` that made it."""
+    shown = {}
+    for page in pages():
+        lines = page.read_text(encoding="utf-8").splitlines()
+        for i, line in enumerate(lines):
+            for m in re.finditer(r"!\[[^\]]*\]\(([^)]*img/([\w.-]+\.png))\)", line):
+                caption = " ".join(lines[i:i + 8])
+                assert re.search(r"`auvsync run \w+ [^`]*--plot`", caption), \
+                    f"{page.relative_to(ROOT)}:{i + 1}: {m.group(1)} has no `auvsync run ... --plot` that made it"
+                shown[m.group(2)] = page
+    images = {p.name for p in (DOCS / "img").glob("*.png")}
+    assert images and images <= set(shown), f"docs/img: {sorted(images - set(shown))} shown by no page"
+
+
 # -- links -------------------------------------------------------------------------------------------
 
 def pages() -> list[Path]:
@@ -187,8 +202,8 @@ def test_slug_is_that_of_mkdocs():
 #: what a user cannot follow: the project's issue numbers and its internal notes
 INTERNAL = [
     (re.compile(r"\bissues?\s*#?\d+", re.I), "an issue number"),
-    (re.compile(r"(?<![\w&/])#\d+\b"), "an issue number"),
-    (re.compile(r"\bthe issue'?s?\b", re.I), "a reference to an issue"),
+    (re.compile(r"(?:\(|\bPR\s*|\bpull request\s*)#\d+\b", re.I), "a pull-request number"),
+    (re.compile(r"\bthe issue's\b", re.I), "a reference to an issue"),
     (re.compile(r"\bshared/"), "the internal notes folder"),
     (re.compile(r"\bshared notes\b", re.I), "the internal notes"),
     (re.compile(r"SCIENCE\.md|FMI-NOTES|STYLE\.md|plan\.md|_notes/"), "an internal notes file"),
@@ -213,7 +228,7 @@ def test_no_internal_references_in_readme_docs_and_builtins():
 
 
 @pytest.mark.parametrize("text", [
-    "the figures of issue 10", "see Issue #12", "fixed in #7", "(the issue's case: k3 = 5000)",
+    "the figures of issue 10", "see Issue #12", "fixed (#7)", "see PR #31", "(the issue's case: k3 = 5000)",
     "see shared notes on the science", "after /work/shared/FMI-NOTES.md", "as SCIENCE.md says",
     "found by the probe that designed the shim",
 ])
@@ -223,7 +238,7 @@ def test_internal_references_are_found(text):
 
 @pytest.mark.parametrize("text", [
     "Olfati-Saber & Murray, IEEE TAC 2004", "T. Prestero, MSc thesis, MIT/WHOI 2001", "Fig. 3 and eq. (21)",
-    "Section 4.1 of the paper", "`#:schema ./scenario.schema.json`", "the vehicles share one sync FMU",
+    "Section 4.1 of the paper", "`#:schema ./scenario.schema.json`", "the vehicles share one sync FMU", "vehicle #2 leads", "if the issue persists, rebuild the FMUs",
 ])
 def test_sources_and_plain_words_are_not_internal(text):
     assert not internal_references(text)
