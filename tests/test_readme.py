@@ -73,6 +73,8 @@ def test_readme_tells_how_to_start_and_call_the_cli():
     text = README.read_text(encoding="utf-8")
     quick = fenced(section(text, "Quick start"), "sh")[0]
     assert [line.split()[:2] for line in quick.splitlines()] == [["make", "demo"], ["make", "test"]]
+    makefile = (ROOT / "Makefile").read_text(encoding="utf-8")
+    assert re.search(r"^demo:", makefile, flags=re.M) and re.search(r"^test:", makefile, flags=re.M)
     calling = section(text, "Calling `auvsync`")
     assert "source .venv/bin/activate" in calling and ".venv/bin/auvsync" in calling
     first = section(text, "A first run")
