@@ -15,10 +15,11 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from .api.options import CHECKOUT_FMU_DIR, DEFAULT_FMU_TIMEOUT, RunOptions, build_missing_fmus
+
 #: --fmus when not given: the fmus/ folder of the repository
-DEFAULT_FMU_DIR = Path(__file__).resolve().parent.parent / "fmus"
-#: --fmu-timeout when not given [s]
-DEFAULT_FMU_TIMEOUT = 600.0
+DEFAULT_FMU_DIR = CHECKOUT_FMU_DIR
+__all__ = ["DEFAULT_FMU_DIR", "DEFAULT_FMU_TIMEOUT"]  # (--fmu-timeout when not given [s]: orchestrator.api.options')
 
 
 def error(message: str) -> int:
@@ -35,13 +36,7 @@ def _os_error(err: OSError) -> str:
 
 def _build_missing_fmus(fmu_dir: Path, scenario) -> None:
     """Build the FMUs the scenario needs that are missing or out of date, saying so first (it takes seconds)."""
-    from .fmus.build import build_fmu
-    from .fmus.system import stale_fmus
-
-    for spec in stale_fmus(fmu_dir, len(scenario.vehicles) if scenario.fleet else None):
-        print(f"auvsync: building {spec.model_identifier}.fmu into {fmu_dir} (missing or built from other sources) ...",
-              file=sys.stderr, flush=True)
-        build_fmu(spec, fmu_dir)
+    build_missing_fmus(fmu_dir, scenario, _announce)
 
 
 # --- build, validate, check, scenarios, export -------------------------------------------
@@ -187,81 +182,36 @@ def export(args) -> int:
 # --- run ---------------------------------------------------------------------------------
 
 
-def refused_run_options(args) -> str | None:
-    """Why the options given to ``auvsync run`` cannot all be honoured (None when they can): one line naming the option.
-
-    The rule: an option is honoured or refused, never ignored.  ``args`` holds
-    None for an option that was not given.
-    """
-    if args.engine == "reference":
-        why = "the reference engine integrates the closed loop as one ODE in this process, without FMUs"
-        for flag, given in (("--master", args.master is not None), ("--jobs", args.jobs is not None and args.jobs != 1),
-                            ("--fmu-timeout", args.fmu_timeout is not None), ("--fmus", args.fmus is not None)):
-            if given:
-                return f"{flag} is for --engine cosim: {why}"
-    if args.jobs is not None and args.jobs != 1 and (args.master or "gauss-seidel") != "gauss-seidel":
-        return f"--jobs runs the gauss-seidel master only, not --master {args.master}"
-    if args.no_results_csv and args.format is not None:  # (--plot draws the recorded rows, kept in memory)
-        return "--format needs the results file, which --no-results-csv leaves out"
-    return None
-
-
-def _bad_run_number(args) -> str | None:
-    """What is wrong with a number given to ``auvsync run`` (None: nothing)."""
-    for flag, value in (("--stop-time", args.stop_time), ("--step", args.step), ("--output-interval", args.output_interval)):
-        if value is not None and not (value > 0 and value < float("inf")):
-            return f"{flag} must be a positive finite number, got {value}"
-    if args.fmu_timeout is not None and not (args.fmu_timeout >= 0 and args.fmu_timeout < float("inf")):
-        return f"--fmu-timeout must be a finite number of seconds >= 0 (0: no watchdog), got {args.fmu_timeout}"
-    return None
-
-
-def _unusable_folders(args) -> str | None:
-    """Why ``--out`` or ``--fmus`` cannot be used (None: they can); makes ``--out``, so that the results have somewhere to go."""
-    for flag, folder in (("--out", args.out), ("--fmus", args.fmus)):
-        if folder.exists() and not folder.is_dir():
-            return f"{flag} {folder}: not a folder"
-    try:
-        args.out.mkdir(parents=True, exist_ok=True)
-    except OSError as err:
-        return f"--out {args.out}: the folder cannot be created ({err.strerror or err})"
-    return None
+def _run_options(args) -> RunOptions:
+    """The settings of ``auvsync run`` for :mod:`orchestrator.api` (None: an option not given)."""
+    return RunOptions(args.engine, args.master, args.stop_time, args.step, args.jobs, args.output_interval, args.format,
+                      args.fmu_timeout, args.fmus, not args.no_results_csv)
 
 
 def run(args, progress_bar) -> int:
     """``auvsync run``: check the options, load the scenario, print its pre-flight findings, run it, say what came out.
 
+    The checks and the run are :mod:`orchestrator.api`'s (:func:`~orchestrator.api.runs.prepare`,
+    :func:`~orchestrator.api.runs.execute`), as for ``auvsync.run``; this prints between them.
     ``progress_bar(quiet)``: the progress bar of a run, or None.
     """
-    from .run import RunSettings
-    from .scenario import ScenarioError, load_scenario
+    from .api.options import RunOptionError
+    from .api.runs import prepare
+    from .scenario import ScenarioError
+    from .scenario.preflight import report_lines
 
-    refused = _bad_run_number(args) or refused_run_options(args)
-    if refused:
-        return error(refused)
-    fmu_timeout = DEFAULT_FMU_TIMEOUT if args.fmu_timeout is None else args.fmu_timeout
-    args.fmus = DEFAULT_FMU_DIR if args.fmus is None else args.fmus
     try:
-        scenario = load_scenario(args.scenario)
-    except ScenarioError as err:
+        prepared = prepare(args.scenario, _run_options(args), args.out, cli=True, fmus_default=DEFAULT_FMU_DIR)
+    except (RunOptionError, ScenarioError) as err:
         return error(str(err))
-    refused = _unusable_folders(args)  # before the run, so that its results have somewhere to go
-    if refused:
-        return error(refused)
-    settings = RunSettings(args.engine, args.master, args.stop_time, args.step,
-                           fmu_timeout=(fmu_timeout or None) if args.engine == "cosim" else None,
-                           output_interval=args.output_interval, format=args.format or "parquet", jobs=1 if args.jobs is None else args.jobs)
-    from .scenario.preflight import analyse, report_lines
-
-    findings = analyse(scenario, args.stop_time)
-    print("\n".join(report_lines(findings)), flush=True)
-    ran = _run_scenario(args, scenario, settings, findings, progress_bar(args.quiet))
+    args.fmus = prepared.fmus
+    print("\n".join(report_lines(prepared.findings)), flush=True)
+    ran = _run_scenario(args, prepared, progress_bar(args.quiet))
     if isinstance(ran, int):
         return ran
-    results, summary = ran
-    _print_outcome(args, scenario, summary, findings, results)
+    _print_outcome(args, prepared.scenario, ran.summary, prepared.findings, ran._view)
     if args.plot:
-        _plot(args, scenario, settings, results, progress_bar)
+        _plot(args, prepared.scenario, ran, progress_bar)
     return 0
 
 
@@ -270,18 +220,19 @@ def _close(bar) -> None:
         bar.close()
 
 
-def _run_scenario(args, scenario, settings, findings, bar):
-    """The run (FMUs built first when missing): its (results, summary), or the exit code of a run that did not end."""
+def _announce(message: str) -> None:
+    print(f"auvsync: {message}", file=sys.stderr, flush=True)
+
+
+def _run_scenario(args, prepared, bar):
+    """The run (FMUs built first when missing): its :class:`orchestrator.api.Run`, or the exit code of a run that did not end."""
+    from .api.runs import execute
     from .common.errors import RunInterrupted
     from .cosim.master import CoSimulationError, SystemError_
     from .fmus.build import BuildError
-    from .run import run_scenario
 
     try:
-        if args.engine == "cosim":
-            _build_missing_fmus(args.fmus, scenario)
-        ran = run_scenario(scenario, settings, args.out, args.fmus, progress=bar, results_csv=not args.no_results_csv,
-                           preflight=findings)
+        ran = execute(prepared, progress=bar, announce=_announce, keep_scenario=False)
     except (SystemError_, ValueError) as err:
         return error(str(err))
     except CoSimulationError as err:
@@ -355,24 +306,22 @@ def _print_outcome(args, scenario, summary: dict, findings, results) -> None:
     print(f"results: {'' if args.no_results_csv else str(results.path) + ', '}{args.out / 'summary.json'}")
 
 
-def _plot(args, scenario, settings, results, progress_bar) -> None:
-    """``run --plot``: the figures, with (over an acoustic network) one more run of the fleet over an ideal network."""
+def _plot(args, scenario, ran, progress_bar) -> None:
+    """``run --plot``: the figures (:meth:`orchestrator.api.Run.plot`), with (over an acoustic network) one more run of the fleet over an ideal network."""
     from .common.errors import RunInterrupted
     from .cosim.master import CoSimulationError
-    from .results.figures.fleet import plot_run
-    from .run import ideal_network_run
     from .scenario import is_networked
 
-    ideal = None
+    ideal = False
     if is_networked(scenario):
         if not args.quiet:
             print("auvsync: network_sync.png: the same fleet over an ideal network, for comparison (one more run)", file=sys.stderr)
         bar = progress_bar(args.quiet)
         try:
-            ideal = ideal_network_run(scenario, settings, args.fmus, progress=bar)
+            ideal = ran.ideal_network(progress=bar)
         except (CoSimulationError, RunInterrupted) as err:
             print(f"auvsync: warning: network_sync.png without the ideal network: its run stopped ({err})", file=sys.stderr)
         finally:
             _close(bar)
-    for path in plot_run(results, scenario, args.out, ideal=ideal):
+    for path in ran.plot(ideal=ideal):
         print(f"figure: {path}")

@@ -35,9 +35,9 @@ from .scenario import is_networked
 from .scenario import preflight as _preflight
 
 ENGINES = ("cosim", "reference")
-#: every file a run writes into its folder (results, summary, packet event log, the figures of --plot):
-#: cleared there before the next run, so that nothing of an earlier run passes for this one's; other files stay
-RUN_FILES = (PARQUET_DIR, CSV_FILE, "summary.json", "network_events.csv",
+#: every file a run writes into its folder (results, summary, packet event log, the scenario an API run keeps, the
+#: figures of --plot): cleared there before the next run, so that nothing of an earlier run passes for this one's; other files stay
+RUN_FILES = (PARQUET_DIR, CSV_FILE, "summary.json", "network_events.csv", "scenario.json",
              "trajectories.png", "coordinates.png", "speeds.png", "sync_errors.png", "tracking_errors.png", "distances.png",
              "network_timeline.png", "network_age.png", "network_sync.png")
 

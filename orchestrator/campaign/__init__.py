@@ -19,5 +19,5 @@ May import: every package of the orchestrator (rank 6, with the CLI).  It uses
 :mod:`orchestrator.common`, :mod:`orchestrator.scenario`, :mod:`orchestrator.fmus` and
 :mod:`orchestrator.cli` (:mod:`.child` runs ``auvsync run`` in its process); a run's results
 come back through its ``summary.json``, not through :mod:`orchestrator.results`.
-Nothing but the CLI imports this package.
+Nothing but the CLI and :mod:`orchestrator.api` (``auvsync.campaign``) import this package.
 """

@@ -177,18 +177,16 @@ def _security(args, address: str | None):
 
 
 def _run(args) -> int:
-    from .design import make_plan
-    from .runner import is_plain_remote, run_campaign, scheduler_address
-    from .spec import load_spec
+    """``auvsync campaign run``: the options checked here, the campaign run by :func:`orchestrator.api.campaigns.campaign`."""
+    from ..api.campaigns import campaign, require_extra
+    from .runner import is_plain_remote, scheduler_address
 
     if args.workers is not None and args.workers < 1:
         return _error(f"--workers must be >= 1, got {args.workers}")
     try:
-        import dask.distributed  # noqa: F401
-        import tomli_w  # noqa: F401
-        import tqdm  # noqa: F401
+        require_extra()
     except ImportError as err:
-        return _error(f"campaigns need the extra auvsync[campaign] (pip install -e '.[campaign]'): {err}")
+        return _error(str(err))
     address = scheduler_address(args.scheduler)
     try:
         dashboard = _dashboard(args)
@@ -198,7 +196,6 @@ def _run(args) -> int:
         security = _security(args, address)
     except ValueError as err:
         return _error(str(err))
-    plan = make_plan(load_spec(args.spec))
     out = args.out or Path("out") / f"campaign-{args.spec.stem}"
     if address and is_plain_remote(address):
         print(f"campaign: warning: the scheduler {address} is reached over plain TCP, neither encrypted nor authenticated: "
@@ -206,8 +203,8 @@ def _run(args) -> int:
               "(README, Campaigns on a cluster)", file=sys.stderr)
     events = _Bar(args.quiet)
     try:
-        outcome = run_campaign(plan, out, args.fmus, workers=args.workers, scheduler=args.scheduler, fresh=args.fresh,
-                               events=events, dashboard_address=dashboard, security=security)
+        outcome = campaign(args.spec, out, workers=args.workers, scheduler=args.scheduler, fresh=args.fresh, fmus=args.fmus,
+                           dashboard_address=dashboard, security=security, events=events, report=False).outcome
     except OSError as err:  # an unreachable scheduler, or one that refused our certificate
         return _error(f"--scheduler: cannot reach the Dask scheduler: {err}")
     except KeyboardInterrupt:  # before the runs started (while the cluster was starting)

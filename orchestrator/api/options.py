@@ -1,0 +1,184 @@
+"""The settings of one run, checked once for the API and the CLI: :class:`RunOptions`, where the FMUs and results go.
+
+``auvsync run`` (:mod:`orchestrator.commands`) and :func:`auvsync.run` both
+fill a :class:`RunOptions` and call :func:`check_options`; the message of a
+refused option names it as the caller spelled it (``--jobs`` on the command
+line, ``jobs`` in Python).
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from dataclasses import dataclass
+from datetime import datetime
+from pathlib import Path
+
+#: the FMU folder of a source checkout (``make fmus`` builds into it): ``fmus/`` beside ``orchestrator/``
+CHECKOUT_FMU_DIR = Path(__file__).resolve().parent.parent.parent / "fmus"
+#: the environment variable that names the API's FMU folder (see :func:`default_fmu_dir`)
+FMU_DIR_ENV = "AUVSYNC_FMU_DIR"
+#: the watchdog when ``fmu_timeout`` is not given [s]
+DEFAULT_FMU_TIMEOUT = 600.0
+#: the folder, below the current one, of the runs whose ``out`` is not given
+RUNS_DIR = "runs"
+
+#: how the command line spells each setting (the API spells it as its keyword argument)
+CLI_FLAGS = {"stop_time": "--stop-time", "step_size": "--step", "output_interval": "--output-interval", "fmu_timeout": "--fmu-timeout",
+             "master": "--master", "jobs": "--jobs", "fmus": "--fmus", "format": "--format", "results_file": "--no-results-csv",
+             "out": "--out"}
+
+
+class RunOptionError(ValueError):
+    """A setting of a run is invalid or cannot be honoured with the others; the message names it."""
+
+
+@dataclass(frozen=True)
+class RunOptions:
+    """The settings of one run as given: None means "not given" (the default applies, see :func:`check_options`).
+
+    Attributes:
+        engine: ``"cosim"`` (the FMUs run by auvsync's FMI master) or ``"reference"`` (one ODE, no FMUs).
+        master: ``"gauss-seidel"`` or ``"jacobi"``; None: the scenario's ``experiment.master``.
+        stop_time: simulated time to stop at [s]; None: the scenario's ``experiment.stop_time``.
+        step_size: communication step [s]; None: the scenario's ``experiment.step_size``.
+        jobs: processes of the co-simulation of a fleet; None: 1.
+        output_interval: simulated seconds between recorded rows [s], a multiple of the step; None: every step.
+        format: ``"parquet"`` or ``"csv"``; None: Parquet.
+        fmu_timeout: end the run when one FMU call takes longer [s]; 0: no watchdog; None: :data:`DEFAULT_FMU_TIMEOUT`.
+        fmus: folder of the built FMUs; None: the caller's default.
+        results_file: write the results file (False: only ``summary.json``, the rows kept in memory).
+    """
+
+    engine: str = "cosim"
+    master: str | None = None
+    stop_time: float | None = None
+    step_size: float | None = None
+    jobs: int | None = None
+    output_interval: float | None = None
+    format: str | None = None
+    fmu_timeout: float | None = None
+    fmus: Path | None = None
+    results_file: bool = True
+
+
+def _name(option: str, cli: bool) -> str:
+    return CLI_FLAGS[option] if cli else option
+
+
+def bad_number(opts: RunOptions, cli: bool = False) -> str | None:
+    """What is wrong with a number of ``opts`` (None: nothing), naming the option."""
+    for option in ("stop_time", "step_size", "output_interval"):
+        value = getattr(opts, option)
+        if value is not None and not (value > 0 and value < float("inf")):
+            return f"{_name(option, cli)} must be a positive finite number, got {value}"
+    if opts.fmu_timeout is not None and not (opts.fmu_timeout >= 0 and opts.fmu_timeout < float("inf")):
+        return f"{_name('fmu_timeout', cli)} must be a finite number of seconds >= 0 (0: no watchdog), got {opts.fmu_timeout}"
+    if not cli:  # (argparse checks these on the command line)
+        for option, value, choices in (("engine", opts.engine, ("cosim", "reference")), ("master", opts.master, ("gauss-seidel", "jacobi", None)),
+                                       ("format", opts.format, ("parquet", "csv", None))):
+            if value not in choices:
+                return f"{option} must be one of {[c for c in choices if c is not None]}, got {value!r}"
+        if opts.jobs is not None and (isinstance(opts.jobs, bool) or not isinstance(opts.jobs, int)):
+            return f"jobs must be an integer, got {opts.jobs!r}"
+    return None
+
+
+def refused_options(opts: RunOptions, cli: bool = False) -> str | None:
+    """Why the settings cannot all be honoured (None when they can): one line naming the option.
+
+    The rule: an option is honoured or refused, never ignored.
+    """
+    if opts.engine == "reference":
+        why = "the reference engine integrates the closed loop as one ODE in this process, without FMUs"
+        for option, given in (("master", opts.master is not None), ("jobs", opts.jobs is not None and opts.jobs != 1),
+                              ("fmu_timeout", opts.fmu_timeout is not None), ("fmus", opts.fmus is not None)):
+            if given:
+                return f"{_name(option, cli)} is for {'--engine' if cli else 'engine'} cosim: {why}"
+    if opts.jobs is not None and opts.jobs != 1 and (opts.master or "gauss-seidel") != "gauss-seidel":
+        return f"{_name('jobs', cli)} runs the gauss-seidel master only, not {_name('master', cli)} {opts.master}"
+    if not opts.results_file and opts.format is not None:  # (plots draw the recorded rows, kept in memory)
+        return (f"{_name('format', cli)} needs the results file, which "
+                + ("--no-results-csv leaves out" if cli else "results_file=False leaves out"))
+    return None
+
+
+def check_options(opts: RunOptions, cli: bool = False) -> None:
+    """Raise :class:`RunOptionError` for a bad number or a refused combination of ``opts``."""
+    refused = bad_number(opts, cli) or refused_options(opts, cli)
+    if refused:
+        raise RunOptionError(refused)
+
+
+def usable_folders(out: Path, fmus: Path, cli: bool = False) -> None:
+    """Raise :class:`RunOptionError` when ``out`` or ``fmus`` cannot be used; makes ``out``, so that the results have somewhere to go."""
+    for option, folder in (("out", out), ("fmus", fmus)):
+        if folder.exists() and not folder.is_dir():
+            raise RunOptionError(f"{_name(option, cli)} {folder}: not a folder")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise RunOptionError(f"{_name('out', cli)} {out}: the folder cannot be created ({err.strerror or err})") from None
+
+
+def cache_dir() -> Path:
+    """The user's cache folder for auvsync: ``$XDG_CACHE_HOME/auvsync`` (``~/.cache/auvsync``).
+
+    On macOS ``~/Library/Caches/auvsync``, on Windows ``%LOCALAPPDATA%\\auvsync``.
+    """
+    if sys.platform == "win32":
+        base = os.environ.get("LOCALAPPDATA") or str(Path.home() / "AppData" / "Local")
+    elif sys.platform == "darwin":
+        base = str(Path.home() / "Library" / "Caches")
+    else:
+        base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "auvsync"
+
+
+def is_checkout() -> bool:
+    """Is auvsync running from a source checkout (an editable install: ``pyproject.toml`` and ``src/`` beside ``orchestrator/``)?"""
+    root = CHECKOUT_FMU_DIR.parent
+    return (root / "pyproject.toml").is_file() and (root / "src" / "vehicle_fmu").is_dir()
+
+
+def default_fmu_dir() -> Path:
+    """Where the API finds (and builds, on first use) the FMUs when ``fmus`` is not given.
+
+    In order: the folder named by the environment variable ``AUVSYNC_FMU_DIR``;
+    in a source checkout, its ``fmus/`` (the command line's default, which
+    ``make fmus`` fills); otherwise ``fmus/`` in the user's cache folder
+    (:func:`cache_dir`, e.g. ``~/.cache/auvsync/fmus``).  A missing or stale
+    FMU is built there before the run (a few seconds each).
+    """
+    named = os.environ.get(FMU_DIR_ENV)
+    if named:
+        return Path(named).expanduser()
+    return CHECKOUT_FMU_DIR if is_checkout() else cache_dir() / "fmus"
+
+
+def default_out(scenario_name: str, base: Path | None = None) -> Path:
+    """A new run folder ``runs/<scenario>-<YYYYmmdd-HHMMSS>`` below ``base`` (the current folder), ``-2``, ``-3``... when taken."""
+    base = Path.cwd() if base is None else Path(base)
+    stem = f"{scenario_name}-{datetime.now().strftime('%Y%m%d-%H%M%S')}"
+    out, n = base / RUNS_DIR / stem, 1
+    while out.exists():
+        n += 1
+        out = base / RUNS_DIR / f"{stem}-{n}"
+    return out
+
+
+def build_missing_fmus(fmu_dir: Path, scenario, announce=None) -> list:
+    """Build the FMUs ``scenario`` needs that are missing in ``fmu_dir`` or built from other sources; returns their paths.
+
+    ``announce(message)``, when given, is told of each build before it starts (it takes seconds).
+    Raises :class:`orchestrator.fmus.build.BuildError` when one cannot be built.
+    """
+    from ..fmus.build import build_fmu
+    from ..fmus.system import stale_fmus
+
+    built = []
+    for spec in stale_fmus(fmu_dir, len(scenario.vehicles) if scenario.fleet else None):
+        if announce is not None:
+            announce(f"building {spec.model_identifier}.fmu into {fmu_dir} (missing or built from other sources) ...")
+        built.append(build_fmu(spec, fmu_dir))
+    return built
