@@ -204,7 +204,6 @@ def run(args, progress_bar) -> int:
         prepared = prepare(args.scenario, _run_options(args), args.out, cli=True, fmus_default=DEFAULT_FMU_DIR)
     except (RunOptionError, ScenarioError) as err:
         return error(str(err))
-    args.fmus = prepared.fmus
     print("\n".join(report_lines(prepared.findings)), flush=True)
     ran = _run_scenario(args, prepared, progress_bar(args.quiet))
     if isinstance(ran, int):

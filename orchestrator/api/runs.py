@@ -136,6 +136,12 @@ def run(scenario: str | os.PathLike | Scenario, *, stop_time: float | None = Non
         CoSimulationError: the run failed (an FMU call failed, an output diverged, a call outlived
             ``fmu_timeout``); the rows so far and ``summary.json`` are written, ``err.partial`` holds them.
         RunInterrupted: the run was stopped by SIGINT or SIGTERM (the same is kept).
+
+    Example:
+        >>> r = auvsync.run("case1_acoustic", stop_time=60, output_interval=0.5, out="runs/acoustic")
+        >>> r.summary["network"]["delivery_ratio"], r.sync_error().iloc[-1]
+
+        A run that stopped early still has its folder: ``auvsync.load(out)`` reads what it kept.
     """
     options = RunOptions(engine, master, stop_time, step_size, jobs, output_interval, format, fmu_timeout,
                          None if fmus is None else Path(fmus), results_file)
@@ -228,21 +234,27 @@ class Run:
             return self._scenario
         return self.scenario.spec
 
-    def plot(self, out_dir: str | os.PathLike | None = None, *, ideal: bool | None = None, progress: Progress | None = None) -> list[Path]:
+    def plot(self, out_dir: str | os.PathLike | None = None, *, ideal=None, progress: Progress | None = None) -> list[Path]:
         """Write the figures of ``auvsync run --plot`` and return their paths.
 
         Args:
             out_dir: folder to write them into (default: :attr:`out`).
-            ideal: over an acoustic network, run the same fleet once more over the ideal network
-                for the overlay of ``network_sync.png``. Default: yes for a run made in this
-                process, no for a loaded one. A failed ideal run is left out with a warning.
+            ideal: over an acoustic network, True: run the same fleet once more over the ideal
+                network for the overlay of ``network_sync.png`` (a failed ideal run is left out,
+                with a ``RuntimeWarning``); False: no overlay; or the results of
+                :meth:`ideal_network` made before. Default: True for a run made in this process,
+                False for a loaded one.
             progress: the ideal run's progress callback.
         """
         from ..results.figures.fleet import plot_run
 
         spec = self.scenario_spec
+        if ideal is None:
+            ideal = self._settings is not None
         overlay = None
-        if (ideal if ideal is not None else self._settings is not None) and is_networked(spec):
+        if not isinstance(ideal, bool):
+            overlay = ideal
+        elif ideal and is_networked(spec):
             overlay = self.ideal_network(progress=progress, warn=True)
         view = self._view if self._view is not None else self.out
         return plot_run(view, spec, Path(out_dir) if out_dir is not None else self.out, ideal=overlay)

@@ -38,6 +38,7 @@ def parse_scenario(data: dict, name: str, source: str = "") -> Scenario:
 
 
 def builtin_names() -> list:
+    """The names of the built-in scenarios, sorted (``auvsync scenarios`` describes each)."""
     folder = resources.files("orchestrator.scenario") / "builtin"
     return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
 

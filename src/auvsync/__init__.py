@@ -1,16 +1,42 @@
 """auvsync from Python: run scenarios, change them in code, load runs, run campaigns.
 
->>> import auvsync
->>> r = auvsync.run("circle", stop_time=5)       # a built-in scenario, 5 s of simulated time
->>> r.results["auv1.x"]                          # a pandas DataFrame indexed by time [s]
->>> r.summary["final"]                           # summary.json
->>> r.plot()                                     # the figures, into r.out
->>> s = auvsync.load_scenario("case1_acoustic").replace({"network.slot": 4.0})
->>> auvsync.run(s, stop_time=60).summary["final"]["sync_error_abs_max"]
+```python
+import auvsync
 
-Every name is :mod:`orchestrator.api`'s, or an error type of the orchestrator (this package holds no code of its own).
+r = auvsync.run("circle", stop_time=5)      # a built-in scenario, 5 s of simulated time
+r.results["auv1.x"]                         # a pandas DataFrame indexed by time [s]
+r.summary["final"]                          # summary.json, as a dict
+r.plot()                                    # the figures of `auvsync run --plot`, into r.out
 
-May import: :mod:`orchestrator.api`, the error types and the version of :mod:`orchestrator` (floor 7, above the command line, ``make house``).
+s = auvsync.load_scenario("case1_acoustic").replace({"network.slot": 8.0})
+auvsync.run(s, stop_time=60).summary["final"]["sync_error_abs_max"]
+auvsync.load("runs/circle-20260101-120000")  # a folder a run (API or CLI) wrote
+```
+
+Where things go:
+
+* **Results.** :func:`run` writes into ``out``; without it, into a new folder
+  ``runs/<scenario>-<YYYYmmdd-HHMMSS>`` below the current folder (never an earlier run's).
+  :attr:`Run.out` says where. The folder holds what ``auvsync run --out`` writes
+  (``results.parquet/`` or ``results.csv``, ``summary.json``, ``network_events.csv``, figures)
+  and ``scenario.json``, the scenario that ran (changes made in code included).
+* **FMUs.** A co-simulation needs the three FMUs. They are looked for, and built on first use
+  when missing or stale (a few seconds each), in :func:`default_fmu_dir`: the folder named by
+  ``AUVSYNC_FMU_DIR``, else the ``fmus/`` of a source checkout (where ``make fmus`` builds
+  them), else ``fmus/`` in the user's cache folder (``~/.cache/auvsync/fmus``:
+  :func:`cache_dir`). ``fmus=`` chooses another folder.
+* **Errors.** Nothing prints; every problem is an exception whose message names what is
+  wrong: :class:`ScenarioError` (an unknown scenario, an invalid field, in :meth:`Scenario.replace`
+  too), :class:`RunOptionError` (a bad or refused option), :class:`BuildError`,
+  :class:`CoSimulationError` and :class:`RunInterrupted` (the run stopped: the rows so far and
+  ``summary.json`` are written, :func:`load` reads them), :class:`NotARunError`,
+  :class:`CampaignError`.
+
+Every name is :mod:`orchestrator.api`'s, or an error type of the orchestrator (this package
+holds no code of its own).
+
+May import: :mod:`orchestrator.api`, the error types and the version of :mod:`orchestrator`
+(floor 7, above the command line, ``make house``).
 """
 
 from orchestrator import PROJECT_VERSION as __version__
