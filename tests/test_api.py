@@ -260,3 +260,21 @@ def test_campaign_through_the_api_matches_single_runs(tmp_path, fmu_dir):
     assert rows[0]["final.along_track_abs_max"] > 10 * rows[1]["final.along_track_abs_max"]  # k1: the along-track gain
     with pytest.raises(auvsync.CampaignError, match="workers must be an integer >= 1"):
         auvsync.campaign(spec, workers=0)
+
+
+def test_a_scenario_from_a_dict_or_a_validated_spec_runs(tmp_path, fmu_dir):
+    from orchestrator.scenario import load_scenario as load_spec
+
+    data = auvsync.load_scenario("line").data
+    data["experiment"]["stop_time"] = 1.0
+    mine = auvsync.Scenario.from_dict(data, name="my_line")
+    assert mine.source == "dict:my_line" and "my_line" in repr(mine)
+    by_dict = auvsync.run(mine, out=tmp_path / "dict", fmus=fmu_dir)
+    by_spec = auvsync.run(load_spec("line"), stop_time=1.0, out=tmp_path / "spec", fmus=fmu_dir)
+    pd.testing.assert_frame_equal(by_dict.results, by_spec.results, check_exact=True)
+    assert by_dict.summary["scenario"] == "my_line" and len(by_dict.results) == 101
+    assert not (tmp_path / "spec" / runs.SCENARIO_FILE).exists()  # a validated spec is not a document to keep
+    with pytest.raises(auvsync.ScenarioError, match="experiment.stop_time: must be > 0"):
+        auvsync.Scenario.from_dict({**data, "experiment": {**data["experiment"], "stop_time": 0}})
+    with pytest.raises(TypeError, match="scenario must be a built-in name, a path or a Scenario"):
+        auvsync.run(42)
