@@ -11,10 +11,13 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from ..campaign.spec import CampaignError
 from .options import RUNS_DIR, default_fmu_dir
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 
 def campaign_out(spec_path: Path, base: Path | None = None) -> Path:
@@ -116,7 +119,7 @@ class Campaign:
         return self.report_paths
 
     @property
-    def results(self):
+    def results(self) -> pd.DataFrame:
         """One row per run (its id, seed, status, parameters and metrics) as a pandas DataFrame, from ``results.parquet``.
 
         The report is written first when the folder has none.

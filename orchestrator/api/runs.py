@@ -13,7 +13,7 @@ import json
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable
+from typing import TYPE_CHECKING, Any, Callable
 
 from ..common.errors import CoSimulationError, RunInterrupted
 from ..run import RunSettings, ideal_network_run, run_scenario
@@ -21,6 +21,9 @@ from ..scenario import is_networked
 from ..scenario.preflight import analyse
 from .options import DEFAULT_FMU_TIMEOUT, RunOptions, build_missing_fmus, check_options, default_fmu_dir, default_out, usable_folders
 from .scenarios import Scenario, as_spec, load_scenario
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 #: the scenario an API run keeps in its folder, so that :func:`load` can plot a scenario changed in code
 SCENARIO_FILE = "scenario.json"
@@ -81,16 +84,16 @@ def execute(prepared: Prepared, *, progress: Progress | None = None, announce: C
     p = prepared
     if p.settings.engine == "cosim":
         build_missing_fmus(p.fmus, p.scenario, announce)
-    keep = keep_scenario and p.document is not None
+    keep = p.document if keep_scenario else None
     try:
         view, summary = run_scenario(p.scenario, p.settings, p.out, p.fmus, progress=progress,
                                      results_csv=p.options.results_file, preflight=p.findings)
     except (CoSimulationError, RunInterrupted):
-        if keep:
-            p.document.to_json(p.out / SCENARIO_FILE)
+        if keep is not None:
+            keep.to_json(p.out / SCENARIO_FILE)
         raise
-    if keep:
-        p.document.to_json(p.out / SCENARIO_FILE)
+    if keep is not None:
+        keep.to_json(p.out / SCENARIO_FILE)
     return Run(p.out, summary, view=view, scenario=p.document or p.scenario, settings=p.settings, fmus=p.fmus)
 
 
@@ -175,7 +178,7 @@ class Run:
         return self.summary.get("status", "completed")
 
     @property
-    def results(self):
+    def results(self) -> pd.DataFrame:
         """The recorded rows as a pandas DataFrame indexed by ``time`` [s], one column per ``instance.variable``.
 
         Columns such as ``auv1.x`` (the plant), ``auv1_ctrl.y_e`` (the controller), ``sync.u_d_1``
@@ -200,7 +203,7 @@ class Run:
                 raise NotARunError(f"{err}: the run kept no results file (results_file=False / --no-results-csv)") from None
         return frame.set_index("time")
 
-    def sync_error(self):
+    def sync_error(self) -> pd.Series:
         """The fleet's synchronisation error at every recorded time: a pandas Series indexed by ``time`` [s].
 
         ``max_ij |(s_hat_i - o_i) - (s_hat_j - o_j)|`` over the vehicles' normalised virtual-target
@@ -215,7 +218,8 @@ class Run:
         if not self.scenario_spec.fleet:
             raise NotARunError(f"{self.summary.get('scenario')}: not a fleet, so no synchronisation error")
         view = self._view if self._view is not None else RunView(self.out)
-        return pd.Series(sync_errors(view, self.scenario_spec), index=pd.Index(view.time, name="time"), name="sync_error")
+        errors = sync_errors(view, self.scenario_spec)  # type: ignore[arg-type]  # (a RunView reads as Results do)
+        return pd.Series(errors, index=pd.Index(view.time, name="time"), name="sync_error")
 
     @property
     def scenario(self) -> Scenario:

@@ -120,7 +120,7 @@ class Scenario:
     def __eq__(self, other) -> bool:
         return isinstance(other, Scenario) and other._data == self._data and other.name == self.name
 
-    __hash__ = None  # (a document is mutable data)
+    __hash__ = None  # type: ignore[assignment]  # (a document is mutable data: not hashable)
 
     def __repr__(self) -> str:
         spec = self.spec
