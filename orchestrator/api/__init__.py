@@ -1,16 +1,16 @@
 """The Python API of auvsync, for scripts and notebooks: ``import auvsync`` re-exports it.
 
-* :mod:`.runs`: :func:`~.runs.run` a scenario, :func:`~.runs.load` a run folder, :class:`~.runs.Run` both return;
-* :mod:`.scenarios`: :func:`load_scenario` and the :class:`Scenario` you change with :meth:`Scenario.replace`;
-* :mod:`.campaigns`: :func:`campaign`, many runs of one scenario, and the :class:`Campaign` it returns;
-* :mod:`.options`: the settings of a run checked once for the API and the CLI, and where the FMUs
-  and results go by default (:func:`default_fmu_dir`, :func:`default_out`).
+* `runs`: [`run`][auvsync.run] a scenario, [`load`][auvsync.load] a run folder, [`Run`][auvsync.Run] both return;
+* `scenarios`: [`load_scenario`][auvsync.load_scenario] and the [`Scenario`][auvsync.Scenario] you change with [`Scenario.replace`][auvsync.Scenario.replace];
+* `campaigns`: [`campaign`][auvsync.campaign], many runs of one scenario, and the [`Campaign`][auvsync.Campaign] it returns;
+* `options`: the settings of a run checked once for the API and the CLI, and where the FMUs
+  and results go by default ([`default_fmu_dir`][auvsync.default_fmu_dir], `default_out`).
 
-The command line (:mod:`orchestrator.commands`, :mod:`orchestrator.campaign.commands`) runs
+The command line (`orchestrator.commands`, `orchestrator.campaign.commands`) runs
 through these functions; it prints, they return or raise.  This ``__init__`` imports nothing, so
-that the command line, which imports :mod:`.options` to start, stays light; the names users call
-are gathered by :mod:`auvsync`.
+that the command line, which imports `options` to start, stays light; the names users call
+are gathered by `auvsync`.
 
 May import: every package of the orchestrator (rank 6, with the CLI and campaigns); only the CLI,
-campaigns' commands and the top-level :mod:`auvsync` package import it.
+campaigns' commands and the top-level `auvsync` package import it.
 """

@@ -1,6 +1,6 @@
-"""Campaigns from Python: :func:`campaign` and the :class:`Campaign` it returns.
+"""Campaigns from Python: [`campaign`][auvsync.campaign] and the [`Campaign`][auvsync.Campaign] it returns.
 
-The pipeline of ``auvsync campaign run`` (:mod:`orchestrator.campaign`): the
+The pipeline of ``auvsync campaign run`` (`orchestrator.campaign`): the
 spec validated, its design made and every run checked as a scenario before
 any starts, the runs on a Dask cluster (a LocalCluster by default), each in
 its own process, recorded atomically (a campaign stopped resumes), and the
@@ -19,6 +19,8 @@ from .options import RUNS_DIR, default_fmu_dir
 if TYPE_CHECKING:
     import pandas as pd
 
+    from ..campaign.runner import Events
+
 
 def campaign_out(spec_path: Path, base: Path | None = None) -> Path:
     """The folder of a campaign whose ``out`` is not given: ``runs/campaign-<spec name>`` below ``base`` (the current folder)."""
@@ -27,8 +29,9 @@ def campaign_out(spec_path: Path, base: Path | None = None) -> Path:
 
 def campaign(spec: str | os.PathLike, out: str | os.PathLike | None = None, *, workers: int | None = None,
              scheduler: str | None = None, fresh: bool = False, fmus: str | os.PathLike | None = None,
-             dashboard_address: str | None = None, security=None, events=None, report: bool = True) -> Campaign:
-    """Run (or resume) the campaign of a spec file and return its :class:`Campaign`.
+             dashboard_address: str | None = None, security: Any = None, events: Events | None = None,
+             report: bool = True) -> Campaign:
+    """Run (or resume) the campaign of a spec file and return its [`Campaign`][auvsync.Campaign].
 
     Args:
         spec: the campaign spec, a TOML file (its format: the campaigns guide).
@@ -38,16 +41,16 @@ def campaign(spec: str | os.PathLike, out: str | os.PathLike | None = None, *, w
         scheduler: address of a running Dask scheduler you trust (default: ``DASK_SCHEDULER_ADDRESS``,
             else a LocalCluster on 127.0.0.1).
         fresh: discard the folder's records and start over (default: resume).
-        fmus: folder of the built FMUs (default: :func:`auvsync.default_fmu_dir`); missing ones are built first.
+        fmus: folder of the built FMUs (default: [`default_fmu_dir`][auvsync.default_fmu_dir]); missing ones are built first.
         dashboard_address: where a LocalCluster's dashboard listens (``"127.0.0.1:0"``: a free
             port); None (the default): no dashboard.
         security: a ``distributed.Security`` for a ``tls://`` scheduler (default: Dask's configuration).
-        events: an object told of the campaign's progress (:class:`orchestrator.campaign.runner.Events`:
+        events: an object told of the campaign's progress (`orchestrator.campaign.runner.Events`:
             ``started(outcome, pending)``, ``finished(record)``, ``closed()``).
         report: write the report (``results.parquet``, ``failures.csv``, ``summary.md``, figures) at the end.
 
     Returns:
-        The :class:`Campaign`; :attr:`Campaign.interrupted` says whether Ctrl-C stopped it.
+        The [`Campaign`][auvsync.Campaign]; [`Campaign.interrupted`][auvsync.Campaign.interrupted] says whether Ctrl-C stopped it.
 
     Raises:
         CampaignError: a bad spec (the message names its entry) or option (a ValueError).
@@ -82,12 +85,12 @@ def require_extra() -> None:
 
 
 class Campaign:
-    """A campaign folder and what its last :func:`campaign` call did.
+    """A campaign folder and what its last [`campaign`][auvsync.campaign] call did.
 
     Attributes:
         out: the campaign's folder.
         outcome: the counts of the call (``total``, ``skipped``, ``ran``, ``counts`` by status,
-            ``interrupted``, ``scheduler``, ``dashboard``); None for a folder opened with :meth:`open`.
+            ``interrupted``, ``scheduler``, ``dashboard``); None for a folder opened with `open`.
     """
 
     def __init__(self, out: Path, outcome=None):
@@ -102,7 +105,7 @@ class Campaign:
 
     @property
     def interrupted(self) -> bool:
-        """Did Ctrl-C stop the call before every run was recorded (call :func:`campaign` again to resume)?"""
+        """Did Ctrl-C stop the call before every run was recorded (call [`campaign`][auvsync.campaign] again to resume)?"""
         return bool(self.outcome is not None and self.outcome.interrupted)
 
     def status(self) -> dict[str, Any]:
@@ -112,7 +115,7 @@ class Campaign:
         return CampaignDir(self.out).status()
 
     def write_report(self) -> list[Path]:
-        """Write ``results.parquet``, ``failures.csv``, ``summary.md`` and the figures into :attr:`out`; their paths."""
+        """Write ``results.parquet``, ``failures.csv``, ``summary.md`` and the figures into `out`; their paths."""
         from ..campaign.report import write_report
 
         self.report_paths = [Path(p) for p in write_report(self.out)]

@@ -1,7 +1,7 @@
-"""The settings of one run, checked once for the API and the CLI: :class:`RunOptions`, where the FMUs and results go.
+"""The settings of one run, checked once for the API and the CLI: `RunOptions`, where the FMUs and results go.
 
-``auvsync run`` (:mod:`orchestrator.commands`) and :func:`auvsync.run` both
-fill a :class:`RunOptions` and call :func:`check_options`; the message of a
+``auvsync run`` (`orchestrator.commands`) and [`run`][auvsync.run] both
+fill a `RunOptions` and call `check_options`; the message of a
 refused option names it as the caller spelled it (``--jobs`` on the command
 line, ``jobs`` in Python).
 """
@@ -16,7 +16,7 @@ from pathlib import Path
 
 #: the FMU folder of a source checkout (``make fmus`` builds into it): ``fmus/`` beside ``orchestrator/``
 CHECKOUT_FMU_DIR = Path(__file__).resolve().parent.parent.parent / "fmus"
-#: the environment variable that names the API's FMU folder (see :func:`default_fmu_dir`)
+#: the environment variable that names the API's FMU folder (see [`default_fmu_dir`][auvsync.default_fmu_dir])
 FMU_DIR_ENV = "AUVSYNC_FMU_DIR"
 #: the watchdog when ``fmu_timeout`` is not given [s]
 DEFAULT_FMU_TIMEOUT = 600.0
@@ -35,7 +35,7 @@ class RunOptionError(ValueError):
 
 @dataclass(frozen=True)
 class RunOptions:
-    """The settings of one run as given: None means "not given" (the default applies, see :func:`check_options`).
+    """The settings of one run as given: None means "not given" (the default applies, see `check_options`).
 
     Attributes:
         engine: ``"cosim"`` (the FMUs run by auvsync's FMI master) or ``"reference"`` (one ODE, no FMUs).
@@ -45,7 +45,7 @@ class RunOptions:
         jobs: processes of the co-simulation of a fleet; None: 1.
         output_interval: simulated seconds between recorded rows [s], a multiple of the step; None: every step.
         format: ``"parquet"`` or ``"csv"``; None: Parquet.
-        fmu_timeout: end the run when one FMU call takes longer [s]; 0: no watchdog; None: :data:`DEFAULT_FMU_TIMEOUT`.
+        fmu_timeout: end the run when one FMU call takes longer [s]; 0: no watchdog; None: `DEFAULT_FMU_TIMEOUT`.
         fmus: folder of the built FMUs; None: the caller's default.
         results_file: write the results file (False: only ``summary.json``, the rows kept in memory).
     """
@@ -104,14 +104,14 @@ def refused_options(opts: RunOptions, cli: bool = False) -> str | None:
 
 
 def check_options(opts: RunOptions, cli: bool = False) -> None:
-    """Raise :class:`RunOptionError` for a bad number or a refused combination of ``opts``."""
+    """Raise [`RunOptionError`][auvsync.RunOptionError] for a bad number or a refused combination of ``opts``."""
     refused = bad_number(opts, cli) or refused_options(opts, cli)
     if refused:
         raise RunOptionError(refused)
 
 
 def usable_folders(out: Path, fmus: Path, cli: bool = False) -> None:
-    """Raise :class:`RunOptionError` when ``out`` or ``fmus`` cannot be used; makes ``out``, so that the results have somewhere to go."""
+    """Raise [`RunOptionError`][auvsync.RunOptionError] when ``out`` or ``fmus`` cannot be used; makes ``out``, so that the results have somewhere to go."""
     for option, folder in (("out", out), ("fmus", fmus)):
         if folder.exists() and not folder.is_dir():
             raise RunOptionError(f"{_name(option, cli)} {folder}: not a folder")
@@ -147,7 +147,7 @@ def default_fmu_dir() -> Path:
     In order: the folder named by the environment variable ``AUVSYNC_FMU_DIR``;
     in a source checkout, its ``fmus/`` (the command line's default, which
     ``make fmus`` fills); otherwise ``fmus/`` in the user's cache folder
-    (:func:`cache_dir`, e.g. ``~/.cache/auvsync/fmus``).  A missing or stale
+    ([`cache_dir`][auvsync.cache_dir], e.g. ``~/.cache/auvsync/fmus``).  A missing or stale
     FMU is built there before the run (a few seconds each).
     """
     named = os.environ.get(FMU_DIR_ENV)
@@ -171,7 +171,7 @@ def build_missing_fmus(fmu_dir: Path, scenario, announce=None) -> list:
     """Build the FMUs ``scenario`` needs that are missing in ``fmu_dir`` or built from other sources; returns their paths.
 
     ``announce(message)``, when given, is told of each build before it starts (it takes seconds).
-    Raises :class:`orchestrator.fmus.build.BuildError` when one cannot be built.
+    Raises `orchestrator.fmus.build.BuildError` when one cannot be built.
     """
     from ..fmus.build import build_fmu
     from ..fmus.system import stale_fmus

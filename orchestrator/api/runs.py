@@ -1,10 +1,10 @@
-"""One run from Python: :func:`run`, :func:`load` and the :class:`Run` they return.
+"""One run from Python: [`run`][auvsync.run], [`load`][auvsync.load] and the [`Run`][auvsync.Run] they return.
 
-:func:`run` is the pipeline of ``auvsync run`` (:mod:`orchestrator.run`):
-the same checks of the options (:mod:`.options`), the same pre-flight
+[`run`][auvsync.run] is the pipeline of ``auvsync run`` (`orchestrator.run`):
+the same checks of the options (`options`), the same pre-flight
 analysis, the FMUs built when missing, the results streamed into the run's
-folder and its ``summary.json``.  The command line calls :func:`prepare` and
-:func:`execute`, the two halves of :func:`run`, to print between them.
+folder and its ``summary.json``.  The command line calls `prepare` and
+`execute`, the two halves of [`run`][auvsync.run], to print between them.
 """
 
 from __future__ import annotations
@@ -25,7 +25,9 @@ from .scenarios import Scenario, as_spec, load_scenario
 if TYPE_CHECKING:
     import pandas as pd
 
-#: the scenario an API run keeps in its folder, so that :func:`load` can plot a scenario changed in code
+    from ..results.store import Results
+
+#: the scenario an API run keeps in its folder, so that [`load`][auvsync.load] can plot a scenario changed in code
 SCENARIO_FILE = "scenario.json"
 #: a progress callback: (communication points done, points in all)
 Progress = Callable[[int, int], None]
@@ -37,7 +39,7 @@ class NotARunError(ValueError):
 
 @dataclass
 class Prepared:
-    """A run checked and ready to go (:func:`prepare`): what :func:`execute` runs."""
+    """A run checked and ready to go (`prepare`): what `execute` runs."""
 
     scenario: Any  # orchestrator.scenario.Scenario
     document: Scenario | None
@@ -54,9 +56,9 @@ def prepare(scenario, options: RunOptions, out: str | os.PathLike | None = None,
     """Check the options, load the scenario, make the output folder, analyse the scenario before its run.
 
     In the order of ``auvsync run``: numbers and refused options
-    (:class:`~.options.RunOptionError`), the scenario (:class:`~orchestrator.scenario.ScenarioError`),
+    ([`RunOptionError`][auvsync.RunOptionError]), the scenario (`ScenarioError`),
     the folders.  ``cli``: name the options as the command line spells them.
-    ``fmus_default``: the FMU folder when ``options.fmus`` is None (default: :func:`~.options.default_fmu_dir`).
+    ``fmus_default``: the FMU folder when ``options.fmus`` is None (default: [`default_fmu_dir`][auvsync.default_fmu_dir]).
     """
     check_options(options, cli)
     spec, document = as_spec(scenario)
@@ -73,12 +75,12 @@ def prepare(scenario, options: RunOptions, out: str | os.PathLike | None = None,
 
 def execute(prepared: Prepared, *, progress: Progress | None = None, announce: Callable[[str], None] | None = None,
             keep_scenario: bool = True) -> Run:
-    """Run what :func:`prepare` checked (the FMUs built first when missing); the :class:`Run`.
+    """Run what `prepare` checked (the FMUs built first when missing); the [`Run`][auvsync.Run].
 
     ``announce(message)`` is told of each FMU built.  ``keep_scenario``: write
-    the scenario into the folder (:data:`SCENARIO_FILE`) when it is known as data.
-    A failed run raises :class:`~orchestrator.common.errors.CoSimulationError`, an interrupted one
-    :class:`~orchestrator.common.errors.RunInterrupted`, each after writing the rows so far and
+    the scenario into the folder (`SCENARIO_FILE`) when it is known as data.
+    A failed run raises `CoSimulationError`, an interrupted one
+    `RunInterrupted`, each after writing the rows so far and
     ``summary.json``.
     """
     p = prepared
@@ -102,11 +104,11 @@ def run(scenario: str | os.PathLike | Scenario, *, stop_time: float | None = Non
         output_interval: float | None = None, format: str | None = None, fmu_timeout: float | None = None,
         fmus: str | os.PathLike | None = None, results_file: bool = True, plot: bool = False,
         progress: Progress | None = None) -> Run:
-    """Run a scenario, as ``auvsync run`` does, and return its :class:`Run`.
+    """Run a scenario, as ``auvsync run`` does, and return its [`Run`][auvsync.Run].
 
     Args:
         scenario: a built-in scenario's name (``"circle"``), the path of a scenario TOML file, or a
-            :class:`Scenario` (from :func:`load_scenario`, changed with :meth:`Scenario.replace`).
+            [`Scenario`][auvsync.Scenario] (from [`load_scenario`][auvsync.load_scenario], changed with [`Scenario.replace`][auvsync.Scenario.replace]).
         stop_time: simulated time to stop at [s] (default: the scenario's ``experiment.stop_time``).
         step_size: communication step [s] (default: the scenario's ``experiment.step_size``).
         engine: ``"cosim"``, the FMUs run by auvsync's FMI master, or ``"reference"``, the same
@@ -115,22 +117,22 @@ def run(scenario: str | os.PathLike | Scenario, *, stop_time: float | None = Non
             ``experiment.master``, gauss-seidel unless it says otherwise).
         out: the run's folder (created; what an earlier run wrote there is cleared first, nothing
             else). Default: a new folder ``runs/<scenario>-<YYYYmmdd-HHMMSS>`` below the current
-            folder, never an earlier run's; :attr:`Run.out` says which.
+            folder, never an earlier run's; `Run.out` says which.
         jobs: co-simulate a fleet in this many processes, with the same results (cosim,
             gauss-seidel; default 1).
         output_interval: record every this many seconds of simulated time [s], a multiple of the
             step (default: every step).
         format: the results file, ``"parquet"`` (``results.parquet/``, the default) or ``"csv"``.
         fmu_timeout: end the run when one FMU call takes longer [s] (cosim only; default 600; 0: no watchdog).
-        fmus: folder of the built FMUs (cosim only). Default: :func:`auvsync.default_fmu_dir`
+        fmus: folder of the built FMUs (cosim only). Default: [`default_fmu_dir`][auvsync.default_fmu_dir]
             (``AUVSYNC_FMU_DIR``, else a checkout's ``fmus/``, else ``~/.cache/auvsync/fmus``); a
             missing or stale FMU is built there first.
         results_file: False: write only ``summary.json`` and keep the recorded rows in memory.
-        plot: also write the figures of ``auvsync run --plot`` into ``out`` (see :meth:`Run.plot`).
+        plot: also write the figures of ``auvsync run --plot`` into ``out`` (see [`Run.plot`][auvsync.Run.plot]).
         progress: called as ``progress(done, total)`` while the run goes.
 
     Returns:
-        The :class:`Run`: its results, summary and folder.
+        The [`Run`][auvsync.Run]: its results, summary and folder.
 
     Raises:
         RunOptionError: a bad or refused option (a ValueError; the message names it).
@@ -140,11 +142,11 @@ def run(scenario: str | os.PathLike | Scenario, *, stop_time: float | None = Non
             ``fmu_timeout``); the rows so far and ``summary.json`` are written, ``err.partial`` holds them.
         RunInterrupted: the run was stopped by SIGINT or SIGTERM (the same is kept).
 
-    Example:
+    Examples:
         >>> r = auvsync.run("case1_acoustic", stop_time=60, output_interval=0.5, out="runs/acoustic")
         >>> r.summary["network"]["delivery_ratio"], r.sync_error().iloc[-1]
 
-        A run that stopped early still has its folder: ``auvsync.load(out)`` reads what it kept.
+    A run that stopped early still has its folder: ``auvsync.load(out)`` reads what it kept.
     """
     options = RunOptions(engine, master, stop_time, step_size, jobs, output_interval, format, fmu_timeout,
                          None if fmus is None else Path(fmus), results_file)
@@ -155,7 +157,7 @@ def run(scenario: str | os.PathLike | Scenario, *, stop_time: float | None = Non
 
 
 class Run:
-    """One run: its folder, its ``summary.json`` and its results; from :func:`run` or :func:`load`.
+    """One run: its folder, its ``summary.json`` and its results; from [`run`][auvsync.run] or [`load`][auvsync.load].
 
     Attributes:
         out: the run's folder (results, ``summary.json``, ``network_events.csv`` over a network, figures).
@@ -233,20 +235,21 @@ class Run:
 
     @property
     def scenario_spec(self):
-        """The validated scenario the engines ran (:class:`orchestrator.scenario.Scenario`)."""
+        """The validated scenario the engines ran (`orchestrator.scenario.Scenario`)."""
         if self._scenario is not None and not isinstance(self._scenario, Scenario):
             return self._scenario
         return self.scenario.spec
 
-    def plot(self, out_dir: str | os.PathLike | None = None, *, ideal=None, progress: Progress | None = None) -> list[Path]:
+    def plot(self, out_dir: str | os.PathLike | None = None, *, ideal: bool | Results | None = None,
+             progress: Progress | None = None) -> list[Path]:
         """Write the figures of ``auvsync run --plot`` and return their paths.
 
         Args:
-            out_dir: folder to write them into (default: :attr:`out`).
+            out_dir: folder to write them into (default: `out`).
             ideal: over an acoustic network, True: run the same fleet once more over the ideal
                 network for the overlay of ``network_sync.png`` (a failed ideal run is left out,
                 with a ``RuntimeWarning``); False: no overlay; or the results of
-                :meth:`ideal_network` made before. Default: True for a run made in this process,
+                `ideal_network` made before. Default: True for a run made in this process,
                 False for a loaded one.
             progress: the ideal run's progress callback.
         """
@@ -264,7 +267,7 @@ class Run:
         return plot_run(view, spec, Path(out_dir) if out_dir is not None else self.out, ideal=overlay)
 
     def ideal_network(self, progress: Progress | None = None, warn: bool = False):
-        """The same fleet over the ideal network, in memory (:func:`orchestrator.run.ideal_network_run`).
+        """The same fleet over the ideal network, in memory (`orchestrator.run.ideal_network_run`).
 
         With ``warn``, a run that stops gives a ``RuntimeWarning`` and None instead of its error.
         """

@@ -1,10 +1,10 @@
-"""A scenario you can change in code and run: :class:`Scenario` and :func:`load_scenario`.
+"""A scenario you can change in code and run: [`Scenario`][auvsync.Scenario] and [`load_scenario`][auvsync.load_scenario].
 
-A :class:`Scenario` holds the scenario's TOML document (as a dict) and its
-validated form (:attr:`Scenario.spec`, what the engines read).
-:meth:`Scenario.replace` returns a changed copy, validated again exactly as
+A [`Scenario`][auvsync.Scenario] holds the scenario's TOML document (as a dict) and its
+validated form (`Scenario.spec`, what the engines read).
+[`Scenario.replace`][auvsync.Scenario.replace] returns a changed copy, validated again exactly as
 a TOML file is: a bad value raises the same
-:class:`~orchestrator.scenario.ScenarioError`, naming the field.
+`ScenarioError`, naming the field.
 """
 
 from __future__ import annotations
@@ -24,16 +24,16 @@ from ..scenario import load_scenario as _load_spec
 
 
 class Scenario:
-    """A validated scenario, as data you can change: built by :func:`load_scenario` or :meth:`from_dict`.
+    """A validated scenario, as data you can change: built by [`load_scenario`][auvsync.load_scenario] or `from_dict`.
 
     Attributes:
         name: the scenario's name (a built-in's name, a file's stem).
         origin: where it came from (``built-in:case1``, a file path).
-        changes: the paths and tables changed in code by :meth:`replace`, in order.
+        changes: the paths and tables changed in code by `replace`, in order.
         source: the origin and the changes (``built-in:case1 + replace(network.slot)``), as ``summary.json`` records it.
-        spec: the validated scenario the engines run (:class:`orchestrator.scenario.Scenario`, a frozen dataclass).
+        spec: the validated scenario the engines run (`orchestrator.scenario.Scenario`, a frozen dataclass).
 
-    Example:
+    Examples:
         >>> s = auvsync.load_scenario("case1_acoustic")
         >>> s["network.slot"]
         5.0
@@ -60,7 +60,7 @@ class Scenario:
 
     @property
     def data(self) -> dict:
-        """A copy of the scenario's TOML document (change it and pass it to :meth:`from_dict`, or use :meth:`replace`)."""
+        """A copy of the scenario's TOML document (change it and pass it to `from_dict`, or use `replace`)."""
         return copy.deepcopy(self._data)
 
     @property
@@ -90,7 +90,7 @@ class Scenario:
                 anything else replaces the value (``vehicles=[...]``).
 
         Returns:
-            A new :class:`Scenario` (this one is not changed), its ``source`` naming the changes.
+            A new [`Scenario`][auvsync.Scenario] (this one is not changed), its ``source`` naming the changes.
 
         Raises:
             ScenarioError: a changed value is invalid (the same one-line message a TOML file with that
@@ -111,7 +111,7 @@ class Scenario:
         return Scenario(data, self.name, self.origin, tuple(dict.fromkeys(self.changes + tuple(said))))
 
     def to_json(self, path: str | os.PathLike) -> Path:
-        """Write the scenario as JSON: its document, name, origin and changes (:func:`load_scenario` reads it back); returns the path."""
+        """Write the scenario as JSON: its document, name, origin and changes ([`load_scenario`][auvsync.load_scenario] reads it back); returns the path."""
         path = Path(path)
         kept = {"name": self.name, "origin": self.origin, "changes": list(self.changes), "document": self._data}
         path.write_text(json.dumps(kept, indent=1) + "\n", encoding="utf-8")
@@ -145,10 +145,10 @@ def load_scenario(name_or_path: str | os.PathLike) -> Scenario:
 
     Args:
         name_or_path: a built-in's name (``"case1"``), the path of a TOML file, or of a ``.json``
-            file written by :meth:`Scenario.to_json` (or found in a run folder: ``scenario.json``).
+            file written by [`Scenario.to_json`][auvsync.Scenario.to_json] (or found in a run folder: ``scenario.json``).
 
     Returns:
-        A :class:`Scenario` to change with :meth:`Scenario.replace` and run with :func:`auvsync.run`.
+        A [`Scenario`][auvsync.Scenario] to change with [`Scenario.replace`][auvsync.Scenario.replace] and run with [`run`][auvsync.run].
 
     Raises:
         ScenarioError: no such built-in or file, not TOML, or an invalid field (the message names it).
@@ -171,7 +171,7 @@ def load_scenario(name_or_path: str | os.PathLike) -> Scenario:
 
 
 def as_spec(scenario) -> tuple:
-    """(validated spec, :class:`Scenario` or None) of a built-in name, a path, a :class:`Scenario` or a spec."""
+    """(validated spec, [`Scenario`][auvsync.Scenario] or None) of a built-in name, a path, a [`Scenario`][auvsync.Scenario] or a spec."""
     if isinstance(scenario, Scenario):
         return scenario.spec, scenario
     if isinstance(scenario, ScenarioSpec):

@@ -15,27 +15,27 @@ auvsync.load("runs/circle-20260101-120000")  # a folder a run (API or CLI) wrote
 
 Where things go:
 
-* **Results.** :func:`run` writes into ``out``; without it, into a new folder
+* **Results.** [`run`][auvsync.run] writes into ``out``; without it, into a new folder
   ``runs/<scenario>-<YYYYmmdd-HHMMSS>`` below the current folder (never an earlier run's).
-  :attr:`Run.out` says where. The folder holds what ``auvsync run --out`` writes
+  `Run.out` says where. The folder holds what ``auvsync run --out`` writes
   (``results.parquet/`` or ``results.csv``, ``summary.json``, ``network_events.csv``, figures)
   and ``scenario.json``, the scenario that ran (changes made in code included).
 * **FMUs.** A co-simulation needs the three FMUs. They are looked for, and built on first use
-  when missing or stale (a few seconds each), in :func:`default_fmu_dir`: the folder named by
+  when missing or stale (a few seconds each), in [`default_fmu_dir`][auvsync.default_fmu_dir]: the folder named by
   ``AUVSYNC_FMU_DIR``, else the ``fmus/`` of a source checkout (where ``make fmus`` builds
   them), else ``fmus/`` in the user's cache folder (``~/.cache/auvsync/fmus``:
-  :func:`cache_dir`). ``fmus=`` chooses another folder.
+  [`cache_dir`][auvsync.cache_dir]). ``fmus=`` chooses another folder.
 * **Errors.** Nothing prints; every problem is an exception whose message names what is
-  wrong: :class:`ScenarioError` (an unknown scenario, an invalid field, in :meth:`Scenario.replace`
-  too), :class:`RunOptionError` (a bad or refused option), :class:`BuildError`,
-  :class:`CoSimulationError` and :class:`RunInterrupted` (the run stopped: the rows so far and
-  ``summary.json`` are written, :func:`load` reads them), :class:`NotARunError`,
-  :class:`CampaignError`.
+  wrong: [`ScenarioError`][auvsync.ScenarioError] (an unknown scenario, an invalid field, in [`Scenario.replace`][auvsync.Scenario.replace]
+  too), [`RunOptionError`][auvsync.RunOptionError] (a bad or refused option), [`BuildError`][auvsync.BuildError],
+  [`CoSimulationError`][auvsync.CoSimulationError] and [`RunInterrupted`][auvsync.RunInterrupted] (the run stopped: the rows so far and
+  ``summary.json`` are written, [`load`][auvsync.load] reads them), [`NotARunError`][auvsync.NotARunError],
+  [`CampaignError`][auvsync.CampaignError].
 
-Every name is :mod:`orchestrator.api`'s, or an error type of the orchestrator (this package
+Every name is `orchestrator.api`'s, or an error type of the orchestrator (this package
 holds no code of its own).
 
-May import: :mod:`orchestrator.api`, the error types and the version of :mod:`orchestrator`
+May import: `orchestrator.api`, the error types and the version of `orchestrator`
 (floor 7, above the command line, ``make house``).
 """
 
