@@ -155,6 +155,8 @@ def test_run_options_are_checked_and_named(tmp_path, fmu_dir):
     a_file.write_text("x")
     with pytest.raises(auvsync.RunOptionError, match="out .*file: not a folder"):
         auvsync.run("line", out=a_file, fmus=fmu_dir)
+    with pytest.raises(auvsync.RunOptionError, match=r"^output_interval 0.015 s must be a whole multiple of the step 0.01 s$"):
+        auvsync.run("line", out=out, fmus=fmu_dir, output_interval=0.015)  # (the pipeline's check, in the API's words)
     with pytest.raises(auvsync.ScenarioError, match="no built-in scenario"):
         auvsync.run("no-such-scenario", out=out)
     with pytest.raises(TypeError):

@@ -103,6 +103,16 @@ def refused_options(opts: RunOptions, cli: bool = False) -> str | None:
     return None
 
 
+def in_api_words(message: str) -> str | None:
+    """A message that names options as the command line spells them (``--output-interval``), in the API's words; None if it names none."""
+    flags = sorted(((flag, name) for name, flag in CLI_FLAGS.items() if name != "results_file"), key=lambda fn: -len(fn[0]))
+    if not any(flag in message for flag, _ in flags):
+        return None
+    for flag, name in flags:
+        message = message.replace(flag, name)
+    return message
+
+
 def check_options(opts: RunOptions, cli: bool = False) -> None:
     """Raise [`RunOptionError`][auvsync.RunOptionError] for a bad number or a refused combination of ``opts``."""
     refused = bad_number(opts, cli) or refused_options(opts, cli)

@@ -19,7 +19,17 @@ from ..common.errors import CoSimulationError, RunInterrupted
 from ..run import RunSettings, ideal_network_run, run_scenario
 from ..scenario import is_networked
 from ..scenario.preflight import analyse
-from .options import DEFAULT_FMU_TIMEOUT, RunOptions, build_missing_fmus, check_options, default_fmu_dir, default_out, usable_folders
+from .options import (
+    DEFAULT_FMU_TIMEOUT,
+    RunOptionError,
+    RunOptions,
+    build_missing_fmus,
+    check_options,
+    default_fmu_dir,
+    default_out,
+    in_api_words,
+    usable_folders,
+)
 from .scenarios import Scenario, as_spec, load_scenario
 
 if TYPE_CHECKING:
@@ -135,7 +145,8 @@ def run(scenario: str | os.PathLike | Scenario, *, stop_time: float | None = Non
         The [`Run`][auvsync.Run]: its results, summary and folder.
 
     Raises:
-        RunOptionError: a bad or refused option (a ValueError; the message names it).
+        RunOptionError: a bad or refused option, such as an ``output_interval`` that is not a
+            multiple of the step (a ValueError; the message names it).
         ScenarioError: an unknown scenario or an invalid field (the message names it).
         BuildError: an FMU could not be built.
         CoSimulationError: the run failed (an FMU call failed, an output diverged, a call outlived
@@ -150,7 +161,15 @@ def run(scenario: str | os.PathLike | Scenario, *, stop_time: float | None = Non
     """
     options = RunOptions(engine, master, stop_time, step_size, jobs, output_interval, format, fmu_timeout,
                          None if fmus is None else Path(fmus), results_file)
-    result = execute(prepare(scenario, options, out), progress=progress)
+    try:
+        result = execute(prepare(scenario, options, out), progress=progress)
+    except RunOptionError:
+        raise
+    except ValueError as err:  # a setting refused by the pipeline (output_interval, jobs), worded for the CLI
+        reworded = in_api_words(str(err))
+        if reworded is None:
+            raise
+        raise RunOptionError(reworded) from err
     if plot:
         result.plot()
     return result
