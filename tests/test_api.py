@@ -214,10 +214,9 @@ def test_where_the_fmus_and_the_results_go(tmp_path, monkeypatch):
         assert options.default_fmu_dir() == tmp_path / "cache" / "auvsync" / "fmus"
     monkeypatch.setenv(options.FMU_DIR_ENV, str(tmp_path / "mine"))
     assert options.default_fmu_dir() == tmp_path / "mine"
-    first = options.default_out("line", tmp_path)
-    first.mkdir(parents=True)
-    second = options.default_out("line", tmp_path)
-    assert first.parent == second.parent == tmp_path / "runs" and second != first
+    first, second = options.default_out("line", tmp_path), options.default_out("line", tmp_path)
+    assert first.parent == second.parent == tmp_path / "runs" and second != first and first.is_dir() and second.is_dir()
+    assert first.name.startswith("line-") and len(first.name) == len("line-YYYYmmdd-HHMMSS")
     assert runs.SCENARIO_FILE in RUN_FILES  # cleared by the next run into that folder
 
 

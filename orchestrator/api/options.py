@@ -167,14 +167,22 @@ def default_fmu_dir() -> Path:
 
 
 def default_out(scenario_name: str, base: Path | None = None) -> Path:
-    """A new run folder ``runs/<scenario>-<YYYYmmdd-HHMMSS>`` below ``base`` (the current folder), ``-2``, ``-3``... when taken."""
+    """A new run folder ``runs/<scenario>-<YYYYmmdd-HHMMSS>`` below ``base`` (the current folder), ``-2``, ``-3``... when taken.
+
+    The folder is created here, atomically, so that two runs started in the same second (two
+    processes, two notebooks) never share one.
+    """
     base = Path.cwd() if base is None else Path(base)
     stem = f"{scenario_name}-{datetime.now().strftime('%Y%m%d-%H%M%S')}"
-    out, n = base / RUNS_DIR / stem, 1
-    while out.exists():
-        n += 1
-        out = base / RUNS_DIR / f"{stem}-{n}"
-    return out
+    (base / RUNS_DIR).mkdir(parents=True, exist_ok=True)
+    n = 1
+    while True:
+        out = base / RUNS_DIR / (stem if n == 1 else f"{stem}-{n}")
+        try:
+            out.mkdir()
+            return out
+        except FileExistsError:
+            n += 1
 
 
 def build_missing_fmus(fmu_dir: Path, scenario, announce=None) -> list:
