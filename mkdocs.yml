@@ -29,7 +29,8 @@ plugins:
         python:
           paths: [., src]
           options:
-            docstring_style: sphinx
+            docstring_style: google
+            preload_modules: [orchestrator]
             show_source: false
             show_root_heading: true
             members_order: source

@@ -297,3 +297,5 @@ def test_a_link_to_a_source_file_becomes_its_path(tmp_path):
 def test_the_api_page_documents_the_module(site):
     text = (site / "reference" / "api" / "index.html").read_text(encoding="utf-8")
     assert text.count('class="doc doc-object doc-function"') >= 3, "mkdocstrings documented no functions"
+    for name in ("auvsync.run", "auvsync.load", "auvsync.load_scenario", "auvsync.campaign", "auvsync.Run", "auvsync.Scenario"):
+        assert f'id="{name}"' in text, f"the API page does not document {name}"
