@@ -12,6 +12,8 @@
     auvsync schema [--out FILE]
     auvsync export-ssp SCENARIO OUT.ssp
     auvsync export-osp SCENARIO DIR
+    auvsync export-fmu SCENARIO OUT.fmu [--fmi 2|3]
+    auvsync doctor [FMU ...] [--dir DIR]
     auvsync campaign run SPEC.toml [--out DIR] [--workers N] [--scheduler ADDRESS] [--fresh]
                 [--dashboard-address HOST:PORT | --no-dashboard] [--tls-ca-file CA --tls-cert CERT [--tls-key KEY]]
     auvsync campaign status DIR
@@ -33,7 +35,7 @@ import os
 import sys
 from pathlib import Path
 
-from . import PROJECT_VERSION, commands
+from . import PROJECT_VERSION, commands, commands_tools
 from .commands import DEFAULT_FMU_DIR, DEFAULT_FMU_TIMEOUT
 
 #: the epilog of ``auvsync --help``: what each exit code of every command means
@@ -190,6 +192,35 @@ def _scenario_parsers(sub) -> None:
         _scenario_argument(e)
         e.add_argument("out", type=Path, metavar="OUT", help=out_help)
         _fmus_option(e, DEFAULT_FMU_DIR)
+    _tools_parsers(sub)
+
+
+def _tools_parsers(sub) -> None:
+    """``export-fmu`` and ``doctor`` (handlers in :mod:`orchestrator.commands_tools`)."""
+    f = _command(sub, "export-fmu", "write the whole fleet as one FMU (a container FMU of the wired system)",
+                 "Write the wired system of a scenario (the FMUs built first when missing) as one\n"
+                 "Co-Simulation FMU made with fmpy.container_fmu: every FMU inside, the\n"
+                 "connections inside, the scenario's parameters as start values, the fixed step\n"
+                 "the scenario's step size.  Its master is our gauss-seidel one.  Inputs: each\n"
+                 "vehicle's current_x/current_y (and a lone vehicle's u_d), the formation\n"
+                 "offsets; outputs: every recorded output, named <instance>.<variable>.")
+    _scenario_argument(f)
+    f.add_argument("out", type=Path, metavar="OUT.fmu", help="the container FMU to write (a path ending in .fmu)")
+    f.add_argument("--fmi", type=int, choices=(2, 3), default=2,
+                   help="FMI version of the container itself; the FMUs inside stay FMI 2.0 (default: %(default)s)")
+    _fmus_option(f, DEFAULT_FMU_DIR)
+    d = _command(sub, "doctor", "check that this machine can run the FMUs inside another tool",
+                 "Check what a non-Python FMI tool needs to run the FMUs: which libpython the\n"
+                 "loader shim loads (AUVSYNC_FMU_PYTHON, else the FMU's .shim.cfg, else the\n"
+                 "library search path) and its version, that the FMU's Python modules import\n"
+                 "there, that its binary loads and instantiates in a fresh C process, which\n"
+                 "platform binaries it carries; with notes per tool.  Exit 0 only when every\n"
+                 "FMU would load, 1 otherwise.")
+    d.add_argument("fmus", nargs="*", type=Path, metavar="FMU",
+                   help="FMU files to check (default: every .fmu file of --dir)")
+    d.add_argument("--dir", type=Path, default=DEFAULT_FMU_DIR, metavar="DIR",
+                   help="folder whose .fmu files are checked when no FMU is named (default: fmus/ of the repository, "
+                        "%(default)s)")
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -273,6 +304,8 @@ HANDLERS = {
     "schema": commands.schema,
     "export-ssp": commands.export,
     "export-osp": commands.export,
+    "export-fmu": commands_tools.export_fmu,
+    "doctor": commands_tools.doctor,
     "run": _run,
 }
 

@@ -99,9 +99,9 @@ class Plan:
 def refusal(scenario) -> str | None:
     """Why the container cannot carry ``scenario`` as our master runs it (None when it can): one line naming the feature."""
     if scenario.fleet and scenario.sync.schedule:
-        return (f"scenario {scenario.name!r}: [[sync.schedule]] changes the formation offsets over time, which our master "
-                "sets as signals of time; a container FMU has fixed connections and start values only (export the scenario "
-                "without the schedule and drive the inputs sync.offset_i / sync.offset_dot_i from the host)")
+        return (f"scenario {scenario.name!r}: its [[formation]] schedule changes the formation offsets over time, which our "
+                "master sets as signals of time; a container FMU holds fixed connections and start values only (export the "
+                "scenario without [[formation]] and drive the inputs sync.offset_i / sync.offset_dot_i from the host tool)")
     return None
 
 

@@ -1,0 +1,365 @@
+"""What a machine needs to run our FMUs inside another FMI tool, checked: findings, each ok or failing with its fix.
+
+:func:`examine` looks at each FMU file (one of ours, or a container FMU of
+``auvsync export-fmu``, whose nested FMUs are looked at too) and returns
+:class:`Finding` s:
+
+* ``libpython``: which libpython the loader shim (``src/fmu_shim``) will
+  load in a host that is not Python, and which interpreter it names as
+  Python's program name - its own order, reproduced here: the environment
+  variable ``AUVSYNC_FMU_PYTHON`` (and ``AUVSYNC_FMU_LIBPYTHON``), else the
+  FMU's ``binaries/linux64/<id>.shim.cfg``; a libpython file named there,
+  else the one derived from the executable (its venv's ``pyvenv.cfg``
+  ``home``, else its real prefix; ``lib``, ``lib64``,
+  ``lib/x86_64-linux-gnu``), else the soname compiled into the shim on the
+  library search path; and that interpreter's version;
+* ``modules``: the FMU's own Python modules (its ``resources/``) import in
+  that interpreter, in a fresh process;
+* ``c host``: the FMU's binary loads and instantiates (and takes one step)
+  in a fresh non-Python process: the project's C host
+  (``tests/c_host/fmi2_host.c``, compiled here with the machine's ``cc``);
+* ``platforms``: which platform binaries the FMU carries;
+* ``note``: per tool (ok is None: information, not a verdict).
+
+:func:`would_load` is the verdict: no finding failing.  Nothing here prints.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+
+from .archive import safe_extract
+
+#: the project's C host (a stand-in for Simulink, Dymola, OMSimulator: dlopen with RTLD_LOCAL)
+C_HOST_SOURCE = Path(__file__).resolve().parents[2] / "tests" / "c_host" / "fmi2_host.c"
+_LIB_SUBDIRS = ("lib", "lib64", "lib/x86_64-linux-gnu")  # the shim's libpython_from_exe
+_SONAME = re.compile(rb"libpython3\.\d+\.so\.1\.0")
+_VERSION_OF_LIB = re.compile(r"libpython(3\.\d+)")
+_TIMEOUT = 120.0  # [s] for each child process (an interpreter start, a C host run)
+
+
+class DoctorError(ValueError):
+    """An FMU file that cannot be examined at all (not a file, not an FMU)."""
+
+
+@dataclass(frozen=True)
+class Finding:
+    """One checked item: ``ok`` True (ok), False (failing: ``fix`` says what to do) or None (a note)."""
+
+    subject: str  # the FMU file name ("" for the machine)
+    item: str  # "libpython", "modules", "c host", "platforms", "note"
+    ok: bool | None
+    message: str
+    fix: str = ""
+
+    def line(self) -> str:
+        mark = {True: "ok     ", False: "FAILING", None: "note   "}[self.ok]
+        where = f"{self.subject}: " if self.subject else ""
+        return f"{mark} {where}{self.item}: {self.message}" + (f"\n        fix: {self.fix}" if self.fix else "")
+
+
+def would_load(findings) -> bool:
+    """True when no finding is failing."""
+    return not any(f.ok is False for f in findings)
+
+
+# --- the shim's choice of Python ------------------------------------------------------------
+
+
+def _cfg_get(text: str, key: str) -> str:
+    """The shim's cfg_get: the first ``key = value`` line (leading blanks skipped, trailing ones trimmed)."""
+    for line in text.splitlines():
+        v = line.lstrip(" \t")
+        if not v.startswith(key):
+            continue
+        v = v[len(key):].lstrip(" \t")
+        if v.startswith("="):
+            return v[1:].lstrip(" \t").rstrip("\r\n \t")
+    return ""
+
+
+def libpython_from_exe(exe: str, soname: str) -> str:
+    """The shim's libpython_from_exe: the venv's home (pyvenv.cfg beside or above the exe), else the real prefix."""
+    bindir = os.path.dirname(exe)
+    prefix = None
+    for cfg in (os.path.join(bindir, "pyvenv.cfg"), os.path.join(bindir, "..", "pyvenv.cfg")):
+        try:
+            home = _cfg_get(Path(cfg).read_text(errors="replace"), "home")
+        except OSError:
+            continue
+        if home:
+            prefix = home
+            break
+    if prefix is None:
+        if not os.path.exists(exe):
+            return ""
+        prefix = os.path.dirname(os.path.realpath(exe))
+    prefix = prefix.rstrip("/").rsplit("/", 1)[0]  # strip /bin
+    for sub in _LIB_SUBDIRS:
+        candidate = os.path.join(prefix, sub, soname)
+        if os.path.isfile(candidate):
+            return candidate
+    return ""
+
+
+def _on_search_path(soname: str, env) -> str:
+    """Where dlopen(soname) finds it: LD_LIBRARY_PATH, then the ldconfig cache ("" when nowhere)."""
+    for d in (env.get("LD_LIBRARY_PATH") or "").split(":"):
+        if d and os.path.isfile(os.path.join(d, soname)):
+            return os.path.join(d, soname)
+    ldconfig = shutil.which("ldconfig") or ("/sbin/ldconfig" if os.path.exists("/sbin/ldconfig") else None)
+    if ldconfig:
+        try:
+            out = subprocess.run([ldconfig, "-p"], capture_output=True, text=True, timeout=_TIMEOUT).stdout
+        except (OSError, subprocess.TimeoutExpired):
+            out = ""
+        for line in out.splitlines():
+            if line.strip().startswith(soname + " ") and "=>" in line:
+                return line.split("=>", 1)[1].strip()
+    for d in ("/usr/lib/x86_64-linux-gnu", "/usr/lib64", "/usr/lib", "/lib/x86_64-linux-gnu"):
+        if os.path.isfile(os.path.join(d, soname)):
+            return os.path.join(d, soname)
+    return ""
+
+
+def _exe_of_libpython(lib: str, soname: str) -> str:
+    """The shim's exe_from_loaded_libpython: <prefix>/bin/python3.X beside the libpython loaded."""
+    version = soname[3:soname.index(".so")]  # "python3.11"
+    d = os.path.dirname(os.path.realpath(lib))
+    for _ in range(2):
+        d = os.path.dirname(d)
+        candidate = os.path.join(d, "bin", version)
+        if os.path.isfile(candidate):
+            return candidate
+    return ""
+
+
+@dataclass(frozen=True)
+class PythonChoice:
+    """What the shim of one FMU loads: the interpreter (program name), the libpython, how it got there, what is wrong."""
+
+    executable: str
+    libpython: str
+    how: str
+    problems: tuple = ()
+
+
+def shim_choice(cfg_text: str, soname: str, env) -> PythonChoice:
+    """The shim's choice in a host without Python loaded, from its .shim.cfg text, compiled soname and environment."""
+    problems = []
+    if env.get("AUVSYNC_FMU_PYTHON"):
+        exe = env["AUVSYNC_FMU_PYTHON"]
+        lib = env.get("AUVSYNC_FMU_LIBPYTHON") or libpython_from_exe(exe, soname)
+        how = "AUVSYNC_FMU_PYTHON"
+        if not os.path.isfile(exe):
+            problems.append((f"AUVSYNC_FMU_PYTHON={exe} is not a file: the shim ignores it",
+                             "point AUVSYNC_FMU_PYTHON at a python3 executable (a venv's bin/python is fine), or unset it"))
+        if env.get("AUVSYNC_FMU_LIBPYTHON") and not os.path.isfile(env["AUVSYNC_FMU_LIBPYTHON"]):
+            problems.append((f"AUVSYNC_FMU_LIBPYTHON={env['AUVSYNC_FMU_LIBPYTHON']} is not a file",
+                             f"point AUVSYNC_FMU_LIBPYTHON at {soname}, or unset it"))
+    else:
+        exe, lib, how = _cfg_get(cfg_text, "executable"), _cfg_get(cfg_text, "libpython"), ".shim.cfg"
+        if exe and not os.path.isfile(exe):
+            problems.append((f"the interpreter recorded at build time, {exe}, is not on this machine: the shim ignores it",
+                             "set AUVSYNC_FMU_PYTHON=/path/to/python3, or rebuild with auvsync build --python PATH"))
+    if exe and not os.path.isfile(exe):
+        exe = ""
+    if not os.path.isfile(lib or ""):
+        lib = libpython_from_exe(exe, soname) if exe else ""
+        if not lib:
+            lib, how = _on_search_path(soname, env), f"{how}, then {soname} on the library search path"
+    if not lib:
+        problems.append((f"no {soname} anywhere the shim looks",
+                         f"install the Python {soname[9:13]} shared library (Debian: libpython{soname[9:13]}), or set "
+                         "AUVSYNC_FMU_PYTHON to a python3 built with --enable-shared"))
+    elif not exe:
+        exe = _exe_of_libpython(lib, soname)
+    return PythonChoice(exe, lib, how, tuple(problems))
+
+
+# --- the checks of one FMU --------------------------------------------------------------------
+
+
+def _interpreter_version(exe: str, env) -> tuple[str, str]:
+    """(version, error) of ``exe``."""
+    try:
+        done = subprocess.run([exe, "-c", "import sys; print('%d.%d.%d' % sys.version_info[:3])"], capture_output=True,
+                              text=True, env=dict(env), timeout=_TIMEOUT)
+    except (OSError, subprocess.TimeoutExpired) as err:
+        return "", str(err)
+    return (done.stdout.strip(), "") if done.returncode == 0 else ("", done.stderr.strip()[-300:])
+
+
+_IMPORT = ("import sys; sys.path.insert(0, sys.argv[1]); import importlib; import pythonfmu.fmi2slave; "
+           "importlib.import_module(sys.argv[2])")
+
+
+def _check_python(name, folder: Path, md, env) -> list:
+    out = []
+    ident = md.coSimulation.modelIdentifier
+    shim = folder / "binaries" / "linux64" / f"{ident}.so"
+    inner = folder / "binaries" / "linux64" / f"{ident}_pythonfmu.so"
+    if not inner.is_file():
+        return out  # not one of our shimmed pythonfmu FMUs: its own binary is the c host check's business
+    found = _SONAME.search(shim.read_bytes())
+    soname = found.group(0).decode() if found else "libpython3.11.so.1.0"
+    cfg = folder / "binaries" / "linux64" / f"{ident}.shim.cfg"
+    choice = shim_choice(cfg.read_text(errors="replace") if cfg.is_file() else "", soname, env)
+    for message, fix in choice.problems:
+        out.append(Finding(name, "libpython", False, message, fix))
+    if choice.libpython:
+        version, err = _interpreter_version(choice.executable, env) if choice.executable else ("", "no interpreter found")
+        lib_version = _VERSION_OF_LIB.search(os.path.basename(choice.libpython))
+        if not version:
+            out.append(Finding(name, "libpython", False, f"{choice.libpython} (via {choice.how}); its interpreter "
+                               f"{choice.executable or '(none)'} does not start: {err}",
+                               "set AUVSYNC_FMU_PYTHON=/path/to/python3 of the same installation"))
+        elif lib_version and not version.startswith(lib_version.group(1) + "."):
+            out.append(Finding(name, "libpython", False, f"{choice.libpython} is Python {lib_version.group(1)} but the "
+                               f"interpreter {choice.executable} is {version}",
+                               "point AUVSYNC_FMU_PYTHON (and AUVSYNC_FMU_LIBPYTHON) at one installation"))
+        else:
+            out.append(Finding(name, "libpython", True, f"{choice.libpython} (via {choice.how}), interpreter "
+                               f"{choice.executable}, Python {version}"))
+            out.append(_check_modules(name, folder, choice.executable, env))
+    return out
+
+
+def _check_modules(name, folder: Path, exe: str, env) -> Finding:
+    try:
+        module = (folder / "resources" / "slavemodule.txt").read_text().strip()
+    except OSError:
+        return Finding(name, "modules", False, "no resources/slavemodule.txt: not a pythonfmu FMU", "rebuild it with auvsync build")
+    try:
+        done = subprocess.run([exe, "-c", _IMPORT, str(folder / "resources"), module], capture_output=True, text=True,
+                              env=dict(env), timeout=_TIMEOUT)
+    except (OSError, subprocess.TimeoutExpired) as err:
+        return Finding(name, "modules", False, f"{exe} could not be run: {err}", "set AUVSYNC_FMU_PYTHON=/path/to/python3")
+    if done.returncode:
+        last = (done.stderr.strip().splitlines() or ["(no message)"])[-1]
+        return Finding(name, "modules", False, f"{module} does not import in {exe}: {last}",
+                       "use a Python that has what the FMU imports (AUVSYNC_FMU_PYTHON), or install it there")
+    return Finding(name, "modules", True, f"{module} and pythonfmu import in {exe}")
+
+
+def _compile_host(tmp: Path) -> tuple[Path | None, str]:
+    cc = shutil.which("cc") or shutil.which("gcc")
+    if cc is None:
+        return None, "no C compiler (cc) to build the C host"
+    if not C_HOST_SOURCE.is_file():
+        return None, f"{C_HOST_SOURCE} is missing (an installed copy without the repository's tests/)"
+    out = tmp / "fmi2_host"
+    done = subprocess.run([cc, "-O1", "-o", str(out), str(C_HOST_SOURCE), "-ldl"], capture_output=True, text=True,
+                          timeout=_TIMEOUT)
+    return (out, "") if done.returncode == 0 else (None, f"cc failed: {done.stderr.strip()[-300:]}")
+
+
+def _check_c_host(name, folder: Path, md, host, host_why: str, tmp: Path, env) -> Finding:
+    if md.fmiVersion != "2.0":
+        return Finding(name, "c host", None, f"FMI {md.fmiVersion}: the C host speaks FMI 2.0 only, not run")
+    if host is None:
+        return Finding(name, "c host", None, f"not run: {host_why}", "apt-get install gcc to let doctor run it")
+    if not (folder / "binaries" / "linux64").is_dir():
+        return Finding(name, "c host", False, "no binaries/linux64: nothing to load on Linux", "rebuild it on Linux")
+    outs = [v for v in md.modelVariables if v.causality == "output" and v.type == "Real"][:4]
+    step = (md.defaultExperiment.stepSize if md.defaultExperiment and md.defaultExperiment.stepSize else None) or 0.01
+    spec = tmp / f"{name}.spec"
+    spec.write_text(f"instances 1\nstep {float(step)!r}\ninputs 0\noutputs {len(outs)} "
+                    + " ".join(str(v.valueReference) for v in outs) + "\nrow\n")
+    child_env = {k: v for k, v in env.items() if k != "LD_PRELOAD"}  # the host must find libpython by itself
+    try:
+        done = subprocess.run([str(host), str(folder), str(spec)], capture_output=True, text=True, env=child_env,
+                              timeout=_TIMEOUT)
+    except subprocess.TimeoutExpired:
+        return Finding(name, "c host", False, f"the C host did not finish in {_TIMEOUT:g} s", "AUVSYNC_SHIM_DEBUG=1 shows where it hangs")
+    if done.returncode:
+        lines = [ln for ln in done.stderr.strip().splitlines() if ln.strip()]
+        return Finding(name, "c host", False, f"load/instantiate/step failed in a fresh C process (exit {done.returncode}): "
+                       + (" | ".join(lines[-3:]) or "(no message)")[-400:],
+                       "run again with AUVSYNC_SHIM_DEBUG=1 to see the shim's choices; set AUVSYNC_FMU_PYTHON")
+    return Finding(name, "c host", True, "loads, instantiates and takes one step in a fresh C process (dlopen RTLD_LOCAL, "
+                   "no LD_PRELOAD)")
+
+
+def _check_platforms(name, folder: Path, md) -> Finding:
+    binaries = folder / "binaries"
+    platforms = sorted(p.name for p in binaries.iterdir() if p.is_dir() and any(p.iterdir())) if binaries.is_dir() else []
+    here = {"linux": "linux64", "win32": "win64", "darwin": "darwin64"}.get(sys.platform, sys.platform)
+    if md.fmiVersion.startswith("3"):
+        here = {"linux": "x86_64-linux", "win32": "x86_64-windows"}.get(sys.platform, here)
+    notes = []
+    ident = md.coSimulation.modelIdentifier
+    if (binaries / "linux64" / f"{ident}_pythonfmu.so").is_file():
+        notes.append("linux64 is auvsync's loader shim (finds libpython by itself)")
+    if (binaries / "win64").is_dir():
+        notes.append("win64 is pythonfmu's own binary: it needs python3.dll on PATH")
+    msg = f"carries {', '.join(platforms) or 'no binaries'}" + (f" ({'; '.join(notes)})" if notes else "")
+    if here not in platforms:
+        return Finding(name, "platforms", False, msg + f"; none for this platform ({here})", "build the FMU on this platform")
+    return Finding(name, "platforms", True, msg)
+
+
+def _examine_folder(name, folder: Path, host, host_why, tmp, env, nested: bool) -> list:
+    from fmpy import read_model_description
+
+    try:
+        md = read_model_description(str(folder / "modelDescription.xml"))
+    except Exception as err:  # fmpy raises bare Exceptions for a broken description
+        return [Finding(name, "model description", False, f"cannot be read: {err}", "rebuild the FMU (auvsync build)")]
+    if md.coSimulation is None:
+        return [Finding(name, "model description", False, "no Co-Simulation interface", "rebuild the FMU (auvsync build)")]
+    out = [_check_platforms(name, folder, md)]
+    out += _check_python(name, folder, md, env)
+    if not nested:
+        out.append(_check_c_host(name, folder, md, host, host_why, tmp, env))
+    container = folder / "resources" / "container.json"
+    if container.is_file():
+        for sub in sorted(p for p in (folder / "resources").iterdir() if (p / "modelDescription.xml").is_file()):
+            out += _examine_folder(f"{name}/{sub.name}", sub, host, host_why, tmp, env, nested=True)
+    return out
+
+
+def _notes() -> list:
+    return [
+        Finding("", "note", None, "Windows: our FMUs' win64 binary is pythonfmu's, without the shim: it needs python3.dll "
+                "from PATH (plain pythonfmu needs only that DLL), so the Python the FMU needs must be first on PATH in the tool's environment "
+                "(PythonFMU issue #110)"),
+        Finding("", "note", None, "Simulink: 'Configuration Parameters > Diagnostics > FMU Import blocks' (parameter "
+                "DebugExecutionForFMUViaOutOfProcess='on') runs the FMU binary in a separate process, so an FMU's Python "
+                "cannot crash MATLAB (MathWorks documentation, 'FMU Import blocks')"),
+        Finding("", "note", None, "a tool that bundles its own Python and has it loaded already: the shim reuses the "
+                "libpython already in the process (src/fmu_shim), so the FMU runs in THAT interpreter and its modules "
+                "must import there; run the tool out of process, or check with AUVSYNC_FMU_PYTHON set to its python"),
+    ]
+
+
+def examine(fmus, env=None) -> list:
+    """The findings for the FMU files ``fmus`` on this machine with environment ``env`` (default: this process's)."""
+    env = dict(os.environ if env is None else env)
+    paths = [Path(f) for f in fmus]
+    for p in paths:
+        if not p.is_file():
+            raise DoctorError(f"{p}: no such FMU file")
+        if not zipfile.is_zipfile(p):
+            raise DoctorError(f"{p}: not an FMU (not a zip archive)")
+    findings = []
+    with tempfile.TemporaryDirectory(prefix="auvsync-doctor-") as tmp:
+        tmp = Path(tmp)
+        host, host_why = _compile_host(tmp)
+        for k, p in enumerate(paths):
+            folder = tmp / f"fmu{k}"
+            try:
+                safe_extract(p, folder)
+            except (zipfile.BadZipFile, ValueError, OSError) as err:
+                findings.append(Finding(p.name, "archive", False, f"cannot be extracted: {err}", "rebuild the FMU"))
+                continue
+            findings += _examine_folder(p.name, folder, host, host_why, tmp, env, nested=False)
+    return findings + _notes()
