@@ -250,7 +250,8 @@ def _check_modules(name, folder: Path, exe: str, env) -> Finding:
     return Finding(name, "modules", True, f"{module} and pythonfmu import in {exe}")
 
 
-def _compile_host(tmp: Path) -> tuple[Path | None, str]:
+def compile_c_host(tmp: Path) -> tuple[Path | None, str]:
+    """The C host compiled into ``tmp``: (its path, "") or (None, why not)."""
     cc = shutil.which("cc") or shutil.which("gcc")
     if cc is None:
         return None, "no C compiler (cc) to build the C host"
@@ -353,7 +354,7 @@ def examine(fmus, env=None) -> list:
     findings = []
     with tempfile.TemporaryDirectory(prefix="auvsync-doctor-") as tmp:
         tmp = Path(tmp)
-        host, host_why = _compile_host(tmp)
+        host, host_why = compile_c_host(tmp)
         for k, p in enumerate(paths):
             folder = tmp / f"fmu{k}"
             try:
