@@ -173,3 +173,22 @@ def test_bad_input_is_refused_with_one_line_naming_it(fmu_dir, tmp_path, capsys)
     with pytest.raises(ContainerError, match="--fmi must be one of"):
         export_container(load_scenario("case1"), tmp_path / "y.fmu", fmu_dir, fmi_version=4)
     assert main(["export-fmu", "case1", str(tmp_path / "z.fmu"), "--fmi", "4"]) == 2
+
+
+def test_dependency_order_puts_each_connection_after_what_feeds_its_source():
+    from types import SimpleNamespace as NS
+
+    from orchestrator.fmus.container import dependency_order
+    from orchestrator.fmus.system import Connection
+
+    def md(deps):  # output name -> the input names it depends on (None: every input)
+        return NS(outputs=[NS(variable=NS(name=o), dependencies=None if d is None else [NS(name=i, causality="input") for i in d])
+                           for o, d in deps.items()])
+
+    # plant (x: no feedthrough) -> ctrl (F depends on x) -> plant.F; ctrl.G depends on every input
+    conns = [Connection("ctrl.F", "plant.F"), Connection("ctrl.G", "plant.G"), Connection("plant.x", "ctrl.x")]
+    order = dependency_order(conns, {"plant": md({"x": []}), "ctrl": md({"F": ["x"], "G": None})})
+    assert [c.target for c in order] == ["ctrl.x", "plant.F", "plant.G"]
+    loop = [Connection("a.y", "b.u"), Connection("b.y", "a.u")]
+    with pytest.raises(ContainerError, match="algebraic loop through"):
+        dependency_order(loop, {"a": md({"y": ["u"]}), "b": md({"y": None})})

@@ -48,6 +48,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..common.atomic import atomic_path
+from .build import BuildError
 from .export import ExportError
 from .system import SYNC, fmu_paths, system
 
@@ -84,16 +85,17 @@ class Variable:
 
 @dataclass(frozen=True)
 class Plan:
-    """What goes into the container: the instances, their connections, the container's variables, the fixed step [s]."""
+    """What goes into the container: the instances, their connections, the container's variables, the fixed step [s].
+
+    ``descriptions``: the model description of each FMU file inside (by path).
+    """
 
     instances: list
     connections: list
     variables: list
     step_size: float
     stop_time: float
-
-    def names(self, causality: str) -> list:
-        return [v.name for v in self.variables if v.causality == causality]
+    descriptions: dict
 
 
 def refusal(scenario) -> str | None:
@@ -142,7 +144,7 @@ def plan(scenario, fmus: dict) -> Plan:
                 var(f"{inst.name}.{v.name}", "output")
     exp = scenario.experiment
     ordered = dependency_order(connections, {i.name: mds[str(i.fmu)] for i in instances})
-    return Plan(instances, ordered, variables, float(exp.step_size), float(exp.stop_time))
+    return Plan(instances, ordered, variables, float(exp.step_size), float(exp.stop_time), mds)
 
 
 def dependency_order(connections, md_of: dict) -> list:
@@ -151,10 +153,9 @@ def dependency_order(connections, md_of: dict) -> list:
     The rule of our Gauss-Seidel master (:mod:`orchestrator.cosim.wiring`,
     a floor above this package): the ``dependencies`` of each model
     description's ``Outputs`` (no list, or an output not listed: every
-    input of its instance).  The container moves
-    its connections one by one in this order after every step, so it
-    resolves the inputs as that master does.  An algebraic loop is a
-    :class:`ContainerError`.
+    input of its instance).  The container moves its connections one by
+    one in this order after every step, so it resolves the inputs as that
+    master does.  An algebraic loop is a :class:`ContainerError`.
     """
     deps = {}  # (instance, output) -> the inputs it depends on; None: every input (no list, or not listed)
     for inst, md in md_of.items():
@@ -228,12 +229,9 @@ def _model_description(p: Plan, scenario, fmi_version: int, token: str):
 
 def _configuration(p: Plan, md) -> dict:
     """The content of resources/container.json (the format of fmpy's ``write_configuration``)."""
-    from fmpy import read_model_description
     from fmpy.container_fmu import __version__ as container_version
 
-    comp_mds = {}
-    for inst in p.instances:
-        comp_mds.setdefault(str(inst.fmu), read_model_description(str(inst.fmu)))
+    comp_mds = p.descriptions
     index = {inst.name: k for k, inst in enumerate(p.instances)}
     vr = {inst.name: {v.name: v.valueReference for v in comp_mds[str(inst.fmu)].modelVariables} for inst in p.instances}
     components = []
@@ -297,7 +295,9 @@ def export_container(scenario, out_path: Path, fmu_dir: Path, fmi_version: int =
 
     ``fmus``: the FMU files to put inside (role -> path, default: the FMI 2
     builds of ``fmu_dir``); ``fmi_version``: the container's own FMI version.
-    The written FMU passes fmpy's validator, or :class:`ContainerError` says why.
+    The written FMU passes fmpy's validator, or it is removed and a
+    :class:`~.build.BuildError` says why; what the container cannot carry is
+    a :class:`ContainerError`.
     """
     out_path = Path(out_path)
     if out_path.suffix != ".fmu":
@@ -312,9 +312,9 @@ def export_container(scenario, out_path: Path, fmu_dir: Path, fmi_version: int =
     p = plan(scenario, fmus)
     write_container(p, scenario, out_path, fmi_version)
     problems = validate_container(out_path)
-    if problems:
+    if problems:  # ours to fix, not the user's input: a failed build
         out_path.unlink(missing_ok=True)
-        raise ContainerError(f"{out_path}: the container FMU written does not validate: " + "; ".join(problems[:5]))
+        raise BuildError(f"{out_path}: the container FMU written does not validate: " + "; ".join(problems[:5]))
     return out_path
 
 

@@ -209,8 +209,11 @@ def _check_python(name, folder: Path, md, env) -> list:
     inner = folder / "binaries" / "linux64" / f"{ident}_pythonfmu.so"
     if not inner.is_file():
         return out  # not one of our shimmed pythonfmu FMUs: its own binary is the c host check's business
-    found = _SONAME.search(shim.read_bytes())
-    soname = found.group(0).decode() if found else "libpython3.11.so.1.0"
+    found = _SONAME.search(shim.read_bytes()) if shim.is_file() else None
+    if found is None:
+        return [Finding(name, "libpython", False, f"binaries/linux64/{ident}.so names no libpython3.X.so.1.0: not "
+                        "auvsync's loader shim", "rebuild the FMU with auvsync build")]
+    soname = found.group(0).decode()
     cfg = folder / "binaries" / "linux64" / f"{ident}.shim.cfg"
     choice = shim_choice(cfg.read_text(errors="replace") if cfg.is_file() else "", soname, env)
     for message, fix in choice.problems:
