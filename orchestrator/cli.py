@@ -203,7 +203,8 @@ def _tools_parsers(sub) -> None:
                  "connections inside, the scenario's parameters as start values, the fixed step\n"
                  "the scenario's step size.  Its master is our gauss-seidel one.  Inputs: each\n"
                  "vehicle's current_x/current_y (and a lone vehicle's u_d), the formation\n"
-                 "offsets; outputs: every recorded output, named <instance>.<variable>.")
+                 "offsets; outputs: every recorded output, named <instance>.<variable>.\n"
+                 "A [[formation]] schedule (offsets changed over time) is refused.")
     _scenario_argument(f)
     f.add_argument("out", type=Path, metavar="OUT.fmu", help="the container FMU to write (a path ending in .fmu)")
     f.add_argument("--fmi", type=int, choices=(2, 3), default=2,
