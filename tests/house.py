@@ -53,7 +53,7 @@ RULES = {
         (4, ("orchestrator.cosim", "orchestrator.reference"), False),
         (5, ("orchestrator.run", "orchestrator.results.figures"), False),
         (6, ("orchestrator.campaign", "orchestrator.cli", "orchestrator.__main__", "orchestrator.commands", "orchestrator.api",
-             "orchestrator.docgen"), True),
+             "orchestrator.docgen", "orchestrator.commands_tools"), True),
         # the top-level package of ``import auvsync`` (src/auvsync): it re-exports orchestrator.api, above every floor
         (7, ("auvsync",), False),
     ),
