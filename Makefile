@@ -1,7 +1,7 @@
 # make demo : set everything up and run the default scenario
 # make test : set everything up and run the whole test suite
 # make test-portable : the golden and exactness tests again, with other CPU variants of libm, numpy SIMD and BLAS
-# make house : module and function sizes, the import graph, and the breaches of the house rules (issue 17; fails on one)
+# make house : module and function sizes, the import graph, and the breaches of the house rules (fails on one)
 # make docs : the documentation site (MkDocs, Material theme) into site/, its reference generated from the code
 # make mutation : mutation score of the fast unit tests (mutmut; long, CPU heavy; not part of make test)
 PYTHON ?= python3

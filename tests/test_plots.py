@@ -238,7 +238,7 @@ def test_speeds_and_distances_have_a_panel_on_the_transient(case1_run):
     t_end = transient_end(res, sc)
     worst = np.max([np.maximum(np.abs(res.column(f"{v.name}_ctrl.s_e")), np.abs(res.column(f"{v.name}_ctrl.y_e")))
                     for v in sc.vehicles], axis=0)
-    # the path-following transient of case1 (README: |y_e| < 0.05 m after 5 s): settled at a third of t_end, not before
+    # the path-following transient of case1 (docs/guides/sea-and-vehicles.md: |y_e| < 0.05 m after 5 s): settled at a third of t_end, not before
     assert 5.0 < t_end < 20.0
     settled = (res.time >= t_end / 3.0 + 0.05) & (res.time <= 2.0 * t_end / 3.0)
     assert worst[settled].max() <= SETTLED * worst.max() < worst[res.time < t_end / 3.0].max()

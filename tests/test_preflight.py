@@ -23,7 +23,7 @@ from orchestrator.scenario.preflight_network import loss_moments
 DATA = Path(__file__).parent / "data"
 P = REMUS100_PRESTERO2001
 
-#: built-in scenarios that carry a pre-flight warning, and why (the README says it too); none today
+#: built-in scenarios that carry a pre-flight warning, and why (docs/guides/scenarios.md says it too); none today
 DOCUMENTED = {}
 
 

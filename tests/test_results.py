@@ -69,7 +69,7 @@ def test_summary_is_computed_at_full_rate_whatever_the_interval(fmu_dir, tmp_pat
     assert 100.0 not in set(view.time)
     assert sparse["phases"] == full["phases"] and len(full["phases"]) == 2
     assert sparse["phases"][0]["t_end"] == 100.0
-    # final values are read at full rate; the figures over time are taken on the recorded rows (README)
+    # final values are read at full rate; the figures over time are taken on the recorded rows (docs/guides/scenarios.md)
     over_time = {"sync_error_rms_tail", "sync_settling_time_s", "min_separation_m", "min_separation_time_s", "min_separation_pair"}
     assert {k: v for k, v in sparse["final"].items() if k not in over_time} == {k: v for k, v in full["final"].items() if k not in over_time}
     assert over_time <= set(sparse["final"])

@@ -13,7 +13,7 @@ One module per concern:
 * :mod:`.report`    results.parquet, failures.csv, summary.md, figures
 * :mod:`.commands`  the ``campaign`` subcommands of the CLI
 
-The format and use are documented in the README ("Campaigns: many runs on Dask").
+The format and use are documented in docs/guides/campaigns.md.
 
 May import: every package of the orchestrator (rank 6, with the CLI).  It uses
 :mod:`orchestrator.common`, :mod:`orchestrator.scenario`, :mod:`orchestrator.fmus` and

@@ -200,7 +200,7 @@ def _run(args) -> int:
     if address and is_plain_remote(address):
         print(f"campaign: warning: the scheduler {address} is reached over plain TCP, neither encrypted nor authenticated: "
               "whoever controls it runs code on its workers and in this process; use tls:// or an SSH tunnel "
-              "(README, Campaigns on a cluster)", file=sys.stderr)
+              "(docs/guides/campaigns.md, On a cluster)", file=sys.stderr)
     events = _Bar(args.quiet)
     try:
         outcome = campaign(args.spec, out, workers=args.workers, scheduler=args.scheduler, fresh=args.fresh, fmus=args.fmus,

@@ -7,7 +7,7 @@
   information and per-link counts, from the sync outputs ``tx_i``, ``rx_i``,
   ``lost_i``, ``age_i`` and the packet event log.
 * ``consensus_diagnostics``: the graph's lambda_2 and lambda_max and the
-  classical bounds of linear consensus (see the README's network section).
+  classical bounds of linear consensus (see docs/guides/acoustic-network.md).
 """
 
 from __future__ import annotations

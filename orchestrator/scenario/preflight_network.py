@@ -22,8 +22,8 @@ and of the start positions:
 The graph is the union over a switching topology (every link that is ever
 up), which makes the collision check conservative there.
 
-Which bound applies (Olfati-Saber & Murray 2004, as the README's network
-section explains; ``tau*`` and ``T*`` are those ``run`` prints,
+Which bound applies (Olfati-Saber & Murray 2004, as docs/guides/acoustic-network.md
+explains; ``tau*`` and ``T*`` are those ``run`` prints,
 :func:`orchestrator.network_table.consensus_bounds`):
 
 * ``predict``: the neighbours' coordinates are extrapolated with their rates,

@@ -27,7 +27,7 @@ Waypoints (:class:`Waypoints`)
     feed-forward c_c s_dot term) and its derivative term g_c s_dot^2 is zero,
     so the yaw torque Gamma jumps once at each joint; the cross-track error
     y_e it leaves decays along the next leg (measured in the tests and in
-    the README).
+    docs/guides/survey-paths.md).
 
 Lawnmower (:func:`lawnmower`)
     A :class:`Waypoints` path generated from an area: ``lanes`` parallel lanes

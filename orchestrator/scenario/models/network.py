@@ -1,7 +1,7 @@
 """``[network]`` (+ ``loss``, a union on ``model``; ``trigger``; ``[[network.topology]]``) and graphs.
 
-Keys, defaults and meaning are those of :mod:`auvsync_core.network`; the README's
-section "The acoustic network" lists them with their sources.  The rules that
+Keys, defaults and meaning are those of :mod:`auvsync_core.network`; docs/guides/acoustic-network.md
+("The `[network]` table") lists them with their sources.  The rules that
 involve several keys (a slot holds a packet, phases lie in a period, a trigger
 needs a MAC that sends) are :meth:`auvsync_core.network.NetworkConfig.check`'s.
 """
