@@ -5,7 +5,7 @@
     auvsync validate [DIR]
     auvsync run SCENARIO [--out DIR] [--stop-time T] [--step H]
                 [--master gauss-seidel|jacobi] [--engine cosim|reference]
-                [--plot] [--quiet] [--no-results-csv] [--fmu-timeout S]
+                [--plot] [--animate] [--quiet] [--no-results-csv] [--fmu-timeout S]
                 [--output-interval T] [--format parquet|csv] [--jobs N]
     auvsync check SCENARIO [--strict]
     auvsync scenarios [--show NAME]
@@ -147,6 +147,10 @@ def _run_parser(sub) -> None:
     r.add_argument("--jobs", type=int, default=None, metavar="N",
                    help="co-simulate a fleet in N processes, with the same results (cosim, gauss-seidel; default: 1)")
     r.add_argument("--plot", action="store_true", help="also write PNG figures into --out (default: no figures)")
+    r.add_argument("--animate", action="store_true",
+                   help="also write fleet.gif into --out, the run replayed in 12 s at 20 frames/s whatever its length "
+                        "(vehicles, trails, formation lines, packets in flight, current, synchronisation error), and "
+                        "fleet.mp4 when an ffmpeg binary is on the PATH (default: no animation)")
     r.add_argument("--quiet", action="store_true",
                    help="no progress bar (default: a bar on stderr when it is a terminal and the run takes over 2 s)")
     r.add_argument("--no-results-csv", action="store_true",

@@ -262,6 +262,8 @@ def run(args, progress_bar) -> int:
     _print_outcome(args, scenario, summary, findings, results)
     if args.plot:
         _plot(args, scenario, settings, results, progress_bar)
+    if args.animate:
+        _animate(args, scenario, results)
     return 0
 
 
@@ -376,3 +378,11 @@ def _plot(args, scenario, settings, results, progress_bar) -> None:
             _close(bar)
     for path in plot_run(results, scenario, args.out, ideal=ideal):
         print(f"figure: {path}")
+
+
+def _animate(args, scenario, results) -> None:
+    """``run --animate``: fleet.gif (and fleet.mp4 when ffmpeg is found) of the run, into ``--out``."""
+    from .results.figures.animate import animate_run
+
+    for path in animate_run(results, scenario, args.out):
+        print(f"animation: {path}")

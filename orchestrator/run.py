@@ -35,11 +35,12 @@ from .scenario import is_networked
 from .scenario import preflight as _preflight
 
 ENGINES = ("cosim", "reference")
-#: every file a run writes into its folder (results, summary, packet event log, the figures of --plot):
+#: every file a run writes into its folder (results, summary, packet event log, the figures of --plot, the animation of
+#: --animate) and the report made of it (auvsync report):
 #: cleared there before the next run, so that nothing of an earlier run passes for this one's; other files stay
 RUN_FILES = (PARQUET_DIR, CSV_FILE, "summary.json", "network_events.csv",
              "trajectories.png", "coordinates.png", "speeds.png", "sync_errors.png", "tracking_errors.png", "distances.png",
-             "network_timeline.png", "network_age.png", "network_sync.png")
+             "network_timeline.png", "network_age.png", "network_sync.png", "fleet.gif", "fleet.mp4", "report.html")
 
 
 @dataclass(frozen=True)
