@@ -16,6 +16,7 @@
                 [--dashboard-address HOST:PORT | --no-dashboard] [--tls-ca-file CA --tls-cert CERT [--tls-key KEY]]
     auvsync campaign status DIR
     auvsync campaign report DIR
+    auvsync report RUN_DIR [--out FILE]
 
 The exit codes are :data:`EXIT_CODES` (the epilog of ``auvsync --help``).
 
@@ -35,6 +36,7 @@ from pathlib import Path
 
 from . import PROJECT_VERSION, commands
 from .commands import DEFAULT_FMU_DIR, DEFAULT_FMU_TIMEOUT
+from .report.command import report as report_command
 
 #: the epilog of ``auvsync --help``: what each exit code of every command means
 EXIT_CODES = """\
@@ -196,6 +198,17 @@ def _scenario_parsers(sub) -> None:
         _fmus_option(e, DEFAULT_FMU_DIR)
 
 
+def _report_parser(sub) -> None:
+    r = _command(sub, "report", "write one self-contained HTML page of a run: summary, figures, replay",
+                 "Write report.html into a run's folder: summary.json as tables, the figures\n"
+                 "(made for the page when the run had no --plot), and a replay of the fleet\n"
+                 "with a time slider and a play button, the packets in flight drawn over an\n"
+                 "acoustic network.  Everything is inlined: it opens offline from file://.")
+    r.add_argument("run_dir", type=Path, metavar="RUN_DIR", help="the folder of a run (the --out of auvsync run, with its summary.json)")
+    r.add_argument("--out", type=Path, default=None, metavar="FILE",
+                   help="the HTML file to write (default: RUN_DIR/report.html)")
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="auvsync", formatter_class=_Formatter, epilog=EXIT_CODES,
@@ -210,6 +223,7 @@ def _parser() -> argparse.ArgumentParser:
     _run_parser(sub)
     _scenario_parsers(sub)
 
+    _report_parser(sub)
     from .campaign.commands import add_parser as add_campaign_parser
 
     add_campaign_parser(sub, DEFAULT_FMU_DIR, _command)
@@ -278,6 +292,7 @@ HANDLERS = {
     "export-ssp": commands.export,
     "export-osp": commands.export,
     "run": _run,
+    "report": report_command,
 }
 
 

@@ -52,7 +52,7 @@ RULES = {
         (3, ("orchestrator.results",), False),
         (4, ("orchestrator.cosim", "orchestrator.reference"), False),
         (5, ("orchestrator.run", "orchestrator.results.figures"), False),
-        (6, ("orchestrator.campaign", "orchestrator.cli", "orchestrator.__main__", "orchestrator.commands"), True),
+        (6, ("orchestrator.campaign", "orchestrator.cli", "orchestrator.__main__", "orchestrator.commands", "orchestrator.report"), True),
     ),
     # every package's __init__ opens with a docstring that holds this
     "docstring_marker": "May import:",

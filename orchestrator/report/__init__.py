@@ -1,0 +1,17 @@
+"""``auvsync report RUN_DIR``: one self-contained HTML page of a run, to open offline from ``file://``.
+
+* :mod:`.replay`: what the page's replay of the fleet draws, taken from the run's folder
+  (positions and headings at most :data:`~.replay.MAX_FRAMES` recorded rows, the paths,
+  the formation links, the packets in flight from ``network_events.csv``, the
+  synchronisation error), as one JSON document;
+* :mod:`.page`: the page: ``summary.json`` as tables, the folder's figures (made for the
+  page when the run had no ``--plot``) and the replay (an SVG drawn by ``replay.js``,
+  a time slider and a play button), everything inlined (no CDN, no external
+  script, style or font);
+* :mod:`.command`: the ``auvsync report`` handler.
+
+May import: :mod:`orchestrator.results` and its figures (:mod:`orchestrator.results.figures`),
+:mod:`orchestrator.scenario`, :mod:`orchestrator.common` and :mod:`auvsync_core`; never the
+co-simulation or the pipeline of a run (:mod:`orchestrator.cosim`, :mod:`orchestrator.reference`,
+:mod:`orchestrator.run`): a report reads what a run left, it runs nothing.
+"""
