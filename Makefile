@@ -18,12 +18,17 @@ $(STAMP): pyproject.toml constraints.txt
 	$(BIN)/python -m pip install --quiet -c constraints.txt -e '.[test,campaign]'
 	touch $(STAMP)
 
-# ecospy (a test host) needs Intel TBB's runtime; as root, install it when it is missing
+# ecospy (a test host) needs Intel TBB's runtime, the report's browser test (tests/test_report.py) Debian's
+# chromium and chromium-driver (/usr/bin/chromium, /usr/bin/chromedriver); as root, install what is missing
 system-deps:
-	@if ldconfig -p 2>/dev/null | grep -q 'libtbb.so.12'; then :; \
+	@missing=""; \
+	ldconfig -p 2>/dev/null | grep -q 'libtbb.so.12' || missing="$$missing libtbb12"; \
+	[ -x /usr/bin/chromium ] || missing="$$missing chromium"; \
+	[ -x /usr/bin/chromedriver ] || missing="$$missing chromium-driver"; \
+	if [ -z "$$missing" ]; then :; \
 	elif [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
-		apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libtbb12 >/dev/null; \
-	else echo "warning: libtbb12 is missing and cannot be installed here (not root); the ecospy tests will fail" >&2; fi
+		apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $$missing >/dev/null; \
+	else echo "warning:$$missing missing and cannot be installed here (not root): the ecospy tests fail, the browser test is skipped" >&2; fi
 
 fmus: venv
 	$(BIN)/auvsync build --out fmus --vehicles 3 4

@@ -8,7 +8,7 @@ One figure, two panels:
   frame), the formation lines between the vehicles the synchronisation
   graph joins (over an acoustic network: the links on at that time), the
   packets on the air (a line from sender to receiver while in flight:
-  green when it will be delivered, red when it will be lost) and the
+  green when it will be delivered, magenta when it will be lost) and the
   current's arrows at the vehicles, when the scenario has one;
 * a strip at the bottom: the synchronisation error max_ij |e_i - e_j|
   drawn up to the frame's time (logarithmic); without a fleet, the worst
@@ -48,9 +48,11 @@ TRAIL_OVERSAMPLE = 4
 #: a vehicle's triangle is this share of the map's larger extent long
 MARKER_SHARE = 0.03
 #: the current's largest arrow is this share of the map's larger extent long
-ARROW_SHARE = 0.08
-#: colours of a packet in flight by what becomes of it at its receiver
-PACKET_COLOURS = {"delivered": "tab:green", "lost_channel": "tab:red", "lost_collision": "tab:purple", "lost_half_duplex": "tab:orange"}
+ARROW_SHARE = 0.12
+#: colours of a packet in flight by what becomes of it at its receiver (none of them a vehicle's colour)
+PACKET_COLOURS = {"delivered": "#00e000", "lost_channel": "#ff00ff", "lost_collision": "#7000ff", "lost_half_duplex": "#ffb000"}
+#: colour of the current's arrows
+CURRENT_COLOUR = "#00c8ff"
 GIF_NAME, MP4_NAME = "fleet.gif", "fleet.mp4"
 
 
@@ -163,6 +165,7 @@ class _Scene:
         from matplotlib.collections import LineCollection, PolyCollection
 
         ax = self.ax
+        xs, ys = [self.tx.ravel(), self.x.ravel()], [self.ty.ravel(), self.y.ravel()]
         for k, v in enumerate(scenario.vehicles):
             lam = results.column(f"{v.name}_ctrl.lam")
             lam0, lam1 = min(float(lam.min()), v.lambda0), float(lam.max())
@@ -170,8 +173,9 @@ class _Scene:
                 lam1 = lam0 + v.path.period
             px, py = _path_points(v, lam0, lam1, 400)
             ax.plot(px, py, color=self.colours[k], lw=0.8, ls=(0, (4, 3)), alpha=0.6)
-        xs = np.concatenate([self.tx.ravel(), self.x.ravel()])
-        ys = np.concatenate([self.ty.ravel(), self.y.ravel()])
+            xs.append(px)
+            ys.append(py)
+        xs, ys = np.concatenate(xs), np.concatenate(ys)
         extent = max(float(np.ptp(xs)), float(np.ptp(ys)), 1.0)
         pad = (0.04 + MARKER_SHARE) * extent  # a triangle at the edge stays whole
         ax.set_xlim(xs.min() - pad, xs.max() + pad)
@@ -185,7 +189,7 @@ class _Scene:
         self.length = MARKER_SHARE * extent
         self.trails = [ax.plot([], [], color=c, lw=1.4, animated=True)[0] for c in self.colours]
         self.formation = LineCollection([], colors="0.45", linewidths=1.0, animated=True)
-        self.in_air = LineCollection([], linewidths=2.4, alpha=0.85, animated=True)
+        self.in_air = LineCollection([], linewidths=2.4, animated=True)
         self.hulls = PolyCollection([], facecolors=self.colours, edgecolors="k", linewidths=0.6, animated=True, zorder=5)
         for art in (self.formation, self.in_air, self.hulls):
             ax.add_collection(art)
@@ -198,13 +202,15 @@ class _Scene:
             self.cv = np.column_stack([np.interp(self.times, t, results.column(f"{n}.Vc_y")) for n in self.names])
             peak = float(np.max(np.hypot(self.cu, self.cv)))
             if peak > 0.0:
-                self.current = ax.quiver(self.x[0], self.y[0], self.cu[0], self.cv[0], color="tab:cyan", angles="xy", scale_units="xy",
-                                         scale=peak / (ARROW_SHARE * extent), width=0.005, animated=True, zorder=4)
-                ax.text(0.98, 0.97, f"current (cyan), up to {peak:.2f} m/s", transform=ax.transAxes, ha="right", va="top", fontsize=7)
+                self.current = ax.quiver(self.x[0], self.y[0], self.cu[0], self.cv[0], color=CURRENT_COLOUR, angles="xy", scale_units="xy",
+                                         scale=peak / (ARROW_SHARE * extent), width=0.009, animated=True, zorder=4)
+                ax.text(0.02, 0.03, f"current (cyan), up to {peak:.2f} m/s", transform=ax.transAxes, ha="left", va="bottom", fontsize=7)
         if self.packets:
-            ax.text(0.98, 0.03, "packets in flight: green delivered, red lost", transform=ax.transAxes, ha="right", va="bottom", fontsize=7)
+            ax.text(0.98, 0.03, "packets in flight: green delivered, magenta lost", transform=ax.transAxes, ha="right", va="bottom", fontsize=7)
 
     def _strip(self):
+        from matplotlib.ticker import NullFormatter
+
         s = self.strip
         positive = self.err[self.err > 0]
         top = float(positive.max()) if positive.size else 1.0
@@ -213,13 +219,14 @@ class _Scene:
         s.set_xlim(self.times[0], self.times[-1])
         s.set_xlabel("t [s]", fontsize=8)
         s.set_title(self.label, fontsize=8, loc="left")
-        s.tick_params(labelsize=7)
+        s.tick_params(which="both", labelsize=7)
+        s.yaxis.set_minor_formatter(NullFormatter())
         s.grid(True, alpha=0.25, which="major")
         self.err_line, = s.plot([], [], color="k", lw=1.2, animated=True)
         self.err_dot, = s.plot([], [], "o", color="tab:red", ms=4, animated=True)
 
     def artists(self):
-        arts = [self.formation, self.in_air, *self.trails, self.hulls, self.clock, self.err_line, self.err_dot]
+        arts = [self.formation, *self.trails, self.in_air, self.hulls, self.clock, self.err_line, self.err_dot]
         return arts + ([self.current] if self.current is not None else [])
 
     def update(self, k: int) -> None:
@@ -232,13 +239,25 @@ class _Scene:
         self.formation.set_segments([[(x[i], y[i]), (x[j], y[j])] for i, j, on, off in self.links if on <= t < off])
         flying = in_flight(self.packets, t)
         self.in_air.set_segments([[(x[f.sender], y[f.sender]), (x[f.receiver], y[f.receiver])] for f in flying])
-        self.in_air.set_color([PACKET_COLOURS.get(f.outcome, "tab:red") for f in flying])
+        self.in_air.set_color([PACKET_COLOURS.get(f.outcome, PACKET_COLOURS["lost_channel"]) for f in flying])
         if self.current is not None:
             self.current.set_offsets(np.column_stack([x, y]))
             self.current.set_UVC(self.cu[k], self.cv[k])
         self.clock.set_text(f"t = {t:.1f} s")
         self.err_line.set_data(self.times[: k + 1], self.err[: k + 1])
         self.err_dot.set_data([t], [self.err[k]])
+
+
+def _palette(Image, first, colours):
+    """One palette for every frame: the colours of the first frame (every path, vehicle and label in it) and of what appears later."""
+    from matplotlib.colors import to_rgb
+
+    later = [to_rgb(c) for c in (*colours, *PACKET_COLOURS.values(), CURRENT_COLOUR, "tab:red", "k")]
+    swatch = np.repeat(np.repeat((np.array(later) * 255).astype(np.uint8)[None], 16, axis=0), 16, axis=1)
+    sample = Image.new("RGB", (max(first.width, swatch.shape[1]), first.height + 16), "white")
+    sample.paste(first, (0, 0))
+    sample.paste(Image.fromarray(swatch), (0, first.height))
+    return sample.quantize(colors=255, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
 
 
 def animate_run(results, scenario, out_dir, events=None, duration: float = DURATION_S, fps: int = FPS, mp4: bool | None = None) -> list:
@@ -278,8 +297,8 @@ def animate_run(results, scenario, out_dir, events=None, duration: float = DURAT
             if movie is not None:
                 movie.write(rgba)
             image = Image.fromarray(rgba[..., :3])
-            if palette is None:  # one palette for every frame: the colours of the first (every vehicle, path and label in it)
-                palette = image.quantize(colors=255, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
+            if palette is None:
+                palette = _palette(Image, image, scene.colours)
             frames.append(image.quantize(palette=palette, dither=Image.Dither.NONE))
     finally:
         plt.close(scene.fig)
