@@ -21,7 +21,7 @@ import math
 
 import numpy as np
 
-from ..results.figures.animate import error_strip, flights, formation_links
+from ..results.figures.animate import error_strip, flights, formation_links, path_points
 
 #: at most this many frames are embedded (a 450 s run at 0.01 s has 45,001 rows)
 MAX_FRAMES = 1500
@@ -48,17 +48,6 @@ def _finite_or_none(value: float):
     return float(value) if math.isfinite(value) and abs(value) < 1e29 else None
 
 
-def _path(spec, results):
-    from ..results.figures.fleet import _path_points
-
-    lam = results.column(f"{spec.name}_ctrl.lam")
-    lam0, lam1 = min(float(lam.min()), spec.lambda0), float(lam.max())
-    if spec.path.period:
-        lam1 = lam0 + spec.path.period
-    px, py = _path_points(spec, lam0, lam1, PATH_POINTS)
-    return _rounded(px), _rounded(py)
-
-
 def replay_data(results, names, scenario=None, events=None) -> dict:
     """The replay of the run ``results`` (``time``, ``column(name)``) of the vehicles ``names``, as a JSON-ready dict.
 
@@ -72,7 +61,7 @@ def replay_data(results, names, scenario=None, events=None) -> dict:
     for k, name in enumerate(names):
         x, y = results.column(f"{name}.x")[rows], results.column(f"{name}.y")[rows]
         psi = np.unwrap(results.column(f"{name}.psi"))[rows]
-        px, py = _path(specs[name], results) if name in specs else ([], [])
+        px, py = (_rounded(c) for c in path_points(specs[name], results, PATH_POINTS)) if name in specs else ([], [])
         vehicles.append({"name": name, "colour": COLOURS[k % len(COLOURS)], "x": _rounded(x), "y": _rounded(y), "psi": _rounded(psi),
                          "path_x": px, "path_y": py})
     xs = np.concatenate([np.asarray(v["x"] + v["path_x"]) for v in vehicles])

@@ -105,6 +105,15 @@ def formation_links(scenario):
     return [(i, j, -np.inf, np.inf) for i, j, _w in scenario.sync.graph.weights]
 
 
+def path_points(spec, results, n: int = 400):
+    """x, y [m] of ``n`` points of the vehicle's path: the stretch its virtual target covered in the run, a closed path one whole lap."""
+    lam = results.column(f"{spec.name}_ctrl.lam")
+    lam0, lam1 = min(float(lam.min()), spec.lambda0), float(lam.max())
+    if spec.path.period:  # ahead of the vehicle too
+        lam1 = lam0 + spec.path.period
+    return _path_points(spec, lam0, lam1, n)
+
+
 def triangles(x, y, psi, length):
     """The corners of each vehicle's triangle (nose along psi), shape (N, 3, 2)."""
     shape = np.array([[1.0, 0.0], [-0.55, 0.4], [-0.55, -0.4]]) * length
@@ -167,11 +176,7 @@ class _Scene:
         ax = self.ax
         xs, ys = [self.tx.ravel(), self.x.ravel()], [self.ty.ravel(), self.y.ravel()]
         for k, v in enumerate(scenario.vehicles):
-            lam = results.column(f"{v.name}_ctrl.lam")
-            lam0, lam1 = min(float(lam.min()), v.lambda0), float(lam.max())
-            if v.path.period:  # a closed path: one whole lap, ahead of the vehicle too
-                lam1 = lam0 + v.path.period
-            px, py = _path_points(v, lam0, lam1, 400)
+            px, py = path_points(v, results)
             ax.plot(px, py, color=self.colours[k], lw=0.8, ls=(0, (4, 3)), alpha=0.6)
             xs.append(px)
             ys.append(py)
