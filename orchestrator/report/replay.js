@@ -82,8 +82,8 @@
   strip.setAttribute("width", SW);
   strip.setAttribute("height", SH);
   strip.setAttribute("viewBox", "0 0 " + SW + " " + SH);
-  strip.innerHTML = '<text class="axis" x="' + SP + '" y="11">' + esc(data.error.label) + " (logarithmic, 1e" + lo.toFixed(1) + " to 1e" +
-    hi.toFixed(1) + ")</text>" + '<polyline fill="none" stroke="#bbb" stroke-width="1" points="' + whole.join(" ") + '"/>' +
+  strip.innerHTML = '<text class="axis" x="' + SP + '" y="11">' + esc(data.error.label) + " (logarithmic, " + Math.pow(10, lo).toPrecision(2) + " to " +
+    Math.pow(10, hi).toPrecision(2) + ")</text>" + '<polyline fill="none" stroke="#bbb" stroke-width="1" points="' + whole.join(" ") + '"/>' +
     '<polyline id="error-now" fill="none" stroke="#111" stroke-width="1.5" points=""/>' +
     '<line id="cursor" stroke="#d62728" stroke-width="1" y1="0" y2="' + SH + '"/>';
   var errorNow = document.getElementById("error-now"), cursor = document.getElementById("cursor");
