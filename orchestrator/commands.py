@@ -262,9 +262,7 @@ def run(args, progress_bar) -> int:
     _print_outcome(args, scenario, summary, findings, results)
     if args.plot:
         _plot(args, scenario, settings, results, progress_bar)
-    if args.animate:
-        _animate(args, scenario, results)
-    return 0
+    return _animate(args, scenario, results) if args.animate else 0
 
 
 def _close(bar) -> None:
@@ -380,9 +378,18 @@ def _plot(args, scenario, settings, results, progress_bar) -> None:
         print(f"figure: {path}")
 
 
-def _animate(args, scenario, results) -> None:
-    """``run --animate``: fleet.gif (and fleet.mp4 when ffmpeg is found) of the run, into ``--out``."""
+def _animate(args, scenario, results) -> int:
+    """``run --animate``: fleet.gif (and fleet.mp4 when ffmpeg is found) of the run, into ``--out``; 1 when it cannot be written."""
     from .results.figures.animate import animate_run
 
-    for path in animate_run(results, scenario, args.out):
+    problems = []
+    try:
+        written = animate_run(results, scenario, args.out, problems=problems)
+    except OSError as err:
+        print(f"auvsync: animation failed: {_os_error(err)} (the results and summary.json are written)", file=sys.stderr)
+        return 1
+    for path in written:
         print(f"animation: {path}")
+    for problem in problems:
+        print(f"auvsync: warning: {problem}", file=sys.stderr)
+    return 0

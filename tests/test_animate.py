@@ -123,3 +123,16 @@ def test_mp4_goes_through_ffmpeg_when_there_is_one(case2_run, tmp_path, monkeypa
     width, height = Image.open(written[0]).size
     assert int(written[1].read_text()) == 2.0 * FPS * width * height * 4
     assert animate_run(RunView(case2_run), scenario, tmp_path / "none", duration=2.0, mp4=False)[-1].name == "fleet.gif"
+
+
+def test_a_failing_ffmpeg_leaves_the_gif_and_says_why(case2_run, tmp_path, monkeypatch):
+    fake = tmp_path / "bin" / "ffmpeg"
+    fake.parent.mkdir()
+    fake.write_text(f"#!{sys.executable}\nimport sys\nsys.stderr.write(\"Unknown encoder 'libx264'\\n\")\nsys.exit(1)\n")
+    fake.chmod(0o755)
+    monkeypatch.setenv("PATH", f"{fake.parent}:/usr/bin:/bin")
+    problems = []
+    written = animate_run(RunView(case2_run), load_scenario("case2"), tmp_path / "anim", duration=2.0, problems=problems)
+    assert [p.name for p in written] == ["fleet.gif"] and Image.open(written[0]).n_frames == 2.0 * FPS
+    assert problems == ["fleet.mp4 not written: ffmpeg exited with 1: Unknown encoder 'libx264'"]
+    assert not (tmp_path / "anim" / "fleet.mp4").exists()

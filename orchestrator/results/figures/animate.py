@@ -138,17 +138,30 @@ class _Mp4:
              "-i", "-", "-c:v", "libx264", "-pix_fmt", "yuv420p", "-vf", "pad=ceil(iw/2)*2:ceil(ih/2)*2", str(path)],
             stdin=subprocess.PIPE, stderr=subprocess.PIPE)
 
-    def write(self, rgba):
-        self.proc.stdin.write(rgba.tobytes())
+        self.broken = False
 
-    def close(self) -> bool:
-        self.proc.stdin.close()
-        self.proc.stderr.read()
-        return self.proc.wait() == 0
+    def write(self, rgba):
+        if not self.broken:
+            try:
+                self.proc.stdin.write(rgba.tobytes())
+            except BrokenPipeError:  # ffmpeg stopped (its error is read by close)
+                self.broken = True
+
+    def close(self) -> str | None:
+        """None when the MP4 is written, else ffmpeg's complaint (the partial file removed)."""
+        try:
+            self.proc.stdin.close()
+        except BrokenPipeError:
+            self.broken = True
+        err = self.proc.stderr.read().decode(errors="replace").strip()
+        if self.proc.wait() == 0 and not self.broken:
+            return None
+        self.path.unlink(missing_ok=True)
+        return f"ffmpeg exited with {self.proc.returncode}" + (f": {err.splitlines()[-1]}" if err else "")
 
 
 class _Scene:
-    """The figure and its moving artists; :meth:`draw` puts frame k on the canvas."""
+    """The figure and its moving artists; :meth:`update` sets them to frame k, :meth:`artists` lists them to draw."""
 
     def __init__(self, plt, results, scenario, times, events):
         self.names = [v.name for v in scenario.vehicles]
@@ -265,13 +278,15 @@ def _palette(Image, first, colours):
     return sample.quantize(colors=255, method=Image.Quantize.MEDIANCUT, dither=Image.Dither.NONE)
 
 
-def animate_run(results, scenario, out_dir, events=None, duration: float = DURATION_S, fps: int = FPS, mp4: bool | None = None) -> list:
-    """Write ``fleet.gif`` (and ``fleet.mp4`` when ffmpeg is found, or ``mp4`` says so) into ``out_dir``; returns their paths.
+def animate_run(results, scenario, out_dir, events=None, duration: float = DURATION_S, fps: int = FPS, mp4: bool = True,
+                problems: list | None = None) -> list:
+    """Write ``fleet.gif`` (and ``fleet.mp4`` when ffmpeg is found) into ``out_dir``; returns the paths written.
 
     ``results``: anything with ``time``, ``names`` and ``column(name)`` (in-memory
     Results, a :class:`orchestrator.results.RunView`); ``events``: the packet log
     (None: from ``results`` or its folder, see :func:`orchestrator.results.figures.network.read_events`).
-    ``mp4``: None writes the MP4 when ffmpeg is on the PATH, False never.
+    ``mp4``: False writes no MP4 even with ffmpeg.  When ffmpeg fails, the MP4 is
+    left out and a line saying why is appended to ``problems`` (when given).
     """
     from PIL import Image
 
@@ -283,7 +298,7 @@ def animate_run(results, scenario, out_dir, events=None, duration: float = DURAT
     n_frames = max(2, int(round(duration * fps)))
     times = np.linspace(float(results.time[0]), float(results.time[-1]), n_frames)
     scene = _Scene(plt, results, scenario, times, read_events(results) if events is None else events)
-    ffmpeg = _ffmpeg() if mp4 is not False else None
+    ffmpeg = _ffmpeg() if mp4 else None
     movie = None
     try:
         canvas = scene.fig.canvas
@@ -310,6 +325,10 @@ def animate_run(results, scenario, out_dir, events=None, duration: float = DURAT
     gif = out_dir / GIF_NAME
     frames[0].save(gif, save_all=True, append_images=frames[1:], duration=int(round(1000 / fps)), loop=0)
     written = [gif]
-    if movie is not None and movie.close():
-        written.append(movie.path)
+    if movie is not None:
+        failed = movie.close()
+        if failed is None:
+            written.append(movie.path)
+        elif problems is not None:
+            problems.append(f"{MP4_NAME} not written: {failed}")
     return written
