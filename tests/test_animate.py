@@ -110,13 +110,18 @@ def test_reference_engine_and_a_single_vehicle_in_a_current_animate(tmp_path):
     assert all(np.count_nonzero(np.all(np.abs(f.astype(int) - cyan) < 30, axis=-1)) > 15 for f in frames[::40])
 
 
-def test_mp4_goes_through_ffmpeg_when_there_is_one(case2_run, tmp_path, monkeypatch):
-    """A stand-in ffmpeg on the PATH receives every frame, raw RGBA, and names the file to write last."""
+def _fake_ffmpeg(tmp_path, monkeypatch, body: str) -> None:
+    """An ``ffmpeg`` first on the PATH: a Python script of ``body`` (sys imported)."""
     fake = tmp_path / "bin" / "ffmpeg"
     fake.parent.mkdir()
-    fake.write_text(f"#!{sys.executable}\nimport sys\ndata = sys.stdin.buffer.read()\nopen(sys.argv[-1], 'w').write(str(len(data)))\n")
+    fake.write_text(f"#!{sys.executable}\nimport sys\n{body}\n")
     fake.chmod(0o755)
     monkeypatch.setenv("PATH", f"{fake.parent}:/usr/bin:/bin")
+
+
+def test_mp4_goes_through_ffmpeg_when_there_is_one(case2_run, tmp_path, monkeypatch):
+    """A stand-in ffmpeg on the PATH receives every frame, raw RGBA, and names the file to write last."""
+    _fake_ffmpeg(tmp_path, monkeypatch, "data = sys.stdin.buffer.read()\nopen(sys.argv[-1], 'w').write(str(len(data)))")
     scenario = load_scenario("case2")
     written = animate_run(RunView(case2_run), scenario, tmp_path / "anim", duration=2.0)
     assert [p.name for p in written] == ["fleet.gif", "fleet.mp4"]
@@ -126,11 +131,7 @@ def test_mp4_goes_through_ffmpeg_when_there_is_one(case2_run, tmp_path, monkeypa
 
 
 def test_a_failing_ffmpeg_leaves_the_gif_and_says_why(case2_run, tmp_path, monkeypatch):
-    fake = tmp_path / "bin" / "ffmpeg"
-    fake.parent.mkdir()
-    fake.write_text(f"#!{sys.executable}\nimport sys\nsys.stderr.write(\"Unknown encoder 'libx264'\\n\")\nsys.exit(1)\n")
-    fake.chmod(0o755)
-    monkeypatch.setenv("PATH", f"{fake.parent}:/usr/bin:/bin")
+    _fake_ffmpeg(tmp_path, monkeypatch, "sys.stderr.write(\"Unknown encoder 'libx264'\\n\")\nsys.exit(1)")
     problems = []
     written = animate_run(RunView(case2_run), load_scenario("case2"), tmp_path / "anim", duration=2.0, problems=problems)
     assert [p.name for p in written] == ["fleet.gif"] and Image.open(written[0]).n_frames == 2.0 * FPS
