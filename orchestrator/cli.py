@@ -5,7 +5,7 @@
     auvsync validate [DIR]
     auvsync run SCENARIO [--out DIR] [--stop-time T] [--step H]
                 [--master gauss-seidel|jacobi] [--engine cosim|reference]
-                [--plot] [--quiet] [--no-results-csv] [--fmu-timeout S]
+                [--plot] [--animate] [--quiet] [--no-results-csv] [--fmu-timeout S]
                 [--output-interval T] [--format parquet|csv] [--jobs N]
     auvsync check SCENARIO [--strict]
     auvsync scenarios [--show NAME]
@@ -18,6 +18,7 @@
                 [--dashboard-address HOST:PORT | --no-dashboard] [--tls-ca-file CA --tls-cert CERT [--tls-key KEY]]
     auvsync campaign status DIR
     auvsync campaign report DIR
+    auvsync report RUN_DIR [--out FILE]
 
 The exit codes are :data:`EXIT_CODES` (the epilog of ``auvsync --help``).
 
@@ -37,6 +38,7 @@ from pathlib import Path
 
 from . import PROJECT_VERSION, commands, commands_tools
 from .commands import DEFAULT_FMU_DIR, DEFAULT_FMU_TIMEOUT
+from .report.command import report as report_command
 
 #: the epilog of ``auvsync --help``: what each exit code of every command means
 EXIT_CODES = """\
@@ -149,6 +151,10 @@ def _run_parser(sub) -> None:
     r.add_argument("--jobs", type=int, default=None, metavar="N",
                    help="co-simulate a fleet in N processes, with the same results (cosim, gauss-seidel; default: 1)")
     r.add_argument("--plot", action="store_true", help="also write PNG figures into --out (default: no figures)")
+    r.add_argument("--animate", action="store_true",
+                   help="also write fleet.gif into --out, the run replayed in 12 s at 20 frames/s whatever its length "
+                        "(vehicles, trails, formation lines, packets in flight, current, synchronisation error), and "
+                        "fleet.mp4 when an ffmpeg binary is on the PATH (default: no animation)")
     r.add_argument("--quiet", action="store_true",
                    help="no progress bar (default: a bar on stderr when it is a terminal and the run takes over 2 s)")
     r.add_argument("--no-results-csv", action="store_true",
@@ -224,6 +230,17 @@ def _tools_parsers(sub) -> None:
                         "%(default)s)")
 
 
+def _report_parser(sub) -> None:
+    r = _command(sub, "report", "write one self-contained HTML page of a run: summary, figures, replay",
+                 "Write report.html into a run's folder: summary.json as tables, the figures\n"
+                 "(made for the page when the run had no --plot), and a replay of the fleet\n"
+                 "with a time slider and a play button, the packets in flight drawn over an\n"
+                 "acoustic network.  Everything is inlined: it opens offline from file://.")
+    r.add_argument("run_dir", type=Path, metavar="RUN_DIR", help="the folder of a run (the --out of auvsync run, with its summary.json)")
+    r.add_argument("--out", type=Path, default=None, metavar="FILE",
+                   help="the HTML file to write (default: RUN_DIR/report.html)")
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="auvsync", formatter_class=_Formatter, epilog=EXIT_CODES,
@@ -238,6 +255,7 @@ def _parser() -> argparse.ArgumentParser:
     _run_parser(sub)
     _scenario_parsers(sub)
 
+    _report_parser(sub)
     from .campaign.commands import add_parser as add_campaign_parser
 
     add_campaign_parser(sub, DEFAULT_FMU_DIR, _command)
@@ -308,6 +326,7 @@ HANDLERS = {
     "export-fmu": commands_tools.export_fmu,
     "doctor": commands_tools.doctor,
     "run": _run,
+    "report": report_command,
 }
 
 

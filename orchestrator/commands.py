@@ -211,7 +211,7 @@ def run(args, progress_bar) -> int:
     _print_outcome(args, prepared.scenario, ran.summary, prepared.findings, ran._view)
     if args.plot:
         _plot(args, prepared.scenario, ran, progress_bar)
-    return 0
+    return _animate(args, prepared.scenario, ran._view) if args.animate else 0
 
 
 def _close(bar) -> None:
@@ -324,3 +324,20 @@ def _plot(args, scenario, ran, progress_bar) -> None:
             _close(bar)
     for path in ran.plot(ideal=ideal):
         print(f"figure: {path}")
+
+
+def _animate(args, scenario, results) -> int:
+    """``run --animate``: fleet.gif (and fleet.mp4 when ffmpeg is found) of the run, into ``--out``; 1 when it cannot be written."""
+    from .results.figures.animate import animate_run
+
+    problems = []
+    try:
+        written = animate_run(results, scenario, args.out, problems=problems)
+    except OSError as err:
+        print(f"auvsync: animation failed: {_os_error(err)} (the results and summary.json are written)", file=sys.stderr)
+        return 1
+    for path in written:
+        print(f"animation: {path}")
+    for problem in problems:
+        print(f"auvsync: warning: {problem}", file=sys.stderr)
+    return 0

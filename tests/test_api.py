@@ -279,3 +279,26 @@ def test_a_scenario_from_a_dict_or_a_validated_spec_runs(tmp_path, fmu_dir):
         auvsync.Scenario.from_dict({**data, "experiment": {**data["experiment"], "stop_time": 0}})
     with pytest.raises(TypeError, match="scenario must be a built-in name, a path or a Scenario"):
         auvsync.run(42)
+
+
+def test_a_loaded_run_animates_as_the_cli_does(tmp_path):
+    """Run.animate of a loaded run writes the GIF run --animate writes: 240 frames over 12 s, the fleet moving."""
+    from PIL import Image
+
+    import auvsync
+
+    run = auvsync.run("case2", stop_time=4, out=tmp_path / "run")
+    written = auvsync.load(run.out).animate(tmp_path / "anim", mp4=False)
+    assert [p.name for p in written] == ["fleet.gif"]
+    with Image.open(written[0]) as gif:
+        frames = gif.n_frames
+        durations = []
+        for k in range(frames):
+            gif.seek(k)
+            durations.append(gif.info["duration"])
+        gif.seek(0)
+        first = gif.convert("RGB").tobytes()
+        gif.seek(frames - 1)
+        last = gif.convert("RGB").tobytes()
+    assert frames >= 150 and 10_000 <= sum(durations) <= 20_000
+    assert first != last

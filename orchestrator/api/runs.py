@@ -285,6 +285,30 @@ class Run:
         view = self._view if self._view is not None else self.out
         return plot_run(view, spec, Path(out_dir) if out_dir is not None else self.out, ideal=overlay)
 
+    def animate(self, out_dir: str | os.PathLike | None = None, *, mp4: bool = True) -> list[Path]:
+        """Write the animation of ``auvsync run --animate`` and return its paths.
+
+        ``fleet.gif``: the run replayed in 12 s at 20 frames/s whatever its length (the vehicles
+        along their heading, trails, paths, formation links, packets in flight, the current, the
+        synchronisation error along a strip); ``fleet.mp4`` too when an ``ffmpeg`` binary is on
+        the PATH. An ffmpeg that fails leaves the MP4 out, with a ``RuntimeWarning`` saying why.
+
+        Args:
+            out_dir: folder to write them into (default: `out`).
+            mp4: False writes no MP4 even with ffmpeg.
+        """
+        import warnings
+
+        from ..results.figures.animate import animate_run
+        from ..results.store import RunView
+
+        problems: list[str] = []
+        view = self._view if self._view is not None else RunView(self.out)
+        written = animate_run(view, self.scenario_spec, Path(out_dir) if out_dir is not None else self.out, mp4=mp4, problems=problems)
+        for problem in problems:
+            warnings.warn(problem, RuntimeWarning, stacklevel=2)
+        return [Path(path) for path in written]
+
     def ideal_network(self, progress: Progress | None = None, warn: bool = False):
         """The same fleet over the ideal network, in memory (`orchestrator.run.ideal_network_run`).
 
