@@ -11,6 +11,7 @@ transform the page states on the SVG) and compares it with the run's results.
 import csv
 import json
 import math
+import os
 import re
 import time
 from pathlib import Path
@@ -90,8 +91,10 @@ def test_report_of_a_run_without_results_says_there_is_nothing_to_replay(tmp_pat
 @pytest.fixture(scope="module")
 def browser():
     if not (CHROMIUM.exists() and CHROMEDRIVER.exists()):
+        # make system-deps installs them as root (and so CI's `make test`); a user's machine without root may lack them
+        if os.geteuid() == 0:
+            pytest.fail("Debian's chromium and chromium-driver are not installed: run make system-deps (as root)")
         pytest.skip("Debian's chromium and chromium-driver are not installed (make system-deps, as root)")
-    pytest.importorskip("selenium")
     from selenium import webdriver
     from selenium.webdriver.chrome.service import Service
     from selenium.webdriver.common import selenium_manager
