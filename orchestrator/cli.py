@@ -109,6 +109,9 @@ def _build_parsers(sub) -> None:
     b.add_argument("--python", default=None, metavar="PATH|none",
                    help="the python3 that non-Python hosts start for the FMUs, recorded in each FMU's .shim.cfg "
                         "(default: this interpreter, its venv included; none: record no interpreter)")
+    b.add_argument("--fmi", type=int, choices=(2, 3), default=2,
+                   help="FMI version of the FMUs: 2 (pythonfmu), or 3 (pythonfmu3, written into the fmi3/ subfolder "
+                        "of --out; the sync FMU with array variables) (default: %(default)s)")
 
     v = _command(sub, "validate", "check built FMUs with fmpy's validator",
                  "Check every .fmu file of a folder with fmpy's validator and auvsync's unit\n"
@@ -139,6 +142,9 @@ def _run_parser(sub) -> None:
                    help="cosim: the FMUs run by auvsync's FMI master; reference: the same closed loop as one ODE "
                         "(scipy's DOP853, no FMUs) (default: %(default)s)")
     _fmus_option(r, None, "cosim only; ")
+    r.add_argument("--fmi", type=int, choices=(2, 3), default=None,
+                   help="FMI version of the FMUs to co-simulate: 2, or 3 (the FMI 3.0 builds in the fmi3/ subfolder of "
+                        "--fmus, built there when missing); cosim only (default: 2)")
     r.add_argument("--output-interval", type=float, default=None, metavar="T",
                    help="record every T seconds of simulated time [s], a multiple of the step (default: every step)")
     r.add_argument("--format", choices=("parquet", "csv"), default=None,

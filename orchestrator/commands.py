@@ -33,13 +33,13 @@ def _os_error(err: OSError) -> str:
     return f"{where}: {err.strerror or err}"
 
 
-def _build_missing_fmus(fmu_dir: Path, scenario) -> None:
+def _build_missing_fmus(fmu_dir: Path, scenario, fmi: int = 2) -> None:
     """Build the FMUs the scenario needs that are missing or out of date, saying so first (it takes seconds)."""
     from .fmus.build import build_fmu
     from .fmus.system import stale_fmus
 
-    for spec in stale_fmus(fmu_dir, len(scenario.vehicles) if scenario.fleet else None):
-        print(f"auvsync: building {spec.model_identifier}.fmu into {fmu_dir} (missing or built from other sources) ...",
+    for spec in stale_fmus(fmu_dir, len(scenario.vehicles) if scenario.fleet else None, fmi):
+        print(f"auvsync: building {spec.file_name} into {fmu_dir} (missing or built from other sources) ...",
               file=sys.stderr, flush=True)
         build_fmu(spec, fmu_dir)
 
@@ -59,7 +59,7 @@ def build(args) -> int:
     except BuildError as err:
         return error(str(err))
     try:
-        for path in build_all(args.out, args.vehicles, recorded):
+        for path in build_all(args.out, args.vehicles, recorded, fmi=args.fmi):
             print(path)
     except BuildError as err:
         print(f"auvsync: {err}", file=sys.stderr)
@@ -196,7 +196,8 @@ def refused_run_options(args) -> str | None:
     if args.engine == "reference":
         why = "the reference engine integrates the closed loop as one ODE in this process, without FMUs"
         for flag, given in (("--master", args.master is not None), ("--jobs", args.jobs is not None and args.jobs != 1),
-                            ("--fmu-timeout", args.fmu_timeout is not None), ("--fmus", args.fmus is not None)):
+                            ("--fmu-timeout", args.fmu_timeout is not None), ("--fmus", args.fmus is not None),
+                            ("--fmi", args.fmi is not None)):
             if given:
                 return f"{flag} is for --engine cosim: {why}"
     if args.jobs is not None and args.jobs != 1 and (args.master or "gauss-seidel") != "gauss-seidel":
@@ -250,7 +251,8 @@ def run(args, progress_bar) -> int:
         return error(refused)
     settings = RunSettings(args.engine, args.master, args.stop_time, args.step,
                            fmu_timeout=(fmu_timeout or None) if args.engine == "cosim" else None,
-                           output_interval=args.output_interval, format=args.format or "parquet", jobs=1 if args.jobs is None else args.jobs)
+                           output_interval=args.output_interval, format=args.format or "parquet", jobs=1 if args.jobs is None else args.jobs,
+                           fmi=args.fmi or 2)
     from .scenario.preflight import analyse, report_lines
 
     findings = analyse(scenario, args.stop_time)
@@ -279,7 +281,7 @@ def _run_scenario(args, scenario, settings, findings, bar):
 
     try:
         if args.engine == "cosim":
-            _build_missing_fmus(args.fmus, scenario)
+            _build_missing_fmus(args.fmus, scenario, args.fmi or 2)
         ran = run_scenario(scenario, settings, args.out, args.fmus, progress=bar, results_csv=not args.no_results_csv,
                            preflight=findings)
     except (SystemError_, ValueError) as err:

@@ -56,6 +56,8 @@ class RunSettings:
     format: str = "parquet"
     #: processes of the co-simulation (orchestrator.cosim.parallel); 1: this process only
     jobs: int = 1
+    #: FMI version of the FMUs the co-simulation runs: 2, or 3 (those in the fmi3/ subfolder of the FMU folder)
+    fmi: int = 2
 
 
 def clear_run_files(out_dir: Path) -> None:
@@ -70,17 +72,17 @@ def clear_run_files(out_dir: Path) -> None:
 
 
 def run_cosim(scenario, fmu_dir, master, stop_time, step_size, progress=None, fmu_timeout=None, on_abandon=None,
-              event_log=None, sink=None, jobs=1) -> Results:
+              event_log=None, sink=None, jobs=1, fmi=2) -> Results:
     """The co-simulation of ``scenario``; rows to ``sink`` if given (see CoSimulation.run), else in memory.
 
     ``event_log``: a file for the sync FMU's packet events (read back into
     ``network_events``).  ``jobs`` > 1: the fleet's vehicles spread over that
     many processes (:mod:`orchestrator.cosim.parallel`; Gauss-Seidel only), with
-    the same results, event log included.
+    the same results, event log included.  ``fmi``: the FMI version of the FMUs (2, or 3: ``fmu_dir/fmi3``).
     """
     if jobs != 1 and master != "gauss-seidel":
         raise ValueError(f"--jobs runs the gauss-seidel master only, not {master!r}")
-    fmus = fmu_paths(fmu_dir, len(scenario.vehicles) if scenario.fleet else None)
+    fmus = fmu_paths(fmu_dir, len(scenario.vehicles) if scenario.fleet else None, fmi)
     if jobs != 1:
         from .cosim.parallel import run_parallel
 
@@ -201,7 +203,7 @@ def _run_engine(scenario, settings, fmu_dir, progress, stop_time, step_size, mas
 
         try:
             run = run_cosim(scenario, fmu_dir, master, stop_time, step_size, progress, settings.fmu_timeout, abandon,
-                            event_log=out_dir / "network_events.csv", sink=Tee(series_sink, at_full_rate), jobs=settings.jobs)
+                            event_log=out_dir / "network_events.csv", sink=Tee(series_sink, at_full_rate), jobs=settings.jobs, fmi=settings.fmi)
         except CoSimulationError as err:
             keep(err, "failed")
             raise
@@ -289,7 +291,8 @@ def ideal_network_run(scenario, settings: RunSettings, fmu_dir: Path, progress=N
     every = output_every(settings.output_interval, step_size)
     if settings.engine == "cosim":
         sink = MemorySink(lambda times: output_steps(len(times) - 1, every))
-        run_cosim(ideal, fmu_dir, master, stop_time, step_size, progress, settings.fmu_timeout, sink=sink, jobs=settings.jobs)
+        run_cosim(ideal, fmu_dir, master, stop_time, step_size, progress, settings.fmu_timeout, sink=sink, jobs=settings.jobs,
+                  fmi=settings.fmi)
         res = Results(sink.names, *sink.kept())
         res.description = f"ideal network (the same co-simulation, {master})"
         return res

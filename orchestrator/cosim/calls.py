@@ -16,32 +16,17 @@ from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
 
 from ..common.errors import FMI2_STATUS, CoSimulationError
 from ..fmus.system import Instance
-from . import native
+from . import native, prototypes
+from .fmi3 import Instance3
+from .prototypes import SharedPrototypes
+
+#: fmpy's ctypes prototypes of the FMI functions, per shared library (FMI 2 and 3 alike)
+_FUNCTIONS = prototypes._FUNCTIONS
 
 FMI2_STATUS_FATAL = 4
 
-#: fmpy's ctypes prototypes of the FMI functions, per shared library (see FMU2SharedPrototypes)
-_FUNCTIONS: dict = {}
-
-
-class FMU2SharedPrototypes(FMU2Slave):
-    """fmpy's FMU2Slave, with the FMI function prototypes built once per shared library.
-
-    ``FMU2Slave.__init__`` inspects the signature of every fmi2 method to set
-    the ctypes prototypes of the library's functions - about 5 ms per
-    instance, 2.5 s for the 513 FMUs of a 256-vehicle fleet.  The prototypes
-    depend on the library only (the library is loaded once per process and
-    extracted FMU, see :func:`orchestrator.cosim.execution.extract`), so
-    instances of one FMU share them.  (fmpy picks the FMI version from the
-    class name: it must start with "FMU2".)
-    """
-
-    def _loadFunctions(self) -> None:
-        key = self.dll._name
-        if key not in _FUNCTIONS:
-            super()._loadFunctions()
-            _FUNCTIONS[key] = self._functions
-        self._functions = _FUNCTIONS[key]
+class FMU2SharedPrototypes(SharedPrototypes, FMU2Slave):
+    """fmpy's FMU2Slave, with the FMI function prototypes built once per shared library (:mod:`.prototypes`)."""
 
 
 class Loaded:
@@ -61,6 +46,12 @@ class Loaded:
         self._logger = fmi2CallbackLoggerTYPE(log)
         self._callbacks = fmi2CallbackFunctions()
         self._callbacks.logger = self._logger
+        #: FMI version of the FMU: an FMI 3 one is fitted to the FMI 2 calls here (:mod:`.fmi3`)
+        self.fmi = 3 if getattr(md, "fmi3", False) else 2
+        if self.fmi == 3:
+            self.fmu = Instance3(md, unzip_dir, instance.name, self.messages)
+            self.c_get, self.c_set, self.c_step = self.fmu.get_real, self.fmu.set_real, self.fmu.do_step
+            return
         self.fmu = FMU2SharedPrototypes(
             guid=md.guid,
             unzipDirectory=unzip_dir,

@@ -20,6 +20,7 @@ from ..fmus.archive import check_archive, extract_fmu
 from ..fmus.system import Instance
 from . import transfers
 from .calls import Loaded, run_calls
+from .fmi3 import ArrayView, is_fmi3
 from .manipulators import signal_writers
 from .wiring import SystemError_, Wiring, split
 
@@ -45,9 +46,10 @@ def _read_descriptions(instances) -> dict:
                 raise SystemError_(f"instance {inst.name!r}: FMU file {inst.fmu} does not exist")
             check_archive(key)  # a corrupt or unsafe archive is an ArchiveError before anything reads it
             try:
-                descriptions[key] = read_model_description(key)
+                md = read_model_description(key)
             except Exception as err:  # fmpy and lxml raise many kinds; all mean the same here
                 raise SystemError_(f"instance {inst.name!r}: {inst.fmu}: its modelDescription.xml cannot be read: {' '.join(str(err).split())}") from None
+            descriptions[key] = ArrayView(md, key) if is_fmi3(md) else md  # FMI 3: arrays seen element by element
     return descriptions
 
 

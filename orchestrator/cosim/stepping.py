@@ -74,6 +74,8 @@ def fixed_steps(steps: Steps) -> None:
 def _c_loop(steps: Steps):
     """The prepared calls handed to the C loop, or None (no steps, no compiler, ``AUVSYNC_C_LOOP=0``)."""
     watchdog = steps.watchdog
+    if any(x.fmi == 3 for x in steps.loaded):  # its calls are Python functions (orchestrator.cosim.fmi3): the Python loop
+        return None
     if not (steps.n_steps > 0 and (fn := native.load(release_gil=watchdog is not None)) is not None):
         return None
     loaded, recording = steps.loaded, steps.recording

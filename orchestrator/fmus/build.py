@@ -26,12 +26,13 @@ import subprocess
 import sys
 import tempfile
 import zipfile
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
 from .. import PROJECT_VERSION
 from ..common.atomic import atomic_path
+from . import fmi3
 
 SRC = Path(__file__).resolve().parents[2] / "src"
 _BUNDLED = {"auvsync_core": "core", "fmu_support": "support"}
@@ -54,18 +55,41 @@ class FmuSpec:
     n_vehicles: int | None = None
     #: modules of auvsync_core whose docstrings (equations, sources) go into the documentation page
     doc_modules: tuple = ()
+    #: FMI version: 2 (pythonfmu) or 3 (pythonfmu3; see orchestrator.fmus.fmi3)
+    fmi: int = 2
+
+    @property
+    def file_name(self) -> str:
+        """Where the FMU is written, relative to the FMU folder: FMI 3 FMUs in its ``fmi3/`` subfolder."""
+        return f"{self.model_identifier}.fmu" if self.fmi == 2 else f"{FMI3_SUBDIR}/{self.model_identifier}.fmu"
 
 
 VEHICLE = FmuSpec("AuvsyncVehicle", "vehicle_fmu", "vehicle", doc_modules=("vehicle_model",))
 CONTROLLER = FmuSpec("AuvsyncController", "controller_fmu", "controller", doc_modules=("control", "paths", "survey_paths", "vehicle_model"))
 SPECS = {"vehicle": VEHICLE, "controller": CONTROLLER}
+#: the FMI versions the FMUs are built for (``auvsync build --fmi``)
+FMI_VERSIONS = (2, 3)
+#: the subfolder of an FMU folder that holds its FMI 3 FMUs (same model identifiers as the FMI 2 ones beside)
+FMI3_SUBDIR = "fmi3"
 
 
-def sync_spec(n: int) -> FmuSpec:
+def check_fmi(fmi) -> int:
+    if fmi not in FMI_VERSIONS:
+        raise ValueError(f"FMI version {fmi!r}: must be one of {', '.join(map(str, FMI_VERSIONS))}")
+    return fmi
+
+
+def specs(fmi: int = 2) -> dict:
+    """The vehicle and controller specs for an FMI version."""
+    check_fmi(fmi)
+    return {key: replace(spec, fmi=fmi) for key, spec in SPECS.items()}
+
+
+def sync_spec(n: int, fmi: int = 2) -> FmuSpec:
     """The synchronisation FMU for a fleet of n vehicles."""
     if not isinstance(n, int) or n < 2:
         raise ValueError(f"the synchronisation FMU needs at least 2 vehicles, got {n!r}")
-    return FmuSpec(f"AuvsyncSync{n}", "sync_fmu", f"sync{n}", n_vehicles=n, doc_modules=("consensus",))
+    return FmuSpec(f"AuvsyncSync{n}", "sync_fmu", f"sync{n}", n_vehicles=n, doc_modules=("consensus",), fmi=check_fmi(fmi))
 
 
 class BuildError(RuntimeError):
@@ -77,13 +101,15 @@ def _source_files(package_dir: Path):
 
 
 def _bundle_tag(spec: FmuSpec) -> str:
-    digest = hashlib.sha256(f"{PROJECT_VERSION} {spec.model_identifier}".encode())
+    digest = hashlib.sha256(f"{PROJECT_VERSION} {spec.model_identifier}{' fmi3' if spec.fmi == 3 else ''}".encode())
     for package in (*_BUNDLED, spec.package):
         for path in _source_files(SRC / package):
             digest.update(str(path.relative_to(SRC)).encode())
             digest.update(path.read_bytes())
     digest.update((SRC / "fmu_shim" / "auvsync_shim.c").read_bytes())
-    return f"auvsync_{spec.short}_{digest.hexdigest()[:10]}"
+    if spec.fmi == 3:
+        digest.update(fmi3.PYTHONFMU3_VERSION.encode())
+    return f"auvsync_{spec.short}{'_fmi3' if spec.fmi == 3 else ''}_{digest.hexdigest()[:10]}"
 
 
 def _rewrite_imports(text: str, tag: str, package: str) -> str:
@@ -110,6 +136,8 @@ def _stage(spec: FmuSpec, stage: Path) -> tuple[Path, Path, str]:
         text, c_sub = re.subn(r"^class AuvsyncSync\(", f"class {spec.model_identifier}(", text, count=1, flags=re.MULTILINE)
         if n_sub != 1 or c_sub != 1:
             raise BuildError(f"{spec.package}/slave.py lacks the N_VEHICLES line or the AuvsyncSync class")
+    if spec.fmi == 3:
+        text = fmi3.stage_source(text, tag, spec.package)
     script = stage / f"{tag}_slave.py"
     script.write_text(text)
     return script, bundle, tag
@@ -136,21 +164,9 @@ def finish_model_description(xml_text: bytes, variables, spec: FmuSpec) -> bytes
     index = {sv.get("name"): i + 1 for i, sv in enumerate(scalars)}
     used_units = []
     for sv in scalars:
-        var = by_name[sv.get("name")]
-        typed = sv[0]
-        if var.kind == "Real":
-            typed.set("unit", var.unit)
-            if var.unit not in used_units:
-                used_units.append(var.unit)
-        if var.min is not None:
-            typed.set("min", _fmt(var.min) if var.kind == "Real" else str(int(var.min)))
-        if var.max is not None:
-            typed.set("max", _fmt(var.max) if var.kind == "Real" else str(int(var.max)))
+        fmi3.declared_attributes(sv[0], by_name[sv.get("name")], used_units)
 
-    units = ET.Element("UnitDefinitions")
-    for name in used_units:
-        unit = ET.SubElement(units, "Unit", name=name)
-        ET.SubElement(unit, "BaseUnit", {k: str(v) for k, v in UNITS[name].items()})
+    units = fmi3.unit_definitions(used_units, UNITS)
     children = list(root)
     cosim_at = next(i for i, c in enumerate(children) if c.tag == "CoSimulation")
     root.insert(cosim_at + 1, units)
@@ -196,7 +212,8 @@ def _documentation(spec: FmuSpec, module, variables) -> str:
         "<!DOCTYPE html>\n<html><head><meta charset='utf-8'>"
         f"<title>{spec.model_identifier}</title></head><body>\n"
         f"<h1>{spec.model_identifier} (auvsync {PROJECT_VERSION})</h1>\n"
-        "<p>FMI 2.0 co-simulation FMU of the auvsync project, built with pythonfmu 0.7.0.  Equation numbers "
+        f"<p>FMI {spec.fmi}.0 co-simulation FMU of the auvsync project, built with "
+        f"{'pythonfmu 0.7.0' if spec.fmi == 2 else 'pythonfmu3 ' + fmi3.PYTHONFMU3_VERSION}.  Equation numbers "
         "refer to X. Xiang, C. Liu, L. Lapierre, B. Jouvencel, <i>Synchronized path following control of "
         "multiple homogenous underactuated AUVs</i>, J. Syst. Sci. Complex. 25 (2012).  The default vehicle "
         "coefficients are REMUS 100's from T. Prestero, MSc thesis, MIT/WHOI 2001.</p>\n"
@@ -213,54 +230,79 @@ def _documentation(spec: FmuSpec, module, variables) -> str:
 
 
 def build_fmu(spec: FmuSpec, out_dir: Path, recorded: tuple | None = None) -> Path:
-    """Build one FMU into ``out_dir``; returns the path of the .fmu file.
+    """Build one FMU into ``out_dir`` (an FMI 3 one into its ``fmi3/``); returns the path of the .fmu file.
 
     ``recorded``: the (executable, libpython) for its .shim.cfg, or () for none (see :func:`shim_python`;
     default: the builder's interpreter).
     """
     recorded = shim_python() if recorded is None else recorded
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    target = out_dir / spec.file_name
+    target.parent.mkdir(parents=True, exist_ok=True)
     variables, module = _declarations(spec)
     with tempfile.TemporaryDirectory(prefix="auvsync_build_") as tmp:
         tmp = Path(tmp)
         stage = tmp / "stage"
         stage.mkdir()
-        script, bundle, tag = _stage(spec, stage)
+        try:
+            script, bundle, tag = _stage(spec, stage)
+        except fmi3.StageError as err:
+            raise BuildError(str(err)) from None
         doc = tmp / "documentation"
         doc.mkdir()
         (doc / "index.html").write_text(_documentation(spec, module, variables))
         raw = tmp / "raw"
-        cmd = [
-            sys.executable, "-m", "pythonfmu", "build", "-f", str(script), "-d", str(raw),
-            "--doc", str(doc), "--no-external-tool", "--handle-state", "--serialize-state", str(bundle),
-        ]
+        tool, options = ("pythonfmu", ["--no-external-tool", "--handle-state", "--serialize-state"]) if spec.fmi == 2 else \
+            ("pythonfmu3", fmi3.build_options())
+        cmd = [sys.executable, "-m", tool, "build", "-f", str(script), "-d", str(raw), "--doc", str(doc), *options, str(bundle)]
         env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
         done = subprocess.run(cmd, cwd=stage, capture_output=True, text=True, env=env)
         if done.returncode != 0:
-            raise BuildError(f"pythonfmu failed to build {spec.model_identifier}:\n{done.stderr.strip()}")
+            raise BuildError(f"{tool} failed to build {spec.model_identifier}:\n{done.stderr.strip()}")
         built = raw / f"{spec.model_identifier}.fmu"
         if not built.exists():
-            raise BuildError(f"pythonfmu did not write {built.name} (found {sorted(p.name for p in raw.iterdir())})")
-        target = out_dir / built.name
-        linux_binary = f"binaries/linux64/{spec.model_identifier}.so"
-        shim = _compile_shim(tmp)
-        # a temporary name of its own beside the target, renamed when whole: two builds into one fmus/ (a job array)
-        # do not write into each other's file, and a loader never sees half an FMU
-        with atomic_path(target) as partial, zipfile.ZipFile(built) as src, zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as dst:
-            for item in src.infolist():
-                data = src.read(item)
-                if item.filename == "modelDescription.xml":
-                    data = finish_model_description(data, variables, spec)
-                if item.filename == linux_binary:
-                    # pythonfmu's binary moves aside; the shim takes its name (see src/fmu_shim)
-                    dst.writestr(_entry(f"binaries/linux64/{spec.model_identifier}_pythonfmu.so", 0o755), data)
-                    dst.writestr(_entry(linux_binary, 0o755), shim.read_bytes())
-                    dst.writestr(_entry(f"binaries/linux64/{spec.model_identifier}.shim.cfg", 0o644), _shim_config(recorded))
-                    continue
-                item.compress_type = zipfile.ZIP_DEFLATED  # pythonfmu stores; the model description of a large fleet compresses 10x
-                dst.writestr(item, data)
+            raise BuildError(f"{tool} did not write {built.name} (found {sorted(p.name for p in raw.iterdir())})")
+        if spec.fmi == 2:
+            _write_fmi2(spec, built, target, variables, tmp, recorded)
+        else:
+            _write_fmi3(spec, built, target, variables, tag)
     return target
+
+
+def _write_fmi2(spec: FmuSpec, built: Path, target: Path, variables, tmp: Path, recorded: tuple) -> None:
+    """pythonfmu's FMU rewritten into ``target``: its model description finished, the loader shim in front of its binary."""
+    linux_binary = f"binaries/linux64/{spec.model_identifier}.so"
+    shim = _compile_shim(tmp)
+    # a temporary name of its own beside the target, renamed when whole: two builds into one fmus/ (a job array)
+    # do not write into each other's file, and a loader never sees half an FMU
+    with atomic_path(target) as partial, zipfile.ZipFile(built) as src, zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as dst:
+        for item in src.infolist():
+            data = src.read(item)
+            if item.filename == "modelDescription.xml":
+                data = finish_model_description(data, variables, spec)
+            if item.filename == linux_binary:
+                # pythonfmu's binary moves aside; the shim takes its name (see src/fmu_shim)
+                dst.writestr(_entry(f"binaries/linux64/{spec.model_identifier}_pythonfmu.so", 0o755), data)
+                dst.writestr(_entry(linux_binary, 0o755), shim.read_bytes())
+                dst.writestr(_entry(f"binaries/linux64/{spec.model_identifier}.shim.cfg", 0o644), _shim_config(recorded))
+                continue
+            item.compress_type = zipfile.ZIP_DEFLATED  # pythonfmu stores; the model description of a large fleet compresses 10x
+            dst.writestr(item, data)
+
+
+def _write_fmi3(spec: FmuSpec, built: Path, target: Path, variables, tag: str) -> None:
+    """pythonfmu3's FMU rewritten into ``target``: its model description corrected (:mod:`.fmi3`), the arrays' names added."""
+    from fmu_support.declare import UNITS, layout
+
+    shape = layout(variables)
+    with atomic_path(target) as partial, zipfile.ZipFile(built) as src, zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as dst:
+        for item in src.infolist():
+            data = src.read(item)
+            if item.filename == "modelDescription.xml":
+                data = fmi3.finish_model_description(data, shape, UNITS, fmi3.instantiation_token(tag), spec.stop_time, spec.step_size)
+            item.compress_type = zipfile.ZIP_DEFLATED
+            dst.writestr(item, data)
+        dst.writestr(_entry(fmi3.ARRAYS_RESOURCE, 0o644), fmi3.arrays_json(shape))
 
 
 SHIM_SOURCE = SRC / "fmu_shim" / "auvsync_shim.c"
@@ -359,9 +401,12 @@ def is_current(spec: FmuSpec, fmu: Path) -> bool:
     return slave == f"{_bundle_tag(spec)}_slave"
 
 
-def build_all(out_dir: Path, fleet_sizes=(), recorded: tuple | None = None) -> list[Path]:
-    """Build the vehicle and controller FMUs and the sync FMU for each fleet size; ``recorded``: see :func:`build_fmu`."""
+def build_all(out_dir: Path, fleet_sizes=(), recorded: tuple | None = None, fmi: int = 2) -> list[Path]:
+    """Build the vehicle and controller FMUs and the sync FMU for each fleet size; ``recorded``: see :func:`build_fmu`.
+
+    ``fmi``: 2, or 3 (into ``out_dir/fmi3``).
+    """
     recorded = shim_python() if recorded is None else recorded
-    specs = list(SPECS.values()) + [sync_spec(n) for n in fleet_sizes]
-    return [build_fmu(spec, out_dir, recorded) for spec in specs]
+    todo = list(specs(fmi).values()) + [sync_spec(n, fmi) for n in fleet_sizes]
+    return [build_fmu(spec, out_dir, recorded) for spec in todo]
 

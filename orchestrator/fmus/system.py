@@ -27,32 +27,35 @@ COMMANDS = ("F", "Gamma", "F_dot", "Gamma_dot")
 
 
 
-def _fmu_specs(n_vehicles: int | None) -> dict:
-    specs = dict(build.SPECS)
+def _fmu_specs(n_vehicles: int | None, fmi: int = 2) -> dict:
+    specs = build.specs(fmi)
     if n_vehicles is not None:
-        specs["sync"] = build.sync_spec(n_vehicles)
+        specs["sync"] = build.sync_spec(n_vehicles, fmi)
     return specs
 
 
 
-def stale_fmus(fmu_dir: Path, n_vehicles: int | None = None) -> list:
-    """The specs of the FMUs a run needs that are missing in ``fmu_dir`` or were built from other sources."""
+def stale_fmus(fmu_dir: Path, n_vehicles: int | None = None, fmi: int = 2) -> list:
+    """The specs of the FMUs a run needs that are missing in ``fmu_dir`` or were built from other sources.
+
+    ``fmi`` 3: the FMI 3 FMUs, in ``fmu_dir/fmi3`` (:attr:`~.build.FmuSpec.file_name`).
+    """
     fmu_dir = Path(fmu_dir)
-    return [spec for spec in _fmu_specs(n_vehicles).values() if not build.is_current(spec, fmu_dir / f"{spec.model_identifier}.fmu")]
+    return [spec for spec in _fmu_specs(n_vehicles, fmi).values() if not build.is_current(spec, fmu_dir / spec.file_name)]
 
 
 
-def fmu_paths(fmu_dir: Path, n_vehicles: int | None = None) -> dict:
-    """Paths of the built FMUs in ``fmu_dir`` (and the sync FMU for a fleet).
+def fmu_paths(fmu_dir: Path, n_vehicles: int | None = None, fmi: int = 2) -> dict:
+    """Paths of the built FMUs in ``fmu_dir`` (and the sync FMU for a fleet); ``fmi`` 3: those in ``fmu_dir/fmi3``.
 
     An FMU that is missing, or was built from other sources than the current
     ones, is built first (:func:`stale_fmus` tells which, for a caller that
     says so beforehand).
     """
     fmu_dir = Path(fmu_dir)
-    for spec in stale_fmus(fmu_dir, n_vehicles):
+    for spec in stale_fmus(fmu_dir, n_vehicles, fmi):
         build.build_fmu(spec, fmu_dir)
-    return {key: fmu_dir / f"{spec.model_identifier}.fmu" for key, spec in _fmu_specs(n_vehicles).items()}
+    return {key: fmu_dir / spec.file_name for key, spec in _fmu_specs(n_vehicles, fmi).items()}
 
 
 

@@ -15,8 +15,6 @@ from dataclasses import dataclass
 from operator import attrgetter
 from typing import Optional
 
-from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Variability, Integer, Real, String
-
 from fmu_support.shared import enabled_by_environment, offer
 
 
@@ -39,6 +37,10 @@ class Var:
     #: (direct feedthrough); () for an output computed from internal state only;
     #: None for "every input" (the model description then omits the attribute)
     depends_on: tuple | None = ()
+    #: FMI 3: (array name, description of an element i) when this variable is element i of an array
+    #: variable (the elements of one array declared in index order, with one causality, unit and kind);
+    #: () for a scalar.  The FMI 2 FMU declares each element as a scalar of its own.
+    array: tuple = ()
 
 
 #: SI base-unit exponents of every unit the FMUs use (FMI 2 BaseUnit attributes).
@@ -66,14 +68,44 @@ UNITS: dict = {
     "kg.m2/rad2": {"kg": 1, "m": 2, "rad": -2},
 }
 
-#: kind -> (pythonfmu class, Python type of the value)
-_KINDS = {"Real": (Real, float), "Integer": (Integer, int), "String": (String, str)}
+#: kind -> Python type of the value
+_TYPES = {"Real": float, "Integer": int, "String": str}
+#: the variable classes of pythonfmu (FMI 2) and pythonfmu3 (FMI 3) -> the declarations' kind
+_KIND_OF_CLASS = {"Real": "Real", "Float64": "Real", "Integer": "Integer", "Int32": "Integer"}
 
-_CAUSALITY = {
-    "parameter": Fmi2Causality.parameter,
-    "input": Fmi2Causality.input,
-    "output": Fmi2Causality.output,
-}
+
+def check(variables) -> None:
+    """Units and kinds of the declarations (a ValueError names the variable)."""
+    for var in variables:
+        if var.unit not in UNITS:
+            raise ValueError(f"variable {var.name}: unknown unit {var.unit!r}")
+        if var.kind == "String" and var.causality != "parameter":
+            raise ValueError(f"variable {var.name}: String variables can only be parameters")
+
+
+def layout(variables) -> list:
+    """The FMI 3 variables of the declarations, in order: (name, elements, description) each.
+
+    A scalar is (its name, (its Var,), its description); an array is (its
+    name, its element Vars in index order, the description of its elements),
+    placed where its first element is declared.  The elements of one array
+    must agree in causality, unit and kind (a ValueError names the array).
+    """
+    out, arrays = [], {}
+    for var in variables:
+        if not var.array:
+            out.append((var.name, (var,), var.description))
+            continue
+        name, text = var.array
+        if name not in arrays:
+            arrays[name] = [var]
+            out.append((name, arrays[name], text))
+            continue
+        first = arrays[name][0]
+        if (first.causality, first.unit, first.kind) != (var.causality, var.unit, var.kind):
+            raise ValueError(f"array {name}: element {var.name} differs from {first.name} in causality, unit or kind")
+        arrays[name].append(var)
+    return [(name, tuple(elements), text) for name, elements, text in out]
 
 
 def register(slave, variables) -> None:
@@ -100,16 +132,20 @@ def register(slave, variables) -> None:
     is offered to the loader shim (:func:`fmu_support.shared.offer`), which
     then moves its Real inputs and outputs without pythonfmu's wrapper.
     """
+    check(variables)
+    for var in variables:
+        if not hasattr(slave, var.name):
+            setattr(slave, var.name, _TYPES[var.kind](var.start))
+    if getattr(slave, "fmi_version", 2) == 3:  # pythonfmu3: the adapter of fmu_support.fmi3 registers (arrays)
+        slave.register_declared(variables)
+        return
+    from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Variability, Integer, Real, String
+
+    classes = {"Real": Real, "Integer": Integer, "String": String}
     lazy = getattr(slave, "lazy_outputs", False)
     for var in variables:
-        if var.unit not in UNITS:
-            raise ValueError(f"variable {var.name}: unknown unit {var.unit!r}")
-        if var.kind == "String" and var.causality != "parameter":
-            raise ValueError(f"variable {var.name}: String variables can only be parameters")
-        if not hasattr(slave, var.name):
-            setattr(slave, var.name, _KINDS[var.kind][1](var.start))
-        cls = _KINDS[var.kind][0]
-        causality = _CAUSALITY[var.causality]
+        cls = classes[var.kind]
+        causality = getattr(Fmi2Causality, var.causality)
         if var.causality == "parameter":
             variability = Fmi2Variability.fixed
             initial = Fmi2Initial.exact
@@ -195,37 +231,43 @@ class FastAccess:
     variable must be a plain attribute (not a property): checked here.
     """
 
-    def __init__(self, slave, variables):
+    def __init__(self, slave, variables, elements=None):
         self.slave = slave
         self.lazy = getattr(slave, "lazy_outputs", False)
         light = frozenset(getattr(slave, "light_outputs", ()))
         cls = type(slave)
+        #: FMI 3: the registered name of each array -> the attribute names of its elements
+        elements = elements or {}
         self.kind = {}
         self.name = {}
+        self.names = {}  # value reference -> the attributes it moves (one, or an array's elements)
         self.role = {}
         for vr, var in slave.vars.items():
             self.name[vr] = var.local_name
-            self.kind[vr] = "Integer" if isinstance(var, Integer) else "Real" if isinstance(var, Real) else "other"
+            self.names[vr] = tuple(elements.get(var.local_name, (var.local_name,)))
+            self.kind[vr] = _KIND_OF_CLASS.get(type(var).__name__, "other")
         declared = {v.name: v for v in variables}
-        for vr, name in self.name.items():
-            if isinstance(getattr(cls, name, None), property):
-                raise TypeError(f"variable {name}: a property cannot be moved through FastAccess's tables")
-            var = declared.get(name)
+        for vr, names in self.names.items():
+            for name in names:
+                if isinstance(getattr(cls, name, None), property):
+                    raise TypeError(f"variable {name}: a property cannot be moved through FastAccess's tables")
+            var = declared.get(names[0])
             if var is None:
                 self.role[vr] = "other"  # registered outside the declarations: plain attribute
             elif var.causality == "output":
-                self.role[vr] = "light" if name in light else "output"
+                self.role[vr] = "light" if names[0] in light else "output"
             else:
                 self.role[vr] = var.causality
         self.plans = {"Real": ({}, {}), "Integer": ({}, {})}
 
     def install(self) -> None:
-        """Bind the fast calls on the instance (the C wrapper looks them up there)."""
+        """Bind the fast calls on the instance (the C wrapper looks them up there): FMI 2's or FMI 3's names."""
         s = self.slave
-        s.get_real = self.getter("Real")
-        s.set_real = self.setter("Real")
-        s.get_integer = self.getter("Integer")
-        s.set_integer = self.setter("Integer")
+        fmi3 = getattr(s, "fmi_version", 2) == 3
+        s.__dict__["get_float64" if fmi3 else "get_real"] = self.getter("Real")
+        s.__dict__["set_float64" if fmi3 else "set_real"] = self.setter("Real")
+        s.__dict__["get_int32" if fmi3 else "get_integer"] = self.getter("Integer")
+        s.__dict__["set_int32" if fmi3 else "set_integer"] = self.setter("Integer")
 
     # --- plans ----------------------------------------------------------------
     def _check(self, vrs, kind):
@@ -235,7 +277,7 @@ class FastAccess:
 
     def _get_plan(self, vrs, kind):
         self._check(vrs, kind)
-        names = [self.name[vr] for vr in vrs]
+        names = [name for vr in vrs for name in self.names[vr]]
         roles = {self.role[vr] for vr in vrs}
         refresh = None
         if self.lazy and "output" in roles:
@@ -250,7 +292,7 @@ class FastAccess:
 
     def _set_plan(self, vrs, kind):
         self._check(vrs, kind)
-        names = tuple(self.name[vr] for vr in vrs)
+        names = tuple(name for vr in vrs for name in self.names[vr])
         roles = {self.role[vr] for vr in vrs}
         dirty = self.lazy and bool(roles & {"input", "parameter"})
         stale = self.lazy and "parameter" in roles

@@ -121,43 +121,72 @@ def default_links(n: int) -> list:
 
 
 def variables(n: int):
-    """The variable declarations of the FMU for a fleet of n vehicles."""
+    """The variable declarations of the FMU for a fleet of n vehicles.
+
+    Every per-vehicle and per-link quantity is declared element by element
+    (``rho_1`` ... ``rho_N``: the FMI 2 FMU's scalars) and names the FMI 3
+    array it is an element of (``rho``, ``link_i``, ...), so that the FMI 3
+    FMU declares O(1) variables whatever N.
+    """
     out = []
+    texts = {
+        "rho": "normalisation length of vehicle {i}: s_hat_{i} = xi_{i} / rho_{i}",
+        "u_min": "lower bound of vehicle {i}'s normalised speed (m/s when rho = 1 m)",
+        "u_max": "upper bound of vehicle {i}'s normalised speed (m/s when rho = 1 m)",
+        "phase": "phase of vehicle {i}'s periodic broadcasts (< 0: staggered, (i - 1) period / N)",
+        "link_i": "edge list entry {k}: first vehicle (1..N; 0: entry unused)",
+        "link_j": "edge list entry {k}: second vehicle (1..N)",
+        "link_w": "edge list entry {k}: weight a_ij > 0",
+        "link_t_on": "edge list entry {k}: usable from this time on",
+        "link_t_off": f"edge list entry {{k}}: usable until this time ({NEVER:g}: always)",
+        "u_d": "desired speed of vehicle {i} along its own path, eq. (21)",
+        "u_d_dot": "time derivative of u_d_{i}",
+        "s_hat": "normalised coordinate xi_{i} / rho_{i}",
+        "age": "age of vehicle {i}'s oldest neighbour information (0 on an ideal network)",
+        **dict(OUTPUT_COUNTERS),
+        **{kind[0]: kind[2] for kind in INPUT_KINDS},
+    }
+
+    def element(name, causality, unit, start=0.0, array=None, i=None, k=None, **extra):
+        """Element i (or k) of the FMI 3 array ``array`` (its FMI 2 name ``name``), its description from ``texts``."""
+        text = texts[array]
+        return Var(name, causality, unit, text.format(i=i, k=k), start, array=(array, text.format(i="i", k="k")), **extra)
+
     for i in range(1, n + 1):
         out += [
-            Var(f"rho_{i}", "parameter", "m", f"normalisation length of vehicle {i}: s_hat_{i} = xi_{i} / rho_{i}", 1.0, min=0.0),
-            Var(f"u_min_{i}", "parameter", "1/s", f"lower bound of vehicle {i}'s normalised speed (m/s when rho = 1 m)", 0.5, min=0.0),
-            Var(f"u_max_{i}", "parameter", "1/s", f"upper bound of vehicle {i}'s normalised speed (m/s when rho = 1 m)", 1.5, min=0.0),
-            Var(f"phase_{i}", "parameter", "s", f"phase of vehicle {i}'s periodic broadcasts (< 0: staggered, (i - 1) period / N)", -1.0),
+            element(f"rho_{i}", "parameter", "m", 1.0, "rho", i, min=0.0),
+            element(f"u_min_{i}", "parameter", "1/s", 0.5, "u_min", i, min=0.0),
+            element(f"u_max_{i}", "parameter", "1/s", 1.5, "u_max", i, min=0.0),
+            element(f"phase_{i}", "parameter", "s", -1.0, "phase", i),
         ]
     ring = default_links(n)
     for k in range(1, link_capacity(n) + 1):
         i, j = ring[k - 1] if k <= len(ring) else (0, 0)
         out += [
-            Var(f"link_{k}_i", "parameter", "1", f"edge list entry {k}: first vehicle (1..N; 0: entry unused)", i, kind="Integer", min=0, max=n),
-            Var(f"link_{k}_j", "parameter", "1", f"edge list entry {k}: second vehicle (1..N)", j, kind="Integer", min=0, max=n),
-            Var(f"link_{k}_w", "parameter", "1", f"edge list entry {k}: weight a_ij > 0", 1.0, min=0.0),
-            Var(f"link_{k}_t_on", "parameter", "s", f"edge list entry {k}: usable from this time on", 0.0),
-            Var(f"link_{k}_t_off", "parameter", "s", f"edge list entry {k}: usable until this time ({NEVER:g}: always)", NEVER),
+            element(f"link_{k}_i", "parameter", "1", i, "link_i", k=k, kind="Integer", min=0, max=n),
+            element(f"link_{k}_j", "parameter", "1", j, "link_j", k=k, kind="Integer", min=0, max=n),
+            element(f"link_{k}_w", "parameter", "1", 1.0, "link_w", k=k, min=0.0),
+            element(f"link_{k}_t_on", "parameter", "s", 0.0, "link_t_on", k=k),
+            element(f"link_{k}_t_off", "parameter", "s", NEVER, "link_t_off", k=k),
         ]
     for name, kind, unit, start, text in NETWORK_PARAMETERS:
         out.append(Var(name, "parameter", unit, text, start, kind=kind))
     out.append(Var("event_log", "parameter", "1", "file to which packet events are appended as CSV (empty: none)", "", kind="String"))
     for kind in INPUT_KINDS:
-        name, unit, text = kind[:3]
+        name, unit = kind[:2]
         start = kind[3] if len(kind) > 3 else 0.0
         for i in range(1, n + 1):
-            out.append(Var(f"{name}_{i}", "input", unit, text.format(i=i), start))
+            out.append(element(f"{name}_{i}", "input", unit, start, name, i))
     for i in range(1, n + 1):
         out += [
             # depends_on=None: on an ideal network u_d_i depends on every neighbour's inputs, and the
             # graph is a parameter, so no narrower set can be declared (FMI 2: no attribute = all inputs)
-            Var(f"u_d_{i}", "output", "m/s", f"desired speed of vehicle {i} along its own path, eq. (21)", min=0.0, depends_on=None),
-            Var(f"u_d_dot_{i}", "output", "m/s2", f"time derivative of u_d_{i}", depends_on=None),
-            Var(f"s_hat_{i}", "output", "1", f"normalised coordinate xi_{i} / rho_{i}", depends_on=(f"xi_{i}",)),
+            element(f"u_d_{i}", "output", "m/s", 0.0, "u_d", i, min=0.0, depends_on=None),
+            element(f"u_d_dot_{i}", "output", "m/s2", 0.0, "u_d_dot", i, depends_on=None),
+            element(f"s_hat_{i}", "output", "1", 0.0, "s_hat", i, depends_on=(f"xi_{i}",)),
         ]
-        out += [Var(f"{name}_{i}", "output", "1", text.format(i=i)) for name, text in OUTPUT_COUNTERS]
-        out.append(Var(f"age_{i}", "output", "s", f"age of vehicle {i}'s oldest neighbour information (0 on an ideal network)"))
+        out += [element(f"{name}_{i}", "output", "1", 0.0, name, i) for name, _ in OUTPUT_COUNTERS]
+        out.append(element(f"age_{i}", "output", "s", 0.0, "age", i))
     return tuple(out)
 
 
@@ -248,7 +277,7 @@ class AuvsyncSync(AuvsyncMetadata, Fmi2Slave):
             self._network.set_state(state)
         self._log_path = str(self.event_log)
 
-    def setup_experiment(self, start_time, stop_time, tolerance):
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None):  # (FMI 3: the start time only)
         self._t0 = self._t = float(start_time)
 
     def enter_initialization_mode(self):

@@ -109,7 +109,7 @@ class AuvsyncVehicle(AuvsyncMetadata, Fmi2Slave):
         self._F_a = 0.0
         self._G_a = 0.0
 
-    def setup_experiment(self, start_time, stop_time, tolerance):
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None):  # (FMI 3: the start time only)
         self._t = float(start_time)
 
     def enter_initialization_mode(self):

@@ -1,0 +1,137 @@
+"""The FMI 3.0 face of a slave: the same slave source and declarations, registered with pythonfmu3.
+
+A slave source is written once, against pythonfmu's ``Fmi2Slave``.  The
+FMI 3 build (``auvsync build --fmi 3``) stages the same source with its base
+class replaced by :class:`Fmi3Slave` below (and ``Fmi2Status`` by this
+module's alias of ``Fmi3Status``); nothing else of the model changes.  This
+adapter
+
+* keeps the model-description fields the slave's class states
+  (pythonfmu3's constructor overwrites author, licence, version, copyright
+  and description with None on every instance);
+* registers the declarations (:class:`fmu_support.declare.Var`) as FMI 3
+  variables (:func:`fmu_support.declare.layout`): the elements of a declared
+  array become one ``Float64``/``Int32`` array variable, whose elements stay
+  the slave's own scalar attributes (``xi_1`` ... ``xi_N``), so the model
+  code is the FMI 2 code, value for value;
+* moves values through :class:`fmu_support.declare.FastAccess` (its FMI 3
+  names ``get_float64`` ...), arrays flattened in index order;
+* needs no numpy (pythonfmu3 imports it for any array variable, and uses
+  it to reshape arrays): the array variables here are lists of attributes.
+
+Imports pythonfmu3 (bundled into every FMI 3 FMU by pythonfmu3's build).
+"""
+
+from __future__ import annotations
+
+from operator import attrgetter
+
+from pythonfmu3 import Fmi3Slave as _Fmi3Slave
+from pythonfmu3.enums import Fmi3Causality, Fmi3Initial, Fmi3Status, Fmi3Variability
+from pythonfmu3.variables import Dimension, Float64, Int32, String
+
+from fmu_support.declare import FastAccess, layout
+
+#: what a slave source names ``Fmi2Status`` (``.warning``, ``.error`` ...) in its FMI 3 build
+Fmi2Status = Fmi3Status
+
+_CLASSES = {"Real": Float64, "Integer": Int32, "String": String}
+#: the model-description fields a slave class states (fmu_support.metadata, the slave's description)
+_FIELDS = ("author", "license", "version", "copyright", "description")
+
+
+def _array_class(cls):
+    """``cls`` (Float64 or Int32) with a fixed dimension and no numpy: pythonfmu3 checks for numpy in Arrayable."""
+
+    class Array(cls):
+        def __init__(self, name, n, **kwargs):
+            super().__init__(name, **kwargs)  # no dimensions given: pythonfmu3 does not import numpy
+            self._dimensions = [Dimension(start=str(n))]
+
+    Array.__name__ = cls.__name__  # FastAccess and readers tell the type by the class name
+    return Array
+
+
+_ARRAYS = {"Real": _array_class(Float64), "Integer": _array_class(Int32)}
+
+
+class Fmi3Slave(_Fmi3Slave):
+    """pythonfmu3's co-simulation slave, with the FMI 2 slave sources' interface (see the module)."""
+
+    fmi_version = 3
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        for name in _FIELDS:
+            value = getattr(type(self), name, None)
+            if value is not None:
+                setattr(self, name, value)
+
+    def register_declared(self, variables) -> None:
+        """Register the declarations (called by :func:`fmu_support.declare.register`); arrays as arrays."""
+        lazy = getattr(self, "lazy_outputs", False)
+        elements = {}
+        for name, members, text in layout(variables):
+            first = members[0]
+            names = tuple(v.name for v in members)
+            if first.causality == "parameter":
+                variability, initial = Fmi3Variability.fixed, Fmi3Initial.exact
+            else:
+                variability = Fmi3Variability.discrete if first.kind == "Integer" else Fmi3Variability.continuous
+                initial = Fmi3Initial.calculated if first.causality == "output" else None
+            getter, setter = self._accessors(names, first, lazy, array=bool(first.array))
+            kwargs = dict(causality=getattr(Fmi3Causality, first.causality), description=text,
+                          variability=variability, initial=initial, getter=getter, setter=setter)
+            if first.kind == "String":
+                var = String(name, start=str(first.start), **kwargs)
+            elif first.array:
+                var = _ARRAYS[first.kind](name, len(members), **kwargs)
+                elements[name] = names
+            else:
+                var = _CLASSES[first.kind](name, **kwargs)
+            self.register_variable(var)
+        self._register_time(elements)
+        FastAccess(self, variables, elements).install()
+
+    def _register_time(self, elements) -> None:
+        """FMI 3 needs one independent variable: ``time``, the end of the last step (the start time before the first)."""
+        self._fmi3_time = 0.0
+        self.register_variable(Float64("time", causality=Fmi3Causality.independent, variability=Fmi3Variability.continuous,
+                                       description="simulation time", getter=lambda: self._fmi3_time))
+        elements["time"] = ("_fmi3_time",)
+        setup, step = self.setup_experiment, self.do_step
+
+        def setup_experiment(start_time, *args):
+            self._fmi3_time = float(start_time)
+            return setup(start_time, *args)
+
+        def do_step(current_time, step_size):
+            result = step(current_time, step_size)
+            self._fmi3_time = current_time + step_size
+            return result
+
+        self.setup_experiment, self.do_step = setup_experiment, do_step
+
+    def _accessors(self, names, first, lazy, array):
+        """The getter and setter pythonfmu3 keeps per variable (its FMU state and start values use them)."""
+        convert = int if first.kind == "Integer" else float if first.kind == "Real" else str
+        fetch = attrgetter(*names)
+        store = self.__dict__
+        role = first.causality
+
+        def get():
+            if lazy and role == "output" and self._dirty:
+                self._refresh()
+            return list(fetch(self)) if len(names) > 1 else [fetch(self)] if array else fetch(self)
+
+        def set_(value):
+            values = value if array else [value]
+            if len(values) != len(names):
+                raise ValueError(f"{first.array[0] if array else first.name}: {len(values)} values for {len(names)} elements")
+            store.update(zip(names, map(convert, values)))
+            if lazy and role in ("input", "parameter"):
+                self._dirty = True
+                if role == "parameter":
+                    self._stale = True
+
+        return get, set_
