@@ -1,0 +1,173 @@
+"""FMI 3.0 FMUs (pythonfmu3) from the same sources as the FMI 2 ones, and the master running them (issue 18)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import uuid
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy import read_model_description, simulate_fmu
+from fmpy.validation import validate_fmu
+
+from orchestrator.cosim.fmi3 import ArrayView
+from orchestrator.cosim.master import CoSimulation
+from orchestrator.fmus import build, fmi3
+from orchestrator.fmus.system import fmu_paths, system
+from orchestrator.run import run_cosim
+from orchestrator.scenario import load_scenario
+
+AUVSYNC = [sys.executable, "-m", "orchestrator"]
+
+
+@pytest.fixture(scope="session")
+def fmi3_dir(fmu_dir):
+    """The FMI 2 FMUs of the session's fmu_dir, and the FMI 3 ones (N = 4 and 256) in its fmi3/ subfolder."""
+    build.build_all(fmu_dir, fleet_sizes=(4, 256), fmi=3)
+    return fmu_dir
+
+
+def fmi3_files(folder):
+    return sorted((Path(folder) / build.FMI3_SUBDIR).glob("*.fmu"))
+
+
+def test_fmi3_fmus_are_written_apart_and_validate(fmi3_dir):
+    files = fmi3_files(fmi3_dir)
+    assert [f.name for f in files] == ["AuvsyncController.fmu", "AuvsyncSync256.fmu", "AuvsyncSync4.fmu", "AuvsyncVehicle.fmu"]
+    for f in files:
+        assert validate_fmu(str(f)) == [], f.name
+        md = read_model_description(str(f))
+        assert md.fmiVersion == "3.0" and md.coSimulation.modelIdentifier == f.stem
+    for spec in [*build.specs(3).values(), build.sync_spec(4, 3)]:
+        assert build.is_current(spec, fmi3_dir / spec.file_name)
+        assert not build.is_current(spec, fmi3_dir / f"{spec.model_identifier}.fmu")  # the FMI 2 file beside is another build
+    assert (fmi3_dir / "AuvsyncVehicle.fmu").is_file()  # untouched by the FMI 3 build
+
+
+def test_sync_arrays_keep_the_variable_count_independent_of_n(fmi3_dir):
+    mds = {n: read_model_description(str(fmi3_dir / "fmi3" / f"AuvsyncSync{n}.fmu")) for n in (4, 256)}
+    assert len(mds[256].modelVariables) == len(mds[4].modelVariables) < 100
+    by_name = {v.name: v for v in mds[256].modelVariables}
+    for name in ("xi", "xi_dot", "ratio", "ratio_dot", "x", "y", "u_d", "u_d_dot", "tx", "rx", "lost", "age"):
+        assert [int(d.start) for d in by_name[name].dimensions] == [256], name
+    assert [int(d.start) for d in by_name["link_i"].dimensions] == [4 * 256]
+    assert by_name["xi"].causality == "input" and by_name["u_d"].causality == "output"
+    # the FMI 2 sync FMU of 4 vehicles already declares more than the FMI 3 one of 256
+    assert len(read_model_description(str(fmi3_dir / "AuvsyncSync4.fmu")).modelVariables) > len(mds[256].modelVariables)
+
+
+def _md_root(fmu):
+    from xml.etree import ElementTree as ET
+
+    with zipfile.ZipFile(fmu) as z:
+        return ET.fromstring(z.read("modelDescription.xml")), z.read("resources/slavemodule.txt").decode().strip()
+
+
+def test_model_description_corrections(fmi3_dir):
+    root, slave = _md_root(fmi3_dir / "fmi3" / "AuvsyncSync256.fmu")
+    cosim = root.find("CoSimulation").attrib
+    assert cosim["canHandleVariableCommunicationStepSize"] == "true" and cosim["needsExecutionTool"] == "false"
+    assert cosim["canGetAndSetFMUState"] == "true" and cosim["canSerializeFMUState"] == "true"
+    token = root.get("instantiationToken")
+    assert token == fmi3.instantiation_token(slave[: -len("_slave")])
+    assert uuid.UUID(token.strip("{}")).version == 5  # not pythonfmu3's uuid1 (time and MAC address of the build)
+    variables = {v.get("name"): v for v in root.find("ModelVariables")}
+    # pythonfmu3 cuts a start list longer than 1000 characters to its first character ("1")
+    t_off = variables["link_t_off"].get("start").split()
+    assert len(t_off) == 1024 and set(t_off) == {"1e+30"}
+    assert variables["link_i"].get("start").split()[:3] == ["1", "2", "3"] and variables["link_i"].get("max") == "256"
+    units = {u.get("name") for u in root.find("UnitDefinitions")}
+    for v in root.find("ModelVariables"):
+        if v.tag == "Float64":
+            assert v.get("unit") in units, v.get("name")
+    assert variables["u_d"].get("unit") == "m/s" and variables["u_d"].get("min") == "0"
+    assert variables["time"].get("causality") == "independent"
+    assert root.find("DefaultExperiment").get("stepSize") == "0.01"
+    outputs = {o.get("valueReference"): o.get("dependencies") for o in root.find("ModelStructure").findall("Output")}
+    vr = {name: v.get("valueReference") for name, v in variables.items()}
+    assert outputs[vr["s_hat"]] == vr["xi"] and outputs[vr["u_d"]] is None and outputs[vr["age"]] == ""
+    root, _ = _md_root(fmi3_dir / "fmi3" / "AuvsyncVehicle.fmu")
+    variables = {v.get("name"): v.get("valueReference") for v in root.find("ModelVariables")}
+    deps = {o.get("valueReference"): o.get("dependencies") for o in root.find("ModelStructure").findall("Output")}
+    assert deps[variables["u"]] == " ".join(sorted((variables["current_x"], variables["current_y"]), key=int))
+    assert deps[variables["x"]] == "" and root.get("author") == "auvsync developers"
+
+
+def test_fix_of_the_variable_step_flag_does_not_follow_the_state_flag():
+    xml = (b'<fmiModelDescription fmiVersion="3.0" instantiationToken="{x}"><CoSimulation modelIdentifier="M" '
+           b'canSerializeFMUState="false" canHandleVariableCommunicationStepSize="false"/>'
+           b'<ModelVariables/><ModelStructure/></fmiModelDescription>')
+    from xml.etree import ElementTree as ET
+
+    root = ET.fromstring(fmi3.finish_model_description(xml, [], {}, "{t}", 10.0, 0.1))
+    assert root.find("CoSimulation").get("canHandleVariableCommunicationStepSize") == "true"
+    assert root.get("instantiationToken") == "{t}"
+
+
+def test_simulate_fmu_runs_each_and_the_vehicle_matches_fmi2(fmi3_dir):
+    for f in fmi3_files(fmi3_dir):
+        result = simulate_fmu(str(f), stop_time=1.0, output_interval=0.5)
+        assert result["time"][-1] == pytest.approx(1.0)
+    start = {"F": 50.0, "Gamma": 2.0}
+    three = simulate_fmu(str(fmi3_dir / "fmi3" / "AuvsyncVehicle.fmu"), stop_time=2.0, output_interval=0.1, start_values=start)
+    two = simulate_fmu(str(fmi3_dir / "AuvsyncVehicle.fmu"), stop_time=2.0, output_interval=0.1, start_values=start)
+    for name in ("x", "y", "psi", "u", "v", "r"):
+        assert np.array_equal(three[name], two[name]), name
+    assert three["psi"][-1] > 0.01 and three["u"][-1] > 1.0  # it moved: the comparison is not of start values
+    sync = simulate_fmu(str(fmi3_dir / "fmi3" / "AuvsyncSync256.fmu"), stop_time=0.5, output_interval=0.5)
+    assert sync["u_d"].shape[-1] == 256 and np.all(sync["u_d"][-1] == 1.0)  # zero inputs: the band's midpoint
+
+
+def _assert_same_runs(a, b, tol=1e-12):
+    assert a.names == b.names and np.array_equal(a.time, b.time)
+    worst = float(np.max(np.abs(a.values - b.values)))
+    assert worst <= tol, worst
+
+
+@pytest.mark.parametrize("name, stop", [("case1", 10.0), ("case1_acoustic", 10.0), ("survey_lawnmower", 5.0)])
+def test_fmi3_runs_equal_the_fmi2_runs(fmi3_dir, tmp_path, name, stop):
+    scenario = load_scenario(name)
+    logs = {fmi: tmp_path / f"events{fmi}.csv" for fmi in (2, 3)}
+    runs = {fmi: run_cosim(scenario, fmi3_dir, "gauss-seidel", stop, scenario.experiment.step_size, event_log=logs[fmi], fmi=fmi)
+            for fmi in (2, 3)}
+    _assert_same_runs(runs[2], runs[3])
+    assert runs[3].values.shape[0] == round(stop / scenario.experiment.step_size) + 1
+    if name == "case1_acoustic":  # the same packets, sent and received at the same times
+        assert logs[3].read_text() == logs[2].read_text() and len(logs[2].read_text().splitlines()) > 5  # 3 broadcasts and their deliveries in 10 s
+
+
+def test_mixed_fmi2_and_fmi3_system(fmi3_dir):
+    scenario = load_scenario("case1")
+    two = fmu_paths(fmi3_dir, 4, 2)
+    three = fmu_paths(fmi3_dir, 4, 3)
+    mixed = {"vehicle": two["vehicle"], "controller": three["controller"], "sync": three["sync"]}
+    results = {}
+    for key, fmus in (("fmi2", two), ("mixed", mixed)):
+        instances, connections, fixed, signals = system(scenario, fmus)
+        results[key] = CoSimulation(instances, connections, fixed, signals=signals).run(4.0, 0.01, "jacobi")
+    _assert_same_runs(results["fmi2"], results["mixed"])
+
+
+def test_array_elements_without_the_names_resource_use_structured_names(fmi3_dir, tmp_path):
+    source = fmi3_dir / "fmi3" / "AuvsyncSync4.fmu"
+    bare = tmp_path / "AuvsyncSync4.fmu"
+    with zipfile.ZipFile(source) as src, zipfile.ZipFile(bare, "w") as dst:
+        for item in src.infolist():
+            if item.filename != fmi3.ARRAYS_RESOURCE:
+                dst.writestr(item, src.read(item))
+    md = read_model_description(str(bare))
+    names = [v.name for v in ArrayView(md, bare).modelVariables]
+    assert "xi[1]" in names and "xi[4]" in names and "link_i[16]" in names and "xi_1" not in names
+    named = [v.name for v in ArrayView(md, source).modelVariables]
+    assert "xi_1" in named and "link_16_i" in named and named[-7:] == ["u_d_4", "u_d_dot_4", "s_hat_4", "tx_4", "rx_4", "lost_4", "age_4"]
+
+
+def test_cli_fmi_option(tmp_path):
+    done = subprocess.run([*AUVSYNC, "run", "case1", "--engine", "reference", "--fmi", "3", "--out", str(tmp_path)],
+                          capture_output=True, text=True)
+    assert done.returncode == 2 and "--fmi is for --engine cosim" in done.stderr
+    done = subprocess.run([*AUVSYNC, "build", "--fmi", "4"], capture_output=True, text=True)
+    assert done.returncode == 2 and "--fmi" in done.stderr
