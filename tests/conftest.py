@@ -16,6 +16,13 @@ def fmu_dir(tmp_path_factory):
     return out
 
 
+@pytest.fixture(scope="session")
+def fmi3_dir(fmu_dir):
+    """The FMI 2 FMUs of fmu_dir, and the FMI 3 ones (N = 4 and 256) in its fmi3/ subfolder (tests/test_fmi3*.py)."""
+    build.build_all(fmu_dir, fleet_sizes=(4, 256), fmi=3)
+    return fmu_dir
+
+
 # AUVSYNC_FAST_TESTS=1 (set by `make mutation`): only the fast unit tests that mutmut runs against every
 # mutant: the tests of these files that build no FMU.  (Listed here, not in [tool.mutmut]: a change of
 # mutmut's own test selection discards every result it has cached.)

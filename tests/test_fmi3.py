@@ -23,13 +23,6 @@ from orchestrator.scenario import load_scenario
 AUVSYNC = [sys.executable, "-m", "orchestrator"]
 
 
-@pytest.fixture(scope="session")
-def fmi3_dir(fmu_dir):
-    """The FMI 2 FMUs of the session's fmu_dir, and the FMI 3 ones (N = 4 and 256) in its fmi3/ subfolder."""
-    build.build_all(fmu_dir, fleet_sizes=(4, 256), fmi=3)
-    return fmu_dir
-
-
 def fmi3_files(folder):
     return sorted((Path(folder) / build.FMI3_SUBDIR).glob("*.fmu"))
 

@@ -265,7 +265,7 @@ def build_fmu(spec: FmuSpec, out_dir: Path, recorded: tuple | None = None) -> Pa
         if spec.fmi == 2:
             _write_fmi2(spec, built, target, variables, tmp, recorded)
         else:
-            _write_fmi3(spec, built, target, variables, tag)
+            _write_fmi3(spec, built, target, variables, tag, _compile_shim(tmp, fmi=3), recorded)
     return target
 
 
@@ -290,16 +290,24 @@ def _write_fmi2(spec: FmuSpec, built: Path, target: Path, variables, tmp: Path, 
             dst.writestr(item, data)
 
 
-def _write_fmi3(spec: FmuSpec, built: Path, target: Path, variables, tag: str) -> None:
-    """pythonfmu3's FMU rewritten into ``target``: its model description corrected (:mod:`.fmi3`), the arrays' names added."""
+def _write_fmi3(spec: FmuSpec, built: Path, target: Path, variables, tag: str, shim: Path, recorded: tuple) -> None:
+    """pythonfmu3's FMU rewritten into ``target``: its model description corrected (:mod:`.fmi3`), the arrays' names added,
+    the loader shim (built for FMI 3) in front of its Linux binary."""
     from fmu_support.declare import UNITS, layout
 
     shape = layout(variables)
+    linux_binary = fmi3.LINUX_BINARY.format(model_identifier=spec.model_identifier)
+    stem = linux_binary[: -len(".so")]
     with atomic_path(target) as partial, zipfile.ZipFile(built) as src, zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as dst:
         for item in src.infolist():
             data = src.read(item)
             if item.filename == "modelDescription.xml":
                 data = fmi3.finish_model_description(data, shape, UNITS, fmi3.instantiation_token(tag), spec.stop_time, spec.step_size)
+            if item.filename == linux_binary:
+                dst.writestr(_entry(f"{stem}_pythonfmu.so", 0o755), data)
+                dst.writestr(_entry(linux_binary, 0o755), shim.read_bytes())
+                dst.writestr(_entry(f"{stem}.shim.cfg", 0o644), _shim_config(recorded))
+                continue
             item.compress_type = zipfile.ZIP_DEFLATED
             dst.writestr(item, data)
         dst.writestr(_entry(fmi3.ARRAYS_RESOURCE, 0o644), fmi3.arrays_json(shape))
@@ -370,14 +378,15 @@ def _shim_config(recorded: tuple) -> str:
     return head + f"executable={exe}\nlibpython={library}\n"
 
 
-def _compile_shim(tmp: Path) -> Path:
+def _compile_shim(tmp: Path, fmi: int = 2) -> Path:
+    """The loader shim for an FMI 2 FMU, or (``fmi`` 3, ``-DAUVSYNC_SHIM_FMI3``) for an FMI 3 one."""
     cc = os.environ.get("CC", "cc")
     if shutil.which(cc) is None:
         raise BuildError(f"a C compiler ({cc}) is needed to build the FMUs' loader shim (apt-get install gcc)")
     soname, _ = _python_library()
-    out = tmp / "shim.so"
+    out = tmp / f"shim{fmi}.so"
     cmd = [cc, "-shared", "-fPIC", "-O2", "-fvisibility=hidden", f'-DAUVSYNC_SHIM_SONAME="{soname}"',
-           "-o", str(out), str(SHIM_SOURCE), "-ldl", "-lpthread"]
+           *(["-DAUVSYNC_SHIM_FMI3"] if fmi == 3 else []), "-o", str(out), str(SHIM_SOURCE), "-ldl", "-lpthread"]
     done = subprocess.run(cmd, capture_output=True, text=True)
     if done.returncode != 0:
         raise BuildError(f"compiling {SHIM_SOURCE.name} failed:\n{done.stderr.strip()}")

@@ -506,6 +506,10 @@ static int fast_step(Wrap *w, double t, double h)
     return r;
 }
 
+#ifdef AUVSYNC_SHIM_FMI3
+static void resolve_fmi3(const char *inner);
+#endif
+
 typedef int (*IntVoidFn)(void);
 typedef void (*SetProgNameFn)(const wchar_t *);
 typedef wchar_t *(*DecodeFn)(const char *, size_t *);
@@ -593,6 +597,9 @@ static void load_once(void)
         snprintf(g_err, sizeof g_err, "auvsync-shim: dlopen(%s): %s", inner, dlerror());
         return;
     }
+#ifdef AUVSYNC_SHIM_FMI3
+    resolve_fmi3(inner);
+#else
 #define RESOLVE(name, params, args) p_##name = (name##_t)dlsym(g_inner, #name);
     FMI2_STATUS_FUNCS(RESOLVE)
     FMI2_FAST_FUNCS(RESOLVE)
@@ -600,14 +607,13 @@ static void load_once(void)
     p_fmi2Instantiate = (fmi2Instantiate_t)dlsym(g_inner, "fmi2Instantiate");
     p_fmi2FreeInstance = (fmi2FreeInstance_t)dlsym(g_inner, "fmi2FreeInstance");
     if (!p_fmi2Instantiate) snprintf(g_err, sizeof g_err, "auvsync-shim: no fmi2Instantiate in %s", inner);
+#endif
 }
 
 static void ensure_loaded(void) { pthread_once(&g_once, load_once); }
 
 
-/* ---- exported fmi2 functions ------------------------------------------- */
-EXPORT const char *fmi2GetTypesPlatform(void) { return "default"; }
-EXPORT const char *fmi2GetVersion(void) { return "2.0"; }
+/* ---- the first instantiation in a process ---------------------------------- */
 
 /* Process-wide lock shared by all shim copies (each FMU has its own copy, loaded
  * RTLD_LOCAL, so a static mutex is not enough): flock() on the file that provides
@@ -633,33 +639,50 @@ static void global_unlock(int fd)
     if (fd >= 0) { flock(fd, LOCK_UN); close(fd); }
 }
 
+/* Around the inner instantiation: when it is the first in the process (pythonfmu will run
+ * Py_Initialize), the process-wide lock, and the host's signal dispositions kept.
+ * Py_Initialize installs a SIGINT handler and ignores SIGPIPE/SIGXFSZ; the host gets its own
+ * dispositions back (opt out: AUVSYNC_FMU_KEEP_SIGNALS=1). */
+typedef struct { int first, fd, restore; struct sigaction saved[3]; } Guard;
+static const int g_sigs[] = { SIGINT, SIGPIPE, SIGXFSZ };
+
+static void guard_begin(Guard *g)
+{
+    IntVoidFn is_init = (IntVoidFn)dlsym(RTLD_DEFAULT, "Py_IsInitialized");
+    g->first = 0;
+    if (!is_init || is_init()) return;
+    g->fd = global_lock();
+    if (is_init()) { /* another FMU initialised Python while we waited */
+        global_unlock(g->fd);
+        return;
+    }
+    g->first = 1;
+    g->restore = !getenv("AUVSYNC_FMU_KEEP_SIGNALS");
+    if (g->restore)
+        for (int i = 0; i < 3; i++) sigaction(g_sigs[i], NULL, &g->saved[i]);
+}
+
+static void guard_end(Guard *g)
+{
+    if (!g->first) return;
+    if (g->restore)
+        for (int i = 0; i < 3; i++) sigaction(g_sigs[i], &g->saved[i], NULL);
+    global_unlock(g->fd);
+}
+
+#ifndef AUVSYNC_SHIM_FMI3
+/* ---- exported fmi2 functions ------------------------------------------- */
+EXPORT const char *fmi2GetTypesPlatform(void) { return "default"; }
+EXPORT const char *fmi2GetVersion(void) { return "2.0"; }
+
 static Comp instantiate(FmiStr name, FmiType type, FmiStr guid, FmiStr res,
                         const Callbacks *cb, FmiBool visible, FmiBool logging)
 {
-    static const int sigs[] = { SIGINT, SIGPIPE, SIGXFSZ };
-    struct sigaction saved[3];
-    IntVoidFn is_init;
+    Guard g;
     Comp c;
-    int fd;
-
-    is_init = (IntVoidFn)dlsym(RTLD_DEFAULT, "Py_IsInitialized");
-    if (!is_init || is_init()) return p_fmi2Instantiate(name, type, guid, res, cb, visible, logging);
-
-    /* first instantiation in the process: pythonfmu will run Py_Initialize */
-    fd = global_lock();
-    if (is_init()) { /* another FMU initialised Python while we waited */
-        global_unlock(fd);
-        return p_fmi2Instantiate(name, type, guid, res, cb, visible, logging);
-    }
-    /* Py_Initialize installs a SIGINT handler and ignores SIGPIPE/SIGXFSZ;
-     * give the host its own dispositions back (opt out: AUVSYNC_FMU_KEEP_SIGNALS=1). */
-    int restore = !getenv("AUVSYNC_FMU_KEEP_SIGNALS");
-    if (restore)
-        for (int i = 0; i < 3; i++) sigaction(sigs[i], NULL, &saved[i]);
+    guard_begin(&g);
     c = p_fmi2Instantiate(name, type, guid, res, cb, visible, logging);
-    if (restore)
-        for (int i = 0; i < 3; i++) sigaction(sigs[i], &saved[i], NULL);
-    global_unlock(fd);
+    guard_end(&g);
     return c;
 }
 
@@ -754,3 +777,104 @@ EXPORT Status fmi2DoStep(Comp c, double t, double h, FmiBool noPrior)
         return p_##name ? p_##name args : ST_ERROR;                          \
     }
 FMI2_STATUS_FUNCS(DEFINE_FWD)
+
+#else /* AUVSYNC_SHIM_FMI3: the shim of a pythonfmu3 (FMI 3.0) FMU */
+
+/* The same loading as for FMI 2 (load_once, the first-instantiation guard), and no fast path:
+ * the instantiation functions are C wrappers that load the inner binary first; every other
+ * fmi3 function is a jump through a pointer to pythonfmu3's function of that name (the
+ * arguments stay in their registers and stack slots, whatever the signature), a function
+ * answering fmi3Error until the inner binary is loaded (and for one it lacks). */
+#if !defined(__x86_64__)
+#error "the FMI 3 shim forwards with x86-64 jumps"
+#endif
+#include <stdbool.h>
+
+#define FMI3_FORWARDED(X) \
+    X(fmi3SetDebugLogging) X(fmi3FreeInstance) X(fmi3EnterInitializationMode) X(fmi3ExitInitializationMode) \
+    X(fmi3EnterEventMode) X(fmi3Terminate) X(fmi3Reset) \
+    X(fmi3GetFloat32) X(fmi3GetFloat64) X(fmi3GetInt8) X(fmi3GetUInt8) X(fmi3GetInt16) X(fmi3GetUInt16) \
+    X(fmi3GetInt32) X(fmi3GetUInt32) X(fmi3GetInt64) X(fmi3GetUInt64) X(fmi3GetBoolean) X(fmi3GetString) \
+    X(fmi3GetBinary) X(fmi3GetClock) \
+    X(fmi3SetFloat32) X(fmi3SetFloat64) X(fmi3SetInt8) X(fmi3SetUInt8) X(fmi3SetInt16) X(fmi3SetUInt16) \
+    X(fmi3SetInt32) X(fmi3SetUInt32) X(fmi3SetInt64) X(fmi3SetUInt64) X(fmi3SetBoolean) X(fmi3SetString) \
+    X(fmi3SetBinary) X(fmi3SetClock) \
+    X(fmi3GetNumberOfVariableDependencies) X(fmi3GetVariableDependencies) \
+    X(fmi3GetFMUState) X(fmi3SetFMUState) X(fmi3FreeFMUState) X(fmi3SerializedFMUStateSize) \
+    X(fmi3SerializeFMUState) X(fmi3DeserializeFMUState) \
+    X(fmi3GetDirectionalDerivative) X(fmi3GetAdjointDerivative) \
+    X(fmi3EnterConfigurationMode) X(fmi3ExitConfigurationMode) \
+    X(fmi3GetIntervalDecimal) X(fmi3GetIntervalFraction) X(fmi3GetShiftDecimal) X(fmi3GetShiftFraction) \
+    X(fmi3SetIntervalDecimal) X(fmi3SetIntervalFraction) X(fmi3SetShiftDecimal) X(fmi3SetShiftFraction) \
+    X(fmi3EvaluateDiscreteStates) X(fmi3UpdateDiscreteStates) \
+    X(fmi3EnterContinuousTimeMode) X(fmi3CompletedIntegratorStep) X(fmi3SetTime) X(fmi3SetContinuousStates) \
+    X(fmi3GetContinuousStateDerivatives) X(fmi3GetEventIndicators) X(fmi3GetContinuousStates) \
+    X(fmi3GetNominalsOfContinuousStates) X(fmi3GetNumberOfEventIndicators) X(fmi3GetNumberOfContinuousStates) \
+    X(fmi3EnterStepMode) X(fmi3GetOutputDerivatives) X(fmi3DoStep) X(fmi3ActivateModelPartition)
+
+static int fmi3_error(void) { return 3; /* fmi3Error */ }
+
+#define DEFINE_JUMP(name)                                                                   \
+    __attribute__((visibility("hidden"), used)) void *p3_##name = (void *)fmi3_error;       \
+    __asm__(".text\n.globl " #name "\n.type " #name ", @function\n" #name ":\n"             \
+            "\tjmp *p3_" #name "(%rip)\n.size " #name ", .-" #name "\n");
+FMI3_FORWARDED(DEFINE_JUMP)
+
+typedef void *Inst3;
+typedef void (*Log3)(void *env, int status, const char *category, const char *message);
+typedef Inst3 (*InstCS_t)(const char *, const char *, const char *, bool, bool, bool, bool,
+                          const unsigned int *, size_t, void *, Log3, void *);
+typedef Inst3 (*InstME_t)(const char *, const char *, const char *, bool, bool, void *, Log3);
+static InstCS_t p3_cs;
+static InstME_t p3_me;
+
+static void resolve_fmi3(const char *inner)
+{
+    void *f;
+#define RESOLVE3(name) if ((f = dlsym(g_inner, #name))) p3_##name = f;
+    FMI3_FORWARDED(RESOLVE3)
+    p3_cs = (InstCS_t)dlsym(g_inner, "fmi3InstantiateCoSimulation");
+    p3_me = (InstME_t)dlsym(g_inner, "fmi3InstantiateModelExchange");
+    if (!p3_cs) snprintf(g_err, sizeof g_err, "auvsync-shim: no fmi3InstantiateCoSimulation in %s", inner);
+}
+
+EXPORT const char *fmi3GetVersion(void) { return "3.0"; }
+
+static int loaded3(void *env, Log3 log)
+{
+    ensure_loaded();
+    if (p3_cs) return 1;
+    fprintf(stderr, "%s\n", g_err);
+    if (log) log(env, 4 /* fmi3Fatal */, "logStatusFatal", g_err);
+    return 0;
+}
+
+EXPORT Inst3 fmi3InstantiateCoSimulation(const char *name, const char *token, const char *res, bool visible,
+                                         bool logging, bool event_mode, bool early_return,
+                                         const unsigned int required[], size_t n_required, void *env,
+                                         Log3 log, void *intermediate)
+{
+    Guard g;
+    Inst3 c;
+    if (!loaded3(env, log)) return NULL;
+    guard_begin(&g);
+    c = p3_cs(name, token, res, visible, logging, event_mode, early_return, required, n_required, env, log, intermediate);
+    guard_end(&g);
+    return c;
+}
+
+EXPORT Inst3 fmi3InstantiateModelExchange(const char *name, const char *token, const char *res, bool visible,
+                                          bool logging, void *env, Log3 log)
+{
+    Guard g;
+    Inst3 c;
+    if (!loaded3(env, log) || !p3_me) return NULL;
+    guard_begin(&g);
+    c = p3_me(name, token, res, visible, logging, env, log);
+    guard_end(&g);
+    return c;
+}
+
+EXPORT Inst3 fmi3InstantiateScheduledExecution(void) { return NULL; /* pythonfmu3 has none */ }
+
+#endif /* AUVSYNC_SHIM_FMI3 */
