@@ -17,12 +17,17 @@ HERE = Path(__file__).parent
 pytestmark = pytest.mark.skipif(shutil.which("cc") is None and shutil.which("gcc") is None, reason="needs a C compiler")
 
 
+def compile_host(tmp_path_factory, name: str):
+    """tests/c_host/<name>.c compiled into a temporary folder."""
+    out = tmp_path_factory.mktemp(name) / name
+    cc = shutil.which("cc") or shutil.which("gcc")
+    subprocess.run([cc, "-O1", "-o", str(out), str(HERE / "c_host" / f"{name}.c"), "-ldl"], check=True)
+    return out
+
+
 @pytest.fixture(scope="module")
 def host(tmp_path_factory):
-    out = tmp_path_factory.mktemp("host") / "fmi2_host"
-    cc = shutil.which("cc") or shutil.which("gcc")
-    subprocess.run([cc, "-O1", "-o", str(out), str(HERE / "c_host" / "fmi2_host.c"), "-ldl"], check=True)
-    return out
+    return compile_host(tmp_path_factory, "fmi2_host")
 
 
 @pytest.fixture(scope="module")

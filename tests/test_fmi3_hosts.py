@@ -11,7 +11,7 @@ from fmpy import read_model_description
 from fmpy.fmi3 import FMU3Slave
 
 from orchestrator.cosim.execution import extract
-from tests.test_c_host import HERE, bare_python, host_env  # noqa: F401
+from tests.test_c_host import bare_python, compile_host, host_env  # noqa: F401
 
 pytestmark = pytest.mark.skipif(shutil.which("cc") is None and shutil.which("gcc") is None, reason="needs a C compiler")
 
@@ -22,10 +22,7 @@ OUTPUTS = ("x", "y", "psi")
 
 @pytest.fixture(scope="module")
 def host3(tmp_path_factory):
-    out = tmp_path_factory.mktemp("host3") / "fmi3_host"
-    cc = shutil.which("cc") or shutil.which("gcc")
-    subprocess.run([cc, "-O1", "-o", str(out), str(HERE / "c_host" / "fmi3_host.c"), "-ldl"], check=True)
-    return out
+    return compile_host(tmp_path_factory, "fmi3_host")
 
 
 def _fmpy_rows(fmu):
