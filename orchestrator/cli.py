@@ -196,6 +196,9 @@ def _scenario_parsers(sub) -> None:
         _scenario_argument(e)
         e.add_argument("out", type=Path, metavar="OUT", help=out_help)
         _fmus_option(e, DEFAULT_FMU_DIR)
+        e.add_argument("--fmi", type=int, choices=(2, 3), default=2,
+                       help="FMI version of the FMUs it carries: 2, or 3 (those in the fmi3/ subfolder of --fmus; "
+                            "not for a fleet, whose FMI 3 sync FMU has array inputs) (default: %(default)s)")
 
 
 def _parser() -> argparse.ArgumentParser:

@@ -166,13 +166,14 @@ def schema(args) -> int:
 def export(args) -> int:
     """``auvsync export-ssp`` and ``export-osp``: the scenario's wired system for other tools (FMUs built when missing)."""
     from .fmus.build import BuildError
-    from .fmus.export import ExportError, export_osp, export_ssp
+    from .fmus.export import ExportError, check_exportable, export_osp, export_ssp
     from .scenario import ScenarioError, load_scenario
 
     try:
         scenario = load_scenario(args.scenario)
-        _build_missing_fmus(args.fmus, scenario)
-        path = (export_ssp if args.command == "export-ssp" else export_osp)(scenario, args.out, args.fmus)
+        check_exportable(scenario, args.fmi)
+        _build_missing_fmus(args.fmus, scenario, args.fmi)
+        path = (export_ssp if args.command == "export-ssp" else export_osp)(scenario, args.out, args.fmus, args.fmi)
     except (ScenarioError, ExportError) as err:
         return error(str(err))
     except BuildError as err:

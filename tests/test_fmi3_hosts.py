@@ -94,3 +94,27 @@ def test_ecos_runs_the_fmi3_vehicle(fmi3_dir):
         final = [sim.get_real(f"v::{n}") for n in OUTPUTS]
         sim.terminate()
     assert final == ours[-1]
+
+
+def test_ssp_of_fmi3_fmus_runs_in_ecos_as_the_fmi2_one(fmi3_dir, tmp_path):
+    from ecospy import EcosSimulation
+
+    from orchestrator.fmus.export import PARAMETER_SET, ExportError, export_ssp, validate_ssd
+    from orchestrator.scenario import load_scenario
+
+    scenario = load_scenario("line")
+    finals = {}
+    for fmi in (2, 3):
+        ssp = export_ssp(scenario, tmp_path / f"line{fmi}.ssp", fmi3_dir, fmi=fmi)
+        with zipfile.ZipFile(ssp) as z:
+            assert validate_ssd(z.read("SystemStructure.ssd")) == []
+            md = z.read("resources/AuvsyncVehicle.fmu")
+        assert (b'fmiVersion="3.0"' in zipfile.ZipFile(__import__("io").BytesIO(md)).read("modelDescription.xml")) == (fmi == 3)
+        with EcosSimulation(step_size=scenario.experiment.step_size, ssp_path=str(ssp)) as sim:
+            sim.init(parameter_set=PARAMETER_SET)
+            sim.step_until(3.0)
+            finals[fmi] = [sim.get_real(f"auv1_vehicle::{n}") for n in OUTPUTS] + [sim.get_real("auv1_ctrl::y_e")]
+            sim.terminate()
+    assert finals[3] == finals[2] and abs(finals[2][2]) > 0.1  # the same values, and the vehicle turned
+    with pytest.raises(ExportError, match="arrays"):
+        export_ssp(load_scenario("case1"), tmp_path / "case1.ssp", fmi3_dir, fmi=3)

@@ -53,6 +53,7 @@ def _fmt(value) -> str:
 
 
 def _typed_value(parent, ns: str, fmi_type: str, value) -> None:
+    fmi_type = _FMI3_TYPES.get(fmi_type, fmi_type)
     if fmi_type == "Integer":
         ET.SubElement(parent, f"{ns}Integer", value=str(int(value)))
     elif fmi_type == "String":
@@ -61,8 +62,20 @@ def _typed_value(parent, ns: str, fmi_type: str, value) -> None:
         ET.SubElement(parent, f"{ns}Real", value=_fmt(value))
 
 
-def _wired(scenario, fmu_dir):
-    fmus = fmu_paths(fmu_dir, len(scenario.vehicles) if scenario.fleet else None)
+#: FMI 3 type names as the SSP/OSP value elements name them
+_FMI3_TYPES = {"Float64": "Real", "Int32": "Integer"}
+
+
+def check_exportable(scenario, fmi: int) -> None:
+    """Raise :class:`ExportError` when the scenario's system cannot be exported with FMUs of FMI version ``fmi``."""
+    if fmi == 3 and scenario.fleet:
+        raise ExportError("--fmi 3: SSP 1.0 and OSP connect scalar variables, and the FMI 3 sync FMU's inputs are arrays "
+                          "(xi, ...): export a fleet with the FMI 2 FMUs")
+
+
+def _wired(scenario, fmu_dir, fmi=2):
+    check_exportable(scenario, fmi)
+    fmus = fmu_paths(fmu_dir, len(scenario.vehicles) if scenario.fleet else None, fmi)
     instances, connections, fixed, signals = system(scenario, fmus)
     # Exported instance names: no name may be a prefix of another, because
     # fmpy.ssp matches parameter names to components by prefix ("auv1" would
@@ -174,12 +187,12 @@ def validate_ssd(xml_bytes: bytes) -> list:
     return [f"line {e.line}: {e.message}" for e in schema.error_log]
 
 
-def export_ssp(scenario, out_path: Path, fmu_dir: Path) -> Path:
-    """Write an SSP 1.0 archive of the scenario's wired system; returns its path."""
+def export_ssp(scenario, out_path: Path, fmu_dir: Path, fmi: int = 2) -> Path:
+    """Write an SSP 1.0 archive of the scenario's wired system; returns its path (``fmi`` 3: the FMI 3 FMUs, no fleet)."""
     out_path = Path(out_path)
     if out_path.suffix != ".ssp":
         raise ExportError(f"{out_path}: an SSP archive must end in .ssp")
-    instances, connections, types, starts, signal_inputs = _wired(scenario, fmu_dir)
+    instances, connections, types, starts, signal_inputs = _wired(scenario, fmu_dir, fmi)
     sources = {inst.name: f"resources/{Path(inst.fmu).name}" for inst in instances}
     root = _ssd(scenario, instances, connections, types, starts, signal_inputs, sources)
     xml = b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8")
@@ -194,11 +207,11 @@ def export_ssp(scenario, out_path: Path, fmu_dir: Path) -> Path:
     return out_path
 
 
-def export_osp(scenario, out_dir: Path, fmu_dir: Path) -> Path:
-    """Write the FMUs and an OspSystemStructure.xml into ``out_dir``; returns the XML's path."""
+def export_osp(scenario, out_dir: Path, fmu_dir: Path, fmi: int = 2) -> Path:
+    """Write the FMUs and an OspSystemStructure.xml into ``out_dir``; returns the XML's path (``fmi``: as export_ssp's)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    instances, connections, types, starts, signal_inputs = _wired(scenario, fmu_dir)
+    instances, connections, types, starts, signal_inputs = _wired(scenario, fmu_dir, fmi)
     ET.register_namespace("", OSP_NS)
     o = f"{{{OSP_NS}}}"
     exp = scenario.experiment
