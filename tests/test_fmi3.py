@@ -164,3 +164,21 @@ def test_cli_fmi_option(tmp_path):
     assert done.returncode == 2 and "--fmi is for --engine cosim" in done.stderr
     done = subprocess.run([*AUVSYNC, "build", "--fmi", "4"], capture_output=True, text=True)
     assert done.returncode == 2 and "--fmi" in done.stderr
+
+
+@pytest.mark.parametrize("name, master", [("case1_acoustic", "gauss-seidel"), ("case2", "gauss-seidel"), ("case1", "jacobi")])
+def test_fmi3_systems_step_in_the_c_loop_as_in_the_python_loop(fmi3_dir, monkeypatch, name, master):
+    """The C loop makes the FMI 3 calls (arrays element by element, partial sets, signals) as the Python loop does."""
+    from orchestrator.cosim import native
+
+    assert native.load() is not None, native.why_not()
+    blocks = []
+    run = native.CLoop.run
+    monkeypatch.setattr(native.CLoop, "run", lambda self, *a: blocks.append(1) or run(self, *a))
+    scenario = load_scenario(name)
+    fast = run_cosim(scenario, fmi3_dir, master, 5.0, 0.01, fmi=3)
+    assert blocks  # it ran in C
+    monkeypatch.setattr(native, "_loaded", {"fn": None})
+    slow = run_cosim(scenario, fmi3_dir, master, 5.0, 0.01, fmi=3)
+    assert np.array_equal(fast.values, slow.values) and fast.names == slow.names
+    _assert_same_runs(fast, run_cosim(scenario, fmi3_dir, master, 5.0, 0.01, fmi=2))

@@ -17,12 +17,14 @@ with no change to the wiring:
 * :class:`Instance3` holds fmpy's ``FMU3Slave`` and makes the calls:
   a get of some elements gets their arrays (``fmi3GetFloat64`` with
   ``nValues``) and picks the elements; a set of some elements sets their
-  whole arrays, the other elements at the values last set (kept here,
-  read from the FMU when first needed); ``fmi3DoStep`` with its out
-  arguments.  Each distinct list of elements is planned once.
+  whole arrays, the other elements at the values last set (kept here per
+  variable, shared by every set of it, read from the FMU when first
+  needed); ``fmi3DoStep`` with its out arguments.  Each distinct list of
+  elements is planned once.
 
-These calls are Python functions, so systems with an FMI 3 FMU step in the
-master's Python loop (the C loop of :mod:`.native` calls FMI 2 entry points).
+The master's Python loop calls these; its C loop (:mod:`.native`) makes
+the same FMI 3 calls itself, from the plans and kept values here
+(:meth:`Instance3.native_plan`), so either loop gives the same calls.
 
 May import: fmpy and :mod:`.prototypes` only.
 """
@@ -146,7 +148,7 @@ def _interleaved(arrays) -> list:
 class _Plan:
     """One list of elements of one kind: the FMI 3 value references of their variables and where each element sits."""
 
-    __slots__ = ("vrs", "nvr", "raw", "n_values", "spans", "picks", "pick", "full")
+    __slots__ = ("vrs", "nvr", "raw", "n_values", "spans", "picks", "pick", "c_picks", "shadows", "c_spans")
 
     def __init__(self, elements, ctype):
         seen, spans, offset = {}, [], 0
@@ -163,7 +165,20 @@ class _Plan:
         self.raw = (ctype * offset)()
         self.picks = [seen[e.variable.valueReference] + e.index for e in elements]
         self.pick = itemgetter(*self.picks) if len(self.picks) > 1 else None
-        self.full = sorted(self.picks) == list(range(offset))
+        self.c_picks = (ctypes.c_size_t * len(self.picks))(*self.picks)  # for the C loop (orchestrator.cosim.native)
+        self.shadows, self.c_spans = [], None  # a set's: the values each variable was last set to (Instance3._shadow_of)
+
+    def keep(self, shadows) -> None:
+        """A set plan's shadows (one per span), and their table for the C loop: (address, offset, size) each."""
+        self.shadows = shadows
+        self.c_spans = (Span * len(shadows))(*[Span(ctypes.addressof(sh), off, size)
+                                               for sh, (_, off, size) in zip(shadows, self.spans)])
+
+
+class Span(ctypes.Structure):
+    """One variable of a set for the C loop: where its values are kept, where they go in the call's buffer."""
+
+    _fields_ = [("shadow", ctypes.c_void_p), ("offset", ctypes.c_size_t), ("size", ctypes.c_size_t)]
 
 
 class Instance3:
@@ -182,7 +197,7 @@ class Instance3:
         self._set = {kind: f[set_] for kind, (_, _, set_) in _CALLS.items()}
         self._step = f["fmi3DoStep"]
         self._plans = {}  # (kind, "get"/"set", id of the vrs buffer or tuple) -> (the key object, plan)
-        self._shadow = {}  # FMI 3 value reference -> the values last set (list)
+        self._shadow = {}  # (kind, FMI 3 value reference) -> the values it was last set to (a ctypes array)
         self._experiment = (None, 0.0, None)
         self._out = (fmi3Boolean(), fmi3Boolean(), fmi3Boolean(), fmi3Float64())
         self._out_refs = tuple(ctypes.byref(o) for o in self._out)
@@ -251,14 +266,19 @@ class Instance3:
             if e.type != kind:
                 raise TypeError(f"{e.name} is {e.type}, not {kind}")
         plan = _Plan(elements, _CALLS[kind][0])
-        if mode == "set" and not plan.full:
-            for vr, _, size in plan.spans:
-                if vr not in self._shadow:  # the other elements: as the FMU holds them now
-                    now = (_CALLS[kind][0] * size)()
-                    self._checked(_CALLS[kind][1], self._get[kind](self.component, (ctypes.c_uint32 * 1)(vr), 1, now, size))
-                    self._shadow[vr] = list(now)
+        if mode == "set":
+            plan.keep([self._shadow_of(kind, vr, size) for vr, _, size in plan.spans])
         self._plans[key] = (vrs, plan)
         return plan
+
+    def _shadow_of(self, kind, vr, size):
+        """The values variable ``vr`` was last set to, shared by every set of it: read from the FMU the first time."""
+        key = (kind, vr)
+        if key not in self._shadow:
+            now = (_CALLS[kind][0] * size)()
+            self._checked(_CALLS[kind][1], self._get[kind](self.component, (ctypes.c_uint32 * 1)(vr), 1, now, size))
+            self._shadow[key] = now
+        return self._shadow[key]
 
     def get_values(self, kind, vrs, buf) -> int:
         plan = self._plan(kind, "get", vrs)
@@ -272,18 +292,17 @@ class Instance3:
         return status
 
     def set_values(self, kind, vrs, buf) -> int:
+        """Set some elements: their whole variables, the other elements at the values last set (as the C loop does)."""
         plan = self._plan(kind, "set", vrs)
-        raw, shadow = plan.raw, self._shadow
-        if not plan.full:
-            for vr, offset, size in plan.spans:
-                raw[offset:offset + size] = shadow[vr]
+        raw = plan.raw
+        for shadow, (_, offset, size) in zip(plan.shadows, plan.spans):
+            raw[offset:offset + size] = shadow[:]
         for j, p in enumerate(plan.picks):
             raw[p] = buf[j]
         status = self._set[kind](self.component, plan.vrs, plan.nvr, raw, plan.n_values)
         if status <= 1:
-            for vr, offset, size in plan.spans:
-                if vr in shadow or not plan.full:
-                    shadow[vr] = raw[offset:offset + size]
+            for shadow, (_, offset, size) in zip(plan.shadows, plan.spans):
+                shadow[:] = raw[offset:offset + size]
         return status
 
     def get_real(self, component, vrs, n, buf) -> int:
@@ -293,6 +312,20 @@ class Instance3:
     def set_real(self, component, vrs, n, buf) -> int:
         """``fmi2SetReal(c, vrs, n, buf)`` of the view's value references."""
         return self.set_values("Real", vrs, buf)
+
+    def native_plan(self, vrs, sets: bool):
+        """What the C loop needs to make this Real get or set itself: (fmi3 function, vrs, nvr, values, nValues,
+        positions, spans, number of spans), addresses and counts (spans: a set's shadows, see :class:`Span`)."""
+        plan = self._plan("Real", "set" if sets else "get", vrs)
+        fn = self._set["Real"] if sets else self._get["Real"]
+        address = ctypes.addressof
+        spans = address(plan.c_spans) if sets else None
+        return (ctypes.cast(fn, ctypes.c_void_p).value, address(plan.vrs), plan.nvr, address(plan.raw), plan.n_values,
+                address(plan.c_picks), spans, len(plan.shadows))
+
+    def native_step(self):
+        """fmi3DoStep's address, for the C loop."""
+        return ctypes.cast(self._step, ctypes.c_void_p).value
 
     def do_step(self, component, t, h, no_set_prior) -> int:
         """``fmi2DoStep(c, t, h, noSetFMUStatePriorToCurrentPoint)``: fmi3DoStep, its out arguments kept."""

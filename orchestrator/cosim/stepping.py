@@ -74,17 +74,21 @@ def fixed_steps(steps: Steps) -> None:
 def _c_loop(steps: Steps):
     """The prepared calls handed to the C loop, or None (no steps, no compiler, ``AUVSYNC_C_LOOP=0``)."""
     watchdog = steps.watchdog
-    if any(x.fmi == 3 for x in steps.loaded):  # its calls are Python functions (orchestrator.cosim.fmi3): the Python loop
-        return None
     if not (steps.n_steps > 0 and (fn := native.load(release_gil=watchdog is not None)) is not None):
         return None
     loaded, recording = steps.loaded, steps.recording
-    c_loop = native.CLoop(fn, [(x.c_step, x.fmu.component) for x in loaded], steps.signals, steps.exchange, steps.recorders,
-                          steps.row, steps.times, recording.record_at.astype(np.uint8))
+    steppers = [(x.fmu.native_step(), x.fmu.component, True) if x.fmi == 3 else (x.c_step, x.fmu.component) for x in loaded]
+    c_loop = native.CLoop(fn, steppers, steps.signals, steps.exchange, steps.recorders, steps.row, steps.times,
+                          recording.record_at.astype(np.uint8), native_of=_native_of)
     if watchdog is not None:  # it samples the C loop's marks instead of the slot
         watchdog.slot = CallMark(c_loop.mark, loaded, EXCHANGING)
         steps.live["pending"] = lambda: recording.take_rows(c_loop)
     return c_loop
+
+
+def _native_of(x, vrs, sets):
+    """None for an FMI 2 instance's call; an FMI 3 one's form for the C loop (orchestrator.cosim.fmi3)."""
+    return x.fmu.native_plan(vrs, sets) if x.fmi == 3 else None
 
 
 def _c_blocks(steps: Steps, c_loop) -> None:

@@ -65,11 +65,20 @@ _loaded: dict = {}
 class Op(ctypes.Structure):
     _fields_ = [("fn", ctypes.c_void_p), ("comp", ctypes.c_void_p), ("vrs", ctypes.c_void_p), ("n", ctypes.c_size_t),
                 ("buf", ctypes.c_void_p), ("set", ctypes.c_int), ("pad", ctypes.c_int), ("stride", ctypes.c_long),
-                ("mask", ctypes.c_void_p)]
+                ("mask", ctypes.c_void_p),
+                # an FMI 3 instance's call: fmi3Get/SetFloat64 of whole arrays, the elements at picks (see stepper.c)
+                ("fmi3", ctypes.c_long), ("vrs3", ctypes.c_void_p), ("nvr3", ctypes.c_size_t), ("raw", ctypes.c_void_p),
+                ("n_values", ctypes.c_size_t), ("picks", ctypes.c_void_p), ("spans", ctypes.c_void_p), ("n_spans", ctypes.c_size_t)]
 
 
 class Step(ctypes.Structure):
-    _fields_ = [("fn", ctypes.c_void_p), ("comp", ctypes.c_void_p)]
+    _fields_ = [("fn", ctypes.c_void_p), ("comp", ctypes.c_void_p), ("fmi3", ctypes.c_long)]
+
+
+def _fmi3_fields(native) -> dict:
+    """The Op fields of an FMI 3 call: ``native`` = (fn, vrs3, nvr3, raw, n_values, picks, spans, n_spans)."""
+    fn, vrs3, nvr3, raw, n_values, picks, spans, n_spans = native
+    return dict(fn=fn, fmi3=1, vrs3=vrs3, nvr3=nvr3, raw=raw, n_values=n_values, picks=picks, spans=spans, n_spans=n_spans)
 
 
 def enabled_by_environment() -> bool:
@@ -256,16 +265,19 @@ class CLoop:
     the record calls write into.
     """
 
-    def __init__(self, fn, steppers, signals, exchange, record, row, times, record_at, block: int = 256):
+    def __init__(self, fn, steppers, signals, exchange, record, row, times, record_at, block: int = 256, native_of=None):
+        """``native_of(x, vrs, sets)``: None for an FMI 2 instance's call, else its FMI 3 form (see :func:`_fmi3_fields`);
+        ``steppers`` hold (doStep, component) or, for an FMI 3 instance, (fmi3DoStep, component, True)."""
         self.fn = fn
         self.block_rows = block
-        self.steps = (Step * max(len(steppers), 1))(*[Step(_address(f), c) for f, c in steppers])
+        self.native_of = native_of or (lambda x, vrs, sets: None)
+        self.steps = (Step * max(len(steppers), 1))(*[Step(_address(f), c, int(bool(rest and rest[0]))) for f, c, *rest in steppers])
         self.n_steps = len(steppers)
         self.signals = signals
         self.signal_values = [np.zeros((block, w.n)) for w in signals]
         self.signal_mask = [np.zeros(block, dtype=np.uint8) for w in signals]
         self.signal = (Op * max(len(signals), 1))(*[
-            Op(_address(w.x.c_set), w.x.fmu.component, ctypes.addressof(w.vrs), w.n, values.ctypes.data, 1, 0, w.n, mask.ctypes.data)
+            self._op(w.x, w.x.c_set, w.x.fmu.component, w.vrs, w.n, values.ctypes.data, True, w.n, mask.ctypes.data)
             for w, values, mask in zip(signals, self.signal_values, self.signal_mask)])
         self.exchange = self._ops(exchange)
         self.n_exchange = len(exchange)
@@ -285,10 +297,13 @@ class CLoop:
         #: held while the rows of a block are handed on (by the master, or from the watchdog's thread: Recording.take_rows)
         self.lock = threading.Lock()
 
-    @staticmethod
-    def _ops(ready):
-        return (Op * max(len(ready), 1))(*[Op(_address(r.fn), r.comp, ctypes.addressof(r.vrs), r.n, ctypes.addressof(r.buf),
-                                              1 if r.sets else 0, 0, 0, None) for r in ready])
+    def _op(self, x, fn, comp, vrs, n, buf, sets, stride=0, mask=None) -> Op:
+        native = self.native_of(x, vrs, sets)
+        fields = dict(fn=_address(fn)) if native is None else _fmi3_fields(native)
+        return Op(comp=comp, vrs=ctypes.addressof(vrs), n=n, buf=buf, set=1 if sets else 0, stride=stride, mask=mask, **fields)
+
+    def _ops(self, ready):
+        return (Op * max(len(ready), 1))(*[self._op(r.x, r.fn, r.comp, r.vrs, r.n, ctypes.addressof(r.buf), r.sets) for r in ready])
 
     def _signals(self, k0, k1):
         """Each signal's values at the end of steps k0 .. k1-1, and where they change; their last values after each step."""

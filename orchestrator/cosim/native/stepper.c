@@ -12,7 +12,15 @@
  * copies each recorded row into a block, and returns at the first failed
  * call or a full block.  Nothing here knows a model: these are plain FMI
  * 2.0 calls, the same as the Python loop's, in the same order.
+ *
+ * An FMI 3 instance's calls (orchestrator/cosim/fmi3.py) are made here too:
+ * its array elements are moved between the master's buffer and the whole
+ * arrays (fmi3GetFloat64/fmi3SetFloat64 with nValues) through a table of
+ * positions, as the Python side does; a set sets whole arrays, the other
+ * elements at the values they were last set to (kept per variable, shared
+ * with the Python side); fmi3DoStep with its out arguments.
  */
+#include <stdbool.h>
 #include <stddef.h>
 #include <string.h>
 #include <time.h>
@@ -20,6 +28,14 @@
 typedef int (*GetFn)(void *, const unsigned int *, size_t, double *);
 typedef int (*SetFn)(void *, const unsigned int *, size_t, const double *);
 typedef int (*StepFn)(void *, double, double, int);
+typedef int (*Get3Fn)(void *, const unsigned int *, size_t, double *, size_t);
+typedef int (*Set3Fn)(void *, const unsigned int *, size_t, const double *, size_t);
+typedef int (*Step3Fn)(void *, double, double, bool, bool *, bool *, bool *, double *);
+
+struct Span {
+    double *shadow;           /* the values the variable was last set to (shared by every set of it) */
+    size_t offset, size;
+};
 
 typedef struct {
     void *fn;                 /* fmi2GetReal or fmi2SetReal of the instance's FMU */
@@ -31,12 +47,41 @@ typedef struct {
     int pad;
     long stride;              /* step j of the block uses buf + j * stride (0: always buf) */
     const unsigned char *mask;/* NULL, or per step j of the block: 0 skips the call (an input that keeps its value) */
+    long fmi3;                /* 1: fn is fmi3GetFloat64/fmi3SetFloat64 of the arrays below */
+    const unsigned int *vrs3; /* FMI 3: the variables (whole arrays) */
+    size_t nvr3;
+    double *raw;              /* FMI 3: their values, n_values of them */
+    size_t n_values;
+    const size_t *picks;      /* FMI 3: element i of buf is raw[picks[i]] */
+    const struct Span *spans; /* FMI 3 set: each variable's values as last set, and where they go in raw */
+    size_t n_spans;
 } Op;
 
 typedef struct {
-    void *fn;                 /* fmi2DoStep */
+    void *fn;                 /* fmi2DoStep, or fmi3DoStep */
     void *comp;
+    long fmi3;
 } Step;
+
+static int call3(const Op *o, double *buf)
+{
+    size_t i;
+    int st;
+    if (!o->set) {
+        st = ((Get3Fn)o->fn)(o->comp, o->vrs3, o->nvr3, o->raw, o->n_values);
+        if (st <= 1)
+            for (i = 0; i < o->n; i++) buf[i] = o->raw[o->picks[i]];
+        return st;
+    }
+    for (i = 0; i < o->n_spans; i++)
+        memcpy(o->raw + o->spans[i].offset, o->spans[i].shadow, o->spans[i].size * sizeof(double));
+    for (i = 0; i < o->n; i++) o->raw[o->picks[i]] = buf[i];
+    st = ((Set3Fn)o->fn)(o->comp, o->vrs3, o->nvr3, o->raw, o->n_values);
+    if (st <= 1)
+        for (i = 0; i < o->n_spans; i++)
+            memcpy(o->spans[i].shadow, o->raw + o->spans[i].offset, o->spans[i].size * sizeof(double));
+    return st;
+}
 
 enum { FAILED_NONE = 0, FAILED_STEP = 1, FAILED_EXCHANGE = 2, FAILED_RECORD = 3, FAILED_SIGNAL = 4 };
 
@@ -56,7 +101,10 @@ static int run_ops(const Op *ops, int n, long j, long *failed, int phase, volati
         if (o->mask && !o->mask[j]) continue;
         mark[1] = phase;
         mark[2] = i;
-        st = o->set ? ((SetFn)o->fn)(o->comp, o->vrs, o->n, buf) : ((GetFn)o->fn)(o->comp, o->vrs, o->n, buf);
+        if (o->fmi3)
+            st = call3(o, buf);
+        else
+            st = o->set ? ((SetFn)o->fn)(o->comp, o->vrs, o->n, buf) : ((GetFn)o->fn)(o->comp, o->vrs, o->n, buf);
         if (st > 1) {
             failed[0] = phase;
             failed[1] = i;
@@ -93,7 +141,12 @@ long auvsync_run_steps(const Step *steps, int n_steps, const Op *signal, int n_s
             int st;
             mark[1] = FAILED_STEP;
             mark[2] = i;
-            st = ((StepFn)steps[i].fn)(steps[i].comp, t, h, 1);
+            if (steps[i].fmi3) {
+                bool event, terminate, early;
+                double last;
+                st = ((Step3Fn)steps[i].fn)(steps[i].comp, t, h, true, &event, &terminate, &early, &last);
+            } else
+                st = ((StepFn)steps[i].fn)(steps[i].comp, t, h, 1);
             if (st > 1) {
                 failed[0] = FAILED_STEP;
                 failed[1] = i;
