@@ -17,6 +17,7 @@ from orchestrator.cosim.fmi3 import ArrayView
 from orchestrator.cosim.master import CoSimulation
 from orchestrator.fmus import build, fmi3
 from orchestrator.fmus.system import fmu_paths, system
+from orchestrator.fmus.validate import extra_problems
 from orchestrator.run import run_cosim
 from orchestrator.scenario import load_scenario
 
@@ -32,6 +33,7 @@ def test_fmi3_fmus_are_written_apart_and_validate(fmi3_dir):
     assert [f.name for f in files] == ["AuvsyncController.fmu", "AuvsyncSync256.fmu", "AuvsyncSync4.fmu", "AuvsyncVehicle.fmu"]
     for f in files:
         assert validate_fmu(str(f)) == [], f.name
+        assert extra_problems(f) == [], f.name  # every variable described, every Float64 with a declared unit
         md = read_model_description(str(f))
         assert md.fmiVersion == "3.0" and md.coSimulation.modelIdentifier == f.stem
     for spec in [*build.specs(3).values(), build.sync_spec(4, 3)]:

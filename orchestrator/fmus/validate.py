@@ -18,7 +18,7 @@ def extra_problems(fmu: Path) -> list:
     for v in md.modelVariables:
         if not v.description:
             problems.append(f"variable {v.name!r} has no description")
-        if v.type == "Real":
+        if v.type in ("Real", "Float64"):  # (FMI 2, FMI 3)
             if not v.unit:
                 problems.append(f"variable {v.name!r} has no unit")
             elif v.unit not in units:
