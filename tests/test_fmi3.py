@@ -184,3 +184,9 @@ def test_fmi3_systems_step_in_the_c_loop_as_in_the_python_loop(fmi3_dir, monkeyp
     slow = run_cosim(scenario, fmi3_dir, master, 5.0, 0.01, fmi=3)
     assert np.array_equal(fast.values, slow.values) and fast.names == slow.names
     _assert_same_runs(fast, run_cosim(scenario, fmi3_dir, master, 5.0, 0.01, fmi=2))
+
+
+def test_fmi3_fleet_in_processes_equals_the_fmi2_serial_run(fmi3_dir):
+    scenario = load_scenario("case1")
+    parallel = run_cosim(scenario, fmi3_dir, "gauss-seidel", 3.0, 0.01, jobs=2, fmi=3)
+    _assert_same_runs(parallel, run_cosim(scenario, fmi3_dir, "gauss-seidel", 3.0, 0.01, fmi=2))
