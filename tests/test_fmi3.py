@@ -190,3 +190,44 @@ def test_fmi3_fleet_in_processes_equals_the_fmi2_serial_run(fmi3_dir):
     scenario = load_scenario("case1")
     parallel = run_cosim(scenario, fmi3_dir, "gauss-seidel", 3.0, 0.01, jobs=2, fmi=3)
     _assert_same_runs(parallel, run_cosim(scenario, fmi3_dir, "gauss-seidel", 3.0, 0.01, fmi=2))
+
+
+def test_fmi3_sync_state_is_saved_restored_and_serialised(fmi3_dir):
+    """canGetAndSetFMUState / canSerializeFMUState hold: a lossy TDMA network replays the same packets after a restore."""
+    from fmpy.fmi3 import FMU3Slave
+
+    from orchestrator.cosim.execution import extract
+
+    fmu = str(fmi3_dir / "fmi3" / "AuvsyncSync4.fmu")
+    md = read_model_description(fmu)
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    s = FMU3Slave(guid=md.guid, unzipDirectory=extract(fmu), modelIdentifier=md.coSimulation.modelIdentifier, instanceName="s")
+    s.instantiate()
+    s.setInt32([vr["mac"], vr["loss_model"]], [2, 1])
+    s.setFloat64([vr["loss_p"]], [0.3])
+    s.enterInitializationMode(startTime=0.0)
+    s.exitInitializationMode()
+    clock = [0.0]
+
+    def go(n):
+        out = []
+        for _ in range(n):
+            t = clock[0]
+            s.setFloat64([vr["xi"], vr["xi_dot"]], [t, 2 * t, 3 * t, 4 * t, 1.0, 2.0, 3.0, 4.0])
+            s.doStep(t, 0.5)
+            clock[0] = t + 0.5
+            out.append(s.getFloat64([vr["u_d"], vr["rx"], vr["lost"]], nValues=12))
+        return out
+
+    go(20)
+    state, t0 = s.getFMUState(), clock[0]
+    serialised = s.serializeFMUState(state)
+    ahead = go(30)
+    s.setFMUState(state)
+    clock[0] = t0
+    assert go(30) == ahead
+    s.setFMUState(s.deserializeFMUState(serialised))
+    clock[0] = t0
+    assert go(30) == ahead
+    assert sum(ahead[-1][4:8]) > 0 and sum(ahead[-1][8:12]) > 0  # packets were received and lost: the state is not trivial
+    s.terminate()
