@@ -231,3 +231,20 @@ def test_fmi3_sync_state_is_saved_restored_and_serialised(fmi3_dir):
     assert go(30) == ahead
     assert sum(ahead[-1][4:8]) > 0 and sum(ahead[-1][8:12]) > 0  # packets were received and lost: the state is not trivial
     s.terminate()
+
+
+def test_the_shims_fast_path_serves_fmi3_instances_with_the_same_results(fmi3_dir, tmp_path):
+    """The loader shim serves the FMI 3 FMUs' Float64 values and steps (arrays element by element) without pythonfmu3's
+    wrapper: every instance takes the fast path, and the run's files equal those with AUVSYNC_FMU_FAST=0."""
+    import os
+
+    texts = {}
+    for fast in ("1", "0"):
+        out = tmp_path / f"fast{fast}"
+        env = dict(os.environ, AUVSYNC_FMU_FAST=fast, AUVSYNC_SHIM_DEBUG="1")
+        done = subprocess.run([*AUVSYNC, "run", "case1_acoustic", "--fmi", "3", "--fmus", str(fmi3_dir), "--stop-time", "10",
+                               "--format", "csv", "--out", str(out), "--quiet"], env=env, capture_output=True, text=True, timeout=300)
+        assert done.returncode == 0, done.stderr[-2000:]
+        assert done.stderr.count(": fast path on") == (9 if fast == "1" else 0)
+        texts[fast] = [(out / name).read_text() for name in ("results.csv", "network_events.csv")]
+    assert texts["1"] == texts["0"] and len(texts["1"][0].splitlines()) == 1002

@@ -40,8 +40,14 @@
  * two Python methods directly instead of going through pythonfmu.  Anything
  * else, or anything the Python side hands back, is forwarded to pythonfmu.
  *
+ * FMI 3 (built with -DAUVSYNC_SHIM_FMI3, for pythonfmu3's binary binaries/x86_64-linux/<id>_pythonfmu.so):
+ * the same loading on the first fmi3Instantiate*; pythonfmu3's instances are handed to the host as they
+ * are, and every fmi3 function is forwarded by a jump, but fmi3GetFloat64, fmi3SetFloat64 and fmi3DoStep,
+ * which take the fast path as above for a slave that offered itself (fmu_support/fmi3.py: its tables
+ * have one slot per array element, and _fast_first the first slot of each value reference).
+ *
  * Build: cc -shared -fPIC -O2 -fvisibility=hidden -DAUVSYNC_SHIM_SONAME='"libpython3.11.so.1.0"'
- *        -o <id>.so auvsync_shim.c -ldl -lpthread
+ *        [-DAUVSYNC_SHIM_FMI3] -o <id>.so auvsync_shim.c -ldl -lpthread
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>
@@ -431,13 +437,13 @@ static int is_dirty(Fast *f)
     return d == py_true ? 1 : py_is_true(d);
 }
 
-/* 1: served; 0: take pythonfmu's path (nothing was changed that it would not change too) */
-static int fast_get(Wrap *w, const VR vr[], size_t n, double v[])
+/* 1: served; 0: take pythonfmu's path (nothing was changed that it would not change too); *drained: log messages
+ * came while serving (the caller hands them on with an empty call through pythonfmu) */
+static int fast_get_f(Fast *f, const VR vr[], size_t n, double v[], int *drained_out)
 {
-    Fast *f = &w->fast;
     int full = 0, light = 0, ok = 1, drained = 0, g;
     size_t i;
-    if (!w->has_fast || (n && (!vr || !v))) return 0;
+    if (n && (!vr || !v)) return 0;
     for (i = 0; i < n; i++) {
         unsigned char k;
         if (vr[i] >= f->n_vr || (k = f->kind[vr[i]]) == K_SLOW) return 0;
@@ -463,16 +469,24 @@ static int fast_get(Wrap *w, const VR vr[], size_t n, double v[])
     }
     if (py_err_occurred()) { py_err_clear(); ok = 0; }
     py_gil_release(g);
-    if (ok && drained) drain(w);
+    *drained_out = ok && drained;
     return ok;
 }
 
-static int fast_set(Wrap *w, const VR vr[], size_t n, const double v[])
+static int fast_get(Wrap *w, const VR vr[], size_t n, double v[])
 {
-    Fast *f = &w->fast;
+    int drained = 0, ok;
+    if (!w->has_fast) return 0;
+    ok = fast_get_f(&w->fast, vr, n, v, &drained);
+    if (drained) drain(w);
+    return ok;
+}
+
+static int fast_set_f(Fast *f, const VR vr[], size_t n, const double v[])
+{
     int ok = 1, g;
     size_t i;
-    if (!w->has_fast || (n && (!vr || !v))) return 0;
+    if (n && (!vr || !v)) return 0;
     for (i = 0; i < n; i++)
         if (vr[i] >= f->n_vr || f->kind[vr[i]] != K_INPUT) return 0;
     g = py_gil_ensure();
@@ -488,10 +502,14 @@ static int fast_set(Wrap *w, const VR vr[], size_t n, const double v[])
     return ok; /* on failure pythonfmu's set writes every value again */
 }
 
-/* R_* of the slave's _fast_step, or -1 when the call itself failed */
-static int fast_step(Wrap *w, double t, double h)
+static int fast_set(Wrap *w, const VR vr[], size_t n, const double v[])
 {
-    Fast *f = &w->fast;
+    return w->has_fast && fast_set_f(&w->fast, vr, n, v);
+}
+
+/* R_* of the slave's _fast_step, or -1 when the call itself failed */
+static int fast_step(Fast *f, double t, double h)
+{
     int g = py_gil_ensure(), r = -1;
     PyObj a = py_float_from(t), b = py_float_from(h), res = NULL;
     if (a && b) res = py_call_args(f->step, a, b, NULL);
@@ -760,7 +778,7 @@ EXPORT Status fmi2DoStep(Comp c, double t, double h, FmiBool noPrior)
     ensure_loaded();
     if (!p_fmi2DoStep) return ST_ERROR;
     if (w && w->has_fast) {
-        int r = fast_step(w, t, h);
+        int r = fast_step(&w->fast, t, h);
         if (r == R_DONE) return 0;
         if (r == R_DRAIN) { drain(w); return 0; }
         if (r < 0) return ST_ERROR; /* cannot happen: step() catches everything; never step twice */
@@ -780,23 +798,24 @@ FMI2_STATUS_FUNCS(DEFINE_FWD)
 
 #else /* AUVSYNC_SHIM_FMI3: the shim of a pythonfmu3 (FMI 3.0) FMU */
 
-/* The same loading as for FMI 2 (load_once, the first-instantiation guard), and no fast path:
- * the instantiation functions are C wrappers that load the inner binary first; every other
- * fmi3 function is a jump through a pointer to pythonfmu3's function of that name (the
- * arguments stay in their registers and stack slots, whatever the signature), a function
- * answering fmi3Error until the inner binary is loaded (and for one it lacks). */
+/* The same loading as for FMI 2 (load_once, the first-instantiation guard): the instantiation
+ * functions are C wrappers that load the inner binary first; fmi3GetFloat64, fmi3SetFloat64 and
+ * fmi3DoStep take the fast path (below); fmi3FreeInstance and fmi3Reset drop it; every other fmi3
+ * function is a jump through a pointer to pythonfmu3's function of that name (the arguments stay
+ * in their registers and stack slots, whatever the signature), a function answering fmi3Error
+ * until the inner binary is loaded (and for one it lacks). */
 #if !defined(__x86_64__)
 #error "the FMI 3 shim forwards with x86-64 jumps"
 #endif
 #include <stdbool.h>
 
 #define FMI3_FORWARDED(X) \
-    X(fmi3SetDebugLogging) X(fmi3FreeInstance) X(fmi3EnterInitializationMode) X(fmi3ExitInitializationMode) \
-    X(fmi3EnterEventMode) X(fmi3Terminate) X(fmi3Reset) \
-    X(fmi3GetFloat32) X(fmi3GetFloat64) X(fmi3GetInt8) X(fmi3GetUInt8) X(fmi3GetInt16) X(fmi3GetUInt16) \
+    X(fmi3SetDebugLogging) X(fmi3EnterInitializationMode) X(fmi3ExitInitializationMode) \
+    X(fmi3EnterEventMode) X(fmi3Terminate) \
+    X(fmi3GetFloat32) X(fmi3GetInt8) X(fmi3GetUInt8) X(fmi3GetInt16) X(fmi3GetUInt16) \
     X(fmi3GetInt32) X(fmi3GetUInt32) X(fmi3GetInt64) X(fmi3GetUInt64) X(fmi3GetBoolean) X(fmi3GetString) \
     X(fmi3GetBinary) X(fmi3GetClock) \
-    X(fmi3SetFloat32) X(fmi3SetFloat64) X(fmi3SetInt8) X(fmi3SetUInt8) X(fmi3SetInt16) X(fmi3SetUInt16) \
+    X(fmi3SetFloat32) X(fmi3SetInt8) X(fmi3SetUInt8) X(fmi3SetInt16) X(fmi3SetUInt16) \
     X(fmi3SetInt32) X(fmi3SetUInt32) X(fmi3SetInt64) X(fmi3SetUInt64) X(fmi3SetBoolean) X(fmi3SetString) \
     X(fmi3SetBinary) X(fmi3SetClock) \
     X(fmi3GetNumberOfVariableDependencies) X(fmi3GetVariableDependencies) \
@@ -810,7 +829,7 @@ FMI2_STATUS_FUNCS(DEFINE_FWD)
     X(fmi3EnterContinuousTimeMode) X(fmi3CompletedIntegratorStep) X(fmi3SetTime) X(fmi3SetContinuousStates) \
     X(fmi3GetContinuousStateDerivatives) X(fmi3GetEventIndicators) X(fmi3GetContinuousStates) \
     X(fmi3GetNominalsOfContinuousStates) X(fmi3GetNumberOfEventIndicators) X(fmi3GetNumberOfContinuousStates) \
-    X(fmi3EnterStepMode) X(fmi3GetOutputDerivatives) X(fmi3DoStep) X(fmi3ActivateModelPartition)
+    X(fmi3EnterStepMode) X(fmi3GetOutputDerivatives) X(fmi3ActivateModelPartition)
 
 static int fmi3_error(void) { return 3; /* fmi3Error */ }
 
@@ -828,6 +847,158 @@ typedef Inst3 (*InstME_t)(const char *, const char *, const char *, bool, bool, 
 static InstCS_t p3_cs;
 static InstME_t p3_me;
 
+/* ---- FMI 3 fast path: the calls of the fmi2 shim's fast path, per element -------------------- */
+typedef void (*Free3_t)(Inst3);
+typedef int (*Reset3_t)(Inst3);
+typedef int (*Get3_t)(Inst3, const VR *, size_t, double *, size_t);
+typedef int (*Set3_t)(Inst3, const VR *, size_t, const double *, size_t);
+typedef int (*Step3_t)(Inst3, double, double, bool, bool *, bool *, bool *, double *);
+static Free3_t p3_free;
+static Reset3_t p3_reset;
+static Get3_t p3_get;
+static Set3_t p3_set;
+static Step3_t p3_step;
+
+/* The instances whose slave offered its tables: pythonfmu3's instance pointers are passed to the
+ * host as they are (every other function is a plain jump), so the shim finds them here. */
+typedef struct Reg {
+    Inst3 inner;
+    Fast fast;
+    size_t *first;            /* per value reference: its first element slot; first[n] = number of slots */
+    size_t n_vr3;
+    struct Reg *next;
+} Reg;
+#define REG_BUCKETS 1024
+static Reg *g_reg[REG_BUCKETS];
+static pthread_mutex_t g_reg_lock = PTHREAD_MUTEX_INITIALIZER;
+static size_t reg_bucket(Inst3 c) { return ((uintptr_t)c >> 4) % REG_BUCKETS; }
+
+static Reg *reg_find(Inst3 c)
+{
+    Reg *r;
+    if (!c) return NULL;
+    pthread_mutex_lock(&g_reg_lock);
+    for (r = g_reg[reg_bucket(c)]; r && r->inner != c; r = r->next) ;
+    pthread_mutex_unlock(&g_reg_lock);
+    return r;
+}
+
+static void reg_drop(Inst3 c)
+{
+    Reg **p, *r = NULL;
+    pthread_mutex_lock(&g_reg_lock);
+    for (p = &g_reg[reg_bucket(c)]; *p; p = &(*p)->next)
+        if ((*p)->inner == c) { r = *p; *p = r->next; break; }
+    pthread_mutex_unlock(&g_reg_lock);
+    if (r) { free(r->fast.names); free(r->first); free(r); }
+}
+
+/* the offer of the slave pythonfmu3 just constructed for `name`, with its element slots (_fast_first) */
+static void reg_take(Inst3 c, const char *name)
+{
+    Reg *r = calloc(1, sizeof *r);
+    PyObj first;
+    long n, i;
+    int g, ok;
+    if (!r) return;
+    r->inner = c;
+    if (!take_offer(&r->fast, name)) { free(r); return; }
+    g = py_gil_ensure();
+    first = borrowed_attr(r->fast.slave, "_fast_first");
+    n = first ? py_tuple_size(first) : -1;
+    ok = n >= 1 && (r->first = calloc((size_t)n, sizeof *r->first)) != NULL;
+    for (i = 0; ok && i < n; i++) {
+        long v = py_long_as_long(py_tuple_item(first, i));
+        if (v < 0 || (size_t)v > r->fast.n_vr) ok = 0;
+        else r->first[i] = (size_t)v;
+    }
+    if (ok && r->first[n - 1] != r->fast.n_vr) ok = 0;
+    if (py_err_occurred()) { py_err_clear(); ok = 0; }
+    py_gil_release(g);
+    if (!ok) {
+        dbg("instance %s: no element table, fast path off", name ? name : "?");
+        free(r->fast.names); free(r->first); free(r);
+        return;
+    }
+    r->n_vr3 = (size_t)n - 1;
+    pthread_mutex_lock(&g_reg_lock);
+    r->next = g_reg[reg_bucket(c)];
+    g_reg[reg_bucket(c)] = r;
+    pthread_mutex_unlock(&g_reg_lock);
+}
+
+/* the element slots of a call (vrs -> their elements, in order); 0 when one is unknown or the count differs */
+static int slots_of(Reg *r, const VR vr[], size_t nvr, size_t n_values, VR *slots)
+{
+    size_t i, k = 0, j;
+    for (i = 0; i < nvr; i++) {
+        if (vr[i] >= r->n_vr3) return 0;
+        for (j = r->first[vr[i]]; j < r->first[vr[i] + 1]; j++) {
+            if (k == n_values) return 0;
+            slots[k++] = (VR)j;
+        }
+    }
+    return k == n_values;
+}
+
+#define SLOTS_ON_STACK 4096
+
+EXPORT int fmi3GetFloat64(Inst3 c, const VR vr[], size_t nvr, double v[], size_t n_values)
+{
+    Reg *r = reg_find(c);
+    if (r && n_values <= SLOTS_ON_STACK) {
+        VR slots[SLOTS_ON_STACK];
+        int drained = 0;
+        if (slots_of(r, vr, nvr, n_values, slots) && fast_get_f(&r->fast, slots, n_values, v, &drained)) {
+            if (drained) { VR none = 0; double x = 0.0; p3_get(c, &none, 0, &x, 0); } /* pythonfmu3 hands the messages on */
+            return 0;
+        }
+    }
+    return p3_get ? p3_get(c, vr, nvr, v, n_values) : 3;
+}
+
+EXPORT int fmi3SetFloat64(Inst3 c, const VR vr[], size_t nvr, const double v[], size_t n_values)
+{
+    Reg *r = reg_find(c);
+    if (r && n_values <= SLOTS_ON_STACK) {
+        VR slots[SLOTS_ON_STACK];
+        if (slots_of(r, vr, nvr, n_values, slots) && fast_set_f(&r->fast, slots, n_values, v)) return 0;
+    }
+    return p3_set ? p3_set(c, vr, nvr, v, n_values) : 3;
+}
+
+EXPORT int fmi3DoStep(Inst3 c, double t, double h, bool no_prior, bool *event, bool *terminate, bool *early, double *last)
+{
+    Reg *r = reg_find(c);
+    if (!p3_step) return 3;
+    if (r) {
+        int res = fast_step(&r->fast, t, h);
+        if (res == R_DONE || res == R_DRAIN) {
+            if (res == R_DRAIN) { VR none = 0; double x = 0.0; p3_get(c, &none, 0, &x, 0); }
+            if (event) *event = false;
+            if (terminate) *terminate = false;
+            if (early) *early = false;
+            if (last) *last = t + h;
+            return 0;
+        }
+        if (res < 0) return 3; /* cannot happen: the step catches everything; never step twice */
+        /* R_SLOW: pythonfmu3's doStep takes it (a pending exception is raised there) */
+    }
+    return p3_step(c, t, h, no_prior, event, terminate, early, last);
+}
+
+EXPORT void fmi3FreeInstance(Inst3 c)
+{
+    if (c) reg_drop(c);
+    if (p3_free) p3_free(c);
+}
+
+EXPORT int fmi3Reset(Inst3 c)
+{
+    if (c) reg_drop(c); /* pythonfmu3 constructs the slave anew: what the old one offered goes with it */
+    return p3_reset ? p3_reset(c) : 3;
+}
+
 static void resolve_fmi3(const char *inner)
 {
     void *f;
@@ -835,6 +1006,12 @@ static void resolve_fmi3(const char *inner)
     FMI3_FORWARDED(RESOLVE3)
     p3_cs = (InstCS_t)dlsym(g_inner, "fmi3InstantiateCoSimulation");
     p3_me = (InstME_t)dlsym(g_inner, "fmi3InstantiateModelExchange");
+    p3_free = (Free3_t)dlsym(g_inner, "fmi3FreeInstance");
+    p3_reset = (Reset3_t)dlsym(g_inner, "fmi3Reset");
+    p3_get = (Get3_t)dlsym(g_inner, "fmi3GetFloat64");
+    p3_set = (Set3_t)dlsym(g_inner, "fmi3SetFloat64");
+    p3_step = (Step3_t)dlsym(g_inner, "fmi3DoStep");
+    resolve_python_api();
     if (!p3_cs) snprintf(g_err, sizeof g_err, "auvsync-shim: no fmi3InstantiateCoSimulation in %s", inner);
 }
 
@@ -857,9 +1034,11 @@ EXPORT Inst3 fmi3InstantiateCoSimulation(const char *name, const char *token, co
     Guard g;
     Inst3 c;
     if (!loaded3(env, log)) return NULL;
+    clear_offer();
     guard_begin(&g);
     c = p3_cs(name, token, res, visible, logging, event_mode, early_return, required, n_required, env, log, intermediate);
     guard_end(&g);
+    if (c) reg_take(c, name);
     return c;
 }
 

@@ -31,6 +31,7 @@ from pythonfmu3.enums import Fmi3Causality, Fmi3Initial, Fmi3Status, Fmi3Variabi
 from pythonfmu3.variables import Dimension, Float64, Int32, String
 
 from fmu_support.declare import FastAccess, layout
+from fmu_support.shared import enabled_by_environment, offer
 
 #: what a slave source names ``Fmi2Status`` (``.warning``, ``.error`` ...) in its FMI 3 build
 Fmi2Status = Fmi3Status
@@ -91,7 +92,10 @@ class Fmi3Slave(_Fmi3Slave):
                 var = _CLASSES[first.kind](name, **kwargs)
             self.register_variable(var)
         self._register_time(elements)
-        FastAccess(self, variables, elements).install()
+        access = FastAccess(self, variables, elements)
+        access.install()
+        if lazy and self.resources and enabled_by_environment():
+            offer(self, access)  # inside an FMU: the loader shim may serve Float64 values without pythonfmu3's wrapper
 
     def _register_time(self, elements) -> None:
         """FMI 3 needs one independent variable: ``time``, the end of the last step (the start time before the first)."""

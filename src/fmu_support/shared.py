@@ -11,6 +11,9 @@ binary.  A slave whose variables come from
   input, ``LIGHT`` / ``OUTPUT`` for a Real output (see ``light_outputs``
   in :func:`~fmu_support.declare.register`), 0 for everything else;
 * ``_fast_names``: the attribute name of each value reference (None for 0);
+* FMI 3 (:mod:`fmu_support.fmi3`): the two tables have one entry per
+  *element* (an array's elements in order), and ``_fast_first`` gives the
+  first entry of each value reference (and one past the last);
 * ``_fast_calls``: ``_refresh``, ``_refresh_light`` and ``do_step(t, h)``,
   each wrapped to answer ``DONE`` or ``TAKE_SLOW_PATH`` instead of raising.
 
@@ -68,16 +71,21 @@ def offer(slave, access) -> None:
     are offered.
     """
     n_vr = max(access.kind) + 1 if access.kind else 0
-    kinds = bytearray(n_vr)
-    names = [None] * n_vr
-    for vr, kind in access.kind.items():
-        role = access.role[vr]
-        if kind != "Real" or role not in ("input", "output", "light"):
-            continue
-        kinds[vr] = INPUT if role == "input" else LIGHT if role == "light" else OUTPUT
-        names[vr] = sys.intern(access.name[vr])
+    fmi3 = getattr(slave, "fmi_version", 2) == 3
+    kinds, names, first = bytearray(), [], []
+    for vr in range(n_vr):
+        # FMI 2: one slot per value reference; FMI 3: one per element (an array's, in order), the first of each
+        # value reference in _fast_first
+        first.append(len(kinds))
+        kind, role = access.kind.get(vr), access.role.get(vr)
+        served = kind == "Real" and role in ("input", "output", "light")
+        for name in access.names[vr] if (fmi3 and vr in access.names) else (access.name.get(vr),):
+            kinds.append((INPUT if role == "input" else LIGHT if role == "light" else OUTPUT) if served else SLOW)
+            names.append(sys.intern(name) if served else None)
     slave._fast_kinds = bytes(kinds)
     slave._fast_names = tuple(names)
+    if fmi3:
+        slave._fast_first = tuple(first + [len(kinds)])
     slave._fast_owner = threading.get_ident()
     queue = slave.log_queue
     do_step = slave.do_step
@@ -115,7 +123,8 @@ def offer(slave, access) -> None:
 
         return fast_refresh
 
-    get_real = slave.get_real
+    get_name = "get_float64" if fmi3 else "get_real"
+    get_real = getattr(slave, get_name)
 
     def slow_get_real(vrs):
         if pending:
@@ -125,5 +134,5 @@ def offer(slave, access) -> None:
     # without light outputs there are no LIGHT kinds, and the second entry is never called
     slave._fast_calls = (reporting(slave._refresh), reporting(getattr(slave, "_refresh_light", slave._refresh)), fast_step)
     slave.do_step = slow_step  # what pythonfmu calls
-    slave.get_real = slow_get_real
+    setattr(slave, get_name, slow_get_real)
     sys._auvsync_fast_offer = slave
