@@ -248,3 +248,15 @@ def test_the_shims_fast_path_serves_fmi3_instances_with_the_same_results(fmi3_di
         assert done.stderr.count(": fast path on") == (9 if fast == "1" else 0)
         texts[fast] = [(out / name).read_text() for name in ("results.csv", "network_events.csv")]
     assert texts["1"] == texts["0"] and len(texts["1"][0].splitlines()) == 1002
+
+
+def test_an_fmi3_models_error_names_the_quantity_and_the_fmi3_status(fmi3_dir):
+    from dataclasses import replace
+
+    from orchestrator.cosim.master import CoSimulationError
+
+    instances, connections, fixed, signals = system(load_scenario("case1"), fmu_paths(fmi3_dir, 4, 3))
+    instances = [replace(i, parameters={**i.parameters, "rho_2": 0.0}) if i.name == "sync" else i for i in instances]
+    with pytest.raises(CoSimulationError) as err:
+        CoSimulation(instances, connections, fixed, signals=signals).run(1.0, 0.01)
+    assert "rho_2 = 0.0: normalisation lengths must be > 0" in str(err.value) and "(fmi3Fatal)" in str(err.value)

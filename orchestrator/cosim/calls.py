@@ -66,7 +66,8 @@ class Loaded:
     def fail(self, what: str, status=None) -> str:
         detail = "; ".join(m for m in self.messages if m) or "no message from the FMU"
         self.messages.clear()
-        returned = f" ({FMI2_STATUS.get(status, status)})" if status is not None else ""
+        name = str(FMI2_STATUS.get(status, status))
+        returned = f" ({name.replace('fmi2', 'fmi3') if self.fmi == 3 else name})" if status is not None else ""
         return f"FMU instance {self.name!r} ({self.md.modelName}): {what} failed{returned}: {detail}"
 
     def error(self, what: str, status=None, variable=None, time=None) -> CoSimulationError:

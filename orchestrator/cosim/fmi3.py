@@ -201,7 +201,6 @@ class Instance3:
         self._experiment = (None, 0.0, None)
         self._out = (fmi3Boolean(), fmi3Boolean(), fmi3Boolean(), fmi3Float64())
         self._out_refs = tuple(ctypes.byref(o) for o in self._out)
-        self.tolerance = None
 
     @property
     def component(self):
@@ -249,11 +248,6 @@ class Instance3:
         if any(e.size != 1 for e in elements):
             raise ValueError("String arrays are not supported")
         self.fmu.setString([e.variable.valueReference for e in elements], list(values))
-
-    def getReal(self, vrs):
-        buf = (ctypes.c_double * len(vrs))()
-        self._checked("fmi3GetFloat64", self.get_values("Real", tuple(vrs), buf))
-        return list(buf)
 
     # --- values, the hot calls: fmi2GetReal / fmi2SetReal / fmi2DoStep shaped --------------------
     def _plan(self, kind, mode, vrs):
