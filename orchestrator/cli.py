@@ -113,6 +113,9 @@ def _build_parsers(sub) -> None:
     b.add_argument("--python", default=None, metavar="PATH|none",
                    help="the python3 that non-Python hosts start for the FMUs, recorded in each FMU's .shim.cfg "
                         "(default: this interpreter, its venv included; none: record no interpreter)")
+    b.add_argument("--fmi", type=int, choices=(2, 3), default=2,
+                   help="FMI version of the FMUs: 2 (pythonfmu), or 3 (pythonfmu3, written into the fmi3/ subfolder "
+                        "of --out; the sync FMU with array variables) (default: %(default)s)")
 
     v = _command(sub, "validate", "check built FMUs with fmpy's validator",
                  "Check every .fmu file of a folder with fmpy's validator and auvsync's unit\n"
@@ -143,6 +146,9 @@ def _run_parser(sub) -> None:
                    help="cosim: the FMUs run by auvsync's FMI master; reference: the same closed loop as one ODE "
                         "(scipy's DOP853, no FMUs) (default: %(default)s)")
     _fmus_option(r, None, "cosim only; ")
+    r.add_argument("--fmi", type=int, choices=(2, 3), default=None,
+                   help="FMI version of the FMUs to co-simulate: 2, or 3 (the FMI 3.0 builds in the fmi3/ subfolder of "
+                        "--fmus, built there when missing); cosim only (default: 2)")
     r.add_argument("--output-interval", type=float, default=None, metavar="T",
                    help="record every T seconds of simulated time [s], a multiple of the step (default: every step)")
     r.add_argument("--format", choices=("parquet", "csv"), default=None,
@@ -198,6 +204,9 @@ def _scenario_parsers(sub) -> None:
         _scenario_argument(e)
         e.add_argument("out", type=Path, metavar="OUT", help=out_help)
         _fmus_option(e, DEFAULT_FMU_DIR)
+        e.add_argument("--fmi", type=int, choices=(2, 3), default=2,
+                       help="FMI version of the FMUs it carries: 2, or 3 (those in the fmi3/ subfolder of --fmus; "
+                            "not for a fleet, whose FMI 3 sync FMU has array inputs) (default: %(default)s)")
     _tools_parsers(sub)
 
 

@@ -34,9 +34,9 @@ def _os_error(err: OSError) -> str:
     return f"{where}: {err.strerror or err}"
 
 
-def _build_missing_fmus(fmu_dir: Path, scenario) -> None:
+def _build_missing_fmus(fmu_dir: Path, scenario, fmi: int = 2) -> None:
     """Build the FMUs the scenario needs that are missing or out of date, saying so first (it takes seconds)."""
-    build_missing_fmus(fmu_dir, scenario, _announce)
+    build_missing_fmus(fmu_dir, scenario, _announce, fmi)
 
 
 # --- build, validate, check, scenarios, export -------------------------------------------
@@ -54,7 +54,7 @@ def build(args) -> int:
     except BuildError as err:
         return error(str(err))
     try:
-        for path in build_all(args.out, args.vehicles, recorded):
+        for path in build_all(args.out, args.vehicles, recorded, fmi=args.fmi):
             print(path)
     except BuildError as err:
         print(f"auvsync: {err}", file=sys.stderr)
@@ -161,13 +161,14 @@ def schema(args) -> int:
 def export(args) -> int:
     """``auvsync export-ssp`` and ``export-osp``: the scenario's wired system for other tools (FMUs built when missing)."""
     from .fmus.build import BuildError
-    from .fmus.export import ExportError, export_osp, export_ssp
+    from .fmus.export import ExportError, check_exportable, export_osp, export_ssp
     from .scenario import ScenarioError, load_scenario
 
     try:
         scenario = load_scenario(args.scenario)
-        _build_missing_fmus(args.fmus, scenario)
-        path = (export_ssp if args.command == "export-ssp" else export_osp)(scenario, args.out, args.fmus)
+        check_exportable(scenario, args.fmi)
+        _build_missing_fmus(args.fmus, scenario, args.fmi)
+        path = (export_ssp if args.command == "export-ssp" else export_osp)(scenario, args.out, args.fmus, args.fmi)
     except (ScenarioError, ExportError) as err:
         return error(str(err))
     except BuildError as err:
@@ -185,7 +186,7 @@ def export(args) -> int:
 def _run_options(args) -> RunOptions:
     """The settings of ``auvsync run`` for :mod:`orchestrator.api` (None: an option not given)."""
     return RunOptions(args.engine, args.master, args.stop_time, args.step, args.jobs, args.output_interval, args.format,
-                      args.fmu_timeout, args.fmus, not args.no_results_csv)
+                      args.fmu_timeout, args.fmus, not args.no_results_csv, args.fmi)
 
 
 def run(args, progress_bar) -> int:

@@ -26,7 +26,7 @@ RUNS_DIR = "runs"
 #: how the command line spells each setting (the API spells it as its keyword argument)
 CLI_FLAGS = {"stop_time": "--stop-time", "step_size": "--step", "output_interval": "--output-interval", "fmu_timeout": "--fmu-timeout",
              "master": "--master", "jobs": "--jobs", "fmus": "--fmus", "format": "--format", "results_file": "--no-results-csv",
-             "out": "--out"}
+             "out": "--out", "fmi": "--fmi"}
 
 
 class RunOptionError(ValueError):
@@ -48,6 +48,7 @@ class RunOptions:
         fmu_timeout: end the run when one FMU call takes longer [s]; 0: no watchdog; None: `DEFAULT_FMU_TIMEOUT`.
         fmus: folder of the built FMUs; None: the caller's default.
         results_file: write the results file (False: only ``summary.json``, the rows kept in memory).
+        fmi: FMI version of the FMUs to co-simulate, 2 or 3 (the FMI 3.0 builds, in the ``fmi3/`` subfolder of ``fmus``); None: 2.
     """
 
     engine: str = "cosim"
@@ -60,6 +61,7 @@ class RunOptions:
     fmu_timeout: float | None = None
     fmus: Path | None = None
     results_file: bool = True
+    fmi: int | None = None
 
 
 def _name(option: str, cli: bool) -> str:
@@ -76,7 +78,7 @@ def bad_number(opts: RunOptions, cli: bool = False) -> str | None:
         return f"{_name('fmu_timeout', cli)} must be a finite number of seconds >= 0 (0: no watchdog), got {opts.fmu_timeout}"
     if not cli:  # (argparse checks these on the command line)
         for option, value, choices in (("engine", opts.engine, ("cosim", "reference")), ("master", opts.master, ("gauss-seidel", "jacobi", None)),
-                                       ("format", opts.format, ("parquet", "csv", None))):
+                                       ("format", opts.format, ("parquet", "csv", None)), ("fmi", opts.fmi, (2, 3, None))):
             if value not in choices:
                 return f"{option} must be one of {[c for c in choices if c is not None]}, got {value!r}"
         if opts.jobs is not None and (isinstance(opts.jobs, bool) or not isinstance(opts.jobs, int)):
@@ -92,7 +94,8 @@ def refused_options(opts: RunOptions, cli: bool = False) -> str | None:
     if opts.engine == "reference":
         why = "the reference engine integrates the closed loop as one ODE in this process, without FMUs"
         for option, given in (("master", opts.master is not None), ("jobs", opts.jobs is not None and opts.jobs != 1),
-                              ("fmu_timeout", opts.fmu_timeout is not None), ("fmus", opts.fmus is not None)):
+                              ("fmu_timeout", opts.fmu_timeout is not None), ("fmus", opts.fmus is not None),
+                              ("fmi", opts.fmi is not None)):
             if given:
                 return f"{_name(option, cli)} is for {'--engine' if cli else 'engine'} cosim: {why}"
     if opts.jobs is not None and opts.jobs != 1 and (opts.master or "gauss-seidel") != "gauss-seidel":
@@ -185,18 +188,19 @@ def default_out(scenario_name: str, base: Path | None = None) -> Path:
             n += 1
 
 
-def build_missing_fmus(fmu_dir: Path, scenario, announce=None) -> list:
+def build_missing_fmus(fmu_dir: Path, scenario, announce=None, fmi: int = 2) -> list:
     """Build the FMUs ``scenario`` needs that are missing in ``fmu_dir`` or built from other sources; returns their paths.
 
     ``announce(message)``, when given, is told of each build before it starts (it takes seconds).
+    ``fmi``: 2, or 3 for the FMI 3.0 builds (in the ``fmi3/`` subfolder of ``fmu_dir``).
     Raises `orchestrator.fmus.build.BuildError` when one cannot be built.
     """
     from ..fmus.build import build_fmu
     from ..fmus.system import stale_fmus
 
     built = []
-    for spec in stale_fmus(fmu_dir, len(scenario.vehicles) if scenario.fleet else None):
+    for spec in stale_fmus(fmu_dir, len(scenario.vehicles) if scenario.fleet else None, fmi):
         if announce is not None:
-            announce(f"building {spec.model_identifier}.fmu into {fmu_dir} (missing or built from other sources) ...")
+            announce(f"building {spec.file_name} into {fmu_dir} (missing or built from other sources) ...")
         built.append(build_fmu(spec, fmu_dir))
     return built

@@ -79,7 +79,7 @@ def prepare(scenario, options: RunOptions, out: str | os.PathLike | None = None,
     settings = RunSettings(options.engine, options.master, options.stop_time, options.step_size,
                            fmu_timeout=(fmu_timeout or None) if options.engine == "cosim" else None,
                            output_interval=options.output_interval, format=options.format or "parquet",
-                           jobs=1 if options.jobs is None else options.jobs)
+                           jobs=1 if options.jobs is None else options.jobs, fmi=options.fmi or 2)
     return Prepared(spec, document, options, settings, out, fmus, analyse(spec, options.stop_time))
 
 
@@ -95,7 +95,7 @@ def execute(prepared: Prepared, *, progress: Progress | None = None, announce: C
     """
     p = prepared
     if p.settings.engine == "cosim":
-        build_missing_fmus(p.fmus, p.scenario, announce)
+        build_missing_fmus(p.fmus, p.scenario, announce, p.settings.fmi)
     keep = p.document if keep_scenario else None
     try:
         view, summary = run_scenario(p.scenario, p.settings, p.out, p.fmus, progress=progress,
@@ -112,8 +112,8 @@ def execute(prepared: Prepared, *, progress: Progress | None = None, announce: C
 def run(scenario: str | os.PathLike | Scenario, *, stop_time: float | None = None, step_size: float | None = None,
         engine: str = "cosim", master: str | None = None, out: str | os.PathLike | None = None, jobs: int | None = None,
         output_interval: float | None = None, format: str | None = None, fmu_timeout: float | None = None,
-        fmus: str | os.PathLike | None = None, results_file: bool = True, plot: bool = False,
-        progress: Progress | None = None) -> Run:
+        fmus: str | os.PathLike | None = None, results_file: bool = True, plot: bool = False, animate: bool = False,
+        fmi: int | None = None, progress: Progress | None = None) -> Run:
     """Run a scenario, as ``auvsync run`` does, and return its [`Run`][auvsync.Run].
 
     Args:
@@ -139,6 +139,9 @@ def run(scenario: str | os.PathLike | Scenario, *, stop_time: float | None = Non
             missing or stale FMU is built there first.
         results_file: False: write only ``summary.json`` and keep the recorded rows in memory.
         plot: also write the figures of ``auvsync run --plot`` into ``out`` (see [`Run.plot`][auvsync.Run.plot]).
+        animate: also write ``fleet.gif`` of ``auvsync run --animate`` into ``out`` (see [`Run.animate`][auvsync.Run.animate]).
+        fmi: FMI version of the FMUs to co-simulate (cosim only): 2 (default) or 3, the FMI 3.0 builds in the
+            ``fmi3/`` subfolder of ``fmus`` (built there when missing); the results are the same.
         progress: called as ``progress(done, total)`` while the run goes.
 
     Returns:
@@ -160,7 +163,7 @@ def run(scenario: str | os.PathLike | Scenario, *, stop_time: float | None = Non
     A run that stopped early still has its folder: ``auvsync.load(out)`` reads what it kept.
     """
     options = RunOptions(engine, master, stop_time, step_size, jobs, output_interval, format, fmu_timeout,
-                         None if fmus is None else Path(fmus), results_file)
+                         None if fmus is None else Path(fmus), results_file, fmi)
     try:
         result = execute(prepare(scenario, options, out), progress=progress)
     except RunOptionError:
@@ -172,6 +175,8 @@ def run(scenario: str | os.PathLike | Scenario, *, stop_time: float | None = Non
         raise RunOptionError(reworded) from err
     if plot:
         result.plot()
+    if animate:
+        result.animate()
     return result
 
 

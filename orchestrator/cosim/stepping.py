@@ -77,12 +77,18 @@ def _c_loop(steps: Steps):
     if not (steps.n_steps > 0 and (fn := native.load(release_gil=watchdog is not None)) is not None):
         return None
     loaded, recording = steps.loaded, steps.recording
-    c_loop = native.CLoop(fn, [(x.c_step, x.fmu.component) for x in loaded], steps.signals, steps.exchange, steps.recorders,
-                          steps.row, steps.times, recording.record_at.astype(np.uint8))
+    steppers = [(x.fmu.native_step(), x.fmu.component, True) if x.fmi == 3 else (x.c_step, x.fmu.component) for x in loaded]
+    c_loop = native.CLoop(fn, steppers, steps.signals, steps.exchange, steps.recorders, steps.row, steps.times,
+                          recording.record_at.astype(np.uint8), native_of=_native_of)
     if watchdog is not None:  # it samples the C loop's marks instead of the slot
         watchdog.slot = CallMark(c_loop.mark, loaded, EXCHANGING)
         steps.live["pending"] = lambda: recording.take_rows(c_loop)
     return c_loop
+
+
+def _native_of(x, vrs, sets):
+    """None for an FMI 2 instance's call; an FMI 3 one's form for the C loop (orchestrator.cosim.fmi3)."""
+    return x.fmu.native_plan(vrs, sets) if x.fmi == 3 else None
 
 
 def _c_blocks(steps: Steps, c_loop) -> None:
