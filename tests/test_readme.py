@@ -128,15 +128,17 @@ def test_readme_figure_is_checked_in_with_its_command():
 
 
 def test_every_figure_of_the_docs_is_shown_with_the_command_that_made_it():
-    """Each PNG of docs/img/ is shown by a page, and the caption within a few lines names the `auvsync run` that made it."""
+    """Each PNG of docs/img/ is shown by a page, and the caption within a few lines names the commands that made it."""
     shown = {}
     for page in pages():
         lines = page.read_text(encoding="utf-8").splitlines()
         for i, line in enumerate(lines):
             for m in re.finditer(r"!\[[^\]]*\]\(([^)]*img/([\w.-]+\.png))\)", line):
                 caption = " ".join(lines[i:i + 8])
-                assert re.search(r"`auvsync run \w+ [^`]*--plot`", caption), \
-                    f"{page.relative_to(ROOT)}:{i + 1}: {m.group(1)} has no `auvsync run ... --plot` that made it"
+                # a figure of --plot or a frame of --animate names its run; the report's replay names the run and the report
+                assert re.search(r"`auvsync run \w+ [^`]*--(plot|animate)`", caption) or (
+                    re.search(r"`auvsync run \w+ [^`]*`", caption) and re.search(r"`auvsync report [^`]+`", caption)), \
+                    f"{page.relative_to(ROOT)}:{i + 1}: {m.group(1)} has no `auvsync run ... --plot|--animate` (or run + report) that made it"
                 shown[m.group(2)] = page
     images = {p.name for p in (DOCS / "img").glob("*.png")}
     assert images and images <= set(shown), f"docs/img: {sorted(images - set(shown))} shown by no page"
