@@ -1,6 +1,6 @@
 """What FMI 3 costs against FMI 2: size, build time and set-up time of the sync FMUs (issue 18); prints a table.
 
-usage: python benchmarks/fmi3_costs.py [N ...]   (default: 4 256)
+usage: python benchmarks/fmi3_costs.py [N ...]   (default: 4 256; --help)
 
 For each fleet size N, the sync FMU is built for FMI 2 and for FMI 3 into a
 temporary folder (build time: one build, wall clock), its file size is read,
@@ -14,6 +14,7 @@ same process is timed too.  Single machine, shared: treat the numbers as
 
 from __future__ import annotations
 
+import argparse
 import json
 import statistics
 import subprocess
@@ -76,4 +77,7 @@ def main(sizes) -> None:
 
 
 if __name__ == "__main__":
-    main([int(a) for a in sys.argv[1:]] or [4, 256])
+    parser = argparse.ArgumentParser(description="Size, build time and set-up time of the FMI 2 and FMI 3 sync FMUs.")
+    parser.add_argument("sizes", type=int, nargs="*", default=[4, 256], metavar="N",
+                        help="fleet sizes of the sync FMUs to build and measure (default: 4 256)")
+    main(parser.parse_args().sizes)
