@@ -233,7 +233,7 @@ def _tools_parsers(sub) -> None:
                  "platform binaries it carries; with notes per tool.  Exit 0 only when every\n"
                  "FMU would load, 1 otherwise.")
     d.add_argument("fmus", nargs="*", type=Path, metavar="FMU",
-                   help="FMU files to check (default: every .fmu file of --dir)")
+                   help="FMU files to check (default: every .fmu file of --dir and of its fmi3/ subfolder)")
     d.add_argument("--dir", type=Path, default=DEFAULT_FMU_DIR, metavar="DIR",
                    help="folder whose .fmu files are checked when no FMU is named (default: fmus/ of the repository, "
                         "%(default)s)")

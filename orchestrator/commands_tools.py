@@ -41,7 +41,7 @@ def doctor(args) -> int:
     """``auvsync doctor [FMU ...]``: what this machine needs to run the FMUs in another tool; 0 only if they would load."""
     from .fmus.doctor import DoctorError, examine, would_load
 
-    fmus = [Path(f) for f in args.fmus] if args.fmus else sorted(Path(args.dir).glob("*.fmu"))
+    fmus = [Path(f) for f in args.fmus] if args.fmus else sorted(Path(args.dir).glob("*.fmu")) + sorted(Path(args.dir).glob("fmi3/*.fmu"))
     if not fmus:
         return error(f"{args.dir}: no .fmu files (auvsync build writes them; or name FMU files)")
     try:

@@ -135,3 +135,16 @@ def test_not_an_fmu_is_bad_input(tmp_path, capsys):
     code, _, err = _doctor(capsys, "--dir", tmp_path / "empty_nothing")
     assert code == 2 and "no .fmu files" in err
 
+
+
+def test_an_fmi3_fmu_is_checked_as_an_fmi2_one(fmi3_dir):
+    """An FMI 3 FMU gets every item: its shim's libpython, its modules with pythonfmu3, and the FMI 3 C host."""
+    findings = examine([fmi3_dir / "fmi3" / "AuvsyncVehicle.fmu"])
+    items = {f.item: f for f in findings if f.item != "note"}
+    assert set(items) == {"platforms", "libpython", "modules", "c host"}, sorted(items)
+    assert all(f.ok for f in items.values()), [f.line() for f in items.values()]
+    assert "pythonfmu3" in items["modules"].message and "x86_64-linux" in items["platforms"].message
+    # and a Python that cannot be found fails it as it fails an FMI 2 FMU
+    broken = examine([fmi3_dir / "fmi3" / "AuvsyncVehicle.fmu"], env={**os.environ, "AUVSYNC_FMU_PYTHON": "/nonexistent/python3"})
+    assert not would_load(broken)
+    assert any(f.ok is False and "AUVSYNC_FMU_PYTHON" in f.message for f in broken)

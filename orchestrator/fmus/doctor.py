@@ -17,7 +17,7 @@
   that interpreter, in a fresh process;
 * ``c host``: the FMU's binary loads and instantiates (and takes one step)
   in a fresh non-Python process: the project's C host
-  (``tests/c_host/fmi2_host.c``, compiled here with the machine's ``cc``);
+  (``tests/c_host/fmi2_host.c``, or ``fmi3_host.c`` for an FMI 3 FMU, compiled here with the machine's ``cc``);
 * ``platforms``: which platform binaries the FMU carries;
 * ``note``: per tool (ok is None: information, not a verdict).
 
@@ -40,6 +40,8 @@ from .archive import safe_extract
 
 #: the project's C host (a stand-in for Simulink, Dymola, OMSimulator: dlopen with RTLD_LOCAL)
 C_HOST_SOURCE = Path(__file__).resolve().parents[2] / "tests" / "c_host" / "fmi2_host.c"
+#: its FMI 3.0 twin, for FMI 3 FMUs
+C_HOST3_SOURCE = C_HOST_SOURCE.with_name("fmi3_host.c")
 _LIB_SUBDIRS = ("lib", "lib64", "lib/x86_64-linux-gnu")  # the shim's libpython_from_exe
 _SONAME = re.compile(rb"libpython3\.\d+\.so\.1\.0")
 _VERSION_OF_LIB = re.compile(r"libpython(3\.\d+)")
@@ -198,23 +200,29 @@ def _interpreter_version(exe: str, env) -> tuple[str, str]:
     return (done.stdout.strip(), "") if done.returncode == 0 else ("", done.stderr.strip()[-300:])
 
 
-_IMPORT = ("import sys; sys.path.insert(0, sys.argv[1]); import importlib; import pythonfmu.fmi2slave; "
+_IMPORT = ("import sys; sys.path.insert(0, sys.argv[1]); import importlib; importlib.import_module(sys.argv[3]); "
            "importlib.import_module(sys.argv[2])")
+
+
+def _linux_binaries(md) -> str:
+    """The folder of an FMU's Linux binary: ``linux64`` (FMI 2), ``x86_64-linux`` (FMI 3)."""
+    return "x86_64-linux" if md.fmiVersion.startswith("3") else "linux64"
 
 
 def _check_python(name, folder: Path, md, env) -> list:
     out = []
     ident = md.coSimulation.modelIdentifier
-    shim = folder / "binaries" / "linux64" / f"{ident}.so"
-    inner = folder / "binaries" / "linux64" / f"{ident}_pythonfmu.so"
+    binaries = _linux_binaries(md)
+    shim = folder / "binaries" / binaries / f"{ident}.so"
+    inner = folder / "binaries" / binaries / f"{ident}_pythonfmu.so"
     if not inner.is_file():
         return out  # not one of our shimmed pythonfmu FMUs: its own binary is the c host check's business
     found = _SONAME.search(shim.read_bytes()) if shim.is_file() else None
     if found is None:
-        return [Finding(name, "libpython", False, f"binaries/linux64/{ident}.so names no libpython3.X.so.1.0: not "
+        return [Finding(name, "libpython", False, f"binaries/{binaries}/{ident}.so names no libpython3.X.so.1.0: not "
                         "auvsync's loader shim", "rebuild the FMU with auvsync build")]
     soname = found.group(0).decode()
-    cfg = folder / "binaries" / "linux64" / f"{ident}.shim.cfg"
+    cfg = folder / "binaries" / binaries / f"{ident}.shim.cfg"
     choice = shim_choice(cfg.read_text(errors="replace") if cfg.is_file() else "", soname, env)
     for message, fix in choice.problems:
         out.append(Finding(name, "libpython", False, message, fix))
@@ -232,17 +240,17 @@ def _check_python(name, folder: Path, md, env) -> list:
         else:
             out.append(Finding(name, "libpython", True, f"{choice.libpython} (via {choice.how}), interpreter "
                                f"{choice.executable}, Python {version}"))
-            out.append(_check_modules(name, folder, choice.executable, env))
+            out.append(_check_modules(name, folder, choice.executable, env, "pythonfmu3" if md.fmiVersion.startswith("3") else "pythonfmu.fmi2slave"))
     return out
 
 
-def _check_modules(name, folder: Path, exe: str, env) -> Finding:
+def _check_modules(name, folder: Path, exe: str, env, slave_package: str = "pythonfmu.fmi2slave") -> Finding:
     try:
         module = (folder / "resources" / "slavemodule.txt").read_text().strip()
     except OSError:
         return Finding(name, "modules", False, "no resources/slavemodule.txt: not a pythonfmu FMU", "rebuild it with auvsync build")
     try:
-        done = subprocess.run([exe, "-c", _IMPORT, str(folder / "resources"), module], capture_output=True, text=True,
+        done = subprocess.run([exe, "-c", _IMPORT, str(folder / "resources"), module, slave_package], capture_output=True, text=True,
                               env=dict(env), timeout=_TIMEOUT)
     except (OSError, subprocess.TimeoutExpired) as err:
         return Finding(name, "modules", False, f"{exe} could not be run: {err}", "set AUVSYNC_FMU_PYTHON=/path/to/python3")
@@ -250,38 +258,47 @@ def _check_modules(name, folder: Path, exe: str, env) -> Finding:
         last = (done.stderr.strip().splitlines() or ["(no message)"])[-1]
         return Finding(name, "modules", False, f"{module} does not import in {exe}: {last}",
                        "use a Python that has what the FMU imports (AUVSYNC_FMU_PYTHON), or install it there")
-    return Finding(name, "modules", True, f"{module} and pythonfmu import in {exe}")
+    return Finding(name, "modules", True, f"{module} and {slave_package.split('.')[0]} import in {exe}")
 
 
-def compile_c_host(tmp: Path) -> tuple[Path | None, str]:
-    """The C host compiled into ``tmp``: (its path, "") or (None, why not)."""
+def compile_c_host(tmp: Path, fmi: int = 2) -> tuple[Path | None, str]:
+    """The C host of FMI version ``fmi`` (2 or 3) compiled into ``tmp``: (its path, "") or (None, why not)."""
+    source = C_HOST3_SOURCE if fmi == 3 else C_HOST_SOURCE
     cc = shutil.which("cc") or shutil.which("gcc")
     if cc is None:
         return None, "no C compiler (cc) to build the C host"
-    if not C_HOST_SOURCE.is_file():
-        return None, f"{C_HOST_SOURCE} is missing (an installed copy without the repository's tests/)"
-    out = tmp / "fmi2_host"
-    done = subprocess.run([cc, "-O1", "-o", str(out), str(C_HOST_SOURCE), "-ldl"], capture_output=True, text=True,
+    if not source.is_file():
+        return None, f"{source} is missing (an installed copy without the repository's tests/)"
+    out = tmp / source.stem
+    done = subprocess.run([cc, "-O1", "-o", str(out), str(source), "-ldl"], capture_output=True, text=True,
                           timeout=_TIMEOUT)
     return (out, "") if done.returncode == 0 else (None, f"cc failed: {done.stderr.strip()[-300:]}")
 
 
-def _check_c_host(name, folder: Path, md, host, host_why: str, tmp: Path, env) -> Finding:
-    if md.fmiVersion != "2.0":
-        return Finding(name, "c host", None, f"FMI {md.fmiVersion}: the C host speaks FMI 2.0 only, not run")
+def _c_host_command(name, folder: Path, md, host: Path, tmp: Path, step: float) -> list[str]:
+    """The command line of the C host that loads the FMU, steps it once and reads up to four of its scalar outputs."""
+    if md.fmiVersion.startswith("3"):
+        outs = [v for v in md.modelVariables if v.causality == "output" and v.type == "Float64" and not v.dimensions][:4]
+        return [str(host), str(folder), md.coSimulation.modelIdentifier, md.guid, "1", repr(step)] + [f"g:{v.valueReference}:1" for v in outs]
+    outs = [v for v in md.modelVariables if v.causality == "output" and v.type == "Real"][:4]
+    spec = tmp / f"{name}.spec"
+    spec.write_text(f"instances 1\nstep {step!r}\ninputs 0\noutputs {len(outs)} "
+                    + " ".join(str(v.valueReference) for v in outs) + "\nrow\n")
+    return [str(host), str(folder), str(spec)]
+
+
+def _check_c_host(name, folder: Path, md, hosts, tmp: Path, env) -> Finding:
+    host, host_why = hosts(3 if md.fmiVersion.startswith("3") else 2)
     if host is None:
         return Finding(name, "c host", None, f"not run: {host_why}", "apt-get install gcc to let doctor run it")
-    if not (folder / "binaries" / "linux64").is_dir():
-        return Finding(name, "c host", False, "no binaries/linux64: nothing to load on Linux", "rebuild it on Linux")
-    outs = [v for v in md.modelVariables if v.causality == "output" and v.type == "Real"][:4]
+    binaries = _linux_binaries(md)
+    if not (folder / "binaries" / binaries).is_dir():
+        return Finding(name, "c host", False, f"no binaries/{binaries}: nothing to load on Linux", "rebuild it on Linux")
     step = (md.defaultExperiment.stepSize if md.defaultExperiment and md.defaultExperiment.stepSize else None) or 0.01
-    spec = tmp / f"{name}.spec"
-    spec.write_text(f"instances 1\nstep {float(step)!r}\ninputs 0\noutputs {len(outs)} "
-                    + " ".join(str(v.valueReference) for v in outs) + "\nrow\n")
+    command = _c_host_command(name, folder, md, host, tmp, float(step))
     child_env = {k: v for k, v in env.items() if k != "LD_PRELOAD"}  # the host must find libpython by itself
     try:
-        done = subprocess.run([str(host), str(folder), str(spec)], capture_output=True, text=True, env=child_env,
-                              timeout=_TIMEOUT)
+        done = subprocess.run(command, capture_output=True, text=True, env=child_env, timeout=_TIMEOUT)
     except subprocess.TimeoutExpired:
         return Finding(name, "c host", False, f"the C host did not finish in {_TIMEOUT:g} s", "AUVSYNC_SHIM_DEBUG=1 shows where it hangs")
     if done.returncode:
@@ -311,7 +328,7 @@ def _check_platforms(name, folder: Path, md) -> Finding:
     return Finding(name, "platforms", True, msg)
 
 
-def _examine_folder(name, folder: Path, host, host_why, tmp, env, nested: bool) -> list:
+def _examine_folder(name, folder: Path, hosts, tmp, env, nested: bool) -> list:
     from fmpy import read_model_description
 
     try:
@@ -323,11 +340,11 @@ def _examine_folder(name, folder: Path, host, host_why, tmp, env, nested: bool) 
     out = [_check_platforms(name, folder, md)]
     out += _check_python(name, folder, md, env)
     if not nested:
-        out.append(_check_c_host(name, folder, md, host, host_why, tmp, env))
+        out.append(_check_c_host(name, folder, md, hosts, tmp, env))
     container = folder / "resources" / "container.json"
     if container.is_file():
         for sub in sorted(p for p in (folder / "resources").iterdir() if (p / "modelDescription.xml").is_file()):
-            out += _examine_folder(f"{name}/{sub.name}", sub, host, host_why, tmp, env, nested=True)
+            out += _examine_folder(f"{name}/{sub.name}", sub, hosts, tmp, env, nested=True)
     return out
 
 
@@ -357,7 +374,13 @@ def examine(fmus, env=None) -> list:
     findings = []
     with tempfile.TemporaryDirectory(prefix="auvsync-doctor-") as tmp:
         tmp = Path(tmp)
-        host, host_why = compile_c_host(tmp)
+        compiled: dict = {}
+
+        def hosts(fmi: int):  # the C host of each FMI version, compiled when first needed
+            if fmi not in compiled:
+                compiled[fmi] = compile_c_host(tmp, fmi)
+            return compiled[fmi]
+
         for k, p in enumerate(paths):
             folder = tmp / f"fmu{k}"
             try:
@@ -365,5 +388,5 @@ def examine(fmus, env=None) -> list:
             except (zipfile.BadZipFile, ValueError, OSError) as err:
                 findings.append(Finding(p.name, "archive", False, f"cannot be extracted: {err}", "rebuild the FMU"))
                 continue
-            findings += _examine_folder(p.name, folder, host, host_why, tmp, env, nested=False)
+            findings += _examine_folder(p.name, folder, hosts, tmp, env, nested=False)
     return findings + _notes()
