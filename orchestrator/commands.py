@@ -160,16 +160,30 @@ def schema(args) -> int:
 
 def export(args) -> int:
     """``auvsync export-ssp`` and ``export-osp``: the scenario's wired system for other tools (FMUs built when missing)."""
-    from .fmus.build import BuildError
     from .fmus.export import ExportError, check_exportable, export_osp, export_ssp
+
+    write = export_ssp if args.command == "export-ssp" else export_osp
+    return export_with(args, lambda scenario: check_exportable(scenario, args.fmi), args.fmi,
+                       lambda scenario: write(scenario, args.out, args.fmus, args.fmi), ExportError)
+
+
+def export_with(args, refusal, fmi: int, write, errors) -> int:
+    """An export of ``args.scenario``: ``refusal(scenario)`` (a reason, or None) before any FMU is built, the missing
+    FMUs of version ``fmi`` built into ``args.fmus``, then ``write(scenario)``; prints the path written.
+
+    ``errors``: the exception type(s) of bad input the exporter raises (exit 2, as a refusal and an unknown scenario).
+    """
+    from .fmus.build import BuildError
     from .scenario import ScenarioError, load_scenario
 
     try:
         scenario = load_scenario(args.scenario)
-        check_exportable(scenario, args.fmi)
-        _build_missing_fmus(args.fmus, scenario, args.fmi)
-        path = (export_ssp if args.command == "export-ssp" else export_osp)(scenario, args.out, args.fmus, args.fmi)
-    except (ScenarioError, ExportError) as err:
+        why = refusal(scenario)
+        if why is not None:
+            return error(why)
+        _build_missing_fmus(args.fmus, scenario, fmi)
+        path = write(scenario)
+    except (ScenarioError, errors) as err:
         return error(str(err))
     except BuildError as err:
         print(f"auvsync: {err}", file=sys.stderr)

@@ -7,34 +7,17 @@ print what it returns and choose the exit code (:data:`orchestrator.cli.EXIT_COD
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
-from .commands import _build_missing_fmus, _os_error, error
+from .commands import error, export_with
 
 
 def export_fmu(args) -> int:
-    """``auvsync export-fmu SCENARIO OUT.fmu``: the scenario's wired system as one container FMU."""
-    from .fmus.build import BuildError
+    """``auvsync export-fmu SCENARIO OUT.fmu``: the scenario's wired system as one container FMU (the FMI 2 FMUs inside)."""
     from .fmus.container import ContainerError, export_container, refusal
-    from .scenario import ScenarioError, load_scenario
 
-    try:
-        scenario = load_scenario(args.scenario)
-        why = refusal(scenario)  # before any FMU is built
-        if why is not None:
-            return error(why)
-        _build_missing_fmus(args.fmus, scenario)
-        path = export_container(scenario, args.out, args.fmus, fmi_version=args.fmi)
-    except (ScenarioError, ContainerError) as err:
-        return error(str(err))
-    except BuildError as err:
-        print(f"auvsync: {err}", file=sys.stderr)
-        return 1
-    except OSError as err:
-        return error(_os_error(err))
-    print(path)
-    return 0
+    return export_with(args, refusal, 2, lambda scenario: export_container(scenario, args.out, args.fmus, fmi_version=args.fmi),
+                       ContainerError)
 
 
 def doctor(args) -> int:
