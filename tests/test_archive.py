@@ -225,7 +225,7 @@ def test_master_and_cli_refuse_an_unsafe_fmu(fmu_dir, tmp_path, capsys):
     """An FMU with a '../' member is refused before anything is extracted: exit 2 from ``auvsync run``."""
     evil = tmp_path / "fmus"
     evil.mkdir()
-    for f in fmu_dir.iterdir():
+    for f in fmu_dir.glob("*.fmu"):  # (the FMI 3 builds of other tests sit in its fmi3/ subfolder)
         (evil / f.name).write_bytes(f.read_bytes())
     with zipfile.ZipFile(evil / "AuvsyncVehicle.fmu", "a") as z:
         z.writestr("../../auvsync_evil_from_fmu", b"owned")

@@ -334,7 +334,7 @@ def test_failure_before_any_row_still_writes_a_summary(fmu_dir, tmp_path):
 
     broken = tmp_path / "fmus"
     broken.mkdir()
-    for f in fmu_dir.iterdir():
+    for f in fmu_dir.glob("*.fmu"):  # (the FMI 3 builds of other tests sit in its fmi3/ subfolder)
         (broken / f.name).write_bytes(f.read_bytes())
     scenario = load_scenario("line")
     from orchestrator.fmus import system
