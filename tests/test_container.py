@@ -181,14 +181,20 @@ def test_dependency_order_puts_each_connection_after_what_feeds_its_source():
     from orchestrator.fmus.container import dependency_order
     from orchestrator.fmus.system import Connection
 
-    def md(deps):  # output name -> the input names it depends on (None: every input)
-        return NS(outputs=[NS(variable=NS(name=o), dependencies=None if d is None else [NS(name=i, causality="input") for i in d])
-                           for o, d in deps.items()])
+    def md(name, deps, inputs):  # output name -> the input names it depends on (None: every input)
+        outputs = [NS(variable=NS(name=o), dependencies=None if d is None else [NS(name=i, causality="input") for i in d])
+                   for o, d in deps.items()]
+        variables = [NS(name=o, causality="output", type="Real") for o in deps] + [NS(name=i, causality="input", type="Real") for i in inputs]
+        return NS(modelName=name, outputs=outputs, modelVariables=variables)
+
+    def order(mds, conns):
+        instances = [NS(name=name, parameters={}) for name in mds]
+        return dependency_order(instances, conns, [], lambda inst: mds[inst.name])
 
     # plant (x: no feedthrough) -> ctrl (F depends on x) -> plant.F; ctrl.G depends on every input
     conns = [Connection("ctrl.F", "plant.F"), Connection("ctrl.G", "plant.G"), Connection("plant.x", "ctrl.x")]
-    order = dependency_order(conns, {"plant": md({"x": []}), "ctrl": md({"F": ["x"], "G": None})})
-    assert [c.target for c in order] == ["ctrl.x", "plant.F", "plant.G"]
+    ordered = order({"plant": md("plant", {"x": []}, ["F", "G"]), "ctrl": md("ctrl", {"F": ["x"], "G": None}, ["x"])}, conns)
+    assert [c.target for c in ordered] == ["ctrl.x", "plant.F", "plant.G"]
     loop = [Connection("a.y", "b.u"), Connection("b.y", "a.u")]
     with pytest.raises(ContainerError, match="algebraic loop through"):
-        dependency_order(loop, {"a": md({"y": ["u"]}), "b": md({"y": None})})
+        order({"a": md("a", {"y": ["u"]}, ["u"]), "b": md("b", {"y": None}, ["u"])}, loop)

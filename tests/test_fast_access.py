@@ -228,8 +228,8 @@ def test_instantiation_leaves_the_garbage_collector_as_it_found_it(fmu_dir):
 
 def test_pair_grouping_falls_back_when_it_would_make_a_loop():
     """A -> B carries a (no dependency) and b (waits for B -> A, which waits for a): not one group."""
-    from orchestrator.cosim.wiring import pair_levels
     from orchestrator.fmus.system import Connection
+    from orchestrator.fmus.wiring import pair_levels
 
     connections = [Connection("A.a", "B.a_in"), Connection("B.c", "A.c_in"), Connection("A.b", "B.b_in")]
     assert pair_levels(connections, {0: set(), 1: {0}, 2: {1}}) is None

@@ -1,8 +1,8 @@
 """The co-simulation: an execution of a wired system, stepped by a master algorithm, on fmpy (after libcosim's split).
 
 * the execution: :mod:`.execution` (instances: model descriptions, instantiation,
-  initialisation, terminate and free), :mod:`.wiring` (the checks of the wiring,
-  dependency order, levels and instance-pair levels), :mod:`.transfers` (the values
+  initialisation, terminate and free), on :mod:`orchestrator.fmus.wiring` (the checks of
+  the wiring, dependency order, levels and instance-pair levels), :mod:`.transfers` (the values
   moved between instances, per pair or staged);
 * :mod:`.algorithms`: the master algorithms behind one interface (Gauss-Seidel,
   Jacobi), :mod:`.stepping` (the fixed-step loop they share);

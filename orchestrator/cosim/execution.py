@@ -1,6 +1,6 @@
 """The execution: the instances of a wired system, from their model descriptions to fmi2FreeInstance.
 
-An :class:`Execution` owns the instances and the wiring (:mod:`.wiring`):
+An :class:`Execution` owns the instances and the wiring (:mod:`orchestrator.fmus.wiring`):
 it reads and checks the model descriptions, loads and instantiates the
 FMUs (:class:`~.calls.Loaded`), initialises them - parameters set,
 initialisation mode entered, inputs resolved in dependency order,
@@ -18,11 +18,11 @@ from fmpy.fmi1 import FMICallException
 
 from ..fmus.archive import check_archive, extract_fmu
 from ..fmus.system import Instance
+from ..fmus.wiring import SystemError_, Wiring, split
 from . import transfers
 from .calls import Loaded, run_calls
 from .fmi3 import ArrayView, is_fmi3
 from .manipulators import signal_writers
-from .wiring import SystemError_, Wiring, split
 
 _EXTRACTED: dict = {}
 

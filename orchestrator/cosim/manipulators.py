@@ -12,8 +12,8 @@ from __future__ import annotations
 import ctypes
 
 from ..common.errors import CoSimulationError
+from ..fmus.wiring import split
 from .calls import Loaded
-from .wiring import split
 
 
 class SignalWriter:

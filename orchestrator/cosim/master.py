@@ -28,6 +28,7 @@ import numpy as np
 
 from ..common.errors import ABSURD, CoSimulationError, DivergenceError, RunInterrupted
 from ..common.interrupts import ForcedStop, stop_on_signals
+from ..fmus.wiring import SystemError_
 from ..results.store import Results
 from .algorithms import ALGORITHMS, MASTERS
 from .calls import run_calls
@@ -39,7 +40,6 @@ from .stepping import Steps
 from .stopping import ended_early, stopped, timeout_error
 from .transfers import in_order
 from .watchdog import FmuTimeout, Watchdog
-from .wiring import SystemError_
 
 __all__ = ["MASTERS", "MAX_STEPS", "CoSimulation", "CoSimulationError", "SystemError_", "n_steps_of"]
 

@@ -11,8 +11,8 @@ from __future__ import annotations
 
 import ctypes
 
+from ..fmus.wiring import pair, pair_levels, split
 from .calls import Ready
-from .wiring import pair, pair_levels, split
 
 
 class Transfer:

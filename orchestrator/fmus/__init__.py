@@ -4,6 +4,8 @@
   model descriptions finished, checks that a built FMU is current;
 * :mod:`.validate`, :mod:`.archive`: checks of an FMU file and its safe extraction;
 * :mod:`.system`, :mod:`.sea`: a scenario as FMU instances, parameters and connections;
+* :mod:`.wiring`: a wired system's checks and the dependency order of its connections (our
+  master's, :mod:`orchestrator.cosim`, and the container FMU's, :mod:`.container`);
 * :mod:`.export`: that system as an SSP or OSP file for other tools.
 
 May import: :mod:`orchestrator` (its version), :mod:`orchestrator.common`,

@@ -51,6 +51,7 @@ from ..common.atomic import atomic_path
 from .build import BuildError
 from .export import ExportError
 from .system import SYNC, fmu_paths, system
+from .wiring import SystemError_, Wiring
 
 FMI_VERSIONS = (2, 3)
 
@@ -143,48 +144,26 @@ def plan(scenario, fmus: dict) -> Plan:
             if v.causality == "output" and v.type in ("Real", "Float64") and not v.shape:
                 var(f"{inst.name}.{v.name}", "output")
     exp = scenario.experiment
-    ordered = dependency_order(connections, {i.name: mds[str(i.fmu)] for i in instances})
+    ordered = dependency_order(instances, connections, list(inputs), lambda i: mds[str(i.fmu)])
     return Plan(instances, ordered, variables, float(exp.step_size), float(exp.stop_time), mds)
 
 
-def dependency_order(connections, md_of: dict) -> list:
-    """``connections`` sorted so that each comes after those feeding the inputs its source output depends on.
+def dependency_order(instances, connections, inputs, md_of) -> list:
+    """``connections`` in the order our Gauss-Seidel master applies them (:class:`~.wiring.Wiring`).
 
-    The rule of our Gauss-Seidel master (:mod:`orchestrator.cosim.wiring`,
-    a floor above this package): the ``dependencies`` of each model
-    description's ``Outputs`` (no list, or an output not listed: every
-    input of its instance).  The container moves its connections one by
-    one in this order after every step, so it resolves the inputs as that
-    master does.  An algebraic loop is a :class:`ContainerError`.
+    Each comes after those feeding the inputs its source output depends on
+    (the ``dependencies`` of each model description's ``Outputs``; no list,
+    or an output not listed: every input of its instance).  The container
+    moves its connections one by one in this order after every step, so it
+    resolves the inputs as that master does.  ``inputs``: the container's
+    inputs (every input not connected); ``md_of(instance)``: its model
+    description.  An inconsistent system or an algebraic loop is a
+    :class:`ContainerError`.
     """
-    deps = {}  # (instance, output) -> the inputs it depends on; None: every input (no list, or not listed)
-    for inst, md in md_of.items():
-        for unknown in md.outputs:
-            d = unknown.dependencies
-            deps[(inst, unknown.variable.name)] = None if d is None else [x.name for x in d if x.causality == "input"]
-    writer = {tuple(c.target.split(".", 1)): k for k, c in enumerate(connections)}
-    inputs_of = {}
-    for inst, name in writer:
-        inputs_of.setdefault(inst, []).append(name)
-    order, state = [], {}
-
-    def visit(k, path):
-        if state.get(k) == "done":
-            return
-        if state.get(k) == "visiting":
-            raise ContainerError("algebraic loop through " + " -> ".join(connections[j].target for j in path + [k]))
-        state[k] = "visiting"
-        inst, out = connections[k].source.split(".", 1)
-        needed = deps.get((inst, out))
-        for name in inputs_of.get(inst, ()) if needed is None else needed:
-            if (inst, name) in writer:
-                visit(writer[(inst, name)], path + [k])
-        state[k] = "done"
-        order.append(connections[k])
-
-    for k in range(len(connections)):
-        visit(k, [])
-    return order
+    try:
+        return Wiring(instances, connections, inputs, [], None, md_of).order
+    except SystemError_ as err:
+        raise ContainerError(str(err)) from None
 
 
 def _literal(value, fmi_type: str) -> str:
