@@ -53,7 +53,7 @@ def run_parallel(scenario, fmus, stop_time, step_size, jobs, start_time=0.0, pro
     times = start_time + step_size * np.arange(n_steps + 1)
     run = _Coordinator(scenario, fmus, jobs, times, sink, event_log, fmu_timeout, on_abandon, divergence_limit, wall0)
     loop_time = run.run(stop_time, progress_of(progress, n_steps))
-    return run.recording.results(n_steps, loop_time=loop_time)
+    return run.recording.results(n_steps, fmu_time=run.fmu_time, loop_time=loop_time)
 
 
 class _Coordinator:
@@ -74,7 +74,8 @@ class _Coordinator:
         self.slot = [_PHASES[0], -1] if self.watchdog is None else self.watchdog.slot
         self.slot[0] = _PHASES[0]
         ctx = mp.get_context("spawn")
-        self.blocks = [shared_memory.SharedMemory(create=True, size=8 * n * N_COLS), shared_memory.SharedMemory(create=True, size=8 * len(columns))]
+        self.blocks = [shared_memory.SharedMemory(create=True, size=8 * n * N_COLS), shared_memory.SharedMemory(create=True, size=8 * len(columns)),
+                       shared_memory.SharedMemory(create=True, size=8 * jobs)]  # the time in doStep of each process [s]
         self.exchange = np.ndarray((n, N_COLS), dtype=np.float64, buffer=self.blocks[0].buf)
         self.row = np.ndarray((len(columns),), dtype=np.float64, buffer=self.blocks[1].buf)
         self.barrier = ctx.Barrier(jobs)
@@ -87,6 +88,7 @@ class _Coordinator:
         self.written = []  # communication points handed to the sink
         self.pending = None  # the row recorded at the last exchange, complete once every process passed the next barrier
         self.t_now = float(times[0])
+        self.fmu_time = 0.0  # in every process's doStep calls, summed [s]
 
     def partial(self):
         written = self.written
@@ -183,9 +185,10 @@ class _Coordinator:
                 progress.after_step(k)
         slot[1] = self.n_steps
         if stop.signum is None:
-            self.wait()  # every worker has recorded the last row
+            self.wait()  # every worker has recorded the last row (and its time in doStep)
             self.hand_over()
             share.terminate()
+            self.fmu_time = share.fmu_time + float(np.ndarray((self.jobs,), dtype=np.float64, buffer=self.blocks[2].buf)[1:].sum())
         return _time.perf_counter() - loop0
 
     def _failed(self, err, stop):

@@ -9,6 +9,7 @@ sync FMU sends down (:data:`DOWN`).
 from __future__ import annotations
 
 import ctypes
+import time as _time
 
 import numpy as np
 from fmpy.fmi2 import fmi2True
@@ -98,6 +99,7 @@ class Share:
         self.position = [(i, self.by_name[v], *_buffers(self.by_name[v], POSITION)) for i, v in zip(self.vehicles, names)]
         self.down = [(i, self.by_name[f"{v}_ctrl"], *_buffers(self.by_name[f"{v}_ctrl"], DOWN)) for i, v in zip(self.vehicles, names)]
         self.steppers = [(x, x.c_step, x.fmu.component) for x in self.loaded]
+        self.fmu_time = 0.0
         self.recorders = []
         for x in self.loaded:
             outs = [v.name for v in x.md.modelVariables if v.causality == "output" and v.type == "Real"]
@@ -109,9 +111,13 @@ class Share:
             self.sim.call(x, "exitInitializationMode", x.fmu.exitInitializationMode)
 
     def step(self, t, h):
-        for x, step, comp in self.steppers:
-            if step(comp, t, h, fmi2True) > 1:
-                raise CoSimulationError(x.fail(f"doStep at t = {t:g} s"))
+        t0 = _time.perf_counter()
+        try:
+            for x, step, comp in self.steppers:
+                if step(comp, t, h, fmi2True) > 1:
+                    raise CoSimulationError(x.fail(f"doStep at t = {t:g} s"))
+        finally:
+            self.fmu_time += _time.perf_counter() - t0  # (the time inside this share's doStep calls [s])
 
     def send_up(self, exchange):
         run_calls(self.before)

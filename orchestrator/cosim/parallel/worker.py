@@ -24,6 +24,7 @@ def worker(scenario, fmus, vehicles, times, record_at, columns, names, barrier, 
     blocks = [shared_memory.SharedMemory(name=n) for n in names]
     exchange = np.ndarray((len(scenario.vehicles), N_COLS), dtype=np.float64, buffer=blocks[0].buf)
     row = np.ndarray((len(columns),), dtype=np.float64, buffer=blocks[1].buf)
+    fmu_times = np.ndarray((len(blocks[2].buf) // 8,), dtype=np.float64, buffer=blocks[2].buf)  # [s] per process
     share = Share(scenario, fmus, vehicles, with_sync=False)
     h = float(times[1] - times[0])
     try:
@@ -43,6 +44,7 @@ def worker(scenario, fmus, vehicles, times, record_at, columns, names, barrier, 
         for k in range(len(times) - 1):
             share.step(float(times[k]), h)
             exchange_step(k + 1, True)
+        fmu_times[vehicles[0]] = share.fmu_time  # (worker j steps vehicles j, j + jobs, ...)
         barrier.wait(wait_s)  # the last row is in shared memory
         share.terminate()
     except threading.BrokenBarrierError:
@@ -55,7 +57,7 @@ def worker(scenario, fmus, vehicles, times, record_at, columns, names, barrier, 
         barrier.abort()
     finally:
         share.free()
-        exchange = row = None
+        exchange = row = fmu_times = None
         for b in blocks:
             b.close()
         tempdirs.remove_all()  # this process's copies of the FMUs
