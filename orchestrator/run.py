@@ -16,8 +16,8 @@ Both write the same columns (``<vehicle>.<output>`` for the plant,
 
 from __future__ import annotations
 
-import shutil
 import sys
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -29,18 +29,16 @@ from .common.interrupts import stop_on_signals
 from .cosim.master import CoSimulation
 from .fmus.system import fmu_paths, system, with_event_log
 from .results import network as network_summary
-from .results.store import CSV_FILE, PARQUET_DIR, MemorySink, Results, ResultWriter, RunView, Tee, output_every, output_steps
+from .results.folder import EARLIER_RUN_FILES, EVENT_LOG, SCENARIO, claim, run_files
+from .results.store import MemorySink, Results, ResultWriter, RunView, Tee, output_every, output_steps
 from .results.summary import add_preflight, summarise, summary_steps, write_summary
 from .scenario import is_networked
 from .scenario import preflight as _preflight
 
 ENGINES = ("cosim", "reference")
-#: every file a run writes into its folder (results, summary, packet event log, the scenario an API run keeps, the
-#: figures of --plot, the animation of --animate) and the report made of it (auvsync report):
-#: cleared there before the next run, so that nothing of an earlier run passes for this one's; other files stay
-RUN_FILES = (PARQUET_DIR, CSV_FILE, "summary.json", "network_events.csv", "scenario.json",
-             "trajectories.png", "coordinates.png", "speeds.png", "sync_errors.png", "tracking_errors.png", "distances.png",
-             "network_timeline.png", "network_age.png", "network_sync.png", "fleet.gif", "fleet.mp4", "report.html")
+#: every file a run of an earlier version wrote into its folder (a run now names its own in the folder's manifest.json,
+#: :mod:`orchestrator.results.folder`)
+RUN_FILES = EARLIER_RUN_FILES
 
 
 @dataclass(frozen=True)
@@ -61,15 +59,10 @@ class RunSettings:
     fmi: int = 2
 
 
-def clear_run_files(out_dir: Path) -> None:
-    """Remove what an earlier run wrote into ``out_dir`` (:data:`RUN_FILES`); nothing else there."""
-    out_dir = Path(out_dir)
-    for name in RUN_FILES:
-        old = out_dir / name
-        if old.is_dir() and not old.is_symlink():
-            shutil.rmtree(old)
-        elif old.exists() or old.is_symlink():
-            old.unlink()
+def files_of(scenario, settings: RunSettings, results_csv: bool = True) -> list[str]:
+    """The names :func:`run_scenario` writes into the run's folder (the results, the summary, the packet log)."""
+    names = run_files(settings.format if results_csv else None, is_networked(scenario))
+    return [n for n in names if n != SCENARIO]
 
 
 def run_cosim(scenario, fmu_dir, master, stop_time, step_size, progress=None, fmu_timeout=None, on_abandon=None,
@@ -128,19 +121,23 @@ def horizon(scenario, settings: RunSettings) -> tuple:
     return stop_time, step_size, settings.master or exp.master
 
 
-def run_scenario(scenario, settings: RunSettings, out_dir: Path, fmu_dir: Path, progress=None, results_csv: bool = True, preflight=None):
+def run_scenario(scenario, settings: RunSettings, out_dir: Path, fmu_dir: Path, progress=None, results_csv: bool = True, preflight=None,
+                 claimed: bool = False):
     """Run, stream the results into ``out_dir``, write the summary; return (results, summary).
 
     ``preflight``: the findings of :func:`orchestrator.scenario.preflight.analyse` for
     this run (computed here when None); the summary carries them, a failed
-    or interrupted run's too.  What an earlier run left in ``out_dir``
-    (:data:`RUN_FILES`) is removed first.
+    or interrupted run's too.  The folder is claimed first
+    (:func:`orchestrator.results.folder.claim`: the files of an earlier run
+    there removed, a foreign file refused with ``FolderError``, the new
+    manifest written) unless the caller did (``claimed``).
 
     ``results`` is a :class:`orchestrator.results.RunView` of what was written
-    (columns load on demand), or with ``results_csv=False`` (only
-    ``summary.json`` is written) the recorded rows, in memory.  If the run fails or is
-    interrupted part-way, the rows computed so far are on disk, ``summary.json``
-    says so (:func:`write_stopped`) and the error is raised again.
+    (columns load on demand), or with ``results_csv=False`` (no results file)
+    the recorded rows, in memory.  If the run fails or is interrupted
+    part-way, the rows computed so far are on disk, ``summary.json`` holds
+    the figures of those rows and says how the run ended (:func:`write_stopped`),
+    and the error is raised again.
 
     The summary's final values and formation phases are read at full rate;
     its figures over time (tail RMS and settling of the synchronisation
@@ -156,12 +153,13 @@ def run_scenario(scenario, settings: RunSettings, out_dir: Path, fmu_dir: Path, 
             if given:
                 raise ValueError(f"{name} is for the cosim engine: the reference engine integrates the closed loop as one ODE, without FMUs")
     every = output_every(settings.output_interval, step_size)
+    findings = _preflight.analyse(scenario, stop_time) if preflight is None else list(preflight)
+    if not claimed:
+        claim(out_dir, files_of(scenario, settings, results_csv))
     writer = ResultWriter(out_dir, settings.format, every) if results_csv else None
     in_memory = None if results_csv else MemorySink(lambda times: output_steps(len(times) - 1, every))
     series_sink = writer if writer is not None else in_memory
-    out_dir.mkdir(parents=True, exist_ok=True)
-    findings = _preflight.analyse(scenario, stop_time) if preflight is None else list(preflight)
-    clear_run_files(out_dir)
+    wall0 = time.perf_counter()
 
     def series():
         """The recorded rows: from disk (closing the writer first) or from memory."""
@@ -175,6 +173,10 @@ def run_scenario(scenario, settings: RunSettings, out_dir: Path, fmu_dir: Path, 
 
     def keep(err, status):
         view = series()
+        if view is not None:  # what the summary of the rows kept needs besides them
+            view.steps = int(round((float(view.time[-1]) - float(view.time[0])) / step_size))
+            view.wall_time_s = time.perf_counter() - wall0
+            view.network_events = _events_so_far(err, scenario, out_dir)
         write_stopped(err, status, scenario, settings, stop_time, step_size, master, out_dir, view, findings)
         # what the error says was kept: the rows on disk (or in memory)
         err.partial = None if view is None else Results(view.names, np.asarray(view.time), None, steps=len(view.time) - 1)
@@ -192,6 +194,17 @@ def run_scenario(scenario, settings: RunSettings, out_dir: Path, fmu_dir: Path, 
     return view, summary
 
 
+def _events_so_far(err, scenario, out_dir: Path):
+    """The packet events of a run that stopped: those its error carries (the reference engine's), else its log's."""
+    if not is_networked(scenario):
+        return None
+    events = getattr(getattr(err, "partial", None), "network_events", None)
+    if events is not None:
+        return events
+    log = out_dir / EVENT_LOG
+    return network_summary.read_event_log(log) if log.is_file() else None
+
+
 def _run_engine(scenario, settings, fmu_dir, progress, stop_time, step_size, master, out_dir, series_sink, keep):
     """Run with the chosen engine, the recorded rows to ``series_sink``; the Results the summary reads at full rate."""
     if settings.engine == "cosim":
@@ -204,7 +217,7 @@ def _run_engine(scenario, settings, fmu_dir, progress, stop_time, step_size, mas
 
         try:
             run = run_cosim(scenario, fmu_dir, master, stop_time, step_size, progress, settings.fmu_timeout, abandon,
-                            event_log=out_dir / "network_events.csv", sink=Tee(series_sink, at_full_rate), jobs=settings.jobs, fmi=settings.fmi)
+                            event_log=out_dir / EVENT_LOG, sink=Tee(series_sink, at_full_rate), jobs=settings.jobs, fmi=settings.fmi)
         except CoSimulationError as err:
             keep(err, "failed")
             raise
@@ -225,11 +238,13 @@ def _run_engine(scenario, settings, fmu_dir, progress, stop_time, step_size, mas
         except RunInterrupted as err:
             if err.partial is not None:
                 _write_rows(series_sink, err.partial)
+                if is_networked(scenario) and getattr(err.partial, "network_events", None) is not None:
+                    network_summary.write_event_log(err.partial.network_events, out_dir / EVENT_LOG)
             keep(err, "interrupted")
             raise
         _write_rows(series_sink, for_summary)
         if is_networked(scenario):
-            network_summary.write_event_log(for_summary.network_events, out_dir / "network_events.csv")
+            network_summary.write_event_log(for_summary.network_events, out_dir / EVENT_LOG)
     return for_summary
 
 
@@ -245,18 +260,23 @@ def _write_rows(sink, results: Results) -> None:
 def write_stopped(err, status, scenario, settings, stop_time, step_size, master, out_dir: Path, series=None, findings=()) -> None:
     """``summary.json`` of a failed or interrupted run (its rows are written already: ``series`` views them).
 
-    The summary has ``status`` ("failed" or "interrupted"), the time reached,
-    the rows kept, and for a failure ``error`` (kind, message, instance,
-    variable, time); for an interrupt ``signal``.  The figures of a completed
-    run's summary follow when they can be computed from the rows kept.
+    The summary is that of a completed run computed from the rows kept
+    (``final`` from the last of them, the metrics over them), with
+    ``status`` ("failed" or "interrupted"), the time reached, the rows
+    kept, and for a failure ``error`` (kind, message, instance, variable,
+    time); for an interrupt ``signal``.  ``series`` carries ``steps``,
+    ``wall_time_s`` and (over a network) ``network_events`` for it.  A run
+    that stopped before its first row has no ``final``.
     """
     summary = {}
     rows = 0 if series is None else len(series.time)
     if rows:
         try:
             summary = summarise(series, scenario, settings, stop_time, step_size, master, series=series, preflight=findings)
-        except (ValueError, IndexError, KeyError, ZeroDivisionError, FloatingPointError, AttributeError) as why:
+        except (ValueError, IndexError, KeyError, ZeroDivisionError, FloatingPointError) as why:
             summary = {"summary_error": f"the figures of the partial results could not be computed: {why}"}
+        if settings.engine == "cosim":
+            summary["fmu_step_time_s"] = None  # (measured over a whole run only)
     if "preflight" not in summary:
         add_preflight(summary, findings)
     summary.update({
@@ -265,6 +285,8 @@ def write_stopped(err, status, scenario, settings, stop_time, step_size, master,
         "source": scenario.source,
         "engine": settings.engine,
         "master": master if settings.engine == "cosim" else None,
+        "n_vehicles": len(scenario.vehicles),
+        "vehicles": [v.name for v in scenario.vehicles],
         "requested_stop_time": stop_time,
         "step_size": step_size,
         "time_reached": float(series.time[-1]) if rows else None,

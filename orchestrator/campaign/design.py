@@ -76,6 +76,15 @@ def scenario_data(name_or_path: str) -> tuple:
     if name_or_path in builtin_names():
         text = (resources.files("orchestrator.scenario") / "builtin" / f"{name_or_path}.toml").read_text()
         name = name_or_path
+    elif Path(name_or_path).is_dir():  # a run's folder: the scenario it kept (orchestrator.results.folder)
+        from ..results.folder import kept_document
+        from ..scenario import ScenarioError
+
+        try:
+            name, _, document = kept_document(Path(name_or_path))
+        except ScenarioError as err:
+            raise CampaignError(f"campaign.scenario: {err}") from None
+        return name, document
     else:
         path = Path(name_or_path)
         text = path.read_text()

@@ -3,7 +3,7 @@
 ::
 
     [campaign]
-    scenario = "case1"        # built-in name, or a scenario file (relative to the spec's folder)
+    scenario = "case1"        # built-in name, a scenario file or a run folder (relative to the spec's folder)
     stop_time = 60.0          # optional: experiment.stop_time / step_size / master of every run
     engine = "cosim"          # or "reference"
     repetitions = 2           # runs per design point, each with its own child seed
@@ -219,8 +219,9 @@ def _scenario(c: dict, base_dir: Path) -> str:
     if scenario not in builtin_names():
         path = Path(scenario)
         path = path if path.is_absolute() else Path(base_dir) / path
-        if not path.is_file():
-            raise CampaignError(f"campaign.scenario: {scenario!r} is neither a built-in scenario {builtin_names()} nor a file")
+        if not (path.is_file() or (path.is_dir() and (path / "scenario.json").is_file())):  # (a run's folder: the scenario it ran)
+            raise CampaignError(f"campaign.scenario: {scenario!r} is neither a built-in scenario {builtin_names()}, a file "
+                                "nor a run's folder (with its scenario.json)")
         scenario = str(path.resolve())
     return scenario
 

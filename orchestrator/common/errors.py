@@ -25,6 +25,8 @@ import signal
 #: (positions, speeds, forces, errors): 1e9 of any of them (a million km,
 #: a giganewton) is not a result but a blown-up integration.
 ABSURD = 1e9
+#: Most communication steps of one run (the results are held in memory: 1e8 rows of a few columns is already gigabytes).
+MAX_STEPS = 100_000_000
 
 FMI2_STATUS = {0: "fmi2OK", 1: "fmi2Warning", 2: "fmi2Discard", 3: "fmi2Error", 4: "fmi2Fatal", 5: "fmi2Pending"}
 

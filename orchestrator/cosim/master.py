@@ -26,7 +26,7 @@ import time as _time
 
 import numpy as np
 
-from ..common.errors import ABSURD, CoSimulationError, DivergenceError, RunInterrupted
+from ..common.errors import ABSURD, MAX_STEPS, CoSimulationError, DivergenceError, RunInterrupted
 from ..common.interrupts import ForcedStop, stop_on_signals
 from ..fmus.wiring import SystemError_
 from ..results.store import Results
@@ -43,8 +43,6 @@ from .watchdog import FmuTimeout, Watchdog
 
 __all__ = ["MASTERS", "MAX_STEPS", "CoSimulation", "CoSimulationError", "SystemError_", "n_steps_of"]
 
-#: Most communication steps of one run (the results are held in memory: 1e8 rows of a few columns is already gigabytes).
-MAX_STEPS = 100_000_000
 
 
 def n_steps_of(start_time: float, stop_time: float, step_size: float) -> int:

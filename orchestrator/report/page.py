@@ -55,13 +55,19 @@ def read_summary(run_dir: Path) -> dict:
     return summary
 
 
-def run_scenario_of(summary: dict):
-    """(scenario, note): the run's scenario loaded again from its ``source``, or (None, why not)."""
+def run_scenario_of(summary: dict, run_dir: Path | None = None):
+    """(scenario, note): the scenario the run kept in ``run_dir`` (``scenario.json``), else the one its ``source``
+    names loaded again; or (None, why not)."""
+    from ..results.folder import SCENARIO, kept_scenario
     from ..scenario import ScenarioError, load_scenario
 
     source = str(summary.get("source") or summary["scenario"])
     try:
-        scenario = load_scenario(source.removeprefix("built-in:"))
+        if run_dir is not None and (Path(run_dir) / SCENARIO).exists():
+            source = str(Path(run_dir) / SCENARIO)
+            scenario = kept_scenario(run_dir)
+        else:
+            scenario = load_scenario(source.removeprefix("built-in:"))
     except ScenarioError as err:
         return None, f"the scenario could not be loaded again ({err}): no paths, formation lines or figures made for the page"
     if [v.name for v in scenario.vehicles] != list(summary["vehicles"]):
@@ -196,7 +202,7 @@ def write_report(run_dir, out=None) -> Path:
 
     run_dir = Path(run_dir)
     summary = read_summary(run_dir)
-    scenario, note = run_scenario_of(summary)
+    scenario, note = run_scenario_of(summary, run_dir)
     notes = [note] if note else []
     try:
         results = RunView(run_dir) if results_path(run_dir) else None

@@ -174,11 +174,10 @@ class ResultWriter:
     # --- sink protocol -----------------------------------------------------------
     def open(self, names, times):
         self.out_dir.mkdir(parents=True, exist_ok=True)
-        for old in (self.out_dir / PARQUET_DIR, self.out_dir / CSV_FILE):  # a previous run's results
-            if old.is_dir():
-                shutil.rmtree(old)
-            elif old.exists():
-                old.unlink()
+        if self.path.is_dir() and not self.path.is_symlink():  # its own earlier rows (a run's folder is claimed first:
+            shutil.rmtree(self.path)  # orchestrator.results.folder; the other format's file is left alone)
+        elif self.path.exists() or self.path.is_symlink():
+            self.path.unlink()
         self.names = list(names)
         row_bytes = 8 * (len(self.names) + 1)
         batch = int(min(max(self.batch_bytes // row_bytes, 16), 65536))
