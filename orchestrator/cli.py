@@ -5,7 +5,7 @@
     auvsync validate [DIR]
     auvsync run SCENARIO [--out DIR] [--stop-time T] [--step H]
                 [--master gauss-seidel|jacobi] [--engine cosim|reference]
-                [--plot] [--animate] [--quiet] [--no-results-csv] [--fmu-timeout S]
+                [--plot] [--animate] [--quiet] [--no-results-file] [--fmu-timeout S]
                 [--output-interval T] [--format parquet|csv] [--jobs N]
     auvsync check SCENARIO [--strict]
     auvsync scenarios [--show NAME]
@@ -163,8 +163,10 @@ def _run_parser(sub) -> None:
                         "fleet.mp4 when an ffmpeg binary is on the PATH (default: no animation)")
     r.add_argument("--quiet", action="store_true",
                    help="no progress bar (default: a bar on stderr when it is a terminal and the run takes over 2 s)")
-    r.add_argument("--no-results-csv", action="store_true",
-                   help="write only summary.json, no results file (default: the results file too)")
+    r.add_argument("--no-results-file", "--no-results-csv", dest="no_results_csv", action="store_true",
+                   help="write no results file (neither results.parquet/ nor results.csv): summary.json, scenario.json "
+                        "and, over an acoustic network, network_events.csv only; the rows are kept in memory for --plot "
+                        "and --animate (--no-results-csv: the same, its older name) (default: the results file too)")
     r.add_argument("--fmu-timeout", type=float, default=None, metavar="S",
                    help=f"end the run when one FMU call takes longer than S seconds [s] (cosim only; default: "
                         f"{DEFAULT_FMU_TIMEOUT:g}; 0: no watchdog)")

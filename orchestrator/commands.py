@@ -216,7 +216,8 @@ def run(args, progress_bar) -> int:
     from .scenario.preflight import report_lines
 
     try:
-        prepared = prepare(args.scenario, _run_options(args), args.out, cli=True, fmus_default=DEFAULT_FMU_DIR)
+        prepared = prepare(args.scenario, _run_options(args), args.out, cli=True, fmus_default=DEFAULT_FMU_DIR, plot=args.plot,
+                           animate=args.animate)
     except (RunOptionError, ScenarioError) as err:
         return error(str(err))
     print("\n".join(report_lines(prepared.findings)), flush=True)
@@ -240,13 +241,17 @@ def _announce(message: str) -> None:
 
 def _run_scenario(args, prepared, bar):
     """The run (FMUs built first when missing): its :class:`orchestrator.api.Run`, or the exit code of a run that did not end."""
-    from .api.runs import execute
+    from .api.runs import ProgressCallbackError, execute
     from .common.errors import RunInterrupted
     from .cosim.master import CoSimulationError, SystemError_
     from .fmus.build import BuildError
 
     try:
-        ran = execute(prepared, progress=bar, announce=_announce, keep_scenario=False)
+        ran = execute(prepared, progress=bar, announce=_announce)
+    except ProgressCallbackError as err:  # (the bar failed: the run is complete all the same)
+        _close(bar)
+        print(f"auvsync: warning: {err}", file=sys.stderr)
+        return err.run
     except (SystemError_, ValueError) as err:
         return error(str(err))
     except CoSimulationError as err:

@@ -8,9 +8,10 @@ line, ``jobs`` in Python).
 
 from __future__ import annotations
 
+import numbers
 import os
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from datetime import datetime
 from pathlib import Path
 
@@ -20,12 +21,14 @@ CHECKOUT_FMU_DIR = Path(__file__).resolve().parent.parent.parent / "fmus"
 FMU_DIR_ENV = "AUVSYNC_FMU_DIR"
 #: the watchdog when ``fmu_timeout`` is not given [s]
 DEFAULT_FMU_TIMEOUT = 600.0
+#: the largest ``fmu_timeout`` [s] (a week: a bound, so that the watchdog's arithmetic stays finite)
+MAX_FMU_TIMEOUT = 7 * 24 * 3600.0
 #: the folder, below the current one, of the runs whose ``out`` is not given
 RUNS_DIR = "runs"
 
 #: how the command line spells each setting (the API spells it as its keyword argument)
 CLI_FLAGS = {"stop_time": "--stop-time", "step_size": "--step", "output_interval": "--output-interval", "fmu_timeout": "--fmu-timeout",
-             "master": "--master", "jobs": "--jobs", "fmus": "--fmus", "format": "--format", "results_file": "--no-results-csv",
+             "master": "--master", "jobs": "--jobs", "fmus": "--fmus", "format": "--format", "results_file": "--no-results-file",
              "out": "--out", "fmi": "--fmi"}
 
 
@@ -68,21 +71,86 @@ def _name(option: str, cli: bool) -> str:
     return CLI_FLAGS[option] if cli else option
 
 
+def _is_number(value) -> bool:
+    """A real number (int, float, a numpy scalar of either), not a bool and not a string."""
+    return isinstance(value, numbers.Real) and not isinstance(value, bool) and type(value).__name__ != "bool_"
+
+
 def bad_number(opts: RunOptions, cli: bool = False) -> str | None:
     """What is wrong with a number of ``opts`` (None: nothing), naming the option."""
+    for option in ("stop_time", "step_size", "output_interval", "fmu_timeout"):
+        value = getattr(opts, option)
+        if value is not None and not _is_number(value):
+            return f"{_name(option, cli)} must be a number of seconds, got {value!r} ({type(value).__name__})"
     for option in ("stop_time", "step_size", "output_interval"):
         value = getattr(opts, option)
         if value is not None and not (value > 0 and value < float("inf")):
             return f"{_name(option, cli)} must be a positive finite number, got {value}"
     if opts.fmu_timeout is not None and not (opts.fmu_timeout >= 0 and opts.fmu_timeout < float("inf")):
         return f"{_name('fmu_timeout', cli)} must be a finite number of seconds >= 0 (0: no watchdog), got {opts.fmu_timeout}"
+    if opts.fmu_timeout is not None and opts.fmu_timeout > MAX_FMU_TIMEOUT:
+        return (f"{_name('fmu_timeout', cli)} must be at most {MAX_FMU_TIMEOUT:g} s (a week; 0: no watchdog), "
+                f"got {opts.fmu_timeout:g}")
     if not cli:  # (argparse checks these on the command line)
         for option, value, choices in (("engine", opts.engine, ("cosim", "reference")), ("master", opts.master, ("gauss-seidel", "jacobi", None)),
                                        ("format", opts.format, ("parquet", "csv", None)), ("fmi", opts.fmi, (2, 3, None))):
-            if value not in choices:
+            if not (value is None or isinstance(value, (str, numbers.Integral))) or isinstance(value, bool) or value not in choices:
                 return f"{option} must be one of {[c for c in choices if c is not None]}, got {value!r}"
-        if opts.jobs is not None and (isinstance(opts.jobs, bool) or not isinstance(opts.jobs, int)):
+        if opts.jobs is not None and (not isinstance(opts.jobs, numbers.Integral) or isinstance(opts.jobs, bool)
+                                      or type(opts.jobs).__name__ == "bool_"):
             return f"jobs must be an integer, got {opts.jobs!r}"
+        flag = check_flags(results_file=opts.results_file)
+        if flag:
+            return flag
+    if opts.jobs is not None and opts.jobs < 1:
+        return f"{_name('jobs', cli)} must be at least 1 (1: this process only), got {opts.jobs}"
+    return None
+
+
+def check_flags(**flags) -> str | None:
+    """What is wrong with a yes/no argument of the API (``plot``, ``animate``, ``results_file``): it must be a bool."""
+    for name, value in flags.items():
+        if not (isinstance(value, bool) or type(value).__name__ == "bool_"):
+            return f"{name} must be True or False, got {value!r} ({type(value).__name__})"
+    return None
+
+
+def plain(opts: RunOptions) -> RunOptions:
+    """``opts`` with its numbers as Python floats and ints (a numpy scalar given becomes one); checked first."""
+    floats = {k: float(getattr(opts, k)) for k in ("stop_time", "step_size", "output_interval", "fmu_timeout") if getattr(opts, k) is not None}
+    ints = {k: int(getattr(opts, k)) for k in ("jobs", "fmi") if getattr(opts, k) is not None}
+    return replace(opts, **floats, **ints, results_file=bool(opts.results_file))
+
+
+def bad_horizon(spec, opts: RunOptions, cli: bool = False) -> str | None:
+    """What is wrong with the run's stop time, step, output interval and jobs for the scenario ``spec`` (None: nothing).
+
+    The stop time a whole number of steps from t = 0, at most `orchestrator.common.errors.MAX_STEPS` of them; the output
+    interval a whole number of steps; ``jobs`` above 1 only for a fleet, at most one process per vehicle.
+    """
+    from ..common.errors import MAX_STEPS
+
+    exp = spec.experiment
+    stop, step = (opts.stop_time or exp.stop_time), (opts.step_size or exp.step_size)
+    stop_name = _name("stop_time", cli) if opts.stop_time is not None else "experiment.stop_time"
+    step_name = _name("step_size", cli) if opts.step_size is not None else "experiment.step_size"
+    ratio = stop / step
+    if not ratio <= MAX_STEPS:
+        return (f"{stop_name} {stop:g} s in steps of {step_name} {step:g} s is {ratio:.3g} steps, more than {MAX_STEPS:.0e}: "
+                "a larger step or a shorter stop time")
+    n_steps = round(ratio)
+    if n_steps < 1 or abs(n_steps * step - stop) > 1e-9 * max(1.0, stop):
+        return f"{stop_name} {stop:g} s is not a whole number of steps of {step_name} {step:g} s"
+    if opts.output_interval is not None:
+        every = round(opts.output_interval / step)
+        if every < 1 or abs(every * step - opts.output_interval) > 1e-9 * max(1.0, opts.output_interval):
+            return f"{_name('output_interval', cli)} {opts.output_interval:g} s must be a whole multiple of the step {step:g} s"
+    if opts.jobs is not None and opts.jobs != 1:
+        if not spec.fleet:
+            return f"{_name('jobs', cli)} needs a fleet scenario (vehicles with a [sync] block); {spec.name} has none"
+        if opts.jobs > len(spec.vehicles):
+            return (f"{_name('jobs', cli)} must be a whole number from 1 to the number of vehicles ({len(spec.vehicles)}), "
+                    f"got {opts.jobs}")
     return None
 
 
@@ -102,7 +170,7 @@ def refused_options(opts: RunOptions, cli: bool = False) -> str | None:
         return f"{_name('jobs', cli)} runs the gauss-seidel master only, not {_name('master', cli)} {opts.master}"
     if not opts.results_file and opts.format is not None:  # (plots draw the recorded rows, kept in memory)
         return (f"{_name('format', cli)} needs the results file, which "
-                + ("--no-results-csv leaves out" if cli else "results_file=False leaves out"))
+                + ("--no-results-file leaves out" if cli else "results_file=False leaves out"))
     return None
 
 
@@ -116,18 +184,28 @@ def in_api_words(message: str) -> str | None:
     return message
 
 
-def check_options(opts: RunOptions, cli: bool = False) -> None:
-    """Raise [`RunOptionError`][auvsync.RunOptionError] for a bad number or a refused combination of ``opts``."""
+def check_options(opts: RunOptions, cli: bool = False) -> RunOptions:
+    """Raise [`RunOptionError`][auvsync.RunOptionError] for a bad type, a bad number or a refused combination of
+    ``opts``; returns them with plain Python numbers (`plain`)."""
     refused = bad_number(opts, cli) or refused_options(opts, cli)
     if refused:
         raise RunOptionError(refused)
+    return plain(opts)
 
 
-def usable_folders(out: Path, fmus: Path, cli: bool = False) -> None:
-    """Raise [`RunOptionError`][auvsync.RunOptionError] when ``out`` or ``fmus`` cannot be used; makes ``out``, so that the results have somewhere to go."""
+def usable_folders(out: Path, fmus: Path, cli: bool = False, files=()) -> None:
+    """Raise [`RunOptionError`][auvsync.RunOptionError] when ``out`` or ``fmus`` cannot be used, or when one of
+    ``files`` (the names the run writes) is in ``out`` and is not an earlier run's (`orchestrator.results.folder.check`);
+    then makes ``out`` (when missing), so that the results have somewhere to go.  Nothing in ``out`` is changed."""
+    from ..results.folder import FolderError, check
+
     for option, folder in (("out", out), ("fmus", fmus)):
         if folder.exists() and not folder.is_dir():
             raise RunOptionError(f"{_name(option, cli)} {folder}: not a folder")
+    try:
+        check(out, files)
+    except FolderError as err:
+        raise RunOptionError(f"{_name('out', cli)}: {err}") from None
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as err:

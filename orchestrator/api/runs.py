@@ -11,11 +11,15 @@ from __future__ import annotations
 
 import json
 import os
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable
 
 from ..common.errors import CoSimulationError, RunInterrupted
+from ..results.folder import ANIMATION, FIGURES, FolderError, claim, record, run_files
+from ..results.folder import SCENARIO as SCENARIO_FILE
+from ..results.folder import check as check_folder
 from ..run import RunSettings, ideal_network_run, run_scenario
 from ..scenario import is_networked
 from ..scenario.preflight import analyse
@@ -23,7 +27,9 @@ from .options import (
     DEFAULT_FMU_TIMEOUT,
     RunOptionError,
     RunOptions,
+    bad_horizon,
     build_missing_fmus,
+    check_flags,
     check_options,
     default_fmu_dir,
     default_out,
@@ -37,14 +43,39 @@ if TYPE_CHECKING:
 
     from ..results.store import Results
 
-#: the scenario an API run keeps in its folder, so that [`load`][auvsync.load] can plot a scenario changed in code
-SCENARIO_FILE = "scenario.json"
 #: a progress callback: (communication points done, points in all)
 Progress = Callable[[int, int], None]
 
 
 class NotARunError(ValueError):
     """A folder is not one a run wrote (no readable ``summary.json``), or lacks what was asked of it."""
+
+
+class ProgressCallbackError(RuntimeError):
+    """The progress callback raised; the run went on without it and its folder is complete.
+
+    Raised after ``summary.json`` is written.  Attributes: ``run``, the [`Run`][auvsync.Run]; the
+    callback's exception is the ``__cause__``.
+    """
+
+    def __init__(self, message: str, run: Run):
+        super().__init__(message)
+        self.run = run
+
+
+class _Guarded:
+    """A progress callback whose first exception is kept (and the callback no longer called), not raised into the run."""
+
+    def __init__(self, progress: Progress):
+        self.progress = progress
+        self.error: Exception | None = None
+
+    def __call__(self, done: int, total: int) -> None:
+        if self.error is None:
+            try:
+                self.progress(done, total)
+            except Exception as err:  # the user's code: whatever it raises, the run goes on and says so at its end
+                self.error = err
 
 
 @dataclass
@@ -59,54 +90,70 @@ class Prepared:
     fmus: Path
     #: the pre-flight findings (orchestrator.scenario.preflight.Finding), for the summary and the CLI
     findings: list
+    #: the names the run writes into ``out`` (its manifest: orchestrator.results.folder)
+    files: list
 
 
 def prepare(scenario, options: RunOptions, out: str | os.PathLike | None = None, *, cli: bool = False,
-            fmus_default: Path | None = None) -> Prepared:
-    """Check the options, load the scenario, make the output folder, analyse the scenario before its run.
+            fmus_default: Path | None = None, plot: bool = False, animate: bool = False) -> Prepared:
+    """Check the options, load the scenario, check the output folder, analyse the scenario before its run.
 
-    In the order of ``auvsync run``: numbers and refused options
+    In the order of ``auvsync run``: types, numbers and refused options
     ([`RunOptionError`][auvsync.RunOptionError]), the scenario (`ScenarioError`),
-    the folders.  ``cli``: name the options as the command line spells them.
+    the stop time, step and ``jobs`` against the scenario, the folders (a file
+    of the run's in ``out`` that no earlier run wrote is refused: `orchestrator.results.folder`).
+    Nothing in ``out`` is changed (a missing ``out`` is created).  ``cli``: name the
+    options as the command line spells them.  ``plot``, ``animate``: the run's
+    figures and animation will be written into ``out`` too.
     ``fmus_default``: the FMU folder when ``options.fmus`` is None (default: [`default_fmu_dir`][auvsync.default_fmu_dir]).
     """
-    check_options(options, cli)
+    options = check_options(options, cli)
     spec, document = as_spec(scenario)
+    refused = bad_horizon(spec, options, cli)
+    if refused:
+        raise RunOptionError(refused)
+    files = run_files((options.format or "parquet") if options.results_file else None, is_networked(spec), plot, animate)
     out = default_out(spec.name) if out is None else Path(out)
     fmus = Path(options.fmus) if options.fmus is not None else (fmus_default or default_fmu_dir())
-    usable_folders(out, fmus, cli)  # before the run, so that its results have somewhere to go
+    usable_folders(out, fmus, cli, files)  # before the run, so that its results have somewhere to go
     fmu_timeout = DEFAULT_FMU_TIMEOUT if options.fmu_timeout is None else options.fmu_timeout
     settings = RunSettings(options.engine, options.master, options.stop_time, options.step_size,
                            fmu_timeout=(fmu_timeout or None) if options.engine == "cosim" else None,
                            output_interval=options.output_interval, format=options.format or "parquet",
                            jobs=1 if options.jobs is None else options.jobs, fmi=options.fmi or 2)
-    return Prepared(spec, document, options, settings, out, fmus, analyse(spec, options.stop_time))
+    return Prepared(spec, document, options, settings, out, fmus, analyse(spec, options.stop_time), files)
 
 
-def execute(prepared: Prepared, *, progress: Progress | None = None, announce: Callable[[str], None] | None = None,
-            keep_scenario: bool = True) -> Run:
+def execute(prepared: Prepared, *, progress: Progress | None = None, announce: Callable[[str], None] | None = None) -> Run:
     """Run what `prepare` checked (the FMUs built first when missing); the [`Run`][auvsync.Run].
 
-    ``announce(message)`` is told of each FMU built.  ``keep_scenario``: write
-    the scenario into the folder (`SCENARIO_FILE`) when it is known as data.
-    A failed run raises `CoSimulationError`, an interrupted one
-    `RunInterrupted`, each after writing the rows so far and
-    ``summary.json``.
+    ``announce(message)`` is told of each FMU built.  The folder is claimed
+    (the files of an earlier run there removed, the manifest written), then
+    the scenario as run is written into it (`SCENARIO_FILE`; not for a
+    validated `orchestrator.scenario.Scenario` given as such, which has no
+    document), then the run goes.  A failed run raises `CoSimulationError`,
+    an interrupted one `RunInterrupted`, each after writing the rows so
+    far and ``summary.json``.  A progress callback that raises does not
+    stop the run: [`ProgressCallbackError`][auvsync.ProgressCallbackError] is raised once its ``summary.json`` is written.
     """
     p = prepared
     if p.settings.engine == "cosim":
         build_missing_fmus(p.fmus, p.scenario, announce, p.settings.fmi)
-    keep = p.document if keep_scenario else None
     try:
-        view, summary = run_scenario(p.scenario, p.settings, p.out, p.fmus, progress=progress,
-                                     results_csv=p.options.results_file, preflight=p.findings)
-    except (CoSimulationError, RunInterrupted):
-        if keep is not None:
-            keep.to_json(p.out / SCENARIO_FILE)
-        raise
-    if keep is not None:
-        keep.to_json(p.out / SCENARIO_FILE)
-    return Run(p.out, summary, view=view, scenario=p.document or p.scenario, settings=p.settings, fmus=p.fmus)
+        claim(p.out, p.files)
+    except FolderError as err:  # (a file that appeared since prepare)
+        raise RunOptionError(str(err)) from None
+    if p.document is not None:
+        p.document.to_json(p.out / SCENARIO_FILE)
+    guarded = None if progress is None else _Guarded(progress)
+    view, summary = run_scenario(p.scenario, p.settings, p.out, p.fmus, progress=guarded, results_csv=p.options.results_file,
+                                 preflight=p.findings, claimed=True)
+    ran = Run(p.out, summary, view=view, scenario=p.document or p.scenario, settings=p.settings, fmus=p.fmus)
+    if guarded is not None and guarded.error is not None:
+        err = guarded.error
+        raise ProgressCallbackError(f"the progress callback raised {type(err).__name__}: {err}; it was not called again, the run "
+                                    f"went on to its end and its results and summary.json are in {p.out} (err.run)", ran) from err
+    return ran
 
 
 def run(scenario: str | os.PathLike | Scenario, *, stop_time: float | None = None, step_size: float | None = None,
@@ -125,8 +172,9 @@ def run(scenario: str | os.PathLike | Scenario, *, stop_time: float | None = Non
             closed loop as one ODE (scipy's DOP853, no FMUs).
         master: ``"gauss-seidel"`` or ``"jacobi"`` (cosim only; default: the scenario's
             ``experiment.master``, gauss-seidel unless it says otherwise).
-        out: the run's folder (created; what an earlier run wrote there is cleared first, nothing
-            else). Default: a new folder ``runs/<scenario>-<YYYYmmdd-HHMMSS>`` below the current
+        out: the run's folder (created; the files an earlier run wrote there, as its ``manifest.json``
+            names them, are removed first, nothing else; a file the run would write that no earlier
+            run wrote is refused with a RunOptionError naming it). Default: a new folder ``runs/<scenario>-<YYYYmmdd-HHMMSS>`` below the current
             folder, never an earlier run's; `Run.out` says which.
         jobs: co-simulate a fleet in this many processes, with the same results (cosim,
             gauss-seidel; default 1).
@@ -155,6 +203,8 @@ def run(scenario: str | os.PathLike | Scenario, *, stop_time: float | None = Non
         CoSimulationError: the run failed (an FMU call failed, an output diverged, a call outlived
             ``fmu_timeout``); the rows so far and ``summary.json`` are written, ``err.partial`` holds them.
         RunInterrupted: the run was stopped by SIGINT or SIGTERM (the same is kept).
+        ProgressCallbackError: ``progress`` raised; the run went on without it, and its folder and
+            summary are complete (``err.run`` is the [`Run`][auvsync.Run]).
 
     Examples:
         >>> r = auvsync.run("case1_acoustic", stop_time=60, output_interval=0.5, out="runs/acoustic")
@@ -162,10 +212,15 @@ def run(scenario: str | os.PathLike | Scenario, *, stop_time: float | None = Non
 
     A run that stopped early still has its folder: ``auvsync.load(out)`` reads what it kept.
     """
+    flag = check_flags(plot=plot, animate=animate, results_file=results_file)
+    if flag:
+        raise RunOptionError(flag)
+    if progress is not None and not callable(progress):
+        raise RunOptionError(f"progress must be a function progress(done, total), got {progress!r}")
     options = RunOptions(engine, master, stop_time, step_size, jobs, output_interval, format, fmu_timeout,
                          None if fmus is None else Path(fmus), results_file, fmi)
     try:
-        result = execute(prepare(scenario, options, out), progress=progress)
+        result = execute(prepare(scenario, options, out, plot=bool(plot), animate=bool(animate)), progress=progress)
     except RunOptionError:
         raise
     except ValueError as err:  # a setting refused by the pipeline (output_interval, jobs), worded for the CLI
@@ -226,7 +281,7 @@ class Run:
             try:
                 frame = load_results(self.out)
             except FileNotFoundError as err:
-                raise NotARunError(f"{err}: the run kept no results file (results_file=False / --no-results-csv)") from None
+                raise NotARunError(f"{err}: the run kept no results file (results_file=False / --no-results-file)") from None
         return frame.set_index("time")
 
     def sync_error(self) -> pd.Series:
@@ -288,7 +343,22 @@ class Run:
         elif ideal and is_networked(spec):
             overlay = self.ideal_network(progress=progress, warn=True)
         view = self._view if self._view is not None else self.out
-        return plot_run(view, spec, Path(out_dir) if out_dir is not None else self.out, ideal=overlay)
+        target = Path(out_dir) if out_dir is not None else self.out
+        with self._writing(target, FIGURES):
+            return plot_run(view, spec, target, ideal=overlay)
+
+    @contextmanager
+    def _writing(self, target: Path, names):
+        """Into the run's own folder: refuse a file of ``names`` there that no manifest names, then add what was written."""
+        own = target.resolve() == self.out.resolve()
+        if own:
+            try:
+                check_folder(target, names, "this figure or animation")
+            except FolderError as err:
+                raise NotARunError(str(err)) from None
+        yield
+        if own:
+            record(target, [n for n in names if (target / n).exists()])
 
     def animate(self, out_dir: str | os.PathLike | None = None, *, mp4: bool = True) -> list[Path]:
         """Write the animation of ``auvsync run --animate`` and return its paths.
@@ -309,7 +379,9 @@ class Run:
 
         problems: list[str] = []
         view = self._view if self._view is not None else RunView(self.out)
-        written = animate_run(view, self.scenario_spec, Path(out_dir) if out_dir is not None else self.out, mp4=mp4, problems=problems)
+        target = Path(out_dir) if out_dir is not None else self.out
+        with self._writing(target, ANIMATION):
+            written = animate_run(view, self.scenario_spec, target, mp4=mp4, problems=problems)
         for problem in problems:
             warnings.warn(problem, RuntimeWarning, stacklevel=2)
         return [Path(path) for path in written]

@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from ..campaign.paths import PathError, get_path, set_path
+from ..common.atomic import write_json_atomic
 from ..scenario import Scenario as ScenarioSpec
 from ..scenario import ScenarioError, builtin_names, builtin_text, parse_scenario
 from ..scenario import load_scenario as _load_spec
@@ -42,7 +43,7 @@ class Scenario:
     """
 
     def __init__(self, data: Mapping[str, Any], name: str, origin: str = "", changes: tuple = ()):
-        self._data = copy.deepcopy(dict(data))
+        self._data = _plain(copy.deepcopy(dict(data)))
         self.name = name
         self.origin = origin
         self.changes = tuple(changes)
@@ -112,10 +113,8 @@ class Scenario:
 
     def to_json(self, path: str | os.PathLike) -> Path:
         """Write the scenario as JSON: its document, name, origin and changes ([`load_scenario`][auvsync.load_scenario] reads it back); returns the path."""
-        path = Path(path)
         kept = {"name": self.name, "origin": self.origin, "changes": list(self.changes), "document": self._data}
-        path.write_text(json.dumps(kept, indent=1) + "\n", encoding="utf-8")
-        return path
+        return write_json_atomic(Path(path), kept, indent=1)
 
     def __eq__(self, other) -> bool:
         return isinstance(other, Scenario) and other._data == self._data and other.name == self.name
@@ -128,6 +127,18 @@ class Scenario:
         net = f", network {spec.network.mac}" if spec.network is not None and spec.network.mac != "ideal" else ""
         return (f"<Scenario {self.name!r}: {kind}{net}, {spec.experiment.stop_time:g} s in steps of "
                 f"{spec.experiment.step_size:g} s; source {self.source}>")
+
+
+def _plain(value):
+    """``value`` with numpy scalars and arrays (a value computed with numpy, given to `Scenario.replace`) as Python
+    numbers and lists, at every depth: what TOML and JSON hold."""
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if type(value).__module__ == "numpy" and hasattr(value, "tolist"):
+        return _plain(value.tolist())
+    return value
 
 
 def _merged(old, new):
