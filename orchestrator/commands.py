@@ -241,7 +241,8 @@ def _announce(message: str) -> None:
 
 def _run_scenario(args, prepared, bar):
     """The run (FMUs built first when missing): its :class:`orchestrator.api.Run`, or the exit code of a run that did not end."""
-    from .api.runs import ProgressCallbackError, execute
+    from .api.callbacks import ProgressCallbackError
+    from .api.runs import execute
     from .common.errors import RunInterrupted
     from .cosim.master import CoSimulationError, SystemError_
     from .fmus.build import BuildError

@@ -126,7 +126,7 @@ def test_a_run_renames_its_summary_and_its_event_log_into_place(tmp_path, fmu_di
         sent = sum(line.split(",")[1] == "sent" for line in log[1:])
         assert log[0] == "time,event,sender,receiver,stamp" and sent == 3  # (the TDMA slots in [0, 12))
         assert json.loads((out / "summary.json").read_text())["network"]["transmissions_total"] == sent
-        assert sorted(p.name for p in out.iterdir()) == ["network_events.csv", "summary.json"]  # no temporary file left
+        assert sorted(p.name for p in out.iterdir()) == ["manifest.json", "network_events.csv", "scenario.json", "summary.json"]  # no temporary file
     capsys.readouterr()
 
 

@@ -304,7 +304,7 @@ def test_run_without_results_csv_writes_the_same_summary(fmu_dir, tmp_path):
     assert subprocess.run(common + ["--out", str(tmp_path / "with")], timeout=300).returncode == 0
     assert subprocess.run(common + ["--out", str(tmp_path / "without"), "--no-results-csv"], timeout=300).returncode == 0
     written = [p.name for p in (tmp_path / "with").iterdir()]
-    assert "results.parquet" in written and sorted(p.name for p in (tmp_path / "without").iterdir()) == ["summary.json"]
+    assert "results.parquet" in written and sorted(p.name for p in (tmp_path / "without").iterdir()) == ["manifest.json", "scenario.json", "summary.json"]
     a, b = (json.loads((tmp_path / d / "summary.json").read_text()) for d in ("with", "without"))
     assert a["final"] == b["final"] and a["steps"] == b["steps"] == 200
 

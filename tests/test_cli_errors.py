@@ -69,7 +69,7 @@ def test_a_missing_field_points_at_its_misspelling(tmp_path, capsys):
     (["--engine", "reference", "--fmu-timeout", "5"], "--fmu-timeout is for --engine cosim"),
     (["--engine", "reference", "--fmus", "fmus"], "--fmus is for --engine cosim"),
     (["--jobs", "2", "--master", "jacobi"], "--jobs runs the gauss-seidel master only, not --master jacobi"),
-    (["--no-results-csv", "--format", "csv"], "--format needs the results file, which --no-results-csv leaves out"),
+    (["--no-results-csv", "--format", "csv"], "--format needs the results file, which --no-results-file leaves out"),
 ])
 def test_an_option_that_cannot_be_honoured_is_refused_not_ignored(extra, words, tmp_path, capsys):
     """One rule for every option of `run`: honoured, or refused with exit 2 and one line naming it (before anything runs)."""

@@ -75,10 +75,12 @@ def test_a_reused_out_folder_keeps_nothing_of_the_earlier_run_and_everything_for
     assert main(["run", "case1_acoustic", "--stop-time", "2", "--plot", *args]) == 0
     first = {p.name for p in out.iterdir()}
     assert {"network_events.csv", "results.parquet", "summary.json", "network_timeline.png", "trajectories.png"} <= first
-    assert first - foreign <= set(RUN_FILES), first - foreign - set(RUN_FILES)  # RUN_FILES names all a run writes
+    manifest = set(json.loads((out / "manifest.json").read_text())["files"])
+    assert first - foreign - {"manifest.json"} == manifest, first ^ manifest  # the manifest names all the run wrote
+    assert manifest <= set(RUN_FILES), manifest - set(RUN_FILES)  # (which an earlier version's run wrote too)
     assert main(["run", "case1", "--stop-time", "1", "--format", "csv", *args]) == 0
     second = {p.name for p in out.iterdir()}
-    assert second == foreign | {"results.csv", "summary.json"}, second
+    assert second == foreign | {"results.csv", "summary.json", "scenario.json", "manifest.json"}, second
     assert (out / "notes.txt").read_text() == "mine" and (out / "mine" / "summary.json").read_text() == "{}"
     assert json.loads((out / "summary.json").read_text())["scenario"] == "case1"
     capsys.readouterr()

@@ -102,8 +102,6 @@ def bad_number(opts: RunOptions, cli: bool = False) -> str | None:
         flag = check_flags(results_file=opts.results_file)
         if flag:
             return flag
-    if opts.jobs is not None and opts.jobs < 1:
-        return f"{_name('jobs', cli)} must be at least 1 (1: this process only), got {opts.jobs}"
     return None
 
 
@@ -136,8 +134,8 @@ def bad_horizon(spec, opts: RunOptions, cli: bool = False) -> str | None:
     step_name = _name("step_size", cli) if opts.step_size is not None else "experiment.step_size"
     ratio = stop / step
     if not ratio <= MAX_STEPS:
-        return (f"{stop_name} {stop:g} s in steps of {step_name} {step:g} s is {ratio:.3g} steps, more than {MAX_STEPS:.0e}: "
-                "a larger step or a shorter stop time")
+        return (f"{stop_name} {stop:g} s in steps of {step_name} {step:g} s is {ratio:.3g} steps, more than {MAX_STEPS:.0e}; "
+                "use a larger step size or a shorter stop time")
     n_steps = round(ratio)
     if n_steps < 1 or abs(n_steps * step - stop) > 1e-9 * max(1.0, stop):
         return f"{stop_name} {stop:g} s is not a whole number of steps of {step_name} {step:g} s"
@@ -146,11 +144,12 @@ def bad_horizon(spec, opts: RunOptions, cli: bool = False) -> str | None:
         if every < 1 or abs(every * step - opts.output_interval) > 1e-9 * max(1.0, opts.output_interval):
             return f"{_name('output_interval', cli)} {opts.output_interval:g} s must be a whole multiple of the step {step:g} s"
     if opts.jobs is not None and opts.jobs != 1:
-        if not spec.fleet:
+        n = len(spec.vehicles)
+        if opts.jobs > 1 and not spec.fleet:
             return f"{_name('jobs', cli)} needs a fleet scenario (vehicles with a [sync] block); {spec.name} has none"
-        if opts.jobs > len(spec.vehicles):
-            return (f"{_name('jobs', cli)} must be a whole number from 1 to the number of vehicles ({len(spec.vehicles)}), "
-                    f"got {opts.jobs}")
+        if opts.jobs < 1 or opts.jobs > n:
+            return (f"{_name('jobs', cli)} must be a whole number from 2 to the number of vehicles ({n}), got {opts.jobs} "
+                    "(1: this process only)")
     return None
 
 

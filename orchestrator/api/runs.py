@@ -23,6 +23,7 @@ from ..results.folder import check as check_folder
 from ..run import RunSettings, ideal_network_run, run_scenario
 from ..scenario import is_networked
 from ..scenario.preflight import analyse
+from .callbacks import Guarded, Progress, ProgressCallbackError
 from .options import (
     DEFAULT_FMU_TIMEOUT,
     RunOptionError,
@@ -43,39 +44,10 @@ if TYPE_CHECKING:
 
     from ..results.store import Results
 
-#: a progress callback: (communication points done, points in all)
-Progress = Callable[[int, int], None]
 
 
 class NotARunError(ValueError):
     """A folder is not one a run wrote (no readable ``summary.json``), or lacks what was asked of it."""
-
-
-class ProgressCallbackError(RuntimeError):
-    """The progress callback raised; the run went on without it and its folder is complete.
-
-    Raised after ``summary.json`` is written.  Attributes: ``run``, the [`Run`][auvsync.Run]; the
-    callback's exception is the ``__cause__``.
-    """
-
-    def __init__(self, message: str, run: Run):
-        super().__init__(message)
-        self.run = run
-
-
-class _Guarded:
-    """A progress callback whose first exception is kept (and the callback no longer called), not raised into the run."""
-
-    def __init__(self, progress: Progress):
-        self.progress = progress
-        self.error: Exception | None = None
-
-    def __call__(self, done: int, total: int) -> None:
-        if self.error is None:
-            try:
-                self.progress(done, total)
-            except Exception as err:  # the user's code: whatever it raises, the run goes on and says so at its end
-                self.error = err
 
 
 @dataclass
@@ -145,7 +117,7 @@ def execute(prepared: Prepared, *, progress: Progress | None = None, announce: C
         raise RunOptionError(str(err)) from None
     if p.document is not None:
         p.document.to_json(p.out / SCENARIO_FILE)
-    guarded = None if progress is None else _Guarded(progress)
+    guarded = None if progress is None else Guarded(progress)
     view, summary = run_scenario(p.scenario, p.settings, p.out, p.fmus, progress=guarded, results_csv=p.options.results_file,
                                  preflight=p.findings, claimed=True)
     ran = Run(p.out, summary, view=view, scenario=p.document or p.scenario, settings=p.settings, fmus=p.fmus)

@@ -40,9 +40,10 @@ May import: `orchestrator.api`, the error types and the version of `orchestrator
 """
 
 from orchestrator import PROJECT_VERSION as __version__
+from orchestrator.api.callbacks import ProgressCallbackError
 from orchestrator.api.campaigns import Campaign, campaign
 from orchestrator.api.options import RunOptionError, cache_dir, default_fmu_dir
-from orchestrator.api.runs import NotARunError, ProgressCallbackError, Run, load, run
+from orchestrator.api.runs import NotARunError, Run, load, run
 from orchestrator.api.scenarios import Scenario, load_scenario
 from orchestrator.campaign.spec import CampaignError
 from orchestrator.common.errors import CoSimulationError, RunInterrupted
