@@ -7,6 +7,8 @@
   preflight findings; with :mod:`.network` (synchronisation metrics, the network block,
   consensus bounds, the packet event log), :mod:`.sea` (the current and the actuators)
   and :mod:`.separation` (distances, the closest approach, safety warnings);
+* :mod:`.folder`: the run's folder: ``manifest.json`` of the files a run wrote, the rule that a
+  run removes only those and refuses a foreign file, the scenario the run kept (``scenario.json``);
 * :mod:`.figures`: the figures of ``--plot`` (rank 5: it imports this package, never
   the other way round).
 
