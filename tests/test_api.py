@@ -189,8 +189,10 @@ def test_api_and_cli_give_the_same_run(tmp_path, fmu_dir, capsys):
     from_cli = auvsync.load(tmp_path / "cli")
     pd.testing.assert_frame_equal(api.results, from_cli.results, check_exact=True)
     _same_summary(api.summary, from_cli.summary)
-    assert not (tmp_path / "cli" / runs.SCENARIO_FILE).exists()  # the CLI's folder is what it always was
-    assert from_cli.scenario.source == "built-in:case1_acoustic"  # from the summary's source
+    # the CLI keeps the scenario as the API does, in one format
+    kept = {d: json.loads((tmp_path / d / runs.SCENARIO_FILE).read_text()) for d in ("cli", "api")}
+    assert kept["cli"] == kept["api"] and from_cli.scenario == api.scenario
+    assert from_cli.scenario.source == "built-in:case1_acoustic"
     reference = auvsync.run("case1_acoustic", stop_time=10, out=tmp_path / "ref", engine="reference")
     assert reference.summary["engine"] == "reference" and reference.summary["master"] is None
     # the oracle: the reference engine's ODE and the co-simulation agree to the step's accuracy

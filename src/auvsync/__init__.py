@@ -18,8 +18,9 @@ Where things go:
 * **Results.** [`run`][auvsync.run] writes into ``out``; without it, into a new folder
   ``runs/<scenario>-<YYYYmmdd-HHMMSS>`` below the current folder (never an earlier run's).
   `Run.out` says where. The folder holds what ``auvsync run --out`` writes
-  (``results.parquet/`` or ``results.csv``, ``summary.json``, ``network_events.csv``, figures)
-  and ``scenario.json``, the scenario that ran (changes made in code included).
+  (``results.parquet/`` or ``results.csv``, ``summary.json``, ``network_events.csv``, figures,
+  ``scenario.json``: the scenario that ran, changes made in code included) and ``manifest.json``,
+  the names of those files: the next run into the folder removes them, and nothing else.
 * **FMUs.** A co-simulation needs the three FMUs. They are looked for, and built on first use
   when missing or stale (a few seconds each), in [`default_fmu_dir`][auvsync.default_fmu_dir]: the folder named by
   ``AUVSYNC_FMU_DIR``, else the ``fmus/`` of a source checkout (where ``make fmus`` builds
@@ -29,7 +30,8 @@ Where things go:
   wrong: [`ScenarioError`][auvsync.ScenarioError] (an unknown scenario, an invalid field, in [`Scenario.replace`][auvsync.Scenario.replace]
   too), [`RunOptionError`][auvsync.RunOptionError] (a bad or refused option), [`BuildError`][auvsync.BuildError],
   [`CoSimulationError`][auvsync.CoSimulationError] and [`RunInterrupted`][auvsync.RunInterrupted] (the run stopped: the rows so far and
-  ``summary.json`` are written, [`load`][auvsync.load] reads them), [`NotARunError`][auvsync.NotARunError],
+  ``summary.json`` are written, [`load`][auvsync.load] reads them), [`ProgressCallbackError`][auvsync.ProgressCallbackError]
+  (your progress callback raised; the run is complete), [`NotARunError`][auvsync.NotARunError],
   [`CampaignError`][auvsync.CampaignError].
 
 Every name is `orchestrator.api`'s, or an error type of the orchestrator (this package
