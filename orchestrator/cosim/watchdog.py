@@ -18,7 +18,7 @@ What works, measured with the hanging test FMU (``tests/faulty``):
 3. A call blocked in native code that no signal interrupts never runs the
    handler.  After a grace period the watchdog gives up on the main thread:
    it hands the error (with the partial results) to ``on_abandon`` - the
-   run writes its files there - removes the process's temporary folders
+   run writes its files there, within :data:`WRITE_BUDGET_S` - removes the process's temporary folders
    (:mod:`orchestrator.common.tempdirs`) and ends the process with ``os._exit(1)``.
 4. Native code that holds the GIL starves every Python thread, this one
    too; ``faulthandler.dump_traceback_later``, re-armed by the watchdog
@@ -39,6 +39,11 @@ import threading
 import time
 
 from ..common import tempdirs
+
+
+#: the time ``on_abandon`` has to write the run's files (the summary of the rows kept) before the C-level fallback
+#: ends the process anyway [s]
+WRITE_BUDGET_S = 60.0
 
 
 class FmuTimeout(BaseException):
@@ -108,6 +113,8 @@ class Watchdog:
                 return
             # the main thread did not come back: write what is known and end the process
             if self.on_abandon is not None:
+                if self._armed_c:  # this thread runs, so the GIL is free: the files get a deadline of their own
+                    self._arm_c(WRITE_BUDGET_S)
                 try:
                     self.on_abandon(self.fired)
                 finally:
@@ -115,9 +122,9 @@ class Watchdog:
                     os._exit(1)
             return
 
-    def _arm_c(self):
+    def _arm_c(self, after: float | None = None):
         try:
-            faulthandler.dump_traceback_later(2.0 * self.timeout + self.grace, exit=True, file=sys.__stderr__ or sys.stderr)
+            faulthandler.dump_traceback_later(after or 2.0 * self.timeout + self.grace, exit=True, file=sys.__stderr__ or sys.stderr)
         except (OSError, ValueError, AttributeError):  # no stderr with a file descriptor (e.g. captured): no C-level fallback
             return
         self._armed_c = True
