@@ -40,7 +40,6 @@ import time
 
 from ..common import tempdirs
 
-
 #: the time ``on_abandon`` has to write the run's files (the summary of the rows kept) before the C-level fallback
 #: ends the process anyway [s]
 WRITE_BUDGET_S = 60.0
