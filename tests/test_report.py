@@ -206,3 +206,85 @@ def test_play_moves_the_fleet_on_and_stops(browser, networked):
     stopped = int(svg.get_attribute("data-frame"))
     time.sleep(0.3)
     assert int(svg.get_attribute("data-frame")) == stopped
+
+
+# --- a folder someone sent: nothing in it runs ----------------------------------------------
+
+#: texts that would run script or end an element if they reached the page as markup; each sets window.__pwned
+PAYLOADS = (
+    'x"/><img src=x onerror="window.__pwned=\'img\'">',
+    '<set attributeName="x" to="1" onbegin="window.__pwned=\'set\'"/>',
+    '<animate attributeName="x" dur="1s" onbegin="window.__pwned=\'animate\'"/>',
+    '<foreignObject><img src=x onerror="window.__pwned=\'foreign\'"></foreignObject>',
+    "<!--<script>",
+)
+#: a vehicle's name that would swallow the rest of the page, or end the JSON's script element, if embedded as it is
+NASTY_NAME = "<!--<script></script><img src=x onerror=window.__pwned=1>"
+
+
+@pytest.fixture(scope="module")
+def hostile(tmp_path_factory):
+    """A case1_acoustic run (reference engine, CSV) whose packets' outcomes are the payloads and whose auv1 is NASTY_NAME."""
+    out = tmp_path_factory.mktemp("hostile") / "run"
+    assert main(["run", "case1_acoustic", "--engine", "reference", "--stop-time", str(STOP), "--format", "csv", "--quiet",
+                 "--out", str(out)]) == 0
+    with open(out / "network_events.csv", "w", newline="") as f:  # payload k on the air from k + 0.2 s to k + 1 s
+        writer = csv.writer(f)
+        writer.writerow(["time", "event", "sender", "receiver", "stamp"])
+        for k, payload in enumerate(PAYLOADS):
+            writer.writerows([[k + 0.2, "sent", 1 + k % 4, "", k + 0.2], [k + 1.0, payload, 1 + k % 4, 1 + (k + 1) % 4, k + 0.2]])
+    with open(out / "results.csv", newline="") as f:
+        table = list(csv.reader(f))
+    table[0] = [NASTY_NAME + c[len("auv1"):] if c.startswith(("auv1.", "auv1_")) else c for c in table[0]]
+    with open(out / "results.csv", "w", newline="") as f:
+        csv.writer(f).writerows(table)
+    summary = json.loads((out / "summary.json").read_text())
+    summary["vehicles"] = [NASTY_NAME if v == "auv1" else v for v in summary["vehicles"]]
+    (out / "summary.json").write_text(json.dumps(summary))
+    (out / "stolen.png").symlink_to(out / "summary.json")  # a link (here to the folder's own file): still not read
+    assert main(["report", str(out)]) == 0
+    return out
+
+
+def test_payloads_in_the_folder_do_not_run_and_do_not_break_the_page(browser, hostile):
+    text = (hostile / "report.html").read_text(encoding="utf-8")
+    for raw in PAYLOADS + (NASTY_NAME,):  # anywhere in the file, only escaped (as HTML text, or as JSON with \u003c...)
+        assert raw not in text, raw
+    assert "stolen.png: left out (a symbolic link" in text
+    browser.get((hostile / "report.html").as_uri())
+    assert browser.execute_script("return window.__pwned;") is None
+    assert [e for e in browser.get_log("browser") if e["level"] in ("SEVERE", "WARNING")] == []
+    # the whole page is there: the replay draws, the summary and the figures follow it
+    for section in ("replay", "summary", "figures"):
+        assert browser.find_element("id", section).is_displayed()
+    assert NASTY_NAME in browser.find_element("id", "legend").text
+    assert NASTY_NAME in browser.find_element("id", "summary").text
+    assert [e.get_attribute("data-name") for e in browser.find_elements("css selector", "polygon.vehicle")][0] == NASTY_NAME
+    # every payload drawn as a packet in flight, its text in data-outcome, none of it as elements
+    data_t = browser.execute_script("return JSON.parse(document.getElementById('run-data').textContent).t;")
+    seen = set()
+    for frame in range(0, len(data_t), 10):
+        _goto(browser, frame)
+        seen |= {e.get_attribute("data-outcome") for e in browser.find_elements("css selector", "#packets line.packet.other")}
+    assert seen == set(PAYLOADS)
+    for tag in ("img", "set", "animate", "foreignObject", "script"):
+        assert browser.execute_script(f"return document.querySelectorAll('#fleet {tag}, #legend {tag}, #error-strip {tag}').length;") == 0
+    assert browser.execute_script("return document.scripts.length;") == 2  # the page's own: its JSON and its replay
+    assert "stolen.png: left out (a symbolic link" in browser.find_element("id", "figures").text  # the page's last section
+    assert browser.execute_script("return window.__pwned;") is None
+
+
+def test_the_content_security_policy_stops_markup_that_got_in_and_lets_the_page_run(browser, hostile, tmp_path):
+    text = (hostile / "report.html").read_text(encoding="utf-8")
+    policy = re.search(r'<meta http-equiv="Content-Security-Policy" content="([^"]+)">', text).group(1)
+    assert "default-src &#x27;none&#x27;" in policy and "script-src &#x27;sha256-" in policy and "unsafe" not in policy
+    # as if an escaping bug had let markup through: an inline handler and an inline script, both refused by the policy
+    broken = text.replace("<main>", "<main><img id='probe' src='data:,x' onerror='window.__pwned=1'>"
+                          "<script>window.__pwned=2</script>", 1)
+    page = tmp_path / "broken.html"
+    page.write_text(broken, encoding="utf-8")
+    browser.get(page.as_uri())
+    assert browser.execute_script("return window.__pwned;") is None
+    assert int(browser.find_element("id", "fleet").get_attribute("data-frame")) == 0  # the page's own script drew frame 0
+    blocked = [e["message"] for e in browser.get_log("browser") if e["level"] == "SEVERE"]
+    assert any("Content Security Policy" in m for m in blocked), blocked

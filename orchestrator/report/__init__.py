@@ -4,10 +4,16 @@
   (positions and headings at most :data:`~.replay.MAX_FRAMES` recorded rows, the paths,
   the formation links, the packets in flight from ``network_events.csv``, the
   synchronisation error), as one JSON document;
+* :mod:`.folder`: what the page reads from the folder (``summary.json``, the results, the figures),
+  checked first: a folder someone sent is not trusted (no link out of it is followed, a figure
+  must be a PNG or GIF, a summary or results file no run writes is a one-line refusal);
+* :mod:`.events`: the packet log, row by row, thinned to :data:`~.events.MAX_EVENTS` rows;
 * :mod:`.page`: the page: ``summary.json`` as tables, the folder's figures (made for the
   page when the run had no ``--plot``) and the replay (an SVG drawn by ``replay.js``,
   a time slider and a play button), everything inlined (no CDN, no external
-  script, style or font);
+  script, style or font); every value from the folder enters it as escaped text or as JSON
+  escaped for a ``<script>`` element, and a Content-Security-Policy lets only its own script
+  and style run;
 * :mod:`.command`: the ``auvsync report`` handler.
 
 May import: :mod:`orchestrator.results` and its figures (:mod:`orchestrator.results.figures`),

@@ -15,12 +15,15 @@ since), the page says so and shows what the folder alone holds.
 from __future__ import annotations
 
 import base64
+import hashlib
 import html
 import json
 import string
 from importlib import resources
 from io import BytesIO
 from pathlib import Path
+
+from .folder import ReportError, figure_files, inside, read_results, read_summary
 
 #: the file written into the run's folder
 REPORT_NAME = "report.html"
@@ -32,27 +35,6 @@ RUN_KEYS = ("status", "scenario", "source", "engine", "master", "n_vehicles", "s
             "steps", "wall_time_s", "fmu_step_time_s")
 #: units of the run table's entries
 RUN_UNITS = {"stop_time": "s", "requested_stop_time": "s", "step_size": "s", "wall_time_s": "s", "fmu_step_time_s": "s"}
-
-
-class ReportError(ValueError):
-    """The folder is not a run's (no summary.json, or not one a run writes): the CLI says so and exits 2."""
-
-
-def read_summary(run_dir: Path) -> dict:
-    """The run's ``summary.json``, checked to be a run's; a :class:`ReportError` naming the folder otherwise."""
-    if not run_dir.is_dir():
-        raise ReportError(f"{run_dir}: not a folder")
-    path = run_dir / "summary.json"
-    if not path.is_file():
-        raise ReportError(f"{run_dir}: not a run folder (no summary.json; auvsync run SCENARIO --out {run_dir} makes one)")
-    try:
-        summary = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError) as err:
-        raise ReportError(f"{path}: not a run's summary ({err})") from None
-    missing = [k for k in ("status", "scenario", "vehicles") if not isinstance(summary, dict) or k not in summary]
-    if missing:
-        raise ReportError(f"{path}: not a run's summary (no {', '.join(missing)})")
-    return summary
 
 
 def run_scenario_of(summary: dict):
@@ -69,22 +51,27 @@ def run_scenario_of(summary: dict):
     return scenario, ""
 
 
+def text(value) -> str:
+    """The one way a value from the run's folder enters the page's markup: as text, every ``& < > " '`` escaped."""
+    return html.escape(str(value), quote=True)
+
+
 def _cell(value) -> str:
     if isinstance(value, bool) or value is None:
-        return html.escape(str(value).lower() if isinstance(value, bool) else "-")
+        return text(str(value).lower() if isinstance(value, bool) else "-")
     if isinstance(value, float):
         return f"{value:.6g}"
     if isinstance(value, list) and all(not isinstance(v, (dict, list)) for v in value):
         return ", ".join(_cell(v) for v in value)
     if isinstance(value, dict):
-        return ", ".join(f"{html.escape(str(k))}: {_cell(v)}" for k, v in value.items())
-    return html.escape(str(value))
+        return ", ".join(f"{text(k)}: {_cell(v)}" for k, v in value.items())
+    return text(value)
 
 
 def _rows_table(rows: list) -> str:
     """A list of dicts as a table, one column per key met."""
     keys = list(dict.fromkeys(k for row in rows for k in row))
-    head = "".join(f"<th>{html.escape(k)}</th>" for k in keys)
+    head = "".join(f"<th>{text(k)}</th>" for k in keys)
     body = "".join("<tr>" + "".join(f"<td>{_cell(row.get(k))}</td>" for k in keys) + "</tr>" for row in rows)
     return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
 
@@ -94,10 +81,10 @@ def _table(entries: dict, units: dict) -> str:
     rows, subtables = [], []
     for key, value in entries.items():
         if isinstance(value, list) and value and all(isinstance(v, dict) for v in value):
-            subtables.append(f"<h4>{html.escape(key)}</h4>{_rows_table(value)}")
+            subtables.append(f"<h4>{text(key)}</h4>{_rows_table(value)}")
             continue
         unit = units.get(key, "")
-        rows.append(f"<tr><th>{html.escape(key)}</th><td>{_cell(value)}</td><td class='unit'>{html.escape(unit)}</td></tr>")
+        rows.append(f"<tr><th>{text(key)}</th><td>{_cell(value)}</td><td class='unit'>{text(unit)}</td></tr>")
     table = f"<table><thead><tr><th>name</th><th>value</th><th>unit</th></tr></thead><tbody>{''.join(rows)}</tbody></table>" if rows else ""
     return table + "".join(subtables)
 
@@ -112,13 +99,13 @@ def summary_html(summary: dict) -> str:
         if key in RUN_KEYS or key in ("units", "vehicles", "warnings"):
             continue
         if isinstance(value, dict):
-            parts.append(f"<h3>{html.escape(key)}</h3>" + _table(value, units))
+            parts.append(f"<h3>{text(key)}</h3>" + _table(value, units))
         elif isinstance(value, list) and value and all(isinstance(v, dict) for v in value):
-            parts.append(f"<h3>{html.escape(key)}</h3>" + _rows_table(value))
+            parts.append(f"<h3>{text(key)}</h3>" + _rows_table(value))
         elif key not in RUN_KEYS:
-            parts.append(f"<h3>{html.escape(key)}</h3>" + _table({key: value}, units))
+            parts.append(f"<h3>{text(key)}</h3>" + _table({key: value}, units))
     warnings = summary.get("warnings") or []
-    parts.append("<h3>warnings</h3>" + ("<ul>" + "".join(f"<li>{html.escape(str(w))}</li>" for w in warnings) + "</ul>"
+    parts.append("<h3>warnings</h3>" + ("<ul>" + "".join(f"<li>{text(w)}</li>" for w in warnings) + "</ul>"
                                         if warnings else "<p>none</p>"))
     return "\n".join(parts)
 
@@ -129,15 +116,15 @@ def _data_uri(name: str, data: bytes) -> str:
 
 
 def _figure(name: str, data: bytes) -> str:
-    return f"<figure><img alt='{html.escape(name)}' src='{_data_uri(name, data)}'><figcaption>{html.escape(name)}</figcaption></figure>"
+    return f"<figure><img alt='{text(name)}' src='{_data_uri(name, data)}'><figcaption>{text(name)}</figcaption></figure>"
 
 
 def figures_html(run_dir: Path, results, scenario, events) -> str:
-    """The folder's figures inlined; without any (no ``--plot``), the figures made for the page, or why there are none."""
-    found = sorted((p for p in run_dir.iterdir() if p.suffix in (".png", ".gif") and p.is_file()),
-                   key=lambda p: (FIGURE_ORDER.index(p.name) if p.name in FIGURE_ORDER else len(FIGURE_ORDER), p.name))
-    parts = [_figure(p.name, p.read_bytes()) for p in found]
-    if any(p.suffix == ".png" for p in found):
+    """The folder's figures inlined (:func:`.folder.figure_files`); without any PNG (no ``--plot``), the figures made for
+    the page, or why there are none."""
+    found, left_out = figure_files(run_dir, FIGURE_ORDER)
+    parts = [_figure(name, data) for name, data in found] + [f"<p class='note'>{text(n)}</p>" for n in left_out]
+    if any(name.endswith(".png") for name, _ in found):
         return "\n".join(parts)
     if results is None or scenario is None:
         why = "no results file" if results is None else "the scenario could not be loaded again"
@@ -162,9 +149,26 @@ def _asset(name: str) -> str:
     return (resources.files("orchestrator.report") / name).read_text(encoding="utf-8")
 
 
-def _script_json(data) -> str:
-    """JSON safe inside a <script> element (no '</' to end it early)."""
-    return json.dumps(data, separators=(",", ":"), allow_nan=False).replace("</", "<\\/")
+#: what the JSON inside a <script> element never holds as itself: no '</script>', '<!--' or '-->' can end or turn
+#: the element into something else, and no line separator breaks an old parser; JSON reads each escape back as the character
+_SCRIPT_ESCAPES = {ord("<"): "\\u003c", ord(">"): "\\u003e", ord("&"): "\\u0026", 0x2028: "\\u2028", 0x2029: "\\u2029"}
+
+
+def script_json(data) -> str:
+    """``data`` as JSON safe inside a ``<script>`` element (:data:`_SCRIPT_ESCAPES`)."""
+    return json.dumps(data, separators=(",", ":"), allow_nan=False).translate(_SCRIPT_ESCAPES)
+
+
+def _csp(script: str | None, style: str) -> str:
+    """The page's Content-Security-Policy: nothing from anywhere, but its own script and style (by their SHA-256) and
+    ``data:`` images; so an inline handler or a script that got in some other way does not run either."""
+
+    def digest(body: str) -> str:
+        return "'sha256-" + base64.b64encode(hashlib.sha256(body.encode("utf-8")).digest()).decode("ascii") + "'"
+
+    scripts = digest(script) if script is not None else "'none'"
+    return (f"default-src 'none'; script-src {scripts}; style-src {digest(style)}; img-src data:; "
+            "base-uri 'none'; form-action 'none'")
 
 
 def page_html(summary: dict, replay, figures: str, notes: list) -> str:
@@ -174,37 +178,47 @@ def page_html(summary: dict, replay, figures: str, notes: list) -> str:
     line = (f"{summary['scenario']} [{summary.get('engine', '?')}{', ' + summary['master'] if summary.get('master') else ''}]: "
             f"{summary['status']}, t = {_cell(summary.get('stop_time'))} s, {len(summary['vehicles'])} vehicle(s)"
             + (f"; final synchronisation error {_cell(final['sync_error_abs_max'])}" if "sync_error_abs_max" in final else ""))
+    style = "\n" + _asset("report.css") + "\n"  # (the element's text, as the template places it)
     if replay is None:
+        script = None
         replay_part = "<p class='note'>No results file in this folder (the run was made with --no-results-csv): nothing to replay.</p>"
     else:
-        replay_part = string.Template(_asset("replay.html")).substitute(data=_script_json(replay), script=_asset("replay.js"))
+        script = "\n" + _asset("replay.js") + "\n"
+        replay_part = string.Template(_asset("replay.html")).substitute(data=script_json(replay), script=script)
     return string.Template(_asset("report.html")).substitute(
-        title=html.escape(title), style=_asset("report.css"), line=html.escape(line),
-        notes="".join(f"<p class='note'>{html.escape(n)}</p>" for n in notes), replay=replay_part,
+        csp=text(_csp(script, style)), title=text(title), style=style, line=text(line),
+        notes="".join(f"<p class='note'>{text(n)}</p>" for n in notes), replay=replay_part,
         summary=summary_html(summary), figures=figures)
 
 
 def write_report(run_dir, out=None) -> Path:
     """Write the report of the run in ``run_dir`` into ``out`` (default: ``run_dir/report.html``); returns its path.
 
-    A :class:`ReportError` when ``run_dir`` is not a run's folder.
+    A :class:`ReportError` when ``run_dir`` is not a run's folder, or holds what no run writes.
     """
     from ..common.atomic import write_text_atomic
-    from ..results.figures.network import read_events
-    from ..results.store import RunView, results_path
+    from .events import LogError, read_log
     from .replay import replay_data
 
     run_dir = Path(run_dir)
     summary = read_summary(run_dir)
     scenario, note = run_scenario_of(summary)
     notes = [note] if note else []
-    try:
-        results = RunView(run_dir) if results_path(run_dir) else None
-    except FileNotFoundError:  # (--no-results-csv)
-        results = None
-    if results is not None and not len(results.time):
-        results = None
-    events = read_events(results) if results is not None else None
+    results, more = read_results(run_dir, summary)
+    notes += more
+    events = None
+    log_path = run_dir / "network_events.csv"
+    if results is not None and log_path.is_file():
+        if not inside(run_dir, log_path):
+            raise ReportError(f"{log_path}: a link out of the run's folder, not read")
+        try:
+            log = read_log(log_path, len(summary["vehicles"]))
+        except LogError as err:
+            raise ReportError(str(err)) from None
+        events = log.events
+        if log.thinned:
+            notes.append(f"The packet log holds {log.total} events, more than a page draws: one in {log.stride} is drawn "
+                         f"({len(events)}), in the replay and in the figures made for this page.")
     replay = replay_data(results, list(summary["vehicles"]), scenario, events) if results is not None else None
-    text = page_html(summary, replay, figures_html(run_dir, results, scenario, events), notes)
-    return write_text_atomic(Path(out) if out is not None else run_dir / REPORT_NAME, text)
+    page = page_html(summary, replay, figures_html(run_dir, results, scenario, events), notes)
+    return write_text_atomic(Path(out) if out is not None else run_dir / REPORT_NAME, page)

@@ -36,37 +36,52 @@
     for (var i = 0; i < end; i++) { out.push(f2(px(xs[i])) + "," + f2(py(ys[i]))); }
     return out.join(" ");
   }
-  function esc(text) { return String(text).replace(/[&<>"']/g, function (c) { return "&#" + c.charCodeAt(0) + ";"; }); }
+  // every element is made here and given its attributes and text one by one: data from the run's folder
+  // (vehicle names, packet outcomes, labels) is only ever an attribute's value or a text node, never markup
+  var NS = svg.namespaceURI;
+  function el(parent, tag, attrs, text) {
+    var e = document.createElementNS(parent.namespaceURI || NS, tag);
+    Object.keys(attrs).forEach(function (k) { e.setAttribute(k, attrs[k]); });
+    if (text !== undefined) { e.textContent = text; }
+    parent.appendChild(e);
+    return e;
+  }
+  function clear(node) { while (node.firstChild) { node.removeChild(node.firstChild); } }
+  // the outcomes the stylesheet colours; any other is drawn as "other" (its text kept in data-outcome)
+  var OUTCOMES = { delivered: 1, lost_channel: 1, lost_collision: 1, lost_half_duplex: 1 };
+  function colour(c) { return /^#[0-9a-f]{6}$/i.test(c) ? c : "#000000"; }
 
   // the static part: a grid every "nice" number of metres, the paths; then the moving parts, empty
   var step = Math.pow(10, Math.floor(Math.log10(Math.max(dx, dy) / 4)));
   if (Math.max(dx, dy) / step > 10) { step *= 2; }
-  var parts = [];
   for (var gx = Math.ceil(b[0] / step) * step; gx <= b[1]; gx += step) {
-    parts.push('<line class="grid" x1="' + f2(px(gx)) + '" y1="0" x2="' + f2(px(gx)) + '" y2="' + height + '"/>');
-    parts.push('<text class="axis" x="' + f2(px(gx) + 2) + '" y="' + (height - 4) + '">' + +gx.toFixed(6) + '</text>');
+    el(svg, "line", { "class": "grid", x1: f2(px(gx)), y1: 0, x2: f2(px(gx)), y2: height });
+    el(svg, "text", { "class": "axis", x: f2(px(gx) + 2), y: height - 4 }, String(+gx.toFixed(6)));
   }
   for (var gy = Math.ceil(b[2] / step) * step; gy <= b[3]; gy += step) {
-    parts.push('<line class="grid" x1="0" y1="' + f2(py(gy)) + '" x2="' + WIDTH + '" y2="' + f2(py(gy)) + '"/>');
-    parts.push('<text class="axis" x="2" y="' + f2(py(gy) - 2) + '">' + +gy.toFixed(6) + '</text>');
+    el(svg, "line", { "class": "grid", x1: 0, y1: f2(py(gy)), x2: WIDTH, y2: f2(py(gy)) });
+    el(svg, "text", { "class": "axis", x: 2, y: f2(py(gy) - 2) }, String(+gy.toFixed(6)));
   }
   data.vehicles.forEach(function (v) {
     if (v.path_x.length) {
-      parts.push('<polyline class="path" stroke="' + v.colour + '" points="' + points(v.path_x, v.path_y, v.path_x.length) + '"/>');
+      el(svg, "polyline", { "class": "path", stroke: colour(v.colour), points: points(v.path_x, v.path_y, v.path_x.length) });
     }
   });
-  parts.push('<g id="formation" class="formation"></g><g id="packets"></g>');
-  data.vehicles.forEach(function (v, i) {
-    parts.push('<polyline class="trail" id="trail-' + i + '" stroke="' + v.colour + '" points=""/>');
+  var formation = el(svg, "g", { id: "formation", "class": "formation" });
+  var packets = el(svg, "g", { id: "packets" });
+  var trails = data.vehicles.map(function (v, i) {
+    return el(svg, "polyline", { "class": "trail", id: "trail-" + i, stroke: colour(v.colour), points: "" });
   });
   var hull = [[HULL, 0], [-0.55 * HULL, 0.4 * HULL], [-0.55 * HULL, -0.4 * HULL]].map(function (p) { return p.join(","); }).join(" ");
-  data.vehicles.forEach(function (v, i) {
-    parts.push('<polygon class="vehicle" id="vehicle-' + i + '" data-name="' + esc(v.name) + '" fill="' + v.colour + '" points="' + hull + '"/>');
+  var hulls = data.vehicles.map(function (v, i) {
+    return el(svg, "polygon", { "class": "vehicle", id: "vehicle-" + i, "data-name": v.name, fill: colour(v.colour), points: hull });
   });
-  svg.innerHTML = parts.join("");
-  document.getElementById("legend").innerHTML = data.vehicles.map(function (v) {
-    return '<span><i style="background:' + v.colour + '"></i>' + esc(v.name) + "</span>";
-  }).join("");
+  var legend = document.getElementById("legend");
+  data.vehicles.forEach(function (v) {
+    var span = el(legend, "span", {});
+    el(span, "i", {}).style.background = colour(v.colour);
+    span.appendChild(document.createTextNode(v.name));
+  });
 
   // the strip: the error on a logarithmic scale, all of it faint, up to the frame dark, a cursor at the frame
   var SW = WIDTH, SH = 90, SP = 6;
@@ -82,15 +97,14 @@
   strip.setAttribute("width", SW);
   strip.setAttribute("height", SH);
   strip.setAttribute("viewBox", "0 0 " + SW + " " + SH);
-  strip.innerHTML = '<text class="axis" x="' + SP + '" y="11">' + esc(data.error.label) + " (logarithmic, " + Math.pow(10, lo).toPrecision(2) + " to " +
-    Math.pow(10, hi).toPrecision(2) + ")</text>" + '<polyline fill="none" stroke="#bbb" stroke-width="1" points="' + whole.join(" ") + '"/>' +
-    '<polyline id="error-now" fill="none" stroke="#111" stroke-width="1.5" points=""/>' +
-    '<line id="cursor" stroke="#d62728" stroke-width="1" y1="0" y2="' + SH + '"/>';
-  var errorNow = document.getElementById("error-now"), cursor = document.getElementById("cursor");
-  var formation = document.getElementById("formation"), packets = document.getElementById("packets");
+  el(strip, "text", { "class": "axis", x: SP, y: 11 }, data.error.label + " (logarithmic, " + Math.pow(10, lo).toPrecision(2) + " to " +
+    Math.pow(10, hi).toPrecision(2) + ")");
+  el(strip, "polyline", { fill: "none", stroke: "#bbb", "stroke-width": 1, points: whole.join(" ") });
+  var errorNow = el(strip, "polyline", { id: "error-now", fill: "none", stroke: "#111", "stroke-width": 1.5, points: "" });
+  var cursor = el(strip, "line", { id: "cursor", stroke: "#d62728", "stroke-width": 1, y1: 0, y2: SH });
 
-  function line(cls, x1, y1, x2, y2, extra) {
-    return '<line class="' + cls + '" x1="' + f2(x1) + '" y1="' + f2(y1) + '" x2="' + f2(x2) + '" y2="' + f2(y2) + '"' + (extra || "") + "/>";
+  function line(parent, cls, x1, y1, x2, y2) {
+    return el(parent, "line", { "class": cls, x1: f2(x1), y1: f2(y1), x2: f2(x2), y2: f2(y2) });
   }
 
   function draw(k) {
@@ -98,16 +112,23 @@
     var X = data.vehicles.map(function (v) { return px(v.x[k]); });
     var Y = data.vehicles.map(function (v) { return py(v.y[k]); });
     data.vehicles.forEach(function (v, i) {
-      document.getElementById("trail-" + i).setAttribute("points", points(v.x, v.y, k + 1));
+      trails[i].setAttribute("points", points(v.x, v.y, k + 1));
       var deg = -v.psi[k] * 180 / Math.PI;
-      document.getElementById("vehicle-" + i).setAttribute("transform", "translate(" + X[i].toFixed(3) + " " + Y[i].toFixed(3) + ") rotate(" + deg.toFixed(3) + ")");
+      hulls[i].setAttribute("transform", "translate(" + X[i].toFixed(3) + " " + Y[i].toFixed(3) + ") rotate(" + deg.toFixed(3) + ")");
     });
-    formation.innerHTML = data.links.filter(function (l) {
-      return (l[2] === null || l[2] <= t) && (l[3] === null || t < l[3]);
-    }).map(function (l) { return line("link", X[l[0]], Y[l[0]], X[l[1]], Y[l[1]]); }).join("");
-    packets.innerHTML = data.packets.filter(function (p) { return p[0] <= t && t < p[1]; }).map(function (p) {
-      return line("packet " + p[4], X[p[2]], Y[p[2]], X[p[3]], Y[p[3]], ' data-sender="' + p[2] + '" data-receiver="' + p[3] + '"');
-    }).join("");
+    clear(formation);
+    data.links.forEach(function (l) {
+      if ((l[2] === null || l[2] <= t) && (l[3] === null || t < l[3])) { line(formation, "link", X[l[0]], Y[l[0]], X[l[1]], Y[l[1]]); }
+    });
+    clear(packets);
+    data.packets.forEach(function (p) {
+      if (!(p[0] <= t && t < p[1])) { return; }
+      var outcome = String(p[4]);
+      var drawn = line(packets, "packet " + (OUTCOMES.hasOwnProperty(outcome) ? outcome : "other"), X[p[2]], Y[p[2]], X[p[3]], Y[p[3]]);
+      drawn.setAttribute("data-sender", p[2]);
+      drawn.setAttribute("data-receiver", p[3]);
+      drawn.setAttribute("data-outcome", outcome);
+    });
     errorNow.setAttribute("points", whole.slice(0, k + 1).join(" "));
     cursor.setAttribute("x1", f2(sx(t)));
     cursor.setAttribute("x2", f2(sx(t)));
