@@ -13,6 +13,7 @@ import os
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from ..campaign.limits import MAX_RUNS
 from ..campaign.spec import CampaignError
 from .options import RUNS_DIR, default_fmu_dir
 
@@ -30,7 +31,7 @@ def campaign_out(spec_path: Path, base: Path | None = None) -> Path:
 def campaign(spec: str | os.PathLike, out: str | os.PathLike | None = None, *, workers: int | None = None,
              scheduler: str | None = None, fresh: bool = False, fmus: str | os.PathLike | None = None,
              dashboard_address: str | None = None, security: Any = None, events: Events | None = None,
-             report: bool = True) -> Campaign:
+             report: bool = True, max_runs: int = MAX_RUNS) -> Campaign:
     """Run (or resume) the campaign of a spec file and return its [`Campaign`][auvsync.Campaign].
 
     Args:
@@ -48,6 +49,8 @@ def campaign(spec: str | os.PathLike, out: str | os.PathLike | None = None, *, w
         events: an object told of the campaign's progress (`orchestrator.campaign.runner.Events`:
             ``started(outcome, pending)``, ``finished(record)``, ``closed()``).
         report: write the report (``results.parquet``, ``failures.csv``, ``summary.md``, figures) at the end.
+        max_runs: the most runs the spec may ask for (default 10,000, at most 10,000,000); a larger design
+            is refused before it is planned.
 
     Returns:
         The [`Campaign`][auvsync.Campaign]; [`Campaign.interrupted`][auvsync.Campaign.interrupted] says whether Ctrl-C stopped it.
@@ -64,7 +67,7 @@ def campaign(spec: str | os.PathLike, out: str | os.PathLike | None = None, *, w
         raise CampaignError(f"workers must be an integer >= 1, got {workers!r}")
     require_extra()
     spec_path = Path(spec)
-    plan = make_plan(load_spec(spec_path))
+    plan = make_plan(load_spec(spec_path), max_runs)
     folder = campaign_out(spec_path) if out is None else Path(out)
     outcome = run_campaign(plan, folder, Path(fmus) if fmus is not None else default_fmu_dir(), workers=workers,
                            scheduler=scheduler, fresh=fresh, events=events, dashboard_address=dashboard_address, security=security)

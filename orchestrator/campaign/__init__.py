@@ -3,6 +3,7 @@
 One module per concern:
 
 * :mod:`.spec`      the TOML spec -> :class:`~.spec.CampaignSpec` (errors name the entry)
+* :mod:`.limits`    the bounds of a spec: runs (``--max-runs``), timeout, memory, seed
 * :mod:`.paths`     dotted paths into scenario and summary data (``vehicles[*].u0``)
 * :mod:`.design`    design points, run seeds (numpy SeedSequence), validation of every run
 * :mod:`.execute`   one run in a fresh child process -> its record (what a worker executes)

@@ -8,6 +8,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from .limits import MAX_RUNS, MAX_RUNS_CEILING
+
 #: the epilog of ``auvsync campaign run --help``
 RUN_EXIT_CODES = """\
 exit codes:
@@ -60,6 +62,8 @@ def add_parser(sub, default_fmu_dir: Path, command) -> None:
                         "repository)")
     r.add_argument("--quiet", action="store_true",
                    help="no progress bar (default: a bar on stderr when it is a terminal)")
+    r.add_argument("--max-runs", type=int, default=MAX_RUNS, metavar="N",
+                   help=f"refuse a spec of more than N runs, before planning (default {MAX_RUNS}, at most {MAX_RUNS_CEILING})")
     s = command(csub, "status", "runs done, failed and pending in a campaign folder",
                 "Count the runs of a campaign folder: done, pending, and each status\n"
                 "(ok, failed, timeout, ...).")
@@ -204,7 +208,8 @@ def _run(args) -> int:
     events = _Bar(args.quiet)
     try:
         outcome = campaign(args.spec, out, workers=args.workers, scheduler=args.scheduler, fresh=args.fresh, fmus=args.fmus,
-                           dashboard_address=dashboard, security=security, events=events, report=False).outcome
+                           dashboard_address=dashboard, security=security, events=events, report=False,
+                           max_runs=args.max_runs).outcome
     except OSError as err:  # an unreachable scheduler, or one that refused our certificate
         return _error(f"--scheduler: cannot reach the Dask scheduler: {err}")
     except KeyboardInterrupt:  # before the runs started (while the cluster was starting)

@@ -31,7 +31,7 @@ import numpy as np
 
 from ..scenario import ScenarioError, builtin_names, parse_scenario
 from .paths import PathError, set_path
-from .spec import DEFAULT_METRICS, FLEET_METRICS, TEST_FIELDS, CampaignError, CampaignSpec
+from .spec import DEFAULT_METRICS, FLEET_METRICS, MAX_RUNS, TEST_FIELDS, CampaignError, CampaignSpec, check_size
 
 #: Where a run's seed goes in the scenario: (table, key).  A seed is set only
 #: when the scenario has that table (a scenario without packet losses or a
@@ -161,8 +161,12 @@ def _hash(spec: CampaignSpec, base: dict) -> str:
     return hashlib.sha256(doc.encode()).hexdigest()
 
 
-def make_plan(spec: CampaignSpec) -> Plan:
-    """Design, seeds and validated scenario data of every run (nothing runs)."""
+def make_plan(spec: CampaignSpec, max_runs: int = MAX_RUNS) -> Plan:
+    """Design, seeds and validated scenario data of every run (nothing runs).
+
+    A spec of more than ``max_runs`` runs is refused first (:func:`~.spec.check_size`), before anything is drawn.
+    """
+    check_size(spec, max_runs)
     name, base = scenario_data(spec.scenario)
     try:
         parse_scenario(_apply(base, spec, {}), name)

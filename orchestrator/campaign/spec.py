@@ -39,6 +39,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..scenario import MASTERS, did_you_mean
+from .limits import MAX_MEMORY_MB, MAX_RUNS, MAX_RUNS_CEILING, MAX_SEED, MAX_TIMEOUT_S
 from .paths import PathError, parse_path
 
 METHODS = ("grid", "random", "lhs", "sobol")
@@ -121,19 +122,32 @@ def _unknown(where: str, keys, known) -> None:
             raise CampaignError(f"{where}{key}: unknown field{did_you_mean(key, known)}; expected one of {list(known)}")
 
 
-def _number(where, value, positive=False) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(float(value)):
-        raise CampaignError(f"{where}: must be a finite number, got {value!r}")
+def _shown(value) -> str:
+    text = repr(value) if not isinstance(value, int) or value.bit_length() < 200 else f"an integer of {value.bit_length()} bits"
+    return text if len(text) <= 60 else f"{text[:40]}... ({len(text)} characters)"
+
+
+def _number(where, value, positive=False, maximum=None, why="") -> float:
+    try:
+        finite = not isinstance(value, bool) and isinstance(value, (int, float)) and math.isfinite(float(value))
+    except OverflowError:  # an integer beyond the largest float
+        finite = False
+    if not finite:
+        raise CampaignError(f"{where}: must be a finite number, got {_shown(value)}")
     if positive and not value > 0:
-        raise CampaignError(f"{where}: must be > 0, got {value!r}")
+        raise CampaignError(f"{where}: must be > 0, got {_shown(value)}")
+    if maximum is not None and value > maximum:
+        raise CampaignError(f"{where}: must be at most {maximum:g}{why}, got {_shown(value)}")
     return float(value)
 
 
-def _integer(where, value, minimum=None) -> int:
+def _integer(where, value, minimum=None, maximum=None, why="") -> int:
     if isinstance(value, bool) or not isinstance(value, int):
-        raise CampaignError(f"{where}: must be an integer, got {value!r}")
+        raise CampaignError(f"{where}: must be an integer, got {_shown(value)}")
     if minimum is not None and value < minimum:
-        raise CampaignError(f"{where}: must be >= {minimum}, got {value!r}")
+        raise CampaignError(f"{where}: must be >= {minimum}, got {_shown(value)}")
+    if maximum is not None and value > maximum:
+        raise CampaignError(f"{where}: must be at most {maximum}{why}, got {_shown(value)}")
     return value
 
 
@@ -173,7 +187,7 @@ def parse_parameter(path: str, entry) -> Parameter:
     if kind == "range":
         if "num" not in entry:
             raise CampaignError(f"{where}.num: missing (how many evenly spaced values in the range)")
-        num = _integer(f"{where}.num", entry["num"])
+        num = _integer(f"{where}.num", entry["num"], maximum=MAX_RUNS_CEILING, why=" (the most runs of any campaign)")
         if num < 1:
             raise CampaignError(f"{where}.num: must be >= 1 (0 gives an empty design), got {num}")
         if num > 1 and not a < b:
@@ -228,9 +242,12 @@ def _scenario(c: dict, base_dir: Path) -> str:
 def _campaign_fields(c: dict) -> dict:
     """The other fields of ``[campaign]`` that are given, checked: keyword arguments of :class:`CampaignSpec`."""
     kw = {}
-    for key in ("stop_time", "step_size", "timeout_s"):
+    from ..scenario.models.scenario import MAX_STOP_TIME
+
+    for key, maximum, why in (("stop_time", MAX_STOP_TIME, " s (116 days)"), ("step_size", MAX_STOP_TIME, " s"),
+                              ("timeout_s", MAX_TIMEOUT_S, " s (a week)")):
         if key in c:
-            kw[key] = _number(f"campaign.{key}", c[key], positive=True)
+            kw[key] = _number(f"campaign.{key}", c[key], positive=True, maximum=maximum, why=why)
     if "master" in c:
         kw["master"] = _choice("campaign.master", c["master"], MASTERS)
     if "engine" in c:
@@ -239,11 +256,12 @@ def _campaign_fields(c: dict) -> dict:
         raise CampaignError('campaign.master: the reference engine integrates the closed loop as one ODE; it has no co-simulation '
                             'master (drop campaign.master, or use engine = "cosim")')
     if "repetitions" in c:
-        kw["repetitions"] = _integer("campaign.repetitions", c["repetitions"], minimum=1)
+        kw["repetitions"] = _integer("campaign.repetitions", c["repetitions"], minimum=1, maximum=MAX_RUNS_CEILING,
+                                     why=" (the most runs of any campaign)")
     if "seed" in c:
-        kw["seed"] = _integer("campaign.seed", c["seed"], minimum=0)
+        kw["seed"] = _integer("campaign.seed", c["seed"], minimum=0, maximum=MAX_SEED, why=" (64 bits)")
     if "memory_mb" in c:
-        kw["memory_mb"] = _integer("campaign.memory_mb", c["memory_mb"], minimum=64)
+        kw["memory_mb"] = _integer("campaign.memory_mb", c["memory_mb"], minimum=64, maximum=MAX_MEMORY_MB, why=" MiB (1 TiB)")
     for key in TEST_FIELDS:
         if key in c:
             if not hook_folder():
@@ -252,7 +270,7 @@ def _campaign_fields(c: dict) -> dict:
             runs = c[key]
             if not isinstance(runs, list):
                 raise CampaignError(f"campaign.{key}: must be a list of run indices, got {runs!r}")
-            kw[key] = tuple(_integer(f"campaign.{key}[{i}]", r, minimum=0) for i, r in enumerate(runs))
+            kw[key] = tuple(_integer(f"campaign.{key}[{i}]", r, minimum=0, maximum=MAX_RUNS_CEILING) for i, r in enumerate(runs))
     return kw
 
 
@@ -268,7 +286,7 @@ def _design(d) -> tuple:
         return method, None
     if "n" not in d:
         raise CampaignError(f"design.n: missing (the number of {method} design points)")
-    n = _integer("design.n", d["n"])
+    n = _integer("design.n", d["n"], maximum=MAX_RUNS_CEILING, why=" (the most runs of any campaign)")
     if n < 1:
         raise CampaignError(f"design.n: must be >= 1 (0 gives an empty design), got {n}")
     if method == "sobol" and n & (n - 1):
@@ -304,6 +322,28 @@ def _metrics(m) -> tuple | None:
     if len(set(names)) != len(names):
         raise CampaignError(f"metrics.names: repeated names in {names!r}")
     return tuple(names)
+
+
+def count_runs(spec: CampaignSpec) -> tuple:
+    """(design points, runs) of ``spec``, counted without planning (a grid: the product of its value counts)."""
+    if spec.method == "grid":
+        points = math.prod(len(p.values) for p in spec.parameters if p.discrete)
+    else:
+        points = spec.n
+    return points, points * spec.repetitions
+
+
+def check_size(spec: CampaignSpec, max_runs: int = MAX_RUNS) -> int:
+    """The number of runs of ``spec``; a :class:`CampaignError` when it is above ``max_runs`` (``--max-runs``)."""
+    if isinstance(max_runs, bool) or not isinstance(max_runs, int) or not 1 <= max_runs <= MAX_RUNS_CEILING:
+        raise CampaignError(f"--max-runs: must be an integer in 1..{MAX_RUNS_CEILING}, got {_shown(max_runs)}")
+    points, runs = count_runs(spec)
+    if runs > max_runs:
+        raise CampaignError(f"design: {runs} runs ({points} design points x {spec.repetitions} repetitions), more than "
+                            f"{max_runs}" + (f": raise the bound with --max-runs (at most {MAX_RUNS_CEILING}), or "
+                                             if max_runs < MAX_RUNS_CEILING and runs <= MAX_RUNS_CEILING else ": ")
+                            + "shrink the design or the repetitions")
+    return runs
 
 
 def load_spec(path) -> CampaignSpec:

@@ -23,6 +23,10 @@ MAX_SAMPLES = 20001
 PAIR_SAMPLES = 4_000_000
 
 
+#: the most steps of one walk along a path (:func:`_walk`)
+WALK_STEPS = 1 << 18
+
+
 def _base(path):
     while isinstance(path, Offset):
         path = path.base
@@ -34,7 +38,12 @@ def _arc_parameterised(curve) -> bool:
 
 
 def _walk(curve, origin: float, length: float, direction: int, ops, step: float = 0.1):
-    """(lambdas, arc lengths from ``origin``) walking ``direction`` until ``length`` metres are covered."""
+    """(lambdas, arc lengths from ``origin``) walking ``direction`` until ``length`` metres are covered.
+
+    Steps of ``step`` metres, longer on a long walk (at most :data:`WALK_STEPS` of them: a mission of
+    thousands of kilometres is sampled every few metres, and check stays within a second).
+    """
+    step = max(step, length / WALK_STEPS)
     lam_end, arc_end = origin, 0.0
     sig_end = sigma = float(curve.at(origin).sigma)
     lams, arcs = [np.array([origin])], [np.array([0.0])]

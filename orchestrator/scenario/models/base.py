@@ -89,10 +89,10 @@ def _sized(length):
     return check
 
 
-def numbers(length=None):
-    """A list of finite numbers, of ``length`` entries ("n": one per vehicle) if given."""
+def numbers(length=None, item=float):
+    """A list of finite numbers (each an ``item``: a bounded type), of ``length`` entries ("n": one per vehicle) if given."""
     sized = [Field(min_length=length, max_length=length)] if isinstance(length, int) else []
-    return Annotated[list[float], *sized, BeforeValidator(_sized(length))]
+    return Annotated[list[item], *sized, BeforeValidator(_sized(length))]
 
 
 def _strict_int(value):
@@ -135,6 +135,23 @@ Sign = Annotated[typing.Literal[1, -1], BeforeValidator(_strict_int), Msg(rules=
 #: a seed of the FMUs (a 32-bit FMI Integer)
 SEED_WHY = " (the FMUs hold seeds in a 32-bit FMI Integer)"
 Seed = Annotated[int, Field(ge=0, le=SEED_MAX), Msg(why=SEED_WHY, span=f"in 0..{SEED_MAX}")]
+
+
+#: The sizes a user can type are bounded so that ``auvsync check`` of any file ends within about a second
+#: and well under 1 GB (benchmarks/check_bounds.py measures the worst file at each bound):
+#: every coordinate, offset, radius, amplitude and length of a path or a vehicle [m] (10,000 km; beyond it a
+#: path's samples lose their metres and its arc length its millimetres in a float)
+MAX_DISTANCE = 1e7
+#: the points of a waypoint or spline path, the lanes of a lawnmower, the lobes of a Lissajous figure
+MAX_POINTS = 10_000
+MAX_SPLINE_POINTS = 1_000
+MAX_LANES = 1_000
+MAX_FREQUENCY = 500
+_FAR = f"{MAX_DISTANCE:g} m (10,000 km)"
+#: a coordinate or an offset [m], and a radius, amplitude or length (> 0) [m], bounded by :data:`MAX_DISTANCE`
+Coordinate = Annotated[float, Field(ge=-MAX_DISTANCE, le=MAX_DISTANCE), Msg(rules={"range": f"must be within +-{_FAR}, got {{number}}"})]
+Length = Annotated[float, Field(gt=0, le=MAX_DISTANCE), Msg(rules={"greater_than": "must be > 0, got {number}",
+                                                                   "less_than_equal": f"must be at most {_FAR}, got {{number}}"})]
 
 
 def _unwrap(tp):

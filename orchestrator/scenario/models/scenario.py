@@ -11,24 +11,41 @@ from __future__ import annotations
 import math
 from typing import Annotated, Any, ClassVar, Literal
 
-from pydantic import Discriminator, PlainValidator, Tag, ValidationInfo, WithJsonSchema, model_validator
+from pydantic import Discriminator, Field, PlainValidator, Tag, ValidationInfo, WithJsonSchema, model_validator
 
 from auvsync_core.consensus import Graph, GraphError
 from auvsync_core.control import Gains as _Gains
 
-from .base import Seed, Table, fail, key, number, numbers
+from .base import Msg, Seed, Table, fail, key, number, numbers
 from .network import Edges, _tag
 
 MASTERS = ("gauss-seidel", "jacobi")
 COMPENSATIONS = ("none", "feedforward", "estimate")
 
 
+#: the longest simulated duration [s] (116 days) and the most steps of a run (a day at 1 ms; at the master's
+#: ~10 us per FMU step, hours of wall time): beyond them a run would not end, or its times lose their steps in a float
+MAX_STOP_TIME = 1e7
+MAX_STEPS = 10**8
+_STOP = Msg(rules={"greater_than": "must be > 0, got {number}",
+                   "less_than_equal": f"must be at most {MAX_STOP_TIME:g} s (116 days), got {{number}}"})
+
+
 class Experiment(Table):
     """The experiment: how long, in which steps, with which master algorithm."""
 
-    stop_time: float = number("simulated duration, > 0", gt=0, unit="s")
+    stop_time: Annotated[float, Field(gt=0, le=MAX_STOP_TIME), _STOP] = number(
+        f"simulated duration, > 0, at most {MAX_STOP_TIME:g} s and {MAX_STEPS:g} steps", unit="s")
     step_size: float = number("communication step, > 0", 0.01, gt=0, unit="s")
     master: Literal[MASTERS] = key("gauss-seidel", description=f"co-simulation algorithm: one of {list(MASTERS)}", unit="-")
+
+    @model_validator(mode="after")
+    def _steps(self):
+        steps = self.stop_time / self.step_size
+        if steps > MAX_STEPS:
+            raise fail(f"{self.stop_time:g} s in steps of {self.step_size:g} s is {steps:.3g} steps, more than {MAX_STEPS:g}"
+                       " (a longer step, or a shorter run)", at="stop_time")
+        return self
 
 
 _G = _Gains()

@@ -8,7 +8,7 @@ from pydantic import Field, field_validator, model_validator
 
 from auvsync_core.vehicle_model import LIMIT_PRESETS, PARAMETER_SETS
 
-from .base import Table, fail, key, number, numbers
+from .base import Coordinate, Table, fail, key, number, numbers
 from .paths import PathTable
 
 LIMIT_FIELDS = ("F_min", "F_max", "Gamma_max", "tau_F", "tau_Gamma")
@@ -94,14 +94,14 @@ class Vehicle(Table):
 
     name: str = Field(None, description="identifier (letters, digits, _); its FMU instances are <name> and "
                       "<name>_ctrl; default auv<k> for the k-th vehicle", json_schema_extra=_no_default)
-    x0: float = number("initial x position", unit="m")
-    y0: float = number("initial y position", unit="m")
+    x0: Coordinate = number("initial x position", unit="m")
+    y0: Coordinate = number("initial y position", unit="m")
     psi0: float = number("initial heading from the x axis, counter-clockwise", unit="rad")
     u0: float = number("initial surge speed; u0 and v0 not both 0", unit="m/s")
     v0: float = number("initial sway speed", 0.0, unit="m/s")
     r0: float = number("initial yaw rate", 0.0, unit="rad/s")
     path: PathTable = key(description="the path to follow", unit="-")
-    lambda0: float = number("initial path parameter of the virtual target (rad for a lissajous path, else m)", 0.0, unit="m or rad")
+    lambda0: Coordinate = number("initial path parameter of the virtual target (rad for a lissajous path, else m)", 0.0, unit="m or rad")
     u_d: float = number("constant desired surge speed without synchronisation, > 0", 1.0, gt=0, unit="m/s")
     rho: float = number("normalisation length of the synchronised coordinate, s_hat = xi / rho, > 0", 1.0, gt=0, unit="m")
     speed_band: SpeedBand | None = key(None, description="[u_min, u_max] of the normalised speed (m/s when rho = 1 m); "
