@@ -145,3 +145,53 @@ def test_max_runs_raises_the_bound_up_to_its_ceiling(tmp_path, capsys):
     path.write_text(tomli_w.dumps({"campaign": {"scenario": "line", "repetitions": 3}}))
     assert main(["campaign", "run", str(path), "--out", str(tmp_path / "out"), "--max-runs", "2", "--quiet"]) == 2
     assert "design: 3 runs (1 design points x 3 repetitions), more than 2" in capsys.readouterr().err
+
+
+def test_a_large_allowed_campaign_is_planned_lazily(monkeypatch):
+    import orchestrator.campaign.design as design
+
+    calls = []
+    real = design.parse_scenario
+    monkeypatch.setattr(design, "parse_scenario", lambda *a, **k: calls.append(1) or real(*a, **k))
+    spec = parse_spec({"campaign": {"scenario": "line", "repetitions": 1000}, "parameters": {"gains.k1": {"range": [0.5, 2.0], "num": 1000}}})
+    plan = make_plan(spec, max_runs=10**6)
+    assert len(plan.runs) == 10**6 and len(plan.runs.points) == 1000
+    assert len(calls) <= design.EAGER_POINTS + 3  # (the base, one per parameter, the first points): not one per run
+    last = plan.runs[10**6 - 1]
+    assert (last.run_id, last.point, last.repetition) == ("r999999", 999, 999) and last.parameters == {"gains.k1": 2.0}
+    assert last.scenario["gains"]["k1"] == 2.0 and not last.invalid
+
+
+def test_lazy_points_and_seeds_are_the_point_by_point_design():
+    import itertools
+
+    import numpy as np
+
+    from orchestrator.campaign.design import Points
+
+    spec = parse_spec({"campaign": {"scenario": "line", "repetitions": 2, "seed": 7}, "parameters": {
+        "gains.k1": [0.5, 1.0, 2.0], "gains.k2": {"uniform": [0.5, 1.5]}, "gains.k3": {"range": [1.0, 2.0], "num": 4}}})
+    design_ss, runs_ss = np.random.SeedSequence(7).spawn(2)
+    rng = np.random.default_rng(design_ss)
+    want = []  # the loop the lazy design replaces: the product, one draw per distribution and point, in order
+    for k1, k3 in itertools.product([0.5, 1.0, 2.0], [1.0, 1.0 + 1 / 3, 1.0 + 2 / 3, 2.0]):
+        want.append({"gains.k1": k1, "gains.k2": 0.5 + float(rng.random()), "gains.k3": k3})
+    points = Points(spec, np.random.default_rng(np.random.SeedSequence(7).spawn(2)[0]))
+    got = [points[k] for k in range(len(points))]
+    assert len(got) == 12
+    for g, w in zip(got, want):
+        assert g.keys() == w.keys() and all(abs(g[p] - w[p]) < 1e-12 for p in g)
+    plan = make_plan(spec)
+    assert [r.seed for r in plan.runs] == [int(s.generate_state(1, np.uint32)[0]) for s in runs_ss.spawn(24)]
+
+
+def test_a_point_past_the_eager_ones_that_the_scenario_refuses_is_a_refused_run():
+    from orchestrator.campaign.design import EAGER_POINTS
+
+    values = [1.0] * (EAGER_POINTS + 5) + [-1.0]
+    plan = make_plan(parse_spec({"campaign": {"scenario": "line"}, "parameters": {"gains.k1": values}}))
+    assert not plan.runs[EAGER_POINTS + 4].invalid
+    bad = plan.runs[EAGER_POINTS + 5]
+    assert bad.invalid == f"design point {EAGER_POINTS + 5} (gains.k1 = -1.0): gains.k1: must be > 0, got -1.0"
+    with pytest.raises(CampaignError, match=r"design point 3 \(gains.k1 = -1.0\): gains.k1: must be > 0"):
+        make_plan(parse_spec({"campaign": {"scenario": "line"}, "parameters": {"gains.k1": [1.0, 1.0, 1.0, -1.0]}}))

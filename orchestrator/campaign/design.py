@@ -10,19 +10,23 @@
   ``seed`` is its child's first 32-bit word; the scenario's random parts get
   seeds derived from it through :data:`SEED_FIELDS` (:func:`field_seed`:
   31 bits, the range an FMU's Integer holds).
-* **Validation.**  Every run's scenario data is checked by
-  :func:`orchestrator.scenario.parse_scenario` before anything runs; a
-  failure names the parameter (unknown path) or the design point (a value
-  the scenario rejects) and the field.
+* **Validation.**  The runs are made when asked for (:class:`Runs`), so a
+  large campaign starts at once.  Each design point's scenario data is
+  checked by :func:`orchestrator.scenario.parse_scenario` once: the first
+  :data:`EAGER_POINTS` points before anything runs (a failure is a
+  :class:`CampaignError` naming the parameter, for an unknown path, or the
+  design point and the field), the others as their first run is made (such a
+  run is recorded as failed, with the same words, and no process started).
 """
 
 from __future__ import annotations
 
 import copy
 import hashlib
-import itertools
 import json
+import math
 import tomllib
+from collections.abc import Sequence
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
@@ -32,6 +36,9 @@ import numpy as np
 from ..scenario import ScenarioError, builtin_names, parse_scenario
 from .paths import PathError, set_path
 from .spec import DEFAULT_METRICS, FLEET_METRICS, MAX_RUNS, TEST_FIELDS, CampaignError, CampaignSpec, check_size
+
+#: the design points a plan validates before anything runs (the others: as their first run is made, :class:`Runs`)
+EAGER_POINTS = 100
 
 #: Where a run's seed goes in the scenario: (table, key).  A seed is set only
 #: when the scenario has that table (a scenario without packet losses or a
@@ -56,6 +63,64 @@ class Run:
     parameters: dict
     #: the scenario's TOML data with the parameters, experiment overrides and seeds applied
     scenario: dict
+    #: why the scenario refuses this run's design point (one line naming it and the field), "" when it does not
+    invalid: str = ""
+
+
+class Runs(Sequence):
+    """The runs of a plan, each made when asked for: a campaign of a million runs starts at once.
+
+    Run k is repetition ``k % repetitions`` of design point ``k // repetitions``, with the seed of
+    child k of the runs' SeedSequence (made as ``spawn`` would, from its spawn key).  A point's
+    scenario is validated when its first run is made (the plan validated the first
+    :data:`EAGER_POINTS` points already); a point the scenario refuses gives runs whose
+    ``invalid`` says why, recorded as failed without a process.
+    """
+
+    def __init__(self, spec: CampaignSpec, base: dict, name: str, points: Points, runs_ss: np.random.SeedSequence):
+        self.spec, self.base, self.name, self.points, self.runs_ss = spec, base, name, points, runs_ss
+        self.reps = spec.repetitions
+        self.fixed = {p.path for p in spec.parameters}
+        self._point = (-1, None, "")  # the last point made: (k, data, invalid)
+
+    def __len__(self) -> int:
+        return len(self.points) * self.reps
+
+    def seed(self, index: int) -> int:
+        child = np.random.SeedSequence(self.runs_ss.entropy, spawn_key=(*self.runs_ss.spawn_key, index),
+                                       pool_size=self.runs_ss.pool_size)
+        return int(child.generate_state(1, np.uint32)[0])
+
+    def entry(self, index: int) -> dict:
+        """What the design file keeps of run ``index``: its place in the design, seed and parameters (nothing validated)."""
+        point, rep = divmod(index, self.reps)
+        return {"index": index, "run_id": f"r{index:06d}", "point": point, "repetition": rep, "seed": self.seed(index),
+                "parameters": dict(self.points[point])}
+
+    def point_data(self, k: int) -> tuple:
+        """(scenario data, why it is refused or "") of design point ``k``."""
+        if self._point[0] != k:
+            values = self.points[k]
+            data = _apply(self.base, self.spec, values)
+            try:
+                parse_scenario(data, self.name)
+                invalid = ""
+            except ScenarioError as err:
+                invalid = f"{_point_text(k, values)}: {err}"
+            self._point = (k, data, invalid)
+        return self._point[1], self._point[2]
+
+    def __getitem__(self, index):
+        if isinstance(index, slice):
+            return [self[i] for i in range(len(self))[index]]
+        if not 0 <= index < len(self):
+            raise IndexError(index)
+        entry = self.entry(index)
+        data, invalid = self.point_data(entry["point"])
+        run_data = copy.deepcopy(data)
+        apply_seeds(run_data, entry["seed"], self.fixed)
+        return Run(entry["index"], entry["run_id"], entry["point"], entry["repetition"], entry["seed"], entry["parameters"],
+                   run_data, invalid)
 
 
 @dataclass(frozen=True)
@@ -63,7 +128,7 @@ class Plan:
     spec: CampaignSpec
     base: dict
     scenario_name: str
-    runs: tuple
+    runs: Runs
     metrics: tuple
     n_vehicles: int
     fleet: bool
@@ -86,29 +151,50 @@ def scenario_data(name_or_path: str) -> tuple:
         raise CampaignError(f"campaign.scenario: {name_or_path} is not valid TOML: {err}") from None
 
 
-def design_points(spec: CampaignSpec, rng: np.random.Generator) -> list:
-    """A list of {path: value} dicts, one per design point."""
-    params = spec.parameters
-    if spec.method == "grid":
-        discrete = [p for p in params if p.discrete]
-        points = []
-        for combo in itertools.product(*(p.values for p in discrete)):
-            chosen = dict(zip((p.path for p in discrete), combo))
-            points.append({p.path: chosen[p.path] if p.discrete else p.from_unit(float(rng.random())) for p in params})
-        return points
-    d = len(params)
-    if spec.method == "random" or d == 0:
-        unit = rng.random((spec.n, d))
-    else:
-        from scipy.stats import qmc
+class Points:
+    """The design points of a spec, each made when asked for (``points[k]``: {path: value}).
 
-        engine = qmc.LatinHypercube if spec.method == "lhs" else qmc.Sobol
-        try:
-            sampler = engine(d, rng=rng)
-        except TypeError:  # scipy < 1.15 calls it seed
-            sampler = engine(d, seed=rng)
-        unit = sampler.random(spec.n)
-    return [{p.path: p.from_unit(float(u)) for p, u in zip(params, row)} for row in unit]
+    A grid's point k is found from k by the product's mixed radix (the first parameter varies
+    slowest); its distributions' draws, and the unit-cube samples of the other designs, are drawn
+    once, in the order a point-by-point loop would draw them (one float per distribution and point).
+    """
+
+    def __init__(self, spec: CampaignSpec, rng: np.random.Generator):
+        self.params = spec.parameters
+        self.grid = spec.method == "grid"
+        if self.grid:
+            self.levels = [p for p in self.params if p.discrete]
+            self.n = math.prod(len(p.values) for p in self.levels)
+            drawn = [p for p in self.params if not p.discrete]
+            self.draws = rng.random((self.n, len(drawn))) if drawn else None
+            return
+        self.n, d = spec.n, len(self.params)
+        if spec.method == "random" or d == 0:
+            self.unit = rng.random((spec.n, d))
+        else:
+            from scipy.stats import qmc
+
+            engine = qmc.LatinHypercube if spec.method == "lhs" else qmc.Sobol
+            try:
+                sampler = engine(d, rng=rng)
+            except TypeError:  # scipy < 1.15 calls it seed
+                sampler = engine(d, seed=rng)
+            self.unit = sampler.random(spec.n)
+
+    def __len__(self) -> int:
+        return self.n
+
+    def __getitem__(self, k: int) -> dict:
+        if not 0 <= k < self.n:
+            raise IndexError(k)
+        if not self.grid:
+            return {p.path: p.from_unit(float(u)) for p, u in zip(self.params, self.unit[k])}
+        chosen, rest = {}, k
+        for p in reversed(self.levels):
+            rest, i = divmod(rest, len(p.values))
+            chosen[p.path] = p.values[i]
+        draws = iter(self.draws[k]) if self.draws is not None else iter(())
+        return {p.path: chosen[p.path] if p.discrete else p.from_unit(float(next(draws))) for p in self.params}
 
 
 def _apply(base: dict, spec: CampaignSpec, values: dict) -> dict:
@@ -179,31 +265,19 @@ def make_plan(spec: CampaignSpec, max_runs: int = MAX_RUNS) -> Plan:
             if "unknown field" in str(err) or "must be a table" in str(err):
                 raise CampaignError(f'parameters."{p.path}": {err}') from None
     design_ss, runs_ss = np.random.SeedSequence(spec.seed).spawn(2)
-    points = design_points(spec, np.random.default_rng(design_ss))
-    if not points:
+    points = Points(spec, np.random.default_rng(design_ss))
+    if not len(points):
         raise CampaignError("design: empty (no design points)")
-    n_runs = len(points) * spec.repetitions
-    seeds = [int(s.generate_state(1, np.uint32)[0]) for s in runs_ss.spawn(n_runs)]
-    runs, scenario = [], None
-    fixed = {p.path for p in spec.parameters}
-    for k, values in enumerate(points):
-        data = _apply(base, spec, values)
-        try:
-            scenario = parse_scenario(data, name)
-        except ScenarioError as err:
-            raise CampaignError(f"{_point_text(k, values)}: {err}") from None
-        for rep in range(spec.repetitions):
-            index = k * spec.repetitions + rep
-            run_data = copy.deepcopy(data)
-            if apply_seeds(run_data, seeds[index], fixed):
-                try:
-                    parse_scenario(run_data, name)
-                except ScenarioError as err:
-                    raise CampaignError(f"{_point_text(k, values)}, repetition {rep}: {err}") from None
-            runs.append(Run(index, f"r{index:06d}", k, rep, seeds[index], dict(values), run_data))
+    runs = Runs(spec, base, name, points, runs_ss)
+    n_runs = len(runs)
+    for k in range(min(len(points), EAGER_POINTS)):
+        _, invalid = runs.point_data(k)
+        if invalid:
+            raise CampaignError(invalid)
+    scenario = parse_scenario(runs.point_data(0)[0], name)
     for key in TEST_FIELDS:
         for i, r in enumerate(getattr(spec, key)):
             if r >= n_runs:
                 raise CampaignError(f"campaign.{key}[{i}]: run {r} does not exist; the campaign has {n_runs} runs")
     metrics = spec.metrics or (DEFAULT_METRICS + (FLEET_METRICS if scenario.fleet else ()))
-    return Plan(spec, base, name, tuple(runs), tuple(metrics), len(scenario.vehicles), scenario.fleet, _hash(spec, base))
+    return Plan(spec, base, name, runs, tuple(metrics), len(scenario.vehicles), scenario.fleet, _hash(spec, base))

@@ -24,7 +24,7 @@ from datetime import datetime, timezone
 from importlib import metadata
 from pathlib import Path
 
-from ..common.atomic import write_json_atomic
+from ..common.atomic import atomic_path, write_json_atomic
 from .spec import CampaignError
 
 FINAL = ("ok", "failed", "crashed", "timeout")
@@ -140,9 +140,11 @@ class CampaignDir:
         self.path.mkdir(parents=True, exist_ok=True)
         self.records_dir.mkdir(exist_ok=True)
         spec = plan.spec
-        design = [{"index": r.index, "run_id": r.run_id, "point": r.point, "repetition": r.repetition, "seed": r.seed,
-                   "parameters": r.parameters} for r in plan.runs]
-        write_json_atomic(self.design_path, design)
+        with atomic_path(self.design_path) as tmp, open(tmp, "w", encoding="utf-8") as f:  # one run at a time: a million fit
+            f.write("[")
+            for k in range(len(plan.runs)):
+                f.write(("," if k else "") + "\n" + json.dumps(plan.runs.entry(k), allow_nan=True))
+            f.write("\n]\n")
         write_json_atomic(self.manifest_path, {
             "format": 1,
             "created_at": datetime.now(timezone.utc).isoformat(timespec="seconds"),
@@ -156,7 +158,7 @@ class CampaignDir:
             "parameters": [p.path for p in spec.parameters],
             "parameter_kinds": {p.path: p.kind for p in spec.parameters},
             "metrics": list(plan.metrics),
-            "n_points": len({r.point for r in plan.runs}),
+            "n_points": len(plan.runs.points),
             "n_runs": len(plan.runs),
             "repetitions": spec.repetitions,
             "seed": spec.seed,

@@ -152,7 +152,7 @@ def run_campaign(plan, out_dir, fmu_dir, workers: int | None = None, scheduler: 
     hashes = fmu_hashes(plan, fmu_dir)
     store.prepare(plan, hashes, fresh=fresh)
     finished = store.finished()
-    pending = [r for r in plan.runs if r.run_id not in finished]
+    pending = [k for k in range(len(plan.runs)) if f"r{k:06d}" not in finished]  # (indices: the runs are made as they go)
     outcome = Outcome(total=len(plan.runs), skipped=len(plan.runs) - len(pending))
     if not pending:
         events.started(outcome, 0)
@@ -176,12 +176,12 @@ def run_campaign(plan, out_dir, fmu_dir, workers: int | None = None, scheduler: 
             outcome.dashboard = None
         outcome.scheduler = client.scheduler.address
         events.started(outcome, len(pending))
-        futures, tasks = _submit(client, plan, pending, fmu_dir, hashes, scratch_root)
+        feed = _Feed(client, plan, pending, fmu_dir, hashes, scratch_root, store, outcome, events)
         try:
-            _record_as_they_finish(futures, tasks, store, outcome, events)
+            feed.run(window=max(4 * len(client.scheduler_info().get("workers", {})), SUBMITTED))
         except KeyboardInterrupt:
             outcome.interrupted = True
-            client.cancel(futures)
+            client.cancel(list(feed.in_flight.values()))
         finally:
             client.close()
     finally:
@@ -208,36 +208,71 @@ def _local_cluster(workers: int | None, n_pending: int, dashboard_address: str |
                             silence_logs=logging.ERROR)
 
 
-def _submit(client, plan, pending, fmu_dir, hashes: dict, scratch_root) -> tuple:
-    """Submit one task per pending run; returns their futures, and each future's key -> its task."""
-    from .execute import execute_run
-
-    futures, tasks = [], {}
-    for run in pending:
-        task = dict(task_for(plan, run, fmu_dir, hashes), scratch_root=scratch_root)
-        fut = client.submit(execute_run, task, key=f"auvsync-{run.run_id}-{uuid.uuid4().hex[:8]}", pure=False, retries=0)
-        tasks[fut.key] = task
-        futures.append(fut)
-    return futures, tasks
+#: the least number of runs submitted ahead of those finished (4 per worker when there are more workers)
+SUBMITTED = 16
 
 
-def _record_as_they_finish(futures, tasks: dict, store: CampaignDir, outcome: Outcome, events: Events) -> None:
-    """Write each run's record as its future finishes (a task that raised or lost its worker: an infrastructure record)."""
-    from dask.distributed import KilledWorker, as_completed
+class _Feed:
+    """The pending runs, made and submitted a window at a time, and recorded as they finish.
 
-    for fut in as_completed(futures):
-        task = tasks[fut.key]
-        if fut.status == "error":
-            exc = fut.exception()
-            if isinstance(exc, KilledWorker):
-                record = _infrastructure_record(task, "lost", f"worker lost while running (Dask gave up): {exc}")
-            else:
-                record = _infrastructure_record(task, "error", f"{type(exc).__name__}: {exc}")
-        elif fut.status == "cancelled":
-            continue
-        else:
-            record = fut.result()
-        store.write_record(record)
-        outcome.ran += 1
-        outcome.counts[record["status"]] = outcome.counts.get(record["status"], 0) + 1
-        events.finished(record)
+    The first records are written as soon as the first runs end, whatever the campaign's size; a
+    run whose design point the scenario refuses (:attr:`.design.Run.invalid`) is recorded as
+    failed, with the refusal, without a process.
+    """
+
+    def __init__(self, client, plan, pending, fmu_dir, hashes: dict, scratch_root, store, outcome, events):
+        self.client, self.plan, self.pending = client, plan, iter(pending)
+        self.fmu_dir, self.hashes, self.scratch_root = fmu_dir, hashes, scratch_root
+        self.store, self.outcome, self.events = store, outcome, events
+        self.in_flight: dict = {}  # future key -> future
+        self.tasks: dict = {}  # future key -> task
+
+    def _submit_next(self, done) -> bool:
+        """Submit the next pending run (recording the refused ones on the way); False when none is left."""
+        from .execute import execute_run
+
+        for index in self.pending:
+            run = self.plan.runs[index]
+            task = dict(task_for(self.plan, run, self.fmu_dir, self.hashes), scratch_root=self.scratch_root)
+            if run.invalid:
+                self._record(_infrastructure_record(task, "failed", run.invalid))
+                continue
+            fut = self.client.submit(execute_run, task, key=f"auvsync-{run.run_id}-{uuid.uuid4().hex[:8]}", pure=False, retries=0)
+            self.tasks[fut.key], self.in_flight[fut.key] = task, fut
+            done.add(fut)
+            return True
+        return False
+
+    def _record(self, record: dict) -> None:
+        self.store.write_record(record)
+        self.outcome.ran += 1
+        self.outcome.counts[record["status"]] = self.outcome.counts.get(record["status"], 0) + 1
+        self.events.finished(record)
+
+    def run(self, window: int) -> None:
+        from dask.distributed import as_completed
+
+        done = as_completed()
+        for _ in range(window):
+            if not self._submit_next(done):
+                break
+        for fut in done:
+            self.in_flight.pop(fut.key, None)
+            record = _record_of(fut, self.tasks.pop(fut.key))
+            if record is not None:
+                self._record(record)
+            self._submit_next(done)
+
+
+def _record_of(fut, task: dict) -> dict | None:
+    """The record of a finished future (a task that raised or lost its worker: an infrastructure record); None: cancelled."""
+    from dask.distributed import KilledWorker
+
+    if fut.status == "error":
+        exc = fut.exception()
+        if isinstance(exc, KilledWorker):
+            return _infrastructure_record(task, "lost", f"worker lost while running (Dask gave up): {exc}")
+        return _infrastructure_record(task, "error", f"{type(exc).__name__}: {exc}")
+    if fut.status == "cancelled":
+        return None
+    return fut.result()
