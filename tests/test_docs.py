@@ -199,7 +199,8 @@ def test_the_reference_gives_defaults_and_bounds():
     rows = {row[0]: row for s in sections() for row in s.rows}
     assert rows["network.bit_rate"][2:6] == ("number", "`bit/s`", "`80.0`", "> 0")
     assert rows["network.loss.p_gb"][3:6] == ("1 (dimensionless)", "`0.0`", ">= 0, <= 1")
-    assert rows["vehicles[*].path.lane_spacing"][3:6] == ("`m`", "**required**", "> 0")
+    assert rows["vehicles[*].path.lane_spacing"][3:6] == ("`m`", "**required**", "> 0, <= 1e+07")
+    assert rows["vehicles[*].path.lanes"][5] == ">= 1, <= 1000" and rows["experiment.stop_time"][5] == "> 0, <= 1e+07"
     assert rows["controller.current_compensation"][2] == 'one of `"none"`, `"feedforward"`, `"estimate"`'
     assert rows["vehicles[*].speed_band"][5] == "exactly 2 entries"
 
