@@ -141,6 +141,10 @@ def _remove(path: Path) -> None:
         path.unlink()
 
 
+#: the largest scenario.json read back (a run writes a few kB; a folder from elsewhere may hold anything)
+_KEPT_MAX_BYTES = 16 * 2**20
+
+
 def kept_document(run_dir: Path) -> tuple:
     """(name, source, TOML document as a dict) of the scenario a run kept in its folder (:data:`SCENARIO`).
 
@@ -150,6 +154,10 @@ def kept_document(run_dir: Path) -> tuple:
     from ..scenario import ScenarioError
 
     path = Path(run_dir) / SCENARIO
+    if path.is_symlink() or (path.exists() and not path.is_file()):
+        raise ScenarioError(f"{path}: not a regular file of the run folder (a link or a folder), not read")
+    if path.exists() and path.stat().st_size > _KEPT_MAX_BYTES:
+        raise ScenarioError(f"{path}: larger than {_KEPT_MAX_BYTES // 2**20} MB, not a scenario a run kept")
     try:
         kept = json.loads(path.read_text(encoding="utf-8"))
     except FileNotFoundError:
