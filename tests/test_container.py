@@ -59,19 +59,26 @@ def test_inputs_outputs_and_parameters_are_named_instance_dot_variable(case1_fmu
                            | {f"sync.offset_{i}" for i in range(1, n + 1)} | {f"sync.offset_dot_{i}" for i in range(1, n + 1)})
     instances, _, _, _ = system(sc, fmu_paths(fmu_dir, n))
     expected = {f"{i.name}.{v.name}" for i in instances for v in read_model_description(str(i.fmu)).modelVariables
-                if v.causality == "output" and v.type == "Real"}
+                if v.causality == "output"}
     assert by["output"] == expected and {"auv1.x", "auv1_ctrl.y_e", "sync.u_d_1", "sync.rx_4"} <= expected
     start = {v.name: v.start for v in md.modelVariables}
-    for inst in instances:  # every parameter value the master would set, as a start value
+    for inst in instances:  # every parameter value the master would set, as a start value; every other one at its default
         for name, value in inst.parameters.items():
             got = start[f"{inst.name}.{name}"]
             assert (float(got) == float(value)) if not isinstance(value, str) else got == value, (inst.name, name)
+        for v in read_model_description(str(inst.fmu)).modelVariables:
+            if v.causality == "parameter" and v.name not in inst.parameters:
+                got = start[f"{inst.name}.{v.name}"]
+                assert (float(got) == float(v.start)) if v.type == "Real" else got == v.start, (inst.name, v.name)
+    assert len(by["parameter"]) == sum(v.causality == "parameter" for i in instances
+                                       for v in read_model_description(str(i.fmu)).modelVariables)
     assert float(md.defaultExperiment.stepSize) == sc.experiment.step_size
     with zipfile.ZipFile(case1_fmu) as z:
         config = json.loads(z.read("resources/container.json"))
         names = z.namelist()
     assert config["fixedStepSize"] == sc.experiment.step_size and len(config["components"]) == len(instances)
-    assert {"binaries/linux64/container_fmu.so", "binaries/win64/container_fmu.dll"} <= set(names)
+    ident = md.coSimulation.modelIdentifier
+    assert {n for n in names if n.startswith("binaries/")} == {f"binaries/linux64/{ident}.so", f"binaries/win64/{ident}.dll"}
     assert validate_fmu(str(case1_fmu)) == []
 
 
@@ -121,7 +128,7 @@ def test_acoustic_container_exchanges_the_same_packets(fmu_dir, tmp_path):
     stop = 30.0
     res = simulate_fmu(str(out), stop_time=stop, step_size=0.01, output_interval=0.01)
     ours = _ours("case1_acoustic", fmu_dir, "gauss-seidel", stop)
-    counters = [c for c in res.dtype.names[1:] if c.split(".")[1].rsplit("_", 1)[0] in ("tx", "rx", "lost")]
+    counters = [c for c in res.dtype.names[1:] if c.split(".")[1].rsplit("_", 1)[0] in ("tx", "rx", "lost")]  # any type
     assert len(counters) == 12
     assert _worst(res, ours, counters) == 0.0  # packet counters at every step
     assert _worst(res, ours, [c for c in res.dtype.names[1:]]) <= 1e-9
@@ -135,7 +142,7 @@ def test_fmi3_container_validates_and_runs(fmu_dir, tmp_path):
     assert md.fmiVersion == "3.0" and float(md.coSimulation.fixedInternalStepSize) == 0.01
     assert validate_fmu(str(out)) == []
     with zipfile.ZipFile(out) as z:
-        assert "binaries/x86_64-linux/container_fmu.so" in z.namelist()
+        assert f"binaries/x86_64-linux/{md.coSimulation.modelIdentifier}.so" in z.namelist()
     res = simulate_fmu(str(out), stop_time=1.0, step_size=0.01, output_interval=0.01)
     gs = _ours("case1", fmu_dir, "gauss-seidel", 1.0)
     assert _worst(res, gs, res.dtype.names[1:]) <= 1e-9

@@ -42,13 +42,13 @@ from __future__ import annotations
 import json
 import shutil
 import tempfile
-import uuid
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
 from ..common.atomic import atomic_path
 from .build import BuildError
+from .container_md import IdentityError, finish_fmi3, model_description
 from .export import ExportError
 from .system import SYNC, fmu_paths, system
 from .wiring import SystemError_, Wiring
@@ -56,10 +56,8 @@ from .wiring import SystemError_, Wiring
 FMI_VERSIONS = (2, 3)
 
 #: FMI 2 and FMI 3 type names -> the container configuration's type names (fmpy's ``write_configuration``)
-_CONFIG_TYPES = {"Real": "Float64", "Integer": "Int32", "Float64": "Float64", "Int32": "Int32",
-                 "Boolean": "Boolean", "String": "String"}
-_FMI3_TYPES = {"Real": "Float64", "Integer": "Int32"}
-_FMI2_TYPES = {"Float64": "Real", "Int32": "Integer"}
+_CONFIG_TYPES = {"Real": "Float64", "Integer": "Int32", "Float64": "Float64", "Int32": "Int32", "Int64": "Int64",
+                 "UInt64": "UInt64", "Boolean": "Boolean", "String": "String", "Enumeration": "Int32"}
 
 #: (platform of fmpy's binaries, FMI 2 platform folder) of the container binary; FMI 2 has one macOS folder
 #: (darwin64) and no aarch64 one: there the x86_64 binary goes, as fmpy's own create_container_fmu leaves it
@@ -73,7 +71,7 @@ class ContainerError(ExportError):
 
 @dataclass(frozen=True)
 class Variable:
-    """One variable of the container: ``name`` = ``<instance>.<variable>`` of the component variable it maps to."""
+    """One variable of the container: ``name`` = ``<instance>.<variable>`` of the component variable ``source`` it maps to."""
 
     name: str
     causality: str  # "parameter", "input" or "output"
@@ -82,6 +80,8 @@ class Variable:
     variability: str = "continuous"
     unit: str | None = None
     description: str | None = None
+    source: object = None  # the component's fmpy ModelVariable (unit, declared type, bounds)
+    nested_fmi: int = 2  # the FMI major version of the component's FMU
 
 
 @dataclass(frozen=True)
@@ -108,6 +108,10 @@ def refusal(scenario) -> str | None:
     return None
 
 
+def _scalar(v) -> bool:
+    return not v.shape and not v.dimensions and v.type in _CONFIG_TYPES
+
+
 def plan(scenario, fmus: dict) -> Plan:
     """The container of ``scenario`` with the FMU files ``fmus`` (role -> path, see :func:`~.system.fmu_paths`)."""
     why = refusal(scenario)
@@ -131,17 +135,29 @@ def plan(scenario, fmus: dict) -> Plan:
             v = comp_vars[inst][name]
         except KeyError:
             raise ContainerError(f"{ref}: no such variable in {Path(next(i.fmu for i in instances if i.name == inst)).name}") from None
-        variability = v.variability if causality != "input" else "continuous"
-        variables.append(Variable(ref, causality, v.type, start, variability or "continuous", v.unit, v.description))
+        if not _scalar(v):
+            raise ContainerError(f"{ref}: a {v.type} array; the container maps scalar variables only")
+        variability = v.variability or "continuous"
+        if causality == "input" and variability in ("fixed", "tunable"):
+            variability = "continuous" if v.type in ("Real", "Float64") else "discrete"
+        major = int(mds[str(next(i.fmu for i in instances if i.name == inst))].fmiMajorVersion)
+        variables.append(Variable(ref, causality, v.type, start, variability, v.unit, v.description, v, major))
 
-    for inst in instances:
+    for inst in instances:  # every parameter of every FMU: the scenario's value, else the FMU's own start value
+        unset = [v for v in mds[str(inst.fmu)].modelVariables if v.causality == "parameter" and v.name not in inst.parameters]
+        for v in unset:
+            if not _scalar(v):
+                raise ContainerError(f"{inst.name}.{v.name}: a {v.type} array parameter; the container maps scalar "
+                                     "variables only (put the FMI 2 builds inside)")
         for name, value in inst.parameters.items():
             var(f"{inst.name}.{name}", "parameter", value)
+        for v in unset:
+            var(f"{inst.name}.{v.name}", "parameter", v.start)
     for ref, value in inputs.items():
         var(ref, "input", value)
     for inst in instances:
         for v in mds[str(inst.fmu)].modelVariables:
-            if v.causality == "output" and v.type in ("Real", "Float64") and not v.shape:
+            if v.causality == "output" and _scalar(v):
                 var(f"{inst.name}.{v.name}", "output")
     exp = scenario.experiment
     ordered = dependency_order(instances, connections, list(inputs), lambda i: mds[str(i.fmu)])
@@ -166,44 +182,25 @@ def dependency_order(instances, connections, inputs, md_of) -> list:
         raise ContainerError(str(err)) from None
 
 
+_INTEGERS = ("Integer", "Enumeration", "Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "Int64", "UInt64")
+
+
 def _literal(value, fmi_type: str) -> str:
-    if fmi_type in ("Integer", "Int32"):
+    """``value`` (the scenario's, or a start value as the model description writes it) as an XML literal of ``fmi_type``."""
+    if fmi_type in _INTEGERS:
         return str(int(value))
     if fmi_type == "Boolean":
-        return "true" if value else "false"
+        return "true" if value in (True, 1, "true", "1") else "false"
     if fmi_type == "String":
         return str(value)
     return repr(float(value))
 
 
-def _model_description(p: Plan, scenario, fmi_version: int, token: str):
-    """fmpy's ModelDescription of the container: its variables numbered from 1 (0 is FMI 3's ``time``)."""
-    from fmpy.model_description import CoSimulation, DefaultExperiment, ModelDescription, ModelVariable, Unknown
-
-    types = _FMI3_TYPES if fmi_version == 3 else _FMI2_TYPES
-    model_vars = []
-    if fmi_version == 3:
-        model_vars.append(ModelVariable(name="time", valueReference=0, type="Float64", causality="independent",
-                                        variability="continuous", description="simulation time"))
-    for vr, v in enumerate(p.variables, start=1):
-        initial = {"parameter": "exact", "input": None, "output": "calculated"}[v.causality]
-        model_vars.append(ModelVariable(
-            name=v.name, valueReference=vr, type=types.get(v.type, v.type), causality=v.causality, variability=v.variability,
-            initial=initial, start=None if v.start is None else _literal(v.start, v.type), unit=None,
-            description=v.description))
-    outputs = [m for m in model_vars if m.causality == "output"]
-    md = ModelDescription(
-        fmiVersion=f"{fmi_version}.0", modelName=f"auvsync_{scenario.name}", instantiationToken=token,
-        description=f"auvsync scenario {scenario.name}: its wired system of {len(p.instances)} FMU instances as one "
-                    "container FMU (fmpy.container_fmu, Jacobi fixed step)",
-        generationTool="auvsync export-fmu (fmpy.container_fmu)",
-        defaultExperiment=DefaultExperiment(startTime="0.0", stopTime=repr(p.stop_time), stepSize=repr(p.step_size)),
-        coSimulation=CoSimulation(modelIdentifier="container_fmu", fixedInternalStepSize=p.step_size),
-        modelVariables=model_vars,
-    )
-    md.outputs = [Unknown(variable=m) for m in outputs]
-    md.initialUnknowns = [Unknown(variable=m) for m in outputs]
-    return md
+def _config_type(v, fmi_major: int) -> str:
+    """The configuration's type name of component variable ``v`` (an enumeration is read as FMI 2 Integer / FMI 3 Int64)."""
+    if v.type == "Enumeration":
+        return "Int64" if fmi_major == 3 else "Int32"
+    return _CONFIG_TYPES[v.type]
 
 
 def _configuration(p: Plan, md) -> dict:
@@ -212,7 +209,8 @@ def _configuration(p: Plan, md) -> dict:
 
     comp_mds = p.descriptions
     index = {inst.name: k for k, inst in enumerate(p.instances)}
-    vr = {inst.name: {v.name: v.valueReference for v in comp_mds[str(inst.fmu)].modelVariables} for inst in p.instances}
+    variables_of = {inst.name: {v.name: v for v in comp_mds[str(inst.fmu)].modelVariables} for inst in p.instances}
+    major = {inst.name: int(comp_mds[str(inst.fmu)].fmiMajorVersion) for inst in p.instances}
     components = []
     for inst in p.instances:
         cmd = comp_mds[str(inst.fmu)]
@@ -221,20 +219,41 @@ def _configuration(p: Plan, md) -> dict:
                            "modelIdentifier": cmd.coSimulation.modelIdentifier, "path": Path(inst.fmu).stem})
     variables = []
     for v in p.variables:
-        inst, name = v.name.split(".", 1)
-        entry = {"variableType": _CONFIG_TYPES[v.type], "mappings": [(index[inst], vr[inst][name])]}
+        inst = v.name.split(".", 1)[0]
+        entry = {"variableType": _config_type(v.source, major[inst]), "mappings": [(index[inst], v.source.valueReference)]}
         if v.start is not None:
             entry["start"] = [_literal(v.start, v.type)]
         variables.append(entry)
     connections = []
     for c in p.connections:
         (si, sv), (ti, tv) = c.source.split(".", 1), c.target.split(".", 1)
-        src_type = next(x.type for x in comp_mds[str(p.instances[index[si]].fmu)].modelVariables if x.name == sv)
-        connections.append({"variableType": _CONFIG_TYPES[src_type], "srcComponent": index[si], "dstComponent": index[ti],
-                            "srcValueReferences": [vr[si][sv]], "dstValueReferences": [vr[ti][tv]], "size": 1})
+        src = variables_of[si][sv]
+        connections.append({"variableType": _config_type(src, major[si]), "srcComponent": index[si], "dstComponent": index[ti],
+                            "srcValueReferences": [src.valueReference],
+                            "dstValueReferences": [variables_of[ti][tv].valueReference], "size": 1})
     return {"containerVersion": container_version, "instantiationToken": md.instantiationToken,
             "fixedStepSize": p.step_size, "parallelDoStep": False,
             "components": components, "variables": variables, "connections": connections}
+
+
+def _platforms_of(fmu: Path) -> set:
+    """The platforms (fmpy's FMI 3 names) an FMU file carries a binary for."""
+    fmi2 = {fmi2_dir: platform for platform, fmi2_dir, _ in _PLATFORMS if fmi2_dir}
+    with zipfile.ZipFile(fmu) as z:
+        folders = {n.split("/")[1] for n in z.namelist() if n.startswith("binaries/") and n.count("/") >= 2 and not n.endswith("/")}
+    return {fmi2.get(f, f) for f in folders}
+
+
+def container_platforms(p: Plan) -> list:
+    """The rows of :data:`_PLATFORMS` for which every FMU inside carries a binary (a container without one is refused)."""
+    fmus = sorted({Path(inst.fmu) for inst in p.instances})
+    common = set.intersection(*(_platforms_of(f) for f in fmus))
+    rows = [row for row in _PLATFORMS if row[0] in common]
+    if not rows:
+        raise ContainerError("the FMUs inside have no platform in common with fmpy's container binaries "
+                             f"({', '.join(r[0] for r in _PLATFORMS)}): " + "; ".join(
+                                 f"{f.name}: {', '.join(sorted(_platforms_of(f))) or 'none'}" for f in fmus))
+    return rows
 
 
 def write_container(p: Plan, scenario, out_path: Path, fmi_version: int = 2) -> Path:
@@ -242,23 +261,28 @@ def write_container(p: Plan, scenario, out_path: Path, fmi_version: int = 2) -> 
     import fmpy.container_fmu
     from fmpy.model_description import write_model_description
 
-    token = "{" + str(uuid.uuid4()) + "}"
-    md = _model_description(p, scenario, fmi_version, token)
+    try:
+        md = model_description(p, scenario, fmi_version, _literal)
+    except IdentityError as err:
+        raise ContainerError(str(err)) from None
     config = _configuration(p, md)
     binaries = Path(fmpy.container_fmu.__file__).parent / "binaries"
+    ident = md.coSimulation.modelIdentifier
     with tempfile.TemporaryDirectory(prefix="auvsync-container-") as tmp:
         root = Path(tmp)
         for fmu in sorted({Path(inst.fmu) for inst in p.instances}):
             with zipfile.ZipFile(fmu) as z:
                 z.extractall(root / "resources" / fmu.stem)
         write_model_description(md, root / "modelDescription.xml")
+        if fmi_version == 3:
+            finish_fmi3(md, root / "modelDescription.xml")
         (root / "resources" / "container.json").write_text(json.dumps(config, indent=1), encoding="utf-8")
-        for platform, fmi2_dir, library in _PLATFORMS:
+        for platform, fmi2_dir, library in container_platforms(p):
             folder = platform if fmi_version == 3 else fmi2_dir
             if folder is None:
                 continue
             (root / "binaries" / folder).mkdir(parents=True, exist_ok=True)
-            shutil.copyfile(binaries / platform / library, root / "binaries" / folder / library)
+            shutil.copyfile(binaries / platform / library, root / "binaries" / folder / (ident + Path(library).suffix))
         out_path.parent.mkdir(parents=True, exist_ok=True)
         with atomic_path(out_path) as partial, zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as z:
             for f in sorted(root.rglob("*")):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import zipfile
 from pathlib import Path
 
 from fmpy import read_model_description
@@ -10,8 +11,21 @@ from fmpy.validation import validate_fmu
 from .archive import ArchiveError, check_archive
 
 
+def is_container(fmu: Path) -> bool:
+    """True for a container FMU (FMUs inside its ``resources/``: fmpy's, ours, fmu-manipulation-toolbox's format)."""
+    with zipfile.ZipFile(fmu) as z:
+        names = z.namelist()
+    return any(n in ("resources/container.json", "resources/container.txt") or
+               (n.startswith("resources/") and (n.endswith("/modelDescription.xml") or n.endswith(".fmu"))) for n in names)
+
+
 def extra_problems(fmu: Path) -> list:
-    """Checks fmpy does not make: every variable has a description, every Real a unit."""
+    """Checks fmpy does not make: every variable has a description, every Real a unit, FMU state (but for a container).
+
+    Our FMUs are built to save and restore their state; a container FMU's
+    state is its container binary's, and fmpy's has none (it declares
+    ``canGetAndSetFMUstate`` false, which is so).
+    """
     md = read_model_description(str(fmu))
     problems = []
     units = {u.name for u in md.unitDefinitions}
@@ -23,7 +37,9 @@ def extra_problems(fmu: Path) -> list:
                 problems.append(f"variable {v.name!r} has no unit")
             elif v.unit not in units:
                 problems.append(f"variable {v.name!r} has unit {v.unit!r} that is not in UnitDefinitions")
-    if not md.coSimulation or not md.coSimulation.canGetAndSetFMUstate:
+    if not md.coSimulation:
+        problems.append("no Co-Simulation interface")
+    elif not md.coSimulation.canGetAndSetFMUstate and not is_container(fmu):
         problems.append("canGetAndSetFMUstate is not true")
     return problems
 
