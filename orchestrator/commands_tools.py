@@ -20,15 +20,31 @@ def export_fmu(args) -> int:
                        ContainerError)
 
 
+def _doctor_files(args) -> tuple[list, list | None]:
+    """(FMU files, their names) the doctor checks: those named, else every .fmu file of --dir and of its fmi3/ folder."""
+    from .fmus.doctor import DoctorError, check_paths
+
+    if args.fmus:
+        check_paths(args.fmus)
+        return [Path(f) for f in args.fmus], None
+    folder = Path(args.dir)
+    if not folder.exists():
+        raise DoctorError(f"{folder}: does not exist (auvsync build writes the FMUs there; or name FMU files)")
+    if not folder.is_dir():
+        raise DoctorError(f"{folder}: is not a folder (name it as an FMU without --dir)")
+    fmus = sorted(folder.glob("*.fmu")) + sorted(folder.glob("fmi3/*.fmu"))
+    if not fmus:
+        raise DoctorError(f"{folder}: no .fmu files (auvsync build writes them; or name FMU files)")
+    return fmus, [f.relative_to(folder).as_posix() for f in fmus]
+
+
 def doctor(args) -> int:
     """``auvsync doctor [FMU ...]``: what this machine needs to run the FMUs in another tool; 0 only if they would load."""
     from .fmus.doctor import DoctorError, examine, would_load
 
-    fmus = [Path(f) for f in args.fmus] if args.fmus else sorted(Path(args.dir).glob("*.fmu")) + sorted(Path(args.dir).glob("fmi3/*.fmu"))
-    if not fmus:
-        return error(f"{args.dir}: no .fmu files (auvsync build writes them; or name FMU files)")
     try:
-        findings = examine(fmus)
+        fmus, names = _doctor_files(args)
+        findings = examine(fmus, names=names)
     except DoctorError as err:
         return error(str(err))
     for f in findings:

@@ -133,6 +133,11 @@ def test_not_an_fmu_is_bad_input(tmp_path, capsys):
     code, _, err = _doctor(capsys, junk)
     assert code == 2 and "junk.fmu" in err
     code, _, err = _doctor(capsys, "--dir", tmp_path / "empty_nothing")
+    assert code == 2 and "empty_nothing: does not exist" in err
+    code, _, err = _doctor(capsys, tmp_path / "gone.fmu")
+    assert code == 2 and "gone.fmu: does not exist" in err
+    (tmp_path / "empty").mkdir()
+    code, _, err = _doctor(capsys, "--dir", tmp_path / "empty")
     assert code == 2 and "no .fmu files" in err
 
 
@@ -140,9 +145,10 @@ def test_not_an_fmu_is_bad_input(tmp_path, capsys):
 def test_an_fmi3_fmu_is_checked_as_an_fmi2_one(fmi3_dir):
     """An FMI 3 FMU gets every item: its shim's libpython, its modules with pythonfmu3, and the FMI 3 C host."""
     findings = examine([fmi3_dir / "fmi3" / "AuvsyncVehicle.fmu"])
-    items = {f.item: f for f in findings if f.item != "note"}
+    items = {f.item: f for f in findings if f.item not in ("note", "fmu")}
     assert set(items) == {"platforms", "libpython", "modules", "c host"}, sorted(items)
     assert all(f.ok for f in items.values()), [f.line() for f in items.values()]
+    assert [f.message for f in findings if f.item == "fmu"][0].endswith("FMI 3.0 Co-Simulation, modelIdentifier AuvsyncVehicle, model AuvsyncVehicle")
     assert "pythonfmu3" in items["modules"].message and "x86_64-linux" in items["platforms"].message
     # and a Python that cannot be found fails it as it fails an FMI 2 FMU
     broken = examine([fmi3_dir / "fmi3" / "AuvsyncVehicle.fmu"], env={**os.environ, "AUVSYNC_FMU_PYTHON": "/nonexistent/python3"})

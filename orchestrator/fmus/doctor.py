@@ -1,9 +1,16 @@
 """What a machine needs to run our FMUs inside another FMI tool, checked: findings, each ok or failing with its fix.
 
-:func:`examine` looks at each FMU file (one of ours, or a container FMU of
-``auvsync export-fmu``, whose nested FMUs are looked at too) and returns
-:class:`Finding` s:
+:func:`examine` looks at each FMU file (one of ours, or any container FMU:
+ours, fmpy's format, fmu-manipulation-toolbox's, whose nested FMUs are
+looked at too, :mod:`.contents`) and returns :class:`Finding` s:
 
+* ``fmu`` (a note): the FMU's path and FMI version, modelIdentifier and
+  model name; findings name an FMU by its file name, or by its path from
+  the common folder when two share a name (:func:`labels`);
+* ``file``: a path that does not exist or is not a zip archive (reported,
+  and the other files still examined);
+* ``container``: the FMUs inside a container, and a component folder it
+  names that holds none;
 * ``libpython``: which libpython the loader shim (``src/fmu_shim``) will
   load in a host that is not Python, and which interpreter it names as
   Python's program name - its own order, reproduced here: the environment
@@ -18,7 +25,9 @@
 * ``c host``: the FMU's binary loads and instantiates (and takes one step)
   in a fresh non-Python process: the project's C host
   (``tests/c_host/fmi2_host.c``, or ``fmi3_host.c`` for an FMI 3 FMU, compiled here with the machine's ``cc``);
-* ``platforms``: which platform binaries the FMU carries;
+  for a container the container's own binary, which loads its nested FMUs;
+* ``platforms``: which platform binaries the FMU carries, each labelled by
+  what it is (:func:`~.contents.binary_kind`);
 * ``note``: per tool (ok is None: information, not a verdict).
 
 :func:`would_load` is the verdict: no finding failing.  Nothing here prints.
@@ -37,6 +46,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .archive import safe_extract
+from .contents import binary_kind, nested_fmus
 
 #: the project's C host (a stand-in for Simulink, Dymola, OMSimulator: dlopen with RTLD_LOCAL)
 C_HOST_SOURCE = Path(__file__).resolve().parents[2] / "tests" / "c_host" / "fmi2_host.c"
@@ -317,34 +327,44 @@ def _check_platforms(name, folder: Path, md) -> Finding:
     if md.fmiVersion.startswith("3"):
         here = {"linux": "x86_64-linux", "win32": "x86_64-windows"}.get(sys.platform, here)
     notes = []
-    ident = md.coSimulation.modelIdentifier
-    if (binaries / "linux64" / f"{ident}_pythonfmu.so").is_file():
-        notes.append("linux64 is auvsync's loader shim (finds libpython by itself)")
-    if (binaries / "win64").is_dir():
-        notes.append("win64 is pythonfmu's own binary: it needs python3.dll on PATH")
+    for platform in platforms:
+        kinds = {}
+        for f in sorted((binaries / platform).iterdir()):
+            if f.is_file():
+                kinds.setdefault(binary_kind(f), []).append(f.name)
+        notes.append(f"{platform}: " + ", ".join(f"{' + '.join(files)} is {kind}" for kind, files in kinds.items()))
     msg = f"carries {', '.join(platforms) or 'no binaries'}" + (f" ({'; '.join(notes)})" if notes else "")
     if here not in platforms:
         return Finding(name, "platforms", False, msg + f"; none for this platform ({here})", "build the FMU on this platform")
     return Finding(name, "platforms", True, msg)
 
 
-def _examine_folder(name, folder: Path, hosts, tmp, env, nested: bool) -> list:
+def _examine_folder(name, folder: Path, hosts, tmp, env, nested: bool, where: str = "") -> list:
     from fmpy import read_model_description
 
     try:
         md = read_model_description(str(folder / "modelDescription.xml"))
     except Exception as err:  # fmpy raises bare Exceptions for a broken description
         return [Finding(name, "model description", False, f"cannot be read: {err}", "rebuild the FMU (auvsync build)")]
+    kinds = " and ".join(k for k, i in (("Co-Simulation", md.coSimulation), ("Model Exchange", md.modelExchange)) if i)
+    ident = (md.coSimulation or md.modelExchange).modelIdentifier if kinds else "-"
+    out = [Finding(name, "fmu", None, f"{where or folder}: FMI {md.fmiVersion} {kinds or '(no interface)'}, "
+                   f"modelIdentifier {ident}, model {md.modelName}")]
     if md.coSimulation is None:
-        return [Finding(name, "model description", False, "no Co-Simulation interface", "rebuild the FMU (auvsync build)")]
-    out = [_check_platforms(name, folder, md)]
+        return out + [Finding(name, "model description", False, "no Co-Simulation interface", "rebuild the FMU (auvsync build)")]
+    out.append(_check_platforms(name, folder, md))
     out += _check_python(name, folder, md, env)
     if not nested:
         out.append(_check_c_host(name, folder, md, hosts, tmp, env))
-    container = folder / "resources" / "container.json"
-    if container.is_file():
-        for sub in sorted(p for p in (folder / "resources").iterdir() if (p / "modelDescription.xml").is_file()):
-            out += _examine_folder(f"{name}/{sub.name}", sub, hosts, tmp, env, nested=True)
+    scratch = Path(tempfile.mkdtemp(prefix="nested-", dir=tmp))
+    inside, problems = nested_fmus(folder, scratch)
+    for problem in problems:
+        out.append(Finding(name, "container", False, problem, "rebuild the container FMU"))
+    if inside:
+        out.append(Finding(name, "container", True, f"holds {len(inside)} FMU(s): {', '.join(label for label, _ in inside)}; "
+                           "each is checked below"))
+    for label, sub in inside:
+        out += _examine_folder(f"{name}/{label}", sub, hosts, tmp, env, nested=True, where=f"{where or folder}!/resources/{label}")
     return out
 
 
@@ -362,15 +382,44 @@ def _notes() -> list:
     ]
 
 
-def examine(fmus, env=None) -> list:
-    """The findings for the FMU files ``fmus`` on this machine with environment ``env`` (default: this process's)."""
+def labels(paths) -> list:
+    """How the findings name each FMU file: its file name, or (when two share one) its path from their common folder."""
+    names = [p.name for p in paths]
+    if len(set(names)) == len(names):
+        return names
+    common = Path(os.path.commonpath([str(p.resolve().parent) for p in paths]))
+    return [p.name if names.count(p.name) == 1 else p.resolve().relative_to(common).as_posix() for p in paths]
+
+
+def _unreadable(path: Path) -> str:
+    """Why ``path`` cannot be examined as an FMU ("" when it can)."""
+    if not path.exists():
+        return "does not exist"
+    if not path.is_file():
+        return "is not a file"
+    if not zipfile.is_zipfile(path):
+        return "is not an FMU (not a zip archive)"
+    return ""
+
+
+def check_paths(fmus) -> None:
+    """Raise :class:`DoctorError` for the first of ``fmus`` that cannot be examined (a named file that is bad input)."""
+    for p in map(Path, fmus):
+        why = _unreadable(p)
+        if why:
+            raise DoctorError(f"{p}: {why}")
+
+
+def examine(fmus, env=None, names=None) -> list:
+    """The findings for the FMU files ``fmus`` on this machine with environment ``env`` (default: this process's).
+
+    Every file is reported: one that does not exist or is not a zip archive
+    is a failing ``file`` finding, and the others are still examined.
+    ``names``: how the findings name each file (default :func:`labels`).
+    """
     env = dict(os.environ if env is None else env)
     paths = [Path(f) for f in fmus]
-    for p in paths:
-        if not p.is_file():
-            raise DoctorError(f"{p}: no such FMU file")
-        if not zipfile.is_zipfile(p):
-            raise DoctorError(f"{p}: not an FMU (not a zip archive)")
+    names = list(names) if names is not None else labels(paths)
     findings = []
     with tempfile.TemporaryDirectory(prefix="auvsync-doctor-") as tmp:
         tmp = Path(tmp)
@@ -381,12 +430,16 @@ def examine(fmus, env=None) -> list:
                 compiled[fmi] = compile_c_host(tmp, fmi)
             return compiled[fmi]
 
-        for k, p in enumerate(paths):
+        for k, (p, name) in enumerate(zip(paths, names)):
+            why = _unreadable(p)
+            if why:
+                findings.append(Finding(name, "file", False, f"{p} {why}", "name an FMU file (auvsync build writes them)"))
+                continue
             folder = tmp / f"fmu{k}"
             try:
                 safe_extract(p, folder)
             except (zipfile.BadZipFile, ValueError, OSError) as err:
-                findings.append(Finding(p.name, "archive", False, f"cannot be extracted: {err}", "rebuild the FMU"))
+                findings.append(Finding(name, "archive", False, f"cannot be extracted: {err}", "rebuild the FMU"))
                 continue
-            findings += _examine_folder(p.name, folder, hosts, tmp, env, nested=False)
+            findings += _examine_folder(name, folder, hosts, tmp, env, nested=False, where=str(p))
     return findings + _notes()
