@@ -215,8 +215,9 @@ def _tools_parsers(sub) -> None:
     f = _command(sub, "export-fmu", "write the whole fleet as one FMU (a container FMU of the wired system)",
                  "Write the wired system of a scenario (the FMUs built first when missing) as one\n"
                  "Co-Simulation FMU made with fmpy.container_fmu: every FMU inside, the\n"
-                 "connections inside, the scenario's parameters as start values, the fixed step\n"
-                 "the scenario's step size.  Its master is our gauss-seidel one.  Inputs: each\n"
+                 "connections inside, every parameter of every FMU (the scenario's values, else\n"
+                 "the FMU's defaults), the fixed step the scenario's step size (a host steps it\n"
+                 "by whole multiples of it).  Its master is our gauss-seidel one.  Inputs: each\n"
                  "vehicle's current_x/current_y (and a lone vehicle's u_d), the formation\n"
                  "offsets; outputs: every recorded output, named <instance>.<variable>.\n"
                  "A [[formation]] schedule (offsets changed over time) is refused.")
@@ -230,8 +231,10 @@ def _tools_parsers(sub) -> None:
                  "loader shim loads (AUVSYNC_FMU_PYTHON, else the FMU's .shim.cfg, else the\n"
                  "library search path) and its version, that the FMU's Python modules import\n"
                  "there, that its binary loads and instantiates in a fresh C process, which\n"
-                 "platform binaries it carries; with notes per tool.  Exit 0 only when every\n"
-                 "FMU would load, 1 otherwise.")
+                 "platform binaries it carries and what each is; inside a container (ours,\n"
+                 "fmpy's, fmu-manipulation-toolbox's) every nested FMU too; with notes per\n"
+                 "tool.  Every .fmu file of --dir is reported.  Exit 0 only when every FMU\n"
+                 "would load, 1 otherwise; 2 for a path that does not exist.")
     d.add_argument("fmus", nargs="*", type=Path, metavar="FMU",
                    help="FMU files to check (default: every .fmu file of --dir and of its fmi3/ subfolder)")
     d.add_argument("--dir", type=Path, default=DEFAULT_FMU_DIR, metavar="DIR",
