@@ -151,3 +151,51 @@ def _without(fmus: dict, folder, prefix: str) -> dict:
                 if not info.filename.startswith(prefix):
                     dst.writestr(info, src.read(info.filename))
     return copies
+
+
+def _with_enumeration(vehicle, out):
+    """``vehicle`` with ``current_model`` declared as an FMI 2 Enumeration (as a host reads it: fmi2Integer, item names)."""
+    with zipfile.ZipFile(vehicle) as src, zipfile.ZipFile(out, "w") as dst:
+        for info in src.infolist():
+            data = src.read(info.filename)
+            if info.filename == "modelDescription.xml":
+                data = data.replace(b"</UnitDefinitions>", b'</UnitDefinitions>\n  <TypeDefinitions>\n    <SimpleType name="CurrentModel">'
+                                    b'<Enumeration><Item name="still" value="0"/><Item name="constant" value="1"/>'
+                                    b'<Item name="gauss_markov" value="2"/></Enumeration></SimpleType>\n  </TypeDefinitions>', 1)
+                data = data.replace(b'<Integer start="0" min="0" max="2" />', b'<Enumeration declaredType="CurrentModel" start="0" />', 1)
+            dst.writestr(info, data)
+    return out
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_an_enumeration_inside_keeps_its_type_or_its_bounds(fmu_dir, tmp_path, fmi):
+    """FMI 2 container: the Enumeration and its type definition; FMI 3: an Int32 with the enumeration's bounds (an FMI 2
+    enumeration is a C int, an FMI 3 one an Int64).  Either way a host that sets it moves the vehicle as our master."""
+    fmus = fmu_paths(fmu_dir, None)
+    fmus["vehicle"] = _with_enumeration(fmus["vehicle"], tmp_path / "AuvsyncVehicle.fmu")
+    assert read_model_description(str(fmus["vehicle"])).typeDefinitions[0].name == "CurrentModel"
+    line = load_scenario("line")
+    out = export_container(line, tmp_path / f"Line{fmi}.fmu", fmu_dir, fmi_version=fmi, fmus=fmus)
+    md = read_model_description(str(out))
+    v = next(x for x in md.modelVariables if x.name == "auv1.current_model")
+    if fmi == 2:
+        assert v.type == "Enumeration" and v.declaredType.name == "CurrentModel"
+        assert [(i.name, i.value) for i in md.typeDefinitions[0].items] == [("still", "0"), ("constant", "1"), ("gauss_markov", "2")]
+    else:
+        assert (v.type, v.min, v.max, v.declaredType) == ("Int32", "0", "2", None) and not md.typeDefinitions
+    assert validate_fmu_problems(out) == []
+    with_current = auvsync.load_scenario("line").replace({"environment.current.speed": 0.2}).spec
+    h = line.experiment.step_size
+    res = simulate_fmu(str(out), stop_time=1.0, step_size=h, output_interval=h,
+                       start_values={"auv1.current_model": 1, "auv1.current_speed": 0.2})
+    ours = run_cosim(with_current, fmu_dir, "gauss-seidel", 1.0, h)
+    names = list(ours.names)
+    assert max(float(np.max(np.abs(res[c] - ours.values[:, names.index(c)]))) for c in res.dtype.names[1:]) <= 1e-9
+
+
+def validate_fmu_problems(path):
+    from fmpy.validation import validate_fmu
+
+    from orchestrator.fmus.validate import extra_problems
+
+    return list(validate_fmu(str(path))) + extra_problems(path)

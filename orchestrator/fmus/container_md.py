@@ -160,9 +160,11 @@ def _variable(v, vr: int, fmi_version: int, types: dict, literal):
     mv.unit = src.unit or (src.declaredType.unit if src.declaredType is not None else None)
     for attr in ("min", "max", "nominal", "displayUnit", "quantity"):
         setattr(mv, attr, getattr(src, attr, None))
-    if _retyped(v, fmi_version) and src.declaredType is not None:
-        mv.min = mv.min if mv.min is not None else src.declaredType.min
-        mv.max = mv.max if mv.max is not None else src.declaredType.max
+    if _retyped(v, fmi_version) and src.declaredType is not None:  # the enumeration's bounds: its type's, else its items'
+        values = [int(i.value) for i in src.declaredType.items]
+        low, high = src.declaredType.min, src.declaredType.max
+        mv.min = mv.min if mv.min is not None else (low if low is not None else (str(min(values)) if values else None))
+        mv.max = mv.max if mv.max is not None else (high if high is not None else (str(max(values)) if values else None))
     return mv
 
 
