@@ -6,7 +6,10 @@
 * :mod:`.system`, :mod:`.sea`: a scenario as FMU instances, parameters and connections;
 * :mod:`.wiring`: a wired system's checks and the dependency order of its connections (our
   master's, :mod:`orchestrator.cosim`, and the container FMU's, :mod:`.container`);
-* :mod:`.export`: that system as an SSP or OSP file for other tools.
+* :mod:`.export`: that system as an SSP or OSP file for other tools;
+* :mod:`.container`, :mod:`.container_md`: that system as one container FMU and its model description;
+* :mod:`.doctor`, :mod:`.contents`, :mod:`.shim_order`: what a machine needs to run the FMUs in another
+  tool (nested FMUs of any container, what each binary is, the loader shim's choice of Python).
 
 May import: :mod:`orchestrator` (its version), :mod:`orchestrator.common`,
 :mod:`orchestrator.scenario`; the FMUs' own sources (:mod:`auvsync_core`, :mod:`fmu_support`,

@@ -10,21 +10,31 @@ Windows, macOS) reads at instantiation.
 
 The container's variables, each named ``<instance>.<variable>``:
 
-* parameters: every parameter value the scenario gives an FMU (what our
-  master sets before initialisation), as the start value of a container
-  parameter mapped to that FMU's parameter;
+* parameters: every parameter of every FMU instance, starting at the value
+  the scenario gives it (what our master sets before initialisation) or at
+  the FMU's own default, so a host can reach all of them;
 * inputs: what a host tool drives - each vehicle's ``current_x`` /
   ``current_y``, a lone vehicle's ``u_d`` / ``u_d_dot``, and the sync FMU's
   formation offsets ``offset_i`` / ``offset_dot_i`` (constant in the
   scenario), each starting at the value our master holds it at;
-* outputs: every Real output of every instance, what our runs record.
+* outputs: every scalar output of every instance, what our runs record.
+
+Each keeps its component variable's unit, declared type and bounds; the
+model description (identity, unit and type definitions, the algorithm and
+step rule it states) is :mod:`.container_md`'s.  The container carries the
+container binary only for the platforms every FMU inside has a binary for
+(:func:`container_platforms`), named after its own modelIdentifier.
 
 Which master the container is: every fixed step the binary calls
 ``doStep`` on every component from the same time point, then moves every
 connection (get the source output, set the target input, connection by
-connection); so it is a **Jacobi** master, as ``auvsync run --master
-jacobi`` (docs/guides/fleet-as-one-fmu.md: read in fmpy's
-``native/container-fmu/container-fmu/src/lib.rs`` and measured).
+connection) in the order of ``container.json``, which is our dependency
+order (:func:`dependency_order`); an output with direct feedthrough is
+read after its inputs were set, so the container is our **Gauss-Seidel**
+master, ``auvsync run --master gauss-seidel`` (docs/guides/fleet-as-one-fmu.md:
+read in fmpy's ``native/container-fmu/container-fmu/src/lib.rs`` and measured).
+A host must step it by whole multiples of the scenario's step (the binary
+refuses any other communication step).
 
 What the container cannot carry is refused (:class:`ContainerError`), not
 left out: a formation schedule (offsets the master sets as signals of time).
@@ -59,7 +69,7 @@ FMI_VERSIONS = (2, 3)
 _CONFIG_TYPES = {"Real": "Float64", "Integer": "Int32", "Float64": "Float64", "Int32": "Int32", "Int64": "Int64",
                  "UInt64": "UInt64", "Boolean": "Boolean", "String": "String", "Enumeration": "Int32"}
 
-#: (platform of fmpy's binaries, FMI 2 platform folder) of the container binary; FMI 2 has one macOS folder
+#: (platform of fmpy's binaries, FMI 2 platform folder, file) of the container binary; FMI 2 has one macOS folder
 #: (darwin64) and no aarch64 one: there the x86_64 binary goes, as fmpy's own create_container_fmu leaves it
 _PLATFORMS = (("aarch64-darwin", None, "container_fmu.dylib"), ("x86_64-darwin", "darwin64", "container_fmu.dylib"),
               ("x86_64-linux", "linux64", "container_fmu.so"), ("x86_64-windows", "win64", "container_fmu.dll"))
@@ -328,5 +338,5 @@ def validate_container(path: Path) -> list:
     return list(validate_fmu(str(path)))
 
 
-__all__ = ["FMI_VERSIONS", "SYNC", "ContainerError", "Plan", "Variable", "export_container", "plan", "refusal",
+__all__ = ["FMI_VERSIONS", "SYNC", "ContainerError", "Plan", "Variable", "container_platforms", "export_container", "plan", "refusal",
            "validate_container", "write_container"]
