@@ -76,3 +76,46 @@ def test_a_container_naming_a_missing_component_folder_fails(fmu_dir, tmp_path):
     assert not would_load(findings)
     failing = [f for f in findings if f.ok is False]
     assert any(f.item == "container" and "'AuvsyncVehicle'" in f.message for f in failing), [f.line() for f in failing]
+
+
+def _fmpy_made_container(fmu_dir, tmp_path):
+    """A container made by fmpy's own create_container_fmu (modelIdentifier container_fmu): the vehicle and controller, unwired."""
+    from fmpy import read_model_description
+    from fmpy.container_fmu import Configuration
+    from fmpy.container_fmu.cli import create_container_fmu
+    from fmpy.container_fmu.config import Component
+    from fmpy.model_description import CoSimulation, DefaultExperiment, ModelDescription, ModelVariable, Unknown
+
+    components = [Component(name=name, filename=fmu_dir / f"{name}.fmu",
+                            modelDescription=read_model_description(str(fmu_dir / f"{name}.fmu")))
+                  for name in ("AuvsyncVehicle", "AuvsyncController")]
+    md = ModelDescription(fmiVersion="2.0", modelName="fmpy_made", instantiationToken="{0b1d6c2e-31a5-4b8e-9a57-1f0e6a7c2d40}",
+                          coSimulation=CoSimulation(modelIdentifier="container_fmu", fixedInternalStepSize=0.01),
+                          defaultExperiment=DefaultExperiment(startTime="0", stopTime="1", stepSize="0.01"))
+    x = ModelVariable(name="vehicle.x", valueReference=0, type="Real", causality="output", variability="continuous",
+                      initial="calculated", description="the vehicle's x")
+    md.modelVariables.append(x)
+    md.outputs = md.initialUnknowns = [Unknown(variable=x)]
+    vehicle_x = next(v for v in components[0].modelDescription.modelVariables if v.name == "x")
+    config = Configuration(parallelDoStep=False, modelDescription=md, components=components, connections=[],
+                           variableMappings={x: [(components[0], vehicle_x)]})
+    unzipdir = tmp_path / "unzipped"
+    unzipdir.mkdir()
+    out = tmp_path / "FmpyMade.fmu"
+    create_container_fmu(config, unzipdir, out)
+    return out
+
+
+def test_the_doctor_looks_inside_a_container_made_by_fmpy(fmu_dir, tmp_path, monkeypatch):
+    import os
+
+    monkeypatch.delenv("AUVSYNC_FMU_PYTHON", raising=False)
+    fmu = _fmpy_made_container(fmu_dir, tmp_path)
+    findings = examine([fmu])
+    nested = {f.subject for f in findings if f.item == "modules" and f.ok}
+    assert nested == {"FmpyMade.fmu/AuvsyncVehicle", "FmpyMade.fmu/AuvsyncController"}, [f.line() for f in findings]
+    own = next(f.message for f in findings if f.subject == "FmpyMade.fmu" and f.item == "platforms")
+    assert "container_fmu.so is fmpy's container binary" in own and "pythonfmu" not in own
+    broken = examine([fmu], env={**os.environ, "AUVSYNC_FMU_PYTHON": "/nonexistent"})
+    failing = {f.subject for f in broken if f.ok is False and "AUVSYNC_FMU_PYTHON=/nonexistent" in f.message}
+    assert failing == nested

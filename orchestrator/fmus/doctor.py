@@ -225,16 +225,11 @@ def _check_platforms(name, folder: Path, md) -> Finding:
     return Finding(name, "platforms", True, msg)
 
 
-def _examine_folder(name, folder: Path, hosts, tmp, env, nested: bool, where: str = "") -> list:
-    from fmpy import read_model_description
-
-    try:
-        md = read_model_description(str(folder / "modelDescription.xml"))
-    except Exception as err:  # fmpy raises bare Exceptions for a broken description
-        return [Finding(name, "model description", False, f"cannot be read: {err}", "rebuild the FMU (auvsync build)")]
+def _check_own(name, folder: Path, md, hosts, tmp, env, nested: bool, where: str) -> list:
+    """The checks of one FMU by its own model description (not its nested FMUs)."""
     kinds = " and ".join(k for k, i in (("Co-Simulation", md.coSimulation), ("Model Exchange", md.modelExchange)) if i)
     ident = (md.coSimulation or md.modelExchange).modelIdentifier if kinds else "-"
-    out = [Finding(name, "fmu", None, f"{where or folder}: FMI {md.fmiVersion} {kinds or '(no interface)'}, "
+    out = [Finding(name, "fmu", None, f"{where}: FMI {md.fmiVersion} {kinds or '(no interface)'}, "
                    f"modelIdentifier {ident}, model {md.modelName}")]
     if md.coSimulation is None:
         return out + [Finding(name, "model description", False, "no Co-Simulation interface", "rebuild the FMU (auvsync build)")]
@@ -242,6 +237,21 @@ def _examine_folder(name, folder: Path, hosts, tmp, env, nested: bool, where: st
     out += _check_python(name, folder, md, env)
     if not nested:
         out.append(_check_c_host(name, folder, md, hosts, tmp, env))
+    return out
+
+
+def _examine_folder(name, folder: Path, hosts, tmp, env, nested: bool, where: str = "") -> list:
+    """The findings of the extracted FMU ``folder`` and of every FMU inside it (looked at even when its own
+    model description is broken)."""
+    from fmpy import read_model_description
+
+    where = where or str(folder)
+    try:
+        md = read_model_description(str(folder / "modelDescription.xml"))
+    except Exception as err:  # fmpy raises bare Exceptions for a broken description
+        out = [Finding(name, "model description", False, f"cannot be read: {err}", "rebuild the FMU (auvsync build)")]
+    else:
+        out = _check_own(name, folder, md, hosts, tmp, env, nested, where)
     scratch = Path(tempfile.mkdtemp(prefix="nested-", dir=tmp))
     inside, problems = nested_fmus(folder, scratch)
     for problem in problems:
@@ -250,7 +260,7 @@ def _examine_folder(name, folder: Path, hosts, tmp, env, nested: bool, where: st
         out.append(Finding(name, "container", True, f"holds {len(inside)} FMU(s): {', '.join(label for label, _ in inside)}; "
                            "each is checked below"))
     for label, sub in inside:
-        out += _examine_folder(f"{name}/{label}", sub, hosts, tmp, env, nested=True, where=f"{where or folder}!/resources/{label}")
+        out += _examine_folder(f"{name}/{label}", sub, hosts, tmp, env, nested=True, where=f"{where}!/resources/{label}")
     return out
 
 
