@@ -63,7 +63,7 @@ def run_host(host, fmu_path, spec, tmp_path, instances, delta, python):
     inputs = list(spec["inputs"][0])
     lines = [f"instances {instances}", f"step {spec['step']!r}", f"delta {delta!r}"]
     for name, value in spec["parameters"].items():
-        kind = "integer" if var[name].type == "Integer" else "real"
+        kind = "integer" if var[name].type in ("Integer", "Enumeration") else "real"
         lines.append(f"{kind} {var[name].valueReference} {value!r}")
     lines.append(f"inputs {len(inputs)} " + " ".join(str(var[n].valueReference) for n in inputs))
     lines.append(f"outputs {len(spec['outputs'])} " + " ".join(str(var[n].valueReference) for n in spec["outputs"]))

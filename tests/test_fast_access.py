@@ -1,4 +1,4 @@
-"""The slaves' table-driven FMI calls (fmu_support.declare.FastAccess) against pythonfmu's own."""
+"""The slaves' table-driven FMI calls (fmu_support.fast_access.FastAccess) against pythonfmu's own."""
 
 import math
 import random

@@ -203,7 +203,7 @@ def test_fmi3_sync_state_is_saved_restored_and_serialised(fmi3_dir):
     vr = {v.name: v.valueReference for v in md.modelVariables}
     s = FMU3Slave(guid=md.guid, unzipDirectory=extract(fmu), modelIdentifier=md.coSimulation.modelIdentifier, instanceName="s")
     s.instantiate()
-    s.setInt32([vr["mac"], vr["loss_model"]], [2, 1])
+    s.setInt64([vr["mac"], vr["loss_model"]], [2, 1])  # Enumerations: fmi3SetInt64 (FMI 3.0)
     s.setFloat64([vr["loss_p"]], [0.3])
     s.enterInitializationMode(startTime=0.0)
     s.exitInitializationMode()
@@ -216,7 +216,7 @@ def test_fmi3_sync_state_is_saved_restored_and_serialised(fmi3_dir):
             s.setFloat64([vr["xi"], vr["xi_dot"]], [t, 2 * t, 3 * t, 4 * t, 1.0, 2.0, 3.0, 4.0])
             s.doStep(t, 0.5)
             clock[0] = t + 0.5
-            out.append(s.getFloat64([vr["u_d"], vr["rx"], vr["lost"]], nValues=12))
+            out.append(s.getFloat64([vr["u_d"]], nValues=4) + s.getInt64([vr["rx"], vr["lost"]], nValues=8))  # counters: Int64
         return out
 
     go(20)

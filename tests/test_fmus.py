@@ -132,7 +132,7 @@ def _open(fmu_path, name, params):
     fmu.instantiate()
     var = {v.name: v for v in md.modelVariables}
     for k, value in params.items():
-        (fmu.setInteger if var[k].type == "Integer" else fmu.setReal)([var[k].valueReference], [value])
+        (fmu.setInteger if var[k].type in ("Integer", "Enumeration") else fmu.setReal)([var[k].valueReference], [value])
     return fmu, {v.name: v.valueReference for v in md.modelVariables}
 
 

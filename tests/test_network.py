@@ -341,7 +341,7 @@ def test_built_sync_fmu_state_holds_packets_in_flight_and_matches_the_class(fmu_
     fmu.instantiate()
     params = dict(NET_PARAMS, u_max_1=1.5)
     for k, value in params.items():
-        (fmu.setInteger if var[k].type == "Integer" else fmu.setReal)([var[k].valueReference], [value])
+        (fmu.setInteger if var[k].type in ("Integer", "Enumeration") else fmu.setReal)([var[k].valueReference], [value])
     fmu.setupExperiment(startTime=0.0)
     fmu.enterInitializationMode()
     fmu.exitInitializationMode()
@@ -350,8 +350,18 @@ def test_built_sync_fmu_state_holds_packets_in_flight_and_matches_the_class(fmu_
     def set_inputs(row):
         fmu.setReal([var[n].valueReference for n in row], list(row.values()))
 
+    counters = {var[n].valueReference for n in _outputs() if var[n].type == "Integer"}
+
+    def get_outputs():
+        """The outputs in _outputs() order: the counters with fmi2GetInteger (as floats), the others with fmi2GetReal."""
+        ints = [vr for vr in outs if vr in counters]
+        got = dict(zip(ints, map(float, fmu.getInteger(ints))))
+        reals = [vr for vr in outs if vr not in counters]
+        got.update(zip(reals, fmu.getReal(reals)))
+        return [got[vr] for vr in outs]
+
     def run(t0, t1):
-        return _drive_rows(set_inputs, lambda: fmu.getReal(outs), lambda t, h: fmu.doStep(t, h), t0, t1)
+        return _drive_rows(set_inputs, get_outputs, lambda t, h: fmu.doStep(t, h), t0, t1)
 
     before = run(0.0, 7.3)
     saved = fmu.serializeFMUstate(fmu.getFMUstate())
@@ -371,8 +381,11 @@ def test_built_sync_fmu_state_holds_packets_in_flight_and_matches_the_class(fmu_
     slave.setup_experiment(0.0, None, None)
     slave.enter_initialization_mode()
     slave.exit_initialization_mode()
-    rows = _drive_rows(lambda row: slave.set_real([vr[n] for n in row], list(row.values())), lambda: slave.get_real([vr[n] for n in _outputs()]),
-                       slave.do_step, 0.0, 40.0)
+    def get_slave_outputs():
+        return [float(slave.get_integer([vr[n]])[0]) if n.split("_")[0] in ("tx", "rx", "lost") else slave.get_real([vr[n]])[0]
+                for n in _outputs()]
+
+    rows = _drive_rows(lambda row: slave.set_real([vr[n] for n in row], list(row.values())), get_slave_outputs, slave.do_step, 0.0, 40.0)
     assert rows == before + after
 
 

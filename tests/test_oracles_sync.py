@@ -52,7 +52,13 @@ def _set_inputs(s, vr, **values):
 
 
 def _get(s, vr, kind):
-    return s.get_real([vr[f"{kind}_{i}"] for i in range(1, N + 1)])
+    """The outputs ``kind`` of every vehicle: the packet counters are Integers (ints), the others Reals."""
+    vrs = [vr[f"{kind}_{i}"] for i in range(1, N + 1)]
+    if kind in ("tx", "rx", "lost"):
+        values = s.get_integer(vrs)
+        assert all(type(v) is int for v in values), values
+        return values
+    return s.get_real(vrs)
 
 
 def eq21(Le, Le_dot):
@@ -229,15 +235,16 @@ def test_a_non_finite_input_is_named_in_the_error():
 
 def test_every_declared_variable_of_a_fleet_of_3():
     """The interface of the module docstring, variable by variable (descriptions only checked to name their vehicle)."""
+    from fmu_support.declare import POSITIVE
     from sync_fmu.slave import INPUT_KINDS, NETWORK_PARAMETERS
 
     n = 3
     got = {v.name: v for v in variables(n)}
     want = {}
     for i in range(1, n + 1):
-        want[f"rho_{i}"] = ("parameter", "m", "Real", 1.0, 0.0, None)
-        want[f"u_min_{i}"] = ("parameter", "1/s", "Real", 0.5, 0.0, None)
-        want[f"u_max_{i}"] = ("parameter", "1/s", "Real", 1.5, 0.0, None)
+        want[f"rho_{i}"] = ("parameter", "m", "Real", 1.0, POSITIVE, None)
+        want[f"u_min_{i}"] = ("parameter", "1/s", "Real", 0.5, POSITIVE, None)
+        want[f"u_max_{i}"] = ("parameter", "1/s", "Real", 1.5, POSITIVE, None)
         want[f"phase_{i}"] = ("parameter", "s", "Real", -1.0, None, None)
     ring = [(1, 2), (2, 3), (3, 1)]
     for k in range(1, 4 * n + 1):
@@ -247,8 +254,11 @@ def test_every_declared_variable_of_a_fleet_of_3():
         want[f"link_{k}_w"] = ("parameter", "1", "Real", 1.0, 0.0, None)
         want[f"link_{k}_t_on"] = ("parameter", "s", "Real", 0.0, None, None)
         want[f"link_{k}_t_off"] = ("parameter", "s", "Real", 1e30, None, None)
-    for name, kind, unit, start, _ in NETWORK_PARAMETERS:
-        want[name] = ("parameter", unit, kind, start, None, None)
+    for name, kind, unit, start, _, extra in NETWORK_PARAMETERS:
+        items = extra.get("items", ())
+        lo = min(v for v, _, _ in items) if items else extra.get("min")
+        hi = max(v for v, _, _ in items) if items else extra.get("max")
+        want[name] = ("parameter", unit, kind, start, lo, hi)
     want["event_log"] = ("parameter", "1", "String", "", None, None)
     for kind in INPUT_KINDS:
         for i in range(1, n + 1):
@@ -258,7 +268,7 @@ def test_every_declared_variable_of_a_fleet_of_3():
         want[f"u_d_dot_{i}"] = ("output", "m/s2", "Real", 0.0, None, None)
         want[f"s_hat_{i}"] = ("output", "1", "Real", 0.0, None, None)
         for c in ("tx", "rx", "lost"):
-            want[f"{c}_{i}"] = ("output", "1", "Real", 0.0, None, None)
+            want[f"{c}_{i}"] = ("output", "1", "Integer", 0, 0, None)
         want[f"age_{i}"] = ("output", "s", "Real", 0.0, None, None)
     assert set(got) == set(want) and len(got) == len(variables(n))
     for name, (causality, unit, kind, start, lo, hi) in want.items():

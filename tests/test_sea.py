@@ -373,7 +373,7 @@ def test_state_round_trip_with_current_lags_and_estimator(fmu_dir, serialize):
         fmu.instantiate()
         var = {v.name: v for v in md.modelVariables}
         for k, value in params.items():
-            (fmu.setInteger if var[k].type == "Integer" else fmu.setReal)([var[k].valueReference], [value])
+            (fmu.setInteger if var[k].type in ("Integer", "Enumeration") else fmu.setReal)([var[k].valueReference], [value])
         return fmu, {v.name: v.valueReference for v in md.modelVariables}
 
     ctrl, cvr = open_(fmu_dir / "AuvsyncController.fmu", "c", controller_parameters(sc, spec))

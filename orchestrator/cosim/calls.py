@@ -10,6 +10,7 @@ built once per shared library (:class:`FMU2SharedPrototypes`).
 
 from __future__ import annotations
 
+import ctypes
 import functools
 
 from fmpy.fmi2 import FMU2Slave, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
@@ -24,6 +25,10 @@ from .prototypes import SharedPrototypes
 _FUNCTIONS = prototypes._FUNCTIONS
 
 FMI2_STATUS_FATAL = 4
+FMI2_STATUS_ERROR = 3
+
+#: fmi2GetReal's C signature: what the C loop calls (an Integer read of :func:`integer_getter` has it too)
+GET_REAL_TYPE = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_size_t, ctypes.c_void_p)
 
 class FMU2SharedPrototypes(SharedPrototypes, FMU2Slave):
     """fmpy's FMU2Slave, with the FMI function prototypes built once per shared library (:mod:`.prototypes`)."""
@@ -81,16 +86,50 @@ class Loaded:
         return ", ".join(by_vr.get(vr, str(vr)) for vr in vrs)
 
 
+def integer_getter(x: Loaded, vrs, n: int, into):
+    """An fmi2GetReal-shaped C function that reads the Integer (or Enumeration) outputs ``vrs`` of ``x`` into the
+    doubles ``into``: fmi2GetInteger, or for an FMI 3 instance fmi3GetInt32/fmi3GetInt64 (:mod:`.fmi3`).
+
+    It is a ctypes callback bound to these arguments (those it is called with are the same and are not read),
+    so the C loop calls it like any get; a Python error in it is returned as fmi2Error with its message.
+    """
+    if x.fmi == 3:
+        def read():
+            return x.fmu.get_integer(vrs, into)
+    else:
+        get, scratch = x.fmu._functions["fmi2GetInteger"], (ctypes.c_int * n)()
+
+        def read():
+            status = get(x.fmu.component, vrs, n, scratch)
+            if status <= 1:
+                into[:n] = scratch[:n]
+            return status
+
+    def call(comp, _vrs, _n, _buf):
+        try:
+            return read()
+        except Exception as err:  # (a callback must not raise into C)
+            x.messages.append(f"reading the Integer outputs {x.names_of(vrs)}: {type(err).__name__}: {err}")
+            return FMI2_STATUS_ERROR
+
+    return GET_REAL_TYPE(call)
+
+
 class Ready:
-    """One FMI value call with every argument bound: ``call()`` runs it in C, no Python frame per call."""
+    """One FMI value call with every argument bound: ``call()`` runs it in C, no Python frame per call.
 
-    __slots__ = ("call", "x", "what", "fn", "comp", "vrs", "n", "buf", "sets")
+    ``plain``: ``fn`` has fmi2GetReal's shape for an FMI 3 instance too (an :func:`integer_getter`), so the
+    C loop calls it as it is.
+    """
 
-    def __init__(self, x: Loaded, what: str, fn, vrs, n, buf):
+    __slots__ = ("call", "x", "what", "fn", "comp", "vrs", "n", "buf", "sets", "plain")
+
+    def __init__(self, x: Loaded, what: str, fn, vrs, n, buf, plain: bool = False):
         self.call = functools.partial(fn, x.fmu.component, vrs, n, buf)
         self.x, self.what, self.vrs, self.n = x, what, vrs, n
         self.fn, self.comp, self.buf = fn, x.fmu.component, buf  # for orchestrator.cosim.native
         self.sets = fn is x.c_set
+        self.plain = plain
 
     def error(self, status) -> CoSimulationError:
         names = self.x.names_of(self.vrs)

@@ -42,9 +42,13 @@ from fmpy.fmi3 import FMU3Slave, fmi3Boolean, fmi3Float64, fmi3LogMessageCallbac
 from .prototypes import SharedPrototypes
 
 #: the FMI 3 types the master moves, as the FMI 2 type names the wiring and the execution use
-TYPES = {"Float64": "Real", "Int32": "Integer", "String": "String", "Boolean": "Boolean"}
-#: FMI 2 kind -> (ctypes type, get function, set function)
-_CALLS = {"Real": (ctypes.c_double, "fmi3GetFloat64", "fmi3SetFloat64"), "Integer": (ctypes.c_int32, "fmi3GetInt32", "fmi3SetInt32")}
+TYPES = {"Float64": "Real", "Int32": "Integer", "Int64": "Integer", "Enumeration": "Enumeration", "String": "String",
+         "Boolean": "Boolean"}
+#: the call kind of each FMI 3 type: an Enumeration is moved as Int64 (FMI 3.0, 2.4.7.2)
+_CALL_KINDS = {"Float64": "Real", "Int32": "Integer", "Int64": "Int64", "Enumeration": "Int64"}
+#: call kind -> (ctypes type, get function, set function)
+_CALLS = {"Real": (ctypes.c_double, "fmi3GetFloat64", "fmi3SetFloat64"), "Integer": (ctypes.c_int32, "fmi3GetInt32", "fmi3SetInt32"),
+          "Int64": (ctypes.c_int64, "fmi3GetInt64", "fmi3SetInt64")}
 ARRAYS_RESOURCE = "resources/arrays.json"
 
 def is_fmi3(md) -> bool:
@@ -58,12 +62,15 @@ class FMU3SharedPrototypes(SharedPrototypes, FMU3Slave):
 class Element:
     """One scalar of an FMI 3 model description as the master sees it: a scalar variable, or one element of an array."""
 
-    __slots__ = ("name", "causality", "variability", "type", "valueReference", "description", "unit", "variable", "index", "size")
+    __slots__ = ("name", "causality", "variability", "type", "kind", "valueReference", "description", "unit", "variable", "index",
+                 "size")
 
     def __init__(self, name, variable, index, size, value_reference):
         self.name, self.variable, self.index, self.size = name, variable, index, size
         self.causality, self.variability, self.description = variable.causality, variable.variability, variable.description
         self.type = TYPES.get(variable.type, variable.type)
+        #: how it is moved: "Real", "Integer" (Int32) or "Int64" (Int64 and Enumeration)
+        self.kind = _CALL_KINDS.get(variable.type)
         self.unit = getattr(variable, "unit", None)
         self.valueReference = value_reference
 
@@ -240,8 +247,34 @@ class Instance3:
         self._checked("fmi3SetFloat64", self.set_values("Real", tuple(vrs), buf))
 
     def setInteger(self, vrs, values):
-        buf = (ctypes.c_int32 * len(values))(*values)
-        self._checked("fmi3SetInt32", self.set_values("Integer", tuple(vrs), buf))
+        """Integer and Enumeration elements: fmi3SetInt32 of the Int32 ones, fmi3SetInt64 of the others."""
+        by_kind = {}
+        for vr, value in zip(vrs, values):
+            by_kind.setdefault(self.by_vr[vr].kind, []).append((vr, value))
+        for kind, pairs in by_kind.items():
+            if kind not in ("Integer", "Int64"):
+                raise TypeError(f"{self.by_vr[pairs[0][0]].name} is not an Integer or Enumeration")
+            buf = (_CALLS[kind][0] * len(pairs))(*[int(value) for _, value in pairs])
+            self._checked(_CALLS[kind][2], self.set_values(kind, tuple(vr for vr, _ in pairs), buf))
+
+    def get_integer(self, vrs, into) -> int:
+        """The Integer or Enumeration elements ``vrs`` into the doubles ``into``: one get per call kind."""
+        key = ("split", id(vrs))
+        found = self._plans.get(key)
+        if found is None or found[0] is not vrs:
+            parts = {}
+            for j, vr in enumerate(vrs):
+                parts.setdefault(self.by_vr[vr].kind, []).append((j, vr))
+            split = [(kind, tuple(vr for _, vr in pairs), [j for j, _ in pairs], (_CALLS[kind][0] * len(pairs))())
+                     for kind, pairs in parts.items()]
+            found = self._plans[key] = (vrs, split)
+        for kind, sub, places, buf in found[1]:
+            status = self.get_values(kind, sub, buf)
+            if status > 1:
+                return status
+            for j, value in zip(places, buf):
+                into[j] = value
+        return 0
 
     def setString(self, vrs, values):
         elements = [self.by_vr[vr] for vr in vrs]
@@ -257,8 +290,8 @@ class Instance3:
             return found[1]
         elements = [self.by_vr[vr] for vr in vrs]
         for e in elements:
-            if e.type != kind:
-                raise TypeError(f"{e.name} is {e.type}, not {kind}")
+            if e.kind != kind:
+                raise TypeError(f"{e.name} is {e.variable.type}, not moved as {kind}")
         plan = _Plan(elements, _CALLS[kind][0])
         if mode == "set":
             plan.keep([self._shadow_of(kind, vr, size) for vr, _, size in plan.spans])

@@ -15,6 +15,7 @@ k = 1..4N), found by comparing the declarations for two fleet sizes.
 from __future__ import annotations
 
 import json
+import math
 import re
 from dataclasses import dataclass
 
@@ -63,8 +64,16 @@ def _value(value) -> str:
 
 
 def _bounds(var) -> str:
-    parts = [f">= {_plain(var.min)}" if var.min is not None else "", f"<= {_plain(var.max)}" if var.max is not None else ""]
-    return ", ".join(p for p in parts if p) or "-"
+    return _bound_text(var.min, var.max, var.items) or "-"
+
+
+def _bound_text(vmin, vmax, items=()) -> str:
+    """">= a, <= b" (a min of the least positive double reads "> 0"); an enumeration's items "0 name, 1 name"."""
+    if items:
+        return ", ".join(f"{value} {name}" for value, name, _ in items)
+    low = ("> 0" if vmin == math.nextafter(0.0, 1.0) else f">= {_plain(vmin)}") if vmin is not None else ""
+    parts = [low, f"<= {_plain(vmax)}" if vmax is not None else ""]
+    return ", ".join(p for p in parts if p)
 
 
 def _plain(value) -> str:
@@ -136,7 +145,7 @@ def _pattern(members, letter: str, n: int):
     starts = [m.start for m in members]
     start = _value(starts[0]) if len(set(starts)) == 1 else "varies: " + ", ".join(_plain(s) for s in starts[:n + 1]) + ", ..."
     vmin, vmax = shape[3], shape[4]
-    bounds = ", ".join(p for p in (f">= {_plain(vmin)}" if vmin is not None else "", f"<= {_plain(vmax)}" if vmax is not None else "") if p)
+    bounds = _bound_text(vmin, vmax)
     return {"name": name.replace(hole, letter), "description": text.replace(hole, letter), "unit": last.unit, "causality": last.causality,
             "kind": last.kind, "start": start, "bounds": bounds or "-", "member": last.name}
 

@@ -155,8 +155,8 @@ def _fmt(value: float) -> str:
 
 
 def finish_model_description(xml_text: bytes, variables, spec: FmuSpec) -> bytes:
-    """Add units, min/max, dependencies, initial unknowns and a default experiment."""
-    from fmu_support.declare import UNITS
+    """Add units, quantities, enumeration types, min/max, dependencies, initial unknowns and a default experiment."""
+    from fmu_support.declare import UNITS, enumeration_types
 
     root = ET.fromstring(xml_text)
     by_name = {v.name: v for v in variables}
@@ -165,11 +165,7 @@ def finish_model_description(xml_text: bytes, variables, spec: FmuSpec) -> bytes
     used_units = []
     for sv in scalars:
         fmi3.declared_attributes(sv[0], by_name[sv.get("name")], used_units)
-
-    units = fmi3.unit_definitions(used_units, UNITS)
-    children = list(root)
-    cosim_at = next(i for i, c in enumerate(children) if c.tag == "CoSimulation")
-    root.insert(cosim_at + 1, units)
+    fmi3.insert_definitions(root, fmi3.unit_definitions(used_units, UNITS), fmi3.type_definitions(enumeration_types(variables), 2))
 
     if root.find("DefaultExperiment") is None:
         experiment = ET.Element(

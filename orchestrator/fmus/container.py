@@ -56,10 +56,12 @@ from .wiring import SystemError_, Wiring
 FMI_VERSIONS = (2, 3)
 
 #: FMI 2 and FMI 3 type names -> the container configuration's type names (fmpy's ``write_configuration``)
-_CONFIG_TYPES = {"Real": "Float64", "Integer": "Int32", "Float64": "Float64", "Int32": "Int32",
+#: (an FMI 2 Enumeration is set as Integer, an FMI 3 one as Int64)
+_CONFIG_TYPES = {"Real": "Float64", "Integer": "Int32", "Float64": "Float64", "Int32": "Int32", "Int64": "Int64",
                  "Boolean": "Boolean", "String": "String"}
-_FMI3_TYPES = {"Real": "Float64", "Integer": "Int32"}
-_FMI2_TYPES = {"Float64": "Real", "Int32": "Integer"}
+_ENUMERATION_CONFIG = {2: "Int32", 3: "Int64"}
+_FMI3_TYPES = {"Real": "Float64", "Integer": "Int32", "Enumeration": "Int64"}
+_FMI2_TYPES = {"Float64": "Real", "Int32": "Integer", "Enumeration": "Integer", "Int64": "Integer"}
 
 #: (platform of fmpy's binaries, FMI 2 platform folder) of the container binary; FMI 2 has one macOS folder
 #: (darwin64) and no aarch64 one: there the x86_64 binary goes, as fmpy's own create_container_fmu leaves it
@@ -167,7 +169,7 @@ def dependency_order(instances, connections, inputs, md_of) -> list:
 
 
 def _literal(value, fmi_type: str) -> str:
-    if fmi_type in ("Integer", "Int32"):
+    if fmi_type in ("Integer", "Int32", "Int64", "Enumeration"):
         return str(int(value))
     if fmi_type == "Boolean":
         return "true" if value else "false"
@@ -222,7 +224,9 @@ def _configuration(p: Plan, md) -> dict:
     variables = []
     for v in p.variables:
         inst, name = v.name.split(".", 1)
-        entry = {"variableType": _CONFIG_TYPES[v.type], "mappings": [(index[inst], vr[inst][name])]}
+        nested = comp_mds[str(p.instances[index[inst]].fmu)]
+        kind = _ENUMERATION_CONFIG[nested.fmiMajorVersion] if v.type == "Enumeration" else _CONFIG_TYPES[v.type]
+        entry = {"variableType": kind, "mappings": [(index[inst], vr[inst][name])]}
         if v.start is not None:
             entry["start"] = [_literal(v.start, v.type)]
         variables.append(entry)

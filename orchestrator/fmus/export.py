@@ -53,8 +53,9 @@ def _fmt(value) -> str:
 
 
 def _typed_value(parent, ns: str, fmi_type: str, value) -> None:
+    """An SSV/OSP value element; an Enumeration's value as the Integer code it is set with (fmi2SetInteger)."""
     fmi_type = _FMI3_TYPES.get(fmi_type, fmi_type)
-    if fmi_type == "Integer":
+    if fmi_type in ("Integer", "Enumeration"):
         ET.SubElement(parent, f"{ns}Integer", value=str(int(value)))
     elif fmi_type == "String":
         ET.SubElement(parent, f"{ns}String", value=str(value))
@@ -63,7 +64,7 @@ def _typed_value(parent, ns: str, fmi_type: str, value) -> None:
 
 
 #: FMI 3 type names as the SSP/OSP value elements name them
-_FMI3_TYPES = {"Float64": "Real", "Int32": "Integer"}
+_FMI3_TYPES = {"Float64": "Real", "Int32": "Integer", "Int64": "Integer"}
 
 
 def check_exportable(scenario, fmi: int) -> None:

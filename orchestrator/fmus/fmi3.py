@@ -101,11 +101,21 @@ def arrays_json(layout) -> str:
 
 
 def declared_attributes(node, var, used: list) -> None:
-    """``unit`` (a Real's, appended to ``used``), ``min`` and ``max`` of a declaration on its model-description node."""
-    if var.kind == "Real":
-        node.set("unit", var.unit)
-        if var.unit not in used:
-            used.append(var.unit)
+    """What a declaration says on its model-description node: a Real's ``quantity`` and ``unit`` (appended to
+    ``used``), an Integer's ``quantity``, an enumeration's element and ``declaredType``, ``min`` and ``max``.
+
+    ``node`` is the type element: FMI 2's child of the ScalarVariable, FMI 3's variable element.
+    """
+    if var.items:
+        node.tag = "Enumeration"
+        node.set("declaredType", var.type_name)
+    elif var.kind in ("Real", "Integer"):
+        if var.the_quantity:
+            node.set("quantity", var.the_quantity)
+        if var.kind == "Real":
+            node.set("unit", var.unit)
+            if var.unit not in used:
+                used.append(var.unit)
     if var.min is not None:
         node.set("min", _value(var, var.min))
     if var.max is not None:
@@ -113,16 +123,53 @@ def declared_attributes(node, var, used: list) -> None:
 
 
 def unit_definitions(used, units: dict) -> ET.Element:
-    """``UnitDefinitions`` of the units ``used`` (their base-unit exponents in ``units``); the same element in FMI 2 and 3."""
+    """``UnitDefinitions`` of the units ``used`` (their base-unit exponents in ``units``); the same element in FMI 2 and 3.
+
+    A unit whose exponents are None (not integers, see ``fmu_support.declare.UNITS``) is defined without a BaseUnit.
+    """
     node = ET.Element("UnitDefinitions")
     for name in used:
         unit = ET.SubElement(node, "Unit", name=name)
-        ET.SubElement(unit, "BaseUnit", {k: str(v) for k, v in units[name].items()})
+        if units[name] is not None:
+            ET.SubElement(unit, "BaseUnit", {k: str(v) for k, v in units[name].items()})
     return node
+
+
+def type_definitions(types: dict, fmi: int) -> ET.Element | None:
+    """``TypeDefinitions`` of the enumerations (``fmu_support.declare.enumeration_types``), or None for none.
+
+    FMI 2: ``SimpleType`` holding an ``Enumeration`` of ``Item``; FMI 3: ``EnumerationType`` of ``Item``.
+    """
+    if not types:
+        return None
+    node = ET.Element("TypeDefinitions")
+    for name, items in types.items():
+        holder = ET.SubElement(ET.SubElement(node, "SimpleType", name=name), "Enumeration") if fmi == 2 else \
+            ET.SubElement(node, "EnumerationType", name=name)
+        for value, item, text in items:
+            attrs = {"name": item, "value": str(value)}
+            if text:
+                attrs["description"] = text
+            ET.SubElement(holder, "Item", attrs)
+    return node
+
+
+def insert_definitions(root, units: ET.Element, types: ET.Element | None) -> None:
+    """Units and types where both standards put them: right after the CoSimulation element, in that order."""
+    for tag in ("UnitDefinitions", "TypeDefinitions"):
+        old = root.find(tag)
+        if old is not None:
+            root.remove(old)
+    at = list(root).index(root.find("CoSimulation")) + 1
+    root.insert(at, units)
+    if types is not None:
+        root.insert(at + 1, types)
 
 
 def finish_model_description(xml_text: bytes, layout, units: dict, token: str, stop_time: float, step_size: float) -> bytes:
     """pythonfmu3's model description corrected and completed (see the module); ``layout`` as :func:`arrays_json`'s."""
+    from fmu_support.declare import enumeration_types
+
     root = ET.fromstring(xml_text)
     root.set("instantiationToken", token)
     cosim = root.find("CoSimulation")
@@ -139,13 +186,9 @@ def finish_model_description(xml_text: bytes, layout, units: dict, token: str, s
         members = by_name[node.get("name")]
         first = members[0]
         declared_attributes(node, first, used)
-        if node.get("start") is not None and first.kind != "String":
+        if node.get("start") is not None and first.kind != "String" and not first.items:
             node.set("start", " ".join(_value(first, v.start) for v in members))
-    units_node = unit_definitions(used, units)
-    old = root.find("UnitDefinitions")
-    if old is not None:
-        root.remove(old)
-    root.insert(list(root).index(cosim) + 1, units_node)
+    insert_definitions(root, unit_definitions(used, units), type_definitions(enumeration_types(v for m in by_name.values() for v in m), 3))
     if root.find("DefaultExperiment") is None:
         experiment = ET.Element("DefaultExperiment", startTime="0", stopTime=_fmt(stop_time), stepSize=_fmt(step_size))
         root.insert(list(root).index(root.find("ModelVariables")), experiment)

@@ -35,6 +35,13 @@ from dataclasses import dataclass, fields
 
 from .ops import SCALAR
 
+#: the frames and signs above in one sentence, for the FMUs' model descriptions (all three FMUs state these)
+FRAMES = (
+    "Frames: inertial x, y [m] in the horizontal plane, yaw psi [rad] from the x axis towards the y axis "
+    "(counter-clockwise when y points left of x); body frame: surge u along the vehicle's axis, "
+    "sway v to its left, yaw rate r = psi'."
+)
+
 
 @dataclass(frozen=True)
 class VehicleParameters:

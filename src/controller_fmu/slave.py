@@ -44,12 +44,13 @@ from operator import attrgetter
 from pythonfmu import Fmi2Slave
 from pythonfmu.enums import Fmi2Status
 
+from auvsync_core import SEED_MAX
 from auvsync_core.control import Gains, control_law, current_estimator_rates, frame, guidance
 from controller_fmu.path_parameters import N_POLY, path_from_parameters
 from fmu_support.coefficients import COEFFICIENTS, parameters_of
-from fmu_support.declare import Var, register
+from fmu_support.declare import POSITIVE, Var, enumerated, register
 from fmu_support.diagnose import ModelError, explain
-from fmu_support.metadata import AuvsyncMetadata
+from fmu_support.metadata import AuvsyncMetadata, described
 
 _G = Gains()
 
@@ -64,15 +65,16 @@ GAINS = (
 
 PATH = (
     Var("path_type", "parameter", "1", "path geometry: 0 line, 1 circle, 2 polynomial, 3 waypoints, 4 spline, 5 lissajous", 0,
-        kind="Integer", min=0, max=5),
+        kind="Integer", items=enumerated("line", "circle", "polynomial", "waypoints", "spline", "lissajous"), type_name="PathType"),
     Var("path_offset", "parameter", "m", "lateral offset of the path, positive to the left of its direction", 0.0),
     Var("line_x0", "parameter", "m", "line: x of the point at lambda = 0", 0.0),
     Var("line_y0", "parameter", "m", "line: y of the point at lambda = 0", 0.0),
     Var("line_chi", "parameter", "rad", "line: direction angle from the x axis", 0.0),
     Var("circle_x_c", "parameter", "m", "circle: x of the centre", 0.0),
     Var("circle_y_c", "parameter", "m", "circle: y of the centre", 0.0),
-    Var("circle_R", "parameter", "m", "circle: radius", 10.0, min=0.0),
-    Var("circle_direction", "parameter", "1", "circle: +1 counter-clockwise, -1 clockwise", 1, kind="Integer", min=-1, max=1),
+    Var("circle_R", "parameter", "m", "circle: radius", 10.0, min=POSITIVE),
+    Var("circle_direction", "parameter", "1", "circle: +1 counter-clockwise, -1 clockwise", 1, kind="Integer",
+        items=((-1, "clockwise", ""), (1, "counter_clockwise", "")), type_name="CircleDirection"),
     Var("circle_theta0", "parameter", "rad", "circle: polar angle about the centre of the point at lambda = 0", 0.0),
 ) + tuple(
     Var(f"poly_{axis}{i}", "parameter", "m", f"polynomial: coefficient {axis}_{i} of lambda^{i - 1} in {'x' if axis == 'a' else 'y'}(lambda)", 0.0)
@@ -80,13 +82,14 @@ PATH = (
     for i in range(1, N_POLY + 1)
 ) + (
     Var("path_points", "parameter", "1", "waypoints and spline: the points as text 'x0 y0; x1 y1; ...' [m]", "0 0; 100 0", kind="String"),
-    Var("path_turn_radius", "parameter", "m", "waypoints: radius of the arcs joining the legs", 5.0, min=0.0),
+    Var("path_turn_radius", "parameter", "m", "waypoints: radius of the arcs joining the legs", 5.0, min=POSITIVE),
     Var("liss_x_c", "parameter", "m", "lissajous: x of the centre", 0.0),
     Var("liss_y_c", "parameter", "m", "lissajous: y of the centre", 0.0),
-    Var("liss_A", "parameter", "m", "lissajous: amplitude in x, x = x_c + A sin(a lambda + phase)", 40.0, min=0.0),
-    Var("liss_B", "parameter", "m", "lissajous: amplitude in y, y = y_c + B sin(b lambda)", 20.0, min=0.0),
-    Var("liss_a", "parameter", "1", "lissajous: integer frequency a of x", 1, kind="Integer", min=1),
-    Var("liss_b", "parameter", "1", "lissajous: integer frequency b of y (a = 1, b = 2: figure eight)", 2, kind="Integer", min=1),
+    Var("liss_A", "parameter", "m", "lissajous: amplitude in x, x = x_c + A sin(a lambda + phase)", 40.0, min=POSITIVE),
+    Var("liss_B", "parameter", "m", "lissajous: amplitude in y, y = y_c + B sin(b lambda)", 20.0, min=POSITIVE),
+    Var("liss_a", "parameter", "1", "lissajous: integer frequency a of x", 1, kind="Integer", quantity="Multiplier", min=1, max=SEED_MAX),
+    Var("liss_b", "parameter", "1", "lissajous: integer frequency b of y (a = 1, b = 2: figure eight)", 2, kind="Integer", quantity="Multiplier",
+        min=1, max=SEED_MAX),
     Var("liss_phase", "parameter", "rad", "lissajous: phase of x", 0.0),
 )
 
@@ -97,11 +100,13 @@ ALL_INPUTS = STATE_INPUTS + SPEED_INPUTS + CURRENT_INPUTS
 COMPENSATIONS = ("none", "feedforward", "estimate")
 
 VARIABLES = COEFFICIENTS + GAINS + PATH + (
-    Var("lambda0", "parameter", "1", "initial path parameter of the virtual target", 0.0),
+    Var("lambda0", "parameter", "1", "initial path parameter of the virtual target", 0.0, quantity="PathParameter"),
     Var("s0", "parameter", "m", "initial arc-length coordinate of the virtual target", 0.0),
     Var("xi0", "parameter", "m", "initial base-curve arc length xi of the virtual target (synchronisation coordinate)", 0.0),
-    Var("command_hold", "parameter", "1", "1: F_dot, Gamma_dot carry the slope of the last two samples (first-order hold); 0: zero", 1, kind="Integer", min=0, max=1),
-    Var("speed_mode", "parameter", "1", "0: surge speed u tracks u_d (eq. (18)); 1: total speed v_t tracks u_d", 0, kind="Integer", min=0, max=1),
+    Var("command_hold", "parameter", "1", "1: F_dot, Gamma_dot carry the slope of the last two samples (first-order hold); 0: zero", 1,
+        kind="Integer", items=enumerated("zero_order", "first_order"), type_name="CommandHold"),
+    Var("speed_mode", "parameter", "1", "0: surge speed u tracks u_d (eq. (18)); 1: total speed v_t tracks u_d", 0, kind="Integer",
+        items=enumerated("surge", "total"), type_name="SpeedMode"),
     Var("x", "input", "m", "vehicle x position"),
     Var("y", "input", "m", "vehicle y position"),
     Var("psi", "input", "rad", "vehicle yaw angle"),
@@ -111,7 +116,7 @@ VARIABLES = COEFFICIENTS + GAINS + PATH + (
     Var("u_d", "input", "m/s", "desired surge speed", 1.0),
     Var("u_d_dot", "input", "m/s2", "time derivative of the desired surge speed"),
     Var("current_compensation", "parameter", "1", "current compensation: 0 none, 1 feedforward of current_x/y, 2 estimate", 0,
-        kind="Integer", min=0, max=2),
+        kind="Integer", items=enumerated(*COMPENSATIONS), type_name="CurrentCompensation"),
     Var("estimator_k_p", "parameter", "1/s", "current estimator: position gain k_p", 0.4, min=0.0),
     Var("estimator_k_c", "parameter", "1/s2", "current estimator: current gain k_c", 0.04, min=0.0),
     Var("current_x", "input", "m/s", "known current, x component (inertial frame), for feedforward"),
@@ -127,12 +132,12 @@ VARIABLES = COEFFICIENTS + GAINS + PATH + (
     Var("F_dot", "output", "N/s", "slope of F from the previous sample, for a first-order hold",
         depends_on=("psi", "u", "v", "r", "u_d", "u_d_dot") + CURRENT_INPUTS),
     Var("Gamma_dot", "output", "N.m/s", "slope of Gamma from the previous sample, for a first-order hold", depends_on=ALL_INPUTS),
-    Var("lam", "output", "1", "path parameter lambda of the virtual target at the sample", depends_on=()),
+    Var("lam", "output", "1", "path parameter lambda of the virtual target at the sample", quantity="PathParameter", depends_on=()),
     Var("s", "output", "m", "arc-length coordinate of the virtual target at the sample", depends_on=()),
     Var("s_dot", "output", "m/s", "virtual target speed along the path, eq. (10)", depends_on=STATE_INPUTS),
     Var("xi", "output", "m", "arc length of the base curve at the virtual target (synchronisation coordinate)", depends_on=()),
     Var("xi_dot", "output", "m/s", "rate of xi", depends_on=STATE_INPUTS),
-    Var("path_ratio", "output", "1", "ds/dxi at the virtual target (1 unless the path is a lateral offset)", min=0.0, depends_on=()),
+    Var("path_ratio", "output", "1", "ds/dxi at the virtual target (1 unless the path is a lateral offset)", quantity="Ratio", min=0.0, depends_on=()),
     Var("path_ratio_dot", "output", "1/s", "rate of path_ratio", depends_on=STATE_INPUTS),
     Var("s_e", "output", "m", "along-track error in the Serret-Frenet frame", depends_on=STATE_INPUTS),
     Var("y_e", "output", "m", "cross-track error (positive left of the path)", depends_on=STATE_INPUTS),
@@ -154,7 +159,7 @@ LIGHT_OUTPUTS = ("lam", "s", "xi", "path_ratio", "s_dot", "xi_dot", "path_ratio_
 class AuvsyncController(AuvsyncMetadata, Fmi2Slave):
     """Path-following controller with helmsman LOS guidance (Xiang et al. 2012, Section 2)."""
 
-    description = "Lyapunov/backstepping path-following controller for an underactuated AUV"
+    description = described("Lyapunov/backstepping path-following controller for an underactuated AUV")
     lazy_outputs = True
     light_outputs = LIGHT_OUTPUTS
 

@@ -7,12 +7,12 @@ defaults are the REMUS 100 set of Prestero (2001).
 from __future__ import annotations
 
 from auvsync_core.vehicle_model import REMUS100_PRESTERO2001, VehicleParameters
-from fmu_support.declare import Var
+from fmu_support.declare import POSITIVE, Var
 
 #: name: (unit, description, lower bound or None)
 _INFO = {
-    "m": ("kg", "mass m", 0.0),
-    "I_z": ("kg.m2", "moment of inertia about the vertical axis I_z", 0.0),
+    "m": ("kg", "mass m", POSITIVE),
+    "I_z": ("kg.m2", "moment of inertia about the vertical axis I_z", POSITIVE),
     "X_udot": ("kg", "surge added mass derivative X_udot", None),
     "Y_vdot": ("kg", "sway added mass derivative Y_vdot", None),
     "N_rdot": ("kg.m2", "yaw added inertia derivative N_rdot", None),
@@ -25,7 +25,7 @@ _INFO = {
     "N_vabsv": ("kg", "quadratic cross-flow yaw moment N_v|v|", None),
     "N_ur": ("kg.m/rad", "speed-proportional yaw damping N_ur", None),
     "N_rabsr": ("kg.m2/rad2", "quadratic yaw damping N_r|r|", None),
-    "length": ("m", "vehicle length l (look-ahead Delta = 2l - l sat(k0|c_c|))", 0.0),
+    "length": ("m", "vehicle length l (look-ahead Delta = 2l - l sat(k0|c_c|))", POSITIVE),
 }
 
 COEFFICIENTS = tuple(

@@ -3,18 +3,57 @@
 Each slave module lists its interface once, as a tuple of :class:`Var`.
 :func:`register` creates the pythonfmu variables from it; the build step
 (``orchestrator.fmus.build``) reads the same tuple to write what pythonfmu cannot:
-units, min/max, output dependencies and initial unknowns in the model
-description.  No value reference is typed by hand anywhere.
+units, quantities, min/max, enumeration types, output dependencies and
+initial unknowns in the model description.  No value reference is typed by
+hand anywhere.
+
+What each field of :class:`Var` means for a generator (the model-description
+writers of ``orchestrator.fmus``, the C twin's header generator, the docs):
+
+* ``name``, ``causality`` ("parameter", "input", "output"), ``description``
+  and ``start``: as written; value references follow the order of the
+  declarations (FMI 2: one per scalar; FMI 3: one per variable, an array's
+  elements sharing one, see ``array``).
+* ``kind``: how the value is held and moved.  "Real" (FMI 2 Real, FMI 3
+  Float64), "Integer" (FMI 2 Integer, FMI 3 Int32, or ``fmi3_type``) or
+  "String" (parameters only).  An Integer with ``items`` is an Enumeration.
+* variability follows from causality and kind (:func:`variability`):
+  parameters are ``fixed``; Integer inputs and outputs (counters,
+  enumerations) ``discrete``; Real ones ``continuous``.
+* ``unit``: a key of :data:`UNITS` (its SI base-unit exponents), written as
+  the ``unit`` of a Real and defined in ``UnitDefinitions``; for an Integer
+  it is documentation only (FMI Integers carry no unit).
+* ``quantity``: the physical quantity, a key of :data:`QUANTITIES`, which
+  gives the one unit that quantity is declared in; "" takes the default
+  quantity of the unit (:data:`DEFAULT_QUANTITY`).  A dimensionless unit
+  ("1") has no default: each such variable names what it is (a ratio, a
+  probability, a count, ...).  Written as the ``quantity`` attribute.
+* ``min``, ``max``: bounds the FMU accepts, inclusive as in FMI: setting a
+  bound is accepted, a value past it refused with an Error that names the
+  variable, the value and the bound (:func:`out_of_bounds`).  A quantity
+  that must be strictly positive has ``min=POSITIVE``, the least positive
+  double, since FMI has no exclusive bound.  An enumeration's bounds are
+  its least and largest item values (set from ``items`` when not given).
+* ``items``: an enumeration's ((value, name, description), ...); the
+  variable is then an ``Enumeration`` of the declared type ``type_name``
+  (FMI 2 ``TypeDefinitions/SimpleType``, FMI 3 ``EnumerationType``) and is
+  moved as an Integer (FMI 2 ``fmi2Get/SetInteger``, FMI 3
+  ``fmi3Get/SetInt64``), with the same values as its items; a value that is
+  no item is refused like one past a bound.
+* ``fmi3_type``: the FMI 3 type of an Integer when not Int32 ("Int64" for
+  the packet counters); FMI 2 has one Integer type (32 bits).
+* ``depends_on``, ``array``: see the fields.
 
 This module is bundled into every FMU under a name unique to that FMU.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
-from operator import attrgetter
 from typing import Optional
 
+from fmu_support.fast_access import FastAccess
 from fmu_support.shared import enabled_by_environment, offer
 
 
@@ -41,9 +80,40 @@ class Var:
     #: variable (the elements of one array declared in index order, with one causality, unit and kind);
     #: () for a scalar.  The FMI 2 FMU declares each element as a scalar of its own.
     array: tuple = ()
+    #: the physical quantity, a key of QUANTITIES ("": the default quantity of the unit)
+    quantity: str = ""
+    #: an enumeration's items, ((value, name, description), ...) in value order; () for none
+    items: tuple = ()
+    #: the declared type of an enumeration (variables with the same items share it)
+    type_name: str = ""
+    #: FMI 3 type of an Integer when not "Int32" ("Int64")
+    fmi3_type: str = ""
+
+    def __post_init__(self):
+        if self.items:  # an enumeration is bounded by its items
+            values = [value for value, _, _ in self.items]
+            if self.min is None:
+                object.__setattr__(self, "min", min(values))
+            if self.max is None:
+                object.__setattr__(self, "max", max(values))
+
+    @property
+    def enumeration(self) -> bool:
+        return bool(self.items)
+
+    @property
+    def the_quantity(self) -> str:
+        """The declared quantity, else the unit's default ("" for a String, or an enumeration without one)."""
+        return self.quantity or DEFAULT_QUANTITY.get(self.unit, "")
 
 
-#: SI base-unit exponents of every unit the FMUs use (FMI 2 BaseUnit attributes).
+#: the least positive double: the ``min`` of a quantity that must be > 0 (FMI bounds are inclusive)
+POSITIVE = math.nextafter(0.0, 1.0)
+
+
+#: SI base-unit exponents of every unit the FMUs use (FMI 2 and 3 BaseUnit attributes).  None: the
+#: unit has no BaseUnit, because its exponents are not integers (FMI's are xs:int): the noise
+#: intensity of a Gauss-Markov speed, m/s^1.5 (dV = -mu V dt + sigma dW, dW in s^0.5).
 UNITS: dict = {
     "1": {},
     "m": {"m": 1},
@@ -52,11 +122,15 @@ UNITS: dict = {
     "rad": {"rad": 1},
     "m/s": {"m": 1, "s": -1},
     "m/s2": {"m": 1, "s": -2},
+    "m/s1.5": None,
     "rad/s": {"rad": 1, "s": -1},
     "rad/s2": {"rad": 1, "s": -2},
     "1/s": {"s": -1},
     "1/s2": {"s": -2},
     "1/m": {"m": -1},
+    "bit/s": {"s": -1},
+    "bit": {},
+    "byte": {},
     "N": {"kg": 1, "m": 1, "s": -2},
     "N.m": {"kg": 1, "m": 2, "s": -2},
     "N/s": {"kg": 1, "m": 1, "s": -3},
@@ -68,19 +142,106 @@ UNITS: dict = {
     "kg.m2/rad2": {"kg": 1, "m": 2, "rad": -2},
 }
 
+#: quantity -> the unit every variable of that quantity is declared in (the table the unit test checks against)
+QUANTITIES: dict = {
+    "Length": "m",
+    "Time": "s",
+    "Mass": "kg",
+    "Angle": "rad",
+    "Velocity": "m/s",
+    "Acceleration": "m/s2",
+    "NoiseIntensity": "m/s1.5",
+    "AngularVelocity": "rad/s",
+    "AngularAcceleration": "rad/s2",
+    "Rate": "1/s",
+    "RateOfRate": "1/s2",
+    "Curvature": "1/m",
+    "BitRate": "bit/s",
+    "Bits": "bit",
+    "DataSize": "byte",
+    "Force": "N",
+    "Torque": "N.m",
+    "ForceRate": "N/s",
+    "TorqueRate": "N.m/s",
+    "MassPerLength": "kg/m",
+    "MomentOfInertia": "kg.m2",
+    "MassPerAngle": "kg/rad",
+    "MassLengthPerAngle": "kg.m/rad",
+    "InertiaPerAngleSquared": "kg.m2/rad2",
+    # dimensionless quantities: each variable of unit "1" names one of these
+    "Ratio": "1",
+    "Probability": "1",
+    "Count": "1",
+    "Seed": "1",
+    "VehicleNumber": "1",
+    "Weight": "1",
+    "PathParameter": "1",
+    "NormalisedCoordinate": "1",
+    "Multiplier": "1",
+}
+
+#: unit -> its quantity when a variable names none ("1" has no default: say what is dimensionless)
+DEFAULT_QUANTITY: dict = {unit: q for q, unit in QUANTITIES.items() if unit != "1"}
+
 #: kind -> Python type of the value
 _TYPES = {"Real": float, "Integer": int, "String": str}
-#: the variable classes of pythonfmu (FMI 2) and pythonfmu3 (FMI 3) -> the declarations' kind
-_KIND_OF_CLASS = {"Real": "Real", "Float64": "Real", "Integer": "Integer", "Int32": "Integer"}
 
 
 def check(variables) -> None:
-    """Units and kinds of the declarations (a ValueError names the variable)."""
+    """Units, quantities, kinds and enumerations of the declarations (a ValueError names the variable)."""
     for var in variables:
         if var.unit not in UNITS:
             raise ValueError(f"variable {var.name}: unknown unit {var.unit!r}")
         if var.kind == "String" and var.causality != "parameter":
             raise ValueError(f"variable {var.name}: String variables can only be parameters")
+        if var.items and (var.kind != "Integer" or not var.type_name):
+            raise ValueError(f"variable {var.name}: an enumeration is an Integer with a type_name")
+        if var.kind == "String" or var.enumeration:
+            continue
+        quantity = var.the_quantity
+        if quantity not in QUANTITIES:
+            raise ValueError(f"variable {var.name}: unit {var.unit!r} needs a quantity (one of QUANTITIES), got {var.quantity!r}")
+        if QUANTITIES[quantity] != var.unit:
+            raise ValueError(f"variable {var.name}: quantity {quantity} is in {QUANTITIES[quantity]!r}, not {var.unit!r}")
+
+
+def enumerated(*names: str, first: int = 0) -> tuple:
+    """The items ((value, name, ""), ...) of a code whose values count from ``first`` in the order of ``names``."""
+    return tuple((first + k, name, "") for k, name in enumerate(names))
+
+
+def variability(var) -> str:
+    """FMI variability of a declaration: parameters fixed, Integer (and enumeration) signals discrete, Real continuous."""
+    if var.causality == "parameter":
+        return "fixed"
+    return "discrete" if var.kind == "Integer" else "continuous"
+
+
+def enumeration_types(variables) -> dict:
+    """type_name -> items of every enumeration of the declarations (a ValueError if one name has two sets of items)."""
+    types = {}
+    for var in variables:
+        if var.items:
+            if types.setdefault(var.type_name, var.items) != var.items:
+                raise ValueError(f"variable {var.name}: enumeration type {var.type_name} declared with other items")
+    return types
+
+
+def out_of_bounds(var, value) -> str | None:
+    """Why ``value`` is refused for ``var`` (its bounds, its items), or None when it is accepted."""
+    if var.kind == "String":
+        return None
+    if var.kind == "Real" and not math.isfinite(value):
+        return f"{var.name} = {value!r} is not finite"
+    if var.items and value not in {v for v, _, _ in var.items}:
+        names = ", ".join(f"{v} ({n})" for v, n, _ in var.items)
+        return f"{var.name} = {value!r} is none of its values: {names}"
+    if var.min is not None and value < var.min:
+        bound = "> 0" if var.min == POSITIVE else f">= {var.min!r}"
+        return f"{var.name} = {value!r} is below its bound: {var.name} must be {bound}"
+    if var.max is not None and value > var.max:
+        return f"{var.name} = {value!r} is above its bound: {var.name} must be <= {var.max!r}"
+    return None
 
 
 def layout(variables) -> list:
@@ -203,143 +364,3 @@ def _int_setter(slave, name):
         setattr(slave, name, int(value))
 
     return set_
-
-
-#: Largest number of distinct value-reference lists whose plans are kept per
-#: slave and call kind (a master asks for the same few lists at every step).
-_PLAN_CACHE = 256
-
-
-class FastAccess:
-    """The slave's vectorised FMI calls, moved through precomputed tables.
-
-    pythonfmu's ``Fmi2Slave.get_real`` looks every value reference up in its
-    variable table, checks its type and calls one Python getter per value
-    (and ``set_real`` one setter per value).  Here each distinct list of
-    value references a host passes is turned once into a *plan* - an
-    ``operator.attrgetter`` of the attribute names for a get; the names and
-    the lazy-output flags for a set - and later calls with the same list
-    run the plan: one refresh of stale outputs at most, then the values move
-    in C (``attrgetter``, ``dict.update``), with no Python call per value.
-
-    Semantics are those of :func:`register`'s getters and setters: a get
-    refreshes a lazy slave's outputs only when it reads an output while
-    ``_dirty``; setting an input sets ``_dirty``, a parameter also
-    ``_stale``; Integer variables hold ints.  A value reference of another
-    type, or an unknown one, raises the ``TypeError``/``KeyError`` pythonfmu
-    raises.  Attributes are written into the instance ``__dict__``, so a
-    variable must be a plain attribute (not a property): checked here.
-    """
-
-    def __init__(self, slave, variables, elements=None):
-        self.slave = slave
-        self.lazy = getattr(slave, "lazy_outputs", False)
-        light = frozenset(getattr(slave, "light_outputs", ()))
-        cls = type(slave)
-        #: FMI 3: the registered name of each array -> the attribute names of its elements
-        elements = elements or {}
-        self.kind = {}
-        self.name = {}
-        self.names = {}  # value reference -> the attributes it moves (one, or an array's elements)
-        self.role = {}
-        for vr, var in slave.vars.items():
-            self.name[vr] = var.local_name
-            self.names[vr] = tuple(elements.get(var.local_name, (var.local_name,)))
-            self.kind[vr] = _KIND_OF_CLASS.get(type(var).__name__, "other")
-        declared = {v.name: v for v in variables}
-        for vr, names in self.names.items():
-            for name in names:
-                if isinstance(getattr(cls, name, None), property):
-                    raise TypeError(f"variable {name}: a property cannot be moved through FastAccess's tables")
-            var = declared.get(names[0])
-            if var is None:
-                self.role[vr] = "other"  # registered outside the declarations: plain attribute
-            elif var.causality == "output":
-                self.role[vr] = "light" if names[0] in light else "output"
-            else:
-                self.role[vr] = var.causality
-        self.plans = {"Real": ({}, {}), "Integer": ({}, {})}
-
-    def install(self) -> None:
-        """Bind the fast calls on the instance (the C wrapper looks them up there): FMI 2's or FMI 3's names."""
-        s = self.slave
-        fmi3 = getattr(s, "fmi_version", 2) == 3
-        s.__dict__["get_float64" if fmi3 else "get_real"] = self.getter("Real")
-        s.__dict__["set_float64" if fmi3 else "set_real"] = self.setter("Real")
-        s.__dict__["get_int32" if fmi3 else "get_integer"] = self.getter("Integer")
-        s.__dict__["set_int32" if fmi3 else "set_integer"] = self.setter("Integer")
-
-    # --- plans ----------------------------------------------------------------
-    def _check(self, vrs, kind):
-        for vr in vrs:
-            if self.kind[vr] != kind:  # KeyError for an unknown value reference, as pythonfmu
-                raise TypeError(f"Variable with valueReference={vr} is not of type {kind}!")
-
-    def _get_plan(self, vrs, kind):
-        self._check(vrs, kind)
-        names = [name for vr in vrs for name in self.names[vr]]
-        roles = {self.role[vr] for vr in vrs}
-        refresh = None
-        if self.lazy and "output" in roles:
-            refresh = self.slave._refresh
-        elif self.lazy and "light" in roles:
-            refresh = self.slave._refresh_light
-        # Integer variables hold ints (their setters convert), so neither kind
-        # needs a conversion on the way out.
-        if not names:
-            return refresh, None, 0
-        return refresh, attrgetter(*names), len(names)
-
-    def _set_plan(self, vrs, kind):
-        self._check(vrs, kind)
-        names = tuple(name for vr in vrs for name in self.names[vr])
-        roles = {self.role[vr] for vr in vrs}
-        dirty = self.lazy and bool(roles & {"input", "parameter"})
-        stale = self.lazy and "parameter" in roles
-        return names, dirty, stale
-
-    # --- the calls -------------------------------------------------------------
-    def getter(self, kind):
-        plan_of = _plan_lookup(self.plans[kind][0], self._get_plan, kind)
-        slave = self.slave
-
-        def get(vrs):
-            refresh, fetch, n = plan_of(vrs)
-            if refresh is not None and slave._dirty:
-                refresh()
-            if n > 1:
-                return list(fetch(slave))
-            return [fetch(slave)] if n else []
-
-        return get
-
-    def setter(self, kind):
-        plan_of = _plan_lookup(self.plans[kind][1], self._set_plan, kind)
-        slave = self.slave
-        store = slave.__dict__
-        convert = float if kind == "Real" else int
-
-        def set_(vrs, values):
-            names, dirty, stale = plan_of(vrs)
-            store.update(zip(names, map(convert, values)))
-            if dirty:
-                slave._dirty = True
-                if stale:
-                    slave._stale = True
-
-        return set_
-
-
-def _plan_lookup(plans: dict, make, kind):
-    """``plan_of(vrs)``: the plan of a list of value references, made once and kept (up to _PLAN_CACHE lists)."""
-
-    def plan_of(vrs):
-        key = tuple(vrs)
-        plan = plans.get(key)
-        if plan is None:
-            plan = make(key, kind)
-            if len(plans) < _PLAN_CACHE:
-                plans[key] = plan
-        return plan
-
-    return plan_of

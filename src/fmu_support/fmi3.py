@@ -10,11 +10,13 @@ adapter
   (pythonfmu3's constructor overwrites author, licence, version, copyright
   and description with None on every instance);
 * registers the declarations (:class:`fmu_support.declare.Var`) as FMI 3
-  variables (:func:`fmu_support.declare.layout`): the elements of a declared
-  array become one ``Float64``/``Int32`` array variable, whose elements stay
+  variables (:func:`fmu_support.declare.layout`): an enumeration becomes an
+  ``Enumeration`` of its declared type (moved as Int64), an Integer with
+  ``fmi3_type="Int64"`` an ``Int64``; the elements of a declared
+  array become one ``Float64``/``Int32``/``Int64`` array variable, whose elements stay
   the slave's own scalar attributes (``xi_1`` ... ``xi_N``), so the model
   code is the FMI 2 code, value for value;
-* moves values through :class:`fmu_support.declare.FastAccess` (its FMI 3
+* moves values through :class:`fmu_support.fast_access.FastAccess` (its FMI 3
   names ``get_float64`` ...), arrays flattened in index order;
 * needs no numpy (pythonfmu3 imports it for any array variable, and uses
   it to reshape arrays): the array variables here are lists of attributes.
@@ -28,15 +30,16 @@ from operator import attrgetter
 
 from pythonfmu3 import Fmi3Slave as _Fmi3Slave
 from pythonfmu3.enums import Fmi3Causality, Fmi3Initial, Fmi3Status, Fmi3Variability
-from pythonfmu3.variables import Dimension, Float64, Int32, String
+from pythonfmu3.variables import Dimension, Enumeration, Float64, Int32, Int64, String
 
-from fmu_support.declare import FastAccess, layout
+from fmu_support.declare import layout
+from fmu_support.fast_access import FastAccess
 from fmu_support.shared import enabled_by_environment, offer
 
 #: what a slave source names ``Fmi2Status`` (``.warning``, ``.error`` ...) in its FMI 3 build
 Fmi2Status = Fmi3Status
 
-_CLASSES = {"Real": Float64, "Integer": Int32, "String": String}
+_CLASSES = {"Real": Float64, "Integer": Int32, "Int64": Int64, "String": String}
 #: the model-description fields a slave class states (fmu_support.metadata, the slave's description)
 _FIELDS = ("author", "license", "version", "copyright", "description")
 
@@ -53,7 +56,19 @@ def _array_class(cls):
     return Array
 
 
-_ARRAYS = {"Real": _array_class(Float64), "Integer": _array_class(Int32)}
+_ARRAYS = {"Real": _array_class(Float64), "Integer": _array_class(Int32), "Int64": _array_class(Int64)}
+
+
+class _Enumeration(Enumeration):
+    """pythonfmu3's Enumeration with the scalar shape its get_int64/set_int64 ask every Int64-like variable for."""
+
+    dimensions: list = []
+
+    def size(self, variables) -> int:
+        return 1
+
+
+_Enumeration.__name__ = "Enumeration"
 
 
 class Fmi3Slave(_Fmi3Slave):
@@ -83,13 +98,16 @@ class Fmi3Slave(_Fmi3Slave):
             getter, setter = self._accessors(names, first, lazy, array=bool(first.array))
             kwargs = dict(causality=getattr(Fmi3Causality, first.causality), description=text,
                           variability=variability, initial=initial, getter=getter, setter=setter)
+            kind = first.fmi3_type if first.fmi3_type == "Int64" else first.kind
             if first.kind == "String":
                 var = String(name, start=str(first.start), **kwargs)
+            elif first.items:  # moved with fmi3Get/SetInt64, as FMI 3 says of enumerations
+                var = _Enumeration(name, declared_type=first.type_name, **kwargs)
             elif first.array:
-                var = _ARRAYS[first.kind](name, len(members), **kwargs)
+                var = _ARRAYS[kind](name, len(members), **kwargs)
                 elements[name] = names
             else:
-                var = _CLASSES[first.kind](name, **kwargs)
+                var = _CLASSES[kind](name, **kwargs)
             self.register_variable(var)
         self._register_time(elements)
         access = FastAccess(self, variables, elements)

@@ -25,7 +25,7 @@ With them the shim serves, holding the GIL but calling no Python function:
   ``_refresh_light()`` when only light outputs are read) first if the slave
   is ``_dirty`` and an output is read - what its lazy getters do - then
   each value read from the instance ``__dict__`` (where
-  :class:`~fmu_support.declare.FastAccess` keeps the variables too);
+  :class:`~fmu_support.fast_access.FastAccess` keeps the variables too);
 * ``fmi2DoStep``: ``_fast_step(t, h)``.
 
 So the slave's attributes stay the one truth; nothing is mirrored.
@@ -66,7 +66,7 @@ def enabled_by_environment() -> bool:
 def offer(slave, access) -> None:
     """Give ``slave`` the tables and the step the shim uses, and offer it to the shim.
 
-    ``access`` is the slave's :class:`fmu_support.declare.FastAccess` (kinds,
+    ``access`` is the slave's :class:`fmu_support.fast_access.FastAccess` (kinds,
     roles and names of its value references).  Only lazy slaves (``_dirty``)
     are offered.
     """

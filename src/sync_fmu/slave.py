@@ -41,6 +41,7 @@ from operator import attrgetter
 
 from pythonfmu import Fmi2Slave
 
+from auvsync_core import SEED_MAX
 from auvsync_core.consensus import SpeedBand, check_bands, speed_from_coupling
 from auvsync_core.network import (
     EPS,
@@ -56,51 +57,59 @@ from auvsync_core.network import (
     Trigger,
     event_log_lines,
 )
-from fmu_support.declare import Var, register
+from fmu_support.declare import POSITIVE, Var, enumerated, register
 from fmu_support.diagnose import ModelError, explain
-from fmu_support.metadata import AuvsyncMetadata
+from fmu_support.metadata import AuvsyncMetadata, described
 
 N_VEHICLES = 4  # replaced by the build for each fleet size
+
+#: the bounds of a probability
+_PROBABILITY = dict(quantity="Probability", min=0.0, max=1.0)
 
 INPUT_KINDS = (
     ("xi", "m", "base-curve arc length of vehicle {i}'s virtual target"),
     ("xi_dot", "m/s", "rate of xi_{i}"),
-    ("ratio", "1", "ds/dxi of vehicle {i}'s path at its virtual target", 1.0),
+    ("ratio", "1", "ds/dxi of vehicle {i}'s path at its virtual target", 1.0, "Ratio"),
     ("ratio_dot", "1/s", "rate of ratio_{i}"),
-    ("offset", "1", "formation offset of vehicle {i} in normalised coordinate units (xi / rho)"),
+    ("offset", "1", "formation offset of vehicle {i} in normalised coordinate units (xi / rho)", 0.0, "NormalisedCoordinate"),
     ("offset_dot", "1/s", "rate of offset_{i}"),
-    ("x", "m", "north position of vehicle {i} (acoustic range)"),
-    ("y", "m", "east position of vehicle {i} (acoustic range)"),
+    ("x", "m", "x position of vehicle {i} in the inertial frame (acoustic range)"),
+    ("y", "m", "y position of vehicle {i} in the inertial frame (acoustic range)"),
 )
 
-#: the network's scalar parameters: (name, kind, unit, start, description)
+#: the network's scalar parameters: (name, kind, unit, start, description, extra Var fields)
 NETWORK_PARAMETERS = (
-    ("mac", "Integer", "1", 0, "medium access: " + ", ".join(f"{k} = {m}" for k, m in enumerate(MACS))),
-    ("period", "Real", "s", 5.0, "period of periodic broadcasts"),
-    ("slot", "Real", "s", 5.0, "TDMA slot length (a cycle is N slots, in vehicle order)"),
-    ("guard", "Real", "s", 1.0, "TDMA guard time left at the end of every slot"),
-    ("payload_bytes", "Integer", "1", 32, "packet length [bytes]"),
-    ("bit_rate", "Real", "1/s", 80.0, "modem bit rate [bit/s]"),
-    ("bits", "Integer", "1", 0, "quantisation of xi and xi_dot in packets [bits] (0: none)"),
-    ("xi_range", "Real", "m", 65536.0, "quantisation range of xi: +-xi_range"),
-    ("xi_dot_range", "Real", "m/s", 8.0, "quantisation range of xi_dot: +-xi_dot_range"),
-    ("sound_speed", "Real", "m/s", 1500.0, "speed of sound"),
-    ("extra_delay", "Real", "s", 0.0, "latency added to every packet (processing, relaying)"),
-    ("loss_model", "Integer", "1", 0, "packet loss: " + ", ".join(f"{k} = {m}" for k, m in enumerate(LOSS_MODELS))),
-    ("loss_p", "Real", "1", 0.0, "Bernoulli loss probability"),
-    ("loss_p_gb", "Real", "1", 0.0, "Gilbert-Elliott: probability good -> bad per packet"),
-    ("loss_p_bg", "Real", "1", 1.0, "Gilbert-Elliott: probability bad -> good per packet"),
-    ("loss_good", "Real", "1", 0.0, "Gilbert-Elliott: loss probability in the good state"),
-    ("loss_bad", "Real", "1", 1.0, "Gilbert-Elliott: loss probability in the bad state"),
-    ("loss_range_max", "Real", "m", 2000.0, "range model: range beyond which every packet is lost"),
-    ("loss_p_at_range_max", "Real", "1", 1.0, "range model: loss probability at loss_range_max"),
-    ("seed", "Integer", "1", 0, "seed of the links' loss generators"),
-    ("estimator", "Integer", "1", 1, "neighbour estimate: " + ", ".join(f"{k} = {m}" for k, m in enumerate(ESTIMATORS))),
-    ("trigger", "Integer", "1", 0, "1: event-triggered broadcasting (send only when the neighbours' estimate is off)"),
-    ("trigger_c0", "Real", "1", 0.0, "trigger threshold c0 + c1 exp(-alpha t), in normalised units"),
-    ("trigger_c1", "Real", "1", 0.0, "trigger threshold: c1"),
-    ("trigger_alpha", "Real", "1/s", 0.0, "trigger threshold: alpha"),
-    ("topology_period", "Real", "s", 0.0, "the link windows repeat with this period (0: never)"),
+    ("mac", "Integer", "1", 0, "medium access: " + ", ".join(f"{k} = {m}" for k, m in enumerate(MACS)),
+     dict(items=enumerated(*MACS), type_name="Mac")),
+    ("period", "Real", "s", 5.0, "period of periodic broadcasts", dict(min=POSITIVE)),
+    ("slot", "Real", "s", 5.0, "TDMA slot length (a cycle is N slots, in vehicle order)", dict(min=POSITIVE)),
+    ("guard", "Real", "s", 1.0, "TDMA guard time left at the end of every slot", dict(min=0.0)),
+    ("payload_bytes", "Integer", "byte", 32, "packet length", dict(min=1, max=SEED_MAX)),
+    ("bit_rate", "Real", "bit/s", 80.0, "modem bit rate", dict(min=POSITIVE)),
+    ("bits", "Integer", "bit", 0, "quantisation of xi and xi_dot in packets (0: none)", dict(min=0, max=52)),
+    ("xi_range", "Real", "m", 65536.0, "quantisation range of xi: +-xi_range", dict(min=POSITIVE)),
+    ("xi_dot_range", "Real", "m/s", 8.0, "quantisation range of xi_dot: +-xi_dot_range", dict(min=POSITIVE)),
+    ("sound_speed", "Real", "m/s", 1500.0, "speed of sound", dict(min=POSITIVE)),
+    ("extra_delay", "Real", "s", 0.0, "latency added to every packet (processing, relaying)", dict(min=0.0)),
+    ("loss_model", "Integer", "1", 0, "packet loss: " + ", ".join(f"{k} = {m}" for k, m in enumerate(LOSS_MODELS)),
+     dict(items=enumerated(*LOSS_MODELS), type_name="LossModel")),
+    ("loss_p", "Real", "1", 0.0, "Bernoulli loss probability", _PROBABILITY),
+    ("loss_p_gb", "Real", "1", 0.0, "Gilbert-Elliott: probability good -> bad per packet", _PROBABILITY),
+    ("loss_p_bg", "Real", "1", 1.0, "Gilbert-Elliott: probability bad -> good per packet", _PROBABILITY),
+    ("loss_good", "Real", "1", 0.0, "Gilbert-Elliott: loss probability in the good state", _PROBABILITY),
+    ("loss_bad", "Real", "1", 1.0, "Gilbert-Elliott: loss probability in the bad state", _PROBABILITY),
+    ("loss_range_max", "Real", "m", 2000.0, "range model: range beyond which every packet is lost", dict(min=POSITIVE)),
+    ("loss_p_at_range_max", "Real", "1", 1.0, "range model: loss probability at loss_range_max", _PROBABILITY),
+    ("seed", "Integer", "1", 0, "seed of the links' loss generators", dict(quantity="Seed", min=0, max=SEED_MAX)),
+    ("estimator", "Integer", "1", 1, "neighbour estimate: " + ", ".join(f"{k} = {m}" for k, m in enumerate(ESTIMATORS)),
+     dict(items=enumerated(*ESTIMATORS), type_name="Estimator")),
+    ("trigger", "Integer", "1", 0, "1: event-triggered broadcasting (send only when the neighbours' estimate is off)",
+     dict(items=enumerated("periodic", "event_triggered"), type_name="Trigger")),
+    ("trigger_c0", "Real", "1", 0.0, "trigger threshold c0 + c1 exp(-alpha t), in normalised units",
+     dict(quantity="NormalisedCoordinate", min=0.0)),
+    ("trigger_c1", "Real", "1", 0.0, "trigger threshold: c1", dict(quantity="NormalisedCoordinate", min=0.0)),
+    ("trigger_alpha", "Real", "1/s", 0.0, "trigger threshold: alpha", dict(min=0.0)),
+    ("topology_period", "Real", "s", 0.0, "the link windows repeat with this period (0: never)", dict(min=0.0)),
 )
 
 OUTPUT_COUNTERS = (
@@ -154,38 +163,40 @@ def variables(n: int):
 
     for i in range(1, n + 1):
         out += [
-            element(f"rho_{i}", "parameter", "m", 1.0, "rho", i, min=0.0),
-            element(f"u_min_{i}", "parameter", "1/s", 0.5, "u_min", i, min=0.0),
-            element(f"u_max_{i}", "parameter", "1/s", 1.5, "u_max", i, min=0.0),
+            element(f"rho_{i}", "parameter", "m", 1.0, "rho", i, min=POSITIVE),
+            element(f"u_min_{i}", "parameter", "1/s", 0.5, "u_min", i, min=POSITIVE),
+            element(f"u_max_{i}", "parameter", "1/s", 1.5, "u_max", i, min=POSITIVE),
             element(f"phase_{i}", "parameter", "s", -1.0, "phase", i),
         ]
     ring = default_links(n)
     for k in range(1, link_capacity(n) + 1):
         i, j = ring[k - 1] if k <= len(ring) else (0, 0)
         out += [
-            element(f"link_{k}_i", "parameter", "1", i, "link_i", k=k, kind="Integer", min=0, max=n),
-            element(f"link_{k}_j", "parameter", "1", j, "link_j", k=k, kind="Integer", min=0, max=n),
-            element(f"link_{k}_w", "parameter", "1", 1.0, "link_w", k=k, min=0.0),
+            element(f"link_{k}_i", "parameter", "1", i, "link_i", k=k, kind="Integer", quantity="VehicleNumber", min=0, max=n),
+            element(f"link_{k}_j", "parameter", "1", j, "link_j", k=k, kind="Integer", quantity="VehicleNumber", min=0, max=n),
+            element(f"link_{k}_w", "parameter", "1", 1.0, "link_w", k=k, quantity="Weight", min=0.0),
             element(f"link_{k}_t_on", "parameter", "s", 0.0, "link_t_on", k=k),
             element(f"link_{k}_t_off", "parameter", "s", NEVER, "link_t_off", k=k),
         ]
-    for name, kind, unit, start, text in NETWORK_PARAMETERS:
-        out.append(Var(name, "parameter", unit, text, start, kind=kind))
+    for name, kind, unit, start, text, extra in NETWORK_PARAMETERS:
+        out.append(Var(name, "parameter", unit, text, start, kind=kind, **extra))
     out.append(Var("event_log", "parameter", "1", "file to which packet events are appended as CSV (empty: none)", "", kind="String"))
     for kind in INPUT_KINDS:
         name, unit = kind[:2]
-        start = kind[3] if len(kind) > 3 else 0.0
+        start, quantity = kind[3:] if len(kind) > 3 else (0.0, "")
         for i in range(1, n + 1):
-            out.append(element(f"{name}_{i}", "input", unit, start, name, i))
+            out.append(element(f"{name}_{i}", "input", unit, start, name, i, quantity=quantity))
     for i in range(1, n + 1):
         out += [
             # depends_on=None: on an ideal network u_d_i depends on every neighbour's inputs, and the
             # graph is a parameter, so no narrower set can be declared (FMI 2: no attribute = all inputs)
             element(f"u_d_{i}", "output", "m/s", 0.0, "u_d", i, min=0.0, depends_on=None),
             element(f"u_d_dot_{i}", "output", "m/s2", 0.0, "u_d_dot", i, depends_on=None),
-            element(f"s_hat_{i}", "output", "1", 0.0, "s_hat", i, depends_on=(f"xi_{i}",)),
+            element(f"s_hat_{i}", "output", "1", 0.0, "s_hat", i, quantity="NormalisedCoordinate", depends_on=(f"xi_{i}",)),
         ]
-        out += [element(f"{name}_{i}", "output", "1", 0.0, name, i) for name, _ in OUTPUT_COUNTERS]
+        # counters: Integer, discrete (FMI 3: Int64), from 0
+        out += [element(f"{name}_{i}", "output", "1", 0, name, i, kind="Integer", quantity="Count", fmi3_type="Int64", min=0)
+                for name, _ in OUTPUT_COUNTERS]
         out.append(element(f"age_{i}", "output", "s", 0.0, "age", i))
     return tuple(out)
 
@@ -196,7 +207,7 @@ VARIABLES = variables(N_VEHICLES)
 class AuvsyncSync(AuvsyncMetadata, Fmi2Slave):
     """Decentralised speed adaptation on a communication graph (Xiang et al. 2012, Section 3)."""
 
-    description = "Laplacian consensus on normalised path coordinates for a fleet of AUVs, over an acoustic network"
+    description = described("Laplacian consensus on normalised path coordinates for a fleet of AUVs, over an acoustic network")
     lazy_outputs = True
 
     def __init__(self, **kwargs):
@@ -321,9 +332,9 @@ class AuvsyncSync(AuvsyncMetadata, Fmi2Slave):
         d.update(zip(names["u_d_dot"], u_d_dot))
         d.update(zip(names["s_hat"], [a / b for a, b in zip(xi, self._rho)]))
         if not net.ideal:  # (on an ideal network they keep their start values: no packet, age 0)
-            d.update(zip(names["tx"], map(float, net.tx)))
-            d.update(zip(names["rx"], map(float, net.rx)))
-            d.update(zip(names["lost"], map(float, net.lost)))
+            d.update(zip(names["tx"], map(int, net.tx)))
+            d.update(zip(names["rx"], map(int, net.rx)))
+            d.update(zip(names["lost"], map(int, net.lost)))
             d.update(zip(names["age"], net.age(t)))
         self._dirty = False
 

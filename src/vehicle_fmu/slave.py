@@ -28,12 +28,13 @@ import math
 
 from pythonfmu import Fmi2Slave
 
+from auvsync_core import SEED_MAX
 from auvsync_core.current import MODELS, CurrentField, CurrentModel, body_components
 from auvsync_core.vehicle_model import NO_LIMITS, ActuatorLimits, applied_forces, integrate_linear_inputs, integrate_plant
 from fmu_support.coefficients import COEFFICIENTS, parameters_of
-from fmu_support.declare import Var, register
+from fmu_support.declare import POSITIVE, Var, enumerated, register
 from fmu_support.diagnose import ModelError, explain
-from fmu_support.metadata import AuvsyncMetadata
+from fmu_support.metadata import AuvsyncMetadata, described
 
 STATE = ("x", "y", "psi", "u_r", "v_r", "r")  # the integrated state (velocities through the water)
 
@@ -44,7 +45,7 @@ VARIABLES = COEFFICIENTS + (
     Var("u0", "parameter", "m/s", "initial surge speed through the water", 1.0),
     Var("v0", "parameter", "m/s", "initial sway speed through the water", 0.0),
     Var("r0", "parameter", "rad/s", "initial yaw rate", 0.0),
-    Var("max_substep", "parameter", "s", "largest RK4 sub-step inside one communication step", 0.01, min=0.0),
+    Var("max_substep", "parameter", "s", "largest RK4 sub-step inside one communication step", 0.01, min=POSITIVE),
     Var("F", "input", "N", "surge force from the thrusters (held over the step)", 0.0),
     Var("Gamma", "input", "N.m", "yaw torque from the thrusters (held over the step)", 0.0),
     Var("F_dot", "input", "N/s", "rate of F over the step: F(t) = F + F_dot (t - t_k); 0 holds F", 0.0),
@@ -59,18 +60,19 @@ VARIABLES = COEFFICIENTS + (
     Var("beta", "output", "rad", "sideslip angle atan2(v, u) (course over ground minus yaw)", depends_on=("current_x", "current_y")),
 ) + (
     Var("current_model", "parameter", "1", "current model: 0 still water, 1 constant, 2 bounded Gauss-Markov speed", 0,
-        kind="Integer", min=0, max=2),
+        kind="Integer", items=enumerated("none", "constant", "gauss_markov"), type_name="CurrentModel"),
     Var("current_speed", "parameter", "m/s", "current: (mean) speed V_0", 0.0),
     Var("current_direction", "parameter", "rad", "current: direction it flows towards, from the x axis", 0.0),
     Var("current_mu", "parameter", "1/s", "Gauss-Markov: V' + mu V = w", 0.02, min=0.0),
-    Var("current_sigma", "parameter", "1", "Gauss-Markov: noise intensity sigma [m/s^1.5]", 0.0, min=0.0),
+    Var("current_sigma", "parameter", "m/s1.5", "Gauss-Markov: noise intensity sigma of dV = -mu V dt + sigma dW", 0.0, min=0.0),
     Var("current_speed_min", "parameter", "m/s", "Gauss-Markov: least speed", 0.0, min=0.0),
     Var("current_speed_max", "parameter", "m/s", "Gauss-Markov: largest speed", 1.0, min=0.0),
-    Var("current_seed", "parameter", "1", "Gauss-Markov: seed of the noise", 0, kind="Integer"),
-    Var("current_dt", "parameter", "s", "Gauss-Markov: grid interval (linear between grid points)", 1.0, min=0.0),
+    Var("current_seed", "parameter", "1", "Gauss-Markov: seed of the noise", 0, kind="Integer", quantity="Seed", min=0, max=SEED_MAX),
+    Var("current_dt", "parameter", "s", "Gauss-Markov: grid interval (linear between grid points)", 1.0, min=POSITIVE),
     Var("current_shear", "parameter", "1/s", "linear shear: speed gradient along current_shear_direction", 0.0),
     Var("current_shear_direction", "parameter", "rad", "linear shear: direction of the speed gradient", 0.0),
-    Var("actuator_limits", "parameter", "1", "0: ideal actuators; 1: saturation and lags below", 0, kind="Integer", min=0, max=1),
+    Var("actuator_limits", "parameter", "1", "0: ideal actuators; 1: saturation and lags below", 0, kind="Integer",
+        items=enumerated("ideal", "limited"), type_name="ActuatorLimits"),
     Var("F_min", "parameter", "N", "least surge force", -1.0e6),
     Var("F_max", "parameter", "N", "largest surge force", 1.0e6),
     Var("Gamma_max", "parameter", "N.m", "largest yaw torque magnitude", 1.0e6, min=0.0),
@@ -92,7 +94,7 @@ CURRENT_MODELS = ("none",) + MODELS
 class AuvsyncVehicle(AuvsyncMetadata, Fmi2Slave):
     """Underactuated AUV in the horizontal plane (Xiang et al. 2012, eqs. (1), (3))."""
 
-    description = "Underactuated AUV plant, horizontal plane, REMUS 100 coefficients by default"
+    description = described("Underactuated AUV plant, horizontal plane, REMUS 100 coefficients by default")
 
     lazy_outputs = True
 

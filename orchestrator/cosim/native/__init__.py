@@ -297,13 +297,14 @@ class CLoop:
         #: held while the rows of a block are handed on (by the master, or from the watchdog's thread: Recording.take_rows)
         self.lock = threading.Lock()
 
-    def _op(self, x, fn, comp, vrs, n, buf, sets, stride=0, mask=None) -> Op:
-        native = self.native_of(x, vrs, sets)
+    def _op(self, x, fn, comp, vrs, n, buf, sets, stride=0, mask=None, plain=False) -> Op:
+        native = None if plain else self.native_of(x, vrs, sets)
         fields = dict(fn=_address(fn)) if native is None else _fmi3_fields(native)
         return Op(comp=comp, vrs=ctypes.addressof(vrs), n=n, buf=buf, set=1 if sets else 0, stride=stride, mask=mask, **fields)
 
     def _ops(self, ready):
-        return (Op * max(len(ready), 1))(*[self._op(r.x, r.fn, r.comp, r.vrs, r.n, ctypes.addressof(r.buf), r.sets) for r in ready])
+        return (Op * max(len(ready), 1))(*[self._op(r.x, r.fn, r.comp, r.vrs, r.n, ctypes.addressof(r.buf), r.sets, plain=r.plain)
+                                           for r in ready])
 
     def _signals(self, k0, k1):
         """Each signal's values at the end of steps k0 .. k1-1, and where they change; their last values after each step."""

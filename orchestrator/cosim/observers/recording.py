@@ -16,20 +16,39 @@ import time as _time
 import numpy as np
 
 from ...results.store import MemorySink, Results
-from ..calls import Ready
+from ..calls import Ready, integer_getter
 from .divergence import DivergenceCheck
+
+#: the output types recorded: Real, and the Integer ones (counters, enumerations) as doubles
+RECORDED_TYPES = ("Real", "Integer", "Enumeration")
+
+
+def recorded_outputs(md) -> list:
+    """The outputs of a model description in the order they are recorded: its Real outputs, then its Integer ones
+    (each in model-description order), so that one fmi2GetReal and one Integer read fill one instance's columns."""
+    outs = [v for v in md.modelVariables if v.causality == "output" and v.type in RECORDED_TYPES]
+    return [v for v in outs if v.type == "Real"] + [v for v in outs if v.type != "Real"]
+
+
+def reader(x, outs, into):
+    """The prepared read of outputs ``outs`` of ``x`` (all Real, or all Integer) into the doubles ``into``."""
+    n = len(outs)
+    vrs = (ctypes.c_uint * n)(*[v.valueReference for v in outs])
+    if outs[0].type == "Real":
+        return Ready(x, "fmi2GetReal of the recorded outputs", x.c_get, vrs, n, into)
+    return Ready(x, "reading the recorded Integer outputs", integer_getter(x, vrs, n, into), vrs, n, into, plain=True)
 
 
 def recorders(loaded, record):
-    """The recorded outputs: their names, a row buffer, and one fmi2GetReal per instance that writes into that row.
+    """The recorded outputs: their names, a row buffer, and the reads per instance that write into that row.
 
-    ``record``: the refs to record (None: every Real output, instances in
-    order, outputs in model-description order).
+    ``record``: the refs to record (None: every Real and Integer output,
+    instances in order, outputs in :func:`recorded_outputs` order).
     """
     names, outs_of = [], []
     wanted = None if record is None else set(record)
     for x in loaded:
-        outs = [v for v in x.md.modelVariables if v.causality == "output" and v.type == "Real"]
+        outs = recorded_outputs(x.md)
         if wanted is not None:
             outs = [v for v in outs if f"{x.name}.{v.name}" in wanted]
         if outs:
@@ -38,10 +57,11 @@ def recorders(loaded, record):
     row = np.empty(len(names))
     calls = []
     for x, outs, start in outs_of:
-        n = len(outs)
-        vrs = (ctypes.c_uint * n)(*[v.valueReference for v in outs])
-        into = (ctypes.c_double * n).from_buffer(row, 8 * start)  # the FMU writes into the row
-        calls.append(Ready(x, "fmi2GetReal of the recorded outputs", x.c_get, vrs, n, into))
+        for group in ([v for v in outs if v.type == "Real"], [v for v in outs if v.type != "Real"]):
+            if group:
+                into = (ctypes.c_double * len(group)).from_buffer(row, 8 * start)  # the FMU writes into the row
+                calls.append(reader(x, group, into))
+                start += len(group)
     return names, row, calls
 
 

@@ -17,6 +17,7 @@ from ...common.errors import CoSimulationError
 from ..calls import run_calls
 from ..execution import Execution
 from ..manipulators import signal_writers
+from ..observers.recording import reader, recorded_outputs
 from ..transfers import in_order
 
 UP = ("xi", "xi_dot", "path_ratio", "path_ratio_dot")  # controller -> sync
@@ -55,8 +56,7 @@ def record_names(execution) -> list:
     """Column names in the serial master's order: instances in order, their Real outputs in model-description order."""
     names = []
     for inst in execution.instances:
-        md = execution.md(inst)
-        names += [f"{inst.name}.{v.name}" for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+        names += [f"{inst.name}.{v.name}" for v in recorded_outputs(execution.md(inst))]
     return names
 
 
@@ -98,11 +98,14 @@ class Share:
         self.position = [(i, self.by_name[v], *_buffers(self.by_name[v], POSITION)) for i, v in zip(self.vehicles, names)]
         self.down = [(i, self.by_name[f"{v}_ctrl"], *_buffers(self.by_name[f"{v}_ctrl"], DOWN)) for i, v in zip(self.vehicles, names)]
         self.steppers = [(x, x.c_step, x.fmu.component) for x in self.loaded]
-        self.recorders = []
+        self.recorders = []  # (read, its values, their columns)
         for x in self.loaded:
-            outs = [v.name for v in x.md.modelVariables if v.causality == "output" and v.type == "Real"]
-            first = columns.index(f"{x.name}.{outs[0]}")
-            self.recorders.append((x, *_buffers(x, outs), slice(first, first + len(outs))))
+            outs = recorded_outputs(x.md)
+            for group in ([v for v in outs if v.type == "Real"], [v for v in outs if v.type != "Real"]):
+                if group:
+                    first = columns.index(f"{x.name}.{group[0].name}")
+                    into = (ctypes.c_double * len(group))()
+                    self.recorders.append((reader(x, group, into), np.frombuffer(into, dtype=np.float64), slice(first, first + len(group))))
 
     def exit_init(self):
         for x in self.loaded:
@@ -129,9 +132,10 @@ class Share:
         run_calls(self.after)
 
     def record(self, row):
-        for x, vrs, n, buf, view, cols in self.recorders:
-            if x.c_get(x.fmu.component, vrs, n, buf) > 1:
-                raise CoSimulationError(x.fail("fmi2GetReal"))
+        for read, view, cols in self.recorders:
+            status = read.call()
+            if status > 1:
+                raise read.error(status)
             row[cols] = view
 
     def terminate(self):
