@@ -66,6 +66,7 @@ from .wiring import SystemError_, Wiring
 FMI_VERSIONS = (2, 3)
 
 #: FMI 2 and FMI 3 type names -> the container configuration's type names (fmpy's ``write_configuration``)
+#: (an FMI 2 Enumeration is read as Integer, an FMI 3 one as Int64: _config_type)
 _CONFIG_TYPES = {"Real": "Float64", "Integer": "Int32", "Float64": "Float64", "Int32": "Int32", "Int64": "Int64",
                  "UInt64": "UInt64", "Boolean": "Boolean", "String": "String", "Enumeration": "Int32"}
 
