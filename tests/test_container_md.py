@@ -73,14 +73,17 @@ def test_units_and_types_are_the_nested_ones(case1, fmu_dir):
             checked += 1
     assert checked > 400
     for m in nested.values():  # each nested unit definition, with its base-unit exponents
-        for u in m.unitDefinitions:
-            mine = defs[u.name].baseUnit
-            assert [getattr(mine, f) for f in ("kg", "m", "s", "rad")] == [getattr(u.baseUnit, f) for f in ("kg", "m", "s", "rad")]
+        for u in m.unitDefinitions:  # (a unit without integer SI exponents has no BaseUnit: none in the container either)
+            assert _exponents(defs[u.name].baseUnit) == _exponents(u.baseUnit), u.name
     with zipfile.ZipFile(case1) as z:
         xml = z.read("modelDescription.xml").decode()
     assert "canHandleMultipleSetPerTimeInstant" not in xml and "Jacobi" not in xml
     assert "Gauss-Seidel" in md.description and "dependency order" in md.description
     assert "whole multiple of the fixed step h = 0.01 s" in md.description
+
+
+def _exponents(base):
+    return None if base is None else [getattr(base, f) for f in ("kg", "m", "s", "A", "rad", "factor")]
 
 
 def test_auvsync_validate_passes_both_containers(case1, fmu_dir, tmp_path, capsys):
@@ -153,36 +156,26 @@ def _without(fmus: dict, folder, prefix: str) -> dict:
     return copies
 
 
-def _with_enumeration(vehicle, out):
-    """``vehicle`` with ``current_model`` declared as an FMI 2 Enumeration (as a host reads it: fmi2Integer, item names)."""
-    with zipfile.ZipFile(vehicle) as src, zipfile.ZipFile(out, "w") as dst:
-        for info in src.infolist():
-            data = src.read(info.filename)
-            if info.filename == "modelDescription.xml":
-                data = data.replace(b"</UnitDefinitions>", b'</UnitDefinitions>\n  <TypeDefinitions>\n    <SimpleType name="CurrentModel">'
-                                    b'<Enumeration><Item name="still" value="0"/><Item name="constant" value="1"/>'
-                                    b'<Item name="gauss_markov" value="2"/></Enumeration></SimpleType>\n  </TypeDefinitions>', 1)
-                data = data.replace(b'<Integer start="0" min="0" max="2" />', b'<Enumeration declaredType="CurrentModel" start="0" />', 1)
-            dst.writestr(info, data)
-    return out
-
-
 @pytest.mark.parametrize("fmi", [2, 3])
 def test_an_enumeration_inside_keeps_its_type_or_its_bounds(fmu_dir, tmp_path, fmi):
-    """FMI 2 container: the Enumeration and its type definition; FMI 3: an Int32 with the enumeration's bounds (an FMI 2
-    enumeration is a C int, an FMI 3 one an Int64).  Either way a host that sets it moves the vehicle as our master."""
+    """The vehicle's current_model, an Enumeration: in the FMI 2 container the Enumeration and its type definition; in
+    the FMI 3 one an Int32 with the enumeration's bounds (an FMI 2 enumeration is a C int, an FMI 3 one an Int64).
+    Either way a host that sets it moves the vehicle as our master does."""
     fmus = fmu_paths(fmu_dir, None)
-    fmus["vehicle"] = _with_enumeration(fmus["vehicle"], tmp_path / "AuvsyncVehicle.fmu")
-    assert read_model_description(str(fmus["vehicle"])).typeDefinitions[0].name == "CurrentModel"
+    nested = next(v for v in read_model_description(str(fmus["vehicle"])).modelVariables if v.name == "current_model")
+    assert nested.type == "Enumeration" and nested.declaredType.name == "CurrentModel"
     line = load_scenario("line")
     out = export_container(line, tmp_path / f"Line{fmi}.fmu", fmu_dir, fmi_version=fmi, fmus=fmus)
     md = read_model_description(str(out))
     v = next(x for x in md.modelVariables if x.name == "auv1.current_model")
+    items = [(i.name, i.value) for i in nested.declaredType.items]
+    assert len(items) == 3 and items[1][1] == "1"
     if fmi == 2:
         assert v.type == "Enumeration" and v.declaredType.name == "CurrentModel"
-        assert [(i.name, i.value) for i in md.typeDefinitions[0].items] == [("still", "0"), ("constant", "1"), ("gauss_markov", "2")]
+        assert [(i.name, i.value) for i in v.declaredType.items] == items
     else:
-        assert (v.type, v.min, v.max, v.declaredType) == ("Int32", "0", "2", None) and not md.typeDefinitions
+        assert (v.type, v.min, v.max, v.declaredType) == ("Int32", "0", "2", None)
+        assert "CurrentModel" not in {t.name for t in md.typeDefinitions}
     assert validate_fmu_problems(out) == []
     with_current = auvsync.load_scenario("line").replace({"environment.current.speed": 0.2}).spec
     h = line.experiment.step_size
