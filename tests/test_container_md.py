@@ -8,7 +8,7 @@ that sets it; the container's units are the nested FMUs' own.
 from __future__ import annotations
 
 import zipfile
-from datetime import datetime
+from datetime import datetime, timezone
 
 import numpy as np
 import pytest
@@ -41,8 +41,8 @@ def test_identity_is_derived_from_what_it_holds(case1, fmu_dir, tmp_path):
     ident = md.coSimulation.modelIdentifier
     assert ident.startswith("auvsync_case1_") and len(ident) == len("auvsync_case1_") + 8 and ident != "container_fmu"
     assert md.guid.startswith("{") and md.guid[15] == "5"  # a name-based (version 5) UUID, not a random or time one
-    stamp = datetime.strptime(md.generationDateAndTime, "%Y-%m-%dT%H:%M:%SZ")
-    assert abs((datetime.utcnow() - stamp).total_seconds()) < 3600
+    stamp = datetime.strptime(md.generationDateAndTime, "%Y-%m-%dT%H:%M:%SZ").replace(tzinfo=timezone.utc)
+    assert abs((datetime.now(timezone.utc) - stamp).total_seconds()) < 3600
     again = export_container(load_scenario("case1"), tmp_path / "again.fmu", fmu_dir)
     md2 = read_model_description(str(again))
     assert (md2.guid, md2.coSimulation.modelIdentifier) == (md.guid, ident)  # the same at every export
@@ -192,3 +192,12 @@ def validate_fmu_problems(path):
     from orchestrator.fmus.validate import extra_problems
 
     return list(validate_fmu(str(path))) + extra_problems(path)
+
+
+def test_generation_date_follows_source_date_epoch(monkeypatch):
+    from orchestrator.fmus.container_md import generation_date
+
+    monkeypatch.setenv("SOURCE_DATE_EPOCH", "1798761600")
+    assert generation_date() == "2027-01-01T00:00:00Z"
+    monkeypatch.delenv("SOURCE_DATE_EPOCH")
+    assert generation_date().startswith(str(datetime.now(timezone.utc).year))
