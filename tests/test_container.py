@@ -59,7 +59,7 @@ def test_inputs_outputs_and_parameters_are_named_instance_dot_variable(case1_fmu
                            | {f"sync.offset_{i}" for i in range(1, n + 1)} | {f"sync.offset_dot_{i}" for i in range(1, n + 1)})
     instances, _, _, _ = system(sc, fmu_paths(fmu_dir, n))
     expected = {f"{i.name}.{v.name}" for i in instances for v in read_model_description(str(i.fmu)).modelVariables
-                if v.causality == "output" and v.type == "Real"}
+                if v.causality == "output" and v.type in ("Real", "Integer")}  # (the packet counters are Integers)
     assert by["output"] == expected and {"auv1.x", "auv1_ctrl.y_e", "sync.u_d_1", "sync.rx_4"} <= expected
     start = {v.name: v.start for v in md.modelVariables}
     for inst in instances:  # every parameter value the master would set, as a start value

@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -306,13 +307,20 @@ def test_vehicle_slave_names_the_non_finite_quantity():
     slave.enter_initialization_mode()
     slave.exit_initialization_mode()
     slave.do_step(0.0, 0.01)
+    def failed_step():
+        """do_step refuses (False) and logs one Error (fmu_support.declare.guard: not a raise, which pythonfmu makes Fatal)."""
+        slave.log_queue.clear()
+        assert slave.do_step(0.01, 0.01) is False
+        (message,) = [m.msg for m in slave.log_queue if m.status == Fmi2Status.error]
+        return message
+
+    from pythonfmu.enums import Fmi2Status
+
     slave.psi = math.inf
-    with pytest.raises(ValueError, match=r"auv9: integrating the state over \[0.01, 0.02\] s at t = 0.01 s failed; non-finite: psi = inf"):
-        slave.do_step(0.01, 0.01)
+    assert re.match(r"auv9: integrating the state over \[0.01, 0.02\] s at t = 0.01 s failed; non-finite: psi = inf", failed_step())
     slave.psi = 0.0
     slave.F = 1e300
-    with pytest.raises(ValueError, match=r"non-finite:.*largest: F = 1e\+300.*diverged"):
-        slave.do_step(0.01, 0.01)
+    assert re.search(r"non-finite:.*largest: F = 1e\+300.*diverged", failed_step())
 
 
 def test_controller_slave_names_the_non_finite_input():

@@ -259,4 +259,4 @@ def test_an_fmi3_models_error_names_the_quantity_and_the_fmi3_status(fmi3_dir):
     instances = [replace(i, parameters={**i.parameters, "rho_2": 0.0}) if i.name == "sync" else i for i in instances]
     with pytest.raises(CoSimulationError) as err:
         CoSimulation(instances, connections, fixed, signals=signals).run(1.0, 0.01)
-    assert "rho_2 = 0.0: normalisation lengths must be > 0" in str(err.value) and "(fmi3Fatal)" in str(err.value)
+    assert "rho_2 = 0.0 is below its bound: rho_2 must be > 0" in str(err.value) and "(fmi3Error)" in str(err.value)

@@ -225,12 +225,16 @@ def test_state_of_the_slave_restores_into_another_instance():
 
 
 def test_a_non_finite_input_is_named_in_the_error():
-    from fmu_support.diagnose import ModelError
+    """Reported as an Error through the logger (pythonfmu would make a raise Fatal), the outputs left as they were."""
+    from pythonfmu.enums import Fmi2Status
 
     s, vr = _slave()
+    before = s.get_real([vr["u_d_1"]])
+    s.log_queue.clear()
     _set_inputs(s, vr, xi=[1.0, math.nan, 2.0, 3.0])
-    with pytest.raises(ModelError, match="xi_2"):
-        s.get_real([vr["u_d_1"]])
+    assert s.get_real([vr["u_d_1"]]) == before
+    errors = [m for m in s.log_queue if m.status == Fmi2Status.error]
+    assert len(errors) == 1 and "xi_2 = nan" in errors[0].msg and errors[0].msg.startswith(f"{s.instance_name}: ")
 
 
 def test_every_declared_variable_of_a_fleet_of_3():
@@ -244,14 +248,14 @@ def test_every_declared_variable_of_a_fleet_of_3():
     for i in range(1, n + 1):
         want[f"rho_{i}"] = ("parameter", "m", "Real", 1.0, POSITIVE, None)
         want[f"u_min_{i}"] = ("parameter", "1/s", "Real", 0.5, POSITIVE, None)
-        want[f"u_max_{i}"] = ("parameter", "1/s", "Real", 1.5, POSITIVE, None)
+        want[f"u_max_{i}"] = ("parameter", "1/s", "Real", 1.5, None, None)
         want[f"phase_{i}"] = ("parameter", "s", "Real", -1.0, None, None)
     ring = [(1, 2), (2, 3), (3, 1)]
     for k in range(1, 4 * n + 1):
         i, j = ring[k - 1] if k <= 3 else (0, 0)
         want[f"link_{k}_i"] = ("parameter", "1", "Integer", i, 0, n)
         want[f"link_{k}_j"] = ("parameter", "1", "Integer", j, 0, n)
-        want[f"link_{k}_w"] = ("parameter", "1", "Real", 1.0, 0.0, None)
+        want[f"link_{k}_w"] = ("parameter", "1", "Real", 1.0, POSITIVE, None)
         want[f"link_{k}_t_on"] = ("parameter", "s", "Real", 0.0, None, None)
         want[f"link_{k}_t_off"] = ("parameter", "s", "Real", 1e30, None, None)
     for name, kind, unit, start, _, extra in NETWORK_PARAMETERS:

@@ -154,18 +154,22 @@ def _fmt(value: float) -> str:
     return f"{value:.16g}"
 
 
-def finish_model_description(xml_text: bytes, variables, spec: FmuSpec) -> bytes:
-    """Add units, quantities, enumeration types, min/max, dependencies, initial unknowns and a default experiment."""
-    from fmu_support.declare import UNITS, enumeration_types
+def finish_model_description(xml_text: bytes, variables, spec: FmuSpec, guid: str | None = None) -> bytes:
+    """Add units, quantities, min/max, dependencies, initial unknowns and a default experiment;
+    ``guid`` replaces pythonfmu's (a ``uuid1``: new at every build, with the build machine's MAC address in it)."""
+    from fmu_support.declare import UNITS
 
     root = ET.fromstring(xml_text)
+    if guid is not None:
+        root.set("guid", guid)
     by_name = {v.name: v for v in variables}
     scalars = root.find("ModelVariables").findall("ScalarVariable")
     index = {sv.get("name"): i + 1 for i, sv in enumerate(scalars)}
     used_units = []
     for sv in scalars:
-        fmi3.declared_attributes(sv[0], by_name[sv.get("name")], used_units)
-    fmi3.insert_definitions(root, fmi3.unit_definitions(used_units, UNITS), fmi3.type_definitions(enumeration_types(variables), 2))
+        fmi3.declared_attributes(sv[0], by_name[sv.get("name")], used_units, fmi=2)
+    # (no TypeDefinitions: the codes stay Integers in FMI 2, see fmi3.declared_attributes)
+    fmi3.insert_definitions(root, fmi3.unit_definitions(used_units, UNITS), None)
 
     if root.find("DefaultExperiment") is None:
         experiment = ET.Element(
@@ -259,28 +263,30 @@ def build_fmu(spec: FmuSpec, out_dir: Path, recorded: tuple | None = None) -> Pa
         if not built.exists():
             raise BuildError(f"{tool} did not write {built.name} (found {sorted(p.name for p in raw.iterdir())})")
         if spec.fmi == 2:
-            _write_fmi2(spec, built, target, variables, tmp, recorded)
+            _write_fmi2(spec, built, target, variables, tag, tmp, recorded)
         else:
             _write_fmi3(spec, built, target, variables, tag, _compile_shim(tmp, fmi=3), recorded)
     return target
 
 
-def _write_fmi2(spec: FmuSpec, built: Path, target: Path, variables, tmp: Path, recorded: tuple) -> None:
-    """pythonfmu's FMU rewritten into ``target``: its model description finished, the loader shim in front of its binary."""
+def _write_fmi2(spec: FmuSpec, built: Path, target: Path, variables, tag: str, tmp: Path, recorded: tuple) -> None:
+    """pythonfmu's FMU rewritten into ``target``: its model description finished (its GUID that of the sources and
+    declarations), the loader shim in front of its binary."""
     linux_binary = f"binaries/linux64/{spec.model_identifier}.so"
     shim = _compile_shim(tmp)
+    guid = fmi3.instantiation_token(tag, variables)
     # a temporary name of its own beside the target, renamed when whole: two builds into one fmus/ (a job array)
     # do not write into each other's file, and a loader never sees half an FMU
     with atomic_path(target) as partial, zipfile.ZipFile(built) as src, zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as dst:
         for item in src.infolist():
             data = src.read(item)
             if item.filename == "modelDescription.xml":
-                data = finish_model_description(data, variables, spec)
+                data = finish_model_description(data, variables, spec, guid)
             if item.filename == linux_binary:
                 # pythonfmu's binary moves aside; the shim takes its name (see src/fmu_shim)
                 dst.writestr(_entry(f"binaries/linux64/{spec.model_identifier}_pythonfmu.so", 0o755), data)
                 dst.writestr(_entry(linux_binary, 0o755), shim.read_bytes())
-                dst.writestr(_entry(f"binaries/linux64/{spec.model_identifier}.shim.cfg", 0o644), _shim_config(recorded))
+                dst.writestr(_entry(f"binaries/linux64/{spec.model_identifier}.shim.cfg", 0o644), _shim_config(recorded, guid))
                 continue
             item.compress_type = zipfile.ZIP_DEFLATED  # pythonfmu stores; the model description of a large fleet compresses 10x
             dst.writestr(item, data)
@@ -288,21 +294,28 @@ def _write_fmi2(spec: FmuSpec, built: Path, target: Path, variables, tmp: Path, 
 
 def _write_fmi3(spec: FmuSpec, built: Path, target: Path, variables, tag: str, shim: Path, recorded: tuple) -> None:
     """pythonfmu3's FMU rewritten into ``target``: its model description corrected (:mod:`.fmi3`), the arrays' names added,
-    the loader shim (built for FMI 3) in front of its Linux binary."""
+    the loader shim (built for FMI 3) in front of its Linux binary, and pythonfmu3's C++ ``sources/`` left out.
+
+    Those sources build pythonfmu3's binary alone, without the shim (which loads the interpreter and checks the
+    instantiation token), and come without a ``buildDescription.xml``: a tool that compiled them would get an
+    FMU that behaves otherwise.  The FMU carries binaries only, as the FMI 2 one does."""
     from fmu_support.declare import UNITS, layout
 
     shape = layout(variables)
+    token = fmi3.instantiation_token(tag, variables)
     linux_binary = fmi3.LINUX_BINARY.format(model_identifier=spec.model_identifier)
     stem = linux_binary[: -len(".so")]
     with atomic_path(target) as partial, zipfile.ZipFile(built) as src, zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as dst:
         for item in src.infolist():
+            if item.filename.startswith("sources/"):
+                continue
             data = src.read(item)
             if item.filename == "modelDescription.xml":
-                data = fmi3.finish_model_description(data, shape, UNITS, fmi3.instantiation_token(tag), spec.stop_time, spec.step_size)
+                data = fmi3.finish_model_description(data, shape, UNITS, token, spec.stop_time, spec.step_size)
             if item.filename == linux_binary:
                 dst.writestr(_entry(f"{stem}_pythonfmu.so", 0o755), data)
                 dst.writestr(_entry(linux_binary, 0o755), shim.read_bytes())
-                dst.writestr(_entry(f"{stem}.shim.cfg", 0o644), _shim_config(recorded))
+                dst.writestr(_entry(f"{stem}.shim.cfg", 0o644), _shim_config(recorded, token))
                 continue
             item.compress_type = zipfile.ZIP_DEFLATED
             dst.writestr(item, data)
@@ -364,9 +377,12 @@ def shim_python(python: str | None = None) -> tuple:
     return exe, library
 
 
-def _shim_config(recorded: tuple) -> str:
-    head = ("# written by the auvsync build: the Python the FMU's code runs in when its host is not Python\n"
-            "# (override with AUVSYNC_FMU_PYTHON=/path/to/python3)\n")
+def _shim_config(recorded: tuple, token: str) -> str:
+    """The shim's configuration: the FMU's identity (checked at instantiation), the Python its code runs in."""
+    head = ("# written by the auvsync build: the FMU's GUID / instantiation token, which the loader shim checks at\n"
+            f"# instantiation, and the Python the FMU's code runs in when its host is not Python\n"
+            "# (override with AUVSYNC_FMU_PYTHON=/path/to/python3)\n"
+            f"token={token}\n")
     if not recorded:
         soname, _ = _python_library()
         return head + f"# none recorded (auvsync build --python none): AUVSYNC_FMU_PYTHON, else {soname} on the library search path\n"

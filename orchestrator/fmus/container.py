@@ -143,7 +143,7 @@ def plan(scenario, fmus: dict) -> Plan:
         var(ref, "input", value)
     for inst in instances:
         for v in mds[str(inst.fmu)].modelVariables:
-            if v.causality == "output" and v.type in ("Real", "Float64") and not v.shape:
+            if v.causality == "output" and v.type in ("Real", "Float64", "Integer", "Int32", "Int64") and not v.shape:
                 var(f"{inst.name}.{v.name}", "output")
     exp = scenario.experiment
     ordered = dependency_order(instances, connections, list(inputs), lambda i: mds[str(i.fmu)])

@@ -17,7 +17,9 @@ corrected in :mod:`.build`:
   take any step size);
 * ``instantiationToken`` is a ``uuid1`` of the build: random, and it
   carries the build machine's MAC address.  It becomes a token derived from
-  the bundled sources (the bundle's hash), the same for the same sources;
+  the bundled sources (the bundle's hash) and the declarations, the same for
+  the same sources (:func:`instantiation_token`, also the FMI 2 GUID), which
+  the loader shim checks at instantiation;
 * array start values longer than 1000 characters are cut to their *first
   character* (``"1e+30 1e+30 ..."`` becomes ``"1"``): the start values
   are written again, in full, from the declarations;
@@ -36,6 +38,7 @@ May import: the standard library and the slave sources' declarations (through it
 
 from __future__ import annotations
 
+import hashlib
 import json
 import re
 import uuid
@@ -71,9 +74,12 @@ def build_options() -> list:
     return ["--no-external-tool", "--handle-state", "--serialize-state"]
 
 
-def instantiation_token(tag: str) -> str:
-    """The token of an FMU built from the bundle ``tag`` (the hash of its sources): a UUID in braces."""
-    return "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, f"https://auvsync/fmu/{tag}")) + "}"
+def instantiation_token(tag: str, variables=()) -> str:
+    """The identity of an FMU built from the bundle ``tag`` (the hash of its sources) with these declarations: a UUID
+    in braces, the FMI 2 GUID and the FMI 3 instantiationToken alike.  Nothing of the machine or the time goes in:
+    the same sources and declarations give the same identity on every build."""
+    declared = hashlib.sha256(repr(tuple(variables)).encode()).hexdigest()[:16]
+    return "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, f"https://auvsync/fmu/{tag}/{declared}")) + "}"
 
 
 def _fmt(value) -> str:
@@ -100,13 +106,16 @@ def arrays_json(layout) -> str:
     return json.dumps(arrays, indent=1, sort_keys=True) + "\n"
 
 
-def declared_attributes(node, var, used: list) -> None:
+def declared_attributes(node, var, used: list, fmi: int = 3) -> None:
     """What a declaration says on its model-description node: a Real's ``quantity`` and ``unit`` (appended to
-    ``used``), an Integer's ``quantity``, an enumeration's element and ``declaredType``, ``min`` and ``max``.
+    ``used``), an Integer's ``quantity``, an FMI 3 enumeration's element and ``declaredType``, ``min`` and ``max``.
 
-    ``node`` is the type element: FMI 2's child of the ScalarVariable, FMI 3's variable element.
+    ``node`` is the type element: FMI 2's child of the ScalarVariable, FMI 3's variable element.  In FMI 2 an
+    enumeration stays an Integer with its bounds (its items in its description): OSP's libcosim ignores FMI 2
+    Enumeration variables (libcosim issue 246) and Vico's ecos finds no Integer of that name, so an OSP or
+    SSP host could not set the code at all.
     """
-    if var.items:
+    if var.items and fmi == 3:
         node.tag = "Enumeration"
         node.set("declaredType", var.type_name)
     elif var.kind in ("Real", "Integer"):

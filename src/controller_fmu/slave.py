@@ -56,11 +56,11 @@ _G = Gains()
 
 
 GAINS = (
-    Var("k0", "parameter", "m", "curvature gain of the look-ahead distance, eq. (5)", _G.k0, min=0.0),
-    Var("k1", "parameter", "1/s", "virtual-target gain, eq. (7)", _G.k1, min=0.0),
-    Var("k2", "parameter", "1/s", "heading-error gain, eq. (7)", _G.k2, min=0.0),
-    Var("k3", "parameter", "1/s", "yaw-rate error gain, eq. (13)", _G.k3, min=0.0),
-    Var("k4", "parameter", "1/s", "surge-speed gain, eq. (18)", _G.k4, min=0.0),
+    Var("k0", "parameter", "m", "curvature gain of the look-ahead distance, eq. (5)", _G.k0, min=POSITIVE),
+    Var("k1", "parameter", "1/s", "virtual-target gain, eq. (7)", _G.k1, min=POSITIVE),
+    Var("k2", "parameter", "1/s", "heading-error gain, eq. (7)", _G.k2, min=POSITIVE),
+    Var("k3", "parameter", "1/s", "yaw-rate error gain, eq. (13)", _G.k3, min=POSITIVE),
+    Var("k4", "parameter", "1/s", "surge-speed gain, eq. (18)", _G.k4, min=POSITIVE),
 )
 
 PATH = (

@@ -32,6 +32,19 @@
  * The inner binary is never unloaded (pythonfmu finalises Python when it is).
  * AUVSYNC_SHIM_DEBUG=1 prints every decision to stderr.
  *
+ * Identity.  <id>.shim.cfg also holds "token=", the FMU's GUID (FMI 2) or instantiation token
+ * (FMI 3) as its modelDescription.xml states it; an instantiation with another one is refused
+ * (NULL, and an error through the host's logger naming both), as FMI 2.0 (2.1.5) and FMI 3.0
+ * (2.3.1) ask of an FMU: the host's model description is then not this binary's.
+ *
+ * Errors.  pythonfmu returns fmi2OK from a Python callback that returned, and fmi2Fatal from one
+ * that raised, and Fatal poisons every instance of the FMU in the process.  The slaves catch their
+ * own errors (a parameter past its bound, a model computation that failed: fmu_support/declare.py)
+ * and log them with status Error.  The shim hands the host a logger of its own that passes every
+ * message on and notes an Error one; the FMI call during which one came returns fmi2Error (fmi3Error),
+ * unless it returned worse.  So a bad value makes its own instance's call fail with Error and a
+ * message naming the variable, the value and the bound, and the other instances go on.
+ *
  * Fast path.  Each instance the shim returns wraps pythonfmu's component.  A
  * slave built on fmu_support.declare offers a table of its Real inputs and
  * outputs (fmu_support/shared.py: the layout, the handshake and the rules);
@@ -97,6 +110,7 @@ static void *g_inner;            /* handle of <id>_pythonfmu.so */
 static char g_err[2 * PATH_MAX]; /* load error message */
 static int g_debug;
 static char g_exe[PATH_MAX];     /* python executable used as program name */
+static char g_token[256];        /* the FMU's GUID / instantiation token (.shim.cfg "token="), "" when none */
 static wchar_t g_wexe[PATH_MAX];
 
 static void dbg(const char *fmt, ...)
@@ -144,6 +158,15 @@ static int cfg_get(const char *file, const char *key, char *out, size_t n)
     }
     fclose(fp);
     return found;
+}
+
+/* why `given` is not this FMU's identity (into msg), or 0 when it is, or the FMU states none */
+static int wrong_token(const char *what, const char *given, char *msg, size_t n)
+{
+    if (!g_token[0] || (given && strcmp(given, g_token) == 0)) return 0;
+    snprintf(msg, n, "auvsync-shim: %s %s given at instantiation, but this FMU's is %s "
+             "(the model description read is not this FMU's)", what, given ? given : "(null)", g_token);
+    return 1;
 }
 
 /* derive libpython from a python executable: venv home or real install prefix */
@@ -266,6 +289,9 @@ typedef struct {
     Fast fast;
     int has_fast;             /* 0: every call goes to pythonfmu */
     char *name;
+    Callbacks host;           /* the host's callbacks */
+    Callbacks cb;             /* what pythonfmu is given: the host's, with the logger below */
+    int failed;               /* an Error message came during the current call */
 } Wrap;
 
 #define INNER(c) ((c) ? ((Wrap *)(c))->inner : NULL)
@@ -553,6 +579,7 @@ static void load_once(void)
     snprintf(cfg, sizeof cfg, "%s/%s.shim.cfg", bindir, stem);
     snprintf(inner, sizeof inner, "%s/%s_pythonfmu.so", bindir, stem);
     dbg("shim=%s inner=%s", self, inner);
+    if (cfg_get(cfg, "token", g_token, sizeof g_token)) dbg("token %s", g_token);
 
     /* --- choose python executable + libpython --- */
     if ((env = getenv("AUVSYNC_FMU_PYTHON")) && *env) {
@@ -704,11 +731,36 @@ static Comp instantiate(FmiStr name, FmiType type, FmiStr guid, FmiStr res,
     return c;
 }
 
+/* the logger pythonfmu is given: the message to the host's logger, an Error one noted (see Errors above) */
+static void shim_logger(CompEnv env, FmiStr name, Status st, FmiStr cat, FmiStr msg, ...)
+{
+    Wrap *w = env;
+    char text[8192];
+    va_list ap;
+    va_start(ap, msg);
+    vsnprintf(text, sizeof text, msg ? msg : "", ap);
+    va_end(ap);
+    if (!w) return;
+    if (st == ST_ERROR) w->failed = 1;
+    if (w->host.logger) w->host.logger(w->host.componentEnvironment, name, st, cat, "%s", text);
+}
+
+/* the status of a call: Error when an Error message came during it (unless it returned worse) */
+static Status settle(Wrap *w, Status st)
+{
+    if (w && w->failed) {
+        w->failed = 0;
+        if (st < ST_ERROR) st = ST_ERROR;
+    }
+    return st;
+}
+
 EXPORT Comp fmi2Instantiate(FmiStr name, FmiType type, FmiStr guid, FmiStr res,
                             const Callbacks *cb, FmiBool visible, FmiBool logging)
 {
     Wrap *w;
     Comp c;
+    char msg[640];
 
     ensure_loaded();
     if (!p_fmi2Instantiate) {
@@ -716,11 +768,23 @@ EXPORT Comp fmi2Instantiate(FmiStr name, FmiType type, FmiStr guid, FmiStr res,
         if (cb && cb->logger) cb->logger(cb->componentEnvironment, name, ST_FATAL, "logStatusFatal", "%s", g_err);
         return NULL;
     }
+    if (wrong_token("GUID", guid, msg, sizeof msg)) {
+        if (cb && cb->logger) cb->logger(cb->componentEnvironment, name, ST_ERROR, "logStatusError", "%s", msg);
+        return NULL;
+    }
     w = calloc(1, sizeof *w);
     if (!w) return NULL;
     w->name = strdup(name ? name : "");
+    if (cb) {
+        w->host = *cb;
+        w->cb = *cb;
+        w->cb.logger = shim_logger;
+        w->cb.componentEnvironment = w;
+        w->cb.stepFinished = NULL; /* (no asynchronous doStep) */
+    }
     clear_offer();
-    c = instantiate(name, type, guid, res, cb, visible, logging);
+    c = instantiate(name, type, guid, res, cb ? &w->cb : NULL, visible, logging);
+    w->failed = 0;
     if (!c) {
         free(w->name);
         free(w);
@@ -753,23 +817,23 @@ EXPORT Status fmi2Reset(Comp c)
     clear_offer();
     st = p_fmi2Reset(w->inner);
     w->has_fast = take_offer(&w->fast, w->name);
-    return st;
+    return settle(w, st);
 }
 
 EXPORT Status fmi2GetReal(Comp c, const VR vr[], size_t n, double v[])
 {
     ensure_loaded();
     if (!p_fmi2GetReal) return ST_ERROR;
-    if (c && fast_get((Wrap *)c, vr, n, v)) return 0;
-    return p_fmi2GetReal(INNER(c), vr, n, v);
+    if (c && fast_get((Wrap *)c, vr, n, v)) return settle(c, 0);
+    return settle(c, p_fmi2GetReal(INNER(c), vr, n, v));
 }
 
 EXPORT Status fmi2SetReal(Comp c, const VR vr[], size_t n, const double v[])
 {
     ensure_loaded();
     if (!p_fmi2SetReal) return ST_ERROR;
-    if (c && fast_set((Wrap *)c, vr, n, v)) return 0;
-    return p_fmi2SetReal(INNER(c), vr, n, v);
+    if (c && fast_set((Wrap *)c, vr, n, v)) return settle(c, 0);
+    return settle(c, p_fmi2SetReal(INNER(c), vr, n, v));
 }
 
 EXPORT Status fmi2DoStep(Comp c, double t, double h, FmiBool noPrior)
@@ -779,20 +843,21 @@ EXPORT Status fmi2DoStep(Comp c, double t, double h, FmiBool noPrior)
     if (!p_fmi2DoStep) return ST_ERROR;
     if (w && w->has_fast) {
         int r = fast_step(&w->fast, t, h);
-        if (r == R_DONE) return 0;
-        if (r == R_DRAIN) { drain(w); return 0; }
+        if (r == R_DONE) return settle(w, 0);
+        if (r == R_DRAIN) { drain(w); return settle(w, 0); }
         if (r < 0) return ST_ERROR; /* cannot happen: step() catches everything; never step twice */
         /* R_SLOW: pythonfmu's doStep takes it (a pending exception is raised there) */
     }
-    return p_fmi2DoStep(INNER(c), t, h, noPrior);
+    return settle(w, p_fmi2DoStep(INNER(c), t, h, noPrior));
 }
 
 #define DEFINE_FWD(name, params, args)                                       \
     EXPORT Status name params                                                \
     {                                                                        \
+        Wrap *w_ = c;                                                        \
         ensure_loaded();                                                     \
         c = INNER(c);                                                        \
-        return p_##name ? p_##name args : ST_ERROR;                          \
+        return p_##name ? settle(w_, p_##name args) : ST_ERROR;              \
     }
 FMI2_STATUS_FUNCS(DEFINE_FWD)
 
@@ -810,13 +875,13 @@ FMI2_STATUS_FUNCS(DEFINE_FWD)
 #include <stdbool.h>
 
 #define FMI3_FORWARDED(X) \
-    X(fmi3SetDebugLogging) X(fmi3EnterInitializationMode) X(fmi3ExitInitializationMode) \
-    X(fmi3EnterEventMode) X(fmi3Terminate) \
+    X(fmi3SetDebugLogging) \
+    X(fmi3EnterEventMode) \
     X(fmi3GetFloat32) X(fmi3GetInt8) X(fmi3GetUInt8) X(fmi3GetInt16) X(fmi3GetUInt16) \
-    X(fmi3GetInt32) X(fmi3GetUInt32) X(fmi3GetInt64) X(fmi3GetUInt64) X(fmi3GetBoolean) X(fmi3GetString) \
+    X(fmi3GetUInt32) X(fmi3GetUInt64) X(fmi3GetBoolean) \
     X(fmi3GetBinary) X(fmi3GetClock) \
     X(fmi3SetFloat32) X(fmi3SetInt8) X(fmi3SetUInt8) X(fmi3SetInt16) X(fmi3SetUInt16) \
-    X(fmi3SetInt32) X(fmi3SetUInt32) X(fmi3SetInt64) X(fmi3SetUInt64) X(fmi3SetBoolean) X(fmi3SetString) \
+    X(fmi3SetUInt32) X(fmi3SetUInt64) X(fmi3SetBoolean) \
     X(fmi3SetBinary) X(fmi3SetClock) \
     X(fmi3GetNumberOfVariableDependencies) X(fmi3GetVariableDependencies) \
     X(fmi3GetFMUState) X(fmi3SetFMUState) X(fmi3FreeFMUState) X(fmi3SerializedFMUStateSize) \
@@ -833,6 +898,18 @@ FMI2_STATUS_FUNCS(DEFINE_FWD)
 
 static int fmi3_error(void) { return 3; /* fmi3Error */ }
 
+/* the functions through which the slave's errors reach the host (see Errors above): C wrappers */
+#define FMI3_SETTLED(X) \
+    X(fmi3EnterInitializationMode, (Inst3 c), (c)) \
+    X(fmi3ExitInitializationMode, (Inst3 c), (c)) \
+    X(fmi3Terminate, (Inst3 c), (c)) \
+    X(fmi3GetInt32, (Inst3 c, const VR vr[], size_t nvr, int32_t v[], size_t n), (c, vr, nvr, v, n)) \
+    X(fmi3GetInt64, (Inst3 c, const VR vr[], size_t nvr, int64_t v[], size_t n), (c, vr, nvr, v, n)) \
+    X(fmi3GetString, (Inst3 c, const VR vr[], size_t nvr, const char *v[], size_t n), (c, vr, nvr, v, n)) \
+    X(fmi3SetInt32, (Inst3 c, const VR vr[], size_t nvr, const int32_t v[], size_t n), (c, vr, nvr, v, n)) \
+    X(fmi3SetInt64, (Inst3 c, const VR vr[], size_t nvr, const int64_t v[], size_t n), (c, vr, nvr, v, n)) \
+    X(fmi3SetString, (Inst3 c, const VR vr[], size_t nvr, const char *const v[], size_t n), (c, vr, nvr, v, n))
+
 #define DEFINE_JUMP(name)                                                                   \
     __attribute__((visibility("hidden"), used)) void *p3_##name = (void *)fmi3_error;       \
     __asm__(".text\n.globl " #name "\n.type " #name ", @function\n" #name ":\n"             \
@@ -841,6 +918,72 @@ FMI3_FORWARDED(DEFINE_JUMP)
 
 typedef void *Inst3;
 typedef void (*Log3)(void *env, int status, const char *category, const char *message);
+
+/* what pythonfmu3 is given as an instance's environment: the host's, with its logger; and an Error noted */
+typedef struct Env3 {
+    void *env;
+    Log3 log;
+    Inst3 inner;
+    int failed;
+    struct Env3 *next;
+} Env3;
+static Env3 *g_env3[1024];
+static pthread_mutex_t g_env3_lock = PTHREAD_MUTEX_INITIALIZER;
+
+static void shim_log3(void *env, int status, const char *category, const char *message)
+{
+    Env3 *e = env;
+    if (!e) return;
+    if (status == 3 /* fmi3Error */) e->failed = 1;
+    if (e->log) e->log(e->env, status, category, message);
+}
+
+static Env3 *env3_find(Inst3 c)
+{
+    Env3 *e;
+    if (!c) return NULL;
+    pthread_mutex_lock(&g_env3_lock);
+    for (e = g_env3[((uintptr_t)c >> 4) % 1024]; e && e->inner != c; e = e->next) ;
+    pthread_mutex_unlock(&g_env3_lock);
+    return e;
+}
+
+static void env3_keep(Env3 *e, Inst3 c)
+{
+    size_t b = ((uintptr_t)c >> 4) % 1024;
+    e->inner = c;
+    pthread_mutex_lock(&g_env3_lock);
+    e->next = g_env3[b];
+    g_env3[b] = e;
+    pthread_mutex_unlock(&g_env3_lock);
+}
+
+static void env3_drop(Inst3 c)
+{
+    Env3 **p, *e = NULL;
+    pthread_mutex_lock(&g_env3_lock);
+    for (p = &g_env3[((uintptr_t)c >> 4) % 1024]; *p; p = &(*p)->next)
+        if ((*p)->inner == c) { e = *p; *p = e->next; break; }
+    pthread_mutex_unlock(&g_env3_lock);
+    free(e);
+}
+
+/* the status of a call of instance c: fmi3Error when an Error message came during it (unless it returned worse) */
+static int settle3(Inst3 c, int st)
+{
+    Env3 *e = env3_find(c);
+    if (e && e->failed) {
+        e->failed = 0;
+        if (st < 3) st = 3;
+    }
+    return st;
+}
+
+#define DECL_SETTLED(name, params, args) typedef int (*name##_t) params; static name##_t p3s_##name;
+FMI3_SETTLED(DECL_SETTLED)
+#define DEFINE_SETTLED(name, params, args) \
+    EXPORT int name params { return p3s_##name ? settle3(c, p3s_##name args) : 3; }
+FMI3_SETTLED(DEFINE_SETTLED)
 typedef Inst3 (*InstCS_t)(const char *, const char *, const char *, bool, bool, bool, bool,
                           const unsigned int *, size_t, void *, Log3, void *);
 typedef Inst3 (*InstME_t)(const char *, const char *, const char *, bool, bool, void *, Log3);
@@ -951,10 +1094,10 @@ EXPORT int fmi3GetFloat64(Inst3 c, const VR vr[], size_t nvr, double v[], size_t
         int drained = 0;
         if (slots_of(r, vr, nvr, n_values, slots) && fast_get_f(&r->fast, slots, n_values, v, &drained)) {
             if (drained) { VR none = 0; double x = 0.0; p3_get(c, &none, 0, &x, 0); } /* pythonfmu3 hands the messages on */
-            return 0;
+            return settle3(c, 0);
         }
     }
-    return p3_get ? p3_get(c, vr, nvr, v, n_values) : 3;
+    return p3_get ? settle3(c, p3_get(c, vr, nvr, v, n_values)) : 3;
 }
 
 EXPORT int fmi3SetFloat64(Inst3 c, const VR vr[], size_t nvr, const double v[], size_t n_values)
@@ -964,7 +1107,7 @@ EXPORT int fmi3SetFloat64(Inst3 c, const VR vr[], size_t nvr, const double v[], 
         VR slots[SLOTS_ON_STACK];
         if (slots_of(r, vr, nvr, n_values, slots) && fast_set_f(&r->fast, slots, n_values, v)) return 0;
     }
-    return p3_set ? p3_set(c, vr, nvr, v, n_values) : 3;
+    return p3_set ? settle3(c, p3_set(c, vr, nvr, v, n_values)) : 3;
 }
 
 EXPORT int fmi3DoStep(Inst3 c, double t, double h, bool no_prior, bool *event, bool *terminate, bool *early, double *last)
@@ -979,24 +1122,25 @@ EXPORT int fmi3DoStep(Inst3 c, double t, double h, bool no_prior, bool *event, b
             if (terminate) *terminate = false;
             if (early) *early = false;
             if (last) *last = t + h;
-            return 0;
+            return settle3(c, 0);
         }
         if (res < 0) return 3; /* cannot happen: the step catches everything; never step twice */
         /* R_SLOW: pythonfmu3's doStep takes it (a pending exception is raised there) */
     }
-    return p3_step(c, t, h, no_prior, event, terminate, early, last);
+    return settle3(c, p3_step(c, t, h, no_prior, event, terminate, early, last));
 }
 
 EXPORT void fmi3FreeInstance(Inst3 c)
 {
     if (c) reg_drop(c);
     if (p3_free) p3_free(c);
+    if (c) env3_drop(c); /* (pythonfmu3 may log while it frees) */
 }
 
 EXPORT int fmi3Reset(Inst3 c)
 {
     if (c) reg_drop(c); /* pythonfmu3 constructs the slave anew: what the old one offered goes with it */
-    return p3_reset ? p3_reset(c) : 3;
+    return p3_reset ? settle3(c, p3_reset(c)) : 3;
 }
 
 static void resolve_fmi3(const char *inner)
@@ -1004,6 +1148,8 @@ static void resolve_fmi3(const char *inner)
     void *f;
 #define RESOLVE3(name) if ((f = dlsym(g_inner, #name))) p3_##name = f;
     FMI3_FORWARDED(RESOLVE3)
+#define RESOLVE_SETTLED(name, params, args) p3s_##name = (name##_t)dlsym(g_inner, #name);
+    FMI3_SETTLED(RESOLVE_SETTLED)
     p3_cs = (InstCS_t)dlsym(g_inner, "fmi3InstantiateCoSimulation");
     p3_me = (InstME_t)dlsym(g_inner, "fmi3InstantiateModelExchange");
     p3_free = (Free3_t)dlsym(g_inner, "fmi3FreeInstance");
@@ -1033,12 +1179,25 @@ EXPORT Inst3 fmi3InstantiateCoSimulation(const char *name, const char *token, co
 {
     Guard g;
     Inst3 c;
+    Env3 *e;
+    char msg[640];
     if (!loaded3(env, log)) return NULL;
+    if (wrong_token("instantiation token", token, msg, sizeof msg)) {
+        if (log) log(env, 3 /* fmi3Error */, "logStatusError", msg);
+        return NULL;
+    }
+    e = calloc(1, sizeof *e);
+    if (!e) return NULL;
+    e->env = env;
+    e->log = log;
     clear_offer();
     guard_begin(&g);
-    c = p3_cs(name, token, res, visible, logging, event_mode, early_return, required, n_required, env, log, intermediate);
+    c = p3_cs(name, token, res, visible, logging, event_mode, early_return, required, n_required, e, shim_log3, intermediate);
     guard_end(&g);
-    if (c) reg_take(c, name);
+    if (!c) { free(e); return NULL; }
+    e->failed = 0;
+    env3_keep(e, c);
+    reg_take(c, name);
     return c;
 }
 
@@ -1047,10 +1206,22 @@ EXPORT Inst3 fmi3InstantiateModelExchange(const char *name, const char *token, c
 {
     Guard g;
     Inst3 c;
+    Env3 *e;
+    char msg[640];
     if (!loaded3(env, log) || !p3_me) return NULL;
+    if (wrong_token("instantiation token", token, msg, sizeof msg)) {
+        if (log) log(env, 3 /* fmi3Error */, "logStatusError", msg);
+        return NULL;
+    }
+    e = calloc(1, sizeof *e);
+    if (!e) return NULL;
+    e->env = env;
+    e->log = log;
     guard_begin(&g);
-    c = p3_me(name, token, res, visible, logging, env, log);
+    c = p3_me(name, token, res, visible, logging, e, shim_log3);
     guard_end(&g);
+    if (!c) { free(e); return NULL; }
+    env3_keep(e, c);
     return c;
 }
 

@@ -34,12 +34,15 @@ writers of ``orchestrator.fmus``, the C twin's header generator, the docs):
   that must be strictly positive has ``min=POSITIVE``, the least positive
   double, since FMI has no exclusive bound.  An enumeration's bounds are
   its least and largest item values (set from ``items`` when not given).
-* ``items``: an enumeration's ((value, name, description), ...); the
-  variable is then an ``Enumeration`` of the declared type ``type_name``
-  (FMI 2 ``TypeDefinitions/SimpleType``, FMI 3 ``EnumerationType``) and is
-  moved as an Integer (FMI 2 ``fmi2Get/SetInteger``, FMI 3
-  ``fmi3Get/SetInt64``), with the same values as its items; a value that is
-  no item is refused like one past a bound.
+* ``items``: an enumeration's ((value, name, description), ...); in FMI 3
+  the variable is an ``Enumeration`` of the declared type ``type_name``
+  (``TypeDefinitions/EnumerationType``) moved with ``fmi3Get/SetInt64``; in
+  FMI 2 it stays an Integer bounded by its items (``fmi2Get/SetInteger``,
+  its items named in its description), because OSP's libcosim ignores FMI 2
+  Enumeration variables and Vico's ecos does not set them: a generator of
+  FMI 2 ``SimpleType`` Enumerations would make the codes unreachable there.
+  The values are the items' in both; a value that is no item is refused
+  like one past a bound.
 * ``fmi3_type``: the FMI 3 type of an Integer when not Int32 ("Int64" for
   the packet counters); FMI 2 has one Integer type (32 bits).
 * ``depends_on``, ``array``: see the fields.
@@ -298,9 +301,13 @@ def register(slave, variables) -> None:
         if not hasattr(slave, var.name):
             setattr(slave, var.name, _TYPES[var.kind](var.start))
     if getattr(slave, "fmi_version", 2) == 3:  # pythonfmu3: the adapter of fmu_support.fmi3 registers (arrays)
+        guard(slave, variables, slave.error_status)
         slave.register_declared(variables)
         return
     from pythonfmu import Fmi2Causality, Fmi2Initial, Fmi2Variability, Integer, Real, String
+    from pythonfmu.enums import Fmi2Status
+
+    guard(slave, variables, Fmi2Status.error)
 
     classes = {"Real": Real, "Integer": Integer, "String": String}
     lazy = getattr(slave, "lazy_outputs", False)
@@ -338,6 +345,56 @@ def register(slave, variables) -> None:
     access.install()
     if lazy and getattr(slave, "resources", None) and enabled_by_environment():
         offer(slave, access)  # inside an FMU: the loader shim may serve Real values without pythonfmu's wrapper
+
+
+#: the model's own errors, which a guarded call reports as Error (anything else stays pythonfmu's Fatal)
+MODEL_ERRORS = (ValueError, ArithmeticError)
+
+
+def guard(slave, variables, error_status) -> None:
+    """Make the slave report a bad parameter and the model's own errors as Error instead of raising them.
+
+    pythonfmu (and pythonfmu3) turn every exception of a callback into
+    Fatal, which poisons every instance of the FMU in the process.  Here
+    ``enter_initialization_mode`` and ``exit_initialization_mode`` first
+    check every parameter against its declaration (:func:`out_of_bounds`),
+    and they, ``do_step``, ``_refresh`` and ``_refresh_light`` catch
+    :data:`MODEL_ERRORS`: the message goes to the host's logger with status
+    ``error_status`` (naming the instance, the variable, the value and the
+    bound), and the call returns (``do_step``: False).  The loader shim turns
+    a call during which an Error message came into fmi2Error / fmi3Error
+    (``src/fmu_shim``); other instances of the FMU go on.  Installed before
+    :class:`FastAccess` and the shim's offer take these methods.
+    """
+    parameters = [var for var in variables if var.causality == "parameter" and var.kind != "String"]
+
+    def bad_parameter():
+        for var in parameters:
+            why = out_of_bounds(var, getattr(slave, var.name))
+            if why is not None:
+                return why
+        return None
+
+    def guarded(method, checks: bool, failed):
+        def call(*args):
+            why = bad_parameter() if checks else None
+            if why is None:
+                try:
+                    return method(*args)
+                except MODEL_ERRORS as err:
+                    why = str(err)
+            head = f"{slave.instance_name}: "
+            slave.log(why if why.startswith(head) else head + why, error_status)
+            return failed
+
+        call.__name__ = getattr(method, "__name__", "call")
+        return call
+
+    for name, checks, failed in (("enter_initialization_mode", True, None), ("exit_initialization_mode", True, None),
+                                 ("do_step", False, False), ("_refresh", False, None), ("_refresh_light", False, None)):
+        method = getattr(slave, name, None)
+        if method is not None:
+            setattr(slave, name, guarded(method, checks, failed))
 
 
 def _lazy_getter(slave, name):

@@ -75,6 +75,8 @@ class Fmi3Slave(_Fmi3Slave):
     """pythonfmu3's co-simulation slave, with the FMI 2 slave sources' interface (see the module)."""
 
     fmi_version = 3
+    #: the status of the messages of the model's own errors (fmu_support.declare.guard)
+    error_status = Fmi3Status.error
 
     def __init__(self, **kwargs):
         super().__init__(**kwargs)

@@ -59,7 +59,7 @@ from auvsync_core.network import (
 )
 from fmu_support.declare import POSITIVE, Var, enumerated, register
 from fmu_support.diagnose import ModelError, explain
-from fmu_support.metadata import AuvsyncMetadata, described
+from fmu_support.metadata import ZERO_ORDER_HOLD, AuvsyncMetadata, described
 
 N_VEHICLES = 4  # replaced by the build for each fleet size
 
@@ -141,7 +141,7 @@ def variables(n: int):
     texts = {
         "rho": "normalisation length of vehicle {i}: s_hat_{i} = xi_{i} / rho_{i}",
         "u_min": "lower bound of vehicle {i}'s normalised speed (m/s when rho = 1 m)",
-        "u_max": "upper bound of vehicle {i}'s normalised speed (m/s when rho = 1 m)",
+        "u_max": "upper bound of vehicle {i}'s normalised speed, > u_min_{i} (m/s when rho = 1 m)",
         "phase": "phase of vehicle {i}'s periodic broadcasts (< 0: staggered, (i - 1) period / N)",
         "link_i": "edge list entry {k}: first vehicle (1..N; 0: entry unused)",
         "link_j": "edge list entry {k}: second vehicle (1..N)",
@@ -165,7 +165,7 @@ def variables(n: int):
         out += [
             element(f"rho_{i}", "parameter", "m", 1.0, "rho", i, min=POSITIVE),
             element(f"u_min_{i}", "parameter", "1/s", 0.5, "u_min", i, min=POSITIVE),
-            element(f"u_max_{i}", "parameter", "1/s", 1.5, "u_max", i, min=POSITIVE),
+            element(f"u_max_{i}", "parameter", "1/s", 1.5, "u_max", i),  # (its bound is u_min_i, a relation)
             element(f"phase_{i}", "parameter", "s", -1.0, "phase", i),
         ]
     ring = default_links(n)
@@ -174,7 +174,7 @@ def variables(n: int):
         out += [
             element(f"link_{k}_i", "parameter", "1", i, "link_i", k=k, kind="Integer", quantity="VehicleNumber", min=0, max=n),
             element(f"link_{k}_j", "parameter", "1", j, "link_j", k=k, kind="Integer", quantity="VehicleNumber", min=0, max=n),
-            element(f"link_{k}_w", "parameter", "1", 1.0, "link_w", k=k, quantity="Weight", min=0.0),
+            element(f"link_{k}_w", "parameter", "1", 1.0, "link_w", k=k, quantity="Weight", min=POSITIVE),
             element(f"link_{k}_t_on", "parameter", "s", 0.0, "link_t_on", k=k),
             element(f"link_{k}_t_off", "parameter", "s", NEVER, "link_t_off", k=k),
         ]
@@ -207,7 +207,8 @@ VARIABLES = variables(N_VEHICLES)
 class AuvsyncSync(AuvsyncMetadata, Fmi2Slave):
     """Decentralised speed adaptation on a communication graph (Xiang et al. 2012, Section 3)."""
 
-    description = described("Laplacian consensus on normalised path coordinates for a fleet of AUVs, over an acoustic network")
+    description = described("Laplacian consensus on normalised path coordinates for a fleet of AUVs, over an acoustic network",
+                             ZERO_ORDER_HOLD)
     lazy_outputs = True
 
     def __init__(self, **kwargs):
