@@ -156,21 +156,41 @@ def _without(fmus: dict, folder, prefix: str) -> dict:
     return copies
 
 
-@pytest.mark.parametrize("fmi", [2, 3])
-def test_an_enumeration_inside_keeps_its_type_or_its_bounds(fmu_dir, tmp_path, fmi):
-    """The vehicle's current_model, an Enumeration: in the FMI 2 container the Enumeration and its type definition; in
-    the FMI 3 one an Int32 with the enumeration's bounds (an FMI 2 enumeration is a C int, an FMI 3 one an Int64).
-    Either way a host that sets it moves the vehicle as our master does."""
-    fmus = fmu_paths(fmu_dir, None)
+def _with_enumeration(vehicle, out):
+    """``vehicle`` (FMI 2) with ``current_model`` declared as an Enumeration, as an FMI 2 tool may declare a code: a host
+    sets it with fmi2SetInteger, as the Integer it is in our FMI 2 build (bounded by the same items)."""
+    with zipfile.ZipFile(vehicle) as src, zipfile.ZipFile(out, "w") as dst:
+        for info in src.infolist():
+            data = src.read(info.filename)
+            if info.filename == "modelDescription.xml":
+                assert b"<TypeDefinitions>" not in data
+                data = data.replace(b"</UnitDefinitions>", b'</UnitDefinitions>\n  <TypeDefinitions>\n    <SimpleType name="CurrentModel">'
+                                    b'<Enumeration><Item name="none" value="0"/><Item name="constant" value="1"/>'
+                                    b'<Item name="gauss_markov" value="2"/></Enumeration></SimpleType>\n  </TypeDefinitions>', 1)
+                old = b'<Integer start="0" min="0" max="2" />'
+                assert data.count(old) >= 1
+                data = data.replace(old, b'<Enumeration declaredType="CurrentModel" start="0" />', 1)
+            dst.writestr(info, data)
+    return out
+
+
+@pytest.mark.parametrize("fmi, inside", [(2, 2), (3, 2), (3, 3)])
+def test_an_enumeration_inside_keeps_its_type_or_its_bounds(fmi3_dir, tmp_path, fmi, inside):
+    """The vehicle's current_model as an Enumeration inside: a container of the same FMI version keeps the Enumeration
+    and its type; an FMI 3 container of FMI 2 FMUs declares an Int32 with the enumeration's bounds (an FMI 2
+    enumeration is a C int, an FMI 3 one an Int64).  Either way a host that sets it moves the vehicle as our master."""
+    fmus = fmu_paths(fmi3_dir, None, inside)
+    if inside == 2:
+        fmus["vehicle"] = _with_enumeration(fmus["vehicle"], tmp_path / "AuvsyncVehicle.fmu")
     nested = next(v for v in read_model_description(str(fmus["vehicle"])).modelVariables if v.name == "current_model")
     assert nested.type == "Enumeration" and nested.declaredType.name == "CurrentModel"
+    items = [(i.name, i.value) for i in nested.declaredType.items]
+    assert len(items) == 3 and items[1] == ("constant", "1")
     line = load_scenario("line")
-    out = export_container(line, tmp_path / f"Line{fmi}.fmu", fmu_dir, fmi_version=fmi, fmus=fmus)
+    out = export_container(line, tmp_path / f"Line{fmi}.fmu", fmi3_dir, fmi_version=fmi, fmus=fmus)
     md = read_model_description(str(out))
     v = next(x for x in md.modelVariables if x.name == "auv1.current_model")
-    items = [(i.name, i.value) for i in nested.declaredType.items]
-    assert len(items) == 3 and items[1][1] == "1"
-    if fmi == 2:
+    if fmi == inside:
         assert v.type == "Enumeration" and v.declaredType.name == "CurrentModel"
         assert [(i.name, i.value) for i in v.declaredType.items] == items
     else:
@@ -181,7 +201,7 @@ def test_an_enumeration_inside_keeps_its_type_or_its_bounds(fmu_dir, tmp_path, f
     h = line.experiment.step_size
     res = simulate_fmu(str(out), stop_time=1.0, step_size=h, output_interval=h,
                        start_values={"auv1.current_model": 1, "auv1.current_speed": 0.2})
-    ours = run_cosim(with_current, fmu_dir, "gauss-seidel", 1.0, h)
+    ours = run_cosim(with_current, fmi3_dir, "gauss-seidel", 1.0, h)
     names = list(ours.names)
     assert max(float(np.max(np.abs(res[c] - ours.values[:, names.index(c)]))) for c in res.dtype.names[1:]) <= 1e-9
 

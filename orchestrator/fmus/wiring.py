@@ -56,7 +56,7 @@ class Wiring:
                 raise SystemError_(f"{what} {ref!r}: {self.md_of(by_name[inst]).modelName} has no variable {var!r}")
             if v.causality != causality:
                 raise SystemError_(f"{what} {ref!r} is {v.causality}, not {causality}")
-            if v.type != "Real":
+            if v.type not in ("Real", "Float64"):  # (FMI 2, FMI 3)
                 raise SystemError_(f"{what} {ref!r} is of type {v.type}; only Real signals can be connected")
             return inst, var
 
