@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import os
 import subprocess
+import uuid
 import zipfile
 from pathlib import Path
 
@@ -22,7 +23,7 @@ from fmpy.validation import validate_fmu
 
 from orchestrator import scenario as scenario_package
 from orchestrator.cli import main
-from orchestrator.fmus.container import ContainerError, export_container
+from orchestrator.fmus.container import ContainerError, export_container, identity, plan
 from orchestrator.fmus.system import fmu_paths, system
 from orchestrator.run import run_cosim
 from orchestrator.scenario import load_scenario
@@ -71,7 +72,11 @@ def test_inputs_outputs_and_parameters_are_named_instance_dot_variable(case1_fmu
         config = json.loads(z.read("resources/container.json"))
         names = z.namelist()
     assert config["fixedStepSize"] == sc.experiment.step_size and len(config["components"]) == len(instances)
-    assert {"binaries/linux64/container_fmu.so", "binaries/win64/container_fmu.dll"} <= set(names)
+    ident = md.coSimulation.modelIdentifier  # the container's own, of its scenario's system, and its GUID likewise
+    assert ident.startswith("auvsync_case1_") and {f"binaries/linux64/{ident}.so", f"binaries/win64/{ident}.dll"} <= set(names)
+    assert md.generationDateAndTime and uuid.UUID(md.guid.strip("{}")).version == 5
+    again = plan(sc, fmu_paths(fmu_dir, n))
+    assert identity(again, sc, 2) == (ident, md.guid) and identity(again, load_scenario("case2"), 2)[0] != ident
     assert validate_fmu(str(case1_fmu)) == []
 
 
@@ -135,7 +140,7 @@ def test_fmi3_container_validates_and_runs(fmu_dir, tmp_path):
     assert md.fmiVersion == "3.0" and float(md.coSimulation.fixedInternalStepSize) == 0.01
     assert validate_fmu(str(out)) == []
     with zipfile.ZipFile(out) as z:
-        assert "binaries/x86_64-linux/container_fmu.so" in z.namelist()
+        assert f"binaries/x86_64-linux/{md.coSimulation.modelIdentifier}.so" in z.namelist()
     res = simulate_fmu(str(out), stop_time=1.0, step_size=0.01, output_interval=0.01)
     gs = _ours("case1", fmu_dir, "gauss-seidel", 1.0)
     assert _worst(res, gs, res.dtype.names[1:]) <= 1e-9

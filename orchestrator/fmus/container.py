@@ -39,12 +39,15 @@ FMI 2 builds, inside an FMI 2 or an FMI 3 container.
 
 from __future__ import annotations
 
+import hashlib
 import json
+import re
 import shutil
 import tempfile
 import uuid
 import zipfile
 from dataclasses import dataclass
+from datetime import datetime, timezone
 from pathlib import Path
 
 from ..common.atomic import atomic_path
@@ -178,7 +181,21 @@ def _literal(value, fmi_type: str) -> str:
     return repr(float(value))
 
 
-def _model_description(p: Plan, scenario, fmi_version: int, token: str):
+def identity(p: Plan, scenario, fmi_version: int) -> tuple:
+    """(modelIdentifier, GUID / instantiation token) of the container of plan ``p``, derived from the scenario's
+    system: its name, the FMI version, the experiment, each instance's FMU identity, every variable (with its start)
+    and every connection.  Two scenarios give two identifiers (two containers in one tool do not clash); the same
+    system exported again gives the same ones."""
+    parts = [scenario.name, str(fmi_version), repr(p.step_size), repr(p.stop_time)]
+    parts += [f"{inst.name}={p.descriptions[str(inst.fmu)].guid}" for inst in p.instances]
+    parts += [f"{v.name}:{v.causality}:{v.start!r}" for v in p.variables]
+    parts += [f"{c.source}->{c.target}" for c in p.connections]
+    digest = hashlib.sha256("\n".join(parts).encode()).hexdigest()
+    ident = "auvsync_" + re.sub(r"\W", "_", scenario.name) + "_" + digest[:8]
+    return ident, "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, f"https://auvsync/container/{digest}")) + "}"
+
+
+def _model_description(p: Plan, scenario, fmi_version: int, token: str, ident: str = "container_fmu"):
     """fmpy's ModelDescription of the container: its variables numbered from 1 (0 is FMI 3's ``time``)."""
     from fmpy.model_description import CoSimulation, DefaultExperiment, ModelDescription, ModelVariable, Unknown
 
@@ -199,8 +216,9 @@ def _model_description(p: Plan, scenario, fmi_version: int, token: str):
         description=f"auvsync scenario {scenario.name}: its wired system of {len(p.instances)} FMU instances as one "
                     "container FMU (fmpy.container_fmu, Jacobi fixed step)",
         generationTool="auvsync export-fmu (fmpy.container_fmu)",
+        generationDateAndTime=datetime.now(timezone.utc).replace(microsecond=0).isoformat().replace("+00:00", "Z"),
         defaultExperiment=DefaultExperiment(startTime="0.0", stopTime=repr(p.stop_time), stepSize=repr(p.step_size)),
-        coSimulation=CoSimulation(modelIdentifier="container_fmu", fixedInternalStepSize=p.step_size),
+        coSimulation=CoSimulation(modelIdentifier=ident, fixedInternalStepSize=p.step_size),
         modelVariables=model_vars,
     )
     md.outputs = [Unknown(variable=m) for m in outputs]
@@ -246,8 +264,8 @@ def write_container(p: Plan, scenario, out_path: Path, fmi_version: int = 2) -> 
     import fmpy.container_fmu
     from fmpy.model_description import write_model_description
 
-    token = "{" + str(uuid.uuid4()) + "}"
-    md = _model_description(p, scenario, fmi_version, token)
+    ident, token = identity(p, scenario, fmi_version)
+    md = _model_description(p, scenario, fmi_version, token, ident)
     config = _configuration(p, md)
     binaries = Path(fmpy.container_fmu.__file__).parent / "binaries"
     with tempfile.TemporaryDirectory(prefix="auvsync-container-") as tmp:
@@ -262,7 +280,8 @@ def write_container(p: Plan, scenario, out_path: Path, fmi_version: int = 2) -> 
             if folder is None:
                 continue
             (root / "binaries" / folder).mkdir(parents=True, exist_ok=True)
-            shutil.copyfile(binaries / platform / library, root / "binaries" / folder / library)
+            # fmpy's binary under the container's own modelIdentifier (its name is all that changes)
+            shutil.copyfile(binaries / platform / library, root / "binaries" / folder / library.replace("container_fmu", ident))
         out_path.parent.mkdir(parents=True, exist_ok=True)
         with atomic_path(out_path) as partial, zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as z:
             for f in sorted(root.rglob("*")):
