@@ -307,20 +307,23 @@ def test_vehicle_slave_names_the_non_finite_quantity():
     slave.enter_initialization_mode()
     slave.exit_initialization_mode()
     slave.do_step(0.0, 0.01)
-    def failed_step():
-        """do_step refuses (False) and logs one Error (fmu_support.declare.guard: not a raise, which pythonfmu makes Fatal)."""
-        slave.log_queue.clear()
-        assert slave.do_step(0.01, 0.01) is False
-        (message,) = [m.msg for m in slave.log_queue if m.status == Fmi2Status.error]
-        return message
-
-    from pythonfmu.enums import Fmi2Status
-
     slave.psi = math.inf
-    assert re.match(r"auv9: integrating the state over \[0.01, 0.02\] s at t = 0.01 s failed; non-finite: psi = inf", failed_step())
+    assert re.match(r"auv9: integrating the state over \[0.01, 0.02\] s at t = 0.01 s failed; non-finite: psi = inf",
+                    _refused_step(slave, 0.01, 0.01))
     slave.psi = 0.0
     slave.F = 1e300
-    assert re.search(r"non-finite:.*largest: F = 1e\+300.*diverged", failed_step())
+    assert re.search(r"non-finite:.*largest: F = 1e\+300.*diverged", _refused_step(slave, 0.01, 0.01))
+
+
+def _refused_step(slave, t, h) -> str:
+    """do_step refuses (False) and logs one Error, its message returned (fmu_support.declare.guard: not a raise,
+    which pythonfmu would make Fatal for every instance)."""
+    from pythonfmu.enums import Fmi2Status
+
+    slave.log_queue.clear()
+    assert slave.do_step(t, h) is False
+    (message,) = [m.msg for m in slave.log_queue if m.status == Fmi2Status.error]
+    return message
 
 
 def test_controller_slave_names_the_non_finite_input():
@@ -331,8 +334,7 @@ def test_controller_slave_names_the_non_finite_input():
     slave.exit_initialization_mode()
     slave.u = math.nan
     slave._dirty = True
-    with pytest.raises(ValueError, match=r"auv9_ctrl: the control law .*non-finite: u = nan"):
-        slave.do_step(0.0, 0.01)
+    assert re.match(r"auv9_ctrl: the control law .*non-finite: u = nan", _refused_step(slave, 0.0, 0.01))
 
 
 def test_failure_before_any_row_still_writes_a_summary(fmu_dir, tmp_path):
@@ -404,8 +406,7 @@ def test_sync_slave_names_the_non_finite_input():
     slave.do_step(0.0, 0.01)
     slave.xi_3 = math.nan
     slave._dirty = True
-    with pytest.raises(ValueError, match=r"sync: the consensus speed command .*at t = 0.01 s failed; non-finite: xi_3 = nan"):
-        slave.do_step(0.01, 0.01)
+    assert re.match(r"sync: the consensus speed command .*at t = 0.01 s failed; non-finite: xi_3 = nan", _refused_step(slave, 0.01, 0.01))
 
 
 def test_watchdog_names_the_python_fmu_hung_while_values_are_exchanged(faulty_fmu):

@@ -67,7 +67,9 @@ def test_model_description_corrections(fmi3_dir):
     assert cosim["canHandleVariableCommunicationStepSize"] == "true" and cosim["needsExecutionTool"] == "false"
     assert cosim["canGetAndSetFMUState"] == "true" and cosim["canSerializeFMUState"] == "true"
     token = root.get("instantiationToken")
-    assert token == fmi3.instantiation_token(slave[: -len("_slave")])
+    from sync_fmu.slave import variables as sync_variables
+
+    assert token == fmi3.instantiation_token(slave[: -len("_slave")], sync_variables(256))
     assert uuid.UUID(token.strip("{}")).version == 5  # not pythonfmu3's uuid1 (time and MAC address of the build)
     variables = {v.get("name"): v for v in root.find("ModelVariables")}
     # pythonfmu3 cuts a start list longer than 1000 characters to its first character ("1")

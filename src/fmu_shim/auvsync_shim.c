@@ -731,18 +731,14 @@ static Comp instantiate(FmiStr name, FmiType type, FmiStr guid, FmiStr res,
     return c;
 }
 
-/* the logger pythonfmu is given: the message to the host's logger, an Error one noted (see Errors above) */
+/* the logger pythonfmu is given: the message to the host's logger as pythonfmu gives it (its text, already
+ * formatted, with no arguments: a Python host's logger does not format), an Error one noted (see Errors above) */
 static void shim_logger(CompEnv env, FmiStr name, Status st, FmiStr cat, FmiStr msg, ...)
 {
     Wrap *w = env;
-    char text[8192];
-    va_list ap;
-    va_start(ap, msg);
-    vsnprintf(text, sizeof text, msg ? msg : "", ap);
-    va_end(ap);
     if (!w) return;
     if (st == ST_ERROR) w->failed = 1;
-    if (w->host.logger) w->host.logger(w->host.componentEnvironment, name, st, cat, "%s", text);
+    if (w->host.logger) w->host.logger(w->host.componentEnvironment, name, st, cat, msg);
 }
 
 /* the status of a call: Error when an Error message came during it (unless it returned worse) */

@@ -103,7 +103,7 @@ NETWORK_PARAMETERS = (
     ("seed", "Integer", "1", 0, "seed of the links' loss generators", dict(quantity="Seed", min=0, max=SEED_MAX)),
     ("estimator", "Integer", "1", 1, "neighbour estimate: " + ", ".join(f"{k} = {m}" for k, m in enumerate(ESTIMATORS)),
      dict(items=enumerated(*ESTIMATORS), type_name="Estimator")),
-    ("trigger", "Integer", "1", 0, "1: event-triggered broadcasting (send only when the neighbours' estimate is off)",
+    ("trigger", "Integer", "1", 0, "0: periodic broadcasting; 1: event-triggered (send only when the neighbours' estimate is off)",
      dict(items=enumerated("periodic", "event_triggered"), type_name="Trigger")),
     ("trigger_c0", "Real", "1", 0.0, "trigger threshold c0 + c1 exp(-alpha t), in normalised units",
      dict(quantity="NormalisedCoordinate", min=0.0)),
