@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import os
 import subprocess
+import uuid
 import zipfile
 from pathlib import Path
 
@@ -22,7 +23,7 @@ from fmpy.validation import validate_fmu
 
 from orchestrator import scenario as scenario_package
 from orchestrator.cli import main
-from orchestrator.fmus.container import ContainerError, export_container
+from orchestrator.fmus.container import ContainerError, export_container, identity, plan
 from orchestrator.fmus.system import fmu_paths, system
 from orchestrator.run import run_cosim
 from orchestrator.scenario import load_scenario
@@ -77,8 +78,12 @@ def test_inputs_outputs_and_parameters_are_named_instance_dot_variable(case1_fmu
         config = json.loads(z.read("resources/container.json"))
         names = z.namelist()
     assert config["fixedStepSize"] == sc.experiment.step_size and len(config["components"]) == len(instances)
-    ident = md.coSimulation.modelIdentifier
+    ident = md.coSimulation.modelIdentifier  # the container's own, of its scenario's system, and its GUID likewise
+    assert ident.startswith("auvsync_case1_")
     assert {n for n in names if n.startswith("binaries/")} == {f"binaries/linux64/{ident}.so", f"binaries/win64/{ident}.dll"}
+    assert md.generationDateAndTime and uuid.UUID(md.guid.strip("{}")).version == 5
+    again = plan(sc, fmu_paths(fmu_dir, n))
+    assert identity(again, sc, 2) == (ident, md.guid) and identity(again, load_scenario("case2"), 2)[0] != ident
     assert validate_fmu(str(case1_fmu)) == []
 
 

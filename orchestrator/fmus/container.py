@@ -58,7 +58,7 @@ from pathlib import Path
 
 from ..common.atomic import atomic_path
 from .build import BuildError
-from .container_md import IdentityError, finish_fmi3, model_description
+from .container_md import IdentityError, finish_fmi3, identity, model_description
 from .export import ExportError
 from .system import SYNC, fmu_paths, system
 from .wiring import SystemError_, Wiring
@@ -339,5 +339,6 @@ def validate_container(path: Path) -> list:
     return list(validate_fmu(str(path)))
 
 
-__all__ = ["FMI_VERSIONS", "SYNC", "ContainerError", "Plan", "Variable", "container_platforms", "export_container", "plan", "refusal",
+__all__ = ["FMI_VERSIONS", "SYNC", "ContainerError", "Plan", "Variable", "container_platforms", "export_container", "identity",
+           "plan", "refusal",
            "validate_container", "write_container"]
