@@ -367,6 +367,7 @@ def guard(slave, variables, error_status) -> None:
     :class:`FastAccess` and the shim's offer take these methods.
     """
     parameters = [var for var in variables if var.causality == "parameter" and var.kind != "String"]
+    refused = [0]  # Error messages logged so far: a call during which one was logged (by a guarded call inside it) fails
 
     def bad_parameter():
         for var in parameters:
@@ -379,12 +380,16 @@ def guard(slave, variables, error_status) -> None:
         def call(*args):
             why = bad_parameter() if checks else None
             if why is None:
+                before = refused[0]
                 try:
-                    return method(*args)
+                    result = method(*args)
                 except MODEL_ERRORS as err:
                     why = str(err)
+                else:
+                    return result if refused[0] == before else failed
             head = f"{slave.instance_name}: "
             slave.log(why if why.startswith(head) else head + why, error_status)
+            refused[0] += 1
             return failed
 
         call.__name__ = getattr(method, "__name__", "call")
