@@ -58,7 +58,7 @@ def test_gets_equal_pythonfmus_getters_for_every_variable(cls):
         # one value, and the same list again (a cached plan), give the same
         assert fast_get(vrs[-1:]) == want[-1:]
         assert fast_get(vrs) == want
-    outs = [vr for vr in _by(fast, "output")]
+    outs = [vr for vr in _by(fast, "output") if type(fast.vars[vr]).__name__ == "Real"]  # (the sync's counters: Integers)
     assert any(abs(x) > 1e-6 for x in fast.get_real(outs))  # outputs were really computed
     assert fast.get_real([]) == []
 
