@@ -67,7 +67,9 @@ def test_model_description_corrections(fmi3_dir):
     assert cosim["canHandleVariableCommunicationStepSize"] == "true" and cosim["needsExecutionTool"] == "false"
     assert cosim["canGetAndSetFMUState"] == "true" and cosim["canSerializeFMUState"] == "true"
     token = root.get("instantiationToken")
-    assert token == fmi3.instantiation_token(slave[: -len("_slave")])
+    from sync_fmu.slave import variables as sync_variables
+
+    assert token == fmi3.instantiation_token(slave[: -len("_slave")], sync_variables(256))
     assert uuid.UUID(token.strip("{}")).version == 5  # not pythonfmu3's uuid1 (time and MAC address of the build)
     variables = {v.get("name"): v for v in root.find("ModelVariables")}
     # pythonfmu3 cuts a start list longer than 1000 characters to its first character ("1")
@@ -203,7 +205,7 @@ def test_fmi3_sync_state_is_saved_restored_and_serialised(fmi3_dir):
     vr = {v.name: v.valueReference for v in md.modelVariables}
     s = FMU3Slave(guid=md.guid, unzipDirectory=extract(fmu), modelIdentifier=md.coSimulation.modelIdentifier, instanceName="s")
     s.instantiate()
-    s.setInt32([vr["mac"], vr["loss_model"]], [2, 1])
+    s.setInt64([vr["mac"], vr["loss_model"]], [2, 1])  # Enumerations: fmi3SetInt64 (FMI 3.0)
     s.setFloat64([vr["loss_p"]], [0.3])
     s.enterInitializationMode(startTime=0.0)
     s.exitInitializationMode()
@@ -216,7 +218,7 @@ def test_fmi3_sync_state_is_saved_restored_and_serialised(fmi3_dir):
             s.setFloat64([vr["xi"], vr["xi_dot"]], [t, 2 * t, 3 * t, 4 * t, 1.0, 2.0, 3.0, 4.0])
             s.doStep(t, 0.5)
             clock[0] = t + 0.5
-            out.append(s.getFloat64([vr["u_d"], vr["rx"], vr["lost"]], nValues=12))
+            out.append(s.getFloat64([vr["u_d"]], nValues=4) + s.getInt64([vr["rx"], vr["lost"]], nValues=8))  # counters: Int64
         return out
 
     go(20)
@@ -259,4 +261,4 @@ def test_an_fmi3_models_error_names_the_quantity_and_the_fmi3_status(fmi3_dir):
     instances = [replace(i, parameters={**i.parameters, "rho_2": 0.0}) if i.name == "sync" else i for i in instances]
     with pytest.raises(CoSimulationError) as err:
         CoSimulation(instances, connections, fixed, signals=signals).run(1.0, 0.01)
-    assert "rho_2 = 0.0: normalisation lengths must be > 0" in str(err.value) and "(fmi3Fatal)" in str(err.value)
+    assert "rho_2 = 0.0 is below its bound: rho_2 must be > 0" in str(err.value) and "(fmi3Error)" in str(err.value)

@@ -1,9 +1,16 @@
 """What a machine needs to run our FMUs inside another FMI tool, checked: findings, each ok or failing with its fix.
 
-:func:`examine` looks at each FMU file (one of ours, or a container FMU of
-``auvsync export-fmu``, whose nested FMUs are looked at too) and returns
-:class:`Finding` s:
+:func:`examine` looks at each FMU file (one of ours, or any container FMU:
+ours, fmpy's format, fmu-manipulation-toolbox's, whose nested FMUs are
+looked at too, :mod:`.contents`) and returns :class:`Finding` s:
 
+* ``fmu`` (a note): the FMU's path and FMI version, modelIdentifier and
+  model name; findings name an FMU by its file name, or by its path from
+  the common folder when two share a name (:func:`labels`);
+* ``file``: a path that does not exist or is not a zip archive (reported,
+  and the other files still examined);
+* ``container``: the FMUs inside a container, and a component folder it
+  names that holds none;
 * ``libpython``: which libpython the loader shim (``src/fmu_shim``) will
   load in a host that is not Python, and which interpreter it names as
   Python's program name - its own order, reproduced here: the environment
@@ -18,7 +25,9 @@
 * ``c host``: the FMU's binary loads and instantiates (and takes one step)
   in a fresh non-Python process: the project's C host
   (``tests/c_host/fmi2_host.c``, or ``fmi3_host.c`` for an FMI 3 FMU, compiled here with the machine's ``cc``);
-* ``platforms``: which platform binaries the FMU carries;
+  for a container the container's own binary, which loads its nested FMUs;
+* ``platforms``: which platform binaries the FMU carries, each labelled by
+  what it is (:func:`~.contents.binary_kind`);
 * ``note``: per tool (ok is None: information, not a verdict).
 
 :func:`would_load` is the verdict: no finding failing.  Nothing here prints.
@@ -37,12 +46,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .archive import safe_extract
+from .contents import binary_kind, nested_fmus
+from .shim_order import PythonChoice, libpython_from_exe, shim_choice  # noqa: F401 (re-exported)
 
 #: the project's C host (a stand-in for Simulink, Dymola, OMSimulator: dlopen with RTLD_LOCAL)
 C_HOST_SOURCE = Path(__file__).resolve().parents[2] / "tests" / "c_host" / "fmi2_host.c"
 #: its FMI 3.0 twin, for FMI 3 FMUs
 C_HOST3_SOURCE = C_HOST_SOURCE.with_name("fmi3_host.c")
-_LIB_SUBDIRS = ("lib", "lib64", "lib/x86_64-linux-gnu")  # the shim's libpython_from_exe
 _SONAME = re.compile(rb"libpython3\.\d+\.so\.1\.0")
 _VERSION_OF_LIB = re.compile(r"libpython(3\.\d+)")
 _TIMEOUT = 120.0  # [s] for each child process (an interpreter start, a C host run)
@@ -71,120 +81,6 @@ class Finding:
 def would_load(findings) -> bool:
     """True when no finding is failing."""
     return not any(f.ok is False for f in findings)
-
-
-# --- the shim's choice of Python ------------------------------------------------------------
-
-
-def _cfg_get(text: str, key: str) -> str:
-    """The shim's cfg_get: the first ``key = value`` line (leading blanks skipped, trailing ones trimmed)."""
-    for line in text.splitlines():
-        v = line.lstrip(" \t")
-        if not v.startswith(key):
-            continue
-        v = v[len(key):].lstrip(" \t")
-        if v.startswith("="):
-            return v[1:].lstrip(" \t").rstrip("\r\n \t")
-    return ""
-
-
-def libpython_from_exe(exe: str, soname: str) -> str:
-    """The shim's libpython_from_exe: the venv's home (pyvenv.cfg beside or above the exe), else the real prefix."""
-    bindir = os.path.dirname(exe)
-    prefix = None
-    for cfg in (os.path.join(bindir, "pyvenv.cfg"), os.path.join(bindir, "..", "pyvenv.cfg")):
-        try:
-            home = _cfg_get(Path(cfg).read_text(errors="replace"), "home")
-        except OSError:
-            continue
-        if home:
-            prefix = home
-            break
-    if prefix is None:
-        if not os.path.exists(exe):
-            return ""
-        prefix = os.path.dirname(os.path.realpath(exe))
-    prefix = prefix.rstrip("/").rsplit("/", 1)[0]  # strip /bin
-    for sub in _LIB_SUBDIRS:
-        candidate = os.path.join(prefix, sub, soname)
-        if os.path.isfile(candidate):
-            return candidate
-    return ""
-
-
-def _on_search_path(soname: str, env) -> str:
-    """Where dlopen(soname) finds it: LD_LIBRARY_PATH, then the ldconfig cache ("" when nowhere)."""
-    for d in (env.get("LD_LIBRARY_PATH") or "").split(":"):
-        if d and os.path.isfile(os.path.join(d, soname)):
-            return os.path.join(d, soname)
-    ldconfig = shutil.which("ldconfig") or ("/sbin/ldconfig" if os.path.exists("/sbin/ldconfig") else None)
-    if ldconfig:
-        try:
-            out = subprocess.run([ldconfig, "-p"], capture_output=True, text=True, timeout=_TIMEOUT).stdout
-        except (OSError, subprocess.TimeoutExpired):
-            out = ""
-        for line in out.splitlines():
-            if line.strip().startswith(soname + " ") and "=>" in line:
-                return line.split("=>", 1)[1].strip()
-    for d in ("/usr/lib/x86_64-linux-gnu", "/usr/lib64", "/usr/lib", "/lib/x86_64-linux-gnu"):
-        if os.path.isfile(os.path.join(d, soname)):
-            return os.path.join(d, soname)
-    return ""
-
-
-def _exe_of_libpython(lib: str, soname: str) -> str:
-    """The shim's exe_from_loaded_libpython: <prefix>/bin/python3.X beside the libpython loaded."""
-    version = soname[3:soname.index(".so")]  # "python3.11"
-    d = os.path.dirname(os.path.realpath(lib))
-    for _ in range(2):
-        d = os.path.dirname(d)
-        candidate = os.path.join(d, "bin", version)
-        if os.path.isfile(candidate):
-            return candidate
-    return ""
-
-
-@dataclass(frozen=True)
-class PythonChoice:
-    """What the shim of one FMU loads: the interpreter (program name), the libpython, how it got there, what is wrong."""
-
-    executable: str
-    libpython: str
-    how: str
-    problems: tuple = ()
-
-
-def shim_choice(cfg_text: str, soname: str, env) -> PythonChoice:
-    """The shim's choice in a host without Python loaded, from its .shim.cfg text, compiled soname and environment."""
-    problems = []
-    if env.get("AUVSYNC_FMU_PYTHON"):
-        exe = env["AUVSYNC_FMU_PYTHON"]
-        lib = env.get("AUVSYNC_FMU_LIBPYTHON") or libpython_from_exe(exe, soname)
-        how = "AUVSYNC_FMU_PYTHON"
-        if not os.path.isfile(exe):
-            problems.append((f"AUVSYNC_FMU_PYTHON={exe} is not a file: the shim ignores it",
-                             "point AUVSYNC_FMU_PYTHON at a python3 executable (a venv's bin/python is fine), or unset it"))
-        if env.get("AUVSYNC_FMU_LIBPYTHON") and not os.path.isfile(env["AUVSYNC_FMU_LIBPYTHON"]):
-            problems.append((f"AUVSYNC_FMU_LIBPYTHON={env['AUVSYNC_FMU_LIBPYTHON']} is not a file",
-                             f"point AUVSYNC_FMU_LIBPYTHON at {soname}, or unset it"))
-    else:
-        exe, lib, how = _cfg_get(cfg_text, "executable"), _cfg_get(cfg_text, "libpython"), ".shim.cfg"
-        if exe and not os.path.isfile(exe):
-            problems.append((f"the interpreter recorded at build time, {exe}, is not on this machine: the shim ignores it",
-                             "set AUVSYNC_FMU_PYTHON=/path/to/python3, or rebuild with auvsync build --python PATH"))
-    if exe and not os.path.isfile(exe):
-        exe = ""
-    if not os.path.isfile(lib or ""):
-        lib = libpython_from_exe(exe, soname) if exe else ""
-        if not lib:
-            lib, how = _on_search_path(soname, env), f"{how}, then {soname} on the library search path"
-    if not lib:
-        problems.append((f"no {soname} anywhere the shim looks",
-                         f"install the Python {soname[9:13]} shared library (Debian: libpython{soname[9:13]}), or set "
-                         "AUVSYNC_FMU_PYTHON to a python3 built with --enable-shared"))
-    elif not exe:
-        exe = _exe_of_libpython(lib, soname)
-    return PythonChoice(exe, lib, how, tuple(problems))
 
 
 # --- the checks of one FMU --------------------------------------------------------------------
@@ -317,34 +213,54 @@ def _check_platforms(name, folder: Path, md) -> Finding:
     if md.fmiVersion.startswith("3"):
         here = {"linux": "x86_64-linux", "win32": "x86_64-windows"}.get(sys.platform, here)
     notes = []
-    ident = md.coSimulation.modelIdentifier
-    if (binaries / "linux64" / f"{ident}_pythonfmu.so").is_file():
-        notes.append("linux64 is auvsync's loader shim (finds libpython by itself)")
-    if (binaries / "win64").is_dir():
-        notes.append("win64 is pythonfmu's own binary: it needs python3.dll on PATH")
+    for platform in platforms:
+        kinds = {}
+        for f in sorted((binaries / platform).iterdir()):
+            if f.is_file():
+                kinds.setdefault(binary_kind(f), []).append(f.name)
+        notes.append(f"{platform}: " + ", ".join(f"{' + '.join(files)} is {kind}" for kind, files in kinds.items()))
     msg = f"carries {', '.join(platforms) or 'no binaries'}" + (f" ({'; '.join(notes)})" if notes else "")
     if here not in platforms:
         return Finding(name, "platforms", False, msg + f"; none for this platform ({here})", "build the FMU on this platform")
     return Finding(name, "platforms", True, msg)
 
 
-def _examine_folder(name, folder: Path, hosts, tmp, env, nested: bool) -> list:
-    from fmpy import read_model_description
-
-    try:
-        md = read_model_description(str(folder / "modelDescription.xml"))
-    except Exception as err:  # fmpy raises bare Exceptions for a broken description
-        return [Finding(name, "model description", False, f"cannot be read: {err}", "rebuild the FMU (auvsync build)")]
+def _check_own(name, folder: Path, md, hosts, tmp, env, nested: bool, where: str) -> list:
+    """The checks of one FMU by its own model description (not its nested FMUs)."""
+    kinds = " and ".join(k for k, i in (("Co-Simulation", md.coSimulation), ("Model Exchange", md.modelExchange)) if i)
+    ident = (md.coSimulation or md.modelExchange).modelIdentifier if kinds else "-"
+    out = [Finding(name, "fmu", None, f"{where}: FMI {md.fmiVersion} {kinds or '(no interface)'}, "
+                   f"modelIdentifier {ident}, model {md.modelName}")]
     if md.coSimulation is None:
-        return [Finding(name, "model description", False, "no Co-Simulation interface", "rebuild the FMU (auvsync build)")]
-    out = [_check_platforms(name, folder, md)]
+        return out + [Finding(name, "model description", False, "no Co-Simulation interface", "rebuild the FMU (auvsync build)")]
+    out.append(_check_platforms(name, folder, md))
     out += _check_python(name, folder, md, env)
     if not nested:
         out.append(_check_c_host(name, folder, md, hosts, tmp, env))
-    container = folder / "resources" / "container.json"
-    if container.is_file():
-        for sub in sorted(p for p in (folder / "resources").iterdir() if (p / "modelDescription.xml").is_file()):
-            out += _examine_folder(f"{name}/{sub.name}", sub, hosts, tmp, env, nested=True)
+    return out
+
+
+def _examine_folder(name, folder: Path, hosts, tmp, env, nested: bool, where: str = "") -> list:
+    """The findings of the extracted FMU ``folder`` and of every FMU inside it (looked at even when its own
+    model description is broken)."""
+    from fmpy import read_model_description
+
+    where = where or str(folder)
+    try:
+        md = read_model_description(str(folder / "modelDescription.xml"))
+    except Exception as err:  # fmpy raises bare Exceptions for a broken description
+        out = [Finding(name, "model description", False, f"cannot be read: {err}", "rebuild the FMU (auvsync build)")]
+    else:
+        out = _check_own(name, folder, md, hosts, tmp, env, nested, where)
+    scratch = Path(tempfile.mkdtemp(prefix="nested-", dir=tmp))
+    inside, problems = nested_fmus(folder, scratch)
+    for problem in problems:
+        out.append(Finding(name, "container", False, problem, "rebuild the container FMU"))
+    if inside:
+        out.append(Finding(name, "container", True, f"holds {len(inside)} FMU(s): {', '.join(label for label, _ in inside)}; "
+                           "each is checked below"))
+    for label, sub in inside:
+        out += _examine_folder(f"{name}/{label}", sub, hosts, tmp, env, nested=True, where=f"{where}!/resources/{label}")
     return out
 
 
@@ -362,15 +278,44 @@ def _notes() -> list:
     ]
 
 
-def examine(fmus, env=None) -> list:
-    """The findings for the FMU files ``fmus`` on this machine with environment ``env`` (default: this process's)."""
+def labels(paths) -> list:
+    """How the findings name each FMU file: its file name, or (when two share one) its path from their common folder."""
+    names = [p.name for p in paths]
+    if len(set(names)) == len(names):
+        return names
+    common = Path(os.path.commonpath([str(p.resolve().parent) for p in paths]))
+    return [p.name if names.count(p.name) == 1 else p.resolve().relative_to(common).as_posix() for p in paths]
+
+
+def _unreadable(path: Path) -> str:
+    """Why ``path`` cannot be examined as an FMU ("" when it can)."""
+    if not path.exists():
+        return "does not exist"
+    if not path.is_file():
+        return "is not a file"
+    if not zipfile.is_zipfile(path):
+        return "is not an FMU (not a zip archive)"
+    return ""
+
+
+def check_paths(fmus) -> None:
+    """Raise :class:`DoctorError` for the first of ``fmus`` that cannot be examined (a named file that is bad input)."""
+    for p in map(Path, fmus):
+        why = _unreadable(p)
+        if why:
+            raise DoctorError(f"{p}: {why}")
+
+
+def examine(fmus, env=None, names=None) -> list:
+    """The findings for the FMU files ``fmus`` on this machine with environment ``env`` (default: this process's).
+
+    Every file is reported: one that does not exist or is not a zip archive
+    is a failing ``file`` finding, and the others are still examined.
+    ``names``: how the findings name each file (default :func:`labels`).
+    """
     env = dict(os.environ if env is None else env)
     paths = [Path(f) for f in fmus]
-    for p in paths:
-        if not p.is_file():
-            raise DoctorError(f"{p}: no such FMU file")
-        if not zipfile.is_zipfile(p):
-            raise DoctorError(f"{p}: not an FMU (not a zip archive)")
+    names = list(names) if names is not None else labels(paths)
     findings = []
     with tempfile.TemporaryDirectory(prefix="auvsync-doctor-") as tmp:
         tmp = Path(tmp)
@@ -381,12 +326,16 @@ def examine(fmus, env=None) -> list:
                 compiled[fmi] = compile_c_host(tmp, fmi)
             return compiled[fmi]
 
-        for k, p in enumerate(paths):
+        for k, (p, name) in enumerate(zip(paths, names)):
+            why = _unreadable(p)
+            if why:
+                findings.append(Finding(name, "file", False, f"{p} {why}", "name an FMU file (auvsync build writes them)"))
+                continue
             folder = tmp / f"fmu{k}"
             try:
                 safe_extract(p, folder)
             except (zipfile.BadZipFile, ValueError, OSError) as err:
-                findings.append(Finding(p.name, "archive", False, f"cannot be extracted: {err}", "rebuild the FMU"))
+                findings.append(Finding(name, "archive", False, f"cannot be extracted: {err}", "rebuild the FMU"))
                 continue
-            findings += _examine_folder(p.name, folder, hosts, tmp, env, nested=False)
+            findings += _examine_folder(name, folder, hosts, tmp, env, nested=False, where=str(p))
     return findings + _notes()
