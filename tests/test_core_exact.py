@@ -239,6 +239,28 @@ def test_next_event_of_a_repeating_topology():
     assert [len(n) for n in net.neighbours(13.0)] == [1, 2, 1] and [len(n) for n in net.neighbours(18.0)] == [1, 1, 0]
 
 
+@pytest.mark.parametrize("t0", [0.0, 3.0, -4.5, 12.25])
+def test_next_event_is_where_the_graph_switches_whatever_the_start(t0):
+    """next_event and neighbours read the link windows on one clock (absolute time), from any start time."""
+    links = (Link(0, 1), Link(1, 2, 1.0, 2.0, 7.0), Link(0, 2, 1.0, 8.5, 9.0))
+    net = Network(NetworkConfig(mac="ideal", links=links, topology_period=10.0), 3, [1.0, 1.0, 1.0], t0=t0)
+
+    def graph(t):
+        return [sorted(n) for n in net.neighbours(t)]
+
+    if t0 == 3.0:  # link 2-3 is on from 2 s to 7 s: the next switch is at 7 s, not t0 + 2 s
+        assert net.next_event(3.0) == 7.0
+    t, switches = t0, []
+    while t < t0 + 30.0:
+        t_next = net.next_event(t)
+        assert t_next > t
+        for tau in np.linspace(t, t_next, 7)[1:-1]:  # the graph holds between two events
+            assert graph(tau) == graph(t + 1e-6), (t, tau, t_next)
+        switches.append(t_next)
+        t = t_next
+    assert sorted({round(s % 10.0, 9) for s in switches}) == [0.0, 2.0, 7.0, 8.5, 9.0]  # every window's ends, on the absolute clock
+
+
 # --- control ---------------------------------------------------------------------------------------------------
 
 @pytest.mark.parametrize("path", [Line(1.0, -2.0, 0.3), Circle(0.0, 10.0, 15.0, 1, 0.0)], ids=["line", "circle"])

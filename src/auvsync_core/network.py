@@ -362,7 +362,11 @@ class Network:
         P = self.config.topology_period
         if self._switches:
             if P > 0.0:
-                base = t - math.fmod(t - self.t0, P) if t >= self.t0 else self.t0
+                # the windows repeat on absolute time, as in neighbours(): cycles start at multiples of P
+                tau = math.fmod(t, P)
+                if tau < 0.0:
+                    tau += P
+                base = t - tau
                 for cycle in (0.0, P):
                     times += [base + cycle + s for s in self._switches if base + cycle + s > t + EPS]
             else:
