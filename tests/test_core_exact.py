@@ -569,6 +569,18 @@ def test_link_seeds_are_pinned():
     assert _link_seed(0, 0, 1) != _link_seed(1, 0, 1)
 
 
+@pytest.mark.parametrize("t0", [-5.0, -1.5, 0.0])
+def test_no_half_duplex_loss_before_the_first_transmission(t0):
+    """A vehicle that never sent cannot lose a reception to its own sending, whatever the start time."""
+    # 48 B at 80 bit/s: 4.8 s on the air, so a packet sent at t0 < -1 s is on the air across t = -1 s
+    cfg = NetworkConfig(mac="tdma", slot=6.0, guard=1.0, payload_bytes=48, links=(Link(0, 1, 1.0, -10.0),))
+    net = Network(cfg, 2, [1.0, 1.0], t0=t0)
+    net.transmit(t0, [0.0, 0.0], [1.0, 1.0], [0.0, 15.0], [0.0, 0.0])  # vehicle 1 sends, 2 listens
+    net.deliver(t0 + 5.0)
+    kinds = [kind for _, kind, _, _, _ in net.drain()]
+    assert kinds == ["sent", "delivered"] and net.rx == [0, 1] and net.lost == [0, 0]
+
+
 def test_quantise():
     from auvsync_core.network import _quantise
 

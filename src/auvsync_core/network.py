@@ -286,7 +286,8 @@ class Network:
     def reset(self) -> None:
         n = self.n
         self.next_tx = [0] * n  # index m of each vehicle's next broadcast opportunity
-        self.busy = [[-1.0, -1.0] for _ in range(n)]  # each vehicle's latest transmission [start, end]
+        # each vehicle's latest transmission [start, end]; none yet: an interval before any time (finite: FMI state)
+        self.busy = [[-NEVER, -NEVER] for _ in range(n)]
         self.sent = [None] * n  # [stamp, xi, xi_dot] of each vehicle's last packet
         self.known = [{} for _ in range(n)]  # receiver -> {sender: [stamp, xi, xi_dot]}
         self.flight = []  # [t_arrive, t_rx_start, sender, receiver, stamp, xi, xi_dot, status]
