@@ -558,7 +558,7 @@ def test_splitmix_is_the_published_generator():
 
 
 #: the link seeds of seed 7, as the implementation gives them (pinned: changing them changes every recorded loss pattern)
-LINK_SEEDS = [4354693263165782623, 4354693264172673665, 4354693269602014623]
+LINK_SEEDS = [88337014385061206, 14288749178387790271, 6707785698384590819]
 
 
 def test_link_seeds_are_pinned():
@@ -579,6 +579,20 @@ def test_no_half_duplex_loss_before_the_first_transmission(t0):
     net.deliver(t0 + 5.0)
     kinds = [kind for _, kind, _, _, _ in net.drain()]
     assert kinds == ["sent", "delivered"] and net.rx == [0, 1] and net.lost == [0, 0]
+
+
+@pytest.mark.parametrize("seed", [0, 7, 2**31 - 1])
+def test_link_seeds_are_mixed_over_all_64_bits(seed):
+    """Two links of one seed start streams that differ in about half of their 64 bits, high bits too."""
+    from auvsync_core.network import _link_seed
+
+    seeds = [_link_seed(seed, i, j) for i in range(8) for j in range(8) if i != j]
+    assert len(set(seeds)) == len(seeds)
+    pairs = [(a, b) for k, a in enumerate(seeds) for b in seeds[k + 1:]]
+    mean = sum(bin(a ^ b).count("1") for a, b in pairs) / len(pairs)
+    assert 30.0 < mean < 34.0, mean  # 1540 pairs: the mean of 64 fair bits is 32 +- 0.1
+    high = sum(bin((a ^ b) >> 48).count("1") for a, b in pairs) / len(pairs)
+    assert 7.0 < high < 9.0, high  # the top 16 bits alone: 8 of them differ
 
 
 def test_quantise():

@@ -238,21 +238,28 @@ def check_connectivity(n: int, links, topology_period: float) -> None:
         raise NetworkError(f"topology: {what} is not connected; its components are {parts}")
 
 
-def _splitmix(state: int):
-    """One step of SplitMix64 (Steele, Lea, Flood 2014): (new state, uniform in [0, 1))."""
+def _splitmix64(state: int):
+    """One step of SplitMix64 (Steele, Lea, Flood 2014): (new state, 64-bit output)."""
     state = (state + 0x9E3779B97F4A7C15) & _MASK
     z = state
     z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & _MASK
     z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & _MASK
     z ^= z >> 31
+    return state, z
+
+
+def _splitmix(state: int):
+    """One step of SplitMix64: (new state, uniform in [0, 1) from the top 53 bits of the output)."""
+    state, z = _splitmix64(state)
     return state, (z >> 11) * (1.0 / 9007199254740992.0)
 
 
 def _link_seed(seed: int, sender: int, receiver: int) -> int:
-    state = (seed * 0x100000001B3 + 1) & _MASK
+    """The start state of a directed link's generator: the seed and both vehicles through SplitMix64's mixing."""
+    z = (seed * 0x100000001B3 + 1) & _MASK
     for k in (sender, receiver):
-        state, _ = _splitmix((state ^ (k * 0x9E3779B1)) & _MASK)
-    return state
+        _, z = _splitmix64((z ^ (k * 0x9E3779B1)) & _MASK)
+    return z
 
 
 def _quantise(v: float, span: float, bits: int) -> float:
