@@ -183,3 +183,160 @@ def test_formation_offsets_and_schedule_errors(lib):
         with pytest.raises(ValueError) as err:
             check_schedule(bad, n)
         assert lib.check_schedule(ctypes.byref(_schedule(bad, n)), msg, 256) == -1 and msg.value.decode() == str(err.value)
+
+
+# --- network ---------------------------------------------------------------------------------------------------------
+
+LOSSES = (Loss(), Loss("bernoulli", p=0.3), Loss("gilbert_elliott", p_gb=0.2, p_bg=0.4, loss_good=0.05, loss_bad=0.9),
+          Loss("range", range_max=1200.0, p_at_range_max=0.5))
+TOPOLOGIES = ("ring", "switching", "outages", "complete")
+
+
+def _links(kind, n, rng):
+    ring = [(i, (i + 1) % n) for i in range(n)] if n > 2 else [(0, 1)]
+    if kind == "ring":
+        return tuple(Link(min(i, j), max(i, j), rng.choice([1.0, 0.5, 2.0])) for i, j in ring), 0.0
+    if kind == "complete":
+        return tuple(Link(i, j) for i in range(n) for j in range(i + 1, n)), 0.0
+    if kind == "switching":  # a ring in halves that alternate within a period of 20 s (the union is the ring)
+        return tuple(Link(min(i, j), max(i, j), 1.0, 0.0 if k % 2 else 7.5, 12.5 if k % 2 else 20.0) for k, (i, j) in enumerate(ring)), 20.0
+    # outages: the ring, each link down once, and a chord from 30 s on
+    out = [Link(min(i, j), max(i, j), 1.0, 0.0, 8.0 + 3.0 * k) for k, (i, j) in enumerate(ring)]
+    out += [Link(min(i, j), max(i, j), 1.0, 10.0 + 3.0 * k) for k, (i, j) in enumerate(ring)]
+    if n > 3:
+        out.append(Link(0, n // 2, 1.5, 30.0))
+    return tuple(out), 0.0
+
+
+def _config(case, rng):
+    mac = ("periodic", "tdma")[case % 2]
+    loss = LOSSES[case // 2 % 4]
+    estimator = ("hold", "predict")[case // 8 % 2]
+    trigger = Trigger(0.002, 0.05, 0.05) if case // 16 % 2 else None
+    topology = TOPOLOGIES[case // 32 % 4]
+    n = 2 + case % 7
+    links, period = _links(topology, n, rng)
+    T = 8.0 * 24 / 80.0  # 2.4 s on the air
+    kw = {}
+    if mac == "periodic":
+        kw["period"] = rng.choice([2.5, 4.0, 7.0])  # 2.5 s: broadcasts overlap (collisions, half-duplex)
+        if rng.random() < 0.5:
+            kw["phases"] = tuple(rng.uniform(0.0, kw["period"]) for _ in range(n))
+    else:
+        kw["guard"] = rng.choice([0.2, 1.0])  # 0.2 s: the far vehicles' packets spill into the next slot
+        kw["slot"] = T + kw["guard"] + rng.choice([0.0, 0.5])
+    return n, NetworkConfig(mac=mac, payload_bytes=24, bits=rng.choice([0, 10]), xi_range=512.0, extra_delay=rng.choice([0.0, 0.3]),
+                            loss=loss, seed=rng.randint(0, 2**31 - 1), estimator=estimator, trigger=trigger, links=links,
+                            topology_period=period, **kw)
+
+
+def _drive(lib, n, cfg, rng, t0, steps=700, h=0.1):
+    """Both networks through the same communication points; everything they report must be equal."""
+    rho = [rng.uniform(5.0, 30.0) for _ in range(n)]
+    py, c = Network(cfg, n, rho, t0), CNetwork(lib, cfg, n, rho, t0)
+    x0 = [rng.uniform(-1500.0, 1500.0) for _ in range(n)]
+    y0 = [rng.uniform(-1500.0, 1500.0) for _ in range(n)]
+    speed = [rng.uniform(0.5, 2.0) for _ in range(n)]
+    offsets = [rng.uniform(-0.5, 0.5) for _ in range(n)]
+    zero = [0.0] * n
+    lines = 0
+    for k in range(steps):
+        t = t0 + k * h
+        xi = [speed[i] * (t - t0) + 3.0 * math.sin(0.05 * t + i) for i in range(n)]
+        xi_dot = [speed[i] + 0.15 * math.cos(0.05 * t + i) for i in range(n)]
+        x = [x0[i] + 40.0 * math.cos(0.01 * t * (i + 1)) for i in range(n)]
+        y = [y0[i] + 40.0 * math.sin(0.01 * t * (i + 1)) for i in range(n)]
+        py.deliver(t)
+        c.deliver(t)
+        assert c.coupling(t, xi, xi_dot, offsets, zero) == py.coupling(t, xi, xi_dot, offsets, zero), t
+        assert c.age(t) == py.age(t), t
+        py.transmit(t, xi, xi_dot, x, y)
+        c.transmit(t, xi, xi_dot, x, y)
+        want = list(event_log_lines(py.drain()))
+        assert c.drain_lines() == want, t
+        lines += len(want)
+        assert c.counters() == [py.tx, py.rx, py.lost, py.next_tx], t
+        assert c.n_flight() == len(py.flight)
+        assert c.next_event(t) == py.next_event(t), t
+    return py, lines
+
+
+@pytest.mark.parametrize("case", range(128))
+def test_network_equals_the_python_step_by_step(lib, case):
+    """mac x loss x estimator x trigger x topology (2 x 4 x 2 x 2 x 4), N = 2..8, random timing and quantisation."""
+    rng = random.Random(1000 + case)
+    n, cfg = _config(case, rng)
+    py, lines = _drive(lib, n, cfg, rng, t0=rng.choice([0.0, 3.7, -2.5]))
+    assert sum(py.tx) > 0 and lines > sum(py.tx)  # broadcasts went out and reached someone
+    if cfg.loss.model != "none":
+        assert sum(py.lost) > 0
+
+
+def test_the_drives_meet_every_kind_of_event(lib):
+    """The random cases above do lose packets to the channel, to half-duplex and to collisions."""
+    kinds = set()
+    for case in range(0, 128, 5):
+        rng = random.Random(1000 + case)
+        n, cfg = _config(case, rng)
+        rho = [1.0] * n
+        net = Network(cfg, n, rho)
+        x, y = [300.0 * i for i in range(n)], [0.0] * n
+        for k in range(400):
+            t = 0.1 * k
+            net.deliver(t)
+            net.transmit(t, [t] * n, [1.0] * n, x, y)
+        kinds |= {kind for _, kind, _, _, _ in net.drain()}
+    assert kinds == {"sent", "delivered", "lost_channel", "lost_half_duplex", "lost_collision"}
+
+
+@pytest.mark.parametrize("topology", TOPOLOGIES)
+def test_ideal_network_coupling_and_switches(lib, topology):
+    rng = random.Random(7)
+    n = 5
+    links, period = _links(topology, n, rng)
+    cfg = NetworkConfig(mac="ideal", links=links, topology_period=period)
+    rho = [rng.uniform(5.0, 30.0) for _ in range(n)]
+    py, c = Network(cfg, n, rho, 1.5), CNetwork(lib, cfg, n, rho, 1.5)
+    for k in range(500):
+        t = 1.5 + 0.13 * k
+        vals = [[rng.uniform(-100, 100) for _ in range(n)] for _ in range(4)]
+        assert c.coupling(t, *vals) == py.coupling(t, *vals)
+        assert c.age(t) == py.age(t) == [0.0] * n and c.next_event(t) == py.next_event(t)
+    assert c.drain_lines() == [] and c.counters()[0] == [0] * n
+
+
+BAD = [
+    dict(period=-1.0), dict(slot=math.inf), dict(guard=-0.5), dict(payload_bytes=0), dict(bits=53), dict(seed=-3), dict(seed=2**31),
+    dict(loss=Loss("bernoulli", p=1.5)), dict(loss=Loss("range", range_max=0.0)), dict(loss=Loss("gilbert_elliott", p_bg=-0.1)),
+    dict(mac="ideal", trigger=Trigger(0.1)), dict(mac="tdma", trigger=Trigger(0.0, 0.0)), dict(mac="tdma", trigger=Trigger(-1.0)),
+    dict(mac="periodic", period=2.0), dict(mac="tdma", slot=3.5), dict(mac="periodic", phases=(0.0, 1.0, 5.0)),
+    dict(links=(Link(0, 1), Link(1, 1))), dict(links=(Link(0, 1), Link(1, 2, -1.0))), dict(links=(Link(0, 1), Link(1, 2, 1.0, 5.0, 5.0))),
+    dict(links=(Link(0, 1), Link(1, 2, 1.0, 0.0, 50.0))), dict(links=(Link(0, 1), Link(1, 2, 1.0, 12.0)), topology_period=10.0),
+    dict(links=(Link(0, 1, 1.0, 0.0, 4.0), Link(1, 2))),
+]
+
+
+@pytest.mark.parametrize("kw", BAD, ids=[",".join(k) for k in map(sorted, BAD)])
+def test_bad_settings_are_refused_with_the_pythons_message(lib, kw):
+    kw = dict(kw)
+    kw.setdefault("links", (Link(0, 1), Link(1, 2)))
+    cfg = NetworkConfig(**kw)
+    with pytest.raises(NetworkError) as err:
+        cfg.check(3)
+    msg = ctypes.create_string_buffer(512)
+    assert lib.network_check(ctypes.byref(c_config(cfg)), 3, msg, 512) == -1
+    assert msg.value.decode() == str(err.value)
+
+
+def test_too_many_packets_in_flight_is_an_error_naming_the_capacity(lib):
+    # eight vehicles 300 km apart (200 s of sound): four broadcasts each to seven others fill 4 N^2 = 256 places
+    n = MAX_N
+    cfg = NetworkConfig(mac="periodic", period=2.5, payload_bytes=24, links=tuple(Link(i, j) for i in range(n) for j in range(i + 1, n)))
+    net = CNetwork(lib, cfg, n, [1.0] * n)
+    x, y = [3e5 * i for i in range(n)], [0.0] * n
+    with pytest.raises(RuntimeError, match=r"network packets in flight: more than 256 at t = \d+\.\d+ \(capacity 4 N\^2 for N = 8\)"):
+        for k in range(1000):
+            net.deliver(0.1 * k)
+            net.transmit(0.1 * k, [0.0] * n, [0.0] * n, x, y)
+            net.drain_lines()
+    assert net.n_flight() == 4 * n * n
