@@ -16,7 +16,6 @@ import pytest
 from auvsync_core.consensus import Graph, SpeedBand, check_bands, laplacian_apply, linear_gain, lyapunov_VS, speed_command
 from auvsync_core.formation import Phase, check_schedule, offsets_at
 from auvsync_core.network import (
-    NEVER,
     Link,
     Loss,
     Network,
@@ -124,7 +123,7 @@ def test_speed_command_on_random_graphs_and_bands(lib):
                 [rng.uniform(0.5, 1.5) for _ in range(n)], [rng.uniform(-0.1, 0.1) for _ in range(n)],
                 [rng.uniform(-3, 3) for _ in range(n)], [rng.uniform(-0.1, 0.1) for _ in range(n)],
                 [rng.uniform(1.0, 40.0) for _ in range(n)]]
-        u_d, u_d_dot, s_hat = speed_command(*cols, bands, lambda v: laplacian_apply(nbrs, v))
+        u_d, u_d_dot, s_hat = speed_command(*cols, bands, lambda v, nbrs=nbrs: laplacian_apply(nbrs, v))
         start = [0]
         for row in nbrs:
             start.append(start[-1] + len(row))
