@@ -1,7 +1,7 @@
 """Command-line interface: parses arguments and delegates to one handler per subcommand.
 
     auvsync [--version] COMMAND ...       (auvsync COMMAND --help: its options, units and defaults)
-    auvsync build [--out DIR] [--vehicles N ...] [--python PATH|none]
+    auvsync build [--out DIR] [--vehicles N ...] [--python PATH|none] [--impl python|c]
     auvsync validate [DIR]
     auvsync run SCENARIO [--out DIR] [--stop-time T] [--step H]
                 [--master gauss-seidel|jacobi] [--engine cosim|reference]
@@ -113,9 +113,18 @@ def _build_parsers(sub) -> None:
     b.add_argument("--python", default=None, metavar="PATH|none",
                    help="the python3 that non-Python hosts start for the FMUs, recorded in each FMU's .shim.cfg "
                         "(default: this interpreter, its venv included; none: record no interpreter)")
-    b.add_argument("--fmi", type=int, choices=(2, 3), default=2,
+    b.add_argument("--fmi", type=int, choices=(2, 3), default=None,
                    help="FMI version of the FMUs: 2 (pythonfmu), or 3 (pythonfmu3, written into the fmi3/ subfolder "
-                        "of --out; the sync FMU with array variables) (default: %(default)s)")
+                        "of --out; the sync FMU with array variables) (default: 2; with --impl c both)")
+    b.add_argument("--impl", choices=("python", "c"), default="python",
+                   help="python: the FMUs of src/ run in a Python interpreter; c: their C99 twin (src/auvsync_c), "
+                        "FMUs that need nothing from the host, written into the c/ subfolder of --out "
+                        "(c/fmi3/ for FMI 3) with binaries for every platform whose compiler is installed "
+                        "(default: %(default)s)")
+    b.add_argument("--platform", action="append", default=None, metavar="NAME",
+                   choices=("x86_64-linux", "aarch64-linux", "x86_64-windows"),
+                   help="with --impl c: a platform whose binary must be built (an error when its compiler is "
+                        "missing); repeat for more (default: every platform with a compiler, the others named)")
 
     v = _command(sub, "validate", "check built FMUs with fmpy's validator",
                  "Check every .fmu file of a folder with fmpy's validator and auvsync's unit\n"

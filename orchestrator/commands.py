@@ -49,6 +49,11 @@ def build(args) -> int:
     bad = [n for n in args.vehicles if n < 2]
     if bad:
         return error(f"--vehicles: a fleet needs at least 2 vehicles, got {bad}")
+    if getattr(args, "impl", "python") == "c":
+        return _build_c(args)
+    if getattr(args, "platform", None):
+        return error("--platform: only with --impl c (the Python FMUs' binary is built for this machine)")
+    args.fmi = args.fmi or 2
     try:
         recorded = shim_python(args.python)
     except BuildError as err:
@@ -61,6 +66,29 @@ def build(args) -> int:
         return 1
     except OSError as err:
         return error(_os_error(err))
+    return 0
+
+
+def _build_c(args) -> int:
+    """``auvsync build --impl c``: the C FMUs into ``--out``/c, one path per line; a missing cross compiler named."""
+    from .fmus.build import BuildError
+    from .fmus.cfmu.compile import BY_NAME, CompileError
+    from .fmus.cfmu.package import build_all as build_all_c
+
+    if args.python is not None:
+        return error("--python: the C FMUs start no Python (only with --impl python)")
+    try:
+        paths, missing = build_all_c(args.out, args.vehicles, (args.fmi,) if args.fmi else (2, 3), args.platform)
+    except (BuildError, CompileError) as err:
+        print(f"auvsync: {err}", file=sys.stderr)
+        return 1
+    except OSError as err:
+        return error(_os_error(err))
+    for path in paths:
+        print(path)
+    for name in missing:
+        p = BY_NAME[name]
+        print(f"auvsync: warning: no {name} binaries (no {p.command()}: apt-get install {p.package})", file=sys.stderr)
     return 0
 
 

@@ -138,3 +138,18 @@ def build_c_fmu(spec, out_dir: Path, platforms=None, python_xml: bytes | None = 
                 z.writestr(build._entry("sources/buildDescription.xml", 0o644), build_description(spec, names_all))
                 z.writestr(build._entry(fmi3.ARRAYS_RESOURCE, 0o644), fmi3.arrays_json(layout(variables)))
     return target, missing
+
+
+def build_all(out_dir: Path, fleet_sizes=(), fmi_versions=(2, 3), platforms=None) -> tuple[list, list]:
+    """The C vehicle, controller and sync FMUs (one per fleet size) of each FMI version into ``out_dir/c/``.
+
+    Returns the paths written and the platforms without a binary (no compiler installed), each once;
+    ``platforms`` as :func:`build_c_fmu`'s.
+    """
+    paths, missing = [], []
+    for fmi in fmi_versions:
+        for spec in [*build.specs(fmi).values(), *(build.sync_spec(n, fmi) for n in fleet_sizes)]:
+            path, lacking = build_c_fmu(spec, out_dir, platforms)
+            paths.append(path)
+            missing += [name for name in lacking if name not in missing]
+    return paths, missing
