@@ -158,6 +158,9 @@ def _run_parser(sub) -> None:
     r.add_argument("--fmi", type=int, choices=(2, 3), default=None,
                    help="FMI version of the FMUs to co-simulate: 2, or 3 (the FMI 3.0 builds in the fmi3/ subfolder of "
                         "--fmus, built there when missing); cosim only (default: 2)")
+    r.add_argument("--impl", default=None, metavar="python|c|ROLE=IMPL,...",
+                   help="the FMUs' implementation: python, c (their C99 twin, built into the c/ subfolder of --fmus when "
+                        "missing), or per role, e.g. vehicle=python,controller=python,sync=c; cosim only (default: python)")
     r.add_argument("--output-interval", type=float, default=None, metavar="T",
                    help="record every T seconds of simulated time [s], a multiple of the step (default: every step)")
     r.add_argument("--format", choices=("parquet", "csv"), default=None,

@@ -228,7 +228,7 @@ def export_with(args, refusal, fmi: int, write, errors) -> int:
 def _run_options(args) -> RunOptions:
     """The settings of ``auvsync run`` for :mod:`orchestrator.api` (None: an option not given)."""
     return RunOptions(args.engine, args.master, args.stop_time, args.step, args.jobs, args.output_interval, args.format,
-                      args.fmu_timeout, args.fmus, not args.no_results_csv, args.fmi)
+                      args.fmu_timeout, args.fmus, not args.no_results_csv, args.fmi, args.impl)
 
 
 def run(args, progress_bar) -> int:

@@ -59,6 +59,8 @@ class RunSettings:
     jobs: int = 1
     #: FMI version of the FMUs the co-simulation runs: 2, or 3 (those in the fmi3/ subfolder of the FMU folder)
     fmi: int = 2
+    #: the FMUs' implementation, python or c per role (orchestrator.fmus.impl; "python", "c" or "vehicle=c,...")
+    impl: str = "python"
 
 
 def clear_run_files(out_dir: Path) -> None:
@@ -73,17 +75,18 @@ def clear_run_files(out_dir: Path) -> None:
 
 
 def run_cosim(scenario, fmu_dir, master, stop_time, step_size, progress=None, fmu_timeout=None, on_abandon=None,
-              event_log=None, sink=None, jobs=1, fmi=2) -> Results:
+              event_log=None, sink=None, jobs=1, fmi=2, impl="python") -> Results:
     """The co-simulation of ``scenario``; rows to ``sink`` if given (see CoSimulation.run), else in memory.
 
     ``event_log``: a file for the sync FMU's packet events (read back into
     ``network_events``).  ``jobs`` > 1: the fleet's vehicles spread over that
     many processes (:mod:`orchestrator.cosim.parallel`; Gauss-Seidel only), with
     the same results, event log included.  ``fmi``: the FMI version of the FMUs (2, or 3: ``fmu_dir/fmi3``).
+    ``impl``: python or c per role (:func:`orchestrator.fmus.impl.parse_impl`; the C FMUs of ``fmu_dir/c``).
     """
     if jobs != 1 and master != "gauss-seidel":
         raise ValueError(f"--jobs runs the gauss-seidel master only, not {master!r}")
-    fmus = fmu_paths(fmu_dir, len(scenario.vehicles) if scenario.fleet else None, fmi)
+    fmus = fmu_paths(fmu_dir, len(scenario.vehicles) if scenario.fleet else None, fmi, impl)
     if jobs != 1:
         from .cosim.parallel import run_parallel
 
@@ -204,7 +207,8 @@ def _run_engine(scenario, settings, fmu_dir, progress, stop_time, step_size, mas
 
         try:
             run = run_cosim(scenario, fmu_dir, master, stop_time, step_size, progress, settings.fmu_timeout, abandon,
-                            event_log=out_dir / "network_events.csv", sink=Tee(series_sink, at_full_rate), jobs=settings.jobs, fmi=settings.fmi)
+                            event_log=out_dir / "network_events.csv", sink=Tee(series_sink, at_full_rate), jobs=settings.jobs, fmi=settings.fmi,
+                            impl=settings.impl)
         except CoSimulationError as err:
             keep(err, "failed")
             raise
@@ -293,7 +297,7 @@ def ideal_network_run(scenario, settings: RunSettings, fmu_dir: Path, progress=N
     if settings.engine == "cosim":
         sink = MemorySink(lambda times: output_steps(len(times) - 1, every))
         run_cosim(ideal, fmu_dir, master, stop_time, step_size, progress, settings.fmu_timeout, sink=sink, jobs=settings.jobs,
-                  fmi=settings.fmi)
+                  fmi=settings.fmi, impl=settings.impl)
         res = Results(sink.names, *sink.kept())
         res.description = f"ideal network (the same co-simulation, {master})"
         return res

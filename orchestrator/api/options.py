@@ -26,7 +26,7 @@ RUNS_DIR = "runs"
 #: how the command line spells each setting (the API spells it as its keyword argument)
 CLI_FLAGS = {"stop_time": "--stop-time", "step_size": "--step", "output_interval": "--output-interval", "fmu_timeout": "--fmu-timeout",
              "master": "--master", "jobs": "--jobs", "fmus": "--fmus", "format": "--format", "results_file": "--no-results-csv",
-             "out": "--out", "fmi": "--fmi"}
+             "out": "--out", "fmi": "--fmi", "impl": "--impl"}
 
 
 class RunOptionError(ValueError):
@@ -49,6 +49,8 @@ class RunOptions:
         fmus: folder of the built FMUs; None: the caller's default.
         results_file: write the results file (False: only ``summary.json``, the rows kept in memory).
         fmi: FMI version of the FMUs to co-simulate, 2 or 3 (the FMI 3.0 builds, in the ``fmi3/`` subfolder of ``fmus``); None: 2.
+        impl: the FMUs' implementation: ``"python"``, ``"c"`` (the C twin, in the ``c/`` subfolder of ``fmus``) or per
+            role ``"vehicle=c,sync=python"`` (see `orchestrator.fmus.impl`); None: python.
     """
 
     engine: str = "cosim"
@@ -62,6 +64,7 @@ class RunOptions:
     fmus: Path | None = None
     results_file: bool = True
     fmi: int | None = None
+    impl: str | None = None
 
 
 def _name(option: str, cli: bool) -> str:
@@ -83,6 +86,13 @@ def bad_number(opts: RunOptions, cli: bool = False) -> str | None:
                 return f"{option} must be one of {[c for c in choices if c is not None]}, got {value!r}"
         if opts.jobs is not None and (isinstance(opts.jobs, bool) or not isinstance(opts.jobs, int)):
             return f"jobs must be an integer, got {opts.jobs!r}"
+    if opts.impl is not None:
+        from ..fmus.impl import parse_impl
+
+        try:
+            parse_impl(opts.impl)
+        except ValueError as err:
+            return f"{_name('impl', cli)}: {str(err).removeprefix('impl').lstrip(': ')}"
     return None
 
 
@@ -95,7 +105,7 @@ def refused_options(opts: RunOptions, cli: bool = False) -> str | None:
         why = "the reference engine integrates the closed loop as one ODE in this process, without FMUs"
         for option, given in (("master", opts.master is not None), ("jobs", opts.jobs is not None and opts.jobs != 1),
                               ("fmu_timeout", opts.fmu_timeout is not None), ("fmus", opts.fmus is not None),
-                              ("fmi", opts.fmi is not None)):
+                              ("fmi", opts.fmi is not None), ("impl", opts.impl is not None)):
             if given:
                 return f"{_name(option, cli)} is for {'--engine' if cli else 'engine'} cosim: {why}"
     if opts.jobs is not None and opts.jobs != 1 and (opts.master or "gauss-seidel") != "gauss-seidel":
@@ -188,19 +198,20 @@ def default_out(scenario_name: str, base: Path | None = None) -> Path:
             n += 1
 
 
-def build_missing_fmus(fmu_dir: Path, scenario, announce=None, fmi: int = 2) -> list:
+def build_missing_fmus(fmu_dir: Path, scenario, announce=None, fmi: int = 2, impl="python") -> list:
     """Build the FMUs ``scenario`` needs that are missing in ``fmu_dir`` or built from other sources; returns their paths.
 
     ``announce(message)``, when given, is told of each build before it starts (it takes seconds).
-    ``fmi``: 2, or 3 for the FMI 3.0 builds (in the ``fmi3/`` subfolder of ``fmu_dir``).
+    ``fmi``: 2, or 3 for the FMI 3.0 builds (in the ``fmi3/`` subfolder of ``fmu_dir``).  ``impl``: python or c per
+    role (`orchestrator.fmus.impl.parse_impl`; the C FMUs in ``fmu_dir/c``).
     Raises `orchestrator.fmus.build.BuildError` when one cannot be built.
     """
-    from ..fmus.build import build_fmu
-    from ..fmus.system import stale_fmus
+    from ..fmus.system import build_stale, stale_fmus
 
     built = []
-    for spec in stale_fmus(fmu_dir, len(scenario.vehicles) if scenario.fleet else None, fmi):
+    for item in stale_fmus(fmu_dir, len(scenario.vehicles) if scenario.fleet else None, fmi, impl):
         if announce is not None:
-            announce(f"building {spec.file_name} into {fmu_dir} (missing or built from other sources) ...")
-        built.append(build_fmu(spec, fmu_dir))
+            name = f"c/{item[0].file_name} (C)" if isinstance(item, tuple) else item.file_name
+            announce(f"building {name} into {fmu_dir} (missing or built from other sources) ...")
+        built += build_stale(fmu_dir, [item])
     return built

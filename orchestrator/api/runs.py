@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable
 
 from ..common.errors import CoSimulationError, RunInterrupted
+from ..fmus.impl import describe, parse_impl
 from ..run import RunSettings, ideal_network_run, run_scenario
 from ..scenario import is_networked
 from ..scenario.preflight import analyse
@@ -79,7 +80,8 @@ def prepare(scenario, options: RunOptions, out: str | os.PathLike | None = None,
     settings = RunSettings(options.engine, options.master, options.stop_time, options.step_size,
                            fmu_timeout=(fmu_timeout or None) if options.engine == "cosim" else None,
                            output_interval=options.output_interval, format=options.format or "parquet",
-                           jobs=1 if options.jobs is None else options.jobs, fmi=options.fmi or 2)
+                           jobs=1 if options.jobs is None else options.jobs, fmi=options.fmi or 2,
+                           impl=describe(parse_impl(options.impl)))
     return Prepared(spec, document, options, settings, out, fmus, analyse(spec, options.stop_time))
 
 
@@ -95,7 +97,7 @@ def execute(prepared: Prepared, *, progress: Progress | None = None, announce: C
     """
     p = prepared
     if p.settings.engine == "cosim":
-        build_missing_fmus(p.fmus, p.scenario, announce, p.settings.fmi)
+        build_missing_fmus(p.fmus, p.scenario, announce, p.settings.fmi, p.settings.impl)
     keep = p.document if keep_scenario else None
     try:
         view, summary = run_scenario(p.scenario, p.settings, p.out, p.fmus, progress=progress,
@@ -113,7 +115,7 @@ def run(scenario: str | os.PathLike | Scenario, *, stop_time: float | None = Non
         engine: str = "cosim", master: str | None = None, out: str | os.PathLike | None = None, jobs: int | None = None,
         output_interval: float | None = None, format: str | None = None, fmu_timeout: float | None = None,
         fmus: str | os.PathLike | None = None, results_file: bool = True, plot: bool = False, animate: bool = False,
-        fmi: int | None = None, progress: Progress | None = None) -> Run:
+        fmi: int | None = None, impl: str | None = None, progress: Progress | None = None) -> Run:
     """Run a scenario, as ``auvsync run`` does, and return its [`Run`][auvsync.Run].
 
     Args:
@@ -142,6 +144,9 @@ def run(scenario: str | os.PathLike | Scenario, *, stop_time: float | None = Non
         animate: also write ``fleet.gif`` of ``auvsync run --animate`` into ``out`` (see [`Run.animate`][auvsync.Run.animate]).
         fmi: FMI version of the FMUs to co-simulate (cosim only): 2 (default) or 3, the FMI 3.0 builds in the
             ``fmi3/`` subfolder of ``fmus`` (built there when missing); the results are the same.
+        impl: the FMUs' implementation (cosim only): ``"python"`` (default), ``"c"`` (the C twin, built into the
+            ``c/`` subfolder of ``fmus`` when missing; the same results within 1e-12), or per role
+            ``"vehicle=c,controller=python,sync=c"``.
         progress: called as ``progress(done, total)`` while the run goes.
 
     Returns:
@@ -163,7 +168,7 @@ def run(scenario: str | os.PathLike | Scenario, *, stop_time: float | None = Non
     A run that stopped early still has its folder: ``auvsync.load(out)`` reads what it kept.
     """
     options = RunOptions(engine, master, stop_time, step_size, jobs, output_interval, format, fmu_timeout,
-                         None if fmus is None else Path(fmus), results_file, fmi)
+                         None if fmus is None else Path(fmus), results_file, fmi, impl)
     try:
         result = execute(prepare(scenario, options, out), progress=progress)
     except RunOptionError:

@@ -18,6 +18,8 @@ from sync_fmu.slave import link_capacity
 
 from ..scenario import formation_offsets, is_networked
 from . import build, sea
+from .cfmu import package as cpackage
+from .impl import parse_impl
 
 STATE = ("x", "y", "psi", "u", "v", "r")
 
@@ -35,27 +37,49 @@ def _fmu_specs(n_vehicles: int | None, fmi: int = 2) -> dict:
 
 
 
-def stale_fmus(fmu_dir: Path, n_vehicles: int | None = None, fmi: int = 2) -> list:
+def stale_fmus(fmu_dir: Path, n_vehicles: int | None = None, fmi: int = 2, impl="python") -> list:
     """The specs of the FMUs a run needs that are missing in ``fmu_dir`` or were built from other sources.
 
-    ``fmi`` 3: the FMI 3 FMUs, in ``fmu_dir/fmi3`` (:attr:`~.build.FmuSpec.file_name`).
+    ``fmi`` 3: the FMI 3 FMUs, in ``fmu_dir/fmi3`` (:attr:`~.build.FmuSpec.file_name`).  ``impl``: which
+    implementation of each (:func:`.impl.parse_impl`); the C FMUs are those of ``fmu_dir/c``, and a C FMU's
+    spec is returned as ``(spec, "c")``.
     """
     fmu_dir = Path(fmu_dir)
-    return [spec for spec in _fmu_specs(n_vehicles, fmi).values() if not build.is_current(spec, fmu_dir / spec.file_name)]
+    choice = parse_impl(impl)
+    out = []
+    for role, spec in _fmu_specs(n_vehicles, fmi).items():
+        if choice[role] == "c":
+            if not cpackage.is_current(spec, fmu_dir / cpackage.file_name(spec)):
+                out.append((spec, "c"))
+        elif not build.is_current(spec, fmu_dir / spec.file_name):
+            out.append(spec)
+    return out
+
+
+def build_stale(fmu_dir: Path, stale) -> list:
+    """Build what :func:`stale_fmus` returned; the paths written."""
+    out = []
+    for item in stale:
+        if isinstance(item, tuple):
+            out.append(cpackage.build_c_fmu(item[0], fmu_dir)[0])
+        else:
+            out.append(build.build_fmu(item, fmu_dir))
+    return out
 
 
 
-def fmu_paths(fmu_dir: Path, n_vehicles: int | None = None, fmi: int = 2) -> dict:
+def fmu_paths(fmu_dir: Path, n_vehicles: int | None = None, fmi: int = 2, impl="python") -> dict:
     """Paths of the built FMUs in ``fmu_dir`` (and the sync FMU for a fleet); ``fmi`` 3: those in ``fmu_dir/fmi3``.
 
     An FMU that is missing, or was built from other sources than the current
     ones, is built first (:func:`stale_fmus` tells which, for a caller that
-    says so beforehand).
+    says so beforehand).  ``impl``: python or c per role (:func:`.impl.parse_impl`).
     """
     fmu_dir = Path(fmu_dir)
-    for spec in stale_fmus(fmu_dir, n_vehicles, fmi):
-        build.build_fmu(spec, fmu_dir)
-    return {key: fmu_dir / spec.file_name for key, spec in _fmu_specs(n_vehicles, fmi).items()}
+    build_stale(fmu_dir, stale_fmus(fmu_dir, n_vehicles, fmi, impl))
+    choice = parse_impl(impl)
+    return {key: fmu_dir / (cpackage.file_name(spec) if choice[key] == "c" else spec.file_name)
+            for key, spec in _fmu_specs(n_vehicles, fmi).items()}
 
 
 

@@ -121,6 +121,7 @@ def summarise(results: Results, scenario, settings, stop_time, step_size, master
         "source": scenario.source,
         "engine": settings.engine,
         "master": master if settings.engine == "cosim" else None,
+        "impl": getattr(settings, "impl", "python") if settings.engine == "cosim" else None,
         "n_vehicles": len(names),
         "vehicles": names,
         "stop_time": float(results.time[last]),

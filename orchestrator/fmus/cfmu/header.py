@@ -133,7 +133,7 @@ def generate(spec, variables, description: bytes, fmu_token: str) -> str:
         lines.append(f"    {_member(name, members)};  /* {first.causality} [{first.unit}] {_comment(text)} */")
     lines += ["} ModelVariables;", ""]
     rows = []
-    for name, vr, tag, causality in variables_of(description):
+    for name, vr, _tag, causality in variables_of(description):
         _check_name(name)
         lines.append(f"#define VR_{name} {vr}u")
         if causality == "independent":

@@ -13,6 +13,7 @@ and of its description, so the same sources build the same FMU.
 
 from __future__ import annotations
 
+import hashlib
 import re
 import shutil
 import tempfile
@@ -32,6 +33,8 @@ _FMI_HEADERS = {2: ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform
                 3: ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")}
 #: where a C FMU goes in an FMU folder: <dir>/c/ (FMI 2) and <dir>/c/fmi3/ (FMI 3), the Python FMUs' identifiers
 C_SUBDIR = "c"
+#: the resource that holds :func:`build_key` (what :func:`is_current` compares)
+BUILD_KEY = "resources/build_key.txt"
 
 
 def model_folder(spec, root: Path | None = None) -> Path:
@@ -130,6 +133,7 @@ def build_c_fmu(spec, out_dir: Path, platforms=None, python_xml: bytes | None = 
             z.writestr(build._entry("modelDescription.xml", 0o644), xml)
             for entry, path in binaries.items():
                 z.writestr(build._entry(entry, 0o755), path.read_bytes())
+            z.writestr(build._entry(BUILD_KEY, 0o644), build_key(spec, models) + "\n")
             for name in names_all:
                 z.writestr(build._entry(f"sources/{name}", 0o644), (folder / name).read_bytes())
             if spec.fmi == 3:
@@ -138,6 +142,27 @@ def build_c_fmu(spec, out_dir: Path, platforms=None, python_xml: bytes | None = 
                 z.writestr(build._entry("sources/buildDescription.xml", 0o644), build_description(spec, names_all))
                 z.writestr(build._entry(fmi3.ARRAYS_RESOURCE, 0o644), fmi3.arrays_json(layout(variables)))
     return target, missing
+
+
+def build_key(spec, models: Path | None = None) -> str:
+    """What a C FMU is built from, as one hash: the Python FMU's sources and declarations, and the C sources."""
+    digest = hashlib.sha256(build._bundle_tag(spec).encode())
+    for name, path in sorted(source_files(spec, models).items()):
+        digest.update(name.encode() + b"\0" + path.read_bytes())
+    return digest.hexdigest()
+
+
+def is_current(spec, fmu: Path) -> bool:
+    """True when the C FMU ``fmu`` exists and was built from the current sources (its ``resources/build_key.txt``)."""
+    try:
+        with zipfile.ZipFile(fmu) as z:
+            key = z.read(BUILD_KEY).decode().strip()
+    except (OSError, KeyError, zipfile.BadZipFile):
+        return False
+    try:
+        return key == build_key(spec)
+    except build.BuildError:
+        return False
 
 
 def build_all(out_dir: Path, fleet_sizes=(), fmi_versions=(2, 3), platforms=None) -> tuple[list, list]:
