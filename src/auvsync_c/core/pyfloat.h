@@ -23,7 +23,7 @@ typedef struct { double hi, lo; } PyDoubleLength;
 
 static inline PyDoubleLength py_split(double x) {
     double t = x * 134217729.0; /* 2^27 + 1 */
-    double hi = t - (x - t);
+    double hi = t - (t - x);
     PyDoubleLength r;
     r.hi = hi;
     r.lo = x - hi;
