@@ -160,9 +160,13 @@ PathPoint geometry_from_derivatives(const double xd[5], const double yd[5]) {
     return p;
 }
 
+int offset_check(double d, char *msg, size_t size) {
+    return check_finite("offset", "d", d, msg, size);
+}
+
 int circle_check_offset(const Circle *circle, double d, char *msg, size_t size) {
     char td[40], tr[40];
-    if (check_finite("offset", "d", d, msg, size)) return -1;
+    if (offset_check(d, msg, size)) return -1;
     if (d * (double)circle->direction >= circle->R) {
         py_repr(d, td, sizeof td);
         py_repr(circle->R, tr, sizeof tr);

@@ -46,7 +46,10 @@ void poly_derivatives(const double *coefficients, int n, double lam, int order, 
 /* Geometry of a regular curve from (x, x', x'', x''', x'''') and the same of y. */
 PathPoint geometry_from_derivatives(const double xd[5], const double yd[5]);
 
-/* The offset of the circle: 0, or -1 when d puts the curve through the centre. */
+/* Offset's own check of d (finite): 0, or -1 with the Python's message. */
+int offset_check(double d, char *msg, size_t size);
+
+/* The offset of the circle: 0, or -1 when d is not finite or puts the curve through the centre. */
 int circle_check_offset(const Circle *circle, double d, char *msg, size_t size);
 
 /* The base point b shifted laterally by d [m] (Offset.at). */

@@ -114,8 +114,12 @@ static inline void py_repr(double value, char *out, size_t size) {
         }
     }
     if (size == 0) return;
-    strncpy(out, text, size - 1);
-    out[size - 1] = '\0';
+    {
+        size_t n = strlen(text);
+        if (n > size - 1) n = size - 1;
+        memcpy(out, text, n);
+        out[n] = '\0';
+    }
 }
 
 #endif
