@@ -135,7 +135,7 @@ def lib(tmp_path_factory):
     _sig(lib, "lissajous_at", PathPoint, P(Lissajous), D)
     _sig(lib, "lissajous_check_offset", I, P(Lissajous), D, S, C.c_size_t)
     _sig(lib, "gains_check", I, P(Gains), S, C.c_size_t)
-    _sig(lib, "vehicle_check", I, P(ControlVehicle), S, C.c_size_t)
+    _sig(lib, "control_vehicle_check", I, P(ControlVehicle), S, C.c_size_t)
     _sig(lib, "frame", Frame, D, D, D, D, D, P(PathPoint))
     _sig(lib, "virtual_target_speed", D, D, D, D, D, D, P(PathPoint), P(Gains))
     _sig(lib, "guidance", Guidance, D, D, D, D, D, P(PathPoint), P(ControlVehicle), P(Gains), P(Frame))
@@ -163,9 +163,9 @@ def call_check(fn, *args):
     return None if status == 0 else msg.value.decode()
 
 
-def py_error(build):
+def py_error(build, *args, **kwargs):
     try:
-        return build(), None
+        return build(*args, **kwargs), None
     except ValueError as err:
         return None, str(err)
 
@@ -227,13 +227,15 @@ def test_line_circle_polynomial_and_their_offsets_equal_python(lib):
     cases = []
     for _ in range(20):
         line = pyp.Line(rng.uniform(-50, 50), rng.uniform(-50, 50), rng.uniform(-7, 7))
-        cases.append((line, lambda lam, c=Line(line.x0, line.y0, line.chi): lib.line_at(C.byref(c), lam)))
+        cl = Line(line.x0, line.y0, line.chi)
+        cases.append((line, lambda lam, c=cl: lib.line_at(C.byref(c), lam)))
         circle = pyp.Circle(rng.uniform(-50, 50), rng.uniform(-50, 50), rng.uniform(0.5, 80), rng.choice((1, -1)), rng.uniform(-7, 7))
         cc = Circle(circle.x_c, circle.y_c, circle.R, circle.direction, circle.theta0)
         assert lib.circle_period(C.byref(cc)) == circle.period
         cases.append((circle, lambda lam, c=cc: lib.circle_at(C.byref(c), lam)))
     for poly in _polys(rng):
-        cases.append((poly, lambda lam, c=_c_poly(poly): lib.polynomial_at(C.byref(c), lam)))
+        cpoly = _c_poly(poly)
+        cases.append((poly, lambda lam, c=cpoly: lib.polynomial_at(C.byref(c), lam)))
     count = 0
     for path, at in cases:
         for lam in lams(rng, scale=3 * (path.R if isinstance(path, pyp.Circle) else 50.0)):
@@ -265,17 +267,17 @@ def test_frenet_errors_and_wrap_angle_equal_python(lib):
 def test_path_checks_give_pythons_messages(lib):
     bad_lines = [(math.nan, 0.0, 0.0), (0.0, math.inf, 0.0), (0.0, 0.0, -math.inf)]
     for x0, y0, chi in bad_lines:
-        _, err = py_error(lambda: pyp.Line(x0, y0, chi))
+        _, err = py_error(pyp.Line, x0, y0, chi)
         assert call_check(lib.line_check, C.byref(Line(x0, y0, chi))) == err and err
     for args in ((0.0, 0.0, -1.0, 1, 0.0), (0.0, 0.0, 0.0, 1, 0.0), (0.0, 0.0, 2.0, 0, 0.0), (0.0, math.nan, 2.0, 1, 0.0), (0, 0, 3.0, 1, math.inf)):
-        _, err = py_error(lambda: pyp.Circle(*args))
+        _, err = py_error(pyp.Circle, *args)
         assert call_check(lib.circle_check, C.byref(Circle(*args))) == err and err
     for d, direction in ((10.0, 1), (-10.0, -1), (12.5, 1), (math.nan, 1)):
-        _, err = py_error(lambda: pyp.Offset(pyp.Circle(0.0, 0.0, 10.0, direction, 0.0), d))
+        _, err = py_error(pyp.Offset, pyp.Circle(0.0, 0.0, 10.0, direction, 0.0), d)
         assert call_check(lib.circle_check_offset, C.byref(Circle(0.0, 0.0, 10.0, direction, 0.0)), d) == err and err
     assert call_check(lib.circle_check_offset, C.byref(Circle(0.0, 0.0, 10.0, 1, 0.0)), -10.0) is None
     for a, b in (((1.0,), (2.0,)), ((1.0, 0.0, 0.0), (2.0, 0.0)), ((1.0, math.nan), (0.0, 1.0)), ((1.0, 2.0), (0.0, math.inf, 1.0))):
-        _, err = py_error(lambda: pyp.Polynomial(a, b))
+        _, err = py_error(pyp.Polynomial, a, b)
         assert call_check(lib.polynomial_check, C.byref(_raw_poly(a, b))) == err
         assert err
 
@@ -305,7 +307,7 @@ def test_points_text_is_parsed_as_python_parses_it(lib):
     for text in texts:
         msg = C.create_string_buffer(MSG)
         status = lib.points_from_text(text.encode(), b"path_points", C.byref(xy), C.byref(n), msg, MSG)
-        points, err = py_error(lambda: pys.points_from_text(text))
+        points, err = py_error(pys.points_from_text, text)
         if err is not None:
             assert status == -1 and msg.value.decode() == err, text
             continue
@@ -342,7 +344,7 @@ def test_waypoints_equal_python(lib):
     for k in range(60):
         points = _walk(rng, rng.randint(2, 9))
         radius = rng.choice((0.5, 2.0, 5.0, 20.0))
-        path, err = py_error(lambda: pys.Waypoints(points, radius))
+        path, err = py_error(pys.Waypoints, points, radius)
         w, c_err = _build_waypoints(lib, points, radius)
         assert c_err == err, points
         if err:
@@ -355,7 +357,7 @@ def test_waypoints_equal_python(lib):
             for lam in lams(rng, 40, path.length) + starts + [s + 1e-9 for s in starts]:
                 assert_point(lib.waypoints_at(C.byref(w), lam), path.at(lam), f"waypoints {k} at {lam!r}")
             for d in (rng.uniform(-radius, radius), 0.999 * radius, radius, -radius, 2.0 * radius):
-                _, err = py_error(lambda: pyp.Offset(path, d))
+                _, err = py_error(pyp.Offset, path, d)
                 assert call_check(lib.waypoints_check_offset, C.byref(w), d) == err
         finally:
             lib.waypoints_free(C.byref(w))
@@ -366,7 +368,7 @@ def test_waypoint_refusals_give_pythons_messages(lib):
     cases = [([(0, 0)], 5.0), ([(0, 0), (0, 0)], 5.0), ([(0, 0), (10, 0), (0, 0)], 1.0), ([(0, 0), (10, 0)], 0.0),
              ([(0, 0), (10, 0)], math.nan), ([(0, 0), (10, 0), (10, 3)], 5.0), ([(0, 0), (10, 0), (10, 1e-10)], 5.0)]
     for points, radius in cases:
-        _, err = py_error(lambda: pys.Waypoints(points, radius))
+        _, err = py_error(pys.Waypoints, points, radius)
         w, c_err = _build_waypoints(lib, points, radius)
         assert err and c_err == err
 
@@ -380,7 +382,7 @@ def test_spline_with_its_banded_solve_equals_python(lib):
     rng = random.Random(6)
     for k in range(25):
         points = _walk(rng, rng.randint(3, 12))
-        path, err = py_error(lambda: pys.Spline(points))
+        path, err = py_error(pys.Spline, points)
         sp, c_err = _build_spline(lib, points)
         assert c_err == err
         if err:
@@ -391,12 +393,12 @@ def test_spline_with_its_banded_solve_equals_python(lib):
             for lam in lams(rng, 80, 1.2 * top) + list(path.knots):
                 assert_point(lib.spline_at(C.byref(sp), lam), path.at(lam), f"spline {k} at {lam!r}")
             for d in (rng.uniform(-3, 3), 50.0, -50.0):
-                _, err = py_error(lambda: pyp.Offset(path, d))
+                _, err = py_error(pyp.Offset, path, d)
                 assert call_check(lib.spline_check_offset, C.byref(sp), d) == err
         finally:
             lib.spline_free(C.byref(sp))
     for points in ([(0, 0), (1, 1)], [(0, 0), (1, 0), (1, 0)], [(0, 0), (10, 0), (10, 10), (0, 10), (0, 0), (10, 0)]):
-        _, err = py_error(lambda: pys.Spline(points))
+        _, err = py_error(pys.Spline, points)
         sp, c_err = _build_spline(lib, points)
         assert c_err == err
         if c_err is None:
@@ -408,7 +410,7 @@ def test_lissajous_equals_python(lib):
     for _ in range(25):
         args = (rng.uniform(-20, 20), rng.uniform(-20, 20), rng.uniform(1, 60), rng.uniform(1, 60), rng.randint(1, 5), rng.randint(1, 5),
                 rng.uniform(-3, 3))
-        path, err = py_error(lambda: pys.Lissajous(*args))
+        path, err = py_error(pys.Lissajous, *args)
         li = Lissajous(*args)
         assert call_check(lib.lissajous_check, C.byref(li)) == err
         if err:
@@ -416,11 +418,11 @@ def test_lissajous_equals_python(lib):
         for lam in lams(rng, 60, 10.0):
             assert_point(lib.lissajous_at(C.byref(li), lam), path.at(lam), f"lissajous {args} at {lam!r}")
         for d in (rng.uniform(-2, 2), 0.9 * min(args[2], args[3]), -30.0):
-            _, err = py_error(lambda: pyp.Offset(path, d))
+            _, err = py_error(pyp.Offset, path, d)
             assert call_check(lib.lissajous_check_offset, C.byref(li), d) == err
     for args in ((0, 0, 0.0, 1.0, 1, 2, 0.0), (0, 0, 1.0, -1.0, 1, 2, 0.0), (0, 0, 1.0, 1.0, 0, 2, 0.0), (math.nan, 0, 1.0, 1.0, 1, 2, 0.0),
                  (0, 0, 10.0, 10.0, 1, 1, 0.0)):
-        _, err = py_error(lambda: pys.Lissajous(*args))
+        _, err = py_error(pys.Lissajous, *args)
         assert err and call_check(lib.lissajous_check, C.byref(Lissajous(*args))) == err
 
 
@@ -518,11 +520,11 @@ def test_current_estimator_rates_equal_python(lib):
 
 def test_gain_and_vehicle_checks_give_pythons_messages(lib):
     for values in ((0.0, 1, 1, 1, 1), (1, 1, -2.0, 1, 1), (1, 1, 1, math.inf, 1), (1, 1, 1, 1, math.nan), (1.0, 1.0, 1.0, 1.0, 1.0)):
-        _, err = py_error(lambda: pyc.Gains(*values))
+        _, err = py_error(pyc.Gains, *values)
         assert call_check(lib.gains_check, C.byref(Gains(*values))) == err
     base = REMUS100_PRESTERO2001.coefficients()
     for change in ({}, {"m": 0.0}, {"I_z": -1.0}, {"length": 0.0}, {"X_udot": 40.0}, {"N_rdot": 5.0}, {"Y_ur": -100.0}, {"N_ur": math.nan},
                    {"Y_vdot": 31.0}):
         values = dict(base, **change)
-        _, err = py_error(lambda: pyc.VehicleParameters(name="x", **values))
-        assert call_check(lib.vehicle_check, C.byref(ControlVehicle(*(values[n] for n in VEHICLE_FIELDS)))) == err
+        _, err = py_error(pyc.VehicleParameters, name="x", **values)
+        assert call_check(lib.control_vehicle_check, C.byref(ControlVehicle(*(values[n] for n in VEHICLE_FIELDS)))) == err

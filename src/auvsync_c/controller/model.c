@@ -11,9 +11,9 @@
 #include <string.h>
 
 #include "model.h"
-#include "../core/control.h"
-#include "../core/diagnose.h"
-#include "../core/pyfloat.h"
+#include "control.h"
+#include "diagnose.h"
+#include "pyfloat.h"
 #include "path_parameters.h"
 
 #define MESSAGE 1024
@@ -94,7 +94,7 @@ static ModelStatus configure(ModelInstance *m) {
     p.N_ur = v->N_ur;
     p.N_rabsr = v->N_rabsr;
     p.length = v->length;
-    if (vehicle_check(&p, msg, sizeof msg)) return model_error(m, "%s", msg);
+    if (control_vehicle_check(&p, msg, sizeof msg)) return model_error(m, "%s", msg);
     g.k0 = v->k0;
     g.k1 = v->k1;
     g.k2 = v->k2;

@@ -10,7 +10,7 @@
 #ifndef AUVSYNC_CONTROLLER_MODEL_STATE_H
 #define AUVSYNC_CONTROLLER_MODEL_STATE_H
 
-#include "../core/control.h"
+#include "control.h"
 #include "path_parameters.h"
 
 typedef struct {

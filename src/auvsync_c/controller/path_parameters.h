@@ -10,8 +10,8 @@
 
 #include <stddef.h>
 
-#include "../core/paths.h"
-#include "../core/survey_paths.h"
+#include "paths.h"
+#include "survey_paths.h"
 
 #define N_POLY 5
 #define PATH_POINTS_CAPACITY 1024

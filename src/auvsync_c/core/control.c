@@ -32,12 +32,15 @@ int gains_check(const Gains *g, char *msg, size_t size) {
     return 0;
 }
 
-double vehicle_m_u(const ControlVehicle *p) { return p->m - p->X_udot; }
-double vehicle_m_v(const ControlVehicle *p) { return p->m - p->Y_vdot; }
-double vehicle_m_r(const ControlVehicle *p) { return p->I_z - p->N_rdot; }
-double vehicle_m_ur(const ControlVehicle *p) { return p->m - p->Y_ur; }
+/* the derived masses of VehicleParameters: m - X_udot, m - Y_vdot, I_z - N_rdot, m - Y_ur */
+/* the derived masses of VehicleParameters: m - X_udot, m - Y_vdot, I_z - N_rdot, m - Y_ur */
+static double vehicle_m_u(const ControlVehicle *p) { return p->m - p->X_udot; }
+static double vehicle_m_v(const ControlVehicle *p) { return p->m - p->Y_vdot; }
+static double vehicle_m_r(const ControlVehicle *p) { return p->I_z - p->N_rdot; }
+/* the derived masses of VehicleParameters: m - X_udot, m - Y_vdot, I_z - N_rdot, m - Y_ur */
+static double vehicle_m_ur(const ControlVehicle *p) { return p->m - p->Y_ur; }
 
-int vehicle_check(const ControlVehicle *p, char *msg, size_t size) {
+int control_vehicle_check(const ControlVehicle *p, char *msg, size_t size) {
     static const char *const names[15] = {"m", "I_z", "X_udot", "Y_vdot", "N_rdot", "X_uabsu", "X_vv", "Y_uv",
                                           "Y_vabsv", "Y_ur", "N_uv", "N_vabsv", "N_ur", "N_rabsr", "length"};
     const double values[15] = {p->m, p->I_z, p->X_udot, p->Y_vdot, p->N_rdot, p->X_uabsu, p->X_vv, p->Y_uv,
@@ -80,7 +83,8 @@ int vehicle_check(const ControlVehicle *p, char *msg, size_t size) {
     return 0;
 }
 
-void body_components(double V_cx, double V_cy, double psi, double *u_c, double *v_c) {
+/* (u_c, v_c): the current (V_cx, V_cy) in the body frame at yaw psi (current.py) */
+static void body_components(double V_cx, double V_cy, double psi, double *u_c, double *v_c) {
     double c = cos(psi);
     double s = sin(psi);
     *u_c = V_cx * c + V_cy * s;

@@ -31,16 +31,7 @@ typedef struct { double v_t, beta, s_e, y_e, psi_e, cos_e, sin_e; } Frame;
 
 /* Gains.__post_init__ and VehicleParameters.__post_init__: 0, or -1 with the Python's message. */
 int gains_check(const Gains *g, char *msg, size_t size);
-int vehicle_check(const ControlVehicle *p, char *msg, size_t size);
-
-/* The derived masses m - X_udot, m - Y_vdot, I_z - N_rdot, m - Y_ur. */
-double vehicle_m_u(const ControlVehicle *p);
-double vehicle_m_v(const ControlVehicle *p);
-double vehicle_m_r(const ControlVehicle *p);
-double vehicle_m_ur(const ControlVehicle *p);
-
-/* (u_c, v_c): the current (V_cx, V_cy) in the body frame at yaw psi (current.py). */
-void body_components(double V_cx, double V_cy, double psi, double *u_c, double *v_c);
+int control_vehicle_check(const ControlVehicle *p, char *msg, size_t size);
 
 double virtual_target_speed(double x, double y, double psi, double u, double v, const PathPoint *point, const Gains *g);
 Frame frame(double x, double y, double psi, double u, double v, const PathPoint *point);

@@ -16,6 +16,13 @@
 #include <stdlib.h>
 #include <string.h>
 
+/* the longest repr() of a float and its terminating zero ("-2.2250738585072014e-308") */
+#define PY_REPR_SIZE 32
+
+/* max(a, b): a unless b > a; min(a, b): a unless b < a (not fmax/fmin: they differ on NaN and signed zeros) */
+static inline double py_max(double a, double b) { return b > a ? b : a; }
+static inline double py_min(double a, double b) { return b < a ? b : a; }
+
 /* math.pi */
 #define PY_PI 3.141592653589793
 
