@@ -1,6 +1,6 @@
 """The C twin of the consensus, formation and network cores, compiled for ctypes (tests/test_c_sync_core.py).
 
-:func:`build` compiles ``src/auvsync_c/core/{pyfloat,consensus,formation,network}.c`` and the test probe
+:func:`build` compiles ``src/auvsync_c/core/{consensus,formation,network}.c`` and the test probe
 ``tests/c_core/sync_probe.c`` into one shared library with the C twin's flags; :func:`c_config` turns a
 :class:`~auvsync_core.network.NetworkConfig` into the C ``NetworkConfig``; :class:`CNetwork` drives the C
 network as :class:`~auvsync_core.network.Network` is driven.
@@ -17,7 +17,7 @@ from auvsync_core.network import ESTIMATORS, LOSS_MODELS, MACS
 
 ROOT = Path(__file__).resolve().parents[1]
 CORE = ROOT / "src" / "auvsync_c" / "core"
-SOURCES = [CORE / f"{m}.c" for m in ("pyfloat", "consensus", "formation", "network")] + [ROOT / "tests" / "c_core" / "sync_probe.c"]
+SOURCES = [CORE / f"{m}.c" for m in ("consensus", "formation", "network")] + [ROOT / "tests" / "c_core" / "sync_probe.c"]
 #: the C twin's flags (no -ffast-math, no contraction of a * b + c into one rounding)
 FLAGS = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-ffp-contract=off", "-fPIC", "-shared"]
 #: the largest fleet of the library built for the tests
@@ -71,8 +71,8 @@ def declare(lib):
     P, S = ctypes.c_void_p, ctypes.c_size_t
     pd = ctypes.POINTER(D)
     sig = {
-        "py_repr": (None, [D, ctypes.c_char_p]),
-        "py_hypot": (D, [D, D]),
+        "probe_repr": (None, [D, ctypes.c_char_p]),
+        "probe_hypot": (D, [D, D]),
         "quantise": (D, [D, D, I64]),
         "link_seed": (ctypes.c_uint64, [ctypes.c_uint64, I, I]),
         "components": (I, [I, P, S, P, P]),

@@ -56,7 +56,7 @@ def test_repr_of_a_float_is_pythons(lib):
     for v in values:
         if math.isnan(v):
             continue
-        lib.py_repr(v, out)
+        lib.probe_repr(v, out)
         assert out.value.decode() == repr(v), v
 
 
@@ -68,7 +68,7 @@ def test_hypot_is_cpythons(lib):
     for a, b in pairs:
         if math.isnan(a) or math.isnan(b):
             continue
-        assert lib.py_hypot(a, b) == math.hypot(a, b), (a, b)
+        assert lib.probe_hypot(a, b) == math.hypot(a, b), (a, b)
 
 
 def test_quantise_and_link_seeds(lib):

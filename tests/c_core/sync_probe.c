@@ -1,9 +1,13 @@
-/* Test access to the C network core for tests/test_c_sync_core.py: sizes, counters and the event log,
- * so that ctypes needs no copy of the Network layout.  Compiled with the core, never shipped. */
+/* Test access to the C network core for tests/test_c_sync_core.py: sizes, counters, the event log and the
+ * header-only pyfloat.h, so that ctypes needs no copy of the Network layout.  Compiled with the core,
+ * never shipped. */
 #include <string.h>
 
 #include "network.h"
+#include "pyfloat.h"
 
+void probe_repr(double v, char *out) { py_repr(v, out, PY_REPR_SIZE); }
+double probe_hypot(double a, double b) { return py_hypot(a, b); }
 size_t probe_network_size(void) { return sizeof(Network); }
 size_t probe_config_size(void) { return sizeof(NetworkConfig); }
 int probe_n_flight(const Network *net) { return net->n_flight; }

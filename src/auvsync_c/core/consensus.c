@@ -8,9 +8,6 @@
 
 #include "pyfloat.h"
 
-/* math.pi */
-#define CONSENSUS_PI 3.141592653589793
-
 double band_mid(SpeedBand b) { return 0.5 * (b.u_min + b.u_max); }
 
 static int root_of(int *parent, int v) {
@@ -87,8 +84,8 @@ int check_bands(const SpeedBand *bands, int n, double rel_tol, char *msg, size_t
     double hi, lo, big;
     int k;
     for (k = 0; k < n; k++) {
-        py_repr(bands[k].u_min, a);
-        py_repr(bands[k].u_max, b);
+        py_repr(bands[k].u_min, a, sizeof a);
+        py_repr(bands[k].u_max, b, sizeof b);
         if (!(isfinite(bands[k].u_min) && isfinite(bands[k].u_max))) {
             snprintf(msg, size, "vehicle %d: speed band [%s, %s] must be finite", k + 1, a, b);
             return -1;
@@ -123,7 +120,7 @@ void speed_from_coupling(int n, const double *Le, const double *Le_dot, const do
                          const double *rho, const SpeedBand *bands, double *u_d, double *u_d_dot) {
     int i;
     for (i = 0; i < n; i++) {
-        double gain = (bands[i].u_max - bands[i].u_min) / (2.0 * CONSENSUS_PI);
+        double gain = (bands[i].u_max - bands[i].u_min) / (2.0 * PY_PI);
         double u_hat = band_mid(bands[i]) - gain * atan(Le[i]);
         double u_hat_dot = -gain * Le_dot[i] / (1.0 + Le[i] * Le[i]);
         double scale = rho[i] * ratio[i];
@@ -156,10 +153,10 @@ void speed_command(int n, const double *xi, const double *xi_dot, const double *
 }
 
 double linear_gain(const SpeedBand *bands, int n) {
-    double g = (bands[0].u_max - bands[0].u_min) / (2.0 * CONSENSUS_PI);
+    double g = (bands[0].u_max - bands[0].u_min) / (2.0 * PY_PI);
     int i;
     for (i = 1; i < n; i++) {
-        g = py_max(g, (bands[i].u_max - bands[i].u_min) / (2.0 * CONSENSUS_PI));
+        g = py_max(g, (bands[i].u_max - bands[i].u_min) / (2.0 * PY_PI));
     }
     return g;
 }

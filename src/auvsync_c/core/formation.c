@@ -13,24 +13,24 @@ int check_schedule(const Schedule *s, char *msg, size_t size) {
         return -1;
     }
     if (s->t_start[0] != 0.0) {
-        py_repr(s->t_start[0], a);
+        py_repr(s->t_start[0], a, sizeof a);
         snprintf(msg, size, "the first formation phase must start at t = 0, got %s", a);
         return -1;
     }
     for (k = 0; k < s->n_phases; k++) {
         if (s->transition[k] < 0.0) {
-            py_repr(s->transition[k], a);
+            py_repr(s->transition[k], a, sizeof a);
             snprintf(msg, size, "formation phase %d: transition must be >= 0, got %s", k + 1, a);
             return -1;
         }
         if (k > 0 && !(s->t_start[k] > s->t_start[k - 1])) {
-            py_repr(s->t_start[k], a);
-            py_repr(s->t_start[k - 1], b);
+            py_repr(s->t_start[k], a, sizeof a);
+            py_repr(s->t_start[k - 1], b, sizeof b);
             snprintf(msg, size, "formation phase %d: t_start %s must be after phase %d's %s", k + 1, a, k, b);
             return -1;
         }
         if (k + 1 < s->n_phases && s->t_start[k] + s->transition[k] > s->t_start[k + 1]) {
-            py_repr(s->transition[k], a);
+            py_repr(s->transition[k], a, sizeof a);
             snprintf(msg, size, "formation phase %d: its transition of %s s overlaps the next phase", k + 1, a);
             return -1;
         }

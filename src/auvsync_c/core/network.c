@@ -20,7 +20,7 @@ static double tx_duration(const NetworkConfig *c) { return 8.0 * (double)c->payl
 
 static int fail(char *msg, size_t size, const char *name, const char *text, double v) {
     char r[PY_REPR_SIZE];
-    py_repr(v, r);
+    py_repr(v, r, sizeof r);
     snprintf(msg, size, "%s: %s, got %s", name, text, r);
     return -1;
 }
@@ -126,7 +126,7 @@ int network_check(const NetworkConfig *c, int n, char *msg, size_t size) {
     if (c->has_phases) {
         for (k = 0; k < n; k++) {
             if (!(0.0 <= c->phases[k] && c->phases[k] < c->period)) {
-                py_repr(c->phases[k], a);
+                py_repr(c->phases[k], a, sizeof a);
                 snprintf(msg, size, "phases[%d]: must lie in [0, period = %g) s, got %s", k, c->period, a);
                 return -1;
             }
@@ -143,13 +143,13 @@ int network_check(const NetworkConfig *c, int n, char *msg, size_t size) {
             return -1;
         }
         if (!(lk->w > 0.0 && isfinite(lk->w))) {
-            py_repr(lk->w, a);
+            py_repr(lk->w, a, sizeof a);
             snprintf(msg, size, "links[%d]: weight must be finite and > 0, got %s", k, a);
             return -1;
         }
         if (!(lk->t_off > lk->t_on)) {
-            py_repr(lk->t_off, a);
-            py_repr(lk->t_on, b);
+            py_repr(lk->t_off, a, sizeof a);
+            py_repr(lk->t_on, b, sizeof b);
             snprintf(msg, size, "links[%d]: t_off (%s) must be after t_on (%s)", k, a, b);
             return -1;
         }
@@ -218,84 +218,6 @@ double quantise(double v, double span, int64_t bits) {
     step = 2.0 * span / (double)((uint64_t)1 << bits);
     /* round() returns an int: a zero has no sign (rint(-0.3) is -0.0; + 0.0 makes it 0.0) */
     return py_max(-span, py_min(span, (rint(v / step) + 0.0) * step));
-}
-
-/* Dekker's exact product and Knuth's fast two-sum, the steps of CPython's vector_norm. */
-typedef struct {
-    double hi, lo;
-} DoubleLength;
-
-static DoubleLength dl_split(double x) {
-    double t = x * 134217729.0; /* 2^27 + 1 */
-    double hi = t - (t - x);
-    DoubleLength r;
-    r.hi = hi;
-    r.lo = x - hi;
-    return r;
-}
-
-static DoubleLength dl_mul(double x, double y) {
-    DoubleLength xx = dl_split(x), yy = dl_split(y), r;
-    double p = xx.hi * yy.hi;
-    double q = xx.hi * yy.lo + xx.lo * yy.hi;
-    double z = p + q;
-    r.hi = z;
-    r.lo = p - z + q + xx.lo * yy.lo;
-    return r;
-}
-
-static DoubleLength dl_fast_sum(double a, double b) {
-    DoubleLength r;
-    double x = a + b, z = x - a;
-    r.hi = x;
-    r.lo = b - z;
-    return r;
-}
-
-/* CPython 3.11's vector_norm for two finite or special coordinates |a|, |b| (Modules/mathmodule.c): scale
- * by a power of two, sum the squares with their rounding errors, one differential correction of the root. */
-double py_hypot(double a, double b) {
-    double vec[2], max = 0.0, scale, csum = 1.0, frac1 = 0.0, frac2 = 0.0, h, x;
-    DoubleLength pr, sm;
-    int max_e, i;
-    vec[0] = fabs(a);
-    vec[1] = fabs(b);
-    for (i = 0; i < 2; i++) {
-        if (vec[i] > max) {
-            max = vec[i];
-        }
-    }
-    if (isinf(max)) {
-        return max;
-    }
-    if (isnan(vec[0]) || isnan(vec[1])) {
-        return NAN;
-    }
-    if (max == 0.0) {
-        return max;
-    }
-    frexp(max, &max_e);
-    if (max_e < -1023) { /* subnormal: the distances here never are; CPython rescales by DBL_MIN */
-        return 2.2250738585072014e-308 * py_hypot(vec[0] / 2.2250738585072014e-308, vec[1] / 2.2250738585072014e-308);
-    }
-    scale = ldexp(1.0, -max_e);
-    for (i = 0; i < 2; i++) {
-        x = vec[i] * scale;
-        pr = dl_mul(x, x);
-        sm = dl_fast_sum(csum, pr.hi);
-        csum = sm.hi;
-        frac1 += pr.lo;
-        frac2 += sm.lo;
-    }
-    h = sqrt(csum - 1.0 + (frac1 + frac2));
-    pr = dl_mul(-h, h);
-    sm = dl_fast_sum(csum, pr.hi);
-    csum = sm.hi;
-    frac1 += pr.lo;
-    frac2 += sm.lo;
-    x = csum - 1.0 + (frac1 + frac2);
-    h += x / (2.0 * h);
-    return h / scale;
 }
 
 /* --- state ----------------------------------------------------------------------------------------- */
@@ -446,7 +368,7 @@ static int log_event(Network *net, double t, int kind, int sender, int receiver,
     NetEvent *e;
     char r[PY_REPR_SIZE];
     if (net->n_events >= NETWORK_MAX_EVENTS) {
-        py_repr(t, r);
+        py_repr(t, r, sizeof r);
         snprintf(msg, size, "network events: more than %d between two drains at t = %s (capacity 4 N^2 + N for N = %d)",
                  NETWORK_MAX_EVENTS, r, NETWORK_MAX_N);
         return -1;
@@ -590,7 +512,7 @@ static int send(Network *net, int i, double t, double xi_i, double xi_dot_i, con
         }
         if (net->n_flight >= NETWORK_MAX_FLIGHT) {
             char r[PY_REPR_SIZE];
-            py_repr(t, r);
+            py_repr(t, r, sizeof r);
             snprintf(msg, size, "network packets in flight: more than %d at t = %s (capacity 4 N^2 for N = %d)", NETWORK_MAX_FLIGHT, r,
                      NETWORK_MAX_N);
             return -1;
@@ -691,8 +613,8 @@ void network_age(Network *net, double t, double *out) {
 void event_log_line(const NetEvent *e, char *out) {
     static const char *const kinds[] = {"ok", "lost_channel", "lost_half_duplex", "lost_collision", "delivered", "sent"};
     char t[PY_REPR_SIZE], stamp[PY_REPR_SIZE], receiver[16] = "";
-    py_repr(e->t, t);
-    py_repr(e->stamp, stamp);
+    py_repr(e->t, t, sizeof t);
+    py_repr(e->stamp, stamp, sizeof stamp);
     if (e->receiver >= 0) {
         snprintf(receiver, sizeof receiver, "%d", e->receiver + 1);
     }

@@ -122,8 +122,6 @@ int check_connectivity(int n, const Link *links, int n_links, double topology_pe
 /* SplitMix64 start state of the directed link sender -> receiver (_link_seed). */
 uint64_t link_seed(uint64_t seed, int sender, int receiver);
 double quantise(double v, double span, int64_t bits);
-/* math.hypot(a, b) of CPython 3.11 (its own correctly scaled algorithm, not libm's hypot). */
-double py_hypot(double a, double b);
 
 /* Network(config, n, rho, t0): checks the configuration (-1 with the message) and resets. */
 int network_init(Network *net, const NetworkConfig *c, int n, const double *rho, double t0, char *msg, size_t size);
