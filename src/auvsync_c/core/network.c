@@ -222,16 +222,9 @@ double quantise(double v, double span, int64_t bits) {
 
 /* --- state ----------------------------------------------------------------------------------------- */
 
-int network_init(Network *net, const NetworkConfig *c, int n, const double *rho, double t0, char *msg, size_t size) {
+/* The parts of a Network that follow from its configuration (no check). */
+static void configure(Network *net, const NetworkConfig *c, int n, const double *rho, double t0) {
     int i, k, m;
-    if (n < 1 || n > NETWORK_MAX_N) {
-        snprintf(msg, size, "vehicles: %d, but the network holds 1..%d", n, NETWORK_MAX_N);
-        return -1;
-    }
-    if (network_check(c, n, msg, size)) {
-        return -1;
-    }
-    memset(net, 0, sizeof *net);
     net->config = *c;
     net->n = n;
     for (i = 0; i < n; i++) {
@@ -263,7 +256,32 @@ int network_init(Network *net, const NetworkConfig *c, int n, const double *rho,
         }
         net->switches[m] = s;
     }
+}
+
+static int check_size(int n, char *msg, size_t size) {
+    if (n < 1 || n > NETWORK_MAX_N) {
+        snprintf(msg, size, "vehicles: %d, but the network holds 1..%d (NETWORK_MAX_N)", n, NETWORK_MAX_N);
+        return -1;
+    }
+    return 0;
+}
+
+int network_init(Network *net, const NetworkConfig *c, int n, const double *rho, double t0, char *msg, size_t size) {
+    if (check_size(n, msg, size) || network_check(c, n, msg, size)) {
+        return -1;
+    }
+    memset(net, 0, sizeof *net);
+    configure(net, c, n, rho, t0);
     network_reset(net);
+    return 0;
+}
+
+int network_reconfigure(Network *net, const NetworkConfig *c, int n, const double *rho, double t0, char *msg, size_t size) {
+    if (check_size(n, msg, size) || network_check(c, n, msg, size)) {
+        return -1;
+    }
+    configure(net, c, n, rho, t0);
+    net->n_events = 0;
     return 0;
 }
 

@@ -125,6 +125,9 @@ double quantise(double v, double span, int64_t bits);
 
 /* Network(config, n, rho, t0): checks the configuration (-1 with the message) and resets. */
 int network_init(Network *net, const NetworkConfig *c, int n, const double *rho, double t0, char *msg, size_t size);
+/* Network(config, ...) followed by set_state(old.get_state()): the new configuration, what evolved kept
+ * (the pending events dropped, as set_state drops them). */
+int network_reconfigure(Network *net, const NetworkConfig *c, int n, const double *rho, double t0, char *msg, size_t size);
 void network_reset(Network *net);
 /* The (neighbour, weight) pairs of every vehicle usable at t, into net->nbr, nbr_w, nbr_count. */
 void network_neighbours(Network *net, double t);
