@@ -8,8 +8,11 @@ from __future__ import annotations
 
 import ctypes
 import math
+import os
 import random
+import shutil
 import struct
+import subprocess
 
 import pytest
 
@@ -26,8 +29,9 @@ from auvsync_core.network import (
     _quantise,
     event_log_lines,
 )
+from orchestrator.fmus.cfmu.compile import SANITIZE
 
-from .c_sync_core import MAX_N, CBand, CEdge, CNetwork, CSchedule, build, c_config, doubles
+from .c_sync_core import CORE, MAX_N, ROOT, CBand, CEdge, CNetwork, CSchedule, build, c_config, doubles
 
 
 @pytest.fixture(scope="module")
@@ -339,3 +343,47 @@ def test_too_many_packets_in_flight_is_an_error_naming_the_capacity(lib):
             net.transmit(0.1 * k, [0.0] * n, [0.0] * n, x, y)
             net.drain_lines()
     assert net.n_flight() == 4 * n * n
+
+
+# --- the sanitizer build ---------------------------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def sanitized_drive(tmp_path_factory):
+    out = tmp_path_factory.mktemp("c_sync_asan")
+    exe = out / "network_drive"
+    cmd = [shutil.which("cc") or "gcc", "-std=c99", "-O1", "-g", "-Wall", "-Wextra", "-Werror", "-ffp-contract=off", *SANITIZE,
+           f"-DNETWORK_MAX_N={MAX_N}", f"-I{CORE}", "-o", str(exe), str(ROOT / "tests" / "c_core" / "network_drive.c"),
+           *(str(CORE / f"{m}.c") for m in ("consensus", "network")), "-lm"]
+    done = subprocess.run(cmd, capture_output=True, text=True)
+    if done.returncode:
+        pytest.skip(f"no sanitizer build here: {done.stderr.strip().splitlines()[-1:]}")
+    return exe
+
+
+@pytest.mark.parametrize("case", [1, 6, 13, 22, 35, 46, 67, 90, 101, 126])
+def test_sanitized_build_runs_clean_and_equal(sanitized_drive, tmp_path, case):
+    """The core under -fsanitize=address,undefined (any report aborts the run) gives the Python's lines."""
+    rng = random.Random(1000 + case)
+    n, cfg = _config(case, rng)
+    t0, steps, h = 0.0, 500, 0.1
+    rho = [rng.uniform(5.0, 30.0) for _ in range(n)]
+    py = Network(cfg, n, rho, t0)
+    data, expected = [n, t0, *rho, steps], []
+    for k in range(steps):
+        t = t0 + k * h
+        xi = [(0.8 + 0.1 * i) * t + math.sin(0.05 * t + i) for i in range(n)]
+        xi_dot = [0.8 + 0.1 * i + 0.05 * math.cos(0.05 * t + i) for i in range(n)]
+        x, y = [350.0 * i for i in range(n)], [100.0 * (i % 2) for i in range(n)]
+        offsets = [0.05 * i for i in range(n)]
+        data += [t, *xi, *xi_dot, *x, *y, *offsets]
+        py.deliver(t)
+        Le, Le_dot = py.coupling(t, xi, xi_dot, offsets, [0.0] * n)
+        expected.append(",".join(f"{a!r},{b!r},{c!r}" for a, b, c in zip(Le, Le_dot, py.age(t))) + "\n")
+        py.transmit(t, xi, xi_dot, x, y)
+        expected += event_log_lines(py.drain())
+    (tmp_path / "config").write_bytes(bytes(c_config(cfg)))
+    (tmp_path / "inputs").write_bytes(struct.pack(f"<{len(data)}d", *data))
+    done = subprocess.run([str(sanitized_drive), str(tmp_path / "config"), str(tmp_path / "inputs")], capture_output=True, text=True,
+                          env={**os.environ, "ASAN_OPTIONS": "detect_leaks=1:abort_on_error=0", "UBSAN_OPTIONS": "halt_on_error=1"})
+    assert done.returncode == 0 and done.stderr == "", done.stderr[-2000:]
+    assert done.stdout.splitlines(keepends=True) == expected
