@@ -161,23 +161,30 @@ def test_a_bad_parameter_is_an_error_naming_it_and_the_other_instance_steps(prob
     bad, vr = _slave(probe_fmus, fmi, "bad", log)
     good, _ = _slave(probe_fmus, fmi, "good")
     with pytest.raises(Exception, match="status 3"):
-        _set(bad, fmi, [vr["max_substep"]], [-1.0])  # declared min 0
-    assert any("max_substep = -1: below its min 0" in m for m in log.messages), log.messages
-    assert _get(bad, fmi, [vr["max_substep"]]) == [0.01]  # nothing written
-    _set(bad, fmi, [vr["max_substep"]], [0.0])  # within the bound, refused by the model (must be > 0)
+        _set(bad, fmi, [vr["max_substep"], vr["x0"]], [-1.0, 5.0])  # declared min: the least positive double
+    assert any("max_substep = -1.0 is below its bound: max_substep must be > 0" in m for m in log.messages), log.messages
+    assert _get(bad, fmi, [vr["max_substep"], vr["x0"]]) == [0.01, 0.0]  # nothing written
+    with pytest.raises(Exception, match="status 3"):
+        _set(bad, fmi, [vr["Gamma_max"]], [-2.5])
+    assert any("Gamma_max = -2.5 is below its bound: Gamma_max must be >= 0.0" in m for m in log.messages), log.messages
+    with pytest.raises(Exception, match="status 3"):
+        (bad.setInteger if fmi == 2 else bad.setInt64)([vr["current_model"]], [3])
+    assert any("current_model = 3 is none of its values: 0 (none), 1 (constant), 2 (gauss_markov)" in m
+               for m in log.messages), log.messages
+    _set(bad, fmi, [vr["F_min"], vr["F_max"]], [10.0, -10.0])  # each within its bounds, refused by the model
     with pytest.raises(Exception, match="status 3"):
         if fmi == 2:
             bad.setupExperiment(startTime=0.0)
             bad.enterInitializationMode()
         else:
             bad.enterInitializationMode(startTime=0.0)
-    assert any("max_substep must be > 0, got 0" in m for m in log.messages), log.messages
+    assert any("F_min = 10 must be < F_max = -10" in m for m in log.messages), log.messages
     with pytest.raises(Exception, match="status 3"):
         _set(bad, fmi, [vr["x"]], [1.0])
     assert any("x is an output: it cannot be set" in m for m in log.messages)
     with pytest.raises(Exception, match="status 3"):
         _set(bad, fmi, [vr["F"]], [float("nan")])
-    assert any("F = NaN" in m for m in log.messages)
+    assert any("F = nan is not finite" in m for m in log.messages)
     _init(good, fmi)
     _set(good, fmi, [vr["F"]], [1.0])
     good.doStep(0.0, 0.5)

@@ -27,9 +27,18 @@ import math
 
 from .description import variables_of
 
-_C_TYPES = {"Real": "double", "Integer": "int32_t", "Enumeration": "int32_t", "Boolean": "int32_t"}
-_TABLE_TYPES = {"Real": "MODEL_FLOAT64", "Integer": "MODEL_INT32", "Enumeration": "MODEL_ENUMERATION",
+_C_TYPES = {"Real": "double", "Integer": "int32_t", "Int64": "int64_t", "Enumeration": "int32_t", "Boolean": "int32_t"}
+_TABLE_TYPES = {"Real": "MODEL_FLOAT64", "Integer": "MODEL_INT32", "Int64": "MODEL_INT64", "Enumeration": "MODEL_ENUMERATION",
                 "Boolean": "MODEL_BOOLEAN", "String": "MODEL_STRING"}
+
+
+def _kind(var) -> str:
+    """The C twin's kind of a declaration: Real, Integer, Int64 (an Integer that FMI 3 moves as Int64), Enumeration, String."""
+    if var.kind == "Integer" and getattr(var, "items", ()):
+        return "Enumeration"
+    if var.kind == "Integer" and getattr(var, "fmi3_type", "") == "Int64":
+        return "Int64"
+    return var.kind
 _CAUSALITIES = {"parameter": "MODEL_PARAMETER", "input": "MODEL_INPUT", "output": "MODEL_OUTPUT",
                 "independent": "MODEL_INDEPENDENT"}
 
@@ -41,7 +50,7 @@ class HeaderError(ValueError):
 def c_number(value, kind: str = "Real") -> str:
     """A C literal of a start value or bound: exact for doubles (repr round-trips), INFINITY for infinities."""
     if kind != "Real":
-        return str(int(value))
+        return str(int(value)) + ("LL" if abs(int(value)) > 2**31 - 1 else "")
     value = float(value)
     if math.isinf(value):
         return "INFINITY" if value > 0 else "(-INFINITY)"
@@ -78,25 +87,41 @@ def _member(name, members):
     first = members[0]
     if first.kind == "String":
         return f"char {name}[MODEL_STRING_CAPACITY]"
-    if first.kind not in _C_TYPES:
+    kind = _kind(first)
+    if kind not in _C_TYPES:
         raise HeaderError(f"variable {first.name}: kind {first.kind!r} has no C type")
-    return f"{_C_TYPES[first.kind]} {name}" + (f"[{len(members)}]" if first.array else "")
+    return f"{_C_TYPES[kind]} {name}" + (f"[{len(members)}]" if first.array else "")
 
 
 def _start(name, members) -> str:
     first = members[0]
     if first.kind == "String":
         return f".{name} = {c_string(first.start)}"
+    kind = "Real" if first.kind == "Real" else "Integer"
     if first.array:
-        return f".{name} = {{{', '.join(c_number(v.start, first.kind) for v in members)}}}"
-    return f".{name} = {c_number(first.start, first.kind)}"
+        return f".{name} = {{{', '.join(c_number(v.start, kind) for v in members)}}}"
+    return f".{name} = {c_number(first.start, kind)}"
 
 
 def _bounds(var) -> str:
+    """has_min, min, has_max, max, the items' values (a static array, or NULL), their number, their text."""
     has_min, has_max = var.min is not None, var.max is not None
     low = c_number(var.min, "Real") if has_min else "0.0"
     high = c_number(var.max, "Real") if has_max else "0.0"
-    return f"{int(has_min)}, {low}, {int(has_max)}, {high}"
+    items = getattr(var, "items", ())
+    values = f"ITEMS_{var.array[0] if var.array else var.name}" if items else "NULL"
+    text = c_string(", ".join(f"{v} ({n})" for v, n, _ in items)) if items else "NULL"
+    return f"{int(has_min)}, {low}, {int(has_max)}, {high}, {values}, {len(items)}, {text}"
+
+
+def _items(shape) -> list:
+    """The static arrays of the enumerations' item values (the table's ITEMS_<name>)."""
+    out = []
+    for name, members, _ in shape:
+        items = getattr(members[0], "items", ())
+        if items:
+            out.append(f"static const int32_t ITEMS_{name}[] = {{{', '.join(str(v) for v, _, _ in items)}}};")
+    return out
 
 
 def generate(spec, variables, description: bytes, fmu_token: str) -> str:
@@ -137,19 +162,19 @@ def generate(spec, variables, description: bytes, fmu_token: str) -> str:
         _check_name(name)
         lines.append(f"#define VR_{name} {vr}u")
         if causality == "independent":
-            rows.append(f'    {{"{name}", {vr}u, MODEL_TIME, MODEL_INDEPENDENT, 0, 1, 0, 0.0, 0, 0.0}},')
+            rows.append(f'    {{"{name}", {vr}u, MODEL_TIME, MODEL_INDEPENDENT, 0, 1, 0, 0.0, 0, 0.0, NULL, 0, NULL}},')
             continue
         member, index = where[name] if name in where else (name, None)
         members = next(m for n, m, _ in shape if n == member)
         first = members[0]
         count = len(members) if (first.array and index is None) else 1
         offset = f"offsetof(ModelVariables, {member}" + (f"[{index}]" if index is not None else "") + ")"
-        kind = by_name[name].kind if name in by_name else first.kind
+        kind = _kind(by_name[name] if name in by_name else first)
         rows.append(f'    {{"{name}", {vr}u, {_TABLE_TYPES[kind]}, {_CAUSALITIES[causality]}, {offset}, {count}, '
                     f"{_bounds(first)}}},")
     lines += ["", "#ifdef MODEL_VARIABLE_TABLE", "static const ModelVariables MODEL_STARTS = {"]
     lines += [f"    {_start(name, members)}," for name, members, _ in shape]
-    lines += ["};", "", "static const ModelVariableInfo MODEL_VARIABLES[] = {", *rows, "};",
+    lines += ["};", "", *_items(shape), "static const ModelVariableInfo MODEL_VARIABLES[] = {", *rows, "};",
               "#define MODEL_N_VARIABLES (sizeof MODEL_VARIABLES / sizeof MODEL_VARIABLES[0])",
               "#endif", "", "#endif", ""]
     return "\n".join(lines)

@@ -2,6 +2,9 @@
 #define MODEL_VARIABLE_TABLE
 #include "instance.h"
 
+#include "pyfloat.h"
+
+#include <float.h>
 #include <math.h>
 #include <stdarg.h>
 #include <stdio.h>
@@ -10,7 +13,7 @@
 
 static const char *MODE_NAMES[] = {"the instantiated mode", "initialization mode", "step mode", "the terminated state",
                                    "the failed state (after an error in a step)"};
-static const char *TYPE_NAMES[] = {"Float64", "Int32", "Boolean", "String", "Enumeration", "Float64"};
+static const char *TYPE_NAMES[] = {"Float64", "Int32", "Boolean", "String", "Enumeration", "Float64", "Int64"};
 static const char *CATEGORIES[] = {"logEvents", "logStatusWarning", "logStatusDiscard", "logStatusError"};
 
 void instance_message(ModelInstance *m, int status, const char *category, const char *message) {
@@ -148,10 +151,10 @@ static int compatible(ModelType have, HostType want) {
     switch (want) {
     case HOST_FLOAT64: return have == MODEL_FLOAT64 || have == MODEL_TIME;
 #if MODEL_FMI_VERSION == 2
-    case HOST_INT32: return have == MODEL_INT32 || have == MODEL_ENUMERATION;
+    case HOST_INT32: return have == MODEL_INT32 || have == MODEL_ENUMERATION || have == MODEL_INT64;
 #else
     case HOST_INT32: return have == MODEL_INT32;
-    case HOST_INT64: return have == MODEL_ENUMERATION;
+    case HOST_INT64: return have == MODEL_ENUMERATION || have == MODEL_INT64;
 #endif
     case HOST_INT_BOOLEAN: case HOST_BOOLEAN: return have == MODEL_BOOLEAN;
     case HOST_STRING: return have == MODEL_STRING;
@@ -188,7 +191,7 @@ static void read_element(ModelInstance *m, const ModelVariableInfo *var, size_t 
                          size_t at) {
     const char *base = (const char *)&m->v + var->offset;
     double x;
-    int32_t n;
+    int64_t n;
     if (var->type == MODEL_TIME) {
         ((double *)values)[at] = m->time;
         return;
@@ -202,9 +205,15 @@ static void read_element(ModelInstance *m, const ModelVariableInfo *var, size_t 
         ((double *)values)[at] = x;
         return;
     }
-    memcpy(&n, base + k * sizeof n, sizeof n);
-    switch (type) {
-    case HOST_INT32: case HOST_INT_BOOLEAN: ((int32_t *)values)[at] = n; break;
+    if (var->type == MODEL_INT64) {
+        memcpy(&n, base + k * sizeof n, sizeof n);
+    } else {
+        int32_t n32;
+        memcpy(&n32, base + k * sizeof n32, sizeof n32);
+        n = n32;
+    }
+    switch (type) {  /* (an Int64 counter read by FMI 2 is an Integer: a count below 2^31) */
+    case HOST_INT32: case HOST_INT_BOOLEAN: ((int32_t *)values)[at] = (int32_t)n; break;
     case HOST_INT64: ((int64_t *)values)[at] = n; break;
     case HOST_UINT64: ((uint64_t *)values)[at] = (uint64_t)n; break;
     case HOST_BOOLEAN: ((unsigned char *)values)[at] = (unsigned char)(n != 0); break;
@@ -241,9 +250,16 @@ static double numeric(HostType type, const void *values, size_t at) {
     }
 }
 
+/* the text of a bound or value as Python's repr writes it (a float's shortest repr, an int's digits) */
+static void repr_of(const ModelVariableInfo *var, double x, char *out, size_t size) {
+    if (var->type == MODEL_FLOAT64) py_repr(x, out, size);
+    else snprintf(out, size, "%lld", (long long)x);
+}
+
+/* 1 when the value is accepted; else 0, the reason logged in the words of fmu_support.declare.out_of_bounds */
 static int check_value(ModelInstance *m, const char *function, const ModelVariableInfo *var, size_t k,
                        HostType type, const void *values, size_t at) {
-    char name[300];
+    char name[300], value[PY_REPR_SIZE + 8], bound[PY_REPR_SIZE + 8];
     double x;
     if (var->count > 1) snprintf(name, sizeof name, "%s[%lu]", var->name, (unsigned long)k);
     else snprintf(name, sizeof name, "%s", var->name);
@@ -258,19 +274,38 @@ static int check_value(ModelInstance *m, const char *function, const ModelVariab
     }
     if (type == HOST_INT64) {
         int64_t n = ((const int64_t *)values)[at];
-        if (n < INT32_MIN || n > INT32_MAX) return model_error(m, "%s: %s = %lld: outside Int32", function, name, (long long)n), 0;
+        if (var->type != MODEL_INT64 && (n < INT32_MIN || n > INT32_MAX)) {
+            return model_error(m, "%s: %s = %lld: outside Int32", function, name, (long long)n), 0;
+        }
     }
     if (type == HOST_UINT64 && ((const uint64_t *)values)[at] > INT32_MAX) {
         return model_error(m, "%s: %s = %llu: outside Int32", function, name,
                            (unsigned long long)((const uint64_t *)values)[at]), 0;
     }
     x = numeric(type, values, at);
-    if (isnan(x)) return model_error(m, "%s: %s = NaN: not a number", function, name), 0;
+    repr_of(var, x, value, sizeof value);
+    if (var->type == MODEL_FLOAT64 && !isfinite(x)) {
+        return model_error(m, "%s: %s = %s is not finite", function, name, value), 0;
+    }
+    if (var->items != NULL) {
+        size_t i;
+        for (i = 0; i < var->n_items && (double)var->items[i] != x; i++) {
+        }
+        if (i == var->n_items) {
+            return model_error(m, "%s: %s = %s is none of its values: %s", function, name, value, var->items_text), 0;
+        }
+    }
     if (var->has_min && x < var->min) {
-        return model_error(m, "%s: %s = %.17g: below its min %.17g", function, name, x, var->min), 0;
+        if (var->min > 0.0 && var->min < DBL_MIN) snprintf(bound, sizeof bound, "> 0");  /* POSITIVE: FMI has no > */
+        else {
+            memcpy(bound, ">= ", 4);
+            repr_of(var, var->min, bound + 3, sizeof bound - 3);
+        }
+        return model_error(m, "%s: %s = %s is below its bound: %s must be %s", function, name, value, name, bound), 0;
     }
     if (var->has_max && x > var->max) {
-        return model_error(m, "%s: %s = %.17g: above its max %.17g", function, name, x, var->max), 0;
+        repr_of(var, var->max, bound, sizeof bound);
+        return model_error(m, "%s: %s = %s is above its bound: %s must be <= %s", function, name, value, name, bound), 0;
     }
     return 1;
 }
@@ -295,6 +330,9 @@ static void write_element(ModelInstance *m, const ModelVariableInfo *var, size_t
     } else if (var->type == MODEL_FLOAT64) {
         double x = ((const double *)values)[at];
         memcpy(base + k * sizeof x, &x, sizeof x);
+    } else if (var->type == MODEL_INT64) {
+        int64_t n = type == HOST_INT64 ? ((const int64_t *)values)[at] : (int64_t)numeric(type, values, at);
+        memcpy(base + k * sizeof n, &n, sizeof n);
     } else {
         int32_t n = (int32_t)numeric(type, values, at);
         memcpy(base + k * sizeof n, &n, sizeof n);

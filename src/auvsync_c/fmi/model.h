@@ -36,7 +36,8 @@
  * is the FMI 2 FMU's scalar <name>_<i+1>, or link_<k>_i for the link arrays).  Value references are exactly those
  * of the Python FMU of the same FMI version (read from the description the shared writer produces for both).
  * The header is generated once per FMI version: MODEL_FMI_VERSION is 2 or 3 and the table and VR_ macros are that
- * version's.  Reals are double, Integers and Enumerations int32_t, Booleans int32_t (0/1), Strings char arrays.
+ * version's.  Reals are double, Integers and Enumerations int32_t (an Integer that FMI 3 moves as Int64, such as
+ * the packet counters, int64_t), Booleans int32_t (0/1), Strings char arrays.
  *
  * The instance (struct ModelInstance below) holds
  *   v   the variables (ModelVariables); the layer applies the start values at instantiate and reset,
@@ -83,7 +84,9 @@
 typedef enum { MODEL_OK = 0, MODEL_WARNING = 1, MODEL_DISCARD = 2, MODEL_ERROR = 3 } ModelStatus;
 
 /* the types of the variable table (FMI 3 names; FMI 2 Real = FLOAT64, Integer = INT32) */
-typedef enum { MODEL_FLOAT64, MODEL_INT32, MODEL_BOOLEAN, MODEL_STRING, MODEL_ENUMERATION, MODEL_TIME } ModelType;
+typedef enum {
+    MODEL_FLOAT64, MODEL_INT32, MODEL_BOOLEAN, MODEL_STRING, MODEL_ENUMERATION, MODEL_TIME, MODEL_INT64
+} ModelType;
 typedef enum { MODEL_PARAMETER, MODEL_INPUT, MODEL_OUTPUT, MODEL_INDEPENDENT } ModelCausality;
 typedef enum {
     MODEL_INSTANTIATED, MODEL_INITIALIZATION, MODEL_STEPPING, MODEL_TERMINATED, MODEL_FAILED
@@ -101,6 +104,9 @@ typedef struct {
     double min;
     int has_max;
     double max;
+    const int32_t *items;  /* an enumeration's item values (NULL: none); a value that is none of them is refused */
+    size_t n_items;
+    const char *items_text; /* "0 (ideal), 1 (periodic), ..." for the message */
 } ModelVariableInfo;
 
 #define MODEL_STRING_CAPACITY 1024

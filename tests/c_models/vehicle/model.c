@@ -13,8 +13,8 @@ ModelStatus model_setup_experiment(ModelInstance *m, double start_time) {
 }
 
 static ModelStatus start_state(ModelInstance *m) {
-    if (!(m->v.max_substep > 0.0)) {
-        return model_error(m, "max_substep must be > 0, got %.17g", m->v.max_substep);
+    if (!(m->v.F_min < m->v.F_max)) {  /* a check across parameters, which no bound of one can make */
+        return model_error(m, "F_min = %.17g must be < F_max = %.17g", m->v.F_min, m->v.F_max);
     }
     m->v.x = m->v.x0;
     m->v.y = m->v.y0;
