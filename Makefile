@@ -20,16 +20,22 @@ $(STAMP): pyproject.toml constraints.txt
 	touch $(STAMP)
 
 # ecospy (a test host) needs Intel TBB's runtime, the report's browser test (tests/test_report.py) Debian's
-# chromium and chromium-driver (/usr/bin/chromium, /usr/bin/chromedriver); as root, install what is missing
+# chromium and chromium-driver (/usr/bin/chromium, /usr/bin/chromedriver), the C FMUs' other platforms
+# (auvsync build --impl c, tests/test_c_platforms.py) the cross compilers of arm64 Linux and 64-bit Windows,
+# qemu-user and wine64; as root, install what is missing
 system-deps:
 	@missing=""; \
 	ldconfig -p 2>/dev/null | grep -q 'libtbb.so.12' || missing="$$missing libtbb12"; \
 	[ -x /usr/bin/chromium ] || missing="$$missing chromium"; \
 	[ -x /usr/bin/chromedriver ] || missing="$$missing chromium-driver"; \
+	command -v aarch64-linux-gnu-gcc >/dev/null || missing="$$missing gcc-aarch64-linux-gnu libc6-dev-arm64-cross"; \
+	command -v x86_64-w64-mingw32-gcc >/dev/null || missing="$$missing gcc-mingw-w64-x86-64"; \
+	command -v qemu-aarch64 >/dev/null || missing="$$missing qemu-user"; \
+	command -v wine >/dev/null || missing="$$missing wine64"; \
 	if [ -z "$$missing" ]; then :; \
 	elif [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
 		apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $$missing >/dev/null; \
-	else echo "warning:$$missing missing and cannot be installed here (not root): the ecospy tests fail, the browser test is skipped" >&2; fi
+	else echo "warning:$$missing missing and cannot be installed here (not root): the ecospy tests fail, the browser test and the C FMUs' other platforms are skipped" >&2; fi
 
 fmus: venv
 	$(BIN)/auvsync build --out fmus --vehicles 3 4
