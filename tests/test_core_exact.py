@@ -740,18 +740,44 @@ def test_a_graph_in_two_parts_is_not_connected():
     Graph.from_edges(3, [(1, 2), (2, 3)]).check_connected()
 
 
-def test_gauss_markov_current_is_the_documented_recursion():
-    import random
+def _documented_normal(seed, k):
+    """n_k of the current module's docstring, written again with numpy's wrapping uint64 arithmetic."""
+    with np.errstate(over="ignore"):
+        state = np.uint64(seed) * np.uint64(2**32) + np.uint64(k)
+        u = []
+        for _ in range(2):
+            state = state + np.uint64(0x9E3779B97F4A7C15)
+            z = state
+            z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+            z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+            z = z ^ (z >> np.uint64(31))
+            u.append(int(z >> np.uint64(11)) / 2.0**53)
+    return math.sqrt(-2.0 * math.log(1.0 - u[0])) * math.cos(2.0 * math.pi * u[1])
 
+
+def test_gauss_markov_noise_is_the_documented_portable_stream():
+    from auvsync_core.current import normal_draw
+
+    for seed, k in ((0, 0), (5, 3), (2**31 - 1, 2**32 - 1), (123, 4567)):
+        assert normal_draw(seed, k) == _documented_normal(seed, k)
+    draws = np.array([normal_draw(s, k) for s in (0, 1, 2**31 - 1) for k in range(4000)])
+    # standard normal: mean 0 +- 4 sigma/sqrt(12000), variance 1 +- 4 sqrt(2/12000), no neighbour correlation
+    assert abs(draws.mean()) < 0.037 and abs(draws.var() - 1.0) < 0.052
+    assert abs(np.corrcoef(draws[:-1], draws[1:])[0, 1]) < 0.037
+    assert np.abs(draws).max() < 8.58 and np.mean(np.abs(draws) < 1.0) == pytest.approx(0.6827, abs=0.02)
+    assert normal_draw(1, 0) != normal_draw(0, 0) and normal_draw(0, 1) != normal_draw(0, 0)
+
+
+def test_gauss_markov_current_is_the_documented_recursion():
     m = CurrentModel(speed=0.3, direction=0.2, model="gauss_markov", mu=0.05, sigma=0.04, speed_min=0.0, speed_max=1.0, seed=5, dt=2.0)
     f = CurrentField(m)
     a = math.exp(-0.05 * 2.0)
     b = 0.04 * math.sqrt((1 - a * a) / (2 * 0.05))
     v = [0.3]
     for k in range(6):
-        n_k = random.Random(f"auvsync-current/5/{k}").gauss(0.0, 1.0)
+        n_k = _documented_normal(5, k)
         v.append(min(max(0.3 + a * (v[-1] - 0.3) + b * n_k, 0.0), 1.0))
-    assert [f.grid_value(k) for k in range(7)] == pytest.approx(v, rel=1e-15)
+    assert [f.grid_value(k) for k in range(7)] == v
     # linear in between: V(t) at t = 1 (half of the first interval), 5 (2.5 intervals), 0
     assert f.speed_at(1.0) == pytest.approx(0.5 * (v[0] + v[1]), rel=1e-15)
     assert f.speed_at(5.0) == pytest.approx(v[2] + 0.5 * (v[3] - v[2]), rel=1e-15)

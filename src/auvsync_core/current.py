@@ -27,9 +27,18 @@ Speed models
   clipped to the bounds, with n_k ~ N(0, 1).  The stationary standard
   deviation (before clipping) is sigma / sqrt(2 mu).  V(t) is linear between
   grid points, so it is continuous and bounded on every sample.
-  The noise n_k is drawn from ``random.Random`` seeded with (seed, k): the
-  speed at any time is a function of the seed and the time alone, so a
-  co-simulation, the reference simulator and a restored FMU state agree.
+  The noise n_k is a function of (seed, k) alone, so the speed at any time
+  is a function of the seed and the time alone: a co-simulation, the
+  reference simulator, a restored FMU state and the C twin of this module
+  agree to the last bit.  It is written down here so that any language can
+  reproduce it:
+
+      state = (seed * 2**32 + k) mod 2**64   (k < 2**32 keeps seeds apart)
+      u1, u2 = two SplitMix64 draws from state (Steele, Lea, Flood 2014;
+               the generator of :mod:`auvsync_core.network`), each in [0, 1)
+      n_k = sqrt(-2 log(1 - u1)) cos(2 pi u2)   (Box-Muller, G. E. P. Box,
+               M. E. Muller, Ann. Math. Stat. 29 (1958); 1 - u1 is in
+               (0, 1], so the log is finite and |n_k| <= 8.58)
 * Optional linear shear: V(t, x, y) = V(t) + shear (x cos gamma + y sin gamma),
   gamma = ``shear_direction`` (the speed grows by ``shear`` m/s per metre along
   gamma; the direction beta_c stays the same).
@@ -40,10 +49,10 @@ This module imports nothing outside the standard library.
 from __future__ import annotations
 
 import math
-import random
 from dataclasses import dataclass
 
 from . import SEED_MAX
+from .splitmix import MASK, splitmix
 
 MODELS = ("constant", "gauss_markov")
 
@@ -100,6 +109,14 @@ class CurrentModel:
         return self.speed == 0.0 and self.shear == 0.0 and (self.model == "constant" or self.speed_max == 0.0)
 
 
+def normal_draw(seed: int, k: int) -> float:
+    """n_k ~ N(0, 1) of grid interval k of the stream ``seed`` (the recipe of the module docstring)."""
+    state = ((seed << 32) + k) & MASK
+    state, u1 = splitmix(state)
+    state, u2 = splitmix(state)
+    return math.sqrt(-2.0 * math.log(1.0 - u1)) * math.cos(2.0 * math.pi * u2)
+
+
 class CurrentField:
     """Evaluates a :class:`CurrentModel` at (t, x, y).
 
@@ -125,7 +142,7 @@ class CurrentField:
     def _step(self, k: int, v_k: float) -> float:
         """V_{k+1} from V_k (the grid recursion of the module docstring)."""
         m = self.model
-        n_k = random.Random(f"auvsync-current/{m.seed}/{k}").gauss(0.0, 1.0)
+        n_k = normal_draw(m.seed, k)
         v = m.speed + self._a * (v_k - m.speed) + self._b * n_k
         return min(max(v, m.speed_min), m.speed_max)
 

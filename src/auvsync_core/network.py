@@ -74,6 +74,7 @@ from dataclasses import dataclass, field
 
 from . import SEED_MAX
 from .consensus import Graph
+from .splitmix import splitmix as _splitmix
 
 MACS = ("ideal", "periodic", "tdma")
 LOSS_MODELS = ("none", "bernoulli", "gilbert_elliott", "range")
@@ -236,16 +237,6 @@ def check_connectivity(n: int, links, topology_period: float) -> None:
     parts = Graph(n, tuple((lk.i, lk.j, lk.w) for lk in usable)).components()
     if len(parts) > 1:
         raise NetworkError(f"topology: {what} is not connected; its components are {parts}")
-
-
-def _splitmix(state: int):
-    """One step of SplitMix64 (Steele, Lea, Flood 2014): (new state, uniform in [0, 1))."""
-    state = (state + 0x9E3779B97F4A7C15) & _MASK
-    z = state
-    z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & _MASK
-    z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & _MASK
-    z ^= z >> 31
-    return state, (z >> 11) * (1.0 / 9007199254740992.0)
 
 
 def _link_seed(seed: int, sender: int, receiver: int) -> int:
