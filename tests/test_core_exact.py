@@ -91,8 +91,8 @@ def test_a_current_that_depends_on_position_is_evaluated_where_the_vehicle_is():
 
 
 def test_lag_states_stay_in_their_bounds_and_are_left_alone_without_a_lag():
-    # a lag much faster than the sub-step: RK4 alone is unstable there (amplification 291 per sub-step at
-    # h / tau = 10); the clip after every sub-step keeps the lag states inside the limits
+    # a lag much faster than the sub-step (h / tau = 10), where RK4 on the lag would be unstable: the exact lag
+    # and the clip after every sub-step keep the lag states inside the limits
     for tau_F, tau_G in ((0.001, 0.0), (0.0, 0.001), (0.001, 0.001)):
         fast = ActuatorLimits(F_min=0.0, F_max=6.0, Gamma_max=1.0, tau_F=tau_F, tau_Gamma=tau_G, name="fast")
         z = (0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0)
@@ -107,6 +107,37 @@ def test_lag_states_stay_in_their_bounds_and_are_left_alone_without_a_lag():
     assert z[6:] == (99.0, -99.0)
     ref = integrate_plant((0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0), 0.0, 3.0, 0.0, 0.5, 0.0, P, 0.1, 0.05, limits=NO_LIMITS)
     assert z[:6] == ref[:6]  # and the commands act unchanged (inside the limits)
+
+
+def test_a_lag_shorter_than_the_substep_follows_the_command_to_its_own_bound():
+    # tau_Gamma = 1 ms against 10 ms sub-steps: RK4 on the lag amplifies by 291 per sub-step and the clip
+    # then pinned the torque at +Gamma_max while -Gamma_max was commanded; the exact lag reaches -1 + e^-10
+    fast = ActuatorLimits(F_min=0.0, F_max=6.0, Gamma_max=1.0, tau_F=0.001, tau_Gamma=0.001, name="fast")
+    z = (0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0)
+    z = integrate_plant(z, 0.0, 10.0, 0.0, -5.0, 0.0, P, 0.01, 0.01, limits=fast)
+    assert z[6] == pytest.approx(6.0 * -math.expm1(-10.0), rel=1e-14)
+    assert z[7] == pytest.approx(math.expm1(-10.0), rel=1e-14)
+    assert z[5] < 0.0  # the vehicle turns the way it was told
+    # as tau -> 0 the lagged plant tends to the saturated plant without lags (lag states at the saturated
+    # commands: RK4's first stage samples the force at the sub-step's start, where a lag still holds its old value)
+    tiny = ActuatorLimits(F_min=0.0, F_max=6.0, Gamma_max=1.0, tau_F=1e-6, tau_Gamma=1e-6, name="tiny")
+    sat = ActuatorLimits(F_min=0.0, F_max=6.0, Gamma_max=1.0, name="sat")
+    a = b = (0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 6.0, -1.0)
+    for k in range(20):
+        a = integrate_plant(a, 0.1 * k, 10.0, 0.0, -5.0, 0.0, P, 0.1, 0.1, limits=tiny)
+        b = integrate_plant(b, 0.1 * k, 10.0, 0.0, -5.0, 0.0, P, 0.1, 0.1, limits=sat)
+    assert max(abs(x - y) for x, y in zip(a[:6], b[:6])) < 1e-5 and a[6:] == pytest.approx((6.0, -1.0), abs=1e-12)
+
+
+def test_a_held_command_moves_the_lag_exactly_whatever_the_substep():
+    lim = ActuatorLimits(F_min=0.0, F_max=6.0, Gamma_max=1.0, tau_F=0.7, tau_Gamma=0.05, name="t")
+    z = (0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.5)
+    one = integrate_plant(z, 0.0, 4.0, 0.0, -0.25, 0.0, P, 0.3, 0.3, limits=lim)
+    many = integrate_plant(z, 0.0, 4.0, 0.0, -0.25, 0.0, P, 0.3, 0.001, limits=lim)
+    # tau x' = c - x: x(h) = c + (x0 - c) e^(-h / tau)
+    assert one[6] == pytest.approx(4.0 - 3.0 * math.exp(-0.3 / 0.7), rel=1e-15)
+    assert one[7] == pytest.approx(-0.25 + 0.75 * math.exp(-0.3 / 0.05), rel=1e-13)
+    assert many[6:] == pytest.approx(one[6:], rel=1e-13)
 
 
 # --- formation -------------------------------------------------------------------------------------------------

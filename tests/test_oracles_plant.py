@@ -25,7 +25,7 @@ from auvsync_core.vehicle_model import (
     integrate_held_inputs,
     integrate_linear_inputs,
     integrate_plant,
-    lag_rates,
+    lag_response,
     relative_state_derivative,
     state_derivative,
 )
@@ -315,14 +315,20 @@ def test_thrust_lag_is_the_first_order_solution():
     t = 2.0
     assert z[6] == pytest.approx(6.0 * (1.0 - math.exp(-t / 0.8)), abs=1e-9)
     assert z[7] == pytest.approx(-1.0 * (1.0 - math.exp(-t / 0.2)), abs=1e-9)
-    assert lag_rates(2.0, 0.5, 10.0, -3.0, lim) == pytest.approx(((6.0 - 2.0) / 0.8, (-1.0 - 0.5) / 0.2))
+    # the lag's exact solution starts at the rate (sat(F) - F_a) / tau and ends, held, at sat(F) (1 - e^(-s/tau))
+    assert (lag_response(2.0, 6.0, 0.0, 0.8, 1e-7) - 2.0) / 1e-7 == pytest.approx((6.0 - 2.0) / 0.8, rel=1e-6)
+    assert (lag_response(0.5, -1.0, 0.0, 0.2, 1e-7) - 0.5) / 1e-7 == pytest.approx((-1.0 - 0.5) / 0.2, rel=1e-6)
+    assert lag_response(0.0, 6.0, 0.0, 0.8, 2.0) == pytest.approx(6.0 * (1.0 - math.exp(-2.0 / 0.8)), rel=1e-15)
+    # a ramp c0 + c1 s: x(s) = c0 + c1 s - tau c1 + (x0 - c0 + tau c1) e^(-s/tau)
+    assert lag_response(1.0, 2.0, 3.0, 0.5, 0.7) == pytest.approx(2.0 + 2.1 - 1.5 + (1.0 - 2.0 + 1.5) * math.exp(-1.4), rel=1e-14)
     # without a lag the saturated command acts at once
     nolag = ActuatorLimits(F_min=-1.0, F_max=6.0, Gamma_max=1.0, name="n")
     assert applied_forces(99.0, 99.0, 10.0, -3.0, nolag) == (6.0, -1.0)
     assert applied_forces(99.0, 99.0, -4.0, 0.25, nolag) == (-1.0, 0.25)
     assert applied_forces(1.5, 2.5, 10.0, -3.0, lim) == (1.5, 2.5)
     assert applied_forces(1.5, 2.5, 10.0, -3.0, NO_LIMITS) == (10.0, -3.0)
-    assert lag_rates(1.0, 1.0, 5.0, 5.0, nolag) == (0.0, 0.0)
+    z = integrate_plant((0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 1.0), 0.0, 5.0, 0.0, 5.0, 0.0, P, 0.1, 0.01, limits=nolag)
+    assert z[6:] == (1.0, 1.0)  # a channel without a lag leaves its lag state alone
 
 
 def test_a_uniform_current_carries_the_vehicle_and_leaves_the_relative_motion():

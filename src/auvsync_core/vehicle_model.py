@@ -241,9 +241,16 @@ def integrate_linear_inputs(state, F, F_dot, Gamma, Gamma_dot, p: VehicleParamet
 # Actuators.  The commanded force and torque are saturated, F in
 # [F_min, F_max], |Gamma| <= Gamma_max, and pass first-order lags
 # tau_F F_a' = sat(F) - F_a, tau_Gamma Gamma_a' = sat(Gamma) - Gamma_a
-# (tau = 0: no lag, F_a = sat(F)).  The lag states are clipped to the limits
-# after every RK4 sub-step (a no-op up to rounding: the lag of a bounded
-# input stays in its bounds).
+# (tau = 0: no lag, F_a = sat(F)).  A lag is linear: over one RK4 sub-step
+# of length dt its input is taken linear between the saturated commands at
+# the sub-step's ends, c(s) = c_0 + c_1 s, and the lag follows its exact
+# solution (:func:`lag_response`), which the hull's RK4 stages sample at
+# s = 0, dt/2, dt.  It is stable for every tau > 0, however short against dt
+# (RK4 on the lag itself diverges once dt / tau > 2.79 and, clipped, pins
+# the lag state at the far bound).  With the command held this is exact;
+# with a ramp that crosses a bound inside a sub-step it is the lag of the
+# chord.  The lag states are clipped to the limits after every sub-step (a
+# no-op up to rounding: the lag of a bounded input stays in its bounds).
 
 
 @dataclass(frozen=True)
@@ -314,12 +321,33 @@ def relative_state_derivative(state, F, Gamma, p: VehicleParameters, V_cx, V_cy,
     return (u_r * c - v_r * s + V_cx, u_r * s + v_r * c + V_cy, r, u_dot, v_dot, r_dot)
 
 
-def lag_rates(F_a, Gamma_a, F_cmd, Gamma_cmd, limits: ActuatorLimits):
-    """(F_a', Gamma_a') of the actuator lags (0 for a lag of time constant 0)."""
-    F_s, G_s = limits.saturate(F_cmd, Gamma_cmd)
-    dF = (F_s - F_a) / limits.tau_F if limits.tau_F > 0.0 else 0.0
-    dG = (G_s - Gamma_a) / limits.tau_Gamma if limits.tau_Gamma > 0.0 else 0.0
-    return dF, dG
+def lag_response(x0, c0, c1, tau_c, s):
+    """x(s) of the lag tau_c x' = c0 + c1 s - x with x(0) = x0 (tau_c > 0), exactly:
+
+        x(s) = x0 + (x0 - c0 + tau_c c1) (exp(-s / tau_c) - 1) + c1 s,
+
+    with exp(.) - 1 as expm1, accurate for s << tau_c too.
+    """
+    return x0 + (x0 - c0 + tau_c * c1) * math.expm1(-s / tau_c) + c1 * s
+
+
+def substep_forces(F_a, Gamma_a, S0, S1, S, s, dt, limits: ActuatorLimits):
+    """What acts on the hull at time s of a sub-step of length dt.
+
+    ``S0``, ``S1``, ``S``: the saturated commands (F, Gamma) at the sub-step's
+    start, its end and at s; (F_a, Gamma_a): the lag states at its start.  A
+    channel with a lag gives :func:`lag_response` to the chord from S0 to S1,
+    one without gives the saturated command S.
+    """
+    if limits.tau_F > 0.0:
+        F_app = lag_response(F_a, S0[0], (S1[0] - S0[0]) / dt, limits.tau_F, s)
+    else:
+        F_app = S[0]
+    if limits.tau_Gamma > 0.0:
+        G_app = lag_response(Gamma_a, S0[1], (S1[1] - S0[1]) / dt, limits.tau_Gamma, s)
+    else:
+        G_app = S[1]
+    return F_app, G_app
 
 
 def applied_forces(F_a, Gamma_a, F_cmd, Gamma_cmd, limits: ActuatorLimits):
@@ -337,7 +365,9 @@ def integrate_plant(state, t0, F, F_dot, Gamma, Gamma_dot, p: VehicleParameters,
     Commands F + F_dot tau, Gamma + Gamma_dot tau (tau in [0, h]) as in
     :func:`integrate_linear_inputs`; ``current(t, x, y) -> (V_cx, V_cy)``
     (None: still water).  RK4 in ceil(h / max_substep) equal sub-steps, with
-    the current and the commands evaluated at the stage times and positions.
+    the current and the forces evaluated at the stage times and positions;
+    the lags follow their exact solution over each sub-step
+    (:func:`substep_forces`).
     """
     if h <= 0.0:
         return tuple(state)
@@ -348,13 +378,12 @@ def integrate_plant(state, t0, F, F_dot, Gamma, Gamma_dot, p: VehicleParameters,
 
     lags = limits.tau_F > 0.0 or limits.tau_Gamma > 0.0
 
-    def deriv(z, t, Fc, Gc):
-        F_app, G_app = applied_forces(z[6], z[7], Fc, Gc, limits)
+    def deriv(z, t, forces):
         V_cx, V_cy = (0.0, 0.0) if current is None else current(t, z[0], z[1])
-        d = relative_state_derivative(z[:6], F_app, G_app, p, V_cx, V_cy)
-        return d + lag_rates(z[6], z[7], Fc, Gc, limits)
+        return relative_state_derivative(z, forces[0], forces[1], p, V_cx, V_cy)
 
-    z = tuple(state)
+    z = tuple(state[:6])
+    F_a, G_a = state[6], state[7]
     for i in range(n):
         tau = i * dt
         t = t0 + tau
@@ -362,13 +391,18 @@ def integrate_plant(state, t0, F, F_dot, Gamma, Gamma_dot, p: VehicleParameters,
         F0, G0 = F + F_dot * tau, Gamma + Gamma_dot * tau
         Fm, Gm = F0 + F_dot * half, G0 + Gamma_dot * half
         F1, G1 = F0 + F_dot * dt, G0 + Gamma_dot * dt
-        k1 = deriv(z, t, F0, G0)
-        k2 = deriv(tuple(x + half * k for x, k in zip(z, k1)), t + half, Fm, Gm)
-        k3 = deriv(tuple(x + half * k for x, k in zip(z, k2)), t + half, Fm, Gm)
-        k4 = deriv(tuple(x + dt * k for x, k in zip(z, k3)), t + dt, F1, G1)
+        S0, Sm, S1 = limits.saturate(F0, G0), limits.saturate(Fm, Gm), limits.saturate(F1, G1)
+        A0 = substep_forces(F_a, G_a, S0, S1, S0, 0.0, dt, limits)
+        Am = substep_forces(F_a, G_a, S0, S1, Sm, half, dt, limits)
+        A1 = substep_forces(F_a, G_a, S0, S1, S1, dt, dt, limits)
+        k1 = deriv(z, t, A0)
+        k2 = deriv(tuple(x + half * k for x, k in zip(z, k1)), t + half, Am)
+        k3 = deriv(tuple(x + half * k for x, k in zip(z, k2)), t + half, Am)
+        k4 = deriv(tuple(x + dt * k for x, k in zip(z, k3)), t + dt, A1)
         z = tuple(x + h6 * (a + 2.0 * b + 2.0 * c + d) for x, a, b, c, d in zip(z, k1, k2, k3, k4))
         if lags:
-            F_a = min(max(z[6], limits.F_min), limits.F_max)
-            G_a = min(max(z[7], -limits.Gamma_max), limits.Gamma_max)
-            z = z[:6] + (F_a, G_a)
-    return z
+            F_a = A1[0] if limits.tau_F > 0.0 else F_a
+            G_a = A1[1] if limits.tau_Gamma > 0.0 else G_a
+            F_a = min(max(F_a, limits.F_min), limits.F_max)
+            G_a = min(max(G_a, -limits.Gamma_max), limits.Gamma_max)
+    return z + (F_a, G_a)
