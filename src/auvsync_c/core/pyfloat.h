@@ -23,7 +23,7 @@ typedef struct { double hi, lo; } PyDoubleLength;
 
 static inline PyDoubleLength py_split(double x) {
     double t = x * 134217729.0; /* 2^27 + 1 */
-    double hi = t - (x - t);
+    double hi = t - (t - x);
     PyDoubleLength r;
     r.hi = hi;
     r.lo = x - hi;
@@ -114,8 +114,12 @@ static inline void py_repr(double value, char *out, size_t size) {
         }
     }
     if (size == 0) return;
-    strncpy(out, text, size - 1);
-    out[size - 1] = '\0';
+    {
+        size_t n = strlen(text);
+        if (n > size - 1) n = size - 1;
+        memcpy(out, text, n);
+        out[n] = '\0';
+    }
 }
 
 #endif
