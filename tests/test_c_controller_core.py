@@ -106,7 +106,7 @@ def lib(tmp_path_factory):
     out = tmp_path_factory.mktemp("ccore")
     (out / "exports.c").write_text(_EXPORTS)
     so = out / "libcontroller_core.so"
-    sources = [CORE / f"{n}.c" for n in ("paths", "survey_paths", "control")] + [out / "exports.c"]
+    sources = [CORE / f"{n}.c" for n in ("paths", "survey_paths", "control", "vehicle_model", "current")] + [out / "exports.c"]
     subprocess.run(["cc", *FLAGS, "-I", str(CORE), "-o", str(so), *map(str, sources), "-lm"], check=True)
     lib = C.CDLL(str(so))
     P, D, I, S = C.POINTER, C.c_double, C.c_int, C.c_char_p

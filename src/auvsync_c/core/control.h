@@ -8,15 +8,15 @@
 
 #include <stddef.h>
 
+#include "current.h"
 #include "paths.h"
+#include "vehicle_model.h"
 
 /* Controller gains (all > 0): k0 [m], k1 .. k4 [1/s]. */
 typedef struct { double k0, k1, k2, k3, k4; } Gains;
 
-/* The coefficients of src/auvsync_core/vehicle_model.py's VehicleParameters, in its order. */
-typedef struct {
-    double m, I_z, X_udot, Y_vdot, N_rdot, X_uabsu, X_vv, Y_uv, Y_vabsv, Y_ur, N_uv, N_vabsv, N_ur, N_rabsr, length;
-} ControlVehicle;
+/* The coefficients of src/auvsync_core/vehicle_model.py's VehicleParameters (vehicle_model.h). */
+typedef VehicleParameters ControlVehicle;
 
 /* Everything the law computes at one instant (ControlOutput of the Python). */
 typedef struct {
@@ -33,14 +33,9 @@ typedef struct { double v_t, beta, s_e, y_e, psi_e, cos_e, sin_e; } Frame;
 int gains_check(const Gains *g, char *msg, size_t size);
 int vehicle_check(const ControlVehicle *p, char *msg, size_t size);
 
-/* The derived masses m - X_udot, m - Y_vdot, I_z - N_rdot, m - Y_ur. */
-double vehicle_m_u(const ControlVehicle *p);
-double vehicle_m_v(const ControlVehicle *p);
-double vehicle_m_r(const ControlVehicle *p);
-double vehicle_m_ur(const ControlVehicle *p);
+/* The derived masses m - X_udot, m - Y_vdot, I_z - N_rdot, m - Y_ur: vehicle_m_u ... of vehicle_model.h. */
 
-/* (u_c, v_c): the current (V_cx, V_cy) in the body frame at yaw psi (current.py). */
-void body_components(double V_cx, double V_cy, double psi, double *u_c, double *v_c);
+/* (u_c, v_c): the current in the body frame is body_components of current.h. */
 
 double virtual_target_speed(double x, double y, double psi, double u, double v, const PathPoint *point, const Gains *g);
 Frame frame(double x, double y, double psi, double u, double v, const PathPoint *point);

@@ -9,15 +9,15 @@
 
 #define SEED_MAX INT64_C(2147483647)
 
-static int finite_or_message(const char *name, double value, char *msg, int size) {
+static int finite_or_message(const char *name, double value, char *msg, size_t size) {
     char r[32];
     if (isfinite(value)) return 0;
     py_repr(value, r, sizeof r);
-    snprintf(msg, (size_t)size, "current %s must be a finite number, got %s", name, r);
+    snprintf(msg, size, "current %s must be a finite number, got %s", name, r);
     return -1;
 }
 
-int current_model_check(const CurrentModel *m, char *msg, int size) {
+int current_model_check(const CurrentModel *m, char *msg, size_t size) {
     char r1[32], r2[32], r3[32];
     const char *names[] = {"speed", "direction", "mu", "sigma", "speed_min", "speed_max", "dt", "shear",
                            "shear_direction"};
@@ -36,11 +36,11 @@ int current_model_check(const CurrentModel *m, char *msg, int size) {
         if (finite_or_message(names[i], values[i], msg, size)) return -1;
     }
     if (m->model != CURRENT_CONSTANT && m->model != CURRENT_GAUSS_MARKOV) {
-        snprintf(msg, (size_t)size, "current model must be one of ['constant', 'gauss_markov'], got %d", (int)m->model);
+        snprintf(msg, size, "current model must be one of ['constant', 'gauss_markov'], got %d", (int)m->model);
         return -1;
     }
     if (!(0 <= m->seed && m->seed <= SEED_MAX)) {
-        snprintf(msg, (size_t)size,
+        snprintf(msg, size,
                  "current seed must be an integer in 0..%lld (the vehicle FMU holds it in a 32-bit FMI Integer), got %lld",
                  (long long)SEED_MAX, (long long)m->seed);
         return -1;
@@ -48,24 +48,24 @@ int current_model_check(const CurrentModel *m, char *msg, int size) {
     if (m->model == CURRENT_GAUSS_MARKOV) {
         if (!(m->mu > 0.0)) {
             py_repr(m->mu, r1, sizeof r1);
-            snprintf(msg, (size_t)size, "current mu must be > 0, got %s", r1);
+            snprintf(msg, size, "current mu must be > 0, got %s", r1);
             return -1;
         }
         if (m->sigma < 0.0) {
             py_repr(m->sigma, r1, sizeof r1);
-            snprintf(msg, (size_t)size, "current sigma must be >= 0, got %s", r1);
+            snprintf(msg, size, "current sigma must be >= 0, got %s", r1);
             return -1;
         }
         if (!(m->dt > 0.0)) {
             py_repr(m->dt, r1, sizeof r1);
-            snprintf(msg, (size_t)size, "current dt must be > 0, got %s", r1);
+            snprintf(msg, size, "current dt must be > 0, got %s", r1);
             return -1;
         }
         if (!(0.0 <= m->speed_min && m->speed_min <= m->speed && m->speed <= m->speed_max)) {
             py_repr(m->speed_min, r1, sizeof r1);
             py_repr(m->speed, r2, sizeof r2);
             py_repr(m->speed_max, r3, sizeof r3);
-            snprintf(msg, (size_t)size, "current needs 0 <= speed_min <= speed <= speed_max, got %s, %s, %s", r1, r2, r3);
+            snprintf(msg, size, "current needs 0 <= speed_min <= speed <= speed_max, got %s, %s, %s", r1, r2, r3);
             return -1;
         }
     }

@@ -4,6 +4,7 @@
 #ifndef AUVSYNC_CURRENT_H
 #define AUVSYNC_CURRENT_H
 
+#include <stddef.h>
 #include <stdint.h>
 
 /* CurrentModel.model */
@@ -25,7 +26,7 @@ typedef struct {
 } CurrentModel;
 
 /* CurrentModel.__post_init__: 0 if valid, else -1 with the Python message in msg. */
-int current_model_check(const CurrentModel *m, char *msg, int size);
+int current_model_check(const CurrentModel *m, char *msg, size_t size);
 
 /* CurrentModel.still */
 int current_model_still(const CurrentModel *m);

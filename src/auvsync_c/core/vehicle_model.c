@@ -29,7 +29,7 @@ static void coefficient_values(const VehicleParameters *p, double out[VEHICLE_N_
     out[14] = p->length;
 }
 
-int vehicle_parameters_check(const VehicleParameters *p, char *msg, int size) {
+int vehicle_parameters_check(const VehicleParameters *p, char *msg, size_t size) {
     double values[VEHICLE_N_COEFFICIENTS], masses[3];
     const char *mass_names[3] = {"m_u", "m_v", "m_r"};
     const int positive[3] = {0, 1, 14}; /* m, I_z, length */
@@ -39,14 +39,14 @@ int vehicle_parameters_check(const VehicleParameters *p, char *msg, int size) {
     for (i = 0; i < VEHICLE_N_COEFFICIENTS; i++) {
         if (!isfinite(values[i])) {
             py_repr(values[i], r1, sizeof r1);
-            snprintf(msg, (size_t)size, "vehicle parameter %s must be finite, got %s", VEHICLE_COEFFICIENT_NAMES[i], r1);
+            snprintf(msg, size, "vehicle parameter %s must be finite, got %s", VEHICLE_COEFFICIENT_NAMES[i], r1);
             return -1;
         }
     }
     for (i = 0; i < 3; i++) {
         if (values[positive[i]] <= 0.0) {
             py_repr(values[positive[i]], r1, sizeof r1);
-            snprintf(msg, (size_t)size, "vehicle parameter %s must be > 0, got %s", VEHICLE_COEFFICIENT_NAMES[positive[i]], r1);
+            snprintf(msg, size, "vehicle parameter %s must be > 0, got %s", VEHICLE_COEFFICIENT_NAMES[positive[i]], r1);
             return -1;
         }
     }
@@ -56,14 +56,14 @@ int vehicle_parameters_check(const VehicleParameters *p, char *msg, int size) {
     for (i = 0; i < 3; i++) {
         if (masses[i] <= 0.0) {
             py_repr(masses[i], r1, sizeof r1);
-            snprintf(msg, (size_t)size, "vehicle parameters give %s = %s <= 0 (check m/I_z and the added mass)", mass_names[i], r1);
+            snprintf(msg, size, "vehicle parameters give %s = %s <= 0 (check m/I_z and the added mass)", mass_names[i], r1);
             return -1;
         }
     }
     if (!(vehicle_m_ur(p) < vehicle_m_v(p))) {
         py_repr(vehicle_m_ur(p), r1, sizeof r1);
         py_repr(vehicle_m_v(p), r2, sizeof r2);
-        snprintf(msg, (size_t)size,
+        snprintf(msg, size,
                  "vehicle parameters give m_ur = m - Y_ur = %s >= m_v = m - Y_vdot = %s: "
                  "a bow-dominant vehicle is not supported by the torque law", r1, r2);
         return -1;
@@ -172,7 +172,7 @@ ActuatorLimits no_limits(void) {
     return l;
 }
 
-int actuator_limits_check(const ActuatorLimits *limits, char *msg, int size) {
+int actuator_limits_check(const ActuatorLimits *limits, char *msg, size_t size) {
     const char *names[5] = {"F_min", "F_max", "Gamma_max", "tau_F", "tau_Gamma"};
     double values[5];
     char r1[32], r2[32];
@@ -184,29 +184,29 @@ int actuator_limits_check(const ActuatorLimits *limits, char *msg, int size) {
     values[4] = limits->tau_Gamma;
     for (i = 0; i < 5; i++) {
         if (isnan(values[i])) {
-            snprintf(msg, (size_t)size, "limit %s must be a number, got nan", names[i]);
+            snprintf(msg, size, "limit %s must be a number, got nan", names[i]);
             return -1;
         }
     }
     py_repr(limits->F_min, r1, sizeof r1);
     py_repr(limits->F_max, r2, sizeof r2);
     if (!(limits->F_min < limits->F_max)) {
-        snprintf(msg, (size_t)size, "limits need F_min < F_max, got F_min = %s, F_max = %s", r1, r2);
+        snprintf(msg, size, "limits need F_min < F_max, got F_min = %s, F_max = %s", r1, r2);
         return -1;
     }
     if (!(limits->F_max > 0.0)) {
-        snprintf(msg, (size_t)size, "limit F_max must be > 0 (the vehicle must be able to move forward), got %s", r2);
+        snprintf(msg, size, "limit F_max must be > 0 (the vehicle must be able to move forward), got %s", r2);
         return -1;
     }
     if (!(limits->Gamma_max > 0.0)) {
         py_repr(limits->Gamma_max, r1, sizeof r1);
-        snprintf(msg, (size_t)size, "limit Gamma_max must be > 0, got %s", r1);
+        snprintf(msg, size, "limit Gamma_max must be > 0, got %s", r1);
         return -1;
     }
     for (i = 3; i < 5; i++) {
         if (!(0.0 <= values[i] && values[i] < INFINITY)) {
             py_repr(values[i], r1, sizeof r1);
-            snprintf(msg, (size_t)size, "limit %s must be >= 0 and finite, got %s", names[i], r1);
+            snprintf(msg, size, "limit %s must be >= 0 and finite, got %s", names[i], r1);
             return -1;
         }
     }

@@ -5,6 +5,8 @@
 #ifndef AUVSYNC_VEHICLE_MODEL_H
 #define AUVSYNC_VEHICLE_MODEL_H
 
+#include <stddef.h>
+
 /* VehicleParameters: rigid-body and hydrodynamic coefficients (SI units; see vehicle_model.py for each) */
 typedef struct {
     double m, I_z, X_udot, Y_vdot, N_rdot, X_uabsu, X_vv, Y_uv, Y_vabsv, Y_ur, N_uv, N_vabsv, N_ur, N_rabsr, length;
@@ -15,7 +17,7 @@ typedef struct {
 extern const char *const VEHICLE_COEFFICIENT_NAMES[VEHICLE_N_COEFFICIENTS];
 
 /* VehicleParameters.__post_init__: 0 if valid, else -1 with the Python message in msg. */
-int vehicle_parameters_check(const VehicleParameters *p, char *msg, int size);
+int vehicle_parameters_check(const VehicleParameters *p, char *msg, size_t size);
 
 /* the derived masses: m - X_udot, m - Y_vdot, I_z - N_rdot, m - Y_ur */
 double vehicle_m_u(const VehicleParameters *p);
@@ -51,7 +53,7 @@ typedef struct {
 ActuatorLimits no_limits(void);
 
 /* ActuatorLimits.__post_init__: 0 if valid, else -1 with the Python message in msg. */
-int actuator_limits_check(const ActuatorLimits *limits, char *msg, int size);
+int actuator_limits_check(const ActuatorLimits *limits, char *msg, size_t size);
 
 /* ActuatorLimits.saturate: (sat(F), sat(Gamma)) into out[2] */
 void saturate(const ActuatorLimits *limits, double F, double Gamma, double out[2]);
