@@ -37,10 +37,10 @@ _EXPORTS = r"""
 static void field_velocity(void *ctx, double t, double x, double y, double *V_cx, double *V_cy) {
     current_velocity((CurrentField *)ctx, t, x, y, V_cx, V_cy);
 }
-void test_integrate_plant_in_field(double z[8], double t0, double F, double F_dot, double Gamma, double Gamma_dot,
+int test_integrate_plant_in_field(double z[8], double t0, double F, double F_dot, double Gamma, double Gamma_dot,
                                    const VehicleParameters *p, double h, double max_substep,
                                    const ActuatorLimits *limits, CurrentField *field) {
-    integrate_plant(z, t0, F, F_dot, Gamma, Gamma_dot, p, h, max_substep, limits, field ? field_velocity : 0, field);
+    return integrate_plant(z, t0, F, F_dot, Gamma, Gamma_dot, p, h, max_substep, limits, field ? field_velocity : 0, field);
 }
 """
 
@@ -71,11 +71,11 @@ SIGNATURES = {
     "sway_damping": (D, D, D, C.POINTER(Params)),
     "yaw_damping": (D, D, D, D, C.POINTER(Params)),
     "accelerations": (None, D, D, D, D, D, C.POINTER(Params), PD),
-    "state_derivative": (None, PD, D, D, C.POINTER(Params), PD),
-    "relative_state_derivative": (None, PD, D, D, C.POINTER(Params), D, D, PD),
-    "integrate_held_inputs": (None, PD, D, D, C.POINTER(Params), D, D),
-    "integrate_linear_inputs": (None, PD, D, D, D, D, C.POINTER(Params), D, D),
-    "test_integrate_plant_in_field": (None, PD, D, D, D, D, D, C.POINTER(Params), D, D, C.POINTER(Limits), C.POINTER(Field)),
+    "state_derivative": (C.c_int, PD, D, D, C.POINTER(Params), PD),
+    "relative_state_derivative": (C.c_int, PD, D, D, C.POINTER(Params), D, D, PD),
+    "integrate_held_inputs": (C.c_int, PD, D, D, C.POINTER(Params), D, D),
+    "integrate_linear_inputs": (C.c_int, PD, D, D, D, D, C.POINTER(Params), D, D),
+    "test_integrate_plant_in_field": (C.c_int, PD, D, D, D, D, D, C.POINTER(Params), D, D, C.POINTER(Limits), C.POINTER(Field)),
     "saturate": (None, C.POINTER(Limits), D, D, PD),
     "applied_forces": (None, D, D, D, D, C.POINTER(Limits), PD),
     "lag_response": (D, D, D, D, D, D),
@@ -171,10 +171,10 @@ def test_rk4_steps_with_held_and_ramped_inputs_equal_python(lib):
         sub = rng.choice([h / 3 if h > 0 else 0.01, 0.01, 0.004, rng.uniform(0.001, 0.5)])
         F, F_dot, G, G_dot = rng.uniform(-20, 20), rng.uniform(-50, 50), rng.uniform(-5, 5), rng.uniform(-20, 20)
         c = arr(z)
-        lib.integrate_linear_inputs(c, F, F_dot, G, G_dot, c_params(p), h, sub)
+        assert lib.integrate_linear_inputs(c, F, F_dot, G, G_dot, c_params(p), h, sub) == 0
         assert tuple(c) == vm.integrate_linear_inputs(z, F, F_dot, G, G_dot, p, h, sub)
         c = arr(z)
-        lib.integrate_held_inputs(c, F, G, c_params(p), h, sub)
+        assert lib.integrate_held_inputs(c, F, G, c_params(p), h, sub) == 0
         assert tuple(c) == vm.integrate_held_inputs(z, F, G, p, h, sub)
 
 
@@ -216,8 +216,8 @@ def test_the_plant_with_limits_lags_and_a_current_equals_python_step_after_step(
             F, F_dot, G, G_dot = rng.uniform(-20, 20), rng.choice([0.0, rng.uniform(-80, 80)]), rng.uniform(-6, 6), rng.uniform(-30, 30)
             z = vm.integrate_plant(tuple(z), t, F, F_dot, G, G_dot, p, h, sub, lim,
                                    None if py_field is None else py_field.velocity)
-            lib.test_integrate_plant_in_field(c, t, F, F_dot, G, G_dot, c_params(p), h, sub, c_limits(lim),
-                                              None if c_fld is None else C.byref(c_fld))
+            assert lib.test_integrate_plant_in_field(c, t, F, F_dot, G, G_dot, c_params(p), h, sub, c_limits(lim),
+                                                     None if c_fld is None else C.byref(c_fld)) == 0
             assert tuple(c) == z, (case, k, lim, m)
             out = arr([0.0, 0.0])
             lib.applied_forces(z[6], z[7], F, G, c_limits(lim), out)
@@ -227,6 +227,27 @@ def test_the_plant_with_limits_lags_and_a_current_equals_python_step_after_step(
             t = t + h
         if lim.tau_F > 0.0 or lim.tau_Gamma > 0.0:
             assert lim.F_min <= z[6] <= lim.F_max and abs(z[7]) <= lim.Gamma_max
+
+
+def test_a_diverging_step_fails_where_the_python_raises(lib):
+    # r = 1e200: r|r| overflows to inf in the first stage, psi becomes inf in the third, and math.cos(inf)
+    # raises "math domain error"; the C returns -1 at the same stage.  r = 1e10 grows to 1e157, finite on both sides.
+    for r, fails in ((1e200, True), (1e10, False)):
+        z = [0.0, 0.0, 0.0, 1.0, 0.0, r]
+        for name, call, c_call in (
+            ("held", lambda z=z: vm.integrate_linear_inputs(z, 1.0, 0.0, 0.0, 0.0, P, 0.1, 0.1),
+             lambda c: lib.integrate_linear_inputs(c, 1.0, 0.0, 0.0, 0.0, c_params(P), 0.1, 0.1)),
+            ("plant", lambda z=z: vm.integrate_plant(z + [0.0, 0.0], 0.0, 1.0, 0.0, 0.0, 0.0, P, 0.1, 0.1),
+             lambda c: lib.test_integrate_plant_in_field(c, 0.0, 1.0, 0.0, 0.0, 0.0, c_params(P), 0.1, 0.1,
+                                                         c_limits(vm.NO_LIMITS), None)),
+        ):
+            c = arr(z + [0.0, 0.0])
+            if fails:
+                with pytest.raises(ValueError, match="math domain error"):
+                    call()
+                assert c_call(c) == -1, name
+            else:
+                assert c_call(c) == 0 and tuple(c)[:6] == tuple(call())[:6], name
 
 
 def test_lag_response_equals_python_over_many_time_constants(lib):

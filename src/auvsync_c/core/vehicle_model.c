@@ -94,11 +94,12 @@ void accelerations(double u, double v, double r, double F, double Gamma, const V
     acc[2] = (Gamma - yaw_damping(u, v, r, p)) / vehicle_m_r(p);
 }
 
-void state_derivative(const double state[6], double F, double Gamma, const VehicleParameters *p, double d[6]) {
+int state_derivative(const double state[6], double F, double Gamma, const VehicleParameters *p, double d[6]) {
     double psi = state[2], u = state[3], v = state[4], r = state[5];
-    double c = cos(psi);
-    double s = sin(psi);
-    double acc[3];
+    double c, s, acc[3];
+    if (isinf(psi)) return -1;
+    c = cos(psi);
+    s = sin(psi);
     accelerations(u, v, r, F, Gamma, p, acc);
     d[0] = u * c - v * s;
     d[1] = u * s + v * c;
@@ -106,11 +107,12 @@ void state_derivative(const double state[6], double F, double Gamma, const Vehic
     d[3] = acc[0];
     d[4] = acc[1];
     d[5] = acc[2];
+    return 0;
 }
 
-void integrate_held_inputs(double state[6], double F, double Gamma, const VehicleParameters *p, double h,
-                           double max_substep) {
-    integrate_linear_inputs(state, F, 0.0, Gamma, 0.0, p, h, max_substep);
+int integrate_held_inputs(double state[6], double F, double Gamma, const VehicleParameters *p, double h,
+                          double max_substep) {
+    return integrate_linear_inputs(state, F, 0.0, Gamma, 0.0, p, h, max_substep);
 }
 
 /* the number of sub-steps, max(1, ceil(h / max_substep - 1e-9)) */
@@ -132,12 +134,12 @@ static void rk4_update(int size, double *x, double h6, const double *a, const do
     for (j = 0; j < size; j++) x[j] = x[j] + h6 * (a[j] + 2.0 * b[j] + 2.0 * c[j] + d[j]);
 }
 
-void integrate_linear_inputs(double state[6], double F, double F_dot, double Gamma, double Gamma_dot,
-                             const VehicleParameters *p, double h, double max_substep) {
+int integrate_linear_inputs(double state[6], double F, double F_dot, double Gamma, double Gamma_dot,
+                            const VehicleParameters *p, double h, double max_substep) {
     double n, dt, half, h6, tau, F0, G0, Fm, Gm, F1, G1;
     double k1[6], k2[6], k3[6], k4[6], tmp[6];
     int64_t i;
-    if (h <= 0.0) return;
+    if (h <= 0.0) return 0;
     n = substeps(h, max_substep);
     dt = h / n;
     half = 0.5 * dt;
@@ -150,15 +152,16 @@ void integrate_linear_inputs(double state[6], double F, double F_dot, double Gam
         Gm = G0 + Gamma_dot * half;
         F1 = F0 + F_dot * dt;
         G1 = G0 + Gamma_dot * dt;
-        state_derivative(state, F0, G0, p, k1);
+        if (state_derivative(state, F0, G0, p, k1)) return -1;
         axpy(6, state, half, k1, tmp);
-        state_derivative(tmp, Fm, Gm, p, k2);
+        if (state_derivative(tmp, Fm, Gm, p, k2)) return -1;
         axpy(6, state, half, k2, tmp);
-        state_derivative(tmp, Fm, Gm, p, k3);
+        if (state_derivative(tmp, Fm, Gm, p, k3)) return -1;
         axpy(6, state, dt, k3, tmp);
-        state_derivative(tmp, F1, G1, p, k4);
+        if (state_derivative(tmp, F1, G1, p, k4)) return -1;
         rk4_update(6, state, h6, k1, k2, k3, k4);
     }
+    return 0;
 }
 
 ActuatorLimits no_limits(void) {
@@ -231,12 +234,13 @@ void applied_forces(double F_a, double Gamma_a, double F_cmd, double Gamma_cmd, 
     out[1] = limits->tau_Gamma > 0.0 ? Gamma_a : S[1];
 }
 
-void relative_state_derivative(const double state[6], double F, double Gamma, const VehicleParameters *p, double V_cx,
-                               double V_cy, double d[6]) {
+int relative_state_derivative(const double state[6], double F, double Gamma, const VehicleParameters *p, double V_cx,
+                              double V_cy, double d[6]) {
     double psi = state[2], u_r = state[3], v_r = state[4], r = state[5];
-    double c = cos(psi);
-    double s = sin(psi);
-    double acc[3];
+    double c, s, acc[3];
+    if (isinf(psi)) return -1;
+    c = cos(psi);
+    s = sin(psi);
     accelerations(u_r, v_r, r, F, Gamma, p, acc);
     d[0] = u_r * c - v_r * s + V_cx;
     d[1] = u_r * s + v_r * c + V_cy;
@@ -244,6 +248,7 @@ void relative_state_derivative(const double state[6], double F, double Gamma, co
     d[3] = acc[0];
     d[4] = acc[1];
     d[5] = acc[2];
+    return 0;
 }
 
 double lag_response(double x0, double c0, double c1, double tau_c, double s) {
@@ -265,23 +270,23 @@ void substep_forces(double F_a, double Gamma_a, const double S0[2], const double
 }
 
 /* the deriv of integrate_plant: the hull in the current at (t, z[0], z[1]) under the forces A */
-static void plant_deriv(const double z[6], double t, const double A[2], const VehicleParameters *p,
-                        CurrentFunction current, void *ctx, double d[6]) {
+static int plant_deriv(const double z[6], double t, const double A[2], const VehicleParameters *p,
+                       CurrentFunction current, void *ctx, double d[6]) {
     double V_cx = 0.0, V_cy = 0.0;
     if (current != NULL) current(ctx, t, z[0], z[1], &V_cx, &V_cy);
-    relative_state_derivative(z, A[0], A[1], p, V_cx, V_cy, d);
+    return relative_state_derivative(z, A[0], A[1], p, V_cx, V_cy, d);
 }
 
-void integrate_plant(double z[8], double t0, double F, double F_dot, double Gamma, double Gamma_dot,
-                     const VehicleParameters *p, double h, double max_substep, const ActuatorLimits *limits,
-                     CurrentFunction current, void *ctx) {
+int integrate_plant(double z[8], double t0, double F, double F_dot, double Gamma, double Gamma_dot,
+                    const VehicleParameters *p, double h, double max_substep, const ActuatorLimits *limits,
+                    CurrentFunction current, void *ctx) {
     double n, dt, half, h6, tau, t, F0, G0, Fm, Gm, F1, G1;
     double S0[2], Sm[2], S1[2], A0[2], Am[2], A1[2];
     double k1[6], k2[6], k3[6], k4[6], tmp[6];
     double F_a = z[6], G_a = z[7];
     int lags = limits->tau_F > 0.0 || limits->tau_Gamma > 0.0;
     int64_t i;
-    if (h <= 0.0) return;
+    if (h <= 0.0) return 0;
     n = substeps(h, max_substep);
     dt = h / n;
     half = 0.5 * dt;
@@ -301,13 +306,13 @@ void integrate_plant(double z[8], double t0, double F, double F_dot, double Gamm
         substep_forces(F_a, G_a, S0, S1, S0, 0.0, dt, limits, A0);
         substep_forces(F_a, G_a, S0, S1, Sm, half, dt, limits, Am);
         substep_forces(F_a, G_a, S0, S1, S1, dt, dt, limits, A1);
-        plant_deriv(z, t, A0, p, current, ctx, k1);
+        if (plant_deriv(z, t, A0, p, current, ctx, k1)) return -1;
         axpy(6, z, half, k1, tmp);
-        plant_deriv(tmp, t + half, Am, p, current, ctx, k2);
+        if (plant_deriv(tmp, t + half, Am, p, current, ctx, k2)) return -1;
         axpy(6, z, half, k2, tmp);
-        plant_deriv(tmp, t + half, Am, p, current, ctx, k3);
+        if (plant_deriv(tmp, t + half, Am, p, current, ctx, k3)) return -1;
         axpy(6, z, dt, k3, tmp);
-        plant_deriv(tmp, t + dt, A1, p, current, ctx, k4);
+        if (plant_deriv(tmp, t + dt, A1, p, current, ctx, k4)) return -1;
         rk4_update(6, z, h6, k1, k2, k3, k4);
         if (lags) {
             F_a = limits->tau_F > 0.0 ? A1[0] : F_a;
@@ -321,4 +326,5 @@ void integrate_plant(double z[8], double t0, double F, double F_dot, double Gamm
     }
     z[6] = F_a;
     z[7] = G_a;
+    return 0;
 }

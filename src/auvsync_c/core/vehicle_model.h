@@ -33,13 +33,15 @@ double yaw_damping(double u, double v, double r, const VehicleParameters *p);
 /* (u', v', r') of eq. (3) into acc[3] */
 void accelerations(double u, double v, double r, double F, double Gamma, const VehicleParameters *p, double acc[3]);
 
-/* d/dt of (x, y, psi, u, v, r) into d[6] */
-void state_derivative(const double state[6], double F, double Gamma, const VehicleParameters *p, double d[6]);
+/* d/dt of (x, y, psi, u, v, r) into d[6].  Returns 0, or -1 (d untouched) where Python's math.cos raises
+ * "ValueError: math domain error": psi infinite (a diverged state). */
+int state_derivative(const double state[6], double F, double Gamma, const VehicleParameters *p, double d[6]);
 
-/* advance state[6] in place over h: ceil(h / max_substep) RK4 sub-steps, inputs held or ramped */
-void integrate_held_inputs(double state[6], double F, double Gamma, const VehicleParameters *p, double h,
+/* advance state[6] in place over h: ceil(h / max_substep) RK4 sub-steps, inputs held or ramped.  Return 0, or -1
+ * where the Python raises (a stage's psi infinite: "math domain error"), the state then partly advanced. */
+int integrate_held_inputs(double state[6], double F, double Gamma, const VehicleParameters *p, double h,
                            double max_substep);
-void integrate_linear_inputs(double state[6], double F, double F_dot, double Gamma, double Gamma_dot,
+int integrate_linear_inputs(double state[6], double F, double F_dot, double Gamma, double Gamma_dot,
                              const VehicleParameters *p, double h, double max_substep);
 
 /* ActuatorLimits: saturation and first-order lags.  ideal = 1 is the Python NO_LIMITS object (the commands act
@@ -62,8 +64,9 @@ void saturate(const ActuatorLimits *limits, double F, double Gamma, double out[2
 void applied_forces(double F_a, double Gamma_a, double F_cmd, double Gamma_cmd, const ActuatorLimits *limits,
                     double out[2]);
 
-/* relative_state_derivative: d/dt of the water-relative state (x, y, psi, u_r, v_r, r) in a current */
-void relative_state_derivative(const double state[6], double F, double Gamma, const VehicleParameters *p, double V_cx,
+/* relative_state_derivative: d/dt of the water-relative state (x, y, psi, u_r, v_r, r) in a current; 0, or -1
+ * as state_derivative */
+int relative_state_derivative(const double state[6], double F, double Gamma, const VehicleParameters *p, double V_cx,
                                double V_cy, double d[6]);
 
 /* lag_response: x(s) of tau_c x' = c0 + c1 s - x, x(0) = x0, exactly */
@@ -77,8 +80,8 @@ void substep_forces(double F_a, double Gamma_a, const double S0[2], const double
 typedef void (*CurrentFunction)(void *ctx, double t, double x, double y, double *V_cx, double *V_cy);
 
 /* integrate_plant: advance z = (x, y, psi, u_r, v_r, r, F_a, Gamma_a) in place over [t0, t0 + h];
- * current NULL: still water. */
-void integrate_plant(double z[8], double t0, double F, double F_dot, double Gamma, double Gamma_dot,
+ * current NULL: still water.  Returns 0, or -1 as integrate_linear_inputs. */
+int integrate_plant(double z[8], double t0, double F, double F_dot, double Gamma, double Gamma_dot,
                      const VehicleParameters *p, double h, double max_substep, const ActuatorLimits *limits,
                      CurrentFunction current, void *ctx);
 
