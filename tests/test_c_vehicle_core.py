@@ -346,3 +346,51 @@ def test_valid_parameters_pass_the_checks(lib):
     assert lib.actuator_limits_check(C.byref(c_limits(vm.NO_LIMITS)), buf, 512) == 0
     gm = CurrentModel(speed=0.2, model="gauss_markov", sigma=0.1, speed_max=0.5, seed=2**31 - 1)
     assert lib.current_model_check(C.byref(c_model(gm)), buf, 512) == 0
+
+
+# a whole run of the plant in a Gauss-Markov current with lags, as a program built with the sanitizers
+_SANITIZED_MAIN = r"""
+#include <stdio.h>
+#include "current.h"
+#include "vehicle_model.h"
+static void field_velocity(void *ctx, double t, double x, double y, double *V_cx, double *V_cy) {
+    current_velocity((CurrentField *)ctx, t, x, y, V_cx, V_cy);
+}
+int main(void) {
+    VehicleParameters p = {30.51, 3.45, -0.93, -35.5, -4.88, -1.62, 0.0, -28.6, -1310.0, 5.22, -24.0, -3.18, -2.0, -94.0, 1.33};
+    ActuatorLimits lim = {0.0, 8.6, 3.6, 1.0, 0.0005, 0};
+    CurrentModel m = {0.25, 0.7, CURRENT_GAUSS_MARKOV, 0.05, 0.08, 0.05, 0.6, 12345, 0.5, 0.002, -1.1};
+    CurrentField f;
+    double z[8] = {0.0, 0.0, 0.3, 1.0, 0.0, 0.0, 0.0, 0.0};
+    char msg[256];
+    int k, j;
+    if (vehicle_parameters_check(&p, msg, sizeof msg) || actuator_limits_check(&lim, msg, sizeof msg) ||
+        current_model_check(&m, msg, sizeof msg)) return 2;
+    current_field_init(&f, &m);
+    for (k = 0; k < 400; k++) {
+        if (integrate_plant(z, 0.05 * k, 10.0, -2.0, (k / 50) % 2 ? 3.0 : -5.0, 0.0, &p, 0.05, 0.01, &lim, field_velocity, &f))
+            return 3;
+    }
+    for (j = 0; j < 8; j++) printf("%.17g\n", z[j]);
+    return 0;
+}
+"""
+
+
+def test_a_run_under_the_address_and_undefined_behaviour_sanitizers_equals_python(tmp_path):
+    (tmp_path / "main.c").write_text(_SANITIZED_MAIN)
+    exe = tmp_path / "plant"
+    sanitize = ["-fsanitize=address,undefined", "-fno-omit-frame-pointer", "-fno-sanitize-recover=all"]
+    flags = [f for f in FLAGS if f not in ("-fPIC", "-shared")]
+    subprocess.run(["cc", *flags, *sanitize, "-I", str(CORE), "-o", str(exe), str(tmp_path / "main.c"),
+                    str(CORE / "vehicle_model.c"), str(CORE / "current.c"), "-lm"], check=True)
+    done = subprocess.run([str(exe)], capture_output=True, text=True, check=True)
+    assert done.stderr == ""
+    lim = vm.ActuatorLimits(F_min=0.0, F_max=8.6, Gamma_max=3.6, tau_F=1.0, tau_Gamma=0.0005)
+    field = CurrentField(CurrentModel(speed=0.25, direction=0.7, model="gauss_markov", mu=0.05, sigma=0.08, speed_min=0.05,
+                                      speed_max=0.6, seed=12345, dt=0.5, shear=0.002, shear_direction=-1.1))
+    z = (0.0, 0.0, 0.3, 1.0, 0.0, 0.0, 0.0, 0.0)
+    for k in range(400):
+        z = vm.integrate_plant(z, 0.05 * k, 10.0, -2.0, 3.0 if (k // 50) % 2 else -5.0, 0.0, P, 0.05, 0.01, lim, field.velocity)
+    assert [float(line) for line in done.stdout.split()] == list(z)
+    assert z[7] == pytest.approx(3.0, abs=1e-12) and z[6] == pytest.approx(8.6, abs=1e-3)  # the lags at their commands
