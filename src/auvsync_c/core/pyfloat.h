@@ -94,38 +94,93 @@ static inline double py_hypot(double x, double y) {
     return py_norm2(ax, ay, largest, found_nan);
 }
 
-/* repr(value) of a Python float into out (32 bytes hold every repr). */
+/* The p significant digits of |x| as an integer M of p digits and the exponent e10 of its last digit,
+ * |x| ~ M 10^e10, when some p digits read back to x: the correctly rounded M from printf first, then M + 1
+ * and M - 1.  (The correctly rounded M is the closest; where the gap below x differs from the gap above,
+ * as next to a power of two, it can miss the reading interval while its neighbour on the other side of x
+ * lies in it: repr(-5.986310706507379e+51) has 16 digits, the correctly rounded 16 digits read back wrong.) */
+static inline int py_digits_of(double ax, int p, unsigned long long *M, int *e10) {
+    static const int delta[3] = {0, 1, -1};
+    char buf[48];
+    unsigned long long m0 = 0, top = 1;
+    const char *c;
+    int k, e;
+    snprintf(buf, sizeof buf, "%.*e", p - 1, ax);
+    for (c = buf; *c != 'e'; c++) {
+        if (*c != '.') m0 = m0 * 10u + (unsigned long long)(*c - '0');
+    }
+    e = atoi(c + 1) - (p - 1);
+    for (k = 1; k < p; k++) top *= 10u;
+    for (k = 0; k < 3; k++) {
+        unsigned long long m = delta[k] < 0 ? m0 - 1u : m0 + (unsigned long long)delta[k];
+        if (m < top || m >= top * 10u) continue; /* a carry or a borrow: another number of digits */
+        snprintf(buf, sizeof buf, "%llue%d", m, e);
+        if (strtod(buf, NULL) == ax) {
+            *M = m;
+            *e10 = e;
+            return 1;
+        }
+    }
+    return 0;
+}
+
+/* repr(value) of a Python float into out (32 bytes hold every repr): the shortest digits that read back
+ * (Python's dtoa mode 0), fixed notation when the decimal point is within [-4, 16] places of the first
+ * digit ("0.0001", "1e-05", "1000000000000000.0", "1e+16"), always with a ".0" or more in fixed notation. */
 static inline void py_repr(double value, char *out, size_t size) {
-    char digits[32], text[64], *ex;
-    int precision, exponent, decimals;
+    char digits[24], text[64];
+    size_t pos = 0;
+    unsigned long long M = 0;
+    int p, e10 = 0, n, k, decpt;
     if (isnan(value)) {
         strcpy(text, "nan");
     } else if (isinf(value)) {
         strcpy(text, value > 0 ? "inf" : "-inf");
+    } else if (value == 0.0) {
+        strcpy(text, signbit(value) ? "-0.0" : "0.0");
     } else {
-        for (precision = 1; precision < 17; precision++) {
-            snprintf(digits, sizeof digits, "%.*e", precision - 1, value);
-            if (strtod(digits, NULL) == value) break;
+        for (p = 1; p < 17 && !py_digits_of(fabs(value), p, &M, &e10); p++) {
         }
-        snprintf(digits, sizeof digits, "%.*e", precision - 1, value);
-        /* digits is "[-]d.ddde[+-]XX": rebuild it in repr's layout */
-        ex = strchr(digits, 'e');
-        exponent = atoi(ex + 1) % 1000;
-        *ex = '\0';
-        if (exponent < -4 || exponent >= 16) {
-            snprintf(text, sizeof text, "%.20se%c%02d", digits, exponent < 0 ? '-' : '+', exponent < 0 ? -exponent : exponent);
+        if (p == 17) py_digits_of(fabs(value), 17, &M, &e10); /* 17 digits always read back */
+        snprintf(digits, sizeof digits, "%llu", M);
+        n = (int)strlen(digits);
+        while (n > 1 && digits[n - 1] == '0') { /* (a shortest string ends in no zero; kept safe) */
+            digits[--n] = '\0';
+            e10++;
+        }
+        decpt = e10 + n; /* |value| = 0.d1d2... x 10^decpt */
+        if (signbit(value)) text[pos++] = '-';
+        if (decpt <= -4 || decpt > 16) {
+            text[pos++] = digits[0];
+            if (n > 1) {
+                text[pos++] = '.';
+                for (k = 1; k < n; k++) text[pos++] = digits[k];
+            }
+            snprintf(text + pos, sizeof text - pos, "e%c%02d", decpt - 1 < 0 ? '-' : '+', decpt - 1 < 0 ? 1 - decpt : decpt - 1);
         } else {
-            decimals = precision - 1 - exponent;
-            snprintf(text, sizeof text, "%.*f", decimals > 0 ? decimals : 0, value);
-            if (!strchr(text, '.')) strcat(text, ".0");
+            if (decpt <= 0) {
+                text[pos++] = '0';
+                text[pos++] = '.';
+                for (k = 0; k < -decpt; k++) text[pos++] = '0';
+                for (k = 0; k < n; k++) text[pos++] = digits[k];
+            } else {
+                for (k = 0; k < decpt; k++) text[pos++] = k < n ? digits[k] : '0';
+                text[pos++] = '.';
+                if (n > decpt) {
+                    for (k = decpt; k < n; k++) text[pos++] = digits[k];
+                } else {
+                    text[pos++] = '0';
+                }
+            }
+            text[pos] = '\0';
         }
     }
     if (size == 0) return;
     {
-        size_t n = strlen(text);
-        if (n > size - 1) n = size - 1;
-        memcpy(out, text, n);
-        out[n] = '\0';
+        size_t len = strlen(text);
+        if (len > size - 1) len = size - 1;
+        memcpy(out, text, len);
+        out[len] = '\0';
     }
 }
 
