@@ -106,3 +106,34 @@ def test_the_c_fmus_in_several_processes(fmus, tmp_path):
     python_run = _run(scenario, "python", fmus, tmp_path / "python")
     c_run = auvsync.run(scenario, stop_time=STOP, impl=impl, fmus=fmus, out=tmp_path / "c", fmu_timeout=0, jobs=2)
     assert_same_runs(python_run, c_run)
+
+
+def test_a_campaign_of_c_fmus(fmus, tmp_path):
+    """``[campaign] impl = "c"``: each run's metrics are those of the same campaign with the Python FMUs."""
+    missing = [role for role in ROLES if role not in WRITTEN]
+    if missing:
+        pytest.skip(f"no C model yet for {', '.join(missing)}")
+    results = {}
+    for impl in ("python", "c"):
+        spec = tmp_path / f"{impl}.toml"
+        spec.write_text(f'[campaign]\nscenario = "case1_acoustic"\nstop_time = 5.0\nimpl = "{impl}"\n'
+                        '[parameters]\n"gains.k1" = [0.5, 2.0]\n'
+                        '[metrics]\nnames = ["final.sync_error_abs_max", "network.delivery_ratio"]\n')
+        done = auvsync.campaign(spec, tmp_path / f"out_{impl}", workers=1, fmus=fmus, report=False)
+        results[impl] = done.results().sort_values("run_id").reset_index(drop=True)
+        assert (results[impl]["status"] == "ok").all(), results[impl]
+    for metric in ("final.sync_error_abs_max", "network.delivery_ratio"):
+        a, b = results["python"][metric].to_numpy(float), results["c"][metric].to_numpy(float)
+        assert np.allclose(a, b, rtol=0, atol=TOLERANCE * (1 + np.abs(a).max())), metric
+
+
+def test_campaign_impl_is_checked(tmp_path):
+    from orchestrator.campaign.spec import CampaignError, load_spec
+
+    spec = tmp_path / "bad.toml"
+    spec.write_text('[campaign]\nscenario = "case1"\nimpl = "fortran"\n[parameters]\n"gains.k1" = [1.0]\n')
+    with pytest.raises(CampaignError, match="campaign.impl: 'fortran' is neither python nor c nor role=impl"):
+        load_spec(spec)
+    spec.write_text('[campaign]\nscenario = "case1"\nengine = "reference"\nimpl = "c"\n[parameters]\n"gains.k1" = [1.0]\n')
+    with pytest.raises(CampaignError, match="campaign.impl: the reference engine runs no FMUs"):
+        load_spec(spec)

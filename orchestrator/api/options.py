@@ -92,7 +92,7 @@ def bad_number(opts: RunOptions, cli: bool = False) -> str | None:
         try:
             parse_impl(opts.impl)
         except ValueError as err:
-            return f"{_name('impl', cli)}: {str(err).removeprefix('impl').lstrip(': ')}"
+            return f"{_name('impl', cli)}: {err}"
     return None
 
 

@@ -81,21 +81,29 @@ def read_metrics(summary: dict, names) -> dict:
     return out
 
 
-def check_fmus(fmu_dir, expected: dict, fleet_size: int | None) -> str | None:
-    """Why the FMUs in ``fmu_dir`` are not the campaign's (None when they are).
+def check_fmus(fmu_dir, expected: dict, fleet_size: int | None, impl: str = "python") -> str | None:
+    """Why the FMUs in ``fmu_dir`` are not the campaign's (None when they are); ``impl``: python or c per role.
 
     Checked before each child starts: a child that found an FMU missing or
     stale would build it, racing the other runs that load the same file.
     """
-    from ..fmus.build import SPECS, is_current, sync_spec
+    from ..fmus.build import SPECS, sync_spec
+    from ..fmus.build import is_current as python_current
+    from ..fmus.cfmu.package import file_name
+    from ..fmus.cfmu.package import is_current as c_current
+    from ..fmus.impl import parse_impl
     from .records import file_sha256
 
-    specs = list(SPECS.values()) + ([sync_spec(fleet_size)] if fleet_size else [])
-    for spec in specs:
-        path = Path(fmu_dir) / f"{spec.model_identifier}.fmu"
+    choice = parse_impl(impl)
+    roles = {**SPECS, **({"sync": sync_spec(fleet_size)} if fleet_size else {})}
+    for role, spec in roles.items():
+        c = choice[role] == "c"
+        name = file_name(spec) if c else f"{spec.model_identifier}.fmu"
+        path = Path(fmu_dir) / name
+        is_current = c_current if c else python_current
         if not path.is_file():
             return f"{path}: missing (the campaign started with it)"
-        if expected.get(path.name) != file_sha256(path):
+        if expected.get(name) != file_sha256(path):
             return f"{path}: changed since the campaign started (its sha256 differs from manifest.json)"
         if not is_current(spec, path):
             return f"{path}: older than the FMU sources (they changed during the campaign); rebuild and start a --fresh campaign"
@@ -127,7 +135,8 @@ def execute_run(task: dict) -> dict:
     scratch = Path(tempfile.mkdtemp(prefix=f"auvsync-{task['run_id']}-", dir=root if root and Path(root).is_dir() else None))
     start = time.perf_counter()
     try:
-        problem = check_fmus(task["fmu_dir"], task["fmus"], task["fleet_size"]) if task["engine"] == "cosim" else None
+        impl = task.get("impl", "python")
+        problem = check_fmus(task["fmu_dir"], task["fmus"], task["fleet_size"], impl) if task["engine"] == "cosim" else None
         if problem:
             record.update(status="failed", error=problem)
             return record
@@ -147,7 +156,7 @@ def execute_run(task: dict) -> dict:
             cmd += ["--test-hook", hook]
         cmd += ["--", str(scenario_file), "--out", str(scratch / "out"), "--engine", task["engine"], "--quiet", "--no-results-csv"]
         if task["engine"] == "cosim":  # (the reference engine uses no FMUs, and `run` refuses --fmus with it)
-            cmd += ["--fmus", str(task["fmu_dir"])]
+            cmd += ["--fmus", str(task["fmu_dir"]), *(["--impl", impl] if impl != "python" else [])]
         # TMPDIR: what the child unzips (its FMUs) or builds lands in the scratch folder, removed below even when it was killed
         env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1", MPLBACKEND="Agg",
                    TMPDIR=str(scratch))

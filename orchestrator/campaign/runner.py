@@ -60,8 +60,8 @@ def fmu_hashes(plan, fmu_dir: Path) -> dict:
     """Build any FMU the plan needs that is missing or stale (once, here, not racing in the workers); hash them."""
     from ..fmus.system import fmu_paths
 
-    paths = fmu_paths(fmu_dir, plan.n_vehicles if plan.fleet else None)
-    return {Path(p).name: file_sha256(p) for p in paths.values()}
+    paths = fmu_paths(fmu_dir, plan.n_vehicles if plan.fleet else None, impl=plan.spec.impl)
+    return {Path(p).relative_to(fmu_dir).as_posix(): file_sha256(p) for p in paths.values()}
 
 
 def task_for(plan, run, fmu_dir: Path, fmus: dict | None = None) -> dict:
@@ -72,7 +72,7 @@ def task_for(plan, run, fmu_dir: Path, fmus: dict | None = None) -> dict:
     return {
         "index": run.index, "run_id": run.run_id, "point": run.point, "repetition": run.repetition, "seed": run.seed,
         "parameters": run.parameters, "scenario": run.scenario, "scenario_name": plan.scenario_name,
-        "fmu_dir": str(Path(fmu_dir).resolve()), "engine": spec.engine, "timeout_s": spec.timeout_s,
+        "fmu_dir": str(Path(fmu_dir).resolve()), "engine": spec.engine, "impl": spec.impl, "timeout_s": spec.timeout_s,
         "memory_mb": spec.memory_mb, "metrics": list(plan.metrics), "test_hook": hook,
         "campaign": plan.spec_hash[:16],
         "fmus": fmus if fmus is not None else fmu_hashes(plan, fmu_dir), "fleet_size": plan.n_vehicles if plan.fleet else None,

@@ -6,6 +6,7 @@
     scenario = "case1"        # built-in name, or a scenario file (relative to the spec's folder)
     stop_time = 60.0          # optional: experiment.stop_time / step_size / master of every run
     engine = "cosim"          # or "reference"
+    impl = "python"           # the FMUs: "python", "c" (their C twin) or per role "vehicle=c,sync=python" (cosim)
     repetitions = 2           # runs per design point, each with its own child seed
     seed = 1                  # root of numpy's SeedSequence (design draws and run seeds)
     timeout_s = 300           # wall-clock limit of one run [s]
@@ -51,7 +52,7 @@ FLEET_METRICS = ("final.sync_error_abs_max",)
 TEST_HOOKS_ENV = "AUVSYNC_TEST_HOOKS"
 TEST_FIELDS = ("test_crash_runs", "test_hang_runs", "test_lost_worker_runs")
 
-_CAMPAIGN_KEYS = ("scenario", "stop_time", "step_size", "master", "engine", "repetitions", "seed", "timeout_s",
+_CAMPAIGN_KEYS = ("scenario", "stop_time", "step_size", "master", "engine", "impl", "repetitions", "seed", "timeout_s",
                   "memory_mb") + TEST_FIELDS
 
 
@@ -103,6 +104,8 @@ class CampaignSpec:
     timeout_s: float = 300.0
     memory_mb: int = 4096
     engine: str = "cosim"
+    #: the FMUs' implementation of every run (orchestrator.fmus.impl: "python", "c", "vehicle=c,...")
+    impl: str = "python"
     #: experiment overrides applied to every run (None: the scenario's own)
     stop_time: float | None = None
     step_size: float | None = None
@@ -225,6 +228,21 @@ def _scenario(c: dict, base_dir: Path) -> str:
     return scenario
 
 
+def _impl(value, engine: str) -> str:
+    """``campaign.impl``, checked (:func:`orchestrator.fmus.impl.parse_impl`), in its short form."""
+    from ..fmus.impl import describe, parse_impl
+
+    if not isinstance(value, str):
+        raise CampaignError(f"campaign.impl: a string (python, c or role=impl,...), got {value!r}")
+    try:
+        choice = parse_impl(value)
+    except ValueError as err:
+        raise CampaignError(f"campaign.impl: {err}") from None
+    if engine == "reference":
+        raise CampaignError('campaign.impl: the reference engine runs no FMUs (drop campaign.impl, or use engine = "cosim")')
+    return describe(choice)
+
+
 def _campaign_fields(c: dict) -> dict:
     """The other fields of ``[campaign]`` that are given, checked: keyword arguments of :class:`CampaignSpec`."""
     kw = {}
@@ -238,6 +256,8 @@ def _campaign_fields(c: dict) -> dict:
     if kw.get("engine") == "reference" and "master" in kw:  # honoured or refused, never ignored
         raise CampaignError('campaign.master: the reference engine integrates the closed loop as one ODE; it has no co-simulation '
                             'master (drop campaign.master, or use engine = "cosim")')
+    if "impl" in c:
+        kw["impl"] = _impl(c["impl"], kw.get("engine", "cosim"))
     if "repetitions" in c:
         kw["repetitions"] = _integer("campaign.repetitions", c["repetitions"], minimum=1)
     if "seed" in c:

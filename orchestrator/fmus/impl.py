@@ -16,7 +16,10 @@ ROLES = ("vehicle", "controller", "sync")
 
 
 def parse_impl(text) -> dict:
-    """role -> "python" or "c" from ``python``, ``c``, a dict, or ``role=impl,...`` (a ValueError names what is wrong)."""
+    """role -> "python" or "c" from ``python``, ``c``, a dict, or ``role=impl,...``.
+
+    A ValueError says what is wrong, for the caller to prefix with the option's name.
+    """
     if isinstance(text, dict):
         items = list(text.items())
     else:
@@ -27,15 +30,15 @@ def parse_impl(text) -> dict:
         for part in text.split(","):
             role, sep, impl = part.partition("=")
             if not sep:
-                raise ValueError(f"impl {text!r}: {part.strip()!r} is neither {' nor '.join(IMPLS)} nor role=impl "
+                raise ValueError(f"{part.strip()!r} is neither {' nor '.join(IMPLS)} nor role=impl "
                                  f"(roles {', '.join(ROLES)})")
             items.append((role.strip(), impl.strip()))
     out = dict.fromkeys(ROLES, "python")
     for role, impl in items:
         if role not in ROLES:
-            raise ValueError(f"impl: unknown role {role!r} (roles: {', '.join(ROLES)})")
+            raise ValueError(f"unknown role {role!r} (roles: {', '.join(ROLES)})")
         if impl not in IMPLS:
-            raise ValueError(f"impl: {role}={impl!r}, must be one of {', '.join(IMPLS)}")
+            raise ValueError(f"{role}={impl!r}: must be one of {', '.join(IMPLS)}")
         out[role] = impl
     return out
 
