@@ -91,8 +91,8 @@ def test_a_current_that_depends_on_position_is_evaluated_where_the_vehicle_is():
 
 
 def test_lag_states_stay_in_their_bounds_and_are_left_alone_without_a_lag():
-    # a lag much faster than the sub-step: RK4 alone is unstable there (amplification 291 per sub-step at
-    # h / tau = 10); the clip after every sub-step keeps the lag states inside the limits
+    # a lag much faster than the sub-step (h / tau = 10), where RK4 on the lag would be unstable: the exact lag
+    # and the clip after every sub-step keep the lag states inside the limits
     for tau_F, tau_G in ((0.001, 0.0), (0.0, 0.001), (0.001, 0.001)):
         fast = ActuatorLimits(F_min=0.0, F_max=6.0, Gamma_max=1.0, tau_F=tau_F, tau_Gamma=tau_G, name="fast")
         z = (0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0)
@@ -107,6 +107,37 @@ def test_lag_states_stay_in_their_bounds_and_are_left_alone_without_a_lag():
     assert z[6:] == (99.0, -99.0)
     ref = integrate_plant((0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0), 0.0, 3.0, 0.0, 0.5, 0.0, P, 0.1, 0.05, limits=NO_LIMITS)
     assert z[:6] == ref[:6]  # and the commands act unchanged (inside the limits)
+
+
+def test_a_lag_shorter_than_the_substep_follows_the_command_to_its_own_bound():
+    # tau_Gamma = 1 ms against 10 ms sub-steps: RK4 on the lag amplifies by 291 per sub-step and the clip
+    # then pinned the torque at +Gamma_max while -Gamma_max was commanded; the exact lag reaches -1 + e^-10
+    fast = ActuatorLimits(F_min=0.0, F_max=6.0, Gamma_max=1.0, tau_F=0.001, tau_Gamma=0.001, name="fast")
+    z = (0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0)
+    z = integrate_plant(z, 0.0, 10.0, 0.0, -5.0, 0.0, P, 0.01, 0.01, limits=fast)
+    assert z[6] == pytest.approx(6.0 * -math.expm1(-10.0), rel=1e-14)
+    assert z[7] == pytest.approx(math.expm1(-10.0), rel=1e-14)
+    assert z[5] < 0.0  # the vehicle turns the way it was told
+    # as tau -> 0 the lagged plant tends to the saturated plant without lags (lag states at the saturated
+    # commands: RK4's first stage samples the force at the sub-step's start, where a lag still holds its old value)
+    tiny = ActuatorLimits(F_min=0.0, F_max=6.0, Gamma_max=1.0, tau_F=1e-6, tau_Gamma=1e-6, name="tiny")
+    sat = ActuatorLimits(F_min=0.0, F_max=6.0, Gamma_max=1.0, name="sat")
+    a = b = (0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 6.0, -1.0)
+    for k in range(20):
+        a = integrate_plant(a, 0.1 * k, 10.0, 0.0, -5.0, 0.0, P, 0.1, 0.1, limits=tiny)
+        b = integrate_plant(b, 0.1 * k, 10.0, 0.0, -5.0, 0.0, P, 0.1, 0.1, limits=sat)
+    assert max(abs(x - y) for x, y in zip(a[:6], b[:6])) < 1e-5 and a[6:] == pytest.approx((6.0, -1.0), abs=1e-12)
+
+
+def test_a_held_command_moves_the_lag_exactly_whatever_the_substep():
+    lim = ActuatorLimits(F_min=0.0, F_max=6.0, Gamma_max=1.0, tau_F=0.7, tau_Gamma=0.05, name="t")
+    z = (0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.5)
+    one = integrate_plant(z, 0.0, 4.0, 0.0, -0.25, 0.0, P, 0.3, 0.3, limits=lim)
+    many = integrate_plant(z, 0.0, 4.0, 0.0, -0.25, 0.0, P, 0.3, 0.001, limits=lim)
+    # tau x' = c - x: x(h) = c + (x0 - c) e^(-h / tau)
+    assert one[6] == pytest.approx(4.0 - 3.0 * math.exp(-0.3 / 0.7), rel=1e-15)
+    assert one[7] == pytest.approx(-0.25 + 0.75 * math.exp(-0.3 / 0.05), rel=1e-13)
+    assert many[6:] == pytest.approx(one[6:], rel=1e-13)
 
 
 # --- formation -------------------------------------------------------------------------------------------------
@@ -788,18 +819,44 @@ def test_a_graph_in_two_parts_is_not_connected():
     Graph.from_edges(3, [(1, 2), (2, 3)]).check_connected()
 
 
-def test_gauss_markov_current_is_the_documented_recursion():
-    import random
+def _documented_normal(seed, k):
+    """n_k of the current module's docstring, written again with numpy's wrapping uint64 arithmetic."""
+    with np.errstate(over="ignore"):
+        state = np.uint64(seed) * np.uint64(2**32) + np.uint64(k)
+        u = []
+        for _ in range(2):
+            state = state + np.uint64(0x9E3779B97F4A7C15)
+            z = state
+            z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+            z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+            z = z ^ (z >> np.uint64(31))
+            u.append(int(z >> np.uint64(11)) / 2.0**53)
+    return math.sqrt(-2.0 * math.log(1.0 - u[0])) * math.cos(2.0 * math.pi * u[1])
 
+
+def test_gauss_markov_noise_is_the_documented_portable_stream():
+    from auvsync_core.current import normal_draw
+
+    for seed, k in ((0, 0), (5, 3), (2**31 - 1, 2**32 - 1), (123, 4567)):
+        assert normal_draw(seed, k) == _documented_normal(seed, k)
+    draws = np.array([normal_draw(s, k) for s in (0, 1, 2**31 - 1) for k in range(4000)])
+    # standard normal: mean 0 +- 4 sigma/sqrt(12000), variance 1 +- 4 sqrt(2/12000), no neighbour correlation
+    assert abs(draws.mean()) < 0.037 and abs(draws.var() - 1.0) < 0.052
+    assert abs(np.corrcoef(draws[:-1], draws[1:])[0, 1]) < 0.037
+    assert np.abs(draws).max() < 8.58 and np.mean(np.abs(draws) < 1.0) == pytest.approx(0.6827, abs=0.02)
+    assert normal_draw(1, 0) != normal_draw(0, 0) and normal_draw(0, 1) != normal_draw(0, 0)
+
+
+def test_gauss_markov_current_is_the_documented_recursion():
     m = CurrentModel(speed=0.3, direction=0.2, model="gauss_markov", mu=0.05, sigma=0.04, speed_min=0.0, speed_max=1.0, seed=5, dt=2.0)
     f = CurrentField(m)
     a = math.exp(-0.05 * 2.0)
     b = 0.04 * math.sqrt((1 - a * a) / (2 * 0.05))
     v = [0.3]
     for k in range(6):
-        n_k = random.Random(f"auvsync-current/5/{k}").gauss(0.0, 1.0)
+        n_k = _documented_normal(5, k)
         v.append(min(max(0.3 + a * (v[-1] - 0.3) + b * n_k, 0.0), 1.0))
-    assert [f.grid_value(k) for k in range(7)] == pytest.approx(v, rel=1e-15)
+    assert [f.grid_value(k) for k in range(7)] == v
     # linear in between: V(t) at t = 1 (half of the first interval), 5 (2.5 intervals), 0
     assert f.speed_at(1.0) == pytest.approx(0.5 * (v[0] + v[1]), rel=1e-15)
     assert f.speed_at(5.0) == pytest.approx(v[2] + 0.5 * (v[3] - v[2]), rel=1e-15)
