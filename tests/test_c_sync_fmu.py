@@ -97,3 +97,22 @@ def test_c_sync_fmu_equals_the_python_one_step_by_step(pairs, tmp_path, fmi, n):
         assert last["age"] != [0.0] * n and sum(last["tx"]) > 5
     else:
         assert py_log == "time,event,sender,receiver,stamp\n" and last["tx"] == [0.0] * n
+
+
+def test_a_fleet_beyond_the_network_capacity_is_refused_with_an_error(tmp_path):
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave, defaultCallbacks, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+
+    fmu, _ = package.build_c_fmu(build.sync_spec(17, 2), tmp_path, platforms=["x86_64-linux"])
+    md = read_model_description(str(fmu))
+    slave = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(fmu)), modelIdentifier=md.coSimulation.modelIdentifier, instanceName="big")
+    messages = []
+    callbacks = fmi2CallbackFunctions()
+    callbacks.logger = fmi2CallbackLoggerTYPE(lambda *args: messages.append(args[-1].decode()))
+    callbacks.allocateMemory, callbacks.freeMemory = defaultCallbacks.allocateMemory, defaultCallbacks.freeMemory
+    slave.instantiate(callbacks=callbacks)
+    slave.setupExperiment(startTime=0.0)
+    with pytest.raises(Exception, match="fmi2EnterInitializationMode"):
+        slave.enterInitializationMode()
+    assert messages == ["the C sync FMU serves fleets of up to 16 vehicles (NETWORK_MAX_N), this one is built for 17"]
+    slave.freeInstance()
