@@ -16,50 +16,55 @@ from fmpy.fmi3 import FMU3Slave
 
 OUTPUTS = ("u_d", "u_d_dot", "s_hat", "tx", "rx", "lost", "age")
 INPUTS = ("xi", "xi_dot", "ratio", "ratio_dot", "offset", "offset_dot", "x", "y")
-INTEGERS = {"mac", "payload_bytes", "bits", "loss_model", "seed", "estimator", "trigger"}
 
 
 class Slave:
-    """One instantiated FMU, set and read by variable name, FMI 2 scalars or FMI 3 arrays alike."""
+    """One instantiated FMU, set and read by variable name, FMI 2 scalars or FMI 3 arrays alike, by the variables' types."""
+
+    SETTERS = {2: {"Real": "setReal", "Integer": "setInteger", "Enumeration": "setInteger", "String": "setString"},
+               3: {"Float64": "setFloat64", "Int32": "setInt32", "Int64": "setInt64", "Enumeration": "setInt64", "String": "setString"}}
+    GETTERS = {2: {"Real": "getReal", "Integer": "getInteger", "Enumeration": "getInteger"},
+               3: {"Float64": "getFloat64", "Int32": "getInt32", "Int64": "getInt64", "Enumeration": "getInt64"}}
 
     def __init__(self, path, fmi, n, name):
         md = read_model_description(str(path))
         self.fmi, self.n = fmi, n
         self.vr = {v.name: v.valueReference for v in md.modelVariables}
+        self.type = {v.name: v.type for v in md.modelVariables}
         kwargs = dict(unzipDirectory=extract(str(path)), modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
         self.fmu = FMU2Slave(guid=md.guid, **kwargs) if fmi == 2 else FMU3Slave(guid=md.instantiationToken, **kwargs)
         self.fmu.instantiate()
 
-    def _vrs(self, name, count):
-        return [self.vr[name]] if self.fmi == 3 else [self.vr[f"{name}_{k}"] for k in range(1, count + 1)]
+    def _elements(self, name, count):
+        """The value references of an array's elements (FMI 2: one scalar each; FMI 3: the array)."""
+        if self.fmi == 3 or name in self.vr:
+            return [self.vr[name]]
+        if name.startswith("link_"):
+            return [self.vr[f"link_{k}_{name[5:]}"] for k in range(1, count + 1)]
+        return [self.vr[f"{name}_{k}"] for k in range(1, count + 1)]
 
-    def set_array(self, name, values, integer=False):
-        f = self.fmu
-        if self.fmi == 2:
-            vrs = self._vrs(name, len(values)) if not name.startswith("link_") else [self.vr[f"link_{k}_{name[5:]}"] for k in range(1, len(values) + 1)]
-            (f.setInteger if integer else f.setReal)(vrs, [int(v) if integer else float(v) for v in values])
-        else:
-            (f.setInt32 if integer else f.setFloat64)([self.vr[name]], [int(v) if integer else float(v) for v in values])
+    def _type(self, vrs):
+        return self.type[next(k for k, v in self.vr.items() if v == vrs[0])]
+
+    def set_array(self, name, values):
+        vrs = self._elements(name, len(values))
+        kind = self._type(vrs)
+        getattr(self.fmu, self.SETTERS[self.fmi][kind])(vrs, [float(v) if kind in ("Real", "Float64") else int(v) for v in values])
 
     def set_scalar(self, name, value):
-        f = self.fmu
-        if isinstance(value, str):
-            f.setString([self.vr[name]], [value])
-        elif name in INTEGERS:
-            (f.setInteger if self.fmi == 2 else f.setInt32)([self.vr[name]], [int(value)])
-        else:
-            (f.setReal if self.fmi == 2 else f.setFloat64)([self.vr[name]], [float(value)])
+        kind = self.type[name]
+        value = value if kind == "String" else float(value) if kind in ("Real", "Float64") else int(value)
+        getattr(self.fmu, self.SETTERS[self.fmi][kind])([self.vr[name]], [value])
 
     def get_array(self, name):
-        if self.fmi == 2:
-            return self.fmu.getReal(self._vrs(name, self.n))
-        return self.fmu.getFloat64([self.vr[name]], nValues=self.n)
+        vrs = self._elements(name, self.n)
+        get = getattr(self.fmu, self.GETTERS[self.fmi][self._type(vrs)])
+        return list(get(vrs)) if self.fmi == 2 else list(get(vrs, nValues=self.n))
 
 
 def _start(slave, n, params, table, log, t0):
-    for name, col, integer in (("link_i", 0, True), ("link_j", 1, True), ("link_w", 2, False), ("link_t_on", 3, False),
-                               ("link_t_off", 4, False)):
-        slave.set_array(name, table[col], integer)
+    for col, name in enumerate(("link_i", "link_j", "link_w", "link_t_on", "link_t_off")):
+        slave.set_array(name, table[col])
     slave.set_array("rho", [5.0 + 3.0 * i for i in range(n)])
     slave.set_array("u_min", [0.6 - 0.05 * (i % 3) for i in range(n)])
     slave.set_array("u_max", [1.4 + 0.05 * (i % 3) for i in range(n)])

@@ -94,9 +94,9 @@ def test_c_sync_fmu_equals_the_python_one_step_by_step(pairs, tmp_path, fmi, n):
     last = result["last"]
     if params["mac"]:
         assert py_log.count(",sent,") > 5 and py_log.count(",delivered,") > 5, py_log[:400]
-        assert last["age"] != [0.0] * n and sum(last["tx"]) > 5
+        assert last["age"] != [0.0] * n and sum(last["tx"]) > 5 and all(isinstance(v, int) for v in last["tx"])
     else:
-        assert py_log == "time,event,sender,receiver,stamp\n" and last["tx"] == [0.0] * n
+        assert py_log == "time,event,sender,receiver,stamp\n" and last["tx"] == [0] * n
 
 
 def test_a_fleet_beyond_the_network_capacity_is_refused_with_an_error(tmp_path):

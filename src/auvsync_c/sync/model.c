@@ -281,9 +281,9 @@ ModelStatus model_refresh(ModelInstance *m) {
     }
     if (!net->ideal) { /* (on an ideal network they keep their start values: no packet, age 0) */
         for (i = 0; i < N; i++) {
-            v->tx[i] = (double)net->tx[i];
-            v->rx[i] = (double)net->rx[i];
-            v->lost[i] = (double)net->lost[i];
+            v->tx[i] = net->tx[i];
+            v->rx[i] = net->rx[i];
+            v->lost[i] = net->lost[i];
         }
         network_age(net, t, v->age);
     }
