@@ -91,8 +91,8 @@ def test_a_current_that_depends_on_position_is_evaluated_where_the_vehicle_is():
 
 
 def test_lag_states_stay_in_their_bounds_and_are_left_alone_without_a_lag():
-    # a lag much faster than the sub-step: RK4 alone is unstable there (amplification 291 per sub-step at
-    # h / tau = 10); the clip after every sub-step keeps the lag states inside the limits
+    # a lag much faster than the sub-step (h / tau = 10), where RK4 on the lag would be unstable: the exact lag
+    # and the clip after every sub-step keep the lag states inside the limits
     for tau_F, tau_G in ((0.001, 0.0), (0.0, 0.001), (0.001, 0.001)):
         fast = ActuatorLimits(F_min=0.0, F_max=6.0, Gamma_max=1.0, tau_F=tau_F, tau_Gamma=tau_G, name="fast")
         z = (0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0)
@@ -107,6 +107,37 @@ def test_lag_states_stay_in_their_bounds_and_are_left_alone_without_a_lag():
     assert z[6:] == (99.0, -99.0)
     ref = integrate_plant((0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0), 0.0, 3.0, 0.0, 0.5, 0.0, P, 0.1, 0.05, limits=NO_LIMITS)
     assert z[:6] == ref[:6]  # and the commands act unchanged (inside the limits)
+
+
+def test_a_lag_shorter_than_the_substep_follows_the_command_to_its_own_bound():
+    # tau_Gamma = 1 ms against 10 ms sub-steps: RK4 on the lag amplifies by 291 per sub-step and the clip
+    # then pinned the torque at +Gamma_max while -Gamma_max was commanded; the exact lag reaches -1 + e^-10
+    fast = ActuatorLimits(F_min=0.0, F_max=6.0, Gamma_max=1.0, tau_F=0.001, tau_Gamma=0.001, name="fast")
+    z = (0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0)
+    z = integrate_plant(z, 0.0, 10.0, 0.0, -5.0, 0.0, P, 0.01, 0.01, limits=fast)
+    assert z[6] == pytest.approx(6.0 * -math.expm1(-10.0), rel=1e-14)
+    assert z[7] == pytest.approx(math.expm1(-10.0), rel=1e-14)
+    assert z[5] < 0.0  # the vehicle turns the way it was told
+    # as tau -> 0 the lagged plant tends to the saturated plant without lags (lag states at the saturated
+    # commands: RK4's first stage samples the force at the sub-step's start, where a lag still holds its old value)
+    tiny = ActuatorLimits(F_min=0.0, F_max=6.0, Gamma_max=1.0, tau_F=1e-6, tau_Gamma=1e-6, name="tiny")
+    sat = ActuatorLimits(F_min=0.0, F_max=6.0, Gamma_max=1.0, name="sat")
+    a = b = (0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 6.0, -1.0)
+    for k in range(20):
+        a = integrate_plant(a, 0.1 * k, 10.0, 0.0, -5.0, 0.0, P, 0.1, 0.1, limits=tiny)
+        b = integrate_plant(b, 0.1 * k, 10.0, 0.0, -5.0, 0.0, P, 0.1, 0.1, limits=sat)
+    assert max(abs(x - y) for x, y in zip(a[:6], b[:6])) < 1e-5 and a[6:] == pytest.approx((6.0, -1.0), abs=1e-12)
+
+
+def test_a_held_command_moves_the_lag_exactly_whatever_the_substep():
+    lim = ActuatorLimits(F_min=0.0, F_max=6.0, Gamma_max=1.0, tau_F=0.7, tau_Gamma=0.05, name="t")
+    z = (0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 1.0, 0.5)
+    one = integrate_plant(z, 0.0, 4.0, 0.0, -0.25, 0.0, P, 0.3, 0.3, limits=lim)
+    many = integrate_plant(z, 0.0, 4.0, 0.0, -0.25, 0.0, P, 0.3, 0.001, limits=lim)
+    # tau x' = c - x: x(h) = c + (x0 - c) e^(-h / tau)
+    assert one[6] == pytest.approx(4.0 - 3.0 * math.exp(-0.3 / 0.7), rel=1e-15)
+    assert one[7] == pytest.approx(-0.25 + 0.75 * math.exp(-0.3 / 0.05), rel=1e-13)
+    assert many[6:] == pytest.approx(one[6:], rel=1e-13)
 
 
 # --- formation -------------------------------------------------------------------------------------------------
@@ -237,6 +268,28 @@ def test_next_event_of_a_repeating_topology():
     net = Network(NetworkConfig(mac="ideal", links=links, topology_period=10.0), 3, [1.0, 1.0, 1.0])
     assert [net.next_event(t) for t in (0.0, 2.0, 5.0, 7.0, 12.5, 18.0)] == [2.0, 7.0, 7.0, 10.0, 17.0, 20.0]
     assert [len(n) for n in net.neighbours(13.0)] == [1, 2, 1] and [len(n) for n in net.neighbours(18.0)] == [1, 1, 0]
+
+
+@pytest.mark.parametrize("t0", [0.0, 3.0, -4.5, 12.25])
+def test_next_event_is_where_the_graph_switches_whatever_the_start(t0):
+    """next_event and neighbours read the link windows on one clock (absolute time), from any start time."""
+    links = (Link(0, 1), Link(1, 2, 1.0, 2.0, 7.0), Link(0, 2, 1.0, 8.5, 9.0))
+    net = Network(NetworkConfig(mac="ideal", links=links, topology_period=10.0), 3, [1.0, 1.0, 1.0], t0=t0)
+
+    def graph(t):
+        return [sorted(n) for n in net.neighbours(t)]
+
+    if t0 == 3.0:  # link 2-3 is on from 2 s to 7 s: the next switch is at 7 s, not t0 + 2 s
+        assert net.next_event(3.0) == 7.0
+    t, switches = t0, []
+    while t < t0 + 30.0:
+        t_next = net.next_event(t)
+        assert t_next > t
+        for tau in np.linspace(t, t_next, 7)[1:-1]:  # the graph holds between two events
+            assert graph(tau) == graph(t + 1e-6), (t, tau, t_next)
+        switches.append(t_next)
+        t = t_next
+    assert sorted({round(s % 10.0, 9) for s in switches}) == [0.0, 2.0, 7.0, 8.5, 9.0]  # every window's ends, on the absolute clock
 
 
 # --- control ---------------------------------------------------------------------------------------------------
@@ -536,7 +589,7 @@ def test_splitmix_is_the_published_generator():
 
 
 #: the link seeds of seed 7, as the implementation gives them (pinned: changing them changes every recorded loss pattern)
-LINK_SEEDS = [4354693263165782623, 4354693264172673665, 4354693269602014623]
+LINK_SEEDS = [88337014385061206, 14288749178387790271, 6707785698384590819]
 
 
 def test_link_seeds_are_pinned():
@@ -545,6 +598,32 @@ def test_link_seeds_are_pinned():
 
     assert [_link_seed(7, s, r) for s, r in ((0, 1), (1, 0), (2, 3))] == LINK_SEEDS
     assert _link_seed(0, 0, 1) != _link_seed(1, 0, 1)
+
+
+@pytest.mark.parametrize("t0", [-5.0, -1.5, 0.0])
+def test_no_half_duplex_loss_before_the_first_transmission(t0):
+    """A vehicle that never sent cannot lose a reception to its own sending, whatever the start time."""
+    # 48 B at 80 bit/s: 4.8 s on the air, so a packet sent at t0 < -1 s is on the air across t = -1 s
+    cfg = NetworkConfig(mac="tdma", slot=6.0, guard=1.0, payload_bytes=48, links=(Link(0, 1, 1.0, -10.0),))
+    net = Network(cfg, 2, [1.0, 1.0], t0=t0)
+    net.transmit(t0, [0.0, 0.0], [1.0, 1.0], [0.0, 15.0], [0.0, 0.0])  # vehicle 1 sends, 2 listens
+    net.deliver(t0 + 5.0)
+    kinds = [kind for _, kind, _, _, _ in net.drain()]
+    assert kinds == ["sent", "delivered"] and net.rx == [0, 1] and net.lost == [0, 0]
+
+
+@pytest.mark.parametrize("seed", [0, 7, 2**31 - 1])
+def test_link_seeds_are_mixed_over_all_64_bits(seed):
+    """Two links of one seed start streams that differ in about half of their 64 bits, high bits too."""
+    from auvsync_core.network import _link_seed
+
+    seeds = [_link_seed(seed, i, j) for i in range(8) for j in range(8) if i != j]
+    assert len(set(seeds)) == len(seeds)
+    pairs = [(a, b) for k, a in enumerate(seeds) for b in seeds[k + 1:]]
+    mean = sum(bin(a ^ b).count("1") for a, b in pairs) / len(pairs)
+    assert 30.0 < mean < 34.0, mean  # 1540 pairs: the mean of 64 fair bits is 32 +- 0.1
+    high = sum(bin((a ^ b) >> 48).count("1") for a, b in pairs) / len(pairs)
+    assert 7.0 < high < 9.0, high  # the top 16 bits alone: 8 of them differ
 
 
 def test_quantise():
@@ -740,18 +819,44 @@ def test_a_graph_in_two_parts_is_not_connected():
     Graph.from_edges(3, [(1, 2), (2, 3)]).check_connected()
 
 
-def test_gauss_markov_current_is_the_documented_recursion():
-    import random
+def _documented_normal(seed, k):
+    """n_k of the current module's docstring, written again with numpy's wrapping uint64 arithmetic."""
+    with np.errstate(over="ignore"):
+        state = np.uint64(seed) * np.uint64(2**32) + np.uint64(k)
+        u = []
+        for _ in range(2):
+            state = state + np.uint64(0x9E3779B97F4A7C15)
+            z = state
+            z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
+            z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
+            z = z ^ (z >> np.uint64(31))
+            u.append(int(z >> np.uint64(11)) / 2.0**53)
+    return math.sqrt(-2.0 * math.log(1.0 - u[0])) * math.cos(2.0 * math.pi * u[1])
 
+
+def test_gauss_markov_noise_is_the_documented_portable_stream():
+    from auvsync_core.current import normal_draw
+
+    for seed, k in ((0, 0), (5, 3), (2**31 - 1, 2**32 - 1), (123, 4567)):
+        assert normal_draw(seed, k) == _documented_normal(seed, k)
+    draws = np.array([normal_draw(s, k) for s in (0, 1, 2**31 - 1) for k in range(4000)])
+    # standard normal: mean 0 +- 4 sigma/sqrt(12000), variance 1 +- 4 sqrt(2/12000), no neighbour correlation
+    assert abs(draws.mean()) < 0.037 and abs(draws.var() - 1.0) < 0.052
+    assert abs(np.corrcoef(draws[:-1], draws[1:])[0, 1]) < 0.037
+    assert np.abs(draws).max() < 8.58 and np.mean(np.abs(draws) < 1.0) == pytest.approx(0.6827, abs=0.02)
+    assert normal_draw(1, 0) != normal_draw(0, 0) and normal_draw(0, 1) != normal_draw(0, 0)
+
+
+def test_gauss_markov_current_is_the_documented_recursion():
     m = CurrentModel(speed=0.3, direction=0.2, model="gauss_markov", mu=0.05, sigma=0.04, speed_min=0.0, speed_max=1.0, seed=5, dt=2.0)
     f = CurrentField(m)
     a = math.exp(-0.05 * 2.0)
     b = 0.04 * math.sqrt((1 - a * a) / (2 * 0.05))
     v = [0.3]
     for k in range(6):
-        n_k = random.Random(f"auvsync-current/5/{k}").gauss(0.0, 1.0)
+        n_k = _documented_normal(5, k)
         v.append(min(max(0.3 + a * (v[-1] - 0.3) + b * n_k, 0.0), 1.0))
-    assert [f.grid_value(k) for k in range(7)] == pytest.approx(v, rel=1e-15)
+    assert [f.grid_value(k) for k in range(7)] == v
     # linear in between: V(t) at t = 1 (half of the first interval), 5 (2.5 intervals), 0
     assert f.speed_at(1.0) == pytest.approx(0.5 * (v[0] + v[1]), rel=1e-15)
     assert f.speed_at(5.0) == pytest.approx(v[2] + 0.5 * (v[3] - v[2]), rel=1e-15)

@@ -20,6 +20,7 @@ from ..common.errors import CoSimulationError, RunInterrupted
 from ..results.folder import ANIMATION, FIGURES, FolderError, claim, record, run_files
 from ..results.folder import SCENARIO as SCENARIO_FILE
 from ..results.folder import check as check_folder
+from ..fmus.impl import describe, parse_impl
 from ..run import RunSettings, ideal_network_run, run_scenario
 from ..scenario import is_networked
 from ..scenario.preflight import analyse
@@ -92,7 +93,8 @@ def prepare(scenario, options: RunOptions, out: str | os.PathLike | None = None,
     settings = RunSettings(options.engine, options.master, options.stop_time, options.step_size,
                            fmu_timeout=(fmu_timeout or None) if options.engine == "cosim" else None,
                            output_interval=options.output_interval, format=options.format or "parquet",
-                           jobs=1 if options.jobs is None else options.jobs, fmi=options.fmi or 2)
+                           jobs=1 if options.jobs is None else options.jobs, fmi=options.fmi or 2,
+                           impl=describe(parse_impl(options.impl)))
     return Prepared(spec, document, options, settings, out, fmus, analyse(spec, options.stop_time), files)
 
 
@@ -110,7 +112,7 @@ def execute(prepared: Prepared, *, progress: Progress | None = None, announce: C
     """
     p = prepared
     if p.settings.engine == "cosim":
-        build_missing_fmus(p.fmus, p.scenario, announce, p.settings.fmi)
+        build_missing_fmus(p.fmus, p.scenario, announce, p.settings.fmi, p.settings.impl)
     try:
         claim(p.out, p.files)
     except FolderError as err:  # (a file that appeared since prepare)
@@ -132,7 +134,7 @@ def run(scenario: str | os.PathLike | Scenario, *, stop_time: float | None = Non
         engine: str = "cosim", master: str | None = None, out: str | os.PathLike | None = None, jobs: int | None = None,
         output_interval: float | None = None, format: str | None = None, fmu_timeout: float | None = None,
         fmus: str | os.PathLike | None = None, results_file: bool = True, plot: bool = False, animate: bool = False,
-        fmi: int | None = None, progress: Progress | None = None) -> Run:
+        fmi: int | None = None, impl: str | None = None, progress: Progress | None = None) -> Run:
     """Run a scenario, as ``auvsync run`` does, and return its [`Run`][auvsync.Run].
 
     Args:
@@ -162,6 +164,9 @@ def run(scenario: str | os.PathLike | Scenario, *, stop_time: float | None = Non
         animate: also write ``fleet.gif`` of ``auvsync run --animate`` into ``out`` (see [`Run.animate`][auvsync.Run.animate]).
         fmi: FMI version of the FMUs to co-simulate (cosim only): 2 (default) or 3, the FMI 3.0 builds in the
             ``fmi3/`` subfolder of ``fmus`` (built there when missing); the results are the same.
+        impl: the FMUs' implementation (cosim only): ``"python"`` (default), ``"c"`` (the C twin, built into the
+            ``c/`` subfolder of ``fmus`` when missing; the same results within 1e-12), or per role
+            ``"vehicle=c,controller=python,sync=c"``.
         progress: called as ``progress(done, total)`` while the run goes.
 
     Returns:
@@ -190,7 +195,7 @@ def run(scenario: str | os.PathLike | Scenario, *, stop_time: float | None = Non
     if progress is not None and not callable(progress):
         raise RunOptionError(f"progress must be a function progress(done, total), got {progress!r}")
     options = RunOptions(engine, master, stop_time, step_size, jobs, output_interval, format, fmu_timeout,
-                         None if fmus is None else Path(fmus), results_file, fmi)
+                         None if fmus is None else Path(fmus), results_file, fmi, impl)
     try:
         result = execute(prepare(scenario, options, out, plot=bool(plot), animate=bool(animate)), progress=progress)
     except RunOptionError:
