@@ -17,10 +17,10 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable
 
 from ..common.errors import CoSimulationError, RunInterrupted
+from ..fmus.impl import describe, parse_impl
 from ..results.folder import ANIMATION, FIGURES, FolderError, claim, record, run_files
 from ..results.folder import SCENARIO as SCENARIO_FILE
 from ..results.folder import check as check_folder
-from ..fmus.impl import describe, parse_impl
 from ..run import RunSettings, ideal_network_run, run_scenario
 from ..scenario import is_networked
 from ..scenario.preflight import analyse
