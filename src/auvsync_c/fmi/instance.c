@@ -256,46 +256,67 @@ static void repr_of(const ModelVariableInfo *var, double x, char *out, size_t si
     else snprintf(out, size, "%lld", (long long)x);
 }
 
+/* what is wrong with a value (the checks of check_value, without a word written: a set of good values formats nothing) */
+typedef enum { VALUE_OK, VALUE_TOO_LONG, VALUE_NO_TEXT, VALUE_NOT_INT32, VALUE_NOT_FINITE, VALUE_NOT_ITEM, VALUE_BELOW,
+               VALUE_ABOVE } ValueFault;
+
+static ValueFault value_fault(const ModelVariableInfo *var, HostType type, const void *values, size_t at) {
+    double x;
+    if (type == HOST_STRING) {
+        const char *text = ((const char *const *)values)[at];
+        if (text == NULL) return VALUE_NO_TEXT;
+        return strlen(text) >= MODEL_STRING_CAPACITY ? VALUE_TOO_LONG : VALUE_OK;
+    }
+    if (type == HOST_INT64 && var->type != MODEL_INT64) {
+        int64_t n = ((const int64_t *)values)[at];
+        if (n < INT32_MIN || n > INT32_MAX) return VALUE_NOT_INT32;
+    }
+    if (type == HOST_UINT64 && ((const uint64_t *)values)[at] > INT32_MAX) return VALUE_NOT_INT32;
+    x = numeric(type, values, at);
+    if (var->type == MODEL_FLOAT64 && !isfinite(x)) return VALUE_NOT_FINITE;
+    if (var->items != NULL) {
+        size_t i;
+        for (i = 0; i < var->n_items && (double)var->items[i] != x; i++) {
+        }
+        if (i == var->n_items) return VALUE_NOT_ITEM;
+    }
+    if (var->has_min && x < var->min) return VALUE_BELOW;
+    if (var->has_max && x > var->max) return VALUE_ABOVE;
+    return VALUE_OK;
+}
+
 /* 1 when the value is accepted; else 0, the reason logged in the words of fmu_support.declare.out_of_bounds */
 static int check_value(ModelInstance *m, const char *function, const ModelVariableInfo *var, size_t k,
                        HostType type, const void *values, size_t at) {
     char name[300], value[PY_REPR_SIZE + 8], bound[PY_REPR_SIZE + 8];
     double x;
+    ValueFault fault = value_fault(var, type, values, at);
+    if (fault == VALUE_OK) return 1;
     if (var->count > 1) snprintf(name, sizeof name, "%s[%lu]", var->name, (unsigned long)k);
     else snprintf(name, sizeof name, "%s", var->name);
-    if (type == HOST_STRING) {
-        const char *text = ((const char *const *)values)[at];
-        if (text == NULL) return model_error(m, "%s: %s = NULL: a String needs a text", function, name), 0;
-        if (strlen(text) >= MODEL_STRING_CAPACITY) {
-            return model_error(m, "%s: %s: a text of %lu characters, longer than the %d this FMU holds", function,
-                               name, (unsigned long)strlen(text), MODEL_STRING_CAPACITY - 1), 0;
+    switch (fault) {
+    case VALUE_NO_TEXT:
+        return model_error(m, "%s: %s = NULL: a String needs a text", function, name), 0;
+    case VALUE_TOO_LONG:
+        return model_error(m, "%s: %s: a text of %lu characters, longer than the %d this FMU holds", function,
+                           name, (unsigned long)strlen(((const char *const *)values)[at]), MODEL_STRING_CAPACITY - 1), 0;
+    case VALUE_NOT_INT32:
+        if (type == HOST_INT64) {
+            return model_error(m, "%s: %s = %lld: outside Int32", function, name,
+                               (long long)((const int64_t *)values)[at]), 0;
         }
-        return 1;
-    }
-    if (type == HOST_INT64) {
-        int64_t n = ((const int64_t *)values)[at];
-        if (var->type != MODEL_INT64 && (n < INT32_MIN || n > INT32_MAX)) {
-            return model_error(m, "%s: %s = %lld: outside Int32", function, name, (long long)n), 0;
-        }
-    }
-    if (type == HOST_UINT64 && ((const uint64_t *)values)[at] > INT32_MAX) {
         return model_error(m, "%s: %s = %llu: outside Int32", function, name,
                            (unsigned long long)((const uint64_t *)values)[at]), 0;
+    default:
+        break;
     }
     x = numeric(type, values, at);
     repr_of(var, x, value, sizeof value);
-    if (var->type == MODEL_FLOAT64 && !isfinite(x)) {
-        return model_error(m, "%s: %s = %s is not finite", function, name, value), 0;
+    if (fault == VALUE_NOT_FINITE) return model_error(m, "%s: %s = %s is not finite", function, name, value), 0;
+    if (fault == VALUE_NOT_ITEM) {
+        return model_error(m, "%s: %s = %s is none of its values: %s", function, name, value, var->items_text), 0;
     }
-    if (var->items != NULL) {
-        size_t i;
-        for (i = 0; i < var->n_items && (double)var->items[i] != x; i++) {
-        }
-        if (i == var->n_items) {
-            return model_error(m, "%s: %s = %s is none of its values: %s", function, name, value, var->items_text), 0;
-        }
-    }
-    if (var->has_min && x < var->min) {
+    if (fault == VALUE_BELOW) {
         if (var->min > 0.0 && var->min < DBL_MIN) snprintf(bound, sizeof bound, "> 0");  /* POSITIVE: FMI has no > */
         else {
             memcpy(bound, ">= ", 4);
@@ -303,11 +324,8 @@ static int check_value(ModelInstance *m, const char *function, const ModelVariab
         }
         return model_error(m, "%s: %s = %s is below its bound: %s must be %s", function, name, value, name, bound), 0;
     }
-    if (var->has_max && x > var->max) {
-        repr_of(var, var->max, bound, sizeof bound);
-        return model_error(m, "%s: %s = %s is above its bound: %s must be <= %s", function, name, value, name, bound), 0;
-    }
-    return 1;
+    repr_of(var, var->max, bound, sizeof bound);
+    return model_error(m, "%s: %s = %s is above its bound: %s must be <= %s", function, name, value, name, bound), 0;
 }
 
 static int check_causality(ModelInstance *m, const char *function, const ModelVariableInfo *var) {
