@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 import auvsync
+from orchestrator.cosim import native
 from orchestrator.fmus.cfmu.package import C_ROOT
 from orchestrator.fmus.impl import ROLES
 from orchestrator.scenario import builtin_names
@@ -81,6 +82,7 @@ def test_the_c_fmus_run_every_scenario_as_the_python_fmus(case, fmus, tmp_path):
     missing = [role for role in _needed(scenario) if role not in WRITTEN]
     if missing:
         pytest.skip(f"no C model yet for {', '.join(missing)} (src/auvsync_c/<role>/model.c)")
+    assert native.load() is not None, native.cache_problem()  # the master's C stepping loop steps both
     python_run = _run(scenario, "python", fmus, tmp_path / "python")
     c_run = _run(scenario, "c", fmus, tmp_path / "c")
     assert c_run.summary["impl"] == "c" and python_run.summary["impl"] == "python"

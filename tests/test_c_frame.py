@@ -262,3 +262,17 @@ def test_sources_compile_alone_to_the_same_outputs(probe_fmus, fmi, tmp_path):
         s.freeInstance()
     assert results[0] == results[1]
     assert results[0][0] == pytest.approx(0.1 + 0.3, abs=1e-15)
+
+
+def test_a_missing_cross_compiler_is_named_and_the_rest_built(monkeypatch, tmp_path):
+    which = shutil.which
+    monkeypatch.setattr(cc.shutil, "which", lambda name: None if name == "x86_64-w64-mingw32-gcc" else which(name))
+    spec = build.specs(2)["vehicle"]
+    xml = description.python_description(spec)
+    fmu, missing = package.build_c_fmu(spec, tmp_path, python_xml=xml, models=PROBE)
+    assert missing == ["x86_64-windows"]
+    with zipfile.ZipFile(fmu) as z:
+        binaries = sorted(n for n in z.namelist() if n.startswith("binaries/"))
+    assert binaries == ["binaries/linux64/AuvsyncVehicle.so"]
+    with pytest.raises(build.BuildError, match=r"x86_64-windows \(x86_64-w64-mingw32-gcc; apt-get install gcc-mingw-w64-x86-64\)"):
+        package.build_c_fmu(spec, tmp_path, platforms=("x86_64-windows",), python_xml=xml, models=PROBE)
