@@ -1,10 +1,10 @@
 """A recorder of the FMI calls our master makes to each FMU instance, as replay files of tests/c_host/replay_host.c.
 
-:class:`Recorder` wraps the master's Python stepping loop (``orchestrator.cosim.stepping``; run it with
-``AUVSYNC_C_LOOP=0``): before the first step it writes down each instance's parameters and inputs (read back
-through the FMI getters) and ``init``; then every set and get of the exchange, with the value moved, and every
-step.  :func:`replay_text` turns one instance's calls into the host's file (FMI 2, or FMI 3 with the elements of
-the arrays addressed as the FMI 3 FMU declares them) and the values its gets must print.
+:class:`Recorder` wraps the master's calls (``orchestrator.cosim``: its parameter and fixed-input sets and
+initialisation calls, every prepared get and set with the value moved, and the steps of its Python stepping
+loop; run it with ``AUVSYNC_C_LOOP=0``), in the order they are made.  :func:`replay_text` turns one
+instance's calls into the host's file (FMI 2, or FMI 3 with the elements of the arrays addressed as the
+FMI 3 FMU declares them) and the values its gets must print.
 """
 
 from __future__ import annotations
@@ -15,7 +15,8 @@ import json
 import struct
 import zipfile
 
-from orchestrator.cosim import stepping
+from orchestrator.cosim import calls as calls_module
+from orchestrator.cosim import execution, master, stepping
 
 
 def bits(x: float) -> str:
@@ -28,53 +29,58 @@ def from_bits(text: str) -> float:
 
 
 class Recorder:
-    """The calls per instance name: ("set"|"seti"|"get", vr, value), ("init",), ("step", t, h)."""
+    """The calls per instance name, from its first: ("set"|"seti"|"get", vr, value), ("enter",), ("exit",),
+    ("step", t, h), in the order our master made them (parameters, initialisation, exchanges, steps)."""
 
     def __init__(self):
         self.calls: dict = {}
 
     @contextlib.contextmanager
     def recording(self):
-        python_steps, run_calls = stepping._python_steps, stepping.run_calls
-
-        def steps_recorded(steps):
-            for x in steps.loaded:
-                self._begin(x)
-            return python_steps(steps)
+        run_calls, call, python_steps = calls_module.run_calls, execution.Execution.call, stepping._python_steps
+        record = self.calls
 
         def calls_recorded(ready):
             run_calls(ready)
             for r in ready:
-                calls = self.calls.get(r.x.name)
-                if calls is not None:
-                    kind = "set" if r.sets else "get"
-                    calls += [(kind, r.vrs[i], r.buf[i]) for i in range(r.n)]
+                if r.x.fmi != 2:
+                    raise ValueError("the recorder reads FMI 2 instances (their FMI 3 calls are derived, see replay_text)")
+                kind = "set" if r.sets else "get"
+                record.setdefault(r.x.name, []).extend((kind, r.vrs[i], r.buf[i]) for i in range(r.n))
 
-        stepping._python_steps, stepping.run_calls = steps_recorded, calls_recorded
+        def call_recorded(self_, x, what, fn, *args):
+            out = call(self_, x, what, fn, *args)
+            calls = record.setdefault(x.name, [])
+            if what == "enterInitializationMode":
+                calls.append(("enter",))
+            elif what == "exitInitializationMode":
+                calls.append(("exit",))
+            elif what.startswith("set ") and getattr(fn, "__name__", "") in ("setReal", "setInteger"):
+                kind = "set" if fn.__name__ == "setReal" else "seti"
+                calls.extend((kind, vr, value) for vr, value in zip(args[0], args[1]))
+            return out
+
+        def steps_recorded(steps):
+            for x in steps.loaded:
+                step, calls = x.c_step, record.setdefault(x.name, [])
+
+                def recorded_step(component, t, h, no_prior, step=step, calls=calls):
+                    calls.append(("step", t, h))
+                    return step(component, t, h, no_prior)
+
+                x.c_step = recorded_step
+            return python_steps(steps)
+
+        patched = [(m, "run_calls") for m in (execution, master, stepping)]
+        for module, name in patched:
+            setattr(module, name, calls_recorded)
+        execution.Execution.call, stepping._python_steps = call_recorded, steps_recorded
         try:
             yield self
         finally:
-            stepping._python_steps, stepping.run_calls = python_steps, run_calls
-
-    def _begin(self, x):
-        if x.fmi != 2:
-            raise ValueError("the recorder reads FMI 2 instances (their FMI 3 calls are derived, see replay_text)")
-        calls = self.calls[x.name] = []
-        for var in x.md.modelVariables:
-            if var.causality == "parameter" and var.type == "Real":
-                calls.append(("set", var.valueReference, x.fmu.getReal([var.valueReference])[0]))
-            elif var.causality == "parameter" and var.type == "Integer":
-                calls.append(("seti", var.valueReference, x.fmu.getInteger([var.valueReference])[0]))
-        calls += [("set", v.valueReference, x.fmu.getReal([v.valueReference])[0])
-                  for v in x.md.modelVariables if v.causality == "input" and v.type == "Real"]
-        calls.append(("init",))
-        step = x.c_step
-
-        def recorded_step(component, t, h, no_prior):
-            calls.append(("step", t, h))
-            return step(component, t, h, no_prior)
-
-        x.c_step = recorded_step
+            for module, name in patched:
+                setattr(module, name, run_calls)
+            execution.Execution.call, stepping._python_steps = call, python_steps
 
 
 def _fmi3_places(fmu3) -> dict:
@@ -109,8 +115,8 @@ def replay_text(calls, token: str, md2, fmu3=None) -> tuple[str, list]:
 
     lines, expected = [f"token {token}"], []
     for call in calls:
-        if call[0] == "init":
-            lines.append("init")
+        if call[0] in ("enter", "exit"):
+            lines.append(call[0])
         elif call[0] == "step":
             lines.append(f"step {bits(call[1])} {bits(call[2])}")
         elif call[0] == "seti":

@@ -11,7 +11,8 @@
  * REPLAY_FILE (whitespace separated), after "token T" (the FMU's GUID / instantiation token):
  *   set VR COUNT INDEX BITS  set element INDEX of the Float64 variable VR of COUNT elements (FMI 2: 1, 0)
  *   seti VR COUNT INDEX INT  the same for an Int32 variable
- *   init                     (FMI 2: setup experiment at 0,) enter and exit initialisation mode
+ *   enter                    (FMI 2: setup experiment at 0,) enter initialisation mode
+ *   exit                     exit initialisation mode
  *   get VR COUNT INDEX       print element INDEX of the Float64 variable VR
  *   step T H                 one step from T of size H
  * An element is set by getting the whole variable, changing the element and setting the variable.
@@ -193,13 +194,16 @@ int main(int argc, char **argv) {
     while (fscanf(spec, "%63s", word) == 1) {
         unsigned vr;
         unsigned long count, index;
-        if (!strcmp(word, "init")) {
+        if (!strcmp(word, "enter")) {
 #ifdef REPLAY_FMI3
             CHECK(((EnterInitFn)sym(lib, "fmi3EnterInitializationMode"))(c, false, 0.0, 0.0, false, 0.0));
 #else
             CHECK(((SetupFn)sym(lib, "fmi2SetupExperiment"))(c, 0, 0.0, 0.0, 0, 0.0));
             CHECK(((InstFn)sym(lib, "fmi2EnterInitializationMode"))(c));
 #endif
+            continue;
+        }
+        if (!strcmp(word, "exit")) {
             CHECK(((InstFn)sym(lib, PREFIX "ExitInitializationMode"))(c));
             continue;
         }
