@@ -45,7 +45,7 @@ class Recorder:
             for r in ready:
                 if r.x.fmi != 2:
                     raise ValueError("the recorder reads FMI 2 instances (their FMI 3 calls are derived, see replay_text)")
-                kind = "set" if r.sets else "get"
+                kind = "set" if r.sets else "get" if r.fn is r.x.c_get else "geti"  # (geti: Integer outputs, read as doubles)
                 record.setdefault(r.x.name, []).extend((kind, r.vrs[i], r.buf[i]) for i in range(r.n))
 
         def call_recorded(self_, x, what, fn, *args):
@@ -124,7 +124,7 @@ def replay_text(calls, token: str, md2, fmu3=None) -> tuple[str, list]:
         elif call[0] == "set":
             lines.append(f"set {place(call[1])} {bits(call[2])}")
         else:
-            lines.append(f"get {place(call[1])}")
+            lines.append(f"{call[0]} {place(call[1])}")
             expected.append(call[2])
     return "\n".join(lines) + "\n", expected
 

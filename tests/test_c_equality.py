@@ -122,7 +122,7 @@ def test_a_campaign_of_c_fmus(fmus, tmp_path):
                         '[parameters]\n"gains.k1" = [0.5, 2.0]\n'
                         '[metrics]\nnames = ["final.sync_error_abs_max", "network.delivery_ratio"]\n')
         done = auvsync.campaign(spec, tmp_path / f"out_{impl}", workers=1, fmus=fmus, report=False)
-        results[impl] = done.results().sort_values("run_id").reset_index(drop=True)
+        results[impl] = done.results.sort_values("run_id").reset_index(drop=True)
         assert (results[impl]["status"] == "ok").all(), results[impl]
     for metric in ("final.sync_error_abs_max", "network.delivery_ratio"):
         a, b = results["python"][metric].to_numpy(float), results["c"][metric].to_numpy(float)

@@ -14,6 +14,7 @@
  *   enter                    (FMI 2: setup experiment at 0,) enter initialisation mode
  *   exit                     exit initialisation mode
  *   get VR COUNT INDEX       print element INDEX of the Float64 variable VR
+ *   geti VR COUNT INDEX      print element INDEX of the Integer output VR (FMI 3: Int64), as a double
  *   step T H                 one step from T of size H
  * An element is set by getting the whole variable, changing the element and setting the variable.
  * Output: the bits of every get, a new line after each step.
@@ -50,6 +51,12 @@ static void *sym(void *lib, const char *name) {
     return s;
 }
 
+static void print_bits(double x) {
+    uint64_t bits;
+    memcpy(&bits, &x, sizeof bits);
+    printf(" %016llx", (unsigned long long)bits);
+}
+
 static double from_bits(const char *text) {
     uint64_t bits = strtoull(text, NULL, 16);
     double x;
@@ -72,6 +79,9 @@ typedef Status (*GetF64Fn)(Inst, const unsigned *, size_t, double *, size_t);
 typedef Status (*SetF64Fn)(Inst, const unsigned *, size_t, const double *, size_t);
 typedef Status (*GetI32Fn)(Inst, const unsigned *, size_t, int32_t *, size_t);
 typedef Status (*SetI32Fn)(Inst, const unsigned *, size_t, const int32_t *, size_t);
+typedef Status (*GetIntOutFn)(Inst, const unsigned *, size_t, int64_t *, size_t);
+typedef int64_t IntOut;
+#define GET_OUT "fmi3GetInt64"
 #define PREFIX "fmi3"
 #define GET_F "fmi3GetFloat64"
 #define SET_F "fmi3SetFloat64"
@@ -102,6 +112,9 @@ typedef Status (*GetF64Fn)(Inst, const unsigned *, size_t, double *);
 typedef Status (*SetF64Fn)(Inst, const unsigned *, size_t, const double *);
 typedef Status (*GetI32Fn)(Inst, const unsigned *, size_t, int32_t *);
 typedef Status (*SetI32Fn)(Inst, const unsigned *, size_t, const int32_t *);
+typedef Status (*GetIntOutFn)(Inst, const unsigned *, size_t, int32_t *);
+typedef int32_t IntOut;
+#define GET_OUT "fmi2GetInteger"
 #define PREFIX "fmi2"
 #define GET_F "fmi2GetReal"
 #define SET_F "fmi2SetReal"
@@ -231,11 +244,11 @@ int main(int argc, char **argv) {
         }
         if (!strcmp(word, "get")) {
             CHECK(get_f(c, &vr, 1, reals VALUES(count)));
-            {
-                uint64_t bits;
-                memcpy(&bits, &reals[index], sizeof bits);
-                printf(" %016llx", (unsigned long long)bits);
-            }
+            print_bits(reals[index]);
+        } else if (!strcmp(word, "geti")) {
+            static IntOut outs[MAXV];
+            CHECK(((GetIntOutFn)sym(lib, GET_OUT))(c, &vr, 1, outs VALUES(count)));
+            print_bits((double)outs[index]);
         } else if (!strcmp(word, "set")) {
             if (fscanf(spec, "%63s", text) != 1) return 2;
             if (count > 1) CHECK(get_f(c, &vr, 1, reals VALUES(count)));
