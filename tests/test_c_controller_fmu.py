@@ -59,16 +59,13 @@ def fmus(tmp_path_factory):
 class Driven:
     """One FMU instance through fmpy, by variable name."""
 
-    def __init__(self, path, fmi, name, messages):
+    def __init__(self, path, fmi, name):
         md = read_model_description(str(path))
         self.vr = {v.name: v.valueReference for v in md.modelVariables}
         self.types = {v.name: v.type for v in md.modelVariables}
         self.fmi = fmi
         unzip = extract(str(path))
         kwargs = dict(unzipDirectory=unzip, modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name)
-
-        def logger(*args):
-            messages.append(args[-1].decode() if isinstance(args[-1], bytes) else str(args[-1]))
 
         if fmi == 2:
             self.fmu = FMU2Slave(guid=md.guid, **kwargs)
@@ -80,7 +77,6 @@ class Driven:
             self.fmu.instantiate(loggingOn=True, logMessage=None)
             self._set = {"Float64": self.fmu.setFloat64, "Int32": self.fmu.setInt32, "String": self.fmu.setString}
             self._get = self.fmu.getFloat64
-        self.messages = messages
 
     def set(self, **values):
         for name, value in values.items():
@@ -110,11 +106,10 @@ def _parameters(path, compensation, speed_mode, hold):
 
 
 def _run(fmus_, fmi, name, compensation, speed_mode=0, hold=1, seed=0):
-    """Drive both FMUs with one input sequence; returns the rows of (python outputs, c outputs) and the C messages."""
+    """Drive both FMUs with one input sequence; returns the rows of (light, full) pairs (Python, C) and the last outputs."""
     python_path, c_path = fmus_[fmi]
-    messages = []
-    py_fmu = Driven(python_path, fmi, "py", [])
-    c_fmu = Driven(c_path, fmi, "c", messages)
+    py_fmu = Driven(python_path, fmi, "py")
+    c_fmu = Driven(c_path, fmi, "c")
     path = PATHS[name]
     params = _parameters(path, compensation, speed_mode, hold)
     for f in (py_fmu, c_fmu):
@@ -145,7 +140,7 @@ def _run(fmus_, fmi, name, compensation, speed_mode=0, hold=1, seed=0):
     finally:
         py_fmu.close()
         c_fmu.close()
-    return rows, final, messages
+    return rows, final
 
 
 def _assert_equal(rows, final, where):
@@ -159,7 +154,7 @@ def _assert_equal(rows, final, where):
 @pytest.mark.parametrize("fmi", (2, 3))
 @pytest.mark.parametrize("name", list(PATHS))
 def test_c_fmu_equals_python_fmu_on_every_path(fmus, fmi, name):
-    rows, final, _ = _run(fmus, fmi, name, compensation=0, seed=hash(name) % 1000)
+    rows, final = _run(fmus, fmi, name, compensation=0, seed=hash(name) % 1000)
     _assert_equal(rows, final, f"FMI {fmi} {name}")
     # the run moved the target along the path and commanded something
     out = dict(zip(OUTPUTS, final[1]))
@@ -170,7 +165,7 @@ def test_c_fmu_equals_python_fmu_on_every_path(fmus, fmi, name):
 @pytest.mark.parametrize("compensation, speed_mode, hold", [(1, 0, 1), (2, 0, 1), (2, 1, 0), (0, 1, 1), (1, 1, 0)])
 def test_c_fmu_equals_python_fmu_in_every_compensation_mode(fmus, fmi, compensation, speed_mode, hold):
     for name in ("circle", "spline"):
-        rows, final, _ = _run(fmus, fmi, name, compensation, speed_mode, hold, seed=7 * compensation + speed_mode)
+        rows, final = _run(fmus, fmi, name, compensation, speed_mode, hold, seed=7 * compensation + speed_mode)
         _assert_equal(rows, final, f"FMI {fmi} {name} compensation {compensation} speed_mode {speed_mode} hold {hold}")
         out = dict(zip(OUTPUTS, final[1]))
         if compensation == 2:  # the estimator ran: its estimate moved off zero
@@ -179,3 +174,107 @@ def test_c_fmu_equals_python_fmu_in_every_compensation_mode(fmus, fmi, compensat
             assert out["Vc_hat_y"] == -0.05
         if hold == 0:
             assert out["F_dot"] == 0.0 and out["Gamma_dot"] == 0.0
+
+
+def _drive(fmu, path, steps, rng, t0=0.0):
+    """Steps of a vehicle near the path (inputs from the FMU's own lambda); returns the outputs after each step."""
+    rows, t = [], t0
+    for _ in range(steps):
+        p = path.at(fmu.get(["lam"])[0])
+        fmu.set(x=p.x + rng.gauss(0, 0.5), y=p.y + rng.gauss(0, 0.5), psi=p.psi_F + rng.gauss(0, 0.1), u=1.0, v=0.02, r=0.01,
+                u_d=1.0, u_d_dot=0.0, u_r=0.9, v_r=0.0, current_x=0.1, current_y=0.0)
+        rows.append(fmu.get(OUTPUTS))
+        fmu.step(t, 0.05)
+        t += 0.05
+    return rows, t
+
+
+@pytest.mark.parametrize("fmi", (2, 3))
+def test_c_fmu_state_restores_the_virtual_target_estimator_and_path(fmus, fmi):
+    """Save mid-run, run on, restore, run on again: the same outputs; and a serialised state runs on in a fresh instance."""
+    path = PATHS["spline"]
+    fmu = Driven(fmus[fmi][1], fmi, "c")
+    fmu.initialize(_parameters(path, 2, 0, 1))
+    _, t = _drive(fmu, path, 30, random.Random(1))
+    saved = fmu.fmu.getFMUstate() if fmi == 2 else fmu.fmu.getFMUState()
+    first, _ = _drive(fmu, path, 40, random.Random(2), t)
+    if fmi == 2:
+        fmu.fmu.setFMUstate(saved)
+        blob = fmu.fmu.serializeFMUstate(saved)
+    else:
+        fmu.fmu.setFMUState(saved)
+        blob = fmu.fmu.serializeFMUState(saved)
+    again, _ = _drive(fmu, path, 40, random.Random(2), t)
+    assert again == first
+    # the estimator and the target moved in those steps: the state restored them, not a coincidence
+    assert first[-1][OUTPUTS.index("s")] > first[0][OUTPUTS.index("s")] + 1.0
+    assert first[-1][OUTPUTS.index("Vc_hat_x")] != first[0][OUTPUTS.index("Vc_hat_x")]
+    # a fresh instance given only the serialised state (its path is rebuilt from the restored parameters)
+    fresh = Driven(fmus[fmi][1], fmi, "c2")
+    fresh.initialize(_parameters(PATHS["line"], 0, 0, 1))  # other parameters: replaced by the state's
+    state = fresh.fmu.deSerializeFMUstate(blob) if fmi == 2 else fresh.fmu.deserializeFMUState(blob)
+    if fmi == 2:
+        fresh.fmu.setFMUstate(state)
+    else:
+        fresh.fmu.setFMUState(state)
+    replay, _ = _drive(fresh, path, 40, random.Random(2), t)
+    assert replay == first
+    fmu.close()
+    fresh.close()
+
+
+@pytest.mark.parametrize("fmi", (2, 3))
+def test_c_fmu_holds_still_at_zero_speed_as_the_python_one(fmus, fmi, capfd):
+    fmus_ = [Driven(fmus[fmi][0], fmi, "py"), Driven(fmus[fmi][1], fmi, "c")]
+    rows = []
+    for f in fmus_:
+        f.initialize(_parameters(PATHS["circle"], 0, 0, 1))
+        f.set(x=1.0, y=2.0, psi=0.3, u=0.0, v=0.0, r=0.1)
+        rows.append(f.get(OUTPUTS))
+        f.step(0.0, 0.1)
+        rows.append(f.get(OUTPUTS))
+        f.close()
+    assert rows[0] == rows[2] and rows[1] == rows[3]
+    out = dict(zip(OUTPUTS, rows[2]))
+    assert out["F"] == 0.0 and out["Gamma"] == 0.0 and out["lam"] == 0.4
+    assert "c: the vehicle's total speed is zero; the law needs v_t > 0: commands set to zero" in capfd.readouterr().out
+
+
+REFUSALS = [
+    ({"path_type": 3, "path_points": "0 0; abc 1"}, "path_points: point 1 is not two numbers: 'abc 1'"),
+    ({"path_type": 4, "path_points": "0 0; 1 1"}, "spline path: points needs at least 3 points, got 2"),
+    ({"path_type": 3, "path_points": "0 0; 10 0; 10 3", "path_turn_radius": 5.0}, "waypoints path: turn_radius = 5.0 m is too large"),
+    ({"path_type": 1, "circle_R": 0.0}, "circle path: R must be > 0, got 0.0"),
+    ({"path_type": 1, "circle_direction": 0}, "circle path: direction must be 1 (counter-clockwise) or -1 (clockwise), got 0"),
+    ({"path_type": 1, "circle_R": 4.0, "path_offset": 4.0}, "offset path: lateral offset d = 4.0 m puts the curve through"),
+    ({"path_type": 2}, "polynomial path: a and b are constant, the curve is a single point"),
+    ({"path_type": 5, "liss_a": 1, "liss_b": 1, "liss_A": 3.0, "liss_B": 3.0}, "lissajous path: the curve has a cusp"),
+    ({"k2": 0.0}, "gain k2 must be > 0, got 0.0"),
+    ({"Y_ur": -100.0}, "a bow-dominant vehicle is not supported by the torque law"),
+]
+
+
+@pytest.mark.parametrize("fmi", (2, 3))
+def test_c_fmu_refuses_bad_parameters_naming_them(fmus, fmi, capfd):
+    for change, message in REFUSALS:
+        fmu = Driven(fmus[fmi][1], fmi, "c")
+        if fmi == 2:
+            fmu.fmu.setupExperiment(startTime=0.0)
+        fmu.set(**change)
+        with pytest.raises(Exception):
+            fmu.fmu.enterInitializationMode()
+        logged = capfd.readouterr().out
+        assert message in logged, (change, logged)
+        fmu.fmu.freeInstance()
+
+
+def test_c_fmu_names_the_input_when_the_law_fails(fmus, capfd):
+    fmu = Driven(fmus[2][1], 2, "c")
+    fmu.initialize(_parameters(PATHS["line"], 0, 0, 1))
+    fmu.set(x=1.0, y=2.0, psi=math.inf, u=1.0, v=0.0, r=0.0)
+    with pytest.raises(Exception):
+        fmu.get(["F"])
+    text = next(line for line in capfd.readouterr().out.splitlines() if "control law" in line)
+    assert "c: the control law (non-finite result: F = " in text
+    assert "at t = 0 s failed; non-finite: psi = inf" in text and "the run has probably diverged" in text
+    fmu.fmu.freeInstance()
