@@ -17,6 +17,7 @@ import shutil
 
 import pytest
 from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave
 
@@ -261,7 +262,7 @@ def test_c_fmu_refuses_bad_parameters_naming_them(fmus, fmi, capfd):
         if fmi == 2:
             fmu.fmu.setupExperiment(startTime=0.0)
         fmu.set(**change)
-        with pytest.raises(Exception):
+        with pytest.raises(FMICallException):
             fmu.fmu.enterInitializationMode()
         logged = capfd.readouterr().out
         assert message in logged, (change, logged)
@@ -272,7 +273,7 @@ def test_c_fmu_names_the_input_when_the_law_fails(fmus, capfd):
     fmu = Driven(fmus[2][1], 2, "c")
     fmu.initialize(_parameters(PATHS["line"], 0, 0, 1))
     fmu.set(x=1.0, y=2.0, psi=math.inf, u=1.0, v=0.0, r=0.0)
-    with pytest.raises(Exception):
+    with pytest.raises(FMICallException):
         fmu.get(["F"])
     text = next(line for line in capfd.readouterr().out.splitlines() if "control law" in line)
     assert "c: the control law (non-finite result: F = " in text
