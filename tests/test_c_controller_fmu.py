@@ -14,6 +14,9 @@ from __future__ import annotations
 import math
 import random
 import shutil
+import subprocess
+import zipfile
+from pathlib import Path
 
 import pytest
 from fmpy import extract, read_model_description
@@ -26,6 +29,7 @@ from auvsync_core.survey_paths import Lissajous, Spline, Waypoints, lawnmower
 from controller_fmu.path_parameters import parameters_from_path
 from controller_fmu.slave import LIGHT_OUTPUTS, VARIABLES
 from orchestrator.fmus import build
+from orchestrator.fmus.cfmu import compile as cc
 from orchestrator.fmus.cfmu import package
 
 pytestmark = pytest.mark.skipif(shutil.which("cc") is None, reason="needs a C compiler")
@@ -279,3 +283,21 @@ def test_c_fmu_names_the_input_when_the_law_fails(fmus, capfd):
     assert "c: the control law (non-finite result: F = " in text
     assert "at t = 0 s failed; non-finite: psi = inf" in text and "the run has probably diverged" in text
     fmu.fmu.freeInstance()
+
+
+def test_c_controller_under_address_and_undefined_behaviour_sanitizers(fmus, tmp_path):
+    """The FMU's own sources/ and a host that drives every path type through state, reset and a refusal."""
+    with zipfile.ZipFile(fmus[2][1]) as z:
+        z.extractall(tmp_path, [n for n in z.namelist() if n.startswith("sources/")])
+    sources = tmp_path / "sources"
+    host = Path(__file__).parent / "c_host" / "controller_sanitize.c"
+    exe = tmp_path / "controller_sanitize"
+    subprocess.run(["cc", *cc.FLAGS, *cc.SANITIZE, "-g", "-I", str(sources), *map(str, sorted(sources.glob("*.c"))), str(host),
+                    "-o", str(exe), "-lm"], check=True)
+    done = subprocess.run([str(exe)], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-3000:]
+    assert "ERROR: AddressSanitizer" not in done.stderr and "runtime error" not in done.stderr
+    assert "c: path_points: point 1 is not two numbers: '1 x'" in done.stderr
+    rows = [line.split() for line in done.stdout.splitlines()]
+    assert [int(r[0]) for r in rows] == [0, 1, 2, 3, 4, 5]
+    assert all(float(r[1]) > 0.05 and math.isfinite(float(r[3])) for r in rows)  # every target moved; commands finite
