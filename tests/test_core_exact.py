@@ -239,6 +239,28 @@ def test_next_event_of_a_repeating_topology():
     assert [len(n) for n in net.neighbours(13.0)] == [1, 2, 1] and [len(n) for n in net.neighbours(18.0)] == [1, 1, 0]
 
 
+@pytest.mark.parametrize("t0", [0.0, 3.0, -4.5, 12.25])
+def test_next_event_is_where_the_graph_switches_whatever_the_start(t0):
+    """next_event and neighbours read the link windows on one clock (absolute time), from any start time."""
+    links = (Link(0, 1), Link(1, 2, 1.0, 2.0, 7.0), Link(0, 2, 1.0, 8.5, 9.0))
+    net = Network(NetworkConfig(mac="ideal", links=links, topology_period=10.0), 3, [1.0, 1.0, 1.0], t0=t0)
+
+    def graph(t):
+        return [sorted(n) for n in net.neighbours(t)]
+
+    if t0 == 3.0:  # link 2-3 is on from 2 s to 7 s: the next switch is at 7 s, not t0 + 2 s
+        assert net.next_event(3.0) == 7.0
+    t, switches = t0, []
+    while t < t0 + 30.0:
+        t_next = net.next_event(t)
+        assert t_next > t
+        for tau in np.linspace(t, t_next, 7)[1:-1]:  # the graph holds between two events
+            assert graph(tau) == graph(t + 1e-6), (t, tau, t_next)
+        switches.append(t_next)
+        t = t_next
+    assert sorted({round(s % 10.0, 9) for s in switches}) == [0.0, 2.0, 7.0, 8.5, 9.0]  # every window's ends, on the absolute clock
+
+
 # --- control ---------------------------------------------------------------------------------------------------
 
 @pytest.mark.parametrize("path", [Line(1.0, -2.0, 0.3), Circle(0.0, 10.0, 15.0, 1, 0.0)], ids=["line", "circle"])
@@ -536,7 +558,7 @@ def test_splitmix_is_the_published_generator():
 
 
 #: the link seeds of seed 7, as the implementation gives them (pinned: changing them changes every recorded loss pattern)
-LINK_SEEDS = [4354693263165782623, 4354693264172673665, 4354693269602014623]
+LINK_SEEDS = [88337014385061206, 14288749178387790271, 6707785698384590819]
 
 
 def test_link_seeds_are_pinned():
@@ -545,6 +567,32 @@ def test_link_seeds_are_pinned():
 
     assert [_link_seed(7, s, r) for s, r in ((0, 1), (1, 0), (2, 3))] == LINK_SEEDS
     assert _link_seed(0, 0, 1) != _link_seed(1, 0, 1)
+
+
+@pytest.mark.parametrize("t0", [-5.0, -1.5, 0.0])
+def test_no_half_duplex_loss_before_the_first_transmission(t0):
+    """A vehicle that never sent cannot lose a reception to its own sending, whatever the start time."""
+    # 48 B at 80 bit/s: 4.8 s on the air, so a packet sent at t0 < -1 s is on the air across t = -1 s
+    cfg = NetworkConfig(mac="tdma", slot=6.0, guard=1.0, payload_bytes=48, links=(Link(0, 1, 1.0, -10.0),))
+    net = Network(cfg, 2, [1.0, 1.0], t0=t0)
+    net.transmit(t0, [0.0, 0.0], [1.0, 1.0], [0.0, 15.0], [0.0, 0.0])  # vehicle 1 sends, 2 listens
+    net.deliver(t0 + 5.0)
+    kinds = [kind for _, kind, _, _, _ in net.drain()]
+    assert kinds == ["sent", "delivered"] and net.rx == [0, 1] and net.lost == [0, 0]
+
+
+@pytest.mark.parametrize("seed", [0, 7, 2**31 - 1])
+def test_link_seeds_are_mixed_over_all_64_bits(seed):
+    """Two links of one seed start streams that differ in about half of their 64 bits, high bits too."""
+    from auvsync_core.network import _link_seed
+
+    seeds = [_link_seed(seed, i, j) for i in range(8) for j in range(8) if i != j]
+    assert len(set(seeds)) == len(seeds)
+    pairs = [(a, b) for k, a in enumerate(seeds) for b in seeds[k + 1:]]
+    mean = sum(bin(a ^ b).count("1") for a, b in pairs) / len(pairs)
+    assert 30.0 < mean < 34.0, mean  # 1540 pairs: the mean of 64 fair bits is 32 +- 0.1
+    high = sum(bin((a ^ b) >> 48).count("1") for a, b in pairs) / len(pairs)
+    assert 7.0 < high < 9.0, high  # the top 16 bits alone: 8 of them differ
 
 
 def test_quantise():
