@@ -6,7 +6,7 @@
 
 #include "pyfloat.h"
 
-static int check_finite(const char *kind, const char *name, double value, char *msg, size_t size) {
+int path_check_finite(const char *kind, const char *name, double value, char *msg, size_t size) {
     char text[40];
     if (isfinite(value)) return 0;
     py_repr(value, text, sizeof text);
@@ -15,9 +15,9 @@ static int check_finite(const char *kind, const char *name, double value, char *
 }
 
 int line_check(const Line *line, char *msg, size_t size) {
-    if (check_finite("line", "x0", line->x0, msg, size)) return -1;
-    if (check_finite("line", "y0", line->y0, msg, size)) return -1;
-    return check_finite("line", "chi", line->chi, msg, size);
+    if (path_check_finite("line", "x0", line->x0, msg, size)) return -1;
+    if (path_check_finite("line", "y0", line->y0, msg, size)) return -1;
+    return path_check_finite("line", "chi", line->chi, msg, size);
 }
 
 PathPoint line_at(const Line *line, double lam) {
@@ -39,10 +39,10 @@ PathPoint line_at(const Line *line, double lam) {
 
 int circle_check(const Circle *circle, char *msg, size_t size) {
     char text[40];
-    if (check_finite("circle", "x_c", circle->x_c, msg, size)) return -1;
-    if (check_finite("circle", "y_c", circle->y_c, msg, size)) return -1;
-    if (check_finite("circle", "R", circle->R, msg, size)) return -1;
-    if (check_finite("circle", "theta0", circle->theta0, msg, size)) return -1;
+    if (path_check_finite("circle", "x_c", circle->x_c, msg, size)) return -1;
+    if (path_check_finite("circle", "y_c", circle->y_c, msg, size)) return -1;
+    if (path_check_finite("circle", "R", circle->R, msg, size)) return -1;
+    if (path_check_finite("circle", "theta0", circle->theta0, msg, size)) return -1;
     if (circle->R <= 0.0) {
         py_repr(circle->R, text, sizeof text);
         snprintf(msg, size, "circle path: R must be > 0, got %s", text);
@@ -107,11 +107,11 @@ int polynomial_check(const Polynomial *poly, char *msg, size_t size) {
     }
     for (i = 0; i < poly->n_a; i++) {
         snprintf(name, sizeof name, "a[%d]", i);
-        if (check_finite("polynomial", name, poly->a[i], msg, size)) return -1;
+        if (path_check_finite("polynomial", name, poly->a[i], msg, size)) return -1;
     }
     for (i = 0; i < poly->n_b; i++) {
         snprintf(name, sizeof name, "b[%d]", i);
-        if (check_finite("polynomial", name, poly->b[i], msg, size)) return -1;
+        if (path_check_finite("polynomial", name, poly->b[i], msg, size)) return -1;
     }
     for (i = 1; i < poly->n_a; i++) constant = constant && poly->a[i] == 0.0;
     for (i = 1; i < poly->n_b; i++) constant = constant && poly->b[i] == 0.0;
@@ -161,7 +161,7 @@ PathPoint geometry_from_derivatives(const double xd[5], const double yd[5]) {
 }
 
 int offset_check(double d, char *msg, size_t size) {
-    return check_finite("offset", "d", d, msg, size);
+    return path_check_finite("offset", "d", d, msg, size);
 }
 
 int circle_check_offset(const Circle *circle, double d, char *msg, size_t size) {

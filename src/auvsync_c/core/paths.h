@@ -29,6 +29,9 @@ typedef struct {
     int n_a, n_b;
 } Polynomial;
 
+/* "<kind> path: <name> must be a finite number, got <repr>": 0 when value is finite, else -1 with that in msg. */
+int path_check_finite(const char *kind, const char *name, double value, char *msg, size_t size);
+
 /* Each constructor checks its values as the Python's __post_init__ does: 0, or -1 with the
  * Python's message in msg. */
 int line_check(const Line *line, char *msg, size_t size);

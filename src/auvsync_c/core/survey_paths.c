@@ -170,23 +170,15 @@ fail:
 
 /* ---- shared checks ------------------------------------------------------------------------- */
 
-static int finite_value(const char *kind, const char *name, double value, char *msg, size_t size) {
-    char text[40];
-    if (isfinite(value)) return 0;
-    py_repr(value, text, sizeof text);
-    snprintf(msg, size, "%s path: %s must be a finite number, got %s", kind, name, text);
-    return -1;
-}
-
 /* _points: at least minimum points, no point repeating the one before. */
 static int check_points(const char *kind, const double *pts, int n, int minimum, char *msg, size_t size) {
     char name[40], tx[40], ty[40];
     int i;
     for (i = 0; i < n; i++) {
         snprintf(name, sizeof name, "points[%d][0]", i);
-        if (finite_value(kind, name, pts[2 * i], msg, size)) return -1;
+        if (path_check_finite(kind, name, pts[2 * i], msg, size)) return -1;
         snprintf(name, sizeof name, "points[%d][1]", i);
-        if (finite_value(kind, name, pts[2 * i + 1], msg, size)) return -1;
+        if (path_check_finite(kind, name, pts[2 * i + 1], msg, size)) return -1;
     }
     if (n < minimum) {
         snprintf(msg, size, "%s path: points needs at least %d points, got %d", kind, minimum, n);
@@ -277,7 +269,7 @@ int waypoints_build(Waypoints *w, const double *pts, int n, double turn_radius, 
     int n_legs, k, status = -1;
     memset(w, 0, sizeof *w);
     if (check_points("waypoints", pts, n, 2, msg, size)) return -1;
-    if (finite_value("waypoints", "turn_radius", turn_radius, msg, size)) return -1;
+    if (path_check_finite("waypoints", "turn_radius", turn_radius, msg, size)) return -1;
     R = turn_radius;
     py_repr(R, tr, sizeof tr);
     if (R <= 0.0) {
@@ -332,7 +324,7 @@ done:
 int waypoints_check_offset(const Waypoints *w, double d, char *msg, size_t size) {
     char td[40], tr[40];
     int i;
-    if (finite_value("offset", "d", d, msg, size)) return -1;
+    if (offset_check(d, msg, size)) return -1;
     for (i = 0; i < w->n_segments; i++) {
         double c = w->curvatures[i];
         if (c != 0.0 && 1.0 - d * c <= 0.0) {
@@ -569,7 +561,7 @@ static int check_offset(const void *path, PathPoint (*at)(const void *, double),
     char td[40];
     double worst = 0.0;
     int k;
-    if (finite_value("offset", "d", d, msg, size)) return -1;
+    if (offset_check(d, msg, size)) return -1;
     for (k = 0; k <= n; k++) {
         double v = d * at(path, sample(lo, hi, k, n)).c_c;
         if (k == 0 || v > worst) worst = v;
@@ -687,7 +679,7 @@ int lissajous_check(const Lissajous *li, char *msg, size_t size) {
     values[3] = li->B;
     values[4] = li->phase;
     for (i = 0; i < 5; i++)
-        if (finite_value("lissajous", names[i], values[i], msg, size)) return -1;
+        if (path_check_finite("lissajous", names[i], values[i], msg, size)) return -1;
     for (i = 2; i < 4; i++) {
         if (!(values[i] > 0.0)) {
             py_repr(values[i], text, sizeof text);
