@@ -128,6 +128,7 @@ def lib(tmp_path_factory):
     _sig(lib, "waypoints_free", None, P(Waypoints))
     _sig(lib, "waypoints_at", PathPoint, P(Waypoints), D)
     _sig(lib, "waypoints_check_offset", I, P(Waypoints), D, S, C.c_size_t)
+    _sig(lib, "lawnmower_build", I, P(Waypoints), D, D, D, I, D, D, D, I, S, C.c_size_t)
     _sig(lib, "spline_build", I, P(Spline), P(D), I, S, C.c_size_t)
     _sig(lib, "spline_free", None, P(Spline))
     _sig(lib, "spline_at", PathPoint, P(Spline), D)
@@ -371,6 +372,29 @@ def test_waypoint_refusals_give_pythons_messages(lib):
         _, err = py_error(pys.Waypoints, points, radius)
         w, c_err = _build_waypoints(lib, points, radius)
         assert err and c_err == err
+
+
+def test_lawnmower_equals_python(lib):
+    rng = random.Random(10)
+    cases = [(rng.uniform(-50, 50), rng.uniform(-50, 50), rng.uniform(-4, 4), rng.randint(1, 7), rng.uniform(2, 30), rng.uniform(2, 120),
+              rng.uniform(0.5, 12), rng.choice((1, -1))) for _ in range(40)]
+    cases += [(0, 0, 0, 0, 20.0, 100.0, 5.0, 1), (0, 0, 0, 3, 20.0, 100.0, 5.0, 2), (0, 0, 0, 3, -1.0, 100.0, 5.0, 1),
+              (0, 0, math.inf, 3, 20.0, 100.0, 5.0, 1), (0, 0, 0, 3, 8.0, 100.0, 5.0, 1), (0, 0, 0, 3, 20.0, 8.0, 5.0, 1)]
+    built = 0
+    for x0, y0, heading, lanes, spacing, length, radius, side in cases:
+        path, err = py_error(pys.lawnmower, x0, y0, heading, lanes, spacing, length, radius, side)
+        w = Waypoints()
+        assert call_check(lib.lawnmower_build, C.byref(w), x0, y0, heading, lanes, spacing, length, radius, side) == err
+        if err:
+            continue
+        built += 1
+        try:
+            assert [(w.points[2 * i], w.points[2 * i + 1]) for i in range(w.n_points)] == list(path.points)
+            for lam in lams(rng, 30, path.length):
+                assert_point(lib.waypoints_at(C.byref(w), lam), path.at(lam), f"lawnmower at {lam!r}")
+        finally:
+            lib.waypoints_free(C.byref(w))
+    assert built > 10
 
 
 def _build_spline(lib, points):

@@ -360,6 +360,88 @@ PathPoint waypoints_at(const Waypoints *w, double lam) {
     return p;
 }
 
+/* ---- lawnmower ----------------------------------------------------------------------------- */
+
+void lawnmower_points(double x0, double y0, double heading, int lanes, double lane_spacing, double lane_length, int side, double *out) {
+    double t[2], n[2];
+    int k;
+    t[0] = cos(heading);
+    t[1] = sin(heading);
+    n[0] = (double)(-side) * t[1];
+    n[1] = (double)side * t[0];
+    for (k = 0; k < lanes; k++) {
+        double ax = x0 + (double)k * lane_spacing * n[0], ay = y0 + (double)k * lane_spacing * n[1];
+        double bx = ax + lane_length * t[0], by = ay + lane_length * t[1];
+        double *p = out + 4 * k;
+        if (k % 2 == 0) {
+            p[0] = ax;
+            p[1] = ay;
+            p[2] = bx;
+            p[3] = by;
+        } else {
+            p[0] = bx;
+            p[1] = by;
+            p[2] = ax;
+            p[3] = ay;
+        }
+    }
+}
+
+int lawnmower_build(Waypoints *w, double x0, double y0, double heading, int lanes, double lane_spacing, double lane_length,
+                    double turn_radius, int side, char *msg, size_t size) {
+    const char *names[6] = {"x0", "y0", "heading", "lane_spacing", "lane_length", "turn_radius"};
+    double values[6], *points;
+    char text[40], twice[40], other[40];
+    int i, status;
+    values[0] = x0;
+    values[1] = y0;
+    values[2] = heading;
+    values[3] = lane_spacing;
+    values[4] = lane_length;
+    values[5] = turn_radius;
+    memset(w, 0, sizeof *w);
+    for (i = 0; i < 6; i++)
+        if (path_check_finite("lawnmower", names[i], values[i], msg, size)) return -1;
+    if (lanes < 1) {
+        snprintf(msg, size, "lawnmower path: lanes must be an integer >= 1, got %d", lanes);
+        return -1;
+    }
+    if (side != 1 && side != -1) {
+        snprintf(msg, size, "lawnmower path: side must be 1 (next lane to the left) or -1 (to the right), got %d", side);
+        return -1;
+    }
+    for (i = 3; i < 6; i++) {
+        if (!(values[i] > 0.0)) {
+            py_repr(values[i], text, sizeof text);
+            snprintf(msg, size, "lawnmower path: %s must be > 0, got %s", names[i], text);
+            return -1;
+        }
+    }
+    py_repr(turn_radius, text, sizeof text);
+    py_repr(2.0 * turn_radius, twice, sizeof twice);
+    if (lanes > 1 && 2.0 * turn_radius > lane_spacing) {
+        py_repr(lane_spacing, other, sizeof other);
+        snprintf(msg, size, "lawnmower path: turn_radius = %s m needs lane_spacing >= 2 turn_radius = %s m (got lane_spacing = %s m)",
+                 text, twice, other);
+        return -1;
+    }
+    if (lanes > 2 && 2.0 * turn_radius > lane_length) {
+        py_repr(lane_length, other, sizeof other);
+        snprintf(msg, size, "lawnmower path: turn_radius = %s m needs lane_length >= 2 turn_radius = %s m (got lane_length = %s m)",
+                 text, twice, other);
+        return -1;
+    }
+    points = malloc((size_t)(4 * lanes) * sizeof(double));
+    if (!points) {
+        snprintf(msg, size, "lawnmower path: out of memory");
+        return -1;
+    }
+    lawnmower_points(x0, y0, heading, lanes, lane_spacing, lane_length, side, points);
+    status = waypoints_build(w, points, 2 * lanes, turn_radius, msg, size);
+    free(points);
+    return status;
+}
+
 /* ---- the quintic spline -------------------------------------------------------------------- */
 
 /* A row of the banded system: its entries in the order the Python's dict holds them. */

@@ -3,7 +3,7 @@
  * Waypoints joined by arcs of a turn radius, the natural quintic (C^4) spline through points and
  * the Lissajous figure, each evaluated at a path parameter into a PathPoint (paths.h); the points
  * text of the controller's String parameter is parsed as points_from_text parses it.  A lawnmower
- * reaches the C side as the waypoints it generates.  The piecewise paths own tables allocated by
+ * is the waypoints it generates (it reaches the controller FMU as their text).  The piecewise paths own tables allocated by
  * their *_build function (never while stepping) and freed by *_free.  Every function returns 0, or
  * -1 with the Python's message in msg. */
 #ifndef AUVSYNC_SURVEY_PATHS_H
@@ -44,6 +44,12 @@ int waypoints_build(Waypoints *w, const double *points, int n, double turn_radiu
 void waypoints_free(Waypoints *w);
 int waypoints_check_offset(const Waypoints *w, double d, char *msg, size_t size);
 PathPoint waypoints_at(const Waypoints *w, double lam);
+
+/* lawnmower_points: the 2 lanes corner points of a lawnmower into out (4 lanes doubles). */
+void lawnmower_points(double x0, double y0, double heading, int lanes, double lane_spacing, double lane_length, int side, double *out);
+/* lawnmower: the Waypoints path that sweeps the area lane by lane (its checks, then waypoints_build). */
+int lawnmower_build(Waypoints *w, double x0, double y0, double heading, int lanes, double lane_spacing, double lane_length,
+                    double turn_radius, int side, char *msg, size_t size);
 
 int spline_build(Spline *sp, const double *points, int n, char *msg, size_t size);
 void spline_free(Spline *sp);
