@@ -75,12 +75,14 @@ class Driven:
         if fmi == 2:
             self.fmu = FMU2Slave(guid=md.guid, **kwargs)
             self.fmu.instantiate(loggingOn=True, callbacks=None)
-            self._set = {"Real": self.fmu.setReal, "Integer": self.fmu.setInteger, "String": self.fmu.setString}
+            self._set = {"Real": self.fmu.setReal, "Integer": self.fmu.setInteger, "Enumeration": self.fmu.setInteger,
+                         "String": self.fmu.setString}
             self._get = self.fmu.getReal
         else:
             self.fmu = FMU3Slave(guid=md.guid, **kwargs)
             self.fmu.instantiate(loggingOn=True, logMessage=None)
-            self._set = {"Float64": self.fmu.setFloat64, "Int32": self.fmu.setInt32, "String": self.fmu.setString}
+            self._set = {"Float64": self.fmu.setFloat64, "Int32": self.fmu.setInt32, "Int64": self.fmu.setInt64,
+                         "Enumeration": self.fmu.setInt64, "String": self.fmu.setString}
             self._get = self.fmu.getFloat64
 
     def set(self, **values):
@@ -249,8 +251,8 @@ REFUSALS = [
     ({"path_type": 3, "path_points": "0 0; abc 1"}, "path_points: point 1 is not two numbers: 'abc 1'"),
     ({"path_type": 4, "path_points": "0 0; 1 1"}, "spline path: points needs at least 3 points, got 2"),
     ({"path_type": 3, "path_points": "0 0; 10 0; 10 3", "path_turn_radius": 5.0}, "waypoints path: turn_radius = 5.0 m is too large"),
-    ({"path_type": 1, "circle_R": 0.0}, "circle path: R must be > 0, got 0.0"),
-    ({"path_type": 1, "circle_direction": 0}, "circle path: direction must be 1 (counter-clockwise) or -1 (clockwise), got 0"),
+    ({"path_type": 3, "path_points": "0 0; 10 0; 0 0"}, "waypoints path: points[1] reverses the direction (a 180 degree turn)"),
+    ({"path_type": 3, "path_points": "0 0; 1e-10 0"}, "waypoints path: points[1] repeats points[0] ([1e-10, 0.0])"),
     ({"path_type": 1, "circle_R": 4.0, "path_offset": 4.0}, "offset path: lateral offset d = 4.0 m puts the curve through"),
     ({"path_type": 2}, "polynomial path: a and b are constant, the curve is a single point"),
     ({"path_type": 5, "liss_a": 1, "liss_b": 1, "liss_A": 3.0, "liss_B": 3.0}, "lissajous path: the curve has a cusp"),
@@ -261,6 +263,7 @@ REFUSALS = [
 
 @pytest.mark.parametrize("fmi", (2, 3))
 def test_c_fmu_refuses_bad_parameters_naming_them(fmus, fmi, capfd):
+    """The model's own refusals (values the declarations' bounds let through) say what the Python says."""
     for change, message in REFUSALS:
         fmu = Driven(fmus[fmi][1], fmi, "c")
         if fmi == 2:
@@ -273,15 +276,35 @@ def test_c_fmu_refuses_bad_parameters_naming_them(fmus, fmi, capfd):
         fmu.fmu.freeInstance()
 
 
+@pytest.mark.parametrize("fmi", (2, 3))
+def test_c_fmu_refuses_out_of_bounds_values_when_they_are_set(fmus, fmi, capfd):
+    fmu = Driven(fmus[fmi][1], fmi, "c")
+    for name, value in (("circle_R", 0.0), ("path_type", 7), ("k1", -1.0)):
+        with pytest.raises(FMICallException):
+            fmu.set(**{name: value})
+        assert f"{name} = " in capfd.readouterr().out
+    fmu.fmu.freeInstance()
+
+
 def test_c_fmu_names_the_input_when_the_law_fails(fmus, capfd):
+    """A law that overflows: the message is fmu_support.diagnose's for the same values."""
+    from auvsync_core.control import Gains, control_law
+    from auvsync_core.vehicle_model import REMUS100_PRESTERO2001
+    from fmu_support.diagnose import explain
+
     fmu = Driven(fmus[2][1], 2, "c")
-    fmu.initialize(_parameters(PATHS["line"], 0, 0, 1))
-    fmu.set(x=1.0, y=2.0, psi=math.inf, u=1.0, v=0.0, r=0.0)
+    path = PATHS["line"]
+    fmu.initialize(_parameters(path, 0, 0, 1))
+    inputs = {"x": 1.0, "y": 2.0, "psi": 0.3, "u": 1e200, "v": 0.0, "r": 0.0}
+    fmu.set(**inputs)
     with pytest.raises(FMICallException):
         fmu.get(["F"])
-    text = next(line for line in capfd.readouterr().out.splitlines() if "control law" in line)
-    assert "c: the control law (non-finite result: F = " in text
-    assert "at t = 0 s failed; non-finite: psi = inf" in text and "the run has probably diverged" in text
+    out = control_law(*inputs.values(), path.at(0.4), 1.0, 0.0, 0.0, REMUS100_PRESTERO2001, Gains())
+    quantities = [*inputs.items(), ("u_d", 1.0), ("u_d_dot", 0.0), ("current_x", 0.0), ("current_y", 0.0), ("lambda", 0.4), ("s", 0.4)]
+    expected = explain("c", f"the control law (non-finite result: F = {out.F}, Gamma = {out.Gamma}, lambda_dot = {out.lam_dot})", 0.0,
+                       quantities)
+    assert "largest: u = 1e+200" in expected and "probably diverged" in expected
+    assert expected in capfd.readouterr().out
     fmu.fmu.freeInstance()
 
 
