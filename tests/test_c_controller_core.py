@@ -75,7 +75,7 @@ class Gains(C.Structure):
 VEHICLE_FIELDS = tuple(REMUS100_PRESTERO2001.coefficients())
 
 
-class ControlVehicle(C.Structure):
+class VehicleParameters(C.Structure):
     _fields_ = [(n, C.c_double) for n in VEHICLE_FIELDS]
 
 
@@ -106,7 +106,7 @@ def lib(tmp_path_factory):
     out = tmp_path_factory.mktemp("ccore")
     (out / "exports.c").write_text(_EXPORTS)
     so = out / "libcontroller_core.so"
-    sources = [CORE / f"{n}.c" for n in ("paths", "survey_paths", "control")] + [out / "exports.c"]
+    sources = [CORE / f"{n}.c" for n in ("paths", "survey_paths", "control", "vehicle_model", "current")] + [out / "exports.c"]
     subprocess.run(["cc", *FLAGS, "-I", str(CORE), "-o", str(so), *map(str, sources), "-lm"], check=True)
     lib = C.CDLL(str(so))
     P, D, I, S = C.POINTER, C.c_double, C.c_int, C.c_char_p
@@ -136,11 +136,11 @@ def lib(tmp_path_factory):
     _sig(lib, "lissajous_at", PathPoint, P(Lissajous), D)
     _sig(lib, "lissajous_check_offset", I, P(Lissajous), D, S, C.c_size_t)
     _sig(lib, "gains_check", I, P(Gains), S, C.c_size_t)
-    _sig(lib, "control_vehicle_check", I, P(ControlVehicle), S, C.c_size_t)
+    _sig(lib, "vehicle_parameters_check", I, P(VehicleParameters), S, C.c_size_t)
     _sig(lib, "frame", Frame, D, D, D, D, D, P(PathPoint))
     _sig(lib, "virtual_target_speed", D, D, D, D, D, D, P(PathPoint), P(Gains))
-    _sig(lib, "guidance", Guidance, D, D, D, D, D, P(PathPoint), P(ControlVehicle), P(Gains), P(Frame))
-    _sig(lib, "control_law", ControlOutput, D, D, D, D, D, D, P(PathPoint), D, D, D, P(ControlVehicle), P(Gains), I, P(D), P(Frame))
+    _sig(lib, "guidance", Guidance, D, D, D, D, D, P(PathPoint), P(VehicleParameters), P(Gains), P(Frame))
+    _sig(lib, "control_law", ControlOutput, D, D, D, D, D, D, P(PathPoint), D, D, D, P(VehicleParameters), P(Gains), I, P(D), P(Frame))
     _sig(lib, "lyapunov_V2", D, P(ControlOutput), D)
     _sig(lib, "lyapunov_V2_rate", D, P(ControlOutput), D, P(Gains))
     _sig(lib, "current_estimator_rates", None, *([D] * 11), P(D))
@@ -453,7 +453,7 @@ def test_lissajous_equals_python(lib):
 # ---- control.py ---------------------------------------------------------------------------------
 
 def _vehicle(p):
-    return ControlVehicle(*(getattr(p, n) for n in VEHICLE_FIELDS))
+    return VehicleParameters(*(getattr(p, n) for n in VEHICLE_FIELDS))
 
 
 def _control_cases(lib, rng):
@@ -551,4 +551,4 @@ def test_gain_and_vehicle_checks_give_pythons_messages(lib):
                    {"Y_vdot": 31.0}):
         values = dict(base, **change)
         _, err = py_error(pyc.VehicleParameters, name="x", **values)
-        assert call_check(lib.control_vehicle_check, C.byref(ControlVehicle(*(values[n] for n in VEHICLE_FIELDS)))) == err
+        assert call_check(lib.vehicle_parameters_check, C.byref(VehicleParameters(*(values[n] for n in VEHICLE_FIELDS)))) == err

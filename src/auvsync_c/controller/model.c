@@ -77,7 +77,7 @@ static ModelStatus ensure_path(ModelInstance *m) {
 static ModelStatus configure(ModelInstance *m) {
     const ModelVariables *v = &m->v;
     char msg[MESSAGE];
-    ControlVehicle p;
+    VehicleParameters p;
     Gains g;
     p.m = v->m;
     p.I_z = v->I_z;
@@ -94,7 +94,7 @@ static ModelStatus configure(ModelInstance *m) {
     p.N_ur = v->N_ur;
     p.N_rabsr = v->N_rabsr;
     p.length = v->length;
-    if (control_vehicle_check(&p, msg, sizeof msg)) return model_error(m, "%s", msg);
+    if (vehicle_parameters_check(&p, msg, sizeof msg)) return model_error(m, "%s", msg);
     g.k0 = v->k0;
     g.k1 = v->k1;
     g.k2 = v->k2;

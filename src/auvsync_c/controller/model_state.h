@@ -24,7 +24,7 @@ typedef struct {
     double est_rates[4];
     int est_started;
     double t;               /* time of the current sample [s] (for messages) */
-    ControlVehicle params;  /* the vehicle coefficients, checked */
+    VehicleParameters params;  /* the vehicle coefficients, checked */
     Gains gains;
 } ModelState;
 

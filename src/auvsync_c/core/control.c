@@ -4,6 +4,7 @@
 #include <math.h>
 #include <stdio.h>
 
+#include "current.h"
 #include "pyfloat.h"
 
 #define SMALL_ANGLE 1e-4
@@ -30,65 +31,6 @@ int gains_check(const Gains *g, char *msg, size_t size) {
         }
     }
     return 0;
-}
-
-/* the derived masses of VehicleParameters: m - X_udot, m - Y_vdot, I_z - N_rdot, m - Y_ur */
-/* the derived masses of VehicleParameters: m - X_udot, m - Y_vdot, I_z - N_rdot, m - Y_ur */
-static double vehicle_m_u(const ControlVehicle *p) { return p->m - p->X_udot; }
-static double vehicle_m_v(const ControlVehicle *p) { return p->m - p->Y_vdot; }
-static double vehicle_m_r(const ControlVehicle *p) { return p->I_z - p->N_rdot; }
-/* the derived masses of VehicleParameters: m - X_udot, m - Y_vdot, I_z - N_rdot, m - Y_ur */
-static double vehicle_m_ur(const ControlVehicle *p) { return p->m - p->Y_ur; }
-
-int control_vehicle_check(const ControlVehicle *p, char *msg, size_t size) {
-    static const char *const names[15] = {"m", "I_z", "X_udot", "Y_vdot", "N_rdot", "X_uabsu", "X_vv", "Y_uv",
-                                          "Y_vabsv", "Y_ur", "N_uv", "N_vabsv", "N_ur", "N_rabsr", "length"};
-    const double values[15] = {p->m, p->I_z, p->X_udot, p->Y_vdot, p->N_rdot, p->X_uabsu, p->X_vv, p->Y_uv,
-                               p->Y_vabsv, p->Y_ur, p->N_uv, p->N_vabsv, p->N_ur, p->N_rabsr, p->length};
-    const char *mass_names[3] = {"m_u", "m_v", "m_r"};
-    double masses[3];
-    char text[40], other[40];
-    int i;
-    for (i = 0; i < 15; i++) {
-        if (!isfinite(values[i])) {
-            py_repr(values[i], text, sizeof text);
-            snprintf(msg, size, "vehicle parameter %s must be finite, got %s", names[i], text);
-            return -1;
-        }
-    }
-    for (i = 0; i < 15; i++) {
-        if ((i == 0 || i == 1 || i == 14) && values[i] <= 0.0) {
-            py_repr(values[i], text, sizeof text);
-            snprintf(msg, size, "vehicle parameter %s must be > 0, got %s", names[i], text);
-            return -1;
-        }
-    }
-    masses[0] = vehicle_m_u(p);
-    masses[1] = vehicle_m_v(p);
-    masses[2] = vehicle_m_r(p);
-    for (i = 0; i < 3; i++) {
-        if (masses[i] <= 0.0) {
-            py_repr(masses[i], text, sizeof text);
-            snprintf(msg, size, "vehicle parameters give %s = %s <= 0 (check m/I_z and the added mass)", mass_names[i], text);
-            return -1;
-        }
-    }
-    if (!(vehicle_m_ur(p) < vehicle_m_v(p))) {
-        py_repr(vehicle_m_ur(p), text, sizeof text);
-        py_repr(vehicle_m_v(p), other, sizeof other);
-        snprintf(msg, size, "vehicle parameters give m_ur = m - Y_ur = %s >= m_v = m - Y_vdot = %s: "
-                 "a bow-dominant vehicle is not supported by the torque law", text, other);
-        return -1;
-    }
-    return 0;
-}
-
-/* (u_c, v_c): the current (V_cx, V_cy) in the body frame at yaw psi (current.py) */
-static void body_components(double V_cx, double V_cy, double psi, double *u_c, double *v_c) {
-    double c = cos(psi);
-    double s = sin(psi);
-    *u_c = V_cx * c + V_cy * s;
-    *v_c = -V_cx * s + V_cy * c;
 }
 
 /* sin(h)/h and its derivative (h cos h - sin h)/h^2, series near 0 */
@@ -130,7 +72,7 @@ static double sign(double value) {
     return value > 0.0 ? 1.0 : (value < 0.0 ? -1.0 : 0.0);
 }
 
-Guidance guidance(double x, double y, double psi, double u, double v, const PathPoint *point, const ControlVehicle *p,
+Guidance guidance(double x, double y, double psi, double u, double v, const PathPoint *point, const VehicleParameters *p,
                   const Gains *g, const Frame *frame_) {
     Frame f = frame_ == NULL ? frame(x, y, psi, u, v, point) : *frame_;
     double s_dot = g->k1 * f.s_e + f.v_t * f.cos_e;
@@ -148,7 +90,7 @@ Guidance guidance(double x, double y, double psi, double u, double v, const Path
 }
 
 ControlOutput control_law(double x, double y, double psi, double u, double v, double r, const PathPoint *point, double u_d,
-                          double u_d_dot, double u_d_ddot, const ControlVehicle *p, const Gains *g, int track_total_speed,
+                          double u_d_dot, double u_d_ddot, const VehicleParameters *p, const Gains *g, int track_total_speed,
                           const double *current, const Frame *frame_) {
     double k0 = g->k0, k1 = g->k1, k2 = g->k2, k3 = g->k3, k4 = g->k4;
     double m_u = vehicle_m_u(p), m_v = vehicle_m_v(p), m_r = vehicle_m_r(p), m_ur = vehicle_m_ur(p);

@@ -9,14 +9,10 @@
 #include <stddef.h>
 
 #include "paths.h"
+#include "vehicle_model.h"
 
 /* Controller gains (all > 0): k0 [m], k1 .. k4 [1/s]. */
 typedef struct { double k0, k1, k2, k3, k4; } Gains;
-
-/* The coefficients of src/auvsync_core/vehicle_model.py's VehicleParameters, in its order. */
-typedef struct {
-    double m, I_z, X_udot, Y_vdot, N_rdot, X_uabsu, X_vv, Y_uv, Y_vabsv, Y_ur, N_uv, N_vabsv, N_ur, N_rabsr, length;
-} ControlVehicle;
 
 /* Everything the law computes at one instant (ControlOutput of the Python). */
 typedef struct {
@@ -29,18 +25,17 @@ typedef struct { double s_e, y_e, psi_e, delta, s_dot, xi_dot, ratio_dot; } Guid
 /* The vehicle seen from the frame at a path point: what guidance and control_law both start from. */
 typedef struct { double v_t, beta, s_e, y_e, psi_e, cos_e, sin_e; } Frame;
 
-/* Gains.__post_init__ and VehicleParameters.__post_init__: 0, or -1 with the Python's message. */
+/* Gains.__post_init__: 0, or -1 with the Python's message (the vehicle's: vehicle_parameters_check). */
 int gains_check(const Gains *g, char *msg, size_t size);
-int control_vehicle_check(const ControlVehicle *p, char *msg, size_t size);
 
 double virtual_target_speed(double x, double y, double psi, double u, double v, const PathPoint *point, const Gains *g);
 Frame frame(double x, double y, double psi, double u, double v, const PathPoint *point);
 /* frame_: frame() of the same arguments, or NULL to evaluate it */
-Guidance guidance(double x, double y, double psi, double u, double v, const PathPoint *point, const ControlVehicle *p,
+Guidance guidance(double x, double y, double psi, double u, double v, const PathPoint *point, const VehicleParameters *p,
                   const Gains *g, const Frame *frame_);
 /* current: NULL (still water) or the current (V_cx, V_cy) the law compensates; frame_ as for guidance */
 ControlOutput control_law(double x, double y, double psi, double u, double v, double r, const PathPoint *point, double u_d,
-                          double u_d_dot, double u_d_ddot, const ControlVehicle *p, const Gains *g, int track_total_speed,
+                          double u_d_dot, double u_d_ddot, const VehicleParameters *p, const Gains *g, int track_total_speed,
                           const double *current, const Frame *frame_);
 
 double lyapunov_V2(const ControlOutput *out, double r);
