@@ -283,6 +283,13 @@ def test_c_fmu_refuses_out_of_bounds_values_when_they_are_set(fmus, fmi, capfd):
         with pytest.raises(FMICallException):
             fmu.set(**{name: value})
         assert f"{name} = " in capfd.readouterr().out
+    # the path text of a C FMU holds 1023 characters (its Strings' capacity); a longer one is refused, named
+    text = "; ".join(f"{k}.5 {k % 7}.25" for k in range(120))
+    assert len(text) > 1023
+    with pytest.raises(FMICallException):
+        fmu.set(path_points=text)
+    assert f"path_points: a text of {len(text)} characters, longer than the 1023 this FMU holds" in capfd.readouterr().out
+    fmu.set(path_points=text[:1023])
     fmu.fmu.freeInstance()
 
 
