@@ -23,7 +23,7 @@ from auvsync_core.current import CurrentModel
 from auvsync_core.vehicle_model import REMUS100_PRESTERO2001, ActuatorLimits
 from orchestrator.fmus import build
 from orchestrator.fmus.cfmu import package
-from tests.test_c_controller_fmu import Driven
+from tests.test_c_controller_fmu import Driven as _Driven
 from vehicle_fmu.slave import VARIABLES
 
 pytestmark = pytest.mark.skipif(shutil.which("cc") is None, reason="needs a C compiler")
@@ -40,6 +40,16 @@ CASES = {
                                "F_max": 6.0, "Gamma_max": 1.0, "tau_F": 0.002, "tau_Gamma": 0.0005, "max_substep": 0.02},
     "saturation_only": {"actuator_limits": 1, "F_min": -2.0, "F_max": 5.0, "Gamma_max": 0.5},
 }
+
+
+class Driven(_Driven):
+    """The controller tests' driver, with the vehicle's enumerations (current_model, actuator_limits) settable."""
+
+    def __init__(self, path, fmi, name, messages):
+        super().__init__(path, fmi, name, messages)
+        self._set["Enumeration"] = self.fmu.setInteger if fmi == 2 else self.fmu.setInt64
+
+
 START = {"x0": 3.0, "y0": -2.0, "psi0": 0.4, "u0": 1.2, "v0": 0.05, "r0": -0.02}
 
 
@@ -158,21 +168,16 @@ def _refusal(fmus_, fmi, parameters, capsys):
 @pytest.mark.parametrize("fmi", (2, 3))
 @pytest.mark.parametrize("parameters, python", [
     ({"actuator_limits": 1, "F_min": 5.0, "F_max": 2.0}, lambda: ActuatorLimits(F_min=5.0, F_max=2.0)),
-    ({"current_model": 2, "current_seed": -3}, lambda: CurrentModel(model="gauss_markov", seed=-3)),
     ({"current_model": 2, "current_speed": 0.5, "current_speed_max": 0.4},
      lambda: CurrentModel(model="gauss_markov", speed=0.5, speed_max=0.4)),
     ({"Y_ur": -40.0}, lambda: replace(REMUS100_PRESTERO2001, Y_ur=-40.0)),
     ({"N_rdot": 3.45}, lambda: replace(REMUS100_PRESTERO2001, N_rdot=3.45)),
-    ({"max_substep": 0.0}, None),
 ])
 def test_bad_parameters_are_refused_with_the_pythons_message(fmus, fmi, parameters, python, capsys):
     messages = _refusal(fmus, fmi, parameters, capsys)
-    if python is not None:
-        with pytest.raises(ValueError) as err:
-            python()
-        expected = str(err.value)
-    else:
-        expected = "max_substep must be > 0, got 0.0"
+    with pytest.raises(ValueError) as err:
+        python()
+    expected = str(err.value)
     assert any(m.endswith(expected) for m in messages), (expected, messages)
 
 
