@@ -79,6 +79,7 @@ SIGNATURES = {
     "saturate": (None, C.POINTER(Limits), D, D, PD),
     "applied_forces": (None, D, D, D, D, C.POINTER(Limits), PD),
     "lag_response": (D, D, D, D, D, D),
+    "vehicle_error_text": (C.c_char_p, C.c_int),
     "vehicle_parameters_check": (C.c_int, C.POINTER(Params), C.c_char_p, C.c_size_t),
     "actuator_limits_check": (C.c_int, C.POINTER(Limits), C.c_char_p, C.c_size_t),
     "current_model_check": (C.c_int, C.POINTER(Model), C.c_char_p, C.c_size_t),
@@ -248,6 +249,24 @@ def test_a_diverging_step_fails_where_the_python_raises(lib):
                 assert c_call(c) == -1, name
             else:
                 assert c_call(c) == 0 and tuple(c)[:6] == tuple(call())[:6], name
+
+
+@pytest.mark.parametrize("h, max_substep, error, code", [
+    (1.0, 5e-324, OverflowError, -2),  # math.ceil(inf): "cannot convert float infinity to integer"
+    (math.nan, 0.01, ValueError, -3),  # math.ceil(nan): "cannot convert float NaN to integer"
+])
+def test_a_substep_count_python_cannot_take_is_refused(lib, h, max_substep, error, code):
+    z = [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0]
+    with pytest.raises(error) as err:
+        vm.integrate_plant(z, 0.0, 1.0, 0.0, 0.0, 0.0, P, h, max_substep)
+    with pytest.raises(error):
+        vm.integrate_linear_inputs(z[:6], 1.0, 0.0, 0.0, 0.0, P, h, max_substep)
+    c = arr(z)
+    assert lib.integrate_linear_inputs(c, 1.0, 0.0, 0.0, 0.0, c_params(P), h, max_substep) == code
+    assert lib.test_integrate_plant_in_field(c, 0.0, 1.0, 0.0, 0.0, 0.0, c_params(P), h, max_substep,
+                                             c_limits(vm.NO_LIMITS), None) == code
+    assert lib.vehicle_error_text(code).decode() == f"{error.__name__}: {err.value}"
+    assert tuple(c) == tuple(z)  # nothing moved
 
 
 def test_lag_response_equals_python_over_many_time_constants(lib):

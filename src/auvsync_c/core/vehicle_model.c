@@ -71,6 +71,15 @@ int vehicle_parameters_check(const VehicleParameters *p, char *msg, size_t size)
     return 0;
 }
 
+const char *vehicle_error_text(int code) {
+    switch (code) {
+    case VEHICLE_DOMAIN_ERROR: return "ValueError: math domain error";
+    case VEHICLE_OVERFLOW: return "OverflowError: cannot convert float infinity to integer";
+    case VEHICLE_NAN_COUNT: return "ValueError: cannot convert float NaN to integer";
+    default: return "";
+    }
+}
+
 double vehicle_m_u(const VehicleParameters *p) { return p->m - p->X_udot; }
 double vehicle_m_v(const VehicleParameters *p) { return p->m - p->Y_vdot; }
 double vehicle_m_r(const VehicleParameters *p) { return p->I_z - p->N_rdot; }
@@ -97,7 +106,7 @@ void accelerations(double u, double v, double r, double F, double Gamma, const V
 int state_derivative(const double state[6], double F, double Gamma, const VehicleParameters *p, double d[6]) {
     double psi = state[2], u = state[3], v = state[4], r = state[5];
     double c, s, acc[3];
-    if (isinf(psi)) return -1;
+    if (isinf(psi)) return VEHICLE_DOMAIN_ERROR;
     c = cos(psi);
     s = sin(psi);
     accelerations(u, v, r, F, Gamma, p, acc);
@@ -115,10 +124,17 @@ int integrate_held_inputs(double state[6], double F, double Gamma, const Vehicle
     return integrate_linear_inputs(state, F, 0.0, Gamma, 0.0, p, h, max_substep);
 }
 
-/* the number of sub-steps, max(1, ceil(h / max_substep - 1e-9)) */
+/* the number of sub-steps, max(1, ceil(h / max_substep - 1e-9)); infinite or NaN where Python's math.ceil raises */
 static double substeps(double h, double max_substep) {
     double n = ceil(h / max_substep - 1e-9);
-    return 1.0 < n ? n : 1.0;
+    return 1.0 < n || isnan(n) ? n : 1.0;
+}
+
+/* where math.ceil of the sub-step count raises in the Python: an infinite (OverflowError) or NaN (ValueError) count */
+static int substeps_fail(double n) {
+    if (isinf(n)) return VEHICLE_OVERFLOW;
+    if (isnan(n)) return VEHICLE_NAN_COUNT;
+    return 0;
 }
 
 /* out = x + c k, element by element (the stage states of RK4) */
@@ -141,6 +157,7 @@ int integrate_linear_inputs(double state[6], double F, double F_dot, double Gamm
     int64_t i;
     if (h <= 0.0) return 0;
     n = substeps(h, max_substep);
+    if (substeps_fail(n)) return substeps_fail(n);
     dt = h / n;
     half = 0.5 * dt;
     h6 = dt / 6.0;
@@ -152,13 +169,13 @@ int integrate_linear_inputs(double state[6], double F, double F_dot, double Gamm
         Gm = G0 + Gamma_dot * half;
         F1 = F0 + F_dot * dt;
         G1 = G0 + Gamma_dot * dt;
-        if (state_derivative(state, F0, G0, p, k1)) return -1;
+        if (state_derivative(state, F0, G0, p, k1)) return VEHICLE_DOMAIN_ERROR;
         axpy(6, state, half, k1, tmp);
-        if (state_derivative(tmp, Fm, Gm, p, k2)) return -1;
+        if (state_derivative(tmp, Fm, Gm, p, k2)) return VEHICLE_DOMAIN_ERROR;
         axpy(6, state, half, k2, tmp);
-        if (state_derivative(tmp, Fm, Gm, p, k3)) return -1;
+        if (state_derivative(tmp, Fm, Gm, p, k3)) return VEHICLE_DOMAIN_ERROR;
         axpy(6, state, dt, k3, tmp);
-        if (state_derivative(tmp, F1, G1, p, k4)) return -1;
+        if (state_derivative(tmp, F1, G1, p, k4)) return VEHICLE_DOMAIN_ERROR;
         rk4_update(6, state, h6, k1, k2, k3, k4);
     }
     return 0;
@@ -238,7 +255,7 @@ int relative_state_derivative(const double state[6], double F, double Gamma, con
                               double V_cy, double d[6]) {
     double psi = state[2], u_r = state[3], v_r = state[4], r = state[5];
     double c, s, acc[3];
-    if (isinf(psi)) return -1;
+    if (isinf(psi)) return VEHICLE_DOMAIN_ERROR;
     c = cos(psi);
     s = sin(psi);
     accelerations(u_r, v_r, r, F, Gamma, p, acc);
@@ -288,6 +305,7 @@ int integrate_plant(double z[8], double t0, double F, double F_dot, double Gamma
     int64_t i;
     if (h <= 0.0) return 0;
     n = substeps(h, max_substep);
+    if (substeps_fail(n)) return substeps_fail(n);
     dt = h / n;
     half = 0.5 * dt;
     h6 = dt / 6.0;
@@ -306,13 +324,13 @@ int integrate_plant(double z[8], double t0, double F, double F_dot, double Gamma
         substep_forces(F_a, G_a, S0, S1, S0, 0.0, dt, limits, A0);
         substep_forces(F_a, G_a, S0, S1, Sm, half, dt, limits, Am);
         substep_forces(F_a, G_a, S0, S1, S1, dt, dt, limits, A1);
-        if (plant_deriv(z, t, A0, p, current, ctx, k1)) return -1;
+        if (plant_deriv(z, t, A0, p, current, ctx, k1)) return VEHICLE_DOMAIN_ERROR;
         axpy(6, z, half, k1, tmp);
-        if (plant_deriv(tmp, t + half, Am, p, current, ctx, k2)) return -1;
+        if (plant_deriv(tmp, t + half, Am, p, current, ctx, k2)) return VEHICLE_DOMAIN_ERROR;
         axpy(6, z, half, k2, tmp);
-        if (plant_deriv(tmp, t + half, Am, p, current, ctx, k3)) return -1;
+        if (plant_deriv(tmp, t + half, Am, p, current, ctx, k3)) return VEHICLE_DOMAIN_ERROR;
         axpy(6, z, dt, k3, tmp);
-        if (plant_deriv(tmp, t + dt, A1, p, current, ctx, k4)) return -1;
+        if (plant_deriv(tmp, t + dt, A1, p, current, ctx, k4)) return VEHICLE_DOMAIN_ERROR;
         rk4_update(6, z, h6, k1, k2, k3, k4);
         if (lags) {
             F_a = limits->tau_F > 0.0 ? A1[0] : F_a;

@@ -12,6 +12,13 @@ typedef struct {
     double m, I_z, X_udot, Y_vdot, N_rdot, X_uabsu, X_vv, Y_uv, Y_vabsv, Y_ur, N_uv, N_vabsv, N_ur, N_rabsr, length;
 } VehicleParameters;
 
+/* what the derivative and the integrators return where the Python raises (0: done):
+ * math.cos of an infinite yaw ("ValueError: math domain error"), math.ceil of an infinite sub-step count
+ * ("OverflowError: cannot convert float infinity to integer") or of a NaN one ("ValueError: cannot convert
+ * float NaN to integer"); vehicle_error_text gives the Python's "<Type>: <message>". */
+enum { VEHICLE_DOMAIN_ERROR = -1, VEHICLE_OVERFLOW = -2, VEHICLE_NAN_COUNT = -3 };
+const char *vehicle_error_text(int code);
+
 /* the fields of VehicleParameters in declaration order, as in the Python dataclass */
 #define VEHICLE_N_COEFFICIENTS 15
 extern const char *const VEHICLE_COEFFICIENT_NAMES[VEHICLE_N_COEFFICIENTS];
@@ -33,12 +40,12 @@ double yaw_damping(double u, double v, double r, const VehicleParameters *p);
 /* (u', v', r') of eq. (3) into acc[3] */
 void accelerations(double u, double v, double r, double F, double Gamma, const VehicleParameters *p, double acc[3]);
 
-/* d/dt of (x, y, psi, u, v, r) into d[6].  Returns 0, or -1 (d untouched) where Python's math.cos raises
- * "ValueError: math domain error": psi infinite (a diverged state). */
+/* d/dt of (x, y, psi, u, v, r) into d[6].  Returns 0, or VEHICLE_DOMAIN_ERROR (d untouched) where Python's
+ * math.cos raises: psi infinite (a diverged state). */
 int state_derivative(const double state[6], double F, double Gamma, const VehicleParameters *p, double d[6]);
 
-/* advance state[6] in place over h: ceil(h / max_substep) RK4 sub-steps, inputs held or ramped.  Return 0, or -1
- * where the Python raises (a stage's psi infinite: "math domain error"), the state then partly advanced. */
+/* advance state[6] in place over h: ceil(h / max_substep) RK4 sub-steps, inputs held or ramped.  Return 0, or a
+ * VEHICLE_* code where the Python raises (the state then partly advanced). */
 int integrate_held_inputs(double state[6], double F, double Gamma, const VehicleParameters *p, double h,
                            double max_substep);
 int integrate_linear_inputs(double state[6], double F, double F_dot, double Gamma, double Gamma_dot,
@@ -64,8 +71,8 @@ void saturate(const ActuatorLimits *limits, double F, double Gamma, double out[2
 void applied_forces(double F_a, double Gamma_a, double F_cmd, double Gamma_cmd, const ActuatorLimits *limits,
                     double out[2]);
 
-/* relative_state_derivative: d/dt of the water-relative state (x, y, psi, u_r, v_r, r) in a current; 0, or -1
- * as state_derivative */
+/* relative_state_derivative: d/dt of the water-relative state (x, y, psi, u_r, v_r, r) in a current; 0, or
+ * VEHICLE_DOMAIN_ERROR as state_derivative */
 int relative_state_derivative(const double state[6], double F, double Gamma, const VehicleParameters *p, double V_cx,
                                double V_cy, double d[6]);
 
@@ -80,7 +87,7 @@ void substep_forces(double F_a, double Gamma_a, const double S0[2], const double
 typedef void (*CurrentFunction)(void *ctx, double t, double x, double y, double *V_cx, double *V_cy);
 
 /* integrate_plant: advance z = (x, y, psi, u_r, v_r, r, F_a, Gamma_a) in place over [t0, t0 + h];
- * current NULL: still water.  Returns 0, or -1 as integrate_linear_inputs. */
+ * current NULL: still water.  Returns 0, or a VEHICLE_* code as integrate_linear_inputs. */
 int integrate_plant(double z[8], double t0, double F, double F_dot, double Gamma, double Gamma_dot,
                      const VehicleParameters *p, double h, double max_substep, const ActuatorLimits *limits,
                      CurrentFunction current, void *ctx);

@@ -229,7 +229,7 @@ ModelStatus model_do_step(ModelInstance *m, double t, double h) {
         failed = integrate_plant(z, t, v->F, v->F_dot, v->Gamma, v->Gamma_dot, &s->params, h, v->max_substep, &s->limits,
                                  current_at, m);
     }
-    if (failed) return step_failed(m, "integrating the state", t, h, start, "ValueError: math domain error");
+    if (failed) return step_failed(m, "integrating the state", t, h, start, vehicle_error_text(failed));
     if (!isfinite(z[0] + z[1] + z[2] + z[3] + z[4] + z[5])) {
         /* e.g. a sampled loop gone unstable (the paper's law in a strong current, h too large) */
         return step_failed(m, "integrating the state (it became non-finite)", t, h, z, NULL);
