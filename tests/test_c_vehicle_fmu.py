@@ -23,7 +23,7 @@ from auvsync_core.current import CurrentModel
 from auvsync_core.vehicle_model import REMUS100_PRESTERO2001, ActuatorLimits
 from orchestrator.fmus import build
 from orchestrator.fmus.cfmu import package
-from tests.test_c_controller_fmu import Driven as _Driven
+from tests.test_c_controller_fmu import Driven
 from vehicle_fmu.slave import VARIABLES
 
 pytestmark = pytest.mark.skipif(shutil.which("cc") is None, reason="needs a C compiler")
@@ -40,14 +40,6 @@ CASES = {
                                "F_max": 6.0, "Gamma_max": 1.0, "tau_F": 0.002, "tau_Gamma": 0.0005, "max_substep": 0.02},
     "saturation_only": {"actuator_limits": 1, "F_min": -2.0, "F_max": 5.0, "Gamma_max": 0.5},
 }
-
-
-class Driven(_Driven):
-    """The controller tests' driver, with the vehicle's enumerations (current_model, actuator_limits) settable."""
-
-    def __init__(self, path, fmi, name, messages):
-        super().__init__(path, fmi, name, messages)
-        self._set["Enumeration"] = self.fmu.setInteger if fmi == 2 else self.fmu.setInt64
 
 
 START = {"x0": 3.0, "y0": -2.0, "psi0": 0.4, "u0": 1.2, "v0": 0.05, "r0": -0.02}
@@ -72,9 +64,9 @@ def _inputs(rng, t, case):
             "current_x": rng.gauss(0.05, 0.05) if moving_current else 0.0, "current_y": -0.03 if moving_current else 0.0}
 
 
-def _pair(fmus_, fmi, parameters, messages):
+def _pair(fmus_, fmi, parameters):
     python_path, c_path = fmus_[fmi]
-    pair = (Driven(python_path, fmi, "py", []), Driven(c_path, fmi, "c", messages))
+    pair = (Driven(python_path, fmi, "py"), Driven(c_path, fmi, "c"))
     for f in pair:
         f.initialize({**START, **parameters})
     return pair
@@ -103,9 +95,8 @@ def _assert_equal(rows, where):
 
 @pytest.mark.parametrize("fmi", (2, 3))
 @pytest.mark.parametrize("case", [*CASES, "current_inputs"])
-def test_c_vehicle_equals_python_vehicle_step_by_step(fmus, fmi, case):
-    messages = []
-    pair = _pair(fmus, fmi, CASES.get(case, {}), messages)
+def test_c_vehicle_equals_python_vehicle_step_by_step(fmus, fmi, case, capsys):
+    pair = _pair(fmus, fmi, CASES.get(case, {}))
     rows = []
     try:
         _steps(pair, random.Random(case), case, 0.0, 150, rows)
@@ -125,12 +116,13 @@ def test_c_vehicle_equals_python_vehicle_step_by_step(fmus, fmi, case):
         # the bounds were reached (through the lags, to within 2 %)
         assert min(a["Gamma_applied"] for a in applied) < -0.98 * lim["Gamma_max"]
         assert max(a["F_applied"] for a in applied) > 0.98 * lim["F_max"]
-    assert not messages, messages
+    printed = capsys.readouterr().out  # fmpy's logger: neither FMU warned or failed
+    assert "[ERROR]" not in printed and "[WARNING]" not in printed, printed
 
 
 @pytest.mark.parametrize("fmi", (2, 3))
 def test_a_restored_fmu_state_continues_as_the_python_one(fmus, fmi):
-    pair = _pair(fmus, fmi, CASES["gauss_markov_fast_lags"], [])
+    pair = _pair(fmus, fmi, CASES["gauss_markov_fast_lags"])
     rows = []
     try:
         rng = random.Random(4)
@@ -155,7 +147,7 @@ def test_a_restored_fmu_state_continues_as_the_python_one(fmus, fmi):
 
 def _refusal(fmus_, fmi, parameters, capsys):
     """The lines fmpy's logger printed while the C FMU refused to initialise."""
-    f = Driven(fmus_[fmi][1], fmi, "c", [])
+    f = Driven(fmus_[fmi][1], fmi, "c")
     capsys.readouterr()
     try:
         with pytest.raises(FMICallException):
@@ -185,7 +177,7 @@ def test_bad_parameters_are_refused_with_the_pythons_message(fmus, fmi, paramete
 def test_a_diverging_step_names_the_state_as_the_python_does(fmus, fmi, capsys):
     failed, printed = [], []
     for path in fmus[fmi]:  # Python, then C
-        f = Driven(path, fmi, "auv", [])
+        f = Driven(path, fmi, "auv")
         capsys.readouterr()
         try:
             f.initialize({**START, "r0": 1e200})

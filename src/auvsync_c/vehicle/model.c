@@ -6,6 +6,7 @@
 #include <stdio.h>
 #include <string.h>
 
+#include "coefficients.h"
 #include "diagnose.h"
 #include "model.h"
 #include "pyfloat.h"
@@ -41,21 +42,7 @@ static ModelStatus configure(ModelInstance *m) {
     ActuatorLimits limits;
     CurrentModel current;
     char msg[512];
-    p.m = v->m;
-    p.I_z = v->I_z;
-    p.X_udot = v->X_udot;
-    p.Y_vdot = v->Y_vdot;
-    p.N_rdot = v->N_rdot;
-    p.X_uabsu = v->X_uabsu;
-    p.X_vv = v->X_vv;
-    p.Y_uv = v->Y_uv;
-    p.Y_vabsv = v->Y_vabsv;
-    p.Y_ur = v->Y_ur;
-    p.N_uv = v->N_uv;
-    p.N_vabsv = v->N_vabsv;
-    p.N_ur = v->N_ur;
-    p.N_rabsr = v->N_rabsr;
-    p.length = v->length;
+    PARAMETERS_OF(v, p);
     if (vehicle_parameters_check(&p, msg, sizeof msg)) return model_error(m, "%s", msg);
     s->params = p;
     if (v->actuator_limits == 1) {
