@@ -88,6 +88,7 @@ def _fmi3_places(fmu3) -> dict:
     from fmpy import read_model_description
 
     md = read_model_description(str(fmu3))
+    wide = places_wide = set()
     with zipfile.ZipFile(fmu3) as z:
         arrays = json.loads(z.read("resources/arrays.json"))
     places = {}
@@ -98,6 +99,9 @@ def _fmi3_places(fmu3) -> dict:
                 places[arrays[var.name].format(i=i + 1)] = (var.valueReference, n, i)
         else:
             places[var.name] = (var.valueReference, 1, 0)
+        if var.type in ("Enumeration", "Int64"):  # set through fmi3SetInt64
+            wide.add(var.valueReference)
+    places["_wide"] = places_wide
     return places
 
 
@@ -120,7 +124,8 @@ def replay_text(calls, token: str, md2, fmu3=None) -> tuple[str, list]:
         elif call[0] == "step":
             lines.append(f"step {bits(call[1])} {bits(call[2])}")
         elif call[0] == "seti":
-            lines.append(f"seti {place(call[1])} {int(call[2])}")
+            wide = places is not None and places[name_of[call[1]]][0] in places["_wide"]
+            lines.append(f"{'sete' if wide else 'seti'} {place(call[1])} {int(call[2])}")
         elif call[0] == "set":
             lines.append(f"set {place(call[1])} {bits(call[2])}")
         else:

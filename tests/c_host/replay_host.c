@@ -11,6 +11,7 @@
  * REPLAY_FILE (whitespace separated), after "token T" (the FMU's GUID / instantiation token):
  *   set VR COUNT INDEX BITS  set element INDEX of the Float64 variable VR of COUNT elements (FMI 2: 1, 0)
  *   seti VR COUNT INDEX INT  the same for an Int32 variable
+ *   sete VR 1 0 INT          an FMI 3 Enumeration or Int64 scalar, set through fmi3SetInt64 (FMI 2: as seti)
  *   enter                    (FMI 2: setup experiment at 0,) enter initialisation mode
  *   exit                     exit initialisation mode
  *   get VR COUNT INDEX       print element INDEX of the Float64 variable VR
@@ -254,6 +255,20 @@ int main(int argc, char **argv) {
             if (count > 1) CHECK(get_f(c, &vr, 1, reals VALUES(count)));
             reals[index] = from_bits(text);
             CHECK(set_f(c, &vr, 1, reals VALUES(count)));
+        } else if (!strcmp(word, "sete")) {
+            long long value;
+            if (fscanf(spec, "%lld", &value) != 1) return 2;
+#ifdef REPLAY_FMI3
+            {
+                int64_t wide = (int64_t)value;
+                CHECK(((Status(*)(Inst, const unsigned *, size_t, const int64_t *, size_t))sym(lib, "fmi3SetInt64"))(c, &vr, 1, &wide, 1));
+            }
+#else
+            {
+                int32_t narrow = (int32_t)value;
+                CHECK(set_i(c, &vr, 1, &narrow));
+            }
+#endif
         } else if (!strcmp(word, "seti")) {
             long value;
             if (fscanf(spec, "%ld", &value) != 1) return 2;
