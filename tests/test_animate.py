@@ -82,12 +82,20 @@ def test_networked_run_in_two_processes_animates_with_its_packets(fmu_dir, tmp_p
     assert f"animation: {out / 'fleet.gif'}" in capsys.readouterr().out
     n, duration, frames = _frames(out / "fleet.gif")
     assert n == round(DURATION_S * FPS) and 10.0 <= duration <= 20.0
-    # the first packet (auv1's, at t = 0, to auv2) is on the air for 3.2 s of the 6: its line, in the colour of a
-    # packet to be delivered (no vehicle's), is in the frame at t = 1.6 s and gone at t = 4 s, when none flies (slots of 5 s)
-    delivered = np.array([0x00, 0xE0, 0x00])
+    # the first packet (auv1's, at t = 0, to auv2) is on the air for 3.2 s of the 6: its line, in the colour of its
+    # outcome in the run's packet log (no vehicle's), is in the frame at t = 1.6 s and gone at t = 4 s, when none flies
+    # (slots of 5 s)
+    from matplotlib.colors import to_rgb
+
+    from orchestrator.results.figures.animate import PACKET_COLOURS
+
+    rows = (out / "network_events.csv").read_text().splitlines()[1:]
+    first = next(row.split(",") for row in rows if row.split(",")[1] != "sent")
+    assert first[2:4] == ["1", "2"] and 3.0 < float(first[0]) < 3.4, first  # auv1's packet to auv2 ends at 3.2 s
+    colour = np.array([round(255 * c) for c in to_rgb(PACKET_COLOURS[first[1]])])
 
     def packet_pixels(frame):
-        return np.count_nonzero(np.all(np.abs(frame.astype(int) - delivered) < 30, axis=-1))
+        return np.count_nonzero(np.all(np.abs(frame.astype(int) - colour) < 30, axis=-1))
     at = {t: round(t / 6.0 * (n - 1)) for t in (1.6, 4.0)}
     assert packet_pixels(frames[at[1.6]]) > 10  # (19 here: a line of 4.5 m, its ends under the two triangles)
     assert packet_pixels(frames[at[4.0]]) == 0
