@@ -34,14 +34,21 @@ def main():
     obs = CosimObserver.create_last_value()
     ex.add_observer(obs)
     index = {(s.name.decode() if isinstance(s.name, bytes) else s.name): s.index for s in ex.slave_infos()}
-    refs = {}
+    refs, integer = {}, set()
     for name, idx in index.items():
         for v in ex.slave_variables(idx):
-            refs[(name, v.name.decode() if isinstance(v.name, bytes) else v.name)] = v.reference
+            key = (name, v.name.decode() if isinstance(v.name, bytes) else v.name)
+            refs[key] = v.reference
+            if v.type == 1:  # CosimVariableType.INTEGER (the sync FMU's packet counters)
+                integer.add(key)
     wanted = [tuple(x) for x in json.loads(args.variables)]
 
+    def value(inst, var):
+        last = obs.last_integer_values if (inst, var) in integer else obs.last_real_values
+        return float(last(index[inst], [refs[(inst, var)]])[0])
+
     def values():
-        return [obs.last_real_values(index[inst], [refs[(inst, var)]])[0] for inst, var in wanted]
+        return [value(inst, var) for inst, var in wanted]
 
     out = {"steps": [], "final": None}
     for _ in range(args.record_steps):

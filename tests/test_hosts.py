@@ -206,7 +206,8 @@ def test_the_network_lives_in_the_fmu_ecos_and_libcosim_run_it_as_we_do(fmu_dir,
             sim.step()
             if k % 50 == 0 or k == steps:
                 worst = max(worst, max(abs(sim.get_real(f"auv{i}_vehicle::x") - ours.column(f"auv{i}.x")[k]) for i in range(1, 5)))
-        assert [sim.get_real(f"sync::{c}") for c in counters] == [ours.column(f"sync.{c}")[-1] for c in counters]
+        # (the counters are Integers: ecos reads them with get_integer)
+        assert [float(sim.get_integer(f"sync::{c}")) for c in counters] == [ours.column(f"sync.{c}")[-1] for c in counters]
         sim.terminate()
     assert worst < 1e-6
     _, final = _libcosim(osp_path, [["sync", c] for c in counters] + [[f"auv{i}_vehicle", "x"] for i in range(1, 5)], until=T)
