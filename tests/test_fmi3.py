@@ -260,3 +260,30 @@ def test_an_fmi3_models_error_names_the_quantity_and_the_fmi3_status(fmi3_dir):
     with pytest.raises(CoSimulationError) as err:
         CoSimulation(instances, connections, fixed, signals=signals).run(1.0, 0.01)
     assert "rho_2 = 0.0: normalisation lengths must be > 0" in str(err.value) and "(fmi3Fatal)" in str(err.value)
+
+
+def test_the_fmi3_sync_fmu_starts_at_the_start_time_of_enter_initialization_mode(fmi3_dir):
+    """pythonfmu3 drops fmi3EnterInitializationMode's startTime: the adapter takes it from the first fmi3DoStep."""
+    from fmpy.fmi3 import FMU3Slave
+
+    from orchestrator.cosim.execution import extract
+
+    fmu = str(fmi3_dir / "fmi3" / "AuvsyncSync4.fmu")
+    md = read_model_description(fmu)
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    s = FMU3Slave(guid=md.guid, unzipDirectory=extract(fmu), modelIdentifier=md.coSimulation.modelIdentifier, instanceName="t0")
+    s.instantiate()
+    s.setInt64([vr["mac"]], [2])  # TDMA, 5 s slots: vehicle k's first at t0 + 5 (k - 1); 32 B at 80 bit/s take 3.2 s
+    s.enterInitializationMode(startTime=1.5)
+    s.exitInitializationMode()
+    t, h, ages, tx = 1.5, 0.1, [], []
+    for _ in range(45):
+        s.doStep(t, h)
+        t += h
+        ages.append(s.getFloat64([vr["age"]], nValues=4))
+        tx.append(s.getInt64([vr["tx"]], nValues=4))
+    assert s.getFloat64([vr["time"]])[0] == pytest.approx(6.0, abs=1e-12)
+    assert ages[0] == [pytest.approx(0.1, abs=1e-12)] * 4  # nothing received yet: t - t0 (a start at 0 gave 1.6 s)
+    assert tx[0] == [1, 0, 0, 0] and tx[-1] == [1, 0, 0, 0]  # at t = 6.0 vehicle 2's slot (6.5 s) has not come
+    assert max(ages[-1]) == pytest.approx(6.0 - 1.5, abs=1e-9)  # vehicle 1 has heard nobody since the start
+    s.terminate()

@@ -19,7 +19,16 @@ adapter
 * moves values through :class:`fmu_support.fast_access.FastAccess` (its FMI 3
   names ``get_float64`` ...), arrays flattened in index order;
 * needs no numpy (pythonfmu3 imports it for any array variable, and uses
-  it to reshape arrays): the array variables here are lists of attributes.
+  it to reshape arrays): the array variables here are lists of attributes;
+* learns the start time from the first ``fmi3DoStep``: pythonfmu3's
+  ``fmi3EnterInitializationMode`` drops its ``startTime`` argument and never
+  calls ``setup_experiment``, so the slave would start at 0.  FMI 3.0
+  (``fmi3DoStep``) makes the first communication point the start time: when it differs
+  from the one the slave was initialised at, the slave's
+  ``setup_experiment(start)`` and ``exit_initialization_mode()`` run again
+  before that first step (nothing has evolved yet: the slaves' initialisation
+  is a function of parameters and start time).  Until then ``time`` and what
+  depends on the start time read as at 0.
 
 Imports pythonfmu3 (bundled into every FMI 3 FMU by pythonfmu3's build).
 """
@@ -121,18 +130,29 @@ class Fmi3Slave(_Fmi3Slave):
         self.register_variable(Float64("time", causality=Fmi3Causality.independent, variability=Fmi3Variability.continuous,
                                        description="simulation time", getter=lambda: self._fmi3_time))
         elements["time"] = ("_fmi3_time",)
-        setup, step = self.setup_experiment, self.do_step
+        self._fmi3_first_step = False
+        setup, step, leave = self.setup_experiment, self.do_step, self.exit_initialization_mode
 
         def setup_experiment(start_time, *args):
             self._fmi3_time = float(start_time)
             return setup(start_time, *args)
 
+        def exit_initialization_mode():
+            self._fmi3_first_step = True
+            return leave()
+
         def do_step(current_time, step_size):
+            if self._fmi3_first_step:  # the start time of fmi3EnterInitializationMode, which pythonfmu3 drops
+                self._fmi3_first_step = False
+                if current_time != self._fmi3_time:
+                    setup_experiment(current_time)
+                    leave()
             result = step(current_time, step_size)
             self._fmi3_time = current_time + step_size
             return result
 
         self.setup_experiment, self.do_step = setup_experiment, do_step
+        self.exit_initialization_mode = exit_initialization_mode
 
     def _accessors(self, names, first, lazy, array):
         """The getter and setter pythonfmu3 keeps per variable (its FMU state and start values use them)."""
