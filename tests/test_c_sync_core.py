@@ -332,17 +332,19 @@ def test_bad_settings_are_refused_with_the_pythons_message(lib, kw):
 
 
 def test_too_many_packets_in_flight_is_an_error_naming_the_capacity(lib):
-    # eight vehicles 300 km apart (200 s of sound): four broadcasts each to seven others fill 4 N^2 = 256 places
+    # eight vehicles 300 km apart (200 s of sound) on a ring with both diagonals of each square (4 N = 32 links, each vehicle
+    # linked to eight others counted with repetition): four broadcasts of each fill 8 x 32 = 32 N = 256 places
     n = MAX_N
-    cfg = NetworkConfig(mac="periodic", period=2.5, payload_bytes=24, links=tuple(Link(i, j) for i in range(n) for j in range(i + 1, n)))
+    ring = [Link(i, (i + 1) % n) for i in range(n)] + [Link(i, (i + 2) % n) for i in range(n)]
+    cfg = NetworkConfig(mac="periodic", period=2.5, payload_bytes=24, links=tuple(ring + ring))
     net = CNetwork(lib, cfg, n, [1.0] * n)
     x, y = [3e5 * i for i in range(n)], [0.0] * n
-    with pytest.raises(RuntimeError, match=r"network packets in flight: more than 256 at t = \d+\.\d+ \(capacity 4 N\^2 for N = 8\)"):
+    with pytest.raises(RuntimeError, match=r"network packets in flight: more than 256 at t = \d+\.\d+ \(capacity 32 N for N = 8\)"):
         for k in range(1000):
             net.deliver(0.1 * k)
             net.transmit(0.1 * k, [0.0] * n, [0.0] * n, x, y)
             net.drain_lines()
-    assert net.n_flight() == 4 * n * n
+    assert net.n_flight() == 32 * n
 
 
 # --- the sanitizer build ---------------------------------------------------------------------------------------------

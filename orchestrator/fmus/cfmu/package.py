@@ -1,8 +1,8 @@
-"""A C FMU archive: its flat ``sources/``, the generated header, the description and each platform's binary.
+"""A C FMU archive: its flat ``sources/``, the generated headers, the description and each platform's binary.
 
 ``sources/`` holds every file the FMU compiles from, side by side (the
 shared FMI layer, the C core, the model's folder, the generated
-``variables.h`` and the FMI headers of the standard): ``cc -shared -fPIC
+``variables.h`` and ``network_size.h``, the FMI headers of the standard): ``cc -shared -fPIC
 -I. *.c -lm`` in that folder builds the binary, and the binaries shipped
 are compiled from exactly that folder.  FMI 2 lists the files in the
 description's ``<SourceFiles>``, FMI 3 in ``sources/buildDescription.xml``.
@@ -106,10 +106,11 @@ def build_c_fmu(spec, out_dir: Path, platforms=None, python_xml: bytes | None = 
     python_xml = description.python_description(spec) if python_xml is None else python_xml
     sources = source_files(spec, models)
     draft = header.generate(spec, variables, python_xml, "")
-    token = description.token(draft.encode(), _normalised(python_xml),
+    size_text = header.network_size(spec)
+    token = description.token(draft.encode(), size_text.encode(), _normalised(python_xml),
                               *(name.encode() + b"\0" + path.read_bytes() for name, path in sorted(sources.items())))
     text = header.generate(spec, variables, python_xml, token)
-    names_all = sorted([*sources, "variables.h"])
+    names_all = sorted([*sources, "variables.h", "network_size.h"])
     xml = description.c_description(_normalised(python_xml), spec.fmi, token,
                                     names_all if spec.fmi == 2 else (), PROJECT_VERSION)
     target = Path(out_dir) / file_name(spec)
@@ -120,6 +121,7 @@ def build_c_fmu(spec, out_dir: Path, platforms=None, python_xml: bytes | None = 
         for name, path in sources.items():
             shutil.copyfile(path, folder / name)
         (folder / "variables.h").write_text(text)
+        (folder / "network_size.h").write_text(size_text)
         binaries = {}
         for name in wanted:
             if name in missing:

@@ -306,25 +306,42 @@ void network_reset(Network *net) {
 
 /* --- topology ------------------------------------------------------------------------------------- */
 
+static void add_neighbour(Network *net, int i, int j, double w) {
+    int slot = net->nbr_start[i] + net->nbr_count[i]++;
+    net->nbr[slot] = j;
+    net->nbr_w[slot] = w;
+}
+
 void network_neighbours(Network *net, double t) {
     const NetworkConfig *c = &net->config;
     double P = c->topology_period;
     double tau = P > 0.0 ? fmod(t, P) : t;
-    int k;
+    int k, start;
     if (P > 0.0 && tau < 0.0) {
         tau += P;
     }
     /* (the Python caches this by the interval between switches; the result is the same) */
+    /* one pass counts each vehicle's usable links, the next fills them in the Python's order */
     for (k = 0; k < net->n; k++) {
         net->nbr_count[k] = 0;
     }
     for (k = 0; k < c->n_links; k++) {
         const Link *lk = &c->links[k];
         if (lk->t_on <= tau + NETWORK_EPS && tau + NETWORK_EPS < lk->t_off) {
-            net->nbr[lk->i][net->nbr_count[lk->i]] = lk->j;
-            net->nbr_w[lk->i][net->nbr_count[lk->i]++] = lk->w;
-            net->nbr[lk->j][net->nbr_count[lk->j]] = lk->i;
-            net->nbr_w[lk->j][net->nbr_count[lk->j]++] = lk->w;
+            net->nbr_count[lk->i]++;
+            net->nbr_count[lk->j]++;
+        }
+    }
+    for (k = 0, start = 0; k < net->n; k++) {
+        net->nbr_start[k] = start;
+        start += net->nbr_count[k];
+        net->nbr_count[k] = 0;
+    }
+    for (k = 0; k < c->n_links; k++) {
+        const Link *lk = &c->links[k];
+        if (lk->t_on <= tau + NETWORK_EPS && tau + NETWORK_EPS < lk->t_off) {
+            add_neighbour(net, lk->i, lk->j, lk->w);
+            add_neighbour(net, lk->j, lk->i, lk->w);
         }
     }
 }
@@ -387,7 +404,7 @@ static int log_event(Network *net, double t, int kind, int sender, int receiver,
     char r[PY_REPR_SIZE];
     if (net->n_events >= NETWORK_MAX_EVENTS) {
         py_repr(t, r, sizeof r);
-        snprintf(msg, size, "network events: more than %d between two drains at t = %s (capacity 4 N^2 + N for N = %d)",
+        snprintf(msg, size, "network events: more than %d between two drains at t = %s (capacity 33 N for N = %d)",
                  NETWORK_MAX_EVENTS, r, NETWORK_MAX_N);
         return -1;
     }
@@ -508,7 +525,7 @@ static int send(Network *net, int i, double t, double xi_i, double xi_dot_i, con
         }
     }
     for (k = 0; k < net->nbr_count[i]; k++) {
-        int j = net->nbr[i][k];
+        int j = net->nbr[net->nbr_start[i] + k];
         double d = py_hypot(x[i] - x[j], y[i] - y[j]);
         double t_arr = t + T + d / c->sound_speed + c->extra_delay;
         double t_start = t_arr - T;
@@ -531,7 +548,7 @@ static int send(Network *net, int i, double t, double xi_i, double xi_dot_i, con
         if (net->n_flight >= NETWORK_MAX_FLIGHT) {
             char r[PY_REPR_SIZE];
             py_repr(t, r, sizeof r);
-            snprintf(msg, size, "network packets in flight: more than %d at t = %s (capacity 4 N^2 for N = %d)", NETWORK_MAX_FLIGHT, r,
+            snprintf(msg, size, "network packets in flight: more than %d at t = %s (capacity 32 N for N = %d)", NETWORK_MAX_FLIGHT, r,
                      NETWORK_MAX_N);
             return -1;
         }
@@ -588,8 +605,8 @@ void network_coupling(Network *net, double t, const double *xi, const double *xi
     for (i = 0; i < net->n; i++) {
         double s = 0.0, s_dot = 0.0;
         for (k = 0; k < net->nbr_count[i]; k++) {
-            int j = net->nbr[i][k];
-            double w = net->nbr_w[i][k];
+            int j = net->nbr[net->nbr_start[i] + k];
+            double w = net->nbr_w[net->nbr_start[i] + k];
             if (net->ideal) {
                 s += w * (e[i] - e[j]);
                 s_dot += w * (e_dot[i] - e_dot[j]);
@@ -620,7 +637,7 @@ void network_age(Network *net, double t, double *out) {
     for (i = 0; i < net->n; i++) {
         double oldest = 0.0;
         for (k = 0; k < net->nbr_count[i]; k++) {
-            int j = net->nbr[i][k];
+            int j = net->nbr[net->nbr_start[i] + k];
             double a = net->known[i][j].has ? t - net->known[i][j].stamp : t - net->t0;
             oldest = k == 0 ? a : py_max(oldest, a);
         }

@@ -1,14 +1,20 @@
 /* The acoustic network of a fleet: the C twin of src/auvsync_core/network.py (the Python module describes
  * the medium access, packets, propagation, losses, estimators, the event trigger and the topology; this
  * header only the C layout).  Everything lives in one flat Network (no pointers), so that an FMU state is a
- * copy of it; its capacities follow from NETWORK_MAX_N, the largest fleet it serves (the sync FMU sets it to
- * its own N):
- *   links            4 N (the FMU's edge list)
+ * copy of it; its capacities follow from NETWORK_MAX_N, the largest fleet it serves.  A C FMU's generated
+ * network_size.h sets it to the FMU's own N (the sync FMU's fleet; 1 in the FMUs that have no network);
+ * a build without that header (the core's tests) defines it on the command line.
+ *   links            4 N (the sync FMU's edge list, link_capacity of src/sync_fmu/slave.py)
  *   switch times     2 x links
- *   packets in flight  NETWORK_MAX_FLIGHT = 4 N^2 (four broadcasts of every vehicle to every other one
- *                      on their way at once)
+ *   neighbour entries  2 x links (each usable link makes its two ends neighbours)
+ *   packets in flight  NETWORK_MAX_FLIGHT = 8 x links = 32 N: a broadcast puts one packet on every usable
+ *                      link of its sender, so one broadcast of every vehicle puts at most 2 x links packets
+ *                      on their way; the capacity holds four broadcasts of every vehicle at once (four
+ *                      periods or TDMA rounds of propagation and extra delay)
  *   events between two drains  NETWORK_MAX_EVENTS = packets in flight + N (one deliver and one transmit)
- * Exceeding one is an error naming it (network_transmit, network_deliver return -1 with a message). */
+ * Everything per pair of vehicles (what a receiver knows of a sender, a link's generator) is N^2; the rest
+ * is linear in N.  Exceeding a capacity is an error naming it (network_transmit, network_deliver return -1
+ * with a message). */
 #ifndef AUVSYNC_NETWORK_H
 #define AUVSYNC_NETWORK_H
 
@@ -16,11 +22,12 @@
 #include <stdint.h>
 
 #ifndef NETWORK_MAX_N
-#define NETWORK_MAX_N 16
+#include "network_size.h"
 #endif
 #define NETWORK_MAX_LINKS (4 * NETWORK_MAX_N)
 #define NETWORK_MAX_SWITCHES (2 * NETWORK_MAX_LINKS)
-#define NETWORK_MAX_FLIGHT (4 * NETWORK_MAX_N * NETWORK_MAX_N)
+#define NETWORK_MAX_NEIGHBOURS (2 * NETWORK_MAX_LINKS)
+#define NETWORK_MAX_FLIGHT (8 * NETWORK_MAX_LINKS)
 #define NETWORK_MAX_EVENTS (NETWORK_MAX_FLIGHT + NETWORK_MAX_N)
 
 /* a time that never comes [s]; communication points closer than NETWORK_EPS to an event count as at it */
@@ -107,10 +114,11 @@ typedef struct {
     int bad[NETWORK_MAX_N][NETWORK_MAX_N];
     int n_events;
     NetEvent events[NETWORK_MAX_EVENTS];
-    /* scratch, not state: the neighbours at the last time asked, and the packets due in deliver */
-    int nbr_count[NETWORK_MAX_N];
-    int nbr[NETWORK_MAX_N][NETWORK_MAX_LINKS];
-    double nbr_w[NETWORK_MAX_N][NETWORK_MAX_LINKS];
+    /* scratch, not state: the neighbours at the last time asked (vehicle i's are the nbr_count[i] entries
+     * from nbr_start[i] of nbr, nbr_w), and the packets due in deliver */
+    int nbr_count[NETWORK_MAX_N], nbr_start[NETWORK_MAX_N];
+    int nbr[NETWORK_MAX_NEIGHBOURS];
+    double nbr_w[NETWORK_MAX_NEIGHBOURS];
     Flight due[NETWORK_MAX_FLIGHT];
 } Network;
 
@@ -129,7 +137,7 @@ int network_init(Network *net, const NetworkConfig *c, int n, const double *rho,
  * (the pending events dropped, as set_state drops them). */
 int network_reconfigure(Network *net, const NetworkConfig *c, int n, const double *rho, double t0, char *msg, size_t size);
 void network_reset(Network *net);
-/* The (neighbour, weight) pairs of every vehicle usable at t, into net->nbr, nbr_w, nbr_count. */
+/* The (neighbour, weight) pairs of every vehicle usable at t, into net->nbr, nbr_w, nbr_start, nbr_count. */
 void network_neighbours(Network *net, double t);
 double network_opportunity(const Network *net, int i, int64_t m);
 double network_next_event(const Network *net, double t);

@@ -46,7 +46,7 @@ static int links_of(ModelInstance *m, NetworkConfig *c) {
                         MODEL_N_VEHICLES);
             return -1;
         }
-        if (c->n_links >= NETWORK_MAX_LINKS) { /* (4 N entries: only when N > NETWORK_MAX_N, refused before) */
+        if (c->n_links >= NETWORK_MAX_LINKS) { /* (the declarations hold 4 N entries, the network as many) */
             model_error(m, "link_%d_i: more than %d links", k + 1, NETWORK_MAX_LINKS);
             return -1;
         }
@@ -126,10 +126,6 @@ static ModelStatus configure(ModelInstance *m) {
     char msg[MESSAGE], r[PY_REPR_SIZE];
     int i, rc;
     m->stale = 0;
-    if (MODEL_N_VEHICLES > NETWORK_MAX_N) {
-        return model_error(m, "the C sync FMU serves fleets of up to %d vehicles (NETWORK_MAX_N), this one is built for %d",
-                           NETWORK_MAX_N, MODEL_N_VEHICLES);
-    }
     for (i = 0; i < N; i++) {
         s->bands[i].u_min = m->v.u_min[i];
         s->bands[i].u_max = m->v.u_max[i];
