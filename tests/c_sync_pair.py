@@ -3,7 +3,8 @@
 Run in a clean interpreter (``python -I tests/c_sync_pair.py SPEC.json``, from tests/test_c_sync_fmu.py):
 Python FMUs loaded into one process share their module names, so each pair gets a process of its own.
 SPEC: the two FMUs, the FMI version, N, the parameters and the link table, the start time, the step,
-the number of steps and the two event log files.
+the number of steps and the two event log files.  With "python": null the C FMU runs alone (its last
+outputs printed, the second log written).
 """
 
 import json
@@ -95,8 +96,10 @@ def _inputs(n, t, t0):
 
 def main(spec):
     fmi, n, t0, h = spec["fmi"], spec["n"], spec["t0"], spec["h"]
-    slaves = [Slave(spec["python"], fmi, n, "py"), Slave(spec["c"], fmi, n, "c")]
-    for slave, log in zip(slaves, spec["logs"]):
+    paths = [(spec["python"], "py", spec["logs"][0]), (spec["c"], "c", spec["logs"][1])]
+    paths = [p for p in paths if p[0] is not None]
+    slaves = [Slave(path, fmi, n, name) for path, name, _ in paths]
+    for slave, (_, _, log) in zip(slaves, paths):
         _start(slave, n, spec["parameters"], spec["links"], log, t0)
     out = None
     for k in range(spec["steps"]):
@@ -106,7 +109,7 @@ def main(spec):
             for name in INPUTS:
                 slave.set_array(name, values[name])
         out = [{name: s.get_array(name) for name in OUTPUTS} for s in slaves]
-        if out[1] != out[0]:
+        if out[-1] != out[0]:
             return {"mismatch": f"t = {t!r}: C {out[1]} != Python {out[0]}"}
         for slave in slaves:
             slave.fmu.doStep(t, h)

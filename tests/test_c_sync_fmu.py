@@ -68,30 +68,32 @@ def pairs(tmp_path_factory):
     return pair
 
 
+def _run(tmp_path, fmi, n, network, t0, h, steps, py_fmu, c_fmu):
+    """Drive the pair (or the C FMU alone when py_fmu is None) in a clean interpreter; its result and the two logs."""
+    params, links = network
+    rows = links(n)
+    table = list(map(list, zip(*(rows + [(0, 0, 1.0, 0.0, 1e30)] * (link_capacity(n) - len(rows))))))
+    logs = [tmp_path / "py.csv", tmp_path / "c.csv"]
+    spec = {"python": None if py_fmu is None else str(py_fmu), "c": str(c_fmu), "fmi": fmi, "n": n, "parameters": params,
+            "links": table, "t0": t0, "h": h, "steps": steps, "logs": [str(p) for p in logs]}
+    (tmp_path / "spec.json").write_text(json.dumps(spec))
+    done = subprocess.run([sys.executable, "-I", str(PAIR), str(tmp_path / "spec.json")], capture_output=True, text=True, timeout=900)
+    assert done.returncode == 0, done.stderr[-3000:]
+    result = json.loads(done.stdout)
+    assert result["mismatch"] is None, result["mismatch"]
+    return result["last"], [p.read_text() if p.exists() else None for p in logs]
+
+
 @pytest.mark.parametrize("fmi", (2, 3))
 @pytest.mark.parametrize("n", SIZES)
 def test_c_sync_fmu_equals_the_python_one_step_by_step(pairs, tmp_path, fmi, n):
     network = NETWORKS[(n + fmi) % len(NETWORKS)]
     if network[0]["mac"] == 1:  # periodic: 0.8 s packets, staggered 1.5 s apart
         network = ({**network[0], "period": 1.5 * n}, network[1])
-    py_fmu, c_fmu = pairs(fmi, n)
-    params, links = network
-    rows = links(n)
-    table = list(map(list, zip(*(rows + [(0, 0, 1.0, 0.0, 1e30)] * (link_capacity(n) - len(rows))))))
     t0, h, steps = (1.5, 0.1, 450) if n % 2 else (0.0, 0.05, 800)
-    if fmi == 3:  # the Python FMI 3 FMU ignores the start time of fmi3EnterInitializationMode (its time stays 0): start both at 0
-        t0 = 0.0
-    logs = [tmp_path / "py.csv", tmp_path / "c.csv"]
-    spec = {"python": str(py_fmu), "c": str(c_fmu), "fmi": fmi, "n": n, "parameters": params, "links": table, "t0": t0, "h": h,
-            "steps": steps, "logs": [str(p) for p in logs]}
-    (tmp_path / "spec.json").write_text(json.dumps(spec))
-    done = subprocess.run([sys.executable, "-I", str(PAIR), str(tmp_path / "spec.json")], capture_output=True, text=True, timeout=600)
-    assert done.returncode == 0, done.stderr[-3000:]
-    result = json.loads(done.stdout)
-    assert result["mismatch"] is None, result["mismatch"]
-    py_log, c_log = (p.read_text() for p in logs)
+    last, (py_log, c_log) = _run(tmp_path, fmi, n, network, t0, h, steps, *pairs(fmi, n))
     assert c_log == py_log
-    last = result["last"]
+    params = network[0]
     if params["mac"]:
         assert py_log.count(",sent,") > 5 and py_log.count(",delivered,") > 5, py_log[:400]
         assert last["age"] != [0.0] * n and sum(last["tx"]) > 5 and all(isinstance(v, int) for v in last["tx"])
@@ -99,20 +101,32 @@ def test_c_sync_fmu_equals_the_python_one_step_by_step(pairs, tmp_path, fmi, n):
         assert py_log == "time,event,sender,receiver,stamp\n" and last["tx"] == [0] * n
 
 
-def test_a_fleet_beyond_the_network_capacity_is_refused_with_an_error(tmp_path):
-    from fmpy import extract, read_model_description
-    from fmpy.fmi2 import FMU2Slave, defaultCallbacks, fmi2CallbackFunctions, fmi2CallbackLoggerTYPE
+#: a lossy TDMA network for large fleets: 0.8 s packets in 1.5 s slots, Gilbert-Elliott losses on every link
+LOSSY_TDMA = ({"mac": 2, "slot": 1.5, "guard": 0.5, "payload_bytes": 8, "loss_model": 2, "loss_p_gb": 0.2, "loss_p_bg": 0.4,
+               "loss_good": 0.05, "loss_bad": 0.9, "seed": 7}, _ring)
 
-    fmu, _ = package.build_c_fmu(build.sync_spec(17, 2), tmp_path, platforms=["x86_64-linux"])
-    md = read_model_description(str(fmu))
-    slave = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(fmu)), modelIdentifier=md.coSimulation.modelIdentifier, instanceName="big")
-    messages = []
-    callbacks = fmi2CallbackFunctions()
-    callbacks.logger = fmi2CallbackLoggerTYPE(lambda *args: messages.append(args[-1].decode()))
-    callbacks.allocateMemory, callbacks.freeMemory = defaultCallbacks.allocateMemory, defaultCallbacks.freeMemory
-    slave.instantiate(callbacks=callbacks)
-    slave.setupExperiment(startTime=0.0)
-    with pytest.raises(Exception, match="fmi2EnterInitializationMode"):
-        slave.enterInitializationMode()
-    assert messages == ["the C sync FMU serves fleets of up to 16 vehicles (NETWORK_MAX_N), this one is built for 17"]
-    slave.freeInstance()
+
+@pytest.mark.parametrize("fmi", (2, 3))
+def test_a_c_sync_fmu_for_32_vehicles_equals_the_python_one_on_a_lossy_tdma_network(pairs, tmp_path, fmi):
+    n = 32  # twice the fleet the C network was once capped at; one TDMA round is 48 s, the run four rounds
+    last, (py_log, c_log) = _run(tmp_path, fmi, n, LOSSY_TDMA, 1.5, 0.25, 800, *pairs(fmi, n))
+    assert c_log == py_log
+    assert py_log.count(",sent,") >= 4 * n and py_log.count(",delivered,") > 4 * n
+    assert py_log.count(",lost_channel,") > n  # the losses are drawn, and drawn alike
+    assert min(last["tx"]) >= 4 and sum(last["lost"]) > n
+    assert all(0.0 < a <= 0.25 * 800 for a in last["age"]) and min(last["age"]) < 48.0 + 10.0  # someone heard all of the last round
+
+
+@pytest.mark.parametrize(("fmi", "n"), ((2, 17), (3, 256)))
+def test_a_c_sync_fmu_beyond_16_vehicles_initialises_and_steps(tmp_path, fmi, n):
+    c_fmu, _ = package.build_c_fmu(build.sync_spec(n, fmi), tmp_path, platforms=["x86_64-linux"])
+    steps = 400 if n < 64 else 140  # 256 vehicles: a 384 s round, the first 35 s of it
+    last, (_, c_log) = _run(tmp_path, fmi, n, LOSSY_TDMA, 0.0, 0.25, steps, None, c_fmu)
+    # vehicle i's slots start at (m N + i) 1.5 s (the event trigger is off: every slot sends); the last step starts at
+    # (steps - 1) 0.25 s, and a slot at the very end may fall either side of it
+    sent, end = c_log.count(",sent,"), (steps - 1) * 0.25
+    slots = sum(1 for i in range(n) for m in range(steps) if (m * n + i) * 1.5 <= end)
+    assert sent == sum(last["tx"]) and slots - 1 <= sent <= slots + 1 and sent > min(n, 20)
+    assert c_log.count(",delivered,") == sum(last["rx"]) > 0 and len(last["u_d"]) == n
+    # eq. (21): u_d = rho ratio (mid - (u_max - u_min) atan(L e) / 2 pi), mid 1, a quarter of the band <= 0.25, ratio 1 +- 0.02
+    assert all(0.98 * 0.75 <= u / (5.0 + 3.0 * i) <= 1.02 * 1.25 for i, u in enumerate(last["u_d"]))
