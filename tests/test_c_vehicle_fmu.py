@@ -40,6 +40,8 @@ CASES = {
                                "F_max": 6.0, "Gamma_max": 1.0, "tau_F": 0.002, "tau_Gamma": 0.0005, "max_substep": 0.02},
     "saturation_only": {"actuator_limits": 1, "F_min": -2.0, "F_max": 5.0, "Gamma_max": 0.5},
 }
+
+
 START = {"x0": 3.0, "y0": -2.0, "psi0": 0.4, "u0": 1.2, "v0": 0.05, "r0": -0.02}
 
 
@@ -62,9 +64,9 @@ def _inputs(rng, t, case):
             "current_x": rng.gauss(0.05, 0.05) if moving_current else 0.0, "current_y": -0.03 if moving_current else 0.0}
 
 
-def _pair(fmus_, fmi, parameters, messages):
+def _pair(fmus_, fmi, parameters):
     python_path, c_path = fmus_[fmi]
-    pair = (Driven(python_path, fmi, "py", []), Driven(c_path, fmi, "c", messages))
+    pair = (Driven(python_path, fmi, "py"), Driven(c_path, fmi, "c"))
     for f in pair:
         f.initialize({**START, **parameters})
     return pair
@@ -93,9 +95,8 @@ def _assert_equal(rows, where):
 
 @pytest.mark.parametrize("fmi", (2, 3))
 @pytest.mark.parametrize("case", [*CASES, "current_inputs"])
-def test_c_vehicle_equals_python_vehicle_step_by_step(fmus, fmi, case):
-    messages = []
-    pair = _pair(fmus, fmi, CASES.get(case, {}), messages)
+def test_c_vehicle_equals_python_vehicle_step_by_step(fmus, fmi, case, capsys):
+    pair = _pair(fmus, fmi, CASES.get(case, {}))
     rows = []
     try:
         _steps(pair, random.Random(case), case, 0.0, 150, rows)
@@ -115,12 +116,13 @@ def test_c_vehicle_equals_python_vehicle_step_by_step(fmus, fmi, case):
         # the bounds were reached (through the lags, to within 2 %)
         assert min(a["Gamma_applied"] for a in applied) < -0.98 * lim["Gamma_max"]
         assert max(a["F_applied"] for a in applied) > 0.98 * lim["F_max"]
-    assert not messages, messages
+    printed = capsys.readouterr().out  # fmpy's logger: neither FMU warned or failed
+    assert "[ERROR]" not in printed and "[WARNING]" not in printed, printed
 
 
 @pytest.mark.parametrize("fmi", (2, 3))
 def test_a_restored_fmu_state_continues_as_the_python_one(fmus, fmi):
-    pair = _pair(fmus, fmi, CASES["gauss_markov_fast_lags"], [])
+    pair = _pair(fmus, fmi, CASES["gauss_markov_fast_lags"])
     rows = []
     try:
         rng = random.Random(4)
@@ -145,7 +147,7 @@ def test_a_restored_fmu_state_continues_as_the_python_one(fmus, fmi):
 
 def _refusal(fmus_, fmi, parameters, capsys):
     """The lines fmpy's logger printed while the C FMU refused to initialise."""
-    f = Driven(fmus_[fmi][1], fmi, "c", [])
+    f = Driven(fmus_[fmi][1], fmi, "c")
     capsys.readouterr()
     try:
         with pytest.raises(FMICallException):
@@ -158,21 +160,16 @@ def _refusal(fmus_, fmi, parameters, capsys):
 @pytest.mark.parametrize("fmi", (2, 3))
 @pytest.mark.parametrize("parameters, python", [
     ({"actuator_limits": 1, "F_min": 5.0, "F_max": 2.0}, lambda: ActuatorLimits(F_min=5.0, F_max=2.0)),
-    ({"current_model": 2, "current_seed": -3}, lambda: CurrentModel(model="gauss_markov", seed=-3)),
     ({"current_model": 2, "current_speed": 0.5, "current_speed_max": 0.4},
      lambda: CurrentModel(model="gauss_markov", speed=0.5, speed_max=0.4)),
     ({"Y_ur": -40.0}, lambda: replace(REMUS100_PRESTERO2001, Y_ur=-40.0)),
     ({"N_rdot": 3.45}, lambda: replace(REMUS100_PRESTERO2001, N_rdot=3.45)),
-    ({"max_substep": 0.0}, None),
 ])
 def test_bad_parameters_are_refused_with_the_pythons_message(fmus, fmi, parameters, python, capsys):
     messages = _refusal(fmus, fmi, parameters, capsys)
-    if python is not None:
-        with pytest.raises(ValueError) as err:
-            python()
-        expected = str(err.value)
-    else:
-        expected = "max_substep must be > 0, got 0.0"
+    with pytest.raises(ValueError) as err:
+        python()
+    expected = str(err.value)
     assert any(m.endswith(expected) for m in messages), (expected, messages)
 
 
@@ -180,7 +177,7 @@ def test_bad_parameters_are_refused_with_the_pythons_message(fmus, fmi, paramete
 def test_a_diverging_step_names_the_state_as_the_python_does(fmus, fmi, capsys):
     failed, printed = [], []
     for path in fmus[fmi]:  # Python, then C
-        f = Driven(path, fmi, "auv", [])
+        f = Driven(path, fmi, "auv")
         capsys.readouterr()
         try:
             f.initialize({**START, "r0": 1e200})

@@ -67,7 +67,9 @@ def test_model_description_corrections(fmi3_dir):
     assert cosim["canHandleVariableCommunicationStepSize"] == "true" and cosim["needsExecutionTool"] == "false"
     assert cosim["canGetAndSetFMUState"] == "true" and cosim["canSerializeFMUState"] == "true"
     token = root.get("instantiationToken")
-    assert token == fmi3.instantiation_token(slave[: -len("_slave")])
+    from sync_fmu.slave import variables as sync_variables
+
+    assert token == fmi3.instantiation_token(slave[: -len("_slave")], sync_variables(256))
     assert uuid.UUID(token.strip("{}")).version == 5  # not pythonfmu3's uuid1 (time and MAC address of the build)
     variables = {v.get("name"): v for v in root.find("ModelVariables")}
     # pythonfmu3 cuts a start list longer than 1000 characters to its first character ("1")
@@ -259,7 +261,7 @@ def test_an_fmi3_models_error_names_the_quantity_and_the_fmi3_status(fmi3_dir):
     instances = [replace(i, parameters={**i.parameters, "rho_2": 0.0}) if i.name == "sync" else i for i in instances]
     with pytest.raises(CoSimulationError) as err:
         CoSimulation(instances, connections, fixed, signals=signals).run(1.0, 0.01)
-    assert "rho_2 = 0.0: normalisation lengths must be > 0" in str(err.value) and "(fmi3Fatal)" in str(err.value)
+    assert "rho_2 = 0.0 is below its bound: rho_2 must be > 0" in str(err.value) and "(fmi3Error)" in str(err.value)
 
 
 def test_the_fmi3_sync_fmu_starts_at_the_start_time_of_enter_initialization_mode(fmi3_dir):

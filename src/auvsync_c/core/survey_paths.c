@@ -170,23 +170,15 @@ fail:
 
 /* ---- shared checks ------------------------------------------------------------------------- */
 
-static int finite_value(const char *kind, const char *name, double value, char *msg, size_t size) {
-    char text[40];
-    if (isfinite(value)) return 0;
-    py_repr(value, text, sizeof text);
-    snprintf(msg, size, "%s path: %s must be a finite number, got %s", kind, name, text);
-    return -1;
-}
-
 /* _points: at least minimum points, no point repeating the one before. */
 static int check_points(const char *kind, const double *pts, int n, int minimum, char *msg, size_t size) {
     char name[40], tx[40], ty[40];
     int i;
     for (i = 0; i < n; i++) {
         snprintf(name, sizeof name, "points[%d][0]", i);
-        if (finite_value(kind, name, pts[2 * i], msg, size)) return -1;
+        if (path_check_finite(kind, name, pts[2 * i], msg, size)) return -1;
         snprintf(name, sizeof name, "points[%d][1]", i);
-        if (finite_value(kind, name, pts[2 * i + 1], msg, size)) return -1;
+        if (path_check_finite(kind, name, pts[2 * i + 1], msg, size)) return -1;
     }
     if (n < minimum) {
         snprintf(msg, size, "%s path: points needs at least %d points, got %d", kind, minimum, n);
@@ -277,7 +269,7 @@ int waypoints_build(Waypoints *w, const double *pts, int n, double turn_radius, 
     int n_legs, k, status = -1;
     memset(w, 0, sizeof *w);
     if (check_points("waypoints", pts, n, 2, msg, size)) return -1;
-    if (finite_value("waypoints", "turn_radius", turn_radius, msg, size)) return -1;
+    if (path_check_finite("waypoints", "turn_radius", turn_radius, msg, size)) return -1;
     R = turn_radius;
     py_repr(R, tr, sizeof tr);
     if (R <= 0.0) {
@@ -332,7 +324,7 @@ done:
 int waypoints_check_offset(const Waypoints *w, double d, char *msg, size_t size) {
     char td[40], tr[40];
     int i;
-    if (finite_value("offset", "d", d, msg, size)) return -1;
+    if (offset_check(d, msg, size)) return -1;
     for (i = 0; i < w->n_segments; i++) {
         double c = w->curvatures[i];
         if (c != 0.0 && 1.0 - d * c <= 0.0) {
@@ -366,6 +358,88 @@ PathPoint waypoints_at(const Waypoints *w, double lam) {
     p.ratio = 1.0 + zero;
     p.ratio_rate = zero;
     return p;
+}
+
+/* ---- lawnmower ----------------------------------------------------------------------------- */
+
+void lawnmower_points(double x0, double y0, double heading, int lanes, double lane_spacing, double lane_length, int side, double *out) {
+    double t[2], n[2];
+    int k;
+    t[0] = cos(heading);
+    t[1] = sin(heading);
+    n[0] = (double)(-side) * t[1];
+    n[1] = (double)side * t[0];
+    for (k = 0; k < lanes; k++) {
+        double ax = x0 + (double)k * lane_spacing * n[0], ay = y0 + (double)k * lane_spacing * n[1];
+        double bx = ax + lane_length * t[0], by = ay + lane_length * t[1];
+        double *p = out + 4 * k;
+        if (k % 2 == 0) {
+            p[0] = ax;
+            p[1] = ay;
+            p[2] = bx;
+            p[3] = by;
+        } else {
+            p[0] = bx;
+            p[1] = by;
+            p[2] = ax;
+            p[3] = ay;
+        }
+    }
+}
+
+int lawnmower_build(Waypoints *w, double x0, double y0, double heading, int lanes, double lane_spacing, double lane_length,
+                    double turn_radius, int side, char *msg, size_t size) {
+    const char *names[6] = {"x0", "y0", "heading", "lane_spacing", "lane_length", "turn_radius"};
+    double values[6], *points;
+    char text[40], twice[40], other[40];
+    int i, status;
+    values[0] = x0;
+    values[1] = y0;
+    values[2] = heading;
+    values[3] = lane_spacing;
+    values[4] = lane_length;
+    values[5] = turn_radius;
+    memset(w, 0, sizeof *w);
+    for (i = 0; i < 6; i++)
+        if (path_check_finite("lawnmower", names[i], values[i], msg, size)) return -1;
+    if (lanes < 1) {
+        snprintf(msg, size, "lawnmower path: lanes must be an integer >= 1, got %d", lanes);
+        return -1;
+    }
+    if (side != 1 && side != -1) {
+        snprintf(msg, size, "lawnmower path: side must be 1 (next lane to the left) or -1 (to the right), got %d", side);
+        return -1;
+    }
+    for (i = 3; i < 6; i++) {
+        if (!(values[i] > 0.0)) {
+            py_repr(values[i], text, sizeof text);
+            snprintf(msg, size, "lawnmower path: %s must be > 0, got %s", names[i], text);
+            return -1;
+        }
+    }
+    py_repr(turn_radius, text, sizeof text);
+    py_repr(2.0 * turn_radius, twice, sizeof twice);
+    if (lanes > 1 && 2.0 * turn_radius > lane_spacing) {
+        py_repr(lane_spacing, other, sizeof other);
+        snprintf(msg, size, "lawnmower path: turn_radius = %s m needs lane_spacing >= 2 turn_radius = %s m (got lane_spacing = %s m)",
+                 text, twice, other);
+        return -1;
+    }
+    if (lanes > 2 && 2.0 * turn_radius > lane_length) {
+        py_repr(lane_length, other, sizeof other);
+        snprintf(msg, size, "lawnmower path: turn_radius = %s m needs lane_length >= 2 turn_radius = %s m (got lane_length = %s m)",
+                 text, twice, other);
+        return -1;
+    }
+    points = malloc((size_t)(4 * lanes) * sizeof(double));
+    if (!points) {
+        snprintf(msg, size, "lawnmower path: out of memory");
+        return -1;
+    }
+    lawnmower_points(x0, y0, heading, lanes, lane_spacing, lane_length, side, points);
+    status = waypoints_build(w, points, 2 * lanes, turn_radius, msg, size);
+    free(points);
+    return status;
 }
 
 /* ---- the quintic spline -------------------------------------------------------------------- */
@@ -569,7 +643,7 @@ static int check_offset(const void *path, PathPoint (*at)(const void *, double),
     char td[40];
     double worst = 0.0;
     int k;
-    if (finite_value("offset", "d", d, msg, size)) return -1;
+    if (offset_check(d, msg, size)) return -1;
     for (k = 0; k <= n; k++) {
         double v = d * at(path, sample(lo, hi, k, n)).c_c;
         if (k == 0 || v > worst) worst = v;
@@ -687,7 +761,7 @@ int lissajous_check(const Lissajous *li, char *msg, size_t size) {
     values[3] = li->B;
     values[4] = li->phase;
     for (i = 0; i < 5; i++)
-        if (finite_value("lissajous", names[i], values[i], msg, size)) return -1;
+        if (path_check_finite("lissajous", names[i], values[i], msg, size)) return -1;
     for (i = 2; i < 4; i++) {
         if (!(values[i] > 0.0)) {
             py_repr(values[i], text, sizeof text);
