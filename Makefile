@@ -28,6 +28,7 @@ system-deps:
 	[ -x /usr/bin/chromedriver ] || missing="$$missing chromium-driver"; \
 	if [ -z "$$missing" ]; then :; \
 	elif [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+		echo "system-deps: installing the Debian package(s)$$missing with apt-get, as root (see the comment above)" >&2; \
 		apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $$missing >/dev/null; \
 	else echo "warning:$$missing missing and cannot be installed here (not root): the ecospy tests fail, the browser test is skipped" >&2; fi
 
@@ -36,6 +37,7 @@ fmus: venv
 
 demo: fmus
 	$(BIN)/auvsync run case1 --out out/demo --plot
+	@echo "demo: the results are in out/demo/; to use auvsync in this shell: . $(BIN)/activate"
 
 test: system-deps fmus
 	$(BIN)/python -m pytest

@@ -18,7 +18,8 @@
                 [--dashboard-address HOST:PORT | --no-dashboard] [--tls-ca-file CA --tls-cert CERT [--tls-key KEY]]
     auvsync campaign status DIR
     auvsync campaign report DIR
-    auvsync report RUN_DIR [--out FILE]
+    auvsync report [RUN_DIR] [--out FILE]
+    auvsync help [COMMAND]
 
 The exit codes are :data:`EXIT_CODES` (the epilog of ``auvsync --help``).
 
@@ -133,7 +134,8 @@ def _run_parser(sub) -> None:
                  epilog=RUN_EXIT_CODES)
     _scenario_argument(r)
     r.add_argument("--out", type=Path, default=Path("out"), metavar="DIR",
-                   help="folder for the results, summary.json and figures (default: %(default)s/)")
+                   help="folder for the results, summary.json and figures (default: %(default)s/, the same folder each "
+                        "time, as make's; auvsync.run from Python keeps every run instead, in runs/<name>-<time>/)")
     r.add_argument("--stop-time", type=float, default=None, metavar="T",
                    help="simulated time to stop at [s] (default: the scenario's experiment.stop_time)")
     r.add_argument("--step", type=float, default=None, metavar="H",
@@ -163,10 +165,12 @@ def _run_parser(sub) -> None:
                         "fleet.mp4 when an ffmpeg binary is on the PATH (default: no animation)")
     r.add_argument("--quiet", action="store_true",
                    help="no progress bar (default: a bar on stderr when it is a terminal and the run takes over 2 s)")
-    r.add_argument("--no-results-file", "--no-results-csv", dest="no_results_csv", action="store_true",
+    r.add_argument("--no-results-file", dest="no_results_csv", action="store_true",
                    help="write no results file (neither results.parquet/ nor results.csv): summary.json, scenario.json "
                         "and, over an acoustic network, network_events.csv only; the rows are kept in memory for --plot "
-                        "and --animate (--no-results-csv: the same, its older name) (default: the results file too)")
+                        "and --animate (default: the results file too)")
+    r.add_argument("--no-results-csv", dest="no_results_csv_old", action="store_true",
+                   help="deprecated spelling of --no-results-file (it turns off Parquet too); warns (default: not given)")
     r.add_argument("--fmu-timeout", type=float, default=None, metavar="S",
                    help=f"end the run when one FMU call takes longer than S seconds [s] (cosim only; default: "
                         f"{DEFAULT_FMU_TIMEOUT:g}; 0: no watchdog)")
@@ -247,7 +251,9 @@ def _report_parser(sub) -> None:
                  "(made for the page when the run had no --plot), and a replay of the fleet\n"
                  "with a time slider and a play button, the packets in flight drawn over an\n"
                  "acoustic network.  Everything is inlined: it opens offline from file://.")
-    r.add_argument("run_dir", type=Path, metavar="RUN_DIR", help="the folder of a run (the --out of auvsync run, with its summary.json)")
+    r.add_argument("run_dir", type=Path, nargs="?", default=None, metavar="RUN_DIR",
+                   help="the folder of a run (the --out of auvsync run, with its summary.json) (default: the last run's "
+                        "folder: the newest of out/, out/*/ and runs/*/ here holding a summary.json)")
     r.add_argument("--out", type=Path, default=None, metavar="FILE",
                    help="the HTML file to write (default: RUN_DIR/report.html)")
 
@@ -267,6 +273,9 @@ def _parser() -> argparse.ArgumentParser:
     _scenario_parsers(sub)
 
     _report_parser(sub)
+    h = _command(sub, "help", "print the help of a command (auvsync help run)",
+                 "Print the help of COMMAND, as auvsync COMMAND --help does; without one, auvsync's own.")
+    h.add_argument("topic", nargs="?", default=None, metavar="COMMAND", help="the command (default: none, auvsync's help)")
     from .campaign.commands import add_parser as add_campaign_parser
 
     add_campaign_parser(sub, DEFAULT_FMU_DIR, _command)
@@ -341,13 +350,53 @@ HANDLERS = {
 }
 
 
+def _commands(parser) -> list:
+    """The names of the subcommands, in ``auvsync --help``'s order."""
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    return list(sub.choices)
+
+
+def _unknown_command(parser, argv) -> str | None:
+    """What is wrong with the command word of ``argv`` (the first word not an option), with a suggestion; None: nothing."""
+    from .scenario.errors import did_you_mean
+
+    word = next((a for a in argv if not a.startswith("-")), None)
+    names = _commands(parser)
+    if word is None or word in names or any(a in ("-h", "--help", "--version") for a in argv[:argv.index(word)]):
+        return None
+    hint = did_you_mean(word, names) or f"; the commands: {', '.join(names)}"
+    return f"unknown command {word!r}{hint}"
+
+
+def _help(parser, topic) -> int:
+    """``auvsync help [COMMAND]``: the help of COMMAND (2 and a suggestion for an unknown one), or auvsync's."""
+    if topic is None:
+        parser.print_help()
+        return 0
+    wrong = _unknown_command(parser, [topic])
+    if wrong:
+        return commands.error(f"help: {wrong}")
+    try:
+        _parser().parse_args([topic, "--help"])
+    except SystemExit as exit_:
+        return int(exit_.code or 0)
+    return 0  # pragma: no cover
+
+
 def main(argv=None) -> int:
     """``auvsync`` with the arguments ``argv`` (default: the command line's); returns the exit code."""
     parser = _parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    wrong = _unknown_command(parser, argv)
+    if wrong:
+        parser.print_usage(sys.stderr)
+        return commands.error(wrong)
     try:
         args = parser.parse_args(argv)
     except SystemExit as exit_:
         return int(exit_.code or 0)
+    if args.command == "help":
+        return _help(parser, args.topic)
     handler = HANDLERS.get(args.command)
     if handler is None:  # pragma: no cover
         return commands.error(f"unknown command {args.command}")

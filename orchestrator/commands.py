@@ -23,8 +23,10 @@ __all__ = ["DEFAULT_FMU_DIR", "DEFAULT_FMU_TIMEOUT"]  # (--fmu-timeout when not 
 
 
 def error(message: str) -> int:
-    """Say what is wrong with the input, on stderr; returns 2 (bad input)."""
-    print(f"auvsync: error: {message}", file=sys.stderr)
+    """Say what is wrong with the input, on stderr, one ``auvsync: error:`` line per line of ``message`` (a scenario's
+    errors, one a line); returns 2 (bad input)."""
+    for line in str(message).splitlines() or [""]:
+        print(f"auvsync: error: {line}", file=sys.stderr)
     return 2
 
 
@@ -138,7 +140,7 @@ def scenario_table(width: int = TABLE_WIDTH) -> list[str]:
         lines.append(columns.format(name, len(scenario.vehicles), f"{scenario.experiment.stop_time:g}", wall) + text[0])
         lines += [" " * indent + more for more in text[1:]]
     legend = ("sim: the simulated time (experiment.stop_time).  wall: the typical wall time of `auvsync run NAME --quiet "
-              "--no-results-csv`, measured by benchmarks/scenario_times.py into orchestrator/scenario/wall_times.toml, "
+              "--no-results-file`, measured by benchmarks/scenario_times.py into orchestrator/scenario/wall_times.toml, "
               "which names the machine (-: not measured).  `auvsync scenarios --show NAME` prints a scenario's TOML.")
     return lines + [""] + textwrap.wrap(legend, width, break_on_hyphens=False)
 
@@ -200,7 +202,12 @@ def export_with(args, refusal, fmi: int, write, errors) -> int:
 def _run_options(args) -> RunOptions:
     """The settings of ``auvsync run`` for :mod:`orchestrator.api` (None: an option not given)."""
     return RunOptions(args.engine, args.master, args.stop_time, args.step, args.jobs, args.output_interval, args.format,
-                      args.fmu_timeout, args.fmus, not args.no_results_csv, args.fmi)
+                      args.fmu_timeout, args.fmus, not _no_results(args), args.fmi)
+
+
+def _no_results(args) -> bool:
+    """``--no-results-file``, or its deprecated spelling ``--no-results-csv``."""
+    return args.no_results_csv or args.no_results_csv_old
 
 
 def run(args, progress_bar) -> int:
@@ -220,6 +227,9 @@ def run(args, progress_bar) -> int:
                            animate=args.animate)
     except (RunOptionError, ScenarioError) as err:
         return error(str(err))
+    if args.no_results_csv_old:
+        print("auvsync: warning: --no-results-csv is deprecated, use --no-results-file (it writes neither results.parquet/ "
+              "nor results.csv)", file=sys.stderr)
     print("\n".join(report_lines(prepared.findings)), flush=True)
     ran = _run_scenario(args, prepared, progress_bar(args.quiet))
     if isinstance(ran, int):
@@ -279,7 +289,7 @@ def _stopped(err, status: str, headline: str, code: int, args, bar) -> int:
     """Say how a run ended early and what it kept (the rows written, summary.json); returns the exit code."""
     _close(bar)
     print(f"auvsync: {headline}", file=sys.stderr)
-    if err.partial is not None and len(err.partial.time) and not args.no_results_csv:
+    if err.partial is not None and len(err.partial.time) and not _no_results(args):
         from .results.store import results_path
 
         print(f"auvsync: results up to t = {err.partial.time[-1]:g} s written to {results_path(args.out)}", file=sys.stderr)
@@ -323,7 +333,7 @@ def _print_outcome(args, scenario, summary: dict, findings, results) -> None:
     if n_pre:
         print(f"auvsync: warning: the pre-flight analysis found {n_pre} warning(s) before this run (printed above; "
               "summary.json: preflight)", file=sys.stderr)
-    print(f"results: {'' if args.no_results_csv else str(results.path) + ', '}{args.out / 'summary.json'}")
+    print(f"results: {'' if _no_results(args) else str(results.path) + ', '}{args.out / 'summary.json'}")
 
 
 def _plot(args, scenario, ran, progress_bar) -> None:

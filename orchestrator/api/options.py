@@ -120,6 +120,30 @@ def plain(opts: RunOptions) -> RunOptions:
     return replace(opts, **floats, **ints, results_file=bool(opts.results_file))
 
 
+def _divides(stop: float, step: float) -> bool:
+    n = round(stop / step)
+    return n >= 1 and abs(n * step - stop) <= 1e-9 * max(1.0, stop)
+
+
+def _step_hint(stop: float, step: float, name: str) -> str:
+    """"; the nearest that divides it: --step H (N steps)", H of at most three significant digits ("": none found)."""
+    import math
+
+    from ..common.errors import MAX_STEPS
+
+    exponent = math.floor(math.log10(step)) - 2
+    found = []
+    for e in (exponent, exponent + 1, exponent + 2):
+        for mantissa in range(1, 1000):
+            h = float(f"{mantissa * 10.0 ** e:.3g}")
+            if h <= stop and _divides(stop, h) and round(stop / h) <= MAX_STEPS:
+                found.append((abs(h - step), h))
+    if not found:
+        return ""
+    h = min(found)[1]
+    return f"; the nearest step that divides it: {name} {h:g} ({round(stop / h)} steps)"
+
+
 def bad_horizon(spec, opts: RunOptions, cli: bool = False) -> str | None:
     """What is wrong with the run's stop time, step, output interval and jobs for the scenario ``spec`` (None: nothing).
 
@@ -138,7 +162,8 @@ def bad_horizon(spec, opts: RunOptions, cli: bool = False) -> str | None:
                 "use a larger step size or a shorter stop time")
     n_steps = round(ratio)
     if n_steps < 1 or abs(n_steps * step - stop) > 1e-9 * max(1.0, stop):
-        return f"{stop_name} {stop:g} s is not a whole number of steps of {step_name} {step:g} s"
+        return (f"{stop_name} {stop:g} s is not a whole number of steps of {step_name} {step:g} s"
+                + _step_hint(stop, step, _name("step_size", cli)))
     if opts.output_interval is not None:
         every = round(opts.output_interval / step)
         if every < 1 or abs(every * step - opts.output_interval) > 1e-9 * max(1.0, opts.output_interval):
@@ -150,6 +175,9 @@ def bad_horizon(spec, opts: RunOptions, cli: bool = False) -> str | None:
         if opts.jobs < 1 or opts.jobs > n:
             return (f"{_name('jobs', cli)} must be a whole number from 2 to the number of vehicles ({n}), got {opts.jobs} "
                     "(1: this process only)")
+        if opts.master is None and exp.master != "gauss-seidel" and opts.engine != "reference":
+            return (f"{_name('jobs', cli)} runs the gauss-seidel master only, not experiment.master {exp.master} "
+                    f"(give {_name('master', cli)} gauss-seidel)")
     return None
 
 

@@ -147,7 +147,9 @@ def run(scenario: str | os.PathLike | Scenario, *, stop_time: float | None = Non
         out: the run's folder (created; the files an earlier run wrote there, as its ``manifest.json``
             names them, are removed first, nothing else; a file the run would write that no earlier
             run wrote is refused with a RunOptionError naming it). Default: a new folder ``runs/<scenario>-<YYYYmmdd-HHMMSS>`` below the current
-            folder, never an earlier run's; `Run.out` says which.
+            folder, never an earlier run's; `Run.out` says which. (``auvsync run`` writes into ``out/``,
+            the same folder each time, as a command run again from a shell expects; a script or a
+            notebook runs many, so each keeps its own.)
         jobs: co-simulate a fleet in this many processes, with the same results (cosim,
             gauss-seidel; default 1).
         output_interval: record every this many seconds of simulated time [s], a multiple of the

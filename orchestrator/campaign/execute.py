@@ -145,7 +145,7 @@ def execute_run(task: dict) -> dict:
             marker.touch()
         if hook:
             cmd += ["--test-hook", hook]
-        cmd += ["--", str(scenario_file), "--out", str(scratch / "out"), "--engine", task["engine"], "--quiet", "--no-results-csv"]
+        cmd += ["--", str(scenario_file), "--out", str(scratch / "out"), "--engine", task["engine"], "--quiet", "--no-results-file"]
         if task["engine"] == "cosim":  # (the reference engine uses no FMUs, and `run` refuses --fmus with it)
             cmd += ["--fmus", str(task["fmu_dir"])]
         # TMPDIR: what the child unzips (its FMUs) or builds lands in the scratch folder, removed below even when it was killed

@@ -2,7 +2,10 @@
 
 Every message names the field by its path in the file (``vehicles[2].path.R``), the
 rule and the value (``must be > 0, got -3.0``), and suggests the closest known key for
-a misspelt one.  :func:`translate` turns the first error pydantic reports into that line.
+a misspelt one, or the table a key written at the wrong level belongs in
+(``stop_time: unknown field here; it belongs in [experiment]``).  :func:`translate`
+turns the errors pydantic reports into those lines, in the order of the file, at most
+:data:`MAX_ERRORS` of them.
 """
 
 from __future__ import annotations
@@ -12,10 +15,21 @@ import difflib
 from pydantic import BaseModel, ValidationError
 
 from .models.base import Msg, field_msg, known_fields, show, step
+from .placement import belongs_in
+
+#: The most errors of one file reported (the rest are counted in a last line).
+MAX_ERRORS = 20
 
 
 class ScenarioError(ValueError):
-    """A scenario is invalid; the message names the field."""
+    """A scenario is invalid; the message names the field, one line per error.
+
+    ``lines``: every error found, one line each (the message is them joined by newlines).
+    """
+
+    def __init__(self, message: str, lines: list | None = None):
+        super().__init__(message)
+        self.lines = list(lines) if lines else [message]
 
 
 def did_you_mean(word, choices) -> str:
@@ -109,8 +123,41 @@ def _rule(kind: str, value, ctx: dict, msg: Msg | None, data_at, parent_known) -
 
 
 def translate(err: ValidationError, root: type[BaseModel], data) -> ScenarioError:
-    """The first error of ``err`` (validating ``data`` as ``root``) as today's one-line ScenarioError."""
-    first = err.errors(include_url=False)[0]
+    """Every error of ``err`` (validating ``data`` as ``root``), one line each in the order of the file.
+
+    At most :data:`MAX_ERRORS` lines, then one saying how many more there are.
+    """
+    errors = err.errors(include_url=False)
+    ordered = sorted(range(len(errors)), key=lambda k: (_position(data, errors[k]["loc"]), k))
+    lines = []
+    for k in ordered:
+        line = str(_one(errors[k], root, data))
+        if line not in lines:  # (a union's options can repeat one error)
+            lines.append(line)
+    if len(lines) > MAX_ERRORS:
+        lines = lines[:MAX_ERRORS] + [f"... and {len(lines) - MAX_ERRORS} more error(s) (the first {MAX_ERRORS} shown)"]
+    return ScenarioError("\n".join(lines), lines)
+
+
+def _position(data, loc) -> tuple:
+    """Where ``loc`` is in the file: the index of each key in its table (tomllib keeps the file's order); a key the
+    file lacks (a missing field) sorts after its table's keys."""
+    out = []
+    for item in loc:
+        if isinstance(data, dict) and item in data:
+            out.append(list(data).index(item))
+            data = data[item]
+        elif isinstance(data, list) and isinstance(item, int) and item < len(data):
+            out.append(item)
+            data = data[item]
+        elif isinstance(data, dict) or isinstance(data, list):
+            out.append(len(data))
+            data = None
+    return tuple(out)
+
+
+def _one(first: dict, root: type[BaseModel], data) -> ScenarioError:
+    """One error of pydantic's as a one-line ScenarioError."""
     kind, loc, value, ctx = first["type"], list(first["loc"]), first.get("input"), dict(first.get("ctx") or {})
     if kind == "scenario":  # a model validator's own message; ctx "at": the field it is about
         at = ctx.get("at")
@@ -125,6 +172,10 @@ def translate(err: ValidationError, root: type[BaseModel], data) -> ScenarioErro
                 return ScenarioError(f"{where(clean)}: {parent_model.EXTRA_RULES[value]}")
             if isinstance(value, str) and len(value) > 60:
                 clean[-1] = value[:40] + "..."
+            home = belongs_in(root, value, parent_model)
+            if home:
+                variant = f"for {parent_model.TAG!r}" if parent_model.TAG is not None else "here"
+                return ScenarioError(f"{where(clean)}: {parent_model.EXTRA} {variant}; it belongs in {home}")
             return ScenarioError(f"{where(clean)}: {parent_model.EXTRA}{did_you_mean(value, sorted(known_fields(parent_model)))}")
     data_at = _walk(data, loc[:-1])
     if kind in ("model_type", "dict_type", "model_attributes_type") and not clean:

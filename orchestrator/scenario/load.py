@@ -76,6 +76,10 @@ def load_scenario(name_or_path: str) -> Scenario:
         text = builtin_text(name_or_path)
         source = f"built-in:{name_or_path}"
         name = name_or_path
+    elif path.suffix == ".toml" and not path.exists() and path.stem in builtin_names():
+        raise ScenarioError(f"scenario file {path} does not exist; {path.stem!r} is a built-in scenario: give its name "
+                            f"without .toml ({path.stem}), or write its file first with "
+                            f"`auvsync scenarios --show {path.stem} > {path}`")
     elif path.suffix == ".toml" or path.exists():
         text = _read_scenario_file(path)
         source = str(path)

@@ -89,19 +89,18 @@ def _actuator_note(scenario, mission: Mission) -> list:
     out = []
     if ideal:
         U, c = float(np.max(mission.U_top)), float(np.max(np.abs(mission.c_c)))
-        turns = f"tightest turn radius {1 / c:.3g} m" if c > 0 else "straight paths"
+        turns = f"radius {1 / c:.3g} m" if c > 0 else "straight"
         remus = ""
         if scenario.limits is NO_LIMITS and all(vehicle_params(scenario, v).name.startswith("REMUS100") for v in scenario.vehicles):
             limited = replace(scenario, limits=REMUS100_LIMITS)
             found = sorted({f"{f.kind} {f.vehicles[0]}" for check in (_speed_findings, _turn_findings, _speed_change_findings)
                             for f in check(limited, mission)
                             if f.severity == "warning"})
-            remus = (f"; under [vehicle_model.limits] preset = \"REMUS100\" it would warn: {', '.join(found)}" if found
-                     else "; under [vehicle_model.limits] preset = \"REMUS100\" these checks pass")
+            remus = (f"; REMUS100 limits would warn: {', '.join(found)}" if found else "; REMUS100 limits would pass")
+        who = ", ".join(ideal) if len(ideal) <= 3 else f"{len(ideal)} vehicles"
         out.append(Finding(
             "actuators", "info",
-            f"{', '.join(ideal)}: ideal actuators (no [vehicle_model.limits]): speeds and turns are not checked against a top "
-            f"speed or Gamma_max (commanded speeds reach {U:.3g} m/s; {turns}){remus}",
+            f"{who}: ideal actuators, speeds ({U:.3g} m/s) and turns ({turns}) unchecked{remus}",
             "", tuple(ideal)))
     return out
 

@@ -16,7 +16,8 @@ auvsync.load("runs/circle-20260101-120000")  # a folder a run (API or CLI) wrote
 Where things go:
 
 * **Results.** [`run`][auvsync.run] writes into ``out``; without it, into a new folder
-  ``runs/<scenario>-<YYYYmmdd-HHMMSS>`` below the current folder (never an earlier run's).
+  ``runs/<scenario>-<YYYYmmdd-HHMMSS>`` below the current folder (never an earlier run's: a
+  script runs many; ``auvsync run`` writes into ``out/``, the same folder each time).
   `Run.out` says where. The folder holds what ``auvsync run --out`` writes
   (``results.parquet/`` or ``results.csv``, ``summary.json``, ``network_events.csv``, figures,
   ``scenario.json``: the scenario that ran, changes made in code included) and ``manifest.json``,
