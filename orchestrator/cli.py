@@ -134,8 +134,8 @@ def _run_parser(sub) -> None:
                  epilog=RUN_EXIT_CODES)
     _scenario_argument(r)
     r.add_argument("--out", type=Path, default=Path("out"), metavar="DIR",
-                   help="folder for the results, summary.json and figures (default: %(default)s/, the same folder each "
-                        "time, as make's; auvsync.run from Python keeps every run instead, in runs/<name>-<time>/)")
+                   help="folder for the results, summary.json and figures, the same one each run (auvsync.run from "
+                        "Python keeps every run instead, in runs/<name>-<time>/) (default: %(default)s/)")
     r.add_argument("--stop-time", type=float, default=None, metavar="T",
                    help="simulated time to stop at [s] (default: the scenario's experiment.stop_time)")
     r.add_argument("--step", type=float, default=None, metavar="H",

@@ -329,7 +329,8 @@ def test_no_results_file_says_what_it_writes_and_the_old_spelling_works(fmu_dir,
     with contextlib.redirect_stdout(text), contextlib.suppress(SystemExit):
         cli.main(["run", "--help"])
     help_text = " ".join(text.getvalue().split())
-    assert "--no-results-file, --no-results-csv" in help_text and "network_events.csv only" in help_text
+    assert "--no-results-file write no results file" in help_text and "network_events.csv only" in help_text
+    assert "--no-results-csv deprecated spelling of --no-results-file" in help_text
     for flag in ("--no-results-file", "--no-results-csv"):
         out = tmp_path / flag.strip("-")
         assert cli.main(["run", "case1_acoustic", "--stop-time", "2", "--out", str(out), "--fmus", str(fmu_dir), "--quiet", flag]) == 0
