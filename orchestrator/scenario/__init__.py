@@ -1,7 +1,8 @@
 """The scenario: TOML files and built-ins, validated into typed objects, and checked before a run.
 
 * :mod:`.models`: the file's schema, pydantic v2 models, one per table (:func:`json_schema`);
-* :mod:`.errors`: :class:`ScenarioError` and pydantic's errors said in one line naming the field;
+* :mod:`.errors`: :class:`ScenarioError` and pydantic's errors said one line each, naming the field, every
+  error of a file in its order; :mod:`.placement`: the table a key at the wrong level belongs in;
 * :mod:`.load`: :func:`parse_scenario`, :func:`load_scenario`, the built-ins (``builtin/``) by name
   (:func:`builtin_text`: one's TOML text; :func:`builtin_wall_times`: how long each takes);
 * :mod:`.build`: a validated file built into the dataclasses of :mod:`.spec` (what the rest of
