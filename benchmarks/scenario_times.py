@@ -3,7 +3,7 @@
     python benchmarks/scenario_times.py [NAME ...] [--repeat N] [--out FILE]
 
 Runs every built-in scenario (or the NAMEs given) as a user would, ``auvsync run NAME --quiet
---no-results-csv`` (the co-simulation, the scenario's own stop time, step and master), in a fresh
+--no-results-file`` (the co-simulation, the scenario's own stop time, step and master), in a fresh
 process each time, and measures the whole command from its start to its exit: the interpreter
 starting, the pre-flight analysis, the FMUs loaded and the run.  The FMUs a scenario needs are built
 first, outside the timing.  With ``--repeat N`` each scenario runs N times and the median is kept.
@@ -43,7 +43,7 @@ def _command(name: str, out: Path) -> list[str]:
     """``auvsync run NAME`` as a user types it: the auvsync next to this interpreter, else ``python -m orchestrator``."""
     auvsync = Path(sys.executable).with_name("auvsync")
     head = [str(auvsync)] if auvsync.is_file() else [sys.executable, "-m", "orchestrator"]
-    return [*head, "run", name, "--out", str(out), "--quiet", "--no-results-csv"]
+    return [*head, "run", name, "--out", str(out), "--quiet", "--no-results-file"]
 
 
 def measure(name: str, repeat: int) -> float:
@@ -68,7 +68,7 @@ def write(path: Path, times: dict[str, float], argv: list[str]) -> None:
     today = datetime.datetime.now(datetime.timezone.utc).date().isoformat()
     lines = [
         "# Typical wall time [s] of each built-in scenario, as `auvsync scenarios` shows it: the whole command",
-        "# `auvsync run NAME --quiet --no-results-csv` (cosim, the scenario's own settings), start to exit.",
+        "# `auvsync run NAME --quiet --no-results-file` (cosim, the scenario's own settings), start to exit.",
         f"# Made by `python benchmarks/scenario_times.py{''.join(' ' + a for a in argv)}` on {today},",
         f"# on a machine with {os.cpu_count()} CPUs ({platform.machine()}, Python {platform.python_version()}).",
         "[wall_time_s]",
