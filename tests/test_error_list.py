@@ -80,3 +80,11 @@ def test_check_and_run_print_one_line_per_error_and_exit_2(command, tmp_path, ca
     assert err[0] == "auvsync: error: stop_time: unknown field here; it belongs in [experiment]"
     assert err[-1] == "auvsync: error: vehicles[0].u_d: must be a number, got 'fast'"
     assert printed.out == "" and not (tmp_path / "out").exists()
+
+
+def test_the_api_lists_every_error_of_a_replace_too():
+    import auvsync
+
+    with pytest.raises(ScenarioError) as caught:
+        auvsync.load_scenario("line").replace({"experiment.step_size": -1.0, "gains.k1": "fast"})
+    assert caught.value.lines == ["experiment.step_size: must be > 0, got -1.0", "gains.k1: must be a number, got 'fast'"]

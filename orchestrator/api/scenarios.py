@@ -55,7 +55,8 @@ class Scenario:
         """A scenario from its TOML document given as a dict (the tables as nested dicts); validated.
 
         Raises:
-            ScenarioError: a field is missing, unknown or out of its bounds (the message names it).
+            ScenarioError: a field is missing, unknown or out of its bounds (the message names it: one
+                line per error, in the order of the document; ``err.lines`` holds them).
         """
         return cls(data, name, source or f"dict:{name}")
 
@@ -94,8 +95,8 @@ class Scenario:
             A new [`Scenario`][auvsync.Scenario] (this one is not changed), its ``source`` naming the changes.
 
         Raises:
-            ScenarioError: a changed value is invalid (the same one-line message a TOML file with that
-                value gives, naming the field: ``network.slot: must be > 0, got -1.0``), or a path
+            ScenarioError: a changed value is invalid (the same message a TOML file with that
+                value gives, one line per error, naming the field: ``network.slot: must be > 0, got -1.0``), or a path
                 does not fit the document.
         """
         data = copy.deepcopy(self._data)
