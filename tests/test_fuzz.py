@@ -40,6 +40,7 @@ from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
 from orchestrator import cli
+from orchestrator.scenario.errors import MAX_ERRORS
 
 PROFILE = os.environ.get("AUVSYNC_FUZZ", "ci")
 SCALE = {"nightly": 25, "quick": 0.1}.get(PROFILE, 1)
@@ -245,18 +246,21 @@ def _judge(code, out, err, data: bytes, allowed=(0, 2)):
     if code == 1:  # a run that failed: the error, then where the results so far are
         assert lines[0].startswith("auvsync: run failed: ") and "summary (status: failed)" in lines[-1], err
         return
-    assert len(lines) == 1, err
+    assert 1 <= len(lines) <= MAX_ERRORS + 1, err  # every error of the file, one a line, the list bounded
+    for message in lines:
+        assert message.startswith("auvsync: error: "), message
     message = lines[0]
-    assert message.startswith("auvsync: error: "), message
     text = message[len("auvsync: error: "):]
     if FILE_LEVEL.search(text):
+        assert len(lines) == 1, err  # a file that is not a scenario at all: that one line
         return
     try:
         doc = tomllib.loads(data.decode())
     except (ValueError, RecursionError):
         pytest.fail(f"the file is not a valid TOML document, yet the message does not say so: {message}")
-    where = text.split(": ", 1)[0]
-    assert _resolves(doc, where), f"the message names no field of the document: {message}"
+    for message in lines[:MAX_ERRORS]:
+        where = message[len("auvsync: error: "):].split(": ", 1)[0]
+        assert _resolves(doc, where), f"the message names no field of the document: {message}"
 
 
 def _write(tmp_path_factory, data: bytes) -> Path:

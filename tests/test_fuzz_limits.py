@@ -32,6 +32,7 @@ from hypothesis import strategies as st
 
 from orchestrator.cli import main
 from orchestrator.scenario import builtin_names, builtin_text
+from orchestrator.scenario.errors import MAX_ERRORS
 
 LONG = os.environ.get("AUVSYNC_FUZZ_LIMITS", "short") == "long"
 SCALE = 25 if LONG else 1
@@ -75,7 +76,9 @@ def _judge(answer: dict, what: str, allowed=(0, 2)) -> None:
     assert answer["code"] in allowed, f"{what}: exit {answer['code']}: {answer.get('err')}"
     if answer["code"] == 2:
         err = answer["err"]
-        assert err.count("\n") == 1 and err.endswith("\n") and "Traceback" not in err, f"{what}: {err!r}"
+        lines = err.splitlines()  # every error of a scenario, one a line, the list bounded
+        assert 1 <= len(lines) <= MAX_ERRORS + 1 and err.endswith("\n") and "Traceback" not in err, f"{what}: {err!r}"
+        assert all(line.startswith("auvsync: error: ") for line in lines), f"{what}: {err!r}"
 
 
 def _leaves(node, prefix=()):
