@@ -91,10 +91,20 @@ def test_readme_first_scenario_edits_line_into_a_scenario_that_converges(tmp_pat
     mine = section(README.read_text(encoding="utf-8"), "Your first scenario")
     edits = fenced(mine, "toml")[0].splitlines()
     lines = builtin_text("line").splitlines()
+    tables = []  # the table each line of line.toml is in ("" for the top level)
+    for line in lines:
+        tables.append(line.split("#")[0].strip() if line.startswith("[") else (tables[-1] if tables else ""))
+    table = ""
     for edit in edits:
+        if not edit.strip():
+            continue
+        if edit.startswith("["):  # the table the next edits are in, as line.toml writes it
+            table = edit.split("#")[0].strip()
+            assert table in tables, f"README: {table} is not a table of line.toml"
+            continue
         key = edit.split("=")[0].strip()
-        at = [i for i, line in enumerate(lines) if line.split("=")[0].strip() == key]
-        assert len(at) == 1, f"README: `{key} = ...` is {len(at)} lines of line.toml, not one to find and change"
+        at = [i for i, line in enumerate(lines) if line.split("=")[0].strip() == key and tables[i] == table]
+        assert len(at) == 1, f"README: `{key} = ...` is {len(at)} lines of line.toml's {table or 'top level'}, not one to change"
         lines[at[0]] = edit
     path = tmp_path / "my.toml"
     path.write_text("\n".join(lines) + "\n")
@@ -115,7 +125,12 @@ def test_readme_shows_the_error_a_typo_gets(tmp_path):
     with pytest.raises(ScenarioError) as err:
         load_scenario(str(typo))
     assert str(err.value) == "gains.kk2: unknown field (did you mean 'k2'?)"
-    assert f"auvsync: error: {err.value}" in section(README.read_text(encoding="utf-8"), "Your first scenario")
+    shown = section(README.read_text(encoding="utf-8"), "Your first scenario")
+    assert f"auvsync: error: {err.value}" in shown
+    typo.write_text(re.sub(r"^u_d = [0-9.]+", 'u_d = "fast"', typo.read_text(), flags=re.M))  # two mistakes: both, in order
+    with pytest.raises(ScenarioError) as err:
+        load_scenario(str(typo))
+    assert len(err.value.lines) == 2 and "\n".join(f"auvsync: error: {line}" for line in err.value.lines) in shown
 
 
 def test_readme_figure_is_checked_in_with_its_command():
