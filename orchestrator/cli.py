@@ -19,7 +19,7 @@
     auvsync campaign status DIR
     auvsync campaign report DIR
     auvsync report [RUN_DIR] [--out FILE]
-    auvsync help [COMMAND]
+    auvsync help [COMMAND [SUBCOMMAND]]
 
 The exit codes are :data:`EXIT_CODES` (the epilog of ``auvsync --help``).
 
@@ -275,7 +275,8 @@ def _parser() -> argparse.ArgumentParser:
     _report_parser(sub)
     h = _command(sub, "help", "print the help of a command (auvsync help run)",
                  "Print the help of COMMAND, as auvsync COMMAND --help does; without one, auvsync's own.")
-    h.add_argument("topic", nargs="?", default=None, metavar="COMMAND", help="the command (default: none, auvsync's help)")
+    h.add_argument("topic", nargs="*", metavar="COMMAND",
+                   help="the command, and for a group its subcommand (campaign run) (default: none, auvsync's help)")
     from .campaign.commands import add_parser as add_campaign_parser
 
     add_campaign_parser(sub, DEFAULT_FMU_DIR, _command)
@@ -370,14 +371,14 @@ def _unknown_command(parser, argv) -> str | None:
 
 def _help(parser, topic) -> int:
     """``auvsync help [COMMAND]``: the help of COMMAND (2 and a suggestion for an unknown one), or auvsync's."""
-    if topic is None:
+    if not topic:
         parser.print_help()
         return 0
-    wrong = _unknown_command(parser, [topic])
+    wrong = _unknown_command(parser, topic[:1])
     if wrong:
         return commands.error(f"help: {wrong}")
     try:
-        _parser().parse_args([topic, "--help"])
+        _parser().parse_args([*topic, "--help"])
     except SystemExit as exit_:
         return int(exit_.code or 0)
     return 0  # pragma: no cover

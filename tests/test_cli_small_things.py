@@ -25,6 +25,7 @@ def test_help_command_prints_a_commands_help(capsys):
     out = capsys.readouterr().out
     assert out.startswith("usage: auvsync run") and "--no-results-file" in out
     assert cli.main(["help"]) == 0 and "commands:" in capsys.readouterr().out
+    assert cli.main(["help", "campaign", "run"]) == 0 and capsys.readouterr().out.startswith("usage: auvsync campaign run")
     assert cli.main(["help", "runn"]) == 2
     assert "auvsync: error: help: unknown command 'runn' (did you mean 'run'?)" in capsys.readouterr().err
 
