@@ -1,4 +1,4 @@
-"""Fuzzed scenario files: every outcome is exit 0, 1 or 2 with a one-line message, never a traceback.
+"""Fuzzed scenario files: every outcome is exit 0, 1 or 2 with one line per error, never a traceback.
 
 Scenario documents are generated from the documented format (experiment,
 vehicle model, gains, controller, vehicles with line/circle/polynomial paths,
@@ -385,5 +385,9 @@ def test_real_subprocess_gives_one_line(name, data, command, tmp_path):
     argv = [command, str(path)] + (["--stop-time", "0.02", "--quiet", "--out", str(tmp_path / "out")] if command == "run" else [])
     done = subprocess.run([sys.executable, "-m", "orchestrator", *argv], capture_output=True, text=True, timeout=120, cwd=ROOT)
     assert done.returncode == 2, done.stderr
-    assert len(done.stderr.strip().splitlines()) == 1 and "Traceback" not in done.stderr, done.stderr
-    assert str(path) in done.stderr or "experiment.stop_time: must be" in done.stderr, done.stderr
+    lines = done.stderr.strip().splitlines()
+    assert "Traceback" not in done.stderr and all(line.startswith("auvsync: error: ") for line in lines), done.stderr
+    if str(path) in done.stderr:  # the file is not a scenario at all: that one line
+        assert len(lines) == 1, done.stderr
+    else:  # a scenario's errors, one a line, the stop time's first
+        assert lines[0].startswith("auvsync: error: experiment.stop_time: must be") and len(lines) <= MAX_ERRORS + 1, done.stderr
