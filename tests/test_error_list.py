@@ -88,3 +88,15 @@ def test_the_api_lists_every_error_of_a_replace_too():
     with pytest.raises(ScenarioError) as caught:
         auvsync.load_scenario("line").replace({"experiment.step_size": -1.0, "gains.k1": "fast"})
     assert caught.value.lines == ["experiment.step_size: must be > 0, got -1.0", "gains.k1: must be a number, got 'fast'"]
+
+
+def test_a_fleet_of_bad_vehicles_gets_the_first_errors_and_a_count_of_the_rest():
+    data = tomllib.loads(builtin_text("line"))
+    vehicle = data["vehicles"][0]
+    data["vehicles"] = [dict(vehicle, u_d="fast", name=f"a{k}", bogus=1) for k in range(500)]
+    with pytest.raises(ScenarioError) as caught:
+        parse_scenario(data, "fleet")
+    lines = caught.value.lines
+    assert lines[:2] == ["vehicles[0].u_d: must be a number, got 'fast'", "vehicles[0].bogus: unknown field"]
+    assert lines[MAX_ERRORS - 1] == f"vehicles[{MAX_ERRORS // 2 - 1}].bogus: unknown field"
+    assert lines[-1] == f"... and {2 * 500 - MAX_ERRORS} more error(s) (the first {MAX_ERRORS} shown)"

@@ -130,13 +130,14 @@ def translate(err: ValidationError, root: type[BaseModel], data) -> ScenarioErro
     errors = err.errors(include_url=False)
     ordered = sorted(range(len(errors)), key=lambda k: (_position(data, errors[k]["loc"]), k))
     lines, seen = [], set()
-    for k in ordered:
+    for done, k in enumerate(ordered):
+        if len(lines) == MAX_ERRORS:  # the rest counted, not worded (a fleet of thousands can hold thousands)
+            lines.append(f"... and {len(ordered) - done} more error(s) (the first {MAX_ERRORS} shown)")
+            break
         line = str(_one(errors[k], root, data))
         if line not in seen:  # (a union's options can repeat one error)
             seen.add(line)
             lines.append(line)
-    if len(lines) > MAX_ERRORS:
-        lines = lines[:MAX_ERRORS] + [f"... and {len(lines) - MAX_ERRORS} more error(s) (the first {MAX_ERRORS} shown)"]
     return ScenarioError("\n".join(lines), lines)
 
 

@@ -8,6 +8,7 @@ table(s) where it is known, as the file writes them (``[experiment]``,
 
 from __future__ import annotations
 
+import functools
 import typing
 from types import UnionType
 from typing import Union
@@ -30,7 +31,8 @@ def _models(tp) -> list:
     return [(tp, False)] if _is_model(tp) else []
 
 
-def tables_of(root) -> list:
+@functools.cache
+def tables_of(root) -> tuple:
     """Every table below ``root``: (its name as the file writes it, its model), top first, in declaration order."""
     out, queue = [], [("", root, 0)]
     while queue:
@@ -42,7 +44,7 @@ def tables_of(root) -> list:
                 dotted = f"{prefix}.{name}" if prefix else name
                 out.append((f"[[{dotted}]]" if array else f"[{dotted}]", child))
                 queue.append((dotted, child, depth + 1))
-    return out
+    return tuple(out)
 
 
 def belongs_in(root, key, here) -> str:
