@@ -1,26 +1,112 @@
-"""Shared fixtures: the built FMUs (built once per session into a temporary folder)."""
+"""Shared fixtures: the built FMUs (built once per session into a temporary folder), a headless browser.
+
+Under pytest-xdist (``make test``: ``-n 2``) the FMUs are still built once per session: the first
+worker to need them builds them, under a file lock, into a folder all workers of the session share
+(the parent of each worker's own temporary folder); the others wait for it and take what it built.
+"""
 
 from __future__ import annotations
 
+import fcntl
 import os
+import subprocess
+import sys
+from contextlib import contextmanager
+from pathlib import Path
 
 import pytest
 
 from orchestrator.fmus import build
 
+ROOT = Path(__file__).resolve().parents[1]
+CHROMIUM, CHROMEDRIVER = Path("/usr/bin/chromium"), Path("/usr/bin/chromedriver")
+
+
+def _session_root(tmp_path_factory) -> Path:
+    """The temporary folder of the whole session: this process's own, or, in a worker of pytest-xdist, the one its workers share."""
+    base = tmp_path_factory.getbasetemp()
+    return base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base
+
+
+@contextmanager
+def _built_once(folder: Path, name: str):
+    """Yields True to the one process of the session that is to build ``name`` into ``folder``, False to the others once it has.
+
+    A build that fails leaves no mark: the next process to ask builds again (and fails with its own error).
+    """
+    folder.mkdir(parents=True, exist_ok=True)
+    done = folder / f".{name}.built"
+    with open(folder / f".{name}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
+        if done.exists():
+            yield False
+            return
+        yield True
+        done.touch()
+
 
 @pytest.fixture(scope="session")
 def fmu_dir(tmp_path_factory):
-    out = tmp_path_factory.mktemp("fmus")
-    build.build_all(out, fleet_sizes=(3, 4))
+    out = _session_root(tmp_path_factory) / "fmus"
+    with _built_once(out, "fmi2") as first:
+        if first:
+            build.build_all(out, fleet_sizes=(3, 4))
     return out
 
 
 @pytest.fixture(scope="session")
 def fmi3_dir(fmu_dir):
     """The FMI 2 FMUs of fmu_dir, and the FMI 3 ones (N = 4 and 256) in its fmi3/ subfolder (tests/test_fmi3*.py)."""
-    build.build_all(fmu_dir, fleet_sizes=(4, 256), fmi=3)
+    with _built_once(fmu_dir, "fmi3") as first:
+        if first:
+            build.build_all(fmu_dir, fleet_sizes=(4, 256), fmi=3)
     return fmu_dir
+
+
+@pytest.fixture(scope="session")
+def site(tmp_path_factory) -> Path:
+    """The documentation site, built once per session as ``make docs`` builds it (strict), into a temporary folder."""
+    out = _session_root(tmp_path_factory) / "site"
+    with _built_once(out.parent, "site") as first:
+        if first:
+            done = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir", str(out)], cwd=ROOT,
+                                  capture_output=True, text=True, env={**os.environ, "NO_MKDOCS_2_WARNING": "1"}, timeout=600)
+            assert done.returncode == 0, done.stderr[-4000:]
+    return out
+
+
+@pytest.fixture(scope="module")
+def browser():
+    """Debian's headless Chromium driven by Selenium through Debian's chromium-driver, both named explicitly.
+
+    ``make system-deps`` installs them (as root); Selenium Manager, which would download a driver or
+    a browser, is made to fail if anything calls it.
+    """
+    if not (CHROMIUM.exists() and CHROMEDRIVER.exists()):
+        # make system-deps installs them as root (and so CI's `make test`); a user's machine without root may lack them
+        if os.geteuid() == 0:
+            pytest.fail("Debian's chromium and chromium-driver are not installed: run make system-deps (as root)")
+        pytest.skip("Debian's chromium and chromium-driver are not installed (make system-deps, as root)")
+    from selenium import webdriver
+    from selenium.webdriver.chrome.service import Service
+    from selenium.webdriver.common import selenium_manager
+
+    def no_download(*args, **kwargs):
+        raise AssertionError("Selenium Manager was called: it would download a driver or a browser")
+
+    saved = selenium_manager.SeleniumManager.binary_paths
+    selenium_manager.SeleniumManager.binary_paths = no_download
+    options = webdriver.ChromeOptions()
+    options.binary_location = str(CHROMIUM)
+    for arg in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage", "--window-size=1200,1000"):
+        options.add_argument(arg)
+    options.set_capability("goog:loggingPrefs", {"browser": "ALL"})
+    driver = webdriver.Chrome(service=Service(str(CHROMEDRIVER)), options=options)
+    try:
+        yield driver
+    finally:
+        driver.quit()
+        selenium_manager.SeleniumManager.binary_paths = saved
 
 
 # AUVSYNC_FAST_TESTS=1 (set by `make mutation`): only the fast unit tests that mutmut runs against every

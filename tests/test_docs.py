@@ -10,10 +10,7 @@ whose marker is no longer filled in, fails here.
 from __future__ import annotations
 
 import argparse
-import os
 import re
-import subprocess
-import sys
 from html.parser import HTMLParser
 from pathlib import Path
 
@@ -71,26 +68,20 @@ def _read(path: Path) -> _Tables:
     return parser
 
 
-@pytest.fixture(scope="module")
-def site(tmp_path_factory) -> Path:
-    out = tmp_path_factory.mktemp("site")
-    done = subprocess.run([sys.executable, "-m", "mkdocs", "build", "--strict", "--site-dir", str(out)], cwd=ROOT,
-                          capture_output=True, text=True, env={**os.environ, "NO_MKDOCS_2_WARNING": "1"}, timeout=300)
-    assert done.returncode == 0, done.stderr[-4000:]
-    return out
+# the site: tests/conftest.py's session fixture (built once, strict, as make docs builds it)
 
 
 def _page(site: Path, name: str) -> _Tables:
-    path = site / "reference" / name / "index.html"
+    path = site / "reference" / f"{name}.html"
     assert path.exists(), f"no page {path}"
     return _read(path)
 
 
 def test_the_site_builds_strict_with_the_reference_pages(site):
     for name in ("scenario", "cli", "fmu-variables", "api"):
-        text = (site / "reference" / name / "index.html").read_text(encoding="utf-8")
+        text = (site / "reference" / f"{name}.html").read_text(encoding="utf-8")
         assert "auvsync-reference:" not in text, f"{name}: a marker was not filled in"
-    assert (site / "architecture" / "index.html").exists()
+    assert (site / "architecture.html").exists()
 
 
 def test_nothing_is_fetched_from_the_web(site):
@@ -228,7 +219,7 @@ def test_the_reference_lists_every_command_and_option(site):
     assert {"run", "campaign-run", "scenarios", "build"} <= set(expected)
     assert "--stop-time" in expected["run"] and "--workers" in expected["campaign-run"]
     assert listed == {name: args for name, args in expected.items() if args}
-    text = (site / "reference" / "cli" / "index.html").read_text(encoding="utf-8")
+    text = (site / "reference" / "cli.html").read_text(encoding="utf-8")
     assert "130, 143" in text and "exit codes" in text  # the epilogs
     assert str(ROOT) not in text  # defaults under the checkout are shown as &lt;repository&gt;/...
 
@@ -295,7 +286,76 @@ def test_a_link_to_a_source_file_becomes_its_path(tmp_path):
 
 
 def test_the_api_page_documents_the_module(site):
-    text = (site / "reference" / "api" / "index.html").read_text(encoding="utf-8")
+    text = (site / "reference" / "api.html").read_text(encoding="utf-8")
     assert text.count('class="doc doc-object doc-function"') >= 3, "mkdocstrings documented no functions"
     for name in ("auvsync.run", "auvsync.load", "auvsync.load_scenario", "auvsync.campaign", "auvsync.Run", "auvsync.Scenario"):
         assert f'id="{name}"' in text, f"the API page does not document {name}"
+    assert "May import:" not in text and "make house" not in text  # the packages' contributor notes stay off the user page
+
+
+def test_the_api_page_loses_only_the_notes():
+    from orchestrator.docgen.hook import without_notes
+
+    html = "<p>Runs a scenario.</p>\n<p>May import: `orchestrator.api`\n(floor 7, <code>make house</code>).</p>\n<p>Errors.</p>"
+    assert without_notes(html) == "<p>Runs a scenario.</p>\n<p>Errors.</p>"
+
+
+# --- the getting-started page, the navigation -------------------------------------------------------
+
+def test_the_walkthrough_takes_the_readme_sections_with_the_sites_links():
+    from orchestrator.docgen.readme import ReadmeError, walkthrough
+
+    text = ("# t\n\nintro ![f](docs/img/a.png)\n\n## One\n\nsee [g](docs/guides/x.md#y), [c](orchestrator/run.py), [w](https://e.org/a.md)"
+            " and [h](#two)\n\n## Two\n\n![f](docs/img/a.png)\n\n## Where to go next\n\n[z](docs/z.md)\n\n## Licence\n")
+    made = walkthrough(text)
+    assert made == ("## One\n\nsee [g](guides/x.md#y), [c](../orchestrator/run.py), [w](https://e.org/a.md) and [h](#two)\n\n"
+                    "## Two\n\n![f](img/a.png)\n")
+    with pytest.raises(ReadmeError, match="no section '## Where to go next'"):
+        walkthrough("## One\n\ntext\n")
+
+
+def _headings(path: Path, tag: str) -> list:
+    found = re.findall(rf"<{tag} id=\"[^\"]*\">(.*?)<a class=\"headerlink\"", path.read_text(encoding="utf-8"), flags=re.S)
+    return [re.sub(r"<[^>]+>", "", h).strip() for h in found]
+
+
+def test_getting_started_is_the_readmes_walkthrough(site):
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    sections = re.findall(r"^## +(.+?)\s*$", readme, flags=re.M)
+    expected = [s.replace("`", "") for s in sections[:sections.index("Where to go next")]]
+    assert len(expected) >= 6 and expected[0] == "Quick start"
+    page = site / "getting-started.html"
+    assert _headings(page, "h2") == expected
+    text = page.read_text(encoding="utf-8")
+    words = " ".join(re.sub(r"<[^>]+>", "", text).split())
+    assert "auvsync check my.toml" in words and "auvsync scenarios --show line &gt; my.toml" in words and "auvsync-reference" not in text
+    assert 'href="guides/scenarios.html"' in text and 'href="reference/scenario.html"' in text  # the README's links, the site's
+    assert "docs/guides" not in text
+
+
+def nav_pages() -> list:
+    """[(title, page)] of mkdocs.yml's nav, in order (the sections flattened)."""
+    import yaml
+
+    def pages(entries):
+        for entry in entries:
+            (title, value), = entry.items()
+            yield from (pages(value) if isinstance(value, list) else [(title, value)])
+
+    return list(pages(yaml.safe_load((ROOT / "mkdocs.yml").read_text(encoding="utf-8"))["nav"]))
+
+
+def test_the_navigation_is_set_in_reading_order(site):
+    """mkdocs.yml's nav: every page of docs/ but the example output pages, the guides in the home page's order."""
+    import yaml
+
+    nav = yaml.safe_load((ROOT / "mkdocs.yml").read_text(encoding="utf-8"))["nav"]
+    assert [next(iter(entry)) for entry in nav] == ["Home", "Getting started", "Guides", "Reference", "For contributors"]
+    listed = [page for _title, page in nav_pages()]
+    on_disk = sorted(p.relative_to(ROOT / "docs").as_posix() for p in (ROOT / "docs").rglob("*.md"))
+    assert sorted(listed) == sorted(p for p in on_disk if not p.startswith("campaign/"))
+    guides = [p for p in listed if p.startswith("guides/")]
+    home = (ROOT / "docs" / "index.md").read_text(encoding="utf-8")
+    assert guides == re.findall(r"^\| \[[^\]]+\]\((guides/[\w-]+\.md)\)", home, flags=re.M)  # the home page's table, in its order
+    assert listed.index("reference/scenario.md") > listed.index("guides/performance.md") > listed.index("getting-started.md")
+    assert (site / "campaign" / "case1_k1_u0_summary.html").exists()  # built (a guide links it), not in the navigation

@@ -2,7 +2,7 @@
 
 The browser is Debian's headless Chromium (/usr/bin/chromium) driven by Selenium
 through Debian's chromium-driver (/usr/bin/chromedriver), both named explicitly
-(``make system-deps`` installs them, as root); Selenium Manager, which would
+(``make system-deps`` installs them, as root; the fixture is tests/conftest.py's); Selenium Manager, which would
 download a driver or a browser, is made to fail if anything calls it.  The test
 reads what the page draws back from the DOM (the SVG's attributes, through the
 transform the page states on the SVG) and compares it with the run's results.
@@ -11,10 +11,8 @@ transform the page states on the SVG) and compares it with the run's results.
 import csv
 import json
 import math
-import os
 import re
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -22,7 +20,6 @@ import pytest
 from orchestrator.cli import main
 from orchestrator.results import load_results
 
-CHROMIUM, CHROMEDRIVER = Path("/usr/bin/chromium"), Path("/usr/bin/chromedriver")
 #: stop time of the networked run [s]: auv1's first packet is on the air 0-3.2 s, none at 4 s (TDMA slots of 5 s)
 STOP = 8.0
 
@@ -88,33 +85,7 @@ def test_report_of_a_run_without_results_says_there_is_nothing_to_replay(tmp_pat
 # --- in a browser -------------------------------------------------------------------------
 
 
-@pytest.fixture(scope="module")
-def browser():
-    if not (CHROMIUM.exists() and CHROMEDRIVER.exists()):
-        # make system-deps installs them as root (and so CI's `make test`); a user's machine without root may lack them
-        if os.geteuid() == 0:
-            pytest.fail("Debian's chromium and chromium-driver are not installed: run make system-deps (as root)")
-        pytest.skip("Debian's chromium and chromium-driver are not installed (make system-deps, as root)")
-    from selenium import webdriver
-    from selenium.webdriver.chrome.service import Service
-    from selenium.webdriver.common import selenium_manager
-
-    def no_download(*args, **kwargs):
-        raise AssertionError("Selenium Manager was called: it would download a driver or a browser")
-
-    saved = selenium_manager.SeleniumManager.binary_paths
-    selenium_manager.SeleniumManager.binary_paths = no_download
-    options = webdriver.ChromeOptions()
-    options.binary_location = str(CHROMIUM)
-    for arg in ("--headless=new", "--no-sandbox", "--disable-gpu", "--disable-dev-shm-usage", "--window-size=1200,1000"):
-        options.add_argument(arg)
-    options.set_capability("goog:loggingPrefs", {"browser": "ALL"})
-    driver = webdriver.Chrome(service=Service(str(CHROMEDRIVER)), options=options)
-    try:
-        yield driver
-    finally:
-        driver.quit()
-        selenium_manager.SeleniumManager.binary_paths = saved
+# the browser fixture: tests/conftest.py (Debian's chromium through its chromium-driver)
 
 
 def _goto(driver, frame: int) -> float:

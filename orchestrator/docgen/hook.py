@@ -2,7 +2,11 @@
 
 * The generated reference: a page holds a marker, ``<!-- auvsync-reference: NAME -->``, where the
   reference generated from the code goes (:func:`generators`); an unknown
-  NAME fails the build.
+  NAME fails the build.  The getting-started page is filled the same way, with the README's
+  walk-through (:mod:`orchestrator.docgen.readme`).
+* Contributor notes out of the user pages: the paragraphs of a package's docstring that say what it
+  may import (``May import: ...``, for the house rules) are dropped from the API page mkdocstrings
+  renders from those docstrings.
 * Links to the sources: a page may link a file of the repository outside ``docs/``
   (``[`run.py`](../orchestrator/run.py)``, as on a code host); the site does not hold the
   sources, so such a link becomes the file's path in code (``orchestrator/run.py``).  Only a file
@@ -20,16 +24,18 @@ from mkdocs.exceptions import PluginError
 
 from orchestrator.docgen.cli_reference import cli_markdown
 from orchestrator.docgen.fmu_variables import fmu_markdown
+from orchestrator.docgen.readme import readme_markdown
 from orchestrator.docgen.scenario_keys import scenario_markdown
 
 _MARKER = re.compile(r"<!--\s*auvsync-reference:\s*([\w-]+)\s*-->")
 _LINK = re.compile(r"\[([^\]\n]+)\]\(([^)\s#]+)(#[^)\s]*)?\)")
+_NOTE = re.compile(r"<p>May import:.*?</p>\s*", re.DOTALL)
 _FENCE = re.compile(r"^(```|~~~).*?^\1", re.MULTILINE | re.DOTALL)
 
 
 def generators() -> dict:
     """{marker name: function returning the Markdown of that reference}."""
-    return {"scenario-keys": scenario_markdown, "cli": cli_markdown, "fmu-variables": fmu_markdown}
+    return {"scenario-keys": scenario_markdown, "cli": cli_markdown, "fmu-variables": fmu_markdown, "readme-walkthrough": readme_markdown}
 
 
 def source_link(text: str, target: str, page_dir: Path, docs: Path, root: Path) -> str | None:
@@ -71,4 +77,13 @@ def on_page_markdown(markdown: str, page, config, files) -> str:
     docs = Path(config["docs_dir"]).resolve()
     root = Path(config["config_file_path"]).resolve().parent
     page_dir = (docs / page.file.src_uri).parent
-    return _MARKER.sub(fill, _sources(markdown, page_dir, docs, root))
+    return _sources(_MARKER.sub(fill, markdown), page_dir, docs, root)
+
+
+def without_notes(html: str) -> str:
+    """A page's HTML less the contributor notes of the docstrings on it (the paragraphs ``May import: ...``)."""
+    return _NOTE.sub("", html)
+
+
+def on_page_content(html: str, page, config, files) -> str:
+    return without_notes(html)
