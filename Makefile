@@ -1,15 +1,17 @@
 # make demo : set everything up and run the default scenario
-# make test : set everything up and run the whole test suite
+# make test : set everything up and run the whole test suite, on every core (about 7 min of a 2-core machine)
+# make test-fast : the unit tests of the pure code, no FMU built (under a minute)
 # make test-portable : the golden and exactness tests again, with other CPU variants of libm, numpy SIMD and BLAS
 # make house : module and function sizes, the import graph, and the breaches of the house rules (fails on one)
 # make docs : the documentation site (MkDocs, Material theme) into site/, its reference generated from the code
+# make docs-serve : the same site served at http://127.0.0.1:8000/ (search works there, not from file://)
 # make mutation : mutation score of the fast unit tests (mutmut; long, CPU heavy; not part of make test)
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: venv fmus demo test test-portable seams-long lint house docs bench mutation clean system-deps
+.PHONY: venv fmus demo test test-fast test-portable seams-long lint house docs docs-serve bench mutation clean system-deps
 
 venv: $(STAMP)
 
@@ -28,6 +30,7 @@ system-deps:
 	[ -x /usr/bin/chromedriver ] || missing="$$missing chromium-driver"; \
 	if [ -z "$$missing" ]; then :; \
 	elif [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+		echo "system-deps: installing Debian packages as root with apt-get:$$missing" >&2; \
 		apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq $$missing >/dev/null; \
 	else echo "warning:$$missing missing and cannot be installed here (not root): the ecospy tests fail, the browser test is skipped" >&2; fi
 
@@ -37,8 +40,16 @@ fmus: venv
 demo: fmus
 	$(BIN)/auvsync run case1 --out out/demo --plot
 
+# the suite on every core (pytest-xdist; the FMUs built once for all workers), then the tests marked serial
+# alone; each part ends with its 15 slowest tests.  PYTEST_WORKERS=1 for one process.
+PYTEST_WORKERS ?= auto
 test: system-deps fmus
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -n $(PYTEST_WORKERS) -m "not serial"
+	$(BIN)/python -m pytest -m serial || [ $$? = 5 ]  # (5: none marked)
+
+# the unit tests of the pure code (the files tests/conftest.py lists, less any test that builds an FMU)
+test-fast: venv
+	AUVSYNC_FAST_TESTS=1 $(BIN)/python -m pytest -n $(PYTEST_WORKERS) -q
 
 # as on another x86-64 machine: glibc's plain libm, numpy without its dispatched SIMD, generic BLAS kernels
 test-portable: system-deps fmus
@@ -56,9 +67,13 @@ house: venv
 	$(BIN)/python tests/house.py
 
 # the site of docs/ with mkdocs.yml: guides, and the reference pages generated from the code (orchestrator/docgen);
-# strict: a broken link or a missing page fails it.  Open site/index.html; nothing is fetched from the web.
+# strict: a broken link or a missing page fails it.  Open site/index.html (every page and link works from file://;
+# search needs a server: make docs-serve); nothing is fetched from the web.
 docs: venv
 	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --site-dir site
+
+docs-serve: venv
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs serve
 
 bench: fmus
 	$(BIN)/python benchmarks/bench.py
