@@ -119,7 +119,18 @@ FAST_TEST_FILES = (
 )
 
 
+# Tests that cannot share the machine with other tests: each starts a cluster of processes (a Dask
+# scheduler and workers) and some hold a run to a timeout of seconds, which a second worker of the
+# suite beside them would make fail for no fault of the code.  Marked serial here: `make test` runs
+# them alone, after the parallel part (pytest -m serial).
+SERIAL_TEST_FILES = ("test_campaign_runs.py", "test_campaign_seeds.py", "test_campaign_security.py")
+
+
+@pytest.hookimpl(tryfirst=True)  # before -m selects by the marks
 def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if item.path.name in SERIAL_TEST_FILES:
+            item.add_marker(pytest.mark.serial)
     if os.environ.get("AUVSYNC_FAST_TESTS") != "1":
         return
     slow = [item for item in items if "fmu_dir" in getattr(item, "fixturenames", ()) or item.path.name not in FAST_TEST_FILES]
