@@ -1,5 +1,5 @@
 # make demo : set everything up and run the default scenario
-# make test : set everything up and run the whole test suite, on every core (about 7 min of a 2-core machine)
+# make test : set everything up and run the whole test suite, on every core (pytest-xdist), then the serial tests
 # make test-fast : the unit tests of the pure code, no FMU built (under a minute)
 # make test-portable : the golden and exactness tests again, with other CPU variants of libm, numpy SIMD and BLAS
 # make house : module and function sizes, the import graph, and the breaches of the house rules (fails on one)
