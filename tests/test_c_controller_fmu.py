@@ -73,12 +73,14 @@ class Driven:
         if fmi == 2:
             self.fmu = FMU2Slave(guid=md.guid, **kwargs)
             self.fmu.instantiate(loggingOn=True, callbacks=None)
-            self._set = {"Real": self.fmu.setReal, "Integer": self.fmu.setInteger, "String": self.fmu.setString}
+            self._set = {"Real": self.fmu.setReal, "Integer": self.fmu.setInteger, "Enumeration": self.fmu.setInteger,
+                         "String": self.fmu.setString}
             self._get = self.fmu.getReal
         else:
             self.fmu = FMU3Slave(guid=md.guid, **kwargs)
             self.fmu.instantiate(loggingOn=True, logMessage=None)
-            self._set = {"Float64": self.fmu.setFloat64, "Int32": self.fmu.setInt32, "String": self.fmu.setString}
+            self._set = {"Float64": self.fmu.setFloat64, "Int32": self.fmu.setInt32, "Enumeration": self.fmu.setInt64,
+                         "String": self.fmu.setString}
             self._get = self.fmu.getFloat64
         self.messages = messages
 
@@ -179,3 +181,61 @@ def test_c_fmu_equals_python_fmu_in_every_compensation_mode(fmus, fmi, compensat
             assert out["Vc_hat_y"] == -0.05
         if hold == 0:
             assert out["F_dot"] == 0.0 and out["Gamma_dot"] == 0.0
+
+
+# A survey of many lanes reaches the FMU as a long waypoint text: far past the 1023 characters the C layer
+# once held, so the whole text must travel (a truncated text would end the path early and change the law).
+LONG_SURVEY = Offset(lawnmower(0.0, 0.0, 0.2, 120, 8.0, 20.0, 2.5), 0.8)
+
+
+@pytest.mark.parametrize("fmi", (2, 3))
+def test_a_long_path_text_equals_the_python_fmu(fmus, fmi, monkeypatch):
+    text = parameters_from_path(LONG_SURVEY)["path_points"]
+    assert len(text) > 4 * 1023
+    monkeypatch.setitem(PATHS, "long survey", LONG_SURVEY)
+    rows, final, messages = _run(fmus, fmi, "long survey", compensation=0, seed=11)
+    _assert_equal(rows, final, f"FMI {fmi} long survey")
+    assert not [m for m in messages if "longer" in m or "error" in m.lower()], messages
+
+
+@pytest.mark.parametrize("fmi", (2, 3))
+def test_the_path_text_is_part_of_the_fmu_state(fmus, fmi):
+    """A serialised state of a long path, restored into an instance built for a short line, carries the text:
+    both instances step on to equal outputs, and the state's size grows with the text."""
+    _, c_path = fmus[fmi]
+    long_params = _parameters(LONG_SURVEY, 0, 0, 1)
+    short_params = _parameters(Line(0.0, 0.0, 0.0), 0, 0, 1)
+    first, second = (Driven(c_path, fmi, name, []) for name in ("first", "second"))
+    try:
+        first.initialize(long_params)
+        second.initialize(short_params)
+        state_input = {"x": 1.0, "y": 2.0, "psi": 0.4, "u": 1.0, "v": 0.0, "r": 0.0, "u_d": 1.0, "u_d_dot": 0.0}
+        t = 0.0
+        for _ in range(5):
+            first.set(**state_input)
+            first.step(t, 0.1)
+            t += 0.1
+        ser = (first.fmu.serializeFMUstate if fmi == 2 else first.fmu.serializeFMUState)
+        des = (second.fmu.deSerializeFMUstate if fmi == 2 else second.fmu.deserializeFMUState)
+        get_state = (first.fmu.getFMUstate if fmi == 2 else first.fmu.getFMUState)
+        set_state = (second.fmu.setFMUstate if fmi == 2 else second.fmu.setFMUState)
+        blob = ser(get_state())
+        short_blob = ser((second.fmu.getFMUstate if fmi == 2 else second.fmu.getFMUState)())
+        held = second.fmu.getString([second.vr["path_points"]])[0]  # the line's text: the start value
+        assert len(blob) - len(short_blob) == len(long_params["path_points"]) - len(held)
+        assert len(blob) > len(long_params["path_points"]) and bytes(blob).find(long_params["path_points"].encode()) > 0
+        set_state(des(blob))
+        for k in range(20):
+            moved = {**state_input, "x": 1.0 + 0.3 * k, "y": 2.0 - 0.1 * k}
+            outs = []
+            for f in (first, second):
+                f.set(**moved)
+                outs.append(f.get(OUTPUTS))
+                f.step(t, 0.1)
+            assert outs[0] == outs[1], f"FMI {fmi}, step {k} after the restore"
+            t += 0.1
+        # restored, the second instance holds the long text: its state is now as large as the first's
+        assert len(ser((second.fmu.getFMUstate if fmi == 2 else second.fmu.getFMUState)())) == len(blob)
+    finally:
+        first.close()
+        second.close()

@@ -5,7 +5,7 @@ how the shared layer and the model use it):
 
 * ``ModelVariables``: one member per variable of the FMI 3 layout
   (:func:`fmu_support.declare.layout`) under the declaration's name: Reals
-  ``double``, Integers ``int32_t``, Strings ``char[MODEL_STRING_CAPACITY]``,
+  ``double``, Integers ``int32_t``, Strings ``const char *`` (texts of any length the layer allocates),
   an FMI 3 array a C array of its elements (FMI 2's scalars ``rho_1`` ...
   are its elements, in order);
 * ``MODEL_LEN_<array>``, ``MODEL_N_VEHICLES`` (the sync FMU), the model
@@ -86,7 +86,7 @@ def _check_name(name: str) -> str:
 def _member(name, members):
     first = members[0]
     if first.kind == "String":
-        return f"char {name}[MODEL_STRING_CAPACITY]"
+        return f"const char *{name}"
     kind = _kind(first)
     if kind not in _C_TYPES:
         raise HeaderError(f"variable {first.name}: kind {first.kind!r} has no C type")

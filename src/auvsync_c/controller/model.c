@@ -8,6 +8,7 @@
  * first step).  The law is src/auvsync_c/core/control.c; the path, path_parameters.c. */
 #include <math.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include "model.h"
@@ -17,9 +18,6 @@
 #include "path_parameters.h"
 
 #define MESSAGE 1024
-
-/* the path_points text of the FMU fits the path's copy of its parameters */
-typedef char path_points_fit[PATH_POINTS_CAPACITY >= MODEL_STRING_CAPACITY ? 1 : -1];
 
 static void path_parameters_of(const ModelVariables *v, PathParameters *p) {
     memset(p, 0, sizeof *p);
@@ -43,11 +41,7 @@ static void path_parameters_of(const ModelVariables *v, PathParameters *p) {
     p->poly_b[2] = v->poly_b3;
     p->poly_b[3] = v->poly_b4;
     p->poly_b[4] = v->poly_b5;
-    {   /* the text and zeros after it: the struct is compared byte for byte */
-        size_t n = strlen(v->path_points);
-        if (n > PATH_POINTS_CAPACITY - 1) n = PATH_POINTS_CAPACITY - 1;
-        memcpy(p->path_points, v->path_points, n);
-    }
+    p->path_points = v->path_points;
     p->path_turn_radius = v->path_turn_radius;
     p->liss_x_c = v->liss_x_c;
     p->liss_y_c = v->liss_y_c;
@@ -60,15 +54,39 @@ static void path_parameters_of(const ModelVariables *v, PathParameters *p) {
 
 /* The path of the current parameters in m->h (built at initialisation; again only when an FMU state of other
  * parameters was restored). */
+static int path_parameters_equal(const PathParameters *a, const PathParameters *b) {
+    PathParameters x, y;   /* the numbers byte for byte (with the zeroed padding), the texts as texts */
+    memcpy(&x, a, sizeof x);
+    memcpy(&y, b, sizeof y);
+    x.path_points = y.path_points = NULL;
+    return memcmp(&x, &y, sizeof x) == 0 && strcmp(a->path_points, b->path_points) == 0;
+}
+
+static void free_path(ModelInstance *m) {
+    if (m->h.built) controller_path_free(&m->h.path);
+    free(m->h.built_points);
+    m->h.built_points = NULL;
+    m->h.built = 0;
+}
+
 static ModelStatus ensure_path(ModelInstance *m) {
     PathParameters wanted;
     char msg[MESSAGE];
+    size_t n;
     path_parameters_of(&m->v, &wanted);
-    if (m->h.built && memcmp(&wanted, &m->h.built_from, sizeof wanted) == 0) return MODEL_OK;
-    if (m->h.built) controller_path_free(&m->h.path);
-    m->h.built = 0;
-    if (path_from_parameters(&wanted, &m->h.path, msg, sizeof msg)) return model_error(m, "%s", msg);
-    m->h.built_from = wanted;
+    if (m->h.built && path_parameters_equal(&wanted, &m->h.built_from)) return MODEL_OK;
+    free_path(m);
+    n = strlen(wanted.path_points) + 1;
+    m->h.built_points = (char *)malloc(n);
+    if (m->h.built_points == NULL) return model_error(m, "path_points: out of memory for a text of %lu characters",
+                                                      (unsigned long)(n - 1));
+    memcpy(m->h.built_points, wanted.path_points, n);
+    if (path_from_parameters(&wanted, &m->h.path, msg, sizeof msg)) {
+        free_path(m);
+        return model_error(m, "%s", msg);
+    }
+    memcpy(&m->h.built_from, &wanted, sizeof wanted);
+    m->h.built_from.path_points = m->h.built_points;
     m->h.built = 1;
     return MODEL_OK;
 }
@@ -335,6 +353,5 @@ ModelStatus model_do_step(ModelInstance *m, double t, double h) {
 }
 
 void model_terminate(ModelInstance *m) {
-    if (m->h.built) controller_path_free(&m->h.path);
-    m->h.built = 0;
+    free_path(m);
 }

@@ -30,7 +30,8 @@ typedef struct {
 
 typedef struct {
     int built;              /* path holds the path of built_from */
-    PathParameters built_from;
+    PathParameters built_from;  /* its path_points is built_points */
+    char *built_points;     /* a copy of the path_points text the path was built from (allocated, as the path) */
     ControllerPath path;
 } ModelHandles;
 

@@ -14,11 +14,10 @@
 #include "survey_paths.h"
 
 #define N_POLY 5
-#define PATH_POINTS_CAPACITY 1024
 
 enum { PATH_LINE = 0, PATH_CIRCLE = 1, PATH_POLYNOMIAL = 2, PATH_WAYPOINTS = 3, PATH_SPLINE = 4, PATH_LISSAJOUS = 5 };
 
-/* the controller's path parameters (zero the struct before filling it: it is compared byte for byte) */
+/* the controller's path parameters (zero the struct before filling it: its numbers are compared byte for byte) */
 typedef struct {
     int path_type;
     double path_offset;
@@ -27,7 +26,7 @@ typedef struct {
     int circle_direction;
     double circle_theta0;
     double poly_a[N_POLY], poly_b[N_POLY];
-    char path_points[PATH_POINTS_CAPACITY];
+    const char *path_points;  /* the text (not owned); compared by path_parameters_equal, not byte for byte */
     double path_turn_radius;
     double liss_x_c, liss_y_c, liss_A, liss_B;
     int liss_a, liss_b;

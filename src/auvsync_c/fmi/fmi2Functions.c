@@ -185,10 +185,8 @@ fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
 
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size) {
     INSTANCE("fmi2SerializedFMUstateSize", ANY_MODE);
-    (void)FMUstate;
     if (size == NULL) return (fmi2Status)model_error(m, "fmi2SerializedFMUstateSize: NULL pointer for the size");
-    *size = instance_serialized_size();
-    return fmi2OK;
+    return (fmi2Status)instance_serialized_size(m, FMUstate, size);
 }
 
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byte serializedState[], size_t size) {

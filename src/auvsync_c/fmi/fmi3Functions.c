@@ -262,10 +262,8 @@ fmi3Status fmi3FreeFMUState(fmi3Instance c, fmi3FMUState *FMUState) {
 
 fmi3Status fmi3SerializedFMUStateSize(fmi3Instance c, fmi3FMUState FMUState, size_t *size) {
     INSTANCE("fmi3SerializedFMUStateSize", ANY_MODE);
-    (void)FMUState;
     if (size == NULL) return (fmi3Status)model_error(m, "fmi3SerializedFMUStateSize: NULL pointer for the size");
-    *size = instance_serialized_size();
-    return fmi3OK;
+    return (fmi3Status)instance_serialized_size(m, FMUState, size);
 }
 
 fmi3Status fmi3SerializeFMUState(fmi3Instance c, fmi3FMUState FMUState, fmi3Byte serializedState[], size_t size) {

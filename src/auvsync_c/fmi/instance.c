@@ -59,14 +59,51 @@ static void copy_text(char *target, size_t capacity, const char *text) {
     target[n] = '\0';
 }
 
-static void start(ModelInstance *m) {
+/* --- the String variables: texts of any length, each allocated by the layer (never in a step) ---------------- */
+static const char **string_slot(ModelInstance *m, const ModelVariableInfo *var) {
+    return (const char **)(void *)((char *)&m->v + var->offset);
+}
+
+/* a copy of text on the heap, or NULL when out of memory */
+static char *copy_of(const char *text) {
+    size_t n = strlen(text) + 1;
+    char *copy = (char *)malloc(n);
+    if (copy != NULL) memcpy(copy, text, n);
+    return copy;
+}
+
+/* frees the texts the instance holds (NULL after calloc: nothing) */
+static void free_strings(ModelInstance *m) {
+    size_t i;
+    for (i = 0; i < MODEL_N_VARIABLES; i++) {
+        if (MODEL_VARIABLES[i].type == MODEL_STRING) {
+            const char **slot = string_slot(m, &MODEL_VARIABLES[i]);
+            free((void *)*slot);
+            *slot = NULL;
+        }
+    }
+}
+
+/* the start values, each String a copy of its start text; 0 when out of memory */
+static int start(ModelInstance *m) {
+    size_t i;
+    int ok = 1;
+    free_strings(m);
     m->v = MODEL_STARTS;
+    for (i = 0; i < MODEL_N_VARIABLES; i++) {
+        if (MODEL_VARIABLES[i].type == MODEL_STRING) {
+            const char **slot = string_slot(m, &MODEL_VARIABLES[i]);
+            *slot = copy_of(*slot);
+            if (*slot == NULL) ok = 0;
+        }
+    }
     memset(&m->s, 0, sizeof m->s);
     memset(&m->h, 0, sizeof m->h);
     m->time = 0.0;
     m->mode = MODEL_INSTANTIATED;
     m->dirty = 0;
     m->stale = 0;
+    return ok;
 }
 
 ModelInstance *instance_new(const char *function, const char *instance_name, const char *token,
@@ -97,9 +134,15 @@ ModelInstance *instance_new(const char *function, const char *instance_name, con
     m->logging_on = logging_on;
     copy_text(m->instance_name, sizeof m->instance_name, instance_name);
     copy_text(m->resource_location, sizeof m->resource_location, resource_location);
-    start(m);
+    if (!start(m)) {
+        model_error(&probe, "%s: out of memory for the String start values of %s", function, MODEL_IDENTIFIER_STRING);
+        free_strings(m);
+        free(m);
+        return NULL;
+    }
     if (model_instantiate(m) > MODEL_WARNING) {
         model_terminate(m);
+        free_strings(m);
         free(m);
         return NULL;
     }
@@ -117,13 +160,14 @@ static void terminate_once(ModelInstance *m) {
 void instance_free(ModelInstance *m) {
     if (m == NULL) return;
     terminate_once(m);
+    free_strings(m);
     free(m);
 }
 
 ModelStatus instance_reset(ModelInstance *m) {
     ModelStatus status;
     terminate_once(m);
-    start(m);
+    if (!start(m)) return model_error(m, "reset: out of memory for the String start values");
     status = model_instantiate(m);
     m->needs_terminate = 1;
     return status;
@@ -197,7 +241,7 @@ static void read_element(ModelInstance *m, const ModelVariableInfo *var, size_t 
         return;
     }
     if (var->type == MODEL_STRING) {
-        ((const char **)values)[at] = base;
+        ((const char **)values)[at] = *(const char *const *)(const void *)base;
         return;
     }
     if (var->type == MODEL_FLOAT64) {
@@ -266,10 +310,6 @@ static int check_value(ModelInstance *m, const char *function, const ModelVariab
     if (type == HOST_STRING) {
         const char *text = ((const char *const *)values)[at];
         if (text == NULL) return model_error(m, "%s: %s = NULL: a String needs a text", function, name), 0;
-        if (strlen(text) >= MODEL_STRING_CAPACITY) {
-            return model_error(m, "%s: %s: a text of %lu characters, longer than the %d this FMU holds", function,
-                               name, (unsigned long)strlen(text), MODEL_STRING_CAPACITY - 1), 0;
-        }
         return 1;
     }
     if (type == HOST_INT64) {
@@ -322,11 +362,17 @@ static int check_causality(ModelInstance *m, const char *function, const ModelVa
     return 1;
 }
 
-static void write_element(ModelInstance *m, const ModelVariableInfo *var, size_t k, HostType type,
-                          const void *values, size_t at) {
+/* 1 when written; 0 when a String's copy could not be allocated (the variable keeps its text) */
+static int write_element(ModelInstance *m, const ModelVariableInfo *var, size_t k, HostType type,
+                         const void *values, size_t at) {
     char *base = (char *)&m->v + var->offset;
     if (var->type == MODEL_STRING) {
-        copy_text(base, MODEL_STRING_CAPACITY, ((const char *const *)values)[at]);
+        /* the copy is made before the old text is freed, so a new text never reuses the old one's address */
+        const char **slot = string_slot(m, var);
+        char *copy = copy_of(((const char *const *)values)[at]);
+        if (copy == NULL) return 0;
+        free((void *)*slot);
+        *slot = copy;
     } else if (var->type == MODEL_FLOAT64) {
         double x = ((const double *)values)[at];
         memcpy(base + k * sizeof x, &x, sizeof x);
@@ -337,6 +383,7 @@ static void write_element(ModelInstance *m, const ModelVariableInfo *var, size_t
         int32_t n = (int32_t)numeric(type, values, at);
         memcpy(base + k * sizeof n, &n, sizeof n);
     }
+    return 1;
 }
 
 ModelStatus instance_set(ModelInstance *m, const char *function, const uint32_t vrs[], size_t n_vrs,
@@ -355,7 +402,13 @@ ModelStatus instance_set(ModelInstance *m, const char *function, const uint32_t 
     at = 0;
     for (i = 0; i < n_vrs; i++) {
         const ModelVariableInfo *var = find(m, function, vrs[i]);
-        for (k = 0; k < var->count; k++) write_element(m, var, k, type, values, at++);
+        for (k = 0; k < var->count; k++, at++) {
+            if (!write_element(m, var, k, type, values, at)) {
+                if (dirty) m->dirty = 1;
+                if (stale) m->stale = 1;
+                return model_error(m, "%s: out of memory for the text of %s", function, var->name);
+            }
+        }
         dirty = 1;
         if (var->causality == MODEL_PARAMETER) stale = 1;
     }
@@ -403,9 +456,12 @@ ModelStatus instance_terminate(ModelInstance *m) {
 }
 
 /* --- the FMU state ------------------------------------------------------------------------------------------- */
+/* A state is one block: the Snapshot (a byte copy of what model.h names, its String pointers NULL), then the texts
+ * of the String variables in the order of the table, each NUL-terminated.  `total` is the size of the block. */
 typedef struct {
     uint64_t magic;        /* STATE_MAGIC: a state of this layer */
     uint64_t size;         /* sizeof(Snapshot): of this build's layout */
+    uint64_t total;        /* sizeof(Snapshot) + the texts */
     char token[64];        /* MODEL_TOKEN: of this FMU */
     double time;
     int32_t mode, dirty, stale, padding;
@@ -416,14 +472,22 @@ typedef struct {
 #define STATE_MAGIC 0x6175767379666d75ull  /* "auvsyfmu" */
 
 void *instance_get_state(ModelInstance *m, void *reuse) {
-    Snapshot *snap = reuse != NULL ? (Snapshot *)reuse : (Snapshot *)calloc(1, sizeof *snap);
+    size_t i, total = sizeof(Snapshot);
+    Snapshot *snap;
+    char *texts;
+    for (i = 0; i < MODEL_N_VARIABLES; i++) {
+        if (MODEL_VARIABLES[i].type == MODEL_STRING) total += strlen(*string_slot(m, &MODEL_VARIABLES[i])) + 1;
+    }
+    snap = (Snapshot *)realloc(reuse, total);   /* (a state of other texts may be too small: it grows here) */
     if (snap == NULL) {
-        model_error(m, "out of memory for an FMU state");
+        free(reuse);
+        model_error(m, "out of memory for an FMU state of %lu bytes", (unsigned long)total);
         return NULL;
     }
     memset(snap, 0, sizeof *snap);
     snap->magic = STATE_MAGIC;
     snap->size = sizeof *snap;
+    snap->total = total;
     copy_text(snap->token, sizeof snap->token, MODEL_TOKEN);
     snap->time = m->time;
     snap->mode = (int32_t)m->mode;
@@ -431,59 +495,117 @@ void *instance_get_state(ModelInstance *m, void *reuse) {
     snap->stale = m->stale;
     snap->v = m->v;
     snap->s = m->s;
+    texts = (char *)(snap + 1);
+    for (i = 0; i < MODEL_N_VARIABLES; i++) {
+        if (MODEL_VARIABLES[i].type == MODEL_STRING) {
+            const char *text = *string_slot(m, &MODEL_VARIABLES[i]);
+            size_t n = strlen(text) + 1;
+            memcpy(texts, text, n);
+            texts += n;
+            *(const char **)(void *)((char *)&snap->v + MODEL_VARIABLES[i].offset) = NULL;
+        }
+    }
     return snap;
 }
 
+/* 1 when the header is one of this FMU's and its texts fill `total` exactly */
 static int valid_snapshot(ModelInstance *m, const Snapshot *snap, const char *what) {
+    const char *text, *end;
+    size_t i;
     if (snap == NULL) return model_error(m, "%s: no FMU state (NULL)", what), 0;
-    if (snap->magic != STATE_MAGIC || snap->size != sizeof *snap || strncmp(snap->token, MODEL_TOKEN, sizeof snap->token) != 0) {
+    if (snap->magic != STATE_MAGIC || snap->size != sizeof *snap || strncmp(snap->token, MODEL_TOKEN, sizeof snap->token) != 0
+        || snap->total < sizeof *snap) {
         return model_error(m, "%s: not an FMU state of this FMU (%s, token %s)", what, MODEL_IDENTIFIER_STRING, MODEL_TOKEN), 0;
     }
     if (snap->mode < MODEL_INSTANTIATED || snap->mode > MODEL_FAILED) {
         return model_error(m, "%s: the FMU state's mode %d is none of this FMU", what, (int)snap->mode), 0;
     }
+    text = (const char *)(snap + 1);
+    end = (const char *)snap + snap->total;
+    for (i = 0; i < MODEL_N_VARIABLES; i++) {
+        if (MODEL_VARIABLES[i].type == MODEL_STRING) {
+            const char *nul = text < end ? (const char *)memchr(text, '\0', (size_t)(end - text)) : NULL;
+            if (nul == NULL) {
+                return model_error(m, "%s: the FMU state ends inside the text of %s", what, MODEL_VARIABLES[i].name), 0;
+            }
+            text = nul + 1;
+        }
+    }
+    if (text != end) return model_error(m, "%s: the FMU state has %lu bytes after its texts", what,
+                                        (unsigned long)(end - text)), 0;
     return 1;
 }
 
 ModelStatus instance_set_state(ModelInstance *m, const void *state) {
     const Snapshot *snap = (const Snapshot *)state;
+    char *copies[MODEL_N_VARIABLES + 1];
+    const char *text;
+    size_t i, n = 0;
     if (!valid_snapshot(m, snap, "setting the FMU state")) return MODEL_ERROR;
+    text = (const char *)(snap + 1);
+    for (i = 0; i < MODEL_N_VARIABLES; i++) {   /* every copy first: a failure leaves the instance as it was */
+        if (MODEL_VARIABLES[i].type == MODEL_STRING) {
+            copies[n] = copy_of(text);
+            if (copies[n] == NULL) {
+                while (n > 0) free(copies[--n]);
+                return model_error(m, "setting the FMU state: out of memory for the text of %s", MODEL_VARIABLES[i].name);
+            }
+            text += strlen(text) + 1;
+            n++;
+        }
+    }
+    free_strings(m);
     m->time = snap->time;
     m->mode = (ModelMode)snap->mode;
     m->dirty = snap->dirty;
     m->stale = snap->stale;
     m->v = snap->v;
     m->s = snap->s;
+    for (i = 0, n = 0; i < MODEL_N_VARIABLES; i++) {
+        if (MODEL_VARIABLES[i].type == MODEL_STRING) *string_slot(m, &MODEL_VARIABLES[i]) = copies[n++];
+    }
     return MODEL_OK;
 }
 
 void instance_free_state(void *state) { free(state); }
 
-size_t instance_serialized_size(void) { return sizeof(Snapshot); }
+ModelStatus instance_serialized_size(ModelInstance *m, const void *state, size_t *size) {
+    if (!valid_snapshot(m, (const Snapshot *)state, "the size of a serialised FMU state")) return MODEL_ERROR;
+    *size = (size_t)((const Snapshot *)state)->total;
+    return MODEL_OK;
+}
 
 ModelStatus instance_serialize(ModelInstance *m, const void *state, unsigned char *bytes, size_t size) {
-    if (!valid_snapshot(m, (const Snapshot *)state, "serialising the FMU state")) return MODEL_ERROR;
-    if (bytes == NULL || size < sizeof(Snapshot)) {
+    const Snapshot *snap = (const Snapshot *)state;
+    if (!valid_snapshot(m, snap, "serialising the FMU state")) return MODEL_ERROR;
+    if (bytes == NULL || size < snap->total) {
         return model_error(m, "serialising the FMU state: %lu bytes given, %lu needed", (unsigned long)size,
-                           (unsigned long)sizeof(Snapshot));
+                           (unsigned long)snap->total);
     }
-    memcpy(bytes, state, sizeof(Snapshot));
+    memcpy(bytes, state, (size_t)snap->total);
     return MODEL_OK;
 }
 
 void *instance_deserialize(ModelInstance *m, const unsigned char *bytes, size_t size) {
     Snapshot *snap;
-    if (bytes == NULL || size != sizeof(Snapshot)) {
-        model_error(m, "deserialising an FMU state: %lu bytes, but a state of this FMU has %lu", (unsigned long)size,
-                    (unsigned long)sizeof(Snapshot));
+    uint64_t total;
+    if (bytes == NULL || size < sizeof(Snapshot)) {
+        model_error(m, "deserialising an FMU state: %lu bytes, but a state of this FMU has at least %lu",
+                    (unsigned long)size, (unsigned long)sizeof(Snapshot));
         return NULL;
     }
-    snap = (Snapshot *)malloc(sizeof *snap);
+    memcpy(&total, bytes + offsetof(Snapshot, total), sizeof total);
+    if (total != size) {
+        model_error(m, "deserialising an FMU state: %lu bytes, but the state says it has %llu", (unsigned long)size,
+                    (unsigned long long)total);
+        return NULL;
+    }
+    snap = (Snapshot *)malloc(size);
     if (snap == NULL) {
         model_error(m, "out of memory for an FMU state");
         return NULL;
     }
-    memcpy(snap, bytes, sizeof *snap);
+    memcpy(snap, bytes, size);
     if (!valid_snapshot(m, snap, "deserialising an FMU state")) {
         free(snap);
         return NULL;

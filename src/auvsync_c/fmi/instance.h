@@ -37,11 +37,11 @@ ModelStatus instance_exit_initialization(ModelInstance *m);
 ModelStatus instance_do_step(ModelInstance *m, const char *function, double t, double h);
 ModelStatus instance_terminate(ModelInstance *m);
 
-/* the FMU state: a byte copy of what model.h names (allocated here, not in a step) */
+/* the FMU state: a byte copy of what model.h names and the texts of the Strings (allocated here, not in a step) */
 void *instance_get_state(ModelInstance *m, void *reuse);
 ModelStatus instance_set_state(ModelInstance *m, const void *state);
 void instance_free_state(void *state);
-size_t instance_serialized_size(void);
+ModelStatus instance_serialized_size(ModelInstance *m, const void *state, size_t *size);
 ModelStatus instance_serialize(ModelInstance *m, const void *state, unsigned char *bytes, size_t size);
 void *instance_deserialize(ModelInstance *m, const unsigned char *bytes, size_t size);
 

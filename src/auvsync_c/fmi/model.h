@@ -22,7 +22,7 @@
  *         double F;                // input [N] ...
  *         double x;                // output [m] ...
  *         double rho[4];           // an FMI 3 array: element i is the FMI 2 scalar rho_<i+1>
- *         char event_log[MODEL_STRING_CAPACITY];   // a String parameter, NUL-terminated
+ *         const char *event_log;   // a String parameter: a NUL-terminated text of any length, owned by the layer
  *     } ModelVariables;
  *     #define VR_x0 0                                 // value references (FMI 2 / FMI 3: see MODEL_FMI_VERSION)
  *     ...
@@ -37,15 +37,17 @@
  * of the Python FMU of the same FMI version (read from the description the shared writer produces for both).
  * The header is generated once per FMI version: MODEL_FMI_VERSION is 2 or 3 and the table and VR_ macros are that
  * version's.  Reals are double, Integers and Enumerations int32_t (an Integer that FMI 3 moves as Int64, such as
- * the packet counters, int64_t), Booleans int32_t (0/1), Strings char arrays.
+ * the packet counters, int64_t), Booleans int32_t (0/1), Strings `const char *`: the layer allocates a copy of
+ * each text a host sets (in a set call, never in a step), frees it when another is set, at reset and at free, and
+ * carries the texts in the FMU state; a model reads them and never writes or frees them.
  *
  * The instance (struct ModelInstance below) holds
  *   v   the variables (ModelVariables); the layer applies the start values at instantiate and reset,
  *       writes what a host sets (after checking type, causality, min/max, finiteness; a bad value is refused
  *       with an Error naming the variable, the value and the bound, and nothing is written), reads what it gets;
  *   s   the model's private state (ModelState): FLAT, no pointers, fixed capacities (e.g. MODEL_N_VEHICLES);
- *       the FMU state (get/set/serialise) is a byte copy of time, mode, dirty, stale, v and s, so anything a
- *       model keeps elsewhere would silently not be restored;
+ *       the FMU state (get/set/serialise) is a byte copy of time, mode, dirty, stale, v and s (with the texts
+ *       of v's Strings), so anything a model keeps elsewhere would silently not be restored;
  *   h   handles that are NOT part of the FMU state (ModelHandles: e.g. the sync FMU's open event log);
  *       zeroed at instantiate; the model owns and closes them in model_terminate.
  *
@@ -108,8 +110,6 @@ typedef struct {
     size_t n_items;
     const char *items_text; /* "0 (ideal), 1 (periodic), ..." for the message */
 } ModelVariableInfo;
-
-#define MODEL_STRING_CAPACITY 1024
 
 #include "variables.h"     /* generated: ModelVariables, MODEL_* sizes, VR_* (and the table, for the layer) */
 #include "model_state.h"   /* the model's own: ModelState, ModelHandles */
