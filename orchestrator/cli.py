@@ -10,10 +10,10 @@
     auvsync check SCENARIO [--strict]
     auvsync scenarios [--show NAME]
     auvsync schema [--out FILE]
-    auvsync export-ssp SCENARIO OUT.ssp
-    auvsync export-osp SCENARIO DIR
-    auvsync export-fmu SCENARIO OUT.fmu [--fmi 2|3]
-    auvsync doctor [FMU ...] [--dir DIR]
+    auvsync export-ssp SCENARIO OUT.ssp [--impl python|c]
+    auvsync export-osp SCENARIO DIR [--impl python|c]
+    auvsync export-fmu SCENARIO OUT.fmu [--fmi 2|3] [--impl python|c]
+    auvsync doctor [FMU ...] [--dir DIR] [--impl python|c]
     auvsync campaign run SPEC.toml [--out DIR] [--workers N] [--scheduler ADDRESS] [--fresh]
                 [--dashboard-address HOST:PORT | --no-dashboard] [--tls-ca-file CA --tls-cert CERT [--tls-key KEY]]
     auvsync campaign status DIR
@@ -219,7 +219,14 @@ def _scenario_parsers(sub) -> None:
         e.add_argument("--fmi", type=int, choices=(2, 3), default=2,
                        help="FMI version of the FMUs it carries: 2, or 3 (those in the fmi3/ subfolder of --fmus; "
                             "not for a fleet, whose FMI 3 sync FMU has array inputs) (default: %(default)s)")
+        _impl_option(e, "the FMUs it carries")
     _tools_parsers(sub)
+
+
+def _impl_option(p, what: str) -> None:
+    p.add_argument("--impl", default="python", metavar="python|c|ROLE=IMPL,...",
+                   help=f"implementation of {what}: python, c (their C99 twin, which needs nothing of the host; built "
+                        "into the c/ subfolder of --fmus when missing), or per role, e.g. sync=c (default: %(default)s)")
 
 
 def _tools_parsers(sub) -> None:
@@ -237,6 +244,7 @@ def _tools_parsers(sub) -> None:
     f.add_argument("--fmi", type=int, choices=(2, 3), default=2,
                    help="FMI version of the container itself; the FMUs inside stay FMI 2.0 (default: %(default)s)")
     _fmus_option(f, DEFAULT_FMU_DIR)
+    _impl_option(f, "the FMUs inside")
     d = _command(sub, "doctor", "check that this machine can run the FMUs inside another tool",
                  "Check what a non-Python FMI tool needs to run the FMUs: which libpython the\n"
                  "loader shim loads (AUVSYNC_FMU_PYTHON, else the FMU's .shim.cfg, else the\n"
@@ -249,6 +257,10 @@ def _tools_parsers(sub) -> None:
     d.add_argument("--dir", type=Path, default=DEFAULT_FMU_DIR, metavar="DIR",
                    help="folder whose .fmu files are checked when no FMU is named (default: fmus/ of the repository, "
                         "%(default)s)")
+    d.add_argument("--impl", choices=("python", "c"), default="python",
+                   help="with no FMU named: python checks the .fmu files of --dir and --dir/fmi3, c the C FMUs of "
+                        "--dir/c and --dir/c/fmi3 (a C FMU is also run under an empty environment, as env -i starts "
+                        "it, to prove it needs nothing of the host) (default: %(default)s)")
 
 
 def _report_parser(sub) -> None:

@@ -34,9 +34,9 @@ def _os_error(err: OSError) -> str:
     return f"{where}: {err.strerror or err}"
 
 
-def _build_missing_fmus(fmu_dir: Path, scenario, fmi: int = 2) -> None:
+def _build_missing_fmus(fmu_dir: Path, scenario, fmi: int = 2, impl="python") -> None:
     """Build the FMUs the scenario needs that are missing or out of date, saying so first (it takes seconds)."""
-    build_missing_fmus(fmu_dir, scenario, _announce, fmi)
+    build_missing_fmus(fmu_dir, scenario, _announce, fmi, impl)
 
 
 # --- build, validate, check, scenarios, export -------------------------------------------
@@ -192,7 +192,7 @@ def export(args) -> int:
 
     write = export_ssp if args.command == "export-ssp" else export_osp
     return export_with(args, lambda scenario: check_exportable(scenario, args.fmi), args.fmi,
-                       lambda scenario: write(scenario, args.out, args.fmus, args.fmi), ExportError)
+                       lambda scenario: write(scenario, args.out, args.fmus, args.fmi, args.impl), ExportError)
 
 
 def export_with(args, refusal, fmi: int, write, errors) -> int:
@@ -200,16 +200,22 @@ def export_with(args, refusal, fmi: int, write, errors) -> int:
     FMUs of version ``fmi`` built into ``args.fmus``, then ``write(scenario)``; prints the path written.
 
     ``errors``: the exception type(s) of bad input the exporter raises (exit 2, as a refusal and an unknown scenario).
+    ``args.impl``: the FMUs' implementation (python, c or role=impl,...), checked before anything is loaded.
     """
     from .fmus.build import BuildError
+    from .fmus.impl import parse_impl
     from .scenario import ScenarioError, load_scenario
 
+    try:
+        args.impl = parse_impl(args.impl)
+    except ValueError as err:
+        return error(f"--impl: {err}")
     try:
         scenario = load_scenario(args.scenario)
         why = refusal(scenario)
         if why is not None:
             return error(why)
-        _build_missing_fmus(args.fmus, scenario, fmi)
+        _build_missing_fmus(args.fmus, scenario, fmi, args.impl)
         path = write(scenario)
     except (ScenarioError, errors) as err:
         return error(str(err))

@@ -16,7 +16,8 @@ def export_fmu(args) -> int:
     """``auvsync export-fmu SCENARIO OUT.fmu``: the scenario's wired system as one container FMU (the FMI 2 FMUs inside)."""
     from .fmus.container import ContainerError, export_container, refusal
 
-    return export_with(args, refusal, 2, lambda scenario: export_container(scenario, args.out, args.fmus, fmi_version=args.fmi),
+    return export_with(args, refusal, 2, lambda scenario: export_container(scenario, args.out, args.fmus, fmi_version=args.fmi,
+                                                                           impl=args.impl),
                        ContainerError)
 
 
@@ -24,9 +25,11 @@ def doctor(args) -> int:
     """``auvsync doctor [FMU ...]``: what this machine needs to run the FMUs in another tool; 0 only if they would load."""
     from .fmus.doctor import DoctorError, examine, would_load
 
-    fmus = [Path(f) for f in args.fmus] if args.fmus else sorted(Path(args.dir).glob("*.fmu")) + sorted(Path(args.dir).glob("fmi3/*.fmu"))
+    folder = Path(args.dir) / ("c" if getattr(args, "impl", "python") == "c" else "")
+    fmus = [Path(f) for f in args.fmus] if args.fmus else sorted(folder.glob("*.fmu")) + sorted(folder.glob("fmi3/*.fmu"))
     if not fmus:
-        return error(f"{args.dir}: no .fmu files (auvsync build writes them; or name FMU files)")
+        build = "auvsync build --impl c" if folder != Path(args.dir) else "auvsync build"
+        return error(f"{folder}: no .fmu files ({build} writes them; or name FMU files)")
     try:
         findings = examine(fmus)
     except DoctorError as err:

@@ -273,11 +273,13 @@ def write_container(p: Plan, scenario, out_path: Path, fmi_version: int = 2) -> 
     return out_path
 
 
-def export_container(scenario, out_path: Path, fmu_dir: Path, fmi_version: int = 2, fmus: dict | None = None) -> Path:
+def export_container(scenario, out_path: Path, fmu_dir: Path, fmi_version: int = 2, fmus: dict | None = None,
+                     impl="python") -> Path:
     """Write the container FMU of ``scenario`` (FMUs built into ``fmu_dir`` when missing); returns its path.
 
     ``fmus``: the FMU files to put inside (role -> path, default: the FMI 2
-    builds of ``fmu_dir``); ``fmi_version``: the container's own FMI version.
+    builds of ``fmu_dir``, of the implementation ``impl``: python or c per role,
+    :func:`.impl.parse_impl`); ``fmi_version``: the container's own FMI version.
     The written FMU passes fmpy's validator, or it is removed and a
     :class:`~.build.BuildError` says why; what the container cannot carry is
     a :class:`ContainerError`.
@@ -291,7 +293,7 @@ def export_container(scenario, out_path: Path, fmu_dir: Path, fmi_version: int =
     if why is not None:
         raise ContainerError(why)
     if fmus is None:
-        fmus = fmu_paths(fmu_dir, len(scenario.vehicles) if scenario.fleet else None)
+        fmus = fmu_paths(fmu_dir, len(scenario.vehicles) if scenario.fleet else None, impl=impl)
     p = plan(scenario, fmus)
     write_container(p, scenario, out_path, fmi_version)
     problems = validate_container(out_path)

@@ -18,6 +18,8 @@
 * ``c host``: the FMU's binary loads and instantiates (and takes one step)
   in a fresh non-Python process: the project's C host
   (``tests/c_host/fmi2_host.c``, or ``fmi3_host.c`` for an FMI 3 FMU, compiled here with the machine's ``cc``);
+* ``self-contained`` (a C FMU of ``auvsync build --impl c``): it needs nothing
+  of the host, run to prove it under an empty environment (:mod:`.doctor_c`);
 * ``platforms``: which platform binaries the FMU carries;
 * ``note``: per tool (ok is None: information, not a verdict).
 
@@ -37,6 +39,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from .archive import safe_extract
+from .doctor_c import check_self_contained, is_c_fmu
 
 #: the project's C host (a stand-in for Simulink, Dymola, OMSimulator: dlopen with RTLD_LOCAL)
 C_HOST_SOURCE = Path(__file__).resolve().parents[2] / "tests" / "c_host" / "fmi2_host.c"
@@ -341,6 +344,9 @@ def _examine_folder(name, folder: Path, hosts, tmp, env, nested: bool) -> list:
     out += _check_python(name, folder, md, env)
     if not nested:
         out.append(_check_c_host(name, folder, md, hosts, tmp, env))
+        if is_c_fmu(folder):
+            ok, message, fix = check_self_contained(name, folder, md, tmp)
+            out.append(Finding(name, "self-contained", ok, message, fix))
     container = folder / "resources" / "container.json"
     if container.is_file():
         for sub in sorted(p for p in (folder / "resources").iterdir() if (p / "modelDescription.xml").is_file()):

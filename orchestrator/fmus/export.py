@@ -74,9 +74,9 @@ def check_exportable(scenario, fmi: int) -> None:
                           "(xi, ...): export a fleet with the FMI 2 FMUs")
 
 
-def _wired(scenario, fmu_dir, fmi=2):
+def _wired(scenario, fmu_dir, fmi=2, impl="python"):
     check_exportable(scenario, fmi)
-    fmus = fmu_paths(fmu_dir, len(scenario.vehicles) if scenario.fleet else None, fmi)
+    fmus = fmu_paths(fmu_dir, len(scenario.vehicles) if scenario.fleet else None, fmi, impl)
     instances, connections, fixed, signals = system(scenario, fmus)
     # Exported instance names: no name may be a prefix of another, because
     # fmpy.ssp matches parameter names to components by prefix ("auv1" would
@@ -188,12 +188,15 @@ def validate_ssd(xml_bytes: bytes) -> list:
     return [f"line {e.line}: {e.message}" for e in schema.error_log]
 
 
-def export_ssp(scenario, out_path: Path, fmu_dir: Path, fmi: int = 2) -> Path:
-    """Write an SSP 1.0 archive of the scenario's wired system; returns its path (``fmi`` 3: the FMI 3 FMUs, no fleet)."""
+def export_ssp(scenario, out_path: Path, fmu_dir: Path, fmi: int = 2, impl="python") -> Path:
+    """Write an SSP 1.0 archive of the scenario's wired system; returns its path (``fmi`` 3: the FMI 3 FMUs, no fleet).
+
+    ``impl``: the FMUs' implementation, python or c per role (:func:`.impl.parse_impl`; the C FMUs of ``fmu_dir/c``).
+    """
     out_path = Path(out_path)
     if out_path.suffix != ".ssp":
         raise ExportError(f"{out_path}: an SSP archive must end in .ssp")
-    instances, connections, types, starts, signal_inputs = _wired(scenario, fmu_dir, fmi)
+    instances, connections, types, starts, signal_inputs = _wired(scenario, fmu_dir, fmi, impl)
     sources = {inst.name: f"resources/{Path(inst.fmu).name}" for inst in instances}
     root = _ssd(scenario, instances, connections, types, starts, signal_inputs, sources)
     xml = b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8")
@@ -208,11 +211,12 @@ def export_ssp(scenario, out_path: Path, fmu_dir: Path, fmi: int = 2) -> Path:
     return out_path
 
 
-def export_osp(scenario, out_dir: Path, fmu_dir: Path, fmi: int = 2) -> Path:
-    """Write the FMUs and an OspSystemStructure.xml into ``out_dir``; returns the XML's path (``fmi``: as export_ssp's)."""
+def export_osp(scenario, out_dir: Path, fmu_dir: Path, fmi: int = 2, impl="python") -> Path:
+    """Write the FMUs and an OspSystemStructure.xml into ``out_dir``; returns the XML's path (``fmi``, ``impl``: as
+    export_ssp's)."""
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    instances, connections, types, starts, signal_inputs = _wired(scenario, fmu_dir, fmi)
+    instances, connections, types, starts, signal_inputs = _wired(scenario, fmu_dir, fmi, impl)
     ET.register_namespace("", OSP_NS)
     o = f"{{{OSP_NS}}}"
     exp = scenario.experiment
