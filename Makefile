@@ -9,7 +9,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: venv fmus demo test test-portable seams-long lint house docs bench mutation clean system-deps
+.PHONY: venv fmus demo test test-portable seams-long c-random-long lint house docs bench mutation clean system-deps
 
 venv: $(STAMP)
 
@@ -53,6 +53,10 @@ test-portable: system-deps fmus
 # the seams test's long profile: every scenario to t = 30 s, a campaign on each (about 4 min here)
 seams-long: system-deps fmus
 	AUVSYNC_SEAMS=long $(BIN)/python -m pytest tests/test_seams.py
+
+# the random scenarios' long profile: many random fleets to t = 30 s, C FMUs against Python FMUs
+c-random-long: system-deps fmus
+	AUVSYNC_C_RANDOM=long $(BIN)/python -m pytest tests/test_c_random.py
 
 lint: venv
 	$(BIN)/ruff check src orchestrator tests benchmarks

@@ -53,10 +53,10 @@ def _run(scenario, impl, fmus, out):
     return auvsync.run(scenario, stop_time=STOP, impl=impl, fmus=fmus, out=out, fmu_timeout=0)
 
 
-def assert_same_runs(python_run, c_run):
+def assert_same_runs(python_run, c_run, stop=STOP):
     a, b = python_run.results, c_run.results
     assert list(a.columns) == list(b.columns)
-    assert len(a) == len(b) == round(STOP / python_run.summary["step_size"]) + 1
+    assert len(a) == len(b) == round(stop / python_run.summary["step_size"]) + 1
     worst = {}
     for column in a.columns:
         x, y = a[column].to_numpy(float), b[column].to_numpy(float)
