@@ -1,0 +1,187 @@
+"""The speed table of the C FMUs against the Python FMUs, in one run (a benchmark: it prints figures, asserts nothing).
+
+usage: python benchmarks/c_speed.py [--stop-time 150] [--sizes 4 16 64 256] [--steps 200000] [--fmus DIR] [--no-hosts]
+
+1. ``case1`` over ``--stop-time`` s with the Python FMUs and with the C FMUs under our master (its C stepping
+   loop, serial, results recorded at every step, summary.json written): the wall time of ``auvsync.run`` end to
+   end, split into the master's set-up, its stepping loop (of which the FMUs' own steps and the recording) and
+   what follows the loop (results file, summary, pre-flight, figures none), and the ratio python / c.
+2. One FMU-step of each model, timed in C (``benchmarks/c_step_timer.c``, dlopen, no Python in the loop): what
+   our master does to one instance per communication step (fmi2SetReal of its inputs, fmi2GetReal of its
+   outputs, fmi2DoStep), for the Python FMU (through its loader shim) and the C FMU.
+3. Ring fleets (``orchestrator.scenario.ring_fleet``) of N vehicles, 2N + 1 FMUs, ``auvsync.run`` end to end:
+   stepping isolated as wall(3 s) - wall(1 s), per FMU-step, for both implementations, and its ratio to N = 4.
+4. The same C FMUs of ``case1`` over ``--stop-time`` s under other masters: fmpy's container FMU
+   (``auvsync export-fmu --impl c``, run by ``fmpy.simulate_fmu``), ecos (``export-ssp --impl c``, ecospy) and
+   libcosim (``export-osp --impl c``, libcosimpy in a process of its own): wall time and per FMU-step.
+
+The FMUs are built into ``--fmus`` (default: a temporary folder) when missing.  Single runs on a shared machine:
+treat differences under ~20 % as noise.
+"""
+
+from __future__ import annotations
+
+import argparse
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import auvsync
+from orchestrator.fmus.system import fmu_paths
+from orchestrator.scenario import load_scenario, ring_fleet
+
+HERE = Path(__file__).resolve().parent
+TIMER = HERE / "c_step_timer.c"
+ROOT = HERE.parent
+
+
+def _run(scenario, impl, fmus, out, stop):
+    t0 = time.perf_counter()
+    r = auvsync.run(scenario, stop_time=stop, impl=impl, fmus=fmus, out=out, fmu_timeout=0)
+    return time.perf_counter() - t0, r
+
+
+def case1_table(fmus: Path, work: Path, stop: float) -> dict:
+    rows = {}
+    for impl in ("python", "c"):
+        _run("case1", impl, fmus, work / f"warm_{impl}", 0.1)  # builds the FMUs, warms the caches
+        wall, r = _run("case1", impl, fmus, work / f"case1_{impl}", stop)
+        rows[impl] = (wall, r.summary)
+    n_fmus = 9
+    print(f"\n1. case1 over {stop:g} s under our master (C stepping loop, every step recorded, summary.json), wall [s]")
+    print(f"{'FMUs':8s} {'end to end':>11s} {'master':>8s} {'FMU steps':>10s} {'after':>7s} {'us/FMU-step':>12s} {'(FMU only)':>11s}")
+    for impl, (wall, s) in rows.items():
+        steps, master = s["steps"], s["wall_time_s"]
+        in_fmus = s.get("fmu_step_time_s") or float("nan")
+        print(f"{impl:8s} {wall:11.2f} {master:8.2f} {in_fmus:10.2f} {wall - master:7.2f} {1e6 * wall / (steps * n_fmus):12.3f} "
+              f"{1e6 * in_fmus / (steps * n_fmus):11.3f}")
+    (wp, sp), (wc, sc) = rows["python"], rows["c"]
+    print(f"python / c: end to end {wp / wc:.1f}x, master {sp['wall_time_s'] / sc['wall_time_s']:.1f}x, "
+          f"FMU steps {(sp.get('fmu_step_time_s') or 0) / (sc.get('fmu_step_time_s') or float('nan')):.1f}x")
+    print("(master: the master's run, set-up and stepping loop; after: results file, summary, pre-flight, outside it)")
+    return rows
+
+
+def compile_timer(work: Path) -> Path | None:
+    cc = shutil.which("cc")
+    if cc is None:
+        print("(no cc: the per-model table is left out)")
+        return None
+    exe = work / "c_step_timer"
+    subprocess.run([cc, "-std=c99", "-O2", "-o", str(exe), str(TIMER), "-ldl"], check=True)
+    return exe
+
+
+def step_ns(timer: Path, fmu: Path, steps: int, work: Path) -> float:
+    from fmpy import extract, read_model_description
+
+    md = read_model_description(str(fmu))
+    folder = Path(extract(str(fmu), unzipdir=str(work / f"x_{fmu.parent.name}_{fmu.stem}")))
+    library = folder / "binaries" / "linux64" / f"{md.coSimulation.modelIdentifier}.so"
+    ins = [f"i:{v.valueReference}" for v in md.modelVariables if v.causality == "input" and v.type == "Real"]
+    outs = [f"o:{v.valueReference}" for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
+    done = subprocess.run([str(timer), str(library), md.guid, str(steps), "0.01", *ins, *outs], capture_output=True,
+                          text=True, timeout=3600)
+    if done.returncode:
+        raise RuntimeError(f"{fmu}: {done.stderr.strip()[-300:]}")
+    return float(done.stdout.split()[0])
+
+
+def step_table(fmus: Path, work: Path, steps: int) -> None:
+    timer = compile_timer(work)
+    if timer is None:
+        return
+    python, c = fmu_paths(fmus, 4), fmu_paths(fmus, 4, impl="c")
+    print(f"\n2. one FMU-step (set inputs, get outputs, doStep), timed in C over {steps} steps, FMI 2 [us]")
+    print(f"{'model':12s} {'python':>9s} {'c':>9s} {'ratio':>8s}")
+    for role in ("vehicle", "controller", "sync"):
+        p = step_ns(timer, python[role], max(steps // 20, 1000), work) / 1e3
+        q = step_ns(timer, c[role], steps, work) / 1e3
+        print(f"{role + (' (N=4)' if role == 'sync' else ''):12s} {p:9.2f} {q:9.3f} {p / q:7.1f}x")
+
+
+def fleet_table(fmus: Path, work: Path, sizes) -> None:
+    print("\n3. ring fleets, auvsync.run end to end, stepping isolated as wall(3 s) - wall(1 s) [us per FMU-step]")
+    print(f"{'N':>5s} {'FMUs':>6s} {'python':>9s} {'vs N=4':>7s} {'c':>9s} {'vs N=4':>7s}   (c, the master's run alone; vs N=4)")
+    first = {}
+    for n in sizes:
+        row = {}
+        for impl in ("python", "c"):
+            fmu_paths(fmus, n, impl=impl)  # built before the clock starts
+            walls, masters = [], []
+            for stop in (1.0, 3.0):
+                wall, r = _run(ring_fleet(n, stop, 0.01), impl, fmus, work / f"ring{n}_{impl}_{stop:g}", stop)
+                walls.append(wall)
+                masters.append(r.summary["wall_time_s"])
+            scale = 1e6 / (200 * (2 * n + 1))
+            row[impl] = (scale * (walls[1] - walls[0]), scale * (masters[1] - masters[0]))
+            first.setdefault(impl, row[impl])
+        p, c = row["python"], row["c"]
+        print(f"{n:5d} {2 * n + 1:6d} {p[0]:9.2f} {p[0] / first['python'][0]:6.2f}x {c[0]:9.3f} {c[0] / first['c'][0]:6.2f}x"
+              f"   ({c[1]:.3f}, {c[1] / first['c'][1]:.2f}x)")
+
+
+def hosts_table(fmus: Path, work: Path, stop: float) -> None:
+    from fmpy import simulate_fmu
+
+    from orchestrator.cli import main as cli
+    from orchestrator.fmus.export import PARAMETER_SET
+
+    sc = load_scenario("case1")
+    h = sc.experiment.step_size
+    fmu_steps = round(stop / h) * 9
+    rows = []
+    container = work / "Case1C.fmu"
+    assert cli(["export-fmu", "case1", str(container), "--fmus", str(fmus), "--impl", "c"]) == 0
+    t0 = time.perf_counter()
+    simulate_fmu(str(container), stop_time=stop, step_size=h, output_interval=h)
+    rows.append(("fmpy container (simulate_fmu)", time.perf_counter() - t0))
+    ssp = work / "case1c.ssp"
+    assert cli(["export-ssp", "case1", str(ssp), "--fmus", str(fmus), "--impl", "c"]) == 0
+    try:
+        from ecospy import EcosSimulation
+
+        t0 = time.perf_counter()
+        with EcosSimulation(step_size=h, ssp_path=str(ssp)) as sim:
+            sim.init(parameter_set=PARAMETER_SET)
+            sim.step_until(stop)
+            sim.terminate()
+        rows.append(("ecos (ecospy, SSP)", time.perf_counter() - t0))
+    except ImportError:
+        rows.append(("ecos (ecospy not installed)", float("nan")))
+    osp = work / "osp"
+    assert cli(["export-osp", "case1", str(osp), "--fmus", str(fmus), "--impl", "c"]) == 0
+    t0 = time.perf_counter()
+    done = subprocess.run([sys.executable, str(ROOT / "tests" / "libcosim_run.py"), str(osp), "[]", "--until", repr(stop)],
+                          capture_output=True, text=True, timeout=3600)
+    rows.append(("libcosim (libcosimpy, OSP; own process)", time.perf_counter() - t0 if done.returncode == 0 else float("nan")))
+    print(f"\n4. case1 over {stop:g} s with the C FMUs under other masters")
+    print(f"{'master':42s} {'wall [s]':>9s} {'us/FMU-step':>12s}")
+    for name, wall in rows:
+        print(f"{name:42s} {wall:9.2f} {1e6 * wall / fmu_steps:12.3f}")
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--stop-time", type=float, default=150.0, help="simulated seconds of case1 (default: %(default)s)")
+    parser.add_argument("--sizes", type=int, nargs="+", default=[4, 16, 64, 256], help="ring fleet sizes (default: %(default)s)")
+    parser.add_argument("--steps", type=int, default=200000, help="steps of each C FMU in table 2 (default: %(default)s)")
+    parser.add_argument("--fmus", type=Path, default=None, help="FMU folder (default: a temporary one, built into)")
+    parser.add_argument("--no-hosts", action="store_true", help="leave out table 4 (fmpy container, ecos, libcosim)")
+    args = parser.parse_args(argv)
+    with tempfile.TemporaryDirectory(prefix="auvsync_cspeed_") as tmp:
+        work = Path(tmp)
+        fmus = args.fmus or work / "fmus"
+        case1_table(fmus, work, args.stop_time)
+        step_table(fmus, work, args.steps)
+        fleet_table(fmus, work, args.sizes)
+        if not args.no_hosts:
+            hosts_table(fmus, work, args.stop_time)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
