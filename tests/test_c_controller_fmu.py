@@ -287,7 +287,8 @@ def test_c_fmu_refuses_out_of_bounds_values_when_they_are_set(fmus, fmi, capfd):
     text = "; ".join(f"{k}.5 {k % 7}.25" for k in range(1200))
     assert len(text) > 10 * 1023
     fmu.set(path_points=text)
-    assert fmu.fmu.getString([fmu.vr["path_points"]])[0].decode() == text
+    held = fmu.fmu.getString([fmu.vr["path_points"]])[0]
+    assert (held.decode() if isinstance(held, bytes) else held) == text  # (fmpy: bytes in FMI 2, str in FMI 3)
     fmu.fmu.freeInstance()
 
 
