@@ -300,6 +300,18 @@ static void repr_of(const ModelVariableInfo *var, double x, char *out, size_t si
     else snprintf(out, size, "%lld", (long long)x);
 }
 
+/* the checks of check_value below, without their messages */
+static int accepted(const ModelVariableInfo *var, double x) {
+    if (var->type == MODEL_FLOAT64 && !isfinite(x)) return 0;
+    if (var->items != NULL) {
+        size_t i;
+        for (i = 0; i < var->n_items && (double)var->items[i] != x; i++) {
+        }
+        if (i == var->n_items) return 0;
+    }
+    return !(var->has_min && x < var->min) && !(var->has_max && x > var->max);
+}
+
 /* 1 when the value is accepted; else 0, the reason logged in the words of fmu_support.declare.out_of_bounds */
 static int check_value(ModelInstance *m, const char *function, const ModelVariableInfo *var, size_t k,
                        HostType type, const void *values, size_t at) {
@@ -323,6 +335,7 @@ static int check_value(ModelInstance *m, const char *function, const ModelVariab
                            (unsigned long long)((const uint64_t *)values)[at]), 0;
     }
     x = numeric(type, values, at);
+    if (accepted(var, x)) return 1;  /* the common case: nothing is formatted */
     repr_of(var, x, value, sizeof value);
     if (var->type == MODEL_FLOAT64 && !isfinite(x)) {
         return model_error(m, "%s: %s = %s is not finite", function, name, value), 0;
