@@ -131,4 +131,4 @@ def test_random_scenarios_run_on_the_c_fmus_as_on_the_python_fmus(text, fmus, tm
     assert c_run.summary["impl"] == "c"
     worst = assert_same_runs(python_run, c_run, STOP)
     assert max(worst.values()) <= 1.0, text
-    assert c_run.results["t"].iloc[-1] == pytest.approx(STOP)
+    assert c_run.results.index[-1] == pytest.approx(STOP)  # (indexed by time)
