@@ -15,6 +15,7 @@ Imports: the standard library only (the caller passes fmpy's model description).
 from __future__ import annotations
 
 import shutil
+import struct
 import subprocess
 from pathlib import Path
 
@@ -53,7 +54,12 @@ def replay_text(md) -> str:
     step = (md.defaultExperiment.stepSize if md.defaultExperiment and md.defaultExperiment.stepSize else None) or 0.01
     gets = "".join(f"get {v.valueReference} 1 0\n" for v in outs)
     token = md.instantiationToken if fmi3 else md.guid
-    return f"token {token}\ninit\n{gets}step 0.0 {float(step)!r}\n{gets}"
+    return f"token {token}\nenter\nexit\n{gets}step {_bits(0.0)} {_bits(float(step))}\n{gets}"
+
+
+def _bits(x: float) -> str:
+    """The replay host's numbers: the 16 hex digits of a double's IEEE 754 bits."""
+    return f"{struct.unpack('<Q', struct.pack('<d', x))[0]:016x}"
 
 
 def check_self_contained(name: str, folder: Path, md, tmp: Path):
