@@ -16,7 +16,8 @@ def export_fmu(args) -> int:
     """``auvsync export-fmu SCENARIO OUT.fmu``: the scenario's wired system as one container FMU (the FMI 2 FMUs inside)."""
     from .fmus.container import ContainerError, export_container, refusal
 
-    return export_with(args, refusal, 2, lambda scenario: export_container(scenario, args.out, args.fmus, fmi_version=args.fmi),
+    return export_with(args, refusal, 2, lambda scenario: export_container(scenario, args.out, args.fmus, fmi_version=args.fmi,
+                                                                           impl=args.impl),
                        ContainerError)
 
 
@@ -27,14 +28,16 @@ def _doctor_files(args) -> tuple[list, list | None]:
     if args.fmus:
         check_paths(args.fmus)
         return [Path(f) for f in args.fmus], None
-    folder = Path(args.dir)
+    c = getattr(args, "impl", "python") == "c"
+    folder = Path(args.dir) / ("c" if c else "")
+    build = "auvsync build --impl c" if c else "auvsync build"
     if not folder.exists():
-        raise DoctorError(f"{folder}: does not exist (auvsync build writes the FMUs there; or name FMU files)")
+        raise DoctorError(f"{folder}: does not exist ({build} writes the FMUs there; or name FMU files)")
     if not folder.is_dir():
         raise DoctorError(f"{folder}: is not a folder (name it as an FMU without --dir)")
     fmus = sorted(folder.glob("*.fmu")) + sorted(folder.glob("fmi3/*.fmu"))
     if not fmus:
-        raise DoctorError(f"{folder}: no .fmu files (auvsync build writes them; or name FMU files)")
+        raise DoctorError(f"{folder}: no .fmu files ({build} writes them; or name FMU files)")
     return fmus, [f.relative_to(folder).as_posix() for f in fmus]
 
 

@@ -25,6 +25,8 @@ looked at too, :mod:`.contents`) and returns :class:`Finding` s:
 * ``c host``: the FMU's binary loads and instantiates (and takes one step)
   in a fresh non-Python process: the project's C host
   (``tests/c_host/fmi2_host.c``, or ``fmi3_host.c`` for an FMI 3 FMU, compiled here with the machine's ``cc``);
+* ``self-contained`` (a C FMU of ``auvsync build --impl c``): it needs nothing
+  of the host, run to prove it under an empty environment (:mod:`.doctor_c`);
   for a container the container's own binary, which loads its nested FMUs;
 * ``platforms``: which platform binaries the FMU carries, each labelled by
   what it is (:func:`~.contents.binary_kind`);
@@ -48,6 +50,7 @@ from pathlib import Path
 from .archive import safe_extract
 from .contents import binary_kind, nested_fmus
 from .shim_order import PythonChoice, libpython_from_exe, shim_choice  # noqa: F401 (re-exported)
+from .doctor_c import check_self_contained, is_c_fmu
 
 #: the project's C host (a stand-in for Simulink, Dymola, OMSimulator: dlopen with RTLD_LOCAL)
 C_HOST_SOURCE = Path(__file__).resolve().parents[2] / "tests" / "c_host" / "fmi2_host.c"
@@ -237,6 +240,9 @@ def _check_own(name, folder: Path, md, hosts, tmp, env, nested: bool, where: str
     out += _check_python(name, folder, md, env)
     if not nested:
         out.append(_check_c_host(name, folder, md, hosts, tmp, env))
+        if is_c_fmu(folder):
+            ok, message, fix = check_self_contained(name, folder, md, tmp)
+            out.append(Finding(name, "self-contained", ok, message, fix))
     return out
 
 
