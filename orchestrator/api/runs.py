@@ -146,12 +146,10 @@ def run(scenario: str | os.PathLike | Scenario, *, stop_time: float | None = Non
             closed loop as one ODE (scipy's DOP853, no FMUs).
         master: ``"gauss-seidel"`` or ``"jacobi"`` (cosim only; default: the scenario's
             ``experiment.master``, gauss-seidel unless it says otherwise).
-        out: the run's folder (created; the files an earlier run wrote there, as its ``manifest.json``
-            names them, are removed first, nothing else; a file the run would write that no earlier
-            run wrote is refused with a RunOptionError naming it). Default: a new folder ``runs/<scenario>-<YYYYmmdd-HHMMSS>`` below the current
-            folder, never an earlier run's; `Run.out` says which. (``auvsync run`` writes into ``out/``,
-            the same folder each time, as a command run again from a shell expects; a script or a
-            notebook runs many, so each keeps its own.)
+        out: the run's folder (created; the files an earlier run wrote there, as its ``manifest.json`` names them,
+            are removed first, nothing else; a file the run would write that no earlier run wrote is refused with a
+            RunOptionError naming it). Default: a new folder ``runs/<scenario>-<YYYYmmdd-HHMMSS>``, never an earlier
+            run's; `Run.out` says which (``auvsync run`` writes into ``out/`` each time, as a shell user expects).
         jobs: co-simulate a fleet in this many processes, with the same results (cosim,
             gauss-seidel; default 1).
         output_interval: record every this many seconds of simulated time [s], a multiple of the

@@ -49,8 +49,8 @@ from pathlib import Path
 
 from .archive import safe_extract
 from .contents import binary_kind, nested_fmus
-from .shim_order import PythonChoice, libpython_from_exe, shim_choice  # noqa: F401 (re-exported)
 from .doctor_c import check_self_contained, is_c_fmu
+from .shim_order import PythonChoice, libpython_from_exe, shim_choice  # noqa: F401 (re-exported)
 
 #: the project's C host (a stand-in for Simulink, Dymola, OMSimulator: dlopen with RTLD_LOCAL)
 C_HOST_SOURCE = Path(__file__).resolve().parents[2] / "tests" / "c_host" / "fmi2_host.c"
