@@ -256,7 +256,6 @@ REFUSALS = [
     ({"path_type": 1, "circle_R": 4.0, "path_offset": 4.0}, "offset path: lateral offset d = 4.0 m puts the curve through"),
     ({"path_type": 2}, "polynomial path: a and b are constant, the curve is a single point"),
     ({"path_type": 5, "liss_a": 1, "liss_b": 1, "liss_A": 3.0, "liss_B": 3.0}, "lissajous path: the curve has a cusp"),
-    ({"k2": 0.0}, "gain k2 must be > 0, got 0.0"),
     ({"Y_ur": -100.0}, "a bow-dominant vehicle is not supported by the torque law"),
 ]
 
@@ -279,7 +278,7 @@ def test_c_fmu_refuses_bad_parameters_naming_them(fmus, fmi, capfd):
 @pytest.mark.parametrize("fmi", (2, 3))
 def test_c_fmu_refuses_out_of_bounds_values_when_they_are_set(fmus, fmi, capfd):
     fmu = Driven(fmus[fmi][1], fmi, "c")
-    for name, value in (("circle_R", 0.0), ("path_type", 7), ("k1", -1.0)):
+    for name, value in (("circle_R", 0.0), ("path_type", 7), ("k1", -1.0), ("k2", 0.0)):
         with pytest.raises(FMICallException):
             fmu.set(**{name: value})
         assert f"{name} = " in capfd.readouterr().out

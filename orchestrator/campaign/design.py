@@ -81,7 +81,7 @@ class Runs(Sequence):
         self.spec, self.base, self.name, self.points, self.runs_ss = spec, base, name, points, runs_ss
         self.reps = spec.repetitions
         self.fixed = {p.path for p in spec.parameters}
-        self._point = (-1, None, "")  # the last point made: (k, data, invalid)
+        self._point = (-1, None, "", None)  # the last point made: (k, data, invalid, its scenario or None)
 
     def __len__(self) -> int:
         return len(self.points) * self.reps
@@ -99,16 +99,27 @@ class Runs(Sequence):
 
     def point_data(self, k: int) -> tuple:
         """(scenario data, why it is refused or "") of design point ``k``."""
+        self._validate(k)
+        return self._point[1], self._point[2]
+
+    def point_scenario(self, k: int):
+        """The validated scenario of design point ``k`` (a ScenarioError when it is refused)."""
+        self._validate(k)
+        if self._point[3] is None:
+            raise ScenarioError(self._point[2])
+        return self._point[3]
+
+    def _validate(self, k: int) -> None:
+        """Design point ``k``'s data, parsed once (the last point asked for is kept)."""
         if self._point[0] != k:
             values = self.points[k]
             data = _apply(self.base, self.spec, values)
             try:
-                parse_scenario(data, self.name)
+                scenario = parse_scenario(data, self.name)
                 invalid = ""
             except ScenarioError as err:
-                invalid = f"{_point_text(k, values)}: {err}"
-            self._point = (k, data, invalid)
-        return self._point[1], self._point[2]
+                scenario, invalid = None, f"{_point_text(k, values)}: {err}"
+            self._point = (k, data, invalid, scenario)
 
     def __getitem__(self, index):
         if isinstance(index, slice):
@@ -283,7 +294,7 @@ def make_plan(spec: CampaignSpec, max_runs: int = MAX_RUNS) -> Plan:
         _, invalid = runs.point_data(k)
         if invalid:
             raise CampaignError(invalid)
-    scenario = parse_scenario(runs.point_data(0)[0], name)
+    scenario = runs.point_scenario(0)
     for key in TEST_FIELDS:
         for i, r in enumerate(getattr(spec, key)):
             if r >= n_runs:
