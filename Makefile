@@ -10,6 +10,8 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
+# pytest-xdist workers of make test and make test-fast
+PYTEST_WORKERS ?= auto
 
 .PHONY: venv fmus demo test test-fast test-portable seams-long c-random-long lint house docs docs-serve bench mutation clean system-deps
 
@@ -49,7 +51,6 @@ demo: fmus
 
 # the suite on every core (pytest-xdist; the FMUs built once for all workers), then the tests marked serial
 # alone; each part ends with its 15 slowest tests.  PYTEST_WORKERS=1 for one process.
-PYTEST_WORKERS ?= auto
 test: system-deps fmus
 	$(BIN)/python -m pytest -n $(PYTEST_WORKERS) -m "not serial"
 	$(BIN)/python -m pytest -m serial || [ $$? = 5 ]  # (5: none marked)

@@ -139,7 +139,8 @@ def test_packaging_has_no_deprecated_license_and_lists_the_builtin_folder():
 def test_make_demo_ends_with_the_activation_hint_and_system_deps_says_what_it_installs():
     text = (ROOT / "Makefile").read_text()
     demo = text[text.index("\ndemo:"):text.index("\ntest:")]
-    assert "activate" in demo.strip().splitlines()[-1]
+    recipe = [line for line in demo.splitlines()[2:] if line.startswith("\t")]  # (the target's own lines)
+    assert "activate" in recipe[-1]
     deps = text[text.index("\nsystem-deps:"):text.index("\nfmus:")]
     assert deps.index("as root") < deps.index("apt-get update")
 

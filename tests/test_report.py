@@ -69,7 +69,7 @@ def test_report_of_a_folder_that_is_not_a_run_exits_2(tmp_path, capsys):
     assert main(["report", str(tmp_path)]) == 2
     assert "not a run's summary (no status, scenario, vehicles)" in capsys.readouterr().err
     assert main(["report", str(tmp_path / "missing")]) == 2
-    assert "missing: not a folder" in capsys.readouterr().err
+    assert "missing: no such folder (it does not exist)" in capsys.readouterr().err
     assert not (tmp_path / "report.html").exists()
 
 

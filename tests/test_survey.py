@@ -173,7 +173,7 @@ BAD = {
     "spline of 2 points": ("survey_spline", "points = [[0, 0], [20, 5], [40, -3], [60, 10], [80, 0], [100, 8], [120, -5], [140, 3], [160, 12], [180, 0]]",
                            "points = [[0, 0], [20, 5]]", "vehicles[0].path.points: a spline path needs at least 3 points, got 2"),
     "repeated spline point": ("survey_spline", "[40, -3], [60, 10]", "[40, -3], [40, -3]", "vehicles[0].path.points: points[3] repeats points[2]"),
-    "lissajous frequency": ("survey_lissajous", "a = 1", "a = 0", "vehicles[0].path.a: must be an integer >= 1"),
+    "lissajous frequency": ("survey_lissajous", "a = 1", "a = 0", "vehicles[0].path.a: must be an integer in 1..500"),
     "lissajous amplitude": ("survey_lissajous", "A = 40.0                  # m", "A = 0.0", "vehicles[0].path.A: must be > 0"),
     "unknown survey field": ("survey_lawnmower", "side = 1                  # next", "sidee = 1 # next",
                              "vehicles[0].path.sidee: unknown field (did you mean 'side'?)"),
