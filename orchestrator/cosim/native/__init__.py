@@ -208,12 +208,13 @@ def load(release_gil: bool = False):
     Python FMU then takes the GIL per call, which costs a little).
     """
     key = "fn_released" if release_gil else "fn"
+    if not enabled_by_environment():  # (not kept: the environment may say otherwise at the next run)
+        _loaded["why"] = "AUVSYNC_C_LOOP=0"
+        return None
     if key in _loaded:
         return _loaded[key]
     fn = None
-    if not enabled_by_environment():
-        _loaded["why"] = "AUVSYNC_C_LOOP=0"
-    elif _loaded.get("fn", False) is None:  # the library could not be had (or a test switched it off)
+    if _loaded.get("fn", False) is None:  # the library could not be had (or a test switched it off)
         fn = None
     else:
         try:
@@ -228,6 +229,7 @@ def load(release_gil: bool = False):
                            ctypes.c_void_p, ctypes.c_long, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_long, p(ctypes.c_long),
                            p(ctypes.c_long), p(ctypes.c_double), p(ctypes.c_long)]
             fn.restype = ctypes.c_long
+            _loaded.pop("why", None)
         except OSError as err:
             _loaded["why"] = str(err)
             fn = None
