@@ -30,6 +30,7 @@ nav:
       - Campaigns: guides/campaigns.md
       - The FMUs in other tools: guides/fmus-in-other-tools.md
       - FMI 3: guides/fmi3.md
+      - The C FMUs: guides/c-fmus.md
       - The fleet as one FMU: guides/fleet-as-one-fmu.md
       - When things go wrong: guides/troubleshooting.md
       - Performance: guides/performance.md
