@@ -73,7 +73,7 @@ def check_self_contained(name: str, folder: Path, md, tmp: Path):
     host, why = compile_replay_host(tmp, fmi)
     if host is None:
         return None, f"not run: {why}", "apt-get install gcc to let doctor run it"
-    replay = tmp / f"{name}.replay"
+    replay = tmp / (name.replace("/", "_").replace("\\", "_") + ".replay")  # (a name may hold a folder: fmi3/...)
     replay.write_text(replay_text(md))
     try:
         done = subprocess.run([str(host), str(library), str(replay), "--check-maps"], capture_output=True, text=True,
