@@ -39,7 +39,7 @@ def _answer(request: dict) -> dict:
     try:
         plan = make_plan(parse_spec(request["plan"]))
     except CampaignError as err:
-        return {"code": 2, "err": str(err) + "\n"}
+        return {"code": 2, "err": "".join(f"auvsync: error: {line}\n" for line in str(err).splitlines())}  # (as the CLI prints it)
     return {"code": 0, "runs": len(plan.runs)}
 
 

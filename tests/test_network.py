@@ -408,7 +408,7 @@ def test_summary_and_event_log_agree_in_both_engines(tmp_path, fmu_dir, capsys):
         assert kinds.count("sent") == net["transmissions_total"] == sum(net["transmissions"]) == 9  # TDMA cycle 20 s: 3 + 2 + 2 + 2 slots in [0, 45)
         assert kinds.count("delivered") == net["delivered"] == sum(lk["delivered"] for lk in net["links"])
         assert len(kinds) - kinds.count("sent") - kinds.count("delivered") == net["lost"] == sum(net["lost_by_reason"].values())
-        assert 0.0 < net["age_mean_s"] < net["age_max_s"] < 45.0
+        assert 0.0 < net["age_mean_s"] < net["age_max_s"] <= 45.0  # (45: a vehicle that heard no one in the 45 s)
         # 45 s is two TDMA cycles: the error is still above the 1e-2 of "settled" at the end, and says so
         assert s["final"]["sync_error_abs_max"] > 1e-2 and s["final"]["sync_settling_time_s"] is None
         assert s["final"]["sync_error_rms_tail"] > 0 and "not settled" in printed
