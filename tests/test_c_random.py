@@ -66,12 +66,13 @@ def _network(draw, n: int) -> list:
     mac = draw(st.sampled_from(("ideal", "periodic", "tdma", "triggered")))
     if mac == "ideal":
         return []
+    bit_rate = draw(st.sampled_from((80.0, 500.0, 5000.0)))  # (32 B take 3.2 s at 80 bit/s: a TDMA slot must hold them)
     lines = ["[network]", f'mac = "{"periodic" if mac == "triggered" else mac}"', "payload_bytes = 32",
-             f"bit_rate = {draw(st.sampled_from((80.0, 500.0, 5000.0)))!r}",
-             f'estimator = "{draw(st.sampled_from(("hold", "predict")))}"', f"seed = {draw(st.integers(0, 2**32))}",
+             f"bit_rate = {bit_rate!r}",
+             f'estimator = "{draw(st.sampled_from(("hold", "predict")))}"', f"seed = {draw(st.integers(0, 2**31 - 1))}",
              f"bits = {draw(st.sampled_from((0, 0, 12, 16)))}"]
     if mac == "tdma":
-        lines += [f"slot = {draw(st.sampled_from((1.0, 2.0, 5.0)))!r}", "guard = 0.3"]
+        lines += [f"slot = {draw(st.sampled_from((5.0, 8.0) if bit_rate == 80.0 else (1.0, 2.0, 5.0)))!r}", "guard = 0.3"]
     else:
         lines.append(f"period = {draw(st.sampled_from((0.5, 1.0, 2.0)))!r}")
     loss = draw(st.sampled_from(("none", "bernoulli", "gilbert_elliott", "range")))

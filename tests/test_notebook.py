@@ -63,11 +63,12 @@ def _numbers(nb) -> dict:
 
 
 def test_the_sync_error_grows_with_the_slot(executed):
-    """Older information, slower agreement: the error after 150 s and its tail RMS grow with every longer slot."""
+    """Older information, slower agreement: the age and the error's tail RMS grow with every longer slot; the error
+    at the one instant t = 150 s grows over the range (a snapshot of a lossy run: not at every step of the slot)."""
     table = _numbers(executed[0])
     slots = sorted(table)
     assert slots == [4.5, 6.0, 8.0, 10.0, 12.0]
-    for key in ("age mean [s]", "sync error at 150 s [rad]", "sync error tail RMS [rad]"):
+    for key in ("age mean [s]", "sync error tail RMS [rad]"):
         values = [table[s][key] for s in slots]
         assert all(a < b for a, b in zip(values, values[1:])), (key, values)
     err = {s: table[s]["sync error at 150 s [rad]"] for s in slots}
