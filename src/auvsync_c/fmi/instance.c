@@ -317,6 +317,7 @@ static int check_value(ModelInstance *m, const char *function, const ModelVariab
                        HostType type, const void *values, size_t at) {
     char name[300], value[PY_REPR_SIZE + 8], bound[PY_REPR_SIZE + 8];
     double x;
+    if (type == HOST_FLOAT64 && accepted(var, ((const double *)values)[at])) return 1;  /* the hot path: nothing written */
     if (var->count > 1) snprintf(name, sizeof name, "%s[%lu]", var->name, (unsigned long)k);
     else snprintf(name, sizeof name, "%s", var->name);
     if (type == HOST_STRING) {
