@@ -55,8 +55,10 @@ def _path(draw, k: int) -> list:
         ys = draw(st.lists(finite(-4.0, 4.0), min_size=4, max_size=9))
         lines = ["points = [" + ", ".join(f"[{12.0 * i!r}, {y + d!r}]" for i, d in enumerate(ys)) + "]"]
     else:
-        lines = ["x_c = 0.0", f"y_c = {y!r}", "A = 30.0", "B = 15.0", f"a = {draw(st.integers(1, 2))}", "b = 2",
-                 f"phase = {draw(finite(0.0, 1.0))!r}"]
+        # (a figure of eight; a phase near pi/4 makes a cusp, and a lateral offset crosses its tight ends)
+        lines = ["x_c = 0.0", f"y_c = {y!r}", "A = 30.0", "B = 15.0", "a = 1", "b = 2",
+                 f"phase = {draw(finite(0.0, 0.4))!r}"]
+        return [f'type = "{kind}"', *lines]
     if draw(st.booleans()):
         lines.append(f"offset = {draw(finite(-2.0, 2.0))!r}")
     return [f'type = "{kind}"', *lines]
@@ -74,7 +76,9 @@ def _network(draw, n: int) -> list:
     if mac == "tdma":
         lines += [f"slot = {draw(st.sampled_from((5.0, 8.0) if bit_rate == 80.0 else (1.0, 2.0, 5.0)))!r}", "guard = 0.3"]
     else:
-        lines.append(f"period = {draw(st.sampled_from((0.5, 1.0, 2.0)))!r}")
+        # (a period must hold one packet: 3.2 s at 80 bit/s, 0.512 s at 500, 0.0512 s at 5000)
+        periods = {80.0: (4.0, 5.0), 500.0: (1.0, 2.0)}.get(bit_rate, (0.5, 1.0, 2.0))
+        lines.append(f"period = {draw(st.sampled_from(periods))!r}")
     loss = draw(st.sampled_from(("none", "bernoulli", "gilbert_elliott", "range")))
     lines += ["[network.loss]", f'model = "{loss}"']
     if loss == "bernoulli":
