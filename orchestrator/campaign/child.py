@@ -21,14 +21,14 @@ import signal
 import sys
 
 
-def _limit_memory(mb: int) -> None:
+def limit_memory(mb: int) -> None:
     import resource
 
     limit = mb * 1024 * 1024
     resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
 
 
-def _die_with_parent() -> None:
+def die_with_parent() -> None:
     if not sys.platform.startswith("linux"):
         return
     import ctypes
@@ -42,6 +42,23 @@ def _die_with_parent() -> None:
         os._exit(1)
 
 
+def test_hook(hook: str | None) -> None:
+    """TEST ONLY: ``crash`` (SIGSEGV), ``hang`` (forever), ``kill-worker`` (SIGKILL to the parent, then hang); None: nothing."""
+    if hook == "crash":
+        import ctypes
+        import faulthandler
+
+        faulthandler.disable()
+        ctypes.string_at(0)  # SIGSEGV
+    elif hook == "kill-worker":
+        os.kill(os.getppid(), signal.SIGKILL)
+    if hook in ("hang", "kill-worker"):
+        import time
+
+        while True:
+            time.sleep(3600)
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m orchestrator.campaign.child")
     p.add_argument("--memory-mb", type=int, default=0, help="address-space limit [MiB]; 0: none")
@@ -49,21 +66,9 @@ def main(argv=None) -> int:
     p.add_argument("run_args", nargs=argparse.REMAINDER)
     args = p.parse_args(argv)
     if args.memory_mb:
-        _limit_memory(args.memory_mb)
-    _die_with_parent()
-    if args.test_hook == "crash":
-        import ctypes
-        import faulthandler
-
-        faulthandler.disable()
-        ctypes.string_at(0)  # SIGSEGV
-    elif args.test_hook == "kill-worker":
-        os.kill(os.getppid(), signal.SIGKILL)
-    if args.test_hook in ("hang", "kill-worker"):
-        import time
-
-        while True:
-            time.sleep(3600)
+        limit_memory(args.memory_mb)
+    die_with_parent()
+    test_hook(args.test_hook)
     run_args = args.run_args[1:] if args.run_args[:1] == ["--"] else args.run_args
     from ..cli import main as cli_main
 

@@ -1,8 +1,9 @@
-"""Run one campaign run in a fresh child process and turn whatever happens into its record.
+"""Run one campaign run in this thread's long-lived worker process and turn whatever happens into its record.
 
-This is what a Dask worker executes.  The child (:mod:`.child`) runs
-``auvsync run`` on the run's scenario, written as TOML into a scratch
-folder; the child's ``summary.json`` gives the metrics.  Every outcome is a
+This is what a Dask worker executes.  The worker (:mod:`.worker`, started and
+watched by :mod:`.supervisor`) runs ``auvsync run`` on the run's scenario,
+written as TOML into a scratch folder, in its process, one run after
+another; the run's ``summary.json`` gives the metrics.  Every outcome is a
 record, never an exception:
 
 =========== ==============================================================
@@ -13,30 +14,30 @@ status      meaning
             before any packet arrived) is kept as null and named in the
             record's ``missing_metrics`` (a run that diverged does not exit 0:
             the master's divergence check fails it)
-``failed``  a non-zero exit (the error is the end of the child's stderr),
-            a metric path absent from ``summary.json``, or FMUs that are not
-            the campaign's (then no child is started)
-``crashed`` the child was killed by a signal (``signal`` names it)
-``timeout`` still running after ``timeout_s``: its process group is killed
+``failed``  a non-zero exit of ``auvsync run`` (the error is the end of its
+            stderr), a worker that ended during the run without a signal (a
+            ``MemoryError`` under ``memory_mb``, or a worker that could not
+            start), a metric path absent from ``summary.json``, or FMUs that
+            are not the campaign's (then no run is started)
+``crashed`` the worker was killed by a signal during the run (``signal`` names it)
+``timeout`` still running after ``timeout_s``: the worker's process group is killed
 =========== ==============================================================
 
-The child's ``TMPDIR`` is its scratch folder, removed when the run ends, so
-nothing it unpacks outlives it, whichever way it ends.
+A run that ends its worker ends only that worker: the next run starts a new
+one.  The run's folder is removed when the run ends; the worker's ``TMPDIR``
+(its unzipped FMUs) is its own scratch folder, removed when it is replaced.
 
 Every record also keeps ``preflight``: the run's pre-flight findings
 (:mod:`orchestrator.scenario.preflight`) from its ``summary.json``, whatever its
-status (None when the child wrote no summary).
+status (None when the run wrote no summary).
 """
 
 from __future__ import annotations
 
 import json
-import os
 import shutil
 import signal
 import socket
-import subprocess
-import sys
 import tempfile
 import time
 from datetime import datetime, timezone
@@ -119,15 +120,41 @@ def read_preflight(path: Path):
     return findings if isinstance(findings, list) else None
 
 
-def _kill_group(proc: subprocess.Popen) -> None:
-    try:
-        os.killpg(proc.pid, signal.SIGKILL)
-    except (ProcessLookupError, PermissionError):
-        pass
+def run_args(task: dict, scenario_file: Path, out: Path) -> list:
+    """The arguments of ``auvsync run`` for ``task``: its scenario file, into ``out``, without a results file."""
+    args = [str(scenario_file), "--out", str(out), "--engine", task["engine"], "--quiet", "--no-results-file"]
+    if task["engine"] == "cosim":  # (the reference engine uses no FMUs, and `run` refuses --fmus with it)
+        impl = task.get("impl", "python")
+        args += ["--fmus", str(task["fmu_dir"]), *(["--impl", impl] if impl != "python" else [])]
+    return args
+
+
+def _hook_of(task: dict):
+    """The test hook the run asks for (None: none); a string that is the record's error when it is refused."""
+    hook = task.get("test_hook")
+    if not hook:
+        return None, None
+    hooks = hook_folder()
+    if hooks is None:  # a task that asks for a test hook on a worker of a normal run
+        return None, f"test hook {hook!r} refused: {TEST_HOOKS_ENV} names no folder on this worker"
+    if hook == "lose-worker-once":  # TEST ONLY: the first attempt kills its worker, a retry runs normally
+        marker = hooks / f"lost-{task['campaign']}-{task['run_id']}"
+        hook = None if marker.exists() else "kill-worker"
+        marker.touch()
+    return hook, None
 
 
 def execute_run(task: dict) -> dict:
-    """Run ``task`` (a dict made by :func:`.runner.task_for`) and return its record (a dict)."""
+    """Run ``task`` (a dict made by :func:`.runner.task_for`) in this thread's long-lived worker; its record (a dict).
+
+    The worker (:mod:`.worker`, through :mod:`.supervisor`) is started when
+    there is none, and replaced after a run that ended it.  The record's
+    ``returncode`` is the exit code of ``auvsync run``, or for a run that ended
+    its worker, the worker's (negative: the signal); ``worker_pid`` is the
+    worker's process id, ``worker_started`` whether it was started for this run.
+    """
+    from .supervisor import supervisor_for
+
     record = {k: task[k] for k in ("index", "run_id", "point", "repetition", "seed", "parameters")}
     record.update(status=None, error=None, returncode=None, signal=None, metrics={}, missing_metrics=[], summary=None, preflight=None,
                   host=socket.gethostname(), worker=_worker_address(), started_at=_now())
@@ -137,63 +164,43 @@ def execute_run(task: dict) -> dict:
     try:
         impl = task.get("impl", "python")
         problem = check_fmus(task["fmu_dir"], task["fmus"], task["fleet_size"], impl) if task["engine"] == "cosim" else None
-        if problem:
-            record.update(status="failed", error=problem)
+        hook, refused = _hook_of(task)
+        if problem or refused:
+            record.update(status="failed", error=problem or refused)
             return record
         scenario_file = scratch / f"{task['scenario_name']}.toml"
         scenario_file.write_text(dumps(task["scenario"]), encoding="utf-8")  # (TOML is UTF-8, whatever the locale)
-        cmd = [sys.executable, "-m", "orchestrator.campaign.child", "--memory-mb", str(task["memory_mb"])]
-        hook = task.get("test_hook")
-        hooks = hook_folder() if hook else None
-        if hook and hooks is None:  # a task that asks for a test hook on a worker of a normal run
-            record.update(status="failed", error=f"test hook {hook!r} refused: {TEST_HOOKS_ENV} names no folder on this worker")
-            return record
-        if hook == "lose-worker-once":  # TEST ONLY: the first attempt kills its worker, a retry runs normally
-            marker = hooks / f"lost-{task['campaign']}-{task['run_id']}"
-            hook = None if marker.exists() else "kill-worker"
-            marker.touch()
-        if hook:
-            cmd += ["--test-hook", hook]
-        cmd += ["--", str(scenario_file), "--out", str(scratch / "out"), "--engine", task["engine"], "--quiet", "--no-results-file"]
-        if task["engine"] == "cosim":  # (the reference engine uses no FMUs, and `run` refuses --fmus with it)
-            cmd += ["--fmus", str(task["fmu_dir"]), *(["--impl", impl] if impl != "python" else [])]
-        # TMPDIR: what the child unzips (its FMUs) or builds lands in the scratch folder, removed below even when it was killed
-        env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1", MPLBACKEND="Agg",
-                   TMPDIR=str(scratch))
-        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=scratch, env=env,
-                                start_new_session=True, text=True)
-        try:
-            _, stderr = proc.communicate(timeout=task["timeout_s"])
-        except subprocess.TimeoutExpired:
-            _kill_group(proc)
-            _, stderr = proc.communicate()
-            record.update(status="timeout", error=f"killed after the timeout of {task['timeout_s']:g} s")
-        finally:
-            if proc.poll() is None:  # interrupted (the worker is shutting down): leave nothing behind
-                _kill_group(proc)
-                proc.wait()
-        record["returncode"] = proc.returncode
-        record["preflight"] = read_preflight(scratch / "out" / "summary.json")
-        tail = "\n".join(stderr.strip().splitlines()[-STDERR_LINES:])
-        if record["status"] is None:
-            if proc.returncode < 0:
-                sig = signal.Signals(-proc.returncode)
-                record.update(status="crashed", signal=sig.name, error=f"killed by signal {sig.name} ({-proc.returncode})"
-                              + (f"; stderr: {tail}" if tail else ""))
-            elif proc.returncode != 0:
-                record.update(status="failed", error=tail or f"exit code {proc.returncode}")
-            else:
-                summary_path = scratch / "out" / "summary.json"
-                try:
-                    summary = json.loads(summary_path.read_text())
-                    record["summary"] = summary
-                    record["metrics"] = read_metrics(summary, task["metrics"])
-                    record["missing_metrics"] = [k for k, v in record["metrics"].items() if v is None]
-                    record["status"] = "ok"
-                except (OSError, ValueError) as err:
-                    record.update(status="failed", error=str(err))
+        sup = supervisor_for(task["memory_mb"], root)
+        outcome = sup.run(run_args(task, scenario_file, scratch / "out"), task["timeout_s"], hook)
+        record.update(returncode=outcome.returncode, worker_pid=outcome.pid, worker_started=outcome.started)
+        _outcome_into(record, outcome, task, scratch / "out" / "summary.json")
     finally:
         record["elapsed_s"] = time.perf_counter() - start
         record["finished_at"] = _now()
         shutil.rmtree(scratch, ignore_errors=True)
     return record
+
+
+def _outcome_into(record: dict, outcome, task: dict, summary_path: Path) -> None:
+    """The status, error, metrics and summary of a run from how its worker ended and from its summary.json."""
+    record["preflight"] = read_preflight(summary_path)
+    tail = "\n".join(outcome.stderr.strip().splitlines()[-STDERR_LINES:])
+    code = outcome.returncode
+    if outcome.state == "timeout":
+        record.update(status="timeout", error=f"killed after the timeout of {task['timeout_s']:g} s")
+    elif code is not None and code < 0:
+        sig = signal.Signals(-code)
+        record.update(status="crashed", signal=sig.name, error=f"killed by signal {sig.name} ({-code})" + (f"; stderr: {tail}" if tail else ""))
+    elif outcome.state == "died":
+        record.update(status="failed", error=f"the worker ended (exit code {code}) during the run" + (f": {tail}" if tail else ""))
+    elif code != 0:
+        record.update(status="failed", error=tail or f"exit code {code}")
+    else:
+        try:
+            summary = json.loads(summary_path.read_text())
+            record["summary"] = summary
+            record["metrics"] = read_metrics(summary, task["metrics"])
+            record["missing_metrics"] = [k for k, v in record["metrics"].items() if v is None]
+            record["status"] = "ok"
+        except (OSError, ValueError) as err:
+            record.update(status="failed", error=str(err))

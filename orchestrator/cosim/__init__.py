@@ -12,6 +12,7 @@
 * :mod:`.manipulators`: the time signals (e.g. formation offsets);
 * :mod:`.master`: :class:`~.master.CoSimulation`, one run of an execution by an algorithm;
 * :mod:`.parallel`: the fleet spread over processes;
+* :mod:`.reuse`: instances kept between the runs of one process and reset (a campaign's worker);
 * :mod:`.watchdog` (FMU calls that take too long) and :mod:`.stopping` (a run ended
   by a signal or by the watchdog).
 

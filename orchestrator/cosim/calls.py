@@ -44,6 +44,9 @@ class Loaded:
         self.messages: list = []
         #: the FMU returned fmi2Fatal: no function of any of its instances may be called again (FMI 2.0, 2.1.3)
         self.fatal = False
+        #: terminated cleanly (an instance a pool may keep and reset: :mod:`.reuse`), and its FMU file
+        self.terminated = False
+        self.fmu_file: str | None = None
 
         def log(env, instance_name, status, category, message):
             self.messages.append(message.decode("utf-8", "replace") if message else "")

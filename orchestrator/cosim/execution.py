@@ -23,6 +23,7 @@ from . import transfers
 from .calls import Loaded, run_calls
 from .fmi3 import ArrayView, is_fmi3
 from .manipulators import signal_writers
+from .reuse import current_pool
 
 _EXTRACTED: dict = {}
 
@@ -112,24 +113,48 @@ class Execution:
         unzipped = {}
         first = {}  # FMU file -> its first loaded instance
         loaded = []
+        pool = current_pool()
         try:
             for inst in self.instances:
                 key = str(Path(inst.fmu).resolve())
                 if key not in unzipped:
                     unzipped[key] = extract(key)
-                x = Loaded(inst, unzipped[key], self._descriptions[key], first.get(key))
+                x = self._reset_from_pool(inst, key)
+                if x is None:
+                    x = Loaded(inst, unzipped[key], self._descriptions[key], first.get(key))
+                    self.live["call"] = "instantiate"
+                    self.slot[0] = x
+                    try:
+                        x.fmu.instantiate(callbacks=x._callbacks, loggingOn=True)
+                    except Exception:
+                        raise x.error("instantiate") from None
+                    if pool is not None:
+                        pool.created += 1
                 first.setdefault(key, x)
-                self.live["call"] = "instantiate"
-                self.slot[0] = x
-                try:
-                    x.fmu.instantiate(callbacks=x._callbacks, loggingOn=True)
-                except Exception:
-                    raise x.error("instantiate") from None
+                x.fmu_file = key
                 loaded.append(x)
         except BaseException:
             self.free(loaded)
             raise
         return loaded
+
+    def _reset_from_pool(self, inst: Instance, key: str):
+        """An instance of the pool (:mod:`.reuse`) reset for this run, or None (none there, or no pool)."""
+        pool = current_pool()
+        x = None if pool is None else pool.take(key, inst.name)
+        if x is None:
+            return None
+        x.messages.clear()
+        x.terminated = False
+        self.live["call"] = "reset"
+        self.slot[0] = x
+        try:
+            x.fmu.reset()
+        except Exception:
+            x.fatal = True  # (an instance that cannot be reset is not called again)
+            raise x.error("reset") from None
+        pool.reused += 1
+        return x
 
     def enter_initialisation(self, x: Loaded, inst: Instance, start_time, stop_time) -> None:
         """One instance's parameters (Real, Integer, String), setupExperiment, enterInitializationMode."""
@@ -185,6 +210,7 @@ class Execution:
                 raise x.error("terminate", err.status) from None
             except Exception:
                 raise x.error("terminate") from None
+            x.terminated = True
 
     def free(self, loaded) -> None:
         """fmi2FreeInstance of every instance that may still be called; the garbage collector's freeze undone."""
@@ -197,9 +223,13 @@ class Execution:
         # (FMI 2.0, section 2.1.3); pythonfmu 0.7 indeed corrupts the heap when
         # an instance whose Python code raised is freed (a segmentation fault
         # at the next garbage collection): those instances are left alone.
+        # In a pool (:mod:`.reuse`) an instance that terminated cleanly is kept for the next run instead.
         fatal = {x.md.guid for x in loaded if x.fatal}
+        pool = current_pool()
         for x in loaded:
             if x.md.guid in fatal:
+                continue
+            if pool is not None and getattr(x, "terminated", False) and pool.give(x.fmu_file, x):
                 continue
             try:
                 x.fmu.fmi2FreeInstance(x.fmu.component)

@@ -237,6 +237,13 @@ class Instance3:
     def fmi2FreeInstance(self, component):
         self.fmu.fmi3FreeInstance(component)
 
+    def reset(self):
+        """fmi3Reset; what this object kept of the run before (plans, the values last set) is dropped with it."""
+        self.fmu.reset()
+        self._plans.clear()
+        self._shadow.clear()
+        self._experiment = (None, 0.0, None)
+
     # --- values, from Python (parameters, fixed inputs) ---------------------------------------------
     def _checked(self, name, status):
         if status > 1:
