@@ -4,13 +4,17 @@
 
     DIR/manifest.json     spec, spec hash, FMU hashes, package versions, sizes
     DIR/design.json       every run: index, run_id, point, repetition, seed, parameters
-    DIR/records/<run_id>.json   one per finished run (see execute.py for the statuses)
+    DIR/records/batch-<n>.parquet   the records of the runs, a batch at a time (batches.py;
+                                    see execute.py for the statuses)
+    DIR/records/<run_id>.json       one record alone (write_record; earlier campaigns wrote one per run)
 
-A record is written to a temporary file in ``records/`` and renamed
-(``os.replace`` is atomic on POSIX), so a campaign killed at any moment
-leaves only whole records.  On ``run`` over an existing folder, runs with a
-final record (ok, failed, crashed, timeout) are skipped; runs whose worker
-was lost or whose task raised (``lost``, ``error``) run again.
+A batch (or a record alone) is written to a temporary file in ``records/``
+and renamed (``os.replace`` is atomic on POSIX), so a campaign killed at any
+moment leaves only whole batches: it loses at most the records of the batch
+not yet written.  On ``run`` over an existing folder, runs with a final
+record (ok, failed, crashed, timeout) are skipped; runs without a record,
+and runs whose worker was lost or whose task raised (``lost``, ``error``),
+run again.
 """
 
 from __future__ import annotations
@@ -25,6 +29,7 @@ from importlib import metadata
 from pathlib import Path
 
 from ..common.atomic import atomic_path, write_json_atomic
+from .batches import BATCH, BatchWriter, batch_files, read_batch
 from .spec import CampaignError
 
 FINAL = ("ok", "failed", "crashed", "timeout")
@@ -174,13 +179,22 @@ class CampaignDir:
         write_json_atomic(path, record)
         return path
 
+    def batch_writer(self, metrics) -> BatchWriter:
+        """A writer of this folder's records in batches (:mod:`.batches`), numbered after those here."""
+        self.records_dir.mkdir(parents=True, exist_ok=True)
+        return BatchWriter(self.records_dir, metrics)
+
     def records(self) -> dict:
-        """run_id -> record, for every record file (temporary and other files are ignored)."""
+        """run_id -> record: the record files alone, then every batch in order, a later record of a run replacing
+        an earlier one (temporary and other files are ignored)."""
         out = {}
         if self.records_dir.is_dir():
             for path in sorted(p for p in self.records_dir.iterdir() if _RECORD.match(p.name)):
                 record = json.loads(path.read_text())
                 out[record["run_id"]] = record
+            for path in batch_files(self.records_dir):
+                for record in read_batch(path):
+                    out[record["run_id"]] = record
         return out
 
     def finished(self) -> set:
@@ -201,9 +215,10 @@ def figure_name(metric: str) -> str:
 
 
 def _ours_in_records(name: str) -> bool:
-    """A record file, or a temporary one of ours (``.r000003.json.<random>.tmp``) left by a killed campaign."""
+    """A record or batch file, or a temporary one of ours (``.r000003.json.<random>.tmp``) left by a killed campaign."""
     tmp = _TEMPORARY.match(name)
-    return bool(_RECORD.match(tmp.group(1) if tmp else name))
+    name = tmp.group(1) if tmp else name
+    return bool(_RECORD.match(name) or BATCH.match(name))
 
 
 def _real_folder(path: Path) -> bool:

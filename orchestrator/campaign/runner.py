@@ -183,6 +183,7 @@ def run_campaign(plan, out_dir, fmu_dir, workers: int | None = None, scheduler: 
             outcome.interrupted = True
             client.cancel(list(feed.in_flight.values()))
         finally:
+            feed.batch.flush()  # the records of the runs that finished, whatever ended the campaign
             client.close()
     finally:
         if cluster is not None:
@@ -224,6 +225,7 @@ class _Feed:
         self.client, self.plan, self.pending = client, plan, iter(pending)
         self.fmu_dir, self.hashes, self.scratch_root = fmu_dir, hashes, scratch_root
         self.store, self.outcome, self.events = store, outcome, events
+        self.batch = store.batch_writer(plan.metrics)
         self.in_flight: dict = {}  # future key -> future
         self.tasks: dict = {}  # future key -> task
 
@@ -244,7 +246,7 @@ class _Feed:
         return False
 
     def _record(self, record: dict) -> None:
-        self.store.write_record(record)
+        self.batch.add(record)
         self.outcome.ran += 1
         self.outcome.counts[record["status"]] = self.outcome.counts.get(record["status"], 0) + 1
         self.events.finished(record)
