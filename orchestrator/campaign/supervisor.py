@@ -46,7 +46,7 @@ class Outcome:
     state: str
     returncode: int | None
     stderr: str
-    #: the reply of a run that ended (None otherwise): returncode, stderr, seconds, reused, created
+    #: the reply of a run that ended (None otherwise): returncode, stderr, seconds, reused, created, leaving
     reply: dict | None = None
     #: the worker was started for this run (its start is in the run's time)
     started: bool = False
@@ -138,6 +138,9 @@ class Supervisor:
             pass
         reply = self._read_line(deadline)
         if isinstance(reply, dict) and "returncode" in reply:
+            if reply.get("leaving"):  # the run left the worker in no state for another: it ends, the next run starts a new one
+                self.replaced += 1
+                self.stop()
             return Outcome("done", reply["returncode"], reply.get("stderr", ""), reply, started, pid)
         outcome = self._ended(reply, offset, deadline)
         outcome.started, outcome.pid = started, pid

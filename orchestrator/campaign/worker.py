@@ -10,7 +10,7 @@ Like the one-run child (:mod:`.child`) it limits its own address space
 (``RLIMIT_AS``) and dies with the process that started it
 (``PR_SET_PDEATHSIG``).  It reads one request per line on standard input
 (JSON: ``{"args": [...], "test_hook": null}``) and writes one reply per line
-(JSON: ``{"returncode": ..., "stderr": ..., "seconds": ...}``) on ``FD``,
+(JSON: ``{"returncode": ..., "stderr": ..., "seconds": ..., "leaving": ...}``) on ``FD``,
 after a first ``{"ready": ...}`` line once its imports are done.  What a run
 writes to standard output is dropped and what it writes to ``sys.stderr``
 is its reply's ``stderr``; the process's own file descriptors 1 and 2
@@ -89,7 +89,7 @@ def serve(requests, reply) -> int:
             if not line.strip():
                 continue
             answer, keep = _one_run(json.loads(line))
-            answer.update(reused=pool.reused, created=pool.created)
+            answer.update(reused=pool.reused, created=pool.created, leaving=not keep)
             reply.write(json.dumps(answer) + "\n")
             reply.flush()
             if not keep:
