@@ -1,7 +1,6 @@
 """Campaigns that run: a 2-worker LocalCluster, a real scheduler + 2 workers, crashes, hangs, resume.
 
-Short horizons (case1 to t = 5 s, about 1 s of wall time per run with the
-process start) keep the file to about a minute and a half.
+Short horizons (case1 to t = 5 s, about 1 s of wall time per run) keep the file to about a minute and a half.
 """
 
 from __future__ import annotations
@@ -21,6 +20,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
+from orchestrator.campaign.batches import batch_files, read_batch
 from orchestrator.campaign.execute import execute_run
 from orchestrator.campaign.records import CampaignDir
 from orchestrator.campaign.toml_write import dumps
@@ -204,32 +204,34 @@ def test_interrupt_and_resume_runs_every_run_exactly_once(fmu_dir, tmp_path):
     cmd = [sys.executable, "-m", "orchestrator", "campaign", "run", str(spec), "--out", str(out), "--workers", "1",
            "--fmus", str(fmu_dir), "--quiet"]
     first = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    records = out / "records"
+    store = CampaignDir(out)
     deadline = time.monotonic() + 120
-    while not (records.is_dir() and len(list(records.glob("r*.json"))) >= 3):
+    while not (store.records_dir.is_dir() and batch_files(store.records_dir)):  # the first batch (BATCH_SECONDS after its first run)
         assert first.poll() is None and time.monotonic() < deadline, first.communicate()
         time.sleep(0.05)
     first.send_signal(signal.SIGINT)
     _, err = first.communicate(timeout=60)
     assert first.returncode == 130, err
     assert "resume" in err
-    before = {p.name: p.read_bytes() for p in records.glob("r*.json")}
-    assert 3 <= len(before) < 8
-    assert not list(records.glob(".*.tmp"))  # no half-written record
+    before = store.records()  # the batches written, and the batch of the runs finished since, written at the interrupt
+    assert 1 <= len(before) < 8
+    assert not list(store.records_dir.glob(".*.tmp"))  # no half-written batch
     again = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert again.returncode == 0, again.stderr
     assert f"8 runs, {len(before)} skipped (done before), {8 - len(before)} run: ok {8 - len(before)}" in again.stdout
-    after = {p.name: p.read_bytes() for p in records.glob("r*.json")}
-    assert sorted(after) == [f"r{i:06d}.json" for i in range(8)]
-    assert all(after[name] == data for name, data in before.items())  # the first part was not run again
+    after = store.records()
+    assert sorted(after) == [f"r{i:06d}" for i in range(8)]
+    assert all(after[name] == record for name, record in before.items())  # the first part was not run again
+    assert sorted(r["run_id"] for path in batch_files(store.records_dir) for r in read_batch(path)) == sorted(after)  # each once
     # a third time runs nothing; a changed spec is refused; --fresh starts over
+    files = sorted(p.name for p in store.records_dir.iterdir())
     assert cli(["campaign", "run", str(spec), "--out", str(out), "--fmus", str(fmu_dir), "--quiet"]) == 0
-    assert {p.name: p.read_bytes() for p in records.glob("r*.json")} == after
+    assert store.records() == after and sorted(p.name for p in store.records_dir.iterdir()) == files
     changed = _write(tmp_path, "resume.toml", spec.read_text().replace("seed = 11", "seed = 12"))
     assert cli(["campaign", "run", str(changed), "--out", str(out), "--fmus", str(fmu_dir), "--quiet"]) == 2
     assert cli(["campaign", "run", str(changed), "--out", str(out), "--fmus", str(fmu_dir), "--quiet", "--workers", "2", "--fresh"]) == 0
-    redone = {p.name: json.loads(p.read_text()) for p in records.glob("r*.json")}
-    assert len(redone) == 8 and all(r["seed"] != json.loads(after[name])["seed"] for name, r in redone.items())
+    redone = store.records()
+    assert len(redone) == 8 and all(r["seed"] != after[name]["seed"] for name, r in redone.items())
     status = subprocess.run([sys.executable, "-m", "orchestrator", "campaign", "status", str(out)], capture_output=True, text=True)
     assert "8 of 8 runs done, 0 pending; ok 8, failed 0" in status.stdout
     assert os.path.getsize(out / "manifest.json") > 0

@@ -239,7 +239,7 @@ def test_a_tls_scheduler_refuses_a_client_without_the_clusters_certificate(tls_c
     done = _run(["campaign", "run", str(spec), "--out", str(tmp_path / "c"), "--scheduler", address, "--fmus", str(fmu_dir),
                  "--quiet", *_tls(stranger)], env={"DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT": "5s"})
     assert done.returncode == 2 and "cannot reach the Dask scheduler" in done.stderr, done.stderr
-    assert not list((tmp_path / "c" / "records").glob("*.json"))
+    assert not list((tmp_path / "c" / "records").glob("*"))
     # plain TCP to the TLS port: refused too
     plain = "tcp://" + address.split("://", 1)[1]
     done = _run(["campaign", "run", str(spec), "--out", str(tmp_path / "p"), "--scheduler", plain, "--fmus", str(fmu_dir), "--quiet"],

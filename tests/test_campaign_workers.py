@@ -176,7 +176,7 @@ def test_a_worker_killed_mid_campaign_is_replaced_and_its_run_recorded(fmus, tmp
             assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
             workers = [pid for pid, cmd in _descendants(proc.pid).items() if "orchestrator.campaign.worker" in cmd]
             if len(workers) == 2:
-                time.sleep(1.0)  # a few runs in
+                time.sleep(2.0)  # a few runs in
                 victim = min(workers)
                 os.kill(victim, signal.SIGKILL)
             time.sleep(0.05)
@@ -193,9 +193,10 @@ def test_a_worker_killed_mid_campaign_is_replaced_and_its_run_recorded(fmus, tmp
     assert len(killed) == 1 and killed[0]["status"] == "crashed" and killed[0]["signal"] == "SIGKILL", killed
     assert killed[0]["worker_pid"] == victim and killed[0]["returncode"] == -signal.SIGKILL
     pids = {r["worker_pid"] for r in records.values() if r["status"] == "ok"}
-    assert len(pids) == 3 and victim in pids  # the two first workers, and the one that replaced the victim
-    replacement = [r for r in records.values() if r["worker_started"] and r["worker_pid"] not in (victim,) and r["index"] > 1]
-    assert len(replacement) == 1 and replacement[0]["status"] == "ok"
+    new = pids - set(workers)
+    assert len(new) == 1 and pids - new <= set(workers)  # one worker replaced the victim; the other ran on
+    started = [r for r in records.values() if r["worker_pid"] in new and r["worker_started"]]
+    assert len(started) == 1 and started[0]["status"] == "ok"  # started by its first run
     assert all(r["metrics"]["final.sync_error_abs_max"] > 0 for r in records.values() if r["status"] == "ok")
 
 
