@@ -2,9 +2,10 @@
 
 The pipeline of ``auvsync campaign run`` (`orchestrator.campaign`): the
 spec validated, its design made and every run checked as a scenario before
-any starts, the runs on a Dask cluster (a LocalCluster by default), each in
-its own process, recorded atomically (a campaign stopped resumes), and the
-report written.
+any starts, the runs on a Dask cluster (a LocalCluster by default) in
+long-lived worker processes (a run that crashes one ends only that one),
+recorded atomically in batches (a campaign stopped resumes), and the report
+written.
 """
 
 from __future__ import annotations

@@ -6,11 +6,14 @@ One module per concern:
 * :mod:`.limits`    the bounds of a spec: runs (``--max-runs``), timeout, memory, seed
 * :mod:`.paths`     dotted paths into scenario and summary data (``vehicles[*].u0``)
 * :mod:`.design`    design points, run seeds (numpy SeedSequence), validation of every run
-* :mod:`.execute`   one run in a fresh child process -> its record (what a worker executes)
+* :mod:`.execute`   one run in this thread's long-lived worker -> its record (what a Dask worker executes)
+* :mod:`.supervisor` the parent's side of a long-lived worker: start, send a run, timeout, replace
+* :mod:`.worker`    the long-lived worker process: memory limit, then ``auvsync run`` run after run
 * :mod:`.toml_write` each run's scenario data back to a TOML file (tomli-w)
-* :mod:`.child`     the child process: memory limit, then ``auvsync run``
+* :mod:`.child`     one run's own process: memory limit, then ``auvsync run`` (and the test hooks)
 * :mod:`.runner`    LocalCluster or a scheduler address; submission; records as runs finish
-* :mod:`.records`   the campaign folder: manifest, design, atomic records, resume
+* :mod:`.records`   the campaign folder: manifest, design, records, resume
+* :mod:`.batches`   records written in atomic Parquet batches
 * :mod:`.report`    results.parquet, failures.csv, summary.md, figures
 * :mod:`.commands`  the ``campaign`` subcommands of the CLI
 
@@ -18,7 +21,8 @@ The format and use are documented in docs/guides/campaigns.md.
 
 May import: every package of the orchestrator (rank 6, with the CLI).  It uses
 :mod:`orchestrator.common`, :mod:`orchestrator.scenario`, :mod:`orchestrator.fmus` and
-:mod:`orchestrator.cli` (:mod:`.child` runs ``auvsync run`` in its process); a run's results
+:mod:`orchestrator.cli` (:mod:`.worker` and :mod:`.child` run ``auvsync run`` in their process), and
+:mod:`orchestrator.cosim` (:mod:`.worker` keeps the instances between runs); a run's results
 come back through its ``summary.json``, not through :mod:`orchestrator.results`.
 Nothing but the CLI and :mod:`orchestrator.api` (``auvsync.campaign``) import this package.
 """

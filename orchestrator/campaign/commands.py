@@ -30,8 +30,9 @@ def add_parser(sub, default_fmu_dir: Path, command) -> None:
     """
     c = command(sub, "campaign", "many runs of one scenario on Dask: run, status, report",
                 "A campaign runs one scenario many times over a design of its parameters\n"
-                "(a grid, random, LHS or Sobol points), each run in its own process, on a\n"
-                "Dask LocalCluster or a cluster, and reports the metrics of every run.")
+                "(a grid, random, LHS or Sobol points), on a Dask LocalCluster or a\n"
+                "cluster, in long-lived worker processes (a crash costs one run), and\n"
+                "reports the metrics of every run.")
     csub = c.add_subparsers(dest="campaign_command", required=True, metavar="COMMAND", title="commands")
     r = command(csub, "run", "run (or resume) a campaign spec",
                 "Run the runs of a campaign spec that its folder has not recorded yet (a\n"

@@ -93,8 +93,6 @@ def check_fmus(fmu_dir, expected: dict, fleet_size: int | None, impl: str = "pyt
     from ..fmus.cfmu.package import file_name
     from ..fmus.cfmu.package import is_current as c_current
     from ..fmus.impl import parse_impl
-    from .records import file_sha256
-
     choice = parse_impl(impl)
     roles = {**SPECS, **({"sync": sync_spec(fleet_size)} if fleet_size else {})}
     for role, spec in roles.items():
@@ -104,11 +102,26 @@ def check_fmus(fmu_dir, expected: dict, fleet_size: int | None, impl: str = "pyt
         is_current = c_current if c else python_current
         if not path.is_file():
             return f"{path}: missing (the campaign started with it)"
-        if expected.get(name) != file_sha256(path):
+        if expected.get(name) != _sha256(path):
             return f"{path}: changed since the campaign started (its sha256 differs from manifest.json)"
         if not is_current(spec, path):
             return f"{path}: older than the FMU sources (they changed during the campaign); rebuild and start a --fresh campaign"
     return None
+
+
+#: (path, inode, size, modification time) -> sha256 of the FMU files this process has checked
+_HASHED: dict = {}
+
+
+def _sha256(path: Path) -> str:
+    """The sha256 of ``path``, hashed again only when its inode, size or modification time changed since the last check."""
+    from .records import file_sha256
+
+    st = path.stat()
+    key = (str(path.resolve()), st.st_ino, st.st_size, st.st_mtime_ns)
+    if key not in _HASHED:
+        _HASHED[key] = file_sha256(path)
+    return _HASHED[key]
 
 
 def read_preflight(path: Path):
@@ -151,7 +164,8 @@ def execute_run(task: dict) -> dict:
     there is none, and replaced after a run that ended it.  The record's
     ``returncode`` is the exit code of ``auvsync run``, or for a run that ended
     its worker, the worker's (negative: the signal); ``worker_pid`` is the
-    worker's process id, ``worker_started`` whether it was started for this run.
+    worker's process id, ``worker_started`` whether it was started for this run, ``run_s`` the wall time of
+    ``auvsync run`` in the worker (None when the worker did not reply).
     """
     from .supervisor import supervisor_for
 
@@ -172,7 +186,8 @@ def execute_run(task: dict) -> dict:
         scenario_file.write_text(dumps(task["scenario"]), encoding="utf-8")  # (TOML is UTF-8, whatever the locale)
         sup = supervisor_for(task["memory_mb"], root)
         outcome = sup.run(run_args(task, scenario_file, scratch / "out"), task["timeout_s"], hook)
-        record.update(returncode=outcome.returncode, worker_pid=outcome.pid, worker_started=outcome.started)
+        record.update(returncode=outcome.returncode, worker_pid=outcome.pid, worker_started=outcome.started,
+                      run_s=outcome.reply["seconds"] if outcome.reply else None)
         _outcome_into(record, outcome, task, scratch / "out" / "summary.json")
     finally:
         record["elapsed_s"] = time.perf_counter() - start

@@ -37,6 +37,10 @@ def extract(fmu: str) -> str:
     return _EXTRACTED[key]
 
 
+#: (FMU file, size, modification time) -> its model description, read once per process and file version (as extract)
+_DESCRIPTIONS: dict = {}
+
+
 def _read_descriptions(instances) -> dict:
     """The model description of each FMU file (resolved path -> description), each archive checked first."""
     descriptions = {}
@@ -45,13 +49,21 @@ def _read_descriptions(instances) -> dict:
         if key not in descriptions:
             if not Path(key).exists():
                 raise SystemError_(f"instance {inst.name!r}: FMU file {inst.fmu} does not exist")
-            check_archive(key)  # a corrupt or unsafe archive is an ArchiveError before anything reads it
-            try:
-                md = read_model_description(key)
-            except Exception as err:  # fmpy and lxml raise many kinds; all mean the same here
-                raise SystemError_(f"instance {inst.name!r}: {inst.fmu}: its modelDescription.xml cannot be read: {' '.join(str(err).split())}") from None
-            descriptions[key] = ArrayView(md, key) if is_fmi3(md) else md  # FMI 3: arrays seen element by element
+            st = Path(key).stat()
+            version = (key, st.st_size, st.st_mtime_ns)
+            if version not in _DESCRIPTIONS:
+                _DESCRIPTIONS[version] = _read_description(inst, key)
+            descriptions[key] = _DESCRIPTIONS[version]
     return descriptions
+
+
+def _read_description(inst, key: str):
+    check_archive(key)  # a corrupt or unsafe archive is an ArchiveError before anything reads it
+    try:
+        md = read_model_description(key)
+    except Exception as err:  # fmpy and lxml raise many kinds; all mean the same here
+        raise SystemError_(f"instance {inst.name!r}: {inst.fmu}: its modelDescription.xml cannot be read: {' '.join(str(err).split())}") from None
+    return ArrayView(md, key) if is_fmi3(md) else md  # FMI 3: arrays seen element by element
 
 
 class Execution:

@@ -39,6 +39,7 @@ take floats.
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import NamedTuple
 
@@ -129,11 +130,13 @@ def _first_failure(holds, hi: float, grid: int = 48) -> float:
     return math.inf
 
 
+@functools.lru_cache(maxsize=256)  # (pure; the pre-flight analysis asks again at every run of a campaign)
 def max_turn_curvature(p: VehicleParameters, limits: ActuatorLimits, U: float, total_speed: bool = True) -> float:
     """The largest curvature [1/m] of a steady turn held at speed U (inf when every radius down to 1 cm holds)."""
     return _first_failure(lambda k: turn_holds(steady_turn(p, k, U, total_speed), limits), 100.0)
 
 
+@functools.lru_cache(maxsize=256)
 def max_turn_speed(p: VehicleParameters, limits: ActuatorLimits, kappa: float, total_speed: bool = True, hi: float = 20.0) -> float:
     """The largest speed [m/s] at which a steady turn of curvature kappa is held (inf if it holds up to ``hi``)."""
     return _first_failure(lambda U: turn_holds(steady_turn(p, kappa, U, total_speed), limits), hi)
