@@ -100,7 +100,25 @@ def _source_files(package_dir: Path):
     return sorted(p for p in package_dir.rglob("*.py") if "__pycache__" not in p.parts)
 
 
+def stat_signature(paths) -> tuple:
+    """(path, size, modification time) of each file: what a memo of their contents is keyed by."""
+    return tuple((str(p), st.st_size, st.st_mtime_ns) for p in paths for st in (Path(p).stat(),))
+
+
+#: (spec, the signature of its sources) -> its bundle tag: a campaign's worker checks its FMUs before every run
+_TAGS: dict = {}
+
+
 def _bundle_tag(spec: FmuSpec) -> str:
+    """The tag of a Python FMU's bundle: a hash of every source it is built from (read again when one of them changed)."""
+    files = [p for package in (*_BUNDLED, spec.package) for p in _source_files(SRC / package)] + [SRC / "fmu_shim" / "auvsync_shim.c"]
+    key = (spec, stat_signature(files))
+    if key not in _TAGS:
+        _TAGS[key] = _hash_bundle(spec)
+    return _TAGS[key]
+
+
+def _hash_bundle(spec: FmuSpec) -> str:
     digest = hashlib.sha256(f"{PROJECT_VERSION} {spec.model_identifier}{' fmi3' if spec.fmi == 3 else ''}".encode())
     for package in (*_BUNDLED, spec.package):
         for path in _source_files(SRC / package):

@@ -146,12 +146,21 @@ def build_c_fmu(spec, out_dir: Path, platforms=None, python_xml: bytes | None = 
     return target, missing
 
 
+#: (spec, models, the bundle tag, the signature of the C sources) -> build key (read again when a source changed)
+_KEYS: dict = {}
+
+
 def build_key(spec, models: Path | None = None) -> str:
     """What a C FMU is built from, as one hash: the Python FMU's sources and declarations, and the C sources."""
-    digest = hashlib.sha256(build._bundle_tag(spec).encode())
-    for name, path in sorted(source_files(spec, models).items()):
-        digest.update(name.encode() + b"\0" + path.read_bytes())
-    return digest.hexdigest()
+    sources = sorted(source_files(spec, models).items())
+    tag = build._bundle_tag(spec)
+    key = (spec, models, tag, build.stat_signature(path for _, path in sources))
+    if key not in _KEYS:
+        digest = hashlib.sha256(tag.encode())
+        for name, path in sources:
+            digest.update(name.encode() + b"\0" + path.read_bytes())
+        _KEYS[key] = digest.hexdigest()
+    return _KEYS[key]
 
 
 def is_current(spec, fmu: Path) -> bool:
