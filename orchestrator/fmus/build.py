@@ -105,8 +105,7 @@ def stat_signature(paths) -> tuple:
     return tuple((str(p), st.st_size, st.st_mtime_ns) for p in paths for st in (Path(p).stat(),))
 
 
-#: (spec, the signature of its sources) -> its bundle tag: a campaign's worker checks its FMUs before every run
-_TAGS: dict = {}
+_TAGS: dict = {}  # (spec, the signature of its sources) -> bundle tag: a campaign's worker checks its FMUs at every run
 
 
 def _bundle_tag(spec: FmuSpec) -> str:
