@@ -45,6 +45,7 @@ from pathlib import Path
 
 from .paths import PathError, get_path
 from .spec import TEST_HOOKS_ENV, hook_folder
+from .supervisor import START_TIMEOUT_S
 from .toml_write import dumps
 
 #: lines of the child's stderr kept in a failed run's record
@@ -201,7 +202,10 @@ def _outcome_into(record: dict, outcome, task: dict, summary_path: Path) -> None
     record["preflight"] = read_preflight(summary_path)
     tail = "\n".join(outcome.stderr.strip().splitlines()[-STDERR_LINES:])
     code = outcome.returncode
-    if outcome.state == "timeout":
+    if outcome.state == "start-timeout":
+        record.update(status="failed", error=f"the worker was not ready within {START_TIMEOUT_S:g} s of its start; killed"
+                      + (f": {tail}" if tail else ""))
+    elif outcome.state == "timeout":
         record.update(status="timeout", error=f"killed after the timeout of {task['timeout_s']:g} s")
     elif code is not None and code < 0:
         sig = signal.Signals(-code)

@@ -31,7 +31,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-#: how long a new worker may take to import what it needs before it is ready [s] (within the run's own timeout)
+#: how long a new worker may take to import what it needs before it is ready [s] (before the run's own timeout starts)
 START_TIMEOUT_S = 120.0
 #: bytes of the log's end kept as the stderr of a run whose worker died
 LOG_TAIL = 16_000
@@ -41,7 +41,8 @@ THREADS_ENV = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THR
 
 @dataclass
 class Outcome:
-    """How one run in a worker ended: ``state`` ``done`` (a reply), ``died`` (the worker ended) or ``timeout``."""
+    """How one run in a worker ended: ``state`` ``done`` (a reply), ``died`` (the worker ended), ``timeout`` or
+    ``start-timeout`` (the worker was not ready within :data:`START_TIMEOUT_S`)."""
 
     state: str
     returncode: int | None
@@ -89,7 +90,7 @@ class Supervisor:
         self._reply_fd, self._buffer = read_fd, b""
         self._start_pid = self.proc.pid
         self.starts += 1
-        ready = self._read_line(min(deadline, time.monotonic() + START_TIMEOUT_S))
+        ready = self._read_line(deadline)
         if isinstance(ready, dict) and ready.get("ready"):
             return None
         return self._ended(ready, 0, deadline)
@@ -119,16 +120,21 @@ class Supervisor:
 
     # --- one run -----------------------------------------------------------------------------
     def run(self, args: list, timeout_s: float, test_hook: str | None = None) -> Outcome:
-        """Run ``auvsync run ARGS`` in the worker (started first if there is none); how it ended."""
-        deadline = time.monotonic() + timeout_s
+        """Run ``auvsync run ARGS`` in the worker (started first if there is none); how it ended.
+
+        ``timeout_s`` is the run's, from the request on: a worker started for the run has
+        :data:`START_TIMEOUT_S` for its start besides.
+        """
         started = not self.alive()
         if started:
             self.stop()
-            pid = self._start_pid = None
-            failed = self._start(deadline)
+            failed = self._start(time.monotonic() + START_TIMEOUT_S)
             if failed is not None:
                 failed.started, failed.pid = True, self._start_pid
+                if failed.state == "timeout":  # (not the run's timeout: it never started)
+                    failed.state = "start-timeout"
                 return failed
+        deadline = time.monotonic() + timeout_s
         pid = self.proc.pid
         offset = self._log.seek(0, os.SEEK_END)
         try:
