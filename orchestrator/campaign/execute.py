@@ -45,7 +45,7 @@ from pathlib import Path
 
 from .paths import PathError, get_path
 from .spec import TEST_HOOKS_ENV, hook_folder
-from .supervisor import START_TIMEOUT_S
+from .supervisor import START_TIMEOUT_S, supervisor_for
 from .toml_write import dumps
 
 #: lines of the child's stderr kept in a failed run's record
@@ -168,8 +168,6 @@ def execute_run(task: dict) -> dict:
     worker's process id, ``worker_started`` whether it was started for this run, ``run_s`` the wall time of
     ``auvsync run`` in the worker (None when the worker did not reply).
     """
-    from .supervisor import supervisor_for
-
     record = {k: task[k] for k in ("index", "run_id", "point", "repetition", "seed", "parameters")}
     record.update(status=None, error=None, returncode=None, signal=None, metrics={}, missing_metrics=[], summary=None, preflight=None,
                   host=socket.gethostname(), worker=_worker_address(), started_at=_now())
