@@ -1,11 +1,12 @@
 """Campaign throughput with long-lived workers: N runs of case1 over 30 s on 2 local workers, C and Python FMUs.
 
-    python benchmarks/campaign_throughput.py [--runs 200] [--impl c python] [--workers 2] [--split-runs 20]
+    python benchmarks/campaign_throughput.py [--runs 200] [--python-runs 40] [--impl c python] [--workers 2] [--split-runs 20]
 
 For each implementation, two measurements (figures, not a test: on a shared
 machine they move with the load, printed beside them):
 
-1. the campaign: ``run_campaign`` of N runs (``gains.k1`` over 0.5-2) on a
+1. the campaign: ``run_campaign`` of N runs (``gains.k1`` over 0.5-2; ``--python-runs`` with the
+   Python FMUs, about 30 times slower) on a
    LocalCluster of ``--workers`` workers, each Dask worker with its
    long-lived run worker; printed: the whole campaign's wall time (cluster
    start included), the runs' span (first run started to last finished),
@@ -149,6 +150,7 @@ def split(runs: int, impl: str, fmu_dir: Path) -> dict:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--runs", type=int, default=200, help="runs of the campaign (default %(default)s; 10000 for the full figure)")
+    p.add_argument("--python-runs", type=int, default=40, help="runs of the campaign with the Python FMUs (default %(default)s)")
     p.add_argument("--impl", nargs="+", default=["c", "python"], choices=["c", "python"])
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--split-runs", type=int, default=20, help="runs timed one by one in this process (default %(default)s)")
@@ -160,7 +162,7 @@ def main(argv=None) -> int:
         fmu_paths(args.fmus, 4, impl=impl)  # built once, here, before anything is timed
     print(f"campaign throughput: case1 to t = {STOP:g} s, long-lived workers; {os.cpu_count()} cores, load {os.getloadavg()[0]:.1f}")
     for impl in args.impl:
-        c = campaign(args.runs, impl, args.workers, args.fmus)
+        c = campaign(args.runs if impl == "c" else args.python_runs, impl, args.workers, args.fmus)
         s = split(args.split_runs, impl, args.fmus)
         per_run = sum(s.values()) + c["bookkeeping_s"]
         projected = c["start_s"] + TARGET_RUNS / c["rate"]
