@@ -6,7 +6,7 @@ For each implementation, two measurements (figures, not a test: on a shared
 machine they move with the load, printed beside them):
 
 1. the campaign: ``run_campaign`` of N runs (``gains.k1`` over 0.5-2; ``--python-runs`` with the
-   Python FMUs, about 30 times slower) on a
+   Python FMUs, whose runs take several times as long) on a
    LocalCluster of ``--workers`` workers, each Dask worker with its
    long-lived run worker; printed: the whole campaign's wall time (cluster
    start included), the runs' span (first run started to last finished),
