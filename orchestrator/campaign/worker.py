@@ -52,6 +52,18 @@ def _swell() -> None:
         blocks.append(bytearray(64 << 20))
 
 
+def _warm() -> None:
+    """Import what a run needs (numpy, fmpy, pyarrow, the pipeline) before the first: ``ready`` means ready, and a
+    run's timeout is the run's, not the imports' (its FMUs are still unzipped and loaded by the first run that needs them)."""
+    import fmpy.fmi2  # noqa: F401
+    import pyarrow.parquet  # noqa: F401
+
+    from .. import cli, commands  # noqa: F401
+    from ..api import runs  # noqa: F401
+    from ..results import summary  # noqa: F401
+    from ..scenario import preflight  # noqa: F401
+
+
 def _one_run(request: dict) -> tuple:
     """(reply, keep going) of one request."""
     from ..cli import main as cli_main
@@ -106,8 +118,7 @@ def main(argv=None) -> int:
         limit_memory(args.memory_mb)
     die_with_parent()
     reply = os.fdopen(args.reply_fd, "w", encoding="utf-8")
-    import orchestrator.cli  # noqa: F401 (the imports of a run, made before the first: `ready` means ready)
-
+    _warm()
     reply.write(json.dumps({"ready": True, "pid": os.getpid()}) + "\n")
     reply.flush()
     return serve(sys.stdin, reply)
