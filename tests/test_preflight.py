@@ -263,6 +263,19 @@ def test_guidance_condition_and_separation_from_the_paths():
     assert _kinds(analyse(parse_scenario(data, "lawnmower_ok"))) == {}
 
 
+def test_a_crowded_fleet_lists_ten_close_pairs_and_counts_the_rest():
+    """Thirty vehicles on one line, 1 m apart (hull 1.6 m): 29 neighbouring pairs too close, ten listed, 19 counted."""
+    data = _builtin_data("survey_lawnmower")
+    first = data["vehicles"][0]
+    data["vehicles"] = [dict(first, name=f"v{k + 1}", y0=float(k), path={"type": "line", "y0": float(k)}) for k in range(30)]
+    data["sync"] = {"edges": [[k, k + 1] for k in range(1, 30)]}
+    close = [f for f in analyse(parse_scenario(data, "crowd")) if f.kind == "separation"]
+    assert len(close) == 11, [f.message for f in close]
+    assert [f.vehicles for f in close[:10]] == [(f"v{k + 1}", f"v{k + 2}") for k in range(10)]
+    assert close[10].numbers["pairs"] == 19 and "19 more pairs" in close[10].message
+    assert close[10].numbers["distance_min_m"] == pytest.approx(1.0, abs=1e-6)
+
+
 def test_the_plan_puts_the_fleet_in_its_synchronised_formation():
     m = plan(load_scenario("case1"))
     # normalised coordinates equal: all four on one radial line of the concentric circles, 5 m apart, at 1-4 m/s

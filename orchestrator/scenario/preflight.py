@@ -48,6 +48,7 @@ included in the speed checks.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import replace
 
@@ -61,6 +62,12 @@ from .preflight_finding import SEVERITIES, Finding, report_lines, warnings
 from .preflight_mission import MAX_SAMPLES, PAIR_SAMPLES, SAMPLE_SPACING, Mission, plan
 from .preflight_network import network_findings
 from .spec import vehicle_limits, vehicle_params
+
+# Pure functions of hashable arguments (frozen dataclasses, floats), each a search over many steady turns:
+# a fleet of identical vehicles on identical paths (or a crowd of a thousand) asks the same question of each.
+_max_turn_speed = functools.lru_cache(maxsize=4096)(max_turn_speed)
+_max_turn_curvature = functools.lru_cache(maxsize=4096)(max_turn_curvature)
+_top_speed = functools.lru_cache(maxsize=4096)(top_speed)
 
 __all__ = ["MAX_SAMPLES", "PAIR_SAMPLES", "SAMPLE_SPACING", "SEVERITIES", "Finding", "Mission", "analyse", "plan", "report_lines", "warnings"]
 
@@ -84,7 +91,7 @@ def _speed_remedy(mission: Mission, i: int, spec, cap: float, what: str, ratio: 
 
 def _actuator_note(scenario, mission: Mission) -> list:
     """A note on vehicles with ideal actuators: what is not checked, and what the REMUS100 preset would say."""
-    ideal = [spec.name for spec in scenario.vehicles if not math.isfinite(top_speed(vehicle_params(scenario, spec), vehicle_limits(scenario, spec)))
+    ideal = [spec.name for spec in scenario.vehicles if not math.isfinite(_top_speed(vehicle_params(scenario, spec), vehicle_limits(scenario, spec)))
              and not math.isfinite(vehicle_limits(scenario, spec).Gamma_max)]
     out = []
     if ideal:
@@ -109,7 +116,7 @@ def _speed_findings(scenario, mission: Mission) -> list:
     out = []
     for i, spec in enumerate(scenario.vehicles):
         p, lim = vehicle_params(scenario, spec), vehicle_limits(scenario, spec)
-        u_top = top_speed(p, lim)
+        u_top = _top_speed(p, lim)
         if not math.isfinite(u_top):
             continue
         U, U_top = float(np.max(mission.U[:, i])), float(np.max(mission.U_top[:, i]))
@@ -143,6 +150,7 @@ def _turn_findings(scenario, mission: Mission) -> list:
     ops = array_ops()
     total = scenario.speed_reference == "total"
     out = []
+    torques = {}  # (parameters, curvatures, speeds) -> |Gamma|: vehicles that repeat another's path and speeds
     for i, spec in enumerate(scenario.vehicles):
         p, lim = vehicle_params(scenario, spec), vehicle_limits(scenario, spec)
         if not math.isfinite(lim.Gamma_max):
@@ -152,14 +160,17 @@ def _turn_findings(scenario, mission: Mission) -> list:
             continue  # straight: no torque to hold
         first = "synchronised" if scenario.fleet else "commanded (u_d)"
         for label, U in ((first, mission.U[:, i]), ("fastest commanded", mission.U_top[:, i])):
-            need = _turn_torque(p, kappa, U, total, ops)
-            need = np.where(U <= top_speed(p, lim), need, 0.0)  # above the top speed: the top_speed finding says it
+            key = (p, kappa.tobytes(), U.tobytes())
+            if key not in torques:
+                torques[key] = _turn_torque(p, kappa, U, total, ops)
+            need = torques[key]
+            need = np.where(U <= _top_speed(p, lim), need, 0.0)  # above the top speed: the top_speed finding says it
             k = int(np.argmax(need))
             if need[k] <= lim.Gamma_max:
                 continue
             kap, speed = abs(float(kappa[k])), float(U[k])
-            U_hold = max_turn_speed(p, lim, kap, total)
-            k_hold = max_turn_curvature(p, lim, speed, total)
+            U_hold = _max_turn_speed(p, lim, kap, total)
+            k_hold = _max_turn_curvature(p, lim, speed, total)
             R_hold = 1.0 / k_hold if k_hold > 0 else math.inf
             where = (f"near lambda = {mission.lam[k, i]:.4g} ((x, y) = ({mission.x[k, i]:.1f}, {mission.y[k, i]:.1f}) m, "
                      f"t = {mission.t[k]:.0f} s as planned)")
@@ -212,7 +223,7 @@ def _speed_change_findings(scenario, mission: Mission) -> list:
         if not (math.isfinite(lim.F_min) or math.isfinite(lim.F_max)):
             continue
         U = mission.U[:, i]
-        if float(np.max(U)) > top_speed(p, lim):
+        if float(np.max(U)) > _top_speed(p, lim):
             continue  # the top_speed finding says it
         if float(np.ptp(U)) == 0.0:
             continue  # a constant command: the speed stays on it
@@ -259,30 +270,60 @@ def _guidance_findings(scenario, mission: Mission) -> list:
     return out
 
 
+#: pairs of vehicles given a separation finding each; the others are counted in one more finding
+SEPARATION_PAIRS_SHOWN = 10
+
+
+def _close_pairs(scenario, mission: Mission) -> tuple:
+    """The pairs whose planned paths come closer than their limit, in fleet order.
+
+    Returns (the first SEPARATION_PAIRS_SHOWN as (i, j, limit, distances over the mission), how many more,
+    and the closest of those more as (i, j, distance), or None).
+    """
+    vs = scenario.vehicles
+    safety = scenario.sync.safety_distance if scenario.sync is not None else None
+    lengths = np.array([vehicle_params(scenario, v).length for v in vs])
+    shown, more, closest_more = [], 0, None
+    for i in range(len(vs) - 1):
+        D = np.hypot(mission.x[:, i + 1:] - mission.x[:, i:i + 1], mission.y[:, i + 1:] - mission.y[:, i:i + 1])
+        limits = np.full(len(vs) - i - 1, safety) if safety is not None else np.maximum(lengths[i], lengths[i + 1:])
+        closest = D.min(axis=0)
+        cols = np.flatnonzero(closest < limits)
+        take = cols[:max(0, SEPARATION_PAIRS_SHOWN - len(shown))]
+        shown += [(i, i + 1 + int(c), float(limits[c]), D[:, c]) for c in take]
+        rest = cols[len(take):]
+        if rest.size:
+            more += int(rest.size)
+            c = int(rest[np.argmin(closest[rest])])
+            if closest_more is None or closest[c] < closest_more[2]:
+                closest_more = (i, i + 1 + c, float(closest[c]))
+    return shown, more, closest_more
+
+
 def _separation_findings(scenario, mission: Mission) -> list:
     vs = scenario.vehicles
     safety = scenario.sync.safety_distance if scenario.sync is not None else None
+    shown, more, closest_more = _close_pairs(scenario, mission)
     out = []
-    lengths = [vehicle_params(scenario, v).length for v in vs]
-    for i in range(len(vs) - 1):
-        D = np.hypot(mission.x[:, i + 1:] - mission.x[:, i:i + 1], mission.y[:, i + 1:] - mission.y[:, i:i + 1])
-        js = np.arange(i + 1, len(vs))
-        closest = D.min(axis=0)
-        for col, j in enumerate(js):
-            limit = safety if safety is not None else max(lengths[i], lengths[j])
-            if closest[col] >= limit:
-                continue
-            d = D[:, col]
-            k = int(np.argmin(d))
-            what = f"the safety distance {limit:g} m" if safety is not None else f"a hull length ({limit:g} m; no [sync] safety_distance)"
-            out.append(Finding(
-                "separation", "warning",
-                f"{vs[i].name} and {vs[j].name}: their paths, flown in the planned formation, come within {d[k]:.3g} m, closer than "
-                f"{what}, at t = {mission.t[k]:.0f} s as planned (near ({mission.x[k, i]:.1f}, {mission.y[k, i]:.1f}) m), "
-                f"for {float(np.mean(d < limit)) * 100:.0f} % of the mission",
-                "move the paths apart (offsets, formation offsets, start points) or lower [sync] safety_distance",
-                (vs[i].name, vs[j].name), links=((vs[i].name, vs[j].name),),
-                numbers={"distance_min_m": float(d[k]), "limit_m": limit, "t_planned_s": float(mission.t[k])}))
+    for i, j, limit, d in shown:
+        k = int(np.argmin(d))
+        what = f"the safety distance {limit:g} m" if safety is not None else f"a hull length ({limit:g} m; no [sync] safety_distance)"
+        out.append(Finding(
+            "separation", "warning",
+            f"{vs[i].name} and {vs[j].name}: their paths, flown in the planned formation, come within {d[k]:.3g} m, closer than "
+            f"{what}, at t = {mission.t[k]:.0f} s as planned (near ({mission.x[k, i]:.1f}, {mission.y[k, i]:.1f}) m), "
+            f"for {float(np.mean(d < limit)) * 100:.0f} % of the mission",
+            "move the paths apart (offsets, formation offsets, start points) or lower [sync] safety_distance",
+            (vs[i].name, vs[j].name), links=((vs[i].name, vs[j].name),),
+            numbers={"distance_min_m": float(d[k]), "limit_m": limit, "t_planned_s": float(mission.t[k])}))
+    if more:
+        i, j, closest = closest_more
+        out.append(Finding(
+            "separation", "warning",
+            f"{more} more pairs of vehicles come closer than their limit on the planned paths (the closest of them: "
+            f"{vs[i].name} and {vs[j].name}, {closest:.3g} m); only the first {SEPARATION_PAIRS_SHOWN} pairs are listed",
+            "move the paths apart (offsets, formation offsets, start points) or lower [sync] safety_distance",
+            (vs[i].name, vs[j].name), numbers={"pairs": more, "distance_min_m": closest}))
     return out
 
 
