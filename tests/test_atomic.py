@@ -174,3 +174,24 @@ def test_two_builds_into_one_fmus_folder_do_not_write_into_each_others_file(tmp_
     with zipfile.ZipFile(fmu) as z:
         assert z.testzip() is None and f"binaries/linux64/{spec.model_identifier}.shim.cfg" in z.namelist()
     assert build.is_current(spec, fmu)
+
+
+def test_a_second_process_waits_for_the_first_ones_build_and_builds_nothing(tmp_path):
+    """Two runs (or a campaign's workers) that share an FMU folder build a missing FMU once, under the folder's lock."""
+    import subprocess
+    import sys
+
+    from orchestrator.fmus import build
+    from orchestrator.fmus.system import _build_lock
+
+    spec = build.SPECS["controller"]
+    child = ("import sys; from orchestrator.fmus import build; from orchestrator.fmus.system import build_stale; "
+             "print(len(build_stale(sys.argv[1], [build.SPECS['controller']])))")
+    with _build_lock(tmp_path):
+        second = subprocess.Popen([sys.executable, "-c", child, str(tmp_path)], stdout=subprocess.PIPE, text=True)
+        fmu = build.build_fmu(spec, tmp_path)  # the first process builds while the second waits for the lock
+        stamp = fmu.stat().st_mtime_ns
+        assert second.poll() is None  # still waiting
+    out, _ = second.communicate(timeout=120)
+    assert second.returncode == 0 and out.strip() == "0"  # it found the FMU current: nothing built
+    assert fmu.stat().st_mtime_ns == stamp and build.is_current(spec, fmu)

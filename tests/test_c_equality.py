@@ -37,9 +37,9 @@ VARIANTS = {
 
 
 @pytest.fixture(scope="module")
-def fmus(tmp_path_factory):
-    """One FMU folder for the module: the Python FMUs and the C ones (c/), built on first use."""
-    return tmp_path_factory.mktemp("fmus_equal")
+def fmus(fmu_dir):
+    """The session's FMU folder: its Python FMUs and the C ones (c/), each built on first use (under the folder's lock)."""
+    return fmu_dir
 
 
 def _scenario(case):

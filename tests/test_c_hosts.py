@@ -37,12 +37,15 @@ HORIZON = 3.0  # [s] of case1 in the host comparisons
 
 
 @pytest.fixture(scope="module")
-def fmus(tmp_path_factory):
-    """A folder with the Python FMUs of a fleet of 4 and their C twins (c/, c/fmi3/)."""
+def fmus(tmp_path_factory, fmu_dir):
+    """A folder with the Python FMUs of a fleet of 4 and their C twins (c/, c/fmi3/): the session's, copied."""
     out = tmp_path_factory.mktemp("c_hosts")
     for fmi in (2, 3):
-        fmu_paths(out, 4, fmi, "python")
-        fmu_paths(out, 4, fmi, "c")
+        for impl in ("python", "c"):
+            for path in fmu_paths(fmu_dir, 4, fmi, impl).values():
+                target = out / path.relative_to(fmu_dir)
+                target.parent.mkdir(parents=True, exist_ok=True)
+                shutil.copyfile(path, target)
     return out
 
 

@@ -24,9 +24,9 @@ import pytest
 from fmpy import read_model_description
 
 import auvsync
-from orchestrator.fmus import build
 from orchestrator.fmus.cfmu import compile as cc
-from orchestrator.fmus.cfmu.package import C_ROOT, build_c_fmu
+from orchestrator.fmus.cfmu.package import C_ROOT
+from orchestrator.fmus.system import fmu_paths
 from tests.replay import Recorder, host_values, replay_text
 
 HOST = Path(__file__).parent / "c_host" / "replay_host.c"
@@ -37,24 +37,19 @@ RELATIVE = 1e-9
 pytestmark = pytest.mark.skipif(shutil.which("cc") is None or not WRITTEN, reason="no C compiler or no C model yet")
 
 
-def _spec(role, fmi):
-    return build.sync_spec(4, fmi) if role == "sync" else build.specs(fmi)[role]
-
-
 @pytest.fixture(scope="module")
-def recorded(tmp_path_factory):
+def recorded(tmp_path_factory, fmu_dir):
     """{role: (calls, FMI 2 C FMU, FMI 3 C FMU)} from case1_acoustic over 30 s with the C FMUs written."""
-    fmus = tmp_path_factory.mktemp("fmus_platforms")
-    built = {}
-    for role in WRITTEN:
-        built[role] = tuple(build_c_fmu(_spec(role, fmi), fmus)[0] for fmi in (2, 3))
+    fmus, out = fmu_dir, tmp_path_factory.mktemp("platforms_run")  # the session's FMUs (built on first use)
+    paths = {fmi: fmu_paths(fmus, 4, fmi, "c") for fmi in (2, 3)}
+    built = {role: (paths[2][role], paths[3][role]) for role in WRITTEN}
     impl = ",".join(f"{role}={'c' if role in WRITTEN else 'python'}" for role in ("vehicle", "controller", "sync"))
     recorder = Recorder()
     old = os.environ.get("AUVSYNC_C_LOOP")
     os.environ["AUVSYNC_C_LOOP"] = "0"  # the Python stepping loop, which the recorder watches
     try:
         with recorder.recording():
-            auvsync.run("case1_acoustic", stop_time=30.0, impl=impl, fmus=fmus, out=fmus / "run", fmu_timeout=0)
+            auvsync.run("case1_acoustic", stop_time=30.0, impl=impl, fmus=fmus, out=out / "run", fmu_timeout=0)
     finally:
         if old is None:
             del os.environ["AUVSYNC_C_LOOP"]

@@ -119,8 +119,8 @@ def scenarios(draw):
 
 
 @pytest.fixture(scope="module")
-def fmus(tmp_path_factory):
-    return tmp_path_factory.mktemp("fmus_random")
+def fmus(fmu_dir):
+    return fmu_dir  # the session's FMUs; a fleet size drawn here is built on first use, under the folder's lock
 
 
 @settings(max_examples=EXAMPLES, deadline=None, derandomize=not LONG, database=None,

@@ -69,8 +69,11 @@ def written(fmi3_dir, tmp_path_factory):
     out = tmp_path_factory.mktemp("written")
     for fmi in (2, 3):
         assert main(["export-fmu", "case1", str(out / f"Case1_fmi{fmi}.fmu"), "--fmi", str(fmi), "--fmus", str(fmi3_dir)]) == 0
-    fmus = sorted(fmi3_dir.glob("*.fmu")) + sorted(fmi3_dir.glob("fmi3/*.fmu")) + sorted(out.glob("*.fmu"))
-    assert len(fmus) >= 10
+    # the session fixtures' builds (other tests add fleet sizes of their own to the shared folder, on first use)
+    fmi2 = [fmi3_dir / f"Auvsync{m}.fmu" for m in ("Vehicle", "Controller", "Sync3", "Sync4")]
+    fmi3 = [fmi3_dir / "fmi3" / f"Auvsync{m}.fmu" for m in ("Vehicle", "Controller", "Sync4", "Sync256")]
+    fmus = fmi2 + fmi3 + sorted(out.glob("*.fmu"))
+    assert len(fmus) == 10 and all(p.is_file() for p in fmus), fmus
     return fmus
 
 

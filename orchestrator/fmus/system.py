@@ -9,6 +9,7 @@ when missing or stale) the FMU files a scenario needs.
 
 from __future__ import annotations
 
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -48,22 +49,48 @@ def stale_fmus(fmu_dir: Path, n_vehicles: int | None = None, fmi: int = 2, impl=
     choice = parse_impl(impl)
     out = []
     for role, spec in _fmu_specs(n_vehicles, fmi).items():
-        if choice[role] == "c":
-            if not cpackage.is_current(spec, fmu_dir / cpackage.file_name(spec)):
-                out.append((spec, "c"))
-        elif not build.is_current(spec, fmu_dir / spec.file_name):
-            out.append(spec)
+        item = (spec, "c") if choice[role] == "c" else spec
+        if not _current(fmu_dir, item):
+            out.append(item)
     return out
 
 
+@contextmanager
+def _build_lock(fmu_dir: Path):
+    """Hold ``fmu_dir``'s build lock (POSIX ``flock``): processes that share one FMU folder build each FMU once."""
+    try:
+        import fcntl
+    except ImportError:  # Windows: no lock; each FMU is still written atomically, at worst twice
+        yield
+        return
+    fmu_dir.mkdir(parents=True, exist_ok=True)
+    with open(fmu_dir / ".auvsync-build.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
+        yield
+
+
+def _current(fmu_dir: Path, item) -> bool:
+    if isinstance(item, tuple):
+        return cpackage.is_current(item[0], fmu_dir / cpackage.file_name(item[0]))
+    return build.is_current(item, fmu_dir / item.file_name)
+
+
 def build_stale(fmu_dir: Path, stale) -> list:
-    """Build what :func:`stale_fmus` returned; the paths written."""
+    """Build what :func:`stale_fmus` returned; the paths written.
+
+    Under the folder's build lock, each still stale once the lock is held (another process, a campaign's
+    worker or a second ``auvsync run``, may have built it meanwhile).
+    """
+    fmu_dir = Path(fmu_dir)
     out = []
     for item in stale:
-        if isinstance(item, tuple):
-            out.append(cpackage.build_c_fmu(item[0], fmu_dir)[0])
-        else:
-            out.append(build.build_fmu(item, fmu_dir))
+        with _build_lock(fmu_dir):
+            if _current(fmu_dir, item):
+                continue
+            if isinstance(item, tuple):
+                out.append(cpackage.build_c_fmu(item[0], fmu_dir)[0])
+            else:
+                out.append(build.build_fmu(item, fmu_dir))
     return out
 
 
