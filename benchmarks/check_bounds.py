@@ -23,7 +23,7 @@ from pathlib import Path
 
 import tomli_w
 
-from orchestrator.scenario.models.base import MAX_DISTANCE, MAX_FREQUENCY, MAX_LANES, MAX_POINTS, MAX_SPLINE_POINTS
+from orchestrator.scenario.models.base import MAX_DISTANCE, MAX_FREQUENCY, MAX_LANES, MAX_POINTS, MAX_SPLINE_POINTS, MAX_VEHICLES
 from orchestrator.scenario.models.scenario import MAX_STEPS, MAX_STOP_TIME
 
 VEHICLE = {"x0": 0.0, "y0": 0.0, "psi0": 0.0, "u0": 1.0}
@@ -47,7 +47,18 @@ def cases() -> dict:
         "spline points = max": _one({"type": "spline", "points": _zigzag(MAX_SPLINE_POINTS, 50.0)}),
         "spline far out": _one({"type": "spline", "points": [[0.0, 0.0], [MAX_DISTANCE / 2, MAX_DISTANCE], [MAX_DISTANCE, -MAX_DISTANCE]]}),
         "steps = max": _one({"type": "circle", "R": 20.0}, stop_time=MAX_STOP_TIME, step_size=MAX_STOP_TIME / MAX_STEPS),
+        "fleet = max, crowded": _fleet(MAX_VEHICLES, spacing=1.0),
+        "fleet = max, concentric": _fleet(MAX_VEHICLES, spacing=5.0, circles=True),
     }
+
+
+def _fleet(n: int, spacing: float, circles: bool = False) -> dict:
+    """n synchronised vehicles on parallel lines (or concentric circles) ``spacing`` m apart (1 m: every neighbour too close)."""
+    def path(k):
+        return {"type": "circle", "R": 20.0 + spacing * k} if circles else {"type": "line", "y0": spacing * k}
+    vehicles = [{**VEHICLE, "name": f"v{k + 1}", "y0": spacing * k, "rho": 1.0, "speed_band": [0.5, 1.5], "path": path(k)}
+                for k in range(n)]
+    return {"experiment": {"stop_time": 60.0}, "vehicles": vehicles, "sync": {"edges": [[k, k + 1] for k in range(1, n)]}}
 
 
 PROBE = """

@@ -22,7 +22,7 @@ from orchestrator.campaign.limits import MAX_RUNS, MAX_RUNS_CEILING
 from orchestrator.campaign.spec import CampaignError, check_size, count_runs, parse_spec
 from orchestrator.cli import main
 from orchestrator.scenario import json_schema, parse_scenario
-from orchestrator.scenario.models.base import MAX_DISTANCE, MAX_FREQUENCY, MAX_LANES, MAX_POINTS, MAX_SPLINE_POINTS
+from orchestrator.scenario.models.base import MAX_DISTANCE, MAX_FREQUENCY, MAX_LANES, MAX_POINTS, MAX_SPLINE_POINTS, MAX_VEHICLES
 from orchestrator.scenario.models.scenario import MAX_STEPS, MAX_STOP_TIME
 
 BASE = {"experiment": {"stop_time": 10.0}, "vehicles": [{"x0": 0.0, "y0": 0.0, "psi0": 0.0, "u0": 1.0,
@@ -63,6 +63,8 @@ SCENARIOS = [
     ("10^11 steps", _with(experiment={"stop_time": 1e6, "step_size": 1e-5}), "experiment.stop_time",
      r"1e\+11 steps, more than " + re.escape(f"{MAX_STEPS:g}"), False),
     ("a step of 1e-300", _with(experiment={"step_size": 1e-300}), "experiment.stop_time", r"steps, more than 1e\+08", False),
+    ("too many vehicles", dict(_with(), vehicles=_with()["vehicles"] * (MAX_VEHICLES + 1)), "vehicles",
+     rf"at most {MAX_VEHICLES:,} tables \(\[\[vehicles\]\]\), got {MAX_VEHICLES + 1}", True),
 ]
 
 
@@ -83,6 +85,7 @@ AT_THE_BOUNDS = [
     ("lanes = max", _with({**LAWNMOWER, "lanes": MAX_LANES})),
     ("a spline point at the bound", _with({"type": "spline", "points": [[0, 0], [MAX_DISTANCE, 1], [2, -MAX_DISTANCE]]})),
     ("stop_time = max, steps = max", _with(experiment={"stop_time": MAX_STOP_TIME, "step_size": MAX_STOP_TIME / MAX_STEPS})),
+    ("vehicles = max", dict(_with(), vehicles=[dict(_with()["vehicles"][0], name=f"v{k}") for k in range(MAX_VEHICLES)])),
 ]
 
 

@@ -41,6 +41,7 @@ from hypothesis import strategies as st
 
 from orchestrator import cli
 from orchestrator.scenario.errors import MAX_ERRORS
+from orchestrator.scenario.models.base import MAX_VEHICLES
 
 PROFILE = os.environ.get("AUVSYNC_FUZZ", "ci")
 SCALE = {"nightly": 25, "quick": 0.1}.get(PROFILE, 1)
@@ -137,7 +138,7 @@ def mutated(draw):
         if kind == "huge_fleet":
             if not (isinstance(doc.get("vehicles"), list) and doc["vehicles"]):
                 continue
-            n = draw(st.sampled_from([50, 300, 1000]))
+            n = draw(st.sampled_from([50, 300, MAX_VEHICLES + 1]))  # (a fleet at the bound itself: tests/test_bounds.py)
             doc["vehicles"] = [doc["vehicles"][0]] * n
             if "sync" in doc:
                 doc["sync"] = {"edges": [[i, i + 1] for i in range(1, n)]}

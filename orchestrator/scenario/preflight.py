@@ -140,30 +140,38 @@ def _speed_findings(scenario, mission: Mission) -> list:
     return out
 
 
-def _turn_torque(p, kappa, U, total: bool, ops):
-    """|Gamma| of the steady turns at the samples, evaluated once per distinct (|kappa|, U) (arcs and lines repeat them)."""
-    unique, index = np.unique(np.abs(kappa) + 1j * U, return_inverse=True)
-    return np.abs(steady_turn(p, unique.real, unique.imag, total, ops).Gamma)[index.ravel()]
+def _turn_torques(scenario, mission: Mission, total: bool, ops) -> dict:
+    """|Gamma| of the steady turns at the samples: vehicle index -> (at its synchronised speed, at its fastest commanded).
+
+    For the vehicles with a torque limit on a path that turns; one ``steady_turn`` per vehicle model, over each
+    distinct (|kappa|, U) of all of them (arcs, lines and a fleet's identical vehicles repeat them).
+    """
+    groups = {}
+    for i, spec in enumerate(scenario.vehicles):
+        if math.isfinite(vehicle_limits(scenario, spec).Gamma_max) and np.any(mission.c_c[:, i]):
+            groups.setdefault(vehicle_params(scenario, spec), []).append(i)
+    out = {}
+    for p, columns in groups.items():
+        U = np.stack([mission.U[:, columns], mission.U_top[:, columns]])  # (2, samples, vehicles)
+        kappa = np.broadcast_to(np.abs(mission.c_c[:, columns]), U.shape)
+        unique, index = np.unique((kappa + 1j * U).ravel(), return_inverse=True)
+        need = np.abs(steady_turn(p, unique.real, unique.imag, total, ops).Gamma)[index.ravel()].reshape(U.shape)
+        out.update({i: (need[0, :, col], need[1, :, col]) for col, i in enumerate(columns)})
+    return out
 
 
 def _turn_findings(scenario, mission: Mission) -> list:
     ops = array_ops()
     total = scenario.speed_reference == "total"
     out = []
-    torques = {}  # (parameters, curvatures, speeds) -> |Gamma|: vehicles that repeat another's path and speeds
+    torques = _turn_torques(scenario, mission, total, ops)  # (no entry: no torque limit, or a straight path)
     for i, spec in enumerate(scenario.vehicles):
-        p, lim = vehicle_params(scenario, spec), vehicle_limits(scenario, spec)
-        if not math.isfinite(lim.Gamma_max):
+        if i not in torques:
             continue
+        p, lim = vehicle_params(scenario, spec), vehicle_limits(scenario, spec)
         kappa = mission.c_c[:, i]
-        if not np.any(kappa):
-            continue  # straight: no torque to hold
         first = "synchronised" if scenario.fleet else "commanded (u_d)"
-        for label, U in ((first, mission.U[:, i]), ("fastest commanded", mission.U_top[:, i])):
-            key = (p, kappa.tobytes(), U.tobytes())
-            if key not in torques:
-                torques[key] = _turn_torque(p, kappa, U, total, ops)
-            need = torques[key]
+        for label, U, need in ((first, mission.U[:, i], torques[i][0]), ("fastest commanded", mission.U_top[:, i], torques[i][1])):
             need = np.where(U <= _top_speed(p, lim), need, 0.0)  # above the top speed: the top_speed finding says it
             k = int(np.argmax(need))
             if need[k] <= lim.Gamma_max:
@@ -285,18 +293,19 @@ def _close_pairs(scenario, mission: Mission) -> tuple:
     lengths = np.array([vehicle_params(scenario, v).length for v in vs])
     shown, more, closest_more = [], 0, None
     for i in range(len(vs) - 1):
-        D = np.hypot(mission.x[:, i + 1:] - mission.x[:, i:i + 1], mission.y[:, i + 1:] - mission.y[:, i:i + 1])
+        dx, dy = mission.x[:, i + 1:] - mission.x[:, i:i + 1], mission.y[:, i + 1:] - mission.y[:, i:i + 1]
+        D2 = dx * dx + dy * dy  # squared: the comparisons need no square root (a crowd of 1,000 has 500,000 pairs)
         limits = np.full(len(vs) - i - 1, safety) if safety is not None else np.maximum(lengths[i], lengths[i + 1:])
-        closest = D.min(axis=0)
-        cols = np.flatnonzero(closest < limits)
+        closest2 = D2.min(axis=0)
+        cols = np.flatnonzero(closest2 < limits * limits)
         take = cols[:max(0, SEPARATION_PAIRS_SHOWN - len(shown))]
-        shown += [(i, i + 1 + int(c), float(limits[c]), D[:, c]) for c in take]
+        shown += [(i, i + 1 + int(c), float(limits[c]), np.hypot(dx[:, c], dy[:, c])) for c in take]
         rest = cols[len(take):]
         if rest.size:
             more += int(rest.size)
-            c = int(rest[np.argmin(closest[rest])])
-            if closest_more is None or closest[c] < closest_more[2]:
-                closest_more = (i, i + 1 + c, float(closest[c]))
+            c = int(rest[np.argmin(closest2[rest])])
+            if closest_more is None or closest2[c] < closest_more[2] ** 2:
+                closest_more = (i, i + 1 + c, float(np.sqrt(closest2[c])))
     return shown, more, closest_more
 
 

@@ -64,10 +64,14 @@ def show(value) -> str:
     return text if len(text) <= 60 else f"{text[:40]}... ({len(text)} characters)"
 
 
-def tables(model, key: str):
-    """A non-empty array of tables (``[[key]]``)."""
+def tables(model, key: str, most: int | None = None):
+    """A non-empty array of tables (``[[key]]``), of at most ``most`` tables when given."""
     text = f"must be a non-empty array of tables ([[{key}]])"
-    return Annotated[list[model], Field(min_length=1), Msg(rules={"list_type": text, "too_short": text})]
+    rules = {"list_type": text, "too_short": text}
+    if most is None:
+        return Annotated[list[model], Field(min_length=1), Msg(rules=rules)]
+    rules["too_long"] = f"must be at most {most:,} tables ([[{key}]]), got {{actual_length}}"
+    return Annotated[list[model], Field(min_length=1, max_length=most), Msg(rules=rules)]
 
 
 def fail(message: str, at: str | None = None) -> PydanticCustomError:
@@ -147,6 +151,8 @@ MAX_POINTS = 10_000
 MAX_SPLINE_POINTS = 1_000
 MAX_LANES = 1_000
 MAX_FREQUENCY = 500
+#: vehicles in one scenario (the pre-flight compares every pair: about a second at this bound)
+MAX_VEHICLES = 1_000
 _FAR = f"{MAX_DISTANCE:g} m (10,000 km)"
 #: a coordinate or an offset [m], and a radius, amplitude or length (> 0) [m], bounded by :data:`MAX_DISTANCE`
 Coordinate = Annotated[float, Field(ge=-MAX_DISTANCE, le=MAX_DISTANCE), Msg(rules={"range": f"must be within +-{_FAR}, got {{number}}"})]

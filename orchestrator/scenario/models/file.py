@@ -7,7 +7,7 @@ from pydantic import ValidationInfo, model_validator
 from auvsync_core.consensus import SpeedBand, check_bands
 from auvsync_core.formation import Phase, check_schedule
 
-from .base import Table, fail, key, tables
+from .base import MAX_VEHICLES, Table, fail, key, tables
 from .network import NetworkTable
 from .scenario import Controller, Environment, Experiment, FormationPhase, GainsTable, Sync
 from .vehicle import Vehicle, VehicleModel
@@ -21,7 +21,8 @@ class ScenarioFile(Table):
     experiment: Experiment = key(description="the experiment: stop time, step size, master algorithm", unit="-")
     vehicle_model: VehicleModel = key(VehicleModel(), description="the model of every vehicle (default: REMUS 100, ideal actuators)", unit="-")
     gains: GainsTable = key(GainsTable(), description="the path-following controller's gains", unit="-")
-    vehicles: tables(Vehicle, "vehicles") = key(description="one table per vehicle ([[vehicles]])", unit="-")
+    vehicles: tables(Vehicle, "vehicles", MAX_VEHICLES) = key(
+        description=f"one table per vehicle ([[vehicles]]), at most {MAX_VEHICLES:,}", unit="-")
     controller: Controller = key(Controller(), description="the controller's speed reference and current compensation", unit="-")
     environment: Environment | None = key(None, description="the sea: a current (default: still water)", unit="-")
     sync: Sync | None = key(None, description="synchronisation of a fleet of at least 2 vehicles (eq. (21))", unit="-")
