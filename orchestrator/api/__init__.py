@@ -2,7 +2,8 @@
 
 * `runs`: [`run`][auvsync.run] a scenario, [`load`][auvsync.load] a run folder, [`Run`][auvsync.Run] both return;
 * `scenarios`: [`load_scenario`][auvsync.load_scenario] and the [`Scenario`][auvsync.Scenario] you change with [`Scenario.replace`][auvsync.Scenario.replace];
-* `campaigns`: [`campaign`][auvsync.campaign], many runs of one scenario, and the [`Campaign`][auvsync.Campaign] it returns;
+* `campaigns`: [`campaign`][auvsync.campaign], many runs of one scenario, [`tune`][auvsync.tune], Optuna's search over them,
+  and the [`Campaign`][auvsync.Campaign] both return;
 * `callbacks`: the user's progress callback, guarded ([`ProgressCallbackError`][auvsync.ProgressCallbackError]);
 * `options`: the settings of a run checked once for the API and the CLI, and where the FMUs
   and results go by default ([`default_fmu_dir`][auvsync.default_fmu_dir], `default_out`).

@@ -77,10 +77,47 @@ def campaign(spec: str | os.PathLike, out: str | os.PathLike | None = None, *, w
     return done
 
 
+def tune(spec: str | os.PathLike, out: str | os.PathLike | None = None, *, workers: int | None = None,
+         scheduler: str | None = None, fresh: bool = False, fmus: str | os.PathLike | None = None, security: Any = None,
+         events: Events | None = None, report: bool = True, max_runs: int = MAX_RUNS) -> Campaign:
+    """Run (or resume) the Optuna search of a spec with a ``[tune]`` table and return its [`Campaign`][auvsync.Campaign].
+
+    Each trial is one run of the spec's scenario, recorded in ``out`` as a campaign's runs are, with
+    Optuna's journal (``optuna.journal``) beside them: calling again on the same folder resumes.
+    The arguments are [`campaign`][auvsync.campaign]'s (a LocalCluster here has no dashboard);
+    ``max_runs`` bounds ``tune.n_trials``.  The report lists the best trials (or the Pareto front of
+    several objectives) in ``summary.md`` and ``summary.json`` (``tune``) and draws the history in
+    ``figures/tune_history.png``.
+
+    Raises:
+        CampaignError: a bad spec (the message names its entry), or one without ``[tune]``.
+        ImportError: the extra ``auvsync[campaign]`` is not installed.
+    """
+    from ..campaign.spec import load_spec
+    from ..campaign.tune import run_tune
+
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+        raise CampaignError(f"workers must be an integer >= 1, got {workers!r}")
+    require_extra()
+    spec_path = Path(spec)
+    loaded = load_spec(spec_path)
+    if loaded.tune is not None and loaded.tune.n_trials > max_runs:
+        raise CampaignError(f"tune.n_trials: {loaded.tune.n_trials} trials, more than {max_runs} (max_runs)")
+    folder = (Path.cwd() / RUNS_DIR / f"tune-{spec_path.stem}") if out is None else Path(out)
+    outcome = run_tune(loaded, folder, Path(fmus) if fmus is not None else default_fmu_dir(), workers=workers, scheduler=scheduler,
+                       fresh=fresh, events=events, security=security)
+    done = Campaign(folder, outcome)
+    if report and not outcome.interrupted:
+        done.write_report()
+    return done
+
+
 def require_extra() -> None:
     """Raise ImportError, saying which extra to install, when the campaign's dependencies are missing."""
     try:
         import dask.distributed  # noqa: F401
+        import optuna  # noqa: F401
+        import SALib  # noqa: F401
         import tomli_w  # noqa: F401
         import tqdm  # noqa: F401
     except ImportError as err:

@@ -1,4 +1,4 @@
-"""``auvsync campaign run | status | report``: the argument parsing of the campaign group and its delegation.
+"""``auvsync campaign run | tune | status | report``: the argument parsing of the campaign group and its delegation.
 
 Its exit codes are :data:`RUN_EXIT_CODES` (the epilog of ``auvsync campaign run --help``).
 """
@@ -64,6 +64,23 @@ def add_parser(sub, default_fmu_dir: Path, command) -> None:
                    help="no progress bar (default: a bar on stderr when it is a terminal)")
     r.add_argument("--max-runs", type=int, default=MAX_RUNS, metavar="N",
                    help=f"refuse a spec of more than N runs, before planning (default {MAX_RUNS}, at most {MAX_RUNS_CEILING})")
+    t = command(csub, "tune", "search a spec's parameters with Optuna (its [tune] table), or resume the search",
+                "Run Optuna's trials of a spec with a [tune] table: each trial one run of the\n"
+                "scenario, recorded in the campaign folder with Optuna's journal\n"
+                "(optuna.journal); the same command on the same folder resumes. Ends with\n"
+                "the report: the best trials (or the Pareto front) and the history.", epilog=RUN_EXIT_CODES)
+    t.add_argument("spec", type=Path, metavar="SPEC", help="the campaign spec with a [tune] table (a TOML file)")
+    t.add_argument("--out", type=Path, default=None, metavar="DIR",
+                   help="campaign folder: its journal, records and report (default: out/tune-<spec name>)")
+    t.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="LocalCluster workers, one trial each at a time (default: the number of cores, at most the trials to do)")
+    t.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="address of a running Dask scheduler you trust (default: DASK_SCHEDULER_ADDRESS, else a LocalCluster "
+                        "on 127.0.0.1 without a dashboard; TLS from Dask's configuration)")
+    t.add_argument("--fresh", action="store_true", help="discard the folder's trials and start over (default: resume)")
+    t.add_argument("--fmus", type=Path, default=default_fmu_dir, metavar="DIR",
+                   help="folder of built FMUs, the missing or stale ones built into it first (default: fmus/ of the repository)")
+    t.add_argument("--quiet", action="store_true", help="no progress bar (default: a bar on stderr when it is a terminal)")
     s = command(csub, "status", "runs done, failed and pending in a campaign folder",
                 "Count the runs of a campaign folder: done, pending, and each status\n"
                 "(ok, failed, timeout, ...).")
@@ -126,6 +143,8 @@ def main(args) -> int:
     try:
         if args.campaign_command == "run":
             return _run(args)
+        if args.campaign_command == "tune":
+            return _tune(args)
         if args.campaign_command == "status":
             return _status(args)
         if args.campaign_command == "report":
@@ -221,6 +240,36 @@ def _run(args) -> int:
         return 130
     print(f"campaign {out}: {outcome.total} runs, {outcome.skipped} skipped (done before), {outcome.ran} run: {counts}")
     _say_failures(out, events)
+    return 1 if outcome.counts.get("lost") or outcome.counts.get("error") else 0
+
+
+def _tune(args) -> int:
+    """``auvsync campaign tune``: delegated to :func:`orchestrator.api.campaigns.tune`."""
+    from ..api.campaigns import require_extra, tune
+
+    if args.workers is not None and args.workers < 1:
+        return _error(f"--workers must be >= 1, got {args.workers}")
+    try:
+        require_extra()
+    except ImportError as err:
+        return _error(str(err))
+    out = args.out or Path("out") / f"tune-{args.spec.stem}"
+    events = _Bar(args.quiet)
+    try:
+        done = tune(args.spec, out, workers=args.workers, scheduler=args.scheduler, fresh=args.fresh, fmus=args.fmus, events=events)
+    except OSError as err:
+        return _error(f"--scheduler: cannot reach the Dask scheduler: {err}")
+    except KeyboardInterrupt:
+        print("campaign tune: interrupted before any trial finished; run the same command again to resume", file=sys.stderr)
+        return 130
+    outcome = done.outcome
+    counts = ", ".join(f"{k} {v}" for k, v in sorted(outcome.counts.items())) or "nothing run"
+    if outcome.interrupted:
+        print(f"campaign tune: interrupted after {outcome.ran} trials ({counts}); run the same command again to resume", file=sys.stderr)
+        return 130
+    print(f"campaign tune {out}: {outcome.total} trials, {outcome.skipped} done before, {outcome.ran} run: {counts}")
+    for path in done.report_paths:
+        print(path)
     return 1 if outcome.counts.get("lost") or outcome.counts.get("error") else 0
 
 

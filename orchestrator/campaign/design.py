@@ -4,7 +4,9 @@
   parameter varies slowest); a distribution in a grid gets one independent
   draw per point.  ``random``, ``lhs`` and ``sobol`` (``scipy.stats.qmc``)
   draw ``n`` points in the unit cube, mapped through each parameter's
-  inverse CDF (a list or range: its values equally likely).
+  inverse CDF (a list or range: its values equally likely).  ``saltelli``
+  and ``morris`` take SALib's samples of the unit cube the same way
+  (:mod:`.sensitivity`); ``design.json`` keeps each run's ``unit`` sample.
 * **Seeds.**  One numpy ``SeedSequence(seed)`` is the root; its first child
   drives the design draws, its second spawns one child per run.  A run's
   ``seed`` is its child's first 32-bit word; the scenario's random parts get
@@ -35,7 +37,7 @@ import numpy as np
 
 from ..scenario import ScenarioError, builtin_names, parse_scenario
 from .paths import PathError, set_path
-from .spec import DEFAULT_METRICS, FLEET_METRICS, MAX_RUNS, TEST_FIELDS, CampaignError, CampaignSpec, check_size
+from .spec import DEFAULT_METRICS, FLEET_METRICS, MAX_RUNS, SENSITIVITY, TEST_FIELDS, CampaignError, CampaignSpec, check_size
 
 #: the design points a plan validates before anything runs (the others: as their first run is made, :class:`Runs`)
 EAGER_POINTS = 100
@@ -94,8 +96,11 @@ class Runs(Sequence):
     def entry(self, index: int) -> dict:
         """What the design file keeps of run ``index``: its place in the design, seed and parameters (nothing validated)."""
         point, rep = divmod(index, self.reps)
-        return {"index": index, "run_id": f"r{index:06d}", "point": point, "repetition": rep, "seed": self.seed(index),
-                "parameters": dict(self.points[point])}
+        entry = {"index": index, "run_id": f"r{index:06d}", "point": point, "repetition": rep, "seed": self.seed(index),
+                 "parameters": dict(self.points[point])}
+        if getattr(self.points, "keeps_unit", False):  # what SALib's analysis reads back (orchestrator.campaign.sensitivity)
+            entry["unit"] = [float(u) for u in self.points.unit[point]]
+        return entry
 
     def point_data(self, k: int) -> tuple:
         """(scenario data, why it is refused or "") of design point ``k``."""
@@ -189,7 +194,13 @@ class Points:
             self.draws = rng.random((self.n, len(drawn))) if drawn else None
             return
         self.n, d = spec.n, len(self.params)
-        if spec.method == "random" or d == 0:
+        self.keeps_unit = spec.method in SENSITIVITY
+        if self.keeps_unit:
+            from .sensitivity import sample
+
+            self.unit = sample(spec, int(rng.integers(2**32)))
+            self.n = len(self.unit)
+        elif spec.method == "random" or d == 0:
             self.unit = rng.random((spec.n, d))
         else:
             from scipy.stats import qmc
@@ -262,7 +273,8 @@ def _point_text(k: int, values: dict) -> str:
     return f"design point {k} (" + ", ".join(f"{p} = {v!r}" for p, v in values.items()) + ")"
 
 
-def _hash(spec: CampaignSpec, base: dict) -> str:
+def plan_hash(spec: CampaignSpec, base: dict) -> str:
+    """sha256 of the spec and its base scenario (a changed spec is refused on resume)."""
     doc = json.dumps({"spec": spec.data, "scenario": spec.scenario, "base": base}, sort_keys=True, default=str)
     return hashlib.sha256(doc.encode()).hexdigest()
 
@@ -272,18 +284,10 @@ def make_plan(spec: CampaignSpec, max_runs: int = MAX_RUNS) -> Plan:
 
     A spec of more than ``max_runs`` runs is refused first (:func:`~.spec.check_size`), before anything is drawn.
     """
+    if spec.tune is not None:
+        raise CampaignError("tune: this spec searches with Optuna instead of a design: run it with `auvsync campaign tune SPEC`")
     check_size(spec, max_runs)
-    name, base = scenario_data(spec.scenario)
-    try:
-        parse_scenario(_apply(base, spec, {}), name)
-    except ScenarioError as err:
-        raise CampaignError(f"campaign: the experiment overrides do not fit {name}: {err}") from None
-    for p in spec.parameters:  # one parameter at a time: an unknown path is named as the parameter's
-        try:
-            parse_scenario(_apply(base, spec, {p.path: p.from_unit(0.5)}), name)
-        except ScenarioError as err:
-            if "unknown field" in str(err) or "must be a table" in str(err):
-                raise CampaignError(f'parameters."{p.path}": {err}') from None
+    name, base, _ = check_base(spec)
     design_ss, runs_ss = np.random.SeedSequence(spec.seed).spawn(2)
     points = Points(spec, np.random.default_rng(design_ss))
     if not len(points):
@@ -300,4 +304,21 @@ def make_plan(spec: CampaignSpec, max_runs: int = MAX_RUNS) -> Plan:
             if r >= n_runs:
                 raise CampaignError(f"campaign.{key}[{i}]: run {r} does not exist; the campaign has {n_runs} runs")
     metrics = spec.metrics or (DEFAULT_METRICS + (FLEET_METRICS if scenario.fleet else ()))
-    return Plan(spec, base, name, runs, tuple(metrics), len(scenario.vehicles), scenario.fleet, _hash(spec, base))
+    return Plan(spec, base, name, runs, tuple(metrics), len(scenario.vehicles), scenario.fleet, plan_hash(spec, base))
+
+
+def check_base(spec: CampaignSpec) -> tuple:
+    """(name, TOML data, parsed scenario) of the spec's scenario, checked with the experiment overrides and each
+    parameter alone (an unknown path is a :class:`CampaignError` naming the parameter)."""
+    name, base = scenario_data(spec.scenario)
+    try:
+        scenario = parse_scenario(_apply(base, spec, {}), name)
+    except ScenarioError as err:
+        raise CampaignError(f"campaign: the experiment overrides do not fit {name}: {err}") from None
+    for p in spec.parameters:  # one parameter at a time: an unknown path is named as the parameter's
+        try:
+            parse_scenario(_apply(base, spec, {p.path: p.from_unit(0.5)}), name)
+        except ScenarioError as err:
+            if "unknown field" in str(err) or "must be a table" in str(err):
+                raise CampaignError(f'parameters."{p.path}": {err}') from None
+    return name, base, scenario

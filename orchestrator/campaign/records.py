@@ -31,7 +31,10 @@ FINAL = ("ok", "failed", "crashed", "timeout")
 STATUSES = FINAL + ("lost", "error")
 PACKAGES = ("auvsync", "fmpy", "pythonfmu", "numpy", "scipy", "dask", "distributed", "pyarrow", "pandas")
 #: files `report` writes; `--fresh` removes them with the records
-REPORT_FILES = ("results.parquet", "failures.csv", "summary.md")
+REPORT_FILES = ("results.parquet", "failures.csv", "summary.md", "summary.json")
+#: other files a campaign writes that `--fresh` removes: a tune's Optuna journal; and the report's figures of no metric
+OWN_FILES = ("optuna.journal",)
+ANALYSIS_FIGURES = ("sensitivity.png", "tune_history.png")
 #: a record's file name (the run ids are r000000, r000001, ...) and a temporary one of ours (atomic.py)
 _RECORD = re.compile(r"r[0-9]{6,}\.json\Z")
 _TEMPORARY = re.compile(r"\.(.+)\.[^.]+\.tmp\Z")
@@ -97,11 +100,11 @@ class CampaignDir:
                                 "what a campaign wrote, so it refuses here and deletes nothing; choose another --out")
         metrics = self.manifest().get("metrics") or []
         figures = self.path / "figures"
-        top = ("manifest.json", "design.json") + REPORT_FILES
+        top = ("manifest.json", "design.json") + REPORT_FILES + OWN_FILES
         names = {self.path / n for n in top[1:]}
         names |= {p for p in self.path.iterdir() if (tmp := _TEMPORARY.match(p.name)) and tmp.group(1) in top}  # left by a kill
         if _real_folder(figures):
-            names |= {figures / figure_name(m) for m in metrics if isinstance(m, str)}
+            names |= {figures / figure_name(m) for m in metrics if isinstance(m, str)} | {figures / f for f in ANALYSIS_FIGURES}
         if _real_folder(self.records_dir):
             names |= {p for p in self.records_dir.iterdir() if _ours_in_records(p.name)}
         removed = []

@@ -10,6 +10,13 @@ parameter (named by its dotted path) and one per metric (named as in
 ``[metrics] names``; null unless the run is ``ok``).  ``summary.md`` counts the runs per pre-flight warning.  pandas reads it with
 ``pandas.read_parquet``.  ``figures/<metric>.png`` plots each metric against
 each parameter (ok runs).
+
+``summary.json`` holds the same counts and metric figures as data, and for a
+``saltelli`` or ``morris`` design the indices of every metric under
+``sensitivity`` (:mod:`.sensitivity`: SALib's names), which summary.md shows
+as tables and ``figures/sensitivity.png`` draws; for a tune (``auvsync
+campaign tune``) the best trials or the Pareto front under ``tune``
+(:mod:`.tune_report`) and ``figures/tune_history.png``.
 """
 
 from __future__ import annotations
@@ -21,7 +28,7 @@ import statistics
 from collections import Counter
 from pathlib import Path
 
-from ..common.atomic import atomic_path, write_text_atomic
+from ..common.atomic import atomic_path, write_json_atomic, write_text_atomic
 from .records import STATUSES, CampaignDir, figure_name
 from .spec import CampaignError
 
@@ -94,8 +101,23 @@ def _fmt(x) -> str:
     return "-" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.4g}" if isinstance(x, float) else str(x)
 
 
-def _summary_md(folder: Path, manifest: dict, cols: dict, params, metrics) -> str:
-    counts = {s: cols["status"].count(s) for s in STATUSES + ("pending",)}
+def _counts(cols: dict) -> dict:
+    return {s: cols["status"].count(s) for s in STATUSES + ("pending",)}
+
+
+def _metric_figures(cols: dict, metrics) -> dict:
+    """metric -> {n, missing, min, median, max} over the ok runs (None where no run has a value)."""
+    ok = [i for i, s in enumerate(cols["status"]) if s == "ok"]
+    out = {}
+    for m in metrics:
+        values = [cols[m][i] for i in ok if cols[m][i] is not None and math.isfinite(cols[m][i])]
+        out[m] = {"n": len(values), "missing": len(ok) - len(values), "min": min(values) if values else None,
+                  "median": statistics.median(values) if values else None, "max": max(values) if values else None}
+    return out
+
+
+def _summary_md(folder: Path, manifest: dict, cols: dict, params, metrics, extra=()) -> str:
+    counts = _counts(cols)
     ok = [i for i, s in enumerate(cols["status"]) if s == "ok"]
     lines = [f"# Campaign {folder.name}", "",
              f"Scenario `{manifest['scenario_name']}`, engine {manifest['engine']}, design {manifest['method']}: "
@@ -112,13 +134,9 @@ def _summary_md(folder: Path, manifest: dict, cols: dict, params, metrics) -> st
     lines += ["", "## Metrics (ok runs)", "", "missing: null in the run's summary.json (undefined for that run, "
               "e.g. a delivery ratio before any packet arrived).", "",
               "| metric | n | missing | min | median | max |", "|---|---|---|---|---|---|"]
-    for m in metrics:
-        values = [cols[m][i] for i in ok if cols[m][i] is not None and math.isfinite(cols[m][i])]
-        missing = len(ok) - len(values)
-        if values:
-            lines.append(f"| `{m}` | {len(values)} | {missing} | {_fmt(min(values))} | {_fmt(statistics.median(values))} | {_fmt(max(values))} |")
-        else:
-            lines.append(f"| `{m}` | 0 | {missing} | - | - | - |")
+    for m, f in _metric_figures(cols, metrics).items():
+        lines.append(f"| `{m}` | {f['n']} | {f['missing']} | {_fmt(f['min'])} | {_fmt(f['median'])} | {_fmt(f['max'])} |")
+    lines += list(extra)
     kinds = manifest.get("parameter_kinds", {})
     for p in params:
         levels = sorted({cols[p][i] for i in ok}, key=lambda v: (isinstance(v, str), v))
@@ -133,6 +151,15 @@ def _summary_md(folder: Path, manifest: dict, cols: dict, params, metrics) -> st
                 row.append(_fmt(statistics.fmean(values)) if values else "-")
             lines.append("| " + " | ".join(row) + " |")
     return "\n".join(lines) + "\n"
+
+
+def _summary_json(folder: Path, manifest: dict, cols: dict, metrics, blocks: dict) -> dict:
+    """summary.json: the campaign, its counts, its metrics' figures, and the blocks of the analyses (sensitivity, tune)."""
+    return {"campaign": folder.name, "scenario": manifest["scenario_name"], "engine": manifest["engine"], "method": manifest["method"],
+            "n_points": manifest["n_points"], "n_runs": manifest["n_runs"], "repetitions": manifest["repetitions"],
+            "seed": manifest["seed"], "spec_hash": manifest["spec_hash"],
+            "counts": {s: n for s, n in _counts(cols).items() if n}, "metrics": _metric_figures(cols, metrics),
+            **{k: v for k, v in blocks.items() if v is not None}}
 
 
 def _figures(folder: Path, cols: dict, params, metrics) -> list:
@@ -174,11 +201,36 @@ def write_report(folder) -> list:
     folder = Path(folder)
     manifest = CampaignDir(folder).manifest()
     cols, params, metrics = table(folder)
-    paths = [folder / "results.parquet", folder / "failures.csv", folder / "summary.md"]
+    paths = [folder / "results.parquet", folder / "failures.csv", folder / "summary.md", folder / "summary.json"]
     # each written whole or not at all (a neighbour reading them, a report cut short)
     with atomic_path(paths[0]) as tmp:
         _write_parquet(cols, tmp)
     with atomic_path(paths[1]) as tmp:
         _write_failures(cols, params, tmp)
-    write_text_atomic(paths[2], _summary_md(folder, manifest, cols, params, metrics))
-    return paths + _figures(folder, cols, params, metrics)
+    figures = _figures(folder, cols, params, metrics)
+    blocks, extra = _analyses(folder, manifest, cols, figures)
+    write_text_atomic(paths[2], _summary_md(folder, manifest, cols, params, metrics, extra))
+    write_json_atomic(paths[3], _summary_json(folder, manifest, cols, metrics, blocks))
+    return paths + figures
+
+
+def _analyses(folder: Path, manifest: dict, cols: dict, figures: list) -> tuple:
+    """({name: block of summary.json}, lines of summary.md) of a sensitivity design or a tune; their figures appended to ``figures``."""
+    from . import sensitivity, tune_report
+
+    blocks, lines = {}, []
+    block = sensitivity.analyse(manifest, CampaignDir(folder).design(), cols)
+    if block is not None:
+        blocks["sensitivity"] = block
+        lines += sensitivity.markdown(block)
+        (folder / "figures").mkdir(exist_ok=True)
+        if sensitivity.figure(block, folder / "figures" / "sensitivity.png"):
+            figures.append(folder / "figures" / "sensitivity.png")
+    if manifest["method"] == "tune":
+        block = tune_report.analyse(folder, manifest, cols)
+        blocks["tune"] = block
+        lines += tune_report.markdown(block)
+        (folder / "figures").mkdir(exist_ok=True)
+        if tune_report.figure(block, manifest, cols, folder / "figures" / "tune_history.png"):
+            figures.append(folder / "figures" / "tune_history.png")
+    return blocks, lines

@@ -12,14 +12,21 @@
     timeout_s = 300           # wall-clock limit of one run [s]
     memory_mb = 4096          # address-space limit of one run's process [MiB]
     [design]
-    method = "grid"           # grid | random | lhs | sobol
-    n = 64                    # points, for random / lhs / sobol (sobol: a power of 2)
+    method = "grid"           # grid | random | lhs | sobol | saltelli | morris
+    n = 64                    # points, for random / lhs / sobol (sobol: a power of 2); saltelli: its base sample
+                              # (a power of 2, n (2 d + 2) runs); morris: its trajectories (n (d + 1) runs)
+    second_order = true       # saltelli only: also the second-order indices S2 (false: n (d + 2) runs)
+    levels = 4                # morris only: the grid levels of each parameter (an even number >= 2)
     [parameters]              # dotted path into the scenario's data = values or distribution
     "gains.k1" = [0.5, 1.0, 2.0]                       # values
     "vehicles[*].u0" = { range = [1.0, 3.0], num = 3 } # num evenly spaced values
     "vehicles[0].x0" = { uniform = [-2.0, 2.0] }       # also loguniform = [a, b], normal = [mean, sd]
     [metrics]
     names = ["final.sync_error_abs_max", "wall_time_s"] # dotted paths into each run's summary.json
+    [tune]                    # instead of [design]: ``auvsync campaign tune`` (orchestrator.campaign.tune_spec)
+    minimize = ["final.sync_settling_time_s"]           # and/or maximize = [...]: several give a Pareto front
+    n_trials = 40
+    sampler = "tpe"           # tpe | random | qmc | nsga2
 
 Every error is a :class:`CampaignError` naming the entry (``design.n: ...``,
 ``parameters."gains.k1": ...``).  The test-only fields ``test_crash_runs``,
@@ -43,7 +50,9 @@ from ..scenario import MASTERS, did_you_mean
 from .limits import MAX_MEMORY_MB, MAX_RUNS, MAX_RUNS_CEILING, MAX_SEED, MAX_TIMEOUT_S
 from .paths import PathError, parse_path
 
-METHODS = ("grid", "random", "lhs", "sobol")
+METHODS = ("grid", "random", "lhs", "sobol", "saltelli", "morris")
+#: the designs whose points are SALib's samples, analysed by SALib (orchestrator.campaign.sensitivity)
+SENSITIVITY = ("saltelli", "morris")
 ENGINES = ("cosim", "reference")
 DISTRIBUTIONS = ("uniform", "loguniform", "normal")
 DEFAULT_METRICS = ("final.cross_track_abs_max", "final.along_track_abs_max", "final.heading_error_abs_max", "wall_time_s")
@@ -114,6 +123,11 @@ class CampaignSpec:
     test_crash_runs: tuple = ()
     test_hang_runs: tuple = ()
     test_lost_worker_runs: tuple = ()
+    #: saltelli: the second-order indices too; morris: the levels of its grid
+    second_order: bool = True
+    levels: int = 4
+    #: the ``[tune]`` table (a :class:`~.tune_spec.TuneSpec`), None for a design
+    tune: object = None
     #: the TOML document as read, and where it came from (for the manifest and the change check)
     data: dict | None = None
     source: str = ""
@@ -211,17 +225,33 @@ def parse_spec(data: dict, base_dir: Path = Path("."), source: str = "") -> Camp
     """Validate a campaign spec given as a TOML document (a dict)."""
     if not isinstance(data, dict):
         raise CampaignError("spec: must be a TOML document")
-    _unknown("", data, ("campaign", "design", "parameters", "metrics"))
+    _unknown("", data, ("campaign", "design", "parameters", "metrics", "tune"))
     c = data.get("campaign")
     if not isinstance(c, dict):
         raise CampaignError("campaign: missing ([campaign] table with at least scenario = ...)")
     _unknown("campaign.", c, _CAMPAIGN_KEYS)
     scenario = _scenario(c, base_dir)
     kw = _campaign_fields(c)
-    method, n = _design(data.get("design", {}))
+    if "tune" in data:
+        from .tune_spec import parse_tune
+
+        if "design" in data:
+            raise CampaignError("design: a spec with [tune] has no design (Optuna chooses the points); remove [design], "
+                                "or [tune] for a campaign of a design")
+        parameters = _parameters(data.get("parameters", {}), "tune")
+        metrics = _metrics(data.get("metrics", {}))
+        tune = parse_tune(data["tune"], parameters, metrics, kw.get("repetitions", 1))
+        return CampaignSpec(scenario=scenario, parameters=parameters, metrics=tune.metrics, method="tune", n=tune.n_trials, tune=tune,
+                            data=data, source=source, **kw)
+    method, n, extra = _design(data.get("design", {}))
     parameters = _parameters(data.get("parameters", {}), method)
     metrics = _metrics(data.get("metrics", {}))
-    return CampaignSpec(scenario=scenario, parameters=parameters, metrics=metrics, method=method, n=n, data=data, source=source, **kw)
+    if method in SENSITIVITY:
+        from .sensitivity import check_parameters
+
+        check_parameters(method, parameters)
+    return CampaignSpec(scenario=scenario, parameters=parameters, metrics=metrics, method=method, n=n, data=data, source=source,
+                        **extra, **kw)
 
 
 def _scenario(c: dict, base_dir: Path) -> str:
@@ -296,23 +326,39 @@ def _campaign_fields(c: dict) -> dict:
 
 
 def _design(d) -> tuple:
-    """``[design]``: its method and, but for a grid, its number of points n (None for a grid)."""
+    """``[design]``: its method, but for a grid its number of points n (None for a grid), and the keyword arguments
+    of :class:`CampaignSpec` of a saltelli or morris design (``second_order``, ``levels``)."""
     if not isinstance(d, dict):
         raise CampaignError(f"design: must be a table, got {d!r}")
-    _unknown("design.", d, ("method", "n"))
+    _unknown("design.", d, ("method", "n", "second_order", "levels"))
     method = _choice("design.method", d.get("method", "grid"), METHODS)
+    extra = {}
+    if "second_order" in d:
+        if method != "saltelli":
+            raise CampaignError(f"design.second_order: for method = \"saltelli\" only (the method is {method!r})")
+        if not isinstance(d["second_order"], bool):
+            raise CampaignError(f"design.second_order: must be true or false, got {_shown(d['second_order'])}")
+        extra["second_order"] = d["second_order"]
+    if "levels" in d:
+        if method != "morris":
+            raise CampaignError(f"design.levels: for method = \"morris\" only (the method is {method!r})")
+        extra["levels"] = _integer("design.levels", d["levels"], minimum=2, maximum=1000)
+        if extra["levels"] % 2:
+            raise CampaignError(f"design.levels: Morris's levels must be even (its step is levels / (2 (levels - 1))), got {d['levels']}")
     if method == "grid":
         if "n" in d:
             raise CampaignError("design.n: a grid's size is the product of its parameters' value counts; n is for random / lhs / sobol")
-        return method, None
+        return method, None, extra
     if "n" not in d:
         raise CampaignError(f"design.n: missing (the number of {method} design points)")
     n = _integer("design.n", d["n"], maximum=MAX_RUNS_CEILING, why=" (the most runs of any campaign)")
     if n < 1:
         raise CampaignError(f"design.n: must be >= 1 (0 gives an empty design), got {n}")
-    if method == "sobol" and n & (n - 1):
-        raise CampaignError(f"design.n: a Sobol design needs a power of 2 (keeps its balance), got {n}")
-    return method, n
+    if method in ("sobol", "saltelli") and n & (n - 1):
+        raise CampaignError(f"design.n: a {method.capitalize()} design needs a power of 2 (keeps its balance), got {n}")
+    if method == "morris" and n < 2:
+        raise CampaignError(f"design.n: Morris needs at least 2 trajectories (the spread of the effects), got {n}")
+    return method, n, extra
 
 
 def _parameters(p, method: str) -> tuple:
@@ -347,8 +393,13 @@ def _metrics(m) -> tuple | None:
 
 def count_runs(spec: CampaignSpec) -> tuple:
     """(design points, runs) of ``spec``, counted without planning (a grid: the product of its value counts)."""
+    d = len(spec.parameters)
     if spec.method == "grid":
         points = math.prod(len(p.values) for p in spec.parameters if p.discrete)
+    elif spec.method == "saltelli":  # SALib's Saltelli scheme: A, B and one mixed matrix per parameter (and per pair's)
+        points = spec.n * (2 * d + 2 if spec.second_order else d + 2)
+    elif spec.method == "morris":  # a trajectory moves one parameter at a time
+        points = spec.n * (d + 1)
     else:
         points = spec.n
     return points, points * spec.repetitions

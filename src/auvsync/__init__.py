@@ -44,7 +44,7 @@ May import: `orchestrator.api`, the error types and the version of `orchestrator
 
 from orchestrator import PROJECT_VERSION as __version__
 from orchestrator.api.callbacks import ProgressCallbackError
-from orchestrator.api.campaigns import Campaign, campaign
+from orchestrator.api.campaigns import Campaign, campaign, tune
 from orchestrator.api.options import RunOptionError, cache_dir, default_fmu_dir
 from orchestrator.api.runs import NotARunError, Run, load, run
 from orchestrator.api.scenarios import Scenario, load_scenario
@@ -73,4 +73,5 @@ __all__ = [
     "load",
     "load_scenario",
     "run",
+    "tune",
 ]
