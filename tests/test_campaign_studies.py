@@ -230,23 +230,46 @@ def linear_campaigns(tmp_path_factory, fmu_dir):
         path.write_text(LINEAR.format(seed=21, method=method, n=n, extra=extra, more=more))
         done = campaign(path, tmp / method, workers=2, fmus=fmu_dir)
         assert done.status()["ok"] == done.status()["total"]
-        out[method] = json.loads((tmp / method / "summary.json").read_text())["sensitivity"]
+        out[method] = (tmp / method, json.loads((tmp / method / "summary.json").read_text())["sensitivity"])
     return out
 
 
 def test_saltelli_indices_of_a_linear_model_through_the_pipeline(linear_campaigns):
-    res = linear_campaigns["saltelli"]["metrics"]["consensus.gain"]
+    """Every run's metric is the closed form at its point, and the indices are SALib's of those values.
+
+    (At 8 x 4 runs the intervals are wide: the closeness of Saltelli's estimates to the closed-form indices
+    is held tightly by the Ishigami test above, at 512 x 8 points.)
+    """
+    from SALib.analyze import sobol
+
+    from orchestrator.campaign import sensitivity
+
+    folder, block = linear_campaigns["saltelli"]
+    design = CampaignDir(folder).design()
+    records = CampaignDir(folder).records()
+    paths = ["vehicles[*].speed_band[0]", "vehicles[*].speed_band[1]"]
+    Y = np.zeros(len(design))
+    for run in design:
+        a, b = (run["parameters"][p] for p in paths)
+        assert [a, b] == [0.10 + run["unit"][0] * (0.15 - 0.10), 0.25 + run["unit"][1] * (0.40 - 0.25)]  # the unit sample, mapped
+        value = records[run["run_id"]]["metrics"]["consensus.gain"]
+        assert value == pytest.approx((b - a) / (2 * math.pi), rel=1e-12)
+        Y[run["point"]] = value
+    res = block["metrics"]["consensus.gain"]
+    again = sobol.analyze(sensitivity.problem(paths), Y, calc_second_order=False, num_resamples=sensitivity.NUM_RESAMPLES,
+                          conf_level=sensitivity.CONF_LEVEL, seed=21)
+    for name in ("S1", "S1_conf", "ST", "ST_conf"):
+        assert res[name] == pytest.approx(list(again[name]), rel=1e-12), name
     wa, wb = 0.05, 0.15
     exact = (wa ** 2 / (wa ** 2 + wb ** 2), wb ** 2 / (wa ** 2 + wb ** 2))  # 0.1, 0.9
     for name in ("S1", "ST"):
         for i, s in enumerate(exact):
-            conf = res[f"{name}_conf"][i]
-            assert conf < 0.5 and abs(res[name][i] - s) <= conf, (name, i, res[name][i], s, conf)
+            assert abs(res[name][i] - s) <= res[f"{name}_conf"][i], (name, i, res[name][i], s)
     assert "S2" not in res
 
 
 def test_morris_effects_of_a_linear_model_through_the_pipeline_are_exact(linear_campaigns):
-    res = linear_campaigns["morris"]["metrics"]["consensus.gain"]
+    res = linear_campaigns["morris"][1]["metrics"]["consensus.gain"]
     expected = (-0.05 / (2 * math.pi), 0.15 / (2 * math.pi), 0.0)
     for i, mu in enumerate(expected):
         assert res["mu"][i] == pytest.approx(mu, rel=1e-9, abs=1e-15)
