@@ -1,11 +1,16 @@
-"""Campaigns: many runs of one scenario on Dask distributed (``auvsync campaign``).
+"""Campaigns: many runs of one scenario on Dask distributed (``auvsync campaign``), their sensitivity and tuning.
 
 One module per concern:
 
+* :mod:`.errors`    CampaignError, the one-line error of a spec or a folder
 * :mod:`.spec`      the TOML spec -> :class:`~.spec.CampaignSpec` (errors name the entry)
 * :mod:`.limits`    the bounds of a spec: runs (``--max-runs``), timeout, memory, seed
 * :mod:`.paths`     dotted paths into scenario and summary data (``vehicles[*].u0``)
 * :mod:`.design`    design points, run seeds (numpy SeedSequence), validation of every run
+* :mod:`.sensitivity` saltelli and morris designs: SALib's samples, and SALib's indices for the report
+* :mod:`.tune_spec` the ``[tune]`` table: objectives, trials, sampler
+* :mod:`.tune`      ``campaign tune``: Optuna's ask and tell around the runs, its journal in the folder
+* :mod:`.tune_report` a tune's best trials or Pareto front, and its history figure
 * :mod:`.execute`   one run in a fresh child process -> its record (what a worker executes)
 * :mod:`.toml_write` each run's scenario data back to a TOML file (tomli-w)
 * :mod:`.child`     the child process: memory limit, then ``auvsync run``

@@ -32,7 +32,7 @@ import math
 
 import numpy as np
 
-from .spec import CampaignError
+from .errors import CampaignError
 
 #: the bootstrap of the confidence intervals: resamples, level (SALib's conf_level)
 NUM_RESAMPLES = 1000

@@ -47,6 +47,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..scenario import MASTERS, did_you_mean
+from .errors import CampaignError
 from .limits import MAX_MEMORY_MB, MAX_RUNS, MAX_RUNS_CEILING, MAX_SEED, MAX_TIMEOUT_S
 from .paths import PathError, parse_path
 
@@ -64,10 +65,6 @@ TEST_FIELDS = ("test_crash_runs", "test_hang_runs", "test_lost_worker_runs")
 
 _CAMPAIGN_KEYS = ("scenario", "stop_time", "step_size", "master", "engine", "impl", "repetitions", "seed", "timeout_s",
                   "memory_mb") + TEST_FIELDS
-
-
-class CampaignError(ValueError):
-    """A campaign spec (or one of its design points) is invalid; the message names the entry."""
 
 
 @dataclass(frozen=True)

@@ -28,7 +28,6 @@ def analyse(folder, manifest: dict, cols: dict) -> dict:
     from optuna.trial import TrialState
 
     from .tune import open_study
-    from .tune_spec import from_spec_data
 
     tune = from_spec_data(manifest["spec"])
     study = open_study(folder, None, create=False)
@@ -47,6 +46,15 @@ def analyse(folder, manifest: dict, cols: dict) -> dict:
         front = sorted(study.best_trials, key=lambda t: tuple(t.values))
         block["best"] = [_trial(t, tune.objectives) for t in front]
     return block
+
+
+def from_spec_data(data: dict):
+    """The :class:`TuneSpec` of a spec document kept in a manifest (its scenario is not looked for)."""
+    from .spec import _metrics, parse_parameter
+    from .tune_spec import parse_tune
+
+    parameters = tuple(parse_parameter(path, entry) for path, entry in data.get("parameters", {}).items())
+    return parse_tune(data["tune"], parameters, _metrics(data.get("metrics", {})), data["campaign"].get("repetitions", 1))
 
 
 def _f(x) -> str:

@@ -19,9 +19,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from .errors import CampaignError
 from .limits import MAX_RUNS_CEILING
 from .paths import PathError, parse_path
-from .spec import CampaignError
 
 SAMPLERS = ("tpe", "random", "qmc", "nsga2")
 DIRECTIONS = ("minimize", "maximize")
@@ -88,10 +88,3 @@ def parse_tune(t, parameters, metrics, repetitions: int) -> TuneSpec:
     others = tuple(m for m in (metrics or ()) if m not in names)
     return TuneSpec(objectives=tuple(objectives), n_trials=n_trials, sampler=sampler, metrics=tuple(names) + others)
 
-
-def from_spec_data(data: dict) -> TuneSpec:
-    """The :class:`TuneSpec` of a spec document kept in a manifest (its scenario is not looked for)."""
-    from .spec import _metrics, parse_parameter
-
-    parameters = tuple(parse_parameter(path, entry) for path, entry in data.get("parameters", {}).items())
-    return parse_tune(data["tune"], parameters, _metrics(data.get("metrics", {})), data["campaign"].get("repetitions", 1))
