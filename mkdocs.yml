@@ -28,6 +28,7 @@ nav:
       - Survey paths and separation: guides/survey-paths.md
       - Watching a run: guides/watching-a-run.md
       - Campaigns: guides/campaigns.md
+      - Sensitivity and tuning: guides/studies.md
       - The FMUs in other tools: guides/fmus-in-other-tools.md
       - FMI 3: guides/fmi3.md
       - The C FMUs: guides/c-fmus.md
