@@ -327,3 +327,34 @@ def test_tune_finds_the_known_optimum_and_resumes_after_an_interrupt(tmp_path, f
     assert "### Best trials" in (out / "summary.md").read_text()
     again = tune(spec, out, workers=2, fmus=fmu_dir)  # all done: nothing runs
     assert again.outcome.ran == 0 and again.outcome.skipped == 20
+
+
+def test_two_objectives_give_optunas_pareto_front_in_the_report(tmp_path):
+    """The front of a journal's trials (minimise a, maximise b) against the non-dominated set found here by brute force."""
+    import optuna
+
+    from orchestrator.campaign import tune_report
+    from orchestrator.campaign.tune import open_study
+
+    spec = _spec(TUNE.format(seed=2, n=30).replace("[tune]", '[tune]\nminimize = ["final.cross_track_abs_max"]'))
+    study = open_study(tmp_path, spec)
+    dist = {"vehicles[1].y0": optuna.distributions.FloatDistribution(-10.0, 0.0)}
+    rng = np.random.default_rng(5)
+    points = []
+    for _ in range(30):
+        y, a, b = -10.0 * rng.random(), rng.random(), rng.random()
+        study.add_trial(optuna.trial.create_trial(params={"vehicles[1].y0": y}, distributions=dist, values=[a, b]))
+        points.append((a, b))
+    # (Optuna orders the directions as [tune] lists them: minimize first, then maximize)
+    assert spec.tune.objectives == (("final.cross_track_abs_max", "minimize"), ("final.min_separation_m", "maximize"))
+    front = {k for k, (a, b) in enumerate(points)
+             if not any(a2 <= a and b2 >= b and (a2, b2) != (a, b) for a2, b2 in points)}
+    assert 1 < len(front) < 30
+    cols = {"status": ["ok"] * 30, "index": list(range(30)), "final.cross_track_abs_max": [p[0] for p in points],
+            "final.min_separation_m": [p[1] for p in points]}
+    block = tune_report.analyse(tmp_path, {"spec": spec.data}, cols)
+    assert block["pareto"] and block["completed"] == 30
+    assert {b["trial"] for b in block["best"]} == front
+    assert all(b["values"]["final.cross_track_abs_max"] == points[b["trial"]][0] for b in block["best"])
+    assert "### Pareto front" in "\n".join(tune_report.markdown(block))
+    assert tune_report.figure(block, {}, cols, tmp_path / "history.png") and (tmp_path / "history.png").stat().st_size > 1000
