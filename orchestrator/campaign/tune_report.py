@@ -103,6 +103,9 @@ def figure(block: dict, manifest: dict, cols: dict, path) -> bool:
                 best = v if best is None else (min(best, v) if o["direction"] == "minimize" else max(best, v))
                 line.append((k, best))
             ax.step([p[0] for p in line], [p[1] for p in line], where="post", color="C3", label="best so far")
+        values = [p[1] for p in pts]
+        if values and min(values) > 0 and max(values) > 100 * min(values):  # decades apart: a log axis shows the best ones
+            ax.set_yscale("log")
         ax.set_xlabel("trial")
         ax.set_ylabel(m)
         ax.set_title(f"{o['direction']} {m}", fontsize=9)
