@@ -102,7 +102,8 @@ def test_campaign_records_manifest_and_report_are_renamed_into_place_group_reada
         store.prepare(plan, {})
         record = store.write_record({"run_id": "r000000", "status": "failed", "error": "x", "metrics": {}})
         written = [store.manifest_path, store.design_path, record] + [p for p in write_report(store.path) if p.suffix != ".png"]
-    assert [p.name for p in written] == ["manifest.json", "design.json", "r000000.json", "results.parquet", "failures.csv", "summary.md"]
+    assert [p.name for p in written] == ["manifest.json", "design.json", "r000000.json", "results.parquet", "failures.csv", "summary.md",
+                                         "summary.json"]
     for path in written:
         assert _renamed_into(seen, path), path
         assert _mode(path) == 0o644, (path, oct(_mode(path)))  # a group (and others) can read them, as the umask says
