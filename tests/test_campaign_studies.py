@@ -358,3 +358,21 @@ def test_two_objectives_give_optunas_pareto_front_in_the_report(tmp_path):
     assert all(b["values"]["final.cross_track_abs_max"] == points[b["trial"]][0] for b in block["best"])
     assert "### Pareto front" in "\n".join(tune_report.markdown(block))
     assert tune_report.figure(block, {}, cols, tmp_path / "history.png") and (tmp_path / "history.png").stat().st_size > 1000
+
+
+def test_the_cli_refuses_a_design_to_tune_and_a_tune_to_run_in_one_line(tmp_path):
+    import subprocess
+    import sys
+
+    design = tmp_path / "design.toml"
+    design.write_text(ISHIGAMI_SPEC.format(seed=1, method="morris", n=4))
+    tuned = tmp_path / "tuned.toml"
+    tuned.write_text(TUNE.format(seed=1, n=4))
+    for argv, message in ((["tune", str(design)], "auvsync: error: tune: the spec has no [tune] table (what to minimise or "
+                                                  "maximise); `auvsync campaign run` runs a design"),
+                          (["run", str(tuned)], "auvsync: error: tune: this spec searches with Optuna instead of a design: "
+                                                "run it with `auvsync campaign tune SPEC`")):
+        done = subprocess.run([sys.executable, "-m", "orchestrator", "campaign", *argv, "--out", str(tmp_path / "out")],
+                              capture_output=True, text=True, timeout=300)
+        assert done.returncode == 2 and done.stderr.strip().splitlines() == [message], done.stderr
+        assert not (tmp_path / "out").exists()  # nothing written
