@@ -103,11 +103,6 @@ def step_table(fmus: Path, work: Path, steps: int) -> None:
         print(f"{role + (' (N=4)' if role == 'sync' else ''):12s} {p:9.2f} {q:9.3f} {p / q:7.1f}x")
 
 
-#: the C sync FMU's flat state holds fleets of up to this many vehicles; larger fleets run the Python sync block
-#: among C vehicles and controllers (marked *)
-C_SYNC_MAX = 16
-
-
 def fleet_table(fmus: Path, work: Path, sizes) -> None:
     print("\n3. ring fleets, auvsync.run end to end, stepping isolated as wall(3 s) - wall(1 s) [us per FMU-step]")
     print(f"{'N':>5s} {'FMUs':>6s} {'python':>9s} {'vs N=4':>7s} {'c':>9s} {'vs N=4':>7s}   (c, the master's run alone; vs N=4)")
@@ -115,7 +110,7 @@ def fleet_table(fmus: Path, work: Path, sizes) -> None:
     for n in sizes:
         row = {}
         for label in ("python", "c"):
-            impl = label if label == "python" or n <= C_SYNC_MAX else "vehicle=c,controller=c,sync=python"
+            impl = label
             fmu_paths(fmus, n, impl=impl)  # built before the clock starts
             walls, masters = [], []
             for stop in (1.0, 3.0):
@@ -126,11 +121,8 @@ def fleet_table(fmus: Path, work: Path, sizes) -> None:
             row[label] = (scale * (walls[1] - walls[0]), scale * (masters[1] - masters[0]))
             first.setdefault(label, row[label])
         p, c = row["python"], row["c"]
-        mark = "*" if n > C_SYNC_MAX else " "
-        print(f"{n:5d} {2 * n + 1:6d} {p[0]:9.2f} {p[0] / first['python'][0]:6.2f}x {c[0]:8.3f}{mark} {c[0] / first['c'][0]:6.2f}x"
+        print(f"{n:5d} {2 * n + 1:6d} {p[0]:9.2f} {p[0] / first['python'][0]:6.2f}x {c[0]:8.3f}  {c[0] / first['c'][0]:6.2f}x"
               f"   ({c[1]:.3f}, {c[1] / first['c'][1]:.2f}x)")
-    if max(sizes) > C_SYNC_MAX:
-        print(f"* the C sync FMU holds up to {C_SYNC_MAX} vehicles: above, C vehicles and controllers with the Python sync block")
 
 
 def hosts_table(fmus: Path, work: Path, stop: float) -> None:
