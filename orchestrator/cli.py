@@ -114,7 +114,9 @@ def _build_parsers(sub) -> None:
                    help="also build the synchronisation FMU for fleets of N vehicles, one per N (N >= 2; default: none)")
     b.add_argument("--python", default=None, metavar="PATH|none",
                    help="the python3 that non-Python hosts start for the FMUs, recorded in each FMU's .shim.cfg "
-                        "(default: this interpreter, its venv included; none: record no interpreter)")
+                        "(default: none in the FMUs, and this interpreter, its venv included, written into "
+                        "$XDG_CONFIG_HOME/auvsync/fmu-python3.X.cfg, ~/.config/... without it, which hosts on this "
+                        "machine read; none: record no interpreter and write no such file)")
     b.add_argument("--fmi", type=int, choices=(2, 3), default=None,
                    help="FMI version of the FMUs: 2 (pythonfmu), or 3 (pythonfmu3, written into the fmi3/ subfolder "
                         "of --out; the sync FMU with array variables) (default: 2; with --impl c both)")
@@ -255,8 +257,9 @@ def _tools_parsers(sub) -> None:
     _impl_option(f, "the FMUs inside")
     d = _command(sub, "doctor", "check that this machine can run the FMUs inside another tool",
                  "Check what a non-Python FMI tool needs to run the FMUs: which libpython the\n"
-                 "loader shim loads (AUVSYNC_FMU_PYTHON, else the FMU's .shim.cfg, else the\n"
-                 "library search path) and its version, that the FMU's Python modules import\n"
+                 "loader shim loads (AUVSYNC_FMU_PYTHON, else the interpreter the FMU records,\n"
+                 "else the user file auvsync build writes, else the library search path) and\n"
+                 "its version, that the FMU's Python modules import\n"
                  "there, that its binary loads and instantiates in a fresh C process, which\n"
                  "platform binaries it carries and what each is; inside a container (ours,\n"
                  "fmpy's, fmu-manipulation-toolbox's) every nested FMU too; with notes per\n"

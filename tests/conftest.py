@@ -45,8 +45,24 @@ def _built_once(folder: Path, name: str):
         done.touch()
 
 
+@pytest.fixture(scope="session", autouse=True)
+def user_config(tmp_path_factory):
+    """The session's XDG_CONFIG_HOME (shared by its workers): the builds record their Python there
+    (orchestrator.fmus.user_python), and the C hosts the tests start read it, not the user's own file.
+    Every build of the session writes the same content; a test that needs another uses an XDG_CONFIG_HOME of its own."""
+    folder = _session_root(tmp_path_factory) / "config"
+    folder.mkdir(parents=True, exist_ok=True)
+    saved = os.environ.get("XDG_CONFIG_HOME")
+    os.environ["XDG_CONFIG_HOME"] = str(folder)
+    yield folder
+    if saved is None:
+        os.environ.pop("XDG_CONFIG_HOME", None)
+    else:
+        os.environ["XDG_CONFIG_HOME"] = saved
+
+
 @pytest.fixture(scope="session")
-def fmu_dir(tmp_path_factory):
+def fmu_dir(tmp_path_factory, user_config):
     out = _session_root(tmp_path_factory) / "fmus"
     with _built_once(out, "fmi2") as first:
         if first:

@@ -43,11 +43,18 @@ def bare_python(tmp_path_factory):
     return python
 
 
-def host_env(python):
+def host_env(python, changes=None):
+    """The C host's environment: no python3 of ours on PATH, AUVSYNC_FMU_PYTHON=python (unless None), then ``changes``
+    (a value None removes the variable)."""
     env = {k: v for k, v in os.environ.items() if k not in ("LD_PRELOAD", "PYTHONPATH", "PYTHONHOME", "LD_LIBRARY_PATH")}
     env["PATH"] = "/usr/bin:/bin"  # no venv or pyenv python3 on the search path
     if python is not None:
         env["AUVSYNC_FMU_PYTHON"] = str(python)
+    for key, value in (changes or {}).items():
+        if value is None:
+            env.pop(key, None)
+        else:
+            env[key] = str(value)
     return env
 
 
@@ -57,7 +64,8 @@ def unzip(fmu, folder):
     return folder
 
 
-def run_host(host, fmu_path, spec, tmp_path, instances, delta, python):
+def host_files(fmu_path, spec, tmp_path, instances, delta):
+    """(unzipped FMU folder, spec file) for the C host to run ``spec`` on ``instances`` instances."""
     md = read_model_description(str(fmu_path))
     var = {v.name: v for v in md.modelVariables}
     inputs = list(spec["inputs"][0])
@@ -71,8 +79,14 @@ def run_host(host, fmu_path, spec, tmp_path, instances, delta, python):
         lines.append("row " + " ".join(repr(float(row[n])) for n in inputs))
     spec_file = tmp_path / "host.spec"
     spec_file.write_text("\n".join(lines) + "\n")
-    folder = unzip(fmu_path, tmp_path / "unzipped")
-    done = subprocess.run([str(host), str(folder), str(spec_file)], capture_output=True, text=True, env=host_env(python), timeout=300)
+    return unzip(fmu_path, tmp_path / "unzipped"), spec_file
+
+
+def run_host(host, fmu_path, spec, tmp_path, instances, delta, python, changes=None):
+    """The rows the C host prints for ``spec`` (see :func:`host_env` for ``python`` and ``changes``); it must succeed."""
+    folder, spec_file = host_files(fmu_path, spec, tmp_path, instances, delta)
+    done = subprocess.run([str(host), str(folder), str(spec_file)], capture_output=True, text=True,
+                          env=host_env(python, changes), timeout=300)
     assert done.returncode == 0, done.stderr[-3000:]
     rows = {}
     for line in done.stdout.splitlines():
@@ -107,7 +121,7 @@ def test_c_host_matches_fmpy_with_a_bare_python(which, host, bare_python, fmu_di
 
 @pytest.mark.golden
 def test_c_host_finds_the_build_python_without_any_setting(host, fmu_dir, tmp_path):
-    """No AUVSYNC_FMU_PYTHON, no python3 of ours on PATH: the shim's build-time record is enough."""
+    """No AUVSYNC_FMU_PYTHON, no python3 of ours on PATH: the user file the build wrote is enough (tests/test_shim_python.py)."""
     spec = vehicle_spec(fmu_dir)
     rows = run_host(host, fmu_dir / "AuvsyncVehicle.fmu", spec, tmp_path, 1, 0.0, None)
     expected = drive(spec)
@@ -129,12 +143,14 @@ def test_c_host_with_the_system_python(host, fmu_dir, tmp_path):
 
 
 def test_the_recorded_python_is_the_one_a_c_host_starts_and_build_can_choose_it(host, fmu_dir, tmp_path):
-    """Who is trusted (issue 19): a shared FMU starts the interpreter its .shim.cfg names, with that venv's start-up files.
+    """Who is trusted: an FMU built with ``--python PATH`` starts the interpreter its .shim.cfg names, with that venv's
+    start-up files.
 
     A venv whose site-packages holds a ``.pth`` file (code Python runs at
     start-up) is recorded with ``--python``: a C host without
     AUVSYNC_FMU_PYTHON runs it.  ``--python none`` records no interpreter:
-    the host's own libpython runs the FMU, and the venv's code does not.
+    with no user file either, the host's own libpython runs the FMU, and the
+    venv's code does not.
     """
     from orchestrator.fmus import build
 
@@ -166,7 +182,8 @@ def test_the_recorded_python_is_the_one_a_c_host_starts_and_build_can_choose_it(
         cfg = z.read("binaries/linux64/AuvsyncController.shim.cfg").decode()
     assert "executable=" not in cfg and "libpython=" not in cfg
     (tmp_path / "b").mkdir()
-    rows = run_host(host, none, spec, tmp_path / "b", 1, 0.0, None)
+    (tmp_path / "no-config").mkdir()
+    rows = run_host(host, none, spec, tmp_path / "b", 1, 0.0, None, {"XDG_CONFIG_HOME": tmp_path / "no-config"})
     assert max(abs(a - b) for ra, rb in zip(rows[0], expected) for a, b in zip(ra, rb)) <= 1e-12
     assert not marker.exists()  # nobody's venv ran
 

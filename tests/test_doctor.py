@@ -114,17 +114,33 @@ def test_the_shims_order_of_interpreters(tmp_path):
     assert libpython_from_exe(str(tmp_path / "nothing"), soname) == ""
     cfg = f"# comment\nexecutable={venv / 'bin' / 'python'}\nlibpython={base / 'lib64' / soname}\n"
     chosen = shim_choice(cfg, soname, {})
-    assert (chosen.executable, chosen.libpython, chosen.how, chosen.problems) == (
-        str(venv / "bin" / "python"), str(base / "lib64" / soname), ".shim.cfg", ())
+    assert (chosen.executable, chosen.libpython, chosen.how, chosen.source, chosen.problems) == (
+        str(venv / "bin" / "python"), str(base / "lib64" / soname), "the FMU's .shim.cfg", "fmu", ())
     # AUVSYNC_FMU_PYTHON wins over the .shim.cfg, and AUVSYNC_FMU_LIBPYTHON over the derived libpython
     other = tmp_path / "other.so.1.0"
     other.write_text("")
     chosen = shim_choice(cfg, soname, {"AUVSYNC_FMU_PYTHON": str(tmp_path / "py"), "AUVSYNC_FMU_LIBPYTHON": str(other)})
     assert (chosen.executable, chosen.libpython, chosen.how) == (str(tmp_path / "py"), str(other), "AUVSYNC_FMU_PYTHON")
-    # a recorded interpreter that is gone is ignored, and said so; the libpython derived from nothing
+    # a recorded interpreter that is gone is passed over, and said so; no user file: the soname on the search path
     gone = shim_choice("executable=/gone/python\nlibpython=/gone/libpython3.11.so.1.0\n", soname, {"LD_LIBRARY_PATH": str(base / "lib64")})
-    assert gone.libpython == str(base / "lib64" / soname) and "/gone/python" in gone.problems[0][0]
+    assert gone.libpython == str(base / "lib64" / soname) and gone.source == "search" and not gone.problems
+    assert "/gone/python is not on this machine" in gone.how and "no user file" in gone.how
     assert gone.executable == str(base / "bin" / "python3.11")  # <prefix>/bin/python3.X of the libpython loaded
+    # the user file (XDG_CONFIG_HOME, else HOME/.config): after the FMU's own record, before the search path
+    (tmp_path / "cfg" / "auvsync").mkdir(parents=True)
+    user = tmp_path / "cfg" / "auvsync" / "fmu-python3.11.cfg"
+    user.write_text(f"executable={venv / 'bin' / 'python'}\nlibpython={base / 'lib64' / soname}\n")
+    env = {"XDG_CONFIG_HOME": str(tmp_path / "cfg"), "HOME": "/nowhere"}
+    chosen = shim_choice("token={x}\n", soname, env)
+    assert (chosen.executable, chosen.libpython, chosen.source) == (str(venv / "bin" / "python"), str(base / "lib64" / soname), "user")
+    assert chosen.how == f"the user file {user}"
+    assert shim_choice("executable=/gone/python\n", soname, env).how == \
+        f"the user file {user} (the FMU's recorded /gone/python is not on this machine)"
+    assert shim_choice(cfg, soname, env).source == "fmu"
+    assert shim_choice("", soname, {"HOME": str(tmp_path / "cfg" / "..")}).source == "search"  # $HOME/.config/... is not there
+    user.write_text("executable=/gone/python\n")
+    stale = shim_choice("", soname, {**env, "LD_LIBRARY_PATH": str(base / "lib64")})
+    assert stale.source == "search" and f"{user} names no Python of this machine" in stale.how
 
 
 def test_not_an_fmu_is_bad_input(tmp_path, capsys):

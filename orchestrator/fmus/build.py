@@ -219,8 +219,9 @@ def _documentation(spec: FmuSpec, module, variables) -> str:
         "coefficients are REMUS 100's from T. Prestero, MSc thesis, MIT/WHOI 2001.</p>\n"
         "<p>Runtime: the model is Python code that imports only the standard library and the code bundled "
         "in <code>resources/</code>; it runs in the host's interpreter (Python hosts) or in a CPython "
-        "runtime loaded by the FMU's binary (other hosts: set <code>AUVSYNC_FMU_PYTHON</code> to a "
-        "python3 of the same minor version as at build time).  No other tool is needed "
+        "runtime loaded by the FMU's binary (other hosts: the python3 that <code>auvsync build</code> recorded "
+        "for the user on this machine, or one named by <code>AUVSYNC_FMU_PYTHON</code>, of the same minor version "
+        "as at build time).  No other tool is needed "
         "(<code>needsExecutionTool=false</code>).</p>\n"
         + "\n".join(sections)
         + "\n<h2>Variables</h2>\n<table border='1'><tr><th>variable</th><th>causality</th><th>unit</th><th>start</th>"
@@ -232,10 +233,13 @@ def _documentation(spec: FmuSpec, module, variables) -> str:
 def build_fmu(spec: FmuSpec, out_dir: Path, recorded: tuple | None = None) -> Path:
     """Build one FMU into ``out_dir`` (an FMI 3 one into its ``fmi3/``); returns the path of the .fmu file.
 
-    ``recorded``: the (executable, libpython) for its .shim.cfg, or () for none (see :func:`shim_python`;
-    default: the builder's interpreter).
+    ``recorded``: the (executable, libpython) its .shim.cfg names (``auvsync build --python PATH``), or ()
+    for none; None (the default): none in the FMU, and the builder's interpreter written into the user file
+    (:mod:`.user_python`) that the loader shim reads on this machine (see :func:`shim_python`).
     """
-    recorded = shim_python() if recorded is None else recorded
+    if recorded is None:
+        record_builder_python()
+        recorded = ()
     out_dir = Path(out_dir)
     target = out_dir / spec.file_name
     target.parent.mkdir(parents=True, exist_ok=True)
@@ -343,19 +347,22 @@ def _python_library() -> tuple[str, str]:
     return _libpython(sys.version_info[:2], sysconfig.get_config_var("INSTSONAME"), sysconfig.get_config_var("LIBDIR"))
 
 
-def shim_python(python: str | None = None) -> tuple:
-    """(executable, libpython) that the FMUs' .shim.cfg records; () records none.
+def shim_python(python: str | None = None) -> tuple | None:
+    """What ``auvsync build --python`` asks the FMUs' .shim.cfg to record: (executable, libpython), () or None.
 
-    ``None``: the builder's interpreter (``sys.executable``: its venv, its
-    site-packages and .pth files run in every non-Python host that loads the
-    FMU without ``AUVSYNC_FMU_PYTHON``).  ``"none"``: no interpreter; such a
-    host then uses ``AUVSYNC_FMU_PYTHON``, else the libpython of the build's
-    CPython version on its library search path (an FMU to share).  A path: that
-    python3 (the same CPython minor version as the builder, with a shared
-    libpython), e.g. one on the machine the FMUs are meant for.
+    ``None`` (the default): no interpreter in the FMU (no path of the build
+    machine inside it); the build writes the builder's interpreter
+    (``sys.executable``, its venv included) into the user file of
+    :mod:`.user_python`, which the shim reads on this machine when
+    ``AUVSYNC_FMU_PYTHON`` is not set.  ``"none"``: no interpreter and no user
+    file; a host then uses ``AUVSYNC_FMU_PYTHON``, else a user file some other
+    build wrote, else the libpython of the build's CPython version on its
+    library search path.  A path: that python3 (the same CPython minor version
+    as the builder, with a shared libpython), recorded in the FMU as asked,
+    e.g. one on the machine the FMUs are meant for.
     """
     if python is None:
-        return sys.executable, _python_library()[1]
+        return None
     if python == "none":
         return ()
     exe = os.path.abspath(python)  # as given: a venv's python is a link, and the venv is named by the link's path
@@ -377,17 +384,36 @@ def shim_python(python: str | None = None) -> tuple:
     return exe, library
 
 
+def record_builder_python():
+    """The builder's interpreter written into this user's file of :mod:`.user_python` (unchanged when it says so already).
+
+    Returns the file (None when the environment names no place for one); :class:`BuildError` when it cannot be written.
+    """
+    from .user_python import write_user_file
+
+    try:
+        return write_user_file(sys.executable, _python_library()[1])
+    except OSError as err:
+        raise BuildError(f"cannot record this Python for the FMUs' non-Python hosts in {err.filename or 'the user file'}: "
+                         f"{err.strerror or err}; set XDG_CONFIG_HOME to a writable folder, or build with --python none "
+                         "or --python PATH") from None
+
+
 def _shim_config(recorded: tuple, token: str) -> str:
-    """The shim's configuration: the FMU's identity (checked at instantiation), the Python its code runs in."""
+    """The shim's configuration: the FMU's identity (checked at instantiation), and the Python its code runs in only when
+    the build was asked to record one (``--python PATH``); nothing of the build machine otherwise."""
+    soname, _ = _python_library()
     head = ("# written by the auvsync build: the FMU's GUID / instantiation token, which the loader shim checks at\n"
-            f"# instantiation, and the Python the FMU's code runs in when its host is not Python\n"
-            "# (override with AUVSYNC_FMU_PYTHON=/path/to/python3)\n"
+            f"# instantiation; the FMU's code needs CPython {sys.version_info[0]}.{sys.version_info[1]} ({soname}) "
+            "when its host is not Python\n"
             f"token={token}\n")
     if not recorded:
-        soname, _ = _python_library()
-        return head + f"# none recorded (auvsync build --python none): AUVSYNC_FMU_PYTHON, else {soname} on the library search path\n"
+        return head + ("# no interpreter recorded: AUVSYNC_FMU_PYTHON=/path/to/python3, else this user's "
+                       f"auvsync/fmu-python{sys.version_info[0]}.{sys.version_info[1]}.cfg (written by auvsync build), "
+                       f"else {soname} on the library search path\n")
     exe, library = recorded
-    return head + f"executable={exe}\nlibpython={library}\n"
+    return head + ("# recorded as asked (auvsync build --python PATH); AUVSYNC_FMU_PYTHON overrides it\n"
+                   f"executable={exe}\nlibpython={library}\n")
 
 
 def _compile_shim(tmp: Path, fmi: int = 2) -> Path:
@@ -427,7 +453,6 @@ def build_all(out_dir: Path, fleet_sizes=(), recorded: tuple | None = None, fmi:
 
     ``fmi``: 2, or 3 (into ``out_dir/fmi3``).
     """
-    recorded = shim_python() if recorded is None else recorded
     todo = list(specs(fmi).values()) + [sync_spec(n, fmi) for n in fleet_sizes]
     return [build_fmu(spec, out_dir, recorded) for spec in todo]
 

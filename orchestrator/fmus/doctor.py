@@ -13,12 +13,12 @@ looked at too, :mod:`.contents`) and returns :class:`Finding` s:
   names that holds none;
 * ``libpython``: which libpython the loader shim (``src/fmu_shim``) will
   load in a host that is not Python, and which interpreter it names as
-  Python's program name - its own order, reproduced here: the environment
-  variable ``AUVSYNC_FMU_PYTHON`` (and ``AUVSYNC_FMU_LIBPYTHON``), else the
-  FMU's ``binaries/linux64/<id>.shim.cfg``; a libpython file named there,
-  else the one derived from the executable (its venv's ``pyvenv.cfg``
-  ``home``, else its real prefix; ``lib``, ``lib64``,
-  ``lib/x86_64-linux-gnu``), else the soname compiled into the shim on the
+  Python's program name, and from which source - its own order, reproduced
+  by :mod:`.shim_order`: the environment variable ``AUVSYNC_FMU_PYTHON``
+  (and ``AUVSYNC_FMU_LIBPYTHON``), else the interpreter the FMU records in
+  its ``binaries/<platform>/<id>.shim.cfg`` (only when built with
+  ``--python PATH``), else the user's file that ``auvsync build`` writes
+  (:mod:`.user_python`), else the soname compiled into the shim on the
   library search path; and that interpreter's version;
 * ``modules``: the FMU's own Python modules (its ``resources/``) import in
   that interpreter, in a fresh process;

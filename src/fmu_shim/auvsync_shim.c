@@ -20,11 +20,21 @@
  * Which Python (first hit wins):
  *   AUVSYNC_FMU_PYTHON=/path/to/python3 (a venv's python is fine); libpython
  *       is derived from it (pyvenv.cfg "home", else the executable's real
- *       prefix) or given by AUVSYNC_FMU_LIBPYTHON;
- *   <id>.shim.cfg next to the shim ("executable=", "libpython="), written at
- *       build time;
+ *       prefix) or given by AUVSYNC_FMU_LIBPYTHON.  Set to a file that does
+ *       not exist (either of them), it is an error: the instantiation fails
+ *       with a message naming it, rather than running another Python;
+ *   <id>.shim.cfg next to the shim ("executable=", "libpython="), when the
+ *       build was asked to record one (auvsync build --python PATH); by
+ *       default the FMU records none, so that it holds no path of the build
+ *       machine;
+ *   the user's file $XDG_CONFIG_HOME/auvsync/fmu-python3.X.cfg (an absolute
+ *       XDG_CONFIG_HOME, else $HOME/.config/...), the same two keys, written
+ *       by every default auvsync build on this machine
+ *       (orchestrator/fmus/user_python.py);
  *   the libpython soname on the normal library search path, with the program
  *       name <prefix>/bin/python3.X of the libpython actually loaded.
+ * A file hits when its executable or its libpython exists here; one whose
+ * paths are all gone (a copied FMU, a removed venv) is passed over.
  * The first fmi2Instantiate in a process is serialised across all shim copies
  * (flock on the libpython file), because pythonfmu guards Py_Initialize per
  * binary only; the SIGINT/SIGPIPE/SIGXFSZ dispositions that Py_Initialize
@@ -244,18 +254,56 @@ typedef void (*fmi2FreeInstance_t)(Comp);
 static fmi2Instantiate_t p_fmi2Instantiate;
 static fmi2FreeInstance_t p_fmi2FreeInstance;
 
+/* "python3.11" of the compiled soname "libpython3.11.so.1.0" (0 when it is not of that form) */
+static int soname_version(char *ver, size_t n)
+{
+    const char *so = AUVSYNC_SHIM_SONAME, *dot;
+    if (strncmp(so, "lib", 3) || !(dot = strstr(so, ".so"))) return 0;
+    snprintf(ver, n, "%.*s", (int)(dot - so - 3), so + 3);
+    return 1;
+}
+
+/* the user's file of this CPython version (orchestrator/fmus/user_python.py), or 0 when the environment names none */
+static int user_file(char *out, size_t n)
+{
+    const char *xdg = getenv("XDG_CONFIG_HOME"), *home = getenv("HOME");
+    char ver[32];
+    if (!soname_version(ver, sizeof ver)) return 0;
+    if (xdg && xdg[0] == '/') snprintf(out, n, "%s/auvsync/fmu-%s.cfg", xdg, ver);
+    else if (home && *home) snprintf(out, n, "%s/.config/auvsync/fmu-%s.cfg", home, ver);
+    else return 0;
+    return 1;
+}
+
+/* executable= and libpython= of `file` into g_exe and libpy, each kept only when it exists here;
+ * 1 when one does (the file hits), 0 when the file is missing or names nothing on this machine */
+static int python_from(const char *file, char *libpy, size_t n)
+{
+    char exe[PATH_MAX] = "", lib[PATH_MAX] = "";
+    int has_exe = cfg_get(file, "executable", exe, sizeof exe), has_lib = cfg_get(file, "libpython", lib, sizeof lib);
+    if (!has_exe && !has_lib) {
+        dbg("%s: no interpreter named (or no such file)", file);
+        return 0;
+    }
+    if (!is_file(exe) && !is_file(lib)) {
+        dbg("%s: executable=%s libpython=%s, neither on this machine: passed over", file, exe, lib);
+        return 0;
+    }
+    snprintf(g_exe, sizeof g_exe, "%s", is_file(exe) ? exe : "");
+    snprintf(libpy, n, "%s", is_file(lib) ? lib : "");
+    return 1;
+}
+
 /* no executable configured: use <prefix>/bin/python3.X of the libpython actually
  * loaded, so that stdlib and libpython always belong to the same installation */
 static void exe_from_loaded_libpython(void)
 {
     Dl_info li;
     char dir[PATH_MAX], ver[32], cand[PATH_MAX + 64];
-    const char *so = AUVSYNC_SHIM_SONAME, *dot;
     void *sym = dlsym(RTLD_DEFAULT, "Py_IsInitialized");
     char *s;
     if (!sym || !dladdr(sym, &li) || !li.dli_fname || !realpath(li.dli_fname, dir)) return;
-    if (strncmp(so, "lib", 3) || !(dot = strstr(so, ".so"))) return;
-    snprintf(ver, sizeof ver, "%.*s", (int)(dot - so - 3), so + 3);      /* "python3.11" */
+    if (!soname_version(ver, sizeof ver)) return;                         /* "python3.11" */
     if ((s = strrchr(dir, '/'))) *s = 0;                                 /* .../lib[/multiarch] */
     for (int up = 0; up < 2; up++) {
         if ((s = strrchr(dir, '/'))) *s = 0; else return;               /* prefix */
@@ -554,6 +602,39 @@ static int fast_step(Fast *f, double t, double h)
 static void resolve_fmi3(const char *inner);
 #endif
 
+/* g_exe and libpy from the first source that hits: AUVSYNC_FMU_PYTHON, the FMU's cfg, the user's file (else both
+ * empty: the soname on the search path); 0 with g_err set when AUVSYNC_FMU_PYTHON or AUVSYNC_FMU_LIBPYTHON names nothing */
+static int choose_python(const char *cfg, char *libpy, size_t n)
+{
+    char user[PATH_MAX + 64];
+    const char *env = getenv("AUVSYNC_FMU_PYTHON"), *lib = getenv("AUVSYNC_FMU_LIBPYTHON");
+    if (env && *env) {
+        if (!is_file(env)) {
+            snprintf(g_err, sizeof g_err, "auvsync-shim: AUVSYNC_FMU_PYTHON=%s is not a file: point it at a python3 "
+                     "executable (a venv's bin/python is fine), or unset it", env);
+            return 0;
+        }
+        if (lib && *lib && !is_file(lib)) {
+            snprintf(g_err, sizeof g_err, "auvsync-shim: AUVSYNC_FMU_LIBPYTHON=%s is not a file: point it at %s, "
+                     "or unset it", lib, AUVSYNC_SHIM_SONAME);
+            return 0;
+        }
+        snprintf(g_exe, sizeof g_exe, "%s", env);
+        if (lib && *lib) snprintf(libpy, n, "%s", lib);
+        else if (!libpython_from_exe(g_exe, libpy, n)) libpy[0] = 0;
+        dbg("python from AUVSYNC_FMU_PYTHON: executable=%s libpython=%s", g_exe, *libpy ? libpy : "(not found)");
+    } else if (python_from(cfg, libpy, n)) {
+        dbg("python from the FMU's %s: executable=%s libpython=%s", cfg, g_exe, libpy);
+    } else if (user_file(user, sizeof user) && python_from(user, libpy, n)) {
+        dbg("python from the user file %s: executable=%s libpython=%s", user, g_exe, libpy);
+    } else {
+        g_exe[0] = libpy[0] = 0;
+        dbg("python from the library search path: %s (no AUVSYNC_FMU_PYTHON, none in the FMU, no user file)",
+            AUVSYNC_SHIM_SONAME);
+    }
+    return 1;
+}
+
 typedef int (*IntVoidFn)(void);
 typedef void (*SetProgNameFn)(const wchar_t *);
 typedef wchar_t *(*DecodeFn)(const char *, size_t *);
@@ -581,21 +662,8 @@ static void load_once(void)
     dbg("shim=%s inner=%s", self, inner);
     if (cfg_get(cfg, "token", g_token, sizeof g_token)) dbg("token %s", g_token);
 
-    /* --- choose python executable + libpython --- */
-    if ((env = getenv("AUVSYNC_FMU_PYTHON")) && *env) {
-        snprintf(g_exe, sizeof g_exe, "%s", env);
-        if ((env = getenv("AUVSYNC_FMU_LIBPYTHON")) && *env) snprintf(libpy, sizeof libpy, "%s", env);
-        else if (!libpython_from_exe(g_exe, libpy, sizeof libpy)) libpy[0] = 0;
-        dbg("AUVSYNC_FMU_PYTHON=%s -> libpython=%s", g_exe, *libpy ? libpy : "(not found)");
-    } else {
-        cfg_get(cfg, "executable", g_exe, sizeof g_exe);
-        cfg_get(cfg, "libpython", libpy, sizeof libpy);
-        dbg("cfg %s: executable=%s libpython=%s", cfg, g_exe, libpy);
-    }
-    if (*g_exe && !is_file(g_exe)) {
-        dbg("python executable %s does not exist, ignored", g_exe);
-        g_exe[0] = 0;
-    }
+    /* --- choose python executable + libpython: the first source that names one here (see the top) --- */
+    if (!choose_python(cfg, libpy, sizeof libpy)) return;
 
     /* --- make libpython globally visible --- */
     if (dlsym(RTLD_DEFAULT, "Py_IsInitialized")) {
@@ -615,8 +683,11 @@ static void load_once(void)
             h = dlopen(libpy, RTLD_NOW | RTLD_GLOBAL | RTLD_NODELETE);
         }
         if (!h) {
-            snprintf(g_err, sizeof g_err, "auvsync-shim: cannot load %s: %s "
-                     "(set AUVSYNC_FMU_PYTHON=/path/to/python3)", AUVSYNC_SHIM_SONAME, dlerror());
+            char user[PATH_MAX + 64] = "";
+            if (!user_file(user, sizeof user)) snprintf(user, sizeof user, "(neither XDG_CONFIG_HOME nor HOME set)");
+            snprintf(g_err, sizeof g_err, "auvsync-shim: cannot load %s: %s (no AUVSYNC_FMU_PYTHON, no interpreter "
+                     "recorded in the FMU, none usable in %s: run auvsync build on this machine, or set "
+                     "AUVSYNC_FMU_PYTHON=/path/to/python3)", AUVSYNC_SHIM_SONAME, dlerror(), user);
             return;
         }
         dbg("loaded %s RTLD_GLOBAL", libpy);
