@@ -46,7 +46,8 @@ def _build_missing_fmus(fmu_dir: Path, scenario, fmi: int = 2, impl="python") ->
 
 def build(args) -> int:
     """``auvsync build``: the FMUs into ``--out``, one path per line."""
-    from .fmus.build import BuildError, build_all, shim_python
+    from .fmus.build import BuildError, build_all
+    from .fmus.interpreter import InterpreterError, shim_python
 
     bad = [n for n in args.vehicles if n < 2]
     if bad:
@@ -58,7 +59,7 @@ def build(args) -> int:
     args.fmi = args.fmi or 2
     try:
         recorded = shim_python(args.python)
-    except BuildError as err:
+    except InterpreterError as err:
         return error(str(err))
     try:
         for path in build_all(args.out, args.vehicles, recorded, fmi=args.fmi):

@@ -20,7 +20,7 @@ from pathlib import Path
 import pytest
 
 from orchestrator.cli import main
-from orchestrator.fmus import build
+from orchestrator.fmus import build, interpreter
 from orchestrator.fmus.doctor import examine
 from orchestrator.fmus.shim_order import shim_choice
 from orchestrator.fmus.user_python import user_file, user_file_text, write_user_file
@@ -121,8 +121,11 @@ def test_a_user_file_that_cannot_be_written_is_a_build_error(tmp_path, monkeypat
     blocker = tmp_path / "not-a-folder"
     blocker.write_text("")
     monkeypatch.setenv("XDG_CONFIG_HOME", str(blocker))
-    with pytest.raises(build.BuildError, match=r"cannot record this Python .*not-a-folder.*--python none"):
-        build.record_builder_python()
+    with pytest.raises(interpreter.InterpreterError, match=r"cannot record this Python .*not-a-folder.*--python none"):
+        interpreter.record_builder_python()
+    with pytest.raises(build.BuildError, match=r"cannot record this Python .*not-a-folder"):
+        build.build_fmu(build.SPECS["vehicle"], tmp_path / "fmus")
+    assert not (tmp_path / "fmus" / "AuvsyncVehicle.fmu").exists()  # refused before building
 
 
 def _venv_with_marker(tmp_path):
@@ -145,7 +148,7 @@ def test_a_c_host_runs_a_default_fmu_through_the_user_file(host, fmu_dir, tmp_pa
     """A default-built FMU in the C host (no AUVSYNC_FMU_PYTHON, no python3 of ours on PATH): the user file's interpreter
     runs it, found under XDG_CONFIG_HOME, and under $HOME/.config without it."""
     python, marker = _venv_with_marker(tmp_path)
-    libpython = build._python_library()[1]
+    libpython = interpreter.python_library()[1]
     spec = controller_spec(fmu_dir)
     expected = drive(spec)
     xdg = tmp_path / "xdg"

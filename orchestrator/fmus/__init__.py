@@ -2,6 +2,8 @@
 
 * :mod:`.build`: the FMUs built with pythonfmu from ``src/`` (and the loader shim), their
   model descriptions finished, checks that a built FMU is current;
+* :mod:`.interpreter`, :mod:`.user_python`: the Python the loader shim starts in a non-Python host:
+  what a build records in an FMU (by default nothing), and the user's file it writes instead;
 * :mod:`.validate`, :mod:`.archive`: checks of an FMU file and its safe extraction;
 * :mod:`.system`, :mod:`.sea`: a scenario as FMU instances, parameters and connections;
 * :mod:`.wiring`: a wired system's checks and the dependency order of its connections (our

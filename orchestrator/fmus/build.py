@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import hashlib
 import importlib
-import json
 import os
 import re
 import shutil
@@ -33,6 +32,7 @@ from xml.etree import ElementTree as ET
 from .. import PROJECT_VERSION
 from ..common.atomic import atomic_path
 from . import fmi3
+from .interpreter import InterpreterError, python_library, record_builder_python, shim_config, shim_python  # noqa: F401 (shim_python re-exported)
 
 SRC = Path(__file__).resolve().parents[2] / "src"
 _BUNDLED = {"auvsync_core": "core", "fmu_support": "support"}
@@ -235,10 +235,13 @@ def build_fmu(spec: FmuSpec, out_dir: Path, recorded: tuple | None = None) -> Pa
 
     ``recorded``: the (executable, libpython) its .shim.cfg names (``auvsync build --python PATH``), or ()
     for none; None (the default): none in the FMU, and the builder's interpreter written into the user file
-    (:mod:`.user_python`) that the loader shim reads on this machine (see :func:`shim_python`).
+    (:mod:`.user_python`) that the loader shim reads on this machine (see :func:`.interpreter.shim_python`).
     """
     if recorded is None:
-        record_builder_python()
+        try:
+            record_builder_python()
+        except InterpreterError as err:
+            raise BuildError(str(err)) from None
         recorded = ()
     out_dir = Path(out_dir)
     target = out_dir / spec.file_name
@@ -290,7 +293,7 @@ def _write_fmi2(spec: FmuSpec, built: Path, target: Path, variables, tag: str, t
                 # pythonfmu's binary moves aside; the shim takes its name (see src/fmu_shim)
                 dst.writestr(_entry(f"binaries/linux64/{spec.model_identifier}_pythonfmu.so", 0o755), data)
                 dst.writestr(_entry(linux_binary, 0o755), shim.read_bytes())
-                dst.writestr(_entry(f"binaries/linux64/{spec.model_identifier}.shim.cfg", 0o644), _shim_config(recorded, guid))
+                dst.writestr(_entry(f"binaries/linux64/{spec.model_identifier}.shim.cfg", 0o644), shim_config(recorded, guid))
                 continue
             item.compress_type = zipfile.ZIP_DEFLATED  # pythonfmu stores; the model description of a large fleet compresses 10x
             dst.writestr(item, data)
@@ -319,7 +322,7 @@ def _write_fmi3(spec: FmuSpec, built: Path, target: Path, variables, tag: str, s
             if item.filename == linux_binary:
                 dst.writestr(_entry(f"{stem}_pythonfmu.so", 0o755), data)
                 dst.writestr(_entry(linux_binary, 0o755), shim.read_bytes())
-                dst.writestr(_entry(f"{stem}.shim.cfg", 0o644), _shim_config(recorded, token))
+                dst.writestr(_entry(f"{stem}.shim.cfg", 0o644), shim_config(recorded, token))
                 continue
             item.compress_type = zipfile.ZIP_DEFLATED
             dst.writestr(item, data)
@@ -329,99 +332,12 @@ def _write_fmi3(spec: FmuSpec, built: Path, target: Path, variables, tag: str, s
 SHIM_SOURCE = SRC / "fmu_shim" / "auvsync_shim.c"
 
 
-#: what the interpreter probe prints: (major, minor), INSTSONAME, LIBDIR (the same code runs here and in another Python)
-_PROBE = "import json, sys, sysconfig; print(json.dumps([sys.version_info[:2], *map(sysconfig.get_config_var, ('INSTSONAME', 'LIBDIR'))]))"
-
-
-def _libpython(version, soname, libdir) -> tuple[str, str]:
-    """(soname, full path) of libpython from an interpreter's sysconfig values."""
-    if not soname or (not soname.endswith(".so") and ".so." not in soname):
-        soname = f"libpython{version[0]}.{version[1]}.so.1.0"
-    return soname, os.path.join(libdir or "", soname)
-
-
-def _python_library() -> tuple[str, str]:
-    """(soname, full path) of the libpython of the interpreter that builds the FMUs."""
-    import sysconfig
-
-    return _libpython(sys.version_info[:2], sysconfig.get_config_var("INSTSONAME"), sysconfig.get_config_var("LIBDIR"))
-
-
-def shim_python(python: str | None = None) -> tuple | None:
-    """What ``auvsync build --python`` asks the FMUs' .shim.cfg to record: (executable, libpython), () or None.
-
-    ``None`` (the default): no interpreter in the FMU (no path of the build
-    machine inside it); the build writes the builder's interpreter
-    (``sys.executable``, its venv included) into the user file of
-    :mod:`.user_python`, which the shim reads on this machine when
-    ``AUVSYNC_FMU_PYTHON`` is not set.  ``"none"``: no interpreter and no user
-    file; a host then uses ``AUVSYNC_FMU_PYTHON``, else a user file some other
-    build wrote, else the libpython of the build's CPython version on its
-    library search path.  A path: that python3 (the same CPython minor version
-    as the builder, with a shared libpython), recorded in the FMU as asked,
-    e.g. one on the machine the FMUs are meant for.
-    """
-    if python is None:
-        return None
-    if python == "none":
-        return ()
-    exe = os.path.abspath(python)  # as given: a venv's python is a link, and the venv is named by the link's path
-    try:
-        # -I -S: no environment, no site (its .pth start-up files run only when an FMU starts it)
-        done = subprocess.run([exe, "-I", "-S", "-c", _PROBE], capture_output=True, text=True, timeout=60)
-        version, soname, libdir = json.loads(done.stdout) if done.returncode == 0 else (None, None, None)
-    except (OSError, subprocess.SubprocessError, ValueError, TypeError):
-        version = None
-    if not version:
-        raise BuildError(f"--python {python}: not a Python interpreter that runs here")
-    if tuple(version) != sys.version_info[:2]:
-        here = f"{sys.version_info[0]}.{sys.version_info[1]}"
-        raise BuildError(f"--python {python}: CPython {version[0]}.{version[1]}, but the FMUs' loader is built for {here} "
-                         f"(the version of the Python that builds); give a {here}, or build with a Python of that version")
-    library = _libpython(version, soname, libdir)[1]
-    if not os.path.isfile(library):
-        raise BuildError(f"--python {python}: its shared library {library} does not exist (a Python built without --enable-shared)")
-    return exe, library
-
-
-def record_builder_python():
-    """The builder's interpreter written into this user's file of :mod:`.user_python` (unchanged when it says so already).
-
-    Returns the file (None when the environment names no place for one); :class:`BuildError` when it cannot be written.
-    """
-    from .user_python import write_user_file
-
-    try:
-        return write_user_file(sys.executable, _python_library()[1])
-    except OSError as err:
-        raise BuildError(f"cannot record this Python for the FMUs' non-Python hosts in {err.filename or 'the user file'}: "
-                         f"{err.strerror or err}; set XDG_CONFIG_HOME to a writable folder, or build with --python none "
-                         "or --python PATH") from None
-
-
-def _shim_config(recorded: tuple, token: str) -> str:
-    """The shim's configuration: the FMU's identity (checked at instantiation), and the Python its code runs in only when
-    the build was asked to record one (``--python PATH``); nothing of the build machine otherwise."""
-    soname, _ = _python_library()
-    head = ("# written by the auvsync build: the FMU's GUID / instantiation token, which the loader shim checks at\n"
-            f"# instantiation; the FMU's code needs CPython {sys.version_info[0]}.{sys.version_info[1]} ({soname}) "
-            "when its host is not Python\n"
-            f"token={token}\n")
-    if not recorded:
-        return head + ("# no interpreter recorded: AUVSYNC_FMU_PYTHON=/path/to/python3, else this user's "
-                       f"auvsync/fmu-python{sys.version_info[0]}.{sys.version_info[1]}.cfg (written by auvsync build), "
-                       f"else {soname} on the library search path\n")
-    exe, library = recorded
-    return head + ("# recorded as asked (auvsync build --python PATH); AUVSYNC_FMU_PYTHON overrides it\n"
-                   f"executable={exe}\nlibpython={library}\n")
-
-
 def _compile_shim(tmp: Path, fmi: int = 2) -> Path:
     """The loader shim for an FMI 2 FMU, or (``fmi`` 3, ``-DAUVSYNC_SHIM_FMI3``) for an FMI 3 one."""
     cc = os.environ.get("CC", "cc")
     if shutil.which(cc) is None:
         raise BuildError(f"a C compiler ({cc}) is needed to build the FMUs' loader shim (apt-get install gcc)")
-    soname, _ = _python_library()
+    soname, _ = python_library()
     out = tmp / f"shim{fmi}.so"
     cmd = [cc, "-shared", "-fPIC", "-O2", "-fvisibility=hidden", f'-DAUVSYNC_SHIM_SONAME="{soname}"',
            *(["-DAUVSYNC_SHIM_FMI3"] if fmi == 3 else []), "-o", str(out), str(SHIM_SOURCE), "-ldl", "-lpthread"]
