@@ -135,7 +135,7 @@ def test_the_shims_order_of_interpreters(tmp_path):
     assert (chosen.executable, chosen.libpython, chosen.source) == (str(venv / "bin" / "python"), str(base / "lib64" / soname), "user")
     assert chosen.how == f"the user file {user}"
     assert shim_choice("executable=/gone/python\n", soname, env).how == \
-        f"the user file {user} (the FMU's recorded /gone/python is not on this machine)"
+        f"the user file {user}; the FMU's recorded /gone/python is not on this machine"
     assert shim_choice(cfg, soname, env).source == "fmu"
     assert shim_choice("", soname, {"HOME": str(tmp_path / "cfg" / "..")}).source == "search"  # $HOME/.config/... is not there
     user.write_text("executable=/gone/python\n")

@@ -101,8 +101,9 @@ class PythonChoice:
     """What the shim of one FMU loads: the interpreter (program name), the libpython, how it got there, what is wrong.
 
     ``how`` names the source: ``AUVSYNC_FMU_PYTHON``, ``the FMU's .shim.cfg``, ``the user file <path>`` or
-    ``<soname> on the library search path`` (after ``, then`` when the source's libpython could not be had), and the
-    files passed over on the way; ``source`` is the first word of each: ``env``, ``fmu``, ``user`` or ``search``.
+    ``<soname> on the library search path``, each followed by the files passed over on the way (after ``; ``), and by
+    ``, then <soname> on the library search path`` when the source's libpython could not be had; ``source`` says which
+    in one word: ``env``, ``fmu``, ``user`` or ``search``.
     """
 
     executable: str
@@ -156,11 +157,11 @@ def _source(cfg_text: str, soname: str, env) -> tuple:
     if user is not None:
         exe, lib, hits = _named(_read(user))
         if hits:
-            return exe, lib, f"the user file {user}" + (f" ({'; '.join(passed)})" if passed else ""), "user", []
+            return exe, lib, "; ".join([f"the user file {user}", *passed]), "user", []
         passed.append(f"{user} names no Python of this machine" if user.is_file() else f"no {user}")
     else:
         passed.append("no user file (neither XDG_CONFIG_HOME nor HOME set)")
-    return "", "", f"{soname} on the library search path ({'; '.join(passed)})", "search", []
+    return "", "", "; ".join([f"{soname} on the library search path", *passed]), "search", []
 
 
 def shim_choice(cfg_text: str, soname: str, env) -> PythonChoice:
