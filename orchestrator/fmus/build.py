@@ -219,9 +219,9 @@ def _documentation(spec: FmuSpec, module, variables) -> str:
         "coefficients are REMUS 100's from T. Prestero, MSc thesis, MIT/WHOI 2001.</p>\n"
         "<p>Runtime: the model is Python code that imports only the standard library and the code bundled "
         "in <code>resources/</code>; it runs in the host's interpreter (Python hosts) or in a CPython "
-        "runtime loaded by the FMU's binary (other hosts: the python3 that <code>auvsync build</code> recorded "
-        "for the user on this machine, or one named by <code>AUVSYNC_FMU_PYTHON</code>, of the same minor version "
-        "as at build time).  No other tool is needed "
+        "runtime loaded by the FMU's binary (other hosts: the python3 named by <code>AUVSYNC_FMU_PYTHON</code>, "
+        "else the one <code>auvsync build</code> recorded for the user of the machine it runs on, else the "
+        "system's libpython, of the same minor version as at build time).  No other tool is needed "
         "(<code>needsExecutionTool=false</code>).</p>\n"
         + "\n".join(sections)
         + "\n<h2>Variables</h2>\n<table border='1'><tr><th>variable</th><th>causality</th><th>unit</th><th>start</th>"
