@@ -38,12 +38,16 @@ def host(tmp_path_factory):
     return compile_host(tmp_path_factory, "fmi2_host")
 
 
+#: folders every Linux machine has (a system Python's prefix): "/usr/bin/env" in a script is no path of this machine
+_EVERY_MACHINE = ("", "/usr", "/usr/local", "/opt")
+
+
 def _machine_paths() -> dict:
     """Absolute paths of this build machine that an FMU must not carry."""
     paths = {"the venv (sys.prefix)": sys.prefix, "the base installation (sys.base_prefix)": sys.base_prefix,
              "the interpreter (sys.executable)": sys.executable, "the repository": str(Path(__file__).resolve().parents[1]),
              "the home folder": os.path.expanduser("~")}
-    return {what: p.rstrip("/") for what, p in paths.items() if len(p.rstrip("/")) > 1}
+    return {what: p.rstrip("/") for what, p in paths.items() if p.rstrip("/") not in _EVERY_MACHINE}
 
 
 def _scan(data: bytes, where: str, needles: dict, found: list) -> None:
@@ -75,7 +79,7 @@ def test_a_default_fmu_holds_no_path_of_the_build_machine(fmi3_dir, tmp_path):
     recorded = build.build_fmu(build.SPECS["vehicle"], tmp_path / "recorded", build.shim_python(sys.executable))
     seen = []
     _scan(recorded.read_bytes(), recorded.name, needles, seen)
-    assert any("sys.prefix" in s and "shim.cfg" in s for s in seen), seen
+    assert any("sys.executable" in s and "shim.cfg" in s for s in seen), seen
 
 
 def test_the_default_build_writes_the_user_file_and_the_fmu_names_no_interpreter(fmu_dir, user_config):
