@@ -173,6 +173,28 @@ def test_a_c_host_runs_a_default_fmu_through_the_user_file(host, fmu_dir, tmp_pa
     assert marker.read_text() == "yes"
 
 
+def test_an_fmi3_fmu_finds_its_python_through_the_user_file_too(tmp_path_factory, fmi3_dir, tmp_path):
+    """The FMI 3 shim (-DAUVSYNC_SHIM_FMI3) reads the same user file: the FMI 3 C host, no AUVSYNC_FMU_PYTHON."""
+    from fmpy import read_model_description
+
+    host3 = compile_host(tmp_path_factory, "fmi3_host")
+    fmu = fmi3_dir / "fmi3" / "AuvsyncVehicle.fmu"
+    md = read_model_description(str(fmu))
+    folder = tmp_path / "unzipped"
+    with zipfile.ZipFile(fmu) as z:
+        z.extractall(folder)
+    python, marker = _venv_with_marker(tmp_path)
+    xdg = tmp_path / "xdg"
+    write_user_file(str(python), interpreter.python_library()[1], VERSION, {"XDG_CONFIG_HOME": str(xdg)})
+    out = next(v for v in md.modelVariables if v.name == "x")
+    done = subprocess.run([str(host3), str(folder), "AuvsyncVehicle", md.guid, "2", "0.1", f"g:{out.valueReference}:1"],
+                          capture_output=True, text=True, timeout=300,
+                          env=host_env(None, {"XDG_CONFIG_HOME": xdg, "AUVSYNC_SHIM_DEBUG": 1}))
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert _debug_source(done.stderr) == "the user file" and str(xdg / "auvsync") in done.stderr
+    assert marker.read_text() == "yes" and len(done.stdout.splitlines()) == 3
+
+
 def test_with_no_user_file_the_search_path_or_a_clear_message(host, fmu_dir, tmp_path):
     """HOME and XDG_CONFIG_HOME empty, no AUVSYNC_FMU_PYTHON: the libpython on the library search path (here: the
     system's, if it has one), as the doctor predicts; a shim whose CPython is nowhere says what to do, naming the file."""

@@ -64,7 +64,7 @@
  * else, or anything the Python side hands back, is forwarded to pythonfmu.
  *
  * FMI 3 (built with -DAUVSYNC_SHIM_FMI3, for pythonfmu3's binary binaries/x86_64-linux/<id>_pythonfmu.so):
- * the same loading on the first fmi3Instantiate*; pythonfmu3's instances are handed to the host as they
+ * the same loading on the first fmi3Instantiate*, and Python initialised by the shim (init_python_here); pythonfmu3's instances are handed to the host as they
  * are, and every fmi3 function is forwarded by a jump, but fmi3GetFloat64, fmi3SetFloat64 and fmi3DoStep,
  * which take the fast path as above for a slave that offered itself (fmu_support/fmi3.py: its tables
  * have one slot per array element, and _fast_first the first slot of each value reference).
@@ -760,6 +760,22 @@ static void global_unlock(int fd)
  * Py_Initialize installs a SIGINT handler and ignores SIGPIPE/SIGXFSZ; the host gets its own
  * dispositions back (opt out: AUVSYNC_FMU_KEEP_SIGNALS=1). */
 typedef struct { int first, fd, restore; struct sigaction saved[3]; } Guard;
+
+#ifdef AUVSYNC_SHIM_FMI3
+/* pythonfmu3 names the interpreter "./PythonFMU" (its own Py_SetProgramName right before its Py_Initialize),
+ * which would undo the program name chosen in load_once: its home would be the libpython's build prefix, never
+ * the chosen venv.  So for FMI 3 the shim initialises Python itself, here (under the guard), and releases the
+ * GIL; pythonfmu3 then finds Python initialised and leaves it as it is (every call of its takes the GIL). */
+static void init_python_here(void)
+{
+    void (*init)(void) = (void (*)(void))dlsym(RTLD_DEFAULT, "Py_Initialize");
+    void *(*save)(void) = (void *(*)(void))dlsym(RTLD_DEFAULT, "PyEval_SaveThread");
+    if (!init || !save) return;
+    init();
+    save();
+    dbg("Py_Initialize by the shim (program name %s)", *g_exe ? g_exe : "(default)");
+}
+#endif
 static const int g_sigs[] = { SIGINT, SIGPIPE, SIGXFSZ };
 
 static void guard_begin(Guard *g)
@@ -776,6 +792,9 @@ static void guard_begin(Guard *g)
     g->restore = !getenv("AUVSYNC_FMU_KEEP_SIGNALS");
     if (g->restore)
         for (int i = 0; i < 3; i++) sigaction(g_sigs[i], NULL, &g->saved[i]);
+#ifdef AUVSYNC_SHIM_FMI3
+    init_python_here();
+#endif
 }
 
 static void guard_end(Guard *g)
