@@ -83,7 +83,8 @@ def step_ns(timer: Path, fmu: Path, steps: int, work: Path) -> float:
     library = folder / "binaries" / "linux64" / f"{md.coSimulation.modelIdentifier}.so"
     ins = [f"i:{v.valueReference}" for v in md.modelVariables if v.causality == "input" and v.type == "Real"]
     outs = [f"o:{v.valueReference}" for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
-    done = subprocess.run([str(timer), str(library), md.guid, str(steps), "0.01", *ins, *outs], capture_output=True,
+    resources = (folder / "resources").resolve().as_uri()
+    done = subprocess.run([str(timer), str(library), md.guid, str(steps), "0.01", f"r:{resources}", *ins, *outs], capture_output=True,
                           text=True, timeout=3600)
     if done.returncode:
         raise RuntimeError(f"{fmu}: {done.stderr.strip()[-300:]}")

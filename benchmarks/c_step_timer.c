@@ -1,6 +1,7 @@
 /* c_step_timer.c - the cost of one FMU-step of an FMI 2 binary, timed in C (no Python, no ctypes in the loop).
  *
- * usage: c_step_timer LIBRARY GUID STEPS H [i:VR ...] [o:VR ...]
+ * usage: c_step_timer LIBRARY GUID STEPS H [r:RESOURCES-URI] [i:VR ...] [o:VR ...]
+ * (r: the file:// URI of the extracted FMU's resources/ folder, which a Python FMU needs; a C FMU needs none)
  * Loads the binary (dlopen), instantiates, initialises at t = 0, then STEPS times: fmi2SetReal of the inputs i:VR
  * (their own values, read once after initialisation, so that the FMU recomputes what depends on them),
  * fmi2GetReal of the outputs o:VR, fmi2DoStep of size H: what our master does to an FMU per communication step.
@@ -59,8 +60,9 @@ int main(int argc, char **argv) {
     RealFn set_real, get_real;
     StepFn do_step;
     struct timespec t0, t1;
+    const char *resources = "";
     if (argc < 5) {
-        fprintf(stderr, "usage: %s LIBRARY GUID STEPS H [i:VR ...] [o:VR ...]\n", argv[0]);
+        fprintf(stderr, "usage: %s LIBRARY GUID STEPS H [r:RESOURCES-URI] [i:VR ...] [o:VR ...]\n", argv[0]);
         return 2;
     }
     steps = atol(argv[3]);
@@ -68,6 +70,7 @@ int main(int argc, char **argv) {
     for (a = 5; a < argc; a++) {
         if (!strncmp(argv[a], "i:", 2) && n_in < MAXV) in_vr[n_in++] = (unsigned)strtoul(argv[a] + 2, NULL, 10);
         else if (!strncmp(argv[a], "o:", 2) && n_out < MAXV) out_vr[n_out++] = (unsigned)strtoul(argv[a] + 2, NULL, 10);
+        else if (!strncmp(argv[a], "r:", 2)) resources = argv[a] + 2;
     }
     if ((lib = dlopen(argv[1], RTLD_NOW | RTLD_LOCAL)) == NULL) {
         fprintf(stderr, "cannot load %s: %s\n", argv[1], dlerror());
@@ -76,8 +79,11 @@ int main(int argc, char **argv) {
     set_real = (RealFn)sym(lib, "fmi2SetReal");
     get_real = (RealFn)sym(lib, "fmi2GetReal");
     do_step = (StepFn)sym(lib, "fmi2DoStep");
-    c = ((InstantiateFn)sym(lib, "fmi2Instantiate"))("timer", 1, argv[2], "", &callbacks, 0, 0);
-    if (c == NULL) return 3;
+    c = ((InstantiateFn)sym(lib, "fmi2Instantiate"))("timer", 1, argv[2], resources, &callbacks, 0, 0);
+    if (c == NULL) {
+        fprintf(stderr, "fmi2Instantiate of %s failed\n", argv[1]);
+        return 3;
+    }
     CHECK(((SetupFn)sym(lib, "fmi2SetupExperiment"))(c, 0, 0.0, 0.0, 0, 0.0));
     CHECK(((ModeFn)sym(lib, "fmi2EnterInitializationMode"))(c));
     CHECK(((ModeFn)sym(lib, "fmi2ExitInitializationMode"))(c));
