@@ -102,7 +102,8 @@ def test_campaign_records_manifest_and_report_are_renamed_into_place_group_reada
         store.prepare(plan, {})
         record = store.write_record({"run_id": "r000000", "status": "failed", "error": "x", "metrics": {}})
         written = [store.manifest_path, store.design_path, record] + [p for p in write_report(store.path) if p.suffix != ".png"]
-    assert [p.name for p in written] == ["manifest.json", "design.json", "r000000.json", "results.parquet", "failures.csv", "summary.md"]
+    assert [p.name for p in written] == ["manifest.json", "design.json", "r000000.json", "results.parquet", "failures.csv", "summary.md",
+                                         "summary.json"]
     for path in written:
         assert _renamed_into(seen, path), path
         assert _mode(path) == 0o644, (path, oct(_mode(path)))  # a group (and others) can read them, as the umask says
@@ -174,3 +175,24 @@ def test_two_builds_into_one_fmus_folder_do_not_write_into_each_others_file(tmp_
     with zipfile.ZipFile(fmu) as z:
         assert z.testzip() is None and f"binaries/linux64/{spec.model_identifier}.shim.cfg" in z.namelist()
     assert build.is_current(spec, fmu)
+
+
+def test_a_second_process_waits_for_the_first_ones_build_and_builds_nothing(tmp_path):
+    """Two runs (or a campaign's workers) that share an FMU folder build a missing FMU once, under the folder's lock."""
+    import subprocess
+    import sys
+
+    from orchestrator.fmus import build
+    from orchestrator.fmus.system import _build_lock
+
+    spec = build.SPECS["controller"]
+    child = ("import sys; from orchestrator.fmus import build; from orchestrator.fmus.system import build_stale; "
+             "print(len(build_stale(sys.argv[1], [build.SPECS['controller']])))")
+    with _build_lock(tmp_path):
+        second = subprocess.Popen([sys.executable, "-c", child, str(tmp_path)], stdout=subprocess.PIPE, text=True)
+        fmu = build.build_fmu(spec, tmp_path)  # the first process builds while the second waits for the lock
+        stamp = fmu.stat().st_mtime_ns
+        assert second.poll() is None  # still waiting
+    out, _ = second.communicate(timeout=120)
+    assert second.returncode == 0 and out.strip() == "0"  # it found the FMU current: nothing built
+    assert fmu.stat().st_mtime_ns == stamp and build.is_current(spec, fmu)

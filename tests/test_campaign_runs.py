@@ -199,7 +199,7 @@ def test_the_memory_limit_applies_to_the_child(fmu_dir):
 
 
 def test_interrupt_and_resume_runs_every_run_exactly_once(fmu_dir, tmp_path):
-    spec = _write(tmp_path, "resume.toml", GRID.replace('"vehicles[*].u0" = { range = [1.0, 3.0], num = 4 }', '"vehicles[*].u0" = [1.0, 3.0]'))
+    spec = _write(tmp_path, "resume.toml", GRID.replace('"vehicles[*].u0" = { range = [1.0, 3.0], num = 4 }', '"vehicles[*].u0" = [1.0, 1.5, 2.0, 3.0]'))
     out = tmp_path / "resume"
     cmd = [sys.executable, "-m", "orchestrator", "campaign", "run", str(spec), "--out", str(out), "--workers", "1",
            "--fmus", str(fmu_dir), "--quiet"]
@@ -214,13 +214,13 @@ def test_interrupt_and_resume_runs_every_run_exactly_once(fmu_dir, tmp_path):
     assert first.returncode == 130, err
     assert "resume" in err
     before = store.records()  # the batches written, and the batch of the runs finished since, written at the interrupt
-    assert 1 <= len(before) < 8
+    assert 1 <= len(before) < 16  # (16 runs: the first batch is written 5 s after the first run)
     assert not list(store.records_dir.glob(".*.tmp"))  # no half-written batch
     again = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert again.returncode == 0, again.stderr
-    assert f"8 runs, {len(before)} skipped (done before), {8 - len(before)} run: ok {8 - len(before)}" in again.stdout
+    assert f"16 runs, {len(before)} skipped (done before), {16 - len(before)} run: ok {16 - len(before)}" in again.stdout
     after = store.records()
-    assert sorted(after) == [f"r{i:06d}" for i in range(8)]
+    assert sorted(after) == [f"r{i:06d}" for i in range(16)]
     assert all(after[name] == record for name, record in before.items())  # the first part was not run again
     assert sorted(r["run_id"] for path in batch_files(store.records_dir) for r in read_batch(path)) == sorted(after)  # each once
     # a third time runs nothing; a changed spec is refused; --fresh starts over
@@ -231,9 +231,9 @@ def test_interrupt_and_resume_runs_every_run_exactly_once(fmu_dir, tmp_path):
     assert cli(["campaign", "run", str(changed), "--out", str(out), "--fmus", str(fmu_dir), "--quiet"]) == 2
     assert cli(["campaign", "run", str(changed), "--out", str(out), "--fmus", str(fmu_dir), "--quiet", "--workers", "2", "--fresh"]) == 0
     redone = store.records()
-    assert len(redone) == 8 and all(r["seed"] != after[name]["seed"] for name, r in redone.items())
+    assert len(redone) == 16 and all(r["seed"] != after[name]["seed"] for name, r in redone.items())
     status = subprocess.run([sys.executable, "-m", "orchestrator", "campaign", "status", str(out)], capture_output=True, text=True)
-    assert "8 of 8 runs done, 0 pending; ok 8, failed 0" in status.stdout
+    assert "16 of 16 runs done, 0 pending; ok 16, failed 0" in status.stdout
     assert os.path.getsize(out / "manifest.json") > 0
     manifest = json.loads((out / "manifest.json").read_text())
     assert set(manifest["fmus"]) == {"AuvsyncVehicle.fmu", "AuvsyncController.fmu", "AuvsyncSync4.fmu"}
