@@ -48,7 +48,6 @@ included in the speed checks.
 
 from __future__ import annotations
 
-import functools
 import math
 from dataclasses import replace
 
@@ -63,11 +62,7 @@ from .preflight_mission import MAX_SAMPLES, PAIR_SAMPLES, SAMPLE_SPACING, Missio
 from .preflight_network import network_findings
 from .spec import vehicle_limits, vehicle_params
 
-# Pure functions of hashable arguments (frozen dataclasses, floats), each a search over many steady turns:
-# a fleet of identical vehicles on identical paths (or a crowd of a thousand) asks the same question of each.
-_max_turn_speed = functools.lru_cache(maxsize=4096)(max_turn_speed)
-_max_turn_curvature = functools.lru_cache(maxsize=4096)(max_turn_curvature)
-_top_speed = functools.lru_cache(maxsize=4096)(top_speed)
+# (max_turn_speed and max_turn_curvature are memoised where they are defined; top_speed is one square root)
 
 __all__ = ["MAX_SAMPLES", "PAIR_SAMPLES", "SAMPLE_SPACING", "SEVERITIES", "Finding", "Mission", "analyse", "plan", "report_lines", "warnings"]
 
@@ -91,7 +86,7 @@ def _speed_remedy(mission: Mission, i: int, spec, cap: float, what: str, ratio: 
 
 def _actuator_note(scenario, mission: Mission) -> list:
     """A note on vehicles with ideal actuators: what is not checked, and what the REMUS100 preset would say."""
-    ideal = [spec.name for spec in scenario.vehicles if not math.isfinite(_top_speed(vehicle_params(scenario, spec), vehicle_limits(scenario, spec)))
+    ideal = [spec.name for spec in scenario.vehicles if not math.isfinite(top_speed(vehicle_params(scenario, spec), vehicle_limits(scenario, spec)))
              and not math.isfinite(vehicle_limits(scenario, spec).Gamma_max)]
     out = []
     if ideal:
@@ -116,7 +111,7 @@ def _speed_findings(scenario, mission: Mission) -> list:
     out = []
     for i, spec in enumerate(scenario.vehicles):
         p, lim = vehicle_params(scenario, spec), vehicle_limits(scenario, spec)
-        u_top = _top_speed(p, lim)
+        u_top = top_speed(p, lim)
         if not math.isfinite(u_top):
             continue
         U, U_top = float(np.max(mission.U[:, i])), float(np.max(mission.U_top[:, i]))
@@ -172,13 +167,13 @@ def _turn_findings(scenario, mission: Mission) -> list:
         kappa = mission.c_c[:, i]
         first = "synchronised" if scenario.fleet else "commanded (u_d)"
         for label, U, need in ((first, mission.U[:, i], torques[i][0]), ("fastest commanded", mission.U_top[:, i], torques[i][1])):
-            need = np.where(U <= _top_speed(p, lim), need, 0.0)  # above the top speed: the top_speed finding says it
+            need = np.where(U <= top_speed(p, lim), need, 0.0)  # above the top speed: the top_speed finding says it
             k = int(np.argmax(need))
             if need[k] <= lim.Gamma_max:
                 continue
             kap, speed = abs(float(kappa[k])), float(U[k])
-            U_hold = _max_turn_speed(p, lim, kap, total)
-            k_hold = _max_turn_curvature(p, lim, speed, total)
+            U_hold = max_turn_speed(p, lim, kap, total)
+            k_hold = max_turn_curvature(p, lim, speed, total)
             R_hold = 1.0 / k_hold if k_hold > 0 else math.inf
             where = (f"near lambda = {mission.lam[k, i]:.4g} ((x, y) = ({mission.x[k, i]:.1f}, {mission.y[k, i]:.1f}) m, "
                      f"t = {mission.t[k]:.0f} s as planned)")
@@ -231,7 +226,7 @@ def _speed_change_findings(scenario, mission: Mission) -> list:
         if not (math.isfinite(lim.F_min) or math.isfinite(lim.F_max)):
             continue
         U = mission.U[:, i]
-        if float(np.max(U)) > _top_speed(p, lim):
+        if float(np.max(U)) > top_speed(p, lim):
             continue  # the top_speed finding says it
         if float(np.ptp(U)) == 0.0:
             continue  # a constant command: the speed stays on it

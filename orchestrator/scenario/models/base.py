@@ -152,7 +152,7 @@ MAX_SPLINE_POINTS = 1_000
 MAX_LANES = 1_000
 MAX_FREQUENCY = 500
 #: vehicles in one scenario (the pre-flight compares every pair: about a second at this bound)
-MAX_VEHICLES = 1_000
+MAX_VEHICLES = 500
 _FAR = f"{MAX_DISTANCE:g} m (10,000 km)"
 #: a coordinate or an offset [m], and a radius, amplitude or length (> 0) [m], bounded by :data:`MAX_DISTANCE`
 Coordinate = Annotated[float, Field(ge=-MAX_DISTANCE, le=MAX_DISTANCE), Msg(rules={"range": f"must be within +-{_FAR}, got {{number}}"})]
