@@ -39,6 +39,7 @@ import matplotlib.figure
 import numpy as np
 import pytest
 
+from orchestrator.campaign.records import CampaignDir
 from orchestrator.cli import main
 from orchestrator.results.store import load_results
 from orchestrator.scenario import builtin_names, load_scenario
@@ -322,7 +323,7 @@ names = {json.dumps(metrics)}
 """)
     out = tmp_path / "campaign"
     assert _cli(["campaign", "run", str(spec), "--out", str(out), "--workers", "2", "--fmus", str(fmu_dir), "--quiet"]) == 0
-    records = [json.loads(p.read_text()) for p in sorted((out / "records").glob("*.json"))]
+    records = [r for _, r in sorted(CampaignDir(out).records().items())]  # (the record batches' Parquet files)
     assert len(records) == 2
     assert [r["status"] for r in records] == ["ok", "ok"], [r.get("error") for r in records]
     assert records[0]["seed"] != records[1]["seed"]

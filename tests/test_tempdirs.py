@@ -94,7 +94,8 @@ def test_a_campaign_leaves_no_extraction_folder_and_no_scratch(fmu_dir, tmp_path
 
 
 def test_a_killed_campaign_child_leaves_nothing_either(fmu_dir, tmp_path, monkeypatch):
-    """A child killed by a signal cleans nothing up itself; its TMPDIR is its run's scratch folder, which the worker removes."""
+    """A campaign worker killed by a signal cleans nothing up itself; its TMPDIR is its own scratch folder, which the
+    supervisor that started it removes when it finds it dead."""
     import tempfile
 
     psutil = pytest.importorskip("psutil")
@@ -117,9 +118,9 @@ def test_a_killed_campaign_child_leaves_nothing_either(fmu_dir, tmp_path, monkey
             assert worker.is_alive() and time.monotonic() < deadline, records
             time.sleep(0.05)
         seen = _extracted(scratch)
-        assert all(Path(p).parent.name.startswith(f"auvsync-{task['run_id']}-") for p in seen), seen  # in the run's scratch
-        children = [c for c in psutil.Process().children() if "orchestrator.campaign.child" in " ".join(c.cmdline())]
-        assert len(children) == 1, children  # the run's child (not, say, multiprocessing's resource tracker)
+        assert all(Path(p).parent.name.startswith("auvsync-worker-") for p in seen), seen  # in the worker's scratch
+        children = [c for c in psutil.Process().children() if "orchestrator.campaign.worker" in " ".join(c.cmdline())]
+        assert len(children) == 1, children  # the run's worker (not, say, multiprocessing's resource tracker)
         children[0].send_signal(signal.SIGKILL)
     finally:
         worker.join(timeout=120)
