@@ -10,7 +10,7 @@ usage: python benchmarks/c_speed.py [--stop-time 150] [--sizes 4 16 64 256] [--s
    our master does to one instance per communication step (fmi2SetReal of its inputs, fmi2GetReal of its
    outputs, fmi2DoStep), for the Python FMU (through its loader shim) and the C FMU.
 3. Ring fleets (``orchestrator.scenario.ring_fleet``) of N vehicles, 2N + 1 FMUs, ``auvsync.run`` end to end:
-   stepping isolated as wall(3 s) - wall(1 s), per FMU-step, for both implementations, and its ratio to N = 4.
+   stepping isolated as wall(3 s) - wall(1 s) (C FMUs: wall(22 s) - wall(2 s)), per FMU-step, for both implementations, and its ratio to N = 4.
 4. The same C FMUs of ``case1`` over ``--stop-time`` s under other masters: fmpy's container FMU
    (``auvsync export-fmu --impl c``, run by ``fmpy.simulate_fmu``), ecos (``export-ssp --impl c``, ecospy) and
    libcosim (``export-osp --impl c``, libcosimpy in a process of its own): wall time and per FMU-step.
@@ -105,7 +105,7 @@ def step_table(fmus: Path, work: Path, steps: int) -> None:
 
 
 def fleet_table(fmus: Path, work: Path, sizes) -> None:
-    print("\n3. ring fleets, auvsync.run end to end, stepping isolated as wall(3 s) - wall(1 s) [us per FMU-step]")
+    print("\n3. ring fleets, auvsync.run end to end, stepping isolated as wall(3 s) - wall(1 s) (C: wall(22 s) - wall(2 s)) [us per FMU-step]")
     print(f"{'N':>5s} {'FMUs':>6s} {'python':>9s} {'vs N=4':>7s} {'c':>9s} {'vs N=4':>7s}   (c, the master's run alone; vs N=4)")
     first = {}
     for n in sizes:
@@ -114,11 +114,12 @@ def fleet_table(fmus: Path, work: Path, sizes) -> None:
             impl = label
             fmu_paths(fmus, n, impl=impl)  # built before the clock starts
             walls, masters = [], []
-            for stop in (1.0, 3.0):
+            stops = (1.0, 3.0) if label == "python" else (2.0, 22.0)  # (C steps so fast that 2 s vanish in the set-up's noise)
+            for stop in stops:
                 wall, r = _run(ring_fleet(n, stop, 0.01), impl, fmus, work / f"ring{n}_{impl}_{stop:g}", stop)
                 walls.append(wall)
                 masters.append(r.summary["wall_time_s"])
-            scale = 1e6 / (200 * (2 * n + 1))
+            scale = 1e6 / (round((stops[1] - stops[0]) / 0.01) * (2 * n + 1))
             row[label] = (scale * (walls[1] - walls[0]), scale * (masters[1] - masters[0]))
             first.setdefault(label, row[label])
         p, c = row["python"], row["c"]
