@@ -200,10 +200,9 @@ def _security(args, address: str | None):
     return tls_security(args.tls_ca_file, args.tls_cert, args.tls_key)
 
 
-def _run(args) -> int:
-    """``auvsync campaign run``: the options checked here, the campaign run by :func:`orchestrator.api.campaigns.campaign`."""
-    from ..api.campaigns import campaign, require_extra
-    from .runner import is_plain_remote, scheduler_address
+def _refuse_workers_or_extra(args) -> int | None:
+    """Exit 2 with its line for a ``--workers`` below 1 or a missing ``campaign`` extra (run and tune); None: go on."""
+    from ..api.campaigns import require_extra
 
     if args.workers is not None and args.workers < 1:
         return _error(f"--workers must be >= 1, got {args.workers}")
@@ -211,6 +210,17 @@ def _run(args) -> int:
         require_extra()
     except ImportError as err:
         return _error(str(err))
+    return None
+
+
+def _run(args) -> int:
+    """``auvsync campaign run``: the options checked here, the campaign run by :func:`orchestrator.api.campaigns.campaign`."""
+    from ..api.campaigns import campaign
+    from .runner import is_plain_remote, scheduler_address
+
+    refused = _refuse_workers_or_extra(args)
+    if refused is not None:
+        return refused
     address = scheduler_address(args.scheduler)
     try:
         dashboard = _dashboard(args)
@@ -246,14 +256,11 @@ def _run(args) -> int:
 
 def _tune(args) -> int:
     """``auvsync campaign tune``: delegated to :func:`orchestrator.api.campaigns.tune`."""
-    from ..api.campaigns import require_extra, tune
+    from ..api.campaigns import tune
 
-    if args.workers is not None and args.workers < 1:
-        return _error(f"--workers must be >= 1, got {args.workers}")
-    try:
-        require_extra()
-    except ImportError as err:
-        return _error(str(err))
+    refused = _refuse_workers_or_extra(args)
+    if refused is not None:
+        return refused
     out = args.out or Path("out") / f"tune-{args.spec.stem}"
     events = _Bar(args.quiet)
     try:
