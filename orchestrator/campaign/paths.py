@@ -43,6 +43,17 @@ def parse_path(text: str) -> tuple:
     return tuple(steps)
 
 
+def parse_paths(names) -> list:
+    """Each of ``names`` parsed as :func:`parse_path`; the PathError of the first that is not a path starts "[i]: "."""
+    out = []
+    for i, name in enumerate(names):
+        try:
+            out.append(parse_path(name))
+        except PathError as err:
+            raise PathError(f"[{i}]: {err}") from None
+    return out
+
+
 def format_path(steps) -> str:
     out = ""
     for s in steps:

@@ -49,7 +49,7 @@ from pathlib import Path
 from ..scenario import MASTERS, did_you_mean
 from .errors import CampaignError
 from .limits import MAX_MEMORY_MB, MAX_RUNS, MAX_RUNS_CEILING, MAX_SEED, MAX_TIMEOUT_S
-from .paths import PathError, parse_path
+from .paths import PathError, parse_path, parse_paths
 
 METHODS = ("grid", "random", "lhs", "sobol", "saltelli", "morris")
 #: the designs whose points are SALib's samples, analysed by SALib (orchestrator.campaign.sensitivity)
@@ -378,11 +378,10 @@ def _metrics(m) -> tuple | None:
         return None
     if not isinstance(names, list) or not names or not all(isinstance(x, str) for x in names):
         raise CampaignError(f"metrics.names: must be a non-empty list of dotted paths into summary.json, got {names!r}")
-    for i, name in enumerate(names):
-        try:
-            parse_path(name)
-        except PathError as err:
-            raise CampaignError(f"metrics.names[{i}]: {err}") from None
+    try:
+        parse_paths(names)
+    except PathError as err:
+        raise CampaignError(f"metrics.names{err}") from None
     if len(set(names)) != len(names):
         raise CampaignError(f"metrics.names: repeated names in {names!r}")
     return tuple(names)

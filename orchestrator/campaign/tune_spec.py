@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 from .errors import CampaignError
 from .limits import MAX_RUNS_CEILING
-from .paths import PathError, parse_path
+from .paths import PathError, parse_paths
 
 SAMPLERS = ("tpe", "random", "qmc", "nsga2")
 DIRECTIONS = ("minimize", "maximize")
@@ -46,11 +46,10 @@ def _names(where: str, value) -> list:
         value = [value]
     if not isinstance(value, list) or not all(isinstance(x, str) for x in value):
         raise CampaignError(f"{where}: must be a list of dotted paths into summary.json, got {value!r}")
-    for i, name in enumerate(value):
-        try:
-            parse_path(name)
-        except PathError as err:
-            raise CampaignError(f"{where}[{i}]: {err}") from None
+    try:
+        parse_paths(value)
+    except PathError as err:
+        raise CampaignError(f"{where}{err}") from None
     return value
 
 
