@@ -61,6 +61,17 @@ def user_config(tmp_path_factory):
         os.environ["XDG_CONFIG_HOME"] = saved
 
 
+@pytest.fixture(autouse=True)
+def no_campaign_worker_left():
+    """Each test ends with no long-lived campaign worker of its own still alive: a test that ran
+    ``execute_run`` in this process leaves its thread's worker (orchestrator.campaign.supervisor) for the
+    next run, which would be another test's, and a test counting its run's worker would find two."""
+    yield
+    supervisor = sys.modules.get("orchestrator.campaign.supervisor")
+    if supervisor is not None:
+        supervisor.stop_all()
+
+
 @pytest.fixture(scope="session")
 def fmu_dir(tmp_path_factory, user_config):
     out = _session_root(tmp_path_factory) / "fmus"

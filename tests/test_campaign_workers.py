@@ -251,3 +251,25 @@ def test_a_batch_is_written_when_full_or_old_and_never_half(tmp_path):
     assert list(table["metrics.m"].isna()) == [False, True, False, True, False] and table["metrics.m"].sum() == 6.0
     assert BatchWriter(tmp_path, ["m"]).next_number == 3  # a resumed campaign numbers its batches on
     assert sorted(p.name for p in tmp_path.iterdir()) == ["batch-000001.parquet", "batch-000002.parquet"]
+
+
+def test_the_worker_of_an_ended_thread_is_stopped_at_the_next_request(tmp_path):
+    """A thread that ran runs and ended leaves its worker idle; the next request for a supervisor, from any
+    thread, stops it (an in-process pool of threads would otherwise keep one worker per thread it ever had)."""
+    import threading
+
+    from orchestrator.campaign import supervisor
+
+    got = []
+    thread = threading.Thread(target=lambda: got.append(supervisor.supervisor_for(0, str(tmp_path))))
+    thread.start()
+    thread.join()
+    (ended,) = got
+    outcome = ended.run(["--help"], timeout_s=120)
+    assert outcome.state == "done" and ended.alive(), outcome
+    proc, scratch = ended.proc, ended.scratch
+    mine = supervisor.supervisor_for(0, str(tmp_path))
+    try:
+        assert mine is not ended and not ended.alive() and proc.poll() is not None and not Path(scratch).exists()
+    finally:
+        supervisor.stop_all()

@@ -12,7 +12,8 @@ began is that run's ``stderr`` when the worker dies.
 
 :func:`supervisor_for` keeps one supervisor per thread of the process (a Dask
 worker runs its tasks in threads), so that every task a thread runs reuses
-the same worker; the workers are stopped when the process exits.
+the same worker; a thread's worker is stopped when the process exits, or
+when a supervisor is next asked for after the thread has ended.
 """
 
 from __future__ import annotations
@@ -204,6 +205,7 @@ def supervisor_for(memory_mb: int, scratch_root: str | None) -> Supervisor:
     """This thread's supervisor for runs with this memory limit and scratch root (a new one when either changed)."""
     key = threading.get_ident()
     with _LOCK:
+        _stop_orphans()
         sup = _BY_THREAD.get(key)
         if sup is not None and (sup.memory_mb, sup.scratch_root) != (int(memory_mb), scratch_root):
             sup.stop()
@@ -211,6 +213,14 @@ def supervisor_for(memory_mb: int, scratch_root: str | None) -> Supervisor:
         if sup is None:
             sup = _BY_THREAD[key] = Supervisor(memory_mb, scratch_root)
         return sup
+
+
+def _stop_orphans() -> None:
+    """Stop the workers of threads that have ended (a thread's worker would otherwise live on until the process
+    exits, idle); called with :data:`_LOCK` held."""
+    alive = {t.ident for t in threading.enumerate()}
+    for key in [k for k in _BY_THREAD if k not in alive]:
+        _BY_THREAD.pop(key).stop()
 
 
 @atexit.register
