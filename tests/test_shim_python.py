@@ -276,3 +276,14 @@ def test_python_none_records_nothing_and_writes_no_user_file(tmp_path, monkeypat
         with zipfile.ZipFile(tmp_path / "fmus" / f"{name}.fmu") as z:
             cfg = z.read(f"binaries/linux64/{name}.shim.cfg").decode()
         assert "token=" in cfg and not re.search(r"^\s*(executable|libpython)\s*=", cfg, re.M)
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_the_shim_compiles_without_a_warning(tmp_path, fmi):
+    """The loader shim, as the build compiles it, with -Wall -Wextra as errors: no truncated path, nothing
+    of the FMI 2 shim left unused in the FMI 3 one."""
+    from orchestrator.fmus.build import shim_command
+
+    done = subprocess.run(shim_command(tmp_path / "shim.so", fmi, "-Werror"), capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr
+    assert (tmp_path / "shim.so").stat().st_size > 10_000

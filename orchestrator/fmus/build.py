@@ -349,16 +349,22 @@ def _write_fmi3(spec: FmuSpec, built: Path, target: Path, variables, tag: str, s
 SHIM_SOURCE = SRC / "fmu_shim" / "auvsync_shim.c"
 
 
+def shim_command(out: Path, fmi: int = 2, *extra: str) -> list:
+    """The compiler's command that writes the loader shim to ``out``: for an FMI 2 FMU, or (``fmi`` 3,
+    ``-DAUVSYNC_SHIM_FMI3``) for an FMI 3 one; ``extra`` flags before the source (the tests add ``-Werror``)."""
+    soname, _ = python_library()
+    return [os.environ.get("CC", "cc"), "-shared", "-fPIC", "-O2", "-fvisibility=hidden", "-Wall", "-Wextra", *extra,
+            f'-DAUVSYNC_SHIM_SONAME="{soname}"', *(["-DAUVSYNC_SHIM_FMI3"] if fmi == 3 else []), "-o", str(out),
+            str(SHIM_SOURCE), "-ldl", "-lpthread"]
+
+
 def _compile_shim(tmp: Path, fmi: int = 2) -> Path:
-    """The loader shim for an FMI 2 FMU, or (``fmi`` 3, ``-DAUVSYNC_SHIM_FMI3``) for an FMI 3 one."""
+    """The loader shim for an FMI 2 or FMI 3 FMU (:func:`shim_command`), compiled into ``tmp``."""
     cc = os.environ.get("CC", "cc")
     if shutil.which(cc) is None:
         raise BuildError(f"a C compiler ({cc}) is needed to build the FMUs' loader shim (apt-get install gcc)")
-    soname, _ = python_library()
     out = tmp / f"shim{fmi}.so"
-    cmd = [cc, "-shared", "-fPIC", "-O2", "-fvisibility=hidden", f'-DAUVSYNC_SHIM_SONAME="{soname}"',
-           *(["-DAUVSYNC_SHIM_FMI3"] if fmi == 3 else []), "-o", str(out), str(SHIM_SOURCE), "-ldl", "-lpthread"]
-    done = subprocess.run(cmd, capture_output=True, text=True)
+    done = subprocess.run(shim_command(out, fmi), capture_output=True, text=True)
     if done.returncode != 0:
         raise BuildError(f"compiling {SHIM_SOURCE.name} failed:\n{done.stderr.strip()}")
     return out

@@ -205,12 +205,13 @@ static int libpython_from_exe(const char *exe, char *out, size_t n)
     if (!have_prefix) return 0;
     if ((s = strrchr(prefix, '/'))) *s = 0;     /* strip /bin */
     for (int i = 0; subdirs[i]; i++) {
-        snprintf(out, n, "%s/%s/%s", prefix, subdirs[i], AUVSYNC_SHIM_SONAME);
-        if (is_file(out)) return 1;
+        int k = snprintf(out, n, "%s/%s/%s", prefix, subdirs[i], AUVSYNC_SHIM_SONAME);
+        if (k > 0 && (size_t)k < n && is_file(out)) return 1; /* (a path too long for out is no answer) */
     }
     return 0;
 }
 
+#ifndef AUVSYNC_SHIM_FMI3 /* the FMI 2 shim resolves these in load_once and exports them below */
 /* ---- fmi2 functions returning fmi2Status: name, parameters, arguments ---- */
 #define FMI2_FAST_FUNCS(X) \
     X(fmi2Reset, (Comp c), (c)) \
@@ -253,6 +254,7 @@ typedef Comp (*fmi2Instantiate_t)(FmiStr, FmiType, FmiStr, FmiStr, const Callbac
 typedef void (*fmi2FreeInstance_t)(Comp);
 static fmi2Instantiate_t p_fmi2Instantiate;
 static fmi2FreeInstance_t p_fmi2FreeInstance;
+#endif
 
 /* "python3.11" of the compiled soname "libpython3.11.so.1.0" (0 when it is not of that form) */
 static int soname_version(char *ver, size_t n)
@@ -308,8 +310,8 @@ static void exe_from_loaded_libpython(void)
     for (int up = 0; up < 2; up++) {
         if ((s = strrchr(dir, '/'))) *s = 0; else return;               /* prefix */
         snprintf(cand, sizeof cand, "%s/bin/%s", dir, ver);
-        if (is_file(cand)) {
-            snprintf(g_exe, sizeof g_exe, "%s", cand);
+        if (is_file(cand) && strlen(cand) < sizeof g_exe) {
+            memcpy(g_exe, cand, strlen(cand) + 1);
             dbg("no python configured; using %s (matches loaded %s)", g_exe, li.dli_fname);
             return;
         }
@@ -489,21 +491,6 @@ static int take_offer(Fast *f, const char *name)
     return ok;
 }
 
-static void drop_fast(Wrap *w)
-{
-    w->has_fast = 0;
-    free(w->fast.names);
-    memset(&w->fast, 0, sizeof w->fast);
-}
-
-/* an empty fmi2GetReal through pythonfmu: it hands the slave's log messages to the host */
-static void drain(Wrap *w)
-{
-    VR vr = 0;
-    double v = 0.0;
-    if (p_fmi2GetReal) p_fmi2GetReal(w->inner, &vr, 0, &v);
-}
-
 static int is_dirty(Fast *f)
 {
     PyObj d = py_dict_get(f->dict, s_dirty); /* borrowed */
@@ -547,15 +534,6 @@ static int fast_get_f(Fast *f, const VR vr[], size_t n, double v[], int *drained
     return ok;
 }
 
-static int fast_get(Wrap *w, const VR vr[], size_t n, double v[])
-{
-    int drained = 0, ok;
-    if (!w->has_fast) return 0;
-    ok = fast_get_f(&w->fast, vr, n, v, &drained);
-    if (drained) drain(w);
-    return ok;
-}
-
 static int fast_set_f(Fast *f, const VR vr[], size_t n, const double v[])
 {
     int ok = 1, g;
@@ -574,11 +552,6 @@ static int fast_set_f(Fast *f, const VR vr[], size_t n, const double v[])
     if (py_err_occurred()) { py_err_clear(); ok = 0; }
     py_gil_release(g);
     return ok; /* on failure pythonfmu's set writes every value again */
-}
-
-static int fast_set(Wrap *w, const VR vr[], size_t n, const double v[])
-{
-    return w->has_fast && fast_set_f(&w->fast, vr, n, v);
 }
 
 /* R_* of the slave's _fast_step, or -1 when the call itself failed */
@@ -657,8 +630,11 @@ static void load_once(void)
     s = strrchr(bindir, '/'); *s = 0;
     snprintf(stem, sizeof stem, "%s", s + 1);
     if ((s = strrchr(stem, '.')) && !strcmp(s, ".so")) *s = 0;
-    snprintf(cfg, sizeof cfg, "%s/%s.shim.cfg", bindir, stem);
-    snprintf(inner, sizeof inner, "%s/%s_pythonfmu.so", bindir, stem);
+    if (snprintf(cfg, sizeof cfg, "%s/%s.shim.cfg", bindir, stem) >= (int)sizeof cfg
+        || snprintf(inner, sizeof inner, "%s/%s_pythonfmu.so", bindir, stem) >= (int)sizeof inner) {
+        snprintf(g_err, sizeof g_err, "auvsync-shim: the path of the FMU's binaries is too long: %s", bindir);
+        return;
+    }
     dbg("shim=%s inner=%s", self, inner);
     if (cfg_get(cfg, "token", g_token, sizeof g_token)) dbg("token %s", g_token);
 
@@ -806,6 +782,36 @@ static void guard_end(Guard *g)
 }
 
 #ifndef AUVSYNC_SHIM_FMI3
+/* ---- the fast path of the fmi2 functions ---- */
+static void drop_fast(Wrap *w)
+{
+    w->has_fast = 0;
+    free(w->fast.names);
+    memset(&w->fast, 0, sizeof w->fast);
+}
+
+/* an empty fmi2GetReal through pythonfmu: it hands the slave's log messages to the host */
+static void drain(Wrap *w)
+{
+    VR vr = 0;
+    double v = 0.0;
+    if (p_fmi2GetReal) p_fmi2GetReal(w->inner, &vr, 0, &v);
+}
+
+static int fast_get(Wrap *w, const VR vr[], size_t n, double v[])
+{
+    int drained = 0, ok;
+    if (!w->has_fast) return 0;
+    ok = fast_get_f(&w->fast, vr, n, v, &drained);
+    if (drained) drain(w);
+    return ok;
+}
+
+static int fast_set(Wrap *w, const VR vr[], size_t n, const double v[])
+{
+    return w->has_fast && fast_set_f(&w->fast, vr, n, v);
+}
+
 /* ---- exported fmi2 functions ------------------------------------------- */
 EXPORT const char *fmi2GetTypesPlatform(void) { return "default"; }
 EXPORT const char *fmi2GetVersion(void) { return "2.0"; }
