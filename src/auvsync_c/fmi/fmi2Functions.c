@@ -164,9 +164,7 @@ fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t 
 /* --- FMU state ---------------------------------------------------------------------------------------------- */
 fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
     INSTANCE("fmi2GetFMUstate", ANY_MODE);
-    if (FMUstate == NULL) return (fmi2Status)model_error(m, "fmi2GetFMUstate: NULL pointer for the state");
-    *FMUstate = instance_get_state(m, *FMUstate);
-    return *FMUstate == NULL ? fmi2Error : fmi2OK;
+    return (fmi2Status)instance_get_state(m, "fmi2GetFMUstate", (void **)FMUstate);
 }
 
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
@@ -176,17 +174,13 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate) {
 
 fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *FMUstate) {
     INSTANCE("fmi2FreeFMUstate", ANY_MODE);
-    if (FMUstate != NULL) {
-        instance_free_state(*FMUstate);
-        *FMUstate = NULL;
-    }
+    instance_free_state((void **)FMUstate);
     return fmi2OK;
 }
 
 fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate FMUstate, size_t *size) {
     INSTANCE("fmi2SerializedFMUstateSize", ANY_MODE);
-    if (size == NULL) return (fmi2Status)model_error(m, "fmi2SerializedFMUstateSize: NULL pointer for the size");
-    return (fmi2Status)instance_serialized_size(m, FMUstate, size);
+    return (fmi2Status)instance_serialized_size(m, "fmi2SerializedFMUstateSize", FMUstate, size);
 }
 
 fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byte serializedState[], size_t size) {
@@ -196,14 +190,9 @@ fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate FMUstate, fmi2Byt
 
 fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[], size_t size,
                                    fmi2FMUstate *FMUstate) {
-    void *state;
     INSTANCE("fmi2DeSerializeFMUstate", ANY_MODE);
-    if (FMUstate == NULL) return (fmi2Status)model_error(m, "fmi2DeSerializeFMUstate: NULL pointer for the state");
-    state = instance_deserialize(m, (const unsigned char *)serializedState, size);
-    if (state == NULL) return fmi2Error;
-    instance_free_state(*FMUstate);
-    *FMUstate = state;
-    return fmi2OK;
+    return (fmi2Status)instance_deserialize(m, "fmi2DeSerializeFMUstate", (const unsigned char *)serializedState, size,
+                                            (void **)FMUstate);
 }
 
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown_ref[], size_t nUnknown,

@@ -241,9 +241,7 @@ fmi3Status fmi3GetVariableDependencies(fmi3Instance c, fmi3ValueReference depend
 /* --- FMU state ---------------------------------------------------------------------------------------------- */
 fmi3Status fmi3GetFMUState(fmi3Instance c, fmi3FMUState *FMUState) {
     INSTANCE("fmi3GetFMUState", ANY_MODE);
-    if (FMUState == NULL) return (fmi3Status)model_error(m, "fmi3GetFMUState: NULL pointer for the state");
-    *FMUState = instance_get_state(m, *FMUState);
-    return *FMUState == NULL ? fmi3Error : fmi3OK;
+    return (fmi3Status)instance_get_state(m, "fmi3GetFMUState", (void **)FMUState);
 }
 
 fmi3Status fmi3SetFMUState(fmi3Instance c, fmi3FMUState FMUState) {
@@ -253,17 +251,13 @@ fmi3Status fmi3SetFMUState(fmi3Instance c, fmi3FMUState FMUState) {
 
 fmi3Status fmi3FreeFMUState(fmi3Instance c, fmi3FMUState *FMUState) {
     INSTANCE("fmi3FreeFMUState", ANY_MODE);
-    if (FMUState != NULL) {
-        instance_free_state(*FMUState);
-        *FMUState = NULL;
-    }
+    instance_free_state((void **)FMUState);
     return fmi3OK;
 }
 
 fmi3Status fmi3SerializedFMUStateSize(fmi3Instance c, fmi3FMUState FMUState, size_t *size) {
     INSTANCE("fmi3SerializedFMUStateSize", ANY_MODE);
-    if (size == NULL) return (fmi3Status)model_error(m, "fmi3SerializedFMUStateSize: NULL pointer for the size");
-    return (fmi3Status)instance_serialized_size(m, FMUState, size);
+    return (fmi3Status)instance_serialized_size(m, "fmi3SerializedFMUStateSize", FMUState, size);
 }
 
 fmi3Status fmi3SerializeFMUState(fmi3Instance c, fmi3FMUState FMUState, fmi3Byte serializedState[], size_t size) {
@@ -273,14 +267,9 @@ fmi3Status fmi3SerializeFMUState(fmi3Instance c, fmi3FMUState FMUState, fmi3Byte
 
 fmi3Status fmi3DeserializeFMUState(fmi3Instance c, const fmi3Byte serializedState[], size_t size,
                                    fmi3FMUState *FMUState) {
-    void *state;
     INSTANCE("fmi3DeserializeFMUState", ANY_MODE);
-    if (FMUState == NULL) return (fmi3Status)model_error(m, "fmi3DeserializeFMUState: NULL pointer for the state");
-    state = instance_deserialize(m, (const unsigned char *)serializedState, size);
-    if (state == NULL) return fmi3Error;
-    instance_free_state(*FMUState);
-    *FMUState = state;
-    return fmi3OK;
+    return (fmi3Status)instance_deserialize(m, "fmi3DeserializeFMUState", (const unsigned char *)serializedState, size,
+                                            (void **)FMUState);
 }
 
 /* --- what co-simulation without events does not have --------------------------------------------------------- */

@@ -485,7 +485,7 @@ typedef struct {
 
 #define STATE_MAGIC 0x6175767379666d75ull  /* "auvsyfmu" */
 
-void *instance_get_state(ModelInstance *m, void *reuse) {
+static void *snapshot(ModelInstance *m, void *reuse) {
     size_t i, total = sizeof(Snapshot);
     Snapshot *snap;
     char *texts;
@@ -581,9 +581,21 @@ ModelStatus instance_set_state(ModelInstance *m, const void *state) {
     return MODEL_OK;
 }
 
-void instance_free_state(void *state) { free(state); }
+ModelStatus instance_get_state(ModelInstance *m, const char *fn, void **slot) {
+    if (slot == NULL) return model_error(m, "%s: NULL pointer for the state", fn);
+    *slot = snapshot(m, *slot);
+    return *slot == NULL ? MODEL_ERROR : MODEL_OK;
+}
 
-ModelStatus instance_serialized_size(ModelInstance *m, const void *state, size_t *size) {
+void instance_free_state(void **slot) {
+    if (slot != NULL) {
+        free(*slot);
+        *slot = NULL;
+    }
+}
+
+ModelStatus instance_serialized_size(ModelInstance *m, const char *fn, const void *state, size_t *size) {
+    if (size == NULL) return model_error(m, "%s: NULL pointer for the size", fn);
     if (!valid_snapshot(m, (const Snapshot *)state, "the size of a serialised FMU state")) return MODEL_ERROR;
     *size = (size_t)((const Snapshot *)state)->total;
     return MODEL_OK;
@@ -600,7 +612,7 @@ ModelStatus instance_serialize(ModelInstance *m, const void *state, unsigned cha
     return MODEL_OK;
 }
 
-void *instance_deserialize(ModelInstance *m, const unsigned char *bytes, size_t size) {
+static void *deserialized(ModelInstance *m, const unsigned char *bytes, size_t size) {
     Snapshot *snap;
     uint64_t total;
     if (bytes == NULL || size < sizeof(Snapshot)) {
@@ -625,4 +637,14 @@ void *instance_deserialize(ModelInstance *m, const unsigned char *bytes, size_t 
         return NULL;
     }
     return snap;
+}
+
+ModelStatus instance_deserialize(ModelInstance *m, const char *fn, const unsigned char *bytes, size_t size, void **slot) {
+    void *state;
+    if (slot == NULL) return model_error(m, "%s: NULL pointer for the state", fn);
+    state = deserialized(m, bytes, size);
+    if (state == NULL) return MODEL_ERROR;
+    free(*slot);
+    *slot = state;
+    return MODEL_OK;
 }

@@ -38,12 +38,15 @@ ModelStatus instance_do_step(ModelInstance *m, const char *function, double t, d
 ModelStatus instance_terminate(ModelInstance *m);
 
 /* the FMU state: a byte copy of what model.h names and the texts of the Strings (allocated here, not in a step) */
-void *instance_get_state(ModelInstance *m, void *reuse);
+/* (the FMI functions' own checks too: `fn` names the function in a message; `slot` is the host's pointer to a state,
+ * reused, replaced or freed here) */
+ModelStatus instance_get_state(ModelInstance *m, const char *fn, void **slot);
 ModelStatus instance_set_state(ModelInstance *m, const void *state);
-void instance_free_state(void *state);
-ModelStatus instance_serialized_size(ModelInstance *m, const void *state, size_t *size);
+void instance_free_state(void **slot);
+ModelStatus instance_serialized_size(ModelInstance *m, const char *fn, const void *state, size_t *size);
 ModelStatus instance_serialize(ModelInstance *m, const void *state, unsigned char *bytes, size_t size);
-void *instance_deserialize(ModelInstance *m, const unsigned char *bytes, size_t size);
+ModelStatus instance_deserialize(ModelInstance *m, const char *fn, const unsigned char *bytes, size_t size,
+                                 void **slot);
 
 /* a message through the host's logger: status 0 OK .. 3 Error, with its category */
 void instance_message(ModelInstance *m, int status, const char *category, const char *message);
