@@ -234,7 +234,7 @@ def test_a_spec_without_parameters_is_repetitions_of_the_scenario():
 def test_the_scheduler_address_comes_from_the_option_then_dasks_config(monkeypatch):
     import dask
 
-    from orchestrator.campaign.runner import scheduler_address
+    from orchestrator.campaign.cluster import scheduler_address
 
     monkeypatch.setenv("DASK_SCHEDULER_ADDRESS", "tcp://10.0.0.1:8786")
     dask.config.refresh()  # what `import dask` does with DASK_* variables

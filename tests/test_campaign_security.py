@@ -24,8 +24,8 @@ from pathlib import Path
 
 import pytest
 
+from orchestrator.campaign.cluster import is_plain_remote
 from orchestrator.campaign.records import CampaignDir
-from orchestrator.campaign.runner import is_plain_remote
 
 ROOT = Path(__file__).resolve().parent.parent
 DASK = Path(sys.executable).parent / "dask"
@@ -229,6 +229,43 @@ def test_a_campaign_runs_on_a_tls_scheduler_with_the_clusters_certificates(tls_c
     done = _run(["campaign", "run", str(spec), "--out", str(tmp_path / "config"), "--fmus", str(fmu_dir), "--quiet"], env=env)
     assert done.returncode == 0, done.stderr
     assert "2 run: ok 2" in done.stdout and f"scheduler {address}" in done.stderr
+
+
+TUNE_SPEC = """[campaign]
+scenario = "case1"
+stop_time = 0.05
+engine = "reference"
+seed = 3
+timeout_s = 120
+[parameters]
+"vehicles[1].y0" = { uniform = [-10.0, 0.0] }
+[tune]
+maximize = ["final.min_separation_m"]
+n_trials = 3
+"""
+
+
+def test_a_tune_runs_on_a_tls_scheduler_with_the_same_flags_as_a_campaign(tls_cluster, fmu_dir, tmp_path):
+    address, files, tmp = tls_cluster
+    spec = tmp_path / "tune.toml"
+    spec.write_text(TUNE_SPEC)
+    fmus = ["--fmus", str(fmu_dir)]
+    done = _run(["campaign", "tune", str(spec), "--out", str(tmp_path / "t"), "--scheduler", address, "--quiet", *fmus, *_tls(files)])
+    assert done.returncode == 0, done.stderr
+    assert "3 run: ok 3" in done.stdout and "warning" not in done.stderr
+    records = CampaignDir(tmp_path / "t").records()
+    assert sorted(records) == ["r000000", "r000001", "r000002"] and all(r["status"] == "ok" for r in records.values())
+    assert all(r["worker"].startswith("tls://127.0.0.1:") for r in records.values()), records
+    assert all(r["metrics"]["final.min_separation_m"] > 0 for r in records.values())
+    # the flags are checked as a campaign's: a certificate of another CA is refused by the scheduler, a flag without tls://
+    stranger = _certificates(tmp_path, "stranger")
+    done = _run(["campaign", "tune", str(spec), "--out", str(tmp_path / "s"), "--scheduler", address, "--quiet", *fmus, *_tls(stranger)],
+                env={"DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT": "5s"})
+    assert done.returncode == 2 and "cannot reach the Dask scheduler" in done.stderr, done.stderr
+    assert not list((tmp_path / "s" / "records").glob("*"))
+    done = _run(["campaign", "tune", str(spec), "--out", str(tmp_path / "n"), "--quiet", *fmus, *_tls(files)])
+    assert done.returncode == 2 and "for a tls:// scheduler" in done.stderr and done.stderr.count("\n") == 1, done.stderr
+    assert not (tmp_path / "n").exists()
 
 
 def test_a_tls_scheduler_refuses_a_client_without_the_clusters_certificate(tls_cluster, fmu_dir, tmp_path):

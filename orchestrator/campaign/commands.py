@@ -50,12 +50,7 @@ def add_parser(sub, default_fmu_dir: Path, command) -> None:
                    help="where the LocalCluster's dashboard listens (default 127.0.0.1:0, a free port on this machine only; "
                         ":PORT listens on every interface, unauthenticated)")
     r.add_argument("--no-dashboard", action="store_true", help="no dashboard for the LocalCluster (default: a dashboard)")
-    r.add_argument("--tls-ca-file", type=Path, default=None, metavar="CA",
-                   help="CA certificate (PEM) of a tls:// scheduler (default: Dask's configuration)")
-    r.add_argument("--tls-cert", type=Path, default=None, metavar="CERT",
-                   help="this client's certificate (PEM) for a tls:// scheduler (default: Dask's configuration)")
-    r.add_argument("--tls-key", type=Path, default=None, metavar="KEY",
-                   help="this client's private key (PEM; default: in --tls-cert)")
+    _add_tls(r)
     r.add_argument("--fresh", action="store_true",
                    help="discard the folder's records and start over (default: resume, the runs recorded kept)")
     r.add_argument("--fmus", type=Path, default=default_fmu_dir, metavar="DIR",
@@ -77,7 +72,8 @@ def add_parser(sub, default_fmu_dir: Path, command) -> None:
                    help="LocalCluster workers, one trial each at a time (default: the number of cores, at most the trials to do)")
     t.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="address of a running Dask scheduler you trust (default: DASK_SCHEDULER_ADDRESS, else a LocalCluster "
-                        "on 127.0.0.1 without a dashboard; TLS from Dask's configuration)")
+                        "on 127.0.0.1 without a dashboard)")
+    _add_tls(t)
     t.add_argument("--fresh", action="store_true", help="discard the folder's trials and start over (default: resume)")
     t.add_argument("--fmus", type=Path, default=default_fmu_dir, metavar="DIR",
                    help="folder of built FMUs, the missing or stale ones built into it first (default: fmus/ of the repository)")
@@ -91,6 +87,16 @@ def add_parser(sub, default_fmu_dir: Path, command) -> None:
                 "per run: its parameters and metrics), failures.csv, summary.md and the\n"
                 "figures; prints one path per line.")
     p.add_argument("dir", type=Path, metavar="DIR", help="the campaign folder (campaign run's --out)")
+
+
+def _add_tls(parser) -> None:
+    """The client's TLS options of ``run`` and ``tune`` (:func:`_security` checks them)."""
+    parser.add_argument("--tls-ca-file", type=Path, default=None, metavar="CA",
+                        help="CA certificate (PEM) of a tls:// scheduler (default: Dask's configuration)")
+    parser.add_argument("--tls-cert", type=Path, default=None, metavar="CERT",
+                        help="this client's certificate (PEM) for a tls:// scheduler (default: Dask's configuration)")
+    parser.add_argument("--tls-key", type=Path, default=None, metavar="KEY",
+                        help="this client's private key (PEM; default: in --tls-cert)")
 
 
 class _Bar:
@@ -157,7 +163,7 @@ def main(args) -> int:
 
 def _dashboard(args) -> str | None:
     """The LocalCluster's dashboard address from --dashboard-address / --no-dashboard; ValueError naming what is wrong."""
-    from .runner import DASHBOARD
+    from .cluster import DASHBOARD
 
     if args.no_dashboard:
         if args.dashboard_address is not None:
@@ -174,7 +180,7 @@ def _dashboard(args) -> str | None:
 
 def _security(args, address: str | None):
     """The client's distributed.Security from --tls-*, or None (Dask's configuration); ValueError naming what is wrong."""
-    from .runner import tls_security
+    from .cluster import tls_security
 
     given = {flag: path for flag, path in (("--tls-ca-file", args.tls_ca_file), ("--tls-cert", args.tls_cert),
                                            ("--tls-key", args.tls_key)) if path is not None}
@@ -200,6 +206,16 @@ def _security(args, address: str | None):
     return tls_security(args.tls_ca_file, args.tls_cert, args.tls_key)
 
 
+def _warn_if_plain(address: str | None) -> None:
+    """The warning of ``run`` and ``tune`` for a scheduler on another machine over plain TCP."""
+    from .cluster import is_plain_remote
+
+    if address and is_plain_remote(address):
+        print(f"campaign: warning: the scheduler {address} is reached over plain TCP, neither encrypted nor authenticated: "
+              "whoever controls it runs code on its workers and in this process; use tls:// or an SSH tunnel "
+              "(docs/guides/campaigns.md, On a cluster)", file=sys.stderr)
+
+
 def _refuse_workers_or_extra(args) -> int | None:
     """Exit 2 with its line for a ``--workers`` below 1 or a missing ``campaign`` extra (run and tune); None: go on."""
     from ..api.campaigns import require_extra
@@ -216,7 +232,7 @@ def _refuse_workers_or_extra(args) -> int | None:
 def _run(args) -> int:
     """``auvsync campaign run``: the options checked here, the campaign run by :func:`orchestrator.api.campaigns.campaign`."""
     from ..api.campaigns import campaign
-    from .runner import is_plain_remote, scheduler_address
+    from .cluster import scheduler_address
 
     refused = _refuse_workers_or_extra(args)
     if refused is not None:
@@ -231,10 +247,7 @@ def _run(args) -> int:
     except ValueError as err:
         return _error(str(err))
     out = args.out or Path("out") / f"campaign-{args.spec.stem}"
-    if address and is_plain_remote(address):
-        print(f"campaign: warning: the scheduler {address} is reached over plain TCP, neither encrypted nor authenticated: "
-              "whoever controls it runs code on its workers and in this process; use tls:// or an SSH tunnel "
-              "(docs/guides/campaigns.md, On a cluster)", file=sys.stderr)
+    _warn_if_plain(address)
     events = _Bar(args.quiet)
     try:
         outcome = campaign(args.spec, out, workers=args.workers, scheduler=args.scheduler, fresh=args.fresh, fmus=args.fmus,
@@ -257,14 +270,22 @@ def _run(args) -> int:
 def _tune(args) -> int:
     """``auvsync campaign tune``: delegated to :func:`orchestrator.api.campaigns.tune`."""
     from ..api.campaigns import tune
+    from .cluster import scheduler_address
 
     refused = _refuse_workers_or_extra(args)
     if refused is not None:
         return refused
+    address = scheduler_address(args.scheduler)
+    try:
+        security = _security(args, address)
+    except ValueError as err:
+        return _error(str(err))
     out = args.out or Path("out") / f"tune-{args.spec.stem}"
+    _warn_if_plain(address)
     events = _Bar(args.quiet)
     try:
-        done = tune(args.spec, out, workers=args.workers, scheduler=args.scheduler, fresh=args.fresh, fmus=args.fmus, events=events)
+        done = tune(args.spec, out, workers=args.workers, scheduler=args.scheduler, fresh=args.fresh, fmus=args.fmus, security=security,
+                    events=events)
     except OSError as err:
         return _error(f"--scheduler: cannot reach the Dask scheduler: {err}")
     except KeyboardInterrupt:

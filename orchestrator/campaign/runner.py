@@ -1,35 +1,21 @@
 """Run a campaign's pending runs on Dask and record each one as it finishes.
 
-Without a scheduler address (``--scheduler`` or Dask's own
-``DASK_SCHEDULER_ADDRESS``) a ``LocalCluster`` of N single-threaded worker
-processes is started (N = the machine's cores by default) and closed at the
-end; with one, the runs go to that cluster (its workers need this package
-installed and the FMU folder at the same path, e.g. on a shared file
-system).  Each task is :func:`.execute.execute_run`, which never raises for
-a failed run.
-
-A LocalCluster listens on 127.0.0.1 only: its scheduler, workers, nannies
-and dashboard (the dashboard on a free port unless ``dashboard_address``
-says otherwise; None: no dashboard).  A running scheduler is trusted with
-everything: whoever controls it runs code in the workers and in this
-client.  Reach one you do not run on this machine over ``tls://`` with a
-certificate (``security``: a ``distributed.Security``; by default Dask's
-``distributed.comm.tls.*`` configuration) or through an SSH tunnel.  A task whose worker dies is resubmitted by Dask's scheduler
+The runs go to a LocalCluster on the loopback or to a running scheduler's
+workers (:func:`.cluster.connected`: which one, and what it exposes).  Each
+task is :func:`.execute.execute_run`, which never raises for a failed run.
+A task whose worker dies is resubmitted by Dask's scheduler
 (``distributed.scheduler.allowed-failures``, 3 by default) and recorded as
 ``lost`` after that; nothing else is retried.
 """
 
 from __future__ import annotations
 
-import logging
-import os
-import shutil
-import tempfile
 import uuid
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from pathlib import Path
 
+from .cluster import DASHBOARD, connected
 from .records import CampaignDir, file_sha256
 
 
@@ -87,56 +73,6 @@ def _infrastructure_record(task: dict, status: str, error: str) -> dict:
     return record
 
 
-#: where a LocalCluster listens: this machine only
-LOOPBACK = "127.0.0.1"
-#: a LocalCluster's dashboard by default: this machine only, a free port
-DASHBOARD = f"{LOOPBACK}:0"
-
-
-def tls_security(ca_file: str, cert: str, key: str | None = None):
-    """The ``distributed.Security`` of a client that talks to a ``tls://`` scheduler with this CA, certificate and key."""
-    from distributed import Security
-
-    return Security(tls_ca_file=str(ca_file), tls_client_cert=str(cert), tls_client_key=None if key is None else str(key),
-                    require_encryption=True)
-
-
-def is_plain_remote(address: str) -> bool:
-    """Whether ``address`` is a scheduler on another machine reached over plain TCP (neither encrypted nor authenticated)."""
-    import ipaddress
-
-    from distributed.comm.addressing import parse_address, parse_host_port
-
-    scheme, location = parse_address(address, strict=False)
-    if scheme != "tcp":  # tls://, or a transport that does not leave the machine (inproc://)
-        return False
-    host = parse_host_port(location, 0)[0] if location else ""
-    if host == "localhost":
-        return False
-    try:
-        return not ipaddress.ip_address(host).is_loopback
-    except ValueError:  # a host name
-        return True
-
-
-def _listening(scheduler) -> list:
-    """``host:port`` of every socket the (in-process) scheduler's dashboard is bound to."""
-    from distributed.comm.utils import get_tcp_server_addresses
-
-    server = getattr(scheduler, "http_server", None)
-    if server is None:
-        return []
-    return [f"[{a[0]}]:{a[1]}" if ":" in a[0] else f"{a[0]}:{a[1]}" for a in get_tcp_server_addresses(server)]
-
-
-def scheduler_address(explicit: str | None) -> str | None:
-    if explicit:
-        return explicit
-    import dask
-
-    return dask.config.get("scheduler-address", None) or None
-
-
 def run_campaign(plan, out_dir, fmu_dir, workers: int | None = None, scheduler: str | None = None,
                  fresh: bool = False, events: Events | None = None, dashboard_address: str | None = DASHBOARD,
                  security=None) -> Outcome:
@@ -145,8 +81,6 @@ def run_campaign(plan, out_dir, fmu_dir, workers: int | None = None, scheduler: 
     ``dashboard_address``: where a LocalCluster's dashboard listens (None: none); ``security``: a
     ``distributed.Security`` for the connection to ``scheduler`` (None: Dask's configuration).
     """
-    from dask.distributed import Client
-
     events = events or Events()
     store = CampaignDir(out_dir)
     hashes = fmu_hashes(plan, fmu_dir)
@@ -158,55 +92,22 @@ def run_campaign(plan, out_dir, fmu_dir, workers: int | None = None, scheduler: 
         events.started(outcome, 0)
         events.closed()
         return outcome
-    address = scheduler_address(scheduler)
-    cluster = None
-    # a LocalCluster's runs share one scratch folder, removed at the end (with what a killed worker left there)
-    scratch_root = None if address else tempfile.mkdtemp(prefix="auvsync-campaign-")
     try:
-        if address:
-            client = Client(address, timeout="30s", security=security)
-        else:
-            cluster = _local_cluster(workers, len(pending), dashboard_address)
-            client = Client(cluster)
-            if dashboard_address is not None:
-                outcome.dashboard_listens = _listening(cluster.scheduler)
-        try:
-            outcome.dashboard = (client.dashboard_link or None) if address or outcome.dashboard_listens else None
-        except Exception:  # no dashboard (bokeh missing)
-            outcome.dashboard = None
-        outcome.scheduler = client.scheduler.address
-        events.started(outcome, len(pending))
-        feed = _Feed(client, plan, pending, fmu_dir, hashes, scratch_root, store, outcome, events)
-        try:
-            feed.run(window=max(4 * len(client.scheduler_info().get("workers", {})), SUBMITTED))
-        except KeyboardInterrupt:
-            outcome.interrupted = True
-            client.cancel(list(feed.in_flight.values()))
-        finally:
-            feed.batch.flush()  # the records of the runs that finished, whatever ended the campaign
-            client.close()
+        with connected(scheduler, workers, len(pending), dashboard_address, security) as conn:
+            client = conn.client
+            outcome.scheduler, outcome.dashboard, outcome.dashboard_listens = conn.scheduler, conn.dashboard, conn.dashboard_listens
+            events.started(outcome, len(pending))
+            feed = _Feed(client, plan, pending, fmu_dir, hashes, conn.scratch_root, store, outcome, events)
+            try:
+                feed.run(window=max(4 * len(client.scheduler_info().get("workers", {})), SUBMITTED))
+            except KeyboardInterrupt:
+                outcome.interrupted = True
+                client.cancel(list(feed.in_flight.values()))
+            finally:
+                feed.batch.flush()  # the records of the runs that finished, whatever ended the campaign
     finally:
-        if cluster is not None:
-            cluster.close()
-        if scratch_root is not None:
-            shutil.rmtree(scratch_root, ignore_errors=True)
         events.closed()
     return outcome
-
-
-def _local_cluster(workers: int | None, n_pending: int, dashboard_address: str | None):
-    """A LocalCluster of single-threaded worker processes on the loopback (at most one per pending run)."""
-    import dask
-    from dask.distributed import LocalCluster
-
-    n = workers or os.cpu_count() or 1
-    # without a dashboard the scheduler still starts its HTTP server (/info, /health...): no pages, a free loopback port
-    quiet = dashboard_address is None
-    with dask.config.set({"distributed.scheduler.http.routes": []} if quiet else {}):
-        return LocalCluster(n_workers=min(n, n_pending), threads_per_worker=1, processes=True, host=LOOPBACK,
-                            dashboard_address=dashboard_address, worker_dashboard_address=None,
-                            scheduler_kwargs={"dashboard": False, "dashboard_address": DASHBOARD} if quiet else None,
-                            silence_logs=logging.ERROR)
 
 
 #: the least number of runs submitted ahead of those finished (4 per worker when there are more workers)
