@@ -329,6 +329,39 @@ def test_tune_finds_the_known_optimum_and_resumes_after_an_interrupt(tmp_path, f
     assert again.outcome.ran == 0 and again.outcome.skipped == 20
 
 
+def test_a_trial_whose_run_is_lost_is_told_failed_with_its_reason_and_stays_failed_on_resume(tmp_path, fmu_dir, monkeypatch):
+    import dask
+    from optuna.trial import TrialState
+
+    from auvsync import tune
+    from orchestrator.campaign.tune import FAILURE, open_study
+
+    hooks = tmp_path / "hooks"
+    hooks.mkdir()
+    monkeypatch.setenv("AUVSYNC_TEST_HOOKS", str(hooks))  # (the test-only fields are read; the workers inherit it)
+    spec = tmp_path / "lost.toml"
+    spec.write_text(TUNE.format(seed=5, n=4).replace("timeout_s = 120", "timeout_s = 120\ntest_lost_worker_runs = [1]"))
+    out = tmp_path / "tune"
+    with dask.config.set({"distributed.scheduler.allowed-failures": 0}):  # Dask gives up on trial 1 at its first lost worker
+        first = tune(spec, out, workers=2, fmus=fmu_dir)
+    assert first.outcome.counts == {"ok": 3, "lost": 1} and not first.interrupted
+    study = open_study(out, None, create=False)
+    assert [t.state for t in study.trials] == [TrialState.COMPLETE, TrialState.FAIL, TrialState.COMPLETE, TrialState.COMPLETE]
+    failure = study.trials[1].user_attrs[FAILURE]
+    assert failure["status"] == "lost" and failure["error"].startswith("worker lost while running (Dask gave up)"), failure
+    assert all(FAILURE not in t.user_attrs for t in study.trials if t.number != 1)
+    record = CampaignDir(out).records()["r000001"]
+    assert record["status"] == "lost" and record["error"] == failure["error"]
+    block = json.loads((out / "summary.json").read_text())["tune"]
+    assert (block["trials"], block["completed"], block["failed"]) == (4, 3, 1)
+    assert all(b["trial"] != 1 for b in block["best"])
+    again = tune(spec, out, workers=2, fmus=fmu_dir)  # the failed trial is told: nothing runs, nothing becomes complete
+    assert again.outcome.ran == 0 and again.outcome.skipped == 4
+    study = open_study(out, None, create=False)
+    assert [t.state for t in study.trials] == [TrialState.COMPLETE, TrialState.FAIL, TrialState.COMPLETE, TrialState.COMPLETE]
+    assert len(list(hooks.iterdir())) == 1  # trial 1 ran once: the hook's marker of its one attempt
+
+
 def test_two_objectives_give_optunas_pareto_front_in_the_report(tmp_path):
     """The front of a journal's trials (minimise a, maximise b) against the non-dominated set found here by brute force."""
     import optuna

@@ -13,29 +13,34 @@ Trials run in parallel on the campaign's Dask workers (a LocalCluster, or a
 scheduler's): as one ends, Optuna is told its values and asked for the next
 (the TPE sampler's ``constant_liar`` keeps the running trials apart).  A run
 that does not end ``ok``, or lacks an objective's value, is told to Optuna as
-a failed trial (samplers ignore it).  Run again on the same folder, a tune
-resumes: the trials Optuna was told are kept, a trial that was running when
-the tune stopped is told from its record when it has one and run again when
-it has not, and new trials are asked until ``n_trials`` exist.
+a failed trial (samplers ignore it), with the reason in the trial's user
+attribute :data:`FAILURE` (the run's status and error: a run that ended in
+error, a task whose Dask worker was lost, a metric without a value); such a
+trial counts towards ``n_trials`` and is not run again.  Run again on the
+same folder, a tune resumes: the trials Optuna was told are kept (the failed
+ones as failed, never as complete), a trial that was running when the tune
+stopped is told from its record when it has one and run again when it has
+not, and new trials are asked until ``n_trials`` exist.
 """
 
 from __future__ import annotations
 
 import math
-import shutil
-import tempfile
 import uuid
 from pathlib import Path
 
 import numpy as np
 
 from ..common.atomic import write_json_atomic
+from .cluster import connected
 from .records import CampaignDir
-from .runner import Events, Outcome, _infrastructure_record, _local_cluster, _record_of, fmu_hashes, scheduler_address, task_for
+from .runner import Events, Outcome, _infrastructure_record, _record_of, fmu_hashes, task_for
 from .spec import CampaignError
 
 JOURNAL = "optuna.journal"
 STUDY = "auvsync-tune"
+#: the user attribute of a failed trial: why it failed ({"status": the run's status, "error": its error})
+FAILURE = "auvsync_failure"
 
 
 def distributions(spec) -> dict:
@@ -64,14 +69,20 @@ def make_sampler(tune, seed: int):
     return optuna.samplers.TPESampler(seed=seed, constant_liar=True, multivariate=True)
 
 
-def open_study(folder: Path, spec, create: bool = True):
-    """The tune's Optuna study in ``folder``'s journal (created when ``create``)."""
-    import optuna
+def journal_storage(folder: Path):
+    """Optuna's storage of the tune in ``folder``: its journal file."""
     from optuna.storages import JournalStorage
     from optuna.storages.journal import JournalFileBackend
 
+    return JournalStorage(JournalFileBackend(str(Path(folder) / JOURNAL)))
+
+
+def open_study(folder: Path, spec, create: bool = True, storage=None):
+    """The tune's Optuna study in ``folder``'s journal (created when ``create``); ``storage``: that journal's, if open."""
+    import optuna
+
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    storage = JournalStorage(JournalFileBackend(str(folder / JOURNAL)))
+    storage = storage if storage is not None else journal_storage(folder)
     if not create:
         return optuna.load_study(study_name=STUDY, storage=storage)
     return optuna.create_study(study_name=STUDY, storage=storage, sampler=make_sampler(spec.tune, spec.seed),
@@ -97,7 +108,20 @@ def objective_values(record: dict, tune) -> list | None:
     if record.get("status") != "ok":
         return None
     values = [record.get("metrics", {}).get(m) for m, _ in tune.objectives]
-    return values if all(v is not None and math.isfinite(v) for v in values) else None
+    return values if all(_finite(v) for v in values) else None
+
+
+def failure_of(record: dict, tune) -> dict:
+    """Why a trial whose record gives no objective values failed: the run's status and error (or the metrics without a value)."""
+    error = record.get("error")
+    if record.get("status") == "ok":
+        lacking = [m for m, _ in tune.objectives if not _finite(record.get("metrics", {}).get(m))]
+        error = f"no finite value of {', '.join(lacking)}"
+    return {"status": record.get("status"), "error": error}
+
+
+def _finite(value) -> bool:
+    return value is not None and math.isfinite(value)
 
 
 def run_tune(spec, out_dir, fmu_dir, workers: int | None = None, scheduler: str | None = None, fresh: bool = False,
@@ -113,8 +137,9 @@ def run_tune(spec, out_dir, fmu_dir, workers: int | None = None, scheduler: str 
     store = CampaignDir(out_dir)
     hashes = fmu_hashes(plan, fmu_dir)
     store.prepare(plan, hashes, fresh=fresh)
-    study = open_study(out_dir, spec)
-    search = _Search(study, plan, store, spec.tune, events)
+    storage = journal_storage(out_dir)
+    study = open_study(out_dir, spec, storage=storage)
+    search = _Search(study, storage, plan, store, spec.tune, events)
     again = search.restore(TrialState)
     outcome = Outcome(total=spec.tune.n_trials, skipped=search.told)
     search.outcome = outcome
@@ -122,31 +147,16 @@ def run_tune(spec, out_dir, fmu_dir, workers: int | None = None, scheduler: str 
         events.started(outcome, 0)
         events.closed()
         return outcome
-    address = scheduler_address(scheduler)
-    cluster = None
-    scratch_root = None if address else tempfile.mkdtemp(prefix="auvsync-tune-")
     try:
-        from dask.distributed import Client
-
-        if address:
-            client = Client(address, timeout="30s", security=security)
-        else:
-            cluster = _local_cluster(workers, spec.tune.n_trials - search.told, None)
-            client = Client(cluster)
-        outcome.scheduler = client.scheduler.address
-        events.started(outcome, spec.tune.n_trials - search.told)
-        try:
-            search.run(client, again, fmu_dir, hashes, scratch_root, len(client.scheduler_info().get("workers", {})) or 1)
-        except KeyboardInterrupt:
-            outcome.interrupted = True
-            client.cancel(list(search.in_flight))
-        finally:
-            client.close()
+        with connected(scheduler, workers, spec.tune.n_trials - search.told, None, security, "auvsync-tune-") as conn:
+            outcome.scheduler = conn.scheduler
+            events.started(outcome, spec.tune.n_trials - search.told)
+            try:
+                search.run(conn.client, again, fmu_dir, hashes, conn.scratch_root, conn.workers())
+            except KeyboardInterrupt:
+                outcome.interrupted = True
+                conn.client.cancel(list(search.in_flight))
     finally:
-        if cluster is not None:
-            cluster.close()
-        if scratch_root is not None:
-            shutil.rmtree(scratch_root, ignore_errors=True)
         events.closed()
     return outcome
 
@@ -154,8 +164,8 @@ def run_tune(spec, out_dir, fmu_dir, workers: int | None = None, scheduler: str 
 class _Search:
     """Optuna's ask and tell around the campaign's runs: the points, the design file, the records."""
 
-    def __init__(self, study, plan, store: CampaignDir, tune, events: Events):
-        self.study, self.plan, self.store, self.tune, self.events = study, plan, store, tune, events
+    def __init__(self, study, storage, plan, store: CampaignDir, tune, events: Events):
+        self.study, self.storage, self.plan, self.store, self.tune, self.events = study, storage, plan, store, tune, events
         self.dists = distributions(plan.spec)
         self.points: TrialPoints = plan.runs.points
         self.told = 0
@@ -180,7 +190,7 @@ class _Search:
                 self.told += 1
                 continue
             record = records.get(f"r{trial.number:06d}")
-            if record is not None and record.get("status") in ("ok", "failed", "crashed", "timeout"):
+            if record is not None:  # (recorded, then stopped before it was told: told now, as it would have been)
                 self._tell(trial.number, record)
             elif any(trial.params.get(p) is None for p in self.dists):  # stopped while Optuna chose them: never ran
                 self.study.tell(trial.number, state=TrialState.FAIL)
@@ -195,6 +205,10 @@ class _Search:
 
         values = objective_values(record, self.tune)
         if values is None:
+            storage = self.storage  # (by trial number: the trial may be one asked before a resume)
+            trial_id = storage.get_trial_id_from_study_id_trial_number(storage.get_study_id_from_name(STUDY), number)
+            if not storage.get_trial(trial_id).state.is_finished():
+                storage.set_trial_user_attr(trial_id, FAILURE, failure_of(record, self.tune))
             self.study.tell(number, state=TrialState.FAIL, skip_if_finished=True)
         else:
             self.study.tell(number, values if len(values) > 1 else values[0], skip_if_finished=True)
@@ -228,10 +242,7 @@ class _Search:
 
     def _finish(self, number: int, record: dict) -> None:
         self.store.write_record(record)  # the record first: a tune stopped before the tell finds it on resume
-        if record["status"] in ("lost", "error"):  # the run could not run: Optuna is not told, the trial runs again on resume
-            pass
-        else:
-            self._tell(number, record)
+        self._tell(number, record)  # (a lost or failed run: a failed trial, with its reason)
         self.outcome.ran += 1
         self.outcome.counts[record["status"]] = self.outcome.counts.get(record["status"], 0) + 1
         self.events.finished(record)
