@@ -289,6 +289,11 @@ def _report_parser(sub) -> None:
                    help="the HTML file to write (default: RUN_DIR/report.html)")
 
 
+def make_parser() -> argparse.ArgumentParser:
+    """The parser of ``auvsync`` and its commands (what :func:`main` parses with)."""
+    return _parser()
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="auvsync", formatter_class=_Formatter, epilog=EXIT_CODES,
@@ -382,9 +387,13 @@ def _help(parser, topic) -> int:
     return 0  # pragma: no cover
 
 
-def main(argv=None) -> int:
-    """``auvsync`` with the arguments ``argv`` (default: the command line's); returns the exit code."""
-    parser = _parser()
+def main(argv=None, parser: argparse.ArgumentParser | None = None) -> int:
+    """``auvsync`` with the arguments ``argv`` (default: the command line's); returns the exit code.
+
+    ``parser``: one :func:`make_parser` made before (a process that runs many commands, a campaign's worker,
+    makes it once: it costs about 10 ms); default: a new one.
+    """
+    parser = parser if parser is not None else _parser()
     argv = sys.argv[1:] if argv is None else list(argv)
     wrong = _unknown_command(parser, argv)
     if wrong:

@@ -30,7 +30,7 @@ import re
 import time
 from pathlib import Path
 
-from ..common.atomic import atomic_path
+from ..common.atomic import atomic_path, sync_folder
 
 #: a batch's file name in ``records/``
 BATCH = re.compile(r"batch-([0-9]{6,})\.parquet\Z")
@@ -71,6 +71,7 @@ def write_batch(path: Path, records: list, metrics) -> Path:
         columns[f"metrics.{name}"] = pa.array([None if v is None else float(v) for v in values], type=pa.float64())
     with atomic_path(path) as tmp:
         pq.write_table(pa.table(columns), tmp)
+    sync_folder(path.parent)  # the rename on disk too: the batch is what says its runs are done
     return path
 
 

@@ -86,26 +86,27 @@ def read_metrics(summary: dict, names) -> dict:
 def check_fmus(fmu_dir, expected: dict, fleet_size: int | None, impl: str = "python") -> str | None:
     """Why the FMUs in ``fmu_dir`` are not the campaign's (None when they are); ``impl``: python or c per role.
 
-    Checked before each child starts: a child that found an FMU missing or
-    stale would build it, racing the other runs that load the same file.
+    Checked before each run starts: a worker that found an FMU missing or
+    stale would build it, racing the other runs that load the same file.  An
+    FMU file is compared with the FMU sources once in this process, and again
+    only when the file changed (:func:`orchestrator.fmus.system.sources_checked_once`).
     """
     from ..fmus.build import SPECS, sync_spec
-    from ..fmus.build import is_current as python_current
     from ..fmus.cfmu.package import file_name
-    from ..fmus.cfmu.package import is_current as c_current
     from ..fmus.impl import parse_impl
+    from ..fmus.system import fmu_is_current
+
     choice = parse_impl(impl)
     roles = {**SPECS, **({"sync": sync_spec(fleet_size)} if fleet_size else {})}
     for role, spec in roles.items():
         c = choice[role] == "c"
         name = file_name(spec) if c else f"{spec.model_identifier}.fmu"
         path = Path(fmu_dir) / name
-        is_current = c_current if c else python_current
         if not path.is_file():
             return f"{path}: missing (the campaign started with it)"
         if expected.get(name) != _sha256(path):
             return f"{path}: changed since the campaign started (its sha256 differs from manifest.json)"
-        if not is_current(spec, path):
+        if not fmu_is_current(fmu_dir, (spec, "c") if c else spec, once=True):  # (sources read once per FMU file)
             return f"{path}: older than the FMU sources (they changed during the campaign); rebuild and start a --fresh campaign"
     return None
 
@@ -125,12 +126,17 @@ def _sha256(path: Path) -> str:
     return _HASHED[key]
 
 
-def read_preflight(path: Path):
-    """The pre-flight findings of a run's summary.json (a failed or interrupted run writes them too); None without one."""
+def read_summary(path: Path):
+    """A run's summary.json, read once: (the document, None), or (None, why it could not be read)."""
     try:
-        findings = json.loads(Path(path).read_text()).get("preflight")
-    except (OSError, ValueError, AttributeError):
-        return None
+        return json.loads(Path(path).read_text()), None
+    except (OSError, ValueError) as err:
+        return None, str(err)
+
+
+def preflight_of(summary):
+    """The pre-flight findings of a run's summary (a failed or interrupted run writes them too); None without them."""
+    findings = summary.get("preflight") if isinstance(summary, dict) else None
     return findings if isinstance(findings, list) else None
 
 
@@ -197,7 +203,8 @@ def execute_run(task: dict) -> dict:
 
 def _outcome_into(record: dict, outcome, task: dict, summary_path: Path) -> None:
     """The status, error, metrics and summary of a run from how its worker ended and from its summary.json."""
-    record["preflight"] = read_preflight(summary_path)
+    summary, unread = read_summary(summary_path)
+    record["preflight"] = preflight_of(summary)
     tail = "\n".join(outcome.stderr.strip().splitlines()[-STDERR_LINES:])
     code = outcome.returncode
     if outcome.state == "start-timeout":
@@ -212,12 +219,13 @@ def _outcome_into(record: dict, outcome, task: dict, summary_path: Path) -> None
         record.update(status="failed", error=f"the worker ended (exit code {code}) during the run" + (f": {tail}" if tail else ""))
     elif code != 0:
         record.update(status="failed", error=tail or f"exit code {code}")
+    elif summary is None:
+        record.update(status="failed", error=unread)
     else:
+        record["summary"] = summary
         try:
-            summary = json.loads(summary_path.read_text())
-            record["summary"] = summary
-            record["metrics"] = read_metrics(summary, task["metrics"])
-            record["missing_metrics"] = [k for k, v in record["metrics"].items() if v is None]
-            record["status"] = "ok"
-        except (OSError, ValueError) as err:
+            metrics = read_metrics(summary, task["metrics"])
+        except ValueError as err:
             record.update(status="failed", error=str(err))
+            return
+        record.update(metrics=metrics, missing_metrics=[k for k, v in metrics.items() if v is None], status="ok")

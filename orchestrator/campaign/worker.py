@@ -3,8 +3,14 @@
 It runs many campaign runs, one after the other, each exactly as ``auvsync
 run`` runs it (:func:`orchestrator.cli.main` with the run's arguments, in this
 process), so that the interpreter starts, imports and unzips the FMUs once
-and not once per run.  The instances of one run are reset for the next
-(:mod:`orchestrator.cosim.reuse`) rather than instantiated again.
+and not once per run.  What does not change from run to run is done once:
+the instances of one run are reset for the next
+(:mod:`orchestrator.cosim.reuse`) rather than instantiated again, the
+command line's parser is made once, and each FMU file is compared with the
+FMU sources once (:func:`orchestrator.fmus.system.sources_checked_once`).
+A run's folder is scratch (the campaign removes it when the run ends and
+keeps its record): its files are renamed into place but not flushed to disk
+(:func:`orchestrator.common.atomic.scratch_files`).
 
 Like the one-run child (:mod:`.child`) it limits its own address space
 (``RLIMIT_AS``) and dies with the process that started it
@@ -64,8 +70,8 @@ def _warm() -> None:
     from ..scenario import preflight  # noqa: F401
 
 
-def _one_run(request: dict) -> tuple:
-    """(reply, keep going) of one request."""
+def _one_run(request: dict, parser) -> tuple:
+    """(reply, keep going) of one request; ``parser``: ``auvsync``'s (:func:`orchestrator.cli.make_parser`)."""
     from ..cli import main as cli_main
 
     hook = request.get("test_hook")
@@ -80,7 +86,7 @@ def _one_run(request: dict) -> tuple:
         with redirect_stdout(io.StringIO()), redirect_stderr(err):
             if hook == "swell":
                 _swell()
-            code = cli_main(["run", *request["args"]])
+            code = cli_main(["run", *request["args"]], parser)
     except MemoryError:
         code, keep = BROKEN, False
         err.write("auvsync: run failed: MemoryError: out of memory under the worker's address-space limit (memory_mb)\n")
@@ -93,14 +99,18 @@ def _one_run(request: dict) -> tuple:
 
 def serve(requests, reply) -> int:
     """Answer each request line of ``requests`` on ``reply`` until the end of input (0) or a run that broke the process."""
+    from ..cli import make_parser
+    from ..common.atomic import scratch_files
     from ..cosim.reuse import InstancePool, reusing_instances
+    from ..fmus.system import sources_checked_once
 
     pool = InstancePool()
-    with reusing_instances(pool):
+    parser = make_parser()
+    with reusing_instances(pool), sources_checked_once(), scratch_files():
         for line in requests:
             if not line.strip():
                 continue
-            answer, keep = _one_run(json.loads(line))
+            answer, keep = _one_run(json.loads(line), parser)
             answer.update(reused=pool.reused, created=pool.created, leaving=not keep)
             reply.write(json.dumps(answer) + "\n")
             reply.flush()

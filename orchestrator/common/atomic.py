@@ -13,7 +13,10 @@ when the umask lets it.
 * :func:`atomic_path` - a temporary path to write by any means (zipfile,
   pyarrow, a subprocess), renamed over the target on success;
 * :func:`write_text_atomic`, :func:`write_json_atomic` - the common cases;
-* :func:`umask` - the process's umask, read without changing it.
+* :func:`umask` - the process's umask, read without changing it;
+* :func:`scratch_files` - the same without the flush to disk, for files
+  that are removed soon (a campaign worker's run folders); :func:`sync_folder`
+  - a folder's renames flushed to disk.
 """
 
 from __future__ import annotations
@@ -51,10 +54,46 @@ def temporary_path(path) -> Path:
     return Path(tmp)
 
 
+#: whether :func:`commit` flushes a file to disk before its rename (False inside :func:`scratch_files`)
+_FSYNC = [True]
+
+
+@contextmanager
+def scratch_files():
+    """Within it, files are still written whole and renamed into place, but not flushed to disk (no ``fsync``).
+
+    For a process whose files are scratch: a campaign's worker writes each
+    run's folder into a temporary folder that is removed when the run ends;
+    what is kept of a run is its record, which the campaign's process writes
+    (and flushes) in a record batch.  A crash of the machine loses nothing
+    such a process wrote that anyone would read.
+    """
+    before, _FSYNC[0] = _FSYNC[0], False
+    try:
+        yield
+    finally:
+        _FSYNC[0] = before
+
+
+def sync_folder(folder) -> None:
+    """Flush ``folder``'s entries (the renames into it) to disk; a no-op where folders cannot be opened (Windows)."""
+    try:
+        fd = os.open(folder, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
 def commit(tmp, path, mode: int = 0o666) -> Path:
-    """Flush ``tmp`` to disk, give it ``mode`` less the umask, and rename it to ``path`` (atomic on POSIX)."""
+    """Flush ``tmp`` to disk (unless :func:`scratch_files`), give it ``mode`` less the umask, and rename it to ``path`` (atomic on POSIX)."""
     with open(tmp, "rb+") as f:
-        os.fsync(f.fileno())
+        if _FSYNC[0]:
+            os.fsync(f.fileno())
         os.fchmod(f.fileno(), mode & ~umask())
     os.replace(tmp, path)
     return Path(path)

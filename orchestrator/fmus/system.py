@@ -69,10 +69,55 @@ def _build_lock(fmu_dir: Path):
         yield
 
 
+#: FMU files found current while :func:`sources_checked_once` is in force: (item, path, inode, size, modification time)
+_FOUND_CURRENT: set = set()
+#: whether :func:`_current` trusts :data:`_FOUND_CURRENT` (inside :func:`sources_checked_once`)
+_ONCE = [False]
+
+
+@contextmanager
+def sources_checked_once():
+    """Within it, an FMU file found current is not compared with the FMU sources again until the file changes.
+
+    An FMU is current when its file records the sources it was built from
+    (:func:`.build.is_current`, :func:`.cfmu.package.is_current`): a check that
+    stats every source file (about 265).  A campaign's worker, which runs many
+    runs of the FMUs its campaign checked and hashed when it started, checks
+    each FMU file once, and again only when the file's inode, size or
+    modification time changed (a rebuild); a source edited during the
+    campaign is thus not noticed by it (its runs go on with the FMUs the
+    campaign started with, whose sha256 is checked before each run).
+    """
+    before, _ONCE[0] = _ONCE[0], True
+    try:
+        yield
+    finally:
+        _ONCE[0] = before
+
+
+def fmu_is_current(fmu_dir: Path, item, once: bool = False) -> bool:
+    """Whether the FMU of ``item`` (a spec, or ``(spec, "c")``) in ``fmu_dir`` is built from the current sources.
+
+    ``once`` (or :func:`sources_checked_once` in force): an FMU file found current before, unchanged since, is current.
+    """
+    path = Path(fmu_dir) / (cpackage.file_name(item[0]) if isinstance(item, tuple) else item.file_name)
+    key = None
+    if once or _ONCE[0]:
+        try:
+            st = path.stat()
+        except OSError:
+            return False
+        key = (item, str(path), st.st_ino, st.st_size, st.st_mtime_ns)
+        if key in _FOUND_CURRENT:
+            return True
+    current = cpackage.is_current(item[0], path) if isinstance(item, tuple) else build.is_current(item, path)
+    if current and key is not None:
+        _FOUND_CURRENT.add(key)
+    return current
+
+
 def _current(fmu_dir: Path, item) -> bool:
-    if isinstance(item, tuple):
-        return cpackage.is_current(item[0], fmu_dir / cpackage.file_name(item[0]))
-    return build.is_current(item, fmu_dir / item.file_name)
+    return fmu_is_current(fmu_dir, item)
 
 
 def build_stale(fmu_dir: Path, stale) -> list:
