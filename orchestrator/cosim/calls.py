@@ -122,10 +122,10 @@ class Ready:
     """One FMI value call with every argument bound: ``call()`` runs it in C, no Python frame per call.
 
     ``plain``: ``fn`` has fmi2GetReal's shape for an FMI 3 instance too (an :func:`integer_getter`), so the
-    C loop calls it as it is.
+    C loop calls it as it is; the C loop calls an FMI 2 instance's :attr:`integers` instead.
     """
 
-    __slots__ = ("call", "x", "what", "fn", "comp", "vrs", "n", "buf", "sets", "plain")
+    __slots__ = ("call", "x", "what", "fn", "comp", "vrs", "n", "buf", "sets", "plain", "integers")
 
     def __init__(self, x: Loaded, what: str, fn, vrs, n, buf, plain: bool = False):
         self.call = functools.partial(fn, x.fmu.component, vrs, n, buf)
@@ -133,6 +133,8 @@ class Ready:
         self.fn, self.comp, self.buf = fn, x.fmu.component, buf  # for orchestrator.cosim.native
         self.sets = fn is x.c_set
         self.plain = plain
+        #: an FMI 2 Integer read: (fmi2GetInteger, an int buffer of n) that the C loop calls itself instead of ``fn``
+        self.integers = None
 
     def error(self, status) -> CoSimulationError:
         names = self.x.names_of(self.vrs)

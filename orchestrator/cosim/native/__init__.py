@@ -305,16 +305,32 @@ class CLoop:
         return Op(comp=comp, vrs=ctypes.addressof(vrs), n=n, buf=buf, set=1 if sets else 0, stride=stride, mask=mask, **fields)
 
     def _ops(self, ready):
-        return (Op * max(len(ready), 1))(*[self._op(r.x, r.fn, r.comp, r.vrs, r.n, ctypes.addressof(r.buf), r.sets, plain=r.plain)
+        return (Op * max(len(ready), 1))(*[self._integers(r) if r.integers is not None else
+                                           self._op(r.x, r.fn, r.comp, r.vrs, r.n, ctypes.addressof(r.buf), r.sets, plain=r.plain)
                                            for r in ready])
 
+    @staticmethod
+    def _integers(r) -> Op:
+        """The Op of an FMI 2 Integer read (``r.integers``: fmi2GetInteger and an int buffer): made here, without a callback."""
+        get, ints = r.integers
+        return Op(fn=_address(get), comp=r.comp, vrs=ctypes.addressof(r.vrs), n=r.n, buf=ctypes.addressof(r.buf), set=2,
+                  raw=ctypes.addressof(ints))
+
     def _signals(self, k0, k1):
-        """Each signal's values at the end of steps k0 .. k1-1, and where they change; their last values after each step."""
+        """Each signal's values at the end of steps k0 .. k1-1, and where they change; their last values after each step.
+
+        A function of time that drives the inputs of several instances (a formation's offsets) is evaluated once per time.
+        """
         lasts = []
+        times = self.times[k0 + 1:k1 + 1].tolist()
+        of_fn: dict = {}
         for w, values, mask in zip(self.signals, self.signal_values, self.signal_mask):
             last, after = w.last, []
-            for j, k in enumerate(range(k0, k1)):
-                picked = w.picked(float(self.times[k + 1]))
+            if w.fn not in of_fn:
+                of_fn[w.fn] = [w.fn(t) for t in times]
+            positions = w.positions
+            for j, all_values in enumerate(of_fn[w.fn]):
+                picked = [all_values[pos] for pos in positions]
                 if picked == last:
                     mask[j] = 0
                 else:

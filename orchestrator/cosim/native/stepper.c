@@ -6,7 +6,8 @@
  * functions of time (values evaluated in Python for the block), the
  * fmi2GetReal/fmi2SetReal of the exchange (each source read, each input
  * set, in dependency order or all reads first), and the fmi2GetReal of the
- * recorded outputs into one row -
+ * recorded outputs into one row (the Integer ones with fmi2GetInteger,
+ * converted to doubles) -
  * as tables of FMI function pointers (those fmpy loaded) with their
  * arguments.  auvsync_run_steps() makes those calls for steps k0 .. k1-1,
  * copies each recorded row into a block, and returns at the first failed
@@ -26,6 +27,7 @@
 #include <time.h>
 
 typedef int (*GetFn)(void *, const unsigned int *, size_t, double *);
+typedef int (*GetIntFn)(void *, const unsigned int *, size_t, int *);
 typedef int (*SetFn)(void *, const unsigned int *, size_t, const double *);
 typedef int (*StepFn)(void *, double, double, int);
 typedef int (*Get3Fn)(void *, const unsigned int *, size_t, double *, size_t);
@@ -43,14 +45,14 @@ typedef struct {
     const unsigned int *vrs;
     size_t n;
     double *buf;
-    int set;                  /* 0: get into buf, 1: set from buf */
+    int set;                  /* 0: get into buf, 1: set from buf, 2: fmi2GetInteger into raw (ints), copied into buf as doubles */
     int pad;
     long stride;              /* step j of the block uses buf + j * stride (0: always buf) */
     const unsigned char *mask;/* NULL, or per step j of the block: 0 skips the call (an input that keeps its value) */
     long fmi3;                /* 1: fn is fmi3GetFloat64/fmi3SetFloat64 of the arrays below */
     const unsigned int *vrs3; /* FMI 3: the variables (whole arrays) */
     size_t nvr3;
-    double *raw;              /* FMI 3: their values, n_values of them */
+    double *raw;              /* FMI 3: their values, n_values of them; set 2: n ints */
     size_t n_values;
     const size_t *picks;      /* FMI 3: element i of buf is raw[picks[i]] */
     const struct Span *spans; /* FMI 3 set: each variable's values as last set, and where they go in raw */
@@ -83,6 +85,17 @@ static int call3(const Op *o, double *buf)
     return st;
 }
 
+/* An FMI 2 instance's Integer (or Enumeration) outputs read as the recorded doubles: fmi2GetInteger, then each int
+ * converted (exactly) into buf; buf is left as it was when the call fails. */
+static int get_integers(const Op *o, double *buf)
+{
+    int *ints = (int *)o->raw;
+    int st = ((GetIntFn)o->fn)(o->comp, o->vrs, o->n, ints);
+    if (st <= 1)
+        for (size_t i = 0; i < o->n; i++) buf[i] = (double)ints[i];
+    return st;
+}
+
 enum { FAILED_NONE = 0, FAILED_STEP = 1, FAILED_EXCHANGE = 2, FAILED_RECORD = 3, FAILED_SIGNAL = 4 };
 
 static double now(void)
@@ -103,6 +116,8 @@ static int run_ops(const Op *ops, int n, long j, long *failed, int phase, volati
         mark[2] = i;
         if (o->fmi3)
             st = call3(o, buf);
+        else if (o->set == 2)
+            st = get_integers(o, buf);
         else
             st = o->set ? ((SetFn)o->fn)(o->comp, o->vrs, o->n, buf) : ((GetFn)o->fn)(o->comp, o->vrs, o->n, buf);
         if (st > 1) {

@@ -36,7 +36,10 @@ def reader(x, outs, into):
     vrs = (ctypes.c_uint * n)(*[v.valueReference for v in outs])
     if outs[0].type == "Real":
         return Ready(x, "fmi2GetReal of the recorded outputs", x.c_get, vrs, n, into)
-    return Ready(x, "reading the recorded Integer outputs", integer_getter(x, vrs, n, into), vrs, n, into, plain=True)
+    ready = Ready(x, "reading the recorded Integer outputs", integer_getter(x, vrs, n, into), vrs, n, into, plain=True)
+    if x.fmi == 2:  # the C loop's own fmi2GetInteger (no Python callback per row); the same values, converted alike
+        ready.integers = (x.fmu._functions["fmi2GetInteger"], (ctypes.c_int * n)())
+    return ready
 
 
 def recorders(loaded, record):
