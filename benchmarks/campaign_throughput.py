@@ -13,8 +13,9 @@ machine they move with the load, printed beside them):
    runs per second over that span, and the time 10,000 runs would take at
    that rate (plus the cluster start);
 2. the split of one run, measured in this process: the same runs one after
-   another through ``auvsync run`` in one process with its instances reset
-   (what a worker does), with timers around
+   another through ``auvsync run`` in one process with its instances reset,
+   one parser, the FMU files checked against their sources once and the run
+   folders not flushed to disk (what a worker does), with timers around
 
    * set-up: everything of ``auvsync run`` before the first step and not
      below: its options, the scenario's loading and validation, the
@@ -111,8 +112,11 @@ def split(runs: int, impl: str, fmu_dir: Path) -> dict:
     from orchestrator.campaign.execute import run_args
     from orchestrator.campaign.toml_write import dumps
     from orchestrator.cli import main as cli_main
+    from orchestrator.cli import make_parser
+    from orchestrator.common.atomic import scratch_files
     from orchestrator.cosim.algorithms.base import Algorithm
     from orchestrator.cosim.reuse import InstancePool, reusing_instances
+    from orchestrator.fmus.system import sources_checked_once
 
     timers = _Timers()
     timers.wrap(Algorithm, "take_steps", "stepping")
@@ -121,7 +125,9 @@ def split(runs: int, impl: str, fmu_dir: Path) -> dict:
     timers.wrap(run_module, "write_summary", "summary")
     plan = _plan(runs + 1, impl)
     rows = []
-    with tempfile.TemporaryDirectory(prefix="auvsync-split-") as tmp, reusing_instances(InstancePool()):
+    parser = make_parser()
+    with (tempfile.TemporaryDirectory(prefix="auvsync-split-") as tmp, reusing_instances(InstancePool()), sources_checked_once(),
+          scratch_files()):  # (what the worker does: orchestrator.campaign.worker.serve)
         batch = BatchWriter(Path(tmp) / "records", ["final.sync_error_abs_max"], runs=1)
         Path(tmp, "records").mkdir()
         for k, run in enumerate(plan.runs):
@@ -131,7 +137,7 @@ def split(runs: int, impl: str, fmu_dir: Path) -> dict:
             timers.spent = {}
             t = time.perf_counter()
             with redirect_stdout(io.StringIO()), redirect_stderr(io.StringIO()):
-                code = cli_main(["run", *run_args(task, scenario, Path(tmp) / f"out{k}")])
+                code = cli_main(["run", *run_args(task, scenario, Path(tmp) / f"out{k}")], parser)
             whole = time.perf_counter() - t
             if code != 0:
                 raise RuntimeError(f"run {k} exited {code}")
