@@ -362,6 +362,28 @@ def test_a_trial_whose_run_is_lost_is_told_failed_with_its_reason_and_stays_fail
     assert len(list(hooks.iterdir())) == 1  # trial 1 ran once: the hook's marker of its one attempt
 
 
+def test_a_trial_recorded_lost_but_never_told_is_told_failed_on_resume_and_not_run(tmp_path, fmu_dir):
+    from optuna.trial import TrialState
+
+    from orchestrator.campaign.runner import _infrastructure_record, fmu_hashes, task_for
+    from orchestrator.campaign.tune import FAILURE, distributions, make_tune_plan, open_study, run_tune
+
+    spec = _spec(TUNE.format(seed=6, n=1))
+    out = tmp_path / "tune"
+    plan = make_tune_plan(spec)
+    store = CampaignDir(out)
+    store.prepare(plan, fmu_hashes(plan, fmu_dir))
+    trial = open_study(out, spec).ask(distributions(spec))  # asked, its run lost, the tune stopped before the tell
+    plan.runs.points.append(dict(trial.params))
+    lost = _infrastructure_record(task_for(plan, plan.runs[0], fmu_dir, {}), "lost", "worker lost while running (Dask gave up): w")
+    store.write_record(lost)
+    outcome = run_tune(spec, out, fmu_dir)  # (no cluster is started: every trial is told)
+    assert (outcome.ran, outcome.skipped, outcome.scheduler) == (0, 1, None)
+    (told,) = open_study(out, None, create=False).trials
+    assert told.state == TrialState.FAIL and told.user_attrs[FAILURE] == {"status": "lost", "error": lost["error"]}
+    assert CampaignDir(out).records()["r000000"]["status"] == "lost"
+
+
 def test_two_objectives_give_optunas_pareto_front_in_the_report(tmp_path):
     """The front of a journal's trials (minimise a, maximise b) against the non-dominated set found here by brute force."""
     import optuna
