@@ -11,7 +11,10 @@ machine they move with the load, printed beside them):
    long-lived run worker; printed: the whole campaign's wall time (cluster
    start included), the runs' span (first run started to last finished),
    runs per second over that span, and the time 10,000 runs would take at
-   that rate (plus the cluster start);
+   that rate (plus the cluster start); and the CPU time of the campaign's
+   processes (this one, the cluster's, the run workers) per run, which the
+   machine's other load does not change, and the rate it would allow on
+   ``--workers`` cores of its own;
 2. the split of one run, measured in this process: the same runs one after
    another through ``auvsync run`` in one process with its instances reset,
    one parser, the FMU files checked against their sources once and the run
@@ -43,6 +46,7 @@ import os
 import statistics
 import sys
 import tempfile
+import threading
 import time
 from contextlib import redirect_stderr, redirect_stdout
 from datetime import datetime
@@ -64,6 +68,43 @@ def _plan(runs: int, impl: str):
                                  "parameters": {"gains.k1": k1}, "metrics": {"names": ["final.sync_error_abs_max"]}}))
 
 
+class _TreeCpu:
+    """The CPU seconds of this process and all its descendants, sampled every 0.2 s in a thread (a process keeps
+    the last sample taken of it): what a campaign costs the machine, whatever else runs on it."""
+
+    def __init__(self):
+        import psutil  # (installed with distributed)
+
+        self.root, self.seen, self.stop = psutil.Process(), {}, threading.Event()
+        self.thread = threading.Thread(target=self._watch, daemon=True)
+
+    def _sample(self) -> None:
+        import psutil
+
+        for p in [self.root, *self.root.children(recursive=True)]:
+            try:
+                t = p.cpu_times()
+                self.seen[(p.pid, p.create_time())] = t.user + t.system
+            except psutil.Error:  # (ended meanwhile)
+                pass
+
+    def _watch(self) -> None:
+        while not self.stop.wait(0.2):
+            self._sample()
+
+    def __enter__(self):
+        self._sample()
+        self.before = sum(self.seen.values())
+        self.thread.start()
+        return self
+
+    def __exit__(self, *exc):
+        self.stop.set()
+        self.thread.join()
+        self._sample()
+        self.seconds = sum(self.seen.values()) - self.before
+
+
 def campaign(runs: int, impl: str, workers: int, fmu_dir: Path) -> dict:
     from orchestrator.campaign.records import CampaignDir
     from orchestrator.campaign.runner import run_campaign
@@ -72,7 +113,8 @@ def campaign(runs: int, impl: str, workers: int, fmu_dir: Path) -> dict:
     with tempfile.TemporaryDirectory(prefix="auvsync-throughput-") as tmp:
         load = os.getloadavg()[0]
         start = time.perf_counter()
-        outcome = run_campaign(plan, Path(tmp) / "c", fmu_dir, workers=workers, dashboard_address=None)
+        with _TreeCpu() as cpu:
+            outcome = run_campaign(plan, Path(tmp) / "c", fmu_dir, workers=workers, dashboard_address=None)
         total = time.perf_counter() - start
         records = list(CampaignDir(Path(tmp) / "c").records().values())
     first = min(datetime.fromisoformat(r["started_at"]) for r in records)
@@ -80,6 +122,7 @@ def campaign(runs: int, impl: str, workers: int, fmu_dir: Path) -> dict:
     span = (last - first).total_seconds()
     bookkeeping = [r["elapsed_s"] - r["run_s"] for r in records if r.get("run_s") is not None]
     return {"ran": outcome.ran, "ok": outcome.counts.get("ok", 0), "total_s": total, "span_s": span, "rate": outcome.ran / span,
+            "cpu_per_run_s": cpu.seconds / max(outcome.ran, 1),
             "start_s": total - span, "bookkeeping_s": statistics.median(bookkeeping), "load": load,
             "run_s": statistics.median(r["run_s"] for r in records if r.get("run_s") is not None)}
 
@@ -174,6 +217,8 @@ def main(argv=None) -> int:
         projected = c["start_s"] + TARGET_RUNS / c["rate"]
         print(f"\n{impl} FMUs: {c['ran']} runs ({c['ok']} ok) on {args.workers} workers in {c['total_s']:.1f} s "
               f"(cluster start {c['start_s']:.1f} s, runs {c['span_s']:.1f} s): {c['rate']:.1f} runs/s; load {c['load']:.1f}")
+        print(f"  CPU of the campaign's processes (cluster start included): {c['cpu_per_run_s'] * 1e3:.0f} ms a run "
+              f"-> {args.workers / c['cpu_per_run_s']:.1f} runs/s on {args.workers} cores of its own")
         print(f"  {TARGET_RUNS} runs: {projected:.0f} s projected ({projected / 60:.1f} min; goal {TARGET_S / 60:.0f} min, "
               f"{TARGET_RUNS / TARGET_S:.1f} runs/s)")
         print(f"  one run (median of {args.split_runs}, one process; auvsync run in a worker {c['run_s'] * 1e3:.1f} ms):")
