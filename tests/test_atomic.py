@@ -196,3 +196,26 @@ def test_a_second_process_waits_for_the_first_ones_build_and_builds_nothing(tmp_
     out, _ = second.communicate(timeout=120)
     assert second.returncode == 0 and out.strip() == "0"  # it found the FMU current: nothing built
     assert fmu.stat().st_mtime_ns == stamp and build.is_current(spec, fmu)
+
+
+def test_scratch_files_are_renamed_whole_without_a_flush_and_a_batch_flushes_its_folder(tmp_path, monkeypatch):
+    from orchestrator.campaign.batches import write_batch
+
+    synced = []
+    real_fsync = os.fsync
+    monkeypatch.setattr(os, "fsync", lambda fd: synced.append(os.path.realpath(f"/proc/self/fd/{fd}")) or real_fsync(fd))
+    atomic.write_text_atomic(tmp_path / "kept.txt", "kept")
+    assert len(synced) == 1 and synced[0].startswith(str(tmp_path / ".kept.txt."))
+    synced.clear()
+    with atomic.scratch_files():
+        atomic.write_json_atomic(tmp_path / "summary.json", {"a": 1})
+        assert synced == []  # written whole and renamed, not flushed
+    assert json.loads((tmp_path / "summary.json").read_text()) == {"a": 1}
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []  # no temporary file left
+    atomic.write_text_atomic(tmp_path / "after.txt", "after")  # the flush is back once the block ends
+    assert len(synced) == 1
+    synced.clear()
+    (tmp_path / "records").mkdir()
+    write_batch(tmp_path / "records" / "batch-000001.parquet", [{"run_id": "r000000", "status": "ok", "metrics": {"m": 1.0}}], ["m"])
+    assert len(synced) == 2 and synced[0].startswith(str(tmp_path / "records" / ".batch-000001.parquet."))
+    assert synced[1] == str(tmp_path / "records")  # the batch file, then its folder (the rename)

@@ -273,3 +273,33 @@ def test_the_worker_of_an_ended_thread_is_stopped_at_the_next_request(tmp_path):
         assert mine is not ended and not ended.alive() and proc.poll() is not None and not Path(scratch).exists()
     finally:
         supervisor.stop_all()
+
+
+def test_an_fmu_file_is_compared_with_the_sources_once_while_checked_once_and_again_when_it_changes(tmp_path, monkeypatch):
+    from orchestrator.fmus import build, system
+
+    fmu = tmp_path / build.VEHICLE.file_name
+    fmu.write_bytes(b"an FMU file")
+    asked = []
+    monkeypatch.setattr(build, "is_current", lambda spec, path: asked.append(path) or True)
+    monkeypatch.setattr(system, "_FOUND_CURRENT", set())
+    for _ in range(3):  # outside: the sources are read at every check
+        assert system.fmu_is_current(tmp_path, build.VEHICLE)
+    assert len(asked) == 3
+    asked.clear()
+    with system.sources_checked_once():
+        for _ in range(3):
+            assert system.fmu_is_current(tmp_path, build.VEHICLE)
+        assert len(asked) == 1
+        os.utime(fmu, ns=(fmu.stat().st_atime_ns, fmu.stat().st_mtime_ns + 1_000_000))  # the file changed: checked again
+        assert system.fmu_is_current(tmp_path, build.VEHICLE) and len(asked) == 2
+        fmu.unlink()
+        assert not system.fmu_is_current(tmp_path, build.VEHICLE) and len(asked) == 2  # (missing: not current, nothing read)
+    fmu.write_bytes(b"an FMU file")
+    assert system.fmu_is_current(tmp_path, build.VEHICLE, once=True) and len(asked) == 3  # once=True: the Dask worker's check
+    assert system.fmu_is_current(tmp_path, build.VEHICLE, once=True) and len(asked) == 3
+    monkeypatch.setattr(build, "is_current", lambda spec, path: asked.append(path) or False)  # a stale FMU is never remembered
+    fmu.write_bytes(b"another FMU file")
+    with system.sources_checked_once():
+        assert not system.fmu_is_current(tmp_path, build.VEHICLE) and not system.fmu_is_current(tmp_path, build.VEHICLE)
+    assert len(asked) == 5
