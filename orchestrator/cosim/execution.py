@@ -91,11 +91,15 @@ class Execution:
             if "." in inst.name:
                 raise SystemError_(f"instance name {inst.name!r} must not contain '.'")
         self._descriptions = _read_descriptions(self.instances)
+        self._resolved: dict = {}  # an instance's FMU path -> its resolved path, the key of its description
         self.wiring = Wiring(self.instances, self.connections, self.fixed_inputs, self.signals, self.record, self.md)
 
     def md(self, inst: Instance):
-        """The model description of an instance's FMU."""
-        return self._descriptions[str(Path(inst.fmu).resolve())]
+        """The model description of an instance's FMU (its path resolved once per Execution: the wiring asks often)."""
+        key = self._resolved.get(inst.fmu)
+        if key is None:
+            key = self._resolved[inst.fmu] = str(Path(inst.fmu).resolve())
+        return self._descriptions[key]
 
     # --- instances ------------------------------------------------------------
     def instantiate(self):
