@@ -19,6 +19,23 @@ def test_the_wired_system_passes(wired):
     CoSimulation(instances, connections, fixed, signals=signals)
 
 
+def test_the_same_system_again_is_not_checked_again_and_has_the_same_order(wired, monkeypatch):
+    from orchestrator.fmus import wiring
+
+    instances, connections, fixed, signals = wired
+    first = CoSimulation(instances, connections, fixed, signals=signals).wiring
+    monkeypatch.setattr(wiring.Wiring, "_check", lambda *a: pytest.fail("checked again"))
+    monkeypatch.setattr(wiring.Wiring, "_dependency_order", lambda *a: pytest.fail("ordered again"))
+    again_connections = [Connection(c.source, c.target) for c in connections]  # equal, not the same objects
+    again = CoSimulation(instances, again_connections, {k: v + 1.0 for k, v in fixed.items()}, signals=signals).wiring
+    assert [(c.source, c.target) for c in again.order] == [(c.source, c.target) for c in first.order]
+    assert all(any(c is d for d in again_connections) for c in again.order)  # this system's own connections
+    assert again.levels == first.levels and again.before == first.before and again.pair_levels() == first.pair_levels()
+    assert len(first.order) == len(connections) > 10
+    with pytest.raises(pytest.fail.Exception, match="checked again"):  # another system (an input fewer) is checked
+        CoSimulation(instances, connections[1:], fixed, signals=signals)
+
+
 def test_unconnected_input_is_named(wired):
     instances, connections, fixed, _ = wired
     with pytest.raises(SystemError_, match=re.escape("input 'auv1.Gamma' is not connected and has no fixed value")):

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import ctypes
 
-from ..fmus.wiring import pair, pair_levels, split
+from ..fmus.wiring import pair, split
 from .calls import Ready
 
 
@@ -105,7 +105,7 @@ def staged(loaded, wiring) -> list:
     stages = []
     k = 0
     order, levels = wiring.order, wiring.levels
-    pair_level = pair_levels(wiring.connections, wiring.before)
+    pair_level = wiring.pair_levels()
     if pair_level is not None:  # every connection of an instance pair at one level: fewer, larger calls
         key = {id(c): pair_level[pair(c)] for c in order}
         order = sorted(order, key=lambda c: key[id(c)])

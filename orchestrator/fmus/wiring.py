@@ -21,6 +21,20 @@ class SystemError_(ValueError):
     """The wired system is inconsistent (unconnected input, missing variable, loop)."""
 
 
+#: the systems whose wiring was checked in this process, newest last: their key -> (order by index, levels, waits)
+_CHECKED: dict = {}
+#: how many of them are kept
+CHECKED_SYSTEMS = 8
+
+
+def _system_key(instances, connections, fixed_inputs, signals, record, md_of) -> tuple:
+    """What the check and the order of a wiring depend on: the instances' names, model descriptions (the objects, kept
+    alive by the key) and parameter names, the connections, the names of the fixed and signal inputs, the recorded outputs."""
+    return (tuple((i.name, md_of(i), tuple(i.parameters)) for i in instances),
+            tuple((c.source, c.target) for c in connections), tuple(fixed_inputs),
+            tuple(tuple(refs) for refs, _ in signals), None if record is None else tuple(record))
+
+
 def split(ref: str, what: str):
     """``instance.variable`` as (instance, variable)."""
     if ref.count(".") != 1:
@@ -43,8 +57,25 @@ class Wiring:
 
     def __init__(self, instances, connections, fixed_inputs, signals, record, md_of):
         self.instances, self.connections, self.md_of = instances, connections, md_of
-        self._check(fixed_inputs, signals, record)
-        self.order, self.levels, self.before = self._dependency_order()
+        key = _system_key(instances, connections, fixed_inputs, signals, record, md_of)
+        known = self._known = _CHECKED.get(key)
+        if known is None:
+            self._check(fixed_inputs, signals, record)
+            order, self.levels, self.before = self._dependency_order()
+            index = {id(c): i for i, c in enumerate(connections)}
+            known = self._known = _CHECKED[key] = {"order": [index[id(c)] for c in order], "levels": self.levels, "before": self.before}
+            while len(_CHECKED) > CHECKED_SYSTEMS:
+                _CHECKED.pop(next(iter(_CHECKED)))
+        else:  # the same system as one checked before (a campaign's next run): the same result, without the work
+            self.levels, self.before = known["levels"], known["before"]
+            order = [connections[i] for i in known["order"]]
+        self.order = order
+
+    def pair_levels(self):
+        """:func:`pair_levels` of this wiring (computed once per system checked)."""
+        if "pair_levels" not in self._known:
+            self._known["pair_levels"] = pair_levels(self.connections, self.before)
+        return self._known["pair_levels"]
 
     def _lookup(self, by_name, variables):
         def lookup(ref: str, what: str, causality: str):
