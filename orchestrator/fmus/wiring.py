@@ -28,9 +28,10 @@ CHECKED_SYSTEMS = 8
 
 
 def _system_key(instances, connections, fixed_inputs, signals, record, md_of) -> tuple:
-    """What the check and the order of a wiring depend on: the instances' names, model descriptions (the objects, kept
-    alive by the key) and parameter names, the connections, the names of the fixed and signal inputs, the recorded outputs."""
-    return (tuple((i.name, md_of(i), tuple(i.parameters)) for i in instances),
+    """What the check and the order of a wiring depend on: the instances' names, model descriptions (the objects' ids:
+    their entry keeps them alive) and parameter names, the connections, the names of the fixed and signal inputs, the
+    recorded outputs."""
+    return (tuple((i.name, id(md_of(i)), tuple(i.parameters)) for i in instances),
             tuple((c.source, c.target) for c in connections), tuple(fixed_inputs),
             tuple(tuple(refs) for refs, _ in signals), None if record is None else tuple(record))
 
@@ -63,7 +64,8 @@ class Wiring:
             self._check(fixed_inputs, signals, record)
             order, self.levels, self.before = self._dependency_order()
             index = {id(c): i for i, c in enumerate(connections)}
-            known = self._known = _CHECKED[key] = {"order": [index[id(c)] for c in order], "levels": self.levels, "before": self.before}
+            known = self._known = _CHECKED[key] = {"order": [index[id(c)] for c in order], "levels": self.levels, "before": self.before,
+                                                   "descriptions": [md_of(i) for i in instances]}  # (alive: their ids are in the key)
             while len(_CHECKED) > CHECKED_SYSTEMS:
                 _CHECKED.pop(next(iter(_CHECKED)))
         else:  # the same system as one checked before (a campaign's next run): the same result, without the work
