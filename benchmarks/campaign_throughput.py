@@ -69,7 +69,7 @@ def _plan(runs: int, impl: str):
 
 
 class _TreeCpu:
-    """The CPU seconds of this process and all its descendants, sampled every 0.2 s in a thread (a process keeps
+    """The CPU seconds of this process and all its descendants, sampled every 0.5 s in a thread (a process keeps
     the last sample taken of it): what a campaign costs the machine, whatever else runs on it."""
 
     def __init__(self):
@@ -89,7 +89,7 @@ class _TreeCpu:
                 pass
 
     def _watch(self) -> None:
-        while not self.stop.wait(0.2):
+        while not self.stop.wait(0.5):
             self._sample()
 
     def __enter__(self):
