@@ -197,11 +197,17 @@ class _TerminalRun:
         self.err += chunk
         return bool(chunk)
 
-    def wait_for_progress(self, timeout=120.0):
-        """Return once the bar is on stderr (so the run is stepping, not still loading), or the run ended."""
+    def wait_for_progress(self, timeout=120.0, percent=0.0):
+        """Return once the bar is on stderr (so the run is stepping, not still loading) and shows at least
+        ``percent`` of the run done, or the run ended (a loaded machine can take seconds from the first bar
+        to the first rows)."""
+        import re
+
         deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline and b"\r[" not in self.err and self._read():
-            pass
+        while time.monotonic() < deadline and self._read(0.1):
+            done = re.findall(rb"\r\[[#.]*\] +([0-9.]+) %", self.err)
+            if done and float(done[-1]) >= percent:
+                break
 
     def communicate(self, timeout=60.0) -> str:
         """Wait for the end of the run, reading as it goes; all it wrote on stderr."""

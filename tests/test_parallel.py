@@ -199,7 +199,7 @@ def test_a_signal_ends_a_jobs_run_at_a_step_with_the_results_so_far(fmu_dir, tmp
 
     cmd = [sys.executable, "-m", "orchestrator", "run", "case1", "--out", str(tmp_path), "--fmus", str(fmu_dir), "--jobs", "2"]
     run = _TerminalRun(cmd)  # (the bar, which says the run is stepping, is drawn on a terminal only)
-    run.wait_for_progress()
+    run.wait_for_progress(percent=2.0)  # (2 % of case1: 3 s of the run, well past its first ten rows)
     assert run.proc.poll() is None, run.communicate()
     run.proc.send_signal(signal.SIGTERM)
     err = run.communicate(timeout=120)
