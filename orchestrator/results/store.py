@@ -41,6 +41,12 @@ import numpy as np
 FORMATS = ("parquet", "csv")
 PARQUET_DIR = "results.parquet"
 CSV_FILE = "results.csv"
+#: the memory of the rows waiting to be written, by default [bytes] ...
+BATCH_BYTES = 16 << 20
+#: ... or this many rows, if more: a part file costs a fixed time per column besides its values (about 50 us
+#: each), so parts of fewer rows for a wider fleet would make the writing grow as N^2 (8 x 2048 x 10,000 bytes =
+#: 160 MB for the 10,000 columns of 256 vehicles)
+BATCH_ROWS = 2048
 
 
 def output_every(interval, step_size) -> int:
@@ -139,14 +145,17 @@ class ResultWriter:
     """Streams every ``every``-th row (and the last) to ``out_dir`` as Parquet or CSV.
 
     Rows are buffered and written per batch - when about ``batch_bytes`` of
-    rows are waiting or ``flush_seconds`` have passed since the last write
-    (a Parquet part per batch) -
+    rows are waiting (default: :data:`BATCH_BYTES` or :data:`BATCH_ROWS`
+    rows, whichever is more) or ``flush_seconds`` have passed since the
+    last write (a Parquet part per batch) -
     so memory stays bounded whatever the run's length, and a run that dies
     loses at most the current batch (none when it fails with an exception:
-    :meth:`close`, or leaving the ``with`` block, writes it).
+    :meth:`close`, or leaving the ``with`` block, writes it).  The buffer
+    holds a column per recorded variable (each one contiguous, handed to
+    Arrow without a copy).
     """
 
-    def __init__(self, out_dir, fmt: str = "parquet", every: int = 1, batch_bytes: int = 16 << 20, flush_seconds: float = 60.0):
+    def __init__(self, out_dir, fmt: str = "parquet", every: int = 1, batch_bytes: int | None = None, flush_seconds: float = 60.0):
         if fmt not in FORMATS:
             raise ValueError(f"--format must be one of {FORMATS}, got {fmt!r}")
         if not (isinstance(every, int) and every >= 1):
@@ -180,8 +189,9 @@ class ResultWriter:
             self.path.unlink()
         self.names = list(names)
         row_bytes = 8 * (len(self.names) + 1)
-        batch = int(min(max(self.batch_bytes // row_bytes, 16), 65536))
-        self._buf = np.empty((batch, len(self.names)))
+        rows = self.batch_bytes // row_bytes if self.batch_bytes is not None else max(BATCH_BYTES // row_bytes, BATCH_ROWS)
+        batch = int(min(max(rows, 16), 65536))
+        self._buf = np.empty((len(self.names), batch))  # column-major: column j is _buf[j]
         self._times = np.empty(batch)
         self._n = 0
         self._parts = 0
@@ -201,7 +211,7 @@ class ResultWriter:
 
     def write(self, k, t, row):
         self._times[self._n] = t
-        self._buf[self._n] = row
+        self._buf[:, self._n] = row
         self._n += 1
         if self._n == len(self._times) or _time.monotonic() - self._last_flush > self.flush_seconds:
             self.flush()
@@ -212,7 +222,7 @@ class ResultWriter:
         while done < m:
             take = min(m - done, len(self._times) - self._n)
             self._times[self._n:self._n + take] = ts[done:done + take]
-            self._buf[self._n:self._n + take] = rows[done:done + take]
+            self._buf[:, self._n:self._n + take] = rows[done:done + take].T
             self._n += take
             done += take
             if self._n == len(self._times):
@@ -229,7 +239,7 @@ class ResultWriter:
         if self.fmt == "parquet":
             self._write_part(n)
         else:
-            data = np.column_stack([self._times[:n], self._buf[:n]])
+            data = np.column_stack([self._times[:n], self._buf[:, :n].T])
             np.savetxt(self._csv, data, delimiter=",", fmt="%.17g")
             self._csv.flush()
         self.rows_written += n
@@ -241,7 +251,7 @@ class ResultWriter:
         import pyarrow as pa
         import pyarrow.parquet as pq
 
-        columns = [pa.array(self._times[:n])] + [pa.array(self._buf[:n, j]) for j in range(len(self.names))]
+        columns = [pa.array(self._times[:n])] + [pa.array(column) for column in self._buf[:, :n]]
         table = pa.Table.from_arrays(columns, schema=self._schema)
         final = self.path / f"part-{self._parts:05d}.parquet"
         partial = self.path / f".{final.name}.tmp"
@@ -323,31 +333,41 @@ class RunView:
     """A run on disk seen like :class:`Results`: ``time``, ``names``, ``column(name)``.
 
     Columns are read when first asked for (Parquet) and kept, so plotting
-    a large run holds only the columns drawn.
+    a large run holds only the columns drawn.  The part files are opened
+    once (their footers, which list every column, parsed once): a column
+    then costs the same in a run of 4 vehicles as in one of 256.
     """
 
     def __init__(self, out_dir):
         self.out_dir = Path(out_dir)
         self.path = results_path(out_dir)
         self._cache: dict = {}
+        self._parts: list = []
+        self._index: dict = {}
         if self.path.is_dir():
             import pyarrow.parquet as pq
 
-            parts = sorted(self.path.glob("part-*.parquet"))
-            self.names = [n for n in pq.read_schema(parts[0]).names if n != "time"] if parts else []
+            self._parts = [pq.ParquetFile(p) for p in sorted(self.path.glob("part-*.parquet"))]
+            stored = self._parts[0].schema_arrow.names if self._parts else []
+            self._index = {n: k for k, n in enumerate(stored)}
+            self.names = [n for n in stored if n != "time"]
         else:
             frame = load_results(out_dir)
             self.names = [c for c in frame.columns if c != "time"]
             self._cache = {c: frame[c].to_numpy() for c in frame.columns}
-        self.time = self._get("time")
+            self._index = {c: k for k, c in enumerate(frame.columns)}
+        self.time = self._get("time") if self._index or not self._parts else np.empty(0)
 
     def _get(self, name):
         if name not in self._cache:
-            self._cache[name] = load_results(self.out_dir, [name])[name].to_numpy()
+            if self._parts:  # column k of every part, in order (as load_results concatenates them)
+                self._cache[name] = np.concatenate([p.read([name], use_threads=False).column(0).to_numpy() for p in self._parts])
+            else:
+                self._cache[name] = load_results(self.out_dir, [name])[name].to_numpy()
         return self._cache[name]
 
     def column(self, name: str) -> np.ndarray:
-        if name not in self.names:
+        if name == "time" or name not in self._index:
             raise KeyError(f"{self.path}: no column {name!r}")
         return self._get(name)
 
