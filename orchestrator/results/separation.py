@@ -7,12 +7,18 @@ at most v_rel h / 2).  ``[sync] safety_distance`` sets the distance below which
 a run is reported: one warning per pair, with the first time it came closer,
 the time spent closer and the closest distance.
 
-The cost stays linear in the fleet: with more than :data:`DIRECT_UP_TO`
-vehicles a k-d tree per recorded time (scipy's ``cKDTree``) finds the pairs
-that can matter, the closest ones or those within the safety distance, and
-only their distances are computed; with :func:`numpy.hypot`, as for a small
-fleet, so both ways give the same numbers to the last bit and the same pair
-on a tie.
+The cost stays linear in the fleet (times N log N for the sort) for fleets
+that are spread out: a sweep (:func:`_near_in_sweep`) sorts the vehicles at
+every recorded time along the axis, x or y, where they spread wider; a pair
+can be closer than a bound only if it is that close along the axis, so
+the sweep compares each vehicle with its 1st, 2nd, ... successor in that order,
+all recorded times at once, until no gap is within the bound.  The bound
+is the safety distance, or for the closest approach the smallest distance
+between successors (a distance some pair has, so the closest pair is within
+it).  Only those pairs' distances are computed, with :func:`numpy.hypot` as
+for every pair, so the figures are those of comparing every pair to the
+last bit, and so is the pair chosen on a tie.  Positions that are not all
+finite (a diverged run) are compared pair by pair (:func:`_pair_blocks`).
 """
 
 from __future__ import annotations
@@ -47,22 +53,45 @@ def pairwise_distances(results, scenario):
     return pairs, np.hypot(xs[:, i] - xs[:, j], ys[:, i] - ys[:, j])
 
 
-#: fleets up to this size compare every pair at every time (faster below it: measured, 301 times, 0.15 s against
-#: 0.56 s at 64 vehicles, even at 128, 4.8 s against 1.3 s at 256); larger ones ask a k-d tree which pairs to compare
-DIRECT_UP_TO = 128
-#: the tree's distances (a square root of a sum of squares) and np.hypot's differ by a few ulps: its candidates
-#: are taken this much (relative) beyond the bound, and the bound is then applied to np.hypot's distances
+#: the sweep's gaps (one subtraction) and np.hypot's distances may differ in the last ulp: its candidates are
+#: taken this much (relative) beyond the bound, and the bound is then applied to np.hypot's distances
 _SLACK = 1e-9
 
 
-def _direct(xs, ys) -> bool:
-    """Compare every pair: a small fleet, or positions that are not all finite (a diverged run; no tree takes them)."""
-    return xs.shape[1] <= DIRECT_UP_TO or not (np.isfinite(xs).all() and np.isfinite(ys).all())
+def _finite(xs, ys) -> bool:
+    """Positions a sweep can sort (a diverged run's are compared pair by pair)."""
+    return bool(np.isfinite(xs).all() and np.isfinite(ys).all())
 
 
 def _distance(xs, ys, rows, i, j):
     """np.hypot's distance of the pairs (i < j) at ``rows``, computed as _pair_blocks computes it."""
     return np.hypot(xs[rows, j] - xs[rows, i], ys[rows, j] - ys[rows, i])
+
+
+def _sweep(xs, ys):
+    """Per recorded time, the vehicles sorted along the axis of wider spread: (sorted coordinates, vehicle order)."""
+    along_x = np.ptp(xs, axis=1) >= np.ptp(ys, axis=1)
+    u = np.where(along_x[:, None], xs, ys)
+    order = np.argsort(u, axis=1, kind="stable")
+    return np.take_along_axis(u, order, axis=1), order
+
+
+def _near_in_sweep(sorted_u, order, bound: float):
+    """(rows, i, j), i < j: every pair whose gap along the sweep's axis is at most ``bound``, at every time.
+
+    In sorted order the gap to the k-th successor grows with k, so once no gap to a k-th successor is
+    within the bound, none further is.
+    """
+    found = []
+    for k in range(1, sorted_u.shape[1]):
+        rows, at = np.nonzero(sorted_u[:, k:] - sorted_u[:, :-k] <= bound)
+        if rows.size == 0:
+            break
+        a, b = order[rows, at], order[rows, at + k]
+        found.append((rows, np.minimum(a, b), np.maximum(a, b)))
+    if not found:
+        return (np.empty(0, dtype=np.intp),) * 3
+    return tuple(np.concatenate(part) for part in zip(*found))
 
 
 def _closest_direct(xs, ys):
@@ -74,23 +103,14 @@ def _closest_direct(xs, ys):
     return best
 
 
-def _closest_by_tree(xs, ys):
+def _closest_by_sweep(xs, ys):
     """As _closest_direct: the smallest distance, and of the pairs at it the first (i, then time, then j)."""
-    from scipy.spatial import cKDTree
-
-    rows, firsts, seconds = [], [], []
-    for row in range(xs.shape[0]):
-        points = np.column_stack([xs[row], ys[row]])
-        tree = cKDTree(points)
-        nearest, _ = tree.query(points, k=2)
-        bound = float(nearest[:, 1].min())
-        pairs = tree.query_pairs(bound * (1.0 + _SLACK) + 1e-300, output_type="ndarray")
-        if len(pairs) == 0:  # (coincident points: the tree's bound is 0 and query_pairs returns them)
-            continue
-        rows.append(np.full(len(pairs), row))
-        firsts.append(pairs.min(axis=1))
-        seconds.append(pairs.max(axis=1))
-    row, i, j = (np.concatenate(a) for a in (rows, firsts, seconds))
+    sorted_u, order = _sweep(xs, ys)
+    rows = np.arange(xs.shape[0])[:, None]
+    a, b = order[:, :-1], order[:, 1:]
+    successors = _distance(xs, ys, np.broadcast_to(rows, a.shape), np.minimum(a, b), np.maximum(a, b))
+    bound = float(successors.min())
+    row, i, j = _near_in_sweep(sorted_u, order, bound * (1.0 + _SLACK))
     d = _distance(xs, ys, row, i, j)
     at = np.flatnonzero(d == d.min())
     first = at[np.lexsort((j[at], row[at], i[at]))[0]]
@@ -102,35 +122,25 @@ def closest_approach(results, scenario) -> dict | None:
     names, xs, ys = _positions(results, scenario)
     if xs.shape[1] < 2:
         return None
-    best = _closest_direct(xs, ys) if _direct(xs, ys) else _closest_by_tree(xs, ys)
-    d, row, i, j = best
+    d, row, i, j = _closest_by_sweep(xs, ys) if _finite(xs, ys) else _closest_direct(xs, ys)
     return {"min_separation_m": d, "min_separation_time_s": float(results.time[row]), "min_separation_pair": [names[i], names[j]]}
 
 
 def _close_pairs(xs, ys, limit: float):
     """(i, js, D) as _pair_blocks yields them, for the pairs that came closer than ``limit`` only (i < j, in order)."""
-    if _direct(xs, ys):
+    if not _finite(xs, ys):
         for i, js, D in _pair_blocks(xs, ys):
             keep = (D < limit).any(axis=0)
             if keep.any():
                 yield i, js[keep], D[:, keep]
         return
-    from scipy.spatial import cKDTree
-
-    found = set()
-    for row in range(xs.shape[0]):
-        tree = cKDTree(np.column_stack([xs[row], ys[row]]))
-        found.update(map(tuple, tree.query_pairs(limit * (1.0 + _SLACK), output_type="ndarray").tolist()))
-    everywhere = np.arange(xs.shape[0])
-    by_first = {}
-    for a, b in found:
-        by_first.setdefault(min(a, b), []).append(max(a, b))
-    for i in sorted(by_first):
-        js = np.array(sorted(by_first[i]))
-        D = np.column_stack([_distance(xs, ys, everywhere, i, j) for j in js])
-        keep = (D < limit).any(axis=0)
-        if keep.any():
-            yield i, js[keep], D[:, keep]
+    row, i, j = _near_in_sweep(*_sweep(xs, ys), limit * (1.0 + _SLACK))
+    close = _distance(xs, ys, row, i, j) < limit
+    pairs = np.unique(np.column_stack([i[close], j[close]]), axis=0)  # sorted by i, then j
+    everywhere = np.arange(xs.shape[0])[:, None]
+    for first in np.unique(pairs[:, 0]):
+        js = pairs[pairs[:, 0] == first, 1]
+        yield int(first), js, _distance(xs, ys, everywhere, first, js[None, :])
 
 
 def safety_warnings(results, scenario) -> list:
