@@ -1,6 +1,6 @@
 """The speed table of the C FMUs against the Python FMUs, in one run (a benchmark: it prints figures, asserts nothing).
 
-usage: python benchmarks/c_speed.py [--stop-time 150] [--sizes 4 16 64 256] [--steps 200000] [--fmus DIR] [--no-hosts]
+usage: python benchmarks/c_speed.py [--stop-time 150] [--sizes 4 16 64 256] [--steps 200000] [--fmus DIR] [--no-hosts] [--tables 1234]
 
 1. ``case1`` over ``--stop-time`` s with the Python FMUs and with the C FMUs under our master (its C stepping
    loop, serial, results recorded at every step, summary.json written): the wall time of ``auvsync.run`` end to
@@ -9,14 +9,20 @@ usage: python benchmarks/c_speed.py [--stop-time 150] [--sizes 4 16 64 256] [--s
 2. One FMU-step of each model, timed in C (``benchmarks/c_step_timer.c``, dlopen, no Python in the loop): what
    our master does to one instance per communication step (fmi2SetReal of its inputs, fmi2GetReal of its
    outputs, fmi2DoStep), for the Python FMU (through its loader shim) and the C FMU.
-3. Ring fleets (``orchestrator.scenario.ring_fleet``) of N vehicles, 2N + 1 FMUs, ``auvsync.run`` end to end:
-   stepping isolated as wall(3 s) - wall(1 s) (C FMUs: wall(22 s) - wall(2 s)), per FMU-step, for both implementations, and its ratio to N = 4.
+3. Ring fleets (``orchestrator.scenario.ring_fleet``) of N vehicles, 2N + 1 FMUs, ``auvsync.run``, per FMU-step, for both
+   implementations, each figure with its ratio to the first size (N = 4): end to end over the long horizon (Python FMUs
+   3 s, C FMUs 22 s), stepping isolated as wall(long) - wall(short) (Python 3 s - 1 s, C 22 s - 2 s), and the master's
+   run alone over the same difference.  3b: the C fleets' long run split into its phases (pre-flight, instantiate,
+   stepping, recording, reading back, summary; ``benchmarks/run_phases.py``), what bounds it at each size.  Flat
+   means every ratio within 1.25 from N = 4 to 256.
 4. The same C FMUs of ``case1`` over ``--stop-time`` s under other masters: fmpy's container FMU
    (``auvsync export-fmu --impl c``, run by ``fmpy.simulate_fmu``), ecos (``export-ssp --impl c``, ecospy) and
    libcosim (``export-osp --impl c``, libcosimpy in a process of its own): wall time and per FMU-step.
 
-The FMUs are built into ``--fmus`` (default: a temporary folder) when missing.  Single runs on a shared machine:
-treat differences under ~20 % as noise.
+The FMUs are built into ``--fmus`` (default: a temporary folder) when missing (building takes minutes: pass a folder
+to keep them).  With the FMUs built, the whole benchmark takes about 10 minutes on 2 cores, most of it the Python FMUs
+of table 3 at N = 256 (513 instances: about 18 ms a step, and their instantiation), hence their short horizons.
+Single runs on a shared machine: treat differences under ~20 % as noise.
 """
 
 from __future__ import annotations
@@ -28,6 +34,8 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+import run_phases
 
 import auvsync
 from orchestrator.fmus.system import fmu_paths
@@ -104,27 +112,56 @@ def step_table(fmus: Path, work: Path, steps: int) -> None:
         print(f"{role + (' (N=4)' if role == 'sync' else ''):12s} {p:9.2f} {q:9.3f} {p / q:7.1f}x")
 
 
+#: (short, long) horizons of the ring fleets [s]: stepping isolated is wall(long) - wall(short).  The C FMUs step so
+#: fast that 2 s vanish in the set-up's noise; the Python FMUs at 256 vehicles take ~18 ms a step, so 3 s cost a minute
+FLEET_STOPS = {"python": (1.0, 3.0), "c": (2.0, 22.0)}
+
+
+def _fleet_row(n: int, impl: str, fmus: Path, work: Path) -> dict:
+    """A ring fleet's costs per FMU-step [us]: end to end over the long horizon, stepping isolated, the master alone."""
+    fmu_paths(fmus, n, impl=impl)  # built before the clock starts
+    walls, masters, fmu_steps = [], [], []
+    for stop in FLEET_STOPS[impl]:
+        wall, r = _run(ring_fleet(n, stop, 0.01), impl, fmus, work / f"ring{n}_{impl}_{stop:g}", stop)
+        walls.append(wall)
+        masters.append(r.summary["wall_time_s"])
+        fmu_steps.append(r.summary["steps"] * (2 * n + 1))
+    extra = 1e6 / (fmu_steps[1] - fmu_steps[0])
+    return {"end": 1e6 * walls[1] / fmu_steps[1], "stepping": extra * (walls[1] - walls[0]), "master": extra * (masters[1] - masters[0])}
+
+
+def _c_phases(n: int, fmus: Path, work: Path) -> dict:
+    """The phases of the C ring fleet's long run (cProfile, benchmarks/run_phases.py), us per FMU-step."""
+    stop = FLEET_STOPS["c"][1]
+    seconds, r = run_phases.phases(ring_fleet(n, stop, 0.01), stop_time=stop, impl="c", fmus=fmus, out=work / f"ring{n}_c_profiled",
+                                   fmu_timeout=0)
+    return {k: 1e6 * v / (r.summary["steps"] * (2 * n + 1)) for k, v in seconds.items()}
+
+
 def fleet_table(fmus: Path, work: Path, sizes) -> None:
-    print("\n3. ring fleets, auvsync.run end to end, stepping isolated as wall(3 s) - wall(1 s) (C: wall(22 s) - wall(2 s)) [us per FMU-step]")
-    print(f"{'N':>5s} {'FMUs':>6s} {'python':>9s} {'vs N=4':>7s} {'c':>9s} {'vs N=4':>7s}   (c, the master's run alone; vs N=4)")
-    first = {}
+    (p0, p1), (c0, c1) = FLEET_STOPS["python"], FLEET_STOPS["c"]
+    print(f"\n3. ring fleets, auvsync.run [us per FMU-step]: end to end over the long horizon (python {p1:g} s, c {c1:g} s); stepping "
+          f"isolated as wall(long) - wall(short) (python {p0:g} s, c {c0:g} s); the master's run alone, the same difference; "
+          "each with its ratio to the first size")
+    print(f"{'N':>5s} {'FMUs':>6s} " + " ".join(f"{impl + ' ' + what:>16s} {'ratio':>6s}" for impl in ("python", "c")
+                                                for what in ("end", "stepping", "master")))
+    for impl in ("python", "c"):  # the imports and first loads paid before any clock starts
+        _run(ring_fleet(sizes[0], 0.1, 0.01), impl, fmus, work / f"warm_ring_{impl}", 0.1)
+    first, phase_rows = {}, {}
     for n in sizes:
-        row = {}
-        for label in ("python", "c"):
-            impl = label
-            fmu_paths(fmus, n, impl=impl)  # built before the clock starts
-            walls, masters = [], []
-            stops = (1.0, 3.0) if label == "python" else (2.0, 22.0)  # (C steps so fast that 2 s vanish in the set-up's noise)
-            for stop in stops:
-                wall, r = _run(ring_fleet(n, stop, 0.01), impl, fmus, work / f"ring{n}_{impl}_{stop:g}", stop)
-                walls.append(wall)
-                masters.append(r.summary["wall_time_s"])
-            scale = 1e6 / (round((stops[1] - stops[0]) / 0.01) * (2 * n + 1))
-            row[label] = (scale * (walls[1] - walls[0]), scale * (masters[1] - masters[0]))
-            first.setdefault(label, row[label])
-        p, c = row["python"], row["c"]
-        print(f"{n:5d} {2 * n + 1:6d} {p[0]:9.2f} {p[0] / first['python'][0]:6.2f}x {c[0]:8.3f}  {c[0] / first['c'][0]:6.2f}x"
-              f"   ({c[1]:.3f}, {c[1] / first['c'][1]:.2f}x)")
+        row = {impl: _fleet_row(n, impl, fmus, work) for impl in ("python", "c")}
+        phase_rows[n] = _c_phases(n, fmus, work)
+        cells = []
+        for impl in ("python", "c"):
+            first.setdefault(impl, row[impl])
+            for what in ("end", "stepping", "master"):
+                cells.append(f"{row[impl][what]:16.3f} {row[impl][what] / first[impl][what]:5.2f}x")
+        print(f"{n:5d} {2 * n + 1:6d} " + " ".join(cells), flush=True)
+    print(f"\n3b. where the C ring fleet's long run ({c1:g} s) goes, cProfile's cumulative times (it slows Python calls: shares, "
+          "not timings) [us per FMU-step]")
+    print(f"{'N':>5s} " + " ".join(f"{p:>11s}" for p in ("total",) + run_phases.PHASES))
+    for n, ph in phase_rows.items():
+        print(f"{n:5d} " + " ".join(f"{ph[p]:11.3f}" for p in ("total",) + run_phases.PHASES))
 
 
 def hosts_table(fmus: Path, work: Path, stop: float) -> None:
@@ -174,14 +211,18 @@ def main(argv=None) -> int:
     parser.add_argument("--steps", type=int, default=200000, help="steps of each C FMU in table 2 (default: %(default)s)")
     parser.add_argument("--fmus", type=Path, default=None, help="FMU folder (default: a temporary one, built into)")
     parser.add_argument("--no-hosts", action="store_true", help="leave out table 4 (fmpy container, ecos, libcosim)")
+    parser.add_argument("--tables", default="1234", help="which tables to print, e.g. 3 (default: %(default)s)")
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory(prefix="auvsync_cspeed_") as tmp:
         work = Path(tmp)
         fmus = args.fmus or work / "fmus"
-        case1_table(fmus, work, args.stop_time)
-        step_table(fmus, work, args.steps)
-        fleet_table(fmus, work, args.sizes)
-        if not args.no_hosts:
+        if "1" in args.tables:
+            case1_table(fmus, work, args.stop_time)
+        if "2" in args.tables:
+            step_table(fmus, work, args.steps)
+        if "3" in args.tables:
+            fleet_table(fmus, work, args.sizes)
+        if "4" in args.tables and not args.no_hosts:
             hosts_table(fmus, work, args.stop_time)
     return 0
 

@@ -23,6 +23,7 @@ from auvsync_core.network import EVENT_LOG_HEADER, event_log_lines
 from ..common.atomic import write_text_atomic
 from ..scenario.network import consensus_bounds
 from ..scenario.preflight_network import SETTLED
+from .store import columns_of
 
 #: the tail of the run over which the RMS error is taken
 TAIL = 0.2
@@ -69,7 +70,7 @@ def network_block(results, series, scenario, events=None) -> dict:
     tx = [int(col(f"sync.tx_{i}")[last]) for i in range(1, n + 1)]
     rx = sum(int(col(f"sync.rx_{i}")[last]) for i in range(1, n + 1))
     lost = sum(int(col(f"sync.lost_{i}")[last]) for i in range(1, n + 1))
-    age = np.column_stack([series.column(f"sync.age_{i}") for i in range(1, n + 1)])
+    age = columns_of(series, [f"sync.age_{i}" for i in range(1, n + 1)])
     net = scenario.network
     block = {
         "mac": net.mac,
@@ -88,12 +89,14 @@ def network_block(results, series, scenario, events=None) -> dict:
     if events is not None:
         links = {}
         reasons = {}
-        for _t, kind, sender, receiver, _stamp in events:
+        delivered = {}  # (sender, receiver) -> [(arrival, stamp)]: one pass over the events, not one per link
+        for t_event, kind, sender, receiver, stamp in events:
             if kind == "sent":
                 continue
             entry = links.setdefault((sender, receiver), {"sender": sender + 1, "receiver": receiver + 1, "delivered": 0, "lost": 0})
             if kind == "delivered":
                 entry["delivered"] += 1
+                delivered.setdefault((sender, receiver), []).append((t_event, stamp))
             else:
                 entry["lost"] += 1
                 reasons[kind] = reasons.get(kind, 0) + 1
@@ -101,7 +104,7 @@ def network_block(results, series, scenario, events=None) -> dict:
         for (sender, receiver), entry in links.items():
             # age of what the receiver knows of the sender, on the recorded grid: a sawtooth that
             # drops to the packet's age at each delivery (until the first one: the time since the start)
-            got = sorted((ta, stamp) for ta, kind, s_, r_, stamp in events if kind == "delivered" and (s_, r_) == (sender, receiver))
+            got = sorted(delivered.get((sender, receiver), ()))
             arrival = np.array([g[0] for g in got])
             newest = np.maximum.accumulate(np.array([g[1] for g in got])) if got else np.array([])
             k = np.searchsorted(arrival, t + 1e-9, side="right") - 1

@@ -27,12 +27,13 @@ import itertools
 
 import numpy as np
 
+from .store import columns_of
+
 
 def _positions(results, scenario):
     names = [v.name for v in scenario.vehicles]
-    xs = np.column_stack([results.column(f"{n}.x") for n in names])
-    ys = np.column_stack([results.column(f"{n}.y") for n in names])
-    return names, xs, ys
+    xy = columns_of(results, [f"{n}.{axis}" for axis in "xy" for n in names])
+    return names, xy[:, :len(names)], xy[:, len(names):]
 
 
 def _pair_blocks(xs, ys):

@@ -360,16 +360,33 @@ class RunView:
 
     def _get(self, name):
         if name not in self._cache:
-            if self._parts:  # column k of every part, in order (as load_results concatenates them)
-                self._cache[name] = np.concatenate([p.read([name], use_threads=False).column(0).to_numpy() for p in self._parts])
-            else:
-                self._cache[name] = load_results(self.out_dir, [name])[name].to_numpy()
+            self._load([name])
         return self._cache[name]
+
+    def _load(self, names) -> None:
+        """Read ``names`` (not cached yet) from every part, in order (as load_results concatenates them), in one call per part."""
+        if not self._parts:
+            frame = load_results(self.out_dir, names)
+            self._cache.update({n: frame[n].to_numpy() for n in names})
+            return
+        tables = [p.read(names, use_threads=False) for p in self._parts]
+        for k, name in enumerate(names):
+            self._cache[name] = np.concatenate([t.column(k).to_numpy() for t in tables])
 
     def column(self, name: str) -> np.ndarray:
         if name == "time" or name not in self._index:
             raise KeyError(f"{self.path}: no column {name!r}")
         return self._get(name)
+
+    def columns(self, names) -> np.ndarray:
+        """The columns ``names`` side by side, shape (rows, len(names)); those not read yet are read together."""
+        for name in names:
+            if name == "time" or name not in self._index:
+                raise KeyError(f"{self.path}: no column {name!r}")
+        missing = list(dict.fromkeys(n for n in names if n not in self._cache))
+        if missing:
+            self._load(missing)
+        return np.column_stack([self._cache[n] for n in names]) if names else np.empty((len(self.time), 0))
 
     @property
     def values(self) -> np.ndarray:
@@ -399,4 +416,25 @@ class Results:
     rhs_evaluations: int = 0
 
     def column(self, name: str) -> np.ndarray:
-        return self.values[:, self.names.index(name)]
+        return self.values[:, self._position(name)]
+
+    def columns(self, names) -> np.ndarray:
+        """The columns ``names`` side by side, shape (rows, len(names))."""
+        return self.values[:, [self._position(n) for n in names]]
+
+    def _position(self, name: str) -> int:
+        """The index of ``name`` in ``names`` (a dict built once per list of names: a wide fleet asks thousands)."""
+        index = self.__dict__.get("_index")
+        if index is None or index[0] is not self.names or index[1] != len(self.names):
+            index = self.__dict__["_index"] = (self.names, len(self.names), {n: k for k, n in reversed(list(enumerate(self.names)))})
+        try:
+            return index[2][name]
+        except KeyError:
+            raise ValueError(f"{name!r} is not in list") from None
+
+
+def columns_of(results, names) -> np.ndarray:
+    """``results``' columns ``names`` side by side, shape (rows, len(names)): in one read where it can (``columns``)."""
+    if hasattr(results, "columns"):
+        return results.columns(names)
+    return np.column_stack([results.column(n) for n in names]) if names else np.empty((len(results.time), 0))

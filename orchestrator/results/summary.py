@@ -19,18 +19,14 @@ from ..scenario import preflight as _preflight
 from . import network as network_summary
 from . import sea
 from .separation import closest_approach, safety_warnings
-from .store import Results
+from .store import Results, columns_of
 
 
 def desired_speeds(results: Results, scenario) -> np.ndarray:
     """u_d of every vehicle at every recorded time, shape (T, N)."""
-    cols = []
-    for i, spec in enumerate(scenario.vehicles, start=1):
-        if scenario.fleet:
-            cols.append(results.column(f"{SYNC}.u_d_{i}"))
-        else:
-            cols.append(np.full(results.time.shape, spec.u_d))
-    return np.column_stack(cols)
+    if scenario.fleet:
+        return columns_of(results, [f"{SYNC}.u_d_{i}" for i in range(1, len(scenario.vehicles) + 1)])
+    return np.column_stack([np.full(results.time.shape, spec.u_d) for spec in scenario.vehicles])
 
 
 def offsets_over_time(results: Results, scenario) -> np.ndarray:
@@ -43,18 +39,15 @@ def offsets_over_time(results: Results, scenario) -> np.ndarray:
 def sync_errors(results: Results, scenario) -> np.ndarray:
     """max_ij |(s_hat_i - o_i) - (s_hat_j - o_j)| at every recorded time (virtual targets)."""
     n = len(scenario.vehicles)
-    s_hat = np.column_stack([results.column(f"{SYNC}.s_hat_{i}") for i in range(1, n + 1)])
+    s_hat = columns_of(results, [f"{SYNC}.s_hat_{i}" for i in range(1, n + 1)])
     e = s_hat - offsets_over_time(results, scenario)
     return e.max(axis=1) - e.min(axis=1)
 
 
 def along_path_positions(results: Results, scenario) -> np.ndarray:
     """Base-curve arc length of each vehicle's projection, xi + s_e / ratio [m], shape (T, N)."""
-    cols = []
-    for v in scenario.vehicles:
-        c = f"{v.name}_ctrl."
-        cols.append(results.column(c + "xi") + results.column(c + "s_e") / results.column(c + "path_ratio"))
-    return np.column_stack(cols)
+    xi, s_e, ratio = (columns_of(results, [f"{v.name}_ctrl.{var}" for v in scenario.vehicles]) for var in ("xi", "s_e", "path_ratio"))
+    return xi + s_e / ratio
 
 
 def formation_errors(results: Results, scenario) -> np.ndarray:
@@ -109,11 +102,11 @@ def summarise(results: Results, scenario, settings, stop_time, step_size, master
     series = results if series is None else series
     last = -1
     names = [v.name for v in scenario.vehicles]
-    u = [float(results.column(f"{n}.u")[last]) for n in names]
+    u = [float(x) for x in columns_of(results, [f"{n}.u" for n in names])[last]]
     u_d = [float(x) for x in desired_speeds(results, scenario)[last]]
 
     def absmax(var):
-        return max(abs(float(results.column(f"{n}_ctrl.{var}")[last])) for n in names)
+        return max(abs(float(x)) for x in columns_of(results, [f"{n}_ctrl.{var}" for n in names])[last])
 
     summary = {
         "status": "completed",

@@ -1,0 +1,64 @@
+"""Where the wall time of one ``auvsync.run`` goes: its phases, from cProfile's cumulative times.
+
+``phases(scenario, **run_kwargs)`` runs once under cProfile and returns the seconds of each phase, each
+measured as the cumulative time of the functions that own it (so what they call is included):
+
+* ``pre-flight``: :func:`orchestrator.scenario.preflight.analyse`;
+* ``instantiate``: the FMUs loaded (``Execution.__init__``: unzipped, libraries opened), instantiated,
+  initialised, and the master's calls prepared (``CoSimulation._prepare``);
+* ``stepping``: the stepping loop (``take_steps``) less the recording within it;
+* ``recording``: rows handed to the sinks (``Tee.write_block``/``write``: the results file's batches and
+  the rows the summary keeps) and the last batch written at the end (``ResultWriter.close``);
+* ``reading``: the results read back for the summary (``RunView.__init__`` and its column reads);
+* ``summary``: :func:`orchestrator.results.summary.summarise` less its reading, and ``write_summary``;
+* ``other``: the rest (the scenario, the FMU paths, the run folder claimed, imports on first use).
+
+The profiler slows Python calls down: these are shares for finding what grows, not timings to quote;
+a benchmark times its runs without it.  Used by ``c_speed.py``.
+"""
+
+from __future__ import annotations
+
+import cProfile
+import pstats
+
+import auvsync
+from orchestrator.cosim.algorithms.base import Algorithm
+from orchestrator.cosim.execution import Execution
+from orchestrator.cosim.master import CoSimulation
+from orchestrator.results import summary
+from orchestrator.results.store import ResultWriter, RunView, Tee
+from orchestrator.scenario import preflight
+
+PHASES = ("pre-flight", "instantiate", "stepping", "recording", "reading", "summary", "other")
+
+
+def _key(function):
+    code = function.__code__
+    return code.co_filename, code.co_firstlineno, code.co_name
+
+
+def phases(scenario, **run_kwargs) -> tuple[dict, object]:
+    """({phase: seconds} of one ``auvsync.run(scenario, **run_kwargs)``, with ``total``; and the run)."""
+    profile = cProfile.Profile()
+    profile.enable()
+    try:
+        run = auvsync.run(scenario, **run_kwargs)
+    finally:
+        profile.disable()
+    stats = pstats.Stats(profile).stats  # {(file, line, name): (calls, primitive calls, own time, cumulative time, callers)}
+
+    def cum(*functions) -> float:
+        return sum(stats[_key(f)][3] for f in functions if _key(f) in stats)
+
+    out = {
+        "total": cum(auvsync.run),
+        "pre-flight": cum(preflight.analyse),
+        "instantiate": cum(Execution.__init__, Execution.instantiate, CoSimulation._prepare),
+        "recording": cum(Tee.write_block, Tee.write, ResultWriter.close),
+        "reading": cum(RunView.__init__, RunView._load),
+    }
+    out["stepping"] = cum(Algorithm.take_steps) - cum(Tee.write_block, Tee.write)
+    out["summary"] = cum(summary.summarise, summary.write_summary) - cum(RunView._load)
+    out["other"] = out["total"] - sum(out[p] for p in PHASES if p != "other")
+    return out, run
