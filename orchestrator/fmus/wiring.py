@@ -198,19 +198,19 @@ def pair_levels(connections, before):
     between.  When grouping a pair would make it wait for itself, the
     per-connection levels stay.
     """
+    pairs = [pair(c) for c in connections]  # (each connection's names split once: a fleet's sync has N^2 dependencies)
     deps = {}
     shared = {}  # the pairs behind each shared "every input of an instance" node, computed once
     for i, needs in before.items():
         if not isinstance(i, int):
             continue
-        g = pair(connections[i])
-        into = deps.setdefault(g, set())
+        into = deps.setdefault(pairs[i], set())
         for j in needs:
             if isinstance(j, int):
-                into.add(pair(connections[j]))
+                into.add(pairs[j])
             else:
                 if j not in shared:
-                    shared[j] = {pair(connections[m]) for m in before[j]}
+                    shared[j] = {pairs[m] for m in before[j]}
                 into |= shared[j]
     level, visiting = {}, set()
 
@@ -219,13 +219,13 @@ def pair_levels(connections, before):
             if g in visiting:
                 raise _PairLoop
             visiting.add(g)
-            level[g] = 1 + max((visit(h) for h in deps.get(g, ())), default=-1)
+            level[g] = 1 + max((level[h] if h in level else visit(h) for h in deps.get(g, ())), default=-1)
             visiting.discard(g)
         return level[g]
 
     try:
-        for c in connections:
-            visit(pair(c))
+        for g in pairs:
+            visit(g)
     except _PairLoop:
         return None
     return level

@@ -190,7 +190,8 @@ class ResultWriter:
         self.names = list(names)
         row_bytes = 8 * (len(self.names) + 1)
         rows = self.batch_bytes // row_bytes if self.batch_bytes is not None else max(BATCH_BYTES // row_bytes, BATCH_ROWS)
-        batch = int(min(max(rows, 16), 65536))
+        steps = output_steps(len(times) - 1, self.every)
+        batch = int(min(max(rows, 16), 65536, len(steps)))  # (a short run's rows only: the buffer is touched column by column)
         self._buf = np.empty((len(self.names), batch))  # column-major: column j is _buf[j]
         self._times = np.empty(batch)
         self._n = 0
@@ -207,7 +208,7 @@ class ResultWriter:
             self._csv.write(",".join(["time"] + self.names) + "\n")
             self._csv.flush()
         self._last_flush = _time.monotonic()
-        return output_steps(len(times) - 1, self.every)
+        return steps
 
     def write(self, k, t, row):
         self._times[self._n] = t
