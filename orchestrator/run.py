@@ -181,6 +181,8 @@ def run_scenario(scenario, settings: RunSettings, out_dir: Path, fmu_dir: Path, 
             view.wall_time_s = time.perf_counter() - wall0
             view.network_events = _events_so_far(err, scenario, out_dir)
         write_stopped(err, status, scenario, settings, stop_time, step_size, master, out_dir, view, findings)
+        if isinstance(view, RunView):
+            view.close()
         # what the error says was kept: the rows on disk (or in memory)
         err.partial = None if view is None else Results(view.names, np.asarray(view.time), None, steps=len(view.time) - 1)
 
@@ -192,6 +194,8 @@ def run_scenario(scenario, settings: RunSettings, out_dir: Path, fmu_dir: Path, 
     view = series()
     summary = summarise(for_summary, scenario, settings, stop_time, step_size, master, series=view, preflight=findings)
     write_summary(summary, out_dir)
+    if isinstance(view, RunView):
+        view.close()  # (the columns read stay; a later read opens the part files again)
     if writer is None and view is not None and hasattr(for_summary, "network_events"):
         view.network_events = for_summary.network_events  # the recorded rows in memory: their packets too (figures)
     return view, summary

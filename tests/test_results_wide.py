@@ -65,3 +65,17 @@ def test_rows_one_by_one_and_in_blocks_across_batches_keep_their_order(fmt, tmp_
     assert np.array_equal(view.values, values)
     if fmt == "parquet":
         assert len(list((tmp_path / "results.parquet").glob("part-*.parquet"))) == 8
+
+
+def test_a_closed_view_keeps_its_columns_and_opens_the_parts_again_to_read_more(tmp_path):
+    names = [f"c{j}" for j in range(4)]
+    times = 0.1 * np.arange(300)
+    values = _rows(300, 4, seed=5)
+    _write(ResultWriter(tmp_path, "parquet", batch_bytes=8 * 5 * 100), names, times, values)  # 3 parts
+    view = RunView(tmp_path)
+    first = view.column("c1")
+    view.close()
+    assert view.column("c1") is first  # kept
+    assert np.array_equal(view.columns(["c3", "c0"]), values[:, [3, 0]])  # read after the close
+    view.close()
+    view.close()  # (twice: nothing to close)

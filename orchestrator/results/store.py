@@ -336,7 +336,8 @@ class RunView:
     Columns are read when first asked for (Parquet) and kept, so plotting
     a large run holds only the columns drawn.  The part files are opened
     once (their footers, which list every column, parsed once): a column
-    then costs the same in a run of 4 vehicles as in one of 256.
+    then costs the same in a run of 4 vehicles as in one of 256.  They
+    stay open until :meth:`close` (the next read opens them again).
     """
 
     def __init__(self, out_dir):
@@ -344,12 +345,11 @@ class RunView:
         self.path = results_path(out_dir)
         self._cache: dict = {}
         self._parts: list = []
+        self._open: list | None = None
         self._index: dict = {}
         if self.path.is_dir():
-            import pyarrow.parquet as pq
-
-            self._parts = [pq.ParquetFile(p) for p in sorted(self.path.glob("part-*.parquet"))]
-            stored = self._parts[0].schema_arrow.names if self._parts else []
+            self._parts = sorted(self.path.glob("part-*.parquet"))
+            stored = self._files()[0].schema_arrow.names if self._parts else []
             self._index = {n: k for k, n in enumerate(stored)}
             self.names = [n for n in stored if n != "time"]
         else:
@@ -357,7 +357,7 @@ class RunView:
             self.names = [c for c in frame.columns if c != "time"]
             self._cache = {c: frame[c].to_numpy() for c in frame.columns}
             self._index = {c: k for k, c in enumerate(frame.columns)}
-        self.time = self._get("time") if self._index or not self._parts else np.empty(0)
+        self.time = self._get("time")
 
     def _get(self, name):
         if name not in self._cache:
@@ -370,9 +370,23 @@ class RunView:
             frame = load_results(self.out_dir, names)
             self._cache.update({n: frame[n].to_numpy() for n in names})
             return
-        tables = [p.read(names, use_threads=False) for p in self._parts]
+        tables = [f.read(names, use_threads=False) for f in self._files()]
         for k, name in enumerate(names):
             self._cache[name] = np.concatenate([t.column(k).to_numpy() for t in tables])
+
+    def _files(self) -> list:
+        """The part files, open (opened on first use)."""
+        if self._open is None:
+            import pyarrow.parquet as pq
+
+            self._open = [pq.ParquetFile(p) for p in self._parts]
+        return self._open
+
+    def close(self) -> None:
+        """Close the part files (the columns read stay)."""
+        for f in self._open or ():
+            f.close()
+        self._open = None
 
     def column(self, name: str) -> np.ndarray:
         if name == "time" or name not in self._index:
