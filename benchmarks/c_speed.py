@@ -12,9 +12,9 @@ usage: python benchmarks/c_speed.py [--stop-time 150] [--sizes 4 16 64 256] [--s
 3. Ring fleets (``orchestrator.scenario.ring_fleet``) of N vehicles, 2N + 1 FMUs, ``auvsync.run``, per FMU-step, for both
    implementations, each figure with its ratio to the first size (N = 4): end to end over the long horizon (Python FMUs
    3 s, C FMUs 22 s), stepping isolated as wall(long) - wall(short) (Python 3 s - 1 s, C 22 s - 2 s), and the master's
-   run alone over the same difference.  3b: the C fleets' long run split into its phases (pre-flight, instantiate,
-   stepping, recording, reading back, summary; ``benchmarks/run_phases.py``), what bounds it at each size.  Flat
-   means every ratio within 1.25 from N = 4 to 256.
+   run alone over the same difference (each C run the least of three).  3b: the C fleets' long run split into its
+   phases (pre-flight, instantiate, stepping, recording, reading back, summary; ``benchmarks/run_phases.py``), what
+   bounds it at each size.  Flat means every ratio within 1.25 from N = 4 to 256.
 4. The same C FMUs of ``case1`` over ``--stop-time`` s under other masters: fmpy's container FMU
    (``auvsync export-fmu --impl c``, run by ``fmpy.simulate_fmu``), ecos (``export-ssp --impl c``, ecospy) and
    libcosim (``export-osp --impl c``, libcosimpy in a process of its own): wall time and per FMU-step.
@@ -115,6 +115,8 @@ def step_table(fmus: Path, work: Path, steps: int) -> None:
 #: (short, long) horizons of the ring fleets [s]: stepping isolated is wall(long) - wall(short).  The C FMUs step so
 #: fast that 2 s vanish in the set-up's noise; the Python FMUs at 256 vehicles take ~18 ms a step, so 3 s cost a minute
 FLEET_STOPS = {"python": (1.0, 3.0), "c": (2.0, 22.0)}
+#: each ring-fleet run timed this many times, the least kept (a loaded machine's noise only adds): the C runs are short
+FLEET_REPEATS = {"python": 1, "c": 3}
 
 
 def _fleet_row(n: int, impl: str, fmus: Path, work: Path) -> dict:
@@ -122,10 +124,10 @@ def _fleet_row(n: int, impl: str, fmus: Path, work: Path) -> dict:
     fmu_paths(fmus, n, impl=impl)  # built before the clock starts
     walls, masters, fmu_steps = [], [], []
     for stop in FLEET_STOPS[impl]:
-        wall, r = _run(ring_fleet(n, stop, 0.01), impl, fmus, work / f"ring{n}_{impl}_{stop:g}", stop)
-        walls.append(wall)
-        masters.append(r.summary["wall_time_s"])
-        fmu_steps.append(r.summary["steps"] * (2 * n + 1))
+        runs = [_run(ring_fleet(n, stop, 0.01), impl, fmus, work / f"ring{n}_{impl}_{stop:g}", stop) for _ in range(FLEET_REPEATS[impl])]
+        walls.append(min(wall for wall, _ in runs))
+        masters.append(min(r.summary["wall_time_s"] for _, r in runs))
+        fmu_steps.append(runs[0][1].summary["steps"] * (2 * n + 1))
     extra = 1e6 / (fmu_steps[1] - fmu_steps[0])
     return {"end": 1e6 * walls[1] / fmu_steps[1], "stepping": extra * (walls[1] - walls[0]), "master": extra * (masters[1] - masters[0])}
 
