@@ -41,12 +41,9 @@ import numpy as np
 FORMATS = ("parquet", "csv")
 PARQUET_DIR = "results.parquet"
 CSV_FILE = "results.csv"
-#: the memory of the rows waiting to be written, by default [bytes] ...
-BATCH_BYTES = 16 << 20
-#: ... or this many rows, if more: a part file costs a fixed time per column besides its values (about 50 us
-#: each), so parts of fewer rows for a wider fleet would make the writing grow as N^2 (8 x 2048 x 10,000 bytes =
-#: 160 MB for the 10,000 columns of 256 vehicles)
-BATCH_ROWS = 2048
+#: a batch: this many bytes of rows, or BATCH_ROWS rows if more (a part costs ~50 us per column besides its values:
+#: fewer rows a part for a wider fleet made the writing grow as N^2; 160 MB for the 10,000 columns of 256 vehicles)
+BATCH_BYTES, BATCH_ROWS = 16 << 20, 2048
 
 
 def output_every(interval, step_size) -> int:
@@ -256,10 +253,8 @@ class ResultWriter:
         table = pa.Table.from_arrays(columns, schema=self._schema)
         final = self.path / f"part-{self._parts:05d}.parquet"
         partial = self.path / f".{final.name}.tmp"
-        # written aside (a dot file: Parquet dataset readers skip it), then
-        # renamed: a part file is complete or absent
-        # Every part costs ~0.2 MB of metadata for 1,700 columns (hence large
-        # batches); all columns are float64, so no Arrow schema is stored.
+        # written aside (a dot file: Parquet dataset readers skip it), then renamed: a part file is complete or absent;
+        # every part costs ~0.2 MB of metadata for 1,700 columns (hence large batches); all float64: no Arrow schema stored
         pq.write_table(table, partial, compression="zstd", use_byte_stream_split=True, use_dictionary=False, write_statistics=False,
                        store_schema=False)
         partial.rename(final)
@@ -333,11 +328,9 @@ def load_results(out_dir, columns=None):
 class RunView:
     """A run on disk seen like :class:`Results`: ``time``, ``names``, ``column(name)``.
 
-    Columns are read when first asked for (Parquet) and kept, so plotting
-    a large run holds only the columns drawn.  The part files are opened
-    once (their footers, which list every column, parsed once): a column
-    then costs the same in a run of 4 vehicles as in one of 256.  They
-    stay open until :meth:`close` (the next read opens them again).
+    Columns are read when first asked for (Parquet) and kept, so plotting a large run holds only the
+    columns drawn.  The part files are opened once (their footers, which list every column, parsed
+    once), until :meth:`close`: a column costs the same in a run of 4 vehicles as in one of 256.
     """
 
     def __init__(self, out_dir):
