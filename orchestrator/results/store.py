@@ -41,6 +41,9 @@ import numpy as np
 FORMATS = ("parquet", "csv")
 PARQUET_DIR = "results.parquet"
 CSV_FILE = "results.csv"
+#: a batch: this many bytes of rows, or BATCH_ROWS rows if more (a part costs ~50 us per column besides its values:
+#: fewer rows a part for a wider fleet made the writing grow as N^2; 160 MB for the 10,000 columns of 256 vehicles)
+BATCH_BYTES, BATCH_ROWS = 16 << 20, 2048
 
 
 def output_every(interval, step_size) -> int:
@@ -139,14 +142,17 @@ class ResultWriter:
     """Streams every ``every``-th row (and the last) to ``out_dir`` as Parquet or CSV.
 
     Rows are buffered and written per batch - when about ``batch_bytes`` of
-    rows are waiting or ``flush_seconds`` have passed since the last write
-    (a Parquet part per batch) -
+    rows are waiting (default: :data:`BATCH_BYTES` or :data:`BATCH_ROWS`
+    rows, whichever is more) or ``flush_seconds`` have passed since the
+    last write (a Parquet part per batch) -
     so memory stays bounded whatever the run's length, and a run that dies
     loses at most the current batch (none when it fails with an exception:
-    :meth:`close`, or leaving the ``with`` block, writes it).
+    :meth:`close`, or leaving the ``with`` block, writes it).  The buffer
+    holds a column per recorded variable (each one contiguous, handed to
+    Arrow without a copy).
     """
 
-    def __init__(self, out_dir, fmt: str = "parquet", every: int = 1, batch_bytes: int = 16 << 20, flush_seconds: float = 60.0):
+    def __init__(self, out_dir, fmt: str = "parquet", every: int = 1, batch_bytes: int | None = None, flush_seconds: float = 60.0):
         if fmt not in FORMATS:
             raise ValueError(f"--format must be one of {FORMATS}, got {fmt!r}")
         if not (isinstance(every, int) and every >= 1):
@@ -180,8 +186,10 @@ class ResultWriter:
             self.path.unlink()
         self.names = list(names)
         row_bytes = 8 * (len(self.names) + 1)
-        batch = int(min(max(self.batch_bytes // row_bytes, 16), 65536))
-        self._buf = np.empty((batch, len(self.names)))
+        rows = self.batch_bytes // row_bytes if self.batch_bytes is not None else max(BATCH_BYTES // row_bytes, BATCH_ROWS)
+        steps = output_steps(len(times) - 1, self.every)
+        batch = int(min(max(rows, 16), 65536, len(steps)))  # (a short run's rows only: the buffer is touched column by column)
+        self._buf = np.empty((len(self.names), batch))  # column-major: column j is _buf[j]
         self._times = np.empty(batch)
         self._n = 0
         self._parts = 0
@@ -197,11 +205,11 @@ class ResultWriter:
             self._csv.write(",".join(["time"] + self.names) + "\n")
             self._csv.flush()
         self._last_flush = _time.monotonic()
-        return output_steps(len(times) - 1, self.every)
+        return steps
 
     def write(self, k, t, row):
         self._times[self._n] = t
-        self._buf[self._n] = row
+        self._buf[:, self._n] = row
         self._n += 1
         if self._n == len(self._times) or _time.monotonic() - self._last_flush > self.flush_seconds:
             self.flush()
@@ -212,7 +220,7 @@ class ResultWriter:
         while done < m:
             take = min(m - done, len(self._times) - self._n)
             self._times[self._n:self._n + take] = ts[done:done + take]
-            self._buf[self._n:self._n + take] = rows[done:done + take]
+            self._buf[:, self._n:self._n + take] = rows[done:done + take].T
             self._n += take
             done += take
             if self._n == len(self._times):
@@ -229,7 +237,7 @@ class ResultWriter:
         if self.fmt == "parquet":
             self._write_part(n)
         else:
-            data = np.column_stack([self._times[:n], self._buf[:n]])
+            data = np.column_stack([self._times[:n], self._buf[:, :n].T])
             np.savetxt(self._csv, data, delimiter=",", fmt="%.17g")
             self._csv.flush()
         self.rows_written += n
@@ -241,14 +249,12 @@ class ResultWriter:
         import pyarrow as pa
         import pyarrow.parquet as pq
 
-        columns = [pa.array(self._times[:n])] + [pa.array(self._buf[:n, j]) for j in range(len(self.names))]
+        columns = [pa.array(self._times[:n])] + [pa.array(column) for column in self._buf[:, :n]]
         table = pa.Table.from_arrays(columns, schema=self._schema)
         final = self.path / f"part-{self._parts:05d}.parquet"
         partial = self.path / f".{final.name}.tmp"
-        # written aside (a dot file: Parquet dataset readers skip it), then
-        # renamed: a part file is complete or absent
-        # Every part costs ~0.2 MB of metadata for 1,700 columns (hence large
-        # batches); all columns are float64, so no Arrow schema is stored.
+        # written aside (a dot file: Parquet dataset readers skip it), then renamed: a part file is complete or absent;
+        # every part costs ~0.2 MB of metadata for 1,700 columns (hence large batches); all float64: no Arrow schema stored
         pq.write_table(table, partial, compression="zstd", use_byte_stream_split=True, use_dictionary=False, write_statistics=False,
                        store_schema=False)
         partial.rename(final)
@@ -322,34 +328,73 @@ def load_results(out_dir, columns=None):
 class RunView:
     """A run on disk seen like :class:`Results`: ``time``, ``names``, ``column(name)``.
 
-    Columns are read when first asked for (Parquet) and kept, so plotting
-    a large run holds only the columns drawn.
+    Columns are read when first asked for (Parquet) and kept, so plotting a large run holds only the
+    columns drawn.  The part files are opened once (their footers, which list every column, parsed
+    once), until :meth:`close`: a column costs the same in a run of 4 vehicles as in one of 256.
     """
 
     def __init__(self, out_dir):
         self.out_dir = Path(out_dir)
         self.path = results_path(out_dir)
         self._cache: dict = {}
+        self._parts: list = []
+        self._open: list | None = None
+        self._index: dict = {}
         if self.path.is_dir():
-            import pyarrow.parquet as pq
-
-            parts = sorted(self.path.glob("part-*.parquet"))
-            self.names = [n for n in pq.read_schema(parts[0]).names if n != "time"] if parts else []
+            self._parts = sorted(self.path.glob("part-*.parquet"))
+            stored = self._files()[0].schema_arrow.names if self._parts else []
+            self._index = {n: k for k, n in enumerate(stored)}
+            self.names = [n for n in stored if n != "time"]
         else:
             frame = load_results(out_dir)
             self.names = [c for c in frame.columns if c != "time"]
             self._cache = {c: frame[c].to_numpy() for c in frame.columns}
+            self._index = {c: k for k, c in enumerate(frame.columns)}
         self.time = self._get("time")
 
     def _get(self, name):
         if name not in self._cache:
-            self._cache[name] = load_results(self.out_dir, [name])[name].to_numpy()
+            self._load([name])
         return self._cache[name]
 
+    def _load(self, names) -> None:
+        """Read ``names`` (not cached yet) from every part, in order (as load_results concatenates them), in one call per part."""
+        if not self._parts:
+            frame = load_results(self.out_dir, names)
+            self._cache.update({n: frame[n].to_numpy() for n in names})
+            return
+        tables = [f.read(names, use_threads=False) for f in self._files()]
+        for k, name in enumerate(names):
+            self._cache[name] = np.concatenate([t.column(k).to_numpy() for t in tables])
+
+    def _files(self) -> list:
+        """The part files, open (opened on first use)."""
+        if self._open is None:
+            import pyarrow.parquet as pq
+
+            self._open = [pq.ParquetFile(p) for p in self._parts]
+        return self._open
+
+    def close(self) -> None:
+        """Close the part files (the columns read stay)."""
+        for f in self._open or ():
+            f.close()
+        self._open = None
+
     def column(self, name: str) -> np.ndarray:
-        if name not in self.names:
+        if name == "time" or name not in self._index:
             raise KeyError(f"{self.path}: no column {name!r}")
         return self._get(name)
+
+    def columns(self, names) -> np.ndarray:
+        """The columns ``names`` side by side, shape (rows, len(names)); those not read yet are read together."""
+        for name in names:
+            if name == "time" or name not in self._index:
+                raise KeyError(f"{self.path}: no column {name!r}")
+        missing = list(dict.fromkeys(n for n in names if n not in self._cache))
+        if missing:
+            self._load(missing)
+        return np.column_stack([self._cache[n] for n in names]) if names else np.empty((len(self.time), 0))
 
     @property
     def values(self) -> np.ndarray:
@@ -379,4 +424,25 @@ class Results:
     rhs_evaluations: int = 0
 
     def column(self, name: str) -> np.ndarray:
-        return self.values[:, self.names.index(name)]
+        return self.values[:, self._position(name)]
+
+    def columns(self, names) -> np.ndarray:
+        """The columns ``names`` side by side, shape (rows, len(names))."""
+        return self.values[:, [self._position(n) for n in names]]
+
+    def _position(self, name: str) -> int:
+        """The index of ``name`` in ``names`` (a dict built once per list of names: a wide fleet asks thousands)."""
+        index = self.__dict__.get("_index")
+        if index is None or index[0] is not self.names or index[1] != len(self.names):
+            index = self.__dict__["_index"] = (self.names, len(self.names), {n: k for k, n in reversed(list(enumerate(self.names)))})
+        try:
+            return index[2][name]
+        except KeyError:
+            raise ValueError(f"{name!r} is not in list") from None
+
+
+def columns_of(results, names) -> np.ndarray:
+    """``results``' columns ``names`` side by side, shape (rows, len(names)): in one read where it can (``columns``)."""
+    if hasattr(results, "columns"):
+        return results.columns(names)
+    return np.column_stack([results.column(n) for n in names]) if names else np.empty((len(results.time), 0))
