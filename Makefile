@@ -1,6 +1,7 @@
 # make demo : set everything up and run the default scenario
 # make test : set everything up and run the whole test suite, on every core (pytest-xdist), then the serial tests
 # make test-fast : the unit tests of the pure code, no FMU built (under a minute)
+# make fuzz : the fuzzed scenario files' full profile (make test runs a fifth of its examples; CI runs both)
 # make test-portable : the golden and exactness tests again, with other CPU variants of libm, numpy SIMD and BLAS
 # make house : module and function sizes, the import graph, and the breaches of the house rules (fails on one)
 # make docs : the documentation site (MkDocs, Material theme) into site/, its reference generated from the code
@@ -13,7 +14,7 @@ STAMP  := $(VENV)/.installed
 # pytest-xdist workers of make test and make test-fast
 PYTEST_WORKERS ?= auto
 
-.PHONY: venv fmus demo test test-fast test-portable seams-long c-random-long lint house docs docs-serve bench mutation clean system-deps
+.PHONY: venv fmus demo test test-fast test-portable fuzz seams-long c-random-long lint house docs docs-serve bench mutation clean system-deps
 
 venv: $(STAMP)
 
@@ -49,10 +50,12 @@ demo: fmus
 	$(BIN)/auvsync run case1 --out out/demo --plot
 	@echo "demo: the results are in out/demo/; to use auvsync in this shell: . $(BIN)/activate"
 
-# the suite on every core (pytest-xdist; the FMUs built once for all workers), then the tests marked serial
-# alone; each part ends with its 15 slowest tests.  PYTEST_WORKERS=1 for one process.
+# the suite on every core (pytest-xdist; the FMUs built once for all workers; --dist loadgroup from
+# pyproject.toml: a module's shared fixtures made on one worker, the slowest files first), then the tests
+# marked serial alone; each part ends with its 15 slowest tests.  PYTEST_WORKERS=1 for one process.
+# The fuzzed files in their short profile (make fuzz: the full one).
 test: system-deps fmus
-	$(BIN)/python -m pytest -n $(PYTEST_WORKERS) -m "not serial"
+	AUVSYNC_FUZZ=short $(BIN)/python -m pytest -n $(PYTEST_WORKERS) -m "not serial"
 	$(BIN)/python -m pytest -m serial || [ $$? = 5 ]  # (5: none marked)
 
 # the unit tests of the pure code (the files tests/conftest.py lists, less any test that builds an FMU)
@@ -61,7 +64,11 @@ test-fast: venv
 
 # as on another x86-64 machine: glibc's plain libm, numpy without its dispatched SIMD, generic BLAS kernels
 test-portable: system-deps fmus
-	$(BIN)/python tests/portable.py
+	$(BIN)/python tests/portable.py -n $(PYTEST_WORKERS)
+
+# the fuzzed scenario files' full profile (about 1,300 examples, a fixed seed; tests/test_fuzz.py)
+fuzz: venv
+	AUVSYNC_FUZZ=ci $(BIN)/python -m pytest -n $(PYTEST_WORKERS) tests/test_fuzz.py
 
 # the seams test's long profile: every scenario to t = 30 s, a campaign on each (about 4 min here)
 seams-long: system-deps fmus

@@ -140,16 +140,24 @@ def test_aarch64_linux_under_qemu(recorded, role, tmp_path):
     _assert_close(host_values(done.stdout), expected)
 
 
+@pytest.fixture(scope="module")
+def wine_prefix(tmp_path_factory):
+    """A scratch WINEPREFIX (and HOME) for this module's wine runs: wine makes it on the first run, which
+    takes most of a run's time, and the others reuse it (a prefix holds wine's own set-up, nothing of ours)."""
+    home = tmp_path_factory.mktemp("wine")
+    return home, home / "wineprefix"
+
+
 @pytest.mark.parametrize("role", WRITTEN)
 @pytest.mark.parametrize("fmi", (2, 3))
-def test_x86_64_windows_under_wine(recorded, role, fmi, tmp_path):
+def test_x86_64_windows_under_wine(recorded, wine_prefix, role, fmi, tmp_path):
     if shutil.which("wine") is None:
         pytest.skip("no wine (apt-get install wine64)")
     host = _host(tmp_path, "x86_64-windows", fmi)
     replay, expected = _replay_file(recorded, role, fmi, tmp_path)
     lib = _binary(recorded[role][fmi - 1], tmp_path, "x86_64-windows", fmi)
-    prefix = tmp_path / "wineprefix"
-    env = {"PATH": os.environ["PATH"], "HOME": str(tmp_path), "WINEPREFIX": str(prefix), "WINEDEBUG": "-all"}
+    home, prefix = wine_prefix
+    env = {"PATH": os.environ["PATH"], "HOME": str(home), "WINEPREFIX": str(prefix), "WINEDEBUG": "-all"}
 
     def windows(path):  # the Z: drive of a new prefix is /
         return "Z:" + str(path).replace("/", "\\")

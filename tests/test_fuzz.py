@@ -18,8 +18,9 @@ missing one) - or say what the file is not (not valid TOML, not UTF-8 text,
 a binary file).
 
 Profiles: ``ci`` (the default; derandomised, so a fixed seed) runs about
-1,300 examples in all; ``AUVSYNC_FUZZ=nightly`` runs 25 times as many, with
-a random seed.
+1,300 examples in all (``make fuzz``, which CI runs after ``make test``);
+``AUVSYNC_FUZZ=short`` (``make test``) a fifth as many, derandomised too;
+``AUVSYNC_FUZZ=nightly`` runs 25 times as many, with a random seed.
 """
 
 from __future__ import annotations
@@ -44,7 +45,7 @@ from orchestrator.scenario.errors import MAX_ERRORS
 from orchestrator.scenario.models.base import MAX_VEHICLES
 
 PROFILE = os.environ.get("AUVSYNC_FUZZ", "ci")
-SCALE = {"nightly": 25, "quick": 0.1}.get(PROFILE, 1)
+SCALE = {"nightly": 25, "short": 0.2, "quick": 0.1}.get(PROFILE, 1)
 COMMON = dict(deadline=None, database=None, derandomize=PROFILE != "nightly",
               suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large, HealthCheck.filter_too_much])
 ROOT = Path(__file__).resolve().parent.parent

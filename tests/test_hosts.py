@@ -13,6 +13,13 @@ from orchestrator.scenario import load_scenario
 
 CASE1_SPEEDS = [1.0, 2.0, 3.0, 4.0]
 RADII = [5.0, 10.0, 15.0, 20.0]
+#: [s] of case1 in a third-party host: every vehicle is on its circle (within 0.01 m) at its speed (within 1 %)
+#: from t = 7 s on (measured under our master), so 60 s decides what the paper's 450 s would; the whole run of
+#: case1 to 450 s is reproduced under our master (tests/test_fleet.py)
+HOST_T = 60.0
+#: case2 in fmpy.ssp: through the triangle -> in-line switch at t = 100 s, until the in-line formation has settled
+#: (under our master its leads are 0.0023 m at t = 160 s; the switch back at 200 s takes the same inputs' path)
+CASE2_HOST_T = 161.0
 
 
 @pytest.fixture(scope="module")
@@ -74,8 +81,7 @@ def test_fmpy_ssp_runs_case1(ssp, case1):
     ParameterSet.parameters = [
         Parameter(f"{c.name}.{p.name}", p.value) for c in ssd.system.elements for b in c.parameterBindings for s in b.parameterValues for p in s.parameters
     ]
-    T = case1.experiment.stop_time
-    res = simulate_ssp(str(ssp), stop_time=T, step_size=case1.experiment.step_size, parameter_set=ParameterSet)
+    res = simulate_ssp(str(ssp), stop_time=HOST_T, step_size=case1.experiment.step_size, parameter_set=ParameterSet)
     for i in range(4):
         u = res[f"auv{i + 1}_vehicle.u"][-1]
         assert u == pytest.approx(CASE1_SPEEDS[i], rel=0.01)
@@ -88,7 +94,7 @@ def test_ecospy_runs_case1(ssp, case1):
     with EcosSimulation(step_size=case1.experiment.step_size, ssp_path=str(ssp)) as sim:
         sim.init(parameter_set=PARAMETER_SET)
         assert sim.get_real("auv4_ctrl::circle_R") == 20.0  # the SSP's parameters are applied
-        sim.step_until(case1.experiment.stop_time)
+        sim.step_until(HOST_T)
         for i in range(4):
             v, c = f"auv{i + 1}_vehicle", f"auv{i + 1}_ctrl"
             assert sim.get_real(f"{v}::u") == pytest.approx(CASE1_SPEEDS[i], rel=0.01)
@@ -140,7 +146,7 @@ def test_libcosim_runs_case1_and_matches_our_jacobi(osp, case1, fmu_dir):
     instances, connections, fixed, signals = system(case1, fmu_paths(fmu_dir, 4))
     ours = CoSimulation(instances, connections, fixed, signals=signals).run(5.0, h, "jacobi")
     variables = [[f"auv{i}_vehicle", v] for i in range(1, 5) for v in ("x", "y", "u")] + [[f"auv{i}_ctrl", "y_e"] for i in range(1, 5)]
-    rows, final = _libcosim(osp, variables, record_steps=500, until=case1.experiment.stop_time)
+    rows, final = _libcosim(osp, variables, record_steps=500, until=HOST_T)
     worst = 0.0
     for k, row in enumerate(rows, start=1):  # the same algorithm, step and initialisation: the same trajectory
         worst = max(worst, max(math.hypot(row[(f"auv{i}_vehicle", "x")] - ours.column(f"auv{i}.x")[k],
@@ -177,8 +183,9 @@ def test_fmpy_ssp_drives_case2s_formation_schedule_through_system_inputs(fmu_dir
 
     schedule = formation_offsets(sc)
     inputs = {name: (lambda t, k=k: schedule(t)[k]) for k, name in enumerate(names)}
-    res = simulate_ssp(str(path), stop_time=sc.experiment.stop_time, step_size=0.01, parameter_set=ParameterSet, input=inputs)
-    for t, lead in ((95.0, 5.0), (195.0, 0.0), (295.0, 5.0)):
+    res = simulate_ssp(str(path), stop_time=CASE2_HOST_T, step_size=0.01, parameter_set=ParameterSet, input=inputs)
+    assert res["time"][-1] == pytest.approx(CASE2_HOST_T)
+    for t, lead in ((95.0, 5.0), (160.0, 0.0)):
         k = int(round(t / 0.01))
         xi = [res[f"auv{i}_ctrl.xi"][k] for i in (1, 2, 3)]
         assert xi[0] - xi[1] == pytest.approx(lead, abs=0.05) and xi[0] - xi[2] == pytest.approx(lead, abs=0.05)

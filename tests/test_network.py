@@ -1,6 +1,7 @@
 """The acoustic network (auvsync_core.network) in the sync FMU and the fleet reference."""
 
 import json
+import shutil
 from dataclasses import replace
 from pathlib import Path
 
@@ -153,6 +154,11 @@ def test_network_state_round_trip_is_exact():
 # --- the network in the co-simulation ------------------------------------------------------
 
 CASE1_T = 450.0
+#: the FMUs of the long studies of the network's science below: the C twins, 3x faster over 450 s, where a C
+#: compiler is (tests/test_c_equality.py, tests/test_c_sync_fmu.py: the C sync FMU is the Python one within
+#: 1e-12, packet logs identical, for every MAC, estimator, delay and loss); the Python sync FMU runs case1's
+#: periodic broadcasts and case1_acoustic to 450 s here
+STUDY_IMPL = "c" if shutil.which("cc") else "python"
 
 
 @pytest.fixture(scope="module")
@@ -177,7 +183,7 @@ def test_periodic_broadcasts_with_prediction_synchronise_case1(periodic_case1):
 def test_event_triggered_broadcasting_sends_far_less(periodic_case1, fmu_dir):
     _, periodic = periodic_case1
     sc = load_scenario("case1_triggered")
-    res = run_cosim(sc, fmu_dir, "gauss-seidel", CASE1_T, 0.01)
+    res = run_cosim(sc, fmu_dir, "gauss-seidel", CASE1_T, 0.01, impl=STUDY_IMPL)
     assert sync_errors(res, sc)[-1] < 1e-2
     assert 5 * _tx_total(res) <= _tx_total(periodic), (_tx_total(res), _tx_total(periodic))
 
@@ -201,7 +207,7 @@ def test_prediction_removes_the_steady_error_of_a_delay(fmu_dir):
     tails = {}
     for estimator in ("hold", "predict"):
         sc = replace(trig, network=replace(trig.network, trigger=None, extra_delay=2.0, estimator=estimator))
-        res = run_cosim(sc, fmu_dir, "gauss-seidel", CASE1_T, 0.01)
+        res = run_cosim(sc, fmu_dir, "gauss-seidel", CASE1_T, 0.01, impl=STUDY_IMPL)
         e = sync_errors(res, sc)
         tails[estimator] = float(np.sqrt(np.mean(e[res.time >= 0.8 * CASE1_T] ** 2)))
     assert tails["predict"] * 10 <= tails["hold"], tails
