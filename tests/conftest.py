@@ -153,12 +153,16 @@ FAST_TEST_FILES = (
 SERIAL_TEST_FILES = ("test_campaign_runs.py", "test_campaign_seeds.py", "test_campaign_security.py")
 
 
-# The files whose tests take longest (a long co-simulation or reference run, a wine prefix, a notebook's
-# kernel, third-party hosts), slowest first: `make test` (pytest-xdist, --dist loadgroup) hands them out
-# first, so that no long test starts last and finishes alone while the other worker idles.
+# The files whose tests take longest in all (a long co-simulation or reference run, C builds for three
+# platforms, a notebook's kernel, third-party hosts), by their measured worker time, slowest first:
+# `make test` (pytest-xdist, --dist loadgroup) hands them out first, so that no long test starts last and
+# finishes alone while the other worker idles.  The notebook comes second: it needs none of the session's
+# FMUs, so the second worker runs it while the first builds them.
 LONG_TEST_FILES = (
-    "test_fleet.py", "test_c_platforms.py", "test_hosts.py", "test_network.py", "test_notebook.py", "test_c_equality.py",
-    "test_fuzz.py", "test_sea.py", "test_c_random.py", "test_seams.py", "test_c_controller_fmu.py", "test_c_hosts.py",
+    "test_fleet.py", "test_notebook.py", "test_c_platforms.py", "test_c_sync_fmu.py", "test_sea.py", "test_run_folders.py",
+    "test_seams.py", "test_scenarios.py", "test_hosts.py", "test_campaign_workers.py", "test_faults.py", "test_parallel.py",
+    "test_campaign_studies.py", "test_network.py", "test_fuzz.py", "test_c_frame.py", "test_fmi3.py", "test_animate.py",
+    "test_c_equality.py",
 )
 
 
