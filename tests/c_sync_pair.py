@@ -121,4 +121,10 @@ def main(spec):
 
 if __name__ == "__main__":
     with open(sys.argv[1]) as f:
-        print(json.dumps(main(json.load(f))))
+        print(json.dumps(main(json.load(f))), flush=True)
+    # Leave without the C exit handlers, as tests/drive_fmu.py does: pythonfmu's library uses its static
+    # interpreter state after the exit handlers freed it (valgrind: "Invalid read ... in finalizePythonInterpreter"),
+    # which now and then aborts the process ("corrupted double-linked list") after the comparison is done.
+    import os
+
+    os._exit(0)
