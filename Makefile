@@ -50,9 +50,8 @@ demo: fmus
 	$(BIN)/auvsync run case1 --out out/demo --plot
 	@echo "demo: the results are in out/demo/; to use auvsync in this shell: . $(BIN)/activate"
 
-# the suite on every core (pytest-xdist; the FMUs built once for all workers; --dist loadgroup from
-# pyproject.toml: a module's shared fixtures made on one worker, the slowest files first), then the tests
-# marked serial alone; each part ends with its 15 slowest tests.  PYTEST_WORKERS=1 for one process.
+# the suite on every core (pytest-xdist; the FMUs built once for all workers), then the tests marked serial
+# alone; each part ends with its 15 slowest tests.  PYTEST_WORKERS=1 for one process.
 # The fuzzed files in their short profile (make fuzz: the full one).
 test: system-deps fmus
 	AUVSYNC_FUZZ=short $(BIN)/python -m pytest -n $(PYTEST_WORKERS) -m "not serial"

@@ -62,3 +62,25 @@ def phases(scenario, **run_kwargs) -> tuple[dict, object]:
     out["summary"] = cum(summary.summarise, summary.write_summary) - cum(RunView._load)
     out["other"] = out["total"] - sum(out[p] for p in PHASES if p != "other")
     return out, run
+
+
+def main(argv=None) -> None:
+    """``python benchmarks/run_phases.py [SCENARIO] [--impl c] [--stop-time T]``: the phases of one run, printed."""
+    import argparse
+    import tempfile
+
+    parser = argparse.ArgumentParser(description="Where the wall time of one auvsync run goes (cProfile's cumulative times; "
+                                                 "shares for finding what grows, not timings to quote).")
+    parser.add_argument("scenario", nargs="?", default="case1", help="a built-in scenario or a scenario file (default case1)")
+    parser.add_argument("--impl", choices=("python", "c"), default="c", help="the FMUs' implementation (default c)")
+    parser.add_argument("--stop-time", type=float, default=30.0, help="the run's horizon [s] (default 30)")
+    args = parser.parse_args(argv)
+    with tempfile.TemporaryDirectory(prefix="auvsync-phases-") as work:
+        seconds, run = phases(args.scenario, stop_time=args.stop_time, impl=args.impl, out=f"{work}/run")
+        print(f"{args.scenario}, {args.impl} FMUs, {args.stop_time:g} s: {run.summary['steps']} steps")
+        for name in ("total", *PHASES):
+            print(f"{name:>12s} {seconds[name]:8.3f} s")
+
+
+if __name__ == "__main__":
+    main()

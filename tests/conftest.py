@@ -153,44 +153,11 @@ FAST_TEST_FILES = (
 SERIAL_TEST_FILES = ("test_campaign_runs.py", "test_campaign_seeds.py", "test_campaign_security.py")
 
 
-# The files whose tests take longest in all (a long co-simulation or reference run, C builds for three
-# platforms, a notebook's kernel, third-party hosts), by their measured worker time, slowest first:
-# `make test` (pytest-xdist, --dist loadgroup) hands them out first, so that no long test starts last and
-# finishes alone while the other worker idles.  The notebook comes second: it needs none of the session's
-# FMUs, so the second worker runs it while the first builds them.
-LONG_TEST_FILES = (
-    "test_fleet.py", "test_notebook.py", "test_c_platforms.py", "test_c_sync_fmu.py", "test_sea.py", "test_run_folders.py",
-    "test_seams.py", "test_scenarios.py", "test_hosts.py", "test_campaign_workers.py", "test_faults.py", "test_parallel.py",
-    "test_campaign_studies.py", "test_network.py", "test_fuzz.py", "test_c_frame.py", "test_fmi3.py", "test_animate.py",
-    "test_c_equality.py",
-)
-
-
-def _module_fixtures(item) -> bool:
-    """Whether ``item`` uses a fixture of module (or class) scope: one built once per module, not per test."""
-    info = getattr(item, "_fixtureinfo", None)
-    defs = info.name2fixturedefs.values() if info is not None else ()
-    return any(d.scope in ("module", "class") for seq in defs for d in seq)
-
-
-def _share_and_order(items):
-    """Under pytest-xdist: the tests of one file that share a module-scoped fixture go to one worker (an
-    ``xdist_group`` of the file, for ``--dist loadgroup``), so that the fixture (a long run, a build) is made
-    once, not once per worker; and the files of LONG_TEST_FILES come first, in that order (whole files, so that
-    each module's tests stay together and its fixtures are torn down once)."""
-    for item in items:
-        if _module_fixtures(item):
-            item.add_marker(pytest.mark.xdist_group(item.path.name))
-    rank = {name: k for k, name in enumerate(LONG_TEST_FILES)}
-    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: the other files keep their order
-
-
 @pytest.hookimpl(tryfirst=True)  # before -m selects by the marks
 def pytest_collection_modifyitems(config, items):
     for item in items:
         if item.path.name in SERIAL_TEST_FILES:
             item.add_marker(pytest.mark.serial)
-    _share_and_order(items)
     if os.environ.get("AUVSYNC_FAST_TESTS") != "1":
         return
     slow = [item for item in items if "fmu_dir" in getattr(item, "fixturenames", ()) or item.path.name not in FAST_TEST_FILES]
