@@ -199,9 +199,10 @@ def test_the_memory_limit_applies_to_the_child(fmu_dir):
 
 
 def test_interrupt_and_resume_runs_every_run_exactly_once(fmu_dir, tmp_path):
-    # runs of 20 s, about a second each: the first batch (5 s after the first run) comes well before the 16th run
+    # runs of 60 s, about a second each in a long-lived worker: the first batch (5 s after the first run) comes well
+    # before the 16th run (runs of 20 s took a third of a second: all 16 were done before the first batch)
     spec = _write(tmp_path, "resume.toml", GRID.replace('"vehicles[*].u0" = { range = [1.0, 3.0], num = 4 }', '"vehicles[*].u0" = [1.0, 1.5, 2.0, 3.0]')
-                  .replace("stop_time = 5.0", "stop_time = 20.0"))
+                  .replace("stop_time = 5.0", "stop_time = 60.0"))
     out = tmp_path / "resume"
     cmd = [sys.executable, "-m", "orchestrator", "campaign", "run", str(spec), "--out", str(out), "--workers", "1",
            "--fmus", str(fmu_dir), "--quiet"]
