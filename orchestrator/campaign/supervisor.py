@@ -202,25 +202,24 @@ _LOCK = threading.Lock()
 
 
 def supervisor_for(memory_mb: int, scratch_root: str | None) -> Supervisor:
-    """This thread's supervisor for runs with this memory limit and scratch root (a new one when either changed)."""
+    """This thread's supervisor for runs with this memory limit and scratch root (a new one when either changed).
+
+    The workers it retires (this thread's, for other limits; those of threads that have ended, which would
+    otherwise idle until the process exits) are stopped after the lock is released: a stop may wait for a
+    worker's exit, and other threads need the lock meanwhile."""
     key = threading.get_ident()
     with _LOCK:
-        _stop_orphans()
+        alive = {t.ident for t in threading.enumerate()}
+        retired = [_BY_THREAD.pop(k) for k in [k for k in _BY_THREAD if k not in alive]]
         sup = _BY_THREAD.get(key)
         if sup is not None and (sup.memory_mb, sup.scratch_root) != (int(memory_mb), scratch_root):
-            sup.stop()
+            retired.append(sup)
             sup = None
         if sup is None:
             sup = _BY_THREAD[key] = Supervisor(memory_mb, scratch_root)
-        return sup
-
-
-def _stop_orphans() -> None:
-    """Stop the workers of threads that have ended (a thread's worker would otherwise live on until the process
-    exits, idle); called with :data:`_LOCK` held."""
-    alive = {t.ident for t in threading.enumerate()}
-    for key in [k for k in _BY_THREAD if k not in alive]:
-        _BY_THREAD.pop(key).stop()
+    for old in retired:
+        old.stop()
+    return sup
 
 
 @atexit.register
