@@ -50,7 +50,7 @@ def stale_fmus(fmu_dir: Path, n_vehicles: int | None = None, fmi: int = 2, impl=
     out = []
     for role, spec in _fmu_specs(n_vehicles, fmi).items():
         item = (spec, "c") if choice[role] == "c" else spec
-        if not _current(fmu_dir, item):
+        if not fmu_is_current(fmu_dir, item):
             out.append(item)
     return out
 
@@ -116,10 +116,6 @@ def fmu_is_current(fmu_dir: Path, item, once: bool = False) -> bool:
     return current
 
 
-def _current(fmu_dir: Path, item) -> bool:
-    return fmu_is_current(fmu_dir, item)
-
-
 def build_stale(fmu_dir: Path, stale) -> list:
     """Build what :func:`stale_fmus` returned; the paths written.
 
@@ -130,7 +126,7 @@ def build_stale(fmu_dir: Path, stale) -> list:
     out = []
     for item in stale:
         with _build_lock(fmu_dir):
-            if _current(fmu_dir, item):
+            if fmu_is_current(fmu_dir, item):
                 continue
             if isinstance(item, tuple):
                 out.append(cpackage.build_c_fmu(item[0], fmu_dir)[0])
