@@ -67,7 +67,7 @@ plugins:
           paths: [., src]
           options:
             docstring_style: google
-            preload_modules: [orchestrator]
+            preload_modules: [auvsync_orchestrator]
             show_source: false
             show_root_heading: true
             members_order: source

@@ -7,7 +7,7 @@ measurement's own), with the tree's own sources and FMUs: ``--before DIR``
 runs the same measurements on another checkout (e.g. a worktree of the
 commit before the change) and prints both columns and their ratio.
 
-Figures (ring fleets of ``orchestrator.scenario.ring_fleet``, h = 0.01 s,
+Figures (ring fleets of ``auvsync_orchestrator.scenario.ring_fleet``, h = 0.01 s,
 Gauss-Seidel):
 
 * cost per FMU-step: wall time of the stepping loop / (FMUs x steps), per N;
@@ -46,7 +46,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from common import tree_fmus  # noqa: E402  (benchmarks/ is on sys.path: this script's folder)
+from common import tree_fmus, use_tree  # noqa: E402  (benchmarks/ is on sys.path: this script's folder)
 
 HERE = Path(__file__).resolve()
 THIS_ROOT = HERE.parent.parent
@@ -54,7 +54,7 @@ THIS_ROOT = HERE.parent.parent
 
 # --- measurements (run in a subprocess with the tree under test first on sys.path) ---------
 def _setup(root: Path):
-    sys.path[:0] = [str(root / "src"), str(root)]
+    use_tree(root)
 
 
 def _peak_rss_mb() -> float:
@@ -68,18 +68,18 @@ def _has_sink(run_cosim) -> bool:
 
 
 def _fmu_paths():
-    """``fmu_paths`` of the tree under test: in ``orchestrator.fmus.system``, or in ``orchestrator.run`` before issue 17."""
+    """``fmu_paths`` of the tree under test: in ``auvsync_orchestrator.fmus.system``, or in ``auvsync_orchestrator.run`` before issue 17."""
     try:
-        from orchestrator.fmus.system import fmu_paths
+        from auvsync_orchestrator.fmus.system import fmu_paths
     except ImportError:
-        from orchestrator.run import fmu_paths
+        from auvsync_orchestrator.run import fmu_paths
     return fmu_paths
 
 
 def m_fleet(root, n, horizon):
     """Cost per FMU-step and set-up time of a ring fleet of n vehicles."""
-    from orchestrator.run import run_cosim
-    from orchestrator.scenario import ring_fleet
+    from auvsync_orchestrator.run import run_cosim
+    from auvsync_orchestrator.scenario import ring_fleet
 
     fmu_dir = tree_fmus(root)
     t0 = time.perf_counter()
@@ -154,8 +154,8 @@ def _hooks(master):
     ``transfers.Transfer`` and ``observers.recording.recorders``; before, private members of ``master``.
     """
     if hasattr(master.CoSimulation, "staged_transfers"):
-        from orchestrator.cosim.observers.recording import recorders
-        from orchestrator.cosim.transfers import Transfer
+        from auvsync_orchestrator.cosim.observers.recording import recorders
+        from auvsync_orchestrator.cosim.transfers import Transfer
 
         return "free", "staged_transfers", Transfer, lambda sim, loaded: recorders(loaded, sim.record)
     if hasattr(master, "_Ready"):
@@ -226,11 +226,11 @@ def _classes_us(master, steps=2000):
 def m_ratio(root, name, horizon):
     """Co-simulation per step against the bodies' plain-Python cost, for a built-in scenario."""
     try:
-        from orchestrator.cosim import master
+        from auvsync_orchestrator.cosim import master
     except ImportError:  # a --before tree from before the packages (issue 17)
-        from orchestrator import master
-    from orchestrator.run import run_cosim
-    from orchestrator.scenario import load_scenario
+        from auvsync_orchestrator import master
+    from auvsync_orchestrator.run import run_cosim
+    from auvsync_orchestrator.scenario import load_scenario
 
     sc = load_scenario(name)
     fmu_dir = tree_fmus(root)
@@ -245,9 +245,9 @@ def m_ratio(root, name, horizon):
         full.append((res.loop_time_s / res.steps * 1e6, res.record_time_s / res.steps * 1e6))
         if _has_sink(run_cosim):
             try:
-                from orchestrator.results.store import ResultWriter
+                from auvsync_orchestrator.results.store import ResultWriter
             except ImportError:  # before issue 17
-                from orchestrator.results import ResultWriter
+                from auvsync_orchestrator.results import ResultWriter
 
             with tempfile.TemporaryDirectory() as tmp, ResultWriter(tmp, "parquet", 10) as writer:
                 res = run_cosim(sc, fmu_dir, "gauss-seidel", horizon, 0.01, sink=writer)
@@ -269,7 +269,7 @@ def _dir_size(path: Path) -> int:
 
 def m_run(root, name, stop_time, interval):
     """A whole `run` through the CLI: results on disk and peak RSS."""
-    from orchestrator.cli import main
+    from auvsync_orchestrator.cli import main
 
     with tempfile.TemporaryDirectory() as tmp:
         args = ["run", name, "--out", tmp, "--quiet", "--fmus", str(tree_fmus(root))]
@@ -292,13 +292,13 @@ def m_run(root, name, stop_time, interval):
         rows = cols = None
         try:
             try:
-                from orchestrator.results.store import RunView
+                from auvsync_orchestrator.results.store import RunView
             except ImportError:  # before issue 17
-                from orchestrator.results import RunView
+                from auvsync_orchestrator.results import RunView
 
             view = RunView(tmp)
             rows, cols = len(view.time), len(view.names) + 1
-        except ImportError:  # a tree without orchestrator.results.store: CSV
+        except ImportError:  # a tree without auvsync_orchestrator.results.store: CSV
             with open(files[0]) as f:
                 cols = len(f.readline().split(","))
                 rows = sum(1 for _ in f)
@@ -309,11 +309,11 @@ def m_run(root, name, stop_time, interval):
 def m_fleet_run(root, n, stop_time, interval):
     """run_scenario (what `auvsync run` calls) of a ring fleet: results on disk and peak RSS."""
     try:
-        from orchestrator.results.store import RunView
+        from auvsync_orchestrator.results.store import RunView
     except ImportError:  # before issue 17
-        from orchestrator.results import RunView
-    from orchestrator.run import RunSettings, run_scenario
-    from orchestrator.scenario import ring_fleet
+        from auvsync_orchestrator.results import RunView
+    from auvsync_orchestrator.run import RunSettings, run_scenario
+    from auvsync_orchestrator.scenario import ring_fleet
 
     sc = ring_fleet(n, stop_time, 0.01)
     _fmu_paths()(tree_fmus(root), n)
@@ -337,9 +337,9 @@ def _worker(argv) -> None:
     # Leave without finalising the interpreter: with hundreds of pythonfmu
     # instances loaded, the exit itself now and then aborts ("corrupted
     # double-linked list", see CoSimulation._free) after the figures are out;
-    # with the extracted FMUs removed (a --before checkout may predate orchestrator.common.tempdirs).
+    # with the extracted FMUs removed (a --before checkout may predate auvsync_orchestrator.common.tempdirs).
     try:
-        from orchestrator.common.tempdirs import remove_all
+        from auvsync_orchestrator.common.tempdirs import remove_all
     except ImportError:
         pass
     else:

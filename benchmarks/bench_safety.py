@@ -25,17 +25,17 @@ import time
 from pathlib import Path
 
 import numpy as np
-from common import tree_fmus  # benchmarks/ (this script's folder) is on sys.path
+from common import tree_fmus, use_tree  # benchmarks/ (this script's folder) is on sys.path
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path[:0] = [str(ROOT / "src"), str(ROOT)]
+use_tree(ROOT)
 
-from orchestrator.common.errors import CoSimulationError  # noqa: E402
-from orchestrator.cosim.master import CoSimulation  # noqa: E402
-from orchestrator.cosim.observers.divergence import DivergenceCheck  # noqa: E402
-from orchestrator.fmus.system import Instance, fmu_paths  # noqa: E402
-from orchestrator.run import run_cosim  # noqa: E402
-from orchestrator.scenario import load_scenario  # noqa: E402
+from auvsync_orchestrator.common.errors import CoSimulationError  # noqa: E402
+from auvsync_orchestrator.cosim.master import CoSimulation  # noqa: E402
+from auvsync_orchestrator.cosim.observers.divergence import DivergenceCheck  # noqa: E402
+from auvsync_orchestrator.fmus.system import Instance, fmu_paths  # noqa: E402
+from auvsync_orchestrator.run import run_cosim  # noqa: E402
+from auvsync_orchestrator.scenario import load_scenario  # noqa: E402
 
 
 def check_cost(columns: int = 77, repeats: int = 200_000) -> None:
@@ -56,7 +56,7 @@ def check_cost(columns: int = 77, repeats: int = 200_000) -> None:
 
 def loop_cost(steps: int, repeats: int = 3) -> None:
     """Runs interleaved (A B A B ...), so that the machine's load hits every variant alike."""
-    import orchestrator.cosim.observers.divergence as faults
+    import auvsync_orchestrator.cosim.observers.divergence as faults
 
     h = 0.01
     fmu_dir = tree_fmus(ROOT)

@@ -24,9 +24,9 @@ sys.path.insert(0, str(HERE.parent / "tests"))
 
 from test_c_controller_fmu import OUTPUTS, PATHS, Driven, _parameters  # noqa: E402
 
-from controller_fmu.slave import LIGHT_OUTPUTS  # noqa: E402
-from orchestrator.fmus import build  # noqa: E402
-from orchestrator.fmus.cfmu import package  # noqa: E402
+from auvsync_controller_fmu.slave import LIGHT_OUTPUTS  # noqa: E402
+from auvsync_orchestrator.fmus import build  # noqa: E402
+from auvsync_orchestrator.fmus.cfmu import package  # noqa: E402
 
 
 def _inputs(path, steps):

@@ -21,7 +21,7 @@ import time
 from pathlib import Path
 
 import auvsync
-from orchestrator.fmus.system import fmu_paths
+from auvsync_orchestrator.fmus.system import fmu_paths
 
 
 def run_table(fmus: Path, stop_time: float) -> None:

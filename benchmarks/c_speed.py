@@ -9,7 +9,7 @@ usage: python benchmarks/c_speed.py [--stop-time 150] [--sizes 4 16 64 256] [--s
 2. One FMU-step of each model, timed in C (``benchmarks/c_step_timer.c``, dlopen, no Python in the loop): what
    our master does to one instance per communication step (fmi2SetReal of its inputs, fmi2GetReal of its
    outputs, fmi2DoStep), for the Python FMU (through its loader shim) and the C FMU.
-3. Ring fleets (``orchestrator.scenario.ring_fleet``) of N vehicles, 2N + 1 FMUs, ``auvsync.run``, per FMU-step, for both
+3. Ring fleets (``auvsync_orchestrator.scenario.ring_fleet``) of N vehicles, 2N + 1 FMUs, ``auvsync.run``, per FMU-step, for both
    implementations, each figure with its ratio to the first size (N = 4): end to end over the long horizon (Python FMUs
    3 s, C FMUs 22 s), stepping isolated as wall(long) - wall(short) (Python 3 s - 1 s, C 22 s - 2 s), and the master's
    run alone over the same difference (each C run the least of three).  3b: the C fleets' long run split into its
@@ -38,8 +38,8 @@ from pathlib import Path
 import run_phases
 
 import auvsync
-from orchestrator.fmus.system import fmu_paths
-from orchestrator.scenario import load_scenario, ring_fleet
+from auvsync_orchestrator.fmus.system import fmu_paths
+from auvsync_orchestrator.scenario import load_scenario, ring_fleet
 
 HERE = Path(__file__).resolve().parent
 TIMER = HERE / "c_step_timer.c"
@@ -169,8 +169,8 @@ def fleet_table(fmus: Path, work: Path, sizes) -> None:
 def hosts_table(fmus: Path, work: Path, stop: float) -> None:
     from fmpy import simulate_fmu
 
-    from orchestrator.cli import main as cli
-    from orchestrator.fmus.export import PARAMETER_SET
+    from auvsync_orchestrator.cli import main as cli
+    from auvsync_orchestrator.fmus.export import PARAMETER_SET
 
     sc = load_scenario("case1")
     h = sc.experiment.step_size

@@ -21,9 +21,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from orchestrator.fmus import build
-from orchestrator.fmus.cfmu import package
-from sync_fmu.slave import link_capacity
+from auvsync_orchestrator.fmus import build
+from auvsync_orchestrator.fmus.cfmu import package
+from auvsync_sync_fmu.slave import link_capacity
 
 H = 0.25
 

@@ -17,15 +17,17 @@ import tempfile
 import time
 from pathlib import Path
 
+from common import use_tree  # noqa: E402  (benchmarks/ is on sys.path: this script's folder)
+
 ROOT = Path(__file__).resolve().parent.parent
-sys.path[:0] = [str(ROOT / "src"), str(ROOT)]
+use_tree(ROOT)
 
 from fmpy import extract, read_model_description  # noqa: E402
 from fmpy.fmi2 import FMU2Slave  # noqa: E402
 
-from orchestrator.fmus import build  # noqa: E402
-from orchestrator.fmus.cfmu import package  # noqa: E402
-from vehicle_fmu.slave import VARIABLES  # noqa: E402
+from auvsync_orchestrator.fmus import build  # noqa: E402
+from auvsync_orchestrator.fmus.cfmu import package  # noqa: E402
+from auvsync_vehicle_fmu.slave import VARIABLES  # noqa: E402
 
 OUTPUTS = tuple(v.name for v in VARIABLES if v.causality == "output")
 CASES = {

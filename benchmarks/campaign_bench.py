@@ -20,16 +20,16 @@ import time
 from datetime import datetime
 from pathlib import Path
 
-from common import tree_fmus  # benchmarks/ (this script's folder) is on sys.path
+from common import tree_fmus, use_tree  # benchmarks/ (this script's folder) is on sys.path
 
 ROOT = Path(__file__).resolve().parent.parent
 
 
 def one(workers: int, runs: int, stop_time: float, fmu_dir: Path) -> dict:
-    from orchestrator.campaign.design import make_plan
-    from orchestrator.campaign.records import CampaignDir
-    from orchestrator.campaign.runner import run_campaign
-    from orchestrator.campaign.spec import parse_spec
+    from auvsync_orchestrator.campaign.design import make_plan
+    from auvsync_orchestrator.campaign.records import CampaignDir
+    from auvsync_orchestrator.campaign.runner import run_campaign
+    from auvsync_orchestrator.campaign.spec import parse_spec
 
     k1 = [0.5 + 1.5 * i / max(runs - 1, 1) for i in range(runs)]  # 0.5-2: case1 runs through (k1 >= 3.3 fails at t < 0.2 s)
     plan = make_plan(parse_spec({"campaign": {"scenario": "case1", "stop_time": stop_time, "seed": 1},
@@ -74,5 +74,5 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.path.insert(0, str(ROOT))
+    use_tree(ROOT)
     sys.exit(main())

@@ -52,7 +52,7 @@ from contextlib import redirect_stderr, redirect_stdout
 from datetime import datetime
 from pathlib import Path
 
-from common import tree_fmus  # benchmarks/ (this script's folder) is on sys.path
+from common import tree_fmus, use_tree  # benchmarks/ (this script's folder) is on sys.path
 
 ROOT = Path(__file__).resolve().parent.parent
 STOP = 30.0
@@ -60,8 +60,8 @@ TARGET_RUNS, TARGET_S = 10_000, 600.0
 
 
 def _plan(runs: int, impl: str):
-    from orchestrator.campaign.design import make_plan
-    from orchestrator.campaign.spec import parse_spec
+    from auvsync_orchestrator.campaign.design import make_plan
+    from auvsync_orchestrator.campaign.spec import parse_spec
 
     k1 = [0.5 + 1.5 * i / max(runs - 1, 1) for i in range(runs)]  # case1 runs through for k1 in 0.5-2
     return make_plan(parse_spec({"campaign": {"scenario": "case1", "stop_time": STOP, "seed": 1, "impl": impl},
@@ -106,8 +106,8 @@ class _TreeCpu:
 
 
 def campaign(runs: int, impl: str, workers: int, fmu_dir: Path) -> dict:
-    from orchestrator.campaign.records import CampaignDir
-    from orchestrator.campaign.runner import run_campaign
+    from auvsync_orchestrator.campaign.records import CampaignDir
+    from auvsync_orchestrator.campaign.runner import run_campaign
 
     plan = _plan(runs, impl)
     with tempfile.TemporaryDirectory(prefix="auvsync-throughput-") as tmp:
@@ -149,17 +149,17 @@ class _Timers:
 
 def split(runs: int, impl: str, fmu_dir: Path) -> dict:
     """Median seconds per phase of one run, ``runs`` runs through ``auvsync run`` in this process (instances reset)."""
-    from orchestrator import run as run_module
-    from orchestrator.api import runs as api_runs
-    from orchestrator.campaign.batches import BatchWriter
-    from orchestrator.campaign.execute import run_args
-    from orchestrator.campaign.toml_write import dumps
-    from orchestrator.cli import main as cli_main
-    from orchestrator.cli import make_parser
-    from orchestrator.common.atomic import scratch_files
-    from orchestrator.cosim.algorithms.base import Algorithm
-    from orchestrator.cosim.reuse import InstancePool, reusing_instances
-    from orchestrator.fmus.system import sources_checked_once
+    from auvsync_orchestrator import run as run_module
+    from auvsync_orchestrator.api import runs as api_runs
+    from auvsync_orchestrator.campaign.batches import BatchWriter
+    from auvsync_orchestrator.campaign.execute import run_args
+    from auvsync_orchestrator.campaign.toml_write import dumps
+    from auvsync_orchestrator.cli import main as cli_main
+    from auvsync_orchestrator.cli import make_parser
+    from auvsync_orchestrator.common.atomic import scratch_files
+    from auvsync_orchestrator.cosim.algorithms.base import Algorithm
+    from auvsync_orchestrator.cosim.reuse import InstancePool, reusing_instances
+    from auvsync_orchestrator.fmus.system import sources_checked_once
 
     timers = _Timers()
     timers.wrap(Algorithm, "take_steps", "stepping")
@@ -170,7 +170,7 @@ def split(runs: int, impl: str, fmu_dir: Path) -> dict:
     rows = []
     parser = make_parser()
     with (tempfile.TemporaryDirectory(prefix="auvsync-split-") as tmp, reusing_instances(InstancePool()), sources_checked_once(),
-          scratch_files()):  # (what the worker does: orchestrator.campaign.worker.serve)
+          scratch_files()):  # (what the worker does: auvsync_orchestrator.campaign.worker.serve)
         batch = BatchWriter(Path(tmp) / "records", ["final.sync_error_abs_max"], runs=1)
         Path(tmp, "records").mkdir()
         for k, run in enumerate(plan.runs):
@@ -205,7 +205,7 @@ def main(argv=None) -> int:
     p.add_argument("--split-runs", type=int, default=20, help="runs timed one by one in this process (default %(default)s)")
     p.add_argument("--fmus", type=Path, default=tree_fmus(ROOT), help="FMU folder, built when missing (default: %(default)s)")
     args = p.parse_args(argv)
-    from orchestrator.fmus.system import fmu_paths
+    from auvsync_orchestrator.fmus.system import fmu_paths
 
     for impl in args.impl:
         fmu_paths(args.fmus, 4, impl=impl)  # built once, here, before anything is timed
@@ -230,5 +230,5 @@ def main(argv=None) -> int:
 
 
 if __name__ == "__main__":
-    sys.path.insert(0, str(ROOT))
+    use_tree(ROOT)
     sys.exit(main())

@@ -3,10 +3,10 @@
     python benchmarks/check_bounds.py [--only NAME ...]
 
 Each case is one vehicle (or a fleet) whose one size sits at its bound in
-``orchestrator.scenario.models`` (the Lissajous frequencies, the lanes of a
+``auvsync_orchestrator.scenario.models`` (the Lissajous frequencies, the lanes of a
 lawnmower, the points of a waypoint or spline path, the number of steps, the
 fleet); ``check`` runs in a fresh subprocess, in-process there
-(``orchestrator.cli.main``), so the time is the check's own (without the
+(``auvsync_orchestrator.cli.main``), so the time is the check's own (without the
 interpreter's start) and the peak RSS the process's.  The bounds are chosen so
 that every case takes about a second or less and well under 1 GB on one core
 of a 2-core machine; on a shared machine treat differences under ~20 % as noise.
@@ -23,8 +23,8 @@ from pathlib import Path
 
 import tomli_w
 
-from orchestrator.scenario.models.base import MAX_DISTANCE, MAX_FREQUENCY, MAX_LANES, MAX_POINTS, MAX_SPLINE_POINTS, MAX_VEHICLES
-from orchestrator.scenario.models.scenario import MAX_STEPS, MAX_STOP_TIME
+from auvsync_orchestrator.scenario.models.base import MAX_DISTANCE, MAX_FREQUENCY, MAX_LANES, MAX_POINTS, MAX_SPLINE_POINTS, MAX_VEHICLES
+from auvsync_orchestrator.scenario.models.scenario import MAX_STEPS, MAX_STOP_TIME
 
 VEHICLE = {"x0": 0.0, "y0": 0.0, "psi0": 0.0, "u0": 1.0}
 
@@ -63,7 +63,7 @@ def _fleet(n: int, spacing: float, circles: bool = False) -> dict:
 
 PROBE = """
 import json, resource, sys, time
-from orchestrator.cli import main
+from auvsync_orchestrator.cli import main
 t0 = time.perf_counter()
 code = main(["check", sys.argv[1]])
 wall = time.perf_counter() - t0

@@ -23,7 +23,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from orchestrator.fmus import build
+from auvsync_orchestrator.fmus import build
 
 PROBE = r"""
 import json, sys, time

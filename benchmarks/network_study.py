@@ -13,20 +13,19 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import time
 from dataclasses import replace
 from pathlib import Path
 
-from common import cache_dir, tree_fmus  # benchmarks/ (this script's folder) is on sys.path
+from common import cache_dir, tree_fmus, use_tree  # benchmarks/ (this script's folder) is on sys.path
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
+use_tree(ROOT)
 
 from auvsync_core.network import Loss  # noqa: E402
-from orchestrator.results.network import consensus_diagnostics  # noqa: E402
-from orchestrator.run import RunSettings, run_scenario  # noqa: E402
-from orchestrator.scenario import load_scenario  # noqa: E402
+from auvsync_orchestrator.results.network import consensus_diagnostics  # noqa: E402
+from auvsync_orchestrator.run import RunSettings, run_scenario  # noqa: E402
+from auvsync_orchestrator.scenario import load_scenario  # noqa: E402
 
 
 def variants():

@@ -22,7 +22,7 @@ communication step, in the serial master's order (so results are the same):
 Two barriers per step.  It prints the wall time of the stepping loop of
 both masters, the speed-up, and the largest difference of the final vehicle
 positions (0 when the parallel master computes the same thing).  The serial
-figure is :func:`orchestrator.run.run_cosim` recording one row only, so
+figure is :func:`auvsync_orchestrator.run.run_cosim` recording one row only, so
 neither side pays for recording.
 """
 
@@ -32,26 +32,25 @@ import argparse
 import ctypes
 import multiprocessing as mp
 import os
-import sys
 import time
 from multiprocessing import shared_memory
 from pathlib import Path
 
-from common import tree_fmus  # benchmarks/ (this script's folder) is on sys.path
+from common import tree_fmus, use_tree  # benchmarks/ (this script's folder) is on sys.path
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path[:0] = [str(ROOT / "src"), str(ROOT)]
+use_tree(ROOT)
 
 import numpy as np  # noqa: E402
 from fmpy.fmi2 import fmi2True  # noqa: E402
 
-from orchestrator.common.errors import CoSimulationError  # noqa: E402
-from orchestrator.cosim.manipulators import signal_writers  # noqa: E402
-from orchestrator.cosim.master import CoSimulation  # noqa: E402
-from orchestrator.fmus.system import SYNC, fmu_paths, system  # noqa: E402
-from orchestrator.results.store import MemorySink  # noqa: E402
-from orchestrator.run import run_cosim  # noqa: E402
-from orchestrator.scenario import ring_fleet  # noqa: E402
+from auvsync_orchestrator.common.errors import CoSimulationError  # noqa: E402
+from auvsync_orchestrator.cosim.manipulators import signal_writers  # noqa: E402
+from auvsync_orchestrator.cosim.master import CoSimulation  # noqa: E402
+from auvsync_orchestrator.fmus.system import SYNC, fmu_paths, system  # noqa: E402
+from auvsync_orchestrator.results.store import MemorySink  # noqa: E402
+from auvsync_orchestrator.run import run_cosim  # noqa: E402
+from auvsync_orchestrator.scenario import ring_fleet  # noqa: E402
 
 H = 0.01
 CPU: list = []  # CPU seconds of each process's stepping loop, per parallel run (coordinator first)
@@ -343,7 +342,7 @@ def main():
             for axis in ("x", "y"):
                 col = names.index(f"v{i + 1}.{axis}")
                 worst = max(worst, abs(sink.kept()[1][-1, col] - last[0, col]))
-    print(f"  orchestrator.cosim.parallel (auvsync run --jobs {args.jobs}): {', '.join(f'{t:.2f}' for t in master_times)} s"
+    print(f"  auvsync_orchestrator.cosim.parallel (auvsync run --jobs {args.jobs}): {', '.join(f'{t:.2f}' for t in master_times)} s"
           f"   speed-up {s / min(master_times):.2f}x; largest difference so far {worst:.3g} m")
     print(f"  CPU seconds of the serial loop: {', '.join(f'{c:.2f}' for c in serial_cpu)}")
     print(f"  calibration: {args.jobs} processes that only burn CPU run {calibration(args.jobs):.2f}x faster than one"

@@ -28,7 +28,7 @@ ROOT = Path(__file__).resolve().parent.parent
 
 def wall_time(argv: list) -> float:
     start = time.perf_counter()
-    done = subprocess.run([sys.executable, "-m", "orchestrator", *argv], cwd=ROOT, capture_output=True, text=True)
+    done = subprocess.run([sys.executable, "-m", "auvsync_orchestrator", *argv], cwd=ROOT, capture_output=True, text=True)
     elapsed = time.perf_counter() - start
     if done.returncode != 0:
         raise SystemExit(f"plot_cost: {' '.join(argv)} exited {done.returncode}:\n{done.stderr}")

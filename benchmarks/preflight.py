@@ -4,7 +4,7 @@
 
 Prints, for each scenario (default: every built-in and the four cases of
 issue 15 in tests/data), the best of N wall times of
-``orchestrator.scenario.preflight.analyse`` (the first call's imports excluded), the
+``auvsync_orchestrator.scenario.preflight.analyse`` (the first call's imports excluded), the
 number of samples of the planned mission and the findings by severity.
 Writes nothing.
 """
@@ -15,8 +15,8 @@ import argparse
 import time
 from pathlib import Path
 
-from orchestrator.scenario import builtin_names, load_scenario
-from orchestrator.scenario.preflight import analyse, plan
+from auvsync_orchestrator.scenario import builtin_names, load_scenario
+from auvsync_orchestrator.scenario.preflight import analyse, plan
 
 CASES = sorted(str(p) for p in (Path(__file__).resolve().parent.parent / "tests" / "data").glob("preflight_*.toml"))
 

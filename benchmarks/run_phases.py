@@ -3,14 +3,14 @@
 ``phases(scenario, **run_kwargs)`` runs once under cProfile and returns the seconds of each phase, each
 measured as the cumulative time of the functions that own it (so what they call is included):
 
-* ``pre-flight``: :func:`orchestrator.scenario.preflight.analyse`;
+* ``pre-flight``: :func:`auvsync_orchestrator.scenario.preflight.analyse`;
 * ``instantiate``: the FMUs loaded (``Execution.__init__``: unzipped, libraries opened), instantiated,
   initialised, and the master's calls prepared (``CoSimulation._prepare``);
 * ``stepping``: the stepping loop (``take_steps``) less the recording within it;
 * ``recording``: rows handed to the sinks (``Tee.write_block``/``write``: the results file's batches and
   the rows the summary keeps) and the last batch written at the end (``ResultWriter.close``);
 * ``reading``: the results read back for the summary (``RunView.__init__`` and its column reads);
-* ``summary``: :func:`orchestrator.results.summary.summarise` less its reading, and ``write_summary``;
+* ``summary``: :func:`auvsync_orchestrator.results.summary.summarise` less its reading, and ``write_summary``;
 * ``other``: the rest (the scenario, the FMU paths, the run folder claimed, imports on first use).
 
 The profiler slows Python calls down: these are shares for finding what grows, not timings to quote;
@@ -23,12 +23,12 @@ import cProfile
 import pstats
 
 import auvsync
-from orchestrator.cosim.algorithms.base import Algorithm
-from orchestrator.cosim.execution import Execution
-from orchestrator.cosim.master import CoSimulation
-from orchestrator.results import summary
-from orchestrator.results.store import ResultWriter, RunView, Tee
-from orchestrator.scenario import preflight
+from auvsync_orchestrator.cosim.algorithms.base import Algorithm
+from auvsync_orchestrator.cosim.execution import Execution
+from auvsync_orchestrator.cosim.master import CoSimulation
+from auvsync_orchestrator.results import summary
+from auvsync_orchestrator.results.store import ResultWriter, RunView, Tee
+from auvsync_orchestrator.scenario import preflight
 
 PHASES = ("pre-flight", "instantiate", "stepping", "recording", "reading", "summary", "other")
 

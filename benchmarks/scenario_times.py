@@ -28,21 +28,23 @@ import time
 import tomllib
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path[:0] = [str(ROOT / "src"), str(ROOT)]
+from common import use_tree  # noqa: E402  (benchmarks/ is on sys.path: this script's folder)
 
-from orchestrator.commands import DEFAULT_FMU_DIR  # noqa: E402
-from orchestrator.fmus.build import build_fmu  # noqa: E402
-from orchestrator.fmus.system import stale_fmus  # noqa: E402
-from orchestrator.scenario import builtin_names, load_scenario  # noqa: E402
+ROOT = Path(__file__).resolve().parent.parent
+use_tree(ROOT)
+
+from auvsync_orchestrator.commands import DEFAULT_FMU_DIR  # noqa: E402
+from auvsync_orchestrator.fmus.build import build_fmu  # noqa: E402
+from auvsync_orchestrator.fmus.system import stale_fmus  # noqa: E402
+from auvsync_orchestrator.scenario import builtin_names, load_scenario  # noqa: E402
 
 WALL_TIMES = ROOT / "orchestrator" / "scenario" / "wall_times.toml"
 
 
 def _command(name: str, out: Path) -> list[str]:
-    """``auvsync run NAME`` as a user types it: the auvsync next to this interpreter, else ``python -m orchestrator``."""
+    """``auvsync run NAME`` as a user types it: the auvsync next to this interpreter, else ``python -m auvsync_orchestrator``."""
     auvsync = Path(sys.executable).with_name("auvsync")
-    head = [str(auvsync)] if auvsync.is_file() else [sys.executable, "-m", "orchestrator"]
+    head = [str(auvsync)] if auvsync.is_file() else [sys.executable, "-m", "auvsync_orchestrator"]
     return [*head, "run", name, "--out", str(out), "--quiet", "--no-results-file"]
 
 

@@ -24,22 +24,22 @@ from importlib import resources
 from pathlib import Path
 
 import numpy as np
-from common import tree_fmus  # benchmarks/ (this script's folder) is on sys.path
+from common import tree_fmus, use_tree  # benchmarks/ (this script's folder) is on sys.path
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path[:0] = [str(ROOT / "src"), str(ROOT)]
+use_tree(ROOT)
 
-from orchestrator.common.errors import CoSimulationError  # noqa: E402
-from orchestrator.results.summary import sync_errors  # noqa: E402
-from orchestrator.run import run_cosim  # noqa: E402
-from orchestrator.scenario import parse_scenario  # noqa: E402
+from auvsync_orchestrator.common.errors import CoSimulationError  # noqa: E402
+from auvsync_orchestrator.results.summary import sync_errors  # noqa: E402
+from auvsync_orchestrator.run import run_cosim  # noqa: E402
+from auvsync_orchestrator.scenario import parse_scenario  # noqa: E402
 
 FMUS = tree_fmus(ROOT)
 CROSS = 0.5 * math.pi
 
 
 def builtin(name):
-    return tomllib.loads((resources.files("orchestrator.scenario") / "builtin" / f"{name}.toml").read_text())
+    return tomllib.loads((resources.files("auvsync_orchestrator.scenario") / "builtin" / f"{name}.toml").read_text())
 
 
 def current_run(name, stop, compensation, speed, direction, **extra):

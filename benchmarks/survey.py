@@ -21,19 +21,19 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
-from common import tree_fmus  # benchmarks/ (this script's folder) is on sys.path
+from common import tree_fmus, use_tree  # benchmarks/ (this script's folder) is on sys.path
 
 ROOT = Path(__file__).resolve().parent.parent
-sys.path[:0] = [str(ROOT / "src"), str(ROOT)]
+use_tree(ROOT)
 
 from auvsync_core.ops import array_ops  # noqa: E402
 from auvsync_core.survey_paths import Waypoints  # noqa: E402
-from orchestrator.fmus.system import fmu_paths  # noqa: E402
-from orchestrator.reference.engine import simulate  # noqa: E402
-from orchestrator.results.separation import closest_approach  # noqa: E402
-from orchestrator.results.summary import sync_errors  # noqa: E402
-from orchestrator.run import run_cosim  # noqa: E402
-from orchestrator.scenario import load_scenario  # noqa: E402
+from auvsync_orchestrator.fmus.system import fmu_paths  # noqa: E402
+from auvsync_orchestrator.reference.engine import simulate  # noqa: E402
+from auvsync_orchestrator.results.separation import closest_approach  # noqa: E402
+from auvsync_orchestrator.results.summary import sync_errors  # noqa: E402
+from auvsync_orchestrator.run import run_cosim  # noqa: E402
+from auvsync_orchestrator.scenario import load_scenario  # noqa: E402
 
 SCENARIOS = ("survey_lawnmower", "survey_waypoints", "survey_spline", "survey_lissajous")
 SETTLED = 10.0  # s

@@ -17,16 +17,18 @@ import tempfile
 import time
 from pathlib import Path
 
+from common import use_tree  # noqa: E402  (benchmarks/ is on sys.path: this script's folder)
+
 ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT))
+use_tree(ROOT)
 
 from PIL import Image  # noqa: E402
 
-from orchestrator.cli import main  # noqa: E402
-from orchestrator.report.page import write_report  # noqa: E402
-from orchestrator.results.figures.animate import animate_run  # noqa: E402
-from orchestrator.results.store import RunView  # noqa: E402
-from orchestrator.scenario import load_scenario  # noqa: E402
+from auvsync_orchestrator.cli import main  # noqa: E402
+from auvsync_orchestrator.report.page import write_report  # noqa: E402
+from auvsync_orchestrator.results.figures.animate import animate_run  # noqa: E402
+from auvsync_orchestrator.results.store import RunView  # noqa: E402
+from auvsync_orchestrator.scenario import load_scenario  # noqa: E402
 
 
 def _timed(fn, repeat):

@@ -25,8 +25,8 @@ The exit codes are :data:`EXIT_CODES` (the epilog of ``auvsync --help``).
 
 A subcommand is its entry in :func:`_parser` and its handler in
 :data:`HANDLERS` (parsed arguments -> exit code); the handlers are
-:mod:`orchestrator.commands`' and, for ``campaign``,
-:mod:`orchestrator.campaign.commands`'.  Every argument has a help text
+:mod:`auvsync_orchestrator.commands`' and, for ``campaign``,
+:mod:`auvsync_orchestrator.campaign.commands`'.  Every argument has a help text
 (tests/test_cli_help.py walks the parser to hold that rule).
 """
 
@@ -170,7 +170,7 @@ def _run_parser(sub) -> None:
                    help="record every T seconds of simulated time [s], a multiple of the step (default: every step)")
     r.add_argument("--format", choices=("parquet", "csv"), default=None,
                    help="results file: results.parquet/ (default) or results.csv; load either with "
-                        "orchestrator.results.load_results")
+                        "auvsync_orchestrator.results.load_results")
     r.add_argument("--jobs", type=int, default=None, metavar="N",
                    help="co-simulate a fleet in N processes, with the same results (cosim, gauss-seidel; default: 1)")
     r.add_argument("--plot", action="store_true", help="also write PNG figures into --out (default: no figures)")
@@ -239,7 +239,7 @@ def _impl_option(p, what: str) -> None:
 
 
 def _tools_parsers(sub) -> None:
-    """``export-fmu`` and ``doctor`` (handlers in :mod:`orchestrator.commands_tools`)."""
+    """``export-fmu`` and ``doctor`` (handlers in :mod:`auvsync_orchestrator.commands_tools`)."""
     f = _command(sub, "export-fmu", "write the whole fleet as one FMU (a container FMU of the wired system)",
                  "Write the wired system of a scenario (the FMUs built first when missing) as one\n"
                  "Co-Simulation FMU made with fmpy.container_fmu: every FMU inside, the\n"
@@ -420,7 +420,7 @@ def entry() -> None:
     was written (2 of 30 case1 runs here).  Everything the command writes is
     closed by the time :func:`main` returns, so the process ends there with
     its exit code, once the run's extracted FMUs are removed
-    (:func:`orchestrator.common.tempdirs.leave`).
+    (:func:`auvsync_orchestrator.common.tempdirs.leave`).
 
     A reader of standard output that leaves early (``auvsync scenarios | head``)
     ends the command quietly with 141 (128 + SIGPIPE, as a shell reports it).

@@ -1,12 +1,12 @@
-"""The subcommands of ``auvsync`` behind :mod:`orchestrator.cli`'s parser: one handler each.
+"""The subcommands of ``auvsync`` behind :mod:`auvsync_orchestrator.cli`'s parser: one handler each.
 
 Every handler takes the parsed arguments, prints what the command says
 (stdout) and its errors (stderr, ``auvsync: error: ...`` for bad input),
-and returns the exit code (see :mod:`orchestrator.cli`).  The campaign
-group's handlers are :mod:`orchestrator.campaign.commands`'.
+and returns the exit code (see :mod:`auvsync_orchestrator.cli`).  The campaign
+group's handlers are :mod:`auvsync_orchestrator.campaign.commands`'.
 
-Rank 6, like :mod:`orchestrator.cli`: may import every package of the
-orchestrator; it does not import :mod:`orchestrator.cli` (the progress bar
+Rank 6, like :mod:`auvsync_orchestrator.cli`: may import every package of the
+orchestrator; it does not import :mod:`auvsync_orchestrator.cli` (the progress bar
 is passed in).
 """
 
@@ -19,7 +19,7 @@ from .api.options import CHECKOUT_FMU_DIR, DEFAULT_FMU_TIMEOUT, RunOptions, buil
 
 #: --fmus when not given: the fmus/ folder of the repository
 DEFAULT_FMU_DIR = CHECKOUT_FMU_DIR
-__all__ = ["DEFAULT_FMU_DIR", "DEFAULT_FMU_TIMEOUT"]  # (--fmu-timeout when not given [s]: orchestrator.api.options')
+__all__ = ["DEFAULT_FMU_DIR", "DEFAULT_FMU_TIMEOUT"]  # (--fmu-timeout when not given [s]: auvsync_orchestrator.api.options')
 
 
 def error(message: str) -> int:
@@ -235,7 +235,7 @@ def export_with(args, refusal, fmi: int, write, errors) -> int:
 
 
 def _run_options(args) -> RunOptions:
-    """The settings of ``auvsync run`` for :mod:`orchestrator.api` (None: an option not given)."""
+    """The settings of ``auvsync run`` for :mod:`auvsync_orchestrator.api` (None: an option not given)."""
     return RunOptions(args.engine, args.master, args.stop_time, args.step, args.jobs, args.output_interval, args.format,
                       args.fmu_timeout, args.fmus, not _no_results(args), args.fmi, args.impl)
 
@@ -248,8 +248,8 @@ def _no_results(args) -> bool:
 def run(args, progress_bar) -> int:
     """``auvsync run``: check the options, load the scenario, print its pre-flight findings, run it, say what came out.
 
-    The checks and the run are :mod:`orchestrator.api`'s (:func:`~orchestrator.api.runs.prepare`,
-    :func:`~orchestrator.api.runs.execute`), as for ``auvsync.run``; this prints between them.
+    The checks and the run are :mod:`auvsync_orchestrator.api`'s (:func:`~auvsync_orchestrator.api.runs.prepare`,
+    :func:`~auvsync_orchestrator.api.runs.execute`), as for ``auvsync.run``; this prints between them.
     ``progress_bar(quiet)``: the progress bar of a run, or None.
     """
     from .api.options import RunOptionError
@@ -285,7 +285,7 @@ def _announce(message: str) -> None:
 
 
 def _run_scenario(args, prepared, bar):
-    """The run (FMUs built first when missing): its :class:`orchestrator.api.Run`, or the exit code of a run that did not end."""
+    """The run (FMUs built first when missing): its :class:`auvsync_orchestrator.api.Run`, or the exit code of a run that did not end."""
     from .api.callbacks import ProgressCallbackError
     from .api.runs import execute
     from .common.errors import RunInterrupted
@@ -372,7 +372,7 @@ def _print_outcome(args, scenario, summary: dict, findings, results) -> None:
 
 
 def _plot(args, scenario, ran, progress_bar) -> None:
-    """``run --plot``: the figures (:meth:`orchestrator.api.Run.plot`), with (over an acoustic network) one more run of the fleet over an ideal network."""
+    """``run --plot``: the figures (:meth:`auvsync_orchestrator.api.Run.plot`), with (over an acoustic network) one more run of the fleet over an ideal network."""
     from .common.errors import RunInterrupted
     from .cosim.master import CoSimulationError
     from .scenario import is_networked

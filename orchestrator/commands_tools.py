@@ -1,8 +1,8 @@
 """Handlers of the commands for other FMI tools: ``auvsync export-fmu`` (the fleet as one FMU) and ``auvsync doctor``.
 
-The work is library code (:mod:`orchestrator.fmus.container`,
-:mod:`orchestrator.fmus.doctor`); these handlers load the input, call it,
-print what it returns and choose the exit code (:data:`orchestrator.cli.EXIT_CODES`).
+The work is library code (:mod:`auvsync_orchestrator.fmus.container`,
+:mod:`auvsync_orchestrator.fmus.doctor`); these handlers load the input, call it,
+print what it returns and choose the exit code (:data:`auvsync_orchestrator.cli.EXIT_CODES`).
 """
 
 from __future__ import annotations

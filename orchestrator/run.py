@@ -1,14 +1,14 @@
 """Run a scenario with either engine and write its results and ``summary.json``.
 
 Results are streamed to the output folder while the run goes
-(:mod:`orchestrator.results`: ``results.parquet/`` by default, ``results.csv``
+(:mod:`auvsync_orchestrator.results`: ``results.parquet/`` by default, ``results.csv``
 on request), every ``output_interval`` seconds of simulated time; the
 summary is computed from the communication points it needs at full rate
 (the last one and the end of each formation phase), kept in memory.
 
-* ``cosim``: the built FMUs wired by :mod:`orchestrator.cosim` - one vehicle
+* ``cosim``: the built FMUs wired by :mod:`auvsync_orchestrator.cosim` - one vehicle
   FMU and one controller FMU per vehicle.
-* ``reference``: the same closed loop as one ODE (:mod:`orchestrator.reference`).
+* ``reference``: the same closed loop as one ODE (:mod:`auvsync_orchestrator.reference`).
 
 Both write the same columns (``<vehicle>.<output>`` for the plant,
 ``<vehicle>_ctrl.<output>`` for the controller), so results compare directly.
@@ -37,7 +37,7 @@ from .scenario import preflight as _preflight
 
 ENGINES = ("cosim", "reference")
 #: every file a run of an earlier version wrote into its folder (a run now names its own in the folder's manifest.json,
-#: :mod:`orchestrator.results.folder`)
+#: :mod:`auvsync_orchestrator.results.folder`)
 RUN_FILES = EARLIER_RUN_FILES
 
 
@@ -51,13 +51,13 @@ class RunSettings:
     fmu_timeout: float | None = None
     #: simulated seconds between recorded rows (None: every communication point)
     output_interval: float | None = None
-    #: "parquet" or "csv" (orchestrator.results.FORMATS)
+    #: "parquet" or "csv" (auvsync_orchestrator.results.FORMATS)
     format: str = "parquet"
-    #: processes of the co-simulation (orchestrator.cosim.parallel); 1: this process only
+    #: processes of the co-simulation (auvsync_orchestrator.cosim.parallel); 1: this process only
     jobs: int = 1
     #: FMI version of the FMUs the co-simulation runs: 2, or 3 (those in the fmi3/ subfolder of the FMU folder)
     fmi: int = 2
-    #: the FMUs' implementation, python or c per role (orchestrator.fmus.impl; "python", "c" or "vehicle=c,...")
+    #: the FMUs' implementation, python or c per role (auvsync_orchestrator.fmus.impl; "python", "c" or "vehicle=c,...")
     impl: str = "python"
 
 
@@ -73,9 +73,9 @@ def run_cosim(scenario, fmu_dir, master, stop_time, step_size, progress=None, fm
 
     ``event_log``: a file for the sync FMU's packet events (read back into
     ``network_events``).  ``jobs`` > 1: the fleet's vehicles spread over that
-    many processes (:mod:`orchestrator.cosim.parallel`; Gauss-Seidel only), with
+    many processes (:mod:`auvsync_orchestrator.cosim.parallel`; Gauss-Seidel only), with
     the same results, event log included.  ``fmi``: the FMI version of the FMUs (2, or 3: ``fmu_dir/fmi3``).
-    ``impl``: python or c per role (:func:`orchestrator.fmus.impl.parse_impl`; the C FMUs of ``fmu_dir/c``).
+    ``impl``: python or c per role (:func:`auvsync_orchestrator.fmus.impl.parse_impl`; the C FMUs of ``fmu_dir/c``).
     """
     if jobs != 1 and master != "gauss-seidel":
         raise ValueError(f"--jobs runs the gauss-seidel master only, not {master!r}")
@@ -128,14 +128,14 @@ def run_scenario(scenario, settings: RunSettings, out_dir: Path, fmu_dir: Path, 
                  claimed: bool = False):
     """Run, stream the results into ``out_dir``, write the summary; return (results, summary).
 
-    ``preflight``: the findings of :func:`orchestrator.scenario.preflight.analyse` for
+    ``preflight``: the findings of :func:`auvsync_orchestrator.scenario.preflight.analyse` for
     this run (computed here when None); the summary carries them, a failed
     or interrupted run's too.  The folder is claimed first
-    (:func:`orchestrator.results.folder.claim`: the files of an earlier run
+    (:func:`auvsync_orchestrator.results.folder.claim`: the files of an earlier run
     there removed, a foreign file refused with ``FolderError``, the new
     manifest written) unless the caller did (``claimed``).
 
-    ``results`` is a :class:`orchestrator.results.RunView` of what was written
+    ``results`` is a :class:`auvsync_orchestrator.results.RunView` of what was written
     (columns load on demand), or with ``results_csv=False`` (no results file)
     the recorded rows, in memory.  If the run fails or is interrupted
     part-way, the rows computed so far are on disk, ``summary.json`` holds

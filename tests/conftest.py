@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from orchestrator.fmus import build
+from auvsync_orchestrator.fmus import build
 
 ROOT = Path(__file__).resolve().parents[1]
 CHROMIUM, CHROMEDRIVER = Path("/usr/bin/chromium"), Path("/usr/bin/chromedriver")
@@ -48,7 +48,7 @@ def _built_once(folder: Path, name: str):
 @pytest.fixture(scope="session", autouse=True)
 def user_config(tmp_path_factory):
     """The session's XDG_CONFIG_HOME (shared by its workers): the builds record their Python there
-    (orchestrator.fmus.user_python), and the C hosts the tests start read it, not the user's own file.
+    (auvsync_orchestrator.fmus.user_python), and the C hosts the tests start read it, not the user's own file.
     Every build of the session writes the same content; a test that needs another uses an XDG_CONFIG_HOME of its own."""
     folder = _session_root(tmp_path_factory) / "config"
     folder.mkdir(parents=True, exist_ok=True)
@@ -64,10 +64,10 @@ def user_config(tmp_path_factory):
 @pytest.fixture(autouse=True)
 def no_campaign_worker_left():
     """Each test ends with no long-lived campaign worker of its own still alive: a test that ran
-    ``execute_run`` in this process leaves its thread's worker (orchestrator.campaign.supervisor) for the
+    ``execute_run`` in this process leaves its thread's worker (auvsync_orchestrator.campaign.supervisor) for the
     next run, which would be another test's, and a test counting its run's worker would find two."""
     yield
-    supervisor = sys.modules.get("orchestrator.campaign.supervisor")
+    supervisor = sys.modules.get("auvsync_orchestrator.campaign.supervisor")
     if supervisor is not None:
         supervisor.stop_all()
 
@@ -184,6 +184,6 @@ def pytest_sessionfinish(session, exitstatus):
 def pytest_unconfigure(config):
     # not under mutmut, which runs pytest inside its own process (and loads no FMU: AUVSYNC_FAST_TESTS)
     if "code" in _EXIT_STATUS and not hasattr(config, "workerinput") and "MUTANT_UNDER_TEST" not in os.environ:
-        from orchestrator.common.tempdirs import leave
+        from auvsync_orchestrator.common.tempdirs import leave
 
         leave(_EXIT_STATUS["code"])  # with the FMUs the tests extracted

@@ -9,7 +9,7 @@ import importlib.abc
 import json
 import sys
 
-BLOCKED = ("auvsync_core", "fmu_support", "vehicle_fmu", "controller_fmu", "sync_fmu", "orchestrator")
+BLOCKED = ("auvsync_core", "auvsync_fmu_support", "auvsync_vehicle_fmu", "auvsync_controller_fmu", "auvsync_sync_fmu", "auvsync_orchestrator")
 
 
 class _Block(importlib.abc.MetaPathFinder):

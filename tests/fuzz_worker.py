@@ -5,7 +5,7 @@
 It lowers its own address-space limit to ``LIMIT_MB`` (``resource.setrlimit(RLIMIT_AS)``), then
 reads one JSON request per line on stdin and answers one JSON line on stdout:
 
-* ``{"argv": [...]}``: ``orchestrator.cli.main(argv)`` in this process, its stdout and stderr
+* ``{"argv": [...]}``: ``auvsync_orchestrator.cli.main(argv)`` in this process, its stdout and stderr
   captured: ``{"code", "out", "err"}``;
 * ``{"plan": {...}}``: the campaign planner on a spec given as a TOML document
   (``parse_spec`` then ``make_plan``, nothing run): ``{"code": 0, "runs": N}``, or
@@ -27,14 +27,14 @@ import traceback
 
 def _answer(request: dict) -> dict:
     if "argv" in request:
-        from orchestrator.cli import main
+        from auvsync_orchestrator.cli import main
 
         out, err = io.StringIO(), io.StringIO()
         with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
             code = main(request["argv"])
         return {"code": code, "out": out.getvalue()[-2000:], "err": err.getvalue()[-4000:]}
-    from orchestrator.campaign.design import make_plan
-    from orchestrator.campaign.spec import CampaignError, parse_spec
+    from auvsync_orchestrator.campaign.design import make_plan
+    from auvsync_orchestrator.campaign.spec import CampaignError, parse_spec
 
     try:
         plan = make_plan(parse_spec(request["plan"]))
@@ -46,7 +46,7 @@ def _answer(request: dict) -> dict:
 def main() -> None:
     limit = int(sys.argv[1]) << 20
     resource.setrlimit(resource.RLIMIT_AS, (limit, limit))
-    import orchestrator.cli  # noqa: F401 (imported once, before the first request)
+    import auvsync_orchestrator.cli  # noqa: F401 (imported once, before the first request)
 
     for line in sys.stdin:
         try:

@@ -2,7 +2,7 @@
 
 Prints, for the code under ``orchestrator/`` and ``src/`` (less the math kernels of ``src/auvsync_core``):
 - each package's modules and lines, the 10 largest modules, the 10 longest functions;
-- the import graph of ``orchestrator.*``, package by package, with the number of imports on each arrow;
+- the import graph of ``auvsync_orchestrator.*``, package by package, with the number of imports on each arrow;
 - the breaches of :data:`RULES`: a module over 450 lines, a function over 80, a circle of imports
   between modules, an import from a lower floor up to a higher one (or sideways between two packages
   of one floor that may not see each other), a package whose ``__init__`` does not say what it may
@@ -13,7 +13,7 @@ a circle at run time as surely as one at the top), under ``if TYPE_CHECKING:``. 
 resolved against the importing module's package, and ``from X import y`` points at the submodule
 ``X.y`` when there is one, else at ``X``.  An arrow ends at the module named, not at its parent
 packages (as pydeps and import-linter draw them).  The code of ``src/`` (the FMUs, the math) sits
-below every floor: an import of ``orchestrator`` from there runs up too.  Imports made by name at
+below every floor: an import of ``auvsync_orchestrator`` from there runs up too.  Imports made by name at
 run time (``importlib.import_module``) are not seen.
 
 ``python tests/house.py [--json] [--root DIR]``: exit 0 with no breach, 1 with one or more.
@@ -36,26 +36,23 @@ from pathlib import Path
 # name that is a prefix of its own; it may import its own package, and packages on lower floors.
 # Packages on one floor may import each other only where the floor says so.
 RULES = {
-    # measured folders, and the import name of each (setuptools' package-dir)
-    "roots": {"orchestrator": "orchestrator", "src": ""},
+    # the measured folders and the import name of each: pyproject.toml's [tool.setuptools] package-dir (roots())
     # not measured for sizes: the math kernels may follow the paper's equations in order
     "skip": ("src/auvsync_core", "*.egg-info"),
     "max_module_lines": 450,
     "max_function_lines": 80,
     # the import graph, its floors and the docstrings are those of this package
-    "graph": "orchestrator",
+    "graph": "auvsync_orchestrator",
     # (rank, packages, may the packages of this floor import each other)
     "floors": (
-        (0, ("orchestrator", "orchestrator.common"), True),
-        (1, ("orchestrator.scenario",), False),
-        (2, ("orchestrator.fmus",), False),
-        (3, ("orchestrator.results",), False),
-        (4, ("orchestrator.cosim", "orchestrator.reference"), False),
-        (5, ("orchestrator.run", "orchestrator.results.figures"), False),
-        (6, ("orchestrator.campaign", "orchestrator.cli", "orchestrator.__main__", "orchestrator.commands", "orchestrator.api",
-             "orchestrator.docgen", "orchestrator.commands_tools",
-             "orchestrator.report"), True),
-        # the top-level package of ``import auvsync`` (src/auvsync): it re-exports orchestrator.api, above every floor
+        (0, ("auvsync_orchestrator", "auvsync_orchestrator.common"), True),
+        (1, ("auvsync_orchestrator.scenario",), False),
+        (2, ("auvsync_orchestrator.fmus",), False),
+        (3, ("auvsync_orchestrator.results",), False),
+        (4, ("auvsync_orchestrator.cosim", "auvsync_orchestrator.reference"), False),
+        (5, ("auvsync_orchestrator.run", "auvsync_orchestrator.results.figures"), False),
+        (6, tuple(f"auvsync_orchestrator.{p}" for p in ("campaign", "cli", "__main__", "commands", "api", "docgen", "commands_tools", "report")), True),
+        # the top-level package of ``import auvsync`` (src/auvsync): it re-exports auvsync_orchestrator.api, above every floor
         (7, ("auvsync",), False),
     ),
     # every package's __init__ opens with a docstring that holds this
@@ -185,19 +182,41 @@ def _module_name(rel_parts: tuple[str, ...], prefix: str) -> tuple[str, str]:
     return dotted, package
 
 
-def python_files(root: Path) -> list[tuple[Path, str, str, str]]:
-    """(file, path relative to root, module, package) of every .py under the measured roots."""
-    found = []
-    for folder, prefix in RULES["roots"].items():
+def roots(root: Path) -> dict[str, str]:
+    """The measured folders (relative to root) and the import name of each: setuptools' package-dir of pyproject.toml."""
+    try:
+        setuptools = tomllib.loads((root / RULES["pyproject"]).read_text(encoding="utf-8")).get("tool", {}).get("setuptools", {})
+    except (OSError, tomllib.TOMLDecodeError):
+        setuptools = {}
+    package_dir = setuptools.get("package-dir") or {"": "src"}
+    return {folder.rstrip("/"): name for name, folder in package_dir.items()}
+
+
+def graph_folder(root: Path) -> str:
+    """The folder of the graph's package (``orchestrator``)."""
+    return next((folder for folder, name in roots(root).items() if name == RULES["graph"]), RULES["graph"])
+
+
+def _walk(root: Path, pattern: str):
+    """(base, file, prefix) of every file matching pattern under the measured roots, each under its most specific root."""
+    found = roots(root)
+    for folder, prefix in found.items():
         base = root / folder
         if not base.is_dir():
             continue
-        for file in sorted(base.rglob("*.py")):
-            rel_parts = file.relative_to(base).parts
-            if "__pycache__" in rel_parts:
+        inner = [root / other for other in found if other != folder and (root / other).is_relative_to(base)]
+        for file in sorted(base.rglob(pattern)):
+            if "__pycache__" in file.parts or any(file.is_relative_to(i) for i in inner):
                 continue
-            name, package = _module_name(rel_parts, prefix)
-            found.append((file, file.relative_to(root).as_posix(), name, package))
+            yield base, file, prefix
+
+
+def python_files(root: Path) -> list[tuple[Path, str, str, str]]:
+    """(file, path relative to root, module, package) of every .py under the measured roots."""
+    found = []
+    for base, file, prefix in _walk(root, "*.py"):
+        name, package = _module_name(file.relative_to(base).parts, prefix)
+        found.append((file, file.relative_to(root).as_posix(), name, package))
     return found
 
 
@@ -372,15 +391,8 @@ def _check_graph(report: Report) -> None:
 def _package_dirs(root: Path) -> dict[str, Path]:
     """Every folder with an __init__.py under the measured roots, by its import name."""
     found = {}
-    for folder, prefix in RULES["roots"].items():
-        base = root / folder
-        if not base.is_dir():
-            continue
-        for init in sorted(base.rglob("__init__.py")):
-            rel = init.parent.relative_to(base).parts
-            if "__pycache__" in rel:
-                continue
-            found[".".join(p for p in [prefix, *rel] if p)] = init.parent
+    for base, init, prefix in _walk(root, "__init__.py"):
+        found[".".join(p for p in [prefix, *init.parent.relative_to(base).parts] if p)] = init.parent
     return found
 
 
@@ -395,7 +407,7 @@ def _check_packages(root: Path, report: Report, trees: dict[str, ast.Module]) ->
         rel = (folder / "__init__.py").relative_to(root).as_posix()
         if tree is not None and (doc is None or marker not in doc):
             report.breaches.append(Breach("docstring", rel, f"package {name}: its __init__ does not open with a docstring saying {marker!r}"))
-    base = root / graph
+    base = root / graph_folder(root)
     if base.is_dir():
         for folder in sorted(p for p in base.rglob("*") if p.is_dir() and "__pycache__" not in p.parts):
             if any(folder.glob("*.py")) and not (folder / "__init__.py").exists():
@@ -492,8 +504,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--root", type=Path, default=Path(__file__).resolve().parent.parent, help="the repository (default: this one)")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     args = p.parse_args(argv)
-    if not (args.root / RULES["graph"]).is_dir():
-        p.error(f"--root {args.root}: no {RULES['graph']}/ folder there")
+    if not (args.root / graph_folder(args.root)).is_dir():
+        p.error(f"--root {args.root}: no {graph_folder(args.root)}/ folder there")
     report = measure(args.root)
     print(json.dumps(report.to_json(), indent=2) if args.json else render(report))
     return 1 if report.breaches else 0

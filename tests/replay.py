@@ -1,6 +1,6 @@
 """A recorder of the FMI calls our master makes to each FMU instance, as replay files of tests/c_host/replay_host.c.
 
-:class:`Recorder` wraps the master's calls (``orchestrator.cosim``: its parameter and fixed-input sets and
+:class:`Recorder` wraps the master's calls (``auvsync_orchestrator.cosim``: its parameter and fixed-input sets and
 initialisation calls, every prepared get and set with the value moved, and the steps of its Python stepping
 loop; run it with ``AUVSYNC_C_LOOP=0``), in the order they are made.  :func:`replay_text` turns one
 instance's calls into the host's file (FMI 2, or FMI 3 with the elements of the arrays addressed as the
@@ -15,8 +15,8 @@ import json
 import struct
 import zipfile
 
-from orchestrator.cosim import calls as calls_module
-from orchestrator.cosim import execution, master, stepping
+from auvsync_orchestrator.cosim import calls as calls_module
+from auvsync_orchestrator.cosim import execution, master, stepping
 
 
 def bits(x: float) -> str:

@@ -1,18 +1,18 @@
-"""The master algorithms behind one interface (orchestrator.cosim.algorithms): the registry, and one more algorithm added to it."""
+"""The master algorithms behind one interface (auvsync_orchestrator.cosim.algorithms): the registry, and one more algorithm added to it."""
 
 import numpy as np
 import pytest
 
-from orchestrator.cosim import algorithms
-from orchestrator.cosim.algorithms import ALGORITHMS, MASTERS, Algorithm
-from orchestrator.cosim.transfers import in_order
-from orchestrator.run import run_cosim
-from orchestrator.scenario import load_scenario
+from auvsync_orchestrator.cosim import algorithms
+from auvsync_orchestrator.cosim.algorithms import ALGORITHMS, MASTERS, Algorithm
+from auvsync_orchestrator.cosim.transfers import in_order
+from auvsync_orchestrator.run import run_cosim
+from auvsync_orchestrator.scenario import load_scenario
 
 
 def test_the_registry_holds_the_masters_a_scenario_and_a_campaign_may_name():
-    from orchestrator.campaign import spec
-    from orchestrator.scenario import MASTERS as SCENARIO_MASTERS
+    from auvsync_orchestrator.campaign import spec
+    from auvsync_orchestrator.scenario import MASTERS as SCENARIO_MASTERS
 
     assert MASTERS == ("gauss-seidel", "jacobi") == tuple(ALGORITHMS)
     assert SCENARIO_MASTERS == MASTERS and spec.MASTERS == MASTERS  # the three lists must not drift apart

@@ -1,4 +1,4 @@
-"""``run --animate`` (orchestrator.results.figures.animate): fleet.gif as a slide shows it, and fleet.mp4 through ffmpeg.
+"""``run --animate`` (auvsync_orchestrator.results.figures.animate): fleet.gif as a slide shows it, and fleet.mp4 through ffmpeg.
 
 The GIFs are read back with Pillow: their frames, their durations, their
 pixels.  The geometry (headings, packets in flight, interpolation between
@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 from PIL import Image, ImageChops
 
-from orchestrator.cli import main
-from orchestrator.results.figures.animate import DURATION_S, FPS, Flight, animate_run, flights, in_flight, sample_fleet, triangles
-from orchestrator.results.store import Results, RunView
-from orchestrator.scenario import load_scenario
+from auvsync_orchestrator.cli import main
+from auvsync_orchestrator.results.figures.animate import DURATION_S, FPS, Flight, animate_run, flights, in_flight, sample_fleet, triangles
+from auvsync_orchestrator.results.store import Results, RunView
+from auvsync_orchestrator.scenario import load_scenario
 
 
 def _frames(path):
@@ -87,7 +87,7 @@ def test_networked_run_in_two_processes_animates_with_its_packets(fmu_dir, tmp_p
     # (slots of 5 s)
     from matplotlib.colors import to_rgb
 
-    from orchestrator.results.figures.animate import PACKET_COLOURS
+    from auvsync_orchestrator.results.figures.animate import PACKET_COLOURS
 
     rows = (out / "network_events.csv").read_text().splitlines()[1:]
     first = next(row.split(",") for row in rows if row.split(",")[1] != "sent")
@@ -103,8 +103,8 @@ def test_networked_run_in_two_processes_animates_with_its_packets(fmu_dir, tmp_p
 
 def test_reference_engine_and_a_single_vehicle_in_a_current_animate(tmp_path):
     """The reference engine's run of one vehicle in a current: the current's arrows drawn, the strip its |y_e|."""
-    from orchestrator.results.figures.animate import CURRENT_COLOUR
-    from orchestrator.scenario import builtin_text
+    from auvsync_orchestrator.results.figures.animate import CURRENT_COLOUR
+    from auvsync_orchestrator.scenario import builtin_text
 
     toml = tmp_path / "circle_current.toml"
     toml.write_text(builtin_text("circle") + "\n[environment.current]\nspeed = 0.2\ndirection = 1.5707963\n")

@@ -19,10 +19,10 @@ import pandas as pd
 import pytest
 
 import auvsync
-from orchestrator import cli
-from orchestrator.api import options, runs
-from orchestrator.run import RUN_FILES
-from orchestrator.scenario import builtin_text
+from auvsync_orchestrator import cli
+from auvsync_orchestrator.api import options, runs
+from auvsync_orchestrator.run import RUN_FILES
+from auvsync_orchestrator.scenario import builtin_text
 
 ROOT = Path(__file__).resolve().parent.parent
 #: the summary's entries that time the run (they differ between any two runs)
@@ -266,7 +266,7 @@ def test_campaign_through_the_api_matches_single_runs(tmp_path, fmu_dir):
 
 
 def test_a_scenario_from_a_dict_or_a_validated_spec_runs(tmp_path, fmu_dir):
-    from orchestrator.scenario import load_scenario as load_spec
+    from auvsync_orchestrator.scenario import load_scenario as load_spec
 
     data = auvsync.load_scenario("line").data
     data["experiment"]["stop_time"] = 1.0

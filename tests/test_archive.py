@@ -8,10 +8,10 @@ from pathlib import Path
 
 import pytest
 
-from orchestrator import cli
-from orchestrator.cosim.master import CoSimulation
-from orchestrator.fmus.archive import MAX_BYTES, ArchiveError, check_archive, extract_fmu, safe_extract
-from orchestrator.fmus.system import Instance
+from auvsync_orchestrator import cli
+from auvsync_orchestrator.cosim.master import CoSimulation
+from auvsync_orchestrator.fmus.archive import MAX_BYTES, ArchiveError, check_archive, extract_fmu, safe_extract
+from auvsync_orchestrator.fmus.system import Instance
 
 
 def _zip(path: Path, members) -> Path:
@@ -175,7 +175,7 @@ def test_the_whole_archive_may_not_expand_more_than_the_ratio_limit(tmp_path):
 
 def test_the_ratio_is_counted_while_decompressing_too(tmp_path, monkeypatch):
     """Should the header check be passed (here: skipped), the extraction stops at the limit by what it decompressed."""
-    import orchestrator.fmus.archive as arc
+    import auvsync_orchestrator.fmus.archive as arc
 
     archive = _bomb(tmp_path / "bomb.fmu", 20_000_000)
     infos = zipfile.ZipFile(archive).infolist()
@@ -238,7 +238,7 @@ def test_master_and_cli_refuse_an_unsafe_fmu(fmu_dir, tmp_path, capsys):
 
 
 def test_corrupt_fmu_given_to_the_master_is_a_clear_error(tmp_path):
-    from orchestrator.cosim.master import SystemError_
+    from auvsync_orchestrator.cosim.master import SystemError_
 
     bad = tmp_path / "Bad.fmu"
     bad.write_bytes(b"PK\x03\x04" + bytes(200))

@@ -2,7 +2,7 @@
 
 Every file a reader may open while we write it (summary.json, network_events.csv,
 the campaign's records, manifest and report, the FMUs and SSP archives) goes
-through orchestrator.common.atomic: a temporary file of its own beside the target,
+through auvsync_orchestrator.common.atomic: a temporary file of its own beside the target,
 renamed over it when whole.
 """
 
@@ -17,7 +17,7 @@ from pathlib import Path
 
 import pytest
 
-from orchestrator.common import atomic
+from auvsync_orchestrator.common import atomic
 
 
 @contextmanager
@@ -90,10 +90,10 @@ def test_two_writers_of_one_file_get_temporary_files_of_their_own(tmp_path):
 
 
 def test_campaign_records_manifest_and_report_are_renamed_into_place_group_readable(tmp_path, monkeypatch):
-    from orchestrator.campaign.design import make_plan
-    from orchestrator.campaign.records import CampaignDir
-    from orchestrator.campaign.report import write_report
-    from orchestrator.campaign.spec import parse_spec
+    from auvsync_orchestrator.campaign.design import make_plan
+    from auvsync_orchestrator.campaign.records import CampaignDir
+    from auvsync_orchestrator.campaign.report import write_report
+    from auvsync_orchestrator.campaign.spec import parse_spec
 
     plan = make_plan(parse_spec({"campaign": {"scenario": "line", "engine": "reference"}, "parameters": {"gains.k1": [1.0, 2.0]}}))
     seen = _renames(monkeypatch)
@@ -111,7 +111,7 @@ def test_campaign_records_manifest_and_report_are_renamed_into_place_group_reada
 
 
 def test_a_run_renames_its_summary_and_its_event_log_into_place(tmp_path, fmu_dir, monkeypatch, capsys):
-    from orchestrator.cli import main
+    from auvsync_orchestrator.cli import main
 
     seen = _renames(monkeypatch)
     for engine in ("cosim", "reference"):
@@ -133,8 +133,8 @@ def test_a_run_renames_its_summary_and_its_event_log_into_place(tmp_path, fmu_di
 
 def test_two_exports_into_one_archive_do_not_write_into_each_others_file(tmp_path, fmu_dir, monkeypatch):
     """Two runs of a job array exporting (or building) into one folder at once: before, both wrote `<name>.ssp.part`."""
-    from orchestrator.fmus import export
-    from orchestrator.scenario import load_scenario
+    from auvsync_orchestrator.fmus import export
+    from auvsync_orchestrator.scenario import load_scenario
 
     scenario = load_scenario("case1")
     target = tmp_path / "case1.ssp"
@@ -157,7 +157,7 @@ def test_two_exports_into_one_archive_do_not_write_into_each_others_file(tmp_pat
 
 
 def test_two_builds_into_one_fmus_folder_do_not_write_into_each_others_file(tmp_path, monkeypatch):
-    from orchestrator.fmus import build
+    from auvsync_orchestrator.fmus import build
 
     spec = build.SPECS["controller"]
     real = build._entry
@@ -182,11 +182,11 @@ def test_a_second_process_waits_for_the_first_ones_build_and_builds_nothing(tmp_
     import subprocess
     import sys
 
-    from orchestrator.fmus import build
-    from orchestrator.fmus.system import _build_lock
+    from auvsync_orchestrator.fmus import build
+    from auvsync_orchestrator.fmus.system import _build_lock
 
     spec = build.SPECS["controller"]
-    child = ("import sys; from orchestrator.fmus import build; from orchestrator.fmus.system import build_stale; "
+    child = ("import sys; from auvsync_orchestrator.fmus import build; from auvsync_orchestrator.fmus.system import build_stale; "
              "print(len(build_stale(sys.argv[1], [build.SPECS['controller']])))")
     with _build_lock(tmp_path):
         second = subprocess.Popen([sys.executable, "-c", child, str(tmp_path)], stdout=subprocess.PIPE, text=True)
@@ -199,7 +199,7 @@ def test_a_second_process_waits_for_the_first_ones_build_and_builds_nothing(tmp_
 
 
 def test_scratch_files_are_renamed_whole_without_a_flush_and_a_batch_flushes_its_folder(tmp_path, monkeypatch):
-    from orchestrator.campaign.batches import write_batch
+    from auvsync_orchestrator.campaign.batches import write_batch
 
     synced = []
     real_fsync = os.fsync

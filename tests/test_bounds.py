@@ -17,13 +17,13 @@ import pytest
 import tomli_w
 from jsonschema import Draft202012Validator
 
-from orchestrator.campaign.design import make_plan
-from orchestrator.campaign.limits import MAX_RUNS, MAX_RUNS_CEILING
-from orchestrator.campaign.spec import CampaignError, check_size, count_runs, parse_spec
-from orchestrator.cli import main
-from orchestrator.scenario import json_schema, parse_scenario
-from orchestrator.scenario.models.base import MAX_DISTANCE, MAX_FREQUENCY, MAX_LANES, MAX_POINTS, MAX_SPLINE_POINTS, MAX_VEHICLES
-from orchestrator.scenario.models.scenario import MAX_STEPS, MAX_STOP_TIME
+from auvsync_orchestrator.campaign.design import make_plan
+from auvsync_orchestrator.campaign.limits import MAX_RUNS, MAX_RUNS_CEILING
+from auvsync_orchestrator.campaign.spec import CampaignError, check_size, count_runs, parse_spec
+from auvsync_orchestrator.cli import main
+from auvsync_orchestrator.scenario import json_schema, parse_scenario
+from auvsync_orchestrator.scenario.models.base import MAX_DISTANCE, MAX_FREQUENCY, MAX_LANES, MAX_POINTS, MAX_SPLINE_POINTS, MAX_VEHICLES
+from auvsync_orchestrator.scenario.models.scenario import MAX_STEPS, MAX_STOP_TIME
 
 BASE = {"experiment": {"stop_time": 10.0}, "vehicles": [{"x0": 0.0, "y0": 0.0, "psi0": 0.0, "u0": 1.0,
                                                            "path": {"type": "circle", "R": 10.0}}]}
@@ -151,7 +151,7 @@ def test_max_runs_raises_the_bound_up_to_its_ceiling(tmp_path, capsys):
 
 
 def test_a_large_allowed_campaign_is_planned_lazily(monkeypatch):
-    import orchestrator.campaign.design as design
+    import auvsync_orchestrator.campaign.design as design
 
     calls = []
     real = design.parse_scenario
@@ -170,7 +170,7 @@ def test_lazy_points_and_seeds_are_the_point_by_point_design():
 
     import numpy as np
 
-    from orchestrator.campaign.design import Points
+    from auvsync_orchestrator.campaign.design import Points
 
     spec = parse_spec({"campaign": {"scenario": "line", "repetitions": 2, "seed": 7}, "parameters": {
         "gains.k1": [0.5, 1.0, 2.0], "gains.k2": {"uniform": [0.5, 1.5]}, "gains.k3": {"range": [1.0, 2.0], "num": 4}}})
@@ -189,7 +189,7 @@ def test_lazy_points_and_seeds_are_the_point_by_point_design():
 
 
 def test_a_point_past_the_eager_ones_that_the_scenario_refuses_is_a_refused_run():
-    from orchestrator.campaign.design import EAGER_POINTS
+    from auvsync_orchestrator.campaign.design import EAGER_POINTS
 
     values = [1.0] * (EAGER_POINTS + 5) + [-1.0]
     plan = make_plan(parse_spec({"campaign": {"scenario": "line"}, "parameters": {"gains.k1": values}}))

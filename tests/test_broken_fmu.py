@@ -5,9 +5,9 @@ import sys
 
 import pytest
 
-from orchestrator.common.errors import CoSimulationError
-from orchestrator.cosim.master import CoSimulation
-from orchestrator.fmus.system import Instance
+from auvsync_orchestrator.common.errors import CoSimulationError
+from auvsync_orchestrator.cosim.master import CoSimulation
+from auvsync_orchestrator.fmus.system import Instance
 
 SLAVES = {
     "raises": ("ValueError('deliberately broken at instantiation')", '''

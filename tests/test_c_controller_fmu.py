@@ -24,13 +24,13 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave
 
+from auvsync_controller_fmu.path_parameters import parameters_from_path
+from auvsync_controller_fmu.slave import LIGHT_OUTPUTS, VARIABLES
 from auvsync_core.paths import Circle, Line, Offset, Polynomial
 from auvsync_core.survey_paths import Lissajous, Spline, Waypoints, lawnmower
-from controller_fmu.path_parameters import parameters_from_path
-from controller_fmu.slave import LIGHT_OUTPUTS, VARIABLES
-from orchestrator.fmus import build
-from orchestrator.fmus.cfmu import compile as cc
-from orchestrator.fmus.cfmu import package
+from auvsync_orchestrator.fmus import build
+from auvsync_orchestrator.fmus.cfmu import compile as cc
+from auvsync_orchestrator.fmus.cfmu import package
 
 pytestmark = pytest.mark.skipif(shutil.which("cc") is None, reason="needs a C compiler")
 
@@ -292,10 +292,10 @@ def test_c_fmu_refuses_out_of_bounds_values_when_they_are_set(fmus, fmi, capfd):
 
 
 def test_c_fmu_names_the_input_when_the_law_fails(fmus, capfd):
-    """A law that overflows: the message is fmu_support.diagnose's for the same values."""
+    """A law that overflows: the message is auvsync_fmu_support.diagnose's for the same values."""
     from auvsync_core.control import Gains, control_law
     from auvsync_core.vehicle_model import REMUS100_PRESTERO2001
-    from fmu_support.diagnose import explain
+    from auvsync_fmu_support.diagnose import explain
 
     fmu = Driven(fmus[2][1], 2, "c")
     path = PATHS["line"]

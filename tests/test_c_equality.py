@@ -16,10 +16,10 @@ import numpy as np
 import pytest
 
 import auvsync
-from orchestrator.cosim import native
-from orchestrator.fmus.cfmu.package import C_ROOT
-from orchestrator.fmus.impl import ROLES
-from orchestrator.scenario import builtin_names
+from auvsync_orchestrator.cosim import native
+from auvsync_orchestrator.fmus.cfmu.package import C_ROOT
+from auvsync_orchestrator.fmus.impl import ROLES
+from auvsync_orchestrator.scenario import builtin_names
 
 STOP = 30.0
 TOLERANCE = 1e-12
@@ -130,7 +130,7 @@ def test_a_campaign_of_c_fmus(fmus, tmp_path):
 
 
 def test_campaign_impl_is_checked(tmp_path):
-    from orchestrator.campaign.spec import CampaignError, load_spec
+    from auvsync_orchestrator.campaign.spec import CampaignError, load_spec
 
     spec = tmp_path / "bad.toml"
     spec.write_text('[campaign]\nscenario = "case1"\nimpl = "fortran"\n[parameters]\n"gains.k1" = [1.0]\n')

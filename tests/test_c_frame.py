@@ -20,9 +20,9 @@ from fmpy.fmi2 import FMU2Slave, defaultCallbacks, fmi2CallbackFunctions, fmi2Ca
 from fmpy.fmi3 import FMU3Slave
 from fmpy.validation import validate_fmu
 
-from orchestrator.fmus import build
-from orchestrator.fmus.cfmu import compile as cc
-from orchestrator.fmus.cfmu import description, package
+from auvsync_orchestrator.fmus import build
+from auvsync_orchestrator.fmus.cfmu import compile as cc
+from auvsync_orchestrator.fmus.cfmu import description, package
 
 PROBE = Path(__file__).parent / "c_models"
 pytestmark = pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler")

@@ -152,7 +152,7 @@ def test_the_recorded_python_is_the_one_a_c_host_starts_and_build_can_choose_it(
     with no user file either, the host's own libpython runs the FMU, and the
     venv's code does not.
     """
-    from orchestrator.fmus import build
+    from auvsync_orchestrator.fmus import build
 
     venv = tmp_path / "someones-venv"
     subprocess.run([getattr(sys, "_base_executable", sys.executable), "-m", "venv", "--without-pip", str(venv)], check=True)
@@ -193,7 +193,7 @@ def test_the_recorded_python_is_the_one_a_c_host_starts_and_build_can_choose_it(
     ("/no/such/python3", "--python /no/such/python3: not a Python interpreter"),
 ])
 def test_build_refuses_a_python_it_cannot_record(python, message, tmp_path, capsys):
-    from orchestrator.cli import main
+    from auvsync_orchestrator.cli import main
 
     assert main(["build", "--out", str(tmp_path / "fmus"), "--python", python]) == 2
     err = capsys.readouterr().err

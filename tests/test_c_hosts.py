@@ -24,12 +24,12 @@ import pytest
 from fmpy import read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
 
-from orchestrator.cli import main
-from orchestrator.cosim.master import CoSimulation
-from orchestrator.fmus.export import PARAMETER_SET
-from orchestrator.fmus.system import fmu_paths, system
-from orchestrator.run import run_cosim
-from orchestrator.scenario import load_scenario
+from auvsync_orchestrator.cli import main
+from auvsync_orchestrator.cosim.master import CoSimulation
+from auvsync_orchestrator.fmus.export import PARAMETER_SET
+from auvsync_orchestrator.fmus.system import fmu_paths, system
+from auvsync_orchestrator.run import run_cosim
+from auvsync_orchestrator.scenario import load_scenario
 from tests.test_hosts import _libcosim
 
 pytestmark = pytest.mark.skipif(shutil.which("cc") is None, reason="needs a C compiler")

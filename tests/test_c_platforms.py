@@ -24,9 +24,9 @@ import pytest
 from fmpy import read_model_description
 
 import auvsync
-from orchestrator.fmus.cfmu import compile as cc
-from orchestrator.fmus.cfmu.package import C_ROOT
-from orchestrator.fmus.system import fmu_paths
+from auvsync_orchestrator.fmus.cfmu import compile as cc
+from auvsync_orchestrator.fmus.cfmu.package import C_ROOT
+from auvsync_orchestrator.fmus.system import fmu_paths
 from tests.replay import Recorder, host_values, replay_text
 
 HOST = Path(__file__).parent / "c_host" / "replay_host.c"

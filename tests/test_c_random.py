@@ -21,8 +21,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import auvsync
-from orchestrator.fmus.cfmu.package import C_ROOT
-from orchestrator.fmus.impl import ROLES
+from auvsync_orchestrator.fmus.cfmu.package import C_ROOT
+from auvsync_orchestrator.fmus.impl import ROLES
 from tests.test_c_equality import assert_same_runs
 
 LONG = os.environ.get("AUVSYNC_C_RANDOM", "short") == "long"

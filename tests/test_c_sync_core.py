@@ -29,7 +29,7 @@ from auvsync_core.network import (
     _quantise,
     event_log_lines,
 )
-from orchestrator.fmus.cfmu.compile import SANITIZE
+from auvsync_orchestrator.fmus.cfmu.compile import SANITIZE
 
 from .c_sync_core import CORE, MAX_N, ROOT, CBand, CEdge, CNetwork, CSchedule, build, c_config, doubles
 

@@ -15,9 +15,9 @@ from pathlib import Path
 
 import pytest
 
-from orchestrator.fmus import build
-from orchestrator.fmus.cfmu import package
-from sync_fmu.slave import link_capacity
+from auvsync_orchestrator.fmus import build
+from auvsync_orchestrator.fmus.cfmu import package
+from auvsync_sync_fmu.slave import link_capacity
 
 pytestmark = pytest.mark.skipif(shutil.which("cc") is None, reason="no C compiler")
 

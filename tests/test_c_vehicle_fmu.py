@@ -21,10 +21,10 @@ from fmpy.fmi1 import FMICallException
 
 from auvsync_core.current import CurrentModel
 from auvsync_core.vehicle_model import REMUS100_PRESTERO2001, ActuatorLimits
-from orchestrator.fmus import build
-from orchestrator.fmus.cfmu import package
+from auvsync_orchestrator.fmus import build
+from auvsync_orchestrator.fmus.cfmu import package
+from auvsync_vehicle_fmu.slave import VARIABLES
 from tests.test_c_controller_fmu import Driven
-from vehicle_fmu.slave import VARIABLES
 
 pytestmark = pytest.mark.skipif(shutil.which("cc") is None, reason="needs a C compiler")
 

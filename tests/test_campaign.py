@@ -11,13 +11,13 @@ from importlib import resources
 import numpy as np
 import pytest
 
-from orchestrator.campaign.design import SEED_FIELDS, apply_seeds, make_plan, scenario_data
-from orchestrator.campaign.execute import read_metrics
-from orchestrator.campaign.paths import PathError, get_path, parse_path, set_path
-from orchestrator.campaign.spec import CampaignError, parse_spec
-from orchestrator.campaign.toml_write import dumps
-from orchestrator.cli import main
-from orchestrator.scenario import builtin_names, parse_scenario
+from auvsync_orchestrator.campaign.design import SEED_FIELDS, apply_seeds, make_plan, scenario_data
+from auvsync_orchestrator.campaign.execute import read_metrics
+from auvsync_orchestrator.campaign.paths import PathError, get_path, parse_path, set_path
+from auvsync_orchestrator.campaign.spec import CampaignError, parse_spec
+from auvsync_orchestrator.campaign.toml_write import dumps
+from auvsync_orchestrator.cli import main
+from auvsync_orchestrator.scenario import builtin_names, parse_scenario
 
 
 def spec(parameters=None, design=None, **campaign):
@@ -64,7 +64,7 @@ def test_malformed_paths_are_rejected(bad):
 
 @pytest.mark.parametrize("name", builtin_names())
 def test_toml_writer_round_trips_every_builtin_scenario(name):
-    text = (resources.files("orchestrator.scenario") / "builtin" / f"{name}.toml").read_text()
+    text = (resources.files("auvsync_orchestrator.scenario") / "builtin" / f"{name}.toml").read_text()
     data = tomllib.loads(text)
     again = tomllib.loads(dumps(data))
     assert again == data
@@ -86,7 +86,7 @@ def test_toml_writer_writes_characters_beyond_the_bmp_and_escapes_what_toml_need
     written = dumps(data)
     assert "\U0001F41F" in written and "\\ud83d" not in written.lower()  # the character itself, as UTF-8
     assert tomllib.loads(written) == data
-    scenario = tomllib.loads((resources.files("orchestrator.scenario") / "builtin" / "line.toml").read_text())
+    scenario = tomllib.loads((resources.files("auvsync_orchestrator.scenario") / "builtin" / "line.toml").read_text())
     scenario["description"] = text
     assert parse_scenario(tomllib.loads(dumps(scenario)), "line").description == text
 
@@ -234,7 +234,7 @@ def test_a_spec_without_parameters_is_repetitions_of_the_scenario():
 def test_the_scheduler_address_comes_from_the_option_then_dasks_config(monkeypatch):
     import dask
 
-    from orchestrator.campaign.cluster import scheduler_address
+    from auvsync_orchestrator.campaign.cluster import scheduler_address
 
     monkeypatch.setenv("DASK_SCHEDULER_ADDRESS", "tcp://10.0.0.1:8786")
     dask.config.refresh()  # what `import dask` does with DASK_* variables
@@ -287,8 +287,8 @@ def test_fresh_refuses_a_folder_that_is_not_a_campaigns_and_deletes_nothing(mani
 
 
 def test_fresh_on_a_campaign_deletes_only_the_campaigns_files(tmp_path):
-    from orchestrator.campaign.records import CampaignDir
-    from orchestrator.campaign.report import write_report
+    from auvsync_orchestrator.campaign.records import CampaignDir
+    from auvsync_orchestrator.campaign.report import write_report
 
     plan = make_plan(spec({"gains.k1": [1.0, 2.0]}, engine="reference"))
     store = CampaignDir(tmp_path / "c")
@@ -341,8 +341,8 @@ def test_a_spec_cannot_switch_on_a_test_hook(field, tmp_path, monkeypatch, capsy
 
 
 def test_a_worker_of_a_normal_run_refuses_a_task_with_a_test_hook(tmp_path, monkeypatch):
-    from orchestrator.campaign.execute import execute_run
-    from orchestrator.campaign.runner import task_for
+    from auvsync_orchestrator.campaign.execute import execute_run
+    from auvsync_orchestrator.campaign.runner import task_for
 
     monkeypatch.setenv("AUVSYNC_TEST_HOOKS", str(tmp_path))
     plan = make_plan(parse_spec({"campaign": {"scenario": "line", "engine": "reference", "test_lost_worker_runs": [0]}}))

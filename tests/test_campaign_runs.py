@@ -20,10 +20,10 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from orchestrator.campaign.batches import batch_files, read_batch
-from orchestrator.campaign.execute import execute_run
-from orchestrator.campaign.records import CampaignDir
-from orchestrator.campaign.toml_write import dumps
+from auvsync_orchestrator.campaign.batches import batch_files, read_batch
+from auvsync_orchestrator.campaign.execute import execute_run
+from auvsync_orchestrator.campaign.records import CampaignDir
+from auvsync_orchestrator.campaign.toml_write import dumps
 
 from .test_campaign_security import stop_processes
 
@@ -49,7 +49,7 @@ names = {json.dumps(PHYSICS + ["wall_time_s"])}
 
 def cli(argv, env=None) -> int:
     """``auvsync ARGV`` in its own process (the FMUs and Dask's threads stay out of the test process); its exit code."""
-    done = subprocess.run([sys.executable, "-m", "orchestrator", *argv], capture_output=True, text=True, timeout=900,
+    done = subprocess.run([sys.executable, "-m", "auvsync_orchestrator", *argv], capture_output=True, text=True, timeout=900,
                           env=None if env is None else dict(os.environ, **env))
     print(done.stdout, done.stderr)  # shown by pytest when the test fails
     return done.returncode
@@ -81,7 +81,7 @@ def test_grid_on_a_local_cluster_gives_one_row_per_run_equal_to_auvsync_run(grid
     # every point alone, through `auvsync run` on a scenario file made here from case1's own TOML.  It runs
     # under the campaign's child entry point (the same `auvsync run`, then os._exit): a plain `auvsync run`
     # aborts at interpreter exit now and then after a complete run ("corrupted double-linked list").
-    base = tomllib.loads((resources.files("orchestrator.scenario") / "builtin" / "case1.toml").read_text())
+    base = tomllib.loads((resources.files("auvsync_orchestrator.scenario") / "builtin" / "case1.toml").read_text())
     procs = []
     for row in df.to_dict("records"):
         data = json.loads(json.dumps(base))
@@ -94,7 +94,7 @@ def test_grid_on_a_local_cluster_gives_one_row_per_run_equal_to_auvsync_run(grid
         alone.mkdir()
         scenario = _write(alone, "point.toml", dumps(data))
         procs.append((row["run_id"], alone, subprocess.Popen(
-            [sys.executable, "-m", "orchestrator.campaign.child", "--", str(scenario), "--out", str(alone), "--fmus", str(fmu_dir), "--quiet"],
+            [sys.executable, "-m", "auvsync_orchestrator.campaign.child", "--", str(scenario), "--out", str(alone), "--fmus", str(fmu_dir), "--quiet"],
             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)))
         if len(procs) % 2 == 0:
             for _, _, p in procs[-2:]:
@@ -154,8 +154,8 @@ def _hooks(tmp_path) -> dict:
 
 
 def _spec_hash(spec: Path, hooks: dict) -> str:
-    from orchestrator.campaign.design import make_plan
-    from orchestrator.campaign.spec import load_spec
+    from auvsync_orchestrator.campaign.design import make_plan
+    from auvsync_orchestrator.campaign.spec import load_spec
 
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("AUVSYNC_TEST_HOOKS", hooks["AUVSYNC_TEST_HOOKS"])
@@ -184,9 +184,9 @@ def test_a_crash_and_a_hang_are_records_and_every_other_run_completes(fmu_dir, t
 
 
 def test_the_memory_limit_applies_to_the_child(fmu_dir):
-    from orchestrator.campaign.design import make_plan
-    from orchestrator.campaign.runner import task_for
-    from orchestrator.campaign.spec import parse_spec
+    from auvsync_orchestrator.campaign.design import make_plan
+    from auvsync_orchestrator.campaign.runner import task_for
+    from auvsync_orchestrator.campaign.spec import parse_spec
 
     plan = make_plan(parse_spec({"campaign": {"scenario": "line", "stop_time": 2.0}}))
     task = task_for(plan, plan.runs[0], fmu_dir)
@@ -204,7 +204,7 @@ def test_interrupt_and_resume_runs_every_run_exactly_once(fmu_dir, tmp_path):
     spec = _write(tmp_path, "resume.toml", GRID.replace('"vehicles[*].u0" = { range = [1.0, 3.0], num = 4 }', '"vehicles[*].u0" = [1.0, 1.5, 2.0, 3.0]')
                   .replace("stop_time = 5.0", "stop_time = 60.0"))
     out = tmp_path / "resume"
-    cmd = [sys.executable, "-m", "orchestrator", "campaign", "run", str(spec), "--out", str(out), "--workers", "1",
+    cmd = [sys.executable, "-m", "auvsync_orchestrator", "campaign", "run", str(spec), "--out", str(out), "--workers", "1",
            "--fmus", str(fmu_dir), "--quiet"]
     first = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     store = CampaignDir(out)
@@ -235,7 +235,7 @@ def test_interrupt_and_resume_runs_every_run_exactly_once(fmu_dir, tmp_path):
     assert cli(["campaign", "run", str(changed), "--out", str(out), "--fmus", str(fmu_dir), "--quiet", "--workers", "2", "--fresh"]) == 0
     redone = store.records()
     assert len(redone) == 16 and all(r["seed"] != after[name]["seed"] for name, r in redone.items())
-    status = subprocess.run([sys.executable, "-m", "orchestrator", "campaign", "status", str(out)], capture_output=True, text=True)
+    status = subprocess.run([sys.executable, "-m", "auvsync_orchestrator", "campaign", "status", str(out)], capture_output=True, text=True)
     assert "16 of 16 runs done, 0 pending; ok 16, failed 0" in status.stdout
     assert os.path.getsize(out / "manifest.json") > 0
     manifest = json.loads((out / "manifest.json").read_text())
@@ -246,9 +246,9 @@ def test_interrupt_and_resume_runs_every_run_exactly_once(fmu_dir, tmp_path):
 def test_runs_refuse_fmus_that_are_not_the_campaigns_instead_of_building_them(fmu_dir, tmp_path):
     import shutil
 
-    from orchestrator.campaign.design import make_plan
-    from orchestrator.campaign.runner import task_for
-    from orchestrator.campaign.spec import parse_spec
+    from auvsync_orchestrator.campaign.design import make_plan
+    from auvsync_orchestrator.campaign.runner import task_for
+    from auvsync_orchestrator.campaign.spec import parse_spec
 
     own = tmp_path / "fmus"
     shutil.copytree(fmu_dir, own)
@@ -290,9 +290,9 @@ def test_a_failing_and_a_diverging_run_are_failed_records(fmu_dir):
     The master's divergence check (or the FMUs) now stops such a run, naming the
     instance, the quantity and the time (before, the first exited 0 with NaN
     metrics and the second failed with a bare math domain error)."""
-    from orchestrator.campaign.design import make_plan
-    from orchestrator.campaign.runner import task_for
-    from orchestrator.campaign.spec import parse_spec
+    from auvsync_orchestrator.campaign.design import make_plan
+    from auvsync_orchestrator.campaign.runner import task_for
+    from auvsync_orchestrator.campaign.spec import parse_spec
 
     plan = make_plan(parse_spec({"campaign": {"scenario": "case1", "stop_time": 1.0},
                                  "parameters": {"gains.k1": [1.0, 2.5, 3.0], "vehicles[*].u0": [0.5]}}))
@@ -305,7 +305,7 @@ def test_a_failing_and_a_diverging_run_are_failed_records(fmu_dir):
 
 
 def test_run_without_results_csv_writes_the_same_summary(fmu_dir, tmp_path):
-    common = [sys.executable, "-m", "orchestrator.campaign.child", "--", "line", "--stop-time", "2", "--fmus", str(fmu_dir), "--quiet"]
+    common = [sys.executable, "-m", "auvsync_orchestrator.campaign.child", "--", "line", "--stop-time", "2", "--fmus", str(fmu_dir), "--quiet"]
     assert subprocess.run(common + ["--out", str(tmp_path / "with")], timeout=300).returncode == 0
     assert subprocess.run(common + ["--out", str(tmp_path / "without"), "--no-results-csv"], timeout=300).returncode == 0
     written = [p.name for p in (tmp_path / "with").iterdir()]
@@ -334,7 +334,7 @@ def test_a_run_whose_worker_dask_gives_up_on_is_lost_and_runs_again_on_resume(fm
 
 def test_a_scenario_with_an_emoji_runs_in_a_campaign(fmu_dir, tmp_path):
     """Each run's scenario is written back as TOML; an emoji in it used to fail every run (JSON escapes, issue 19)."""
-    text = (resources.files("orchestrator.scenario") / "builtin" / "line.toml").read_text()
+    text = (resources.files("auvsync_orchestrator.scenario") / "builtin" / "line.toml").read_text()
     description = "straight line \U0001F41F\U0001F6A4, \u00e9t\u00e9"
     scenario = _write(tmp_path, "emoji.toml", f"description = {json.dumps(description, ensure_ascii=False)}\n"
                       + "\n".join(line for line in text.splitlines() if not line.startswith("description")) + "\n")

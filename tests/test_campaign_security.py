@@ -24,8 +24,8 @@ from pathlib import Path
 
 import pytest
 
-from orchestrator.campaign.cluster import is_plain_remote
-from orchestrator.campaign.records import CampaignDir
+from auvsync_orchestrator.campaign.cluster import is_plain_remote
+from auvsync_orchestrator.campaign.records import CampaignDir
 
 ROOT = Path(__file__).resolve().parent.parent
 DASK = Path(sys.executable).parent / "dask"
@@ -36,7 +36,7 @@ SPEC = '[campaign]\nscenario = "case1"\nstop_time = 5.0\nrepetitions = 2\ntimeou
 def _campaign(tmp_path: Path, *options, env=None) -> subprocess.Popen:
     spec = tmp_path / "two.toml"
     spec.write_text(SPEC)
-    return subprocess.Popen([sys.executable, "-m", "orchestrator", "campaign", "run", str(spec), "--out", str(tmp_path / "c"),
+    return subprocess.Popen([sys.executable, "-m", "auvsync_orchestrator", "campaign", "run", str(spec), "--out", str(tmp_path / "c"),
                              "--workers", "2", "--quiet", *options], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             cwd=ROOT, env=None if env is None else dict(os.environ, **env))
 
@@ -111,7 +111,7 @@ def test_no_dashboard_prints_none_and_still_listens_on_127_0_0_1_only(fmu_dir, t
     (["--scheduler", "tls://127.0.0.1:1"], "needs --tls-ca-file and --tls-cert"),
 ])
 def test_bad_network_options_exit_2_naming_the_option(options, message, tmp_path, capsys):
-    from orchestrator.cli import main
+    from auvsync_orchestrator.cli import main
 
     spec = tmp_path / "two.toml"
     spec.write_text(SPEC)
@@ -204,7 +204,7 @@ def tls_cluster(tmp_path_factory):
 
 
 def _run(argv, env=None, timeout=300):
-    done = subprocess.run([sys.executable, "-m", "orchestrator", *argv], capture_output=True, text=True, timeout=timeout, cwd=ROOT,
+    done = subprocess.run([sys.executable, "-m", "auvsync_orchestrator", *argv], capture_output=True, text=True, timeout=timeout, cwd=ROOT,
                           env=dict(os.environ, **(env or {})))
     print(done.stdout, done.stderr)
     return done

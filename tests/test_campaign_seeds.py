@@ -20,24 +20,24 @@ from pathlib import Path
 
 import pytest
 
-from orchestrator.campaign.design import SEED_FIELDS, field_seed, make_plan
-from orchestrator.campaign.records import CampaignDir
-from orchestrator.campaign.spec import parse_spec
-from orchestrator.campaign.toml_write import dumps
-from orchestrator.cli import main
+from auvsync_orchestrator.campaign.design import SEED_FIELDS, field_seed, make_plan
+from auvsync_orchestrator.campaign.records import CampaignDir
+from auvsync_orchestrator.campaign.spec import parse_spec
+from auvsync_orchestrator.campaign.toml_write import dumps
+from auvsync_orchestrator.cli import main
 
 SEED_MAX = 2**31 - 1
 
 
 def cli(argv) -> subprocess.CompletedProcess:
     """``auvsync ARGV`` in its own process (FMUs and Dask stay out of the test process)."""
-    done = subprocess.run([sys.executable, "-m", "orchestrator", *argv], capture_output=True, text=True, timeout=900)
+    done = subprocess.run([sys.executable, "-m", "auvsync_orchestrator", *argv], capture_output=True, text=True, timeout=900)
     print(done.stdout, done.stderr)  # shown by pytest when the test fails
     return done
 
 
 def _builtin(name: str) -> dict:
-    return tomllib.loads((resources.files("orchestrator.scenario") / "builtin" / f"{name}.toml").read_text())
+    return tomllib.loads((resources.files("auvsync_orchestrator.scenario") / "builtin" / f"{name}.toml").read_text())
 
 
 # --- validation: a seed the FMUs cannot hold is refused, naming the field and the range ----------------------------------
@@ -89,7 +89,7 @@ def test_campaign_field_seeds_are_in_range_and_distinct_for_many_runs():
 
 
 def test_a_campaign_parameter_setting_a_seed_beyond_the_fmu_integer_is_refused_before_any_run():
-    from orchestrator.campaign.spec import CampaignError
+    from auvsync_orchestrator.campaign.spec import CampaignError
 
     spec = parse_spec({"campaign": {"scenario": "case1_acoustic"}, "parameters": {"network.seed": [1, 2**31]}})
     with pytest.raises(CampaignError, match=rf"^design point 1 \(network.seed = 2147483648\): network.seed: must be an integer in 0..{SEED_MAX} "):

@@ -27,10 +27,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from orchestrator.campaign.design import make_plan
-from orchestrator.campaign.records import CampaignDir
-from orchestrator.campaign.report import write_report
-from orchestrator.campaign.spec import CampaignError, count_runs, parse_spec
+from auvsync_orchestrator.campaign.design import make_plan
+from auvsync_orchestrator.campaign.records import CampaignDir
+from auvsync_orchestrator.campaign.report import write_report
+from auvsync_orchestrator.campaign.spec import CampaignError, count_runs, parse_spec
 
 A, B = 7.0, 0.1
 
@@ -242,7 +242,7 @@ def test_saltelli_indices_of_a_linear_model_through_the_pipeline(linear_campaign
     """
     from SALib.analyze import sobol
 
-    from orchestrator.campaign import sensitivity
+    from auvsync_orchestrator.campaign import sensitivity
 
     folder, block = linear_campaigns["saltelli"]
     design = CampaignDir(folder).design()
@@ -310,7 +310,7 @@ def test_tune_finds_the_known_optimum_and_resumes_after_an_interrupt(tmp_path, f
     records = CampaignDir(out).records()
     assert sorted(records) == [f"r{k:06d}" for k in range(20)] and all(r["status"] == "ok" for r in records.values())
     assert all((out / "records" / name).read_bytes() == data for name, data in kept.items())  # nothing recorded twice
-    from orchestrator.campaign.tune import open_study
+    from auvsync_orchestrator.campaign.tune import open_study
 
     study = open_study(out, None, create=False)
     assert [t.state.name for t in study.trials] == ["COMPLETE"] * 20
@@ -334,7 +334,7 @@ def test_a_trial_whose_run_is_lost_is_told_failed_with_its_reason_and_stays_fail
     from optuna.trial import TrialState
 
     from auvsync import tune
-    from orchestrator.campaign.tune import FAILURE, open_study
+    from auvsync_orchestrator.campaign.tune import FAILURE, open_study
 
     hooks = tmp_path / "hooks"
     hooks.mkdir()
@@ -365,8 +365,8 @@ def test_a_trial_whose_run_is_lost_is_told_failed_with_its_reason_and_stays_fail
 def test_a_trial_recorded_lost_but_never_told_is_told_failed_on_resume_and_not_run(tmp_path, fmu_dir):
     from optuna.trial import TrialState
 
-    from orchestrator.campaign.runner import _infrastructure_record, fmu_hashes, task_for
-    from orchestrator.campaign.tune import FAILURE, distributions, make_tune_plan, open_study, run_tune
+    from auvsync_orchestrator.campaign.runner import _infrastructure_record, fmu_hashes, task_for
+    from auvsync_orchestrator.campaign.tune import FAILURE, distributions, make_tune_plan, open_study, run_tune
 
     spec = _spec(TUNE.format(seed=6, n=1))
     out = tmp_path / "tune"
@@ -388,8 +388,8 @@ def test_two_objectives_give_optunas_pareto_front_in_the_report(tmp_path):
     """The front of a journal's trials (minimise a, maximise b) against the non-dominated set found here by brute force."""
     import optuna
 
-    from orchestrator.campaign import tune_report
-    from orchestrator.campaign.tune import open_study
+    from auvsync_orchestrator.campaign import tune_report
+    from auvsync_orchestrator.campaign.tune import open_study
 
     spec = _spec(TUNE.format(seed=2, n=30).replace("[tune]", '[tune]\nminimize = ["final.cross_track_abs_max"]'))
     study = open_study(tmp_path, spec)
@@ -427,7 +427,7 @@ def test_the_cli_refuses_a_design_to_tune_and_a_tune_to_run_in_one_line(tmp_path
                                                   "maximise); `auvsync campaign run` runs a design"),
                           (["run", str(tuned)], "auvsync: error: tune: this spec searches with Optuna instead of a design: "
                                                 "run it with `auvsync campaign tune SPEC`")):
-        done = subprocess.run([sys.executable, "-m", "orchestrator", "campaign", *argv, "--out", str(tmp_path / "out")],
+        done = subprocess.run([sys.executable, "-m", "auvsync_orchestrator", "campaign", *argv, "--out", str(tmp_path / "out")],
                               capture_output=True, text=True, timeout=300)
         assert done.returncode == 2 and done.stderr.strip().splitlines() == [message], done.stderr
         assert not (tmp_path / "out").exists()  # nothing written

@@ -1,6 +1,6 @@
 """Long-lived campaign workers: a run in a worker is `auvsync run` byte for byte; a killed worker is replaced.
 
-A worker (orchestrator.campaign.worker) runs run after run in one process, its FMU instances reset
+A worker (auvsync_orchestrator.campaign.worker) runs run after run in one process, its FMU instances reset
 between runs.  Its results must be those of the same run in a fresh process, file for file, for the
 C and the Python FMUs, after other runs in the same worker; a worker that dies during a run costs
 that run only.  The records go to Parquet batches, and a resume runs exactly the runs without one.
@@ -23,10 +23,10 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from orchestrator.campaign.batches import BatchWriter, batch_files, read_batch
-from orchestrator.campaign.records import CampaignDir
-from orchestrator.campaign.supervisor import Supervisor
-from orchestrator.campaign.toml_write import dumps
+from auvsync_orchestrator.campaign.batches import BatchWriter, batch_files, read_batch
+from auvsync_orchestrator.campaign.records import CampaignDir
+from auvsync_orchestrator.campaign.supervisor import Supervisor
+from auvsync_orchestrator.campaign.toml_write import dumps
 
 #: the fields of summary.json that measure the wall clock, not the run: they differ between any two runs
 TIME_DEPENDENT = ("wall_time_s", "fmu_step_time_s")
@@ -36,7 +36,7 @@ STOP = 10.0
 @pytest.fixture(scope="module")
 def fmus(fmu_dir, tmp_path_factory):
     """The session's Python FMUs and the C FMUs built beside them (c/), in a folder of this module."""
-    from orchestrator.fmus.system import fmu_paths
+    from auvsync_orchestrator.fmus.system import fmu_paths
 
     own = tmp_path_factory.mktemp("worker_fmus") / "fmus"
     shutil.copytree(fmu_dir, own, ignore=shutil.ignore_patterns(".*"))
@@ -46,7 +46,7 @@ def fmus(fmu_dir, tmp_path_factory):
 
 def _scenario(folder: Path, k1: float) -> Path:
     """case1_acoustic (a lossy TDMA network: the sync FMU's random streams and event log) with gain k1."""
-    data = tomllib.loads((resources.files("orchestrator.scenario") / "builtin" / "case1_acoustic.toml").read_text())
+    data = tomllib.loads((resources.files("auvsync_orchestrator.scenario") / "builtin" / "case1_acoustic.toml").read_text())
     data["gains"]["k1"] = k1
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / f"k1_{k1:g}.toml"
@@ -85,7 +85,7 @@ def test_a_run_in_a_long_lived_worker_is_auvsync_run_byte_for_byte(impl, fmus, t
     assert outcomes[0].reply["created"] == 9 and outcomes[2].reply["created"] == 9 and outcomes[2].reply["reused"] == 18
     # the same runs, each in a fresh process: `auvsync run` (through the campaign's one-run child, which ends with os._exit)
     for k, scenario in ((0, first), (1, other)):
-        done = subprocess.run([sys.executable, "-m", "orchestrator.campaign.child", "--", *args(scenario, tmp_path / f"alone{k}")],
+        done = subprocess.run([sys.executable, "-m", "auvsync_orchestrator.campaign.child", "--", *args(scenario, tmp_path / f"alone{k}")],
                               capture_output=True, text=True, timeout=300)
         assert done.returncode == 0, done.stderr
     alone, alone_other = _files(tmp_path / "alone0"), _files(tmp_path / "alone1")
@@ -167,14 +167,14 @@ def test_a_worker_killed_mid_campaign_is_replaced_and_its_run_recorded(fmus, tmp
     spec = tmp_path / "kill.toml"
     spec.write_text(CAMPAIGN.format(n=24))
     out = tmp_path / "kill"
-    proc = subprocess.Popen([sys.executable, "-m", "orchestrator", "campaign", "run", str(spec), "--out", str(out), "--workers", "2",
+    proc = subprocess.Popen([sys.executable, "-m", "auvsync_orchestrator", "campaign", "run", str(spec), "--out", str(out), "--workers", "2",
                              "--fmus", str(fmus), "--quiet", "--no-dashboard"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     victim = None
     deadline = time.monotonic() + 240
     try:
         while victim is None:  # the first worker seen once two are running (each has run or is running a run)
             assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
-            workers = [pid for pid, cmd in _descendants(proc.pid).items() if "orchestrator.campaign.worker" in cmd]
+            workers = [pid for pid, cmd in _descendants(proc.pid).items() if "auvsync_orchestrator.campaign.worker" in cmd]
             if len(workers) == 2:
                 time.sleep(2.0)  # a few runs in
                 victim = min(workers)
@@ -204,7 +204,7 @@ def test_batches_are_whole_and_a_resume_runs_exactly_the_runs_without_a_record(f
     spec = tmp_path / "resume.toml"
     spec.write_text(CAMPAIGN.format(n=8).replace("stop_time = 30.0", "stop_time = 5.0"))
     out = tmp_path / "resume"
-    cmd = [sys.executable, "-m", "orchestrator", "campaign", "run", str(spec), "--out", str(out), "--workers", "2", "--fmus", str(fmus),
+    cmd = [sys.executable, "-m", "auvsync_orchestrator", "campaign", "run", str(spec), "--out", str(out), "--workers", "2", "--fmus", str(fmus),
            "--quiet", "--no-dashboard"]
     first = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
     assert first.returncode == 0, first.stderr
@@ -258,7 +258,7 @@ def test_the_worker_of_an_ended_thread_is_stopped_at_the_next_request(tmp_path):
     thread, stops it (an in-process pool of threads would otherwise keep one worker per thread it ever had)."""
     import threading
 
-    from orchestrator.campaign import supervisor
+    from auvsync_orchestrator.campaign import supervisor
 
     got = []
     thread = threading.Thread(target=lambda: got.append(supervisor.supervisor_for(0, str(tmp_path))))
@@ -276,7 +276,7 @@ def test_the_worker_of_an_ended_thread_is_stopped_at_the_next_request(tmp_path):
 
 
 def test_an_fmu_file_is_compared_with_the_sources_once_while_checked_once_and_again_when_it_changes(tmp_path, monkeypatch):
-    from orchestrator.fmus import build, system
+    from auvsync_orchestrator.fmus import build, system
 
     fmu = tmp_path / build.VEHICLE.file_name
     fmu.write_bytes(b"an FMU file")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from orchestrator import cli
+from auvsync_orchestrator import cli
 
 
 @pytest.mark.parametrize("extra, words", [

@@ -10,9 +10,9 @@ from pathlib import Path
 
 import pytest
 
-from orchestrator import PROJECT_VERSION, cli, commands
-from orchestrator.common.errors import RunInterrupted
-from orchestrator.scenario import builtin_names, load_scenario
+from auvsync_orchestrator import PROJECT_VERSION, cli, commands
+from auvsync_orchestrator.common.errors import RunInterrupted
+from auvsync_orchestrator.scenario import builtin_names, load_scenario
 
 BUILTIN = Path(cli.__file__).resolve().parent / "scenario" / "builtin"
 WALL_TIMES = Path(cli.__file__).resolve().parent / "scenario" / "wall_times.toml"
@@ -122,7 +122,7 @@ def test_scenarios_lists_every_builtin_with_its_numbers(capsys):
 
 
 def test_a_scenario_not_measured_shows_a_dash(capsys, monkeypatch):
-    import orchestrator.scenario as scenario_package
+    import auvsync_orchestrator.scenario as scenario_package
 
     monkeypatch.setattr(scenario_package, "builtin_wall_times", lambda: {"line": 1.25})
     assert cli.main(["scenarios"]) == 0

@@ -11,11 +11,11 @@ from pathlib import Path
 
 import pytest
 
-from orchestrator import cli
-from orchestrator.api.options import RunOptions, bad_horizon
-from orchestrator.report.command import last_run
-from orchestrator.scenario import load_scenario
-from orchestrator.scenario.preflight import analyse
+from auvsync_orchestrator import cli
+from auvsync_orchestrator.api.options import RunOptions, bad_horizon
+from auvsync_orchestrator.report.command import last_run
+from auvsync_orchestrator.scenario import load_scenario
+from auvsync_orchestrator.scenario.preflight import analyse
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -95,7 +95,7 @@ def test_a_step_that_does_not_divide_the_stop_time_names_step_and_a_valid_one(tm
                                           (["--jobs", "2"], "--jobs runs the gauss-seidel master only, not experiment.master jacobi")])
 def test_no_preflight_findings_before_a_refusal(extra, words, tmp_path, capsys):
     """A scenario whose pre-flight check says something, refused for its options: the refusal alone, nothing in --out."""
-    from orchestrator.scenario import builtin_text
+    from auvsync_orchestrator.scenario import builtin_text
 
     path = tmp_path / "jacobi.toml"
     path.write_text(builtin_text("case2").replace('master = "gauss-seidel"', 'master = "jacobi"', 1))
@@ -130,8 +130,8 @@ def test_the_ideal_actuators_note_is_short():
 def test_packaging_has_no_deprecated_license_and_lists_the_builtin_folder():
     project = tomllib.loads((ROOT / "pyproject.toml").read_text())
     assert project["project"]["license"] == "MIT"
-    assert "orchestrator.scenario.builtin" in project["tool"]["setuptools"]["packages"]
-    assert project["tool"]["setuptools"]["package-data"]["orchestrator.scenario.builtin"] == ["*.toml"]
+    assert "auvsync_orchestrator.scenario.builtin" in project["tool"]["setuptools"]["packages"]
+    assert project["tool"]["setuptools"]["package-data"]["auvsync_orchestrator.scenario.builtin"] == ["*.toml"]
     shipped = sorted(p.name for p in (ROOT / "orchestrator" / "scenario" / "builtin").glob("*.toml"))
     assert "circle.toml" in shipped and "case1.toml" in shipped
 

@@ -1,6 +1,6 @@
 """auvsync export-fmu: the whole fleet as one container FMU (fmpy.container_fmu), run by fmpy and by a C host.
 
-The container is our Gauss-Seidel master (orchestrator.fmus.container: every
+The container is our Gauss-Seidel master (auvsync_orchestrator.fmus.container: every
 component steps, then the connections move one by one in dependency order):
 fmpy's simulate_fmu on it gives the trajectory of ``auvsync run --master
 gauss-seidel`` to 1e-9 (measured: 0.0 on every recorded column over 30 s of
@@ -21,12 +21,12 @@ import pytest
 from fmpy import read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
 
-from orchestrator import scenario as scenario_package
-from orchestrator.cli import main
-from orchestrator.fmus.container import ContainerError, export_container, identity, plan
-from orchestrator.fmus.system import fmu_paths, system
-from orchestrator.run import run_cosim
-from orchestrator.scenario import load_scenario
+from auvsync_orchestrator import scenario as scenario_package
+from auvsync_orchestrator.cli import main
+from auvsync_orchestrator.fmus.container import ContainerError, export_container, identity, plan
+from auvsync_orchestrator.fmus.system import fmu_paths, system
+from auvsync_orchestrator.run import run_cosim
+from auvsync_orchestrator.scenario import load_scenario
 
 HORIZON = 3.0  # [s] of case1 for the trajectory comparisons (the 30 s measurement is in the guide)
 
@@ -102,7 +102,7 @@ def test_simulate_fmu_gives_our_gauss_seidel_trajectory_not_jacobi(case1_fmu, fm
 
 def test_the_container_runs_in_a_c_host_as_in_fmpy(case1_fmu, fmu_dir, tmp_path):
     """A non-Python process (the project's C host, dlopen RTLD_LOCAL, no LD_PRELOAD) runs the container."""
-    from orchestrator.fmus.doctor import compile_c_host
+    from auvsync_orchestrator.fmus.doctor import compile_c_host
 
     host, why = compile_c_host(tmp_path)
     if host is None:
@@ -190,8 +190,8 @@ def test_bad_input_is_refused_with_one_line_naming_it(fmu_dir, tmp_path, capsys)
 def test_dependency_order_puts_each_connection_after_what_feeds_its_source():
     from types import SimpleNamespace as NS
 
-    from orchestrator.fmus.container import dependency_order
-    from orchestrator.fmus.system import Connection
+    from auvsync_orchestrator.fmus.container import dependency_order
+    from auvsync_orchestrator.fmus.system import Connection
 
     def md(name, deps, inputs):  # output name -> the input names it depends on (None: every input)
         outputs = [NS(variable=NS(name=o), dependencies=None if d is None else [NS(name=i, causality="input") for i in d])

@@ -16,12 +16,12 @@ from fmpy import read_model_description, simulate_fmu
 from fmpy.fmi1 import FMICallException
 
 import auvsync
-from orchestrator.cli import main
-from orchestrator.fmus.container import export_container, plan
-from orchestrator.fmus.container_md import identity
-from orchestrator.fmus.system import fmu_paths
-from orchestrator.run import run_cosim
-from orchestrator.scenario import load_scenario
+from auvsync_orchestrator.cli import main
+from auvsync_orchestrator.fmus.container import export_container, plan
+from auvsync_orchestrator.fmus.container_md import identity
+from auvsync_orchestrator.fmus.system import fmu_paths
+from auvsync_orchestrator.run import run_cosim
+from auvsync_orchestrator.scenario import load_scenario
 
 
 @pytest.fixture(scope="module")
@@ -128,7 +128,7 @@ def test_the_step_rule_it_states_holds(case1, fmu_dir):
 
 
 def test_binaries_only_for_the_platforms_of_the_fmus_inside(case1, fmu_dir, tmp_path):
-    from orchestrator.fmus.container import ContainerError
+    from auvsync_orchestrator.fmus.container import ContainerError
 
     with zipfile.ZipFile(case1) as z:
         platforms = {n.split("/")[1] for n in z.namelist() if n.startswith("binaries/")}
@@ -209,13 +209,13 @@ def test_an_enumeration_inside_keeps_its_type_or_its_bounds(fmi3_dir, tmp_path, 
 def validate_fmu_problems(path):
     from fmpy.validation import validate_fmu
 
-    from orchestrator.fmus.validate import extra_problems
+    from auvsync_orchestrator.fmus.validate import extra_problems
 
     return list(validate_fmu(str(path))) + extra_problems(path)
 
 
 def test_generation_date_follows_source_date_epoch(monkeypatch):
-    from orchestrator.fmus.container_md import generation_date
+    from auvsync_orchestrator.fmus.container_md import generation_date
 
     monkeypatch.setenv("SOURCE_DATE_EPOCH", "1798761600")
     assert generation_date() == "2027-01-01T00:00:00Z"

@@ -25,9 +25,9 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave
 
-from fmu_support.declare import POSITIVE, QUANTITIES, UNITS
-from orchestrator.fmus import build, fmi3
-from orchestrator.fmus.system import fmu_paths
+from auvsync_fmu_support.declare import POSITIVE, QUANTITIES, UNITS
+from auvsync_orchestrator.fmus import build, fmi3
+from auvsync_orchestrator.fmus.system import fmu_paths
 
 N = 4
 FMI2_ERROR = 3

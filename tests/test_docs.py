@@ -17,10 +17,10 @@ from pathlib import Path
 import pytest
 from pydantic import Field
 
-from orchestrator.cli import _parser
-from orchestrator.docgen.hook import source_link
-from orchestrator.scenario.models import json_schema
-from orchestrator.scenario.models.base import UNITLESS, Table
+from auvsync_orchestrator.cli import _parser
+from auvsync_orchestrator.docgen.hook import source_link
+from auvsync_orchestrator.scenario.models import json_schema
+from auvsync_orchestrator.scenario.models.base import UNITLESS, Table
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -185,7 +185,7 @@ def _row_says(row, prop) -> bool:
 
 
 def test_the_reference_gives_defaults_and_bounds():
-    from orchestrator.docgen.scenario_keys import sections
+    from auvsync_orchestrator.docgen.scenario_keys import sections
 
     rows = {row[0]: row for s in sections() for row in s.rows}
     assert rows["network.bit_rate"][2:6] == ("number", "`bit/s`", "`80.0`", "> 0")
@@ -231,7 +231,7 @@ def _fmu_tables(site) -> dict:
     return {heading: table for heading, table in _page(site, "fmu-variables").tables}
 
 
-@pytest.mark.parametrize(("section", "module"), [("vehicle", "vehicle_fmu.slave"), ("controller", "controller_fmu.slave")])
+@pytest.mark.parametrize(("section", "module"), [("vehicle", "auvsync_vehicle_fmu.slave"), ("controller", "auvsync_controller_fmu.slave")])
 def test_the_reference_lists_every_variable(site, section, module):
     import importlib
 
@@ -246,7 +246,7 @@ def test_the_reference_lists_every_variable(site, section, module):
 
 
 def test_the_sync_variables_are_listed_as_patterns_of_n(site):
-    from sync_fmu.slave import variables
+    from auvsync_sync_fmu.slave import variables
 
     rows = _fmu_tables(site)["synchronisation"]
     patterns = []
@@ -295,16 +295,16 @@ def test_the_api_page_documents_the_module(site):
 
 
 def test_the_api_page_loses_only_the_notes():
-    from orchestrator.docgen.hook import without_notes
+    from auvsync_orchestrator.docgen.hook import without_notes
 
-    html = "<p>Runs a scenario.</p>\n<p>May import: `orchestrator.api`\n(floor 7, <code>make house</code>).</p>\n<p>Errors.</p>"
+    html = "<p>Runs a scenario.</p>\n<p>May import: `auvsync_orchestrator.api`\n(floor 7, <code>make house</code>).</p>\n<p>Errors.</p>"
     assert without_notes(html) == "<p>Runs a scenario.</p>\n<p>Errors.</p>"
 
 
 # --- the getting-started page, the navigation -------------------------------------------------------
 
 def test_the_walkthrough_takes_the_readme_sections_with_the_sites_links():
-    from orchestrator.docgen.readme import ReadmeError, walkthrough
+    from auvsync_orchestrator.docgen.readme import ReadmeError, walkthrough
 
     text = ("# t\n\nintro ![f](docs/img/a.png)\n\n## One\n\nsee [g](docs/guides/x.md#y), [c](orchestrator/run.py), [w](https://e.org/a.md)"
             " and [h](#two)\n\n## Two\n\n![f](docs/img/a.png)\n\n## Where to go next\n\n[z](docs/z.md)\n\n## Licence\n")

@@ -9,8 +9,8 @@ import zipfile
 
 import pytest
 
-from orchestrator.cli import main
-from orchestrator.fmus.doctor import compile_c_host, examine, libpython_from_exe, shim_choice, would_load
+from auvsync_orchestrator.cli import main
+from auvsync_orchestrator.fmus.doctor import compile_c_host, examine, libpython_from_exe, shim_choice, would_load
 
 
 def _doctor(capsys, *argv):

@@ -8,8 +8,8 @@ from __future__ import annotations
 import re
 import shutil
 
-from orchestrator.cli import main
-from orchestrator.fmus.doctor import examine, would_load
+from auvsync_orchestrator.cli import main
+from auvsync_orchestrator.fmus.doctor import examine, would_load
 
 
 def _doctor(capsys, *argv):

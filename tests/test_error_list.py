@@ -7,11 +7,11 @@ import tomllib
 
 import pytest
 
-from orchestrator import cli
-from orchestrator.scenario import ScenarioError, builtin_text, parse_scenario
-from orchestrator.scenario.errors import MAX_ERRORS
-from orchestrator.scenario.models import ScenarioFile
-from orchestrator.scenario.placement import belongs_in
+from auvsync_orchestrator import cli
+from auvsync_orchestrator.scenario import ScenarioError, builtin_text, parse_scenario
+from auvsync_orchestrator.scenario.errors import MAX_ERRORS
+from auvsync_orchestrator.scenario.models import ScenarioFile
+from auvsync_orchestrator.scenario.placement import belongs_in
 
 #: the README's first-scenario lines pasted at the top of line.toml, a misspelt gain and a speed given as a word
 PASTED = '''stop_time = 60.0

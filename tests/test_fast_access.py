@@ -1,4 +1,4 @@
-"""The slaves' table-driven FMI calls (fmu_support.fast_access.FastAccess) against pythonfmu's own."""
+"""The slaves' table-driven FMI calls (auvsync_fmu_support.fast_access.FastAccess) against pythonfmu's own."""
 
 import math
 import random
@@ -7,14 +7,14 @@ import numpy as np
 import pytest
 from pythonfmu import Fmi2Slave
 
+from auvsync_controller_fmu import slave as controller_module
+from auvsync_controller_fmu.path_parameters import parameters_from_path
+from auvsync_controller_fmu.slave import LIGHT_OUTPUTS, AuvsyncController
 from auvsync_core.control import Gains, control_law, guidance
 from auvsync_core.paths import Circle, Polynomial
 from auvsync_core.vehicle_model import REMUS100_PRESTERO2001
-from controller_fmu import slave as controller_module
-from controller_fmu.path_parameters import parameters_from_path
-from controller_fmu.slave import LIGHT_OUTPUTS, AuvsyncController
-from sync_fmu.slave import AuvsyncSync
-from vehicle_fmu.slave import AuvsyncVehicle
+from auvsync_sync_fmu.slave import AuvsyncSync
+from auvsync_vehicle_fmu.slave import AuvsyncVehicle
 
 SLAVES = (AuvsyncVehicle, AuvsyncController, AuvsyncSync)
 
@@ -148,7 +148,7 @@ def test_guidance_equals_the_law_bit_for_bit():
 
 def test_light_outputs_depend_on_the_state_only():
     """What _refresh_light computes must not depend on u_d (else the sync would read stale values)."""
-    from controller_fmu.slave import VARIABLES
+    from auvsync_controller_fmu.slave import VARIABLES
 
     deps = {v.name: v.depends_on for v in VARIABLES if v.causality == "output"}
     for name in LIGHT_OUTPUTS:
@@ -177,10 +177,10 @@ def test_state_round_trip_is_exact_with_the_fast_calls():
 @pytest.mark.golden
 def test_staged_transfers_give_the_same_run_with_fewer_calls(fmu_dir, monkeypatch):
     """One set into the sync FMU for all controllers, one get of its u_d for all: same numbers, bit for bit."""
-    from orchestrator.cosim.master import CoSimulation
-    from orchestrator.fmus.system import fmu_paths, system
-    from orchestrator.run import run_cosim
-    from orchestrator.scenario import ring_fleet
+    from auvsync_orchestrator.cosim.master import CoSimulation
+    from auvsync_orchestrator.fmus.system import fmu_paths, system
+    from auvsync_orchestrator.run import run_cosim
+    from auvsync_orchestrator.scenario import ring_fleet
 
     n = 6
     sc = ring_fleet(n, 1.0)
@@ -206,9 +206,9 @@ def test_staged_transfers_give_the_same_run_with_fewer_calls(fmu_dir, monkeypatc
 def test_instantiation_leaves_the_garbage_collector_as_it_found_it(fmu_dir):
     import gc
 
-    from orchestrator.cosim import calls, execution
-    from orchestrator.run import run_cosim
-    from orchestrator.scenario import load_scenario, ring_fleet
+    from auvsync_orchestrator.cosim import calls, execution
+    from auvsync_orchestrator.run import run_cosim
+    from auvsync_orchestrator.scenario import load_scenario, ring_fleet
 
     assert gc.isenabled() and gc.get_freeze_count() == 0
     res = run_cosim(ring_fleet(3, 0.5), fmu_dir, "gauss-seidel", 0.5, 0.01)
@@ -228,8 +228,8 @@ def test_instantiation_leaves_the_garbage_collector_as_it_found_it(fmu_dir):
 
 def test_pair_grouping_falls_back_when_it_would_make_a_loop():
     """A -> B carries a (no dependency) and b (waits for B -> A, which waits for a): not one group."""
-    from orchestrator.fmus.system import Connection
-    from orchestrator.fmus.wiring import pair_levels
+    from auvsync_orchestrator.fmus.system import Connection
+    from auvsync_orchestrator.fmus.wiring import pair_levels
 
     connections = [Connection("A.a", "B.a_in"), Connection("B.c", "A.c_in"), Connection("A.b", "B.b_in")]
     assert pair_levels(connections, {0: set(), 1: {0}, 2: {1}}) is None

@@ -1,4 +1,4 @@
-"""The loader shim's fast path (src/fmu_shim, fmu_support/shared.py) against pythonfmu's own path.
+"""The loader shim's fast path (src/fmu_shim, auvsync_fmu_support/shared.py) against pythonfmu's own path.
 
 Each test loads the same built FMU twice in this process: one instance
 constructed with ``AUVSYNC_FMU_FAST=1`` (its slave offers itself to the
@@ -161,15 +161,15 @@ def test_reset_offers_the_new_slave_and_repeats_the_run(fmu_dir, monkeypatch, ca
 def test_whole_network_run_is_bit_identical_without_the_fast_path(fmu_dir, tmp_path):
     """case1_acoustic (TDMA, losses, the sync FMU) for 20 s in two processes: fast path on and off."""
     script = (
-        "import json, os, sys; sys.path[:0] = [sys.argv[1] + '/src', sys.argv[1]]\n"
+        "import json, os, sys\n"
         "from pathlib import Path\n"
         "import numpy as np\n"
-        "from orchestrator.run import run_cosim\n"
-        "from orchestrator.scenario import load_scenario\n"
+        "from auvsync_orchestrator.run import run_cosim\n"
+        "from auvsync_orchestrator.scenario import load_scenario\n"
         "res = run_cosim(load_scenario('case1_acoustic'), Path(sys.argv[2]), 'gauss-seidel', 20.0, 0.01)\n"
         "np.save(sys.argv[3], res.values)\n"
         "print(json.dumps(res.names), flush=True)\n"
-        "from orchestrator.common.tempdirs import leave\n"
+        "from auvsync_orchestrator.common.tempdirs import leave\n"
         "leave(0)\n"
     )
     out = {}

@@ -23,12 +23,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from orchestrator import cli
-from orchestrator.common.errors import CoSimulationError, DivergenceError, RunInterrupted
-from orchestrator.common.interrupts import stop_on_signals
-from orchestrator.cosim.master import CoSimulation
-from orchestrator.cosim.observers.divergence import DivergenceCheck
-from orchestrator.fmus.system import Instance
+from auvsync_orchestrator import cli
+from auvsync_orchestrator.common.errors import CoSimulationError, DivergenceError, RunInterrupted
+from auvsync_orchestrator.common.interrupts import stop_on_signals
+from auvsync_orchestrator.cosim.master import CoSimulation
+from auvsync_orchestrator.cosim.observers.divergence import DivergenceCheck
+from auvsync_orchestrator.fmus.system import Instance
 
 HERE = Path(__file__).resolve().parent
 FAULTY = HERE / "faulty"
@@ -61,8 +61,8 @@ def faulty_c_fmu(tmp_path_factory):
 
 
 def _results(out: Path):
-    """The run's rows, whichever format it wrote (orchestrator.results.store.load_results)."""
-    from orchestrator.results.store import load_results
+    """The run's rows, whichever format it wrote (auvsync_orchestrator.results.store.load_results)."""
+    from auvsync_orchestrator.results.store import load_results
 
     return load_results(out).to_records(index=False)
 
@@ -97,9 +97,9 @@ CASES = [("py", f, loop) for f in EXPECTED for loop in ("c-loop", "python-loop")
 @pytest.mark.parametrize("lang, fault, loop", CASES, ids=[f"{lang}-{f}-{loop}" for lang, f, loop in CASES])
 def test_injected_fault_is_reported_with_instance_and_time_and_results_are_kept(lang, fault, loop, faulty_fmu, faulty_c_fmu, fmu_dir,
                                                                                 tmp_path, monkeypatch, capsys):
-    """With the master's C stepping loop (orchestrator.cosim.native) and with its Python loop: the same report and rows."""
-    from orchestrator import run
-    from orchestrator.cosim import native
+    """With the master's C stepping loop (auvsync_orchestrator.cosim.native) and with its Python loop: the same report and rows."""
+    from auvsync_orchestrator import run
+    from auvsync_orchestrator.cosim import native
 
     monkeypatch.setattr(run, "system", run.system)  # restored after the test
     if loop == "python-loop":
@@ -133,9 +133,9 @@ def test_injected_fault_is_reported_with_instance_and_time_and_results_are_kept(
 
 @pytest.mark.parametrize("loop", ["c-loop", "python-loop"])
 def test_hung_fmu_call_is_ended_by_the_watchdog(loop, faulty_fmu, fmu_dir, tmp_path, monkeypatch, capsys):
-    """The watchdog samples the C loop's marks (orchestrator.cosim.calls.CallMark), or the Python loop's slot."""
-    from orchestrator import run
-    from orchestrator.cosim import native
+    """The watchdog samples the C loop's marks (auvsync_orchestrator.cosim.calls.CallMark), or the Python loop's slot."""
+    from auvsync_orchestrator import run
+    from auvsync_orchestrator.cosim import native
 
     monkeypatch.setattr(run, "system", run.system)
     if loop == "python-loop":
@@ -221,7 +221,7 @@ class _TerminalRun:
 
 @pytest.mark.parametrize("sig, code, engine", [(signal.SIGINT, 130, "cosim"), (signal.SIGTERM, 143, "cosim"), (signal.SIGINT, 130, "reference")])
 def test_signal_stops_a_real_run_and_keeps_the_results(sig, code, engine, fmu_dir, tmp_path):
-    cmd = [sys.executable, "-m", "orchestrator", "run", "case1", "--out", str(tmp_path), "--engine", engine]
+    cmd = [sys.executable, "-m", "auvsync_orchestrator", "run", "case1", "--out", str(tmp_path), "--engine", engine]
     cmd += ["--fmus", str(fmu_dir)] if engine == "cosim" else []  # (run refuses --fmus with the reference engine)
     run = _TerminalRun(cmd)
     run.wait_for_progress()
@@ -307,7 +307,7 @@ def test_divergence_check_finds_the_culprit_and_its_last_finite_value():
 def test_vehicle_slave_names_the_non_finite_quantity():
     from pythonfmu.fmi2slave import Fmi2Slave  # noqa: F401  (the slave classes need pythonfmu)
 
-    from vehicle_fmu.slave import AuvsyncVehicle
+    from auvsync_vehicle_fmu.slave import AuvsyncVehicle
 
     slave = AuvsyncVehicle(instance_name="auv9")
     slave.enter_initialization_mode()
@@ -322,7 +322,7 @@ def test_vehicle_slave_names_the_non_finite_quantity():
 
 
 def _refused_step(slave, t, h) -> str:
-    """do_step refuses (False) and logs one Error, its message returned (fmu_support.declare.guard: not a raise,
+    """do_step refuses (False) and logs one Error, its message returned (auvsync_fmu_support.declare.guard: not a raise,
     which pythonfmu would make Fatal for every instance)."""
     from pythonfmu.enums import Fmi2Status
 
@@ -333,7 +333,7 @@ def _refused_step(slave, t, h) -> str:
 
 
 def test_controller_slave_names_the_non_finite_input():
-    from controller_fmu.slave import AuvsyncController
+    from auvsync_controller_fmu.slave import AuvsyncController
 
     slave = AuvsyncController(instance_name="auv9_ctrl")
     slave.enter_initialization_mode()
@@ -345,15 +345,15 @@ def test_controller_slave_names_the_non_finite_input():
 
 def test_failure_before_any_row_still_writes_a_summary(fmu_dir, tmp_path):
     """An FMU that fails while initialising: no results, but a summary that says why."""
-    from orchestrator.run import RunSettings, run_scenario
-    from orchestrator.scenario import load_scenario
+    from auvsync_orchestrator.run import RunSettings, run_scenario
+    from auvsync_orchestrator.scenario import load_scenario
 
     broken = tmp_path / "fmus"
     broken.mkdir()
     for f in fmu_dir.glob("*.fmu"):  # (the FMI 3 builds of other tests sit in its fmi3/ subfolder)
         (broken / f.name).write_bytes(f.read_bytes())
     scenario = load_scenario("line")
-    from orchestrator.fmus import system
+    from auvsync_orchestrator.fmus import system
 
     real = system.vehicle_parameters
 
@@ -399,7 +399,7 @@ def test_second_interrupt_ends_a_hung_call_as_an_interrupt(faulty_fmu):
 
 
 def test_sync_slave_names_the_non_finite_input():
-    from sync_fmu.slave import AuvsyncSync
+    from auvsync_sync_fmu.slave import AuvsyncSync
 
     slave = AuvsyncSync(instance_name="sync")
     for i in range(1, 5):

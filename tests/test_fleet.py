@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from auvsync_core.consensus import lyapunov_VS
-from orchestrator.cli import main
-from orchestrator.results.summary import along_path_positions
-from orchestrator.run import RunSettings, run_cosim, run_scenario
-from orchestrator.scenario import load_scenario, ring_fleet
+from auvsync_orchestrator.cli import main
+from auvsync_orchestrator.results.summary import along_path_positions
+from auvsync_orchestrator.run import RunSettings, run_cosim, run_scenario
+from auvsync_orchestrator.scenario import load_scenario, ring_fleet
 
 
 @pytest.fixture(scope="module")
@@ -99,7 +99,7 @@ def test_32_vehicles_on_a_ring_cosimulate(fmu_dir):
 def _write_variant(tmp_path, name, old, new):
     from importlib import resources
 
-    text = (resources.files("orchestrator.scenario") / "builtin" / f"{name}.toml").read_text()
+    text = (resources.files("auvsync_orchestrator.scenario") / "builtin" / f"{name}.toml").read_text()
     assert old in text, old
     path = tmp_path / "bad.toml"
     path.write_text(text.replace(old, new, 1))
@@ -135,7 +135,7 @@ def test_bad_fleet_scenarios_exit_2(case, tmp_path, capsys):
 
 
 def test_plots_are_written(runs, tmp_path):
-    from orchestrator.results.figures.fleet import plot_run
+    from auvsync_orchestrator.results.figures.fleet import plot_run
 
     for name in ("case1", "case2"):
         sc, res, _, _ = runs[(name, "cosim")]

@@ -13,15 +13,15 @@ import pytest
 from fmpy import read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
 
-from orchestrator.cosim.fmi3 import ArrayView
-from orchestrator.cosim.master import CoSimulation
-from orchestrator.fmus import build, fmi3
-from orchestrator.fmus.system import fmu_paths, system
-from orchestrator.fmus.validate import extra_problems
-from orchestrator.run import run_cosim
-from orchestrator.scenario import load_scenario
+from auvsync_orchestrator.cosim.fmi3 import ArrayView
+from auvsync_orchestrator.cosim.master import CoSimulation
+from auvsync_orchestrator.fmus import build, fmi3
+from auvsync_orchestrator.fmus.system import fmu_paths, system
+from auvsync_orchestrator.fmus.validate import extra_problems
+from auvsync_orchestrator.run import run_cosim
+from auvsync_orchestrator.scenario import load_scenario
 
-AUVSYNC = [sys.executable, "-m", "orchestrator"]
+AUVSYNC = [sys.executable, "-m", "auvsync_orchestrator"]
 
 
 def fmi3_files(folder):
@@ -67,7 +67,7 @@ def test_model_description_corrections(fmi3_dir):
     assert cosim["canHandleVariableCommunicationStepSize"] == "true" and cosim["needsExecutionTool"] == "false"
     assert cosim["canGetAndSetFMUState"] == "true" and cosim["canSerializeFMUState"] == "true"
     token = root.get("instantiationToken")
-    from sync_fmu.slave import variables as sync_variables
+    from auvsync_sync_fmu.slave import variables as sync_variables
 
     assert token == fmi3.instantiation_token(slave[: -len("_slave")], sync_variables(256))
     assert uuid.UUID(token.strip("{}")).version == 5  # not pythonfmu3's uuid1 (time and MAC address of the build)
@@ -173,7 +173,7 @@ def test_cli_fmi_option(tmp_path):
 @pytest.mark.parametrize("name, master", [("case1_acoustic", "gauss-seidel"), ("case2", "gauss-seidel"), ("case1", "jacobi")])
 def test_fmi3_systems_step_in_the_c_loop_as_in_the_python_loop(fmi3_dir, monkeypatch, name, master):
     """The C loop makes the FMI 3 calls (arrays element by element, partial sets, signals) as the Python loop does."""
-    from orchestrator.cosim import native
+    from auvsync_orchestrator.cosim import native
 
     assert native.load() is not None, native.why_not()
     blocks = []
@@ -198,7 +198,7 @@ def test_fmi3_sync_state_is_saved_restored_and_serialised(fmi3_dir):
     """canGetAndSetFMUState / canSerializeFMUState hold: a lossy TDMA network replays the same packets after a restore."""
     from fmpy.fmi3 import FMU3Slave
 
-    from orchestrator.cosim.execution import extract
+    from auvsync_orchestrator.cosim.execution import extract
 
     fmu = str(fmi3_dir / "fmi3" / "AuvsyncSync4.fmu")
     md = read_model_description(fmu)
@@ -255,7 +255,7 @@ def test_the_shims_fast_path_serves_fmi3_instances_with_the_same_results(fmi3_di
 def test_an_fmi3_models_error_names_the_quantity_and_the_fmi3_status(fmi3_dir):
     from dataclasses import replace
 
-    from orchestrator.cosim.master import CoSimulationError
+    from auvsync_orchestrator.cosim.master import CoSimulationError
 
     instances, connections, fixed, signals = system(load_scenario("case1"), fmu_paths(fmi3_dir, 4, 3))
     instances = [replace(i, parameters={**i.parameters, "rho_2": 0.0}) if i.name == "sync" else i for i in instances]
@@ -268,7 +268,7 @@ def test_the_fmi3_sync_fmu_starts_at_the_start_time_of_enter_initialization_mode
     """pythonfmu3 drops fmi3EnterInitializationMode's startTime: the adapter takes it from the first fmi3DoStep."""
     from fmpy.fmi3 import FMU3Slave
 
-    from orchestrator.cosim.execution import extract
+    from auvsync_orchestrator.cosim.execution import extract
 
     fmu = str(fmi3_dir / "fmi3" / "AuvsyncSync4.fmu")
     md = read_model_description(fmu)

@@ -10,7 +10,7 @@ import pytest
 from fmpy import read_model_description
 from fmpy.fmi3 import FMU3Slave
 
-from orchestrator.cosim.execution import extract
+from auvsync_orchestrator.cosim.execution import extract
 from tests.test_c_host import bare_python, compile_host, host_env  # noqa: F401
 
 pytestmark = pytest.mark.skipif(shutil.which("cc") is None and shutil.which("gcc") is None, reason="needs a C compiler")
@@ -99,8 +99,8 @@ def test_ecos_runs_the_fmi3_vehicle(fmi3_dir):
 def test_ssp_of_fmi3_fmus_runs_in_ecos_as_the_fmi2_one(fmi3_dir, tmp_path):
     from ecospy import EcosSimulation
 
-    from orchestrator.fmus.export import PARAMETER_SET, ExportError, export_ssp, validate_ssd
-    from orchestrator.scenario import load_scenario
+    from auvsync_orchestrator.fmus.export import PARAMETER_SET, ExportError, export_ssp, validate_ssd
+    from auvsync_orchestrator.scenario import load_scenario
 
     scenario = load_scenario("line")
     finals = {}

@@ -11,12 +11,12 @@ import pytest
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
+from auvsync_controller_fmu.path_parameters import parameters_from_path
+from auvsync_controller_fmu.slave import AuvsyncController
 from auvsync_core.paths import Polynomial
-from controller_fmu.path_parameters import parameters_from_path
-from controller_fmu.slave import AuvsyncController
-from orchestrator.fmus.validate import validate_dir
-from sync_fmu.slave import AuvsyncSync
-from vehicle_fmu.slave import AuvsyncVehicle
+from auvsync_orchestrator.fmus.validate import validate_dir
+from auvsync_sync_fmu.slave import AuvsyncSync
+from auvsync_vehicle_fmu.slave import AuvsyncVehicle
 
 HERE = Path(__file__).parent
 STEP = 0.05
@@ -140,8 +140,8 @@ def _open(fmu_path, name, params):
 @pytest.mark.parametrize("serialize", [False, True])
 def test_state_save_restore_reproduces_a_continued_closed_loop_run(fmu_dir, serialize):
     """Save both FMUs mid-run, continue, restore, continue again: the same numbers."""
-    from orchestrator.fmus.system import controller_parameters, vehicle_parameters
-    from orchestrator.scenario import load_scenario
+    from auvsync_orchestrator.fmus.system import controller_parameters, vehicle_parameters
+    from auvsync_orchestrator.scenario import load_scenario
 
     sc = load_scenario("polynomial")
     spec = sc.vehicles[0]

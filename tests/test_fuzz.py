@@ -7,7 +7,7 @@ values of the wrong type, out of range or non-finite, integers too large for
 a float, unicode, missing and unknown fields, huge fleets, deep nesting; and
 at the byte level: flipped, inserted and dropped bytes, random binary, bad
 UTF-8, truncation.  Each file goes through ``auvsync check`` in-process
-(``orchestrator.cli.main``); a share of them through ``export-ssp`` and,
+(``auvsync_orchestrator.cli.main``); a share of them through ``export-ssp`` and,
 with horizons of a few steps, ``auvsync run``; a handful through a real
 ``auvsync`` subprocess.  The TOML writer of the campaigns (each run's
 scenario file) must give back what ``tomllib`` read, emoji included.
@@ -40,9 +40,9 @@ import tomli_w
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
-from orchestrator import cli
-from orchestrator.scenario.errors import MAX_ERRORS
-from orchestrator.scenario.models.base import MAX_VEHICLES
+from auvsync_orchestrator import cli
+from auvsync_orchestrator.scenario.errors import MAX_ERRORS
+from auvsync_orchestrator.scenario.models.base import MAX_VEHICLES
 
 PROFILE = os.environ.get("AUVSYNC_FUZZ", "ci")
 SCALE = {"nightly": 25, "short": 0.2, "quick": 0.1}.get(PROFILE, 1)
@@ -352,14 +352,14 @@ def _same(a, b) -> bool:
 @given(doc=st.one_of(mutated(), documents()), text=st.text(min_size=1, max_size=12),
        emoji=st.text(alphabet=BEYOND_BMP, min_size=1, max_size=4))
 def test_the_campaign_writer_round_trips_what_tomllib_reads(doc, text, emoji):
-    """Each campaign run's scenario is written back as TOML (orchestrator.campaign.toml_write) and read by the run.
+    """Each campaign run's scenario is written back as TOML (auvsync_orchestrator.campaign.toml_write) and read by the run.
 
     Whatever ``tomllib`` read from a scenario file must come back the same,
     characters beyond the Basic Multilingual Plane (emoji) included: written
     as JSON escapes they are surrogate pairs, not valid TOML, and every run
     of such a campaign failed (issue 19).
     """
-    from orchestrator.campaign.toml_write import dumps
+    from auvsync_orchestrator.campaign.toml_write import dumps
 
     doc = tomllib.loads(_toml(doc).decode())  # what a scenario file gives the campaign
     doc["description"] = text[: len(text) // 2] + emoji + text[len(text) // 2:]
@@ -385,7 +385,7 @@ def test_real_subprocess_gives_one_line(name, data, command, tmp_path):
     path = tmp_path / "scenario.toml"
     path.write_bytes(data)
     argv = [command, str(path)] + (["--stop-time", "0.02", "--quiet", "--out", str(tmp_path / "out")] if command == "run" else [])
-    done = subprocess.run([sys.executable, "-m", "orchestrator", *argv], capture_output=True, text=True, timeout=120, cwd=ROOT)
+    done = subprocess.run([sys.executable, "-m", "auvsync_orchestrator", *argv], capture_output=True, text=True, timeout=120, cwd=ROOT)
     assert done.returncode == 2, done.stderr
     lines = done.stderr.strip().splitlines()
     assert "Traceback" not in done.stderr and all(line.startswith("auvsync: error: ") for line in lines), done.stderr

@@ -30,9 +30,9 @@ import tomli_w
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
-from orchestrator.cli import main
-from orchestrator.scenario import builtin_names, builtin_text
-from orchestrator.scenario.errors import MAX_ERRORS
+from auvsync_orchestrator.cli import main
+from auvsync_orchestrator.scenario import builtin_names, builtin_text
+from auvsync_orchestrator.scenario.errors import MAX_ERRORS
 
 LONG = os.environ.get("AUVSYNC_FUZZ_LIMITS", "short") == "long"
 SCALE = 25 if LONG else 1

@@ -6,10 +6,10 @@ import zipfile
 import numpy as np
 import pytest
 
-from orchestrator.cosim.master import CoSimulation
-from orchestrator.fmus.export import PARAMETER_SET, export_osp, export_ssp, validate_ssd
-from orchestrator.fmus.system import fmu_paths, system
-from orchestrator.scenario import load_scenario
+from auvsync_orchestrator.cosim.master import CoSimulation
+from auvsync_orchestrator.fmus.export import PARAMETER_SET, export_osp, export_ssp, validate_ssd
+from auvsync_orchestrator.fmus.system import fmu_paths, system
+from auvsync_orchestrator.scenario import load_scenario
 
 CASE1_SPEEDS = [1.0, 2.0, 3.0, 4.0]
 RADII = [5.0, 10.0, 15.0, 20.0]
@@ -165,7 +165,7 @@ def test_fmpy_ssp_drives_case2s_formation_schedule_through_system_inputs(fmu_dir
     from fmpy.ssp.simulation import simulate_ssp
     from fmpy.ssp.ssd import read_ssd
 
-    from orchestrator.scenario import formation_offsets
+    from auvsync_orchestrator.scenario import formation_offsets
 
     sc = load_scenario("case2")
     path = export_ssp(sc, tmp_path / "case2.ssp", fmu_dir)

@@ -4,9 +4,9 @@ import re
 
 import pytest
 
-from orchestrator.cosim.master import CoSimulation, SystemError_
-from orchestrator.fmus.system import Connection, Instance, fmu_paths, system
-from orchestrator.scenario import load_scenario
+from auvsync_orchestrator.cosim.master import CoSimulation, SystemError_
+from auvsync_orchestrator.fmus.system import Connection, Instance, fmu_paths, system
+from auvsync_orchestrator.scenario import load_scenario
 
 
 @pytest.fixture(scope="module")
@@ -20,7 +20,7 @@ def test_the_wired_system_passes(wired):
 
 
 def test_the_same_system_again_is_not_checked_again_and_has_the_same_order(wired, monkeypatch):
-    from orchestrator.fmus import wiring
+    from auvsync_orchestrator.fmus import wiring
 
     instances, connections, fixed, signals = wired
     first = CoSimulation(instances, connections, fixed, signals=signals).wiring
@@ -84,7 +84,7 @@ def test_fleets_guide_example_scenario_runs(tmp_path):
     """The complete fleet example of the fleets guide is a valid scenario that converges."""
     from pathlib import Path
 
-    from orchestrator.run import RunSettings, run_scenario
+    from auvsync_orchestrator.run import RunSettings, run_scenario
 
     text = (Path(__file__).parent.parent / "docs" / "guides" / "fleets.md").read_text()
     block = text.split("A complete example")[1].split("```toml\n")[1].split("```")[0]

@@ -9,10 +9,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from orchestrator.cosim import native
-from orchestrator.results.store import MemorySink, ResultWriter, Tee, load_results
-from orchestrator.run import run_cosim
-from orchestrator.scenario import load_scenario
+from auvsync_orchestrator.cosim import native
+from auvsync_orchestrator.results.store import MemorySink, ResultWriter, Tee, load_results
+from auvsync_orchestrator.run import run_cosim
+from auvsync_orchestrator.scenario import load_scenario
 
 
 def _run(name, fmu_dir, master="gauss-seidel", stop=20.0, sink=None):
@@ -60,7 +60,7 @@ def test_c_loop_streams_sparse_rows_like_the_python_loop(fmu_dir, tmp_path, monk
 @pytest.mark.golden
 def test_a_run_that_diverges_ends_at_the_same_row_with_the_same_message(fmu_dir, monkeypatch):
     """case2 under Jacobi at h = 0.01 s diverges after about 1.2 s (the sampled loop of auv3 goes unstable)."""
-    from orchestrator.common.errors import DivergenceError
+    from auvsync_orchestrator.common.errors import DivergenceError
 
     seen = []
     for loop in ("c", "python"):

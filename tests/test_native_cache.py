@@ -1,4 +1,4 @@
-"""The C stepping loop's library is one this user built: never a file someone else planted (orchestrator.cosim.native).
+"""The C stepping loop's library is one this user built: never a file someone else planted (auvsync_orchestrator.cosim.native).
 
 A planted library here has a constructor that writes a marker file when it
 is loaded (and the entry point's name), and a correct sha256 sidecar: an
@@ -21,7 +21,7 @@ from pathlib import Path
 
 import pytest
 
-from orchestrator.cosim import native
+from auvsync_orchestrator.cosim import native
 
 NOBODY = 65534
 PLANTED_C = r"""
@@ -33,7 +33,7 @@ __attribute__((constructor)) static void planted(void) {
 }
 long auvsync_run_steps(void) { return -1; }
 """
-LOAD = ("import json; from orchestrator.cosim import native; fn = native.load(); "
+LOAD = ("import json; from auvsync_orchestrator.cosim import native; fn = native.load(); "
         "print(json.dumps({'loaded': fn is not None, 'path': native.library_path(), 'cache': native.cache_problem(), "
         "'why': native.why_not()}))")
 

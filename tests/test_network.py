@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 
 from auvsync_core.network import Link, Loss, Network, NetworkConfig, NetworkError, Trigger
-from orchestrator.reference.engine import simulate
-from orchestrator.results.summary import sync_errors
-from orchestrator.run import run_cosim
-from orchestrator.scenario import ScenarioError, load_scenario, parse_scenario
+from auvsync_orchestrator.reference.engine import simulate
+from auvsync_orchestrator.results.summary import sync_errors
+from auvsync_orchestrator.run import run_cosim
+from auvsync_orchestrator.scenario import ScenarioError, load_scenario, parse_scenario
 
 BASELINE = Path(__file__).parent / "data" / "ideal_network_baseline.json"
 
@@ -292,7 +292,7 @@ def test_switching_topology_whose_union_is_connected_synchronises(fmu_dir):
     ({"slots": 5.0}, r"network\.slots: unknown field \(did you mean 'slot'\?\)"),
 ])
 def test_bad_network_tables_exit_2_naming_the_field(network, field, tmp_path, capsys):
-    from orchestrator.cli import main
+    from auvsync_orchestrator.cli import main
 
     sync = {} if "topology" in network else {"edges": [[1, 2], [2, 3]]}
     data = _lines(network=network, **sync)
@@ -338,7 +338,7 @@ def test_built_sync_fmu_state_holds_packets_in_flight_and_matches_the_class(fmu_
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Slave
 
-    from sync_fmu.slave import AuvsyncSync
+    from auvsync_sync_fmu.slave import AuvsyncSync
 
     path = fmu_dir / "AuvsyncSync4.fmu"
     md = read_model_description(str(path))
@@ -396,7 +396,7 @@ def test_built_sync_fmu_state_holds_packets_in_flight_and_matches_the_class(fmu_
 
 
 def test_summary_and_event_log_agree_in_both_engines(tmp_path, fmu_dir, capsys):
-    from orchestrator.cli import main
+    from auvsync_orchestrator.cli import main
 
     sc_name = "case1_acoustic"
     blocks = {}

@@ -9,10 +9,10 @@ from __future__ import annotations
 
 import copy
 
-from orchestrator.campaign.design import SEED_FIELDS, apply_seeds, make_plan, scenario_data
-from orchestrator.campaign.spec import parse_spec
-from orchestrator.campaign.toml_write import dumps
-from orchestrator.scenario import parse_scenario
+from auvsync_orchestrator.campaign.design import SEED_FIELDS, apply_seeds, make_plan, scenario_data
+from auvsync_orchestrator.campaign.spec import parse_spec
+from auvsync_orchestrator.campaign.toml_write import dumps
+from auvsync_orchestrator.scenario import parse_scenario
 
 
 def _scenario_file(tmp_path):

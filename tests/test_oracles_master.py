@@ -23,8 +23,8 @@ import textwrap
 
 import pytest
 
-from orchestrator.cosim.master import CoSimulation
-from orchestrator.fmus.system import Connection, Instance
+from auvsync_orchestrator.cosim.master import CoSimulation
+from auvsync_orchestrator.fmus.system import Connection, Instance
 
 #: module names unique to this test (FMUs share sys.modules in one Python host: FMI-NOTES)
 SLAVES = {

@@ -12,8 +12,8 @@ import re
 import numpy as np
 import pytest
 
-from sync_fmu import slave as sync_module
-from sync_fmu.slave import AuvsyncSync, default_links, link_capacity, variables
+from auvsync_sync_fmu import slave as sync_module
+from auvsync_sync_fmu.slave import AuvsyncSync, default_links, link_capacity, variables
 
 N = sync_module.N_VEHICLES
 RHO = [5.0, 10.0, 15.0, 20.0]
@@ -239,8 +239,8 @@ def test_a_non_finite_input_is_named_in_the_error():
 
 def test_every_declared_variable_of_a_fleet_of_3():
     """The interface of the module docstring, variable by variable (descriptions only checked to name their vehicle)."""
-    from fmu_support.declare import POSITIVE
-    from sync_fmu.slave import INPUT_KINDS, NETWORK_PARAMETERS
+    from auvsync_fmu_support.declare import POSITIVE
+    from auvsync_sync_fmu.slave import INPUT_KINDS, NETWORK_PARAMETERS
 
     n = 3
     got = {v.name: v for v in variables(n)}

@@ -6,11 +6,11 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from orchestrator.cli import main
-from orchestrator.common.errors import CoSimulationError
-from orchestrator.results.store import ResultWriter, load_results
-from orchestrator.run import run_cosim
-from orchestrator.scenario import load_scenario, ring_fleet
+from auvsync_orchestrator.cli import main
+from auvsync_orchestrator.common.errors import CoSimulationError
+from auvsync_orchestrator.results.store import ResultWriter, load_results
+from auvsync_orchestrator.run import run_cosim
+from auvsync_orchestrator.scenario import load_scenario, ring_fleet
 
 
 @pytest.mark.golden
@@ -80,7 +80,7 @@ def test_bad_jobs_exit_2(args, message, fmu_dir, tmp_path, capsys):
 def test_an_interrupt_stops_the_workers_and_keeps_the_rows(fmu_dir, tmp_path):
     import multiprocessing
 
-    from orchestrator.results.store import Tee
+    from auvsync_orchestrator.results.store import Tee
 
     class Interrupt:
         def open(self, names, times):
@@ -106,9 +106,9 @@ def _networked(tmp_path, **network):
     import tomllib
     from importlib import resources
 
-    from orchestrator.campaign.toml_write import dumps
+    from auvsync_orchestrator.campaign.toml_write import dumps
 
-    data = tomllib.loads((resources.files("orchestrator.scenario") / "builtin" / "case1_acoustic.toml").read_text())
+    data = tomllib.loads((resources.files("auvsync_orchestrator.scenario") / "builtin" / "case1_acoustic.toml").read_text())
     data["network"].update(bit_rate=3200.0, slot=0.25, guard=0.1, **network)
     path = tmp_path / "net.toml"
     path.write_text(dumps(data))
@@ -144,9 +144,9 @@ def test_jobs_honours_the_divergence_check_and_names_the_quantity(fmu_dir, tmp_p
     import tomllib
     from importlib import resources
 
-    from orchestrator.campaign.toml_write import dumps
+    from auvsync_orchestrator.campaign.toml_write import dumps
 
-    data = tomllib.loads((resources.files("orchestrator.scenario") / "builtin" / "case1_acoustic.toml").read_text())
+    data = tomllib.loads((resources.files("auvsync_orchestrator.scenario") / "builtin" / "case1_acoustic.toml").read_text())
     data["gains"]["k1"] = 3.0
     for v in data["vehicles"]:
         v["u0"] = 0.5
@@ -169,9 +169,9 @@ def test_jobs_honours_the_fmu_timeout(fmu_dir, tmp_path):
     """A worker's FMU call that hangs ends the run after --fmu-timeout, with the rows so far, instead of waiting forever."""
     import time
 
-    from orchestrator.common.errors import FmuTimeoutError
-    from orchestrator.cosim.parallel import run_parallel
-    from orchestrator.fmus.system import fmu_paths
+    from auvsync_orchestrator.common.errors import FmuTimeoutError
+    from auvsync_orchestrator.cosim.parallel import run_parallel
+    from auvsync_orchestrator.fmus.system import fmu_paths
 
     sc = load_scenario("case2")
     fmus = fmu_paths(fmu_dir, 3)
@@ -197,7 +197,7 @@ def test_a_signal_ends_a_jobs_run_at_a_step_with_the_results_so_far(fmu_dir, tmp
 
     from tests.test_faults import _results, _summary, _TerminalRun
 
-    cmd = [sys.executable, "-m", "orchestrator", "run", "case1", "--out", str(tmp_path), "--fmus", str(fmu_dir), "--jobs", "2"]
+    cmd = [sys.executable, "-m", "auvsync_orchestrator", "run", "case1", "--out", str(tmp_path), "--fmus", str(fmu_dir), "--jobs", "2"]
     run = _TerminalRun(cmd)  # (the bar, which says the run is stepping, is drawn on a terminal only)
     run.wait_for_progress(percent=2.0)  # (2 % of case1: 3 s of the run, well past its first ten rows)
     assert run.proc.poll() is None, run.communicate()

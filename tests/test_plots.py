@@ -1,4 +1,4 @@
-"""The figures as a reader sees them (orchestrator.results.figures.fleet, orchestrator.results.figures.network, orchestrator.results.figures.sea).
+"""The figures as a reader sees them (auvsync_orchestrator.results.figures.fleet, auvsync_orchestrator.results.figures.network, auvsync_orchestrator.results.figures.sea).
 
 Each test looks at the artists of the figures, not at the files: what is
 drawn, where, on top of what, and under which title.
@@ -19,14 +19,14 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 from auvsync_core.network import Loss, Network  # noqa: E402
-from orchestrator.cli import main  # noqa: E402
-from orchestrator.results.figures import sea  # noqa: E402
-from orchestrator.results.figures.fleet import PATH_Z, SETTLED, TRACK_Z, WHOLE_GID, ZOOM_GID, figures, transient_end  # noqa: E402
-from orchestrator.results.figures.network import MAX_LINK_ROWS, OUTCOME_GID, OUTCOMES, SENT_GID, timeline_figure
-from orchestrator.results.store import RunView  # noqa: E402
-from orchestrator.results.summary import sync_errors
-from orchestrator.run import RunSettings, ideal_network_run, run_scenario
-from orchestrator.scenario import load_scenario, parse_scenario, ring_fleet  # noqa: E402
+from auvsync_orchestrator.cli import main  # noqa: E402
+from auvsync_orchestrator.results.figures import sea  # noqa: E402
+from auvsync_orchestrator.results.figures.fleet import PATH_Z, SETTLED, TRACK_Z, WHOLE_GID, ZOOM_GID, figures, transient_end  # noqa: E402
+from auvsync_orchestrator.results.figures.network import MAX_LINK_ROWS, OUTCOME_GID, OUTCOMES, SENT_GID, timeline_figure
+from auvsync_orchestrator.results.store import RunView  # noqa: E402
+from auvsync_orchestrator.results.summary import sync_errors
+from auvsync_orchestrator.run import RunSettings, ideal_network_run, run_scenario
+from auvsync_orchestrator.scenario import load_scenario, parse_scenario, ring_fleet  # noqa: E402
 
 
 def _texts(fig) -> list:
@@ -62,7 +62,7 @@ def _close(figs):
 
 def _fast_acoustic(tmp_path):
     """case1_acoustic with 1 s slots of 0.4 s packets and 40 % loss: ten broadcasts and some losses in 10 s."""
-    text = (resources.files("orchestrator.scenario") / "builtin" / "case1_acoustic.toml").read_text()
+    text = (resources.files("auvsync_orchestrator.scenario") / "builtin" / "case1_acoustic.toml").read_text()
     for old, new in (("slot = 5.0", "slot = 1.0"), ("guard = 1.0", "guard = 0.3"), ("payload_bytes = 32", "payload_bytes = 4"),
                      ("p = 0.2 ", "p = 0.4 ")):
         assert old in text, old
@@ -303,7 +303,7 @@ def test_one_vehicle_trajectory_speaks_of_its_path_not_a_fleet(fmu_dir, tmp_path
 def test_current_arrows_stay_inside_the_axes(fmu_dir, tmp_path):
     from matplotlib.quiver import Quiver
 
-    d = __import__("tomllib").loads((resources.files("orchestrator.scenario") / "builtin" / "line.toml").read_text())
+    d = __import__("tomllib").loads((resources.files("auvsync_orchestrator.scenario") / "builtin" / "line.toml").read_text())
     # along the line, with the vehicle: the last arrows point out of the track's end, the edge of the data
     d["environment"] = {"current": {"speed": 0.2, "direction": 0.0}}
     sc = parse_scenario(d, "line")

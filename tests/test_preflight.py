@@ -15,10 +15,10 @@ import pytest
 from auvsync_core.ops import array_ops
 from auvsync_core.steady_state import coast_down_time, max_turn_curvature, max_turn_speed, steady_turn, top_speed
 from auvsync_core.vehicle_model import NO_LIMITS, REMUS100_LIMITS, REMUS100_PRESTERO2001, accelerations, integrate_plant
-from orchestrator import cli
-from orchestrator.scenario import builtin_names, load_scenario, parse_scenario
-from orchestrator.scenario.preflight import analyse, plan, report_lines, warnings
-from orchestrator.scenario.preflight_network import loss_moments
+from auvsync_orchestrator import cli
+from auvsync_orchestrator.scenario import builtin_names, load_scenario, parse_scenario
+from auvsync_orchestrator.scenario.preflight import analyse, plan, report_lines, warnings
+from auvsync_orchestrator.scenario.preflight_network import loss_moments
 
 DATA = Path(__file__).parent / "data"
 P = REMUS100_PRESTERO2001
@@ -28,7 +28,7 @@ DOCUMENTED = {}
 
 
 def _builtin_data(name: str) -> dict:
-    return tomllib.loads((resources.files("orchestrator.scenario") / "builtin" / f"{name}.toml").read_text())
+    return tomllib.loads((resources.files("auvsync_orchestrator.scenario") / "builtin" / f"{name}.toml").read_text())
 
 
 def _kinds(findings, severity="warning") -> dict:
@@ -214,7 +214,7 @@ def test_linearised_exchange_against_the_ideal_limit_and_the_runs():
     at a sync error of 1.1 after 300 s); case1_acoustic, even with 9 s slots (a 36 s cycle above T* = 31.4 s): shrinks
     (its runs settle at about 300 s and 343 s)."""
     from auvsync_core.consensus import Graph
-    from orchestrator.scenario.preflight_network import linear_exchange
+    from auvsync_orchestrator.scenario.preflight_network import linear_exchange
 
     ring = Graph.ring(6)
     links = [(j, i, w) for i in range(6) for j, w in ring.neighbours()[i]]
@@ -305,10 +305,10 @@ def test_every_builtin_passes_check_strict(name, capsys):
 def test_campaign_records_keep_each_runs_preflight(fmu_dir, tmp_path):
     """Periodic broadcasts every 5 s staggered by 1.25 s, with 3.2 s packets, must collide: both runs' records
     say so, the one that diverges (k1 = 3) too."""
-    from orchestrator.campaign.design import make_plan
-    from orchestrator.campaign.execute import execute_run
-    from orchestrator.campaign.runner import task_for
-    from orchestrator.campaign.spec import parse_spec
+    from auvsync_orchestrator.campaign.design import make_plan
+    from auvsync_orchestrator.campaign.execute import execute_run
+    from auvsync_orchestrator.campaign.runner import task_for
+    from auvsync_orchestrator.campaign.spec import parse_spec
 
     plan_ = make_plan(parse_spec({"campaign": {"scenario": "case1_acoustic", "stop_time": 1.0},
                                   "parameters": {"network.mac": ["periodic"], "gains.k1": [1.0, 3.0], "vehicles[*].u0": [0.5]}}))
@@ -321,9 +321,9 @@ def test_campaign_records_keep_each_runs_preflight(fmu_dir, tmp_path):
     # and the report: a column of the warning kinds, a count in summary.md
     import pandas as pd
 
-    from orchestrator.campaign.records import CampaignDir
-    from orchestrator.campaign.report import write_report
-    from orchestrator.campaign.runner import fmu_hashes
+    from auvsync_orchestrator.campaign.records import CampaignDir
+    from auvsync_orchestrator.campaign.report import write_report
+    from auvsync_orchestrator.campaign.runner import fmu_hashes
 
     store = CampaignDir(tmp_path / "campaign")
     store.prepare(plan_, fmu_hashes(plan_, fmu_dir))
@@ -336,7 +336,7 @@ def test_campaign_records_keep_each_runs_preflight(fmu_dir, tmp_path):
 
 @pytest.mark.parametrize("case", ["a", "b", "c", "d"])
 def test_check_strict_fails_on_each_case_of_the_issue(case, tmp_path, capsys):
-    from orchestrator.campaign.toml_write import dumps
+    from auvsync_orchestrator.campaign.toml_write import dumps
 
     if case == "c":
         data = _builtin_data("case1")

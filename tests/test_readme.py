@@ -18,7 +18,7 @@ from pathlib import Path
 
 import pytest
 
-from orchestrator.scenario import ScenarioError, builtin_names, builtin_text, builtin_wall_times, load_scenario
+from auvsync_orchestrator.scenario import ScenarioError, builtin_names, builtin_text, builtin_wall_times, load_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
 README = ROOT / "README.md"
@@ -86,7 +86,7 @@ def test_readme_tells_how_to_start_and_call_the_cli():
 
 def test_readme_first_scenario_edits_line_into_a_scenario_that_converges(tmp_path):
     """The lines the walk-through changes are lines of line.toml; with them the scenario loads, holds them and converges."""
-    from orchestrator.run import RunSettings, run_scenario
+    from auvsync_orchestrator.run import RunSettings, run_scenario
 
     mine = section(README.read_text(encoding="utf-8"), "Your first scenario")
     edits = fenced(mine, "toml")[0].splitlines()

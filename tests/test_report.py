@@ -1,4 +1,4 @@
-"""``auvsync report RUN_DIR`` (orchestrator.report): the page's content, its offline self-containment, and a real browser.
+"""``auvsync report RUN_DIR`` (auvsync_orchestrator.report): the page's content, its offline self-containment, and a real browser.
 
 The browser is Debian's headless Chromium (/usr/bin/chromium) driven by Selenium
 through Debian's chromium-driver (/usr/bin/chromedriver), both named explicitly
@@ -17,8 +17,8 @@ import time
 import numpy as np
 import pytest
 
-from orchestrator.cli import main
-from orchestrator.results import load_results
+from auvsync_orchestrator.cli import main
+from auvsync_orchestrator.results import load_results
 
 #: stop time of the networked run [s]: auv1's first packet is on the air 0-3.2 s, none at 4 s (TDMA slots of 5 s)
 STOP = 8.0

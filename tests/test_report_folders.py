@@ -1,4 +1,4 @@
-"""``auvsync report`` of folders nobody should trust (orchestrator.report.folder, .events, .page).
+"""``auvsync report`` of folders nobody should trust (auvsync_orchestrator.report.folder, .events, .page).
 
 A real run's folder (case1_acoustic on the reference engine: CSV results, a packet log) is
 copied and broken in one way per case; each case must end in exit 2 and one line on stderr
@@ -20,10 +20,10 @@ from pathlib import Path
 
 import pytest
 
-from orchestrator.cli import main
-from orchestrator.report.events import MAX_EVENTS
-from orchestrator.report.folder import MAX_DEPTH
-from orchestrator.report.page import script_json
+from auvsync_orchestrator.cli import main
+from auvsync_orchestrator.report.events import MAX_EVENTS
+from auvsync_orchestrator.report.folder import MAX_DEPTH
+from auvsync_orchestrator.report.page import script_json
 
 STOP = 8.0
 
@@ -131,7 +131,7 @@ def test_a_malformed_run_folder_is_one_line_and_exit_2(base_run, tmp_path, capsy
 def test_a_malformed_folder_gives_one_line_from_a_real_process(base_run, tmp_path):
     run = _copy(base_run, tmp_path)
     _summary(run, lambda d: d.update(final="x"))
-    proc = subprocess.run([sys.executable, "-m", "orchestrator", "report", str(run)], capture_output=True, text=True, timeout=120)
+    proc = subprocess.run([sys.executable, "-m", "auvsync_orchestrator", "report", str(run)], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2 and proc.stdout == "" and proc.stderr.count("\n") == 1, proc.stderr
 
 

@@ -14,11 +14,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from orchestrator import cli
-from orchestrator.cli import main
-from orchestrator.results.network import sync_metrics
-from orchestrator.run import RUN_FILES
-from orchestrator.scenario.preflight_network import SETTLED
+from auvsync_orchestrator import cli
+from auvsync_orchestrator.cli import main
+from auvsync_orchestrator.results.network import sync_metrics
+from auvsync_orchestrator.run import RUN_FILES
+from auvsync_orchestrator.scenario.preflight_network import SETTLED
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -31,7 +31,7 @@ def _write_toml(data: dict, path: Path) -> Path:
 
 
 def _builtin(name: str) -> dict:
-    return tomllib.loads((resources.files("orchestrator.scenario") / "builtin" / f"{name}.toml").read_text())
+    return tomllib.loads((resources.files("auvsync_orchestrator.scenario") / "builtin" / f"{name}.toml").read_text())
 
 
 # --- settling -----------------------------------------------------------------------------
@@ -163,7 +163,7 @@ def test_benchmarks_build_their_fmus_in_the_user_cache(tmp_path, monkeypatch):
 def test_the_campaign_progress_bar_is_drawn_on_a_terminal_only(terminal, monkeypatch, capsys):
     from types import SimpleNamespace
 
-    from orchestrator.campaign.commands import _Bar
+    from auvsync_orchestrator.campaign.commands import _Bar
 
     stream = _Terminal() if terminal else io.StringIO()
     monkeypatch.setattr(sys, "stderr", stream)

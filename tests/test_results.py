@@ -5,10 +5,10 @@ import json
 import numpy as np
 import pytest
 
-from orchestrator.cli import main
-from orchestrator.results.store import MemorySink, ResultWriter, RunView, Tee, load_results, output_every, output_steps
-from orchestrator.run import RunSettings, run_cosim, run_scenario
-from orchestrator.scenario import load_scenario
+from auvsync_orchestrator.cli import main
+from auvsync_orchestrator.results.store import MemorySink, ResultWriter, RunView, Tee, load_results, output_every, output_steps
+from auvsync_orchestrator.run import RunSettings, run_cosim, run_scenario
+from auvsync_orchestrator.scenario import load_scenario
 
 T, H = 6.0, 0.01
 
@@ -145,8 +145,8 @@ def test_memory_sink_and_run_view(fmu_dir, in_memory, tmp_path):
 
 
 def test_the_load_api_is_the_packages_as_the_readme_and_run_help_say(fmu_dir, in_memory, tmp_path):
-    import orchestrator.results as api
-    from orchestrator.results import store
+    import auvsync_orchestrator.results as api
+    from auvsync_orchestrator.results import store
 
     for name in ("load_results", "RunView", "ResultWriter", "MemorySink", "Tee", "Results"):
         assert getattr(api, name) is getattr(store, name), name
@@ -175,8 +175,8 @@ def test_cli_output_interval_and_format(fmu_dir, tmp_path, capsys):
 
 def test_a_failed_run_keeps_its_rows_and_says_so(fmu_dir, tmp_path, capsys, monkeypatch):
     """An FMU error at t = 2.5 s (simulated here by a sink): exit 1, rows 0..250 on disk, the message names t."""
-    import orchestrator.run as run_module
-    from orchestrator.common.errors import CoSimulationError
+    import auvsync_orchestrator.run as run_module
+    from auvsync_orchestrator.common.errors import CoSimulationError
 
     class Fails:
         def open(self, names, times):

@@ -8,7 +8,7 @@ The writer's buffer holds one column per variable; rows go in one by one (``writ
 import numpy as np
 import pytest
 
-from orchestrator.results.store import BATCH_BYTES, BATCH_ROWS, ResultWriter, RunView, load_results
+from auvsync_orchestrator.results.store import BATCH_BYTES, BATCH_ROWS, ResultWriter, RunView, load_results
 
 COLUMNS = 3000  # 24 kB a row: BATCH_BYTES holds fewer than BATCH_ROWS of them
 

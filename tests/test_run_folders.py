@@ -21,9 +21,9 @@ import numpy as np
 import pytest
 
 import auvsync
-from orchestrator import cli
-from orchestrator.common.errors import RunInterrupted
-from orchestrator.results import folder
+from auvsync_orchestrator import cli
+from auvsync_orchestrator.common.errors import RunInterrupted
+from auvsync_orchestrator.results import folder
 
 from .test_faults import (
     ROOT,
@@ -192,7 +192,7 @@ def test_a_diverged_run_writes_a_full_summary(fmu_dir, tmp_path, capsys):
 @pytest.mark.parametrize("fault, kind", [("error", "fmu"), ("raise", "fmu"), ("hang", "timeout")],
                          ids=["failed-step", "fmu-error", "watchdog"])
 def test_a_failed_run_writes_a_full_summary(fault, kind, faulty_fmu, fmu_dir, tmp_path, monkeypatch, capsys):  # noqa: F811
-    from orchestrator import run
+    from auvsync_orchestrator import run
 
     monkeypatch.setattr(run, "system", run.system)  # restored after the test
     run_with_fault.add_saboteur(faulty_fmu, fault, 1.0)
@@ -234,8 +234,8 @@ def test_the_folder_stands_alone_with_its_scenario(fmu_dir, tmp_path, monkeypatc
     # a campaign over the run's folder varies the scenario it kept
     spec = elsewhere / "c.toml"
     spec.write_text(f'[campaign]\nscenario = "{run_dir}"\nstop_time = 1.0\n[parameters]\n"gains.k3" = [2.5, 3.0]\n')
-    from orchestrator.campaign.design import scenario_data
-    from orchestrator.campaign.spec import load_spec
+    from auvsync_orchestrator.campaign.design import scenario_data
+    from auvsync_orchestrator.campaign.spec import load_spec
 
     campaign_spec = load_spec(spec)
     name, base = scenario_data(campaign_spec.scenario)
@@ -355,7 +355,7 @@ def test_the_extraction_folders_of_dead_processes_are_removed_at_the_next_start(
     import sys
     import tempfile
 
-    from orchestrator.common import tempdirs
+    from auvsync_orchestrator.common import tempdirs
 
     dead = subprocess.Popen([sys.executable, "-c", "pass"])
     dead.wait()

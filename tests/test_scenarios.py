@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 
 from auvsync_core.ops import array_ops
-from orchestrator.cli import main
-from orchestrator.reference.engine import simulate
-from orchestrator.results.store import load_results
-from orchestrator.run import RunSettings, run_cosim, run_scenario
-from orchestrator.scenario import load_scenario
+from auvsync_orchestrator.cli import main
+from auvsync_orchestrator.reference.engine import simulate
+from auvsync_orchestrator.results.store import load_results
+from auvsync_orchestrator.run import RunSettings, run_cosim, run_scenario
+from auvsync_orchestrator.scenario import load_scenario
 
 SINGLE = ["line", "circle", "polynomial"]
 
@@ -82,8 +82,8 @@ def test_cosimulation_converges_to_the_reference(name, fmu_dir, references):
 
 def test_zero_order_hold_is_first_order(fmu_dir, references):
     """Leaving F_dot, Gamma_dot unconnected (command_hold = 0) falls back to a zero-order hold."""
-    from orchestrator import run as run_mod
-    from orchestrator.cosim.master import CoSimulation
+    from auvsync_orchestrator import run as run_mod
+    from auvsync_orchestrator.cosim.master import CoSimulation
 
     sc = load_scenario("circle")
     fmus = run_mod.fmu_paths(fmu_dir)
@@ -128,7 +128,7 @@ BAD = {
 def test_bad_scenarios_exit_2_with_one_message(case, tmp_path, capsys):
     from importlib import resources
 
-    text = (resources.files("orchestrator.scenario") / "builtin" / "circle.toml").read_text()
+    text = (resources.files("auvsync_orchestrator.scenario") / "builtin" / "circle.toml").read_text()
     old, new, expected = BAD[case]
     assert old in text
     bad = tmp_path / "bad.toml"

@@ -9,8 +9,8 @@ from importlib import resources
 import pytest
 from jsonschema import Draft202012Validator
 
-from orchestrator.cli import main
-from orchestrator.scenario import ScenarioError, builtin_names, json_schema, load_scenario, parse_scenario
+from auvsync_orchestrator.cli import main
+from auvsync_orchestrator.scenario import ScenarioError, builtin_names, json_schema, load_scenario, parse_scenario
 
 
 @pytest.fixture(scope="module")
@@ -21,7 +21,7 @@ def validator():
 
 
 def _builtin(name: str) -> str:
-    return (resources.files("orchestrator.scenario") / "builtin" / f"{name}.toml").read_text()
+    return (resources.files("auvsync_orchestrator.scenario") / "builtin" / f"{name}.toml").read_text()
 
 
 def test_the_schema_is_draft_2020_12():

@@ -25,11 +25,11 @@ from auvsync_core.vehicle_model import (
     integrate_linear_inputs,
     integrate_plant,
 )
-from orchestrator.cli import main
-from orchestrator.reference.engine import simulate
-from orchestrator.results.summary import sync_errors
-from orchestrator.run import run_cosim
-from orchestrator.scenario import builtin_names, parse_scenario
+from auvsync_orchestrator.cli import main
+from auvsync_orchestrator.reference.engine import simulate
+from auvsync_orchestrator.results.summary import sync_errors
+from auvsync_orchestrator.run import run_cosim
+from auvsync_orchestrator.scenario import builtin_names, parse_scenario
 
 DATA = Path(__file__).parent / "data"
 CROSS = 0.5 * math.pi  # a current towards +y: across the line along x
@@ -37,7 +37,7 @@ P = REMUS100_PRESTERO2001
 
 
 def builtin(name: str) -> dict:
-    return tomllib.loads((resources.files("orchestrator.scenario") / "builtin" / f"{name}.toml").read_text())
+    return tomllib.loads((resources.files("auvsync_orchestrator.scenario") / "builtin" / f"{name}.toml").read_text())
 
 
 def with_current(name, compensation, speed=0.2, direction=CROSS, stop=None, **current):
@@ -312,7 +312,7 @@ BAD = [
 
 @pytest.mark.parametrize("extra,message", BAD)
 def test_bad_sea_input_exits_2_naming_the_field(extra, message, tmp_path, capsys):
-    text = (resources.files("orchestrator.scenario") / "builtin" / "circle.toml").read_text()
+    text = (resources.files("auvsync_orchestrator.scenario") / "builtin" / "circle.toml").read_text()
     bad = tmp_path / "bad.toml"
     bad.write_text(text + "\n" + extra + "\n")
     code = main(["run", str(bad), "--out", str(tmp_path / "out"), "--engine", "reference"])
@@ -323,7 +323,7 @@ def test_bad_sea_input_exits_2_naming_the_field(extra, message, tmp_path, capsys
 
 
 def test_sea_tables_parse(tmp_path, capsys):
-    text = (resources.files("orchestrator.scenario") / "builtin" / "circle.toml").read_text()
+    text = (resources.files("auvsync_orchestrator.scenario") / "builtin" / "circle.toml").read_text()
     good = tmp_path / "good.toml"
     good.write_text(text + """
 [vehicle_model.limits]
@@ -357,7 +357,7 @@ def test_state_round_trip_with_current_lags_and_estimator(fmu_dir, serialize):
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Slave
 
-    from orchestrator.fmus.system import controller_parameters, vehicle_parameters
+    from auvsync_orchestrator.fmus.system import controller_parameters, vehicle_parameters
 
     d = builtin("line")
     d["environment"] = {"current": {"speed": 0.2, "direction": CROSS, **GM}}
@@ -431,9 +431,9 @@ def test_summary_and_trajectory_figure_show_the_sea(fmu_dir, tmp_path):
     import matplotlib.pyplot as plt
     from matplotlib.quiver import Quiver
 
-    from orchestrator.results.figures import sea
-    from orchestrator.results.figures.fleet import plot_run
-    from orchestrator.run import RunSettings, run_scenario
+    from auvsync_orchestrator.results.figures import sea
+    from auvsync_orchestrator.results.figures.fleet import plot_run
+    from auvsync_orchestrator.run import RunSettings, run_scenario
 
     d = builtin("line")
     d["environment"] = {"current": {"speed": 0.2, "direction": CROSS}}
@@ -480,7 +480,7 @@ def test_cosimulation_with_limits_and_a_current_matches_the_reference(fmu_dir):
 
 def test_a_diverging_loop_is_an_error_not_nan(fmu_dir):
     """The paper's law in a 0.5 m/s cross-current goes unstable (measured: at 8.7 s); the vehicle says so."""
-    from orchestrator.common.errors import CoSimulationError
+    from auvsync_orchestrator.common.errors import CoSimulationError
 
     # the master's divergence check names the first output to blow up (auv1_ctrl's torque, at 8.71 s)
     with pytest.raises(CoSimulationError, match=r"auv1(_ctrl)?: \w+ (reached|became non-finite).* at t = 8\.\d+ s") as err:

@@ -39,10 +39,10 @@ import matplotlib.figure
 import numpy as np
 import pytest
 
-from orchestrator.campaign.records import CampaignDir
-from orchestrator.cli import main
-from orchestrator.results.store import load_results
-from orchestrator.scenario import builtin_names, load_scenario
+from auvsync_orchestrator.campaign.records import CampaignDir
+from auvsync_orchestrator.cli import main
+from auvsync_orchestrator.results.store import load_results
+from auvsync_orchestrator.scenario import builtin_names, load_scenario
 
 LONG = os.environ.get("AUVSYNC_SEAMS", "short") == "long"
 HORIZON = 30.0 if LONG else 3.0
@@ -87,7 +87,7 @@ CAMPAIGN_NAMES = NAMES if LONG else ["case1_acoustic", "sea_acoustic_current", "
 
 
 def _builtin_text(name: str) -> str:
-    return resources.files("orchestrator.scenario").joinpath("builtin", f"{name}.toml").read_text(encoding="utf-8")
+    return resources.files("auvsync_orchestrator.scenario").joinpath("builtin", f"{name}.toml").read_text(encoding="utf-8")
 
 
 def _scenario_arg(name: str, folder: Path) -> str:
@@ -297,7 +297,7 @@ def test_output_interval_keeps_a_subset_of_the_same_rows(name, runs):
 
 
 def _cli(argv, env=None):
-    done = subprocess.run([sys.executable, "-m", "orchestrator", *argv], capture_output=True, text=True, timeout=600,
+    done = subprocess.run([sys.executable, "-m", "auvsync_orchestrator", *argv], capture_output=True, text=True, timeout=600,
                           env=None if env is None else dict(os.environ, **env))
     print(done.stdout, done.stderr)
     return done.returncode

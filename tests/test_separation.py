@@ -1,6 +1,6 @@
 """The separation's sweep finds what comparing every pair at every time finds, to the last bit.
 
-``orchestrator.results.separation`` sorts the vehicles along one axis at every recorded time and
+``auvsync_orchestrator.results.separation`` sorts the vehicles along one axis at every recorded time and
 computes the distances of the pairs that can be within the bound only.  The reference here is written
 apart from it: every pair (i < j) at every time, ``np.hypot`` of the differences, the smallest distance
 and of the pairs at it the first by (i, time, j); a warning for each pair that came closer than the
@@ -18,7 +18,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from orchestrator.results import separation
+from auvsync_orchestrator.results import separation
 
 
 class _Results:

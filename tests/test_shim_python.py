@@ -1,7 +1,7 @@
 """No path of the build machine inside an FMU: the Python a non-Python host starts comes from the user's file.
 
 A default build records no interpreter in the FMU's ``.shim.cfg`` and writes the builder's
-interpreter into the user file of :mod:`orchestrator.fmus.user_python`; the loader shim
+interpreter into the user file of :mod:`auvsync_orchestrator.fmus.user_python`; the loader shim
 (``src/fmu_shim``) reads ``AUVSYNC_FMU_PYTHON``, then the FMU's own record (``--python PATH``),
 then that file, then the library search path.  The session's builds write into the session's own
 ``XDG_CONFIG_HOME`` (tests/conftest.py); a test that needs another content uses a folder of its own.
@@ -19,11 +19,11 @@ from pathlib import Path
 
 import pytest
 
-from orchestrator.cli import main
-from orchestrator.fmus import build, interpreter
-from orchestrator.fmus.doctor import examine
-from orchestrator.fmus.shim_order import shim_choice
-from orchestrator.fmus.user_python import user_file, user_file_text, write_user_file
+from auvsync_orchestrator.cli import main
+from auvsync_orchestrator.fmus import build, interpreter
+from auvsync_orchestrator.fmus.doctor import examine
+from auvsync_orchestrator.fmus.shim_order import shim_choice
+from auvsync_orchestrator.fmus.user_python import user_file, user_file_text, write_user_file
 from tests.drive_fmu import drive
 from tests.test_c_host import compile_host, host_env, host_files, run_host
 from tests.test_fmus import controller_spec, vehicle_spec
@@ -282,7 +282,7 @@ def test_python_none_records_nothing_and_writes_no_user_file(tmp_path, monkeypat
 def test_the_shim_compiles_without_a_warning(tmp_path, fmi):
     """The loader shim, as the build compiles it, with -Wall -Wextra as errors: no truncated path, nothing
     of the FMI 2 shim left unused in the FMI 3 one."""
-    from orchestrator.fmus.build import shim_command
+    from auvsync_orchestrator.fmus.build import shim_command
 
     done = subprocess.run(shim_command(tmp_path / "shim.so", fmi, "-Werror"), capture_output=True, text=True)
     assert done.returncode == 0, done.stderr

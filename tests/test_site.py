@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import pytest
 
-from orchestrator.docgen.scenario_keys import key_paths
+from auvsync_orchestrator.docgen.scenario_keys import key_paths
 from tests.test_docs import nav_pages
 
 WIDTH = 1280  # px: a laptop's browser window

@@ -11,12 +11,12 @@ import pytest
 from auvsync_core.ops import array_ops
 from auvsync_core.paths import Offset
 from auvsync_core.survey_paths import Spline
-from orchestrator.cli import main
-from orchestrator.reference.engine import simulate
-from orchestrator.results.separation import closest_approach, pairwise_distances
-from orchestrator.results.summary import along_path_positions, sync_errors
-from orchestrator.run import RunSettings, run_cosim, run_scenario
-from orchestrator.scenario import load_scenario
+from auvsync_orchestrator.cli import main
+from auvsync_orchestrator.reference.engine import simulate
+from auvsync_orchestrator.results.separation import closest_approach, pairwise_distances
+from auvsync_orchestrator.results.summary import along_path_positions, sync_errors
+from auvsync_orchestrator.run import RunSettings, run_cosim, run_scenario
+from auvsync_orchestrator.scenario import load_scenario
 
 
 def _base(path):
@@ -108,7 +108,7 @@ def test_lissajous_pair_cosimulation_matches_reference(fmu_dir):
 
 
 def _variant(tmp_path, name, old, new):
-    text = (resources.files("orchestrator.scenario") / "builtin" / f"{name}.toml").read_text()
+    text = (resources.files("auvsync_orchestrator.scenario") / "builtin" / f"{name}.toml").read_text()
     assert old in text, old
     path = tmp_path / f"{name}_variant.toml"
     path.write_text(text.replace(old, new, 1))
@@ -123,7 +123,7 @@ def test_closest_approach_and_safety_warning(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "auvsync: warning: auv1 and auv2 came closer than the safety distance 6.5 m" in err
     summary = json.loads((out / "summary.json").read_text())
-    from orchestrator.results.store import load_results
+    from auvsync_orchestrator.results.store import load_results
 
     data = load_results(out).to_records(index=False)
     d = np.hypot(data["auv1.x"] - data["auv2.x"], data["auv1.y"] - data["auv2.y"])

@@ -11,10 +11,10 @@ import pytest
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
+from auvsync_controller_fmu.path_parameters import parameters_from_path
+from auvsync_controller_fmu.slave import AuvsyncController
 from auvsync_core.paths import Offset
 from auvsync_core.survey_paths import Lissajous, Spline, Waypoints, lawnmower
-from controller_fmu.path_parameters import parameters_from_path
-from controller_fmu.slave import AuvsyncController
 
 HERE = Path(__file__).parent
 STEP = 0.05
@@ -94,8 +94,8 @@ def _open(fmu_path, name, params):
 @pytest.mark.parametrize("serialize", [False, True])
 def test_state_round_trip_with_a_survey_path_is_exact(fmu_dir, serialize):
     """Save the controller and vehicle mid-run on the lawnmower, continue, restore, continue: the same numbers."""
-    from orchestrator.fmus.system import controller_parameters, vehicle_parameters
-    from orchestrator.scenario import load_scenario
+    from auvsync_orchestrator.fmus.system import controller_parameters, vehicle_parameters
+    from auvsync_orchestrator.scenario import load_scenario
 
     sc = load_scenario("survey_lawnmower")
     spec = sc.vehicles[0]
@@ -139,10 +139,10 @@ def test_a_bad_points_string_fails_initialisation_naming_the_parameter(fmu_dir):
     """Another tool may set path_points to anything: the FMU refuses text that is not numbers, and says which."""
     from dataclasses import replace
 
-    from orchestrator.common.errors import CoSimulationError
-    from orchestrator.cosim.master import CoSimulation
-    from orchestrator.fmus.system import fmu_paths, system
-    from orchestrator.scenario import load_scenario
+    from auvsync_orchestrator.common.errors import CoSimulationError
+    from auvsync_orchestrator.cosim.master import CoSimulation
+    from auvsync_orchestrator.fmus.system import fmu_paths, system
+    from auvsync_orchestrator.scenario import load_scenario
 
     instances, connections, fixed, signals = system(load_scenario("survey_spline"), fmu_paths(fmu_dir))
     instances = [replace(i, parameters={**i.parameters, "path_points": "0 0; 1 x; 2 2"}) if i.name.endswith("_ctrl") else i
@@ -152,8 +152,8 @@ def test_a_bad_points_string_fails_initialisation_naming_the_parameter(fmu_dir):
 
 
 def test_ssp_and_osp_exports_carry_the_points_as_string_parameters(fmu_dir, tmp_path):
-    from orchestrator.fmus.export import export_osp, export_ssp, validate_ssd
-    from orchestrator.scenario import load_scenario
+    from auvsync_orchestrator.fmus.export import export_osp, export_ssp, validate_ssd
+    from auvsync_orchestrator.scenario import load_scenario
 
     sc = load_scenario("survey_lawnmower")
     ssp = export_ssp(sc, tmp_path / "mower.ssp", fmu_dir)
@@ -171,10 +171,10 @@ def test_ecos_and_libcosim_set_the_string_parameters_and_fly_the_lawnmower(fmu_d
     """Third-party C++ masters read path_points from the SSP/OSP exports: the same turn as our Jacobi master."""
     from ecospy import EcosSimulation
 
-    from orchestrator.cosim.master import CoSimulation
-    from orchestrator.fmus.export import PARAMETER_SET, export_osp, export_ssp
-    from orchestrator.fmus.system import fmu_paths, system
-    from orchestrator.scenario import load_scenario
+    from auvsync_orchestrator.cosim.master import CoSimulation
+    from auvsync_orchestrator.fmus.export import PARAMETER_SET, export_osp, export_ssp
+    from auvsync_orchestrator.fmus.system import fmu_paths, system
+    from auvsync_orchestrator.scenario import load_scenario
     from tests.test_hosts import _libcosim
 
     sc = load_scenario("survey_lawnmower")

@@ -5,10 +5,10 @@ import math
 import numpy as np
 import pytest
 
+from auvsync_controller_fmu.path_parameters import parameters_from_path, path_from_parameters
 from auvsync_core.ops import array_ops
 from auvsync_core.paths import Offset, wrap_angle
 from auvsync_core.survey_paths import Lissajous, Spline, Waypoints, lawnmower, points_from_text, points_to_text
-from controller_fmu.path_parameters import parameters_from_path, path_from_parameters
 from tests.test_paths import numeric_geometry
 
 SQUARE = Waypoints(((0.0, 0.0), (30.0, 0.0), (30.0, 30.0), (0.0, 30.0), (0.0, 60.0)), 5.0)

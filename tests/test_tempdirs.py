@@ -1,4 +1,4 @@
-"""No run leaves its extracted FMUs behind (``auvsync_fmu_*``), whichever way it ends (orchestrator.common.tempdirs).
+"""No run leaves its extracted FMUs behind (``auvsync_fmu_*``), whichever way it ends (auvsync_orchestrator.common.tempdirs).
 
 Each case runs ``auvsync`` in its own process with ``TMPDIR`` pointed at a
 folder of the test, and counts what is left there.  The interrupted run
@@ -18,7 +18,7 @@ from pathlib import Path
 
 import pytest
 
-from orchestrator.common import tempdirs
+from auvsync_orchestrator.common import tempdirs
 
 from .test_faults import FAULTY, RUN, faulty_c_fmu  # noqa: F401 - the C test FMU (its hang in native code)
 
@@ -35,7 +35,7 @@ def _env(tmp: Path, **more) -> dict:
 
 
 def _auvsync(argv, tmp: Path, **popen):
-    return subprocess.run([sys.executable, "-m", "orchestrator", *argv], capture_output=True, text=True, timeout=300,
+    return subprocess.run([sys.executable, "-m", "auvsync_orchestrator", *argv], capture_output=True, text=True, timeout=300,
                           env=_env(tmp), cwd=ROOT, **popen)
 
 
@@ -56,7 +56,7 @@ def test_a_run_and_a_failed_run_remove_their_extracted_fmus(fmu_dir, tmp_path):
 def test_an_interrupted_run_removes_its_extracted_fmus(fmu_dir, tmp_path):
     scratch = tmp_path / "tmp"
     scratch.mkdir()
-    proc = subprocess.Popen([sys.executable, "-m", "orchestrator", "run", "case1", "--out", str(tmp_path / "out"),
+    proc = subprocess.Popen([sys.executable, "-m", "auvsync_orchestrator", "run", "case1", "--out", str(tmp_path / "out"),
                              "--fmus", str(fmu_dir), "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env=_env(scratch), cwd=ROOT)
     deadline = time.monotonic() + 120
@@ -99,10 +99,10 @@ def test_a_killed_campaign_child_leaves_nothing_either(fmu_dir, tmp_path, monkey
     import tempfile
 
     psutil = pytest.importorskip("psutil")
-    from orchestrator.campaign.design import make_plan
-    from orchestrator.campaign.execute import execute_run
-    from orchestrator.campaign.runner import task_for
-    from orchestrator.campaign.spec import parse_spec
+    from auvsync_orchestrator.campaign.design import make_plan
+    from auvsync_orchestrator.campaign.execute import execute_run
+    from auvsync_orchestrator.campaign.runner import task_for
+    from auvsync_orchestrator.campaign.spec import parse_spec
 
     scratch = tmp_path / "tmp"
     scratch.mkdir()
@@ -119,7 +119,7 @@ def test_a_killed_campaign_child_leaves_nothing_either(fmu_dir, tmp_path, monkey
             time.sleep(0.05)
         seen = _extracted(scratch)
         assert all(Path(p).parent.name.startswith("auvsync-worker-") for p in seen), seen  # in the worker's scratch
-        children = [c for c in psutil.Process().children() if "orchestrator.campaign.worker" in " ".join(c.cmdline())]
+        children = [c for c in psutil.Process().children() if "auvsync_orchestrator.campaign.worker" in " ".join(c.cmdline())]
         assert len(children) == 1, children  # the run's worker (not, say, multiprocessing's resource tracker)
         children[0].send_signal(signal.SIGKILL)
     finally:

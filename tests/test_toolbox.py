@@ -5,7 +5,7 @@
   write: the FMI 2 and FMI 3 builds and the container FMUs of
   ``auvsync export-fmu`` (FMI 2 and FMI 3); each with no problem.
 * ``fmucontainer -sequential`` builds a container of the vehicle and
-  controller FMUs of scenario ``line`` (wired from :func:`~orchestrator.fmus.system.system`),
+  controller FMUs of scenario ``line`` (wired from :func:`~auvsync_orchestrator.fmus.system.system`),
   which fmpy runs.  With the controller listed first, the toolbox's
   sequential mode (each FMU in turn: its inputs set from the latest
   outputs, then its step) moves the values in the order of our
@@ -35,12 +35,12 @@ import pytest
 from fmpy import read_model_description, simulate_fmu
 from fmpy.validation import validate_fmu
 
-from orchestrator.cli import main
-from orchestrator.fmus.doctor import examine, would_load
-from orchestrator.fmus.system import fmu_paths, system
-from orchestrator.fmus.validate import extra_problems
-from orchestrator.run import run_cosim
-from orchestrator.scenario import load_scenario
+from auvsync_orchestrator.cli import main
+from auvsync_orchestrator.fmus.doctor import examine, would_load
+from auvsync_orchestrator.fmus.system import fmu_paths, system
+from auvsync_orchestrator.fmus.validate import extra_problems
+from auvsync_orchestrator.run import run_cosim
+from auvsync_orchestrator.scenario import load_scenario
 
 BIN = Path(sys.executable).parent
 STOP = 5.0  # [s] of scenario line in the container comparison

@@ -8,7 +8,7 @@
 * `options`: the settings of a run checked once for the API and the CLI, and where the FMUs
   and results go by default ([`default_fmu_dir`][auvsync.default_fmu_dir], `default_out`).
 
-The command line (`orchestrator.commands`, `orchestrator.campaign.commands`) runs
+The command line (`auvsync_orchestrator.commands`, `auvsync_orchestrator.campaign.commands`) runs
 through these functions; it prints, they return or raise.  This ``__init__`` imports nothing, so
 that the command line, which imports `options` to start, stays light; the names users call
 are gathered by `auvsync`.

@@ -1,6 +1,6 @@
 """Campaigns from Python: [`campaign`][auvsync.campaign] and the [`Campaign`][auvsync.Campaign] it returns.
 
-The pipeline of ``auvsync campaign run`` (`orchestrator.campaign`): the
+The pipeline of ``auvsync campaign run`` (`auvsync_orchestrator.campaign`): the
 spec validated, its design made and every run checked as a scenario before
 any starts, the runs on a Dask cluster (a LocalCluster by default) in
 long-lived worker processes (a run that crashes one ends only that one),
@@ -47,7 +47,7 @@ def campaign(spec: str | os.PathLike, out: str | os.PathLike | None = None, *, w
         dashboard_address: where a LocalCluster's dashboard listens (``"127.0.0.1:0"``: a free
             port); None (the default): no dashboard.
         security: a ``distributed.Security`` for a ``tls://`` scheduler (default: Dask's configuration).
-        events: an object told of the campaign's progress (`orchestrator.campaign.runner.Events`:
+        events: an object told of the campaign's progress (`auvsync_orchestrator.campaign.runner.Events`:
             ``started(outcome, pending)``, ``finished(record)``, ``closed()``).
         report: write the report (``results.parquet``, ``failures.csv``, ``summary.md``, figures) at the end.
         max_runs: the most runs the spec may ask for (default 10,000, at most 10,000,000); a larger design

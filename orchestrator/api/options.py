@@ -1,6 +1,6 @@
 """The settings of one run, checked once for the API and the CLI: `RunOptions`, where the FMUs and results go.
 
-``auvsync run`` (`orchestrator.commands`) and [`run`][auvsync.run] both
+``auvsync run`` (`auvsync_orchestrator.commands`) and [`run`][auvsync.run] both
 fill a `RunOptions` and call `check_options`; the message of a
 refused option names it as the caller spelled it (``--jobs`` on the command
 line, ``jobs`` in Python).
@@ -53,7 +53,7 @@ class RunOptions:
         results_file: write the results file (False: only ``summary.json``, the rows kept in memory).
         fmi: FMI version of the FMUs to co-simulate, 2 or 3 (the FMI 3.0 builds, in the ``fmi3/`` subfolder of ``fmus``); None: 2.
         impl: the FMUs' implementation: ``"python"``, ``"c"`` (the C twin, in the ``c/`` subfolder of ``fmus``) or per
-            role ``"vehicle=c,sync=python"`` (see `orchestrator.fmus.impl`); None: python.
+            role ``"vehicle=c,sync=python"`` (see `auvsync_orchestrator.fmus.impl`); None: python.
     """
 
     engine: str = "cosim"
@@ -157,7 +157,7 @@ def _step_hint(stop: float, step: float, name: str) -> str:
 def bad_horizon(spec, opts: RunOptions, cli: bool = False) -> str | None:
     """What is wrong with the run's stop time, step, output interval and jobs for the scenario ``spec`` (None: nothing).
 
-    The stop time a whole number of steps from t = 0, at most `orchestrator.common.errors.MAX_STEPS` of them; the output
+    The stop time a whole number of steps from t = 0, at most `auvsync_orchestrator.common.errors.MAX_STEPS` of them; the output
     interval a whole number of steps; ``jobs`` above 1 only for a fleet, at most one process per vehicle.
     """
     from ..common.errors import MAX_STEPS
@@ -232,7 +232,7 @@ def check_options(opts: RunOptions, cli: bool = False) -> RunOptions:
 
 def usable_folders(out: Path, fmus: Path, cli: bool = False, files=()) -> None:
     """Raise [`RunOptionError`][auvsync.RunOptionError] when ``out`` or ``fmus`` cannot be used, or when one of
-    ``files`` (the names the run writes) is in ``out`` and is not an earlier run's (`orchestrator.results.folder.check`);
+    ``files`` (the names the run writes) is in ``out`` and is not an earlier run's (`auvsync_orchestrator.results.folder.check`);
     then makes ``out`` (when missing), so that the results have somewhere to go.  Nothing in ``out`` is changed."""
     from ..results.folder import FolderError, check
 
@@ -308,8 +308,8 @@ def build_missing_fmus(fmu_dir: Path, scenario, announce=None, fmi: int = 2, imp
 
     ``announce(message)``, when given, is told of each build before it starts (it takes seconds).
     ``fmi``: 2, or 3 for the FMI 3.0 builds (in the ``fmi3/`` subfolder of ``fmu_dir``).  ``impl``: python or c per
-    role (`orchestrator.fmus.impl.parse_impl`; the C FMUs in ``fmu_dir/c``).
-    Raises `orchestrator.fmus.build.BuildError` when one cannot be built.
+    role (`auvsync_orchestrator.fmus.impl.parse_impl`; the C FMUs in ``fmu_dir/c``).
+    Raises `auvsync_orchestrator.fmus.build.BuildError` when one cannot be built.
     """
     from ..fmus.system import build_stale, stale_fmus
 

@@ -1,6 +1,6 @@
 """One run from Python: [`run`][auvsync.run], [`load`][auvsync.load] and the [`Run`][auvsync.Run] they return.
 
-[`run`][auvsync.run] is the pipeline of ``auvsync run`` (`orchestrator.run`):
+[`run`][auvsync.run] is the pipeline of ``auvsync run`` (`auvsync_orchestrator.run`):
 the same checks of the options (`options`), the same pre-flight
 analysis, the FMUs built when missing, the results streamed into the run's
 folder and its ``summary.json``.  The command line calls `prepare` and
@@ -55,15 +55,15 @@ class NotARunError(ValueError):
 class Prepared:
     """A run checked and ready to go (`prepare`): what `execute` runs."""
 
-    scenario: Any  # orchestrator.scenario.Scenario
+    scenario: Any  # auvsync_orchestrator.scenario.Scenario
     document: Scenario | None
     options: RunOptions
     settings: RunSettings
     out: Path
     fmus: Path
-    #: the pre-flight findings (orchestrator.scenario.preflight.Finding), for the summary and the CLI
+    #: the pre-flight findings (auvsync_orchestrator.scenario.preflight.Finding), for the summary and the CLI
     findings: list
-    #: the names the run writes into ``out`` (its manifest: orchestrator.results.folder)
+    #: the names the run writes into ``out`` (its manifest: auvsync_orchestrator.results.folder)
     files: list
 
 
@@ -74,7 +74,7 @@ def prepare(scenario, options: RunOptions, out: str | os.PathLike | None = None,
     In the order of ``auvsync run``: types, numbers and refused options
     ([`RunOptionError`][auvsync.RunOptionError]), the scenario (`ScenarioError`),
     the stop time, step and ``jobs`` against the scenario, the folders (a file
-    of the run's in ``out`` that no earlier run wrote is refused: `orchestrator.results.folder`).
+    of the run's in ``out`` that no earlier run wrote is refused: `auvsync_orchestrator.results.folder`).
     Nothing in ``out`` is changed (a missing ``out`` is created).  ``cli``: name the
     options as the command line spells them.  ``plot``, ``animate``: the run's
     figures and animation will be written into ``out`` too.
@@ -104,7 +104,7 @@ def execute(prepared: Prepared, *, progress: Progress | None = None, announce: C
     ``announce(message)`` is told of each FMU built.  The folder is claimed
     (the files of an earlier run there removed, the manifest written), then
     the scenario as run is written into it (`SCENARIO_FILE`; not for a
-    validated `orchestrator.scenario.Scenario` given as such, which has no
+    validated `auvsync_orchestrator.scenario.Scenario` given as such, which has no
     document), then the run goes.  A failed run raises `CoSimulationError`,
     an interrupted one `RunInterrupted`, each after writing the rows so
     far and ``summary.json``.  A progress callback that raises does not
@@ -291,7 +291,7 @@ class Run:
 
     @property
     def scenario_spec(self):
-        """The validated scenario the engines ran (`orchestrator.scenario.Scenario`)."""
+        """The validated scenario the engines ran (`auvsync_orchestrator.scenario.Scenario`)."""
         if self._scenario is not None and not isinstance(self._scenario, Scenario):
             return self._scenario
         return self.scenario.spec
@@ -364,7 +364,7 @@ class Run:
         return [Path(path) for path in written]
 
     def ideal_network(self, progress: Progress | None = None, warn: bool = False):
-        """The same fleet over the ideal network, in memory (`orchestrator.run.ideal_network_run`).
+        """The same fleet over the ideal network, in memory (`auvsync_orchestrator.run.ideal_network_run`).
 
         With ``warn``, a run that stops gives a ``RuntimeWarning`` and None instead of its error.
         """

@@ -32,7 +32,7 @@ class Scenario:
         origin: where it came from (``built-in:case1``, a file path).
         changes: the paths and tables changed in code by `replace`, in order.
         source: the origin and the changes (``built-in:case1 + replace(network.slot)``), as ``summary.json`` records it.
-        spec: the validated scenario the engines run (`orchestrator.scenario.Scenario`, a frozen dataclass).
+        spec: the validated scenario the engines run (`auvsync_orchestrator.scenario.Scenario`, a frozen dataclass).
 
     Examples:
         >>> s = auvsync.load_scenario("case1_acoustic")

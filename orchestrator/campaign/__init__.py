@@ -25,9 +25,9 @@ One module per concern:
 The format and use are documented in docs/guides/campaigns.md.
 
 May import: every package of the orchestrator (rank 6, with the CLI).  It uses
-:mod:`orchestrator.common`, :mod:`orchestrator.scenario`, :mod:`orchestrator.fmus` and
-:mod:`orchestrator.cli` (:mod:`.worker` and :mod:`.child` run ``auvsync run`` in their process), and
-:mod:`orchestrator.cosim` (:mod:`.worker` keeps the instances between runs); a run's results
-come back through its ``summary.json``, not through :mod:`orchestrator.results`.
-Nothing but the CLI and :mod:`orchestrator.api` (``auvsync.campaign``) import this package.
+:mod:`auvsync_orchestrator.common`, :mod:`auvsync_orchestrator.scenario`, :mod:`auvsync_orchestrator.fmus` and
+:mod:`auvsync_orchestrator.cli` (:mod:`.worker` and :mod:`.child` run ``auvsync run`` in their process), and
+:mod:`auvsync_orchestrator.cosim` (:mod:`.worker` keeps the instances between runs); a run's results
+come back through its ``summary.json``, not through :mod:`auvsync_orchestrator.results`.
+Nothing but the CLI and :mod:`auvsync_orchestrator.api` (``auvsync.campaign``) import this package.
 """

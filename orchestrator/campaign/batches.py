@@ -12,7 +12,7 @@ it, one row per record:
 
 ``pandas.read_parquet(DIR / "records")`` reads every batch of a campaign as
 one table.  A batch is written to a temporary file beside it and renamed
-(:func:`orchestrator.common.atomic.atomic_path`, ``os.replace``), so a
+(:func:`auvsync_orchestrator.common.atomic.atomic_path`, ``os.replace``), so a
 campaign killed at any moment leaves whole batches only: it loses the
 records not yet written, which its resume runs again.  A run recorded in
 two batches (a ``lost`` run run again) is the later batch's.

@@ -1,4 +1,4 @@
-"""One campaign run's process: ``python -m orchestrator.campaign.child [options] -- RUN-ARGS``.
+"""One campaign run's process: ``python -m auvsync_orchestrator.campaign.child [options] -- RUN-ARGS``.
 
 It limits its own address space (``RLIMIT_AS``), asks the kernel to kill it
 when the worker that started it dies (``PR_SET_PDEATHSIG``, Linux), then
@@ -60,7 +60,7 @@ def test_hook(hook: str | None) -> None:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m orchestrator.campaign.child")
+    p = argparse.ArgumentParser(prog="python -m auvsync_orchestrator.campaign.child")
     p.add_argument("--memory-mb", type=int, default=0, help="address-space limit [MiB]; 0: none")
     p.add_argument("--test-hook", choices=("crash", "hang", "kill-worker"), default=None, help="TEST ONLY: segfault or hang instead of running")
     p.add_argument("run_args", nargs=argparse.REMAINDER)

@@ -26,7 +26,7 @@ def add_parser(sub, default_fmu_dir: Path, command) -> None:
     """``auvsync campaign run | status | report`` on the subcommands ``sub`` of ``auvsync``; every argument has its help.
 
     ``command(parent, name, help, description, **kwargs)``: the CLI's maker of a subcommand (its
-    formatter), passed in so that this package need not import :mod:`orchestrator.cli`.
+    formatter), passed in so that this package need not import :mod:`auvsync_orchestrator.cli`.
     """
     c = command(sub, "campaign", "many runs of one scenario on Dask: run, status, report",
                 "A campaign runs one scenario many times over a design of its parameters\n"
@@ -230,7 +230,7 @@ def _refuse_workers_or_extra(args) -> int | None:
 
 
 def _run(args) -> int:
-    """``auvsync campaign run``: the options checked here, the campaign run by :func:`orchestrator.api.campaigns.campaign`."""
+    """``auvsync campaign run``: the options checked here, the campaign run by :func:`auvsync_orchestrator.api.campaigns.campaign`."""
     from ..api.campaigns import campaign
     from .cluster import scheduler_address
 
@@ -268,7 +268,7 @@ def _run(args) -> int:
 
 
 def _tune(args) -> int:
-    """``auvsync campaign tune``: delegated to :func:`orchestrator.api.campaigns.tune`."""
+    """``auvsync campaign tune``: delegated to :func:`auvsync_orchestrator.api.campaigns.tune`."""
     from ..api.campaigns import tune
     from .cluster import scheduler_address
 

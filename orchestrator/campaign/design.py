@@ -14,7 +14,7 @@
   31 bits, the range an FMU's Integer holds).
 * **Validation.**  The runs are made when asked for (:class:`Runs`), so a
   large campaign starts at once.  Each design point's scenario data is
-  checked by :func:`orchestrator.scenario.parse_scenario` once: the first
+  checked by :func:`auvsync_orchestrator.scenario.parse_scenario` once: the first
   :data:`EAGER_POINTS` points before anything runs (a failure is a
   :class:`CampaignError` naming the parameter, for an unknown path, or the
   design point and the field), the others as their first run is made (such a
@@ -47,7 +47,7 @@ EAGER_POINTS = 100
 #: current has nothing random to seed), and never over a value the campaign's
 #: parameters set.  Field k gets :func:`field_seed` (run seed, k), so the
 #: streams of different fields are independent.  These are every seed field a
-#: scenario has (``orchestrator.scenario.network.SEED_RANGE`` bounds them).
+#: scenario has (``auvsync_orchestrator.scenario.network.SEED_RANGE`` bounds them).
 SEED_FIELDS = (
     ("network", "seed"),               # packet losses / delays of the communication network
     ("environment.current", "seed"),   # stochastic ocean current
@@ -98,7 +98,7 @@ class Runs(Sequence):
         point, rep = divmod(index, self.reps)
         entry = {"index": index, "run_id": f"r{index:06d}", "point": point, "repetition": rep, "seed": self.seed(index),
                  "parameters": dict(self.points[point])}
-        if getattr(self.points, "keeps_unit", False):  # what SALib's analysis reads back (orchestrator.campaign.sensitivity)
+        if getattr(self.points, "keeps_unit", False):  # what SALib's analysis reads back (auvsync_orchestrator.campaign.sensitivity)
             entry["unit"] = [float(u) for u in self.points.unit[point]]
         return entry
 
@@ -155,9 +155,9 @@ class Plan:
 def scenario_data(name_or_path: str) -> tuple:
     """(name, TOML data) of a built-in scenario or a scenario file."""
     if name_or_path in builtin_names():
-        text = (resources.files("orchestrator.scenario") / "builtin" / f"{name_or_path}.toml").read_text()
+        text = (resources.files("auvsync_orchestrator.scenario") / "builtin" / f"{name_or_path}.toml").read_text()
         name = name_or_path
-    elif Path(name_or_path).is_dir():  # a run's folder: the scenario it kept (orchestrator.results.folder)
+    elif Path(name_or_path).is_dir():  # a run's folder: the scenario it kept (auvsync_orchestrator.results.folder)
         from ..results.folder import kept_document
         from ..scenario import ScenarioError
 

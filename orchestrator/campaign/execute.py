@@ -28,7 +28,7 @@ one.  The run's folder is removed when the run ends; the worker's ``TMPDIR``
 (its unzipped FMUs) is its own scratch folder, removed when it is replaced.
 
 Every record also keeps ``preflight``: the run's pre-flight findings
-(:mod:`orchestrator.scenario.preflight`) from its ``summary.json``, whatever its
+(:mod:`auvsync_orchestrator.scenario.preflight`) from its ``summary.json``, whatever its
 status (None when the run wrote no summary).
 """
 
@@ -89,7 +89,7 @@ def check_fmus(fmu_dir, expected: dict, fleet_size: int | None, impl: str = "pyt
     Checked before each run starts: a worker that found an FMU missing or
     stale would build it, racing the other runs that load the same file.  An
     FMU file is compared with the FMU sources once in this process, and again
-    only when the file changed (:func:`orchestrator.fmus.system.sources_checked_once`).
+    only when the file changed (:func:`auvsync_orchestrator.fmus.system.sources_checked_once`).
     """
     from ..fmus.build import SPECS, sync_spec
     from ..fmus.cfmu.package import file_name

@@ -23,7 +23,7 @@
     "vehicles[0].x0" = { uniform = [-2.0, 2.0] }       # also loguniform = [a, b], normal = [mean, sd]
     [metrics]
     names = ["final.sync_error_abs_max", "wall_time_s"] # dotted paths into each run's summary.json
-    [tune]                    # instead of [design]: ``auvsync campaign tune`` (orchestrator.campaign.tune_spec)
+    [tune]                    # instead of [design]: ``auvsync campaign tune`` (auvsync_orchestrator.campaign.tune_spec)
     minimize = ["final.sync_settling_time_s"]           # and/or maximize = [...]: several give a Pareto front
     n_trials = 40
     sampler = "tpe"           # tpe | random | qmc | nsga2
@@ -52,7 +52,7 @@ from .limits import MAX_MEMORY_MB, MAX_RUNS, MAX_RUNS_CEILING, MAX_SEED, MAX_TIM
 from .paths import PathError, parse_path, parse_paths
 
 METHODS = ("grid", "random", "lhs", "sobol", "saltelli", "morris")
-#: the designs whose points are SALib's samples, analysed by SALib (orchestrator.campaign.sensitivity)
+#: the designs whose points are SALib's samples, analysed by SALib (auvsync_orchestrator.campaign.sensitivity)
 SENSITIVITY = ("saltelli", "morris")
 ENGINES = ("cosim", "reference")
 DISTRIBUTIONS = ("uniform", "loguniform", "normal")
@@ -111,7 +111,7 @@ class CampaignSpec:
     timeout_s: float = 300.0
     memory_mb: int = 4096
     engine: str = "cosim"
-    #: the FMUs' implementation of every run (orchestrator.fmus.impl: "python", "c", "vehicle=c,...")
+    #: the FMUs' implementation of every run (auvsync_orchestrator.fmus.impl: "python", "c", "vehicle=c,...")
     impl: str = "python"
     #: experiment overrides applied to every run (None: the scenario's own)
     stop_time: float | None = None
@@ -271,7 +271,7 @@ def _scenario(c: dict, base_dir: Path) -> str:
 
 
 def _impl(value, engine: str) -> str:
-    """``campaign.impl``, checked (:func:`orchestrator.fmus.impl.parse_impl`), in its short form."""
+    """``campaign.impl``, checked (:func:`auvsync_orchestrator.fmus.impl.parse_impl`), in its short form."""
     from ..fmus.impl import describe, parse_impl
 
     if not isinstance(value, str):

@@ -81,7 +81,7 @@ class Supervisor:
         self.scratch = tempfile.mkdtemp(prefix="auvsync-worker-", dir=root)
         self._log = open(Path(self.scratch) / "worker.log", "w+b")
         read_fd, write_fd = os.pipe()
-        cmd = [sys.executable, "-m", "orchestrator.campaign.worker", "--reply-fd", str(write_fd), "--memory-mb", str(self.memory_mb)]
+        cmd = [sys.executable, "-m", "auvsync_orchestrator.campaign.worker", "--reply-fd", str(write_fd), "--memory-mb", str(self.memory_mb)]
         env = dict(os.environ, **THREADS_ENV, TMPDIR=self.scratch)
         try:
             self.proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=self._log, stderr=self._log, cwd=self.scratch, env=env,

@@ -1,16 +1,16 @@
-"""A campaign's long-lived worker process: ``python -m orchestrator.campaign.worker --reply-fd FD [--memory-mb N]``.
+"""A campaign's long-lived worker process: ``python -m auvsync_orchestrator.campaign.worker --reply-fd FD [--memory-mb N]``.
 
 It runs many campaign runs, one after the other, each exactly as ``auvsync
-run`` runs it (:func:`orchestrator.cli.main` with the run's arguments, in this
+run`` runs it (:func:`auvsync_orchestrator.cli.main` with the run's arguments, in this
 process), so that the interpreter starts, imports and unzips the FMUs once
 and not once per run.  What does not change from run to run is done once:
 the instances of one run are reset for the next
-(:mod:`orchestrator.cosim.reuse`) rather than instantiated again, the
+(:mod:`auvsync_orchestrator.cosim.reuse`) rather than instantiated again, the
 command line's parser is made once, and each FMU file is compared with the
-FMU sources once (:func:`orchestrator.fmus.system.sources_checked_once`).
+FMU sources once (:func:`auvsync_orchestrator.fmus.system.sources_checked_once`).
 A run's folder is scratch (the campaign removes it when the run ends and
 keeps its record): its files are renamed into place but not flushed to disk
-(:func:`orchestrator.common.atomic.scratch_files`).
+(:func:`auvsync_orchestrator.common.atomic.scratch_files`).
 
 Like the one-run child (:mod:`.child`) it limits its own address space
 (``RLIMIT_AS``) and dies with the process that started it
@@ -71,7 +71,7 @@ def _warm() -> None:
 
 
 def _one_run(request: dict, parser) -> tuple:
-    """(reply, keep going) of one request; ``parser``: ``auvsync``'s (:func:`orchestrator.cli.make_parser`)."""
+    """(reply, keep going) of one request; ``parser``: ``auvsync``'s (:func:`auvsync_orchestrator.cli.make_parser`)."""
     from ..cli import main as cli_main
 
     hook = request.get("test_hook")
@@ -120,7 +120,7 @@ def serve(requests, reply) -> int:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m orchestrator.campaign.worker")
+    p = argparse.ArgumentParser(prog="python -m auvsync_orchestrator.campaign.worker")
     p.add_argument("--reply-fd", type=int, required=True, help="file descriptor the replies are written to")
     p.add_argument("--memory-mb", type=int, default=0, help="address-space limit [MiB]; 0: none")
     args = p.parse_args(argv)

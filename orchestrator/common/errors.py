@@ -2,7 +2,7 @@
 
 Every failure of a co-simulation is a :class:`CoSimulationError` that carries
 
-* ``partial``: the :class:`~orchestrator.results.store.Results` recorded up to the
+* ``partial``: the :class:`~auvsync_orchestrator.results.store.Results` recorded up to the
   failure (``None`` when nothing was recorded yet),
 * ``instance``, ``variable`` and ``time`` where they are known, and
 * ``kind``: ``"fmu"`` (an FMU call returned fmi2Error/fmi2Fatal or its code
@@ -13,7 +13,7 @@ An interrupted run (SIGINT, SIGTERM) is not an error: it is a
 :class:`RunInterrupted`, with the partial results and the signal.
 
 The divergence check, which raises :class:`DivergenceError`, is an observer
-of the co-simulation (:mod:`orchestrator.cosim.observers.divergence`).
+of the co-simulation (:mod:`auvsync_orchestrator.cosim.observers.divergence`).
 """
 
 from __future__ import annotations

@@ -1,17 +1,17 @@
 """Temporary folders this process owns, removed on every way out of it.
 
 A run unzips each FMU it loads into a folder of the temporary directory
-(:func:`orchestrator.fmus.archive.extract_fmu`), once per process: the FMU's
+(:func:`auvsync_orchestrator.fmus.archive.extract_fmu`), once per process: the FMU's
 binary stays loaded from there (see ``master._extract``), so the folder
 lives as long as the process.  A private build of the C stepping loop
-(:mod:`orchestrator.cosim.native`) is another such folder.  They are made by
+(:mod:`auvsync_orchestrator.cosim.native`) is another such folder.  They are made by
 :func:`make` and removed by :func:`remove_all`, which runs
 
 - at a normal interpreter exit (``atexit``);
 - in :func:`leave`, the ``os._exit`` that ``auvsync`` and a campaign's
   child end with (they skip the interpreter's teardown, see ``cli.entry``),
   whatever the run's outcome: success, failure, interrupt;
-- before the watchdog's forced exit (``orchestrator.cosim.watchdog``) and at the
+- before the watchdog's forced exit (``auvsync_orchestrator.cosim.watchdog``) and at the
   end of a ``--jobs`` worker.
 
 Removing a folder whose shared object is loaded is safe on Linux (the

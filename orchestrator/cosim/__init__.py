@@ -1,7 +1,7 @@
 """The co-simulation: an execution of a wired system, stepped by a master algorithm, on fmpy (after libcosim's split).
 
 * the execution: :mod:`.execution` (instances: model descriptions, instantiation,
-  initialisation, terminate and free), on :mod:`orchestrator.fmus.wiring` (the checks of
+  initialisation, terminate and free), on :mod:`auvsync_orchestrator.fmus.wiring` (the checks of
   the wiring, dependency order, levels and instance-pair levels), :mod:`.transfers` (the values
   moved between instances, per pair or staged);
 * :mod:`.algorithms`: the master algorithms behind one interface (Gauss-Seidel,
@@ -16,8 +16,8 @@
 * :mod:`.watchdog` (FMU calls that take too long) and :mod:`.stopping` (a run ended
   by a signal or by the watchdog).
 
-May import: :mod:`orchestrator.common`, :mod:`orchestrator.scenario`, :mod:`orchestrator.fmus`,
-:mod:`orchestrator.results` (its stores and network event log, not its figures).  Never
-:mod:`orchestrator.run`, :mod:`orchestrator.results.figures`, :mod:`orchestrator.campaign`
-or :mod:`orchestrator.cli`.
+May import: :mod:`auvsync_orchestrator.common`, :mod:`auvsync_orchestrator.scenario`, :mod:`auvsync_orchestrator.fmus`,
+:mod:`auvsync_orchestrator.results` (its stores and network event log, not its figures).  Never
+:mod:`auvsync_orchestrator.run`, :mod:`auvsync_orchestrator.results.figures`, :mod:`auvsync_orchestrator.campaign`
+or :mod:`auvsync_orchestrator.cli`.
 """

@@ -130,7 +130,7 @@ class Ready:
     def __init__(self, x: Loaded, what: str, fn, vrs, n, buf, plain: bool = False):
         self.call = functools.partial(fn, x.fmu.component, vrs, n, buf)
         self.x, self.what, self.vrs, self.n = x, what, vrs, n
-        self.fn, self.comp, self.buf = fn, x.fmu.component, buf  # for orchestrator.cosim.native
+        self.fn, self.comp, self.buf = fn, x.fmu.component, buf  # for auvsync_orchestrator.cosim.native
         self.sets = fn is x.c_set
         self.plain = plain
         #: an FMI 2 Integer read: (fmi2GetInteger, an int buffer of n) that the C loop calls itself instead of ``fn``

@@ -1,6 +1,6 @@
 """The execution: the instances of a wired system, from their model descriptions to fmi2FreeInstance.
 
-An :class:`Execution` owns the instances and the wiring (:mod:`orchestrator.fmus.wiring`):
+An :class:`Execution` owns the instances and the wiring (:mod:`auvsync_orchestrator.fmus.wiring`):
 it reads and checks the model descriptions, loads and instantiates the
 FMUs (:class:`~.calls.Loaded`), initialises them - parameters set,
 initialisation mode entered, inputs resolved in dependency order,

@@ -9,7 +9,7 @@ with no change to the wiring:
   an FMI 2 one: every element of an array variable is a variable of its
   own, named by the FMU's ``resources/arrays.json`` (the FMI 2 name of the
   element, ``xi_3`` for element 3 of ``xi``: see
-  :mod:`orchestrator.fmus.fmi3`), else ``xi[3]`` (FMI 3's structured
+  :mod:`auvsync_orchestrator.fmus.fmi3`), else ``xi[3]`` (FMI 3's structured
   naming, 1-based); each element has a value reference of the view's own.
   An element output depends on every element of what its array depends on.
   Output arrays of one length are listed element-wise interleaved (element 1
@@ -172,7 +172,7 @@ class _Plan:
         self.raw = (ctype * offset)()
         self.picks = [seen[e.variable.valueReference] + e.index for e in elements]
         self.pick = itemgetter(*self.picks) if len(self.picks) > 1 else None
-        self.c_picks = (ctypes.c_size_t * len(self.picks))(*self.picks)  # for the C loop (orchestrator.cosim.native)
+        self.c_picks = (ctypes.c_size_t * len(self.picks))(*self.picks)  # for the C loop (auvsync_orchestrator.cosim.native)
         self.shadows, self.c_spans = [], None  # a set's: the values each variable was last set to (Instance3._shadow_of)
 
     def keep(self, shadows) -> None:
@@ -213,7 +213,7 @@ class Instance3:
     def component(self):
         return self.fmu.component
 
-    # --- life cycle (what orchestrator.cosim.execution calls on an FMI 2 fmpy instance) ----------
+    # --- life cycle (what auvsync_orchestrator.cosim.execution calls on an FMI 2 fmpy instance) ----------
     def instantiate(self, callbacks=None, loggingOn=True):
         def log(env, status, category, message):
             self.messages.append(message.decode("utf-8", "replace") if message else "")

@@ -81,7 +81,7 @@ class CoSimulation(Execution):
         called now and then with the steps done.
 
         Without a ``sink`` every row is kept in memory and returned in the
-        Results.  With one (see :mod:`orchestrator.results`), the rows go to
+        Results.  With one (see :mod:`auvsync_orchestrator.results`), the rows go to
         it: only the communication points it asks for are read, checked and
         handed over, and the returned Results carry the times of those rows,
         no values (``values`` is None) and the timings.

@@ -4,7 +4,7 @@
 FMI method to set the ctypes prototypes of the library's functions - about
 5 ms per instance, 2.5 s for the 513 FMUs of a 256-vehicle fleet.  The
 prototypes depend on the library only (the library is loaded once per
-process and extracted FMU, see :func:`orchestrator.cosim.execution.extract`),
+process and extracted FMU, see :func:`auvsync_orchestrator.cosim.execution.extract`),
 so instances of one FMU share them.
 """
 

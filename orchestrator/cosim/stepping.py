@@ -87,7 +87,7 @@ def _c_loop(steps: Steps):
 
 
 def _native_of(x, vrs, sets):
-    """None for an FMI 2 instance's call; an FMI 3 one's form for the C loop (orchestrator.cosim.fmi3)."""
+    """None for an FMI 2 instance's call; an FMI 3 one's form for the C loop (auvsync_orchestrator.cosim.fmi3)."""
     return x.fmu.native_plan(vrs, sets) if x.fmi == 3 else None
 
 

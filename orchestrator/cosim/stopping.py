@@ -1,4 +1,4 @@
-"""A run ended early: by SIGINT/SIGTERM (:mod:`orchestrator.common.interrupts`) or by the watchdog (:mod:`.watchdog`).
+"""A run ended early: by SIGINT/SIGTERM (:mod:`auvsync_orchestrator.common.interrupts`) or by the watchdog (:mod:`.watchdog`).
 
 SIGINT/SIGTERM end the run at the end of the current step (in the C loop,
 of the current block of steps: about ``BLOCK_SECONDS`` of them), as a

@@ -14,12 +14,12 @@ What works, measured with the hanging test FMU (``tests/faulty``):
    loops in Python code gets the exception where it is (Python runs handlers
    between bytecodes, and ``time.sleep`` is woken by the signal), its C layer
    returns fmi2Error, and the master ends the run with a
-   :class:`~orchestrator.common.errors.FmuTimeoutError` and the partial results.
+   :class:`~auvsync_orchestrator.common.errors.FmuTimeoutError` and the partial results.
 3. A call blocked in native code that no signal interrupts never runs the
    handler.  After a grace period the watchdog gives up on the main thread:
    it hands the error (with the partial results) to ``on_abandon`` - the
    run writes its files there, within :data:`WRITE_BUDGET_S` - removes the process's temporary folders
-   (:mod:`orchestrator.common.tempdirs`) and ends the process with ``os._exit(1)``.
+   (:mod:`auvsync_orchestrator.common.tempdirs`) and ends the process with ``os._exit(1)``.
 4. Native code that holds the GIL starves every Python thread, this one
    too; ``faulthandler.dump_traceback_later``, re-armed by the watchdog
    while the run makes progress, then ends the process from C after

@@ -1,6 +1,6 @@
 """The command reference: every command, subcommand and option of ``auvsync``, from its argument parser.
 
-:func:`orchestrator.cli._parser` is walked as it is built for the command line, so a command or an
+:func:`auvsync_orchestrator.cli._parser` is walked as it is built for the command line, so a command or an
 option added there appears here with its help text (``%(default)s`` expanded), default, choices
 and the exit codes of its epilog.
 """
@@ -12,7 +12,7 @@ import os
 from contextlib import contextmanager
 from pathlib import Path
 
-from orchestrator.cli import _parser
+from auvsync_orchestrator.cli import _parser
 
 from .cells import code, escape
 

@@ -1,13 +1,13 @@
 """The variable reference of the three FMUs, from their one declaration per variable.
 
-Each slave module declares its interface once, as :class:`fmu_support.declare.Var` (name,
-causality, unit, description, start, bounds); :func:`fmu_support.declare.register` turns them
+Each slave module declares its interface once, as :class:`auvsync_fmu_support.declare.Var` (name,
+causality, unit, description, start, bounds); :func:`auvsync_fmu_support.declare.register` turns them
 into the FMU's variables, and the build writes the same declarations into modelDescription.xml.
 Here a slave is constructed in this process, as the FMU constructs it, and each variable it
 registered is listed with its declaration: causality and variability as registered, unit,
 start, bounds and description as declared.
 
-The synchronisation FMU is built per fleet size N (``variables(n)`` of :mod:`sync_fmu.slave`):
+The synchronisation FMU is built per fleet size N (``variables(n)`` of :mod:`auvsync_sync_fmu.slave`):
 its per-vehicle variables are one row each as a pattern (``rho_i``, i = 1..N; ``link_k_w``,
 k = 1..4N), found by comparing the declarations for two fleet sizes.
 """
@@ -40,9 +40,9 @@ class Row:
 
 def _slaves() -> list:
     """[(title, FMU model name, slave class, declarations, the sync module or None)]."""
-    from controller_fmu import slave as controller
-    from sync_fmu import slave as sync
-    from vehicle_fmu import slave as vehicle
+    from auvsync_controller_fmu import slave as controller
+    from auvsync_sync_fmu import slave as sync
+    from auvsync_vehicle_fmu import slave as vehicle
 
     return [
         ("Vehicle", vehicle.AuvsyncVehicle, vehicle.VARIABLES, None),

@@ -3,7 +3,7 @@
 * The generated reference: a page holds a marker, ``<!-- auvsync-reference: NAME -->``, where the
   reference generated from the code goes (:func:`generators`); an unknown
   NAME fails the build.  The getting-started page is filled the same way, with the README's
-  walk-through (:mod:`orchestrator.docgen.readme`).
+  walk-through (:mod:`auvsync_orchestrator.docgen.readme`).
 * Contributor notes out of the user pages: the paragraphs of a package's docstring that say what it
   may import (``May import: ...``, for the house rules) are dropped from the API page mkdocstrings
   renders from those docstrings.
@@ -22,10 +22,10 @@ from pathlib import Path
 
 from mkdocs.exceptions import PluginError
 
-from orchestrator.docgen.cli_reference import cli_markdown
-from orchestrator.docgen.fmu_variables import fmu_markdown
-from orchestrator.docgen.readme import readme_markdown
-from orchestrator.docgen.scenario_keys import scenario_markdown
+from auvsync_orchestrator.docgen.cli_reference import cli_markdown
+from auvsync_orchestrator.docgen.fmu_variables import fmu_markdown
+from auvsync_orchestrator.docgen.readme import readme_markdown
+from auvsync_orchestrator.docgen.scenario_keys import scenario_markdown
 
 _MARKER = re.compile(r"<!--\s*auvsync-reference:\s*([\w-]+)\s*-->")
 _LINK = re.compile(r"\[([^\]\n]+)\]\(([^)\s#]+)(#[^)\s]*)?\)")

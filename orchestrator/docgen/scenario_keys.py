@@ -1,6 +1,6 @@
 """The key reference of a scenario file: every table and key, from the models and their JSON Schema.
 
-The models (:mod:`orchestrator.scenario.models`) give the tables and how they nest (a union on
+The models (:mod:`auvsync_orchestrator.scenario.models`) give the tables and how they nest (a union on
 ``type`` or ``model`` is one section per variant); the JSON Schema they make gives each key's type,
 default and bounds, and its ``"unit"`` and description - what ``auvsync schema`` prints, so the
 page and the schema cannot disagree.
@@ -16,8 +16,8 @@ from typing import Union
 
 from pydantic import BaseModel
 
-from orchestrator.scenario.models import ScenarioFile, json_schema
-from orchestrator.scenario.models.base import UNITLESS
+from auvsync_orchestrator.scenario.models import ScenarioFile, json_schema
+from auvsync_orchestrator.scenario.models.base import UNITLESS
 
 from .cells import code, escape
 

@@ -219,7 +219,7 @@ def extract_fmu(path) -> str:
     """Extract an FMU into a new temporary folder (safely); returns the folder, as fmpy's ``extract`` does.
 
     The folder (``auvsync_fmu_*``) belongs to this process: it is removed when the process ends
-    (:mod:`orchestrator.common.tempdirs`), not before, since the FMU's binary is loaded from it.
+    (:mod:`auvsync_orchestrator.common.tempdirs`), not before, since the FMU's binary is loaded from it.
     """
     folder = tempdirs.make("auvsync_fmu_")
     try:

@@ -1,14 +1,14 @@
 """Build the FMUs with pythonfmu and finish their model descriptions.
 
 Each FMU bundles its own copy of the pure math (``auvsync_core``), the
-declaration helper (``fmu_support``) and its own package, all inside one
+declaration helper (``auvsync_fmu_support``) and its own package, all inside one
 package whose name carries the FMU's name and a hash of the bundled sources
 (``auvsync_vehicle_<hash>``).  The slave script is named after that package
 too.  Two FMUs therefore never share a module name in one Python host, and a
 changed FMU never picks up another's code.
 
 pythonfmu writes neither units nor min/max nor output dependencies; the
-declarations of each slave (:class:`fmu_support.declare.Var`) are turned into
+declarations of each slave (:class:`auvsync_fmu_support.declare.Var`) are turned into
 ``UnitDefinitions``, ``unit``/``min``/``max`` attributes, ``Outputs``
 dependencies and ``InitialUnknowns`` here, after pythonfmu has written the
 archive.
@@ -35,7 +35,7 @@ from . import fmi3
 from .interpreter import InterpreterError, python_library, record_builder_python, shim_config, shim_python  # noqa: F401 (shim_python re-exported)
 
 SRC = Path(__file__).resolve().parents[2] / "src"
-_BUNDLED = {"auvsync_core": "core", "fmu_support": "support"}
+_BUNDLED = {"auvsync_core": "core", "auvsync_fmu_support": "support"}  # folder under src/ (its import name too) -> its name in the bundle
 
 
 @dataclass(frozen=True)
@@ -44,7 +44,7 @@ class FmuSpec:
 
     #: file name stem of the FMU and modelIdentifier (the slave class name)
     model_identifier: str
-    #: package under src/ that holds the slave module
+    #: the folder under src/ that holds the slave module (its import name is :attr:`module`)
     package: str
     #: short name used in the bundled package's name
     short: str
@@ -55,8 +55,13 @@ class FmuSpec:
     n_vehicles: int | None = None
     #: modules of auvsync_core whose docstrings (equations, sources) go into the documentation page
     doc_modules: tuple = ()
-    #: FMI version: 2 (pythonfmu) or 3 (pythonfmu3; see orchestrator.fmus.fmi3)
+    #: FMI version: 2 (pythonfmu) or 3 (pythonfmu3; see auvsync_orchestrator.fmus.fmi3)
     fmi: int = 2
+
+    @property
+    def module(self) -> str:
+        """The import name of the slave's package: ``auvsync_`` and its folder (pyproject.toml's package-dir)."""
+        return f"auvsync_{self.package}"
 
     @property
     def file_name(self) -> str:
@@ -146,8 +151,8 @@ def _stage(spec: FmuSpec, stage: Path) -> tuple[Path, Path, str]:
                 continue  # becomes the slave script itself, below
             target = bundle / sub / path.relative_to(SRC / package)
             target.parent.mkdir(parents=True, exist_ok=True)
-            target.write_text(_rewrite_imports(path.read_text(), tag, spec.package))
-    text = _rewrite_imports((SRC / spec.package / "slave.py").read_text(), tag, spec.package)
+            target.write_text(_rewrite_imports(path.read_text(), tag, spec.module))
+    text = _rewrite_imports((SRC / spec.package / "slave.py").read_text(), tag, spec.module)
     if spec.n_vehicles is not None:
         text, n_sub = re.subn(r"^N_VEHICLES = \d+", f"N_VEHICLES = {spec.n_vehicles}", text, count=1, flags=re.MULTILINE)
         text, c_sub = re.subn(r"^class AuvsyncSync\(", f"class {spec.model_identifier}(", text, count=1, flags=re.MULTILINE)
@@ -161,7 +166,7 @@ def _stage(spec: FmuSpec, stage: Path) -> tuple[Path, Path, str]:
 
 
 def _declarations(spec: FmuSpec):
-    module = importlib.import_module(f"{spec.package}.slave")
+    module = importlib.import_module(f"{spec.module}.slave")
     if spec.n_vehicles is not None:
         return module.variables(spec.n_vehicles), module
     return module.VARIABLES, module
@@ -174,7 +179,7 @@ def _fmt(value: float) -> str:
 def finish_model_description(xml_text: bytes, variables, spec: FmuSpec, guid: str | None = None) -> bytes:
     """Add units, quantities, min/max, dependencies, initial unknowns and a default experiment;
     ``guid`` replaces pythonfmu's (a ``uuid1``: new at every build, with the build machine's MAC address in it)."""
-    from fmu_support.declare import UNITS
+    from auvsync_fmu_support.declare import UNITS
 
     root = ET.fromstring(xml_text)
     if guid is not None:
@@ -323,7 +328,7 @@ def _write_fmi3(spec: FmuSpec, built: Path, target: Path, variables, tag: str, s
     Those sources build pythonfmu3's binary alone, without the shim (which loads the interpreter and checks the
     instantiation token), and come without a ``buildDescription.xml``: a tool that compiled them would get an
     FMU that behaves otherwise.  The FMU carries binaries only, as the FMI 2 one does."""
-    from fmu_support.declare import UNITS, layout
+    from auvsync_fmu_support.declare import UNITS, layout
 
     shape = layout(variables)
     token = fmi3.instantiation_token(tag, variables)

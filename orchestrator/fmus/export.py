@@ -1,6 +1,6 @@
 """Hand the wired system to other masters: SSP 1.0 archives and OSP system structures.
 
-Both exports describe exactly what :func:`orchestrator.run.system` wires for
+Both exports describe exactly what :func:`auvsync_orchestrator.run.system` wires for
 our own master: every FMU instance with every parameter value of the
 scenario, every connection, and the constant inputs (a single vehicle's
 u_d) as start values.  Formation offsets (inputs of the sync FMU) are

@@ -6,7 +6,7 @@ pythonfmu3 0.3.4, into the ``fmi3/`` subfolder of the FMU folder (same model
 identifiers, so an FMI 2 and an FMI 3 FMU never share a file; their bundled
 packages are named apart, ``auvsync_vehicle_fmi3_<hash>``).  The slave
 source is staged with its base class replaced by the adapter
-:class:`fmu_support.fmi3.Fmi3Slave` (:func:`stage_source`).
+:class:`auvsync_fmu_support.fmi3.Fmi3Slave` (:func:`stage_source`).
 
 What pythonfmu3 writes, and what is corrected here
 (:func:`finish_model_description`), as pythonfmu's FMI 2 output is
@@ -31,7 +31,7 @@ corrected in :mod:`.build`:
 The FMU also carries ``resources/arrays.json``: for each array variable the
 pattern of its elements' FMI 2 names (``{"xi": "xi_{i}", "link_i":
 "link_{i}_i", ...}``), by which the master addresses element i of an array
-by the name the FMI 2 FMU gives it (:mod:`orchestrator.cosim.fmi3`).
+by the name the FMI 2 FMU gives it (:mod:`auvsync_orchestrator.cosim.fmi3`).
 
 May import: the standard library and the slave sources' declarations (through its callers) only.
 """
@@ -101,7 +101,7 @@ def element_pattern(array: str, names) -> str:
 
 
 def arrays_json(layout) -> str:
-    """``resources/arrays.json`` of a layout (:func:`fmu_support.declare.layout`)."""
+    """``resources/arrays.json`` of a layout (:func:`auvsync_fmu_support.declare.layout`)."""
     arrays = {name: element_pattern(name, [v.name for v in members]) for name, members, _ in layout if members[0].array}
     return json.dumps(arrays, indent=1, sort_keys=True) + "\n"
 
@@ -134,7 +134,7 @@ def declared_attributes(node, var, used: list, fmi: int = 3) -> None:
 def unit_definitions(used, units: dict) -> ET.Element:
     """``UnitDefinitions`` of the units ``used`` (their base-unit exponents in ``units``); the same element in FMI 2 and 3.
 
-    A unit whose exponents are None (not integers, see ``fmu_support.declare.UNITS``) is defined without a BaseUnit.
+    A unit whose exponents are None (not integers, see ``auvsync_fmu_support.declare.UNITS``) is defined without a BaseUnit.
     """
     node = ET.Element("UnitDefinitions")
     for name in used:
@@ -145,7 +145,7 @@ def unit_definitions(used, units: dict) -> ET.Element:
 
 
 def type_definitions(types: dict, fmi: int) -> ET.Element | None:
-    """``TypeDefinitions`` of the enumerations (``fmu_support.declare.enumeration_types``), or None for none.
+    """``TypeDefinitions`` of the enumerations (``auvsync_fmu_support.declare.enumeration_types``), or None for none.
 
     FMI 2: ``SimpleType`` holding an ``Enumeration`` of ``Item``; FMI 3: ``EnumerationType`` of ``Item``.
     """
@@ -177,7 +177,7 @@ def insert_definitions(root, units: ET.Element, types: ET.Element | None) -> Non
 
 def finish_model_description(xml_text: bytes, layout, units: dict, token: str, stop_time: float, step_size: float) -> bytes:
     """pythonfmu3's model description corrected and completed (see the module); ``layout`` as :func:`arrays_json`'s."""
-    from fmu_support.declare import enumeration_types
+    from auvsync_fmu_support.declare import enumeration_types
 
     root = ET.fromstring(xml_text)
     root.set("instantiationToken", token)
@@ -188,7 +188,7 @@ def finish_model_description(xml_text: bytes, layout, units: dict, token: str, s
     vr_of = {v.get("name"): v.get("valueReference") for v in variables}
     used = []
     for node in variables:
-        if node.get("causality") == "independent":  # time (fmu_support.fmi3): no declaration
+        if node.get("causality") == "independent":  # time (auvsync_fmu_support.fmi3): no declaration
             node.set("unit", "s")
             used += [] if "s" in used else ["s"]
             continue

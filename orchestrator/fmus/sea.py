@@ -1,9 +1,9 @@
 """The sea and the actuators in a wired system: FMU parameters and connections.
 
-What :func:`orchestrator.fmus.system.system` adds for the current and the actuators:
+What :func:`auvsync_orchestrator.fmus.system.system` adds for the current and the actuators:
 
 * the vehicle FMU's current and actuator-limit parameters
-  (:mod:`vehicle_fmu.slave`) from ``[environment.current]`` and
+  (:mod:`auvsync_vehicle_fmu.slave`) from ``[environment.current]`` and
   ``[vehicle_model.limits]`` / ``[vehicles.model.limits]``;
 * the controller FMU's ``current_compensation`` and estimator gains;
 * the connections vehicle -> controller of the water-relative velocity
@@ -13,7 +13,7 @@ What :func:`orchestrator.fmus.system.system` adds for the current and the actuat
 * the vehicle's own inputs ``current_x``, ``current_y`` fixed at 0 (the model
   is in the vehicle's parameters; another tool may drive these inputs).
 
-The sea in a run's summary is :mod:`orchestrator.results.sea`'s, in its figures :mod:`orchestrator.results.figures.sea`'s.
+The sea in a run's summary is :mod:`auvsync_orchestrator.results.sea`'s, in its figures :mod:`auvsync_orchestrator.results.figures.sea`'s.
 """
 
 from __future__ import annotations

@@ -13,9 +13,9 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from auvsync_controller_fmu.path_parameters import parameters_from_path
 from auvsync_core.network import ESTIMATORS, LOSS_MODELS, MACS, NetworkConfig
-from controller_fmu.path_parameters import parameters_from_path
-from sync_fmu.slave import link_capacity
+from auvsync_sync_fmu.slave import link_capacity
 
 from ..scenario import formation_offsets, is_networked
 from . import build, sea
@@ -234,7 +234,7 @@ def with_event_log(instances, scenario, event_log) -> list:
 
 
 def fmu_parameters(config: NetworkConfig, n: int, capacity: int) -> dict:
-    """The sync FMU's parameter values for this network (see :mod:`sync_fmu.slave`)."""
+    """The sync FMU's parameter values for this network (see :mod:`auvsync_sync_fmu.slave`)."""
     if len(config.links) > capacity:
         raise ValueError(f"network: {len(config.links)} links (with their windows) exceed the sync FMU's edge list of {capacity} entries")
     values = {

@@ -19,7 +19,7 @@ Its lines are the shim's ``key=value`` form: ``executable=`` (the
 interpreter, a venv's ``bin/python`` as it was called) and ``libpython=``
 (its shared library).  Every default build on the machine writes the same
 two lines for the same interpreter; the last build wins.  The file is
-written whole (:mod:`orchestrator.common.atomic`), and not at all when it
+written whole (:mod:`auvsync_orchestrator.common.atomic`), and not at all when it
 already says the same.
 """
 

@@ -1,6 +1,6 @@
 """The reference engine: the same closed loop as one ODE, integrated by scipy (no FMUs).
 
-May import: :mod:`orchestrator.common`, :mod:`orchestrator.scenario`, :mod:`orchestrator.results`
+May import: :mod:`auvsync_orchestrator.common`, :mod:`auvsync_orchestrator.scenario`, :mod:`auvsync_orchestrator.results`
 (its stores).
 """
 

@@ -319,8 +319,8 @@ class _Interrupted:
 def simulate(scenario, stop_time, step_size, rtol=1e-10, atol=1e-10, progress=None, stop=None) -> Results:
     """Integrate the closed loop and sample it on the co-simulation's time grid.
 
-    ``stop``: an :class:`orchestrator.common.interrupts.StopRequest`; when it records a
-    signal the integration ends and :class:`~orchestrator.common.errors.RunInterrupted`
+    ``stop``: an :class:`auvsync_orchestrator.common.interrupts.StopRequest`; when it records a
+    signal the integration ends and :class:`~auvsync_orchestrator.common.errors.RunInterrupted`
     carries the samples up to then.
     """
     wall0 = _time.perf_counter()

@@ -16,8 +16,8 @@
   and style run;
 * :mod:`.command`: the ``auvsync report`` handler.
 
-May import: :mod:`orchestrator.results` and its figures (:mod:`orchestrator.results.figures`),
-:mod:`orchestrator.scenario`, :mod:`orchestrator.common` and :mod:`auvsync_core`; never the
-co-simulation or the pipeline of a run (:mod:`orchestrator.cosim`, :mod:`orchestrator.reference`,
-:mod:`orchestrator.run`): a report reads what a run left, it runs nothing.
+May import: :mod:`auvsync_orchestrator.results` and its figures (:mod:`auvsync_orchestrator.results.figures`),
+:mod:`auvsync_orchestrator.scenario`, :mod:`auvsync_orchestrator.common` and :mod:`auvsync_core`; never the
+co-simulation or the pipeline of a run (:mod:`auvsync_orchestrator.cosim`, :mod:`auvsync_orchestrator.reference`,
+:mod:`auvsync_orchestrator.run`): a report reads what a run left, it runs nothing.
 """

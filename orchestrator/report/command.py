@@ -1,4 +1,4 @@
-"""``auvsync report [RUN_DIR] [--out FILE]``: the handler behind :mod:`orchestrator.cli`'s parser."""
+"""``auvsync report [RUN_DIR] [--out FILE]``: the handler behind :mod:`auvsync_orchestrator.cli`'s parser."""
 
 from __future__ import annotations
 

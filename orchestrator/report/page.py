@@ -1,7 +1,7 @@
 """The report of a run: one self-contained HTML page (:func:`write_report`).
 
 Its parts, in order: the run in one line, the replay of the fleet (an SVG that
-``replay.js`` draws from the embedded JSON of :func:`orchestrator.report.replay.replay_data`:
+``replay.js`` draws from the embedded JSON of :func:`auvsync_orchestrator.report.replay.replay_data`:
 a time slider, ``<input type="range">``, and a play button), ``summary.json`` as
 tables, and the figures (the folder's PNG and GIF files as ``data:`` URIs; when the
 run had no ``--plot``, made for the page, unsaved).  Everything is inlined: the
@@ -152,7 +152,7 @@ def figures_html(run_dir: Path, results, scenario, events) -> str:
 
 
 def _asset(name: str) -> str:
-    return (resources.files("orchestrator.report") / name).read_text(encoding="utf-8")
+    return (resources.files("auvsync_orchestrator.report") / name).read_text(encoding="utf-8")
 
 
 #: what the JSON inside a <script> element never holds as itself: no '</script>', '<!--' or '-->' can end or turn

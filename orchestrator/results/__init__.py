@@ -12,9 +12,9 @@
 * :mod:`.figures`: the figures of ``--plot`` (rank 5: it imports this package, never
   the other way round).
 
-May import: :mod:`orchestrator.common`, :mod:`orchestrator.scenario`, :mod:`orchestrator.fmus`
+May import: :mod:`auvsync_orchestrator.common`, :mod:`auvsync_orchestrator.scenario`, :mod:`auvsync_orchestrator.fmus`
 (the synchronisation FMU's instance name) and :mod:`auvsync_core`; never the co-simulation
-(:mod:`orchestrator.cosim`, :mod:`orchestrator.reference`, :mod:`orchestrator.run`: they
+(:mod:`auvsync_orchestrator.cosim`, :mod:`auvsync_orchestrator.reference`, :mod:`auvsync_orchestrator.run`: they
 import its stores and summary), the CLI or campaigns.
 """
 

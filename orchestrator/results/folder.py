@@ -173,7 +173,7 @@ def kept_document(run_dir: Path) -> tuple:
 
 
 def kept_scenario(run_dir: Path):
-    """The validated scenario (``orchestrator.scenario.Scenario``) a run kept in its folder; ``ScenarioError`` otherwise."""
+    """The validated scenario (``auvsync_orchestrator.scenario.Scenario``) a run kept in its folder; ``ScenarioError`` otherwise."""
     import copy
 
     from ..scenario import parse_scenario

@@ -2,7 +2,7 @@
 
 The current's speed range and the largest applied force and torque against
 the limits (:func:`summary`).  The current's arrows on the trajectory figure
-are :func:`orchestrator.results.figures.sea.draw_current`.
+are :func:`auvsync_orchestrator.results.figures.sea.draw_current`.
 """
 
 from __future__ import annotations

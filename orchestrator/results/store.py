@@ -16,7 +16,7 @@ and because every batch is a closed, self-contained file a run that is
 killed keeps every batch written before it - an HDF5 file being written
 when its process dies can be left unreadable as a whole.
 
-Writers are *sinks* of the master (:meth:`orchestrator.cosim.master.CoSimulation.run`):
+Writers are *sinks* of the master (:meth:`auvsync_orchestrator.cosim.master.CoSimulation.run`):
 ``open(names, times)`` is called once before the first row and returns the
 step indices the sink wants (``None``: every one); ``write(k, t, row)`` is
 called for each of them with the row of recorded values at ``t = times[k]``
@@ -181,7 +181,7 @@ class ResultWriter:
     def open(self, names, times):
         self.out_dir.mkdir(parents=True, exist_ok=True)
         if self.path.is_dir() and not self.path.is_symlink():  # its own earlier rows (a run's folder is claimed first:
-            shutil.rmtree(self.path)  # orchestrator.results.folder; the other format's file is left alone)
+            shutil.rmtree(self.path)  # auvsync_orchestrator.results.folder; the other format's file is left alone)
         elif self.path.exists() or self.path.is_symlink():
             self.path.unlink()
         self.names = list(names)

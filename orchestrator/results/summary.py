@@ -98,7 +98,7 @@ def summary_steps(scenario, times) -> np.ndarray:
 def summarise(results: Results, scenario, settings, stop_time, step_size, master, series=None, preflight=()) -> dict:
     """The summary of a run: final values and phases from ``results`` (its last row is the stop time);
     figures over time from ``series``, the recorded rows (``results`` itself when None); ``preflight``:
-    the findings of :func:`orchestrator.scenario.preflight.analyse`."""
+    the findings of :func:`auvsync_orchestrator.scenario.preflight.analyse`."""
     series = results if series is None else series
     last = -1
     names = [v.name for v in scenario.vehicles]

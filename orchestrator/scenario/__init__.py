@@ -10,7 +10,7 @@
 * :mod:`.network`: consensus bounds of a graph;
 * :mod:`.preflight` (+ ``preflight_*``): what theory says of a scenario before it runs.
 
-May import: :mod:`auvsync_core`, :mod:`orchestrator.common`. Knows nothing of FMUs,
+May import: :mod:`auvsync_core`, :mod:`auvsync_orchestrator.common`. Knows nothing of FMUs,
 masters or results.
 """
 

@@ -39,7 +39,7 @@ def parse_scenario(data: dict, name: str, source: str = "") -> Scenario:
 
 def builtin_names() -> list:
     """The names of the built-in scenarios, sorted (``auvsync scenarios`` describes each)."""
-    folder = resources.files("orchestrator.scenario") / "builtin"
+    folder = resources.files("auvsync_orchestrator.scenario") / "builtin"
     return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".toml"))
 
 
@@ -48,7 +48,7 @@ def builtin_text(name: str) -> str:
     names = builtin_names()
     if name not in names:
         raise ScenarioError(f"scenario {name!r}: no built-in scenario of that name{did_you_mean(name, names)}; built-in: {names}")
-    return (resources.files("orchestrator.scenario") / "builtin" / f"{name}.toml").read_text(encoding="utf-8")
+    return (resources.files("auvsync_orchestrator.scenario") / "builtin" / f"{name}.toml").read_text(encoding="utf-8")
 
 
 def builtin_wall_times() -> dict:
@@ -59,7 +59,7 @@ def builtin_wall_times() -> dict:
     unreadable, has no entry.
     """
     try:
-        data = tomllib.loads((resources.files("orchestrator.scenario") / "wall_times.toml").read_text(encoding="utf-8"))
+        data = tomllib.loads((resources.files("auvsync_orchestrator.scenario") / "wall_times.toml").read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return {}
     times = data.get("wall_time_s")

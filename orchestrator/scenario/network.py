@@ -1,6 +1,6 @@
 """What the classical theory of linear consensus says of a fleet's graph (used by the pre-flight and the summary).
 
-The ``[network]`` table itself is :mod:`orchestrator.scenario.models.network`.
+The ``[network]`` table itself is :mod:`auvsync_orchestrator.scenario.models.network`.
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Pre-flight: the mission as planned, sampled (see :mod:`orchestrator.scenario.preflight`'s docstring).
+"""Pre-flight: the mission as planned, sampled (see :mod:`auvsync_orchestrator.scenario.preflight`'s docstring).
 
 Every vehicle's virtual target in the synchronised formation, its path's
 curvature and ratio ds/dxi there, and the speeds the law commands.

@@ -1,7 +1,7 @@
 """Pre-flight of a fleet's network: refresh interval, delay and age against tau* and T*; packets that must be lost.
 
 The figures, per directed link (sender j -> receiver i of the union graph),
-with the distances of the planned formation (:func:`orchestrator.preflight.plan`)
+with the distances of the planned formation (:func:`auvsync_orchestrator.preflight.plan`)
 and of the start positions:
 
 * refresh interval P: each vehicle broadcasts once per ``period``
@@ -24,7 +24,7 @@ up), which makes the collision check conservative there.
 
 Which bound applies (Olfati-Saber & Murray 2004, as docs/guides/acoustic-network.md
 explains; ``tau*`` and ``T*`` are those ``run`` prints,
-:func:`orchestrator.network_table.consensus_bounds`):
+:func:`auvsync_orchestrator.network_table.consensus_bounds`):
 
 * ``predict``: the neighbours' coordinates are extrapolated with their rates,
   so the age is compensated to first order and what remains is a sampled

@@ -1,6 +1,6 @@
 """The scenario as the rest of auvsync sees it: frozen dataclasses, and what is derived from them.
 
-:func:`orchestrator.scenario.parse_scenario` builds these from a validated file
+:func:`auvsync_orchestrator.scenario.parse_scenario` builds these from a validated file
 (:mod:`.models`); :func:`ring_fleet` builds one without a file (scaling runs).
 """
 

@@ -35,23 +35,23 @@ Where things go:
   (your progress callback raised; the run is complete), [`NotARunError`][auvsync.NotARunError],
   [`CampaignError`][auvsync.CampaignError].
 
-Every name is `orchestrator.api`'s, or an error type of the orchestrator (this package
+Every name is `auvsync_orchestrator.api`'s, or an error type of the orchestrator (this package
 holds no code of its own).
 
-May import: `orchestrator.api`, the error types and the version of `orchestrator`
+May import: `auvsync_orchestrator.api`, the error types and the version of `auvsync_orchestrator`
 (floor 7, above the command line, ``make house``).
 """
 
-from orchestrator import PROJECT_VERSION as __version__
-from orchestrator.api.callbacks import ProgressCallbackError
-from orchestrator.api.campaigns import Campaign, campaign, tune
-from orchestrator.api.options import RunOptionError, cache_dir, default_fmu_dir
-from orchestrator.api.runs import NotARunError, Run, load, run
-from orchestrator.api.scenarios import Scenario, load_scenario
-from orchestrator.campaign.spec import CampaignError
-from orchestrator.common.errors import CoSimulationError, RunInterrupted
-from orchestrator.fmus.build import BuildError
-from orchestrator.scenario import ScenarioError, builtin_names
+from auvsync_orchestrator import PROJECT_VERSION as __version__
+from auvsync_orchestrator.api.callbacks import ProgressCallbackError
+from auvsync_orchestrator.api.campaigns import Campaign, campaign, tune
+from auvsync_orchestrator.api.options import RunOptionError, cache_dir, default_fmu_dir
+from auvsync_orchestrator.api.runs import NotARunError, Run, load, run
+from auvsync_orchestrator.api.scenarios import Scenario, load_scenario
+from auvsync_orchestrator.campaign.spec import CampaignError
+from auvsync_orchestrator.common.errors import CoSimulationError, RunInterrupted
+from auvsync_orchestrator.fmus.build import BuildError
+from auvsync_orchestrator.scenario import ScenarioError, builtin_names
 
 __all__ = [
     "BuildError",

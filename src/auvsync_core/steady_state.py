@@ -3,7 +3,7 @@
 What a vehicle can hold for as long as it likes, from eq. (3) with every
 acceleration zero (u' = v' = r' = 0), the forces inside the actuator limits
 (:class:`~auvsync_core.vehicle_model.ActuatorLimits`).  The pre-flight
-analysis (:mod:`orchestrator.scenario.preflight`) compares a scenario's commanded
+analysis (:mod:`auvsync_orchestrator.scenario.preflight`) compares a scenario's commanded
 speeds and path curvatures with these.  Still water; the coefficients'
 signs as in :mod:`auvsync_core.vehicle_model` (they enter with a plus sign).
 

@@ -33,7 +33,7 @@ output the current the law compensates.
 
 The law, its sign conventions and how r_d' is obtained are documented in
 :mod:`auvsync_core.control`; the path parameters in
-:mod:`controller_fmu.path_parameters`.
+:mod:`auvsync_controller_fmu.path_parameters`.
 """
 
 from __future__ import annotations
@@ -44,13 +44,13 @@ from operator import attrgetter
 from pythonfmu import Fmi2Slave
 from pythonfmu.enums import Fmi2Status
 
+from auvsync_controller_fmu.path_parameters import N_POLY, path_from_parameters
 from auvsync_core import SEED_MAX
 from auvsync_core.control import Gains, control_law, current_estimator_rates, frame, guidance
-from controller_fmu.path_parameters import N_POLY, path_from_parameters
-from fmu_support.coefficients import COEFFICIENTS, parameters_of
-from fmu_support.declare import POSITIVE, Var, enumerated, register
-from fmu_support.diagnose import ModelError, explain
-from fmu_support.metadata import AuvsyncMetadata, described
+from auvsync_fmu_support.coefficients import COEFFICIENTS, parameters_of
+from auvsync_fmu_support.declare import POSITIVE, Var, enumerated, register
+from auvsync_fmu_support.diagnose import ModelError, explain
+from auvsync_fmu_support.metadata import AuvsyncMetadata, described
 
 _G = Gains()
 

@@ -49,15 +49,15 @@
  *
  * Errors.  pythonfmu returns fmi2OK from a Python callback that returned, and fmi2Fatal from one
  * that raised, and Fatal poisons every instance of the FMU in the process.  The slaves catch their
- * own errors (a parameter past its bound, a model computation that failed: fmu_support/declare.py)
+ * own errors (a parameter past its bound, a model computation that failed: auvsync_fmu_support/declare.py)
  * and log them with status Error.  The shim hands the host a logger of its own that passes every
  * message on and notes an Error one; the FMI call during which one came returns fmi2Error (fmi3Error),
  * unless it returned worse.  So a bad value makes its own instance's call fail with Error and a
  * message naming the variable, the value and the bound, and the other instances go on.
  *
  * Fast path.  Each instance the shim returns wraps pythonfmu's component.  A
- * slave built on fmu_support.declare offers a table of its Real inputs and
- * outputs (fmu_support/shared.py: the layout, the handshake and the rules);
+ * slave built on auvsync_fmu_support.declare offers a table of its Real inputs and
+ * outputs (auvsync_fmu_support/shared.py: the layout, the handshake and the rules);
  * with it fmi2SetReal of inputs and fmi2GetReal of current values are
  * served here in C, and fmi2DoStep and the evaluation of stale outputs call
  * two Python methods directly instead of going through pythonfmu.  Anything
@@ -66,7 +66,7 @@
  * FMI 3 (built with -DAUVSYNC_SHIM_FMI3, for pythonfmu3's binary binaries/x86_64-linux/<id>_pythonfmu.so):
  * the same loading on the first fmi3Instantiate*, and Python initialised by the shim (init_python_here); pythonfmu3's instances are handed to the host as they
  * are, and every fmi3 function is forwarded by a jump, but fmi3GetFloat64, fmi3SetFloat64 and fmi3DoStep,
- * which take the fast path as above for a slave that offered itself (fmu_support/fmi3.py: its tables
+ * which take the fast path as above for a slave that offered itself (auvsync_fmu_support/fmi3.py: its tables
  * have one slot per array element, and _fast_first the first slot of each value reference).
  *
  * Build: cc -shared -fPIC -O2 -fvisibility=hidden -DAUVSYNC_SHIM_SONAME='"libpython3.11.so.1.0"'
@@ -318,7 +318,7 @@ static void exe_from_loaded_libpython(void)
     }
 }
 
-/* ---- the fast path: what a Python slave offers (fmu_support/shared.py) ---- */
+/* ---- the fast path: what a Python slave offers (auvsync_fmu_support/shared.py) ---- */
 enum { K_SLOW = 0, K_INPUT = 1, K_LIGHT = 3, K_OUTPUT = 4 };
 enum { R_DONE = 0, R_DRAIN = 1, R_SLOW = 2 };
 

@@ -57,9 +57,9 @@ from auvsync_core.network import (
     Trigger,
     event_log_lines,
 )
-from fmu_support.declare import POSITIVE, Var, enumerated, register
-from fmu_support.diagnose import ModelError, explain
-from fmu_support.metadata import ZERO_ORDER_HOLD, AuvsyncMetadata, described
+from auvsync_fmu_support.declare import POSITIVE, Var, enumerated, register
+from auvsync_fmu_support.diagnose import ModelError, explain
+from auvsync_fmu_support.metadata import ZERO_ORDER_HOLD, AuvsyncMetadata, described
 
 N_VEHICLES = 4  # replaced by the build for each fleet size
 

@@ -31,10 +31,10 @@ from pythonfmu import Fmi2Slave
 from auvsync_core import SEED_MAX
 from auvsync_core.current import MODELS, CurrentField, CurrentModel, body_components
 from auvsync_core.vehicle_model import NO_LIMITS, ActuatorLimits, applied_forces, integrate_linear_inputs, integrate_plant
-from fmu_support.coefficients import COEFFICIENTS, parameters_of
-from fmu_support.declare import POSITIVE, Var, enumerated, register
-from fmu_support.diagnose import ModelError, explain
-from fmu_support.metadata import AuvsyncMetadata, described
+from auvsync_fmu_support.coefficients import COEFFICIENTS, parameters_of
+from auvsync_fmu_support.declare import POSITIVE, Var, enumerated, register
+from auvsync_fmu_support.diagnose import ModelError, explain
+from auvsync_fmu_support.metadata import AuvsyncMetadata, described
 
 STATE = ("x", "y", "psi", "u_r", "v_r", "r")  # the integrated state (velocities through the water)
 

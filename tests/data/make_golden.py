@@ -14,9 +14,9 @@ from pathlib import Path
 
 import numpy as np
 
-from orchestrator.reference.engine import simulate
-from orchestrator.run import run_cosim
-from orchestrator.scenario import builtin_names, load_scenario
+from auvsync_orchestrator.reference.engine import simulate
+from auvsync_orchestrator.run import run_cosim
+from auvsync_orchestrator.scenario import builtin_names, load_scenario
 
 OUT = Path(__file__).parent
 

@@ -4,7 +4,7 @@
 
 adds an instance ``saboteur`` of FAULTY.fmu (parameters ``fault`` = the index
 of FAULT in the FMU's list of faults, ``fault_time``) to what
-:func:`orchestrator.run.system` wires, then calls :func:`orchestrator.cli.main`
+:func:`auvsync_orchestrator.run.system` wires, then calls :func:`auvsync_orchestrator.cli.main`
 with the arguments after ``--``.  Its outputs are recorded like any other.
 """
 
@@ -19,8 +19,8 @@ C_FAULTS = ("none", "error", "fatal", "get_error", "nan", "hang_native")
 
 
 def add_saboteur(fmu: Path, fault: str, fault_time: float):
-    from orchestrator import run
-    from orchestrator.fmus.system import Instance
+    from auvsync_orchestrator import run
+    from auvsync_orchestrator.fmus.system import Instance
 
     wired = run.system
 
@@ -38,7 +38,7 @@ def main(argv) -> int:
     split = argv.index("--")
     fmu, fault, fault_time = argv[:split]
     add_saboteur(Path(fmu), fault, float(fault_time))
-    from orchestrator.cli import main as cli_main
+    from auvsync_orchestrator.cli import main as cli_main
 
     return cli_main(argv[split + 1:])
 

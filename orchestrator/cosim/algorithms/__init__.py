@@ -5,7 +5,7 @@
 
 A new algorithm is one module here and one line in :data:`ALGORITHMS` (see :mod:`.base`).
 
-May import: :mod:`orchestrator.common`, and of :mod:`orchestrator.cosim` the execution, calls, transfers, stepping and
+May import: :mod:`auvsync_orchestrator.common`, and of :mod:`auvsync_orchestrator.cosim` the execution, calls, transfers, stepping and
 observers modules (never :mod:`.master`, which imports this package).
 """
 

@@ -4,10 +4,10 @@ To add an algorithm (say a multi-rate or an error-controlled one), write one
 module in this package with a subclass of :class:`Algorithm` and add one
 line to ``ALGORITHMS`` in ``__init__.py``; nothing else changes.  The name
 is what ``master = "..."`` of a scenario and ``--master`` of the CLI give
-(their own lists of choices, in :mod:`orchestrator.scenario` and the
+(their own lists of choices, in :mod:`auvsync_orchestrator.scenario` and the
 campaign spec, must then learn it too).
 
-What the master (:class:`~orchestrator.cosim.master.CoSimulation`) does
+What the master (:class:`~auvsync_orchestrator.cosim.master.CoSimulation`) does
 for every algorithm, before and after it:
 
 * instantiation and initialisation (:mod:`..execution`): parameters,

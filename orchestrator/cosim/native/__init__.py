@@ -21,7 +21,7 @@ is code: only one this user built is loaded.
   fails a check is rebuilt (replaced atomically), never loaded.
 - A cache that cannot be used (not writable, refused by a check) gives way
   to a private folder of this process (``mkdtemp``, mode 0700), built into
-  anew and removed when the process ends (:mod:`orchestrator.common.tempdirs`).
+  anew and removed when the process ends (:mod:`auvsync_orchestrator.common.tempdirs`).
   :func:`cache_problem` says why.
 
 Without a compiler, or with ``AUVSYNC_C_LOOP=0``, :func:`load` returns None
@@ -34,7 +34,7 @@ their Python code still runs signal handlers.  Under the watchdog
 releases the GIL, and writes before each call which one it makes
 (:attr:`CLoop.mark`), which the watchdog samples.
 
-May import: :mod:`orchestrator.common` (its temporary folders) only.
+May import: :mod:`auvsync_orchestrator.common` (its temporary folders) only.
 """
 
 from __future__ import annotations
@@ -262,7 +262,7 @@ class CLoop:
     ``steppers``: (fmi2DoStep, component) per instance in order; ``signals``:
     the master's signal writers (inputs that are functions of time, set where
     their values change); ``exchange`` and ``record``: the master's ready
-    calls (``orchestrator.cosim.calls.Ready``: function, component, value
+    calls (``auvsync_orchestrator.cosim.calls.Ready``: function, component, value
     references, count, buffer, and whether it sets); ``row``: the numpy row
     the record calls write into.
     """

@@ -4,5 +4,5 @@
 * :mod:`.divergence`: every recorded row checked, in order, once it is written;
 * :mod:`.progress`: how far the run is, for a callback.
 
-May import: :mod:`orchestrator.common`, :mod:`orchestrator.results` (its stores), :mod:`orchestrator.cosim.calls`.
+May import: :mod:`auvsync_orchestrator.common`, :mod:`auvsync_orchestrator.results` (its stores), :mod:`auvsync_orchestrator.cosim.calls`.
 """

@@ -4,7 +4,7 @@ The check looks at each recorded row right after it is written: one dot
 product of the row with itself (finite and below ``limit**2`` when every
 value is finite and below ``limit`` in magnitude; a NaN or an infinity makes
 it non-finite), and only when that fails, a scan for the culprit.  It raises
-:class:`~orchestrator.common.errors.DivergenceError`; the master adds the
+:class:`~auvsync_orchestrator.common.errors.DivergenceError`; the master adds the
 partial results.
 """
 

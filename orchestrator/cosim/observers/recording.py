@@ -1,7 +1,7 @@
 """Recording: the recorded outputs read into one row per communication point and handed to the results sink.
 
 Results are recorded at t_0 and after every step (or at the communication
-points a results sink asks for, see :mod:`orchestrator.results`), once the
+points a results sink asks for, see :mod:`auvsync_orchestrator.results`), once the
 inputs of that communication point are set, so that a row holds every
 recorded output at the same t_k.  Each row passes the divergence check
 (:mod:`.divergence`) once it is written: a diverged row is written, then

@@ -31,8 +31,8 @@ coordinator's steps (a hung call in any process stops them); SIGINT/SIGTERM end
 the run at the end of a step (:class:`RunInterrupted`), the workers stopped; the
 sync FMU's event log is written and fmi2Terminate called at the end.
 
-May import: :mod:`orchestrator.common`, :mod:`orchestrator.fmus`, :mod:`orchestrator.results` (its stores),
-and the rest of :mod:`orchestrator.cosim`.
+May import: :mod:`auvsync_orchestrator.common`, :mod:`auvsync_orchestrator.fmus`, :mod:`auvsync_orchestrator.results` (its stores),
+and the rest of :mod:`auvsync_orchestrator.cosim`.
 """
 
 from .coordinator import run_parallel

@@ -31,7 +31,7 @@ _PHASES = ("stepping its FMUs or exchanging values", "waiting for the worker pro
 
 def run_parallel(scenario, fmus, stop_time, step_size, jobs, start_time=0.0, progress=None, sink=None, event_log=None,
                  fmu_timeout=None, on_abandon=None, divergence_limit=ABSURD) -> Results:
-    """The Gauss-Seidel co-simulation of a fleet scenario on ``jobs`` processes (see :mod:`orchestrator.cosim.parallel`).
+    """The Gauss-Seidel co-simulation of a fleet scenario on ``jobs`` processes (see :mod:`auvsync_orchestrator.cosim.parallel`).
 
     As :meth:`CoSimulation.run`: ``event_log`` (the sync FMU's packet events),
     ``fmu_timeout`` and ``on_abandon`` (the watchdog, on the coordinator: a

@@ -13,6 +13,6 @@ co-simulation FMUs that need nothing from their host (no Python):
 * :mod:`.compile`: the compilers of each platform and their flags;
 * :mod:`.package`: the FMU archive (binaries, ``sources/``, build description).
 
-May import: what :mod:`orchestrator.fmus` may import, and its :mod:`.build`
+May import: what :mod:`auvsync_orchestrator.fmus` may import, and its :mod:`.build`
 and :mod:`.fmi3` (the Python FMUs' staging and description writers).
 """

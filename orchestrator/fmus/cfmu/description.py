@@ -2,9 +2,9 @@
 
 The Python FMU's description is what pythonfmu (FMI 2) or pythonfmu3
 (FMI 3) writes for the slave, staged exactly as the Python build stages it
-(:func:`orchestrator.fmus.build._stage`), then finished by the Python
-build's own writers (:func:`orchestrator.fmus.build.finish_model_description`,
-:func:`orchestrator.fmus.fmi3.finish_model_description`): units, bounds,
+(:func:`auvsync_orchestrator.fmus.build._stage`), then finished by the Python
+build's own writers (:func:`auvsync_orchestrator.fmus.build.finish_model_description`,
+:func:`auvsync_orchestrator.fmus.fmi3.finish_model_description`): units, bounds,
 dependencies, initial unknowns, full array starts, default experiment.
 pythonfmu assigns the value references as it registers the variables, so
 reading them from that description is reading them as pythonfmu assigns
@@ -67,7 +67,7 @@ def python_description(spec) -> bytes:
         raw = done.stdout
     if spec.fmi == 2:
         return build.finish_model_description(raw, variables, spec)
-    from fmu_support.declare import UNITS, layout
+    from auvsync_fmu_support.declare import UNITS, layout
 
     return fmi3.finish_model_description(raw, layout(variables), UNITS, fmi3.instantiation_token(tag), spec.stop_time, spec.step_size)
 

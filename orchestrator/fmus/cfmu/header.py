@@ -4,7 +4,7 @@ One header per model and FMI version (``src/auvsync_c/fmi/model.h`` says
 how the shared layer and the model use it):
 
 * ``ModelVariables``: one member per variable of the FMI 3 layout
-  (:func:`fmu_support.declare.layout`) under the declaration's name: Reals
+  (:func:`auvsync_fmu_support.declare.layout`) under the declaration's name: Reals
   ``double``, Integers ``int32_t``, Strings ``const char *`` (texts of any length the layer allocates),
   an FMI 3 array a C array of its elements (FMI 2's scalars ``rho_1`` ...
   are its elements, in order);
@@ -138,7 +138,7 @@ def network_size(spec) -> str:
 
 def generate(spec, variables, description: bytes, fmu_token: str) -> str:
     """The text of ``variables.h`` for ``spec`` (its FMI version) from its declarations and finished description."""
-    from fmu_support.declare import layout
+    from auvsync_fmu_support.declare import layout
 
     shape = layout(variables)
     by_name = {v.name: v for v in variables}

@@ -139,7 +139,7 @@ def build_c_fmu(spec, out_dir: Path, platforms=None, python_xml: bytes | None = 
             for name in names_all:
                 z.writestr(build._entry(f"sources/{name}", 0o644), (folder / name).read_bytes())
             if spec.fmi == 3:
-                from fmu_support.declare import layout
+                from auvsync_fmu_support.declare import layout
 
                 z.writestr(build._entry("sources/buildDescription.xml", 0o644), build_description(spec, names_all))
                 z.writestr(build._entry(fmi3.ARRAYS_RESOURCE, 0o644), fmi3.arrays_json(layout(variables)))

@@ -7,10 +7,10 @@
   the synchronisation error against an ideal network;
 * :mod:`.sea`: the current's arrows on the trajectory figure.
 
-May import: :mod:`orchestrator.results` and what it may import (:mod:`orchestrator.common`,
-:mod:`orchestrator.scenario`, :mod:`orchestrator.fmus`, :mod:`auvsync_core`), and matplotlib.
-Never the co-simulation nor the pipeline of a run (:mod:`orchestrator.cosim`,
-:mod:`orchestrator.reference`, :mod:`orchestrator.run`), the CLI or campaigns: the
+May import: :mod:`auvsync_orchestrator.results` and what it may import (:mod:`auvsync_orchestrator.common`,
+:mod:`auvsync_orchestrator.scenario`, :mod:`auvsync_orchestrator.fmus`, :mod:`auvsync_core`), and matplotlib.
+Never the co-simulation nor the pipeline of a run (:mod:`auvsync_orchestrator.cosim`,
+:mod:`auvsync_orchestrator.reference`, :mod:`auvsync_orchestrator.run`), the CLI or campaigns: the
 ideal-network run overlaid on ``network_sync.png`` is made by the caller
-(:func:`orchestrator.run.ideal_network_run`) and passed in.
+(:func:`auvsync_orchestrator.run.ideal_network_run`) and passed in.
 """

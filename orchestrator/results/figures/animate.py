@@ -283,8 +283,8 @@ def animate_run(results, scenario, out_dir, events=None, duration: float = DURAT
     """Write ``fleet.gif`` (and ``fleet.mp4`` when ffmpeg is found) into ``out_dir``; returns the paths written.
 
     ``results``: anything with ``time``, ``names`` and ``column(name)`` (in-memory
-    Results, a :class:`orchestrator.results.RunView`); ``events``: the packet log
-    (None: from ``results`` or its folder, see :func:`orchestrator.results.figures.network.read_events`).
+    Results, a :class:`auvsync_orchestrator.results.RunView`); ``events``: the packet log
+    (None: from ``results`` or its folder, see :func:`auvsync_orchestrator.results.figures.network.read_events`).
     ``mp4``: False writes no MP4 even with ffmpeg.  When ffmpeg fails, the MP4 is
     left out and a line saying why is appended to ``problems`` (when given).
     """

@@ -8,7 +8,7 @@
 * ``tracking_errors.png`` along- and cross-track errors s_e, y_e (Fig. 8)
 * ``distances.png``      inter-vehicle distances (Fig. 8), the closest approach and
                          ``[sync] safety_distance``
-* ``network_*.png``      over an acoustic network: see :mod:`orchestrator.results.figures.network`
+* ``network_*.png``      over an acoustic network: see :mod:`auvsync_orchestrator.results.figures.network`
 
 Single-vehicle runs get the trajectory, speed and tracking-error figures.
 ``speeds.png``, ``distances.png`` and ``tracking_errors.png`` show the
@@ -117,7 +117,7 @@ def figures(results, scenario, coordinate_unit: str = "", ideal=None, events=Non
 
     ``ideal``: the same fleet over an ideal network (overlaid on
     ``network_sync.png``; None: not drawn); ``events``: the packet log (None:
-    from ``results`` or its run folder, see :func:`orchestrator.results.figures.network.read_events`).
+    from ``results`` or its run folder, see :func:`auvsync_orchestrator.results.figures.network.read_events`).
     """
     plt = _pyplot()
     colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
@@ -323,10 +323,10 @@ def _distances(plt, results, scenario, colours, t_focus, show):
 def plot_run(results, scenario, out_dir: Path, coordinate_unit: str = "", ideal=None, events=None) -> list:
     """Write the figures into ``out_dir``; returns their paths.
 
-    ``results``: a run's folder (read with :func:`orchestrator.results.load_results`,
+    ``results``: a run's folder (read with :func:`auvsync_orchestrator.results.load_results`,
     only the columns drawn), or anything with ``time`` and ``column(name)``
     (in-memory Results, a RunView).  Over an acoustic network, ``ideal`` (the
-    same fleet over the ideal network: :func:`orchestrator.run.ideal_network_run`)
+    same fleet over the ideal network: :func:`auvsync_orchestrator.run.ideal_network_run`)
     is overlaid on ``network_sync.png`` when given; the packets come from
     ``events``, else from ``results.network_events`` or the run folder's
     ``network_events.csv``.

@@ -11,7 +11,7 @@
 * ``network_sync.png``      the synchronisation error over this network and,
                             when given, over the ideal network (``ideal``: the same
                             fleet with ``mac = "ideal"``, see
-                            :func:`orchestrator.run.ideal_network_run`)
+                            :func:`auvsync_orchestrator.run.ideal_network_run`)
 
 The packets come from the run's event log (``network_events``: the
 ``network_events.csv`` of the run folder, or ``Results.network_events``).
@@ -43,7 +43,7 @@ def read_events(results):
     """The run's packet events (t, kind, sender, receiver, stamp), or None when the run kept no log.
 
     From ``results.network_events``, else the ``network_events.csv`` of the
-    run's folder (``results.out_dir``: a :class:`orchestrator.results.RunView`).
+    run's folder (``results.out_dir``: a :class:`auvsync_orchestrator.results.RunView`).
     """
     from ..network import read_event_log
 

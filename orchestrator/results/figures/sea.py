@@ -1,6 +1,6 @@
 """The sea in a run's figures: the current's arrows on the trajectory figure (:func:`draw_current`).
 
-The sea in ``summary.json`` is :mod:`orchestrator.results.sea`'s.
+The sea in ``summary.json`` is :mod:`auvsync_orchestrator.results.sea`'s.
 """
 
 from __future__ import annotations

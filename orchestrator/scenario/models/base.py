@@ -5,7 +5,7 @@ bool is not, ``2.0`` is not an integer; no inf or nan).  :class:`Msg` in a field
 ``Annotated`` metadata words a rule differently from the default (``why`` after an
 integer range, a rule's own text); :func:`fail` is a model validator's error, worded
 as it will be printed.  :func:`step`, :func:`field_msg` and :func:`known_fields` walk
-the models along an error's location for :mod:`orchestrator.scenario.errors`.
+the models along an error's location for :mod:`auvsync_orchestrator.scenario.errors`.
 """
 
 from __future__ import annotations

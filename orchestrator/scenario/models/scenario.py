@@ -2,7 +2,7 @@
 ``[sync]``, ``[[formation]]`` and the top level (:class:`ScenarioFile`) with its cross-table rules.
 
 Validate with ``ScenarioFile.model_validate(data, context={"n": <vehicles>, "topology": <bool>})``
-(:func:`orchestrator.scenario.load.parse_scenario` does): the vehicle count sizes the graphs,
+(:func:`auvsync_orchestrator.scenario.load.parse_scenario` does): the vehicle count sizes the graphs,
 phases and offsets.
 """
 

@@ -1,4 +1,4 @@
-/* The vehicle model's coefficients as FMU parameters: the C twin of src/fmu_support/coefficients.py's
+/* The vehicle model's coefficients as FMU parameters: the C twin of src/auvsync_fmu_support/coefficients.py's
  * parameters_of, for every C model that declares them (COEFFICIENTS: one member of the generated
  * ModelVariables per field of VehicleParameters, under the field's name). */
 #ifndef AUVSYNC_COEFFICIENTS_H

@@ -1,4 +1,4 @@
-/* Messages that name the quantity of a failed computation: the C twin of fmu_support/diagnose.py. */
+/* Messages that name the quantity of a failed computation: the C twin of auvsync_fmu_support/diagnose.py. */
 #include "diagnose.h"
 
 #include <math.h>

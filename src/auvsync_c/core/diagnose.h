@@ -1,5 +1,5 @@
 /* Messages that name the quantity a failed computation of an FMU was about: the C twin of
- * src/fmu_support/diagnose.py's explain (the same text for the same values). */
+ * src/auvsync_fmu_support/diagnose.py's explain (the same text for the same values). */
 #ifndef AUVSYNC_DIAGNOSE_H
 #define AUVSYNC_DIAGNOSE_H
 

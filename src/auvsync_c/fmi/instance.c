@@ -312,7 +312,7 @@ static int accepted(const ModelVariableInfo *var, double x) {
     return !(var->has_min && x < var->min) && !(var->has_max && x > var->max);
 }
 
-/* 1 when the value is accepted; else 0, the reason logged in the words of fmu_support.declare.out_of_bounds */
+/* 1 when the value is accepted; else 0, the reason logged in the words of auvsync_fmu_support.declare.out_of_bounds */
 static int check_value(ModelInstance *m, const char *function, const ModelVariableInfo *var, size_t k,
                        HostType type, const void *values, size_t at) {
     char name[300], value[PY_REPR_SIZE + 8], bound[PY_REPR_SIZE + 8];

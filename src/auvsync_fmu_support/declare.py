@@ -2,13 +2,13 @@
 
 Each slave module lists its interface once, as a tuple of :class:`Var`.
 :func:`register` creates the pythonfmu variables from it; the build step
-(``orchestrator.fmus.build``) reads the same tuple to write what pythonfmu cannot:
+(``auvsync_orchestrator.fmus.build``) reads the same tuple to write what pythonfmu cannot:
 units, quantities, min/max, enumeration types, output dependencies and
 initial unknowns in the model description.  No value reference is typed by
 hand anywhere.
 
 What each field of :class:`Var` means for a generator (the model-description
-writers of ``orchestrator.fmus``, the C twin's header generator, the docs):
+writers of ``auvsync_orchestrator.fmus``, the C twin's header generator, the docs):
 
 * ``name``, ``causality`` ("parameter", "input", "output"), ``description``
   and ``start``: as written; value references follow the order of the
@@ -56,8 +56,8 @@ import math
 from dataclasses import dataclass
 from typing import Optional
 
-from fmu_support.fast_access import FastAccess
-from fmu_support.shared import enabled_by_environment, offer
+from auvsync_fmu_support.fast_access import FastAccess
+from auvsync_fmu_support.shared import enabled_by_environment, offer
 
 
 @dataclass(frozen=True)
@@ -293,14 +293,14 @@ def register(slave, variables) -> None:
     moves values through tables built here from the same declarations; the
     per-variable getters and setters stay registered for the FMU state.
     A lazy slave constructed inside an FMU (pythonfmu passes ``resources``)
-    is offered to the loader shim (:func:`fmu_support.shared.offer`), which
+    is offered to the loader shim (:func:`auvsync_fmu_support.shared.offer`), which
     then moves its Real inputs and outputs without pythonfmu's wrapper.
     """
     check(variables)
     for var in variables:
         if not hasattr(slave, var.name):
             setattr(slave, var.name, _TYPES[var.kind](var.start))
-    if getattr(slave, "fmi_version", 2) == 3:  # pythonfmu3: the adapter of fmu_support.fmi3 registers (arrays)
+    if getattr(slave, "fmi_version", 2) == 3:  # pythonfmu3: the adapter of auvsync_fmu_support.fmi3 registers (arrays)
         guard(slave, variables, slave.error_status)
         slave.register_declared(variables)
         return

@@ -27,7 +27,7 @@ class FastAccess:
     run the plan: one refresh of stale outputs at most, then the values move
     in C (``attrgetter``, ``dict.update``), with no Python call per value.
 
-    Semantics are those of :func:`fmu_support.declare.register`'s getters and setters: a get
+    Semantics are those of :func:`auvsync_fmu_support.declare.register`'s getters and setters: a get
     refreshes a lazy slave's outputs only when it reads an output while
     ``_dirty``; setting an input sets ``_dirty``, a parameter also
     ``_stale``; Integer variables hold ints.  A value reference of another

@@ -5,13 +5,13 @@ from scratch: a list of value references, a list of values back, then a
 pass over the log queue - about a microsecond per call before a value
 moves.  The shim (``src/fmu_shim/auvsync_shim.c``) sits in front of that
 binary.  A slave whose variables come from
-:func:`fmu_support.declare.register` offers it, when it is constructed:
+:func:`auvsync_fmu_support.declare.register` offers it, when it is constructed:
 
 * ``_fast_kinds``: one byte per value reference - ``INPUT`` for a Real
   input, ``LIGHT`` / ``OUTPUT`` for a Real output (see ``light_outputs``
-  in :func:`~fmu_support.declare.register`), 0 for everything else;
+  in :func:`~auvsync_fmu_support.declare.register`), 0 for everything else;
 * ``_fast_names``: the attribute name of each value reference (None for 0);
-* FMI 3 (:mod:`fmu_support.fmi3`): the two tables have one entry per
+* FMI 3 (:mod:`auvsync_fmu_support.fmi3`): the two tables have one entry per
   *element* (an array's elements in order), and ``_fast_first`` gives the
   first entry of each value reference (and one past the last);
 * ``_fast_calls``: ``_refresh``, ``_refresh_light`` and ``do_step(t, h)``,
@@ -25,7 +25,7 @@ With them the shim serves, holding the GIL but calling no Python function:
   ``_refresh_light()`` when only light outputs are read) first if the slave
   is ``_dirty`` and an output is read - what its lazy getters do - then
   each value read from the instance ``__dict__`` (where
-  :class:`~fmu_support.fast_access.FastAccess` keeps the variables too);
+  :class:`~auvsync_fmu_support.fast_access.FastAccess` keeps the variables too);
 * ``fmi2DoStep``: ``_fast_step(t, h)``.
 
 So the slave's attributes stay the one truth; nothing is mirrored.
@@ -66,7 +66,7 @@ def enabled_by_environment() -> bool:
 def offer(slave, access) -> None:
     """Give ``slave`` the tables and the step the shim uses, and offer it to the shim.
 
-    ``access`` is the slave's :class:`fmu_support.fast_access.FastAccess` (kinds,
+    ``access`` is the slave's :class:`auvsync_fmu_support.fast_access.FastAccess` (kinds,
     roles and names of its value references).  Only lazy slaves (``_dirty``)
     are offered.
     """

@@ -9,14 +9,14 @@ adapter
 * keeps the model-description fields the slave's class states
   (pythonfmu3's constructor overwrites author, licence, version, copyright
   and description with None on every instance);
-* registers the declarations (:class:`fmu_support.declare.Var`) as FMI 3
-  variables (:func:`fmu_support.declare.layout`): an enumeration becomes an
+* registers the declarations (:class:`auvsync_fmu_support.declare.Var`) as FMI 3
+  variables (:func:`auvsync_fmu_support.declare.layout`): an enumeration becomes an
   ``Enumeration`` of its declared type (moved as Int64), an Integer with
   ``fmi3_type="Int64"`` an ``Int64``; the elements of a declared
   array become one ``Float64``/``Int32``/``Int64`` array variable, whose elements stay
   the slave's own scalar attributes (``xi_1`` ... ``xi_N``), so the model
   code is the FMI 2 code, value for value;
-* moves values through :class:`fmu_support.fast_access.FastAccess` (its FMI 3
+* moves values through :class:`auvsync_fmu_support.fast_access.FastAccess` (its FMI 3
   names ``get_float64`` ...), arrays flattened in index order;
 * needs no numpy (pythonfmu3 imports it for any array variable, and uses
   it to reshape arrays): the array variables here are lists of attributes;
@@ -41,15 +41,15 @@ from pythonfmu3 import Fmi3Slave as _Fmi3Slave
 from pythonfmu3.enums import Fmi3Causality, Fmi3Initial, Fmi3Status, Fmi3Variability
 from pythonfmu3.variables import Dimension, Enumeration, Float64, Int32, Int64, String
 
-from fmu_support.declare import layout
-from fmu_support.fast_access import FastAccess
-from fmu_support.shared import enabled_by_environment, offer
+from auvsync_fmu_support.declare import layout
+from auvsync_fmu_support.fast_access import FastAccess
+from auvsync_fmu_support.shared import enabled_by_environment, offer
 
 #: what a slave source names ``Fmi2Status`` (``.warning``, ``.error`` ...) in its FMI 3 build
 Fmi2Status = Fmi3Status
 
 _CLASSES = {"Real": Float64, "Integer": Int32, "Int64": Int64, "String": String}
-#: the model-description fields a slave class states (fmu_support.metadata, the slave's description)
+#: the model-description fields a slave class states (auvsync_fmu_support.metadata, the slave's description)
 _FIELDS = ("author", "license", "version", "copyright", "description")
 
 
@@ -84,7 +84,7 @@ class Fmi3Slave(_Fmi3Slave):
     """pythonfmu3's co-simulation slave, with the FMI 2 slave sources' interface (see the module)."""
 
     fmi_version = 3
-    #: the status of the messages of the model's own errors (fmu_support.declare.guard)
+    #: the status of the messages of the model's own errors (auvsync_fmu_support.declare.guard)
     error_status = Fmi3Status.error
 
     def __init__(self, **kwargs):
@@ -95,7 +95,7 @@ class Fmi3Slave(_Fmi3Slave):
                 setattr(self, name, value)
 
     def register_declared(self, variables) -> None:
-        """Register the declarations (called by :func:`fmu_support.declare.register`); arrays as arrays."""
+        """Register the declarations (called by :func:`auvsync_fmu_support.declare.register`); arrays as arrays."""
         lazy = getattr(self, "lazy_outputs", False)
         elements = {}
         for name, members, text in layout(variables):

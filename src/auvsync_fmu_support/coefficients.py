@@ -7,7 +7,7 @@ defaults are the REMUS 100 set of Prestero (2001).
 from __future__ import annotations
 
 from auvsync_core.vehicle_model import REMUS100_PRESTERO2001, VehicleParameters
-from fmu_support.declare import POSITIVE, Var
+from auvsync_fmu_support.declare import POSITIVE, Var
 
 #: name: (unit, description, lower bound or None)
 _INFO = {
