@@ -38,7 +38,7 @@ import sys
 from pathlib import Path
 
 from . import PROJECT_VERSION, commands, commands_tools
-from .commands import DEFAULT_FMU_DIR, DEFAULT_FMU_TIMEOUT
+from .commands import DEFAULT_FMU_DIR, DEFAULT_FMU_TIMEOUT, FMU_DIR_WHERE
 from .common.progress import ProgressBar
 from .report.command import report as report_command
 
@@ -99,8 +99,7 @@ def _scenario_argument(p) -> None:
 
 def _fmus_option(p, default, when: str = "") -> None:
     p.add_argument("--fmus", type=Path, default=default, metavar="DIR",
-                   help=f"folder of built FMUs, the missing or stale ones built into it first ({when}default: fmus/ of the "
-                        "repository)")
+                   help=f"folder of built FMUs, the missing or stale ones built into it first ({when}default: {FMU_DIR_WHERE})")
 
 
 def _build_parsers(sub) -> None:
@@ -109,7 +108,7 @@ def _build_parsers(sub) -> None:
                  "fleet size given, into a folder; prints one path per line.  (auvsync run\n"
                  "builds what a run needs by itself.)")
     b.add_argument("--out", type=Path, default=DEFAULT_FMU_DIR, metavar="DIR",
-                   help="folder to write the FMUs into (default: fmus/ of the repository, %(default)s)")
+                   help=f"folder to write the FMUs into (default: {FMU_DIR_WHERE}: %(default)s)")
     b.add_argument("--vehicles", type=int, nargs="*", default=[], metavar="N",
                    help="also build the synchronisation FMU for fleets of N vehicles, one per N (N >= 2; default: none)")
     b.add_argument("--python", default=None, metavar="PATH|none",
@@ -134,7 +133,7 @@ def _build_parsers(sub) -> None:
                  "Check every .fmu file of a folder with fmpy's validator and auvsync's unit\n"
                  "and description checks; exit 1 when one has a problem.")
     v.add_argument("dir", nargs="?", type=Path, default=DEFAULT_FMU_DIR, metavar="DIR",
-                   help="folder of .fmu files (default: fmus/ of the repository, %(default)s)")
+                   help=f"folder of .fmu files (default: {FMU_DIR_WHERE}: %(default)s)")
 
 
 def _run_parser(sub) -> None:
@@ -268,7 +267,7 @@ def _tools_parsers(sub) -> None:
     d.add_argument("fmus", nargs="*", type=Path, metavar="FMU",
                    help="FMU files to check (default: every .fmu file of --dir and of its fmi3/ subfolder)")
     d.add_argument("--dir", type=Path, default=DEFAULT_FMU_DIR, metavar="DIR",
-                   help="folder whose .fmu files are checked when no FMU is named (default: fmus/ of the repository, "
+                   help=f"folder whose .fmu files are checked when no FMU is named (default: {FMU_DIR_WHERE}: "
                         "%(default)s)")
     d.add_argument("--impl", choices=("python", "c"), default="python",
                    help="with no FMU named: python checks the .fmu files of --dir and --dir/fmi3, c the C FMUs of "

@@ -218,7 +218,7 @@ def test_with_no_user_file_the_search_path_or_a_clear_message(host, fmu_dir, tmp
     cc = shutil.which("cc") or shutil.which("gcc")
     shim = folder / "binaries" / "linux64" / "AuvsyncVehicle.so"
     subprocess.run([cc, "-shared", "-fPIC", "-O2", "-fvisibility=hidden", '-DAUVSYNC_SHIM_SONAME="libpython3.99.so.1.0"',
-                    "-o", str(shim), str(build.SHIM_SOURCE), "-ldl", "-lpthread"], check=True)
+                    "-o", str(shim), str(build.shim_source()), "-ldl", "-lpthread"], check=True)
     done = subprocess.run([str(host), str(folder), str(spec_file)], capture_output=True, text=True, timeout=300,
                           env=host_env(None, changes))
     assert done.returncode != 0

@@ -16,8 +16,10 @@ archive.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import importlib
+import importlib.util
 import os
 import re
 import shutil
@@ -34,7 +36,6 @@ from ..common.atomic import atomic_path
 from . import fmi3
 from .interpreter import InterpreterError, python_library, record_builder_python, shim_config, shim_python  # noqa: F401 (shim_python re-exported)
 
-SRC = Path(__file__).resolve().parents[2] / "src"
 _BUNDLED = {"auvsync_core": "core", "auvsync_fmu_support": "support"}  # folder under src/ (its import name too) -> its name in the bundle
 
 
@@ -101,6 +102,30 @@ class BuildError(RuntimeError):
     """An FMU could not be built."""
 
 
+@functools.cache
+def source_folder(name: str) -> Path:
+    """The folder of a package the FMUs are built from, by its import name.
+
+    In a source checkout it is under ``src/`` (``auvsync_vehicle_fmu`` is ``src/vehicle_fmu``,
+    ``auvsync_shim`` ``src/fmu_shim``, ``auvsync_c`` ``src/auvsync_c``); in an installed wheel, in
+    site-packages.  Found through the import system, so both are the same to the build.
+    """
+    spec = importlib.util.find_spec(name)
+    if spec is None or not spec.submodule_search_locations:
+        raise BuildError(f"the sources of package {name} are not installed (reinstall auvsync)")
+    return Path(next(iter(spec.submodule_search_locations)))
+
+
+def _sources(spec: "FmuSpec") -> list[tuple[str, str]]:
+    """(import name, name in the bundle) of every package a Python FMU bundles: the math, the support, its own."""
+    return [*_BUNDLED.items(), (spec.module, "fmu")]
+
+
+def shim_source() -> Path:
+    """The loader shim's C source (``src/fmu_shim/auvsync_shim.c``; package ``auvsync_shim`` once installed)."""
+    return source_folder("auvsync_shim") / "auvsync_shim.c"
+
+
 def _source_files(package_dir: Path):
     return sorted(p for p in package_dir.rglob("*.py") if "__pycache__" not in p.parts)
 
@@ -115,7 +140,7 @@ _TAGS: dict = {}  # (spec, the signature of its sources) -> bundle tag: a campai
 
 def _bundle_tag(spec: FmuSpec) -> str:
     """The tag of a Python FMU's bundle: a hash of every source it is built from (read again when one of them changed)."""
-    files = [p for package in (*_BUNDLED, spec.package) for p in _source_files(SRC / package)] + [SRC / "fmu_shim" / "auvsync_shim.c"]
+    files = [p for name, _ in _sources(spec) for p in _source_files(source_folder(name))] + [shim_source()]
     key = (spec, stat_signature(files))
     if key not in _TAGS:
         _TAGS[key] = _hash_bundle(spec)
@@ -124,11 +149,12 @@ def _bundle_tag(spec: FmuSpec) -> str:
 
 def _hash_bundle(spec: FmuSpec) -> str:
     digest = hashlib.sha256(f"{PROJECT_VERSION} {spec.model_identifier}{' fmi3' if spec.fmi == 3 else ''}".encode())
-    for package in (*_BUNDLED, spec.package):
-        for path in _source_files(SRC / package):
-            digest.update(str(path.relative_to(SRC)).encode())
+    for name, _ in _sources(spec):
+        folder = source_folder(name)
+        for path in _source_files(folder):
+            digest.update(f"{name}/{path.relative_to(folder).as_posix()}".encode())
             digest.update(path.read_bytes())
-    digest.update((SRC / "fmu_shim" / "auvsync_shim.c").read_bytes())
+    digest.update(shim_source().read_bytes())
     if spec.fmi == 3:
         digest.update(fmi3.PYTHONFMU3_VERSION.encode())
     return f"auvsync_{spec.short}{'_fmi3' if spec.fmi == 3 else ''}_{digest.hexdigest()[:10]}"
@@ -145,14 +171,15 @@ def _stage(spec: FmuSpec, stage: Path) -> tuple[Path, Path, str]:
     bundle = stage / tag
     bundle.mkdir()
     (bundle / "__init__.py").write_text(f'"""Bundled code of the {spec.model_identifier} FMU (auvsync {PROJECT_VERSION})."""\n')
-    for package, sub in (*_BUNDLED.items(), (spec.package, "fmu")):
-        for path in _source_files(SRC / package):
+    for name, sub in _sources(spec):
+        folder = source_folder(name)
+        for path in _source_files(folder):
             if sub == "fmu" and path.name == "slave.py":
                 continue  # becomes the slave script itself, below
-            target = bundle / sub / path.relative_to(SRC / package)
+            target = bundle / sub / path.relative_to(folder)
             target.parent.mkdir(parents=True, exist_ok=True)
             target.write_text(_rewrite_imports(path.read_text(), tag, spec.module))
-    text = _rewrite_imports((SRC / spec.package / "slave.py").read_text(), tag, spec.module)
+    text = _rewrite_imports((source_folder(spec.module) / "slave.py").read_text(), tag, spec.module)
     if spec.n_vehicles is not None:
         text, n_sub = re.subn(r"^N_VEHICLES = \d+", f"N_VEHICLES = {spec.n_vehicles}", text, count=1, flags=re.MULTILINE)
         text, c_sub = re.subn(r"^class AuvsyncSync\(", f"class {spec.model_identifier}(", text, count=1, flags=re.MULTILINE)
@@ -351,16 +378,13 @@ def _write_fmi3(spec: FmuSpec, built: Path, target: Path, variables, tag: str, s
         dst.writestr(_entry(fmi3.ARRAYS_RESOURCE, 0o644), fmi3.arrays_json(shape))
 
 
-SHIM_SOURCE = SRC / "fmu_shim" / "auvsync_shim.c"
-
-
 def shim_command(out: Path, fmi: int = 2, *extra: str) -> list:
     """The compiler's command that writes the loader shim to ``out``: for an FMI 2 FMU, or (``fmi`` 3,
     ``-DAUVSYNC_SHIM_FMI3``) for an FMI 3 one; ``extra`` flags before the source (the tests add ``-Werror``)."""
     soname, _ = python_library()
     return [os.environ.get("CC", "cc"), "-shared", "-fPIC", "-O2", "-fvisibility=hidden", "-Wall", "-Wextra", *extra,
             f'-DAUVSYNC_SHIM_SONAME="{soname}"', *(["-DAUVSYNC_SHIM_FMI3"] if fmi == 3 else []), "-o", str(out),
-            str(SHIM_SOURCE), "-ldl", "-lpthread"]
+            str(shim_source()), "-ldl", "-lpthread"]
 
 
 def _compile_shim(tmp: Path, fmi: int = 2) -> Path:
@@ -371,7 +395,7 @@ def _compile_shim(tmp: Path, fmi: int = 2) -> Path:
     out = tmp / f"shim{fmi}.so"
     done = subprocess.run(shim_command(out, fmi), capture_output=True, text=True)
     if done.returncode != 0:
-        raise BuildError(f"compiling {SHIM_SOURCE.name} failed:\n{done.stderr.strip()}")
+        raise BuildError(f"compiling {shim_source().name} failed:\n{done.stderr.strip()}")
     return out
 
 

@@ -27,7 +27,8 @@ from .. import build, fmi3
 from . import compile as cc
 from . import description, header
 
-C_ROOT = build.SRC / "auvsync_c"
+#: the C sources (src/auvsync_c; package auvsync_c once installed)
+C_ROOT = build.source_folder("auvsync_c")
 #: the FMI headers of each version that the sources need (from fmpy's c-code/)
 _FMI_HEADERS = {2: ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"),
                 3: ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")}
@@ -54,7 +55,7 @@ def source_files(spec, models: Path | None = None) -> dict:
     """
     folder = model_folder(spec, models)
     if not (folder / "model.c").is_file():
-        raise build.BuildError(f"{spec.model_identifier}: {folder.relative_to(build.SRC.parent)}/model.c does not exist "
+        raise build.BuildError(f"{spec.model_identifier}: {folder}/model.c does not exist "
                                "(the C model is not written yet)")
     fmi = C_ROOT / "fmi"
     paths = [fmi / "model.h", fmi / "instance.h", fmi / "instance.c", fmi / f"fmi{spec.fmi}Functions.c"]
