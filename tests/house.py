@@ -431,7 +431,8 @@ def _check_packages(root: Path, report: Report, trees: dict[str, ast.Module]) ->
         key = max((k for k in package_dir if k == "" or name == k or name.startswith(k + ".")), key=len, default="")
         rest = name[len(key):].lstrip(".").split(".") if name != key else []
         folder = root.joinpath(package_dir.get(key, ""), *[p for p in rest if p])
-        if not (folder / "__init__.py").is_file():
+        data_only = folder.is_dir() and not any(folder.glob("*.py"))  # a folder of package data (the C sources): no __init__
+        if not (folder / "__init__.py").is_file() and not data_only:
             init = (folder / "__init__.py").relative_to(root).as_posix()
             report.breaches.append(Breach("pyproject", RULES["pyproject"], f"[tool.setuptools] packages lists {name}, but {init} does not exist"))
 
