@@ -1,5 +1,6 @@
 # make demo : set everything up and run the default scenario
-# make test : set everything up and run the whole test suite, on every core (pytest-xdist), then the serial tests
+# make test : set everything up and run the test suite's short profile, on every core (pytest-xdist), then the serial tests
+# make test-long : the long profile: the long studies make test leaves out, the seams and random fleets at length (CI runs both)
 # make test-fast : the unit tests of the pure code, no FMU built (under a minute)
 # make fuzz : the fuzzed scenario files' full profile (make test runs a fifth of its examples; CI runs both)
 # make test-portable : the golden and exactness tests again, with other CPU variants of libm, numpy SIMD and BLAS
@@ -14,7 +15,7 @@ STAMP  := $(VENV)/.installed
 # pytest-xdist workers of make test and make test-fast
 PYTEST_WORKERS ?= auto
 
-.PHONY: venv fmus demo test test-fast test-portable fuzz seams-long c-random-long lint house docs docs-serve bench mutation clean system-deps
+.PHONY: venv fmus demo test test-long test-fast test-portable fuzz seams-long c-random-long lint house docs docs-serve bench mutation clean system-deps
 
 venv: $(STAMP)
 
@@ -52,10 +53,18 @@ demo: fmus
 
 # the suite on every core (pytest-xdist; the FMUs built once for all workers), then the tests marked serial
 # alone; each part ends with its 15 slowest tests.  PYTEST_WORKERS=1 for one process.
-# The fuzzed files in their short profile (make fuzz: the full one).
+# The short profile: the tests marked long (tests/conftest.py LONG_TESTS) are make test-long's, and the
+# fuzzed files run a fifth of their examples (make fuzz: all of them).
 test: system-deps fmus
-	AUVSYNC_FUZZ=short $(BIN)/python -m pytest -n $(PYTEST_WORKERS) -m "not serial"
-	$(BIN)/python -m pytest -m serial || [ $$? = 5 ]  # (5: none marked)
+	AUVSYNC_FUZZ=short $(BIN)/python -m pytest -n $(PYTEST_WORKERS) -m "not serial and not long"
+	$(BIN)/python -m pytest -m "serial and not long" || [ $$? = 5 ]  # (5: none marked)
+
+# the long profile: the tests marked long (the random fleets at length among them), then the seams test's
+# long profile (make test runs its short one)
+test-long: system-deps fmus
+	AUVSYNC_C_RANDOM=long $(BIN)/python -m pytest -n $(PYTEST_WORKERS) -m "long and not serial"
+	$(BIN)/python -m pytest -m "long and serial" || [ $$? = 5 ]
+	AUVSYNC_SEAMS=long $(BIN)/python -m pytest -n $(PYTEST_WORKERS) tests/test_seams.py
 
 # the unit tests of the pure code (the files tests/conftest.py lists, less any test that builds an FMU)
 test-fast: venv

@@ -153,11 +153,83 @@ FAST_TEST_FILES = (
 SERIAL_TEST_FILES = ("test_campaign_runs.py", "test_campaign_seeds.py", "test_campaign_security.py")
 
 
+# The long profile: tests `make test` leaves to `make test-long` (CI runs both; the whole suite is
+# both).  A test is here when it takes more than about five seconds on a quiet machine and `make test`
+# keeps a shorter test of the same thing (named in the reason).  Each pattern is a regular expression
+# matched at the start of the test's id under tests/; every one must match a test.
+LONG_TESTS = {
+    # test_fleet: make test keeps the co-simulation of the paper's cases and 30 s of case1 against the reference
+    r"test_fleet\.py::test_case1_reaches_the_papers_final_state\[reference\]": "the reference engine over case1's 450 s",
+    r"test_fleet\.py::test_case2_formation_phases\[reference\]": "the reference engine over case2's 300 s",
+    r"test_fleet\.py::test_case1_cosimulation_matches_the_fleet_reference$": "450 s of both engines (make test: the first 30 s)",
+    r"test_fleet\.py::test_VS_does_not_increase": "the reference engine over case1's 450 s",
+    r"test_fleet\.py::test_plots_are_written": "the figures of 750 s of runs (make test: test_plots)",
+    # the C FMUs' other platforms and sanitizers: make test keeps x86-64 Linux without Python and arm64 under qemu
+    r"test_c_platforms\.py::test_x86_64_windows_under_wine": "a wine prefix and six runs under wine",
+    r"test_c_platforms\.py::test_sanitized_build_runs_clean": "builds under ASan/UBSan (make test: the C cores' sanitizer tests)",
+    r"test_c_controller_fmu\.py::test_c_controller_under_address_and_undefined_behaviour_sanitizers": "a sanitizer build",
+    r"test_c_sync_fmu\.py::test_c_sync_fmu_equals_the_python_one_step_by_step\[(2-3|3-.|4-2|5-3|6-.|7-.|8-3)\]":
+        "the other networks of the grid (make test: 2-2, 4-3, 5-2, 8-2)",
+    r"test_c_sync_fmu\.py::test_a_c_sync_fmu_for_32_vehicles": "32 vehicles on a lossy network (make test: the step-by-step grid)",
+    r"test_c_sync_fmu\.py::test_a_c_sync_fmu_beyond_16_vehicles_initialises_and_steps\[3-256\]": "256 vehicles (make test: 17)",
+    r"test_c_vehicle_fmu\.py::test_c_vehicle_equals_python_vehicle_step_by_step\[still-2\]": "(make test: the other sea states)",
+    r"test_c_frame\.py::test_validator_passes\[2\]": "fmpy's validator on every C FMU (make test: FMI 3)",
+    r"test_c_frame\.py::test_the_token_follows_the_sources": "rebuilds of every C FMU",
+    r"test_c_random\.py": "random fleets on both implementations, at length in make test-long (make test: test_c_equality's scenarios)",
+    # other hosts: make test keeps ecos on case1 and the networked fleet in ecos and libcosim
+    r"test_hosts\.py::test_fmpy_ssp_runs_case1": "case1 as an SSP in fmpy",
+    r"test_hosts\.py::test_libcosim_runs_case1": "case1 in libcosim",
+    r"test_hosts\.py::test_fmpy_ssp_drives_case2s": "case2 as an SSP in fmpy",
+    r"test_container\.py::test_acoustic_container_exchanges_the_same_packets": "the acoustic fleet as one FMU (make test: the plain container)",
+    # studies: make test keeps the shorter runs of each feature
+    r"test_sea\.py::test_gauss_markov_run_same_seed_identical_and_within_bounds": "(make test: the Gauss-Markov model's unit tests)",
+    r"test_sea\.py::test_case1_with_one_vehicle_30_percent_heavier_converges": "case1 to convergence",
+    r"test_sea\.py::test_still_water_and_no_limits_are_identical_to_before\[(case1|case1_acoustic|case1_triggered)\]": "(make test: eight others)",
+    r"test_sea\.py::test_cross_current_with_compensation\[circle": "(make test: the line)",
+    r"test_scenarios\.py::test_cosimulation_converges_to_the_reference\[circle\]": "(make test: the polynomial)",
+    r"test_scenarios\.py::test_builtin_scenario_converges\[reference-(circle|polynomial)\]": "(make test: the line, and every cosim)",
+    r"test_network\.py::test_prediction_removes_the_steady_error_of_a_delay": "450 s of a delayed network",
+    r"test_network\.py::test_periodic_broadcasts_with_prediction_synchronise_case1": "(make test: case1_acoustic converges)",
+    r"test_animate\.py::test_networked_run_in_two_processes_animates_with_its_packets": "(make test: the other animations)",
+    r"test_animate\.py::test_case2_gif_lasts_a_slide_and_moves": "case2 in full (make test: the other animations)",
+    r"test_plots\.py::test_run_plot_draws_every_packet_of_the_event_log": "(make test: the other figures)",
+    r"test_run_folders\.py::test_an_interrupted_run_writes_a_full_summary\[15-": "(make test: the interrupt at 2 %)",
+    r"test_run_folders\.py::test_fmu_step_time_is_measured_in_every_process_of_a_jobs_run": "(make test: one process)",
+    r"test_faults\.py::test_signal_stops_a_real_run_and_keeps_the_results\[2-130-reference\]": "(make test: the co-simulation's)",
+    r"test_report_folders\.py::test_a_long_packet_log_is_thinned": "a long networked run",
+    r"test_campaign_workers\.py::test_batches_are_whole_and_a_resume": "a campaign of many batches (make test: one run in a worker)",
+    r"test_campaign_workers\.py::test_a_worker_killed_mid_campaign": "(make test: a run that ends its worker)",
+    r"test_campaign_studies\.py::test_saltelli_indices_of_a_linear_model_through_the_pipeline": "(make test: Ishigami's indices)",
+    r"test_campaign_studies\.py::test_tune_finds_the_known_optimum_and_resumes": "an Optuna study through the pipeline",
+    r"test_notebook\.py": "five co-simulations of 150 s",
+    # the campaigns on clusters of their own (serial): make test keeps the first of each file
+    r"test_campaign_runs\.py::(?!test_grid_on_a_local_cluster)": "(make test: the grid on a local cluster)",
+    r"test_campaign_seeds\.py::test_a_(null_metric|networked_campaign|gauss_markov)": "(make test: the other seeds' tests)",
+    r"test_campaign_security\.py::test_a_(tune|dashboard)": "(make test: a campaign on a TLS scheduler)",
+}
+
+
+def _long_pattern():
+    import re
+
+    return {key: re.compile(key) for key in LONG_TESTS}
+
+
 @pytest.hookimpl(tryfirst=True)  # before -m selects by the marks
 def pytest_collection_modifyitems(config, items):
+    patterns, matched = _long_pattern(), set()
     for item in items:
         if item.path.name in SERIAL_TEST_FILES:
             item.add_marker(pytest.mark.serial)
+        test_id = item.nodeid.removeprefix("tests/")
+        for key, pattern in patterns.items():
+            if pattern.match(test_id):
+                item.add_marker(pytest.mark.long)
+                matched.add(key)
+    if {Path(a).name for a in config.args} <= {"tests", ""} and len(items) > 1000:  # the whole suite collected
+        stale = sorted(set(LONG_TESTS) - matched)
+        if stale:
+            raise pytest.UsageError(f"tests/conftest.py LONG_TESTS: no test matches {stale}")
     if os.environ.get("AUVSYNC_FAST_TESTS") != "1":
         return
     slow = [item for item in items if "fmu_dir" in getattr(item, "fixturenames", ()) or item.path.name not in FAST_TEST_FILES]

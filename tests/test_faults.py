@@ -224,7 +224,7 @@ def test_signal_stops_a_real_run_and_keeps_the_results(sig, code, engine, fmu_di
     cmd = [sys.executable, "-m", "auvsync_orchestrator", "run", "case1", "--out", str(tmp_path), "--engine", engine]
     cmd += ["--fmus", str(fmu_dir)] if engine == "cosim" else []  # (run refuses --fmus with the reference engine)
     run = _TerminalRun(cmd)
-    run.wait_for_progress()
+    run.wait_for_progress(percent=1.0)  # 4.5 s of case1 stepped: hundreds of rows (under load the first bar came 9 rows in)
     assert run.proc.poll() is None, run.communicate()
     run.proc.send_signal(sig)
     err = run.communicate(timeout=60)

@@ -13,15 +13,27 @@ from auvsync_orchestrator.run import RunSettings, run_cosim, run_scenario
 from auvsync_orchestrator.scenario import load_scenario, ring_fleet
 
 
+class _Runs(dict):
+    """(case, engine) -> (scenario, results, summary, folder), each run when a test first asks for it.
+
+    `make test` asks only for the co-simulations: the reference engine over the whole of case1 and
+    case2 (about four minutes) is the long profile's (tests/conftest.py LONG_TESTS)."""
+
+    def __init__(self, tmp_path_factory, fmu_dir):
+        super().__init__()
+        self.tmp_path_factory, self.fmu_dir = tmp_path_factory, fmu_dir
+
+    def __missing__(self, key):
+        name, engine = key
+        sc = load_scenario(name)
+        folder = self.tmp_path_factory.mktemp(f"{name}_{engine}")
+        self[key] = (sc, *run_scenario(sc, RunSettings(engine=engine), folder, self.fmu_dir), folder)
+        return self[key]
+
+
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory, fmu_dir):
-    out = {}
-    for name in ("case1", "case2"):
-        sc = load_scenario(name)
-        for engine in ("cosim", "reference"):
-            folder = tmp_path_factory.mktemp(f"{name}_{engine}")
-            out[(name, engine)] = (sc, *run_scenario(sc, RunSettings(engine=engine), folder, fmu_dir), folder)
-    return out
+    return _Runs(tmp_path_factory, fmu_dir)
 
 
 @pytest.mark.parametrize("engine", ["cosim", "reference"])
@@ -68,6 +80,22 @@ def test_case1_cosimulation_matches_the_fleet_reference(runs):
         d = np.hypot(cos.column(f"auv{i}.x") - ref.column(f"auv{i}.x"), cos.column(f"auv{i}.y") - ref.column(f"auv{i}.y"))
         worst = max(worst, d.max())
     assert worst < 0.05
+
+
+def test_case1_cosimulation_matches_the_reference_over_its_first_30_s(fmu_dir, tmp_path):
+    """The long profile compares all 450 s; the first 30 s hold the approach to the paths, where the engines differ most."""
+    sc = load_scenario("case1")
+    got = {engine: run_scenario(sc, RunSettings(engine=engine, stop_time=30.0), tmp_path / engine, fmu_dir)[0] for engine in ("cosim", "reference")}
+    cos, ref = got["cosim"], got["reference"]
+    assert cos.time[-1] == ref.time[-1] == pytest.approx(30.0)
+    worst = max(np.hypot(cos.column(f"auv{i}.x") - ref.column(f"auv{i}.x"), cos.column(f"auv{i}.y") - ref.column(f"auv{i}.y")).max()
+                for i in range(1, 5))
+    assert worst < 0.05
+    moved = np.hypot(cos.column("auv4.x")[-1] - cos.column("auv4.x")[0], cos.column("auv4.y")[-1] - cos.column("auv4.y")[0])
+    assert moved > 10.0  # not two fleets standing still
+    s_hat = np.column_stack([ref.column(f"sync.s_hat_{i}") for i in range(1, 5)])
+    V = np.array([lyapunov_VS(row, sc.sync.graph) for row in s_hat])
+    assert V[-1] < V[0]
 
 
 @pytest.mark.golden
