@@ -2,7 +2,7 @@
 # make test : set everything up and run the test suite's short profile, on every core (pytest-xdist), then the serial tests
 # make test-long : the long profile: the long studies make test leaves out, the seams and random fleets at length (CI runs both)
 # make test-fast : the unit tests of the pure code, no FMU built (under a minute)
-# make fuzz : the fuzzed scenario files' full profile (make test runs a fifth of its examples; CI runs both)
+# make fuzz : the fuzzed scenario files' full profile (make test runs a tenth of its examples; CI runs both)
 # make test-portable : the golden and exactness tests again, with other CPU variants of libm, numpy SIMD and BLAS
 # make house : module and function sizes, the import graph, and the breaches of the house rules (fails on one)
 # make docs : the documentation site (MkDocs, Material theme) into site/, its reference generated from the code
@@ -54,9 +54,9 @@ demo: fmus
 # the suite on every core (pytest-xdist; the FMUs built once for all workers), then the tests marked serial
 # alone; each part ends with its 15 slowest tests.  PYTEST_WORKERS=1 for one process.
 # The short profile: the tests marked long (tests/conftest.py LONG_TESTS) are make test-long's, and the
-# fuzzed files run a fifth of their examples (make fuzz: all of them).
+# fuzzed files run a tenth of their examples (make fuzz: all of them).
 test: system-deps fmus
-	AUVSYNC_FUZZ=short $(BIN)/python -m pytest -n $(PYTEST_WORKERS) -m "not serial and not long"
+	AUVSYNC_FUZZ=quick $(BIN)/python -m pytest -n $(PYTEST_WORKERS) -m "not serial and not long"
 	$(BIN)/python -m pytest -m "serial and not long" || [ $$? = 5 ]  # (5: none marked)
 
 # the long profile: the tests marked long (the random fleets at length among them), then the seams test's

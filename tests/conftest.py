@@ -16,7 +16,40 @@ from pathlib import Path
 
 import pytest
 
-from auvsync_orchestrator.fmus import build
+
+class _MutatedAlias:
+    """Under ``make mutation``: ``auvsync_sync_fmu`` is the module mutmut mutated, ``sync_fmu`` of its ``mutants/src``.
+
+    mutmut names a mutant after its file (``src/sync_fmu/slave.py`` is ``sync_fmu.slave``) and recognises
+    it by the module name of the function called; the package's import name (package-dir) is another.
+    So the import name is made an alias of the folder's name, which mutmut put first on ``sys.path``."""
+
+    NAMES = {"auvsync_sync_fmu": "sync_fmu"}
+
+    def find_spec(self, fullname, path=None, target=None):
+        import importlib.util
+
+        head, _, rest = fullname.partition(".")
+        if head not in self.NAMES:
+            return None
+        real = ".".join(p for p in (self.NAMES[head], rest) if p)
+        module = importlib.import_module(real)
+        return importlib.util.spec_from_loader(fullname, self, origin=getattr(module, "__file__", None), is_package=hasattr(module, "__path__"))
+
+    def create_module(self, spec):
+        import importlib
+
+        head, _, rest = spec.name.partition(".")
+        return importlib.import_module(".".join(p for p in (self.NAMES[head], rest) if p))
+
+    def exec_module(self, module):
+        pass  # (the real module ran when it was imported)
+
+
+if "MUTANT_UNDER_TEST" in os.environ:
+    sys.meta_path.insert(0, _MutatedAlias())
+
+from auvsync_orchestrator.fmus import build  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 CHROMIUM, CHROMEDRIVER = Path("/usr/bin/chromium"), Path("/usr/bin/chromedriver")
@@ -158,7 +191,8 @@ SERIAL_TEST_FILES = ("test_campaign_runs.py", "test_campaign_seeds.py", "test_ca
 # keeps a shorter test of the same thing (named in the reason).  Each pattern is a regular expression
 # matched at the start of the test's id under tests/; every one must match a test.
 LONG_TESTS = {
-    # test_fleet: make test keeps the co-simulation of the paper's cases and 30 s of case1 against the reference
+    # test_fleet: make test keeps the paper's cases on the C FMUs and 30 s of case1 against the reference
+    r"test_fleet\.py::test_case(1_reaches_the_papers_final_state|2_formation_phases)\[cosim\]": "750 s on the Python FMUs (make test: their C twins)",
     r"test_fleet\.py::test_case1_reaches_the_papers_final_state\[reference\]": "the reference engine over case1's 450 s",
     r"test_fleet\.py::test_case2_formation_phases\[reference\]": "the reference engine over case2's 300 s",
     r"test_fleet\.py::test_case1_cosimulation_matches_the_fleet_reference$": "450 s of both engines (make test: the first 30 s)",
@@ -190,6 +224,8 @@ LONG_TESTS = {
     r"test_scenarios\.py::test_builtin_scenario_converges\[reference-(circle|polynomial)\]": "(make test: the line, and every cosim)",
     r"test_network\.py::test_prediction_removes_the_steady_error_of_a_delay": "450 s of a delayed network",
     r"test_network\.py::test_periodic_broadcasts_with_prediction_synchronise_case1": "(make test: case1_acoustic converges)",
+    r"test_network\.py::test_event_triggered_broadcasting_sends_far_less": "case1 periodic and triggered over 450 s (make test: the trigger's unit tests)",
+    r"test_network\.py::test_summary_and_event_log_agree_in_both_engines": "(make test: the co-simulation against the reference over TDMA)",
     r"test_animate\.py::test_networked_run_in_two_processes_animates_with_its_packets": "(make test: the other animations)",
     r"test_animate\.py::test_case2_gif_lasts_a_slide_and_moves": "case2 in full (make test: the other animations)",
     r"test_plots\.py::test_run_plot_draws_every_packet_of_the_event_log": "(make test: the other figures)",
@@ -202,6 +238,30 @@ LONG_TESTS = {
     r"test_campaign_studies\.py::test_saltelli_indices_of_a_linear_model_through_the_pipeline": "(make test: Ishigami's indices)",
     r"test_campaign_studies\.py::test_tune_finds_the_known_optimum_and_resumes": "an Optuna study through the pipeline",
     r"test_notebook\.py": "five co-simulations of 150 s",
+    r"test_results\.py::test_summary_is_computed_at_full_rate_whatever_the_interval": "runs at several intervals (make test: the summary's other tests)",
+    r"test_declarations\.py::test_every_bound_is_accepted_and_a_value_past_it_refused_with_error\[sync-2\]": "(make test: the vehicle's and the controller's)",
+    r"test_c_equality\.py::test_a_campaign_of_c_fmus": "(make test: a run of the C FMUs in a long-lived campaign worker)",
+    r"test_api\.py::test_campaign_through_the_api_matches_single_runs": "(make test: the grid on a local cluster)",
+    r"test_faults\.py::test_native_hang_ends_the_process_after_writing_the_results\[py-python-loop\]": "(make test: the C loop's)",
+    r"test_parallel\.py::test_case2_in_processes_equals_the_serial_master\[3\]": "(make test: the networked fleet in processes)",
+    r"test_wheel\.py": "an sdist, a wheel and a new venv (make test: house.py checks pyproject.toml's packages)",
+    r"test_parallel\.py::test_jobs_on_a_networked_fleet_equals_the_serial_run_with_its_event_log\[range\]": "(make test: bernoulli losses)",
+    r"test_parallel\.py::test_case2_in_processes_equals_the_serial_master\[2\]": "(make test: the networked fleet in processes)",
+    r"test_parallel\.py::test_a_ring_with_uneven_shares_streams_the_same_rows": "(make test: the networked fleet in processes)",
+    r"test_fmi3\.py::test_fmi3_runs_equal_the_fmi2_runs\[(survey_lawnmower|case1_acoustic)": "(make test: case1)",
+    r"test_fmi3\.py::test_fmi3_systems_step_in_the_c_loop_as_in_the_python_loop\[(case1_acoustic|case1-jacobi)": "(make test: case2)",
+    r"test_run_folders\.py::test_the_folder_stands_alone_with_its_scenario": "a run, then its folder run again",
+    r"test_run_folders\.py::test_a_failed_run_writes_a_full_summary\[(fmu-error|failed-step)\]": "(make test: the watchdog's)",
+    r"test_c_equality\.py::test_each_c_model_among_python_fmus\[(vehicle|controller)\]": "(make test: the sync model)",
+    r"test_faults\.py::test_signal_stops_a_real_run_and_keeps_the_results\[2-130-cosim\]": "(make test: SIGTERM)",
+    r"test_faults\.py::test_native_hang_ends_the_process_after_writing_the_results\[py-c-loop\]": "(make test: the two others)",
+    r"test_api\.py::test_networked_run_with_two_jobs_equals_one_job": "(make test: test_parallel's)",
+    r"test_campaign_workers\.py::test_a_run_in_a_long_lived_worker_is_auvsync_run_byte_for_byte\[python\]": "(make test: the C FMUs')",
+    r"test_declarations\.py::test_every_bound_is_accepted_and_a_value_past_it_refused_with_error\[.*-3\]": "FMI 3 (make test: FMI 2)",
+    r"test_survey\.py::test_(spline_through_10_points|waypoint_path_with_90_degree_turns)": "(make test: the Lissajous pair and the lawnmower)",
+    r"test_fuzz_limits\.py::test_report_of_mutated_folders_stays_within_the_limit": "(make test: mutated sizes)",
+    r"test_fast_path\.py::test_whole_network_run_is_bit_identical_without_the_fast_path": "(make test: the fast path's other tests)",
+    r"test_animate\.py::test_reference_engine_and_a_single_vehicle_in_a_current_animate": "(make test: the other animations)",
     # the campaigns on clusters of their own (serial): make test keeps the first of each file
     r"test_campaign_runs\.py::(?!test_grid_on_a_local_cluster)": "(make test: the grid on a local cluster)",
     r"test_campaign_seeds\.py::test_a_(null_metric|networked_campaign|gauss_markov)": "(make test: the other seeds' tests)",

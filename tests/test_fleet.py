@@ -24,10 +24,11 @@ class _Runs(dict):
         self.tmp_path_factory, self.fmu_dir = tmp_path_factory, fmu_dir
 
     def __missing__(self, key):
-        name, engine = key
+        name, engine = key  # engine: cosim (the Python FMUs), cosim-c (their C twins) or reference
         sc = load_scenario(name)
         folder = self.tmp_path_factory.mktemp(f"{name}_{engine}")
-        self[key] = (sc, *run_scenario(sc, RunSettings(engine=engine), folder, self.fmu_dir), folder)
+        settings = RunSettings(engine="cosim", impl="c") if engine == "cosim-c" else RunSettings(engine=engine)
+        self[key] = (sc, *run_scenario(sc, settings, folder, self.fmu_dir), folder)
         return self[key]
 
 
@@ -36,7 +37,7 @@ def runs(tmp_path_factory, fmu_dir):
     return _Runs(tmp_path_factory, fmu_dir)
 
 
-@pytest.mark.parametrize("engine", ["cosim", "reference"])
+@pytest.mark.parametrize("engine", ["cosim-c", "cosim", "reference"])
 def test_case1_reaches_the_papers_final_state(runs, engine):
     _, _, summary, folder = runs[("case1", engine)]
     f = summary["final"]
@@ -47,7 +48,7 @@ def test_case1_reaches_the_papers_final_state(runs, engine):
     assert json.loads((folder / "summary.json").read_text())["final"]["sync_error_abs_max"] == f["sync_error_abs_max"]
 
 
-@pytest.mark.parametrize("engine", ["cosim", "reference"])
+@pytest.mark.parametrize("engine", ["cosim-c", "cosim", "reference"])
 def test_case2_formation_phases(runs, engine):
     sc, _, summary, _ = runs[("case2", engine)]
     f = summary["final"]
@@ -61,7 +62,7 @@ def test_case2_formation_phases(runs, engine):
 
 def test_case2_formations_are_really_different(runs):
     """Triangle: the tip 5 m ahead along the path; in-line: abreast (a check that cannot pass by standing still)."""
-    sc, res, _, _ = runs[("case2", "cosim")]
+    sc, res, _, _ = runs[("case2", "cosim-c")]
     pos = along_path_positions(res, sc)
     row = {t: int(round(t / sc.experiment.step_size)) for t in (95.0, 195.0, 295.0)}
     for t, lead in ((95.0, 5.0), (195.0, 0.0), (295.0, 5.0)):

@@ -19,7 +19,7 @@ a binary file).
 
 Profiles: ``ci`` (the default; derandomised, so a fixed seed) runs about
 1,300 examples in all (``make fuzz``, which CI runs after ``make test``);
-``AUVSYNC_FUZZ=short`` (``make test``) a fifth as many, derandomised too;
+``AUVSYNC_FUZZ=quick`` (``make test``) a tenth as many and ``short`` a fifth, derandomised too;
 ``AUVSYNC_FUZZ=nightly`` runs 25 times as many, with a random seed.
 """
 

@@ -20,9 +20,10 @@ every connection) against Gauss-Seidel.  The bounds were set from measured
 differences with a margin of about 4x; a wrong implementation (an input not
 wired, a wrong delay, a dropped parameter) misses them by orders of magnitude.
 
-Profiles: the default runs every scenario to t = 3 s (about two minutes of
-``make test``); ``AUVSYNC_SEAMS=long`` (``make seams-long``) to t = 30 s with a
-campaign on every scenario.
+Profiles: the default runs every scenario to t = 3 s (``make test``), the
+reference engine and ``--jobs 2`` on five of them; ``AUVSYNC_SEAMS=long``
+(``make seams-long``, and ``make test-long``) every scenario through every seam
+to t = 30 s, with a campaign on each.
 """
 
 from __future__ import annotations
@@ -84,6 +85,9 @@ SEA_CONTROLLER = {"sea_acoustic_current": 'current_compensation = "estimate"\n'}
 
 NAMES = builtin_names() + sorted(SEA_EXTRA)
 CAMPAIGN_NAMES = NAMES if LONG else ["case1_acoustic", "sea_acoustic_current", "survey_lawnmower"]
+#: the seams that run a scenario again in another way (the reference engine, two processes): every scenario
+#: in the long profile; in the short one a single vehicle, the fleets with and without a network, and the sea
+AGAIN_NAMES = NAMES if LONG else ["line", "case2", "case1_acoustic", "sea_acoustic_current", "survey_lissajous"]
 
 
 def _builtin_text(name: str) -> str:
@@ -204,7 +208,7 @@ def test_gauss_seidel_runs_and_plots(name, runs, tmp_path):
 # the reference engine and Jacobi: bounded differences
 
 
-@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("name", AGAIN_NAMES)
 def test_reference_engine_agrees_with_the_cosimulation(name, runs, tmp_path):
     out, code, figures = runs(name, "--engine", "reference", "--plot")
     assert code == 0
@@ -246,7 +250,7 @@ def test_jacobi_at_too_large_a_step_fails_cleanly_naming_the_step(runs, capsys):
 # equal by construction: --jobs, --format csv, --output-interval
 
 
-@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("name", AGAIN_NAMES)
 def test_jobs_2_gives_the_serial_results_bit_for_bit(name, runs, tmp_path):
     if not _is_fleet(name, tmp_path):
         out, code, _ = runs(name, "--jobs", "2")
