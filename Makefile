@@ -14,6 +14,8 @@ BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 # pytest-xdist workers of make test and make test-fast
 PYTEST_WORKERS ?= auto
+# the files of the tests that run alone, after the parallel part (SERIAL_TEST_FILES of tests/conftest.py)
+SERIAL_TESTS := tests/test_campaign_runs.py tests/test_campaign_seeds.py tests/test_campaign_security.py
 
 .PHONY: venv fmus demo test test-long test-fast test-portable fuzz seams-long c-random-long lint house docs docs-serve bench mutation clean system-deps
 
@@ -57,13 +59,13 @@ demo: fmus
 # fuzzed files run a tenth of their examples (make fuzz: all of them).
 test: system-deps fmus
 	AUVSYNC_FUZZ=quick $(BIN)/python -m pytest -n $(PYTEST_WORKERS) -m "not serial and not long"
-	$(BIN)/python -m pytest -m "serial and not long" || [ $$? = 5 ]  # (5: none marked)
+	$(BIN)/python -m pytest -m "serial and not long" $(SERIAL_TESTS) || [ $$? = 5 ]  # (5: none marked)
 
 # the long profile: the tests marked long (the random fleets at length among them), then the seams test's
 # long profile (make test runs its short one)
 test-long: system-deps fmus
 	AUVSYNC_C_RANDOM=long $(BIN)/python -m pytest -n $(PYTEST_WORKERS) -m "long and not serial"
-	$(BIN)/python -m pytest -m "long and serial" || [ $$? = 5 ]
+	$(BIN)/python -m pytest -m "long and serial" $(SERIAL_TESTS) || [ $$? = 5 ]
 	AUVSYNC_SEAMS=long $(BIN)/python -m pytest -n $(PYTEST_WORKERS) tests/test_seams.py
 
 # the unit tests of the pure code (the files tests/conftest.py lists, less any test that builds an FMU)

@@ -203,7 +203,7 @@ LONG_TESTS = {
     r"test_c_platforms\.py::test_sanitized_build_runs_clean": "builds under ASan/UBSan (make test: the C cores' sanitizer tests)",
     r"test_c_controller_fmu\.py::test_c_controller_under_address_and_undefined_behaviour_sanitizers": "a sanitizer build",
     r"test_c_sync_fmu\.py::test_c_sync_fmu_equals_the_python_one_step_by_step\[(2-3|3-.|4-2|5-3|6-.|7-.|8-3)\]":
-        "the other networks of the grid (make test: 2-2, 4-3, 5-2, 8-2)",
+        "the other networks of the grid (make test: 2-2)",
     r"test_c_sync_fmu\.py::test_a_c_sync_fmu_for_32_vehicles": "32 vehicles on a lossy network (make test: the step-by-step grid)",
     r"test_c_sync_fmu\.py::test_a_c_sync_fmu_beyond_16_vehicles_initialises_and_steps\[3-256\]": "256 vehicles (make test: 17)",
     r"test_c_vehicle_fmu\.py::test_c_vehicle_equals_python_vehicle_step_by_step\[still-2\]": "(make test: the other sea states)",
@@ -244,6 +244,21 @@ LONG_TESTS = {
     r"test_api\.py::test_campaign_through_the_api_matches_single_runs": "(make test: the grid on a local cluster)",
     r"test_faults\.py::test_native_hang_ends_the_process_after_writing_the_results\[py-python-loop\]": "(make test: the C loop's)",
     r"test_parallel\.py::test_case2_in_processes_equals_the_serial_master\[3\]": "(make test: the networked fleet in processes)",
+    r"test_c_equality\.py::test_the_c_fmus_run_every_scenario_as_the_python_fmus\[(case1|case2|survey_lawnmower)\]": "(make test: the networked and sea variants)",
+    r"test_c_equality\.py::test_the_c_fmus_in_several_processes": "(make test: test_parallel on the Python FMUs)",
+    r"test_network\.py::test_case1_acoustic_converges": "450 s of TDMA (make test: its first seconds against the reference)",
+    r"test_network\.py::test_switching_topology_whose_union_is_connected_synchronises": "(make test: the consensus unit tests)",
+    r"test_scenarios\.py::test_cosimulation_converges_to_the_reference\[polynomial\]": "(make test: every built-in converges)",
+    r"test_hosts\.py::test_the_network_lives_in_the_fmu_ecos_and_libcosim_run_it_as_we_do": "(make test: ecos runs case1)",
+    r"test_survey\.py::test_lissajous_pair_cosimulation_matches_reference": "(make test: the lawnmower and the closest approach)",
+    r"test_survey_fmus\.py::test_ecos_and_libcosim_set_the_string_parameters": "(make test: fmpy sets them)",
+    r"test_fast_access\.py::test_staged_transfers_give_the_same_run_with_fewer_calls": "(make test: the table-driven calls' unit tests)",
+    r"test_campaign_workers\.py::test_a_run_that_ends_its_worker_ends_only_that_worker": "(make test: a run in a long-lived worker)",
+    r"test_campaign_studies\.py::test_(morris_effects|a_trial_whose_run_is_lost)": "(make test: Ishigami's indices)",
+    r"test_c_sync_fmu\.py::test_c_sync_fmu_equals_the_python_one_step_by_step\[(4-3|5-2|8-2)\]": "(make test: 2-2)",
+    r"test_c_frame\.py::test_validator_passes\[3\]": "(make test: test_c_hosts validates every C FMU with fmpy)",
+    r"test_sea\.py::test_still_water_and_no_limits_are_identical_to_before\[(case2|survey_lissajous)\]": "(make test: the single vehicles and survey paths)",
+    r"test_animate\.py::test_(mp4_goes_through_ffmpeg|a_failing_ffmpeg)": "case2's run (make test: the frames' unit tests)",
     r"test_wheel\.py": "an sdist, a wheel and a new venv (make test: house.py checks pyproject.toml's packages)",
     r"test_parallel\.py::test_jobs_on_a_networked_fleet_equals_the_serial_run_with_its_event_log\[range\]": "(make test: bernoulli losses)",
     r"test_parallel\.py::test_case2_in_processes_equals_the_serial_master\[2\]": "(make test: the networked fleet in processes)",
@@ -265,7 +280,7 @@ LONG_TESTS = {
     # the campaigns on clusters of their own (serial): make test keeps the first of each file
     r"test_campaign_runs\.py::(?!test_grid_on_a_local_cluster)": "(make test: the grid on a local cluster)",
     r"test_campaign_seeds\.py::test_a_(null_metric|networked_campaign|gauss_markov)": "(make test: the other seeds' tests)",
-    r"test_campaign_security\.py::test_a_(tune|dashboard)": "(make test: a campaign on a TLS scheduler)",
+    r"test_campaign_security\.py::test_(a_tune|a_dashboard|a_local_campaign_listens|no_dashboard_prints)": "(make test: a campaign on a TLS scheduler)",
 }
 
 

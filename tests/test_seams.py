@@ -21,7 +21,7 @@ differences with a margin of about 4x; a wrong implementation (an input not
 wired, a wrong delay, a dropped parameter) misses them by orders of magnitude.
 
 Profiles: the default runs every scenario to t = 3 s (``make test``), the
-reference engine and ``--jobs 2`` on five of them; ``AUVSYNC_SEAMS=long``
+reference engine, Jacobi and ``--jobs 2`` on three of them and a campaign on one; ``AUVSYNC_SEAMS=long``
 (``make seams-long``, and ``make test-long``) every scenario through every seam
 to t = 30 s, with a campaign on each.
 """
@@ -84,10 +84,11 @@ preset = "REMUS100"
 SEA_CONTROLLER = {"sea_acoustic_current": 'current_compensation = "estimate"\n'}
 
 NAMES = builtin_names() + sorted(SEA_EXTRA)
-CAMPAIGN_NAMES = NAMES if LONG else ["case1_acoustic", "sea_acoustic_current", "survey_lawnmower"]
+CAMPAIGN_NAMES = NAMES if LONG else ["sea_acoustic_current"]
 #: the seams that run a scenario again in another way (the reference engine, two processes): every scenario
-#: in the long profile; in the short one a single vehicle, the fleets with and without a network, and the sea
-AGAIN_NAMES = NAMES if LONG else ["line", "case2", "case1_acoustic", "sea_acoustic_current", "survey_lissajous"]
+#: in the long profile; in the short one a single vehicle, a fleet and a survey pair (the networked and the sea
+#: scenarios run in every other seam, and in the campaign)
+AGAIN_NAMES = NAMES if LONG else ["line", "case2", "survey_lissajous"]
 
 
 def _builtin_text(name: str) -> str:
@@ -223,7 +224,7 @@ def test_reference_engine_agrees_with_the_cosimulation(name, runs, tmp_path):
 JACOBI_STEP = {"case2": "0.005"}
 
 
-@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("name", AGAIN_NAMES)
 def test_jacobi_is_a_one_step_delay_not_another_system(name, runs):
     flags = ("--master", "jacobi") + (("--step", JACOBI_STEP[name]) if name in JACOBI_STEP else ())
     out, code, _ = runs(name, *flags)
