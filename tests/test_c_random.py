@@ -131,7 +131,15 @@ def test_random_scenarios_run_on_the_c_fmus_as_on_the_python_fmus(text, fmus, tm
     path = out / "random.toml"
     path.write_text(text)
     scenario = auvsync.load_scenario(str(path))  # every draw is a valid scenario: a refusal fails the test
-    python_run = auvsync.run(scenario, stop_time=STOP, impl="python", fmus=fmus, out=out / "python", fmu_timeout=0)
+    try:
+        python_run = auvsync.run(scenario, stop_time=STOP, impl="python", fmus=fmus, out=out / "python", fmu_timeout=0)
+    except auvsync.CoSimulationError as python_error:
+        # a draw whose loop diverges (the long profile's random draws found one: a controller's Gamma_dot past 1e9
+        # at t = 1.16 s): the C FMUs must fail the same way, at the same step, with the same message
+        with pytest.raises(type(python_error)) as c_error:
+            auvsync.run(scenario, stop_time=STOP, impl="c", fmus=fmus, out=out / "c", fmu_timeout=0)
+        assert str(c_error.value) == str(python_error), text
+        return
     c_run = auvsync.run(scenario, stop_time=STOP, impl="c", fmus=fmus, out=out / "c", fmu_timeout=0)
     assert c_run.summary["impl"] == "c"
     worst = assert_same_runs(python_run, c_run, STOP)

@@ -5,6 +5,7 @@ drawn, where, on top of what, and under which title.
 """
 
 import csv
+import gc
 import math
 import warnings
 from collections import Counter
@@ -80,6 +81,9 @@ def _log(path):
 def test_run_plot_draws_every_packet_of_the_event_log_without_a_warning(fmu_dir, tmp_path, capsys):
     scenario_file = _fast_acoustic(tmp_path)
     out = tmp_path / "run"
+    with warnings.catch_warnings():  # the garbage of earlier tests in this process, collected now and not during the run
+        warnings.simplefilter("ignore", ResourceWarning)  # (test-long: a file left by the notebook test's kernel, once)
+        gc.collect()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         code = main(["run", str(scenario_file), "--stop-time", "10", "--out", str(out), "--fmus", str(fmu_dir), "--plot"])
