@@ -8,7 +8,8 @@ Python FMUs and with the C FMUs, and must agree as every built-in does (``tests/
 result column within 1e-12 x (1 + max|column|), identical packet event logs.
 
 Profiles: the short one (``make test``) draws a few scenarios over a few seconds; ``AUVSYNC_C_RANDOM=long``
-(``make c-random-long``) draws many over 30 s.
+(``make c-random-long``, ``make test-long``) draws forty over 30 s.  Both draw the same scenarios every time (a
+fixed seed, so that CI is repeatable); ``AUVSYNC_C_RANDOM=nightly`` draws forty new ones each run.
 """
 
 from __future__ import annotations
@@ -25,7 +26,8 @@ from auvsync_orchestrator.fmus.cfmu.package import C_ROOT
 from auvsync_orchestrator.fmus.impl import ROLES
 from tests.test_c_equality import assert_same_runs
 
-LONG = os.environ.get("AUVSYNC_C_RANDOM", "short") == "long"
+PROFILE = os.environ.get("AUVSYNC_C_RANDOM", "short")
+LONG = PROFILE in ("long", "nightly")
 STOP = 30.0 if LONG else 4.0
 EXAMPLES = 40 if LONG else 3
 pytestmark = pytest.mark.skipif(shutil.which("cc") is None or not all((C_ROOT / r / "model.c").is_file() for r in ROLES),
@@ -123,7 +125,7 @@ def fmus(fmu_dir):
     return fmu_dir  # the session's FMUs; a fleet size drawn here is built on first use, under the folder's lock
 
 
-@settings(max_examples=EXAMPLES, deadline=None, derandomize=not LONG, database=None,
+@settings(max_examples=EXAMPLES, deadline=None, derandomize=PROFILE != "nightly", database=None,
           suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
 @given(text=scenarios())
 def test_random_scenarios_run_on_the_c_fmus_as_on_the_python_fmus(text, fmus, tmp_path_factory):
