@@ -269,6 +269,10 @@ def is_checkout() -> bool:
     return (root / "pyproject.toml").is_file() and (root / "src" / "vehicle_fmu").is_dir()
 
 
+#: where [`default_fmu_dir`][auvsync.default_fmu_dir] is, in words (the command line's help texts)
+FMU_DIR_WHERE = "$AUVSYNC_FMU_DIR, else fmus/ of a source checkout, else ~/.cache/auvsync/fmus"
+
+
 def default_fmu_dir() -> Path:
     """Where the API finds (and builds, on first use) the FMUs when ``fmus`` is not given.
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from ..api.options import FMU_DIR_WHERE
 from .limits import MAX_RUNS, MAX_RUNS_CEILING
 
 #: the epilog of ``auvsync campaign run --help``
@@ -76,8 +77,7 @@ def add_parser(sub, default_fmu_dir: Path, command) -> None:
     _add_tls(t)
     t.add_argument("--fresh", action="store_true", help="discard the folder's trials and start over (default: resume)")
     t.add_argument("--fmus", type=Path, default=default_fmu_dir, metavar="DIR",
-                   help="folder of built FMUs, the missing or stale ones built into it first (default: $AUVSYNC_FMU_DIR, else fmus/ "
-                        "of a source checkout, else ~/.cache/auvsync/fmus)")
+                   help=f"folder of built FMUs, the missing or stale ones built into it first (default: {FMU_DIR_WHERE})")
     t.add_argument("--quiet", action="store_true", help="no progress bar (default: a bar on stderr when it is a terminal)")
     s = command(csub, "status", "runs done, failed and pending in a campaign folder",
                 "Count the runs of a campaign folder: done, pending, and each status\n"
