@@ -17,7 +17,6 @@ from pathlib import Path
 
 from .api.options import DEFAULT_FMU_TIMEOUT, FMU_DIR_WHERE, RunOptions, build_missing_fmus, default_fmu_dir
 
-#: --fmus when not given: the fmus/ folder of the repository
 #: the FMU folder of the command line: $AUVSYNC_FMU_DIR, else fmus/ of a source checkout, else the user cache's auvsync/fmus
 DEFAULT_FMU_DIR = default_fmu_dir()
 __all__ = ["DEFAULT_FMU_DIR", "DEFAULT_FMU_TIMEOUT", "FMU_DIR_WHERE"]  # (--fmu-timeout when not given [s]: auvsync_orchestrator.api.options')

@@ -23,6 +23,13 @@ exit codes:
 """
 
 
+def _fmus_and_quiet(p, default_fmu_dir: Path) -> None:
+    """``--fmus`` and ``--quiet``, the same for ``campaign run`` and ``campaign tune``."""
+    p.add_argument("--fmus", type=Path, default=default_fmu_dir, metavar="DIR",
+                   help=f"folder of built FMUs, the missing or stale ones built into it first (default: {FMU_DIR_WHERE})")
+    p.add_argument("--quiet", action="store_true", help="no progress bar (default: a bar on stderr when it is a terminal)")
+
+
 def add_parser(sub, default_fmu_dir: Path, command) -> None:
     """``auvsync campaign run | status | report`` on the subcommands ``sub`` of ``auvsync``; every argument has its help.
 
@@ -54,11 +61,7 @@ def add_parser(sub, default_fmu_dir: Path, command) -> None:
     _add_tls(r)
     r.add_argument("--fresh", action="store_true",
                    help="discard the folder's records and start over (default: resume, the runs recorded kept)")
-    r.add_argument("--fmus", type=Path, default=default_fmu_dir, metavar="DIR",
-                   help="folder of built FMUs, the missing or stale ones built into it first (default: fmus/ of the "
-                        "repository)")
-    r.add_argument("--quiet", action="store_true",
-                   help="no progress bar (default: a bar on stderr when it is a terminal)")
+    _fmus_and_quiet(r, default_fmu_dir)
     r.add_argument("--max-runs", type=int, default=MAX_RUNS, metavar="N",
                    help=f"refuse a spec of more than N runs, before planning (default {MAX_RUNS}, at most {MAX_RUNS_CEILING})")
     t = command(csub, "tune", "search a spec's parameters with Optuna (its [tune] table), or resume the search",
@@ -76,9 +79,7 @@ def add_parser(sub, default_fmu_dir: Path, command) -> None:
                         "on 127.0.0.1 without a dashboard)")
     _add_tls(t)
     t.add_argument("--fresh", action="store_true", help="discard the folder's trials and start over (default: resume)")
-    t.add_argument("--fmus", type=Path, default=default_fmu_dir, metavar="DIR",
-                   help=f"folder of built FMUs, the missing or stale ones built into it first (default: {FMU_DIR_WHERE})")
-    t.add_argument("--quiet", action="store_true", help="no progress bar (default: a bar on stderr when it is a terminal)")
+    _fmus_and_quiet(t, default_fmu_dir)
     s = command(csub, "status", "runs done, failed and pending in a campaign folder",
                 "Count the runs of a campaign folder: done, pending, and each status\n"
                 "(ok, failed, timeout, ...).")
