@@ -182,10 +182,15 @@ def _module_name(rel_parts: tuple[str, ...], prefix: str) -> tuple[str, str]:
     return dotted, package
 
 
+def _setuptools(root: Path) -> dict:
+    """pyproject.toml's [tool.setuptools] table (OSError or tomllib.TOMLDecodeError when the file cannot be read)."""
+    return tomllib.loads((root / RULES["pyproject"]).read_text(encoding="utf-8")).get("tool", {}).get("setuptools", {})
+
+
 def roots(root: Path) -> dict[str, str]:
     """The measured folders (relative to root) and the import name of each: setuptools' package-dir of pyproject.toml."""
     try:
-        setuptools = tomllib.loads((root / RULES["pyproject"]).read_text(encoding="utf-8")).get("tool", {}).get("setuptools", {})
+        setuptools = _setuptools(root)
     except (OSError, tomllib.TOMLDecodeError):
         setuptools = {}
     package_dir = setuptools.get("package-dir") or {"": "src"}
@@ -412,9 +417,8 @@ def _check_packages(root: Path, report: Report, trees: dict[str, ast.Module]) ->
         for folder in sorted(p for p in base.rglob("*") if p.is_dir() and "__pycache__" not in p.parts):
             if any(folder.glob("*.py")) and not (folder / "__init__.py").exists():
                 report.breaches.append(Breach("package", folder.relative_to(root).as_posix(), "a folder of modules without __init__.py (not a package)"))
-    pyproject = root / RULES["pyproject"]
     try:
-        setuptools = tomllib.loads(pyproject.read_text(encoding="utf-8")).get("tool", {}).get("setuptools", {})
+        setuptools = _setuptools(root)
     except (OSError, tomllib.TOMLDecodeError) as exc:
         report.breaches.append(Breach("pyproject", RULES["pyproject"], f"cannot read it: {exc}"))
         return
