@@ -73,14 +73,16 @@ def test_case2_formations_are_really_different(runs):
         assert d12 > 3.9  # the lateral spacing of 4 m is kept
 
 
+def _position_gap(a, b, n: int = 4) -> float:
+    """The largest distance between the same vehicle in two runs of case1 [m], over every sample and vehicle."""
+    return max(np.hypot(a.column(f"auv{i}.x") - b.column(f"auv{i}.x"), a.column(f"auv{i}.y") - b.column(f"auv{i}.y")).max()
+               for i in range(1, n + 1))
+
+
 def test_case1_cosimulation_matches_the_fleet_reference(runs):
     _, cos, _, _ = runs[("case1", "cosim")]
     _, ref, _, _ = runs[("case1", "reference")]
-    worst = 0.0
-    for i in range(1, 5):
-        d = np.hypot(cos.column(f"auv{i}.x") - ref.column(f"auv{i}.x"), cos.column(f"auv{i}.y") - ref.column(f"auv{i}.y"))
-        worst = max(worst, d.max())
-    assert worst < 0.05
+    assert _position_gap(cos, ref) < 0.05
 
 
 def test_case1_cosimulation_matches_the_reference_over_its_first_30_s(fmu_dir, tmp_path):
@@ -89,9 +91,7 @@ def test_case1_cosimulation_matches_the_reference_over_its_first_30_s(fmu_dir, t
     got = {engine: run_scenario(sc, RunSettings(engine=engine, stop_time=30.0), tmp_path / engine, fmu_dir)[0] for engine in ("cosim", "reference")}
     cos, ref = got["cosim"], got["reference"]
     assert cos.time[-1] == ref.time[-1] == pytest.approx(30.0)
-    worst = max(np.hypot(cos.column(f"auv{i}.x") - ref.column(f"auv{i}.x"), cos.column(f"auv{i}.y") - ref.column(f"auv{i}.y")).max()
-                for i in range(1, 5))
-    assert worst < 0.05
+    assert _position_gap(cos, ref) < 0.05
     moved = np.hypot(cos.column("auv4.x")[-1] - cos.column("auv4.x")[0], cos.column("auv4.y")[-1] - cos.column("auv4.y")[0])
     assert moved > 10.0  # not two fleets standing still
     s_hat = np.column_stack([ref.column(f"sync.s_hat_{i}") for i in range(1, 5)])
