@@ -82,16 +82,22 @@ def _built_once(folder: Path, name: str):
 def user_config(tmp_path_factory):
     """The session's XDG_CONFIG_HOME (shared by its workers): the builds record their Python there
     (auvsync_orchestrator.fmus.user_python), and the C hosts the tests start read it, not the user's own file.
-    Every build of the session writes the same content; a test that needs another uses an XDG_CONFIG_HOME of its own."""
-    folder = _session_root(tmp_path_factory) / "config"
+    Every build of the session writes the same content; a test that needs another uses an XDG_CONFIG_HOME of its own.
+
+    Likewise the session's AUVSYNC_CACHE (auvsync_orchestrator.common.filecache): the compiled files that the builds
+    of every worker share (the C FMUs' objects, the shim, the C loop), empty when the session starts, so that a
+    session costs what a fresh machine's does."""
+    root = _session_root(tmp_path_factory)
+    folder, cache = root / "config", root / "cache"
     folder.mkdir(parents=True, exist_ok=True)
-    saved = os.environ.get("XDG_CONFIG_HOME")
-    os.environ["XDG_CONFIG_HOME"] = str(folder)
+    saved = {name: os.environ.get(name) for name in ("XDG_CONFIG_HOME", "AUVSYNC_CACHE")}
+    os.environ["XDG_CONFIG_HOME"], os.environ["AUVSYNC_CACHE"] = str(folder), str(cache)
     yield folder
-    if saved is None:
-        os.environ.pop("XDG_CONFIG_HOME", None)
-    else:
-        os.environ["XDG_CONFIG_HOME"] = saved
+    for name, value in saved.items():
+        if value is None:
+            os.environ.pop(name, None)
+        else:
+            os.environ[name] = value
 
 
 @pytest.fixture(autouse=True)

@@ -32,6 +32,7 @@ from pathlib import Path
 from xml.etree import ElementTree as ET
 
 from .. import PROJECT_VERSION
+from ..common import filecache
 from ..common.atomic import atomic_path
 from . import fmi3
 from .interpreter import InterpreterError, python_library, record_builder_python, shim_config, shim_python  # noqa: F401 (shim_python re-exported)
@@ -378,25 +379,33 @@ def _write_fmi3(spec: FmuSpec, built: Path, target: Path, variables, tag: str, s
         dst.writestr(_entry(fmi3.ARRAYS_RESOURCE, 0o644), fmi3.arrays_json(shape))
 
 
+def _shim_flags(fmi: int, *extra: str) -> list:
+    soname, _ = python_library()
+    return ["-shared", "-fPIC", "-O2", "-fvisibility=hidden", "-Wall", "-Wextra", *extra,
+            f'-DAUVSYNC_SHIM_SONAME="{soname}"', *(["-DAUVSYNC_SHIM_FMI3"] if fmi == 3 else [])]
+
+
+#: what the shim links besides libc
+SHIM_LIBRARIES = ("-ldl", "-lpthread")
+
+
 def shim_command(out: Path, fmi: int = 2, *extra: str) -> list:
     """The compiler's command that writes the loader shim to ``out``: for an FMI 2 FMU, or (``fmi`` 3,
     ``-DAUVSYNC_SHIM_FMI3``) for an FMI 3 one; ``extra`` flags before the source (the tests add ``-Werror``)."""
-    soname, _ = python_library()
-    return [os.environ.get("CC", "cc"), "-shared", "-fPIC", "-O2", "-fvisibility=hidden", "-Wall", "-Wextra", *extra,
-            f'-DAUVSYNC_SHIM_SONAME="{soname}"', *(["-DAUVSYNC_SHIM_FMI3"] if fmi == 3 else []), "-o", str(out),
-            str(shim_source()), "-ldl", "-lpthread"]
+    return [os.environ.get("CC", "cc"), *_shim_flags(fmi, *extra), "-o", str(out), str(shim_source()), *SHIM_LIBRARIES]
 
 
 def _compile_shim(tmp: Path, fmi: int = 2) -> Path:
-    """The loader shim for an FMI 2 or FMI 3 FMU (:func:`shim_command`), compiled into ``tmp``."""
+    """The loader shim for an FMI 2 or FMI 3 FMU (:func:`shim_command`), compiled into ``tmp`` (or copied from
+    :mod:`auvsync_orchestrator.common.filecache`, where a compile of the same source, flags and compiler is kept)."""
     cc = os.environ.get("CC", "cc")
     if shutil.which(cc) is None:
         raise BuildError(f"a C compiler ({cc}) is needed to build the FMUs' loader shim (apt-get install gcc)")
     out = tmp / f"shim{fmi}.so"
-    done = subprocess.run(shim_command(out, fmi), capture_output=True, text=True)
-    if done.returncode != 0:
-        raise BuildError(f"compiling {shim_source().name} failed:\n{done.stderr.strip()}")
-    return out
+    try:
+        return filecache.compile_file([cc], _shim_flags(fmi), shim_source(), out, tail=SHIM_LIBRARIES)
+    except filecache.CompileFailed as err:
+        raise BuildError(f"compiling {shim_source().name} failed:\n{err.stderr}") from None
 
 
 def _entry(name: str, mode: int) -> zipfile.ZipInfo:

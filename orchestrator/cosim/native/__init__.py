@@ -18,7 +18,8 @@ is code: only one this user built is loaded.
   writable by group or others (``lstat``); so must the library and its
   sidecar ``stepper-<key>.so.sha256``, which holds the sha256 of the file as
   built.  The file is hashed and compared before each load; a file that
-  fails a check is rebuilt (replaced atomically), never loaded.
+  fails a check is rebuilt (replaced atomically), never loaded
+  (:mod:`auvsync_orchestrator.common.filecache` makes these checks).
 - A cache that cannot be used (not writable, refused by a check) gives way
   to a private folder of this process (``mkdtemp``, mode 0700), built into
   anew and removed when the process ends (:mod:`auvsync_orchestrator.common.tempdirs`).
@@ -43,17 +44,14 @@ import ctypes
 import hashlib
 import os
 import platform
-import shutil
-import stat
 import subprocess
 import sys
-import tempfile
 import threading
 from pathlib import Path
 
 import numpy as np
 
-from ...common import tempdirs
+from ...common import filecache, tempdirs
 
 SOURCE = Path(__file__).with_name("stepper.c")
 
@@ -85,12 +83,8 @@ def enabled_by_environment() -> bool:
     return os.environ.get("AUVSYNC_C_LOOP", "1").lower() not in ("0", "no", "off", "false")
 
 
-def cache_dir() -> Path:
-    if os.environ.get("AUVSYNC_CACHE"):
-        return Path(os.environ["AUVSYNC_CACHE"])
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(base) / "auvsync"
-
+cache_dir = filecache.cache_dir
+untrusted = filecache.untrusted
 
 #: how the library is compiled (part of its key)
 FLAGS = ("-shared", "-fPIC", "-O2", "-fvisibility=hidden")
@@ -98,15 +92,7 @@ FLAGS = ("-shared", "-fPIC", "-O2", "-fvisibility=hidden")
 
 def _compiler() -> tuple:
     """(full path of the C compiler, what its ``--version`` says); OSError without one."""
-    cc = os.environ.get("CC", "cc")
-    path = shutil.which(cc)
-    if path is None:
-        raise OSError(f"no C compiler ({cc})")
-    try:
-        done = subprocess.run([path, "--version"], capture_output=True, text=True, timeout=60)
-    except subprocess.TimeoutExpired:
-        raise OSError(f"the C compiler {path} did not answer --version") from None
-    return os.path.realpath(path), done.stdout + done.stderr
+    return filecache.compiler(os.environ.get("CC", "cc"))
 
 
 def library_name(compiler=None) -> str:
@@ -118,65 +104,10 @@ def library_name(compiler=None) -> str:
     return f"stepper-{h.hexdigest()[:16]}.so"
 
 
-def untrusted(path: Path, folder: bool = False) -> str | None:
-    """Why ``path`` is not safe to build into or load from (None if it is): ``lstat`` - its type, owner, mode."""
-    st = os.lstat(path)
-    if stat.S_ISLNK(st.st_mode):
-        return f"{path}: a symbolic link"
-    if not (stat.S_ISDIR(st.st_mode) if folder else stat.S_ISREG(st.st_mode)):
-        return f"{path}: not a {'folder' if folder else 'regular file'}"
-    if st.st_uid != os.geteuid():
-        return f"{path}: owned by uid {st.st_uid}, not by this user (uid {os.geteuid()})"
-    if st.st_mode & (stat.S_IWGRP | stat.S_IWOTH):
-        return f"{path}: writable by group or others (mode {stat.S_IMODE(st.st_mode):o})"
-    return None
-
-
-def _sidecar(lib: Path) -> Path:
-    return lib.with_name(lib.name + ".sha256")
-
-
-def _verified(lib: Path) -> bool:
-    """Whether ``lib`` is the file we built: ours by :func:`untrusted`, with its sidecar's sha256."""
-    side = _sidecar(lib)
-    try:
-        if untrusted(lib) or untrusted(side):
-            return False
-        expected = side.read_text().strip()
-        return hashlib.sha256(lib.read_bytes()).hexdigest() == expected
-    except OSError:
-        return False
-
-
-def _build(lib: Path, compiler_path: str) -> None:
-    """Compile into a temporary file beside ``lib``, write the sidecar (its sha256), then rename the library into place."""
-    fd, tmp = tempfile.mkstemp(prefix=".stepper-", suffix=".so", dir=lib.parent)
-    os.close(fd)
-    fd, side = tempfile.mkstemp(prefix=".stepper-", suffix=".sha256", dir=lib.parent)
-    try:
-        with os.fdopen(fd, "w") as f:
-            done = subprocess.run([compiler_path, *FLAGS, "-o", tmp, str(SOURCE)], capture_output=True, text=True)
-            if done.returncode != 0:
-                raise OSError(f"compiling {SOURCE.name} failed: {done.stderr.strip()[-500:]}")
-            f.write(hashlib.sha256(Path(tmp).read_bytes()).hexdigest() + "\n")
-        os.replace(side, _sidecar(lib))
-        os.replace(tmp, lib)
-    finally:
-        for leftover in (tmp, side):
-            if os.path.exists(leftover):
-                os.unlink(leftover)
-
-
-def _usable_cache() -> Path:
-    """The cache folder, made (mode 0700) if missing; OSError naming why it cannot be used."""
-    folder = cache_dir()
-    folder.mkdir(mode=0o700, parents=True, exist_ok=True)
-    problem = untrusted(folder, folder=True)
-    if problem:
-        raise OSError(problem)
-    if not os.access(folder, os.W_OK | os.X_OK):
-        raise OSError(f"{folder}: not writable")
-    return folder
+def _compile(tmp: str, compiler_path: str) -> None:
+    done = subprocess.run([compiler_path, *FLAGS, "-o", tmp, str(SOURCE)], capture_output=True, text=True)
+    if done.returncode != 0:
+        raise OSError(f"compiling {SOURCE.name} failed: {done.stderr.strip()[-500:]}")
 
 
 def _built() -> Path:
@@ -184,18 +115,18 @@ def _built() -> Path:
     compiler = _compiler()
     name = library_name(compiler)
     try:
-        lib = _usable_cache() / name
-        if not _verified(lib):
-            _build(lib, compiler[0])
-        if _verified(lib):
+        lib = filecache.usable() / name
+        if not filecache.verified(lib):
+            filecache.store(lib, lambda tmp: _compile(tmp, compiler[0]))
+        if filecache.verified(lib):
             return lib
         raise OSError(f"{lib}: changed right after it was built")
     except OSError as err:
         _loaded["cache"] = str(err)
     private = Path(tempdirs.make("auvsync-native-"))
     lib = private / name
-    _build(lib, compiler[0])
-    if not _verified(lib):
+    filecache.store(lib, lambda tmp: _compile(tmp, compiler[0]))
+    if not filecache.verified(lib):
         raise OSError(f"{lib}: the private build does not verify")
     return lib
 

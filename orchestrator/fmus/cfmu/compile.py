@@ -22,8 +22,12 @@ from __future__ import annotations
 import os
 import shutil
 import subprocess
+import tempfile
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
+
+from ...common import filecache
 
 #: the compile flags of every C FMU binary (and of the tests' builds of the C core)
 FLAGS = ("-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-ffp-contract=off")
@@ -81,12 +85,31 @@ def fmi_headers() -> Path:
 
 def compile_library(platform: Platform, sources, include: Path, out: Path, sanitize: bool = False,
                     defines: tuple = ()) -> Path:
-    """Compile ``sources`` (C files) with ``include`` on the include path into the shared library ``out``."""
+    """Compile ``sources`` (C files) with ``include`` on the include path into the shared library ``out``.
+
+    Each source is compiled to an object file (kept in :mod:`auvsync_orchestrator.common.filecache`, so a source
+    whose preprocessed text was compiled before with these flags is not compiled again; several at once on a
+    machine of several cores), then the objects are linked in the order of ``sources``: the same library as one
+    ``cc`` command of all the sources makes.
+    """
     if not platform.available():
         raise CompileError(f"{platform.name}: no compiler {platform.command()} (apt-get install {platform.package})")
-    cmd = [*platform.command().split(), *FLAGS, *(SANITIZE if sanitize else ()), *platform.link,
-           *(f"-D{d}" for d in defines), f"-I{include}", "-o", str(out), *map(str, sources), "-lm"]
-    done = subprocess.run(cmd, capture_output=True, text=True)
-    if done.returncode != 0:
-        raise CompileError(f"{platform.name}: compiling {out.name} failed:\n{done.stderr.strip()[-4000:]}")
+    command = platform.command().split()
+    flags = [*FLAGS, *(SANITIZE if sanitize else ()), *platform.link, *(f"-D{d}" for d in defines)]
+    sources = [Path(s) for s in sources]
+    with tempfile.TemporaryDirectory(prefix="auvsync_objects_") as tmp:
+        objects = [Path(tmp) / f"{i:02d}_{s.stem}.o" for i, s in enumerate(sources)]
+
+        def one(pair):
+            source, obj = pair
+            return filecache.compile_file(command, [*flags, "-c"], source, obj, include=include)
+
+        try:
+            with ThreadPoolExecutor(max_workers=max(1, min(len(sources), os.cpu_count() or 1))) as pool:
+                list(pool.map(one, zip(sources, objects)))
+            done = subprocess.run([*command, *flags, "-o", str(out), *map(str, objects), "-lm"], capture_output=True, text=True)
+            if done.returncode != 0:
+                raise filecache.CompileFailed(done.stderr.strip())
+        except filecache.CompileFailed as err:
+            raise CompileError(f"{platform.name}: compiling {out.name} failed:\n{err.stderr[-4000:]}") from None
     return out
