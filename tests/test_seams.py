@@ -20,8 +20,8 @@ every connection) against Gauss-Seidel.  The bounds were set from measured
 differences with a margin of about 4x; a wrong implementation (an input not
 wired, a wrong delay, a dropped parameter) misses them by orders of magnitude.
 
-Profiles: the default runs every scenario to t = 3 s (``make test``), the
-reference engine, Jacobi and ``--jobs 2`` on three of them and a campaign on one; ``AUVSYNC_SEAMS=long``
+Profiles: the default runs every scenario to t = 3 s (``make test``), draws four of
+them, runs the reference engine, Jacobi and ``--jobs 2`` on three and a campaign on one; ``AUVSYNC_SEAMS=long``
 (``make seams-long``, and ``make test-long``) every scenario through every seam
 to t = 30 s, with a campaign on each.
 """
@@ -89,6 +89,14 @@ CAMPAIGN_NAMES = NAMES if LONG else ["sea_acoustic_current"]
 #: in the long profile; in the short one a single vehicle, a fleet and a survey pair (the networked and the sea
 #: scenarios run in every other seam, and in the campaign)
 AGAIN_NAMES = NAMES if LONG else ["line", "case2", "survey_lissajous"]
+#: the scenarios whose Gauss-Seidel run is drawn (--plot): every one in the long profile; in the short one those
+#: above and the network's figures (triggered broadcasts).  The figures cost more than a 3 s run.
+PLOT_NAMES = NAMES if LONG else AGAIN_NAMES + ["case1_triggered"]
+
+
+def _base(name: str) -> tuple:
+    """The flags of the scenario's Gauss-Seidel run, which the other seams compare with."""
+    return ("--plot",) if name in PLOT_NAMES else ()
 
 
 def _builtin_text(name: str) -> str:
@@ -192,7 +200,7 @@ def _assert_figures_hold_data(figures: Figures, fleet: bool) -> None:
 
 @pytest.mark.parametrize("name", NAMES)
 def test_gauss_seidel_runs_and_plots(name, runs, tmp_path):
-    out, code, figures = runs(name, "--plot")
+    out, code, figures = runs(name, *_base(name))
     assert code == 0
     summary = _summary(out)
     assert summary["status"] == "completed" and summary["master"] == "gauss-seidel"
@@ -200,6 +208,9 @@ def test_gauss_seidel_runs_and_plots(name, runs, tmp_path):
     df = load_results(out)
     h = summary["step_size"]
     assert len(df) == round(HORIZON / h) + 1 and df["time"].iloc[-1] == pytest.approx(HORIZON, abs=1e-9)
+    if name not in PLOT_NAMES:
+        assert not figures.saved and not list(out.glob("*.png"))  # drawn only when asked
+        return
     _assert_figures_hold_data(figures, _is_fleet(name, tmp_path))
     if (out / "network_events.csv").exists():
         assert any(n.startswith("network_") for n in figures.saved)
@@ -214,7 +225,7 @@ def test_reference_engine_agrees_with_the_cosimulation(name, runs, tmp_path):
     out, code, figures = runs(name, "--engine", "reference", "--plot")
     assert code == 0
     assert _summary(out)["engine"] == "reference"
-    gap = _max_position_gap(load_results(out), load_results(runs(name, "--plot")[0]))
+    gap = _max_position_gap(load_results(out), load_results(runs(name, *_base(name))[0]))
     assert gap < REFERENCE_BOUND_FOR.get(name, REFERENCE_BOUND), gap
     _assert_figures_hold_data(figures, _is_fleet(name, tmp_path))
 
@@ -259,7 +270,7 @@ def test_jobs_2_gives_the_serial_results_bit_for_bit(name, runs, tmp_path):
         return
     out, code, figures = runs(name, "--jobs", "2", "--plot")
     assert code == 0
-    serial = runs(name, "--plot")[0]
+    serial = runs(name, *_base(name))[0]
     a, b = load_results(out), load_results(serial)
     assert list(a.columns) == list(b.columns)
     assert np.array_equal(a.to_numpy(), b.to_numpy())
@@ -270,29 +281,29 @@ def test_jobs_2_gives_the_serial_results_bit_for_bit(name, runs, tmp_path):
         assert sa["network"] == sb["network"]  # per-link block included
         assert (out / "network_events.csv").read_bytes() == (serial / "network_events.csv").read_bytes()
     _assert_figures_hold_data(figures, True)
-    assert sorted(figures.saved) == sorted(runs(name, "--plot")[2].saved)
+    assert sorted(figures.saved) == sorted(runs(name, *_base(name))[2].saved)
 
 
 @pytest.mark.parametrize("name", NAMES)
 def test_csv_holds_the_parquet_values(name, runs):
     out, code, _ = runs(name, "--format", "csv")
     assert code == 0 and (out / "results.csv").is_file()
-    a, b = load_results(out), load_results(runs(name, "--plot")[0])
+    a, b = load_results(out), load_results(runs(name, *_base(name))[0])
     assert list(a.columns) == list(b.columns) and np.array_equal(a.to_numpy(), b.to_numpy())
-    assert _summary(out)["final"] == _summary(runs(name, "--plot")[0])["final"]
+    assert _summary(out)["final"] == _summary(runs(name, *_base(name))[0])["final"]
 
 
 @pytest.mark.parametrize("name", NAMES)
 def test_output_interval_keeps_a_subset_of_the_same_rows(name, runs):
     out, code, _ = runs(name, "--output-interval", "0.1")
     assert code == 0
-    full = load_results(runs(name, "--plot")[0])
+    full = load_results(runs(name, *_base(name))[0])
     part = load_results(out)
     assert len(part) == round(HORIZON / 0.1) + 1
     rows = np.searchsorted(full["time"].to_numpy(), part["time"].to_numpy())
     assert np.array_equal(full["time"].to_numpy()[rows], part["time"].to_numpy())
     assert np.array_equal(full.to_numpy()[rows], part.to_numpy())
-    fa, fb = _summary(out)["final"], _summary(runs(name, "--plot")[0])["final"]
+    fa, fb = _summary(out)["final"], _summary(runs(name, *_base(name))[0])["final"]
     for key in ("u", "u_d", "cross_track_abs_max", "along_track_abs_max", "heading_error_abs_max", "sync_error_abs_max"):
         assert fa.get(key) == fb.get(key), key  # the final row is recorded at any interval
 
@@ -332,7 +343,7 @@ names = {json.dumps(metrics)}
     assert len(records) == 2
     assert [r["status"] for r in records] == ["ok", "ok"], [r.get("error") for r in records]
     assert records[0]["seed"] != records[1]["seed"]
-    alone = _summary(runs(name, "--plot")[0])
+    alone = _summary(runs(name, *_base(name))[0])
     text = Path(scenario).read_text() if name in SEA_EXTRA else _builtin_text(name)
     random = "[network]" in text or "gauss_markov" in text  # the tables a campaign seeds per run
     for r in records:
