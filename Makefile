@@ -76,9 +76,10 @@ test-fast: venv
 test-portable: system-deps fmus
 	$(BIN)/python tests/portable.py -n $(PYTEST_WORKERS)
 
-# the fuzzed scenario files' full profile (about 1,300 examples, a fixed seed; tests/test_fuzz.py)
+# the fuzzed scenario files' full profile (about 1,300 examples, a fixed seed; tests/test_fuzz.py), and the
+# separation sweep's 300 random fleets (make test runs 60)
 fuzz: venv
-	AUVSYNC_FUZZ=ci $(BIN)/python -m pytest -n $(PYTEST_WORKERS) tests/test_fuzz.py
+	AUVSYNC_FUZZ=ci $(BIN)/python -m pytest -n $(PYTEST_WORKERS) tests/test_fuzz.py tests/test_separation.py
 
 # the seams test's long profile: every scenario to t = 30 s, a campaign on each (about 4 min here)
 seams-long: system-deps fmus

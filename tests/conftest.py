@@ -276,22 +276,6 @@ LONG_TESTS = {
 }
 
 
-def _xdist_group(item) -> str | None:
-    """The group of workers' scheduling (``--dist loadgroup``) that keeps the tests sharing a costly fixture on one worker.
-
-    A module-scoped fixture (a run, a build, a browser) is set up once per worker that runs a test using it: the
-    tests of a module that use one are one group, so it is set up once.  test_seams caches its runs per scenario
-    (its ``runs`` fixture): one group per scenario.  Other tests go to whichever worker is free.
-    """
-    if item.path.name == "test_seams.py":
-        params = getattr(getattr(item, "callspec", None), "params", {})
-        return f"seams-{params.get('name', 'case2')}"  # (the one test of no scenario runs case2's)
-    info = getattr(item, "_fixtureinfo", None)
-    if info is not None and any(defs and defs[-1].scope == "module" for defs in info.name2fixturedefs.values()):
-        return item.path.stem
-    return None
-
-
 def _long_pattern():
     import re
 
@@ -304,9 +288,6 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if item.path.name in SERIAL_TEST_FILES:
             item.add_marker(pytest.mark.serial)
-        group = _xdist_group(item)
-        if group is not None:
-            item.add_marker(pytest.mark.xdist_group(group))
         test_id = item.nodeid.removeprefix("tests/")
         for key, pattern in patterns.items():
             if pattern.match(test_id):

@@ -229,7 +229,8 @@ def test_total_loss_leaves_every_vehicle_at_its_band_midpoint(fmu_dir):
 def test_same_seed_same_run_other_seed_other_losses(fmu_dir):
     sc = load_scenario("case1_acoustic")
     lossy = replace(sc, network=replace(sc.network, loss=Loss("bernoulli", p=0.5)))
-    runs = [run_cosim(replace(lossy, network=replace(lossy.network, seed=s)), fmu_dir, "gauss-seidel", 61.0, 0.01) for s in (7, 7, 8)]
+    # two TDMA cycles and a second: each vehicle broadcasts twice (packets lost by 41 s: 2, 4, 2, 2 under seed 7; 2, 1, 1, 1 under 8)
+    runs = [run_cosim(replace(lossy, network=replace(lossy.network, seed=s)), fmu_dir, "gauss-seidel", 41.0, 0.01) for s in (7, 7, 8)]
     assert np.array_equal(runs[0].values, runs[1].values)
     lost = [[r.column(f"sync.lost_{i}")[-1] for i in range(1, 5)] for r in runs]
     assert lost[0] != lost[2]
@@ -240,8 +241,9 @@ def test_same_seed_same_run_other_seed_other_losses(fmu_dir):
 def test_cosim_matches_the_reference_over_tdma(fmu_dir):
     sc = load_scenario("case1_acoustic")
     sc = replace(sc, network=replace(sc.network, loss=Loss()))
-    c = run_cosim(sc, fmu_dir, "gauss-seidel", 60.0, 0.01)
-    r = simulate(sc, 60.0, 0.01)
+    horizon = 2 * 20.0  # two TDMA cycles of 4 x 5 s: every vehicle sends twice (the 450 s studies: make test-long)
+    c = run_cosim(sc, fmu_dir, "gauss-seidel", horizon, 0.01)
+    r = simulate(sc, horizon, 0.01)
     for i in range(1, 5):
         assert np.array_equal(c.column(f"sync.tx_{i}"), r.column(f"sync.tx_{i}"))
         assert np.array_equal(c.column(f"sync.rx_{i}"), r.column(f"sync.rx_{i}"))

@@ -7,11 +7,15 @@ and of the pairs at it the first by (i, time, j); a warning for each pair that c
 safety distance.  Random fleets (hypothesis), rounded positions (many equal distances), lattices
 (every pair of neighbours at the same distance at every time), coincident vehicles, fleets of one
 and two vehicles, and a fleet spread along y (the sweep's axis changes with the time).
+
+The random fleets follow the fuzz profiles (``AUVSYNC_FUZZ``, tests/test_fuzz.py): 300 of them by default and
+in ``make fuzz``, 60 in ``make test`` (quick).
 """
 
 from __future__ import annotations
 
 import itertools
+import os
 
 import numpy as np
 import pytest
@@ -19,6 +23,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from auvsync_orchestrator.results import separation
+
+#: the random fleets of the sweep's test: the fuzz profile's share of 300
+EXAMPLES = {"quick": 60, "short": 60, "nightly": 3000}.get(os.environ.get("AUVSYNC_FUZZ", "ci"), 300)
 
 
 class _Results:
@@ -90,7 +97,7 @@ def _fleets(draw):
     return xs, ys, draw(st.sampled_from([0.0, 0.5, 1.0, 2.0, 7.5]))
 
 
-@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=EXAMPLES, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(_fleets())
 def test_the_sweep_finds_what_every_pair_finds(fleet):
     _check(*fleet)
