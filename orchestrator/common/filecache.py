@@ -4,7 +4,7 @@ Three things are compiled from C and kept here: the C stepping loop
 (:mod:`auvsync_orchestrator.cosim.native`), the loader shim of the Python
 FMUs, and the object files of the C FMUs, one per source file and
 platform (:func:`compile_file`; the C FMUs' binaries are linked from them,
-so the eight sources of the C core shared by every C FMU are compiled once,
+so the sources of the C core that every C FMU shares are compiled once,
 not once per FMU).  Each entry is named by a hash of what made it: the
 compiler (its path and ``--version`` output), the flags, the source's name
 and its preprocessed text (so every header it includes), and is written
