@@ -324,8 +324,12 @@ def test_a_run_whose_worker_dask_gives_up_on_is_lost_and_runs_again_on_resume(fm
     # no retries: the scheduler gives up on a task at its first lost worker
     assert cli(args, env={**hooks, "DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES": "0"}) == 1
     records = CampaignDir(out).records()
-    assert [records[f"r{i:06d}"]["status"] for i in range(4)] == ["ok", "ok", "lost", "ok"]
-    assert "worker lost" in records["r000002"]["error"]
+    status = [records[f"r{i:06d}"]["status"] for i in range(4)]
+    # run 2 is lost; so is a run Dask had queued on the same worker when it died, if it had one there then (the
+    # scheduler hands a worker more than one run at a time, in an order of its own): at most one of the others,
+    # the runs of the other worker all ok
+    assert status[2] == "lost" and status.count("ok") >= 2 and set(status) == {"ok", "lost"}, status
+    assert all("worker lost" in records[f"r{i:06d}"]["error"] for i in range(4) if status[i] == "lost")
     assert [p.name for p in (tmp_path / "hooks").iterdir()] == [f"lost-{_spec_hash(spec, hooks)[:16]}-r000002"]
     assert cli(args, env=hooks) == 0  # `lost` is not final: the resume runs it again (now without the hook's kill)
     records = CampaignDir(out).records()
