@@ -104,7 +104,7 @@ def store(path: Path, make) -> None:
 def usable(sub: str = "") -> Path:
     """The cache folder (and its subfolder ``sub``), made (mode 0700) if missing; OSError naming why it cannot be used."""
     folder = cache_dir() / sub if sub else cache_dir()
-    for each in (cache_dir(), folder):
+    for each in dict.fromkeys((cache_dir(), folder)):  # (the folder itself once when sub is empty)
         each.mkdir(mode=0o700, parents=True, exist_ok=True)
         problem = untrusted(each, folder=True)
         if problem:

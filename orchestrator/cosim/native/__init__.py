@@ -83,9 +83,6 @@ def enabled_by_environment() -> bool:
     return os.environ.get("AUVSYNC_C_LOOP", "1").lower() not in ("0", "no", "off", "false")
 
 
-cache_dir = filecache.cache_dir
-untrusted = filecache.untrusted
-
 #: how the library is compiled (part of its key)
 FLAGS = ("-shared", "-fPIC", "-O2", "-fvisibility=hidden")
 
