@@ -11,7 +11,6 @@ from __future__ import annotations
 import json
 import os
 import re
-import shutil
 import signal
 import subprocess
 import sys
@@ -34,14 +33,12 @@ STOP = 10.0
 
 
 @pytest.fixture(scope="module")
-def fmus(fmu_dir, tmp_path_factory):
-    """The session's Python FMUs and the C FMUs built beside them (c/), in a folder of this module."""
+def fmus(fmu_dir):
+    """The session's FMU folder: its Python FMUs and the C ones of a fleet of 4 (c/), built on first use under the folder's lock."""
     from auvsync_orchestrator.fmus.system import fmu_paths
 
-    own = tmp_path_factory.mktemp("worker_fmus") / "fmus"
-    shutil.copytree(fmu_dir, own, ignore=shutil.ignore_patterns(".*"))
-    fmu_paths(own, 4, impl="c")
-    return own
+    fmu_paths(fmu_dir, 4, impl="c")
+    return fmu_dir
 
 
 def _scenario(folder: Path, k1: float) -> Path:
