@@ -19,6 +19,7 @@ the ``SourceFiles`` of its ``sources/``.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import os
 import subprocess
@@ -53,10 +54,23 @@ class DescriptionError(RuntimeError):
 def python_description(spec) -> bytes:
     """The finished model description of the Python FMU of ``spec``, as the Python build writes it (not its GUID)."""
     variables, _ = build._declarations(spec)
+    raw, tag = _read_by_pythonfmu(spec, build._bundle_tag(spec))
+    if spec.fmi == 2:
+        return build.finish_model_description(raw, variables, spec)
+    from auvsync_fmu_support.declare import UNITS, layout
+
+    return fmi3.finish_model_description(raw, layout(variables), UNITS, fmi3.instantiation_token(tag), spec.stop_time, spec.step_size)
+
+
+@functools.lru_cache(maxsize=64)
+def _read_by_pythonfmu(spec, tag: str) -> tuple:
+    """(pythonfmu's description of the slave of ``spec`` staged as the Python build stages it, the tag it was staged
+    under): read once per process for a bundle ``tag``, a hash of every source of the bundle (a changed source is
+    another tag)."""
     with tempfile.TemporaryDirectory(prefix="auvsync_cdesc_") as tmp:
         stage = Path(tmp)
         try:
-            script, _, tag = build._stage(spec, stage)
+            script, _, staged = build._stage(spec, stage)
         except fmi3.StageError as err:
             raise DescriptionError(str(err)) from None
         env = {k: v for k, v in os.environ.items() if k != "PYTHONPATH"}
@@ -64,12 +78,7 @@ def python_description(spec) -> bytes:
                               cwd=stage, capture_output=True, env=env)
         if done.returncode != 0:
             raise DescriptionError(f"reading the variables of {spec.model_identifier}: {done.stderr.decode().strip()[-2000:]}")
-        raw = done.stdout
-    if spec.fmi == 2:
-        return build.finish_model_description(raw, variables, spec)
-    from auvsync_fmu_support.declare import UNITS, layout
-
-    return fmi3.finish_model_description(raw, layout(variables), UNITS, fmi3.instantiation_token(tag), spec.stop_time, spec.step_size)
+        return done.stdout, staged
 
 
 def token(*parts: bytes) -> str:
