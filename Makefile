@@ -12,8 +12,11 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
-# pytest-xdist workers of make test and make test-fast
+# pytest-xdist workers of make test and make test-fast, and how those two deal the tests to them: a module's tests to
+# one worker (loadscope), so that a module's fixtures (its runs, its FMUs) are made once, not once per worker (the long
+# profiles deal test by test: a few modules hold most of their time)
 PYTEST_WORKERS ?= auto
+PYTEST_DIST ?= loadscope
 # the files of the tests that run alone, after the parallel part (SERIAL_TEST_FILES of tests/conftest.py)
 SERIAL_TESTS := tests/test_campaign_runs.py tests/test_campaign_seeds.py tests/test_campaign_security.py
 
@@ -58,7 +61,7 @@ demo: fmus
 # The short profile: the tests marked long (tests/conftest.py LONG_TESTS) are make test-long's, and the
 # fuzzed files run a tenth of their examples (make fuzz: all of them).
 test: system-deps fmus
-	AUVSYNC_FUZZ=quick $(BIN)/python -m pytest -n $(PYTEST_WORKERS) -m "not serial and not long"
+	AUVSYNC_FUZZ=quick $(BIN)/python -m pytest -n $(PYTEST_WORKERS) --dist $(PYTEST_DIST) -m "not serial and not long"
 	$(BIN)/python -m pytest -m "serial and not long" $(SERIAL_TESTS) || [ $$? = 5 ]  # (5: none marked)
 
 # the long profile: the tests marked long (the random fleets at length among them), then the seams test's
@@ -70,7 +73,7 @@ test-long: system-deps fmus
 
 # the unit tests of the pure code (the files tests/conftest.py lists, less any test that builds an FMU)
 test-fast: venv
-	AUVSYNC_FAST_TESTS=1 $(BIN)/python -m pytest -n $(PYTEST_WORKERS) -q
+	AUVSYNC_FAST_TESTS=1 $(BIN)/python -m pytest -n $(PYTEST_WORKERS) --dist $(PYTEST_DIST) -q
 
 # as on another x86-64 machine: glibc's plain libm, numpy without its dispatched SIMD, generic BLAS kernels
 test-portable: system-deps fmus

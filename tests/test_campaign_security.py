@@ -165,10 +165,10 @@ def _certificates(folder: Path, name: str) -> dict:
 
 
 def stop_processes(procs) -> None:
-    """Terminate the processes of a cluster (last started first); kill those that do not end within 20 s."""
+    """Terminate the processes of a cluster one after the other, last started first (the workers leave while their
+    scheduler still answers); kill those that do not end within 20 s."""
     for p in reversed(procs):
         p.terminate()
-    for p in procs:
         try:
             p.wait(timeout=20)
         except subprocess.TimeoutExpired:
