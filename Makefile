@@ -17,6 +17,9 @@ STAMP  := $(VENV)/.installed
 # profiles deal test by test: a few modules hold most of their time)
 PYTEST_WORKERS ?= auto
 PYTEST_DIST ?= loadscope
+# pytest keeps each test module with its asserts rewritten in tests/__pycache__ (13 s of each worker's collection), but
+# only where Python writes bytecode: an environment's PYTHONDONTWRITEBYTECODE is not passed on
+unexport PYTHONDONTWRITEBYTECODE
 # the files of the tests that run alone, after the parallel part (SERIAL_TEST_FILES of tests/conftest.py)
 SERIAL_TESTS := tests/test_campaign_runs.py tests/test_campaign_seeds.py tests/test_campaign_security.py
 
