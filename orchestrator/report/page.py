@@ -135,7 +135,7 @@ def figures_html(run_dir: Path, results, scenario, events) -> str:
     if results is None or scenario is None:
         why = "no results file" if results is None else "the scenario could not be loaded again"
         return "\n".join(parts + [f"<p class='note'>The run was made without --plot, and its figures cannot be made here ({why}).</p>"])
-    from ..results.figures.fleet import _pyplot, figures
+    from ..results.figures.fleet import _pyplot, figures, tight
 
     plt = _pyplot()
     parts.append("<p class='note'>The run was made without --plot: these figures were made for this page from its results "
@@ -143,7 +143,7 @@ def figures_html(run_dir: Path, results, scenario, events) -> str:
     for name, fig in figures(results, scenario, events=events if events is not None else []):
         buf = BytesIO()
         try:
-            fig.tight_layout()
+            tight(fig)
             fig.savefig(buf, format="png", dpi=90)
         finally:
             plt.close(fig)

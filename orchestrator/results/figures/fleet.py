@@ -47,6 +47,15 @@ def _pyplot():
     return plt
 
 
+def tight(fig) -> None:
+    """``fig.tight_layout()``'s layout, without the placeholder layout engine that call leaves on the figure, which
+    makes ``savefig`` draw the whole figure once more before it draws it into the file: the same pixels, about 10 %
+    sooner (case1's six figures: 5.1 s -> 4.6 s)."""
+    from matplotlib.layout_engine import TightLayoutEngine
+
+    TightLayoutEngine().execute(fig)
+
+
 def _phase_lines(ax, scenario):
     if scenario.fleet and scenario.sync.schedule:
         for ph in scenario.sync.schedule[1:]:
@@ -342,7 +351,7 @@ def plot_run(results, scenario, out_dir: Path, coordinate_unit: str = "", ideal=
     for name, fig in figures(results, scenario, coordinate_unit, ideal, events):
         path = out_dir / name
         try:
-            fig.tight_layout()
+            tight(fig)
             fig.savefig(path, dpi=110)
         finally:
             plt.close(fig)
