@@ -36,6 +36,14 @@ def compiles(tmp_path, monkeypatch):
     return runs
 
 
+@pytest.fixture
+def preprocessed(monkeypatch):
+    """The preprocessor's runs of filecache (``-E``: a source's key), a list of commands."""
+    runs, real = [], filecache._preprocess
+    monkeypatch.setattr(filecache, "_preprocess", lambda cmd: (runs.append(cmd), real(cmd))[1])
+    return runs
+
+
 def _objects(tmp_path) -> list:
     folder = tmp_path / "cache" / "objects"
     return sorted(p.name for p in folder.iterdir() if not p.name.endswith(".sha256")) if folder.is_dir() else []
@@ -46,15 +54,16 @@ def _library(fmu: Path, entry: str) -> bytes:
         return z.read(entry)
 
 
-def test_a_second_build_compiles_nothing_and_links_the_same_library(tmp_path, compiles):
+def test_a_second_build_compiles_nothing_and_links_the_same_library(tmp_path, compiles, preprocessed):
     spec = build.specs(2)["vehicle"]
     first, _ = package.build_c_fmu(spec, tmp_path / "a", platforms=["x86_64-linux"])
     with zipfile.ZipFile(first) as z:
         sources = sorted(n for n in z.namelist() if n.startswith("sources/") and n.endswith(".c"))
         z.extractall(tmp_path / "unpacked")
-    assert len(compiles) == len(sources) >= 10 and len(_objects(tmp_path)) == len(sources)
+    assert len(compiles) == len(preprocessed) == len(sources) >= 10 and len(_objects(tmp_path)) == len(sources)
     second, _ = package.build_c_fmu(spec, tmp_path / "b", platforms=["x86_64-linux"])
     assert len(compiles) == len(sources)  # every object came from the cache
+    assert len(preprocessed) == len(sources)  # and every key from its manifest: nothing preprocessed again
     entry = f"binaries/linux64/{spec.model_identifier}.so"
     assert _library(first, entry) == _library(second, entry)
     # ... and it is the library one cc command of all the sources makes
@@ -86,16 +95,34 @@ def _pair(folder: Path, value: str) -> list:
     return [folder / "a.c", folder / "b.c"]
 
 
-def test_a_changed_header_compiles_again_only_the_source_that_includes_it(tmp_path, compiles):
+def test_a_changed_header_compiles_again_only_the_source_that_includes_it(tmp_path, compiles, preprocessed):
     first = cc.compile_library(LINUX, _pair(tmp_path / "src1", "1.5"), tmp_path / "src1", tmp_path / "one.so")
-    assert len(compiles) == 2
+    assert len(compiles) == len(preprocessed) == 2
     cc.compile_library(LINUX, _pair(tmp_path / "src2", "1.5"), tmp_path / "src2", tmp_path / "same.so")
-    assert len(compiles) == 2  # another folder, the same text: no compile
+    assert len(compiles) == len(preprocessed) == 2  # another folder, the same files: no compile, the keys from the manifests
     changed = cc.compile_library(LINUX, _pair(tmp_path / "src3", "2.5"), tmp_path / "src3", tmp_path / "other.so")
-    assert len(compiles) == 3 and str(tmp_path / "src3" / "a.c") in compiles[-1]
+    assert len(compiles) == len(preprocessed) == 3 and all(str(tmp_path / "src3" / "a.c") in run[-1] for run in (compiles, preprocessed))
+    cc.compile_library(LINUX, _pair(tmp_path / "src6", "1.5"), tmp_path / "src6", tmp_path / "back.so")
+    assert len(compiles) == len(preprocessed) == 3  # the first header again: a variant the manifest keeps
+    _pair(tmp_path / "src5", "2.5")
+    (tmp_path / "src5" / "math.h").write_text("#error a header beside the sources could hide the system's\n")
+    cc.compile_library(LINUX, _pair(tmp_path / "src5", "2.5"), tmp_path / "src5", tmp_path / "more.so")
+    assert len(preprocessed) == 5 and len(compiles) == 3  # another folder's files: preprocessed again, the same objects
     assert (tmp_path / "same.so").read_bytes() == first.read_bytes() != changed.read_bytes()
     sanitized = cc.compile_library(LINUX, _pair(tmp_path / "src4", "1.5"), tmp_path / "src4", tmp_path / "asan.so", sanitize=True)
     assert len(compiles) == 5 and sanitized.read_bytes() != first.read_bytes()  # other flags, other objects
+
+
+def test_a_changed_or_planted_manifest_is_not_believed(tmp_path, compiles, preprocessed):
+    clean = cc.compile_library(LINUX, _pair(tmp_path / "src", "1.5"), tmp_path / "src", tmp_path / "clean.so").read_bytes()
+    manifests = sorted((tmp_path / "cache" / "manifests").glob("*.deps"))
+    assert len(manifests) == 2 and len(preprocessed) == 2
+    for manifest in manifests:  # each made to name the other's object, without its sha256 to match
+        key, *files = manifest.read_text().splitlines()
+        manifest.write_text("\n".join([f"{key[::-1]}", *files]) + "\n")
+    again = cc.compile_library(LINUX, _pair(tmp_path / "src", "1.5"), tmp_path / "src", tmp_path / "again.so").read_bytes()
+    assert again == clean and len(preprocessed) == 4 and len(compiles) == 2  # the keys from the text, the objects kept
+    assert all(filecache.verified(m) for m in manifests)  # and the manifests written again
 
 
 PLANTED = r"""

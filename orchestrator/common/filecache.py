@@ -144,12 +144,14 @@ def compile_file(command: list, flags: list, source: Path, out: Path, include: P
     """``command flags [-I include] -o out source tail``, or its output kept from an earlier compile of the same key.
 
     The key: the compiler, ``flags``, ``tail``, the source's file name and its preprocessed text (``-E -P``; the
-    include folder's path is not part of it, the headers it holds are).  CompileFailed when the compiler refuses.
+    include folder's path is not part of it, the headers it holds are).  The preprocessor runs once per source,
+    flags and compiler: a manifest (:func:`_manifest_key`) keeps the key with every file the preprocessor read and
+    its sha256, and while those files are unchanged the key is taken from it.  CompileFailed when the compiler refuses.
     """
     inc = [f"-I{include}"] if include is not None else []
     try:
         folder = usable("objects") if enabled() else None
-        key = _key(command, flags, source, inc, tail) if folder is not None else None
+        key = _manifest_key(command, flags, source, inc, tail) if folder is not None else None
     except OSError:
         folder = key = None
     if key is not None:
@@ -168,17 +170,104 @@ def compile_file(command: list, flags: list, source: Path, out: Path, include: P
     return out
 
 
-def _key(command: list, flags: list, source: Path, inc: list, tail: tuple) -> str:
+_LINKING = {"-c", "-shared", "-static-libgcc"}
+
+
+def _manifest_key(command: list, flags: list, source: Path, inc: list, tail: tuple) -> str:
+    """:func:`_key`, or the key a manifest of the same compiler, flags, source text and folder kept with the files the
+    preprocessor read then, if each of them still has the sha256 it had (a file of the source's folder by its name;
+    a manifest keeps :data:`MANIFEST_ENTRIES` such variants).
+
+    The manifest's own name hashes the compiler, the flags, the source's name and text, and the names of the files
+    beside it (a header added there could hide another); it is kept as the objects are (owner, mode, sha256).
+    """
     path, version = compiler(command[0])
-    linking = {"-c", "-shared", "-static-libgcc"}
-    done = subprocess.run([*command, *(f for f in flags if f not in linking), *inc, "-E", "-P", str(source)],
-                          capture_output=True)
-    if done.returncode != 0:
-        raise CompileFailed(done.stderr.decode(errors="replace"))
+    here = source.parent
+    h = hashlib.sha256(source.read_bytes())
+    listing = "\n".join(sorted(os.listdir(here)))
+    for part in (path, version, " ".join(command[1:]), " ".join(flags), " ".join(tail), source.name,
+                 " ".join("-I." if i == f"-I{here}" else i for i in inc), listing):
+        h.update(b"\0" + part.encode())
+    manifest = usable("manifests") / f"{h.hexdigest()[:32]}.deps"
+    entries = _entries(manifest)
+    for key, files in entries:
+        if all(_digest(here / name[2:] if name.startswith("./") else Path(name)) == digest for digest, name in files):
+            return key
+    key, read = _key(command, flags, source, inc, tail)
+    files = [(_digest(f), "./" + f.name if f.parent == here else str(f)) for f in read or ()]
+    if read and all(digest is not None for digest, _ in files):
+        entries = [(key, files)] + [e for e in entries if e[0] != key][:MANIFEST_ENTRIES - 1]
+        text = "\n\n".join("\n".join([k, *(f"{d} {n}" for d, n in fs)]) for k, fs in entries) + "\n"
+        try:
+            store(manifest, lambda tmp: Path(tmp).write_text(text))
+            _prune(manifest.parent)
+        except OSError:
+            pass
+    return key
+
+
+#: the variants a manifest keeps: the same source in folders whose headers differ (each C FMU's variables.h)
+MANIFEST_ENTRIES = 8
+
+
+def _entries(manifest: Path) -> list:
+    """The (key, [(sha256, file)]) entries of a manifest, newest first; none unless it passes :func:`verified`."""
+    if not verified(manifest):
+        return []
+    try:
+        blocks = manifest.read_text().strip().split("\n\n")
+    except (OSError, ValueError):
+        return []
+    out = []
+    for block in blocks:
+        key, *lines = block.splitlines() or [""]
+        files = [tuple(line.split(" ", 1)) for line in lines]
+        if key and all(len(f) == 2 for f in files):
+            out.append((key, files))
+    return out
+
+
+_DIGESTS: dict = {}  # (path, inode, size, mtime) -> sha256: the system headers are read once per process
+
+
+def _digest(path: Path) -> str | None:
+    try:
+        st = os.stat(path)
+        memo = (str(path), st.st_ino, st.st_size, st.st_mtime_ns)
+        if memo not in _DIGESTS:
+            _DIGESTS[memo] = hashlib.sha256(Path(path).read_bytes()).hexdigest()
+        return _DIGESTS[memo]
+    except OSError:
+        return None
+
+
+def _key(command: list, flags: list, source: Path, inc: list, tail: tuple) -> tuple:
+    """(the key of the preprocessed text, every file the preprocessor read, None if its list could not be read)."""
+    path, version = compiler(command[0])
+    with tempfile.TemporaryDirectory(prefix="auvsync_deps_") as tmp:
+        deps = Path(tmp) / "deps.d"
+        done = _preprocess([*command, *(f for f in flags if f not in _LINKING), *inc, "-E", "-P", "-MD", "-MF", str(deps),
+                            str(source)])
+        if done.returncode != 0:
+            raise CompileFailed(done.stderr.decode(errors="replace"))
+        read = _dependencies(deps.read_text(errors="replace")) if deps.is_file() else None
     h = hashlib.sha256(done.stdout)
     for part in (path, version, " ".join(command[1:]), " ".join(flags), " ".join(tail), source.name):
         h.update(b"\0" + part.encode())
-    return h.hexdigest()[:32]
+    return h.hexdigest()[:32], read
+
+
+def _preprocess(cmd: list) -> subprocess.CompletedProcess:
+    return subprocess.run(cmd, capture_output=True)
+
+
+def _dependencies(text: str) -> list | None:
+    """The files of a make rule the preprocessor wrote (``-MD``); None for names it escaped (a space in a path)."""
+    _, _, rest = text.partition(": ")
+    words = rest.replace("\\\n", " ").split()
+    if not words or any(w.endswith("\\") for w in words):
+        return None
+    return [Path(w) for w in words]
 
 
 def _run(cmd: list) -> None:
