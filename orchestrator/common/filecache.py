@@ -181,14 +181,10 @@ def _manifest_key(command: list, flags: list, source: Path, inc: list, tail: tup
     The manifest's own name hashes the compiler, the flags, the source's name and text, and the names of the files
     beside it (a header added there could hide another); it is kept as the objects are (owner, mode, sha256).
     """
-    path, version = compiler(command[0])
     here = source.parent
-    h = hashlib.sha256(source.read_bytes())
-    listing = "\n".join(sorted(os.listdir(here)))
-    for part in (path, version, " ".join(command[1:]), " ".join(flags), " ".join(tail), source.name,
-                 " ".join("-I." if i == f"-I{here}" else i for i in inc), listing):
-        h.update(b"\0" + part.encode())
-    manifest = usable("manifests") / f"{h.hexdigest()[:32]}.deps"
+    name = _hashed(source.read_bytes(), command, flags, tail, source, " ".join("-I." if i == f"-I{here}" else i for i in inc),
+                   "\n".join(sorted(os.listdir(here))))
+    manifest = usable("manifests") / f"{name}.deps"
     entries = _entries(manifest)
     for key, files in entries:
         if all(_digest(here / name[2:] if name.startswith("./") else Path(name)) == digest for digest, name in files):
@@ -243,7 +239,6 @@ def _digest(path: Path) -> str | None:
 
 def _key(command: list, flags: list, source: Path, inc: list, tail: tuple) -> tuple:
     """(the key of the preprocessed text, every file the preprocessor read, None if its list could not be read)."""
-    path, version = compiler(command[0])
     with tempfile.TemporaryDirectory(prefix="auvsync_deps_") as tmp:
         deps = Path(tmp) / "deps.d"
         done = _preprocess([*command, *(f for f in flags if f not in _LINKING), *inc, "-E", "-P", "-MD", "-MF", str(deps),
@@ -251,10 +246,16 @@ def _key(command: list, flags: list, source: Path, inc: list, tail: tuple) -> tu
         if done.returncode != 0:
             raise CompileFailed(done.stderr.decode(errors="replace"))
         read = _dependencies(deps.read_text(errors="replace")) if deps.is_file() else None
-    h = hashlib.sha256(done.stdout)
-    for part in (path, version, " ".join(command[1:]), " ".join(flags), " ".join(tail), source.name):
+    return _hashed(done.stdout, command, flags, tail, source), read
+
+
+def _hashed(text: bytes, command: list, flags: list, tail: tuple, source: Path, *more: str) -> str:
+    """The hash of ``text`` with the compiler (its path and ``--version``), the flags, ``tail``, the source's name and ``more``."""
+    path, version = compiler(command[0])
+    h = hashlib.sha256(text)
+    for part in (path, version, " ".join(command[1:]), " ".join(flags), " ".join(tail), source.name, *more):
         h.update(b"\0" + part.encode())
-    return h.hexdigest()[:32], read
+    return h.hexdigest()[:32]
 
 
 def _preprocess(cmd: list) -> subprocess.CompletedProcess:
