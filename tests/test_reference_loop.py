@@ -10,31 +10,18 @@ CPUs: the bounds are 1e-12 relative, not bit for bit.
 
 from __future__ import annotations
 
-import tomllib
-from importlib import resources
-
 import numpy as np
 import pytest
 
 from auvsync_orchestrator.reference import engine, loop
 from auvsync_orchestrator.scenario import builtin_names, parse_scenario
-
-
-def builtin(name: str) -> dict:
-    return tomllib.loads((resources.files("auvsync_orchestrator.scenario") / "builtin" / f"{name}.toml").read_text())
+from tests.test_sea import builtin, with_current
 
 
 def _variant(name: str, change) -> object:
     data = builtin(name)
     change(data)
     return parse_scenario(data, name)
-
-
-def _current(compensation, **current):
-    def change(d):
-        d["environment"] = {"current": {"speed": 0.2, "direction": 1.0, **current}}
-        d.setdefault("controller", {})["current_compensation"] = compensation
-    return change
 
 
 def _own_vehicle(d):
@@ -44,10 +31,10 @@ def _own_vehicle(d):
 
 VARIANTS = {
     **{name: lambda name=name: parse_scenario(builtin(name), name) for name in builtin_names()},
-    "line+feedforward": lambda: _variant("line", _current("feedforward")),
-    "line+estimate": lambda: _variant("line", _current("estimate")),
-    "case1+gauss_markov": lambda: _variant("case1", _current("estimate", model="gauss_markov", mu=0.05, sigma=0.05, speed_max=0.5,
-                                                               seed=7)),
+    "line+feedforward": lambda: with_current("line", "feedforward", direction=1.0),
+    "line+estimate": lambda: with_current("line", "estimate", direction=1.0),
+    "case1+gauss_markov": lambda: with_current("case1", "estimate", direction=1.0, model="gauss_markov", mu=0.05, sigma=0.05,
+                                               speed_max=0.5, seed=7),
     "case2+remus100_limits": lambda: _variant("case2", lambda d: d["vehicle_model"].update(limits={"preset": "REMUS100"})),
     "case1+own_vehicles": lambda: _variant("case1", _own_vehicle),
 }
